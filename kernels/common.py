@@ -1,0 +1,125 @@
+"""Constants and ``@wp.func`` helpers shared by every pipeline stage.
+
+Shape encoding (``body_shape_type``, ``body_shape_params``; params are in the body's local frame):
+
+=============  ====  =====================================================
+shape          type  params (vec4)
+=============  ====  =====================================================
+box            0     half extents (hx, hy, hz), 0                      [m]
+sphere         1     radius, 0, 0, 0                                    [m]
+capsule        2     radius, half height of the segment (along y), 0, 0 [m]
+cylinder       3     radius, half height (along y), 0, 0                [m]
+plane          4     unit normal (nx, ny, nz), offset d: n·x = d        [m]
+(free slot)    -1    unused
+=============  ====  =====================================================
+"""
+
+import warp as wp
+
+SHAPE_NONE = wp.constant(-1)
+SHAPE_BOX = wp.constant(0)
+SHAPE_SPHERE = wp.constant(1)
+SHAPE_CAPSULE = wp.constant(2)
+SHAPE_CYLINDER = wp.constant(3)
+SHAPE_PLANE = wp.constant(4)
+
+# A plane's AABB is clamped to this half size so that the broadphase tree stays finite.
+PLANE_EXTENT = wp.constant(1.0e5)
+
+
+@wp.func
+def quat_rotate_vec(q: wp.quat, v: wp.vec3):
+    return wp.quat_rotate(q, v)
+
+
+@wp.func
+def world_inv_inertia_mul(q: wp.quat, inv_inertia_local: wp.vec3, v: wp.vec3):
+    """I_world^-1 · v for a diagonal local inverse inertia, without building the matrix."""
+    vl = wp.quat_rotate_inv(q, v)
+    return wp.quat_rotate(q, wp.cw_mul(inv_inertia_local, vl))
+
+
+@wp.func
+def world_inertia_mul(q: wp.quat, inertia_local: wp.vec3, v: wp.vec3):
+    vl = wp.quat_rotate_inv(q, v)
+    return wp.quat_rotate(q, wp.cw_mul(inertia_local, vl))
+
+
+@wp.func
+def quat_integrate(q: wp.quat, omega: wp.vec3, h: float):
+    """Exact exponential map: rotate q by the world-frame angular velocity omega over time h."""
+    speed = wp.length(omega)
+    angle = speed * h
+    if angle < 1.0e-9:
+        return q
+    dq = wp.quat_from_axis_angle(omega / speed, angle)
+    return wp.normalize(dq * q)
+
+
+@wp.func
+def quat_slerp(a: wp.quat, b: wp.quat, t: float):
+    """Shortest-arc slerp; falls back to nlerp for nearly equal rotations."""
+    d = wp.dot(wp.vec4(a[0], a[1], a[2], a[3]), wp.vec4(b[0], b[1], b[2], b[3]))
+    bb = b
+    if d < 0.0:
+        d = -d
+        bb = wp.quat(-b[0], -b[1], -b[2], -b[3])
+    if d > 0.9995:
+        r = wp.quat(
+            a[0] + t * (bb[0] - a[0]),
+            a[1] + t * (bb[1] - a[1]),
+            a[2] + t * (bb[2] - a[2]),
+            a[3] + t * (bb[3] - a[3]),
+        )
+        return wp.normalize(r)
+    theta = wp.acos(d)
+    s = wp.sin(theta)
+    wa = wp.sin((1.0 - t) * theta) / s
+    wb = wp.sin(t * theta) / s
+    return wp.quat(
+        wa * a[0] + wb * bb[0], wa * a[1] + wb * bb[1], wa * a[2] + wb * bb[2], wa * a[3] + wb * bb[3]
+    )
+
+
+@wp.func
+def shape_local_aabb_half(shape_type: int, params: wp.vec4):
+    """Half extents of the local-frame AABB of a (non-plane) shape."""
+    if shape_type == SHAPE_BOX:
+        return wp.vec3(params[0], params[1], params[2])
+    if shape_type == SHAPE_SPHERE:
+        return wp.vec3(params[0], params[0], params[0])
+    if shape_type == SHAPE_CAPSULE:
+        return wp.vec3(params[0], params[0] + params[1], params[0])
+    if shape_type == SHAPE_CYLINDER:
+        return wp.vec3(params[0], params[1], params[0])
+    return wp.vec3(0.0, 0.0, 0.0)
+
+
+@wp.func
+def shape_world_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
+    """Half extents of the world AABB of a rotated shape (tight for sphere, capsule, cylinder)."""
+    if shape_type == SHAPE_SPHERE:
+        return wp.vec3(params[0], params[0], params[0])
+    ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
+    ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
+    az = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))
+    if shape_type == SHAPE_BOX:
+        return wp.vec3(
+            wp.abs(ax[0]) * params[0] + wp.abs(ay[0]) * params[1] + wp.abs(az[0]) * params[2],
+            wp.abs(ax[1]) * params[0] + wp.abs(ay[1]) * params[1] + wp.abs(az[1]) * params[2],
+            wp.abs(ax[2]) * params[0] + wp.abs(ay[2]) * params[1] + wp.abs(az[2]) * params[2],
+        )
+    r = params[0]
+    h = params[1]
+    if shape_type == SHAPE_CAPSULE:
+        return wp.vec3(
+            wp.abs(ay[0]) * h + r, wp.abs(ay[1]) * h + r, wp.abs(ay[2]) * h + r
+        )
+    if shape_type == SHAPE_CYLINDER:
+        # disc of radius r with normal ay: extent along axis k is r*sqrt(1 - ay_k^2)
+        return wp.vec3(
+            wp.abs(ay[0]) * h + r * wp.sqrt(wp.max(1.0 - ay[0] * ay[0], 0.0)),
+            wp.abs(ay[1]) * h + r * wp.sqrt(wp.max(1.0 - ay[1] * ay[1], 0.0)),
+            wp.abs(ay[2]) * h + r * wp.sqrt(wp.max(1.0 - ay[2] * ay[2], 0.0)),
+        )
+    return wp.vec3(0.0, 0.0, 0.0)

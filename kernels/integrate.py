@@ -1,0 +1,119 @@
+"""Integration stage: velocities (gravity, user forces, gyroscopic term) and positions.
+
+Linear motion is semi-implicit Euler. Angular motion keeps the world angular momentum
+L = R I Rᵀ ω and solves, by a short fixed-point iteration, for the ω that is consistent with the
+rotation at the *end* of the substep: ω' = R' I⁻¹ R'ᵀ L with R' = exp(h ω') R. For a torque-free
+body L is then conserved to round-off (so |L| stays put and a spin near the intermediate axis flips,
+the Dzhanibekov effect), where explicit Euler gains energy and implicit Euler loses |L|.
+"""
+
+import warp as wp
+
+from .common import quat_integrate, quat_slerp, world_inertia_mul, world_inv_inertia_mul
+
+GYRO_ITERATIONS = wp.constant(4)
+
+
+@wp.kernel
+def integrate_velocities(
+    # inputs
+    dt: wp.array(dtype=float),
+    substeps: int,
+    gravity: wp.vec3,
+    body_rotation: wp.array(dtype=wp.quat),
+    body_inv_mass: wp.array(dtype=float),
+    body_inertia: wp.array(dtype=wp.vec3),
+    body_inv_inertia: wp.array(dtype=wp.vec3),
+    body_force: wp.array(dtype=wp.vec3),
+    body_torque: wp.array(dtype=wp.vec3),
+    body_linear_damping: wp.array(dtype=float),
+    body_angular_damping: wp.array(dtype=float),
+    body_awake: wp.array(dtype=int),
+    # outputs
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    inv_m = body_inv_mass[i]
+    if inv_m == 0.0 or body_awake[i] == 0:
+        return
+    h = dt[0] / float(substeps)
+    v = body_linear_velocity[i] + h * (gravity + inv_m * body_force[i])
+    v = v * wp.pow(1.0 - body_linear_damping[i], h)
+
+    q = body_rotation[i]
+    inertia = body_inertia[i]
+    inv_inertia = body_inv_inertia[i]
+    w = body_angular_velocity[i]
+    L = world_inertia_mul(q, inertia, w) + h * body_torque[i]
+    wn = w
+    for _k in range(GYRO_ITERATIONS):
+        wn = world_inv_inertia_mul(quat_integrate(q, wn, h), inv_inertia, L)
+    wn = wn * wp.pow(1.0 - body_angular_damping[i], h)
+
+    body_linear_velocity[i] = v
+    body_angular_velocity[i] = wn
+
+
+@wp.kernel
+def integrate_positions(
+    # inputs
+    dt: wp.array(dtype=float),
+    substeps: int,
+    body_inv_mass: wp.array(dtype=float),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+    body_awake: wp.array(dtype=int),
+    # outputs
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+):
+    i = wp.tid()
+    if body_inv_mass[i] == 0.0 or body_awake[i] == 0:
+        return
+    h = dt[0] / float(substeps)
+    body_position[i] = body_position[i] + h * body_linear_velocity[i]
+    body_rotation[i] = quat_integrate(body_rotation[i], body_angular_velocity[i], h)
+
+
+@wp.kernel
+def store_previous_transforms(
+    # inputs
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    # outputs
+    body_prev_position: wp.array(dtype=wp.vec3),
+    body_prev_rotation: wp.array(dtype=wp.quat),
+):
+    i = wp.tid()
+    body_prev_position[i] = body_position[i]
+    body_prev_rotation[i] = body_rotation[i]
+
+
+@wp.kernel
+def interpolate_transforms(
+    # inputs
+    alpha: wp.array(dtype=float),
+    body_prev_position: wp.array(dtype=wp.vec3),
+    body_prev_rotation: wp.array(dtype=wp.quat),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    # outputs
+    body_interp_position: wp.array(dtype=wp.vec3),
+    body_interp_rotation: wp.array(dtype=wp.quat),
+):
+    i = wp.tid()
+    t = alpha[0]
+    body_interp_position[i] = wp.lerp(body_prev_position[i], body_position[i], t)
+    body_interp_rotation[i] = quat_slerp(body_prev_rotation[i], body_rotation[i], t)
+
+
+@wp.kernel
+def clear_forces(
+    # outputs
+    body_force: wp.array(dtype=wp.vec3),
+    body_torque: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    body_force[i] = wp.vec3(0.0, 0.0, 0.0)
+    body_torque[i] = wp.vec3(0.0, 0.0, 0.0)

@@ -1,0 +1,251 @@
+"""Bodies, shapes, mass properties, handles, batch access and bad input (issue 2)."""
+
+import numpy as np
+import pytest
+
+import warpbody as wb
+
+
+def _numeric_inertia(inside, extent, n=90):
+    """Inertia of a uniform unit-mass solid from a dense grid over [-extent, extent]³."""
+    ax = [np.linspace(-e, e, n) for e in extent]
+    x, y, z = np.meshgrid(*ax, indexing="ij")
+    m = inside(x, y, z)
+    pts = np.stack([x[m], y[m], z[m]], 1)
+    w = 1.0 / len(pts)
+    return w * np.array([
+        np.sum(pts[:, 1] ** 2 + pts[:, 2] ** 2), np.sum(pts[:, 0] ** 2 + pts[:, 2] ** 2),
+        np.sum(pts[:, 0] ** 2 + pts[:, 1] ** 2),
+    ])
+
+
+SHAPES = [
+    (wb.Box((0.5, 1.0, 1.5)), (0.5, 1.0, 1.5), lambda x, y, z: np.ones_like(x, bool)),
+    (wb.Sphere(0.7), (0.7,) * 3, lambda x, y, z: x * x + y * y + z * z <= 0.49),
+    (wb.Cylinder(0.5, 1.2), (0.5, 1.2, 0.5), lambda x, y, z: x * x + z * z <= 0.25),
+    (wb.Capsule(0.4, 0.8), (0.4, 1.2, 0.4),
+     lambda x, y, z: x * x + z * z + np.maximum(np.abs(y) - 0.8, 0) ** 2 <= 0.16),
+]
+
+
+@pytest.mark.parametrize("shape,extent,inside", SHAPES, ids=lambda s: type(s).__name__)
+def test_inertia_analytic_and_numeric(world, shape, extent, inside):
+    mass = 2.5
+    b = world.create_body(shape, mass=mass)
+    num = mass * _numeric_inertia(inside, extent)
+    np.testing.assert_allclose(b.inertia, num, rtol=0.03)
+    np.testing.assert_allclose(b.inertia, shape.principal_inertia(mass), rtol=1e-6)
+    assert b.mass == pytest.approx(mass)
+
+
+def test_inertia_closed_forms():
+    m = 3.0
+    np.testing.assert_allclose(wb.Box((1, 2, 3)).principal_inertia(m), m / 3 * np.array([13, 10, 5]))
+    np.testing.assert_allclose(wb.Sphere(2).principal_inertia(m), [0.4 * m * 4] * 3)
+    c = wb.Cylinder(1, 2).principal_inertia(m)
+    np.testing.assert_allclose(c, [m * (3 + 16) / 12, m / 2, m * (3 + 16) / 12])
+    # a capsule with a tiny segment tends to a sphere
+    np.testing.assert_allclose(wb.Capsule(1, 1e-6).principal_inertia(m), [0.4 * m] * 3, rtol=1e-4)
+
+
+def test_static_body(world):
+    g = world.create_body(wb.Box((50, 1, 50)), mass=0.0, position=(0, -1, 0))
+    assert g.is_static and g.mass == 0.0
+    np.testing.assert_array_equal(g.inertia, 0.0)
+    for _ in range(10):
+        world.step(1 / 60)
+    np.testing.assert_allclose(g.position, (0, -1, 0))
+    plane = world.create_body(wb.Plane((0, 2, 0), 0.5), mass=0)
+    assert plane.shape.normal == (0.0, 1.0, 0.0)
+
+
+def test_handle_properties(world):
+    b = world.create_body(wb.Sphere(0.5), mass=2.0, color=(0.1, 0.2, 0.3), position=(1, 2, 3),
+                          friction=0.3, restitution=0.4)
+    np.testing.assert_allclose(b.position, (1, 2, 3))
+    np.testing.assert_allclose(b.rotation, (0, 0, 0, 1))
+    np.testing.assert_allclose(b.color, (0.1, 0.2, 0.3), rtol=1e-6)
+    assert b.friction == pytest.approx(0.3) and b.restitution == pytest.approx(0.4)
+    assert isinstance(b.shape, wb.Sphere) and not b.is_static
+    b.linear_velocity = (1, 0, 0)
+    b.angular_velocity = (0, 2, 0)
+    b.friction = 0.9
+    np.testing.assert_allclose(b.linear_velocity, (1, 0, 0))
+    np.testing.assert_allclose(b.angular_velocity, (0, 2, 0))
+    assert b.friction == pytest.approx(0.9)
+    q = np.array([0, np.sin(0.3), 0, np.cos(0.3)])
+    b.rotation = q
+    np.testing.assert_allclose(b.rotation, q, atol=1e-7)
+
+
+def test_generations_destroy_and_reuse(world):
+    a = world.create_body(wb.Box((1, 1, 1)), mass=1.0)
+    b = world.create_body(wb.Box((1, 1, 1)), mass=1.0, position=(5, 0, 0))
+    world.destroy_body(a)
+    with pytest.raises(wb.InvalidHandleError):
+        a.position
+    with pytest.raises(wb.InvalidHandleError):
+        world.destroy_body(a)
+    c = world.create_body(wb.Sphere(1), mass=1.0, position=(7, 0, 0))
+    assert c.index == a.index and c.generation != a.generation  # slot reused, old handle still dead
+    with pytest.raises(wb.InvalidHandleError):
+        a.linear_velocity = (1, 0, 0)
+    np.testing.assert_allclose(c.position, (7, 0, 0))
+    np.testing.assert_allclose(b.position, (5, 0, 0))
+    assert world.body_count == 2 and not a.is_valid and c.is_valid
+    other = wb.World()
+    with pytest.raises(wb.InvalidHandleError):
+        other.destroy_body(b)
+    with pytest.raises(wb.InvalidHandleError):
+        other.get_positions([b])
+
+
+def test_destroyed_body_stops_simulating(world):
+    a = world.create_body(wb.Sphere(1), mass=1.0, position=(0, 10, 0))
+    world.destroy_body(a)
+    b = world.create_body(wb.Sphere(1), mass=0.0, position=(0, 3, 0))  # reuses the slot, static
+    world.step(1 / 60)
+    np.testing.assert_allclose(b.position, (0, 3, 0))
+    np.testing.assert_allclose(b.linear_velocity, 0.0)
+
+
+def test_growth_past_capacity_keeps_state(world):
+    first = world.create_body(wb.Box((1, 1, 1)), mass=1.0, position=(1, 2, 3))
+    first.linear_velocity = (0, 0, 4)
+    cap0 = world.capacity
+    many = world.create_bodies(wb.Sphere(0.1), masses=1.0, positions=np.zeros((cap0 * 3, 3)))
+    assert world.capacity >= cap0 * 3 + 1
+    np.testing.assert_allclose(first.position, (1, 2, 3))
+    np.testing.assert_allclose(first.linear_velocity, (0, 0, 4))
+    world.step(1 / 60)  # the graph is re-captured on the grown arrays
+    assert first.position[2] > 3.0 and many[-1].position[1] < 0.0
+
+
+def test_hundred_thousand_bodies():
+    w = wb.World(gravity=(0, 0, 0))
+    n = 100_000
+    pos = np.random.default_rng(0).uniform(-100, 100, (n, 3))
+    bodies = w.create_bodies(wb.Box((0.5, 0.5, 0.5)), masses=1.0, positions=pos)
+    assert len(bodies) == n and w.body_count == n
+    v = np.tile([1.0, 0.0, 0.0], (n, 1))
+    w.set_linear_velocities(v, bodies)
+    w.step(1 / 60)
+    np.testing.assert_allclose(w.get_positions(bodies), pos + [1 / 60, 0, 0], atol=1e-4)
+
+
+def test_batch_access(world, rng):
+    n = 50
+    pos = rng.uniform(-5, 5, (n, 3))
+    bodies = world.create_bodies(wb.Box((0.2, 0.2, 0.2)), masses=rng.uniform(1, 2, n), positions=pos,
+                                 colors=(1, 0, 0))
+    np.testing.assert_allclose(world.get_positions(bodies), pos, atol=1e-6)
+    np.testing.assert_allclose(world.positions, pos, atol=1e-6)  # all live bodies, slot order
+    new = rng.uniform(-5, 5, (n, 3))
+    world.set_positions(new, bodies)
+    np.testing.assert_allclose(world.get_positions(bodies), new, atol=1e-6)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    world.set_rotations(q, bodies)
+    got = world.get_rotations(bodies)
+    np.testing.assert_allclose(np.abs(np.sum(got * q, 1)), 1.0, atol=1e-6)
+    world.set_linear_velocities(np.ones((n, 3)), bodies)
+    world.set_angular_velocities(np.zeros((n, 3)), bodies)
+    np.testing.assert_allclose(world.linear_velocities, 1.0)
+    # subsets and single handles index the same storage
+    np.testing.assert_allclose(world.get_positions(bodies[3:5]), new[3:5], atol=1e-6)
+    np.testing.assert_allclose(bodies[7].position, new[7], atol=1e-6)
+
+
+def test_batch_impulses_and_forces():
+    w = wb.World(gravity=(0, 0, 0))
+    bodies = w.create_bodies(wb.Sphere(1.0), masses=[1.0, 2.0], positions=[[0, 0, 0], [5, 0, 0]])
+    w.apply_impulses(bodies, [[1, 0, 0], [1, 0, 0]])
+    np.testing.assert_allclose(w.get_linear_velocities(bodies), [[1, 0, 0], [0.5, 0, 0]], atol=1e-6)
+    # an off-centre impulse spins the body: Δω = I⁻¹ (r × J)
+    s = w.create_body(wb.Sphere(1.0), mass=1.0, position=(0, 10, 0))
+    s.apply_impulse((0, 0, 1), point=(1, 10, 0))
+    np.testing.assert_allclose(s.angular_velocity, np.cross([1, 0, 0], [0, 0, 1]) / 0.4, atol=1e-5)
+    # a force of 2 N on 1 kg for one fixed step of 1/60 s
+    w.set_linear_velocities(np.zeros((2, 3)), bodies)
+    w.apply_forces(bodies[:1], [[2.0, 0, 0]])
+    w.step(1 / 60)
+    assert bodies[0].linear_velocity[0] == pytest.approx(2.0 / 60, rel=1e-5)
+    w.step(1 / 60)  # forces are cleared after each step() call, as in Bullet
+    assert bodies[0].linear_velocity[0] == pytest.approx(2.0 / 60, rel=1e-5)
+    w.apply_torques([s], [[0, 0.4, 0]])
+    w.set_angular_velocities([[0, 0, 0]], [s])
+    w.step(1 / 60)
+    np.testing.assert_allclose(s.angular_velocity, [0, 1 / 60, 0], atol=1e-6)
+
+
+BAD_VECTORS = [(1, 2), (1, 2, 3, 4), (np.nan, 0, 0), (np.inf, 0, 0), "abc", None]
+
+
+@pytest.mark.parametrize("bad", BAD_VECTORS, ids=repr)
+def test_bad_vectors_rejected_world_unchanged(world, bad):
+    b = world.create_body(wb.Box((1, 1, 1)), mass=1.0, position=(1, 1, 1))
+    n = world.body_count
+    with pytest.raises(wb.InvalidArgumentError):
+        world.create_body(wb.Box((1, 1, 1)), mass=1.0, position=bad)
+    with pytest.raises(wb.InvalidArgumentError):
+        b.position = bad
+    with pytest.raises(wb.InvalidArgumentError):
+        b.linear_velocity = bad
+    with pytest.raises(wb.InvalidArgumentError):
+        wb.World(gravity=bad)
+    assert world.body_count == n
+    np.testing.assert_allclose(b.position, (1, 1, 1))
+
+
+def test_bad_quaternions(world):
+    b = world.create_body(wb.Box((1, 1, 1)), mass=1.0)
+    for q in [(0, 0, 0, 0), (0, 0, 0, 2), (1, 1, 1, 1), (0, 0, 1)]:
+        with pytest.raises(wb.InvalidArgumentError):
+            world.create_body(wb.Box((1, 1, 1)), mass=1.0, rotation=q)
+        with pytest.raises(wb.InvalidArgumentError):
+            b.rotation = q
+    near = np.array([0, 0, 0, 1.0004])
+    c = world.create_body(wb.Box((1, 1, 1)), mass=1.0, rotation=near)  # near-unit is normalised
+    np.testing.assert_allclose(c.rotation, (0, 0, 0, 1), atol=1e-7)
+    assert world.body_count == 2
+
+
+def test_bad_mass_and_sizes(world):
+    for make in [lambda: wb.Box((1, 0, 1)), lambda: wb.Box((1, -1, 1)), lambda: wb.Sphere(0),
+                 lambda: wb.Sphere(-1), lambda: wb.Capsule(0.5, 0), lambda: wb.Cylinder(-1, 1),
+                 lambda: wb.Plane((0, 0, 0)), lambda: wb.Sphere(np.nan)]:
+        with pytest.raises(wb.InvalidArgumentError):
+            make()
+    with pytest.raises(wb.InvalidArgumentError):
+        world.create_body(wb.Box((1, 1, 1)), mass=-1.0)
+    with pytest.raises(wb.InvalidArgumentError):
+        world.create_body(wb.Plane((0, 1, 0), 0), mass=1.0)
+    with pytest.raises(wb.InvalidArgumentError):
+        world.create_body("box", mass=1.0)
+    with pytest.raises(wb.InvalidArgumentError):
+        world.create_body(wb.Box((1, 1, 1)), mass=1.0, color=(2, 0, 0))
+    assert world.body_count == 0
+
+
+def test_bad_batches(world):
+    bodies = world.create_bodies(wb.Box((1, 1, 1)), masses=1.0, positions=np.zeros((4, 3)))
+    before = world.get_positions(bodies)
+    for bad in [np.zeros((3, 3)), np.zeros((4, 2)), np.zeros(12), np.array([["a"] * 3] * 4),
+                np.full((4, 3), np.nan)]:
+        with pytest.raises(wb.InvalidArgumentError):
+            world.set_positions(bad, bodies)
+    with pytest.raises(wb.InvalidArgumentError):
+        world.set_rotations(np.zeros((4, 4)), bodies)
+    with pytest.raises(wb.InvalidArgumentError):
+        world.create_bodies(wb.Box((1, 1, 1)), masses=[1.0, -1.0], positions=np.zeros((2, 3)))
+    with pytest.raises(wb.InvalidArgumentError):
+        world.create_bodies(wb.Box((1, 1, 1)), masses=[1.0, 2.0, 3.0], positions=np.zeros((2, 3)))
+    with pytest.raises(wb.InvalidArgumentError):
+        world.create_bodies([wb.Box((1, 1, 1))], masses=1.0, positions=np.zeros((2, 3)))
+    with pytest.raises(wb.InvalidHandleError):
+        world.set_positions(np.zeros((1, 3)), ["not a body"])
+    g = world.create_body(wb.Box((1, 1, 1)), mass=0.0)
+    with pytest.raises(wb.InvalidArgumentError):
+        g.linear_velocity = (1, 0, 0)
+    assert world.body_count == 5
+    np.testing.assert_allclose(world.get_positions(bodies), before)

@@ -1,0 +1,127 @@
+"""Stepping semantics (Bullet's stepSimulation) and integration (issue 2)."""
+
+import numpy as np
+import pytest
+
+import warpbody as wb
+
+
+def test_free_fall_matches_discrete_semi_implicit_euler():
+    w = wb.World(gravity=(0.0, -9.81, 0.0))
+    b = w.create_body(wb.Sphere(0.5), mass=1.0, position=(0.0, 100.0, 0.0), linear_velocity=(1, 2, 0))
+    steps, h = 120, 1.0 / 60.0 / w.solver_substeps
+    for _ in range(120):
+        w.step(1 / 60)
+    n = steps * w.solver_substeps
+    g = -9.81
+    y = 100.0 + 2.0 * n * h + g * h * h * n * (n + 1) / 2  # Σ v_k h with v_k = v0 + k g h
+    np.testing.assert_allclose(b.position, [n * h * 1.0, y, 0.0], rtol=1e-5)
+    np.testing.assert_allclose(b.linear_velocity, [1.0, 2.0 + g * n * h, 0.0], rtol=1e-5)
+    # and within O(h) of the continuous parabola
+    t = 2.0
+    assert abs(b.position[1] - (100 + 2 * t + 0.5 * g * t * t)) < abs(g) * t * h
+
+
+def test_accumulator_clamps_and_drops_time(world):
+    b = world.create_body(wb.Sphere(0.5), mass=1.0, position=(0, 0, 0))
+    assert world.step(0.05, max_substeps=2, fixed_dt=1 / 60) == 2  # 3 due, 2 allowed
+    assert world.local_time == pytest.approx(0.05 - 3 / 60, abs=1e-12)  # the third step is dropped
+    assert world.time == pytest.approx(2 / 60)
+    assert world.step(1 / 120, max_substeps=1) == 0
+    assert world.step(1 / 120, max_substeps=1) == 1
+    assert world.step(1 / 180, 1) + world.step(1 / 180, 1) + world.step(1 / 180, 1) == 1
+    assert world.step(0.0) == 0
+
+
+def test_variable_step(world):
+    b = world.create_body(wb.Sphere(0.5), mass=1.0, linear_velocity=(0, 0, 0))
+    assert world.step(0.1, max_substeps=0) == 1
+    assert world.time == pytest.approx(0.1)
+    np.testing.assert_allclose(b.linear_velocity[1], -0.981, rtol=1e-5)
+    np.testing.assert_allclose(b.interpolated_position, b.position)
+
+
+def test_interpolation_between_fixed_steps():
+    w = wb.World(gravity=(0, 0, 0))
+    b = w.create_body(wb.Box((0.1, 0.1, 0.1)), mass=1.0, linear_velocity=(6.0, 0, 0),
+                      angular_velocity=(0, 3.0, 0))
+    # Bullet's latency interpolation: the render pose runs one fixed step behind, blended forward by
+    # the leftover time; after a whole step with no leftover it is the previous pose
+    w.step(1 / 60)
+    np.testing.assert_allclose(b.interpolated_position, (0, 0, 0), atol=1e-6)
+    w.step(1 / 240)  # no step: a quarter of the way from the previous pose to the current one
+    assert w.local_time == pytest.approx(1 / 240)
+    x_prev, x_cur = 0.0, 6.0 / 60
+    assert b.interpolated_position[0] == pytest.approx(x_prev + 0.25 * (x_cur - x_prev), rel=1e-5)
+    ang = 2 * np.arctan2(b.interpolated_rotation[1], b.interpolated_rotation[3])
+    assert ang == pytest.approx(0.25 * 3.0 / 60, rel=1e-4)
+    w.step(3 / 240)  # one more step, zero leftover: the pose at the start of that step
+    np.testing.assert_allclose(b.interpolated_position, (x_cur, 0, 0), atol=1e-6)
+    assert b.position[0] == pytest.approx(2 * x_cur, rel=1e-5)
+    # a teleport resets the interpolation
+    b.position = (10, 0, 0)
+    np.testing.assert_allclose(b.interpolated_position, (10, 0, 0))
+
+
+def test_bad_step_arguments(world):
+    for args in [(-1.0,), (np.nan,), (1 / 60, -1), (1 / 60, 1.5), (1 / 60, 1, 0.0), (1 / 60, 1, -1)]:
+        with pytest.raises(wb.InvalidArgumentError):
+            world.step(*args)
+    assert world.time == 0 and world.local_time == 0
+
+
+def test_step_replays_captured_graph():
+    w = wb.World()
+    assert w.uses_graph
+    b = w.create_body(wb.Sphere(0.5), mass=1.0)
+    w.step(1 / 60)
+    ref = wb.World(use_graph=False)
+    c = ref.create_body(wb.Sphere(0.5), mass=1.0)
+    ref.step(1 / 60)
+    np.testing.assert_allclose(b.position, c.position)
+    assert w._graph is not None
+
+
+def _spin(w, inertia_axis_speed, perturb):
+    # a box with three distinct principal moments, spinning about its intermediate axis (y)
+    b = w.create_body(wb.Box((0.1, 0.3, 0.6)), mass=1.0)
+    b.angular_velocity = (perturb, inertia_axis_speed, perturb)
+    return b
+
+
+def test_dzhanibekov_flip_conserves_angular_momentum():
+    w = wb.World(gravity=(0, 0, 0))
+    b = _spin(w, 5.0, 0.01)
+    I = b.inertia
+
+    def L_world():
+        q = b.rotation
+        R = _quat_matrix(q)
+        return R @ (I * (R.T @ b.angular_velocity))
+
+    L0 = L_world()
+    ys = []
+    for _ in range(600):  # 10 s
+        w.step(1 / 60)
+        R = _quat_matrix(b.rotation)
+        ys.append(R[1, 1])  # body y axis · world y
+        assert abs(np.linalg.norm(L_world()) - np.linalg.norm(L0)) < 0.01 * np.linalg.norm(L0)
+    ys = np.array(ys)
+    assert ys.min() < -0.9 and ys.max() > 0.9  # the body y axis turned over, and back
+    np.testing.assert_allclose(L_world(), L0, atol=0.01 * np.linalg.norm(L0))
+    # spin about the major axis is stable: no flip
+    w2 = wb.World(gravity=(0, 0, 0))
+    c = w2.create_body(wb.Box((0.1, 0.3, 0.6)), mass=1.0)
+    c.angular_velocity = (5.0, 0.01, 0.01)  # x has the largest moment (hy² + hz²)
+    for _ in range(600):
+        w2.step(1 / 60)
+        assert _quat_matrix(c.rotation)[0, 0] > 0.95
+
+
+def _quat_matrix(q):
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])

@@ -1,0 +1,217 @@
+"""Body storage: struct-of-arrays Warp buffers, slot allocation with generations, batch access.
+
+Every field is one Warp array of length ``capacity`` indexed by body slot. A slot that holds no
+body has ``shape_type == -1``, ``inv_mass == 0`` and ``awake == 0``, so every kernel skips it.
+
+==================  =========  ===========  ==========================================================
+field               dtype      unit         meaning
+==================  =========  ===========  ==========================================================
+position            vec3       m            centre of mass (the body origin) in world space
+rotation            quat       -            body → world rotation, (x, y, z, w), unit
+linear_velocity     vec3       m/s          of the centre of mass
+angular_velocity    vec3       rad/s        world frame
+force               vec3       N            user force through the centre, cleared after each step()
+torque              vec3       N m          user torque, world frame, cleared after each step()
+mass                float32    kg           0 for static bodies
+inv_mass            float32    1/kg         0 for static bodies and free slots
+inertia             vec3       kg m²        principal moments, body frame (0 for static)
+inv_inertia         vec3       1/(kg m²)    their inverses (0 for static)
+shape_type          int32      -            see kernels/common.py; -1 marks a free slot
+shape_params        vec4       m            see kernels/common.py
+friction            float32    -            Coulomb coefficient (pairs combine as sqrt(a·b))
+restitution         float32    -            (pairs combine as max(a, b))
+linear_damping      float32    -            fraction of velocity lost per second, as Bullet
+angular_damping     float32    -            fraction of angular velocity lost per second
+color               vec3       -            RGB in [0, 1]
+awake               int32      -            1 when the body is simulated this step
+prev_position       vec3       m            pose at the start of the last fixed step
+prev_rotation       quat       -            (for interpolation)
+interp_position     vec3       m            pose interpolated at the leftover time, for rendering
+interp_rotation     quat       -
+==================  =========  ===========  ==========================================================
+"""
+
+import numpy as np
+import warp as wp
+
+from .kernels import bodies as body_kernels
+from .errors import InvalidArgumentError, InvalidHandleError
+
+FIELDS = {
+    "position": wp.vec3,
+    "rotation": wp.quat,
+    "linear_velocity": wp.vec3,
+    "angular_velocity": wp.vec3,
+    "force": wp.vec3,
+    "torque": wp.vec3,
+    "mass": wp.float32,
+    "inv_mass": wp.float32,
+    "inertia": wp.vec3,
+    "inv_inertia": wp.vec3,
+    "shape_type": wp.int32,
+    "shape_params": wp.vec4,
+    "friction": wp.float32,
+    "restitution": wp.float32,
+    "linear_damping": wp.float32,
+    "angular_damping": wp.float32,
+    "color": wp.vec3,
+    "awake": wp.int32,
+    "prev_position": wp.vec3,
+    "prev_rotation": wp.quat,
+    "interp_position": wp.vec3,
+    "interp_rotation": wp.quat,
+}
+
+# Values a free slot holds; also the defaults of fields a creation call leaves unset.
+_FREE = {
+    "rotation": (0.0, 0.0, 0.0, 1.0),
+    "prev_rotation": (0.0, 0.0, 0.0, 1.0),
+    "interp_rotation": (0.0, 0.0, 0.0, 1.0),
+    "shape_type": -1,
+}
+
+INITIAL_CAPACITY = 64
+
+
+class BodyStorage:
+    """Owns the body arrays; slots are reused after destruction, each with a generation."""
+
+    def __init__(self, device, capacity=INITIAL_CAPACITY):
+        self.device = device
+        self.capacity = 0
+        self.arrays = {}
+        self.generation = np.zeros(0, dtype=np.uint32)  # host only: handles are checked on the host
+        self.alive = np.zeros(0, dtype=bool)
+        self._free = []  # stack of free slots below high_water, lowest on top
+        self.high_water = 0  # slots >= high_water have never been used
+        self._grow(capacity)
+
+    def __getattr__(self, name):
+        arrays = self.__dict__.get("arrays")
+        if arrays is not None and name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+    @property
+    def count(self):
+        return int(self.high_water - len(self._free))
+
+    def live_indices(self):
+        return np.flatnonzero(self.alive[: self.high_water]).astype(np.int32)
+
+    # -- allocation ---------------------------------------------------------------------------
+    def _grow(self, capacity):
+        old = self.arrays
+        old_cap = self.capacity
+        new = {}
+        for name, dtype in FIELDS.items():
+            a = wp.zeros(capacity, dtype=dtype, device=self.device)
+            if name in _FREE:
+                a.fill_(_FREE[name])
+            if old_cap:
+                wp.copy(a, old[name], count=old_cap)
+            new[name] = a
+        self.arrays = new
+        self.generation = np.concatenate([self.generation, np.zeros(capacity - old_cap, np.uint32)])
+        self.alive = np.concatenate([self.alive, np.zeros(capacity - old_cap, bool)])
+        self.capacity = capacity
+
+    def reserve(self, n):
+        """Make room for n more bodies; returns True when the arrays were reallocated."""
+        need = self.count + n
+        if need <= self.capacity:
+            return False
+        cap = max(self.capacity, INITIAL_CAPACITY)
+        while cap < need:
+            cap *= 2
+        self._grow(cap)
+        return True
+
+    def allocate(self, n):
+        """Take n slots (reused ones first, lowest first); the caller has reserved room."""
+        k = min(n, len(self._free))
+        reused = [self._free.pop() for _ in range(k)]
+        fresh = list(range(self.high_water, self.high_water + (n - k)))
+        self.high_water += n - k
+        idx = np.array(reused + fresh, dtype=np.int32)
+        self.alive[idx] = True
+        return idx
+
+    def release(self, idx):
+        idx = np.asarray(idx, dtype=np.int32)
+        self.alive[idx] = False
+        self.generation[idx] += 1
+        self._free.extend(sorted(idx.tolist(), reverse=True))
+        self._free.sort(reverse=True)
+        if len(idx):
+            self.write_constant("shape_type", idx, -1)
+            for f in ("inv_mass", "mass", "awake"):
+                self.write_constant(f, idx, 0)
+            for f in ("linear_velocity", "angular_velocity", "force", "torque", "inertia", "inv_inertia"):
+                self.write_constant(f, idx, (0.0, 0.0, 0.0))
+
+    # -- validation -----------------------------------------------------------------------------
+    def check(self, index, generation):
+        if not (0 <= index < self.capacity) or not self.alive[index] or self.generation[index] != generation:
+            raise InvalidHandleError(
+                f"body handle (slot {index}, generation {generation}) refers to a destroyed body"
+            )
+
+    def check_many(self, indices, generations):
+        indices = np.asarray(indices)
+        ok = (indices >= 0) & (indices < self.capacity)
+        if ok.all():
+            ok &= self.alive[indices] & (self.generation[indices] == generations)
+        if not ok.all():
+            k = int(np.argmin(ok))
+            raise InvalidHandleError(
+                f"handle {k} of the batch (slot {int(indices[k])}) refers to a destroyed body"
+            )
+
+    # -- element access (host side; batches go through kernels) ---------------------------------
+    def read(self, name, idx):
+        """Copy of field ``name`` at slots ``idx`` as float64 numpy."""
+        return self.arrays[name].numpy()[idx].astype(np.float64)
+
+    def write(self, name, idx, values):
+        """Scatter ``values`` (len(idx) rows, already validated) into slots ``idx``."""
+        idx = np.asarray(idx, dtype=np.int32)
+        if len(idx) == 0:
+            return
+        arr = self.arrays[name]
+        dtype = FIELDS[name]
+        if dtype in (wp.vec3, wp.quat):
+            kern = body_kernels.scatter_vec3 if dtype is wp.vec3 else body_kernels.scatter_quat
+            vals = wp.array(np.asarray(values, dtype=np.float32), dtype=dtype, device=self.device)
+            wp.launch(
+                kern,
+                dim=len(idx),
+                inputs=[wp.array(idx, dtype=wp.int32, device=self.device), vals],
+                outputs=[arr],
+                device=self.device,
+            )
+        else:
+            host = arr.numpy() if self.device.is_cpu else None
+            if host is not None:
+                host[idx] = values
+            else:  # a device array: round-trip once for the whole batch
+                h = arr.numpy()
+                h[idx] = values
+                arr.assign(h)
+
+    def write_constant(self, name, idx, value):
+        n = len(idx)
+        width = {wp.vec3: 3, wp.quat: 4, wp.vec4: 4}.get(FIELDS[name])
+        vals = np.tile(np.asarray(value, dtype=np.float64), (n, 1)) if width else np.full(n, value)
+        if FIELDS[name] is wp.vec4:
+            h = self.arrays[name].numpy()
+            h[idx] = vals
+            if not self.device.is_cpu:
+                self.arrays[name].assign(h)
+            return
+        self.write(name, idx, vals)
+
+
+def check_len(values, n, what):
+    if len(values) != n:
+        raise InvalidArgumentError(f"{what}: expected {n} entries, got {len(values)}")

@@ -1,0 +1,122 @@
+"""Body handles. A handle is (world, slot, generation): destroying a body bumps its slot's
+generation, so an old handle to a reused slot raises InvalidHandleError instead of aliasing."""
+
+import numpy as np
+
+
+class Body:
+    """One rigid body. Getters return numpy copies; setters validate, then write the device."""
+
+    __slots__ = ("_world", "index", "generation")
+
+    def __init__(self, world, index, generation):
+        self._world = world
+        self.index = int(index)
+        self.generation = int(generation)
+
+    def __repr__(self):
+        return f"Body(slot={self.index}, generation={self.generation})"
+
+    def __eq__(self, other):
+        return (
+            isinstance(other, Body)
+            and other._world is self._world
+            and other.index == self.index
+            and other.generation == self.generation
+        )
+
+    def __hash__(self):
+        return hash((id(self._world), self.index, self.generation))
+
+    @property
+    def world(self):
+        return self._world
+
+    @property
+    def is_valid(self):
+        return self._world._is_live(self)
+
+    def _get(self, name):
+        return self._world._get_field(self, name)
+
+    def _set(self, name, value):
+        self._world._set_field(self, name, value)
+
+    position = property(lambda s: s._get("position"), lambda s, v: s._set("position", v), doc="[m]")
+    rotation = property(lambda s: s._get("rotation"), lambda s, v: s._set("rotation", v), doc="(x,y,z,w)")
+    linear_velocity = property(
+        lambda s: s._get("linear_velocity"), lambda s, v: s._set("linear_velocity", v), doc="[m/s]"
+    )
+    angular_velocity = property(
+        lambda s: s._get("angular_velocity"), lambda s, v: s._set("angular_velocity", v), doc="[rad/s]"
+    )
+    friction = property(lambda s: float(s._get("friction")), lambda s, v: s._set("friction", v))
+    restitution = property(lambda s: float(s._get("restitution")), lambda s, v: s._set("restitution", v))
+    color = property(lambda s: s._get("color"), lambda s, v: s._set("color", v))
+    linear_damping = property(
+        lambda s: float(s._get("linear_damping")), lambda s, v: s._set("linear_damping", v)
+    )
+    angular_damping = property(
+        lambda s: float(s._get("angular_damping")), lambda s, v: s._set("angular_damping", v)
+    )
+
+    @property
+    def interpolated_position(self):
+        """Pose blended between the last two fixed steps by the leftover time (for rendering)."""
+        return self._get("interp_position")
+
+    @property
+    def interpolated_rotation(self):
+        return self._get("interp_rotation")
+
+    @property
+    def mass(self):
+        return float(self._get("mass"))
+
+    @property
+    def inertia(self):
+        """Principal moments of inertia [kg m²] about the centre, body frame."""
+        return self._get("inertia")
+
+    @property
+    def is_static(self):
+        return self._get("mass") == 0.0
+
+    @property
+    def shape(self):
+        return self._world._shape_of(self)
+
+    def apply_impulse(self, impulse, point=None):
+        self._world.apply_impulses([self], np.asarray([impulse]), None if point is None else [point])
+
+    def apply_force(self, force, point=None):
+        self._world.apply_forces([self], np.asarray([force]), None if point is None else [point])
+
+    def apply_torque(self, torque):
+        self._world.apply_torques([self], np.asarray([torque]))
+
+
+class BodyArray:
+    """A batch of handles (what create_bodies returns); indexable and iterable like a list."""
+
+    __slots__ = ("_world", "indices", "generations")
+
+    def __init__(self, world, indices, generations):
+        self._world = world
+        self.indices = np.asarray(indices, dtype=np.int32)
+        self.generations = np.asarray(generations, dtype=np.uint32)
+
+    def __len__(self):
+        return len(self.indices)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice) or isinstance(k, np.ndarray):
+            return BodyArray(self._world, self.indices[k], self.generations[k])
+        return Body(self._world, self.indices[k], self.generations[k])
+
+    def __iter__(self):
+        for i, g in zip(self.indices.tolist(), self.generations.tolist()):
+            yield Body(self._world, i, g)
+
+    def __repr__(self):
+        return f"BodyArray(n={len(self)})"

@@ -1,0 +1,52 @@
+"""Host side of the integration stage (kernels/integrate.py)."""
+
+import warp as wp
+
+from .kernels import integrate as k
+
+
+def integrate_velocities(b, dt, substeps, gravity):
+    wp.launch(
+        k.integrate_velocities,
+        dim=b.capacity,
+        inputs=[
+            dt, substeps, wp.vec3(*gravity), b.rotation, b.inv_mass, b.inertia, b.inv_inertia,
+            b.force, b.torque, b.linear_damping, b.angular_damping, b.awake,
+        ],
+        outputs=[b.linear_velocity, b.angular_velocity],
+        device=b.device,
+    )
+
+
+def integrate_positions(b, dt, substeps):
+    wp.launch(
+        k.integrate_positions,
+        dim=b.capacity,
+        inputs=[dt, substeps, b.inv_mass, b.linear_velocity, b.angular_velocity, b.awake],
+        outputs=[b.position, b.rotation],
+        device=b.device,
+    )
+
+
+def store_previous_transforms(b):
+    wp.launch(
+        k.store_previous_transforms,
+        dim=b.capacity,
+        inputs=[b.position, b.rotation],
+        outputs=[b.prev_position, b.prev_rotation],
+        device=b.device,
+    )
+
+
+def interpolate_transforms(b, alpha):
+    wp.launch(
+        k.interpolate_transforms,
+        dim=b.capacity,
+        inputs=[alpha, b.prev_position, b.prev_rotation, b.position, b.rotation],
+        outputs=[b.interp_position, b.interp_rotation],
+        device=b.device,
+    )
+
+
+def clear_forces(b):
+    wp.launch(k.clear_forces, dim=b.capacity, outputs=[b.force, b.torque], device=b.device)

@@ -1,0 +1,152 @@
+"""The shared scene library: the same builders feed tests, examples and bench/.
+
+Every builder takes a World, adds its bodies with batch calls and returns a Scene. Unit boxes are
+1 m cubes (half extents 0.5) of 1 kg with friction 0.6 unless said otherwise; the ground is a static
+box whose top face is the plane y = 0.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .shapes import Box, Cylinder, Sphere
+
+RED = (1.0, 0.2, 0.2)
+BLUE = (0.2, 0.2, 1.0)
+GROUND_COLOR = (0.2, 0.6, 0.6)
+BOX_COLOR = (0.9, 0.6, 0.2)
+UNIT_HALF = 0.5
+
+
+@dataclass
+class Scene:
+    name: str
+    dynamic: object  # BodyArray of the moving bodies
+    static: list = field(default_factory=list)
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def initial_positions(self):
+        return self.extra["initial_positions"]
+
+    def max_drift(self, world):
+        """Largest displacement [m] of a dynamic body from where the scene placed it."""
+        p = world.get_positions(self.dynamic)
+        return float(np.max(np.linalg.norm(p - self.initial_positions, axis=1))) if len(p) else 0.0
+
+
+def ground(world, half_extents=(50.0, 1.0, 50.0), top=0.0, friction=0.6):
+    """A static box whose top face lies at y = top."""
+    return world.create_body(Box(half_extents), mass=0.0, color=GROUND_COLOR,
+                             position=(0.0, top - half_extents[1], 0.0), friction=friction)
+
+
+def _boxes(world, name, positions, half=UNIT_HALF, mass=1.0, friction=0.6, color=BOX_COLOR, statics=()):
+    positions = np.asarray(positions, dtype=np.float64)
+    dyn = world.create_bodies(Box((half, half, half)), masses=mass, positions=positions,
+                              colors=color, friction=friction)
+    return Scene(name, dyn, list(statics), {"initial_positions": positions.copy()})
+
+
+def chapter4(world):
+    """The book's chapter-4 scene: ground box (50, 1, 50) at the origin, a red box of half extent 1
+    at (0, 10, 0) and a blue one at (1.25, 20, 0), both 1 kg."""
+    g = world.create_body(Box((50.0, 1.0, 50.0)), mass=0.0, color=GROUND_COLOR, position=(0, 0, 0))
+    red = world.create_body(Box((1.0, 1.0, 1.0)), mass=1.0, color=RED, position=(0.0, 10.0, 0.0))
+    blue = world.create_body(Box((1.0, 1.0, 1.0)), mass=1.0, color=BLUE, position=(1.25, 20.0, 0.0))
+    scene = Scene("chapter4", _array_of(world, [red, blue]), [g], {"red": red, "blue": blue})
+    scene.extra["initial_positions"] = np.array([[0.0, 10.0, 0.0], [1.25, 20.0, 0.0]])
+    scene.extra["red_rest"] = np.array([0.0, 2.0, 0.0])  # resting on the ground's top face y = 1
+    return scene
+
+
+def tower(world, n=20, origin=(0.0, 0.0, 0.0), with_ground=True, gap=0.0):
+    """n unit boxes stacked on the ground at x, z = origin."""
+    ox, oy, oz = origin
+    y = oy + UNIT_HALF + np.arange(n) * (2 * UNIT_HALF + gap)
+    pos = np.stack([np.full(n, ox), y, np.full(n, oz)], axis=1)
+    statics = [ground(world, top=oy)] if with_ground else []
+    return _boxes(world, f"tower{n}", pos, statics=statics)
+
+
+def pyramid(world, base=20, origin=(0.0, 0.0, 0.0), with_ground=True):
+    """A 2-D pyramid of unit boxes in the x-y plane: rows of base, base-1, …, 1 boxes."""
+    ox, oy, oz = origin
+    rows = []
+    for r in range(base):
+        k = base - r
+        x = ox + (np.arange(k) - (k - 1) / 2.0) * 2 * UNIT_HALF
+        rows.append(np.stack([x, np.full(k, oy + UNIT_HALF + r * 2 * UNIT_HALF), np.full(k, oz)], 1))
+    statics = [ground(world, top=oy)] if with_ground else []
+    return _boxes(world, f"pyramid{base}", np.concatenate(rows), statics=statics)
+
+
+def pen(world, inner_half=4.0, wall_height=6.0, thickness=0.5):
+    """A ground and four static walls around [-inner_half, inner_half]² (the pile's box)."""
+    g = ground(world)
+    h, t, w = inner_half, thickness, wall_height / 2
+    walls = []
+    for pos, he in (
+        ((h + t, w, 0.0), (t, w, h + 2 * t)), ((-h - t, w, 0.0), (t, w, h + 2 * t)),
+        ((0.0, w, h + t), (h, w, t)), ((0.0, w, -h - t), (h, w, t)),
+    ):
+        walls.append(world.create_body(Box(he), mass=0.0, color=GROUND_COLOR, position=pos))
+    return [g] + walls
+
+
+def pile(world, n=1000, inner_half=4.0, seed=0):
+    """n unit boxes rained into a pen: a jittered lattice above it, at random orientations."""
+    statics = pen(world, inner_half=inner_half)
+    per_row = int(np.floor(2 * inner_half / 1.6))
+    layer = per_row * per_row
+    k = np.arange(n)
+    ix, iz, iy = k % per_row, (k // per_row) % per_row, k // layer
+    rng = np.random.default_rng(seed)
+    spacing = 2 * inner_half / per_row
+    pos = np.stack([
+        -inner_half + (ix + 0.5) * spacing + rng.uniform(-0.1, 0.1, n),
+        2.0 + iy * 1.8,
+        -inner_half + (iz + 0.5) * spacing + rng.uniform(-0.1, 0.1, n),
+    ], axis=1)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    dyn = world.create_bodies(Box((UNIT_HALF,) * 3), masses=1.0, positions=pos, rotations=q,
+                              colors=BOX_COLOR, friction=0.6)
+    return Scene(f"pile{n}", dyn, statics, {"initial_positions": pos})
+
+
+def islands(world, k=32, h=4, spacing=3.0):
+    """k×k separate towers of h unit boxes on one ground (the many-islands scene)."""
+    g = ground(world, half_extents=(k * spacing / 2 + 10, 1.0, k * spacing / 2 + 10))
+    c = (np.arange(k) - (k - 1) / 2.0) * spacing
+    gx, gz, gy = np.meshgrid(c, c, UNIT_HALF + np.arange(h) * 2 * UNIT_HALF, indexing="ij")
+    pos = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    scene = _boxes(world, f"islands{k}x{k}x{h}", pos, statics=[g])
+    scene.extra["tower_of_body"] = np.repeat(np.arange(k * k), h)
+    return scene
+
+
+def dominoes(world, n=40, spacing=0.6, half_extents=(0.05, 0.5, 0.25)):
+    """A row of n dominoes along +x on the ground; push the first with ``dominoes_push``."""
+    g = ground(world)
+    x = np.arange(n) * spacing
+    pos = np.stack([x, np.full(n, half_extents[1]), np.zeros(n)], axis=1)
+    dyn = world.create_bodies(Box(half_extents), masses=0.2, positions=pos,
+                              colors=(0.9, 0.9, 0.9), friction=0.6)
+    return Scene(f"dominoes{n}", dyn, [g], {"initial_positions": pos})
+
+
+def spheres_and_cylinders(world, n=8):
+    """A row of spheres and upright cylinders on the ground (a mixed-shape scene)."""
+    g = ground(world)
+    shapes = [Sphere(0.4) if i % 2 == 0 else Cylinder(0.4, 0.5) for i in range(n)]
+    y = np.array([0.4 if i % 2 == 0 else 0.5 for i in range(n)])
+    pos = np.stack([np.arange(n) * 1.5, y, np.zeros(n)], axis=1)
+    dyn = world.create_bodies(shapes, masses=1.0, positions=pos, colors=BOX_COLOR)
+    return Scene(f"mixed{n}", dyn, [g], {"initial_positions": pos})
+
+
+def _array_of(world, handles):
+    from .handles import BodyArray
+
+    return BodyArray(world, [h.index for h in handles], [h.generation for h in handles])

@@ -1,0 +1,86 @@
+"""Input checks shared by the host API. They raise InvalidArgumentError and never mutate."""
+
+import numpy as np
+
+from .errors import InvalidArgumentError
+
+QUAT_NORMALIZE_TOLERANCE = 1.0e-3  # |q| within this of 1 is renormalised; beyond, rejected
+
+
+def vec3(value, name="vector"):
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidArgumentError(f"{name} must be 3 numbers, got {value!r}") from e
+    if a.shape != (3,):
+        raise InvalidArgumentError(f"{name} must have 3 components, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InvalidArgumentError(f"{name} must be finite, got {a.tolist()}")
+    return a
+
+
+def quat(value, name="rotation"):
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidArgumentError(f"{name} must be a quaternion (x, y, z, w), got {value!r}") from e
+    if a.shape != (4,):
+        raise InvalidArgumentError(f"{name} must be a quaternion (x, y, z, w), got shape {a.shape}")
+    return quats(a[None, :], name)[0]
+
+
+def quats(a, name="rotations"):
+    """(n, 4) array of quaternions: renormalise near-unit ones, reject zero/far-from-unit ones."""
+    if not np.all(np.isfinite(a)):
+        raise InvalidArgumentError(f"{name} must be finite")
+    n = np.linalg.norm(a, axis=-1)
+    bad = np.abs(n - 1.0) > QUAT_NORMALIZE_TOLERANCE
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise InvalidArgumentError(
+            f"{name}[{k}] = {a[k].tolist()} is not a unit quaternion (norm {n[k]:.6g}); "
+            "pass (x, y, z, w) with norm 1"
+        )
+    return a / n[..., None]
+
+
+def positive(value, name):
+    v = scalar(value, name)
+    if not v > 0.0:
+        raise InvalidArgumentError(f"{name} must be > 0, got {v}")
+    return v
+
+
+def non_negative(value, name):
+    v = scalar(value, name)
+    if v < 0.0:
+        raise InvalidArgumentError(f"{name} must be >= 0, got {v}")
+    return v
+
+
+def scalar(value, name):
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as e:
+        raise InvalidArgumentError(f"{name} must be a number, got {value!r}") from e
+    if not np.isfinite(v):
+        raise InvalidArgumentError(f"{name} must be finite, got {v}")
+    return v
+
+
+def batch(values, n, width, name, dtype=np.float64):
+    """An (n, width) (or (n,) when width is None) finite array, from numpy, lists or Warp arrays."""
+    if hasattr(values, "numpy") and not isinstance(values, np.ndarray):
+        values = values.numpy()
+    if isinstance(values, np.ndarray) and values.dtype.kind not in "fiu":
+        raise InvalidArgumentError(f"{name} must be numeric, got dtype {values.dtype}")
+    try:
+        a = np.asarray(values, dtype=dtype)
+    except (TypeError, ValueError) as e:
+        raise InvalidArgumentError(f"{name} must be a numeric array") from e
+    want = (n,) if width is None else (n, width)
+    if a.shape != want:
+        raise InvalidArgumentError(f"{name} must have shape {want}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InvalidArgumentError(f"{name} must be finite")
+    return a
