@@ -47,8 +47,11 @@ def integrate_velocities(
     w = body_angular_velocity[i]
     L = world_inertia_mul(q, inertia, w) + h * body_torque[i]
     wn = w
-    for _k in range(GYRO_ITERATIONS):
-        wn = world_inv_inertia_mul(quat_integrate(q, wn, h), inv_inertia, L)
+    if inertia[0] == inertia[1] and inertia[1] == inertia[2]:
+        wn = inv_inertia[0] * L  # spherical inertia: no gyroscopic torque, nothing to iterate
+    else:
+        for _k in range(GYRO_ITERATIONS):
+            wn = world_inv_inertia_mul(quat_integrate(q, wn, h), inv_inertia, L)
     wn = wn * wp.pow(1.0 - body_angular_damping[i], h)
 
     body_linear_velocity[i] = v

@@ -113,18 +113,21 @@ def test_growth_past_capacity_keeps_state(world):
     first = world.create_body(wb.Box((1, 1, 1)), mass=1.0, position=(1, 2, 3))
     first.linear_velocity = (0, 0, 4)
     cap0 = world.capacity
-    many = world.create_bodies(wb.Sphere(0.1), masses=1.0, positions=np.zeros((cap0 * 3, 3)))
+    n = cap0 * 3
+    grid = np.stack([np.arange(n) % 16, np.full(n, 50.0), np.arange(n) // 16], 1) * [2.0, 1.0, 2.0]
+    many = world.create_bodies(wb.Sphere(0.1), masses=1.0, positions=grid)
     assert world.capacity >= cap0 * 3 + 1
     np.testing.assert_allclose(first.position, (1, 2, 3))
     np.testing.assert_allclose(first.linear_velocity, (0, 0, 4))
     world.step(1 / 60)  # the graph is re-captured on the grown arrays
-    assert first.position[2] > 3.0 and many[-1].position[1] < 0.0
+    assert first.position[2] > 3.0 and many[-1].position[1] < 50.0
 
 
 def test_hundred_thousand_bodies():
     w = wb.World(gravity=(0, 0, 0))
     n = 100_000
-    pos = np.random.default_rng(0).uniform(-100, 100, (n, 3))
+    k = np.arange(n)
+    pos = np.stack([k % 100, (k // 100) % 100, k // 10000], 1) * 2.0  # 2 m lattice: no contacts
     bodies = w.create_bodies(wb.Box((0.5, 0.5, 0.5)), masses=1.0, positions=pos)
     assert len(bodies) == n and w.body_count == n
     v = np.tile([1.0, 0.0, 0.0], (n, 1))

@@ -1,24 +1,43 @@
 """The world: bodies, Bullet's stepSimulation semantics, and the captured step pipeline."""
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
 
-from . import integrate
+from . import contact_solver, integrate, narrowphase
 from . import validation as _v
 from .bodies import BodyStorage
+from .broadphase import Broadphase
+from .constraint_graph import ConstraintGraph
+from .contact_solver import ContactBuffers
+from .kernels import broadphase as broadphase_kernels
 from .errors import InvalidArgumentError, InvalidHandleError
 from .handles import Body, BodyArray
-from .shapes import Shape, check_shape
+from .shapes import PLANE, Plane, Shape, check_shape
 
 DEFAULT_FRICTION = 0.6
 DEFAULT_RESTITUTION = 0.0
+TREE_REBUILD_INTERVAL = 30  # fixed steps between rebuilds of the broadphase tree
 # Tolerance on the accumulator so that e.g. three steps of 1/180 s make one step of 1/60 s.
 _ACCUMULATOR_EPS = 1.0e-9
 
 _SETTABLE_VEC3 = ("position", "linear_velocity", "angular_velocity", "color")
 _SETTABLE_SCALAR = ("friction", "restitution", "linear_damping", "angular_damping")
+
+
+@dataclass
+class Contacts:
+    body_a: np.ndarray
+    body_b: np.ndarray
+    position: np.ndarray
+    normal: np.ndarray
+    separation: np.ndarray
+    normal_impulse: np.ndarray
+
+    def __len__(self):
+        return len(self.body_a)
 
 
 class World:
@@ -27,11 +46,12 @@ class World:
     Args:
         gravity: [m/s²] world gravity.
         device: Warp device the simulation runs on ("cpu" or "cuda:0").
-        solver_substeps: substeps per fixed step (Box2D v3's soft step uses 4).
+        solver_substeps: substeps per fixed step (Box2D v3's soft step uses 4; 8 holds a tower of
+            20 unit boxes within 1 cm, see README).
         use_graph: replay the fixed step from a captured Warp graph (default: when supported).
     """
 
-    def __init__(self, gravity=(0.0, -9.81, 0.0), device="cpu", solver_substeps=4, use_graph=None,
+    def __init__(self, gravity=(0.0, -9.81, 0.0), device="cpu", solver_substeps=8, use_graph=None,
                  initial_capacity=64):
         wp.init()
         self.device = wp.get_device(device)
@@ -40,7 +60,15 @@ class World:
         if substeps < 1 or substeps != solver_substeps:
             raise InvalidArgumentError(f"solver_substeps must be an integer >= 1, got {solver_substeps}")
         self._substeps = substeps
+        self.solver_iterations = 1  # biased velocity iterations per substep (then one relax)
         self.bodies_storage = BodyStorage(self.device, initial_capacity)
+        cap = self.bodies_storage.capacity
+        self.broadphase = Broadphase(self.device, cap)
+        self.contacts_buffers = ContactBuffers(self.device, 4 * cap, cap)
+        self.constraint_graph = ConstraintGraph(self.device, 4 * cap, cap)
+        self._guard = wp.zeros(1, dtype=int, device=self.device)
+        self._tree_dirty, self._tree_built_at = True, 0
+        self._steps_completed = wp.zeros(1, dtype=int, device=self.device)
         self._shapes = [None] * self.bodies_storage.capacity  # host: the Shape object of each slot
         # device scalars the captured graph reads, so changing them needs no re-capture
         self._dt = wp.array([1.0 / 60.0], dtype=float, device=self.device)
@@ -83,28 +111,139 @@ class World:
         integrate.interpolate_transforms(self.bodies_storage, self._alpha)
         return n
 
-    def _simulate_fixed_step(self):
+    def _simulate_fixed_step(self, stage=None):
         """One fixed step: the whole pipeline, launched inside the captured graph."""
-        b, dt, substeps = self.bodies_storage, self._dt, self._substeps
+        stage = stage or _no_timer
+        b, c, dt = self.bodies_storage, self.contacts_buffers, self._dt
         integrate.store_previous_transforms(b)
+        with stage("broadphase"):
+            self.broadphase.find_pairs(b, dt, c)
+        wp.launch(broadphase_kernels.open_step_guard, dim=1,
+                  inputs=[self.broadphase.row_overflow, c.pair_overflow], outputs=[self._guard],
+                  device=self.device)
+        # runs once, or not at all when a buffer overflowed (the host grows it and re-runs)
+        wp.capture_while(self._guard, lambda: self._solve_fixed_step(stage))
+
+    def _solve_fixed_step(self, stage):
+        b, c, graph, dt, substeps = (self.bodies_storage, self.contacts_buffers, self.constraint_graph,
+                                     self._dt, self._substeps)
+        with stage("narrowphase"):
+            narrowphase.launch_narrowphase(c.pair_count, c.pairs, c.pair_margin, b.position, b.rotation,
+                                           b.shape_type, b.shape_params, c.manifold_point_count,
+                                           c.manifold_normal, c.contact_point_a, c.contact_point_b,
+                                           c.contact_separation, c.contact_feature)
+        with stage("prepare_contacts"):
+            contact_solver.prepare_contacts(b, c, dt, substeps)
+        with stage("coloring"):
+            graph.color(b, c.pair_count, c.pairs, c.constraint_active)
         for _ in range(substeps):
-            integrate.integrate_velocities(b, dt, substeps, self._gravity)
-            integrate.integrate_positions(b, dt, substeps)
+            with stage("integrate"):
+                integrate.integrate_velocities(b, dt, substeps, self._gravity)
+            with stage("solver"):
+                contact_solver.warm_start(b, c, graph)
+                for _ in range(self.solver_iterations):
+                    contact_solver.solve(b, c, graph, dt, substeps, use_bias=True)
+            with stage("integrate"):
+                integrate.integrate_positions(b, dt, substeps)
+            with stage("solver"):
+                contact_solver.solve(b, c, graph, dt, substeps, use_bias=False)  # relax
+        with stage("solver"):
+            contact_solver.solve_positions(b, c, graph)
+            contact_solver.apply_restitution(b, c, graph)
+            contact_solver.store_impulses(c, self.broadphase)
+        wp.launch(broadphase_kernels.close_step_guard, dim=1,
+                  outputs=[self._guard, self._steps_completed], device=self.device)
+
+    def profile_step(self, dt=1.0 / 60.0):
+        """Run one fixed step uncaptured, timing each stage; returns {stage: seconds}.
+
+        The stages are the same calls the captured graph replays; timing them one by one costs the
+        Python launch overhead the graph removes, reported separately as ``launch_overhead``."""
+        import time
+
+        times = {}
+
+        class _Timer:
+            def __init__(self, name):
+                self.name = name
+
+            def __enter__(self):
+                wp.synchronize_device(self_.device)
+                self.t0 = time.perf_counter()
+
+            def __exit__(self, *exc):
+                wp.synchronize_device(self_.device)
+                times[self.name] = times.get(self.name, 0.0) + time.perf_counter() - self.t0
+
+        self_ = self
+        self._write_scalar(self._dt, dt)
+        self._graph_dt = dt
+        if self._tree_dirty:
+            self.broadphase.rebuild(self.bodies_storage, self._dt)
+            self._tree_dirty = False
+        self._steps_completed.zero_()
+        t0 = time.perf_counter()
+        self._simulate_fixed_step(stage=_Timer)
+        total = time.perf_counter() - t0
+        if int(self._steps_completed.numpy()[0]) != 1:
+            self._grow_contact_buffers()
+            return self.profile_step(dt)
+        integrate.clear_forces(self.bodies_storage)
+        self.time += dt
+        self.step_count += 1
+        times["other"] = max(total - sum(times.values()), 0.0)
+        return times
 
     def _run_fixed_steps(self, n, h):
         if self._graph_dt != h:
             self._write_scalar(self._dt, h)
             self._graph_dt = h
-        if self._use_graph:
-            graph = self._fixed_step_graph()
-            for _ in range(n):
-                wp.capture_launch(graph)
-        else:
-            for _ in range(n):
-                self._simulate_fixed_step()
+        if self._tree_dirty or self.step_count - self._tree_built_at >= TREE_REBUILD_INTERVAL:
+            self.broadphase.rebuild(self.bodies_storage, self._dt)
+            self._tree_dirty, self._tree_built_at = False, self.step_count
+        done = 0
+        while done < n:
+            self._steps_completed.zero_()
+            todo = n - done
+            if self._use_graph:
+                graph = self._fixed_step_graph()
+                for _ in range(todo):
+                    wp.capture_launch(graph)
+            else:
+                for _ in range(todo):
+                    self._simulate_fixed_step()
+            finished = int(self._steps_completed.numpy()[0])
+            done += finished
+            if finished < todo:  # a buffer overflowed: grow it and run the remaining steps again
+                self._grow_contact_buffers()
         integrate.clear_forces(self.bodies_storage)  # user forces last one step() call, as in Bullet
         self.time += n * h
         self.step_count += n
+
+    def _grow_contact_buffers(self):
+        bp, c = self.broadphase, self.contacts_buffers
+        row_need = int(bp.row_overflow.numpy()[0])
+        pair_need = int(c.pair_overflow.numpy()[0])
+        cap = self.bodies_storage.capacity
+        if row_need:
+            bp.resize(cap, row_capacity=int(row_need * 1.5) + 1)
+        if pair_need:
+            new = max(int(pair_need * 1.5), 2 * c.capacity)
+            c.resize(new, cap)
+            self.constraint_graph.resize(new, cap)
+        bp.row_overflow.zero_()
+        c.pair_overflow.zero_()
+        self._invalidate_graph()
+
+    def _resize_for_bodies(self):
+        """Body capacity changed: every per-body buffer follows (between steps only)."""
+        cap = self.bodies_storage.capacity
+        self._shapes.extend([None] * (cap - len(self._shapes)))
+        self.broadphase.resize(cap)
+        pairs = max(self.contacts_buffers.capacity, 4 * cap)
+        self.contacts_buffers.resize(pairs, cap)
+        self.constraint_graph.resize(pairs, cap)
+        self._invalidate_graph()
 
     def _fixed_step_graph(self):
         if self._graph is None:
@@ -115,12 +254,46 @@ class World:
 
     def _invalidate_graph(self):
         self._graph = None
+        self._tree_dirty = True
 
     def _write_scalar(self, arr, value):
         if self.device.is_cpu:
             arr.numpy()[0] = value
         else:
             arr.fill_(value)
+
+    def contacts(self):
+        """The contact points of the last fixed step, as numpy arrays (one row per point).
+
+        ``body_a``/``body_b`` are slots (``world.handle(slot)`` gives the handle), ``position`` the
+        midpoint of the two surface points [m], ``normal`` unit from a to b, ``separation`` [m]
+        (negative: penetration), ``normal_impulse`` [N s] the normal impulse over the fixed step.
+        """
+        c = self.contacts_buffers
+        n = int(c.pair_count.numpy()[0])
+        counts = c.manifold_point_count.numpy()[:n]
+        pairs = c.pairs.numpy()[:n]
+        k = np.arange(4)[None, :]
+        mask = k < counts[:, None]
+        pair_of = np.nonzero(mask)[0]
+        slots = (pair_of * 4 + np.nonzero(mask)[1]).astype(np.int64)
+        pa = c.contact_point_a.numpy()[slots].astype(np.float64)
+        pb = c.contact_point_b.numpy()[slots].astype(np.float64)
+        imp = c.contact_impulse.numpy()[slots].astype(np.float64)
+        normal = c.manifold_normal.numpy()[pair_of].astype(np.float64)
+        return Contacts(
+            body_a=pairs[pair_of, 0].astype(np.int32), body_b=pairs[pair_of, 1].astype(np.int32),
+            position=0.5 * (pa + pb), normal=normal,
+            separation=np.einsum("ij,ij->i", pb - pa, normal),
+            normal_impulse=imp[:, 0] * self._substeps,
+        )
+
+    def handle(self, slot):
+        """The handle of the live body in ``slot``."""
+        st = self.bodies_storage
+        if not (0 <= int(slot) < st.capacity) or not st.alive[int(slot)]:
+            raise InvalidHandleError(f"slot {slot} holds no body")
+        return Body(self, int(slot), st.generation[int(slot)])
 
     @property
     def uses_graph(self):
@@ -215,8 +388,7 @@ class World:
         # all checks passed: now mutate
         st = self.bodies_storage
         if st.reserve(n):
-            self._shapes.extend([None] * (st.capacity - len(self._shapes)))
-            self._invalidate_graph()
+            self._resize_for_bodies()
         idx = st.allocate(n)
         for name, vals in (
             ("position", pos), ("rotation", rot), ("linear_velocity", lv), ("angular_velocity", av),
@@ -233,6 +405,9 @@ class World:
             st.write_constant(f, idx, 0.0)
         for k, i in enumerate(idx.tolist()):
             self._shapes[i] = shape_list[k]
+        if np.any(types == PLANE):
+            self._update_planes()
+        self._tree_dirty = True
         return BodyArray(self, idx, st.generation[idx])
 
     def destroy_body(self, body):
@@ -243,8 +418,16 @@ class World:
         if len(np.unique(idx)) != len(idx):
             raise InvalidArgumentError("destroy_bodies: a body is listed twice")
         self.bodies_storage.release(idx)
+        had_plane = any(isinstance(self._shapes[i], Plane) for i in idx.tolist())
         for i in idx.tolist():
             self._shapes[i] = None
+        if had_plane:
+            self._update_planes()
+        self._tree_dirty = True
+
+    def _update_planes(self):
+        slots = [i for i, s in enumerate(self._shapes) if isinstance(s, Plane)]
+        self.broadphase.set_planes(slots)
 
     @property
     def body_count(self):
@@ -428,6 +611,7 @@ class World:
                 raise InvalidArgumentError("a static body cannot be given a velocity")
         st.write(name, idx, vals)
         if name in ("position", "rotation"):  # a teleport: no interpolation smear across it
+            self._tree_dirty = True
             st.write("prev_" + name, idx, vals)
             st.write("interp_" + name, idx, vals)
 
@@ -441,6 +625,17 @@ class World:
         for k, s in enumerate(shapes):
             check_shape(s, f"shapes[{k}]")
         return shapes
+
+
+class _no_timer:
+    def __init__(self, name):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
 
 
 def _per_body(value, n, width, name, default):

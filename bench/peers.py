@@ -1,0 +1,376 @@
+"""The peers of the benchmarks: a warpbody world replicated body by body in pybullet and MuJoCo.
+
+``build_pybullet(world, hz, iterations)`` and ``build_mujoco(world, hz, iterations)`` read the live
+bodies of a warpbody World (shape, mass, inertia, pose, friction, restitution; the world is never
+stepped) and return a peer with one interface:
+
+    .step()                 one fixed step of 1/hz
+    .positions()            (n, 3) centres of the dynamic bodies, in the warpbody world's slot order
+    .rotations()            (n, 4) quaternions (x, y, z, w) of the same bodies
+    .set_sleeping(enabled)  allow / forbid deactivation of every dynamic body; True if supported
+    .nudge(index, velocity) give dynamic body ``index`` a linear velocity [m/s] (and wake it)
+    .close()
+    .settings               dict of what the peer was built with (for benchmark reports)
+
+Both peers keep warpbody's frame (y up, the world's gravity vector as it is); capsules and cylinders,
+which run along local z in both engines, are turned by -90 deg about x so they run along y. Bodies
+are built with sleeping disabled; call ``set_sleeping(True)`` to measure "asleep".
+
+Peer settings (fair-comparison choices):
+- pybullet: maximal-coordinate rigid bodies (btRigidBody, like warpbody's bodies; pybullet's default
+  createMultiBody makes a btMultiBody), linear and angular damping 0 (pybullet's default linear
+  damping 0.04 would slow free fall ~13 % per second), fixedTimeStep 1/hz, numSubSteps 0,
+  numSolverIterations = iterations, other solver settings pybullet's defaults. Bullet combines
+  friction and restitution of a pair as the product; with ``mix="match"`` (default) each body gets
+  sqrt(mu) so the pair gets warpbody's sqrt(mu_a mu_b) (restitution: exact for equal pairs only,
+  warpbody takes the max). ``mix="raw"`` passes the coefficients through (0.6 x 0.6 = 0.36).
+  Inertia: warpbody's principal moments via localInertiaDiagonal.
+- MuJoCo: free joints, explicit <inertial> (mass + warpbody's principal moments), solver Newton,
+  ``iterations`` iterations, cone pyramidal (MuJoCo's default), condim 3, geom friction
+  "mu 0.005 0.0001" (pairs take the max: equal to warpbody's sqrt for equal coefficients).
+  MuJoCo has no restitution coefficient: restitution is ignored (``settings["restitution"]``).
+  Sleeping is MuJoCo's island sleeping (mjENBL_SLEEP, MuJoCo >= 3.3): the flag is compiled in
+  (it must be set when mjData is initialised) and toggled at run time.
+"""
+
+import math
+import statistics
+import time
+
+import numpy as np
+
+__all__ = ["build_pybullet", "build_mujoco", "time_steps"]
+
+_SQ = math.sqrt(0.5)
+_TURN_Y_TO_Z_XYZW = (-_SQ, 0.0, 0.0, _SQ)  # -90 deg about x: local z -> y
+
+
+def _qmul(a, b):
+    """Hamilton product of quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ])
+
+
+def _qrot(q, v):
+    x, y, z, w = q
+    u = np.array([x, y, z])
+    v = np.asarray(v, dtype=np.float64)
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def _q_z_to(n):
+    """Quaternion (x, y, z, w) turning +z onto the unit vector n."""
+    n = np.asarray(n, dtype=np.float64)
+    c = float(n[2])
+    if c < -1.0 + 1e-9:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    axis = np.cross([0.0, 0.0, 1.0], n)
+    q = np.array([axis[0], axis[1], axis[2], 1.0 + c])
+    return q / np.linalg.norm(q)
+
+
+def _read_world(world):
+    """Plain records of every live body of a warpbody world (never steps it)."""
+    bodies = list(world.bodies)
+    pos = world.get_positions()
+    rot = world.get_rotations()
+    recs = []
+    for k, b in enumerate(bodies):
+        recs.append(dict(shape=b.shape, mass=b.mass, inertia=np.asarray(b.inertia, dtype=np.float64),
+                         pos=pos[k].astype(np.float64), rot=rot[k].astype(np.float64),
+                         friction=b.friction, restitution=b.restitution,
+                         lin_vel=np.asarray(b.linear_velocity, dtype=np.float64),
+                         ang_vel=np.asarray(b.angular_velocity, dtype=np.float64)))
+    return recs, np.asarray(world.gravity, dtype=np.float64)
+
+
+def _shape_kind(shape):
+    return type(shape).__name__  # Box, Sphere, Capsule, Cylinder, Plane
+
+
+# ----------------------------------------------------------------------------------------------
+# pybullet
+class PyBulletPeer:
+    def __init__(self, world, hz=60, iterations=10, mix="match", maximal_coordinates=True):
+        import pybullet as p
+
+        self._p = p
+        self.hz, self.iterations = hz, iterations
+        self.cid = p.connect(p.DIRECT)
+        c = self.cid
+        recs, g = _read_world(world)
+        p.setGravity(*g.tolist(), physicsClientId=c)
+        p.setPhysicsEngineParameter(fixedTimeStep=1.0 / hz, numSolverIterations=iterations,
+                                    numSubSteps=0, physicsClientId=c)
+        mixf = math.sqrt if mix == "match" else (lambda x: x)
+        self.ids, self._all = [], []
+        for r in recs:
+            bid = self._create(r, maximal_coordinates)
+            p.changeDynamics(bid, -1, lateralFriction=mixf(r["friction"]),
+                             restitution=mixf(r["restitution"]), linearDamping=0.0,
+                             angularDamping=0.0, physicsClientId=c)
+            if r["mass"] > 0:
+                # pybullet 3.2.7 zeroes a maximal-coordinate body's mass when localInertiaDiagonal
+                # is changed alone: pass the mass in the same call
+                p.changeDynamics(bid, -1, mass=r["mass"], localInertiaDiagonal=r["inertia"].tolist(),
+                                 physicsClientId=c)
+                if abs(p.getDynamicsInfo(bid, -1, physicsClientId=c)[0] - r["mass"]) > 1e-9:
+                    raise RuntimeError("pybullet lost the mass of a body")
+                if np.any(r["lin_vel"]) or np.any(r["ang_vel"]):
+                    p.resetBaseVelocity(bid, r["lin_vel"].tolist(), r["ang_vel"].tolist(),
+                                        physicsClientId=c)
+                self.ids.append(bid)
+            self._all.append(bid)
+        self.settings = dict(engine="pybullet " + _pybullet_version(), hz=hz, iterations=iterations,
+                             sub_steps=0, damping=0.0, friction_mix=mix,
+                             bodies="maximal coordinates (btRigidBody)" if maximal_coordinates
+                             else "btMultiBody", sleeping=False)
+        self.set_sleeping(False)
+
+    def _create(self, r, maximal):
+        p, c, s = self._p, self.cid, r["shape"]
+        kind = _shape_kind(s)
+        pos, rot = r["pos"], r["rot"]
+        frame = (0.0, 0.0, 0.0, 1.0)
+        if kind == "Box":
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(s.half_extents), physicsClientId=c)
+        elif kind == "Sphere":
+            col = p.createCollisionShape(p.GEOM_SPHERE, radius=s.radius, physicsClientId=c)
+        elif kind in ("Capsule", "Cylinder"):
+            geom = p.GEOM_CAPSULE if kind == "Capsule" else p.GEOM_CYLINDER
+            frame = _TURN_Y_TO_Z_XYZW
+            col = p.createCollisionShape(geom, radius=s.radius, height=2.0 * s.half_height,
+                                         collisionFrameOrientation=frame, physicsClientId=c)
+        elif kind == "Plane":  # n.x <= offset in the body frame; pybullet's plane has constant 0
+            n = np.asarray(s.normal)
+            col = p.createCollisionShape(p.GEOM_PLANE, planeNormal=n.tolist(), physicsClientId=c)
+            pos = pos + _qrot(rot, s.offset * n)
+        else:
+            raise TypeError(f"no pybullet replica for {s!r}")
+        return p.createMultiBody(baseMass=r["mass"], baseCollisionShapeIndex=col,
+                                 basePosition=pos.tolist(), baseOrientation=rot.tolist(),
+                                 useMaximalCoordinates=maximal, physicsClientId=c)
+
+    def step(self):
+        self._p.stepSimulation(physicsClientId=self.cid)
+
+    def positions(self):
+        g = self._p.getBasePositionAndOrientation
+        return np.array([g(b, physicsClientId=self.cid)[0] for b in self.ids], dtype=np.float64).reshape(-1, 3)
+
+    def rotations(self):
+        g = self._p.getBasePositionAndOrientation
+        return np.array([g(b, physicsClientId=self.cid)[1] for b in self.ids], dtype=np.float64).reshape(-1, 4)
+
+    def set_sleeping(self, enabled):
+        p = self._p
+        state = p.ACTIVATION_STATE_ENABLE_SLEEPING if enabled else p.ACTIVATION_STATE_DISABLE_SLEEPING
+        for b in self.ids:
+            p.changeDynamics(b, -1, activationState=state, physicsClientId=self.cid)
+        self.settings["sleeping"] = bool(enabled)
+        return True
+
+    def nudge(self, index, velocity):
+        p, b = self._p, self.ids[index]
+        p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=self.cid)
+        p.resetBaseVelocity(b, linearVelocity=list(map(float, velocity)), physicsClientId=self.cid)
+
+    def close(self):
+        if self.cid is not None:
+            self._p.disconnect(physicsClientId=self.cid)
+            self.cid = None
+
+
+def _pybullet_version():
+    try:
+        from importlib.metadata import version
+
+        return version("pybullet")
+    except Exception:  # pragma: no cover
+        return "?"
+
+
+def build_pybullet(world, hz=60, iterations=10, mix="match", maximal_coordinates=True):
+    """The warpbody world replicated in pybullet (p.DIRECT); see the module docstring."""
+    return PyBulletPeer(world, hz, iterations, mix=mix, maximal_coordinates=maximal_coordinates)
+
+
+# ----------------------------------------------------------------------------------------------
+# MuJoCo
+def _f(v):
+    return " ".join(f"{float(x):.9g}" for x in np.atleast_1d(v))
+
+
+def _wxyz(q):
+    return np.array([q[3], q[0], q[1], q[2]])
+
+
+def _geom_xml(shape, friction, pos=None, quat_xyzw=None):
+    """A <geom> for ``shape``; pos/quat (x, y, z, w) place it in its parent frame."""
+    kind = _shape_kind(shape)
+    q = np.array([0.0, 0.0, 0.0, 1.0]) if quat_xyzw is None else np.asarray(quat_xyzw, dtype=np.float64)
+    pos = np.zeros(3) if pos is None else np.asarray(pos, dtype=np.float64)
+    if kind == "Box":
+        attrs = f'type="box" size="{_f(shape.half_extents)}"'
+    elif kind == "Sphere":
+        attrs = f'type="sphere" size="{_f(shape.radius)}"'
+    elif kind in ("Capsule", "Cylinder"):
+        attrs = f'type="{kind.lower()}" size="{_f([shape.radius, shape.half_height])}"'
+        q = _qmul(q, _TURN_Y_TO_Z_XYZW)
+    elif kind == "Plane":
+        n = np.asarray(shape.normal)
+        pos = pos + _qrot(q, shape.offset * n)
+        q = _qmul(q, _q_z_to(n))
+        attrs = 'type="plane" size="0 0 1"'
+    else:
+        raise TypeError(f"no MuJoCo replica for {shape!r}")
+    return (f'<geom {attrs} pos="{_f(pos)}" quat="{_f(_wxyz(q))}" '
+            f'friction="{_f([friction, 0.005, 0.0001])}"/>')
+
+
+class MuJoCoPeer:
+    def __init__(self, world, hz=60, iterations=10, cone="pyramidal"):
+        import mujoco
+
+        self._mj = mujoco
+        self.hz, self.iterations = hz, iterations
+        recs, g = _read_world(world)
+        statics, dyn = [], []
+        for r in recs:
+            if r["mass"] > 0:
+                dyn.append(r)
+            else:
+                statics.append(_geom_xml(r["shape"], r["friction"], r["pos"], r["rot"]))
+        self._sleep_bit = int(getattr(getattr(mujoco, "mjtEnableBit", None), "mjENBL_SLEEP", 0))
+        flag = '<flag sleep="enable"/>' if self._sleep_bit else ""
+        bodies = []
+        for k, r in enumerate(dyn):
+            inertia = np.maximum(r["inertia"], 1e-12)
+            bodies.append(
+                f'<body name="b{k}" pos="{_f(r["pos"])}" quat="{_f(_wxyz(r["rot"]))}"><freejoint/>'
+                f'<inertial pos="0 0 0" mass="{r["mass"]:.9g}" diaginertia="{_f(inertia)}"/>'
+                + _geom_xml(r["shape"], r["friction"]) + "</body>")
+        mem_mb = 64 + len(dyn) // 4  # contacts + Newton's dense-ish workspace grow with the body count
+        self.xml = (
+            f'<mujoco model="warpbody_peer"><size memory="{mem_mb}M"/>'
+            f'<option timestep="{1.0 / hz:.12g}" gravity="{_f(g)}" solver="Newton" '
+            f'iterations="{iterations}" cone="{cone}">{flag}</option>'
+            "<worldbody>" + "".join(statics) + "".join(bodies) + "</worldbody></mujoco>")
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        jnt = m.body_jntadr[1:1 + len(dyn)]
+        self._qpos = m.jnt_qposadr[jnt]
+        self._dof = m.jnt_dofadr[jnt]
+        qa = self._qpos[:, None] + np.arange(3)[None, :]
+        self._pos_idx, self._quat_idx = qa, self._qpos[:, None] + 3 + np.arange(4)[None, :]
+        for k, r in enumerate(dyn):  # free joint: linear velocity world frame, angular body frame
+            if np.any(r["lin_vel"]) or np.any(r["ang_vel"]):
+                self.data.qvel[self._dof[k]:self._dof[k] + 3] = r["lin_vel"]
+                self.data.qvel[self._dof[k] + 3:self._dof[k] + 6] = _qrot(
+                    r["rot"] * np.array([-1, -1, -1, 1]), r["ang_vel"])
+        self.settings = dict(engine="MuJoCo " + mujoco.__version__, hz=hz, iterations=iterations,
+                             solver="Newton", cone=cone, condim=3, integrator="Euler",
+                             restitution="ignored (MuJoCo has no restitution coefficient)",
+                             sleeping=False)
+        if any(r["restitution"] > 0 for r in recs):
+            self.settings["warning"] = "some bodies have restitution > 0: MuJoCo replica ignores it"
+        self.set_sleeping(False)
+
+    def step(self):
+        self._mj.mj_step(self.model, self.data)
+
+    def positions(self):
+        return self.data.qpos[self._pos_idx].copy()
+
+    def rotations(self):
+        q = self.data.qpos[self._quat_idx]
+        return np.concatenate([q[:, 1:], q[:, :1]], axis=1)
+
+    def set_sleeping(self, enabled):
+        if not self._sleep_bit:
+            return False
+        if enabled:
+            self.model.opt.enableflags |= self._sleep_bit
+        else:  # disabling wakes every sleeping tree
+            self.model.opt.enableflags &= ~self._sleep_bit
+        self.settings["sleeping"] = bool(enabled)
+        return True
+
+    def nudge(self, index, velocity):
+        d = self._dof[index]
+        self.data.qvel[d:d + 3] = np.asarray(velocity, dtype=np.float64)  # a moving tree wakes
+
+    def close(self):
+        self.model = self.data = None
+
+
+def build_mujoco(world, hz=60, iterations=10, cone="pyramidal"):
+    """The warpbody world replicated in MuJoCo (an MJCF string); see the module docstring."""
+    return MuJoCoPeer(world, hz, iterations, cone=cone)
+
+
+# ----------------------------------------------------------------------------------------------
+def time_steps(sim, n_steps, warmup=10, chunks=5):
+    """(median ms per step, [ms per step of each chunk]) over ``chunks`` chunks of n_steps/chunks
+    steps, after ``warmup`` untimed steps."""
+    for _ in range(warmup):
+        sim.step()
+    per = max(1, n_steps // chunks)
+    times = []
+    for _ in range(chunks):
+        t0 = time.perf_counter()
+        for _ in range(per):
+            sim.step()
+        times.append((time.perf_counter() - t0) * 1e3 / per)
+    return statistics.median(times), times
+
+
+def _drift_run(sim, n_steps):
+    p0 = sim.positions()
+    worst = 0.0
+    for _ in range(n_steps):
+        sim.step()
+        worst = max(worst, float(np.max(np.linalg.norm(sim.positions() - p0, axis=1))))
+    final = float(np.max(np.linalg.norm(sim.positions() - p0, axis=1)))
+    return worst, final
+
+
+if __name__ == "__main__":
+    import warpbody
+    from warpbody import scenes
+
+    hz, it = 60, 10
+    w = warpbody.World()
+    scene = scenes.tower(w, 10)
+    print(f"tower of 10, {hz} Hz, {it} iterations, 600 steps (10 s), damping 0, sleeping disabled")
+    for name, build in (("pybullet", build_pybullet), ("mujoco", build_mujoco)):
+        sim = build(w, hz, it)
+        print(f"  {name}: {sim.settings}")
+        assert np.allclose(sim.positions(), scene.initial_positions)
+        worst, final = _drift_run(sim, 600)
+        sim.close()
+        sim = build(w, hz, it)
+        ms, chunks = time_steps(sim, 600)
+        sim.close()
+        print(f"  {name:8s} max drift {worst * 100:8.2f} cm (final {final * 100:8.2f} cm)  "
+              f"{ms:.4f} ms/step  chunks {[round(c, 4) for c in chunks]}")
+
+    w = warpbody.World()
+    scenes.pile(w, 1000)
+    print(f"pile of 1000, {hz} Hz, {it} iterations, 120 steps after 10 warm-up")
+    for name, build in (
+        ("pybullet", build_pybullet),
+        ("pybullet btMultiBody", lambda w_, h_, i_: build_pybullet(w_, h_, i_, maximal_coordinates=False)),
+        ("mujoco", build_mujoco),
+    ):
+        sim = build(w, hz, it)
+        ms, chunks = time_steps(sim, 120)
+        print(f"  {name:20s} {ms:.2f} ms/step  chunks {[round(c, 2) for c in chunks]}")
+        sim.close()

@@ -1,0 +1,75 @@
+"""warpbody's main example: a tower of 20 boxes and a pyramid of 210 side by side.
+
+    python examples/stack.py [--seconds 10] [--tower 20] [--base 20]
+
+Simulates at Bullet's default 60 Hz fixed step and prints a short report: bodies, contacts,
+ms per step, and how far the stacks drifted (they stand if no box moved more than 2 cm).
+"""
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+import warpbody as wb
+
+STANDING_DRIFT = 0.02  # m
+
+
+def build(tower_height=20, pyramid_base=20):
+    world = wb.World(gravity=(0.0, -9.81, 0.0))
+    tower = wb.scenes.tower(world, tower_height, origin=(-6.0, 0.0, 0.0))
+    pyramid = wb.scenes.pyramid(world, pyramid_base, origin=(pyramid_base / 2 + 2.0, 0.0, 0.0),
+                                with_ground=False)
+    return world, tower, pyramid
+
+
+def progress(k, n, width=30):
+    done = int(width * k / n)
+    sys.stdout.write(f"\r[{'#' * done}{'.' * (width - done)}] {100 * k // n:3d}%")
+    sys.stdout.flush()
+
+
+def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True):
+    world, tower, pyramid = build(tower_height, pyramid_base)
+    steps = int(round(seconds * 60))
+    times = []
+    for k in range(steps):
+        t0 = time.perf_counter()
+        world.step(1 / 60, max_substeps=1, fixed_dt=1 / 60)
+        times.append(time.perf_counter() - t0)
+        if show_progress and (k % 30 == 0 or k == steps - 1):
+            progress(k + 1, steps)
+    if show_progress:
+        sys.stdout.write("\n")
+    return {
+        "bodies": world.body_count,
+        "contacts": len(world.contacts()),
+        "ms_per_step": 1e3 * float(np.median(times[min(10, steps - 1):])),
+        "first_step_s": times[0],
+        "tower_drift_m": tower.max_drift(world),
+        "pyramid_drift_m": pyramid.max_drift(world),
+        "seconds": seconds,
+    }
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--tower", type=int, default=20, help="boxes in the tower")
+    ap.add_argument("--base", type=int, default=20, help="boxes in the pyramid's bottom row")
+    a = ap.parse_args(argv)
+    r = run(a.seconds, a.tower, a.base)
+    print(f"bodies           {r['bodies']}")
+    print(f"contact points   {r['contacts']}")
+    print(f"ms per step      {r['ms_per_step']:.2f}  (median; first step incl. compile {r['first_step_s']:.1f} s)")
+    for name, key in (("tower", "tower_drift_m"), ("pyramid", "pyramid_drift_m")):
+        d = r[key]
+        state = "standing" if d < STANDING_DRIFT else "FELL"
+        print(f"{name:8s} drift   {100 * d:6.2f} cm after {r['seconds']:.0f} s  -> {state}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

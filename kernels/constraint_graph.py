@@ -1,0 +1,254 @@
+"""Constraint graph coloring: constraints of one color share no dynamic body, so a color is solved
+in parallel and colors in sequence (Gauss–Seidel across colors, Jacobi-free within one).
+
+Coloring is data-parallel, one round per color, each of a few bidding passes: every uncolored
+constraint whose dynamic bodies are still free in this color bids for them with ``atomic_max`` of
+a key (pass, scrambled id); a constraint that wins all its bodies takes the color and locks
+them. Later passes let the losers try the bodies nobody took, so each color comes close to a
+maximal independent set (Luby). Keys grow with every pass, so the body claims never need a reset.
+Whatever is left after MAX_COLORS rounds goes to the overflow color, solved by one thread.
+"""
+
+import warp as wp
+
+MAX_COLORS = wp.constant(32)
+OVERFLOW_COLOR = wp.constant(32)  # == MAX_COLORS
+BID_PASSES = wp.constant(4)
+NO_COLOR = wp.constant(1 << 30)  # constraint slot with nothing to solve; sorts last
+MAX_CONSTRAINTS = 1 << 20  # priorities must fit the key's low bits
+
+
+@wp.func
+def scrambled(constraint: int):
+    """A bijection of [0, 2^20): pseudo-random but unique priorities. Ordered priorities (by slot)
+    make chains where each bid is lost to a lower neighbour and a round colors almost nothing
+    (Luby's algorithm needs random priorities)."""
+    x = wp.uint32(constraint) * wp.uint32(0x9E3779B1)
+    x = x & wp.uint32(0xFFFFF)
+    x = x ^ (x >> wp.uint32(10))
+    return int(x)
+
+
+@wp.func
+def bid_key(bid_pass: int, constraint: int):
+    """Later passes outbid earlier ones; within a pass the scrambled id decides (unique)."""
+    return (wp.int64(bid_pass) << wp.int64(20)) | wp.int64(0xFFFFF - scrambled(constraint))
+
+
+@wp.func
+def body_free(i: int, dynamic: bool, round_: int, body_taken: wp.array(dtype=int)):
+    return (not dynamic) or body_taken[i] != round_
+
+
+@wp.kernel
+def reset_coloring(
+    # inputs
+    constraint_count: wp.array(dtype=int),
+    constraint_active: wp.array(dtype=int),
+    # outputs
+    constraint_color: wp.array(dtype=int),
+    color_count: wp.array(dtype=int),
+    graph_state: wp.array(dtype=int),
+):
+    """graph_state: [0] round (= color), [1] uncolored count, [2] colors used, [3] bid pass."""
+    c = wp.tid()
+    if c < constraint_count[0] and constraint_active[c] != 0:
+        constraint_color[c] = -1
+        wp.atomic_add(graph_state, 1, 1)
+    else:
+        constraint_color[c] = NO_COLOR
+    if c <= OVERFLOW_COLOR:
+        color_count[c] = 0
+
+
+@wp.kernel
+def reset_claims(
+    # outputs
+    body_claim: wp.array(dtype=wp.int64),
+    body_taken: wp.array(dtype=int),
+):
+    body_claim[wp.tid()] = wp.int64(-1)
+    body_taken[wp.tid()] = -1
+
+
+@wp.kernel
+def bid_for_bodies(
+    # inputs
+    constraint_bodies: wp.array(dtype=wp.vec2i),
+    constraint_color: wp.array(dtype=int),
+    body_inv_mass: wp.array(dtype=float),
+    body_taken: wp.array(dtype=int),
+    graph_state: wp.array(dtype=int),
+    # outputs
+    body_claim: wp.array(dtype=wp.int64),
+):
+    c = wp.tid()
+    if constraint_color[c] != -1:
+        return
+    ab = constraint_bodies[c]
+    a_dyn = body_inv_mass[ab[0]] > 0.0
+    b_dyn = body_inv_mass[ab[1]] > 0.0
+    r = graph_state[0]
+    if not (body_free(ab[0], a_dyn, r, body_taken) and body_free(ab[1], b_dyn, r, body_taken)):
+        return
+    key = bid_key(graph_state[3], c)
+    if a_dyn:
+        wp.atomic_max(body_claim, ab[0], key)
+    if b_dyn:
+        wp.atomic_max(body_claim, ab[1], key)
+
+
+@wp.kernel
+def take_colors(
+    # inputs
+    constraint_bodies: wp.array(dtype=wp.vec2i),
+    body_inv_mass: wp.array(dtype=float),
+    body_claim: wp.array(dtype=wp.int64),
+    # outputs
+    body_taken: wp.array(dtype=int),
+    constraint_color: wp.array(dtype=int),
+    color_count: wp.array(dtype=int),
+    graph_state: wp.array(dtype=int),
+):
+    c = wp.tid()
+    if constraint_color[c] != -1:
+        return
+    r = graph_state[0]
+    ab = constraint_bodies[c]
+    a_dyn = body_inv_mass[ab[0]] > 0.0
+    b_dyn = body_inv_mass[ab[1]] > 0.0
+    key = bid_key(graph_state[3], c)
+    won = True
+    if a_dyn and body_claim[ab[0]] != key:
+        won = False
+    if b_dyn and body_claim[ab[1]] != key:
+        won = False
+    if won:
+        if a_dyn:
+            body_taken[ab[0]] = r
+        if b_dyn:
+            body_taken[ab[1]] = r
+        constraint_color[c] = r
+        wp.atomic_add(color_count, r, 1)
+        wp.atomic_max(graph_state, 2, r + 1)
+        wp.atomic_sub(graph_state, 1, 1)
+
+
+@wp.kernel
+def next_bid_pass(
+    # outputs
+    graph_state: wp.array(dtype=int),
+):
+    graph_state[3] = graph_state[3] + 1
+
+
+@wp.kernel
+def next_round(
+    # outputs
+    graph_state: wp.array(dtype=int),
+    loop_condition: wp.array(dtype=int),
+):
+    graph_state[0] = graph_state[0] + 1
+    go = 0
+    if graph_state[1] > 0 and graph_state[0] < MAX_COLORS:
+        go = 1
+    loop_condition[0] = go
+
+
+@wp.kernel
+def assign_overflow(
+    # outputs
+    constraint_color: wp.array(dtype=int),
+    color_count: wp.array(dtype=int),
+):
+    c = wp.tid()
+    if constraint_color[c] == -1:
+        constraint_color[c] = OVERFLOW_COLOR
+        wp.atomic_add(color_count, OVERFLOW_COLOR, 1)
+
+
+@wp.kernel
+def fill_sort_keys(
+    # inputs
+    constraint_color: wp.array(dtype=int),
+    # outputs
+    sort_keys: wp.array(dtype=int),
+    sort_values: wp.array(dtype=int),
+):
+    c = wp.tid()
+    sort_keys[c] = constraint_color[c]
+    sort_values[c] = c
+
+
+@wp.kernel
+def color_ranges(
+    # inputs
+    color_count: wp.array(dtype=int),
+    # outputs
+    color_start: wp.array(dtype=int),
+):
+    """Exclusive prefix over MAX_COLORS + 1 bins: a fixed 33-element loop, not a walk of the data."""
+    s = int(0)
+    for k in range(OVERFLOW_COLOR + 1):
+        color_start[k] = s
+        s += color_count[k]
+
+
+@wp.kernel
+def begin_color_pass(
+    # inputs
+    graph_state: wp.array(dtype=int),
+    # outputs
+    cursor: wp.array(dtype=int),
+    loop_condition: wp.array(dtype=int),
+):
+    cursor[0] = 0
+    go = 0
+    if graph_state[2] > 0:
+        go = 1
+    loop_condition[0] = go
+
+
+@wp.kernel
+def next_color(
+    # inputs
+    graph_state: wp.array(dtype=int),
+    # outputs
+    cursor: wp.array(dtype=int),
+    loop_condition: wp.array(dtype=int),
+):
+    c = cursor[0] + 1
+    cursor[0] = c
+    go = 0
+    if c < graph_state[2]:
+        go = 1
+    loop_condition[0] = go
+
+
+@wp.kernel
+def set_overflow_cursor(
+    # outputs
+    cursor: wp.array(dtype=int),
+):
+    cursor[0] = OVERFLOW_COLOR
+
+
+@wp.kernel
+def clear_graph_state(
+    # outputs
+    graph_state: wp.array(dtype=int),
+):
+    graph_state[wp.tid()] = 0
+
+
+@wp.kernel
+def start_rounds(
+    # outputs
+    graph_state: wp.array(dtype=int),
+    loop_condition: wp.array(dtype=int),
+):
+    graph_state[0] = 0
+    go = 0
+    if graph_state[1] > 0:
+        go = 1
+    loop_condition[0] = go

@@ -1,0 +1,95 @@
+"""Host side of constraint graph coloring (kernels/constraint_graph.py).
+
+Buffers (C = constraint capacity, B = body capacity):
+
+================  =======  =====  ==============================================================
+buffer            shape    dtype  meaning
+================  =======  =====  ==============================================================
+constraint_color  (C,)     int32  0..31, 32 = overflow (solved by one thread), 1<<30 = inactive
+body_claim        (B,)     int64  highest bid on the body in this pass
+body_taken        (B,)     int32  the last color that took the body
+color_count       (33,)    int32  constraints per color
+color_start       (33,)    int32  first index of each color in color_order
+color_order       (2C,)    int32  constraint ids sorted by color (radix sort needs 2C)
+graph_state       (4,)     int32  round (= color), uncolored count, colors used, bid pass
+cursor            (1,)     int32  the color a pass is solving
+================  =======  =====  ==============================================================
+
+Colors are walked with ``wp.capture_while`` so a step launches only the colors it uses, each launch
+a grid-stride loop of ``stride`` threads (all of them on CUDA; fewer on the CPU, where a thread
+that has nothing to do still costs a little).
+"""
+
+import warp as wp
+
+from .errors import WarpbodyError
+from .kernels import constraint_graph as k
+
+CPU_STRIDE = 64
+
+
+class ConstraintGraph:
+    def __init__(self, device, capacity, body_capacity):
+        d = self.device = device
+        self.color_count = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
+        self.color_start = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
+        self.graph_state = wp.zeros(4, dtype=int, device=d)
+        self.cursor = wp.zeros(1, dtype=int, device=d)
+        self.loop = wp.zeros(1, dtype=int, device=d)
+        self.resize(capacity, body_capacity)
+
+    def resize(self, capacity, body_capacity):
+        d = self.device
+        self.capacity = capacity
+        self.constraint_color = wp.zeros(capacity, dtype=int, device=d)
+        self.sort_keys = wp.zeros(2 * capacity, dtype=int, device=d)
+        self.color_order = wp.zeros(2 * capacity, dtype=int, device=d)
+        if capacity > k.MAX_CONSTRAINTS:
+            raise WarpbodyError(f"more than {k.MAX_CONSTRAINTS} constraints are not supported")
+        self.body_claim = wp.zeros(body_capacity, dtype=wp.int64, device=d)
+        self.body_taken = wp.zeros(body_capacity, dtype=int, device=d)
+        self.stride = capacity if not d.is_cpu else min(capacity, CPU_STRIDE)
+
+    def color(self, b, constraint_count, constraint_bodies, constraint_active):
+        d, C = self.device, self.capacity
+        wp.launch(k.clear_graph_state, dim=4, outputs=[self.graph_state], device=d)
+        wp.launch(k.reset_coloring, dim=C, inputs=[constraint_count, constraint_active],
+                  outputs=[self.constraint_color, self.color_count, self.graph_state], device=d)
+        wp.launch(k.reset_claims, dim=self.body_claim.shape[0], outputs=[self.body_claim, self.body_taken],
+                  device=d)
+        wp.launch(k.start_rounds, dim=1, outputs=[self.graph_state, self.loop], device=d)
+
+        def one_round():
+            for _ in range(k.BID_PASSES):
+                wp.launch(k.bid_for_bodies, dim=C,
+                          inputs=[constraint_bodies, self.constraint_color, b.inv_mass, self.body_taken,
+                                  self.graph_state],
+                          outputs=[self.body_claim], device=d)
+                wp.launch(k.take_colors, dim=C,
+                          inputs=[constraint_bodies, b.inv_mass, self.body_claim],
+                          outputs=[self.body_taken, self.constraint_color, self.color_count,
+                                   self.graph_state], device=d)
+                wp.launch(k.next_bid_pass, dim=1, outputs=[self.graph_state], device=d)
+            wp.launch(k.next_round, dim=1, outputs=[self.graph_state, self.loop], device=d)
+
+        wp.capture_while(self.loop, one_round)
+        wp.launch(k.assign_overflow, dim=C, outputs=[self.constraint_color, self.color_count], device=d)
+        wp.launch(k.fill_sort_keys, dim=C, inputs=[self.constraint_color],
+                  outputs=[self.sort_keys, self.color_order], device=d)
+        wp.utils.radix_sort_pairs(self.sort_keys, self.color_order, C)
+        wp.launch(k.color_ranges, dim=1, inputs=[self.color_count], outputs=[self.color_start], device=d)
+
+    def for_each_color(self, launch):
+        """Run ``launch(stride, dim)`` once per used color, in order, then for the overflow color."""
+        d = self.device
+        wp.launch(k.begin_color_pass, dim=1, inputs=[self.graph_state], outputs=[self.cursor, self.loop],
+                  device=d)
+
+        def one_color():
+            launch(self.stride, self.stride)
+            wp.launch(k.next_color, dim=1, inputs=[self.graph_state], outputs=[self.cursor, self.loop],
+                      device=d)
+
+        wp.capture_while(self.loop, one_color)
+        wp.launch(k.set_overflow_cursor, dim=1, outputs=[self.cursor], device=d)
+        launch(1, 1)  # the overflow color: one thread walks it, so it needs no coloring

@@ -1,0 +1,171 @@
+"""Host side of the contact solver (kernels/contact_solver.py) and the contact buffers.
+
+Buffers (P = pair capacity; point slots are 4 per pair, slot = 4·p + k):
+
+=========================  ======  =====  =====================================================
+buffer                     shape   dtype  meaning
+=========================  ======  =====  =====================================================
+pairs                      (P,)    vec2i  body slots (a, b); a owns the pair (found it)
+pair_margin                (P,)    f32    m, speculative distance: points closer than it are kept
+pair_count / pair_overflow (1,)    int32  pairs this step / pairs needed when over capacity
+manifold_point_count       (P,)    int32  0..4
+manifold_normal            (P,)    vec3   unit, from a towards b
+manifold_tangent           (P,)    vec3   first friction direction (second = n × t1)
+manifold_friction          (P,)    f32    sqrt(μa·μb)
+manifold_restitution       (P,)    f32    max(ea, eb)
+manifold_soft              (P,)    vec3   (bias rate 1/s, mass scale, impulse scale)
+contact_point_a / _b       (4P,)   vec3   m, world points on a's / b's surface (narrowphase)
+contact_separation         (4P,)   f32    m, at the step start; < 0 is penetration
+contact_feature            (4P,)   int32  feature pair id, matches points across steps
+contact_local_a / _b       (4P,)   vec3   m, the points in a's / b's body frame
+contact_r_a / _r_b         (4P,)   vec3   m, lever arms from the centres to the midpoint
+contact_jacobian_a / _b    (4P,)   mat33  m, rows r × n, r × t1, r × t2 (angular Jacobians)
+contact_response_a / _b    (4P,)   mat33  1/(kg m), rows I⁻¹ (r × d): Δω per unit impulse
+contact_mass               (4P,)   vec3   kg, effective masses (normal, tangent 1, tangent 2)
+contact_impulse            (4P,)   vec3   N s per substep, accumulated (normal, t1, t2)
+contact_max_normal_impulse (4P,)   f32    N s, largest normal increment (restitution gate)
+contact_relative_velocity  (4P,)   f32    m/s, normal approach speed at the step start
+prev_*                             -      last step's pairs, features and impulses
+=========================  ======  =====  =====================================================
+"""
+
+import warp as wp
+
+from .kernels import contact_solver as k
+
+CONTACT_HERTZ = 0.0  # rigid contact rows; see README 'Solver' for the measurements behind this
+CONTACT_DAMPING_RATIO = 10.0
+CONTACT_LEAK = True
+CONTACT_HERTZ_CAP = 0.125  # × the substep rate
+MAX_PUSH_VELOCITY = 3.0  # m/s
+MANIFOLD_SWEEPS = 4  # Gauss–Seidel sweeps over a manifold's points per visit
+RESTITUTION_THRESHOLD = 1.0  # m/s
+MAX_POINTS = 4
+
+_PAIR = {
+    "pairs": wp.vec2i, "pair_margin": float, "manifold_point_count": int, "manifold_normal": wp.vec3,
+    "manifold_tangent": wp.vec3, "manifold_friction": float, "manifold_restitution": float,
+    "manifold_soft": wp.vec3, "constraint_active": int, "prev_pairs": wp.vec2i,
+    "prev_point_count": int,
+}
+_POINT = {
+    "contact_point_a": wp.vec3, "contact_point_b": wp.vec3, "contact_separation": float,
+    "contact_feature": int, "contact_local_a": wp.vec3, "contact_local_b": wp.vec3,
+    "contact_r_a": wp.vec3, "contact_r_b": wp.vec3, "contact_jacobian_a": wp.mat33,
+    "contact_jacobian_b": wp.mat33, "contact_response_a": wp.mat33, "contact_response_b": wp.mat33,
+    "contact_mass": wp.vec3, "contact_impulse": wp.vec3,
+    "contact_max_normal_impulse": float, "contact_relative_velocity": float, "prev_feature": int,
+    "prev_local_a": wp.vec3, "prev_normal_impulse": float, "prev_tangent_impulse": wp.vec3,
+}
+
+
+class ContactBuffers:
+    def __init__(self, device, capacity, body_capacity):
+        self.device = device
+        self.pair_count = wp.zeros(1, dtype=int, device=device)
+        self.pair_overflow = wp.zeros(1, dtype=int, device=device)
+        self.capacity = 0
+        self.resize(capacity, body_capacity)
+
+    def resize(self, capacity, body_capacity):
+        """(Re)allocate; warm-start history is dropped (only happens between steps)."""
+        d = self.device
+        for name, dt in _PAIR.items():
+            setattr(self, name, wp.zeros(capacity, dtype=dt, device=d))
+        for name, dt in _POINT.items():
+            setattr(self, name, wp.zeros(capacity * MAX_POINTS, dtype=dt, device=d))
+        self.prev_row_offset = wp.zeros(body_capacity, dtype=int, device=d)
+        self.prev_row_count = wp.zeros(body_capacity, dtype=int, device=d)
+        self.capacity = capacity
+
+
+def prepare_contacts(b, c, dt, substeps):
+    wp.launch(
+        k.prepare_contacts, dim=c.capacity,
+        inputs=[dt, substeps, CONTACT_HERTZ, CONTACT_DAMPING_RATIO, int(CONTACT_LEAK), CONTACT_HERTZ_CAP,
+                c.pair_count, c.pairs,
+                c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
+                c.contact_feature, b.position, b.rotation, b.linear_velocity, b.angular_velocity,
+                b.inv_mass, b.inv_inertia, b.friction, b.restitution, c.prev_row_offset,
+                c.prev_row_count, c.prev_pairs, c.prev_point_count, c.prev_feature, c.prev_local_a,
+                c.prev_normal_impulse, c.prev_tangent_impulse],
+        outputs=[c.constraint_active, c.manifold_tangent, c.manifold_friction, c.manifold_restitution,
+                 c.manifold_soft, c.contact_local_a, c.contact_local_b, c.contact_r_a, c.contact_r_b,
+                 c.contact_jacobian_a, c.contact_jacobian_b, c.contact_response_a, c.contact_response_b,
+                 c.contact_mass, c.contact_impulse, c.contact_max_normal_impulse,
+                 c.contact_relative_velocity],
+        device=b.device,
+    )
+
+
+def warm_start(b, c, graph):
+    graph.for_each_color(lambda stride, dim: wp.launch(
+        k.warm_start_contacts, dim=dim,
+        inputs=[stride, c.capacity, graph.cursor, graph.color_start, graph.color_count,
+                graph.color_order, c.pairs, c.manifold_point_count, c.manifold_normal,
+                c.manifold_tangent, c.contact_response_a, c.contact_response_b, c.contact_impulse,
+                b.inv_mass],
+        outputs=[b.linear_velocity, b.angular_velocity], device=b.device,
+    ))
+
+
+def solve(b, c, graph, dt, substeps, use_bias):
+    graph.for_each_color(lambda stride, dim: wp.launch(
+        k.solve_contacts, dim=dim,
+        inputs=[stride, c.capacity, int(use_bias), dt, substeps, MAX_PUSH_VELOCITY, MANIFOLD_SWEEPS,
+                graph.cursor,
+                graph.color_start, graph.color_count, graph.color_order, c.pairs,
+                c.manifold_point_count, c.manifold_normal, c.manifold_tangent, c.manifold_friction,
+                c.manifold_soft, c.contact_local_a, c.contact_local_b, c.contact_jacobian_a,
+                c.contact_jacobian_b, c.contact_response_a, c.contact_response_b, c.contact_mass,
+                b.position, b.rotation, b.inv_mass],
+        outputs=[c.contact_impulse, c.contact_max_normal_impulse, b.linear_velocity,
+                 b.angular_velocity],
+        device=b.device,
+    ))
+
+
+def apply_restitution(b, c, graph):
+    graph.for_each_color(lambda stride, dim: wp.launch(
+        k.apply_restitution, dim=dim,
+        inputs=[stride, c.capacity, RESTITUTION_THRESHOLD, graph.cursor, graph.color_start,
+                graph.color_count, graph.color_order, c.pairs, c.manifold_point_count,
+                c.manifold_normal, c.manifold_restitution, c.contact_r_a, c.contact_r_b,
+                c.contact_mass, c.contact_relative_velocity, c.contact_max_normal_impulse,
+                b.rotation, b.inv_mass, b.inv_inertia],
+        outputs=[c.contact_impulse, b.linear_velocity, b.angular_velocity], device=b.device,
+    ))
+
+
+def store_impulses(c, broadphase):
+    wp.launch(
+        k.store_impulses, dim=c.capacity,
+        inputs=[c.pair_count, c.pairs, c.manifold_point_count, c.manifold_normal, c.manifold_tangent,
+                c.contact_feature, c.contact_local_a, c.contact_impulse],
+        outputs=[c.prev_pairs, c.prev_point_count, c.prev_feature, c.prev_local_a, c.prev_normal_impulse,
+                 c.prev_tangent_impulse],
+        device=c.device,
+    )
+    wp.launch(
+        k.store_rows, dim=broadphase.body_capacity, inputs=[broadphase.row_offset, broadphase.row_count],
+        outputs=[c.prev_row_offset, c.prev_row_count], device=c.device,
+    )
+
+
+# Position projection after the soft step (see kernels/contact_solver.solve_contact_positions).
+POSITION_ITERATIONS = 2
+BAUMGARTE = 0.2
+LINEAR_SLOP = 0.0005  # m: per contact; a stack of 20 may sink 20 × this at most
+MAX_CORRECTION = 0.2  # m per iteration
+
+
+def solve_positions(b, c, graph):
+    for _ in range(POSITION_ITERATIONS):
+        graph.for_each_color(lambda stride, dim: wp.launch(
+            k.solve_contact_positions, dim=dim,
+            inputs=[stride, c.capacity, BAUMGARTE, LINEAR_SLOP, MAX_CORRECTION, graph.cursor,
+                    graph.color_start, graph.color_count, graph.color_order, c.pairs,
+                    c.manifold_point_count, c.manifold_normal, c.contact_local_a, c.contact_local_b,
+                    b.inv_mass, b.inv_inertia],
+            outputs=[b.position, b.rotation], device=b.device,
+        ))

@@ -1,0 +1,96 @@
+"""Host side of the narrowphase stage (kernels/narrowphase.py): the launch, and a one-off query."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from . import validation as _v
+from .kernels import narrowphase as k
+from .shapes import check_shape
+
+MAX_MANIFOLD_POINTS = int(k.MAX_MANIFOLD_POINTS)  # contact slots per pair
+
+
+def launch_narrowphase(pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
+                       body_shape_params, manifold_point_count, manifold_normal, contact_point_a,
+                       contact_point_b, contact_separation, contact_feature):
+    """Contact manifolds for the first ``pair_count[0]`` pairs; the launch covers the whole pair
+    buffer (so it can be captured in a graph while the count lives on the device).
+
+    Per-pair outputs are indexed by pair, per-point outputs by ``pair * 4 + k``; see
+    kernels/narrowphase.py for the conventions.
+    """
+    wp.launch(
+        k.narrowphase,
+        dim=pairs.shape[0],
+        inputs=[
+            pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
+            body_shape_params,
+        ],
+        outputs=[
+            manifold_point_count, manifold_normal, contact_point_a, contact_point_b,
+            contact_separation, contact_feature,
+        ],
+        device=pairs.device,
+    )
+
+
+@dataclass(frozen=True)
+class ContactManifold:
+    """Contacts between two shapes: one world normal from a to b and k points, where
+    ``points_b[i] - points_a[i] == separations[i] * normal`` (negative separation = penetration)."""
+
+    normal: np.ndarray  # (3,)
+    points_a: np.ndarray  # (k, 3) on a's surface
+    points_b: np.ndarray  # (k, 3) on b's surface
+    separations: np.ndarray  # (k,) [m]
+    features: np.ndarray  # (k,) feature-pair ids, stable while the same features touch
+
+    def __len__(self):
+        return len(self.separations)
+
+
+def collide(shape_a, position_a, rotation_a, shape_b, position_b, rotation_b, margin=0.0):
+    """Contact manifold between two shapes at the given poses (like Bullet's contactPairTest).
+
+    Returns a ContactManifold(normal (3,), points_a (k,3), points_b (k,3), separations (k,),
+    features (k,)) numpy dataclass; k = 0 when farther apart than margin. The normal points from
+    a to b; positions are world [m], rotations (x, y, z, w); margin [m] >= 0 is the speculative
+    distance: points with separation < margin are reported.
+    """
+    check_shape(shape_a, "shape_a")
+    check_shape(shape_b, "shape_b")
+    pos = np.stack([_v.vec3(position_a, "position_a"), _v.vec3(position_b, "position_b")])
+    rot = np.stack([_v.quat(rotation_a, "rotation_a"), _v.quat(rotation_b, "rotation_b")])
+    margin = _v.non_negative(margin, "margin")
+    wp.init()
+    device = "cpu"
+    f32 = np.float32
+    outputs = dict(
+        manifold_point_count=wp.zeros(1, dtype=int, device=device),
+        manifold_normal=wp.zeros(1, dtype=wp.vec3, device=device),
+        contact_point_a=wp.zeros(MAX_MANIFOLD_POINTS, dtype=wp.vec3, device=device),
+        contact_point_b=wp.zeros(MAX_MANIFOLD_POINTS, dtype=wp.vec3, device=device),
+        contact_separation=wp.zeros(MAX_MANIFOLD_POINTS, dtype=float, device=device),
+        contact_feature=wp.zeros(MAX_MANIFOLD_POINTS, dtype=int, device=device),
+    )
+    launch_narrowphase(
+        wp.array([1], dtype=int, device=device),
+        wp.array(np.array([[0, 1]], dtype=np.int32), dtype=wp.vec2i, device=device),
+        wp.array([margin], dtype=float, device=device),
+        wp.array(pos.astype(f32), dtype=wp.vec3, device=device),
+        wp.array(rot.astype(f32), dtype=wp.quat, device=device),
+        wp.array(np.array([shape_a.type_id, shape_b.type_id], dtype=np.int32), dtype=int, device=device),
+        wp.array(np.stack([shape_a.params(), shape_b.params()]).astype(f32), dtype=wp.vec4,
+                 device=device),
+        **outputs,
+    )
+    count = int(outputs["manifold_point_count"].numpy()[0])
+    return ContactManifold(
+        normal=outputs["manifold_normal"].numpy()[0].astype(np.float64),
+        points_a=outputs["contact_point_a"].numpy()[:count].astype(np.float64),
+        points_b=outputs["contact_point_b"].numpy()[:count].astype(np.float64),
+        separations=outputs["contact_separation"].numpy()[:count].astype(np.float64),
+        features=outputs["contact_feature"].numpy()[:count].astype(np.int64),
+    )
