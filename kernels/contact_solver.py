@@ -14,6 +14,9 @@ import warp as wp
 
 from .common import world_inv_inertia_mul
 
+# The solver is the hot loop: O3 and no adjoints (nothing differentiates through it).
+wp.set_module_options({"optimization_level": 3, "enable_backward": False})
+
 MAX_POINTS = wp.constant(4)
 
 
@@ -383,7 +386,9 @@ def solve_contacts(
         mscale4 = wp.vec4(1.0)
         iscale4 = wp.vec4(0.0)
         lam4 = wp.vec4(0.0)
-        for j in range(count):
+        for j in range(MAX_POINTS):  # constant trip counts unroll, so the vec4 lanes stay registers
+            if j >= count:
+                continue
             s = base + j
             sep = wp.dot((xb + wp.quat_rotate(qb, contact_local_b[s])) - (xa + wp.quat_rotate(qa, contact_local_a[s])), n)
             if sep > 0.0:
@@ -397,10 +402,13 @@ def solve_contacts(
         # over the points, alternating direction: one fixed-order sweep leaves a bias in how the
         # load spreads over a face, which tilts the box (and tall stacks sway).
         for sweep in range(manifold_sweeps):
-            for jj in range(count):
+            forward = (sweep + use_bias) % 2 == 1
+            for jj in range(MAX_POINTS):
                 j = jj
-                if (sweep + use_bias) % 2 == 0:
-                    j = count - 1 - jj
+                if not forward:
+                    j = MAX_POINTS - 1 - jj
+                if j >= count:
+                    continue
                 s = base + j
                 Ja = contact_jacobian_a[s]
                 Jb = contact_jacobian_b[s]
@@ -416,7 +424,9 @@ def solve_contacts(
                 vb = vb + (imb * dpn) * n
                 wb = wb + dpn * contact_response_b[s][0]
         mu = manifold_friction[p]
-        for j in range(count):
+        for j in range(MAX_POINTS):
+            if j >= count:
+                continue
             s = base + j
             Ja = contact_jacobian_a[s]
             Jb = contact_jacobian_b[s]

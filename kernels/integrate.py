@@ -29,10 +29,18 @@ def integrate_velocities(
     body_linear_damping: wp.array(dtype=float),
     body_angular_damping: wp.array(dtype=float),
     body_awake: wp.array(dtype=int),
+    warm_start_delta: int,
+    contact_delta_linear: wp.array(dtype=wp.vec3),
+    contact_delta_angular: wp.array(dtype=wp.vec3),
     # outputs
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
+    free_linear_velocity: wp.array(dtype=wp.vec3),
+    free_angular_velocity: wp.array(dtype=wp.vec3),
 ):
+    """Also warm-starts substeps after the first: the contacts' accumulated impulses changed every
+    body's velocity by the recorded delta in the last substep (their rows are fixed for the step),
+    so adding that delta again equals a warm-start pass over every manifold, at a per-body cost."""
     i = wp.tid()
     inv_m = body_inv_mass[i]
     if inv_m == 0.0 or body_awake[i] == 0:
@@ -54,8 +62,31 @@ def integrate_velocities(
             wn = world_inv_inertia_mul(quat_integrate(q, wn, h), inv_inertia, L)
     wn = wn * wp.pow(1.0 - body_angular_damping[i], h)
 
+    free_linear_velocity[i] = v
+    free_angular_velocity[i] = wn
+    if warm_start_delta != 0:
+        v = v + contact_delta_linear[i]
+        wn = wn + contact_delta_angular[i]
     body_linear_velocity[i] = v
     body_angular_velocity[i] = wn
+
+
+@wp.kernel
+def record_contact_delta(
+    # inputs
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+    free_linear_velocity: wp.array(dtype=wp.vec3),
+    free_angular_velocity: wp.array(dtype=wp.vec3),
+    # outputs
+    contact_delta_linear: wp.array(dtype=wp.vec3),
+    contact_delta_angular: wp.array(dtype=wp.vec3),
+):
+    """What the contacts did to each body's velocity this substep (velocity after the solve minus
+    the free velocity): the effect of the final accumulated impulses."""
+    i = wp.tid()
+    contact_delta_linear[i] = body_linear_velocity[i] - free_linear_velocity[i]
+    contact_delta_angular[i] = body_angular_velocity[i] - free_angular_velocity[i]
 
 
 @wp.kernel

@@ -26,6 +26,10 @@ contact_impulse            (4P,)   vec3   N s per substep, accumulated (normal, 
 contact_max_normal_impulse (4P,)   f32    N s, largest normal increment (restitution gate)
 contact_relative_velocity  (4P,)   f32    m/s, normal approach speed at the step start
 prev_*                             -      last step's pairs, features and impulses
+free_linear_velocity       (B,)    vec3   m/s, a body's velocity after integration, before contacts
+free_angular_velocity      (B,)    vec3   rad/s
+contact_delta_linear       (B,)    vec3   m/s, what the contacts added in the last substep (the
+contact_delta_angular      (B,)    vec3   rad/s  warm start of the next substep)
 =========================  ======  =====  =====================================================
 """
 
@@ -74,6 +78,9 @@ class ContactBuffers:
             setattr(self, name, wp.zeros(capacity, dtype=dt, device=d))
         for name, dt in _POINT.items():
             setattr(self, name, wp.zeros(capacity * MAX_POINTS, dtype=dt, device=d))
+        for name in ("free_linear_velocity", "free_angular_velocity", "contact_delta_linear",
+                     "contact_delta_angular"):
+            setattr(self, name, wp.zeros(body_capacity, dtype=wp.vec3, device=d))
         self.prev_row_offset = wp.zeros(body_capacity, dtype=int, device=d)
         self.prev_row_count = wp.zeros(body_capacity, dtype=int, device=d)
         self.capacity = capacity

@@ -5,16 +5,26 @@ import warp as wp
 from .kernels import integrate as k
 
 
-def integrate_velocities(b, dt, substeps, gravity):
+def integrate_velocities(b, dt, substeps, gravity, c, warm_start_delta):
+    """``c``: the contact buffers, whose per-body deltas warm-start substeps after the first."""
     wp.launch(
         k.integrate_velocities,
         dim=b.capacity,
         inputs=[
             dt, substeps, wp.vec3(*gravity), b.rotation, b.inv_mass, b.inertia, b.inv_inertia,
-            b.force, b.torque, b.linear_damping, b.angular_damping, b.awake,
+            b.force, b.torque, b.linear_damping, b.angular_damping, b.awake, int(warm_start_delta),
+            c.contact_delta_linear, c.contact_delta_angular,
         ],
-        outputs=[b.linear_velocity, b.angular_velocity],
+        outputs=[b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity],
         device=b.device,
+    )
+
+
+def record_contact_delta(b, c):
+    wp.launch(
+        k.record_contact_delta, dim=b.capacity,
+        inputs=[b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity],
+        outputs=[c.contact_delta_linear, c.contact_delta_angular], device=b.device,
     )
 
 

@@ -136,17 +136,19 @@ class World:
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
             graph.color(b, c.pair_count, c.pairs, c.constraint_active)
-        for _ in range(substeps):
+        for substep in range(substeps):
             with stage("integrate"):
-                integrate.integrate_velocities(b, dt, substeps, self._gravity)
+                integrate.integrate_velocities(b, dt, substeps, self._gravity, c, substep > 0)
             with stage("solver"):
-                contact_solver.warm_start(b, c, graph)
+                if substep == 0:  # later substeps are warm-started by integrate_velocities
+                    contact_solver.warm_start(b, c, graph)
                 for _ in range(self.solver_iterations):
                     contact_solver.solve(b, c, graph, dt, substeps, use_bias=True)
             with stage("integrate"):
                 integrate.integrate_positions(b, dt, substeps)
             with stage("solver"):
                 contact_solver.solve(b, c, graph, dt, substeps, use_bias=False)  # relax
+                integrate.record_contact_delta(b, c)
         with stage("solver"):
             contact_solver.solve_positions(b, c, graph)
             contact_solver.apply_restitution(b, c, graph)
