@@ -18,6 +18,7 @@ from .common import world_inv_inertia_mul
 wp.set_module_options({"optimization_level": 3, "enable_backward": False})
 
 MAX_POINTS = wp.constant(4)
+mat43 = wp.types.matrix(shape=(4, 3), dtype=wp.float32)  # one vec3 row per manifold point
 
 
 @wp.func
@@ -111,7 +112,6 @@ def prepare_contacts(
     substeps: int,
     contact_hertz: float,
     contact_damping_ratio: float,
-    contact_leak: int,
     contact_hertz_cap: float,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
@@ -186,10 +186,7 @@ def prepare_contacts(
     hertz = wp.min(contact_hertz, contact_hertz_cap / h)
     if ima == 0.0 or imb == 0.0:
         hertz = 2.0 * hertz
-    soft = soft_coefficients(hertz, contact_damping_ratio, h)
-    if contact_leak == 0:
-        soft = wp.vec3(soft[0], 1.0, 0.0)
-    manifold_soft[p] = soft
+    manifold_soft[p] = soft_coefficients(hertz, contact_damping_ratio, h)
     for k in range(manifold_point_count[p]):
         s = p * MAX_POINTS + k
         pa = contact_point_a[s]
@@ -334,15 +331,15 @@ def solve_contacts(
     manifold_tangent: wp.array(dtype=wp.vec3),
     manifold_friction: wp.array(dtype=float),
     manifold_soft: wp.array(dtype=wp.vec3),
-    contact_local_a: wp.array(dtype=wp.vec3),
-    contact_local_b: wp.array(dtype=wp.vec3),
+    contact_separation: wp.array(dtype=float),
     contact_jacobian_a: wp.array(dtype=wp.mat33),
     contact_jacobian_b: wp.array(dtype=wp.mat33),
     contact_response_a: wp.array(dtype=wp.mat33),
     contact_response_b: wp.array(dtype=wp.mat33),
     contact_mass: wp.array(dtype=wp.vec3),
     body_position: wp.array(dtype=wp.vec3),
-    body_rotation: wp.array(dtype=wp.quat),
+    body_prev_position: wp.array(dtype=wp.vec3),
+    body_delta_rotation: wp.array(dtype=wp.vec3),
     body_inv_mass: wp.array(dtype=float),
     # outputs
     contact_impulse: wp.array(dtype=wp.vec3),
@@ -351,7 +348,8 @@ def solve_contacts(
     body_angular_velocity: wp.array(dtype=wp.vec3),
 ):
     """One velocity pass over the current color. Rows (normal, t1, t2) of each point are
-    precomputed: the angular Jacobian r × d and the response I⁻¹ (r × d) of both bodies."""
+    precomputed: the angular Jacobian r × d and the response I⁻¹ (r × d) of both bodies. The gap
+    follows the bodies' motion since the step start to first order, through the same rows."""
     t = wp.tid()
     inv_h = float(substeps) / dt[0]
     k = int(0)
@@ -371,10 +369,9 @@ def solve_contacts(
         soft = manifold_soft[p]
         ima = body_inv_mass[a]
         imb = body_inv_mass[b]
-        qa = body_rotation[a]
-        qb = body_rotation[b]
-        xa = body_position[a]
-        xb = body_position[b]
+        dxn = wp.dot(n, (body_position[b] - body_prev_position[b]) - (body_position[a] - body_prev_position[a]))
+        dtha = body_delta_rotation[a]
+        dthb = body_delta_rotation[b]
         va = body_linear_velocity[a]
         vb = body_linear_velocity[b]
         wa = body_angular_velocity[a]
@@ -386,11 +383,24 @@ def solve_contacts(
         mscale4 = wp.vec4(1.0)
         iscale4 = wp.vec4(0.0)
         lam4 = wp.vec4(0.0)
+        mass4 = wp.vec4(0.0)
+        max4 = wp.vec4(0.0)
+        # the normal rows of the points, kept in locals for the sweeps
+        jna = mat43()
+        jnb = mat43()
+        rna = mat43()
+        rnb = mat43()
         for j in range(MAX_POINTS):  # constant trip counts unroll, so the vec4 lanes stay registers
             if j >= count:
                 continue
             s = base + j
-            sep = wp.dot((xb + wp.quat_rotate(qb, contact_local_b[s])) - (xa + wp.quat_rotate(qa, contact_local_a[s])), n)
+            jna[j] = contact_jacobian_a[s][0]
+            jnb[j] = contact_jacobian_b[s][0]
+            rna[j] = contact_response_a[s][0]
+            rnb[j] = contact_response_b[s][0]
+            mass4[j] = contact_mass[s][0]
+            max4[j] = contact_max_normal_impulse[s]
+            sep = contact_separation[s] + dxn + wp.dot(jnb[j], dthb) - wp.dot(jna[j], dtha)
             if sep > 0.0:
                 bias4[j] = sep * inv_h  # speculative: allow closing the gap, no more
             elif use_bias != 0:
@@ -409,20 +419,17 @@ def solve_contacts(
                     j = MAX_POINTS - 1 - jj
                 if j >= count:
                     continue
-                s = base + j
-                Ja = contact_jacobian_a[s]
-                Jb = contact_jacobian_b[s]
-                vn = wp.dot(vb - va, n) + wp.dot(wb, Jb[0]) - wp.dot(wa, Ja[0])
+                vn = wp.dot(vb - va, n) + wp.dot(wb, jnb[j]) - wp.dot(wa, jna[j])
                 lam_old = lam4[j]
-                dpn = -contact_mass[s][0] * mscale4[j] * (vn + bias4[j]) - iscale4[j] * lam_old
+                dpn = -mass4[j] * mscale4[j] * (vn + bias4[j]) - iscale4[j] * lam_old
                 new_n = wp.max(lam_old + dpn, 0.0)
                 dpn = new_n - lam_old
                 lam4[j] = new_n
-                contact_max_normal_impulse[s] = wp.max(contact_max_normal_impulse[s], dpn)
+                max4[j] = wp.max(max4[j], dpn)
                 va = va - (ima * dpn) * n
-                wa = wa - dpn * contact_response_a[s][0]
+                wa = wa - dpn * rna[j]
                 vb = vb + (imb * dpn) * n
-                wb = wb + dpn * contact_response_b[s][0]
+                wb = wb + dpn * rnb[j]
         mu = manifold_friction[p]
         for j in range(MAX_POINTS):
             if j >= count:
@@ -443,6 +450,7 @@ def solve_contacts(
                 acc = acc * (limit / mag)
             d = acc - f_old
             contact_impulse[s] = wp.vec3(lam4[j], acc[0], acc[1])
+            contact_max_normal_impulse[s] = max4[j]
             Ma = contact_response_a[s]
             Mb = contact_response_b[s]
             va = va - ima * (d[0] * t1 + d[1] * t2)

@@ -101,13 +101,16 @@ def integrate_positions(
     # outputs
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
+    body_delta_rotation: wp.array(dtype=wp.vec3),
 ):
     i = wp.tid()
     if body_inv_mass[i] == 0.0 or body_awake[i] == 0:
         return
     h = dt[0] / float(substeps)
+    w = body_angular_velocity[i]
     body_position[i] = body_position[i] + h * body_linear_velocity[i]
-    body_rotation[i] = quat_integrate(body_rotation[i], body_angular_velocity[i], h)
+    body_rotation[i] = quat_integrate(body_rotation[i], w, h)
+    body_delta_rotation[i] = body_delta_rotation[i] + h * w
 
 
 @wp.kernel
@@ -118,10 +121,12 @@ def store_previous_transforms(
     # outputs
     body_prev_position: wp.array(dtype=wp.vec3),
     body_prev_rotation: wp.array(dtype=wp.quat),
+    body_delta_rotation: wp.array(dtype=wp.vec3),
 ):
     i = wp.tid()
     body_prev_position[i] = body_position[i]
     body_prev_rotation[i] = body_rotation[i]
+    body_delta_rotation[i] = wp.vec3(0.0)
 
 
 @wp.kernel

@@ -25,11 +25,13 @@ if _ilu.find_spec(__name__ + ".kernels") is None:  # pragma: no cover - source c
 from . import scenes  # noqa: E402
 from .errors import InvalidArgumentError, InvalidHandleError, WarpbodyError  # noqa: E402
 from .handles import Body, BodyArray  # noqa: E402
+from .narrowphase import ContactManifold, collide  # noqa: E402
 from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
-from .world import World  # noqa: E402
+from .world import Contacts, World  # noqa: E402
 
 __all__ = [
     "World", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Plane",
-    "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "scenes",
+    "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "scenes", "collide",
+    "ContactManifold", "Contacts",
 ]
 __version__ = "0.1.0"

@@ -26,6 +26,8 @@ color               vec3       -            RGB in [0, 1]
 awake               int32      -            1 when the body is simulated this step
 prev_position       vec3       m            pose at the start of the last fixed step
 prev_rotation       quat       -            (for interpolation)
+delta_rotation      vec3       rad          rotation vector accumulated since the step start (the
+                                            solver tracks contact gaps to first order with it)
 interp_position     vec3       m            pose interpolated at the leftover time, for rendering
 interp_rotation     quat       -
 ==================  =========  ===========  ==========================================================
@@ -58,6 +60,7 @@ FIELDS = {
     "awake": wp.int32,
     "prev_position": wp.vec3,
     "prev_rotation": wp.quat,
+    "delta_rotation": wp.vec3,
     "interp_position": wp.vec3,
     "interp_rotation": wp.quat,
 }

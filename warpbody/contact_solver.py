@@ -37,9 +37,11 @@ import warp as wp
 
 from .kernels import contact_solver as k
 
-CONTACT_HERTZ = 0.0  # rigid contact rows; see README 'Solver' for the measurements behind this
+# Contact rows are rigid (hertz 0 → no soft bias; the position projection removes penetration):
+# Box2D's 30 Hz soft contacts let a tower of 20 buckle (README, "Contacts and the solver"). The
+# soft path stays for rows that want it (joints with CFM/ERP).
+CONTACT_HERTZ = 0.0
 CONTACT_DAMPING_RATIO = 10.0
-CONTACT_LEAK = True
 CONTACT_HERTZ_CAP = 0.125  # × the substep rate
 MAX_PUSH_VELOCITY = 3.0  # m/s
 MANIFOLD_SWEEPS = 4  # Gauss–Seidel sweeps over a manifold's points per visit
@@ -89,7 +91,7 @@ class ContactBuffers:
 def prepare_contacts(b, c, dt, substeps):
     wp.launch(
         k.prepare_contacts, dim=c.capacity,
-        inputs=[dt, substeps, CONTACT_HERTZ, CONTACT_DAMPING_RATIO, int(CONTACT_LEAK), CONTACT_HERTZ_CAP,
+        inputs=[dt, substeps, CONTACT_HERTZ, CONTACT_DAMPING_RATIO, CONTACT_HERTZ_CAP,
                 c.pair_count, c.pairs,
                 c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
                 c.contact_feature, b.position, b.rotation, b.linear_velocity, b.angular_velocity,
@@ -123,9 +125,9 @@ def solve(b, c, graph, dt, substeps, use_bias):
                 graph.cursor,
                 graph.color_start, graph.color_count, graph.color_order, c.pairs,
                 c.manifold_point_count, c.manifold_normal, c.manifold_tangent, c.manifold_friction,
-                c.manifold_soft, c.contact_local_a, c.contact_local_b, c.contact_jacobian_a,
-                c.contact_jacobian_b, c.contact_response_a, c.contact_response_b, c.contact_mass,
-                b.position, b.rotation, b.inv_mass],
+                c.manifold_soft, c.contact_separation, c.contact_jacobian_a, c.contact_jacobian_b,
+                c.contact_response_a, c.contact_response_b, c.contact_mass, b.position,
+                b.prev_position, b.delta_rotation, b.inv_mass],
         outputs=[c.contact_impulse, c.contact_max_normal_impulse, b.linear_velocity,
                  b.angular_velocity],
         device=b.device,

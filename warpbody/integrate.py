@@ -33,7 +33,7 @@ def integrate_positions(b, dt, substeps):
         k.integrate_positions,
         dim=b.capacity,
         inputs=[dt, substeps, b.inv_mass, b.linear_velocity, b.angular_velocity, b.awake],
-        outputs=[b.position, b.rotation],
+        outputs=[b.position, b.rotation, b.delta_rotation],
         device=b.device,
     )
 
@@ -43,7 +43,7 @@ def store_previous_transforms(b):
         k.store_previous_transforms,
         dim=b.capacity,
         inputs=[b.position, b.rotation],
-        outputs=[b.prev_position, b.prev_rotation],
+        outputs=[b.prev_position, b.prev_rotation, b.delta_rotation],
         device=b.device,
     )
 

@@ -1,0 +1,183 @@
+"""Contact-solver benchmark: warpbody against pybullet and MuJoCo on the same scenes, same run.
+
+    python bench/solver.py [--quick] [--out bench/results/solver.json] [--no-peers] [--scale]
+
+Scenes (warpbody.scenes): pile of 1000 unit boxes rained into a pen (timed after 300 steps of
+settling), islands 32×32 towers of 4 (4096 bodies; sleeping off everywhere), tower of 20, pyramid
+of base 20 (drift over 20 s next to the cost). Each cost is ms per simulated 1/60 s, the median of
+5 timed chunks. Peers: pybullet at the book's settings (60 Hz, 10 iterations) and at its own
+defaults (240 Hz, 50 iterations), MuJoCo at 60 Hz (Newton solver, its default 100 iterations).
+warpbody also reports how one step splits by stage and how much of step() is Python.
+``--scale`` adds 128×128 towers of 4 (65 536 bodies) for warpbody alone.
+"""
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+wp.config.quiet = True
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import warpbody as wb  # noqa: E402
+
+SCENES = {
+    "pile1000": dict(build=lambda w: wb.scenes.pile(w, 1000), settle=300, frames=60, drift=False),
+    "islands32x32x4": dict(build=lambda w: wb.scenes.islands(w, 32, 4), settle=30, frames=30, drift=False),
+    "tower20": dict(build=lambda w: wb.scenes.tower(w, 20), settle=0, frames=1200, drift=True),
+    "pyramid20": dict(build=lambda w: wb.scenes.pyramid(w, 20), settle=0, frames=1200, drift=True),
+}
+
+
+def chunked_median(step, frames, chunks=5):
+    per = max(frames // chunks, 1)
+    times = []
+    for _ in range(chunks):
+        t0 = time.perf_counter()
+        for _ in range(per):
+            step()
+        times.append((time.perf_counter() - t0) / per * 1e3)
+    return float(np.median(times)), times
+
+
+def run_warpbody(spec):
+    world = wb.World()
+    scene = spec["build"](world)
+    for _ in range(spec["settle"]):
+        world.step(1 / 60)
+    world.step(1 / 60)  # compile + capture outside the timing
+    ms, chunks = chunked_median(lambda: world.step(1 / 60), spec["frames"])
+    out = {"ms_per_frame": ms, "chunks_ms": chunks, "bodies": world.body_count,
+           "contact_points": len(world.contacts())}
+    if spec["drift"]:
+        out["drift_m"] = scene.max_drift(world)
+    # where the time goes: the same stages run uncaptured, one by one
+    prof = [world.profile_step() for _ in range(3)]
+    stages = {k: float(np.median([p[k] for p in prof])) * 1e3 for k in prof[0]}
+    out["stages_uncaptured_ms"] = stages
+    # Python share of step(): step() wall time against the bare graph replay
+    graph = world._fixed_step_graph()
+    reps = max(spec["frames"] // 10, 5)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        wp.capture_launch(graph)
+    replay = (time.perf_counter() - t0) / reps * 1e3
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        world.step(1 / 60)
+    full = (time.perf_counter() - t0) / reps * 1e3
+    out["graph_replay_ms"] = replay
+    out["python_fraction"] = max(full - replay, 0.0) / full
+    out["colors"] = int(world.constraint_graph.graph_state.numpy()[2])
+    out["overflow_constraints"] = int(world.constraint_graph.color_count.numpy()[-1])
+    return world, scene, out
+
+
+def run_peer(kind, world, scene, spec, hz, iterations):
+    import peers
+
+    sim = peers.build_pybullet(world, hz, iterations) if kind == "pybullet" else \
+        peers.build_mujoco(world, hz, iterations)
+    per_frame = int(round(hz / 60))
+
+    def frame():
+        for _ in range(per_frame):
+            sim.step()
+
+    for _ in range(spec["settle"]):
+        frame()
+    frame()
+    ms, chunks = chunked_median(frame, spec["frames"])
+    out = {"ms_per_frame": ms, "chunks_ms": chunks, "hz": hz, "iterations": iterations}
+    if spec["drift"]:
+        p = sim.positions()
+        out["drift_m"] = float(np.max(np.linalg.norm(p - scene.initial_positions, axis=1)))
+    sim.close()
+    return out
+
+
+def scale_run():
+    world = wb.World()
+    wb.scenes.islands(world, 128, 4)
+    world.step(1 / 60)
+    ms, chunks = chunked_median(lambda: world.step(1 / 60), 10)
+    nbytes = 0
+    for obj in (world.bodies_storage.arrays, vars(world.broadphase), vars(world.contacts_buffers),
+                vars(world.constraint_graph)):
+        for a in obj.values():
+            if isinstance(a, wp.array):
+                nbytes += a.capacity
+    return {"bodies": world.body_count, "ms_per_frame": ms, "chunks_ms": chunks,
+            "bytes_per_body": nbytes / world.body_count}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "solver.json"))
+    ap.add_argument("--quick", action="store_true", help="fewer frames (a smoke run)")
+    ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument("--scale", action="store_true", help="also 65 536 bodies (warpbody only)")
+    ap.add_argument("--scenes", default=",".join(SCENES))
+    a = ap.parse_args(argv)
+    results = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
+                           "cpus": os.cpu_count(), "python": platform.python_version(),
+                           "warp": wp.config.version},
+               "command": "python bench/solver.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+               "single_run": True, "scenes": {}}
+    for name in a.scenes.split(","):
+        spec = dict(SCENES[name])
+        if a.quick:
+            spec["frames"] = min(spec["frames"], 30)
+            spec["settle"] = min(spec["settle"], 30)
+        world, scene, mine = run_warpbody(spec)
+        row = {"warpbody": mine}
+        if not a.no_peers:
+            for label, kind, hz, it in (("pybullet_book", "pybullet", 60, 10),
+                                        ("pybullet_defaults", "pybullet", 240, 50),
+                                        ("mujoco_60hz", "mujoco", 60, 100)):
+                if name.startswith("islands") and label == "pybullet_defaults" and a.quick:
+                    continue
+                try:
+                    row[label] = run_peer(kind, world, scene, spec, hz, it)
+                except ImportError as e:
+                    row[label] = {"error": f"not installed: {e}"}
+        results["scenes"][name] = row
+        print_row(name, row)
+    if a.scale:
+        results["scale_65536"] = scale_run()
+        s = results["scale_65536"]
+        print(f"\nscale: {s['bodies']} bodies  {s['ms_per_frame']:.1f} ms/frame  "
+              f"{s['bytes_per_body']:.0f} bytes/body")
+    os.makedirs(os.path.dirname(a.out), exist_ok=True)
+    with open(a.out, "w") as f:
+        json.dump(results, f, indent=1)
+    print(f"\nwrote {a.out}")
+    return 0
+
+
+def print_row(name, row):
+    mine = row["warpbody"]
+    print(f"\n== {name}: {mine['bodies']} bodies, {mine['contact_points']} contact points, "
+          f"{mine['colors']} colors, overflow {mine['overflow_constraints']}")
+    print(f"{'engine':20s} {'ms/frame':>9s} {'ratio':>7s} {'drift cm':>9s}")
+    for label, r in row.items():
+        if "error" in r:
+            print(f"{label:20s} {r['error']}")
+            continue
+        ratio = mine["ms_per_frame"] / r["ms_per_frame"]
+        drift = f"{100 * r['drift_m']:9.2f}" if "drift_m" in r else f"{'':9s}"
+        print(f"{label:20s} {r['ms_per_frame']:9.2f} {ratio:7.2f} {drift}")
+    st = mine["stages_uncaptured_ms"]
+    tot = sum(st.values())
+    print("warpbody stages (uncaptured): " + ", ".join(f"{k} {100 * v / tot:.0f}%" for k, v in st.items()))
+    print(f"warpbody Python share of step(): {100 * mine['python_fraction']:.1f}% "
+          f"(graph replay {mine['graph_replay_ms']:.2f} ms)")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,68 @@
+"""Broadphase (issue 3): the pairs found equal a brute-force AABB test; static–static never."""
+
+import numpy as np
+
+import warpbody as wb
+from warpbody.broadphase import SPECULATIVE_DISTANCE
+
+
+def _brute_pairs(world):
+    bp, st = world.broadphase, world.bodies_storage
+    lo, hi = bp.aabb_lower.numpy(), bp.aabb_upper.numpy()
+    live = st.live_indices()
+    inv_m = st.inv_mass.numpy()
+    shape = st.shape_type.numpy()
+    out = set()
+    for i in live:
+        for j in live:
+            if j <= i or (inv_m[i] == 0 and inv_m[j] == 0):
+                continue
+            if shape[i] == 4 or shape[j] == 4:
+                continue  # planes are tested separately
+            if np.all(lo[i] <= hi[j]) and np.all(lo[j] <= hi[i]):
+                out.add((int(i), int(j)))
+    return out
+
+
+def test_pairs_match_brute_force_and_skip_static_static(rng):
+    w = wb.World(gravity=(0, 0, 0))
+    n = 300
+    pos = rng.uniform(-6, 6, (n, 3))
+    shapes = [[wb.Box((0.4, 0.3, 0.5)), wb.Sphere(0.4), wb.Capsule(0.2, 0.4), wb.Cylinder(0.3, 0.3)][k % 4]
+              for k in range(n)]
+    masses = np.where(np.arange(n) % 5 == 0, 0.0, 1.0)  # a fifth static: static pairs must vanish
+    w.create_bodies(shapes, masses=masses, positions=pos)
+    w.step(1 / 60)
+    c = w.contacts_buffers
+    m = int(c.pair_count.numpy()[0])
+    found = {tuple(sorted(map(int, p))) for p in c.pairs.numpy()[:m]}
+    assert len(found) == m  # each pair once
+    # the step moved nothing (zero gravity, at rest), so the AABBs of the step are still valid
+    assert found == _brute_pairs(w)
+    inv_m = w.bodies_storage.inv_mass.numpy()
+    assert not any(inv_m[a] == 0 and inv_m[b] == 0 for a, b in found)
+
+
+def test_planes_pair_with_bodies_near_them():
+    w = wb.World()
+    plane = w.create_body(wb.Plane((0, 1, 0), 0.0), mass=0.0)
+    near = w.create_body(wb.Sphere(0.5), mass=1.0, position=(3, 0.5 + SPECULATIVE_DISTANCE / 2, 0))
+    far = w.create_body(wb.Sphere(0.5), mass=1.0, position=(0, 5, 0))
+    w.step(1 / 60)
+    c = w.contacts_buffers
+    pairs = {tuple(map(int, p)) for p in c.pairs.numpy()[: int(c.pair_count.numpy()[0])]}
+    assert (near.index, plane.index) in pairs
+    assert all(far.index not in p for p in pairs)
+
+
+def test_rows_grow_when_a_body_has_many_neighbours():
+    w = wb.World(gravity=(0, 0, 0))
+    k = 6
+    g = np.stack(np.meshgrid(*[np.arange(k)] * 3, indexing="ij"), -1).reshape(-1, 3) * 0.3
+    # the box takes the lowest slot, so it owns (and its row holds) all 216 of its pairs
+    w.create_body(wb.Box((2, 2, 2)), mass=1.0, position=(0.75, 0.75, 0.75))
+    w.create_bodies(wb.Sphere(0.1), masses=1.0, positions=g)
+    row0 = w.broadphase.row_capacity
+    w.step(1 / 60)
+    assert w.broadphase.row_capacity > row0 >= 16
+    assert int(w.contacts_buffers.pair_count.numpy()[0]) >= k**3

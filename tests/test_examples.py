@@ -1,0 +1,30 @@
+"""The examples are tests too (issue 2/3)."""
+
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "examples"))
+
+import chapter4  # noqa: E402
+import stack  # noqa: E402
+
+
+def test_stack_example_reports_standing_stacks():
+    r = stack.run(seconds=3.0, tower_height=10, pyramid_base=8, show_progress=False)
+    assert r["bodies"] == 1 + 10 + 36
+    assert r["tower_drift_m"] < stack.STANDING_DRIFT and r["pyramid_drift_m"] < stack.STANDING_DRIFT
+    assert r["contacts"] > 4 * (10 + 36) and r["ms_per_step"] > 0
+
+
+def test_stack_example_main_exits_zero(capsys):
+    assert stack.main(["--seconds", "0.5", "--tower", "4", "--base", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "standing" in out and "ms per step" in out
+
+
+def test_chapter4_example():
+    world, scene = chapter4.run(seconds=6.0, verbose=False)
+    red = scene.extra["red"]
+    assert np.linalg.norm(red.position - scene.extra["red_rest"]) < 0.05
