@@ -75,6 +75,7 @@ class World:
         self._alpha = wp.array([1.0], dtype=float, device=self.device)
         self._use_graph = _graphs_supported(self.device) if use_graph is None else bool(use_graph)
         self._graph = None
+        self._small_graphs = {}
         self._graph_dt = None
         self.local_time = 0.0  # [s] accumulated time not yet simulated (Bullet's m_localTime)
         self.time = 0.0  # [s] simulated time
@@ -108,8 +109,21 @@ class World:
             self._run_fixed_steps(n, h)
         alpha = 1.0 if max_substeps == 0 else self.local_time / fixed_dt
         self._write_scalar(self._alpha, alpha)
-        integrate.interpolate_transforms(self.bodies_storage, self._alpha)
+        self._launch_small("interpolate", lambda: integrate.interpolate_transforms(self.bodies_storage, self._alpha))
         return n
+
+    def _launch_small(self, name, launches):
+        """Per-call bookkeeping launches, replayed from their own small graphs (a plain launch costs
+        more Python than a whole small scene's step)."""
+        if not self._use_graph:
+            launches()
+            return
+        graph = self._small_graphs.get(name)
+        if graph is None:
+            with wp.ScopedCapture(device=self.device) as capture:
+                launches()
+            graph = self._small_graphs[name] = capture.graph
+        wp.capture_launch(graph)
 
     def _simulate_fixed_step(self, stage=None):
         """One fixed step: the whole pipeline, launched inside the captured graph."""
@@ -205,7 +219,7 @@ class World:
             self._tree_dirty, self._tree_built_at = False, self.step_count
         done = 0
         while done < n:
-            self._steps_completed.zero_()
+            self._write_scalar(self._steps_completed, 0)
             todo = n - done
             if self._use_graph:
                 graph = self._fixed_step_graph()
@@ -218,7 +232,8 @@ class World:
             done += finished
             if finished < todo:  # a buffer overflowed: grow it and run the remaining steps again
                 self._grow_contact_buffers()
-        integrate.clear_forces(self.bodies_storage)  # user forces last one step() call, as in Bullet
+        # user forces last one step() call, as in Bullet
+        self._launch_small("clear_forces", lambda: integrate.clear_forces(self.bodies_storage))
         self.time += n * h
         self.step_count += n
 
@@ -256,6 +271,7 @@ class World:
 
     def _invalidate_graph(self):
         self._graph = None
+        self._small_graphs = {}
         self._tree_dirty = True
 
     def _write_scalar(self, arr, value):
