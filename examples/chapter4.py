@@ -8,8 +8,11 @@ The blue box lands on the red one, tilts off it and falls to the ground; the red
 import argparse
 
 import numpy as np
+import warp as wp
 
 import warpbody as wb
+
+wp.config.quiet = True  # no kernel-cache chatter in the report
 
 
 def run(seconds=6.0, verbose=True):

@@ -11,8 +11,11 @@ import sys
 import time
 
 import numpy as np
+import warp as wp
 
 import warpbody as wb
+
+wp.config.quiet = True  # no kernel-cache chatter in the report
 
 STANDING_DRIFT = 0.02  # m
 
