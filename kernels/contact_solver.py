@@ -128,6 +128,7 @@ def prepare_contacts(
     body_inv_inertia: wp.array(dtype=wp.vec3),
     body_friction: wp.array(dtype=float),
     body_restitution: wp.array(dtype=float),
+    body_awake: wp.array(dtype=int),
     prev_row_offset: wp.array(dtype=int),
     prev_row_count: wp.array(dtype=int),
     prev_pairs: wp.array(dtype=wp.vec2i),
@@ -138,6 +139,7 @@ def prepare_contacts(
     prev_tangent_impulse: wp.array(dtype=wp.vec3),
     # outputs
     constraint_active: wp.array(dtype=int),
+    manifold_inv_mass: wp.array(dtype=wp.vec2),
     manifold_tangent: wp.array(dtype=wp.vec3),
     manifold_friction: wp.array(dtype=float),
     manifold_restitution: wp.array(dtype=float),
@@ -167,10 +169,14 @@ def prepare_contacts(
     xb = body_position[b]
     qa = body_rotation[a]
     qb = body_rotation[b]
-    ima = body_inv_mass[a]
-    imb = body_inv_mass[b]
-    iia = body_inv_inertia[a]
-    iib = body_inv_inertia[b]
+    # a sleeping body is an obstacle this step (its island wakes at the end of the step)
+    aw_a = float(body_awake[a])
+    aw_b = float(body_awake[b])
+    ima = body_inv_mass[a] * aw_a
+    imb = body_inv_mass[b] * aw_b
+    iia = body_inv_inertia[a] * aw_a
+    iib = body_inv_inertia[b] * aw_b
+    manifold_inv_mass[p] = wp.vec2(ima, imb)
     va = body_linear_velocity[a]
     vb = body_linear_velocity[b]
     wa = body_angular_velocity[a]
@@ -262,6 +268,7 @@ def warm_start_contacts(
     color_order: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
+    manifold_inv_mass: wp.array(dtype=wp.vec2),
     manifold_normal: wp.array(dtype=wp.vec3),
     manifold_tangent: wp.array(dtype=wp.vec3),
     contact_response_a: wp.array(dtype=wp.mat33),
@@ -287,8 +294,9 @@ def warm_start_contacts(
         n = manifold_normal[p]
         t1 = manifold_tangent[p]
         t2 = wp.cross(n, t1)
-        ima = body_inv_mass[a]
-        imb = body_inv_mass[b]
+        imab = manifold_inv_mass[p]
+        ima = imab[0]
+        imb = imab[1]
         dva = wp.vec3(0.0)
         dwa = wp.vec3(0.0)
         dvb = wp.vec3(0.0)
@@ -327,6 +335,7 @@ def solve_contacts(
     color_order: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
+    manifold_inv_mass: wp.array(dtype=wp.vec2),
     manifold_normal: wp.array(dtype=wp.vec3),
     manifold_tangent: wp.array(dtype=wp.vec3),
     manifold_friction: wp.array(dtype=float),
@@ -367,8 +376,9 @@ def solve_contacts(
         t1 = manifold_tangent[p]
         t2 = wp.cross(n, t1)
         soft = manifold_soft[p]
-        ima = body_inv_mass[a]
-        imb = body_inv_mass[b]
+        imab = manifold_inv_mass[p]
+        ima = imab[0]
+        imb = imab[1]
         dxn = wp.dot(n, (body_position[b] - body_prev_position[b]) - (body_position[a] - body_prev_position[a]))
         dtha = body_delta_rotation[a]
         dthb = body_delta_rotation[b]
@@ -477,6 +487,7 @@ def apply_restitution(
     color_order: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
+    manifold_inv_mass: wp.array(dtype=wp.vec2),
     manifold_normal: wp.array(dtype=wp.vec3),
     manifold_restitution: wp.array(dtype=float),
     contact_r_a: wp.array(dtype=wp.vec3),
@@ -510,12 +521,13 @@ def apply_restitution(
         a = ab[0]
         b = ab[1]
         n = manifold_normal[p]
-        ima = body_inv_mass[a]
-        imb = body_inv_mass[b]
+        imab = manifold_inv_mass[p]
+        ima = imab[0]
+        imb = imab[1]
         qa = body_rotation[a]
         qb = body_rotation[b]
-        iia = body_inv_inertia[a]
-        iib = body_inv_inertia[b]
+        iia = body_inv_inertia[a] * wp.where(ima > 0.0, 1.0, 0.0)
+        iib = body_inv_inertia[b] * wp.where(imb > 0.0, 1.0, 0.0)
         for j in range(manifold_point_count[p]):
             s = p * MAX_POINTS + j
             v0 = contact_relative_velocity[s]
@@ -608,6 +620,7 @@ def solve_contact_positions(
     color_order: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
+    manifold_inv_mass: wp.array(dtype=wp.vec2),
     manifold_normal: wp.array(dtype=wp.vec3),
     contact_local_a: wp.array(dtype=wp.vec3),
     contact_local_b: wp.array(dtype=wp.vec3),
@@ -634,10 +647,11 @@ def solve_contact_positions(
         a = ab[0]
         b = ab[1]
         n = manifold_normal[p]
-        ima = body_inv_mass[a]
-        imb = body_inv_mass[b]
-        iia = body_inv_inertia[a]
-        iib = body_inv_inertia[b]
+        imab = manifold_inv_mass[p]
+        ima = imab[0]
+        imb = imab[1]
+        iia = body_inv_inertia[a] * wp.where(ima > 0.0, 1.0, 0.0)
+        iib = body_inv_inertia[b] * wp.where(imb > 0.0, 1.0, 0.0)
         xa = body_position[a]
         xb = body_position[b]
         qa = body_rotation[a]

@@ -140,13 +140,22 @@ def test_mixed_shapes_come_to_rest():
 
 
 def test_buffers_grow_and_never_drop_contacts():
-    def pile(initial_capacity):
-        w = wb.World(initial_capacity=initial_capacity)
-        scenes.pile(w, 150, inner_half=2.5)
-        run(w, 1.5)
-        return w
+    """A step that overflows the pair buffers is re-run after growing them: it finds exactly the
+    contacts a world with room to spare finds."""
 
-    small, big = pile(8), pile(4096)
-    assert small.contacts_buffers.capacity > 8 * 4
-    np.testing.assert_allclose(small.positions, big.positions, atol=1e-5)  # same step, same result
-    assert len(small.contacts()) == len(big.contacts()) > 150
+    def dense(initial_capacity):
+        w = wb.World(gravity=(0, 0, 0), initial_capacity=initial_capacity)
+        # 125 spheres of radius 0.3 on a 0.25 m lattice: each overlaps ~30 others, far more than
+        # the 16-slot rows and the 4-pairs-per-body buffer hold at first
+        g = np.stack(np.meshgrid(*[np.arange(5)] * 3, indexing="ij"), -1).reshape(-1, 3) * 0.25
+        w.create_bodies(wb.Sphere(0.3), masses=1.0, positions=g)
+        w.step(1 / 60)
+        c = w.contacts()
+        return w, sorted(zip(c.body_a.tolist(), c.body_b.tolist(), np.round(c.separation, 5).tolist()))
+
+    small, s_contacts = dense(8)
+    big, b_contacts = dense(8192)
+    assert small.broadphase.row_capacity > 16  # the rows grew ...
+    assert small.contacts_buffers.capacity > 4 * small.capacity  # ... and so did the pair buffer
+    assert len(s_contacts) == len(b_contacts) > 10 * 125
+    assert s_contacts == b_contacts

@@ -14,6 +14,7 @@ manifold_tangent           (P,)    vec3   first friction direction (second = n �
 manifold_friction          (P,)    f32    sqrt(μa·μb)
 manifold_restitution       (P,)    f32    max(ea, eb)
 manifold_soft              (P,)    vec3   (bias rate 1/s, mass scale, impulse scale)
+manifold_inv_mass          (P,)    vec2   1/kg, of a and b this step (0 while asleep or static)
 contact_point_a / _b       (4P,)   vec3   m, world points on a's / b's surface (narrowphase)
 contact_separation         (4P,)   f32    m, at the step start; < 0 is penetration
 contact_feature            (4P,)   int32  feature pair id, matches points across steps
@@ -51,7 +52,7 @@ MAX_POINTS = 4
 _PAIR = {
     "pairs": wp.vec2i, "pair_margin": float, "manifold_point_count": int, "manifold_normal": wp.vec3,
     "manifold_tangent": wp.vec3, "manifold_friction": float, "manifold_restitution": float,
-    "manifold_soft": wp.vec3, "constraint_active": int, "prev_pairs": wp.vec2i,
+    "manifold_soft": wp.vec3, "manifold_inv_mass": wp.vec2, "constraint_active": int, "prev_pairs": wp.vec2i,
     "prev_point_count": int,
 }
 _POINT = {
@@ -95,10 +96,10 @@ def prepare_contacts(b, c, dt, substeps):
                 c.pair_count, c.pairs,
                 c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
                 c.contact_feature, b.position, b.rotation, b.linear_velocity, b.angular_velocity,
-                b.inv_mass, b.inv_inertia, b.friction, b.restitution, c.prev_row_offset,
+                b.inv_mass, b.inv_inertia, b.friction, b.restitution, b.awake, c.prev_row_offset,
                 c.prev_row_count, c.prev_pairs, c.prev_point_count, c.prev_feature, c.prev_local_a,
                 c.prev_normal_impulse, c.prev_tangent_impulse],
-        outputs=[c.constraint_active, c.manifold_tangent, c.manifold_friction, c.manifold_restitution,
+        outputs=[c.constraint_active, c.manifold_inv_mass, c.manifold_tangent, c.manifold_friction, c.manifold_restitution,
                  c.manifold_soft, c.contact_local_a, c.contact_local_b, c.contact_r_a, c.contact_r_b,
                  c.contact_jacobian_a, c.contact_jacobian_b, c.contact_response_a, c.contact_response_b,
                  c.contact_mass, c.contact_impulse, c.contact_max_normal_impulse,
@@ -111,7 +112,7 @@ def warm_start(b, c, graph):
     graph.for_each_color(lambda stride, dim: wp.launch(
         k.warm_start_contacts, dim=dim,
         inputs=[stride, c.capacity, graph.cursor, graph.color_start, graph.color_count,
-                graph.color_order, c.pairs, c.manifold_point_count, c.manifold_normal,
+                graph.color_order, c.pairs, c.manifold_point_count, c.manifold_inv_mass, c.manifold_normal,
                 c.manifold_tangent, c.contact_response_a, c.contact_response_b, c.contact_impulse,
                 b.inv_mass],
         outputs=[b.linear_velocity, b.angular_velocity], device=b.device,
@@ -124,7 +125,8 @@ def solve(b, c, graph, dt, substeps, use_bias):
         inputs=[stride, c.capacity, int(use_bias), dt, substeps, MAX_PUSH_VELOCITY, MANIFOLD_SWEEPS,
                 graph.cursor,
                 graph.color_start, graph.color_count, graph.color_order, c.pairs,
-                c.manifold_point_count, c.manifold_normal, c.manifold_tangent, c.manifold_friction,
+                c.manifold_point_count, c.manifold_inv_mass, c.manifold_normal, c.manifold_tangent,
+                c.manifold_friction,
                 c.manifold_soft, c.contact_separation, c.contact_jacobian_a, c.contact_jacobian_b,
                 c.contact_response_a, c.contact_response_b, c.contact_mass, b.position,
                 b.prev_position, b.delta_rotation, b.inv_mass],
@@ -139,7 +141,7 @@ def apply_restitution(b, c, graph):
         k.apply_restitution, dim=dim,
         inputs=[stride, c.capacity, RESTITUTION_THRESHOLD, graph.cursor, graph.color_start,
                 graph.color_count, graph.color_order, c.pairs, c.manifold_point_count,
-                c.manifold_normal, c.manifold_restitution, c.contact_r_a, c.contact_r_b,
+                c.manifold_inv_mass, c.manifold_normal, c.manifold_restitution, c.contact_r_a, c.contact_r_b,
                 c.contact_mass, c.contact_relative_velocity, c.contact_max_normal_impulse,
                 b.rotation, b.inv_mass, b.inv_inertia],
         outputs=[c.contact_impulse, b.linear_velocity, b.angular_velocity], device=b.device,
@@ -174,7 +176,8 @@ def solve_positions(b, c, graph):
             k.solve_contact_positions, dim=dim,
             inputs=[stride, c.capacity, BAUMGARTE, LINEAR_SLOP, MAX_CORRECTION, graph.cursor,
                     graph.color_start, graph.color_count, graph.color_order, c.pairs,
-                    c.manifold_point_count, c.manifold_normal, c.contact_local_a, c.contact_local_b,
+                    c.manifold_point_count, c.manifold_inv_mass, c.manifold_normal, c.contact_local_a,
+                    c.contact_local_b,
                     b.inv_mass, b.inv_inertia],
             outputs=[b.position, b.rotation], device=b.device,
         ))

@@ -94,25 +94,27 @@ def pen(world, inner_half=4.0, wall_height=6.0, thickness=0.5):
     return [g] + walls
 
 
-def pile(world, n=1000, inner_half=4.0, seed=0):
-    """n unit boxes rained into a pen: a jittered lattice above it, at random orientations."""
-    statics = pen(world, inner_half=inner_half)
-    per_row = int(np.floor(2 * inner_half / 1.6))
+def pile(world, n=1000, inner_half=6.0, seed=0):
+    """n unit boxes rained into a pen: a jittered lattice (10×10 per layer for the default pen)
+    from 2 m up, at random orientations; the walls are 14 m high."""
+    statics = pen(world, inner_half=inner_half, wall_height=14.0)
+    spacing = 1.2
+    per_row = int(np.floor(2 * inner_half / spacing))
     layer = per_row * per_row
     k = np.arange(n)
     ix, iz, iy = k % per_row, (k // per_row) % per_row, k // layer
     rng = np.random.default_rng(seed)
     spacing = 2 * inner_half / per_row
     pos = np.stack([
-        -inner_half + (ix + 0.5) * spacing + rng.uniform(-0.1, 0.1, n),
-        2.0 + iy * 1.8,
-        -inner_half + (iz + 0.5) * spacing + rng.uniform(-0.1, 0.1, n),
+        -inner_half + (ix + 0.5) * spacing + rng.uniform(-0.05, 0.05, n),
+        2.0 + iy * 1.5,
+        -inner_half + (iz + 0.5) * spacing + rng.uniform(-0.05, 0.05, n),
     ], axis=1)
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     dyn = world.create_bodies(Box((UNIT_HALF,) * 3), masses=1.0, positions=pos, rotations=q,
                               colors=BOX_COLOR, friction=0.6)
-    return Scene(f"pile{n}", dyn, statics, {"initial_positions": pos})
+    return Scene(f"pile{n}", dyn, statics, {"initial_positions": pos, "inner_half": inner_half})
 
 
 def islands(world, k=32, h=4, spacing=3.0):
