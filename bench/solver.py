@@ -46,7 +46,7 @@ def chunked_median(step, frames, chunks=5):
 
 
 def run_warpbody(spec):
-    world = wb.World()
+    world = wb.World(sleeping=False)
     scene = spec["build"](world)
     for _ in range(spec["settle"]):
         world.step(1 / 60)
@@ -102,7 +102,7 @@ def run_peer(kind, world, scene, spec, hz, iterations):
 
 
 def scale_run():
-    world = wb.World()
+    world = wb.World(sleeping=False)
     wb.scenes.islands(world, 128, 4)
     world.step(1 / 60)
     ms, chunks = chunked_median(lambda: world.step(1 / 60), 10)

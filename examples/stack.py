@@ -21,7 +21,8 @@ STANDING_DRIFT = 0.02  # m
 
 
 def build(tower_height=20, pyramid_base=20):
-    world = wb.World(gravity=(0.0, -9.81, 0.0))
+    # sleeping off: the report judges the solver, not a stack that fell asleep after 2 s
+    world = wb.World(gravity=(0.0, -9.81, 0.0), sleeping=False)
     tower = wb.scenes.tower(world, tower_height, origin=(-6.0, 0.0, 0.0))
     pyramid = wb.scenes.pyramid(world, pyramid_base, origin=(pyramid_base / 2 + 2.0, 0.0, 0.0),
                                 with_ground=False)

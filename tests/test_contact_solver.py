@@ -1,4 +1,5 @@
-"""Contacts and the soft-step solver through the public API (issue 3)."""
+"""Contacts and the solver through the public API (issue 3). Sleeping is off where a test judges
+the solver itself (a sleeping stack would stand trivially)."""
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ def run(world, seconds, dt=1 / 60):
 
 
 def test_resting_box_penetration_and_jitter():
-    w = wb.World()
+    w = wb.World(sleeping=False)
     scenes.ground(w)
     box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.6, 0))
     run(w, 2.0)
@@ -28,14 +29,14 @@ def test_resting_box_penetration_and_jitter():
 
 
 def test_tower_of_20_stands():
-    w = wb.World()
+    w = wb.World(sleeping=False)
     t = scenes.tower(w, 20)
     run(w, 20.0)
     assert t.max_drift(w) < 0.02
 
 
 def test_pyramid_of_210_stands():
-    w = wb.World()
+    w = wb.World(sleeping=False)
     p = scenes.pyramid(w, 20)
     assert len(p.dynamic) == 210
     run(w, 20.0)
@@ -43,7 +44,7 @@ def test_pyramid_of_210_stands():
 
 
 def test_chapter4_blue_falls_off_red():
-    w = wb.World()
+    w = wb.World(sleeping=False)
     s = scenes.chapter4(w)
     red, blue = s.extra["red"], s.extra["blue"]
     touched_red = False
@@ -61,7 +62,7 @@ def test_chapter4_blue_falls_off_red():
 
 
 def _slope(theta_deg, mu):
-    w = wb.World()
+    w = wb.World(sleeping=False)
     th = np.radians(theta_deg)
     q = (0.0, 0.0, np.sin(th / 2), np.cos(th / 2))  # rotate about z: the slope descends towards -x
     w.create_body(wb.Box((20, 0.5, 5)), mass=0.0, rotation=q, friction=mu)
@@ -91,7 +92,7 @@ def test_friction_slides_on_35_degrees():
 
 
 def test_restitution_rebound_height():
-    w = wb.World()
+    w = wb.World(sleeping=False)
     scenes.ground(w)
     r, h0 = 0.25, 5.0
     ball = w.create_body(wb.Sphere(r), mass=1.0, position=(0, h0 + r, 0), restitution=0.5)
@@ -108,7 +109,7 @@ def test_restitution_rebound_height():
 
 
 def test_no_tunneling_at_30_m_per_s():
-    w = wb.World(gravity=(0, 0, 0))
+    w = wb.World(gravity=(0, 0, 0), sleeping=False)
     w.create_body(wb.Box((2, 2, 0.1)), mass=0.0, position=(0, 0, 0))  # 0.2 m thick wall
     ball = w.create_body(wb.Sphere(0.1), mass=1.0, position=(0, 0, 3.0), linear_velocity=(0, 0, -30))
     run(w, 0.5)
@@ -116,7 +117,7 @@ def test_no_tunneling_at_30_m_per_s():
 
 
 def test_combined_friction_and_restitution_rules():
-    w = wb.World()
+    w = wb.World(sleeping=False)
     scenes.ground(w, friction=0.9)
     b = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0), friction=0.4,
                       restitution=0.3)
@@ -129,7 +130,7 @@ def test_combined_friction_and_restitution_rules():
 
 
 def test_mixed_shapes_come_to_rest():
-    w = wb.World()
+    w = wb.World(sleeping=False)
     s = scenes.spheres_and_cylinders(w, 6)
     caps = w.create_body(wb.Capsule(0.3, 0.5), mass=1.0, position=(-3, 2, 0),
                          rotation=(0, 0, np.sin(np.pi / 4), np.cos(np.pi / 4)))  # lying along x

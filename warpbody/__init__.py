@@ -25,6 +25,14 @@ if _ilu.find_spec(__name__ + ".kernels") is None:  # pragma: no cover - source c
 from . import scenes  # noqa: E402
 from .errors import InvalidArgumentError, InvalidHandleError, WarpbodyError  # noqa: E402
 from .handles import Body, BodyArray  # noqa: E402
+from .island import (  # noqa: E402
+    ACTIVE,
+    ACTIVE_TAG,
+    DISABLE_DEACTIVATION,
+    DISABLE_SIMULATION,
+    ISLAND_SLEEPING,
+    WANTS_DEACTIVATION,
+)
 from .narrowphase import ContactManifold, collide  # noqa: E402
 from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
 from .world import Contacts, World  # noqa: E402
@@ -32,6 +40,7 @@ from .world import Contacts, World  # noqa: E402
 __all__ = [
     "World", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Plane",
     "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "scenes", "collide",
-    "ContactManifold", "Contacts",
+    "ContactManifold", "Contacts", "ACTIVE", "ACTIVE_TAG", "ISLAND_SLEEPING", "WANTS_DEACTIVATION",
+    "DISABLE_DEACTIVATION", "DISABLE_SIMULATION",
 ]
 __version__ = "0.1.0"

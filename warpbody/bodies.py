@@ -23,7 +23,13 @@ restitution         float32    -            (pairs combine as max(a, b))
 linear_damping      float32    -            fraction of velocity lost per second, as Bullet
 angular_damping     float32    -            fraction of angular velocity lost per second
 color               vec3       -            RGB in [0, 1]
-awake               int32      -            1 when the body is simulated this step
+awake               int32      -            1 when the body is simulated this step (not asleep, not
+                                            DISABLE_SIMULATION)
+activation_state    int32      -            Bullet's: 1 active, 2 island sleeping, 3 wants
+                                            deactivation, 4 disable deactivation, 5 disable sim.
+sleep_timer         float32    s            time spent below both sleeping thresholds
+sleep_threshold     vec2       m/s, rad/s   linear and angular sleeping thresholds
+island              int32      -            island label (lowest slot) of the last step
 prev_position       vec3       m            pose at the start of the last fixed step
 prev_rotation       quat       -            (for interpolation)
 delta_rotation      vec3       rad          rotation vector accumulated since the step start (the
@@ -58,6 +64,10 @@ FIELDS = {
     "angular_damping": wp.float32,
     "color": wp.vec3,
     "awake": wp.int32,
+    "activation_state": wp.int32,
+    "sleep_timer": wp.float32,
+    "sleep_threshold": wp.vec2,
+    "island": wp.int32,
     "prev_position": wp.vec3,
     "prev_rotation": wp.quat,
     "delta_rotation": wp.vec3,
@@ -148,7 +158,7 @@ class BodyStorage:
         self._free.sort(reverse=True)
         if len(idx):
             self.write_constant("shape_type", idx, -1)
-            for f in ("inv_mass", "mass", "awake"):
+            for f in ("inv_mass", "mass", "awake", "activation_state"):
                 self.write_constant(f, idx, 0)
             for f in ("linear_velocity", "angular_velocity", "force", "torque", "inertia", "inv_inertia"):
                 self.write_constant(f, idx, (0.0, 0.0, 0.0))
@@ -204,9 +214,9 @@ class BodyStorage:
 
     def write_constant(self, name, idx, value):
         n = len(idx)
-        width = {wp.vec3: 3, wp.quat: 4, wp.vec4: 4}.get(FIELDS[name])
+        width = {wp.vec3: 3, wp.quat: 4, wp.vec4: 4, wp.vec2: 2}.get(FIELDS[name])
         vals = np.tile(np.asarray(value, dtype=np.float64), (n, 1)) if width else np.full(n, value)
-        if FIELDS[name] is wp.vec4:
+        if FIELDS[name] in (wp.vec4, wp.vec2):
             h = self.arrays[name].numpy()
             h[idx] = vals
             if not self.device.is_cpu:

@@ -86,6 +86,32 @@ class Body:
     def shape(self):
         return self._world._shape_of(self)
 
+    @property
+    def activation_state(self):
+        """Bullet's activation state: wb.ACTIVE_TAG, ISLAND_SLEEPING, WANTS_DEACTIVATION,
+        DISABLE_DEACTIVATION or DISABLE_SIMULATION."""
+        return int(self._world.get_activation_states([self])[0])
+
+    @activation_state.setter
+    def activation_state(self, state):
+        self._world.set_activation_states([self], state)
+
+    @property
+    def is_sleeping(self):
+        return self.activation_state == 2
+
+    def activate(self):
+        """Wake the body and its island."""
+        self._world.activate([self])
+
+    def set_sleeping_thresholds(self, linear=0.8, angular=1.0):
+        """[m/s], [rad/s]: below both for the world's deactivation time, the body may sleep."""
+        self._world.set_sleeping_thresholds([self], linear, angular)
+
+    @property
+    def sleeping_thresholds(self):
+        return tuple(self._get("sleep_threshold").tolist())
+
     def apply_impulse(self, impulse, point=None):
         self._world.apply_impulses([self], np.asarray([impulse]), None if point is None else [point])
 

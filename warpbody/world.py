@@ -6,12 +6,13 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from . import contact_solver, integrate, narrowphase
+from . import contact_solver, integrate, island, narrowphase
 from . import validation as _v
 from .bodies import BodyStorage
 from .broadphase import Broadphase
 from .constraint_graph import ConstraintGraph
 from .contact_solver import ContactBuffers
+from .island import Islands
 from .kernels import broadphase as broadphase_kernels
 from .errors import InvalidArgumentError, InvalidHandleError
 from .handles import Body, BodyArray
@@ -49,10 +50,12 @@ class World:
         solver_substeps: substeps per fixed step (Box2D v3's soft step uses 4; 8 holds a tower of
             20 unit boxes within 1 cm, see README).
         use_graph: replay the fixed step from a captured Warp graph (default: when supported).
+        sleeping: let resting islands fall asleep (Bullet's deactivation; ``False`` is Bullet's
+            DISABLE_DEACTIVATION for the whole world).
     """
 
     def __init__(self, gravity=(0.0, -9.81, 0.0), device="cpu", solver_substeps=8, use_graph=None,
-                 initial_capacity=64):
+                 initial_capacity=64, sleeping=True):
         wp.init()
         self.device = wp.get_device(device)
         self._gravity = _v.vec3(gravity, "gravity")
@@ -66,6 +69,9 @@ class World:
         self.broadphase = Broadphase(self.device, cap)
         self.contacts_buffers = ContactBuffers(self.device, 4 * cap, cap)
         self.constraint_graph = ConstraintGraph(self.device, 4 * cap, cap)
+        self.islands = Islands(self.device, cap)
+        self._sleeping = bool(sleeping)
+        self._deactivation_time = island.DEACTIVATION_TIME
         self._guard = wp.zeros(1, dtype=int, device=self.device)
         self._tree_dirty, self._tree_built_at = True, 0
         self._steps_completed = wp.zeros(1, dtype=int, device=self.device)
@@ -167,6 +173,9 @@ class World:
             contact_solver.solve_positions(b, c, graph)
             contact_solver.apply_restitution(b, c, graph)
             contact_solver.store_impulses(c, self.broadphase)
+        if self._sleeping:
+            with stage("islands"):
+                self.islands.update(b, c, dt, self._deactivation_time, np.any(self._gravity != 0.0))
         wp.launch(broadphase_kernels.close_step_guard, dim=1,
                   outputs=[self._guard, self._steps_completed], device=self.device)
 
@@ -257,6 +266,7 @@ class World:
         cap = self.bodies_storage.capacity
         self._shapes.extend([None] * (cap - len(self._shapes)))
         self.broadphase.resize(cap)
+        self.islands.resize(cap)
         pairs = max(self.contacts_buffers.capacity, 4 * cap)
         self.contacts_buffers.resize(pairs, cap)
         self.constraint_graph.resize(pairs, cap)
@@ -417,6 +427,11 @@ class World:
         ):
             st.write(name, idx, vals)
         st.write_constant("awake", idx, 1)
+        st.write_constant("activation_state", idx, island.ACTIVE_TAG)
+        st.write_constant("sleep_timer", idx, 0.0)
+        st.write_constant("sleep_threshold", idx,
+                          (island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD))
+        st.write("island", idx, idx)
         for f in ("force", "torque"):
             st.write_constant(f, idx, (0.0, 0.0, 0.0))
         for f in ("linear_damping", "angular_damping"):
@@ -435,6 +450,13 @@ class World:
         idx, _ = self._resolve(bodies)
         if len(np.unique(idx)) != len(idx):
             raise InvalidArgumentError("destroy_bodies: a body is listed twice")
+        # what touched them wakes (a stack falls when a middle box goes), and so do their islands
+        c = self.contacts_buffers
+        n = int(c.pair_count.numpy()[0])
+        pairs = c.pairs.numpy()[:n][c.manifold_point_count.numpy()[:n] > 0]
+        hit = np.isin(pairs, idx)
+        touched = np.concatenate([pairs[hit[:, 0], 1], pairs[hit[:, 1], 0]])
+        self._wake(np.concatenate([touched, idx]).astype(np.int32))
         self.bodies_storage.release(idx)
         had_plane = any(isinstance(self._shapes[i], Plane) for i in idx.tolist())
         for i in idx.tolist():
@@ -502,6 +524,7 @@ class World:
         """Impulses [N s] at world points (default: the centres), applied now."""
         idx, _ = self._resolve(bodies)
         j = _v.batch(impulses, len(idx), 3, "impulses")
+        self._wake(idx)
         st = self.bodies_storage
         p = st.read("position", idx) if points is None else _v.batch(points, len(idx), 3, "points")
         if not len(idx):
@@ -521,6 +544,7 @@ class World:
         """Forces [N] at world points (default: the centres), acting through the next step() call."""
         idx, _ = self._resolve(bodies)
         f = _v.batch(forces, len(idx), 3, "forces")
+        self._wake(idx)
         st = self.bodies_storage
         p = st.read("position", idx) if points is None else _v.batch(points, len(idx), 3, "points")
         if not len(idx):
@@ -539,6 +563,7 @@ class World:
         """Torques [N m], world frame, acting through the next step() call."""
         idx, _ = self._resolve(bodies)
         t = _v.batch(torques, len(idx), 3, "torques")
+        self._wake(idx)
         if not len(idx):
             return
         from .kernels import bodies as bk
@@ -549,6 +574,91 @@ class World:
             inputs=[wp.array(idx, dtype=int, device=d), wp.array(t, dtype=wp.vec3, device=d)],
             outputs=[self.bodies_storage.torque], device=d,
         )
+
+    # ------------------------------------------------------------------------------------------
+    # activation (Bullet's vocabulary)
+    @property
+    def sleeping(self):
+        """Whether resting islands may fall asleep."""
+        return self._sleeping
+
+    @sleeping.setter
+    def sleeping(self, enabled):
+        self._sleeping = bool(enabled)
+        if not self._sleeping:
+            self._wake(self.bodies_storage.live_indices())
+        self._invalidate_graph()
+
+    @property
+    def deactivation_time(self):
+        """[s] how long a body must stay below its thresholds before it wants deactivation."""
+        return self._deactivation_time
+
+    @deactivation_time.setter
+    def deactivation_time(self, t):
+        self._deactivation_time = _v.non_negative(t, "deactivation_time")
+        self._invalidate_graph()
+
+    def get_activation_states(self, bodies=None):
+        idx, _ = self._resolve(bodies)
+        return self.bodies_storage.activation_state.numpy()[idx].copy()
+
+    @property
+    def awake_count(self):
+        """Live dynamic bodies that are simulated (not asleep, not DISABLE_SIMULATION)."""
+        st = self.bodies_storage
+        idx = st.live_indices()
+        return int(np.sum((st.awake.numpy()[idx] != 0) & (st.inv_mass.numpy()[idx] > 0)))
+
+    def activate(self, bodies):
+        """Wake the bodies and their islands (Bullet's activate(): the timers restart)."""
+        idx, _ = self._resolve(bodies)
+        self._wake(idx)
+
+    def set_activation_states(self, bodies, state):
+        idx, _ = self._resolve(bodies)
+        if state not in island.ACTIVATION_STATES:
+            raise InvalidArgumentError(f"activation state must be one of {island.ACTIVATION_STATES}, got {state}")
+        st = self.bodies_storage
+        dyn = idx[st.inv_mass.numpy()[idx] > 0]
+        if state in (island.ACTIVE_TAG, island.WANTS_DEACTIVATION, island.DISABLE_DEACTIVATION):
+            self._wake(dyn)
+            st.write_constant("activation_state", dyn, state)
+        elif state == island.ISLAND_SLEEPING:
+            st.write_constant("activation_state", dyn, state)
+            st.write_constant("awake", dyn, 0)
+            st.write("island", dyn, dyn)
+            for f in ("linear_velocity", "angular_velocity"):
+                st.write_constant(f, dyn, (0.0, 0.0, 0.0))
+        else:  # DISABLE_SIMULATION: kept where it is, an obstacle to the others
+            st.write_constant("activation_state", dyn, state)
+            st.write_constant("awake", dyn, 0)
+
+    def set_sleeping_thresholds(self, bodies, linear=island.LINEAR_SLEEPING_THRESHOLD,
+                                angular=island.ANGULAR_SLEEPING_THRESHOLD):
+        idx, _ = self._resolve(bodies)
+        lin = _v.non_negative(linear, "linear threshold")
+        ang = _v.non_negative(angular, "angular threshold")
+        self.bodies_storage.write_constant("sleep_threshold", idx, (lin, ang))
+
+    def _wake(self, idx):
+        """Wake bodies (and every member of a sleeping island among them) between steps."""
+        idx = np.asarray(idx, dtype=np.int32)
+        if not len(idx):
+            return
+        st = self.bodies_storage
+        state = st.activation_state.numpy()
+        isl = st.island.numpy()
+        live = st.alive[: len(state)]
+        sleeping = idx[state[idx] == island.ISLAND_SLEEPING]
+        members = np.flatnonzero(live & (state == island.ISLAND_SLEEPING) & np.isin(isl, isl[sleeping]))
+        wake = np.union1d(members, idx[np.isin(state[idx], (island.ISLAND_SLEEPING, island.WANTS_DEACTIVATION))])
+        dyn_idx = idx[st.inv_mass.numpy()[idx] > 0]
+        if len(wake):
+            st.write_constant("activation_state", wake, island.ACTIVE_TAG)
+            st.write_constant("awake", wake, 1)
+        if len(dyn_idx) or len(wake):
+            st.write_constant("sleep_timer", np.union1d(wake, dyn_idx).astype(np.int32), 0.0)
 
     # ------------------------------------------------------------------------------------------
     # internals used by handles
@@ -628,6 +738,8 @@ class World:
             if np.any(static & np.any(vals != 0, axis=1)):
                 raise InvalidArgumentError("a static body cannot be given a velocity")
         st.write(name, idx, vals)
+        if name in ("position", "rotation", "linear_velocity", "angular_velocity"):
+            self._wake(idx)
         if name in ("position", "rotation"):  # a teleport: no interpolation smear across it
             self._tree_dirty = True
             st.write("prev_" + name, idx, vals)

@@ -1,0 +1,246 @@
+"""Islands and sleeping (Bullet's activation states), data-parallel.
+
+After the solve, each body's sleep timer runs while it is slower than its thresholds (and, under
+gravity, touches something: a body in free flight never falls asleep, even at the apex of a slow
+throw). Islands are the connected components of the contact graph over non-static bodies, found by
+parallel union-find (hook the larger root under the smaller with ``atomic_min``, then compress,
+until nothing changes); the label of a body is the lowest slot of its island, so the result is
+deterministic. A sleeping body keeps its island's label, and links to it, so an awake body that
+touches one member pulls the whole sleeping island into its own. An island sleeps when none of its
+members is ACTIVE or DISABLE_DEACTIVATION; otherwise its sleeping members wake.
+"""
+
+import warp as wp
+
+from .common import SHAPE_NONE
+
+ACTIVE_TAG = wp.constant(1)
+ISLAND_SLEEPING = wp.constant(2)
+WANTS_DEACTIVATION = wp.constant(3)
+DISABLE_DEACTIVATION = wp.constant(4)
+DISABLE_SIMULATION = wp.constant(5)
+
+TOUCH_DISTANCE = wp.constant(0.005)  # m: a contact point this close counts as touching
+FIND_LIMIT = wp.constant(1 << 20)
+
+
+@wp.func
+def in_islands(i: int, body_inv_mass: wp.array(dtype=float), body_shape_type: wp.array(dtype=int),
+               body_activation_state: wp.array(dtype=int)):
+    """Static bodies, free slots and DISABLE_SIMULATION bodies never join an island."""
+    return (body_inv_mass[i] > 0.0 and body_shape_type[i] != SHAPE_NONE
+            and body_activation_state[i] != DISABLE_SIMULATION)
+
+
+@wp.func
+def find_root(parent: wp.array(dtype=int), i: int):
+    r = i
+    for _k in range(FIND_LIMIT):
+        p = parent[r]
+        if p == r:
+            break
+        r = p
+    return r
+
+
+@wp.kernel
+def reset_islands(
+    # outputs
+    body_touching: wp.array(dtype=int),
+    island_parent: wp.array(dtype=int),
+    island_awake: wp.array(dtype=int),
+    loop_condition: wp.array(dtype=int),
+):
+    i = wp.tid()
+    body_touching[i] = 0
+    island_parent[i] = i
+    island_awake[i] = 0
+    if i == 0:
+        loop_condition[0] = 1
+
+
+@wp.kernel
+def mark_touching(
+    # inputs
+    pair_count: wp.array(dtype=int),
+    pairs: wp.array(dtype=wp.vec2i),
+    manifold_point_count: wp.array(dtype=int),
+    contact_separation: wp.array(dtype=float),
+    # outputs
+    body_touching: wp.array(dtype=int),
+):
+    p = wp.tid()
+    if p >= pair_count[0]:
+        return
+    touching = int(0)
+    for k in range(manifold_point_count[p]):
+        if contact_separation[p * 4 + k] < TOUCH_DISTANCE:
+            touching = 1
+    if touching != 0:
+        ab = pairs[p]
+        body_touching[ab[0]] = 1
+        body_touching[ab[1]] = 1
+
+
+@wp.kernel
+def update_sleep_timers(
+    # inputs
+    dt: wp.array(dtype=float),
+    deactivation_time: float,
+    under_gravity: int,
+    body_inv_mass: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+    body_sleep_threshold: wp.array(dtype=wp.vec2),
+    body_touching: wp.array(dtype=int),
+    # outputs
+    body_sleep_timer: wp.array(dtype=float),
+    body_activation_state: wp.array(dtype=int),
+):
+    """Bullet's rule: below both thresholds (compared squared) the timer runs, else it resets;
+    past the deactivation time the body wants deactivation."""
+    i = wp.tid()
+    if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
+        return
+    state = body_activation_state[i]
+    if state == ISLAND_SLEEPING:
+        return
+    th = body_sleep_threshold[i]
+    v = body_linear_velocity[i]
+    w = body_angular_velocity[i]
+    slow = int(0)
+    if wp.dot(v, v) < th[0] * th[0] and wp.dot(w, w) < th[1] * th[1]:
+        slow = 1
+    if under_gravity != 0 and body_touching[i] == 0:
+        slow = 0  # never frozen in mid-air
+    t = float(0.0)
+    if slow != 0:
+        t = body_sleep_timer[i] + dt[0]
+    body_sleep_timer[i] = t
+    if state == DISABLE_DEACTIVATION:
+        return
+    if t > deactivation_time:
+        body_activation_state[i] = WANTS_DEACTIVATION
+    else:
+        body_activation_state[i] = ACTIVE_TAG
+
+
+@wp.func
+def hook(a: int, b: int, island_parent: wp.array(dtype=int), loop_condition: wp.array(dtype=int)):
+    ra = find_root(island_parent, a)
+    rb = find_root(island_parent, b)
+    if ra != rb:
+        wp.atomic_min(island_parent, wp.max(ra, rb), wp.min(ra, rb))
+        loop_condition[0] = 1
+
+
+@wp.kernel
+def link_contacts(
+    # inputs
+    pair_count: wp.array(dtype=int),
+    pairs: wp.array(dtype=wp.vec2i),
+    manifold_point_count: wp.array(dtype=int),
+    body_inv_mass: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    body_activation_state: wp.array(dtype=int),
+    # outputs
+    island_parent: wp.array(dtype=int),
+    loop_condition: wp.array(dtype=int),
+):
+    p = wp.tid()
+    if p >= pair_count[0] or manifold_point_count[p] == 0:
+        return
+    ab = pairs[p]
+    if in_islands(ab[0], body_inv_mass, body_shape_type, body_activation_state) and in_islands(
+        ab[1], body_inv_mass, body_shape_type, body_activation_state
+    ):
+        hook(ab[0], ab[1], island_parent, loop_condition)
+
+
+@wp.kernel
+def link_sleepers(
+    # inputs
+    body_inv_mass: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    body_activation_state: wp.array(dtype=int),
+    body_island: wp.array(dtype=int),
+    # outputs
+    island_parent: wp.array(dtype=int),
+    loop_condition: wp.array(dtype=int),
+):
+    """Sleeping bodies have no contacts with each other this step: their island label links them."""
+    i = wp.tid()
+    if body_activation_state[i] != ISLAND_SLEEPING:
+        return
+    if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
+        return
+    j = body_island[i]
+    if j != i and j >= 0 and in_islands(j, body_inv_mass, body_shape_type, body_activation_state):
+        hook(i, j, island_parent, loop_condition)
+
+
+@wp.kernel
+def clear_condition(
+    # outputs
+    loop_condition: wp.array(dtype=int),
+):
+    loop_condition[0] = 0
+
+
+@wp.kernel
+def compress_islands(
+    # outputs
+    island_parent: wp.array(dtype=int),
+):
+    i = wp.tid()
+    island_parent[i] = find_root(island_parent, i)
+
+
+@wp.kernel
+def island_activity(
+    # inputs
+    body_inv_mass: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    body_activation_state: wp.array(dtype=int),
+    island_parent: wp.array(dtype=int),
+    # outputs
+    island_awake: wp.array(dtype=int),
+):
+    i = wp.tid()
+    if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
+        return
+    s = body_activation_state[i]
+    if s == ACTIVE_TAG or s == DISABLE_DEACTIVATION:
+        island_awake[island_parent[i]] = 1
+
+
+@wp.kernel
+def apply_island_sleep(
+    # inputs
+    body_inv_mass: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    island_parent: wp.array(dtype=int),
+    island_awake: wp.array(dtype=int),
+    # outputs
+    body_activation_state: wp.array(dtype=int),
+    body_awake: wp.array(dtype=int),
+    body_sleep_timer: wp.array(dtype=float),
+    body_island: wp.array(dtype=int),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
+        return
+    root = island_parent[i]
+    body_island[i] = root
+    if island_awake[root] == 0:
+        body_activation_state[i] = ISLAND_SLEEPING
+        body_awake[i] = 0
+        body_linear_velocity[i] = wp.vec3(0.0)  # a sleeping body's velocity is exactly zero
+        body_angular_velocity[i] = wp.vec3(0.0)
+    elif body_activation_state[i] == ISLAND_SLEEPING:
+        body_activation_state[i] = ACTIVE_TAG
+        body_awake[i] = 1
+        body_sleep_timer[i] = 0.0

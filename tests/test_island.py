@@ -1,0 +1,141 @@
+"""Activation states, islands and sleeping (issue 4)."""
+
+import numpy as np
+import pytest
+
+import warpbody as wb
+from warpbody import scenes
+
+
+def run(world, seconds):
+    for _ in range(int(round(seconds * 60))):
+        world.step(1 / 60)
+
+
+def test_box_sleeps_after_deactivation_time_with_zero_velocity():
+    w = wb.World()
+    scenes.ground(w)
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0))
+    run(w, 1.5)
+    assert box.activation_state in (wb.ACTIVE_TAG, wb.WANTS_DEACTIVATION)  # not before 2 s
+    t_sleep = None
+    for k in range(120):
+        w.step(1 / 60)
+        if box.activation_state == wb.ISLAND_SLEEPING:
+            t_sleep = w.time
+            break
+    assert t_sleep is not None and 2.0 < t_sleep < 2.6
+    np.testing.assert_array_equal(box.linear_velocity, 0.0)
+    np.testing.assert_array_equal(box.angular_velocity, 0.0)
+    p = box.position
+    run(w, 1.0)
+    np.testing.assert_array_equal(box.position, p)  # asleep: not integrated at all
+    assert w.awake_count == 0
+
+
+def _two_towers(w, h=4):
+    t1 = scenes.tower(w, h, origin=(0, 0, 0))
+    t2 = scenes.tower(w, h, origin=(5, 0, 0), with_ground=False)
+    return t1, t2
+
+
+def test_stack_sleeps_as_one_island_and_nudge_wakes_only_it():
+    w = wb.World()
+    t1, t2 = _two_towers(w)
+    run(w, 3.0)
+    states = w.get_activation_states(w.bodies)
+    assert np.all(w.get_activation_states(t1.dynamic) == wb.ISLAND_SLEEPING)
+    assert np.all(w.get_activation_states(t2.dynamic) == wb.ISLAND_SLEEPING)
+    labels = w.bodies_storage.island.numpy()
+    assert len(set(labels[t1.dynamic.indices])) == 1 and len(set(labels[t2.dynamic.indices])) == 1
+    assert labels[t1.dynamic.indices[0]] != labels[t2.dynamic.indices[0]]
+    top = t1.dynamic[len(t1.dynamic) - 1]
+    top.linear_velocity = (0.5, 0, 0)  # a nudge wakes the whole island ...
+    assert np.all(w.get_activation_states(t1.dynamic) == wb.ACTIVE_TAG)
+    assert np.all(w.get_activation_states(t2.dynamic) == wb.ISLAND_SLEEPING)  # ... and no other
+    w.step(1 / 60)
+    assert np.all(w.get_activation_states(t2.dynamic) == wb.ISLAND_SLEEPING)
+    assert states is not None
+
+
+def test_awake_body_landing_on_sleeping_stack_wakes_it():
+    w = wb.World()
+    t1, _ = _two_towers(w, 3)
+    run(w, 3.0)
+    assert np.all(w.get_activation_states(t1.dynamic) == wb.ISLAND_SLEEPING)
+    w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 4.0, 0))  # drops 0.5 m on it
+    woke = False
+    for _ in range(60):
+        w.step(1 / 60)
+        woke |= bool(np.all(w.get_activation_states(t1.dynamic) != wb.ISLAND_SLEEPING))
+    assert woke
+
+
+def test_disable_deactivation_never_sleeps():
+    w = wb.World()
+    scenes.ground(w)
+    a = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0))
+    b = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(3, 0.5, 0))
+    a.activation_state = wb.DISABLE_DEACTIVATION
+    run(w, 4.0)
+    assert a.activation_state == wb.DISABLE_DEACTIVATION
+    assert b.activation_state == wb.ISLAND_SLEEPING
+
+
+def test_sleeping_stack_falls_when_middle_box_is_destroyed():
+    w = wb.World()
+    t = scenes.tower(w, 5)
+    run(w, 3.0)
+    assert np.all(w.get_activation_states(t.dynamic) == wb.ISLAND_SLEEPING)
+    boxes = list(t.dynamic)
+    w.destroy_body(boxes[2])
+    run(w, 1.0)
+    y = np.array([b.position[1] for b in boxes[3:]])
+    assert np.all(y < t.initial_positions[3:, 1] - 0.5)  # the upper boxes fell onto box 1
+
+
+def test_thresholds_per_body():
+    w = wb.World(gravity=(0, 0, 0))
+    slow = w.create_body(wb.Sphere(0.5), mass=1.0, position=(0, 0, 0), linear_velocity=(0.5, 0, 0))
+    strict = w.create_body(wb.Sphere(0.5), mass=1.0, position=(0, 5, 0), linear_velocity=(0.5, 0, 0))
+    strict.set_sleeping_thresholds(linear=0.1, angular=0.1)
+    assert strict.sleeping_thresholds == pytest.approx((0.1, 0.1))
+    run(w, 3.0)
+    assert slow.is_sleeping  # 0.5 m/s is below Bullet's 0.8 m/s, and no gravity
+    assert not strict.is_sleeping
+    np.testing.assert_allclose(strict.linear_velocity, (0.5, 0, 0))
+
+
+def test_slow_throw_under_weak_gravity_never_sleeps_in_flight():
+    w = wb.World(gravity=(0, -0.3, 0))
+    scenes.ground(w)
+    ball = w.create_body(wb.Sphere(0.2), mass=1.0, position=(0, 1.0, 0), linear_velocity=(0, 1.0, 0))
+    # up for 3.3 s and down again: everything below 0.8 m/s, far longer than 2 s, never touching
+    for _ in range(int(6.0 * 60)):
+        w.step(1 / 60)
+        if ball.position[1] > 0.25:
+            assert ball.activation_state != wb.ISLAND_SLEEPING
+
+
+def test_activate_and_bad_states():
+    w = wb.World(gravity=(0, 0, 0))
+    b = w.create_body(wb.Sphere(0.5), mass=1.0)
+    run(w, 2.5)
+    assert b.is_sleeping
+    b.activate()
+    assert b.activation_state == wb.ACTIVE_TAG
+    with pytest.raises(wb.InvalidArgumentError):
+        b.activation_state = 9
+    b.activation_state = wb.DISABLE_SIMULATION
+    b.apply_impulse((1, 0, 0))
+    run(w, 0.5)
+    assert b.activation_state == wb.DISABLE_SIMULATION
+    np.testing.assert_allclose(b.position, 0.0)  # not simulated
+
+
+def test_sleeping_off():
+    w = wb.World(sleeping=False)
+    scenes.ground(w)
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0))
+    run(w, 3.0)
+    assert box.activation_state != wb.ISLAND_SLEEPING and w.awake_count == 1
