@@ -26,6 +26,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import warpbody as wb  # noqa: E402
 
+PEER_SETTLE_BUDGET_S = 60.0
+
 SCENES = {
     "pile1000": dict(build=lambda w: wb.scenes.pile(w, 1000), settle=300, frames=60, drift=False),
     "islands32x32x4": dict(build=lambda w: wb.scenes.islands(w, 32, 4), settle=30, frames=30, drift=False),
@@ -89,8 +91,15 @@ def run_peer(kind, world, scene, spec, hz, iterations):
         for _ in range(per_frame):
             sim.step()
 
-    for _ in range(spec["settle"]):
+    t0 = time.perf_counter()
+    for k in range(spec["settle"]):
         frame()
+        if time.perf_counter() - t0 > PEER_SETTLE_BUDGET_S:  # a peer that stalls is reported so
+            ms = (time.perf_counter() - t0) / (k + 1) * 1e3
+            sim.close()
+            return {"ms_per_frame": ms, "hz": hz, "iterations": iterations,
+                    "note": f"settling stopped after {k + 1} frames ({PEER_SETTLE_BUDGET_S:.0f} s budget); "
+                            "ms/frame is the mean while settling"}
     frame()
     ms, chunks = chunked_median(frame, spec["frames"])
     out = {"ms_per_frame": ms, "chunks_ms": chunks, "hz": hz, "iterations": iterations}
@@ -171,7 +180,8 @@ def print_row(name, row):
             continue
         ratio = mine["ms_per_frame"] / r["ms_per_frame"]
         drift = f"{100 * r['drift_m']:9.2f}" if "drift_m" in r else f"{'':9s}"
-        print(f"{label:20s} {r['ms_per_frame']:9.2f} {ratio:7.2f} {drift}")
+        note = f"  ({r['note']})" if "note" in r else ""
+        print(f"{label:20s} {r['ms_per_frame']:9.2f} {ratio:7.2f} {drift}{note}")
     st = mine["stages_uncaptured_ms"]
     tot = sum(st.values())
     print("warpbody stages (uncaptured): " + ", ".join(f"{k} {100 * v / tot:.0f}%" for k, v in st.items()))

@@ -99,11 +99,13 @@ def find_pairs(
     row_margin: wp.array(dtype=float),
     row_count: wp.array(dtype=int),
     row_overflow: wp.array(dtype=int),
+    awake_count: wp.array(dtype=int),
 ):
     i = wp.tid()
     row_count[i] = 0
     if body_inv_mass[i] == 0.0 or body_awake[i] == 0 or body_shape_type[i] == SHAPE_NONE:
         return
+    wp.atomic_add(awake_count, 0, 1)
     lo = aabb_lower[i]
     hi = aabb_upper[i]
     vi = body_linear_velocity[i]
@@ -167,15 +169,29 @@ def open_step_guard(
     # inputs
     row_overflow: wp.array(dtype=int),
     pair_overflow: wp.array(dtype=int),
+    awake_count: wp.array(dtype=int),
     # outputs
     guard: wp.array(dtype=int),
+    steps_completed: wp.array(dtype=int),
 ):
-    """The rest of the step runs only when no buffer overflowed; otherwise the host grows the
-    buffers and re-runs the step, so no pair is ever dropped."""
+    """The rest of the step runs only when no buffer overflowed (otherwise the host grows the
+    buffers and re-runs the step, so no pair is ever dropped) and something is awake: a world
+    that sleeps costs the AABB update and this check."""
     go = 0
     if row_overflow[0] == 0 and pair_overflow[0] == 0:
         go = 1
+        if awake_count[0] == 0:
+            go = 0
+            steps_completed[0] = steps_completed[0] + 1
     guard[0] = go
+
+
+@wp.kernel
+def clear_counter(
+    # outputs
+    counter: wp.array(dtype=int),
+):
+    counter[0] = 0
 
 
 @wp.kernel

@@ -43,22 +43,31 @@ def body_free(i: int, dynamic: bool, round_: int, body_taken: wp.array(dtype=int
 @wp.kernel
 def reset_coloring(
     # inputs
+    stride: int,
     constraint_count: wp.array(dtype=int),
     constraint_active: wp.array(dtype=int),
     # outputs
     constraint_color: wp.array(dtype=int),
-    color_count: wp.array(dtype=int),
     graph_state: wp.array(dtype=int),
 ):
     """graph_state: [0] round (= color), [1] uncolored count, [2] colors used, [3] bid pass."""
-    c = wp.tid()
-    if c < constraint_count[0] and constraint_active[c] != 0:
-        constraint_color[c] = -1
-        wp.atomic_add(graph_state, 1, 1)
-    else:
-        constraint_color[c] = NO_COLOR
-    if c <= OVERFLOW_COLOR:
-        color_count[c] = 0
+    for c in range(wp.tid(), constraint_count[0], stride):
+        if constraint_active[c] != 0:
+            constraint_color[c] = -1
+            wp.atomic_add(graph_state, 1, 1)
+        else:
+            constraint_color[c] = NO_COLOR
+
+
+@wp.kernel
+def reset_color_bins(
+    # outputs
+    color_count: wp.array(dtype=int),
+    color_cursor: wp.array(dtype=int),
+):
+    k = wp.tid()
+    color_count[k] = 0
+    color_cursor[k] = 0
 
 
 @wp.kernel
@@ -74,6 +83,8 @@ def reset_claims(
 @wp.kernel
 def bid_for_bodies(
     # inputs
+    stride: int,
+    constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
     constraint_color: wp.array(dtype=int),
     body_inv_mass: wp.array(dtype=float),
@@ -82,25 +93,27 @@ def bid_for_bodies(
     # outputs
     body_claim: wp.array(dtype=wp.int64),
 ):
-    c = wp.tid()
-    if constraint_color[c] != -1:
-        return
-    ab = constraint_bodies[c]
-    a_dyn = body_inv_mass[ab[0]] > 0.0
-    b_dyn = body_inv_mass[ab[1]] > 0.0
     r = graph_state[0]
-    if not (body_free(ab[0], a_dyn, r, body_taken) and body_free(ab[1], b_dyn, r, body_taken)):
-        return
-    key = bid_key(graph_state[3], c)
-    if a_dyn:
-        wp.atomic_max(body_claim, ab[0], key)
-    if b_dyn:
-        wp.atomic_max(body_claim, ab[1], key)
+    for c in range(wp.tid(), constraint_count[0], stride):
+        if constraint_color[c] != -1:
+            continue
+        ab = constraint_bodies[c]
+        a_dyn = body_inv_mass[ab[0]] > 0.0
+        b_dyn = body_inv_mass[ab[1]] > 0.0
+        if not (body_free(ab[0], a_dyn, r, body_taken) and body_free(ab[1], b_dyn, r, body_taken)):
+            continue
+        key = bid_key(graph_state[3], c)
+        if a_dyn:
+            wp.atomic_max(body_claim, ab[0], key)
+        if b_dyn:
+            wp.atomic_max(body_claim, ab[1], key)
 
 
 @wp.kernel
 def take_colors(
     # inputs
+    stride: int,
+    constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
     body_inv_mass: wp.array(dtype=float),
     body_claim: wp.array(dtype=wp.int64),
@@ -110,28 +123,28 @@ def take_colors(
     color_count: wp.array(dtype=int),
     graph_state: wp.array(dtype=int),
 ):
-    c = wp.tid()
-    if constraint_color[c] != -1:
-        return
     r = graph_state[0]
-    ab = constraint_bodies[c]
-    a_dyn = body_inv_mass[ab[0]] > 0.0
-    b_dyn = body_inv_mass[ab[1]] > 0.0
-    key = bid_key(graph_state[3], c)
-    won = True
-    if a_dyn and body_claim[ab[0]] != key:
-        won = False
-    if b_dyn and body_claim[ab[1]] != key:
-        won = False
-    if won:
-        if a_dyn:
-            body_taken[ab[0]] = r
-        if b_dyn:
-            body_taken[ab[1]] = r
-        constraint_color[c] = r
-        wp.atomic_add(color_count, r, 1)
-        wp.atomic_max(graph_state, 2, r + 1)
-        wp.atomic_sub(graph_state, 1, 1)
+    for c in range(wp.tid(), constraint_count[0], stride):
+        if constraint_color[c] != -1:
+            continue
+        ab = constraint_bodies[c]
+        a_dyn = body_inv_mass[ab[0]] > 0.0
+        b_dyn = body_inv_mass[ab[1]] > 0.0
+        key = bid_key(graph_state[3], c)
+        won = True
+        if a_dyn and body_claim[ab[0]] != key:
+            won = False
+        if b_dyn and body_claim[ab[1]] != key:
+            won = False
+        if won:
+            if a_dyn:
+                body_taken[ab[0]] = r
+            if b_dyn:
+                body_taken[ab[1]] = r
+            constraint_color[c] = r
+            wp.atomic_add(color_count, r, 1)
+            wp.atomic_max(graph_state, 2, r + 1)
+            wp.atomic_sub(graph_state, 1, 1)
 
 
 @wp.kernel
@@ -157,27 +170,36 @@ def next_round(
 
 @wp.kernel
 def assign_overflow(
+    # inputs
+    stride: int,
+    constraint_count: wp.array(dtype=int),
     # outputs
     constraint_color: wp.array(dtype=int),
     color_count: wp.array(dtype=int),
 ):
-    c = wp.tid()
-    if constraint_color[c] == -1:
-        constraint_color[c] = OVERFLOW_COLOR
-        wp.atomic_add(color_count, OVERFLOW_COLOR, 1)
+    for c in range(wp.tid(), constraint_count[0], stride):
+        if constraint_color[c] == -1:
+            constraint_color[c] = OVERFLOW_COLOR
+            wp.atomic_add(color_count, OVERFLOW_COLOR, 1)
 
 
 @wp.kernel
-def fill_sort_keys(
+def scatter_by_color(
     # inputs
+    stride: int,
+    constraint_count: wp.array(dtype=int),
     constraint_color: wp.array(dtype=int),
+    color_start: wp.array(dtype=int),
     # outputs
-    sort_keys: wp.array(dtype=int),
-    sort_values: wp.array(dtype=int),
+    color_cursor: wp.array(dtype=int),
+    color_order: wp.array(dtype=int),
 ):
-    c = wp.tid()
-    sort_keys[c] = constraint_color[c]
-    sort_values[c] = c
+    """Counting sort by color. The order inside a color does not matter: its constraints share
+    no dynamic body, so solving them in any order gives the same result."""
+    for c in range(wp.tid(), constraint_count[0], stride):
+        col = constraint_color[c]
+        if col <= OVERFLOW_COLOR:
+            color_order[color_start[col] + wp.atomic_add(color_cursor, col, 1)] = c
 
 
 @wp.kernel

@@ -108,6 +108,7 @@ def find_previous_point(
 @wp.kernel
 def prepare_contacts(
     # inputs
+    stride: int,
     dt: wp.array(dtype=float),
     substeps: int,
     contact_hertz: float,
@@ -157,80 +158,80 @@ def prepare_contacts(
     contact_max_normal_impulse: wp.array(dtype=float),
     contact_relative_velocity: wp.array(dtype=float),
 ):
-    p = wp.tid()
-    if p >= pair_count[0] or manifold_point_count[p] == 0:
-        constraint_active[p] = 0
-        return
-    constraint_active[p] = 1
-    ab = pairs[p]
-    a = ab[0]
-    b = ab[1]
-    xa = body_position[a]
-    xb = body_position[b]
-    qa = body_rotation[a]
-    qb = body_rotation[b]
-    # a sleeping body is an obstacle this step (its island wakes at the end of the step)
-    aw_a = float(body_awake[a])
-    aw_b = float(body_awake[b])
-    ima = body_inv_mass[a] * aw_a
-    imb = body_inv_mass[b] * aw_b
-    iia = body_inv_inertia[a] * aw_a
-    iib = body_inv_inertia[b] * aw_b
-    manifold_inv_mass[p] = wp.vec2(ima, imb)
-    va = body_linear_velocity[a]
-    vb = body_linear_velocity[b]
-    wa = body_angular_velocity[a]
-    wb = body_angular_velocity[b]
-    n = manifold_normal[p]
-    t1 = tangent_basis(n)
-    t2 = wp.cross(n, t1)
-    manifold_tangent[p] = t1
-    manifold_friction[p] = wp.sqrt(body_friction[a] * body_friction[b])
-    manifold_restitution[p] = wp.max(body_restitution[a], body_restitution[b])
-    h = dt[0] / float(substeps)
-    # contact hertz is capped by the substep rate; static contacts are stiffer (Box2D v3)
-    hertz = wp.min(contact_hertz, contact_hertz_cap / h)
-    if ima == 0.0 or imb == 0.0:
-        hertz = 2.0 * hertz
-    manifold_soft[p] = soft_coefficients(hertz, contact_damping_ratio, h)
-    for k in range(manifold_point_count[p]):
-        s = p * MAX_POINTS + k
-        pa = contact_point_a[s]
-        pb = contact_point_b[s]
-        mid = 0.5 * (pa + pb)
-        ra = mid - xa
-        rb = mid - xb
-        la = wp.quat_rotate_inv(qa, pa - xa)
-        lb = wp.quat_rotate_inv(qb, pb - xb)
-        contact_local_a[s] = la
-        contact_local_b[s] = lb
-        contact_r_a[s] = ra
-        contact_r_b[s] = rb
-        Ja = wp.matrix_from_rows(wp.cross(ra, n), wp.cross(ra, t1), wp.cross(ra, t2))
-        Jb = wp.matrix_from_rows(wp.cross(rb, n), wp.cross(rb, t1), wp.cross(rb, t2))
-        Ma = wp.matrix_from_rows(world_inv_inertia_mul(qa, iia, Ja[0]), world_inv_inertia_mul(qa, iia, Ja[1]),
-                      world_inv_inertia_mul(qa, iia, Ja[2]))
-        Mb = wp.matrix_from_rows(world_inv_inertia_mul(qb, iib, Jb[0]), world_inv_inertia_mul(qb, iib, Jb[1]),
-                      world_inv_inertia_mul(qb, iib, Jb[2]))
-        contact_jacobian_a[s] = Ja
-        contact_jacobian_b[s] = Jb
-        contact_response_a[s] = Ma
-        contact_response_b[s] = Mb
-        contact_mass[s] = wp.vec3(
-            row_mass(ima + imb, Ja[0], Ma[0], Jb[0], Mb[0]),
-            row_mass(ima + imb, Ja[1], Ma[1], Jb[1], Mb[1]),
-            row_mass(ima + imb, Ja[2], Ma[2], Jb[2], Mb[2]),
-        )
-        dv = (vb + wp.cross(wb, rb)) - (va + wp.cross(wa, ra))
-        contact_relative_velocity[s] = wp.dot(dv, n)
-        contact_max_normal_impulse[s] = 0.0
-        imp = wp.vec3(0.0)
-        q = find_previous_point(a, b, contact_feature[s], la, lb, prev_row_offset, prev_row_count,
-                                prev_pairs, prev_point_count, prev_feature, prev_local_a)
-        if q >= 0:
-            tw = prev_tangent_impulse[q]
-            imp = wp.vec3(prev_normal_impulse[q], wp.dot(tw, t1), wp.dot(tw, t2))
-        contact_impulse[s] = imp
+    for p in range(wp.tid(), pair_count[0], stride):
+        if manifold_point_count[p] == 0:
+            constraint_active[p] = 0
+            continue
+        constraint_active[p] = 1
+        ab = pairs[p]
+        a = ab[0]
+        b = ab[1]
+        xa = body_position[a]
+        xb = body_position[b]
+        qa = body_rotation[a]
+        qb = body_rotation[b]
+        # a sleeping body is an obstacle this step (its island wakes at the end of the step)
+        aw_a = float(body_awake[a])
+        aw_b = float(body_awake[b])
+        ima = body_inv_mass[a] * aw_a
+        imb = body_inv_mass[b] * aw_b
+        iia = body_inv_inertia[a] * aw_a
+        iib = body_inv_inertia[b] * aw_b
+        manifold_inv_mass[p] = wp.vec2(ima, imb)
+        va = body_linear_velocity[a]
+        vb = body_linear_velocity[b]
+        wa = body_angular_velocity[a]
+        wb = body_angular_velocity[b]
+        n = manifold_normal[p]
+        t1 = tangent_basis(n)
+        t2 = wp.cross(n, t1)
+        manifold_tangent[p] = t1
+        manifold_friction[p] = wp.sqrt(body_friction[a] * body_friction[b])
+        manifold_restitution[p] = wp.max(body_restitution[a], body_restitution[b])
+        h = dt[0] / float(substeps)
+        # contact hertz is capped by the substep rate; static contacts are stiffer (Box2D v3)
+        hertz = wp.min(contact_hertz, contact_hertz_cap / h)
+        if ima == 0.0 or imb == 0.0:
+            hertz = 2.0 * hertz
+        manifold_soft[p] = soft_coefficients(hertz, contact_damping_ratio, h)
+        for k in range(manifold_point_count[p]):
+            s = p * MAX_POINTS + k
+            pa = contact_point_a[s]
+            pb = contact_point_b[s]
+            mid = 0.5 * (pa + pb)
+            ra = mid - xa
+            rb = mid - xb
+            la = wp.quat_rotate_inv(qa, pa - xa)
+            lb = wp.quat_rotate_inv(qb, pb - xb)
+            contact_local_a[s] = la
+            contact_local_b[s] = lb
+            contact_r_a[s] = ra
+            contact_r_b[s] = rb
+            Ja = wp.matrix_from_rows(wp.cross(ra, n), wp.cross(ra, t1), wp.cross(ra, t2))
+            Jb = wp.matrix_from_rows(wp.cross(rb, n), wp.cross(rb, t1), wp.cross(rb, t2))
+            Ma = wp.matrix_from_rows(world_inv_inertia_mul(qa, iia, Ja[0]), world_inv_inertia_mul(qa, iia, Ja[1]),
+                          world_inv_inertia_mul(qa, iia, Ja[2]))
+            Mb = wp.matrix_from_rows(world_inv_inertia_mul(qb, iib, Jb[0]), world_inv_inertia_mul(qb, iib, Jb[1]),
+                          world_inv_inertia_mul(qb, iib, Jb[2]))
+            contact_jacobian_a[s] = Ja
+            contact_jacobian_b[s] = Jb
+            contact_response_a[s] = Ma
+            contact_response_b[s] = Mb
+            contact_mass[s] = wp.vec3(
+                row_mass(ima + imb, Ja[0], Ma[0], Jb[0], Mb[0]),
+                row_mass(ima + imb, Ja[1], Ma[1], Jb[1], Mb[1]),
+                row_mass(ima + imb, Ja[2], Ma[2], Jb[2], Mb[2]),
+            )
+            dv = (vb + wp.cross(wb, rb)) - (va + wp.cross(wa, ra))
+            contact_relative_velocity[s] = wp.dot(dv, n)
+            contact_max_normal_impulse[s] = 0.0
+            imp = wp.vec3(0.0)
+            q = find_previous_point(a, b, contact_feature[s], la, lb, prev_row_offset, prev_row_count,
+                                    prev_pairs, prev_point_count, prev_feature, prev_local_a)
+            if q >= 0:
+                tw = prev_tangent_impulse[q]
+                imp = wp.vec3(prev_normal_impulse[q], wp.dot(tw, t1), wp.dot(tw, t2))
+            contact_impulse[s] = imp
 
 
 @wp.func
@@ -551,6 +552,7 @@ def apply_restitution(
 @wp.kernel
 def store_impulses(
     # inputs
+    stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
@@ -567,22 +569,20 @@ def store_impulses(
     prev_normal_impulse: wp.array(dtype=float),
     prev_tangent_impulse: wp.array(dtype=wp.vec3),
 ):
-    p = wp.tid()
-    if p >= pair_count[0]:
-        return
-    prev_pairs[p] = pairs[p]
-    n_pts = manifold_point_count[p]
-    prev_point_count[p] = n_pts
-    n = manifold_normal[p]
-    t1 = manifold_tangent[p]
-    t2 = wp.cross(n, t1)
-    for j in range(n_pts):
-        s = p * MAX_POINTS + j
-        imp = contact_impulse[s]
-        prev_feature[s] = contact_feature[s]
-        prev_local_a[s] = contact_local_a[s]
-        prev_normal_impulse[s] = imp[0]
-        prev_tangent_impulse[s] = imp[1] * t1 + imp[2] * t2  # world frame survives a new basis
+    for p in range(wp.tid(), pair_count[0], stride):
+        prev_pairs[p] = pairs[p]
+        n_pts = manifold_point_count[p]
+        prev_point_count[p] = n_pts
+        n = manifold_normal[p]
+        t1 = manifold_tangent[p]
+        t2 = wp.cross(n, t1)
+        for j in range(n_pts):
+            s = p * MAX_POINTS + j
+            imp = contact_impulse[s]
+            prev_feature[s] = contact_feature[s]
+            prev_local_a[s] = contact_local_a[s]
+            prev_normal_impulse[s] = imp[0]
+            prev_tangent_impulse[s] = imp[1] * t1 + imp[2] * t2  # world frame survives a new basis
 
 
 @wp.kernel

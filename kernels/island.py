@@ -62,6 +62,7 @@ def reset_islands(
 @wp.kernel
 def mark_touching(
     # inputs
+    stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
@@ -69,17 +70,15 @@ def mark_touching(
     # outputs
     body_touching: wp.array(dtype=int),
 ):
-    p = wp.tid()
-    if p >= pair_count[0]:
-        return
-    touching = int(0)
-    for k in range(manifold_point_count[p]):
-        if contact_separation[p * 4 + k] < TOUCH_DISTANCE:
-            touching = 1
-    if touching != 0:
-        ab = pairs[p]
-        body_touching[ab[0]] = 1
-        body_touching[ab[1]] = 1
+    for p in range(wp.tid(), pair_count[0], stride):
+        touching = int(0)
+        for k in range(manifold_point_count[p]):
+            if contact_separation[p * 4 + k] < TOUCH_DISTANCE:
+                touching = 1
+        if touching != 0:
+            ab = pairs[p]
+            body_touching[ab[0]] = 1
+            body_touching[ab[1]] = 1
 
 
 @wp.kernel
@@ -138,6 +137,7 @@ def hook(a: int, b: int, island_parent: wp.array(dtype=int), loop_condition: wp.
 @wp.kernel
 def link_contacts(
     # inputs
+    stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
@@ -148,14 +148,14 @@ def link_contacts(
     island_parent: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
 ):
-    p = wp.tid()
-    if p >= pair_count[0] or manifold_point_count[p] == 0:
-        return
-    ab = pairs[p]
-    if in_islands(ab[0], body_inv_mass, body_shape_type, body_activation_state) and in_islands(
-        ab[1], body_inv_mass, body_shape_type, body_activation_state
-    ):
-        hook(ab[0], ab[1], island_parent, loop_condition)
+    for p in range(wp.tid(), pair_count[0], stride):
+        if manifold_point_count[p] == 0:
+            continue
+        ab = pairs[p]
+        if in_islands(ab[0], body_inv_mass, body_shape_type, body_activation_state) and in_islands(
+            ab[1], body_inv_mass, body_shape_type, body_activation_state
+        ):
+            hook(ab[0], ab[1], island_parent, loop_condition)
 
 
 @wp.kernel

@@ -1436,6 +1436,7 @@ def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4):
 @wp.kernel
 def narrowphase(
     # inputs
+    stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     pair_margin: wp.array(dtype=float),
@@ -1452,44 +1453,42 @@ def narrowphase(
     contact_feature: wp.array(dtype=int),
 ):
     """One thread per pair; see the module docstring."""
-    p = wp.tid()
-    if p >= pair_count[0]:
-        return
-    ia = pairs[p][0]
-    ib = pairs[p][1]
-    flip = body_shape_type[ia] > body_shape_type[ib]
-    if flip:
-        ia = pairs[p][1]
-        ib = pairs[p][0]
-    origin = body_position[ia]
-    a = make_convex(body_shape_type[ia], wp.vec3(0.0), body_rotation[ia], body_shape_params[ia])
-    b = make_convex(
-        body_shape_type[ib], body_position[ib] - origin, body_rotation[ib], body_shape_params[ib]
-    )
-    scale = bound_radius(a)
-    if b.kind != SHAPE_PLANE:
-        scale = wp.min(scale, bound_radius(b))
-    scale = wp.max(scale, 1.0e-6)
-    margin = pair_margin[p]
-
-    nc, n, P, S, F = collide_canonical(a, b, margin, scale)
-    count, idx = reduce_candidates(P, S, nc, n, scale)
-
-    base = p * MAX_MANIFOLD_POINTS
-    for k in range(count):
-        i = idx[k]
-        pb = P[i] + origin
-        pa = pb - S[i] * n
+    for p in range(wp.tid(), pair_count[0], stride):
+        ia = pairs[p][0]
+        ib = pairs[p][1]
+        flip = body_shape_type[ia] > body_shape_type[ib]
         if flip:
-            contact_point_a[base + k] = pb
-            contact_point_b[base + k] = pa
+            ia = pairs[p][1]
+            ib = pairs[p][0]
+        origin = body_position[ia]
+        a = make_convex(body_shape_type[ia], wp.vec3(0.0), body_rotation[ia], body_shape_params[ia])
+        b = make_convex(
+            body_shape_type[ib], body_position[ib] - origin, body_rotation[ib], body_shape_params[ib]
+        )
+        scale = bound_radius(a)
+        if b.kind != SHAPE_PLANE:
+            scale = wp.min(scale, bound_radius(b))
+        scale = wp.max(scale, 1.0e-6)
+        margin = pair_margin[p]
+
+        nc, n, P, S, F = collide_canonical(a, b, margin, scale)
+        count, idx = reduce_candidates(P, S, nc, n, scale)
+
+        base = p * MAX_MANIFOLD_POINTS
+        for k in range(count):
+            i = idx[k]
+            pb = P[i] + origin
+            pa = pb - S[i] * n
+            if flip:
+                contact_point_a[base + k] = pb
+                contact_point_b[base + k] = pa
+            else:
+                contact_point_a[base + k] = pa
+                contact_point_b[base + k] = pb
+            contact_separation[base + k] = S[i]
+            contact_feature[base + k] = F[i]
+        manifold_point_count[p] = count
+        if flip:
+            manifold_normal[p] = -n
         else:
-            contact_point_a[base + k] = pa
-            contact_point_b[base + k] = pb
-        contact_separation[base + k] = S[i]
-        contact_feature[base + k] = F[i]
-    manifold_point_count[p] = count
-    if flip:
-        manifold_normal[p] = -n
-    else:
-        manifold_normal[p] = n
+            manifold_normal[p] = n

@@ -32,6 +32,7 @@ class Broadphase:
         self.bvh = None
         self.row_overflow = wp.zeros(1, dtype=int, device=device)
         self.plane_count = wp.zeros(1, dtype=int, device=device)
+        self.awake_count = wp.zeros(1, dtype=int, device=device)  # awake dynamic bodies this step
         self.resize(body_capacity)
 
     def resize(self, body_capacity, row_capacity=None):
@@ -73,12 +74,14 @@ class Broadphase:
         d = self.device
         self.compute_aabbs(b, dt)
         self.bvh.refit()
+        wp.launch(k.clear_counter, dim=1, outputs=[self.awake_count], device=d)
         wp.launch(
             k.find_pairs, dim=b.capacity,
             inputs=[self.bvh.id, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.aabb_lower,
                     self.aabb_upper, self.plane_count, self.plane_slots, b.position, b.rotation,
                     b.linear_velocity, b.shape_type, b.shape_params, b.inv_mass, b.awake],
-            outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow], device=d,
+            outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow, self.awake_count],
+            device=d,
         )
         wp.utils.array_scan(self.row_count, self.row_offset, inclusive=False)
         wp.launch(

@@ -10,7 +10,8 @@ body_claim        (B,)     int64  highest bid on the body in this pass
 body_taken        (B,)     int32  the last color that took the body
 color_count       (33,)    int32  constraints per color
 color_start       (33,)    int32  first index of each color in color_order
-color_order       (2C,)    int32  constraint ids sorted by color (radix sort needs 2C)
+color_order       (C,)     int32  constraint ids grouped by color (counting sort)
+color_cursor      (33,)    int32  scatter cursor per color
 graph_state       (4,)     int32  round (= color), uncolored count, colors used, bid pass
 cursor            (1,)     int32  the color a pass is solving
 ================  =======  =====  ==============================================================
@@ -24,8 +25,8 @@ import warp as wp
 
 from .errors import WarpbodyError
 from .kernels import constraint_graph as k
+from .launch import grid_threads
 
-CPU_STRIDE = 64
 
 
 class ConstraintGraph:
@@ -35,6 +36,7 @@ class ConstraintGraph:
         self.color_start = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.graph_state = wp.zeros(4, dtype=int, device=d)
         self.cursor = wp.zeros(1, dtype=int, device=d)
+        self.color_cursor = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.loop = wp.zeros(1, dtype=int, device=d)
         self.resize(capacity, body_capacity)
 
@@ -42,42 +44,45 @@ class ConstraintGraph:
         d = self.device
         self.capacity = capacity
         self.constraint_color = wp.zeros(capacity, dtype=int, device=d)
-        self.sort_keys = wp.zeros(2 * capacity, dtype=int, device=d)
-        self.color_order = wp.zeros(2 * capacity, dtype=int, device=d)
+        self.color_order = wp.zeros(capacity, dtype=int, device=d)
         if capacity > k.MAX_CONSTRAINTS:
             raise WarpbodyError(f"more than {k.MAX_CONSTRAINTS} constraints are not supported")
         self.body_claim = wp.zeros(body_capacity, dtype=wp.int64, device=d)
         self.body_taken = wp.zeros(body_capacity, dtype=int, device=d)
-        self.stride = capacity if not d.is_cpu else min(capacity, CPU_STRIDE)
+        self.stride = grid_threads(d, capacity)
 
     def color(self, b, constraint_count, constraint_bodies, constraint_active):
         d, C = self.device, self.capacity
+        T = grid_threads(d, C)
         wp.launch(k.clear_graph_state, dim=4, outputs=[self.graph_state], device=d)
-        wp.launch(k.reset_coloring, dim=C, inputs=[constraint_count, constraint_active],
-                  outputs=[self.constraint_color, self.color_count, self.graph_state], device=d)
+        wp.launch(k.reset_color_bins, dim=k.OVERFLOW_COLOR + 1, outputs=[self.color_count, self.color_cursor],
+                  device=d)
+        wp.launch(k.reset_coloring, dim=T, inputs=[T, constraint_count, constraint_active],
+                  outputs=[self.constraint_color, self.graph_state], device=d)
         wp.launch(k.reset_claims, dim=self.body_claim.shape[0], outputs=[self.body_claim, self.body_taken],
                   device=d)
         wp.launch(k.start_rounds, dim=1, outputs=[self.graph_state, self.loop], device=d)
 
         def one_round():
             for _ in range(k.BID_PASSES):
-                wp.launch(k.bid_for_bodies, dim=C,
-                          inputs=[constraint_bodies, self.constraint_color, b.inv_mass, self.body_taken,
-                                  self.graph_state],
+                wp.launch(k.bid_for_bodies, dim=T,
+                          inputs=[T, constraint_count, constraint_bodies, self.constraint_color, b.inv_mass,
+                                  self.body_taken, self.graph_state],
                           outputs=[self.body_claim], device=d)
-                wp.launch(k.take_colors, dim=C,
-                          inputs=[constraint_bodies, b.inv_mass, self.body_claim],
+                wp.launch(k.take_colors, dim=T,
+                          inputs=[T, constraint_count, constraint_bodies, b.inv_mass, self.body_claim],
                           outputs=[self.body_taken, self.constraint_color, self.color_count,
                                    self.graph_state], device=d)
                 wp.launch(k.next_bid_pass, dim=1, outputs=[self.graph_state], device=d)
             wp.launch(k.next_round, dim=1, outputs=[self.graph_state, self.loop], device=d)
 
         wp.capture_while(self.loop, one_round)
-        wp.launch(k.assign_overflow, dim=C, outputs=[self.constraint_color, self.color_count], device=d)
-        wp.launch(k.fill_sort_keys, dim=C, inputs=[self.constraint_color],
-                  outputs=[self.sort_keys, self.color_order], device=d)
-        wp.utils.radix_sort_pairs(self.sort_keys, self.color_order, C)
+        wp.launch(k.assign_overflow, dim=T, inputs=[T, constraint_count],
+                  outputs=[self.constraint_color, self.color_count], device=d)
         wp.launch(k.color_ranges, dim=1, inputs=[self.color_count], outputs=[self.color_start], device=d)
+        wp.launch(k.scatter_by_color, dim=T,
+                  inputs=[T, constraint_count, self.constraint_color, self.color_start],
+                  outputs=[self.color_cursor, self.color_order], device=d)
 
     def for_each_color(self, launch):
         """Run ``launch(stride, dim)`` once per used color, in order, then for the overflow color."""

@@ -37,6 +37,7 @@ contact_delta_angular      (B,)    vec3   rad/s  warm start of the next substep)
 import warp as wp
 
 from .kernels import contact_solver as k
+from .launch import grid_threads
 
 # Contact rows are rigid (hertz 0 → no soft bias; the position projection removes penetration):
 # Box2D's 30 Hz soft contacts let a tower of 20 buckle (README, "Contacts and the solver"). The
@@ -90,9 +91,10 @@ class ContactBuffers:
 
 
 def prepare_contacts(b, c, dt, substeps):
+    threads = grid_threads(b.device, c.capacity)
     wp.launch(
-        k.prepare_contacts, dim=c.capacity,
-        inputs=[dt, substeps, CONTACT_HERTZ, CONTACT_DAMPING_RATIO, CONTACT_HERTZ_CAP,
+        k.prepare_contacts, dim=threads,
+        inputs=[threads, dt, substeps, CONTACT_HERTZ, CONTACT_DAMPING_RATIO, CONTACT_HERTZ_CAP,
                 c.pair_count, c.pairs,
                 c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
                 c.contact_feature, b.position, b.rotation, b.linear_velocity, b.angular_velocity,
@@ -149,9 +151,10 @@ def apply_restitution(b, c, graph):
 
 
 def store_impulses(c, broadphase):
+    threads = grid_threads(c.device, c.capacity)
     wp.launch(
-        k.store_impulses, dim=c.capacity,
-        inputs=[c.pair_count, c.pairs, c.manifold_point_count, c.manifold_normal, c.manifold_tangent,
+        k.store_impulses, dim=threads,
+        inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, c.manifold_normal, c.manifold_tangent,
                 c.contact_feature, c.contact_local_a, c.contact_impulse],
         outputs=[c.prev_pairs, c.prev_point_count, c.prev_feature, c.prev_local_a, c.prev_normal_impulse,
                  c.prev_tangent_impulse],

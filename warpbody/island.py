@@ -15,6 +15,7 @@ loop            (1,)   int32  union-find loop condition (something was hooked th
 import warp as wp
 
 from .kernels import island as k
+from .launch import grid_threads
 
 ACTIVE_TAG = 1
 ACTIVE = ACTIVE_TAG
@@ -46,8 +47,9 @@ class Islands:
         d, B = self.device, b.capacity
         wp.launch(k.reset_islands, dim=B,
                   outputs=[self.body_touching, self.island_parent, self.island_awake, self.loop], device=d)
-        wp.launch(k.mark_touching, dim=c.capacity,
-                  inputs=[c.pair_count, c.pairs, c.manifold_point_count, c.contact_separation],
+        threads = grid_threads(d, c.capacity)
+        wp.launch(k.mark_touching, dim=threads,
+                  inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, c.contact_separation],
                   outputs=[self.body_touching], device=d)
         wp.launch(k.update_sleep_timers, dim=B,
                   inputs=[dt, float(deactivation_time), int(under_gravity), b.inv_mass, b.shape_type,
@@ -56,8 +58,8 @@ class Islands:
 
         def hook_round():
             wp.launch(k.clear_condition, dim=1, outputs=[self.loop], device=d)
-            wp.launch(k.link_contacts, dim=c.capacity,
-                      inputs=[c.pair_count, c.pairs, c.manifold_point_count, b.inv_mass, b.shape_type,
+            wp.launch(k.link_contacts, dim=threads,
+                      inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, b.inv_mass, b.shape_type,
                               b.activation_state],
                       outputs=[self.island_parent, self.loop], device=d)
             wp.launch(k.link_sleepers, dim=B,

@@ -5,6 +5,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from .launch import grid_threads
+
 from . import validation as _v
 from .kernels import narrowphase as k
 from .shapes import check_shape
@@ -21,11 +23,12 @@ def launch_narrowphase(pair_count, pairs, pair_margin, body_position, body_rotat
     Per-pair outputs are indexed by pair, per-point outputs by ``pair * 4 + k``; see
     kernels/narrowphase.py for the conventions.
     """
+    threads = grid_threads(pairs.device, pairs.shape[0])
     wp.launch(
         k.narrowphase,
-        dim=pairs.shape[0],
+        dim=threads,
         inputs=[
-            pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
+            threads, pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
             body_shape_params,
         ],
         outputs=[

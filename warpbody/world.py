@@ -139,8 +139,8 @@ class World:
         with stage("broadphase"):
             self.broadphase.find_pairs(b, dt, c)
         wp.launch(broadphase_kernels.open_step_guard, dim=1,
-                  inputs=[self.broadphase.row_overflow, c.pair_overflow], outputs=[self._guard],
-                  device=self.device)
+                  inputs=[self.broadphase.row_overflow, c.pair_overflow, self.broadphase.awake_count],
+                  outputs=[self._guard, self._steps_completed], device=self.device)
         # runs once, or not at all when a buffer overflowed (the host grows it and re-runs)
         wp.capture_while(self._guard, lambda: self._solve_fixed_step(stage))
 
