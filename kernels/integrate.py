@@ -17,6 +17,7 @@ GYRO_ITERATIONS = wp.constant(4)
 @wp.kernel
 def integrate_velocities(
     # inputs
+    stride: int,
     dt: wp.array(dtype=float),
     substeps: int,
     gravity: wp.vec3,
@@ -41,39 +42,40 @@ def integrate_velocities(
     """Also warm-starts substeps after the first: the contacts' accumulated impulses changed every
     body's velocity by the recorded delta in the last substep (their rows are fixed for the step),
     so adding that delta again equals a warm-start pass over every manifold, at a per-body cost."""
-    i = wp.tid()
-    inv_m = body_inv_mass[i]
-    if inv_m == 0.0 or body_awake[i] == 0:
-        return
-    h = dt[0] / float(substeps)
-    v = body_linear_velocity[i] + h * (gravity + inv_m * body_force[i])
-    v = v * wp.pow(1.0 - body_linear_damping[i], h)
+    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+        inv_m = body_inv_mass[i]
+        if inv_m == 0.0 or body_awake[i] == 0:
+            continue
+        h = dt[0] / float(substeps)
+        v = body_linear_velocity[i] + h * (gravity + inv_m * body_force[i])
+        v = v * wp.pow(1.0 - body_linear_damping[i], h)
 
-    q = body_rotation[i]
-    inertia = body_inertia[i]
-    inv_inertia = body_inv_inertia[i]
-    w = body_angular_velocity[i]
-    L = world_inertia_mul(q, inertia, w) + h * body_torque[i]
-    wn = w
-    if inertia[0] == inertia[1] and inertia[1] == inertia[2]:
-        wn = inv_inertia[0] * L  # spherical inertia: no gyroscopic torque, nothing to iterate
-    else:
-        for _k in range(GYRO_ITERATIONS):
-            wn = world_inv_inertia_mul(quat_integrate(q, wn, h), inv_inertia, L)
-    wn = wn * wp.pow(1.0 - body_angular_damping[i], h)
+        q = body_rotation[i]
+        inertia = body_inertia[i]
+        inv_inertia = body_inv_inertia[i]
+        w = body_angular_velocity[i]
+        L = world_inertia_mul(q, inertia, w) + h * body_torque[i]
+        wn = w
+        if inertia[0] == inertia[1] and inertia[1] == inertia[2]:
+            wn = inv_inertia[0] * L  # spherical inertia: no gyroscopic torque, nothing to iterate
+        else:
+            for _k in range(GYRO_ITERATIONS):
+                wn = world_inv_inertia_mul(quat_integrate(q, wn, h), inv_inertia, L)
+        wn = wn * wp.pow(1.0 - body_angular_damping[i], h)
 
-    free_linear_velocity[i] = v
-    free_angular_velocity[i] = wn
-    if warm_start_delta != 0:
-        v = v + contact_delta_linear[i]
-        wn = wn + contact_delta_angular[i]
-    body_linear_velocity[i] = v
-    body_angular_velocity[i] = wn
+        free_linear_velocity[i] = v
+        free_angular_velocity[i] = wn
+        if warm_start_delta != 0:
+            v = v + contact_delta_linear[i]
+            wn = wn + contact_delta_angular[i]
+        body_linear_velocity[i] = v
+        body_angular_velocity[i] = wn
 
 
 @wp.kernel
 def record_contact_delta(
     # inputs
+    stride: int,
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
     free_linear_velocity: wp.array(dtype=wp.vec3),
@@ -84,14 +86,15 @@ def record_contact_delta(
 ):
     """What the contacts did to each body's velocity this substep (velocity after the solve minus
     the free velocity): the effect of the final accumulated impulses."""
-    i = wp.tid()
-    contact_delta_linear[i] = body_linear_velocity[i] - free_linear_velocity[i]
-    contact_delta_angular[i] = body_angular_velocity[i] - free_angular_velocity[i]
+    for i in range(wp.tid(), body_linear_velocity.shape[0], stride):
+        contact_delta_linear[i] = body_linear_velocity[i] - free_linear_velocity[i]
+        contact_delta_angular[i] = body_angular_velocity[i] - free_angular_velocity[i]
 
 
 @wp.kernel
 def integrate_positions(
     # inputs
+    stride: int,
     dt: wp.array(dtype=float),
     substeps: int,
     body_inv_mass: wp.array(dtype=float),
@@ -103,14 +106,14 @@ def integrate_positions(
     body_rotation: wp.array(dtype=wp.quat),
     body_delta_rotation: wp.array(dtype=wp.vec3),
 ):
-    i = wp.tid()
-    if body_inv_mass[i] == 0.0 or body_awake[i] == 0:
-        return
-    h = dt[0] / float(substeps)
-    w = body_angular_velocity[i]
-    body_position[i] = body_position[i] + h * body_linear_velocity[i]
-    body_rotation[i] = quat_integrate(body_rotation[i], w, h)
-    body_delta_rotation[i] = body_delta_rotation[i] + h * w
+    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+        if body_inv_mass[i] == 0.0 or body_awake[i] == 0:
+            continue
+        h = dt[0] / float(substeps)
+        w = body_angular_velocity[i]
+        body_position[i] = body_position[i] + h * body_linear_velocity[i]
+        body_rotation[i] = quat_integrate(body_rotation[i], w, h)
+        body_delta_rotation[i] = body_delta_rotation[i] + h * w
 
 
 @wp.kernel

@@ -3,15 +3,17 @@
 import warp as wp
 
 from .kernels import integrate as k
+from .launch import grid_threads
 
 
 def integrate_velocities(b, dt, substeps, gravity, c, warm_start_delta):
     """``c``: the contact buffers, whose per-body deltas warm-start substeps after the first."""
+    threads = grid_threads(b.device, b.capacity)
     wp.launch(
         k.integrate_velocities,
-        dim=b.capacity,
+        dim=threads,
         inputs=[
-            dt, substeps, wp.vec3(*gravity), b.rotation, b.inv_mass, b.inertia, b.inv_inertia,
+            threads, dt, substeps, wp.vec3(*gravity), b.rotation, b.inv_mass, b.inertia, b.inv_inertia,
             b.force, b.torque, b.linear_damping, b.angular_damping, b.awake, int(warm_start_delta),
             c.contact_delta_linear, c.contact_delta_angular,
         ],
@@ -21,18 +23,20 @@ def integrate_velocities(b, dt, substeps, gravity, c, warm_start_delta):
 
 
 def record_contact_delta(b, c):
+    threads = grid_threads(b.device, b.capacity)
     wp.launch(
-        k.record_contact_delta, dim=b.capacity,
-        inputs=[b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity],
+        k.record_contact_delta, dim=threads,
+        inputs=[threads, b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity],
         outputs=[c.contact_delta_linear, c.contact_delta_angular], device=b.device,
     )
 
 
 def integrate_positions(b, dt, substeps):
+    threads = grid_threads(b.device, b.capacity)
     wp.launch(
         k.integrate_positions,
-        dim=b.capacity,
-        inputs=[dt, substeps, b.inv_mass, b.linear_velocity, b.angular_velocity, b.awake],
+        dim=threads,
+        inputs=[threads, dt, substeps, b.inv_mass, b.linear_velocity, b.angular_velocity, b.awake],
         outputs=[b.position, b.rotation, b.delta_rotation],
         device=b.device,
     )

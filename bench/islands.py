@@ -1,0 +1,131 @@
+"""Many-object islands: k×k separate towers of h unit boxes, awake, asleep, and after one nudge.
+
+    python bench/islands.py [--k 32] [--h 4] [--big 128] [--out bench/results/islands.json]
+
+Reports, next to pybullet (60 Hz, 10 iterations, same scene, same run): the time until everything
+sleeps, ms/step awake (sleeping disabled), ms/step all asleep, ms in the step after one tower is
+nudged and in the steps after it. ``--big 128`` adds 128×128×4 (65 536 bodies) for warpbody.
+Single run; every ms figure is a median over its timed steps.
+"""
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+wp.config.quiet = True
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import warpbody as wb  # noqa: E402
+
+NUDGE = (0.5, 0.0, 0.0)  # m/s to the top box of one tower
+
+
+def median_ms(step, n):
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        step()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return float(np.median(times)), times
+
+
+def run_warpbody(k, h, frames=30):
+    out = {}
+    awake = wb.World(sleeping=False)
+    wb.scenes.islands(awake, k, h)
+    awake.step(1 / 60)
+    out["awake_ms"], _ = median_ms(lambda: awake.step(1 / 60), frames)
+    del awake
+
+    world = wb.World()
+    scene = wb.scenes.islands(world, k, h)
+    t0, steps = time.perf_counter(), 0
+    while world.awake_count and steps < 600:
+        world.step(1 / 60)
+        steps += 1
+    out["settle_steps"], out["settle_wall_s"] = steps, time.perf_counter() - t0
+    out["all_asleep"] = world.awake_count == 0
+    out["asleep_ms"], _ = median_ms(lambda: world.step(1 / 60), frames)
+    top = scene.dynamic[h - 1]  # top box of the first tower
+    top.linear_velocity = NUDGE
+    t0 = time.perf_counter()
+    world.step(1 / 60)
+    out["nudge_step_ms"] = (time.perf_counter() - t0) * 1e3
+    out["after_nudge_ms"], _ = median_ms(lambda: world.step(1 / 60), 10)
+    out["awake_after_nudge"] = world.awake_count
+    out["one_island_awake_ms"] = out["awake_ms"] / (k * k)
+    return out
+
+
+def run_pybullet(k, h, frames=30):
+    import peers
+
+    world = wb.World()
+    wb.scenes.islands(world, k, h)
+    sim = peers.build_pybullet(world, 60, 10)
+    out = {}
+    sim.set_sleeping(False)
+    sim.step()
+    out["awake_ms"], _ = median_ms(sim.step, frames)
+    sim.set_sleeping(True)
+    for _ in range(240):  # Bullet: 2 s below threshold, then the island sleeps
+        sim.step()
+    out["asleep_ms"], _ = median_ms(sim.step, frames)
+    sim.nudge(h - 1, NUDGE)
+    t0 = time.perf_counter()
+    sim.step()
+    out["nudge_step_ms"] = (time.perf_counter() - t0) * 1e3
+    out["after_nudge_ms"], _ = median_ms(sim.step, 10)
+    sim.close()
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--k", type=int, default=32)
+    ap.add_argument("--h", type=int, default=4)
+    ap.add_argument("--big", type=int, default=0, help="also k×k for this k, warpbody only")
+    ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "islands.json"))
+    a = ap.parse_args(argv)
+    res = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "warp": wp.config.version},
+           "command": "python bench/islands.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+           "single_run": True, "k": a.k, "h": a.h}
+    res["warpbody"] = mine = run_warpbody(a.k, a.h)
+    if not a.no_peers:
+        try:
+            res["pybullet"] = run_pybullet(a.k, a.h)
+        except ImportError as e:
+            res["pybullet"] = {"error": str(e)}
+    if a.big:
+        res["warpbody_big"] = run_warpbody(a.big, a.h, frames=5)
+    print(f"\n{a.k}×{a.k} towers of {a.h} ({a.k * a.k * a.h} bodies), ms per 1/60 s step")
+    print(f"{'':22s} {'warpbody':>9s} {'pybullet':>9s} {'ratio':>6s}")
+    pb = res.get("pybullet", {})
+    for key, label in (("awake_ms", "awake (no sleeping)"), ("asleep_ms", "all asleep"),
+                       ("nudge_step_ms", "step of the nudge"), ("after_nudge_ms", "steps after it")):
+        p = pb.get(key)
+        print(f"{label:22s} {mine[key]:9.3f} {p if p is None else f'{p:9.3f}':>9} "
+              f"{'' if not p else f'{mine[key] / p:6.2f}'}")
+    print(f"warpbody: all asleep after {mine['settle_steps']} steps; asleep = "
+          f"{100 * mine['asleep_ms'] / mine['awake_ms']:.1f} % of awake; after the nudge "
+          f"{mine['awake_after_nudge']} bodies awake; one awake island ≈ {mine['one_island_awake_ms']:.3f} ms")
+    if a.big:
+        big = res["warpbody_big"]
+        print(f"{a.big}×{a.big}×{a.h}: awake {big['awake_ms']:.1f} ms, asleep {big['asleep_ms']:.2f} ms, "
+              f"after a nudge {big['after_nudge_ms']:.2f} ms, settled in {big['settle_steps']} steps")
+    os.makedirs(os.path.dirname(a.out), exist_ok=True)
+    with open(a.out, "w") as f:
+        json.dump(res, f, indent=1)
+    print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
