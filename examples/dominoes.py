@@ -1,10 +1,10 @@
 """A row of dominoes: the first is pushed, the wave wakes each domino as it passes, and at the end
 everything sleeps again. Prints the number of awake bodies over time.
 
-    python examples/dominoes.py [--count 40] [--render-fps 240]
+    python examples/dominoes.py [--count 30] [--seconds 30] [--render-fps 240]
 
 The loop renders at ``--render-fps`` and lets ``step(dt, max_substeps=4, fixed_dt=1/60)`` keep
-physics at 60 Hz: frames that arrive late (here: every 50th frame takes 0.2 s) run at most 4 fixed
+physics at 60 Hz: frames that arrive late (here: every 100th frame takes 0.2 s) run at most 4 fixed
 steps and drop the rest, Bullet's guard against the spiral of death.
 """
 
@@ -18,7 +18,7 @@ import warpbody as wb
 wp.config.quiet = True
 
 
-def run(count=40, seconds=12.0, render_fps=240.0, verbose=True):
+def run(count=30, seconds=30.0, render_fps=240.0, verbose=True):
     world = wb.World()
     scene = wb.scenes.dominoes(world, count)
     first = scene.dynamic[0]
@@ -28,7 +28,7 @@ def run(count=40, seconds=12.0, render_fps=240.0, verbose=True):
     awake, fallen, steps, dropped = [], [], 0, 0.0
     t, frame = 0.0, 0
     while t < seconds:
-        dt = 0.2 if frame % 50 == 49 else 1.0 / render_fps  # a late frame now and then
+        dt = 0.2 if frame % 100 == 99 else 1.0 / render_fps  # a late frame now and then
         due = world.local_time + dt
         n = world.step(dt, max_substeps=4, fixed_dt=1 / 60)
         dropped += max(due - n / 60 - world.local_time, 0.0)
@@ -47,8 +47,8 @@ def run(count=40, seconds=12.0, render_fps=240.0, verbose=True):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--count", type=int, default=40)
-    ap.add_argument("--seconds", type=float, default=12.0)
+    ap.add_argument("--count", type=int, default=30)
+    ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--render-fps", type=float, default=240.0)
     a = ap.parse_args(argv)
     r = run(a.count, a.seconds, a.render_fps)

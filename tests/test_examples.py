@@ -28,3 +28,12 @@ def test_chapter4_example():
     world, scene = chapter4.run(seconds=6.0, verbose=False)
     red = scene.extra["red"]
     assert np.linalg.norm(red.position - scene.extra["red_rest"]) < 0.05
+
+
+def test_dominoes_wave_wakes_and_everything_sleeps_again():
+    import dominoes
+
+    r = dominoes.run(count=12, seconds=14.0, verbose=False)
+    assert r["fallen"][-1] == 12  # the wave went all the way
+    assert max(r["awake"]) >= 3 and r["awake"][-1] == 0  # woke as it passed, then slept
+    assert r["dropped_s"] > 0  # the late frames hit the max_substeps guard
