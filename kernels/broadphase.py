@@ -24,6 +24,7 @@ def shape_bounding_radius(shape_type: int, p: wp.vec4):
 @wp.kernel
 def compute_aabbs(
     # inputs
+    stride: int,
     dt: wp.array(dtype=float),
     speculative_distance: float,
     body_position: wp.array(dtype=wp.vec3),
@@ -36,23 +37,23 @@ def compute_aabbs(
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
 ):
-    i = wp.tid()
-    t = body_shape_type[i]
-    if t == SHAPE_NONE or t == SHAPE_PLANE:
-        aabb_lower[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
-        aabb_upper[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
-        return
-    p = body_shape_params[i]
-    x = body_position[i]
-    h = dt[0]
-    # grow by what the body can sweep this step: speculative contacts then catch fast bodies
-    spin = wp.length(body_angular_velocity[i]) * shape_bounding_radius(t, p) * h
-    half = shape_world_aabb_half(t, p, body_rotation[i]) + wp.vec3(speculative_distance + spin)
-    sweep = body_linear_velocity[i] * h
-    lo = x - half
-    hi = x + half
-    aabb_lower[i] = wp.min(lo, lo + sweep)
-    aabb_upper[i] = wp.max(hi, hi + sweep)
+    for i in range(wp.tid(), body_position.shape[0], stride):
+        t = body_shape_type[i]
+        if t == SHAPE_NONE or t == SHAPE_PLANE:
+            aabb_lower[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
+            aabb_upper[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
+            continue
+        p = body_shape_params[i]
+        x = body_position[i]
+        h = dt[0]
+        # grow by what the body can sweep this step: speculative contacts then catch fast bodies
+        spin = wp.length(body_angular_velocity[i]) * shape_bounding_radius(t, p) * h
+        half = shape_world_aabb_half(t, p, body_rotation[i]) + wp.vec3(speculative_distance + spin)
+        sweep = body_linear_velocity[i] * h
+        lo = x - half
+        hi = x + half
+        aabb_lower[i] = wp.min(lo, lo + sweep)
+        aabb_upper[i] = wp.max(hi, hi + sweep)
 
 
 @wp.func
@@ -79,6 +80,7 @@ def pair_wanted(i: int, j: int, body_inv_mass: wp.array(dtype=float), body_awake
 @wp.kernel
 def find_pairs(
     # inputs
+    stride: int,
     bvh: wp.uint64,
     row_capacity: int,
     dt: wp.array(dtype=float),
@@ -101,36 +103,36 @@ def find_pairs(
     row_overflow: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
 ):
-    i = wp.tid()
-    row_count[i] = 0
-    if body_inv_mass[i] == 0.0 or body_awake[i] == 0 or body_shape_type[i] == SHAPE_NONE:
-        return
-    wp.atomic_add(awake_count, 0, 1)
-    lo = aabb_lower[i]
-    hi = aabb_upper[i]
-    vi = body_linear_velocity[i]
-    h = dt[0]
-    base = i * row_capacity
-    c = int(0)
-    query = wp.bvh_query_aabb(bvh, lo, hi)
-    j = int(0)
-    while wp.bvh_query_next(query, j):
-        if pair_wanted(i, j, body_inv_mass, body_awake) and body_shape_type[j] != SHAPE_NONE:
-            if c < row_capacity:
-                row_pairs[base + c] = j
-                row_margin[base + c] = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
-            c += 1
-    for k in range(plane_count[0]):
-        j = plane_slots[k]
-        if aabb_plane_distance(lo, hi, body_position[j], body_rotation[j], body_shape_params[j]) < 0.0:
-            if c < row_capacity:
-                row_pairs[base + c] = j
-                row_margin[base + c] = speculative_distance + h * wp.length(vi)
-            c += 1
-    if c > row_capacity:
-        wp.atomic_max(row_overflow, 0, c)
-        c = row_capacity
-    row_count[i] = c
+    for i in range(wp.tid(), body_position.shape[0], stride):
+        row_count[i] = 0
+        if body_inv_mass[i] == 0.0 or body_awake[i] == 0 or body_shape_type[i] == SHAPE_NONE:
+            continue
+        wp.atomic_add(awake_count, 0, 1)
+        lo = aabb_lower[i]
+        hi = aabb_upper[i]
+        vi = body_linear_velocity[i]
+        h = dt[0]
+        base = i * row_capacity
+        c = int(0)
+        query = wp.bvh_query_aabb(bvh, lo, hi)
+        j = int(0)
+        while wp.bvh_query_next(query, j):
+            if pair_wanted(i, j, body_inv_mass, body_awake) and body_shape_type[j] != SHAPE_NONE:
+                if c < row_capacity:
+                    row_pairs[base + c] = j
+                    row_margin[base + c] = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
+                c += 1
+        for k in range(plane_count[0]):
+            j = plane_slots[k]
+            if aabb_plane_distance(lo, hi, body_position[j], body_rotation[j], body_shape_params[j]) < 0.0:
+                if c < row_capacity:
+                    row_pairs[base + c] = j
+                    row_margin[base + c] = speculative_distance + h * wp.length(vi)
+                c += 1
+        if c > row_capacity:
+            wp.atomic_max(row_overflow, 0, c)
+            c = row_capacity
+        row_count[i] = c
 
 
 @wp.kernel

@@ -588,15 +588,16 @@ def store_impulses(
 @wp.kernel
 def store_rows(
     # inputs
+    stride: int,
     row_offset: wp.array(dtype=int),
     row_count: wp.array(dtype=int),
     # outputs
     prev_row_offset: wp.array(dtype=int),
     prev_row_count: wp.array(dtype=int),
 ):
-    i = wp.tid()
-    prev_row_offset[i] = row_offset[i]
-    prev_row_count[i] = row_count[i]
+    for i in range(wp.tid(), row_offset.shape[0], stride):
+        prev_row_offset[i] = row_offset[i]
+        prev_row_count[i] = row_count[i]
 
 
 @wp.func

@@ -119,6 +119,7 @@ def integrate_positions(
 @wp.kernel
 def store_previous_transforms(
     # inputs
+    stride: int,
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     # outputs
@@ -126,15 +127,16 @@ def store_previous_transforms(
     body_prev_rotation: wp.array(dtype=wp.quat),
     body_delta_rotation: wp.array(dtype=wp.vec3),
 ):
-    i = wp.tid()
-    body_prev_position[i] = body_position[i]
-    body_prev_rotation[i] = body_rotation[i]
-    body_delta_rotation[i] = wp.vec3(0.0)
+    for i in range(wp.tid(), body_position.shape[0], stride):
+        body_prev_position[i] = body_position[i]
+        body_prev_rotation[i] = body_rotation[i]
+        body_delta_rotation[i] = wp.vec3(0.0)
 
 
 @wp.kernel
 def interpolate_transforms(
     # inputs
+    stride: int,
     alpha: wp.array(dtype=float),
     body_prev_position: wp.array(dtype=wp.vec3),
     body_prev_rotation: wp.array(dtype=wp.quat),
@@ -144,10 +146,10 @@ def interpolate_transforms(
     body_interp_position: wp.array(dtype=wp.vec3),
     body_interp_rotation: wp.array(dtype=wp.quat),
 ):
-    i = wp.tid()
-    t = alpha[0]
-    body_interp_position[i] = wp.lerp(body_prev_position[i], body_position[i], t)
-    body_interp_rotation[i] = quat_slerp(body_prev_rotation[i], body_rotation[i], t)
+    for i in range(wp.tid(), body_position.shape[0], stride):
+        t = alpha[0]
+        body_interp_position[i] = wp.lerp(body_prev_position[i], body_position[i], t)
+        body_interp_rotation[i] = quat_slerp(body_prev_rotation[i], body_rotation[i], t)
 
 
 @wp.kernel

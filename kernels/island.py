@@ -45,18 +45,20 @@ def find_root(parent: wp.array(dtype=int), i: int):
 
 @wp.kernel
 def reset_islands(
+    # inputs
+    stride: int,
     # outputs
     body_touching: wp.array(dtype=int),
     island_parent: wp.array(dtype=int),
     island_awake: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
 ):
-    i = wp.tid()
-    body_touching[i] = 0
-    island_parent[i] = i
-    island_awake[i] = 0
-    if i == 0:
-        loop_condition[0] = 1
+    for i in range(wp.tid(), island_parent.shape[0], stride):
+        body_touching[i] = 0
+        island_parent[i] = i
+        island_awake[i] = 0
+        if i == 0:
+            loop_condition[0] = 1
 
 
 @wp.kernel
@@ -84,6 +86,7 @@ def mark_touching(
 @wp.kernel
 def update_sleep_timers(
     # inputs
+    stride: int,
     dt: wp.array(dtype=float),
     deactivation_time: float,
     under_gravity: int,
@@ -99,30 +102,30 @@ def update_sleep_timers(
 ):
     """Bullet's rule: below both thresholds (compared squared) the timer runs, else it resets;
     past the deactivation time the body wants deactivation."""
-    i = wp.tid()
-    if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
-        return
-    state = body_activation_state[i]
-    if state == ISLAND_SLEEPING:
-        return
-    th = body_sleep_threshold[i]
-    v = body_linear_velocity[i]
-    w = body_angular_velocity[i]
-    slow = int(0)
-    if wp.dot(v, v) < th[0] * th[0] and wp.dot(w, w) < th[1] * th[1]:
-        slow = 1
-    if under_gravity != 0 and body_touching[i] == 0:
-        slow = 0  # never frozen in mid-air
-    t = float(0.0)
-    if slow != 0:
-        t = body_sleep_timer[i] + dt[0]
-    body_sleep_timer[i] = t
-    if state == DISABLE_DEACTIVATION:
-        return
-    if t > deactivation_time:
-        body_activation_state[i] = WANTS_DEACTIVATION
-    else:
-        body_activation_state[i] = ACTIVE_TAG
+    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+        if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
+            continue
+        state = body_activation_state[i]
+        if state == ISLAND_SLEEPING:
+            continue
+        th = body_sleep_threshold[i]
+        v = body_linear_velocity[i]
+        w = body_angular_velocity[i]
+        slow = int(0)
+        if wp.dot(v, v) < th[0] * th[0] and wp.dot(w, w) < th[1] * th[1]:
+            slow = 1
+        if under_gravity != 0 and body_touching[i] == 0:
+            slow = 0  # never frozen in mid-air
+        t = float(0.0)
+        if slow != 0:
+            t = body_sleep_timer[i] + dt[0]
+        body_sleep_timer[i] = t
+        if state == DISABLE_DEACTIVATION:
+            continue
+        if t > deactivation_time:
+            body_activation_state[i] = WANTS_DEACTIVATION
+        else:
+            body_activation_state[i] = ACTIVE_TAG
 
 
 @wp.func
@@ -161,6 +164,7 @@ def link_contacts(
 @wp.kernel
 def link_sleepers(
     # inputs
+    stride: int,
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
@@ -170,14 +174,14 @@ def link_sleepers(
     loop_condition: wp.array(dtype=int),
 ):
     """Sleeping bodies have no contacts with each other this step: their island label links them."""
-    i = wp.tid()
-    if body_activation_state[i] != ISLAND_SLEEPING:
-        return
-    if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
-        return
-    j = body_island[i]
-    if j != i and j >= 0 and in_islands(j, body_inv_mass, body_shape_type, body_activation_state):
-        hook(i, j, island_parent, loop_condition)
+    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+        if body_activation_state[i] != ISLAND_SLEEPING:
+            continue
+        if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
+            continue
+        j = body_island[i]
+        if j != i and j >= 0 and in_islands(j, body_inv_mass, body_shape_type, body_activation_state):
+            hook(i, j, island_parent, loop_condition)
 
 
 @wp.kernel
@@ -190,16 +194,19 @@ def clear_condition(
 
 @wp.kernel
 def compress_islands(
+    # inputs
+    stride: int,
     # outputs
     island_parent: wp.array(dtype=int),
 ):
-    i = wp.tid()
-    island_parent[i] = find_root(island_parent, i)
+    for i in range(wp.tid(), island_parent.shape[0], stride):
+        island_parent[i] = find_root(island_parent, i)
 
 
 @wp.kernel
 def island_activity(
     # inputs
+    stride: int,
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
@@ -207,17 +214,18 @@ def island_activity(
     # outputs
     island_awake: wp.array(dtype=int),
 ):
-    i = wp.tid()
-    if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
-        return
-    s = body_activation_state[i]
-    if s == ACTIVE_TAG or s == DISABLE_DEACTIVATION:
-        island_awake[island_parent[i]] = 1
+    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+        if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
+            continue
+        s = body_activation_state[i]
+        if s == ACTIVE_TAG or s == DISABLE_DEACTIVATION:
+            island_awake[island_parent[i]] = 1
 
 
 @wp.kernel
 def apply_island_sleep(
     # inputs
+    stride: int,
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     island_parent: wp.array(dtype=int),
@@ -230,17 +238,17 @@ def apply_island_sleep(
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
 ):
-    i = wp.tid()
-    if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
-        return
-    root = island_parent[i]
-    body_island[i] = root
-    if island_awake[root] == 0:
-        body_activation_state[i] = ISLAND_SLEEPING
-        body_awake[i] = 0
-        body_linear_velocity[i] = wp.vec3(0.0)  # a sleeping body's velocity is exactly zero
-        body_angular_velocity[i] = wp.vec3(0.0)
-    elif body_activation_state[i] == ISLAND_SLEEPING:
-        body_activation_state[i] = ACTIVE_TAG
-        body_awake[i] = 1
-        body_sleep_timer[i] = 0.0
+    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+        if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
+            continue
+        root = island_parent[i]
+        body_island[i] = root
+        if island_awake[root] == 0:
+            body_activation_state[i] = ISLAND_SLEEPING
+            body_awake[i] = 0
+            body_linear_velocity[i] = wp.vec3(0.0)  # a sleeping body's velocity is exactly zero
+            body_angular_velocity[i] = wp.vec3(0.0)
+        elif body_activation_state[i] == ISLAND_SLEEPING:
+            body_activation_state[i] = ACTIVE_TAG
+            body_awake[i] = 1
+            body_sleep_timer[i] = 0.0

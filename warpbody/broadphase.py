@@ -19,6 +19,7 @@ plane_slots    (B,)          int32  slots of the plane bodies (first plane_count
 import numpy as np
 import warp as wp
 
+from .launch import grid_threads
 from .kernels import broadphase as k
 
 SPECULATIVE_DISTANCE = 0.02  # m: Box2D's 4 × linear slop
@@ -62,9 +63,10 @@ class Broadphase:
         self.plane_count.fill_(len(slots))
 
     def compute_aabbs(self, b, dt):
+        threads = grid_threads(b.device, b.capacity)
         wp.launch(
-            k.compute_aabbs, dim=b.capacity,
-            inputs=[dt, SPECULATIVE_DISTANCE, b.position, b.rotation, b.linear_velocity,
+            k.compute_aabbs, dim=threads,
+            inputs=[threads, dt, SPECULATIVE_DISTANCE, b.position, b.rotation, b.linear_velocity,
                     b.angular_velocity, b.shape_type, b.shape_params],
             outputs=[self.aabb_lower, self.aabb_upper], device=self.device,
         )
@@ -75,9 +77,10 @@ class Broadphase:
         self.compute_aabbs(b, dt)
         self.bvh.refit()
         wp.launch(k.clear_counter, dim=1, outputs=[self.awake_count], device=d)
+        threads = grid_threads(b.device, b.capacity)
         wp.launch(
-            k.find_pairs, dim=b.capacity,
-            inputs=[self.bvh.id, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.aabb_lower,
+            k.find_pairs, dim=threads,
+            inputs=[threads, self.bvh.id, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.aabb_lower,
                     self.aabb_upper, self.plane_count, self.plane_slots, b.position, b.rotation,
                     b.linear_velocity, b.shape_type, b.shape_params, b.inv_mass, b.awake],
             outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow, self.awake_count],

@@ -160,8 +160,9 @@ def store_impulses(c, broadphase):
                  c.prev_tangent_impulse],
         device=c.device,
     )
+    threads = grid_threads(broadphase.device, broadphase.body_capacity)
     wp.launch(
-        k.store_rows, dim=broadphase.body_capacity, inputs=[broadphase.row_offset, broadphase.row_count],
+        k.store_rows, dim=threads, inputs=[threads, broadphase.row_offset, broadphase.row_count],
         outputs=[c.prev_row_offset, c.prev_row_count], device=c.device,
     )
 

@@ -43,20 +43,22 @@ def integrate_positions(b, dt, substeps):
 
 
 def store_previous_transforms(b):
+    threads = grid_threads(b.device, b.capacity)
     wp.launch(
         k.store_previous_transforms,
-        dim=b.capacity,
-        inputs=[b.position, b.rotation],
+        dim=threads,
+        inputs=[threads, b.position, b.rotation],
         outputs=[b.prev_position, b.prev_rotation, b.delta_rotation],
         device=b.device,
     )
 
 
 def interpolate_transforms(b, alpha):
+    threads = grid_threads(b.device, b.capacity)
     wp.launch(
         k.interpolate_transforms,
-        dim=b.capacity,
-        inputs=[alpha, b.prev_position, b.prev_rotation, b.position, b.rotation],
+        dim=threads,
+        inputs=[threads, alpha, b.prev_position, b.prev_rotation, b.position, b.rotation],
         outputs=[b.interp_position, b.interp_rotation],
         device=b.device,
     )

@@ -45,14 +45,15 @@ class Islands:
     def update(self, b, c, dt, deactivation_time, under_gravity):
         """Sleep timers, islands, then each island sleeps or wakes as a whole."""
         d, B = self.device, b.capacity
-        wp.launch(k.reset_islands, dim=B,
-                  outputs=[self.body_touching, self.island_parent, self.island_awake, self.loop], device=d)
+        T = grid_threads(d, B)
+        wp.launch(k.reset_islands, dim=T,
+                  inputs=[T], outputs=[self.body_touching, self.island_parent, self.island_awake, self.loop], device=d)
         threads = grid_threads(d, c.capacity)
         wp.launch(k.mark_touching, dim=threads,
                   inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, c.contact_separation],
                   outputs=[self.body_touching], device=d)
-        wp.launch(k.update_sleep_timers, dim=B,
-                  inputs=[dt, float(deactivation_time), int(under_gravity), b.inv_mass, b.shape_type,
+        wp.launch(k.update_sleep_timers, dim=T,
+                  inputs=[T, dt, float(deactivation_time), int(under_gravity), b.inv_mass, b.shape_type,
                           b.linear_velocity, b.angular_velocity, b.sleep_threshold, self.body_touching],
                   outputs=[b.sleep_timer, b.activation_state], device=d)
 
@@ -62,16 +63,16 @@ class Islands:
                       inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, b.inv_mass, b.shape_type,
                               b.activation_state],
                       outputs=[self.island_parent, self.loop], device=d)
-            wp.launch(k.link_sleepers, dim=B,
-                      inputs=[b.inv_mass, b.shape_type, b.activation_state, b.island],
+            wp.launch(k.link_sleepers, dim=T,
+                      inputs=[T, b.inv_mass, b.shape_type, b.activation_state, b.island],
                       outputs=[self.island_parent, self.loop], device=d)
-            wp.launch(k.compress_islands, dim=B, outputs=[self.island_parent], device=d)
+            wp.launch(k.compress_islands, dim=T, inputs=[T], outputs=[self.island_parent], device=d)
 
         wp.capture_while(self.loop, hook_round)
-        wp.launch(k.island_activity, dim=B,
-                  inputs=[b.inv_mass, b.shape_type, b.activation_state, self.island_parent],
+        wp.launch(k.island_activity, dim=T,
+                  inputs=[T, b.inv_mass, b.shape_type, b.activation_state, self.island_parent],
                   outputs=[self.island_awake], device=d)
-        wp.launch(k.apply_island_sleep, dim=B,
-                  inputs=[b.inv_mass, b.shape_type, self.island_parent, self.island_awake],
+        wp.launch(k.apply_island_sleep, dim=T,
+                  inputs=[T, b.inv_mass, b.shape_type, self.island_parent, self.island_awake],
                   outputs=[b.activation_state, b.awake, b.sleep_timer, b.island, b.linear_velocity,
                            b.angular_velocity], device=d)
