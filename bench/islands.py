@@ -111,8 +111,9 @@ def main(argv=None):
     for key, label in (("awake_ms", "awake (no sleeping)"), ("asleep_ms", "all asleep"),
                        ("nudge_step_ms", "step of the nudge"), ("after_nudge_ms", "steps after it")):
         p = pb.get(key)
-        print(f"{label:22s} {mine[key]:9.3f} {p if p is None else f'{p:9.3f}':>9} "
-              f"{'' if not p else f'{mine[key] / p:6.2f}'}")
+        peer = "-" if p is None else f"{p:9.3f}"
+        ratio = "" if not p else f"{mine[key] / p:6.2f}"
+        print(f"{label:22s} {mine[key]:9.3f} {peer:>9s} {ratio:>6s}")
     print(f"warpbody: all asleep after {mine['settle_steps']} steps; asleep = "
           f"{100 * mine['asleep_ms'] / mine['awake_ms']:.1f} % of awake; after the nudge "
           f"{mine['awake_after_nudge']} bodies awake; one awake island ≈ {mine['one_island_awake_ms']:.3f} ms")
