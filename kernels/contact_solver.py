@@ -248,6 +248,14 @@ def apply_pair_impulse(a: int, b: int, P: wp.vec3, ra: wp.vec3, rb: wp.vec3, ima
 
 
 @wp.func
+def manifold_bodies(p: int, pairs: wp.array(dtype=wp.vec2i), manifold_inv_mass: wp.array(dtype=wp.vec2)):
+    """Bodies of manifold p and their inverse masses this step (0 while asleep or static)."""
+    ab = pairs[p]
+    m = manifold_inv_mass[p]
+    return ab[0], ab[1], m[0], m[1]
+
+
+@wp.func
 def color_slot(t: int, k: int, stride: int, cursor: wp.array(dtype=int), color_start: wp.array(dtype=int),
                color_count: wp.array(dtype=int), color_order: wp.array(dtype=int)):
     """The constraint handled by thread t in its k-th grid-stride turn over the current color."""
@@ -289,15 +297,10 @@ def warm_start_contacts(
             break
         if p >= contact_capacity:
             continue
-        ab = pairs[p]
-        a = ab[0]
-        b = ab[1]
+        a, b, ima, imb = manifold_bodies(p, pairs, manifold_inv_mass)
         n = manifold_normal[p]
         t1 = manifold_tangent[p]
         t2 = wp.cross(n, t1)
-        imab = manifold_inv_mass[p]
-        ima = imab[0]
-        imb = imab[1]
         dva = wp.vec3(0.0)
         dwa = wp.vec3(0.0)
         dvb = wp.vec3(0.0)
@@ -370,16 +373,11 @@ def solve_contacts(
             break
         if p >= contact_capacity:
             continue
-        ab = pairs[p]
-        a = ab[0]
-        b = ab[1]
+        a, b, ima, imb = manifold_bodies(p, pairs, manifold_inv_mass)
         n = manifold_normal[p]
         t1 = manifold_tangent[p]
         t2 = wp.cross(n, t1)
         soft = manifold_soft[p]
-        imab = manifold_inv_mass[p]
-        ima = imab[0]
-        imb = imab[1]
         dxn = wp.dot(n, (body_position[b] - body_prev_position[b]) - (body_position[a] - body_prev_position[a]))
         dtha = body_delta_rotation[a]
         dthb = body_delta_rotation[b]
@@ -518,13 +516,8 @@ def apply_restitution(
         e = manifold_restitution[p]
         if e == 0.0:
             continue
-        ab = pairs[p]
-        a = ab[0]
-        b = ab[1]
+        a, b, ima, imb = manifold_bodies(p, pairs, manifold_inv_mass)
         n = manifold_normal[p]
-        imab = manifold_inv_mass[p]
-        ima = imab[0]
-        imb = imab[1]
         qa = body_rotation[a]
         qb = body_rotation[b]
         iia = body_inv_inertia[a] * wp.where(ima > 0.0, 1.0, 0.0)
@@ -644,13 +637,8 @@ def solve_contact_positions(
             break
         if p >= contact_capacity:
             continue
-        ab = pairs[p]
-        a = ab[0]
-        b = ab[1]
+        a, b, ima, imb = manifold_bodies(p, pairs, manifold_inv_mass)
         n = manifold_normal[p]
-        imab = manifold_inv_mass[p]
-        ima = imab[0]
-        imb = imab[1]
         iia = body_inv_inertia[a] * wp.where(ima > 0.0, 1.0, 0.0)
         iib = body_inv_inertia[b] * wp.where(imb > 0.0, 1.0, 0.0)
         xa = body_position[a]
