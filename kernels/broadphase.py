@@ -10,7 +10,7 @@ Planes stay out of the tree (their boxes are unbounded) and are tested against e
 
 import warp as wp
 
-from .common import SHAPE_NONE, SHAPE_PLANE, shape_world_aabb_half
+from .common import SHAPE_NONE, SHAPE_PLANE, shape_world_aabb_half, block_begin, block_end
 
 FAR_AWAY = wp.constant(1.0e7)
 
@@ -37,7 +37,7 @@ def compute_aabbs(
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
 ):
-    for i in range(wp.tid(), body_position.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
         t = body_shape_type[i]
         if t == SHAPE_NONE or t == SHAPE_PLANE:
             aabb_lower[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
@@ -103,7 +103,7 @@ def find_pairs(
     row_overflow: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
 ):
-    for i in range(wp.tid(), body_position.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
         row_count[i] = 0
         if body_inv_mass[i] == 0.0 or body_awake[i] == 0 or body_shape_type[i] == SHAPE_NONE:
             continue

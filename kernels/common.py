@@ -123,3 +123,18 @@ def shape_world_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
             wp.abs(ay[2]) * h + r * wp.sqrt(wp.max(1.0 - ay[2] * ay[2], 0.0)),
         )
     return wp.vec3(0.0, 0.0, 0.0)
+
+
+@wp.func
+def block_begin(t: int, n: int, threads: int):
+    """First item of thread t when ``threads`` threads share n items in contiguous blocks: one
+    item per thread when there are as many threads as items (CUDA), long runs on the CPU, where a
+    thread's items are then walked in memory order."""
+    chunk = (n + threads - 1) // threads
+    return wp.min(t * chunk, n)
+
+
+@wp.func
+def block_end(t: int, n: int, threads: int):
+    chunk = (n + threads - 1) // threads
+    return wp.min((t + 1) * chunk, n)

@@ -11,6 +11,8 @@ Whatever is left after MAX_COLORS rounds goes to the overflow color, solved by o
 
 import warp as wp
 
+from .common import block_begin, block_end
+
 MAX_COLORS = wp.constant(32)
 OVERFLOW_COLOR = wp.constant(32)  # == MAX_COLORS
 BID_PASSES = wp.constant(4)
@@ -51,7 +53,7 @@ def reset_coloring(
     graph_state: wp.array(dtype=int),
 ):
     """graph_state: [0] round (= color), [1] uncolored count, [2] colors used, [3] bid pass."""
-    for c in range(wp.tid(), constraint_count[0], stride):
+    for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         if constraint_active[c] != 0:
             constraint_color[c] = -1
             wp.atomic_add(graph_state, 1, 1)
@@ -94,7 +96,7 @@ def bid_for_bodies(
     body_claim: wp.array(dtype=wp.int64),
 ):
     r = graph_state[0]
-    for c in range(wp.tid(), constraint_count[0], stride):
+    for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         if constraint_color[c] != -1:
             continue
         ab = constraint_bodies[c]
@@ -124,7 +126,7 @@ def take_colors(
     graph_state: wp.array(dtype=int),
 ):
     r = graph_state[0]
-    for c in range(wp.tid(), constraint_count[0], stride):
+    for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         if constraint_color[c] != -1:
             continue
         ab = constraint_bodies[c]
@@ -177,7 +179,7 @@ def assign_overflow(
     constraint_color: wp.array(dtype=int),
     color_count: wp.array(dtype=int),
 ):
-    for c in range(wp.tid(), constraint_count[0], stride):
+    for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         if constraint_color[c] == -1:
             constraint_color[c] = OVERFLOW_COLOR
             wp.atomic_add(color_count, OVERFLOW_COLOR, 1)
@@ -196,7 +198,7 @@ def scatter_by_color(
 ):
     """Counting sort by color. The order inside a color does not matter: its constraints share
     no dynamic body, so solving them in any order gives the same result."""
-    for c in range(wp.tid(), constraint_count[0], stride):
+    for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         col = constraint_color[c]
         if col <= OVERFLOW_COLOR:
             color_order[color_start[col] + wp.atomic_add(color_cursor, col, 1)] = c

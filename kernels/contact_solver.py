@@ -12,7 +12,7 @@ Accumulated impulses (not increments) are clamped: normal ≥ 0, friction inside
 
 import warp as wp
 
-from .common import world_inv_inertia_mul
+from .common import world_inv_inertia_mul, block_begin, block_end
 
 # The solver is the hot loop: O3 and no adjoints (nothing differentiates through it).
 wp.set_module_options({"optimization_level": 3, "enable_backward": False})
@@ -158,7 +158,7 @@ def prepare_contacts(
     contact_max_normal_impulse: wp.array(dtype=float),
     contact_relative_velocity: wp.array(dtype=float),
 ):
-    for p in range(wp.tid(), pair_count[0], stride):
+    for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         if manifold_point_count[p] == 0:
             constraint_active[p] = 0
             continue
@@ -562,7 +562,7 @@ def store_impulses(
     prev_normal_impulse: wp.array(dtype=float),
     prev_tangent_impulse: wp.array(dtype=wp.vec3),
 ):
-    for p in range(wp.tid(), pair_count[0], stride):
+    for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         prev_pairs[p] = pairs[p]
         n_pts = manifold_point_count[p]
         prev_point_count[p] = n_pts
@@ -588,7 +588,7 @@ def store_rows(
     prev_row_offset: wp.array(dtype=int),
     prev_row_count: wp.array(dtype=int),
 ):
-    for i in range(wp.tid(), row_offset.shape[0], stride):
+    for i in range(block_begin(wp.tid(), row_offset.shape[0], stride), block_end(wp.tid(), row_offset.shape[0], stride)):
         prev_row_offset[i] = row_offset[i]
         prev_row_count[i] = row_count[i]
 

@@ -9,7 +9,14 @@ the Dzhanibekov effect), where explicit Euler gains energy and implicit Euler lo
 
 import warp as wp
 
-from .common import quat_integrate, quat_slerp, world_inertia_mul, world_inv_inertia_mul
+from .common import (
+    block_begin,
+    block_end,
+    quat_integrate,
+    quat_slerp,
+    world_inertia_mul,
+    world_inv_inertia_mul,
+)
 
 GYRO_ITERATIONS = wp.constant(4)
 
@@ -42,7 +49,7 @@ def integrate_velocities(
     """Also warm-starts substeps after the first: the contacts' accumulated impulses changed every
     body's velocity by the recorded delta in the last substep (their rows are fixed for the step),
     so adding that delta again equals a warm-start pass over every manifold, at a per-body cost."""
-    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         inv_m = body_inv_mass[i]
         if inv_m == 0.0 or body_awake[i] == 0:
             continue
@@ -86,7 +93,7 @@ def record_contact_delta(
 ):
     """What the contacts did to each body's velocity this substep (velocity after the solve minus
     the free velocity): the effect of the final accumulated impulses."""
-    for i in range(wp.tid(), body_linear_velocity.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_linear_velocity.shape[0], stride), block_end(wp.tid(), body_linear_velocity.shape[0], stride)):
         contact_delta_linear[i] = body_linear_velocity[i] - free_linear_velocity[i]
         contact_delta_angular[i] = body_angular_velocity[i] - free_angular_velocity[i]
 
@@ -106,7 +113,7 @@ def integrate_positions(
     body_rotation: wp.array(dtype=wp.quat),
     body_delta_rotation: wp.array(dtype=wp.vec3),
 ):
-    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         if body_inv_mass[i] == 0.0 or body_awake[i] == 0:
             continue
         h = dt[0] / float(substeps)
@@ -127,7 +134,7 @@ def store_previous_transforms(
     body_prev_rotation: wp.array(dtype=wp.quat),
     body_delta_rotation: wp.array(dtype=wp.vec3),
 ):
-    for i in range(wp.tid(), body_position.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
         body_prev_position[i] = body_position[i]
         body_prev_rotation[i] = body_rotation[i]
         body_delta_rotation[i] = wp.vec3(0.0)
@@ -146,7 +153,7 @@ def interpolate_transforms(
     body_interp_position: wp.array(dtype=wp.vec3),
     body_interp_rotation: wp.array(dtype=wp.quat),
 ):
-    for i in range(wp.tid(), body_position.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
         t = alpha[0]
         body_interp_position[i] = wp.lerp(body_prev_position[i], body_position[i], t)
         body_interp_rotation[i] = quat_slerp(body_prev_rotation[i], body_rotation[i], t)

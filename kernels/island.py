@@ -12,7 +12,7 @@ members is ACTIVE or DISABLE_DEACTIVATION; otherwise its sleeping members wake.
 
 import warp as wp
 
-from .common import SHAPE_NONE
+from .common import SHAPE_NONE, block_begin, block_end
 
 ACTIVE_TAG = wp.constant(1)
 ISLAND_SLEEPING = wp.constant(2)
@@ -53,7 +53,7 @@ def reset_islands(
     island_awake: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
 ):
-    for i in range(wp.tid(), island_parent.shape[0], stride):
+    for i in range(block_begin(wp.tid(), island_parent.shape[0], stride), block_end(wp.tid(), island_parent.shape[0], stride)):
         body_touching[i] = 0
         island_parent[i] = i
         island_awake[i] = 0
@@ -72,7 +72,7 @@ def mark_touching(
     # outputs
     body_touching: wp.array(dtype=int),
 ):
-    for p in range(wp.tid(), pair_count[0], stride):
+    for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         touching = int(0)
         for k in range(manifold_point_count[p]):
             if contact_separation[p * 4 + k] < TOUCH_DISTANCE:
@@ -102,7 +102,7 @@ def update_sleep_timers(
 ):
     """Bullet's rule: below both thresholds (compared squared) the timer runs, else it resets;
     past the deactivation time the body wants deactivation."""
-    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
             continue
         state = body_activation_state[i]
@@ -151,7 +151,7 @@ def link_contacts(
     island_parent: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
 ):
-    for p in range(wp.tid(), pair_count[0], stride):
+    for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         if manifold_point_count[p] == 0:
             continue
         ab = pairs[p]
@@ -174,7 +174,7 @@ def link_sleepers(
     loop_condition: wp.array(dtype=int),
 ):
     """Sleeping bodies have no contacts with each other this step: their island label links them."""
-    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         if body_activation_state[i] != ISLAND_SLEEPING:
             continue
         if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
@@ -199,7 +199,7 @@ def compress_islands(
     # outputs
     island_parent: wp.array(dtype=int),
 ):
-    for i in range(wp.tid(), island_parent.shape[0], stride):
+    for i in range(block_begin(wp.tid(), island_parent.shape[0], stride), block_end(wp.tid(), island_parent.shape[0], stride)):
         island_parent[i] = find_root(island_parent, i)
 
 
@@ -214,7 +214,7 @@ def island_activity(
     # outputs
     island_awake: wp.array(dtype=int),
 ):
-    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
             continue
         s = body_activation_state[i]
@@ -238,7 +238,7 @@ def apply_island_sleep(
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
 ):
-    for i in range(wp.tid(), body_inv_mass.shape[0], stride):
+    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
             continue
         root = island_parent[i]

@@ -55,7 +55,15 @@ import math
 
 import warp as wp
 
-from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_PLANE, SHAPE_SPHERE
+from .common import (
+    SHAPE_BOX,
+    SHAPE_CAPSULE,
+    SHAPE_CYLINDER,
+    SHAPE_PLANE,
+    SHAPE_SPHERE,
+    block_begin,
+    block_end,
+)
 
 wp.set_module_options({"enable_backward": False})  # contact generation is not differentiated
 
@@ -1453,7 +1461,7 @@ def narrowphase(
     contact_feature: wp.array(dtype=int),
 ):
     """One thread per pair; see the module docstring."""
-    for p in range(wp.tid(), pair_count[0], stride):
+    for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         ia = pairs[p][0]
         ib = pairs[p][1]
         flip = body_shape_type[ia] > body_shape_type[ib]

@@ -1,9 +1,10 @@
-"""Launch sizes for kernels that walk a buffer at capacity but only up to a count on the device.
+"""Launch sizes for kernels that walk a buffer up to a count kept on the device.
 
-Such kernels loop ``for i in range(wp.tid(), count[0], stride)`` over a launch of ``stride``
-threads: on CUDA the whole capacity (one thread per item), on the CPU a few (Warp runs CPU threads
-one after another, and a thread with nothing to do still costs ~20 ns, so a capacity-wide launch
-over a mostly empty buffer would cost more than the work).
+Such kernels take the launch size as ``stride`` and give each thread a contiguous block of the
+items (``kernels/common.py``: ``block_begin``/``block_end``): on CUDA the launch covers the whole
+capacity, so each thread gets one item; on the CPU it is a few threads (Warp runs CPU threads one
+after another, a thread with nothing to do still costs ~20 ns, and a block is walked in memory
+order), so a capacity-wide launch over a mostly empty buffer costs no more than the work.
 """
 
 CPU_THREADS = 64
