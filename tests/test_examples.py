@@ -37,3 +37,13 @@ def test_dominoes_wave_wakes_and_everything_sleeps_again():
     assert r["fallen"][-1] == 12  # the wave went all the way
     assert max(r["awake"]) >= 3 and r["awake"][-1] == 0  # woke as it passed, then slept
     assert r["dropped_s"] > 0  # the late frames hit the max_substeps guard
+
+
+def test_readme_snippets_run():
+    import re
+
+    readme = open(os.path.join(os.path.dirname(__file__), "..", "README.md")).read()
+    blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
+    assert len(blocks) >= 2
+    for code in blocks:
+        exec(compile(code, "README.md", "exec"), {})
