@@ -45,5 +45,6 @@ def test_readme_snippets_run():
     readme = open(os.path.join(os.path.dirname(__file__), "..", "README.md")).read()
     blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
     assert len(blocks) >= 2
+    namespace = {}  # one session, as a reader would type them
     for code in blocks:
-        exec(compile(code, "README.md", "exec"), {})
+        exec(compile(code, "README.md", "exec"), namespace)
