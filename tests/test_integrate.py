@@ -125,3 +125,15 @@ def _quat_matrix(q):
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
     ])
+
+
+def test_solver_settings_take_effect_after_capture():
+    w = wb.World()
+    wb.scenes.tower(w, 3)
+    w.step(1 / 60)
+    g = w._graph
+    w.solver_iterations = 2
+    w.step(1 / 60)
+    assert w._graph is not g and w.solver_iterations == 2  # re-captured with the new setting
+    with pytest.raises(wb.InvalidArgumentError):
+        w.solver_iterations = 0

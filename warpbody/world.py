@@ -63,7 +63,7 @@ class World:
         if substeps < 1 or substeps != solver_substeps:
             raise InvalidArgumentError(f"solver_substeps must be an integer >= 1, got {solver_substeps}")
         self._substeps = substeps
-        self.solver_iterations = 1  # biased velocity iterations per substep (then one relax)
+        self._solver_iterations = 1  # biased velocity passes per substep (then one relax)
         self.bodies_storage = BodyStorage(self.device, initial_capacity)
         cap = self.bodies_storage.capacity
         self.broadphase = Broadphase(self.device, cap)
@@ -141,7 +141,8 @@ class World:
         wp.launch(broadphase_kernels.open_step_guard, dim=1,
                   inputs=[self.broadphase.row_overflow, c.pair_overflow, self.broadphase.awake_count],
                   outputs=[self._guard, self._steps_completed], device=self.device)
-        # runs once, or not at all when a buffer overflowed (the host grows it and re-runs)
+        # runs once; not at all when a buffer overflowed (the host grows it and re-runs the step) or
+        # when nothing is awake
         wp.capture_while(self._guard, lambda: self._solve_fixed_step(stage))
 
     def _solve_fixed_step(self, stage):
@@ -162,7 +163,7 @@ class World:
             with stage("solver"):
                 if substep == 0:  # later substeps are warm-started by integrate_velocities
                     contact_solver.warm_start(b, c, graph)
-                for _ in range(self.solver_iterations):
+                for _ in range(self._solver_iterations):
                     contact_solver.solve(b, c, graph, dt, substeps, use_bias=True)
             with stage("integrate"):
                 integrate.integrate_positions(b, dt, substeps)
@@ -340,6 +341,18 @@ class World:
     @property
     def solver_substeps(self):
         return self._substeps
+
+    @property
+    def solver_iterations(self):
+        """Biased velocity passes per substep, each followed by the substep's one relax pass."""
+        return self._solver_iterations
+
+    @solver_iterations.setter
+    def solver_iterations(self, n):
+        if int(n) != n or n < 1:
+            raise InvalidArgumentError(f"solver_iterations must be an integer >= 1, got {n}")
+        self._solver_iterations = int(n)
+        self._invalidate_graph()
 
     # ------------------------------------------------------------------------------------------
     # creation and destruction
