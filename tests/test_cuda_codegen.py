@@ -1,0 +1,23 @@
+"""Every kernel module also compiles for CUDA (sm_90 PTX through NVRTC), even on a machine
+without a GPU: the same kernels must run unchanged there."""
+
+import importlib
+
+import pytest
+import warp as wp
+
+import warpbody  # noqa: F401  (maps warpbody.kernels)
+
+MODULES = ["bodies", "integrate", "broadphase", "narrowphase", "contact_solver", "constraint_graph", "island"]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_kernel_module_compiles_for_cuda(name, tmp_path):
+    module = importlib.import_module("warpbody.kernels." + name)
+    try:
+        paths = wp.compile_aot_module(module, device=None, arch=90, module_dir=str(tmp_path), use_ptx=True)
+    except RuntimeError as e:  # a Warp build without NVRTC
+        if "NVRTC" in str(e) or "nvrtc" in str(e):
+            pytest.skip(str(e))
+        raise
+    assert paths and all(p.stat().st_size > 0 for p in paths)
