@@ -102,12 +102,13 @@ def find_pairs(
     row_count: wp.array(dtype=int),
     row_overflow: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
 ):
     for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
         row_count[i] = 0
         if body_inv_mass[i] == 0.0 or body_awake[i] == 0 or body_shape_type[i] == SHAPE_NONE:
             continue
-        wp.atomic_add(awake_count, 0, 1)
+        awake_list[wp.atomic_add(awake_count, 0, 1)] = i  # the substeps integrate only these
         lo = aabb_lower[i]
         hi = aabb_upper[i]
         vi = body_linear_velocity[i]

@@ -74,12 +74,16 @@ def reset_color_bins(
 
 @wp.kernel
 def reset_claims(
+    # inputs
+    stride: int,
     # outputs
     body_claim: wp.array(dtype=wp.int64),
     body_taken: wp.array(dtype=int),
 ):
-    body_claim[wp.tid()] = wp.int64(-1)
-    body_taken[wp.tid()] = -1
+    n = body_claim.shape[0]
+    for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        body_claim[i] = wp.int64(-1)
+        body_taken[i] = -1
 
 
 @wp.kernel

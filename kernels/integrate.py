@@ -25,6 +25,8 @@ GYRO_ITERATIONS = wp.constant(4)
 def integrate_velocities(
     # inputs
     stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
     dt: wp.array(dtype=float),
     substeps: int,
     gravity: wp.vec3,
@@ -49,7 +51,9 @@ def integrate_velocities(
     """Also warm-starts substeps after the first: the contacts' accumulated impulses changed every
     body's velocity by the recorded delta in the last substep (their rows are fixed for the step),
     so adding that delta again equals a warm-start pass over every manifold, at a per-body cost."""
-    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
         inv_m = body_inv_mass[i]
         if inv_m == 0.0 or body_awake[i] == 0:
             continue
@@ -83,6 +87,8 @@ def integrate_velocities(
 def record_contact_delta(
     # inputs
     stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
     free_linear_velocity: wp.array(dtype=wp.vec3),
@@ -93,7 +99,9 @@ def record_contact_delta(
 ):
     """What the contacts did to each body's velocity this substep (velocity after the solve minus
     the free velocity): the effect of the final accumulated impulses."""
-    for i in range(block_begin(wp.tid(), body_linear_velocity.shape[0], stride), block_end(wp.tid(), body_linear_velocity.shape[0], stride)):
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
         contact_delta_linear[i] = body_linear_velocity[i] - free_linear_velocity[i]
         contact_delta_angular[i] = body_angular_velocity[i] - free_angular_velocity[i]
 
@@ -102,6 +110,8 @@ def record_contact_delta(
 def integrate_positions(
     # inputs
     stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
     dt: wp.array(dtype=float),
     substeps: int,
     body_inv_mass: wp.array(dtype=float),
@@ -113,7 +123,9 @@ def integrate_positions(
     body_rotation: wp.array(dtype=wp.quat),
     body_delta_rotation: wp.array(dtype=wp.vec3),
 ):
-    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
         if body_inv_mass[i] == 0.0 or body_awake[i] == 0:
             continue
         h = dt[0] / float(substeps)

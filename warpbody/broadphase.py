@@ -12,6 +12,8 @@ row_margin     (B·K,)        f32    m, speculative distance of each candidate p
 row_count      (B,)          int32  candidates in row i (≤ K)
 row_offset     (B,)          int32  exclusive scan of row_count: where row i lands in the pairs
 row_overflow   (1,)          int32  largest row seen this step when one exceeded K (else 0)
+awake_count    (1,)          int32  awake dynamic bodies this step
+awake_list     (B,)          int32  their slots (first awake_count entries)
 plane_slots    (B,)          int32  slots of the plane bodies (first plane_count[0] entries)
 =============  ============  =====  ===========================================================
 """
@@ -46,6 +48,7 @@ class Broadphase:
             self.aabb_upper = wp.full(B, wp.vec3(k.FAR_AWAY), dtype=wp.vec3, device=d)
             self.row_count = wp.zeros(B, dtype=int, device=d)
             self.row_offset = wp.zeros(B, dtype=int, device=d)
+            self.awake_list = wp.zeros(B, dtype=int, device=d)
             old = self.plane_slots.numpy() if self.body_capacity else np.zeros(0, np.int32)
             self.plane_slots = wp.zeros(B, dtype=int, device=d)
             if len(old):
@@ -83,7 +86,8 @@ class Broadphase:
             inputs=[threads, self.bvh.id, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.aabb_lower,
                     self.aabb_upper, self.plane_count, self.plane_slots, b.position, b.rotation,
                     b.linear_velocity, b.shape_type, b.shape_params, b.inv_mass, b.awake],
-            outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow, self.awake_count],
+            outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow, self.awake_count,
+                     self.awake_list],
             device=d,
         )
         wp.utils.array_scan(self.row_count, self.row_offset, inclusive=False)

@@ -59,8 +59,8 @@ class ConstraintGraph:
                   device=d)
         wp.launch(k.reset_coloring, dim=T, inputs=[T, constraint_count, constraint_active],
                   outputs=[self.constraint_color, self.graph_state], device=d)
-        wp.launch(k.reset_claims, dim=self.body_claim.shape[0], outputs=[self.body_claim, self.body_taken],
-                  device=d)
+        TB = grid_threads(d, self.body_claim.shape[0])
+        wp.launch(k.reset_claims, dim=TB, inputs=[TB], outputs=[self.body_claim, self.body_taken], device=d)
         wp.launch(k.start_rounds, dim=1, outputs=[self.graph_state, self.loop], device=d)
 
         def one_round():

@@ -6,15 +6,16 @@ from .kernels import integrate as k
 from .launch import grid_threads
 
 
-def integrate_velocities(b, dt, substeps, gravity, c, warm_start_delta):
-    """``c``: the contact buffers, whose per-body deltas warm-start substeps after the first."""
+def integrate_velocities(b, dt, substeps, gravity, c, bp, warm_start_delta):
+    """``c``: the contact buffers, whose per-body deltas warm-start substeps after the first;
+    ``bp``: the broadphase, whose list of this step's awake bodies is what gets integrated."""
     threads = grid_threads(b.device, b.capacity)
     wp.launch(
         k.integrate_velocities,
         dim=threads,
         inputs=[
-            threads, dt, substeps, wp.vec3(*gravity), b.rotation, b.inv_mass, b.inertia, b.inv_inertia,
-            b.force, b.torque, b.linear_damping, b.angular_damping, b.awake, int(warm_start_delta),
+            threads, bp.awake_count, bp.awake_list, dt, substeps, wp.vec3(*gravity), b.rotation,
+            b.inv_mass, b.inertia, b.inv_inertia, b.force, b.torque, b.linear_damping, b.angular_damping, b.awake, int(warm_start_delta),
             c.contact_delta_linear, c.contact_delta_angular,
         ],
         outputs=[b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity],
@@ -22,21 +23,23 @@ def integrate_velocities(b, dt, substeps, gravity, c, warm_start_delta):
     )
 
 
-def record_contact_delta(b, c):
+def record_contact_delta(b, c, bp):
     threads = grid_threads(b.device, b.capacity)
     wp.launch(
         k.record_contact_delta, dim=threads,
-        inputs=[threads, b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity],
+        inputs=[threads, bp.awake_count, bp.awake_list, b.linear_velocity, b.angular_velocity,
+                c.free_linear_velocity, c.free_angular_velocity],
         outputs=[c.contact_delta_linear, c.contact_delta_angular], device=b.device,
     )
 
 
-def integrate_positions(b, dt, substeps):
+def integrate_positions(b, dt, substeps, bp):
     threads = grid_threads(b.device, b.capacity)
     wp.launch(
         k.integrate_positions,
         dim=threads,
-        inputs=[threads, dt, substeps, b.inv_mass, b.linear_velocity, b.angular_velocity, b.awake],
+        inputs=[threads, bp.awake_count, bp.awake_list, dt, substeps, b.inv_mass, b.linear_velocity,
+                b.angular_velocity, b.awake],
         outputs=[b.position, b.rotation, b.delta_rotation],
         device=b.device,
     )

@@ -159,17 +159,17 @@ class World:
             graph.color(b, c.pair_count, c.pairs, c.constraint_active)
         for substep in range(substeps):
             with stage("integrate"):
-                integrate.integrate_velocities(b, dt, substeps, self._gravity, c, substep > 0)
+                integrate.integrate_velocities(b, dt, substeps, self._gravity, c, self.broadphase, substep > 0)
             with stage("solver"):
                 if substep == 0:  # later substeps are warm-started by integrate_velocities
                     contact_solver.warm_start(b, c, graph)
                 for _ in range(self._solver_iterations):
                     contact_solver.solve(b, c, graph, dt, substeps, use_bias=True)
             with stage("integrate"):
-                integrate.integrate_positions(b, dt, substeps)
+                integrate.integrate_positions(b, dt, substeps, self.broadphase)
             with stage("solver"):
                 contact_solver.solve(b, c, graph, dt, substeps, use_bias=False)  # relax
-                integrate.record_contact_delta(b, c)
+                integrate.record_contact_delta(b, c, self.broadphase)
         with stage("solver"):
             contact_solver.solve_positions(b, c, graph)
             contact_solver.apply_restitution(b, c, graph)
