@@ -41,7 +41,6 @@ def run_warpbody(k, h, frames=30):
     wb.scenes.islands(awake, k, h)
     awake.step(1 / 60)
     out["awake_ms"], _ = median_ms(lambda: awake.step(1 / 60), frames)
-    del awake
 
     world = wb.World()
     scene = wb.scenes.islands(world, k, h)

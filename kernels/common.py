@@ -28,11 +28,6 @@ PLANE_EXTENT = wp.constant(1.0e5)
 
 
 @wp.func
-def quat_rotate_vec(q: wp.quat, v: wp.vec3):
-    return wp.quat_rotate(q, v)
-
-
-@wp.func
 def world_inv_inertia_mul(q: wp.quat, inv_inertia_local: wp.vec3, v: wp.vec3):
     """I_world^-1 · v for a diagonal local inverse inertia, without building the matrix."""
     vl = wp.quat_rotate_inv(q, v)
@@ -79,20 +74,6 @@ def quat_slerp(a: wp.quat, b: wp.quat, t: float):
     return wp.quat(
         wa * a[0] + wb * bb[0], wa * a[1] + wb * bb[1], wa * a[2] + wb * bb[2], wa * a[3] + wb * bb[3]
     )
-
-
-@wp.func
-def shape_local_aabb_half(shape_type: int, params: wp.vec4):
-    """Half extents of the local-frame AABB of a (non-plane) shape."""
-    if shape_type == SHAPE_BOX:
-        return wp.vec3(params[0], params[1], params[2])
-    if shape_type == SHAPE_SPHERE:
-        return wp.vec3(params[0], params[0], params[0])
-    if shape_type == SHAPE_CAPSULE:
-        return wp.vec3(params[0], params[0] + params[1], params[0])
-    if shape_type == SHAPE_CYLINDER:
-        return wp.vec3(params[0], params[1], params[0])
-    return wp.vec3(0.0, 0.0, 0.0)
 
 
 @wp.func

@@ -147,8 +147,6 @@ def prepare_contacts(
     manifold_soft: wp.array(dtype=wp.vec3),
     contact_local_a: wp.array(dtype=wp.vec3),
     contact_local_b: wp.array(dtype=wp.vec3),
-    contact_r_a: wp.array(dtype=wp.vec3),
-    contact_r_b: wp.array(dtype=wp.vec3),
     contact_jacobian_a: wp.array(dtype=wp.mat33),
     contact_jacobian_b: wp.array(dtype=wp.mat33),
     contact_response_a: wp.array(dtype=wp.mat33),
@@ -205,8 +203,6 @@ def prepare_contacts(
             lb = wp.quat_rotate_inv(qb, pb - xb)
             contact_local_a[s] = la
             contact_local_b[s] = lb
-            contact_r_a[s] = ra
-            contact_r_b[s] = rb
             Ja = wp.matrix_from_rows(wp.cross(ra, n), wp.cross(ra, t1), wp.cross(ra, t2))
             Jb = wp.matrix_from_rows(wp.cross(rb, n), wp.cross(rb, t1), wp.cross(rb, t2))
             Ma = wp.matrix_from_rows(world_inv_inertia_mul(qa, iia, Ja[0]), world_inv_inertia_mul(qa, iia, Ja[1]),
@@ -232,19 +228,6 @@ def prepare_contacts(
                 tw = prev_tangent_impulse[q]
                 imp = wp.vec3(prev_normal_impulse[q], wp.dot(tw, t1), wp.dot(tw, t2))
             contact_impulse[s] = imp
-
-
-@wp.func
-def apply_pair_impulse(a: int, b: int, P: wp.vec3, ra: wp.vec3, rb: wp.vec3, ima: float, imb: float,
-                       qa: wp.quat, qb: wp.quat, iia: wp.vec3, iib: wp.vec3,
-                       body_linear_velocity: wp.array(dtype=wp.vec3),
-                       body_angular_velocity: wp.array(dtype=wp.vec3)):
-    if ima > 0.0:
-        body_linear_velocity[a] = body_linear_velocity[a] - ima * P
-        body_angular_velocity[a] = body_angular_velocity[a] - world_inv_inertia_mul(qa, iia, wp.cross(ra, P))
-    if imb > 0.0:
-        body_linear_velocity[b] = body_linear_velocity[b] + imb * P
-        body_angular_velocity[b] = body_angular_velocity[b] + world_inv_inertia_mul(qb, iib, wp.cross(rb, P))
 
 
 @wp.func
@@ -489,14 +472,13 @@ def apply_restitution(
     manifold_inv_mass: wp.array(dtype=wp.vec2),
     manifold_normal: wp.array(dtype=wp.vec3),
     manifold_restitution: wp.array(dtype=float),
-    contact_r_a: wp.array(dtype=wp.vec3),
-    contact_r_b: wp.array(dtype=wp.vec3),
+    contact_jacobian_a: wp.array(dtype=wp.mat33),
+    contact_jacobian_b: wp.array(dtype=wp.mat33),
+    contact_response_a: wp.array(dtype=wp.mat33),
+    contact_response_b: wp.array(dtype=wp.mat33),
     contact_mass: wp.array(dtype=wp.vec3),
     contact_relative_velocity: wp.array(dtype=float),
     contact_max_normal_impulse: wp.array(dtype=float),
-    body_rotation: wp.array(dtype=wp.quat),
-    body_inv_mass: wp.array(dtype=float),
-    body_inv_inertia: wp.array(dtype=wp.vec3),
     # outputs
     contact_impulse: wp.array(dtype=wp.vec3),
     body_linear_velocity: wp.array(dtype=wp.vec3),
@@ -518,28 +500,31 @@ def apply_restitution(
             continue
         a, b, ima, imb = manifold_bodies(p, pairs, manifold_inv_mass)
         n = manifold_normal[p]
-        qa = body_rotation[a]
-        qb = body_rotation[b]
-        iia = body_inv_inertia[a] * wp.where(ima > 0.0, 1.0, 0.0)
-        iib = body_inv_inertia[b] * wp.where(imb > 0.0, 1.0, 0.0)
+        va = body_linear_velocity[a]
+        vb = body_linear_velocity[b]
+        wa = body_angular_velocity[a]
+        wb = body_angular_velocity[b]
         for j in range(manifold_point_count[p]):
             s = p * MAX_POINTS + j
             v0 = contact_relative_velocity[s]
             if v0 > -threshold or contact_max_normal_impulse[s] == 0.0:
                 continue
-            ra = contact_r_a[s]
-            rb = contact_r_b[s]
-            dv = (body_linear_velocity[b] + wp.cross(body_angular_velocity[b], rb)) - (
-                body_linear_velocity[a] + wp.cross(body_angular_velocity[a], ra)
-            )
-            vn = wp.dot(dv, n)
+            vn = wp.dot(vb - va, n) + wp.dot(wb, contact_jacobian_b[s][0]) - wp.dot(wa, contact_jacobian_a[s][0])
             imp = contact_impulse[s]
             dpn = -contact_mass[s][0] * (vn + e * v0)
             new_n = wp.max(imp[0] + dpn, 0.0)
             dpn = new_n - imp[0]
             contact_impulse[s] = wp.vec3(new_n, imp[1], imp[2])
-            apply_pair_impulse(a, b, dpn * n, ra, rb, ima, imb, qa, qb, iia, iib,
-                               body_linear_velocity, body_angular_velocity)
+            va = va - (ima * dpn) * n
+            wa = wa - dpn * contact_response_a[s][0]
+            vb = vb + (imb * dpn) * n
+            wb = wb + dpn * contact_response_b[s][0]
+        if ima > 0.0:
+            body_linear_velocity[a] = va
+            body_angular_velocity[a] = wa
+        if imb > 0.0:
+            body_linear_velocity[b] = vb
+            body_angular_velocity[b] = wb
 
 
 @wp.kernel

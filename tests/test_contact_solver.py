@@ -119,7 +119,7 @@ def test_no_tunneling_at_30_m_per_s():
 def test_combined_friction_and_restitution_rules():
     w = wb.World(sleeping=False)
     scenes.ground(w, friction=0.9)
-    b = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0), friction=0.4,
+    w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0), friction=0.4,
                       restitution=0.3)
     w.step(1 / 60)
     c = w.contacts_buffers

@@ -23,7 +23,7 @@ def test_free_fall_matches_discrete_semi_implicit_euler():
 
 
 def test_accumulator_clamps_and_drops_time(world):
-    b = world.create_body(wb.Sphere(0.5), mass=1.0, position=(0, 0, 0))
+    world.create_body(wb.Sphere(0.5), mass=1.0, position=(0, 0, 0))
     assert world.step(0.05, max_substeps=2, fixed_dt=1 / 60) == 2  # 3 due, 2 allowed
     assert world.local_time == pytest.approx(0.05 - 3 / 60, abs=1e-12)  # the third step is dropped
     assert world.time == pytest.approx(2 / 60)

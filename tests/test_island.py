@@ -43,7 +43,6 @@ def test_stack_sleeps_as_one_island_and_nudge_wakes_only_it():
     w = wb.World()
     t1, t2 = _two_towers(w)
     run(w, 3.0)
-    states = w.get_activation_states(w.bodies)
     assert np.all(w.get_activation_states(t1.dynamic) == wb.ISLAND_SLEEPING)
     assert np.all(w.get_activation_states(t2.dynamic) == wb.ISLAND_SLEEPING)
     labels = w.bodies_storage.island.numpy()
@@ -55,7 +54,6 @@ def test_stack_sleeps_as_one_island_and_nudge_wakes_only_it():
     assert np.all(w.get_activation_states(t2.dynamic) == wb.ISLAND_SLEEPING)  # ... and no other
     w.step(1 / 60)
     assert np.all(w.get_activation_states(t2.dynamic) == wb.ISLAND_SLEEPING)
-    assert states is not None
 
 
 def test_awake_body_landing_on_sleeping_stack_wakes_it():

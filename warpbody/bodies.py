@@ -43,7 +43,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import bodies as body_kernels
-from .errors import InvalidArgumentError, InvalidHandleError
+from .errors import InvalidHandleError
 
 FIELDS = {
     "position": wp.vec3,
@@ -224,7 +224,3 @@ class BodyStorage:
             return
         self.write(name, idx, vals)
 
-
-def check_len(values, n, what):
-    if len(values) != n:
-        raise InvalidArgumentError(f"{what}: expected {n} entries, got {len(values)}")

@@ -19,7 +19,6 @@ contact_point_a / _b       (4P,)   vec3   m, world points on a's / b's surface (
 contact_separation         (4P,)   f32    m, at the step start; < 0 is penetration
 contact_feature            (4P,)   int32  feature pair id, matches points across steps
 contact_local_a / _b       (4P,)   vec3   m, the points in a's / b's body frame
-contact_r_a / _r_b         (4P,)   vec3   m, lever arms from the centres to the midpoint
 contact_jacobian_a / _b    (4P,)   mat33  m, rows r × n, r × t1, r × t2 (angular Jacobians)
 contact_response_a / _b    (4P,)   mat33  1/(kg m), rows I⁻¹ (r × d): Δω per unit impulse
 contact_mass               (4P,)   vec3   kg, effective masses (normal, tangent 1, tangent 2)
@@ -59,7 +58,7 @@ _PAIR = {
 _POINT = {
     "contact_point_a": wp.vec3, "contact_point_b": wp.vec3, "contact_separation": float,
     "contact_feature": int, "contact_local_a": wp.vec3, "contact_local_b": wp.vec3,
-    "contact_r_a": wp.vec3, "contact_r_b": wp.vec3, "contact_jacobian_a": wp.mat33,
+    "contact_jacobian_a": wp.mat33,
     "contact_jacobian_b": wp.mat33, "contact_response_a": wp.mat33, "contact_response_b": wp.mat33,
     "contact_mass": wp.vec3, "contact_impulse": wp.vec3,
     "contact_max_normal_impulse": float, "contact_relative_velocity": float, "prev_feature": int,
@@ -102,8 +101,7 @@ def prepare_contacts(b, c, dt, substeps):
                 c.prev_row_count, c.prev_pairs, c.prev_point_count, c.prev_feature, c.prev_local_a,
                 c.prev_normal_impulse, c.prev_tangent_impulse],
         outputs=[c.constraint_active, c.manifold_inv_mass, c.manifold_tangent, c.manifold_friction, c.manifold_restitution,
-                 c.manifold_soft, c.contact_local_a, c.contact_local_b, c.contact_r_a, c.contact_r_b,
-                 c.contact_jacobian_a, c.contact_jacobian_b, c.contact_response_a, c.contact_response_b,
+                 c.manifold_soft, c.contact_local_a, c.contact_local_b, c.contact_jacobian_a, c.contact_jacobian_b, c.contact_response_a, c.contact_response_b,
                  c.contact_mass, c.contact_impulse, c.contact_max_normal_impulse,
                  c.contact_relative_velocity],
         device=b.device,
@@ -143,9 +141,9 @@ def apply_restitution(b, c, graph):
         k.apply_restitution, dim=dim,
         inputs=[stride, c.capacity, RESTITUTION_THRESHOLD, graph.cursor, graph.color_start,
                 graph.color_count, graph.color_order, c.pairs, c.manifold_point_count,
-                c.manifold_inv_mass, c.manifold_normal, c.manifold_restitution, c.contact_r_a, c.contact_r_b,
-                c.contact_mass, c.contact_relative_velocity, c.contact_max_normal_impulse,
-                b.rotation, b.inv_mass, b.inv_inertia],
+                c.manifold_inv_mass, c.manifold_normal, c.manifold_restitution, c.contact_jacobian_a,
+                c.contact_jacobian_b, c.contact_response_a, c.contact_response_b, c.contact_mass,
+                c.contact_relative_velocity, c.contact_max_normal_impulse],
         outputs=[c.contact_impulse, b.linear_velocity, b.angular_velocity], device=b.device,
     ))
 

@@ -1,6 +1,8 @@
 """The world: bodies, Bullet's stepSimulation semantics, and the captured step pipeline."""
 
+import contextlib
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,7 +135,7 @@ class World:
 
     def _simulate_fixed_step(self, stage=None):
         """One fixed step: the whole pipeline, launched inside the captured graph."""
-        stage = stage or _no_timer
+        stage = stage or (lambda name: contextlib.nullcontext())
         b, c, dt = self.bodies_storage, self.contacts_buffers, self._dt
         integrate.store_previous_transforms(b)
         with stage("broadphase"):
@@ -185,23 +187,16 @@ class World:
 
         The stages are the same calls the captured graph replays; timing them one by one costs the
         Python launch overhead the graph removes, reported separately as ``launch_overhead``."""
-        import time
-
         times = {}
 
-        class _Timer:
-            def __init__(self, name):
-                self.name = name
+        @contextlib.contextmanager
+        def timed(name):
+            wp.synchronize_device(self.device)
+            t0 = time.perf_counter()
+            yield
+            wp.synchronize_device(self.device)
+            times[name] = times.get(name, 0.0) + time.perf_counter() - t0
 
-            def __enter__(self):
-                wp.synchronize_device(self_.device)
-                self.t0 = time.perf_counter()
-
-            def __exit__(self, *exc):
-                wp.synchronize_device(self_.device)
-                times[self.name] = times.get(self.name, 0.0) + time.perf_counter() - self.t0
-
-        self_ = self
         self._write_scalar(self._dt, dt)
         self._graph_dt = dt
         if self._tree_dirty:
@@ -209,7 +204,7 @@ class World:
             self._tree_dirty = False
         self._steps_completed.zero_()
         t0 = time.perf_counter()
-        self._simulate_fixed_step(stage=_Timer)
+        self._simulate_fixed_step(stage=timed)
         total = time.perf_counter() - t0
         if int(self._steps_completed.numpy()[0]) != 1:
             self._grow_contact_buffers()
@@ -768,17 +763,6 @@ class World:
         for k, s in enumerate(shapes):
             check_shape(s, f"shapes[{k}]")
         return shapes
-
-
-class _no_timer:
-    def __init__(self, name):
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def _per_body(value, n, width, name, default):
