@@ -23,6 +23,7 @@ if _ilu.find_spec(__name__ + ".kernels") is None:  # pragma: no cover - source c
     _spec.loader.exec_module(_mod)
 
 from . import scenes  # noqa: E402
+from .camera import Camera  # noqa: E402
 from .errors import InvalidArgumentError, InvalidHandleError, WarpbodyError  # noqa: E402
 from .handles import Body, BodyArray  # noqa: E402
 from .island import (  # noqa: E402
@@ -38,7 +39,7 @@ from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
 from .world import Contacts, World  # noqa: E402
 
 __all__ = [
-    "World", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Plane",
+    "World", "Camera", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Plane",
     "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "scenes", "collide",
     "ContactManifold", "Contacts", "ACTIVE", "ACTIVE_TAG", "ISLAND_SLEEPING", "WANTS_DEACTIVATION",
     "DISABLE_DEACTIVATION", "DISABLE_SIMULATION",

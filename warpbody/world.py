@@ -312,6 +312,9 @@ class World:
             normal_impulse=imp[:, 0] * self._substeps,
         )
 
+    # ------------------------------------------------------------------------------------------
+    # debug drawing and rendering (warpbody/debug_draw.py, warpbody/render.py)
+
     def handle(self, slot):
         """The handle of the live body in ``slot``."""
         st = self.bodies_storage
@@ -476,6 +479,9 @@ class World:
     def _update_planes(self):
         slots = [i for i, s in enumerate(self._shapes) if isinstance(s, Plane)]
         self.broadphase.set_planes(slots)
+
+    # ------------------------------------------------------------------------------------------
+    # ray tests (warpbody/raycast.py)
 
     @property
     def body_count(self):
