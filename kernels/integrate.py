@@ -96,14 +96,19 @@ def record_contact_delta(
     # outputs
     contact_delta_linear: wp.array(dtype=wp.vec3),
     contact_delta_angular: wp.array(dtype=wp.vec3),
+    joint_delta_linear: wp.array(dtype=wp.vec3),
+    joint_delta_angular: wp.array(dtype=wp.vec3),
 ):
     """What the contacts did to each body's velocity this substep (velocity after the solve minus
-    the free velocity): the effect of the final accumulated impulses."""
+    the free velocity, minus what the joints did): the effect of their final accumulated impulses.
+    The joints' share is cleared for the next substep."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]
-        contact_delta_linear[i] = body_linear_velocity[i] - free_linear_velocity[i]
-        contact_delta_angular[i] = body_angular_velocity[i] - free_angular_velocity[i]
+        contact_delta_linear[i] = body_linear_velocity[i] - free_linear_velocity[i] - joint_delta_linear[i]
+        contact_delta_angular[i] = body_angular_velocity[i] - free_angular_velocity[i] - joint_delta_angular[i]
+        joint_delta_linear[i] = wp.vec3(0.0)
+        joint_delta_angular[i] = wp.vec3(0.0)
 
 
 @wp.kernel

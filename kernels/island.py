@@ -162,6 +162,47 @@ def link_contacts(
 
 
 @wp.kernel
+def link_joints(
+    # inputs
+    stride: int,
+    joint_count: int,
+    joint_bodies: wp.array(dtype=wp.vec2i),
+    body_inv_mass: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    body_activation_state: wp.array(dtype=int),
+    # outputs
+    island_parent: wp.array(dtype=int),
+    loop_condition: wp.array(dtype=int),
+):
+    """Jointed bodies share an island, so they sleep and wake together."""
+    for j in range(block_begin(wp.tid(), joint_count, stride), block_end(wp.tid(), joint_count, stride)):
+        ab = joint_bodies[j]
+        if ab[1] < 0:
+            continue
+        if in_islands(ab[0], body_inv_mass, body_shape_type, body_activation_state) and in_islands(
+            ab[1], body_inv_mass, body_shape_type, body_activation_state
+        ):
+            hook(ab[0], ab[1], island_parent, loop_condition)
+
+
+@wp.kernel
+def mark_jointed(
+    # inputs
+    stride: int,
+    joint_count: int,
+    joint_bodies: wp.array(dtype=wp.vec2i),
+    # outputs
+    body_touching: wp.array(dtype=int),
+):
+    """A joint supports its bodies as a contact does (a hanging chain may sleep)."""
+    for j in range(block_begin(wp.tid(), joint_count, stride), block_end(wp.tid(), joint_count, stride)):
+        ab = joint_bodies[j]
+        body_touching[ab[0]] = 1
+        if ab[1] >= 0:
+            body_touching[ab[1]] = 1
+
+
+@wp.kernel
 def link_sleepers(
     # inputs
     stride: int,

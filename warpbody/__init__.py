@@ -34,6 +34,22 @@ from .island import (  # noqa: E402
     ISLAND_SLEEPING,
     WANTS_DEACTIVATION,
 )
+from .joints import (  # noqa: E402
+    CFM,
+    ERP,
+    STOP_CFM,
+    STOP_ERP,
+    FixedConstraint,
+    Generic6DofConstraint,
+    HingeConstraint,
+    PointToPointConstraint,
+    SliderConstraint,
+    Transform,
+    cfm_erp_from_frequency,
+    cfm_erp_from_spring,
+    frequency_from_cfm_erp,
+    spring_from_cfm_erp,
+)
 from .narrowphase import ContactManifold, collide  # noqa: E402
 from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
 from .world import Contacts, World  # noqa: E402
@@ -42,6 +58,9 @@ __all__ = [
     "World", "Camera", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Plane",
     "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "scenes", "collide",
     "ContactManifold", "Contacts", "ACTIVE", "ACTIVE_TAG", "ISLAND_SLEEPING", "WANTS_DEACTIVATION",
-    "DISABLE_DEACTIVATION", "DISABLE_SIMULATION",
+    "DISABLE_DEACTIVATION", "DISABLE_SIMULATION", "Transform", "Generic6DofConstraint",
+    "PointToPointConstraint", "HingeConstraint", "SliderConstraint", "FixedConstraint", "ERP", "STOP_ERP",
+    "CFM", "STOP_CFM", "cfm_erp_from_frequency", "frequency_from_cfm_erp", "cfm_erp_from_spring",
+    "spring_from_cfm_erp",
 ]
 __version__ = "0.1.0"

@@ -30,6 +30,8 @@ free_linear_velocity       (B,)    vec3   m/s, a body's velocity after integrati
 free_angular_velocity      (B,)    vec3   rad/s
 contact_delta_linear       (B,)    vec3   m/s, what the contacts added in the last substep (the
 contact_delta_angular      (B,)    vec3   rad/s  warm start of the next substep)
+joint_delta_linear         (B,)    vec3   m/s, what the joints added this substep (they warm-start
+joint_delta_angular        (B,)    vec3   rad/s  themselves, so it is kept out of the above)
 =========================  ======  =====  =====================================================
 """
 
@@ -82,7 +84,7 @@ class ContactBuffers:
         for name, dt in _POINT.items():
             setattr(self, name, wp.zeros(capacity * MAX_POINTS, dtype=dt, device=d))
         for name in ("free_linear_velocity", "free_angular_velocity", "contact_delta_linear",
-                     "contact_delta_angular"):
+                     "contact_delta_angular", "joint_delta_linear", "joint_delta_angular"):
             setattr(self, name, wp.zeros(body_capacity, dtype=wp.vec3, device=d))
         self.prev_row_offset = wp.zeros(body_capacity, dtype=int, device=d)
         self.prev_row_count = wp.zeros(body_capacity, dtype=int, device=d)

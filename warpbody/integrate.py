@@ -29,7 +29,8 @@ def record_contact_delta(b, c, bp):
         k.record_contact_delta, dim=threads,
         inputs=[threads, bp.awake_count, bp.awake_list, b.linear_velocity, b.angular_velocity,
                 c.free_linear_velocity, c.free_angular_velocity],
-        outputs=[c.contact_delta_linear, c.contact_delta_angular], device=b.device,
+        outputs=[c.contact_delta_linear, c.contact_delta_angular, c.joint_delta_linear, c.joint_delta_angular],
+        device=b.device,
     )
 
 

@@ -42,8 +42,10 @@ class Islands:
         self.island_parent = wp.zeros(body_capacity, dtype=int, device=d)
         self.island_awake = wp.zeros(body_capacity, dtype=int, device=d)
 
-    def update(self, b, c, dt, deactivation_time, under_gravity):
-        """Sleep timers, islands, then each island sleeps or wakes as a whole."""
+    def update(self, b, c, dt, deactivation_time, under_gravity, joints=None):
+        """Sleep timers, islands, then each island sleeps or wakes as a whole. ``joints``: the
+        world's joint storage (its links join islands), or None."""
+        jn = joints.count if joints is not None else 0
         d, B = self.device, b.capacity
         T = grid_threads(d, B)
         wp.launch(k.reset_islands, dim=T,
@@ -52,6 +54,10 @@ class Islands:
         wp.launch(k.mark_touching, dim=threads,
                   inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, c.contact_separation],
                   outputs=[self.body_touching], device=d)
+        if jn:
+            TJ = grid_threads(d, jn)
+            wp.launch(k.mark_jointed, dim=TJ, inputs=[TJ, jn, joints.bodies], outputs=[self.body_touching],
+                      device=d)
         wp.launch(k.update_sleep_timers, dim=T,
                   inputs=[T, dt, float(deactivation_time), int(under_gravity), b.inv_mass, b.shape_type,
                           b.linear_velocity, b.angular_velocity, b.sleep_threshold, self.body_touching],
@@ -63,6 +69,10 @@ class Islands:
                       inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, b.inv_mass, b.shape_type,
                               b.activation_state],
                       outputs=[self.island_parent, self.loop], device=d)
+            if jn:
+                wp.launch(k.link_joints, dim=TJ,
+                          inputs=[TJ, jn, joints.bodies, b.inv_mass, b.shape_type, b.activation_state],
+                          outputs=[self.island_parent, self.loop], device=d)
             wp.launch(k.link_sleepers, dim=T,
                       inputs=[T, b.inv_mass, b.shape_type, b.activation_state, b.island],
                       outputs=[self.island_parent, self.loop], device=d)

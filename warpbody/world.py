@@ -15,6 +15,8 @@ from .broadphase import Broadphase
 from .constraint_graph import ConstraintGraph
 from .contact_solver import ContactBuffers
 from .island import Islands
+from .joints import Generic6DofConstraint, JointStorage
+from . import joints as _joints
 from .kernels import broadphase as broadphase_kernels
 from .errors import InvalidArgumentError, InvalidHandleError
 from .handles import Body, BodyArray
@@ -72,6 +74,7 @@ class World:
         self.contacts_buffers = ContactBuffers(self.device, 4 * cap, cap)
         self.constraint_graph = ConstraintGraph(self.device, 4 * cap, cap)
         self.islands = Islands(self.device, cap)
+        self._joints = JointStorage(self.device)
         self._sleeping = bool(sleeping)
         self._deactivation_time = island.DEACTIVATION_TIME
         self._guard = wp.zeros(1, dtype=int, device=self.device)
@@ -150,11 +153,13 @@ class World:
     def _solve_fixed_step(self, stage):
         b, c, graph, dt, substeps = (self.bodies_storage, self.contacts_buffers, self.constraint_graph,
                                      self._dt, self._substeps)
+        joints = self._joints
         with stage("narrowphase"):
             narrowphase.launch_narrowphase(c.pair_count, c.pairs, c.pair_margin, b.position, b.rotation,
                                            b.shape_type, b.shape_params, c.manifold_point_count,
                                            c.manifold_normal, c.contact_point_a, c.contact_point_b,
                                            c.contact_separation, c.contact_feature)
+            joints.filter_linked_pairs(c, b.capacity)
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
@@ -163,22 +168,28 @@ class World:
             with stage("integrate"):
                 integrate.integrate_velocities(b, dt, substeps, self._gravity, c, self.broadphase, substep > 0)
             with stage("solver"):
-                if substep == 0:  # later substeps are warm-started by integrate_velocities
+                # joints rebuild their rows from the moving poses, so they warm-start every substep
+                # with their own impulses; contacts (fixed rows) through integrate_velocities
+                joints.solve(b, c, dt, substeps, _joints.WARM_START, first_substep=substep == 0)
+                if substep == 0:
                     contact_solver.warm_start(b, c, graph)
                 for _ in range(self._solver_iterations):
+                    joints.solve(b, c, dt, substeps, _joints.SOLVE)
                     contact_solver.solve(b, c, graph, dt, substeps, use_bias=True)
             with stage("integrate"):
                 integrate.integrate_positions(b, dt, substeps, self.broadphase)
             with stage("solver"):
+                joints.solve(b, c, dt, substeps, _joints.RELAX)
                 contact_solver.solve(b, c, graph, dt, substeps, use_bias=False)  # relax
                 integrate.record_contact_delta(b, c, self.broadphase)
         with stage("solver"):
+            joints.project(b)
             contact_solver.solve_positions(b, c, graph)
             contact_solver.apply_restitution(b, c, graph)
             contact_solver.store_impulses(c, self.broadphase)
         if self._sleeping:
             with stage("islands"):
-                self.islands.update(b, c, dt, self._deactivation_time, np.any(self._gravity != 0.0))
+                self.islands.update(b, c, dt, self._deactivation_time, np.any(self._gravity != 0.0), joints)
         wp.launch(broadphase_kernels.close_step_guard, dim=1,
                   outputs=[self._guard, self._steps_completed], device=self.device)
 
@@ -199,6 +210,7 @@ class World:
 
         self._write_scalar(self._dt, dt)
         self._graph_dt = dt
+        self._joints.sync()
         if self._tree_dirty:
             self.broadphase.rebuild(self.bodies_storage, self._dt)
             self._tree_dirty = False
@@ -216,6 +228,7 @@ class World:
         return times
 
     def _run_fixed_steps(self, n, h):
+        self._joints.sync()
         if self._graph_dt != h:
             self._write_scalar(self._dt, h)
             self._graph_dt = h
@@ -266,6 +279,7 @@ class World:
         pairs = max(self.contacts_buffers.capacity, 4 * cap)
         self.contacts_buffers.resize(pairs, cap)
         self.constraint_graph.resize(pairs, cap)
+        self._joints.rebuild_topology(cap, self.bodies_storage.inv_mass.numpy())
         self._invalidate_graph()
 
     def _fixed_step_graph(self):
@@ -468,6 +482,11 @@ class World:
         hit = np.isin(pairs, idx)
         touched = np.concatenate([pairs[hit[:, 0], 1], pairs[hit[:, 1], 0]])
         self._wake(np.concatenate([touched, idx]).astype(np.int32))
+        gone = set(idx.tolist())
+        attached = [cn for cn in self._joints.constraints
+                    if cn.body_a.index in gone or (cn.body_b is not None and cn.body_b.index in gone)]
+        for cn in attached:  # a constraint cannot outlive its bodies (Bullet would dangle)
+            self._detach_constraint(cn)
         self.bodies_storage.release(idx)
         had_plane = any(isinstance(self._shapes[i], Plane) for i in idx.tolist())
         for i in idx.tolist():
@@ -673,6 +692,54 @@ class World:
             st.write_constant("awake", wake, 1)
         if len(dyn_idx) or len(wake):
             st.write_constant("sleep_timer", np.union1d(wake, dyn_idx).astype(np.int32), 0.0)
+
+    # ------------------------------------------------------------------------------------------
+    # constraints (warpbody/joints.py)
+    def add_constraint(self, constraint, disable_collisions_between_linked_bodies=False):
+        """Add a 6-DOF constraint (or a preset); its bodies join one island. With
+        ``disable_collisions_between_linked_bodies`` the two bodies stop colliding with each other."""
+        cn = constraint
+        if not isinstance(cn, Generic6DofConstraint):
+            raise InvalidArgumentError(f"expected a wb.Generic6DofConstraint, got {cn!r}")
+        if cn._world is not None:
+            raise InvalidArgumentError("this constraint is already in a world; remove it first")
+        for body in (cn.body_a, cn.body_b):
+            if body is not None:
+                self._check(body)
+        ima = self.bodies_storage.read("inv_mass", [cn.body_a.index])[0]
+        imb = 0.0 if cn.body_b is None else self.bodies_storage.read("inv_mass", [cn.body_b.index])[0]
+        if ima == 0 and imb == 0:
+            raise InvalidArgumentError("a constraint needs at least one dynamic body")
+        cn.disable_collisions = bool(disable_collisions_between_linked_bodies)
+        cn._world = self
+        if self._joints.add(cn):
+            self._invalidate_graph()
+        self._joints.rebuild_topology(self.capacity, self.bodies_storage.inv_mass.numpy())
+        self._wake_constraint(cn)
+        self._invalidate_graph()
+        return cn
+
+    def remove_constraint(self, constraint):
+        """Remove a constraint added to this world; its bodies wake and move freely."""
+        if not isinstance(constraint, Generic6DofConstraint) or constraint._world is not self:
+            raise InvalidArgumentError(f"{constraint!r} is not a constraint of this world")
+        self._wake_constraint(constraint)
+        self._detach_constraint(constraint)
+
+    def _detach_constraint(self, cn):
+        self._joints.remove(cn)
+        cn._world = None
+        self._joints.rebuild_topology(self.capacity, self.bodies_storage.inv_mass.numpy())
+        self._invalidate_graph()
+
+    @property
+    def constraints(self):
+        """The constraints in this world, in slot order."""
+        return list(self._joints.constraints)
+
+    def _wake_constraint(self, cn):
+        idx = [b.index for b in (cn.body_a, cn.body_b) if b is not None and self._is_live(b)]
+        self._wake(np.asarray(idx, dtype=np.int32))
 
     # ------------------------------------------------------------------------------------------
     # internals used by handles

@@ -1,0 +1,529 @@
+"""Joints: the generic 6-DOF constraint's rows, solved in the same substeps as the contacts.
+
+A joint links body a (frame A, in a's local space) to body b (frame B in b's space) or to the world
+(b = -1, frame B in world space). Its six coordinates, measured in frame A:
+
+- linear 0–2: the components of pivot B − pivot A along frame A's axes (Bullet's 6-DOF with the
+  linear reference frame A);
+- angular 3–5: a swing–twist decomposition of frame B's rotation relative to frame A,
+  q_rel = q_swing · q_twist. Coordinate 3 is the twist angle about A's x axis, in (−π, π];
+  coordinates 4 and 5 are the y and z components of the swing's rotation vector (the swing turns
+  x onto B's x axis about an axis perpendicular to x, by at most π). Unlike Bullet's XYZ Euler
+  angles (which pin the y limit to ±90° to stay away from gimbal lock) this is singular only when
+  the swing reaches 180°, so free or limited axes are right at any orientation short of that.
+
+Rows are rebuilt from the current poses at every visit (joints are few next to contacts and keep
+their accuracy through large swings that way). Per axis: lower == upper is one bilateral row,
+lower < upper two one-sided limit rows (speculative while inside the range), lower > upper none.
+Softness follows Bullet's stop CFM/ERP (see warpbody/joints.py for the mapping).
+"""
+
+import warp as wp
+
+from .common import block_begin, block_end, world_inv_inertia_mul
+
+wp.set_module_options({"optimization_level": 3, "enable_backward": False})
+
+mat63 = wp.types.matrix(shape=(6, 3), dtype=wp.float32)
+vec6 = wp.types.vector(length=6, dtype=wp.float32)
+
+JOINT_SWEEPS = wp.constant(4)  # Gauss–Seidel sweeps over a joint's rows per visit
+PROJECTION_ITERATIONS = wp.constant(2)
+MODE_SOLVE = wp.constant(0)
+MODE_WARM_START = wp.constant(1)
+MODE_RELAX = wp.constant(2)
+NO_WORLD = wp.constant(-1)
+
+
+@wp.func
+def wrap_angle(a: float):
+    """a in (−π, π]."""
+    two_pi = 2.0 * wp.pi
+    r = a - two_pi * wp.floor((a + wp.pi) / two_pi)
+    if r <= -wp.pi:
+        r = r + two_pi
+    return r
+
+
+@wp.func
+def swing_twist(q_rel: wp.quat):
+    """(twist angle about x, swing rotation vector) of q_rel = q_swing · q_twist."""
+    tn = wp.sqrt(q_rel[0] * q_rel[0] + q_rel[3] * q_rel[3])
+    twist = wp.quat_identity()
+    alpha = float(0.0)
+    if tn > 1.0e-9:
+        twist = wp.quat(q_rel[0] / tn, 0.0, 0.0, q_rel[3] / tn)
+        alpha = wrap_angle(2.0 * wp.atan2(q_rel[0], q_rel[3]))
+    s = q_rel * wp.quat_inverse(twist)
+    if s[3] < 0.0:
+        s = wp.quat(-s[0], -s[1], -s[2], -s[3])
+    sv = wp.vec3(s[0], s[1], s[2])
+    sn = wp.length(sv)
+    sigma = 2.0 * sv
+    if sn > 1.0e-9:
+        sigma = sv * (2.0 * wp.atan2(sn, s[3]) / sn)
+    return alpha, sigma
+
+
+@wp.func
+def swing_rate_column(x_b: wp.vec3, d: wp.vec3):
+    """dσ for a change d of B's x axis (frame A coordinates), σ = θ·u/|u|, u = x × x_b."""
+    x = wp.vec3(1.0, 0.0, 0.0)
+    u = wp.cross(x, x_b)
+    du = wp.cross(x, d)
+    s = wp.length(u)
+    if s < 1.0e-6:
+        return du
+    th = wp.atan2(s, x_b[0])
+    dth = -d[0] / s
+    ds = wp.dot(u, du) / s
+    f = th / s
+    df = (dth * s - th * ds) / (s * s)
+    return f * du + u * df
+
+
+@wp.func
+def row_softness(cfm: float, erp: float, h: float, substeps: int):
+    """(bias rate 1/s, mass scale, impulse scale) of a row for Bullet's (CFM, ERP) at step h.
+
+    CFM 0: a rigid row whose bias removes the fraction ERP of the error over the whole step
+    (1 − (1 − ERP)^(1/n) per substep). CFM > 0: the implicit spring–damper that Bullet's row
+    (Δλ = m(b − Jv) − CFM·λ per step, b = −ERP·C/h) converges to, per unit effective mass
+    κ = ERP / (CFM h²), γ = (1 − ERP) / (CFM h), applied implicitly at the substep hs."""
+    hs = h / float(substeps)
+    if cfm <= 0.0:
+        frac = 1.0 - wp.pow(wp.max(1.0 - erp, 0.0), 1.0 / float(substeps))
+        return wp.vec3(frac / hs, 1.0, 0.0)
+    kappa = erp / (cfm * h * h)
+    gamma = (1.0 - erp) / (cfm * h)
+    d = hs * (gamma + hs * kappa)
+    rate = float(0.0)
+    if gamma + hs * kappa > 0.0:
+        rate = kappa / (gamma + hs * kappa)
+    return wp.vec3(rate, d / (1.0 + d), 1.0 / (1.0 + d))
+
+
+@wp.func
+def apply_row(lam: float, jl: wp.vec3, ma: wp.vec3, mb: wp.vec3, ima: float, imb: float,
+              va: wp.vec3, wa: wp.vec3, vb: wp.vec3, wb: wp.vec3):
+    return va - (ima * lam) * jl, wa + lam * ma, vb + (imb * lam) * jl, wb + lam * mb
+
+
+@wp.func
+def joint_coordinates(QA: wp.quat, QB: wp.quat, pa: wp.vec3, pb: wp.vec3, xa: wp.vec3, xb: wp.vec3,
+                      angular_free: bool):
+    """The six coordinates and their Jacobians: linear part jl (b gets +jl, a −jl), angular parts
+    ja (of a) and jb (of b), all in world space."""
+    value = vec6()
+    jl = mat63()
+    ja = mat63()
+    jb = mat63()
+    delta = pb - pa
+    for i in range(3):
+        e = wp.vec3(0.0)
+        e[i] = 1.0
+        axis = wp.quat_rotate(QA, e)
+        value[i] = wp.dot(axis, delta)
+        jl[i] = axis
+        ja[i] = -wp.cross(pb - xa, axis)
+        jb[i] = wp.cross(pb - xb, axis)
+    if not angular_free:
+        q_rel = wp.quat_inverse(QA) * QB
+        alpha, sigma = swing_twist(q_rel)
+        value[3] = alpha
+        value[4] = sigma[1]
+        value[5] = sigma[2]
+        x_b = wp.quat_rotate(q_rel, wp.vec3(1.0, 0.0, 0.0))
+        tr = (wp.vec3(1.0, 0.0, 0.0) + x_b) / wp.max(1.0 + x_b[0], 1.0e-6)
+        c0 = swing_rate_column(x_b, wp.cross(wp.vec3(1.0, 0.0, 0.0), x_b))
+        c1 = swing_rate_column(x_b, wp.cross(wp.vec3(0.0, 1.0, 0.0), x_b))
+        c2 = swing_rate_column(x_b, wp.cross(wp.vec3(0.0, 0.0, 1.0), x_b))
+        g3 = wp.quat_rotate(QA, tr)
+        g4 = wp.quat_rotate(QA, wp.vec3(c0[1], c1[1], c2[1]))
+        g5 = wp.quat_rotate(QA, wp.vec3(c0[2], c1[2], c2[2]))
+        ja[3] = -g3
+        jb[3] = g3
+        ja[4] = -g4
+        jb[4] = g4
+        ja[5] = -g5
+        jb[5] = g5
+    return value, jl, ja, jb
+
+
+@wp.func
+def is_angular_free(lo: vec6, hi: vec6):
+    return lo[3] > hi[3] and lo[4] > hi[4] and lo[5] > hi[5]
+
+
+@wp.func
+def joint_pose(j: int, x: wp.vec3, q: wp.quat, x2: wp.vec3, q2: wp.quat,
+               joint_bodies: wp.array(dtype=wp.vec2i),
+               joint_frame_a_position: wp.array(dtype=wp.vec3),
+               joint_frame_a_rotation: wp.array(dtype=wp.quat),
+               joint_frame_b_position: wp.array(dtype=wp.vec3),
+               joint_frame_b_rotation: wp.array(dtype=wp.quat)):
+    """World frames of joint j for body poses (x, q) of a and (x2, q2) of b: frame A's rotation
+    and pivot, frame B's rotation and pivot, and b's position (the world pivot when b is the world)."""
+    QA = q * joint_frame_a_rotation[j]
+    pa = x + wp.quat_rotate(q, joint_frame_a_position[j])
+    xb = joint_frame_b_position[j]
+    QB = joint_frame_b_rotation[j]
+    pb = xb
+    if joint_bodies[j][1] != NO_WORLD:
+        xb = x2
+        QB = q2 * joint_frame_b_rotation[j]
+        pb = x2 + wp.quat_rotate(q2, joint_frame_b_position[j])
+    return QA, pa, QB, pb, xb
+
+
+@wp.func
+def joint_masses(j: int, joint_bodies: wp.array(dtype=wp.vec2i), body_inv_mass: wp.array(dtype=float),
+                 body_inv_inertia: wp.array(dtype=wp.vec3), body_awake: wp.array(dtype=int)):
+    """Bodies of joint j and their inverse masses this step (0: static, asleep, or the world)."""
+    ab = joint_bodies[j]
+    a = ab[0]
+    b = ab[1]
+    ima = body_inv_mass[a] * float(body_awake[a])
+    iia = body_inv_inertia[a] * float(body_awake[a])
+    imb = float(0.0)
+    iib = wp.vec3(0.0)
+    bb = a  # the world has no slot: read a's pose in its place (unused)
+    if b != NO_WORLD:
+        imb = body_inv_mass[b] * float(body_awake[b])
+        iib = body_inv_inertia[b] * float(body_awake[b])
+        bb = b
+    return a, b, bb, ima, imb, iia, iib
+
+
+@wp.kernel
+def solve_joints(
+    # inputs
+    stride: int,
+    color_begin: int,
+    color_count: int,
+    mode: int,
+    first_substep: int,
+    dt: wp.array(dtype=float),
+    substeps: int,
+    joint_order: wp.array(dtype=int),
+    joint_bodies: wp.array(dtype=wp.vec2i),
+    joint_frame_a_position: wp.array(dtype=wp.vec3),
+    joint_frame_a_rotation: wp.array(dtype=wp.quat),
+    joint_frame_b_position: wp.array(dtype=wp.vec3),
+    joint_frame_b_rotation: wp.array(dtype=wp.quat),
+    joint_lower: wp.array(dtype=vec6),
+    joint_upper: wp.array(dtype=vec6),
+    joint_stop_cfm: wp.array(dtype=vec6),
+    joint_stop_erp: wp.array(dtype=vec6),
+    joint_max_force: wp.array(dtype=float),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_inv_mass: wp.array(dtype=float),
+    body_inv_inertia: wp.array(dtype=wp.vec3),
+    body_awake: wp.array(dtype=int),
+    # outputs
+    joint_impulse_lower: wp.array(dtype=vec6),
+    joint_impulse_upper: wp.array(dtype=vec6),
+    joint_start_value: wp.array(dtype=vec6),
+    joint_applied_force: wp.array(dtype=wp.vec3),
+    joint_applied_torque: wp.array(dtype=wp.vec3),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+    joint_delta_linear: wp.array(dtype=wp.vec3),
+    joint_delta_angular: wp.array(dtype=wp.vec3),
+):
+    """One pass over the joints of one color (``mode``: solve with bias, warm start with the
+    stored impulses, or relax: rigid rows without bias)."""
+    for k in range(block_begin(wp.tid(), color_count, stride), block_end(wp.tid(), color_count, stride)):
+        j = joint_order[color_begin + k]
+        a, b, bb, ima, imb, iia, iib = joint_masses(j, joint_bodies, body_inv_mass, body_inv_inertia, body_awake)
+        xa = body_position[a]
+        qa = body_rotation[a]
+        qb = body_rotation[bb]
+        QA, pa, QB, pb, xb = joint_pose(j, xa, qa, body_position[bb], qb, joint_bodies, joint_frame_a_position,
+                                        joint_frame_a_rotation, joint_frame_b_position, joint_frame_b_rotation)
+        if ima == 0.0 and imb == 0.0:
+            continue
+        lo = joint_lower[j]
+        hi = joint_upper[j]
+        cfm = joint_stop_cfm[j]
+        erp = joint_stop_erp[j]
+        h = dt[0]
+        hs = h / float(substeps)
+        value, jl, ja, jb = joint_coordinates(QA, QB, pa, pb, xa, xb, is_angular_free(lo, hi))
+        if first_substep != 0 and mode == MODE_WARM_START:
+            joint_start_value[j] = value  # the projection after the substeps starts from here
+        ma = mat63()
+        mb = mat63()
+        mass = vec6()
+        for i in range(6):
+            ma[i] = world_inv_inertia_mul(qa, iia, ja[i])
+            mb[i] = world_inv_inertia_mul(qb, iib, jb[i])
+            kk = (ima + imb) * wp.dot(jl[i], jl[i]) + wp.dot(ja[i], ma[i]) + wp.dot(jb[i], mb[i])
+            if kk > 1.0e-12:
+                mass[i] = 1.0 / kk
+
+        va = body_linear_velocity[a]
+        wa = body_angular_velocity[a]
+        vb = wp.vec3(0.0)
+        wb = wp.vec3(0.0)
+        if b != NO_WORLD:
+            vb = body_linear_velocity[b]
+            wb = body_angular_velocity[b]
+        lam_lo = joint_impulse_lower[j]
+        lam_hi = joint_impulse_upper[j]
+
+        if mode == MODE_WARM_START:
+            for i in range(6):
+                lam = lam_lo[i] - lam_hi[i]
+                va, wa, vb, wb = apply_row(lam, jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
+        else:
+            cap = joint_max_force[j] * hs
+            for _sweep in range(JOINT_SWEEPS):
+                for i in range(6):
+                    if lo[i] > hi[i] or mass[i] == 0.0:
+                        continue
+                    soft = row_softness(cfm[i], erp[i], h, substeps)
+                    springy = cfm[i] > 0.0
+                    jv = wp.dot(jl[i], vb - va) + wp.dot(ja[i], wa) + wp.dot(jb[i], wb)
+                    if lo[i] == hi[i]:
+                        err = value[i] - lo[i]
+                        if i >= 3:
+                            err = wrap_angle(err)
+                        bias = float(0.0)
+                        ms = float(1.0)
+                        isc = float(0.0)
+                        if mode == MODE_SOLVE or springy:
+                            bias = soft[0] * err
+                            ms = soft[1]
+                            isc = soft[2]
+                        d = -mass[i] * ms * (jv + bias) - isc * lam_lo[i]
+                        lam_lo[i] = lam_lo[i] + d
+                        va, wa, vb, wb = apply_row(d, jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
+                    else:
+                        # lower stop: value − lower ≥ 0, impulse ≥ 0
+                        c_lo = value[i] - lo[i]
+                        bias = float(0.0)
+                        ms = float(1.0)
+                        isc = float(0.0)
+                        if c_lo > 0.0:
+                            bias = c_lo / hs  # speculative: may close the gap, no more
+                        elif mode == MODE_SOLVE or springy:
+                            bias = soft[0] * c_lo
+                            ms = soft[1]
+                            isc = soft[2]
+                        d = -mass[i] * ms * (jv + bias) - isc * lam_lo[i]
+                        new_lam = wp.max(lam_lo[i] + d, 0.0)
+                        d = new_lam - lam_lo[i]
+                        lam_lo[i] = new_lam
+                        va, wa, vb, wb = apply_row(d, jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
+                        # upper stop: upper − value ≥ 0 (the row's Jacobian negated)
+                        jv = wp.dot(jl[i], vb - va) + wp.dot(ja[i], wa) + wp.dot(jb[i], wb)
+                        c_hi = hi[i] - value[i]
+                        bias = 0.0
+                        ms = 1.0
+                        isc = 0.0
+                        if c_hi > 0.0:
+                            bias = c_hi / hs
+                        elif mode == MODE_SOLVE or springy:
+                            bias = soft[0] * c_hi
+                            ms = soft[1]
+                            isc = soft[2]
+                        d = -mass[i] * ms * (-jv + bias) - isc * lam_hi[i]
+                        new_lam = wp.max(lam_hi[i] + d, 0.0)
+                        d = new_lam - lam_hi[i]
+                        lam_hi[i] = new_lam
+                        va, wa, vb, wb = apply_row(-d, jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
+                    if i == 2:
+                        # the pull of the locked linear axes is capped (the picker's max force)
+                        pull = wp.vec3(0.0)
+                        for m in range(3):
+                            if lo[m] == hi[m]:
+                                pull[m] = lam_lo[m]
+                        mag = wp.length(pull)
+                        if mag > cap:
+                            scale = cap / mag
+                            for m in range(3):
+                                if lo[m] == hi[m]:
+                                    d = lam_lo[m] * (scale - 1.0)
+                                    lam_lo[m] = lam_lo[m] + d
+                                    va, wa, vb, wb = apply_row(d, jl[m], ma[m], mb[m], ima, imb, va, wa, vb, wb)
+            joint_impulse_lower[j] = lam_lo
+            joint_impulse_upper[j] = lam_hi
+            if mode == MODE_RELAX:
+                # what the rows did to body a (b got the opposite)
+                f = wp.vec3(0.0)
+                tq = wp.vec3(0.0)
+                for i in range(3):
+                    f = f - (lam_lo[i] - lam_hi[i]) * jl[i]
+                    tq = tq + (lam_lo[i + 3] - lam_hi[i + 3]) * ja[i + 3]
+                joint_applied_force[j] = f / hs
+                joint_applied_torque[j] = tq / hs
+        # a color holds each dynamic body once: plain read-modify-writes are safe
+        if ima > 0.0:
+            joint_delta_linear[a] = joint_delta_linear[a] + (va - body_linear_velocity[a])
+            joint_delta_angular[a] = joint_delta_angular[a] + (wa - body_angular_velocity[a])
+            body_linear_velocity[a] = va
+            body_angular_velocity[a] = wa
+        if imb > 0.0:
+            joint_delta_linear[b] = joint_delta_linear[b] + (vb - body_linear_velocity[b])
+            joint_delta_angular[b] = joint_delta_angular[b] + (wb - body_angular_velocity[b])
+            body_linear_velocity[b] = vb
+            body_angular_velocity[b] = wb
+
+
+@wp.func
+def rotate_by(q: wp.quat, dtheta: wp.vec3):
+    """q advanced by a small world-frame rotation vector (first order, renormalised)."""
+    dq = wp.quat(dtheta[0], dtheta[1], dtheta[2], 0.0) * q
+    return wp.normalize(wp.quat(q[0] + 0.5 * dq[0], q[1] + 0.5 * dq[1], q[2] + 0.5 * dq[2], q[3] + 0.5 * dq[3]))
+
+
+@wp.kernel
+def project_joints(
+    # inputs
+    stride: int,
+    color_begin: int,
+    color_count: int,
+    joint_order: wp.array(dtype=int),
+    joint_bodies: wp.array(dtype=wp.vec2i),
+    joint_frame_a_position: wp.array(dtype=wp.vec3),
+    joint_frame_a_rotation: wp.array(dtype=wp.quat),
+    joint_frame_b_position: wp.array(dtype=wp.vec3),
+    joint_frame_b_rotation: wp.array(dtype=wp.quat),
+    joint_lower: wp.array(dtype=vec6),
+    joint_upper: wp.array(dtype=vec6),
+    joint_stop_cfm: wp.array(dtype=vec6),
+    joint_stop_erp: wp.array(dtype=vec6),
+    joint_max_force: wp.array(dtype=float),
+    joint_start_value: wp.array(dtype=vec6),
+    body_inv_mass: wp.array(dtype=float),
+    body_inv_inertia: wp.array(dtype=wp.vec3),
+    body_awake: wp.array(dtype=int),
+    # outputs
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+):
+    """Position projection of the rigid rows after the substeps (non-linear Gauss–Seidel).
+
+    Velocity rows leave a second-order drift (a spinning link's pivot moves on an arc, its
+    velocity on the tangent), which the ERP bias alone would let build up. Each rigid row is moved
+    to the error Bullet's ERP schedule allows, (1 − ERP) × its error at the step start, so drift
+    goes and a deliberate offset still closes at ERP per step. Soft rows and force-capped linear
+    rows are left to the velocity solve."""
+    for k in range(block_begin(wp.tid(), color_count, stride), block_end(wp.tid(), color_count, stride)):
+        j = joint_order[color_begin + k]
+        a, b, bb, ima, imb, iia, iib = joint_masses(j, joint_bodies, body_inv_mass, body_inv_inertia, body_awake)
+        if ima == 0.0 and imb == 0.0:
+            continue
+        lo = joint_lower[j]
+        hi = joint_upper[j]
+        cfm = joint_stop_cfm[j]
+        erp = joint_stop_erp[j]
+        v0 = joint_start_value[j]
+        capped = joint_max_force[j] < 1.0e37
+        free_ang = is_angular_free(lo, hi)
+        xa = body_position[a]
+        qa = body_rotation[a]
+        xb2 = body_position[bb]
+        qb = body_rotation[bb]
+        for _it in range(PROJECTION_ITERATIONS):
+            QA, pa, QB, pb, xb = joint_pose(j, xa, qa, xb2, qb, joint_bodies, joint_frame_a_position,
+                                            joint_frame_a_rotation, joint_frame_b_position,
+                                            joint_frame_b_rotation)
+            value, jl, ja, jb = joint_coordinates(QA, QB, pa, pb, xa, xb, free_ang)
+            # per coordinate: the row's sign (upper stops push down) and its excess error
+            sign = vec6()
+            excess = vec6()
+            for i in range(6):
+                if lo[i] > hi[i] or cfm[i] > 0.0 or (i < 3 and capped):
+                    continue
+                if lo[i] == hi[i]:
+                    e = value[i] - lo[i]
+                    e0 = v0[i] - lo[i]
+                    if i >= 3:
+                        e = wrap_angle(e)
+                        e0 = wrap_angle(e0)
+                    sign[i] = 1.0
+                    excess[i] = e - (1.0 - erp[i]) * e0
+                else:
+                    c_lo = value[i] - lo[i]
+                    c_hi = hi[i] - value[i]
+                    t_lo = wp.min((1.0 - erp[i]) * (v0[i] - lo[i]), 0.0)
+                    t_hi = wp.min((1.0 - erp[i]) * (hi[i] - v0[i]), 0.0)
+                    if c_lo < t_lo:
+                        sign[i] = 1.0
+                        excess[i] = c_lo - t_lo
+                    elif c_hi < t_hi:
+                        sign[i] = -1.0
+                        excess[i] = c_hi - t_hi
+            # Gauss–Seidel on the rows' coupled, linearised system K λ = −excess
+            ma = mat63()
+            mb = mat63()
+            for i in range(6):
+                ma[i] = world_inv_inertia_mul(qa, iia, ja[i])
+                mb[i] = world_inv_inertia_mul(qb, iib, jb[i])
+            lam = vec6()
+            for _sweep in range(JOINT_SWEEPS):
+                for i in range(6):
+                    if sign[i] == 0.0:
+                        continue
+                    kii = (ima + imb) * wp.dot(jl[i], jl[i]) + wp.dot(ja[i], ma[i]) + wp.dot(jb[i], mb[i])
+                    if kii < 1.0e-12:
+                        continue
+                    r = excess[i]
+                    for m in range(6):
+                        if sign[m] != 0.0:
+                            kim = (ima + imb) * wp.dot(jl[i], jl[m]) + wp.dot(ja[i], ma[m]) + wp.dot(jb[i], mb[m])
+                            r = r + sign[i] * sign[m] * kim * lam[m]
+                    new_lam = lam[i] - r / kii
+                    if lo[i] != hi[i]:
+                        new_lam = wp.max(new_lam, 0.0)
+                    lam[i] = new_lam
+            dx = wp.vec3(0.0)
+            dra = wp.vec3(0.0)
+            drb = wp.vec3(0.0)
+            for i in range(6):
+                sl = sign[i] * lam[i]
+                dx = dx + sl * jl[i]
+                dra = dra + sl * ma[i]
+                drb = drb + sl * mb[i]
+            xa = xa - ima * dx
+            qa = rotate_by(qa, dra)
+            if b != NO_WORLD:
+                xb2 = xb2 + imb * dx
+                qb = rotate_by(qb, drb)
+        if ima > 0.0:
+            body_position[a] = xa
+            body_rotation[a] = qa
+        if imb > 0.0:
+            body_position[b] = xb2
+            body_rotation[b] = qb
+
+
+@wp.kernel
+def filter_linked_pairs(
+    # inputs
+    stride: int,
+    pair_count: wp.array(dtype=int),
+    pairs: wp.array(dtype=wp.vec2i),
+    linked_count: int,
+    linked_keys: wp.array(dtype=wp.int64),
+    body_capacity: int,
+    # outputs
+    manifold_point_count: wp.array(dtype=int),
+):
+    """Drop the contacts of body pairs a joint links with collisions disabled (keys sorted)."""
+    for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
+        ab = pairs[p]
+        key = wp.int64(wp.min(ab[0], ab[1])) * wp.int64(body_capacity) + wp.int64(wp.max(ab[0], ab[1]))
+        lo = int(0)
+        hi = linked_count
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if linked_keys[mid] < key:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo < linked_count and linked_keys[lo] == key:
+            manifold_point_count[p] = 0

@@ -1,0 +1,349 @@
+"""Joints: the generic 6-DOF constraint, its presets, Bullet's CFM/ERP, islands and filtering."""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+import warpbody as wb
+from warpbody.kernels import joints as jk
+
+FREE = (1.0, 1.0, 1.0), (-1.0, -1.0, -1.0)  # lower > upper frees an axis
+
+
+def _qrot(q, v):
+    x, y, z, w = q
+    u = np.array([x, y, z])
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def _run(world, seconds, every=None):
+    out = []
+    for _ in range(int(round(seconds * 60))):
+        world.step(1 / 60)
+        if every is not None:
+            out.append(every())
+    return np.array(out)
+
+
+def test_pendulum_period_matches_small_angle_theory():
+    world = wb.World(sleeping=False)
+    L, th0, r = 1.0, math.radians(5.0), 0.05
+    ball = world.create_body(wb.Sphere(r), mass=1.0, position=(L * math.sin(th0), 5 - L * math.cos(th0), 0))
+    c = wb.Generic6DofConstraint(ball, wb.Transform(origin=(-L * math.sin(th0), L * math.cos(th0), 0)),
+                                 None, wb.Transform(origin=(0, 5, 0)))
+    c.set_angular_limits(*FREE)
+    world.add_constraint(c)
+    xs = _run(world, 10.0, lambda: ball.position)
+    x, t = xs[:, 0], np.arange(1, len(xs) + 1) / 60
+    up = [t[i] - x[i] * (t[i + 1] - t[i]) / (x[i + 1] - x[i]) for i in range(len(x) - 1) if x[i] < 0 <= x[i + 1]]
+    period = np.diff(up).mean()
+    simple = 2 * math.pi * math.sqrt(L / 9.81)
+    physical = 2 * math.pi * math.sqrt((0.4 * r * r + L * L) / (9.81 * L))
+    assert abs(period - simple) / simple < 0.02
+    assert abs(period - physical) / physical < 0.005
+    rod = np.linalg.norm(xs - [0, 5, 0], axis=1)
+    assert np.abs(rod - L).max() < 1e-3  # the locked linear axes hold the length
+    assert x[-60:].max() > 0.95 * x[:60].max()  # no energy gain and little loss
+
+
+def test_hinge_holds_its_angular_limit():
+    world = wb.World(sleeping=False)
+    # a plank hinged at one end about z; gravity swings it down through the -30° stop
+    plank = world.create_body(wb.Box((0.5, 0.05, 0.05)), mass=2.0, position=(0.5, 3, 0))
+    hinge = wb.HingeConstraint(plank, pivot_a=(-0.5, 0, 0), axis_a=(0, 0, 1), lower=math.radians(-30),
+                               upper=math.radians(30))
+    world.add_constraint(hinge)
+    angles, pivots, off_axis = [], [], []
+    for _ in range(180):
+        world.step(1 / 60)
+        q = plank.rotation
+        x_axis = _qrot(q, np.array([1.0, 0, 0]))
+        angles.append(math.degrees(math.atan2(x_axis[1], x_axis[0])))
+        pivots.append(plank.position + _qrot(q, np.array([-0.5, 0, 0])))
+        off_axis.append(abs(_qrot(q, np.array([0, 0, 1.0]))[2]))
+    angles = np.array(angles)
+    assert angles.min() > -31.0  # the stop holds within 1°
+    assert abs(angles[-1] + 30.0) < 1.0  # and it rests on it
+    assert np.abs(np.array(pivots) - [0, 3, 0]).max() < 1e-3
+    assert min(off_axis) > math.cos(math.radians(0.5))  # the hinge axis stays put
+
+
+def test_locked_axes_drift_under_a_millimetre_in_ten_seconds():
+    world = wb.World(sleeping=False)
+    # a slider along x: y and z locked against gravity, rotation locked, x free and moving
+    box = world.create_body(wb.Box((0.2, 0.2, 0.2)), mass=1.0, position=(0, 2, 0), linear_velocity=(0.5, 0, 0))
+    slider = wb.SliderConstraint(box, lower=1.0, upper=-1.0)
+    world.add_constraint(slider)
+    traj = _run(world, 10.0, lambda: np.r_[box.position, box.rotation])
+    assert np.abs(traj[:, 1] - 2.0).max() < 1e-3
+    assert np.abs(traj[:, 2]).max() < 1e-3
+    assert np.abs(traj[:, 3:6]).max() < 1e-3  # no rotation
+    assert traj[-1, 0] == pytest.approx(5.0, abs=0.05)  # the free axis coasts
+
+
+def _sag(cfm, erp=0.2):
+    world = wb.World(sleeping=False)
+    box = world.create_body(wb.Box((0.25, 0.25, 0.25)), mass=1.0, position=(0, 2, 0))
+    c = wb.Generic6DofConstraint(box)
+    c.set_param(wb.STOP_CFM, cfm)
+    c.set_param(wb.STOP_ERP, erp)
+    world.add_constraint(c)
+    _run(world, 4.0)
+    return 2.0 - box.position[1]
+
+
+def test_larger_cfm_sags_more():
+    sags = [_sag(cfm) for cfm in (0.0, 0.01, 0.1, 0.5)]
+    assert sags[0] < 1e-3
+    assert all(b > a * 1.5 for a, b in zip(sags, sags[1:])), sags
+    # the spring the CFM/ERP pair maps to: static sag = m g / k, k = m ERP / (CFM h²)
+    h = 1 / 60
+    assert sags[2] == pytest.approx(9.81 * 0.1 * h * h / 0.2, rel=0.05)
+
+
+def _offset_after(erp, steps):
+    world = wb.World(gravity=(0, 0, 0), sleeping=False)
+    box = world.create_body(wb.Box((0.25, 0.25, 0.25)), mass=1.0, position=(0, 2, 0))
+    c = wb.Generic6DofConstraint(box, wb.Transform(), None, wb.Transform(origin=(0.1, 2, 0)))
+    c.set_param(wb.STOP_ERP, erp)
+    world.add_constraint(c)
+    out = []
+    for _ in range(steps):
+        world.step(1 / 60)
+        out.append(0.1 - box.position[0])
+    return np.array(out)
+
+
+def test_erp_is_the_fraction_corrected_per_step():
+    full = _offset_after(1.0, 2)
+    assert abs(full[0]) < 1e-3  # ERP 1: the whole offset in one step
+    assert abs(full[1]) < 1e-3  # and no overshoot after
+    part = _offset_after(0.2, 10)
+    assert part[0] == pytest.approx(0.08, abs=0.005)  # ERP 0.2: 20 % per step
+    assert part[9] == pytest.approx(0.1 * 0.8 ** 10, abs=0.005)
+    assert np.all(np.diff(part) < 0)
+
+
+def test_chain_of_twenty_links_stays_connected():
+    world = wb.World(sleeping=False)
+    n, half = 20, 0.1
+    links = world.create_bodies(wb.Capsule(0.04, half), masses=0.2,
+                                positions=[(2 * half * (k + 0.5), 10, 0) for k in range(n)],
+                                rotations=np.tile([0, 0, math.sin(math.pi / 4), math.cos(math.pi / 4)], (n, 1)))
+    # capsules along local y, turned to lie along x; the chain starts horizontal and falls
+    world.add_constraint(wb.PointToPointConstraint(links[0], (0, half, 0), None, (0, 10, 0)))
+    for k in range(n - 1):
+        world.add_constraint(wb.PointToPointConstraint(links[k], (0, -half, 0), links[k + 1], (0, half, 0)),
+                             disable_collisions_between_linked_bodies=True)
+    inertia = links[0].inertia
+
+    def energy():
+        v, w, p, q = (world.get_linear_velocities(links), world.get_angular_velocities(links),
+                      world.get_positions(links), world.get_rotations(links))
+        w_body = np.array([_qrot(qi * [-1, -1, -1, 1], wi) for qi, wi in zip(q, w)])
+        return np.sum(0.5 * 0.2 * np.sum(v * v, axis=1) + 0.5 * w_body ** 2 @ inertia + 0.2 * 9.81 * p[:, 1])
+
+    e0, worst, e_max = energy(), 0.0, -np.inf
+    for _ in range(600):
+        world.step(1 / 60)
+        p, q = world.get_positions(links), world.get_rotations(links)
+        ends_lo = np.array([p[k] + _qrot(q[k], np.array([0, -half, 0])) for k in range(n)])
+        ends_hi = np.array([p[k] + _qrot(q[k], np.array([0, half, 0])) for k in range(n)])
+        worst = max(worst, np.linalg.norm(ends_lo[:-1] - ends_hi[1:], axis=1).max(),
+                    np.linalg.norm(ends_hi[0] - [0, 10, 0]))
+        e_max = max(e_max, energy())
+    assert worst < 0.01
+    assert e_max < e0 + 0.01 * abs(e0 - 0.2 * 9.81 * n * 6.0)  # no energy from nowhere: no explosion
+    p = world.get_positions(links)
+    assert p[-1][1] < 10 - 3.0  # and it hangs down
+    assert energy() < e0  # the swing loses a little (the solver damps, it never pumps)
+
+
+def _pair_world(disable):
+    world = wb.World(gravity=(0, 0, 0), sleeping=False)
+    a = world.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 2, 0))
+    b = world.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0.8, 2, 0))  # overlapping
+    world.add_constraint(wb.FixedConstraint(a, b), disable_collisions_between_linked_bodies=disable)
+    world.step(1 / 60)
+    c = world.contacts()
+    return np.sum(((c.body_a == a.index) & (c.body_b == b.index)) | ((c.body_a == b.index) & (c.body_b == a.index)))
+
+
+def test_collisions_between_linked_bodies_off_only_when_asked():
+    assert _pair_world(disable=True) == 0
+    assert _pair_world(disable=False) > 0
+
+
+def test_removing_a_constraint_frees_the_body():
+    world = wb.World(sleeping=False)
+    box = world.create_body(wb.Box((0.2,) * 3), mass=1.0, position=(0, 5, 0))
+    c = world.add_constraint(wb.Generic6DofConstraint(box))
+    _run(world, 0.5)
+    assert box.position[1] == pytest.approx(5.0, abs=1e-3)
+    assert np.linalg.norm(c.applied_force - [0, 9.81, 0]) < 0.05  # it carried the weight
+    world.remove_constraint(c)
+    assert not c.is_added and world.constraints == []
+    _run(world, 0.5)
+    assert box.linear_velocity[1] == pytest.approx(-9.81 * 0.5, rel=0.02)
+
+
+def test_moving_frame_b_takes_effect_next_step():
+    world = wb.World(gravity=(0, 0, 0), sleeping=False)
+    box = world.create_body(wb.Box((0.2,) * 3), mass=1.0, position=(0, 1, 0))
+    c = wb.Generic6DofConstraint(box)
+    c.set_param(wb.STOP_ERP, 1.0)
+    world.add_constraint(c)
+    c.frame_b.origin = (0.3, 1, 0)
+    world.step(1 / 60)
+    assert box.position[0] == pytest.approx(0.3, abs=1e-3)
+
+
+def test_linked_bodies_share_an_island_and_sleep_and_wake_together():
+    world = wb.World()
+    world.create_body(wb.Box((10, 0.5, 10)), mass=0.0, position=(0, -0.5, 0))
+    a = world.create_body(wb.Box((0.25,) * 3), mass=1.0, position=(-1, 0.25, 0))
+    b = world.create_body(wb.Box((0.25,) * 3), mass=1.0, position=(1, 0.25, 0))
+    c = world.create_body(wb.Box((0.25,) * 3), mass=1.0, position=(4, 0.25, 0))  # not linked
+    world.add_constraint(wb.PointToPointConstraint(a, (1, 0, 0), b, (-1, 0, 0)))
+    _run(world, 3.0)
+    assert all(x.is_sleeping for x in (a, b, c))
+    world.apply_impulses([a], [(0, 0.5, 0)])
+    assert not b.is_sleeping  # its island woke with a
+    assert c.is_sleeping
+
+
+def test_fixed_and_point_to_point_presets():
+    world = wb.World(sleeping=False)
+    anchor = world.create_body(wb.Box((0.2,) * 3), mass=1.0, position=(0, 3, 0))
+    tip = world.create_body(wb.Box((0.2,) * 3), mass=1.0, position=(0.5, 3, 0))
+    world.add_constraint(wb.FixedConstraint(anchor))  # welded to the world where it is
+    world.add_constraint(wb.FixedConstraint(tip, anchor))  # a cantilever: torque through the weld
+    _run(world, 2.0)
+    assert np.linalg.norm(anchor.position - [0, 3, 0]) < 1e-3
+    assert np.linalg.norm(tip.position - [0.5, 3, 0]) < 2e-3
+    assert abs(tip.rotation[2]) < math.sin(math.radians(0.25))
+
+    world2 = wb.World(sleeping=False)
+    ball = world2.create_body(wb.Sphere(0.1), mass=1.0, position=(1, 3, 0))
+    world2.add_constraint(wb.PointToPointConstraint(ball, (-1, 0, 0)))  # pivot B: where A is now
+    path = _run(world2, 1.0, lambda: ball.position)
+    assert np.abs(np.linalg.norm(path - [0, 3, 0], axis=1) - 1.0).max() < 1e-3
+    assert path[:, 1].min() == pytest.approx(2.0, abs=0.01)  # it swung through the bottom
+
+
+def _qmul(p, q):
+    x1, y1, z1, w1 = p
+    x2, y2, z2, w2 = q
+    return np.array([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
+
+
+def _swing_twist_np(q):
+    """Independent numpy swing–twist of q = swing · twist about x: (twist, swing y, swing z)."""
+    n = math.hypot(q[0], q[3])
+    twist = np.array([q[0] / n, 0.0, 0.0, q[3] / n])
+    s = _qmul(q, twist * [-1, -1, -1, 1])
+    s = s if s[3] >= 0 else -s
+    th = 2 * math.atan2(np.linalg.norm(s[:3]), s[3])
+    sv = s[:3] / max(np.linalg.norm(s[:3]), 1e-12) * th
+    alpha = (2 * math.atan2(q[0], q[3]) + math.pi) % (2 * math.pi) - math.pi
+    return alpha, sv[1], sv[2]
+
+
+def test_swing_twist_coordinates_have_no_gimbal_trap():
+    """Swing y locked, twist and swing z free: the box turns 115° about its z axis (beyond the ±90°
+    Euler XYZ allows), then spins about the twist axis and is pushed about the locked one."""
+    world = wb.World(gravity=(0, 0, 0), sleeping=False)
+    box = world.create_body(wb.Box((0.3, 0.2, 0.1)), mass=1.0, position=(0, 1, 0))
+    c = wb.Generic6DofConstraint(box)  # frame A on the box, frame B the world
+    c.set_angular_limits((1.0, 0.0, 1.0), (-1.0, 0.0, -1.0))
+    world.add_constraint(c)
+    box.angular_velocity = (0, 0, 2.0)
+    coords = []
+    for k in range(120):
+        if k == 60:
+            q = box.rotation
+            # about world x (frame B's x: the twist axis seen from the box) and the box's own y
+            box.angular_velocity = box.angular_velocity + [1.5, 0, 0] + _qrot(q, np.array([0, 1.0, 0]))
+        world.step(1 / 60)
+        q_rel = box.rotation * [-1, -1, -1, 1]  # frame B relative to frame A
+        coords.append(_swing_twist_np(q_rel))
+    coords = np.degrees(np.array(coords))
+    assert abs(coords[59, 2]) > 110.0  # the swing about z went past 90°
+    assert np.abs(coords[:, 1]).max() < 1.0  # the locked swing axis held all along
+    assert abs(coords[-1, 0] - coords[60, 0]) > 20.0  # the twist stayed free
+
+
+@wp.kernel
+def _decompose(qs: wp.array(dtype=wp.quat), out: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    alpha, sigma = jk.swing_twist(qs[i])
+    out[i] = wp.vec3(alpha, sigma[1], sigma[2])
+
+
+def test_swing_twist_decomposition_reconstructs_the_rotation(rng):
+    q = rng.normal(size=(200, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    out = wp.zeros(200, dtype=wp.vec3)
+    wp.launch(_decompose, dim=200, inputs=[wp.array(q, dtype=wp.quat)], outputs=[out])
+    ang = out.numpy().astype(np.float64)
+    for qi, (alpha, sy, sz) in zip(q, ang):
+        swing = np.array([0.0, sy, sz])
+        th = np.linalg.norm(swing)
+        s = np.r_[np.sin(th / 2) * swing / max(th, 1e-12), np.cos(th / 2)]
+        t = np.array([math.sin(alpha / 2), 0, 0, math.cos(alpha / 2)])
+        r = _qmul(s, t)
+        assert min(np.abs(r - qi).max(), np.abs(r + qi).max()) < 1e-4
+
+
+def test_frequency_description_is_the_same_spring():
+    # a soft linear axis set as a 2 Hz undamped spring oscillates at 2 Hz
+    world = wb.World(gravity=(0, 0, 0), sleeping=False)
+    box = world.create_body(wb.Box((0.2,) * 3), mass=3.0, position=(0.1, 1, 0))
+    c = wb.Generic6DofConstraint(box, wb.Transform(), None, wb.Transform(origin=(0, 1, 0)))
+    c.set_frequency(0, 2.0, 0.0)
+    world.add_constraint(c)
+    x = _run(world, 3.0, lambda: box.position[0])
+    t = np.arange(1, len(x) + 1) / 60
+    down = [t[i] for i in range(len(x) - 1) if x[i] > 0 >= x[i + 1]]
+    assert 1.0 / np.diff(down).mean() == pytest.approx(2.0, rel=0.05)
+    # conversions invert each other
+    cfm, erp = wb.cfm_erp_from_frequency(2.0, 0.7, 1 / 60)
+    f, z = wb.frequency_from_cfm_erp(cfm, erp, 1 / 60)
+    assert (f, z) == pytest.approx((2.0, 0.7))
+    k, d = wb.spring_from_cfm_erp(cfm, erp, 1 / 60, effective_mass=3.0)
+    assert k == pytest.approx(3.0 * (2 * math.pi * 2.0) ** 2)
+    assert d == pytest.approx(2 * 0.7 * math.sqrt(k * 3.0))
+    assert wb.cfm_erp_from_spring(k, d, 1 / 60, effective_mass=3.0) == pytest.approx((cfm, erp))
+
+
+def test_bad_constraint_inputs_raise_and_change_nothing():
+    world = wb.World()
+    ground = world.create_body(wb.Box((5, 0.5, 5)), mass=0.0)
+    box = world.create_body(wb.Box((0.2,) * 3), mass=1.0, position=(0, 2, 0))
+    other = wb.World().create_body(wb.Sphere(0.1), mass=1.0)
+    with pytest.raises(wb.InvalidArgumentError):
+        world.add_constraint(wb.Generic6DofConstraint(ground))  # nothing dynamic
+    with pytest.raises(wb.InvalidHandleError):
+        wb.Generic6DofConstraint(box, None, other)
+    with pytest.raises(wb.InvalidArgumentError):
+        wb.Generic6DofConstraint(box, None, box)
+    c = wb.Generic6DofConstraint(box)
+    for bad in (lambda: c.set_param(wb.STOP_ERP, 1.5, 0), lambda: c.set_param(wb.STOP_CFM, -1, 0),
+                lambda: c.set_param(wb.STOP_CFM, 0.1, 6), lambda: c.set_param(wb.CFM, 0.1, 0),
+                lambda: c.set_angular_limits((-4, 0, 0), (4, 0, 0)), lambda: c.set_linear_limits((0, 0), (1, 1)),
+                lambda: setattr(c.frame_b, "origin", (np.nan, 0, 0)), lambda: world.add_constraint("hinge")):
+        with pytest.raises(wb.InvalidArgumentError):
+            bad()
+    assert c.get_param(wb.STOP_ERP, 0) == 0.2 and c.get_param(wb.STOP_CFM, 5) == 0.0  # Bullet's
+    world.add_constraint(c)
+    with pytest.raises(wb.InvalidArgumentError):
+        world.add_constraint(c)
+    assert world.constraints == [c]
+    world.destroy_body(box)  # a constraint does not outlive its body
+    assert world.constraints == [] and not c.is_added
+    with pytest.raises(wb.InvalidArgumentError):
+        world.remove_constraint(c)
+    world.step(1 / 60)

@@ -1,0 +1,643 @@
+"""Generic 6-DOF constraints (Bullet's btGeneric6DofConstraint), presets built on them, and the host
+side of the joint stage (kernels/joints.py).
+
+Axes 0–2 are linear (pivot B − pivot A along frame A's axes), 3–5 angular (twist about frame A's x,
+then the y and z components of the swing rotation vector; see kernels/joints.py for why not Euler
+angles). Per axis, as Bullet: lower == upper locks it, lower > upper frees it, lower < upper limits
+it. New constraints lock every axis (Bullet's 6-DOF starts with linear locked, angular locked).
+
+CFM and ERP (Bullet's meaning; defaults stop ERP 0.2, stop CFM 0 as Bullet's 6-DOF). For a fixed
+step h, Bullet's row iteration is Δλ = m(b − Jv) − CFM·λ with b = −ERP·C/h. So CFM = 0 is rigid and
+ERP is the fraction of the error removed per step (1 corrects an offset in one step); a larger CFM
+is softer: the converged impulse is the rigid one divided by (1 + CFM), so CFM → ∞ has no effect.
+The row it converges to is an implicit spring–damper per unit effective mass m:
+
+    stiffness k = m·ERP / (CFM·h²)          damping c = m·(1 − ERP) / (CFM·h)
+    ω = √(ERP / CFM) / h                     ζ = (1 − ERP) / (2 √(ERP·CFM))
+    CFM = 1 / (hω (hω + 2ζ))                 ERP = hω / (hω + 2ζ)
+
+(REFERENCES' mapping ERP = hk/(hk + c), CFM = 1/(hk + c), with Bullet's CFM per unit effective mass
+and per step). The solver applies it with Box2D v3's soft-constraint coefficients at each substep,
+so the physical spring does not depend on the substep count. A rigid row (CFM 0) removes
+1 − (1 − ERP)^(1/n) of its error per substep, ERP over the step. See ``cfm_erp_from_frequency``,
+``frequency_from_cfm_erp``, ``cfm_erp_from_spring`` and ``spring_from_cfm_erp``.
+
+Device buffers (J = joint capacity; rows [0, count) are live, packed):
+
+=====================  ======  =====  ============================================================
+buffer                 shape   dtype  meaning
+=====================  ======  =====  ============================================================
+bodies                 (J,)    vec2i  slots (a, b); b = -1: the world
+frame_a_position       (J,)    vec3   m, frame A's origin in a's local frame
+frame_a_rotation       (J,)    quat   frame A's orientation in a's local frame
+frame_b_position       (J,)    vec3   m, frame B's origin in b's local frame (the world's if b=-1)
+frame_b_rotation       (J,)    quat
+lower / upper          (J,)    vec6   m (0–2), rad (3–5): limits per axis
+stop_cfm / stop_erp    (J,)    vec6   Bullet's stop CFM (≥ 0) and ERP (0..1] per axis
+max_force              (J,)    f32    N, cap on the pull of the locked linear axes (inf: none)
+impulse_lower / upper  (J,)    vec6   N s per substep, accumulated: bilateral/lower-stop and
+                                      upper-stop impulses (warm start of the next step)
+start_value            (J,)    vec6   the coordinates at the step start (for the projection)
+applied_force          (J,)    vec3   N, world: what the linear rows applied to a (b: the opposite)
+applied_torque         (J,)    vec3   N m, world: what the angular rows applied to a (approx.)
+order                  (J,)    int32  joint rows grouped by color (colors from the host)
+=====================  ======  =====  ============================================================
+"""
+
+import math
+import weakref
+
+import numpy as np
+import warp as wp
+
+from . import validation as _v
+from .errors import InvalidArgumentError, InvalidHandleError
+from .kernels import joints as k
+from .launch import grid_threads
+
+# Bullet's parameter ids (btConstraintParams)
+ERP, STOP_ERP, CFM, STOP_CFM = 1, 2, 3, 4
+DEFAULT_STOP_ERP = 0.2
+DEFAULT_STOP_CFM = 0.0
+
+_FIELDS = {
+    "bodies": wp.vec2i, "frame_a_position": wp.vec3, "frame_a_rotation": wp.quat,
+    "frame_b_position": wp.vec3, "frame_b_rotation": wp.quat, "lower": k.vec6, "upper": k.vec6,
+    "stop_cfm": k.vec6, "stop_erp": k.vec6, "max_force": wp.float32, "impulse_lower": k.vec6,
+    "impulse_upper": k.vec6, "start_value": k.vec6, "applied_force": wp.vec3, "applied_torque": wp.vec3, "order": wp.int32,
+}
+
+
+# ----------------------------------------------------------------------------------------------
+# softness conversions (per unit effective mass; see the module docstring)
+def cfm_erp_from_frequency(hertz, damping_ratio, dt=1.0 / 60.0):
+    """(CFM, ERP) of a spring of natural frequency ``hertz`` and damping ratio ζ at step ``dt``."""
+    f = _v.positive(hertz, "hertz")
+    z = _v.non_negative(damping_ratio, "damping_ratio")
+    h = _v.positive(dt, "dt")
+    hw = h * 2.0 * math.pi * f
+    return 1.0 / (hw * (hw + 2.0 * z)), hw / (hw + 2.0 * z)
+
+
+def frequency_from_cfm_erp(cfm, erp, dt=1.0 / 60.0):
+    """(hertz, damping ratio) of the spring Bullet's (CFM > 0, ERP > 0) make at step ``dt``."""
+    c = _v.positive(cfm, "cfm")
+    e = _check_erp(erp)
+    h = _v.positive(dt, "dt")
+    omega = math.sqrt(e / c) / h
+    return omega / (2.0 * math.pi), (1.0 - e) / (2.0 * math.sqrt(e * c))
+
+
+def cfm_erp_from_spring(stiffness, damping, dt=1.0 / 60.0, effective_mass=1.0):
+    """(CFM, ERP) of stiffness k [N/m or N m/rad] and damping c acting on ``effective_mass``."""
+    kk = _v.non_negative(stiffness, "stiffness")
+    c = _v.non_negative(damping, "damping")
+    h = _v.positive(dt, "dt")
+    m = _v.positive(effective_mass, "effective_mass")
+    if kk == 0.0 and c == 0.0:
+        raise InvalidArgumentError("stiffness and damping are both 0: that is no constraint")
+    return m / (h * (h * kk + c)), h * kk / (h * kk + c)
+
+
+def spring_from_cfm_erp(cfm, erp, dt=1.0 / 60.0, effective_mass=1.0):
+    """(stiffness, damping) that Bullet's (CFM > 0, ERP) amount to on ``effective_mass``."""
+    c = _v.positive(cfm, "cfm")
+    e = _check_erp(erp, allow_zero=True)
+    h = _v.positive(dt, "dt")
+    m = _v.positive(effective_mass, "effective_mass")
+    return m * e / (c * h * h), m * (1.0 - e) / (c * h)
+
+
+def _check_erp(erp, allow_zero=False):
+    e = _v.scalar(erp, "erp")
+    if not ((0.0 <= e if allow_zero else 0.0 < e) and e <= 1.0):
+        raise InvalidArgumentError(f"ERP must be in {'[0' if allow_zero else '(0'}, 1], got {e}")
+    return e
+
+
+# ----------------------------------------------------------------------------------------------
+class Transform:
+    """A rigid frame: ``origin`` [m] and ``rotation`` (x, y, z, w). Assigning either attribute of a
+    frame that belongs to an added constraint takes effect at the next step."""
+
+    def __init__(self, origin=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0, 1.0)):
+        self._origin = _v.vec3(origin, "origin")
+        self._rotation = _v.quat(rotation)
+        self._owners = []
+
+    def __repr__(self):
+        return f"Transform(origin={self._origin.tolist()}, rotation={self._rotation.tolist()})"
+
+    @property
+    def origin(self):
+        return self._origin.copy()
+
+    @origin.setter
+    def origin(self, value):
+        self._origin = _v.vec3(value, "origin")
+        self._changed()
+
+    @property
+    def rotation(self):
+        return self._rotation.copy()
+
+    @rotation.setter
+    def rotation(self, value):
+        self._rotation = _v.quat(value)
+        self._changed()
+
+    def copy(self):
+        return Transform(self._origin, self._rotation)
+
+    def _changed(self):
+        for ref in self._owners:
+            c = ref()
+            if c is not None:
+                c._frames_changed()
+
+
+def _as_transform(t, name):
+    if t is None:
+        return None
+    if isinstance(t, Transform):
+        return t
+    raise InvalidArgumentError(f"{name} must be a wb.Transform, got {t!r}")
+
+
+class Generic6DofConstraint:
+    """Bullet's generic 6-DOF constraint between ``body_a`` (frame_a in a's local space) and
+    ``body_b`` (frame_b in b's local space) or, with ``body_b=None``, the world (frame_b in world
+    space; by default frame A's current world pose, so the constraint starts satisfied).
+
+    Every axis starts locked. ``set_param(STOP_CFM | STOP_ERP, value, axis)`` sets an axis'
+    softness (axis None: all six), ``max_force`` caps the pull of the locked linear axes."""
+
+    def __init__(self, body_a, frame_a=None, body_b=None, frame_b=None):
+        from .handles import Body
+
+        if not isinstance(body_a, Body):
+            raise InvalidHandleError(f"body_a must be a body handle, got {body_a!r}")
+        if body_b is not None and not isinstance(body_b, Body):
+            raise InvalidHandleError(f"body_b must be a body handle or None, got {body_b!r}")
+        if body_b is not None and body_b == body_a:
+            raise InvalidArgumentError("a constraint needs two different bodies (or the world)")
+        if body_b is not None and body_b.world is not body_a.world:
+            raise InvalidHandleError("body_a and body_b belong to different worlds")
+        body_a.world._check(body_a)
+        if body_b is not None:
+            body_a.world._check(body_b)
+        frame_a = _as_transform(frame_a, "frame_a") or Transform()
+        frame_b = _as_transform(frame_b, "frame_b")
+        if frame_b is None:  # B's frame where A's frame is now: the constraint starts satisfied
+            frame_b = _relative_frame(body_a, frame_a, body_b)
+        self.body_a, self.body_b = body_a, body_b
+        self._frame_a, self._frame_b = frame_a, frame_b
+        for f in (frame_a, frame_b):
+            f._owners.append(weakref.ref(self))
+        self._lower = np.zeros(6)
+        self._upper = np.zeros(6)
+        self._cfm = np.full(6, DEFAULT_STOP_CFM)
+        self._erp = np.full(6, DEFAULT_STOP_ERP)
+        self._max_force = math.inf
+        self._world = None  # set while added
+        self._slot = -1
+        self.disable_collisions = False
+
+    def __repr__(self):
+        return f"{type(self).__name__}(body_a={self.body_a!r}, body_b={self.body_b!r})"
+
+    # frames ------------------------------------------------------------------------------------
+    @property
+    def frame_a(self):
+        return self._frame_a
+
+    @frame_a.setter
+    def frame_a(self, t):
+        self._replace_frame("_frame_a", _as_transform(t, "frame_a"))
+
+    @property
+    def frame_b(self):
+        return self._frame_b
+
+    @frame_b.setter
+    def frame_b(self, t):
+        self._replace_frame("_frame_b", _as_transform(t, "frame_b"))
+
+    def _replace_frame(self, name, t):
+        if t is None:
+            raise InvalidArgumentError("a constraint frame cannot be None")
+        t._owners.append(weakref.ref(self))
+        setattr(self, name, t)
+        self._frames_changed()
+
+    def _frames_changed(self):
+        if self._world is not None:
+            self._world._joints.mark_dirty(self)
+            self._world._wake_constraint(self)
+
+    # limits and parameters -----------------------------------------------------------------------
+    def set_linear_limits(self, lower, upper):
+        """[m] per axis of frame A; lower == upper locks, lower > upper frees, lower < upper limits."""
+        self._set_limits(0, lower, upper, "linear")
+
+    def set_angular_limits(self, lower, upper):
+        """[rad] twist (x) and swing components (y, z); same rules as the linear limits."""
+        lo, hi = _limit_vec(lower, "lower"), _limit_vec(upper, "upper")
+        for i in range(3):
+            if lo[i] <= hi[i] and (lo[i] < -math.pi or hi[i] > math.pi):
+                raise InvalidArgumentError(f"angular limits must lie in [-pi, pi] (axis {i + 3})")
+        self._set_limits(3, lo, hi, "angular")
+
+    def _set_limits(self, start, lower, upper, name):
+        lo, hi = _limit_vec(lower, "lower"), _limit_vec(upper, "upper")
+        self._lower[start:start + 3] = lo
+        self._upper[start:start + 3] = hi
+        self._params_changed()
+
+    @property
+    def linear_lower_limit(self):
+        return self._lower[:3].copy()
+
+    @property
+    def linear_upper_limit(self):
+        return self._upper[:3].copy()
+
+    @property
+    def angular_lower_limit(self):
+        return self._lower[3:].copy()
+
+    @property
+    def angular_upper_limit(self):
+        return self._upper[3:].copy()
+
+    def set_limit(self, axis, lower, upper):
+        """One axis (0–2 linear, 3–5 angular), Bullet's setLimit."""
+        a = _axis(axis)
+        lo, hi = _v.scalar(lower, "lower"), _v.scalar(upper, "upper")
+        if a >= 3 and lo <= hi and (lo < -math.pi or hi > math.pi):
+            raise InvalidArgumentError("angular limits must lie in [-pi, pi]")
+        self._lower[a], self._upper[a] = lo, hi
+        self._params_changed()
+
+    def set_param(self, param, value, axis=None):
+        """Bullet's setParam: STOP_CFM (≥ 0) or STOP_ERP ((0, 1]) for ``axis`` (None: all six)."""
+        axes = range(6) if axis is None or axis == -1 else [_axis(axis)]
+        if param == STOP_CFM:
+            v = _v.non_negative(value, "STOP_CFM")
+            for a in axes:
+                self._cfm[a] = v
+        elif param == STOP_ERP:
+            v = _check_erp(value)
+            for a in axes:
+                self._erp[a] = v
+        elif param in (ERP, CFM):
+            raise InvalidArgumentError(
+                "ERP/CFM (params 1 and 3) act on motors, which warpbody's 6-DOF does not have; "
+                "use STOP_ERP / STOP_CFM, which act on locked axes and limits as in Bullet")
+        else:
+            raise InvalidArgumentError(f"unknown constraint parameter {param!r}")
+        self._params_changed()
+
+    def get_param(self, param, axis):
+        a = _axis(axis)
+        if param == STOP_CFM:
+            return float(self._cfm[a])
+        if param == STOP_ERP:
+            return float(self._erp[a])
+        raise InvalidArgumentError(f"unknown or unsupported constraint parameter {param!r}")
+
+    def set_frequency(self, axis, hertz, damping_ratio=1.0, dt=1.0 / 60.0):
+        """Soften ``axis`` (None: all) into a spring of ``hertz`` and damping ratio at step ``dt``
+        (sets its STOP_CFM / STOP_ERP; see ``cfm_erp_from_frequency``)."""
+        cfm, erp = cfm_erp_from_frequency(hertz, damping_ratio, dt)
+        self.set_param(STOP_CFM, cfm, axis)
+        self.set_param(STOP_ERP, erp, axis)
+
+    @property
+    def max_force(self):
+        """[N] cap on the combined pull of the locked linear axes (math.inf: none)."""
+        return self._max_force
+
+    @max_force.setter
+    def max_force(self, f):
+        v = _v.scalar(f, "max_force") if not (isinstance(f, float) and math.isinf(f)) else f
+        if not v > 0:
+            raise InvalidArgumentError(f"max_force must be > 0, got {f}")
+        self._max_force = float(v)
+        self._params_changed()
+
+    def _params_changed(self):
+        if self._world is not None:
+            self._world._joints.mark_dirty(self, reset_impulses=True)
+            self._world._wake_constraint(self)
+
+    # state ---------------------------------------------------------------------------------------
+    @property
+    def is_added(self):
+        return self._world is not None
+
+    @property
+    def applied_force(self):
+        """[N] world-frame force the linear rows applied to body a in the last substep (body b, or
+        the world, got the opposite)."""
+        self._require_added()
+        return self._world._joints.read("applied_force", self._slot)
+
+    @property
+    def applied_torque(self):
+        """[N m] world-frame torque the angular rows applied to body a (approximate: the twist
+        and swing rows are not unit axes)."""
+        self._require_added()
+        return self._world._joints.read("applied_torque", self._slot)
+
+    def _require_added(self):
+        if self._world is None:
+            raise InvalidArgumentError("the constraint is not in a world")
+
+    def _row(self):
+        fa, fb = self._frame_a, self._frame_b
+        return {
+            "bodies": (self.body_a.index, -1 if self.body_b is None else self.body_b.index),
+            "frame_a_position": fa._origin, "frame_a_rotation": fa._rotation,
+            "frame_b_position": fb._origin, "frame_b_rotation": fb._rotation,
+            "lower": self._lower, "upper": self._upper, "stop_cfm": self._cfm, "stop_erp": self._erp,
+            "max_force": min(self._max_force, 3.0e38),
+        }
+
+
+# presets ------------------------------------------------------------------------------------------
+class PointToPointConstraint(Generic6DofConstraint):
+    """Ball joint: the pivots coincide, rotation is free (Bullet's btPoint2PointConstraint).
+    ``pivot_a`` in a's frame; ``pivot_b`` in b's frame (or world), default: where pivot A is now."""
+
+    def __init__(self, body_a, pivot_a=(0.0, 0.0, 0.0), body_b=None, pivot_b=None):
+        fb = None if pivot_b is None else Transform(pivot_b)
+        super().__init__(body_a, Transform(pivot_a), body_b, fb)
+        self._upper[3:] = -1.0  # angular free
+        self._lower[3:] = 0.0
+
+
+class HingeConstraint(Generic6DofConstraint):
+    """Revolute joint about ``axis_a`` (a's frame) through ``pivot_a``; angle limits [rad] on the
+    twist (lower > upper: free). The hinge axis is the frames' x axis."""
+
+    def __init__(self, body_a, pivot_a=(0.0, 0.0, 0.0), axis_a=(1.0, 0.0, 0.0), body_b=None,
+                 pivot_b=None, axis_b=None, lower=1.0, upper=-1.0):
+        fa = Transform(pivot_a, _rotation_from_x(axis_a, "axis_a"))
+        fb = None
+        if pivot_b is not None or axis_b is not None:
+            if pivot_b is None or axis_b is None:
+                raise InvalidArgumentError("give both pivot_b and axis_b, or neither")
+            fb = Transform(pivot_b, _rotation_from_x(axis_b, "axis_b"))
+        super().__init__(body_a, fa, body_b, fb)
+        self.set_limit(3, lower, upper)
+
+
+class SliderConstraint(Generic6DofConstraint):
+    """Prismatic joint along the frames' x axis with travel limits [m] (lower > upper: free);
+    rotation locked (Bullet's slider with its angular limits at 0)."""
+
+    def __init__(self, body_a, frame_a=None, body_b=None, frame_b=None, lower=1.0, upper=-1.0):
+        super().__init__(body_a, frame_a, body_b, frame_b)
+        self.set_limit(0, lower, upper)
+
+
+class FixedConstraint(Generic6DofConstraint):
+    """Weld: every axis locked at the bodies' current relative pose."""
+
+    def __init__(self, body_a, body_b=None):
+        super().__init__(body_a, Transform(), body_b, None)
+
+
+def _rotation_from_x(axis, name):
+    """A rotation taking +x onto ``axis``."""
+    v = _v.vec3(axis, name)
+    n = np.linalg.norm(v)
+    if n < 1e-9:
+        raise InvalidArgumentError(f"{name} must be non-zero")
+    v = v / n
+    x = np.array([1.0, 0.0, 0.0])
+    c = float(np.dot(x, v))
+    if c < -0.999999:
+        return np.array([0.0, 1.0, 0.0, 0.0])  # half turn about y
+    w = np.cross(x, v)
+    q = np.array([w[0], w[1], w[2], 1.0 + c])
+    return q / np.linalg.norm(q)
+
+
+def _relative_frame(body_a, frame_a, body_b):
+    """Frame A's current world pose expressed in b's frame (or the world)."""
+    pa, qa = body_a.position, body_a.rotation
+    origin = pa + _qrot(qa, frame_a._origin)
+    rot = _qmul(qa, frame_a._rotation)
+    if body_b is not None:
+        pb, qb = body_b.position, body_b.rotation
+        qbc = _qconj(qb)
+        origin = _qrot(qbc, origin - pb)
+        rot = _qmul(qbc, rot)
+    return Transform(origin, rot / np.linalg.norm(rot))
+
+
+def _qmul(a, b):
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz])
+
+
+def _qconj(q):
+    return np.array([-q[0], -q[1], -q[2], q[3]])
+
+
+def _qrot(q, v):
+    return _qmul(_qmul(q, np.array([v[0], v[1], v[2], 0.0])), _qconj(q))[:3]
+
+
+def _limit_vec(v, name):
+    try:
+        a = np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidArgumentError(f"{name} limits must be 3 numbers") from e
+    if a.shape != (3,) or np.any(np.isnan(a)):
+        raise InvalidArgumentError(f"{name} limits must be 3 numbers (no NaN), got {v!r}")
+    return a
+
+
+def _axis(axis):
+    if isinstance(axis, bool) or int(axis) != axis or not 0 <= axis <= 5:
+        raise InvalidArgumentError(f"axis must be 0-5 (0-2 linear, 3-5 angular), got {axis!r}")
+    return int(axis)
+
+
+# ----------------------------------------------------------------------------------------------
+class JointStorage:
+    """The world's joints: packed device rows, host colors, and the linked-pair exclusion list."""
+
+    def __init__(self, device, capacity=16):
+        self.device = device
+        self.count = 0
+        self.capacity = 0
+        self.constraints = []  # slot → constraint
+        self.arrays = {}
+        self._dirty = set()
+        self._reset = set()
+        self.colors = []  # (begin, count) per color, into ``order``
+        self.linked_keys = wp.zeros(1, dtype=wp.int64, device=device)
+        self.linked_count = 0
+        self._grow(capacity)
+
+    def __getattr__(self, name):
+        arrays = self.__dict__.get("arrays")
+        if arrays is not None and name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+    def _grow(self, capacity):
+        new = {}
+        for name, dtype in _FIELDS.items():
+            a = wp.zeros(capacity, dtype=dtype, device=self.device)
+            if self.capacity:
+                wp.copy(a, self.arrays[name], count=self.capacity)
+            new[name] = a
+        self.arrays, self.capacity = new, capacity
+
+    def add(self, c):
+        """Returns True when the buffers were reallocated."""
+        grew = False
+        if self.count == self.capacity:
+            self._grow(2 * self.capacity)
+            grew = True
+        c._slot = self.count
+        self.constraints.append(c)
+        self.count += 1
+        self._dirty.add(c._slot)
+        self._reset.add(c._slot)
+        return grew
+
+    def remove(self, c):
+        """Swap-remove: the last joint takes the freed slot (its impulses move with it)."""
+        s, last = c._slot, self.count - 1
+        if s != last:
+            moved = self.constraints[last]
+            self.constraints[s] = moved
+            moved._slot = s
+            for name in ("impulse_lower", "impulse_upper", "applied_force", "applied_torque"):
+                h = self.arrays[name].numpy()
+                h[s] = h[last]
+                if not self.device.is_cpu:
+                    self.arrays[name].assign(h)
+            self._dirty.add(s)
+        self.constraints.pop()
+        self.count -= 1
+        self._dirty.discard(last)
+        self._reset.discard(last)
+        c._slot = -1
+
+    def mark_dirty(self, c, reset_impulses=False):
+        self._dirty.add(c._slot)
+        if reset_impulses:
+            self._reset.add(c._slot)
+
+    def read(self, name, slot):
+        return self.arrays[name].numpy()[slot].astype(np.float64)
+
+    def sync(self):
+        """Upload the rows changed since the last step (between steps)."""
+        if not self._dirty:
+            return
+        rows = sorted(self._dirty)
+        data = [self.constraints[s]._row() for s in rows]
+        for name in ("bodies", "frame_a_position", "frame_a_rotation", "frame_b_position",
+                     "frame_b_rotation", "lower", "upper", "stop_cfm", "stop_erp", "max_force"):
+            arr = self.arrays[name]
+            h = arr.numpy()
+            h[rows] = np.asarray([d[name] for d in data], dtype=h.dtype)
+            if not self.device.is_cpu:
+                arr.assign(h)
+        if self._reset:
+            reset = sorted(self._reset)
+            for name in ("impulse_lower", "impulse_upper"):
+                h = self.arrays[name].numpy()
+                h[reset] = 0.0
+                if not self.device.is_cpu:
+                    self.arrays[name].assign(h)
+        self._dirty.clear()
+        self._reset.clear()
+
+    def rebuild_topology(self, body_capacity, body_inv_mass):
+        """Greedy coloring (no two joints of a color share a dynamic body) and the sorted list of
+        linked pairs whose collisions are off. Runs when joints are added or removed, not per step."""
+        n = self.count
+        if n == 0:
+            self.colors = []
+            self.linked_count = 0
+            return
+        pairs = np.array([(c.body_a.index, -1 if c.body_b is None else c.body_b.index)
+                          for c in self.constraints], dtype=np.int64)
+        dyn = np.stack([body_inv_mass[pairs[:, 0]] > 0, (pairs[:, 1] >= 0) & (body_inv_mass[pairs[:, 1]] > 0)], axis=1)
+        used = {}  # body → bitmask of colors it is in
+        color = np.zeros(n, dtype=np.int64)
+        for j in range(n):
+            mask = 0
+            bodies = [int(pairs[j, s]) for s in range(2) if dyn[j, s]]
+            for bi in bodies:
+                mask |= used.get(bi, 0)
+            col = (~mask & (mask + 1)).bit_length() - 1  # lowest free color
+            color[j] = col
+            for bi in bodies:
+                used[bi] = used.get(bi, 0) | (1 << col)
+        order = np.argsort(color, kind="stable").astype(np.int32)
+        counts = np.bincount(color)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        self.colors = [(int(s), int(c)) for s, c in zip(starts, counts) if c > 0]
+        h = self.arrays["order"].numpy()
+        h[:n] = order
+        if not self.device.is_cpu:
+            self.arrays["order"].assign(h)
+        off = [c for c in self.constraints if c.disable_collisions and c.body_b is not None]
+        keys = np.unique(np.array([min(c.body_a.index, c.body_b.index) * body_capacity
+                                   + max(c.body_a.index, c.body_b.index) for c in off], dtype=np.int64))
+        self.linked_count = len(keys)
+        self.linked_keys = wp.array(keys if len(keys) else np.zeros(1, np.int64), dtype=wp.int64,
+                                    device=self.device)
+
+    # launches (inside the captured step) ---------------------------------------------------------
+    def project(self, b):
+        """Position projection of the rigid rows, after the substeps."""
+        for begin, count in self.colors:
+            threads = grid_threads(self.device, count)
+            wp.launch(
+                k.project_joints, dim=threads,
+                inputs=[threads, begin, count, self.order, self.bodies, self.frame_a_position,
+                        self.frame_a_rotation, self.frame_b_position, self.frame_b_rotation, self.lower,
+                        self.upper, self.stop_cfm, self.stop_erp, self.max_force, self.start_value,
+                        b.inv_mass, b.inv_inertia, b.awake],
+                outputs=[b.position, b.rotation], device=self.device,
+            )
+
+    def solve(self, b, c, dt, substeps, mode, first_substep=False):
+        """One pass of ``mode`` over every color; what it adds to the bodies' velocities also goes
+        to ``c.joint_delta_*`` so the contacts' per-body warm start leaves it out."""
+        for begin, count in self.colors:
+            threads = grid_threads(self.device, count)
+            wp.launch(
+                k.solve_joints, dim=threads,
+                inputs=[threads, begin, count, mode, int(first_substep), dt, substeps, self.order, self.bodies,
+                        self.frame_a_position, self.frame_a_rotation, self.frame_b_position,
+                        self.frame_b_rotation, self.lower, self.upper, self.stop_cfm, self.stop_erp,
+                        self.max_force, b.position, b.rotation, b.inv_mass, b.inv_inertia, b.awake],
+                outputs=[self.impulse_lower, self.impulse_upper, self.start_value, self.applied_force,
+                         self.applied_torque, b.linear_velocity, b.angular_velocity, c.joint_delta_linear, c.joint_delta_angular],
+                device=self.device,
+            )
+
+    def filter_linked_pairs(self, c, body_capacity):
+        if not self.linked_count:
+            return
+        threads = grid_threads(self.device, c.capacity)
+        wp.launch(k.filter_linked_pairs, dim=threads,
+                  inputs=[threads, c.pair_count, c.pairs, self.linked_count, self.linked_keys, body_capacity],
+                  outputs=[c.manifold_point_count], device=self.device)
+
+
+SOLVE, WARM_START, RELAX = 0, 1, 2
