@@ -36,12 +36,13 @@ from .island import (  # noqa: E402
 )
 from .narrowphase import ContactManifold, collide  # noqa: E402
 from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
+from .usd import UsdRecorder, load_usd, validate_usd  # noqa: E402
 from .world import Contacts, World  # noqa: E402
 
 __all__ = [
     "World", "Camera", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Plane",
     "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "scenes", "collide",
     "ContactManifold", "Contacts", "ACTIVE", "ACTIVE_TAG", "ISLAND_SLEEPING", "WANTS_DEACTIVATION",
-    "DISABLE_DEACTIVATION", "DISABLE_SIMULATION",
+    "DISABLE_DEACTIVATION", "DISABLE_SIMULATION", "UsdRecorder", "load_usd", "validate_usd",
 ]
 __version__ = "0.1.0"

@@ -1,0 +1,718 @@
+"""USD export and import with usd-core: UsdGeom prims for viewers, UsdPhysics schemas for physics tools.
+
+``UsdRecorder`` samples every live body's pose (one batch read per frame, no per-body device reads)
+and writes, on ``save()``, a stage with one prim per body::
+
+    /World                              Xform, the default prim (rotateX 90 when up_axis="Z")
+    /World/PhysicsScene                 UsdPhysics.Scene: gravity direction and magnitude
+    /World/PhysicsMaterials/material_k  UsdShade.Material + PhysicsMaterialAPI, one per distinct
+                                        (friction, restitution) pair
+    /World/bodies/body_<slot>_<gen>     Xform: time-sampled xformOp:translate (float3) and
+                                        xformOp:orient (quatf, w first); visibility samples;
+                                        dynamic bodies: RigidBodyAPI (time-sampled physics:velocity
+                                        [m/s] and physics:angularVelocity [deg/s]) + MassAPI
+    /World/bodies/body_<slot>_<gen>/geom
+                                        the shape: Cube (size 2, xformOp:scale = half extents),
+                                        Sphere (radius), Capsule / Cylinder (radius,
+                                        height = 2·half_height, axis Y), plane = a one-quad Mesh
+                                        (PLANE_HALF_SIZE) with MeshCollisionAPI "none"; CollisionAPI,
+                                        constant primvars:displayColor, physics material binding
+
+Static bodies carry CollisionAPI only (no RigidBodyAPI), the UsdPhysics convention for static
+colliders. ``load_usd`` reads a stage back through usd-core's UsdPhysics parser
+(``UsdPhysicsLoadStageFromPrimRange``) and builds a World in one ``create_bodies`` call.
+
+Host buffers of a recorder (numpy, grown per frame; nothing lives on the device):
+
+==================  ===========  ==============  ==================================================
+buffer              dtype        unit            shape / meaning
+==================  ===========  ==============  ==================================================
+_times              float64      time code       (frames,) time × fps of each recorded frame
+_frame_body         int32        -               per frame (live,): recorder body id of each row
+_frame_pos          float32      m               per frame (live, 3) positions (slot order)
+_frame_rot          float32      -               per frame (live, 4) rotations (x, y, z, w)
+_frame_lin          float32      m/s             per frame (live, 3) linear velocities
+_frame_ang          float32      rad/s           per frame (live, 3) angular velocities
+_slot_body          int64        -               (capacity,) recorder body id last seen in a slot
+_slot_generation    int64        -               (capacity,) generation of that body (-1: none)
+_first / _last      int32        frame index     (bodies,) first and last frame a body was alive
+==================  ===========  ==============  ==================================================
+"""
+
+import math
+import os
+import warnings
+
+import numpy as np
+
+from . import validation as _v
+from .errors import InvalidArgumentError
+from .shapes import Box, Capsule, Cylinder, Plane, Sphere
+
+PLANE_HALF_SIZE = 100.0  # [m] half side of the quad that shows (and exports) an infinite plane
+USD_EXTENSIONS = (".usd", ".usda", ".usdc")
+_DEG = 180.0 / math.pi
+# rotation taking warpbody's y-up frame to a z-up stage: +90° about x (quaternion x, y, z, w)
+_Y_TO_Z = np.array([math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4)])
+
+
+def _pxr():
+    try:
+        from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt
+    except ImportError as e:  # pragma: no cover - usd-core is a dependency
+        raise ImportError("USD support needs usd-core: pip install usd-core") from e
+    return Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt
+
+
+# ---------------------------------------------------------------------------------------------
+# quaternion helpers (x, y, z, w), vectorised
+def _quat_mul(a, b):
+    ax, ay, az, aw = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
+    bx, by, bz, bw = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz], axis=-1)
+
+
+def _quat_rotate(q, v):
+    q = np.asarray(q, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    u, w = q[..., :3], q[..., 3:4]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def _conj(q):
+    return np.asarray(q, dtype=np.float64) * np.array([-1.0, -1.0, -1.0, 1.0])
+
+
+# ---------------------------------------------------------------------------------------------
+# export
+class UsdRecorder:
+    """Records a run of ``world`` into a USD stage at ``path`` (.usda text, .usd/.usdc binary).
+
+    Args:
+        world: the World to record.
+        path: output file; written by ``save()``.
+        fps: time codes per second of the stage; ``record(time)`` puts a frame at ``time × fps``.
+        up_axis: "Y" (warpbody's frame, the default) or "Z" (the bodies go under a /World rotated
+            +90° about x, and the stage's upAxis is Z).
+        interpolated: record the interpolated render poses (``world.get_interpolated_*``) instead of
+            the poses of the last fixed step.
+
+    Call ``record()`` once per frame (after ``world.step``) and ``save()`` at the end (``save`` can
+    be called again after more frames; it rewrites the file). A frame recorded at the time of the
+    previous one replaces it. Shape, mass, color, friction and
+    restitution are taken when a body is first seen. Joints are exported by ``_export_joints`` once
+    warpbody has constraints (``world.constraints``); today a world has none.
+    """
+
+    def __init__(self, world, path, fps=60.0, up_axis="Y", interpolated=False):
+        _pxr()
+        path = os.fspath(path)
+        if os.path.splitext(path)[1].lower() not in USD_EXTENSIONS:
+            raise InvalidArgumentError(f"USD path must end in one of {USD_EXTENSIONS}, got {path!r}")
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(folder):
+            raise InvalidArgumentError(f"folder {folder!r} of the USD path does not exist")
+        up = str(up_axis).upper()
+        if up not in ("Y", "Z"):
+            raise InvalidArgumentError(f"up_axis must be 'Y' or 'Z', got {up_axis!r}")
+        self.world = world
+        self.path = path
+        self.fps = _v.positive(fps, "fps")
+        self.up_axis = up
+        self.interpolated = bool(interpolated)
+        self._times = []
+        self._frame_body, self._frame_pos, self._frame_rot = [], [], []
+        self._frame_lin, self._frame_ang = [], []
+        self._slot_body = np.full(0, -1, dtype=np.int64)
+        self._slot_generation = np.full(0, -1, dtype=np.int64)
+        # per recorder body (host lists, appended when a body is first seen)
+        self._key = []  # (slot, generation)
+        self._shape = []
+        self._static = []
+        self._mass, self._inertia, self._color, self._friction, self._restitution = [], [], [], [], []
+        self._first = np.zeros(0, dtype=np.int64)
+        self._last = np.zeros(0, dtype=np.int64)
+
+    # -- recording ------------------------------------------------------------------------------
+    @property
+    def frame_count(self):
+        return len(self._times)
+
+    @property
+    def time_codes(self):
+        """The recorded frames' time codes (time × fps)."""
+        return np.array(self._times, dtype=np.float64)
+
+    def body_path(self, body):
+        """Prim path (str) of a recorded body's Xform: /World/bodies/body_<slot>_<generation>."""
+        return f"/World/bodies/body_{int(body.index)}_{int(body.generation)}"
+
+    def geometry_path(self, body):
+        """Prim path of the body's shape prim (the key ``load_usd`` uses for static colliders)."""
+        return self.body_path(body) + "/geom"
+
+    def record(self, time=None):
+        """Sample every live body's pose and velocities at ``time`` [s].
+
+        ``time`` defaults to the simulated time of the poses read: ``world.time`` (or, when recording
+        interpolated poses, the time they were blended at). Times must increase frame to frame."""
+        w = self.world
+        if time is None:
+            time = w.time
+            if self.interpolated:
+                h = w._graph_dt or 0.0
+                alpha = float(w._alpha.numpy()[0])
+                time = w.time - h * (1.0 - alpha)
+        # rounded so that accumulated step times land on whole frames (5.999999999999999 → 6)
+        t = round(_v.scalar(time, "time") * self.fps, 6)
+        if self._times and t < self._times[-1]:
+            raise InvalidArgumentError(
+                f"record(time): time code {t:g} is before the last one ({self._times[-1]:g})")
+        if self._times and t == self._times[-1]:
+            self._drop_last_frame()  # a frame at the same time replaces it
+        bodies = w.bodies
+        idx = np.asarray(bodies.indices, dtype=np.int64)
+        gen = np.asarray(bodies.generations, dtype=np.int64)
+        if self.interpolated:
+            pos, rot = w.get_interpolated_positions(bodies), w.get_interpolated_rotations(bodies)
+        else:
+            pos, rot = w.get_positions(bodies), w.get_rotations(bodies)
+        lin, ang = w.get_linear_velocities(bodies), w.get_angular_velocities(bodies)
+
+        cap = w.capacity
+        if len(self._slot_body) < cap:
+            grow = cap - len(self._slot_body)
+            self._slot_body = np.concatenate([self._slot_body, np.full(grow, -1, np.int64)])
+            self._slot_generation = np.concatenate([self._slot_generation, np.full(grow, -1, np.int64)])
+        known = self._slot_generation[idx] == gen
+        new = idx[~known]
+        if len(new):
+            self._add_bodies(new, gen[~known])
+        ids = self._slot_body[idx].astype(np.int32)
+        self._last[ids] = len(self._times)
+        self._times.append(t)
+        self._frame_body.append(ids)
+        self._frame_pos.append(pos.astype(np.float32))
+        self._frame_rot.append(rot.astype(np.float32))
+        self._frame_lin.append(lin.astype(np.float32))
+        self._frame_ang.append(ang.astype(np.float32))
+
+    def _drop_last_frame(self):
+        ids = self._frame_body.pop()
+        for buf in (self._times, self._frame_pos, self._frame_rot, self._frame_lin, self._frame_ang):
+            buf.pop()
+        # bodies first seen in that frame are left with first > last: no samples, no prim,
+        # unless the replacing frame sees them again
+        self._last[ids] = len(self._times) - 1
+
+    def _add_bodies(self, slots, gens):
+        st = self.world.bodies_storage
+        first_id = len(self._key)
+        self._slot_body[slots] = np.arange(first_id, first_id + len(slots))
+        self._slot_generation[slots] = gens
+        frame = len(self._times)
+        mass = st.read("mass", slots)
+        inertia = st.read("inertia", slots)
+        color = st.read("color", slots)
+        fr = st.read("friction", slots)
+        re = st.read("restitution", slots)
+        static = st.read("inv_mass", slots) == 0
+        for k, s in enumerate(slots.tolist()):
+            self._key.append((s, int(gens[k])))
+            self._shape.append(self.world._shapes[s])
+        self._static.extend(static.tolist())
+        self._mass.extend(mass.tolist())
+        self._inertia.extend(inertia.tolist())
+        self._color.extend(color.tolist())
+        self._friction.extend(fr.tolist())
+        self._restitution.extend(re.tolist())
+        self._first = np.concatenate([self._first, np.full(len(slots), frame, np.int64)])
+        self._last = np.concatenate([self._last, np.full(len(slots), frame, np.int64)])
+
+    # -- writing --------------------------------------------------------------------------------
+    def save(self):
+        """Write the stage (every frame recorded so far) to ``path``; returns the path."""
+        if not self._times:
+            raise InvalidArgumentError("UsdRecorder.save(): nothing recorded (call record() first)")
+        stage = self._build_stage()
+        stage.GetRootLayer().Export(self.path)
+        return self.path
+
+    def _build_stage(self):
+        Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+        stage = Usd.Stage.CreateInMemory()
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y if self.up_axis == "Y" else UsdGeom.Tokens.z)
+        UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+        UsdPhysics.SetStageKilogramsPerUnit(stage, 1.0)
+        stage.SetTimeCodesPerSecond(self.fps)
+        stage.SetFramesPerSecond(self.fps)
+        stage.SetStartTimeCode(self._times[0])
+        stage.SetEndTimeCode(self._times[-1])
+        root = UsdGeom.Xform.Define(stage, "/World")
+        stage.SetDefaultPrim(root.GetPrim())
+        up_rot = np.array([0.0, 0.0, 0.0, 1.0])
+        if self.up_axis == "Z":
+            root.AddRotateXOp().Set(90.0)
+            up_rot = _Y_TO_Z
+
+        scene = UsdPhysics.Scene.Define(stage, "/World/PhysicsScene")
+        g = _quat_rotate(up_rot, self.world.gravity)
+        mag = float(np.linalg.norm(g))
+        direction = g / mag if mag > 0 else -_quat_rotate(up_rot, [0.0, 1.0, 0.0])
+        scene.CreateGravityDirectionAttr(Gf.Vec3f(*direction.tolist()))
+        scene.CreateGravityMagnitudeAttr(mag)
+
+        n = len(self._key)
+        fric = np.asarray(self._friction, dtype=np.float32).reshape(n, 1)
+        rest = np.asarray(self._restitution, dtype=np.float32).reshape(n, 1)
+        pairs, material_of = np.unique(np.concatenate([fric, rest], axis=1), axis=0, return_inverse=True)
+        materials = []
+        UsdGeom.Scope.Define(stage, "/World/PhysicsMaterials")
+        for k, (f, r) in enumerate(pairs.tolist()):
+            mat = UsdShade.Material.Define(stage, f"/World/PhysicsMaterials/material_{k}")
+            api = UsdPhysics.MaterialAPI.Apply(mat.GetPrim())
+            api.CreateStaticFrictionAttr(f)  # warpbody has one Coulomb coefficient
+            api.CreateDynamicFrictionAttr(f)
+            api.CreateRestitutionAttr(r)
+            materials.append(mat)
+
+        UsdGeom.Scope.Define(stage, "/World/bodies")
+        attrs = []  # per body: (translate, orient, velocity, angular velocity, visibility) paths
+        for b in range(n):
+            seen = self._first[b] <= self._last[b]
+            attrs.append(self._define_body(stage, b, materials[int(material_of.reshape(-1)[b])])
+                         if seen else None)
+        self._write_samples(stage, attrs)
+        _export_joints(stage, self.world, self)
+        return stage
+
+    def _define_body(self, stage, b, material):
+        Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+        slot, gen = self._key[b]
+        path = f"/World/bodies/body_{slot}_{gen}"
+        xf = UsdGeom.Xform.Define(stage, path)
+        translate = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat)
+        orient = xf.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
+        shape = self._shape[b]
+        geom = _define_geometry(stage, path + "/geom", shape)
+        geom.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
+            Vt.Vec3fArray([Gf.Vec3f(*self._color[b])]))
+        UsdPhysics.CollisionAPI.Apply(geom.GetPrim())
+        if isinstance(shape, Plane):
+            UsdPhysics.MeshCollisionAPI.Apply(geom.GetPrim()).CreateApproximationAttr(
+                UsdPhysics.Tokens.none)
+        UsdShade.MaterialBindingAPI.Apply(geom.GetPrim()).Bind(
+            material, UsdShade.Tokens.weakerThanDescendants, "physics")
+        vel = ang = None
+        if not self._static[b]:
+            rb = UsdPhysics.RigidBodyAPI.Apply(xf.GetPrim())
+            vel = rb.CreateVelocityAttr()
+            ang = rb.CreateAngularVelocityAttr()
+            mass = UsdPhysics.MassAPI.Apply(xf.GetPrim())
+            mass.CreateMassAttr(float(self._mass[b]))
+            mass.CreateDiagonalInertiaAttr(Gf.Vec3f(*self._inertia[b]))
+            mass.CreateCenterOfMassAttr(Gf.Vec3f(0.0, 0.0, 0.0))  # the body origin is the centre of mass
+            mass.CreatePrincipalAxesAttr(Gf.Quatf(1.0, 0.0, 0.0, 0.0))
+        # visibility only where the body was created or destroyed during the recording
+        vis = xf.CreateVisibilityAttr() if self._first[b] > 0 or self._last[b] < len(self._times) - 1 else None
+        return (translate.GetAttr().GetPath(), orient.GetAttr().GetPath(),
+                vel.GetPath() if vel else None, ang.GetPath() if ang else None,
+                vis.GetPath() if vis else None)
+
+    def _write_samples(self, stage, attrs):
+        """Time samples through the Sdf layer in one change block (~2 µs a sample). Each attribute
+        also gets its first sample as its default value, for tools that read at the default time."""
+        Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+        layer = stage.GetRootLayer()
+        times = np.asarray(self._times)
+        counts = [len(f) for f in self._frame_body]
+        frame_of = np.repeat(np.arange(len(times)), counts)
+        body = np.concatenate(self._frame_body)
+        order = np.argsort(body, kind="stable")  # rows grouped by body, frames in order
+        body, frame_of = body[order], frame_of[order]
+        pos = np.concatenate(self._frame_pos)[order].tolist()
+        rot = np.concatenate(self._frame_rot)[order].tolist()
+        lin = np.concatenate(self._frame_lin)[order].tolist()
+        ang = (np.concatenate(self._frame_ang)[order] * _DEG).tolist()
+        tcs = times[frame_of].tolist()
+        starts = np.searchsorted(body, np.arange(len(attrs) + 1)).tolist()
+        last_frame = len(times) - 1
+        with Sdf.ChangeBlock():
+            for b, paths in enumerate(attrs):
+                if paths is None:
+                    continue
+                tp, op, vp, ap, visp = paths
+                lo, hi = starts[b], starts[b + 1]
+                for path, rows, make in ((tp, pos, Gf.Vec3f), (op, rot, None), (vp, lin, Gf.Vec3f),
+                                         (ap, ang, Gf.Vec3f)):
+                    if path is None:
+                        continue
+                    spec = layer.GetAttributeAtPath(path)
+                    for k in range(lo, hi):
+                        r = rows[k]
+                        value = make(*r) if make else Gf.Quatf(r[3], r[0], r[1], r[2])
+                        layer.SetTimeSample(path, tcs[k], value)
+                        if k == lo:
+                            spec.default = value
+                first, last = int(self._first[b]), int(self._last[b])
+                if visp is not None:
+                    if first > 0:
+                        layer.SetTimeSample(visp, float(times[0]), UsdGeom.Tokens.invisible)
+                    layer.SetTimeSample(visp, float(times[first]), UsdGeom.Tokens.inherited)
+                    if last < last_frame:  # destroyed before the next frame
+                        layer.SetTimeSample(visp, float(times[last + 1]), UsdGeom.Tokens.invisible)
+
+
+def _define_geometry(stage, path, shape):
+    Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+    if isinstance(shape, Box):
+        g = UsdGeom.Cube.Define(stage, path)
+        g.CreateSizeAttr(2.0)  # unit half extents; the scale op makes them the box's
+        g.CreateExtentAttr([Gf.Vec3f(-1.0), Gf.Vec3f(1.0)])
+        g.AddScaleOp(UsdGeom.XformOp.PrecisionFloat).Set(Gf.Vec3f(*shape.half_extents))
+    elif isinstance(shape, Sphere):
+        g = UsdGeom.Sphere.Define(stage, path)
+        g.CreateRadiusAttr(shape.radius)
+        g.CreateExtentAttr([Gf.Vec3f(-shape.radius), Gf.Vec3f(shape.radius)])
+    elif isinstance(shape, (Capsule, Cylinder)):
+        r, h = shape.radius, shape.half_height
+        g = (UsdGeom.Capsule if isinstance(shape, Capsule) else UsdGeom.Cylinder).Define(stage, path)
+        g.CreateRadiusAttr(r)
+        g.CreateHeightAttr(2.0 * h)  # a capsule's height excludes its caps, as warpbody's
+        g.CreateAxisAttr(UsdGeom.Tokens.y)
+        top = h + (r if isinstance(shape, Capsule) else 0.0)
+        g.CreateExtentAttr([Gf.Vec3f(-r, -top, -r), Gf.Vec3f(r, top, r)])
+    elif isinstance(shape, Plane):
+        pts = _plane_quad(np.asarray(shape.normal), shape.offset)
+        g = UsdGeom.Mesh.Define(stage, path)
+        g.CreatePointsAttr([Gf.Vec3f(*p) for p in pts.tolist()])
+        g.CreateFaceVertexCountsAttr([4])
+        g.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+        g.CreateExtentAttr([Gf.Vec3f(*pts.min(0).tolist()), Gf.Vec3f(*pts.max(0).tolist())])
+        g.CreateDoubleSidedAttr(False)
+        g.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    else:  # pragma: no cover - check_shape admits only these
+        raise InvalidArgumentError(f"cannot export shape {shape!r}")
+    return g
+
+
+def _plane_quad(n, offset, half=PLANE_HALF_SIZE):
+    """Corners of a square on the plane n·x = offset, counter-clockwise seen from +n."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    t1 = np.cross(a, n)
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(n, t1)
+    c = n * offset
+    return np.array([c - half * t1 - half * t2, c + half * t1 - half * t2,
+                     c + half * t1 + half * t2, c - half * t1 + half * t2])
+
+
+def _export_joints(stage, world, recorder):
+    """UsdPhysics joints (with limits) of the world's constraints.
+
+    warpbody has no constraints yet; when ``world.constraints`` appears this is the one function
+    that writes them (UsdPhysics.Joint prims with physics:body0/body1 = the recorder's body paths).
+    Until then a world that has any is warned about, not silently exported without them."""
+    constraints = getattr(world, "constraints", None)
+    if constraints:
+        warnings.warn(f"UsdRecorder: {len(constraints)} constraints are not exported (joint export "
+                      "is not written yet)", stacklevel=3)
+    return []
+
+
+# ---------------------------------------------------------------------------------------------
+# validation
+def validate_usd(path_or_stage):
+    """Run usd-core's validators (every registered UsdValidation validator) on a stage or file.
+
+    Returns the list of error messages (empty: the stage passed). On a usd-core without
+    UsdValidation, raises ImportError rather than passing silently."""
+    Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+    try:
+        from pxr import UsdValidation
+    except ImportError as e:  # pragma: no cover - usd-core < 24.11
+        raise ImportError("validate_usd needs a usd-core with UsdValidation (>= 24.11)") from e
+    stage = path_or_stage
+    if not isinstance(stage, Usd.Stage):
+        stage = _open_stage(path_or_stage)
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    errors = UsdValidation.ValidationContext(validators).Validate(stage)
+    return [f"{e.GetName()}: {e.GetMessage()}" for e in errors
+            if e.GetType() == UsdValidation.ValidationErrorType.Error]
+
+
+def _open_stage(path):
+    """The stage of the file as it is on disk now (not a stale copy another stage holds open)."""
+    Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise InvalidArgumentError(f"USD file {path!r} does not exist")
+    try:
+        layer = Sdf.Layer.FindOrOpen(path)
+        if layer is not None and layer.dirty:  # someone's unsaved edits: read the file beside them
+            layer = Sdf.Layer.OpenAsAnonymous(path)
+        elif layer is not None:
+            layer.Reload()  # a layer already open is re-read if the file changed (a new save())
+        stage = Usd.Stage.Open(layer) if layer is not None else None
+    except Exception as e:  # a Tf error: not a USD layer
+        raise InvalidArgumentError(f"cannot open {path!r} as a USD stage: {e}") from e
+    if stage is None:
+        raise InvalidArgumentError(f"cannot open {path!r} as a USD stage")
+    return stage
+
+
+# ---------------------------------------------------------------------------------------------
+# import
+def load_usd(path, device="cpu", time=None, **world_kwargs):
+    """Build a World from a UsdPhysics scene; returns ``(world, bodies)``.
+
+    ``bodies`` maps prim path (str) → Body handle: the rigid body's prim for dynamic bodies, the
+    collision prim for static colliders (UsdPhysics has no body prim for those; for a recorder's
+    file that is ``recorder.geometry_path(body)``). The stage is parsed by usd-core's UsdPhysics
+    utilities; poses and velocities are read at ``time`` (a time code; default the stage's start
+    time code). Bodies invisible at that time (created later or destroyed before, in a recording)
+    are left out.
+
+    Reads: the PhysicsScene's gravity (into ``World(gravity=...)`` unless given), rigid bodies
+    (pose, velocities, mass via ``RigidBodyAPI.ComputeMassProperties``: mass, else density × volume),
+    colliders (Cube → Box, Sphere, Capsule, Cylinder with any axis, Plane, a one-quad Mesh → Plane),
+    physics materials (dynamic friction, restitution) and displayColor. Lengths and masses are
+    scaled to metres and kilograms; a z-up stage is turned into warpbody's y-up frame. Inertia is
+    recomputed from the shape and mass (uniform solid), as ``create_bodies`` does.
+    Raises InvalidArgumentError (naming the prim) for what warpbody cannot simulate: a missing file,
+    unsupported or non-uniformly scaled geometry, several colliders on one body or an offset one,
+    kinematic bodies. Joints are not read yet (a warning names them).
+    """
+    Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+    from .world import World
+
+    stage = _open_stage(path)
+    parse = getattr(UsdPhysics, "UsdPhysicsLoadStageFromPrimRange", None) or UsdPhysics.LoadUsdPhysicsFromRange
+    parsed = parse(stage, [Sdf.Path.absoluteRootPath])
+    desc = {}
+    for kind, (paths, descs) in parsed.items():
+        desc[kind.name if hasattr(kind, "name") else str(kind)] = list(zip([str(p) for p in paths], descs))
+
+    if time is None:
+        time = Usd.TimeCode(stage.GetStartTimeCode()) if stage.HasAuthoredTimeCodeRange() else Usd.TimeCode.Default()
+    elif not isinstance(time, Usd.TimeCode):
+        time = Usd.TimeCode(_v.scalar(time, "time"))
+    L = float(UsdGeom.GetStageMetersPerUnit(stage))
+    M = float(UsdPhysics.GetStageKilogramsPerUnit(stage))
+    # stage frame → warpbody's y-up frame
+    to_y = _conj(_Y_TO_Z) if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else np.array([0.0, 0.0, 0.0, 1.0])
+
+    if "gravity" not in world_kwargs and desc.get("Scene"):
+        sd = desc["Scene"][0][1]
+        d = np.array(sd.gravityDirection, dtype=np.float64)
+        if np.linalg.norm(d) < 1e-9:  # unauthored: down the stage's up axis
+            d = _quat_rotate(_conj(to_y), [0.0, -1.0, 0.0])
+        mag = float(sd.gravityMagnitude)
+        mag = 9.81 if not math.isfinite(mag) or mag < 0 else mag * L
+        world_kwargs["gravity"] = _quat_rotate(to_y, d / np.linalg.norm(d)) * mag
+    for kind in ("RevoluteJoint", "PrismaticJoint", "SphericalJoint", "FixedJoint", "DistanceJoint",
+                 "D6Joint", "CustomJoint"):
+        if desc.get(kind):
+            warnings.warn(f"load_usd: {len(desc[kind])} {kind} prims are not loaded (warpbody has no "
+                          f"joints yet), e.g. {desc[kind][0][0]}", stacklevel=2)
+
+    friction_of, restitution_of = {}, {}
+    for p, m in desc.get("RigidBodyMaterial", []):
+        friction_of[p], restitution_of[p] = m.dynamicFriction, m.restitution
+
+    supported = {"CubeShape", "SphereShape", "CapsuleShape", "CylinderShape", "PlaneShape", "MeshShape"}
+    for kind, items in desc.items():
+        if kind.endswith("Shape") and kind not in supported and items:
+            raise InvalidArgumentError(f"load_usd: {items[0][0]}: {kind} colliders are not supported "
+                                       "(box, sphere, capsule, cylinder, plane)")
+    shapes = {}  # collider path → (Shape, local rotation offset (x, y, z, w), shape desc)
+    for kind in supported:
+        for p, sd in desc.get(kind, []):
+            if not sd.collisionEnabled:
+                raise InvalidArgumentError(f"load_usd: {p}: a disabled collider cannot be simulated")
+            shapes[p] = _shape_from_desc(stage, kind, p, sd, L, time)
+
+    xcache = UsdGeom.XformCache(time)
+
+    def world_pose(prim_path):
+        m = xcache.GetLocalToWorldTransform(stage.GetPrimAtPath(prim_path))
+        t = np.array(m.ExtractTranslation(), dtype=np.float64) * L
+        r = m.RemoveScaleShear().ExtractRotationQuat()
+        q = np.array([*r.GetImaginary(), r.GetReal()], dtype=np.float64)
+        q /= np.linalg.norm(q)
+        return _quat_rotate(to_y, t), _quat_mul(to_y, q)
+
+    def alive(prim_path):
+        return UsdGeom.Imageable(stage.GetPrimAtPath(prim_path)).ComputeVisibility(time) != UsdGeom.Tokens.invisible
+
+    rows = []  # (key, shape, mass, pos, rot, lin, ang, collider path)
+    for p, rb in desc.get("RigidBody", []):
+        if not alive(p):
+            continue
+        if rb.kinematicBody:
+            raise InvalidArgumentError(f"load_usd: {p}: kinematic bodies are not supported")
+        cols = [str(c) for c in rb.collisions]
+        if len(cols) != 1:
+            raise InvalidArgumentError(f"load_usd: {p}: a rigid body needs exactly one collider "
+                                       f"(warpbody has no compound shapes), found {len(cols)}")
+        shape, offset, sd = shapes[cols[0]]
+        if (np.linalg.norm(np.array(sd.localPos)) * L > 1e-6
+                or abs(abs(sd.localRot.GetReal()) - 1.0) > 1e-6):
+            raise InvalidArgumentError(f"load_usd: {cols[0]}: a collider offset from its body is not supported")
+        pos, rot = world_pose(p)
+        rot = _quat_mul(rot, offset)
+        prim = stage.GetPrimAtPath(p)
+        api = UsdPhysics.RigidBodyAPI(prim)
+        # physics:velocity / angularVelocity live in the body's parent frame (deg/s for angular)
+        parent_q = world_pose(str(prim.GetParent().GetPath()))[1] if prim.GetParent() else to_y
+        lin = _attr_vec(api.GetVelocityAttr(), time) * L
+        ang = _attr_vec(api.GetAngularVelocityAttr(), time) / _DEG
+        lin, ang = _quat_rotate(parent_q, lin), _quat_rotate(parent_q, ang)
+        if not rb.rigidBodyEnabled:
+            mass, lin, ang = 0.0, np.zeros(3), np.zeros(3)
+        else:
+            mass = _mass_of(api, shapes, L, M, p)
+            if isinstance(shape, Plane):
+                raise InvalidArgumentError(f"load_usd: {p}: a plane collider must be static")
+        rows.append((p, shape, mass, pos, rot, lin, ang, cols[0]))
+    for p, (shape, offset, sd) in shapes.items():
+        if str(sd.rigidBody) or not alive(p):
+            continue  # a body's collider, done above
+        pos = _quat_rotate(to_y, np.array(sd.localPos, dtype=np.float64) * L)
+        r = sd.localRot
+        rot = _quat_mul(_quat_mul(to_y, [*r.GetImaginary(), r.GetReal()]), offset)
+        rows.append((p, shape, 0.0, pos, rot, np.zeros(3), np.zeros(3), p))
+
+    # create in stage order (for a recording: slot order, so the solver visits pairs alike)
+    order = {str(prim.GetPath()): k for k, prim in enumerate(stage.Traverse())}
+    rows.sort(key=lambda row: order.get(row[0], len(order)))
+    world = World(device=device, **world_kwargs)
+    bodies = {}
+    if rows:
+        keys, shp, mass, pos, rot, lin, ang, cols = (list(c) for c in zip(*rows))
+        mats = [_material_of(stage, c) for c in cols]
+        friction = [friction_of.get(m, 0.6) if m else 0.6 for m in mats]
+        restitution = [restitution_of.get(m, 0.0) if m else 0.0 for m in mats]
+        colors = [_display_color(stage, c, time) for c in cols]
+        rot = np.array(rot)
+        rot /= np.linalg.norm(rot, axis=1, keepdims=True)
+        arr = world.create_bodies(shp, masses=np.array(mass), positions=np.array(pos), rotations=rot,
+                                  colors=np.array(colors), friction=np.array(friction),
+                                  restitution=np.array(restitution), linear_velocities=np.array(lin),
+                                  angular_velocities=np.array(ang))
+        bodies = {k: arr[i] for i, k in enumerate(keys)}
+    return world, bodies
+
+
+def _attr_vec(attr, time):
+    v = attr.Get(time) if attr and attr.HasAuthoredValue() else None
+    return np.zeros(3) if v is None else np.array(v, dtype=np.float64)
+
+
+def _material_of(stage, collider_path):
+    """The collider's physics material (the UsdPhysics parser resolved it; re-read the binding for
+    the path the same way, purpose "physics" first)."""
+    from pxr import UsdShade
+
+    prim = stage.GetPrimAtPath(collider_path)
+    mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial("physics")
+    return str(mat.GetPath()) if mat else None
+
+
+def _display_color(stage, collider_path, time):
+    from pxr import UsdGeom
+
+    pv = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(collider_path)).GetPrimvar("displayColor")
+    v = pv.Get(time) if pv and pv.HasValue() else None
+    if not v:
+        return (0.8, 0.8, 0.8)
+    return tuple(float(np.clip(x, 0.0, 1.0)) for x in v[0])
+
+
+# rotations (x, y, z, w) taking warpbody's local y axis to a UsdPhysics axis
+_AXIS_OFFSET = {"X": np.array([0.0, 0.0, -math.sin(math.pi / 4), math.cos(math.pi / 4)]),
+                "Y": np.array([0.0, 0.0, 0.0, 1.0]),
+                "Z": np.array([math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4)])}
+
+
+def _shape_from_desc(stage, kind, path, sd, L, time):
+    """(warpbody Shape, rotation offset body frame → shape frame, desc) of one parsed collider."""
+    scale = np.array(sd.localScale, dtype=np.float64)
+    uniform = np.allclose(scale, scale[0], rtol=1e-5)
+    identity = np.array([0.0, 0.0, 0.0, 1.0])
+    try:
+        if kind == "CubeShape":  # the parser folds size and scale into the half extents
+            return Box(np.array(sd.halfExtents, dtype=np.float64) * L), identity, sd
+        if kind == "PlaneShape":
+            axis = str(sd.axis).split(".")[-1]
+            return Plane(_quat_rotate(_AXIS_OFFSET[axis], [0.0, 1.0, 0.0]), 0.0), identity, sd
+        if kind == "MeshShape":
+            return _plane_from_mesh(stage, path, sd, L, time), identity, sd
+        if not uniform:
+            raise InvalidArgumentError(f"load_usd: {path}: non-uniform scale {scale.tolist()} on a "
+                                       f"{kind[:-5].lower()} is not supported")
+        if kind == "SphereShape":
+            return Sphere(sd.radius * L), identity, sd
+        axis = str(sd.axis).split(".")[-1]
+        cls = Capsule if kind == "CapsuleShape" else Cylinder
+        return cls(sd.radius * L, sd.halfHeight * L), _AXIS_OFFSET[axis], sd
+    except InvalidArgumentError as e:
+        if path in str(e):
+            raise
+        raise InvalidArgumentError(f"load_usd: {path}: {e}") from e
+
+
+def _plane_from_mesh(stage, path, sd, L, time):
+    """A mesh collider that is one planar quad or triangle → the half space behind its face."""
+    from pxr import UsdGeom
+
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(path))
+    counts = list(mesh.GetFaceVertexCountsAttr().Get(time) or [])
+    pts = np.array(mesh.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
+    idx = np.array(mesh.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
+    if len(counts) != 1 or counts[0] not in (3, 4) or len(idx) != counts[0] or np.any(idx >= len(pts)):
+        raise InvalidArgumentError(f"load_usd: {path}: mesh colliders are supported only as a single "
+                                   "planar quad or triangle (a plane)")
+    p = pts[idx] * np.array(sd.localScale, dtype=np.float64) * L
+    n = np.zeros(3)
+    for k in range(len(p)):  # Newell's normal
+        a, b = p[k], p[(k + 1) % len(p)]
+        n += np.array([(a[1] - b[1]) * (a[2] + b[2]), (a[2] - b[2]) * (a[0] + b[0]),
+                       (a[0] - b[0]) * (a[1] + b[1])])
+    if np.linalg.norm(n) < 1e-12:
+        raise InvalidArgumentError(f"load_usd: {path}: degenerate plane mesh")
+    n /= np.linalg.norm(n)
+    if mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded:
+        n = -n
+    d = p @ n
+    if np.ptp(d) > 1e-4 * max(1.0, float(np.abs(p).max())):
+        raise InvalidArgumentError(f"load_usd: {path}: the mesh quad is not planar")
+    return Plane(n, float(d.mean()))
+
+
+def _mass_of(api, shapes, L, M, path):
+    """Mass [kg] by UsdPhysics' rules (mass, else density × volume) from usd-core's
+    RigidBodyAPI.ComputeMassProperties, with warpbody's shape volumes."""
+    from pxr import Gf, UsdPhysics
+
+    def mass_info(prim):
+        shape = shapes[str(prim.GetPath())][0]
+        vol = shape.volume() / L**3  # in stage units
+        info = UsdPhysics.RigidBodyAPI.MassInformation()
+        info.volume = vol
+        inertia = shape.principal_inertia(1.0) * vol / L**2  # unit density
+        info.inertia = Gf.Matrix3f(*np.diag(inertia).ravel().tolist())
+        info.centerOfMass = Gf.Vec3f(0.0)
+        info.localPos = Gf.Vec3f(0.0)
+        info.localRot = Gf.Quatf(1.0)
+        return info
+
+    mass = api.ComputeMassProperties(mass_info)[0] * M
+    if not mass > 0.0 or not math.isfinite(mass):
+        raise InvalidArgumentError(f"load_usd: {path}: the rigid body's mass is {mass} (author "
+                                   "physics:mass or a density)")
+    return float(mass)
