@@ -1,9 +1,10 @@
 """warpbody's main example: a tower of 20 boxes and a pyramid of 210 side by side.
 
-    python examples/stack.py [--seconds 10] [--tower 20] [--base 20]
+    python examples/stack.py [--seconds 10] [--tower 20] [--base 20] [--usd out.usda]
 
 Simulates at Bullet's default 60 Hz fixed step and prints a short report: bodies, contacts,
 ms per step, and how far the stacks drifted (they stand if no box moved more than 2 cm).
+``--usd out.usda`` also records the run into a USD stage (wb.UsdRecorder, one frame per step).
 """
 
 import argparse
@@ -35,18 +36,25 @@ def progress(k, n, width=30):
     sys.stdout.flush()
 
 
-def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True):
+def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True, usd=None):
     world, tower, pyramid = build(tower_height, pyramid_base)
+    recorder = wb.UsdRecorder(world, usd, fps=60.0) if usd else None
+    if recorder:
+        recorder.record()  # the initial poses at time code 0
     steps = int(round(seconds * 60))
     times = []
     for k in range(steps):
         t0 = time.perf_counter()
         world.step(1 / 60, max_substeps=1, fixed_dt=1 / 60)
         times.append(time.perf_counter() - t0)
+        if recorder:
+            recorder.record()
         if show_progress and (k % 30 == 0 or k == steps - 1):
             progress(k + 1, steps)
     if show_progress:
         sys.stdout.write("\n")
+    if recorder:
+        recorder.save()
     return {
         "bodies": world.body_count,
         "contacts": len(world.contacts()),
@@ -55,6 +63,7 @@ def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True):
         "tower_drift_m": tower.max_drift(world),
         "pyramid_drift_m": pyramid.max_drift(world),
         "seconds": seconds,
+        "usd": usd,
     }
 
 
@@ -63,8 +72,9 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--tower", type=int, default=20, help="boxes in the tower")
     ap.add_argument("--base", type=int, default=20, help="boxes in the pyramid's bottom row")
+    ap.add_argument("--usd", metavar="OUT.usda", help="record the run into this USD file")
     a = ap.parse_args(argv)
-    r = run(a.seconds, a.tower, a.base)
+    r = run(a.seconds, a.tower, a.base, usd=a.usd)
     print(f"bodies           {r['bodies']}")
     print(f"contact points   {r['contacts']}")
     print(f"ms per step      {r['ms_per_step']:.2f}  (median; first step incl. compile {r['first_step_s']:.1f} s)")
@@ -72,6 +82,8 @@ def main(argv=None):
         d = r[key]
         state = "standing" if d < STANDING_DRIFT else "FELL"
         print(f"{name:8s} drift   {100 * d:6.2f} cm after {r['seconds']:.0f} s  -> {state}")
+    if r["usd"]:
+        print(f"usd              {r['usd']}")
     return 0
 
 

@@ -425,3 +425,20 @@ def test_bad_inputs_raise_our_errors(tmp_path, recording):
     st.Save()
     with pytest.raises(wb.InvalidArgumentError, match="/World/body"):
         wb.load_usd(st.GetRootLayer().realPath)
+
+
+def test_stack_example_writes_a_usd_file(tmp_path, capsys):
+    import os
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "examples"))
+    import stack
+
+    path = str(tmp_path / "stack.usda")
+    assert stack.main(["--seconds", "0.25", "--tower", "3", "--base", "2", "--usd", path]) == 0
+    assert path in capsys.readouterr().out
+    st = Usd.Stage.Open(path)
+    bodies = st.GetPrimAtPath("/World/bodies").GetChildren()
+    assert len(bodies) == 1 + 3 + 3  # ground, tower, pyramid
+    assert st.GetEndTimeCode() == 15  # 0.25 s at 60 Hz, frame 0 included
+    assert wb.validate_usd(path) == []

@@ -582,9 +582,8 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     for p, (shape, offset, sd) in shapes.items():
         if str(sd.rigidBody) or not alive(p):
             continue  # a body's collider, done above
-        pos = _quat_rotate(to_y, np.array(sd.localPos, dtype=np.float64) * L)
-        r = sd.localRot
-        rot = _quat_mul(_quat_mul(to_y, [*r.GetImaginary(), r.GetReal()]), offset)
+        pos, rot = world_pose(p)  # a static collider's pose is its own prim's, at ``time``
+        rot = _quat_mul(rot, offset)
         rows.append((p, shape, 0.0, pos, rot, np.zeros(3), np.zeros(3), p))
 
     # create in stage order (for a recording: slot order, so the solver visits pairs alike)
