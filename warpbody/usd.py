@@ -102,10 +102,10 @@ class UsdRecorder:
             the poses of the last fixed step.
 
     Call ``record()`` once per frame (after ``world.step``) and ``save()`` at the end (``save`` can
-    be called again after more frames; it rewrites the file). A frame recorded at the time of the
-    previous one replaces it. Shape, mass, color, friction and
-    restitution are taken when a body is first seen. Joints are exported by ``_export_joints`` once
-    warpbody has constraints (``world.constraints``); today a world has none.
+    be called again after more frames; it rewrites the file). Shape, mass, color, friction and
+    restitution are taken when a body is first seen; velocities are always the last fixed step's.
+    Joints are exported by ``_export_joints`` once warpbody has constraints (``world.constraints``);
+    today a world has none.
     """
 
     def __init__(self, world, path, fps=60.0, up_axis="Y", interpolated=False):
@@ -159,7 +159,8 @@ class UsdRecorder:
         """Sample every live body's pose and velocities at ``time`` [s].
 
         ``time`` defaults to the simulated time of the poses read: ``world.time`` (or, when recording
-        interpolated poses, the time they were blended at). Times must increase frame to frame."""
+        interpolated poses, the time they were blended at: one fixed step behind, plus the leftover).
+        Time must not go back; a frame at the time of the last one replaces it."""
         w = self.world
         if time is None:
             time = w.time
@@ -491,7 +492,12 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     from .world import World
 
     stage = _open_stage(path)
-    parse = getattr(UsdPhysics, "UsdPhysicsLoadStageFromPrimRange", None) or UsdPhysics.LoadUsdPhysicsFromRange
+    # usd-core 26.08 renamed LoadUsdPhysicsFromRange (now deprecated) to this
+    parse = (getattr(UsdPhysics, "UsdPhysicsLoadStageFromPrimRange", None)
+             or getattr(UsdPhysics, "LoadUsdPhysicsFromRange", None))
+    if parse is None:  # pragma: no cover - usd-core older than the parsing utilities (2025)
+        raise ImportError("load_usd needs a usd-core with UsdPhysics' parsing utilities "
+                          "(UsdPhysics.LoadUsdPhysicsFromRange)")
     parsed = parse(stage, [Sdf.Path.absoluteRootPath])
     desc = {}
     for kind, (paths, descs) in parsed.items():
