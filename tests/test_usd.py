@@ -442,3 +442,20 @@ def test_stack_example_writes_a_usd_file(tmp_path, capsys):
     assert len(bodies) == 1 + 3 + 3  # ground, tower, pyramid
     assert st.GetEndTimeCode() == 15  # 0.25 s at 60 Hz, frame 0 included
     assert wb.validate_usd(path) == []
+
+
+def test_load_default_density_and_joint_warning(tmp_path):
+    """Neither mass nor density authored: UsdPhysics' default 1000 kg/m³ (in a centimetre stage
+    too); a joint in the stage is reported, not silently dropped."""
+    st = _stage(tmp_path, "density.usda", up="Y", mpu=0.01)
+    cube = UsdGeom.Cube.Define(st, "/World/box")
+    cube.CreateSizeAttr(100.0)  # 1 m
+    UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+    UsdPhysics.RigidBodyAPI.Apply(cube.GetPrim())
+    UsdPhysics.RevoluteJoint.Define(st, "/World/hinge").CreateBody0Rel().SetTargets(["/World/box"])
+    st.Save()
+    with pytest.warns(UserWarning, match="RevoluteJoint"):
+        world, bodies = wb.load_usd(st.GetRootLayer().realPath)
+    box = bodies["/World/box"]
+    np.testing.assert_allclose(box.shape.half_extents, 0.5, rtol=1e-6)
+    assert box.mass == pytest.approx(1000.0, rel=1e-5)
