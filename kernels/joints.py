@@ -30,7 +30,7 @@ vec6 = wp.types.vector(length=6, dtype=wp.float32)
 JOINT_SWEEPS = wp.constant(4)  # Gauss–Seidel sweeps over a joint's rows per visit
 PROJECTION_ITERATIONS = wp.constant(2)
 MODE_SOLVE = wp.constant(0)
-MODE_WARM_START = wp.constant(1)
+MODE_WARM_START = wp.constant(1)  # apply the stored impulses (every color, before any solves)
 MODE_RELAX = wp.constant(2)
 NO_WORLD = wp.constant(-1)
 
@@ -232,8 +232,8 @@ def solve_joints(
     joint_delta_linear: wp.array(dtype=wp.vec3),
     joint_delta_angular: wp.array(dtype=wp.vec3),
 ):
-    """One pass over the joints of one color (``mode``: solve with bias, warm start with the
-    stored impulses, or relax: rigid rows without bias)."""
+    """One pass over the joints of one color (``mode``: solve with bias, the same after a warm
+    start with the stored impulses, or relax: rigid rows without bias)."""
     for k in range(block_begin(wp.tid(), color_count, stride), block_end(wp.tid(), color_count, stride)):
         j = joint_order[color_begin + k]
         a, b, bb, ima, imb, iia, iib = joint_masses(j, joint_bodies, body_inv_mass, body_inv_inertia, body_awake)
@@ -257,9 +257,13 @@ def solve_joints(
         mb = mat63()
         mass = vec6()
         for i in range(6):
+            if lo[i] > hi[i]:
+                continue
             ma[i] = world_inv_inertia_mul(qa, iia, ja[i])
             mb[i] = world_inv_inertia_mul(qb, iib, jb[i])
-            kk = (ima + imb) * wp.dot(jl[i], jl[i]) + wp.dot(ja[i], ma[i]) + wp.dot(jb[i], mb[i])
+            kk = (ima + imb) + wp.dot(ja[i], ma[i]) + wp.dot(jb[i], mb[i])
+            if i >= 3:
+                kk = wp.dot(ja[i], ma[i]) + wp.dot(jb[i], mb[i])
             if kk > 1.0e-12:
                 mass[i] = 1.0 / kk
 
@@ -274,13 +278,44 @@ def solve_joints(
         lam_hi = joint_impulse_upper[j]
 
         if mode == MODE_WARM_START:
+            # last substep's impulses through this substep's rows. A pass of its own: warm-starting
+            # color by color inside the solve would undo what the earlier colors just solved
             for i in range(6):
-                lam = lam_lo[i] - lam_hi[i]
-                va, wa, vb, wb = apply_row(lam, jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
+                if lo[i] <= hi[i]:
+                    va, wa, vb, wb = apply_row(lam_lo[i] - lam_hi[i], jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
         else:
             cap = joint_max_force[j] * hs
-            for _sweep in range(JOINT_SWEEPS):
-                for i in range(6):
+            # the common case (ball, hinge, weld): three rigid locked linear rows at one pivot, solved
+            # exactly as a 3×3 block instead of by sweeps
+            block = (lo[0] == hi[0] and lo[1] == hi[1] and lo[2] == hi[2] and cfm[0] == 0.0 and cfm[1] == 0.0
+                     and cfm[2] == 0.0 and cap > 1.0e30)
+            kinv = wp.mat33()
+            bias3 = wp.vec3()
+            if block:
+                kmat = wp.mat33()
+                for i in range(3):
+                    if mode != MODE_RELAX:
+                        bias3[i] = row_softness(0.0, erp[i], h, substeps)[0] * (value[i] - lo[i])
+                    for m in range(3):
+                        kmat[i, m] = wp.dot(ja[i], ma[m]) + wp.dot(jb[i], mb[m])
+                    kmat[i, i] = kmat[i, i] + ima + imb
+                kinv = wp.inverse(kmat)
+            first_row = int(0)
+            if block:
+                first_row = 3
+            sweeps = JOINT_SWEEPS
+            if block and is_angular_free(lo, hi):
+                sweeps = 1  # the block alone is exact
+            for _sweep in range(sweeps):
+                if block:
+                    jv3 = wp.vec3()
+                    for i in range(3):
+                        jv3[i] = wp.dot(jl[i], vb - va) + wp.dot(ja[i], wa) + wp.dot(jb[i], wb)
+                    d3 = -(kinv @ (jv3 + bias3))
+                    for i in range(3):
+                        lam_lo[i] = lam_lo[i] + d3[i]
+                        va, wa, vb, wb = apply_row(d3[i], jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
+                for i in range(first_row, 6):
                     if lo[i] > hi[i] or mass[i] == 0.0:
                         continue
                     soft = row_softness(cfm[i], erp[i], h, substeps)
@@ -293,7 +328,7 @@ def solve_joints(
                         bias = float(0.0)
                         ms = float(1.0)
                         isc = float(0.0)
-                        if mode == MODE_SOLVE or springy:
+                        if mode != MODE_RELAX or springy:
                             bias = soft[0] * err
                             ms = soft[1]
                             isc = soft[2]
@@ -308,7 +343,7 @@ def solve_joints(
                         isc = float(0.0)
                         if c_lo > 0.0:
                             bias = c_lo / hs  # speculative: may close the gap, no more
-                        elif mode == MODE_SOLVE or springy:
+                        elif mode != MODE_RELAX or springy:
                             bias = soft[0] * c_lo
                             ms = soft[1]
                             isc = soft[2]
@@ -325,7 +360,7 @@ def solve_joints(
                         isc = 0.0
                         if c_hi > 0.0:
                             bias = c_hi / hs
-                        elif mode == MODE_SOLVE or springy:
+                        elif mode != MODE_RELAX or springy:
                             bias = soft[0] * c_hi
                             ms = soft[1]
                             isc = soft[2]
@@ -334,7 +369,7 @@ def solve_joints(
                         d = new_lam - lam_hi[i]
                         lam_hi[i] = new_lam
                         va, wa, vb, wb = apply_row(-d, jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
-                    if i == 2:
+                    if i == 2 and cap < 1.0e30:
                         # the pull of the locked linear axes is capped (the picker's max force)
                         pull = wp.vec3(0.0)
                         for m in range(3):

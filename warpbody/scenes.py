@@ -148,6 +148,33 @@ def spheres_and_cylinders(world, n=8):
     return Scene(f"mixed{n}", dyn, [g], {"initial_positions": pos})
 
 
+def joint_grid(world, n=100, spacing=0.3, radius=0.1, height=40.0, mass=1.0):
+    """An n×n sheet of spheres in the horizontal plane at ``height``, each linked to its right and
+    back neighbours by point-to-point joints at the midpoint (collisions between linked spheres
+    off), the row z = 0 pinned to the world: the sheet swings down like a curtain (Box2D's
+    joint_grid, in 3-D)."""
+    from .joints import PointToPointConstraint
+
+    c = np.arange(n) * spacing
+    gx, gz = np.meshgrid(c, c, indexing="ij")
+    pos = np.stack([gx.ravel(), np.full(n * n, height), gz.ravel()], axis=1)
+    dyn = world.create_bodies(Sphere(radius), masses=mass, positions=pos, colors=BOX_COLOR)
+    idx = np.arange(n * n).reshape(n, n)  # [i, k]: x index i, z index k
+    half = spacing / 2.0
+    joints = []
+    for i in range(n):
+        for k in range(n):
+            a = dyn[int(idx[i, k])]
+            if i + 1 < n:
+                joints.append(PointToPointConstraint(a, (half, 0, 0), dyn[int(idx[i + 1, k])], (-half, 0, 0)))
+            if k + 1 < n:
+                joints.append(PointToPointConstraint(a, (0, 0, half), dyn[int(idx[i, k + 1])], (0, 0, -half)))
+            if k == 0:
+                joints.append(PointToPointConstraint(a, (0, 0, -half)))
+    world.add_constraints(joints, disable_collisions_between_linked_bodies=True)
+    return Scene(f"joint_grid{n}", dyn, [], {"initial_positions": pos, "constraints": joints})
+
+
 def _array_of(world, handles):
     from .handles import BodyArray
 

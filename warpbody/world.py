@@ -698,26 +698,33 @@ class World:
     def add_constraint(self, constraint, disable_collisions_between_linked_bodies=False):
         """Add a 6-DOF constraint (or a preset); its bodies join one island. With
         ``disable_collisions_between_linked_bodies`` the two bodies stop colliding with each other."""
-        cn = constraint
-        if not isinstance(cn, Generic6DofConstraint):
-            raise InvalidArgumentError(f"expected a wb.Generic6DofConstraint, got {cn!r}")
-        if cn._world is not None:
-            raise InvalidArgumentError("this constraint is already in a world; remove it first")
-        for body in (cn.body_a, cn.body_b):
-            if body is not None:
-                self._check(body)
-        ima = self.bodies_storage.read("inv_mass", [cn.body_a.index])[0]
-        imb = 0.0 if cn.body_b is None else self.bodies_storage.read("inv_mass", [cn.body_b.index])[0]
-        if ima == 0 and imb == 0:
-            raise InvalidArgumentError("a constraint needs at least one dynamic body")
-        cn.disable_collisions = bool(disable_collisions_between_linked_bodies)
-        cn._world = self
-        if self._joints.add(cn):
-            self._invalidate_graph()
-        self._joints.rebuild_topology(self.capacity, self.bodies_storage.inv_mass.numpy())
-        self._wake_constraint(cn)
+        self.add_constraints([constraint], disable_collisions_between_linked_bodies)
+        return constraint
+
+    def add_constraints(self, constraints, disable_collisions_between_linked_bodies=False):
+        """Add many constraints in one call (one recoloring of the joint graph); all or none."""
+        cs = list(constraints)
+        seen = set()
+        inv_mass = self.bodies_storage.inv_mass.numpy()
+        for cn in cs:  # every check first: a bad one leaves the world unchanged
+            if not isinstance(cn, Generic6DofConstraint):
+                raise InvalidArgumentError(f"expected a wb.Generic6DofConstraint, got {cn!r}")
+            if cn._world is not None or id(cn) in seen:
+                raise InvalidArgumentError(f"{cn!r} is already in a world (or listed twice); remove it first")
+            seen.add(id(cn))
+            for body in (cn.body_a, cn.body_b):
+                if body is not None:
+                    self._check(body)
+            if inv_mass[cn.body_a.index] == 0 and (cn.body_b is None or inv_mass[cn.body_b.index] == 0):
+                raise InvalidArgumentError(f"{cn!r} needs at least one dynamic body")
+        for cn in cs:
+            cn.disable_collisions = bool(disable_collisions_between_linked_bodies)
+            cn._world = self
+            self._joints.add(cn)
+        self._joints.rebuild_topology(self.capacity, inv_mass)
+        idx = [b.index for cn in cs for b in (cn.body_a, cn.body_b) if b is not None]
+        self._wake(np.asarray(idx, dtype=np.int32))
         self._invalidate_graph()
-        return cn
 
     def remove_constraint(self, constraint):
         """Remove a constraint added to this world; its bodies wake and move freely."""
