@@ -47,10 +47,15 @@ def integrate_velocities(
     body_angular_velocity: wp.array(dtype=wp.vec3),
     free_linear_velocity: wp.array(dtype=wp.vec3),
     free_angular_velocity: wp.array(dtype=wp.vec3),
+    joint_delta_linear: wp.array(dtype=wp.vec3),
+    joint_delta_angular: wp.array(dtype=wp.vec3),
+    joint_warm_linear: wp.array(dtype=wp.vec3),
+    joint_warm_angular: wp.array(dtype=wp.vec3),
 ):
     """Also warm-starts substeps after the first: the contacts' accumulated impulses changed every
     body's velocity by the recorded delta in the last substep (their rows are fixed for the step),
-    so adding that delta again equals a warm-start pass over every manifold, at a per-body cost."""
+    so adding that delta again equals a warm-start pass over every manifold, at a per-body cost.
+    The joints' warm start (their impulses through their rows at the new poses) comes the same way."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]
@@ -76,9 +81,18 @@ def integrate_velocities(
 
         free_linear_velocity[i] = v
         free_angular_velocity[i] = wn
+        # the joints' warm start (stored by their last relax) opens this substep's joint share
+        jv = wp.vec3(0.0)
+        jw = wp.vec3(0.0)
         if warm_start_delta != 0:
-            v = v + contact_delta_linear[i]
-            wn = wn + contact_delta_angular[i]
+            jv = joint_warm_linear[i]
+            jw = joint_warm_angular[i]
+            v = v + contact_delta_linear[i] + jv
+            wn = wn + contact_delta_angular[i] + jw
+        joint_delta_linear[i] = jv
+        joint_delta_angular[i] = jw
+        joint_warm_linear[i] = wp.vec3(0.0)
+        joint_warm_angular[i] = wp.vec3(0.0)
         body_linear_velocity[i] = v
         body_angular_velocity[i] = wn
 
@@ -93,22 +107,20 @@ def record_contact_delta(
     body_angular_velocity: wp.array(dtype=wp.vec3),
     free_linear_velocity: wp.array(dtype=wp.vec3),
     free_angular_velocity: wp.array(dtype=wp.vec3),
+    joint_delta_linear: wp.array(dtype=wp.vec3),
+    joint_delta_angular: wp.array(dtype=wp.vec3),
     # outputs
     contact_delta_linear: wp.array(dtype=wp.vec3),
     contact_delta_angular: wp.array(dtype=wp.vec3),
-    joint_delta_linear: wp.array(dtype=wp.vec3),
-    joint_delta_angular: wp.array(dtype=wp.vec3),
 ):
     """What the contacts did to each body's velocity this substep (velocity after the solve minus
-    the free velocity, minus what the joints did): the effect of their final accumulated impulses.
-    The joints' share is cleared for the next substep."""
+    the free velocity, minus what the joints did): the effect of their final impulses through their
+    fixed rows, the warm start of the next substep."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]
         contact_delta_linear[i] = body_linear_velocity[i] - free_linear_velocity[i] - joint_delta_linear[i]
         contact_delta_angular[i] = body_angular_velocity[i] - free_angular_velocity[i] - joint_delta_angular[i]
-        joint_delta_linear[i] = wp.vec3(0.0)
-        joint_delta_angular[i] = wp.vec3(0.0)
 
 
 @wp.kernel

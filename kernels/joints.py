@@ -203,6 +203,7 @@ def solve_joints(
     color_count: int,
     mode: int,
     first_substep: int,
+    warm_next: int,
     dt: wp.array(dtype=float),
     substeps: int,
     joint_order: wp.array(dtype=int),
@@ -231,9 +232,12 @@ def solve_joints(
     body_angular_velocity: wp.array(dtype=wp.vec3),
     joint_delta_linear: wp.array(dtype=wp.vec3),
     joint_delta_angular: wp.array(dtype=wp.vec3),
+    joint_warm_linear: wp.array(dtype=wp.vec3),
+    joint_warm_angular: wp.array(dtype=wp.vec3),
 ):
-    """One pass over the joints of one color (``mode``: solve with bias, the same after a warm
-    start with the stored impulses, or relax: rigid rows without bias)."""
+    """One pass over the joints of one color (``mode``: solve with bias, warm start with the stored
+    impulses, or relax: rigid rows without bias, then, with ``warm_next``, the next substep's warm
+    start)."""
     for k in range(block_begin(wp.tid(), color_count, stride), block_end(wp.tid(), color_count, stride)):
         j = joint_order[color_begin + k]
         a, b, bb, ima, imb, iia, iib = joint_masses(j, joint_bodies, body_inv_mass, body_inv_inertia, body_awake)
@@ -394,6 +398,24 @@ def solve_joints(
                     tq = tq + (lam_lo[i + 3] - lam_hi[i + 3]) * ja[i + 3]
                 joint_applied_force[j] = f / hs
                 joint_applied_torque[j] = tq / hs
+                if warm_next != 0:
+                    # the next substep's warm start: positions do not move before it, so these are
+                    # its rows. Stored per body and added by integrate_velocities (applied here, it
+                    # would be undone by the relax of the colors after this one)
+                    dva = wp.vec3(0.0)
+                    dwa = wp.vec3(0.0)
+                    dvb = wp.vec3(0.0)
+                    dwb = wp.vec3(0.0)
+                    for i in range(6):
+                        if lo[i] <= hi[i]:
+                            dva, dwa, dvb, dwb = apply_row(lam_lo[i] - lam_hi[i], jl[i], ma[i], mb[i], ima, imb,
+                                                           dva, dwa, dvb, dwb)
+                    if ima > 0.0:
+                        joint_warm_linear[a] = joint_warm_linear[a] + dva
+                        joint_warm_angular[a] = joint_warm_angular[a] + dwa
+                    if imb > 0.0:
+                        joint_warm_linear[b] = joint_warm_linear[b] + dvb
+                        joint_warm_angular[b] = joint_warm_angular[b] + dwb
         # a color holds each dynamic body once: plain read-modify-writes are safe
         if ima > 0.0:
             joint_delta_linear[a] = joint_delta_linear[a] + (va - body_linear_velocity[a])

@@ -50,6 +50,7 @@ from .joints import (  # noqa: E402
     frequency_from_cfm_erp,
     spring_from_cfm_erp,
 )
+from .picking import Picker  # noqa: E402
 from .narrowphase import ContactManifold, collide  # noqa: E402
 from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
 from .usd import UsdRecorder, load_usd, validate_usd  # noqa: E402
@@ -62,6 +63,6 @@ __all__ = [
     "DISABLE_DEACTIVATION", "DISABLE_SIMULATION", "Transform", "Generic6DofConstraint",
     "PointToPointConstraint", "HingeConstraint", "SliderConstraint", "FixedConstraint", "ERP", "STOP_ERP",
     "CFM", "STOP_CFM", "cfm_erp_from_frequency", "frequency_from_cfm_erp", "cfm_erp_from_spring",
-    "spring_from_cfm_erp", "UsdRecorder", "load_usd", "validate_usd",
+    "spring_from_cfm_erp", "Picker", "UsdRecorder", "load_usd", "validate_usd",
 ]
 __version__ = "0.1.0"

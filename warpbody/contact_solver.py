@@ -32,6 +32,8 @@ contact_delta_linear       (B,)    vec3   m/s, what the contacts added in the la
 contact_delta_angular      (B,)    vec3   rad/s  warm start of the next substep)
 joint_delta_linear         (B,)    vec3   m/s, what the joints added this substep (they warm-start
 joint_delta_angular        (B,)    vec3   rad/s  themselves, so it is kept out of the above)
+joint_warm_linear          (B,)    vec3   m/s, the joints' warm start of the next substep, stored
+joint_warm_angular         (B,)    vec3   rad/s  by their relax pass (added to the deltas above)
 =========================  ======  =====  =====================================================
 """
 
@@ -84,7 +86,8 @@ class ContactBuffers:
         for name, dt in _POINT.items():
             setattr(self, name, wp.zeros(capacity * MAX_POINTS, dtype=dt, device=d))
         for name in ("free_linear_velocity", "free_angular_velocity", "contact_delta_linear",
-                     "contact_delta_angular", "joint_delta_linear", "joint_delta_angular"):
+                     "contact_delta_angular", "joint_delta_linear", "joint_delta_angular", "joint_warm_linear",
+                     "joint_warm_angular"):
             setattr(self, name, wp.zeros(body_capacity, dtype=wp.vec3, device=d))
         self.prev_row_offset = wp.zeros(body_capacity, dtype=int, device=d)
         self.prev_row_count = wp.zeros(body_capacity, dtype=int, device=d)

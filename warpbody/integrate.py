@@ -18,7 +18,8 @@ def integrate_velocities(b, dt, substeps, gravity, c, bp, warm_start_delta):
             b.inv_mass, b.inertia, b.inv_inertia, b.force, b.torque, b.linear_damping, b.angular_damping, b.awake, int(warm_start_delta),
             c.contact_delta_linear, c.contact_delta_angular,
         ],
-        outputs=[b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity],
+        outputs=[b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity,
+                 c.joint_delta_linear, c.joint_delta_angular, c.joint_warm_linear, c.joint_warm_angular],
         device=b.device,
     )
 
@@ -28,8 +29,8 @@ def record_contact_delta(b, c, bp):
     wp.launch(
         k.record_contact_delta, dim=threads,
         inputs=[threads, bp.awake_count, bp.awake_list, b.linear_velocity, b.angular_velocity,
-                c.free_linear_velocity, c.free_angular_velocity],
-        outputs=[c.contact_delta_linear, c.contact_delta_angular, c.joint_delta_linear, c.joint_delta_angular],
+                c.free_linear_velocity, c.free_angular_velocity, c.joint_delta_linear, c.joint_delta_angular],
+        outputs=[c.contact_delta_linear, c.contact_delta_angular],
         device=b.device,
     )
 

@@ -615,19 +615,21 @@ class JointStorage:
                 outputs=[b.position, b.rotation], device=self.device,
             )
 
-    def solve(self, b, c, dt, substeps, mode, first_substep=False):
+    def solve(self, b, c, dt, substeps, mode, first_substep=False, warm_next=False):
         """One pass of ``mode`` over every color; what it adds to the bodies' velocities also goes
         to ``c.joint_delta_*`` so the contacts' per-body warm start leaves it out."""
         for begin, count in self.colors:
             threads = grid_threads(self.device, count)
             wp.launch(
                 k.solve_joints, dim=threads,
-                inputs=[threads, begin, count, mode, int(first_substep), dt, substeps, self.order, self.bodies,
+                inputs=[threads, begin, count, mode, int(first_substep), int(warm_next), dt, substeps, self.order,
+                        self.bodies,
                         self.frame_a_position, self.frame_a_rotation, self.frame_b_position,
                         self.frame_b_rotation, self.lower, self.upper, self.stop_cfm, self.stop_erp,
                         self.max_force, b.position, b.rotation, b.inv_mass, b.inv_inertia, b.awake],
                 outputs=[self.impulse_lower, self.impulse_upper, self.start_value, self.applied_force,
-                         self.applied_torque, b.linear_velocity, b.angular_velocity, c.joint_delta_linear, c.joint_delta_angular],
+                         self.applied_torque, b.linear_velocity, b.angular_velocity, c.joint_delta_linear,
+                         c.joint_delta_angular, c.joint_warm_linear, c.joint_warm_angular],
                 device=self.device,
             )
 

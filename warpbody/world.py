@@ -169,9 +169,10 @@ class World:
                 integrate.integrate_velocities(b, dt, substeps, self._gravity, c, self.broadphase, substep > 0)
             with stage("solver"):
                 # joints rebuild their rows from the moving poses, so they warm-start every substep
-                # with their own impulses; contacts (fixed rows) through integrate_velocities
-                joints.solve(b, c, dt, substeps, _joints.WARM_START, first_substep=substep == 0)
+                # with their own impulses (later substeps: at the end of the previous relax);
+                # contacts (fixed rows) through integrate_velocities
                 if substep == 0:
+                    joints.solve(b, c, dt, substeps, _joints.WARM_START, first_substep=True)
                     contact_solver.warm_start(b, c, graph)
                 for _ in range(self._solver_iterations):
                     joints.solve(b, c, dt, substeps, _joints.SOLVE)
@@ -179,7 +180,7 @@ class World:
             with stage("integrate"):
                 integrate.integrate_positions(b, dt, substeps, self.broadphase)
             with stage("solver"):
-                joints.solve(b, c, dt, substeps, _joints.RELAX)
+                joints.solve(b, c, dt, substeps, _joints.RELAX, warm_next=substep + 1 < substeps)
                 contact_solver.solve(b, c, graph, dt, substeps, use_bias=False)  # relax
                 integrate.record_contact_delta(b, c, self.broadphase)
         with stage("solver"):
