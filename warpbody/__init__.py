@@ -24,7 +24,19 @@ if _ilu.find_spec(__name__ + ".kernels") is None:  # pragma: no cover - source c
 
 from . import scenes  # noqa: E402
 from .camera import Camera  # noqa: E402
-from .errors import InvalidArgumentError, InvalidHandleError, WarpbodyError  # noqa: E402
+from .debug_draw import (  # noqa: E402
+    DBG_DRAW_AABB,
+    DBG_DRAW_CONSTRAINT_LIMITS,
+    DBG_DRAW_CONSTRAINTS,
+    DBG_DRAW_CONTACT_POINTS,
+    DBG_DRAW_FRAMES,
+    DBG_DRAW_NORMALS,
+    DBG_DRAW_WIREFRAME,
+    DBG_NO_DEACTIVATION,
+    DBG_NO_DEBUG,
+    DebugDrawer,
+)
+from .errors import InvalidArgumentError, InvalidHandleError, WarpbodyError, WarpbodyWarning  # noqa: E402
 from .handles import Body, BodyArray  # noqa: E402
 from .island import (  # noqa: E402
     ACTIVE,
@@ -35,6 +47,7 @@ from .island import (  # noqa: E402
     WANTS_DEACTIVATION,
 )
 from .narrowphase import ContactManifold, collide  # noqa: E402
+from .render import Recorder, render, save_png  # noqa: E402
 from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
 from .world import Contacts, World  # noqa: E402
 
@@ -42,6 +55,9 @@ __all__ = [
     "World", "Camera", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Plane",
     "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "scenes", "collide",
     "ContactManifold", "Contacts", "ACTIVE", "ACTIVE_TAG", "ISLAND_SLEEPING", "WANTS_DEACTIVATION",
-    "DISABLE_DEACTIVATION", "DISABLE_SIMULATION",
+    "DISABLE_DEACTIVATION", "DISABLE_SIMULATION", "WarpbodyWarning", "DebugDrawer", "DBG_NO_DEBUG",
+    "DBG_DRAW_WIREFRAME", "DBG_DRAW_AABB", "DBG_DRAW_CONTACT_POINTS", "DBG_NO_DEACTIVATION",
+    "DBG_DRAW_CONSTRAINTS", "DBG_DRAW_CONSTRAINT_LIMITS", "DBG_DRAW_NORMALS", "DBG_DRAW_FRAMES", "render",
+    "save_png", "Recorder",
 ]
 __version__ = "0.1.0"

@@ -15,3 +15,7 @@ class InvalidHandleError(WarpbodyError, KeyError):
 
     def __str__(self):  # KeyError would quote the message
         return str(self.args[0]) if self.args else "invalid handle"
+
+
+class WarpbodyWarning(UserWarning):
+    """Something worked but likely not as meant (e.g. a rendered frame that shows nothing)."""

@@ -1,0 +1,295 @@
+"""Debug lines (Bullet's btIDebugDraw): every body writes its lines into one dense buffer.
+
+Two passes over the bodies: ``count_body_lines`` gives each body its line count for the mode
+flags, an inclusive scan turns the counts into offsets, and ``write_body_lines`` writes the lines
+there. Contact points take the same two passes over the pairs (``count_contact_lines``,
+``write_contact_lines``), in the order of ``World.contacts()``.
+
+Line counts per body (S = CIRCLE_SEGMENTS):
+
+==============  =========  ====  ======  ======  ======
+shape           wireframe  aabb  frames  normals  note
+==============  =========  ====  ======  ======  ======
+box             12         12    3       6        the 12 edges; a normal per face
+sphere          3 S        12    3       0        three great circles (as Bullet)
+capsule         4 S + 4    12    3       0        rings at the cap centres, 4 side lines, 2 arcs per cap
+cylinder        2 S + 4    12    3       2        rim circles, 4 side lines; the cap normals
+plane           2 G        0     3       1        a G × G grid around the point nearest the origin
+==============  =========  ====  ======  ======  ======
+"""
+
+import warp as wp
+
+from .common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE,
+                     block_begin, block_end, shape_world_aabb_half)
+
+# Bullet's btIDebugDraw::DebugDrawModes
+DBG_DRAW_WIREFRAME = wp.constant(1)
+DBG_DRAW_AABB = wp.constant(2)
+DBG_DRAW_CONTACT_POINTS = wp.constant(8)
+DBG_DRAW_NORMALS = wp.constant(16384)
+DBG_DRAW_FRAMES = wp.constant(32768)
+
+CIRCLE_SEGMENTS = wp.constant(16)
+PLANE_GRID_LINES = wp.constant(11)  # per direction
+PLANE_GRID_HALF = wp.constant(10.0)  # m, half size of the drawn grid
+FRAME_LENGTH = wp.constant(1.0)  # m, Bullet's drawTransform(transform, 1.0)
+NORMAL_LENGTH = wp.constant(1.0)  # m, Bullet's triangle-normal length
+
+ACTIVE_TAG = wp.constant(1)
+ISLAND_SLEEPING = wp.constant(2)
+WANTS_DEACTIVATION = wp.constant(3)
+DISABLE_DEACTIVATION = wp.constant(4)
+DISABLE_SIMULATION = wp.constant(5)
+
+
+@wp.func
+def body_line_count(flags: int, t: int):
+    if t == SHAPE_NONE:
+        return 0
+    n = int(0)
+    if (flags & DBG_DRAW_WIREFRAME) != 0:
+        if t == SHAPE_BOX:
+            n += 12
+        elif t == SHAPE_SPHERE:
+            n += 3 * CIRCLE_SEGMENTS
+        elif t == SHAPE_CAPSULE:
+            n += 4 * CIRCLE_SEGMENTS + 4
+        elif t == SHAPE_CYLINDER:
+            n += 2 * CIRCLE_SEGMENTS + 4
+        elif t == SHAPE_PLANE:
+            n += 2 * PLANE_GRID_LINES
+    if (flags & DBG_DRAW_AABB) != 0 and t != SHAPE_PLANE:
+        n += 12
+    if (flags & DBG_DRAW_FRAMES) != 0:
+        n += 3
+    if (flags & DBG_DRAW_NORMALS) != 0:
+        if t == SHAPE_BOX:
+            n += 6
+        elif t == SHAPE_CYLINDER:
+            n += 2
+        elif t == SHAPE_PLANE:
+            n += 1
+    return n
+
+
+@wp.func
+def activation_color(state: int, inv_mass: float):
+    """btCollisionWorld::debugDrawWorld's colors; static bodies are drawn as sleeping (green)."""
+    if inv_mass == 0.0:
+        return wp.vec3(0.0, 1.0, 0.0)
+    if state == ACTIVE_TAG:
+        return wp.vec3(1.0, 1.0, 1.0)
+    if state == ISLAND_SLEEPING:
+        return wp.vec3(0.0, 1.0, 0.0)
+    if state == WANTS_DEACTIVATION:
+        return wp.vec3(0.0, 1.0, 1.0)
+    if state == DISABLE_DEACTIVATION:
+        return wp.vec3(1.0, 0.0, 0.0)
+    if state == DISABLE_SIMULATION:
+        return wp.vec3(1.0, 1.0, 0.0)
+    return wp.vec3(0.3, 0.3, 0.3)
+
+
+@wp.func
+def put_line(k: int, a: wp.vec3, b: wp.vec3, c: wp.vec3, starts: wp.array(dtype=wp.vec3),
+             ends: wp.array(dtype=wp.vec3), colors: wp.array(dtype=wp.vec3)):
+    starts[k] = a
+    ends[k] = b
+    colors[k] = c
+    return k + 1
+
+
+@wp.func
+def put_arc(k: int, centre: wp.vec3, u: wp.vec3, v: wp.vec3, r: float, a0: float, a1: float, segments: int,
+            c: wp.vec3, starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3),
+            colors: wp.array(dtype=wp.vec3)):
+    """``segments`` chords of the arc centre + r (cos a u + sin a v), a from a0 to a1."""
+    kk = int(k)
+    for s in range(segments):
+        t0 = a0 + (a1 - a0) * float(s) / float(segments)
+        t1 = a0 + (a1 - a0) * float(s + 1) / float(segments)
+        p0 = centre + r * (wp.cos(t0) * u + wp.sin(t0) * v)
+        p1 = centre + r * (wp.cos(t1) * u + wp.sin(t1) * v)
+        kk = put_line(kk, p0, p1, c, starts, ends, colors)
+    return kk
+
+
+@wp.func
+def put_box(k: int, centre: wp.vec3, ex: wp.vec3, ey: wp.vec3, ez: wp.vec3, c: wp.vec3,
+            starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3), colors: wp.array(dtype=wp.vec3)):
+    """The 12 edges of the box centre ± ex ± ey ± ez (ex, ey, ez: half-edge vectors)."""
+    kk = int(k)
+    for s in range(4):
+        su = 1.0 - 2.0 * float(s & 1)
+        sv = 1.0 - 2.0 * float((s >> 1) & 1)
+        kk = put_line(kk, centre - ex + su * ey + sv * ez, centre + ex + su * ey + sv * ez, c, starts, ends, colors)
+        kk = put_line(kk, centre - ey + su * ex + sv * ez, centre + ey + su * ex + sv * ez, c, starts, ends, colors)
+        kk = put_line(kk, centre - ez + su * ex + sv * ey, centre + ez + su * ex + sv * ey, c, starts, ends, colors)
+    return kk
+
+
+@wp.func
+def plane_frame(p: wp.vec4, pos: wp.vec3, rot: wp.quat):
+    """World normal n and the point of the plane nearest the origin, as a mat33 rows (n, point, t1)."""
+    n = wp.quat_rotate(rot, wp.vec3(p[0], p[1], p[2]))
+    d = p[3] + wp.dot(n, pos)
+    a = wp.vec3(1.0, 0.0, 0.0)
+    if wp.abs(n[0]) > 0.9:
+        a = wp.vec3(0.0, 1.0, 0.0)
+    t1 = wp.normalize(wp.cross(a, n))
+    return wp.matrix_from_rows(n, n * d, t1)
+
+
+@wp.kernel
+def count_body_lines(
+    # inputs
+    stride: int,
+    flags: int,
+    body_shape_type: wp.array(dtype=int),
+    # outputs
+    line_count: wp.array(dtype=int),
+):
+    n = body_shape_type.shape[0]
+    for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        line_count[i] = body_line_count(flags, body_shape_type[i])
+
+
+@wp.kernel
+def write_body_lines(
+    # inputs
+    stride: int,
+    flags: int,
+    line_scan: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    body_activation_state: wp.array(dtype=int),
+    body_inv_mass: wp.array(dtype=float),
+    # outputs
+    starts: wp.array(dtype=wp.vec3),
+    ends: wp.array(dtype=wp.vec3),
+    colors: wp.array(dtype=wp.vec3),
+):
+    nb = body_shape_type.shape[0]
+    for i in range(block_begin(wp.tid(), nb, stride), block_end(wp.tid(), nb, stride)):
+        t = body_shape_type[i]
+        if t == SHAPE_NONE:
+            continue
+        k = line_scan[i] - body_line_count(flags, t)
+        x = body_position[i]
+        q = body_rotation[i]
+        p = body_shape_params[i]
+        ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
+        ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
+        az = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))
+        c = activation_color(body_activation_state[i], body_inv_mass[i])
+        pi = wp.pi
+        S = CIRCLE_SEGMENTS
+        if (flags & DBG_DRAW_WIREFRAME) != 0:
+            if t == SHAPE_BOX:
+                k = put_box(k, x, ax * p[0], ay * p[1], az * p[2], c, starts, ends, colors)
+            elif t == SHAPE_SPHERE:
+                k = put_arc(k, x, ax, ay, p[0], 0.0, 2.0 * pi, S, c, starts, ends, colors)
+                k = put_arc(k, x, ay, az, p[0], 0.0, 2.0 * pi, S, c, starts, ends, colors)
+                k = put_arc(k, x, az, ax, p[0], 0.0, 2.0 * pi, S, c, starts, ends, colors)
+            elif t == SHAPE_CAPSULE or t == SHAPE_CYLINDER:
+                r = p[0]
+                h = p[1]
+                top = x + ay * h
+                bottom = x - ay * h
+                k = put_arc(k, top, az, ax, r, 0.0, 2.0 * pi, S, c, starts, ends, colors)
+                k = put_arc(k, bottom, az, ax, r, 0.0, 2.0 * pi, S, c, starts, ends, colors)
+                k = put_line(k, top + ax * r, bottom + ax * r, c, starts, ends, colors)
+                k = put_line(k, top - ax * r, bottom - ax * r, c, starts, ends, colors)
+                k = put_line(k, top + az * r, bottom + az * r, c, starts, ends, colors)
+                k = put_line(k, top - az * r, bottom - az * r, c, starts, ends, colors)
+                if t == SHAPE_CAPSULE:  # a half circle over each cap in the x-y and z-y planes
+                    k = put_arc(k, top, ax, ay, r, 0.0, pi, S // 2, c, starts, ends, colors)
+                    k = put_arc(k, top, az, ay, r, 0.0, pi, S // 2, c, starts, ends, colors)
+                    k = put_arc(k, bottom, ax, ay, r, pi, 2.0 * pi, S // 2, c, starts, ends, colors)
+                    k = put_arc(k, bottom, az, ay, r, pi, 2.0 * pi, S // 2, c, starts, ends, colors)
+            elif t == SHAPE_PLANE:
+                f = plane_frame(p, x, q)
+                n = f[0]
+                o = f[1]
+                t1 = f[2]
+                t2 = wp.cross(n, t1)
+                L = PLANE_GRID_HALF
+                for g in range(PLANE_GRID_LINES):
+                    s = -L + 2.0 * L * float(g) / float(PLANE_GRID_LINES - 1)
+                    k = put_line(k, o + t1 * s - t2 * L, o + t1 * s + t2 * L, c, starts, ends, colors)
+                    k = put_line(k, o + t2 * s - t1 * L, o + t2 * s + t1 * L, c, starts, ends, colors)
+        if (flags & DBG_DRAW_AABB) != 0 and t != SHAPE_PLANE:
+            half = shape_world_aabb_half(t, p, q)
+            k = put_box(k, x, wp.vec3(half[0], 0.0, 0.0), wp.vec3(0.0, half[1], 0.0), wp.vec3(0.0, 0.0, half[2]),
+                        wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
+        if (flags & DBG_DRAW_FRAMES) != 0:
+            k = put_line(k, x, x + ax * FRAME_LENGTH, wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
+            k = put_line(k, x, x + ay * FRAME_LENGTH, wp.vec3(0.0, 1.0, 0.0), starts, ends, colors)
+            k = put_line(k, x, x + az * FRAME_LENGTH, wp.vec3(0.0, 0.0, 1.0), starts, ends, colors)
+        if (flags & DBG_DRAW_NORMALS) != 0:
+            yellow = wp.vec3(1.0, 1.0, 0.0)
+            if t == SHAPE_BOX:
+                for a in range(3):
+                    e = wp.vec3(ax)
+                    if a == 1:
+                        e = ay
+                    elif a == 2:
+                        e = az
+                    for sgn in range(2):
+                        s = 1.0 - 2.0 * float(sgn)
+                        fc = x + e * (s * p[a])
+                        k = put_line(k, fc, fc + e * (s * NORMAL_LENGTH), yellow, starts, ends, colors)
+            elif t == SHAPE_CYLINDER:
+                k = put_line(k, x + ay * p[1], x + ay * (p[1] + NORMAL_LENGTH), yellow, starts, ends, colors)
+                k = put_line(k, x - ay * p[1], x - ay * (p[1] + NORMAL_LENGTH), yellow, starts, ends, colors)
+            elif t == SHAPE_PLANE:
+                f = plane_frame(p, x, q)
+                k = put_line(k, f[1], f[1] + f[0] * NORMAL_LENGTH, yellow, starts, ends, colors)
+
+
+@wp.kernel
+def count_contact_lines(
+    # inputs
+    stride: int,
+    pair_count: wp.array(dtype=int),
+    manifold_point_count: wp.array(dtype=int),
+    # outputs
+    line_count: wp.array(dtype=int),
+):
+    n = manifold_point_count.shape[0]
+    for p in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        c = int(0)
+        if p < pair_count[0]:
+            c = manifold_point_count[p]
+        line_count[p] = c
+
+
+@wp.kernel
+def write_contact_lines(
+    # inputs
+    stride: int,
+    base: int,
+    length: float,
+    line_scan: wp.array(dtype=int),
+    pair_count: wp.array(dtype=int),
+    manifold_point_count: wp.array(dtype=int),
+    manifold_normal: wp.array(dtype=wp.vec3),
+    contact_point_a: wp.array(dtype=wp.vec3),
+    contact_point_b: wp.array(dtype=wp.vec3),
+    # outputs
+    starts: wp.array(dtype=wp.vec3),
+    ends: wp.array(dtype=wp.vec3),
+    colors: wp.array(dtype=wp.vec3),
+):
+    """Point (midpoint of the two surface points, as World.contacts()) → point + normal · length."""
+    n = wp.min(pair_count[0], manifold_point_count.shape[0])
+    for p in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        m = manifold_point_count[p]
+        k = base + line_scan[p] - m
+        nrm = manifold_normal[p]
+        for j in range(m):
+            pt = 0.5 * (contact_point_a[4 * p + j] + contact_point_b[4 * p + j])
+            k = put_line(k, pt, pt + nrm * length, wp.vec3(1.0, 1.0, 0.0), starts, ends, colors)

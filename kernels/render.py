@@ -1,0 +1,462 @@
+"""The rasterizer: tessellated bodies → a packed depth + triangle buffer → shaded pixels → debug
+lines depth-tested on top.
+
+Camera space here is (x, y, z) = (·right, ·up, ·forward) relative to the eye, the basis of
+``wb.Camera``; z is the depth. Pixel (px, py) has its centre at (px + 0.5, py + 0.5), y down, and a
+camera-space point projects to ((x / (z tx) + 1) W / 2, (1 - y / (z ty)) H / 2), as
+``Camera.project``. (right, up, forward) is left-handed, so the cross product of camera-space
+coordinates is minus the coordinates of the world cross product.
+
+Each pixel holds a 64-bit key (depth quantised to 32 bits << 32 | triangle id): ``atomic_min``
+keeps the nearest triangle in one pass, on the CPU and on CUDA alike.
+
+Unit meshes (built on the host once, warpbody/render.py): a vertex is ``a ⊙ s + b · half_height``
+with s = (hx, hy, hz) for a box, (r, r, r) for a sphere and capsule, (r, h, r) for a cylinder; b
+moves a capsule's hemisphere vertices to their cap. A plane is a quad of half size ``far`` around
+the eye's foot on the plane, built per frame.
+"""
+
+import warp as wp
+
+from .common import SHAPE_BOX, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, block_begin, block_end
+
+EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
+DEPTH_STEPS = wp.constant(4294967295.0)  # 2^32 - 1 depth levels between near and far
+LINE_DEPTH_BIAS = wp.constant(1.0e-3)  # relative: a line on a face wins against the face
+
+
+@wp.func
+def to_camera(p: wp.vec3, eye: wp.vec3, right: wp.vec3, up: wp.vec3, fwd: wp.vec3):
+    r = p - eye
+    return wp.vec3(wp.dot(r, right), wp.dot(r, up), wp.dot(r, fwd))
+
+
+@wp.func
+def shape_scale(t: int, p: wp.vec4):
+    if t == SHAPE_BOX:
+        return wp.vec3(p[0], p[1], p[2])
+    if t == SHAPE_CYLINDER:
+        return wp.vec3(p[0], p[1], p[0])
+    return wp.vec3(p[0], p[0], p[0])
+
+
+@wp.func
+def pack_rgba(c: wp.vec3):
+    r = wp.uint32(wp.clamp(c[0], 0.0, 1.0) * 255.0 + 0.5)
+    g = wp.uint32(wp.clamp(c[1], 0.0, 1.0) * 255.0 + 0.5)
+    b = wp.uint32(wp.clamp(c[2], 0.0, 1.0) * 255.0 + 0.5)
+    return r | (g << wp.uint32(8)) | (b << wp.uint32(16)) | (wp.uint32(255) << wp.uint32(24))
+
+
+@wp.kernel
+def count_geometry(
+    # inputs
+    stride: int,
+    body_shape_type: wp.array(dtype=int),
+    mesh_vertex_count: wp.array(dtype=int),
+    mesh_triangle_count: wp.array(dtype=int),
+    # outputs
+    body_vertex_count: wp.array(dtype=int),
+    body_triangle_count: wp.array(dtype=int),
+):
+    n = body_shape_type.shape[0]
+    for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        t = body_shape_type[i]
+        nv = int(0)
+        nt = int(0)
+        if t != SHAPE_NONE:
+            nv = mesh_vertex_count[t]
+            nt = mesh_triangle_count[t]
+        body_vertex_count[i] = nv
+        body_triangle_count[i] = nt
+
+
+@wp.kernel
+def transform_vertices(
+    # inputs
+    stride: int,
+    eye: wp.vec3,
+    right: wp.vec3,
+    up: wp.vec3,
+    fwd: wp.vec3,
+    plane_half: float,
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    mesh_vertex_start: wp.array(dtype=int),
+    mesh_triangle_start: wp.array(dtype=int),
+    mesh_a: wp.array(dtype=wp.vec3),
+    mesh_b: wp.array(dtype=wp.vec3),
+    mesh_triangles: wp.array(dtype=wp.vec3i),
+    body_vertex_scan: wp.array(dtype=int),
+    body_vertex_count: wp.array(dtype=int),
+    body_triangle_scan: wp.array(dtype=int),
+    body_triangle_count: wp.array(dtype=int),
+    # outputs
+    vertices: wp.array(dtype=wp.vec3),
+    triangles: wp.array(dtype=wp.vec3i),
+    triangle_body: wp.array(dtype=int),
+):
+    n = body_shape_type.shape[0]
+    for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        t = body_shape_type[i]
+        if t == SHAPE_NONE:
+            continue
+        nv = body_vertex_count[i]
+        v0 = body_vertex_scan[i] - nv
+        ms = mesh_vertex_start[t]
+        x = body_position[i]
+        q = body_rotation[i]
+        p = body_shape_params[i]
+        if t == SHAPE_PLANE:
+            # a quad around the eye's foot on the plane, facing +n (the solid is n·x <= d)
+            nrm = wp.quat_rotate(q, wp.vec3(p[0], p[1], p[2]))
+            d = p[3] + wp.dot(nrm, x)
+            foot = eye - nrm * (wp.dot(nrm, eye) - d)
+            a = wp.vec3(1.0, 0.0, 0.0)
+            if wp.abs(nrm[0]) > 0.9:
+                a = wp.vec3(0.0, 1.0, 0.0)
+            t1 = wp.normalize(wp.cross(a, nrm))
+            t2 = wp.cross(nrm, t1)
+            for k in range(nv):
+                u = mesh_a[ms + k]
+                vertices[v0 + k] = to_camera(foot + (t1 * u[0] + t2 * u[1]) * plane_half, eye, right, up, fwd)
+        else:
+            s = shape_scale(t, p)
+            for k in range(nv):
+                local = wp.cw_mul(mesh_a[ms + k], s) + mesh_b[ms + k] * p[1]
+                vertices[v0 + k] = to_camera(x + wp.quat_rotate(q, local), eye, right, up, fwd)
+        nt = body_triangle_count[i]
+        f0 = body_triangle_scan[i] - nt
+        mt = mesh_triangle_start[t]
+        off = wp.vec3i(v0 - ms, v0 - ms, v0 - ms)
+        for k in range(nt):
+            triangles[f0 + k] = mesh_triangles[mt + k] + off
+            triangle_body[f0 + k] = i
+
+
+@wp.func
+def edge_span(p: wp.vec2, q: wp.vec2, s: float, yc: float, span: wp.vec2):
+    """Narrow the x interval ``span`` of row yc to where s · edge(p → q) >= 0."""
+    ex = q[0] - p[0]
+    ey = q[1] - p[1]
+    # s (ex (yc - p.y) - ey (x - p.x)) = A x + B
+    A = -s * ey
+    B = s * (ex * (yc - p[1]) + ey * p[0])
+    lo = span[0]
+    hi = span[1]
+    if A > 0.0:
+        lo = wp.max(lo, -B / A)
+    elif A < 0.0:
+        hi = wp.min(hi, -B / A)
+    elif B < 0.0:
+        hi = lo - 1.0
+    return wp.vec2(lo, hi)
+
+
+@wp.func
+def edge(p: wp.vec2, q: wp.vec2, x: float, y: float):
+    return (q[0] - p[0]) * (y - p[1]) - (q[1] - p[1]) * (x - p[0])
+
+
+@wp.func
+def project(v: wp.vec3, width: int, height: int, tx: float, ty: float):
+    return wp.vec2((v[0] / (v[2] * tx) + 1.0) * 0.5 * float(width), (1.0 - v[1] / (v[2] * ty)) * 0.5 * float(height))
+
+
+@wp.func
+def depth_key(z: float, near: float, far: float, tri: int):
+    t = (wp.float64(z) - wp.float64(near)) / (wp.float64(far) - wp.float64(near))
+    return (wp.uint64(t * wp.float64(DEPTH_STEPS)) << wp.uint64(32)) | wp.uint64(tri)
+
+
+@wp.func
+def key_depth(key: wp.uint64, near: float, far: float):
+    q = wp.float64(key >> wp.uint64(32))
+    return float(wp.float64(near) + q / wp.float64(DEPTH_STEPS) * (wp.float64(far) - wp.float64(near)))
+
+
+@wp.func
+def raster_triangle(a: wp.vec3, b: wp.vec3, c: wp.vec3, tri: int, width: int, height: int, tx: float, ty: float,
+                    near: float, far: float, keys: wp.array(dtype=wp.uint64)):
+    """Scan-convert a triangle whose vertices all lie at depth >= near: per row, the x interval
+    inside all three edges, so the work is the covered pixels; depth is perspective-correct
+    (1/z is linear in screen space)."""
+    pa = project(a, width, height, tx, ty)
+    pb = project(b, width, height, tx, ty)
+    pc = project(c, width, height, tx, ty)
+    area = edge(pa, pb, pc[0], pc[1])
+    if wp.abs(area) < 1.0e-12:
+        return
+    s = wp.sign(area)
+    inv_area = 1.0 / wp.abs(area)
+    ia = 1.0 / a[2]
+    ib = 1.0 / b[2]
+    ic = 1.0 / c[2]
+    ymin = wp.max(wp.min(wp.min(pa[1], pb[1]), pc[1]), 0.0)
+    ymax = wp.min(wp.max(wp.max(pa[1], pb[1]), pc[1]), float(height))
+    xmin = wp.max(wp.min(wp.min(pa[0], pb[0]), pc[0]), -1.0)
+    xmax = wp.min(wp.max(wp.max(pa[0], pb[0]), pc[0]), float(width) + 1.0)
+    y0 = int(wp.ceil(ymin - 0.5))
+    y1 = wp.min(int(wp.floor(ymax - 0.5)), height - 1)
+    eps = 1.0e-4
+    for py in range(y0, y1 + 1):
+        yc = float(py) + 0.5
+        span = wp.vec2(xmin, xmax)
+        span = edge_span(pb, pc, s, yc, span)
+        span = edge_span(pc, pa, s, yc, span)
+        span = edge_span(pa, pb, s, yc, span)
+        x0 = wp.max(int(wp.ceil(span[0] - eps - 0.5)), 0)
+        x1 = wp.min(int(wp.floor(span[1] + eps - 0.5)), width - 1)
+        row = py * width
+        for px in range(x0, x1 + 1):
+            xc = float(px) + 0.5
+            w0 = wp.max(s * edge(pb, pc, xc, yc) * inv_area, 0.0)
+            w1 = wp.max(s * edge(pc, pa, xc, yc) * inv_area, 0.0)
+            w2 = wp.max(1.0 - w0 - w1, 0.0)
+            z = 1.0 / (w0 * ia + w1 * ib + w2 * ic)
+            if z >= near and z <= far:
+                wp.atomic_min(keys, row + px, depth_key(z, near, far, tri))
+
+
+@wp.func
+def clip_near(inside: wp.vec3, outside: wp.vec3, near: float):
+    t = (inside[2] - near) / (inside[2] - outside[2])
+    v = inside + (outside - inside) * t
+    return wp.vec3(v[0], v[1], near)
+
+
+@wp.kernel
+def rasterize(
+    # inputs
+    width: int,
+    height: int,
+    tan_x: float,
+    tan_y: float,
+    near: float,
+    far: float,
+    light: wp.vec3,
+    ambient: float,
+    vertices: wp.array(dtype=wp.vec3),
+    triangles: wp.array(dtype=wp.vec3i),
+    triangle_body: wp.array(dtype=int),
+    body_color: wp.array(dtype=wp.vec3),
+    # outputs
+    keys: wp.array(dtype=wp.uint64),
+    triangle_color: wp.array(dtype=wp.uint32),
+):
+    f = wp.tid()
+    tri = triangles[f]
+    a = vertices[tri[0]]
+    b = vertices[tri[1]]
+    c = vertices[tri[2]]
+    # outward normal in camera coordinates (the basis is left-handed, see the module docstring)
+    n = -wp.cross(b - a, c - a)
+    if wp.dot(n, a) >= 0.0:  # back face (the eye is at the origin)
+        return
+    if a[2] < near and b[2] < near and c[2] < near:
+        return
+    if a[2] > far and b[2] > far and c[2] > far:
+        return
+    ln = wp.length(n)
+    lambert = float(0.0)
+    if ln > 0.0:
+        lambert = wp.max(wp.dot(n / ln, light), 0.0)
+    triangle_color[f] = pack_rgba(body_color[triangle_body[f]] * (ambient + (1.0 - ambient) * lambert))
+    # near-plane clipping: rotate so the vertices keep their order, then cut off what lies in front
+    inside = int(0)
+    if a[2] >= near:
+        inside += 1
+    if b[2] >= near:
+        inside += 1
+    if c[2] >= near:
+        inside += 1
+    if inside == 3:
+        raster_triangle(a, b, c, f, width, height, tan_x, tan_y, near, far, keys)
+        return
+    # order (p, q, r) = a rotation of (a, b, c) such that p is the odd one out
+    p = a
+    q = b
+    r = c
+    if inside == 1:
+        if b[2] >= near:
+            p = b
+            q = c
+            r = a
+        elif c[2] >= near:
+            p = c
+            q = a
+            r = b
+        # p in front, q and r behind: one triangle
+        raster_triangle(p, clip_near(p, q, near), clip_near(p, r, near), f, width, height, tan_x, tan_y, near,
+                        far, keys)
+    else:
+        if b[2] < near:
+            p = b
+            q = c
+            r = a
+        elif c[2] < near:
+            p = c
+            q = a
+            r = b
+        # p behind, q and r in front: the quad (q, r, rp, pq)
+        qp = clip_near(q, p, near)
+        rp = clip_near(r, p, near)
+        raster_triangle(q, r, rp, f, width, height, tan_x, tan_y, near, far, keys)
+        raster_triangle(q, rp, qp, f, width, height, tan_x, tan_y, near, far, keys)
+
+
+@wp.kernel
+def resolve(
+    # inputs
+    width: int,
+    background: wp.uint32,
+    keys: wp.array(dtype=wp.uint64),
+    triangle_color: wp.array(dtype=wp.uint32),
+    triangle_body: wp.array(dtype=int),
+    # outputs
+    image: wp.array(dtype=wp.uint32),
+    ids: wp.array(dtype=int),
+    covered: wp.array(dtype=int),
+):
+    """One row per thread: the nearest triangle's color and body slot (-1: background)."""
+    row = wp.tid() * width
+    count = int(0)
+    for x in range(width):
+        key = keys[row + x]
+        if key == EMPTY_KEY:
+            image[row + x] = background
+            ids[row + x] = -1
+        else:
+            f = int(key & wp.uint64(0xFFFFFFFF))
+            image[row + x] = triangle_color[f]
+            ids[row + x] = triangle_body[f]
+            count += 1
+    if count > 0:
+        wp.atomic_add(covered, 0, count)
+
+
+@wp.kernel
+def draw_lines(
+    # inputs
+    width: int,
+    height: int,
+    tan_x: float,
+    tan_y: float,
+    near: float,
+    far: float,
+    eye: wp.vec3,
+    right: wp.vec3,
+    up: wp.vec3,
+    fwd: wp.vec3,
+    line_start: wp.array(dtype=wp.vec3),
+    line_end: wp.array(dtype=wp.vec3),
+    line_color: wp.array(dtype=wp.vec3),
+    keys: wp.array(dtype=wp.uint64),
+    # outputs
+    image: wp.array(dtype=wp.uint32),
+    line_pixels: wp.array(dtype=int),
+):
+    """One-pixel lines sampled along the projected segment (clipped to the near plane and the
+    image), drawn where they are not behind the surface (with a small relative bias)."""
+    i = wp.tid()
+    a = to_camera(line_start[i], eye, right, up, fwd)
+    b = to_camera(line_end[i], eye, right, up, fwd)
+    if a[2] < near and b[2] < near:
+        return
+    if a[2] < near:
+        a = clip_near(b, a, near)
+    if b[2] < near:
+        b = clip_near(a, b, near)
+    pa = project(a, width, height, tan_x, tan_y)
+    pb = project(b, width, height, tan_x, tan_y)
+    # Liang-Barsky against [0, W] x [0, H]
+    d = pb - pa
+    t0 = float(0.0)
+    t1 = float(1.0)
+    for k in range(4):
+        pk = float(0.0)
+        qk = float(0.0)
+        if k == 0:
+            pk = -d[0]
+            qk = pa[0]
+        elif k == 1:
+            pk = d[0]
+            qk = float(width) - pa[0]
+        elif k == 2:
+            pk = -d[1]
+            qk = pa[1]
+        else:
+            pk = d[1]
+            qk = float(height) - pa[1]
+        if pk == 0.0:
+            if qk < 0.0:
+                t1 = -1.0
+        else:
+            r = qk / pk
+            if pk < 0.0:
+                t0 = wp.max(t0, r)
+            else:
+                t1 = wp.min(t1, r)
+    if t0 > t1:
+        return
+    color = pack_rgba(line_color[i])
+    ia = 1.0 / a[2]
+    ib = 1.0 / b[2]
+    steps = int(wp.ceil(wp.length(d) * (t1 - t0))) + 1
+    drawn = int(0)
+    for k in range(steps + 1):
+        t = t0 + (t1 - t0) * float(k) / float(steps)
+        pt = pa + d * t
+        px = int(wp.floor(pt[0]))
+        py = int(wp.floor(pt[1]))
+        if px >= 0 and px < width and py >= 0 and py < height:
+            z = 1.0 / (ia + (ib - ia) * t)
+            key = keys[py * width + px]
+            surface = float(1.0e30)
+            if key != EMPTY_KEY:
+                surface = key_depth(key, near, far) * (1.0 + LINE_DEPTH_BIAS)
+            if z <= surface and z <= far:
+                image[py * width + px] = color
+                drawn += 1
+    if drawn > 0:
+        wp.atomic_add(line_pixels, 0, drawn)
+
+
+@wp.kernel
+def eye_inside(
+    # inputs
+    stride: int,
+    eye: wp.vec3,
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    # outputs
+    inside_count: wp.array(dtype=int),
+    first_inside: wp.array(dtype=int),
+):
+    n = body_shape_type.shape[0]
+    for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        t = body_shape_type[i]
+        if t == SHAPE_NONE:
+            continue
+        p = body_shape_params[i]
+        e = wp.quat_rotate_inv(body_rotation[i], eye - body_position[i])
+        inside = False
+        if t == SHAPE_BOX:
+            inside = wp.abs(e[0]) < p[0] and wp.abs(e[1]) < p[1] and wp.abs(e[2]) < p[2]
+        elif t == SHAPE_PLANE:
+            inside = wp.dot(wp.vec3(p[0], p[1], p[2]), e) < p[3]
+        elif t == SHAPE_CYLINDER:
+            inside = wp.abs(e[1]) < p[1] and e[0] * e[0] + e[2] * e[2] < p[0] * p[0]
+        else:  # sphere (half height 0) and capsule: distance to the axis segment
+            h = float(0.0)
+            if t != SHAPE_SPHERE:
+                h = p[1]
+            y = wp.clamp(e[1], -h, h)
+            inside = wp.length(e - wp.vec3(0.0, y, 0.0)) < p[0]
+        if inside:
+            wp.atomic_add(inside_count, 0, 1)
+            wp.atomic_min(first_inside, 0, i)

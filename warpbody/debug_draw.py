@@ -1,0 +1,256 @@
+"""Debug drawing, as Bullet's btIDebugDraw (kernels/debug_draw.py).
+
+The lines come from kernels into dense arrays (``World.debug_lines(flags)``); the Python drawer
+interface (``World.set_debug_drawer`` + ``World.debug_draw_world``) replays those arrays through
+``draw_line`` / ``draw_contact_point`` for code written against Bullet's callbacks.
+
+What each mode flag draws (values are Bullet's ``btIDebugDraw::DebugDrawModes``):
+
+==========================  =====  ===============================================================
+flag                        value  lines
+==========================  =====  ===============================================================
+DBG_DRAW_WIREFRAME          1      box edges; 3 great circles per sphere; capsule and cylinder
+                                   rims + 4 side lines (+ 2 arcs per capsule cap); a 20 m grid of
+                                   11 × 11 lines for a plane, around its point nearest the origin.
+                                   Colored by activation state (below)
+DBG_DRAW_AABB               2      the tight world AABB of the current pose, red (no speculative
+                                   margin, no sweep: the broadphase's boxes are larger); none for
+                                   planes (unbounded)
+DBG_DRAW_CONTACT_POINTS     8      per contact of ``World.contacts()``: point → point + normal ·
+                                   CONTACT_NORMAL_LENGTH, yellow
+DBG_NO_DEACTIVATION         16     draws nothing: while set, deactivation is off (``world.sleeping
+                                   = False``), as Bullet; clearing it restores the previous setting
+DBG_DRAW_CONSTRAINTS        2048   constraint frames; DBG_DRAW_CONSTRAINT_LIMITS 4096: their limits.
+DBG_DRAW_CONSTRAINT_LIMITS  4096   Drawn by ``world._constraint_debug_lines(flags)`` when the world
+                                   has it (the joints module provides it), appended after contacts
+DBG_DRAW_NORMALS            16384  outward face normals, 1 m, yellow: 6 per box, the 2 caps of a
+                                   cylinder, 1 per plane (curved surfaces have none)
+DBG_DRAW_FRAMES             32768  each body's axes, 1 m: x red, y green, z blue (drawTransform)
+==========================  =====  ===============================================================
+
+Activation colors (btCollisionWorld::debugDrawWorld): active white, island sleeping green, wants
+deactivation cyan, disable deactivation red, disable simulation yellow, other grey (0.3); static
+bodies green. Lines use the current pose (``body.position``), not the interpolated one.
+
+Buffers (B = body capacity, P = pair capacity, L = line capacity, grown to fit):
+
+==================  ====  =====  ================================================================
+buffer              shape dtype  meaning
+==================  ====  =====  ================================================================
+body_line_count     (B,)  int32  lines of each body for the flags
+body_line_scan      (B,)  int32  inclusive scan: body i writes lines [scan[i] - count[i], scan[i])
+contact_line_count  (P,)  int32  contact points of each pair this step (0 past pair_count)
+contact_line_scan   (P,)  int32  inclusive scan of it
+line_start/_end     (L,)  vec3   m, world-space end points: body lines, then contact lines, then
+                                 constraint lines
+line_color          (L,)  vec3   RGB in [0, 1]
+==================  ====  =====  ================================================================
+"""
+
+import numpy as np
+import warp as wp
+
+from .errors import InvalidArgumentError
+from .kernels import debug_draw as k
+from .launch import grid_threads
+
+DBG_NO_DEBUG = 0
+DBG_DRAW_WIREFRAME = 1
+DBG_DRAW_AABB = 2
+DBG_DRAW_CONTACT_POINTS = 8
+DBG_NO_DEACTIVATION = 16
+DBG_DRAW_CONSTRAINTS = 2048
+DBG_DRAW_CONSTRAINT_LIMITS = 4096
+DBG_DRAW_NORMALS = 16384
+DBG_DRAW_FRAMES = 32768
+DBG_MAX_DEBUG_DRAW_MODE = 65535
+
+_BODY_FLAGS = DBG_DRAW_WIREFRAME | DBG_DRAW_AABB | DBG_DRAW_NORMALS | DBG_DRAW_FRAMES
+CONTACT_NORMAL_LENGTH = 0.3  # m; Bullet draws normal · distance, which is ~0 for a resting contact
+CONTACT_COLOR = (1.0, 1.0, 0.0)
+
+
+class DebugDrawer:
+    """Bullet's btIDebugDraw. Subclass it and override ``draw_line``; ``World.debug_draw_world()``
+    calls it once per line of ``World.debug_lines()``. Points and colors are float64 numpy (3,)."""
+
+    def draw_line(self, from_, to, color):
+        raise NotImplementedError("override DebugDrawer.draw_line(from_, to, color)")
+
+    def draw_contact_point(self, point, normal, distance, lifetime, color):
+        """One contact: ``point`` [m] (midpoint of the two surface points), unit ``normal`` from
+        body a to body b, ``distance`` [m] the separation (< 0: penetration), ``lifetime`` always 0
+        (warpbody does not count a point's frames). Draws point → point + normal ·
+        CONTACT_NORMAL_LENGTH, the line ``debug_lines`` holds for it."""
+        self.draw_line(point, point + np.asarray(normal) * CONTACT_NORMAL_LENGTH, color)
+
+    def report_error_warning(self, text):
+        import warnings
+
+        from .errors import WarpbodyWarning
+
+        warnings.warn(text, WarpbodyWarning, stacklevel=2)
+
+    def draw_3d_text(self, location, text):
+        """Text at a world location. No mode warpbody supports draws text yet, so it is never
+        called; kept for drawers written against Bullet's interface."""
+
+
+class DebugLineBuffers:
+    """The line buffers of one world (see the module table)."""
+
+    def __init__(self, device):
+        self.device = device
+        self.body_capacity = self.pair_capacity = self.line_capacity = 0
+        self._ensure_lines(256)
+
+    def _ensure_bodies(self, n):
+        if n != self.body_capacity:
+            self.body_line_count = wp.zeros(n, dtype=int, device=self.device)
+            self.body_line_scan = wp.zeros(n, dtype=int, device=self.device)
+            self.body_capacity = n
+
+    def _ensure_pairs(self, n):
+        if n != self.pair_capacity:
+            self.contact_line_count = wp.zeros(n, dtype=int, device=self.device)
+            self.contact_line_scan = wp.zeros(n, dtype=int, device=self.device)
+            self.pair_capacity = n
+
+    def _ensure_lines(self, n):
+        if n <= self.line_capacity:
+            return
+        cap = max(256, self.line_capacity)
+        while cap < n:
+            cap *= 2
+        self.line_start = wp.zeros(cap, dtype=wp.vec3, device=self.device)
+        self.line_end = wp.zeros(cap, dtype=wp.vec3, device=self.device)
+        self.line_color = wp.zeros(cap, dtype=wp.vec3, device=self.device)
+        self.line_capacity = cap
+
+    def generate(self, world, flags):
+        """Fill the line buffers for ``flags``; returns (body lines, contact lines, constraint lines)."""
+        st, c, d = world.bodies_storage, world.contacts_buffers, self.device
+        nb = nc = 0
+        if flags & _BODY_FLAGS:
+            B = st.capacity
+            self._ensure_bodies(B)
+            T = grid_threads(d, B)
+            wp.launch(k.count_body_lines, dim=T, inputs=[T, flags, st.shape_type],
+                      outputs=[self.body_line_count], device=d)
+            wp.utils.array_scan(self.body_line_count, self.body_line_scan, inclusive=True)
+            nb = _last(self.body_line_scan)
+        if flags & DBG_DRAW_CONTACT_POINTS:
+            P = c.manifold_point_count.shape[0]
+            self._ensure_pairs(P)
+            T = grid_threads(d, P)
+            wp.launch(k.count_contact_lines, dim=T, inputs=[T, c.pair_count, c.manifold_point_count],
+                      outputs=[self.contact_line_count], device=d)
+            wp.utils.array_scan(self.contact_line_count, self.contact_line_scan, inclusive=True)
+            nc = _last(self.contact_line_scan)
+        extra = _constraint_lines(world, flags)
+        ne = len(extra[0])
+        self._ensure_lines(nb + nc + ne)
+        out = [self.line_start, self.line_end, self.line_color]
+        if nb:
+            T = grid_threads(d, st.capacity)
+            wp.launch(k.write_body_lines, dim=T,
+                      inputs=[T, flags, self.body_line_scan, st.position, st.rotation, st.shape_type,
+                              st.shape_params, st.activation_state, st.inv_mass],
+                      outputs=out, device=d)
+        if nc:
+            T = grid_threads(d, self.pair_capacity)
+            wp.launch(k.write_contact_lines, dim=T,
+                      inputs=[T, nb, CONTACT_NORMAL_LENGTH, self.contact_line_scan, c.pair_count,
+                              c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b],
+                      outputs=out, device=d)
+        if ne:
+            for buf, vals in zip(out, extra):
+                buf[nb + nc: nb + nc + ne].assign(wp.array(vals, dtype=wp.vec3, device=d))
+        return nb, nc, ne
+
+
+def _last(scan):
+    n = scan.shape[0]
+    return int(scan[n - 1: n].numpy()[0]) if n else 0
+
+
+def _constraint_lines(world, flags):
+    """The joints module's lines (``world._constraint_debug_lines(flags)`` → starts, ends, colors),
+    when it exists and a constraint flag is set."""
+    hook = getattr(world, "_constraint_debug_lines", None)
+    empty = (np.zeros((0, 3)),) * 3
+    if hook is None or not flags & (DBG_DRAW_CONSTRAINTS | DBG_DRAW_CONSTRAINT_LIMITS):
+        return empty
+    s, e, c = (np.asarray(a, dtype=np.float32).reshape(-1, 3) for a in hook(flags))
+    if not len(s) == len(e) == len(c):
+        raise InvalidArgumentError("_constraint_debug_lines returned arrays of different lengths")
+    return s, e, c
+
+
+def check_mode(mode):
+    if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode <= DBG_MAX_DEBUG_DRAW_MODE:
+        raise InvalidArgumentError(f"debug mode must be an int of DBG_* flags in [0, 65535], got {mode!r}")
+    return int(mode)
+
+
+def buffers(world):
+    b = world.__dict__.get("_debug_line_buffers")
+    if b is None:
+        b = world._debug_line_buffers = DebugLineBuffers(world.device)
+    return b
+
+
+def get_debug_mode(world):
+    return world.__dict__.get("_debug_mode", DBG_NO_DEBUG)
+
+
+def set_debug_mode(world, mode):
+    mode = check_mode(mode)
+    old = get_debug_mode(world)
+    if mode & DBG_NO_DEACTIVATION and not old & DBG_NO_DEACTIVATION:
+        world._sleeping_before_no_deactivation = world.sleeping
+        world.sleeping = False
+    elif old & DBG_NO_DEACTIVATION and not mode & DBG_NO_DEACTIVATION:
+        world.sleeping = world.__dict__.pop("_sleeping_before_no_deactivation", True)
+    world._debug_mode = mode
+
+
+def toggle_debug_flag(world, flag):
+    set_debug_mode(world, get_debug_mode(world) ^ check_mode(flag))
+
+
+def debug_lines(world, flags=None):
+    """(starts, ends, colors): float64 numpy (n, 3) each, for ``flags`` (default: the world's mode)."""
+    flags = get_debug_mode(world) if flags is None else check_mode(flags)
+    buf = buffers(world)
+    n = sum(buf.generate(world, flags))
+    return tuple(a.numpy()[:n].astype(np.float64) for a in (buf.line_start, buf.line_end, buf.line_color))
+
+
+def set_debug_drawer(world, drawer):
+    if drawer is not None and not isinstance(drawer, DebugDrawer):
+        raise InvalidArgumentError(f"the debug drawer must be a wb.DebugDrawer subclass instance, got {drawer!r}")
+    world._debug_drawer = drawer
+
+
+def debug_draw_world(world):
+    """Bullet's debugDrawWorld: the lines of the world's mode through the drawer's callbacks.
+    Returns the number of lines drawn."""
+    drawer = world.__dict__.get("_debug_drawer")
+    if drawer is None:
+        raise InvalidArgumentError("no debug drawer: call world.set_debug_drawer(drawer) first")
+    flags = get_debug_mode(world)
+    buf = buffers(world)
+    nb, nc, ne = buf.generate(world, flags)
+    n = nb + nc + ne
+    s, e, c = (a.numpy()[:n].astype(np.float64) for a in (buf.line_start, buf.line_end, buf.line_color))
+    for i in range(nb):
+        drawer.draw_line(s[i], e[i], c[i])
+    if nc:
+        con = world.contacts()
+        color = np.array(CONTACT_COLOR)
+        for i in range(nc):
+            drawer.draw_contact_point(con.position[i], con.normal[i], float(con.separation[i]), 0, color)
+    for i in range(nb + nc, n):
+        drawer.draw_line(s[i], e[i], c[i])
+    return n

@@ -1,0 +1,411 @@
+"""Images of a world: a Warp-kernel rasterizer (kernels/render.py), PNG and GIF output.
+
+``render(world, camera)`` draws every body as a solid in its color, flat-shaded by one directional
+light (Lambert + ambient), with a depth buffer, over a neutral background; then the debug lines of
+``debug_mode`` (warpbody/debug_draw.py) depth-tested on top. It uses ``wb.Camera``'s projection
+exactly (pixel centres at +0.5, y down), so the body drawn at pixel (x, y) is the one the picking
+ray ``camera.picking_ray(x + 0.5, y + 0.5)`` hits first (up to the tessellation: curved shapes
+are drawn as the polyhedra below, whose vertices lie on the surface). Bodies are drawn at their
+current pose (``body.position``), as ray tests see them.
+
+Per frame: count each body's vertices and triangles → scan → transform the unit mesh of its shape
+into camera space (one thread per body) → rasterize (one thread per triangle, back faces culled,
+triangles crossing the near plane clipped, each covered pixel ``atomic_min``-ed into a packed
+depth + triangle key) → resolve (one thread per row: color and body id) → lines.
+
+Tessellation (unit meshes built once per device): box 8 vertices / 12 triangles; sphere 20 slices ×
+10 stacks (360 triangles); capsule the same sphere split at its equator with a band between the
+caps (400); cylinder 20 sides (80); plane a quad of half size ``camera.far`` around the eye's foot
+on the plane (2), cut by the far plane.
+
+Never a silent blank frame: invalid camera, size or parameters raise ``InvalidArgumentError``; a
+frame where nothing was drawn, or an eye inside a body's shape, warns (``WarpbodyWarning``).
+
+Buffers (B = body capacity, V / T = vertex / triangle capacity, grown to fit; W × H pixels):
+
+===================  ======  ======  ============================================================
+buffer               shape   dtype   meaning
+===================  ======  ======  ============================================================
+body_vertex_count    (B,)    int32   vertices of each body's mesh (0 for a free slot)
+body_vertex_scan     (B,)    int32   inclusive scan: body i owns vertices [scan - count, scan)
+body_triangle_count  (B,)    int32   triangles of each body's mesh
+body_triangle_scan   (B,)    int32   inclusive scan of it
+vertices             (V,)    vec3    m, camera space (·right, ·up, ·forward) of the eye
+triangles            (T,)    vec3i   vertex indices, counter-clockwise seen from outside
+triangle_body        (T,)    int32   body slot of each triangle
+triangle_color       (T,)    uint32  RGBA8 flat-shaded color (written for front faces)
+keys                 (W·H,)  uint64  depth (32 bits, linear in [near, far]) << 32 | triangle;
+                                     all ones = empty
+image                (W·H,)  uint32  RGBA8, row-major from the top-left pixel
+ids                  (W·H,)  int32   body slot drawn at each pixel, -1 for the background
+covered, line_pixels (1,)    int32   pixels covered by triangles / written by lines this frame
+inside_count         (1,)    int32   bodies whose shape contains the eye; first_inside the lowest
+===================  ======  ======  ============================================================
+"""
+
+import math
+import os
+import warnings
+
+import numpy as np
+import warp as wp
+
+from . import debug_draw
+from . import validation as _v
+from .camera import Camera
+from .errors import InvalidArgumentError, WarpbodyWarning
+from .kernels import render as k
+from .launch import grid_threads
+from .shapes import BOX, CAPSULE, CYLINDER, PLANE, SPHERE
+
+DEFAULT_BACKGROUND = (0.62, 0.64, 0.68)
+DEFAULT_LIGHT_DIRECTION = (0.35, 1.0, 0.55)  # towards the light, world space
+DEFAULT_AMBIENT = 0.3
+SPHERE_SLICES, SPHERE_STACKS = 20, 10
+CYLINDER_SLICES = 20
+_SHAPE_NAMES = {BOX: "Box", SPHERE: "Sphere", CAPSULE: "Capsule", CYLINDER: "Cylinder", PLANE: "Plane"}
+
+
+# ---------------------------------------------------------------------------------------------
+# unit meshes (host, once)
+def _rings_mesh(rings, slices):
+    """Vertices and triangles of stacked rings; ``rings`` is a list of (y, radius, cap) in unit
+    terms, cap = +1/-1 for a capsule's hemisphere offset, first and last of radius 0 = poles."""
+    a, b, index = [], [], []
+    for y, r, cap in rings:
+        if r == 0.0:
+            index.append([len(a)])
+            a.append((0.0, y, 0.0))
+            b.append((0.0, cap, 0.0))
+        else:
+            row = []
+            for s in range(slices):
+                phi = 2.0 * math.pi * s / slices
+                row.append(len(a))
+                a.append((r * math.cos(phi), y, r * math.sin(phi)))
+                b.append((0.0, cap, 0.0))
+            index.append(row)
+    tris = []
+    for lo, hi in zip(index[:-1], index[1:]):
+        for s in range(slices):
+            s1 = (s + 1) % slices
+            if len(lo) == 1:
+                tris.append((lo[0], hi[s], hi[s1]))
+            elif len(hi) == 1:
+                tris.append((lo[s], lo[s1], hi[0]))
+            else:
+                tris.append((lo[s], lo[s1], hi[s1]))
+                tris.append((lo[s], hi[s1], hi[s]))
+    return np.array(a), np.array(b), np.array(tris)
+
+
+def _outward(a, b, tris, scale, h):
+    """Flip triangles so that they wind counter-clockwise seen from outside (convex, centred)."""
+    v = a * scale + b * h
+    p0, p1, p2 = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
+    n = np.cross(p1 - p0, p2 - p0)
+    flip = np.einsum("ij,ij->i", n, (p0 + p1 + p2) / 3.0) < 0
+    tris = tris.copy()
+    tris[flip] = tris[flip][:, [0, 2, 1]]
+    return tris
+
+
+def unit_meshes():
+    """{shape type: (a, b, triangles)}: vertex = a ⊙ scale + b · half_height (kernels/render.py)."""
+    meshes = {}
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+    box_tris = []
+    for axis in range(3):
+        for side in (-1, 1):
+            face = [i for i, c in enumerate(corners) if c[axis] == side]
+            u, w = [d for d in range(3) if d != axis]
+            face.sort(key=lambda i: math.atan2(corners[i][w], corners[i][u]))
+            box_tris += [(face[0], face[1], face[2]), (face[0], face[2], face[3])]
+    box_tris = np.array(box_tris)
+    meshes[BOX] = (corners, np.zeros_like(corners), _outward(corners, 0 * corners, box_tris, 1.0, 0.0))
+    lat = [math.pi / 2 - math.pi * i / SPHERE_STACKS for i in range(SPHERE_STACKS + 1)]
+    sphere = [(math.sin(t), max(math.cos(t), 0.0) if 0 < i < SPHERE_STACKS else 0.0, 0.0)
+              for i, t in enumerate(lat)]
+    a, b, t = _rings_mesh(sphere, SPHERE_SLICES)
+    meshes[SPHERE] = (a, b, _outward(a, b, t, 1.0, 0.0))
+    half = SPHERE_STACKS // 2
+    capsule = [(y, r, 1.0) for y, r, _ in sphere[: half + 1]] + [(y, r, -1.0) for y, r, _ in sphere[half:]]
+    a, b, t = _rings_mesh(capsule, SPHERE_SLICES)
+    meshes[CAPSULE] = (a, b, _outward(a, b, t, 1.0, 1.0))
+    a, b, t = _rings_mesh([(1.0, 0.0, 0.0), (1.0, 1.0, 0.0), (-1.0, 1.0, 0.0), (-1.0, 0.0, 0.0)], CYLINDER_SLICES)
+    meshes[CYLINDER] = (a, b, _outward(a, b, t, 1.0, 0.0))
+    quad = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]])
+    meshes[PLANE] = (quad, np.zeros_like(quad), np.array([(0, 1, 2), (0, 2, 3)]))
+    return meshes
+
+
+class _MeshLibrary:
+    def __init__(self, device):
+        meshes = unit_meshes()
+        types = sorted(meshes)
+        va, vb, tris, vstart, vcount, tstart, tcount = [], [], [], [], [], [], []
+        nv = nt = 0
+        for t in types:
+            a, b, f = meshes[t]
+            vstart.append(nv)
+            vcount.append(len(a))
+            tstart.append(nt)
+            tcount.append(len(f))
+            va.append(a)
+            vb.append(b)
+            tris.append(f + nv)  # the kernel subtracts the mesh's vertex start again
+            nv += len(a)
+            nt += len(f)
+
+        def arr(x, dtype):
+            return wp.array(np.asarray(x), dtype=dtype, device=device)
+
+        self.vertex_start, self.vertex_count = arr(vstart, int), arr(vcount, int)
+        self.triangle_start, self.triangle_count = arr(tstart, int), arr(tcount, int)
+        self.a = arr(np.concatenate(va).astype(np.float32), wp.vec3)
+        self.b = arr(np.concatenate(vb).astype(np.float32), wp.vec3)
+        self.triangles = arr(np.concatenate(tris).astype(np.int32), wp.vec3i)
+
+
+_LIBRARIES = {}
+
+
+def _library(device):
+    lib = _LIBRARIES.get(device.alias)
+    if lib is None:
+        lib = _LIBRARIES[device.alias] = _MeshLibrary(device)
+    return lib
+
+
+# ---------------------------------------------------------------------------------------------
+class Renderer:
+    """The per-world render buffers (module table); ``render()`` keeps one on each world."""
+
+    def __init__(self, device):
+        self.device = device
+        self.body_capacity = self.vertex_capacity = self.triangle_capacity = 0
+        self.size = None
+        d = device
+        self.covered = wp.zeros(1, dtype=int, device=d)
+        self.line_pixels = wp.zeros(1, dtype=int, device=d)
+        self.inside_count = wp.zeros(1, dtype=int, device=d)
+        self.first_inside = wp.zeros(1, dtype=int, device=d)
+
+    def _ensure(self, bodies, width, height):
+        d = self.device
+        if bodies != self.body_capacity:
+            for name in ("body_vertex_count", "body_vertex_scan", "body_triangle_count", "body_triangle_scan"):
+                setattr(self, name, wp.zeros(bodies, dtype=int, device=d))
+            self.body_capacity = bodies
+        if self.size != (width, height):
+            n = width * height
+            self.keys = wp.zeros(n, dtype=wp.uint64, device=d)
+            self.image = wp.zeros(n, dtype=wp.uint32, device=d)
+            self.ids = wp.zeros(n, dtype=int, device=d)
+            self.size = (width, height)
+
+    def _ensure_geometry(self, nv, nt):
+        d = self.device
+        if nv > self.vertex_capacity:
+            self.vertex_capacity = _grown(self.vertex_capacity, nv)
+            self.vertices = wp.zeros(self.vertex_capacity, dtype=wp.vec3, device=d)
+        if nt > self.triangle_capacity:
+            self.triangle_capacity = _grown(self.triangle_capacity, nt)
+            self.triangles = wp.zeros(self.triangle_capacity, dtype=wp.vec3i, device=d)
+            self.triangle_body = wp.zeros(self.triangle_capacity, dtype=int, device=d)
+            self.triangle_color = wp.zeros(self.triangle_capacity, dtype=wp.uint32, device=d)
+
+    def render(self, world, cam, debug_mode, background, light, ambient):
+        d, st = self.device, world.bodies_storage
+        W, H = cam.width, cam.height
+        B = st.capacity
+        self._ensure(B, W, H)
+        lib = _library(d)
+        eye = wp.vec3(*cam.position.astype(np.float32))
+        right, up, fwd = (wp.vec3(*v.astype(np.float32)) for v in cam.basis)
+        tx, ty = cam.tan_half_fov
+        T = grid_threads(d, B)
+        wp.launch(k.count_geometry, dim=T, inputs=[T, st.shape_type, lib.vertex_count, lib.triangle_count],
+                  outputs=[self.body_vertex_count, self.body_triangle_count], device=d)
+        wp.utils.array_scan(self.body_vertex_count, self.body_vertex_scan, inclusive=True)
+        wp.utils.array_scan(self.body_triangle_count, self.body_triangle_scan, inclusive=True)
+        nv, nt = debug_draw._last(self.body_vertex_scan), debug_draw._last(self.body_triangle_scan)
+        self._ensure_geometry(nv, nt)
+        self.keys.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
+        for a in (self.covered, self.line_pixels, self.inside_count):
+            a.zero_()
+        self.first_inside.fill_(B)
+        wp.launch(k.eye_inside, dim=T,
+                  inputs=[T, eye, st.position, st.rotation, st.shape_type, st.shape_params],
+                  outputs=[self.inside_count, self.first_inside], device=d)
+        if nt:
+            wp.launch(k.transform_vertices, dim=T,
+                      inputs=[T, eye, right, up, fwd, float(cam.far), st.position, st.rotation, st.shape_type,
+                              st.shape_params, lib.vertex_start, lib.triangle_start, lib.a, lib.b, lib.triangles,
+                              self.body_vertex_scan, self.body_vertex_count, self.body_triangle_scan,
+                              self.body_triangle_count],
+                      outputs=[self.vertices, self.triangles, self.triangle_body], device=d)
+            light_cam = wp.vec3(*(float(np.dot(light, v)) for v in cam.basis))
+            wp.launch(k.rasterize, dim=nt,
+                      inputs=[W, H, tx, ty, float(cam.near), float(cam.far), light_cam, float(ambient),
+                              self.vertices, self.triangles, self.triangle_body, st.color],
+                      outputs=[self.keys, self.triangle_color], device=d)
+        bg = _pack(background)
+        wp.launch(k.resolve, dim=H,
+                  inputs=[W, wp.uint32(bg), self.keys, self.triangle_color, self.triangle_body],
+                  outputs=[self.image, self.ids, self.covered], device=d)
+        if debug_mode:
+            lines = debug_draw.buffers(world)
+            n = sum(lines.generate(world, debug_mode))
+            if n:
+                wp.launch(k.draw_lines, dim=n,
+                          inputs=[W, H, tx, ty, float(cam.near), float(cam.far), eye, right, up, fwd,
+                                  lines.line_start, lines.line_end, lines.line_color, self.keys],
+                          outputs=[self.image, self.line_pixels], device=d)
+
+
+def _grown(cap, need):
+    cap = max(cap, 1024)
+    while cap < need:
+        cap *= 2
+    return cap
+
+
+def _pack(rgb):
+    c = np.clip(np.round(np.asarray(rgb, dtype=np.float64) * 255.0), 0, 255).astype(np.uint32)
+    return int(c[0] | (c[1] << 8) | (c[2] << 16) | (255 << 24))
+
+
+def _rgb(value, name):
+    c = _v.vec3(value, name)
+    if np.any((c < 0) | (c > 1)):
+        raise InvalidArgumentError(f"{name} must be RGB in [0, 1], got {c.tolist()}")
+    return c
+
+
+def _camera(camera, width, height):
+    if not isinstance(camera, Camera):
+        raise InvalidArgumentError(f"camera must be a wb.Camera, got {camera!r}")
+    if width is None and height is None:
+        return camera
+    return Camera(camera.position, camera.target, camera.up, camera.fov_y, camera.near, camera.far,
+                  camera.width if width is None else width, camera.height if height is None else height)
+
+
+def render(world, camera, debug_mode=0, width=None, height=None, background=DEFAULT_BACKGROUND,
+           light_direction=DEFAULT_LIGHT_DIRECTION, ambient=DEFAULT_AMBIENT, return_ids=False):
+    """An H × W × 4 uint8 RGBA image (numpy) of ``world`` seen by ``camera``.
+
+    Args:
+        debug_mode: ``wb.DBG_*`` flags whose lines are drawn on top (0: none).
+        width, height: [px] override the camera's size (same pose and vertical fov).
+        background: RGB in [0, 1] where nothing is drawn.
+        light_direction: world direction towards the light; a face of normal n gets
+            color · (ambient + (1 - ambient) · max(n · l, 0)).
+        return_ids: also return an H × W int32 image of the body slot drawn at each pixel (-1:
+            background; ``world.handle(slot)`` gives the body).
+    """
+    cam = _camera(camera, width, height)
+    mode = debug_draw.check_mode(debug_mode)
+    bg = _rgb(background, "background")
+    light = _v.vec3(light_direction, "light_direction")
+    ln = float(np.linalg.norm(light))
+    if ln < 1e-12:
+        raise InvalidArgumentError("light_direction must be non-zero")
+    amb = _v.scalar(ambient, "ambient")
+    if not 0.0 <= amb <= 1.0:
+        raise InvalidArgumentError(f"ambient must be in [0, 1], got {amb}")
+    r = world.__dict__.get("_renderer")
+    if r is None:
+        r = world._renderer = Renderer(world.device)
+    r.render(world, cam, mode, bg, light / ln, amb)
+    W, H = cam.width, cam.height
+    image = r.image.numpy().view(np.uint8).reshape(H, W, 4).copy()
+    if int(r.inside_count.numpy()[0]):
+        slot = int(r.first_inside.numpy()[0])
+        shape = _SHAPE_NAMES.get(int(world.bodies_storage.shape_type.numpy()[slot]), "?")
+        warnings.warn(f"the camera eye {cam.position.tolist()} is inside body slot {slot} ({shape}): its "
+                      "faces are culled from inside, so the image shows what lies beyond it", WarpbodyWarning,
+                      stacklevel=2)
+    if int(r.covered.numpy()[0]) == 0 and int(r.line_pixels.numpy()[0]) == 0:
+        warnings.warn(f"nothing in view: no body (of {world.body_count}) or debug line falls inside {cam!r}; "
+                      "the frame is only background", WarpbodyWarning, stacklevel=2)
+    if return_ids:
+        return image, r.ids.numpy().reshape(H, W).copy()
+    return image
+
+
+# ---------------------------------------------------------------------------------------------
+# files
+def _check_image(image):
+    a = np.asarray(image)
+    if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] not in (3, 4):
+        raise InvalidArgumentError(f"image must be an H × W × 3 or × 4 uint8 array, got {a.dtype} {a.shape}")
+    return a
+
+
+def save_png(image, path):
+    """Write an H × W × 4 (or × 3) uint8 image as a PNG (pillow)."""
+    from PIL import Image
+
+    a = _check_image(image)
+    Image.fromarray(a, "RGBA" if a.shape[2] == 4 else "RGB").save(os.fspath(path), format="PNG")
+    return os.fspath(path)
+
+
+class Recorder:
+    """Frames of a run: ``capture()`` after each step, ``save()`` at the end.
+
+    ``path`` ending in ``.gif``: one animated GIF (pillow; frame duration 1000 / fps ms, rounded
+    to GIF's 10 ms ticks by most viewers), written by ``save()``. Otherwise PNGs written as they
+    are captured: ``path`` is a ``str.format`` pattern with one field (``"out/f{:04d}.png"``) or a
+    folder (``frame_00000.png``, ...). Other keyword arguments go to ``render``.
+    """
+
+    def __init__(self, world, camera, path, fps=30.0, debug_mode=0, **render_kwargs):
+        _camera(camera, render_kwargs.get("width"), render_kwargs.get("height"))
+        self.fps = _v.positive(fps, "fps")
+        self.debug_mode = debug_draw.check_mode(debug_mode)
+        self.world, self.camera, self.path = world, camera, os.fspath(path)
+        self.render_kwargs = render_kwargs
+        self.gif = self.path.lower().endswith(".gif")
+        self.frames = []  # GIF: the images; PNG: the paths written
+        if not self.gif:
+            if "{" in self.path:
+                try:
+                    self.path.format(0)
+                except (IndexError, KeyError, ValueError) as e:
+                    raise InvalidArgumentError(f"bad frame pattern {self.path!r}: {e}") from None
+            folder = os.path.dirname(self.path.format(0)) if "{" in self.path else self.path
+            if folder:
+                os.makedirs(folder, exist_ok=True)
+
+    def __len__(self):
+        return len(self.frames)
+
+    def capture(self):
+        """Render the world now; returns the image."""
+        img = render(self.world, self.camera, debug_mode=self.debug_mode, **self.render_kwargs)
+        if self.gif:
+            self.frames.append(img)
+        else:
+            n = len(self.frames)
+            p = self.path.format(n) if "{" in self.path else os.path.join(self.path, f"frame_{n:05d}.png")
+            self.frames.append(save_png(img, p))
+        return img
+
+    def save(self):
+        """Write the GIF (PNG frames are already on disk); returns the path(s) written."""
+        if not self.gif:
+            return list(self.frames)
+        if not self.frames:
+            raise InvalidArgumentError("Recorder.save(): no frame captured")
+        from PIL import Image
+
+        images = [Image.fromarray(f[:, :, :3], "RGB") for f in self.frames]
+        folder = os.path.dirname(self.path)
+        if folder:
+            os.makedirs(folder, exist_ok=True)
+        images[0].save(self.path, save_all=True, append_images=images[1:], duration=int(round(1000.0 / self.fps)),
+                       loop=0, format="GIF")
+        return self.path
