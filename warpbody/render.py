@@ -230,7 +230,7 @@ class Renderer:
         wp.utils.array_scan(self.body_vertex_count, self.body_vertex_scan, inclusive=True)
         wp.utils.array_scan(self.body_triangle_count, self.body_triangle_scan, inclusive=True)
         nv, nt = debug_draw._last(self.body_vertex_scan), debug_draw._last(self.body_triangle_scan)
-        self._ensure_geometry(nv, nt)
+        self._ensure_geometry(max(nv, 1), max(nt, 1))
         self.keys.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
         for a in (self.covered, self.line_pixels, self.inside_count):
             a.zero_()
@@ -357,7 +357,8 @@ class Recorder:
     """Frames of a run: ``capture()`` after each step, ``save()`` at the end.
 
     ``path`` ending in ``.gif``: one animated GIF (pillow; frame duration 1000 / fps ms, rounded
-    to GIF's 10 ms ticks by most viewers), written by ``save()``. Otherwise PNGs written as they
+    to GIF's 10 ms ticks by most viewers), written by ``save()``; pillow merges identical
+    consecutive frames into one of their summed duration. Otherwise PNGs written as they
     are captured: ``path`` is a ``str.format`` pattern with one field (``"out/f{:04d}.png"``) or a
     folder (``frame_00000.png``, ...). Other keyword arguments go to ``render``.
     """

@@ -1,0 +1,285 @@
+"""The rasterizer (issue 7): pixel colors, depth order, body ids against analytic ray casts,
+near-plane clipping, debug lines on top, warnings, and PNG / GIF output."""
+
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+import warpbody as wb
+from warpbody.render import DEFAULT_AMBIENT, DEFAULT_BACKGROUND, DEFAULT_LIGHT_DIRECTION
+
+LIGHT = np.asarray(DEFAULT_LIGHT_DIRECTION) / np.linalg.norm(DEFAULT_LIGHT_DIRECTION)
+
+
+def shaded(color, normal):
+    """The renderer's lighting model: color · (ambient + (1 - ambient) · max(n · l, 0)), in 0..255."""
+    f = DEFAULT_AMBIENT + (1 - DEFAULT_AMBIENT) * max(float(np.dot(normal, LIGHT)), 0.0)
+    return np.round(np.asarray(color) * f * 255)
+
+
+def quat_matrix(q):
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def pixel_of(camera, point):
+    return tuple(int(v) for v in np.floor(camera.project(np.asarray(point, dtype=float))))
+
+
+def render_quiet(*args, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", wb.WarpbodyWarning)  # these scenes must not warn
+        return wb.render(*args, **kw)
+
+
+def test_box_faces_have_their_shaded_colors_and_the_background_elsewhere():
+    world = wb.World(gravity=(0, 0, 0))
+    colors = [(1.0, 0.2, 0.2), (0.2, 0.9, 0.3), (0.3, 0.4, 1.0)]
+    xs = [-4.0, 0.0, 4.0]
+    for x, col in zip(xs, colors):
+        world.create_body(wb.Box((1.0, 1.0, 1.0)), mass=0.0, color=col, position=(x, 0, 0))
+    cam = wb.Camera(position=(0, 0, 15), target=(0, 0, 0), width=160, height=120)
+    img, ids = render_quiet(world, cam, return_ids=True)
+    assert img.shape == (120, 160, 4) and img.dtype == np.uint8
+    for slot, (x, col) in enumerate(zip(xs, colors)):
+        px, py = pixel_of(cam, (x, 0, 1.0))  # centre of the face towards the camera (+z)
+        np.testing.assert_allclose(img[py, px, :3], shaded(col, (0, 0, 1)), atol=1)
+        assert img[py, px, 3] == 255 and ids[py, px] == slot
+    bg = np.round(np.asarray(DEFAULT_BACKGROUND) * 255)
+    for px, py in ((2, 2), (157, 3), (80, 110)):
+        np.testing.assert_allclose(img[py, px, :3], bg, atol=1)
+        assert ids[py, px] == -1
+    # seen from above, the top face (normal +y) has its own shade
+    cam2 = wb.Camera(position=(0.01, 15, 0), target=(0, 0, 0), up=(0, 0, -1), width=160, height=120)
+    img2 = render_quiet(world, cam2)
+    px, py = pixel_of(cam2, (4.0, 1.0, 0.0))
+    np.testing.assert_allclose(img2[py, px, :3], shaded(colors[2], (0, 1, 0)), atol=1)
+
+
+def test_near_box_occludes_far_box_whatever_the_creation_order():
+    for near_first in (True, False):
+        world = wb.World(gravity=(0, 0, 0))
+        specs = [((0, 0, 2.0), (1.0, 0.0, 0.0), 0.5), ((0, 0, -3.0), (0.0, 0.0, 1.0), 1.5)]
+        if not near_first:
+            specs = specs[::-1]
+        slots = {}
+        for k, (p, col, h) in enumerate(specs):
+            world.create_body(wb.Box((h, h, h)), mass=0.0, color=col, position=p)
+            slots[p[2]] = k
+        cam = wb.Camera(position=(0, 0, 12), target=(0, 0, 0), width=120, height=90)
+        img, ids = render_quiet(world, cam, return_ids=True)
+        px, py = pixel_of(cam, (0, 0, 2.5))
+        assert ids[py, px] == slots[2.0]
+        np.testing.assert_allclose(img[py, px, :3], shaded((1, 0, 0), (0, 0, 1)), atol=1)
+        # beside the small near box, the far one shows
+        px, py = pixel_of(cam, (1.0, 0.0, -1.5))
+        assert ids[py, px] == slots[-3.0]
+
+
+def first_hits(world, eye, dirs, shapes, poses, scale):
+    """Analytic first hit (slot, or -1) of rays eye + t d against spheres and oriented boxes,
+    every size multiplied by ``scale``."""
+    best_t = np.full(len(dirs), np.inf)
+    best = np.full(len(dirs), -1)
+    for slot, (shape, (p, q)) in enumerate(zip(shapes, poses)):
+        R = quat_matrix(q)
+        o = (eye - p) @ R  # local frame
+        d = dirs @ R
+        if isinstance(shape, wb.Sphere):
+            r = shape.radius * scale
+            b = d @ o
+            a = np.einsum("ij,ij->i", d, d)
+            disc = b * b - a * (o @ o - r * r)
+            t = np.where(disc >= 0, (-b - np.sqrt(np.maximum(disc, 0))) / a, np.inf)
+        else:
+            h = np.asarray(shape.half_extents) * scale
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1 = (-h - o) / d
+                t2 = (h - o) / d
+            tmin = np.nanmax(np.minimum(t1, t2), axis=1)
+            tmax = np.nanmin(np.maximum(t1, t2), axis=1)
+            t = np.where((tmax >= tmin) & (tmax > 0), tmin, np.inf)
+        t = np.where(t > 0, t, np.inf)
+        closer = t < best_t
+        best_t[closer] = t[closer]
+        best[closer] = slot
+    return best
+
+
+def test_id_image_matches_analytic_ray_casts(rng):
+    world = wb.World(gravity=(0, 0, 0))
+    shapes, poses = [], []
+    for k in range(14):
+        shape = wb.Sphere(rng.uniform(0.4, 1.0)) if k % 2 else wb.Box(rng.uniform(0.3, 1.0, 3))
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        p = rng.uniform(-4, 4, 3)
+        world.create_body(shape, mass=0.0, position=p, rotation=q, color=rng.uniform(0.2, 1, 3))
+        shapes.append(shape)
+        poses.append((p, q))
+    cam = wb.Camera(position=(1.5, 3.5, 10), target=(0, 0, 0), fov_y=60, width=200, height=150)
+    img, ids = render_quiet(world, cam, return_ids=True)
+    ys, xs = np.mgrid[0:150:2, 0:200:2]
+    xs, ys = xs.ravel(), ys.ravel()
+    ray_from, ray_to = cam.picking_ray(xs + 0.5, ys + 0.5)
+    dirs = ray_to - ray_from
+    eye = cam.position
+    exact = first_hits(world, eye, dirs, shapes, poses, 1.0)
+    # pixels whose answer does not depend on the tessellation (the sphere polyhedron is inscribed,
+    # at most 6 % inside the surface) or on the rounding at an edge
+    inner = first_hits(world, eye, dirs, shapes, poses, 0.93)
+    outer = first_hits(world, eye, dirs, shapes, poses, 1.005)
+    sure = (inner == exact) & (outer == exact)
+    assert sure.mean() > 0.9 and (exact[sure] >= 0).sum() > 300
+    got = ids[ys, xs]
+    np.testing.assert_array_equal(got[sure], exact[sure])
+
+
+def test_near_plane_clipping_of_a_ground_that_passes_behind_the_eye():
+    world = wb.World()
+    world.create_body(wb.Box((100, 1, 100)), mass=0.0, color=(0.2, 0.6, 0.6), position=(0, -1, 0))
+    world.create_body(wb.Plane((0, 1, 0), 0.0), mass=0.0, color=(0.9, 0.9, 0.9), position=(0, -5, 0))
+    cam = wb.Camera(position=(0, 0.5, 0), target=(0, 0.3, -10), near=0.1, far=500, width=160, height=120)
+    img, ids = render_quiet(world, cam, return_ids=True)
+    ys, xs = np.mgrid[0:120, 0:160]
+    ray_from, ray_to = cam.picking_ray(xs.ravel() + 0.5, ys.ravel() + 0.5)
+    d = ray_to - ray_from
+    eye = cam.position
+    # analytic: the box top y = 0 within |x|, |z| <= 100, else the plane y = -5 (within far)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_box = np.where(d[:, 1] < 0, -eye[1] / d[:, 1], np.inf)
+        hit = eye + t_box[:, None] * d
+        t_box = np.where((np.abs(hit[:, 0]) <= 100) & (np.abs(hit[:, 2]) <= 100), t_box, np.inf)
+        t_plane = np.where(d[:, 1] < 0, (-5 - eye[1]) / d[:, 1], np.inf)
+    depth_plane = t_plane * (d @ cam.forward)
+    want = np.where(np.isfinite(t_box), 0, np.where(depth_plane <= cam.far, 1, -1))
+    got = ids.ravel()
+    # the far end of the box and the plane's far cut are near-horizon rows: compare away from them
+    row = ys.ravel()
+    changes = np.flatnonzero(np.diff(want.reshape(120, 160)[:, 80]))
+    keep = np.ones_like(row, dtype=bool)
+    for c in changes:
+        keep &= np.abs(row - c) > 1
+    np.testing.assert_array_equal(got[keep], want[keep])
+    assert (want == 0).sum() > 0.3 * want.size  # the ground fills the lower part
+    # just in front of the eye, the ground (whose triangles reach behind the eye) is drawn
+    px, py = pixel_of(cam, (0.0, 0.0, -1.0))
+    assert ids[py, px] == 0
+    np.testing.assert_allclose(img[py, px, :3], shaded((0.2, 0.6, 0.6), (0, 1, 0)), atol=1)
+
+
+def test_debug_lines_are_drawn_on_top_and_depth_tested():
+    world = wb.World(gravity=(0, 0, 0))
+    world.create_body(wb.Box((1.0, 1.0, 1.0)), mass=1.0, color=(0.2, 0.2, 1.0), position=(0, 0, 0))
+    cam = wb.Camera(position=(3, 4, 9), target=(0, 0, 0), width=200, height=150)
+    plain = render_quiet(world, cam)
+    img = render_quiet(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME)
+    white = np.all(img[:, :, :3] == 255, axis=2)
+    assert not np.any(np.all(plain[:, :, :3] == 255, axis=2))
+
+    def near(p, r=1):
+        px, py = pixel_of(cam, p)
+        return white[py - r: py + r + 1, px - r: px + r + 1]
+
+    # a front edge (top face, towards the camera) is drawn; the hidden back-bottom edge is not
+    assert near((0.0, 1.0, 1.0)).any()
+    assert near((1.0, 0.0, 1.0)).any()
+    assert not near((0.0, -1.0, -1.0), r=2).any()
+    assert white.sum() > 100
+    # lines only change pixels they cover: elsewhere the image is the plain render
+    same = np.all(img == plain, axis=2)
+    assert np.all(same | white)
+
+
+def test_sphere_centre_pixel_is_its_lit_color():
+    world = wb.World(gravity=(0, 0, 0))
+    world.create_body(wb.Sphere(1.0), mass=0.0, color=(0.9, 0.5, 0.1), position=(0, 0, 0))
+    cam = wb.Camera(position=(0, 0, 8), target=(0, 0, 0), width=120, height=90)
+    img = render_quiet(world, cam)
+    px, py = pixel_of(cam, (0, 0, 1))
+    # a facet near the view axis: its normal is within ~10 degrees of +z
+    np.testing.assert_allclose(img[py, px, :3], shaded((0.9, 0.5, 0.1), (0, 0, 1)), atol=20)
+
+
+def test_all_shapes_render_without_gaps_and_capsule_cylinder_ids():
+    world = wb.World(gravity=(0, 0, 0))
+    world.create_body(wb.Capsule(0.5, 1.0), mass=0.0, position=(-2, 0, 0), color=(1, 1, 0))
+    world.create_body(wb.Cylinder(0.6, 0.8), mass=0.0, position=(2, 0, 0), color=(1, 0, 1))
+    cam = wb.Camera(position=(0, 0, 10), target=(0, 0, 0), width=160, height=120)
+    img, ids = render_quiet(world, cam, return_ids=True)
+    for slot, (x, top) in enumerate(((-2, 1.4), (2, 0.7))):
+        # a column through the body's axis is covered without holes from bottom to top
+        px = pixel_of(cam, (x, 0, 0))[0]
+        _, y_top = pixel_of(cam, (x, top, 0.6))
+        _, y_bot = pixel_of(cam, (x, -top, 0.6))
+        assert np.all(ids[y_top:y_bot + 1, px] == slot)
+
+
+def test_warnings_and_invalid_arguments():
+    world = wb.World(gravity=(0, 0, 0))
+    cam = wb.Camera(position=(0, 0, 10), target=(0, 0, 0), width=64, height=48)
+    with pytest.warns(wb.WarpbodyWarning, match="nothing in view"):
+        wb.render(world, cam)  # empty world
+    world.create_body(wb.Box((1, 1, 1)), mass=0.0, position=(0, 0, 0))
+    away = wb.Camera(position=(0, 0, 10), target=(0, 0, 20), width=64, height=48)
+    with pytest.warns(wb.WarpbodyWarning, match="nothing in view"):
+        img = wb.render(world, away)
+    assert img.shape == (48, 64, 4)
+    world.create_body(wb.Sphere(1.0), mass=0.0, position=(0, 0, -8))  # seen from inside the box
+    inside = wb.Camera(position=(0.2, 0.1, 0.3), target=(0, 0, -10), width=64, height=48)
+    with pytest.warns(wb.WarpbodyWarning, match="inside body slot 0"):
+        wb.render(world, inside)
+    for kw in ({"width": 0}, {"height": -3}, {"width": 2.5}, {"debug_mode": -1}, {"ambient": 1.5},
+               {"background": (2, 0, 0)}, {"light_direction": (0, 0, 0)}):
+        with pytest.raises(wb.InvalidArgumentError):
+            wb.render(world, cam, **kw)
+    with pytest.raises(wb.InvalidArgumentError):
+        wb.render(world, "camera")
+    with pytest.raises(wb.InvalidArgumentError):
+        wb.save_png(np.zeros((4, 4)), "x.png")
+    small = render_quiet(world, cam, width=40, height=30)
+    assert small.shape == (30, 40, 4)
+
+
+def test_png_gif_and_numbered_frames(tmp_path):
+    from PIL import Image
+
+    world = wb.World()
+    wb.scenes.ground(world)
+    box = world.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, color=(1, 0.2, 0.2), position=(0, 3, 0))
+    cam = wb.Camera(position=(0, 2, 6), target=(0, 1.5, 0), width=48, height=36)
+    img = render_quiet(world, cam)
+    path = wb.save_png(img, tmp_path / "a.png")
+    with Image.open(path) as im:
+        assert im.size == (48, 36) and im.mode == "RGBA"
+        np.testing.assert_array_equal(np.asarray(im), img)
+    gif = wb.Recorder(world, cam, tmp_path / "run.gif", fps=20, debug_mode=wb.DBG_DRAW_WIREFRAME)
+    pngs = wb.Recorder(world, cam, tmp_path / "frames")
+    pattern = wb.Recorder(world, cam, str(tmp_path / "p" / "f{:03d}.png"), width=24, height=18)
+    for _ in range(4):
+        world.step(0.1, max_substeps=6)
+        for r in (gif, pngs, pattern):
+            r.capture()
+    assert gif.save() == os.fspath(tmp_path / "run.gif")
+    with Image.open(tmp_path / "run.gif") as im:
+        assert im.n_frames == 4 and im.size == (48, 36)
+        assert im.info["duration"] == 50
+    assert sorted(os.listdir(tmp_path / "frames")) == [f"frame_{k:05d}.png" for k in range(4)]
+    assert pattern.save() == [str(tmp_path / "p" / f"f{k:03d}.png") for k in range(4)]
+    with Image.open(tmp_path / "p" / "f003.png") as im:
+        assert im.size == (24, 18)
+    # the box fell between the first and the last frame: the frames differ
+    with Image.open(tmp_path / "frames" / "frame_00000.png") as a, \
+            Image.open(tmp_path / "frames" / "frame_00003.png") as b:
+        assert np.any(np.asarray(a) != np.asarray(b))
+    assert box.position[1] < 3
+    with pytest.raises(wb.InvalidArgumentError):
+        wb.Recorder(world, cam, tmp_path / "x.gif").save()  # nothing captured
+    with pytest.raises(wb.InvalidArgumentError):
+        wb.Recorder(world, cam, tmp_path / "y.gif", fps=0)
