@@ -1,9 +1,11 @@
 """warpbody's main example: a tower of 20 boxes and a pyramid of 210 side by side.
 
-    python examples/stack.py [--seconds 10] [--tower 20] [--base 20]
+    python examples/stack.py [--seconds 10] [--tower 20] [--base 20] [--png out.png] [--gif out.gif]
 
 Simulates at Bullet's default 60 Hz fixed step and prints a short report: bodies, contacts,
 ms per step, and how far the stacks drifted (they stand if no box moved more than 2 cm).
+``--png`` saves an image of the last frame, ``--gif`` an animation of the run (15 frames per
+simulated second); ``--size`` sets their size.
 """
 
 import argparse
@@ -29,25 +31,49 @@ def build(tower_height=20, pyramid_base=20):
     return world, tower, pyramid
 
 
+def camera(tower_height=20, pyramid_base=20, width=640, height=480):
+    """A view of both stacks: x from the tower (-6) to the pyramid's right end, y up to the top."""
+    x0, x1 = -6.5, pyramid_base + 2.5
+    top = max(tower_height, pyramid_base)
+    centre = np.array([(x0 + x1) / 2, top / 2, 0.0])
+    dist = 1.15 * max((x1 - x0) / 2 / (np.tan(np.radians(22.5)) * width / height), top / 2 / np.tan(np.radians(22.5)))
+    return wb.Camera(position=centre + [0.0, 0.25 * dist, dist], target=centre, fov_y=45.0,
+                     width=width, height=height)
+
+
+GIF_EVERY = 4  # steps per GIF frame: 15 frames per simulated second
+
+
 def progress(k, n, width=30):
     done = int(width * k / n)
     sys.stdout.write(f"\r[{'#' * done}{'.' * (width - done)}] {100 * k // n:3d}%")
     sys.stdout.flush()
 
 
-def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True):
+def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True, png=None, gif=None,
+        size=(640, 480)):
     world, tower, pyramid = build(tower_height, pyramid_base)
+    cam = camera(tower_height, pyramid_base, *size)
+    recorder = wb.Recorder(world, cam, gif, fps=60 / GIF_EVERY) if gif else None
     steps = int(round(seconds * 60))
     times = []
     for k in range(steps):
         t0 = time.perf_counter()
         world.step(1 / 60, max_substeps=1, fixed_dt=1 / 60)
         times.append(time.perf_counter() - t0)
+        if recorder is not None and k % GIF_EVERY == 0:
+            recorder.capture()
         if show_progress and (k % 30 == 0 or k == steps - 1):
             progress(k + 1, steps)
     if show_progress:
         sys.stdout.write("\n")
+    files = []
+    if recorder is not None:
+        files.append(recorder.save())
+    if png:
+        files.append(wb.save_png(wb.render(world, cam), png))
     return {
+        "files": files,
         "bodies": world.body_count,
         "contacts": len(world.contacts()),
         "ms_per_step": 1e3 * float(np.median(times[min(10, steps - 1):])),
@@ -63,8 +89,12 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--tower", type=int, default=20, help="boxes in the tower")
     ap.add_argument("--base", type=int, default=20, help="boxes in the pyramid's bottom row")
+    out = ap.add_argument_group("output files")
+    out.add_argument("--png", metavar="PATH", help="save the last frame as a PNG")
+    out.add_argument("--gif", metavar="PATH", help="save the run as an animated GIF")
+    out.add_argument("--size", metavar="WxH", default="640x480", type=_size, help="image size (default 640x480)")
     a = ap.parse_args(argv)
-    r = run(a.seconds, a.tower, a.base)
+    r = run(a.seconds, a.tower, a.base, png=a.png, gif=a.gif, size=a.size)
     print(f"bodies           {r['bodies']}")
     print(f"contact points   {r['contacts']}")
     print(f"ms per step      {r['ms_per_step']:.2f}  (median; first step incl. compile {r['first_step_s']:.1f} s)")
@@ -72,7 +102,17 @@ def main(argv=None):
         d = r[key]
         state = "standing" if d < STANDING_DRIFT else "FELL"
         print(f"{name:8s} drift   {100 * d:6.2f} cm after {r['seconds']:.0f} s  -> {state}")
+    for path in r["files"]:
+        print(f"wrote            {path}")
     return 0
+
+
+def _size(text):
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH, e.g. 640x480, got {text!r}") from None
+    return w, h
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Debug lines (Bullet's btIDebugDraw): every body writes its lines into one dense buffer.
 
-Two passes over the bodies: ``count_body_lines`` gives each body its line count for the mode
+A body's lines are, in order: AABB, wireframe, frames, normals. Two passes over the bodies: ``count_body_lines`` gives each body its line count for the mode
 flags, an inclusive scan turns the counts into offsets, and ``write_body_lines`` writes the lines
 there. Contact points take the same two passes over the pairs (``count_contact_lines``,
 ``write_contact_lines``), in the order of ``World.contacts()``.
@@ -187,6 +187,11 @@ def write_body_lines(
         c = activation_color(body_activation_state[i], body_inv_mass[i])
         pi = wp.pi
         S = CIRCLE_SEGMENTS
+        # the AABB first: drawn in order, the wireframe's activation color stays on top where they meet
+        if (flags & DBG_DRAW_AABB) != 0 and t != SHAPE_PLANE:
+            half = shape_world_aabb_half(t, p, q)
+            k = put_box(k, x, wp.vec3(half[0], 0.0, 0.0), wp.vec3(0.0, half[1], 0.0), wp.vec3(0.0, 0.0, half[2]),
+                        wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
         if (flags & DBG_DRAW_WIREFRAME) != 0:
             if t == SHAPE_BOX:
                 k = put_box(k, x, ax * p[0], ay * p[1], az * p[2], c, starts, ends, colors)
@@ -221,10 +226,6 @@ def write_body_lines(
                     s = -L + 2.0 * L * float(g) / float(PLANE_GRID_LINES - 1)
                     k = put_line(k, o + t1 * s - t2 * L, o + t1 * s + t2 * L, c, starts, ends, colors)
                     k = put_line(k, o + t2 * s - t1 * L, o + t2 * s + t1 * L, c, starts, ends, colors)
-        if (flags & DBG_DRAW_AABB) != 0 and t != SHAPE_PLANE:
-            half = shape_world_aabb_half(t, p, q)
-            k = put_box(k, x, wp.vec3(half[0], 0.0, 0.0), wp.vec3(0.0, half[1], 0.0), wp.vec3(0.0, 0.0, half[2]),
-                        wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
         if (flags & DBG_DRAW_FRAMES) != 0:
             k = put_line(k, x, x + ax * FRAME_LENGTH, wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
             k = put_line(k, x, x + ay * FRAME_LENGTH, wp.vec3(0.0, 1.0, 0.0), starts, ends, colors)

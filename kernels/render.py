@@ -22,7 +22,8 @@ from .common import SHAPE_BOX, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SP
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
 DEPTH_STEPS = wp.constant(4294967295.0)  # 2^32 - 1 depth levels between near and far
-LINE_DEPTH_BIAS = wp.constant(1.0e-3)  # relative: a line on a face wins against the face
+LINE_DEPTH_BIAS = wp.constant(1.0e-3)
+SLOPE_BIAS = wp.constant(2.0e-4)  # px: twice the coverage tolerance of raster_triangle  # relative: a line on a face wins against the face
 
 
 @wp.func
@@ -137,22 +138,26 @@ def transform_vertices(
 
 
 @wp.func
-def edge_span(p: wp.vec2, q: wp.vec2, s: float, yc: float, span: wp.vec2):
-    """Narrow the x interval ``span`` of row yc to where s · edge(p → q) >= 0."""
-    ex = q[0] - p[0]
-    ey = q[1] - p[1]
+def edge_span(p: wp.vec2, q: wp.vec2, s: float, yc: float, span: wp.vec2d):
+    """Narrow the x interval ``span`` of row yc to where s · edge(p → q) >= 0. In float64: a
+    triangle cut by the near plane projects to coordinates of 1e5 px and more, and the two
+    triangles of a shared edge must agree on it to far below a pixel (no cracks)."""
+    px = wp.float64(p[0])
+    py = wp.float64(p[1])
+    ex = wp.float64(q[0]) - px
+    ey = wp.float64(q[1]) - py
     # s (ex (yc - p.y) - ey (x - p.x)) = A x + B
-    A = -s * ey
-    B = s * (ex * (yc - p[1]) + ey * p[0])
+    A = -wp.float64(s) * ey
+    B = wp.float64(s) * (ex * (wp.float64(yc) - py) + ey * px)
     lo = span[0]
     hi = span[1]
-    if A > 0.0:
+    if A > wp.float64(0.0):
         lo = wp.max(lo, -B / A)
-    elif A < 0.0:
+    elif A < wp.float64(0.0):
         hi = wp.min(hi, -B / A)
-    elif B < 0.0:
-        hi = lo - 1.0
-    return wp.vec2(lo, hi)
+    elif B < wp.float64(0.0):
+        hi = lo - wp.float64(1.0)
+    return wp.vec2d(lo, hi)
 
 
 @wp.func
@@ -178,11 +183,12 @@ def key_depth(key: wp.uint64, near: float, far: float):
 
 
 @wp.func
-def raster_triangle(a: wp.vec3, b: wp.vec3, c: wp.vec3, tri: int, width: int, height: int, tx: float, ty: float,
-                    near: float, far: float, keys: wp.array(dtype=wp.uint64)):
+def raster_triangle(a: wp.vec3, b: wp.vec3, c: wp.vec3, n: wp.vec3, tri: int, width: int, height: int, tx: float,
+                    ty: float, near: float, far: float, keys: wp.array(dtype=wp.uint64)):
     """Scan-convert a triangle whose vertices all lie at depth >= near: per row, the x interval
-    inside all three edges, so the work is the covered pixels; depth is perspective-correct
-    (1/z is linear in screen space)."""
+    inside all three edges, so the work is the covered pixels. Depth is where the pixel's ray
+    meets the plane of the triangle (normal n): exact, where interpolating in screen space loses
+    most digits for a triangle that the near plane cut (its projection spans 1e5 px)."""
     pa = project(a, width, height, tx, ty)
     pb = project(b, width, height, tx, ty)
     pc = project(c, width, height, tx, ty)
@@ -190,34 +196,39 @@ def raster_triangle(a: wp.vec3, b: wp.vec3, c: wp.vec3, tri: int, width: int, he
     if wp.abs(area) < 1.0e-12:
         return
     s = wp.sign(area)
-    inv_area = 1.0 / wp.abs(area)
-    ia = 1.0 / a[2]
-    ib = 1.0 / b[2]
-    ic = 1.0 / c[2]
+    # the ray of pixel centre (xc, yc) is t (dx, dy, 1) with dx = (2 xc / W - 1) tx, dy = (1 - 2 yc / H) ty;
+    # it meets n·v = n·a at depth t = n·a / (n·d), and n·d = ax xc + ay yc + a0
+    na = wp.dot(n, a)
+    ax = n[0] * 2.0 * tx / float(width)
+    ay = -n[1] * 2.0 * ty / float(height)
+    a0 = n[2] - n[0] * tx + n[1] * ty
     ymin = wp.max(wp.min(wp.min(pa[1], pb[1]), pc[1]), 0.0)
     ymax = wp.min(wp.max(wp.max(pa[1], pb[1]), pc[1]), float(height))
     xmin = wp.max(wp.min(wp.min(pa[0], pb[0]), pc[0]), -1.0)
     xmax = wp.min(wp.max(wp.max(pa[0], pb[0]), pc[0]), float(width) + 1.0)
     y0 = int(wp.ceil(ymin - 0.5))
     y1 = wp.min(int(wp.floor(ymax - 0.5)), height - 1)
-    eps = 1.0e-4
+    eps = wp.float64(1.0e-4)  # px: pixel centres this close to an edge belong to both sides
+    half = wp.float64(0.5)
     for py in range(y0, y1 + 1):
         yc = float(py) + 0.5
-        span = wp.vec2(xmin, xmax)
+        span = wp.vec2d(wp.float64(xmin), wp.float64(xmax))
         span = edge_span(pb, pc, s, yc, span)
         span = edge_span(pc, pa, s, yc, span)
         span = edge_span(pa, pb, s, yc, span)
-        x0 = wp.max(int(wp.ceil(span[0] - eps - 0.5)), 0)
-        x1 = wp.min(int(wp.floor(span[1] + eps - 0.5)), width - 1)
+        x0 = wp.max(int(wp.ceil(span[0] - eps - half)), 0)
+        x1 = wp.min(int(wp.floor(span[1] + eps - half)), width - 1)
         row = py * width
+        row_nd = ay * yc + a0
         for px in range(x0, x1 + 1):
-            xc = float(px) + 0.5
-            w0 = wp.max(s * edge(pb, pc, xc, yc) * inv_area, 0.0)
-            w1 = wp.max(s * edge(pc, pa, xc, yc) * inv_area, 0.0)
-            w2 = wp.max(1.0 - w0 - w1, 0.0)
-            z = 1.0 / (w0 * ia + w1 * ib + w2 * ic)
-            if z >= near and z <= far:
-                wp.atomic_min(keys, row + px, depth_key(z, near, far, tri))
+            nd = ax * (float(px) + 0.5) + row_nd
+            if nd != 0.0:
+                z = na / nd
+                # slope-scaled offset (glPolygonOffset) of the depth change over 2 eps pixels: a face
+                # seen edge-on, extended eps past its edge, must not come out in front of its neighbour
+                zb = z + wp.min(SLOPE_BIAS * z * (wp.abs(ax) + wp.abs(ay)) / wp.abs(nd), 0.01 * z)
+                if z >= near and z <= far:
+                    wp.atomic_min(keys, row + px, depth_key(wp.min(zb, far), near, far, tri))
 
 
 @wp.func
@@ -273,7 +284,7 @@ def rasterize(
     if c[2] >= near:
         inside += 1
     if inside == 3:
-        raster_triangle(a, b, c, f, width, height, tan_x, tan_y, near, far, keys)
+        raster_triangle(a, b, c, n, f, width, height, tan_x, tan_y, near, far, keys)
         return
     # order (p, q, r) = a rotation of (a, b, c) such that p is the odd one out
     p = a
@@ -289,7 +300,7 @@ def rasterize(
             q = a
             r = b
         # p in front, q and r behind: one triangle
-        raster_triangle(p, clip_near(p, q, near), clip_near(p, r, near), f, width, height, tan_x, tan_y, near,
+        raster_triangle(p, clip_near(p, q, near), clip_near(p, r, near), n, f, width, height, tan_x, tan_y, near,
                         far, keys)
     else:
         if b[2] < near:
@@ -303,8 +314,8 @@ def rasterize(
         # p behind, q and r in front: the quad (q, r, rp, pq)
         qp = clip_near(q, p, near)
         rp = clip_near(r, p, near)
-        raster_triangle(q, r, rp, f, width, height, tan_x, tan_y, near, far, keys)
-        raster_triangle(q, rp, qp, f, width, height, tan_x, tan_y, near, far, keys)
+        raster_triangle(q, r, rp, n, f, width, height, tan_x, tan_y, near, far, keys)
+        raster_triangle(q, rp, qp, n, f, width, height, tan_x, tan_y, near, far, keys)
 
 
 @wp.kernel

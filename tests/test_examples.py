@@ -5,6 +5,8 @@ import sys
 
 import numpy as np
 
+import warpbody as wb
+
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "examples"))
 
 import chapter4  # noqa: E402
@@ -48,3 +50,47 @@ def test_readme_snippets_run():
     namespace = {}  # one session, as a reader would type them
     for code in blocks:
         exec(compile(code, "README.md", "exec"), namespace)
+
+
+def test_stack_example_writes_png_and_gif(tmp_path, capsys):
+    from PIL import Image
+
+    png, gif = tmp_path / "out.png", tmp_path / "out.gif"
+    argv = ["--seconds", "0.5", "--tower", "4", "--base", "3", "--png", str(png), "--gif", str(gif),
+            "--size", "96x72"]
+    assert stack.main(argv) == 0
+    assert f"wrote            {gif}" in capsys.readouterr().out
+    with Image.open(png) as im:
+        assert im.size == (96, 72)
+        rgb = np.asarray(im)[:, :, :3]
+    # the orange boxes are in the picture (not just the ground and the sky)
+    box = np.array(wb.scenes.BOX_COLOR) * 255
+    assert np.sum(np.all(np.abs(rgb - box) < 70, axis=2) & (rgb[:, :, 0] > rgb[:, :, 2] + 60)) > 30
+    with Image.open(gif) as im:
+        assert im.size == (96, 72)
+        total = 0
+        for k in range(im.n_frames):  # identical frames are merged, their durations summed
+            im.seek(k)
+            total += im.info["duration"]
+    # 30 steps, a frame every 4th: 8 frames at 15 fps (GIF stores centiseconds, rounded down)
+    assert 8 * 67 - 10 * im.n_frames <= total <= 8 * 67
+
+
+def test_chapter4_images_show_white_wireframes_then_green_once_asleep(tmp_path):
+    from PIL import Image
+
+    world, scene = chapter4.run(seconds=6.0, verbose=False, images=str(tmp_path), every=60, size=(160, 120))
+    frames = scene.extra["images"]
+    assert len(frames) == 6 and all(os.path.exists(p) for _, _, p in frames)
+    assert frames[0][1] == wb.ACTIVE_TAG and frames[-1][1] == wb.ISLAND_SLEEPING
+
+    def count(path, rgb):
+        with Image.open(path) as im:
+            return int(np.sum(np.all(np.asarray(im)[:, :, :3] == rgb, axis=2)))
+
+    white, green, red = (255, 255, 255), (0, 255, 0), (255, 0, 0)
+    first, last = frames[0][2], frames[-1][2]
+    assert count(first, white) > 20  # both boxes falling: white wireframes
+    assert count(last, white) == 0 and count(last, green) > count(first, green) + 20  # asleep: green
+    # the red AABBs hide under the wireframe of an unturned box; the blue one ends tilted
+    assert count(first, red) == 0 and count(last, red) > 10

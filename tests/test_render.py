@@ -141,6 +141,28 @@ def test_id_image_matches_analytic_ray_casts(rng):
     np.testing.assert_array_equal(got[sure], exact[sure])
 
 
+def isolated_pixels(image):
+    """Pixels whose 4 neighbours agree on a value that they do not have: cracks between triangles."""
+    c = image[1:-1, 1:-1]
+    n = [image[:-2, 1:-1], image[2:, 1:-1], image[1:-1, :-2], image[1:-1, 2:]]
+    return int(np.sum((n[0] == n[1]) & (n[1] == n[2]) & (n[2] == n[3]) & (c != n[0])))
+
+
+def test_no_cracks_along_shared_edges_of_large_clipped_triangles():
+    # the stack example's view: the ground's top face (100 m) is cut by the near plane, and its
+    # two triangles must agree on their shared diagonal (a float32 span left a hole here)
+    world = wb.World()
+    wb.scenes.tower(world, 20, origin=(-6.0, 0.0, 0.0))
+    wb.scenes.pyramid(world, 20, origin=(12.0, 0.0, 0.0), with_ground=False)
+    holes = 0
+    for k in range(16):  # the cracks are single pixels that come and go with the exact view
+        cam = wb.Camera(position=(8.0 + 0.37 * k, 17.5 - 0.21 * k, 30.2 + 0.13 * k), target=(8.0, 10.0, 0.0),
+                        fov_y=45.0)
+        img, ids = render_quiet(world, cam, return_ids=True)
+        holes += isolated_pixels(ids) + isolated_pixels(img.view(np.uint32)[:, :, 0])
+    assert holes == 0
+
+
 def test_near_plane_clipping_of_a_ground_that_passes_behind_the_eye():
     world = wb.World()
     world.create_body(wb.Box((100, 1, 100)), mass=0.0, color=(0.2, 0.6, 0.6), position=(0, -1, 0))

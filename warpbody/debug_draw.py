@@ -41,8 +41,8 @@ body_line_count     (B,)  int32  lines of each body for the flags
 body_line_scan      (B,)  int32  inclusive scan: body i writes lines [scan[i] - count[i], scan[i])
 contact_line_count  (P,)  int32  contact points of each pair this step (0 past pair_count)
 contact_line_scan   (P,)  int32  inclusive scan of it
-line_start/_end     (L,)  vec3   m, world-space end points: body lines, then contact lines, then
-                                 constraint lines
+line_start/_end     (L,)  vec3   m, world-space end points: body lines (per body: AABB, wireframe,
+                                 frames, normals), then contact lines, then constraint lines
 line_color          (L,)  vec3   RGB in [0, 1]
 ==================  ====  =====  ================================================================
 """

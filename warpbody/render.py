@@ -370,7 +370,7 @@ class Recorder:
         self.world, self.camera, self.path = world, camera, os.fspath(path)
         self.render_kwargs = render_kwargs
         self.gif = self.path.lower().endswith(".gif")
-        self.frames = []  # GIF: the images; PNG: the paths written
+        self.frames = []  # GIF: the frames (pillow, 256-color palette each); PNG: the paths written
         if not self.gif:
             if "{" in self.path:
                 try:
@@ -388,7 +388,10 @@ class Recorder:
         """Render the world now; returns the image."""
         img = render(self.world, self.camera, debug_mode=self.debug_mode, **self.render_kwargs)
         if self.gif:
-            self.frames.append(img)
+            from PIL import Image
+
+            # palette images now: a byte per pixel held instead of four
+            self.frames.append(Image.fromarray(img[:, :, :3], "RGB").quantize(256, method=Image.Quantize.FASTOCTREE))
         else:
             n = len(self.frames)
             p = self.path.format(n) if "{" in self.path else os.path.join(self.path, f"frame_{n:05d}.png")
@@ -401,9 +404,7 @@ class Recorder:
             return list(self.frames)
         if not self.frames:
             raise InvalidArgumentError("Recorder.save(): no frame captured")
-        from PIL import Image
-
-        images = [Image.fromarray(f[:, :, :3], "RGB") for f in self.frames]
+        images = self.frames
         folder = os.path.dirname(self.path)
         if folder:
             os.makedirs(folder, exist_ok=True)
