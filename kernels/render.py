@@ -21,7 +21,7 @@ import warp as wp
 from .common import SHAPE_BOX, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, block_begin, block_end
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
-DEPTH_STEPS = wp.constant(4294967295.0)  # 2^32 - 1 depth levels between near and far
+DEPTH_STEPS = wp.constant(4294967040.0)  # the largest float32 below 2^32: depth levels in [near, far]
 LINE_DEPTH_BIAS = wp.constant(1.0e-3)
 SLOPE_BIAS = wp.constant(2.0e-4)  # px: twice the coverage tolerance of raster_triangle  # relative: a line on a face wins against the face
 
@@ -171,15 +171,8 @@ def project(v: wp.vec3, width: int, height: int, tx: float, ty: float):
 
 
 @wp.func
-def depth_key(z: float, near: float, far: float, tri: int):
-    t = (wp.float64(z) - wp.float64(near)) / (wp.float64(far) - wp.float64(near))
-    return (wp.uint64(t * wp.float64(DEPTH_STEPS)) << wp.uint64(32)) | wp.uint64(tri)
-
-
-@wp.func
 def key_depth(key: wp.uint64, near: float, far: float):
-    q = wp.float64(key >> wp.uint64(32))
-    return float(wp.float64(near) + q / wp.float64(DEPTH_STEPS) * (wp.float64(far) - wp.float64(near)))
+    return near + float(key >> wp.uint64(32)) * ((far - near) / DEPTH_STEPS)
 
 
 @wp.func
@@ -202,6 +195,9 @@ def raster_triangle(a: wp.vec3, b: wp.vec3, c: wp.vec3, n: wp.vec3, tri: int, wi
     ax = n[0] * 2.0 * tx / float(width)
     ay = -n[1] * 2.0 * ty / float(height)
     a0 = n[2] - n[0] * tx + n[1] * ty
+    slope = SLOPE_BIAS * (wp.abs(ax) + wp.abs(ay))
+    depth_scale = DEPTH_STEPS / (far - near)
+    key_tri = wp.uint64(tri)
     ymin = wp.max(wp.min(wp.min(pa[1], pb[1]), pc[1]), 0.0)
     ymax = wp.min(wp.max(wp.max(pa[1], pb[1]), pc[1]), float(height))
     xmin = wp.max(wp.min(wp.min(pa[0], pb[0]), pc[0]), -1.0)
@@ -223,12 +219,14 @@ def raster_triangle(a: wp.vec3, b: wp.vec3, c: wp.vec3, n: wp.vec3, tri: int, wi
         for px in range(x0, x1 + 1):
             nd = ax * (float(px) + 0.5) + row_nd
             if nd != 0.0:
-                z = na / nd
-                # slope-scaled offset (glPolygonOffset) of the depth change over 2 eps pixels: a face
-                # seen edge-on, extended eps past its edge, must not come out in front of its neighbour
-                zb = z + wp.min(SLOPE_BIAS * z * (wp.abs(ax) + wp.abs(ay)) / wp.abs(nd), 0.01 * z)
+                inv = 1.0 / nd
+                z = na * inv
                 if z >= near and z <= far:
-                    wp.atomic_min(keys, row + px, depth_key(wp.min(zb, far), near, far, tri))
+                    # slope-scaled offset (glPolygonOffset) of the depth change over 2 eps pixels: a
+                    # face seen edge-on, extended eps past its edge, must not come out in front of
+                    # its neighbour
+                    zb = wp.min(z * (1.0 + wp.min(slope * wp.abs(inv), 0.01)), far)
+                    wp.atomic_min(keys, row + px, (wp.uint64((zb - near) * depth_scale) << wp.uint64(32)) | key_tri)
 
 
 @wp.func
