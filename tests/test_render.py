@@ -264,6 +264,8 @@ def test_warnings_and_invalid_arguments():
     with pytest.raises(wb.InvalidArgumentError):
         wb.render(world, "camera")
     with pytest.raises(wb.InvalidArgumentError):
+        wb.render(cam, world)
+    with pytest.raises(wb.InvalidArgumentError):
         wb.save_png(np.zeros((4, 4)), "x.png")
     small = render_quiet(world, cam, width=40, height=30)
     assert small.shape == (30, 40, 4)

@@ -18,6 +18,9 @@ Tessellation (unit meshes built once per device): box 8 vertices / 12 triangles;
 caps (400); cylinder 20 sides (80); plane a quad of half size ``camera.far`` around the eye's foot
 on the plane (2), cut by the far plane.
 
+Debug lines are one pixel wide, drawn in list order on the CPU (so where lines overlap the later
+one shows: a body's wireframe over its AABB); on CUDA overlapping lines may land in any order.
+
 Never a silent blank frame: invalid camera, size or parameters raise ``InvalidArgumentError``; a
 frame where nothing was drawn, or an eye inside a body's shape, warns (``WarpbodyWarning``).
 
@@ -305,6 +308,10 @@ def render(world, camera, debug_mode=0, width=None, height=None, background=DEFA
         return_ids: also return an H × W int32 image of the body slot drawn at each pixel (-1:
             background; ``world.handle(slot)`` gives the body).
     """
+    from .world import World
+
+    if not isinstance(world, World):
+        raise InvalidArgumentError(f"render: expected a wb.World, got {world!r}")
     cam = _camera(camera, width, height)
     mode = debug_draw.check_mode(debug_mode)
     bg = _rgb(background, "background")
