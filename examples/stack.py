@@ -5,7 +5,8 @@
 Simulates at Bullet's default 60 Hz fixed step and prints a short report: bodies, contacts,
 ms per step, and how far the stacks drifted (they stand if no box moved more than 2 cm).
 ``--png`` saves an image of the last frame, ``--gif`` an animation of the run (15 frames per
-simulated second); ``--size`` sets their size.
+simulated second), both with wireframes on so that the boxes of a stack stand apart (white: awake;
+sleeping is off here); ``--size`` sets their size.
 """
 
 import argparse
@@ -42,6 +43,7 @@ def camera(tower_height=20, pyramid_base=20, width=640, height=480):
 
 
 GIF_EVERY = 4  # steps per GIF frame: 15 frames per simulated second
+IMAGE_DEBUG_MODE = wb.DBG_DRAW_WIREFRAME
 
 
 def progress(k, n, width=30):
@@ -54,7 +56,7 @@ def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True, png=
         size=(640, 480)):
     world, tower, pyramid = build(tower_height, pyramid_base)
     cam = camera(tower_height, pyramid_base, *size)
-    recorder = wb.Recorder(world, cam, gif, fps=60 / GIF_EVERY) if gif else None
+    recorder = wb.Recorder(world, cam, gif, fps=60 / GIF_EVERY, debug_mode=IMAGE_DEBUG_MODE) if gif else None
     steps = int(round(seconds * 60))
     times = []
     for k in range(steps):
@@ -71,7 +73,7 @@ def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True, png=
     if recorder is not None:
         files.append(recorder.save())
     if png:
-        files.append(wb.save_png(wb.render(world, cam), png))
+        files.append(wb.save_png(wb.render(world, cam, debug_mode=IMAGE_DEBUG_MODE), png))
     return {
         "files": files,
         "bodies": world.body_count,

@@ -63,7 +63,7 @@ DBG_DRAW_CONSTRAINTS = 2048
 DBG_DRAW_CONSTRAINT_LIMITS = 4096
 DBG_DRAW_NORMALS = 16384
 DBG_DRAW_FRAMES = 32768
-DBG_MAX_DEBUG_DRAW_MODE = 65535
+_MAX_MODE = 65535  # every flag bit Bullet defines fits below
 
 _BODY_FLAGS = DBG_DRAW_WIREFRAME | DBG_DRAW_AABB | DBG_DRAW_NORMALS | DBG_DRAW_FRAMES
 CONTACT_NORMAL_LENGTH = 0.3  # m; Bullet draws normal · distance, which is ~0 for a resting contact
@@ -188,7 +188,7 @@ def _constraint_lines(world, flags):
 
 
 def check_mode(mode):
-    if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode <= DBG_MAX_DEBUG_DRAW_MODE:
+    if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode <= _MAX_MODE:
         raise InvalidArgumentError(f"debug mode must be an int of DBG_* flags in [0, 65535], got {mode!r}")
     return int(mode)
 
