@@ -57,17 +57,18 @@ def test_stack_example_writes_png_and_gif(tmp_path, capsys):
 
     png, gif = tmp_path / "out.png", tmp_path / "out.gif"
     argv = ["--seconds", "0.5", "--tower", "4", "--base", "3", "--png", str(png), "--gif", str(gif),
-            "--size", "96x72"]
+            "--size", "160x120"]
     assert stack.main(argv) == 0
     assert f"wrote            {gif}" in capsys.readouterr().out
     with Image.open(png) as im:
-        assert im.size == (96, 72)
+        assert im.size == (160, 120)
         rgb = np.asarray(im)[:, :, :3]
-    # the orange boxes are in the picture (not just the ground and the sky)
+    # the orange boxes, with their white wireframes, are in the picture (not just ground and sky)
     box = np.array(wb.scenes.BOX_COLOR) * 255
     assert np.sum(np.all(np.abs(rgb - box) < 70, axis=2) & (rgb[:, :, 0] > rgb[:, :, 2] + 60)) > 30
+    assert np.sum(np.all(rgb == 255, axis=2)) > 30
     with Image.open(gif) as im:
-        assert im.size == (96, 72)
+        assert im.size == (160, 120)
         total = 0
         for k in range(im.n_frames):  # identical frames are merged, their durations summed
             im.seek(k)
