@@ -444,9 +444,9 @@ def test_stack_example_writes_a_usd_file(tmp_path, capsys):
     assert wb.validate_usd(path) == []
 
 
-def test_load_default_density_and_joint_warning(tmp_path):
+def test_load_default_density(tmp_path):
     """Neither mass nor density authored: UsdPhysics' default 1000 kg/m³ (in a centimetre stage
-    too); a joint in the stage is reported, not silently dropped."""
+    too); the stage's joint is loaded as a hinge to the world."""
     st = _stage(tmp_path, "density.usda", up="Y", mpu=0.01)
     cube = UsdGeom.Cube.Define(st, "/World/box")
     cube.CreateSizeAttr(100.0)  # 1 m
@@ -454,8 +454,349 @@ def test_load_default_density_and_joint_warning(tmp_path):
     UsdPhysics.RigidBodyAPI.Apply(cube.GetPrim())
     UsdPhysics.RevoluteJoint.Define(st, "/World/hinge").CreateBody0Rel().SetTargets(["/World/box"])
     st.Save()
-    with pytest.warns(UserWarning, match="RevoluteJoint"):
-        world, bodies = wb.load_usd(st.GetRootLayer().realPath)
+    world, bodies = wb.load_usd(st.GetRootLayer().realPath)
     box = bodies["/World/box"]
+    assert [(type(c), c.body_a, c.body_b) for c in world.constraints] == [(wb.HingeConstraint, box, None)]
     np.testing.assert_allclose(box.shape.half_extents, 0.5, rtol=1e-6)
     assert box.mass == pytest.approx(1000.0, rel=1e-5)
+
+
+# ---------------------------------------------------------------------------------------------
+# joints
+DOFS = ("transX", "transY", "transZ", "rotX", "rotY", "rotZ")
+
+
+def _joint_scene():
+    """Each preset and two generic 6-DOF constraints, between two bodies and to the world (and to
+    a static body); the hinge chain swings from the start so that the round trip is tested moving."""
+    world = wb.World(sleeping=False)
+    ground = world.create_body(wb.Box((3.0, 0.1, 3.0)), mass=0.0, position=(0.0, -0.1, 0.0))
+    link1 = world.create_body(wb.Box((0.05, 0.25, 0.05)), mass=1.0, position=(0.0, 2.75, 0.0),
+                              linear_velocity=(0.8, 0.0, 0.3))
+    link2 = world.create_body(wb.Capsule(0.05, 0.2), mass=0.8, position=(0.0, 2.25, 0.0))
+    plank = world.create_body(wb.Box((0.5, 0.05, 0.05)), mass=2.0, position=(2.0, 2.0, 0.0))
+    slider = world.create_body(wb.Box((0.1, 0.1, 0.1)), mass=0.5, position=(-1.5, 1.0, 0.0),
+                               linear_velocity=(0.0, 0.0, 0.4))
+    welded = world.create_body(wb.Sphere(0.1), mass=0.3, position=(-1.5, 1.3, 0.0))
+    weld = world.create_body(wb.Sphere(0.08), mass=0.2, position=(0.15, 2.1, 0.0))
+    free6 = world.create_body(wb.Box((0.1, 0.2, 0.3)), mass=1.2, position=(1.0, 0.5, 1.0),
+                              rotation=(0.0, math.sin(0.3), 0.0, math.cos(0.3)),
+                              angular_velocity=(0.5, 0.0, 0.8))
+    buddy = world.create_body(wb.Sphere(0.1), mass=0.4, position=(1.0, 0.5, 1.8))
+    bent = world.create_body(wb.Cylinder(0.1, 0.1), mass=0.6, position=(-3.0, 1.0, 0.0))
+    c = {}
+    c["p2p_world"] = wb.PointToPointConstraint(link1, (0.0, 0.25, 0.0))  # top of the chain
+    c["p2p"] = wb.PointToPointConstraint(link2, (0.0, 0.25, 0.0), link1, (0.0, -0.25, 0.0))
+    c["hinge_world"] = wb.HingeConstraint(plank, (-0.5, 0.0, 0.0), (0.0, 0.0, 1.0),
+                                          lower=math.radians(-40.0), upper=math.radians(10.0))
+    c["hinge"] = wb.HingeConstraint(welded, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), slider,
+                                    (0.0, 0.3, 0.0), (1.0, 0.0, 0.0))  # free angle
+    turn = (0.0, math.sin(-math.pi / 4), 0.0, math.cos(-math.pi / 4))  # frame x along world z
+    c["slider"] = wb.SliderConstraint(slider, wb.Transform((0.0, 0.0, 0.0), turn), ground, None,
+                                      lower=-0.2, upper=0.3)
+    c["fixed"] = wb.FixedConstraint(weld, link2)
+    g6 = wb.Generic6DofConstraint(free6, wb.Transform((0.0, 0.2, 0.0), (math.sin(0.1), 0.0, 0.0, math.cos(0.1))))
+    g6.set_linear_limits((0.0, -0.1, 1.0), (0.0, 0.2, -1.0))  # x locked, y limited, z free
+    g6.set_angular_limits((0.05, -0.3, 1.0), (0.05, 0.4, -1.0))  # twist locked at 0.05, swing y limited, z free
+    g6.set_param(wb.STOP_CFM, 0.01, 1)
+    g6.set_param(wb.STOP_ERP, 0.5, 4)
+    g6.max_force = 500.0
+    c["generic_world"] = g6
+    g2 = wb.Generic6DofConstraint(buddy, wb.Transform(), free6, None)  # between two bodies
+    g2.set_linear_limits((1.0, 1.0, 1.0), (-1.0, -1.0, -1.0))
+    g2.set_angular_limits((-0.5, 0.0, 0.0), (0.5, 0.0, 0.0))
+    c["generic"] = g2
+    bent_hinge = wb.HingeConstraint(bent, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    bent_hinge.set_limit(1, -0.1, 0.1)  # no longer a revolute joint: exported as a generic one
+    c["bent_hinge"] = bent_hinge
+    for name, cn in c.items():
+        world.add_constraint(cn, disable_collisions_between_linked_bodies=name in ("p2p", "fixed", "slider"))
+    bodies = {"ground": ground, "link1": link1, "link2": link2, "plank": plank, "slider": slider,
+              "welded": welded, "weld": weld, "free6": free6, "buddy": buddy, "bent": bent}
+    return world, bodies, c
+
+
+def _free_normalised(lo, hi):
+    """Limits with every free axis (lower > upper) written the same way."""
+    lo, hi = np.array(lo, dtype=np.float64), np.array(hi, dtype=np.float64)
+    free = lo > hi
+    return np.where(free, 1.0, lo), np.where(free, -1.0, hi)
+
+
+def _quat_close(p, q, atol=1e-6):
+    return abs(abs(float(np.dot(p, q))) - 1.0) < atol
+
+
+def test_constraints_export_as_usd_physics_joints(tmp_path):
+    world, b, c = _joint_scene()
+    path = str(tmp_path / "joints.usda")
+    rec = wb.UsdRecorder(world, path)
+    rec.record()
+    rec.save()
+    assert wb.validate_usd(path) == []
+    st = Usd.Stage.Open(path)
+    joints = st.GetPrimAtPath("/World/joints").GetChildren()
+    assert [p.GetName() for p in joints] == [f"joint_{k}" for k in range(len(c))]
+    prim = dict(zip(c, joints))  # the world's constraint order
+    expected_type = {"p2p_world": "PhysicsSphericalJoint", "p2p": "PhysicsSphericalJoint",
+                     "hinge_world": "PhysicsRevoluteJoint", "hinge": "PhysicsRevoluteJoint",
+                     "slider": "PhysicsPrismaticJoint", "fixed": "PhysicsFixedJoint",
+                     "generic_world": "PhysicsJoint", "generic": "PhysicsJoint", "bent_hinge": "PhysicsJoint"}
+    cache = UsdGeom.XformCache(0.0)
+    for name, cn in c.items():
+        p = prim[name]
+        assert p.GetTypeName() == expected_type[name], name
+        j = UsdPhysics.Joint(p)
+        assert j.GetBody0Rel().GetTargets() == [Sdf.Path(rec.body_path(cn.body_a))]
+        assert j.GetBody1Rel().GetTargets() == ([] if cn.body_b is None else [Sdf.Path(rec.body_path(cn.body_b))])
+        assert j.GetCollisionEnabledAttr().HasAuthoredValue()
+        assert j.GetCollisionEnabledAttr().Get() is (not cn.disable_collisions)
+        np.testing.assert_allclose(j.GetLocalPos0Attr().Get(), cn.frame_a.origin, atol=1e-6)
+        r0 = j.GetLocalRot0Attr().Get()
+        assert _quat_close([*r0.GetImaginary(), r0.GetReal()], cn.frame_a.rotation)
+        # every constraint starts satisfied, so the two joint frames composed with the stage's
+        # body transforms land on one world pose (the UsdPhysics meaning of localPos/localRot)
+        poses = []
+        for rel, pos_attr, rot_attr in ((j.GetBody0Rel(), j.GetLocalPos0Attr(), j.GetLocalRot0Attr()),
+                                        (j.GetBody1Rel(), j.GetLocalPos1Attr(), j.GetLocalRot1Attr())):
+            targets = rel.GetTargets()
+            m = cache.GetLocalToWorldTransform(st.GetPrimAtPath(targets[0])) if targets else Gf.Matrix4d(1.0)
+            r = rot_attr.Get()
+            local = Gf.Matrix4d().SetRotate(Gf.Rotation(Gf.Quatd(r.GetReal(), Gf.Vec3d(r.GetImaginary()))))
+            local.SetTranslateOnly(Gf.Vec3d(pos_attr.Get()))
+            poses.append(local * m)  # row vectors: local first
+        np.testing.assert_allclose(np.array(poses[0]), np.array(poses[1]), atol=1e-5, err_msg=name)
+        assert p.GetAttribute("warpbody:constraintType").Get() == type(cn).__name__
+        np.testing.assert_array_equal(p.GetAttribute("warpbody:stopCfm").Get(), cn._cfm)
+        np.testing.assert_array_equal(p.GetAttribute("warpbody:stopErp").Get(), cn._erp)
+        assert p.GetAttribute("warpbody:maxForce").Get() == cn.max_force
+    # limits: revolute in degrees, free = none authored; prismatic in metres
+    hw = UsdPhysics.RevoluteJoint(prim["hinge_world"])
+    assert hw.GetAxisAttr().Get() == "X"
+    assert hw.GetLowerLimitAttr().Get() == pytest.approx(-40.0, abs=1e-4)
+    assert hw.GetUpperLimitAttr().Get() == pytest.approx(10.0, abs=1e-4)
+    h = UsdPhysics.RevoluteJoint(prim["hinge"])
+    assert not h.GetLowerLimitAttr().HasAuthoredValue() and h.GetLowerLimitAttr().Get() == -math.inf
+    assert not h.GetUpperLimitAttr().HasAuthoredValue() and h.GetUpperLimitAttr().Get() == math.inf
+    s = UsdPhysics.PrismaticJoint(prim["slider"])
+    assert s.GetAxisAttr().Get() == "X"
+    assert (s.GetLowerLimitAttr().Get(), s.GetUpperLimitAttr().Get()) == (pytest.approx(-0.2), pytest.approx(0.3))
+    sph = UsdPhysics.SphericalJoint(prim["p2p"])
+    assert not sph.GetConeAngle0LimitAttr().HasAuthoredValue()
+
+    def limits(p):
+        out = {}
+        for dof in DOFS:
+            api = UsdPhysics.LimitAPI(p, dof)
+            if p.HasAPI(UsdPhysics.LimitAPI, dof):
+                out[dof] = (api.GetLowAttr().Get(), api.GetHighAttr().Get())
+        return out
+
+    gw = limits(prim["generic_world"])
+    assert set(gw) == {"transX", "transY", "rotX", "rotY"}  # free axes carry no LimitAPI
+    assert gw["transX"][0] > gw["transX"][1]  # UsdPhysics' lock: low > high
+    assert gw["transY"] == (pytest.approx(-0.1), pytest.approx(0.2))
+    assert gw["rotX"] == (pytest.approx(math.degrees(0.05), abs=1e-4),) * 2  # locked at 0.05 rad
+    assert gw["rotY"] == (pytest.approx(math.degrees(-0.3), abs=1e-4), pytest.approx(math.degrees(0.4), abs=1e-4))
+    g = limits(prim["generic"])
+    assert set(g) == {"rotX", "rotY", "rotZ"}
+    assert g["rotX"] == (pytest.approx(math.degrees(-0.5), abs=1e-4), pytest.approx(math.degrees(0.5), abs=1e-4))
+    assert g["rotY"][0] > g["rotY"][1] and g["rotZ"][0] > g["rotZ"][1]
+    assert set(limits(prim["bent_hinge"])) == {"transX", "transY", "transZ", "rotY", "rotZ"}
+    assert prim["bent_hinge"].GetAttribute("warpbody:constraintType").Get() == "HingeConstraint"
+    # usd-core's own parser reads them as the joints they are
+    parsed = UsdPhysics.UsdPhysicsLoadStageFromPrimRange(st, [Sdf.Path.absoluteRootPath])
+    counts = {k.name: len(v[0]) for k, v in parsed.items() if k.name.endswith("Joint")}
+    assert counts == {"SphericalJoint": 2, "RevoluteJoint": 2, "PrismaticJoint": 1, "FixedJoint": 1, "D6Joint": 3}
+
+
+@pytest.mark.parametrize("up_axis", ["Y", "Z"])
+def test_joints_round_trip_restores_the_constraints(tmp_path, up_axis):
+    world, b, c = _joint_scene()
+    path = str(tmp_path / "joints.usda")
+    rec = wb.UsdRecorder(world, path, up_axis=up_axis)
+    rec.record()
+    rec.save()
+    loaded, bodies = wb.load_usd(path)
+
+    def key(body):
+        return rec.geometry_path(body) if body.is_static else rec.body_path(body)
+
+    assert len(loaded.constraints) == len(c)
+    for cn, other in zip(c.values(), loaded.constraints):
+        assert type(other) is type(cn)
+        assert other.is_added and other.disable_collisions == cn.disable_collisions
+        assert other.body_a == bodies[key(cn.body_a)]
+        assert (other.body_b is None) == (cn.body_b is None)
+        if cn.body_b is not None:
+            assert other.body_b == bodies[key(cn.body_b)]
+        for fo, fc in ((other.frame_a, cn.frame_a), (other.frame_b, cn.frame_b)):
+            np.testing.assert_allclose(fo.origin, fc.origin, atol=2e-6)
+            assert _quat_close(fo.rotation, fc.rotation)
+        for got, want in zip(_free_normalised(other._lower, other._upper), _free_normalised(cn._lower, cn._upper)):
+            np.testing.assert_allclose(got, want, atol=1e-6)
+        np.testing.assert_array_equal(other._lower == other._upper, cn._lower == cn._upper)
+        np.testing.assert_array_equal(other._cfm, cn._cfm)
+        np.testing.assert_array_equal(other._erp, cn._erp)
+        assert other.max_force == cn.max_force
+
+
+def test_joint_round_trip_simulates_the_same(tmp_path):
+    """A swinging chain, a hinge falling onto its stop, a slider and a weld: export at t0, load, and
+    step both worlds; the trajectories agree within 0.1 mm."""
+    world, b, c = _joint_scene()
+    path = str(tmp_path / "t0.usda")
+    rec = wb.UsdRecorder(world, path)
+    rec.record()
+    rec.save()
+    loaded, bodies = wb.load_usd(path)
+    names = [n for n in b if n != "ground"]
+    a = wb.BodyArray(world, [b[n].index for n in names], [b[n].generation for n in names])
+    o = wb.BodyArray(loaded, [bodies[rec.body_path(b[n])].index for n in names],
+                     [bodies[rec.body_path(b[n])].generation for n in names])
+    start = world.get_positions(a)
+    for _ in range(90):
+        world.step(1 / 60)
+        loaded.step(1 / 60)
+        assert np.abs(world.get_positions(a) - loaded.get_positions(o)).max() < 1e-4
+        assert np.abs(np.abs(np.sum(world.get_rotations(a) * loaded.get_rotations(o), axis=1)) - 1).max() < 1e-5
+    # the run is not trivial: the bodies moved, and the joints held them
+    assert np.linalg.norm(world.get_positions(a) - start, axis=1).max() > 0.3
+    plank = bodies[rec.body_path(b["plank"])]
+    x_axis = _rotate(plank.rotation, [1.0, 0.0, 0.0])
+    # on its stop: the hinge angle is frame B's (the world's) relative to frame A's (the plank's),
+    # so the plank falling clockwise raises it to the upper stop, 10°
+    assert math.degrees(math.atan2(x_axis[1], x_axis[0])) == pytest.approx(-10.0, abs=1.0)
+    pivot = plank.position + _rotate(plank.rotation, [-0.5, 0.0, 0.0])
+    np.testing.assert_allclose(pivot, [1.5, 2.0, 0.0], atol=2e-3)
+
+
+def test_joints_are_exported_as_they_stand_at_the_last_frame(tmp_path):
+    """UsdPhysics joints are not time-sampled: a constraint added mid-run is in the file, one
+    removed before the last frame is not, and one added after it neither."""
+    world = wb.World(sleeping=False)
+    p = world.create_body(wb.Sphere(0.1), mass=1.0, position=(0.0, 2.0, 0.0))
+    q = world.create_body(wb.Sphere(0.1), mass=1.0, position=(1.0, 2.0, 0.0))
+    early = world.add_constraint(wb.PointToPointConstraint(p, (0.0, 0.5, 0.0)))
+    rec = wb.UsdRecorder(world, str(tmp_path / "mid.usda"))
+    rec.record()
+    world.step(1 / 60)
+    world.remove_constraint(early)
+    late = world.add_constraint(wb.HingeConstraint(q, (0.0, 0.5, 0.0), (0.0, 0.0, 1.0)))
+    world.step(1 / 60)
+    rec.record()
+    world.add_constraint(wb.FixedConstraint(p))  # after the last frame
+    rec.save()
+    st = Usd.Stage.Open(rec.path)
+    joints = st.GetPrimAtPath("/World/joints").GetChildren()
+    assert len(joints) == 1 and joints[0].GetTypeName() == "PhysicsRevoluteJoint"
+    assert UsdPhysics.Joint(joints[0]).GetBody0Rel().GetTargets() == [Sdf.Path(rec.body_path(late.body_a))]
+
+
+def test_load_foreign_joints(tmp_path):
+    """Joints written with usd-core directly, in a z-up centimetre stage: a revolute joint about the
+    stage's y axis with only body1 (warpbody swaps the sides and mirrors the limits), a spherical
+    joint to a static collider's Xform, a generic joint with UsdPhysics' lock (low > high), and
+    collisionEnabled left at UsdPhysics' default (off)."""
+    st = _stage(tmp_path, "joints.usda")  # z up, cm
+    ground = UsdGeom.Xform.Define(st, "/World/ground")
+    ground.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, -10.0))
+    UsdPhysics.CollisionAPI.Apply(UsdGeom.Cube.Define(st, "/World/ground/geom").GetPrim())
+    UsdGeom.Cube(st.GetPrimAtPath("/World/ground/geom")).CreateSizeAttr(20.0)
+
+    def box(path, pos, half):
+        xf = UsdGeom.Xform.Define(st, path)
+        xf.AddTranslateOp().Set(Gf.Vec3d(*pos))
+        UsdPhysics.RigidBodyAPI.Apply(xf.GetPrim())
+        UsdPhysics.MassAPI.Apply(xf.GetPrim()).CreateMassAttr(1.0)
+        cube = UsdGeom.Cube.Define(st, path + "/geom")
+        cube.CreateSizeAttr(2.0)
+        cube.AddScaleOp().Set(Gf.Vec3f(*half))
+        UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+
+    box("/World/plank", (50.0, 0.0, 300.0), (50.0, 5.0, 5.0))  # along x, 3 m up (stage z)
+    box("/World/ball", (0.0, 200.0, 50.0), (5.0, 5.0, 5.0))
+    hinge = UsdPhysics.RevoluteJoint.Define(st, "/World/hinge")
+    hinge.CreateBody1Rel().SetTargets(["/World/plank"])
+    hinge.CreateAxisAttr("Y")  # the stage's y: horizontal, warpbody's -z
+    hinge.CreateLocalPos0Attr(Gf.Vec3f(0.0, 0.0, 300.0))  # world space, cm
+    hinge.CreateLocalPos1Attr(Gf.Vec3f(-50.0, 0.0, 0.0))
+    # the plank's x falls towards −z: a rotation about +y by a positive angle; stop at 40°
+    hinge.CreateLowerLimitAttr(-10.0)
+    hinge.CreateUpperLimitAttr(40.0)
+    ball = UsdPhysics.SphericalJoint.Define(st, "/World/ball_joint")
+    ball.CreateBody0Rel().SetTargets(["/World/ball"])
+    ball.CreateBody1Rel().SetTargets(["/World/ground"])
+    ball.CreateLocalPos0Attr(Gf.Vec3f(0.0, 0.0, 20.0))
+    ball.CreateLocalPos1Attr(Gf.Vec3f(0.0, 200.0, 80.0))  # in the ground's frame (10 cm below the world's)
+    d6 = UsdPhysics.Joint.Define(st, "/World/d6")
+    d6.CreateBody0Rel().SetTargets(["/World/ball"])
+    d6.CreateBody1Rel().SetTargets(["/World/plank"])
+    d6.CreateLocalPos1Attr(Gf.Vec3f(-50.0, 200.0, -250.0))
+    d6.CreateCollisionEnabledAttr(True)
+    for dof, lo, hi in (("transX", 1.0, -1.0), ("rotZ", -45.0, 45.0), ("transY", -math.inf, 30.0)):
+        lim = UsdPhysics.LimitAPI.Apply(d6.GetPrim(), dof)
+        lim.CreateLowAttr(lo)
+        lim.CreateHighAttr(hi)
+    # body0 the world, a limited linear axis and free rotation: mirroring is not exact, and says so
+    loose = UsdPhysics.Joint.Define(st, "/World/loose")
+    loose.CreateBody1Rel().SetTargets(["/World/ball"])
+    loose.CreateLocalPos0Attr(Gf.Vec3f(0.0, 200.0, 50.0))
+    lim = UsdPhysics.LimitAPI.Apply(loose.GetPrim(), "transY")
+    lim.CreateLowAttr(-5.0)
+    lim.CreateHighAttr(5.0)
+    st.Save()
+    with pytest.warns(UserWarning, match="/World/loose") as caught:
+        world, bodies = wb.load_usd(st.GetRootLayer().realPath)
+    assert len(caught) == 1  # the hinge's mirror is exact: no warning
+    h, sph, g, loose_c = world.constraints
+    assert loose_c.body_a == bodies["/World/ball"] and loose_c.body_b is None
+    np.testing.assert_allclose([loose_c.linear_lower_limit[1], loose_c.linear_upper_limit[1]], [-0.05, 0.05])
+    plank, ball_body, ground_body = bodies["/World/plank"], bodies["/World/ball"], bodies["/World/ground/geom"]
+    assert type(h) is wb.HingeConstraint and h.body_a == plank and h.body_b is None
+    assert h.disable_collisions  # collisionEnabled unauthored: False in UsdPhysics
+    # frame A: the plank's end, hinge axis (frame x) along the stage's y = warpbody's -z
+    np.testing.assert_allclose(h.frame_a.origin, [-0.5, 0.0, 0.0], atol=1e-6)
+    world_axis = _rotate(plank.rotation, _rotate(h.frame_a.rotation, [1.0, 0.0, 0.0]))
+    np.testing.assert_allclose(world_axis, [0.0, 0.0, -1.0], atol=1e-6)
+    np.testing.assert_allclose(_rotate(h.frame_b.rotation, [1.0, 0.0, 0.0]), [0.0, 0.0, -1.0], atol=1e-6)
+    np.testing.assert_allclose(h.frame_b.origin, [0.0, 3.0, 0.0], atol=1e-6)
+    # mirrored: warpbody's angle is the world's frame relative to the plank's
+    np.testing.assert_allclose([h.angular_lower_limit[0], h.angular_upper_limit[0]],
+                               np.radians([-40.0, 10.0]), atol=1e-6)
+    assert type(sph) is wb.PointToPointConstraint and sph.body_a == ball_body and sph.body_b == ground_body
+    # both pivots at the stage's (0, 200, 70) cm = warpbody's (0, 0.7, -2.0) m, y up
+    for body, frame in ((ground_body, sph.frame_b), (ball_body, sph.frame_a)):
+        np.testing.assert_allclose(body.position + _rotate(body.rotation, frame.origin), [0.0, 0.7, -2.0], atol=1e-6)
+    assert type(g) is wb.Generic6DofConstraint and not g.disable_collisions
+    np.testing.assert_allclose(g.linear_lower_limit[:2], [0.0, -wb.usd.LIMIT_INFINITY])
+    np.testing.assert_allclose(g.linear_upper_limit[:2], [0.0, 0.3])
+    assert g.linear_lower_limit[2] > g.linear_upper_limit[2]  # no LimitAPI: free
+    np.testing.assert_allclose([g.angular_lower_limit[2], g.angular_upper_limit[2]], np.radians([-45, 45]))
+    world.remove_constraint(g)
+    world.remove_constraint(loose_c)
+    for _ in range(150):
+        world.step(1 / 60)
+    # the plank swung down about the stage's y axis and rests on the 40° stop
+    x_axis = _rotate(plank.rotation, [1.0, 0.0, 0.0])
+    assert math.degrees(math.atan2(-x_axis[1], x_axis[0])) == pytest.approx(40.0, abs=1.5)
+    np.testing.assert_allclose(plank.position + _rotate(plank.rotation, [-0.5, 0, 0]), [0, 3, 0], atol=2e-3)
+
+
+def test_unsupported_joints_raise_naming_the_prim(tmp_path):
+    for name, make in (
+            ("distance", lambda st: UsdPhysics.DistanceJoint.Define(st, "/World/j")),
+            ("drive", lambda st: UsdPhysics.DriveAPI.Apply(UsdPhysics.RevoluteJoint.Define(st, "/World/j").GetPrim(),
+                                                         "angular").CreateStiffnessAttr(10.0)),
+            ("cone", lambda st: (lambda j: (j.CreateConeAngle0LimitAttr(30.0), j.CreateConeAngle1LimitAttr(20.0)))(
+                UsdPhysics.SphericalJoint.Define(st, "/World/j"))),
+            ("break", lambda st: UsdPhysics.FixedJoint.Define(st, "/World/j").CreateBreakForceAttr(100.0))):
+        st = _stage(tmp_path, f"{name}.usda", up="Y", mpu=1.0)
+        s = UsdGeom.Sphere.Define(st, "/World/ball")
+        UsdPhysics.CollisionAPI.Apply(s.GetPrim())
+        UsdPhysics.RigidBodyAPI.Apply(s.GetPrim())
+        make(st)
+        UsdPhysics.Joint(st.GetPrimAtPath("/World/j")).CreateBody0Rel().SetTargets(["/World/ball"])
+        st.Save()
+        with pytest.raises(wb.InvalidArgumentError, match="/World/j"):
+            wb.load_usd(st.GetRootLayer().realPath)
