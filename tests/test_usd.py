@@ -509,6 +509,7 @@ def _joint_scene():
     bent_hinge = wb.HingeConstraint(bent, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
     bent_hinge.set_limit(1, -0.1, 0.1)  # no longer a revolute joint: exported as a generic one
     c["bent_hinge"] = bent_hinge
+    c["static_a"] = wb.PointToPointConstraint(ground, (1.0, 0.9, 1.8), buddy)  # body a static, b hangs
     for name, cn in c.items():
         world.add_constraint(cn, disable_collisions_between_linked_bodies=name in ("p2p", "fixed", "slider"))
     bodies = {"ground": ground, "link1": link1, "link2": link2, "plank": plank, "slider": slider,
@@ -541,7 +542,8 @@ def test_constraints_export_as_usd_physics_joints(tmp_path):
     expected_type = {"p2p_world": "PhysicsSphericalJoint", "p2p": "PhysicsSphericalJoint",
                      "hinge_world": "PhysicsRevoluteJoint", "hinge": "PhysicsRevoluteJoint",
                      "slider": "PhysicsPrismaticJoint", "fixed": "PhysicsFixedJoint",
-                     "generic_world": "PhysicsJoint", "generic": "PhysicsJoint", "bent_hinge": "PhysicsJoint"}
+                     "generic_world": "PhysicsJoint", "generic": "PhysicsJoint", "bent_hinge": "PhysicsJoint",
+                     "static_a": "PhysicsSphericalJoint"}
     cache = UsdGeom.XformCache(0.0)
     for name, cn in c.items():
         p = prim[name]
@@ -607,7 +609,7 @@ def test_constraints_export_as_usd_physics_joints(tmp_path):
     # usd-core's own parser reads them as the joints they are
     parsed = UsdPhysics.UsdPhysicsLoadStageFromPrimRange(st, [Sdf.Path.absoluteRootPath])
     counts = {k.name: len(v[0]) for k, v in parsed.items() if k.name.endswith("Joint")}
-    assert counts == {"SphericalJoint": 2, "RevoluteJoint": 2, "PrismaticJoint": 1, "FixedJoint": 1, "D6Joint": 3}
+    assert counts == {"SphericalJoint": 3, "RevoluteJoint": 2, "PrismaticJoint": 1, "FixedJoint": 1, "D6Joint": 3}
 
 
 @pytest.mark.parametrize("up_axis", ["Y", "Z"])

@@ -721,7 +721,7 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     order = {str(prim.GetPath()): k for k, prim in enumerate(stage.Traverse())}
     rows.sort(key=lambda row: order.get(row[0], len(order)))
     world = World(device=device, **world_kwargs)
-    bodies = {}
+    bodies, poses = {}, {}
     if rows:
         keys, shp, mass, pos, rot, lin, ang, cols = (list(c) for c in zip(*rows))
         mats = [_material_of(stage, c) for c in cols]
@@ -736,7 +736,7 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
                                   angular_velocities=np.array(ang))
         bodies = {k: arr[i] for i, k in enumerate(keys)}
         poses = {k: (pos[i], rot[i]) for i, k in enumerate(keys)}
-        _build_joints(stage, desc, world, bodies, poses, world_pose, L, to_y, order)
+    _build_joints(stage, desc, world, bodies, poses, world_pose, L, to_y, order)
     return world, bodies
 
 
