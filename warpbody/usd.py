@@ -40,6 +40,7 @@ _frame_ang          float32      rad/s           per frame (live, 3) angular vel
 _slot_body          int64        -               (capacity,) recorder body id last seen in a slot
 _slot_generation    int64        -               (capacity,) generation of that body (-1: none)
 _first / _last      int32        frame index     (bodies,) first and last frame a body was alive
+_constraints        list         -               the world's constraints at the last record()
 ==================  ===========  ==============  ==================================================
 """
 
@@ -721,7 +722,7 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     order = {str(prim.GetPath()): k for k, prim in enumerate(stage.Traverse())}
     rows.sort(key=lambda row: order.get(row[0], len(order)))
     world = World(device=device, **world_kwargs)
-    bodies, poses = {}, {}
+    bodies, poses, statics = {}, {}, []
     if rows:
         keys, shp, mass, pos, rot, lin, ang, cols = (list(c) for c in zip(*rows))
         mats = [_material_of(stage, c) for c in cols]
@@ -736,7 +737,8 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
                                   angular_velocities=np.array(ang))
         bodies = {k: arr[i] for i, k in enumerate(keys)}
         poses = {k: (pos[i], rot[i]) for i, k in enumerate(keys)}
-    _build_joints(stage, desc, world, bodies, poses, world_pose, L, to_y, order)
+        statics = [k for k, m in zip(keys, mass) if m == 0.0]
+    _build_joints(stage, desc, world, bodies, poses, statics, world_pose, L, to_y, order)
     return world, bodies
 
 
@@ -935,9 +937,9 @@ def _mirror_is_exact(lo, hi):
     return linear and swing
 
 
-def _build_joints(stage, desc, world, handles, poses, world_pose, L, to_y, order):
+def _build_joints(stage, desc, world, handles, poses, statics, world_pose, L, to_y, order):
     """Add the parsed joints to ``world`` as constraints; ``handles``/``poses``: loaded body key →
-    Body and its warpbody pose (position, rotation)."""
+    Body and its warpbody pose (position, rotation); ``statics``: the keys of static bodies."""
     from . import joints as J
 
     classes = {cls.__name__: cls for cls in (J.Generic6DofConstraint, J.PointToPointConstraint,
@@ -945,7 +947,6 @@ def _build_joints(stage, desc, world, handles, poses, world_pose, L, to_y, order
     default_class = {"SphericalJoint": J.PointToPointConstraint, "RevoluteJoint": J.HingeConstraint,
                      "PrismaticJoint": J.SliderConstraint, "FixedJoint": J.FixedConstraint,
                      "D6Joint": J.Generic6DofConstraint}
-    statics = [k for k, b in handles.items() if b.is_static]
     items = sorted(((order.get(p, len(order)), p, kind, jd) for kind in _JOINT_KINDS
                     for p, jd in desc.get(kind, [])), key=lambda t: t[0])
     added = []
