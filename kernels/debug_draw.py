@@ -20,6 +20,7 @@ plane           2 G        0     3       1        a G × G grid around the point
 
 import warp as wp
 
+from . import joints as joint_kernels
 from .common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE,
                      block_begin, block_end, shape_world_aabb_half)
 
@@ -294,3 +295,74 @@ def write_contact_lines(
         for j in range(m):
             pt = 0.5 * (contact_point_a[4 * p + j] + contact_point_b[4 * p + j])
             k = put_line(k, pt, pt + nrm * length, wp.vec3(1.0, 1.0, 0.0), starts, ends, colors)
+
+
+JOINT_FRAME_LINES = wp.constant(7)  # frame A axes, frame B axes, pivot A → pivot B
+TWIST_ARC_SEGMENTS = wp.constant(12)
+JOINT_LIMIT_LINES = wp.constant(3 + 12)  # travel of each linear axis, the twist range as an arc
+JOINT_AXIS_LENGTH = wp.constant(0.3)  # m
+JOINT_ARC_RADIUS = wp.constant(0.25)  # m
+
+
+@wp.kernel
+def write_joint_lines(
+    # inputs
+    joint_count: int,
+    draw_frames: int,
+    draw_limits: int,
+    joint_bodies: wp.array(dtype=wp.vec2i),
+    joint_frame_a_position: wp.array(dtype=wp.vec3),
+    joint_frame_a_rotation: wp.array(dtype=wp.quat),
+    joint_frame_b_position: wp.array(dtype=wp.vec3),
+    joint_frame_b_rotation: wp.array(dtype=wp.quat),
+    joint_lower: wp.array(dtype=joint_kernels.vec6),
+    joint_upper: wp.array(dtype=joint_kernels.vec6),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    # outputs
+    starts: wp.array(dtype=wp.vec3),
+    ends: wp.array(dtype=wp.vec3),
+    colors: wp.array(dtype=wp.vec3),
+):
+    """A fixed block of lines per joint; lines a joint does not use are left NaN (dropped on the
+    host): frames (A bright, B dark, RGB = xyz) and the pivot gap; limits: each limited linear axis'
+    travel along frame A's axis (yellow), a limited twist's range as an arc about frame A's x."""
+    j = wp.tid()
+    if j >= joint_count:
+        return
+    ab = joint_bodies[j]
+    bb = ab[1]
+    if bb < 0:
+        bb = ab[0]
+    QA, pa, QB, pb, xb = joint_kernels.joint_pose(j, body_position[ab[0]], body_rotation[ab[0]], body_position[bb],
+                                                  body_rotation[bb], joint_bodies, joint_frame_a_position,
+                                                  joint_frame_a_rotation, joint_frame_b_position,
+                                                  joint_frame_b_rotation)
+    per = JOINT_FRAME_LINES + JOINT_LIMIT_LINES
+    k = j * per
+    if draw_frames != 0:
+        for i in range(3):
+            e = wp.vec3(0.0)
+            e[i] = 1.0
+            k = put_line(k, pa, pa + JOINT_AXIS_LENGTH * wp.quat_rotate(QA, e), e, starts, ends, colors)
+        for i in range(3):
+            e = wp.vec3(0.0)
+            e[i] = 1.0
+            k = put_line(k, pb, pb + JOINT_AXIS_LENGTH * wp.quat_rotate(QB, e), 0.5 * e, starts, ends, colors)
+        k = put_line(k, pa, pb, wp.vec3(1.0, 0.0, 1.0), starts, ends, colors)
+    if draw_limits != 0:
+        k = j * per + JOINT_FRAME_LINES
+        lo = joint_lower[j]
+        hi = joint_upper[j]
+        for i in range(3):
+            if lo[i] < hi[i]:
+                e = wp.vec3(0.0)
+                e[i] = 1.0
+                axis = wp.quat_rotate(QA, e)
+                put_line(k, pa + lo[i] * axis, pa + hi[i] * axis, wp.vec3(1.0, 1.0, 0.0), starts, ends, colors)
+            k = k + 1
+        if lo[3] < hi[3]:
+            u = wp.quat_rotate(QA, wp.vec3(0.0, 1.0, 0.0))
+            v = wp.quat_rotate(QA, wp.vec3(0.0, 0.0, 1.0))
+            put_arc(k, pa, u, v, JOINT_ARC_RADIUS, lo[3], hi[3], TWIST_ARC_SEGMENTS, wp.vec3(1.0, 1.0, 0.0),
+                    starts, ends, colors)

@@ -2,14 +2,16 @@
 without a GPU: the same kernels must run unchanged there."""
 
 import importlib
+import pkgutil
 
 import pytest
 import warp as wp
 
 import warpbody  # noqa: F401  (maps warpbody.kernels)
 
-MODULES = ["bodies", "integrate", "broadphase", "narrowphase", "contact_solver", "constraint_graph", "island",
-           "debug_draw", "render"]
+# every stage module of kernels/ (common.py holds only the helpers the stages share)
+MODULES = sorted(m.name for m in pkgutil.iter_modules(importlib.import_module("warpbody.kernels").__path__)
+                 if m.name != "common")
 
 
 @pytest.mark.parametrize("name", MODULES)

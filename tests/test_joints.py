@@ -347,3 +347,29 @@ def test_bad_constraint_inputs_raise_and_change_nothing():
     with pytest.raises(wb.InvalidArgumentError):
         world.remove_constraint(c)
     world.step(1 / 60)
+
+
+def test_debug_lines_draw_constraint_frames_and_limits():
+    world = wb.World(gravity=(0, 0, 0))
+    box = world.create_body(wb.Box((0.5, 0.1, 0.1)), mass=1.0, position=(0.5, 2, 0))
+    hinge = world.add_constraint(wb.HingeConstraint(box, pivot_a=(-0.5, 0, 0), axis_a=(0, 0, 1),
+                                                    lower=-math.pi / 4, upper=math.pi / 3))
+    s, e, c = world.debug_lines(wb.DBG_DRAW_CONSTRAINTS)
+    assert len(s) == 7
+    pivot = np.array([0.0, 2.0, 0.0])
+    assert np.allclose(s, pivot, atol=1e-5)  # every frame line starts at the (coincident) pivots
+    # frame A's x axis is the hinge axis (world z), drawn red
+    red = np.all(np.isclose(c, [1, 0, 0]), axis=1)
+    assert np.allclose(e[red][0] - pivot, [0, 0, 0.3], atol=1e-5)
+    s, e, c = world.debug_lines(wb.DBG_DRAW_CONSTRAINT_LIMITS)
+    assert len(s) == 12  # the twist range as an arc; no linear travel (all locked)
+    r = np.linalg.norm(np.r_[s, e] - pivot, axis=1)
+    assert np.allclose(r, 0.25, atol=1e-5)
+    assert np.allclose(np.r_[s, e][:, 2], 0.0, atol=1e-5)  # in the plane normal to the hinge axis
+    ang = np.arctan2(np.r_[s, e][:, 1] - 2.0, np.r_[s, e][:, 0])
+    span = np.degrees(ang.max() - ang.min())
+    assert span == pytest.approx(105.0, abs=0.5)  # from -45° to +60°
+    hinge.frame_b.origin = (1.0, 2.0, 0.0)  # moved between steps: drawn where it now is
+    s, e, c = world.debug_lines(wb.DBG_DRAW_CONSTRAINTS)
+    gap = np.all(np.isclose(c, [1, 0, 1]), axis=1)
+    assert np.allclose(e[gap][0], [1.0, 2.0, 0.0], atol=1e-5)

@@ -187,6 +187,27 @@ def _constraint_lines(world, flags):
     return s, e, c
 
 
+def constraint_debug_lines(world, flags):
+    """Frames (DBG_DRAW_CONSTRAINTS) and limits (DBG_DRAW_CONSTRAINT_LIMITS) of the world's joints:
+    a fixed block of lines per joint from ``kernels/debug_draw.write_joint_lines``, the unused ones
+    dropped. Returns (starts, ends, colors) as numpy."""
+    J = world._joints
+    n = J.count
+    if not n or not flags & (DBG_DRAW_CONSTRAINTS | DBG_DRAW_CONSTRAINT_LIMITS):
+        return (np.zeros((0, 3)),) * 3
+    per = int(k.JOINT_FRAME_LINES) + int(k.JOINT_LIMIT_LINES)
+    d, st = world.device, world.bodies_storage
+    out = [wp.full(n * per, wp.vec3(float("nan")), dtype=wp.vec3, device=d) for _ in range(3)]
+    wp.launch(k.write_joint_lines, dim=n,
+              inputs=[n, int(bool(flags & DBG_DRAW_CONSTRAINTS)), int(bool(flags & DBG_DRAW_CONSTRAINT_LIMITS)),
+                      J.bodies, J.frame_a_position, J.frame_a_rotation, J.frame_b_position, J.frame_b_rotation,
+                      J.lower, J.upper, st.position, st.rotation],
+              outputs=out, device=d)
+    s, e, c = (a.numpy().astype(np.float64) for a in out)
+    used = ~np.isnan(s[:, 0])
+    return s[used], e[used], c[used]
+
+
 def check_mode(mode):
     if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode <= _MAX_MODE:
         raise InvalidArgumentError(f"debug mode must be an int of DBG_* flags in [0, 65535], got {mode!r}")
