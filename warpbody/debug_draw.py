@@ -20,9 +20,10 @@ DBG_DRAW_CONTACT_POINTS     8      per contact of ``World.contacts()``: point â†
                                    CONTACT_NORMAL_LENGTH, yellow
 DBG_NO_DEACTIVATION         16     draws nothing: while set, deactivation is off (``world.sleeping
                                    = False``), as Bullet; clearing it restores the previous setting
-DBG_DRAW_CONSTRAINTS        2048   constraint frames; DBG_DRAW_CONSTRAINT_LIMITS 4096: their limits.
-DBG_DRAW_CONSTRAINT_LIMITS  4096   Drawn by ``world._constraint_debug_lines(flags)`` when the world
-                                   has it (the joints module provides it), appended after contacts
+DBG_DRAW_CONSTRAINTS        2048   each joint's frames (A bright, B dark, RGB = xyz, 0.3 m) and the
+                                   pivot gap (magenta); appended after the contacts
+DBG_DRAW_CONSTRAINT_LIMITS  4096   limited linear axes' travel, a limited twist's arc (yellow); both
+                                   from ``world._constraint_debug_lines(flags)``
 DBG_DRAW_NORMALS            16384  outward face normals, 1 m, yellow: 6 per box, the 2 caps of a
                                    cylinder, 1 per plane (curved surfaces have none)
 DBG_DRAW_FRAMES             32768  each body's axes, 1 m: x red, y green, z blue (drawTransform)
