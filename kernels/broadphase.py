@@ -77,6 +77,14 @@ def pair_wanted(i: int, j: int, body_inv_mass: wp.array(dtype=float), body_awake
     return j > i
 
 
+@wp.func
+def filters_interact(i: int, j: int, body_collision_group: wp.array(dtype=int),
+                     body_collision_mask: wp.array(dtype=int)):
+    """Bullet's collision filter: a pair is kept when (group_i & mask_j) and (group_j & mask_i)."""
+    return (body_collision_group[i] & body_collision_mask[j]) != 0 and \
+        (body_collision_group[j] & body_collision_mask[i]) != 0
+
+
 @wp.kernel
 def find_pairs(
     # inputs
@@ -96,6 +104,8 @@ def find_pairs(
     body_shape_params: wp.array(dtype=wp.vec4),
     body_inv_mass: wp.array(dtype=float),
     body_awake: wp.array(dtype=int),
+    body_collision_group: wp.array(dtype=int),
+    body_collision_mask: wp.array(dtype=int),
     # outputs
     row_pairs: wp.array(dtype=int),
     row_margin: wp.array(dtype=float),
@@ -119,12 +129,16 @@ def find_pairs(
         j = int(0)
         while wp.bvh_query_next(query, j):
             if pair_wanted(i, j, body_inv_mass, body_awake) and body_shape_type[j] != SHAPE_NONE:
+                if not filters_interact(i, j, body_collision_group, body_collision_mask):
+                    continue
                 if c < row_capacity:
                     row_pairs[base + c] = j
                     row_margin[base + c] = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
                 c += 1
         for k in range(plane_count[0]):
             j = plane_slots[k]
+            if not filters_interact(i, j, body_collision_group, body_collision_mask):
+                continue
             if aabb_plane_distance(lo, hi, body_position[j], body_rotation[j], body_shape_params[j]) < 0.0:
                 if c < row_capacity:
                     row_pairs[base + c] = j

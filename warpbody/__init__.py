@@ -23,6 +23,15 @@ if _ilu.find_spec(__name__ + ".kernels") is None:  # pragma: no cover - source c
     _spec.loader.exec_module(_mod)
 
 from . import scenes  # noqa: E402
+from .bodies import (  # noqa: E402
+    ALL_FILTER,
+    CHARACTER_FILTER,
+    DEBRIS_FILTER,
+    DEFAULT_FILTER,
+    KINEMATIC_FILTER,
+    SENSOR_TRIGGER,
+    STATIC_FILTER,
+)
 from .camera import Camera  # noqa: E402
 from .errors import InvalidArgumentError, InvalidHandleError, WarpbodyError  # noqa: E402
 from .handles import Body, BodyArray  # noqa: E402
@@ -35,6 +44,7 @@ from .island import (  # noqa: E402
     WANTS_DEACTIVATION,
 )
 from .narrowphase import ContactManifold, collide  # noqa: E402
+from .raycast import RayCastAllResult, RayCastResult, RayHit  # noqa: E402
 from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
 from .world import Contacts, World  # noqa: E402
 
@@ -42,6 +52,8 @@ __all__ = [
     "World", "Camera", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Plane",
     "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "scenes", "collide",
     "ContactManifold", "Contacts", "ACTIVE", "ACTIVE_TAG", "ISLAND_SLEEPING", "WANTS_DEACTIVATION",
-    "DISABLE_DEACTIVATION", "DISABLE_SIMULATION",
+    "DISABLE_DEACTIVATION", "DISABLE_SIMULATION", "RayHit", "RayCastResult", "RayCastAllResult",
+    "DEFAULT_FILTER", "STATIC_FILTER", "KINEMATIC_FILTER", "DEBRIS_FILTER", "SENSOR_TRIGGER",
+    "CHARACTER_FILTER", "ALL_FILTER",
 ]
 __version__ = "0.1.0"

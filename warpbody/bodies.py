@@ -36,6 +36,10 @@ delta_rotation      vec3       rad          rotation vector accumulated since th
                                             solver tracks contact gaps to first order with it)
 interp_position     vec3       m            pose interpolated at the leftover time, for rendering
 interp_rotation     quat       -
+collision_group     int32      -            Bullet's collision filter group bits (wb.DEFAULT_FILTER…)
+collision_mask      int32      -            groups this body interacts with; a pair (or a ray and a
+                                            body) interacts when (a.group & b.mask) and
+                                            (b.group & a.mask) are both non-zero
 ==================  =========  ===========  ==========================================================
 """
 
@@ -43,7 +47,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import bodies as body_kernels
-from .errors import InvalidHandleError
+from .errors import InvalidArgumentError, InvalidHandleError
 
 FIELDS = {
     "position": wp.vec3,
@@ -73,6 +77,8 @@ FIELDS = {
     "delta_rotation": wp.vec3,
     "interp_position": wp.vec3,
     "interp_rotation": wp.quat,
+    "collision_group": wp.int32,
+    "collision_mask": wp.int32,
 }
 
 # Values a free slot holds; also the defaults of fields a creation call leaves unset.
@@ -84,6 +90,43 @@ _FREE = {
 }
 
 INITIAL_CAPACITY = 64
+
+# Bullet's collision filter groups (btBroadphaseProxy::CollisionFilterGroups)
+DEFAULT_FILTER = 1
+STATIC_FILTER = 2
+KINEMATIC_FILTER = 4
+DEBRIS_FILTER = 8
+SENSOR_TRIGGER = 16
+CHARACTER_FILTER = 32
+ALL_FILTER = -1
+
+
+def default_filters(static):
+    """(group, mask) arrays Bullet gives bodies: dynamic DEFAULT / ALL, static STATIC / ALL ^ STATIC."""
+    static = np.asarray(static, dtype=bool)
+    group = np.where(static, STATIC_FILTER, DEFAULT_FILTER).astype(np.int32)
+    mask = np.where(static, ALL_FILTER ^ STATIC_FILTER, ALL_FILTER).astype(np.int32)
+    return group, mask
+
+
+def filter_bits(value, name, n=None):
+    """A filter group or mask: an int32 bit set (-1 = all bits), a scalar or ``n`` of them."""
+    a = np.asarray(value)
+    if a.dtype == bool or a.dtype.kind not in "iu" and not (
+            a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a))):
+        raise InvalidArgumentError(f"{name} must be an integer bit set, got {value!r}")
+    a = a.astype(np.int64)
+    if np.any(a < -(2 ** 31)) or np.any(a >= 2 ** 31):
+        raise InvalidArgumentError(f"{name} must fit in 32 bits (-1 = all), got {value!r}")
+    if n is None:
+        if a.ndim != 0:
+            raise InvalidArgumentError(f"{name} must be one integer, got shape {a.shape}")
+        return int(a)
+    if a.ndim == 0:
+        return np.full(n, int(a), dtype=np.int32)
+    if a.shape != (n,):
+        raise InvalidArgumentError(f"{name} must be one integer or {n} of them, got shape {a.shape}")
+    return a.astype(np.int32)
 
 
 class BodyStorage:

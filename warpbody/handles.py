@@ -60,6 +60,13 @@ class Body:
         lambda s: float(s._get("angular_damping")), lambda s, v: s._set("angular_damping", v)
     )
 
+    collision_group = property(
+        lambda s: int(s._get("collision_group")), lambda s, v: s._set("collision_group", v),
+        doc="Bullet's collision filter group bits (wb.DEFAULT_FILTER, wb.STATIC_FILTER, ...)")
+    collision_mask = property(
+        lambda s: int(s._get("collision_mask")), lambda s, v: s._set("collision_mask", v),
+        doc="the groups this body collides with (and is hit by rays of): wb.ALL_FILTER = -1")
+
     @property
     def interpolated_position(self):
         """Pose blended between the last two fixed steps by the leftover time (for rendering)."""

@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from . import contact_solver, integrate, island, narrowphase
+from . import contact_solver, integrate, island, narrowphase, raycast
 from . import validation as _v
-from .bodies import BodyStorage
+from .bodies import ALL_FILTER, DEFAULT_FILTER, BodyStorage, default_filters, filter_bits
 from .broadphase import Broadphase
 from .constraint_graph import ConstraintGraph
 from .contact_solver import ContactBuffers
@@ -88,6 +88,11 @@ class World:
         self.local_time = 0.0  # [s] accumulated time not yet simulated (Bullet's m_localTime)
         self.time = 0.0  # [s] simulated time
         self.step_count = 0  # fixed steps taken
+        # bumped whenever a body pose may have changed / bodies came or went: ray queries
+        # refit / rebuild their tree when these moved on since they last looked
+        self._pose_version = 0
+        self._topology_version = 0
+        self.ray_caster = raycast.RayCaster(self.device)
 
     # ------------------------------------------------------------------------------------------
     # stepping
@@ -212,6 +217,7 @@ class World:
         integrate.clear_forces(self.bodies_storage)
         self.time += dt
         self.step_count += 1
+        self._pose_version += 1
         times["other"] = max(total - sum(times.values()), 0.0)
         return times
 
@@ -241,6 +247,7 @@ class World:
         self._launch_small("clear_forces", lambda: integrate.clear_forces(self.bodies_storage))
         self.time += n * h
         self.step_count += n
+        self._pose_version += 1
 
     def _grow_contact_buffers(self):
         bp, c = self.broadphase, self.contacts_buffers
@@ -357,8 +364,11 @@ class World:
     def create_body(self, shape, mass=1.0, color=(0.8, 0.8, 0.8), position=(0.0, 0.0, 0.0),
                     rotation=(0.0, 0.0, 0.0, 1.0), friction=DEFAULT_FRICTION,
                     restitution=DEFAULT_RESTITUTION, linear_velocity=(0.0, 0.0, 0.0),
-                    angular_velocity=(0.0, 0.0, 0.0)):
-        """Create one body; ``mass == 0`` makes it static. Returns its handle."""
+                    angular_velocity=(0.0, 0.0, 0.0), collision_group=None, collision_mask=None):
+        """Create one body; ``mass == 0`` makes it static. Returns its handle.
+
+        ``collision_group``/``collision_mask``: Bullet's filter bits (None: dynamic bodies
+        DEFAULT_FILTER / ALL_FILTER, static ones STATIC_FILTER / ALL_FILTER ^ STATIC_FILTER)."""
         check_shape(shape)
         arr = self.create_bodies(
             shape, masses=[_v.scalar(mass, "mass")], positions=[_v.vec3(position, "position")],
@@ -366,17 +376,20 @@ class World:
             friction=friction, restitution=restitution,
             linear_velocities=[_v.vec3(linear_velocity, "linear_velocity")],
             angular_velocities=[_v.vec3(angular_velocity, "angular_velocity")],
+            collision_group=collision_group, collision_mask=collision_mask,
         )
         return arr[0]
 
     def create_bodies(self, shapes, masses, positions, rotations=None, colors=None,
                       friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION,
-                      linear_velocities=None, angular_velocities=None):
+                      linear_velocities=None, angular_velocities=None, collision_group=None,
+                      collision_mask=None):
         """Create n bodies in one call from arrays; returns a BodyArray of their handles.
 
         ``shapes`` is one Shape for all or a sequence of n; ``masses`` a scalar or (n,);
         ``positions`` (n, 3); ``rotations`` (n, 4) (x, y, z, w); ``colors`` (n, 3) or one RGB;
-        ``friction``/``restitution`` scalars or (n,).
+        ``friction``/``restitution`` scalars or (n,); ``collision_group``/``collision_mask``
+        integers or (n,) (None: Bullet's defaults for dynamic and static bodies).
         """
         pos = np.asarray(positions, dtype=np.float64) if not hasattr(positions, "numpy") else positions
         pos = _v.batch(pos, len(pos) if np.ndim(pos) == 2 else -1, 3, "positions")
@@ -423,6 +436,11 @@ class World:
             inv_inertia = np.where(inertia > 0, 1.0 / np.where(inertia > 0, inertia, 1.0), 0.0)
         lv[static] = 0.0
         av[static] = 0.0
+        group, mask = default_filters(static)
+        if collision_group is not None:
+            group = filter_bits(collision_group, "collision_group", n)
+        if collision_mask is not None:
+            mask = filter_bits(collision_mask, "collision_mask", n)
 
         # all checks passed: now mutate
         st = self.bodies_storage
@@ -434,7 +452,8 @@ class World:
             ("prev_position", pos), ("prev_rotation", rot), ("interp_position", pos),
             ("interp_rotation", rot), ("color", col), ("inertia", inertia), ("inv_inertia", inv_inertia),
             ("mass", m), ("inv_mass", inv_mass), ("friction", fr), ("restitution", re),
-            ("shape_type", types), ("shape_params", params),
+            ("shape_type", types), ("shape_params", params), ("collision_group", group),
+            ("collision_mask", mask),
         ):
             st.write(name, idx, vals)
         st.write_constant("awake", idx, 1)
@@ -452,6 +471,7 @@ class World:
         if np.any(types == PLANE):
             self._update_planes()
         self._tree_dirty = True
+        self._topology_version += 1
         return BodyArray(self, idx, st.generation[idx])
 
     def destroy_body(self, body):
@@ -475,6 +495,7 @@ class World:
         if had_plane:
             self._update_planes()
         self._tree_dirty = True
+        self._topology_version += 1
 
     def _update_planes(self):
         slots = [i for i, s in enumerate(self._shapes) if isinstance(s, Plane)]
@@ -482,6 +503,48 @@ class World:
 
     # ------------------------------------------------------------------------------------------
     # ray tests (warpbody/raycast.py)
+    def ray_test(self, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+                 exclude_static=False, exclude=()):
+        """Closest hit of the segment ray_from → ray_to: a ``RayHit`` (has_hit, body handle, point,
+        normal, fraction of the segment). Bodies are tested when (collision_group & body.mask) and
+        (body.group & collision_mask), skipping static ones with ``exclude_static`` and the
+        handles in ``exclude``. A ray starting inside a shape does not hit that shape (Bullet's
+        behaviour). Sees every create/destroy/move since the last step."""
+        return raycast.ray_test(self, ray_from, ray_to, collision_group, collision_mask, exclude_static,
+                                exclude)
+
+    def ray_test_all(self, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+                     exclude_static=False, exclude=()):
+        """Every body the segment enters, as a list of ``RayHit`` sorted by fraction (ties by slot)."""
+        return raycast.ray_test_all(self, ray_from, ray_to, collision_group, collision_mask,
+                                    exclude_static, exclude)
+
+    def ray_cast_batch(self, origins, ends, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+                       exclude_static=False, exclude=()):
+        """Closest hits of n rays (numpy or Warp (n, 3)) in one kernel launch: a ``RayCastResult``
+        of numpy arrays (hit, body slot or -1, point, normal, fraction). Any number of rays."""
+        return raycast.ray_cast_batch(self, origins, ends, collision_group, collision_mask, exclude_static,
+                                      exclude)
+
+    def ray_cast_batch_all(self, origins, ends, max_hits=raycast.DEFAULT_MAX_HITS,
+                           collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+                           exclude_static=False, exclude=()):
+        """All hits of n rays, the ``max_hits`` nearest of each kept (sorted); ``overflow`` counts,
+        per ray, the hits that did not fit."""
+        return raycast.ray_cast_batch_all(self, origins, ends, max_hits, collision_group, collision_mask,
+                                          exclude_static, exclude)
+
+    def shoot_box(self, camera, x, y, speed=raycast.SHOOT_BOX_SPEED,
+                  half_extents=raycast.SHOOT_BOX_HALF_EXTENTS, mass=raycast.SHOOT_BOX_MASS,
+                  color=raycast.SHOOT_BOX_COLOR):
+        """The seed's ShootBox: a box created at the camera, moving at ``speed`` [m/s] along the
+        picking ray through pixel (x, y). Returns its handle."""
+        return raycast.shoot_box(self, camera, x, y, speed, half_extents, mass, color)
+
+    def destroy_at(self, camera, x, y):
+        """Destroy the first non-static body under pixel (x, y) (static bodies, the ground among
+        them, are transparent to it, as to the seed's picking); True when one was destroyed."""
+        return raycast.destroy_at(self, camera, x, y)
 
     @property
     def body_count(self):
@@ -741,6 +804,8 @@ class World:
             vals = _v.batch(values, len(idx), 3, name + "s" if name != "position" else "positions")
             if name == "color" and np.any((vals < 0) | (vals > 1)):
                 raise InvalidArgumentError("color must be RGB in [0, 1]")
+        elif name in ("collision_group", "collision_mask"):
+            vals = filter_bits(values, name, len(idx))
         elif name in _SETTABLE_SCALAR:
             vals = _v.batch(np.asarray(values, dtype=np.float64).reshape(-1), len(idx), None, name)
             if np.any(vals < 0) or (name.endswith("damping") and np.any(vals > 1)):
@@ -756,6 +821,7 @@ class World:
             self._wake(idx)
         if name in ("position", "rotation"):  # a teleport: no interpolation smear across it
             self._tree_dirty = True
+            self._pose_version += 1
             st.write("prev_" + name, idx, vals)
             st.write("interp_" + name, idx, vals)
 

@@ -1,0 +1,410 @@
+"""Ray casts: exact ray–shape intersection and the batch kernels that walk the query tree.
+
+A ray runs from ``ray_from`` to ``ray_to``; the kernels work with the unit direction ``u`` and the
+length ``L``, so every shape test below takes a body-frame origin ``o``, unit direction ``u`` and
+returns the *distance* to the entry point (``< 0``: no hit), with the body-frame outward normal
+packed as ``vec4(distance, nx, ny, nz)``. The host turns distances into Bullet's hit fraction
+(distance / L).
+
+Only entries count: a ray whose origin lies inside a shape (or on its surface) does not hit that
+shape, as Bullet's ray tests report nothing for a ray starting inside a convex. For a plane,
+"inside" is the solid half space n·x ≤ d.
+
+Candidate bodies come from a ``wp.Bvh`` over tight world AABBs of the live bodies (planes and free
+slots are parked far away and skipped); planes, unbounded, are tested one by one. The closest-hit
+kernel passes its best distance so far as the query's ``max_dist``, so the traversal prunes every
+subtree behind the hit found. Ties in distance go to the lower slot, so the closest hit is always
+the first of the all-hits list.
+"""
+
+import warp as wp
+
+from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
+    shape_world_aabb_half
+
+FAR_AWAY = wp.constant(1.0e7)
+# AABB padding [m]: keeps a ray grazing a face from being culled by float rounding in the tree
+AABB_PAD = wp.constant(1.0e-4)
+
+
+@wp.func
+def miss():
+    return wp.vec4(-1.0, 0.0, 0.0, 0.0)
+
+
+@wp.func
+def ray_sphere(o: wp.vec3, u: wp.vec3, r: float):
+    c = wp.dot(o, o) - r * r
+    b = wp.dot(o, u)
+    if c <= 0.0 or b >= 0.0:  # inside, or moving away
+        return miss()
+    q = o - b * u  # closest point of the line to the centre: stable for far rays
+    disc = r * r - wp.dot(q, q)
+    if disc < 0.0:
+        return miss()
+    t = -b - wp.sqrt(disc)
+    t = wp.max(t, 0.0)
+    n = wp.normalize(o + t * u)
+    return wp.vec4(t, n[0], n[1], n[2])
+
+
+@wp.func
+def ray_box(o: wp.vec3, u: wp.vec3, h: wp.vec3):
+    if wp.abs(o[0]) <= h[0] and wp.abs(o[1]) <= h[1] and wp.abs(o[2]) <= h[2]:
+        return miss()
+    t_near = float(-1.0e30)
+    t_far = float(1.0e30)
+    axis = int(-1)
+    for k in range(3):
+        if u[k] == 0.0:
+            if wp.abs(o[k]) > h[k]:
+                return miss()
+        else:
+            inv = 1.0 / u[k]
+            t1 = (-h[k] - o[k]) * inv
+            t2 = (h[k] - o[k]) * inv
+            lo = wp.min(t1, t2)
+            hi = wp.max(t1, t2)
+            if lo > t_near:
+                t_near = lo
+                axis = k
+            t_far = wp.min(t_far, hi)
+    if axis < 0 or t_near > t_far or t_near < 0.0:
+        return miss()
+    s = float(1.0)
+    if u[axis] > 0.0:
+        s = -1.0
+    if axis == 0:
+        return wp.vec4(t_near, s, 0.0, 0.0)
+    if axis == 1:
+        return wp.vec4(t_near, 0.0, s, 0.0)
+    return wp.vec4(t_near, 0.0, 0.0, s)
+
+
+@wp.func
+def ray_side(o: wp.vec3, u: wp.vec3, r: float, h: float):
+    """Entry through the side of the cylinder of radius r about y, |y| <= h (origin outside)."""
+    a = u[0] * u[0] + u[2] * u[2]
+    if a < 1.0e-12:
+        return miss()
+    b = o[0] * u[0] + o[2] * u[2]
+    tc = -b / a  # closest approach to the axis, in the xz plane
+    qx = o[0] + tc * u[0]
+    qz = o[2] + tc * u[2]
+    disc = r * r - (qx * qx + qz * qz)
+    if disc < 0.0:
+        return miss()
+    t = tc - wp.sqrt(disc / a)
+    if t < 0.0:
+        return miss()
+    y = o[1] + t * u[1]
+    if wp.abs(y) > h:
+        return miss()
+    px = o[0] + t * u[0]
+    pz = o[2] + t * u[2]
+    inv = 1.0 / wp.sqrt(px * px + pz * pz)
+    return wp.vec4(t, px * inv, 0.0, pz * inv)
+
+
+@wp.func
+def closer(a: wp.vec4, b: wp.vec4):
+    """The nearer of two hits (a miss has a negative distance)."""
+    if a[0] < 0.0:
+        return b
+    if b[0] < 0.0:
+        return a
+    if b[0] < a[0]:
+        return b
+    return a
+
+
+@wp.func
+def ray_capsule(o: wp.vec3, u: wp.vec3, r: float, h: float):
+    cy = wp.clamp(o[1], -h, h)
+    d = o - wp.vec3(0.0, cy, 0.0)
+    if wp.dot(d, d) <= r * r:
+        return miss()
+    # outside the union, its first point is the first entry into one of its parts
+    best = ray_side(o, u, r, h)
+    top = ray_sphere(o - wp.vec3(0.0, h, 0.0), u, r)
+    bottom = ray_sphere(o + wp.vec3(0.0, h, 0.0), u, r)
+    return closer(closer(best, top), bottom)
+
+
+@wp.func
+def ray_cylinder(o: wp.vec3, u: wp.vec3, r: float, h: float):
+    if wp.abs(o[1]) <= h and o[0] * o[0] + o[2] * o[2] <= r * r:
+        return miss()
+    best = ray_side(o, u, r, h)
+    if u[1] != 0.0:
+        for k in range(2):
+            s = float(2 * k - 1)
+            t = (s * h - o[1]) / u[1]
+            if t >= 0.0:
+                px = o[0] + t * u[0]
+                pz = o[2] + t * u[2]
+                if px * px + pz * pz <= r * r:
+                    best = closer(best, wp.vec4(t, 0.0, s, 0.0))
+    return best
+
+
+@wp.func
+def ray_plane(o: wp.vec3, u: wp.vec3, p: wp.vec4):
+    n = wp.vec3(p[0], p[1], p[2])
+    s0 = wp.dot(n, o) - p[3]
+    dn = wp.dot(n, u)
+    if s0 <= 0.0 or dn >= 0.0:  # in the solid half space, or moving away
+        return miss()
+    return wp.vec4(-s0 / dn, n[0], n[1], n[2])
+
+
+@wp.func
+def ray_shape(shape_type: int, p: wp.vec4, o: wp.vec3, u: wp.vec3):
+    """Entry distance and outward normal in the shape's frame; distance < 0: no hit."""
+    if shape_type == SHAPE_BOX:
+        return ray_box(o, u, wp.vec3(p[0], p[1], p[2]))
+    if shape_type == SHAPE_SPHERE:
+        return ray_sphere(o, u, p[0])
+    if shape_type == SHAPE_CAPSULE:
+        return ray_capsule(o, u, p[0], p[1])
+    if shape_type == SHAPE_CYLINDER:
+        return ray_cylinder(o, u, p[0], p[1])
+    if shape_type == SHAPE_PLANE:
+        return ray_plane(o, u, p)
+    return miss()
+
+
+@wp.func
+def ray_body(a: wp.vec3, u: wp.vec3, x: wp.vec3, q: wp.quat, shape_type: int, p: wp.vec4):
+    """World ray (origin a, unit u) against a posed shape: distance and world normal."""
+    ol = wp.quat_rotate_inv(q, a - x)
+    ul = wp.quat_rotate_inv(q, u)
+    r = ray_shape(shape_type, p, ol, ul)
+    if r[0] < 0.0:
+        return r
+    n = wp.quat_rotate(q, wp.vec3(r[1], r[2], r[3]))
+    return wp.vec4(r[0], n[0], n[1], n[2])
+
+
+@wp.func
+def body_tested(j: int, ray_group: int, ray_mask: int, exclude_static: int,
+                body_excluded: wp.array(dtype=int), body_shape_type: wp.array(dtype=int),
+                body_inv_mass: wp.array(dtype=float), body_collision_group: wp.array(dtype=int),
+                body_collision_mask: wp.array(dtype=int)):
+    """Bullet's filter: (ray.group & body.mask) and (body.group & ray.mask), minus exclusions."""
+    if body_shape_type[j] == SHAPE_NONE or body_excluded[j] != 0:
+        return False
+    if exclude_static != 0 and body_inv_mass[j] == 0.0:
+        return False
+    return (ray_group & body_collision_mask[j]) != 0 and (body_collision_group[j] & ray_mask) != 0
+
+
+@wp.func
+def before(t: float, j: int, t_best: float, j_best: int):
+    """Hit order: by distance, ties by slot."""
+    return t < t_best or (t == t_best and j < j_best)
+
+
+@wp.kernel
+def compute_ray_aabbs(
+    # inputs
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    # outputs
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    t = body_shape_type[i]
+    if t == SHAPE_NONE or t == SHAPE_PLANE:
+        aabb_lower[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
+        aabb_upper[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
+        return
+    half = shape_world_aabb_half(t, body_shape_params[i], body_rotation[i]) + wp.vec3(AABB_PAD)
+    aabb_lower[i] = body_position[i] - half
+    aabb_upper[i] = body_position[i] + half
+
+
+@wp.kernel
+def ray_cast_closest(
+    # inputs
+    bvh: wp.uint64,
+    ray_from: wp.array(dtype=wp.vec3),
+    ray_to: wp.array(dtype=wp.vec3),
+    ray_group: int,
+    ray_mask: int,
+    exclude_static: int,
+    body_excluded: wp.array(dtype=int),
+    plane_count: wp.array(dtype=int),
+    plane_slots: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    body_inv_mass: wp.array(dtype=float),
+    body_collision_group: wp.array(dtype=int),
+    body_collision_mask: wp.array(dtype=int),
+    # outputs
+    hit_body: wp.array(dtype=int),
+    hit_fraction: wp.array(dtype=float),
+    hit_point: wp.array(dtype=wp.vec3),
+    hit_normal: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    a = ray_from[i]
+    b = ray_to[i]
+    delta = b - a
+    length = wp.length(delta)
+    best = float(length)
+    best_body = int(-1)
+    best_n = wp.vec3(0.0, 0.0, 0.0)
+    if length > 0.0:
+        u = delta / length
+        query = wp.bvh_query_ray(bvh, a, u)
+        j = int(0)
+        while wp.bvh_query_next(query, j, best):  # max_dist = best: prunes what lies behind
+            if body_shape_type[j] != SHAPE_PLANE:
+                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                               body_inv_mass, body_collision_group, body_collision_mask):
+                    r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                 body_shape_params[j])
+                    if r[0] >= 0.0 and r[0] <= best:
+                        if best_body < 0 or before(r[0], j, best, best_body):
+                            best = r[0]
+                            best_body = j
+                            best_n = wp.vec3(r[1], r[2], r[3])
+        for k in range(plane_count[0]):
+            j = plane_slots[k]
+            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                           body_inv_mass, body_collision_group, body_collision_mask):
+                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                             body_shape_params[j])
+                if r[0] >= 0.0 and r[0] <= best:
+                    if best_body < 0 or before(r[0], j, best, best_body):
+                        best = r[0]
+                        best_body = j
+                        best_n = wp.vec3(r[1], r[2], r[3])
+    hit_body[i] = best_body
+    if best_body >= 0:
+        hit_fraction[i] = best / length
+        hit_point[i] = a + (best / length) * delta
+        hit_normal[i] = best_n
+    else:  # Bullet leaves the closest-hit fraction at 1
+        hit_fraction[i] = 1.0
+        hit_point[i] = b
+        hit_normal[i] = wp.vec3(0.0, 0.0, 0.0)
+
+
+@wp.func
+def insert_hit(base: int, stored: int, cap: int, t: float, j: int, n: wp.vec3,
+               hit_body: wp.array(dtype=int), hit_distance: wp.array(dtype=float),
+               hit_normal: wp.array(dtype=wp.vec3)):
+    """Insert into the row [base, base + cap) kept sorted by (distance, slot), holding the
+    ``cap`` nearest; returns the new number stored."""
+    k = int(stored)
+    if stored == cap:
+        last = base + cap - 1
+        if not before(t, j, hit_distance[last], hit_body[last]):
+            return stored
+        k = cap - 1
+    while k > 0:
+        prev = base + k - 1
+        if not before(t, j, hit_distance[prev], hit_body[prev]):
+            break
+        hit_body[base + k] = hit_body[prev]
+        hit_distance[base + k] = hit_distance[prev]
+        hit_normal[base + k] = hit_normal[prev]
+        k -= 1
+    hit_body[base + k] = j
+    hit_distance[base + k] = t
+    hit_normal[base + k] = n
+    return wp.min(stored + 1, cap)
+
+
+@wp.kernel
+def ray_cast_all(
+    # inputs
+    bvh: wp.uint64,
+    max_hits: int,
+    ray_from: wp.array(dtype=wp.vec3),
+    ray_to: wp.array(dtype=wp.vec3),
+    ray_group: int,
+    ray_mask: int,
+    exclude_static: int,
+    body_excluded: wp.array(dtype=int),
+    plane_count: wp.array(dtype=int),
+    plane_slots: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    body_inv_mass: wp.array(dtype=float),
+    body_collision_group: wp.array(dtype=int),
+    body_collision_mask: wp.array(dtype=int),
+    # outputs
+    hit_count: wp.array(dtype=int),
+    hit_overflow: wp.array(dtype=int),
+    hit_body: wp.array(dtype=int),
+    hit_fraction: wp.array(dtype=float),
+    hit_point: wp.array(dtype=wp.vec3),
+    hit_normal: wp.array(dtype=wp.vec3),
+):
+    """Every hit of ray i, the ``max_hits`` nearest kept in row i sorted by fraction; the number
+    of hits that did not fit goes to hit_overflow[i]."""
+    i = wp.tid()
+    a = ray_from[i]
+    delta = ray_to[i] - a
+    length = wp.length(delta)
+    base = i * max_hits
+    stored = int(0)
+    total = int(0)
+    if length > 0.0:
+        u = delta / length
+        query = wp.bvh_query_ray(bvh, a, u)
+        j = int(0)
+        while wp.bvh_query_next(query, j, length):
+            if body_shape_type[j] != SHAPE_PLANE:
+                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                               body_inv_mass, body_collision_group, body_collision_mask):
+                    r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                 body_shape_params[j])
+                    if r[0] >= 0.0 and r[0] <= length:
+                        total += 1
+                        stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
+                                            hit_body, hit_fraction, hit_normal)
+        for k in range(plane_count[0]):
+            j = plane_slots[k]
+            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                           body_inv_mass, body_collision_group, body_collision_mask):
+                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                             body_shape_params[j])
+                if r[0] >= 0.0 and r[0] <= length:
+                    total += 1
+                    stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
+                                        hit_body, hit_fraction, hit_normal)
+    # the row held distances: turn them into fractions and points; pad the rest
+    for k in range(max_hits):
+        if k < stored:
+            f = hit_fraction[base + k] / length
+            hit_fraction[base + k] = f
+            hit_point[base + k] = a + f * delta
+        else:
+            hit_body[base + k] = -1
+            hit_fraction[base + k] = 1.0
+            hit_point[base + k] = a + delta
+            hit_normal[base + k] = wp.vec3(0.0, 0.0, 0.0)
+    hit_count[i] = stored
+    hit_overflow[i] = total - stored
+
+
+@wp.kernel
+def set_flags(
+    # inputs
+    idx: wp.array(dtype=int),
+    value: int,
+    # outputs
+    flags: wp.array(dtype=int),
+):
+    flags[idx[wp.tid()]] = value

@@ -1,0 +1,300 @@
+"""Host side of ray tests (kernels/raycast.py): the query tree, batch ray casts, results.
+
+The world owns one ``RayCaster``. Ray queries never see a stale world: before each query the caster
+compares the world's pose and topology counters (bumped by create/destroy, position/rotation
+writes and every step) with those it last built for, and recomputes the tight AABBs, then refits
+its tree (poses changed) or rebuilds it (bodies came or went, or after REBUILD_INTERVAL refits).
+The broadphase tree is not reused: its boxes are swept and padded for the step that computed them,
+and stale once that step has moved the bodies. Rays test the simulated pose (``body.position``),
+not the interpolated one.
+
+Buffers (B = body capacity, n = rays of the call, K = hit cap per ray of an all-hits call):
+
+=============  ======  =====  ==================================================================
+buffer         shape   dtype  meaning
+=============  ======  =====  ==================================================================
+aabb_lower     (B,)    vec3   m, tight world AABB of each live body, padded by AABB_PAD (planes
+aabb_upper     (B,)    vec3   m  and free slots are parked far away: planes are tested apart)
+excluded       (B,)    int32  1 for the bodies the current call excludes (reset after the call)
+hit_body       (n,)    int32  closest: slot hit, -1 none; all-hits: (n·K,), row i = ray i
+hit_fraction   (n,)    f32    of ray_to - ray_from (1 when nothing is hit, as Bullet)
+hit_point      (n,)    vec3   m, world hit point (ray_to when nothing is hit)
+hit_normal     (n,)    vec3   unit outward surface normal at the hit, world frame (0 for none)
+hit_count      (n,)    int32  all-hits: hits stored in row i (≤ K)
+hit_overflow   (n,)    int32  all-hits: hits of ray i that did not fit in its row
+=============  ======  =====  ==================================================================
+
+Ray buffers are allocated per call at the call's size: there is no cap on the number of rays.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from . import validation as _v
+from .bodies import ALL_FILTER, DEFAULT_FILTER, filter_bits
+from .errors import InvalidArgumentError
+from .kernels import raycast as k
+
+REBUILD_INTERVAL = 30  # refits between rebuilds: a refitted tree's boxes grow as bodies scatter
+DEFAULT_MAX_HITS = 16  # per-ray hit cap of ray_cast_batch_all unless told
+# shoot_box defaults, as the Bullet demos' ShootBox: a unit box of 1 kg at 40 m/s
+SHOOT_BOX_SPEED = 40.0  # m/s
+SHOOT_BOX_HALF_EXTENTS = (0.5, 0.5, 0.5)  # m
+SHOOT_BOX_MASS = 1.0  # kg
+SHOOT_BOX_COLOR = (0.5, 0.0, 1.0)  # purple
+
+
+@dataclass
+class RayHit:
+    """One ray hit. ``body`` is the handle of the body hit (None when nothing was hit)."""
+
+    has_hit: bool
+    body: object
+    point: np.ndarray  # [m] world (None when nothing was hit)
+    normal: np.ndarray  # unit, world, outward from the body (None when nothing was hit)
+    fraction: float  # of ray_to - ray_from; 1.0 when nothing was hit (Bullet's convention)
+
+
+@dataclass
+class RayCastResult:
+    """Closest hits of n rays: ``hit`` (n,) bool, ``body`` (n,) slot (-1: none; ``world.handle(slot)``
+    gives the handle), ``point``/``normal`` (n, 3), ``fraction`` (n,) (1 where nothing was hit)."""
+
+    hit: np.ndarray
+    body: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+    fraction: np.ndarray
+
+    def __len__(self):
+        return len(self.hit)
+
+
+@dataclass
+class RayCastAllResult:
+    """All hits of n rays, at most K = ``max_hits`` per ray, nearest first. ``count`` (n,) hits
+    stored per ray, ``overflow`` (n,) hits that did not fit (never dropped silently: check it),
+    ``body`` (n, K) slots (-1 past count), ``point``/``normal`` (n, K, 3), ``fraction`` (n, K)."""
+
+    count: np.ndarray
+    overflow: np.ndarray
+    body: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+    fraction: np.ndarray
+
+    def __len__(self):
+        return len(self.count)
+
+
+@dataclass
+class _Query:
+    origins: np.ndarray
+    ends: np.ndarray
+    group: int
+    mask: int
+    exclude_static: int
+    exclude: np.ndarray
+
+
+class RayCaster:
+    """The world's ray-query tree and the launches of the ray kernels."""
+
+    def __init__(self, device):
+        self.device = device
+        self.capacity = 0
+        self.bvh = None
+        self._pose_version = self._topology_version = -1
+        self._refits = 0
+
+    # tree ------------------------------------------------------------------------------------
+    def update(self, world):
+        """Bring the tree up to date with the world's bodies (a no-op when nothing changed)."""
+        st = world.bodies_storage
+        d = self.device
+        if st.capacity != self.capacity:
+            self.capacity = st.capacity
+            self.aabb_lower = wp.zeros(self.capacity, dtype=wp.vec3, device=d)
+            self.aabb_upper = wp.zeros(self.capacity, dtype=wp.vec3, device=d)
+            self.excluded = wp.zeros(self.capacity, dtype=int, device=d)
+            self.bvh = None
+        if (self.bvh is not None and self._pose_version == world._pose_version
+                and self._topology_version == world._topology_version):
+            return
+        wp.launch(k.compute_ray_aabbs, dim=self.capacity,
+                  inputs=[st.position, st.rotation, st.shape_type, st.shape_params],
+                  outputs=[self.aabb_lower, self.aabb_upper], device=d)
+        if self.bvh is None:
+            self.bvh = wp.Bvh(self.aabb_lower, self.aabb_upper)
+            self._refits = 0
+        elif self._topology_version != world._topology_version or self._refits >= REBUILD_INTERVAL:
+            self.bvh.rebuild()
+            self._refits = 0
+        else:
+            self.bvh.refit()
+            self._refits += 1
+        self._pose_version, self._topology_version = world._pose_version, world._topology_version
+
+    # queries ---------------------------------------------------------------------------------
+    def parse(self, world, origins, ends, collision_group, collision_mask, exclude_static, exclude):
+        """Validate a query (raises before anything runs)."""
+        a = _rays(origins, "ray origins")
+        b = _rays(ends, "ray ends")
+        if a.shape != b.shape:
+            raise InvalidArgumentError(f"ray origins {a.shape} and ends {b.shape} differ in shape")
+        same = np.all(a == b, axis=1)
+        if np.any(same):
+            raise InvalidArgumentError(f"ray {int(np.argmax(same))} has ray_from == ray_to")
+        group = filter_bits(collision_group, "collision_group")
+        mask = filter_bits(collision_mask, "collision_mask")
+        if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
+            idx = np.zeros(0, np.int32)
+        else:
+            idx, _ = world._resolve(exclude)
+        return _Query(a.astype(np.float32), b.astype(np.float32), group, mask, int(bool(exclude_static)),
+                      np.asarray(idx, np.int32))
+
+    def _common_inputs(self, world, q):
+        st, bp = world.bodies_storage, world.broadphase
+        d = self.device
+        return [wp.array(q.origins, dtype=wp.vec3, device=d), wp.array(q.ends, dtype=wp.vec3, device=d),
+                q.group, q.mask, q.exclude_static, self.excluded, bp.plane_count, bp.plane_slots,
+                st.position, st.rotation, st.shape_type, st.shape_params, st.inv_mass,
+                st.collision_group, st.collision_mask]
+
+    def _flag_excluded(self, q, value):
+        if len(q.exclude):
+            wp.launch(k.set_flags, dim=len(q.exclude),
+                      inputs=[wp.array(q.exclude, dtype=int, device=self.device), value],
+                      outputs=[self.excluded], device=self.device)
+
+    def cast_closest(self, world, q):
+        n = len(q.origins)
+        if n == 0:
+            return RayCastResult(np.zeros(0, bool), np.zeros(0, np.int32), np.zeros((0, 3)),
+                                 np.zeros((0, 3)), np.zeros(0))
+        self.update(world)
+        d = self.device
+        body = wp.empty(n, dtype=int, device=d)
+        frac = wp.empty(n, dtype=float, device=d)
+        point = wp.empty(n, dtype=wp.vec3, device=d)
+        normal = wp.empty(n, dtype=wp.vec3, device=d)
+        self._flag_excluded(q, 1)
+        wp.launch(k.ray_cast_closest, dim=n, inputs=[self.bvh.id] + self._common_inputs(world, q),
+                  outputs=[body, frac, point, normal], device=d)
+        self._flag_excluded(q, 0)
+        b = body.numpy().copy()
+        return RayCastResult(b >= 0, b, point.numpy().copy(), normal.numpy().copy(), frac.numpy().copy())
+
+    def cast_all(self, world, q, max_hits):
+        n = len(q.origins)
+        cap = int(max_hits)
+        d = self.device
+        self.update(world)
+        body = wp.empty(max(n * cap, 1), dtype=int, device=d)
+        frac = wp.empty(max(n * cap, 1), dtype=float, device=d)
+        point = wp.empty(max(n * cap, 1), dtype=wp.vec3, device=d)
+        normal = wp.empty(max(n * cap, 1), dtype=wp.vec3, device=d)
+        count = wp.empty(max(n, 1), dtype=int, device=d)
+        overflow = wp.empty(max(n, 1), dtype=int, device=d)
+        if n:
+            self._flag_excluded(q, 1)
+            wp.launch(k.ray_cast_all, dim=n, inputs=[self.bvh.id, cap] + self._common_inputs(world, q),
+                      outputs=[count, overflow, body, frac, point, normal], device=d)
+            self._flag_excluded(q, 0)
+        return RayCastAllResult(
+            count.numpy()[:n].copy(), overflow.numpy()[:n].copy(),
+            body.numpy()[: n * cap].reshape(n, cap).copy(),
+            point.numpy()[: n * cap].reshape(n, cap, 3).copy(),
+            normal.numpy()[: n * cap].reshape(n, cap, 3).copy(),
+            frac.numpy()[: n * cap].reshape(n, cap).copy(),
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# the World methods (world.py keeps them thin)
+def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+             exclude_static=False, exclude=()):
+    a = _v.vec3(ray_from, "ray_from")
+    b = _v.vec3(ray_to, "ray_to")
+    q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
+                               exclude)
+    r = world.ray_caster.cast_closest(world, q)
+    if not r.hit[0]:
+        return RayHit(False, None, None, None, 1.0)
+    return RayHit(True, world.handle(int(r.body[0])), r.point[0].astype(np.float64),
+                  r.normal[0].astype(np.float64), float(r.fraction[0]))
+
+
+def ray_test_all(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+                 exclude_static=False, exclude=()):
+    a = _v.vec3(ray_from, "ray_from")
+    b = _v.vec3(ray_to, "ray_to")
+    q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
+                               exclude)
+    cap = DEFAULT_MAX_HITS
+    while True:  # every hit: grow the row until nothing overflows
+        r = world.ray_caster.cast_all(world, q, cap)
+        if r.overflow[0] == 0:
+            break
+        cap = int(r.count[0] + r.overflow[0])
+    return [RayHit(True, world.handle(int(r.body[0, i])), r.point[0, i].astype(np.float64),
+                   r.normal[0, i].astype(np.float64), float(r.fraction[0, i])) for i in range(r.count[0])]
+
+
+def ray_cast_batch(world, origins, ends, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+                   exclude_static=False, exclude=()):
+    q = world.ray_caster.parse(world, origins, ends, collision_group, collision_mask, exclude_static, exclude)
+    return world.ray_caster.cast_closest(world, q)
+
+
+def ray_cast_batch_all(world, origins, ends, max_hits=DEFAULT_MAX_HITS, collision_group=DEFAULT_FILTER,
+                       collision_mask=ALL_FILTER, exclude_static=False, exclude=()):
+    if isinstance(max_hits, bool) or int(max_hits) != max_hits or max_hits < 1:
+        raise InvalidArgumentError(f"max_hits must be an integer >= 1, got {max_hits!r}")
+    q = world.ray_caster.parse(world, origins, ends, collision_group, collision_mask, exclude_static, exclude)
+    return world.ray_caster.cast_all(world, q, int(max_hits))
+
+
+def shoot_box(world, camera, x, y, speed=SHOOT_BOX_SPEED, half_extents=SHOOT_BOX_HALF_EXTENTS,
+              mass=SHOOT_BOX_MASS, color=SHOOT_BOX_COLOR):
+    from .shapes import Box
+
+    cam = _camera(camera)
+    x, y = _v.scalar(x, "x"), _v.scalar(y, "y")
+    speed = _v.non_negative(speed, "speed")
+    mass = _v.positive(mass, "mass")
+    shape = Box(half_extents)
+    a, b = cam.picking_ray(x, y)
+    u = (b - a) / np.linalg.norm(b - a)
+    return world.create_body(shape, mass=mass, color=color, position=a, linear_velocity=u * speed)
+
+
+def destroy_at(world, camera, x, y):
+    cam = _camera(camera)
+    x, y = _v.scalar(x, "x"), _v.scalar(y, "y")
+    hit = ray_test(world, *cam.picking_ray(x, y), exclude_static=True)
+    if not hit.has_hit:
+        return False
+    world.destroy_body(hit.body)
+    return True
+
+
+def _camera(camera):
+    from .camera import Camera
+
+    if not isinstance(camera, Camera):
+        raise InvalidArgumentError(f"expected a wb.Camera, got {camera!r}")
+    return camera
+
+
+def _rays(values, name):
+    if isinstance(values, wp.array):
+        values = values.numpy()
+    try:
+        n = len(values)
+    except TypeError as e:
+        raise InvalidArgumentError(f"{name} must have shape (n, 3), got {values!r}") from e
+    return _v.batch(values, n, 3, name)
