@@ -10,8 +10,9 @@ Only entries count: a ray whose origin lies inside a shape (or on its surface) d
 shape, as Bullet's ray tests report nothing for a ray starting inside a convex. For a plane,
 "inside" is the solid half space n·x ≤ d.
 
-Candidate bodies come from a ``wp.Bvh`` over tight world AABBs of the live bodies (planes and free
-slots are parked far away and skipped); planes, unbounded, are tested one by one. The closest-hit
+Candidate bodies come from a ``wp.Bvh`` over tight world AABBs of the live bounded bodies only
+(leaf k is body ``tree_slots[k]``: free slots parked in the tree would swell its nodes and cost
+every ray); planes, unbounded, are tested one by one. The closest-hit
 kernel passes its best distance so far as the query's ``max_dist``, so the traversal prunes every
 subtree behind the hit found. Ties in distance go to the lower slot, so the closest hit is always
 the first of the all-hits list.
@@ -22,7 +23,6 @@ import warp as wp
 from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
     shape_world_aabb_half
 
-FAR_AWAY = wp.constant(1.0e7)
 # AABB padding [m]: keeps a ray grazing a face from being culled by float rounding in the tree
 AABB_PAD = wp.constant(1.0e-4)
 
@@ -208,6 +208,7 @@ def before(t: float, j: int, t_best: float, j_best: int):
 @wp.kernel
 def compute_ray_aabbs(
     # inputs
+    tree_slots: wp.array(dtype=int),
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
@@ -216,21 +217,19 @@ def compute_ray_aabbs(
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
 ):
-    i = wp.tid()
-    t = body_shape_type[i]
-    if t == SHAPE_NONE or t == SHAPE_PLANE:
-        aabb_lower[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
-        aabb_upper[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
-        return
-    half = shape_world_aabb_half(t, body_shape_params[i], body_rotation[i]) + wp.vec3(AABB_PAD)
-    aabb_lower[i] = body_position[i] - half
-    aabb_upper[i] = body_position[i] + half
+    k = wp.tid()
+    i = tree_slots[k]
+    half = shape_world_aabb_half(body_shape_type[i], body_shape_params[i], body_rotation[i]) + wp.vec3(AABB_PAD)
+    aabb_lower[k] = body_position[i] - half
+    aabb_upper[k] = body_position[i] + half
 
 
 @wp.kernel
 def ray_cast_closest(
     # inputs
     bvh: wp.uint64,
+    tree_count: int,
+    tree_slots: wp.array(dtype=int),
     ray_from: wp.array(dtype=wp.vec3),
     ray_to: wp.array(dtype=wp.vec3),
     ray_group: int,
@@ -263,18 +262,18 @@ def ray_cast_closest(
     if length > 0.0:
         u = delta / length
         query = wp.bvh_query_ray(bvh, a, u)
-        j = int(0)
-        while wp.bvh_query_next(query, j, best):  # max_dist = best: prunes what lies behind
-            if body_shape_type[j] != SHAPE_PLANE:
-                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                               body_inv_mass, body_collision_group, body_collision_mask):
-                    r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                                 body_shape_params[j])
-                    if r[0] >= 0.0 and r[0] <= best:
-                        if best_body < 0 or before(r[0], j, best, best_body):
-                            best = r[0]
-                            best_body = j
-                            best_n = wp.vec3(r[1], r[2], r[3])
+        leaf = int(0)
+        while tree_count > 0 and wp.bvh_query_next(query, leaf, best):  # max_dist = best: prunes what lies behind
+            j = tree_slots[leaf]
+            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                           body_inv_mass, body_collision_group, body_collision_mask):
+                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                             body_shape_params[j])
+                if r[0] >= 0.0 and r[0] <= best:
+                    if best_body < 0 or before(r[0], j, best, best_body):
+                        best = r[0]
+                        best_body = j
+                        best_n = wp.vec3(r[1], r[2], r[3])
         for k in range(plane_count[0]):
             j = plane_slots[k]
             if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
@@ -327,6 +326,8 @@ def insert_hit(base: int, stored: int, cap: int, t: float, j: int, n: wp.vec3,
 def ray_cast_all(
     # inputs
     bvh: wp.uint64,
+    tree_count: int,
+    tree_slots: wp.array(dtype=int),
     max_hits: int,
     ray_from: wp.array(dtype=wp.vec3),
     ray_to: wp.array(dtype=wp.vec3),
@@ -363,17 +364,17 @@ def ray_cast_all(
     if length > 0.0:
         u = delta / length
         query = wp.bvh_query_ray(bvh, a, u)
-        j = int(0)
-        while wp.bvh_query_next(query, j, length):
-            if body_shape_type[j] != SHAPE_PLANE:
-                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                               body_inv_mass, body_collision_group, body_collision_mask):
-                    r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                                 body_shape_params[j])
-                    if r[0] >= 0.0 and r[0] <= length:
-                        total += 1
-                        stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
-                                            hit_body, hit_fraction, hit_normal)
+        leaf = int(0)
+        while tree_count > 0 and wp.bvh_query_next(query, leaf, length):
+            j = tree_slots[leaf]
+            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                           body_inv_mass, body_collision_group, body_collision_mask):
+                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                             body_shape_params[j])
+                if r[0] >= 0.0 and r[0] <= length:
+                    total += 1
+                    stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
+                                        hit_body, hit_fraction, hit_normal)
         for k in range(plane_count[0]):
             j = plane_slots[k]
             if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,

@@ -13,8 +13,10 @@ Buffers (B = body capacity, n = rays of the call, K = hit cap per ray of an all-
 =============  ======  =====  ==================================================================
 buffer         shape   dtype  meaning
 =============  ======  =====  ==================================================================
-aabb_lower     (B,)    vec3   m, tight world AABB of each live body, padded by AABB_PAD (planes
-aabb_upper     (B,)    vec3   m  and free slots are parked far away: planes are tested apart)
+tree_slots     (T,)    int32  slot of tree leaf k: the T live bodies other than planes (planes are
+                              unbounded: the kernels test them one by one)
+aabb_lower     (T,)    vec3   m, tight world AABB of leaf k, padded by AABB_PAD
+aabb_upper     (T,)    vec3   m
 excluded       (B,)    int32  1 for the bodies the current call excludes (reset after the call)
 hit_body       (n,)    int32  closest: slot hit, -1 none; all-hits: (n·K,), row i = ray i
 hit_fraction   (n,)    f32    of ray_to - ray_from (1 when nothing is hit, as Bullet)
@@ -35,9 +37,11 @@ import warp as wp
 from . import validation as _v
 from .bodies import ALL_FILTER, DEFAULT_FILTER, filter_bits
 from .errors import InvalidArgumentError
+from .shapes import PLANE
 from .kernels import raycast as k
 
 REBUILD_INTERVAL = 30  # refits between rebuilds: a refitted tree's boxes grow as bodies scatter
+TREE_CONSTRUCTOR = "sah"  # on the CPU: the best rays/s on the islands scene (bench/rays.py)
 DEFAULT_MAX_HITS = 16  # per-ray hit cap of ray_cast_batch_all unless told
 # shoot_box defaults, as the Bullet demos' ShootBox: a unit box of 1 kg at 40 m/s
 SHOOT_BOX_SPEED = 40.0  # m/s
@@ -116,21 +120,26 @@ class RayCaster:
         d = self.device
         if st.capacity != self.capacity:
             self.capacity = st.capacity
-            self.aabb_lower = wp.zeros(self.capacity, dtype=wp.vec3, device=d)
-            self.aabb_upper = wp.zeros(self.capacity, dtype=wp.vec3, device=d)
             self.excluded = wp.zeros(self.capacity, dtype=int, device=d)
-            self.bvh = None
         if (self.bvh is not None and self._pose_version == world._pose_version
                 and self._topology_version == world._topology_version):
             return
-        wp.launch(k.compute_ray_aabbs, dim=self.capacity,
-                  inputs=[st.position, st.rotation, st.shape_type, st.shape_params],
-                  outputs=[self.aabb_lower, self.aabb_upper], device=d)
-        if self.bvh is None:
-            self.bvh = wp.Bvh(self.aabb_lower, self.aabb_upper)
-            self._refits = 0
-        elif self._topology_version != world._topology_version or self._refits >= REBUILD_INTERVAL:
-            self.bvh.rebuild()
+        topology = self.bvh is None or self._topology_version != world._topology_version
+        if topology:  # the tree holds the live bounded bodies only
+            live = st.live_indices()
+            slots = live[st.shape_type.numpy()[live] != PLANE].astype(np.int32)
+            self.tree_count = len(slots)
+            n = max(self.tree_count, 1)
+            self.tree_slots = wp.array(slots if len(slots) else np.zeros(1, np.int32), dtype=int, device=d)
+            self.aabb_lower = wp.zeros(n, dtype=wp.vec3, device=d)
+            self.aabb_upper = wp.zeros(n, dtype=wp.vec3, device=d)
+        if self.tree_count:
+            wp.launch(k.compute_ray_aabbs, dim=self.tree_count,
+                      inputs=[self.tree_slots, st.position, st.rotation, st.shape_type, st.shape_params],
+                      outputs=[self.aabb_lower, self.aabb_upper], device=d)
+        if topology or self._refits >= REBUILD_INTERVAL:
+            self.bvh = wp.Bvh(self.aabb_lower, self.aabb_upper, constructor=TREE_CONSTRUCTOR) \
+                if d.is_cpu else wp.Bvh(self.aabb_lower, self.aabb_upper)
             self._refits = 0
         else:
             self.bvh.refit()
@@ -144,22 +153,20 @@ class RayCaster:
         b = _rays(ends, "ray ends")
         if a.shape != b.shape:
             raise InvalidArgumentError(f"ray origins {a.shape} and ends {b.shape} differ in shape")
-        same = np.all(a == b, axis=1)
-        if np.any(same):
-            raise InvalidArgumentError(f"ray {int(np.argmax(same))} has ray_from == ray_to")
         group = filter_bits(collision_group, "collision_group")
         mask = filter_bits(collision_mask, "collision_mask")
         if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
             idx = np.zeros(0, np.int32)
         else:
             idx, _ = world._resolve(exclude)
-        return _Query(a.astype(np.float32), b.astype(np.float32), group, mask, int(bool(exclude_static)),
-                      np.asarray(idx, np.int32))
+        return _Query(a, b, group, mask, int(bool(exclude_static)), np.asarray(idx, np.int32))
 
     def _common_inputs(self, world, q):
         st, bp = world.bodies_storage, world.broadphase
         d = self.device
-        return [wp.array(q.origins, dtype=wp.vec3, device=d), wp.array(q.ends, dtype=wp.vec3, device=d),
+        alias = d.is_cpu  # the kernels read the caller's float32 rays in place
+        return [self.tree_count, self.tree_slots, wp.array(q.origins, dtype=wp.vec3, device=d, copy=not alias),
+                wp.array(q.ends, dtype=wp.vec3, device=d, copy=not alias),
                 q.group, q.mask, q.exclude_static, self.excluded, bp.plane_count, bp.plane_slots,
                 st.position, st.rotation, st.shape_type, st.shape_params, st.inv_mass,
                 st.collision_group, st.collision_mask]
@@ -185,8 +192,8 @@ class RayCaster:
         wp.launch(k.ray_cast_closest, dim=n, inputs=[self.bvh.id] + self._common_inputs(world, q),
                   outputs=[body, frac, point, normal], device=d)
         self._flag_excluded(q, 0)
-        b = body.numpy().copy()
-        return RayCastResult(b >= 0, b, point.numpy().copy(), normal.numpy().copy(), frac.numpy().copy())
+        b = body.numpy()  # fresh buffers each call: on the CPU these views are the results
+        return RayCastResult(b >= 0, b, point.numpy(), normal.numpy(), frac.numpy())
 
     def cast_all(self, world, q, max_hits):
         n = len(q.origins)
@@ -201,24 +208,30 @@ class RayCaster:
         overflow = wp.empty(max(n, 1), dtype=int, device=d)
         if n:
             self._flag_excluded(q, 1)
-            wp.launch(k.ray_cast_all, dim=n, inputs=[self.bvh.id, cap] + self._common_inputs(world, q),
+            c = self._common_inputs(world, q)
+            wp.launch(k.ray_cast_all, dim=n, inputs=[self.bvh.id] + c[:2] + [cap] + c[2:],
                       outputs=[count, overflow, body, frac, point, normal], device=d)
             self._flag_excluded(q, 0)
         return RayCastAllResult(
-            count.numpy()[:n].copy(), overflow.numpy()[:n].copy(),
-            body.numpy()[: n * cap].reshape(n, cap).copy(),
-            point.numpy()[: n * cap].reshape(n, cap, 3).copy(),
-            normal.numpy()[: n * cap].reshape(n, cap, 3).copy(),
-            frac.numpy()[: n * cap].reshape(n, cap).copy(),
+            count.numpy()[:n], overflow.numpy()[:n], body.numpy()[: n * cap].reshape(n, cap),
+            point.numpy()[: n * cap].reshape(n, cap, 3), normal.numpy()[: n * cap].reshape(n, cap, 3),
+            frac.numpy()[: n * cap].reshape(n, cap),
         )
 
 
 # ----------------------------------------------------------------------------------------------
 # the World methods (world.py keeps them thin)
-def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
-             exclude_static=False, exclude=()):
+def _segment(ray_from, ray_to):
     a = _v.vec3(ray_from, "ray_from")
     b = _v.vec3(ray_to, "ray_to")
+    if np.all(a.astype(np.float32) == b.astype(np.float32)):
+        raise InvalidArgumentError("ray_from and ray_to coincide")
+    return a, b
+
+
+def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+             exclude_static=False, exclude=()):
+    a, b = _segment(ray_from, ray_to)
     q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
                                exclude)
     r = world.ray_caster.cast_closest(world, q)
@@ -230,8 +243,7 @@ def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_
 
 def ray_test_all(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
                  exclude_static=False, exclude=()):
-    a = _v.vec3(ray_from, "ray_from")
-    b = _v.vec3(ray_to, "ray_to")
+    a, b = _segment(ray_from, ray_to)
     q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
                                exclude)
     cap = DEFAULT_MAX_HITS
@@ -291,10 +303,17 @@ def _camera(camera):
 
 
 def _rays(values, name):
+    """(n, 3) contiguous float32 copy-free where possible; finite. A zero-length ray hits nothing."""
     if isinstance(values, wp.array):
         values = values.numpy()
+    if isinstance(values, np.ndarray) and values.dtype.kind not in "fiu":
+        raise InvalidArgumentError(f"{name} must be numeric, got dtype {values.dtype}")
     try:
-        n = len(values)
-    except TypeError as e:
-        raise InvalidArgumentError(f"{name} must have shape (n, 3), got {values!r}") from e
-    return _v.batch(values, n, 3, name)
+        a = np.ascontiguousarray(values, dtype=np.float32)
+    except (TypeError, ValueError) as e:
+        raise InvalidArgumentError(f"{name} must be a numeric (n, 3) array") from e
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise InvalidArgumentError(f"{name} must have shape (n, 3), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise InvalidArgumentError(f"{name} must be finite (and fit in float32)")
+    return a

@@ -1,0 +1,136 @@
+"""Closest-hit ray casts per second against the 4096-body islands scene, next to pybullet.
+
+    python bench/rays.py [--rays 1000000] [--runs 5] [--peer-runs 3] [--out bench/results/rays.json]
+
+The scene is ``wb.scenes.islands(world, 32, 4)`` (32×32 towers of 4 unit boxes on a ground box),
+never stepped. The rays are the picking rays of every pixel of four cameras around the scene
+(elevated, looking at its centre, far plane 200 m), so nearly all of them hit a box or the ground.
+warpbody: ``world.ray_cast_batch`` (numpy in, numpy out, one kernel launch). pybullet: the same
+rays through ``rayTestBatch`` in chunks of 16 383 (its per-call limit), default ``numThreads``,
+after ``performCollisionDetection`` so its AABBs are current. Rays/s is the median of the runs;
+agreement compares the body each engine hit for every ray.
+"""
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+wp.config.quiet = True
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import warpbody as wb  # noqa: E402
+
+PYBULLET_CHUNK = 16383  # rayTestBatch returns 16383 results for 16384 rays; 16385 is refused
+CAMERAS = ((45.0, 40.0, 45.0), (-55.0, 30.0, 35.0), (-30.0, 55.0, -50.0), (60.0, 25.0, -20.0))
+
+
+def make_rays(n):
+    """n picking rays, split evenly over the cameras' pixel grids (row-major per camera)."""
+    per = int(np.ceil(n / len(CAMERAS)))
+    side = int(np.ceil(np.sqrt(per)))
+    froms, tos = [], []
+    for pos in CAMERAS:
+        cam = wb.Camera(position=pos, target=(0.0, 2.0, 0.0), fov_y=60.0, far=200.0, width=side, height=side)
+        y, x = np.mgrid[0:side, 0:side] + 0.5
+        a, b = cam.picking_ray(x.ravel(), y.ravel())
+        froms.append(a[:per])
+        tos.append(b[:per])
+    return np.concatenate(froms)[:n], np.concatenate(tos)[:n]
+
+
+def run_warpbody(world, a, b, runs):
+    world.ray_cast_batch(a[:1000], b[:1000])  # compile/load and build the tree
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        res = world.ray_cast_batch(a, b)
+        times.append(time.perf_counter() - t0)
+    return res, times
+
+
+def run_pybullet(world, a, b, runs):
+    import peers
+
+    peer = peers.build_pybullet(world, 60, 10)
+    p, c = peer._p, peer.cid
+    p.performCollisionDetection(physicsClientId=c)
+    slot_of = np.full(max(peer._all) + 2, -1, np.int64)
+    slot_of[np.asarray(peer._all)] = world.bodies.indices
+    af, bf = a.tolist(), b.tolist()
+    times, body = [], None
+    for _ in range(runs):
+        ids = []
+        t0 = time.perf_counter()
+        for s in range(0, len(af), PYBULLET_CHUNK):
+            out = p.rayTestBatch(af[s:s + PYBULLET_CHUNK], bf[s:s + PYBULLET_CHUNK], physicsClientId=c)
+            ids.extend(r[0] for r in out)
+        times.append(time.perf_counter() - t0)
+        ids = np.asarray(ids)
+        body = np.where(ids >= 0, slot_of[ids], -1)
+    frac = np.asarray([r[2] for r in out])  # last chunk only: a spot check of fractions
+    peer.close()
+    return body, frac, times
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--rays", type=int, default=1_000_000)
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--peer-runs", type=int, default=3)
+    ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "rays.json"))
+    args = ap.parse_args(argv)
+
+    world = wb.World()
+    wb.scenes.islands(world, 32, 4)
+    a, b = make_rays(args.rays)
+    res, times = run_warpbody(world, a, b, args.runs)
+    mine = {"rays": len(a), "runs_s": times, "median_s": float(np.median(times)),
+            "rays_per_s": len(a) / float(np.median(times)), "hit_pct": 100.0 * float(np.mean(res.hit)),
+            "box_hit_pct": 100.0 * float(np.mean(res.hit & (res.body != 0)))}
+    out = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "warp": wp.config.version,
+                       "device": str(world.device)},
+           "command": "python bench/rays.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+           "scene": "islands 32x32x4 (4096 boxes + ground)", "warpbody": mine}
+    if not args.no_peers:
+        try:
+            body, frac, ptimes = run_pybullet(world, a, b, args.peer_runs)
+            agree = body == res.body
+            tail = slice(len(a) - len(frac), len(a))
+            both = agree[tail] & (body[tail] >= 0)
+            out["pybullet"] = {"runs_s": ptimes, "median_s": float(np.median(ptimes)),
+                               "rays_per_s": len(a) / float(np.median(ptimes)),
+                               "hit_pct": 100.0 * float(np.mean(body >= 0))}
+            out["agreement"] = {
+                "same_body_pct": 100.0 * float(np.mean(agree)), "disagreeing_rays": int(np.sum(~agree)),
+                "max_fraction_diff_same_body": float(np.max(np.abs(frac[both] - res.fraction[tail][both])))
+                if np.any(both) else None,
+            }
+        except ImportError as e:
+            out["pybullet"] = {"error": str(e)}
+    pb = out.get("pybullet", {})
+    print(f"\nclosest-hit rays against islands 32x32x4, {len(a)} rays, median of {args.runs} "
+          f"(pybullet {args.peer_runs}) runs")
+    print(f"{'':10s} {'s per batch':>12s} {'M rays/s':>9s} {'hit %':>6s}")
+    print(f"{'warpbody':10s} {mine['median_s']:12.3f} {mine['rays_per_s'] / 1e6:9.3f} {mine['hit_pct']:6.1f}")
+    if "rays_per_s" in pb:
+        print(f"{'pybullet':10s} {pb['median_s']:12.3f} {pb['rays_per_s'] / 1e6:9.3f} {pb['hit_pct']:6.1f}")
+        ag = out["agreement"]
+        print(f"speed-up {mine['rays_per_s'] / pb['rays_per_s']:.1f}x; same body hit on "
+              f"{ag['same_body_pct']:.3f} % of rays ({ag['disagreeing_rays']} differ); largest fraction "
+              f"difference on a spot check of {PYBULLET_CHUNK} rays: {ag['max_fraction_diff_same_body']:.2e}")
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump(out, f, indent=1)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
