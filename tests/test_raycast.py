@@ -1,0 +1,411 @@
+"""Ray tests, filters, picking, shoot_box and destroy_at (issue 5).
+
+The reference for ray–shape hits is independent of the kernels' closed forms: sphere tracing of
+each shape's exact signed distance function in numpy (float64), with the normal checked by moving
+off the surface along it (the distance must grow by exactly the step).
+"""
+
+import numpy as np
+import pytest
+
+import warpbody as wb
+
+
+# ----------------------------------------------------------------------------------------------
+# numpy reference
+def _rotmat(q):
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _sdf_local(shape, p):
+    if isinstance(shape, wb.Box):
+        q = np.abs(p) - np.asarray(shape.half_extents)
+        return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(axis=-1), 0.0)
+    if isinstance(shape, wb.Sphere):
+        return np.linalg.norm(p, axis=-1) - shape.radius
+    if isinstance(shape, wb.Capsule):
+        c = np.zeros_like(p)
+        c[..., 1] = np.clip(p[..., 1], -shape.half_height, shape.half_height)
+        return np.linalg.norm(p - c, axis=-1) - shape.radius
+    if isinstance(shape, wb.Cylinder):
+        d = np.stack([np.hypot(p[..., 0], p[..., 2]) - shape.radius, np.abs(p[..., 1]) - shape.half_height], -1)
+        return np.minimum(d.max(axis=-1), 0.0) + np.linalg.norm(np.maximum(d, 0.0), axis=-1)
+    if isinstance(shape, wb.Plane):
+        return p @ np.asarray(shape.normal) - shape.offset
+    raise TypeError(shape)
+
+
+def _sdf(shape, pos, rot, p):
+    return _sdf_local(shape, (p - pos) @ _rotmat(rot))  # world -> body: R^T (p - x)
+
+
+def _reference(shape, pos, rot, a, b, samples=3000):
+    """Per ray: (clear, hit, fraction). ``clear`` drops grazing rays (they pass within 1 mm of the
+    surface without entering 1 mm deep), where float32 and float64 may disagree."""
+    d = b - a
+    L = np.linalg.norm(d, axis=1)
+    u = d / L[:, None]
+    s = np.linspace(0.0, 1.0, samples)
+    dense = np.stack([_sdf(shape, pos, rot, a + f * d) for f in s], 1)  # (n, samples)
+    lo = dense.min(axis=1)
+    clear = (np.abs(lo) > 1e-3) & (dense[:, 0] > 1e-3)
+    hit = lo < 0.0
+    t = np.zeros(len(a))
+    for _ in range(4000):  # sphere tracing: never steps past the surface
+        t = np.minimum(t + np.maximum(_sdf(shape, pos, rot, a + t[:, None] * u), 0.0), 2.0 * L)
+    t = np.where(hit, t, np.inf)
+    return clear, hit, t / L
+
+
+SHAPES = [wb.Box((0.7, 0.3, 1.1)), wb.Sphere(0.8), wb.Capsule(0.4, 0.9), wb.Cylinder(0.6, 0.5),
+          wb.Plane((0.3, 0.9, -0.2), 0.4)]
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_ray_vs_shape_at_random_rotations_matches_sdf_reference(shape, rng):
+    n_poses, n = 4, 500
+    checked_hits = checked_misses = 0
+    for _ in range(n_poses):
+        world = wb.World(gravity=(0, 0, 0))
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        pos = rng.uniform(-2, 2, 3)
+        mass = 0.0 if isinstance(shape, wb.Plane) else 1.0
+        body = world.create_body(shape, mass=mass, position=pos, rotation=q)
+        dirs = rng.normal(size=(n, 3))
+        a = pos + 4.0 * dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+        aim = pos + rng.uniform(-1.5, 1.5, (n, 3))
+        b = a + 8.0 * (aim - a) / np.linalg.norm(aim - a, axis=1, keepdims=True)
+        res = world.ray_cast_batch(a, b)
+        clear, hit, frac = _reference(shape, pos, q, a, b)
+        k = clear
+        assert np.array_equal(res.hit[k], hit[k])
+        assert np.all(res.body[res.hit] == body.index) and np.all(res.body[~res.hit] == -1)
+        h = k & hit
+        L = np.linalg.norm(b - a, axis=1)
+        assert np.allclose(res.fraction[h] * L[h], frac[h] * L[h], atol=5e-5)  # metres
+        assert np.allclose(res.point[h], a[h] + res.fraction[h, None] * (b - a)[h], atol=1e-5)
+        assert np.allclose(_sdf(shape, pos, q, res.point[h].astype(np.float64)), 0.0, atol=2e-5)
+        nrm = res.normal[h].astype(np.float64)
+        assert np.allclose(np.linalg.norm(nrm, axis=1), 1.0, atol=1e-5)
+        assert np.all(np.einsum("ij,ij->i", nrm, b[h] - a[h]) < 0)  # faces the ray
+        step = 1e-3  # the outward normal: stepping off along it adds exactly the step
+        assert np.allclose(_sdf(shape, pos, q, res.point[h] + step * nrm), step, atol=1e-4)
+        assert np.all(res.fraction[~res.hit] == 1.0)
+        checked_hits += int(h.sum())
+        checked_misses += int((k & ~hit).sum())
+    assert checked_hits > 200 and checked_misses > 50  # both outcomes exercised
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
+def test_ray_starting_inside_does_not_hit_that_shape(shape, rng):
+    """Documented behaviour (Bullet's): a ray that starts inside a shape reports no hit on it,
+    and goes on to hit what lies beyond."""
+    world = wb.World(gravity=(0, 0, 0))
+    mass = 0.0 if isinstance(shape, wb.Plane) else 1.0
+    body = world.create_body(shape, mass=mass, rotation=(0.0, 0.0, np.sin(0.3), np.cos(0.3)))
+    p = rng.uniform(-1.2, 1.2, (4000, 3))
+    inside = p[_sdf(shape, np.zeros(3), (0.0, 0.0, np.sin(0.3), np.cos(0.3)), p) < -0.01][:200]
+    assert len(inside) >= 50
+    d = rng.normal(size=inside.shape)
+    ends = inside + 5.0 * d / np.linalg.norm(d, axis=1, keepdims=True)
+    assert not world.ray_cast_batch(inside, ends).hit.any()
+    r = world.ray_test(inside[0], ends[0])
+    assert not r.has_hit and r.body is None and r.fraction == 1.0
+    assert not world.ray_test_all(inside[0], ends[0])
+    # the ray goes on to hit what lies beyond: a wall at x = 7.5
+    wall = world.create_body(wb.Box((0.5, 10.0, 10.0)), mass=0.0, position=(8.0, 0.0, 0.0))
+    res = world.ray_cast_batch(inside, inside + (12.0, 0.0, 0.0))
+    assert np.all(res.body == wall.index)
+    assert np.allclose(res.point[:, 0], 7.5, atol=1e-5)
+    # from outside, the same segments reversed enter the shape (the plane: from above it)
+    back = world.ray_cast_batch(inside + (12.0, 0.0, 0.0), inside, exclude=[wall])
+    if not isinstance(shape, wb.Plane):
+        assert np.all(back.body == body.index)
+
+
+def _mixed_world(rng, n=60):
+    world = wb.World(gravity=(0, 0, 0))
+    ground = world.create_body(wb.Plane((0, 1, 0), 0.0), mass=0.0)
+    shapes = [[wb.Box((0.4, 0.3, 0.5)), wb.Sphere(0.4), wb.Capsule(0.25, 0.4), wb.Cylinder(0.35, 0.3)][k % 4]
+              for k in range(n)]
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    bodies = world.create_bodies(shapes, masses=np.where(np.arange(n) % 7 == 0, 0.0, 1.0),
+                                 positions=rng.uniform([-3, 0.5, -3], [3, 4, 3], (n, 3)), rotations=q)
+    return world, ground, bodies
+
+
+def test_closest_is_first_of_all_hits_and_batch_equals_single(rng):
+    world, ground, bodies = _mixed_world(rng)
+    n = 300
+    a = rng.uniform([-6, 6, -6], [6, 8, 6], (n, 3))
+    b = rng.uniform([-4, -1, -4], [4, 0.5, 4], (n, 3))
+    closest = world.ray_cast_batch(a, b)
+    allh = world.ray_cast_batch_all(a, b, max_hits=64)
+    assert np.all(allh.overflow == 0)
+    assert np.array_equal(closest.hit, allh.count > 0)
+    h = closest.hit
+    assert np.array_equal(closest.body[h], allh.body[h, 0])
+    assert np.array_equal(closest.fraction[h], allh.fraction[h, 0])
+    assert np.array_equal(closest.point[h], allh.point[h, 0])
+    for i in range(n):  # sorted, each body once, padding past count
+        c = allh.count[i]
+        assert np.all(np.diff(allh.fraction[i, :c]) >= 0)
+        assert len(set(allh.body[i, :c].tolist())) == c
+        assert np.all(allh.body[i, c:] == -1)
+    assert (allh.count >= 2).sum() > 30  # rays through several bodies exist
+    for i in range(0, n, 6):  # single calls give the batch's answers
+        r = world.ray_test(a[i], b[i])
+        assert r.has_hit == closest.hit[i]
+        if r.has_hit:
+            assert r.body == world.handle(closest.body[i]) and r.fraction == closest.fraction[i]
+            assert np.array_equal(r.point, closest.point[i]) and np.array_equal(r.normal, closest.normal[i])
+        hits = world.ray_test_all(a[i], b[i])
+        assert [x.body.index for x in hits] == allh.body[i, :allh.count[i]].tolist()
+        # peeling: excluding the hits so far, the closest hit is the next of the all-hits list
+        seen = []
+        for x in hits:
+            r = world.ray_test(a[i], b[i], exclude=seen)
+            assert r.body == x.body and r.fraction == pytest.approx(x.fraction, abs=0)
+            seen.append(x.body)
+        assert not world.ray_test(a[i], b[i], exclude=seen).has_hit
+
+
+def test_all_hits_overflow_is_reported_and_ray_test_all_returns_every_hit():
+    world = wb.World(gravity=(0, 0, 0))
+    xs = np.arange(40) * 1.5
+    row = world.create_bodies(wb.Box((0.5, 0.5, 0.5)), masses=1.0,
+                              positions=np.stack([xs, np.zeros(40), np.zeros(40)], 1))
+    a, b = np.array([[-5.0, 0.1, 0.0], [-5.0, 5.0, 0.0]]), np.array([[70.0, 0.1, 0.0], [70.0, 5.0, 0.0]])
+    r = world.ray_cast_batch_all(a, b, max_hits=4)
+    assert r.count.tolist() == [4, 0] and r.overflow.tolist() == [36, 0]
+    assert r.body[0].tolist() == row.indices[:4].tolist()  # the 4 nearest, in order
+    assert np.allclose(r.point[0, :, 0], xs[:4] - 0.5, atol=1e-5)
+    hits = world.ray_test_all(a[0], b[0])  # more than the default cap: grows and retries
+    assert len(hits) == 40 > wb.raycast.DEFAULT_MAX_HITS
+    assert [h.body for h in hits] == list(row)
+    assert np.allclose([h.fraction for h in hits], (xs - 0.5 + 5.0) / 75.0, atol=1e-6)
+    assert all(np.allclose(h.normal, (-1, 0, 0)) for h in hits)
+
+
+def test_filters_group_mask_exclude_static_and_exclude():
+    world = wb.World(gravity=(0, 0, 0))
+    ground = world.create_body(wb.Box((10, 1, 10)), mass=0.0, position=(0, -1, 0))
+    low = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 1, 0))
+    high = world.create_body(wb.Sphere(0.5), position=(0, 3, 0), collision_group=wb.DEBRIS_FILTER,
+                             collision_mask=wb.ALL_FILTER ^ wb.CHARACTER_FILTER)
+    assert (ground.collision_group, ground.collision_mask) == (wb.STATIC_FILTER, wb.ALL_FILTER ^ wb.STATIC_FILTER)
+    assert (low.collision_group, low.collision_mask) == (wb.DEFAULT_FILTER, wb.ALL_FILTER)
+    assert (high.collision_group, high.collision_mask) == (8, -1 ^ 32)
+    a, b = (0.0, 10.0, 0.0), (0.0, -10.0, 0.0)
+    assert world.ray_test(a, b).body == high
+    # the ray's mask leaves out the debris group; a character ray is outside high's mask
+    assert world.ray_test(a, b, collision_mask=wb.ALL_FILTER ^ wb.DEBRIS_FILTER).body == low
+    assert world.ray_test(a, b, collision_group=wb.CHARACTER_FILTER).body == low
+    assert world.ray_test(a, b, collision_mask=wb.STATIC_FILTER).body == ground
+    assert not world.ray_test(a, b, collision_mask=wb.KINEMATIC_FILTER).has_hit
+    assert world.ray_test(a, b, exclude=[high, low]).body == ground
+    assert not world.ray_test(a, b, exclude=[high, low], exclude_static=True).has_hit
+    assert world.ray_test((5.0, 10.0, 0.0), (5.0, -10.0, 0.0)).body == ground
+    assert not world.ray_test((5.0, 10.0, 0.0), (5.0, -10.0, 0.0), exclude_static=True).has_hit
+    # the exclusion lasts one call only; the batch filters the same way
+    assert world.ray_test(a, b).body == high
+    res = world.ray_cast_batch([a, a], [b, b], exclude=world.bodies[1:3])
+    assert res.body.tolist() == [ground.index] * 2
+    allh = world.ray_cast_batch_all([a], [b], collision_mask=wb.ALL_FILTER ^ wb.DEBRIS_FILTER)
+    assert allh.body[0, :allh.count[0]].tolist() == [low.index, ground.index]
+    # filters are settable per body, validated
+    high.collision_group = wb.DEFAULT_FILTER
+    assert world.ray_test(a, b, collision_mask=wb.ALL_FILTER ^ wb.DEBRIS_FILTER).body == high
+    for bad in (1.5, "x", 2 ** 31, None, [1, 2]):
+        with pytest.raises(wb.InvalidArgumentError):
+            high.collision_mask = bad
+    assert high.collision_mask == -1 ^ 32
+    with pytest.raises(wb.InvalidArgumentError):
+        world.create_body(wb.Sphere(1.0), collision_group=0.5)
+    with pytest.raises(wb.InvalidArgumentError):
+        world.create_bodies(wb.Sphere(1.0), masses=1.0, positions=np.zeros((3, 3)), collision_mask=[1, 2])
+    assert world.body_count == 3
+    arr = world.create_bodies(wb.Sphere(0.1), masses=[0.0, 1.0, 1.0], positions=np.ones((3, 3)) * 20,
+                              collision_group=[4, 8, 16])
+    assert [x.collision_group for x in arr] == [4, 8, 16]
+    assert [x.collision_mask for x in arr] == [-1 ^ 2, -1, -1]  # None: the static/dynamic default
+
+
+def test_broadphase_filters_let_disjoint_bodies_pass_through_each_other():
+    world = wb.World(sleeping=False)  # so that the resting contacts are still reported at the end
+    wb.scenes.ground(world)
+    base = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 0.5, 0))
+    # ghost: its mask leaves out the default group; it still collides with the ground (static)
+    ghost = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 2.0, 0), collision_group=wb.DEBRIS_FILTER,
+                              collision_mask=wb.STATIC_FILTER)
+    other = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(4, 0.5, 0))
+    solid = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(4, 2.0, 0))
+    for _ in range(150):
+        world.step(1 / 60)
+    assert ghost.position[1] == pytest.approx(0.5, abs=0.03)  # fell through base onto the ground
+    assert base.position[1] == pytest.approx(0.5, abs=0.03)
+    assert solid.position[1] == pytest.approx(1.5, abs=0.03)  # the default pair still collides
+    c = world.contacts()
+    pairs = {tuple(sorted(p)) for p in zip(c.body_a.tolist(), c.body_b.tolist())}
+    assert tuple(sorted((base.index, ghost.index))) not in pairs
+    assert tuple(sorted((other.index, solid.index))) in pairs
+
+
+def test_queries_are_never_stale():
+    world = wb.World()
+    wb.scenes.ground(world)
+    a, b = (0.0, 10.0, 0.0), (0.0, -10.0, 0.0)
+    far_a, far_b = (20.0, 10.0, 0.0), (20.0, -10.0, 0.0)
+    assert world.ray_test(a, b).point[1] == pytest.approx(0.0, abs=1e-5)
+    box = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 3, 0))  # created: seen at once
+    assert world.ray_test(a, b).body == box
+    box.position = (20.0, 3.0, 0.0)  # teleported: seen at once, at both places
+    assert world.ray_test(a, b).body != box and world.ray_test(far_a, far_b).body == box
+    assert world.ray_test(far_a, far_b).point[1] == pytest.approx(3.5, abs=1e-5)
+    world.set_rotations([[np.sin(np.pi / 8), 0.0, 0.0, np.cos(np.pi / 8)]], [box])  # 45 deg about x
+    assert world.ray_test(far_a, far_b).point[1] == pytest.approx(3.0 + np.sqrt(0.5), abs=1e-5)
+    world.set_positions([[0.0, 6.0, 0.0]], [box])
+    assert world.ray_cast_batch([a, far_a], [b, far_b]).point[:, 1] == pytest.approx([6.0 + np.sqrt(0.5), 0.0], abs=1e-5)
+    world.destroy_body(box)  # destroyed: gone at once
+    assert world.ray_test(a, b).point[1] == pytest.approx(0.0, abs=1e-5)
+    # a falling body: the ray sees where the last step left it
+    ball = world.create_body(wb.Sphere(0.5), position=(0, 8, 0))
+    for _ in range(20):
+        world.step(1 / 60)
+    y = ball.position[1]
+    assert y < 7.5
+    assert world.ray_test(a, b).point[1] == pytest.approx(y + 0.5, abs=1e-5)
+    for _ in range(40):  # many refits, then a rebuild: still exact
+        world.step(1 / 60)
+        assert world.ray_test(a, b).point[1] == pytest.approx(ball.position[1] + 0.5, abs=1e-5)
+
+
+def test_batch_of_100k_rays_has_no_cap(rng):
+    world = wb.World(gravity=(0, 0, 0))
+    world.create_body(wb.Plane((0, 1, 0), 0.0), mass=0.0)
+    balls = world.create_bodies(wb.Sphere(0.5), masses=1.0,
+                                positions=np.stack([np.arange(10) * 3.0, np.ones(10), np.zeros(10)], 1))
+    n = 100_000
+    a = rng.uniform([-5, 5, -5], [35, 10, 5], (n, 3))
+    b = a + rng.uniform([-2, -20, -2], [2, -12, 2], (n, 3))
+    res = world.ray_cast_batch(a, b)
+    assert len(res) == n and res.hit.all()  # every ray ends below the plane
+    on_plane = res.body == 0
+    frac = a[:, 1] / (a[:, 1] - b[:, 1])
+    assert np.allclose(res.fraction[on_plane], frac[on_plane], atol=1e-6)
+    assert (~on_plane).sum() > 500 and set(res.body[~on_plane].tolist()) <= set(balls.indices.tolist())
+    idx = rng.choice(n, 300, replace=False)  # same answers in a small batch
+    small = world.ray_cast_batch(a[idx], b[idx])
+    assert np.array_equal(small.body, res.body[idx]) and np.array_equal(small.fraction, res.fraction[idx])
+    # also from warp arrays
+    import warp as wp
+
+    wres = world.ray_cast_batch(wp.array(a[idx], dtype=wp.vec3), wp.array(b[idx], dtype=wp.vec3))
+    assert np.array_equal(wres.body, small.body)
+    assert len(world.ray_cast_batch(np.zeros((0, 3)), np.zeros((0, 3)))) == 0
+
+
+def _picking_scene():
+    world = wb.World(gravity=(0, 0, 0))
+    ground = wb.scenes.ground(world)
+    boxes = world.create_bodies(wb.Box((0.5, 0.5, 0.5)), masses=1.0,
+                                positions=[[-3.0, 0.5, 0.0], [0.0, 0.5, 0.0], [3.0, 0.5, 0.0], [0.0, 0.5, -4.0]])
+    cam = wb.Camera(position=(0.0, 4.0, 12.0), target=(0.0, 0.5, 0.0), width=320, height=240)
+    return world, ground, boxes, cam
+
+
+def test_picking_ray_through_a_projected_body_hits_it():
+    world, ground, boxes, cam = _picking_scene()
+    pix = cam.project(world.get_positions(boxes))
+    a, b = cam.picking_ray(pix[:, 0], pix[:, 1])
+    res = world.ray_cast_batch(a, b)
+    assert res.body[:3].tolist() == boxes.indices[:3].tolist()
+    assert np.allclose(cam.project(res.point[:3]), pix[:3], atol=1e-3)  # the hit lies under the pixel
+    hit = world.ray_test(*cam.picking_ray(*pix[1]))
+    assert hit.body == boxes[1]
+    assert world.ray_test(*cam.picking_ray(5.0, 5.0)).has_hit is False  # sky
+
+
+def test_shoot_box_hits_the_box_under_the_cursor():
+    world, ground, boxes, cam = _picking_scene()
+    target = boxes[1]
+    x, y = cam.project(target.position + (0.0, 0.2, 0.0))
+    n0 = world.body_count
+    shot = world.shoot_box(cam, x, y)
+    assert world.body_count == n0 + 1 and shot.mass == 1.0 and shot.shape == wb.Box((0.5, 0.5, 0.5))
+    assert np.allclose(shot.position, cam.position)
+    a, b = cam.picking_ray(x, y)
+    assert np.allclose(shot.linear_velocity, 40.0 * (b - a) / np.linalg.norm(b - a), atol=1e-4)
+    assert np.allclose(shot.color, (0.5, 0.0, 1.0))
+    touched = False
+    for _ in range(40):
+        world.step(1 / 60)
+        c = world.contacts()
+        touched |= bool(np.any(((c.body_a == shot.index) & (c.body_b == target.index)) |
+                               ((c.body_b == shot.index) & (c.body_a == target.index))))
+    assert touched
+    assert target.linear_velocity[2] < -1.0 or target.position[2] < -0.5  # knocked away from the camera
+    for other in (boxes[0], boxes[2]):
+        assert np.allclose(other.position, (other.position[0], 0.5, 0.0), atol=1e-3)
+    fast = world.shoot_box(cam, x, y, speed=5.0, half_extents=(0.2, 0.2, 0.2), mass=2.0, color=(0, 1, 0))
+    assert np.linalg.norm(fast.linear_velocity) == pytest.approx(5.0, rel=1e-5) and fast.mass == 2.0
+
+
+def test_destroy_at_removes_the_right_body_and_leaves_the_rest():
+    world, ground, boxes, cam = _picking_scene()
+    pix = cam.project(world.get_positions(boxes))
+    assert world.destroy_at(cam, *pix[2]) is True
+    assert not boxes[2].is_valid
+    assert all(b.is_valid for b in (boxes[0], boxes[1], boxes[3], ground))
+    gx, gy = cam.project([6.0, 0.0, 4.0])  # only the ground under this pixel
+    assert world.ray_test(*cam.picking_ray(gx, gy)).body == ground
+    assert world.destroy_at(cam, gx, gy) is False and ground.is_valid
+    assert world.destroy_at(cam, 5.0, 5.0) is False  # sky
+    assert world.destroy_at(cam, *pix[1]) is True and not boxes[1].is_valid
+    assert world.destroy_at(cam, *pix[3]) is True and not boxes[3].is_valid  # now in front
+    assert world.body_count == 2 and boxes[0].is_valid
+
+
+def test_bad_inputs_raise_without_changing_the_world():
+    world, ground, boxes, cam = _picking_scene()
+    n0, p0 = world.body_count, world.positions.copy()
+    E = wb.InvalidArgumentError
+    bad_calls = [
+        lambda: world.ray_test((0, 0, float("nan")), (0, 1, 0)),
+        lambda: world.ray_test((0, 0), (0, 1, 0)),
+        lambda: world.ray_test((1, 2, 3), (1, 2, 3)),
+        lambda: world.ray_test((0, 5, 0), (0, -5, 0), collision_group=1.5),
+        lambda: world.ray_test((0, 5, 0), (0, -5, 0), collision_mask="all"),
+        lambda: world.ray_test_all((0, 5, 0), (0, 5, 0)),
+        lambda: world.ray_cast_batch(np.zeros((3, 3)), np.ones((2, 3))),
+        lambda: world.ray_cast_batch(np.zeros((3, 2)), np.ones((3, 2))),
+        lambda: world.ray_cast_batch([[0, 0, np.inf]], [[0, 1, 0]]),
+        lambda: world.ray_cast_batch(np.array([["a", "b", "c"]]), np.ones((1, 3))),
+        lambda: world.ray_cast_batch_all(np.zeros((1, 3)), np.ones((1, 3)), max_hits=0),
+        lambda: world.ray_cast_batch_all(np.zeros((1, 3)), np.ones((1, 3)), max_hits=2.5),
+        lambda: world.shoot_box("camera", 1, 1),
+        lambda: world.shoot_box(cam, float("nan"), 1),
+        lambda: world.shoot_box(cam, 1, 1, speed=-1.0),
+        lambda: world.shoot_box(cam, 1, 1, mass=0.0),
+        lambda: world.shoot_box(cam, 1, 1, half_extents=(0.5, -1, 0.5)),
+        lambda: world.shoot_box(cam, 1, 1, color=(2, 0, 0)),
+        lambda: world.destroy_at(None, 1, 1),
+        lambda: world.destroy_at(cam, "x", 1),
+    ]
+    for call in bad_calls:
+        with pytest.raises(E):
+            call()
+    gone = world.create_body(wb.Sphere(0.1), position=(9, 9, 9))
+    world.destroy_body(gone)
+    with pytest.raises(wb.InvalidHandleError):
+        world.ray_test((0, 5, 0), (0, -5, 0), exclude=[gone])
+    assert world.body_count == n0 and np.array_equal(world.positions, p0)
+    world.ray_test((0, 5, 0), (0, -5, 0), exclude=list(boxes))
+    assert int(world.ray_caster.excluded.numpy().sum()) == 0  # no exclusion left behind
