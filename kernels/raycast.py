@@ -10,12 +10,15 @@ Only entries count: a ray whose origin lies inside a shape (or on its surface) d
 shape, as Bullet's ray tests report nothing for a ray starting inside a convex. For a plane,
 "inside" is the solid half space n·x ≤ d.
 
-Candidate bodies come from a ``wp.Bvh`` over tight world AABBs of the live bounded bodies only
-(leaf k is body ``tree_slots[k]``: free slots parked in the tree would swell its nodes and cost
-every ray); planes, unbounded, are tested one by one. The closest-hit
-kernel passes its best distance so far as the query's ``max_dist``, so the traversal prunes every
-subtree behind the hit found. Ties in distance go to the lower slot, so the closest hit is always
-the first of the all-hits list.
+Closest hits (``ray_cast_closest``) find candidates front to back: the compact bulk of the bodies
+sits in a uniform grid walked by a 3-D DDA (Amanatides & Woo) that stops at the first cell the ray
+leaves beyond its best hit, so a ray that hits something near costs only the cells before it. The
+bodies the grid would serve badly (much larger than a cell, like the ground, or far from the rest)
+sit in a small ``wp.Bvh`` queried first, with the best distance so far as its ``max_dist``.
+All hits (``ray_cast_all``) walk a ``wp.Bvh`` over every bounded body (no early exit to gain).
+Trees hold live bounded bodies only (leaf k is body ``slots[k]``; free slots parked in a tree would
+swell its nodes); planes, unbounded, are tested one by one. Ties in distance go to the lower
+slot, so the closest hit is always the first of the all-hits list.
 """
 
 import warp as wp
@@ -245,12 +248,23 @@ def ray_cast_closest(
     body_inv_mass: wp.array(dtype=float),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
+    grid_on: int,
+    grid_lower: wp.vec3,
+    grid_upper: wp.vec3,
+    cell_size: float,
+    grid_dims: wp.vec3i,
+    cell_start: wp.array(dtype=int),
+    cell_count: wp.array(dtype=int),
+    cell_items: wp.array(dtype=int),
     # outputs
     hit_body: wp.array(dtype=int),
     hit_fraction: wp.array(dtype=float),
     hit_point: wp.array(dtype=wp.vec3),
     hit_normal: wp.array(dtype=wp.vec3),
 ):
+    """Closest hit: the tree of the bodies outside the grid and the planes give a first bound,
+    then a 3-D DDA walks the grid cells front to back and stops at the first cell the ray leaves
+    beyond the best hit."""
     i = wp.tid()
     a = ray_from[i]
     b = ray_to[i]
@@ -285,6 +299,67 @@ def ray_cast_closest(
                         best = r[0]
                         best_body = j
                         best_n = wp.vec3(r[1], r[2], r[3])
+        # grid: clip [0, best] to its box
+        t0 = float(0.0)
+        t1 = float(best)
+        if grid_on == 0:
+            t1 = -1.0
+        for k in range(3):
+            if u[k] != 0.0:
+                inv = 1.0 / u[k]
+                ta = (grid_lower[k] - a[k]) * inv
+                tb = (grid_upper[k] - a[k]) * inv
+                t0 = wp.max(t0, wp.min(ta, tb))
+                t1 = wp.min(t1, wp.max(ta, tb))
+            elif a[k] < grid_lower[k] or a[k] > grid_upper[k]:
+                t1 = -1.0
+        if t0 <= t1:
+            p = a + t0 * u
+            inv_cell = 1.0 / cell_size
+            c = wp.vec3i(0, 0, 0)
+            step = wp.vec3i(0, 0, 0)
+            t_max = wp.vec3(1.0e30, 1.0e30, 1.0e30)
+            t_delta = wp.vec3(1.0e30, 1.0e30, 1.0e30)
+            for k in range(3):
+                ck = wp.clamp(int(wp.floor((p[k] - grid_lower[k]) * inv_cell)), 0, grid_dims[k] - 1)
+                c[k] = ck
+                if u[k] > 0.0:
+                    step[k] = 1
+                    t_max[k] = (grid_lower[k] + float(ck + 1) * cell_size - a[k]) / u[k]
+                    t_delta[k] = cell_size / u[k]
+                elif u[k] < 0.0:
+                    step[k] = -1
+                    t_max[k] = (grid_lower[k] + float(ck) * cell_size - a[k]) / u[k]
+                    t_delta[k] = -cell_size / u[k]
+            walking = int(1)
+            while walking == 1:
+                cell = (c[0] * grid_dims[1] + c[1]) * grid_dims[2] + c[2]
+                start = cell_start[cell]
+                for m in range(start, start + cell_count[cell]):
+                    j = cell_items[m]
+                    if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                                   body_inv_mass, body_collision_group, body_collision_mask):
+                        r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                     body_shape_params[j])
+                        if r[0] >= 0.0 and r[0] <= best:
+                            if best_body < 0 or before(r[0], j, best, best_body):
+                                best = r[0]
+                                best_body = j
+                                best_n = wp.vec3(r[1], r[2], r[3])
+                # leave the cell through its nearest face
+                axis = int(0)
+                if t_max[1] < t_max[axis]:
+                    axis = 1
+                if t_max[2] < t_max[axis]:
+                    axis = 2
+                t_exit = t_max[axis]
+                if best <= t_exit or t_exit > t1:
+                    walking = 0
+                else:
+                    c[axis] = c[axis] + step[axis]
+                    t_max[axis] = t_max[axis] + t_delta[axis]
+                    if c[axis] < 0 or c[axis] >= grid_dims[axis]:
+                        walking = 0
     hit_body[i] = best_body
     if best_body >= 0:
         hit_fraction[i] = best / length
@@ -409,3 +484,76 @@ def set_flags(
     flags: wp.array(dtype=int),
 ):
     flags[idx[wp.tid()]] = value
+
+
+@wp.func
+def cell_of(p: wp.vec3, grid_lower: wp.vec3, inv_cell: float, grid_dims: wp.vec3i):
+    return wp.vec3i(
+        wp.clamp(int(wp.floor((p[0] - grid_lower[0]) * inv_cell)), 0, grid_dims[0] - 1),
+        wp.clamp(int(wp.floor((p[1] - grid_lower[1]) * inv_cell)), 0, grid_dims[1] - 1),
+        wp.clamp(int(wp.floor((p[2] - grid_lower[2]) * inv_cell)), 0, grid_dims[2] - 1),
+    )
+
+
+@wp.kernel
+def grid_count(
+    # inputs
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    grid_lower: wp.vec3,
+    grid_upper: wp.vec3,
+    cell_size: float,
+    grid_dims: wp.vec3i,
+    max_span: int,
+    # outputs
+    in_grid: wp.array(dtype=int),
+    cell_count: wp.array(dtype=int),
+):
+    """Leaf k goes into the grid when its box lies inside the grid and spans at most max_span
+    cells; the others (the ground, far-flung bodies) stay in the tree."""
+    k = wp.tid()
+    lo = aabb_lower[k]
+    hi = aabb_upper[k]
+    in_grid[k] = 0
+    if lo[0] < grid_lower[0] or lo[1] < grid_lower[1] or lo[2] < grid_lower[2]:
+        return
+    if hi[0] > grid_upper[0] or hi[1] > grid_upper[1] or hi[2] > grid_upper[2]:
+        return
+    inv_cell = 1.0 / cell_size
+    c0 = cell_of(lo, grid_lower, inv_cell, grid_dims)
+    c1 = cell_of(hi, grid_lower, inv_cell, grid_dims)
+    if (c1[0] - c0[0] + 1) * (c1[1] - c0[1] + 1) * (c1[2] - c0[2] + 1) > max_span:
+        return
+    in_grid[k] = 1
+    for x in range(c0[0], c1[0] + 1):
+        for y in range(c0[1], c1[1] + 1):
+            for z in range(c0[2], c1[2] + 1):
+                wp.atomic_add(cell_count, (x * grid_dims[1] + y) * grid_dims[2] + z, 1)
+
+
+@wp.kernel
+def grid_fill(
+    # inputs
+    tree_slots: wp.array(dtype=int),
+    in_grid: wp.array(dtype=int),
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    grid_lower: wp.vec3,
+    cell_size: float,
+    grid_dims: wp.vec3i,
+    cell_start: wp.array(dtype=int),
+    # outputs
+    cell_cursor: wp.array(dtype=int),
+    cell_items: wp.array(dtype=int),
+):
+    k = wp.tid()
+    if in_grid[k] == 0:
+        return
+    inv_cell = 1.0 / cell_size
+    c0 = cell_of(aabb_lower[k], grid_lower, inv_cell, grid_dims)
+    c1 = cell_of(aabb_upper[k], grid_lower, inv_cell, grid_dims)
+    for x in range(c0[0], c1[0] + 1):
+        for y in range(c0[1], c1[1] + 1):
+            for z in range(c0[2], c1[2] + 1):
+                cell = (x * grid_dims[1] + y) * grid_dims[2] + z
+                cell_items[cell_start[cell] + wp.atomic_add(cell_cursor, cell, 1)] = tree_slots[k]

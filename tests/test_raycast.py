@@ -129,7 +129,9 @@ def test_ray_starting_inside_does_not_hit_that_shape(shape, rng):
         assert np.all(back.body == body.index)
 
 
-def _mixed_world(rng, n=60):
+def _mixed_world(rng, n=200):
+    """Enough bodies for the closest-hit grid, plus what it leaves to its tree: a large slab and
+    two far-flung bodies."""
     world = wb.World(gravity=(0, 0, 0))
     ground = world.create_body(wb.Plane((0, 1, 0), 0.0), mass=0.0)
     shapes = [[wb.Box((0.4, 0.3, 0.5)), wb.Sphere(0.4), wb.Capsule(0.25, 0.4), wb.Cylinder(0.35, 0.3)][k % 4]
@@ -137,7 +139,10 @@ def _mixed_world(rng, n=60):
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     bodies = world.create_bodies(shapes, masses=np.where(np.arange(n) % 7 == 0, 0.0, 1.0),
-                                 positions=rng.uniform([-3, 0.5, -3], [3, 4, 3], (n, 3)), rotations=q)
+                                 positions=rng.uniform([-4, 0.5, -4], [4, 4, 4], (n, 3)), rotations=q)
+    world.create_body(wb.Box((3.0, 0.1, 3.0)), mass=0.0, position=(1.0, 2.0, 0.5), rotation=(0.1, 0, 0, 0.995))
+    world.create_body(wb.Sphere(0.5), position=(0.0, 300.0, 0.0))
+    world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(-200.0, 3.0, 50.0))
     return world, ground, bodies
 
 
@@ -160,6 +165,11 @@ def test_closest_is_first_of_all_hits_and_batch_equals_single(rng):
         assert len(set(allh.body[i, :c].tolist())) == c
         assert np.all(allh.body[i, c:] == -1)
     assert (allh.count >= 2).sum() > 30  # rays through several bodies exist
+    rc = world.ray_caster
+    assert rc.grid_on and 0 < rc.big_count < 10  # both the grid and its tree were used
+    assert set(closest.body[h].tolist()) & set(rc.big_slots.numpy().tolist())
+    up = world.ray_cast_batch([[0.0, 290.0, 0.0], [-200.0, 3.0, 40.0]], [[0.0, 310.0, 0.0], [-200.0, 3.0, 60.0]])
+    assert up.hit.all() and np.allclose(up.point[:, [1, 2]], [[299.5, 0.0], [3.0, 49.5]], atol=1e-4)
     for i in range(0, n, 6):  # single calls give the batch's answers
         r = world.ray_test(a[i], b[i])
         assert r.has_hit == closest.hit[i]
@@ -409,3 +419,35 @@ def test_bad_inputs_raise_without_changing_the_world():
     assert world.body_count == n0 and np.array_equal(world.positions, p0)
     world.ray_test((0, 5, 0), (0, -5, 0), exclude=list(boxes))
     assert int(world.ray_caster.excluded.numpy().sum()) == 0  # no exclusion left behind
+
+
+def test_grid_closest_hits_equal_the_all_hits_tree_on_the_islands_scene(rng):
+    """The closest-hit grid walk against the independent all-hits tree, on the benchmark scene:
+    random rays (from outside and from inside the grid), axis-aligned rays (zero direction
+    components) and rays along cell faces."""
+    world = wb.World()
+    wb.scenes.islands(world, 8, 4)
+    for _ in range(30):  # let the towers settle a little, so nothing sits on exact cell faces
+        world.step(1 / 60)
+    n = 4000
+    a = np.concatenate([rng.uniform([-20, 0, -20], [20, 12, 20], (n, 3)),
+                        rng.uniform([-12, 0.1, -12], [12, 3.9, 12], (n, 3))])
+    b = a + rng.normal(size=a.shape) * 15.0
+    axis = rng.uniform([-12, 0.2, -12], [12, 3.8, 12], (600, 3))
+    ends = axis.copy()
+    k = np.arange(600) % 3
+    ends[np.arange(600), k] += np.where(np.arange(600) % 2 == 0, 30.0, -30.0)
+    rc = world.ray_caster
+    world.ray_cast_batch(a[:1], b[:1])
+    face = rc.grid_lower[0] + rc.cell_size * np.round(rng.uniform(0, 8, 200))
+    fa = np.stack([face, np.full(200, 9.0), rng.uniform(-12, 12, 200)], 1)
+    fb = fa + (0.0, -20.0, 0.0)
+    a, b = np.concatenate([a, axis, fa]), np.concatenate([b, ends, fb])
+    closest = world.ray_cast_batch(a, b)
+    allh = world.ray_cast_batch_all(a, b, max_hits=8)
+    assert rc.grid_on and rc.big_count == 1  # the ground is the tree's only body
+    assert np.array_equal(closest.hit, allh.count > 0)
+    h = closest.hit
+    assert np.array_equal(closest.body[h], allh.body[h, 0])
+    assert np.array_equal(closest.fraction[h], allh.fraction[h, 0])
+    assert h.sum() > 3000 and (closest.body[h] != 0).sum() > 2000

@@ -2,21 +2,30 @@
 
 The world owns one ``RayCaster``. Ray queries never see a stale world: before each query the caster
 compares the world's pose and topology counters (bumped by create/destroy, position/rotation
-writes and every step) with those it last built for, and recomputes the tight AABBs, then refits
-its tree (poses changed) or rebuilds it (bodies came or went, or after REBUILD_INTERVAL refits).
-The broadphase tree is not reused: its boxes are swept and padded for the step that computed them,
-and stale once that step has moved the bodies. Rays test the simulated pose (``body.position``),
-not the interpolated one.
+writes and every step) with those its structures were built at, and brings them up to date: tight
+AABBs of the bounded bodies (one kernel), then for closest hits a uniform grid (count → scan →
+fill kernels; cell size and box from the median body size and the 1st/99th percentile of the
+boxes) plus a small tree of the bodies the grid leaves out, and for all hits a tree over every
+bounded body (refitted when bodies moved, rebuilt when they came or went or after
+REBUILD_INTERVAL refits). The broadphase tree is not reused: its boxes are swept and padded for the
+step that computed them, and stale once that step has moved the bodies. Rays test the simulated
+pose (``body.position``), not the interpolated one.
 
-Buffers (B = body capacity, n = rays of the call, K = hit cap per ray of an all-hits call):
+Buffers (B = body capacity, T = bounded live bodies, C = grid cells, n = rays of the call,
+K = hit cap per ray of an all-hits call):
 
 =============  ======  =====  ==================================================================
 buffer         shape   dtype  meaning
 =============  ======  =====  ==================================================================
-tree_slots     (T,)    int32  slot of tree leaf k: the T live bodies other than planes (planes are
+tree_slots     (T,)    int32  slot of leaf k: the live bodies other than planes (planes are
                               unbounded: the kernels test them one by one)
 aabb_lower     (T,)    vec3   m, tight world AABB of leaf k, padded by AABB_PAD
 aabb_upper     (T,)    vec3   m
+in_grid        (T,)    int32  1 when leaf k is in the grid, else it is in the small tree
+big_slots      (T',)   int32  slots of the small tree's leaves (bodies outside the grid)
+cell_count     (C,)    int32  grid bodies overlapping cell c (cells x-major, then y, then z)
+cell_start     (C,)    int32  exclusive scan of cell_count: where cell c's slots start
+cell_items     (Σ,)    int32  body slots per cell (a body is listed in every cell it overlaps)
 excluded       (B,)    int32  1 for the bodies the current call excludes (reset after the call)
 hit_body       (n,)    int32  closest: slot hit, -1 none; all-hits: (n·K,), row i = ray i
 hit_fraction   (n,)    f32    of ray_to - ray_from (1 when nothing is hit, as Bullet)
@@ -42,6 +51,14 @@ from .kernels import raycast as k
 
 REBUILD_INTERVAL = 30  # refits between rebuilds: a refitted tree's boxes grow as bodies scatter
 TREE_CONSTRUCTOR = "sah"  # on the CPU: the best rays/s on the islands scene (bench/rays.py)
+# closest-hit grid: cell = GRID_CELL_SCALE × the median leaf box size, at most GRID_CELLS_PER_BODY
+# cells per leaf; a leaf spanning more than GRID_MAX_SPAN cells, or lying beyond GRID_OUTLIER_CELLS
+# cells past the 1st/99th percentile of the boxes, stays in the tree instead
+GRID_MIN_BODIES = 64
+GRID_CELL_SCALE = 1.5
+GRID_CELLS_PER_BODY = 16
+GRID_MAX_SPAN = 27
+GRID_OUTLIER_CELLS = 8.0
 DEFAULT_MAX_HITS = 16  # per-ray hit cap of ray_cast_batch_all unless told
 # shoot_box defaults, as the Bullet demos' ShootBox: a unit box of 1 kg at 40 m/s
 SHOOT_BOX_SPEED = 40.0  # m/s
@@ -104,28 +121,28 @@ class _Query:
 
 
 class RayCaster:
-    """The world's ray-query tree and the launches of the ray kernels."""
+    """The world's ray-query structures and the launches of the ray kernels."""
 
     def __init__(self, device):
         self.device = device
         self.capacity = 0
-        self.bvh = None
-        self._pose_version = self._topology_version = -1
+        self.tree_count = 0
+        self._leaves_at = self._closest_at = self._all_at = None  # world versions they were built at
         self._refits = 0
+        self.all_bvh = None
 
-    # tree ------------------------------------------------------------------------------------
-    def update(self, world):
-        """Bring the tree up to date with the world's bodies (a no-op when nothing changed)."""
+    # structures ------------------------------------------------------------------------------
+    def _update_leaves(self, world):
+        """Leaf slots and tight AABBs, brought up to date with the world (no-op when unchanged)."""
         st = world.bodies_storage
         d = self.device
         if st.capacity != self.capacity:
             self.capacity = st.capacity
             self.excluded = wp.zeros(self.capacity, dtype=int, device=d)
-        if (self.bvh is not None and self._pose_version == world._pose_version
-                and self._topology_version == world._topology_version):
-            return
-        topology = self.bvh is None or self._topology_version != world._topology_version
-        if topology:  # the tree holds the live bounded bodies only
+        version = (world._pose_version, world._topology_version)
+        if self._leaves_at == version:
+            return version
+        if self._leaves_at is None or self._leaves_at[1] != version[1]:  # bodies came or went
             live = st.live_indices()
             slots = live[st.shape_type.numpy()[live] != PLANE].astype(np.int32)
             self.tree_count = len(slots)
@@ -133,18 +150,90 @@ class RayCaster:
             self.tree_slots = wp.array(slots if len(slots) else np.zeros(1, np.int32), dtype=int, device=d)
             self.aabb_lower = wp.zeros(n, dtype=wp.vec3, device=d)
             self.aabb_upper = wp.zeros(n, dtype=wp.vec3, device=d)
+            self.all_bvh = None
         if self.tree_count:
             wp.launch(k.compute_ray_aabbs, dim=self.tree_count,
                       inputs=[self.tree_slots, st.position, st.rotation, st.shape_type, st.shape_params],
                       outputs=[self.aabb_lower, self.aabb_upper], device=d)
-        if topology or self._refits >= REBUILD_INTERVAL:
-            self.bvh = wp.Bvh(self.aabb_lower, self.aabb_upper, constructor=TREE_CONSTRUCTOR) \
-                if d.is_cpu else wp.Bvh(self.aabb_lower, self.aabb_upper)
+        self._leaves_at = version
+        return version
+
+    def update_all(self, world):
+        """The tree over every leaf, for all-hits queries: refit when bodies moved, rebuilt when
+        they came or went (or after REBUILD_INTERVAL refits)."""
+        version = self._update_leaves(world)
+        if self._all_at == version and self.all_bvh is not None:
+            return
+        if self.all_bvh is None or self._refits >= REBUILD_INTERVAL:
+            self.all_bvh = _bvh(self.aabb_lower, self.aabb_upper, self.device)
             self._refits = 0
         else:
-            self.bvh.refit()
+            self.all_bvh.refit()
             self._refits += 1
-        self._pose_version, self._topology_version = world._pose_version, world._topology_version
+        self._all_at = version
+
+    def update_closest(self, world):
+        """The uniform grid over the compact bulk of the bodies plus a small tree of the rest, for
+        closest-hit queries, rebuilt (a few O(bodies) kernels) whenever anything moved."""
+        version = self._update_leaves(world)
+        if self._closest_at == version:
+            return
+        d, n = self.device, self.tree_count
+        self.grid_on = 0
+        self.grid_lower = self.grid_upper = wp.vec3(0.0, 0.0, 0.0)
+        self.cell_size, self.grid_dims = 1.0, wp.vec3i(1, 1, 1)
+        in_grid = np.zeros(n, np.int32)
+        if n >= GRID_MIN_BODIES:
+            self._build_grid(n)
+            in_grid = self.in_grid.numpy()[:n]
+        if not self.grid_on:
+            self.cell_start = self.cell_count = self.cell_items = wp.zeros(1, dtype=int, device=d)
+        rest = np.flatnonzero(in_grid == 0)
+        self.big_count = len(rest)
+        if len(rest) == n:
+            self.big_slots, lo, hi = self.tree_slots, self.aabb_lower, self.aabb_upper
+        else:
+            pick = rest if len(rest) else np.zeros(1, np.int64)
+            self.big_slots = wp.array(self.tree_slots.numpy()[pick], dtype=int, device=d)
+            lo = wp.array(self.aabb_lower.numpy()[pick], dtype=wp.vec3, device=d)
+            hi = wp.array(self.aabb_upper.numpy()[pick], dtype=wp.vec3, device=d)
+        self.big_bvh = _bvh(lo, hi, d)
+        self._closest_at = version
+
+    def _build_grid(self, n):
+        """Grid box and cell size from robust statistics of the leaf boxes (far-flung bodies and
+        bodies much larger than a cell stay out of it), then count → scan → fill."""
+        d = self.device
+        lo, hi = self.aabb_lower.numpy()[:n], self.aabb_upper.numpy()[:n]
+        cell = GRID_CELL_SCALE * float(np.median((hi - lo).max(axis=1)))
+        glo = np.maximum(lo.min(axis=0), np.percentile(lo, 1, axis=0) - GRID_OUTLIER_CELLS * cell)
+        ghi = np.minimum(hi.max(axis=0), np.percentile(hi, 99, axis=0) + GRID_OUTLIER_CELLS * cell)
+        ext = np.maximum(ghi - glo, 1e-3)
+        while True:
+            dims = np.maximum(np.ceil(ext / cell), 1).astype(np.int64)
+            if np.prod(dims) <= GRID_CELLS_PER_BODY * n:
+                break
+            cell *= 1.25
+        ghi = glo + dims * cell  # whole cells
+        self.grid_lower, self.grid_upper = wp.vec3(*glo.tolist()), wp.vec3(*ghi.tolist())
+        self.cell_size, self.grid_dims = float(cell), wp.vec3i(*dims.tolist())
+        cells = int(np.prod(dims))
+        self.in_grid = wp.zeros(n, dtype=int, device=d)
+        self.cell_count = wp.zeros(cells, dtype=int, device=d)
+        self.cell_start = wp.zeros(cells, dtype=int, device=d)
+        wp.launch(k.grid_count, dim=n,
+                  inputs=[self.aabb_lower, self.aabb_upper, self.grid_lower, self.grid_upper, self.cell_size,
+                          self.grid_dims, GRID_MAX_SPAN],
+                  outputs=[self.in_grid, self.cell_count], device=d)
+        wp.utils.array_scan(self.cell_count, self.cell_start, inclusive=False)
+        total = int(self.cell_start.numpy()[-1] + self.cell_count.numpy()[-1])
+        self.cell_items = wp.zeros(max(total, 1), dtype=int, device=d)
+        cursor = wp.zeros(cells, dtype=int, device=d)
+        wp.launch(k.grid_fill, dim=n,
+                  inputs=[self.tree_slots, self.in_grid, self.aabb_lower, self.aabb_upper, self.grid_lower,
+                          self.cell_size, self.grid_dims, self.cell_start],
+                  outputs=[cursor, self.cell_items], device=d)
+        self.grid_on = 1
 
     # queries ---------------------------------------------------------------------------------
     def parse(self, world, origins, ends, collision_group, collision_mask, exclude_static, exclude):
@@ -161,11 +250,11 @@ class RayCaster:
             idx, _ = world._resolve(exclude)
         return _Query(a, b, group, mask, int(bool(exclude_static)), np.asarray(idx, np.int32))
 
-    def _common_inputs(self, world, q):
+    def _common_inputs(self, world, q, count, slots):
         st, bp = world.bodies_storage, world.broadphase
         d = self.device
         alias = d.is_cpu  # the kernels read the caller's float32 rays in place
-        return [self.tree_count, self.tree_slots, wp.array(q.origins, dtype=wp.vec3, device=d, copy=not alias),
+        return [count, slots, wp.array(q.origins, dtype=wp.vec3, device=d, copy=not alias),
                 wp.array(q.ends, dtype=wp.vec3, device=d, copy=not alias),
                 q.group, q.mask, q.exclude_static, self.excluded, bp.plane_count, bp.plane_slots,
                 st.position, st.rotation, st.shape_type, st.shape_params, st.inv_mass,
@@ -182,14 +271,17 @@ class RayCaster:
         if n == 0:
             return RayCastResult(np.zeros(0, bool), np.zeros(0, np.int32), np.zeros((0, 3)),
                                  np.zeros((0, 3)), np.zeros(0))
-        self.update(world)
+        self.update_closest(world)
         d = self.device
         body = wp.empty(n, dtype=int, device=d)
         frac = wp.empty(n, dtype=float, device=d)
         point = wp.empty(n, dtype=wp.vec3, device=d)
         normal = wp.empty(n, dtype=wp.vec3, device=d)
         self._flag_excluded(q, 1)
-        wp.launch(k.ray_cast_closest, dim=n, inputs=[self.bvh.id] + self._common_inputs(world, q),
+        grid = [self.grid_on, self.grid_lower, self.grid_upper, self.cell_size, self.grid_dims,
+                self.cell_start, self.cell_count, self.cell_items]
+        wp.launch(k.ray_cast_closest, dim=n,
+                  inputs=[self.big_bvh.id] + self._common_inputs(world, q, self.big_count, self.big_slots) + grid,
                   outputs=[body, frac, point, normal], device=d)
         self._flag_excluded(q, 0)
         b = body.numpy()  # fresh buffers each call: on the CPU these views are the results
@@ -199,7 +291,7 @@ class RayCaster:
         n = len(q.origins)
         cap = int(max_hits)
         d = self.device
-        self.update(world)
+        self.update_all(world)
         body = wp.empty(max(n * cap, 1), dtype=int, device=d)
         frac = wp.empty(max(n * cap, 1), dtype=float, device=d)
         point = wp.empty(max(n * cap, 1), dtype=wp.vec3, device=d)
@@ -208,8 +300,8 @@ class RayCaster:
         overflow = wp.empty(max(n, 1), dtype=int, device=d)
         if n:
             self._flag_excluded(q, 1)
-            c = self._common_inputs(world, q)
-            wp.launch(k.ray_cast_all, dim=n, inputs=[self.bvh.id] + c[:2] + [cap] + c[2:],
+            c = self._common_inputs(world, q, self.tree_count, self.tree_slots)
+            wp.launch(k.ray_cast_all, dim=n, inputs=[self.all_bvh.id] + c[:2] + [cap] + c[2:],
                       outputs=[count, overflow, body, frac, point, normal], device=d)
             self._flag_excluded(q, 0)
         return RayCastAllResult(
@@ -317,3 +409,9 @@ def _rays(values, name):
     if not np.isfinite(a).all():
         raise InvalidArgumentError(f"{name} must be finite (and fit in float32)")
     return a
+
+
+def _bvh(lower, upper, device):
+    if device.is_cpu:
+        return wp.Bvh(lower, upper, constructor=TREE_CONSTRUCTOR)
+    return wp.Bvh(lower, upper)
