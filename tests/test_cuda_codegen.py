@@ -8,7 +8,8 @@ import warp as wp
 
 import warpbody  # noqa: F401  (maps warpbody.kernels)
 
-MODULES = ["bodies", "integrate", "broadphase", "narrowphase", "contact_solver", "constraint_graph", "island"]
+MODULES = ["bodies", "integrate", "broadphase", "narrowphase", "contact_solver", "constraint_graph", "island",
+           "raycast"]
 
 
 @pytest.mark.parametrize("name", MODULES)
