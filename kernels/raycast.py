@@ -219,12 +219,19 @@ def compute_ray_aabbs(
     # outputs
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
+    changed: wp.array(dtype=int),
 ):
+    """Tight AABB of leaf k; ``changed`` is set when any box moved (a sleeping world's queries
+    then keep their grid and trees)."""
     k = wp.tid()
     i = tree_slots[k]
     half = shape_world_aabb_half(body_shape_type[i], body_shape_params[i], body_rotation[i]) + wp.vec3(AABB_PAD)
-    aabb_lower[k] = body_position[i] - half
-    aabb_upper[k] = body_position[i] + half
+    lo = body_position[i] - half
+    hi = body_position[i] + half
+    if wp.length_sq(lo - aabb_lower[k]) + wp.length_sq(hi - aabb_upper[k]) != 0.0:
+        aabb_lower[k] = lo
+        aabb_upper[k] = hi
+        changed[0] = 1
 
 
 @wp.kernel

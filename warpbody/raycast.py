@@ -130,6 +130,7 @@ class RayCaster:
         self._leaves_at = self._closest_at = self._all_at = None  # world versions they were built at
         self._refits = 0
         self.all_bvh = None
+        self._changed = wp.zeros(1, dtype=int, device=device)
 
     # structures ------------------------------------------------------------------------------
     def _update_leaves(self, world):
@@ -151,10 +152,17 @@ class RayCaster:
             self.aabb_lower = wp.zeros(n, dtype=wp.vec3, device=d)
             self.aabb_upper = wp.zeros(n, dtype=wp.vec3, device=d)
             self.all_bvh = None
+        moved = True
         if self.tree_count:
+            self._changed.zero_()
             wp.launch(k.compute_ray_aabbs, dim=self.tree_count,
                       inputs=[self.tree_slots, st.position, st.rotation, st.shape_type, st.shape_params],
-                      outputs=[self.aabb_lower, self.aabb_upper], device=d)
+                      outputs=[self.aabb_lower, self.aabb_upper, self._changed], device=d)
+            moved = bool(self._changed.numpy()[0])
+        if not moved and self._leaves_at is not None and self._leaves_at[1] == version[1]:  # asleep
+            for name in ("_closest_at", "_all_at"):
+                if getattr(self, name) == self._leaves_at:
+                    setattr(self, name, version)
         self._leaves_at = version
         return version
 
