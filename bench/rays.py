@@ -4,7 +4,8 @@
 
 The scene is ``wb.scenes.islands(world, 32, 4)`` (32×32 towers of 4 unit boxes on a ground box),
 never stepped. The rays are the picking rays of every pixel of four cameras around the scene
-(elevated, looking at its centre, far plane 200 m), so nearly all of them hit a box or the ground.
+(35–60 m up, looking at its centre, fov 45°, far plane 200 m): 94 % of them hit a box (55 %) or
+the ground.
 warpbody: ``world.ray_cast_batch`` (numpy in, numpy out, one kernel launch). pybullet: the same
 rays through ``rayTestBatch`` in chunks of 16 383 (its per-call limit), default ``numThreads``,
 after ``performCollisionDetection`` so its AABBs are current. Rays/s is the median of the runs;
@@ -26,8 +27,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import warpbody as wb  # noqa: E402
 
+FOV_Y = 45.0
 PYBULLET_CHUNK = 16383  # rayTestBatch returns 16383 results for 16384 rays; 16385 is refused
-CAMERAS = ((45.0, 40.0, 45.0), (-55.0, 30.0, 35.0), (-30.0, 55.0, -50.0), (60.0, 25.0, -20.0))
+CAMERAS = ((30.0, 50.0, 30.0), (-40.0, 40.0, 20.0), (-20.0, 60.0, -30.0), (45.0, 35.0, -10.0))
 
 
 def make_rays(n):
@@ -36,7 +38,7 @@ def make_rays(n):
     side = int(np.ceil(np.sqrt(per)))
     froms, tos = [], []
     for pos in CAMERAS:
-        cam = wb.Camera(position=pos, target=(0.0, 2.0, 0.0), fov_y=60.0, far=200.0, width=side, height=side)
+        cam = wb.Camera(position=pos, target=(0.0, 2.0, 0.0), fov_y=FOV_Y, far=200.0, width=side, height=side)
         y, x = np.mgrid[0:side, 0:side] + 0.5
         a, b = cam.picking_ray(x.ravel(), y.ravel())
         froms.append(a[:per])
