@@ -24,7 +24,7 @@ slot, so the closest hit is always the first of the all-hits list.
 import warp as wp
 
 from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
-    shape_world_aabb_half
+    block_begin, block_end, shape_world_aabb_half
 
 # AABB padding [m]: keeps a ray grazing a face from being culled by float rounding in the tree
 AABB_PAD = wp.constant(1.0e-4)
@@ -203,6 +203,23 @@ def body_tested(j: int, ray_group: int, ray_mask: int, exclude_static: int,
 
 
 @wp.func
+def ray_aabb(a: wp.vec3, u: wp.vec3, inv_u: wp.vec3, lo: wp.vec3, hi: wp.vec3):
+    """(entry, exit) distances of the ray through the box; entry > exit: no overlap.
+    ``inv_u`` = 1 / u per component (any value where u is 0)."""
+    t_near = float(-1.0e30)
+    t_far = float(1.0e30)
+    for k in range(3):
+        if u[k] != 0.0:
+            ta = (lo[k] - a[k]) * inv_u[k]
+            tb = (hi[k] - a[k]) * inv_u[k]
+            t_near = wp.max(t_near, wp.min(ta, tb))
+            t_far = wp.min(t_far, wp.max(ta, tb))
+        elif a[k] < lo[k] or a[k] > hi[k]:
+            t_far = -1.0e30
+    return wp.vec2(t_near, t_far)
+
+
+@wp.func
 def before(t: float, j: int, t_best: float, j_best: int):
     """Hit order: by distance, ties by slot."""
     return t < t_best or (t == t_best and j < j_best)
@@ -237,6 +254,7 @@ def compute_ray_aabbs(
 @wp.kernel
 def ray_cast_closest(
     # inputs
+    stride: int,
     bvh: wp.uint64,
     tree_count: int,
     tree_slots: wp.array(dtype=int),
@@ -263,6 +281,12 @@ def ray_cast_closest(
     cell_start: wp.array(dtype=int),
     cell_count: wp.array(dtype=int),
     cell_items: wp.array(dtype=int),
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    leaf_slots: wp.array(dtype=int),
+    big_linear: int,
+    big_lower: wp.array(dtype=wp.vec3),
+    big_upper: wp.array(dtype=wp.vec3),
     # outputs
     hit_body: wp.array(dtype=int),
     hit_fraction: wp.array(dtype=float),
@@ -271,79 +295,41 @@ def ray_cast_closest(
 ):
     """Closest hit: the tree of the bodies outside the grid and the planes give a first bound,
     then a 3-D DDA walks the grid cells front to back and stops at the first cell the ray leaves
-    beyond the best hit."""
-    i = wp.tid()
-    a = ray_from[i]
-    b = ray_to[i]
-    delta = b - a
-    length = wp.length(delta)
-    best = float(length)
-    best_body = int(-1)
-    best_n = wp.vec3(0.0, 0.0, 0.0)
-    if length > 0.0:
-        u = delta / length
-        query = wp.bvh_query_ray(bvh, a, u)
-        leaf = int(0)
-        while tree_count > 0 and wp.bvh_query_next(query, leaf, best):  # max_dist = best: prunes what lies behind
-            j = tree_slots[leaf]
-            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                           body_inv_mass, body_collision_group, body_collision_mask):
-                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                             body_shape_params[j])
-                if r[0] >= 0.0 and r[0] <= best:
-                    if best_body < 0 or before(r[0], j, best, best_body):
-                        best = r[0]
-                        best_body = j
-                        best_n = wp.vec3(r[1], r[2], r[3])
-        for k in range(plane_count[0]):
-            j = plane_slots[k]
-            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                           body_inv_mass, body_collision_group, body_collision_mask):
-                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                             body_shape_params[j])
-                if r[0] >= 0.0 and r[0] <= best:
-                    if best_body < 0 or before(r[0], j, best, best_body):
-                        best = r[0]
-                        best_body = j
-                        best_n = wp.vec3(r[1], r[2], r[3])
-        # grid: clip [0, best] to its box
-        t0 = float(0.0)
-        t1 = float(best)
-        if grid_on == 0:
-            t1 = -1.0
-        for k in range(3):
-            if u[k] != 0.0:
-                inv = 1.0 / u[k]
-                ta = (grid_lower[k] - a[k]) * inv
-                tb = (grid_upper[k] - a[k]) * inv
-                t0 = wp.max(t0, wp.min(ta, tb))
-                t1 = wp.min(t1, wp.max(ta, tb))
-            elif a[k] < grid_lower[k] or a[k] > grid_upper[k]:
-                t1 = -1.0
-        if t0 <= t1:
-            p = a + t0 * u
-            inv_cell = 1.0 / cell_size
-            c = wp.vec3i(0, 0, 0)
-            step = wp.vec3i(0, 0, 0)
-            t_max = wp.vec3(1.0e30, 1.0e30, 1.0e30)
-            t_delta = wp.vec3(1.0e30, 1.0e30, 1.0e30)
+    beyond the best hit. Thread t casts a block of rays (one ray per thread on CUDA)."""
+    n = ray_from.shape[0]
+    for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        a = ray_from[i]
+        b = ray_to[i]
+        delta = b - a
+        length = wp.length(delta)
+        best = float(length)
+        best_body = int(-1)
+        best_n = wp.vec3(0.0, 0.0, 0.0)
+        if length > 0.0:
+            u = delta / length
+            inv_u = wp.vec3(0.0, 0.0, 0.0)
             for k in range(3):
-                ck = wp.clamp(int(wp.floor((p[k] - grid_lower[k]) * inv_cell)), 0, grid_dims[k] - 1)
-                c[k] = ck
-                if u[k] > 0.0:
-                    step[k] = 1
-                    t_max[k] = (grid_lower[k] + float(ck + 1) * cell_size - a[k]) / u[k]
-                    t_delta[k] = cell_size / u[k]
-                elif u[k] < 0.0:
-                    step[k] = -1
-                    t_max[k] = (grid_lower[k] + float(ck) * cell_size - a[k]) / u[k]
-                    t_delta[k] = -cell_size / u[k]
-            walking = int(1)
-            while walking == 1:
-                cell = (c[0] * grid_dims[1] + c[1]) * grid_dims[2] + c[2]
-                start = cell_start[cell]
-                for m in range(start, start + cell_count[cell]):
-                    j = cell_items[m]
+                if u[k] != 0.0:
+                    inv_u[k] = 1.0 / u[k]
+            if big_linear != 0:  # a handful of bodies outside the grid: their boxes one by one
+                for leaf in range(tree_count):
+                    span = ray_aabb(a, u, inv_u, big_lower[leaf], big_upper[leaf])
+                    if span[0] <= span[1] and span[1] >= 0.0 and span[0] <= best:
+                        j = tree_slots[leaf]
+                        if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                                       body_inv_mass, body_collision_group, body_collision_mask):
+                            r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                         body_shape_params[j])
+                            if r[0] >= 0.0 and r[0] <= best:
+                                if best_body < 0 or before(r[0], j, best, best_body):
+                                    best = r[0]
+                                    best_body = j
+                                    best_n = wp.vec3(r[1], r[2], r[3])
+            else:
+                query = wp.bvh_query_ray(bvh, a, u)
+                leaf = int(0)
+                while tree_count > 0 and wp.bvh_query_next(query, leaf, best):  # max_dist = best: prunes
+                    j = tree_slots[leaf]
                     if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
                                    body_inv_mass, body_collision_group, body_collision_mask):
                         r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
@@ -353,29 +339,124 @@ def ray_cast_closest(
                                 best = r[0]
                                 best_body = j
                                 best_n = wp.vec3(r[1], r[2], r[3])
-                # leave the cell through its nearest face
-                axis = int(0)
-                if t_max[1] < t_max[axis]:
-                    axis = 1
-                if t_max[2] < t_max[axis]:
-                    axis = 2
-                t_exit = t_max[axis]
-                if best <= t_exit or t_exit > t1:
-                    walking = 0
-                else:
-                    c[axis] = c[axis] + step[axis]
-                    t_max[axis] = t_max[axis] + t_delta[axis]
-                    if c[axis] < 0 or c[axis] >= grid_dims[axis]:
-                        walking = 0
-    hit_body[i] = best_body
-    if best_body >= 0:
-        hit_fraction[i] = best / length
-        hit_point[i] = a + (best / length) * delta
-        hit_normal[i] = best_n
-    else:  # Bullet leaves the closest-hit fraction at 1
-        hit_fraction[i] = 1.0
-        hit_point[i] = b
-        hit_normal[i] = wp.vec3(0.0, 0.0, 0.0)
+            for k in range(plane_count[0]):
+                j = plane_slots[k]
+                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                               body_inv_mass, body_collision_group, body_collision_mask):
+                    r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                 body_shape_params[j])
+                    if r[0] >= 0.0 and r[0] <= best:
+                        if best_body < 0 or before(r[0], j, best, best_body):
+                            best = r[0]
+                            best_body = j
+                            best_n = wp.vec3(r[1], r[2], r[3])
+            # grid: clip [0, best] to its box
+            t0 = float(0.0)
+            t1 = float(best)
+            if grid_on == 0:
+                t1 = -1.0
+            for k in range(3):
+                if u[k] != 0.0:
+                    inv = 1.0 / u[k]
+                    ta = (grid_lower[k] - a[k]) * inv
+                    tb = (grid_upper[k] - a[k]) * inv
+                    t0 = wp.max(t0, wp.min(ta, tb))
+                    t1 = wp.min(t1, wp.max(ta, tb))
+                elif a[k] < grid_lower[k] or a[k] > grid_upper[k]:
+                    t1 = -1.0
+            if t0 <= t1:
+                p = a + t0 * u
+                inv_cell = 1.0 / cell_size
+                nx = grid_dims[0]
+                ny = grid_dims[1]
+                nz = grid_dims[2]
+                cx = wp.clamp(int(wp.floor((p[0] - grid_lower[0]) * inv_cell)), 0, nx - 1)
+                cy = wp.clamp(int(wp.floor((p[1] - grid_lower[1]) * inv_cell)), 0, ny - 1)
+                cz = wp.clamp(int(wp.floor((p[2] - grid_lower[2]) * inv_cell)), 0, nz - 1)
+                # per axis: the step (±1, 0), the ray distance of the next cell face, between faces
+                sx = int(0)
+                sy = int(0)
+                sz = int(0)
+                tx = float(1.0e30)
+                ty = float(1.0e30)
+                tz = float(1.0e30)
+                dx = float(1.0e30)
+                dy = float(1.0e30)
+                dz = float(1.0e30)
+                if u[0] != 0.0:
+                    sx = int(wp.sign(u[0]))
+                    dx = cell_size / wp.abs(u[0])
+                    tx = (grid_lower[0] + float(cx + (sx + 1) // 2) * cell_size - a[0]) / u[0]
+                if u[1] != 0.0:
+                    sy = int(wp.sign(u[1]))
+                    dy = cell_size / wp.abs(u[1])
+                    ty = (grid_lower[1] + float(cy + (sy + 1) // 2) * cell_size - a[1]) / u[1]
+                if u[2] != 0.0:
+                    sz = int(wp.sign(u[2]))
+                    dz = cell_size / wp.abs(u[2])
+                    tz = (grid_lower[2] + float(cz + (sz + 1) // 2) * cell_size - a[2]) / u[2]
+                cell = (cx * ny + cy) * nz + cz
+                eps = 1.0e-3 * cell_size
+                t_enter = float(t0)  # where the ray entered the current cell
+                walking = int(1)
+                while walking == 1:
+                    t_exit = wp.min(wp.min(tx, ty), tz)
+                    start = cell_start[cell]
+                    for m in range(start, start + cell_count[cell]):
+                        leaf = cell_items[m]
+                        span = ray_aabb(a, u, inv_u, aabb_lower[leaf], aabb_upper[leaf])
+                        # a body listed in several cells is tested once: in the cell where the ray
+                        # enters its box (or starts, inside it)
+                        te = wp.max(span[0], t0)
+                        if te <= span[1] and te <= best and te >= t_enter - eps and te <= t_exit + eps:
+                            j = leaf_slots[leaf]
+                            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                                           body_inv_mass, body_collision_group, body_collision_mask):
+                                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                             body_shape_params[j])
+                                if r[0] >= 0.0 and r[0] <= best:
+                                    if best_body < 0 or before(r[0], j, best, best_body):
+                                        best = r[0]
+                                        best_body = j
+                                        best_n = wp.vec3(r[1], r[2], r[3])
+                    t_enter = t_exit
+                    # leave the cell through its nearest face; stop once past the best hit
+                    if tx <= ty and tx <= tz:
+                        if best <= tx or tx > t1:
+                            walking = 0
+                        else:
+                            cx += sx
+                            cell += sx * ny * nz
+                            tx += dx
+                            if cx < 0 or cx >= nx:
+                                walking = 0
+                    elif ty <= tz:
+                        if best <= ty or ty > t1:
+                            walking = 0
+                        else:
+                            cy += sy
+                            cell += sy * nz
+                            ty += dy
+                            if cy < 0 or cy >= ny:
+                                walking = 0
+                    else:
+                        if best <= tz or tz > t1:
+                            walking = 0
+                        else:
+                            cz += sz
+                            cell += sz
+                            tz += dz
+                            if cz < 0 or cz >= nz:
+                                walking = 0
+        hit_body[i] = best_body
+        if best_body >= 0:
+            hit_fraction[i] = best / length
+            hit_point[i] = a + (best / length) * delta
+            hit_normal[i] = best_n
+        else:  # Bullet leaves the closest-hit fraction at 1
+            hit_fraction[i] = 1.0
+            hit_point[i] = b
+            hit_normal[i] = wp.vec3(0.0, 0.0, 0.0)
 
 
 @wp.func
@@ -563,4 +644,4 @@ def grid_fill(
         for y in range(c0[1], c1[1] + 1):
             for z in range(c0[2], c1[2] + 1):
                 cell = (x * grid_dims[1] + y) * grid_dims[2] + z
-                cell_items[cell_start[cell] + wp.atomic_add(cell_cursor, cell, 1)] = tree_slots[k]
+                cell_items[cell_start[cell] + wp.atomic_add(cell_cursor, cell, 1)] = k

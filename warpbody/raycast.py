@@ -25,7 +25,7 @@ in_grid        (T,)    int32  1 when leaf k is in the grid, else it is in the sm
 big_slots      (T',)   int32  slots of the small tree's leaves (bodies outside the grid)
 cell_count     (C,)    int32  grid bodies overlapping cell c (cells x-major, then y, then z)
 cell_start     (C,)    int32  exclusive scan of cell_count: where cell c's slots start
-cell_items     (Σ,)    int32  body slots per cell (a body is listed in every cell it overlaps)
+cell_items     (Σ,)    int32  leaves per cell (a body is listed in every cell its box overlaps)
 excluded       (B,)    int32  1 for the bodies the current call excludes (reset after the call)
 hit_body       (n,)    int32  closest: slot hit, -1 none; all-hits: (n·K,), row i = ray i
 hit_fraction   (n,)    f32    of ray_to - ray_from (1 when nothing is hit, as Bullet)
@@ -46,6 +46,7 @@ import warp as wp
 from . import validation as _v
 from .bodies import ALL_FILTER, DEFAULT_FILTER, filter_bits
 from .errors import InvalidArgumentError
+from .launch import grid_threads
 from .shapes import PLANE
 from .kernels import raycast as k
 
@@ -59,6 +60,7 @@ GRID_CELL_SCALE = 1.5
 GRID_CELLS_PER_BODY = 16
 GRID_MAX_SPAN = 27
 GRID_OUTLIER_CELLS = 8.0
+BIG_LINEAR = 8  # up to this many bodies outside the grid are tested one by one, not via their tree
 DEFAULT_MAX_HITS = 16  # per-ray hit cap of ray_cast_batch_all unless told
 # shoot_box defaults, as the Bullet demos' ShootBox: a unit box of 1 kg at 40 m/s
 SHOOT_BOX_SPEED = 40.0  # m/s
@@ -205,6 +207,7 @@ class RayCaster:
             self.big_slots = wp.array(self.tree_slots.numpy()[pick], dtype=int, device=d)
             lo = wp.array(self.aabb_lower.numpy()[pick], dtype=wp.vec3, device=d)
             hi = wp.array(self.aabb_upper.numpy()[pick], dtype=wp.vec3, device=d)
+        self.big_lower, self.big_upper = lo, hi
         self.big_bvh = _bvh(lo, hi, d)
         self._closest_at = version
 
@@ -287,9 +290,11 @@ class RayCaster:
         normal = wp.empty(n, dtype=wp.vec3, device=d)
         self._flag_excluded(q, 1)
         grid = [self.grid_on, self.grid_lower, self.grid_upper, self.cell_size, self.grid_dims,
-                self.cell_start, self.cell_count, self.cell_items]
-        wp.launch(k.ray_cast_closest, dim=n,
-                  inputs=[self.big_bvh.id] + self._common_inputs(world, q, self.big_count, self.big_slots) + grid,
+                self.cell_start, self.cell_count, self.cell_items, self.aabb_lower, self.aabb_upper,
+                self.tree_slots, int(self.big_count <= BIG_LINEAR), self.big_lower, self.big_upper]
+        threads = grid_threads(d, n)
+        wp.launch(k.ray_cast_closest, dim=threads,
+                  inputs=[threads, self.big_bvh.id] + self._common_inputs(world, q, self.big_count, self.big_slots) + grid,
                   outputs=[body, frac, point, normal], device=d)
         self._flag_excluded(q, 0)
         b = body.numpy()  # fresh buffers each call: on the CPU these views are the results
