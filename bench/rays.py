@@ -9,7 +9,9 @@ the ground.
 warpbody: ``world.ray_cast_batch`` (numpy in, numpy out, one kernel launch). pybullet: the same
 rays through ``rayTestBatch`` in chunks of 16 383 (its per-call limit), default ``numThreads``,
 after ``performCollisionDetection`` so its AABBs are current. Rays/s is the median of the runs;
-agreement compares the body each engine hit for every ray.
+agreement compares the body each engine hit for every ray. Both engines run on one thread; the CPU
+time of the process (``time.process_time``) is reported next to wall time because the machine is
+shared.
 """
 
 import argparse
@@ -48,12 +50,13 @@ def make_rays(n):
 
 def run_warpbody(world, a, b, runs):
     world.ray_cast_batch(a[:1000], b[:1000])  # compile/load and build the tree
-    times = []
+    times, cpu = [], []
     for _ in range(runs):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         res = world.ray_cast_batch(a, b)
         times.append(time.perf_counter() - t0)
-    return res, times
+        cpu.append(time.process_time() - c0)
+    return res, times, cpu
 
 
 def run_pybullet(world, a, b, runs):
@@ -65,19 +68,20 @@ def run_pybullet(world, a, b, runs):
     slot_of = np.full(max(peer._all) + 2, -1, np.int64)
     slot_of[np.asarray(peer._all)] = world.bodies.indices
     af, bf = a.tolist(), b.tolist()
-    times, body = [], None
+    times, cpu, body = [], [], None
     for _ in range(runs):
         ids = []
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         for s in range(0, len(af), PYBULLET_CHUNK):
             out = p.rayTestBatch(af[s:s + PYBULLET_CHUNK], bf[s:s + PYBULLET_CHUNK], physicsClientId=c)
             ids.extend(r[0] for r in out)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         ids = np.asarray(ids)
         body = np.where(ids >= 0, slot_of[ids], -1)
     frac = np.asarray([r[2] for r in out])  # last chunk only: a spot check of fractions
     peer.close()
-    return body, frac, times
+    return body, frac, times, cpu
 
 
 def main(argv=None):
@@ -86,28 +90,45 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--peer-runs", type=int, default=3)
     ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument("--scales", default="1.2,2.0",
+                    help="also time these grid cell scales (× the median body size; default 1.5), single runs")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "rays.json"))
     args = ap.parse_args(argv)
 
     world = wb.World()
     wb.scenes.islands(world, 32, 4)
     a, b = make_rays(args.rays)
-    res, times = run_warpbody(world, a, b, args.runs)
+    res, times, cpu = run_warpbody(world, a, b, args.runs)
     mine = {"rays": len(a), "runs_s": times, "median_s": float(np.median(times)),
-            "rays_per_s": len(a) / float(np.median(times)), "hit_pct": 100.0 * float(np.mean(res.hit)),
+            "rays_per_s": len(a) / float(np.median(times)), "cpu_runs_s": cpu,
+            "rays_per_cpu_s": len(a) / float(np.median(cpu)), "hit_pct": 100.0 * float(np.mean(res.hit)),
             "box_hit_pct": 100.0 * float(np.mean(res.hit & (res.body != 0)))}
+    sens = {}
+    import warpbody.raycast as rc
+
+    default_scale = rc.GRID_CELL_SCALE
+    for sc in [float(x) for x in args.scales.split(",") if x]:
+        rc.GRID_CELL_SCALE = sc
+        world.ray_caster._closest_at = None  # rebuild the grid at this scale
+        _, t, _ = run_warpbody(world, a, b, 3)
+        sens[str(sc)] = len(a) / float(np.median(t))
+    rc.GRID_CELL_SCALE = default_scale
+    world.ray_caster._closest_at = None
+    mine["cell_scale"] = default_scale
+    mine["rays_per_s_at_other_cell_scales"] = sens
     out = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "warp": wp.config.version,
                        "device": str(world.device)},
            "command": "python bench/rays.py " + " ".join(argv if argv is not None else sys.argv[1:]),
            "scene": "islands 32x32x4 (4096 boxes + ground)", "warpbody": mine}
     if not args.no_peers:
         try:
-            body, frac, ptimes = run_pybullet(world, a, b, args.peer_runs)
+            body, frac, ptimes, pcpu = run_pybullet(world, a, b, args.peer_runs)
             agree = body == res.body
             tail = slice(len(a) - len(frac), len(a))
             both = agree[tail] & (body[tail] >= 0)
             out["pybullet"] = {"runs_s": ptimes, "median_s": float(np.median(ptimes)),
-                               "rays_per_s": len(a) / float(np.median(ptimes)),
+                               "rays_per_s": len(a) / float(np.median(ptimes)), "cpu_runs_s": pcpu,
+                               "rays_per_cpu_s": len(a) / float(np.median(pcpu)),
                                "hit_pct": 100.0 * float(np.mean(body >= 0))}
             out["agreement"] = {
                 "same_body_pct": 100.0 * float(np.mean(agree)), "disagreeing_rays": int(np.sum(~agree)),
@@ -119,10 +140,14 @@ def main(argv=None):
     pb = out.get("pybullet", {})
     print(f"\nclosest-hit rays against islands 32x32x4, {len(a)} rays, median of {args.runs} "
           f"(pybullet {args.peer_runs}) runs")
-    print(f"{'':10s} {'s per batch':>12s} {'M rays/s':>9s} {'hit %':>6s}")
-    print(f"{'warpbody':10s} {mine['median_s']:12.3f} {mine['rays_per_s'] / 1e6:9.3f} {mine['hit_pct']:6.1f}")
+    print(f"{'':10s} {'s per batch':>12s} {'M rays/s':>9s} {'M rays/CPU s':>13s} {'hit %':>6s}")
+    print(f"{'warpbody':10s} {mine['median_s']:12.3f} {mine['rays_per_s'] / 1e6:9.3f} "
+          f"{mine['rays_per_cpu_s'] / 1e6:13.3f} {mine['hit_pct']:6.1f}")
+    for sc, r in sens.items():
+        print(f"  warpbody with grid cells {sc} x the median body size (median of 3): {r / 1e6:.3f} M rays/s")
     if "rays_per_s" in pb:
-        print(f"{'pybullet':10s} {pb['median_s']:12.3f} {pb['rays_per_s'] / 1e6:9.3f} {pb['hit_pct']:6.1f}")
+        print(f"{'pybullet':10s} {pb['median_s']:12.3f} {pb['rays_per_s'] / 1e6:9.3f} "
+              f"{pb['rays_per_cpu_s'] / 1e6:13.3f} {pb['hit_pct']:6.1f}")
         ag = out["agreement"]
         print(f"speed-up {mine['rays_per_s'] / pb['rays_per_s']:.1f}x; same body hit on "
               f"{ag['same_body_pct']:.3f} % of rays ({ag['disagreeing_rays']} differ); largest fraction "
