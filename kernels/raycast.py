@@ -14,7 +14,10 @@ Closest hits (``ray_cast_closest``) find candidates front to back: the compact b
 sits in a uniform grid walked by a 3-D DDA (Amanatides & Woo) that stops at the first cell the ray
 leaves beyond its best hit, so a ray that hits something near costs only the cells before it. The
 bodies the grid would serve badly (much larger than a cell, like the ground, or far from the rest)
-sit in a small ``wp.Bvh`` queried first, with the best distance so far as its ``max_dist``.
+sit in a small ``wp.Bvh`` queried first, with the best distance so far as its ``max_dist`` (a
+handful of them, e.g. just the ground, are box-tested one by one instead). Each grid body is
+tested once per ray, in the cell where the ray enters its box, and only if that entry lies before
+the best hit so far.
 All hits (``ray_cast_all``) walk a ``wp.Bvh`` over every bounded body (no early exit to gain).
 Trees hold live bounded bodies only (leaf k is body ``slots[k]``; free slots parked in a tree would
 swell its nodes); planes, unbounded, are tested one by one. Ties in distance go to the lower

@@ -451,3 +451,22 @@ def test_grid_closest_hits_equal_the_all_hits_tree_on_the_islands_scene(rng):
     assert np.array_equal(closest.body[h], allh.body[h, 0])
     assert np.array_equal(closest.fraction[h], allh.fraction[h, 0])
     assert h.sum() > 3000 and (closest.body[h] != 0).sum() > 2000
+
+
+def test_many_large_bodies_go_through_the_small_tree(rng):
+    """Past BIG_LINEAR bodies outside the grid, they are found through their tree: same answers."""
+    world = wb.World(gravity=(0, 0, 0))
+    world.create_bodies(wb.Sphere(0.3), masses=1.0, positions=rng.uniform(-5, 5, (150, 3)))
+    q = rng.normal(size=(20, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    world.create_bodies(wb.Box((4.0, 0.05, 3.0)), masses=0.0, positions=rng.uniform(-5, 5, (20, 3)), rotations=q)
+    a = rng.uniform(-9, 9, (3000, 3))
+    b = a + rng.normal(size=(3000, 3)) * 10.0
+    closest = world.ray_cast_batch(a, b)
+    rc = world.ray_caster
+    assert rc.grid_on and rc.big_count > wb.raycast.BIG_LINEAR
+    allh = world.ray_cast_batch_all(a, b, max_hits=64)
+    assert np.all(allh.overflow == 0) and np.array_equal(closest.hit, allh.count > 0)
+    h = closest.hit
+    assert np.array_equal(closest.body[h], allh.body[h, 0]) and h.sum() > 600
+    assert np.isin(closest.body[h], rc.big_slots.numpy()).sum() > 200

@@ -23,6 +23,8 @@ aabb_lower     (T,)    vec3   m, tight world AABB of leaf k, padded by AABB_PAD
 aabb_upper     (T,)    vec3   m
 in_grid        (T,)    int32  1 when leaf k is in the grid, else it is in the small tree
 big_slots      (T',)   int32  slots of the small tree's leaves (bodies outside the grid)
+big_lower      (T',)   vec3   m, their AABBs (tested one by one when T' <= BIG_LINEAR)
+big_upper      (T',)   vec3   m
 cell_count     (C,)    int32  grid bodies overlapping cell c (cells x-major, then y, then z)
 cell_start     (C,)    int32  exclusive scan of cell_count: where cell c's slots start
 cell_items     (Σ,)    int32  leaves per cell (a body is listed in every cell its box overlaps)
