@@ -6,7 +6,9 @@ import importlib
 import pytest
 import warp as wp
 
-import warpbody  # noqa: F401  (maps warpbody.kernels)
+import warpbody
+
+assert warpbody.kernels  # importing warpbody maps the kernels/ folder as warpbody.kernels
 
 MODULES = ["bodies", "integrate", "broadphase", "narrowphase", "contact_solver", "constraint_graph", "island",
            "raycast"]
