@@ -6,9 +6,7 @@ import importlib
 import pytest
 import warp as wp
 
-import warpbody
-
-assert warpbody.kernels  # importing warpbody maps the kernels/ folder as warpbody.kernels
+importlib.import_module("warpbody")  # maps the kernels/ folder as warpbody.kernels
 
 MODULES = ["bodies", "integrate", "broadphase", "narrowphase", "contact_solver", "constraint_graph", "island",
            "raycast"]
