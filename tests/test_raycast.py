@@ -470,3 +470,16 @@ def test_many_large_bodies_go_through_the_small_tree(rng):
     h = closest.hit
     assert np.array_equal(closest.body[h], allh.body[h, 0]) and h.sum() > 600
     assert np.isin(closest.body[h], rc.big_slots.numpy()).sum() > 200
+
+
+def test_empty_world_and_planes_only():
+    world = wb.World()
+    assert not world.ray_test((0, 1, 0), (0, -1, 0)).has_hit
+    assert world.ray_test_all((0, 1, 0), (0, -1, 0)) == []
+    assert world.ray_cast_batch_all([[0, 1, 0]], [[0, -1, 0]]).count.tolist() == [0]
+    plane = world.create_body(wb.Plane((0, 1, 0), 0.5), mass=0.0)
+    hit = world.ray_test((0, 1, 0), (0, -1, 0))
+    assert hit.body == plane and hit.fraction == pytest.approx(0.25) and np.allclose(hit.normal, (0, 1, 0))
+    assert len(world.ray_test_all((0, 1, 0), (0, -1, 0))) == 1
+    world.destroy_body(plane)
+    assert not world.ray_test((0, 1, 0), (0, -1, 0)).has_hit
