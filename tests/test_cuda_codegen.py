@@ -7,7 +7,7 @@ import pkgutil
 import pytest
 import warp as wp
 
-import warpbody  # noqa: F401  (maps warpbody.kernels)
+importlib.import_module("warpbody")  # maps the kernels/ folder as warpbody.kernels
 
 # every stage module of kernels/ (common.py holds only the helpers the stages share)
 MODULES = sorted(m.name for m in pkgutil.iter_modules(importlib.import_module("warpbody.kernels").__path__)

@@ -23,6 +23,15 @@ if _ilu.find_spec(__name__ + ".kernels") is None:  # pragma: no cover - source c
     _spec.loader.exec_module(_mod)
 
 from . import scenes  # noqa: E402
+from .bodies import (  # noqa: E402
+    ALL_FILTER,
+    CHARACTER_FILTER,
+    DEBRIS_FILTER,
+    DEFAULT_FILTER,
+    KINEMATIC_FILTER,
+    SENSOR_TRIGGER,
+    STATIC_FILTER,
+)
 from .camera import Camera  # noqa: E402
 from .debug_draw import (  # noqa: E402
     DBG_DRAW_AABB,
@@ -65,6 +74,7 @@ from .joints import (  # noqa: E402
 from .picking import Picker  # noqa: E402
 from .narrowphase import ContactManifold, collide  # noqa: E402
 from .render import Recorder, render, save_png  # noqa: E402
+from .raycast import RayCastAllResult, RayCastResult, RayHit  # noqa: E402
 from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
 from .usd import UsdRecorder, load_usd, validate_usd  # noqa: E402
 from .world import Contacts, World  # noqa: E402
@@ -80,5 +90,7 @@ __all__ = [
     "DebugDrawer", "DBG_NO_DEBUG", "DBG_DRAW_WIREFRAME", "DBG_DRAW_AABB", "DBG_DRAW_CONTACT_POINTS",
     "DBG_NO_DEACTIVATION", "DBG_DRAW_CONSTRAINTS", "DBG_DRAW_CONSTRAINT_LIMITS", "DBG_DRAW_NORMALS",
     "DBG_DRAW_FRAMES", "render", "save_png", "Recorder",
+    "RayHit", "RayCastResult", "RayCastAllResult", "DEFAULT_FILTER", "STATIC_FILTER", "KINEMATIC_FILTER",
+    "DEBRIS_FILTER", "SENSOR_TRIGGER", "CHARACTER_FILTER", "ALL_FILTER",
 ]
 __version__ = "0.1.0"

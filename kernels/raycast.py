@@ -1,0 +1,650 @@
+"""Ray casts: exact ray–shape intersection and the batch kernels that walk the query tree.
+
+A ray runs from ``ray_from`` to ``ray_to``; the kernels work with the unit direction ``u`` and the
+length ``L``, so every shape test below takes a body-frame origin ``o``, unit direction ``u`` and
+returns the *distance* to the entry point (``< 0``: no hit), with the body-frame outward normal
+packed as ``vec4(distance, nx, ny, nz)``. The host turns distances into Bullet's hit fraction
+(distance / L).
+
+Only entries count: a ray whose origin lies inside a shape (or on its surface) does not hit that
+shape, as Bullet's ray tests report nothing for a ray starting inside a convex. For a plane,
+"inside" is the solid half space n·x ≤ d.
+
+Closest hits (``ray_cast_closest``) find candidates front to back: the compact bulk of the bodies
+sits in a uniform grid walked by a 3-D DDA (Amanatides & Woo) that stops at the first cell the ray
+leaves beyond its best hit, so a ray that hits something near costs only the cells before it. The
+bodies the grid would serve badly (much larger than a cell, like the ground, or far from the rest)
+sit in a small ``wp.Bvh`` queried first, with the best distance so far as its ``max_dist`` (a
+handful of them, e.g. just the ground, are box-tested one by one instead). Each grid body is
+tested once per ray, in the cell where the ray enters its box, and only if that entry lies before
+the best hit so far.
+All hits (``ray_cast_all``) walk a ``wp.Bvh`` over every bounded body (no early exit to gain).
+Trees hold live bounded bodies only (leaf k is body ``slots[k]``; free slots parked in a tree would
+swell its nodes); planes, unbounded, are tested one by one. Ties in distance go to the lower
+slot, so the closest hit is always the first of the all-hits list.
+"""
+
+import warp as wp
+
+from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
+    block_begin, block_end, shape_world_aabb_half
+
+# AABB padding [m]: keeps a ray grazing a face from being culled by float rounding in the tree
+AABB_PAD = wp.constant(1.0e-4)
+
+
+@wp.func
+def miss():
+    return wp.vec4(-1.0, 0.0, 0.0, 0.0)
+
+
+@wp.func
+def ray_sphere(o: wp.vec3, u: wp.vec3, r: float):
+    c = wp.dot(o, o) - r * r
+    b = wp.dot(o, u)
+    if c <= 0.0 or b >= 0.0:  # inside, or moving away
+        return miss()
+    q = o - b * u  # closest point of the line to the centre: stable for far rays
+    disc = r * r - wp.dot(q, q)
+    if disc < 0.0:
+        return miss()
+    t = -b - wp.sqrt(disc)
+    t = wp.max(t, 0.0)
+    n = wp.normalize(o + t * u)
+    return wp.vec4(t, n[0], n[1], n[2])
+
+
+@wp.func
+def ray_box(o: wp.vec3, u: wp.vec3, h: wp.vec3):
+    if wp.abs(o[0]) <= h[0] and wp.abs(o[1]) <= h[1] and wp.abs(o[2]) <= h[2]:
+        return miss()
+    t_near = float(-1.0e30)
+    t_far = float(1.0e30)
+    axis = int(-1)
+    for k in range(3):
+        if u[k] == 0.0:
+            if wp.abs(o[k]) > h[k]:
+                return miss()
+        else:
+            inv = 1.0 / u[k]
+            t1 = (-h[k] - o[k]) * inv
+            t2 = (h[k] - o[k]) * inv
+            lo = wp.min(t1, t2)
+            hi = wp.max(t1, t2)
+            if lo > t_near:
+                t_near = lo
+                axis = k
+            t_far = wp.min(t_far, hi)
+    if axis < 0 or t_near > t_far or t_near < 0.0:
+        return miss()
+    s = float(1.0)
+    if u[axis] > 0.0:
+        s = -1.0
+    if axis == 0:
+        return wp.vec4(t_near, s, 0.0, 0.0)
+    if axis == 1:
+        return wp.vec4(t_near, 0.0, s, 0.0)
+    return wp.vec4(t_near, 0.0, 0.0, s)
+
+
+@wp.func
+def ray_side(o: wp.vec3, u: wp.vec3, r: float, h: float):
+    """Entry through the side of the cylinder of radius r about y, |y| <= h (origin outside)."""
+    a = u[0] * u[0] + u[2] * u[2]
+    if a < 1.0e-12:
+        return miss()
+    b = o[0] * u[0] + o[2] * u[2]
+    tc = -b / a  # closest approach to the axis, in the xz plane
+    qx = o[0] + tc * u[0]
+    qz = o[2] + tc * u[2]
+    disc = r * r - (qx * qx + qz * qz)
+    if disc < 0.0:
+        return miss()
+    t = tc - wp.sqrt(disc / a)
+    if t < 0.0:
+        return miss()
+    y = o[1] + t * u[1]
+    if wp.abs(y) > h:
+        return miss()
+    px = o[0] + t * u[0]
+    pz = o[2] + t * u[2]
+    inv = 1.0 / wp.sqrt(px * px + pz * pz)
+    return wp.vec4(t, px * inv, 0.0, pz * inv)
+
+
+@wp.func
+def closer(a: wp.vec4, b: wp.vec4):
+    """The nearer of two hits (a miss has a negative distance)."""
+    if a[0] < 0.0:
+        return b
+    if b[0] < 0.0:
+        return a
+    if b[0] < a[0]:
+        return b
+    return a
+
+
+@wp.func
+def ray_capsule(o: wp.vec3, u: wp.vec3, r: float, h: float):
+    cy = wp.clamp(o[1], -h, h)
+    d = o - wp.vec3(0.0, cy, 0.0)
+    if wp.dot(d, d) <= r * r:
+        return miss()
+    # outside the union, its first point is the first entry into one of its parts
+    best = ray_side(o, u, r, h)
+    top = ray_sphere(o - wp.vec3(0.0, h, 0.0), u, r)
+    bottom = ray_sphere(o + wp.vec3(0.0, h, 0.0), u, r)
+    return closer(closer(best, top), bottom)
+
+
+@wp.func
+def ray_cylinder(o: wp.vec3, u: wp.vec3, r: float, h: float):
+    if wp.abs(o[1]) <= h and o[0] * o[0] + o[2] * o[2] <= r * r:
+        return miss()
+    best = ray_side(o, u, r, h)
+    if u[1] != 0.0:
+        for k in range(2):
+            s = float(2 * k - 1)
+            t = (s * h - o[1]) / u[1]
+            if t >= 0.0:
+                px = o[0] + t * u[0]
+                pz = o[2] + t * u[2]
+                if px * px + pz * pz <= r * r:
+                    best = closer(best, wp.vec4(t, 0.0, s, 0.0))
+    return best
+
+
+@wp.func
+def ray_plane(o: wp.vec3, u: wp.vec3, p: wp.vec4):
+    n = wp.vec3(p[0], p[1], p[2])
+    s0 = wp.dot(n, o) - p[3]
+    dn = wp.dot(n, u)
+    if s0 <= 0.0 or dn >= 0.0:  # in the solid half space, or moving away
+        return miss()
+    return wp.vec4(-s0 / dn, n[0], n[1], n[2])
+
+
+@wp.func
+def ray_shape(shape_type: int, p: wp.vec4, o: wp.vec3, u: wp.vec3):
+    """Entry distance and outward normal in the shape's frame; distance < 0: no hit."""
+    if shape_type == SHAPE_BOX:
+        return ray_box(o, u, wp.vec3(p[0], p[1], p[2]))
+    if shape_type == SHAPE_SPHERE:
+        return ray_sphere(o, u, p[0])
+    if shape_type == SHAPE_CAPSULE:
+        return ray_capsule(o, u, p[0], p[1])
+    if shape_type == SHAPE_CYLINDER:
+        return ray_cylinder(o, u, p[0], p[1])
+    if shape_type == SHAPE_PLANE:
+        return ray_plane(o, u, p)
+    return miss()
+
+
+@wp.func
+def ray_body(a: wp.vec3, u: wp.vec3, x: wp.vec3, q: wp.quat, shape_type: int, p: wp.vec4):
+    """World ray (origin a, unit u) against a posed shape: distance and world normal."""
+    ol = wp.quat_rotate_inv(q, a - x)
+    ul = wp.quat_rotate_inv(q, u)
+    r = ray_shape(shape_type, p, ol, ul)
+    if r[0] < 0.0:
+        return r
+    n = wp.quat_rotate(q, wp.vec3(r[1], r[2], r[3]))
+    return wp.vec4(r[0], n[0], n[1], n[2])
+
+
+@wp.func
+def body_tested(j: int, ray_group: int, ray_mask: int, exclude_static: int,
+                body_excluded: wp.array(dtype=int), body_shape_type: wp.array(dtype=int),
+                body_inv_mass: wp.array(dtype=float), body_collision_group: wp.array(dtype=int),
+                body_collision_mask: wp.array(dtype=int)):
+    """Bullet's filter: (ray.group & body.mask) and (body.group & ray.mask), minus exclusions."""
+    if body_shape_type[j] == SHAPE_NONE or body_excluded[j] != 0:
+        return False
+    if exclude_static != 0 and body_inv_mass[j] == 0.0:
+        return False
+    return (ray_group & body_collision_mask[j]) != 0 and (body_collision_group[j] & ray_mask) != 0
+
+
+@wp.func
+def ray_aabb(a: wp.vec3, u: wp.vec3, inv_u: wp.vec3, lo: wp.vec3, hi: wp.vec3):
+    """(entry, exit) distances of the ray through the box; entry > exit: no overlap.
+    ``inv_u`` = 1 / u per component (any value where u is 0)."""
+    t_near = float(-1.0e30)
+    t_far = float(1.0e30)
+    for k in range(3):
+        if u[k] != 0.0:
+            ta = (lo[k] - a[k]) * inv_u[k]
+            tb = (hi[k] - a[k]) * inv_u[k]
+            t_near = wp.max(t_near, wp.min(ta, tb))
+            t_far = wp.min(t_far, wp.max(ta, tb))
+        elif a[k] < lo[k] or a[k] > hi[k]:
+            t_far = -1.0e30
+    return wp.vec2(t_near, t_far)
+
+
+@wp.func
+def before(t: float, j: int, t_best: float, j_best: int):
+    """Hit order: by distance, ties by slot."""
+    return t < t_best or (t == t_best and j < j_best)
+
+
+@wp.kernel
+def compute_ray_aabbs(
+    # inputs
+    tree_slots: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    # outputs
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    changed: wp.array(dtype=int),
+):
+    """Tight AABB of leaf k; ``changed`` is set when any box moved (a sleeping world's queries
+    then keep their grid and trees)."""
+    k = wp.tid()
+    i = tree_slots[k]
+    half = shape_world_aabb_half(body_shape_type[i], body_shape_params[i], body_rotation[i]) + wp.vec3(AABB_PAD)
+    lo = body_position[i] - half
+    hi = body_position[i] + half
+    if wp.length_sq(lo - aabb_lower[k]) + wp.length_sq(hi - aabb_upper[k]) != 0.0:
+        aabb_lower[k] = lo
+        aabb_upper[k] = hi
+        changed[0] = 1
+
+
+@wp.kernel
+def ray_cast_closest(
+    # inputs
+    stride: int,
+    bvh: wp.uint64,
+    tree_count: int,
+    tree_slots: wp.array(dtype=int),
+    ray_from: wp.array(dtype=wp.vec3),
+    ray_to: wp.array(dtype=wp.vec3),
+    ray_group: int,
+    ray_mask: int,
+    exclude_static: int,
+    body_excluded: wp.array(dtype=int),
+    plane_count: wp.array(dtype=int),
+    plane_slots: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    body_inv_mass: wp.array(dtype=float),
+    body_collision_group: wp.array(dtype=int),
+    body_collision_mask: wp.array(dtype=int),
+    grid_on: int,
+    grid_lower: wp.vec3,
+    grid_upper: wp.vec3,
+    cell_size: float,
+    grid_dims: wp.vec3i,
+    cell_start: wp.array(dtype=int),
+    cell_count: wp.array(dtype=int),
+    cell_items: wp.array(dtype=int),
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    leaf_slots: wp.array(dtype=int),
+    big_linear: int,
+    big_lower: wp.array(dtype=wp.vec3),
+    big_upper: wp.array(dtype=wp.vec3),
+    # outputs
+    hit_body: wp.array(dtype=int),
+    hit_fraction: wp.array(dtype=float),
+    hit_point: wp.array(dtype=wp.vec3),
+    hit_normal: wp.array(dtype=wp.vec3),
+):
+    """Closest hit: the tree of the bodies outside the grid and the planes give a first bound,
+    then a 3-D DDA walks the grid cells front to back and stops at the first cell the ray leaves
+    beyond the best hit. Thread t casts a block of rays (one ray per thread on CUDA)."""
+    n = ray_from.shape[0]
+    for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        a = ray_from[i]
+        b = ray_to[i]
+        delta = b - a
+        length = wp.length(delta)
+        best = float(length)
+        best_body = int(-1)
+        best_n = wp.vec3(0.0, 0.0, 0.0)
+        if length > 0.0:
+            u = delta / length
+            inv_u = wp.vec3(0.0, 0.0, 0.0)
+            for k in range(3):
+                if u[k] != 0.0:
+                    inv_u[k] = 1.0 / u[k]
+            if big_linear != 0:  # a handful of bodies outside the grid: their boxes one by one
+                for leaf in range(tree_count):
+                    span = ray_aabb(a, u, inv_u, big_lower[leaf], big_upper[leaf])
+                    if span[0] <= span[1] and span[1] >= 0.0 and span[0] <= best:
+                        j = tree_slots[leaf]
+                        if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                                       body_inv_mass, body_collision_group, body_collision_mask):
+                            r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                         body_shape_params[j])
+                            if r[0] >= 0.0 and r[0] <= best:
+                                if best_body < 0 or before(r[0], j, best, best_body):
+                                    best = r[0]
+                                    best_body = j
+                                    best_n = wp.vec3(r[1], r[2], r[3])
+            else:
+                query = wp.bvh_query_ray(bvh, a, u)
+                leaf = int(0)
+                while tree_count > 0 and wp.bvh_query_next(query, leaf, best):  # max_dist = best: prunes
+                    j = tree_slots[leaf]
+                    if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                                   body_inv_mass, body_collision_group, body_collision_mask):
+                        r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                     body_shape_params[j])
+                        if r[0] >= 0.0 and r[0] <= best:
+                            if best_body < 0 or before(r[0], j, best, best_body):
+                                best = r[0]
+                                best_body = j
+                                best_n = wp.vec3(r[1], r[2], r[3])
+            for k in range(plane_count[0]):
+                j = plane_slots[k]
+                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                               body_inv_mass, body_collision_group, body_collision_mask):
+                    r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                 body_shape_params[j])
+                    if r[0] >= 0.0 and r[0] <= best:
+                        if best_body < 0 or before(r[0], j, best, best_body):
+                            best = r[0]
+                            best_body = j
+                            best_n = wp.vec3(r[1], r[2], r[3])
+            # grid: clip [0, best] to its box
+            t0 = float(0.0)
+            t1 = float(best)
+            if grid_on == 0:
+                t1 = -1.0
+            for k in range(3):
+                if u[k] != 0.0:
+                    inv = 1.0 / u[k]
+                    ta = (grid_lower[k] - a[k]) * inv
+                    tb = (grid_upper[k] - a[k]) * inv
+                    t0 = wp.max(t0, wp.min(ta, tb))
+                    t1 = wp.min(t1, wp.max(ta, tb))
+                elif a[k] < grid_lower[k] or a[k] > grid_upper[k]:
+                    t1 = -1.0
+            if t0 <= t1:
+                p = a + t0 * u
+                inv_cell = 1.0 / cell_size
+                nx = grid_dims[0]
+                ny = grid_dims[1]
+                nz = grid_dims[2]
+                cx = wp.clamp(int(wp.floor((p[0] - grid_lower[0]) * inv_cell)), 0, nx - 1)
+                cy = wp.clamp(int(wp.floor((p[1] - grid_lower[1]) * inv_cell)), 0, ny - 1)
+                cz = wp.clamp(int(wp.floor((p[2] - grid_lower[2]) * inv_cell)), 0, nz - 1)
+                # per axis: the step (±1, 0), the ray distance of the next cell face, between faces
+                sx = int(0)
+                sy = int(0)
+                sz = int(0)
+                tx = float(1.0e30)
+                ty = float(1.0e30)
+                tz = float(1.0e30)
+                dx = float(1.0e30)
+                dy = float(1.0e30)
+                dz = float(1.0e30)
+                if u[0] != 0.0:
+                    sx = int(wp.sign(u[0]))
+                    dx = cell_size / wp.abs(u[0])
+                    tx = (grid_lower[0] + float(cx + (sx + 1) // 2) * cell_size - a[0]) / u[0]
+                if u[1] != 0.0:
+                    sy = int(wp.sign(u[1]))
+                    dy = cell_size / wp.abs(u[1])
+                    ty = (grid_lower[1] + float(cy + (sy + 1) // 2) * cell_size - a[1]) / u[1]
+                if u[2] != 0.0:
+                    sz = int(wp.sign(u[2]))
+                    dz = cell_size / wp.abs(u[2])
+                    tz = (grid_lower[2] + float(cz + (sz + 1) // 2) * cell_size - a[2]) / u[2]
+                cell = (cx * ny + cy) * nz + cz
+                eps = 1.0e-3 * cell_size
+                t_enter = float(t0)  # where the ray entered the current cell
+                walking = int(1)
+                while walking == 1:
+                    t_exit = wp.min(wp.min(tx, ty), tz)
+                    start = cell_start[cell]
+                    for m in range(start, start + cell_count[cell]):
+                        leaf = cell_items[m]
+                        span = ray_aabb(a, u, inv_u, aabb_lower[leaf], aabb_upper[leaf])
+                        # a body listed in several cells is tested once: in the cell where the ray
+                        # enters its box (or starts, inside it)
+                        te = wp.max(span[0], t0)
+                        if te <= span[1] and te <= best and te >= t_enter - eps and te <= t_exit + eps:
+                            j = leaf_slots[leaf]
+                            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                                           body_inv_mass, body_collision_group, body_collision_mask):
+                                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                             body_shape_params[j])
+                                if r[0] >= 0.0 and r[0] <= best:
+                                    if best_body < 0 or before(r[0], j, best, best_body):
+                                        best = r[0]
+                                        best_body = j
+                                        best_n = wp.vec3(r[1], r[2], r[3])
+                    t_enter = t_exit
+                    # leave the cell through its nearest face; stop once past the best hit
+                    if tx <= ty and tx <= tz:
+                        if best <= tx or tx > t1:
+                            walking = 0
+                        else:
+                            cx += sx
+                            cell += sx * ny * nz
+                            tx += dx
+                            if cx < 0 or cx >= nx:
+                                walking = 0
+                    elif ty <= tz:
+                        if best <= ty or ty > t1:
+                            walking = 0
+                        else:
+                            cy += sy
+                            cell += sy * nz
+                            ty += dy
+                            if cy < 0 or cy >= ny:
+                                walking = 0
+                    else:
+                        if best <= tz or tz > t1:
+                            walking = 0
+                        else:
+                            cz += sz
+                            cell += sz
+                            tz += dz
+                            if cz < 0 or cz >= nz:
+                                walking = 0
+        hit_body[i] = best_body
+        if best_body >= 0:
+            hit_fraction[i] = best / length
+            hit_point[i] = a + (best / length) * delta
+            hit_normal[i] = best_n
+        else:  # Bullet leaves the closest-hit fraction at 1
+            hit_fraction[i] = 1.0
+            hit_point[i] = b
+            hit_normal[i] = wp.vec3(0.0, 0.0, 0.0)
+
+
+@wp.func
+def insert_hit(base: int, stored: int, cap: int, t: float, j: int, n: wp.vec3,
+               hit_body: wp.array(dtype=int), hit_distance: wp.array(dtype=float),
+               hit_normal: wp.array(dtype=wp.vec3)):
+    """Insert into the row [base, base + cap) kept sorted by (distance, slot), holding the
+    ``cap`` nearest; returns the new number stored."""
+    k = int(stored)
+    if stored == cap:
+        last = base + cap - 1
+        if not before(t, j, hit_distance[last], hit_body[last]):
+            return stored
+        k = cap - 1
+    while k > 0:
+        prev = base + k - 1
+        if not before(t, j, hit_distance[prev], hit_body[prev]):
+            break
+        hit_body[base + k] = hit_body[prev]
+        hit_distance[base + k] = hit_distance[prev]
+        hit_normal[base + k] = hit_normal[prev]
+        k -= 1
+    hit_body[base + k] = j
+    hit_distance[base + k] = t
+    hit_normal[base + k] = n
+    return wp.min(stored + 1, cap)
+
+
+@wp.kernel
+def ray_cast_all(
+    # inputs
+    bvh: wp.uint64,
+    tree_count: int,
+    tree_slots: wp.array(dtype=int),
+    max_hits: int,
+    ray_from: wp.array(dtype=wp.vec3),
+    ray_to: wp.array(dtype=wp.vec3),
+    ray_group: int,
+    ray_mask: int,
+    exclude_static: int,
+    body_excluded: wp.array(dtype=int),
+    plane_count: wp.array(dtype=int),
+    plane_slots: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    body_inv_mass: wp.array(dtype=float),
+    body_collision_group: wp.array(dtype=int),
+    body_collision_mask: wp.array(dtype=int),
+    # outputs
+    hit_count: wp.array(dtype=int),
+    hit_overflow: wp.array(dtype=int),
+    hit_body: wp.array(dtype=int),
+    hit_fraction: wp.array(dtype=float),
+    hit_point: wp.array(dtype=wp.vec3),
+    hit_normal: wp.array(dtype=wp.vec3),
+):
+    """Every hit of ray i, the ``max_hits`` nearest kept in row i sorted by fraction; the number
+    of hits that did not fit goes to hit_overflow[i]."""
+    i = wp.tid()
+    a = ray_from[i]
+    delta = ray_to[i] - a
+    length = wp.length(delta)
+    base = i * max_hits
+    stored = int(0)
+    total = int(0)
+    if length > 0.0:
+        u = delta / length
+        query = wp.bvh_query_ray(bvh, a, u)
+        leaf = int(0)
+        while tree_count > 0 and wp.bvh_query_next(query, leaf, length):
+            j = tree_slots[leaf]
+            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                           body_inv_mass, body_collision_group, body_collision_mask):
+                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                             body_shape_params[j])
+                if r[0] >= 0.0 and r[0] <= length:
+                    total += 1
+                    stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
+                                        hit_body, hit_fraction, hit_normal)
+        for k in range(plane_count[0]):
+            j = plane_slots[k]
+            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                           body_inv_mass, body_collision_group, body_collision_mask):
+                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                             body_shape_params[j])
+                if r[0] >= 0.0 and r[0] <= length:
+                    total += 1
+                    stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
+                                        hit_body, hit_fraction, hit_normal)
+    # the row held distances: turn them into fractions and points; pad the rest
+    for k in range(max_hits):
+        if k < stored:
+            f = hit_fraction[base + k] / length
+            hit_fraction[base + k] = f
+            hit_point[base + k] = a + f * delta
+        else:
+            hit_body[base + k] = -1
+            hit_fraction[base + k] = 1.0
+            hit_point[base + k] = a + delta
+            hit_normal[base + k] = wp.vec3(0.0, 0.0, 0.0)
+    hit_count[i] = stored
+    hit_overflow[i] = total - stored
+
+
+@wp.kernel
+def set_flags(
+    # inputs
+    idx: wp.array(dtype=int),
+    value: int,
+    # outputs
+    flags: wp.array(dtype=int),
+):
+    flags[idx[wp.tid()]] = value
+
+
+@wp.func
+def cell_of(p: wp.vec3, grid_lower: wp.vec3, inv_cell: float, grid_dims: wp.vec3i):
+    return wp.vec3i(
+        wp.clamp(int(wp.floor((p[0] - grid_lower[0]) * inv_cell)), 0, grid_dims[0] - 1),
+        wp.clamp(int(wp.floor((p[1] - grid_lower[1]) * inv_cell)), 0, grid_dims[1] - 1),
+        wp.clamp(int(wp.floor((p[2] - grid_lower[2]) * inv_cell)), 0, grid_dims[2] - 1),
+    )
+
+
+@wp.kernel
+def grid_count(
+    # inputs
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    grid_lower: wp.vec3,
+    grid_upper: wp.vec3,
+    cell_size: float,
+    grid_dims: wp.vec3i,
+    max_span: int,
+    # outputs
+    in_grid: wp.array(dtype=int),
+    cell_count: wp.array(dtype=int),
+):
+    """Leaf k goes into the grid when its box lies inside the grid and spans at most max_span
+    cells; the others (the ground, far-flung bodies) stay in the tree."""
+    k = wp.tid()
+    lo = aabb_lower[k]
+    hi = aabb_upper[k]
+    in_grid[k] = 0
+    if lo[0] < grid_lower[0] or lo[1] < grid_lower[1] or lo[2] < grid_lower[2]:
+        return
+    if hi[0] > grid_upper[0] or hi[1] > grid_upper[1] or hi[2] > grid_upper[2]:
+        return
+    inv_cell = 1.0 / cell_size
+    c0 = cell_of(lo, grid_lower, inv_cell, grid_dims)
+    c1 = cell_of(hi, grid_lower, inv_cell, grid_dims)
+    if (c1[0] - c0[0] + 1) * (c1[1] - c0[1] + 1) * (c1[2] - c0[2] + 1) > max_span:
+        return
+    in_grid[k] = 1
+    for x in range(c0[0], c1[0] + 1):
+        for y in range(c0[1], c1[1] + 1):
+            for z in range(c0[2], c1[2] + 1):
+                wp.atomic_add(cell_count, (x * grid_dims[1] + y) * grid_dims[2] + z, 1)
+
+
+@wp.kernel
+def grid_fill(
+    # inputs
+    tree_slots: wp.array(dtype=int),
+    in_grid: wp.array(dtype=int),
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    grid_lower: wp.vec3,
+    cell_size: float,
+    grid_dims: wp.vec3i,
+    cell_start: wp.array(dtype=int),
+    # outputs
+    cell_cursor: wp.array(dtype=int),
+    cell_items: wp.array(dtype=int),
+):
+    k = wp.tid()
+    if in_grid[k] == 0:
+        return
+    inv_cell = 1.0 / cell_size
+    c0 = cell_of(aabb_lower[k], grid_lower, inv_cell, grid_dims)
+    c1 = cell_of(aabb_upper[k], grid_lower, inv_cell, grid_dims)
+    for x in range(c0[0], c1[0] + 1):
+        for y in range(c0[1], c1[1] + 1):
+            for z in range(c0[2], c1[2] + 1):
+                cell = (x * grid_dims[1] + y) * grid_dims[2] + z
+                cell_items[cell_start[cell] + wp.atomic_add(cell_cursor, cell, 1)] = k

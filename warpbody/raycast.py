@@ -1,0 +1,432 @@
+"""Host side of ray tests (kernels/raycast.py): the query tree, batch ray casts, results.
+
+The world owns one ``RayCaster``. Ray queries never see a stale world: before each query the caster
+compares the world's pose and topology counters (bumped by create/destroy, position/rotation
+writes and every step) with those its structures were built at, and brings them up to date: tight
+AABBs of the bounded bodies (one kernel), then for closest hits a uniform grid (count → scan →
+fill kernels; cell size and box from the median body size and the 1st/99th percentile of the
+boxes) plus a small tree of the bodies the grid leaves out, and for all hits a tree over every
+bounded body (refitted when bodies moved, rebuilt when they came or went or after
+REBUILD_INTERVAL refits). The broadphase tree is not reused: its boxes are swept and padded for the
+step that computed them, and stale once that step has moved the bodies. Rays test the simulated
+pose (``body.position``), not the interpolated one.
+
+Buffers (B = body capacity, T = bounded live bodies, C = grid cells, n = rays of the call,
+K = hit cap per ray of an all-hits call):
+
+=============  ======  =====  ==================================================================
+buffer         shape   dtype  meaning
+=============  ======  =====  ==================================================================
+tree_slots     (T,)    int32  slot of leaf k: the live bodies other than planes (planes are
+                              unbounded: the kernels test them one by one)
+aabb_lower     (T,)    vec3   m, tight world AABB of leaf k, padded by AABB_PAD
+aabb_upper     (T,)    vec3   m
+in_grid        (T,)    int32  1 when leaf k is in the grid, else it is in the small tree
+big_slots      (T',)   int32  slots of the small tree's leaves (bodies outside the grid)
+big_lower      (T',)   vec3   m, their AABBs (tested one by one when T' <= BIG_LINEAR)
+big_upper      (T',)   vec3   m
+cell_count     (C,)    int32  grid bodies overlapping cell c (cells x-major, then y, then z)
+cell_start     (C,)    int32  exclusive scan of cell_count: where cell c's slots start
+cell_items     (Σ,)    int32  leaves per cell (a body is listed in every cell its box overlaps)
+excluded       (B,)    int32  1 for the bodies the current call excludes (reset after the call)
+hit_body       (n,)    int32  closest: slot hit, -1 none; all-hits: (n·K,), row i = ray i
+hit_fraction   (n,)    f32    of ray_to - ray_from (1 when nothing is hit, as Bullet)
+hit_point      (n,)    vec3   m, world hit point (ray_to when nothing is hit)
+hit_normal     (n,)    vec3   unit outward surface normal at the hit, world frame (0 for none)
+hit_count      (n,)    int32  all-hits: hits stored in row i (≤ K)
+hit_overflow   (n,)    int32  all-hits: hits of ray i that did not fit in its row
+=============  ======  =====  ==================================================================
+
+Ray buffers are allocated per call at the call's size: there is no cap on the number of rays.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from . import validation as _v
+from .bodies import ALL_FILTER, DEFAULT_FILTER, filter_bits
+from .errors import InvalidArgumentError
+from .launch import grid_threads
+from .shapes import PLANE
+from .kernels import raycast as k
+
+REBUILD_INTERVAL = 30  # refits between rebuilds: a refitted tree's boxes grow as bodies scatter
+TREE_CONSTRUCTOR = "sah"  # on the CPU: the best rays/s on the islands scene (bench/rays.py)
+# closest-hit grid: cell = GRID_CELL_SCALE × the median leaf box size, at most GRID_CELLS_PER_BODY
+# cells per leaf; a leaf spanning more than GRID_MAX_SPAN cells, or lying beyond GRID_OUTLIER_CELLS
+# cells past the 1st/99th percentile of the boxes, stays in the tree instead
+GRID_MIN_BODIES = 64
+GRID_CELL_SCALE = 1.5
+GRID_CELLS_PER_BODY = 16
+GRID_MAX_SPAN = 27
+GRID_OUTLIER_CELLS = 8.0
+BIG_LINEAR = 8  # up to this many bodies outside the grid are tested one by one, not via their tree
+DEFAULT_MAX_HITS = 16  # per-ray hit cap of ray_cast_batch_all unless told
+# shoot_box defaults, as the Bullet demos' ShootBox: a unit box of 1 kg at 40 m/s
+SHOOT_BOX_SPEED = 40.0  # m/s
+SHOOT_BOX_HALF_EXTENTS = (0.5, 0.5, 0.5)  # m
+SHOOT_BOX_MASS = 1.0  # kg
+SHOOT_BOX_COLOR = (0.5, 0.0, 1.0)  # purple
+
+
+@dataclass
+class RayHit:
+    """One ray hit. ``body`` is the handle of the body hit (None when nothing was hit)."""
+
+    has_hit: bool
+    body: object
+    point: np.ndarray  # [m] world (None when nothing was hit)
+    normal: np.ndarray  # unit, world, outward from the body (None when nothing was hit)
+    fraction: float  # of ray_to - ray_from; 1.0 when nothing was hit (Bullet's convention)
+
+
+@dataclass
+class RayCastResult:
+    """Closest hits of n rays: ``hit`` (n,) bool, ``body`` (n,) slot (-1: none; ``world.handle(slot)``
+    gives the handle), ``point``/``normal`` (n, 3), ``fraction`` (n,) (1 where nothing was hit)."""
+
+    hit: np.ndarray
+    body: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+    fraction: np.ndarray
+
+    def __len__(self):
+        return len(self.hit)
+
+
+@dataclass
+class RayCastAllResult:
+    """All hits of n rays, at most K = ``max_hits`` per ray, nearest first. ``count`` (n,) hits
+    stored per ray, ``overflow`` (n,) hits that did not fit (never dropped silently: check it),
+    ``body`` (n, K) slots (-1 past count), ``point``/``normal`` (n, K, 3), ``fraction`` (n, K)."""
+
+    count: np.ndarray
+    overflow: np.ndarray
+    body: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+    fraction: np.ndarray
+
+    def __len__(self):
+        return len(self.count)
+
+
+@dataclass
+class _Query:
+    origins: np.ndarray
+    ends: np.ndarray
+    group: int
+    mask: int
+    exclude_static: int
+    exclude: np.ndarray
+
+
+class RayCaster:
+    """The world's ray-query structures and the launches of the ray kernels."""
+
+    def __init__(self, device):
+        self.device = device
+        self.capacity = 0
+        self.tree_count = 0
+        self._leaves_at = self._closest_at = self._all_at = None  # world versions they were built at
+        self._refits = 0
+        self.all_bvh = None
+        self._changed = wp.zeros(1, dtype=int, device=device)
+
+    # structures ------------------------------------------------------------------------------
+    def _update_leaves(self, world):
+        """Leaf slots and tight AABBs, brought up to date with the world (no-op when unchanged)."""
+        st = world.bodies_storage
+        d = self.device
+        if st.capacity != self.capacity:
+            self.capacity = st.capacity
+            self.excluded = wp.zeros(self.capacity, dtype=int, device=d)
+        version = (world._pose_version, world._topology_version)
+        if self._leaves_at == version:
+            return version
+        if self._leaves_at is None or self._leaves_at[1] != version[1]:  # bodies came or went
+            live = st.live_indices()
+            slots = live[st.shape_type.numpy()[live] != PLANE].astype(np.int32)
+            self.tree_count = len(slots)
+            n = max(self.tree_count, 1)
+            self.tree_slots = wp.array(slots if len(slots) else np.zeros(1, np.int32), dtype=int, device=d)
+            self.aabb_lower = wp.zeros(n, dtype=wp.vec3, device=d)
+            self.aabb_upper = wp.zeros(n, dtype=wp.vec3, device=d)
+            self.all_bvh = None
+        moved = True
+        if self.tree_count:
+            self._changed.zero_()
+            wp.launch(k.compute_ray_aabbs, dim=self.tree_count,
+                      inputs=[self.tree_slots, st.position, st.rotation, st.shape_type, st.shape_params],
+                      outputs=[self.aabb_lower, self.aabb_upper, self._changed], device=d)
+            moved = bool(self._changed.numpy()[0])
+        if not moved and self._leaves_at is not None and self._leaves_at[1] == version[1]:  # asleep
+            for name in ("_closest_at", "_all_at"):
+                if getattr(self, name) == self._leaves_at:
+                    setattr(self, name, version)
+        self._leaves_at = version
+        return version
+
+    def update_all(self, world):
+        """The tree over every leaf, for all-hits queries: refit when bodies moved, rebuilt when
+        they came or went (or after REBUILD_INTERVAL refits)."""
+        version = self._update_leaves(world)
+        if self._all_at == version and self.all_bvh is not None:
+            return
+        if self.all_bvh is None or self._refits >= REBUILD_INTERVAL:
+            self.all_bvh = _bvh(self.aabb_lower, self.aabb_upper, self.device)
+            self._refits = 0
+        else:
+            self.all_bvh.refit()
+            self._refits += 1
+        self._all_at = version
+
+    def update_closest(self, world):
+        """The uniform grid over the compact bulk of the bodies plus a small tree of the rest, for
+        closest-hit queries, rebuilt (a few O(bodies) kernels) whenever anything moved."""
+        version = self._update_leaves(world)
+        if self._closest_at == version:
+            return
+        d, n = self.device, self.tree_count
+        self.grid_on = 0
+        self.grid_lower = self.grid_upper = wp.vec3(0.0, 0.0, 0.0)
+        self.cell_size, self.grid_dims = 1.0, wp.vec3i(1, 1, 1)
+        in_grid = np.zeros(n, np.int32)
+        if n >= GRID_MIN_BODIES:
+            self._build_grid(n)
+            in_grid = self.in_grid.numpy()[:n]
+        if not self.grid_on:
+            self.cell_start = self.cell_count = self.cell_items = wp.zeros(1, dtype=int, device=d)
+        rest = np.flatnonzero(in_grid == 0)
+        self.big_count = len(rest)
+        if len(rest) == n:
+            self.big_slots, lo, hi = self.tree_slots, self.aabb_lower, self.aabb_upper
+        else:
+            pick = rest if len(rest) else np.zeros(1, np.int64)
+            self.big_slots = wp.array(self.tree_slots.numpy()[pick], dtype=int, device=d)
+            lo = wp.array(self.aabb_lower.numpy()[pick], dtype=wp.vec3, device=d)
+            hi = wp.array(self.aabb_upper.numpy()[pick], dtype=wp.vec3, device=d)
+        self.big_lower, self.big_upper = lo, hi
+        self.big_bvh = _bvh(lo, hi, d)
+        self._closest_at = version
+
+    def _build_grid(self, n):
+        """Grid box and cell size from robust statistics of the leaf boxes (far-flung bodies and
+        bodies much larger than a cell stay out of it), then count → scan → fill."""
+        d = self.device
+        lo, hi = self.aabb_lower.numpy()[:n], self.aabb_upper.numpy()[:n]
+        cell = GRID_CELL_SCALE * float(np.median((hi - lo).max(axis=1)))
+        glo = np.maximum(lo.min(axis=0), np.percentile(lo, 1, axis=0) - GRID_OUTLIER_CELLS * cell)
+        ghi = np.minimum(hi.max(axis=0), np.percentile(hi, 99, axis=0) + GRID_OUTLIER_CELLS * cell)
+        ext = np.maximum(ghi - glo, 1e-3)
+        while True:
+            dims = np.maximum(np.ceil(ext / cell), 1).astype(np.int64)
+            if np.prod(dims) <= GRID_CELLS_PER_BODY * n:
+                break
+            cell *= 1.25
+        ghi = glo + dims * cell  # whole cells
+        self.grid_lower, self.grid_upper = wp.vec3(*glo.tolist()), wp.vec3(*ghi.tolist())
+        self.cell_size, self.grid_dims = float(cell), wp.vec3i(*dims.tolist())
+        cells = int(np.prod(dims))
+        self.in_grid = wp.zeros(n, dtype=int, device=d)
+        self.cell_count = wp.zeros(cells, dtype=int, device=d)
+        self.cell_start = wp.zeros(cells, dtype=int, device=d)
+        wp.launch(k.grid_count, dim=n,
+                  inputs=[self.aabb_lower, self.aabb_upper, self.grid_lower, self.grid_upper, self.cell_size,
+                          self.grid_dims, GRID_MAX_SPAN],
+                  outputs=[self.in_grid, self.cell_count], device=d)
+        wp.utils.array_scan(self.cell_count, self.cell_start, inclusive=False)
+        total = int(self.cell_start.numpy()[-1] + self.cell_count.numpy()[-1])
+        self.cell_items = wp.zeros(max(total, 1), dtype=int, device=d)
+        cursor = wp.zeros(cells, dtype=int, device=d)
+        wp.launch(k.grid_fill, dim=n,
+                  inputs=[self.tree_slots, self.in_grid, self.aabb_lower, self.aabb_upper, self.grid_lower,
+                          self.cell_size, self.grid_dims, self.cell_start],
+                  outputs=[cursor, self.cell_items], device=d)
+        self.grid_on = 1
+
+    # queries ---------------------------------------------------------------------------------
+    def parse(self, world, origins, ends, collision_group, collision_mask, exclude_static, exclude):
+        """Validate a query (raises before anything runs)."""
+        a = _rays(origins, "ray origins")
+        b = _rays(ends, "ray ends")
+        if a.shape != b.shape:
+            raise InvalidArgumentError(f"ray origins {a.shape} and ends {b.shape} differ in shape")
+        group = filter_bits(collision_group, "collision_group")
+        mask = filter_bits(collision_mask, "collision_mask")
+        if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
+            idx = np.zeros(0, np.int32)
+        else:
+            idx, _ = world._resolve(exclude)
+        return _Query(a, b, group, mask, int(bool(exclude_static)), np.asarray(idx, np.int32))
+
+    def _common_inputs(self, world, q, count, slots):
+        st, bp = world.bodies_storage, world.broadphase
+        d = self.device
+        alias = d.is_cpu  # the kernels read the caller's float32 rays in place
+        return [count, slots, wp.array(q.origins, dtype=wp.vec3, device=d, copy=not alias),
+                wp.array(q.ends, dtype=wp.vec3, device=d, copy=not alias),
+                q.group, q.mask, q.exclude_static, self.excluded, bp.plane_count, bp.plane_slots,
+                st.position, st.rotation, st.shape_type, st.shape_params, st.inv_mass,
+                st.collision_group, st.collision_mask]
+
+    def _flag_excluded(self, q, value):
+        if len(q.exclude):
+            wp.launch(k.set_flags, dim=len(q.exclude),
+                      inputs=[wp.array(q.exclude, dtype=int, device=self.device), value],
+                      outputs=[self.excluded], device=self.device)
+
+    def cast_closest(self, world, q):
+        n = len(q.origins)
+        if n == 0:
+            return RayCastResult(np.zeros(0, bool), np.zeros(0, np.int32), np.zeros((0, 3)),
+                                 np.zeros((0, 3)), np.zeros(0))
+        self.update_closest(world)
+        d = self.device
+        body = wp.empty(n, dtype=int, device=d)
+        frac = wp.empty(n, dtype=float, device=d)
+        point = wp.empty(n, dtype=wp.vec3, device=d)
+        normal = wp.empty(n, dtype=wp.vec3, device=d)
+        self._flag_excluded(q, 1)
+        grid = [self.grid_on, self.grid_lower, self.grid_upper, self.cell_size, self.grid_dims,
+                self.cell_start, self.cell_count, self.cell_items, self.aabb_lower, self.aabb_upper,
+                self.tree_slots, int(self.big_count <= BIG_LINEAR), self.big_lower, self.big_upper]
+        threads = grid_threads(d, n)
+        wp.launch(k.ray_cast_closest, dim=threads,
+                  inputs=[threads, self.big_bvh.id] + self._common_inputs(world, q, self.big_count, self.big_slots) + grid,
+                  outputs=[body, frac, point, normal], device=d)
+        self._flag_excluded(q, 0)
+        b = body.numpy()  # fresh buffers each call: on the CPU these views are the results
+        return RayCastResult(b >= 0, b, point.numpy(), normal.numpy(), frac.numpy())
+
+    def cast_all(self, world, q, max_hits):
+        n = len(q.origins)
+        cap = int(max_hits)
+        d = self.device
+        self.update_all(world)
+        body = wp.empty(max(n * cap, 1), dtype=int, device=d)
+        frac = wp.empty(max(n * cap, 1), dtype=float, device=d)
+        point = wp.empty(max(n * cap, 1), dtype=wp.vec3, device=d)
+        normal = wp.empty(max(n * cap, 1), dtype=wp.vec3, device=d)
+        count = wp.empty(max(n, 1), dtype=int, device=d)
+        overflow = wp.empty(max(n, 1), dtype=int, device=d)
+        if n:
+            self._flag_excluded(q, 1)
+            c = self._common_inputs(world, q, self.tree_count, self.tree_slots)
+            wp.launch(k.ray_cast_all, dim=n, inputs=[self.all_bvh.id] + c[:2] + [cap] + c[2:],
+                      outputs=[count, overflow, body, frac, point, normal], device=d)
+            self._flag_excluded(q, 0)
+        return RayCastAllResult(
+            count.numpy()[:n], overflow.numpy()[:n], body.numpy()[: n * cap].reshape(n, cap),
+            point.numpy()[: n * cap].reshape(n, cap, 3), normal.numpy()[: n * cap].reshape(n, cap, 3),
+            frac.numpy()[: n * cap].reshape(n, cap),
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# the World methods (world.py keeps them thin)
+def _segment(ray_from, ray_to):
+    a = _v.vec3(ray_from, "ray_from")
+    b = _v.vec3(ray_to, "ray_to")
+    if np.all(a.astype(np.float32) == b.astype(np.float32)):
+        raise InvalidArgumentError("ray_from and ray_to coincide")
+    return a, b
+
+
+def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+             exclude_static=False, exclude=()):
+    a, b = _segment(ray_from, ray_to)
+    q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
+                               exclude)
+    r = world.ray_caster.cast_closest(world, q)
+    if not r.hit[0]:
+        return RayHit(False, None, None, None, 1.0)
+    return RayHit(True, world.handle(int(r.body[0])), r.point[0].astype(np.float64),
+                  r.normal[0].astype(np.float64), float(r.fraction[0]))
+
+
+def ray_test_all(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+                 exclude_static=False, exclude=()):
+    a, b = _segment(ray_from, ray_to)
+    q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
+                               exclude)
+    cap = DEFAULT_MAX_HITS
+    while True:  # every hit: grow the row until nothing overflows
+        r = world.ray_caster.cast_all(world, q, cap)
+        if r.overflow[0] == 0:
+            break
+        cap = int(r.count[0] + r.overflow[0])
+    return [RayHit(True, world.handle(int(r.body[0, i])), r.point[0, i].astype(np.float64),
+                   r.normal[0, i].astype(np.float64), float(r.fraction[0, i])) for i in range(r.count[0])]
+
+
+def ray_cast_batch(world, origins, ends, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
+                   exclude_static=False, exclude=()):
+    q = world.ray_caster.parse(world, origins, ends, collision_group, collision_mask, exclude_static, exclude)
+    return world.ray_caster.cast_closest(world, q)
+
+
+def ray_cast_batch_all(world, origins, ends, max_hits=DEFAULT_MAX_HITS, collision_group=DEFAULT_FILTER,
+                       collision_mask=ALL_FILTER, exclude_static=False, exclude=()):
+    if isinstance(max_hits, bool) or int(max_hits) != max_hits or max_hits < 1:
+        raise InvalidArgumentError(f"max_hits must be an integer >= 1, got {max_hits!r}")
+    q = world.ray_caster.parse(world, origins, ends, collision_group, collision_mask, exclude_static, exclude)
+    return world.ray_caster.cast_all(world, q, int(max_hits))
+
+
+def shoot_box(world, camera, x, y, speed=SHOOT_BOX_SPEED, half_extents=SHOOT_BOX_HALF_EXTENTS,
+              mass=SHOOT_BOX_MASS, color=SHOOT_BOX_COLOR):
+    from .shapes import Box
+
+    cam = _camera(camera)
+    x, y = _v.scalar(x, "x"), _v.scalar(y, "y")
+    speed = _v.non_negative(speed, "speed")
+    mass = _v.positive(mass, "mass")
+    shape = Box(half_extents)
+    a, b = cam.picking_ray(x, y)
+    u = (b - a) / np.linalg.norm(b - a)
+    return world.create_body(shape, mass=mass, color=color, position=a, linear_velocity=u * speed)
+
+
+def destroy_at(world, camera, x, y):
+    cam = _camera(camera)
+    x, y = _v.scalar(x, "x"), _v.scalar(y, "y")
+    hit = ray_test(world, *cam.picking_ray(x, y), exclude_static=True)
+    if not hit.has_hit:
+        return False
+    world.destroy_body(hit.body)
+    return True
+
+
+def _camera(camera):
+    from .camera import Camera
+
+    if not isinstance(camera, Camera):
+        raise InvalidArgumentError(f"expected a wb.Camera, got {camera!r}")
+    return camera
+
+
+def _rays(values, name):
+    """(n, 3) contiguous float32 copy-free where possible; finite. A zero-length ray hits nothing."""
+    if isinstance(values, wp.array):
+        values = values.numpy()
+    if isinstance(values, np.ndarray) and values.dtype.kind not in "fiu":
+        raise InvalidArgumentError(f"{name} must be numeric, got dtype {values.dtype}")
+    try:
+        a = np.ascontiguousarray(values, dtype=np.float32)
+    except (TypeError, ValueError) as e:
+        raise InvalidArgumentError(f"{name} must be a numeric (n, 3) array") from e
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise InvalidArgumentError(f"{name} must have shape (n, 3), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise InvalidArgumentError(f"{name} must be finite (and fit in float32)")
+    return a
+
+
+def _bvh(lower, upper, device):
+    if device.is_cpu:
+        return wp.Bvh(lower, upper, constructor=TREE_CONSTRUCTOR)
+    return wp.Bvh(lower, upper)
