@@ -3,8 +3,9 @@
     python examples/picking.py
 
 The seed application's screenshot scenario with the mouse replaced by a script: the cursor presses
-on the near top corner of the left box, moves to a point above the right box in 30 small steps
-(one per frame, as a drag would), and lets go; the box drops onto the other and both fall asleep.
+on the near top corner of the left box, lifts it, carries it over the right box and lowers it
+there (30 small moves per leg, one per frame, as a drag would), and lets go; the box settles on the
+other and both fall asleep.
 """
 
 import argparse
@@ -33,10 +34,13 @@ def run(verbose=True):
     press = camera.project(left.position + [0.45, 0.45, 0.45])  # the near top corner
     held = picker.pick(*press)
     say(f"pick at pixel {np.round(press, 1)}: {'left box' if held == left else held}")
-    goal = camera.project(right.position + [0.0, 1.6, 0.0])  # above the right box
-    for k in range(1, 31):
-        picker.drag(*(press + (goal - press) * k / 30))
-        world.step(1 / 60)
+    # the cursor's path, as a hand would move it: up, across, and down onto the right box
+    path = [press, camera.project(left.position + [0.45, 2.6, 0.45]),
+            camera.project(right.position + [0.45, 2.6, 0.45]), camera.project(right.position + [0.45, 1.6, 0.45])]
+    for a, b in zip(path, path[1:]):
+        for k in range(1, 31):
+            picker.drag(*(a + (b - a) * k / 30))
+            world.step(1 / 60)
     for _ in range(60):  # hold it there a second
         world.step(1 / 60)
     say("dragged above the right box")

@@ -95,3 +95,12 @@ def test_chapter4_images_show_white_wireframes_then_green_once_asleep(tmp_path):
     assert count(last, white) == 0 and count(last, green) > count(first, green) + 20  # asleep: green
     # the red AABBs hide under the wireframe of an unturned box; the blue one ends tilted
     assert count(first, red) == 0 and count(last, red) > 10
+
+
+def test_picking_example_stacks_the_boxes():
+    import picking
+
+    world, left, right = picking.run(verbose=False)
+    assert abs(left.position[1] - 1.5) < 0.05 and abs(left.position[0] - right.position[0]) < 0.3
+    assert left.is_sleeping and right.is_sleeping
+    assert world.constraints == []  # the picker let go

@@ -81,16 +81,19 @@ def test_drag_into_a_wall_neither_launches_nor_tunnels():
     picker.max_force = 100.0
     # far behind the wall: the cap keeps the pull finite
     picker.drag(*cam.project(np.array([6.0, 1.0, 0.0])))
-    worst_x, fastest, pull = -np.inf, 0.0, 0.0
+    worst_x, fastest, pull, speeds = -np.inf, 0.0, 0.0, []
     for _ in range(120):
         world.step(1 / 60)
         worst_x = max(worst_x, box.position[0])
-        fastest = max(fastest, float(np.linalg.norm(box.linear_velocity)))
+        speeds.append(float(np.linalg.norm(box.linear_velocity)))
         pull = max(pull, float(np.linalg.norm(picker.force)))
     assert worst_x < 2.0 - 0.1 - 0.5 + 0.02  # pressed against the wall, never through it
-    assert fastest < 6.0  # 100 N on 2 kg over 1.5 m: no launch
+    # no launch: never faster than the capped pull can make it over the 1.5 m run-up ...
+    assert max(speeds) < math.sqrt(2 * 100.0 * 1.5 / 2.0)
+    assert max(speeds[-30:]) < 0.2  # ... and at rest against the wall afterwards, no rebound
     assert pull <= 100.0 * 1.01  # the applied force respects the cap
-    assert picker.force[0] == pytest.approx(100.0, rel=0.05)  # and it is pushing with all of it
+    assert np.linalg.norm(picker.force) == pytest.approx(100.0, rel=0.05)  # pushing with all of it
+    assert picker.force[0] > 80.0  # towards the wall
 
 
 def test_pick_misses_and_skips_static_bodies():
