@@ -307,3 +307,30 @@ def test_png_gif_and_numbered_frames(tmp_path):
         wb.Recorder(world, cam, tmp_path / "x.gif").save()  # nothing captured
     with pytest.raises(wb.InvalidArgumentError):
         wb.Recorder(world, cam, tmp_path / "y.gif", fps=0)
+
+
+def test_the_body_drawn_at_a_pixel_is_the_one_the_picking_ray_hits():
+    """The rasterizer and the ray tests share wb.Camera: over a stack scene, the id image equals
+    world.ray_cast_batch through camera.picking_ray at every pixel centre, boxes (exact
+    tessellation) away from silhouette edges."""
+    world = wb.World()
+    wb.scenes.pyramid(world, base=6)
+    wb.scenes.tower(world, n=5, origin=(6.0, 0.0, 0.0), with_ground=False)
+    cam = wb.Camera(position=(3, 6, 16), target=(3, 2, 0), width=160, height=120)
+    _, ids = render_quiet(world, cam, return_ids=True)
+    ys, xs = np.mgrid[0:120, 0:160]
+    xs, ys = xs.ravel(), ys.ravel()
+    res = world.ray_cast_batch(*cam.picking_ray(xs + 0.5, ys + 0.5))
+    rays = np.where(res.hit, res.body, -1)
+    got = ids[ys, xs]
+    # a pixel whose 8 neighbours show the same body is away from any silhouette edge
+    grid = ids.astype(np.int64)
+    pad = np.pad(grid, 1, mode="edge")
+    same = np.ones_like(grid, dtype=bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            same &= pad[1 + dy:121 + dy, 1 + dx:161 + dx] == grid
+    inner = same.ravel()
+    assert inner.mean() > 0.8 and (got[inner] >= 0).sum() > 3000
+    np.testing.assert_array_equal(got[inner], rays[inner])
+    assert (got == rays).mean() > 0.99  # edges included
