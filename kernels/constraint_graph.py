@@ -6,7 +6,9 @@ constraint whose dynamic bodies are still free in this color bids for them with 
 a key (pass, scrambled id); a constraint that wins all its bodies takes the color and locks
 them. Later passes let the losers try the bodies nobody took, so each color comes close to a
 maximal independent set (Luby). Keys grow with every pass, so the body claims never need a reset.
-Whatever is left after MAX_COLORS rounds goes to the overflow color, solved by one thread.
+Whatever is left after MAX_COLORS rounds goes to the overflow color, solved by one thread; so does
+everything when there are at most SERIAL_LIMIT constraints (a lone awake island), where launching
+color by color would cost more than the work.
 """
 
 import warp as wp
@@ -18,6 +20,7 @@ OVERFLOW_COLOR = wp.constant(32)  # == MAX_COLORS
 BID_PASSES = wp.constant(4)
 NO_COLOR = wp.constant(1 << 30)  # constraint slot with nothing to solve; sorts last
 MAX_CONSTRAINTS = 1 << 20  # priorities must fit the key's low bits
+SERIAL_LIMIT = wp.constant(32)  # this many constraints or fewer: no coloring, all in the overflow color
 
 
 @wp.func
@@ -76,10 +79,15 @@ def reset_color_bins(
 def reset_claims(
     # inputs
     stride: int,
+    graph_state: wp.array(dtype=int),
     # outputs
     body_claim: wp.array(dtype=wp.int64),
     body_taken: wp.array(dtype=int),
 ):
+    """Before the first round only (it runs inside the rounds loop, so a step that colors
+    nothing never walks the bodies)."""
+    if graph_state[0] != 0:
+        return
     n = body_claim.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         body_claim[i] = wp.int64(-1)
@@ -254,14 +262,6 @@ def next_color(
 
 
 @wp.kernel
-def set_overflow_cursor(
-    # outputs
-    cursor: wp.array(dtype=int),
-):
-    cursor[0] = OVERFLOW_COLOR
-
-
-@wp.kernel
 def clear_graph_state(
     # outputs
     graph_state: wp.array(dtype=int),
@@ -277,6 +277,8 @@ def start_rounds(
 ):
     graph_state[0] = 0
     go = 0
-    if graph_state[1] > 0:
+    # a handful of constraints is solved by one thread in order (the overflow path): exact
+    # Gauss–Seidel, and a pass is one launch instead of two per color
+    if graph_state[1] > SERIAL_LIMIT:
         go = 1
     loop_condition[0] = go

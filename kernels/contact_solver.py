@@ -563,21 +563,6 @@ def store_impulses(
             prev_tangent_impulse[s] = imp[1] * t1 + imp[2] * t2  # world frame survives a new basis
 
 
-@wp.kernel
-def store_rows(
-    # inputs
-    stride: int,
-    row_offset: wp.array(dtype=int),
-    row_count: wp.array(dtype=int),
-    # outputs
-    prev_row_offset: wp.array(dtype=int),
-    prev_row_count: wp.array(dtype=int),
-):
-    for i in range(block_begin(wp.tid(), row_offset.shape[0], stride), block_end(wp.tid(), row_offset.shape[0], stride)):
-        prev_row_offset[i] = row_offset[i]
-        prev_row_count[i] = row_count[i]
-
-
 @wp.func
 def rotate_by(q: wp.quat, dtheta: wp.vec3):
     """q advanced by a small world-frame rotation vector (first-order, renormalised)."""

@@ -1,13 +1,19 @@
 """Islands and sleeping (Bullet's activation states), data-parallel.
 
-After the solve, each body's sleep timer runs while it is slower than its thresholds (and, under
-gravity, touches something: a body in free flight never falls asleep, even at the apex of a slow
-throw). Islands are the connected components of the contact graph over non-static bodies, found by
-parallel union-find (hook the larger root under the smaller with ``atomic_min``, then compress,
-until nothing changes); the label of a body is the lowest slot of its island, so the result is
-deterministic. A sleeping body keeps its island's label, and links to it, so an awake body that
-touches one member pulls the whole sleeping island into its own. An island sleeps when none of its
-members is ACTIVE or DISABLE_DEACTIVATION; otherwise its sleeping members wake.
+After the solve, each awake body's sleep timer runs while it is slower than its thresholds (and,
+under gravity, touches something or hangs from a joint: a body in free flight never falls asleep,
+even at the apex of a slow throw). Islands are the connected components of the contact and joint
+graph over the step's awake dynamic bodies, found by parallel union-find (hook the larger root
+under the smaller with ``atomic_min``, then compress, until nothing changes); the label of a body
+is the lowest slot of its island, so the result is deterministic. An island sleeps when none of its
+members is ACTIVE or DISABLE_DEACTIVATION; its bodies keep the label while asleep.
+
+Every pass but one walks the awake list (and the step's pairs), so a world of sleeping islands
+with one awake costs what that island costs. The exception: an awake island that stays awake and
+touches (or is jointed to) a sleeping body wakes that body's whole island, found by its label in
+one pass over all slots, which runs only in a step where that happens (the wake request). This is
+Bullet's rule (contact merges the islands; one active member keeps all awake); the woken bodies
+are obstacles in this step and simulate from the next.
 """
 
 import warp as wp
@@ -33,6 +39,13 @@ def in_islands(i: int, body_inv_mass: wp.array(dtype=float), body_shape_type: wp
 
 
 @wp.func
+def simulated(i: int, body_inv_mass: wp.array(dtype=float), body_shape_type: wp.array(dtype=int),
+              body_activation_state: wp.array(dtype=int), body_awake: wp.array(dtype=int)):
+    """In an island and awake this step (the step's islands are built over these bodies only)."""
+    return body_awake[i] != 0 and in_islands(i, body_inv_mass, body_shape_type, body_activation_state)
+
+
+@wp.func
 def find_root(parent: wp.array(dtype=int), i: int):
     r = i
     for _k in range(FIND_LIMIT):
@@ -47,18 +60,24 @@ def find_root(parent: wp.array(dtype=int), i: int):
 def reset_islands(
     # inputs
     stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
     # outputs
     body_touching: wp.array(dtype=int),
     island_parent: wp.array(dtype=int),
     island_awake: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
+    wake_request: wp.array(dtype=int),
 ):
-    for i in range(block_begin(wp.tid(), island_parent.shape[0], stride), block_end(wp.tid(), island_parent.shape[0], stride)):
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
         body_touching[i] = 0
         island_parent[i] = i
         island_awake[i] = 0
-        if i == 0:
-            loop_condition[0] = 1
+    if wp.tid() == 0:
+        loop_condition[0] = 1
+        wake_request[0] = 0
 
 
 @wp.kernel
@@ -87,6 +106,8 @@ def mark_touching(
 def update_sleep_timers(
     # inputs
     stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
     dt: wp.array(dtype=float),
     deactivation_time: float,
     under_gravity: int,
@@ -102,7 +123,9 @@ def update_sleep_timers(
 ):
     """Bullet's rule: below both thresholds (compared squared) the timer runs, else it resets;
     past the deactivation time the body wants deactivation."""
-    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
         if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
             continue
         state = body_activation_state[i]
@@ -147,6 +170,7 @@ def link_contacts(
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
+    body_awake: wp.array(dtype=int),
     # outputs
     island_parent: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
@@ -155,8 +179,8 @@ def link_contacts(
         if manifold_point_count[p] == 0:
             continue
         ab = pairs[p]
-        if in_islands(ab[0], body_inv_mass, body_shape_type, body_activation_state) and in_islands(
-            ab[1], body_inv_mass, body_shape_type, body_activation_state
+        if simulated(ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake) and simulated(
+            ab[1], body_inv_mass, body_shape_type, body_activation_state, body_awake
         ):
             hook(ab[0], ab[1], island_parent, loop_condition)
 
@@ -170,6 +194,7 @@ def link_joints(
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
+    body_awake: wp.array(dtype=int),
     # outputs
     island_parent: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
@@ -179,8 +204,8 @@ def link_joints(
         ab = joint_bodies[j]
         if ab[1] < 0:
             continue
-        if in_islands(ab[0], body_inv_mass, body_shape_type, body_activation_state) and in_islands(
-            ab[1], body_inv_mass, body_shape_type, body_activation_state
+        if simulated(ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake) and simulated(
+            ab[1], body_inv_mass, body_shape_type, body_activation_state, body_awake
         ):
             hook(ab[0], ab[1], island_parent, loop_condition)
 
@@ -203,29 +228,6 @@ def mark_jointed(
 
 
 @wp.kernel
-def link_sleepers(
-    # inputs
-    stride: int,
-    body_inv_mass: wp.array(dtype=float),
-    body_shape_type: wp.array(dtype=int),
-    body_activation_state: wp.array(dtype=int),
-    body_island: wp.array(dtype=int),
-    # outputs
-    island_parent: wp.array(dtype=int),
-    loop_condition: wp.array(dtype=int),
-):
-    """Sleeping bodies have no contacts with each other this step: their island label links them."""
-    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
-        if body_activation_state[i] != ISLAND_SLEEPING:
-            continue
-        if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
-            continue
-        j = body_island[i]
-        if j != i and j >= 0 and in_islands(j, body_inv_mass, body_shape_type, body_activation_state):
-            hook(i, j, island_parent, loop_condition)
-
-
-@wp.kernel
 def clear_condition(
     # outputs
     loop_condition: wp.array(dtype=int),
@@ -237,10 +239,14 @@ def clear_condition(
 def compress_islands(
     # inputs
     stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
     # outputs
     island_parent: wp.array(dtype=int),
 ):
-    for i in range(block_begin(wp.tid(), island_parent.shape[0], stride), block_end(wp.tid(), island_parent.shape[0], stride)):
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
         island_parent[i] = find_root(island_parent, i)
 
 
@@ -248,6 +254,8 @@ def compress_islands(
 def island_activity(
     # inputs
     stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
@@ -255,7 +263,9 @@ def island_activity(
     # outputs
     island_awake: wp.array(dtype=int),
 ):
-    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
         if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
             continue
         s = body_activation_state[i]
@@ -263,10 +273,68 @@ def island_activity(
             island_awake[island_parent[i]] = 1
 
 
+@wp.func
+def request_wake(awake_side: int, asleep_side: int, body_inv_mass: wp.array(dtype=float),
+                 body_shape_type: wp.array(dtype=int), body_activation_state: wp.array(dtype=int),
+                 body_awake: wp.array(dtype=int), body_island: wp.array(dtype=int),
+                 island_parent: wp.array(dtype=int), island_awake: wp.array(dtype=int),
+                 wake_label: wp.array(dtype=int), wake_request: wp.array(dtype=int)):
+    if body_activation_state[asleep_side] != ISLAND_SLEEPING or body_inv_mass[asleep_side] == 0.0:
+        return
+    if not simulated(awake_side, body_inv_mass, body_shape_type, body_activation_state, body_awake):
+        return
+    if island_awake[island_parent[awake_side]] != 0:
+        wake_label[body_island[asleep_side]] = 1
+        wake_request[0] = 1
+
+
+@wp.kernel
+def request_wakes(
+    # inputs
+    stride: int,
+    pair_count: wp.array(dtype=int),
+    pairs: wp.array(dtype=wp.vec2i),
+    manifold_point_count: wp.array(dtype=int),
+    joint_count: int,
+    joint_bodies: wp.array(dtype=wp.vec2i),
+    body_inv_mass: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    body_activation_state: wp.array(dtype=int),
+    body_awake: wp.array(dtype=int),
+    body_island: wp.array(dtype=int),
+    island_parent: wp.array(dtype=int),
+    island_awake: wp.array(dtype=int),
+    # outputs
+    wake_label: wp.array(dtype=int),
+    wake_request: wp.array(dtype=int),
+):
+    """An island that stays awake and touches (or is jointed to) a sleeping body wakes that body's
+    island: its label is marked for the wake pass."""
+    n = pair_count[0]
+    for p in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        if manifold_point_count[p] == 0:
+            continue
+        ab = pairs[p]
+        request_wake(ab[0], ab[1], body_inv_mass, body_shape_type, body_activation_state, body_awake, body_island,
+                     island_parent, island_awake, wake_label, wake_request)
+        request_wake(ab[1], ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake, body_island,
+                     island_parent, island_awake, wake_label, wake_request)
+    for j in range(block_begin(wp.tid(), joint_count, stride), block_end(wp.tid(), joint_count, stride)):
+        ab = joint_bodies[j]
+        if ab[1] < 0:
+            continue
+        request_wake(ab[0], ab[1], body_inv_mass, body_shape_type, body_activation_state, body_awake, body_island,
+                     island_parent, island_awake, wake_label, wake_request)
+        request_wake(ab[1], ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake, body_island,
+                     island_parent, island_awake, wake_label, wake_request)
+
+
 @wp.kernel
 def apply_island_sleep(
     # inputs
     stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     island_parent: wp.array(dtype=int),
@@ -274,12 +342,13 @@ def apply_island_sleep(
     # outputs
     body_activation_state: wp.array(dtype=int),
     body_awake: wp.array(dtype=int),
-    body_sleep_timer: wp.array(dtype=float),
     body_island: wp.array(dtype=int),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
 ):
-    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
         if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
             continue
         root = island_parent[i]
@@ -289,7 +358,39 @@ def apply_island_sleep(
             body_awake[i] = 0
             body_linear_velocity[i] = wp.vec3(0.0)  # a sleeping body's velocity is exactly zero
             body_angular_velocity[i] = wp.vec3(0.0)
-        elif body_activation_state[i] == ISLAND_SLEEPING:
+
+
+@wp.kernel
+def wake_marked_islands(
+    # inputs
+    stride: int,
+    body_inv_mass: wp.array(dtype=float),
+    body_island: wp.array(dtype=int),
+    wake_label: wp.array(dtype=int),
+    # outputs
+    body_activation_state: wp.array(dtype=int),
+    body_awake: wp.array(dtype=int),
+    body_sleep_timer: wp.array(dtype=float),
+):
+    """The one pass over every slot, run only in a step with a wake request."""
+    n = body_inv_mass.shape[0]
+    for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        if body_activation_state[i] == ISLAND_SLEEPING and body_inv_mass[i] > 0.0 and wake_label[body_island[i]] != 0:
             body_activation_state[i] = ACTIVE_TAG
             body_awake[i] = 1
             body_sleep_timer[i] = 0.0
+
+
+@wp.kernel
+def clear_wake_labels(
+    # inputs
+    stride: int,
+    # outputs
+    wake_label: wp.array(dtype=int),
+    wake_request: wp.array(dtype=int),
+):
+    n = wake_label.shape[0]
+    for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        wake_label[i] = 0
+    if wp.tid() == 0:
+        wake_request[0] = 0  # ends the conditional pass

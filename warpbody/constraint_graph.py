@@ -14,6 +14,7 @@ color_order       (C,)     int32  constraint ids grouped by color (counting sort
 color_cursor      (33,)    int32  scatter cursor per color
 graph_state       (4,)     int32  round (= color), uncolored count, colors used, bid pass
 cursor            (1,)     int32  the color a pass is solving
+overflow_cursor   (1,)     int32  constant OVERFLOW_COLOR: the cursor of the one-thread launch
 ================  =======  =====  ==============================================================
 
 Colors are walked with ``wp.capture_while`` so a step launches only the colors it uses, each launch
@@ -36,6 +37,7 @@ class ConstraintGraph:
         self.color_start = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.graph_state = wp.zeros(4, dtype=int, device=d)
         self.cursor = wp.zeros(1, dtype=int, device=d)
+        self.overflow_cursor = wp.full(1, k.OVERFLOW_COLOR, dtype=int, device=d)
         self.color_cursor = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.loop = wp.zeros(1, dtype=int, device=d)
         self.resize(capacity, body_capacity)
@@ -60,10 +62,11 @@ class ConstraintGraph:
         wp.launch(k.reset_coloring, dim=T, inputs=[T, constraint_count, constraint_active],
                   outputs=[self.constraint_color, self.graph_state], device=d)
         TB = grid_threads(d, self.body_claim.shape[0])
-        wp.launch(k.reset_claims, dim=TB, inputs=[TB], outputs=[self.body_claim, self.body_taken], device=d)
         wp.launch(k.start_rounds, dim=1, outputs=[self.graph_state, self.loop], device=d)
 
         def one_round():
+            wp.launch(k.reset_claims, dim=TB, inputs=[TB, self.graph_state], outputs=[self.body_claim, self.body_taken],
+                      device=d)
             for _ in range(k.BID_PASSES):
                 wp.launch(k.bid_for_bodies, dim=T,
                           inputs=[T, constraint_count, constraint_bodies, self.constraint_color, b.inv_mass,
@@ -85,16 +88,16 @@ class ConstraintGraph:
                   outputs=[self.color_cursor, self.color_order], device=d)
 
     def for_each_color(self, launch):
-        """Run ``launch(stride, dim)`` once per used color, in order, then for the overflow color."""
+        """Run ``launch(stride, dim, cursor)`` once per used color, in order, then for the overflow
+        color (one thread: it needs no coloring)."""
         d = self.device
         wp.launch(k.begin_color_pass, dim=1, inputs=[self.graph_state], outputs=[self.cursor, self.loop],
                   device=d)
 
         def one_color():
-            launch(self.stride, self.stride)
+            launch(self.stride, self.stride, self.cursor)
             wp.launch(k.next_color, dim=1, inputs=[self.graph_state], outputs=[self.cursor, self.loop],
                       device=d)
 
         wp.capture_while(self.loop, one_color)
-        wp.launch(k.set_overflow_cursor, dim=1, outputs=[self.cursor], device=d)
-        launch(1, 1)  # the overflow color: one thread walks it, so it needs no coloring
+        launch(1, 1, self.overflow_cursor)

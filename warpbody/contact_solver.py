@@ -114,9 +114,9 @@ def prepare_contacts(b, c, dt, substeps):
 
 
 def warm_start(b, c, graph):
-    graph.for_each_color(lambda stride, dim: wp.launch(
+    graph.for_each_color(lambda stride, dim, cursor: wp.launch(
         k.warm_start_contacts, dim=dim,
-        inputs=[stride, c.capacity, graph.cursor, graph.color_start, graph.color_count,
+        inputs=[stride, c.capacity, cursor, graph.color_start, graph.color_count,
                 graph.color_order, c.pairs, c.manifold_point_count, c.manifold_inv_mass, c.manifold_normal,
                 c.manifold_tangent, c.contact_response_a, c.contact_response_b, c.contact_impulse,
                 b.inv_mass],
@@ -125,10 +125,10 @@ def warm_start(b, c, graph):
 
 
 def solve(b, c, graph, dt, substeps, use_bias):
-    graph.for_each_color(lambda stride, dim: wp.launch(
+    graph.for_each_color(lambda stride, dim, cursor: wp.launch(
         k.solve_contacts, dim=dim,
         inputs=[stride, c.capacity, int(use_bias), dt, substeps, MAX_PUSH_VELOCITY, MANIFOLD_SWEEPS,
-                graph.cursor,
+                cursor,
                 graph.color_start, graph.color_count, graph.color_order, c.pairs,
                 c.manifold_point_count, c.manifold_inv_mass, c.manifold_normal, c.manifold_tangent,
                 c.manifold_friction,
@@ -142,9 +142,9 @@ def solve(b, c, graph, dt, substeps, use_bias):
 
 
 def apply_restitution(b, c, graph):
-    graph.for_each_color(lambda stride, dim: wp.launch(
+    graph.for_each_color(lambda stride, dim, cursor: wp.launch(
         k.apply_restitution, dim=dim,
-        inputs=[stride, c.capacity, RESTITUTION_THRESHOLD, graph.cursor, graph.color_start,
+        inputs=[stride, c.capacity, RESTITUTION_THRESHOLD, cursor, graph.color_start,
                 graph.color_count, graph.color_order, c.pairs, c.manifold_point_count,
                 c.manifold_inv_mass, c.manifold_normal, c.manifold_restitution, c.contact_jacobian_a,
                 c.contact_jacobian_b, c.contact_response_a, c.contact_response_b, c.contact_mass,
@@ -163,11 +163,9 @@ def store_impulses(c, broadphase):
                  c.prev_tangent_impulse],
         device=c.device,
     )
-    threads = grid_threads(broadphase.device, broadphase.body_capacity)
-    wp.launch(
-        k.store_rows, dim=threads, inputs=[threads, broadphase.row_offset, broadphase.row_count],
-        outputs=[c.prev_row_offset, c.prev_row_count], device=c.device,
-    )
+    # the broadphase rows of this step, where the next step finds its predecessors (a memcpy)
+    wp.copy(c.prev_row_offset, broadphase.row_offset)
+    wp.copy(c.prev_row_count, broadphase.row_count)
 
 
 # Position projection after the soft step (see kernels/contact_solver.solve_contact_positions).
@@ -179,9 +177,9 @@ MAX_CORRECTION = 0.2  # m per iteration
 
 def solve_positions(b, c, graph):
     for _ in range(POSITION_ITERATIONS):
-        graph.for_each_color(lambda stride, dim: wp.launch(
+        graph.for_each_color(lambda stride, dim, cursor: wp.launch(
             k.solve_contact_positions, dim=dim,
-            inputs=[stride, c.capacity, BAUMGARTE, LINEAR_SLOP, MAX_CORRECTION, graph.cursor,
+            inputs=[stride, c.capacity, BAUMGARTE, LINEAR_SLOP, MAX_CORRECTION, cursor,
                     graph.color_start, graph.color_count, graph.color_order, c.pairs,
                     c.manifold_point_count, c.manifold_inv_mass, c.manifold_normal, c.contact_local_a,
                     c.contact_local_b,

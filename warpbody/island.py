@@ -6,8 +6,11 @@ Buffers (B = body capacity):
 buffer          shape  dtype  meaning
 ==============  =====  =====  ====================================================================
 body_touching   (B,)   int32  1 when a contact point of the body is within 5 mm this step
-island_parent   (B,)   int32  union-find forest; after compression, the island label (lowest slot)
+island_parent   (B,)   int32  union-find forest over the step's awake bodies; after compression,
+                              the island label (lowest slot)
 island_awake    (B,)   int32  per label: 1 when a member is ACTIVE or DISABLE_DEACTIVATION
+wake_label      (B,)   int32  per label of a sleeping island: 1 when an awake island touches it
+wake_request    (1,)   int32  1 when some label is marked: runs the wake pass over all slots
 loop            (1,)   int32  union-find loop condition (something was hooked this round)
 ==============  =====  =====  ====================================================================
 """
@@ -34,6 +37,7 @@ class Islands:
     def __init__(self, device, body_capacity):
         self.device = device
         self.loop = wp.zeros(1, dtype=int, device=device)
+        self.wake_request = wp.zeros(1, dtype=int, device=device)
         self.resize(body_capacity)
 
     def resize(self, body_capacity):
@@ -41,48 +45,60 @@ class Islands:
         self.body_touching = wp.zeros(body_capacity, dtype=int, device=d)
         self.island_parent = wp.zeros(body_capacity, dtype=int, device=d)
         self.island_awake = wp.zeros(body_capacity, dtype=int, device=d)
+        self.wake_label = wp.zeros(body_capacity, dtype=int, device=d)
 
-    def update(self, b, c, dt, deactivation_time, under_gravity, joints=None):
-        """Sleep timers, islands, then each island sleeps or wakes as a whole. ``joints``: the
-        world's joint storage (its links join islands), or None."""
+    def update(self, b, c, bp, dt, deactivation_time, under_gravity, joints=None):
+        """Sleep timers, islands of the step's awake bodies (``bp``: the broadphase, whose awake
+        list it walks), then each island sleeps or stays awake as a whole, and an awake island
+        touching a sleeping one wakes it. ``joints``: the world's joint storage, or None."""
+        d = self.device
         jn = joints.count if joints is not None else 0
-        d, B = self.device, b.capacity
-        T = grid_threads(d, B)
-        wp.launch(k.reset_islands, dim=T,
-                  inputs=[T], outputs=[self.body_touching, self.island_parent, self.island_awake, self.loop], device=d)
-        threads = grid_threads(d, c.capacity)
-        wp.launch(k.mark_touching, dim=threads,
-                  inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, c.contact_separation],
+        T = grid_threads(d, b.capacity)  # awake-list loops: as many threads as bodies could be awake
+        TP = grid_threads(d, c.capacity)
+        TJ = grid_threads(d, max(jn, 1))
+        awake = [bp.awake_count, bp.awake_list]
+        wp.launch(k.reset_islands, dim=T, inputs=[T, *awake],
+                  outputs=[self.body_touching, self.island_parent, self.island_awake, self.loop, self.wake_request],
+                  device=d)
+        wp.launch(k.mark_touching, dim=TP,
+                  inputs=[TP, c.pair_count, c.pairs, c.manifold_point_count, c.contact_separation],
                   outputs=[self.body_touching], device=d)
         if jn:
-            TJ = grid_threads(d, jn)
             wp.launch(k.mark_jointed, dim=TJ, inputs=[TJ, jn, joints.bodies], outputs=[self.body_touching],
                       device=d)
         wp.launch(k.update_sleep_timers, dim=T,
-                  inputs=[T, dt, float(deactivation_time), int(under_gravity), b.inv_mass, b.shape_type,
+                  inputs=[T, *awake, dt, float(deactivation_time), int(under_gravity), b.inv_mass, b.shape_type,
                           b.linear_velocity, b.angular_velocity, b.sleep_threshold, self.body_touching],
                   outputs=[b.sleep_timer, b.activation_state], device=d)
 
         def hook_round():
             wp.launch(k.clear_condition, dim=1, outputs=[self.loop], device=d)
-            wp.launch(k.link_contacts, dim=threads,
-                      inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, b.inv_mass, b.shape_type,
-                              b.activation_state],
+            wp.launch(k.link_contacts, dim=TP,
+                      inputs=[TP, c.pair_count, c.pairs, c.manifold_point_count, b.inv_mass, b.shape_type,
+                              b.activation_state, b.awake],
                       outputs=[self.island_parent, self.loop], device=d)
             if jn:
                 wp.launch(k.link_joints, dim=TJ,
-                          inputs=[TJ, jn, joints.bodies, b.inv_mass, b.shape_type, b.activation_state],
+                          inputs=[TJ, jn, joints.bodies, b.inv_mass, b.shape_type, b.activation_state, b.awake],
                           outputs=[self.island_parent, self.loop], device=d)
-            wp.launch(k.link_sleepers, dim=T,
-                      inputs=[T, b.inv_mass, b.shape_type, b.activation_state, b.island],
-                      outputs=[self.island_parent, self.loop], device=d)
-            wp.launch(k.compress_islands, dim=T, inputs=[T], outputs=[self.island_parent], device=d)
+            wp.launch(k.compress_islands, dim=T, inputs=[T, *awake], outputs=[self.island_parent], device=d)
 
         wp.capture_while(self.loop, hook_round)
         wp.launch(k.island_activity, dim=T,
-                  inputs=[T, b.inv_mass, b.shape_type, b.activation_state, self.island_parent],
+                  inputs=[T, *awake, b.inv_mass, b.shape_type, b.activation_state, self.island_parent],
                   outputs=[self.island_awake], device=d)
+        wp.launch(k.request_wakes, dim=TP,
+                  inputs=[TP, c.pair_count, c.pairs, c.manifold_point_count, jn,
+                          joints.bodies if jn else c.pairs, b.inv_mass, b.shape_type, b.activation_state,
+                          b.awake, b.island, self.island_parent, self.island_awake],
+                  outputs=[self.wake_label, self.wake_request], device=d)
         wp.launch(k.apply_island_sleep, dim=T,
-                  inputs=[T, b.inv_mass, b.shape_type, self.island_parent, self.island_awake],
-                  outputs=[b.activation_state, b.awake, b.sleep_timer, b.island, b.linear_velocity,
-                           b.angular_velocity], device=d)
+                  inputs=[T, *awake, b.inv_mass, b.shape_type, self.island_parent, self.island_awake],
+                  outputs=[b.activation_state, b.awake, b.island, b.linear_velocity, b.angular_velocity], device=d)
+
+        def wake_pass():  # runs once, only in a step with a wake request
+            wp.launch(k.wake_marked_islands, dim=T, inputs=[T, b.inv_mass, b.island, self.wake_label],
+                      outputs=[b.activation_state, b.awake, b.sleep_timer], device=d)
+            wp.launch(k.clear_wake_labels, dim=T, inputs=[T], outputs=[self.wake_label, self.wake_request], device=d)
+
+        wp.capture_while(self.wake_request, wake_pass)

@@ -7,7 +7,7 @@ after another, a thread with nothing to do still costs ~20 ns, and a block is wa
 order), so a capacity-wide launch over a mostly empty buffer costs no more than the work.
 """
 
-CPU_THREADS = 64
+CPU_THREADS = 1
 
 
 def grid_threads(device, capacity):

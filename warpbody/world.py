@@ -195,7 +195,8 @@ class World:
             contact_solver.store_impulses(c, self.broadphase)
         if self._sleeping:
             with stage("islands"):
-                self.islands.update(b, c, dt, self._deactivation_time, np.any(self._gravity != 0.0), joints)
+                self.islands.update(b, c, self.broadphase, dt, self._deactivation_time, np.any(self._gravity != 0.0),
+                                    joints)
         wp.launch(broadphase_kernels.close_step_guard, dim=1,
                   outputs=[self._guard, self._steps_completed], device=self.device)
 
