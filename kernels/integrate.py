@@ -40,8 +40,6 @@ def integrate_velocities(
     body_angular_damping: wp.array(dtype=float),
     body_awake: wp.array(dtype=int),
     warm_start_delta: int,
-    contact_delta_linear: wp.array(dtype=wp.vec3),
-    contact_delta_angular: wp.array(dtype=wp.vec3),
     # outputs
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
@@ -52,16 +50,22 @@ def integrate_velocities(
     joint_warm_linear: wp.array(dtype=wp.vec3),
     joint_warm_angular: wp.array(dtype=wp.vec3),
 ):
-    """Also warm-starts substeps after the first: the contacts' accumulated impulses changed every
-    body's velocity by the recorded delta in the last substep (their rows are fixed for the step),
-    so adding that delta again equals a warm-start pass over every manifold, at a per-body cost.
-    The joints' warm start (their impulses through their rows at the new poses) comes the same way."""
+    """Also warm-starts substeps after the first. What the contacts did to a body's velocity in the
+    last substep (its velocity now, minus its free velocity then, minus what the joints did) is the
+    effect of their final impulses through their rows, which are fixed for the step: adding it again
+    equals a warm-start pass over every manifold, at a per-body cost. The joints' warm start (their
+    impulses through their rows at the new poses, stored by their relax pass) comes the same way."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]
         inv_m = body_inv_mass[i]
         if inv_m == 0.0 or body_awake[i] == 0:
             continue
+        contact_dv = wp.vec3(0.0)
+        contact_dw = wp.vec3(0.0)
+        if warm_start_delta != 0:
+            contact_dv = body_linear_velocity[i] - free_linear_velocity[i] - joint_delta_linear[i]
+            contact_dw = body_angular_velocity[i] - free_angular_velocity[i] - joint_delta_angular[i]
         h = dt[0] / float(substeps)
         v = body_linear_velocity[i] + h * (gravity + inv_m * body_force[i])
         v = v * wp.pow(1.0 - body_linear_damping[i], h)
@@ -87,40 +91,14 @@ def integrate_velocities(
         if warm_start_delta != 0:
             jv = joint_warm_linear[i]
             jw = joint_warm_angular[i]
-            v = v + contact_delta_linear[i] + jv
-            wn = wn + contact_delta_angular[i] + jw
+            v = v + contact_dv + jv
+            wn = wn + contact_dw + jw
         joint_delta_linear[i] = jv
         joint_delta_angular[i] = jw
         joint_warm_linear[i] = wp.vec3(0.0)
         joint_warm_angular[i] = wp.vec3(0.0)
         body_linear_velocity[i] = v
         body_angular_velocity[i] = wn
-
-
-@wp.kernel
-def record_contact_delta(
-    # inputs
-    stride: int,
-    awake_count: wp.array(dtype=int),
-    awake_list: wp.array(dtype=int),
-    body_linear_velocity: wp.array(dtype=wp.vec3),
-    body_angular_velocity: wp.array(dtype=wp.vec3),
-    free_linear_velocity: wp.array(dtype=wp.vec3),
-    free_angular_velocity: wp.array(dtype=wp.vec3),
-    joint_delta_linear: wp.array(dtype=wp.vec3),
-    joint_delta_angular: wp.array(dtype=wp.vec3),
-    # outputs
-    contact_delta_linear: wp.array(dtype=wp.vec3),
-    contact_delta_angular: wp.array(dtype=wp.vec3),
-):
-    """What the contacts did to each body's velocity this substep (velocity after the solve minus
-    the free velocity, minus what the joints did): the effect of their final impulses through their
-    fixed rows, the warm start of the next substep."""
-    n = awake_count[0]
-    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
-        i = awake_list[k]
-        contact_delta_linear[i] = body_linear_velocity[i] - free_linear_velocity[i] - joint_delta_linear[i]
-        contact_delta_angular[i] = body_angular_velocity[i] - free_angular_velocity[i] - joint_delta_angular[i]
 
 
 @wp.kernel

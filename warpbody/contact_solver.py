@@ -26,14 +26,13 @@ contact_impulse            (4P,)   vec3   N s per substep, accumulated (normal, 
 contact_max_normal_impulse (4P,)   f32    N s, largest normal increment (restitution gate)
 contact_relative_velocity  (4P,)   f32    m/s, normal approach speed at the step start
 prev_*                             -      last step's pairs, features and impulses
-free_linear_velocity       (B,)    vec3   m/s, a body's velocity after integration, before contacts
-free_angular_velocity      (B,)    vec3   rad/s
-contact_delta_linear       (B,)    vec3   m/s, what the contacts added in the last substep (the
-contact_delta_angular      (B,)    vec3   rad/s  warm start of the next substep)
+free_linear_velocity       (B,)    vec3   m/s, a body's velocity after integration, before contacts:
+free_angular_velocity      (B,)    vec3   rad/s  velocity − free − joint share = what the contacts did
+                                                 in the substep (the next substep's warm start)
 joint_delta_linear         (B,)    vec3   m/s, what the joints added this substep (they warm-start
-joint_delta_angular        (B,)    vec3   rad/s  themselves, so it is kept out of the above)
+joint_delta_angular        (B,)    vec3   rad/s  themselves, so it is kept out of the contacts')
 joint_warm_linear          (B,)    vec3   m/s, the joints' warm start of the next substep, stored
-joint_warm_angular         (B,)    vec3   rad/s  by their relax pass (added to the deltas above)
+joint_warm_angular         (B,)    vec3   rad/s  by their relax pass
 =========================  ======  =====  =====================================================
 """
 
@@ -85,9 +84,8 @@ class ContactBuffers:
             setattr(self, name, wp.zeros(capacity, dtype=dt, device=d))
         for name, dt in _POINT.items():
             setattr(self, name, wp.zeros(capacity * MAX_POINTS, dtype=dt, device=d))
-        for name in ("free_linear_velocity", "free_angular_velocity", "contact_delta_linear",
-                     "contact_delta_angular", "joint_delta_linear", "joint_delta_angular", "joint_warm_linear",
-                     "joint_warm_angular"):
+        for name in ("free_linear_velocity", "free_angular_velocity", "joint_delta_linear", "joint_delta_angular",
+                     "joint_warm_linear", "joint_warm_angular"):
             setattr(self, name, wp.zeros(body_capacity, dtype=wp.vec3, device=d))
         self.prev_row_offset = wp.zeros(body_capacity, dtype=int, device=d)
         self.prev_row_count = wp.zeros(body_capacity, dtype=int, device=d)

@@ -7,7 +7,8 @@ from .launch import grid_threads
 
 
 def integrate_velocities(b, dt, substeps, gravity, c, bp, warm_start_delta):
-    """``c``: the contact buffers, whose per-body deltas warm-start substeps after the first;
+    """``c``: the contact buffers, whose per-body free velocities and joint shares give the
+    warm start of substeps after the first;
     ``bp``: the broadphase, whose list of this step's awake bodies is what gets integrated."""
     threads = grid_threads(b.device, b.capacity)
     wp.launch(
@@ -15,22 +16,11 @@ def integrate_velocities(b, dt, substeps, gravity, c, bp, warm_start_delta):
         dim=threads,
         inputs=[
             threads, bp.awake_count, bp.awake_list, dt, substeps, wp.vec3(*gravity), b.rotation,
-            b.inv_mass, b.inertia, b.inv_inertia, b.force, b.torque, b.linear_damping, b.angular_damping, b.awake, int(warm_start_delta),
-            c.contact_delta_linear, c.contact_delta_angular,
+            b.inv_mass, b.inertia, b.inv_inertia, b.force, b.torque, b.linear_damping, b.angular_damping, b.awake,
+            int(warm_start_delta),
         ],
         outputs=[b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity,
                  c.joint_delta_linear, c.joint_delta_angular, c.joint_warm_linear, c.joint_warm_angular],
-        device=b.device,
-    )
-
-
-def record_contact_delta(b, c, bp):
-    threads = grid_threads(b.device, b.capacity)
-    wp.launch(
-        k.record_contact_delta, dim=threads,
-        inputs=[threads, bp.awake_count, bp.awake_list, b.linear_velocity, b.angular_velocity,
-                c.free_linear_velocity, c.free_angular_velocity, c.joint_delta_linear, c.joint_delta_angular],
-        outputs=[c.contact_delta_linear, c.contact_delta_angular],
         device=b.device,
     )
 

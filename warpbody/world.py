@@ -68,6 +68,7 @@ class World:
             raise InvalidArgumentError(f"solver_substeps must be an integer >= 1, got {solver_substeps}")
         self._substeps = substeps
         self._solver_iterations = 1  # biased velocity passes per substep (then one relax)
+        self._bouncy = False  # some body has restitution > 0 (the step graph then has that pass)
         self.bodies_storage = BodyStorage(self.device, initial_capacity)
         cap = self.bodies_storage.capacity
         self.broadphase = Broadphase(self.device, cap)
@@ -187,11 +188,11 @@ class World:
             with stage("solver"):
                 joints.solve(b, c, dt, substeps, _joints.RELAX, warm_next=substep + 1 < substeps)
                 contact_solver.solve(b, c, graph, dt, substeps, use_bias=False)  # relax
-                integrate.record_contact_delta(b, c, self.broadphase)
         with stage("solver"):
             joints.project(b)
             contact_solver.solve_positions(b, c, graph)
-            contact_solver.apply_restitution(b, c, graph)
+            if self._bouncy:  # no body has restitution: the pass is left out of the graph
+                contact_solver.apply_restitution(b, c, graph)
             contact_solver.store_impulses(c, self.broadphase)
         if self._sleeping:
             with stage("islands"):
@@ -516,6 +517,7 @@ class World:
             self._shapes[i] = shape_list[k]
         if np.any(types == PLANE):
             self._update_planes()
+        self._note_restitution(re)
         self._tree_dirty = True
         self._topology_version += 1
         return BodyArray(self, idx, st.generation[idx])
@@ -923,6 +925,8 @@ class World:
             if np.any(static & np.any(vals != 0, axis=1)):
                 raise InvalidArgumentError("a static body cannot be given a velocity")
         st.write(name, idx, vals)
+        if name == "restitution":
+            self._note_restitution(vals)
         if name in ("position", "rotation", "linear_velocity", "angular_velocity"):
             self._wake(idx)
         if name in ("position", "rotation"):  # a teleport: no interpolation smear across it
@@ -930,6 +934,11 @@ class World:
             self._pose_version += 1
             st.write("prev_" + name, idx, vals)
             st.write("interp_" + name, idx, vals)
+
+    def _note_restitution(self, values):
+        if not self._bouncy and np.any(np.asarray(values) > 0):
+            self._bouncy = True
+            self._invalidate_graph()
 
     def _shape_list(self, shapes, n):
         if isinstance(shapes, Shape):
