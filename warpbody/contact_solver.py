@@ -49,6 +49,7 @@ CONTACT_DAMPING_RATIO = 10.0
 CONTACT_HERTZ_CAP = 0.125  # × the substep rate
 MAX_PUSH_VELOCITY = 3.0  # m/s
 MANIFOLD_SWEEPS = 4  # Gauss–Seidel sweeps over a manifold's points per visit
+RELAX_SWEEPS = 2  # the relax pass (no bias) starts from the solve pass: fewer sweeps
 RESTITUTION_THRESHOLD = 1.0  # m/s
 MAX_POINTS = 4
 
@@ -125,7 +126,8 @@ def warm_start(b, c, graph):
 def solve(b, c, graph, dt, substeps, use_bias):
     graph.for_each_color(lambda stride, dim, cursor: wp.launch(
         k.solve_contacts, dim=dim,
-        inputs=[stride, c.capacity, int(use_bias), dt, substeps, MAX_PUSH_VELOCITY, MANIFOLD_SWEEPS,
+        inputs=[stride, c.capacity, int(use_bias), dt, substeps, MAX_PUSH_VELOCITY,
+                MANIFOLD_SWEEPS if use_bias else RELAX_SWEEPS,
                 cursor,
                 graph.color_start, graph.color_count, graph.color_order, c.pairs,
                 c.manifold_point_count, c.manifold_inv_mass, c.manifold_normal, c.manifold_tangent,
