@@ -2,9 +2,11 @@
 
 Such kernels take the launch size as ``stride`` and give each thread a contiguous block of the
 items (``kernels/common.py``: ``block_begin``/``block_end``): on CUDA the launch covers the whole
-capacity, so each thread gets one item; on the CPU it is a few threads (Warp runs CPU threads one
-after another, a thread with nothing to do still costs ~20 ns, and a block is walked in memory
-order), so a capacity-wide launch over a mostly empty buffer costs no more than the work.
+capacity, so each thread gets one item; on the CPU it is one thread that walks the items in memory
+order (Warp runs CPU threads one after another, so more threads add no parallelism, and a thread
+with nothing to do still costs ~20 ns). A capacity-wide launch over a mostly empty buffer then costs
+no more than the work: 64 threads were measured 2–7 % slower on the awake scenes and the wake-one
+step than one.
 """
 
 CPU_THREADS = 1
