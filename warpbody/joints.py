@@ -373,8 +373,7 @@ class PointToPointConstraint(Generic6DofConstraint):
     def __init__(self, body_a, pivot_a=(0.0, 0.0, 0.0), body_b=None, pivot_b=None):
         fb = None if pivot_b is None else Transform(pivot_b)
         super().__init__(body_a, Transform(pivot_a), body_b, fb)
-        self._upper[3:] = -1.0  # angular free
-        self._lower[3:] = 0.0
+        self._lower[3:], self._upper[3:] = 1.0, -1.0  # angular free (lower > upper), as the other presets
 
 
 class HingeConstraint(Generic6DofConstraint):
