@@ -15,6 +15,7 @@ import warp as wp
 
 from .common import block_begin, block_end
 
+GOLDEN_RATIO_U32 = wp.constant(wp.uint32(0x9E3779B1))  # Knuth's multiplicative hash
 MAX_COLORS = wp.constant(32)
 OVERFLOW_COLOR = wp.constant(32)  # == MAX_COLORS
 BID_PASSES = wp.constant(4)
@@ -28,7 +29,7 @@ def scrambled(constraint: int):
     """A bijection of [0, 2^20): pseudo-random but unique priorities. Ordered priorities (by slot)
     make chains where each bid is lost to a lower neighbour and a round colors almost nothing
     (Luby's algorithm needs random priorities)."""
-    x = wp.uint32(constraint) * wp.uint32(0x9E3779B1)
+    x = wp.uint32(constraint) * GOLDEN_RATIO_U32
     x = x & wp.uint32(0xFFFFF)
     x = x ^ (x >> wp.uint32(10))
     return int(x)
