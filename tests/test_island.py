@@ -67,6 +67,12 @@ def test_awake_body_landing_on_sleeping_stack_wakes_it():
         w.step(1 / 60)
         woke |= bool(np.all(w.get_activation_states(t1.dynamic) != wb.ISLAND_SLEEPING))
     assert woke
+    # and the grown stack, the new box included, falls asleep again as one island (no box keeps
+    # waking the others)
+    run(w, 4.0)
+    assert w.awake_count == 0
+    labels = w.bodies_storage.island.numpy()[np.r_[t1.dynamic.indices, w.bodies.indices[-1]]]
+    assert len(set(labels.tolist())) == 1
 
 
 def test_disable_deactivation_never_sleeps():
