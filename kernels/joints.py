@@ -195,6 +195,44 @@ def joint_masses(j: int, joint_bodies: wp.array(dtype=wp.vec2i), body_inv_mass: 
     return a, b, bb, ima, imb, iia, iib
 
 
+@wp.func
+def store_velocities(a: int, b: int, ima: float, imb: float, va: wp.vec3, wa: wp.vec3, vb: wp.vec3, wb: wp.vec3,
+                     body_linear_velocity: wp.array(dtype=wp.vec3), body_angular_velocity: wp.array(dtype=wp.vec3),
+                     joint_delta_linear: wp.array(dtype=wp.vec3), joint_delta_angular: wp.array(dtype=wp.vec3)):
+    """Write the joint's new body velocities and add the change to the joints' share (a color holds
+    each dynamic body once: plain read-modify-writes are safe)."""
+    if ima > 0.0:
+        joint_delta_linear[a] = joint_delta_linear[a] + (va - body_linear_velocity[a])
+        joint_delta_angular[a] = joint_delta_angular[a] + (wa - body_angular_velocity[a])
+        body_linear_velocity[a] = va
+        body_angular_velocity[a] = wa
+    if imb > 0.0:
+        joint_delta_linear[b] = joint_delta_linear[b] + (vb - body_linear_velocity[b])
+        joint_delta_angular[b] = joint_delta_angular[b] + (wb - body_angular_velocity[b])
+        body_linear_velocity[b] = vb
+        body_angular_velocity[b] = wb
+
+
+@wp.func
+def is_ball(lo: vec6, hi: vec6, cfm: vec6, max_force: float):
+    """Three rigid, uncapped, locked linear axes and free rotation: a ball joint."""
+    return (lo[0] == hi[0] and lo[1] == hi[1] and lo[2] == hi[2] and cfm[0] == 0.0 and cfm[1] == 0.0
+            and cfm[2] == 0.0 and max_force > 1.0e30 and lo[3] > hi[3] and lo[4] > hi[4] and lo[5] > hi[5])
+
+
+@wp.func
+def world_inv_inertia(q: wp.quat, inv_inertia_local: wp.vec3):
+    r = wp.quat_to_matrix(q)
+    return r * wp.diag(inv_inertia_local) * wp.transpose(r)
+
+
+@wp.func
+def ball_impulse(p_w: wp.vec3, ra: wp.vec3, rb: wp.vec3, ima: float, imb: float, ia: wp.mat33, ib: wp.mat33,
+                 va: wp.vec3, wa: wp.vec3, vb: wp.vec3, wb: wp.vec3):
+    """Apply the world impulse p_w at the pivot: −p_w to a, +p_w to b."""
+    return va - ima * p_w, wa - ia * wp.cross(ra, p_w), vb + imb * p_w, wb + ib * wp.cross(rb, p_w)
+
+
 @wp.kernel
 def solve_joints(
     # inputs
@@ -254,6 +292,59 @@ def solve_joints(
         erp = joint_stop_erp[j]
         h = dt[0]
         hs = h / float(substeps)
+        if is_ball(lo, hi, cfm, joint_max_force[j]):
+            # the common joint in a world-frame 3×3 block: the same rows as the general path's
+            # (pivot B − pivot A along frame A's axes, a's lever arm to pivot B), without its six-row
+            # machinery
+            ra = pb - xa
+            rb = pb - xb
+            ia = world_inv_inertia(qa, iia)
+            ib = world_inv_inertia(qb, iib)
+            offset = wp.quat_rotate_inv(QA, pb - pa)  # the linear coordinates
+            if first_substep != 0 and mode == MODE_WARM_START:
+                joint_start_value[j] = vec6(offset[0], offset[1], offset[2], 0.0, 0.0, 0.0)
+            stored = joint_impulse_lower[j]
+            lam_local = wp.vec3(stored[0], stored[1], stored[2])
+            va = body_linear_velocity[a]
+            wa = body_angular_velocity[a]
+            vb = wp.vec3(0.0)
+            wb = wp.vec3(0.0)
+            if b != NO_WORLD:
+                vb = body_linear_velocity[b]
+                wb = body_angular_velocity[b]
+            if mode == MODE_WARM_START:
+                va, wa, vb, wb = ball_impulse(wp.quat_rotate(QA, lam_local), ra, rb, ima, imb, ia, ib, va, wa, vb, wb)
+            else:
+                sa = wp.skew(ra)
+                sb = wp.skew(rb)
+                kmat = wp.diag(wp.vec3(ima + imb)) - sa * ia * sa - sb * ib * sb
+                pivot_bias = wp.vec3(0.0)
+                if mode != MODE_RELAX:
+                    pivot_err = offset - wp.vec3(lo[0], lo[1], lo[2])
+                    pivot_bias = wp.quat_rotate(QA, wp.vec3(row_softness(0.0, erp[0], h, substeps)[0] * pivot_err[0],
+                                                      row_softness(0.0, erp[1], h, substeps)[0] * pivot_err[1],
+                                                      row_softness(0.0, erp[2], h, substeps)[0] * pivot_err[2]))
+                cdot = vb + wp.cross(wb, rb) - va - wp.cross(wa, ra)
+                p_w = -(wp.inverse(kmat) * (cdot + pivot_bias))
+                va, wa, vb, wb = ball_impulse(p_w, ra, rb, ima, imb, ia, ib, va, wa, vb, wb)
+                lam_local = lam_local + wp.quat_rotate_inv(QA, p_w)
+                joint_impulse_lower[j] = vec6(lam_local[0], lam_local[1], lam_local[2], 0.0, 0.0, 0.0)
+                if mode == MODE_RELAX:
+                    total = wp.quat_rotate(QA, lam_local)
+                    joint_applied_force[j] = -total / hs  # on body a
+                    joint_applied_torque[j] = wp.vec3(0.0)
+                    if warm_next != 0:
+                        dva, dwa, dvb, dwb = ball_impulse(total, ra, rb, ima, imb, ia, ib, wp.vec3(0.0), wp.vec3(0.0),
+                                                          wp.vec3(0.0), wp.vec3(0.0))
+                        if ima > 0.0:
+                            joint_warm_linear[a] = joint_warm_linear[a] + dva
+                            joint_warm_angular[a] = joint_warm_angular[a] + dwa
+                        if imb > 0.0:
+                            joint_warm_linear[b] = joint_warm_linear[b] + dvb
+                            joint_warm_angular[b] = joint_warm_angular[b] + dwb
+            store_velocities(a, b, ima, imb, va, wa, vb, wb, body_linear_velocity, body_angular_velocity,
+                             joint_delta_linear, joint_delta_angular)
+            continue
         value, jl, ja, jb = joint_coordinates(QA, QB, pa, pb, xa, xb, is_angular_free(lo, hi))
         if first_substep != 0 and mode == MODE_WARM_START:
             joint_start_value[j] = value  # the projection after the substeps starts from here
@@ -416,17 +507,8 @@ def solve_joints(
                     if imb > 0.0:
                         joint_warm_linear[b] = joint_warm_linear[b] + dvb
                         joint_warm_angular[b] = joint_warm_angular[b] + dwb
-        # a color holds each dynamic body once: plain read-modify-writes are safe
-        if ima > 0.0:
-            joint_delta_linear[a] = joint_delta_linear[a] + (va - body_linear_velocity[a])
-            joint_delta_angular[a] = joint_delta_angular[a] + (wa - body_angular_velocity[a])
-            body_linear_velocity[a] = va
-            body_angular_velocity[a] = wa
-        if imb > 0.0:
-            joint_delta_linear[b] = joint_delta_linear[b] + (vb - body_linear_velocity[b])
-            joint_delta_angular[b] = joint_delta_angular[b] + (wb - body_angular_velocity[b])
-            body_linear_velocity[b] = vb
-            body_angular_velocity[b] = wb
+        store_velocities(a, b, ima, imb, va, wa, vb, wb, body_linear_velocity, body_angular_velocity,
+                         joint_delta_linear, joint_delta_angular)
 
 
 @wp.func
