@@ -222,6 +222,8 @@ def is_ball(lo: vec6, hi: vec6, cfm: vec6, max_force: float):
 
 @wp.func
 def world_inv_inertia(q: wp.quat, inv_inertia_local: wp.vec3):
+    if inv_inertia_local[0] == inv_inertia_local[1] and inv_inertia_local[1] == inv_inertia_local[2]:
+        return wp.diag(inv_inertia_local)  # spherical inertia: the same in every frame
     r = wp.quat_to_matrix(q)
     return r * wp.diag(inv_inertia_local) * wp.transpose(r)
 
@@ -566,6 +568,36 @@ def project_joints(
         qa = body_rotation[a]
         xb2 = body_position[bb]
         qb = body_rotation[bb]
+        if is_ball(lo, hi, cfm, joint_max_force[j]):
+            # the ball joint's three linear rows as one world-frame block, as in the velocity solve
+            for _it in range(PROJECTION_ITERATIONS):
+                QA, pa, QB, pb, xb = joint_pose(j, xa, qa, xb2, qb, joint_bodies, joint_frame_a_position,
+                                                joint_frame_a_rotation, joint_frame_b_position,
+                                                joint_frame_b_rotation)
+                ra = pb - xa
+                rb = pb - xb
+                ia = world_inv_inertia(qa, iia)
+                ib = world_inv_inertia(qb, iib)
+                offset = wp.quat_rotate_inv(QA, pb - pa)
+                excess_local = wp.vec3(0.0)
+                for i in range(3):
+                    excess_local[i] = (offset[i] - lo[i]) - (1.0 - erp[i]) * (v0[i] - lo[i])
+                sa = wp.skew(ra)
+                sb = wp.skew(rb)
+                kmat = wp.diag(wp.vec3(ima + imb)) - sa * ia * sa - sb * ib * sb
+                p_w = -(wp.inverse(kmat) * wp.quat_rotate(QA, excess_local))
+                xa = xa - ima * p_w
+                qa = rotate_by(qa, -(ia * wp.cross(ra, p_w)))
+                if b != NO_WORLD:
+                    xb2 = xb2 + imb * p_w
+                    qb = rotate_by(qb, ib * wp.cross(rb, p_w))
+            if ima > 0.0:
+                body_position[a] = xa
+                body_rotation[a] = qa
+            if imb > 0.0:
+                body_position[b] = xb2
+                body_rotation[b] = qb
+            continue
         for _it in range(PROJECTION_ITERATIONS):
             QA, pa, QB, pb, xb = joint_pose(j, xa, qa, xb2, qb, joint_bodies, joint_frame_a_position,
                                             joint_frame_a_rotation, joint_frame_b_position,
