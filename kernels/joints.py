@@ -22,7 +22,9 @@ import warp as wp
 
 from .common import block_begin, block_end, world_inv_inertia_mul
 
-wp.set_module_options({"optimization_level": 3, "enable_backward": False})
+# no unrolling: the rows' loops are many and nested, unrolled they made this module take 20 s to
+# compile for the CPU and 40 s for CUDA (now 4 s and 2 s) for a few percent of speed
+wp.set_module_options({"optimization_level": 3, "enable_backward": False, "max_unroll": 1})
 
 mat63 = wp.types.matrix(shape=(6, 3), dtype=wp.float32)
 vec6 = wp.types.vector(length=6, dtype=wp.float32)

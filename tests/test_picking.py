@@ -81,7 +81,7 @@ def test_drag_into_a_wall_neither_launches_nor_tunnels():
     picker.max_force = 100.0
     # far behind the wall: the cap keeps the pull finite
     picker.drag(*cam.project(np.array([6.0, 1.0, 0.0])))
-    worst_x, fastest, pull, speeds = -np.inf, 0.0, 0.0, []
+    worst_x, pull, speeds = -np.inf, 0.0, []
     for _ in range(120):
         world.step(1 / 60)
         worst_x = max(worst_x, box.position[0])
