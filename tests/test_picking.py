@@ -108,3 +108,15 @@ def test_pick_misses_and_skips_static_bodies():
         wb.Picker(world, "camera")
     with pytest.raises(wb.InvalidArgumentError):
         picker.max_force = -1.0
+
+
+def test_destroying_the_held_body_lets_go():
+    world, box, cam = _scene()
+    picker = wb.Picker(world, cam)
+    assert picker.pick(*cam.project(box.position + [0, 0.5, 0.0])) == box
+    world.destroy_body(box)
+    assert not picker.is_holding and world.constraints == []
+    assert np.all(picker.force == 0) and picker.target is None
+    picker.drag(100, 100)
+    picker.release()
+    world.step(1 / 60)

@@ -41,7 +41,13 @@ class Picker:
 
     @property
     def is_holding(self):
+        self._forget_if_gone()
         return self.constraint is not None
+
+    def _forget_if_gone(self):
+        """The held body was destroyed (its constraint went with it): nothing is held any more."""
+        if self.constraint is not None and not self.constraint.is_added:
+            self.constraint = self.body = None
 
     def pick(self, x, y):
         """Grab the first dynamic body under pixel (x, y); returns its handle or None."""
@@ -72,6 +78,7 @@ class Picker:
 
     def drag(self, x, y):
         """Move the held point under pixel (x, y), at the distance it was picked from."""
+        self._forget_if_gone()
         if self.constraint is None:
             return
         ray_from, ray_to = self.camera.picking_ray(x, y)
@@ -110,6 +117,7 @@ class Picker:
     def force(self):
         """[N] world-frame force the picker applied to the held body in the last step (zeros when
         nothing is held)."""
+        self._forget_if_gone()
         if self.constraint is None:
             return np.zeros(3)
         return self.constraint.applied_force
@@ -117,6 +125,7 @@ class Picker:
     @property
     def target(self):
         """[m] the world point the pivot is pulled towards (None when nothing is held)."""
+        self._forget_if_gone()
         return None if self.constraint is None else self.constraint.frame_b.origin
 
 
