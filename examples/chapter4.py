@@ -16,7 +16,8 @@ import warp as wp
 
 import warpbody as wb
 
-wp.config.quiet = True  # no kernel-cache chatter in the report
+wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # no kernel-cache chatter (warp >= 1.19)
+wp.config.quiet = True  # the same for older warp
 
 DEBUG_MODE = wb.DBG_DRAW_WIREFRAME | wb.DBG_DRAW_AABB
 

@@ -15,7 +15,8 @@ import warp as wp
 
 import warpbody as wb
 
-wp.config.quiet = True
+wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # no kernel-cache chatter (warp >= 1.19)
+wp.config.quiet = True  # the same for older warp
 
 
 def run(count=30, seconds=30.0, render_fps=240.0, verbose=True):

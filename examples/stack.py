@@ -20,7 +20,8 @@ import warp as wp
 
 import warpbody as wb
 
-wp.config.quiet = True  # no kernel-cache chatter in the report
+wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # no kernel-cache chatter (warp >= 1.19)
+wp.config.quiet = True  # the same for older warp
 
 STANDING_DRIFT = 0.02  # m
 

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-wp.config.quiet = True
+wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # no kernel-cache chatter (warp >= 1.19)
+wp.config.quiet = True  # the same for older warp
 
 
 @pytest.fixture
