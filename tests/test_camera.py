@@ -120,3 +120,14 @@ def test_bad_parameters_raise_and_leave_the_camera_unchanged():
     with pytest.raises(wb.InvalidArgumentError):
         cam.project([[1.0, 2.0]])
     assert np.allclose(cam.position, p) and np.allclose(cam.target, t)
+
+
+def test_lens_and_image_settings_are_validated_on_assignment():
+    cam = wb.Camera(near=0.1, far=100.0)
+    for name, value in (("near", 200.0), ("far", 0.05), ("width", 0), ("height", 1.5), ("fov_y", 180.0),
+                        ("width", float("nan")), ("height", "a")):
+        with pytest.raises(wb.InvalidArgumentError):
+            setattr(cam, name, value)
+    assert (cam.near, cam.far, cam.width, cam.height, cam.fov_y) == (0.1, 100.0, 640, 480, 60.0)
+    cam.far, cam.width = 50.0, 320
+    assert cam.aspect == 320 / 480 and cam.far == 50.0

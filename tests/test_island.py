@@ -98,6 +98,22 @@ def test_sleeping_stack_falls_when_middle_box_is_destroyed():
     assert np.all(y < t.initial_positions[3:, 1] - 0.5)  # the upper boxes fell onto box 1
 
 
+def test_contacts_of_a_destroyed_body_are_not_reported():
+    w = wb.World(sleeping=False)
+    t = scenes.tower(w, 4)
+    run(w, 0.5)
+    middle = t.dynamic[1]
+    gone = middle.index
+    assert gone in w.contacts().body_a or gone in w.contacts().body_b
+    w.destroy_body(middle)
+    c = w.contacts()  # the last step's points, less those of the destroyed box
+    assert len(c) > 0 and gone not in c.body_a and gone not in c.body_b
+    for slot in np.r_[c.body_a, c.body_b]:
+        w.handle(slot)  # every reported body is alive
+    starts, _, _ = w.debug_lines(wb.DBG_DRAW_CONTACT_POINTS)
+    assert len(starts) == len(c)
+
+
 def test_thresholds_per_body():
     w = wb.World(gravity=(0, 0, 0))
     slow = w.create_body(wb.Sphere(0.5), mass=1.0, position=(0, 0, 0), linear_velocity=(0.5, 0, 0))

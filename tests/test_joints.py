@@ -373,3 +373,21 @@ def test_debug_lines_draw_constraint_frames_and_limits():
     s, e, c = world.debug_lines(wb.DBG_DRAW_CONSTRAINTS)
     gap = np.all(np.isclose(c, [1, 0, 1]), axis=1)
     assert np.allclose(e[gap][0], [1.0, 2.0, 0.0], atol=1e-5)
+
+
+def test_reusing_a_removed_joints_slot_starts_from_zero_impulses():
+    world = wb.World(sleeping=False)
+    bs = world.create_bodies(wb.Sphere(0.1), masses=1.0, positions=[(0, 1, 0), (1, 1, 0), (2, 1, 0)])
+    a = world.add_constraint(wb.Generic6DofConstraint(bs[0]))
+    b = world.add_constraint(wb.Generic6DofConstraint(bs[1]))
+    world.step(1 / 60)  # b now stores the impulse that holds its sphere up
+    world.remove_constraint(b)
+    c = world.add_constraint(wb.Generic6DofConstraint(bs[2]))  # takes b's old slot ...
+    world.remove_constraint(a)  # ... and then moves into a's
+    world._joints.sync()
+    assert np.all(world._joints.impulse_lower.numpy()[c._slot] == 0.0)
+    with pytest.raises(wb.InvalidArgumentError):
+        c.disable_collisions = True  # set through add_constraint
+    for bad in (lambda: c.set_limit("x", 0, 0), lambda: world.add_constraints(c), lambda: world.add_constraints(5)):
+        with pytest.raises(wb.InvalidArgumentError):
+            bad()

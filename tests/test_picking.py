@@ -120,3 +120,14 @@ def test_destroying_the_held_body_lets_go():
     picker.drag(100, 100)
     picker.release()
     world.step(1 / 60)
+
+
+def test_a_bad_pick_keeps_the_held_body_and_a_removed_constraint_restores_it():
+    world, box, cam = _scene()
+    picker = wb.Picker(world, cam, max_force=math.inf)  # no cap, as a constraint's max_force
+    assert picker.pick(*cam.project(box.position + [0, 0.5, 0.0])) == box
+    with pytest.raises(wb.InvalidArgumentError):
+        picker.pick(float("nan"), 0.0)
+    assert picker.is_holding and box.activation_state == wb.DISABLE_DEACTIVATION
+    world.remove_constraint(picker.constraint)  # taken away behind the picker's back
+    assert not picker.is_holding and box.activation_state == wb.ACTIVE_TAG

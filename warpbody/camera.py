@@ -39,11 +39,66 @@ class Camera:
         w, h = _pixels(width, "width"), _pixels(height, "height")
         _basis(pos, tgt, upv)  # raises on a degenerate view
         self._position, self._target, self._up = pos, tgt, upv
-        self.fov_y, self.near, self.far, self.width, self.height = fov, near, far, w, h
+        self._fov_y, self._near, self._far, self._width, self._height = fov, near, far, w, h
 
     def __repr__(self):
         return (f"Camera(position={self._position.tolist()}, target={self._target.tolist()}, "
                 f"fov_y={self.fov_y}, {self.width}x{self.height})")
+
+    # lens and image (validated on assignment, unchanged on error) -----------------------------
+    @property
+    def fov_y(self):
+        """[deg] vertical field of view, in (0, 180)."""
+        return self._fov_y
+
+    @fov_y.setter
+    def fov_y(self, v):
+        fov = _v.scalar(v, "fov_y")
+        if not 0.0 < fov < 180.0:
+            raise InvalidArgumentError(f"fov_y must be in (0, 180) degrees, got {fov}")
+        self._fov_y = fov
+
+    @property
+    def near(self):
+        """[m] near clip distance, 0 < near < far."""
+        return self._near
+
+    @near.setter
+    def near(self, v):
+        n = _v.positive(v, "near")
+        if not self._far > n:
+            raise InvalidArgumentError(f"near ({n}) must be < far ({self._far})")
+        self._near = n
+
+    @property
+    def far(self):
+        """[m] far clip distance (picking rays end on the far plane)."""
+        return self._far
+
+    @far.setter
+    def far(self, v):
+        f = _v.positive(v, "far")
+        if not f > self._near:
+            raise InvalidArgumentError(f"far ({f}) must be > near ({self._near})")
+        self._far = f
+
+    @property
+    def width(self):
+        """[px] image width."""
+        return self._width
+
+    @width.setter
+    def width(self, v):
+        self._width = _pixels(v, "width")
+
+    @property
+    def height(self):
+        """[px] image height."""
+        return self._height
+
+    @height.setter
+    def height(self, v):
+        self._height = _pixels(v, "height")
 
     # pose ------------------------------------------------------------------------------------
     position = property(lambda s: s._position.copy())
@@ -158,7 +213,11 @@ class Camera:
 
 
 def _pixels(v, name):
-    if isinstance(v, bool) or int(v) != v or v < 1:
+    try:
+        ok = not isinstance(v, bool) and int(v) == v and v >= 1
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
         raise InvalidArgumentError(f"{name} must be a positive integer number of pixels, got {v!r}")
     return int(v)
 

@@ -201,7 +201,7 @@ class Generic6DofConstraint:
         self._max_force = math.inf
         self._world = None  # set while added
         self._slot = -1
-        self.disable_collisions = False
+        self._disable_collisions = False
 
     def __repr__(self):
         return f"{type(self).__name__}(body_a={self.body_a!r}, body_b={self.body_b!r})"
@@ -337,6 +337,18 @@ class Generic6DofConstraint:
         return self._world is not None
 
     @property
+    def disable_collisions(self):
+        """Whether the two bodies' contacts are dropped; set by ``world.add_constraint(c,
+        disable_collisions_between_linked_bodies=...)`` (remove and add again to change it)."""
+        return self._disable_collisions
+
+    @disable_collisions.setter
+    def disable_collisions(self, value):
+        raise InvalidArgumentError(
+            "disable_collisions is set by world.add_constraint(c, disable_collisions_between_linked_bodies=...); "
+            "remove the constraint and add it again to change it")
+
+    @property
     def applied_force(self):
         """[N] world-frame force the linear rows applied to body a in the last substep (body b, or
         the world, got the opposite)."""
@@ -463,7 +475,11 @@ def _limit_vec(v, name):
 
 
 def _axis(axis):
-    if isinstance(axis, bool) or int(axis) != axis or not 0 <= axis <= 5:
+    try:
+        ok = not isinstance(axis, bool) and int(axis) == axis and 0 <= axis <= 5
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
         raise InvalidArgumentError(f"axis must be 0-5 (0-2 linear, 3-5 angular), got {axis!r}")
     return int(axis)
 
@@ -514,17 +530,22 @@ class JointStorage:
         return grew
 
     def remove(self, c):
-        """Swap-remove: the last joint takes the freed slot (its impulses move with it)."""
+        """Swap-remove: the last joint takes the freed slot, with its impulses (or, when it was
+        waiting for them to be zeroed, with that request)."""
         s, last = c._slot, self.count - 1
+        self._reset.discard(s)
         if s != last:
             moved = self.constraints[last]
             self.constraints[s] = moved
             moved._slot = s
-            for name in ("impulse_lower", "impulse_upper", "applied_force", "applied_torque"):
-                h = self.arrays[name].numpy()
-                h[s] = h[last]
-                if not self.device.is_cpu:
-                    self.arrays[name].assign(h)
+            if last in self._reset:
+                self._reset.add(s)
+            else:
+                for name in ("impulse_lower", "impulse_upper", "applied_force", "applied_torque"):
+                    h = self.arrays[name].numpy()
+                    h[s] = h[last]
+                    if not self.device.is_cpu:
+                        self.arrays[name].assign(h)
             self._dirty.add(s)
         self.constraints.pop()
         self.count -= 1

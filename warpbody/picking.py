@@ -13,6 +13,8 @@ dragged into a wall presses on it with at most that force instead of launching o
 ``force`` is the force the picker applied to the body in the last step.
 """
 
+import math
+
 import numpy as np
 
 from . import island
@@ -33,7 +35,7 @@ class Picker:
             raise InvalidArgumentError(f"camera must be a wb.Camera, got {camera!r}")
         self.world, self.camera = world, camera
         self.lock_angular = bool(lock_angular)
-        self._max_force = None if max_force is None else _v.positive(max_force, "max_force")
+        self._max_force = None if max_force is None else _positive_or_inf(max_force)
         self.constraint = None
         self.body = None
         self._distance = 0.0
@@ -45,16 +47,21 @@ class Picker:
         return self.constraint is not None
 
     def _forget_if_gone(self):
-        """The held body was destroyed (its constraint went with it): nothing is held any more."""
+        """The constraint left the world (the held body was destroyed, or someone removed it):
+        nothing is held any more, and a surviving body gets its activation state back."""
         if self.constraint is not None and not self.constraint.is_added:
+            body = self.body
             self.constraint = self.body = None
+            if body is not None and body.is_valid:
+                self._restore(body)
 
     def pick(self, x, y):
-        """Grab the first dynamic body under pixel (x, y); returns its handle or None."""
-        if self.constraint is not None:
-            self.release()
+        """Grab the first dynamic body under pixel (x, y); returns its handle or None. A body held
+        before is let go (only once the new ray is known to be valid)."""
         ray_from, ray_to = self.camera.picking_ray(x, y)
         hit = self.world.ray_test(ray_from, ray_to, exclude_static=True)
+        if self.constraint is not None:
+            self.release()
         if not hit.has_hit:
             return None
         body = hit.body
@@ -94,11 +101,14 @@ class Picker:
         if c.is_added:
             self.world.remove_constraint(c)
         if body.is_valid:
-            restore = self._saved_state
-            if restore in (island.ISLAND_SLEEPING, island.WANTS_DEACTIVATION, None):
-                restore = island.ACTIVE_TAG  # released in mid-air: it must fall first
-            self.world.set_activation_states([body], restore)
-            self.world.activate([body])
+            self._restore(body)
+
+    def _restore(self, body):
+        restore = self._saved_state
+        if restore in (island.ISLAND_SLEEPING, island.WANTS_DEACTIVATION, None):
+            restore = island.ACTIVE_TAG  # let go in mid-air: it must fall first
+        self.world.set_activation_states([body], restore)
+        self.world.activate([body])
 
     @property
     def max_force(self):
@@ -109,7 +119,7 @@ class Picker:
 
     @max_force.setter
     def max_force(self, f):
-        self._max_force = _v.positive(f, "max_force")
+        self._max_force = _positive_or_inf(f)
         if self.constraint is not None:
             self.constraint.max_force = self._max_force
 
@@ -127,6 +137,13 @@ class Picker:
         """[m] the world point the pivot is pulled towards (None when nothing is held)."""
         self._forget_if_gone()
         return None if self.constraint is None else self.constraint.frame_b.origin
+
+
+def _positive_or_inf(f):
+    """[N] a cap: > 0, math.inf for none (as Generic6DofConstraint.max_force)."""
+    if isinstance(f, (int, float)) and f == math.inf:
+        return math.inf
+    return _v.positive(f, "max_force")
 
 
 def _rotate(q, v):

@@ -371,7 +371,11 @@ def ray_cast_batch(world, origins, ends, collision_group=DEFAULT_FILTER, collisi
 
 def ray_cast_batch_all(world, origins, ends, max_hits=DEFAULT_MAX_HITS, collision_group=DEFAULT_FILTER,
                        collision_mask=ALL_FILTER, exclude_static=False, exclude=()):
-    if isinstance(max_hits, bool) or int(max_hits) != max_hits or max_hits < 1:
+    try:
+        bad = isinstance(max_hits, bool) or int(max_hits) != max_hits or max_hits < 1
+    except (TypeError, ValueError):
+        bad = True
+    if bad:
         raise InvalidArgumentError(f"max_hits must be an integer >= 1, got {max_hits!r}")
     q = world.ray_caster.parse(world, origins, ends, collision_group, collision_mask, exclude_static, exclude)
     return world.ray_caster.cast_all(world, q, int(max_hits))

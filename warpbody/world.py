@@ -536,6 +536,13 @@ class World:
         hit = np.isin(pairs, idx)
         touched = np.concatenate([pairs[hit[:, 0], 1], pairs[hit[:, 1], 0]])
         self._wake(np.concatenate([touched, idx]).astype(np.int32))
+        # their contacts of the last step go too (world.contacts() and the debug lines read them)
+        counts = c.manifold_point_count.numpy()
+        stale = np.isin(c.pairs.numpy()[:n], idx).any(axis=1)
+        if stale.any():
+            counts[:n][stale] = 0
+            if not self.device.is_cpu:
+                c.manifold_point_count.assign(counts)
         gone = set(idx.tolist())
         attached = [cn for cn in self._joints.constraints
                     if cn.body_a.index in gone or (cn.body_b is not None and cn.body_b.index in gone)]
@@ -800,7 +807,12 @@ class World:
 
     def add_constraints(self, constraints, disable_collisions_between_linked_bodies=False):
         """Add many constraints in one call (one recoloring of the joint graph); all or none."""
-        cs = list(constraints)
+        if isinstance(constraints, Generic6DofConstraint):
+            raise InvalidArgumentError("add_constraints takes a list of constraints; use add_constraint for one")
+        try:
+            cs = list(constraints)
+        except TypeError as e:
+            raise InvalidArgumentError(f"add_constraints takes a list of constraints, got {constraints!r}") from e
         seen = set()
         inv_mass = self.bodies_storage.inv_mass.numpy()
         for cn in cs:  # every check first: a bad one leaves the world unchanged
@@ -815,7 +827,7 @@ class World:
             if inv_mass[cn.body_a.index] == 0 and (cn.body_b is None or inv_mass[cn.body_b.index] == 0):
                 raise InvalidArgumentError(f"{cn!r} needs at least one dynamic body")
         for cn in cs:
-            cn.disable_collisions = bool(disable_collisions_between_linked_bodies)
+            cn._disable_collisions = bool(disable_collisions_between_linked_bodies)
             cn._world = self
             self._joints.add(cn)
         self._joints.rebuild_topology(self.capacity, inv_mass)
