@@ -391,3 +391,16 @@ def test_reusing_a_removed_joints_slot_starts_from_zero_impulses():
     for bad in (lambda: c.set_limit("x", 0, 0), lambda: world.add_constraints(c), lambda: world.add_constraints(5)):
         with pytest.raises(wb.InvalidArgumentError):
             bad()
+
+
+def test_a_replaced_frame_no_longer_moves_the_constraint():
+    world = wb.World(gravity=(0, 0, 0), sleeping=False)
+    box = world.create_body(wb.Box((0.2,) * 3), mass=1.0, position=(0, 1, 0))
+    c = wb.Generic6DofConstraint(box)
+    c.set_param(wb.STOP_ERP, 1.0)
+    world.add_constraint(c)
+    old = c.frame_b
+    c.frame_b = wb.Transform(origin=(0.2, 1, 0))
+    old.origin = (5.0, 1.0, 0.0)  # edits the detached frame: no effect
+    world.step(1 / 60)
+    assert box.position[0] == pytest.approx(0.2, abs=1e-3)

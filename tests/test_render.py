@@ -286,6 +286,8 @@ def test_png_gif_and_numbered_frames(tmp_path):
     gif = wb.Recorder(world, cam, tmp_path / "run.gif", fps=20, debug_mode=wb.DBG_DRAW_WIREFRAME)
     pngs = wb.Recorder(world, cam, tmp_path / "frames")
     pattern = wb.Recorder(world, cam, str(tmp_path / "p" / "f{:03d}.png"), width=24, height=18)
+    with pytest.raises(wb.InvalidArgumentError):
+        wb.Recorder(world, cam, tmp_path / "x.gif", return_ids=True)  # render options checked up front
     for _ in range(4):
         world.step(0.1, max_substeps=6)
         for r in (gif, pngs, pattern):

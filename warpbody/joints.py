@@ -226,6 +226,8 @@ class Generic6DofConstraint:
     def _replace_frame(self, name, t):
         if t is None:
             raise InvalidArgumentError("a constraint frame cannot be None")
+        old = getattr(self, name)
+        old._owners = [r for r in old._owners if r() is not self]  # edits of the old one: not ours
         t._owners.append(weakref.ref(self))
         setattr(self, name, t)
         self._frames_changed()

@@ -370,7 +370,13 @@ class Recorder:
     folder (``frame_00000.png``, ...). Other keyword arguments go to ``render``.
     """
 
+    _RENDER_OPTIONS = ("width", "height", "background", "light_direction", "ambient")
+
     def __init__(self, world, camera, path, fps=30.0, debug_mode=0, **render_kwargs):
+        unknown = sorted(set(render_kwargs) - set(self._RENDER_OPTIONS))
+        if unknown:
+            raise InvalidArgumentError(
+                f"Recorder passes {', '.join(self._RENDER_OPTIONS)} to render; not {', '.join(unknown)}")
         _camera(camera, render_kwargs.get("width"), render_kwargs.get("height"))
         self.fps = _v.positive(fps, "fps")
         self.debug_mode = debug_draw.check_mode(debug_mode)
