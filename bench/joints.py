@@ -26,6 +26,7 @@ wp.config.quiet = True  # the same for older warp
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import warpbody as wb  # noqa: E402
+from warpbody import quat  # noqa: E402
 from peers import build_pybullet  # noqa: E402
 
 WARMUP = 30
@@ -40,11 +41,6 @@ def _median_ms(step, n):
     return float(np.median(times))
 
 
-def _qrot(q, v):
-    u, w = q[..., :3], q[..., 3:4]
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
-
-
 def _pivots(joints):
     """(slot a, slot b or -1, pivot in a, pivot in b or world) per joint."""
     return [(c.body_a.index, -1 if c.body_b is None else c.body_b.index, c.frame_a.origin, c.frame_b.origin)
@@ -56,10 +52,10 @@ def _max_gap(pos, rot, piv):
     worst = 0.0
     a = np.array([p[0] for p in piv])
     b = np.array([p[1] for p in piv])
-    pa = pos[a] + _qrot(rot[a], np.array([p[2] for p in piv]))
+    pa = pos[a] + quat.rotate(rot[a], np.array([p[2] for p in piv]))
     pb = np.array([p[3] for p in piv], dtype=np.float64)
     linked = b >= 0
-    pb[linked] = pos[b[linked]] + _qrot(rot[b[linked]], pb[linked])
+    pb[linked] = pos[b[linked]] + quat.rotate(rot[b[linked]], pb[linked])
     worst = float(np.max(np.linalg.norm(pa - pb, axis=1)))
     return worst
 

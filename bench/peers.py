@@ -39,29 +39,12 @@ import time
 
 import numpy as np
 
+from warpbody import quat
+
 __all__ = ["build_pybullet", "build_mujoco", "time_steps"]
 
 _SQ = math.sqrt(0.5)
 _TURN_Y_TO_Z_XYZW = (-_SQ, 0.0, 0.0, _SQ)  # -90 deg about x: local z -> y
-
-
-def _qmul(a, b):
-    """Hamilton product of quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ])
-
-
-def _qrot(q, v):
-    x, y, z, w = q
-    u = np.array([x, y, z])
-    v = np.asarray(v, dtype=np.float64)
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
 
 
 def _q_z_to(n):
@@ -150,7 +133,7 @@ class PyBulletPeer:
         elif kind == "Plane":  # n.x <= offset in the body frame; pybullet's plane has constant 0
             n = np.asarray(s.normal)
             col = p.createCollisionShape(p.GEOM_PLANE, planeNormal=n.tolist(), physicsClientId=c)
-            pos = pos + _qrot(rot, s.offset * n)
+            pos = pos + quat.rotate(rot, s.offset * n)
         else:
             raise TypeError(f"no pybullet replica for {s!r}")
         return p.createMultiBody(baseMass=r["mass"], baseCollisionShapeIndex=col,
@@ -222,11 +205,11 @@ def _geom_xml(shape, friction, pos=None, quat_xyzw=None):
         attrs = f'type="sphere" size="{_f(shape.radius)}"'
     elif kind in ("Capsule", "Cylinder"):
         attrs = f'type="{kind.lower()}" size="{_f([shape.radius, shape.half_height])}"'
-        q = _qmul(q, _TURN_Y_TO_Z_XYZW)
+        q = quat.mul(q, _TURN_Y_TO_Z_XYZW)
     elif kind == "Plane":
         n = np.asarray(shape.normal)
-        pos = pos + _qrot(q, shape.offset * n)
-        q = _qmul(q, _q_z_to(n))
+        pos = pos + quat.rotate(q, shape.offset * n)
+        q = quat.mul(q, _q_z_to(n))
         attrs = 'type="plane" size="0 0 1"'
     else:
         raise TypeError(f"no MuJoCo replica for {shape!r}")
@@ -273,7 +256,7 @@ class MuJoCoPeer:
         for k, r in enumerate(dyn):  # free joint: linear velocity world frame, angular body frame
             if np.any(r["lin_vel"]) or np.any(r["ang_vel"]):
                 self.data.qvel[self._dof[k]:self._dof[k] + 3] = r["lin_vel"]
-                self.data.qvel[self._dof[k] + 3:self._dof[k] + 6] = _qrot(
+                self.data.qvel[self._dof[k] + 3:self._dof[k] + 6] = quat.rotate(
                     r["rot"] * np.array([-1, -1, -1, 1]), r["ang_vel"])
         self.settings = dict(engine="MuJoCo " + mujoco.__version__, hz=hz, iterations=iterations,
                              solver="Newton", cone=cone, condim=3, integrator="Euler",

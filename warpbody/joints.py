@@ -50,6 +50,7 @@ import weakref
 import numpy as np
 import warp as wp
 
+from . import quat
 from . import validation as _v
 from .errors import InvalidArgumentError, InvalidHandleError
 from .kernels import joints as k
@@ -441,29 +442,14 @@ def _rotation_from_x(axis, name):
 def _relative_frame(body_a, frame_a, body_b):
     """Frame A's current world pose expressed in b's frame (or the world)."""
     pa, qa = body_a.position, body_a.rotation
-    origin = pa + _qrot(qa, frame_a._origin)
-    rot = _qmul(qa, frame_a._rotation)
+    origin = pa + quat.rotate(qa, frame_a._origin)
+    rot = quat.mul(qa, frame_a._rotation)
     if body_b is not None:
         pb, qb = body_b.position, body_b.rotation
-        qbc = _qconj(qb)
-        origin = _qrot(qbc, origin - pb)
-        rot = _qmul(qbc, rot)
+        qbc = quat.conj(qb)
+        origin = quat.rotate(qbc, origin - pb)
+        rot = quat.mul(qbc, rot)
     return Transform(origin, rot / np.linalg.norm(rot))
-
-
-def _qmul(a, b):
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz])
-
-
-def _qconj(q):
-    return np.array([-q[0], -q[1], -q[2], q[3]])
-
-
-def _qrot(q, v):
-    return _qmul(_qmul(q, np.array([v[0], v[1], v[2], 0.0])), _qconj(q))[:3]
 
 
 def _limit_vec(v, name):

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from . import island
+from . import island, quat
 from . import validation as _v
 from .errors import InvalidArgumentError
 from .joints import STOP_CFM, STOP_ERP, Generic6DofConstraint, Transform
@@ -66,8 +66,8 @@ class Picker:
             return None
         body = hit.body
         p, q = body.position, body.rotation
-        qc = q * np.array([-1.0, -1.0, -1.0, 1.0])
-        pivot_local = _rotate(qc, hit.point - p)
+        qc = quat.conj(q)
+        pivot_local = quat.rotate(qc, hit.point - p)
         # frame B keeps the body's orientation at pick time, which the locked angular axes hold
         c = Generic6DofConstraint(body, Transform(pivot_local), None, Transform(hit.point, q))
         if not self.lock_angular:
@@ -144,8 +144,3 @@ def _positive_or_inf(f):
     if isinstance(f, (int, float)) and f == math.inf:
         return math.inf
     return _v.positive(f, "max_force")
-
-
-def _rotate(q, v):
-    u, w = np.asarray(q[:3]), q[3]
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)

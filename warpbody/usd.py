@@ -50,6 +50,7 @@ import warnings
 
 import numpy as np
 
+from . import quat
 from . import validation as _v
 from .errors import InvalidArgumentError, InvalidHandleError
 from .shapes import Box, Capsule, Cylinder, Plane, Sphere
@@ -67,29 +68,6 @@ def _pxr():
     except ImportError as e:  # pragma: no cover - usd-core is a dependency
         raise ImportError("USD support needs usd-core: pip install usd-core") from e
     return Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt
-
-
-# ---------------------------------------------------------------------------------------------
-# quaternion helpers (x, y, z, w), vectorised
-def _quat_mul(a, b):
-    ax, ay, az, aw = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
-    bx, by, bz, bw = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
-    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz], axis=-1)
-
-
-def _quat_rotate(q, v):
-    q = np.asarray(q, dtype=np.float64)
-    v = np.asarray(v, dtype=np.float64)
-    u, w = q[..., :3], q[..., 3:4]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
-
-
-def _conj(q):
-    return np.asarray(q, dtype=np.float64) * np.array([-1.0, -1.0, -1.0, 1.0])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -269,9 +247,9 @@ class UsdRecorder:
             up_rot = _Y_TO_Z
 
         scene = UsdPhysics.Scene.Define(stage, "/World/PhysicsScene")
-        g = _quat_rotate(up_rot, self.world.gravity)
+        g = quat.rotate(up_rot, self.world.gravity)
         mag = float(np.linalg.norm(g))
-        direction = g / mag if mag > 0 else -_quat_rotate(up_rot, [0.0, 1.0, 0.0])
+        direction = g / mag if mag > 0 else -quat.rotate(up_rot, [0.0, 1.0, 0.0])
         scene.CreateGravityDirectionAttr(Gf.Vec3f(*direction.tolist()))
         scene.CreateGravityMagnitudeAttr(mag)
 
@@ -503,7 +481,7 @@ def _export_joints(stage, recorder):
         if c.body_b is not None:
             joint.CreateBody1Rel().SetTargets([Sdf.Path(recorder.body_path(c.body_b))])
         else:  # world space of the stage (z-up: turned like /World)
-            pos1, rot1 = _quat_rotate(up_rot, pos1), _quat_mul(up_rot, rot1)
+            pos1, rot1 = quat.rotate(up_rot, pos1), quat.mul(up_rot, rot1)
         joint.CreateLocalPos0Attr(Gf.Vec3f(*fa.origin.tolist()))
         joint.CreateLocalRot0Attr(_gf_quat(fa.rotation))
         joint.CreateLocalPos1Attr(Gf.Vec3f(*np.asarray(pos1).tolist()))
@@ -640,16 +618,16 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     L = float(UsdGeom.GetStageMetersPerUnit(stage))
     M = float(UsdPhysics.GetStageKilogramsPerUnit(stage))
     # stage frame → warpbody's y-up frame
-    to_y = _conj(_Y_TO_Z) if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else np.array([0.0, 0.0, 0.0, 1.0])
+    to_y = quat.conj(_Y_TO_Z) if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else np.array([0.0, 0.0, 0.0, 1.0])
 
     if "gravity" not in world_kwargs and desc.get("Scene"):
         sd = desc["Scene"][0][1]
         d = np.array(sd.gravityDirection, dtype=np.float64)
         if np.linalg.norm(d) < 1e-9:  # unauthored: down the stage's up axis
-            d = _quat_rotate(_conj(to_y), [0.0, -1.0, 0.0])
+            d = quat.rotate(quat.conj(to_y), [0.0, -1.0, 0.0])
         mag = float(sd.gravityMagnitude)
         mag = 9.81 if not math.isfinite(mag) or mag < 0 else mag * L
-        world_kwargs["gravity"] = _quat_rotate(to_y, d / np.linalg.norm(d)) * mag
+        world_kwargs["gravity"] = quat.rotate(to_y, d / np.linalg.norm(d)) * mag
     _check_joints(desc)
 
     friction_of, restitution_of = {}, {}
@@ -676,7 +654,7 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
         r = m.RemoveScaleShear().ExtractRotationQuat()
         q = np.array([*r.GetImaginary(), r.GetReal()], dtype=np.float64)
         q /= np.linalg.norm(q)
-        return _quat_rotate(to_y, t), _quat_mul(to_y, q)
+        return quat.rotate(to_y, t), quat.mul(to_y, q)
 
     def alive(prim_path):
         return UsdGeom.Imageable(stage.GetPrimAtPath(prim_path)).ComputeVisibility(time) != UsdGeom.Tokens.invisible
@@ -696,14 +674,14 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
                 or abs(abs(sd.localRot.GetReal()) - 1.0) > 1e-6):
             raise InvalidArgumentError(f"load_usd: {cols[0]}: a collider offset from its body is not supported")
         pos, rot = world_pose(p)
-        rot = _quat_mul(rot, offset)
+        rot = quat.mul(rot, offset)
         prim = stage.GetPrimAtPath(p)
         api = UsdPhysics.RigidBodyAPI(prim)
         # physics:velocity / angularVelocity live in the body's parent frame (deg/s for angular)
         parent_q = world_pose(str(prim.GetParent().GetPath()))[1] if prim.GetParent() else to_y
         lin = _attr_vec(api.GetVelocityAttr(), time) * L
         ang = _attr_vec(api.GetAngularVelocityAttr(), time) / _DEG
-        lin, ang = _quat_rotate(parent_q, lin), _quat_rotate(parent_q, ang)
+        lin, ang = quat.rotate(parent_q, lin), quat.rotate(parent_q, ang)
         if not rb.rigidBodyEnabled:
             mass, lin, ang = 0.0, np.zeros(3), np.zeros(3)
         else:
@@ -715,7 +693,7 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
         if str(sd.rigidBody) or not alive(p):
             continue  # a body's collider, done above
         pos, rot = world_pose(p)  # a static collider's pose is its own prim's, at ``time``
-        rot = _quat_mul(rot, offset)
+        rot = quat.mul(rot, offset)
         rows.append((p, shape, 0.0, pos, rot, np.zeros(3), np.zeros(3), p))
 
     # create in stage order (for a recording: slot order, so the solver visits pairs alike)
@@ -783,7 +761,7 @@ def _shape_from_desc(stage, kind, path, sd, L, time):
             return Box(np.array(sd.halfExtents, dtype=np.float64) * L), identity, sd
         if kind == "PlaneShape":
             axis = str(sd.axis).split(".")[-1]
-            return Plane(_quat_rotate(_AXIS_OFFSET[axis], [0.0, 1.0, 0.0]), 0.0), identity, sd
+            return Plane(quat.rotate(_AXIS_OFFSET[axis], [0.0, 1.0, 0.0]), 0.0), identity, sd
         if kind == "MeshShape":
             return _plane_from_mesh(stage, path, sd, L, time), identity, sd
         if not uniform:
@@ -958,13 +936,13 @@ def _build_joints(stage, desc, world, handles, poses, statics, world_pose, L, to
         for body_path, rel, pos, rot in ((str(jd.body0), str(jd.rel0), jd.localPose0Position, jd.localPose0Orientation),
                                          (str(jd.body1), str(jd.rel1), jd.localPose1Position, jd.localPose1Orientation)):
             q = np.array([*rot.GetImaginary(), rot.GetReal()], dtype=np.float64)
-            q = _quat_mul(q / np.linalg.norm(q), axis)
+            q = quat.mul(q / np.linalg.norm(q), axis)
             x = np.array(pos, dtype=np.float64) * L
             if body_path:  # the frame is in that body's (scale-free) frame
                 bx, bq = world_pose(body_path)
-                x, q = bx + _quat_rotate(bq, x), _quat_mul(bq, q)
+                x, q = bx + quat.rotate(bq, x), quat.mul(bq, q)
             else:  # in the stage's world space
-                x, q = _quat_rotate(to_y, x), _quat_mul(to_y, q)
+                x, q = quat.rotate(to_y, x), quat.mul(to_y, q)
             key = body_path or None
             if not body_path and rel:  # a static collider's Xform: the parser made it the world
                 key = rel if rel in handles else None
@@ -994,9 +972,9 @@ def _build_joints(stage, desc, world, handles, poses, statics, world_pose, L, to
                 frames.append(J.Transform(x, q / np.linalg.norm(q)))
             else:
                 bx, bq = poses[key]
-                inv = _conj(bq)
-                fq = _quat_mul(inv, q)
-                frames.append(J.Transform(_quat_rotate(inv, x - bx), fq / np.linalg.norm(fq)))
+                inv = quat.conj(bq)
+                fq = quat.mul(inv, q)
+                frames.append(J.Transform(quat.rotate(inv, x - bx), fq / np.linalg.norm(fq)))
         body_a = handles[sides[0][0]]
         body_b = None if sides[1][0] is None else handles[sides[1][0]]
         prim = stage.GetPrimAtPath(p)
