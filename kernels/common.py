@@ -52,6 +52,14 @@ def quat_integrate(q: wp.quat, omega: wp.vec3, h: float):
 
 
 @wp.func
+def rotate_by(q: wp.quat, dtheta: wp.vec3):
+    """q advanced by a small world-frame rotation vector (first order, renormalised): the
+    position projections' rotation update."""
+    dq = wp.quat(dtheta[0], dtheta[1], dtheta[2], 0.0) * q
+    return wp.normalize(wp.quat(q[0] + 0.5 * dq[0], q[1] + 0.5 * dq[1], q[2] + 0.5 * dq[2], q[3] + 0.5 * dq[3]))
+
+
+@wp.func
 def quat_slerp(a: wp.quat, b: wp.quat, t: float):
     """Shortest-arc slerp; falls back to nlerp for nearly equal rotations."""
     d = wp.dot(wp.vec4(a[0], a[1], a[2], a[3]), wp.vec4(b[0], b[1], b[2], b[3]))

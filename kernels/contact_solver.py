@@ -12,7 +12,7 @@ Accumulated impulses (not increments) are clamped: normal ≥ 0, friction inside
 
 import warp as wp
 
-from .common import world_inv_inertia_mul, block_begin, block_end
+from .common import block_begin, block_end, rotate_by, world_inv_inertia_mul
 
 # The solver is the hot loop: O3 and no adjoints (nothing differentiates through it).
 wp.set_module_options({"optimization_level": 3, "enable_backward": False})
@@ -561,13 +561,6 @@ def store_impulses(
             prev_local_a[s] = contact_local_a[s]
             prev_normal_impulse[s] = imp[0]
             prev_tangent_impulse[s] = imp[1] * t1 + imp[2] * t2  # world frame survives a new basis
-
-
-@wp.func
-def rotate_by(q: wp.quat, dtheta: wp.vec3):
-    """q advanced by a small world-frame rotation vector (first-order, renormalised)."""
-    dq = wp.quat(dtheta[0], dtheta[1], dtheta[2], 0.0) * q
-    return wp.normalize(wp.quat(q[0] + 0.5 * dq[0], q[1] + 0.5 * dq[1], q[2] + 0.5 * dq[2], q[3] + 0.5 * dq[3]))
 
 
 @wp.kernel

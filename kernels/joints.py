@@ -20,7 +20,7 @@ Softness follows Bullet's stop CFM/ERP (see warpbody/joints.py for the mapping).
 
 import warp as wp
 
-from .common import block_begin, block_end, world_inv_inertia_mul
+from .common import block_begin, block_end, rotate_by, world_inv_inertia_mul
 
 # no unrolling: the rows' loops are many and nested, unrolled they made this module take 20 s to
 # compile for the CPU and 40 s for CUDA (now 4 s and 2 s) for a few percent of speed
@@ -513,13 +513,6 @@ def solve_joints(
                         joint_warm_angular[b] = joint_warm_angular[b] + dwb
         store_velocities(a, b, ima, imb, va, wa, vb, wb, body_linear_velocity, body_angular_velocity,
                          joint_delta_linear, joint_delta_angular)
-
-
-@wp.func
-def rotate_by(q: wp.quat, dtheta: wp.vec3):
-    """q advanced by a small world-frame rotation vector (first order, renormalised)."""
-    dq = wp.quat(dtheta[0], dtheta[1], dtheta[2], 0.0) * q
-    return wp.normalize(wp.quat(q[0] + 0.5 * dq[0], q[1] + 0.5 * dq[1], q[2] + 0.5 * dq[2], q[3] + 0.5 * dq[3]))
 
 
 @wp.kernel
