@@ -237,6 +237,15 @@ def ball_impulse(p_w: wp.vec3, ra: wp.vec3, rb: wp.vec3, ima: float, imb: float,
     return va - ima * p_w, wa - ia * wp.cross(ra, p_w), vb + imb * p_w, wb + ib * wp.cross(rb, p_w)
 
 
+@wp.func
+def ball_mass(ra: wp.vec3, rb: wp.vec3, ima: float, imb: float, ia: wp.mat33, ib: wp.mat33):
+    """The inverse of the ball joint's 3×3 block: the pivot's relative velocity change per unit
+    world impulse, (ma⁻¹ + mb⁻¹) I − [ra]× Ia⁻¹ [ra]× − [rb]× Ib⁻¹ [rb]×."""
+    sa = wp.skew(ra)
+    sb = wp.skew(rb)
+    return wp.inverse(wp.diag(wp.vec3(ima + imb)) - sa * ia * sa - sb * ib * sb)
+
+
 @wp.kernel
 def solve_joints(
     # inputs
@@ -319,9 +328,6 @@ def solve_joints(
             if mode == MODE_WARM_START:
                 va, wa, vb, wb = ball_impulse(wp.quat_rotate(QA, lam_local), ra, rb, ima, imb, ia, ib, va, wa, vb, wb)
             else:
-                sa = wp.skew(ra)
-                sb = wp.skew(rb)
-                kmat = wp.diag(wp.vec3(ima + imb)) - sa * ia * sa - sb * ib * sb
                 pivot_bias = wp.vec3(0.0)
                 if mode != MODE_RELAX:
                     pivot_err = offset - wp.vec3(lo[0], lo[1], lo[2])
@@ -329,7 +335,7 @@ def solve_joints(
                                                       row_softness(0.0, erp[1], h, substeps)[0] * pivot_err[1],
                                                       row_softness(0.0, erp[2], h, substeps)[0] * pivot_err[2]))
                 cdot = vb + wp.cross(wb, rb) - va - wp.cross(wa, ra)
-                p_w = -(wp.inverse(kmat) * (cdot + pivot_bias))
+                p_w = -(ball_mass(ra, rb, ima, imb, ia, ib) * (cdot + pivot_bias))
                 va, wa, vb, wb = ball_impulse(p_w, ra, rb, ima, imb, ia, ib, va, wa, vb, wb)
                 lam_local = lam_local + wp.quat_rotate_inv(QA, p_w)
                 joint_impulse_lower[j] = vec6(lam_local[0], lam_local[1], lam_local[2], 0.0, 0.0, 0.0)
@@ -577,10 +583,7 @@ def project_joints(
                 excess_local = wp.vec3(0.0)
                 for i in range(3):
                     excess_local[i] = (offset[i] - lo[i]) - (1.0 - erp[i]) * (v0[i] - lo[i])
-                sa = wp.skew(ra)
-                sb = wp.skew(rb)
-                kmat = wp.diag(wp.vec3(ima + imb)) - sa * ia * sa - sb * ib * sb
-                p_w = -(wp.inverse(kmat) * wp.quat_rotate(QA, excess_local))
+                p_w = -(ball_mass(ra, rb, ima, imb, ia, ib) * wp.quat_rotate(QA, excess_local))
                 xa = xa - ima * p_w
                 qa = rotate_by(qa, -(ia * wp.cross(ra, p_w)))
                 if b != NO_WORLD:
