@@ -546,8 +546,8 @@ class World:
         gone = set(idx.tolist())
         attached = [cn for cn in self._joints.constraints
                     if cn.body_a.index in gone or (cn.body_b is not None and cn.body_b.index in gone)]
-        for cn in attached:  # a constraint cannot outlive its bodies (Bullet would dangle)
-            self._detach_constraint(cn)
+        if attached:  # a constraint cannot outlive its bodies (Bullet would dangle)
+            self._detach_constraints(attached)
         self.bodies_storage.release(idx)
         had_plane = any(isinstance(self._shapes[i], Plane) for i in idx.tolist())
         for i in idx.tolist():
@@ -840,11 +840,12 @@ class World:
         if not isinstance(constraint, Generic6DofConstraint) or constraint._world is not self:
             raise InvalidArgumentError(f"{constraint!r} is not a constraint of this world")
         self._wake_constraint(constraint)
-        self._detach_constraint(constraint)
+        self._detach_constraints([constraint])
 
-    def _detach_constraint(self, cn):
-        self._joints.remove(cn)
-        cn._world = None
+    def _detach_constraints(self, constraints):
+        for cn in constraints:
+            self._joints.remove(cn)
+            cn._world = None
         self._joints.rebuild_topology(self.capacity, self.bodies_storage.inv_mass.numpy())
         self._invalidate_graph()
 
