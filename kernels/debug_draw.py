@@ -299,17 +299,46 @@ def write_contact_lines(
 
 JOINT_FRAME_LINES = wp.constant(7)  # frame A axes, frame B axes, pivot A → pivot B
 TWIST_ARC_SEGMENTS = wp.constant(12)
-JOINT_LIMIT_LINES = wp.constant(3 + 12)  # travel of each linear axis, the twist range as an arc
 JOINT_AXIS_LENGTH = wp.constant(0.3)  # m
 JOINT_ARC_RADIUS = wp.constant(0.25)  # m
+
+
+@wp.func
+def joint_line_count(draw_frames: int, draw_limits: int, lo: joint_kernels.vec6, hi: joint_kernels.vec6):
+    """Frames: 7 lines; limits: one per limited linear axis, an arc for a limited twist."""
+    n = int(0)
+    if draw_frames != 0:
+        n = JOINT_FRAME_LINES
+    if draw_limits != 0:
+        for i in range(3):
+            if lo[i] < hi[i]:
+                n += 1
+        if lo[3] < hi[3]:
+            n += TWIST_ARC_SEGMENTS
+    return n
+
+
+@wp.kernel
+def count_joint_lines(
+    # inputs
+    draw_frames: int,
+    draw_limits: int,
+    joint_lower: wp.array(dtype=joint_kernels.vec6),
+    joint_upper: wp.array(dtype=joint_kernels.vec6),
+    # outputs
+    line_count: wp.array(dtype=int),
+):
+    j = wp.tid()
+    line_count[j] = joint_line_count(draw_frames, draw_limits, joint_lower[j], joint_upper[j])
 
 
 @wp.kernel
 def write_joint_lines(
     # inputs
-    joint_count: int,
+    base: int,
     draw_frames: int,
     draw_limits: int,
+    line_scan: wp.array(dtype=int),
     joint_bodies: wp.array(dtype=wp.vec2i),
     joint_frame_a_position: wp.array(dtype=wp.vec3),
     joint_frame_a_rotation: wp.array(dtype=wp.quat),
@@ -324,12 +353,10 @@ def write_joint_lines(
     ends: wp.array(dtype=wp.vec3),
     colors: wp.array(dtype=wp.vec3),
 ):
-    """A fixed block of lines per joint; lines a joint does not use are left NaN (dropped on the
-    host): frames (A bright, B dark, RGB = xyz) and the pivot gap; limits: each limited linear axis'
-    travel along frame A's axis (yellow), a limited twist's range as an arc about frame A's x."""
+    """Joint j's lines from ``base + scan[j] − count[j]``: frames (A bright, B dark, RGB = xyz)
+    and the pivot gap (magenta); limits: each limited linear axis' travel along frame A's axis
+    (yellow), a limited twist's range as an arc about frame A's x."""
     j = wp.tid()
-    if j >= joint_count:
-        return
     ab = joint_bodies[j]
     bb = ab[1]
     if bb < 0:
@@ -338,8 +365,9 @@ def write_joint_lines(
                                                   body_rotation[bb], joint_bodies, joint_frame_a_position,
                                                   joint_frame_a_rotation, joint_frame_b_position,
                                                   joint_frame_b_rotation)
-    per = JOINT_FRAME_LINES + JOINT_LIMIT_LINES
-    k = j * per
+    lo = joint_lower[j]
+    hi = joint_upper[j]
+    k = base + line_scan[j] - joint_line_count(draw_frames, draw_limits, lo, hi)
     if draw_frames != 0:
         for i in range(3):
             e = wp.vec3(0.0)
@@ -351,16 +379,12 @@ def write_joint_lines(
             k = put_line(k, pb, pb + JOINT_AXIS_LENGTH * wp.quat_rotate(QB, e), 0.5 * e, starts, ends, colors)
         k = put_line(k, pa, pb, wp.vec3(1.0, 0.0, 1.0), starts, ends, colors)
     if draw_limits != 0:
-        k = j * per + JOINT_FRAME_LINES
-        lo = joint_lower[j]
-        hi = joint_upper[j]
         for i in range(3):
             if lo[i] < hi[i]:
                 e = wp.vec3(0.0)
                 e[i] = 1.0
                 axis = wp.quat_rotate(QA, e)
-                put_line(k, pa + lo[i] * axis, pa + hi[i] * axis, wp.vec3(1.0, 1.0, 0.0), starts, ends, colors)
-            k = k + 1
+                k = put_line(k, pa + lo[i] * axis, pa + hi[i] * axis, wp.vec3(1.0, 1.0, 0.0), starts, ends, colors)
         if lo[3] < hi[3]:
             u = wp.quat_rotate(QA, wp.vec3(0.0, 1.0, 0.0))
             v = wp.quat_rotate(QA, wp.vec3(0.0, 0.0, 1.0))

@@ -279,18 +279,14 @@ def test_debug_drawer_receives_exactly_the_lines_of_debug_lines():
     np.testing.assert_allclose(np.array([x[2] for x in d.contacts]), con.separation)
 
 
-def test_constraint_lines_come_from_the_optional_hook():
+def test_constraint_lines_follow_the_body_lines_only_when_asked():
     world, box = resting_box_world()
-    calls = []
-
-    def hook(flags):
-        calls.append(flags)
-        return np.array([[0.0, 1.0, 2.0]]), np.array([[3.0, 4.0, 5.0]]), np.array([[0.0, 0.5, 1.0]])
-
-    world._constraint_debug_lines = hook
+    world.add_constraint(wb.PointToPointConstraint(box, (0.0, 0.5, 0.0), None, (0.0, 1.5, 0.0)))
     s, e, c = world.debug_lines(wb.DBG_DRAW_WIREFRAME)
-    assert len(s) == 24 and not calls  # constraint flags off: not asked
+    assert len(s) == 24  # constraint flags off: only the two boxes' wireframes
     s, e, c = world.debug_lines(wb.DBG_DRAW_WIREFRAME | wb.DBG_DRAW_CONSTRAINTS)
-    assert calls == [wb.DBG_DRAW_WIREFRAME | wb.DBG_DRAW_CONSTRAINTS]
-    assert len(s) == 25
-    np.testing.assert_allclose([s[-1], e[-1], c[-1]], [[0, 1, 2], [3, 4, 5], [0, 0.5, 1]])
+    assert len(s) == 24 + 7  # then the joint's frames and pivot gap, after the body lines
+    pivot_a = box.position + [0.0, 0.5, 0.0]
+    np.testing.assert_allclose([s[-1], e[-1], c[-1]], [pivot_a, [0, 1.5, 0], [1, 0, 1]], atol=1e-5)
+    s, e, c = world.debug_lines(wb.DBG_DRAW_CONSTRAINT_LIMITS)
+    assert len(s) == 0  # a ball joint has no limited axis

@@ -23,7 +23,7 @@ DBG_NO_DEACTIVATION         16     draws nothing: while set, deactivation is off
 DBG_DRAW_CONSTRAINTS        2048   each joint's frames (A bright, B dark, RGB = xyz, 0.3 m) and the
                                    pivot gap (magenta); appended after the contacts
 DBG_DRAW_CONSTRAINT_LIMITS  4096   limited linear axes' travel, a limited twist's arc (yellow); both
-                                   from ``world._constraint_debug_lines(flags)``
+                                   counted, scanned and written per joint as the body lines are
 DBG_DRAW_NORMALS            16384  outward face normals, 1 m, yellow: 6 per box, the 2 caps of a
                                    cylinder, 1 per plane (curved surfaces have none)
 DBG_DRAW_FRAMES             32768  each body's axes, 1 m: x red, y green, z blue (drawTransform)
@@ -42,6 +42,8 @@ body_line_count     (B,)  int32  lines of each body for the flags
 body_line_scan      (B,)  int32  inclusive scan: body i writes lines [scan[i] - count[i], scan[i])
 contact_line_count  (P,)  int32  contact points of each pair this step (0 past pair_count)
 contact_line_scan   (P,)  int32  inclusive scan of it
+joint_line_count    (J,)  int32  lines of each joint for the flags (made per call: joints are few)
+joint_line_scan     (J,)  int32  inclusive scan of it
 line_start/_end     (L,)  vec3   m, world-space end points: body lines (per body: AABB, wireframe,
                                  frames, normals), then contact lines, then constraint lines
 line_color          (L,)  vec3   RGB in [0, 1]
@@ -148,8 +150,16 @@ class DebugLineBuffers:
                       outputs=[self.contact_line_count], device=d)
             wp.utils.array_scan(self.contact_line_count, self.contact_line_scan, inclusive=True)
             nc = _last(self.contact_line_scan)
-        extra = _constraint_lines(world, flags)
-        ne = len(extra[0])
+        J, ne = world._joints, 0
+        joint_flags = (int(bool(flags & DBG_DRAW_CONSTRAINTS)), int(bool(flags & DBG_DRAW_CONSTRAINT_LIMITS)))
+        if J.count and any(joint_flags):
+            J.sync()  # frames moved since the last step are drawn where they now are
+            joint_line_count = wp.zeros(J.count, dtype=int, device=d)
+            joint_line_scan = wp.zeros(J.count, dtype=int, device=d)
+            wp.launch(k.count_joint_lines, dim=J.count, inputs=[*joint_flags, J.lower, J.upper],
+                      outputs=[joint_line_count], device=d)
+            wp.utils.array_scan(joint_line_count, joint_line_scan, inclusive=True)
+            ne = _last(joint_line_scan)
         self._ensure_lines(nb + nc + ne)
         out = [self.line_start, self.line_end, self.line_color]
         if nb:
@@ -165,48 +175,17 @@ class DebugLineBuffers:
                               c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b],
                       outputs=out, device=d)
         if ne:
-            for buf, vals in zip(out, extra):
-                buf[nb + nc: nb + nc + ne].assign(wp.array(vals, dtype=wp.vec3, device=d))
+            wp.launch(k.write_joint_lines, dim=J.count,
+                      inputs=[nb + nc, *joint_flags, joint_line_scan, J.bodies, J.frame_a_position,
+                              J.frame_a_rotation, J.frame_b_position, J.frame_b_rotation, J.lower, J.upper,
+                              st.position, st.rotation],
+                      outputs=out, device=d)
         return nb, nc, ne
 
 
 def _last(scan):
     n = scan.shape[0]
     return int(scan[n - 1: n].numpy()[0]) if n else 0
-
-
-def _constraint_lines(world, flags):
-    """The joints module's lines (``world._constraint_debug_lines(flags)`` → starts, ends, colors),
-    when it exists and a constraint flag is set."""
-    hook = getattr(world, "_constraint_debug_lines", None)
-    empty = (np.zeros((0, 3)),) * 3
-    if hook is None or not flags & (DBG_DRAW_CONSTRAINTS | DBG_DRAW_CONSTRAINT_LIMITS):
-        return empty
-    s, e, c = (np.asarray(a, dtype=np.float32).reshape(-1, 3) for a in hook(flags))
-    if not len(s) == len(e) == len(c):
-        raise InvalidArgumentError("_constraint_debug_lines returned arrays of different lengths")
-    return s, e, c
-
-
-def constraint_debug_lines(world, flags):
-    """Frames (DBG_DRAW_CONSTRAINTS) and limits (DBG_DRAW_CONSTRAINT_LIMITS) of the world's joints:
-    a fixed block of lines per joint from ``kernels/debug_draw.write_joint_lines``, the unused ones
-    dropped. Returns (starts, ends, colors) as numpy."""
-    J = world._joints
-    n = J.count
-    if not n or not flags & (DBG_DRAW_CONSTRAINTS | DBG_DRAW_CONSTRAINT_LIMITS):
-        return (np.zeros((0, 3)),) * 3
-    per = int(k.JOINT_FRAME_LINES) + int(k.JOINT_LIMIT_LINES)
-    d, st = world.device, world.bodies_storage
-    out = [wp.full(n * per, wp.vec3(float("nan")), dtype=wp.vec3, device=d) for _ in range(3)]
-    wp.launch(k.write_joint_lines, dim=n,
-              inputs=[n, int(bool(flags & DBG_DRAW_CONSTRAINTS)), int(bool(flags & DBG_DRAW_CONSTRAINT_LIMITS)),
-                      J.bodies, J.frame_a_position, J.frame_a_rotation, J.frame_b_position, J.frame_b_rotation,
-                      J.lower, J.upper, st.position, st.rotation],
-              outputs=out, device=d)
-    s, e, c = (a.numpy().astype(np.float64) for a in out)
-    used = ~np.isnan(s[:, 0])
-    return s[used], e[used], c[used]
 
 
 def check_mode(mode):

@@ -358,10 +358,6 @@ class World:
         """A ``wb.DebugDrawer`` (or None) for ``debug_draw_world``."""
         debug_draw.set_debug_drawer(self, drawer)
 
-    def _constraint_debug_lines(self, flags):
-        self._joints.sync()  # frames moved since the last step are drawn where they now are
-        return debug_draw.constraint_debug_lines(self, flags)
-
     def get_debug_drawer(self):
         return self.__dict__.get("_debug_drawer")
 
