@@ -393,14 +393,20 @@ def test_reusing_a_removed_joints_slot_starts_from_zero_impulses():
             bad()
 
 
-def test_a_replaced_frame_no_longer_moves_the_constraint():
-    world = wb.World(gravity=(0, 0, 0), sleeping=False)
+def test_a_replaced_frame_no_longer_touches_the_constraint():
+    world = wb.World(gravity=(0, 0, 0))
     box = world.create_body(wb.Box((0.2,) * 3), mass=1.0, position=(0, 1, 0))
-    c = wb.Generic6DofConstraint(box)
-    c.set_param(wb.STOP_ERP, 1.0)
-    world.add_constraint(c)
+    c = world.add_constraint(wb.Generic6DofConstraint(box))
+    _run(world, 3.0)
+    assert box.is_sleeping  # a joint counts as support: it sleeps in place
     old = c.frame_b
-    c.frame_b = wb.Transform(origin=(0.2, 1, 0))
-    old.origin = (5.0, 1.0, 0.0)  # edits the detached frame: no effect
+    c.frame_b = old.copy()  # the same pose, a new Transform
+    _run(world, 3.0)
+    assert box.is_sleeping
+    old.origin = (5.0, 1.0, 0.0)  # an edit of the detached frame neither wakes nor moves the box
+    assert box.is_sleeping
+    c.frame_b.origin = (0.1, 1.0, 0.0)  # the attached one does, at the next step
+    assert not box.is_sleeping
+    c.set_param(wb.STOP_ERP, 1.0)
     world.step(1 / 60)
-    assert box.position[0] == pytest.approx(0.2, abs=1e-3)
+    assert box.position[0] == pytest.approx(0.1, abs=1e-3)
