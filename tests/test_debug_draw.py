@@ -5,20 +5,7 @@ import pytest
 
 import warpbody as wb
 from warpbody.debug_draw import CONTACT_NORMAL_LENGTH
-
-
-def quat_matrix(q):
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def random_quat(rng):
-    q = rng.normal(size=4)
-    return q / np.linalg.norm(q)
+from reference import random_quat, rotation_matrix
 
 
 def canonical_edges(starts, ends, decimals=4):
@@ -56,7 +43,7 @@ def mixed_world(rng):
 
 
 def independent_aabb(shape, p, q):
-    R = quat_matrix(q)
+    R = rotation_matrix(q)
     if isinstance(shape, wb.Box):
         c = np.array([np.array(s) * 2 - 1 for s in np.ndindex(2, 2, 2)]) * shape.half_extents
         w = c @ R.T + p
@@ -108,7 +95,7 @@ def test_box_wireframe_is_the_12_edges_of_the_rotated_box(rng):
     p = np.array([1.0, 2.0, -3.0])
     world.create_body(wb.Box(h), mass=2.0, position=p, rotation=q)
     s, e, c = world.debug_lines(wb.DBG_DRAW_WIREFRAME)
-    R = quat_matrix(q)
+    R = rotation_matrix(q)
     want = canonical_edges(*box_edges(p, (R * h).T))
     assert len(s) == 12
     np.testing.assert_allclose(canonical_edges(s, e), want, atol=2e-4)
@@ -123,7 +110,7 @@ def test_round_shapes_wireframes_lie_on_their_surfaces(rng):
     offsets = np.concatenate([[0], np.cumsum(counts)])
     for k, shape in enumerate(shapes):
         pts = np.concatenate([s[offsets[k]:offsets[k + 1]], e[offsets[k]:offsets[k + 1]]])
-        local = (pts - pos[k]) @ quat_matrix(rot[k])  # R^T (x - p)
+        local = (pts - pos[k]) @ rotation_matrix(rot[k])  # R^T (x - p)
         if isinstance(shape, wb.Sphere):
             np.testing.assert_allclose(np.linalg.norm(local, axis=1), shape.radius, rtol=1e-5)
         elif isinstance(shape, wb.Capsule):
@@ -156,7 +143,7 @@ def test_frames_and_box_face_normals(rng):
     p = np.array([0.5, 1.5, 2.5])
     h = np.array([0.2, 0.4, 0.6])
     world.create_body(wb.Box(h), position=p, rotation=q)
-    R = quat_matrix(q)
+    R = rotation_matrix(q)
     s, e, c = world.debug_lines(wb.DBG_DRAW_FRAMES)
     np.testing.assert_allclose(s, np.tile(p, (3, 1)), atol=1e-6)
     np.testing.assert_allclose(e - s, R.T, atol=1e-5)  # rows: the body's x, y, z axes, 1 m

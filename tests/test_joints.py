@@ -8,14 +8,9 @@ import warp as wp
 
 import warpbody as wb
 from warpbody.kernels import joints as jk
+from reference import quat_mul, rotate
 
 FREE = (1.0, 1.0, 1.0), (-1.0, -1.0, -1.0)  # lower > upper frees an axis
-
-
-def _qrot(q, v):
-    x, y, z, w = q
-    u = np.array([x, y, z])
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
 
 
 def _run(world, seconds, every=None):
@@ -59,10 +54,10 @@ def test_hinge_holds_its_angular_limit():
     for _ in range(180):
         world.step(1 / 60)
         q = plank.rotation
-        x_axis = _qrot(q, np.array([1.0, 0, 0]))
+        x_axis = rotate(q, np.array([1.0, 0, 0]))
         angles.append(math.degrees(math.atan2(x_axis[1], x_axis[0])))
-        pivots.append(plank.position + _qrot(q, np.array([-0.5, 0, 0])))
-        off_axis.append(abs(_qrot(q, np.array([0, 0, 1.0]))[2]))
+        pivots.append(plank.position + rotate(q, np.array([-0.5, 0, 0])))
+        off_axis.append(abs(rotate(q, np.array([0, 0, 1.0]))[2]))
     angles = np.array(angles)
     assert angles.min() > -31.0  # the stop holds within 1°
     assert abs(angles[-1] + 30.0) < 1.0  # and it rests on it
@@ -142,15 +137,15 @@ def test_chain_of_twenty_links_stays_connected():
     def energy():
         v, w, p, q = (world.get_linear_velocities(links), world.get_angular_velocities(links),
                       world.get_positions(links), world.get_rotations(links))
-        w_body = np.array([_qrot(qi * [-1, -1, -1, 1], wi) for qi, wi in zip(q, w)])
+        w_body = np.array([rotate(qi * [-1, -1, -1, 1], wi) for qi, wi in zip(q, w)])
         return np.sum(0.5 * 0.2 * np.sum(v * v, axis=1) + 0.5 * w_body ** 2 @ inertia + 0.2 * 9.81 * p[:, 1])
 
     e0, worst, e_max = energy(), 0.0, -np.inf
     for _ in range(600):
         world.step(1 / 60)
         p, q = world.get_positions(links), world.get_rotations(links)
-        ends_lo = np.array([p[k] + _qrot(q[k], np.array([0, -half, 0])) for k in range(n)])
-        ends_hi = np.array([p[k] + _qrot(q[k], np.array([0, half, 0])) for k in range(n)])
+        ends_lo = np.array([p[k] + rotate(q[k], np.array([0, -half, 0])) for k in range(n)])
+        ends_hi = np.array([p[k] + rotate(q[k], np.array([0, half, 0])) for k in range(n)])
         worst = max(worst, np.linalg.norm(ends_lo[:-1] - ends_hi[1:], axis=1).max(),
                     np.linalg.norm(ends_hi[0] - [0, 10, 0]))
         e_max = max(e_max, energy())
@@ -233,18 +228,11 @@ def test_fixed_and_point_to_point_presets():
     assert path[:, 1].min() == pytest.approx(2.0, abs=0.01)  # it swung through the bottom
 
 
-def _qmul(p, q):
-    x1, y1, z1, w1 = p
-    x2, y2, z2, w2 = q
-    return np.array([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
-
-
 def _swing_twist_np(q):
     """Independent numpy swing–twist of q = swing · twist about x: (twist, swing y, swing z)."""
     n = math.hypot(q[0], q[3])
     twist = np.array([q[0] / n, 0.0, 0.0, q[3] / n])
-    s = _qmul(q, twist * [-1, -1, -1, 1])
+    s = quat_mul(q, twist * [-1, -1, -1, 1])
     s = s if s[3] >= 0 else -s
     th = 2 * math.atan2(np.linalg.norm(s[:3]), s[3])
     sv = s[:3] / max(np.linalg.norm(s[:3]), 1e-12) * th
@@ -266,7 +254,7 @@ def test_swing_twist_coordinates_have_no_gimbal_trap():
         if k == 60:
             q = box.rotation
             # about world x (frame B's x: the twist axis seen from the box) and the box's own y
-            box.angular_velocity = box.angular_velocity + [1.5, 0, 0] + _qrot(q, np.array([0, 1.0, 0]))
+            box.angular_velocity = box.angular_velocity + [1.5, 0, 0] + rotate(q, np.array([0, 1.0, 0]))
         world.step(1 / 60)
         q_rel = box.rotation * [-1, -1, -1, 1]  # frame B relative to frame A
         coords.append(_swing_twist_np(q_rel))
@@ -294,7 +282,7 @@ def test_swing_twist_decomposition_reconstructs_the_rotation(rng):
         th = np.linalg.norm(swing)
         s = np.r_[np.sin(th / 2) * swing / max(th, 1e-12), np.cos(th / 2)]
         t = np.array([math.sin(alpha / 2), 0, 0, math.cos(alpha / 2)])
-        r = _qmul(s, t)
+        r = quat_mul(s, t)
         assert min(np.abs(r - qi).max(), np.abs(r + qi).max()) < 1e-4
 
 

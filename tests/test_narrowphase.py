@@ -11,6 +11,7 @@ import warp as wp
 import warpbody as wb
 from warpbody.errors import InvalidArgumentError
 from warpbody.narrowphase import ContactManifold, collide, launch_narrowphase
+from reference import quat_mul, random_quat, rotation_matrix
 
 TOL = 1.0e-4  # [m] float32 geometry on ~1 m shapes
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
@@ -27,34 +28,9 @@ def quat(axis, angle):
     return np.array([*(axis * math.sin(0.5 * angle)), math.cos(0.5 * angle)])
 
 
-def quat_mul(a, b):
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ])
-
-
-def rot_matrix(q):
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def random_quat(rng):
-    q = rng.normal(size=4)
-    return q / np.linalg.norm(q)
-
-
 def sdf(shape, pos, rot, p):
     """Signed distance of world point p to the shape's surface (negative inside)."""
-    pl = rot_matrix(rot).T @ (np.asarray(p, dtype=np.float64) - np.asarray(pos, dtype=np.float64))
+    pl = rotation_matrix(rot).T @ (np.asarray(p, dtype=np.float64) - np.asarray(pos, dtype=np.float64))
     if isinstance(shape, wb.Box):
         q = np.abs(pl) - np.array(shape.half_extents)
         return np.linalg.norm(np.maximum(q, 0.0)) + min(q.max(), 0.0)
@@ -146,7 +122,7 @@ def test_sphere_plane_rotated_plane(plane_first):
     q = quat((0, 0, 1), math.radians(30))
     plane = wb.Plane((0, 1, 0), 0.25)
     x_plane = np.array([0.3, -0.2, 0.0])
-    n_w = rot_matrix(q) @ np.array([0.0, 1.0, 0.0])
+    n_w = rotation_matrix(q) @ np.array([0.0, 1.0, 0.0])
     level = 0.25 + n_w @ x_plane
     c = np.array([1.0, 0.7, 0.4])
     expected = n_w @ c - level - SPHERE.radius
@@ -171,7 +147,7 @@ def test_sphere_plane_rotated_plane(plane_first):
 def test_sphere_box(centre):
     rot_box = quat((0.3, 1, 0.2), 0.7)
     pos_box = np.array([0.2, -0.1, 0.3])
-    c_world = pos_box + rot_matrix(rot_box) @ np.array(centre)
+    c_world = pos_box + rotation_matrix(rot_box) @ np.array(centre)
     m = run(SPHERE, c_world, IDENTITY, BOX, pos_box, rot_box, margin=0.5)
     d = sdf(BOX, pos_box, rot_box, c_world)
     assert len(m) == 1 and m.separations[0] == pytest.approx(d - SPHERE.radius, abs=TOL)
@@ -204,7 +180,7 @@ def test_sphere_cylinder(centre):
     rng = np.random.default_rng(3)
     q = random_quat(rng)
     pos_c = np.array([-0.3, 0.2, 0.5])
-    c = pos_c + rot_matrix(q) @ np.array(centre)
+    c = pos_c + rotation_matrix(q) @ np.array(centre)
     m = run(SPHERE, c, IDENTITY, CYLINDER, pos_c, q, margin=1.0)
     d = sdf(CYLINDER, pos_c, q, c)
     assert len(m) == 1 and m.separations[0] == pytest.approx(d - SPHERE.radius, abs=TOL)
@@ -240,7 +216,7 @@ def test_capsule_capsule_tilted():
     qa = quat((0, 0, 1), math.pi / 2)
     qb = quat((0, 0, 1), math.radians(30))
     end = np.array([0.0, 0.505, 0.0])
-    pos_b = end + rot_matrix(qb) @ np.array([0.0, 0.5, 0.0])  # lower end point above a's axis
+    pos_b = end + rotation_matrix(qb) @ np.array([0.0, 0.5, 0.0])  # lower end point above a's axis
     m = run(CAPSULE, (0, 0, 0), qa, CAPSULE, pos_b, qb)
     assert len(m) == 1
     assert m.separations[0] == pytest.approx(0.005, abs=TOL)
@@ -288,7 +264,7 @@ def test_capsule_box_lying_flat():
 def test_capsule_box_tilted_end_on_face():
     q = quat((1, 0, 0), math.radians(40))
     low_end = np.array([0.1, 0.5 + 0.25 + 0.004, 0.0])  # end sphere 4 mm above the top face
-    pos = low_end + rot_matrix(q) @ np.array([0.0, 0.5, 0.0])
+    pos = low_end + rotation_matrix(q) @ np.array([0.0, 0.5, 0.0])
     m = run(BOX, (0, 0, 0), IDENTITY, CAPSULE, pos, q)
     assert len(m) == 1 and m.separations[0] == pytest.approx(0.004, abs=TOL)
     assert_normal(m, (0, 1, 0))
@@ -358,7 +334,7 @@ def test_box_resting_on_box_face_down():
     assert_normal(m, (0, 1, 0))
     # the four points are the small box's bottom corners
     corners = np.array([[sx * 0.3, -0.2, sz * 0.25] for sx in (-1, 1) for sz in (-1, 1)])
-    corners = corners @ rot_matrix(yaw).T + np.array([0.2, 0.69, -0.1])
+    corners = corners @ rotation_matrix(yaw).T + np.array([0.2, 0.69, -0.1])
     for c in corners:
         assert np.min(np.linalg.norm(m.points_b - c, axis=1)) < TOL
 
@@ -423,7 +399,7 @@ def test_box_box_random_rotations_against_sat():
         assert len(m) >= 1
         for pa_, pb_, s in zip(m.points_a, m.points_b, m.separations):
             np.testing.assert_allclose(pb_ - pa_, s * m.normal, atol=TOL)
-        Ra, Rb = rot_matrix(qa), rot_matrix(qb)
+        Ra, Rb = rotation_matrix(qa), rotation_matrix(qb)
         axes = [Ra[:, i] for i in range(3)] + [Rb[:, i] for i in range(3)]
         axes += [np.cross(Ra[:, i], Rb[:, j]) for i in range(3) for j in range(3)]
         best = -np.inf
@@ -448,7 +424,7 @@ GROUND_BOX = wb.Box((50.0, 1.0, 50.0))  # top face at y = 1
 
 def box_corners(half_extents, pos, rot):
     c = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-    return (c * np.asarray(half_extents, float)) @ rot_matrix(rot).T + np.asarray(pos, float)
+    return (c * np.asarray(half_extents, float)) @ rotation_matrix(rot).T + np.asarray(pos, float)
 
 
 def collide_both_orders(shape, pos, rot, other, other_pos, other_rot, margin):
@@ -546,7 +522,7 @@ def test_small_box_straddling_large_box_edge():
 
 
 def sat_separation(ha, pa, qa, hb, pb, qb):
-    Ra, Rb = rot_matrix(qa), rot_matrix(qb)
+    Ra, Rb = rotation_matrix(qa), rotation_matrix(qb)
     d = np.asarray(pb, float) - np.asarray(pa, float)
     axes = [Ra[:, i] for i in range(3)] + [Rb[:, i] for i in range(3)]
     axes += [np.cross(Ra[:, i], Rb[:, j]) for i in range(3) for j in range(3)]
@@ -600,7 +576,7 @@ def test_round_shapes_and_box_resting_on_large_grounds(ground):
             q = quat((0, 1, 0), rng.uniform(0, 6))  # upright
         elif i % 4 == 1:
             q = quat((rng.normal(), 0.0, rng.normal()), math.pi / 2)  # lying
-        u = rot_matrix(q)[:, 1]
+        u = rotation_matrix(q)[:, 1]
         depth = rng.uniform(0.0, 0.3)
         shapes = [wb.Box(tuple(rng.uniform(0.3, 1.0, 3)))]
         if ground != "large cylinder":
@@ -645,7 +621,7 @@ def test_box_plane_many_vertices_within_margin():
     m = run(BOX, pos, q, GROUND, (0, 0, 0), IDENTITY, margin=5.0)
     assert len(m) == 4
     corners = np.array([[sx, sy, sz] for sx in (-.5, .5) for sy in (-.5, .5) for sz in (-.5, .5)])
-    heights = (corners @ rot_matrix(q).T + pos)[:, 1]
+    heights = (corners @ rotation_matrix(q).T + pos)[:, 1]
     assert m.separations.min() == pytest.approx(heights.min(), abs=TOL)
     # extremes: the kept points span a large part of the footprint (not 4 points of one edge)
     xz = m.points_b[:, [0, 2]]
@@ -839,7 +815,7 @@ def test_rotated_pair_follows_the_frame(name):
     """The whole scene rotated and moved: the same separations, the normal rotated with it."""
     sa, pa, qa, sb, pb, qb = _posed(name, -0.005)
     q = quat((0.2, 1.0, -0.4), 1.1)
-    R = rot_matrix(q)
+    R = rotation_matrix(q)
     t = np.array([3.0, -2.0, 5.0])
     m0 = run(sa, pa, qa, sb, pb, qb)
     m1 = run(sa, R @ pa + t, quat_mul(q, qa), sb, R @ pb + t, quat_mul(q, qb))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import warpbody as wb
+from reference import rotate
 
 
 def _scene():
@@ -14,11 +15,6 @@ def _scene():
     box = world.create_body(wb.Box((0.5, 0.5, 0.5)), mass=2.0, position=(0, 0.5, 0))
     cam = wb.Camera(position=(0, 3, 10), target=(0, 0.5, 0), width=640, height=480)
     return world, box, cam
-
-
-def _qrot(q, v):
-    u, w = np.asarray(q[:3]), q[3]
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
 
 
 def _angle_deg(q0, q1):
@@ -34,7 +30,7 @@ def test_pick_at_a_corner_and_drag_two_metres():
     assert picker.pick(x, y) == box
     c = picker.constraint
     assert c.get_param(wb.STOP_CFM, 0) == 0.5 and c.get_param(wb.STOP_ERP, 5) == 0.5  # the seed's
-    hit = box.position + _qrot(box.rotation, c.frame_a.origin)
+    hit = box.position + rotate(box.rotation, c.frame_a.origin)
     assert np.linalg.norm(hit - corner) < 0.06  # the pivot is where the ray met the box
     q0 = box.rotation
     # drag to the pixel of a point 2 m to the right (and 1 m up) of the grabbed point
@@ -44,7 +40,7 @@ def test_pick_at_a_corner_and_drag_two_metres():
     assert np.linalg.norm(target - hit) == pytest.approx(2.2, abs=0.15)
     for _ in range(60):
         world.step(1 / 60)
-    pivot = box.position + _qrot(box.rotation, c.frame_a.origin)
+    pivot = box.position + rotate(box.rotation, c.frame_a.origin)
     assert np.linalg.norm(pivot - target) < 0.05
     assert _angle_deg(q0, box.rotation) < 3.0  # angular motion locked: it keeps its orientation
     # it hangs from the picker: the pull carries the weight

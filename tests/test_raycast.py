@@ -9,19 +9,11 @@ import numpy as np
 import pytest
 
 import warpbody as wb
+from reference import rotation_matrix
 
 
 # ----------------------------------------------------------------------------------------------
 # numpy reference
-def _rotmat(q):
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 def _sdf_local(shape, p):
     if isinstance(shape, wb.Box):
         q = np.abs(p) - np.asarray(shape.half_extents)
@@ -41,7 +33,7 @@ def _sdf_local(shape, p):
 
 
 def _sdf(shape, pos, rot, p):
-    return _sdf_local(shape, (p - pos) @ _rotmat(rot))  # world -> body: R^T (p - x)
+    return _sdf_local(shape, (p - pos) @ rotation_matrix(rot))  # world -> body: R^T (p - x)
 
 
 def _reference(shape, pos, rot, a, b, samples=3000):

@@ -9,6 +9,7 @@ import pytest
 
 import warpbody as wb
 from warpbody.render import DEFAULT_AMBIENT, DEFAULT_BACKGROUND, DEFAULT_LIGHT_DIRECTION
+from reference import rotation_matrix
 
 LIGHT = np.asarray(DEFAULT_LIGHT_DIRECTION) / np.linalg.norm(DEFAULT_LIGHT_DIRECTION)
 
@@ -17,15 +18,6 @@ def shaded(color, normal):
     """The renderer's lighting model: color · (ambient + (1 - ambient) · max(n · l, 0)), in 0..255."""
     f = DEFAULT_AMBIENT + (1 - DEFAULT_AMBIENT) * max(float(np.dot(normal, LIGHT)), 0.0)
     return np.round(np.asarray(color) * f * 255)
-
-
-def quat_matrix(q):
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 def pixel_of(camera, point):
@@ -88,7 +80,7 @@ def first_hits(world, eye, dirs, shapes, poses, scale):
     best_t = np.full(len(dirs), np.inf)
     best = np.full(len(dirs), -1)
     for slot, (shape, (p, q)) in enumerate(zip(shapes, poses)):
-        R = quat_matrix(q)
+        R = rotation_matrix(q)
         o = (eye - p) @ R  # local frame
         d = dirs @ R
         if isinstance(shape, wb.Sphere):

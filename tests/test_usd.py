@@ -8,6 +8,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 
 import warpbody as wb
+from reference import rotate
 
 FPS = 60.0
 STEPS = 16
@@ -169,7 +170,7 @@ def test_sampled_poses_and_velocities_match_the_simulation(recording):
             m = cache.GetLocalToWorldTransform(prim)
             local = np.array([0.3, -0.2, 0.1])
             x, y, z, w = rot
-            expect = pos + _rotate((x, y, z, w), local)
+            expect = pos + rotate((x, y, z, w), local)
             np.testing.assert_allclose(m.Transform(Gf.Vec3d(*local)), expect, atol=1e-5)
             if prim.HasAPI(UsdPhysics.RigidBodyAPI):
                 rb = UsdPhysics.RigidBodyAPI(prim)
@@ -181,12 +182,6 @@ def test_sampled_poses_and_velocities_match_the_simulation(recording):
     sphere = rec.body_path(recording["bodies"]["sphere"])
     op = UsdGeom.Xformable(st.GetPrimAtPath(sphere)).GetOrderedXformOps()[0]
     assert np.linalg.norm(np.array(op.Get(STEPS)) - np.array(op.Get(0))) > 0.1
-
-
-def _rotate(q, v):
-    u, w = np.array(q[:3]), q[3]
-    t = 2 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
 
 
 def test_created_destroyed_and_reused_slots_have_visibility_samples(recording):
@@ -359,7 +354,7 @@ def test_load_a_foreign_stage_units_axes_and_density(tmp_path):
     assert c.shape.radius == pytest.approx(0.1) and c.shape.half_height == pytest.approx(0.2)
     np.testing.assert_allclose(c.position, [1.0, 0.5, 0.0], atol=1e-6)  # (x, z, -y)
     # the capsule's axis (stage z = warpbody y) is the body's local y axis
-    np.testing.assert_allclose(_rotate(c.rotation, [0, 1, 0]), [0, 1, 0], atol=1e-6)
+    np.testing.assert_allclose(rotate(c.rotation, [0, 1, 0]), [0, 1, 0], atol=1e-6)
     np.testing.assert_allclose(c.linear_velocity, [0, 2.0, 0], atol=1e-5)
     np.testing.assert_allclose(c.angular_velocity, [0, math.pi / 2, 0], atol=1e-5)
     volume = math.pi * 0.1**2 * 0.4 + 4 / 3 * math.pi * 0.1**3
@@ -367,7 +362,7 @@ def test_load_a_foreign_stage_units_axes_and_density(tmp_path):
     g = bodies["/World/ground"]
     assert isinstance(g.shape, wb.Plane) and g.is_static
     # UsdGeom.Plane's default axis Z is the stage's up: the ground's normal is warpbody's +y
-    np.testing.assert_allclose(_rotate(g.rotation, g.shape.normal), [0, 1, 0], atol=1e-6)
+    np.testing.assert_allclose(rotate(g.rotation, g.shape.normal), [0, 1, 0], atol=1e-6)
     for _ in range(30):
         world.step(1 / 60)
     assert c.position[1] < 0.5  # it fell back down onto the plane
@@ -665,11 +660,11 @@ def test_joint_round_trip_simulates_the_same(tmp_path):
     # the run is not trivial: the bodies moved, and the joints held them
     assert np.linalg.norm(world.get_positions(a) - start, axis=1).max() > 0.3
     plank = bodies[rec.body_path(b["plank"])]
-    x_axis = _rotate(plank.rotation, [1.0, 0.0, 0.0])
+    x_axis = rotate(plank.rotation, [1.0, 0.0, 0.0])
     # on its stop: the hinge angle is frame B's (the world's) relative to frame A's (the plank's),
     # so the plank falling clockwise raises it to the upper stop, 10°
     assert math.degrees(math.atan2(x_axis[1], x_axis[0])) == pytest.approx(-10.0, abs=1.0)
-    pivot = plank.position + _rotate(plank.rotation, [-0.5, 0.0, 0.0])
+    pivot = plank.position + rotate(plank.rotation, [-0.5, 0.0, 0.0])
     np.testing.assert_allclose(pivot, [1.5, 2.0, 0.0], atol=2e-3)
 
 
@@ -759,9 +754,9 @@ def test_load_foreign_joints(tmp_path):
     assert h.disable_collisions  # collisionEnabled unauthored: False in UsdPhysics
     # frame A: the plank's end, hinge axis (frame x) along the stage's y = warpbody's -z
     np.testing.assert_allclose(h.frame_a.origin, [-0.5, 0.0, 0.0], atol=1e-6)
-    world_axis = _rotate(plank.rotation, _rotate(h.frame_a.rotation, [1.0, 0.0, 0.0]))
+    world_axis = rotate(plank.rotation, rotate(h.frame_a.rotation, [1.0, 0.0, 0.0]))
     np.testing.assert_allclose(world_axis, [0.0, 0.0, -1.0], atol=1e-6)
-    np.testing.assert_allclose(_rotate(h.frame_b.rotation, [1.0, 0.0, 0.0]), [0.0, 0.0, -1.0], atol=1e-6)
+    np.testing.assert_allclose(rotate(h.frame_b.rotation, [1.0, 0.0, 0.0]), [0.0, 0.0, -1.0], atol=1e-6)
     np.testing.assert_allclose(h.frame_b.origin, [0.0, 3.0, 0.0], atol=1e-6)
     # mirrored: warpbody's angle is the world's frame relative to the plank's
     np.testing.assert_allclose([h.angular_lower_limit[0], h.angular_upper_limit[0]],
@@ -769,7 +764,7 @@ def test_load_foreign_joints(tmp_path):
     assert type(sph) is wb.PointToPointConstraint and sph.body_a == ball_body and sph.body_b == ground_body
     # both pivots at the stage's (0, 200, 70) cm = warpbody's (0, 0.7, -2.0) m, y up
     for body, frame in ((ground_body, sph.frame_b), (ball_body, sph.frame_a)):
-        np.testing.assert_allclose(body.position + _rotate(body.rotation, frame.origin), [0.0, 0.7, -2.0], atol=1e-6)
+        np.testing.assert_allclose(body.position + rotate(body.rotation, frame.origin), [0.0, 0.7, -2.0], atol=1e-6)
     assert type(g) is wb.Generic6DofConstraint and not g.disable_collisions
     np.testing.assert_allclose(g.linear_lower_limit[:2], [0.0, -wb.usd.LIMIT_INFINITY])
     np.testing.assert_allclose(g.linear_upper_limit[:2], [0.0, 0.3])
@@ -780,9 +775,9 @@ def test_load_foreign_joints(tmp_path):
     for _ in range(150):
         world.step(1 / 60)
     # the plank swung down about the stage's y axis and rests on the 40° stop
-    x_axis = _rotate(plank.rotation, [1.0, 0.0, 0.0])
+    x_axis = rotate(plank.rotation, [1.0, 0.0, 0.0])
     assert math.degrees(math.atan2(-x_axis[1], x_axis[0])) == pytest.approx(40.0, abs=1.5)
-    np.testing.assert_allclose(plank.position + _rotate(plank.rotation, [-0.5, 0, 0]), [0, 3, 0], atol=2e-3)
+    np.testing.assert_allclose(plank.position + rotate(plank.rotation, [-0.5, 0, 0]), [0, 3, 0], atol=2e-3)
 
 
 def test_unsupported_joints_raise_naming_the_prim(tmp_path):

@@ -1,0 +1,33 @@
+"""Independent numpy references the tests compare warpbody against (quaternions x, y, z, w).
+
+Deliberately not warpbody.quat: a test should not check the engine with the engine's own code."""
+
+import numpy as np
+
+
+def rotation_matrix(q):
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def rotate(q, v):
+    """v rotated by q (q may carry leading axes)."""
+    q = np.asarray(q, dtype=np.float64)
+    u, w = q[..., :3], q[..., 3:4]
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def quat_mul(p, q):
+    x1, y1, z1, w1 = p
+    x2, y2, z2, w2 = q
+    return np.array([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
+
+
+def random_quat(rng):
+    q = rng.normal(size=4)
+    return q / np.linalg.norm(q)
