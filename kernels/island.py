@@ -160,6 +160,17 @@ def hook(a: int, b: int, island_parent: wp.array(dtype=int), loop_condition: wp.
         loop_condition[0] = 1
 
 
+@wp.func
+def link(ab: wp.vec2i, body_inv_mass: wp.array(dtype=float), body_shape_type: wp.array(dtype=int),
+         body_activation_state: wp.array(dtype=int), body_awake: wp.array(dtype=int),
+         island_parent: wp.array(dtype=int), loop_condition: wp.array(dtype=int)):
+    """Hook the two bodies of a contact or joint into one island, when both are in this step's."""
+    if simulated(ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake) and simulated(
+        ab[1], body_inv_mass, body_shape_type, body_activation_state, body_awake
+    ):
+        hook(ab[0], ab[1], island_parent, loop_condition)
+
+
 @wp.kernel
 def link_contacts(
     # inputs
@@ -178,11 +189,8 @@ def link_contacts(
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         if manifold_point_count[p] == 0:
             continue
-        ab = pairs[p]
-        if simulated(ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake) and simulated(
-            ab[1], body_inv_mass, body_shape_type, body_activation_state, body_awake
-        ):
-            hook(ab[0], ab[1], island_parent, loop_condition)
+        link(pairs[p], body_inv_mass, body_shape_type, body_activation_state, body_awake, island_parent,
+             loop_condition)
 
 
 @wp.kernel
@@ -202,12 +210,9 @@ def link_joints(
     """Jointed bodies share an island, so they sleep and wake together."""
     for j in range(block_begin(wp.tid(), joint_count, stride), block_end(wp.tid(), joint_count, stride)):
         ab = joint_bodies[j]
-        if ab[1] < 0:
-            continue
-        if simulated(ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake) and simulated(
-            ab[1], body_inv_mass, body_shape_type, body_activation_state, body_awake
-        ):
-            hook(ab[0], ab[1], island_parent, loop_condition)
+        if ab[1] >= 0:  # a joint to the world links nothing
+            link(ab, body_inv_mass, body_shape_type, body_activation_state, body_awake, island_parent,
+                 loop_condition)
 
 
 @wp.kernel
