@@ -323,10 +323,7 @@ class Generic6DofConstraint:
 
     @max_force.setter
     def max_force(self, f):
-        v = _v.scalar(f, "max_force") if not (isinstance(f, float) and math.isinf(f)) else f
-        if not v > 0:
-            raise InvalidArgumentError(f"max_force must be > 0, got {f}")
-        self._max_force = float(v)
+        self._max_force = _v.positive_or_inf(f, "max_force")
         self._params_changed()
 
     def _params_changed(self):

@@ -13,8 +13,6 @@ dragged into a wall presses on it with at most that force instead of launching o
 ``force`` is the force the picker applied to the body in the last step.
 """
 
-import math
-
 import numpy as np
 
 from . import island, quat
@@ -35,7 +33,7 @@ class Picker:
             raise InvalidArgumentError(f"camera must be a wb.Camera, got {camera!r}")
         self.world, self.camera = world, camera
         self.lock_angular = bool(lock_angular)
-        self._max_force = None if max_force is None else _positive_or_inf(max_force)
+        self._max_force = None if max_force is None else _v.positive_or_inf(max_force, "max_force")
         self.constraint = None
         self.body = None
         self._distance = 0.0
@@ -119,7 +117,7 @@ class Picker:
 
     @max_force.setter
     def max_force(self, f):
-        self._max_force = _positive_or_inf(f)
+        self._max_force = _v.positive_or_inf(f, "max_force")
         if self.constraint is not None:
             self.constraint.max_force = self._max_force
 
@@ -137,10 +135,3 @@ class Picker:
         """[m] the world point the pivot is pulled towards (None when nothing is held)."""
         self._forget_if_gone()
         return None if self.constraint is None else self.constraint.frame_b.origin
-
-
-def _positive_or_inf(f):
-    """[N] a cap: > 0, math.inf for none (as Generic6DofConstraint.max_force)."""
-    if isinstance(f, (int, float)) and f == math.inf:
-        return math.inf
-    return _v.positive(f, "max_force")

@@ -51,6 +51,13 @@ def positive(value, name):
     return v
 
 
+def positive_or_inf(value, name):
+    """> 0, where math.inf means "no limit" (force caps)."""
+    if isinstance(value, (int, float, np.floating)) and value == np.inf:
+        return float("inf")
+    return positive(value, name)
+
+
 def non_negative(value, name):
     v = scalar(value, name)
     if v < 0.0:
