@@ -85,6 +85,23 @@ def filters_interact(i: int, j: int, body_collision_group: wp.array(dtype=int),
         (body_collision_group[j] & body_collision_mask[i]) != 0
 
 
+@wp.func
+def linked(i: int, j: int, linked_count: int, linked_keys: wp.array(dtype=wp.int64), capacity: int):
+    """Whether a joint links i and j with their collisions off (keys min·capacity + max, sorted)."""
+    if linked_count == 0:
+        return False
+    key = wp.int64(wp.min(i, j)) * wp.int64(capacity) + wp.int64(wp.max(i, j))
+    lo = int(0)
+    hi = linked_count
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if linked_keys[mid] < key:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo < linked_count and linked_keys[lo] == key
+
+
 @wp.kernel
 def find_pairs(
     # inputs
@@ -106,6 +123,8 @@ def find_pairs(
     body_awake: wp.array(dtype=int),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
+    linked_count: int,
+    linked_keys: wp.array(dtype=wp.int64),
     # outputs
     row_pairs: wp.array(dtype=int),
     row_margin: wp.array(dtype=float),
@@ -131,6 +150,8 @@ def find_pairs(
             if pair_wanted(i, j, body_inv_mass, body_awake) and body_shape_type[j] != SHAPE_NONE:
                 if not filters_interact(i, j, body_collision_group, body_collision_mask):
                     continue
+                if linked(i, j, linked_count, linked_keys, body_position.shape[0]):
+                    continue
                 if c < row_capacity:
                     row_pairs[base + c] = j
                     row_margin[base + c] = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
@@ -138,6 +159,8 @@ def find_pairs(
         for k in range(plane_count[0]):
             j = plane_slots[k]
             if not filters_interact(i, j, body_collision_group, body_collision_mask):
+                continue
+            if linked(i, j, linked_count, linked_keys, body_position.shape[0]):
                 continue
             if aabb_plane_distance(lo, hi, body_position[j], body_rotation[j], body_shape_params[j]) < 0.0:
                 if c < row_capacity:

@@ -668,31 +668,3 @@ def project_joints(
         if imb > 0.0:
             body_position[b] = xb2
             body_rotation[b] = qb
-
-
-@wp.kernel
-def filter_linked_pairs(
-    # inputs
-    stride: int,
-    pair_count: wp.array(dtype=int),
-    pairs: wp.array(dtype=wp.vec2i),
-    linked_count: int,
-    linked_keys: wp.array(dtype=wp.int64),
-    body_capacity: int,
-    # outputs
-    manifold_point_count: wp.array(dtype=int),
-):
-    """Drop the contacts of body pairs a joint links with collisions disabled (keys sorted)."""
-    for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
-        ab = pairs[p]
-        key = wp.int64(wp.min(ab[0], ab[1])) * wp.int64(body_capacity) + wp.int64(wp.max(ab[0], ab[1]))
-        lo = int(0)
-        hi = linked_count
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if linked_keys[mid] < key:
-                lo = mid + 1
-            else:
-                hi = mid
-        if lo < linked_count and linked_keys[lo] == key:
-            manifold_point_count[p] = 0

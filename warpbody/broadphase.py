@@ -74,8 +74,9 @@ class Broadphase:
             outputs=[self.aabb_lower, self.aabb_upper], device=self.device,
         )
 
-    def find_pairs(self, b, dt, contacts):
-        """AABBs → refit → per-body candidate rows → dense pair list in ``contacts``."""
+    def find_pairs(self, b, dt, contacts, joints):
+        """AABBs → refit → per-body candidate rows → dense pair list in ``contacts``; pairs that
+        ``joints`` (the joint storage) link with collisions off are never formed."""
         d = self.device
         self.compute_aabbs(b, dt)
         self.bvh.refit()
@@ -86,7 +87,7 @@ class Broadphase:
             inputs=[threads, self.bvh.id, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.aabb_lower,
                     self.aabb_upper, self.plane_count, self.plane_slots, b.position, b.rotation,
                     b.linear_velocity, b.shape_type, b.shape_params, b.inv_mass, b.awake,
-                    b.collision_group, b.collision_mask],
+                    b.collision_group, b.collision_mask, joints.linked_count, joints.linked_keys],
             outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow, self.awake_count,
                      self.awake_list],
             device=d,

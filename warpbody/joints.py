@@ -638,13 +638,5 @@ class JointStorage:
                 device=self.device,
             )
 
-    def filter_linked_pairs(self, c, body_capacity):
-        if not self.linked_count:
-            return
-        threads = grid_threads(self.device, c.capacity)
-        wp.launch(k.filter_linked_pairs, dim=threads,
-                  inputs=[threads, c.pair_count, c.pairs, self.linked_count, self.linked_keys, body_capacity],
-                  outputs=[c.manifold_point_count], device=self.device)
-
 
 SOLVE, WARM_START, RELAX = 0, 1, 2

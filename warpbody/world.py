@@ -148,7 +148,7 @@ class World:
         b, c, dt = self.bodies_storage, self.contacts_buffers, self._dt
         integrate.store_previous_transforms(b)
         with stage("broadphase"):
-            self.broadphase.find_pairs(b, dt, c)
+            self.broadphase.find_pairs(b, dt, c, self._joints)
         wp.launch(broadphase_kernels.open_step_guard, dim=1,
                   inputs=[self.broadphase.row_overflow, c.pair_overflow, self.broadphase.awake_count],
                   outputs=[self._guard, self._steps_completed], device=self.device)
@@ -165,7 +165,6 @@ class World:
                                            b.shape_type, b.shape_params, c.manifold_point_count,
                                            c.manifold_normal, c.contact_point_a, c.contact_point_b,
                                            c.contact_separation, c.contact_feature)
-            joints.filter_linked_pairs(c, b.capacity)
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
