@@ -22,6 +22,7 @@ BID_PASSES = wp.constant(4)
 NO_COLOR = wp.constant(1 << 30)  # constraint slot with nothing to solve; sorts last
 MAX_CONSTRAINTS = 1 << 20  # priorities must fit the key's low bits
 SERIAL_LIMIT = wp.constant(32)  # this many constraints or fewer: no coloring, all in the overflow color
+BATCH_LANES = wp.constant(4)  # constraints of one color per batch (the contact solver's SIMD width)
 
 
 @wp.func
@@ -205,16 +206,21 @@ def scatter_by_color(
     constraint_count: wp.array(dtype=int),
     constraint_color: wp.array(dtype=int),
     color_start: wp.array(dtype=int),
+    batch_start: wp.array(dtype=int),
     # outputs
     color_cursor: wp.array(dtype=int),
     color_order: wp.array(dtype=int),
+    batch_constraint: wp.array(dtype=int),
 ):
-    """Counting sort by color. The order inside a color does not matter: its constraints share
-    no dynamic body, so solving them in any order gives the same result."""
+    """Counting sort by color, and each color cut into batches of BATCH_LANES. The order inside a
+    color does not matter: its constraints share no dynamic body, so solving them in any order
+    (or side by side) gives the same result."""
     for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         col = constraint_color[c]
         if col <= OVERFLOW_COLOR:
-            color_order[color_start[col] + wp.atomic_add(color_cursor, col, 1)] = c
+            r = wp.atomic_add(color_cursor, col, 1)
+            color_order[color_start[col] + r] = c
+            batch_constraint[(batch_start[col] + r // BATCH_LANES) * BATCH_LANES + r % BATCH_LANES] = c
 
 
 @wp.kernel
@@ -223,12 +229,27 @@ def color_ranges(
     color_count: wp.array(dtype=int),
     # outputs
     color_start: wp.array(dtype=int),
+    batch_start: wp.array(dtype=int),
+    batch_constraint: wp.array(dtype=int),
 ):
-    """Exclusive prefix over MAX_COLORS + 1 bins: a fixed 33-element loop, not a walk of the data."""
+    """Exclusive prefixes over MAX_COLORS + 1 bins (constraints, and batches of BATCH_LANES, whose
+    total ends batch_start); the empty lanes of each color's last batch are marked -1. A fixed
+    33-element loop, not a walk of the data."""
     s = int(0)
+    nb = int(0)
     for k in range(OVERFLOW_COLOR + 1):
         color_start[k] = s
-        s += color_count[k]
+        batch_start[k] = nb
+        n = color_count[k]
+        s += n
+        full = n // BATCH_LANES
+        rest = n - full * BATCH_LANES
+        if rest > 0:
+            for lane in range(rest, BATCH_LANES):
+                batch_constraint[(nb + full) * BATCH_LANES + lane] = -1
+            full += 1
+        nb += full
+    batch_start[OVERFLOW_COLOR + 1] = nb
 
 
 @wp.kernel

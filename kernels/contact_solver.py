@@ -13,6 +13,8 @@ Accumulated impulses (not increments) are clamped: normal ≥ 0, friction inside
 import warp as wp
 
 from .common import block_begin, block_end, rotate_by, world_inv_inertia_mul
+from .constraint_graph import BATCH_LANES as LANES
+from .constraint_graph import OVERFLOW_COLOR
 
 # The solver is the hot loop: O3 and no adjoints (nothing differentiates through it).
 wp.set_module_options({"optimization_level": 3, "enable_backward": False})
@@ -61,7 +63,7 @@ MATCH_DISTANCE = wp.constant(0.05)  # m: how far a point may move and still warm
 
 
 @wp.func
-def row_mass(inv_m: float, ja: wp.vec3, ma: wp.vec3, jb: wp.vec3, mb: wp.vec3):
+def row_effective_mass(inv_m: float, ja: wp.vec3, ma: wp.vec3, jb: wp.vec3, mb: wp.vec3):
     k = inv_m + wp.dot(ja, ma) + wp.dot(jb, mb)
     if k > 0.0:
         return 1.0 / k
@@ -123,10 +125,7 @@ def prepare_contacts(
     contact_feature: wp.array(dtype=int),
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
-    body_linear_velocity: wp.array(dtype=wp.vec3),
-    body_angular_velocity: wp.array(dtype=wp.vec3),
     body_inv_mass: wp.array(dtype=float),
-    body_inv_inertia: wp.array(dtype=wp.vec3),
     body_friction: wp.array(dtype=float),
     body_restitution: wp.array(dtype=float),
     body_awake: wp.array(dtype=int),
@@ -147,15 +146,10 @@ def prepare_contacts(
     manifold_soft: wp.array(dtype=wp.vec3),
     contact_local_a: wp.array(dtype=wp.vec3),
     contact_local_b: wp.array(dtype=wp.vec3),
-    contact_jacobian_a: wp.array(dtype=wp.mat33),
-    contact_jacobian_b: wp.array(dtype=wp.mat33),
-    contact_response_a: wp.array(dtype=wp.mat33),
-    contact_response_b: wp.array(dtype=wp.mat33),
-    contact_mass: wp.array(dtype=wp.vec3),
     contact_impulse: wp.array(dtype=wp.vec3),
-    contact_max_normal_impulse: wp.array(dtype=float),
-    contact_relative_velocity: wp.array(dtype=float),
 ):
+    """Per manifold, in pair order: what coloring and warm starting need. The solver rows are
+    built after coloring, straight into the batches (build_contact_batches)."""
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         if manifold_point_count[p] == 0:
             constraint_active[p] = 0
@@ -169,17 +163,9 @@ def prepare_contacts(
         qa = body_rotation[a]
         qb = body_rotation[b]
         # a sleeping body is an obstacle this step (its island wakes at the end of the step)
-        aw_a = float(body_awake[a])
-        aw_b = float(body_awake[b])
-        ima = body_inv_mass[a] * aw_a
-        imb = body_inv_mass[b] * aw_b
-        iia = body_inv_inertia[a] * aw_a
-        iib = body_inv_inertia[b] * aw_b
+        ima = body_inv_mass[a] * float(body_awake[a])
+        imb = body_inv_mass[b] * float(body_awake[b])
         manifold_inv_mass[p] = wp.vec2(ima, imb)
-        va = body_linear_velocity[a]
-        vb = body_linear_velocity[b]
-        wa = body_angular_velocity[a]
-        wb = body_angular_velocity[b]
         n = manifold_normal[p]
         t1 = tangent_basis(n)
         t2 = wp.cross(n, t1)
@@ -194,33 +180,10 @@ def prepare_contacts(
         manifold_soft[p] = soft_coefficients(hertz, contact_damping_ratio, h)
         for k in range(manifold_point_count[p]):
             s = p * MAX_POINTS + k
-            pa = contact_point_a[s]
-            pb = contact_point_b[s]
-            mid = 0.5 * (pa + pb)
-            ra = mid - xa
-            rb = mid - xb
-            la = wp.quat_rotate_inv(qa, pa - xa)
-            lb = wp.quat_rotate_inv(qb, pb - xb)
+            la = wp.quat_rotate_inv(qa, contact_point_a[s] - xa)
+            lb = wp.quat_rotate_inv(qb, contact_point_b[s] - xb)
             contact_local_a[s] = la
             contact_local_b[s] = lb
-            Ja = wp.matrix_from_rows(wp.cross(ra, n), wp.cross(ra, t1), wp.cross(ra, t2))
-            Jb = wp.matrix_from_rows(wp.cross(rb, n), wp.cross(rb, t1), wp.cross(rb, t2))
-            Ma = wp.matrix_from_rows(world_inv_inertia_mul(qa, iia, Ja[0]), world_inv_inertia_mul(qa, iia, Ja[1]),
-                          world_inv_inertia_mul(qa, iia, Ja[2]))
-            Mb = wp.matrix_from_rows(world_inv_inertia_mul(qb, iib, Jb[0]), world_inv_inertia_mul(qb, iib, Jb[1]),
-                          world_inv_inertia_mul(qb, iib, Jb[2]))
-            contact_jacobian_a[s] = Ja
-            contact_jacobian_b[s] = Jb
-            contact_response_a[s] = Ma
-            contact_response_b[s] = Mb
-            contact_mass[s] = wp.vec3(
-                row_mass(ima + imb, Ja[0], Ma[0], Jb[0], Mb[0]),
-                row_mass(ima + imb, Ja[1], Ma[1], Jb[1], Mb[1]),
-                row_mass(ima + imb, Ja[2], Ma[2], Jb[2], Mb[2]),
-            )
-            dv = (vb + wp.cross(wb, rb)) - (va + wp.cross(wa, ra))
-            contact_relative_velocity[s] = wp.dot(dv, n)
-            contact_max_normal_impulse[s] = 0.0
             imp = wp.vec3(0.0)
             q = find_previous_point(a, b, contact_feature[s], la, lb, prev_row_offset, prev_row_count,
                                     prev_pairs, prev_point_count, prev_feature, prev_local_a)
@@ -228,6 +191,545 @@ def prepare_contacts(
                 tw = prev_tangent_impulse[q]
                 imp = wp.vec3(prev_normal_impulse[q], wp.dot(tw, t1), wp.dot(tw, t2))
             contact_impulse[s] = imp
+
+
+# ---------------------------------------------------------------------------------------------
+# Wide rows (Box2D v3's b2ContactConstraintSIMD): a batch holds LANES manifolds of one color, one
+# per lane, and every quantity is stored lane by lane (a vec4 per scalar, a 3×4 matrix per vector),
+# so one thread solves LANES manifolds with the same instructions: on the CPU they are SIMD
+# instructions, and the LANES dependency chains run side by side instead of one after another.
+# Manifolds of one color share no dynamic body, so the lanes never write the same body. The
+# overflow color (not colored: its manifolds may share bodies) is solved one lane at a time.
+
+wide3 = wp.types.matrix(shape=(3, 4), dtype=wp.float32)  # one vec3 per lane: rows x, y, z
+
+# row_angular holds ROWS_PER_POINT wide3 per point: for each direction d (normal, tangent 1,
+# tangent 2) the angular Jacobians r_a × d, r_b × d and the responses I_a⁻¹(r_a × d), I_b⁻¹(r_b × d)
+ROWS_PER_POINT = wp.constant(12)
+ROW_JA = wp.constant(0)
+ROW_JB = wp.constant(1)
+ROW_MA = wp.constant(2)
+ROW_MB = wp.constant(3)
+
+
+@wp.func
+def w3_dot(a: wide3, b: wide3):
+    return wp.cw_mul(a[0], b[0]) + wp.cw_mul(a[1], b[1]) + wp.cw_mul(a[2], b[2])
+
+
+@wp.func
+def w3_scale(s: wp.vec4, a: wide3):
+    return wp.matrix_from_rows(wp.cw_mul(s, a[0]), wp.cw_mul(s, a[1]), wp.cw_mul(s, a[2]))
+
+
+@wp.func
+def w3_set(m: wide3, lane: int, v: wp.vec3):
+    m[0, lane] = v[0]
+    m[1, lane] = v[1]
+    m[2, lane] = v[2]
+    return m
+
+
+@wp.func
+def w3_get(m: wide3, lane: int):
+    return wp.vec3(m[0, lane], m[1, lane], m[2, lane])
+
+
+@wp.func
+def gather3(values: wp.array(dtype=wp.vec3), ids: wp.vec4i):
+    m = wide3()
+    for lane in range(LANES):
+        m = w3_set(m, lane, values[ids[lane]])
+    return m
+
+
+@wp.func
+def scatter3(values: wp.array(dtype=wp.vec3), ids: wp.vec4i, write: wp.vec4, m: wide3):
+    for lane in range(LANES):
+        if write[lane] != 0.0:
+            values[ids[lane]] = w3_get(m, lane)
+
+
+@wp.func
+def write_mask(lane_mask: wp.vec4, inv_mass: wp.vec4):
+    """Lanes whose body is moved by this pass: in the mask, dynamic and awake."""
+    w = wp.vec4(0.0)
+    for lane in range(LANES):
+        if lane_mask[lane] != 0.0 and inv_mass[lane] > 0.0:
+            w[lane] = 1.0
+    return w
+
+
+@wp.func
+def lane_pass_mask(serial: bool, lane_pass: int):
+    """All lanes at once, or (overflow color) only lane ``lane_pass``."""
+    if not serial:
+        return wp.vec4(1.0)
+    m = wp.vec4(0.0)
+    m[lane_pass] = 1.0
+    return m
+
+
+@wp.func
+def batch_range(cursor: wp.array(dtype=int), batch_start: wp.array(dtype=int)):
+    """(first batch, batch count, serial) of the color being solved."""
+    c = cursor[0]
+    first = batch_start[c]
+    return first, batch_start[c + 1] - first, c == OVERFLOW_COLOR
+
+
+@wp.kernel
+def build_contact_batches(
+    # inputs
+    stride: int,
+    batch_start: wp.array(dtype=int),
+    batch_constraint: wp.array(dtype=int),
+    pairs: wp.array(dtype=wp.vec2i),
+    manifold_point_count: wp.array(dtype=int),
+    manifold_inv_mass: wp.array(dtype=wp.vec2),
+    manifold_normal: wp.array(dtype=wp.vec3),
+    manifold_tangent: wp.array(dtype=wp.vec3),
+    manifold_friction: wp.array(dtype=float),
+    manifold_restitution: wp.array(dtype=float),
+    manifold_soft: wp.array(dtype=wp.vec3),
+    contact_point_a: wp.array(dtype=wp.vec3),
+    contact_point_b: wp.array(dtype=wp.vec3),
+    contact_separation: wp.array(dtype=float),
+    contact_impulse: wp.array(dtype=wp.vec3),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+    body_inv_inertia: wp.array(dtype=wp.vec3),
+    # outputs
+    batch_body_a: wp.array(dtype=wp.vec4i),
+    batch_body_b: wp.array(dtype=wp.vec4i),
+    batch_inv_mass_a: wp.array(dtype=wp.vec4),
+    batch_inv_mass_b: wp.array(dtype=wp.vec4),
+    batch_basis: wp.array(dtype=wide3),
+    batch_friction: wp.array(dtype=wp.vec4),
+    batch_restitution: wp.array(dtype=wp.vec4),
+    batch_soft: wp.array(dtype=wide3),
+    batch_point_count: wp.array(dtype=int),
+    row_angular: wp.array(dtype=wide3),
+    row_mass: wp.array(dtype=wide3),
+    row_impulse: wp.array(dtype=wide3),
+    row_separation: wp.array(dtype=wp.vec4),
+    row_max_impulse: wp.array(dtype=wp.vec4),
+    row_relative_velocity: wp.array(dtype=wp.vec4),
+):
+    """Transposes each batch's manifolds into lanes and builds their rows (lever arms and
+    effective masses of the step start, as in Box2D). Empty lanes and missing points get zero
+    rows and masses, so the solver runs every lane through the same instructions."""
+    total = batch_start[OVERFLOW_COLOR + 1]
+    for bt in range(block_begin(wp.tid(), total, stride), block_end(wp.tid(), total, stride)):
+        ids_a = wp.vec4i(0)
+        ids_b = wp.vec4i(0)
+        ima = wp.vec4(0.0)
+        imb = wp.vec4(0.0)
+        mu = wp.vec4(0.0)
+        e = wp.vec4(0.0)
+        n = wide3()
+        t1 = wide3()
+        t2 = wide3()
+        soft = wide3()
+        count = wp.vec4i(0)
+        points = int(0)
+        for lane in range(LANES):
+            p = batch_constraint[bt * LANES + lane]
+            if p < 0:
+                continue
+            ab = pairs[p]
+            ids_a[lane] = ab[0]
+            ids_b[lane] = ab[1]
+            im = manifold_inv_mass[p]
+            ima[lane] = im[0]
+            imb[lane] = im[1]
+            mu[lane] = manifold_friction[p]
+            e[lane] = manifold_restitution[p]
+            nl = manifold_normal[p]
+            tl = manifold_tangent[p]
+            n = w3_set(n, lane, nl)
+            t1 = w3_set(t1, lane, tl)
+            t2 = w3_set(t2, lane, wp.cross(nl, tl))
+            soft = w3_set(soft, lane, manifold_soft[p])
+            count[lane] = manifold_point_count[p]
+            points = wp.max(points, count[lane])
+        batch_body_a[bt] = ids_a
+        batch_body_b[bt] = ids_b
+        batch_inv_mass_a[bt] = ima
+        batch_inv_mass_b[bt] = imb
+        batch_basis[bt * 3 + 0] = n
+        batch_basis[bt * 3 + 1] = t1
+        batch_basis[bt * 3 + 2] = t2
+        batch_friction[bt] = mu
+        batch_restitution[bt] = e
+        batch_soft[bt] = soft
+        batch_point_count[bt] = points
+        for k in range(points):
+            ws = bt * MAX_POINTS + k
+            zero3 = wide3()
+            sep = wp.vec4(0.0)
+            imp = wide3()
+            mass = wide3()
+            vrel = wp.vec4(0.0)
+            for r in range(ROWS_PER_POINT):
+                row_angular[ws * ROWS_PER_POINT + r] = zero3
+            for lane in range(LANES):
+                if k >= count[lane]:
+                    continue
+                p = batch_constraint[bt * LANES + lane]
+                s = p * MAX_POINTS + k
+                a = ids_a[lane]
+                b = ids_b[lane]
+                xa = body_position[a]
+                xb = body_position[b]
+                qa = body_rotation[a]
+                qb = body_rotation[b]
+                iia = body_inv_inertia[a] * wp.where(ima[lane] > 0.0, 1.0, 0.0)
+                iib = body_inv_inertia[b] * wp.where(imb[lane] > 0.0, 1.0, 0.0)
+                mid = 0.5 * (contact_point_a[s] + contact_point_b[s])
+                ra = mid - xa
+                rb = mid - xb
+                for d in range(3):
+                    axis = w3_get(n, lane)
+                    if d == 1:
+                        axis = w3_get(t1, lane)
+                    elif d == 2:
+                        axis = w3_get(t2, lane)
+                    ja = wp.cross(ra, axis)
+                    jb = wp.cross(rb, axis)
+                    ma = world_inv_inertia_mul(qa, iia, ja)
+                    mb = world_inv_inertia_mul(qb, iib, jb)
+                    base = ws * ROWS_PER_POINT + 4 * d
+                    row_angular[base + ROW_JA] = w3_set(row_angular[base + ROW_JA], lane, ja)
+                    row_angular[base + ROW_JB] = w3_set(row_angular[base + ROW_JB], lane, jb)
+                    row_angular[base + ROW_MA] = w3_set(row_angular[base + ROW_MA], lane, ma)
+                    row_angular[base + ROW_MB] = w3_set(row_angular[base + ROW_MB], lane, mb)
+                    mass[d, lane] = row_effective_mass(ima[lane] + imb[lane], ja, ma, jb, mb)
+                va = body_linear_velocity[a]
+                vb = body_linear_velocity[b]
+                wa = body_angular_velocity[a]
+                wb = body_angular_velocity[b]
+                dv = (vb + wp.cross(wb, rb)) - (va + wp.cross(wa, ra))
+                vrel[lane] = wp.dot(dv, w3_get(n, lane))
+                sep[lane] = contact_separation[s]
+                imp = w3_set(imp, lane, contact_impulse[s])
+            row_mass[ws] = mass
+            row_impulse[ws] = imp
+            row_separation[ws] = sep
+            row_max_impulse[ws] = wp.vec4(0.0)
+            row_relative_velocity[ws] = vrel
+
+
+@wp.func
+def body_velocities(ids_a: wp.vec4i, ids_b: wp.vec4i, body_linear_velocity: wp.array(dtype=wp.vec3),
+                    body_angular_velocity: wp.array(dtype=wp.vec3)):
+    return (gather3(body_linear_velocity, ids_a), gather3(body_angular_velocity, ids_a),
+            gather3(body_linear_velocity, ids_b), gather3(body_angular_velocity, ids_b))
+
+
+@wp.func
+def store_velocities(ids_a: wp.vec4i, ids_b: wp.vec4i, write_a: wp.vec4, write_b: wp.vec4, va: wide3,
+                     wa: wide3, vb: wide3, wb: wide3, body_linear_velocity: wp.array(dtype=wp.vec3),
+                     body_angular_velocity: wp.array(dtype=wp.vec3)):
+    scatter3(body_linear_velocity, ids_a, write_a, va)
+    scatter3(body_angular_velocity, ids_a, write_a, wa)
+    scatter3(body_linear_velocity, ids_b, write_b, vb)
+    scatter3(body_angular_velocity, ids_b, write_b, wb)
+
+
+@wp.kernel
+def warm_start_contacts(
+    # inputs
+    stride: int,
+    cursor: wp.array(dtype=int),
+    batch_start: wp.array(dtype=int),
+    batch_constraint: wp.array(dtype=int),
+    batch_body_a: wp.array(dtype=wp.vec4i),
+    batch_body_b: wp.array(dtype=wp.vec4i),
+    batch_inv_mass_a: wp.array(dtype=wp.vec4),
+    batch_inv_mass_b: wp.array(dtype=wp.vec4),
+    batch_basis: wp.array(dtype=wide3),
+    batch_point_count: wp.array(dtype=int),
+    row_angular: wp.array(dtype=wide3),
+    row_impulse: wp.array(dtype=wide3),
+    # outputs
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+):
+    """The first substep's warm start: last step's impulses through this step's rows."""
+    first, count, serial = batch_range(cursor, batch_start)
+    passes = wp.where(serial, LANES, 1)
+    for i in range(block_begin(wp.tid(), count, stride), block_end(wp.tid(), count, stride)):
+        bt = first + i
+        for lane_pass in range(passes):
+            if serial and batch_constraint[bt * LANES + lane_pass] < 0:
+                continue
+            mask = lane_pass_mask(serial, lane_pass)
+            ids_a = batch_body_a[bt]
+            ids_b = batch_body_b[bt]
+            ima = batch_inv_mass_a[bt]
+            imb = batch_inv_mass_b[bt]
+            n = batch_basis[bt * 3 + 0]
+            t1 = batch_basis[bt * 3 + 1]
+            t2 = batch_basis[bt * 3 + 2]
+            va, wa, vb, wb = body_velocities(ids_a, ids_b, body_linear_velocity, body_angular_velocity)
+            for k in range(batch_point_count[bt]):
+                ws = bt * MAX_POINTS + k
+                imp = row_impulse[ws]
+                rows = ws * ROWS_PER_POINT
+                P = w3_scale(imp[0], n) + w3_scale(imp[1], t1) + w3_scale(imp[2], t2)
+                va = va - w3_scale(ima, P)
+                vb = vb + w3_scale(imb, P)
+                wa = wa - (w3_scale(imp[0], row_angular[rows + ROW_MA]) + w3_scale(imp[1], row_angular[rows + 4 + ROW_MA])
+                           + w3_scale(imp[2], row_angular[rows + 8 + ROW_MA]))
+                wb = wb + (w3_scale(imp[0], row_angular[rows + ROW_MB]) + w3_scale(imp[1], row_angular[rows + 4 + ROW_MB])
+                           + w3_scale(imp[2], row_angular[rows + 8 + ROW_MB]))
+            store_velocities(ids_a, ids_b, write_mask(mask, ima), write_mask(mask, imb), va, wa, vb, wb,
+                             body_linear_velocity, body_angular_velocity)
+
+
+@wp.func
+def lane_bias(sep: wp.vec4, soft: wide3, inv_h: float, use_bias: int, max_push_velocity: float):
+    """(bias velocity, mass scale, impulse scale) per lane: a speculative point may close its gap
+    and no more; a penetrating one gets the soft bias in the solve pass and none in the relax."""
+    bias = wp.vec4(0.0)
+    mscale = wp.vec4(1.0)
+    iscale = wp.vec4(0.0)
+    for lane in range(LANES):
+        if sep[lane] > 0.0:
+            bias[lane] = sep[lane] * inv_h
+        elif use_bias != 0:
+            bias[lane] = wp.max(soft[0, lane] * sep[lane], -max_push_velocity)
+            mscale[lane] = soft[1, lane]
+            iscale[lane] = soft[2, lane]
+    return bias, mscale, iscale
+
+
+@wp.func
+def coulomb_scale(f1: wp.vec4, f2: wp.vec4, limit: wp.vec4):
+    """Per lane, the factor that brings the friction impulse (f1, f2) inside the disk |f| ≤ limit."""
+    sc = wp.vec4(1.0)
+    for lane in range(LANES):
+        mag = wp.sqrt(f1[lane] * f1[lane] + f2[lane] * f2[lane])
+        if mag > limit[lane]:
+            sc[lane] = limit[lane] / mag
+    return sc
+
+
+@wp.kernel
+def solve_contacts(
+    # inputs
+    stride: int,
+    use_bias: int,
+    dt: wp.array(dtype=float),
+    substeps: int,
+    max_push_velocity: float,
+    manifold_sweeps: int,
+    cursor: wp.array(dtype=int),
+    batch_start: wp.array(dtype=int),
+    batch_constraint: wp.array(dtype=int),
+    batch_body_a: wp.array(dtype=wp.vec4i),
+    batch_body_b: wp.array(dtype=wp.vec4i),
+    batch_inv_mass_a: wp.array(dtype=wp.vec4),
+    batch_inv_mass_b: wp.array(dtype=wp.vec4),
+    batch_basis: wp.array(dtype=wide3),
+    batch_friction: wp.array(dtype=wp.vec4),
+    batch_soft: wp.array(dtype=wide3),
+    batch_point_count: wp.array(dtype=int),
+    row_angular: wp.array(dtype=wide3),
+    row_mass: wp.array(dtype=wide3),
+    row_separation: wp.array(dtype=wp.vec4),
+    body_position: wp.array(dtype=wp.vec3),
+    body_prev_position: wp.array(dtype=wp.vec3),
+    body_delta_rotation: wp.array(dtype=wp.vec3),
+    # outputs
+    row_impulse: wp.array(dtype=wide3),
+    row_max_impulse: wp.array(dtype=wp.vec4),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+):
+    """One velocity pass over the current color's batches. The gap of a point follows the bodies'
+    motion since the step start to first order, through its normal rows."""
+    inv_h = float(substeps) / dt[0]
+    first, count, serial = batch_range(cursor, batch_start)
+    passes = wp.where(serial, LANES, 1)
+    for i in range(block_begin(wp.tid(), count, stride), block_end(wp.tid(), count, stride)):
+        bt = first + i
+        for lane_pass in range(passes):
+            if serial and batch_constraint[bt * LANES + lane_pass] < 0:
+                continue
+            mask = lane_pass_mask(serial, lane_pass)
+            ids_a = batch_body_a[bt]
+            ids_b = batch_body_b[bt]
+            ima = batch_inv_mass_a[bt]
+            imb = batch_inv_mass_b[bt]
+            n = batch_basis[bt * 3 + 0]
+            t1 = batch_basis[bt * 3 + 1]
+            t2 = batch_basis[bt * 3 + 2]
+            soft = batch_soft[bt]
+            points = batch_point_count[bt]
+            va, wa, vb, wb = body_velocities(ids_a, ids_b, body_linear_velocity, body_angular_velocity)
+            dxn = w3_dot(n, (gather3(body_position, ids_b) - gather3(body_prev_position, ids_b))
+                         - (gather3(body_position, ids_a) - gather3(body_prev_position, ids_a)))
+            dtha = gather3(body_delta_rotation, ids_a)
+            dthb = gather3(body_delta_rotation, ids_b)
+            # poses do not change during a velocity pass: gaps and biases once per visit
+            bias = wp.mat44(0.0)
+            mscale = wp.mat44(1.0)
+            iscale = wp.mat44(0.0)
+            lam = wp.mat44(0.0)
+            top = wp.mat44(0.0)
+            for k in range(points):
+                ws = bt * MAX_POINTS + k
+                rows = ws * ROWS_PER_POINT
+                sep = row_separation[ws] + dxn + w3_dot(row_angular[rows + ROW_JB], dthb) - w3_dot(
+                    row_angular[rows + ROW_JA], dtha)
+                b4, m4, i4 = lane_bias(sep, soft, inv_h, use_bias, max_push_velocity)
+                bias[k] = b4
+                mscale[k] = m4
+                iscale[k] = i4
+                lam[k] = row_impulse[ws][0]
+                top[k] = row_max_impulse[ws]
+            # non-penetration first, so that friction sees this pass's normal impulses; several
+            # sweeps over the points, alternating direction (one fixed order biases how the load
+            # spreads over a face, which tilts the box, and tall stacks sway)
+            for sweep in range(manifold_sweeps):
+                forward = (sweep + use_bias) % 2 == 1
+                for kk in range(points):
+                    k = kk
+                    if not forward:
+                        k = points - 1 - kk
+                    ws = bt * MAX_POINTS + k
+                    rows = ws * ROWS_PER_POINT
+                    vn = w3_dot(vb - va, n) + w3_dot(wb, row_angular[rows + ROW_JB]) - w3_dot(
+                        wa, row_angular[rows + ROW_JA])
+                    lam_old = lam[k]
+                    dpn = -wp.cw_mul(wp.cw_mul(row_mass[ws][0], mscale[k]), vn + bias[k]) - wp.cw_mul(
+                        iscale[k], lam_old)
+                    dpn = wp.cw_mul(mask, wp.max(lam_old + dpn, wp.vec4(0.0)) - lam_old)
+                    lam[k] = lam_old + dpn
+                    top[k] = wp.max(top[k], dpn)
+                    P = w3_scale(dpn, n)
+                    va = va - w3_scale(ima, P)
+                    vb = vb + w3_scale(imb, P)
+                    wa = wa - w3_scale(dpn, row_angular[rows + ROW_MA])
+                    wb = wb + w3_scale(dpn, row_angular[rows + ROW_MB])
+            mu = batch_friction[bt]
+            for k in range(points):
+                ws = bt * MAX_POINTS + k
+                rows = ws * ROWS_PER_POINT
+                imp = row_impulse[ws]
+                m = row_mass[ws]
+                dv = vb - va
+                vt1 = w3_dot(dv, t1) + w3_dot(wb, row_angular[rows + 4 + ROW_JB]) - w3_dot(
+                    wa, row_angular[rows + 4 + ROW_JA])
+                vt2 = w3_dot(dv, t2) + w3_dot(wb, row_angular[rows + 8 + ROW_JB]) - w3_dot(
+                    wa, row_angular[rows + 8 + ROW_JA])
+                f1 = imp[1] - wp.cw_mul(m[1], vt1)
+                f2 = imp[2] - wp.cw_mul(m[2], vt2)
+                sc = coulomb_scale(f1, f2, wp.cw_mul(mu, lam[k]))
+                d1 = wp.cw_mul(mask, wp.cw_mul(f1, sc) - imp[1])
+                d2 = wp.cw_mul(mask, wp.cw_mul(f2, sc) - imp[2])
+                row_impulse[ws] = wp.matrix_from_rows(lam[k], imp[1] + d1, imp[2] + d2)
+                row_max_impulse[ws] = top[k]
+                P = w3_scale(d1, t1) + w3_scale(d2, t2)
+                va = va - w3_scale(ima, P)
+                vb = vb + w3_scale(imb, P)
+                wa = wa - (w3_scale(d1, row_angular[rows + 4 + ROW_MA]) + w3_scale(d2, row_angular[rows + 8 + ROW_MA]))
+                wb = wb + (w3_scale(d1, row_angular[rows + 4 + ROW_MB]) + w3_scale(d2, row_angular[rows + 8 + ROW_MB]))
+            store_velocities(ids_a, ids_b, write_mask(mask, ima), write_mask(mask, imb), va, wa, vb, wb,
+                             body_linear_velocity, body_angular_velocity)
+
+
+@wp.kernel
+def apply_restitution(
+    # inputs
+    stride: int,
+    threshold: float,
+    cursor: wp.array(dtype=int),
+    batch_start: wp.array(dtype=int),
+    batch_constraint: wp.array(dtype=int),
+    batch_body_a: wp.array(dtype=wp.vec4i),
+    batch_body_b: wp.array(dtype=wp.vec4i),
+    batch_inv_mass_a: wp.array(dtype=wp.vec4),
+    batch_inv_mass_b: wp.array(dtype=wp.vec4),
+    batch_basis: wp.array(dtype=wide3),
+    batch_restitution: wp.array(dtype=wp.vec4),
+    batch_point_count: wp.array(dtype=int),
+    row_angular: wp.array(dtype=wide3),
+    row_mass: wp.array(dtype=wide3),
+    row_relative_velocity: wp.array(dtype=wp.vec4),
+    row_max_impulse: wp.array(dtype=wp.vec4),
+    # outputs
+    row_impulse: wp.array(dtype=wide3),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+):
+    """Once per step: points that approached faster than the threshold and carried load bounce
+    back to -e times their approach speed."""
+    first, count, serial = batch_range(cursor, batch_start)
+    passes = wp.where(serial, LANES, 1)
+    for i in range(block_begin(wp.tid(), count, stride), block_end(wp.tid(), count, stride)):
+        bt = first + i
+        e = batch_restitution[bt]
+        if wp.max(e) == 0.0:
+            continue
+        for lane_pass in range(passes):
+            if serial and batch_constraint[bt * LANES + lane_pass] < 0:
+                continue
+            mask = lane_pass_mask(serial, lane_pass)
+            ids_a = batch_body_a[bt]
+            ids_b = batch_body_b[bt]
+            ima = batch_inv_mass_a[bt]
+            imb = batch_inv_mass_b[bt]
+            n = batch_basis[bt * 3 + 0]
+            va, wa, vb, wb = body_velocities(ids_a, ids_b, body_linear_velocity, body_angular_velocity)
+            for k in range(batch_point_count[bt]):
+                ws = bt * MAX_POINTS + k
+                rows = ws * ROWS_PER_POINT
+                v0 = row_relative_velocity[ws]
+                top = row_max_impulse[ws]
+                gate = wp.vec4(0.0)
+                for lane in range(LANES):
+                    if e[lane] > 0.0 and v0[lane] <= -threshold and top[lane] != 0.0:
+                        gate[lane] = mask[lane]
+                imp = row_impulse[ws]
+                vn = w3_dot(vb - va, n) + w3_dot(wb, row_angular[rows + ROW_JB]) - w3_dot(
+                    wa, row_angular[rows + ROW_JA])
+                dpn = -wp.cw_mul(row_mass[ws][0], vn + wp.cw_mul(e, v0))
+                dpn = wp.cw_mul(gate, wp.max(imp[0] + dpn, wp.vec4(0.0)) - imp[0])
+                row_impulse[ws] = wp.matrix_from_rows(imp[0] + dpn, imp[1], imp[2])
+                P = w3_scale(dpn, n)
+                va = va - w3_scale(ima, P)
+                vb = vb + w3_scale(imb, P)
+                wa = wa - w3_scale(dpn, row_angular[rows + ROW_MA])
+                wb = wb + w3_scale(dpn, row_angular[rows + ROW_MB])
+            store_velocities(ids_a, ids_b, write_mask(mask, ima), write_mask(mask, imb), va, wa, vb, wb,
+                             body_linear_velocity, body_angular_velocity)
+
+
+@wp.kernel
+def unpack_batch_impulses(
+    # inputs
+    stride: int,
+    batch_start: wp.array(dtype=int),
+    batch_constraint: wp.array(dtype=int),
+    manifold_point_count: wp.array(dtype=int),
+    row_impulse: wp.array(dtype=wide3),
+    # outputs
+    contact_impulse: wp.array(dtype=wp.vec3),
+):
+    """The step's final impulses back in pair order (warm starting, world.contacts())."""
+    total = batch_start[OVERFLOW_COLOR + 1]
+    for bt in range(block_begin(wp.tid(), total, stride), block_end(wp.tid(), total, stride)):
+        for lane in range(LANES):
+            p = batch_constraint[bt * LANES + lane]
+            if p < 0:
+                continue
+            for k in range(manifold_point_count[p]):
+                contact_impulse[p * MAX_POINTS + k] = w3_get(row_impulse[bt * MAX_POINTS + k], lane)
 
 
 @wp.func
@@ -247,284 +749,6 @@ def color_slot(t: int, k: int, stride: int, cursor: wp.array(dtype=int), color_s
     if idx >= color_count[c]:
         return -1
     return color_order[color_start[c] + idx]
-
-
-@wp.kernel
-def warm_start_contacts(
-    # inputs
-    stride: int,
-    contact_capacity: int,
-    cursor: wp.array(dtype=int),
-    color_start: wp.array(dtype=int),
-    color_count: wp.array(dtype=int),
-    color_order: wp.array(dtype=int),
-    pairs: wp.array(dtype=wp.vec2i),
-    manifold_point_count: wp.array(dtype=int),
-    manifold_inv_mass: wp.array(dtype=wp.vec2),
-    manifold_normal: wp.array(dtype=wp.vec3),
-    manifold_tangent: wp.array(dtype=wp.vec3),
-    contact_response_a: wp.array(dtype=wp.mat33),
-    contact_response_b: wp.array(dtype=wp.mat33),
-    contact_impulse: wp.array(dtype=wp.vec3),
-    body_inv_mass: wp.array(dtype=float),
-    # outputs
-    body_linear_velocity: wp.array(dtype=wp.vec3),
-    body_angular_velocity: wp.array(dtype=wp.vec3),
-):
-    t = wp.tid()
-    k = int(0)
-    while True:
-        p = color_slot(t, k, stride, cursor, color_start, color_count, color_order)
-        k += 1
-        if p < 0:
-            break
-        if p >= contact_capacity:
-            continue
-        a, b, ima, imb = manifold_bodies(p, pairs, manifold_inv_mass)
-        n = manifold_normal[p]
-        t1 = manifold_tangent[p]
-        t2 = wp.cross(n, t1)
-        dva = wp.vec3(0.0)
-        dwa = wp.vec3(0.0)
-        dvb = wp.vec3(0.0)
-        dwb = wp.vec3(0.0)
-        for j in range(manifold_point_count[p]):
-            s = p * MAX_POINTS + j
-            imp = contact_impulse[s]
-            P = imp[0] * n + imp[1] * t1 + imp[2] * t2
-            dva = dva - ima * P
-            dvb = dvb + imb * P
-            Ma = contact_response_a[s]
-            Mb = contact_response_b[s]
-            dwa = dwa - (imp[0] * Ma[0] + imp[1] * Ma[1] + imp[2] * Ma[2])
-            dwb = dwb + (imp[0] * Mb[0] + imp[1] * Mb[1] + imp[2] * Mb[2])
-        if ima > 0.0:
-            body_linear_velocity[a] = body_linear_velocity[a] + dva
-            body_angular_velocity[a] = body_angular_velocity[a] + dwa
-        if imb > 0.0:
-            body_linear_velocity[b] = body_linear_velocity[b] + dvb
-            body_angular_velocity[b] = body_angular_velocity[b] + dwb
-
-
-@wp.kernel
-def solve_contacts(
-    # inputs
-    stride: int,
-    contact_capacity: int,
-    use_bias: int,
-    dt: wp.array(dtype=float),
-    substeps: int,
-    max_push_velocity: float,
-    manifold_sweeps: int,
-    cursor: wp.array(dtype=int),
-    color_start: wp.array(dtype=int),
-    color_count: wp.array(dtype=int),
-    color_order: wp.array(dtype=int),
-    pairs: wp.array(dtype=wp.vec2i),
-    manifold_point_count: wp.array(dtype=int),
-    manifold_inv_mass: wp.array(dtype=wp.vec2),
-    manifold_normal: wp.array(dtype=wp.vec3),
-    manifold_tangent: wp.array(dtype=wp.vec3),
-    manifold_friction: wp.array(dtype=float),
-    manifold_soft: wp.array(dtype=wp.vec3),
-    contact_separation: wp.array(dtype=float),
-    contact_jacobian_a: wp.array(dtype=wp.mat33),
-    contact_jacobian_b: wp.array(dtype=wp.mat33),
-    contact_response_a: wp.array(dtype=wp.mat33),
-    contact_response_b: wp.array(dtype=wp.mat33),
-    contact_mass: wp.array(dtype=wp.vec3),
-    body_position: wp.array(dtype=wp.vec3),
-    body_prev_position: wp.array(dtype=wp.vec3),
-    body_delta_rotation: wp.array(dtype=wp.vec3),
-    body_inv_mass: wp.array(dtype=float),
-    # outputs
-    contact_impulse: wp.array(dtype=wp.vec3),
-    contact_max_normal_impulse: wp.array(dtype=float),
-    body_linear_velocity: wp.array(dtype=wp.vec3),
-    body_angular_velocity: wp.array(dtype=wp.vec3),
-):
-    """One velocity pass over the current color. Rows (normal, t1, t2) of each point are
-    precomputed: the angular Jacobian r × d and the response I⁻¹ (r × d) of both bodies. The gap
-    follows the bodies' motion since the step start to first order, through the same rows."""
-    t = wp.tid()
-    inv_h = float(substeps) / dt[0]
-    k = int(0)
-    while True:
-        p = color_slot(t, k, stride, cursor, color_start, color_count, color_order)
-        k += 1
-        if p < 0:
-            break
-        if p >= contact_capacity:
-            continue
-        a, b, ima, imb = manifold_bodies(p, pairs, manifold_inv_mass)
-        n = manifold_normal[p]
-        t1 = manifold_tangent[p]
-        t2 = wp.cross(n, t1)
-        soft = manifold_soft[p]
-        dxn = wp.dot(n, (body_position[b] - body_prev_position[b]) - (body_position[a] - body_prev_position[a]))
-        dtha = body_delta_rotation[a]
-        dthb = body_delta_rotation[b]
-        va = body_linear_velocity[a]
-        vb = body_linear_velocity[b]
-        wa = body_angular_velocity[a]
-        wb = body_angular_velocity[b]
-        count = manifold_point_count[p]
-        base = p * MAX_POINTS
-        # poses do not change during a velocity pass: the gaps and biases are computed once
-        bias4 = wp.vec4(0.0)
-        mscale4 = wp.vec4(1.0)
-        iscale4 = wp.vec4(0.0)
-        lam4 = wp.vec4(0.0)
-        mass4 = wp.vec4(0.0)
-        max4 = wp.vec4(0.0)
-        # the normal rows of the points, kept in locals for the sweeps
-        jna = mat43()
-        jnb = mat43()
-        rna = mat43()
-        rnb = mat43()
-        for j in range(MAX_POINTS):  # constant trip counts unroll, so the vec4 lanes stay registers
-            if j >= count:
-                continue
-            s = base + j
-            jna[j] = contact_jacobian_a[s][0]
-            jnb[j] = contact_jacobian_b[s][0]
-            rna[j] = contact_response_a[s][0]
-            rnb[j] = contact_response_b[s][0]
-            mass4[j] = contact_mass[s][0]
-            max4[j] = contact_max_normal_impulse[s]
-            sep = contact_separation[s] + dxn + wp.dot(jnb[j], dthb) - wp.dot(jna[j], dtha)
-            if sep > 0.0:
-                bias4[j] = sep * inv_h  # speculative: allow closing the gap, no more
-            elif use_bias != 0:
-                bias4[j] = wp.max(soft[0] * sep, -max_push_velocity)
-                mscale4[j] = soft[1]
-                iscale4[j] = soft[2]
-            lam4[j] = contact_impulse[s][0]
-        # non-penetration first, so that friction sees this pass's normal impulses. Several sweeps
-        # over the points, alternating direction: one fixed-order sweep leaves a bias in how the
-        # load spreads over a face, which tilts the box (and tall stacks sway).
-        for sweep in range(manifold_sweeps):
-            forward = (sweep + use_bias) % 2 == 1
-            for jj in range(MAX_POINTS):
-                j = jj
-                if not forward:
-                    j = MAX_POINTS - 1 - jj
-                if j >= count:
-                    continue
-                vn = wp.dot(vb - va, n) + wp.dot(wb, jnb[j]) - wp.dot(wa, jna[j])
-                lam_old = lam4[j]
-                dpn = -mass4[j] * mscale4[j] * (vn + bias4[j]) - iscale4[j] * lam_old
-                new_n = wp.max(lam_old + dpn, 0.0)
-                dpn = new_n - lam_old
-                lam4[j] = new_n
-                max4[j] = wp.max(max4[j], dpn)
-                va = va - (ima * dpn) * n
-                wa = wa - dpn * rna[j]
-                vb = vb + (imb * dpn) * n
-                wb = wb + dpn * rnb[j]
-        mu = manifold_friction[p]
-        for j in range(MAX_POINTS):
-            if j >= count:
-                continue
-            s = base + j
-            Ja = contact_jacobian_a[s]
-            Jb = contact_jacobian_b[s]
-            dvl = vb - va
-            vt1 = wp.dot(dvl, t1) + wp.dot(wb, Jb[1]) - wp.dot(wa, Ja[1])
-            vt2 = wp.dot(dvl, t2) + wp.dot(wb, Jb[2]) - wp.dot(wa, Ja[2])
-            imp = contact_impulse[s]
-            m = contact_mass[s]
-            f_old = wp.vec2(imp[1], imp[2])
-            acc = f_old + wp.vec2(-m[1] * vt1, -m[2] * vt2)
-            limit = mu * lam4[j]
-            mag = wp.length(acc)
-            if mag > limit:
-                acc = acc * (limit / mag)
-            d = acc - f_old
-            contact_impulse[s] = wp.vec3(lam4[j], acc[0], acc[1])
-            contact_max_normal_impulse[s] = max4[j]
-            Ma = contact_response_a[s]
-            Mb = contact_response_b[s]
-            va = va - ima * (d[0] * t1 + d[1] * t2)
-            wa = wa - (d[0] * Ma[1] + d[1] * Ma[2])
-            vb = vb + imb * (d[0] * t1 + d[1] * t2)
-            wb = wb + (d[0] * Mb[1] + d[1] * Mb[2])
-        if ima > 0.0:
-            body_linear_velocity[a] = va
-            body_angular_velocity[a] = wa
-        if imb > 0.0:
-            body_linear_velocity[b] = vb
-            body_angular_velocity[b] = wb
-
-
-@wp.kernel
-def apply_restitution(
-    # inputs
-    stride: int,
-    contact_capacity: int,
-    threshold: float,
-    cursor: wp.array(dtype=int),
-    color_start: wp.array(dtype=int),
-    color_count: wp.array(dtype=int),
-    color_order: wp.array(dtype=int),
-    pairs: wp.array(dtype=wp.vec2i),
-    manifold_point_count: wp.array(dtype=int),
-    manifold_inv_mass: wp.array(dtype=wp.vec2),
-    manifold_normal: wp.array(dtype=wp.vec3),
-    manifold_restitution: wp.array(dtype=float),
-    contact_jacobian_a: wp.array(dtype=wp.mat33),
-    contact_jacobian_b: wp.array(dtype=wp.mat33),
-    contact_response_a: wp.array(dtype=wp.mat33),
-    contact_response_b: wp.array(dtype=wp.mat33),
-    contact_mass: wp.array(dtype=wp.vec3),
-    contact_relative_velocity: wp.array(dtype=float),
-    contact_max_normal_impulse: wp.array(dtype=float),
-    # outputs
-    contact_impulse: wp.array(dtype=wp.vec3),
-    body_linear_velocity: wp.array(dtype=wp.vec3),
-    body_angular_velocity: wp.array(dtype=wp.vec3),
-):
-    """Once per step: points that approached faster than the threshold and carried load bounce
-    back to -e times their approach speed."""
-    t = wp.tid()
-    k = int(0)
-    while True:
-        p = color_slot(t, k, stride, cursor, color_start, color_count, color_order)
-        k += 1
-        if p < 0:
-            break
-        if p >= contact_capacity:
-            continue
-        e = manifold_restitution[p]
-        if e == 0.0:
-            continue
-        a, b, ima, imb = manifold_bodies(p, pairs, manifold_inv_mass)
-        n = manifold_normal[p]
-        va = body_linear_velocity[a]
-        vb = body_linear_velocity[b]
-        wa = body_angular_velocity[a]
-        wb = body_angular_velocity[b]
-        for j in range(manifold_point_count[p]):
-            s = p * MAX_POINTS + j
-            v0 = contact_relative_velocity[s]
-            if v0 > -threshold or contact_max_normal_impulse[s] == 0.0:
-                continue
-            vn = wp.dot(vb - va, n) + wp.dot(wb, contact_jacobian_b[s][0]) - wp.dot(wa, contact_jacobian_a[s][0])
-            imp = contact_impulse[s]
-            dpn = -contact_mass[s][0] * (vn + e * v0)
-            new_n = wp.max(imp[0] + dpn, 0.0)
-            dpn = new_n - imp[0]
-            contact_impulse[s] = wp.vec3(new_n, imp[1], imp[2])
-            va = va - (ima * dpn) * n
-            wa = wa - dpn * contact_response_a[s][0]
-            vb = vb + (imb * dpn) * n
-            wb = wb + dpn * contact_response_b[s][0]
-        if ima > 0.0:
-            body_linear_velocity[a] = va
-            body_angular_velocity[a] = wa
-        if imb > 0.0:
-            body_linear_velocity[b] = vb
-            body_angular_velocity[b] = wb
 
 
 @wp.kernel

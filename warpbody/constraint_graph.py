@@ -13,6 +13,9 @@ color_start       (33,)    int32  first index of each color in color_order
 color_order       (C,)     int32  constraint ids grouped by color (counting sort)
 color_cursor      (33,)    int32  scatter cursor per color
 graph_state       (4,)     int32  round (= color), uncolored count, colors used, bid pass
+batch_start       (34,)    int32  first batch of each color; [33] = batches in all
+batch_constraint  (4·NB,)  int32  constraint of each lane of each batch, -1 = empty lane
+                                  (NB = C/4 + 33: a color's last batch may be part full)
 cursor            (1,)     int32  the color a pass is solving
 overflow_cursor   (1,)     int32  constant OVERFLOW_COLOR: the cursor of the one-thread launch
 ================  =======  =====  ==============================================================
@@ -28,6 +31,11 @@ from .errors import WarpbodyError
 from .kernels import constraint_graph as k
 from .launch import grid_threads
 
+
+
+def batch_capacity(constraint_capacity):
+    """Batches that C constraints can need: C/4 full ones plus a part-full last one per color."""
+    return constraint_capacity // k.BATCH_LANES + k.OVERFLOW_COLOR + 1
 
 
 class ConstraintGraph:
@@ -49,6 +57,10 @@ class ConstraintGraph:
         self.color_order = wp.zeros(capacity, dtype=int, device=d)
         if capacity > k.MAX_CONSTRAINTS:
             raise WarpbodyError(f"more than {k.MAX_CONSTRAINTS} constraints are not supported")
+        # each color's constraints in batches of BATCH_LANES (the contact solver's lanes)
+        self.batch_capacity = batch_capacity(capacity)
+        self.batch_start = wp.zeros(k.OVERFLOW_COLOR + 2, dtype=int, device=d)
+        self.batch_constraint = wp.full(self.batch_capacity * k.BATCH_LANES, -1, dtype=int, device=d)
         self.body_claim = wp.zeros(body_capacity, dtype=wp.int64, device=d)
         self.body_taken = wp.zeros(body_capacity, dtype=int, device=d)
         self.stride = grid_threads(d, capacity)
@@ -82,10 +94,11 @@ class ConstraintGraph:
         wp.capture_while(self.loop, one_round)
         wp.launch(k.assign_overflow, dim=T, inputs=[T, constraint_count],
                   outputs=[self.constraint_color, self.color_count], device=d)
-        wp.launch(k.color_ranges, dim=1, inputs=[self.color_count], outputs=[self.color_start], device=d)
+        wp.launch(k.color_ranges, dim=1, inputs=[self.color_count],
+                  outputs=[self.color_start, self.batch_start, self.batch_constraint], device=d)
         wp.launch(k.scatter_by_color, dim=T,
-                  inputs=[T, constraint_count, self.constraint_color, self.color_start],
-                  outputs=[self.color_cursor, self.color_order], device=d)
+                  inputs=[T, constraint_count, self.constraint_color, self.color_start, self.batch_start],
+                  outputs=[self.color_cursor, self.color_order, self.batch_constraint], device=d)
 
     def for_each_color(self, launch):
         """Run ``launch(stride, dim, cursor)`` once per used color, in order, then for the overflow

@@ -19,13 +19,36 @@ contact_point_a / _b       (4P,)   vec3   m, world points on a's / b's surface (
 contact_separation         (4P,)   f32    m, at the step start; < 0 is penetration
 contact_feature            (4P,)   int32  feature pair id, matches points across steps
 contact_local_a / _b       (4P,)   vec3   m, the points in a's / b's body frame
-contact_jacobian_a / _b    (4P,)   mat33  m, rows r × n, r × t1, r × t2 (angular Jacobians)
-contact_response_a / _b    (4P,)   mat33  1/(kg m), rows I⁻¹ (r × d): Δω per unit impulse
-contact_mass               (4P,)   vec3   kg, effective masses (normal, tangent 1, tangent 2)
-contact_impulse            (4P,)   vec3   N s per substep, accumulated (normal, t1, t2)
-contact_max_normal_impulse (4P,)   f32    N s, largest normal increment (restitution gate)
-contact_relative_velocity  (4P,)   f32    m/s, normal approach speed at the step start
+contact_impulse            (4P,)   vec3   N s per substep (normal, t1, t2): the warm start going
+                                          in, the step's accumulated impulses coming out
 prev_*                             -      last step's pairs, features and impulses
+=========================  ======  =====  =====================================================
+
+The solver's rows live in batches (NB = constraint_graph.batch_capacity(P); a batch is LANES = 4
+manifolds of one color, lane by lane: a "wide" scalar is a vec4, a wide vector a 3×4 matrix
+wide3 whose columns are the lanes; point rows are indexed 4·batch + k):
+
+=========================  ========  =====  ===================================================
+batch_body_a / _b          (NB,)     vec4i  body slots per lane (0 in empty lanes)
+batch_inv_mass_a / _b      (NB,)     vec4   1/kg this step (0: static, asleep or empty lane)
+batch_basis                (3·NB,)   wide3  unit normal, tangent 1, tangent 2 (rows 3·batch + i)
+batch_friction             (NB,)     vec4   sqrt(μa·μb)
+batch_restitution          (NB,)     vec4   max(ea, eb)
+batch_soft                 (NB,)     wide3  (bias rate 1/s, mass scale, impulse scale)
+batch_point_count          (NB,)     int32  most points of any lane (missing points: zero rows)
+row_angular                (48·NB,)  wide3  per point 12 rows: for d = n, t1, t2 (4·d + ...):
+                                            r_a × d, r_b × d [m], I_a⁻¹(r_a × d), I_b⁻¹(r_b × d)
+                                            [1/(kg m)]: angular Jacobians and Δω per unit impulse
+row_mass                   (4·NB,)   wide3  kg, effective masses (normal, tangent 1, tangent 2)
+row_impulse                (4·NB,)   wide3  N s per substep, accumulated (normal, t1, t2)
+row_separation             (4·NB,)   vec4   m, at the step start
+row_max_impulse            (4·NB,)   vec4   N s, largest normal increment (restitution gate)
+row_relative_velocity      (4·NB,)   vec4   m/s, normal approach speed at the step start
+=========================  ========  =====  ===================================================
+
+Per body (B = body capacity):
+
+=========================  ======  =====  =====================================================
 free_linear_velocity       (B,)    vec3   m/s, a body's velocity after integration, before contacts:
 free_angular_velocity      (B,)    vec3   rad/s  velocity − free − joint share = what the contacts did
                                                  in the substep (the next substep's warm start)
@@ -39,6 +62,7 @@ joint_warm_angular         (B,)    vec3   rad/s  by their relax pass
 import warp as wp
 
 from .kernels import contact_solver as k
+from .constraint_graph import batch_capacity
 from .launch import grid_threads
 
 # Contact rows are rigid (hertz 0 → no soft bias; the position projection removes penetration):
@@ -62,11 +86,16 @@ _PAIR = {
 _POINT = {
     "contact_point_a": wp.vec3, "contact_point_b": wp.vec3, "contact_separation": float,
     "contact_feature": int, "contact_local_a": wp.vec3, "contact_local_b": wp.vec3,
-    "contact_jacobian_a": wp.mat33,
-    "contact_jacobian_b": wp.mat33, "contact_response_a": wp.mat33, "contact_response_b": wp.mat33,
-    "contact_mass": wp.vec3, "contact_impulse": wp.vec3,
-    "contact_max_normal_impulse": float, "contact_relative_velocity": float, "prev_feature": int,
+    "contact_impulse": wp.vec3, "prev_feature": int,
     "prev_local_a": wp.vec3, "prev_normal_impulse": float, "prev_tangent_impulse": wp.vec3,
+}
+_BATCH = {
+    "batch_body_a": (1, wp.vec4i), "batch_body_b": (1, wp.vec4i), "batch_inv_mass_a": (1, wp.vec4),
+    "batch_inv_mass_b": (1, wp.vec4), "batch_basis": (3, k.wide3), "batch_friction": (1, wp.vec4),
+    "batch_restitution": (1, wp.vec4), "batch_soft": (1, k.wide3), "batch_point_count": (1, int),
+    "row_angular": (MAX_POINTS * 12, k.wide3), "row_mass": (MAX_POINTS, k.wide3),
+    "row_impulse": (MAX_POINTS, k.wide3), "row_separation": (MAX_POINTS, wp.vec4),
+    "row_max_impulse": (MAX_POINTS, wp.vec4), "row_relative_velocity": (MAX_POINTS, wp.vec4),
 }
 
 
@@ -85,6 +114,9 @@ class ContactBuffers:
             setattr(self, name, wp.zeros(capacity, dtype=dt, device=d))
         for name, dt in _POINT.items():
             setattr(self, name, wp.zeros(capacity * MAX_POINTS, dtype=dt, device=d))
+        batches = batch_capacity(capacity)
+        for name, (per_batch, dt) in _BATCH.items():
+            setattr(self, name, wp.zeros(batches * per_batch, dtype=dt, device=d))
         for name in ("free_linear_velocity", "free_angular_velocity", "joint_delta_linear", "joint_delta_angular",
                      "joint_warm_linear", "joint_warm_angular"):
             setattr(self, name, wp.zeros(body_capacity, dtype=wp.vec3, device=d))
@@ -98,27 +130,44 @@ def prepare_contacts(b, c, dt, substeps):
     wp.launch(
         k.prepare_contacts, dim=threads,
         inputs=[threads, dt, substeps, CONTACT_HERTZ, CONTACT_DAMPING_RATIO, CONTACT_HERTZ_CAP,
-                c.pair_count, c.pairs,
-                c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
-                c.contact_feature, b.position, b.rotation, b.linear_velocity, b.angular_velocity,
-                b.inv_mass, b.inv_inertia, b.friction, b.restitution, b.awake, c.prev_row_offset,
-                c.prev_row_count, c.prev_pairs, c.prev_point_count, c.prev_feature, c.prev_local_a,
-                c.prev_normal_impulse, c.prev_tangent_impulse],
-        outputs=[c.constraint_active, c.manifold_inv_mass, c.manifold_tangent, c.manifold_friction, c.manifold_restitution,
-                 c.manifold_soft, c.contact_local_a, c.contact_local_b, c.contact_jacobian_a, c.contact_jacobian_b, c.contact_response_a, c.contact_response_b,
-                 c.contact_mass, c.contact_impulse, c.contact_max_normal_impulse,
-                 c.contact_relative_velocity],
+                c.pair_count, c.pairs, c.manifold_point_count, c.manifold_normal, c.contact_point_a,
+                c.contact_point_b, c.contact_feature, b.position, b.rotation, b.inv_mass, b.friction,
+                b.restitution, b.awake, c.prev_row_offset, c.prev_row_count, c.prev_pairs,
+                c.prev_point_count, c.prev_feature, c.prev_local_a, c.prev_normal_impulse,
+                c.prev_tangent_impulse],
+        outputs=[c.constraint_active, c.manifold_inv_mass, c.manifold_tangent, c.manifold_friction,
+                 c.manifold_restitution, c.manifold_soft, c.contact_local_a, c.contact_local_b,
+                 c.contact_impulse],
         device=b.device,
     )
+
+
+def build_batches(b, c, graph):
+    """After coloring: each color's manifolds transposed into batches of lanes, with their rows."""
+    threads = grid_threads(b.device, graph.batch_capacity)
+    wp.launch(
+        k.build_contact_batches, dim=threads,
+        inputs=[threads, graph.batch_start, graph.batch_constraint, c.pairs, c.manifold_point_count,
+                c.manifold_inv_mass, c.manifold_normal, c.manifold_tangent, c.manifold_friction,
+                c.manifold_restitution, c.manifold_soft, c.contact_point_a, c.contact_point_b,
+                c.contact_separation, c.contact_impulse, b.position, b.rotation, b.linear_velocity,
+                b.angular_velocity, b.inv_inertia],
+        outputs=[c.batch_body_a, c.batch_body_b, c.batch_inv_mass_a, c.batch_inv_mass_b, c.batch_basis,
+                 c.batch_friction, c.batch_restitution, c.batch_soft, c.batch_point_count, c.row_angular,
+                 c.row_mass, c.row_impulse, c.row_separation, c.row_max_impulse, c.row_relative_velocity],
+        device=b.device,
+    )
+
+
+def _batch_lanes(c, graph):
+    return [graph.batch_start, graph.batch_constraint, c.batch_body_a, c.batch_body_b, c.batch_inv_mass_a,
+            c.batch_inv_mass_b, c.batch_basis]
 
 
 def warm_start(b, c, graph):
     graph.for_each_color(lambda stride, dim, cursor: wp.launch(
         k.warm_start_contacts, dim=dim,
-        inputs=[stride, c.capacity, cursor, graph.color_start, graph.color_count,
-                graph.color_order, c.pairs, c.manifold_point_count, c.manifold_inv_mass, c.manifold_normal,
-                c.manifold_tangent, c.contact_response_a, c.contact_response_b, c.contact_impulse,
-                b.inv_mass],
+        inputs=[stride, cursor, *_batch_lanes(c, graph), c.batch_point_count, c.row_angular, c.row_impulse],
         outputs=[b.linear_velocity, b.angular_velocity], device=b.device,
     ))
 
@@ -126,17 +175,11 @@ def warm_start(b, c, graph):
 def solve(b, c, graph, dt, substeps, use_bias):
     graph.for_each_color(lambda stride, dim, cursor: wp.launch(
         k.solve_contacts, dim=dim,
-        inputs=[stride, c.capacity, int(use_bias), dt, substeps, MAX_PUSH_VELOCITY,
-                MANIFOLD_SWEEPS if use_bias else RELAX_SWEEPS,
-                cursor,
-                graph.color_start, graph.color_count, graph.color_order, c.pairs,
-                c.manifold_point_count, c.manifold_inv_mass, c.manifold_normal, c.manifold_tangent,
-                c.manifold_friction,
-                c.manifold_soft, c.contact_separation, c.contact_jacobian_a, c.contact_jacobian_b,
-                c.contact_response_a, c.contact_response_b, c.contact_mass, b.position,
-                b.prev_position, b.delta_rotation, b.inv_mass],
-        outputs=[c.contact_impulse, c.contact_max_normal_impulse, b.linear_velocity,
-                 b.angular_velocity],
+        inputs=[stride, int(use_bias), dt, substeps, MAX_PUSH_VELOCITY,
+                MANIFOLD_SWEEPS if use_bias else RELAX_SWEEPS, cursor, *_batch_lanes(c, graph),
+                c.batch_friction, c.batch_soft, c.batch_point_count, c.row_angular, c.row_mass,
+                c.row_separation, b.position, b.prev_position, b.delta_rotation],
+        outputs=[c.row_impulse, c.row_max_impulse, b.linear_velocity, b.angular_velocity],
         device=b.device,
     ))
 
@@ -144,16 +187,19 @@ def solve(b, c, graph, dt, substeps, use_bias):
 def apply_restitution(b, c, graph):
     graph.for_each_color(lambda stride, dim, cursor: wp.launch(
         k.apply_restitution, dim=dim,
-        inputs=[stride, c.capacity, RESTITUTION_THRESHOLD, cursor, graph.color_start,
-                graph.color_count, graph.color_order, c.pairs, c.manifold_point_count,
-                c.manifold_inv_mass, c.manifold_normal, c.manifold_restitution, c.contact_jacobian_a,
-                c.contact_jacobian_b, c.contact_response_a, c.contact_response_b, c.contact_mass,
-                c.contact_relative_velocity, c.contact_max_normal_impulse],
-        outputs=[c.contact_impulse, b.linear_velocity, b.angular_velocity], device=b.device,
+        inputs=[stride, RESTITUTION_THRESHOLD, cursor, *_batch_lanes(c, graph), c.batch_restitution,
+                c.batch_point_count, c.row_angular, c.row_mass, c.row_relative_velocity, c.row_max_impulse],
+        outputs=[c.row_impulse, b.linear_velocity, b.angular_velocity], device=b.device,
     ))
 
 
-def store_impulses(c, broadphase):
+def store_impulses(c, graph, broadphase):
+    threads = grid_threads(c.device, graph.batch_capacity)
+    wp.launch(
+        k.unpack_batch_impulses, dim=threads,
+        inputs=[threads, graph.batch_start, graph.batch_constraint, c.manifold_point_count, c.row_impulse],
+        outputs=[c.contact_impulse], device=c.device,
+    )
     threads = grid_threads(c.device, c.capacity)
     wp.launch(
         k.store_impulses, dim=threads,

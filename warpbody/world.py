@@ -169,6 +169,7 @@ class World:
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
             graph.color(b, c.pair_count, c.pairs, c.constraint_active)
+            contact_solver.build_batches(b, c, graph)
         for substep in range(substeps):
             with stage("integrate"):
                 integrate.integrate_velocities(b, dt, substeps, self._gravity, c, self.broadphase, substep > 0)
@@ -192,7 +193,7 @@ class World:
             contact_solver.solve_positions(b, c, graph)
             if self._bouncy:  # no body has restitution: the pass is left out of the graph
                 contact_solver.apply_restitution(b, c, graph)
-            contact_solver.store_impulses(c, self.broadphase)
+            contact_solver.store_impulses(c, graph, self.broadphase)
         if self._sleeping:
             with stage("islands"):
                 self.islands.update(b, c, self.broadphase, dt, self._deactivation_time, np.any(self._gravity != 0.0),
