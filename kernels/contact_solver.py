@@ -366,60 +366,63 @@ def build_contact_batches(
         batch_restitution[bt] = e
         batch_soft[bt] = soft
         batch_point_count[bt] = points
+        # zero rows for missing points and empty lanes, then each lane fills its own column
         for k in range(points):
             ws = bt * MAX_POINTS + k
-            zero3 = wide3()
-            sep = wp.vec4(0.0)
-            imp = wide3()
-            mass = wide3()
-            vrel = wp.vec4(0.0)
             for r in range(ROWS_PER_POINT):
-                row_angular[ws * ROWS_PER_POINT + r] = zero3
-            for lane in range(LANES):
-                if k >= count[lane]:
-                    continue
-                p = batch_constraint[bt * LANES + lane]
+                row_angular[ws * ROWS_PER_POINT + r] = wide3()
+            row_mass[ws] = wide3()
+            row_impulse[ws] = wide3()
+            row_separation[ws] = wp.vec4(0.0)
+            row_max_impulse[ws] = wp.vec4(0.0)
+            row_relative_velocity[ws] = wp.vec4(0.0)
+        for lane in range(LANES):
+            p = batch_constraint[bt * LANES + lane]
+            if p < 0:
+                continue
+            a = ids_a[lane]
+            b = ids_b[lane]
+            xa = body_position[a]
+            xb = body_position[b]
+            va = body_linear_velocity[a]
+            vb = body_linear_velocity[b]
+            wa = body_angular_velocity[a]
+            wb = body_angular_velocity[b]
+            # world inverse inertia once per lane: 3 products per row instead of two rotations
+            Ra = wp.quat_to_matrix(body_rotation[a])
+            Rb = wp.quat_to_matrix(body_rotation[b])
+            Ia = Ra * wp.diag(body_inv_inertia[a] * wp.where(ima[lane] > 0.0, 1.0, 0.0)) * wp.transpose(Ra)
+            Ib = Rb * wp.diag(body_inv_inertia[b] * wp.where(imb[lane] > 0.0, 1.0, 0.0)) * wp.transpose(Rb)
+            im_ab = ima[lane] + imb[lane]
+            basis = wp.matrix_from_rows(w3_get(n, lane), w3_get(t1, lane), w3_get(t2, lane))
+            for k in range(count[lane]):
                 s = p * MAX_POINTS + k
-                a = ids_a[lane]
-                b = ids_b[lane]
-                xa = body_position[a]
-                xb = body_position[b]
-                qa = body_rotation[a]
-                qb = body_rotation[b]
-                iia = body_inv_inertia[a] * wp.where(ima[lane] > 0.0, 1.0, 0.0)
-                iib = body_inv_inertia[b] * wp.where(imb[lane] > 0.0, 1.0, 0.0)
+                ws = bt * MAX_POINTS + k
+                rows = ws * ROWS_PER_POINT
                 mid = 0.5 * (contact_point_a[s] + contact_point_b[s])
                 ra = mid - xa
                 rb = mid - xb
+                mass = row_mass[ws]
                 for d in range(3):
-                    axis = w3_get(n, lane)
-                    if d == 1:
-                        axis = w3_get(t1, lane)
-                    elif d == 2:
-                        axis = w3_get(t2, lane)
-                    ja = wp.cross(ra, axis)
-                    jb = wp.cross(rb, axis)
-                    ma = world_inv_inertia_mul(qa, iia, ja)
-                    mb = world_inv_inertia_mul(qb, iib, jb)
-                    base = ws * ROWS_PER_POINT + 4 * d
-                    row_angular[base + ROW_JA] = w3_set(row_angular[base + ROW_JA], lane, ja)
-                    row_angular[base + ROW_JB] = w3_set(row_angular[base + ROW_JB], lane, jb)
-                    row_angular[base + ROW_MA] = w3_set(row_angular[base + ROW_MA], lane, ma)
-                    row_angular[base + ROW_MB] = w3_set(row_angular[base + ROW_MB], lane, mb)
-                    mass[d, lane] = row_effective_mass(ima[lane] + imb[lane], ja, ma, jb, mb)
-                va = body_linear_velocity[a]
-                vb = body_linear_velocity[b]
-                wa = body_angular_velocity[a]
-                wb = body_angular_velocity[b]
+                    ja = wp.cross(ra, basis[d])
+                    jb = wp.cross(rb, basis[d])
+                    ma = Ia * ja
+                    mb = Ib * jb
+                    row = rows + 4 * d
+                    row_angular[row + ROW_JA] = w3_set(row_angular[row + ROW_JA], lane, ja)
+                    row_angular[row + ROW_JB] = w3_set(row_angular[row + ROW_JB], lane, jb)
+                    row_angular[row + ROW_MA] = w3_set(row_angular[row + ROW_MA], lane, ma)
+                    row_angular[row + ROW_MB] = w3_set(row_angular[row + ROW_MB], lane, mb)
+                    mass[d, lane] = row_effective_mass(im_ab, ja, ma, jb, mb)
+                row_mass[ws] = mass
                 dv = (vb + wp.cross(wb, rb)) - (va + wp.cross(wa, ra))
-                vrel[lane] = wp.dot(dv, w3_get(n, lane))
+                vrel = row_relative_velocity[ws]
+                vrel[lane] = wp.dot(dv, basis[0])
+                row_relative_velocity[ws] = vrel
+                sep = row_separation[ws]
                 sep[lane] = contact_separation[s]
-                imp = w3_set(imp, lane, contact_impulse[s])
-            row_mass[ws] = mass
-            row_impulse[ws] = imp
-            row_separation[ws] = sep
-            row_max_impulse[ws] = wp.vec4(0.0)
-            row_relative_velocity[ws] = vrel
+                row_separation[ws] = sep
+                row_impulse[ws] = w3_set(row_impulse[ws], lane, contact_impulse[s])
 
 
 @wp.func

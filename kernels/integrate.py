@@ -68,7 +68,9 @@ def integrate_velocities(
             contact_dw = body_angular_velocity[i] - free_angular_velocity[i] - joint_delta_angular[i]
         h = dt[0] / float(substeps)
         v = body_linear_velocity[i] + h * (gravity + inv_m * body_force[i])
-        v = v * wp.pow(1.0 - body_linear_damping[i], h)
+        lin_damping = body_linear_damping[i]
+        if lin_damping != 0.0:  # pow is most of this kernel's cost, and damping is mostly off
+            v = v * wp.pow(1.0 - lin_damping, h)
 
         q = body_rotation[i]
         inertia = body_inertia[i]
@@ -81,7 +83,9 @@ def integrate_velocities(
         else:
             for _k in range(GYRO_ITERATIONS):
                 wn = world_inv_inertia_mul(quat_integrate(q, wn, h), inv_inertia, L)
-        wn = wn * wp.pow(1.0 - body_angular_damping[i], h)
+        ang_damping = body_angular_damping[i]
+        if ang_damping != 0.0:
+            wn = wn * wp.pow(1.0 - ang_damping, h)
 
         free_linear_velocity[i] = v
         free_angular_velocity[i] = wn
