@@ -127,3 +127,22 @@ def block_begin(t: int, n: int, threads: int):
 def block_end(t: int, n: int, threads: int):
     chunk = (n + threads - 1) // threads
     return wp.min((t + 1) * chunk, n)
+
+
+@wp.func
+def find_previous_pair(a: int, b: int, prev_row_offset: wp.array(dtype=int), prev_row_count: wp.array(dtype=int),
+                       prev_pairs: wp.array(dtype=wp.vec2i)):
+    """Slot of last step's pair of bodies a and b, or -1. A pair lives in its owner's broadphase
+    row, and the owner may have been either body, so both rows are searched."""
+    for side in range(2):
+        owner = a
+        other = b
+        if side == 1:
+            owner = b
+            other = a
+        start = prev_row_offset[owner]
+        for q in range(start, start + prev_row_count[owner]):
+            pq = prev_pairs[q]
+            if pq[0] == owner and pq[1] == other:
+                return q
+    return -1

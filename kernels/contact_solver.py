@@ -12,7 +12,7 @@ Accumulated impulses (not increments) are clamped: normal ≥ 0, friction inside
 
 import warp as wp
 
-from .common import block_begin, block_end, rotate_by, world_inv_inertia_mul
+from .common import block_begin, block_end, find_previous_pair, rotate_by, world_inv_inertia_mul
 from .constraint_graph import BATCH_LANES as LANES
 from .constraint_graph import OVERFLOW_COLOR
 
@@ -79,32 +79,24 @@ def find_previous_point(
 ):
     """Slot of last step's point of the same body pair: the same feature id nearby, or else the
     nearest point (in a's frame) within MATCH_DISTANCE, since a face tie can swap the reference
-    face between steps and renumber the features. -1 when none. Pairs live in their owner's row; the owner may
-    have been either body."""
-    for side in range(2):
-        owner = a
-        other = b
-        mine = local_a
-        if side == 1:
-            owner = b
-            other = a
-            mine = local_b
-        start = prev_row_offset[owner]
-        for q in range(start, start + prev_row_count[owner]):
-            pq = prev_pairs[q]
-            if pq[1] == other:
-                best = int(-1)
-                best_d = float(MATCH_DISTANCE)
-                for k in range(prev_point_count[q]):
-                    s = q * MAX_POINTS + k
-                    d = wp.length(prev_local_a[s] - mine)
-                    if d < MATCH_DISTANCE and prev_feature[s] == feature:
-                        return s
-                    if d < best_d:
-                        best_d = d
-                        best = s
-                return best
-    return -1
+    face between steps and renumber the features. -1 when none."""
+    q = find_previous_pair(a, b, prev_row_offset, prev_row_count, prev_pairs)
+    if q < 0:
+        return -1
+    mine = local_a
+    if prev_pairs[q][0] != a:  # last step's pair was (b, a): its "a" points are on b
+        mine = local_b
+    best = int(-1)
+    best_d = float(MATCH_DISTANCE)
+    for k in range(prev_point_count[q]):
+        s = q * MAX_POINTS + k
+        d = wp.length(prev_local_a[s] - mine)
+        if d < MATCH_DISTANCE and prev_feature[s] == feature:
+            return s
+        if d < best_d:
+            best_d = d
+            best = s
+    return best
 
 
 @wp.kernel
@@ -763,22 +755,45 @@ def store_impulses(
     manifold_point_count: wp.array(dtype=int),
     manifold_normal: wp.array(dtype=wp.vec3),
     manifold_tangent: wp.array(dtype=wp.vec3),
+    manifold_reference_position: wp.array(dtype=wp.vec3),
+    manifold_reference_rotation: wp.array(dtype=wp.quat),
     contact_feature: wp.array(dtype=int),
     contact_local_a: wp.array(dtype=wp.vec3),
+    contact_local_b: wp.array(dtype=wp.vec3),
     contact_impulse: wp.array(dtype=wp.vec3),
+    body_prev_rotation: wp.array(dtype=wp.quat),
+    body_inv_mass: wp.array(dtype=float),
     # outputs
     prev_pairs: wp.array(dtype=wp.vec2i),
     prev_point_count: wp.array(dtype=int),
+    prev_normal_body: wp.array(dtype=int),
+    prev_normal_local: wp.array(dtype=wp.vec3),
+    prev_reference_position: wp.array(dtype=wp.vec3),
+    prev_reference_rotation: wp.array(dtype=wp.quat),
     prev_feature: wp.array(dtype=int),
     prev_local_a: wp.array(dtype=wp.vec3),
+    prev_local_b: wp.array(dtype=wp.vec3),
     prev_normal_impulse: wp.array(dtype=float),
     prev_tangent_impulse: wp.array(dtype=wp.vec3),
+    manifold_cache_valid: wp.array(dtype=int),
 ):
+    """What the next step matches against: impulses (warm starting) and manifolds (reuse)."""
+    if wp.tid() == 0:
+        manifold_cache_valid[0] = 1
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         prev_pairs[p] = pairs[p]
         n_pts = manifold_point_count[p]
         prev_point_count[p] = n_pts
         n = manifold_normal[p]
+        # the normal in the frame of a static b (which never turns: a resting box keeps the
+        # ground's normal exactly), else in a's, at the step-start pose the manifold belongs to
+        frame = pairs[p][0]
+        if body_inv_mass[pairs[p][1]] == 0.0:
+            frame = pairs[p][1]
+        prev_normal_body[p] = frame
+        prev_normal_local[p] = wp.quat_rotate_inv(body_prev_rotation[frame], n)
+        prev_reference_position[p] = manifold_reference_position[p]
+        prev_reference_rotation[p] = manifold_reference_rotation[p]
         t1 = manifold_tangent[p]
         t2 = wp.cross(n, t1)
         for j in range(n_pts):
@@ -786,6 +801,7 @@ def store_impulses(
             imp = contact_impulse[s]
             prev_feature[s] = contact_feature[s]
             prev_local_a[s] = contact_local_a[s]
+            prev_local_b[s] = contact_local_b[s]
             prev_normal_impulse[s] = imp[0]
             prev_tangent_impulse[s] = imp[1] * t1 + imp[2] * t2  # world frame survives a new basis
 

@@ -63,6 +63,7 @@ from .common import (
     SHAPE_SPHERE,
     block_begin,
     block_end,
+    find_previous_pair,
 )
 
 wp.set_module_options({"enable_backward": False})  # contact generation is not differentiated
@@ -89,6 +90,10 @@ TIE_TOL = wp.constant(1.0e-3)  # relative: a later candidate must beat the best 
 FACE_BIAS_REL = wp.constant(0.02)  # an edge axis must beat the best face axis by 2 % ...
 FACE_BIAS_ABS = wp.constant(1.0e-4)  # ... plus this fraction of the size
 FAR = wp.constant(1.0e30)
+# Manifold reuse (Jolt's body-pair cache): while b has moved less than this relative to a since its
+# manifold was computed, the manifold's body-fixed points are carried along instead of recomputed
+CACHE_MAX_DELTA_POSITION = wp.constant(0.001)  # m
+CACHE_COS_MAX_DELTA_ROTATION_DIV2 = wp.constant(0.99984769515639)  # cos(1°): 2° of relative turn
 
 vec8 = wp.types.vector(length=8, dtype=wp.float32)
 vec8i = wp.types.vector(length=8, dtype=wp.int32)
@@ -1442,6 +1447,90 @@ def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4):
 
 
 @wp.kernel
+def reuse_manifolds(
+    # inputs
+    stride: int,
+    cache_valid: wp.array(dtype=int),
+    pair_count: wp.array(dtype=int),
+    pairs: wp.array(dtype=wp.vec2i),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    prev_row_offset: wp.array(dtype=int),
+    prev_row_count: wp.array(dtype=int),
+    prev_pairs: wp.array(dtype=wp.vec2i),
+    prev_point_count: wp.array(dtype=int),
+    prev_normal_body: wp.array(dtype=int),
+    prev_normal_local: wp.array(dtype=wp.vec3),
+    prev_reference_position: wp.array(dtype=wp.vec3),
+    prev_reference_rotation: wp.array(dtype=wp.quat),
+    prev_feature: wp.array(dtype=int),
+    prev_local_a: wp.array(dtype=wp.vec3),
+    prev_local_b: wp.array(dtype=wp.vec3),
+    # outputs
+    manifold_cached: wp.array(dtype=int),
+    manifold_reference_position: wp.array(dtype=wp.vec3),
+    manifold_reference_rotation: wp.array(dtype=wp.quat),
+    manifold_point_count: wp.array(dtype=int),
+    manifold_normal: wp.array(dtype=wp.vec3),
+    contact_point_a: wp.array(dtype=wp.vec3),
+    contact_point_b: wp.array(dtype=wp.vec3),
+    contact_separation: wp.array(dtype=float),
+    contact_feature: wp.array(dtype=int),
+):
+    """Before the narrowphase: a touching pair whose relative pose is still within the cache
+    tolerances of the pose its manifold was computed at keeps that manifold. Its points stay fixed
+    in the bodies (so feature ids, and warm starting, carry over), its normal in one body's frame
+    (a static b's, else a's); the separation is re-measured along the normal, and point a is put
+    back at point_b - separation · n. Anything else
+    (new pairs, apart pairs, swapped order, after bodies came or went) is left to the narrowphase,
+    and the pose it is computed at becomes the pair's reference."""
+    valid = cache_valid[0] != 0
+    for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
+        a = pairs[p][0]
+        b = pairs[p][1]
+        xa = body_position[a]
+        qa = body_rotation[a]
+        qb = body_rotation[b]
+        rel_x = wp.quat_rotate_inv(qa, body_position[b] - xa)
+        rel_q = wp.quat_inverse(qa) * qb
+        manifold_cached[p] = 0
+        manifold_reference_position[p] = rel_x
+        manifold_reference_rotation[p] = rel_q
+        if not valid:
+            continue
+        q = find_previous_pair(a, b, prev_row_offset, prev_row_count, prev_pairs)
+        if q < 0:
+            continue
+        count = prev_point_count[q]
+        if prev_pairs[q][0] != a or count == 0:
+            continue
+        ref_x = prev_reference_position[q]
+        ref_q = prev_reference_rotation[q]
+        dq = wp.abs(ref_q[0] * rel_q[0] + ref_q[1] * rel_q[1] + ref_q[2] * rel_q[2] + ref_q[3] * rel_q[3])
+        if wp.length_sq(rel_x - ref_x) > CACHE_MAX_DELTA_POSITION * CACHE_MAX_DELTA_POSITION:
+            continue
+        if dq < CACHE_COS_MAX_DELTA_ROTATION_DIV2:
+            continue
+        manifold_cached[p] = 1
+        manifold_reference_position[p] = ref_x
+        manifold_reference_rotation[p] = ref_q
+        n = wp.quat_rotate(body_rotation[prev_normal_body[q]], prev_normal_local[q])
+        xb = body_position[b]
+        for k in range(count):
+            s = q * MAX_MANIFOLD_POINTS + k
+            o = p * MAX_MANIFOLD_POINTS + k
+            pa = xa + wp.quat_rotate(qa, prev_local_a[s])
+            pb = xb + wp.quat_rotate(qb, prev_local_b[s])
+            sep = wp.dot(pb - pa, n)
+            contact_point_a[o] = pb - sep * n
+            contact_point_b[o] = pb
+            contact_separation[o] = sep
+            contact_feature[o] = prev_feature[s]
+        manifold_point_count[p] = count
+        manifold_normal[p] = n
+
+
+@wp.kernel
 def narrowphase(
     # inputs
     stride: int,
@@ -1452,6 +1541,7 @@ def narrowphase(
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    manifold_cached: wp.array(dtype=int),
     # outputs
     manifold_point_count: wp.array(dtype=int),
     manifold_normal: wp.array(dtype=wp.vec3),
@@ -1460,8 +1550,11 @@ def narrowphase(
     contact_separation: wp.array(dtype=float),
     contact_feature: wp.array(dtype=int),
 ):
-    """One thread per pair; see the module docstring."""
+    """One thread per pair; see the module docstring. Pairs whose manifold was reused
+    (reuse_manifolds) are skipped."""
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
+        if manifold_cached[p] != 0:
+            continue
         ia = pairs[p][0]
         ib = pairs[p][1]
         flip = body_shape_type[ia] > body_shape_type[ib]

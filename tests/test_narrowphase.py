@@ -957,3 +957,63 @@ def test_batch_launch_matches_collide_and_respects_pair_count():
         np.testing.assert_allclose(np.sort(out["separation"][p, :k]), np.sort(m.separations), atol=1e-6)
     # threads at and beyond pair_count leave their slots alone
     assert np.all(out["count"][4:] == -7)
+
+
+# ---------------------------------------------------------------------------------------------
+# Manifold reuse inside a world step (kernels/narrowphase.reuse_manifolds)
+
+def _fresh_manifold(world, ia, ib):
+    """The narrowphase run afresh on the bodies' current poses (the world's own margin is not
+    needed: the resting points have separation <= 0)."""
+    shapes = {b.index: b.shape for b in world.bodies}
+    pos, rot = world.get_positions(), world.get_rotations()
+    slot = {b.index: k for k, b in enumerate(world.bodies)}
+    return collide(shapes[ia], pos[slot[ia]], rot[slot[ia]], shapes[ib], pos[slot[ib]], rot[slot[ib]], margin=0.01)
+
+
+def test_resting_manifolds_are_reused_and_match_a_fresh_narrowphase():
+    w = wb.World(sleeping=False)
+    t = wb.scenes.tower(w, 5)
+    for _ in range(120):
+        w.step(1 / 60)
+    c = w.contacts_buffers
+    n = int(c.pair_count.numpy()[0])
+    active = c.manifold_point_count.numpy()[:n] > 0
+    assert active.sum() == 5
+    assert np.all(c.manifold_cached.numpy()[:n][active] == 1)  # at rest: nothing recomputed
+    # what the step used (measured at the step start) against the narrowphase at those poses
+    got = w.contacts()
+    for a, b in {(int(a), int(b)) for a, b in zip(got.body_a, got.body_b)}:
+        rows = (got.body_a == a) & (got.body_b == b)
+        fresh = _fresh_manifold(w, a, b)
+        assert len(fresh) == rows.sum() == 4
+        np.testing.assert_allclose(np.sort(got.separation[rows]), np.sort(fresh.separations), atol=2e-4)
+        np.testing.assert_allclose(got.normal[rows][0], fresh.normal, atol=2e-3)
+    assert t.max_drift(w) < 0.01
+
+
+def test_moving_pairs_are_recomputed_and_slots_reused_by_another_shape_are_not_stale():
+    w = wb.World(sleeping=False)
+    wb.scenes.ground(w)
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0))
+    for _ in range(30):
+        w.step(1 / 60)
+    box.linear_velocity = (3.0, 0.0, 0.0)  # slides 5 cm a step: past the 1 mm tolerance
+    w.step(1 / 60)  # measured at the step start, before it moved
+    w.step(1 / 60)
+    c = w.contacts_buffers
+    n = int(c.pair_count.numpy()[0])
+    assert np.all(c.manifold_cached.numpy()[:n] == 0)
+    # a sphere takes the destroyed box's slot at the same pose: its contact is a sphere's
+    box.linear_velocity = (0.0, 0.0, 0.0)
+    for _ in range(30):
+        w.step(1 / 60)
+    assert np.all(c.manifold_cached.numpy()[:int(c.pair_count.numpy()[0])] == 1)
+    slot, where, turn = box.index, box.position, box.rotation
+    w.destroy_body(box)  # same slot, same pose: only the invalidation tells the cache apart
+    ball = w.create_body(wb.Sphere(0.5), mass=1.0, position=where, rotation=turn)
+    assert ball.index == slot
+    w.step(1 / 60)
+    got = w.contacts()
+    assert len(got) == 1
+    assert got.separation[0] == pytest.approx(0.0, abs=2e-3)

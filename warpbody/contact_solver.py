@@ -81,13 +81,15 @@ _PAIR = {
     "pairs": wp.vec2i, "pair_margin": float, "manifold_point_count": int, "manifold_normal": wp.vec3,
     "manifold_tangent": wp.vec3, "manifold_friction": float, "manifold_restitution": float,
     "manifold_soft": wp.vec3, "manifold_inv_mass": wp.vec2, "constraint_active": int, "prev_pairs": wp.vec2i,
-    "prev_point_count": int,
+    "prev_point_count": int, "manifold_cached": int, "manifold_reference_position": wp.vec3,
+    "manifold_reference_rotation": wp.quat, "prev_normal_body": int, "prev_normal_local": wp.vec3, "prev_reference_position": wp.vec3,
+    "prev_reference_rotation": wp.quat,
 }
 _POINT = {
     "contact_point_a": wp.vec3, "contact_point_b": wp.vec3, "contact_separation": float,
     "contact_feature": int, "contact_local_a": wp.vec3, "contact_local_b": wp.vec3,
     "contact_impulse": wp.vec3, "prev_feature": int,
-    "prev_local_a": wp.vec3, "prev_normal_impulse": float, "prev_tangent_impulse": wp.vec3,
+    "prev_local_a": wp.vec3, "prev_local_b": wp.vec3, "prev_normal_impulse": float, "prev_tangent_impulse": wp.vec3,
 }
 _BATCH = {
     "batch_body_a": (1, wp.vec4i), "batch_body_b": (1, wp.vec4i), "batch_inv_mass_a": (1, wp.vec4),
@@ -104,8 +106,14 @@ class ContactBuffers:
         self.device = device
         self.pair_count = wp.zeros(1, dtype=int, device=device)
         self.pair_overflow = wp.zeros(1, dtype=int, device=device)
+        self.manifold_cache_valid = wp.zeros(1, dtype=int, device=device)
         self.capacity = 0
         self.resize(capacity, body_capacity)
+
+    def invalidate_manifold_cache(self):
+        """Bodies came or went (a slot may now hold another shape): the next step recomputes
+        every manifold."""
+        self.manifold_cache_valid.zero_()
 
     def resize(self, capacity, body_capacity):
         """(Re)allocate; warm-start history is dropped (only happens between steps)."""
@@ -193,7 +201,7 @@ def apply_restitution(b, c, graph):
     ))
 
 
-def store_impulses(c, graph, broadphase):
+def store_impulses(b, c, graph, broadphase):
     threads = grid_threads(c.device, graph.batch_capacity)
     wp.launch(
         k.unpack_batch_impulses, dim=threads,
@@ -204,9 +212,11 @@ def store_impulses(c, graph, broadphase):
     wp.launch(
         k.store_impulses, dim=threads,
         inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, c.manifold_normal, c.manifold_tangent,
-                c.contact_feature, c.contact_local_a, c.contact_impulse],
-        outputs=[c.prev_pairs, c.prev_point_count, c.prev_feature, c.prev_local_a, c.prev_normal_impulse,
-                 c.prev_tangent_impulse],
+                c.manifold_reference_position, c.manifold_reference_rotation, c.contact_feature,
+                c.contact_local_a, c.contact_local_b, c.contact_impulse, b.prev_rotation, b.inv_mass],
+        outputs=[c.prev_pairs, c.prev_point_count, c.prev_normal_body, c.prev_normal_local, c.prev_reference_position,
+                 c.prev_reference_rotation, c.prev_feature, c.prev_local_a, c.prev_local_b,
+                 c.prev_normal_impulse, c.prev_tangent_impulse, c.manifold_cache_valid],
         device=c.device,
     )
     # the broadphase rows of this step, where the next step finds its predecessors (a memcpy)

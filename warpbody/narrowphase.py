@@ -14,22 +14,43 @@ from .shapes import check_shape
 MAX_MANIFOLD_POINTS = int(k.MAX_MANIFOLD_POINTS)  # contact slots per pair
 
 
+def reuse_manifolds(b, c):
+    """Touching pairs that barely moved relative to each other keep last step's manifold (see
+    kernels/narrowphase.reuse_manifolds); marks them in ``c.manifold_cached``."""
+    threads = grid_threads(c.device, c.capacity)
+    wp.launch(
+        k.reuse_manifolds, dim=threads,
+        inputs=[threads, c.manifold_cache_valid, c.pair_count, c.pairs, b.position, b.rotation,
+                c.prev_row_offset, c.prev_row_count, c.prev_pairs, c.prev_point_count, c.prev_normal_body,
+                c.prev_normal_local,
+                c.prev_reference_position, c.prev_reference_rotation, c.prev_feature, c.prev_local_a,
+                c.prev_local_b],
+        outputs=[c.manifold_cached, c.manifold_reference_position, c.manifold_reference_rotation,
+                 c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
+                 c.contact_separation, c.contact_feature],
+        device=c.device,
+    )
+
+
 def launch_narrowphase(pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
                        body_shape_params, manifold_point_count, manifold_normal, contact_point_a,
-                       contact_point_b, contact_separation, contact_feature):
+                       contact_point_b, contact_separation, contact_feature, manifold_cached=None):
     """Contact manifolds for the first ``pair_count[0]`` pairs; the launch covers the whole pair
     buffer (so it can be captured in a graph while the count lives on the device).
 
     Per-pair outputs are indexed by pair, per-point outputs by ``pair * 4 + k``; see
-    kernels/narrowphase.py for the conventions.
+    kernels/narrowphase.py for the conventions. Pairs flagged in ``manifold_cached`` (from
+    reuse_manifolds) are skipped; without it every pair is computed.
     """
+    if manifold_cached is None:
+        manifold_cached = wp.zeros(pairs.shape[0], dtype=int, device=pairs.device)
     threads = grid_threads(pairs.device, pairs.shape[0])
     wp.launch(
         k.narrowphase,
         dim=threads,
         inputs=[
             threads, pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
-            body_shape_params,
+            body_shape_params, manifold_cached,
         ],
         outputs=[
             manifold_point_count, manifold_normal, contact_point_a, contact_point_b,

@@ -161,10 +161,11 @@ class World:
                                      self._dt, self._substeps)
         joints = self._joints
         with stage("narrowphase"):
+            narrowphase.reuse_manifolds(b, c)
             narrowphase.launch_narrowphase(c.pair_count, c.pairs, c.pair_margin, b.position, b.rotation,
                                            b.shape_type, b.shape_params, c.manifold_point_count,
                                            c.manifold_normal, c.contact_point_a, c.contact_point_b,
-                                           c.contact_separation, c.contact_feature)
+                                           c.contact_separation, c.contact_feature, c.manifold_cached)
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
@@ -193,7 +194,7 @@ class World:
             contact_solver.solve_positions(b, c, graph)
             if self._bouncy:  # no body has restitution: the pass is left out of the graph
                 contact_solver.apply_restitution(b, c, graph)
-            contact_solver.store_impulses(c, graph, self.broadphase)
+            contact_solver.store_impulses(b, c, graph, self.broadphase)
         if self._sleeping:
             with stage("islands"):
                 self.islands.update(b, c, self.broadphase, dt, self._deactivation_time, np.any(self._gravity != 0.0),
@@ -516,6 +517,7 @@ class World:
         self._note_restitution(re)
         self._tree_dirty = True
         self._topology_version += 1
+        self.contacts_buffers.invalidate_manifold_cache()
         return BodyArray(self, idx, st.generation[idx])
 
     def destroy_body(self, body):
@@ -552,6 +554,7 @@ class World:
             self._update_planes()
         self._tree_dirty = True
         self._topology_version += 1
+        self.contacts_buffers.invalidate_manifold_cache()
 
     def _update_planes(self):
         slots = [i for i, s in enumerate(self._shapes) if isinstance(s, Plane)]
