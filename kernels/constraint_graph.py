@@ -13,7 +13,7 @@ color by color would cost more than the work.
 
 import warp as wp
 
-from .common import block_begin, block_end
+from .common import block_begin, block_end, find_previous_pair
 
 GOLDEN_RATIO_U32 = wp.constant(wp.uint32(0x9E3779B1))  # Knuth's multiplicative hash
 MAX_COLORS = wp.constant(32)
@@ -43,8 +43,8 @@ def bid_key(bid_pass: int, constraint: int):
 
 
 @wp.func
-def body_free(i: int, dynamic: bool, round_: int, body_taken: wp.array(dtype=int)):
-    return (not dynamic) or body_taken[i] != round_
+def body_free(i: int, dynamic: bool, round_: int, body_colors: wp.array(dtype=int)):
+    return (not dynamic) or (body_colors[i] & (1 << round_)) == 0
 
 
 @wp.kernel
@@ -52,18 +52,87 @@ def reset_coloring(
     # inputs
     stride: int,
     constraint_count: wp.array(dtype=int),
+    constraint_bodies: wp.array(dtype=wp.vec2i),
     constraint_active: wp.array(dtype=int),
     # outputs
     constraint_color: wp.array(dtype=int),
+    body_colors: wp.array(dtype=int),
     graph_state: wp.array(dtype=int),
 ):
-    """graph_state: [0] round (= color), [1] uncolored count, [2] colors used, [3] bid pass."""
+    """graph_state: [0] round (= color), [1] uncolored count, [2] colors used, [3] bid pass,
+    [4] active constraints."""
     for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
+        ab = constraint_bodies[c]
+        body_colors[ab[0]] = 0
+        body_colors[ab[1]] = 0
         if constraint_active[c] != 0:
             constraint_color[c] = -1
             wp.atomic_add(graph_state, 1, 1)
+            wp.atomic_add(graph_state, 4, 1)
         else:
             constraint_color[c] = NO_COLOR
+
+
+@wp.kernel
+def keep_previous_colors(
+    # inputs
+    stride: int,
+    colors_valid: wp.array(dtype=int),
+    constraint_count: wp.array(dtype=int),
+    constraint_bodies: wp.array(dtype=wp.vec2i),
+    body_inv_mass: wp.array(dtype=float),
+    prev_row_offset: wp.array(dtype=int),
+    prev_row_count: wp.array(dtype=int),
+    prev_pairs: wp.array(dtype=wp.vec2i),
+    prev_color: wp.array(dtype=int),
+    # outputs
+    constraint_color: wp.array(dtype=int),
+    body_colors: wp.array(dtype=int),
+    color_count: wp.array(dtype=int),
+    graph_state: wp.array(dtype=int),
+):
+    """A constraint that existed last step keeps its color (as Box2D's persistent graph): last
+    step's constraints of one color shared no dynamic body, so neither do any of them now, and the
+    rounds only color the new ones. Not when the step is solved serially, nor after bodies came or
+    went (a slot may now be another body)."""
+    if colors_valid[0] == 0 or graph_state[4] <= SERIAL_LIMIT:
+        return
+    for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
+        if constraint_color[c] != -1:
+            continue
+        ab = constraint_bodies[c]
+        q = find_previous_pair(ab[0], ab[1], prev_row_offset, prev_row_count, prev_pairs)
+        if q < 0:
+            continue
+        col = prev_color[q]
+        if col < 0 or col >= MAX_COLORS:
+            continue
+        constraint_color[c] = col
+        bit = 1 << col
+        if body_inv_mass[ab[0]] > 0.0:
+            wp.atomic_or(body_colors, ab[0], bit)
+        if body_inv_mass[ab[1]] > 0.0:
+            wp.atomic_or(body_colors, ab[1], bit)
+        wp.atomic_add(color_count, col, 1)
+        wp.atomic_max(graph_state, 2, col + 1)
+        wp.atomic_sub(graph_state, 1, 1)
+
+
+@wp.kernel
+def store_colors(
+    # inputs
+    stride: int,
+    constraint_count: wp.array(dtype=int),
+    constraint_color: wp.array(dtype=int),
+    # outputs
+    prev_color: wp.array(dtype=int),
+    colors_valid: wp.array(dtype=int),
+):
+    """This step's colors, by pair slot, for the next step's keep_previous_colors."""
+    if wp.tid() == 0:
+        colors_valid[0] = 1
+    for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
+        prev_color[c] = constraint_color[c]
 
 
 @wp.kernel
@@ -84,7 +153,6 @@ def reset_claims(
     graph_state: wp.array(dtype=int),
     # outputs
     body_claim: wp.array(dtype=wp.int64),
-    body_taken: wp.array(dtype=int),
 ):
     """Before the first round only (it runs inside the rounds loop, so a step that colors
     nothing never walks the bodies)."""
@@ -93,7 +161,6 @@ def reset_claims(
     n = body_claim.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         body_claim[i] = wp.int64(-1)
-        body_taken[i] = -1
 
 
 @wp.kernel
@@ -104,7 +171,7 @@ def bid_for_bodies(
     constraint_bodies: wp.array(dtype=wp.vec2i),
     constraint_color: wp.array(dtype=int),
     body_inv_mass: wp.array(dtype=float),
-    body_taken: wp.array(dtype=int),
+    body_colors: wp.array(dtype=int),
     graph_state: wp.array(dtype=int),
     # outputs
     body_claim: wp.array(dtype=wp.int64),
@@ -116,7 +183,7 @@ def bid_for_bodies(
         ab = constraint_bodies[c]
         a_dyn = body_inv_mass[ab[0]] > 0.0
         b_dyn = body_inv_mass[ab[1]] > 0.0
-        if not (body_free(ab[0], a_dyn, r, body_taken) and body_free(ab[1], b_dyn, r, body_taken)):
+        if not (body_free(ab[0], a_dyn, r, body_colors) and body_free(ab[1], b_dyn, r, body_colors)):
             continue
         key = bid_key(graph_state[3], c)
         if a_dyn:
@@ -134,7 +201,7 @@ def take_colors(
     body_inv_mass: wp.array(dtype=float),
     body_claim: wp.array(dtype=wp.int64),
     # outputs
-    body_taken: wp.array(dtype=int),
+    body_colors: wp.array(dtype=int),
     constraint_color: wp.array(dtype=int),
     color_count: wp.array(dtype=int),
     graph_state: wp.array(dtype=int),
@@ -154,9 +221,9 @@ def take_colors(
             won = False
         if won:
             if a_dyn:
-                body_taken[ab[0]] = r
+                wp.atomic_or(body_colors, ab[0], 1 << r)
             if b_dyn:
-                body_taken[ab[1]] = r
+                wp.atomic_or(body_colors, ab[1], 1 << r)
             constraint_color[c] = r
             wp.atomic_add(color_count, r, 1)
             wp.atomic_max(graph_state, 2, r + 1)
@@ -301,6 +368,6 @@ def start_rounds(
     go = 0
     # a handful of constraints is solved by one thread in order (the overflow path): exact
     # Gauss–Seidel, and a pass is one launch instead of two per color
-    if graph_state[1] > SERIAL_LIMIT:
+    if graph_state[4] > SERIAL_LIMIT and graph_state[1] > 0:
         go = 1
     loop_condition[0] = go

@@ -7,12 +7,15 @@ buffer            shape    dtype  meaning
 ================  =======  =====  ==============================================================
 constraint_color  (C,)     int32  0..31, 32 = overflow (solved by one thread), 1<<30 = inactive
 body_claim        (B,)     int64  highest bid on the body in this pass
-body_taken        (B,)     int32  the last color that took the body
+body_colors       (B,)     int32  bit k set: a constraint of color k moves the body
 color_count       (33,)    int32  constraints per color
 color_start       (33,)    int32  first index of each color in color_order
 color_order       (C,)     int32  constraint ids grouped by color (counting sort)
 color_cursor      (33,)    int32  scatter cursor per color
-graph_state       (4,)     int32  round (= color), uncolored count, colors used, bid pass
+graph_state       (5,)     int32  round (= color), uncolored count, colors used, bid pass,
+                                  active constraints
+prev_color        (C,)     int32  last step's color of each pair slot (kept by the same pair)
+colors_valid      (1,)     int32  0 after bodies came or went: nothing is kept next step
 batch_start       (34,)    int32  first batch of each color; [33] = batches in all
 batch_constraint  (4·NB,)  int32  constraint of each lane of each batch, -1 = empty lane
                                   (NB = C/4 + 33: a color's last batch may be part full)
@@ -43,7 +46,8 @@ class ConstraintGraph:
         d = self.device = device
         self.color_count = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.color_start = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
-        self.graph_state = wp.zeros(4, dtype=int, device=d)
+        self.graph_state = wp.zeros(5, dtype=int, device=d)
+        self.colors_valid = wp.zeros(1, dtype=int, device=d)
         self.cursor = wp.zeros(1, dtype=int, device=d)
         self.overflow_cursor = wp.full(1, k.OVERFLOW_COLOR, dtype=int, device=d)
         self.color_cursor = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
@@ -54,6 +58,8 @@ class ConstraintGraph:
         d = self.device
         self.capacity = capacity
         self.constraint_color = wp.zeros(capacity, dtype=int, device=d)
+        self.prev_color = wp.full(capacity, k.NO_COLOR, dtype=int, device=d)
+        self.colors_valid.zero_()
         self.color_order = wp.zeros(capacity, dtype=int, device=d)
         if capacity > k.MAX_CONSTRAINTS:
             raise WarpbodyError(f"more than {k.MAX_CONSTRAINTS} constraints are not supported")
@@ -62,31 +68,39 @@ class ConstraintGraph:
         self.batch_start = wp.zeros(k.OVERFLOW_COLOR + 2, dtype=int, device=d)
         self.batch_constraint = wp.full(self.batch_capacity * k.BATCH_LANES, -1, dtype=int, device=d)
         self.body_claim = wp.zeros(body_capacity, dtype=wp.int64, device=d)
-        self.body_taken = wp.zeros(body_capacity, dtype=int, device=d)
+        self.body_colors = wp.zeros(body_capacity, dtype=int, device=d)
         self.stride = grid_threads(d, capacity)
 
-    def color(self, b, constraint_count, constraint_bodies, constraint_active):
+    def invalidate_colors(self):
+        """Bodies came or went: the next step colors every constraint afresh."""
+        self.colors_valid.zero_()
+
+    def color(self, b, constraint_count, constraint_bodies, constraint_active, c):
+        """``c``: the contact buffers, whose last-step pairs say which constraints keep a color."""
         d, C = self.device, self.capacity
         T = grid_threads(d, C)
-        wp.launch(k.clear_graph_state, dim=4, outputs=[self.graph_state], device=d)
+        wp.launch(k.clear_graph_state, dim=5, outputs=[self.graph_state], device=d)
         wp.launch(k.reset_color_bins, dim=k.OVERFLOW_COLOR + 1, outputs=[self.color_count, self.color_cursor],
                   device=d)
-        wp.launch(k.reset_coloring, dim=T, inputs=[T, constraint_count, constraint_active],
-                  outputs=[self.constraint_color, self.graph_state], device=d)
+        wp.launch(k.reset_coloring, dim=T, inputs=[T, constraint_count, constraint_bodies, constraint_active],
+                  outputs=[self.constraint_color, self.body_colors, self.graph_state], device=d)
+        wp.launch(k.keep_previous_colors, dim=T,
+                  inputs=[T, self.colors_valid, constraint_count, constraint_bodies, b.inv_mass, c.prev_row_offset,
+                          c.prev_row_count, c.prev_pairs, self.prev_color],
+                  outputs=[self.constraint_color, self.body_colors, self.color_count, self.graph_state], device=d)
         TB = grid_threads(d, self.body_claim.shape[0])
         wp.launch(k.start_rounds, dim=1, outputs=[self.graph_state, self.loop], device=d)
 
         def one_round():
-            wp.launch(k.reset_claims, dim=TB, inputs=[TB, self.graph_state], outputs=[self.body_claim, self.body_taken],
-                      device=d)
+            wp.launch(k.reset_claims, dim=TB, inputs=[TB, self.graph_state], outputs=[self.body_claim], device=d)
             for _ in range(k.BID_PASSES):
                 wp.launch(k.bid_for_bodies, dim=T,
                           inputs=[T, constraint_count, constraint_bodies, self.constraint_color, b.inv_mass,
-                                  self.body_taken, self.graph_state],
+                                  self.body_colors, self.graph_state],
                           outputs=[self.body_claim], device=d)
                 wp.launch(k.take_colors, dim=T,
                           inputs=[T, constraint_count, constraint_bodies, b.inv_mass, self.body_claim],
-                          outputs=[self.body_taken, self.constraint_color, self.color_count,
+                          outputs=[self.body_colors, self.constraint_color, self.color_count,
                                    self.graph_state], device=d)
                 wp.launch(k.next_bid_pass, dim=1, outputs=[self.graph_state], device=d)
             wp.launch(k.next_round, dim=1, outputs=[self.graph_state, self.loop], device=d)
@@ -99,6 +113,12 @@ class ConstraintGraph:
         wp.launch(k.scatter_by_color, dim=T,
                   inputs=[T, constraint_count, self.constraint_color, self.color_start, self.batch_start],
                   outputs=[self.color_cursor, self.color_order, self.batch_constraint], device=d)
+
+    def store_colors(self, constraint_count):
+        """At the end of the step (after the pairs' history is stored): colors for the next."""
+        T = grid_threads(self.device, self.capacity)
+        wp.launch(k.store_colors, dim=T, inputs=[T, constraint_count, self.constraint_color],
+                  outputs=[self.prev_color, self.colors_valid], device=self.device)
 
     def for_each_color(self, launch):
         """Run ``launch(stride, dim, cursor)`` once per used color, in order, then for the overflow

@@ -169,7 +169,7 @@ class World:
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
-            graph.color(b, c.pair_count, c.pairs, c.constraint_active)
+            graph.color(b, c.pair_count, c.pairs, c.constraint_active, c)
             contact_solver.build_batches(b, c, graph)
         for substep in range(substeps):
             with stage("integrate"):
@@ -195,6 +195,7 @@ class World:
             if self._bouncy:  # no body has restitution: the pass is left out of the graph
                 contact_solver.apply_restitution(b, c, graph)
             contact_solver.store_impulses(b, c, graph, self.broadphase)
+            graph.store_colors(c.pair_count)
         if self._sleeping:
             with stage("islands"):
                 self.islands.update(b, c, self.broadphase, dt, self._deactivation_time, np.any(self._gravity != 0.0),
@@ -518,6 +519,7 @@ class World:
         self._tree_dirty = True
         self._topology_version += 1
         self.contacts_buffers.invalidate_manifold_cache()
+        self.constraint_graph.invalidate_colors()
         return BodyArray(self, idx, st.generation[idx])
 
     def destroy_body(self, body):
@@ -555,6 +557,7 @@ class World:
         self._tree_dirty = True
         self._topology_version += 1
         self.contacts_buffers.invalidate_manifold_cache()
+        self.constraint_graph.invalidate_colors()
 
     def _update_planes(self):
         slots = [i for i, s in enumerate(self._shapes) if isinstance(s, Plane)]
