@@ -489,13 +489,13 @@ def warm_start_contacts(
 def lane_bias(sep: wp.vec4, soft: wide3, inv_h: float, use_bias: int, max_push_velocity: float):
     """(bias velocity, mass scale, impulse scale) per lane: a speculative point may close its gap
     and no more; a penetrating one gets the soft bias in the solve pass and none in the relax."""
-    bias = wp.vec4(0.0)
+    bias = wp.max(sep, wp.vec4(0.0)) * inv_h
     mscale = wp.vec4(1.0)
     iscale = wp.vec4(0.0)
+    if use_bias == 0 or (wp.max(soft[0]) == 0.0 and wp.min(soft[1]) == 1.0 and wp.max(soft[2]) == 0.0):
+        return bias, mscale, iscale  # rigid rows (the default): no soft terms, all lanes alike
     for lane in range(LANES):
-        if sep[lane] > 0.0:
-            bias[lane] = sep[lane] * inv_h
-        elif use_bias != 0:
+        if sep[lane] <= 0.0:
             bias[lane] = wp.max(soft[0, lane] * sep[lane], -max_push_velocity)
             mscale[lane] = soft[1, lane]
             iscale[lane] = soft[2, lane]
