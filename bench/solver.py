@@ -7,6 +7,9 @@ settling), islands 32×32 towers of 4 (4096 bodies; sleeping off everywhere), to
 of base 20 (drift over 20 s next to the cost). Each cost is ms per simulated 1/60 s, the median of
 5 timed chunks. Peers: pybullet at the book's settings (60 Hz, 10 iterations) and at its own
 defaults (240 Hz, 50 iterations), MuJoCo at 60 Hz (Newton solver, its default 100 iterations).
+pybullet runs twice at the book's settings: with maximal-coordinate bodies (btRigidBody, the
+faster) and with the btMultiBody bodies that createMultiBody and loadURDF make by default (what
+REFERENCES.md's 21.5 / 45.3 ms were measured with).
 warpbody also reports how one step splits by stage and how much of step() is Python.
 ``--scale`` adds 128×128 towers of 4 (65 536 bodies) for warpbody alone.
 """
@@ -81,10 +84,10 @@ def run_warpbody(spec):
     return world, scene, out
 
 
-def run_peer(kind, world, scene, spec, hz, iterations):
+def run_peer(kind, world, scene, spec, hz, iterations, maximal=True):
     import peers
 
-    sim = peers.build_pybullet(world, hz, iterations) if kind == "pybullet" else \
+    sim = peers.build_pybullet(world, hz, iterations, maximal_coordinates=maximal) if kind == "pybullet" else \
         peers.build_mujoco(world, hz, iterations)
     per_frame = int(round(hz / 60))
 
@@ -103,7 +106,8 @@ def run_peer(kind, world, scene, spec, hz, iterations):
                             "ms/frame is the mean while settling"}
     frame()
     ms, chunks = chunked_median(frame, spec["frames"])
-    out = {"ms_per_frame": ms, "chunks_ms": chunks, "hz": hz, "iterations": iterations}
+    out = {"ms_per_frame": ms, "chunks_ms": chunks, "hz": hz, "iterations": iterations,
+           "bodies": sim.settings.get("bodies")}
     if spec["drift"]:
         p = sim.positions()
         out["drift_m"] = float(np.max(np.linalg.norm(p - scene.initial_positions, axis=1)))
@@ -147,13 +151,14 @@ def main(argv=None):
         world, scene, mine = run_warpbody(spec)
         row = {"warpbody": mine}
         if not a.no_peers:
-            for label, kind, hz, it in (("pybullet_book", "pybullet", 60, 10),
-                                        ("pybullet_defaults", "pybullet", 240, 50),
-                                        ("mujoco_60hz", "mujoco", 60, 100)):
+            for label, kind, hz, it, maximal in (("pybullet_book", "pybullet", 60, 10, True),
+                                                 ("pybullet_book_multibody", "pybullet", 60, 10, False),
+                                                 ("pybullet_defaults", "pybullet", 240, 50, True),
+                                                 ("mujoco_60hz", "mujoco", 60, 100, True)):
                 if name.startswith("islands") and label == "pybullet_defaults" and a.quick:
                     continue
                 try:
-                    row[label] = run_peer(kind, world, scene, spec, hz, it)
+                    row[label] = run_peer(kind, world, scene, spec, hz, it, maximal)
                 except ImportError as e:
                     row[label] = {"error": f"not installed: {e}"}
         results["scenes"][name] = row

@@ -33,11 +33,22 @@ def compute_aabbs(
     body_angular_velocity: wp.array(dtype=wp.vec3),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    body_inv_mass: wp.array(dtype=float),
+    body_awake: wp.array(dtype=int),
+    everything: int,
     # outputs
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
+    aabb_fresh: wp.array(dtype=int),
 ):
+    """A body that does not move (asleep, static) keeps the AABB it got once at rest: it cannot
+    move without the host marking the tree dirty (teleports, creation, destruction), which
+    recomputes everything, or without waking."""
     for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
+        at_rest = body_awake[i] == 0 or body_inv_mass[i] == 0.0
+        if everything == 0 and at_rest and aabb_fresh[i] != 0:
+            continue
+        aabb_fresh[i] = wp.where(at_rest, 1, 0)
         t = body_shape_type[i]
         if t == SHAPE_NONE or t == SHAPE_PLANE:
             aabb_lower[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
@@ -176,6 +187,7 @@ def find_pairs(
 @wp.kernel
 def compact_pairs(
     # inputs
+    stride: int,
     row_capacity: int,
     pair_capacity: int,
     row_pairs: wp.array(dtype=int),
@@ -189,19 +201,20 @@ def compact_pairs(
     pair_overflow: wp.array(dtype=int),
 ):
     """Rows → dense pairs (ordered by owner). row_offset is the exclusive scan of row_count."""
-    i = wp.tid()
-    n = row_count[i]
-    start = row_offset[i]
-    if i == row_count.shape[0] - 1:
-        total = start + n
-        pair_count[0] = wp.min(total, pair_capacity)
-        if total > pair_capacity:
-            pair_overflow[0] = total
-    for c in range(n):
-        k = start + c
-        if k < pair_capacity:
-            pairs[k] = wp.vec2i(i, row_pairs[i * row_capacity + c])
-            pair_margin[k] = row_margin[i * row_capacity + c]
+    nb = row_count.shape[0]
+    for i in range(block_begin(wp.tid(), nb, stride), block_end(wp.tid(), nb, stride)):
+        n = row_count[i]
+        start = row_offset[i]
+        if i == nb - 1:
+            total = start + n
+            pair_count[0] = wp.min(total, pair_capacity)
+            if total > pair_capacity:
+                pair_overflow[0] = total
+        for c in range(n):
+            k = start + c
+            if k < pair_capacity:
+                pairs[k] = wp.vec2i(i, row_pairs[i * row_capacity + c])
+                pair_margin[k] = row_margin[i * row_capacity + c]
 
 
 @wp.kernel

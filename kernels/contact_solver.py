@@ -1,4 +1,5 @@
-"""Contact solver: Box2D v3's soft step in 3-D, one constraint (manifold of ≤ 4 points) per thread.
+"""Contact solver: Box2D v3's soft step in 3-D, a batch of LANES manifolds (≤ 4 points each, one
+color) per thread, solved side by side in SIMD lanes (see "Wide rows" below).
 
 Per substep: integrate velocities → warm start → solve with soft bias → integrate positions →
 relax (solve without bias). After the substeps, restitution, then the impulses are stored so that
@@ -263,6 +264,15 @@ def lane_pass_mask(serial: bool, lane_pass: int):
 
 
 @wp.func
+def load_batch(bt: int, batch_body_a: wp.array(dtype=wp.vec4i), batch_body_b: wp.array(dtype=wp.vec4i),
+               batch_inv_mass_a: wp.array(dtype=wp.vec4), batch_inv_mass_b: wp.array(dtype=wp.vec4),
+               batch_basis: wp.array(dtype=wide3)):
+    """Bodies, inverse masses and contact basis (n, t1, t2) of batch bt's lanes."""
+    return (batch_body_a[bt], batch_body_b[bt], batch_inv_mass_a[bt], batch_inv_mass_b[bt], batch_basis[bt * 3 + 0],
+            batch_basis[bt * 3 + 1], batch_basis[bt * 3 + 2])
+
+
+@wp.func
 def batch_range(cursor: wp.array(dtype=int), batch_start: wp.array(dtype=int)):
     """(first batch, batch count, serial) of the color being solved."""
     c = cursor[0]
@@ -462,13 +472,8 @@ def warm_start_contacts(
             if serial and batch_constraint[bt * LANES + lane_pass] < 0:
                 continue
             mask = lane_pass_mask(serial, lane_pass)
-            ids_a = batch_body_a[bt]
-            ids_b = batch_body_b[bt]
-            ima = batch_inv_mass_a[bt]
-            imb = batch_inv_mass_b[bt]
-            n = batch_basis[bt * 3 + 0]
-            t1 = batch_basis[bt * 3 + 1]
-            t2 = batch_basis[bt * 3 + 2]
+            ids_a, ids_b, ima, imb, n, t1, t2 = load_batch(bt, batch_body_a, batch_body_b, batch_inv_mass_a,
+                                                           batch_inv_mass_b, batch_basis)
             va, wa, vb, wb = body_velocities(ids_a, ids_b, body_linear_velocity, body_angular_velocity)
             for k in range(batch_point_count[bt]):
                 ws = bt * MAX_POINTS + k
@@ -556,13 +561,8 @@ def solve_contacts(
             if serial and batch_constraint[bt * LANES + lane_pass] < 0:
                 continue
             mask = lane_pass_mask(serial, lane_pass)
-            ids_a = batch_body_a[bt]
-            ids_b = batch_body_b[bt]
-            ima = batch_inv_mass_a[bt]
-            imb = batch_inv_mass_b[bt]
-            n = batch_basis[bt * 3 + 0]
-            t1 = batch_basis[bt * 3 + 1]
-            t2 = batch_basis[bt * 3 + 2]
+            ids_a, ids_b, ima, imb, n, t1, t2 = load_batch(bt, batch_body_a, batch_body_b, batch_inv_mass_a,
+                                                           batch_inv_mass_b, batch_basis)
             soft = batch_soft[bt]
             points = batch_point_count[bt]
             va, wa, vb, wb = body_velocities(ids_a, ids_b, body_linear_velocity, body_angular_velocity)
@@ -675,11 +675,8 @@ def apply_restitution(
             if serial and batch_constraint[bt * LANES + lane_pass] < 0:
                 continue
             mask = lane_pass_mask(serial, lane_pass)
-            ids_a = batch_body_a[bt]
-            ids_b = batch_body_b[bt]
-            ima = batch_inv_mass_a[bt]
-            imb = batch_inv_mass_b[bt]
-            n = batch_basis[bt * 3 + 0]
+            ids_a, ids_b, ima, imb, n, t1, t2 = load_batch(bt, batch_body_a, batch_body_b, batch_inv_mass_a,
+                                                           batch_inv_mass_b, batch_basis)
             va, wa, vb, wb = body_velocities(ids_a, ids_b, body_linear_velocity, body_angular_velocity)
             for k in range(batch_point_count[bt]):
                 ws = bt * MAX_POINTS + k

@@ -135,23 +135,6 @@ def integrate_positions(
 
 
 @wp.kernel
-def store_previous_transforms(
-    # inputs
-    stride: int,
-    body_position: wp.array(dtype=wp.vec3),
-    body_rotation: wp.array(dtype=wp.quat),
-    # outputs
-    body_prev_position: wp.array(dtype=wp.vec3),
-    body_prev_rotation: wp.array(dtype=wp.quat),
-    body_delta_rotation: wp.array(dtype=wp.vec3),
-):
-    for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
-        body_prev_position[i] = body_position[i]
-        body_prev_rotation[i] = body_rotation[i]
-        body_delta_rotation[i] = wp.vec3(0.0)
-
-
-@wp.kernel
 def interpolate_transforms(
     # inputs
     stride: int,
@@ -165,17 +148,14 @@ def interpolate_transforms(
     body_interp_rotation: wp.array(dtype=wp.quat),
 ):
     for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
+        x0 = body_prev_position[i]
+        x1 = body_position[i]
+        q0 = body_prev_rotation[i]
+        q1 = body_rotation[i]
+        if x0 == x1 and q0 == q1:  # did not move (asleep, static): no slerp
+            body_interp_position[i] = x1
+            body_interp_rotation[i] = q1
+            continue
         t = alpha[0]
-        body_interp_position[i] = wp.lerp(body_prev_position[i], body_position[i], t)
-        body_interp_rotation[i] = quat_slerp(body_prev_rotation[i], body_rotation[i], t)
-
-
-@wp.kernel
-def clear_forces(
-    # outputs
-    body_force: wp.array(dtype=wp.vec3),
-    body_torque: wp.array(dtype=wp.vec3),
-):
-    i = wp.tid()
-    body_force[i] = wp.vec3(0.0, 0.0, 0.0)
-    body_torque[i] = wp.vec3(0.0, 0.0, 0.0)
+        body_interp_position[i] = wp.lerp(x0, x1, t)
+        body_interp_rotation[i] = quat_slerp(q0, q1, t)

@@ -350,6 +350,7 @@ def apply_island_sleep(
     body_island: wp.array(dtype=int),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
+    aabb_fresh: wp.array(dtype=int),
 ):
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
@@ -363,6 +364,7 @@ def apply_island_sleep(
             body_awake[i] = 0
             body_linear_velocity[i] = wp.vec3(0.0)  # a sleeping body's velocity is exactly zero
             body_angular_velocity[i] = wp.vec3(0.0)
+            aabb_fresh[i] = 0  # its AABB, swept by this step's velocity, is made tight once more
 
 
 @wp.kernel

@@ -66,3 +66,37 @@ def test_rows_grow_when_a_body_has_many_neighbours():
     w.step(1 / 60)
     assert w.broadphase.row_capacity > row0 >= 16
     assert int(w.contacts_buffers.pair_count.numpy()[0]) >= k**3
+
+
+def _tight_aabbs(world):
+    """Each live body's AABB at rest, from its pose: the box's rotated half extents + margin."""
+    from reference import rotation_matrix
+
+    out = {}
+    for b in world.bodies:
+        R = np.abs(rotation_matrix(b.rotation))
+        half = R @ np.asarray(b.shape.half_extents) + SPECULATIVE_DISTANCE
+        out[b.index] = (b.position - half, b.position + half)
+    return out
+
+
+def test_sleeping_and_static_bodies_keep_tight_aabbs_without_recomputing():
+    w = wb.World()
+    t = wb.scenes.tower(w, 3)
+    ground = t.static[0]
+    for _ in range(200):
+        w.step(1 / 60)
+    assert w.awake_count == 0
+    bp = w.broadphase
+    fresh = bp.aabb_fresh.numpy()
+    lo, hi = bp.aabb_lower.numpy(), bp.aabb_upper.numpy()
+    for i, (want_lo, want_hi) in _tight_aabbs(w).items():
+        assert fresh[i] == 1  # kept, not recomputed each step
+        np.testing.assert_allclose(lo[i], want_lo, atol=1e-5)
+        np.testing.assert_allclose(hi[i], want_hi, atol=1e-5)
+    # a static body moved by hand (nothing wakes): its AABB follows at the next step
+    ground.position = ground.position + np.array([0.0, -0.5, 0.0])
+    w.step(1 / 60)
+    want_lo, want_hi = _tight_aabbs(w)[ground.index]
+    np.testing.assert_allclose(bp.aabb_lower.numpy()[ground.index], want_lo, atol=1e-5)
+    np.testing.assert_allclose(bp.aabb_upper.numpy()[ground.index], want_hi, atol=1e-5)

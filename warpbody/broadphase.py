@@ -7,6 +7,7 @@ buffer         shape         dtype  meaning
 =============  ============  =====  ===========================================================
 aabb_lower     (B,)          vec3   m, swept world AABB (far away for free slots and planes)
 aabb_upper     (B,)          vec3   m
+aabb_fresh     (B,)          int32  1: computed at rest (asleep or static): kept until it moves
 row_pairs      (B·K,)        int32  partner slots found by body i, in row i
 row_margin     (B·K,)        f32    m, speculative distance of each candidate pair
 row_count      (B,)          int32  candidates in row i (≤ K)
@@ -46,6 +47,7 @@ class Broadphase:
         if B != self.body_capacity:
             self.aabb_lower = wp.full(B, wp.vec3(k.FAR_AWAY), dtype=wp.vec3, device=d)
             self.aabb_upper = wp.full(B, wp.vec3(k.FAR_AWAY), dtype=wp.vec3, device=d)
+            self.aabb_fresh = wp.zeros(B, dtype=int, device=d)
             self.row_count = wp.zeros(B, dtype=int, device=d)
             self.row_offset = wp.zeros(B, dtype=int, device=d)
             self.awake_list = wp.zeros(B, dtype=int, device=d)
@@ -65,13 +67,14 @@ class Broadphase:
         self.plane_slots.assign(h)
         self.plane_count.fill_(len(slots))
 
-    def compute_aabbs(self, b, dt):
+    def compute_aabbs(self, b, dt, everything=False):
+        """Swept AABBs of the awake bodies (of every body with ``everything``)."""
         threads = grid_threads(b.device, b.capacity)
         wp.launch(
             k.compute_aabbs, dim=threads,
             inputs=[threads, dt, SPECULATIVE_DISTANCE, b.position, b.rotation, b.linear_velocity,
-                    b.angular_velocity, b.shape_type, b.shape_params],
-            outputs=[self.aabb_lower, self.aabb_upper], device=self.device,
+                    b.angular_velocity, b.shape_type, b.shape_params, b.inv_mass, b.awake, int(everything)],
+            outputs=[self.aabb_lower, self.aabb_upper, self.aabb_fresh], device=self.device,
         )
 
     def find_pairs(self, b, dt, contacts, joints):
@@ -94,8 +97,8 @@ class Broadphase:
         )
         wp.utils.array_scan(self.row_count, self.row_offset, inclusive=False)
         wp.launch(
-            k.compact_pairs, dim=b.capacity,
-            inputs=[self.row_capacity, contacts.capacity, self.row_pairs, self.row_margin,
+            k.compact_pairs, dim=threads,
+            inputs=[threads, self.row_capacity, contacts.capacity, self.row_pairs, self.row_margin,
                     self.row_count, self.row_offset],
             outputs=[contacts.pairs, contacts.pair_margin, contacts.pair_count, contacts.pair_overflow],
             device=d,
@@ -104,5 +107,5 @@ class Broadphase:
     def rebuild(self, b, dt):
         """Rebuild the tree in place (between steps; its id, baked into the graph, stays):
         refits keep the topology, which degrades as bodies are added, removed or move far."""
-        self.compute_aabbs(b, dt)
+        self.compute_aabbs(b, dt, everything=True)
         self.bvh.rebuild()

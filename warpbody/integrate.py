@@ -38,14 +38,11 @@ def integrate_positions(b, dt, substeps, bp):
 
 
 def store_previous_transforms(b):
-    threads = grid_threads(b.device, b.capacity)
-    wp.launch(
-        k.store_previous_transforms,
-        dim=threads,
-        inputs=[threads, b.position, b.rotation],
-        outputs=[b.prev_position, b.prev_rotation, b.delta_rotation],
-        device=b.device,
-    )
+    """The step-start pose of every body (memcpys: a sleeping body's is already its pose, and a
+    copy costs less than telling them apart)."""
+    wp.copy(b.prev_position, b.position)
+    wp.copy(b.prev_rotation, b.rotation)
+    b.delta_rotation.zero_()
 
 
 def interpolate_transforms(b, alpha):
@@ -60,4 +57,5 @@ def interpolate_transforms(b, alpha):
 
 
 def clear_forces(b):
-    wp.launch(k.clear_forces, dim=b.capacity, outputs=[b.force, b.torque], device=b.device)
+    b.force.zero_()
+    b.torque.zero_()

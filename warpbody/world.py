@@ -69,6 +69,7 @@ class World:
         self._substeps = substeps
         self._solver_iterations = 1  # biased velocity passes per substep (then one relax)
         self._bouncy = False  # some body has restitution > 0 (the step graph then has that pass)
+        self._forces_applied = False  # apply_forces/apply_torques since the last step() call
         self.bodies_storage = BodyStorage(self.device, initial_capacity)
         cap = self.bodies_storage.capacity
         self.broadphase = Broadphase(self.device, cap)
@@ -243,7 +244,10 @@ class World:
         if self._graph_dt != h:
             self._write_scalar(self._dt, h)
             self._graph_dt = h
-        if self._tree_dirty or self.step_count - self._tree_built_at >= TREE_REBUILD_INTERVAL:
+        due = self.step_count - self._tree_built_at >= TREE_REBUILD_INTERVAL
+        if due and not self._tree_dirty and int(self.broadphase.awake_count.numpy()[0]) == 0:
+            self._tree_built_at, due = self.step_count, False  # nothing moves: the tree stays good
+        if self._tree_dirty or due:
             self.broadphase.rebuild(self.bodies_storage, self._dt)
             self._tree_dirty, self._tree_built_at = False, self.step_count
         done = 0
@@ -262,7 +266,9 @@ class World:
             if finished < todo:  # a buffer overflowed: grow it and run the remaining steps again
                 self._grow_contact_buffers()
         # user forces last one step() call, as in Bullet
-        self._launch_small("clear_forces", lambda: integrate.clear_forces(self.bodies_storage))
+        if self._forces_applied:
+            self._launch_small("clear_forces", lambda: integrate.clear_forces(self.bodies_storage))
+            self._forces_applied = False
         self.time += n * h
         self.step_count += n
         self._pose_version += 1
@@ -691,6 +697,7 @@ class World:
         from .kernels import bodies as bk
 
         d = self.device
+        self._forces_applied = True
         wp.launch(
             bk.apply_forces_at_points, dim=len(idx),
             inputs=[wp.array(idx, dtype=int, device=d), wp.array(f, dtype=wp.vec3, device=d),
@@ -708,6 +715,7 @@ class World:
         from .kernels import bodies as bk
 
         d = self.device
+        self._forces_applied = True
         wp.launch(
             bk.accumulate_vec3, dim=len(idx),
             inputs=[wp.array(idx, dtype=int, device=d), wp.array(t, dtype=wp.vec3, device=d)],
