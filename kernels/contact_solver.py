@@ -254,13 +254,20 @@ def write_mask(lane_mask: wp.vec4, inv_mass: wp.vec4):
 
 
 @wp.func
-def lane_pass_mask(serial: bool, lane_pass: int):
-    """All lanes at once, or (overflow color) only lane ``lane_pass``."""
-    if not serial:
-        return wp.vec4(1.0)
+def lane_pass_mask(batch_lane_pass: wp.vec4i, lane_pass: int):
+    """The lanes solved in pass ``lane_pass`` of a batch (all of them in one pass, except in the
+    overflow color, whose lanes may share bodies)."""
     m = wp.vec4(0.0)
-    m[lane_pass] = 1.0
+    for lane in range(LANES):
+        if batch_lane_pass[lane] == lane_pass:
+            m[lane] = 1.0
     return m
+
+
+@wp.func
+def lanes_share_a_body(a1: int, b1: int, a2: int, b2: int, dyn_a1: bool, dyn_b1: bool):
+    """Whether two manifolds move a common dynamic body (only such lanes must not run together)."""
+    return (dyn_a1 and (a1 == a2 or a1 == b2)) or (dyn_b1 and (b1 == a2 or b1 == b2))
 
 
 @wp.func
@@ -274,10 +281,10 @@ def load_batch(bt: int, batch_body_a: wp.array(dtype=wp.vec4i), batch_body_b: wp
 
 @wp.func
 def batch_range(cursor: wp.array(dtype=int), batch_start: wp.array(dtype=int)):
-    """(first batch, batch count, serial) of the color being solved."""
+    """(first batch, batch count) of the color being solved."""
     c = cursor[0]
     first = batch_start[c]
-    return first, batch_start[c + 1] - first, c == OVERFLOW_COLOR
+    return first, batch_start[c + 1] - first
 
 
 @wp.kernel
@@ -313,6 +320,8 @@ def build_contact_batches(
     batch_restitution: wp.array(dtype=wp.vec4),
     batch_soft: wp.array(dtype=wide3),
     batch_point_count: wp.array(dtype=int),
+    batch_passes: wp.array(dtype=int),
+    batch_lane_pass: wp.array(dtype=wp.vec4i),
     row_angular: wp.array(dtype=wide3),
     row_mass: wp.array(dtype=wide3),
     row_impulse: wp.array(dtype=wide3),
@@ -368,6 +377,31 @@ def build_contact_batches(
         batch_restitution[bt] = e
         batch_soft[bt] = soft
         batch_point_count[bt] = points
+        # lanes run together unless (overflow color) they share a dynamic body: then the first
+        # pass takes every lane that fits with the ones before it, the next pass the rest, ...
+        serial = bt >= batch_start[OVERFLOW_COLOR]
+        lane_pass = wp.vec4i(-1)
+        passes = int(0)
+        for lane in range(LANES):
+            if batch_constraint[bt * LANES + lane] < 0:
+                continue
+            g = int(0)
+            if serial:
+                g = -1
+                for cand in range(LANES):
+                    if g < 0:
+                        clash = False
+                        for other in range(LANES):
+                            if other < lane and lane_pass[other] == cand:
+                                if lanes_share_a_body(ids_a[other], ids_b[other], ids_a[lane], ids_b[lane],
+                                                      ima[other] > 0.0, imb[other] > 0.0):
+                                    clash = True
+                        if not clash:
+                            g = cand
+            lane_pass[lane] = g
+            passes = wp.max(passes, g + 1)
+        batch_lane_pass[bt] = lane_pass
+        batch_passes[bt] = passes
         # zero rows for missing points and empty lanes, then each lane fills its own column
         for k in range(points):
             ws = bt * MAX_POINTS + k
@@ -450,7 +484,8 @@ def warm_start_contacts(
     stride: int,
     cursor: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
-    batch_constraint: wp.array(dtype=int),
+    batch_passes: wp.array(dtype=int),
+    batch_lane_pass: wp.array(dtype=wp.vec4i),
     batch_body_a: wp.array(dtype=wp.vec4i),
     batch_body_b: wp.array(dtype=wp.vec4i),
     batch_inv_mass_a: wp.array(dtype=wp.vec4),
@@ -464,14 +499,11 @@ def warm_start_contacts(
     body_angular_velocity: wp.array(dtype=wp.vec3),
 ):
     """The first substep's warm start: last step's impulses through this step's rows."""
-    first, count, serial = batch_range(cursor, batch_start)
-    passes = wp.where(serial, LANES, 1)
+    first, count = batch_range(cursor, batch_start)
     for i in range(block_begin(wp.tid(), count, stride), block_end(wp.tid(), count, stride)):
         bt = first + i
-        for lane_pass in range(passes):
-            if serial and batch_constraint[bt * LANES + lane_pass] < 0:
-                continue
-            mask = lane_pass_mask(serial, lane_pass)
+        for lane_pass in range(batch_passes[bt]):
+            mask = lane_pass_mask(batch_lane_pass[bt], lane_pass)
             ids_a, ids_b, ima, imb, n, t1, t2 = load_batch(bt, batch_body_a, batch_body_b, batch_inv_mass_a,
                                                            batch_inv_mass_b, batch_basis)
             va, wa, vb, wb = body_velocities(ids_a, ids_b, body_linear_velocity, body_angular_velocity)
@@ -529,7 +561,8 @@ def solve_contacts(
     manifold_sweeps: int,
     cursor: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
-    batch_constraint: wp.array(dtype=int),
+    batch_passes: wp.array(dtype=int),
+    batch_lane_pass: wp.array(dtype=wp.vec4i),
     batch_body_a: wp.array(dtype=wp.vec4i),
     batch_body_b: wp.array(dtype=wp.vec4i),
     batch_inv_mass_a: wp.array(dtype=wp.vec4),
@@ -553,14 +586,11 @@ def solve_contacts(
     """One velocity pass over the current color's batches. The gap of a point follows the bodies'
     motion since the step start to first order, through its normal rows."""
     inv_h = float(substeps) / dt[0]
-    first, count, serial = batch_range(cursor, batch_start)
-    passes = wp.where(serial, LANES, 1)
+    first, count = batch_range(cursor, batch_start)
     for i in range(block_begin(wp.tid(), count, stride), block_end(wp.tid(), count, stride)):
         bt = first + i
-        for lane_pass in range(passes):
-            if serial and batch_constraint[bt * LANES + lane_pass] < 0:
-                continue
-            mask = lane_pass_mask(serial, lane_pass)
+        for lane_pass in range(batch_passes[bt]):
+            mask = lane_pass_mask(batch_lane_pass[bt], lane_pass)
             ids_a, ids_b, ima, imb, n, t1, t2 = load_batch(bt, batch_body_a, batch_body_b, batch_inv_mass_a,
                                                            batch_inv_mass_b, batch_basis)
             soft = batch_soft[bt]
@@ -645,7 +675,8 @@ def apply_restitution(
     threshold: float,
     cursor: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
-    batch_constraint: wp.array(dtype=int),
+    batch_passes: wp.array(dtype=int),
+    batch_lane_pass: wp.array(dtype=wp.vec4i),
     batch_body_a: wp.array(dtype=wp.vec4i),
     batch_body_b: wp.array(dtype=wp.vec4i),
     batch_inv_mass_a: wp.array(dtype=wp.vec4),
@@ -664,17 +695,14 @@ def apply_restitution(
 ):
     """Once per step: points that approached faster than the threshold and carried load bounce
     back to -e times their approach speed."""
-    first, count, serial = batch_range(cursor, batch_start)
-    passes = wp.where(serial, LANES, 1)
+    first, count = batch_range(cursor, batch_start)
     for i in range(block_begin(wp.tid(), count, stride), block_end(wp.tid(), count, stride)):
         bt = first + i
         e = batch_restitution[bt]
         if wp.max(e) == 0.0:
             continue
-        for lane_pass in range(passes):
-            if serial and batch_constraint[bt * LANES + lane_pass] < 0:
-                continue
-            mask = lane_pass_mask(serial, lane_pass)
+        for lane_pass in range(batch_passes[bt]):
+            mask = lane_pass_mask(batch_lane_pass[bt], lane_pass)
             ids_a, ids_b, ima, imb, n, t1, t2 = load_batch(bt, batch_body_a, batch_body_b, batch_inv_mass_a,
                                                            batch_inv_mass_b, batch_basis)
             va, wa, vb, wb = body_velocities(ids_a, ids_b, body_linear_velocity, body_angular_velocity)

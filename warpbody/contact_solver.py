@@ -36,6 +36,9 @@ batch_friction             (NB,)     vec4   sqrt(μa·μb)
 batch_restitution          (NB,)     vec4   max(ea, eb)
 batch_soft                 (NB,)     wide3  (bias rate 1/s, mass scale, impulse scale)
 batch_point_count          (NB,)     int32  most points of any lane (missing points: zero rows)
+batch_passes               (NB,)     int32  passes over the batch: 1, or in the overflow color as
+                                            many as its lanes' shared bodies need
+batch_lane_pass            (NB,)     vec4i  the pass of each lane (-1: empty lane)
 row_angular                (48·NB,)  wide3  per point 12 rows: for d = n, t1, t2 (4·d + ...):
                                             r_a × d, r_b × d [m], I_a⁻¹(r_a × d), I_b⁻¹(r_b × d)
                                             [1/(kg m)]: angular Jacobians and Δω per unit impulse
@@ -95,6 +98,7 @@ _BATCH = {
     "batch_body_a": (1, wp.vec4i), "batch_body_b": (1, wp.vec4i), "batch_inv_mass_a": (1, wp.vec4),
     "batch_inv_mass_b": (1, wp.vec4), "batch_basis": (3, k.wide3), "batch_friction": (1, wp.vec4),
     "batch_restitution": (1, wp.vec4), "batch_soft": (1, k.wide3), "batch_point_count": (1, int),
+    "batch_passes": (1, int), "batch_lane_pass": (1, wp.vec4i),
     "row_angular": (MAX_POINTS * 12, k.wide3), "row_mass": (MAX_POINTS, k.wide3),
     "row_impulse": (MAX_POINTS, k.wide3), "row_separation": (MAX_POINTS, wp.vec4),
     "row_max_impulse": (MAX_POINTS, wp.vec4), "row_relative_velocity": (MAX_POINTS, wp.vec4),
@@ -161,15 +165,16 @@ def build_batches(b, c, graph):
                 c.contact_separation, c.contact_impulse, b.position, b.rotation, b.linear_velocity,
                 b.angular_velocity, b.inv_inertia],
         outputs=[c.batch_body_a, c.batch_body_b, c.batch_inv_mass_a, c.batch_inv_mass_b, c.batch_basis,
-                 c.batch_friction, c.batch_restitution, c.batch_soft, c.batch_point_count, c.row_angular,
+                 c.batch_friction, c.batch_restitution, c.batch_soft, c.batch_point_count, c.batch_passes,
+                 c.batch_lane_pass, c.row_angular,
                  c.row_mass, c.row_impulse, c.row_separation, c.row_max_impulse, c.row_relative_velocity],
         device=b.device,
     )
 
 
 def _batch_lanes(c, graph):
-    return [graph.batch_start, graph.batch_constraint, c.batch_body_a, c.batch_body_b, c.batch_inv_mass_a,
-            c.batch_inv_mass_b, c.batch_basis]
+    return [graph.batch_start, c.batch_passes, c.batch_lane_pass, c.batch_body_a, c.batch_body_b,
+            c.batch_inv_mass_a, c.batch_inv_mass_b, c.batch_basis]
 
 
 def warm_start(b, c, graph):
