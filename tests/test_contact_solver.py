@@ -160,3 +160,23 @@ def test_buffers_grow_and_never_drop_contacts():
     assert small.contacts_buffers.capacity > 4 * small.capacity  # ... and so did the pair buffer
     assert len(s_contacts) == len(b_contacts) > 10 * 125
     assert s_contacts == b_contacts
+
+
+def test_overflow_batches_run_lanes_together_only_when_they_share_no_body():
+    """A lone tower (≤ 32 manifolds: the serial overflow color) is a chain ground-1-2-3-4: its
+    lanes go in two passes, and no pass holds two manifolds on one dynamic body."""
+    w = wb.World(sleeping=False)
+    scenes.tower(w, 4)
+    w.step(1 / 60)
+    c, g = w.contacts_buffers, w.constraint_graph
+    start = g.batch_start.numpy()
+    assert start[32] == 0 and start[33] == 1  # no colors, one overflow batch of 4 lanes
+    lanes = g.batch_constraint.numpy()[:4]
+    passes = c.batch_lane_pass.numpy()[0]
+    assert int(c.batch_passes.numpy()[0]) == 2
+    pairs = c.pairs.numpy()
+    inv_m = w.bodies_storage.inv_mass.numpy()
+    for k in range(2):
+        bodies = pairs[lanes[passes == k]].ravel()
+        bodies = bodies[inv_m[bodies] > 0]
+        assert len(bodies) == len(np.unique(bodies))
