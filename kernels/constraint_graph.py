@@ -13,7 +13,7 @@ color by color would cost more than the work.
 
 import warp as wp
 
-from .common import block_begin, block_end, find_previous_pair
+from .common import block_begin, block_end
 
 GOLDEN_RATIO_U32 = wp.constant(wp.uint32(0x9E3779B1))  # Knuth's multiplicative hash
 MAX_COLORS = wp.constant(32)
@@ -81,9 +81,7 @@ def keep_previous_colors(
     constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
     body_inv_mass: wp.array(dtype=float),
-    prev_row_offset: wp.array(dtype=int),
-    prev_row_count: wp.array(dtype=int),
-    prev_pairs: wp.array(dtype=wp.vec2i),
+    constraint_previous: wp.array(dtype=int),
     prev_color: wp.array(dtype=int),
     # outputs
     constraint_color: wp.array(dtype=int),
@@ -101,7 +99,7 @@ def keep_previous_colors(
         if constraint_color[c] != -1:
             continue
         ab = constraint_bodies[c]
-        q = find_previous_pair(ab[0], ab[1], prev_row_offset, prev_row_count, prev_pairs)
+        q = constraint_previous[c]
         if q < 0:
             continue
         col = prev_color[q]

@@ -13,7 +13,7 @@ Accumulated impulses (not increments) are clamped: normal ≥ 0, friction inside
 
 import warp as wp
 
-from .common import block_begin, block_end, find_previous_pair, rotate_by, world_inv_inertia_mul
+from .common import block_begin, block_end, rotate_by, world_inv_inertia_mul
 from .constraint_graph import BATCH_LANES as LANES
 from .constraint_graph import OVERFLOW_COLOR
 
@@ -73,19 +73,16 @@ def row_effective_mass(inv_m: float, ja: wp.vec3, ma: wp.vec3, jb: wp.vec3, mb: 
 
 @wp.func
 def find_previous_point(
-    a: int, b: int, feature: int, local_a: wp.vec3, local_b: wp.vec3,
-    prev_row_offset: wp.array(dtype=int), prev_row_count: wp.array(dtype=int),
-    prev_pairs: wp.array(dtype=wp.vec2i), prev_point_count: wp.array(dtype=int),
-    prev_feature: wp.array(dtype=int), prev_local_a: wp.array(dtype=wp.vec3),
+    q: int, same_order: bool, feature: int, local_a: wp.vec3, local_b: wp.vec3,
+    prev_point_count: wp.array(dtype=int), prev_feature: wp.array(dtype=int), prev_local_a: wp.array(dtype=wp.vec3),
 ):
-    """Slot of last step's point of the same body pair: the same feature id nearby, or else the
-    nearest point (in a's frame) within MATCH_DISTANCE, since a face tie can swap the reference
-    face between steps and renumber the features. -1 when none."""
-    q = find_previous_pair(a, b, prev_row_offset, prev_row_count, prev_pairs)
+    """Slot of last step's point of pair slot q (the same body pair, -1: none): the same feature id
+    nearby, or else the nearest point (in a's frame) within MATCH_DISTANCE, since a face tie can
+    swap the reference face between steps and renumber the features. -1 when none."""
     if q < 0:
         return -1
     mine = local_a
-    if prev_pairs[q][0] != a:  # last step's pair was (b, a): its "a" points are on b
+    if not same_order:  # last step's pair was (b, a): its "a" points are on b
         mine = local_b
     best = int(-1)
     best_d = float(MATCH_DISTANCE)
@@ -122,8 +119,8 @@ def prepare_contacts(
     body_friction: wp.array(dtype=float),
     body_restitution: wp.array(dtype=float),
     body_awake: wp.array(dtype=int),
-    prev_row_offset: wp.array(dtype=int),
-    prev_row_count: wp.array(dtype=int),
+    manifold_previous: wp.array(dtype=int),
+    manifold_cached: wp.array(dtype=int),
     prev_pairs: wp.array(dtype=wp.vec2i),
     prev_point_count: wp.array(dtype=int),
     prev_feature: wp.array(dtype=int),
@@ -171,6 +168,9 @@ def prepare_contacts(
         if ima == 0.0 or imb == 0.0:
             hertz = 2.0 * hertz
         manifold_soft[p] = soft_coefficients(hertz, contact_damping_ratio, h)
+        q = manifold_previous[p]
+        same_order = q >= 0 and prev_pairs[q][0] == a
+        cached = manifold_cached[p] != 0
         for k in range(manifold_point_count[p]):
             s = p * MAX_POINTS + k
             la = wp.quat_rotate_inv(qa, contact_point_a[s] - xa)
@@ -178,11 +178,14 @@ def prepare_contacts(
             contact_local_a[s] = la
             contact_local_b[s] = lb
             imp = wp.vec3(0.0)
-            q = find_previous_point(a, b, contact_feature[s], la, lb, prev_row_offset, prev_row_count,
-                                    prev_pairs, prev_point_count, prev_feature, prev_local_a)
-            if q >= 0:
-                tw = prev_tangent_impulse[q]
-                imp = wp.vec3(prev_normal_impulse[q], wp.dot(tw, t1), wp.dot(tw, t2))
+            # a reused manifold's points are last step's, in the same order
+            sq = q * MAX_POINTS + k
+            if not cached:
+                sq = find_previous_point(q, same_order, contact_feature[s], la, lb, prev_point_count, prev_feature,
+                                         prev_local_a)
+            if sq >= 0:
+                tw = prev_tangent_impulse[sq]
+                imp = wp.vec3(prev_normal_impulse[sq], wp.dot(tw, t1), wp.dot(tw, t2))
             contact_impulse[s] = imp
 
 

@@ -1467,6 +1467,7 @@ def reuse_manifolds(
     prev_local_a: wp.array(dtype=wp.vec3),
     prev_local_b: wp.array(dtype=wp.vec3),
     # outputs
+    manifold_previous: wp.array(dtype=int),
     manifold_cached: wp.array(dtype=int),
     manifold_reference_position: wp.array(dtype=wp.vec3),
     manifold_reference_rotation: wp.array(dtype=wp.quat),
@@ -1483,7 +1484,8 @@ def reuse_manifolds(
     (a static b's, else a's); the separation is re-measured along the normal, and point a is put
     back at point_b - separation · n. Anything else
     (new pairs, apart pairs, swapped order, after bodies came or went) is left to the narrowphase,
-    and the pose it is computed at becomes the pair's reference."""
+    and the pose it is computed at becomes the pair's reference. Also records each pair's slot of
+    last step (manifold_previous), which warm starting and the graph's kept colors use."""
     valid = cache_valid[0] != 0
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         a = pairs[p][0]
@@ -1496,10 +1498,9 @@ def reuse_manifolds(
         manifold_cached[p] = 0
         manifold_reference_position[p] = rel_x
         manifold_reference_rotation[p] = rel_q
-        if not valid:
-            continue
         q = find_previous_pair(a, b, prev_row_offset, prev_row_count, prev_pairs)
-        if q < 0:
+        manifold_previous[p] = q  # for warm starting and the kept colors
+        if not valid or q < 0:
             continue
         count = prev_point_count[q]
         if prev_pairs[q][0] != a or count == 0:

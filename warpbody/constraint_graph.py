@@ -75,8 +75,8 @@ class ConstraintGraph:
         """Bodies came or went: the next step colors every constraint afresh."""
         self.colors_valid.zero_()
 
-    def color(self, b, constraint_count, constraint_bodies, constraint_active, c):
-        """``c``: the contact buffers, whose last-step pairs say which constraints keep a color."""
+    def color(self, b, constraint_count, constraint_bodies, constraint_active, constraint_previous):
+        """``constraint_previous``: each constraint's slot last step (-1: new), whose color it keeps."""
         d, C = self.device, self.capacity
         T = grid_threads(d, C)
         wp.launch(k.clear_graph_state, dim=5, outputs=[self.graph_state], device=d)
@@ -85,8 +85,8 @@ class ConstraintGraph:
         wp.launch(k.reset_coloring, dim=T, inputs=[T, constraint_count, constraint_bodies, constraint_active],
                   outputs=[self.constraint_color, self.body_colors, self.graph_state], device=d)
         wp.launch(k.keep_previous_colors, dim=T,
-                  inputs=[T, self.colors_valid, constraint_count, constraint_bodies, b.inv_mass, c.prev_row_offset,
-                          c.prev_row_count, c.prev_pairs, self.prev_color],
+                  inputs=[T, self.colors_valid, constraint_count, constraint_bodies, b.inv_mass, constraint_previous,
+                          self.prev_color],
                   outputs=[self.constraint_color, self.body_colors, self.color_count, self.graph_state], device=d)
         TB = grid_threads(d, self.body_claim.shape[0])
         wp.launch(k.start_rounds, dim=1, outputs=[self.graph_state, self.loop], device=d)

@@ -21,7 +21,11 @@ contact_feature            (4P,)   int32  feature pair id, matches points across
 contact_local_a / _b       (4P,)   vec3   m, the points in a's / b's body frame
 contact_impulse            (4P,)   vec3   N s per substep (normal, t1, t2): the warm start going
                                           in, the step's accumulated impulses coming out
-prev_*                             -      last step's pairs, features and impulses
+manifold_previous          (P,)    int32  slot of the same body pair last step (-1: new pair)
+manifold_cached            (P,)    int32  1: last step's manifold reused (no narrowphase)
+manifold_reference_*       (P,)    vec3,  b's pose in a's frame when the manifold was computed
+                                   quat   (the reuse tolerances are measured from it)
+prev_*                             -      last step's pairs, features, impulses and manifolds
 =========================  ======  =====  =====================================================
 
 The solver's rows live in batches (NB = constraint_graph.batch_capacity(P); a batch is LANES = 4
@@ -84,7 +88,7 @@ _PAIR = {
     "pairs": wp.vec2i, "pair_margin": float, "manifold_point_count": int, "manifold_normal": wp.vec3,
     "manifold_tangent": wp.vec3, "manifold_friction": float, "manifold_restitution": float,
     "manifold_soft": wp.vec3, "manifold_inv_mass": wp.vec2, "constraint_active": int, "prev_pairs": wp.vec2i,
-    "prev_point_count": int, "manifold_cached": int, "manifold_reference_position": wp.vec3,
+    "prev_point_count": int, "manifold_previous": int, "manifold_cached": int, "manifold_reference_position": wp.vec3,
     "manifold_reference_rotation": wp.quat, "prev_normal_body": int, "prev_normal_local": wp.vec3, "prev_reference_position": wp.vec3,
     "prev_reference_rotation": wp.quat,
 }
@@ -144,7 +148,7 @@ def prepare_contacts(b, c, dt, substeps):
         inputs=[threads, dt, substeps, CONTACT_HERTZ, CONTACT_DAMPING_RATIO, CONTACT_HERTZ_CAP,
                 c.pair_count, c.pairs, c.manifold_point_count, c.manifold_normal, c.contact_point_a,
                 c.contact_point_b, c.contact_feature, b.position, b.rotation, b.inv_mass, b.friction,
-                b.restitution, b.awake, c.prev_row_offset, c.prev_row_count, c.prev_pairs,
+                b.restitution, b.awake, c.manifold_previous, c.manifold_cached, c.prev_pairs,
                 c.prev_point_count, c.prev_feature, c.prev_local_a, c.prev_normal_impulse,
                 c.prev_tangent_impulse],
         outputs=[c.constraint_active, c.manifold_inv_mass, c.manifold_tangent, c.manifold_friction,
@@ -230,7 +234,7 @@ def store_impulses(b, c, graph, broadphase):
 
 
 # Position projection after the soft step (see kernels/contact_solver.solve_contact_positions).
-POSITION_ITERATIONS = 2
+POSITION_ITERATIONS = 1  # a second pass: same drift and resting penetration (README)
 BAUMGARTE = 0.2
 LINEAR_SLOP = 0.0005  # m: per contact; a stack of 20 may sink 20 × this at most
 MAX_CORRECTION = 0.2  # m per iteration

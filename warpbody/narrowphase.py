@@ -25,7 +25,7 @@ def reuse_manifolds(b, c):
                 c.prev_normal_local,
                 c.prev_reference_position, c.prev_reference_rotation, c.prev_feature, c.prev_local_a,
                 c.prev_local_b],
-        outputs=[c.manifold_cached, c.manifold_reference_position, c.manifold_reference_rotation,
+        outputs=[c.manifold_previous, c.manifold_cached, c.manifold_reference_position, c.manifold_reference_rotation,
                  c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
                  c.contact_separation, c.contact_feature],
         device=c.device,

@@ -170,7 +170,7 @@ class World:
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
-            graph.color(b, c.pair_count, c.pairs, c.constraint_active, c)
+            graph.color(b, c.pair_count, c.pairs, c.constraint_active, c.manifold_previous)
             contact_solver.build_batches(b, c, graph)
         for substep in range(substeps):
             with stage("integrate"):
