@@ -40,6 +40,7 @@ def integrate_velocities(
     body_angular_damping: wp.array(dtype=float),
     body_awake: wp.array(dtype=int),
     warm_start_delta: int,
+    has_joints: int,
     # outputs
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
@@ -64,23 +65,27 @@ def integrate_velocities(
         contact_dv = wp.vec3(0.0)
         contact_dw = wp.vec3(0.0)
         if warm_start_delta != 0:
-            contact_dv = body_linear_velocity[i] - free_linear_velocity[i] - joint_delta_linear[i]
-            contact_dw = body_angular_velocity[i] - free_angular_velocity[i] - joint_delta_angular[i]
+            contact_dv = body_linear_velocity[i] - free_linear_velocity[i]
+            contact_dw = body_angular_velocity[i] - free_angular_velocity[i]
+            if has_joints != 0:
+                contact_dv -= joint_delta_linear[i]
+                contact_dw -= joint_delta_angular[i]
         h = dt[0] / float(substeps)
         v = body_linear_velocity[i] + h * (gravity + inv_m * body_force[i])
         lin_damping = body_linear_damping[i]
         if lin_damping != 0.0:  # pow is most of this kernel's cost, and damping is mostly off
             v = v * wp.pow(1.0 - lin_damping, h)
 
-        q = body_rotation[i]
         inertia = body_inertia[i]
         inv_inertia = body_inv_inertia[i]
         w = body_angular_velocity[i]
-        L = world_inertia_mul(q, inertia, w) + h * body_torque[i]
         wn = w
         if inertia[0] == inertia[1] and inertia[1] == inertia[2]:
-            wn = inv_inertia[0] * L  # spherical inertia: no gyroscopic torque, nothing to iterate
+            # spherical inertia: no gyroscopic torque, nothing to iterate, no rotation needed
+            wn = w + (h * inv_inertia[0]) * body_torque[i]
         else:
+            q = body_rotation[i]
+            L = world_inertia_mul(q, inertia, w) + h * body_torque[i]
             for _k in range(GYRO_ITERATIONS):
                 wn = world_inv_inertia_mul(quat_integrate(q, wn, h), inv_inertia, L)
         ang_damping = body_angular_damping[i]
@@ -92,15 +97,16 @@ def integrate_velocities(
         # the joints' warm start (stored by their last relax) opens this substep's joint share
         jv = wp.vec3(0.0)
         jw = wp.vec3(0.0)
-        if warm_start_delta != 0:
+        if warm_start_delta != 0 and has_joints != 0:
             jv = joint_warm_linear[i]
             jw = joint_warm_angular[i]
-            v = v + contact_dv + jv
-            wn = wn + contact_dw + jw
-        joint_delta_linear[i] = jv
-        joint_delta_angular[i] = jw
-        joint_warm_linear[i] = wp.vec3(0.0)
-        joint_warm_angular[i] = wp.vec3(0.0)
+        v = v + contact_dv + jv
+        wn = wn + contact_dw + jw
+        if has_joints != 0:  # without joints these stay zero
+            joint_delta_linear[i] = jv
+            joint_delta_angular[i] = jw
+            joint_warm_linear[i] = wp.vec3(0.0)
+            joint_warm_angular[i] = wp.vec3(0.0)
         body_linear_velocity[i] = v
         body_angular_velocity[i] = wn
 

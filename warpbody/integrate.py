@@ -6,10 +6,11 @@ from .kernels import integrate as k
 from .launch import grid_threads
 
 
-def integrate_velocities(b, dt, substeps, gravity, c, bp, warm_start_delta):
+def integrate_velocities(b, dt, substeps, gravity, c, bp, warm_start_delta, has_joints=True):
     """``c``: the contact buffers, whose per-body free velocities and joint shares give the
     warm start of substeps after the first;
-    ``bp``: the broadphase, whose list of this step's awake bodies is what gets integrated."""
+    ``bp``: the broadphase, whose list of this step's awake bodies is what gets integrated;
+    ``has_joints``: False leaves the joint shares out (the world has no constraints)."""
     threads = grid_threads(b.device, b.capacity)
     wp.launch(
         k.integrate_velocities,
@@ -17,7 +18,7 @@ def integrate_velocities(b, dt, substeps, gravity, c, bp, warm_start_delta):
         inputs=[
             threads, bp.awake_count, bp.awake_list, dt, substeps, wp.vec3(*gravity), b.rotation,
             b.inv_mass, b.inertia, b.inv_inertia, b.force, b.torque, b.linear_damping, b.angular_damping, b.awake,
-            int(warm_start_delta),
+            int(warm_start_delta), int(has_joints),
         ],
         outputs=[b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity,
                  c.joint_delta_linear, c.joint_delta_angular, c.joint_warm_linear, c.joint_warm_angular],

@@ -174,7 +174,8 @@ class World:
             contact_solver.build_batches(b, c, graph)
         for substep in range(substeps):
             with stage("integrate"):
-                integrate.integrate_velocities(b, dt, substeps, self._gravity, c, self.broadphase, substep > 0)
+                integrate.integrate_velocities(b, dt, substeps, self._gravity, c, self.broadphase, substep > 0,
+                                               has_joints=joints.count > 0)
             with stage("solver"):
                 # joints rebuild their rows from the moving poses, so they warm-start every substep
                 # with their own impulses (later substeps: at the end of the previous relax);
