@@ -785,6 +785,7 @@ def store_impulses(
     manifold_tangent: wp.array(dtype=wp.vec3),
     manifold_reference_position: wp.array(dtype=wp.vec3),
     manifold_reference_rotation: wp.array(dtype=wp.quat),
+    manifold_reference_gap: wp.array(dtype=float),
     contact_feature: wp.array(dtype=int),
     contact_local_a: wp.array(dtype=wp.vec3),
     contact_local_b: wp.array(dtype=wp.vec3),
@@ -798,6 +799,7 @@ def store_impulses(
     prev_normal_local: wp.array(dtype=wp.vec3),
     prev_reference_position: wp.array(dtype=wp.vec3),
     prev_reference_rotation: wp.array(dtype=wp.quat),
+    prev_reference_gap: wp.array(dtype=float),
     prev_feature: wp.array(dtype=int),
     prev_local_a: wp.array(dtype=wp.vec3),
     prev_local_b: wp.array(dtype=wp.vec3),
@@ -822,6 +824,7 @@ def store_impulses(
         prev_normal_local[p] = wp.quat_rotate_inv(body_prev_rotation[frame], n)
         prev_reference_position[p] = manifold_reference_position[p]
         prev_reference_rotation[p] = manifold_reference_rotation[p]
+        prev_reference_gap[p] = manifold_reference_gap[p]
         t1 = manifold_tangent[p]
         t2 = wp.cross(n, t1)
         for j in range(n_pts):

@@ -897,8 +897,11 @@ def try_axis(
 
 
 @wp.func
-def empty_manifold(n: wp.vec3):
-    return 0, n, mat16x3(), vec16(), vec16i()
+def empty_manifold(n: wp.vec3, gap: float):
+    """No point within the margin; S[0] carries what the pair is known to be apart at least."""
+    S = vec16()
+    S[0] = gap
+    return 0, n, mat16x3(), S, vec16i()
 
 
 # ------------------------------------------------------------------------------------------------
@@ -963,7 +966,7 @@ def collide_box_box(a: Convex, b: Convex, margin: float, scale: float):
         hint = 3
     s_core = separation_along(a, b, n)  # exact, without the padding of Cabs
     if s_core >= margin:
-        return empty_manifold(n)
+        return empty_manifold(n, s_core)
     if s_core > 0.0:
         # apart: when the closest features are vertex-vertex or vertex-edge, the gap exceeds every
         # SAT axis; GJK gives the exact distance (and never a worse axis)
@@ -977,7 +980,7 @@ def collide_box_box(a: Convex, b: Convex, margin: float, scale: float):
                 s_gjk = s_face
             if s_gjk > s_core + 1.0e-7 * scale:
                 if s_gjk >= margin:
-                    return empty_manifold(n_gjk)
+                    return empty_manifold(n_gjk, s_gjk)
                 return feature_manifold(a, b, n_gjk, s_gjk, pb, 0, margin, scale)
 
     # the deepest point of b's core: b's support point when a's face is the reference; when b's
@@ -1121,7 +1124,7 @@ def box_capsule_normal(a: Convex, b: Convex, scale: float):
 def collide_box_capsule(a: Convex, b: Convex, margin: float, scale: float):
     n, s_core, witness, hint = box_capsule_normal(a, b, scale)
     if s_core - b.radius >= margin:
-        return empty_manifold(n)
+        return empty_manifold(n, s_core - b.radius)
     return feature_manifold(a, b, n, s_core, witness, hint, margin, scale)
 
 
@@ -1237,7 +1240,7 @@ def capsule_capsule_normal(a: Convex, b: Convex, scale: float):
 def collide_capsule_capsule(a: Convex, b: Convex, margin: float, scale: float):
     n, s_core, witness = capsule_capsule_normal(a, b, scale)
     if s_core - a.radius - b.radius >= margin:
-        return empty_manifold(n)
+        return empty_manifold(n, s_core - a.radius - b.radius)
     return feature_manifold(a, b, n, s_core, witness, 3, margin, scale)
 
 
@@ -1306,7 +1309,7 @@ def collide_convex(a: Convex, b: Convex, margin: float, scale: float):
             bj = wp.quat_rotate(b.rot, basis(j))
             u, su, u2, su2 = try_axis(a, b, wp.cross(ai, bj), u, su, u2, su2)
     if su - a.radius - b.radius >= margin:  # s(u) is a lower bound of the distance
-        return empty_manifold(u)
+        return empty_manifold(u, su - a.radius - b.radius)
     n, sn, wb = proximal_normal(a, b, u, su, scale)
     if sn < -DEEP_PENETRATION * scale:
         # deep overlap: the depth has several local maxima; try again from the centre line and from
@@ -1346,7 +1349,7 @@ def collide_convex(a: Convex, b: Convex, margin: float, scale: float):
         sn = s_cyl
         wb = w_c - wp.where(b.kind == SHAPE_CYLINDER, cb.radius, 0.0) * n_c
     if sn - a.radius - b.radius >= margin:
-        return empty_manifold(n)
+        return empty_manifold(n, sn - a.radius - b.radius)
     return feature_manifold(a, b, n, sn, wb, 0, margin, scale)
 
 
@@ -1411,7 +1414,7 @@ def collide_canonical(a: Convex, b: Convex, margin: float, scale: float):
     ta = a.kind
     tb = b.kind
     if ta < 0 or tb < 0 or ta == SHAPE_PLANE:
-        return empty_manifold(wp.vec3(0.0))
+        return empty_manifold(wp.vec3(0.0), 0.0)
     if tb == SHAPE_PLANE:
         return collide_plane(a, b, margin, scale)
     if ta == SHAPE_BOX:
@@ -1463,14 +1466,19 @@ def reuse_manifolds(
     prev_normal_local: wp.array(dtype=wp.vec3),
     prev_reference_position: wp.array(dtype=wp.vec3),
     prev_reference_rotation: wp.array(dtype=wp.quat),
+    prev_reference_gap: wp.array(dtype=float),
     prev_feature: wp.array(dtype=int),
     prev_local_a: wp.array(dtype=wp.vec3),
     prev_local_b: wp.array(dtype=wp.vec3),
+    pair_margin: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
     # outputs
     manifold_previous: wp.array(dtype=int),
     manifold_cached: wp.array(dtype=int),
     manifold_reference_position: wp.array(dtype=wp.vec3),
     manifold_reference_rotation: wp.array(dtype=wp.quat),
+    manifold_reference_gap: wp.array(dtype=float),
     manifold_point_count: wp.array(dtype=int),
     manifold_normal: wp.array(dtype=wp.vec3),
     contact_point_a: wp.array(dtype=wp.vec3),
@@ -1482,10 +1490,13 @@ def reuse_manifolds(
     tolerances of the pose its manifold was computed at keeps that manifold. Its points stay fixed
     in the bodies (so feature ids, and warm starting, carry over), its normal in one body's frame
     (a static b's, else a's); the separation is re-measured along the normal, and point a is put
-    back at point_b - separation · n. Anything else
-    (new pairs, apart pairs, swapped order, after bodies came or went) is left to the narrowphase,
-    and the pose it is computed at becomes the pair's reference. Also records each pair's slot of
-    last step (manifold_previous), which warm starting and the graph's kept colors use."""
+    back at point_b - separation · n. A pair that was apart by at least g (the narrowphase's proven
+    gap, at least its margin then) stays apart while b cannot have come within the margin now:
+    g - (|Δx| + Δθ · r_b) >= margin, with Δx, Δθ b's motion relative to a since then and r_b its
+    bounding radius. Anything else (new pairs, swapped order, planes as b, after bodies came or
+    went) is left to the narrowphase, and the pose it is computed at becomes the pair's reference.
+    Also records each pair's slot of last step (manifold_previous), which warm starting and the
+    graph's kept colors use."""
     valid = cache_valid[0] != 0
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         a = pairs[p][0]
@@ -1498,16 +1509,30 @@ def reuse_manifolds(
         manifold_cached[p] = 0
         manifold_reference_position[p] = rel_x
         manifold_reference_rotation[p] = rel_q
+        manifold_reference_gap[p] = pair_margin[p]
         q = find_previous_pair(a, b, prev_row_offset, prev_row_count, prev_pairs)
         manifold_previous[p] = q  # for warm starting and the kept colors
         if not valid or q < 0:
             continue
-        count = prev_point_count[q]
-        if prev_pairs[q][0] != a or count == 0:
+        if prev_pairs[q][0] != a:
             continue
+        count = prev_point_count[q]
         ref_x = prev_reference_position[q]
         ref_q = prev_reference_rotation[q]
         dq = wp.abs(ref_q[0] * rel_q[0] + ref_q[1] * rel_q[1] + ref_q[2] * rel_q[2] + ref_q[3] * rel_q[3])
+        if count == 0:
+            if body_shape_type[b] == SHAPE_PLANE:
+                continue
+            r_b = bound_radius(make_convex(body_shape_type[b], wp.vec3(0.0), qb, body_shape_params[b]))
+            closer = wp.length(rel_x - ref_x) + 2.0 * wp.acos(wp.min(dq, 1.0)) * r_b
+            if prev_reference_gap[q] - closer < pair_margin[p]:  # may have come within the margin
+                continue
+            manifold_cached[p] = 1  # still apart: nothing to compute
+            manifold_reference_position[p] = ref_x
+            manifold_reference_rotation[p] = ref_q
+            manifold_reference_gap[p] = prev_reference_gap[q]
+            manifold_point_count[p] = 0
+            continue
         if wp.length_sq(rel_x - ref_x) > CACHE_MAX_DELTA_POSITION * CACHE_MAX_DELTA_POSITION:
             continue
         if dq < CACHE_COS_MAX_DELTA_ROTATION_DIV2:
@@ -1544,6 +1569,7 @@ def narrowphase(
     body_shape_params: wp.array(dtype=wp.vec4),
     manifold_cached: wp.array(dtype=int),
     # outputs
+    manifold_reference_gap: wp.array(dtype=float),
     manifold_point_count: wp.array(dtype=int),
     manifold_normal: wp.array(dtype=wp.vec3),
     contact_point_a: wp.array(dtype=wp.vec3),
@@ -1575,6 +1601,8 @@ def narrowphase(
 
         nc, n, P, S, F = collide_canonical(a, b, margin, scale)
         count, idx = reduce_candidates(P, S, nc, n, scale)
+        if nc == 0:  # apart: at least the margin, or what the routine proved
+            manifold_reference_gap[p] = wp.max(margin, S[0])
 
         base = p * MAX_MANIFOLD_POINTS
         for k in range(count):

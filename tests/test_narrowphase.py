@@ -1017,3 +1017,29 @@ def test_moving_pairs_are_recomputed_and_slots_reused_by_another_shape_are_not_s
     got = w.contacts()
     assert len(got) == 1
     assert got.separation[0] == pytest.approx(0.0, abs=2e-3)
+
+
+def test_apart_pairs_skipped_by_the_cache_never_miss_a_contact():
+    """A box creeping (and turning) toward a static one: whenever the narrowphase, run afresh on
+    the step-start poses, finds a point within the speculative distance, the step's contacts (apart
+    pairs are skipped while they provably cannot be that close) hold that pair too."""
+    w = wb.World(gravity=(0.0, 0.0, 0.0), sleeping=False)
+    wall = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=0.0, position=(0.0, 0.0, 0.0))
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(1.06, 0.0, 0.0))
+    box.linear_velocity = (-0.03, 0.0, 0.0)
+    box.angular_velocity = (0.0, 0.0, 0.05)
+    skipped, seen = 0, 0
+    for _ in range(150):
+        fresh = collide(box.shape, box.position, box.rotation, wall.shape, wall.position, wall.rotation,
+                        margin=0.02)
+        w.step(1 / 60)
+        c = w.contacts_buffers
+        n = int(c.pair_count.numpy()[0])
+        got = w.contacts()
+        if n and c.manifold_point_count.numpy()[0] == 0:
+            skipped += int(c.manifold_cached.numpy()[0])
+        if len(fresh):
+            seen += 1
+            assert len(got) > 0, "a contact the narrowphase finds was skipped"
+            assert got.separation.min() == pytest.approx(fresh.separations.min(), abs=1e-4)
+    assert skipped > 10 and seen > 10  # the cache did skip the pair while apart, and it touched

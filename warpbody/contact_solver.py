@@ -24,7 +24,8 @@ contact_impulse            (4P,)   vec3   N s per substep (normal, t1, t2): the 
 manifold_previous          (P,)    int32  slot of the same body pair last step (-1: new pair)
 manifold_cached            (P,)    int32  1: last step's manifold reused (no narrowphase)
 manifold_reference_*       (P,)    vec3,  b's pose in a's frame when the manifold was computed
-                                   quat   (the reuse tolerances are measured from it)
+                                   quat,  (the reuse tolerances are measured from it), and the
+                                   f32    gap an apart pair was proven to have [m]
 prev_*                             -      last step's pairs, features, impulses and manifolds
 =========================  ======  =====  =====================================================
 
@@ -89,7 +90,8 @@ _PAIR = {
     "manifold_tangent": wp.vec3, "manifold_friction": float, "manifold_restitution": float,
     "manifold_soft": wp.vec3, "manifold_inv_mass": wp.vec2, "constraint_active": int, "prev_pairs": wp.vec2i,
     "prev_point_count": int, "manifold_previous": int, "manifold_cached": int, "manifold_reference_position": wp.vec3,
-    "manifold_reference_rotation": wp.quat, "prev_normal_body": int, "prev_normal_local": wp.vec3, "prev_reference_position": wp.vec3,
+    "manifold_reference_rotation": wp.quat, "manifold_reference_gap": float,
+    "prev_reference_gap": float, "prev_normal_body": int, "prev_normal_local": wp.vec3, "prev_reference_position": wp.vec3,
     "prev_reference_rotation": wp.quat,
 }
 _POINT = {
@@ -221,10 +223,11 @@ def store_impulses(b, c, graph, broadphase):
     wp.launch(
         k.store_impulses, dim=threads,
         inputs=[threads, c.pair_count, c.pairs, c.manifold_point_count, c.manifold_normal, c.manifold_tangent,
-                c.manifold_reference_position, c.manifold_reference_rotation, c.contact_feature,
+                c.manifold_reference_position, c.manifold_reference_rotation, c.manifold_reference_gap,
+                c.contact_feature,
                 c.contact_local_a, c.contact_local_b, c.contact_impulse, b.prev_rotation, b.inv_mass],
         outputs=[c.prev_pairs, c.prev_point_count, c.prev_normal_body, c.prev_normal_local, c.prev_reference_position,
-                 c.prev_reference_rotation, c.prev_feature, c.prev_local_a, c.prev_local_b,
+                 c.prev_reference_rotation, c.prev_reference_gap, c.prev_feature, c.prev_local_a, c.prev_local_b,
                  c.prev_normal_impulse, c.prev_tangent_impulse, c.manifold_cache_valid],
         device=c.device,
     )

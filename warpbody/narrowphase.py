@@ -23,9 +23,10 @@ def reuse_manifolds(b, c):
         inputs=[threads, c.manifold_cache_valid, c.pair_count, c.pairs, b.position, b.rotation,
                 c.prev_row_offset, c.prev_row_count, c.prev_pairs, c.prev_point_count, c.prev_normal_body,
                 c.prev_normal_local,
-                c.prev_reference_position, c.prev_reference_rotation, c.prev_feature, c.prev_local_a,
-                c.prev_local_b],
+                c.prev_reference_position, c.prev_reference_rotation, c.prev_reference_gap, c.prev_feature,
+                c.prev_local_a, c.prev_local_b, c.pair_margin, b.shape_type, b.shape_params],
         outputs=[c.manifold_previous, c.manifold_cached, c.manifold_reference_position, c.manifold_reference_rotation,
+                 c.manifold_reference_gap,
                  c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
                  c.contact_separation, c.contact_feature],
         device=c.device,
@@ -34,7 +35,8 @@ def reuse_manifolds(b, c):
 
 def launch_narrowphase(pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
                        body_shape_params, manifold_point_count, manifold_normal, contact_point_a,
-                       contact_point_b, contact_separation, contact_feature, manifold_cached=None):
+                       contact_point_b, contact_separation, contact_feature, manifold_cached=None,
+                       manifold_reference_gap=None):
     """Contact manifolds for the first ``pair_count[0]`` pairs; the launch covers the whole pair
     buffer (so it can be captured in a graph while the count lives on the device).
 
@@ -44,6 +46,8 @@ def launch_narrowphase(pair_count, pairs, pair_margin, body_position, body_rotat
     """
     if manifold_cached is None:
         manifold_cached = wp.zeros(pairs.shape[0], dtype=int, device=pairs.device)
+    if manifold_reference_gap is None:
+        manifold_reference_gap = wp.zeros(pairs.shape[0], dtype=float, device=pairs.device)
     threads = grid_threads(pairs.device, pairs.shape[0])
     wp.launch(
         k.narrowphase,
@@ -53,7 +57,7 @@ def launch_narrowphase(pair_count, pairs, pair_margin, body_position, body_rotat
             body_shape_params, manifold_cached,
         ],
         outputs=[
-            manifold_point_count, manifold_normal, contact_point_a, contact_point_b,
+            manifold_reference_gap, manifold_point_count, manifold_normal, contact_point_a, contact_point_b,
             contact_separation, contact_feature,
         ],
         device=pairs.device,

@@ -166,7 +166,8 @@ class World:
             narrowphase.launch_narrowphase(c.pair_count, c.pairs, c.pair_margin, b.position, b.rotation,
                                            b.shape_type, b.shape_params, c.manifold_point_count,
                                            c.manifold_normal, c.contact_point_a, c.contact_point_b,
-                                           c.contact_separation, c.contact_feature, c.manifold_cached)
+                                           c.contact_separation, c.contact_feature, c.manifold_cached,
+                                           c.manifold_reference_gap)
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
