@@ -1,6 +1,7 @@
 """Contact-solver benchmark: warpbody against pybullet and MuJoCo on the same scenes, same run.
 
     python bench/solver.py [--quick] [--out bench/results/solver.json] [--no-peers] [--scale]
+                           [--scenes pile1000,...] [--peers pybullet_book,...]
 
 Scenes (warpbody.scenes): pile of 1000 unit boxes rained into a pen (timed after 300 steps of
 settling), islands 32×32 towers of 4 (4096 bodies; sleeping off everywhere), tower of 20, pyramid
@@ -31,6 +32,13 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import warpbody as wb  # noqa: E402
 
 PEER_SETTLE_BUDGET_S = 60.0
+# label: (engine, Hz, iterations, maximal-coordinate bodies)
+PEERS = {
+    "pybullet_book": ("pybullet", 60, 10, True),
+    "pybullet_book_multibody": ("pybullet", 60, 10, False),
+    "pybullet_defaults": ("pybullet", 240, 50, True),
+    "mujoco_60hz": ("mujoco", 60, 100, True),
+}
 
 SCENES = {
     "pile1000": dict(build=lambda w: wb.scenes.pile(w, 1000), settle=300, frames=60, drift=False),
@@ -137,6 +145,7 @@ def main(argv=None):
     ap.add_argument("--no-peers", action="store_true")
     ap.add_argument("--scale", action="store_true", help="also 65 536 bodies (warpbody only)")
     ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--peers", default=",".join(PEERS), help="which peer runs (labels below)")
     a = ap.parse_args(argv)
     results = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
                            "cpus": os.cpu_count(), "python": platform.python_version(),
@@ -151,10 +160,9 @@ def main(argv=None):
         world, scene, mine = run_warpbody(spec)
         row = {"warpbody": mine}
         if not a.no_peers:
-            for label, kind, hz, it, maximal in (("pybullet_book", "pybullet", 60, 10, True),
-                                                 ("pybullet_book_multibody", "pybullet", 60, 10, False),
-                                                 ("pybullet_defaults", "pybullet", 240, 50, True),
-                                                 ("mujoco_60hz", "mujoco", 60, 100, True)):
+            for label, (kind, hz, it, maximal) in PEERS.items():
+                if label not in a.peers.split(","):
+                    continue
                 if name.startswith("islands") and label == "pybullet_defaults" and a.quick:
                     continue
                 try:
