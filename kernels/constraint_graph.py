@@ -22,7 +22,7 @@ BID_PASSES = wp.constant(4)
 NO_COLOR = wp.constant(1 << 30)  # constraint slot with nothing to solve; sorts last
 MAX_CONSTRAINTS = 1 << 20  # priorities must fit the key's low bits
 SERIAL_LIMIT = wp.constant(32)  # this many constraints or fewer: no coloring, all in the overflow color
-BATCH_LANES = wp.constant(4)  # constraints of one color per batch (the contact solver's SIMD width)
+BATCH_LANES = wp.constant(16)  # constraints of one color per batch (the contact solver's SIMD width)
 
 
 @wp.func

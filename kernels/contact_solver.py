@@ -191,13 +191,18 @@ def prepare_contacts(
 
 # ---------------------------------------------------------------------------------------------
 # Wide rows (Box2D v3's b2ContactConstraintSIMD): a batch holds LANES manifolds of one color, one
-# per lane, and every quantity is stored lane by lane (a vec4 per scalar, a 3×4 matrix per vector),
+# per lane, and every quantity is stored lane by lane (a LANES-vector per scalar, a 3×LANES matrix per vector),
 # so one thread solves LANES manifolds with the same instructions: on the CPU they are SIMD
 # instructions, and the LANES dependency chains run side by side instead of one after another.
-# Manifolds of one color share no dynamic body, so the lanes never write the same body. The
-# overflow color (not colored: its manifolds may share bodies) is solved one lane at a time.
+# Manifolds of one color share no dynamic body, so the lanes never write the same body. Loops over
+# the lanes in the hot kernels unroll (LANES is a constant); the once-per-step kernels take the lane
+# count as an argument, so theirs stay loops (unrolled 16 times they cost minutes of compiling). The
+# overflow color (not colored: its manifolds may share bodies) runs in passes of lanes that share none.
 
-wide3 = wp.types.matrix(shape=(3, 4), dtype=wp.float32)  # one vec3 per lane: rows x, y, z
+wide = wp.types.vector(length=LANES, dtype=wp.float32)  # one scalar per lane
+widei = wp.types.vector(length=LANES, dtype=wp.int32)
+wide3 = wp.types.matrix(shape=(3, LANES), dtype=wp.float32)  # one vec3 per lane: rows x, y, z
+wide_points = wp.types.matrix(shape=(4, LANES), dtype=wp.float32)  # one wide per manifold point
 
 # row_angular holds ROWS_PER_POINT wide3 per point: for each direction d (normal, tangent 1,
 # tangent 2) the angular Jacobians r_a × d, r_b × d and the responses I_a⁻¹(r_a × d), I_b⁻¹(r_b × d)
@@ -214,7 +219,7 @@ def w3_dot(a: wide3, b: wide3):
 
 
 @wp.func
-def w3_scale(s: wp.vec4, a: wide3):
+def w3_scale(s: wide, a: wide3):
     return wp.matrix_from_rows(wp.cw_mul(s, a[0]), wp.cw_mul(s, a[1]), wp.cw_mul(s, a[2]))
 
 
@@ -232,7 +237,15 @@ def w3_get(m: wide3, lane: int):
 
 
 @wp.func
-def gather3(values: wp.array(dtype=wp.vec3), ids: wp.vec4i):
+def store_lane3(rows: wp.array(dtype=wide3), i: int, lane: int, v: wp.vec3):
+    """Column ``lane`` of rows[i] = v, in place."""
+    rows[i][0, lane] = v[0]
+    rows[i][1, lane] = v[1]
+    rows[i][2, lane] = v[2]
+
+
+@wp.func
+def gather3(values: wp.array(dtype=wp.vec3), ids: widei):
     m = wide3()
     for lane in range(LANES):
         m = w3_set(m, lane, values[ids[lane]])
@@ -240,16 +253,16 @@ def gather3(values: wp.array(dtype=wp.vec3), ids: wp.vec4i):
 
 
 @wp.func
-def scatter3(values: wp.array(dtype=wp.vec3), ids: wp.vec4i, write: wp.vec4, m: wide3):
+def scatter3(values: wp.array(dtype=wp.vec3), ids: widei, write: wide, m: wide3):
     for lane in range(LANES):
         if write[lane] != 0.0:
             values[ids[lane]] = w3_get(m, lane)
 
 
 @wp.func
-def write_mask(lane_mask: wp.vec4, inv_mass: wp.vec4):
+def write_mask(lane_mask: wide, inv_mass: wide):
     """Lanes whose body is moved by this pass: in the mask, dynamic and awake."""
-    w = wp.vec4(0.0)
+    w = wide(0.0)
     for lane in range(LANES):
         if lane_mask[lane] != 0.0 and inv_mass[lane] > 0.0:
             w[lane] = 1.0
@@ -257,10 +270,10 @@ def write_mask(lane_mask: wp.vec4, inv_mass: wp.vec4):
 
 
 @wp.func
-def lane_pass_mask(batch_lane_pass: wp.vec4i, lane_pass: int):
+def lane_pass_mask(batch_lane_pass: widei, lane_pass: int):
     """The lanes solved in pass ``lane_pass`` of a batch (all of them in one pass, except in the
     overflow color, whose lanes may share bodies)."""
-    m = wp.vec4(0.0)
+    m = wide(0.0)
     for lane in range(LANES):
         if batch_lane_pass[lane] == lane_pass:
             m[lane] = 1.0
@@ -274,8 +287,8 @@ def lanes_share_a_body(a1: int, b1: int, a2: int, b2: int, dyn_a1: bool, dyn_b1:
 
 
 @wp.func
-def load_batch(bt: int, batch_body_a: wp.array(dtype=wp.vec4i), batch_body_b: wp.array(dtype=wp.vec4i),
-               batch_inv_mass_a: wp.array(dtype=wp.vec4), batch_inv_mass_b: wp.array(dtype=wp.vec4),
+def load_batch(bt: int, batch_body_a: wp.array(dtype=widei), batch_body_b: wp.array(dtype=widei),
+               batch_inv_mass_a: wp.array(dtype=wide), batch_inv_mass_b: wp.array(dtype=wide),
                batch_basis: wp.array(dtype=wide3)):
     """Bodies, inverse masses and contact basis (n, t1, t2) of batch bt's lanes."""
     return (batch_body_a[bt], batch_body_b[bt], batch_inv_mass_a[bt], batch_inv_mass_b[bt], batch_basis[bt * 3 + 0],
@@ -294,6 +307,7 @@ def batch_range(cursor: wp.array(dtype=int), batch_start: wp.array(dtype=int)):
 def build_contact_batches(
     # inputs
     stride: int,
+    lanes: int,
     batch_start: wp.array(dtype=int),
     batch_constraint: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
@@ -314,42 +328,42 @@ def build_contact_batches(
     body_angular_velocity: wp.array(dtype=wp.vec3),
     body_inv_inertia: wp.array(dtype=wp.vec3),
     # outputs
-    batch_body_a: wp.array(dtype=wp.vec4i),
-    batch_body_b: wp.array(dtype=wp.vec4i),
-    batch_inv_mass_a: wp.array(dtype=wp.vec4),
-    batch_inv_mass_b: wp.array(dtype=wp.vec4),
+    batch_body_a: wp.array(dtype=widei),
+    batch_body_b: wp.array(dtype=widei),
+    batch_inv_mass_a: wp.array(dtype=wide),
+    batch_inv_mass_b: wp.array(dtype=wide),
     batch_basis: wp.array(dtype=wide3),
-    batch_friction: wp.array(dtype=wp.vec4),
-    batch_restitution: wp.array(dtype=wp.vec4),
+    batch_friction: wp.array(dtype=wide),
+    batch_restitution: wp.array(dtype=wide),
     batch_soft: wp.array(dtype=wide3),
     batch_point_count: wp.array(dtype=int),
     batch_passes: wp.array(dtype=int),
-    batch_lane_pass: wp.array(dtype=wp.vec4i),
+    batch_lane_pass: wp.array(dtype=widei),
     row_angular: wp.array(dtype=wide3),
     row_mass: wp.array(dtype=wide3),
     row_impulse: wp.array(dtype=wide3),
-    row_separation: wp.array(dtype=wp.vec4),
-    row_max_impulse: wp.array(dtype=wp.vec4),
-    row_relative_velocity: wp.array(dtype=wp.vec4),
+    row_separation: wp.array(dtype=wide),
+    row_max_impulse: wp.array(dtype=wide),
+    row_relative_velocity: wp.array(dtype=wide),
 ):
     """Transposes each batch's manifolds into lanes and builds their rows (lever arms and
     effective masses of the step start, as in Box2D). Empty lanes and missing points get zero
     rows and masses, so the solver runs every lane through the same instructions."""
     total = batch_start[OVERFLOW_COLOR + 1]
     for bt in range(block_begin(wp.tid(), total, stride), block_end(wp.tid(), total, stride)):
-        ids_a = wp.vec4i(0)
-        ids_b = wp.vec4i(0)
-        ima = wp.vec4(0.0)
-        imb = wp.vec4(0.0)
-        mu = wp.vec4(0.0)
-        e = wp.vec4(0.0)
+        ids_a = widei(0)
+        ids_b = widei(0)
+        ima = wide(0.0)
+        imb = wide(0.0)
+        mu = wide(0.0)
+        e = wide(0.0)
         n = wide3()
         t1 = wide3()
         t2 = wide3()
         soft = wide3()
-        count = wp.vec4i(0)
+        count = widei(0)
         points = int(0)
-        for lane in range(LANES):
+        for lane in range(lanes):
             p = batch_constraint[bt * LANES + lane]
             if p < 0:
                 continue
@@ -383,18 +397,18 @@ def build_contact_batches(
         # lanes run together unless (overflow color) they share a dynamic body: then the first
         # pass takes every lane that fits with the ones before it, the next pass the rest, ...
         serial = bt >= batch_start[OVERFLOW_COLOR]
-        lane_pass = wp.vec4i(-1)
+        lane_pass = widei(-1)
         passes = int(0)
-        for lane in range(LANES):
+        for lane in range(lanes):
             if batch_constraint[bt * LANES + lane] < 0:
                 continue
             g = int(0)
             if serial:
-                g = -1
-                for cand in range(LANES):
+                g = int(-1)
+                for cand in range(lanes):
                     if g < 0:
-                        clash = False
-                        for other in range(LANES):
+                        clash = bool(False)
+                        for other in range(lanes):
                             if other < lane and lane_pass[other] == cand:
                                 if lanes_share_a_body(ids_a[other], ids_b[other], ids_a[lane], ids_b[lane],
                                                       ima[other] > 0.0, imb[other] > 0.0):
@@ -412,10 +426,10 @@ def build_contact_batches(
                 row_angular[ws * ROWS_PER_POINT + r] = wide3()
             row_mass[ws] = wide3()
             row_impulse[ws] = wide3()
-            row_separation[ws] = wp.vec4(0.0)
-            row_max_impulse[ws] = wp.vec4(0.0)
-            row_relative_velocity[ws] = wp.vec4(0.0)
-        for lane in range(LANES):
+            row_separation[ws] = wide(0.0)
+            row_max_impulse[ws] = wide(0.0)
+            row_relative_velocity[ws] = wide(0.0)
+        for lane in range(lanes):
             p = batch_constraint[bt * LANES + lane]
             if p < 0:
                 continue
@@ -441,38 +455,32 @@ def build_contact_batches(
                 mid = 0.5 * (contact_point_a[s] + contact_point_b[s])
                 ra = mid - xa
                 rb = mid - xb
-                mass = row_mass[ws]
                 for d in range(3):
                     ja = wp.cross(ra, basis[d])
                     jb = wp.cross(rb, basis[d])
                     ma = Ia * ja
                     mb = Ib * jb
                     row = rows + 4 * d
-                    row_angular[row + ROW_JA] = w3_set(row_angular[row + ROW_JA], lane, ja)
-                    row_angular[row + ROW_JB] = w3_set(row_angular[row + ROW_JB], lane, jb)
-                    row_angular[row + ROW_MA] = w3_set(row_angular[row + ROW_MA], lane, ma)
-                    row_angular[row + ROW_MB] = w3_set(row_angular[row + ROW_MB], lane, mb)
-                    mass[d, lane] = row_effective_mass(im_ab, ja, ma, jb, mb)
-                row_mass[ws] = mass
+                    store_lane3(row_angular, row + ROW_JA, lane, ja)
+                    store_lane3(row_angular, row + ROW_JB, lane, jb)
+                    store_lane3(row_angular, row + ROW_MA, lane, ma)
+                    store_lane3(row_angular, row + ROW_MB, lane, mb)
+                    row_mass[ws][d, lane] = row_effective_mass(im_ab, ja, ma, jb, mb)
                 dv = (vb + wp.cross(wb, rb)) - (va + wp.cross(wa, ra))
-                vrel = row_relative_velocity[ws]
-                vrel[lane] = wp.dot(dv, basis[0])
-                row_relative_velocity[ws] = vrel
-                sep = row_separation[ws]
-                sep[lane] = contact_separation[s]
-                row_separation[ws] = sep
-                row_impulse[ws] = w3_set(row_impulse[ws], lane, contact_impulse[s])
+                row_relative_velocity[ws][lane] = wp.dot(dv, basis[0])
+                row_separation[ws][lane] = contact_separation[s]
+                store_lane3(row_impulse, ws, lane, contact_impulse[s])
 
 
 @wp.func
-def body_velocities(ids_a: wp.vec4i, ids_b: wp.vec4i, body_linear_velocity: wp.array(dtype=wp.vec3),
+def body_velocities(ids_a: widei, ids_b: widei, body_linear_velocity: wp.array(dtype=wp.vec3),
                     body_angular_velocity: wp.array(dtype=wp.vec3)):
     return (gather3(body_linear_velocity, ids_a), gather3(body_angular_velocity, ids_a),
             gather3(body_linear_velocity, ids_b), gather3(body_angular_velocity, ids_b))
 
 
 @wp.func
-def store_velocities(ids_a: wp.vec4i, ids_b: wp.vec4i, write_a: wp.vec4, write_b: wp.vec4, va: wide3,
+def store_velocities(ids_a: widei, ids_b: widei, write_a: wide, write_b: wide, va: wide3,
                      wa: wide3, vb: wide3, wb: wide3, body_linear_velocity: wp.array(dtype=wp.vec3),
                      body_angular_velocity: wp.array(dtype=wp.vec3)):
     scatter3(body_linear_velocity, ids_a, write_a, va)
@@ -488,11 +496,11 @@ def warm_start_contacts(
     cursor: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
     batch_passes: wp.array(dtype=int),
-    batch_lane_pass: wp.array(dtype=wp.vec4i),
-    batch_body_a: wp.array(dtype=wp.vec4i),
-    batch_body_b: wp.array(dtype=wp.vec4i),
-    batch_inv_mass_a: wp.array(dtype=wp.vec4),
-    batch_inv_mass_b: wp.array(dtype=wp.vec4),
+    batch_lane_pass: wp.array(dtype=widei),
+    batch_body_a: wp.array(dtype=widei),
+    batch_body_b: wp.array(dtype=widei),
+    batch_inv_mass_a: wp.array(dtype=wide),
+    batch_inv_mass_b: wp.array(dtype=wide),
     batch_basis: wp.array(dtype=wide3),
     batch_point_count: wp.array(dtype=int),
     row_angular: wp.array(dtype=wide3),
@@ -526,12 +534,12 @@ def warm_start_contacts(
 
 
 @wp.func
-def lane_bias(sep: wp.vec4, soft: wide3, inv_h: float, use_bias: int, max_push_velocity: float):
+def lane_bias(sep: wide, soft: wide3, inv_h: float, use_bias: int, max_push_velocity: float):
     """(bias velocity, mass scale, impulse scale) per lane: a speculative point may close its gap
     and no more; a penetrating one gets the soft bias in the solve pass and none in the relax."""
-    bias = wp.max(sep, wp.vec4(0.0)) * inv_h
-    mscale = wp.vec4(1.0)
-    iscale = wp.vec4(0.0)
+    bias = wp.max(sep, wide(0.0)) * inv_h
+    mscale = wide(1.0)
+    iscale = wide(0.0)
     if use_bias == 0 or (wp.max(soft[0]) == 0.0 and wp.min(soft[1]) == 1.0 and wp.max(soft[2]) == 0.0):
         return bias, mscale, iscale  # rigid rows (the default): no soft terms, all lanes alike
     for lane in range(LANES):
@@ -543,9 +551,9 @@ def lane_bias(sep: wp.vec4, soft: wide3, inv_h: float, use_bias: int, max_push_v
 
 
 @wp.func
-def coulomb_scale(f1: wp.vec4, f2: wp.vec4, limit: wp.vec4):
+def coulomb_scale(f1: wide, f2: wide, limit: wide):
     """Per lane, the factor that brings the friction impulse (f1, f2) inside the disk |f| ≤ limit."""
-    sc = wp.vec4(1.0)
+    sc = wide(1.0)
     for lane in range(LANES):
         mag = wp.sqrt(f1[lane] * f1[lane] + f2[lane] * f2[lane])
         if mag > limit[lane]:
@@ -565,24 +573,24 @@ def solve_contacts(
     cursor: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
     batch_passes: wp.array(dtype=int),
-    batch_lane_pass: wp.array(dtype=wp.vec4i),
-    batch_body_a: wp.array(dtype=wp.vec4i),
-    batch_body_b: wp.array(dtype=wp.vec4i),
-    batch_inv_mass_a: wp.array(dtype=wp.vec4),
-    batch_inv_mass_b: wp.array(dtype=wp.vec4),
+    batch_lane_pass: wp.array(dtype=widei),
+    batch_body_a: wp.array(dtype=widei),
+    batch_body_b: wp.array(dtype=widei),
+    batch_inv_mass_a: wp.array(dtype=wide),
+    batch_inv_mass_b: wp.array(dtype=wide),
     batch_basis: wp.array(dtype=wide3),
-    batch_friction: wp.array(dtype=wp.vec4),
+    batch_friction: wp.array(dtype=wide),
     batch_soft: wp.array(dtype=wide3),
     batch_point_count: wp.array(dtype=int),
     row_angular: wp.array(dtype=wide3),
     row_mass: wp.array(dtype=wide3),
-    row_separation: wp.array(dtype=wp.vec4),
+    row_separation: wp.array(dtype=wide),
     body_position: wp.array(dtype=wp.vec3),
     body_prev_position: wp.array(dtype=wp.vec3),
     body_delta_rotation: wp.array(dtype=wp.vec3),
     # outputs
     row_impulse: wp.array(dtype=wide3),
-    row_max_impulse: wp.array(dtype=wp.vec4),
+    row_max_impulse: wp.array(dtype=wide),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
 ):
@@ -604,11 +612,11 @@ def solve_contacts(
             dtha = gather3(body_delta_rotation, ids_a)
             dthb = gather3(body_delta_rotation, ids_b)
             # poses do not change during a velocity pass: gaps and biases once per visit
-            bias = wp.mat44(0.0)
-            mscale = wp.mat44(1.0)
-            iscale = wp.mat44(0.0)
-            lam = wp.mat44(0.0)
-            top = wp.mat44(0.0)
+            bias = wide_points(0.0)
+            mscale = wide_points(1.0)
+            iscale = wide_points(0.0)
+            lam = wide_points(0.0)
+            top = wide_points(0.0)
             for k in range(points):
                 ws = bt * MAX_POINTS + k
                 rows = ws * ROWS_PER_POINT
@@ -636,7 +644,7 @@ def solve_contacts(
                     lam_old = lam[k]
                     dpn = -wp.cw_mul(wp.cw_mul(row_mass[ws][0], mscale[k]), vn + bias[k]) - wp.cw_mul(
                         iscale[k], lam_old)
-                    dpn = wp.cw_mul(mask, wp.max(lam_old + dpn, wp.vec4(0.0)) - lam_old)
+                    dpn = wp.cw_mul(mask, wp.max(lam_old + dpn, wide(0.0)) - lam_old)
                     lam[k] = lam_old + dpn
                     top[k] = wp.max(top[k], dpn)
                     P = w3_scale(dpn, n)
@@ -675,22 +683,23 @@ def solve_contacts(
 def apply_restitution(
     # inputs
     stride: int,
+    lanes: int,
     threshold: float,
     cursor: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
     batch_passes: wp.array(dtype=int),
-    batch_lane_pass: wp.array(dtype=wp.vec4i),
-    batch_body_a: wp.array(dtype=wp.vec4i),
-    batch_body_b: wp.array(dtype=wp.vec4i),
-    batch_inv_mass_a: wp.array(dtype=wp.vec4),
-    batch_inv_mass_b: wp.array(dtype=wp.vec4),
+    batch_lane_pass: wp.array(dtype=widei),
+    batch_body_a: wp.array(dtype=widei),
+    batch_body_b: wp.array(dtype=widei),
+    batch_inv_mass_a: wp.array(dtype=wide),
+    batch_inv_mass_b: wp.array(dtype=wide),
     batch_basis: wp.array(dtype=wide3),
-    batch_restitution: wp.array(dtype=wp.vec4),
+    batch_restitution: wp.array(dtype=wide),
     batch_point_count: wp.array(dtype=int),
     row_angular: wp.array(dtype=wide3),
     row_mass: wp.array(dtype=wide3),
-    row_relative_velocity: wp.array(dtype=wp.vec4),
-    row_max_impulse: wp.array(dtype=wp.vec4),
+    row_relative_velocity: wp.array(dtype=wide),
+    row_max_impulse: wp.array(dtype=wide),
     # outputs
     row_impulse: wp.array(dtype=wide3),
     body_linear_velocity: wp.array(dtype=wp.vec3),
@@ -714,15 +723,15 @@ def apply_restitution(
                 rows = ws * ROWS_PER_POINT
                 v0 = row_relative_velocity[ws]
                 top = row_max_impulse[ws]
-                gate = wp.vec4(0.0)
-                for lane in range(LANES):
+                gate = wide(0.0)
+                for lane in range(lanes):
                     if e[lane] > 0.0 and v0[lane] <= -threshold and top[lane] != 0.0:
                         gate[lane] = mask[lane]
                 imp = row_impulse[ws]
                 vn = w3_dot(vb - va, n) + w3_dot(wb, row_angular[rows + ROW_JB]) - w3_dot(
                     wa, row_angular[rows + ROW_JA])
                 dpn = -wp.cw_mul(row_mass[ws][0], vn + wp.cw_mul(e, v0))
-                dpn = wp.cw_mul(gate, wp.max(imp[0] + dpn, wp.vec4(0.0)) - imp[0])
+                dpn = wp.cw_mul(gate, wp.max(imp[0] + dpn, wide(0.0)) - imp[0])
                 row_impulse[ws] = wp.matrix_from_rows(imp[0] + dpn, imp[1], imp[2])
                 P = w3_scale(dpn, n)
                 va = va - w3_scale(ima, P)
@@ -737,6 +746,7 @@ def apply_restitution(
 def unpack_batch_impulses(
     # inputs
     stride: int,
+    lanes: int,
     batch_start: wp.array(dtype=int),
     batch_constraint: wp.array(dtype=int),
     manifold_point_count: wp.array(dtype=int),
@@ -747,7 +757,7 @@ def unpack_batch_impulses(
     """The step's final impulses back in pair order (warm starting, world.contacts())."""
     total = batch_start[OVERFLOW_COLOR + 1]
     for bt in range(block_begin(wp.tid(), total, stride), block_end(wp.tid(), total, stride)):
-        for lane in range(LANES):
+        for lane in range(lanes):
             p = batch_constraint[bt * LANES + lane]
             if p < 0:
                 continue

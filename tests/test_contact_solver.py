@@ -171,7 +171,8 @@ def test_overflow_batches_run_lanes_together_only_when_they_share_no_body():
     c, g = w.contacts_buffers, w.constraint_graph
     start = g.batch_start.numpy()
     assert start[32] == 0 and start[33] == 1  # no colors, one overflow batch of 4 lanes
-    lanes = g.batch_constraint.numpy()[:4]
+    from warpbody.kernels.constraint_graph import BATCH_LANES
+    lanes = g.batch_constraint.numpy()[:BATCH_LANES]
     passes = c.batch_lane_pass.numpy()[0]
     assert int(c.batch_passes.numpy()[0]) == 2
     pairs = c.pairs.numpy()

@@ -101,13 +101,13 @@ _POINT = {
     "prev_local_a": wp.vec3, "prev_local_b": wp.vec3, "prev_normal_impulse": float, "prev_tangent_impulse": wp.vec3,
 }
 _BATCH = {
-    "batch_body_a": (1, wp.vec4i), "batch_body_b": (1, wp.vec4i), "batch_inv_mass_a": (1, wp.vec4),
-    "batch_inv_mass_b": (1, wp.vec4), "batch_basis": (3, k.wide3), "batch_friction": (1, wp.vec4),
-    "batch_restitution": (1, wp.vec4), "batch_soft": (1, k.wide3), "batch_point_count": (1, int),
-    "batch_passes": (1, int), "batch_lane_pass": (1, wp.vec4i),
+    "batch_body_a": (1, k.widei), "batch_body_b": (1, k.widei), "batch_inv_mass_a": (1, k.wide),
+    "batch_inv_mass_b": (1, k.wide), "batch_basis": (3, k.wide3), "batch_friction": (1, k.wide),
+    "batch_restitution": (1, k.wide), "batch_soft": (1, k.wide3), "batch_point_count": (1, int),
+    "batch_passes": (1, int), "batch_lane_pass": (1, k.widei),
     "row_angular": (MAX_POINTS * 12, k.wide3), "row_mass": (MAX_POINTS, k.wide3),
-    "row_impulse": (MAX_POINTS, k.wide3), "row_separation": (MAX_POINTS, wp.vec4),
-    "row_max_impulse": (MAX_POINTS, wp.vec4), "row_relative_velocity": (MAX_POINTS, wp.vec4),
+    "row_impulse": (MAX_POINTS, k.wide3), "row_separation": (MAX_POINTS, k.wide),
+    "row_max_impulse": (MAX_POINTS, k.wide), "row_relative_velocity": (MAX_POINTS, k.wide),
 }
 
 
@@ -165,7 +165,7 @@ def build_batches(b, c, graph):
     threads = grid_threads(b.device, graph.batch_capacity)
     wp.launch(
         k.build_contact_batches, dim=threads,
-        inputs=[threads, graph.batch_start, graph.batch_constraint, c.pairs, c.manifold_point_count,
+        inputs=[threads, k.LANES, graph.batch_start, graph.batch_constraint, c.pairs, c.manifold_point_count,
                 c.manifold_inv_mass, c.manifold_normal, c.manifold_tangent, c.manifold_friction,
                 c.manifold_restitution, c.manifold_soft, c.contact_point_a, c.contact_point_b,
                 c.contact_separation, c.contact_impulse, b.position, b.rotation, b.linear_velocity,
@@ -206,7 +206,7 @@ def solve(b, c, graph, dt, substeps, use_bias):
 def apply_restitution(b, c, graph):
     graph.for_each_color(lambda stride, dim, cursor: wp.launch(
         k.apply_restitution, dim=dim,
-        inputs=[stride, RESTITUTION_THRESHOLD, cursor, *_batch_lanes(c, graph), c.batch_restitution,
+        inputs=[stride, k.LANES, RESTITUTION_THRESHOLD, cursor, *_batch_lanes(c, graph), c.batch_restitution,
                 c.batch_point_count, c.row_angular, c.row_mass, c.row_relative_velocity, c.row_max_impulse],
         outputs=[c.row_impulse, b.linear_velocity, b.angular_velocity], device=b.device,
     ))
@@ -216,7 +216,7 @@ def store_impulses(b, c, graph, broadphase):
     threads = grid_threads(c.device, graph.batch_capacity)
     wp.launch(
         k.unpack_batch_impulses, dim=threads,
-        inputs=[threads, graph.batch_start, graph.batch_constraint, c.manifold_point_count, c.row_impulse],
+        inputs=[threads, k.LANES, graph.batch_start, graph.batch_constraint, c.manifold_point_count, c.row_impulse],
         outputs=[c.contact_impulse], device=c.device,
     )
     threads = grid_threads(c.device, c.capacity)
