@@ -226,15 +226,18 @@ def open_step_guard(
     # outputs
     guard: wp.array(dtype=int),
     steps_completed: wp.array(dtype=int),
+    maybe_awake: wp.array(dtype=int),
 ):
     """The rest of the step runs only when no buffer overflowed (otherwise the host grows the
-    buffers and re-runs the step, so no pair is ever dropped) and something is awake: a world
-    that sleeps costs the AABB update and this check."""
+    buffers and re-runs the step, so no pair is ever dropped) and something is awake. With
+    nothing awake, the next steps skip the broadphase too (maybe_awake), until the host wakes a
+    body."""
     go = 0
     if row_overflow[0] == 0 and pair_overflow[0] == 0:
         go = 1
         if awake_count[0] == 0:
             go = 0
+            maybe_awake[0] = 0
             steps_completed[0] = steps_completed[0] + 1
     guard[0] = go
 

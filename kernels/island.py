@@ -351,11 +351,15 @@ def apply_island_sleep(
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
     aabb_fresh: wp.array(dtype=int),
+    still_awake: wp.array(dtype=int),
 ):
+    """still_awake (cleared before) ends up 1 when any body stays awake: the next step runs."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]
         if not in_islands(i, body_inv_mass, body_shape_type, body_activation_state):
+            if body_awake[i] != 0:
+                still_awake[0] = 1
             continue
         root = island_parent[i]
         body_island[i] = root
@@ -365,6 +369,8 @@ def apply_island_sleep(
             body_linear_velocity[i] = wp.vec3(0.0)  # a sleeping body's velocity is exactly zero
             body_angular_velocity[i] = wp.vec3(0.0)
             aabb_fresh[i] = 0  # its AABB, swept by this step's velocity, is made tight once more
+        else:
+            still_awake[0] = 1
 
 
 @wp.kernel
@@ -378,6 +384,7 @@ def wake_marked_islands(
     body_activation_state: wp.array(dtype=int),
     body_awake: wp.array(dtype=int),
     body_sleep_timer: wp.array(dtype=float),
+    still_awake: wp.array(dtype=int),
 ):
     """The one pass over every slot, run only in a step with a wake request."""
     n = body_inv_mass.shape[0]
@@ -386,6 +393,7 @@ def wake_marked_islands(
             body_activation_state[i] = ACTIVE_TAG
             body_awake[i] = 1
             body_sleep_timer[i] = 0.0
+            still_awake[0] = 1
 
 
 @wp.kernel

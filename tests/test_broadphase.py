@@ -81,20 +81,25 @@ def _tight_aabbs(world):
 
 
 def test_sleeping_and_static_bodies_keep_tight_aabbs_without_recomputing():
-    w = wb.World()
+    w = wb.World(gravity=(0.0, -9.81, 0.0))
     t = wb.scenes.tower(w, 3)
     ground = t.static[0]
+    # a body far away that never sleeps keeps the broadphase running
+    awake = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(40.0, 0.5, 40.0))
+    awake.activation_state = wb.DISABLE_DEACTIVATION
     for _ in range(200):
         w.step(1 / 60)
-    assert w.awake_count == 0
+    assert w.awake_count == 1
     bp = w.broadphase
     fresh = bp.aabb_fresh.numpy()
     lo, hi = bp.aabb_lower.numpy(), bp.aabb_upper.numpy()
     for i, (want_lo, want_hi) in _tight_aabbs(w).items():
+        if i == awake.index:
+            continue
         assert fresh[i] == 1  # kept, not recomputed each step
         np.testing.assert_allclose(lo[i], want_lo, atol=1e-5)
         np.testing.assert_allclose(hi[i], want_hi, atol=1e-5)
-    # a static body moved by hand (nothing wakes): its AABB follows at the next step
+    # a static body moved by hand: its AABB follows at the next step
     ground.position = ground.position + np.array([0.0, -0.5, 0.0])
     w.step(1 / 60)
     want_lo, want_hi = _tight_aabbs(w)[ground.index]

@@ -159,3 +159,23 @@ def test_sleeping_off():
     box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0))
     run(w, 3.0)
     assert box.activation_state != wb.ISLAND_SLEEPING and w.awake_count == 1
+
+
+def test_a_world_that_sleeps_skips_its_steps_until_something_wakes():
+    """Everything asleep: the step runs neither the broadphase nor the solver (poses stay bit for
+    bit); a nudge wakes the stack and the simulation carries on."""
+    w = wb.World()
+    t = wb.scenes.tower(w, 3)
+    for _ in range(200):
+        w.step(1 / 60)
+    assert w.awake_count == 0
+    assert int(w._maybe_awake.numpy()[0]) == 0
+    before = w.get_positions()
+    for _ in range(10):
+        assert w.step(1 / 60) == 1
+    assert np.array_equal(w.get_positions(), before)
+    t.dynamic[2].linear_velocity = (0.5, 0.0, 0.0)
+    assert int(w._maybe_awake.numpy()[0]) == 1
+    w.step(1 / 60)
+    assert w.awake_count == 3
+    assert t.dynamic[2].position[0] > before[3][0]  # it moved (slot 3: ground is slot 0)

@@ -47,10 +47,11 @@ class Islands:
         self.island_awake = wp.zeros(body_capacity, dtype=int, device=d)
         self.wake_label = wp.zeros(body_capacity, dtype=int, device=d)
 
-    def update(self, b, c, bp, dt, deactivation_time, under_gravity, joints=None):
+    def update(self, b, c, bp, dt, deactivation_time, under_gravity, joints, still_awake):
         """Sleep timers, islands of the step's awake bodies (``bp``: the broadphase, whose awake
         list it walks), then each island sleeps or stays awake as a whole, and an awake island
-        touching a sleeping one wakes it. ``joints``: the world's joint storage, or None."""
+        touching a sleeping one wakes it. ``joints``: the world's joint storage, or None;
+        ``still_awake`` (1,): set to whether any body is awake after the step."""
         d = self.device
         jn = joints.count if joints is not None else 0
         T = grid_threads(d, b.capacity)  # awake-list loops: as many threads as bodies could be awake
@@ -92,14 +93,15 @@ class Islands:
                           joints.bodies if jn else c.pairs, b.inv_mass, b.shape_type, b.activation_state,
                           b.awake, b.island, self.island_parent, self.island_awake],
                   outputs=[self.wake_label, self.wake_request], device=d)
+        wp.launch(k.clear_condition, dim=1, outputs=[still_awake], device=d)
         wp.launch(k.apply_island_sleep, dim=T,
                   inputs=[T, *awake, b.inv_mass, b.shape_type, self.island_parent, self.island_awake],
                   outputs=[b.activation_state, b.awake, b.island, b.linear_velocity, b.angular_velocity,
-                           bp.aabb_fresh], device=d)
+                           bp.aabb_fresh, still_awake], device=d)
 
         def wake_pass():  # runs once, only in a step with a wake request
             wp.launch(k.wake_marked_islands, dim=T, inputs=[T, b.inv_mass, b.island, self.wake_label],
-                      outputs=[b.activation_state, b.awake, b.sleep_timer], device=d)
+                      outputs=[b.activation_state, b.awake, b.sleep_timer, still_awake], device=d)
             wp.launch(k.clear_wake_labels, dim=T, inputs=[T], outputs=[self.wake_label, self.wake_request], device=d)
 
         wp.capture_while(self.wake_request, wake_pass)

@@ -80,6 +80,9 @@ class World:
         self._sleeping = bool(sleeping)
         self._deactivation_time = island.DEACTIVATION_TIME
         self._guard = wp.zeros(1, dtype=int, device=self.device)
+        # 0 once a step ended with every body asleep (the islands stage says so); the host sets it
+        # back to 1 whenever it may wake or create a body
+        self._maybe_awake = wp.ones(1, dtype=int, device=self.device)
         self._tree_dirty, self._tree_built_at = True, 0
         self._steps_completed = wp.zeros(1, dtype=int, device=self.device)
         self._shapes = [None] * self.bodies_storage.capacity  # host: the Shape object of each slot
@@ -148,14 +151,21 @@ class World:
         stage = stage or (lambda name: contextlib.nullcontext())
         b, c, dt = self.bodies_storage, self.contacts_buffers, self._dt
         integrate.store_previous_transforms(b)
-        with stage("broadphase"):
-            self.broadphase.find_pairs(b, dt, c, self._joints)
-        wp.launch(broadphase_kernels.open_step_guard, dim=1,
-                  inputs=[self.broadphase.row_overflow, c.pair_overflow, self.broadphase.awake_count],
-                  outputs=[self._guard, self._steps_completed], device=self.device)
-        # runs once; not at all when a buffer overflowed (the host grows it and re-runs the step) or
-        # when nothing is awake
-        wp.capture_while(self._guard, lambda: self._solve_fixed_step(stage))
+
+        def awake_step():
+            with stage("broadphase"):
+                self.broadphase.find_pairs(b, dt, c, self._joints)
+            wp.launch(broadphase_kernels.open_step_guard, dim=1,
+                      inputs=[self.broadphase.row_overflow, c.pair_overflow, self.broadphase.awake_count],
+                      outputs=[self._guard, self._steps_completed, self._maybe_awake], device=self.device)
+            # runs once; not at all when a buffer overflowed (the host grows it and re-runs the
+            # step) or when nothing is awake
+            wp.capture_while(self._guard, lambda: self._solve_fixed_step(stage))
+
+        # a world whose every body sleeps (and that nothing woke since) skips even the broadphase
+        wp.capture_if(self._maybe_awake, on_true=awake_step,
+                      on_false=lambda: wp.launch(broadphase_kernels.close_step_guard, dim=1,
+                                                 outputs=[self._guard, self._steps_completed], device=self.device))
 
     def _solve_fixed_step(self, stage):
         b, c, graph, dt, substeps = (self.bodies_storage, self.contacts_buffers, self.constraint_graph,
@@ -202,7 +212,7 @@ class World:
         if self._sleeping:
             with stage("islands"):
                 self.islands.update(b, c, self.broadphase, dt, self._deactivation_time, np.any(self._gravity != 0.0),
-                                    joints)
+                                    joints, self._maybe_awake)
         wp.launch(broadphase_kernels.close_step_guard, dim=1,
                   outputs=[self._guard, self._steps_completed], device=self.device)
 
@@ -247,7 +257,7 @@ class World:
             self._write_scalar(self._dt, h)
             self._graph_dt = h
         due = self.step_count - self._tree_built_at >= TREE_REBUILD_INTERVAL
-        if due and not self._tree_dirty and int(self.broadphase.awake_count.numpy()[0]) == 0:
+        if due and not self._tree_dirty and int(self._maybe_awake.numpy()[0]) == 0:
             self._tree_built_at, due = self.step_count, False  # nothing moves: the tree stays good
         if self._tree_dirty or due:
             self.broadphase.rebuild(self.bodies_storage, self._dt)
@@ -511,6 +521,7 @@ class World:
             st.write(name, idx, vals)
         st.write_constant("awake", idx, 1)
         st.write_constant("activation_state", idx, island.ACTIVE_TAG)
+        self._write_scalar(self._maybe_awake, 1)
         st.write_constant("sleep_timer", idx, 0.0)
         st.write_constant("sleep_threshold", idx,
                           (island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD))
@@ -806,6 +817,7 @@ class World:
         if len(wake):
             st.write_constant("activation_state", wake, island.ACTIVE_TAG)
             st.write_constant("awake", wake, 1)
+        self._write_scalar(self._maybe_awake, 1)
         if len(dyn_idx) or len(wake):
             st.write_constant("sleep_timer", np.union1d(wake, dyn_idx).astype(np.int32), 0.0)
 
