@@ -179,3 +179,30 @@ def test_a_world_that_sleeps_skips_its_steps_until_something_wakes():
     w.step(1 / 60)
     assert w.awake_count == 3
     assert t.dynamic[2].position[0] > before[3][0]  # it moved (slot 3: ground is slot 0)
+
+
+@pytest.mark.parametrize("how", ["velocity", "impulse", "force", "pose", "activate", "constraint"])
+def test_every_host_wake_restarts_a_skipped_sleeping_world(how):
+    w = wb.World()
+    t = wb.scenes.tower(w, 2)
+    for _ in range(200):
+        w.step(1 / 60)
+    assert w.awake_count == 0 and int(w._maybe_awake.numpy()[0]) == 0
+    top = t.dynamic[1]
+    if how == "velocity":
+        top.linear_velocity = (0.0, 2.0, 0.0)
+    elif how == "impulse":
+        top.apply_impulse((0.0, 2.0, 0.0))
+    elif how == "force":
+        top.apply_force((0.0, 200.0, 0.0))
+    elif how == "pose":
+        top.position = top.position + np.array([0.0, 0.5, 0.0])
+    elif how == "activate":
+        top.activate()
+    else:
+        w.add_constraint(wb.PointToPointConstraint(top, (0.0, 0.5, 0.0)))
+    y0 = top.position[1]
+    w.step(1 / 60)
+    assert w.awake_count == 2
+    if how != "activate" and how != "constraint":
+        assert top.position[1] != y0  # it was simulated, not skipped
