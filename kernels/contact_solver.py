@@ -184,7 +184,9 @@ def prepare_contacts(
                 sq = find_previous_point(q, same_order, contact_feature[s], la, lb, prev_point_count, prev_feature,
                                          prev_local_a)
             if sq >= 0:
-                tw = prev_tangent_impulse[sq]
+                tw = prev_tangent_impulse[sq]  # world impulse on last step's b
+                if not same_order:  # which is this step's a
+                    tw = -tw
                 imp = wp.vec3(prev_normal_impulse[sq], wp.dot(tw, t1), wp.dot(tw, t2))
             contact_impulse[s] = imp
 

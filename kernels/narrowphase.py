@@ -90,8 +90,9 @@ TIE_TOL = wp.constant(1.0e-3)  # relative: a later candidate must beat the best 
 FACE_BIAS_REL = wp.constant(0.02)  # an edge axis must beat the best face axis by 2 % ...
 FACE_BIAS_ABS = wp.constant(1.0e-4)  # ... plus this fraction of the size
 FAR = wp.constant(1.0e30)
-# Manifold reuse (Jolt's body-pair cache): while b has moved less than this relative to a since its
-# manifold was computed, the manifold's body-fixed points are carried along instead of recomputed
+# Manifold reuse (Jolt's body-pair cache): while b's contact points have moved less than this
+# relative to a since its manifold was computed (and b turned less than 2° relative to a), the
+# manifold's body-fixed points are carried along instead of recomputed
 CACHE_MAX_DELTA_POSITION = wp.constant(0.001)  # m
 CACHE_COS_MAX_DELTA_ROTATION_DIV2 = wp.constant(0.99984769515639)  # cos(1°): 2° of relative turn
 
@@ -1486,8 +1487,9 @@ def reuse_manifolds(
     contact_separation: wp.array(dtype=float),
     contact_feature: wp.array(dtype=int),
 ):
-    """Before the narrowphase: a touching pair whose relative pose is still within the cache
-    tolerances of the pose its manifold was computed at keeps that manifold. Its points stay fixed
+    """Before the narrowphase: a touching pair whose contact points on b have moved less than 1 mm
+    relative to a (|Δx| + Δθ · lever, Δθ < 2°) since the pose its manifold was computed at keeps
+    that manifold. Its points stay fixed
     in the bodies (so feature ids, and warm starting, carry over), its normal in one body's frame
     (a static b's, else a's); the separation is re-measured along the normal, and point a is put
     back at point_b - separation · n. A pair that was apart by at least g (the narrowphase's proven
@@ -1533,9 +1535,15 @@ def reuse_manifolds(
             manifold_reference_gap[p] = prev_reference_gap[q]
             manifold_point_count[p] = 0
             continue
-        if wp.length_sq(rel_x - ref_x) > CACHE_MAX_DELTA_POSITION * CACHE_MAX_DELTA_POSITION:
-            continue
         if dq < CACHE_COS_MAX_DELTA_ROTATION_DIV2:
+            continue
+        # b's cached points swing with b's turn relative to a: each moves by at most
+        # |Δx| + Δθ·|its lever from b's centre| (a ball spinning in place must not keep its points)
+        lever = float(0.0)
+        for k in range(count):
+            lever = wp.max(lever, wp.length(prev_local_b[q * MAX_MANIFOLD_POINTS + k]))
+        moved = wp.length(rel_x - ref_x) + 2.0 * wp.acos(wp.min(dq, 1.0)) * lever
+        if moved > CACHE_MAX_DELTA_POSITION:
             continue
         manifold_cached[p] = 1
         manifold_reference_position[p] = ref_x

@@ -1043,3 +1043,20 @@ def test_apart_pairs_skipped_by_the_cache_never_miss_a_contact():
             assert len(got) > 0, "a contact the narrowphase finds was skipped"
             assert got.separation.min() == pytest.approx(fresh.separations.min(), abs=1e-4)
     assert skipped > 10 and seen > 10  # the cache did skip the pair while apart, and it touched
+
+
+def test_a_ball_spinning_in_place_on_a_body_does_not_keep_its_contact_points():
+    """The ball (b of the pair: the box owns it) turns in place: its centre stays put, but cached
+    points fixed in the ball would swing with it and pump its spin. Reuse must measure how far
+    b's points moved (|Δx| + Δθ·lever), not only b's centre."""
+    w = wb.World(sleeping=False)
+    wb.scenes.ground(w, friction=0.0)
+    w.create_body(wb.Box((2.0, 0.5, 2.0)), mass=10.0, position=(0.0, 0.5, 0.0), friction=0.0)
+    ball = w.create_body(wb.Sphere(0.5), mass=1.0, position=(0.0, 1.5, 0.0), friction=0.0)
+    for _ in range(60):
+        w.step(1 / 60)
+    ball.angular_velocity = (0.0, 0.0, 1.0)
+    for _ in range(240):
+        w.step(1 / 60)
+    assert ball.angular_velocity[2] == pytest.approx(1.0, abs=0.01)  # frictionless: spin is kept
+    assert ball.position[1] == pytest.approx(1.5, abs=1e-3)

@@ -17,8 +17,9 @@ graph_state       (5,)     int32  round (= color), uncolored count, colors used,
 prev_color        (C,)     int32  last step's color of each pair slot (kept by the same pair)
 colors_valid      (1,)     int32  0 after bodies came or went: nothing is kept next step
 batch_start       (34,)    int32  first batch of each color; [33] = batches in all
-batch_constraint  (4·NB,)  int32  constraint of each lane of each batch, -1 = empty lane
-                                  (NB = C/4 + 33: a color's last batch may be part full)
+batch_constraint  (L·NB,)  int32 constraint of each lane of each batch, -1 = empty lane
+                                  (L = BATCH_LANES = 16, NB = C/L + 33: a color's last batch
+                                  may be part full)
 cursor            (1,)     int32  the color a pass is solving
 overflow_cursor   (1,)     int32  constant OVERFLOW_COLOR: the cursor of the one-thread launch
 ================  =======  =====  ==============================================================

@@ -29,21 +29,22 @@ manifold_reference_*       (P,)    vec3,  b's pose in a's frame when the manifol
 prev_*                             -      last step's pairs, features, impulses and manifolds
 =========================  ======  =====  =====================================================
 
-The solver's rows live in batches (NB = constraint_graph.batch_capacity(P); a batch is LANES = 4
-manifolds of one color, lane by lane: a "wide" scalar is a vec4, a wide vector a 3×4 matrix
-wide3 whose columns are the lanes; point rows are indexed 4·batch + k):
+The solver's rows live in batches (NB = constraint_graph.batch_capacity(P); a batch is LANES = 16
+(kernels/constraint_graph.BATCH_LANES) manifolds of one color, lane by lane: a "wide" scalar is a
+vector of LANES floats, a wide vector a 3×LANES matrix wide3 whose columns are the lanes, widei
+LANES ints; point rows are indexed 4·batch + k, k < 4 points):
 
 =========================  ========  =====  ===================================================
-batch_body_a / _b          (NB,)     vec4i  body slots per lane (0 in empty lanes)
-batch_inv_mass_a / _b      (NB,)     vec4   1/kg this step (0: static, asleep or empty lane)
+batch_body_a / _b          (NB,)     widei  body slots per lane (0 in empty lanes)
+batch_inv_mass_a / _b      (NB,)     wide   1/kg this step (0: static, asleep or empty lane)
 batch_basis                (3·NB,)   wide3  unit normal, tangent 1, tangent 2 (rows 3·batch + i)
-batch_friction             (NB,)     vec4   sqrt(μa·μb)
-batch_restitution          (NB,)     vec4   max(ea, eb)
+batch_friction             (NB,)     wide   sqrt(μa·μb)
+batch_restitution          (NB,)     wide   max(ea, eb)
 batch_soft                 (NB,)     wide3  (bias rate 1/s, mass scale, impulse scale)
 batch_point_count          (NB,)     int32  most points of any lane (missing points: zero rows)
 batch_passes               (NB,)     int32  passes over the batch: 1, or in the overflow color as
                                             many as its lanes' shared bodies need
-batch_lane_pass            (NB,)     vec4i  the pass of each lane (-1: empty lane)
+batch_lane_pass            (NB,)     widei  the pass of each lane (-1: empty lane)
 row_angular                (48·NB,)  wide3  per point 12 rows: for d = n, t1, t2 (4·d + ...):
                                             r_a × d, r_b × d [m], I_a⁻¹(r_a × d), I_b⁻¹(r_b × d)
                                             [1/(kg m)]: angular Jacobians and Δω per unit impulse
