@@ -77,7 +77,7 @@ def reset_coloring(
 def keep_previous_colors(
     # inputs
     stride: int,
-    colors_valid: wp.array(dtype=int),
+    history_valid: wp.array(dtype=int),
     constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
     body_inv_mass: wp.array(dtype=float),
@@ -93,7 +93,7 @@ def keep_previous_colors(
     step's constraints of one color shared no dynamic body, so neither do any of them now, and the
     rounds only color the new ones. Not when the step is solved serially, nor after bodies came or
     went (a slot may now be another body)."""
-    if colors_valid[0] == 0 or graph_state[4] <= SERIAL_LIMIT:
+    if history_valid[0] == 0 or graph_state[4] <= SERIAL_LIMIT:
         return
     for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         if constraint_color[c] != -1:
@@ -124,11 +124,8 @@ def store_colors(
     constraint_color: wp.array(dtype=int),
     # outputs
     prev_color: wp.array(dtype=int),
-    colors_valid: wp.array(dtype=int),
 ):
     """This step's colors, by pair slot, for the next step's keep_previous_colors."""
-    if wp.tid() == 0:
-        colors_valid[0] = 1
     for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         prev_color[c] = constraint_color[c]
 

@@ -1454,7 +1454,7 @@ def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4):
 def reuse_manifolds(
     # inputs
     stride: int,
-    cache_valid: wp.array(dtype=int),
+    history_valid: wp.array(dtype=int),
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     body_position: wp.array(dtype=wp.vec3),
@@ -1499,7 +1499,7 @@ def reuse_manifolds(
     went) is left to the narrowphase, and the pose it is computed at becomes the pair's reference.
     Also records each pair's slot of last step (manifold_previous), which warm starting and the
     graph's kept colors use."""
-    valid = cache_valid[0] != 0
+    valid = history_valid[0] != 0
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         a = pairs[p][0]
         b = pairs[p][1]

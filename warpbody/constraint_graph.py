@@ -15,7 +15,6 @@ color_cursor      (33,)    int32  scatter cursor per color
 graph_state       (5,)     int32  round (= color), uncolored count, colors used, bid pass,
                                   active constraints
 prev_color        (C,)     int32  last step's color of each pair slot (kept by the same pair)
-colors_valid      (1,)     int32  0 after bodies came or went: nothing is kept next step
 batch_start       (34,)    int32  first batch of each color; [33] = batches in all
 batch_constraint  (L·NB,)  int32 constraint of each lane of each batch, -1 = empty lane
                                   (L = BATCH_LANES = 16, NB = C/L + 33: a color's last batch
@@ -48,7 +47,6 @@ class ConstraintGraph:
         self.color_count = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.color_start = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.graph_state = wp.zeros(5, dtype=int, device=d)
-        self.colors_valid = wp.zeros(1, dtype=int, device=d)
         self.cursor = wp.zeros(1, dtype=int, device=d)
         self.overflow_cursor = wp.full(1, k.OVERFLOW_COLOR, dtype=int, device=d)
         self.color_cursor = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
@@ -60,7 +58,6 @@ class ConstraintGraph:
         self.capacity = capacity
         self.constraint_color = wp.zeros(capacity, dtype=int, device=d)
         self.prev_color = wp.full(capacity, k.NO_COLOR, dtype=int, device=d)
-        self.colors_valid.zero_()
         self.color_order = wp.zeros(capacity, dtype=int, device=d)
         if capacity > k.MAX_CONSTRAINTS:
             raise WarpbodyError(f"more than {k.MAX_CONSTRAINTS} constraints are not supported")
@@ -72,12 +69,9 @@ class ConstraintGraph:
         self.body_colors = wp.zeros(body_capacity, dtype=int, device=d)
         self.stride = grid_threads(d, capacity)
 
-    def invalidate_colors(self):
-        """Bodies came or went: the next step colors every constraint afresh."""
-        self.colors_valid.zero_()
-
-    def color(self, b, constraint_count, constraint_bodies, constraint_active, constraint_previous):
-        """``constraint_previous``: each constraint's slot last step (-1: new), whose color it keeps."""
+    def color(self, b, constraint_count, constraint_bodies, constraint_active, constraint_previous, history_valid):
+        """``constraint_previous``: each constraint's slot last step (-1: new), whose color it keeps;
+        ``history_valid`` (1,): 0 after bodies came or went (then nothing is kept)."""
         d, C = self.device, self.capacity
         T = grid_threads(d, C)
         wp.launch(k.clear_graph_state, dim=5, outputs=[self.graph_state], device=d)
@@ -86,7 +80,7 @@ class ConstraintGraph:
         wp.launch(k.reset_coloring, dim=T, inputs=[T, constraint_count, constraint_bodies, constraint_active],
                   outputs=[self.constraint_color, self.body_colors, self.graph_state], device=d)
         wp.launch(k.keep_previous_colors, dim=T,
-                  inputs=[T, self.colors_valid, constraint_count, constraint_bodies, b.inv_mass, constraint_previous,
+                  inputs=[T, history_valid, constraint_count, constraint_bodies, b.inv_mass, constraint_previous,
                           self.prev_color],
                   outputs=[self.constraint_color, self.body_colors, self.color_count, self.graph_state], device=d)
         TB = grid_threads(d, self.body_claim.shape[0])
@@ -119,7 +113,7 @@ class ConstraintGraph:
         """At the end of the step (after the pairs' history is stored): colors for the next."""
         T = grid_threads(self.device, self.capacity)
         wp.launch(k.store_colors, dim=T, inputs=[T, constraint_count, self.constraint_color],
-                  outputs=[self.prev_color, self.colors_valid], device=self.device)
+                  outputs=[self.prev_color], device=self.device)
 
     def for_each_color(self, launch):
         """Run ``launch(stride, dim, cursor)`` once per used color, in order, then for the overflow

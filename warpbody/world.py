@@ -181,7 +181,7 @@ class World:
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
-            graph.color(b, c.pair_count, c.pairs, c.constraint_active, c.manifold_previous)
+            graph.color(b, c.pair_count, c.pairs, c.constraint_active, c.manifold_previous, c.history_valid)
             contact_solver.build_batches(b, c, graph)
         for substep in range(substeps):
             with stage("integrate"):
@@ -537,8 +537,7 @@ class World:
         self._note_restitution(re)
         self._tree_dirty = True
         self._topology_version += 1
-        self.contacts_buffers.invalidate_manifold_cache()
-        self.constraint_graph.invalidate_colors()
+        self.contacts_buffers.invalidate_history()
         return BodyArray(self, idx, st.generation[idx])
 
     def destroy_body(self, body):
@@ -575,8 +574,7 @@ class World:
             self._update_planes()
         self._tree_dirty = True
         self._topology_version += 1
-        self.contacts_buffers.invalidate_manifold_cache()
-        self.constraint_graph.invalidate_colors()
+        self.contacts_buffers.invalidate_history()
 
     def _update_planes(self):
         slots = [i for i, s in enumerate(self._shapes) if isinstance(s, Plane)]
