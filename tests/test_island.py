@@ -201,6 +201,7 @@ def test_every_host_wake_restarts_a_skipped_sleeping_world(how):
         top.activate()
     else:
         w.add_constraint(wb.PointToPointConstraint(top, (0.0, 0.5, 0.0)))
+    assert int(w._maybe_awake.numpy()[0]) == 1  # the next step runs
     y0 = top.position[1]
     w.step(1 / 60)
     assert w.awake_count == 2
