@@ -1,6 +1,6 @@
 """The book's chapter-4 scene: a red box dropped on the ground, a blue one dropped on its edge.
 
-    python examples/chapter4.py [--seconds 6] [--images DIR]
+    python examples/chapter4.py [--seconds 8] [--images DIR]
 
 The blue box lands on the red one, tilts off it and falls to the ground; the red box stays put.
 ``--images DIR`` saves a PNG every half second with Bullet's wireframe and AABB debug drawing on:
@@ -26,7 +26,7 @@ def camera(width=480, height=360):
     return wb.Camera(position=(6.0, 9.0, 26.0), target=(2.0, 7.0, 0.0), fov_y=50.0, width=width, height=height)
 
 
-def run(seconds=6.0, verbose=True, images=None, every=30, size=(480, 360)):
+def run(seconds=8.0, verbose=True, images=None, every=30, size=(480, 360)):
     """Simulate; with ``images`` (a folder) save a frame every ``every`` steps and after the last
     one, listed in ``scene.extra["images"]`` as (time, blue box's activation state, path)."""
     world = wb.World(gravity=(0.0, -9.81, 0.0))
@@ -51,7 +51,7 @@ def run(seconds=6.0, verbose=True, images=None, every=30, size=(480, 360)):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=6.0)
+    ap.add_argument("--seconds", type=float, default=8.0)
     ap.add_argument("--images", metavar="DIR", help="save debug-drawn PNGs every 0.5 s into DIR")
     a = ap.parse_args(argv)
     world, scene = run(a.seconds, images=a.images)

@@ -1,11 +1,21 @@
-"""Broadphase: swept AABBs, a refitted ``wp.Bvh``, and candidate pairs.
+"""Broadphase: swept AABBs, a ``wp.Bvh`` refitted only when many leaves moved, and candidate pairs.
 
 Each awake dynamic body queries the tree once and owns the pairs it finds: a pair with a static
-(or, once sleeping lands, a sleeping) body, or with an awake dynamic body of a higher slot. So
-static–static and sleeping–sleeping pairs are never tested, and each pair is found exactly once.
-Pairs land in a per-body row of ``row_capacity`` slots, then a scan compacts the rows into a dense
-list ordered by owner, which the contact solver uses to find last step's contacts again.
-Planes stay out of the tree (their boxes are unbounded) and are tested against every querying body.
+or sleeping body, or with an awake dynamic body of a higher slot. So static–static and
+sleeping–sleeping pairs are never tested, and each pair is found exactly once.
+
+The tree is not refitted every step (a refit walks every leaf, which would make one awake tower
+among thousands of sleeping ones cost as much as all of them). A body whose AABB changed since the
+last refit is *dirty* and goes on the dirty list: the tree still holds the others' boxes exactly
+(their leaves and every ancestor's bounds still contain them), so queries trust the tree for clean
+leaves and test the few dirty ones directly, by brute force. The tree is refitted, and the list
+emptied, once it holds more bodies than a brute-force pass is worth (Bullet's split into an active
+and a deactivated tree, with the active one replaced by a list).
+
+Pairs land in a per-body row of ``row_capacity`` slots, sorted by partner, then a scan compacts
+the rows into a dense list ordered by owner and partner, which the contact solver uses to find
+last step's contacts again. Planes stay out of the tree (their boxes are unbounded) and are tested
+against every querying body.
 """
 
 import warp as wp
@@ -21,8 +31,29 @@ def shape_bounding_radius(shape_type: int, p: wp.vec4):
     return wp.length(h)
 
 
+@wp.func
+def swept_aabb(i: int, h: float, speculative_distance: float, body_position: wp.array(dtype=wp.vec3),
+               body_rotation: wp.array(dtype=wp.quat), body_linear_velocity: wp.array(dtype=wp.vec3),
+               body_angular_velocity: wp.array(dtype=wp.vec3), body_shape_type: wp.array(dtype=int),
+               body_shape_params: wp.array(dtype=wp.vec4)):
+    """Body i's box grown by what it can sweep in h (speculative contacts then catch fast bodies);
+    planes and free slots get a far-away box, since they are never queried through the tree."""
+    t = body_shape_type[i]
+    if t == SHAPE_NONE or t == SHAPE_PLANE:
+        far = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
+        return far, far
+    p = body_shape_params[i]
+    x = body_position[i]
+    spin = wp.length(body_angular_velocity[i]) * shape_bounding_radius(t, p) * h
+    half = shape_world_aabb_half(t, p, body_rotation[i]) + wp.vec3(speculative_distance + spin)
+    lo = x - half
+    hi = x + half
+    sweep = body_linear_velocity[i] * h
+    return wp.min(lo, lo + sweep), wp.max(hi, hi + sweep)
+
+
 @wp.kernel
-def compute_aabbs(
+def compute_all_aabbs(
     # inputs
     stride: int,
     dt: wp.array(dtype=float),
@@ -33,38 +64,225 @@ def compute_aabbs(
     body_angular_velocity: wp.array(dtype=wp.vec3),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
-    body_inv_mass: wp.array(dtype=float),
-    body_awake: wp.array(dtype=int),
-    everything: int,
     # outputs
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
-    aabb_fresh: wp.array(dtype=int),
 ):
-    """A body that does not move (asleep, static) keeps the AABB it got once at rest: it cannot
-    move without the host marking the tree dirty (teleports, creation, destruction), which
-    recomputes everything, or without waking."""
+    """Every slot's AABB, before a tree rebuild (between steps)."""
     for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
-        at_rest = body_awake[i] == 0 or body_inv_mass[i] == 0.0
-        if everything == 0 and at_rest and aabb_fresh[i] != 0:
+        lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
+                            body_angular_velocity, body_shape_type, body_shape_params)
+        aabb_lower[i] = lo
+        aabb_upper[i] = hi
+
+
+@wp.kernel
+def begin_awake_list(
+    # inputs
+    rebuild: wp.array(dtype=int),
+    # outputs
+    awake_count: wp.array(dtype=int),
+    prev_awake_count: wp.array(dtype=int),
+):
+    """Last step's list (plus the bodies its wake pass added) becomes the one to filter."""
+    prev_awake_count[0] = wp.where(rebuild[0] != 0, 0, awake_count[0])
+    awake_count[0] = 0
+
+
+@wp.kernel
+def retire_awake_list(
+    # inputs
+    stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
+    # outputs
+    row_count: wp.array(dtype=int),
+    prev_awake_list: wp.array(dtype=int),
+):
+    """Only last step's awake bodies have rows; they are emptied before the new ones are found."""
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
+        row_count[i] = 0
+        prev_awake_list[k] = i
+
+
+@wp.func
+def simulated(i: int, body_inv_mass: wp.array(dtype=float), body_awake: wp.array(dtype=int),
+              body_shape_type: wp.array(dtype=int)):
+    return body_inv_mass[i] != 0.0 and body_awake[i] != 0 and body_shape_type[i] != SHAPE_NONE
+
+
+@wp.kernel
+def filter_awake_list(
+    # inputs
+    stride: int,
+    prev_awake_count: wp.array(dtype=int),
+    prev_awake_list: wp.array(dtype=int),
+    body_inv_mass: wp.array(dtype=float),
+    body_awake: wp.array(dtype=int),
+    body_shape_type: wp.array(dtype=int),
+    # outputs
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
+):
+    """The step's awake dynamic bodies (the only ones integrated, solved and queried) are last
+    step's minus those whose island fell asleep, plus those its wake pass woke and appended. The
+    device changes no other body's awake state; the host, between steps, asks for a full rebuild
+    instead."""
+    n = prev_awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = prev_awake_list[k]
+        if simulated(i, body_inv_mass, body_awake, body_shape_type):
+            awake_list[wp.atomic_add(awake_count, 0, 1)] = i
+
+
+@wp.kernel
+def build_awake_list(
+    # inputs
+    stride: int,
+    body_inv_mass: wp.array(dtype=float),
+    body_awake: wp.array(dtype=int),
+    body_shape_type: wp.array(dtype=int),
+    # outputs
+    row_count: wp.array(dtype=int),
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
+):
+    """The same list from every slot, after the host changed bodies (creation, wakes, states).
+    The order of the list does not matter: pairs are ordered by the rows, which are per slot."""
+    for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
+        row_count[i] = 0
+        if simulated(i, body_inv_mass, body_awake, body_shape_type):
+            awake_list[wp.atomic_add(awake_count, 0, 1)] = i
+
+
+@wp.kernel
+def end_awake_list_rebuild(
+    # outputs
+    rebuild: wp.array(dtype=int),
+):
+    rebuild[0] = 0
+
+
+@wp.func
+def store_aabb(i: int, lo: wp.vec3, hi: wp.vec3, aabb_lower: wp.array(dtype=wp.vec3),
+               aabb_upper: wp.array(dtype=wp.vec3), leaf_dirty: wp.array(dtype=int),
+               dirty_count: wp.array(dtype=int), dirty_list: wp.array(dtype=int)):
+    """A box that changed makes its leaf dirty (once, until the next refit)."""
+    if lo == aabb_lower[i] and hi == aabb_upper[i]:
+        return
+    aabb_lower[i] = lo
+    aabb_upper[i] = hi
+    if leaf_dirty[i] == 0:
+        leaf_dirty[i] = 1
+        dirty_list[wp.atomic_add(dirty_count, 0, 1)] = i
+
+
+@wp.kernel
+def update_aabbs(
+    # inputs
+    stride: int,
+    dt: wp.array(dtype=float),
+    speculative_distance: float,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    # outputs
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    leaf_dirty: wp.array(dtype=int),
+    dirty_count: wp.array(dtype=int),
+    dirty_list: wp.array(dtype=int),
+):
+    """Swept AABBs of the awake bodies. A body at rest keeps the tight AABB settle_aabbs gave it
+    when its island fell asleep (or a rebuild gave it): it cannot move without waking, or without
+    the host marking the tree for a rebuild (teleports, creation, destruction)."""
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
+        lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
+                            body_angular_velocity, body_shape_type, body_shape_params)
+        store_aabb(i, lo, hi, aabb_lower, aabb_upper, leaf_dirty, dirty_count, dirty_list)
+
+
+@wp.kernel
+def settle_aabbs(
+    # inputs
+    stride: int,
+    dt: wp.array(dtype=float),
+    speculative_distance: float,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
+    body_inv_mass: wp.array(dtype=float),
+    body_awake: wp.array(dtype=int),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    # outputs
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    leaf_dirty: wp.array(dtype=int),
+    dirty_count: wp.array(dtype=int),
+    dirty_list: wp.array(dtype=int),
+):
+    """At the end of a step, the bodies whose island just fell asleep (their velocity is zero
+    now) get their tight AABB, in the step that had them awake, rather than when something
+    next wakes."""
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
+        if simulated(i, body_inv_mass, body_awake, body_shape_type):
             continue
-        aabb_fresh[i] = wp.where(at_rest, 1, 0)
-        t = body_shape_type[i]
-        if t == SHAPE_NONE or t == SHAPE_PLANE:
-            aabb_lower[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
-            aabb_upper[i] = wp.vec3(FAR_AWAY, FAR_AWAY, FAR_AWAY)
-            continue
-        p = body_shape_params[i]
-        x = body_position[i]
-        h = dt[0]
-        # grow by what the body can sweep this step: speculative contacts then catch fast bodies
-        spin = wp.length(body_angular_velocity[i]) * shape_bounding_radius(t, p) * h
-        half = shape_world_aabb_half(t, p, body_rotation[i]) + wp.vec3(speculative_distance + spin)
-        sweep = body_linear_velocity[i] * h
-        lo = x - half
-        hi = x + half
-        aabb_lower[i] = wp.min(lo, lo + sweep)
-        aabb_upper[i] = wp.max(hi, hi + sweep)
+        lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
+                            body_angular_velocity, body_shape_type, body_shape_params)
+        store_aabb(i, lo, hi, aabb_lower, aabb_upper, leaf_dirty, dirty_count, dirty_list)
+
+
+@wp.kernel
+def check_refit(
+    # inputs
+    dirty_count: wp.array(dtype=int),
+    refit_threshold: int,
+    # outputs
+    refit_needed: wp.array(dtype=int),
+):
+    refit_needed[0] = wp.where(dirty_count[0] > refit_threshold, 1, 0)
+
+
+@wp.kernel
+def clear_dirty_leaves(
+    # inputs
+    stride: int,
+    dirty_count: wp.array(dtype=int),
+    dirty_list: wp.array(dtype=int),
+    # outputs
+    leaf_dirty: wp.array(dtype=int),
+):
+    """After a refit, every leaf holds its body's box again."""
+    n = dirty_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        leaf_dirty[dirty_list[k]] = 0
+
+
+@wp.kernel
+def end_refit(
+    # outputs
+    dirty_count: wp.array(dtype=int),
+    refit_needed: wp.array(dtype=int),
+    refit_count: wp.array(dtype=int),
+):
+    dirty_count[0] = 0
+    refit_needed[0] = 0
+    refit_count[0] = refit_count[0] + 1
 
 
 @wp.func
@@ -113,6 +331,33 @@ def linked(i: int, j: int, linked_count: int, linked_keys: wp.array(dtype=wp.int
     return lo < linked_count and linked_keys[lo] == key
 
 
+@wp.func
+def add_candidate(i: int, j: int, c: int, base: int, row_capacity: int, margin: float,
+                  body_inv_mass: wp.array(dtype=float), body_awake: wp.array(dtype=int),
+                  body_shape_type: wp.array(dtype=int), body_collision_group: wp.array(dtype=int),
+                  body_collision_mask: wp.array(dtype=int), linked_count: int,
+                  linked_keys: wp.array(dtype=wp.int64), row_pairs: wp.array(dtype=int),
+                  row_margin: wp.array(dtype=float)):
+    """Puts j in owner i's row when i owns the pair and the filters let it be; returns the new
+    count (which may pass row_capacity: the host then grows the rows and re-runs the step)."""
+    if not pair_wanted(i, j, body_inv_mass, body_awake) or body_shape_type[j] == SHAPE_NONE:
+        return c
+    if not filters_interact(i, j, body_collision_group, body_collision_mask):
+        return c
+    if linked(i, j, linked_count, linked_keys, body_inv_mass.shape[0]):
+        return c
+    if c < row_capacity:
+        row_pairs[base + c] = j
+        row_margin[base + c] = margin
+    return c + 1
+
+
+@wp.func
+def aabbs_overlap(lo_a: wp.vec3, hi_a: wp.vec3, lo_b: wp.vec3, hi_b: wp.vec3):
+    return lo_a[0] <= hi_b[0] and lo_b[0] <= hi_a[0] and lo_a[1] <= hi_b[1] and lo_b[1] <= hi_a[1] and \
+        lo_a[2] <= hi_b[2] and lo_b[2] <= hi_a[2]
+
+
 @wp.kernel
 def find_pairs(
     # inputs
@@ -121,6 +366,11 @@ def find_pairs(
     row_capacity: int,
     dt: wp.array(dtype=float),
     speculative_distance: float,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
+    leaf_dirty: wp.array(dtype=int),
+    dirty_count: wp.array(dtype=int),
+    dirty_list: wp.array(dtype=int),
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
     plane_count: wp.array(dtype=int),
@@ -141,46 +391,55 @@ def find_pairs(
     row_margin: wp.array(dtype=float),
     row_count: wp.array(dtype=int),
     row_overflow: wp.array(dtype=int),
-    awake_count: wp.array(dtype=int),
-    awake_list: wp.array(dtype=int),
 ):
-    for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
-        row_count[i] = 0
-        if body_inv_mass[i] == 0.0 or body_awake[i] == 0 or body_shape_type[i] == SHAPE_NONE:
-            continue
-        awake_list[wp.atomic_add(awake_count, 0, 1)] = i  # the substeps integrate only these
+    """Row of each awake body: clean leaves from the tree, dirty ones from the dirty list, then
+    the planes; sorted by partner, so the pair order does not depend on the traversal."""
+    na = awake_count[0]
+    nd = dirty_count[0]
+    h = dt[0]
+    for k in range(block_begin(wp.tid(), na, stride), block_end(wp.tid(), na, stride)):
+        i = awake_list[k]
         lo = aabb_lower[i]
         hi = aabb_upper[i]
         vi = body_linear_velocity[i]
-        h = dt[0]
         base = i * row_capacity
         c = int(0)
         query = wp.bvh_query_aabb(bvh, lo, hi)
         j = int(0)
         while wp.bvh_query_next(query, j):
-            if pair_wanted(i, j, body_inv_mass, body_awake) and body_shape_type[j] != SHAPE_NONE:
-                if not filters_interact(i, j, body_collision_group, body_collision_mask):
-                    continue
-                if linked(i, j, linked_count, linked_keys, body_position.shape[0]):
-                    continue
-                if c < row_capacity:
-                    row_pairs[base + c] = j
-                    row_margin[base + c] = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
-                c += 1
-        for k in range(plane_count[0]):
-            j = plane_slots[k]
-            if not filters_interact(i, j, body_collision_group, body_collision_mask):
-                continue
-            if linked(i, j, linked_count, linked_keys, body_position.shape[0]):
-                continue
+            if leaf_dirty[j] != 0:
+                continue  # its leaf is stale: the dirty list has it
+            c = add_candidate(i, j, c, base, row_capacity,
+                              speculative_distance + h * wp.length(vi - body_linear_velocity[j]),
+                              body_inv_mass, body_awake, body_shape_type, body_collision_group,
+                              body_collision_mask, linked_count, linked_keys, row_pairs, row_margin)
+        for m in range(nd):
+            j = dirty_list[m]
+            if aabbs_overlap(lo, hi, aabb_lower[j], aabb_upper[j]):
+                c = add_candidate(i, j, c, base, row_capacity,
+                                  speculative_distance + h * wp.length(vi - body_linear_velocity[j]),
+                                  body_inv_mass, body_awake, body_shape_type, body_collision_group,
+                                  body_collision_mask, linked_count, linked_keys, row_pairs, row_margin)
+        for m in range(plane_count[0]):
+            j = plane_slots[m]
             if aabb_plane_distance(lo, hi, body_position[j], body_rotation[j], body_shape_params[j]) < 0.0:
-                if c < row_capacity:
-                    row_pairs[base + c] = j
-                    row_margin[base + c] = speculative_distance + h * wp.length(vi)
-                c += 1
+                c = add_candidate(i, j, c, base, row_capacity, speculative_distance + h * wp.length(vi),
+                                  body_inv_mass, body_awake, body_shape_type, body_collision_group,
+                                  body_collision_mask, linked_count, linked_keys, row_pairs, row_margin)
         if c > row_capacity:
             wp.atomic_max(row_overflow, 0, c)
             c = row_capacity
+        # insertion sort by partner slot (rows are short)
+        for a in range(1, c):
+            pj = row_pairs[base + a]
+            pm = row_margin[base + a]
+            q = a - 1
+            while q >= 0 and row_pairs[base + q] > pj:
+                row_pairs[base + q + 1] = row_pairs[base + q]
+                row_margin[base + q + 1] = row_margin[base + q]
+                q -= 1
+            row_pairs[base + q + 1] = pj
+            row_margin[base + q + 1] = pm
         row_count[i] = c
 
 
@@ -190,6 +449,8 @@ def compact_pairs(
     stride: int,
     row_capacity: int,
     pair_capacity: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
     row_pairs: wp.array(dtype=int),
     row_margin: wp.array(dtype=float),
     row_count: wp.array(dtype=int),
@@ -200,21 +461,24 @@ def compact_pairs(
     pair_count: wp.array(dtype=int),
     pair_overflow: wp.array(dtype=int),
 ):
-    """Rows → dense pairs (ordered by owner). row_offset is the exclusive scan of row_count."""
-    nb = row_count.shape[0]
-    for i in range(block_begin(wp.tid(), nb, stride), block_end(wp.tid(), nb, stride)):
+    """Rows → dense pairs (ordered by owner). row_offset is the exclusive scan of row_count over
+    every slot; only awake bodies have rows."""
+    if wp.tid() == 0:
+        nb = row_count.shape[0]
+        total = row_offset[nb - 1] + row_count[nb - 1]
+        pair_count[0] = wp.min(total, pair_capacity)
+        if total > pair_capacity:
+            pair_overflow[0] = total
+    na = awake_count[0]
+    for k in range(block_begin(wp.tid(), na, stride), block_end(wp.tid(), na, stride)):
+        i = awake_list[k]
         n = row_count[i]
         start = row_offset[i]
-        if i == nb - 1:
-            total = start + n
-            pair_count[0] = wp.min(total, pair_capacity)
-            if total > pair_capacity:
-                pair_overflow[0] = total
         for c in range(n):
-            k = start + c
-            if k < pair_capacity:
-                pairs[k] = wp.vec2i(i, row_pairs[i * row_capacity + c])
-                pair_margin[k] = row_margin[i * row_capacity + c]
+            q = start + c
+            if q < pair_capacity:
+                pairs[q] = wp.vec2i(i, row_pairs[i * row_capacity + c])
+                pair_margin[q] = row_margin[i * row_capacity + c]
 
 
 @wp.kernel
@@ -240,14 +504,6 @@ def open_step_guard(
             maybe_awake[0] = 0
             steps_completed[0] = steps_completed[0] + 1
     guard[0] = go
-
-
-@wp.kernel
-def clear_counter(
-    # outputs
-    counter: wp.array(dtype=int),
-):
-    counter[0] = 0
 
 
 @wp.kernel

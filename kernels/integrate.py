@@ -141,27 +141,72 @@ def integrate_positions(
 
 
 @wp.kernel
+def mark_moving_bodies(
+    # inputs
+    stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
+    parity: wp.array(dtype=int),
+    # outputs
+    pending: wp.array(dtype=int),
+    lists: wp.array2d(dtype=int),
+    counts: wp.array(dtype=int),
+):
+    """A body that moves this step needs interpolating until a call finds it at rest."""
+    p = parity[0]
+    n = awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = awake_list[k]
+        if pending[i] == 0:
+            pending[i] = 1
+            lists[p, wp.atomic_add(counts, p, 1)] = i
+
+
+@wp.kernel
 def interpolate_transforms(
     # inputs
     stride: int,
     alpha: wp.array(dtype=float),
+    parity: wp.array(dtype=int),
     body_prev_position: wp.array(dtype=wp.vec3),
     body_prev_rotation: wp.array(dtype=wp.quat),
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     # outputs
+    pending: wp.array(dtype=int),
+    lists: wp.array2d(dtype=int),
+    counts: wp.array(dtype=int),
     body_interp_position: wp.array(dtype=wp.vec3),
     body_interp_rotation: wp.array(dtype=wp.quat),
 ):
-    for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
+    """Blends the pending bodies' last two poses. One that did not move in the last step lands on
+    its pose and leaves the list; the others carry over to the other list (swapped by parity)."""
+    p = parity[0]
+    n = counts[p]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = lists[p, k]
         x0 = body_prev_position[i]
         x1 = body_position[i]
         q0 = body_prev_rotation[i]
         q1 = body_rotation[i]
-        if x0 == x1 and q0 == q1:  # did not move (asleep, static): no slerp
+        if x0 == x1 and q0 == q1:
             body_interp_position[i] = x1
             body_interp_rotation[i] = q1
+            pending[i] = 0
             continue
         t = alpha[0]
         body_interp_position[i] = wp.lerp(x0, x1, t)
         body_interp_rotation[i] = quat_slerp(q0, q1, t)
+        lists[1 - p, wp.atomic_add(counts, 1 - p, 1)] = i
+
+
+@wp.kernel
+def flip_interpolation_lists(
+    # outputs
+    parity: wp.array(dtype=int),
+    counts: wp.array(dtype=int),
+):
+    p = parity[0]
+    counts[p] = 0
+    parity[0] = 1 - p
+

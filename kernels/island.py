@@ -350,7 +350,6 @@ def apply_island_sleep(
     body_island: wp.array(dtype=int),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
-    aabb_fresh: wp.array(dtype=int),
     still_awake: wp.array(dtype=int),
 ):
     """still_awake (cleared before) ends up 1 when any body stays awake: the next step runs."""
@@ -368,7 +367,6 @@ def apply_island_sleep(
             body_awake[i] = 0
             body_linear_velocity[i] = wp.vec3(0.0)  # a sleeping body's velocity is exactly zero
             body_angular_velocity[i] = wp.vec3(0.0)
-            aabb_fresh[i] = 0  # its AABB, swept by this step's velocity, is made tight once more
         else:
             still_awake[0] = 1
 
@@ -385,8 +383,11 @@ def wake_marked_islands(
     body_awake: wp.array(dtype=int),
     body_sleep_timer: wp.array(dtype=float),
     still_awake: wp.array(dtype=int),
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
 ):
-    """The one pass over every slot, run only in a step with a wake request."""
+    """The one pass over every slot, run only in a step with a wake request. The woken bodies
+    join the broadphase's awake list, which the next step starts from."""
     n = body_inv_mass.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         if body_activation_state[i] == ISLAND_SLEEPING and body_inv_mass[i] > 0.0 and wake_label[body_island[i]] != 0:
@@ -394,6 +395,7 @@ def wake_marked_islands(
             body_awake[i] = 1
             body_sleep_timer[i] = 0.0
             still_awake[0] = 1
+            awake_list[wp.atomic_add(awake_count, 0, 1)] = i
 
 
 @wp.kernel

@@ -91,12 +91,12 @@ def test_sleeping_and_static_bodies_keep_tight_aabbs_without_recomputing():
         w.step(1 / 60)
     assert w.awake_count == 1
     bp = w.broadphase
-    fresh = bp.aabb_fresh.numpy()
+    # only the awake body is on the list whose AABBs are recomputed each step
+    assert bp.awake_list.numpy()[: int(bp.awake_count.numpy()[0])].tolist() == [awake.index]
     lo, hi = bp.aabb_lower.numpy(), bp.aabb_upper.numpy()
     for i, (want_lo, want_hi) in _tight_aabbs(w).items():
         if i == awake.index:
             continue
-        assert fresh[i] == 1  # kept, not recomputed each step
         np.testing.assert_allclose(lo[i], want_lo, atol=1e-5)
         np.testing.assert_allclose(hi[i], want_hi, atol=1e-5)
     # a static body moved by hand: its AABB follows at the next step
@@ -105,3 +105,68 @@ def test_sleeping_and_static_bodies_keep_tight_aabbs_without_recomputing():
     want_lo, want_hi = _tight_aabbs(w)[ground.index]
     np.testing.assert_allclose(bp.aabb_lower.numpy()[ground.index], want_lo, atol=1e-5)
     np.testing.assert_allclose(bp.aabb_upper.numpy()[ground.index], want_hi, atol=1e-5)
+
+
+def _owned_pairs_brute_force(lo, hi, inv_m, awake, shape, live):
+    """Every pair the broadphase must report from these AABBs: some body awake and dynamic,
+    overlapping boxes, never sleeping–sleeping, static–static or static–sleeping."""
+    live = np.asarray([i for i in live if shape[i] != 4])  # planes are tested separately
+    moving = (inv_m[live] > 0) & (awake[live] != 0)
+    l, h = lo[live], hi[live]
+    overlap = np.all((l[:, None, :] <= h[None, :, :]) & (l[None, :, :] <= h[:, None, :]), axis=2)
+    wanted = overlap & (moving[:, None] | moving[None, :])
+    a, b = np.nonzero(np.triu(wanted, 1))
+    return {(int(min(live[x], live[y])), int(max(live[x], live[y]))) for x, y in zip(a, b)}
+
+
+def test_pairs_stay_exact_while_the_tree_is_not_refitted():
+    """A few awake bodies among sleeping ones: the tree is not refitted (its moved leaves are on
+    the dirty list, tested by brute force), and every pair is still found exactly once, with
+    bodies that moved and fell asleep since the last refit too; past the threshold the tree is
+    refitted and the pairs stay exact."""
+    rng = np.random.default_rng(7)
+    w = wb.World(gravity=(0, 0, 0), use_graph=False)
+    w.deactivation_time = 0.05
+    g = np.stack(np.meshgrid(np.arange(10), np.arange(10), indexing="ij"), -1).reshape(-1, 2) * 1.3
+    boxes = w.create_bodies(wb.Box((0.5, 0.5, 0.5)), masses=1.0,
+                            positions=np.c_[g[:, 0], np.zeros(len(g)), g[:, 1]])
+    w.create_body(wb.Box((8, 0.5, 0.5)), mass=0.0, position=(6.0, 0.0, -2.0))  # a static wall
+    # balls pass along the gaps between the rows: their boxes overlap the boxes' boxes all the way
+    lanes = 0.65 + 1.3 * np.arange(5)
+    balls = w.create_bodies(wb.Sphere(0.12), masses=1.0, positions=np.c_[np.full(5, -1.0), np.zeros(5), lanes],
+                            linear_velocities=np.tile((3.0, 0.0, 0.0), (5, 1)))
+    drifting, pushed, resting = boxes[:5], boxes[5:15], boxes[15:]
+    w.set_activation_states(balls, wb.DISABLE_DEACTIVATION)
+    w.set_activation_states(drifting, wb.DISABLE_DEACTIVATION)
+    w.set_linear_velocities(np.tile((0.0, 0.02, 0.0), (5, 1)), drifting)  # out of the plane: no contacts
+    w.set_linear_velocities(rng.normal(0.0, 0.05, (10, 3)), pushed)
+    w.set_sleeping_thresholds(boxes, linear=5.0, angular=5.0)  # the pushed ones fall asleep at once
+    w.set_activation_states(resting, wb.ISLAND_SLEEPING)
+    bp, st, c = w.broadphase, w.bodies_storage, w.contacts_buffers
+    find = bp.find_pairs
+    checked = []
+
+    def find_and_check(*args):
+        find(*args)
+        n = int(c.pair_count.numpy()[0])
+        found = [tuple(sorted(map(int, p))) for p in c.pairs.numpy()[:n]]
+        assert len(set(found)) == n  # each pair once
+        want = _owned_pairs_brute_force(bp.aabb_lower.numpy(), bp.aabb_upper.numpy(), st.inv_mass.numpy(),
+                                        st.awake.numpy(), st.shape_type.numpy(), st.live_indices())
+        assert set(found) == want
+        dirty = bp.leaf_dirty.numpy()
+        asleep_and_stale = int(np.sum((st.awake.numpy()[pushed.indices] == 0) & (dirty[pushed.indices] != 0)))
+        checked.append((n, int(bp.dirty_count.numpy()[0]), int(bp.refit_count.numpy()[0]), asleep_and_stale))
+
+    bp.find_pairs = find_and_check
+    for _ in range(90):
+        w.step(1 / 60)
+    assert all(refits == 0 for _, _, refits, _ in checked)  # the stale tree served every query
+    assert max(d for _, d, _, _ in checked) >= 20  # balls, drifting and pushed boxes were dirty
+    assert checked[-1][3] == len(pushed)  # the pushed boxes sleep with stale leaves
+    assert min(n for n, _, _, _ in checked[10:90]) >= 10  # each ball pairs with the boxes on both sides
+    # set every box moving: the dirty list outgrows the threshold and the tree is refitted
+    w.set_linear_velocities(rng.normal(0.0, 0.05, (len(boxes), 3)), boxes)
+    for _ in range(3):
+        w.step(1 / 60)
+    assert checked[-1][2] > 0

@@ -80,9 +80,9 @@ def test_stack_example_writes_png_and_gif(tmp_path, capsys):
 def test_chapter4_images_show_white_wireframes_then_green_once_asleep(tmp_path):
     from PIL import Image
 
-    world, scene = chapter4.run(seconds=6.0, verbose=False, images=str(tmp_path), every=60, size=(160, 120))
+    world, scene = chapter4.run(seconds=8.0, verbose=False, images=str(tmp_path), every=60, size=(160, 120))
     frames = scene.extra["images"]
-    assert len(frames) == 6 and all(os.path.exists(p) for _, _, p in frames)
+    assert len(frames) == 8 and all(os.path.exists(p) for _, _, p in frames)
     assert frames[0][1] == wb.ACTIVE_TAG and frames[-1][1] == wb.ISLAND_SLEEPING
 
     def count(path, rgb):

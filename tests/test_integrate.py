@@ -137,3 +137,42 @@ def test_solver_settings_take_effect_after_capture():
     assert w._graph is not g and w.solver_iterations == 2  # re-captured with the new setting
     with pytest.raises(wb.InvalidArgumentError):
         w.solver_iterations = 0
+
+
+def _slerp(q0, q1, t):
+    d = float(np.dot(q0, q1))
+    if d < 0:
+        q1, d = -q1, -d
+    if d > 0.9995:
+        r = q0 + t * (q1 - q0)
+        return r / np.linalg.norm(r)
+    th = np.arccos(d)
+    return (np.sin((1 - t) * th) * q0 + np.sin(t * th) * q1) / np.sin(th)
+
+
+def test_interpolated_poses_of_every_body_after_sleep_wake_and_partial_steps():
+    """Only bodies that moved are re-blended each call; every body's interpolated pose still equals
+    the blend of its last two poses, after islands fall asleep, wake, and calls that take no step."""
+    w = wb.World()
+    tower = wb.scenes.tower(w, 3)
+    w.create_body(wb.Sphere(0.3), mass=1.0, position=(4.0, 3.0, 0.0), angular_velocity=(0, 0.5, 0))
+    st = w.bodies_storage
+    fixed = 1 / 60
+    for call in range(420):
+        if call == 300:
+            tower.dynamic[2].linear_velocity = (0.3, 0.0, 0.0)  # the sleeping tower wakes
+        w.step([0.7, 1.3, 0.2, 2.1][call % 4] * fixed, max_substeps=3, fixed_dt=fixed)
+        alpha = w.local_time / fixed
+        prev_x, x = st.prev_position.numpy(), st.position.numpy()
+        prev_q, q = st.prev_rotation.numpy(), st.rotation.numpy()
+        ix, iq = st.interp_position.numpy(), st.interp_rotation.numpy()
+        for i in st.live_indices():
+            want_x = prev_x[i] + alpha * (x[i] - prev_x[i])
+            want_q = q[i] if np.array_equal(prev_q[i], q[i]) else _slerp(prev_q[i], q[i], alpha)
+            np.testing.assert_allclose(ix[i], want_x, atol=1e-5)
+            np.testing.assert_allclose(iq[i], want_q, atol=1e-5)
+        pending = int(w.interpolation.counts.numpy()[int(w.interpolation.parity.numpy()[0])])
+        if call == 290:
+            assert w.awake_count == 0 and pending == 0  # everything asleep: nothing is blended any more
+        if call == 301:
+            assert w.awake_count == 3 and pending == 3  # the woken tower is

@@ -90,6 +90,7 @@ _FREE = {
 }
 
 INITIAL_CAPACITY = 64
+AWAKE_SET_FIELDS = ("awake", "inv_mass", "shape_type")  # which bodies the step simulates
 
 # Bullet's collision filter groups (btBroadphaseProxy::CollisionFilterGroups)
 DEFAULT_FILTER = 1
@@ -139,6 +140,9 @@ class BodyStorage:
         self.generation = np.zeros(0, dtype=np.uint32)  # host only: handles are checked on the host
         self.alive = np.zeros(0, dtype=bool)
         self._free = []  # stack of free slots below high_water, lowest on top
+        # set when a field that decides which bodies are simulated is written; the world then has
+        # the next step list its awake bodies from every slot (the device keeps the list otherwise)
+        self.awake_set_changed = True
         self.high_water = 0  # slots >= high_water have never been used
         self._grow(capacity)
 
@@ -234,6 +238,8 @@ class BodyStorage:
         idx = np.asarray(idx, dtype=np.int32)
         if len(idx) == 0:
             return
+        if name in AWAKE_SET_FIELDS:
+            self.awake_set_changed = True
         arr = self.arrays[name]
         dtype = FIELDS[name]
         if dtype in (wp.vec3, wp.quat):

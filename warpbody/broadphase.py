@@ -7,17 +7,28 @@ buffer         shape         dtype  meaning
 =============  ============  =====  ===========================================================
 aabb_lower     (B,)          vec3   m, swept world AABB (far away for free slots and planes)
 aabb_upper     (B,)          vec3   m
-aabb_fresh     (B,)          int32  1: computed at rest (asleep or static): kept until it moves
+leaf_dirty     (B,)          int32  1: the AABB changed since the tree was last refitted or rebuilt
+dirty_list     (B,)          int32  those bodies (first dirty_count[0] entries); queries test them
+                                    by brute force, and a refit empties the list
+dirty_count    (1,)          int32
+refit_needed   (1,)          int32  1 in a step whose dirty list outgrew refit_threshold
+refit_count    (1,)          int32  refits since the last rebuild (the host rebuilds a refitted
+                                    tree now and then: refits keep a topology that degrades)
 row_pairs      (B·K,)        int32  partner slots found by body i, in row i
 row_margin     (B·K,)        f32    m, speculative distance of each candidate pair
 row_count      (B,)          int32  candidates in row i (≤ K)
 row_offset     (B,)          int32  exclusive scan of row_count: where row i lands in the pairs
 row_overflow   (1,)          int32  largest row seen this step when one exceeded K (else 0)
 awake_count    (1,)          int32  awake dynamic bodies this step
-awake_list     (B,)          int32  their slots (first awake_count entries)
+awake_list     (B,)          int32  their slots (first awake_count entries, in no set order); the
+                                    islands' wake pass appends the bodies it wakes for the next step
+prev_awake     (B,)          int32  last step's list, being filtered into this step's
+list_rebuild   (1,)          int32  1: the host changed bodies, the next step lists every slot anew
 plane_slots    (B,)          int32  slots of the plane bodies (first plane_count[0] entries)
 =============  ============  =====  ===========================================================
 """
+
+import math
 
 import numpy as np
 import warp as wp
@@ -26,6 +37,13 @@ from .launch import grid_threads
 from .kernels import broadphase as k
 
 SPECULATIVE_DISTANCE = 0.02  # m: Box2D's 4 × linear slop
+
+
+def refit_threshold(body_capacity):
+    """Dirty leaves past which a refit beats brute force. Each awake body tests every dirty one
+    (~n² AABB tests for n awake bodies, ~3 ns each) while a refit walks every leaf (~10 ns each):
+    they cost the same near n = 2·sqrt(B)."""
+    return max(64, 2 * math.isqrt(int(body_capacity)))
 
 
 class Broadphase:
@@ -37,6 +55,11 @@ class Broadphase:
         self.row_overflow = wp.zeros(1, dtype=int, device=device)
         self.plane_count = wp.zeros(1, dtype=int, device=device)
         self.awake_count = wp.zeros(1, dtype=int, device=device)  # awake dynamic bodies this step
+        self.prev_awake_count = wp.zeros(1, dtype=int, device=device)
+        self.list_rebuild = wp.ones(1, dtype=int, device=device)
+        self.dirty_count = wp.zeros(1, dtype=int, device=device)
+        self.refit_needed = wp.zeros(1, dtype=int, device=device)
+        self.refit_count = wp.zeros(1, dtype=int, device=device)
         self.resize(body_capacity)
 
     def resize(self, body_capacity, row_capacity=None):
@@ -47,10 +70,15 @@ class Broadphase:
         if B != self.body_capacity:
             self.aabb_lower = wp.full(B, wp.vec3(k.FAR_AWAY), dtype=wp.vec3, device=d)
             self.aabb_upper = wp.full(B, wp.vec3(k.FAR_AWAY), dtype=wp.vec3, device=d)
-            self.aabb_fresh = wp.zeros(B, dtype=int, device=d)
             self.row_count = wp.zeros(B, dtype=int, device=d)
             self.row_offset = wp.zeros(B, dtype=int, device=d)
             self.awake_list = wp.zeros(B, dtype=int, device=d)
+            self.prev_awake = wp.zeros(B, dtype=int, device=d)
+            self.leaf_dirty = wp.zeros(B, dtype=int, device=d)
+            self.dirty_list = wp.zeros(B, dtype=int, device=d)
+            self.awake_count.zero_()
+            self.list_rebuild.fill_(1)
+            self.dirty_count.zero_()
             old = self.plane_slots.numpy() if self.body_capacity else np.zeros(0, np.int32)
             self.plane_slots = wp.zeros(B, dtype=int, device=d)
             if len(old):
@@ -67,45 +95,97 @@ class Broadphase:
         self.plane_slots.assign(h)
         self.plane_count.fill_(len(slots))
 
-    def compute_aabbs(self, b, dt, everything=False):
-        """Swept AABBs of the awake bodies (of every body with ``everything``)."""
-        threads = grid_threads(b.device, b.capacity)
-        wp.launch(
-            k.compute_aabbs, dim=threads,
-            inputs=[threads, dt, SPECULATIVE_DISTANCE, b.position, b.rotation, b.linear_velocity,
-                    b.angular_velocity, b.shape_type, b.shape_params, b.inv_mass, b.awake, int(everything)],
-            outputs=[self.aabb_lower, self.aabb_upper, self.aabb_fresh], device=self.device,
-        )
-
     def find_pairs(self, b, dt, contacts, joints):
-        """AABBs → refit → per-body candidate rows → dense pair list in ``contacts``; pairs that
-        ``joints`` (the joint storage) link with collisions off are never formed."""
+        """Awake list → their AABBs → refit when many leaves moved → per-body candidate rows →
+        dense pair list in ``contacts``; pairs that ``joints`` (the joint storage) link with
+        collisions off are never formed."""
         d = self.device
-        self.compute_aabbs(b, dt)
-        self.bvh.refit()
-        wp.launch(k.clear_counter, dim=1, outputs=[self.awake_count], device=d)
-        threads = grid_threads(b.device, b.capacity)
+        threads = grid_threads(d, b.capacity)
+        self._list_awake_bodies(b, threads)
+        wp.launch(
+            k.update_aabbs, dim=threads,
+            inputs=[threads, dt, SPECULATIVE_DISTANCE, self.awake_count, self.awake_list, b.position, b.rotation,
+                    b.linear_velocity, b.angular_velocity, b.shape_type, b.shape_params],
+            outputs=[self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count, self.dirty_list],
+            device=d,
+        )
+        self._refit_if_needed(b, threads)
         wp.launch(
             k.find_pairs, dim=threads,
-            inputs=[threads, self.bvh.id, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.aabb_lower,
+            inputs=[threads, self.bvh.id, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.awake_count,
+                    self.awake_list, self.leaf_dirty, self.dirty_count, self.dirty_list, self.aabb_lower,
                     self.aabb_upper, self.plane_count, self.plane_slots, b.position, b.rotation,
                     b.linear_velocity, b.shape_type, b.shape_params, b.inv_mass, b.awake,
                     b.collision_group, b.collision_mask, joints.linked_count, joints.linked_keys],
-            outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow, self.awake_count,
-                     self.awake_list],
+            outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow],
             device=d,
         )
         wp.utils.array_scan(self.row_count, self.row_offset, inclusive=False)
         wp.launch(
             k.compact_pairs, dim=threads,
-            inputs=[threads, self.row_capacity, contacts.capacity, self.row_pairs, self.row_margin,
-                    self.row_count, self.row_offset],
+            inputs=[threads, self.row_capacity, contacts.capacity, self.awake_count, self.awake_list,
+                    self.row_pairs, self.row_margin, self.row_count, self.row_offset],
             outputs=[contacts.pairs, contacts.pair_margin, contacts.pair_count, contacts.pair_overflow],
             device=d,
         )
 
+    def settle(self, b, dt):
+        """After the islands stage: bodies that fell asleep in this step get their tight AABB."""
+        threads = grid_threads(self.device, b.capacity)
+        wp.launch(
+            k.settle_aabbs, dim=threads,
+            inputs=[threads, dt, SPECULATIVE_DISTANCE, self.awake_count, self.awake_list, b.position, b.rotation,
+                    b.linear_velocity, b.angular_velocity, b.inv_mass, b.awake, b.shape_type, b.shape_params],
+            outputs=[self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count, self.dirty_list],
+            device=self.device,
+        )
+        self._refit_if_needed(b, threads)
+
+    def _list_awake_bodies(self, b, threads):
+        d = self.device
+        wp.launch(k.retire_awake_list, dim=threads, inputs=[threads, self.awake_count, self.awake_list],
+                  outputs=[self.row_count, self.prev_awake], device=d)
+        wp.launch(k.begin_awake_list, dim=1, inputs=[self.list_rebuild],
+                  outputs=[self.awake_count, self.prev_awake_count], device=d)
+        wp.launch(k.filter_awake_list, dim=threads,
+                  inputs=[threads, self.prev_awake_count, self.prev_awake, b.inv_mass, b.awake, b.shape_type],
+                  outputs=[self.awake_count, self.awake_list], device=d)
+
+        def rebuild():
+            wp.launch(k.build_awake_list, dim=threads, inputs=[threads, b.inv_mass, b.awake, b.shape_type],
+                      outputs=[self.row_count, self.awake_count, self.awake_list], device=d)
+            wp.launch(k.end_awake_list_rebuild, dim=1, outputs=[self.list_rebuild], device=d)
+
+        wp.capture_if(self.list_rebuild, on_true=rebuild)
+
+    def _refit_if_needed(self, b, threads):
+        wp.launch(k.check_refit, dim=1, inputs=[self.dirty_count, refit_threshold(b.capacity)],
+                  outputs=[self.refit_needed], device=self.device)
+        wp.capture_if(self.refit_needed, on_true=lambda: self._refit(threads))
+
+    def _refit(self, threads):
+        self.bvh.refit()
+        wp.launch(k.clear_dirty_leaves, dim=threads, inputs=[threads, self.dirty_count, self.dirty_list],
+                  outputs=[self.leaf_dirty], device=self.device)
+        wp.launch(k.end_refit, dim=1, outputs=[self.dirty_count, self.refit_needed, self.refit_count],
+                  device=self.device)
+
+    def refitted_since_rebuild(self):
+        """Host read-back (between steps, every TREE_REBUILD_INTERVAL steps)."""
+        return int(self.refit_count.numpy()[0]) > 0
+
     def rebuild(self, b, dt):
         """Rebuild the tree in place (between steps; its id, baked into the graph, stays):
         refits keep the topology, which degrades as bodies are added, removed or move far."""
-        self.compute_aabbs(b, dt, everything=True)
+        threads = grid_threads(b.device, b.capacity)
+        wp.launch(
+            k.compute_all_aabbs, dim=threads,
+            inputs=[threads, dt, SPECULATIVE_DISTANCE, b.position, b.rotation, b.linear_velocity,
+                    b.angular_velocity, b.shape_type, b.shape_params],
+            outputs=[self.aabb_lower, self.aabb_upper], device=self.device,
+        )
         self.bvh.rebuild()
+        self.leaf_dirty.zero_()
+        self.dirty_count.zero_()
+        self.refit_count.zero_()
+        self.list_rebuild.fill_(1)

@@ -97,11 +97,11 @@ class Islands:
         wp.launch(k.apply_island_sleep, dim=T,
                   inputs=[T, *awake, b.inv_mass, b.shape_type, self.island_parent, self.island_awake],
                   outputs=[b.activation_state, b.awake, b.island, b.linear_velocity, b.angular_velocity,
-                           bp.aabb_fresh, still_awake], device=d)
+                           still_awake], device=d)
 
         def wake_pass():  # runs once, only in a step with a wake request
             wp.launch(k.wake_marked_islands, dim=T, inputs=[T, b.inv_mass, b.island, self.wake_label],
-                      outputs=[b.activation_state, b.awake, b.sleep_timer, still_awake], device=d)
+                      outputs=[b.activation_state, b.awake, b.sleep_timer, still_awake, *awake], device=d)
             wp.launch(k.clear_wake_labels, dim=T, inputs=[T], outputs=[self.wake_label, self.wake_request], device=d)
 
         wp.capture_while(self.wake_request, wake_pass)

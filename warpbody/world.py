@@ -24,7 +24,7 @@ from .shapes import PLANE, Plane, Shape, check_shape
 
 DEFAULT_FRICTION = 0.6
 DEFAULT_RESTITUTION = 0.0
-TREE_REBUILD_INTERVAL = 30  # fixed steps between rebuilds of the broadphase tree
+TREE_REBUILD_INTERVAL = 30  # fixed steps between rebuilds of a broadphase tree that was refitted
 # Tolerance on the accumulator so that e.g. three steps of 1/180 s make one step of 1/60 s.
 _ACCUMULATOR_EPS = 1.0e-9
 
@@ -76,6 +76,7 @@ class World:
         self.contacts_buffers = ContactBuffers(self.device, 4 * cap, cap)
         self.constraint_graph = ConstraintGraph(self.device, 4 * cap, cap)
         self.islands = Islands(self.device, cap)
+        self.interpolation = integrate.Interpolation(self.device, cap)
         self._joints = JointStorage(self.device)
         self._sleeping = bool(sleeping)
         self._deactivation_time = island.DEACTIVATION_TIME
@@ -130,7 +131,8 @@ class World:
             self._run_fixed_steps(n, h)
         alpha = 1.0 if max_substeps == 0 else self.local_time / fixed_dt
         self._write_scalar(self._alpha, alpha)
-        self._launch_small("interpolate", lambda: integrate.interpolate_transforms(self.bodies_storage, self._alpha))
+        self._launch_small("interpolate", lambda: integrate.interpolate_transforms(self.bodies_storage, self.interpolation,
+                                                                               self._alpha))
         return n
 
     def _launch_small(self, name, launches):
@@ -171,6 +173,7 @@ class World:
         b, c, graph, dt, substeps = (self.bodies_storage, self.contacts_buffers, self.constraint_graph,
                                      self._dt, self._substeps)
         joints = self._joints
+        integrate.mark_moving_bodies(self.interpolation, self.broadphase)
         with stage("narrowphase"):
             narrowphase.reuse_manifolds(b, c)
             narrowphase.launch_narrowphase(c.pair_count, c.pairs, c.pair_margin, b.position, b.rotation,
@@ -213,6 +216,7 @@ class World:
             with stage("islands"):
                 self.islands.update(b, c, self.broadphase, dt, self._deactivation_time, np.any(self._gravity != 0.0),
                                     joints, self._maybe_awake)
+                self.broadphase.settle(b, dt)
         wp.launch(broadphase_kernels.close_step_guard, dim=1,
                   outputs=[self._guard, self._steps_completed], device=self.device)
 
@@ -234,6 +238,7 @@ class World:
         self._write_scalar(self._dt, dt)
         self._graph_dt = dt
         self._joints.sync()
+        self._sync_awake_set()
         if self._tree_dirty:
             self.broadphase.rebuild(self.bodies_storage, self._dt)
             self._tree_dirty = False
@@ -251,15 +256,24 @@ class World:
         times["other"] = max(total - sum(times.values()), 0.0)
         return times
 
+    def _sync_awake_set(self):
+        st = self.bodies_storage
+        if st.awake_set_changed:
+            self.broadphase.list_rebuild.fill_(1)
+            st.awake_set_changed = False
+
     def _run_fixed_steps(self, n, h):
         self._joints.sync()
+        self._sync_awake_set()
         if self._graph_dt != h:
             self._write_scalar(self._dt, h)
             self._graph_dt = h
-        due = self.step_count - self._tree_built_at >= TREE_REBUILD_INTERVAL
-        if due and not self._tree_dirty and int(self._maybe_awake.numpy()[0]) == 0:
-            self._tree_built_at, due = self.step_count, False  # nothing moves: the tree stays good
-        if self._tree_dirty or due:
+        if not self._tree_dirty and self.step_count - self._tree_built_at >= TREE_REBUILD_INTERVAL:
+            # refits keep the topology, which degrades as the refitted leaves move; an unrefitted
+            # tree (only a few bodies awake, on the dirty list) is as good as when it was built
+            self._tree_built_at = self.step_count
+            self._tree_dirty = self.broadphase.refitted_since_rebuild()
+        if self._tree_dirty:
             self.broadphase.rebuild(self.bodies_storage, self._dt)
             self._tree_dirty, self._tree_built_at = False, self.step_count
         done = 0
@@ -273,7 +287,7 @@ class World:
             else:
                 for _ in range(todo):
                     self._simulate_fixed_step()
-            finished = int(self._steps_completed.numpy()[0])
+            finished = int(_host_view(self._steps_completed)[0])
             done += finished
             if finished < todo:  # a buffer overflowed: grow it and run the remaining steps again
                 self._grow_contact_buffers()
@@ -306,6 +320,7 @@ class World:
         self._shapes.extend([None] * (cap - len(self._shapes)))
         self.broadphase.resize(cap)
         self.islands.resize(cap)
+        self.interpolation.resize(cap)
         pairs = max(self.contacts_buffers.capacity, 4 * cap)
         self.contacts_buffers.resize(pairs, cap)
         self.constraint_graph.resize(pairs, cap)
@@ -326,7 +341,7 @@ class World:
 
     def _write_scalar(self, arr, value):
         if self.device.is_cpu:
-            arr.numpy()[0] = value
+            _host_view(arr)[0] = value
         else:
             arr.fill_(value)
 
@@ -996,6 +1011,20 @@ def _per_body(value, n, width, name, default):
         a = _v.batch(a[None] if width else a.reshape(1), 1, width, name)
         return np.repeat(a, n, axis=0).copy()
     return _v.batch(a, n, width, name).copy()
+
+
+_HOST_VIEWS = {}
+
+
+def _host_view(arr):
+    """A numpy view of a small device-scalar array on the CPU (made once: ``.numpy()`` costs
+    microseconds, a step's whole Python budget), a fresh copy elsewhere."""
+    if not arr.device.is_cpu:
+        return arr.numpy()
+    entry = _HOST_VIEWS.get(id(arr))
+    if entry is None or entry[0] is not arr:
+        entry = _HOST_VIEWS[id(arr)] = (arr, arr.numpy())
+    return entry[1]
 
 
 def _graphs_supported(device):
