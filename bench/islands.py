@@ -59,7 +59,11 @@ def run_warpbody(k, h, frames=30):
     out["nudge_step_ms"] = (time.perf_counter() - t0) * 1e3
     out["after_nudge_ms"], _ = median_ms(lambda: world.step(1 / 60), 10)
     out["awake_after_nudge"] = world.awake_count
-    out["one_island_awake_ms"] = out["awake_ms"] / (k * k)
+    out["one_island_awake_ms"] = out["awake_ms"] / (k * k)  # its share of the awake step
+    alone = wb.World(sleeping=False)  # one tower and the ground, nothing else
+    wb.scenes.islands(alone, 1, h)
+    alone.step(1 / 60)
+    out["one_island_alone_ms"], _ = median_ms(lambda: alone.step(1 / 60), 10 * frames)
     return out
 
 
@@ -115,8 +119,14 @@ def main(argv=None):
         ratio = "" if not p else f"{mine[key] / p:6.2f}"
         print(f"{label:22s} {mine[key]:9.3f} {peer:>9s} {ratio:>6s}")
     print(f"warpbody: all asleep after {mine['settle_steps']} steps; asleep = "
-          f"{100 * mine['asleep_ms'] / mine['awake_ms']:.1f} % of awake; after the nudge "
-          f"{mine['awake_after_nudge']} bodies awake; one awake island ≈ {mine['one_island_awake_ms']:.3f} ms")
+          f"{100 * mine['asleep_ms'] / mine['awake_ms']:.2f} % of awake; after the nudge "
+          f"{mine['awake_after_nudge']} bodies awake")
+    for key, label in (("one_island_alone_ms", "a world of that one tower alone"),
+                       ("one_island_awake_ms", "its share of the awake step")):
+        target = mine["asleep_ms"] + 2 * mine[key]
+        verdict = "met" if mine["after_nudge_ms"] <= target else "missed"
+        print(f"wake-one target, one island = {label} ({mine[key]:.3f} ms): asleep + 2 × island = "
+              f"{target:.3f} ms: {verdict}")
     if a.big:
         big = res["warpbody_big"]
         print(f"{a.big}×{a.big}×{a.h}: awake {big['awake_ms']:.1f} ms, asleep {big['asleep_ms']:.2f} ms, "

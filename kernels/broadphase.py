@@ -507,6 +507,16 @@ def open_step_guard(
 
 
 @wp.kernel
+def set_flag(
+    # inputs
+    value: int,
+    # outputs
+    flag: wp.array(dtype=int),
+):
+    flag[0] = value
+
+
+@wp.kernel
 def close_step_guard(
     # outputs
     guard: wp.array(dtype=int),

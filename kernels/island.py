@@ -294,6 +294,43 @@ def request_wake(awake_side: int, asleep_side: int, body_inv_mass: wp.array(dtyp
 
 
 @wp.kernel
+def request_contact_wakes(
+    # inputs
+    stride: int,
+    pair_count: wp.array(dtype=int),
+    pairs: wp.array(dtype=wp.vec2i),
+    manifold_point_count: wp.array(dtype=int),
+    body_inv_mass: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    body_activation_state: wp.array(dtype=int),
+    body_awake: wp.array(dtype=int),
+    body_island: wp.array(dtype=int),
+    # outputs
+    wake_label: wp.array(dtype=int),
+    wake_request: wp.array(dtype=int),
+):
+    """Before the solver: a sleeping island touched by an ACTIVE (or DISABLE_DEACTIVATION) body
+    is marked for waking, so that it joins this step's solve, as in Bullet (where the touched
+    island and the toucher form one island with an active member). A body that merely wants
+    deactivation leaves it to the end of the step, when its whole island is known."""
+    n = pair_count[0]
+    for p in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        if manifold_point_count[p] == 0:
+            continue
+        ab = pairs[p]
+        for side in range(2):
+            a = ab[side]
+            b = ab[1 - side]
+            if body_activation_state[b] != ISLAND_SLEEPING or body_inv_mass[b] == 0.0:
+                continue
+            if not simulated(a, body_inv_mass, body_shape_type, body_activation_state, body_awake):
+                continue
+            if body_activation_state[a] == ACTIVE_TAG or body_activation_state[a] == DISABLE_DEACTIVATION:
+                wake_label[body_island[b]] = 1
+                wake_request[0] = 1
+
+
+@wp.kernel
 def request_wakes(
     # inputs
     stride: int,

@@ -75,6 +75,44 @@ def test_awake_body_landing_on_sleeping_stack_wakes_it():
     assert len(set(labels.tolist())) == 1
 
 
+def test_a_sleeping_box_hit_by_a_ball_is_pushed_in_the_same_step():
+    """As in Bullet, the touched island wakes before the solver and shares the impact: the ball
+    does not bounce off a sleeping box as if it were static (momentum is kept)."""
+    w = wb.World(gravity=(0, 0, 0))
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0, 0))
+    box.activation_state = wb.ISLAND_SLEEPING
+    ball = w.create_body(wb.Sphere(0.25), mass=1.0, position=(-1.5, 0, 0), linear_velocity=(3.0, 0, 0))
+    hit = None
+    for k in range(40):
+        w.step(1 / 60)
+        if hit is None and box.activation_state != wb.ISLAND_SLEEPING:
+            hit = k
+            # the step that woke it already pushed it, and the pair's momentum is the ball's
+            assert box.linear_velocity[0] > 1.0
+            assert box.linear_velocity[0] + ball.linear_velocity[0] == pytest.approx(3.0, rel=1e-3)
+    assert hit is not None
+    assert box.linear_velocity[0] + ball.linear_velocity[0] == pytest.approx(3.0, rel=1e-3)
+
+
+def test_a_woken_stack_keeps_its_ground_contact_in_the_wake_step():
+    """The woken island's own pairs (with the ground, between its boxes) are found in the step
+    that woke it: no box sinks under gravity for a step without its support."""
+    w = wb.World()
+    t = scenes.tower(w, 3)
+    run(w, 3.0)
+    assert w.awake_count == 0
+    rest = w.get_positions(t.dynamic)[:, 1].copy()
+    w.create_body(wb.Sphere(0.2), mass=0.2, position=(-2.0, rest[2], 0), linear_velocity=(8.0, 0, 0))
+    lowest = rest.copy()
+    woke = False
+    for _ in range(30):
+        w.step(1 / 60)
+        woke |= bool(np.all(w.get_activation_states(t.dynamic) != wb.ISLAND_SLEEPING))
+        lowest = np.minimum(lowest, w.get_positions(t.dynamic)[:, 1])
+    assert woke
+    assert np.all(rest - lowest < 1e-3)  # a step without support would sink them 2.7 mm
+
+
 def test_disable_deactivation_never_sleeps():
     w = wb.World()
     scenes.ground(w)

@@ -47,6 +47,27 @@ class Islands:
         self.island_awake = wp.zeros(body_capacity, dtype=int, device=d)
         self.wake_label = wp.zeros(body_capacity, dtype=int, device=d)
 
+    def wake_touched(self, b, c, bp, woke):
+        """After the narrowphase: wake the sleeping islands that awake bodies touch, in this step
+        (their bodies join the awake list; ``woke`` (1,) is set to 1 when any did, and the world
+        then finds the step's pairs again, theirs included)."""
+        d = self.device
+        TP = grid_threads(d, c.capacity)
+        wp.launch(k.request_contact_wakes, dim=TP,
+                  inputs=[TP, c.pair_count, c.pairs, c.manifold_point_count, b.inv_mass, b.shape_type,
+                          b.activation_state, b.awake, b.island],
+                  outputs=[self.wake_label, self.wake_request], device=d)
+        wp.capture_while(self.wake_request, lambda: self._wake_pass(b, bp, woke))
+
+    def _wake_pass(self, b, bp, woke):
+        """Runs once, only in a step with a wake request: the one pass over every slot."""
+        d = self.device
+        T = grid_threads(d, b.capacity)
+        wp.launch(k.wake_marked_islands, dim=T, inputs=[T, b.inv_mass, b.island, self.wake_label],
+                  outputs=[b.activation_state, b.awake, b.sleep_timer, woke, bp.awake_count, bp.awake_list],
+                  device=d)
+        wp.launch(k.clear_wake_labels, dim=T, inputs=[T], outputs=[self.wake_label, self.wake_request], device=d)
+
     def update(self, b, c, bp, dt, deactivation_time, under_gravity, joints, still_awake):
         """Sleep timers, islands of the step's awake bodies (``bp``: the broadphase, whose awake
         list it walks), then each island sleeps or stays awake as a whole, and an awake island
@@ -99,9 +120,4 @@ class Islands:
                   outputs=[b.activation_state, b.awake, b.island, b.linear_velocity, b.angular_velocity,
                            still_awake], device=d)
 
-        def wake_pass():  # runs once, only in a step with a wake request
-            wp.launch(k.wake_marked_islands, dim=T, inputs=[T, b.inv_mass, b.island, self.wake_label],
-                      outputs=[b.activation_state, b.awake, b.sleep_timer, still_awake, *awake], device=d)
-            wp.launch(k.clear_wake_labels, dim=T, inputs=[T], outputs=[self.wake_label, self.wake_request], device=d)
-
-        wp.capture_while(self.wake_request, wake_pass)
+        wp.capture_while(self.wake_request, lambda: self._wake_pass(b, bp, still_awake))

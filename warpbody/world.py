@@ -81,6 +81,7 @@ class World:
         self._sleeping = bool(sleeping)
         self._deactivation_time = island.DEACTIVATION_TIME
         self._guard = wp.zeros(1, dtype=int, device=self.device)
+        self._find_contacts_again = wp.zeros(1, dtype=int, device=self.device)  # a sleeping island woke
         # 0 once a step ended with every body asleep (the islands stage says so); the host sets it
         # back to 1 whenever it may wake or create a body
         self._maybe_awake = wp.ones(1, dtype=int, device=self.device)
@@ -155,11 +156,9 @@ class World:
         integrate.store_previous_transforms(b)
 
         def awake_step():
-            with stage("broadphase"):
-                self.broadphase.find_pairs(b, dt, c, self._joints)
-            wp.launch(broadphase_kernels.open_step_guard, dim=1,
-                      inputs=[self.broadphase.row_overflow, c.pair_overflow, self.broadphase.awake_count],
-                      outputs=[self._guard, self._steps_completed, self._maybe_awake], device=self.device)
+            wp.launch(broadphase_kernels.set_flag, dim=1, inputs=[1], outputs=[self._find_contacts_again],
+                      device=self.device)
+            wp.capture_while(self._find_contacts_again, lambda: self._find_contacts(stage))
             # runs once; not at all when a buffer overflowed (the host grows it and re-runs the
             # step) or when nothing is awake
             wp.capture_while(self._guard, lambda: self._solve_fixed_step(stage))
@@ -169,18 +168,37 @@ class World:
                       on_false=lambda: wp.launch(broadphase_kernels.close_step_guard, dim=1,
                                                  outputs=[self._guard, self._steps_completed], device=self.device))
 
+    def _find_contacts(self, stage):
+        """Pairs and manifolds. A sleeping island that an awake body touches wakes here and joins
+        this step (Bullet's behaviour): its own pairs were never formed, so they are found again."""
+        b, c, dt = self.bodies_storage, self.contacts_buffers, self._dt
+        wp.launch(broadphase_kernels.set_flag, dim=1, inputs=[0], outputs=[self._find_contacts_again],
+                  device=self.device)
+        with stage("broadphase"):
+            self.broadphase.find_pairs(b, dt, c, self._joints)
+        wp.launch(broadphase_kernels.open_step_guard, dim=1,
+                  inputs=[self.broadphase.row_overflow, c.pair_overflow, self.broadphase.awake_count],
+                  outputs=[self._guard, self._steps_completed, self._maybe_awake], device=self.device)
+
+        def manifolds():
+            with stage("narrowphase"):
+                narrowphase.reuse_manifolds(b, c)
+                narrowphase.launch_narrowphase(c.pair_count, c.pairs, c.pair_margin, b.position, b.rotation,
+                                               b.shape_type, b.shape_params, c.manifold_point_count,
+                                               c.manifold_normal, c.contact_point_a, c.contact_point_b,
+                                               c.contact_separation, c.contact_feature, c.manifold_cached,
+                                               c.manifold_reference_gap)
+            if self._sleeping:
+                with stage("islands"):
+                    self.islands.wake_touched(b, c, self.broadphase, self._find_contacts_again)
+
+        wp.capture_if(self._guard, on_true=manifolds)
+
     def _solve_fixed_step(self, stage):
         b, c, graph, dt, substeps = (self.bodies_storage, self.contacts_buffers, self.constraint_graph,
                                      self._dt, self._substeps)
         joints = self._joints
         integrate.mark_moving_bodies(self.interpolation, self.broadphase)
-        with stage("narrowphase"):
-            narrowphase.reuse_manifolds(b, c)
-            narrowphase.launch_narrowphase(c.pair_count, c.pairs, c.pair_margin, b.position, b.rotation,
-                                           b.shape_type, b.shape_params, c.manifold_point_count,
-                                           c.manifold_normal, c.contact_point_a, c.contact_point_b,
-                                           c.contact_separation, c.contact_feature, c.manifold_cached,
-                                           c.manifold_reference_gap)
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
