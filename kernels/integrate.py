@@ -141,6 +141,32 @@ def integrate_positions(
 
 
 @wp.kernel
+def store_previous_transforms(
+    # inputs
+    stride: int,
+    parity: wp.array(dtype=int),
+    lists: wp.array2d(dtype=int),
+    counts: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    # outputs
+    body_prev_position: wp.array(dtype=wp.vec3),
+    body_prev_rotation: wp.array(dtype=wp.quat),
+    body_delta_rotation: wp.array(dtype=wp.vec3),
+):
+    """The step-start pose. Only bodies on the interpolation list can have moved since the last
+    one (any other has prev = pose and no rotation since: it has not moved since it came to rest,
+    was created or was teleported), and a body about to move is on it or at rest."""
+    p = parity[0]
+    n = counts[p]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = lists[p, k]
+        body_prev_position[i] = body_position[i]
+        body_prev_rotation[i] = body_rotation[i]
+        body_delta_rotation[i] = wp.vec3(0.0)
+
+
+@wp.kernel
 def mark_moving_bodies(
     # inputs
     stride: int,

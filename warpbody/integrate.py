@@ -39,12 +39,12 @@ def integrate_positions(b, dt, substeps, bp):
     )
 
 
-def store_previous_transforms(b):
-    """The step-start pose of every body (memcpys: a sleeping body's is already its pose, and a
-    copy costs less than telling them apart)."""
-    wp.copy(b.prev_position, b.position)
-    wp.copy(b.prev_rotation, b.rotation)
-    b.delta_rotation.zero_()
+def store_previous_transforms(b, interp):
+    """``interp``: the Interpolation, whose list holds every body that may have moved."""
+    threads = grid_threads(b.device, b.capacity)
+    wp.launch(k.store_previous_transforms, dim=threads,
+              inputs=[threads, interp.parity, interp.lists, interp.counts, b.position, b.rotation],
+              outputs=[b.prev_position, b.prev_rotation, b.delta_rotation], device=b.device)
 
 
 class Interpolation:

@@ -152,7 +152,7 @@ class World:
     def _simulate_fixed_step(self, stage=None):
         """One fixed step: the whole pipeline, launched inside the captured graph."""
         stage = stage or (lambda name: contextlib.nullcontext())
-        integrate.store_previous_transforms(self.bodies_storage)
+        integrate.store_previous_transforms(self.bodies_storage, self.interpolation)
 
         def awake_step():
             wp.launch(broadphase_kernels.set_flag, dim=1, inputs=[1], outputs=[self._find_contacts_again],
