@@ -183,38 +183,7 @@ def store_aabb(i: int, lo: wp.vec3, hi: wp.vec3, aabb_lower: wp.array(dtype=wp.v
 def update_aabbs(
     # inputs
     stride: int,
-    dt: wp.array(dtype=float),
-    speculative_distance: float,
-    awake_count: wp.array(dtype=int),
-    awake_list: wp.array(dtype=int),
-    body_position: wp.array(dtype=wp.vec3),
-    body_rotation: wp.array(dtype=wp.quat),
-    body_linear_velocity: wp.array(dtype=wp.vec3),
-    body_angular_velocity: wp.array(dtype=wp.vec3),
-    body_shape_type: wp.array(dtype=int),
-    body_shape_params: wp.array(dtype=wp.vec4),
-    # outputs
-    aabb_lower: wp.array(dtype=wp.vec3),
-    aabb_upper: wp.array(dtype=wp.vec3),
-    leaf_dirty: wp.array(dtype=int),
-    dirty_count: wp.array(dtype=int),
-    dirty_list: wp.array(dtype=int),
-):
-    """Swept AABBs of the awake bodies. A body at rest keeps the tight AABB settle_aabbs gave it
-    when its island fell asleep (or a rebuild gave it): it cannot move without waking, or without
-    the host marking the tree for a rebuild (teleports, creation, destruction)."""
-    n = awake_count[0]
-    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
-        i = awake_list[k]
-        lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
-                            body_angular_velocity, body_shape_type, body_shape_params)
-        store_aabb(i, lo, hi, aabb_lower, aabb_upper, leaf_dirty, dirty_count, dirty_list)
-
-
-@wp.kernel
-def settle_aabbs(
-    # inputs
-    stride: int,
+    settling: int,
     dt: wp.array(dtype=float),
     speculative_distance: float,
     awake_count: wp.array(dtype=int),
@@ -234,13 +203,15 @@ def settle_aabbs(
     dirty_count: wp.array(dtype=int),
     dirty_list: wp.array(dtype=int),
 ):
-    """At the end of a step, the bodies whose island just fell asleep (their velocity is zero
-    now) get their tight AABB, in the step that had them awake, rather than when something
-    next wakes."""
+    """Swept AABBs of the awake bodies, at the step start. With ``settling`` (at the end of a
+    step): of the bodies on the list whose island has just fallen asleep instead, whose velocity
+    is zero now, so they get their tight AABB in the step that had them awake. A body at rest
+    keeps that AABB (or the one a rebuild gave it): it cannot move without waking, or without the
+    host marking the tree for a rebuild (teleports, creation, destruction)."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]
-        if simulated(i, body_inv_mass, body_awake, body_shape_type):
+        if simulated(i, body_inv_mass, body_awake, body_shape_type) == (settling != 0):
             continue
         lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
                             body_angular_velocity, body_shape_type, body_shape_params)

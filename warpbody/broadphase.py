@@ -102,13 +102,7 @@ class Broadphase:
         d = self.device
         threads = grid_threads(d, b.capacity)
         self._list_awake_bodies(b, threads)
-        wp.launch(
-            k.update_aabbs, dim=threads,
-            inputs=[threads, dt, SPECULATIVE_DISTANCE, self.awake_count, self.awake_list, b.position, b.rotation,
-                    b.linear_velocity, b.angular_velocity, b.shape_type, b.shape_params],
-            outputs=[self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count, self.dirty_list],
-            device=d,
-        )
+        self._update_aabbs(b, dt, threads, settling=False)
         self._refit_if_needed(b, threads)
         wp.launch(
             k.find_pairs, dim=threads,
@@ -132,14 +126,18 @@ class Broadphase:
     def settle(self, b, dt):
         """After the islands stage: bodies that fell asleep in this step get their tight AABB."""
         threads = grid_threads(self.device, b.capacity)
+        self._update_aabbs(b, dt, threads, settling=True)
+        self._refit_if_needed(b, threads)
+
+    def _update_aabbs(self, b, dt, threads, settling):
         wp.launch(
-            k.settle_aabbs, dim=threads,
-            inputs=[threads, dt, SPECULATIVE_DISTANCE, self.awake_count, self.awake_list, b.position, b.rotation,
-                    b.linear_velocity, b.angular_velocity, b.inv_mass, b.awake, b.shape_type, b.shape_params],
+            k.update_aabbs, dim=threads,
+            inputs=[threads, int(settling), dt, SPECULATIVE_DISTANCE, self.awake_count, self.awake_list, b.position,
+                    b.rotation, b.linear_velocity, b.angular_velocity, b.inv_mass, b.awake, b.shape_type,
+                    b.shape_params],
             outputs=[self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count, self.dirty_list],
             device=self.device,
         )
-        self._refit_if_needed(b, threads)
 
     def _list_awake_bodies(self, b, threads):
         d = self.device
