@@ -4,7 +4,9 @@
 
 Reports, next to pybullet (60 Hz, 10 iterations, same scene, same run): the time until everything
 sleeps, ms/step awake (sleeping disabled), ms/step all asleep, ms in the step after one tower is
-nudged and in the steps after it. ``--big 128`` adds 128×128×4 (65 536 bodies) for warpbody.
+nudged and in the steps after it. For warpbody also: a world of one tower alone (what one awake
+island costs), and the towers asleep again with one free body awake that touches nothing (the
+fixed cost of an awake step). ``--big 128`` adds 128×128×4 (65 536 bodies) for warpbody.
 Single run; every ms figure is a median over its timed steps.
 """
 
@@ -60,6 +62,15 @@ def run_warpbody(k, h, frames=30):
     out["after_nudge_ms"], _ = median_ms(lambda: world.step(1 / 60), 10)
     out["awake_after_nudge"] = world.awake_count
     out["one_island_awake_ms"] = out["awake_ms"] / (k * k)  # its share of the awake step
+    # the fixed cost of an awake step: the towers asleep again, one body awake that touches nothing
+    while world.awake_count and steps < 1200:
+        world.step(1 / 60)
+        steps += 1
+    probe = world.create_body(wb.Sphere(0.2), mass=1.0, position=(-1000.0, 1000.0, -1000.0))
+    probe.activation_state = wb.DISABLE_DEACTIVATION
+    world.step(1 / 60)
+    out["asleep_again"] = world.awake_count == 1
+    out["one_free_body_ms"], _ = median_ms(lambda: world.step(1 / 60), 10 * frames)
     alone = wb.World(sleeping=False)  # one tower and the ground, nothing else
     wb.scenes.islands(alone, 1, h)
     alone.step(1 / 60)
@@ -121,6 +132,8 @@ def main(argv=None):
     print(f"warpbody: all asleep after {mine['settle_steps']} steps; asleep = "
           f"{100 * mine['asleep_ms'] / mine['awake_ms']:.2f} % of awake; after the nudge "
           f"{mine['awake_after_nudge']} bodies awake")
+    print(f"one free body awake among the sleeping towers, touching nothing: {mine['one_free_body_ms']:.3f} ms "
+          f"({mine['one_free_body_ms'] - mine['asleep_ms']:.3f} over asleep)")
     for key, label in (("one_island_alone_ms", "a world of that one tower alone"),
                        ("one_island_awake_ms", "its share of the awake step")):
         target = mine["asleep_ms"] + 2 * mine[key]

@@ -78,14 +78,12 @@ def compute_all_aabbs(
 
 @wp.kernel
 def begin_awake_list(
-    # inputs
-    rebuild: wp.array(dtype=int),
     # outputs
     awake_count: wp.array(dtype=int),
     prev_awake_count: wp.array(dtype=int),
 ):
     """Last step's list (plus the bodies its wake pass added) becomes the one to filter."""
-    prev_awake_count[0] = wp.where(rebuild[0] != 0, 0, awake_count[0])
+    prev_awake_count[0] = awake_count[0]
     awake_count[0] = 0
 
 
@@ -117,6 +115,7 @@ def simulated(i: int, body_inv_mass: wp.array(dtype=float), body_awake: wp.array
 def filter_awake_list(
     # inputs
     stride: int,
+    rebuild: wp.array(dtype=int),
     prev_awake_count: wp.array(dtype=int),
     prev_awake_list: wp.array(dtype=int),
     body_inv_mass: wp.array(dtype=float),
@@ -130,6 +129,8 @@ def filter_awake_list(
     step's minus those whose island fell asleep, plus those its wake pass woke and appended. The
     device changes no other body's awake state; the host, between steps, asks for a full rebuild
     instead."""
+    if rebuild[0] != 0:
+        return  # build_awake_list makes it from every slot
     n = prev_awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = prev_awake_list[k]
@@ -203,11 +204,13 @@ def update_aabbs(
     dirty_count: wp.array(dtype=int),
     dirty_list: wp.array(dtype=int),
 ):
-    """Swept AABBs of the awake bodies, at the step start. With ``settling`` (at the end of a
-    step): of the bodies on the list whose island has just fallen asleep instead, whose velocity
-    is zero now, so they get their tight AABB in the step that had them awake. A body at rest
-    keeps that AABB (or the one a rebuild gave it): it cannot move without waking, or without the
-    host marking the tree for a rebuild (teleports, creation, destruction)."""
+    """Swept AABBs of the awake bodies, at the step start. With ``settling``: of the bodies on the
+    list that are no longer simulated instead, so that they get the box of where they came to
+    rest once: at the end of a step for an island that just fell asleep (its velocity is zero
+    now), at the next step start for bodies the host took out (asleep, DISABLE_SIMULATION,
+    static). A body at rest keeps that AABB (or the one a rebuild gave it): it cannot move
+    without waking, or without the host marking the tree for a rebuild (teleports, creation,
+    destruction)."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]

@@ -170,3 +170,24 @@ def test_pairs_stay_exact_while_the_tree_is_not_refitted():
     for _ in range(3):
         w.step(1 / 60)
     assert checked[-1][2] > 0
+
+
+def test_a_body_the_host_takes_out_of_the_simulation_keeps_an_aabb_around_it():
+    """A box knocked 18 cm in one step (past the swept box it had at that step's start), then set
+    DISABLE_SIMULATION: its AABB follows it there, so a probe still stops at its face."""
+    w = wb.World(gravity=(0, 0, 0))
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0, 0))
+    ball = w.create_body(wb.Sphere(0.25), mass=5.0, position=(-1.2, 0, 0), linear_velocity=(20.0, 0, 0))
+    probe = w.create_body(wb.Sphere(0.1), mass=1.0, position=(1.4, 0, 0))
+    w.set_activation_states([box, probe], wb.DISABLE_DEACTIVATION)
+    for _ in range(2):
+        w.step(1 / 60)
+    assert box.position[0] > 0.15  # knocked within one step
+    w.set_activation_states([box, ball], wb.DISABLE_SIMULATION)
+    face = box.position[0] + 0.5
+    probe.linear_velocity = (-1.0, 0, 0)
+    deepest = 0.0
+    for _ in range(60):
+        w.step(1 / 60)
+        deepest = max(deepest, face - (probe.position[0] - 0.1))
+    assert deepest < 0.005

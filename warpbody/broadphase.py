@@ -101,7 +101,7 @@ class Broadphase:
         collisions off are never formed."""
         d = self.device
         threads = grid_threads(d, b.capacity)
-        self._list_awake_bodies(b, threads)
+        self._list_awake_bodies(b, dt, threads)
         self._update_aabbs(b, dt, threads, settling=False)
         self._refit_if_needed(b, threads)
         wp.launch(
@@ -129,27 +129,31 @@ class Broadphase:
         self._update_aabbs(b, dt, threads, settling=True)
         self._refit_if_needed(b, threads)
 
-    def _update_aabbs(self, b, dt, threads, settling):
+    def _update_aabbs(self, b, dt, threads, settling, listed=None):
+        """``listed``: (count, list) of the bodies to walk; the awake list by default."""
+        count, bodies = listed or (self.awake_count, self.awake_list)
         wp.launch(
             k.update_aabbs, dim=threads,
-            inputs=[threads, int(settling), dt, SPECULATIVE_DISTANCE, self.awake_count, self.awake_list, b.position,
-                    b.rotation, b.linear_velocity, b.angular_velocity, b.inv_mass, b.awake, b.shape_type,
-                    b.shape_params],
+            inputs=[threads, int(settling), dt, SPECULATIVE_DISTANCE, count, bodies, b.position, b.rotation,
+                    b.linear_velocity, b.angular_velocity, b.inv_mass, b.awake, b.shape_type, b.shape_params],
             outputs=[self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count, self.dirty_list],
             device=self.device,
         )
 
-    def _list_awake_bodies(self, b, threads):
+    def _list_awake_bodies(self, b, dt, threads):
         d = self.device
         wp.launch(k.retire_awake_list, dim=threads, inputs=[threads, self.awake_count, self.awake_list],
                   outputs=[self.row_count, self.prev_awake], device=d)
-        wp.launch(k.begin_awake_list, dim=1, inputs=[self.list_rebuild],
-                  outputs=[self.awake_count, self.prev_awake_count], device=d)
+        wp.launch(k.begin_awake_list, dim=1, outputs=[self.awake_count, self.prev_awake_count], device=d)
         wp.launch(k.filter_awake_list, dim=threads,
-                  inputs=[threads, self.prev_awake_count, self.prev_awake, b.inv_mass, b.awake, b.shape_type],
+                  inputs=[threads, self.list_rebuild, self.prev_awake_count, self.prev_awake, b.inv_mass, b.awake,
+                          b.shape_type],
                   outputs=[self.awake_count, self.awake_list], device=d)
 
         def rebuild():
+            # bodies the host took out of the simulation since (put to sleep, DISABLE_SIMULATION,
+            # made static) get the AABB of where they are now, as an island falling asleep does
+            self._update_aabbs(b, dt, threads, settling=True, listed=(self.prev_awake_count, self.prev_awake))
             wp.launch(k.build_awake_list, dim=threads, inputs=[threads, b.inv_mass, b.awake, b.shape_type],
                       outputs=[self.row_count, self.awake_count, self.awake_list], device=d)
             wp.launch(k.end_awake_list_rebuild, dim=1, outputs=[self.list_rebuild], device=d)
