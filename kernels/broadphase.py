@@ -96,6 +96,7 @@ def retire_awake_list(
     # outputs
     row_count: wp.array(dtype=int),
     prev_awake_list: wp.array(dtype=int),
+    listed: wp.array(dtype=int),
 ):
     """Only last step's awake bodies have rows; they are emptied before the new ones are found."""
     n = awake_count[0]
@@ -103,6 +104,7 @@ def retire_awake_list(
         i = awake_list[k]
         row_count[i] = 0
         prev_awake_list[k] = i
+        listed[i] = 0
 
 
 @wp.func
@@ -124,9 +126,11 @@ def filter_awake_list(
     # outputs
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
+    listed: wp.array(dtype=int),
 ):
     """The step's awake dynamic bodies (the only ones integrated, solved and queried) are last
-    step's minus those whose island fell asleep, plus those its wake pass woke and appended. The
+    step's minus those whose island fell asleep, plus those its wake passes woke and appended
+    (only bodies not listed yet: ``listed`` keeps a body from being on the list twice). The
     device changes no other body's awake state; the host, between steps, asks for a full rebuild
     instead."""
     if rebuild[0] != 0:
@@ -136,6 +140,7 @@ def filter_awake_list(
         i = prev_awake_list[k]
         if simulated(i, body_inv_mass, body_awake, body_shape_type):
             awake_list[wp.atomic_add(awake_count, 0, 1)] = i
+            listed[i] = 1
 
 
 @wp.kernel
@@ -149,13 +154,16 @@ def build_awake_list(
     row_count: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
+    listed: wp.array(dtype=int),
 ):
     """The same list from every slot, after the host changed bodies (creation, wakes, states).
     The order of the list does not matter: pairs are ordered by the rows, which are per slot."""
     for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         row_count[i] = 0
+        listed[i] = 0
         if simulated(i, body_inv_mass, body_awake, body_shape_type):
             awake_list[wp.atomic_add(awake_count, 0, 1)] = i
+            listed[i] = 1
 
 
 @wp.kernel

@@ -177,12 +177,16 @@ def mark_moving_bodies(
     pending: wp.array(dtype=int),
     lists: wp.array2d(dtype=int),
     counts: wp.array(dtype=int),
+    body_delta_rotation: wp.array(dtype=wp.vec3),
 ):
-    """A body that moves this step needs interpolating until a call finds it at rest."""
+    """A body that moves this step needs interpolating until a call finds it at rest. Its
+    rotation since the step start starts at zero (also for an awake body so slow that its pose
+    did not change in float32, which has left the list)."""
     p = parity[0]
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]
+        body_delta_rotation[i] = wp.vec3(0.0)
         if pending[i] == 0:
             pending[i] = 1
             lists[p, wp.atomic_add(counts, p, 1)] = i

@@ -113,6 +113,65 @@ def test_a_woken_stack_keeps_its_ground_contact_in_the_wake_step():
     assert np.all(rest - lowest < 1e-3)  # a step without support would sink them 2.7 mm
 
 
+def test_a_disabled_body_set_active_again_falls():
+    w = wb.World()
+    b = w.create_body(wb.Sphere(0.5), mass=1.0, position=(0, 5, 0))
+    w.set_activation_states([b], wb.DISABLE_SIMULATION)
+    run(w, 0.25)
+    assert b.position[1] == 5.0  # held where it is
+    w.set_activation_states([b], wb.ACTIVE_TAG)
+    y = b.position[1]
+    run(w, 0.5)
+    assert y - b.position[1] == pytest.approx(0.5 * 9.81 * 0.5**2, rel=0.02)
+
+
+def _awake_list(w):
+    bp = w.broadphase
+    return bp.awake_list.numpy()[: int(bp.awake_count.numpy()[0])].tolist()
+
+
+def test_a_stale_island_label_never_lists_a_body_twice():
+    """A sleeping box keeps the label of a slot that was freed and reused by a box that falls
+    asleep in the very step in which something wakes the first box's island: the new box stays
+    asleep, is listed once, and is integrated once per substep when launched."""
+    w = wb.World()
+    w.deactivation_time = 0.09
+    w.create_body(wb.Box((20, 0.5, 20)), mass=0.0, position=(0, -0.5, 0))
+    keeper = w.create_body(wb.Sphere(0.2), mass=1.0, position=(8, 0.2, 8))  # keeps the world stepping
+    keeper.activation_state = wb.DISABLE_DEACTIVATION
+    r = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0))
+    s_box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 1.5, 0))  # on r
+    run(w, 1.0)
+    st = w.bodies_storage
+    assert st.island.numpy()[s_box.index] == r.index  # the island's label is r's slot
+    w.set_activation_states([r], wb.DISABLE_SIMULATION)
+    w.step(1 / 60)
+    w.destroy_body(r)  # r was not asleep: s stays asleep, its label names a free slot
+    n = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(4, 0.5, 0))
+    assert n.index == r.index
+    x = w.create_body(wb.Box((0.3, 0.3, 0.3)), mass=1.0, position=(0, 2.3, 0))  # rests on s
+    x.activation_state = wb.ISLAND_SLEEPING
+    for _ in range(200):
+        t = float(st.sleep_timer.numpy()[n.index])
+        if n.activation_state == wb.ACTIVE_TAG and 0 < t and t + 1 / 60 > w.deactivation_time:
+            break  # n falls asleep in the next step
+        w.step(1 / 60)
+    else:
+        raise AssertionError("n never came to rest")
+    w.set_activation_states([x], wb.WANTS_DEACTIVATION)  # awake on s: wakes s's island at the step end
+    w.step(1 / 60)
+    assert n.activation_state == wb.ISLAND_SLEEPING
+    listed = _awake_list(w)
+    assert len(listed) == len(set(listed))
+    n.linear_velocity = (0.0, 3.0, 0.0)
+    y = n.position[1]
+    w.step(1 / 60)
+    listed = _awake_list(w)
+    assert len(listed) == len(set(listed))
+    assert n.linear_velocity[1] == pytest.approx(3.0 - 9.81 / 60, rel=1e-4)  # one integration a substep
+    assert n.position[1] - y == pytest.approx(3.0 / 60 - 9.81 / 60**2 * (1 + 1 / 8) / 2, rel=0.01)
+
+
 def test_disable_deactivation_never_sleeps():
     w = wb.World()
     scenes.ground(w)

@@ -23,6 +23,8 @@ awake_count    (1,)          int32  awake dynamic bodies this step
 awake_list     (B,)          int32  their slots (first awake_count entries, in no set order); the
                                     islands' wake pass appends the bodies it wakes for the next step
 prev_awake     (B,)          int32  last step's list, being filtered into this step's
+listed         (B,)          int32  1 while the body is on awake_list (a wake pass appends only
+                                    bodies that are not: a stale island label cannot list one twice)
 list_rebuild   (1,)          int32  1: the host changed bodies, the next step lists every slot anew
 plane_slots    (B,)          int32  slots of the plane bodies (first plane_count[0] entries)
 =============  ============  =====  ===========================================================
@@ -74,6 +76,7 @@ class Broadphase:
             self.row_offset = wp.zeros(B, dtype=int, device=d)
             self.awake_list = wp.zeros(B, dtype=int, device=d)
             self.prev_awake = wp.zeros(B, dtype=int, device=d)
+            self.listed = wp.zeros(B, dtype=int, device=d)
             self.leaf_dirty = wp.zeros(B, dtype=int, device=d)
             self.dirty_list = wp.zeros(B, dtype=int, device=d)
             self.awake_count.zero_()
@@ -143,19 +146,19 @@ class Broadphase:
     def _list_awake_bodies(self, b, dt, threads):
         d = self.device
         wp.launch(k.retire_awake_list, dim=threads, inputs=[threads, self.awake_count, self.awake_list],
-                  outputs=[self.row_count, self.prev_awake], device=d)
+                  outputs=[self.row_count, self.prev_awake, self.listed], device=d)
         wp.launch(k.begin_awake_list, dim=1, outputs=[self.awake_count, self.prev_awake_count], device=d)
         wp.launch(k.filter_awake_list, dim=threads,
                   inputs=[threads, self.list_rebuild, self.prev_awake_count, self.prev_awake, b.inv_mass, b.awake,
                           b.shape_type],
-                  outputs=[self.awake_count, self.awake_list], device=d)
+                  outputs=[self.awake_count, self.awake_list, self.listed], device=d)
 
         def rebuild():
             # bodies the host took out of the simulation since (put to sleep, DISABLE_SIMULATION,
             # made static) get the AABB of where they are now, as an island falling asleep does
             self._update_aabbs(b, dt, threads, settling=True, listed=(self.prev_awake_count, self.prev_awake))
             wp.launch(k.build_awake_list, dim=threads, inputs=[threads, b.inv_mass, b.awake, b.shape_type],
-                      outputs=[self.row_count, self.awake_count, self.awake_list], device=d)
+                      outputs=[self.row_count, self.awake_count, self.awake_list, self.listed], device=d)
             wp.launch(k.end_awake_list_rebuild, dim=1, outputs=[self.list_rebuild], device=d)
 
         wp.capture_if(self.list_rebuild, on_true=rebuild)

@@ -78,11 +78,11 @@ class Interpolation:
         self.parity.zero_()
 
 
-def mark_moving_bodies(interp, bp):
+def mark_moving_bodies(b, interp, bp):
     """``bp``: the broadphase, whose awake list holds the bodies that move this step."""
     threads = grid_threads(interp.device, interp.capacity)
     wp.launch(k.mark_moving_bodies, dim=threads, inputs=[threads, bp.awake_count, bp.awake_list, interp.parity],
-              outputs=[interp.pending, interp.lists, interp.counts], device=interp.device)
+              outputs=[interp.pending, interp.lists, interp.counts, b.delta_rotation], device=interp.device)
 
 
 def interpolate_transforms(b, interp, alpha):

@@ -64,7 +64,8 @@ class Islands:
         d = self.device
         T = grid_threads(d, b.capacity)
         wp.launch(k.wake_marked_islands, dim=T, inputs=[T, b.inv_mass, b.island, self.wake_label],
-                  outputs=[b.activation_state, b.awake, b.sleep_timer, woke, bp.awake_count, bp.awake_list],
+                  outputs=[b.activation_state, b.awake, b.sleep_timer, woke, bp.awake_count, bp.awake_list,
+                           bp.listed],
                   device=d)
         wp.launch(k.clear_wake_labels, dim=T, inputs=[T], outputs=[self.wake_label, self.wake_request], device=d)
 
@@ -118,6 +119,6 @@ class Islands:
         wp.launch(k.apply_island_sleep, dim=T,
                   inputs=[T, *awake, b.inv_mass, b.shape_type, self.island_parent, self.island_awake],
                   outputs=[b.activation_state, b.awake, b.island, b.linear_velocity, b.angular_velocity,
-                           still_awake], device=d)
+                           b.delta_rotation, still_awake], device=d)
 
         wp.capture_while(self.wake_request, lambda: self._wake_pass(b, bp, still_awake))

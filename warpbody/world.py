@@ -80,6 +80,7 @@ class World:
         self._joints = JointStorage(self.device)
         self._sleeping = bool(sleeping)
         self._deactivation_time = island.DEACTIVATION_TIME
+        self._host_views = {}  # id → (array, numpy view) of device scalars the host writes often
         self._guard = wp.zeros(1, dtype=int, device=self.device)
         self._find_contacts_again = wp.zeros(1, dtype=int, device=self.device)  # a sleeping island woke
         # 0 once a step ended with every body asleep (the islands stage says so); the host sets it
@@ -197,7 +198,7 @@ class World:
         b, c, graph, dt, substeps = (self.bodies_storage, self.contacts_buffers, self.constraint_graph,
                                      self._dt, self._substeps)
         joints = self._joints
-        integrate.mark_moving_bodies(self.interpolation, self.broadphase)
+        integrate.mark_moving_bodies(b, self.interpolation, self.broadphase)
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
@@ -304,7 +305,7 @@ class World:
             else:
                 for _ in range(todo):
                     self._simulate_fixed_step()
-            finished = int(_host_view(self._steps_completed)[0])
+            finished = int(self._host_view(self._steps_completed)[0])
             done += finished
             if finished < todo:  # a buffer overflowed: grow it and run the remaining steps again
                 self._grow_contact_buffers()
@@ -356,9 +357,19 @@ class World:
         self._small_graphs = {}
         self._tree_dirty = True
 
+    def _host_view(self, arr):
+        """A numpy view of a small device-scalar array of this world on the CPU (made once:
+        ``.numpy()`` costs microseconds, a step's whole Python budget), a fresh copy elsewhere."""
+        if not self.device.is_cpu:
+            return arr.numpy()
+        entry = self._host_views.get(id(arr))
+        if entry is None or entry[0] is not arr:
+            entry = self._host_views[id(arr)] = (arr, arr.numpy())
+        return entry[1]
+
     def _write_scalar(self, arr, value):
         if self.device.is_cpu:
-            _host_view(arr)[0] = value
+            self._host_view(arr)[0] = value
         else:
             arr.fill_(value)
 
@@ -814,15 +825,17 @@ class World:
         if state in (island.ACTIVE_TAG, island.WANTS_DEACTIVATION, island.DISABLE_DEACTIVATION):
             self._wake(dyn)
             st.write_constant("activation_state", dyn, state)
+            st.write_constant("awake", dyn, 1)  # DISABLE_SIMULATION bodies too, which _wake leaves
         elif state == island.ISLAND_SLEEPING:
             st.write_constant("activation_state", dyn, state)
             st.write_constant("awake", dyn, 0)
             st.write("island", dyn, dyn)
-            for f in ("linear_velocity", "angular_velocity"):
+            for f in ("linear_velocity", "angular_velocity", "delta_rotation"):
                 st.write_constant(f, dyn, (0.0, 0.0, 0.0))
         else:  # DISABLE_SIMULATION: kept where it is, an obstacle to the others
             st.write_constant("activation_state", dyn, state)
             st.write_constant("awake", dyn, 0)
+            st.write_constant("delta_rotation", dyn, (0.0, 0.0, 0.0))
 
     def set_sleeping_thresholds(self, bodies, linear=island.LINEAR_SLEEPING_THRESHOLD,
                                 angular=island.ANGULAR_SLEEPING_THRESHOLD):
@@ -1028,20 +1041,6 @@ def _per_body(value, n, width, name, default):
         a = _v.batch(a[None] if width else a.reshape(1), 1, width, name)
         return np.repeat(a, n, axis=0).copy()
     return _v.batch(a, n, width, name).copy()
-
-
-_HOST_VIEWS = {}
-
-
-def _host_view(arr):
-    """A numpy view of a small device-scalar array on the CPU (made once: ``.numpy()`` costs
-    microseconds, a step's whole Python budget), a fresh copy elsewhere."""
-    if not arr.device.is_cpu:
-        return arr.numpy()
-    entry = _HOST_VIEWS.get(id(arr))
-    if entry is None or entry[0] is not arr:
-        entry = _HOST_VIEWS[id(arr)] = (arr, arr.numpy())
-    return entry[1]
 
 
 def _graphs_supported(device):
