@@ -113,6 +113,20 @@ def simulated(i: int, body_inv_mass: wp.array(dtype=float), body_awake: wp.array
     return body_inv_mass[i] != 0.0 and body_awake[i] != 0 and body_shape_type[i] != SHAPE_NONE
 
 
+@wp.func
+def store_aabb(i: int, lo: wp.vec3, hi: wp.vec3, aabb_lower: wp.array(dtype=wp.vec3),
+               aabb_upper: wp.array(dtype=wp.vec3), leaf_dirty: wp.array(dtype=int),
+               dirty_count: wp.array(dtype=int), dirty_list: wp.array(dtype=int)):
+    """A box that changed makes its leaf dirty (once, until the next refit)."""
+    if lo == aabb_lower[i] and hi == aabb_upper[i]:
+        return
+    aabb_lower[i] = lo
+    aabb_upper[i] = hi
+    if leaf_dirty[i] == 0:
+        leaf_dirty[i] = 1
+        dirty_list[wp.atomic_add(dirty_count, 0, 1)] = i
+
+
 @wp.kernel
 def filter_awake_list(
     # inputs
@@ -147,23 +161,44 @@ def filter_awake_list(
 def build_awake_list(
     # inputs
     stride: int,
+    dt: wp.array(dtype=float),
+    speculative_distance: float,
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_angular_velocity: wp.array(dtype=wp.vec3),
     body_inv_mass: wp.array(dtype=float),
     body_awake: wp.array(dtype=int),
     body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
     # outputs
+    body_awake_changed: wp.array(dtype=int),
     row_count: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
     listed: wp.array(dtype=int),
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    leaf_dirty: wp.array(dtype=int),
+    dirty_count: wp.array(dtype=int),
+    dirty_list: wp.array(dtype=int),
 ):
     """The same list from every slot, after the host changed bodies (creation, wakes, states).
-    The order of the list does not matter: pairs are ordered by the rows, which are per slot."""
+    A body the host took out of the simulation (put to sleep, DISABLE_SIMULATION, made static)
+    gets the AABB of where it is now, as an island falling asleep does: its last one was swept
+    from the start of the step that moved it. The order of the list does not matter: pairs are
+    ordered by the rows, which are per slot."""
     for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         row_count[i] = 0
         listed[i] = 0
         if simulated(i, body_inv_mass, body_awake, body_shape_type):
             awake_list[wp.atomic_add(awake_count, 0, 1)] = i
             listed[i] = 1
+        elif body_awake_changed[i] != 0:
+            lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
+                                body_angular_velocity, body_shape_type, body_shape_params)
+            store_aabb(i, lo, hi, aabb_lower, aabb_upper, leaf_dirty, dirty_count, dirty_list)
+        body_awake_changed[i] = 0
 
 
 @wp.kernel
@@ -172,20 +207,6 @@ def end_awake_list_rebuild(
     rebuild: wp.array(dtype=int),
 ):
     rebuild[0] = 0
-
-
-@wp.func
-def store_aabb(i: int, lo: wp.vec3, hi: wp.vec3, aabb_lower: wp.array(dtype=wp.vec3),
-               aabb_upper: wp.array(dtype=wp.vec3), leaf_dirty: wp.array(dtype=int),
-               dirty_count: wp.array(dtype=int), dirty_list: wp.array(dtype=int)):
-    """A box that changed makes its leaf dirty (once, until the next refit)."""
-    if lo == aabb_lower[i] and hi == aabb_upper[i]:
-        return
-    aabb_lower[i] = lo
-    aabb_upper[i] = hi
-    if leaf_dirty[i] == 0:
-        leaf_dirty[i] = 1
-        dirty_list[wp.atomic_add(dirty_count, 0, 1)] = i
 
 
 @wp.kernel
@@ -212,13 +233,12 @@ def update_aabbs(
     dirty_count: wp.array(dtype=int),
     dirty_list: wp.array(dtype=int),
 ):
-    """Swept AABBs of the awake bodies, at the step start. With ``settling``: of the bodies on the
-    list that are no longer simulated instead, so that they get the box of where they came to
-    rest once: at the end of a step for an island that just fell asleep (its velocity is zero
-    now), at the next step start for bodies the host took out (asleep, DISABLE_SIMULATION,
-    static). A body at rest keeps that AABB (or the one a rebuild gave it): it cannot move
-    without waking, or without the host marking the tree for a rebuild (teleports, creation,
-    destruction)."""
+    """Swept AABBs of the awake bodies, at the step start. With ``settling`` (at the end of a
+    step): of the bodies on the list whose island has just fallen asleep instead, whose velocity
+    is zero now, so they get their tight AABB in the step that had them awake (build_awake_list
+    does the same for bodies the host takes out). A body at rest keeps that AABB (or the one a
+    rebuild gave it): it cannot move without waking, or without the host marking the tree for a
+    rebuild (teleports, creation, destruction)."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]

@@ -25,6 +25,9 @@ angular_damping     float32    -            fraction of angular velocity lost pe
 color               vec3       -            RGB in [0, 1]
 awake               int32      -            1 when the body is simulated this step (not asleep, not
                                             DISABLE_SIMULATION)
+awake_changed       int32      -            1: the host wrote awake, inv_mass or shape since the last
+                                            step (that step's list rebuild gives a body it took out
+                                            of the simulation the AABB of where it is now)
 activation_state    int32      -            Bullet's: 1 active, 2 island sleeping, 3 wants
                                             deactivation, 4 disable deactivation, 5 disable sim.
 sleep_timer         float32    s            time spent below both sleeping thresholds
@@ -68,6 +71,7 @@ FIELDS = {
     "angular_damping": wp.float32,
     "color": wp.vec3,
     "awake": wp.int32,
+    "awake_changed": wp.int32,
     "activation_state": wp.int32,
     "sleep_timer": wp.float32,
     "sleep_threshold": wp.vec2,
@@ -240,6 +244,7 @@ class BodyStorage:
             return
         if name in AWAKE_SET_FIELDS:
             self.awake_set_changed = True
+            self.write("awake_changed", idx, np.ones(len(idx), np.int32))
         arr = self.arrays[name]
         dtype = FIELDS[name]
         if dtype in (wp.vec3, wp.quat):

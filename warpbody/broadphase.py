@@ -132,12 +132,11 @@ class Broadphase:
         self._update_aabbs(b, dt, threads, settling=True)
         self._refit_if_needed(b, threads)
 
-    def _update_aabbs(self, b, dt, threads, settling, listed=None):
-        """``listed``: (count, list) of the bodies to walk; the awake list by default."""
-        count, bodies = listed or (self.awake_count, self.awake_list)
+    def _update_aabbs(self, b, dt, threads, settling):
         wp.launch(
             k.update_aabbs, dim=threads,
-            inputs=[threads, int(settling), dt, SPECULATIVE_DISTANCE, count, bodies, b.position, b.rotation,
+            inputs=[threads, int(settling), dt, SPECULATIVE_DISTANCE, self.awake_count, self.awake_list, b.position,
+                    b.rotation,
                     b.linear_velocity, b.angular_velocity, b.inv_mass, b.awake, b.shape_type, b.shape_params],
             outputs=[self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count, self.dirty_list],
             device=self.device,
@@ -154,11 +153,12 @@ class Broadphase:
                   outputs=[self.awake_count, self.awake_list, self.listed], device=d)
 
         def rebuild():
-            # bodies the host took out of the simulation since (put to sleep, DISABLE_SIMULATION,
-            # made static) get the AABB of where they are now, as an island falling asleep does
-            self._update_aabbs(b, dt, threads, settling=True, listed=(self.prev_awake_count, self.prev_awake))
-            wp.launch(k.build_awake_list, dim=threads, inputs=[threads, b.inv_mass, b.awake, b.shape_type],
-                      outputs=[self.row_count, self.awake_count, self.awake_list, self.listed], device=d)
+            wp.launch(k.build_awake_list, dim=threads,
+                      inputs=[threads, dt, SPECULATIVE_DISTANCE, b.position, b.rotation, b.linear_velocity,
+                              b.angular_velocity, b.inv_mass, b.awake, b.shape_type, b.shape_params],
+                      outputs=[b.awake_changed, self.row_count, self.awake_count, self.awake_list, self.listed,
+                               self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count,
+                               self.dirty_list], device=d)
             wp.launch(k.end_awake_list_rebuild, dim=1, outputs=[self.list_rebuild], device=d)
 
         wp.capture_if(self.list_rebuild, on_true=rebuild)
