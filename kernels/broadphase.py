@@ -279,11 +279,9 @@ def clear_dirty_leaves(
 def end_refit(
     # outputs
     dirty_count: wp.array(dtype=int),
-    refit_needed: wp.array(dtype=int),
     refit_count: wp.array(dtype=int),
 ):
     dirty_count[0] = 0
-    refit_needed[0] = 0
     refit_count[0] = refit_count[0] + 1
 
 

@@ -21,7 +21,6 @@ from .constraint_graph import OVERFLOW_COLOR
 wp.set_module_options({"optimization_level": 3, "enable_backward": False})
 
 MAX_POINTS = wp.constant(4)
-mat43 = wp.types.matrix(shape=(4, 3), dtype=wp.float32)  # one vec3 row per manifold point
 
 
 @wp.func
@@ -138,8 +137,9 @@ def prepare_contacts(
     contact_local_b: wp.array(dtype=wp.vec3),
     contact_impulse: wp.array(dtype=wp.vec3),
 ):
-    """Per manifold, in pair order: what coloring and warm starting need. The solver rows are
-    built after coloring, straight into the batches (build_contact_batches)."""
+    """Per manifold, in pair order: which pairs are active (for coloring), the warm-start
+    impulses and the material terms. The solver rows are built after coloring, straight into the
+    batches (build_contact_batches)."""
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         if manifold_point_count[p] == 0:
             constraint_active[p] = 0
@@ -197,8 +197,9 @@ def prepare_contacts(
 # so one thread solves LANES manifolds with the same instructions: on the CPU they are SIMD
 # instructions, and the LANES dependency chains run side by side instead of one after another.
 # Manifolds of one color share no dynamic body, so the lanes never write the same body. Loops over
-# the lanes in the hot kernels unroll (LANES is a constant); the once-per-step kernels take the lane
-# count as an argument, so theirs stay loops (unrolled 16 times they cost minutes of compiling). The
+# the lanes in the hot kernels unroll (LANES is a constant); build_contact_batches and
+# unpack_batch_impulses take the lane count as an argument, so theirs stay loops (unrolled 16 times
+# they cost minutes of compiling). The
 # overflow color (not colored: its manifolds may share bodies) runs in passes of lanes that share none.
 
 wide = wp.types.vector(length=LANES, dtype=wp.float32)  # one scalar per lane
@@ -853,7 +854,6 @@ def store_impulses(
 def solve_contact_positions(
     # inputs
     stride: int,
-    contact_capacity: int,
     baumgarte: float,
     linear_slop: float,
     max_correction: float,
@@ -884,8 +884,6 @@ def solve_contact_positions(
         k += 1
         if p < 0:
             break
-        if p >= contact_capacity:
-            continue
         a, b, ima, imb = manifold_bodies(p, pairs, manifold_inv_mass)
         n = manifold_normal[p]
         iia = body_inv_inertia[a] * wp.where(ima > 0.0, 1.0, 0.0)

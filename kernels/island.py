@@ -8,12 +8,14 @@ under the smaller with ``atomic_min``, then compress, until nothing changes); th
 is the lowest slot of its island, so the result is deterministic. An island sleeps when none of its
 members is ACTIVE or DISABLE_DEACTIVATION; its bodies keep the label while asleep.
 
-Every pass but one walks the awake list (and the step's pairs), so a world of sleeping islands
-with one awake costs what that island costs. The exception: an awake island that stays awake and
-touches (or is jointed to) a sleeping body wakes that body's whole island, found by its label in
-one pass over all slots, which runs only in a step where that happens (the wake request). This is
-Bullet's rule (contact merges the islands; one active member keeps all awake); the woken bodies
-are obstacles in this step and simulate from the next.
+Every pass but the wake pass walks the awake list (and the step's pairs), so a world of sleeping
+islands with one awake costs what that island costs. The wake pass finds a sleeping island by its
+label in one pass over all slots, and runs only in a step that wakes one (the wake request). This
+is Bullet's rule (contact merges the islands; one active member keeps all awake). Two places ask:
+- before the solver (request_contact_wakes): an ACTIVE or DISABLE_DEACTIVATION body touching a
+  sleeping one; the woken bodies join this step, whose contact search then runs again;
+- after the islands are known (request_wakes): an island that stays awake and touches, or is
+  jointed to, a sleeping body; the woken bodies simulate from the next step.
 """
 
 import warp as wp

@@ -172,8 +172,7 @@ class Broadphase:
         self.bvh.refit()
         wp.launch(k.clear_dirty_leaves, dim=threads, inputs=[threads, self.dirty_count, self.dirty_list],
                   outputs=[self.leaf_dirty], device=self.device)
-        wp.launch(k.end_refit, dim=1, outputs=[self.dirty_count, self.refit_needed, self.refit_count],
-                  device=self.device)
+        wp.launch(k.end_refit, dim=1, outputs=[self.dirty_count, self.refit_count], device=self.device)
 
     def refitted_since_rebuild(self):
         """Host read-back (between steps, every TREE_REBUILD_INTERVAL steps)."""

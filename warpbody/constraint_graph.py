@@ -37,7 +37,8 @@ from .launch import grid_threads
 
 
 def batch_capacity(constraint_capacity):
-    """Batches that C constraints can need: C/4 full ones plus a part-full last one per color."""
+    """Batches that C constraints can need: C/BATCH_LANES full ones plus a part-full last one per
+    color."""
     return constraint_capacity // k.BATCH_LANES + k.OVERFLOW_COLOR + 1
 
 

@@ -50,9 +50,9 @@ row_angular                (48·NB,)  wide3  per point 12 rows: for d = n, t1, t
                                             [1/(kg m)]: angular Jacobians and Δω per unit impulse
 row_mass                   (4·NB,)   wide3  kg, effective masses (normal, tangent 1, tangent 2)
 row_impulse                (4·NB,)   wide3  N s per substep, accumulated (normal, t1, t2)
-row_separation             (4·NB,)   vec4   m, at the step start
-row_max_impulse            (4·NB,)   vec4   N s, largest normal increment (restitution gate)
-row_relative_velocity      (4·NB,)   vec4   m/s, normal approach speed at the step start
+row_separation             (4·NB,)   wide   m, at the step start
+row_max_impulse            (4·NB,)   wide   N s, largest normal increment (restitution gate)
+row_relative_velocity      (4·NB,)   wide   m/s, normal approach speed at the step start
 =========================  ========  =====  ===================================================
 
 Per body (B = body capacity):
@@ -106,7 +106,7 @@ _BATCH = {
     "batch_inv_mass_b": (1, k.wide), "batch_basis": (3, k.wide3), "batch_friction": (1, k.wide),
     "batch_restitution": (1, k.wide), "batch_soft": (1, k.wide3), "batch_point_count": (1, int),
     "batch_passes": (1, int), "batch_lane_pass": (1, k.widei),
-    "row_angular": (MAX_POINTS * 12, k.wide3), "row_mass": (MAX_POINTS, k.wide3),
+    "row_angular": (MAX_POINTS * int(k.ROWS_PER_POINT), k.wide3), "row_mass": (MAX_POINTS, k.wide3),
     "row_impulse": (MAX_POINTS, k.wide3), "row_separation": (MAX_POINTS, k.wide),
     "row_max_impulse": (MAX_POINTS, k.wide), "row_relative_velocity": (MAX_POINTS, k.wide),
 }
@@ -248,7 +248,7 @@ def solve_positions(b, c, graph):
     for _ in range(POSITION_ITERATIONS):
         graph.for_each_color(lambda stride, dim, cursor: wp.launch(
             k.solve_contact_positions, dim=dim,
-            inputs=[stride, c.capacity, BAUMGARTE, LINEAR_SLOP, MAX_CORRECTION, cursor,
+            inputs=[stride, BAUMGARTE, LINEAR_SLOP, MAX_CORRECTION, cursor,
                     graph.color_start, graph.color_count, graph.color_order, c.pairs,
                     c.manifold_point_count, c.manifold_inv_mass, c.manifold_normal, c.contact_local_a,
                     c.contact_local_b,

@@ -9,7 +9,8 @@ body_touching   (B,)   int32  1 when a contact point of the body is within 5 mm 
 island_parent   (B,)   int32  union-find forest over the step's awake bodies; after compression,
                               the island label (lowest slot)
 island_awake    (B,)   int32  per label: 1 when a member is ACTIVE or DISABLE_DEACTIVATION
-wake_label      (B,)   int32  per label of a sleeping island: 1 when an awake island touches it
+wake_label      (B,)   int32  per label of a sleeping island: 1 when it is to wake (an ACTIVE body
+                              touches it before the solver, or an awake island after it)
 wake_request    (1,)   int32  1 when some label is marked: runs the wake pass over all slots
 loop            (1,)   int32  union-find loop condition (something was hooked this round)
 ==============  =====  =====  ====================================================================
@@ -72,10 +73,10 @@ class Islands:
     def update(self, b, c, bp, dt, deactivation_time, under_gravity, joints, still_awake):
         """Sleep timers, islands of the step's awake bodies (``bp``: the broadphase, whose awake
         list it walks), then each island sleeps or stays awake as a whole, and an awake island
-        touching a sleeping one wakes it. ``joints``: the world's joint storage, or None;
+        touching a sleeping one wakes it. ``joints``: the world's joint storage;
         ``still_awake`` (1,): set to whether any body is awake after the step."""
         d = self.device
-        jn = joints.count if joints is not None else 0
+        jn = joints.count
         T = grid_threads(d, b.capacity)  # awake-list loops: as many threads as bodies could be awake
         TP = grid_threads(d, c.capacity)
         TJ = grid_threads(d, max(jn, 1))
