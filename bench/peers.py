@@ -257,7 +257,7 @@ class MuJoCoPeer:
             if np.any(r["lin_vel"]) or np.any(r["ang_vel"]):
                 self.data.qvel[self._dof[k]:self._dof[k] + 3] = r["lin_vel"]
                 self.data.qvel[self._dof[k] + 3:self._dof[k] + 6] = quat.rotate(
-                    r["rot"] * np.array([-1, -1, -1, 1]), r["ang_vel"])
+                    quat.conj(r["rot"]), r["ang_vel"])
         self.settings = dict(engine="MuJoCo " + mujoco.__version__, hz=hz, iterations=iterations,
                              solver="Newton", cone=cone, condim=3, integrator="Euler",
                              restitution="ignored (MuJoCo has no restitution coefficient)",

@@ -40,9 +40,11 @@ def main(argv=None):
         cs.solve(b, c, g, w._dt, w.solver_substeps, use_bias=not a.relax)
     for _ in range(3):
         wp.capture_launch(cap.graph)
+    wp.synchronize_device(w.device)
     t0 = time.perf_counter()
     for _ in range(50):
         wp.capture_launch(cap.graph)
+    wp.synchronize_device(w.device)  # on CUDA the launches only enqueue
     ms = (time.perf_counter() - t0) / 50 * 1e3
     active = int((c.manifold_point_count.numpy()[: int(c.pair_count.numpy()[0])] > 0).sum())
     print(f"{a.scene}: {active} manifolds, {a.sweeps} sweeps, {'relax' if a.relax else 'biased'} pass: {ms:.3f} ms")

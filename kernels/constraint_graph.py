@@ -117,20 +117,6 @@ def keep_previous_colors(
 
 
 @wp.kernel
-def store_colors(
-    # inputs
-    stride: int,
-    constraint_count: wp.array(dtype=int),
-    constraint_color: wp.array(dtype=int),
-    # outputs
-    prev_color: wp.array(dtype=int),
-):
-    """This step's colors, by pair slot, for the next step's keep_previous_colors."""
-    for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
-        prev_color[c] = constraint_color[c]
-
-
-@wp.kernel
 def reset_color_bins(
     # outputs
     color_count: wp.array(dtype=int),
@@ -273,12 +259,15 @@ def scatter_by_color(
     color_cursor: wp.array(dtype=int),
     color_order: wp.array(dtype=int),
     batch_constraint: wp.array(dtype=int),
+    prev_color: wp.array(dtype=int),
 ):
     """Counting sort by color, and each color cut into batches of BATCH_LANES. The order inside a
     color does not matter: its constraints share no dynamic body, so solving them in any order
-    (or side by side) gives the same result."""
+    (or side by side) gives the same result. Also keeps each pair slot's color for the next
+    step's keep_previous_colors (which has read this step's already)."""
     for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         col = constraint_color[c]
+        prev_color[c] = col
         if col <= OVERFLOW_COLOR:
             r = wp.atomic_add(color_cursor, col, 1)
             color_order[color_start[col] + r] = c

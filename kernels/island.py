@@ -281,18 +281,24 @@ def island_activity(
 
 
 @wp.func
-def request_wake(awake_side: int, asleep_side: int, body_inv_mass: wp.array(dtype=float),
+def request_wake(awake_side: int, asleep_side: int, keeps_awake: bool, body_inv_mass: wp.array(dtype=float),
                  body_shape_type: wp.array(dtype=int), body_activation_state: wp.array(dtype=int),
                  body_awake: wp.array(dtype=int), body_island: wp.array(dtype=int),
-                 island_parent: wp.array(dtype=int), island_awake: wp.array(dtype=int),
                  wake_label: wp.array(dtype=int), wake_request: wp.array(dtype=int)):
+    """Marks the island of a sleeping body that an awake one touches, if the awake one
+    ``keeps_awake`` (the callers' rules differ: before the solver, after the islands)."""
     if body_activation_state[asleep_side] != ISLAND_SLEEPING or body_inv_mass[asleep_side] == 0.0:
         return
     if not simulated(awake_side, body_inv_mass, body_shape_type, body_activation_state, body_awake):
         return
-    if island_awake[island_parent[awake_side]] != 0:
+    if keeps_awake:
         wake_label[body_island[asleep_side]] = 1
         wake_request[0] = 1
+
+
+@wp.func
+def active_toucher(i: int, body_activation_state: wp.array(dtype=int)):
+    return body_activation_state[i] == ACTIVE_TAG or body_activation_state[i] == DISABLE_DEACTIVATION
 
 
 @wp.kernel
@@ -320,16 +326,10 @@ def request_contact_wakes(
         if manifold_point_count[p] == 0:
             continue
         ab = pairs[p]
-        for side in range(2):
-            a = ab[side]
-            b = ab[1 - side]
-            if body_activation_state[b] != ISLAND_SLEEPING or body_inv_mass[b] == 0.0:
-                continue
-            if not simulated(a, body_inv_mass, body_shape_type, body_activation_state, body_awake):
-                continue
-            if body_activation_state[a] == ACTIVE_TAG or body_activation_state[a] == DISABLE_DEACTIVATION:
-                wake_label[body_island[b]] = 1
-                wake_request[0] = 1
+        request_wake(ab[0], ab[1], active_toucher(ab[0], body_activation_state), body_inv_mass, body_shape_type,
+                     body_activation_state, body_awake, body_island, wake_label, wake_request)
+        request_wake(ab[1], ab[0], active_toucher(ab[1], body_activation_state), body_inv_mass, body_shape_type,
+                     body_activation_state, body_awake, body_island, wake_label, wake_request)
 
 
 @wp.kernel
@@ -359,18 +359,18 @@ def request_wakes(
         if manifold_point_count[p] == 0:
             continue
         ab = pairs[p]
-        request_wake(ab[0], ab[1], body_inv_mass, body_shape_type, body_activation_state, body_awake, body_island,
-                     island_parent, island_awake, wake_label, wake_request)
-        request_wake(ab[1], ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake, body_island,
-                     island_parent, island_awake, wake_label, wake_request)
+        request_wake(ab[0], ab[1], island_awake[island_parent[ab[0]]] != 0, body_inv_mass, body_shape_type,
+                     body_activation_state, body_awake, body_island, wake_label, wake_request)
+        request_wake(ab[1], ab[0], island_awake[island_parent[ab[1]]] != 0, body_inv_mass, body_shape_type,
+                     body_activation_state, body_awake, body_island, wake_label, wake_request)
     for j in range(block_begin(wp.tid(), joint_count, stride), block_end(wp.tid(), joint_count, stride)):
         ab = joint_bodies[j]
         if ab[1] < 0:
             continue
-        request_wake(ab[0], ab[1], body_inv_mass, body_shape_type, body_activation_state, body_awake, body_island,
-                     island_parent, island_awake, wake_label, wake_request)
-        request_wake(ab[1], ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake, body_island,
-                     island_parent, island_awake, wake_label, wake_request)
+        request_wake(ab[0], ab[1], island_awake[island_parent[ab[0]]] != 0, body_inv_mass, body_shape_type,
+                     body_activation_state, body_awake, body_island, wake_label, wake_request)
+        request_wake(ab[1], ab[0], island_awake[island_parent[ab[1]]] != 0, body_inv_mass, body_shape_type,
+                     body_activation_state, body_awake, body_island, wake_label, wake_request)
 
 
 @wp.kernel

@@ -68,7 +68,8 @@ class ConstraintGraph:
         self.batch_constraint = wp.full(self.batch_capacity * k.BATCH_LANES, -1, dtype=int, device=d)
         self.body_claim = wp.zeros(body_capacity, dtype=wp.int64, device=d)
         self.body_colors = wp.zeros(body_capacity, dtype=int, device=d)
-        self.stride = grid_threads(d, capacity)
+        self.stride = grid_threads(d, capacity)  # threads of a pass over one color's constraints
+        self.batch_stride = grid_threads(d, self.batch_capacity)  # ... over one color's batches
 
     def color(self, b, constraint_count, constraint_bodies, constraint_active, constraint_previous, history_valid):
         """``constraint_previous``: each constraint's slot last step (-1: new), whose color it keeps;
@@ -108,23 +109,20 @@ class ConstraintGraph:
                   outputs=[self.color_start, self.batch_start, self.batch_constraint], device=d)
         wp.launch(k.scatter_by_color, dim=T,
                   inputs=[T, constraint_count, self.constraint_color, self.color_start, self.batch_start],
-                  outputs=[self.color_cursor, self.color_order, self.batch_constraint], device=d)
+                  outputs=[self.color_cursor, self.color_order, self.batch_constraint, self.prev_color],
+                  device=d)
 
-    def store_colors(self, constraint_count):
-        """At the end of the step (after the pairs' history is stored): colors for the next."""
-        T = grid_threads(self.device, self.capacity)
-        wp.launch(k.store_colors, dim=T, inputs=[T, constraint_count, self.constraint_color],
-                  outputs=[self.prev_color], device=self.device)
-
-    def for_each_color(self, launch):
+    def for_each_color(self, launch, batches=False):
         """Run ``launch(stride, dim, cursor)`` once per used color, in order, then for the overflow
-        color (one thread: it needs no coloring)."""
+        color (one thread: it needs no coloring). ``batches``: the kernel walks a color's batches
+        (as many threads as batches can be), not its constraints."""
         d = self.device
+        stride = self.batch_stride if batches else self.stride
         wp.launch(k.begin_color_pass, dim=1, inputs=[self.graph_state], outputs=[self.cursor, self.loop],
                   device=d)
 
         def one_color():
-            launch(self.stride, self.stride, self.cursor)
+            launch(stride, stride, self.cursor)
             wp.launch(k.next_color, dim=1, inputs=[self.graph_state], outputs=[self.cursor, self.loop],
                       device=d)
 

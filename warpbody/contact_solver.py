@@ -189,7 +189,7 @@ def warm_start(b, c, graph):
         k.warm_start_contacts, dim=dim,
         inputs=[stride, cursor, *_batch_lanes(c, graph), c.batch_point_count, c.row_angular, c.row_impulse],
         outputs=[b.linear_velocity, b.angular_velocity], device=b.device,
-    ))
+    ), batches=True)
 
 
 def solve(b, c, graph, dt, substeps, use_bias):
@@ -201,7 +201,7 @@ def solve(b, c, graph, dt, substeps, use_bias):
                 c.row_separation, b.position, b.prev_position, b.delta_rotation],
         outputs=[c.row_impulse, c.row_max_impulse, b.linear_velocity, b.angular_velocity],
         device=b.device,
-    ))
+    ), batches=True)
 
 
 def apply_restitution(b, c, graph):
@@ -210,7 +210,7 @@ def apply_restitution(b, c, graph):
         inputs=[stride, k.LANES, RESTITUTION_THRESHOLD, cursor, *_batch_lanes(c, graph), c.batch_restitution,
                 c.batch_point_count, c.row_angular, c.row_mass, c.row_relative_velocity, c.row_max_impulse],
         outputs=[c.row_impulse, b.linear_velocity, b.angular_velocity], device=b.device,
-    ))
+    ), batches=True)
 
 
 def store_impulses(b, c, graph, broadphase):

@@ -229,7 +229,6 @@ class World:
             if self._bouncy:  # no body has restitution: the pass is left out of the graph
                 contact_solver.apply_restitution(b, c, graph)
             contact_solver.store_impulses(b, c, graph, self.broadphase)
-            graph.store_colors(c.pair_count)
         if self._sleeping:
             with stage("islands"):
                 self.islands.update(b, c, self.broadphase, dt, self._deactivation_time, np.any(self._gravity != 0.0),
