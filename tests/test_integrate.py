@@ -64,7 +64,8 @@ def test_interpolation_between_fixed_steps():
 
 
 def test_bad_step_arguments(world):
-    for args in [(-1.0,), (np.nan,), (1 / 60, -1), (1 / 60, 1.5), (1 / 60, 1, 0.0), (1 / 60, 1, -1)]:
+    for args in [(-1.0,), (np.nan,), (1 / 60, -1), (1 / 60, 1.5), (1 / 60, 1, 0.0), (1 / 60, 1, -1),
+                 (1 / 60, np.inf), (1 / 60, np.nan), (1 / 60, "2"), (1 / 60, True)]:
         with pytest.raises(wb.InvalidArgumentError):
             world.step(*args)
     assert world.time == 0 and world.local_time == 0

@@ -392,6 +392,7 @@ def test_bad_inputs_raise_without_changing_the_world():
         lambda: world.ray_cast_batch(np.array([["a", "b", "c"]]), np.ones((1, 3))),
         lambda: world.ray_cast_batch_all(np.zeros((1, 3)), np.ones((1, 3)), max_hits=0),
         lambda: world.ray_cast_batch_all(np.zeros((1, 3)), np.ones((1, 3)), max_hits=2.5),
+        lambda: world.ray_cast_batch_all(np.zeros((1, 3)), np.ones((1, 3)), max_hits=float("inf")),
         lambda: world.shoot_box("camera", 1, 1),
         lambda: world.shoot_box(cam, float("nan"), 1),
         lambda: world.shoot_box(cam, 1, 1, speed=-1.0),

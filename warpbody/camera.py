@@ -213,13 +213,7 @@ class Camera:
 
 
 def _pixels(v, name):
-    try:
-        ok = not isinstance(v, bool) and int(v) == v and v >= 1
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok:
-        raise InvalidArgumentError(f"{name} must be a positive integer number of pixels, got {v!r}")
-    return int(v)
+    return _v.integer(v, name, lo=1, what="a positive integer number of pixels")
 
 
 def _basis(pos, tgt, up):

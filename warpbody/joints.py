@@ -460,13 +460,7 @@ def _limit_vec(v, name):
 
 
 def _axis(axis):
-    try:
-        ok = not isinstance(axis, bool) and int(axis) == axis and 0 <= axis <= 5
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise InvalidArgumentError(f"axis must be 0-5 (0-2 linear, 3-5 angular), got {axis!r}")
-    return int(axis)
+    return _v.integer(axis, "axis", lo=0, hi=5, what="0-5 (0-2 linear, 3-5 angular)")
 
 
 # ----------------------------------------------------------------------------------------------

@@ -371,14 +371,9 @@ def ray_cast_batch(world, origins, ends, collision_group=DEFAULT_FILTER, collisi
 
 def ray_cast_batch_all(world, origins, ends, max_hits=DEFAULT_MAX_HITS, collision_group=DEFAULT_FILTER,
                        collision_mask=ALL_FILTER, exclude_static=False, exclude=()):
-    try:
-        bad = isinstance(max_hits, bool) or int(max_hits) != max_hits or max_hits < 1
-    except (TypeError, ValueError):
-        bad = True
-    if bad:
-        raise InvalidArgumentError(f"max_hits must be an integer >= 1, got {max_hits!r}")
+    max_hits = _v.integer(max_hits, "max_hits", lo=1)
     q = world.ray_caster.parse(world, origins, ends, collision_group, collision_mask, exclude_static, exclude)
-    return world.ray_caster.cast_all(world, q, int(max_hits))
+    return world.ray_caster.cast_all(world, q, max_hits)
 
 
 def shoot_box(world, camera, x, y, speed=SHOOT_BOX_SPEED, half_extents=SHOOT_BOX_HALF_EXTENTS,

@@ -75,6 +75,22 @@ def scalar(value, name):
     return v
 
 
+def integer(value, name, lo=None, hi=None, what=None):
+    """An int in [lo, hi] (either bound may be None); bools, fractions, NaN and infinities are
+    rejected. ``what`` replaces the default description in the message."""
+    try:
+        ok = not isinstance(value, bool) and int(value) == value
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    ok = ok and (lo is None or value >= lo) and (hi is None or value <= hi)
+    if not ok:
+        if what is None:
+            what = "an integer" + (f" >= {lo}" if lo is not None and hi is None else "") + \
+                (f" in [{lo}, {hi}]" if lo is not None and hi is not None else "")
+        raise InvalidArgumentError(f"{name} must be {what}, got {value!r}")
+    return int(value)
+
+
 def batch(values, n, width, name, dtype=np.float64):
     """An (n, width) (or (n,) when width is None) finite array, from numpy, lists or Warp arrays."""
     if hasattr(values, "numpy") and not isinstance(values, np.ndarray):

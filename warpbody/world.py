@@ -63,10 +63,7 @@ class World:
         wp.init()
         self.device = wp.get_device(device)
         self._gravity = _v.vec3(gravity, "gravity")
-        substeps = int(solver_substeps)
-        if substeps < 1 or substeps != solver_substeps:
-            raise InvalidArgumentError(f"solver_substeps must be an integer >= 1, got {solver_substeps}")
-        self._substeps = substeps
+        self._substeps = _v.integer(solver_substeps, "solver_substeps", lo=1)
         self._solver_iterations = 1  # biased velocity passes per substep (then one relax)
         self._bouncy = False  # some body has restitution > 0 (the step graph then has that pass)
         self._forces_applied = False  # apply_forces/apply_torques since the last step() call
@@ -117,8 +114,7 @@ class World:
         """
         dt = _v.non_negative(dt, "dt")
         fixed_dt = _v.positive(fixed_dt, "fixed_dt")
-        if int(max_substeps) != max_substeps or max_substeps < 0:
-            raise InvalidArgumentError(f"max_substeps must be an integer >= 0, got {max_substeps}")
+        max_substeps = _v.integer(max_substeps, "max_substeps", lo=0)
         if max_substeps == 0:
             if dt == 0.0:
                 return 0
@@ -459,9 +455,7 @@ class World:
 
     @solver_iterations.setter
     def solver_iterations(self, n):
-        if int(n) != n or n < 1:
-            raise InvalidArgumentError(f"solver_iterations must be an integer >= 1, got {n}")
-        self._solver_iterations = int(n)
+        self._solver_iterations = _v.integer(n, "solver_iterations", lo=1)
         self._invalidate_graph()
 
     # ------------------------------------------------------------------------------------------
