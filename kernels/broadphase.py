@@ -96,7 +96,6 @@ def retire_awake_list(
     # outputs
     row_count: wp.array(dtype=int),
     prev_awake_list: wp.array(dtype=int),
-    listed: wp.array(dtype=int),
 ):
     """Only last step's awake bodies have rows; they are emptied before the new ones are found."""
     n = awake_count[0]
@@ -104,7 +103,6 @@ def retire_awake_list(
         i = awake_list[k]
         row_count[i] = 0
         prev_awake_list[k] = i
-        listed[i] = 0
 
 
 @wp.func
@@ -140,13 +138,11 @@ def filter_awake_list(
     # outputs
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
-    listed: wp.array(dtype=int),
 ):
     """The step's awake dynamic bodies (the only ones integrated, solved and queried) are last
     step's minus those whose island fell asleep, plus those its wake passes woke and appended
-    (only bodies not listed yet: ``listed`` keeps a body from being on the list twice). The
-    device changes no other body's awake state; the host, between steps, asks for a full rebuild
-    instead."""
+    (bodies that were asleep, so not on the list). The device changes no other body's awake
+    state; the host, between steps, asks for a full rebuild instead."""
     if rebuild[0] != 0:
         return  # build_awake_list makes it from every slot
     n = prev_awake_count[0]
@@ -154,7 +150,6 @@ def filter_awake_list(
         i = prev_awake_list[k]
         if simulated(i, body_inv_mass, body_awake, body_shape_type):
             awake_list[wp.atomic_add(awake_count, 0, 1)] = i
-            listed[i] = 1
 
 
 @wp.kernel
@@ -176,7 +171,6 @@ def build_awake_list(
     row_count: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
-    listed: wp.array(dtype=int),
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
     leaf_dirty: wp.array(dtype=int),
@@ -190,10 +184,8 @@ def build_awake_list(
     ordered by the rows, which are per slot."""
     for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         row_count[i] = 0
-        listed[i] = 0
         if simulated(i, body_inv_mass, body_awake, body_shape_type):
             awake_list[wp.atomic_add(awake_count, 0, 1)] = i
-            listed[i] = 1
         elif body_awake_changed[i] != 0:
             lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
                                 body_angular_velocity, body_shape_type, body_shape_params)

@@ -426,23 +426,19 @@ def wake_marked_islands(
     still_awake: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
-    listed: wp.array(dtype=int),
 ):
     """The one pass over every slot, run only in a step with a wake request. The woken bodies
-    join the broadphase's awake list, which the step (or the next) goes on from. A body on that
-    list already fell asleep in this very step: a label it shares with a marked island is stale
-    (the slot it names was freed and reused), so it stays asleep."""
+    join the broadphase's awake list, which the step (or the next) goes on from: they were
+    asleep before this step, so they are not on it (a label names a sleeping member of its
+    island, never a body that was awake; the host relabels an island whose label body leaves)."""
     n = body_inv_mass.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         if body_activation_state[i] == ISLAND_SLEEPING and body_inv_mass[i] > 0.0 and wake_label[body_island[i]] != 0:
-            if listed[i] != 0:
-                continue
             body_activation_state[i] = ACTIVE_TAG
             body_awake[i] = 1
             body_sleep_timer[i] = 0.0
             still_awake[0] = 1
             awake_list[wp.atomic_add(awake_count, 0, 1)] = i
-            listed[i] = 1
 
 
 @wp.kernel

@@ -177,3 +177,17 @@ def test_interpolated_poses_of_every_body_after_sleep_wake_and_partial_steps():
             assert w.awake_count == 0 and pending == 0  # everything asleep: nothing is blended any more
         if call == 301:
             assert w.awake_count == 3 and pending == 3  # the woken tower is
+
+
+def test_profile_step_times_the_stages_of_one_step():
+    w = wb.World()
+    t = wb.scenes.tower(w, 3)
+    w.step(1 / 60)
+    w.apply_forces([t.dynamic[0]], [[0.0, 50.0, 0.0]])
+    times = w.profile_step(1 / 60)
+    assert {"broadphase", "narrowphase", "solver", "integrate", "islands"} <= set(times)
+    assert all(v >= 0.0 for v in times.values()) and times["solver"] > 0.0
+    assert w.step_count == 2 and w.time == pytest.approx(2 / 60)
+    # user forces last one step, as with step()
+    np.testing.assert_array_equal(w.bodies_storage.force.numpy()[t.dynamic[0].index], 0.0)
+    assert not w._forces_applied

@@ -131,9 +131,10 @@ def _awake_list(w):
 
 
 def test_a_stale_island_label_never_lists_a_body_twice():
-    """A sleeping box keeps the label of a slot that was freed and reused by a box that falls
-    asleep in the very step in which something wakes the first box's island: the new box stays
-    asleep, is listed once, and is integrated once per substep when launched."""
+    """A sleeping island whose label body (its lowest slot) leaves it takes another member's slot
+    as label. Otherwise the label would name a freed slot, reused here by a box that falls asleep
+    in the very step in which something wakes the first island: that box would be woken too and
+    put on the awake list twice (integrated twice per substep)."""
     w = wb.World()
     w.deactivation_time = 0.09
     w.create_body(wb.Box((20, 0.5, 20)), mass=0.0, position=(0, -0.5, 0))
@@ -145,8 +146,9 @@ def test_a_stale_island_label_never_lists_a_body_twice():
     st = w.bodies_storage
     assert st.island.numpy()[s_box.index] == r.index  # the island's label is r's slot
     w.set_activation_states([r], wb.DISABLE_SIMULATION)
+    assert st.island.numpy()[s_box.index] == s_box.index  # relabelled: r is no island member now
     w.step(1 / 60)
-    w.destroy_body(r)  # r was not asleep: s stays asleep, its label names a free slot
+    w.destroy_body(r)  # r was not asleep: s stays asleep
     n = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(4, 0.5, 0))
     assert n.index == r.index
     x = w.create_body(wb.Box((0.3, 0.3, 0.3)), mass=1.0, position=(0, 2.3, 0))  # rests on s

@@ -23,8 +23,6 @@ awake_count    (1,)          int32  awake dynamic bodies this step
 awake_list     (B,)          int32  their slots (first awake_count entries, in no set order); the
                                     islands' wake pass appends the bodies it wakes for the next step
 prev_awake     (B,)          int32  last step's list, being filtered into this step's
-listed         (B,)          int32  1 while the body is on awake_list (a wake pass appends only
-                                    bodies that are not: a stale island label cannot list one twice)
 list_rebuild   (1,)          int32  1: the host changed bodies, the next step lists every slot anew
 plane_slots    (B,)          int32  slots of the plane bodies (first plane_count[0] entries)
 =============  ============  =====  ===========================================================
@@ -76,7 +74,6 @@ class Broadphase:
             self.row_offset = wp.zeros(B, dtype=int, device=d)
             self.awake_list = wp.zeros(B, dtype=int, device=d)
             self.prev_awake = wp.zeros(B, dtype=int, device=d)
-            self.listed = wp.zeros(B, dtype=int, device=d)
             self.leaf_dirty = wp.zeros(B, dtype=int, device=d)
             self.dirty_list = wp.zeros(B, dtype=int, device=d)
             self.awake_count.zero_()
@@ -145,18 +142,18 @@ class Broadphase:
     def _list_awake_bodies(self, b, dt, threads):
         d = self.device
         wp.launch(k.retire_awake_list, dim=threads, inputs=[threads, self.awake_count, self.awake_list],
-                  outputs=[self.row_count, self.prev_awake, self.listed], device=d)
+                  outputs=[self.row_count, self.prev_awake], device=d)
         wp.launch(k.begin_awake_list, dim=1, outputs=[self.awake_count, self.prev_awake_count], device=d)
         wp.launch(k.filter_awake_list, dim=threads,
                   inputs=[threads, self.list_rebuild, self.prev_awake_count, self.prev_awake, b.inv_mass, b.awake,
                           b.shape_type],
-                  outputs=[self.awake_count, self.awake_list, self.listed], device=d)
+                  outputs=[self.awake_count, self.awake_list], device=d)
 
         def rebuild():
             wp.launch(k.build_awake_list, dim=threads,
                       inputs=[threads, dt, SPECULATIVE_DISTANCE, b.position, b.rotation, b.linear_velocity,
                               b.angular_velocity, b.inv_mass, b.awake, b.shape_type, b.shape_params],
-                      outputs=[b.awake_changed, self.row_count, self.awake_count, self.awake_list, self.listed,
+                      outputs=[b.awake_changed, self.row_count, self.awake_count, self.awake_list,
                                self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count,
                                self.dirty_list], device=d)
             wp.launch(k.end_awake_list_rebuild, dim=1, outputs=[self.list_rebuild], device=d)

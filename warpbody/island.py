@@ -65,8 +65,7 @@ class Islands:
         d = self.device
         T = grid_threads(d, b.capacity)
         wp.launch(k.wake_marked_islands, dim=T, inputs=[T, b.inv_mass, b.island, self.wake_label],
-                  outputs=[b.activation_state, b.awake, b.sleep_timer, woke, bp.awake_count, bp.awake_list,
-                           bp.listed],
+                  outputs=[b.activation_state, b.awake, b.sleep_timer, woke, bp.awake_count, bp.awake_list],
                   device=d)
         wp.launch(k.clear_wake_labels, dim=T, inputs=[T], outputs=[self.wake_label, self.wake_request], device=d)
 

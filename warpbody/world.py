@@ -248,24 +248,15 @@ class World:
             wp.synchronize_device(self.device)
             times[name] = times.get(name, 0.0) + time.perf_counter() - t0
 
-        self._write_scalar(self._dt, dt)
-        self._graph_dt = dt
-        self._joints.sync()
-        self._sync_awake_set()
-        if self._tree_dirty:
-            self.broadphase.rebuild(self.bodies_storage, self._dt)
-            self._tree_dirty = False
-        self._steps_completed.zero_()
+        self._begin_steps(dt)
+        self._write_scalar(self._steps_completed, 0)
         t0 = time.perf_counter()
         self._simulate_fixed_step(stage=timed)
         total = time.perf_counter() - t0
-        if int(self._steps_completed.numpy()[0]) != 1:
+        if int(self._host_view(self._steps_completed)[0]) != 1:
             self._grow_contact_buffers()
             return self.profile_step(dt)
-        integrate.clear_forces(self.bodies_storage)
-        self.time += dt
-        self.step_count += 1
-        self._pose_version += 1
+        self._end_steps(1, dt)
         times["other"] = max(total - sum(times.values()), 0.0)
         return times
 
@@ -275,7 +266,9 @@ class World:
             self.broadphase.list_rebuild.fill_(1)
             st.awake_set_changed = False
 
-    def _run_fixed_steps(self, n, h):
+    def _begin_steps(self, h):
+        """Host bookkeeping before fixed steps of h seconds: device copies of what changed, and a
+        tree rebuild when due."""
         self._joints.sync()
         self._sync_awake_set()
         if self._graph_dt != h:
@@ -289,6 +282,18 @@ class World:
         if self._tree_dirty:
             self.broadphase.rebuild(self.bodies_storage, self._dt)
             self._tree_dirty, self._tree_built_at = False, self.step_count
+
+    def _end_steps(self, n, h):
+        # user forces last one step() call, as in Bullet
+        if self._forces_applied:
+            self._launch_small("clear_forces", lambda: integrate.clear_forces(self.bodies_storage))
+            self._forces_applied = False
+        self.time += n * h
+        self.step_count += n
+        self._pose_version += 1
+
+    def _run_fixed_steps(self, n, h):
+        self._begin_steps(h)
         done = 0
         while done < n:
             self._write_scalar(self._steps_completed, 0)
@@ -304,13 +309,7 @@ class World:
             done += finished
             if finished < todo:  # a buffer overflowed: grow it and run the remaining steps again
                 self._grow_contact_buffers()
-        # user forces last one step() call, as in Bullet
-        if self._forces_applied:
-            self._launch_small("clear_forces", lambda: integrate.clear_forces(self.bodies_storage))
-            self._forces_applied = False
-        self.time += n * h
-        self.step_count += n
-        self._pose_version += 1
+        self._end_steps(n, h)
 
     def _grow_contact_buffers(self):
         bp, c = self.broadphase, self.contacts_buffers
@@ -602,6 +601,7 @@ class World:
                     if cn.body_a.index in gone or (cn.body_b is not None and cn.body_b.index in gone)]
         if attached:  # a constraint cannot outlive its bodies (Bullet would dangle)
             self._detach_constraints(attached)
+        self._relabel_islands_without(idx)
         self.bodies_storage.release(idx)
         had_plane = any(isinstance(self._shapes[i], Plane) for i in idx.tolist())
         for i in idx.tolist():
@@ -826,6 +826,7 @@ class World:
             for f in ("linear_velocity", "angular_velocity", "delta_rotation"):
                 st.write_constant(f, dyn, (0.0, 0.0, 0.0))
         else:  # DISABLE_SIMULATION: kept where it is, an obstacle to the others
+            self._relabel_islands_without(dyn)
             st.write_constant("activation_state", dyn, state)
             st.write_constant("awake", dyn, 0)
             st.write_constant("delta_rotation", dyn, (0.0, 0.0, 0.0))
@@ -836,6 +837,23 @@ class World:
         lin = _v.non_negative(linear, "linear threshold")
         ang = _v.non_negative(angular, "angular threshold")
         self.bodies_storage.write_constant("sleep_threshold", idx, (lin, ang))
+
+    def _relabel_islands_without(self, idx):
+        """Bodies leave the islands (destroyed, DISABLE_SIMULATION): a sleeping island labelled
+        with one of their slots takes its lowest remaining member as label, so that a label
+        always names a sleeping member (the device's wake pass relies on it)."""
+        st = self.bodies_storage
+        label = st.island.numpy()
+        state = st.activation_state.numpy()
+        mates = st.alive[: len(label)] & (state == island.ISLAND_SLEEPING) & np.isin(label, idx)
+        mates[idx] = False
+        mates = np.flatnonzero(mates)
+        if not len(mates):
+            return
+        groups, which = np.unique(label[mates], return_inverse=True)
+        lowest = np.full(len(groups), np.iinfo(np.int32).max)
+        np.minimum.at(lowest, which, mates)
+        st.write("island", mates, lowest[which].astype(np.int32))
 
     def _wake(self, idx):
         """Wake bodies (and every member of a sleeping island among them) between steps."""
