@@ -77,7 +77,6 @@ def reset_coloring(
 def keep_previous_colors(
     # inputs
     stride: int,
-    history_valid: wp.array(dtype=int),
     constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
     body_inv_mass: wp.array(dtype=float),
@@ -91,9 +90,9 @@ def keep_previous_colors(
 ):
     """A constraint that existed last step keeps its color (as Box2D's persistent graph): last
     step's constraints of one color shared no dynamic body, so neither do any of them now, and the
-    rounds only color the new ones. Not when the step is solved serially, nor after bodies came or
-    went (a slot may now be another body)."""
-    if history_valid[0] == 0 or graph_state[4] <= SERIAL_LIMIT:
+    rounds only color the new ones (a slot holds one body within a step's history: freed slots
+    are reused only after a step). Not when the step is solved serially."""
+    if graph_state[4] <= SERIAL_LIMIT:
         return
     for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         if constraint_color[c] != -1:

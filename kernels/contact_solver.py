@@ -818,11 +818,11 @@ def store_impulses(
     prev_local_b: wp.array(dtype=wp.vec3),
     prev_normal_impulse: wp.array(dtype=float),
     prev_tangent_impulse: wp.array(dtype=wp.vec3),
-    history_valid: wp.array(dtype=int),
+    history_stores: wp.array(dtype=int),
 ):
     """What the next step matches against: impulses (warm starting) and manifolds (reuse)."""
     if wp.tid() == 0:
-        history_valid[0] = 1
+        history_stores[0] = history_stores[0] + 1
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         prev_pairs[p] = pairs[p]
         n_pts = manifold_point_count[p]

@@ -1454,7 +1454,6 @@ def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4):
 def reuse_manifolds(
     # inputs
     stride: int,
-    history_valid: wp.array(dtype=int),
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     body_position: wp.array(dtype=wp.vec3),
@@ -1495,11 +1494,11 @@ def reuse_manifolds(
     back at point_b - separation · n. A pair that was apart by at least g (the narrowphase's proven
     gap, at least its margin then) stays apart while b cannot have come within the margin now:
     g - (|Δx| + Δθ · r_b) >= margin, with Δx, Δθ b's motion relative to a since then and r_b its
-    bounding radius. Anything else (new pairs, swapped order, planes as b, after bodies came or
-    went) is left to the narrowphase, and the pose it is computed at becomes the pair's reference.
+    bounding radius. Anything else (new pairs, swapped order, planes as b) is left to the
+    narrowphase, and the pose it is computed at becomes the pair's reference. Pairs are matched by
+    slot: a freed slot takes a new body only after a step, so a match is always the same bodies.
     Also records each pair's slot of last step (manifold_previous), which warm starting and the
     graph's kept colors use."""
-    valid = history_valid[0] != 0
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         a = pairs[p][0]
         b = pairs[p][1]
@@ -1514,7 +1513,7 @@ def reuse_manifolds(
         manifold_reference_gap[p] = pair_margin[p]
         q = find_previous_pair(a, b, prev_row_offset, prev_row_count, prev_pairs)
         manifold_previous[p] = q  # for warm starting and the kept colors
-        if not valid or q < 0:
+        if q < 0:
             continue
         if prev_pairs[q][0] != a:
             continue

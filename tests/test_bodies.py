@@ -86,6 +86,8 @@ def test_generations_destroy_and_reuse(world):
         a.position
     with pytest.raises(wb.InvalidHandleError):
         world.destroy_body(a)
+    world.gravity = (0.0, 0.0, 0.0)
+    world.step(1 / 60)  # a freed slot takes a new body once a step has run
     c = world.create_body(wb.Sphere(1), mass=1.0, position=(7, 0, 0))
     assert c.index == a.index and c.generation != a.generation  # slot reused, old handle still dead
     with pytest.raises(wb.InvalidHandleError):

@@ -149,6 +149,7 @@ def test_a_stale_island_label_never_lists_a_body_twice():
     assert st.island.numpy()[s_box.index] == s_box.index  # relabelled: r is no island member now
     w.step(1 / 60)
     w.destroy_body(r)  # r was not asleep: s stays asleep
+    w.step(1 / 60)  # r's slot is free for a new body from now on
     n = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(4, 0.5, 0))
     assert n.index == r.index
     x = w.create_body(wb.Box((0.3, 0.3, 0.3)), mass=1.0, position=(0, 2.3, 0))  # rests on s

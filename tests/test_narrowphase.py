@@ -1010,12 +1010,34 @@ def test_moving_pairs_are_recomputed_and_slots_reused_by_another_shape_are_not_s
         w.step(1 / 60)
     assert np.all(c.manifold_cached.numpy()[:int(c.pair_count.numpy()[0])] == 1)
     slot, where, turn = box.index, box.position, box.rotation
-    w.destroy_body(box)  # same slot, same pose: only the invalidation tells the cache apart
+    w.destroy_body(box)
+    fresh = w.create_body(wb.Sphere(0.5), mass=1.0, position=(-5.0, 3.0, 0.0))  # falls far away
+    assert fresh.index != slot  # a freed slot takes a new body only after a step stored the pairs ...
+    w.step(1 / 60)
     ball = w.create_body(wb.Sphere(0.5), mass=1.0, position=where, rotation=turn)
-    assert ball.index == slot
+    assert ball.index == slot  # ... after which the same slot and pose must not serve the box's manifold
     w.step(1 / 60)
     got = w.contacts()
     assert len(got) == 1
+    assert got.separation[0] == pytest.approx(0.0, abs=2e-3)
+
+
+def test_a_slot_freed_while_nothing_is_awake_never_serves_its_old_manifold():
+    """A step with nothing awake stores no pair history, so the last stored pairs still name the
+    destroyed box's slot: a sphere created at its pose afterwards must get a sphere's contact."""
+    w = wb.World()
+    wb.scenes.ground(w)
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0))
+    for _ in range(240):
+        w.step(1 / 60)
+    assert w.awake_count == 0
+    where, turn = box.position, box.rotation
+    w.destroy_body(box)
+    w.step(1 / 60)  # nothing is awake: no pairs are stored
+    ball = w.create_body(wb.Sphere(0.5), mass=1.0, position=where, rotation=turn)
+    w.step(1 / 60)
+    got = w.contacts()
+    assert len(got) == 1 and got.body_a[0] == ball.index
     assert got.separation[0] == pytest.approx(0.0, abs=2e-3)
 
 

@@ -13,6 +13,7 @@ from reference import rotate
 FPS = 60.0
 STEPS = 16
 CREATE_AT, DESTROY_AT = 5, 9  # frames (frame 0 is recorded before the first step)
+REUSE_AT = DESTROY_AT + 1  # a freed slot takes a new body after the next step
 
 
 def _scene():
@@ -86,7 +87,8 @@ def recording(tmp_path_factory):
         if k == DESTROY_AT:
             extra["destroyed"] = b["cylinder"]
             world.destroy_body(b["cylinder"])
-            # the freed slot is reused at once: a new generation, a new prim
+        if k == REUSE_AT:
+            # the freed slot is reused as soon as a step has run: a new generation, a new prim
             extra["reused"] = world.create_body(wb.Box((0.1, 0.1, 0.1)), mass=0.1, color=(0.0, 0.0, 0.0),
                                                 position=(6.0, 0.1, 0.0))
         if k > 0:
@@ -199,7 +201,7 @@ def test_created_destroyed_and_reused_slots_have_visibility_samples(recording):
 
     assert samples(created) == [(0.0, "invisible"), (CREATE_AT, "inherited")]
     assert samples(destroyed) == [(0.0, "inherited"), (DESTROY_AT, "invisible")]
-    assert samples(reused) == [(0.0, "invisible"), (DESTROY_AT, "inherited")]
+    assert samples(reused) == [(0.0, "invisible"), (REUSE_AT, "inherited")]
     assert not vis(recording["bodies"]["box"]).HasAuthoredValue()  # alive throughout
     # visible exactly on the frames the body was alive
     for k, frame in enumerate(recording["frames"]):

@@ -144,6 +144,10 @@ class BodyStorage:
         self.generation = np.zeros(0, dtype=np.uint32)  # host only: handles are checked on the host
         self.alive = np.zeros(0, dtype=bool)
         self._free = []  # stack of free slots below high_water, lowest on top
+        # slots freed since the pair history was last stored: reused only after it is stored again,
+        # so a stored pair never names a slot that holds another body now (the next step's
+        # manifolds, warm starts and kept colors are matched by slot)
+        self._released = []
         # set when a field that decides which bodies are simulated is written; the world then has
         # the next step list its awake bodies from every slot (the device keeps the list otherwise)
         self.awake_set_changed = True
@@ -158,7 +162,7 @@ class BodyStorage:
 
     @property
     def count(self):
-        return int(self.high_water - len(self._free))
+        return int(self.high_water - len(self._free) - len(self._released))
 
     def live_indices(self):
         return np.flatnonzero(self.alive[: self.high_water]).astype(np.int32)
@@ -182,7 +186,7 @@ class BodyStorage:
 
     def reserve(self, n):
         """Make room for n more bodies; returns True when the arrays were reallocated."""
-        need = self.count + n
+        need = self.high_water - len(self._free) + n  # slots freed since the last step are not free yet
         if need <= self.capacity:
             return False
         cap = max(self.capacity, INITIAL_CAPACITY)
@@ -205,14 +209,25 @@ class BodyStorage:
         idx = np.asarray(idx, dtype=np.int32)
         self.alive[idx] = False
         self.generation[idx] += 1
-        self._free.extend(sorted(idx.tolist(), reverse=True))
-        self._free.sort(reverse=True)
+        self._released.extend(idx.tolist())
         if len(idx):
             self.write_constant("shape_type", idx, -1)
             for f in ("inv_mass", "mass", "awake", "activation_state"):
                 self.write_constant(f, idx, 0)
             for f in ("linear_velocity", "angular_velocity", "force", "torque", "inertia", "inv_inertia"):
                 self.write_constant(f, idx, (0.0, 0.0, 0.0))
+
+    @property
+    def has_released(self):
+        return bool(self._released)
+
+    def recycle_released(self):
+        """After a step that stored the pair history: the slots freed before it may take new
+        bodies."""
+        if self._released:
+            self._free.extend(self._released)
+            self._free.sort(reverse=True)
+            self._released = []
 
     # -- validation -----------------------------------------------------------------------------
     def check(self, index, generation):

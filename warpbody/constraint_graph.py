@@ -71,9 +71,8 @@ class ConstraintGraph:
         self.stride = grid_threads(d, capacity)  # threads of a pass over one color's constraints
         self.batch_stride = grid_threads(d, self.batch_capacity)  # ... over one color's batches
 
-    def color(self, b, constraint_count, constraint_bodies, constraint_active, constraint_previous, history_valid):
-        """``constraint_previous``: each constraint's slot last step (-1: new), whose color it keeps;
-        ``history_valid`` (1,): 0 after bodies came or went (then nothing is kept)."""
+    def color(self, b, constraint_count, constraint_bodies, constraint_active, constraint_previous):
+        """``constraint_previous``: each constraint's slot last step (-1: new), whose color it keeps."""
         d, C = self.device, self.capacity
         T = grid_threads(d, C)
         wp.launch(k.clear_graph_state, dim=5, outputs=[self.graph_state], device=d)
@@ -82,7 +81,7 @@ class ConstraintGraph:
         wp.launch(k.reset_coloring, dim=T, inputs=[T, constraint_count, constraint_bodies, constraint_active],
                   outputs=[self.constraint_color, self.body_colors, self.graph_state], device=d)
         wp.launch(k.keep_previous_colors, dim=T,
-                  inputs=[T, history_valid, constraint_count, constraint_bodies, b.inv_mass, constraint_previous,
+                  inputs=[T, constraint_count, constraint_bodies, b.inv_mass, constraint_previous,
                           self.prev_color],
                   outputs=[self.constraint_color, self.body_colors, self.color_count, self.graph_state], device=d)
         TB = grid_threads(d, self.body_claim.shape[0])

@@ -117,14 +117,11 @@ class ContactBuffers:
         self.device = device
         self.pair_count = wp.zeros(1, dtype=int, device=device)
         self.pair_overflow = wp.zeros(1, dtype=int, device=device)
-        self.history_valid = wp.zeros(1, dtype=int, device=device)
+        # steps that stored the pair history (a step with nothing awake keeps last one's): a freed
+        # slot takes a new body only once this moved on, so no stored pair names a reused slot
+        self.history_stores = wp.zeros(1, dtype=int, device=device)
         self.capacity = 0
         self.resize(capacity, body_capacity)
-
-    def invalidate_history(self):
-        """Bodies came or went (a slot may now hold another body): the next step neither reuses
-        last step's manifolds nor keeps its colors."""
-        self.history_valid.zero_()
 
     def resize(self, capacity, body_capacity):
         """(Re)allocate; warm-start history is dropped (only happens between steps)."""
@@ -229,7 +226,7 @@ def store_impulses(b, c, graph, broadphase):
                 c.contact_local_a, c.contact_local_b, c.contact_impulse, b.prev_rotation, b.inv_mass],
         outputs=[c.prev_pairs, c.prev_point_count, c.prev_normal_body, c.prev_normal_local, c.prev_reference_position,
                  c.prev_reference_rotation, c.prev_reference_gap, c.prev_feature, c.prev_local_a, c.prev_local_b,
-                 c.prev_normal_impulse, c.prev_tangent_impulse, c.history_valid],
+                 c.prev_normal_impulse, c.prev_tangent_impulse, c.history_stores],
         device=c.device,
     )
     # the broadphase rows of this step, where the next step finds its predecessors (a memcpy)

@@ -20,7 +20,7 @@ def reuse_manifolds(b, c):
     threads = grid_threads(c.device, c.capacity)
     wp.launch(
         k.reuse_manifolds, dim=threads,
-        inputs=[threads, c.history_valid, c.pair_count, c.pairs, b.position, b.rotation,
+        inputs=[threads, c.pair_count, c.pairs, b.position, b.rotation,
                 c.prev_row_offset, c.prev_row_count, c.prev_pairs, c.prev_point_count, c.prev_normal_body,
                 c.prev_normal_local,
                 c.prev_reference_position, c.prev_reference_rotation, c.prev_reference_gap, c.prev_feature,

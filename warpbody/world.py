@@ -78,6 +78,7 @@ class World:
         self._sleeping = bool(sleeping)
         self._deactivation_time = island.DEACTIVATION_TIME
         self._host_views = {}  # id → (array, numpy view) of device scalars the host writes often
+        self._history_stores_at_release = 0  # contacts_buffers.history_stores when a body was last destroyed
         self._guard = wp.zeros(1, dtype=int, device=self.device)
         self._find_contacts_again = wp.zeros(1, dtype=int, device=self.device)  # a sleeping island woke
         # 0 once a step ended with every body asleep (the islands stage says so); the host sets it
@@ -198,7 +199,7 @@ class World:
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
         with stage("coloring"):
-            graph.color(b, c.pair_count, c.pairs, c.constraint_active, c.manifold_previous, c.history_valid)
+            graph.color(b, c.pair_count, c.pairs, c.constraint_active, c.manifold_previous)
             contact_solver.build_batches(b, c, graph)
         for substep in range(substeps):
             with stage("integrate"):
@@ -284,6 +285,9 @@ class World:
             self._tree_dirty, self._tree_built_at = False, self.step_count
 
     def _end_steps(self, n, h):
+        if self.bodies_storage.has_released:
+            if int(self._host_view(self.contacts_buffers.history_stores)[0]) != self._history_stores_at_release:
+                self.bodies_storage.recycle_released()
         # user forces last one step() call, as in Bullet
         if self._forces_applied:
             self._launch_small("clear_forces", lambda: integrate.clear_forces(self.bodies_storage))
@@ -572,7 +576,6 @@ class World:
         self._note_restitution(re)
         self._tree_dirty = True
         self._topology_version += 1
-        self.contacts_buffers.invalidate_history()
         return BodyArray(self, idx, st.generation[idx])
 
     def destroy_body(self, body):
@@ -602,6 +605,7 @@ class World:
         if attached:  # a constraint cannot outlive its bodies (Bullet would dangle)
             self._detach_constraints(attached)
         self._relabel_islands_without(idx)
+        self._history_stores_at_release = int(self._host_view(c.history_stores)[0])
         self.bodies_storage.release(idx)
         had_plane = any(isinstance(self._shapes[i], Plane) for i in idx.tolist())
         for i in idx.tolist():
@@ -610,7 +614,6 @@ class World:
             self._update_planes()
         self._tree_dirty = True
         self._topology_version += 1
-        self.contacts_buffers.invalidate_history()
 
     def _update_planes(self):
         slots = [i for i, s in enumerate(self._shapes) if isinstance(s, Plane)]
