@@ -14,6 +14,19 @@ def rotation_matrix(q):
     ])
 
 
+def slerp(q0, q1, t):
+    """Shortest-arc spherical interpolation; normalised lerp for nearly equal rotations."""
+    q0, q1 = np.asarray(q0, np.float64), np.asarray(q1, np.float64)
+    d = float(np.dot(q0, q1))
+    if d < 0:
+        q1, d = -q1, -d
+    if d > 0.9995:
+        r = q0 + t * (q1 - q0)
+        return r / np.linalg.norm(r)
+    th = np.arccos(d)
+    return (np.sin((1 - t) * th) * q0 + np.sin(t * th) * q1) / np.sin(th)
+
+
 def rotate(q, v):
     """v rotated by q (q may carry leading axes)."""
     q = np.asarray(q, dtype=np.float64)

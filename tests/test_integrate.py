@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import warpbody as wb
+from reference import rotation_matrix, slerp
 
 
 def test_free_fall_matches_discrete_semi_implicit_euler():
@@ -97,14 +98,14 @@ def test_dzhanibekov_flip_conserves_angular_momentum():
 
     def L_world():
         q = b.rotation
-        R = _quat_matrix(q)
+        R = rotation_matrix(q)
         return R @ (I * (R.T @ b.angular_velocity))
 
     L0 = L_world()
     ys = []
     for _ in range(600):  # 10 s
         w.step(1 / 60)
-        R = _quat_matrix(b.rotation)
+        R = rotation_matrix(b.rotation)
         ys.append(R[1, 1])  # body y axis · world y
         assert abs(np.linalg.norm(L_world()) - np.linalg.norm(L0)) < 0.01 * np.linalg.norm(L0)
     ys = np.array(ys)
@@ -116,16 +117,7 @@ def test_dzhanibekov_flip_conserves_angular_momentum():
     c.angular_velocity = (5.0, 0.01, 0.01)  # x has the largest moment (hy² + hz²)
     for _ in range(600):
         w2.step(1 / 60)
-        assert _quat_matrix(c.rotation)[0, 0] > 0.95
-
-
-def _quat_matrix(q):
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+        assert rotation_matrix(c.rotation)[0, 0] > 0.95
 
 
 def test_solver_settings_take_effect_after_capture():
@@ -138,17 +130,6 @@ def test_solver_settings_take_effect_after_capture():
     assert w._graph is not g and w.solver_iterations == 2  # re-captured with the new setting
     with pytest.raises(wb.InvalidArgumentError):
         w.solver_iterations = 0
-
-
-def _slerp(q0, q1, t):
-    d = float(np.dot(q0, q1))
-    if d < 0:
-        q1, d = -q1, -d
-    if d > 0.9995:
-        r = q0 + t * (q1 - q0)
-        return r / np.linalg.norm(r)
-    th = np.arccos(d)
-    return (np.sin((1 - t) * th) * q0 + np.sin(t * th) * q1) / np.sin(th)
 
 
 def test_interpolated_poses_of_every_body_after_sleep_wake_and_partial_steps():
@@ -169,7 +150,7 @@ def test_interpolated_poses_of_every_body_after_sleep_wake_and_partial_steps():
         ix, iq = st.interp_position.numpy(), st.interp_rotation.numpy()
         for i in st.live_indices():
             want_x = prev_x[i] + alpha * (x[i] - prev_x[i])
-            want_q = q[i] if np.array_equal(prev_q[i], q[i]) else _slerp(prev_q[i], q[i], alpha)
+            want_q = q[i] if np.array_equal(prev_q[i], q[i]) else slerp(prev_q[i], q[i], alpha)
             np.testing.assert_allclose(ix[i], want_x, atol=1e-5)
             np.testing.assert_allclose(iq[i], want_q, atol=1e-5)
         pending = int(w.interpolation.counts.numpy()[int(w.interpolation.parity.numpy()[0])])
