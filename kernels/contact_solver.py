@@ -703,13 +703,16 @@ def apply_restitution(
     row_mass: wp.array(dtype=wide3),
     row_relative_velocity: wp.array(dtype=wide),
     row_max_impulse: wp.array(dtype=wide),
+    sweeps: int,
     # outputs
     row_impulse: wp.array(dtype=wide3),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
 ):
     """Once per step: points that approached faster than the threshold and carried load bounce
-    back to -e times their approach speed."""
+    back to -e times their approach speed. Several sweeps over a manifold's points, alternating
+    direction: one pass in a fixed order gives the first point more than its share, and a box
+    that lands flat comes back slow and spinning."""
     first, count = batch_range(cursor, batch_start)
     for i in range(block_begin(wp.tid(), count, stride), block_end(wp.tid(), count, stride)):
         bt = first + i
@@ -721,7 +724,12 @@ def apply_restitution(
             ids_a, ids_b, ima, imb, n, t1, t2 = load_batch(bt, batch_body_a, batch_body_b, batch_inv_mass_a,
                                                            batch_inv_mass_b, batch_basis)
             va, wa, vb, wb = body_velocities(ids_a, ids_b, body_linear_velocity, body_angular_velocity)
-            for k in range(batch_point_count[bt]):
+            count_points = batch_point_count[bt]
+            for step in range(sweeps * count_points):
+                sweep = step // count_points
+                k = step - sweep * count_points
+                if sweep % 2 == 1:
+                    k = count_points - 1 - k
                 ws = bt * MAX_POINTS + k
                 rows = ws * ROWS_PER_POINT
                 v0 = row_relative_velocity[ws]

@@ -254,3 +254,87 @@ def test_bad_batches(world):
         g.linear_velocity = (1, 0, 0)
     assert world.body_count == 5
     np.testing.assert_allclose(world.get_positions(bodies), before)
+
+
+def test_batch_interpolated_poses_blend_the_last_two_steps(rng):
+    """get_interpolated_positions/rotations: Bullet's latency interpolation for a batch, against
+    closed forms (constant velocities, zero gravity: lerp of positions, slerp of rotations)."""
+    from reference import quat_mul, slerp
+
+    w = wb.World(gravity=(0, 0, 0))
+    n = 12
+    v = rng.uniform(-3, 3, (n, 3))
+    q0 = rng.normal(size=(n, 4))
+    q0 /= np.linalg.norm(q0, axis=1, keepdims=True)
+    bodies = w.create_bodies(wb.Sphere(0.2), masses=1.0, positions=rng.uniform(-20, 20, (n, 3)), rotations=q0)
+    w.set_linear_velocities(v, bodies)
+    w.set_angular_velocities(np.tile([0.0, 2.0, 0.0], (n, 1)), bodies)  # spherical: ω stays constant
+    x0 = w.get_positions(bodies)
+    h = 1 / 60
+    assert w.step(h + 0.3 * h) == 1  # one step, 0.3 of a step left over
+    x1, q1 = w.get_positions(bodies), w.get_rotations(bodies)
+    np.testing.assert_allclose(x1, x0 + v * h, atol=1e-5)
+    np.testing.assert_allclose(w.get_interpolated_positions(bodies), x0 + 0.3 * (x1 - x0), atol=1e-5)
+    want = np.array([slerp(a, b, 0.3) for a, b in zip(q0, q1)])
+    got = w.get_interpolated_rotations(bodies)
+    np.testing.assert_allclose(np.abs(np.sum(got * want, axis=1)), 1.0, atol=1e-6)
+    # the rotation advanced by the spin: q1 = exp(ω h / 2) q0 about the world y axis
+    turn = np.array([0.0, np.sin(h), 0.0, np.cos(h)])
+    np.testing.assert_allclose(np.abs(np.sum(q1 * np.array([quat_mul(turn, q) for q in q0]), axis=1)), 1.0,
+                               atol=1e-5)
+    # the batch getters agree with the handles', and cover a subset in its order
+    np.testing.assert_allclose(w.get_interpolated_positions([bodies[5], bodies[2]]),
+                               [bodies[5].interpolated_position, bodies[2].interpolated_position])
+
+
+def test_apply_torque_on_a_rotated_box_turns_it_about_the_world_axis():
+    """Body.apply_torque: a world-frame torque on a box at rest, turned 30° about z, for one step:
+    Δω = h · R I⁻¹ Rᵀ τ (the gyroscopic term vanishes at rest)."""
+    from reference import rotation_matrix
+
+    w = wb.World(gravity=(0, 0, 0))
+    half = np.array([0.1, 0.3, 0.6])
+    q = np.array([0.0, 0.0, np.sin(np.pi / 12), np.cos(np.pi / 12)])
+    box = w.create_body(wb.Box(half), mass=2.0, rotation=q)
+    i_body = 2.0 / 3.0 * np.array([half[1] ** 2 + half[2] ** 2, half[0] ** 2 + half[2] ** 2,
+                                   half[0] ** 2 + half[1] ** 2])
+    tau = np.array([0.02, 0.01, 0.0])
+    box.apply_torque(tau)
+    w.step(1 / 60)
+    R = rotation_matrix(q)
+    want = (R @ np.diag(1.0 / i_body) @ R.T) @ tau / 60
+    np.testing.assert_allclose(box.angular_velocity, want, rtol=2e-3, atol=1e-7)
+    # through one step() only, as forces: the next step keeps ω (|L| conserved, torque-free)
+    L = np.linalg.norm(rotation_matrix(box.rotation) @ np.diag(i_body) @ rotation_matrix(box.rotation).T
+                       @ box.angular_velocity)
+    w.step(1 / 60)
+    R2 = rotation_matrix(box.rotation)
+    L2 = np.linalg.norm(R2 @ np.diag(i_body) @ R2.T @ box.angular_velocity)
+    assert L2 == pytest.approx(L, rel=1e-4) and L == pytest.approx(np.linalg.norm(tau) / 60, rel=2e-3)
+
+
+def test_destroy_bodies_removes_a_batch_and_the_stack_above_falls():
+    w = wb.World()
+    t = wb.scenes.tower(w, 5)
+    for _ in range(180):
+        w.step(1 / 60)
+    assert w.awake_count == 0
+    boxes = list(t.dynamic)
+    n0 = w.body_count
+    w.destroy_bodies([boxes[1], boxes[3]])
+    assert w.body_count == n0 - 2
+    for b in (boxes[1], boxes[3]):
+        assert not b.is_valid
+        with pytest.raises(wb.InvalidHandleError):
+            b.position
+    with pytest.raises(wb.InvalidArgumentError):
+        w.destroy_bodies([boxes[0], boxes[0]])  # listed twice: nothing destroyed
+    assert w.body_count == n0 - 2 and boxes[0].is_valid
+    assert not any(np.isin(w.contacts().body_a, [boxes[1].index, boxes[3].index]))
+    for _ in range(120):
+        w.step(1 / 60)
+    # the rest closes the gaps: boxes 0, 2, 4 stand as a tower of 3 unit boxes
+    y = np.array([boxes[k].position[1] for k in (0, 2, 4)])
+    np.testing.assert_allclose(y, [0.5, 1.5, 2.5], atol=0.01)
+    # a 1 m drop onto a box shifts the landers sideways a little (measured ≤ 1.5 cm)
+    np.testing.assert_allclose([boxes[k].position[0] for k in (0, 2, 4)], 0.0, atol=0.04)

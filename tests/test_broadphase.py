@@ -68,16 +68,80 @@ def test_rows_grow_when_a_body_has_many_neighbours():
     assert int(w.contacts_buffers.pair_count.numpy()[0]) >= k**3
 
 
+def _support_half(shape, R):
+    """Half extents of the world AABB of a shape turned by R, from its support function
+    h_k = max over the shape of e_k · x (numpy, independent of the kernels)."""
+    if isinstance(shape, wb.Box):
+        return np.abs(R) @ np.asarray(shape.half_extents)
+    if isinstance(shape, wb.Sphere):
+        return np.full(3, shape.radius)
+    ay = R[:, 1]  # the shape's y axis in the world
+    if isinstance(shape, wb.Capsule):  # a segment of half length h swept by a ball
+        return np.abs(ay) * shape.half_height + shape.radius
+    if isinstance(shape, wb.Cylinder):  # the segment plus a disc of radius r normal to ay
+        return np.abs(ay) * shape.half_height + shape.radius * np.sqrt(np.maximum(1.0 - ay**2, 0.0))
+    raise TypeError(shape)
+
+
 def _tight_aabbs(world):
-    """Each live body's AABB at rest, from its pose: the box's rotated half extents + margin."""
+    """Each live body's AABB at rest, from its pose: the shape's support + the speculative margin."""
     from reference import rotation_matrix
 
     out = {}
     for b in world.bodies:
-        R = np.abs(rotation_matrix(b.rotation))
-        half = R @ np.asarray(b.shape.half_extents) + SPECULATIVE_DISTANCE
+        if isinstance(b.shape, wb.Plane):
+            continue
+        half = _support_half(b.shape, rotation_matrix(b.rotation)) + SPECULATIVE_DISTANCE
         out[b.index] = (b.position - half, b.position + half)
     return out
+
+
+def _surface_points(shape, R, x, k=400, rng=np.random.default_rng(7)):
+    """Points on the shape's surface (world): a cross-check of _support_half that shares no formula."""
+    u = rng.normal(size=(k, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    if isinstance(shape, wb.Box):
+        he = np.asarray(shape.half_extents)
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * he
+        local = np.concatenate([u / np.max(np.abs(u) / he, axis=1, keepdims=True), corners])
+    elif isinstance(shape, wb.Sphere):
+        local = shape.radius * u
+    elif isinstance(shape, wb.Capsule):
+        local = shape.radius * u + np.outer(np.sign(u[:, 1]) * shape.half_height, [0, 1, 0])
+    else:
+        ang = rng.uniform(0, 2 * np.pi, k)
+        y = rng.choice([-1.0, 1.0], k) * shape.half_height
+        local = np.stack([shape.radius * np.cos(ang), y, shape.radius * np.sin(ang)], 1)
+    return local @ R.T + x
+
+
+def test_aabbs_of_every_shape_at_any_rotation_equal_their_support(rng):
+    """The broadphase's AABBs, body by body, against the numpy support function (not the engine
+    against itself), checked in turn against points sampled on each surface."""
+    from reference import rotation_matrix
+
+    w = wb.World(gravity=(0, 0, 0))
+    n = 80
+    shapes = [[wb.Box((0.4, 0.3, 0.5)), wb.Sphere(0.4), wb.Capsule(0.2, 0.6), wb.Cylinder(0.35, 0.25)][k % 4]
+              for k in range(n)]
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    grid = np.stack(np.meshgrid(np.arange(5), np.arange(4), np.arange(4), indexing="ij"), -1).reshape(-1, 3)
+    pos = 3.0 * grid + rng.uniform(-0.5, 0.5, (n, 3))  # apart: no contact moves them
+    w.create_bodies(shapes, masses=1.0, positions=pos, rotations=q)
+    w.step(1 / 60)  # at rest in zero gravity: the step's AABBs are the bodies' own
+    lo, hi = w.broadphase.aabb_lower.numpy(), w.broadphase.aabb_upper.numpy()
+    for b in w.bodies:
+        R = rotation_matrix(b.rotation)
+        half = _support_half(b.shape, R) + SPECULATIVE_DISTANCE
+        np.testing.assert_allclose(lo[b.index], b.position - half, atol=2e-5, err_msg=repr(b.shape))
+        np.testing.assert_allclose(hi[b.index], b.position + half, atol=2e-5, err_msg=repr(b.shape))
+        pts = _surface_points(b.shape, R, b.position)
+        assert np.all(pts >= lo[b.index] + SPECULATIVE_DISTANCE - 1e-4)
+        assert np.all(pts <= hi[b.index] - SPECULATIVE_DISTANCE + 1e-4)
+        # tight: the sampled surface reaches within 3 % of the half extent on every side
+        span = pts.max(axis=0) - pts.min(axis=0)
+        assert np.all(span >= 0.94 * 2 * (half - SPECULATIVE_DISTANCE))
 
 
 def test_sleeping_and_static_bodies_keep_tight_aabbs_without_recomputing():

@@ -1,9 +1,13 @@
 """Graph coloring invariants (issue 3): a color never holds two constraints on one dynamic body."""
 
+import math
+
 import numpy as np
+import pytest
 
 import warpbody as wb
 from warpbody import scenes
+from warpbody.kernels.constraint_graph import BATCH_LANES, NO_COLOR, OVERFLOW_COLOR
 
 
 def _check_independent(w):
@@ -55,3 +59,172 @@ def test_pairs_keep_their_color_and_new_pairs_fit_around_them():
     w.destroy_body(w.bodies[-1])
     w.step(1 / 60)
     _check_independent(w)
+
+
+# ------------------------------------------------------------------------------------------------
+# The invariant every scene must keep: within one color (and within one pass of a batch's lanes)
+# no two constraints move the same dynamic body. On the CPU a break is silent (threads of a color
+# run one after another); on CUDA it is a data race. Checked in numpy over the engine's buffers.
+
+
+def _shares_a_body(bodies, dynamic):
+    """Whether a dynamic body appears twice among the (k, 2) ``bodies`` (``dynamic`` masks them)."""
+    b = bodies[dynamic]
+    return len(b) != len(np.unique(b))
+
+
+def _check_contact_colors(w):
+    """Contacts: colors 0..31 and each batch pass are independent sets, everything active has a
+    color. Returns how many constraints sit in real (parallel) colors."""
+    g, c = w.constraint_graph, w.contacts_buffers
+    n = int(c.pair_count.numpy()[0])
+    color = g.constraint_color.numpy()[:n]
+    active = c.constraint_active.numpy()[:n] != 0
+    pairs = c.pairs.numpy()[:n]
+    dyn = w.bodies_storage.inv_mass.numpy()[pairs] > 0
+    assert np.all((color[active] >= 0) & (color[active] <= OVERFLOW_COLOR))
+    assert np.all(color[~active] == NO_COLOR)
+    for k in np.unique(color[active & (color < OVERFLOW_COLOR)]):
+        sel = active & (color == k)
+        assert not _shares_a_body(pairs[sel], dyn[sel]), f"color {k} shares a body"
+    counts = g.color_count.numpy()
+    assert np.array_equal(counts, np.bincount(color[active], minlength=OVERFLOW_COLOR + 1))
+    # the solver's view: each batch holds constraints of one color, and the lanes of one pass
+    # (every lane, outside the overflow color) share no body this step
+    bstart = g.batch_start.numpy()
+    lanes = g.batch_constraint.numpy()[:bstart[-1] * BATCH_LANES].reshape(-1, BATCH_LANES)
+    lane_pass = c.batch_lane_pass.numpy()[:bstart[-1]]
+    ba, bb = c.batch_body_a.numpy()[:bstart[-1]], c.batch_body_b.numpy()[:bstart[-1]]
+    ma, mb = c.batch_inv_mass_a.numpy()[:bstart[-1]], c.batch_inv_mass_b.numpy()[:bstart[-1]]
+    seen = []
+    for col in range(OVERFLOW_COLOR + 1):
+        for bt in range(bstart[col], bstart[col + 1]):
+            full = lanes[bt] >= 0
+            seen.extend(lanes[bt][full])
+            assert np.all(color[lanes[bt][full]] == col)
+            assert np.array_equal(ba[bt][full], pairs[lanes[bt][full], 0])
+            assert np.array_equal(bb[bt][full], pairs[lanes[bt][full], 1])
+            if col < OVERFLOW_COLOR:
+                assert np.all(lane_pass[bt][full] == 0)
+            for p in np.unique(lane_pass[bt][full]):
+                sel = full & (lane_pass[bt] == p)
+                bodies = np.stack([ba[bt][sel], bb[bt][sel]], axis=1)
+                dynamic = np.stack([ma[bt][sel] > 0, mb[bt][sel] > 0], axis=1)
+                assert not _shares_a_body(bodies, dynamic), f"batch {bt} pass {p} shares a body"
+    assert sorted(seen) == sorted(np.flatnonzero(active))  # every active constraint is solved once
+    return int(np.sum(active & (color < OVERFLOW_COLOR)))
+
+
+def _check_joint_colors(w):
+    """Joints: the host's greedy colors, as the solver reads them (``order`` grouped by color,
+    ``bodies`` per row), share no dynamic body within a color. Returns the number of colors."""
+    js = w._joints
+    js.sync()  # rows edited since the last step reach the device at the next one; upload them now
+    n = js.count
+    if n == 0:
+        assert js.colors == []
+        return 0
+    bodies = js.bodies.numpy()[:n]
+    host = [(cn.body_a.index, -1 if cn.body_b is None else cn.body_b.index) for cn in js.constraints]
+    assert np.array_equal(bodies, np.array(host))  # the rows the solver reads are the constraints'
+    inv_m = w.bodies_storage.inv_mass.numpy()
+    dyn = (bodies >= 0) & (inv_m[np.maximum(bodies, 0)] > 0)
+    order = js.order.numpy()[:n]
+    assert sorted(order) == list(range(n))  # every joint in exactly one color
+    begin = 0
+    for start, count in js.colors:
+        assert start == begin and count > 0  # colors tile the order array
+        sel = order[start:start + count]
+        assert not _shares_a_body(bodies[sel], dyn[sel]), f"joint color at {start} shares a body"
+        begin += count
+    assert begin == n
+    return len(js.colors)
+
+
+def _push_first_domino(w, s):
+    s.dynamic[0].angular_velocity = (0.0, 0.0, -3.0)
+
+
+# (builder, steps, check every, least constraints in parallel colors); sizes chosen so most scenes
+# have more than SERIAL_LIMIT (32) contacts, which the coloring then really colors
+_SCENES = {
+    "tower": (lambda w: scenes.tower(w, 40), 40, 10, 33),
+    "pyramid": (lambda w: scenes.pyramid(w, 12), 20, 5, 33),
+    "pile": (lambda w: scenes.pile(w, 200), 90, 10, 33),
+    "islands": (lambda w: scenes.islands(w, 4, 4), 30, 10, 33),
+    "dominoes": (lambda w: scenes.dominoes(w, 40), 150, 15, 33),
+    "chapter4": (lambda w: scenes.chapter4(w), 120, 20, 0),  # 2 contacts at most: solved serially
+    "joint_grid": (lambda w: scenes.joint_grid(w, 10), 30, 10, 0),  # no contacts, 190 joints
+    "spheres_and_cylinders": (lambda w: scenes.spheres_and_cylinders(w, 40), 30, 10, 33),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_SCENES))
+def test_every_scene_keeps_colors_independent(name):
+    build, steps, every, least = _SCENES[name]
+    w = wb.World(sleeping=False)
+    s = build(w)
+    if name == "dominoes":
+        _push_first_domino(w, s)
+    parallel = 0
+    for k in range(steps):
+        w.step(1 / 60)
+        if (k + 1) % every == 0:
+            parallel = max(parallel, _check_contact_colors(w))
+            _check_joint_colors(w)
+    assert parallel >= least  # the check saw colored constraints, not only the serial path
+    if name == "joint_grid":
+        assert _check_joint_colors(w) >= 4  # a grid node has 4 joints: at least 4 colors
+
+
+def _hub_world(hub_as):
+    """Five bodies jointed to one hub (hub as body a or as body b), plus the hub welded to the
+    world: six joints on one body, so six colors."""
+    w = wb.World(gravity=(0, 0, 0), sleeping=False)
+    hub = w.create_body(wb.Sphere(0.2), mass=1.0, position=(0, 2, 0))
+    spokes = [w.create_body(wb.Sphere(0.1), mass=1.0, position=(math.cos(t), 2, math.sin(t)))
+              for t in np.linspace(0, 2 * math.pi, 5, endpoint=False)]
+    joints = [wb.FixedConstraint(hub)]
+    for s in spokes:
+        joints.append(wb.PointToPointConstraint(hub, (0, 0, 0), s) if hub_as == "a"
+                      else wb.PointToPointConstraint(s, (0, 0, 0), hub))
+    w.add_constraints(joints, disable_collisions_between_linked_bodies=True)
+    return w, hub, spokes, joints
+
+
+@pytest.mark.parametrize("hub_as", ["a", "b"])
+def test_joints_on_one_hub_get_one_color_each(hub_as):
+    w, hub, spokes, joints = _hub_world(hub_as)
+    assert _check_joint_colors(w) == 6  # every joint touches the hub
+    w.step(1 / 60)
+    assert _check_joint_colors(w) == 6
+    # removing one recolors, still independent; a chain off a spoke adds no color
+    w.remove_constraint(joints[2])
+    tip = w.create_body(wb.Sphere(0.1), mass=1.0, position=(2, 2, 0))
+    w.add_constraint(wb.PointToPointConstraint(tip, (0, 0, 0), spokes[0]))
+    assert _check_joint_colors(w) == 5
+    w.step(1 / 60)
+    _check_joint_colors(w)
+
+
+def test_random_joint_graph_colors_are_independent_and_statics_never_conflict(rng):
+    w = wb.World(gravity=(0, 0, 0), sleeping=False)
+    bodies = w.create_bodies(wb.Sphere(0.1), masses=1.0, positions=rng.uniform(-3, 3, (40, 3)))
+    joints = []
+    for _ in range(120):  # random endpoints: either side may be the busy one
+        i, k = rng.choice(40, 2, replace=False)
+        joints.append(wb.PointToPointConstraint(bodies[int(i)], (0, 0, 0), bodies[int(k)]))
+    w.add_constraints(joints, disable_collisions_between_linked_bodies=True)
+    degree = np.bincount(np.array([(j.body_a.index, j.body_b.index) for j in joints]).ravel())
+    colors = _check_joint_colors(w)
+    assert degree.max() <= colors <= 2 * degree.max() - 1  # greedy: at most 2Δ − 1
+    w.step(1 / 60)
+    _check_joint_colors(w)
+
+    # joints to a static body (or the world) do not conflict there: one color holds them all
+    w2 = wb.World(gravity=(0, 0, 0), sleeping=False)
+    anchor = w2.create_body(wb.Box((0.5,) * 3), mass=0.0, position=(0, -5, 0))
+    balls = w2.create_bodies(wb.Sphere(0.1), masses=1.0, positions=rng.uniform(-3, 3, (10, 3)))
+    w2.add_constraints([wb.PointToPointConstraint(b, (0, 0, 0), anchor) for b in balls]
+                       + [wb.PointToPointConstraint(b) for b in balls[:5]])
+    assert _check_joint_colors(w2) == 2

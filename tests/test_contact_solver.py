@@ -28,19 +28,63 @@ def test_resting_box_penetration_and_jitter():
     np.testing.assert_allclose(c.normal, np.tile([0, 1, 0], (4, 1)) * np.sign(c.normal[:, 1:2]), atol=1e-5)
 
 
+def drift_history(world, scene, seconds, every=30):
+    """(max drift, max lateral drift, max sink) [m] of any box over the run, sampled every 0.5 s.
+    The tower sways (its top rocks 0-1.2 cm in x with a ~3 s period), so the drift at the last
+    step depends on the phase: the bound is on the whole run."""
+    drift = lateral = sink = 0.0
+    for k in range(int(round(seconds * 60))):
+        world.step(1 / 60)
+        if (k + 1) % every == 0:
+            d = world.get_positions(scene.dynamic) - scene.initial_positions
+            drift = max(drift, float(np.linalg.norm(d, axis=1).max()))
+            lateral = max(lateral, float(np.linalg.norm(d[:, [0, 2]], axis=1).max()))
+            sink = max(sink, float(-d[:, 1].min()))
+    return drift, lateral, sink
+
+
 def test_tower_of_20_stands():
     w = wb.World(sleeping=False)
     t = scenes.tower(w, 20)
-    run(w, 20.0)
-    assert t.max_drift(w) < 0.02
+    drift, lateral, sink = drift_history(w, t, 20.0)
+    assert drift < 0.02  # measured 1.32 cm (final 0.60 cm): a solver 3x worse fails
+    assert lateral < 0.018  # measured 1.18 cm (4 substeps: 8.4 cm)
+    # the projection pushes each of the 20 contacts back to its 0.5 mm slop: at most 1 cm in all
+    assert sink < 0.01  # measured 0.61 cm
 
 
 def test_pyramid_of_210_stands():
     w = wb.World(sleeping=False)
     p = scenes.pyramid(w, 20)
     assert len(p.dynamic) == 210
-    run(w, 20.0)
-    assert p.max_drift(w) < 0.02
+    drift, lateral, sink = drift_history(w, p, 20.0)
+    assert drift < 0.005  # measured 0.26 cm (final 0.25 cm; 4 substeps 1.22 cm)
+    assert lateral < 0.002  # measured 0.09 cm (4 substeps 0.35 cm)
+    assert sink < 0.005  # measured 0.25 cm
+
+
+def test_tower_faces_share_their_load_evenly():
+    """A box resting flat on a box carries the boxes above it, and each of the face's 4 points a
+    quarter of that: an even spread is the symmetric equilibrium (equal penetration). Sweeping
+    the points in one fixed order skews the spread to 25-100 % off a quarter (the statically
+    indeterminate "diagonal" mode the alternating sweeps remove)."""
+    w = wb.World(sleeping=False)
+    t = scenes.tower(w, 20)
+    run(w, 3.0)
+    order = {b.index: k for k, b in enumerate(t.dynamic)}  # 0 = bottom box
+    c = w.contacts()
+    deviation = []
+    for a, b in sorted({(int(a), int(b)) for a, b in zip(c.body_a, c.body_b)}):
+        rows = (c.body_a == a) & (c.body_b == b)
+        assert rows.sum() == 4
+        imp = c.normal_impulse[rows]
+        above = 20 - max(order.get(a, -1), order.get(b, -1))  # boxes resting on this face
+        assert imp.sum() == pytest.approx(above * 9.81 / 60, rel=1e-3)  # measured within 2e-4
+        deviation.append(np.abs(imp / imp.mean() - 1.0).max())
+    assert len(deviation) == 20
+    # measured: mean 0.037, max 0.105; one fixed order (forward or backward): mean 0.25-0.28
+    assert np.mean(deviation) < 0.1
+    assert np.max(deviation) < 0.2
 
 
 def test_chapter4_blue_falls_off_red():
@@ -181,3 +225,140 @@ def test_overflow_batches_run_lanes_together_only_when_they_share_no_body():
         bodies = pairs[lanes[passes == k]].ravel()
         bodies = bodies[inv_m[bodies] > 0]
         assert len(bodies) == len(np.unique(bodies))
+
+
+# ------------------------------------------------------------------------------------------------
+# restitution threshold, the 2-D friction disk, friction mixing, substeps and iterations
+
+G = 9.81
+
+
+def _thrown_at_ground(shape, speed, restitution):
+    """shape 5 mm above the ground moving down at speed: the first step closes the gap."""
+    w = wb.World(sleeping=False)
+    scenes.ground(w)
+    h = shape.radius if isinstance(shape, wb.Sphere) else shape.half_extents[1]
+    body = w.create_body(shape, mass=1.0, position=(0, h + 0.005, 0), linear_velocity=(0, -speed, 0),
+                         restitution=restitution)
+    return w, body, h
+
+
+@pytest.mark.parametrize("speed", [0.6, 0.9])
+@pytest.mark.parametrize("shape", [wb.Sphere(0.25), wb.Box((0.5, 0.5, 0.5))], ids=["sphere", "box"])
+def test_no_bounce_below_1_m_per_s(shape, speed):
+    # restitution 1, approach below the 1 m/s threshold: the contact stops it dead
+    w, body, h = _thrown_at_ground(shape, speed, 1.0)
+    top = 0.0
+    for _ in range(30):
+        w.step(1 / 60)
+        assert body.linear_velocity[1] < 1e-3  # measured <= 2e-4 (box), 0 (sphere)
+        top = max(top, body.position[1] - h)
+    assert top < 1e-4  # never rises: a bounce at 0.6 m/s would rise 1.8 cm
+
+
+@pytest.mark.parametrize("speed, e", [(1.1, 1.0), (3.0, 1.0), (3.0, 0.5), (5.0, 0.8)])
+def test_bounce_above_1_m_per_s_rebounds_at_e_times_the_approach(speed, e):
+    w, ball, _ = _thrown_at_ground(wb.Sphere(0.25), speed, e)
+    w.step(1 / 60)  # the impact step: restitution takes the approach speed at its start
+    assert ball.linear_velocity[1] == pytest.approx(e * speed, rel=1e-4)  # measured exact
+    # a box landing flat (4 points) comes straight back: one restitution pass over the points in
+    # a fixed order gave 0.965 e v and ~1 rad/s of spin; 8 alternating sweeps: 0.99999 e v, 1e-4 rad/s
+    w, box, _ = _thrown_at_ground(wb.Box((0.5, 0.5, 0.5)), speed, e)
+    w.step(1 / 60)
+    assert box.linear_velocity[1] == pytest.approx(e * speed, rel=1e-3)
+    assert np.linalg.norm(box.angular_velocity) < 0.01 * e * speed
+
+
+def _box_on_flat_ground(mu_box=0.5, mu_ground=0.5):
+    w = wb.World(sleeping=False)
+    scenes.ground(w, friction=mu_ground)
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0), friction=mu_box)
+    run(w, 0.5)  # settled: warm-started normal impulses
+    return w, box
+
+
+DIAGONAL = np.array([1.0, 0.0, 1.0]) / np.sqrt(2.0)  # 45 degrees between the tangents x and z
+
+
+def test_friction_disk_holds_a_diagonal_push_below_mu_m_g():
+    mu = 0.5
+    w, box = _box_on_flat_ground()
+    p0 = box.position
+    for _ in range(60):
+        w.apply_forces([box], [0.9 * mu * G * DIAGONAL])
+        w.step(1 / 60)
+    assert np.linalg.norm(box.position - p0) < 1e-4  # measured 1.1e-5 m in 1 s
+    assert np.linalg.norm(box.linear_velocity) < 1e-4
+
+
+@pytest.mark.parametrize("angle_deg", [45.0, 30.0, 0.0])
+def test_friction_disk_lets_a_push_above_mu_m_g_slide_at_the_excess(angle_deg):
+    """|F| = 1.1 mu m g: a = (|F| - mu m g) / m along F at any angle. A pyramid (each tangent
+    clamped to mu N separately) holds 1.1 mu m g at 45 degrees (0.78 mu N per axis)."""
+    mu, T = 0.5, 1.0
+    w, box = _box_on_flat_ground()
+    th = np.radians(angle_deg)
+    d = np.array([np.cos(th), 0.0, np.sin(th)])
+    for _ in range(int(T * 60)):
+        w.apply_forces([box], [1.1 * mu * G * d])
+        w.step(1 / 60)
+    v = box.linear_velocity
+    assert v @ d / T == pytest.approx(0.1 * mu * G, rel=0.01)  # measured within 0.1 %
+    assert np.linalg.norm(v - (v @ d) * d) < 1e-3 * np.linalg.norm(v)  # along F: measured 6e-7
+    assert np.linalg.norm(box.angular_velocity) < 1e-3  # measured 1e-6
+
+
+def _slide(v0, direction, mu_box, mu_ground, seconds):
+    w, box = _box_on_flat_ground(mu_box, mu_ground)
+    p0 = box.position
+    box.linear_velocity = tuple(v0 * direction)
+    speeds = []
+    for _ in range(int(round(seconds * 60))):
+        w.step(1 / 60)
+        speeds.append(box.linear_velocity @ direction)
+    return w, box, box.position - p0, np.array(speeds)
+
+
+def test_diagonal_slide_decelerates_at_mu_g_and_travels_straight():
+    """Kinetic friction opposes the velocity: at 45 degrees |a| = mu g (a pyramid gives sqrt 2 mu g)
+    and the box stops after v0^2 / (2 mu g), on its line."""
+    mu, v0 = 0.5, 3.0
+    w, box, dp, speeds = _slide(v0, DIAGONAL, mu, mu, 3.0)
+    assert (v0 - speeds[29]) / 0.5 == pytest.approx(mu * G, rel=0.005)  # measured to 1e-5
+    # semi-implicit Euler at the substep h stops v0 h / 2 short of the continuous distance
+    h = (1 / 60) / w.solver_substeps
+    assert dp @ DIAGONAL == pytest.approx(v0 ** 2 / (2 * mu * G) - v0 * h / 2, abs=1e-3)  # measured 1e-5
+    assert np.linalg.norm(dp - (dp @ DIAGONAL) * DIAGONAL) < 1e-3  # measured 3e-6 m off the line
+    assert np.linalg.norm(box.linear_velocity) < 1e-6
+
+
+@pytest.mark.parametrize("mu_box, mu_ground", [(0.9, 0.1), (0.1, 0.9), (0.4, 0.9)])
+def test_unequal_friction_combines_as_the_geometric_mean(mu_box, mu_ground):
+    # (0.9, 0.1) slides at 0.3 g; max would give 0.9 g, min 0.1 g, the mean 0.5 g
+    mu = np.sqrt(mu_box * mu_ground)
+    _, _, _, speeds = _slide(2.0, np.array([1.0, 0.0, 0.0]), mu_box, mu_ground, 0.25)  # still sliding
+    assert (2.0 - speeds[-1]) / 0.25 == pytest.approx(mu * G, rel=0.01)  # measured to 1e-5
+
+
+def _resting_sink(substeps=8, iterations=1):
+    """How far the top of a tower of 10 sinks [m]: the velocity solve leaves each contact a
+    residual penetration of order g h^2 per substep h (settled after 0.5 s)."""
+    w = wb.World(sleeping=False, solver_substeps=substeps)
+    w.solver_iterations = iterations
+    t = scenes.tower(w, 10)
+    run(w, 1.0)
+    return float(t.initial_positions[-1, 1] - w.get_positions(t.dynamic)[-1, 1])
+
+
+def test_substeps_shrink_the_resting_sink_as_h_squared():
+    s4, s8, s16 = (_resting_sink(substeps=n) for n in (4, 8, 16))
+    # measured 4.52, 1.08, 0.272 mm: ratios 4.19 and 3.97, as h^2
+    assert 0.5e-3 < s8 < 2e-3
+    assert 3.0 < s4 / s8 < 5.5 and 3.0 < s8 / s16 < 5.5
+
+
+def test_solver_iterations_reduce_the_resting_sink():
+    s1, s2, s4 = (_resting_sink(iterations=n) for n in (1, 2, 4))
+    # measured 1.08, 0.708, 0.413 mm: ratios 0.66 and 0.38 of one iteration
+    assert 0.55 < s2 / s1 < 0.8
+    assert 0.28 < s4 / s1 < 0.5

@@ -1,5 +1,7 @@
 """Stepping semantics (Bullet's stepSimulation) and integration (issue 2)."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -72,16 +74,48 @@ def test_bad_step_arguments(world):
     assert world.time == 0 and world.local_time == 0
 
 
+def _contact_scene(use_graph):
+    """Resting, sliding, spinning and bouncing contacts, with sleeping on."""
+    w = wb.World(use_graph=use_graph)
+    wb.scenes.ground(w)
+    tower = wb.scenes.tower(w, 3, origin=(3.0, 0.0, 0.0), with_ground=False)
+    w.create_body(wb.Sphere(0.25), mass=1.0, position=(-2.0, 3.0, 0.0), restitution=0.5)
+    slider = w.create_body(wb.Box((0.3, 0.2, 0.4)), mass=2.0, position=(0.0, 0.21, 2.0),
+                           linear_velocity=(2.0, 0.0, 1.0), angular_velocity=(0.0, 1.5, 0.0))
+    return w, tower, slider
+
+
+def _world_state(w):
+    c = w.contacts()
+    return [w.get_positions(), w.get_rotations(), w.get_linear_velocities(), w.get_angular_velocities(),
+            w.get_interpolated_positions(), w.get_activation_states(), c.body_a, c.body_b, c.position,
+            c.normal, c.separation, c.normal_impulse]
+
+
 def test_step_replays_captured_graph():
-    w = wb.World()
-    assert w.uses_graph
-    b = w.create_body(wb.Sphere(0.5), mass=1.0)
-    w.step(1 / 60)
-    ref = wb.World(use_graph=False)
-    c = ref.create_body(wb.Sphere(0.5), mass=1.0)
-    ref.step(1 / 60)
-    np.testing.assert_allclose(b.position, c.position)
-    assert w._graph is not None
+    """The captured graph replays exactly what the plain launches do: bit for bit, with contacts,
+    restitution, friction, sleeping and waking, a user force, a changed setting (re-capture) and
+    steps of varying length."""
+    histories = []
+    for use_graph in (True, False):
+        w, tower, slider = _contact_scene(use_graph)
+        assert w.uses_graph == use_graph
+        hist = []
+        for k in range(240):
+            if k == 60:
+                w.apply_forces([slider], [[0.0, 0.0, 30.0]])
+            if k == 100:
+                w.solver_iterations = 2
+            if k == 150:
+                tower.dynamic[2].linear_velocity = (0.5, 0.0, 0.0)  # wakes the sleeping tower
+            w.step([1 / 60, 1 / 30, 1 / 120][k % 3], max_substeps=2)
+            hist.append(_world_state(w))
+        assert (w._graph is not None) == use_graph
+        histories.append(hist)
+        assert len(w.contacts()) >= 10 and w.awake_count == 3  # the woken tower is still moving
+    for k, (graph, plain) in enumerate(zip(*histories)):
+        for a, b in zip(graph, plain):
+            np.testing.assert_array_equal(a, b, err_msg=f"call {k}")
 
 
 def _spin(w, inertia_axis_speed, perturb):
@@ -163,12 +197,92 @@ def test_interpolated_poses_of_every_body_after_sleep_wake_and_partial_steps():
 def test_profile_step_times_the_stages_of_one_step():
     w = wb.World()
     t = wb.scenes.tower(w, 3)
+    twin = wb.World()
+    u = wb.scenes.tower(twin, 3)
     w.step(1 / 60)
+    twin.step(1 / 60)
     w.apply_forces([t.dynamic[0]], [[0.0, 50.0, 0.0]])
+    twin.apply_forces([u.dynamic[0]], [[0.0, 50.0, 0.0]])
+    t0 = time.perf_counter()
     times = w.profile_step(1 / 60)
-    assert {"broadphase", "narrowphase", "solver", "integrate", "islands"} <= set(times)
-    assert all(v >= 0.0 for v in times.values()) and times["solver"] > 0.0
+    wall = time.perf_counter() - t0
+    assert set(times) == {"broadphase", "narrowphase", "islands", "prepare_contacts", "coloring", "integrate",
+                          "solver", "other"}
+    assert all(v > 0.0 for v in times.values())  # every stage ran (measured 0.1-2 ms each)
+    # the stages plus "other" are the step the call timed, inside the call's own wall time
+    # (measured 97-99 % of it; the rest is host bookkeeping before and after the step)
+    assert 0.25 * wall < sum(times.values()) <= wall
+    # it is a real step: the same state as step() gives
+    twin.step(1 / 60)
+    np.testing.assert_array_equal(w.get_positions(), twin.get_positions())
+    np.testing.assert_array_equal(w.get_linear_velocities(), twin.get_linear_velocities())
     assert w.step_count == 2 and w.time == pytest.approx(2 / 60)
     # user forces last one step, as with step()
     np.testing.assert_array_equal(w.bodies_storage.force.numpy()[t.dynamic[0].index], 0.0)
     assert not w._forces_applied
+    # a stage sums its every visit (8 substeps): "other", the Python between the stages, is then a
+    # small share (measured 7 %; counting only the last substep's visits leaves it ~60 %). The
+    # least disturbed of 3 calls, as another process may take the CPU mid-step
+    other = min(r["other"] / sum(r.values()) for r in (w.profile_step(1 / 60) for _ in range(3)))
+    assert other < 0.3
+
+
+# ------------------------------------------------------------------------------------------------
+# damping (Bullet: v *= (1 - d)^dt, applied per substep as (1 - d)^h) and the substep count
+
+
+def test_linear_damping_decays_velocity_as_one_minus_d_to_the_time():
+    w = wb.World(gravity=(0, 0, 0))
+    v0 = np.array([3.0, -1.0, 2.0])
+    b = w.create_body(wb.Sphere(0.5), mass=1.0, linear_velocity=v0, angular_velocity=(0.0, 2.0, 0.0))
+    b.linear_damping = 0.3
+    for _ in range(90):
+        w.step(1 / 60)
+    np.testing.assert_allclose(b.linear_velocity, v0 * 0.7 ** 1.5, rtol=2e-5)  # measured 3e-6
+    np.testing.assert_allclose(b.angular_velocity, (0.0, 2.0, 0.0), rtol=1e-6)  # linear only
+    # the distance is the sum over substeps h of v0 c^k h, c = 0.7^h
+    h = (1 / 60) / w.solver_substeps
+    c = 0.7 ** h
+    n = 90 * w.solver_substeps
+    np.testing.assert_allclose(b.position, v0 * h * c * (1 - c ** n) / (1 - c), rtol=2e-5)
+
+
+@pytest.mark.parametrize("shape", [wb.Sphere(0.5), wb.Box((0.1, 0.3, 0.6))], ids=["sphere", "box"])
+def test_angular_damping_decays_spin_as_one_minus_d_to_the_time(shape):
+    # the box spins about its major axis (x), which is stable: only the damping changes |w|
+    w = wb.World(gravity=(0, 0, 0))
+    b = w.create_body(shape, mass=1.0, angular_velocity=(4.0, 0.0, 0.0), linear_velocity=(1.0, 0.0, 0.0))
+    b.angular_damping = 0.6
+    for _ in range(90):
+        w.step(1 / 60)
+    np.testing.assert_allclose(b.angular_velocity, (4.0 * 0.4 ** 1.5, 0.0, 0.0), rtol=1e-3, atol=1e-6)
+    # measured: sphere 3e-6, box 4e-4 (its float32 rotations each substep)
+    np.testing.assert_allclose(b.linear_velocity, (1.0, 0.0, 0.0), rtol=1e-6)  # angular only
+
+
+def test_damping_acts_on_the_velocity_after_gravity():
+    # per substep v <- (v + g h) c: after n substeps v = g h c (1 - c^n) / (1 - c), c = (1 - d)^h
+    w = wb.World(gravity=(0.0, -9.81, 0.0))
+    b = w.create_body(wb.Sphere(0.5), mass=1.0)
+    b.linear_damping = 0.5
+    for _ in range(60):
+        w.step(1 / 60)
+    h = (1 / 60) / w.solver_substeps
+    c, n = 0.5 ** h, 60 * w.solver_substeps
+    assert b.linear_velocity[1] == pytest.approx(-9.81 * h * c * (1 - c ** n) / (1 - c), rel=2e-5)
+    # (undamped: -9.81 m/s; measured -7.0713 against -7.0713)
+
+
+@pytest.mark.parametrize("substeps", [1, 3, 16])
+def test_free_fall_at_other_substep_counts(substeps):
+    """World(solver_substeps=n) integrates with h = dt / n: the discrete sum of semi-implicit
+    Euler at that h (at 2 s, 8 and 16 substeps differ by 1 cm, 1 and 8 by 17 cm)."""
+    w = wb.World(gravity=(0.0, -9.81, 0.0), solver_substeps=substeps)
+    assert w.solver_substeps == substeps
+    b = w.create_body(wb.Sphere(0.5), mass=1.0, position=(0.0, 100.0, 0.0))
+    for _ in range(120):
+        w.step(1 / 60)
+    n, h = 120 * substeps, 1.0 / 60.0 / substeps  # the requested count, not the world's report
+    # float32 at 80 m: measured within 5.4e-5 m
+    assert b.position[1] == pytest.approx(100.0 - 9.81 * h * h * n * (n + 1) / 2, abs=2e-4)
+    assert b.linear_velocity[1] == pytest.approx(-9.81 * n * h, rel=1e-5)

@@ -198,6 +198,22 @@ def test_sleeping_stack_falls_when_middle_box_is_destroyed():
     assert np.all(y < t.initial_positions[3:, 1] - 0.5)  # the upper boxes fell onto box 1
 
 
+def test_a_sleeping_stack_falls_when_the_static_platform_under_it_is_destroyed():
+    """Static bodies belong to no island: destroying one must wake what touched it (Bullet
+    activates the bodies in contact), or the stack sleeps on in mid-air."""
+    w = wb.World()
+    scenes.ground(w, top=-3.0)
+    platform = w.create_body(wb.Box((2.0, 0.25, 2.0)), mass=0.0, position=(0, -0.25, 0))
+    t = scenes.tower(w, 3, with_ground=False)
+    run(w, 3.0)
+    assert w.awake_count == 0
+    w.destroy_body(platform)
+    assert np.all(w.get_activation_states(t.dynamic) == wb.ACTIVE_TAG)
+    run(w, 0.5)  # free fall for 0.5 s: 1.23 m down, then the ground 3 m below stops them
+    np.testing.assert_allclose(w.get_positions(t.dynamic)[:, 1], t.initial_positions[:, 1] - 0.5 * 9.81 * 0.25,
+                               atol=0.05)
+
+
 def test_contacts_of_a_destroyed_body_are_not_reported():
     w = wb.World(sleeping=False)
     t = scenes.tower(w, 4)
@@ -224,6 +240,54 @@ def test_thresholds_per_body():
     assert slow.is_sleeping  # 0.5 m/s is below Bullet's 0.8 m/s, and no gravity
     assert not strict.is_sleeping
     np.testing.assert_allclose(strict.linear_velocity, (0.5, 0, 0))
+
+
+def test_sleeping_thresholds_are_speeds_compared_squared():
+    """Bullet compares |v|² with threshold²: 0.85 m/s is above the 0.8 m/s default (0.72 < 0.8
+    would freeze it if compared unsquared), 0.75 m/s below; with an angular threshold of 2 rad/s,
+    1.6 rad/s is below (2.56 > 2 would keep it awake if unsquared)."""
+    w = wb.World(gravity=(0, 0, 0))
+    fast = w.create_body(wb.Sphere(0.3), mass=1.0, position=(0, 0, 0), linear_velocity=(0.6, 0.6, 0.1))
+    slow = w.create_body(wb.Sphere(0.3), mass=1.0, position=(0, 5, 0), linear_velocity=(0.0, 0.0, 0.75))
+    spin = w.create_body(wb.Box((0.3, 0.2, 0.1)), mass=1.0, position=(0, 10, 0), angular_velocity=(0, 1.6, 0))
+    spin.set_sleeping_thresholds(linear=0.8, angular=2.0)
+    fast_speed = float(np.linalg.norm(fast.linear_velocity))
+    assert 0.8 < fast_speed < 0.9
+    run(w, 3.0)
+    assert not fast.is_sleeping and fast.activation_state == wb.ACTIVE_TAG
+    np.testing.assert_allclose(fast.position, np.array([0.6, 0.6, 0.1]) * w.time, rtol=1e-4)  # still flying
+    assert slow.is_sleeping and spin.is_sleeping
+    np.testing.assert_array_equal(slow.linear_velocity, 0.0)
+    # a spin just above the threshold keeps a body awake
+    spin.set_sleeping_thresholds(linear=0.8, angular=1.5)
+    spin.angular_velocity = (0, 1.6, 0)
+    run(w, 3.0)
+    assert not spin.is_sleeping
+
+
+def test_a_fast_moment_restarts_the_sleep_timer():
+    """The timer resets whenever a body is above its thresholds (Bullet's m_deactivationTime = 0):
+    a body slow for 1.5 s, then fast for a step, then slow again sleeps 2 s after the fast step, not
+    0.5 s after it. The fast step comes from gravity, not from a host write (which wakes anyway)."""
+    w = wb.World(gravity=(0, 0, 0))
+    b = w.create_body(wb.Sphere(0.3), mass=1.0, linear_velocity=(0.5, 0, 0))
+    run(w, 1.5)
+    assert b.activation_state == wb.ACTIVE_TAG
+    w.gravity = (0, -120.0, 0)  # one step at 2 m/s down ...
+    w.step(1 / 60)
+    assert b.linear_velocity[1] == pytest.approx(-2.0, rel=1e-4)
+    w.gravity = (0, 120.0, 0)  # ... and back to 0.5 m/s
+    w.step(1 / 60)
+    w.gravity = (0, 0, 0)
+    assert np.linalg.norm(b.linear_velocity) == pytest.approx(0.5, abs=1e-4)
+    t_fast = w.time
+    t_sleep = None
+    for _ in range(240):
+        w.step(1 / 60)
+        if b.is_sleeping:
+            t_sleep = w.time
+            break
+    assert t_sleep is not None and 1.95 < t_sleep - t_fast < 2.1
 
 
 def test_slow_throw_under_weak_gravity_never_sleeps_in_flight():
@@ -302,8 +366,14 @@ def test_every_host_wake_restarts_a_skipped_sleeping_world(how):
     else:
         w.add_constraint(wb.PointToPointConstraint(top, (0.0, 0.5, 0.0)))
     assert int(w._maybe_awake.numpy()[0]) == 1  # the next step runs
-    y0 = top.position[1]
     w.step(1 / 60)
     assert w.awake_count == 2
-    if how != "activate" and how != "constraint":
-        assert top.position[1] != y0  # it was simulated, not skipped
+    # it was simulated, not skipped: one step of gravity (and of what the host did) on the top box,
+    # closed forms for a free body (it leaves the lower box, or was placed above it)
+    h, g, m = 1 / 60, 9.81, top.mass
+    want_vy = {"velocity": 2.0 - g * h, "impulse": 2.0 / m - g * h, "force": (200.0 / m - g) * h,
+               "pose": -g * h}.get(how)
+    if want_vy is not None:
+        assert top.linear_velocity[1] == pytest.approx(want_vy, abs=1e-4)
+    else:  # woken in place: it stays resting on the lower box
+        assert abs(top.linear_velocity[1]) < 0.05

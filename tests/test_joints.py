@@ -30,7 +30,18 @@ def test_pendulum_period_matches_small_angle_theory():
                                  None, wb.Transform(origin=(0, 5, 0)))
     c.set_angular_limits(*FREE)
     world.add_constraint(c)
-    xs = _run(world, 10.0, lambda: ball.position)
+
+    def energy():  # J, above the lowest point: 0.0373 J of swing at 5°
+        v, w, p = ball.linear_velocity, ball.angular_velocity, ball.position
+        return 0.5 * v @ v + 0.5 * (0.4 * r * r) * w @ w + 9.81 * (p[1] - (5 - L))
+
+    e0 = energy()
+    xs, es = [], []
+    for _ in range(600):
+        world.step(1 / 60)
+        xs.append(ball.position)
+        es.append(energy())
+    xs, es = np.array(xs), np.array(es) / e0 - 1.0
     x, t = xs[:, 0], np.arange(1, len(xs) + 1) / 60
     up = [t[i] - x[i] * (t[i + 1] - t[i]) / (x[i + 1] - x[i]) for i in range(len(x) - 1) if x[i] < 0 <= x[i + 1]]
     period = np.diff(up).mean()
@@ -40,7 +51,12 @@ def test_pendulum_period_matches_small_angle_theory():
     assert abs(period - physical) / physical < 0.005
     rod = np.linalg.norm(xs - [0, 5, 0], axis=1)
     assert np.abs(rod - L).max() < 1e-3  # the locked linear axes hold the length
-    assert x[-60:].max() > 0.95 * x[:60].max()  # no energy gain and little loss
+    assert x[-60:].max() > 0.95 * x[:60].max()
+    # energy over 10 s, both ways (measured: +0.32 % / -0.41 % of the swing energy, ending at
+    # +0.01 %; bounds ~2.5x): the joint neither pumps nor damps the swing
+    assert es.max() < 0.008
+    assert es.min() > -0.01
+    assert abs(es[-60:].mean()) < 0.005  # no trend either (measured -0.07 %)
 
 
 def test_hinge_holds_its_angular_limit():
@@ -98,27 +114,47 @@ def test_larger_cfm_sags_more():
     assert sags[2] == pytest.approx(9.81 * 0.1 * h * h / 0.2, rel=0.05)
 
 
-def _offset_after(erp, steps):
-    world = wb.World(gravity=(0, 0, 0), sleeping=False)
+def _offset_after(erp, steps, substeps=8, max_force=None, ball=False):
+    """The remaining x offset [m] of a box whose locked pivot starts 0.1 m from its target, and
+    its speed after each step."""
+    world = wb.World(gravity=(0, 0, 0), sleeping=False, solver_substeps=substeps)
     box = world.create_body(wb.Box((0.25, 0.25, 0.25)), mass=1.0, position=(0, 2, 0))
-    c = wb.Generic6DofConstraint(box, wb.Transform(), None, wb.Transform(origin=(0.1, 2, 0)))
+    if ball:  # the ball joint's world-frame fast path
+        c = wb.PointToPointConstraint(box, (0, 0, 0), None, (0.1, 2, 0))
+    else:
+        c = wb.Generic6DofConstraint(box, wb.Transform(), None, wb.Transform(origin=(0.1, 2, 0)))
     c.set_param(wb.STOP_ERP, erp)
+    if max_force is not None:
+        c.max_force = max_force
     world.add_constraint(c)
-    out = []
+    out, speed = [], []
     for _ in range(steps):
         world.step(1 / 60)
         out.append(0.1 - box.position[0])
-    return np.array(out)
+        speed.append(np.linalg.norm(box.linear_velocity))
+    return np.array(out), np.array(speed)
 
 
 def test_erp_is_the_fraction_corrected_per_step():
-    full = _offset_after(1.0, 2)
-    assert abs(full[0]) < 1e-3  # ERP 1: the whole offset in one step
-    assert abs(full[1]) < 1e-3  # and no overshoot after
-    part = _offset_after(0.2, 10)
-    assert part[0] == pytest.approx(0.08, abs=0.005)  # ERP 0.2: 20 % per step
-    assert part[9] == pytest.approx(0.1 * 0.8 ** 10, abs=0.005)
+    full, _ = _offset_after(1.0, 2)
+    assert abs(full[0]) < 1e-5  # ERP 1: the whole offset in one step (measured 1.5e-9 m)
+    assert abs(full[1]) < 1e-5  # and no overshoot after
+    part, _ = _offset_after(0.2, 10)
     assert np.all(np.diff(part) < 0)
+    # ERP is per step, whatever the substep count: the offset after k steps is 0.1 (1 - ERP)^k.
+    # Measured within 2e-7 m (float32 at x = 0.1 m); bound 2e-6 m. ERP applied per substep would
+    # leave 0.1·0.8^8 = 0.017 m after one step, ERP/n per substep 0.0817 m: both far outside.
+    # A huge max_force takes the capped path (no position projection): there the velocity rows
+    # alone must remove 1 - (1 - ERP)^(1/n) per substep.
+    k = np.arange(1, 11)
+    for erp in (0.2, 0.5):
+        for substeps in (1, 2, 8):
+            for kwargs in ({}, {"max_force": 1.0e6}, {"ball": True}):
+                got, speed = _offset_after(erp, 10, substeps, **kwargs)
+                assert np.abs(got - 0.1 * (1 - erp) ** k).max() < 2e-6, (erp, substeps, kwargs)
+                # the relax pass takes the bias velocity back: the correction (up to 3 m/s of
+                # it) leaves no momentum behind (measured exactly 0)
+                assert speed.max() < 1e-4, (erp, substeps, kwargs)
 
 
 def test_chain_of_twenty_links_stays_connected():
@@ -150,10 +186,12 @@ def test_chain_of_twenty_links_stays_connected():
                     np.linalg.norm(ends_hi[0] - [0, 10, 0]))
         e_max = max(e_max, energy())
     assert worst < 0.01
-    assert e_max < e0 + 0.01 * abs(e0 - 0.2 * 9.81 * n * 6.0)  # no energy from nowhere: no explosion
+    # energy both ways, against the 78 J the fall releases (4 kg, centre of mass 2 m down):
+    # at most +0.12 J above the start (measured; bound 0.5 J) and -35 J after 10 s (bound -50 J)
+    assert e_max < e0 + 0.5  # no energy from nowhere: no explosion
     p = world.get_positions(links)
     assert p[-1][1] < 10 - 3.0  # and it hangs down
-    assert energy() < e0  # the swing loses a little (the solver damps, it never pumps)
+    assert e0 - 50.0 < energy() < e0  # the swing loses some (the solver damps, it never pumps)
 
 
 def _pair_world(disable):
@@ -398,3 +436,171 @@ def test_a_replaced_frame_no_longer_touches_the_constraint():
     c.set_param(wb.STOP_ERP, 1.0)
     world.step(1 / 60)
     assert box.position[0] == pytest.approx(0.1, abs=1e-3)
+
+
+def _free_fall(accel, steps, substeps=8, h=1 / 60):
+    """Distance [m] after each step from rest under ``accel``: semi-implicit Euler per substep
+    (v += a hs, then x += v hs), i.e. a hs² N(N+1)/2 after N substeps."""
+    hs, n = h / substeps, substeps * np.arange(1, steps + 1)
+    return accel * hs * hs * n * (n + 1) / 2
+
+
+def test_a_limited_linear_axis_falls_freely_then_rests_on_its_stops():
+    world = wb.World(sleeping=False)
+    box = world.create_body(wb.Box((0.1,) * 3), mass=1.0, position=(0, 2, 0))
+    c = wb.Generic6DofConstraint(box, wb.Transform(), None, wb.Transform(origin=(0, 2, 0)))
+    # axis 1 = pivot B − pivot A along y = how far the box has dropped: limited to [-0.2, 0.5]
+    c.set_linear_limits((0, -0.2, 0), (0, 0.5, 0))
+    world.add_constraint(c)
+    ys = _run(world, 2.0, lambda: box.position[1])
+    drop = _free_fall(9.81, len(ys))
+    inside = drop < 0.5
+    assert inside.sum() >= 15
+    # inside the range the axis is free: a free fall (measured within 2e-7 m)
+    assert np.abs(ys[inside] - (2.0 - drop[inside])).max() < 1e-5
+    # then it rests on the upper stop, to the mm (measured exact to float32), never past it
+    assert ys.min() > 1.5 - 1e-3
+    assert ys[-1] == pytest.approx(1.5, abs=1e-3)
+    assert np.linalg.norm(c.applied_force - [0, 9.81, 0]) < 0.01  # the stop carries the weight
+    # thrown up at 6 m/s (1.83 m of rise unchecked) it stops at the lower stop, y = 2.2
+    box.linear_velocity = (0, 6.0, 0)
+    ys = _run(world, 3.0, lambda: box.position[1])
+    assert ys.max() == pytest.approx(2.2, abs=1e-3)  # measured 2.19996
+    assert ys[-1] == pytest.approx(1.5, abs=1e-3)  # and falls back onto the upper one
+    assert np.abs(box.position[[0, 2]]).max() < 1e-4  # the locked axes held (measured 0)
+
+    # the limits are along frame A's axes: frame A turned so its x axis points down (world -y)
+    down = np.array([0, 0, -math.sin(math.pi / 4), math.cos(math.pi / 4)])  # -90° about z
+    world = wb.World(sleeping=False)
+    box = world.create_body(wb.Box((0.1,) * 3), mass=1.0, position=(0, 2, 0))
+    c = wb.Generic6DofConstraint(box, wb.Transform(rotation=down), None,
+                                 wb.Transform(origin=(0, 2, 0), rotation=down))
+    c.set_linear_limits((-0.4, 0, 0), (0.3, 0, 0))  # x = (pb − pa)·(−y) = −drop ≥ −0.4
+    world.add_constraint(c)
+    _run(world, 2.0)
+    assert np.abs(box.position - [0, 1.6, 0]).max() < 1e-3  # measured 1e-7
+
+
+def test_slider_limits_stop_the_travel_along_its_axis():
+    th = math.radians(30)
+    tilt = np.array([0, 0, -math.sin(th / 2), math.cos(th / 2)])  # the rail: x turned 30° down
+    rail = rotate(tilt, np.array([1.0, 0, 0]))
+    world = wb.World(sleeping=False)
+    box = world.create_body(wb.Box((0.1,) * 3), mass=1.0, position=(0, 2, 0))
+    # the coordinate is pivot B − pivot A: sliding s down the rail makes it −s, so s ∈ [-0.2, 0.6]
+    slider = wb.SliderConstraint(box, wb.Transform(rotation=tilt), lower=-0.6, upper=0.2)
+    world.add_constraint(slider)
+    p0 = box.position
+    path = _run(world, 2.0, lambda: box.position - p0)
+    s = path @ rail
+    slide = _free_fall(9.81 * math.sin(th), len(s))
+    inside = slide < 0.6
+    assert inside.sum() >= 20
+    assert np.abs(s[inside] - slide[inside]).max() < 1e-5  # a frictionless rail (measured 3e-7 m)
+    assert s.max() < 0.6 + 1e-3 and s[-1] == pytest.approx(0.6, abs=1e-3)  # rests on the stop
+    off_rail = path - np.outer(s, rail)
+    assert np.abs(off_rail).max() < 1e-3  # measured 5e-5 m
+    box.linear_velocity = -3.0 * rail  # 0.92 m of climb unchecked: the other stop at s = -0.2
+    s = (_run(world, 3.0, lambda: box.position - p0)) @ rail
+    assert s.min() == pytest.approx(-0.2, abs=1e-3)  # measured -0.19996
+    assert s[-1] == pytest.approx(0.6, abs=1e-3)
+    assert np.abs(box.rotation[:3]).max() < 1e-4  # rotation locked
+
+
+@pytest.mark.parametrize("mass", [1.0, 2.0])
+def test_max_force_lets_a_locked_axis_slip_under_a_heavier_load(mass):
+    def hold(f):
+        world = wb.World(sleeping=False)
+        box = world.create_body(wb.Box((0.1,) * 3), mass=mass, position=(0, 2, 0))
+        c = world.add_constraint(wb.Generic6DofConstraint(box))  # every axis locked
+        c.max_force = f
+        v = _run(world, 1.0, lambda: box.linear_velocity[1])
+        return box, c, v
+
+    def drop(box):
+        return 2.0 - box.position[1]
+
+    weight = mass * 9.81
+    # F < m g: the box accelerates at (m g − F)/m (measured to 0.01 %), the pull stays F
+    box, c, v = hold(6.0)
+    accel = np.diff(v) * 60
+    assert np.abs(accel[5:] + (weight - 6.0) / mass).max() < 0.01 * (weight - 6.0) / mass
+    assert np.linalg.norm(c.applied_force - [0, 6.0, 0]) < 0.01 * 6.0
+    # and its position is that of the free slip (no projection pulls a capped row back): measured
+    # within 1e-5 relative of the closed form
+    assert drop(box) == pytest.approx(_free_fall((weight - 6.0) / mass, 60)[-1], rel=1e-3)
+    assert np.abs(box.position[[0, 2]]).max() < 1e-4 and np.abs(box.rotation[:3]).max() < 1e-4
+    # F > m g: it holds (measured: not a micrometre of drop) and carries exactly the weight
+    box, c, v = hold(1.5 * weight)
+    assert abs(drop(box)) < 1e-4
+    assert np.linalg.norm(c.applied_force - [0, weight, 0]) < 1e-3 * weight
+
+
+def test_applied_torque_is_what_holds_the_beam():
+    g = 9.81
+    # a vertical hinge holds a horizontal beam: the swing rows carry m g L about z
+    m, L = 2.0, 0.5
+    world = wb.World(sleeping=False)
+    beam = world.create_body(wb.Box((L, 0.05, 0.05)), mass=m, position=(L, 3, 0))
+    hinge = world.add_constraint(wb.HingeConstraint(beam, pivot_a=(-L, 0, 0), axis_a=(0, 1, 0)))
+    _run(world, 1.0)
+    # measured exact to 1e-6 relative; bound 0.5 %
+    assert np.abs(hinge.applied_torque - [0, 0, m * g * L]).max() < 0.005 * m * g * L
+    assert np.linalg.norm(hinge.applied_force - [0, m * g, 0]) < 0.005 * m * g
+    # a hinge about z resting on a stop: that stop's row carries m g L cos 30°, with the sign of
+    # the side the plank hangs on (the lower stop for a plank right of its pivot, the upper left)
+    for side, stop in ((1.0, -30.0), (-1.0, 30.0)):
+        world = wb.World(sleeping=False)
+        plank = world.create_body(wb.Box((L, 0.05, 0.05)), mass=m, position=(side * L, 3, 0))
+        hinge = world.add_constraint(wb.HingeConstraint(plank, pivot_a=(-side * L, 0, 0), axis_a=(0, 0, 1),
+                                                        lower=math.radians(-30), upper=math.radians(30)))
+        _run(world, 3.0)
+        x_axis = rotate(plank.rotation, np.array([1.0, 0, 0]))
+        assert math.degrees(math.atan2(x_axis[1], x_axis[0])) == pytest.approx(stop, abs=0.5)
+        expect = side * m * g * L * math.cos(math.radians(30))
+        assert np.abs(hinge.applied_torque - [0, 0, expect]).max() < 0.005 * m * g * L  # measured 1e-7
+
+
+def test_joint_grid_swings_down_connected_without_gaining_energy():
+    world = wb.World(sleeping=False)
+    n, m, r = 10, 1.0, 0.1
+    scene = wb.scenes.joint_grid(world, n, radius=r, mass=m)
+    joints = scene.extra["constraints"]
+    assert len(joints) == 2 * n * (n - 1) + n
+    ia = np.array([j.body_a.index for j in joints])
+    ib = np.array([-1 if j.body_b is None else j.body_b.index for j in joints])
+    fa, fb = np.array([j.frame_a.origin for j in joints]), np.array([j.frame_b.origin for j in joints])
+    slots = scene.dynamic.indices
+
+    def gap():
+        p, q = np.zeros((world.capacity, 3)), np.zeros((world.capacity, 4))
+        p[slots], q[slots] = world.get_positions(scene.dynamic), world.get_rotations(scene.dynamic)
+        pa = p[ia] + rotate(q[ia], fa)
+        bi = np.maximum(ib, 0)
+        pb = np.where((ib >= 0)[:, None], p[bi] + rotate(q[bi], fb), fb)
+        return np.linalg.norm(pa - pb, axis=1).max()
+
+    def energy():
+        v, w = world.get_linear_velocities(scene.dynamic), world.get_angular_velocities(scene.dynamic)
+        y = world.get_positions(scene.dynamic)[:, 1]
+        return np.sum(0.5 * m * np.sum(v * v, axis=1) + 0.2 * m * r * r * np.sum(w * w, axis=1) + m * 9.81 * y)
+
+    e0 = energy()  # at rest at 40 m
+    gaps, es = [], []
+    for _ in range(240):
+        world.step(1 / 60)
+        gaps.append(gap())
+        es.append(energy() - e0)
+    gaps, es = np.array(gaps), np.array(es)
+    # the first 2 s (the sheet swings down): gaps under a millimetre (measured 0.97 mm); then the
+    # free edge whips and the worst gap is 13.1 mm (at 2.5 s), 4-6 mm after; bounds ~1.5x
+    # the first 2 s (the sheet swings down): gaps under 1.7 mm (measured 1.66 mm); then the free
+    # edge whips and the worst gap is 13.1 mm (at 2.5 s); bounds ~1.5-2x
+    assert gaps[:120].max() < 3e-3
+    assert gaps.max() < 0.02
+    # energy: never above the start (measured -0.16 J at most, against ~1300 J released), and the
+    # solver's loss bounded: -24 J by 2 s, -566 J by 4 s (the whip of the free edge)
+    assert es.max() < 1.0
+    assert es[:120].min() > -60.0
+    assert es.min() > -850.0
+    assert world.get_positions(scene.dynamic)[:, 1].min() < 40.0 - 2.5  # it did swing down (37.2)

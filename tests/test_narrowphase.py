@@ -83,6 +83,14 @@ def assert_normal(m, expected, tol=TOL):
     np.testing.assert_allclose(m.normal, expected / np.linalg.norm(expected), atol=tol)
 
 
+def assert_same_points(got, expected, tol=TOL):
+    """The same set of points, in any order."""
+    got, expected = np.asarray(got, dtype=np.float64), np.asarray(expected, dtype=np.float64)
+    assert got.shape == expected.shape
+    d = np.linalg.norm(got[:, None, :] - expected[None, :, :], axis=2)
+    assert np.all(d.min(axis=0) < tol) and np.all(d.min(axis=1) < tol), f"{got} != {expected}"
+
+
 BOX = wb.Box((0.5, 0.5, 0.5))
 BIG_BOX = wb.Box((2.0, 0.5, 2.0))
 SMALL_BOX = wb.Box((0.3, 0.2, 0.25))
@@ -285,16 +293,20 @@ def test_capsule_box_along_and_across_an_edge():
     pos = np.array([0.5, 0.5, 0.2]) + (0.25 + gap) * np.array([0.0, 1.0, 0.0])
     pos[0] = 0.5 + 0.45  # the capsule's lower end hangs over the edge
     m = run(BOX, (0, 0, 0), IDENTITY, CAPSULE, pos, q, margin=0.05)
-    assert len(m) >= 1
-    assert m.separations.min() == pytest.approx(gap, abs=TOL)
+    assert len(m) == 2
+    np.testing.assert_allclose(m.separations, gap, atol=TOL)
     assert_normal(m, (0, 1, 0))
+    # the capsule's segment (x in [0.45, 1.45]) where it is over the top face (x <= 0.5)
+    assert_same_points(m.points_a, [[0.45, 0.5, 0.2], [0.5, 0.5, 0.2]])
 
 
 def test_capsule_piercing_box():
     # a vertical capsule through the box, 0.3 off centre in x: it leaves sideways along +x
     m = run(BOX, (0, 0, 0), IDENTITY, wb.Capsule(0.1, 1.0), (0.3, 0.0, 0.05), IDENTITY)
-    assert m.separations.min() == pytest.approx(-(0.5 - 0.3) - 0.1, abs=TOL)
+    assert len(m) == 2
+    np.testing.assert_allclose(m.separations, -(0.5 - 0.3) - 0.1, atol=TOL)
     assert_normal(m, (1, 0, 0))
+    assert_same_points(m.points_a, [[0.5, -0.5, 0.05], [0.5, 0.5, 0.05]])  # the segment within y = ±0.5
 
 
 def test_capsule_cylinder_lying_on_cap():
@@ -498,10 +510,28 @@ def test_small_box_resting_on_large_box_and_plane(ground, feature):
             assert np.min(np.linalg.norm(lowest - deepest, axis=1)) < 1.0e-3
 
 
+def straddle_point_count(h, pos, q, margin):
+    """The manifold size a small box straddling the large box's edge x = 50 (top y = 1) must get,
+    from the geometry alone. Face down: its bottom face clipped by x <= 50 is a polygon of the k
+    corners over the large box plus the 2 points where the outline crosses x = 50 (k + 2, or 4 when
+    k = 4), of which at most 4 are kept. Edge down: the edge (or, when it overhangs, the large box's
+    edge against the small box's lower face) clipped to a segment: 2 points, if within the margin."""
+    corners = box_corners(h, pos, q)
+    if sat_separation(np.asarray(h), pos, q, np.array(GROUND_BOX.half_extents), (0, 0, 0), IDENTITY) > margin:
+        return 0
+    face_down = abs(rotation_matrix(q)[:, np.argmax(np.abs(rotation_matrix(q)[1]))][1]) > 0.99
+    if not face_down:
+        return 2
+    bottom = corners[np.argsort(corners[:, 1])[:4]]
+    k = int(np.sum(bottom[:, 0] < 50.0))
+    return 4 if k == 4 else min(k + 2, 4)
+
+
 def test_small_box_straddling_large_box_edge():
     """Edge or face down, tilted within the feature tolerance, over the large box's edge x = 50: the
     deepest end overhangs, and no point may jump to the large box's corner."""
     rng = np.random.default_rng(14)
+    counts = []
     for i in range(30):
         h = rng.uniform(0.3, 1.0, 3)
         base = quat((0, 0, 1), math.pi / 4) if i % 2 else quat((0, 1, 0), rng.uniform(0, 6))
@@ -512,13 +542,17 @@ def test_small_box_straddling_large_box_edge():
         corners = c0 + pos
         lo, hi = corners[:, [0, 2]].min(axis=0) - 1.0e-3, corners[:, [0, 2]].max(axis=0) + 1.0e-3
         small = wb.Box(tuple(h))
+        expected = straddle_point_count(h, pos, q, 0.1)
+        counts.append(expected)
         for m, p_small, p_ground in collide_both_orders(small, pos, q, GROUND_BOX, (0, 0, 0),
                                                         IDENTITY, 0.1):
             # (a box whose corners all overhang may hang beside the large box, out of reach)
+            assert len(m) == expected, f"case {i}"
             for x, y in zip(p_small, p_ground):
                 assert abs(sdf(small, pos, q, x)) < 1.0e-3
                 assert abs(sdf(GROUND_BOX, (0, 0, 0), IDENTITY, y)) < 1.0e-3
                 assert np.all(x[[0, 2]] >= lo) and np.all(x[[0, 2]] <= hi)
+    assert sorted(set(counts)) == [0, 2, 3, 4]  # every case occurs: out of reach, edge, 1-3 corners over
 
 
 def sat_separation(ha, pa, qa, hb, pb, qb):
@@ -632,21 +666,25 @@ def test_box_plane_many_vertices_within_margin():
 def test_box_cylinder_upright_on_box_face():
     for yaw in (0.0, 0.37):
         pos = (0.2, 0.5 + 0.5 - 0.01, 0.1)
-        m = run(CYLINDER, pos, quat((0, 1, 0), yaw), BIG_BOX, (0, 0, 0), IDENTITY)
-        assert len(m) >= 3
+        q = quat((0, 1, 0), yaw)
+        m = run(CYLINDER, pos, q, BIG_BOX, (0, 0, 0), IDENTITY)
+        assert len(m) == 4
         np.testing.assert_allclose(m.separations, -0.01, atol=TOL)
         assert_normal(m, (0, -1, 0))
-        # the points are on the rim
-        radial = np.linalg.norm(m.points_a[:, [0, 2]] - [0.2, 0.1], axis=1)
-        np.testing.assert_allclose(radial, 0.4, atol=TOL)
+        # the points are the rim's ends of the cylinder's local x and z axes
+        rim = np.array([[0.4, -0.5, 0], [-0.4, -0.5, 0], [0, -0.5, 0.4], [0, -0.5, -0.4]])
+        assert_same_points(m.points_a, rim @ rotation_matrix(q).T + pos)
 
 
 def test_box_standing_on_cylinder_cap():
     small = CUBE
-    m = run(small, (0.05, 0.5 + 0.2 - 0.01, 0.0), quat((0, 1, 0), 0.3), CYLINDER, (0, 0, 0), IDENTITY)
-    assert len(m) >= 3
+    pos, q = (0.05, 0.5 + 0.2 - 0.01, 0.0), quat((0, 1, 0), 0.3)
+    m = run(small, pos, q, CYLINDER, (0, 0, 0), IDENTITY)
+    assert len(m) == 4
     np.testing.assert_allclose(m.separations, -0.01, atol=TOL)
     assert_normal(m, (0, -1, 0))
+    corners = box_corners(small.half_extents, pos, q)
+    assert_same_points(m.points_a, corners[corners[:, 1] < pos[1]])  # within the cap's radius 0.4
 
 
 def test_box_cylinder_lying_on_its_side():
@@ -678,9 +716,11 @@ def test_box_cylinder_side_beside_face_and_edge():
     # beside the vertical edge x = z = 0.5: the normal bisects the two faces
     c = np.array([0.5, 0.3, 0.5]) + (0.4 + gap) * np.array([1.0, 0.0, 1.0]) / SQRT2
     m = run(BOX, (0, 0, 0), IDENTITY, CYLINDER, c, IDENTITY, margin=0.05)
-    assert len(m) >= 1
+    assert len(m) == 2
     np.testing.assert_allclose(m.separations, gap, atol=TOL)
     assert_normal(m, (1, 0, 1))
+    # the edge x = z = 0.5 where the cylinder (y in [-0.2, 0.8]) and the box (y <= 0.5) overlap
+    assert_same_points(m.points_a, [[0.5, -0.2, 0.5], [0.5, 0.5, 0.5]])
 
 
 # ------------------------------------------------------------------------------------------------
@@ -690,9 +730,14 @@ def test_box_cylinder_side_beside_face_and_edge():
 def test_cylinder_cylinder_stacked():
     small = wb.Cylinder(0.3, 0.2)
     m = run(small, (0.05, 0.5 + 0.2 - 0.01, 0.0), quat((0, 1, 0), 0.2), CYLINDER, (0, 0, 0), IDENTITY)
-    assert len(m) >= 3
+    assert len(m) == 4
     np.testing.assert_allclose(m.separations, -0.01, atol=TOL)
     assert_normal(m, (0, -1, 0))
+    # the small rim lies inside the large cap: 4 points on it, two perpendicular diameters
+    r = m.points_a[:, [0, 2]] - [0.05, 0.0]
+    np.testing.assert_allclose(np.linalg.norm(r, axis=1), 0.3, atol=TOL)
+    np.testing.assert_allclose(np.sort(np.abs(r @ r.T).ravel())[:8], 0.0, atol=1e-3)  # 4 right angles
+    np.testing.assert_allclose(r.sum(axis=0), 0.0, atol=TOL)
 
 
 def test_cylinder_cylinder_side_by_side():
@@ -771,6 +816,15 @@ PAIRS = {
 }
 
 
+# points per manifold at the touching poses: one for a sphere, a segment's two ends for a capsule's
+# side or two cylinders lying side by side, a face's (or a cap's) four for the rest
+PAIR_POINTS = {
+    "sphere-sphere": 1, "sphere-plane": 1, "sphere-box": 1, "sphere-capsule": 1, "sphere-cylinder": 1,
+    "capsule-capsule": 2, "capsule-plane": 2, "capsule-box": 2, "capsule-cylinder": 2, "box-box": 4,
+    "box-plane": 4, "box-cylinder": 4, "cylinder-cylinder": 2, "cylinder-plane": 4,
+}
+
+
 def _posed(name, gap):
     sa, pa, qa, sb, pb, qb, d = PAIRS[name]
     return sa, np.array(pa, float), qa, sb, np.array(pb, float) + gap * np.array(d, float), qb
@@ -801,9 +855,12 @@ def test_swap_symmetry(name):
     sa, pa, qa, sb, pb, qb = _posed(name, -0.005)
     m1 = run(sa, pa, qa, sb, pb, qb)
     m2 = run(sb, pb, qb, sa, pa, qa)
-    assert len(m1) == len(m2) >= 1
-    np.testing.assert_allclose(m2.normal, -m1.normal, atol=TOL)
-    np.testing.assert_allclose(np.sort(m1.separations), np.sort(m2.separations), atol=TOL)
+    # both against the closed form (pushed 5 mm together along d), then against each other
+    assert len(m1) == len(m2) == PAIR_POINTS[name]
+    assert_normal(m1, PAIRS[name][6])
+    assert_normal(m2, -np.asarray(PAIRS[name][6], float))
+    np.testing.assert_allclose(m1.separations, -0.005, atol=TOL)
+    np.testing.assert_allclose(m2.separations, -0.005, atol=TOL)
     for p in m1.points_a:  # a's points of the first call are b's points of the second
         assert np.min(np.linalg.norm(m2.points_b - p, axis=1)) < TOL
     for p in m1.points_b:
@@ -817,11 +874,11 @@ def test_rotated_pair_follows_the_frame(name):
     q = quat((0.2, 1.0, -0.4), 1.1)
     R = rotation_matrix(q)
     t = np.array([3.0, -2.0, 5.0])
-    m0 = run(sa, pa, qa, sb, pb, qb)
+    # against the closed form in the moved frame (run() checks the points on both surfaces there)
     m1 = run(sa, R @ pa + t, quat_mul(q, qa), sb, R @ pb + t, quat_mul(q, qb))
-    assert len(m1) == len(m0)
-    np.testing.assert_allclose(np.sort(m1.separations), np.sort(m0.separations), atol=TOL)
-    np.testing.assert_allclose(m1.normal, R @ m0.normal, atol=TOL)
+    assert len(m1) == PAIR_POINTS[name]
+    np.testing.assert_allclose(m1.separations, -0.005, atol=TOL)
+    assert_normal(m1, R @ np.asarray(PAIRS[name][6], float))
 
 
 STABILITY_CASES = {
@@ -857,15 +914,17 @@ def test_manifold_sizes():
     assert len(run(SMALL_BOX, (0.2, 0.69, 0), IDENTITY, BIG_BOX, (0, 0, 0), IDENTITY)) == 4
     assert len(run(BOX, (0, 0.49, 0), IDENTITY, GROUND, (0, 0, 0), IDENTITY)) == 4
     assert len(run(CAPSULE, (0, 0.24, 0), LYING, GROUND, (0, 0, 0), IDENTITY)) == 2
-    assert len(run(CYLINDER, (0.1, 0.99, 0), IDENTITY, BIG_BOX, (0, 0, 0), IDENTITY)) >= 3
+    assert len(run(CYLINDER, (0.1, 0.99, 0), IDENTITY, BIG_BOX, (0, 0, 0), IDENTITY)) == 4
 
 
 def test_far_from_origin():
     # geometry is computed relative to body a, so 1 km away a 1 cm overlap still reads as 1 cm
     base = np.array([1000.0, 20.0, -1000.0])
     m = collide(CYLINDER, base + (0.1, 0.99, 0), IDENTITY, BIG_BOX, base, IDENTITY, margin=0.02)
-    assert len(m) >= 3
+    assert len(m) == 4
     np.testing.assert_allclose(m.separations, -0.01, atol=2e-4)
+    rim = np.array([[0.5, 0.49, 0], [-0.3, 0.49, 0], [0.1, 0.49, 0.4], [0.1, 0.49, -0.4]])
+    assert_same_points(m.points_a, rim + base, tol=2e-4)  # float32 at 1 km (ulp 6e-5): measured 4.9e-5
 
 
 def test_deep_random_overlaps_stay_finite():
@@ -941,20 +1000,29 @@ def _launch_batch(pairs, types, params, positions, margin, rotations=None, capac
     }
 
 
-def test_batch_launch_matches_collide_and_respects_pair_count():
+def test_batch_launch_matches_the_closed_forms_and_respects_pair_count():
     shapes = [BIG_BOX, SMALL_BOX, CYLINDER, SPHERE, GROUND]
     positions = [(0, 0, 0), (0.2, 0.69, 0), (1.5, 0.99, 0), (-1.0, 0.85, 0.5), (0, -0.5, 0)]
-    rotations = [IDENTITY, tuple(quat((0, 1, 0), 0.3)), IDENTITY, IDENTITY, IDENTITY]
+    yaw = quat((0, 1, 0), 0.3)
+    rotations = [IDENTITY, tuple(yaw), IDENTITY, IDENTITY, IDENTITY]
     pairs = [(0, 1), (2, 0), (0, 3), (4, 0), (1, 2)]
     out = _launch_batch(pairs, [s.type_id for s in shapes], [s.params() for s in shapes], positions,
                         0.02, rotations=rotations, capacity=8, count=4)
-    for p, (i, j) in enumerate(pairs[:4]):
-        m = collide(shapes[i], positions[i], rotations[i], shapes[j], positions[j], rotations[j],
-                    margin=0.02)
-        k = out["count"][p]
-        assert k == len(m) >= 1
-        np.testing.assert_allclose(out["normal"][p], m.normal, atol=1e-6)
-        np.testing.assert_allclose(np.sort(out["separation"][p, :k]), np.sort(m.separations), atol=1e-6)
+    small = box_corners(SMALL_BOX.half_extents, positions[1], yaw)
+    expected = [  # (points, normal a -> b, separation, points on a), from the poses
+        (4, (0, 1, 0), -0.01, small[small[:, 1] < 0.6] * [1, 0, 1] + [0, 0.5, 0]),  # small box's corners
+        (4, (0, -1, 0), -0.01, [[1.9, 0.49, 0], [1.1, 0.49, 0], [1.5, 0.49, 0.4], [1.5, 0.49, -0.4]]),  # rim
+        (1, (0, 1, 0), -0.05, [[-1.0, 0.5, 0.5]]),  # under the sphere's centre
+        (4, (0, 1, 0), 0.0, None),  # the plane's points under the big box's corners
+    ]
+    for p, (k, normal, sep, points_a) in enumerate(expected):
+        assert out["count"][p] == k
+        np.testing.assert_allclose(out["normal"][p], normal, atol=TOL)
+        np.testing.assert_allclose(out["separation"][p, :k], sep, atol=TOL)
+        if points_a is not None:
+            assert_same_points(out["point_a"][p, :k], points_a)
+    corners = box_corners(BIG_BOX.half_extents, (0, 0, 0), IDENTITY)
+    assert_same_points(out["point_a"][3, :4], corners[corners[:, 1] < 0])  # (plane level = box bottom)
     # threads at and beyond pair_count leave their slots alone
     assert np.all(out["count"][4:] == -7)
 
@@ -1054,6 +1122,7 @@ def test_apart_pairs_skipped_by_the_cache_never_miss_a_contact():
     for _ in range(150):
         fresh = collide(box.shape, box.position, box.rotation, wall.shape, wall.position, wall.rotation,
                         margin=0.02)
+        gap = box_corners(box.shape.half_extents, box.position, box.rotation)[:, 0].min() - 0.5
         w.step(1 / 60)
         c = w.contacts_buffers
         n = int(c.pair_count.numpy()[0])
@@ -1062,6 +1131,8 @@ def test_apart_pairs_skipped_by_the_cache_never_miss_a_contact():
             skipped += int(c.manifold_cached.numpy()[0])
         if len(fresh):
             seen += 1
+            # the box turns about z only: its lowest-x edge against the wall's face x = 0.5
+            assert fresh.separations.min() == pytest.approx(gap, abs=1e-4)
             assert len(got) > 0, "a contact the narrowphase finds was skipped"
             assert got.separation.min() == pytest.approx(fresh.separations.min(), abs=1e-4)
     assert skipped > 10 and seen > 10  # the cache did skip the pair while apart, and it touched

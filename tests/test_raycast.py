@@ -121,6 +121,38 @@ def test_ray_starting_inside_does_not_hit_that_shape(shape, rng):
         assert np.all(back.body == body.index)
 
 
+# points exactly on each unrotated shape's surface (exact in float32) and the outward normal there
+ON_SURFACE = [
+    (wb.Box((0.7, 0.3, 1.1)), [(0.7, 0.1, 0.2), (0.2, -0.3, 0.5), (0.1, 0.1, 1.1)],
+     [(1, 0, 0), (0, -1, 0), (0, 0, 1)]),
+    (wb.Sphere(0.8), [(0.8, 0.0, 0.0), (0.0, -0.8, 0.0)], [(1, 0, 0), (0, -1, 0)]),
+    (wb.Capsule(0.4, 0.9), [(0.4, 0.5, 0.0), (0.0, -0.2, -0.4)], [(1, 0, 0), (0, 0, -1)]),
+    (wb.Cylinder(0.6, 0.5), [(0.6, 0.2, 0.0), (0.1, 0.5, 0.2), (0.0, -0.5, 0.0)],
+     [(1, 0, 0), (0, 1, 0), (0, -1, 0)]),
+    (wb.Plane((0.0, 1.0, 0.0), 0.4), [(1.0, 0.4, 2.0)], [(0, 1, 0)]),
+]
+
+
+@pytest.mark.parametrize("shape,points,normals", ON_SURFACE, ids=lambda s: type(s).__name__)
+def test_ray_starting_exactly_on_a_surface_misses_that_shape(shape, points, normals):
+    """The README's rule: a ray that starts on a shape's surface does not hit it, going in or out;
+    one that starts 1 mm outside and goes in hits it 1 mm along."""
+    world = wb.World(gravity=(0, 0, 0))
+    body = world.create_body(shape, mass=0.0)
+    p, n = np.asarray(points, np.float64), np.asarray(normals, np.float64)
+    for ends in (p - 3.0 * n, p + 3.0 * n):  # into the shape and out of it
+        res = world.ray_cast_batch(p, ends)
+        assert not res.hit.any()
+        r = world.ray_test(p[0], ends[0])
+        assert not r.has_hit and r.body is None
+        assert len(world.ray_test_all(p[0], ends[0])) == 0
+    start = p + 1e-3 * n
+    res = world.ray_cast_batch(start, start - 1.0 * n)
+    assert np.all(res.hit) and np.all(res.body == body.index)
+    np.testing.assert_allclose(res.fraction, 1e-3, atol=2e-5)
+    np.testing.assert_allclose(res.normal, n, atol=1e-5)
+
+
 def _mixed_world(rng, n=200):
     """Enough bodies for the closest-hit grid, plus what it leaves to its tree: a large slab and
     two far-flung bodies."""
@@ -243,6 +275,11 @@ def test_filters_group_mask_exclude_static_and_exclude():
 def test_broadphase_filters_let_disjoint_bodies_pass_through_each_other():
     world = wb.World(sleeping=False)  # so that the resting contacts are still reported at the end
     wb.scenes.ground(world)
+    # the filter must hold both ways, (a.group & b.mask) and (b.group & a.mask): one ghost in a
+    # lower slot than its base, one in a higher, so that neither order of a pair lets it through
+    ghost_first = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(-4, 2.0, 0),
+                                    collision_group=wb.DEBRIS_FILTER, collision_mask=wb.STATIC_FILTER)
+    base_after = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(-4, 0.5, 0))
     base = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 0.5, 0))
     # ghost: its mask leaves out the default group; it still collides with the ground (static)
     ghost = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 2.0, 0), collision_group=wb.DEBRIS_FILTER,
@@ -252,6 +289,8 @@ def test_broadphase_filters_let_disjoint_bodies_pass_through_each_other():
     for _ in range(150):
         world.step(1 / 60)
     assert ghost.position[1] == pytest.approx(0.5, abs=0.03)  # fell through base onto the ground
+    assert ghost_first.position[1] == pytest.approx(0.5, abs=0.03)
+    assert base_after.position[1] == pytest.approx(0.5, abs=0.03)
     assert base.position[1] == pytest.approx(0.5, abs=0.03)
     assert solid.position[1] == pytest.approx(1.5, abs=0.03)  # the default pair still collides
     c = world.contacts()

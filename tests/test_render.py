@@ -52,6 +52,11 @@ def test_box_faces_have_their_shaded_colors_and_the_background_elsewhere():
     img2 = render_quiet(world, cam2)
     px, py = pixel_of(cam2, (4.0, 1.0, 0.0))
     np.testing.assert_allclose(img2[py, px, :3], shaded(colors[2], (0, 1, 0)), atol=1)
+    # seen from below, the bottom face (normal -y) faces away from the light: ambient only
+    cam3 = wb.Camera(position=(0.01, -15, 0), target=(0, 0, 0), up=(0, 0, 1), width=160, height=120)
+    img3 = render_quiet(world, cam3)
+    px, py = pixel_of(cam3, (-4.0, -1.0, 0.0))
+    np.testing.assert_allclose(img3[py, px, :3], np.round(np.asarray(colors[0]) * DEFAULT_AMBIENT * 255), atol=1)
 
 
 def test_near_box_occludes_far_box_whatever_the_creation_order():

@@ -84,6 +84,7 @@ MAX_PUSH_VELOCITY = 3.0  # m/s
 MANIFOLD_SWEEPS = 4  # Gauss–Seidel sweeps over a manifold's points per visit
 RELAX_SWEEPS = 2  # the relax pass (no bias) starts from the solve pass: fewer sweeps
 RESTITUTION_THRESHOLD = 1.0  # m/s
+RESTITUTION_SWEEPS = 8  # Gauss–Seidel sweeps over a manifold's points in the restitution pass
 MAX_POINTS = 4
 
 _PAIR = {
@@ -205,7 +206,8 @@ def apply_restitution(b, c, graph):
     graph.for_each_color(lambda stride, dim, cursor: wp.launch(
         k.apply_restitution, dim=dim,
         inputs=[stride, k.LANES, RESTITUTION_THRESHOLD, cursor, *_batch_lanes(c, graph), c.batch_restitution,
-                c.batch_point_count, c.row_angular, c.row_mass, c.row_relative_velocity, c.row_max_impulse],
+                c.batch_point_count, c.row_angular, c.row_mass, c.row_relative_velocity, c.row_max_impulse,
+                RESTITUTION_SWEEPS],
         outputs=[c.row_impulse, b.linear_velocity, b.angular_velocity], device=b.device,
     ), batches=True)
 

@@ -129,7 +129,8 @@ def islands(world, k=32, h=4, spacing=3.0):
 
 
 def dominoes(world, n=40, spacing=0.6, half_extents=(0.05, 0.5, 0.25)):
-    """A row of n dominoes along +x on the ground; push the first with ``dominoes_push``."""
+    """A row of n dominoes along +x on the ground; push the first to start the wave (an impulse
+    near its top, as ``examples/dominoes.py`` does)."""
     g = ground(world)
     x = np.arange(n) * spacing
     pos = np.stack([x, np.full(n, half_extents[1]), np.zeros(n)], axis=1)

@@ -1,0 +1,602 @@
+"""Mutation check: does the suite catch plausible bugs?
+
+Each entry below plants one small bug of the kind a person writes by mistake (a sign, a missing
+term, one body of a pair forgotten, a threshold changed) in a copy of the tree, runs the tests that
+guard that code, and reports whether they failed. Every entry must be caught; one that is not
+marks a hole in the suite. Outside the fast suite (minutes: mutated kernels recompile):
+
+    python -m tests.mutations                    # every entry, a table at the end
+    python -m tests.mutations --list             # names and stages
+    python -m tests.mutations --only NAME ...    # some entries
+    python -m tests.mutations --stage solver     # one stage
+    python -m tests.mutations --json out.json    # also write the results
+    python -m tests.mutations --baseline         # first check the selected tests pass unmutated
+
+"Caught" means pytest exited 1 (a test failed); an entry whose snippet is not found exactly once,
+or whose run errors in another way (collection error, time-out), is reported as such, never as
+caught.
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# what a copy needs for the tests to run (examples and the README are tested too)
+COPIED = ("warpbody", "kernels", "tests", "examples", "README.md", "pyproject.toml")
+
+
+@dataclasses.dataclass(frozen=True)
+class Mutation:
+    name: str
+    stage: str
+    path: str  # relative to the repository root
+    old: str  # must occur exactly once in the file
+    new: str
+    tests: tuple  # pytest node ids or files, relative to the repository root
+    why: str  # what the bug does
+
+
+M = Mutation
+MUTATIONS = [
+    # ---- islands / sleeping
+    M("sleep_threshold_unsquared", "islands", "kernels/island.py",
+      "wp.dot(v, v) < th[0] * th[0] and wp.dot(w, w) < th[1] * th[1]",
+      "wp.dot(v, v) < th[0] and wp.dot(w, w) < th[1]",
+      ("tests/test_island.py::test_sleeping_thresholds_are_speeds_compared_squared",),
+      "thresholds compared unsquared: a body at 0.85 m/s freezes in mid-flight"),
+    M("sleep_timer_never_resets", "islands", "kernels/island.py",
+      "        t = float(0.0)\n        if slow != 0:\n            t = body_sleep_timer[i] + dt[0]",
+      "        t = body_sleep_timer[i]\n        if slow != 0:\n            t = body_sleep_timer[i] + dt[0]",
+      ("tests/test_island.py::test_a_fast_moment_restarts_the_sleep_timer",),
+      "the sleep timer keeps its time through a fast moment: a body sleeps too early"),
+    M("sleep_in_mid_air", "islands", "kernels/island.py",
+      "        if under_gravity != 0 and body_touching[i] == 0:\n            slow = 0",
+      "        if under_gravity != 0 and body_touching[i] < 0:\n            slow = 0",
+      ("tests/test_island.py::test_slow_throw_under_weak_gravity_never_sleeps_in_flight",),
+      "the support rule dropped: a slow throw freezes at its apex"),
+    # ---- contact solver
+    M("restitution_threshold_zero", "solver", "warpbody/contact_solver.py",
+      "RESTITUTION_THRESHOLD = 1.0  # m/s", "RESTITUTION_THRESHOLD = 0.0  # m/s",
+      ("tests/test_contact_solver.py::test_no_bounce_below_1_m_per_s",),
+      "restitution at any approach speed: resting bodies jitter and slow drops bounce"),
+    M("restitution_threshold_two", "solver", "warpbody/contact_solver.py",
+      "RESTITUTION_THRESHOLD = 1.0  # m/s", "RESTITUTION_THRESHOLD = 2.0  # m/s",
+      ("tests/test_contact_solver.py::test_bounce_above_1_m_per_s_rebounds_at_e_times_the_approach",),
+      "no bounce between 1 and 2 m/s"),
+    M("restitution_single_sweep", "solver", "warpbody/contact_solver.py",
+      "RESTITUTION_SWEEPS = 8", "RESTITUTION_SWEEPS = 1",
+      ("tests/test_contact_solver.py::test_bounce_above_1_m_per_s_rebounds_at_e_times_the_approach",),
+      "one restitution pass in a fixed point order: a box landing flat comes back slow and spinning"),
+    M("point_sweep_fixed_forward", "solver", "kernels/contact_solver.py",
+      "forward = (sweep + use_bias) % 2 == 1", "forward = True",
+      ("tests/test_contact_solver.py::test_tower_faces_share_their_load_evenly",),
+      "the solver's point sweeps in one fixed order: a face's load piles onto some of its points"),
+    M("point_sweep_fixed_backward", "solver", "kernels/contact_solver.py",
+      "forward = (sweep + use_bias) % 2 == 1", "forward = False",
+      ("tests/test_contact_solver.py::test_tower_faces_share_their_load_evenly",),
+      "the same, in the other order"),
+    M("friction_pyramid_clamp", "solver", "kernels/contact_solver.py",
+      "sc = coulomb_scale(f1, f2, wp.cw_mul(mu, lam[k]))",
+      "sc = wide(1.0); f1 = wp.min(wp.max(f1, -wp.cw_mul(mu, lam[k])), wp.cw_mul(mu, lam[k])); "
+      "f2 = wp.min(wp.max(f2, -wp.cw_mul(mu, lam[k])), wp.cw_mul(mu, lam[k]))",
+      ("tests/test_contact_solver.py::test_friction_disk_lets_a_push_above_mu_m_g_slide_at_the_excess",
+       "tests/test_contact_solver.py::test_diagonal_slide_decelerates_at_mu_g_and_travels_straight"),
+      "each tangent clamped on its own (a friction pyramid): √2 μN holds a diagonal push"),
+    M("friction_disk_max_norm", "solver", "kernels/contact_solver.py",
+      "mag = wp.sqrt(f1[lane] * f1[lane] + f2[lane] * f2[lane])",
+      "mag = wp.max(wp.abs(f1[lane]), wp.abs(f2[lane]))",
+      ("tests/test_contact_solver.py::test_friction_disk_lets_a_push_above_mu_m_g_slide_at_the_excess",
+       "tests/test_contact_solver.py::test_diagonal_slide_decelerates_at_mu_g_and_travels_straight"),
+      "the friction impulse's size measured with the max norm: a square, not a disk"),
+    M("friction_mix_max", "solver", "kernels/contact_solver.py",
+      "manifold_friction[p] = wp.sqrt(body_friction[a] * body_friction[b])",
+      "manifold_friction[p] = wp.max(body_friction[a], body_friction[b])",
+      ("tests/test_contact_solver.py::test_unequal_friction_combines_as_the_geometric_mean",),
+      "friction combined as the larger of the pair (Bullet: the geometric mean)"),
+    M("friction_mix_min", "solver", "kernels/contact_solver.py",
+      "manifold_friction[p] = wp.sqrt(body_friction[a] * body_friction[b])",
+      "manifold_friction[p] = wp.min(body_friction[a], body_friction[b])",
+      ("tests/test_contact_solver.py::test_unequal_friction_combines_as_the_geometric_mean",),
+      "friction combined as the smaller of the pair"),
+    M("friction_mix_mean", "solver", "kernels/contact_solver.py",
+      "manifold_friction[p] = wp.sqrt(body_friction[a] * body_friction[b])",
+      "manifold_friction[p] = 0.5 * (body_friction[a] + body_friction[b])",
+      ("tests/test_contact_solver.py::test_unequal_friction_combines_as_the_geometric_mean",),
+      "friction combined as the arithmetic mean"),
+    M("solver_iterations_ignored", "solver", "warpbody/world.py",
+      "for _ in range(self._solver_iterations):", "for _ in range(1):",
+      ("tests/test_contact_solver.py::test_solver_iterations_reduce_the_resting_sink",),
+      "world.solver_iterations has no effect"),
+    M("solver_substeps_ignored", "solver", "warpbody/world.py",
+      "self._substeps = _v.integer(solver_substeps, \"solver_substeps\", lo=1)",
+      "self._substeps = 8 + 0 * _v.integer(solver_substeps, \"solver_substeps\", lo=1)",
+      ("tests/test_integrate.py::test_free_fall_at_other_substep_counts",
+       "tests/test_contact_solver.py::test_substeps_shrink_the_resting_sink_as_h_squared"),
+      "World(solver_substeps=...) has no effect"),
+    M("solver_substeps_hard_coded", "solver", "warpbody/world.py",
+      "self._dt, self._substeps)", "self._dt, 8)",
+      ("tests/test_integrate.py::test_free_fall_at_other_substep_counts",
+       "tests/test_contact_solver.py::test_substeps_shrink_the_resting_sink_as_h_squared"),
+      "the step runs 8 substeps whatever was asked"),
+    # ---- narrowphase
+    M("cylinder_cap_polygon_6", "narrowphase", "kernels/narrowphase.py",
+      "_CAP_SIDES = 8", "_CAP_SIDES = 6",
+      ("tests/test_narrowphase.py",),
+      "a cylinder's cap approximated by a hexagon: points off the rim"),
+    M("cylinder_cap_polygon_3", "narrowphase", "kernels/narrowphase.py",
+      "_CAP_SIDES = 8", "_CAP_SIDES = 3",
+      ("tests/test_narrowphase.py",),
+      "a cylinder's cap approximated by a triangle"),
+    M("clip_drops_inside_points", "narrowphase", "kernels/narrowphase.py",
+      "elif dprev <= 0.0 and r < MAX_CANDIDATES:", "elif dprev <= 0.0 and r < 0:",
+      ("tests/test_narrowphase.py::test_small_box_straddling_large_box_edge",),
+      "face clipping keeps no vertex that lies inside the clip plane"),
+    # ---- damping (integrate)
+    M("linear_damping_per_step", "stepping", "kernels/integrate.py",
+      "v = v * wp.pow(1.0 - lin_damping, h)", "v = v * wp.pow(1.0 - lin_damping, dt[0])",
+      ("tests/test_integrate.py::test_linear_damping_decays_velocity_as_one_minus_d_to_the_time",),
+      "linear damping applied for a whole step in every substep"),
+    M("linear_damping_linearised", "stepping", "kernels/integrate.py",
+      "v = v * wp.pow(1.0 - lin_damping, h)", "v = v * (1.0 - lin_damping * h)",
+      ("tests/test_integrate.py::test_linear_damping_decays_velocity_as_one_minus_d_to_the_time",),
+      "Bullet's (1 - d)^dt replaced by 1 - d·dt"),
+    M("angular_damping_ignored", "stepping", "kernels/integrate.py",
+      "wn = wn * wp.pow(1.0 - ang_damping, h)", "wn = wn * 1.0",
+      ("tests/test_integrate.py::test_angular_damping_decays_spin_as_one_minus_d_to_the_time",),
+      "angular damping has no effect"),
+    M("angular_damping_uses_linear", "stepping", "kernels/integrate.py",
+      "wn = wn * wp.pow(1.0 - ang_damping, h)", "wn = wn * wp.pow(1.0 - lin_damping, h)",
+      ("tests/test_integrate.py::test_angular_damping_decays_spin_as_one_minus_d_to_the_time",),
+      "the spin damped by the linear coefficient"),
+    M("graph_never_recaptured", "stepping", "warpbody/world.py",
+      "    def _invalidate_graph(self):\n        self._graph = None",
+      "    def _invalidate_graph(self):\n        self._graph = self._graph",
+      ("tests/test_integrate.py::test_step_replays_captured_graph",),
+      "a changed setting never reaches the captured step"),
+    M("profile_keeps_last_time_only", "stepping", "warpbody/world.py",
+      "times[name] = times.get(name, 0.0) + time.perf_counter() - t0",
+      "times[name] = time.perf_counter() - t0",
+      ("tests/test_integrate.py::test_profile_step_times_the_stages_of_one_step",),
+      "profile_step reports only a stage's last launch"),
+    # ---- constraint coloring (a shared body within a color is a data race on CUDA)
+    M("joint_color_checks_body_a_only", "coloring", "warpbody/joints.py",
+      "mask |= used.get(bi, 0)", "mask |= used.get(bodies[0], 0)",
+      ("tests/test_constraint_graph.py::test_joints_on_one_hub_get_one_color_each",
+       "tests/test_constraint_graph.py::test_random_joint_graph_colors_are_independent_and_statics_never_conflict"),
+      "joint coloring checks only body a: five joints on one hub share a color"),
+    M("joint_color_marks_body_a_only", "coloring", "warpbody/joints.py",
+      "            for bi in bodies:\n                used[bi]", "            for bi in bodies[:1]:\n                used[bi]",
+      ("tests/test_constraint_graph.py",),
+      "joint coloring records only body a as used by a color"),
+    M("joint_color_static_counts", "coloring", "warpbody/joints.py",
+      "(pairs[:, 1] >= 0) & (body_inv_mass[pairs[:, 1]] > 0)", "(pairs[:, 1] >= 0)",
+      ("tests/test_constraint_graph.py::test_random_joint_graph_colors_are_independent_and_statics_never_conflict",),
+      "a static body blocks colors as if it moved: joints to the ground serialise"),
+    M("contact_color_free_checks_body_a_only", "coloring", "kernels/constraint_graph.py",
+      "if not (body_free(ab[0], a_dyn, r, body_colors) and body_free(ab[1], b_dyn, r, body_colors)):",
+      "if not body_free(ab[0], a_dyn, r, body_colors):",
+      ("tests/test_constraint_graph.py",),
+      "contact coloring checks only body a's colors: two pairs on one body share a color"),
+    M("contact_color_claim_ignores_body_b", "coloring", "kernels/constraint_graph.py",
+      "if b_dyn and body_claim[ab[1]] != key:", "if False and b_dyn and body_claim[ab[1]] != key:",
+      ("tests/test_constraint_graph.py",),
+      "a pair wins its bid without body b's claim"),
+    M("contact_color_not_marked_on_b", "coloring", "kernels/constraint_graph.py",
+      "wp.atomic_or(body_colors, ab[1], 1 << r)", "pass",
+      ("tests/test_constraint_graph.py",),
+      "a colored pair does not mark its color on body b"),
+    M("contact_color_kept_not_marked_on_b", "coloring", "kernels/constraint_graph.py",
+      "wp.atomic_or(body_colors, ab[1], bit)", "pass",
+      ("tests/test_constraint_graph.py",),
+      "a pair that keeps its color does not mark it on body b"),
+    M("contact_bid_ignores_body_b", "coloring", "kernels/constraint_graph.py",
+      "            wp.atomic_max(body_claim, ab[1], key)", "            pass",
+      ("tests/test_constraint_graph.py",),
+      "bidding ignores body b: every such pair falls to the serial color"),
+    # ---- joints
+    M("erp_per_substep", "joints", "kernels/joints.py",
+      "frac = 1.0 - wp.pow(wp.max(1.0 - erp, 0.0), 1.0 / float(substeps))", "frac = erp",
+      ("tests/test_joints.py::test_erp_is_the_fraction_corrected_per_step",),
+      "ERP applied in every substep: an offset closes far faster than Bullet's ERP per step"),
+    M("erp_divided_by_substeps", "joints", "kernels/joints.py",
+      "frac = 1.0 - wp.pow(wp.max(1.0 - erp, 0.0), 1.0 / float(substeps))", "frac = erp / float(substeps)",
+      ("tests/test_joints.py::test_erp_is_the_fraction_corrected_per_step",),
+      "ERP split linearly over the substeps: a little less than ERP per step"),
+    M("projection_ignores_erp", "joints", "kernels/joints.py",
+      "excess[i] = e - (1.0 - erp[i]) * e0", "excess[i] = e",
+      ("tests/test_joints.py::test_erp_is_the_fraction_corrected_per_step",),
+      "the position projection removes the whole error, not what ERP allows"),
+    M("projection_ignores_erp_local", "joints", "kernels/joints.py",
+      "excess_local[i] = (offset[i] - lo[i]) - (1.0 - erp[i]) * (v0[i] - lo[i])",
+      "excess_local[i] = offset[i] - lo[i]",
+      ("tests/test_joints.py::test_erp_is_the_fraction_corrected_per_step",),
+      "the same on the general 6-DOF path"),
+    M("relax_keeps_the_bias", "joints", "kernels/joints.py",
+      "                if mode != MODE_RELAX:\n                    pivot_err",
+      "                if True:\n                    pivot_err",
+      ("tests/test_joints.py::test_erp_is_the_fraction_corrected_per_step",),
+      "the relax pass keeps the position bias: a corrected joint keeps a velocity"),
+    M("no_joint_projection", "joints", "kernels/joints.py",
+      "PROJECTION_ITERATIONS = wp.constant(2)", "PROJECTION_ITERATIONS = wp.constant(0)",
+      ("tests/test_joints.py",),
+      "no position projection: velocity-level drift opens the joints"),
+    M("limit_lower_not_speculative", "joints", "kernels/joints.py",
+      "bias = c_lo / hs  # speculative: may close the gap, no more",
+      "bias = 0.0  # speculative: may close the gap, no more",
+      ("tests/test_joints.py::test_a_limited_linear_axis_falls_freely_then_rests_on_its_stops",
+       "tests/test_joints.py::test_slider_limits_stop_the_travel_along_its_axis"),
+      "a limit acts as soon as the axis is anywhere inside its range"),
+    M("limit_upper_not_speculative", "joints", "kernels/joints.py",
+      "bias = c_hi / hs", "bias = 0.0",
+      ("tests/test_joints.py",),
+      "the upper limit acts anywhere inside the range"),
+    M("limit_row_sign", "joints", "kernels/joints.py",
+      "d = -mass[i] * ms * (-jv + bias) - isc * lam_hi[i]",
+      "d = -mass[i] * ms * (jv + bias) - isc * lam_hi[i]",
+      ("tests/test_joints.py",),
+      "the upper-limit row pushes the wrong way"),
+    M("linear_axes_in_world_frame", "joints", "kernels/joints.py",
+      "axis = wp.quat_rotate(QA, e)", "axis = e",
+      ("tests/test_joints.py",),
+      "linear axes taken in the world frame instead of frame A's"),
+    M("slider_limits_on_y", "joints", "warpbody/joints.py",
+      "self.set_limit(0, lower, upper)", "self.set_limit(1, lower, upper)",
+      ("tests/test_joints.py::test_slider_limits_stop_the_travel_along_its_axis",),
+      "a slider's limits put on the wrong axis"),
+    M("max_force_not_per_substep", "joints", "kernels/joints.py",
+      "cap = joint_max_force[j] * hs", "cap = joint_max_force[j]",
+      ("tests/test_joints.py::test_max_force_lets_a_locked_axis_slip_under_a_heavier_load",),
+      "max_force capped as an impulse per substep, not a force"),
+    M("max_force_ignored", "joints", "kernels/joints.py",
+      "capped = joint_max_force[j] < 1.0e37", "capped = False",
+      ("tests/test_joints.py::test_max_force_lets_a_locked_axis_slip_under_a_heavier_load",),
+      "a joint's max_force has no effect"),
+    M("applied_torque_is_an_impulse", "joints", "kernels/joints.py",
+      "joint_applied_torque[j] = tq / hs", "joint_applied_torque[j] = tq",
+      ("tests/test_joints.py::test_applied_torque_is_what_holds_the_beam",),
+      "applied_torque reports an impulse [N m s], not a torque"),
+    M("applied_torque_limit_sign", "joints", "kernels/joints.py",
+      "tq = tq + (lam_lo[i + 3] - lam_hi[i + 3]) * ja[i + 3]",
+      "tq = tq + (lam_lo[i + 3] + lam_hi[i + 3]) * ja[i + 3]",
+      ("tests/test_joints.py::test_applied_torque_is_what_holds_the_beam",),
+      "an upper stop's torque counted with the wrong sign"),
+    M("joint_warm_start_lost", "joints", "kernels/joints.py",
+      "lam_local = lam_local + wp.quat_rotate_inv(QA, p_w)", "lam_local = wp.quat_rotate_inv(QA, p_w)",
+      ("tests/test_joints.py",),
+      "a ball joint's accumulated impulse keeps only the last increment"),
+    M("energy_gain_in_integration", "joints", "kernels/integrate.py",
+      "v = v * wp.pow(1.0 - lin_damping, h)",
+      "v = v * wp.pow(1.0 - lin_damping, h)\n        v = v * wp.pow(1.002, h)",
+      ("tests/test_joints.py::test_pendulum_period_matches_small_angle_theory",),
+      "a tiny energy gain per step (0.2 %/s) where damping is on"),
+    # ---- picking
+    M("pick_pivot_rotated_by_q", "picking", "warpbody/picking.py",
+      "pivot_local = quat.rotate(qc, hit.point - p)", "pivot_local = quat.rotate(q, hit.point - p)",
+      ("tests/test_picking.py::test_a_turned_box_is_held_where_the_ray_hit_it",),
+      "the pivot moved into the body frame with q, not conj(q): a turned box is yanked"),
+    M("pick_lock_angular_ignored", "picking", "warpbody/picking.py",
+      "if not self.lock_angular:", "if False:",
+      ("tests/test_picking.py",),
+      "lock_angular=False still locks the rotation"),
+    M("pick_always_free", "picking", "warpbody/picking.py",
+      "if not self.lock_angular:", "if True:",
+      ("tests/test_picking.py",),
+      "the default pick leaves the rotation free"),
+    M("pick_cap_ten_weights", "picking", "warpbody/picking.py",
+      "MAX_FORCE_WEIGHTS = 20.0", "MAX_FORCE_WEIGHTS = 10.0",
+      ("tests/test_picking.py::test_the_default_cap_is_twenty_times_the_weight",),
+      "the default pull cap is 10 weights, not 20"),
+    M("pick_uncapped", "picking", "warpbody/picking.py",
+      "c.max_force = self._max_force or MAX_FORCE_WEIGHTS * max(weight, body.mass * 9.81)",
+      "c.max_force = self._max_force or np.inf",
+      ("tests/test_picking.py::test_the_default_cap_is_twenty_times_the_weight",),
+      "no default cap: a box dragged into a wall launches"),
+    M("pick_cap_ignores_gravity", "picking", "warpbody/picking.py",
+      "MAX_FORCE_WEIGHTS * max(weight, body.mass * 9.81)", "MAX_FORCE_WEIGHTS * body.mass * 9.81",
+      ("tests/test_picking.py::test_the_default_cap_is_twenty_times_the_weight",),
+      "the cap uses Earth's gravity whatever the world's"),
+    M("release_keeps_the_body", "picking", "warpbody/picking.py",
+      "        self.constraint = self.body = None\n        if c.is_added:", "        if c.is_added:",
+      ("tests/test_picking.py::test_pick_misses_and_skips_static_bodies",),
+      "release forgets to drop the body: a later drag wakes it"),
+    M("release_restores_a_destroyed_body", "picking", "warpbody/picking.py",
+      "        if body.is_valid:\n            self._restore(body)", "        if True:\n            self._restore(body)",
+      ("tests/test_picking.py::test_destroying_the_held_body_lets_go",),
+      "release after the held body was destroyed touches a dead handle"),
+    # ---- broadphase
+    M("aabb_capsule_radius_missing", "broadphase", "kernels/common.py",
+      "wp.abs(ay[0]) * h + r, wp.abs(ay[1]) * h + r, wp.abs(ay[2]) * h + r",
+      "wp.abs(ay[0]) * h + r, wp.abs(ay[1]) * h, wp.abs(ay[2]) * h + r",
+      ("tests/test_broadphase.py::test_aabbs_of_every_shape_at_any_rotation_equal_their_support",),
+      "a capsule's AABB misses its radius along one axis: pairs found too late"),
+    M("aabb_cylinder_disc_unsquared", "broadphase", "kernels/common.py",
+      "wp.abs(ay[1]) * h + r * wp.sqrt(wp.max(1.0 - ay[1] * ay[1], 0.0)),",
+      "wp.abs(ay[1]) * h + r * wp.max(1.0 - ay[1] * ay[1], 0.0),",
+      ("tests/test_broadphase.py::test_aabbs_of_every_shape_at_any_rotation_equal_their_support",),
+      "a tilted cylinder's disc extent without the square root: its AABB is too small"),
+    M("aabb_no_speculative_margin", "broadphase", "kernels/broadphase.py",
+      "shape_world_aabb_half(t, p, body_rotation[i]) + wp.vec3(speculative_distance + spin)",
+      "shape_world_aabb_half(t, p, body_rotation[i]) + wp.vec3(spin)",
+      ("tests/test_broadphase.py",),
+      "AABBs without the speculative margin: resting pairs flicker in and out"),
+    M("aabb_no_sweep", "broadphase", "kernels/broadphase.py",
+      "return wp.min(lo, lo + sweep), wp.max(hi, hi + sweep)",
+      "return lo, hi",
+      ("tests/test_contact_solver.py::test_no_tunneling_at_30_m_per_s", "tests/test_broadphase.py"),
+      "AABBs not swept by the step's motion: a fast ball tunnels through a wall"),
+    M("filter_one_sided", "broadphase", "kernels/broadphase.py",
+      "    return (body_collision_group[i] & body_collision_mask[j]) != 0 and \\\n"
+      "        (body_collision_group[j] & body_collision_mask[i]) != 0",
+      "    return (body_collision_group[i] & body_collision_mask[j]) != 0",
+      ("tests/test_raycast.py::test_broadphase_filters_let_disjoint_bodies_pass_through_each_other",),
+      "Bullet's pair filter tested one way only: a body that masks the other out still collides"),
+    # ---- rays
+    M("ray_sphere_surface_start_hits", "rays", "kernels/raycast.py",
+      "    if c <= 0.0 or b >= 0.0:  # inside, or moving away",
+      "    if c < 0.0 or b >= 0.0:  # inside, or moving away",
+      ("tests/test_raycast.py::test_ray_starting_exactly_on_a_surface_misses_that_shape",),
+      "a ray starting on a sphere's surface hits it at distance 0 (the README says it misses)"),
+    M("ray_box_surface_start_hits", "rays", "kernels/raycast.py",
+      "if wp.abs(o[0]) <= h[0] and wp.abs(o[1]) <= h[1] and wp.abs(o[2]) <= h[2]:",
+      "if wp.abs(o[0]) < h[0] and wp.abs(o[1]) < h[1] and wp.abs(o[2]) < h[2]:",
+      ("tests/test_raycast.py::test_ray_starting_exactly_on_a_surface_misses_that_shape",),
+      "a ray starting on a box's face hits that face at distance 0"),
+    M("ray_box_normal_inward", "rays", "kernels/raycast.py",
+      "    if u[axis] > 0.0:\n        s = -1.0",
+      "    if u[axis] < 0.0:\n        s = -1.0",
+      ("tests/test_raycast.py",),
+      "a box hit's normal points into the box"),
+    M("ray_filter_one_sided", "rays", "kernels/raycast.py",
+      "return (ray_group & body_collision_mask[j]) != 0 and (body_collision_group[j] & ray_mask) != 0",
+      "return (ray_group & body_collision_mask[j]) != 0",
+      ("tests/test_raycast.py::test_filters_group_mask_exclude_static_and_exclude",),
+      "the ray's mask ignored: a ray meant for one group hits every body"),
+    M("ray_cylinder_cap_sign", "rays", "kernels/raycast.py",
+      "                    best = closer(best, wp.vec4(t, 0.0, s, 0.0))",
+      "                    best = closer(best, wp.vec4(t, 0.0, -s, 0.0))",
+      ("tests/test_raycast.py",),
+      "a cylinder cap's normal flipped"),
+    # ---- stepping
+    M("step_clamp_keeps_time", "stepping", "warpbody/world.py",
+      "            self.local_time = max(self.local_time - n * fixed_dt, 0.0)\n"
+      "            n = min(n, int(max_substeps))",
+      "            n = min(n, int(max_substeps))\n"
+      "            self.local_time = max(self.local_time - n * fixed_dt, 0.0)",
+      ("tests/test_integrate.py",),
+      "the clamped-off steps' time is kept (the spiral of death Bullet's guard prevents)"),
+    M("step_alpha_reversed", "stepping", "warpbody/world.py",
+      "alpha = 1.0 if max_substeps == 0 else self.local_time / fixed_dt",
+      "alpha = 1.0 if max_substeps == 0 else 1.0 - self.local_time / fixed_dt",
+      ("tests/test_integrate.py", "tests/test_bodies.py"),
+      "interpolation blends the wrong way"),
+    M("gravity_full_step_per_substep", "stepping", "kernels/integrate.py",
+      "v = body_linear_velocity[i] + h * (gravity + inv_m * body_force[i])",
+      "v = body_linear_velocity[i] + dt[0] * (gravity + inv_m * body_force[i])",
+      ("tests/test_integrate.py",),
+      "gravity and forces applied with the whole step in every substep"),
+    M("torque_ignored_for_asymmetric_bodies", "stepping", "kernels/integrate.py",
+      "L = world_inertia_mul(q, inertia, w) + h * body_torque[i]",
+      "L = world_inertia_mul(q, inertia, w)",
+      ("tests/test_bodies.py::test_apply_torque_on_a_rotated_box_turns_it_about_the_world_axis",),
+      "torques reach only bodies of spherical inertia"),
+    M("torque_in_body_frame", "stepping", "kernels/integrate.py",
+      "L = world_inertia_mul(q, inertia, w) + h * body_torque[i]",
+      "L = world_inertia_mul(q, inertia, w) + h * wp.quat_rotate(q, body_torque[i])",
+      ("tests/test_bodies.py::test_apply_torque_on_a_rotated_box_turns_it_about_the_world_axis",),
+      "a world torque treated as a body-frame one"),
+    M("gyroscopic_explicit", "stepping", "kernels/integrate.py",
+      "                wn = world_inv_inertia_mul(quat_integrate(q, wn, h), inv_inertia, L)",
+      "                wn = world_inv_inertia_mul(q, inv_inertia, L)",
+      ("tests/test_integrate.py::test_dzhanibekov_flip_conserves_angular_momentum",),
+      "the angular update without the end-of-substep rotation: the angular momentum drifts"),
+    M("positions_full_step", "stepping", "kernels/integrate.py",
+      "        body_position[i] = body_position[i] + h * body_linear_velocity[i]",
+      "        body_position[i] = body_position[i] + dt[0] * body_linear_velocity[i]",
+      ("tests/test_integrate.py",),
+      "positions advanced by the whole step in every substep"),
+    # ---- bodies and handles
+    M("generation_not_bumped", "bodies", "warpbody/bodies.py",
+      "        self.alive[idx] = False\n        self.generation[idx] += 1",
+      "        self.alive[idx] = False",
+      ("tests/test_bodies.py",),
+      "a destroyed body's slot keeps its generation: a stale handle reaches the new body"),
+    M("destroy_wakes_only_the_destroyed", "bodies", "warpbody/world.py",
+      "        self._wake(np.concatenate([touched, idx]).astype(np.int32))",
+      "        self._wake(idx)",
+      ("tests/test_island.py::test_a_sleeping_stack_falls_when_the_static_platform_under_it_is_destroyed",
+       "tests/test_island.py::test_sleeping_stack_falls_when_middle_box_is_destroyed"),
+      "destroying a static platform under a sleeping stack leaves the stack floating"),
+    # ---- USD
+    M("usd_quaternion_order", "usd", "warpbody/usd.py",
+      "value = make(*r) if make else Gf.Quatf(r[3], r[0], r[1], r[2])",
+      "value = make(*r) if make else Gf.Quatf(r[0], r[1], r[2], r[3])",
+      ("tests/test_usd.py",),
+      "orientations written (x, y, z, w) where USD wants the real part first"),
+    M("usd_angular_velocity_radians", "usd", "warpbody/usd.py",
+      "        ang = _attr_vec(api.GetAngularVelocityAttr(), time) / _DEG",
+      "        ang = _attr_vec(api.GetAngularVelocityAttr(), time)",
+      ("tests/test_usd.py",),
+      "USD's degrees per second read as radians per second"),
+    M("usd_volume_units", "usd", "warpbody/usd.py",
+      "        vol = shape.volume() / L**3  # in stage units",
+      "        vol = shape.volume() / L**2  # in stage units",
+      ("tests/test_usd.py",),
+      "a density in a centimetre stage gives the wrong mass (volume converted as an area)"),
+    # ---- rendering and debug drawing
+    M("render_two_sided_lambert", "rendering", "kernels/render.py",
+      "lambert = wp.max(wp.dot(n / ln, light), 0.0)",
+      "lambert = wp.abs(wp.dot(n / ln, light))",
+      ("tests/test_render.py",),
+      "faces turned away from the light are lit as if facing it"),
+    M("render_lines_not_depth_tested", "rendering", "kernels/render.py",
+      "            if z <= surface and z <= far:",
+      "            if z <= far:",
+      ("tests/test_render.py",),
+      "debug lines drawn through the bodies in front of them"),
+    M("debug_sleeping_color", "rendering", "kernels/debug_draw.py",
+      "    if state == ISLAND_SLEEPING:\n        return wp.vec3(0.0, 1.0, 0.0)",
+      "    if state == ISLAND_SLEEPING:\n        return wp.vec3(1.0, 1.0, 1.0)",
+      ("tests/test_debug_draw.py", "tests/test_examples.py::test_chapter4_images_show_white_wireframes_then_green_once_asleep"),
+      "sleeping bodies drawn white instead of Bullet's green"),
+]
+
+
+def _copy_tree(dest):
+    for name in COPIED:
+        src = os.path.join(ROOT, name)
+        if os.path.isdir(src):
+            shutil.copytree(src, os.path.join(dest, name),
+                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc", ".pytest_cache"))
+        elif os.path.exists(src):
+            shutil.copy2(src, os.path.join(dest, name))
+
+
+def _apply(dest, m):
+    path = os.path.join(dest, m.path)
+    with open(path) as f:
+        text = f.read()
+    count = text.count(m.old)
+    if count != 1:
+        return f"snippet found {count} times"
+    with open(path, "w") as f:
+        f.write(text.replace(m.old, m.new))
+    return None
+
+
+def _env(dest):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = dest + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("PYTEST_ADDOPTS", None)
+    return env
+
+
+def _check_imports_from(dest):
+    """The copy's warpbody and kernels must be the ones imported (an editable install of the
+    checkout would otherwise serve the unmutated kernels)."""
+    code = ("import os, warpbody, warpbody.kernels.island as k; "
+            "print(os.path.realpath(warpbody.__file__)); print(os.path.realpath(k.__file__))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=dest, env=_env(dest), capture_output=True,
+                         text=True, check=True).stdout.split()
+    real = os.path.realpath(dest)
+    bad = [p for p in out if not p.startswith(real + os.sep)]
+    if bad:
+        raise SystemExit(f"mutations: the copy is not what gets imported ({bad}); install warpbody "
+                         "non-editable (pip install .) or run from a plain venv")
+
+
+def _pytest(dest, tests, timeout):
+    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-p", "no:randomly", *tests]
+    t0 = time.perf_counter()
+    try:
+        r = subprocess.run(cmd, cwd=dest, env=_env(dest), capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None, "", time.perf_counter() - t0
+    return r.returncode, r.stdout + r.stderr, time.perf_counter() - t0
+
+
+def _first_failure(output):
+    m = re.search(r"^FAILED (\S+)", output, re.M)
+    return m.group(1).split("::", 1)[-1] if m else ""
+
+
+def run_one(m, timeout, keep=False):
+    dest = tempfile.mkdtemp(prefix=f"mut_{m.name}_")
+    try:
+        _copy_tree(dest)
+        err = _apply(dest, m)
+        if err:
+            return {"name": m.name, "stage": m.stage, "result": "bad entry", "detail": err, "seconds": 0.0}
+        _check_imports_from(dest)
+        rc, out, secs = _pytest(dest, m.tests, timeout)
+        if rc is None:
+            result, detail = "error", f"timed out after {timeout} s"
+        elif rc == 1:
+            result, detail = "caught", _first_failure(out)
+        elif rc == 0:
+            result, detail = "NOT CAUGHT", ""
+        else:
+            tail = out.strip().splitlines()[-3:]
+            result, detail = "error", f"pytest exit {rc}: " + " | ".join(tail)
+        return {"name": m.name, "stage": m.stage, "result": result, "detail": detail,
+                "seconds": round(secs, 1), "file": m.path, "why": m.why}
+    finally:
+        if not keep:
+            shutil.rmtree(dest, ignore_errors=True)
+
+
+def baseline(selected, timeout):
+    tests = sorted({t for m in selected for t in m.tests})
+    dest = tempfile.mkdtemp(prefix="mut_baseline_")
+    try:
+        _copy_tree(dest)
+        _check_imports_from(dest)
+        rc, out, secs = _pytest(dest, tests, timeout * 4)
+    finally:
+        shutil.rmtree(dest, ignore_errors=True)
+    print(f"baseline: {len(tests)} test selections, pytest exit {rc} in {secs:.0f} s")
+    if rc != 0:
+        print(out[-3000:])
+        raise SystemExit("mutations: the selected tests fail without any mutation")
+
+
+def table(rows):
+    head = ("mutation", "stage", "result", "seconds", "first failing test / detail")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        lines.append(f"| {r['name']} | {r['stage']} | {r['result']} | {r['seconds']} | {r['detail']} |")
+    caught = sum(r["result"] == "caught" for r in rows)
+    lines.append(f"\n{caught} of {len(rows)} caught")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--list", action="store_true")
+    ap.add_argument("--only", nargs="+", default=None)
+    ap.add_argument("--stage", default=None)
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--baseline", action="store_true")
+    ap.add_argument("--timeout", type=float, default=600.0, help="seconds per entry")
+    ap.add_argument("--keep", action="store_true", help="keep the mutated copies (debugging)")
+    a = ap.parse_args(argv)
+    names = [m.name for m in MUTATIONS]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise SystemExit(f"mutations: duplicate names {sorted(dup)}")
+    selected = [m for m in MUTATIONS if (a.only is None or m.name in a.only)
+                and (a.stage is None or m.stage == a.stage)]
+    if a.only:
+        unknown = set(a.only) - set(names)
+        if unknown:
+            raise SystemExit(f"mutations: unknown names {sorted(unknown)}")
+    if a.list:
+        for m in selected:
+            print(f"{m.name:40s} {m.stage:12s} {m.why}")
+        return 0
+    if a.baseline:
+        baseline(selected, a.timeout)
+    rows = []
+    t0 = time.perf_counter()
+    for k, m in enumerate(selected):
+        r = run_one(m, a.timeout, a.keep)
+        rows.append(r)
+        print(f"[{k + 1}/{len(selected)}] {m.name}: {r['result']} ({r['seconds']} s) {r['detail']}", flush=True)
+    print()
+    print(table(rows))
+    print(f"total {time.perf_counter() - t0:.0f} s")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"rows": rows, "python": sys.version.split()[0]}, f, indent=1)
+    return 0 if all(r["result"] == "caught" for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
