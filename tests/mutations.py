@@ -330,7 +330,7 @@ MUTATIONS = [
     M("aabb_no_sweep", "broadphase", "kernels/broadphase.py",
       "return wp.min(lo, lo + sweep), wp.max(hi, hi + sweep)",
       "return lo, hi",
-      ("tests/test_contact_solver.py::test_no_tunneling_at_30_m_per_s", "tests/test_broadphase.py"),
+      ("tests/test_contact_solver.py::test_no_tunneling_at_30_m_per_s",),
       "AABBs not swept by the step's motion: a fast ball tunnels through a wall"),
     M("filter_one_sided", "broadphase", "kernels/broadphase.py",
       "    return (body_collision_group[i] & body_collision_mask[j]) != 0 and \\\n"

@@ -152,12 +152,17 @@ def test_restitution_rebound_height():
     assert peak == pytest.approx(0.25 * h0, rel=0.05)
 
 
-def test_no_tunneling_at_30_m_per_s():
+@pytest.mark.parametrize("z0", [3.0, 3.13, 3.27, 3.33, 3.4])
+def test_no_tunneling_at_30_m_per_s(z0):
+    """0.5 m a step against a 0.2 m wall: at some starting distances the last step before the wall
+    ends with the ball clear of it and the next one beyond it; only the swept AABB (and the
+    speculative contact) stops it there."""
     w = wb.World(gravity=(0, 0, 0), sleeping=False)
     w.create_body(wb.Box((2, 2, 0.1)), mass=0.0, position=(0, 0, 0))  # 0.2 m thick wall
-    ball = w.create_body(wb.Sphere(0.1), mass=1.0, position=(0, 0, 3.0), linear_velocity=(0, 0, -30))
+    ball = w.create_body(wb.Sphere(0.1), mass=1.0, position=(0, 0, z0), linear_velocity=(0, 0, -30))
     run(w, 0.5)
-    assert ball.position[2] > 0.1 - 1e-3
+    assert ball.position[2] > 0.2 - 5e-3  # in front of the wall, touching it (without the swept
+    # AABB, starts 3.27-3.4 end 11.6 m behind it)
 
 
 def test_combined_friction_and_restitution_rules():
