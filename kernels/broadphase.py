@@ -20,15 +20,9 @@ against every querying body.
 
 import warp as wp
 
-from .common import SHAPE_NONE, SHAPE_PLANE, shape_world_aabb_half, block_begin, block_end
+from .common import SHAPE_NONE, SHAPE_PLANE, shape_bounding_radius, shape_world_aabb_half, block_begin, block_end
 
 FAR_AWAY = wp.constant(1.0e7)
-
-
-@wp.func
-def shape_bounding_radius(shape_type: int, p: wp.vec4):
-    h = shape_world_aabb_half(shape_type, p, wp.quat_identity())
-    return wp.length(h)
 
 
 @wp.func
@@ -106,8 +100,9 @@ def retire_awake_list(
 
 
 @wp.func
-def simulated(i: int, body_inv_mass: wp.array(dtype=float), body_awake: wp.array(dtype=int),
-              body_shape_type: wp.array(dtype=int)):
+def awake_dynamic(i: int, body_inv_mass: wp.array(dtype=float), body_awake: wp.array(dtype=int),
+                  body_shape_type: wp.array(dtype=int)):
+    """A live dynamic body that is awake this step: its AABB is recomputed each step."""
     return body_inv_mass[i] != 0.0 and body_awake[i] != 0 and body_shape_type[i] != SHAPE_NONE
 
 
@@ -148,7 +143,7 @@ def filter_awake_list(
     n = prev_awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = prev_awake_list[k]
-        if simulated(i, body_inv_mass, body_awake, body_shape_type):
+        if awake_dynamic(i, body_inv_mass, body_awake, body_shape_type):
             awake_list[wp.atomic_add(awake_count, 0, 1)] = i
 
 
@@ -184,7 +179,7 @@ def build_awake_list(
     ordered by the rows, which are per slot."""
     for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         row_count[i] = 0
-        if simulated(i, body_inv_mass, body_awake, body_shape_type):
+        if awake_dynamic(i, body_inv_mass, body_awake, body_shape_type):
             awake_list[wp.atomic_add(awake_count, 0, 1)] = i
         elif body_awake_changed[i] != 0:
             lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
@@ -234,7 +229,7 @@ def update_aabbs(
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]
-        if simulated(i, body_inv_mass, body_awake, body_shape_type) == (settling != 0):
+        if awake_dynamic(i, body_inv_mass, body_awake, body_shape_type) == (settling != 0):
             continue
         lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
                             body_angular_velocity, body_shape_type, body_shape_params)
@@ -471,48 +466,3 @@ def compact_pairs(
             if q < pair_capacity:
                 pairs[q] = wp.vec2i(i, row_pairs[i * row_capacity + c])
                 pair_margin[q] = row_margin[i * row_capacity + c]
-
-
-@wp.kernel
-def open_step_guard(
-    # inputs
-    row_overflow: wp.array(dtype=int),
-    pair_overflow: wp.array(dtype=int),
-    awake_count: wp.array(dtype=int),
-    # outputs
-    guard: wp.array(dtype=int),
-    steps_completed: wp.array(dtype=int),
-    maybe_awake: wp.array(dtype=int),
-):
-    """The rest of the step runs only when no buffer overflowed (otherwise the host grows the
-    buffers and re-runs the step, so no pair is ever dropped) and something is awake. With
-    nothing awake, the next steps skip the broadphase too (maybe_awake), until the host wakes a
-    body."""
-    go = 0
-    if row_overflow[0] == 0 and pair_overflow[0] == 0:
-        go = 1
-        if awake_count[0] == 0:
-            go = 0
-            maybe_awake[0] = 0
-            steps_completed[0] = steps_completed[0] + 1
-    guard[0] = go
-
-
-@wp.kernel
-def set_flag(
-    # inputs
-    value: int,
-    # outputs
-    flag: wp.array(dtype=int),
-):
-    flag[0] = value
-
-
-@wp.kernel
-def close_step_guard(
-    # outputs
-    guard: wp.array(dtype=int),
-    steps_completed: wp.array(dtype=int),
-):
-    guard[0] = 0
-    steps_completed[0] = steps_completed[0] + 1

@@ -85,6 +85,20 @@ def quat_slerp(a: wp.quat, b: wp.quat, t: float):
 
 
 @wp.func
+def shape_bounding_radius(shape_type: int, params: wp.vec4):
+    """Radius [m] of the smallest sphere about the shape's origin that holds it (0 for a plane)."""
+    if shape_type == SHAPE_BOX:
+        return wp.length(wp.vec3(params[0], params[1], params[2]))
+    if shape_type == SHAPE_SPHERE:
+        return params[0]
+    if shape_type == SHAPE_CAPSULE:
+        return params[0] + params[1]
+    if shape_type == SHAPE_CYLINDER:
+        return wp.sqrt(params[0] * params[0] + params[1] * params[1])
+    return 0.0
+
+
+@wp.func
 def shape_world_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
     """Half extents of the world AABB of a rotated shape (tight for sphere, capsule, cylinder)."""
     if shape_type == SHAPE_SPHERE:

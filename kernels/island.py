@@ -41,7 +41,7 @@ def in_islands(i: int, body_inv_mass: wp.array(dtype=float), body_shape_type: wp
 
 
 @wp.func
-def simulated(i: int, body_inv_mass: wp.array(dtype=float), body_shape_type: wp.array(dtype=int),
+def in_step_islands(i: int, body_inv_mass: wp.array(dtype=float), body_shape_type: wp.array(dtype=int),
               body_activation_state: wp.array(dtype=int), body_awake: wp.array(dtype=int)):
     """In an island and awake this step (the step's islands are built over these bodies only)."""
     return body_awake[i] != 0 and in_islands(i, body_inv_mass, body_shape_type, body_activation_state)
@@ -167,7 +167,7 @@ def link(ab: wp.vec2i, body_inv_mass: wp.array(dtype=float), body_shape_type: wp
          body_activation_state: wp.array(dtype=int), body_awake: wp.array(dtype=int),
          island_parent: wp.array(dtype=int), loop_condition: wp.array(dtype=int)):
     """Hook the two bodies of a contact or joint into one island, when both are in this step's."""
-    if simulated(ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake) and simulated(
+    if in_step_islands(ab[0], body_inv_mass, body_shape_type, body_activation_state, body_awake) and in_step_islands(
         ab[1], body_inv_mass, body_shape_type, body_activation_state, body_awake
     ):
         hook(ab[0], ab[1], island_parent, loop_condition)
@@ -289,7 +289,7 @@ def request_wake(awake_side: int, asleep_side: int, keeps_awake: bool, body_inv_
     ``keeps_awake`` (the callers' rules differ: before the solver, after the islands)."""
     if body_activation_state[asleep_side] != ISLAND_SLEEPING or body_inv_mass[asleep_side] == 0.0:
         return
-    if not simulated(awake_side, body_inv_mass, body_shape_type, body_activation_state, body_awake):
+    if not in_step_islands(awake_side, body_inv_mass, body_shape_type, body_activation_state, body_awake):
         return
     if keeps_awake:
         wake_label[body_island[asleep_side]] = 1

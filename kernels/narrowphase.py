@@ -64,6 +64,7 @@ from .common import (
     block_begin,
     block_end,
     find_previous_pair,
+    shape_bounding_radius,
 )
 
 wp.set_module_options({"enable_backward": False})  # contact generation is not differentiated
@@ -159,16 +160,7 @@ def any_perpendicular(u: wp.vec3):
 
 @wp.func
 def bound_radius(s: Convex):
-    g = s.params
-    if s.kind == SHAPE_BOX:
-        return wp.length(wp.vec3(g[0], g[1], g[2]))
-    if s.kind == SHAPE_SPHERE:
-        return g[0]
-    if s.kind == SHAPE_CAPSULE:
-        return g[0] + g[1]
-    if s.kind == SHAPE_CYLINDER:
-        return wp.sqrt(g[0] * g[0] + g[1] * g[1])
-    return 0.0
+    return shape_bounding_radius(s.kind, s.params)
 
 
 @wp.func

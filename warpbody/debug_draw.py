@@ -194,26 +194,44 @@ def check_mode(mode):
     return int(mode)
 
 
-def buffers(world):
-    b = world.__dict__.get("_debug_line_buffers")
-    if b is None:
-        b = world._debug_line_buffers = DebugLineBuffers(world.device)
-    return b
+class Viz:
+    """A world's viewer state (``world.viz``): what debug drawing and rendering keep between calls.
+    Owned by the world; debug_draw.py and render.py read and write it through these fields."""
+
+    __slots__ = ("device", "mode", "drawer", "sleeping_before_no_deactivation", "renderer", "_line_buffers")
+
+    def __init__(self, device):
+        self.device = device
+        self.mode = DBG_NO_DEBUG  # int of DBG_* flags: what debug_lines() and images draw by default
+        self.drawer = None  # the wb.DebugDrawer that debug_draw_world() replays lines through, or None
+        self.sleeping_before_no_deactivation = None  # world.sleeping when DBG_NO_DEACTIVATION was set
+        self.renderer = None  # warpbody.render.Renderer, made by the first wb.render of the world
+        self._line_buffers = None
+
+    @property
+    def line_buffers(self):
+        """The debug line buffers (made on first use: a world that never draws allocates none)."""
+        if self._line_buffers is None:
+            self._line_buffers = DebugLineBuffers(self.device)
+        return self._line_buffers
 
 
 def get_debug_mode(world):
-    return world.__dict__.get("_debug_mode", DBG_NO_DEBUG)
+    return world.viz.mode
 
 
 def set_debug_mode(world, mode):
     mode = check_mode(mode)
-    old = get_debug_mode(world)
+    viz = world.viz
+    old = viz.mode
     if mode & DBG_NO_DEACTIVATION and not old & DBG_NO_DEACTIVATION:
-        world._sleeping_before_no_deactivation = world.sleeping
+        viz.sleeping_before_no_deactivation = world.sleeping
         world.sleeping = False
     elif old & DBG_NO_DEACTIVATION and not mode & DBG_NO_DEACTIVATION:
-        world.sleeping = world.__dict__.pop("_sleeping_before_no_deactivation", True)
-    world._debug_mode = mode
+        before = viz.sleeping_before_no_deactivation
+        world.sleeping = True if before is None else before
+        viz.sleeping_before_no_deactivation = None
+    viz.mode = mode
 
 
 def toggle_debug_flag(world, flag):
@@ -223,7 +241,7 @@ def toggle_debug_flag(world, flag):
 def debug_lines(world, flags=None):
     """(starts, ends, colors): float64 numpy (n, 3) each, for ``flags`` (default: the world's mode)."""
     flags = get_debug_mode(world) if flags is None else check_mode(flags)
-    buf = buffers(world)
+    buf = world.viz.line_buffers
     n = sum(buf.generate(world, flags))
     return tuple(a.numpy()[:n].astype(np.float64) for a in (buf.line_start, buf.line_end, buf.line_color))
 
@@ -231,17 +249,17 @@ def debug_lines(world, flags=None):
 def set_debug_drawer(world, drawer):
     if drawer is not None and not isinstance(drawer, DebugDrawer):
         raise InvalidArgumentError(f"the debug drawer must be a wb.DebugDrawer subclass instance, got {drawer!r}")
-    world._debug_drawer = drawer
+    world.viz.drawer = drawer
 
 
 def debug_draw_world(world):
     """Bullet's debugDrawWorld: the lines of the world's mode through the drawer's callbacks.
     Returns the number of lines drawn."""
-    drawer = world.__dict__.get("_debug_drawer")
+    drawer = world.viz.drawer
     if drawer is None:
         raise InvalidArgumentError("no debug drawer: call world.set_debug_drawer(drawer) first")
     flags = get_debug_mode(world)
-    buf = buffers(world)
+    buf = world.viz.line_buffers
     nb, nc, ne = buf.generate(world, flags)
     n = nb + nc + ne
     s, e, c = (a.numpy()[:n].astype(np.float64) for a in (buf.line_start, buf.line_end, buf.line_color))

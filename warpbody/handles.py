@@ -3,6 +3,8 @@ generation, so an old handle to a reused slot raises InvalidHandleError instead 
 
 import numpy as np
 
+from .island import ANGULAR_SLEEPING_THRESHOLD, ISLAND_SLEEPING, LINEAR_SLEEPING_THRESHOLD
+
 
 class Body:
     """One rigid body. Getters return numpy copies; setters validate, then write the device."""
@@ -105,13 +107,13 @@ class Body:
 
     @property
     def is_sleeping(self):
-        return self.activation_state == 2
+        return self.activation_state == ISLAND_SLEEPING
 
     def activate(self):
         """Wake the body and its island."""
         self._world.activate([self])
 
-    def set_sleeping_thresholds(self, linear=0.8, angular=1.0):
+    def set_sleeping_thresholds(self, linear=LINEAR_SLEEPING_THRESHOLD, angular=ANGULAR_SLEEPING_THRESHOLD):
         """[m/s], [rad/s]: below both for the world's deactivation time, the body may sleep."""
         self._world.set_sleeping_thresholds([self], linear, angular)
 

@@ -258,7 +258,7 @@ class Renderer:
                   inputs=[W, wp.uint32(bg), self.keys, self.triangle_color, self.triangle_body],
                   outputs=[self.image, self.ids, self.covered], device=d)
         if debug_mode:
-            lines = debug_draw.buffers(world)
+            lines = world.viz.line_buffers
             n = sum(lines.generate(world, debug_mode))
             if n:
                 wp.launch(k.draw_lines, dim=n,
@@ -322,9 +322,9 @@ def render(world, camera, debug_mode=0, width=None, height=None, background=DEFA
     amb = _v.scalar(ambient, "ambient")
     if not 0.0 <= amb <= 1.0:
         raise InvalidArgumentError(f"ambient must be in [0, 1], got {amb}")
-    r = world.__dict__.get("_renderer")
+    r = world.viz.renderer
     if r is None:
-        r = world._renderer = Renderer(world.device)
+        r = world.viz.renderer = Renderer(world.device)
     r.render(world, cam, mode, bg, light / ln, amb)
     W, H = cam.width, cam.height
     image = r.image.numpy().view(np.uint8).reshape(H, W, 4).copy()

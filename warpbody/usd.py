@@ -597,7 +597,7 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     breakable joints raise InvalidArgumentError naming the prim.
     """
     Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
-    from .world import World
+    from .world import DEFAULT_FRICTION, DEFAULT_RESTITUTION, World
 
     stage = _open_stage(path)
     # usd-core 26.08 renamed LoadUsdPhysicsFromRange (now deprecated) to this
@@ -704,8 +704,8 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     if rows:
         keys, shp, mass, pos, rot, lin, ang, cols = (list(c) for c in zip(*rows))
         mats = [_material_of(stage, c) for c in cols]
-        friction = [friction_of.get(m, 0.6) if m else 0.6 for m in mats]
-        restitution = [restitution_of.get(m, 0.0) if m else 0.0 for m in mats]
+        friction = [friction_of.get(m, DEFAULT_FRICTION) if m else DEFAULT_FRICTION for m in mats]
+        restitution = [restitution_of.get(m, DEFAULT_RESTITUTION) if m else DEFAULT_RESTITUTION for m in mats]
         colors = [_display_color(stage, c, time) for c in cols]
         rot = np.array(rot)
         rot /= np.linalg.norm(rot, axis=1, keepdims=True)

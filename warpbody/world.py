@@ -17,7 +17,7 @@ from .contact_solver import ContactBuffers
 from .island import Islands
 from .joints import Generic6DofConstraint, JointStorage
 from . import joints as _joints
-from .kernels import broadphase as broadphase_kernels
+from .kernels import step as step_kernels
 from .errors import InvalidArgumentError, InvalidHandleError
 from .handles import Body, BodyArray
 from .shapes import PLANE, Plane, Shape, check_shape
@@ -102,6 +102,7 @@ class World:
         self._pose_version = 0
         self._topology_version = 0
         self.ray_caster = raycast.RayCaster(self.device)
+        self.viz = debug_draw.Viz(self.device)  # debug mode, drawer, line buffers, renderer
 
     # ------------------------------------------------------------------------------------------
     # stepping
@@ -153,7 +154,7 @@ class World:
         integrate.store_previous_transforms(self.bodies_storage, self.interpolation)
 
         def awake_step():
-            wp.launch(broadphase_kernels.set_flag, dim=1, inputs=[1], outputs=[self._find_contacts_again],
+            wp.launch(step_kernels.set_flag, dim=1, inputs=[1], outputs=[self._find_contacts_again],
                       device=self.device)
             wp.capture_while(self._find_contacts_again, lambda: self._find_contacts(stage))
             # runs once; not at all when a buffer overflowed (the host grows it and re-runs the
@@ -162,18 +163,18 @@ class World:
 
         # a world whose every body sleeps (and that nothing woke since) skips even the broadphase
         wp.capture_if(self._maybe_awake, on_true=awake_step,
-                      on_false=lambda: wp.launch(broadphase_kernels.close_step_guard, dim=1,
+                      on_false=lambda: wp.launch(step_kernels.close_step_guard, dim=1,
                                                  outputs=[self._guard, self._steps_completed], device=self.device))
 
     def _find_contacts(self, stage):
         """Pairs and manifolds. A sleeping island that an awake body touches wakes here and joins
         this step (Bullet's behaviour): its own pairs were never formed, so they are found again."""
         b, c, dt = self.bodies_storage, self.contacts_buffers, self._dt
-        wp.launch(broadphase_kernels.set_flag, dim=1, inputs=[0], outputs=[self._find_contacts_again],
+        wp.launch(step_kernels.set_flag, dim=1, inputs=[0], outputs=[self._find_contacts_again],
                   device=self.device)
         with stage("broadphase"):
             self.broadphase.find_pairs(b, dt, c, self._joints)
-        wp.launch(broadphase_kernels.open_step_guard, dim=1,
+        wp.launch(step_kernels.open_step_guard, dim=1,
                   inputs=[self.broadphase.row_overflow, c.pair_overflow, self.broadphase.awake_count],
                   outputs=[self._guard, self._steps_completed, self._maybe_awake], device=self.device)
 
@@ -231,7 +232,7 @@ class World:
                 self.islands.update(b, c, self.broadphase, dt, self._deactivation_time, np.any(self._gravity != 0.0),
                                     joints, self._maybe_awake)
                 self.broadphase.settle(b, dt)
-        wp.launch(broadphase_kernels.close_step_guard, dim=1,
+        wp.launch(step_kernels.close_step_guard, dim=1,
                   outputs=[self._guard, self._steps_completed], device=self.device)
 
     def profile_step(self, dt=1.0 / 60.0):
@@ -420,7 +421,7 @@ class World:
         debug_draw.set_debug_drawer(self, drawer)
 
     def get_debug_drawer(self):
-        return self.__dict__.get("_debug_drawer")
+        return self.viz.drawer
 
     def debug_draw_world(self):
         """Replay ``debug_lines()`` through the drawer's callbacks; returns the lines drawn."""
