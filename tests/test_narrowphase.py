@@ -10,7 +10,7 @@ import warp as wp
 
 import warpbody as wb
 from warpbody.errors import InvalidArgumentError
-from warpbody.narrowphase import ContactManifold, collide, launch_narrowphase
+from warpbody.narrowphase import ContactManifold, collide, launch_pairs
 from reference import quat_mul, random_quat, rotation_matrix
 
 TOL = 1.0e-4  # [m] float32 geometry on ~1 m shapes
@@ -982,7 +982,7 @@ def _launch_batch(pairs, types, params, positions, margin, rotations=None, capac
         contact_separation=wp.zeros(4 * capacity, dtype=float, device="cpu"),
         contact_feature=wp.zeros(4 * capacity, dtype=int, device="cpu"),
     )
-    launch_narrowphase(
+    launch_pairs(
         wp.array([n if count is None else count], dtype=int, device="cpu"),
         wp.array(pair_buf, dtype=wp.vec2i, device="cpu"),
         wp.full(capacity, margin, dtype=float, device="cpu"),

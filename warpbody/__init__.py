@@ -77,7 +77,8 @@ from .render import Recorder, render, save_png  # noqa: E402
 from .raycast import RayCastAllResult, RayCastResult, RayHit  # noqa: E402
 from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
 from .usd import UsdRecorder, load_usd, validate_usd  # noqa: E402
-from .world import Contacts, World  # noqa: E402
+from .contacts import Contacts  # noqa: E402
+from .world import World  # noqa: E402
 
 __all__ = [
     "World", "Camera", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Plane",

@@ -33,12 +33,21 @@ def reuse_manifolds(b, c):
     )
 
 
-def launch_narrowphase(pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
-                       body_shape_params, manifold_point_count, manifold_normal, contact_point_a,
-                       contact_point_b, contact_separation, contact_feature, manifold_cached=None,
-                       manifold_reference_gap=None):
-    """Contact manifolds for the first ``pair_count[0]`` pairs; the launch covers the whole pair
-    buffer (so it can be captured in a graph while the count lives on the device).
+def launch_narrowphase(b, c):
+    """The step's narrowphase: manifolds for the first ``c.pair_count[0]`` pairs of the contact
+    buffers ``c`` from the bodies ``b``, skipping those reuse_manifolds kept (``c.manifold_cached``)."""
+    launch_pairs(c.pair_count, c.pairs, c.pair_margin, b.position, b.rotation, b.shape_type, b.shape_params,
+                 c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
+                 c.contact_separation, c.contact_feature, c.manifold_cached, c.manifold_reference_gap)
+
+
+def launch_pairs(pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
+                 body_shape_params, manifold_point_count, manifold_normal, contact_point_a,
+                 contact_point_b, contact_separation, contact_feature, manifold_cached=None,
+                 manifold_reference_gap=None):
+    """The narrowphase kernel on loose arrays (``collide`` and tests use it without a world):
+    manifolds for the first ``pair_count[0]`` pairs; the launch covers the whole pair buffer (so it
+    can be captured in a graph while the count lives on the device).
 
     Per-pair outputs are indexed by pair, per-point outputs by ``pair * 4 + k``; see
     kernels/narrowphase.py for the conventions. Pairs flagged in ``manifold_cached`` (from
@@ -103,7 +112,7 @@ def collide(shape_a, position_a, rotation_a, shape_b, position_b, rotation_b, ma
         contact_separation=wp.zeros(MAX_MANIFOLD_POINTS, dtype=float, device=device),
         contact_feature=wp.zeros(MAX_MANIFOLD_POINTS, dtype=int, device=device),
     )
-    launch_narrowphase(
+    launch_pairs(
         wp.array([1], dtype=int, device=device),
         wp.array(np.array([[0, 1]], dtype=np.int32), dtype=wp.vec2i, device=device),
         wp.array([margin], dtype=float, device=device),

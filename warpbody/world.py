@@ -3,7 +3,6 @@
 import contextlib
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -13,7 +12,7 @@ from . import validation as _v
 from .bodies import ALL_FILTER, DEFAULT_FILTER, BodyStorage, default_filters, filter_bits
 from .broadphase import Broadphase
 from .constraint_graph import ConstraintGraph
-from .contact_solver import ContactBuffers
+from .contacts import ContactBuffers, contacts_view
 from .island import Islands
 from .joints import Generic6DofConstraint, JointStorage
 from . import joints as _joints
@@ -30,19 +29,6 @@ _ACCUMULATOR_EPS = 1.0e-9
 
 _SETTABLE_VEC3 = ("position", "linear_velocity", "angular_velocity", "color")
 _SETTABLE_SCALAR = ("friction", "restitution", "linear_damping", "angular_damping")
-
-
-@dataclass
-class Contacts:
-    body_a: np.ndarray
-    body_b: np.ndarray
-    position: np.ndarray
-    normal: np.ndarray
-    separation: np.ndarray
-    normal_impulse: np.ndarray
-
-    def __len__(self):
-        return len(self.body_a)
 
 
 class World:
@@ -181,11 +167,7 @@ class World:
         def manifolds():
             with stage("narrowphase"):
                 narrowphase.reuse_manifolds(b, c)
-                narrowphase.launch_narrowphase(c.pair_count, c.pairs, c.pair_margin, b.position, b.rotation,
-                                               b.shape_type, b.shape_params, c.manifold_point_count,
-                                               c.manifold_normal, c.contact_point_a, c.contact_point_b,
-                                               c.contact_separation, c.contact_feature, c.manifold_cached,
-                                               c.manifold_reference_gap)
+                narrowphase.launch_narrowphase(b, c)
             if self._sleeping:
                 with stage("islands"):
                     self.islands.wake_touched(b, c, self.broadphase, self._find_contacts_again)
@@ -379,24 +361,7 @@ class World:
         midpoint of the two surface points [m], ``normal`` unit from a to b, ``separation`` [m]
         (negative: penetration), ``normal_impulse`` [N s] the normal impulse over the fixed step.
         """
-        c = self.contacts_buffers
-        n = int(c.pair_count.numpy()[0])
-        counts = c.manifold_point_count.numpy()[:n]
-        pairs = c.pairs.numpy()[:n]
-        k = np.arange(4)[None, :]
-        mask = k < counts[:, None]
-        pair_of = np.nonzero(mask)[0]
-        slots = (pair_of * 4 + np.nonzero(mask)[1]).astype(np.int64)
-        pa = c.contact_point_a.numpy()[slots].astype(np.float64)
-        pb = c.contact_point_b.numpy()[slots].astype(np.float64)
-        imp = c.contact_impulse.numpy()[slots].astype(np.float64)
-        normal = c.manifold_normal.numpy()[pair_of].astype(np.float64)
-        return Contacts(
-            body_a=pairs[pair_of, 0].astype(np.int32), body_b=pairs[pair_of, 1].astype(np.int32),
-            position=0.5 * (pa + pb), normal=normal,
-            separation=np.einsum("ij,ij->i", pb - pa, normal),
-            normal_impulse=imp[:, 0] * self._substeps,
-        )
+        return contacts_view(self.contacts_buffers, self._substeps)
 
     # ------------------------------------------------------------------------------------------
     # debug drawing and rendering (warpbody/debug_draw.py, warpbody/render.py)
