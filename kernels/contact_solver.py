@@ -719,6 +719,17 @@ def apply_restitution(
         e = batch_restitution[bt]
         if wp.max(e) == 0.0:
             continue
+        # resting bodies with restitution: no point approached fast enough, nothing to sweep
+        bounces = int(0)
+        for k in range(batch_point_count[bt]):
+            ws = bt * MAX_POINTS + k
+            v0 = row_relative_velocity[ws]
+            top = row_max_impulse[ws]
+            for lane in range(lanes):
+                if e[lane] > 0.0 and v0[lane] <= -threshold and top[lane] != 0.0:
+                    bounces = 1
+        if bounces == 0:
+            continue
         for lane_pass in range(batch_passes[bt]):
             mask = lane_pass_mask(batch_lane_pass[bt], lane_pass)
             ids_a, ids_b, ima, imb, n, t1, t2 = load_batch(bt, batch_body_a, batch_body_b, batch_inv_mass_a,

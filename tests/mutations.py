@@ -10,11 +10,12 @@ marks a hole in the suite. Outside the fast suite (minutes: mutated kernels reco
     python -m tests.mutations --only NAME ...    # some entries
     python -m tests.mutations --stage solver     # one stage
     python -m tests.mutations --json out.json    # also write the results
-    python -m tests.mutations --baseline         # first check the selected tests pass unmutated
+    python -m tests.mutations --no-baseline      # skip the first run of the selections unmutated
 
 "Caught" means pytest exited 1 (a test failed); an entry whose snippet is not found exactly once,
 or whose run errors in another way (collection error, time-out), is reported as such, never as
-caught.
+caught. Before the entries, every selected test runs once unmutated and must pass, so that a
+failure means the planted bug.
 """
 
 import argparse
@@ -57,6 +58,11 @@ MUTATIONS = [
       "        t = body_sleep_timer[i]\n        if slow != 0:\n            t = body_sleep_timer[i] + dt[0]",
       ("tests/test_island.py::test_a_fast_moment_restarts_the_sleep_timer",),
       "the sleep timer keeps its time through a fast moment: a body sleeps too early"),
+    M("sleep_ignores_linear_speed", "islands", "kernels/island.py",
+      "wp.dot(v, v) < th[0] * th[0] and wp.dot(w, w) < th[1] * th[1]",
+      "wp.dot(w, w) < th[1] * th[1]",
+      ("tests/test_island.py::test_a_fast_moment_restarts_the_sleep_timer",),
+      "only the spin is compared: a sliding box falls asleep mid-slide"),
     M("sleep_in_mid_air", "islands", "kernels/island.py",
       "        if under_gravity != 0 and body_touching[i] == 0:\n            slow = 0",
       "        if under_gravity != 0 and body_touching[i] < 0:\n            slow = 0",
@@ -272,11 +278,11 @@ MUTATIONS = [
       "lam_local = lam_local + wp.quat_rotate_inv(QA, p_w)", "lam_local = wp.quat_rotate_inv(QA, p_w)",
       ("tests/test_joints.py",),
       "a ball joint's accumulated impulse keeps only the last increment"),
-    M("energy_gain_in_integration", "joints", "kernels/integrate.py",
+    M("energy_gain_in_integration", "stepping", "kernels/integrate.py",
       "v = v * wp.pow(1.0 - lin_damping, h)",
       "v = v * wp.pow(1.0 - lin_damping, h)\n        v = v * wp.pow(1.002, h)",
       ("tests/test_joints.py::test_pendulum_period_matches_small_angle_theory",),
-      "a tiny energy gain per step (0.2 %/s) where damping is on"),
+      "every body's velocity grows 0.2 %/s (energy 0.4 %/s): a pendulum gains energy"),
     # ---- picking
     M("pick_pivot_rotated_by_q", "picking", "warpbody/picking.py",
       "pivot_local = quat.rotate(qc, hit.point - p)", "pivot_local = quat.rotate(q, hit.point - p)",
@@ -563,7 +569,9 @@ def main(argv=None):
     ap.add_argument("--only", nargs="+", default=None)
     ap.add_argument("--stage", default=None)
     ap.add_argument("--json", default=None)
-    ap.add_argument("--baseline", action="store_true")
+    ap.add_argument("--no-baseline", action="store_true",
+                    help="skip checking that the selected tests pass unmutated (a failing test would "
+                         "make every entry that selects it look caught)")
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per entry")
     ap.add_argument("--keep", action="store_true", help="keep the mutated copies (debugging)")
     a = ap.parse_args(argv)
@@ -581,7 +589,7 @@ def main(argv=None):
         for m in selected:
             print(f"{m.name:40s} {m.stage:12s} {m.why}")
         return 0
-    if a.baseline:
+    if not a.no_baseline:
         baseline(selected, a.timeout)
     rows = []
     t0 = time.perf_counter()

@@ -44,3 +44,23 @@ def quat_mul(p, q):
 def random_quat(rng):
     q = rng.normal(size=4)
     return q / np.linalg.norm(q)
+
+
+def solid_inertia(shape, m):
+    """Principal inertia of a uniform solid (closed forms; capsule = cylinder + two hemispheres
+    whose centres of mass sit 3r/8 beyond the segment's ends)."""
+    if type(shape).__name__ == "Box":
+        x, y, z = shape.half_extents
+        return m / 3.0 * np.array([y * y + z * z, x * x + z * z, x * x + y * y])
+    if type(shape).__name__ == "Sphere":
+        return np.full(3, 0.4 * m * shape.radius**2)
+    r, h = shape.radius, shape.half_height
+    if type(shape).__name__ == "Cylinder":
+        side = m * (3 * r * r + 4 * h * h) / 12
+        return np.array([side, m * r * r / 2, side])
+    vc, vs = np.pi * r * r * 2 * h, 4 / 3 * np.pi * r**3
+    mc, ms = m * vc / (vc + vs), m * vs / (vc + vs)
+    axial = mc * r * r / 2 + ms * 0.4 * r * r
+    # each hemisphere about its own centre of mass: (2/5 - 9/64) m r², then moved h + 3r/8 out
+    side = mc * (3 * r * r + 4 * h * h) / 12 + ms * ((0.4 - 9 / 64) * r * r + (h + 3 * r / 8) ** 2)
+    return np.array([side, axial, side])

@@ -256,9 +256,17 @@ def test_bad_batches(world):
     np.testing.assert_allclose(world.get_positions(bodies), before)
 
 
+def _angle_between(q0, q1):
+    """Rotation angle [rad] between unit quaternions, row by row (sign-insensitive, linear in the
+    angle, unlike 1 - |q0·q1|)."""
+    d = np.clip(np.abs(np.sum(np.asarray(q0) * np.asarray(q1), axis=-1)), 0.0, 1.0)
+    return 2.0 * np.arccos(d)
+
+
 def test_batch_interpolated_poses_blend_the_last_two_steps(rng):
     """get_interpolated_positions/rotations: Bullet's latency interpolation for a batch, against
-    closed forms (constant velocities, zero gravity: lerp of positions, slerp of rotations)."""
+    closed forms (constant velocities, zero gravity: lerp of positions, slerp of rotations). The
+    spin, 40 rad/s, turns a body 0.67 rad a step: a real slerp, not the nearly-equal lerp."""
     from reference import quat_mul, slerp
 
     w = wb.World(gravity=(0, 0, 0))
@@ -268,20 +276,21 @@ def test_batch_interpolated_poses_blend_the_last_two_steps(rng):
     q0 /= np.linalg.norm(q0, axis=1, keepdims=True)
     bodies = w.create_bodies(wb.Sphere(0.2), masses=1.0, positions=rng.uniform(-20, 20, (n, 3)), rotations=q0)
     w.set_linear_velocities(v, bodies)
-    w.set_angular_velocities(np.tile([0.0, 2.0, 0.0], (n, 1)), bodies)  # spherical: ω stays constant
+    spin = 40.0
+    w.set_angular_velocities(np.tile([0.0, spin, 0.0], (n, 1)), bodies)  # spherical: ω stays constant
     x0 = w.get_positions(bodies)
     h = 1 / 60
     assert w.step(h + 0.3 * h) == 1  # one step, 0.3 of a step left over
     x1, q1 = w.get_positions(bodies), w.get_rotations(bodies)
     np.testing.assert_allclose(x1, x0 + v * h, atol=1e-5)
     np.testing.assert_allclose(w.get_interpolated_positions(bodies), x0 + 0.3 * (x1 - x0), atol=1e-5)
+    # the rotation advanced by the spin: q1 = exp(ω h / 2) q0 about the world y axis
+    turn = np.array([0.0, np.sin(spin * h / 2), 0.0, np.cos(spin * h / 2)])
+    assert _angle_between(q1, [quat_mul(turn, q) for q in q0]).max() < 1e-3
     want = np.array([slerp(a, b, 0.3) for a, b in zip(q0, q1)])
     got = w.get_interpolated_rotations(bodies)
-    np.testing.assert_allclose(np.abs(np.sum(got * want, axis=1)), 1.0, atol=1e-6)
-    # the rotation advanced by the spin: q1 = exp(ω h / 2) q0 about the world y axis
-    turn = np.array([0.0, np.sin(h), 0.0, np.cos(h)])
-    np.testing.assert_allclose(np.abs(np.sum(q1 * np.array([quat_mul(turn, q) for q in q0]), axis=1)), 1.0,
-                               atol=1e-5)
+    assert _angle_between(got, want).max() < 1e-3  # 0.3 of the 0.67 rad turn
+    assert _angle_between(got, q0).min() == pytest.approx(0.3 * spin * h, rel=2e-3)
     # the batch getters agree with the handles', and cover a subset in its order
     np.testing.assert_allclose(w.get_interpolated_positions([bodies[5], bodies[2]]),
                                [bodies[5].interpolated_position, bodies[2].interpolated_position])
@@ -330,7 +339,8 @@ def test_destroy_bodies_removes_a_batch_and_the_stack_above_falls():
     with pytest.raises(wb.InvalidArgumentError):
         w.destroy_bodies([boxes[0], boxes[0]])  # listed twice: nothing destroyed
     assert w.body_count == n0 - 2 and boxes[0].is_valid
-    assert not any(np.isin(w.contacts().body_a, [boxes[1].index, boxes[3].index]))
+    gone = [boxes[1].index, boxes[3].index]
+    assert not np.isin(w.contacts().body_a, gone).any() and not np.isin(w.contacts().body_b, gone).any()
     for _ in range(120):
         w.step(1 / 60)
     # the rest closes the gaps: boxes 0, 2, 4 stand as a tower of 3 unit boxes

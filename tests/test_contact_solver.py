@@ -259,6 +259,9 @@ def test_no_bounce_below_1_m_per_s(shape, speed):
         assert body.linear_velocity[1] < 1e-3  # measured <= 2e-4 (box), 0 (sphere)
         top = max(top, body.position[1] - h)
     assert top < 1e-4  # never rises: a bounce at 0.6 m/s would rise 1.8 cm
+    # ... and stays on the ground, at rest (not sinking into it)
+    assert body.position[1] - h == pytest.approx(0.0, abs=1e-3)
+    assert abs(body.linear_velocity[1]) < 1e-3
 
 
 @pytest.mark.parametrize("speed, e", [(1.1, 1.0), (3.0, 1.0), (3.0, 0.5), (5.0, 0.8)])
@@ -267,7 +270,8 @@ def test_bounce_above_1_m_per_s_rebounds_at_e_times_the_approach(speed, e):
     w.step(1 / 60)  # the impact step: restitution takes the approach speed at its start
     assert ball.linear_velocity[1] == pytest.approx(e * speed, rel=1e-4)  # measured exact
     # a box landing flat (4 points) comes straight back: one restitution pass over the points in
-    # a fixed order gave 0.965 e v and ~1 rad/s of spin; 8 alternating sweeps: 0.99999 e v, 1e-4 rad/s
+    # a fixed order gave 0.965 e v and ~1 rad/s of spin; 8 alternating sweeps: 0.99999 e v and
+    # 3e-4 to 8e-4 rad/s (what is left does not depend on the sweep count)
     w, box, _ = _thrown_at_ground(wb.Box((0.5, 0.5, 0.5)), speed, e)
     w.step(1 / 60)
     assert box.linear_velocity[1] == pytest.approx(e * speed, rel=1e-3)

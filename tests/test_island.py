@@ -209,7 +209,7 @@ def test_a_sleeping_stack_falls_when_the_static_platform_under_it_is_destroyed()
     assert w.awake_count == 0
     w.destroy_body(platform)
     assert np.all(w.get_activation_states(t.dynamic) == wb.ACTIVE_TAG)
-    run(w, 0.5)  # free fall for 0.5 s: 1.23 m down, then the ground 3 m below stops them
+    run(w, 0.5)  # free fall for 0.5 s: 1.23 m down (the ground, 3 m below, is not reached yet)
     np.testing.assert_allclose(w.get_positions(t.dynamic)[:, 1], t.initial_positions[:, 1] - 0.5 * 9.81 * 0.25,
                                atol=0.05)
 
@@ -267,19 +267,23 @@ def test_sleeping_thresholds_are_speeds_compared_squared():
 
 def test_a_fast_moment_restarts_the_sleep_timer():
     """The timer resets whenever a body is above its thresholds (Bullet's m_deactivationTime = 0):
-    a body slow for 1.5 s, then fast for a step, then slow again sleeps 2 s after the fast step, not
-    0.5 s after it. The fast step comes from gravity, not from a host write (which wakes anyway)."""
-    w = wb.World(gravity=(0, 0, 0))
-    b = w.create_body(wb.Sphere(0.3), mass=1.0, linear_velocity=(0.5, 0, 0))
+    a box resting on frictionless ground for 1.5 s, then sliding at 2 m/s for a step, then at rest
+    again sleeps 2 s after the fast step, not 0.5 s after it. It touches the ground throughout
+    (the mid-air rule never applies), and the fast step comes from a sideways gravity, not from a
+    host write (which wakes anyway)."""
+    w = wb.World()
+    scenes.ground(w, friction=0.0)
+    b = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0), friction=0.0)
     run(w, 1.5)
     assert b.activation_state == wb.ACTIVE_TAG
-    w.gravity = (0, -120.0, 0)  # one step at 2 m/s down ...
+    w.gravity = (120.0, -9.81, 0)  # one step sliding at 2 m/s ...
     w.step(1 / 60)
-    assert b.linear_velocity[1] == pytest.approx(-2.0, rel=1e-4)
-    w.gravity = (0, 120.0, 0)  # ... and back to 0.5 m/s
+    assert b.linear_velocity[0] == pytest.approx(2.0, rel=1e-3)
+    w.gravity = (-120.0, -9.81, 0)  # ... and back to rest
     w.step(1 / 60)
-    w.gravity = (0, 0, 0)
-    assert np.linalg.norm(b.linear_velocity) == pytest.approx(0.5, abs=1e-4)
+    w.gravity = (0, -9.81, 0)
+    assert np.linalg.norm(b.linear_velocity) < 1e-3
+    assert len(w.contacts()) == 4  # on the ground all along
     t_fast = w.time
     t_sleep = None
     for _ in range(240):
@@ -375,5 +379,8 @@ def test_every_host_wake_restarts_a_skipped_sleeping_world(how):
                "pose": -g * h}.get(how)
     if want_vy is not None:
         assert top.linear_velocity[1] == pytest.approx(want_vy, abs=1e-4)
-    else:  # woken in place: it stays resting on the lower box
+    else:  # woken in place: it stays resting on the lower box, and the step ran its islands stage
         assert abs(top.linear_velocity[1]) < 0.05
+        # (a wake resets the sleep timer to 0; a simulated step adds its dt, a skipped one nothing)
+        timers = w.bodies_storage.sleep_timer.numpy()[t.dynamic.indices]
+        np.testing.assert_allclose(timers, 1 / 60, rtol=1e-5)

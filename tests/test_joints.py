@@ -8,7 +8,7 @@ import warp as wp
 
 import warpbody as wb
 from warpbody.kernels import joints as jk
-from reference import quat_mul, rotate
+from reference import quat_mul, rotate, solid_inertia
 
 FREE = (1.0, 1.0, 1.0), (-1.0, -1.0, -1.0)  # lower > upper frees an axis
 
@@ -168,7 +168,7 @@ def test_chain_of_twenty_links_stays_connected():
     for k in range(n - 1):
         world.add_constraint(wb.PointToPointConstraint(links[k], (0, -half, 0), links[k + 1], (0, half, 0)),
                              disable_collisions_between_linked_bodies=True)
-    inertia = links[0].inertia
+    inertia = solid_inertia(wb.Capsule(0.04, half), 0.2)  # closed form, not the engine's
 
     def energy():
         v, w, p, q = (world.get_linear_velocities(links), world.get_angular_velocities(links),
@@ -592,8 +592,6 @@ def test_joint_grid_swings_down_connected_without_gaining_energy():
         gaps.append(gap())
         es.append(energy() - e0)
     gaps, es = np.array(gaps), np.array(es)
-    # the first 2 s (the sheet swings down): gaps under a millimetre (measured 0.97 mm); then the
-    # free edge whips and the worst gap is 13.1 mm (at 2.5 s), 4-6 mm after; bounds ~1.5x
     # the first 2 s (the sheet swings down): gaps under 1.7 mm (measured 1.66 mm); then the free
     # edge whips and the worst gap is 13.1 mm (at 2.5 s); bounds ~1.5-2x
     assert gaps[:120].max() < 3e-3

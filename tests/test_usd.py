@@ -8,7 +8,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 
 import warpbody as wb
-from reference import rotate
+from reference import rotate, solid_inertia
 
 FPS = 60.0
 STEPS = 16
@@ -234,26 +234,6 @@ def test_exported_stage_passes_usd_validators(recording, tmp_path):
     assert any(e.startswith("RigidBodyNonXformable") for e in errors), errors
 
 
-def _solid_inertia(shape, m):
-    """Principal inertia of a uniform solid (closed forms; capsule = cylinder + two hemispheres
-    whose centres of mass sit 3r/8 beyond the segment's ends)."""
-    if isinstance(shape, wb.Box):
-        x, y, z = shape.half_extents
-        return m / 3.0 * np.array([y * y + z * z, x * x + z * z, x * x + y * y])
-    if isinstance(shape, wb.Sphere):
-        return np.full(3, 0.4 * m * shape.radius**2)
-    r, h = shape.radius, shape.half_height
-    if isinstance(shape, wb.Cylinder):
-        side = m * (3 * r * r + 4 * h * h) / 12
-        return np.array([side, m * r * r / 2, side])
-    vc, vs = math.pi * r * r * 2 * h, 4 / 3 * math.pi * r**3
-    mc, ms = m * vc / (vc + vs), m * vs / (vc + vs)
-    axial = mc * r * r / 2 + ms * 0.4 * r * r
-    # each hemisphere about its own centre of mass: (2/5 - 9/64) m r², then moved h + 3r/8 out
-    side = mc * (3 * r * r + 4 * h * h) / 12 + ms * ((0.4 - 9 / 64) * r * r + (h + 3 * r / 8) ** 2)
-    return np.array([side, axial, side])
-
-
 def test_round_trip_export_load_simulate_matches(tmp_path):
     """Export at t0, load, then step both: the trajectories agree."""
     world, b = _scene()
@@ -273,7 +253,7 @@ def test_round_trip_export_load_simulate_matches(tmp_path):
         np.testing.assert_allclose(other.shape.params(), body.shape.params(), atol=1e-6)
         assert other.mass == pytest.approx(body.mass, rel=1e-6)
         if not body.is_static:  # the loaded body's inertia against the uniform solid's closed form
-            np.testing.assert_allclose(other.inertia, _solid_inertia(other.shape, other.mass), rtol=1e-5)
+            np.testing.assert_allclose(other.inertia, solid_inertia(other.shape, other.mass), rtol=1e-5)
         assert other.friction == pytest.approx(body.friction) and other.restitution == pytest.approx(body.restitution)
         np.testing.assert_allclose(other.color, body.color, atol=1e-6)
         np.testing.assert_allclose(other.linear_velocity, body.linear_velocity, atol=1e-6)

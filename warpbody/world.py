@@ -221,7 +221,8 @@ class World:
         """Run one fixed step uncaptured, timing each stage; returns {stage: seconds}.
 
         The stages are the same calls the captured graph replays; timing them one by one costs the
-        Python launch overhead the graph removes, reported separately as ``launch_overhead``."""
+        Python launch overhead the graph removes, reported separately as ``other`` (the
+        time between the stages)."""
         times = {}
 
         @contextlib.contextmanager
