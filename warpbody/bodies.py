@@ -2,88 +2,17 @@
 
 Every field is one Warp array of length ``capacity`` indexed by body slot. A slot that holds no
 body has ``shape_type == -1``, ``inv_mass == 0`` and ``awake == 0``, so every kernel skips it.
-
-==================  =========  ===========  ==========================================================
-field               dtype      unit         meaning
-==================  =========  ===========  ==========================================================
-position            vec3       m            centre of mass (the body origin) in world space
-rotation            quat       -            body → world rotation, (x, y, z, w), unit
-linear_velocity     vec3       m/s          of the centre of mass
-angular_velocity    vec3       rad/s        world frame
-force               vec3       N            user force through the centre, cleared after each step()
-torque              vec3       N m          user torque, world frame, cleared after each step()
-mass                float32    kg           0 for static bodies
-inv_mass            float32    1/kg         0 for static bodies and free slots
-inertia             vec3       kg m²        principal moments, body frame (0 for static)
-inv_inertia         vec3       1/(kg m²)    their inverses (0 for static)
-shape_type          int32      -            see kernels/common.py; -1 marks a free slot
-shape_params        vec4       m            see kernels/common.py
-friction            float32    -            Coulomb coefficient (pairs combine as sqrt(a·b))
-restitution         float32    -            (pairs combine as max(a, b))
-linear_damping      float32    -            fraction of velocity lost per second, as Bullet
-angular_damping     float32    -            fraction of angular velocity lost per second
-color               vec3       -            RGB in [0, 1]
-awake               int32      -            1 when the body is simulated this step (not asleep, not
-                                            DISABLE_SIMULATION)
-awake_changed       int32      -            1: the host wrote awake, inv_mass or shape since the last
-                                            step (that step's list rebuild gives a body it took out
-                                            of the simulation the AABB of where it is now)
-activation_state    int32      -            Bullet's: 1 active, 2 island sleeping, 3 wants
-                                            deactivation, 4 disable deactivation, 5 disable sim.
-sleep_timer         float32    s            time spent below both sleeping thresholds
-sleep_threshold     vec2       m/s, rad/s   linear and angular sleeping thresholds
-island              int32      -            island label (lowest slot) of the last step
-prev_position       vec3       m            pose at the start of the last fixed step
-prev_rotation       quat       -            (for interpolation)
-delta_rotation      vec3       rad          rotation vector accumulated since the step start (the
-                                            solver tracks contact gaps to first order with it)
-interp_position     vec3       m            pose interpolated at the leftover time, for rendering
-interp_rotation     quat       -
-collision_group     int32      -            Bullet's collision filter group bits (wb.DEFAULT_FILTER…)
-collision_mask      int32      -            groups this body interacts with; a pair (or a ray and a
-                                            body) interacts when (a.group & b.mask) and
-                                            (b.group & a.mask) are both non-zero
-==================  =========  ===========  ==========================================================
+The fields are declared on BodyStorage with dtype, unit and meaning (``BodyStorage.describe()``
+prints the table).
 """
 
 import numpy as np
 import warp as wp
 
+from .buffers import Buffer, describe, fields
 from .kernels import bodies as body_kernels
 from .errors import InvalidArgumentError, InvalidHandleError
 
-FIELDS = {
-    "position": wp.vec3,
-    "rotation": wp.quat,
-    "linear_velocity": wp.vec3,
-    "angular_velocity": wp.vec3,
-    "force": wp.vec3,
-    "torque": wp.vec3,
-    "mass": wp.float32,
-    "inv_mass": wp.float32,
-    "inertia": wp.vec3,
-    "inv_inertia": wp.vec3,
-    "shape_type": wp.int32,
-    "shape_params": wp.vec4,
-    "friction": wp.float32,
-    "restitution": wp.float32,
-    "linear_damping": wp.float32,
-    "angular_damping": wp.float32,
-    "color": wp.vec3,
-    "awake": wp.int32,
-    "awake_changed": wp.int32,
-    "activation_state": wp.int32,
-    "sleep_timer": wp.float32,
-    "sleep_threshold": wp.vec2,
-    "island": wp.int32,
-    "prev_position": wp.vec3,
-    "prev_rotation": wp.quat,
-    "delta_rotation": wp.vec3,
-    "interp_position": wp.vec3,
-    "interp_rotation": wp.quat,
-    "collision_group": wp.int32,
-    "collision_mask": wp.int32,
-}
 
 # Values a free slot holds; also the defaults of fields a creation call leaves unset.
 _FREE = {
@@ -137,6 +66,42 @@ def filter_bits(value, name, n=None):
 class BodyStorage:
     """Owns the body arrays; slots are reused after destruction, each with a generation."""
 
+    position = Buffer(wp.vec3, "m", "centre of mass (the body origin) in world space")
+    rotation = Buffer(wp.quat, "-", "body → world rotation, (x, y, z, w), unit")
+    linear_velocity = Buffer(wp.vec3, "m/s", "of the centre of mass")
+    angular_velocity = Buffer(wp.vec3, "rad/s", "world frame")
+    force = Buffer(wp.vec3, "N", "user force through the centre, cleared after each step()")
+    torque = Buffer(wp.vec3, "N m", "user torque, world frame, cleared after each step()")
+    mass = Buffer(wp.float32, "kg", "0 for static bodies")
+    inv_mass = Buffer(wp.float32, "1/kg", "0 for static bodies and free slots")
+    inertia = Buffer(wp.vec3, "kg m²", "principal moments, body frame (0 for static)")
+    inv_inertia = Buffer(wp.vec3, "1/(kg m²)", "their inverses (0 for static)")
+    shape_type = Buffer(wp.int32, "-", "see kernels/common.py; -1 marks a free slot")
+    shape_params = Buffer(wp.vec4, "m", "see kernels/common.py")
+    friction = Buffer(wp.float32, "-", "Coulomb coefficient (pairs combine as sqrt(a·b))")
+    restitution = Buffer(wp.float32, "-", "(pairs combine as max(a, b))")
+    linear_damping = Buffer(wp.float32, "-", "fraction of velocity lost per second, as Bullet")
+    angular_damping = Buffer(wp.float32, "-", "fraction of angular velocity lost per second")
+    color = Buffer(wp.vec3, "-", "RGB in [0, 1]")
+    awake = Buffer(wp.int32, "-", "1 when the body is simulated this step (not asleep, not DISABLE_SIMULATION)")
+    awake_changed = Buffer(wp.int32, "-", "1: the host wrote awake, inv_mass or shape since the last step "
+                           "(that step's list rebuild gives a body it took out of the simulation the AABB of "
+                           "where it is now)")
+    activation_state = Buffer(wp.int32, "-", "Bullet's: 1 active, 2 island sleeping, 3 wants deactivation, 4 "
+                              "disable deactivation, 5 disable sim.")
+    sleep_timer = Buffer(wp.float32, "s", "time spent below both sleeping thresholds")
+    sleep_threshold = Buffer(wp.vec2, "m/s, rad/s", "linear and angular sleeping thresholds")
+    island = Buffer(wp.int32, "-", "island label (lowest slot) of the last step")
+    prev_position = Buffer(wp.vec3, "m", "pose at the start of the last fixed step")
+    prev_rotation = Buffer(wp.quat, "-", "rotation at the start of the last fixed step (for interpolation)")
+    delta_rotation = Buffer(wp.vec3, "rad", "rotation vector accumulated since the step start (the solver "
+                            "tracks contact gaps to first order with it)")
+    interp_position = Buffer(wp.vec3, "m", "pose interpolated at the leftover time, for rendering")
+    interp_rotation = Buffer(wp.quat, "-", "rotation interpolated at the leftover time, for rendering")
+    collision_group = Buffer(wp.int32, "-", "Bullet's collision filter group bits (wb.DEFAULT_FILTER…)")
+    collision_mask = Buffer(wp.int32, "-", "groups this body interacts with; a pair (or a ray and a body) "
+                            "interacts when (a.group & b.mask) and (b.group & a.mask) are both non-zero")
+
     def __init__(self, device, capacity=INITIAL_CAPACITY):
         self.device = device
         self.capacity = 0
@@ -154,11 +119,10 @@ class BodyStorage:
         self.high_water = 0  # slots >= high_water have never been used
         self._grow(capacity)
 
-    def __getattr__(self, name):
-        arrays = self.__dict__.get("arrays")
-        if arrays is not None and name in arrays:
-            return arrays[name]
-        raise AttributeError(name)
+    @classmethod
+    def describe(cls):
+        """The field table as text: name, length, dtype, unit, meaning."""
+        return describe(cls, {"slot": "B"})
 
     @property
     def count(self):
@@ -293,3 +257,5 @@ class BodyStorage:
             return
         self.write(name, idx, vals)
 
+
+FIELDS = {f.name: f.dtype for f in fields(BodyStorage)}  # name → dtype, declaration order

@@ -14,155 +14,128 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from .buffers import Buffer, describe, fields
 from .constraint_graph import batch_capacity
 from .kernels import contact_solver as k
 
 MAX_POINTS = 4
 
 
-class Buffer:
-    """A declared device buffer of ContactBuffers: ``per`` says its length (``"one"``, ``"pair"``,
-    ``"point"``, ``"batch"`` × ``rows``, ``"body"``)."""
-
-    def __init__(self, per, dtype, unit, doc, rows=1):
-        self.per, self.dtype, self.unit, self.doc, self.rows = per, dtype, unit, doc, rows
-        self.name = None
-
-    def __set_name__(self, owner, name):
-        self.name = name
-
-    def __get__(self, obj, objtype=None):
-        if obj is None:
-            return self
-        return obj._arrays[self.name]
-
-    def __set__(self, obj, value):
-        obj._arrays[self.name] = value
-
-    def length(self, pairs, bodies):
-        return {"one": 1, "pair": pairs, "point": pairs * MAX_POINTS, "batch": batch_capacity(pairs) * self.rows,
-                "body": bodies}[self.per]
-
-
 class ContactBuffers:
     """The contact buffers of one world (see the module docstring for the lengths)."""
 
     # ---- counts (1,)
-    pair_count = Buffer("one", int, "-", "pairs this step")
-    pair_overflow = Buffer("one", int, "-", "pairs needed when over capacity (0: none)")
-    history_stores = Buffer("one", int, "-", "steps that stored the pair history (a step with nothing "
+    pair_count = Buffer(int, "-", "pairs this step", per="one")
+    pair_overflow = Buffer(int, "-", "pairs needed when over capacity (0: none)", per="one")
+    history_stores = Buffer(int, "-", "steps that stored the pair history (a step with nothing "
                             "awake keeps last one's): a freed slot takes a new body only once this moved on, "
-                            "so no stored pair names a reused slot")
+                            "so no stored pair names a reused slot", per="one")
     # ---- per pair (P,)
-    pairs = Buffer("pair", wp.vec2i, "-", "body slots (a, b); a owns the pair (found it)")
-    pair_margin = Buffer("pair", float, "m", "speculative distance: points closer than it are kept")
-    manifold_point_count = Buffer("pair", int, "-", "0..4")
-    manifold_normal = Buffer("pair", wp.vec3, "-", "unit, from a towards b")
-    manifold_tangent = Buffer("pair", wp.vec3, "-", "first friction direction (second = n × t1)")
-    manifold_friction = Buffer("pair", float, "-", "sqrt(μa·μb)")
-    manifold_restitution = Buffer("pair", float, "-", "max(ea, eb)")
-    manifold_soft = Buffer("pair", wp.vec3, "1/s, -, -", "(bias rate, mass scale, impulse scale)")
-    manifold_inv_mass = Buffer("pair", wp.vec2, "1/kg", "of a and b this step (0 while asleep or static)")
-    constraint_active = Buffer("pair", int, "-", "1: the pair has points and is solved (colored) this step")
-    manifold_previous = Buffer("pair", int, "-", "slot of the same body pair last step (-1: new pair)")
-    manifold_cached = Buffer("pair", int, "-", "1: last step's manifold reused (no narrowphase)")
-    manifold_reference_position = Buffer("pair", wp.vec3, "m", "b's position in a's frame when the manifold "
-                                         "was computed (the reuse tolerances are measured from it)")
-    manifold_reference_rotation = Buffer("pair", wp.quat, "-", "b's rotation in a's frame, likewise")
-    manifold_reference_gap = Buffer("pair", float, "m", "the gap an apart pair was proven to have")
-    prev_pairs = Buffer("pair", wp.vec2i, "-", "last step's pairs (slot order of last step)")
-    prev_point_count = Buffer("pair", int, "-", "last step's point counts")
-    prev_normal_body = Buffer("pair", int, "-", "slot of the body whose frame holds prev_normal_local "
-                                                "(a static b, else a)")
-    prev_normal_local = Buffer("pair", wp.vec3, "-", "last step's normal in that body's frame")
-    prev_reference_position = Buffer("pair", wp.vec3, "m", "last step's manifold_reference_position")
-    prev_reference_rotation = Buffer("pair", wp.quat, "-", "last step's manifold_reference_rotation")
-    prev_reference_gap = Buffer("pair", float, "m", "last step's manifold_reference_gap")
+    pairs = Buffer(wp.vec2i, "-", "body slots (a, b); a owns the pair (found it)", per="pair")
+    pair_margin = Buffer(float, "m", "speculative distance: points closer than it are kept", per="pair")
+    manifold_point_count = Buffer(int, "-", "0..4", per="pair")
+    manifold_normal = Buffer(wp.vec3, "-", "unit, from a towards b", per="pair")
+    manifold_tangent = Buffer(wp.vec3, "-", "first friction direction (second = n × t1)", per="pair")
+    manifold_friction = Buffer(float, "-", "sqrt(μa·μb)", per="pair")
+    manifold_restitution = Buffer(float, "-", "max(ea, eb)", per="pair")
+    manifold_soft = Buffer(wp.vec3, "1/s, -, -", "(bias rate, mass scale, impulse scale)", per="pair")
+    manifold_inv_mass = Buffer(wp.vec2, "1/kg", "of a and b this step (0 while asleep or static)", per="pair")
+    constraint_active = Buffer(int, "-", "1: the pair has points and is solved (colored) this step", per="pair")
+    manifold_previous = Buffer(int, "-", "slot of the same body pair last step (-1: new pair)", per="pair")
+    manifold_cached = Buffer(int, "-", "1: last step's manifold reused (no narrowphase)", per="pair")
+    manifold_reference_position = Buffer(wp.vec3, "m", "b's position in a's frame when the manifold "
+                                         "was computed (the reuse tolerances are measured from it)", per="pair")
+    manifold_reference_rotation = Buffer(wp.quat, "-", "b's rotation in a's frame, likewise", per="pair")
+    manifold_reference_gap = Buffer(float, "m", "the gap an apart pair was proven to have", per="pair")
+    prev_pairs = Buffer(wp.vec2i, "-", "last step's pairs (slot order of last step)", per="pair")
+    prev_point_count = Buffer(int, "-", "last step's point counts", per="pair")
+    prev_normal_body = Buffer(int, "-", "slot of the body whose frame holds prev_normal_local "
+                                                "(a static b, else a)", per="pair")
+    prev_normal_local = Buffer(wp.vec3, "-", "last step's normal in that body's frame", per="pair")
+    prev_reference_position = Buffer(wp.vec3, "m", "last step's manifold_reference_position", per="pair")
+    prev_reference_rotation = Buffer(wp.quat, "-", "last step's manifold_reference_rotation", per="pair")
+    prev_reference_gap = Buffer(float, "m", "last step's manifold_reference_gap", per="pair")
     # ---- per point (4P,)
-    contact_point_a = Buffer("point", wp.vec3, "m", "world point on a's surface (narrowphase)")
-    contact_point_b = Buffer("point", wp.vec3, "m", "world point on b's surface (narrowphase)")
-    contact_separation = Buffer("point", float, "m", "at the step start; < 0 is penetration")
-    contact_feature = Buffer("point", int, "-", "feature pair id, matches points across steps")
-    contact_local_a = Buffer("point", wp.vec3, "m", "the point in a's body frame")
-    contact_local_b = Buffer("point", wp.vec3, "m", "the point in b's body frame")
-    contact_impulse = Buffer("point", wp.vec3, "N s", "per substep (normal, t1, t2): the warm start going "
-                                                       "in, the step's accumulated impulses coming out")
-    prev_feature = Buffer("point", int, "-", "last step's feature ids")
-    prev_local_a = Buffer("point", wp.vec3, "m", "last step's points in a's frame")
-    prev_local_b = Buffer("point", wp.vec3, "m", "last step's points in b's frame")
-    prev_normal_impulse = Buffer("point", float, "N s", "last step's normal impulses (warm start)")
-    prev_tangent_impulse = Buffer("point", wp.vec3, "N s", "last step's friction impulses along its "
-                                                            "tangents, as a world vector (warm start)")
+    contact_point_a = Buffer(wp.vec3, "m", "world point on a's surface (narrowphase)", per="point")
+    contact_point_b = Buffer(wp.vec3, "m", "world point on b's surface (narrowphase)", per="point")
+    contact_separation = Buffer(float, "m", "at the step start; < 0 is penetration", per="point")
+    contact_feature = Buffer(int, "-", "feature pair id, matches points across steps", per="point")
+    contact_local_a = Buffer(wp.vec3, "m", "the point in a's body frame", per="point")
+    contact_local_b = Buffer(wp.vec3, "m", "the point in b's body frame", per="point")
+    contact_impulse = Buffer(wp.vec3, "N s", "per substep (normal, t1, t2): the warm start going "
+                                                       "in, the step's accumulated impulses coming out", per="point")
+    prev_feature = Buffer(int, "-", "last step's feature ids", per="point")
+    prev_local_a = Buffer(wp.vec3, "m", "last step's points in a's frame", per="point")
+    prev_local_b = Buffer(wp.vec3, "m", "last step's points in b's frame", per="point")
+    prev_normal_impulse = Buffer(float, "N s", "last step's normal impulses (warm start)", per="point")
+    prev_tangent_impulse = Buffer(wp.vec3, "N s", "last step's friction impulses along its "
+                                                            "tangents, as a world vector (warm start)", per="point")
     # ---- solver rows, per batch (NB × rows,)
-    batch_body_a = Buffer("batch", k.widei, "-", "body slots of a per lane (0 in empty lanes)")
-    batch_body_b = Buffer("batch", k.widei, "-", "body slots of b per lane (0 in empty lanes)")
-    batch_inv_mass_a = Buffer("batch", k.wide, "1/kg", "this step (0: static, asleep or empty lane)")
-    batch_inv_mass_b = Buffer("batch", k.wide, "1/kg", "this step (0: static, asleep or empty lane)")
-    batch_basis = Buffer("batch", k.wide3, "-", "unit normal, tangent 1, tangent 2 (rows 3·batch + i)", rows=3)
-    batch_friction = Buffer("batch", k.wide, "-", "sqrt(μa·μb)")
-    batch_restitution = Buffer("batch", k.wide, "-", "max(ea, eb)")
-    batch_soft = Buffer("batch", k.wide3, "1/s, -, -", "(bias rate, mass scale, impulse scale)")
-    batch_point_count = Buffer("batch", int, "-", "most points of any lane (missing points: zero rows)")
-    batch_passes = Buffer("batch", int, "-", "passes over the batch: 1, or in the overflow color as many "
-                                             "as its lanes' shared bodies need")
-    batch_lane_pass = Buffer("batch", k.widei, "-", "the pass of each lane (-1: empty lane)")
-    row_angular = Buffer("batch", k.wide3, "m, 1/(kg m)", "per point 12 rows: for d = n, t1, t2 (4·d + ...): "
+    batch_body_a = Buffer(k.widei, "-", "body slots of a per lane (0 in empty lanes)", per="batch")
+    batch_body_b = Buffer(k.widei, "-", "body slots of b per lane (0 in empty lanes)", per="batch")
+    batch_inv_mass_a = Buffer(k.wide, "1/kg", "this step (0: static, asleep or empty lane)", per="batch")
+    batch_inv_mass_b = Buffer(k.wide, "1/kg", "this step (0: static, asleep or empty lane)", per="batch")
+    batch_basis = Buffer(k.wide3, "-", "unit normal, tangent 1, tangent 2 (rows 3·batch + i)", per="batch", rows=3)
+    batch_friction = Buffer(k.wide, "-", "sqrt(μa·μb)", per="batch")
+    batch_restitution = Buffer(k.wide, "-", "max(ea, eb)", per="batch")
+    batch_soft = Buffer(k.wide3, "1/s, -, -", "(bias rate, mass scale, impulse scale)", per="batch")
+    batch_point_count = Buffer(int, "-", "most points of any lane (missing points: zero rows)", per="batch")
+    batch_passes = Buffer(int, "-", "passes over the batch: 1, or in the overflow color as many "
+                                             "as its lanes' shared bodies need", per="batch")
+    batch_lane_pass = Buffer(k.widei, "-", "the pass of each lane (-1: empty lane)", per="batch")
+    row_angular = Buffer(k.wide3, "m, 1/(kg m)", "per point 12 rows: for d = n, t1, t2 (4·d + ...): "
                          "r_a × d, r_b × d, I_a⁻¹(r_a × d), I_b⁻¹(r_b × d): angular Jacobians and Δω per "
-                         "unit impulse", rows=MAX_POINTS * int(k.ROWS_PER_POINT))
-    row_mass = Buffer("batch", k.wide3, "kg", "effective masses (normal, tangent 1, tangent 2)", rows=MAX_POINTS)
-    row_impulse = Buffer("batch", k.wide3, "N s", "per substep, accumulated (normal, t1, t2)", rows=MAX_POINTS)
-    row_separation = Buffer("batch", k.wide, "m", "at the step start", rows=MAX_POINTS)
-    row_max_impulse = Buffer("batch", k.wide, "N s", "largest normal increment (restitution gate)",
-                             rows=MAX_POINTS)
-    row_relative_velocity = Buffer("batch", k.wide, "m/s", "normal approach speed at the step start",
-                                   rows=MAX_POINTS)
+                         "unit impulse", per="batch", rows=MAX_POINTS * int(k.ROWS_PER_POINT))
+    row_mass = Buffer(k.wide3, "kg", "effective masses (normal, tangent 1, tangent 2)", per="batch", rows=MAX_POINTS)
+    row_impulse = Buffer(k.wide3, "N s", "per substep, accumulated (normal, t1, t2)", per="batch", rows=MAX_POINTS)
+    row_separation = Buffer(k.wide, "m", "at the step start", per="batch", rows=MAX_POINTS)
+    row_max_impulse = Buffer(k.wide, "N s", "largest normal increment (restitution gate)",
+                             rows=MAX_POINTS, per="batch")
+    row_relative_velocity = Buffer(k.wide, "m/s", "normal approach speed at the step start",
+                                   rows=MAX_POINTS, per="batch")
     # ---- per body (B,)
-    free_linear_velocity = Buffer("body", wp.vec3, "m/s", "velocity after integration, before contacts: "
+    free_linear_velocity = Buffer(wp.vec3, "m/s", "velocity after integration, before contacts: "
                                   "velocity − free − joint share = what the contacts did in the substep "
-                                  "(the next substep's warm start)")
-    free_angular_velocity = Buffer("body", wp.vec3, "rad/s", "likewise, angular")
-    joint_delta_linear = Buffer("body", wp.vec3, "m/s", "what the joints added this substep (they "
-                                "warm-start themselves, so it is kept out of the contacts')")
-    joint_delta_angular = Buffer("body", wp.vec3, "rad/s", "likewise, angular")
-    joint_warm_linear = Buffer("body", wp.vec3, "m/s", "the joints' warm start of the next substep, "
-                                                       "stored by their relax pass")
-    joint_warm_angular = Buffer("body", wp.vec3, "rad/s", "likewise, angular")
-    prev_row_offset = Buffer("body", int, "-", "where a body's pairs of last step start in prev_pairs "
-                                               "(pairs are grouped by owner)")
-    prev_row_count = Buffer("body", int, "-", "how many pairs of last step the body owned")
+                                  "(the next substep's warm start)", per="body")
+    free_angular_velocity = Buffer(wp.vec3, "rad/s", "likewise, angular", per="body")
+    joint_delta_linear = Buffer(wp.vec3, "m/s", "what the joints added this substep (they "
+                                "warm-start themselves, so it is kept out of the contacts')", per="body")
+    joint_delta_angular = Buffer(wp.vec3, "rad/s", "likewise, angular", per="body")
+    joint_warm_linear = Buffer(wp.vec3, "m/s", "the joints' warm start of the next substep, "
+                                                       "stored by their relax pass", per="body")
+    joint_warm_angular = Buffer(wp.vec3, "rad/s", "likewise, angular", per="body")
+    prev_row_offset = Buffer(int, "-", "where a body's pairs of last step start in prev_pairs "
+                                               "(pairs are grouped by owner)", per="body")
+    prev_row_count = Buffer(int, "-", "how many pairs of last step the body owned", per="body")
 
     _RESIZED = ("pair", "point", "batch", "body")  # counts keep their values across a resize
 
     def __init__(self, device, capacity, body_capacity):
         self.device = device
-        self._arrays = {}
+        self.arrays = {}  # name → wp.array, for the Buffers declared above
         self.capacity = 0  # P
-        for f in self.fields():
+        for f in fields(ContactBuffers):
             if f.per == "one":
-                setattr(self, f.name, wp.zeros(1, dtype=f.dtype, device=device))
+                self.arrays[f.name] = wp.zeros(1, dtype=f.dtype, device=device)
         self.resize(capacity, body_capacity)
 
-    @classmethod
-    def fields(cls):
-        return [v for v in vars(cls).values() if isinstance(v, Buffer)]
+    def _length(self, f, pairs, bodies):
+        n = {"one": 1, "pair": pairs, "point": pairs * MAX_POINTS, "batch": batch_capacity(pairs),
+             "body": bodies}[f.per]
+        return n * f.rows
 
     def resize(self, capacity, body_capacity):
         """(Re)allocate; warm-start history is dropped (only happens between steps)."""
-        for f in self.fields():
+        for f in fields(ContactBuffers):
             if f.per in self._RESIZED:
-                setattr(self, f.name, wp.zeros(f.length(capacity, body_capacity), dtype=f.dtype, device=self.device))
+                self.arrays[f.name] = wp.zeros(self._length(f, capacity, body_capacity), dtype=f.dtype,
+                                               device=self.device)
         self.capacity = capacity
 
     @classmethod
     def describe(cls):
         """The buffer table as text: name, length, dtype, unit, meaning."""
-        length = {"one": "(1,)", "pair": "(P,)", "point": "(4P,)", "batch": "(NB,)", "body": "(B,)"}
-        rows = []
-        for f in cls.fields():
-            n = length[f.per] if f.rows == 1 else f"({f.rows}·NB,)"
-            dt = getattr(f.dtype, "__name__", str(f.dtype))
-            rows.append(f"{f.name:28s} {n:9s} {dt:8s} {f.unit:12s} {f.doc}")
-        return "\n".join(rows)
+        return describe(cls, {"one": "1", "pair": "P", "point": "4P", "batch": "NB", "body": "B"})
 
 
 @dataclass

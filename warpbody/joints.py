@@ -22,26 +22,8 @@ so the physical spring does not depend on the substep count. A rigid row (CFM 0)
 1 − (1 − ERP)^(1/n) of its error per substep, ERP over the step. See ``cfm_erp_from_frequency``,
 ``frequency_from_cfm_erp``, ``cfm_erp_from_spring`` and ``spring_from_cfm_erp``.
 
-Device buffers (J = joint capacity; rows [0, count) are live, packed):
-
-=====================  ======  =====  ============================================================
-buffer                 shape   dtype  meaning
-=====================  ======  =====  ============================================================
-bodies                 (J,)    vec2i  slots (a, b); b = -1: the world
-frame_a_position       (J,)    vec3   m, frame A's origin in a's local frame
-frame_a_rotation       (J,)    quat   frame A's orientation in a's local frame
-frame_b_position       (J,)    vec3   m, frame B's origin in b's local frame (the world's if b=-1)
-frame_b_rotation       (J,)    quat
-lower / upper          (J,)    vec6   m (0–2), rad (3–5): limits per axis
-stop_cfm / stop_erp    (J,)    vec6   Bullet's stop CFM (≥ 0) and ERP (0..1] per axis
-max_force              (J,)    f32    N, cap on the pull of the locked linear axes (inf: none)
-impulse_lower / upper  (J,)    vec6   N s per substep, accumulated: bilateral/lower-stop and
-                                      upper-stop impulses (warm start of the next step)
-start_value            (J,)    vec6   the coordinates at the step start (for the projection)
-applied_force          (J,)    vec3   N, world: what the linear rows applied to a (b: the opposite)
-applied_torque         (J,)    vec3   N m, world: what the angular rows applied to a (approx.)
-order                  (J,)    int32  joint rows grouped by color (colors from the host)
-=====================  ======  =====  ============================================================
+Device buffers: declared on JointStorage, one row per joint (J = joint capacity; rows
+[0, count) are live, packed); ``JointStorage.describe()`` prints the table.
 """
 
 import math
@@ -52,6 +34,7 @@ import warp as wp
 
 from . import quat
 from . import validation as _v
+from .buffers import Buffer, describe, fields
 from .errors import InvalidArgumentError, InvalidHandleError
 from .kernels import joints as k
 from .launch import grid_threads
@@ -60,13 +43,6 @@ from .launch import grid_threads
 ERP, STOP_ERP, CFM, STOP_CFM = 1, 2, 3, 4
 DEFAULT_STOP_ERP = 0.2
 DEFAULT_STOP_CFM = 0.0
-
-_FIELDS = {
-    "bodies": wp.vec2i, "frame_a_position": wp.vec3, "frame_a_rotation": wp.quat,
-    "frame_b_position": wp.vec3, "frame_b_rotation": wp.quat, "lower": k.vec6, "upper": k.vec6,
-    "stop_cfm": k.vec6, "stop_erp": k.vec6, "max_force": wp.float32, "impulse_lower": k.vec6,
-    "impulse_upper": k.vec6, "start_value": k.vec6, "applied_force": wp.vec3, "applied_torque": wp.vec3, "order": wp.int32,
-}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -467,12 +443,30 @@ def _axis(axis):
 class JointStorage:
     """The world's joints: packed device rows, host colors, and the linked-pair exclusion list."""
 
+    bodies = Buffer(wp.vec2i, "-", "slots (a, b); b = -1: the world")
+    frame_a_position = Buffer(wp.vec3, "m", "frame A's origin in a's local frame")
+    frame_a_rotation = Buffer(wp.quat, "-", "frame A's orientation in a's local frame")
+    frame_b_position = Buffer(wp.vec3, "m", "frame B's origin in b's local frame (the world's if b = -1)")
+    frame_b_rotation = Buffer(wp.quat, "-", "frame B's orientation in b's local frame")
+    lower = Buffer(k.vec6, "m, rad", "lower limit per axis (0–2 linear, 3–5 angular)")
+    upper = Buffer(k.vec6, "m, rad", "upper limit per axis")
+    stop_cfm = Buffer(k.vec6, "-", "Bullet's stop CFM per axis (≥ 0)")
+    stop_erp = Buffer(k.vec6, "-", "Bullet's stop ERP per axis (0..1]")
+    max_force = Buffer(wp.float32, "N", "cap on the pull of the locked linear axes (inf: none)")
+    impulse_lower = Buffer(k.vec6, "N s", "per substep, accumulated: bilateral / lower-stop impulses "
+                                          "(warm start of the next step)")
+    impulse_upper = Buffer(k.vec6, "N s", "per substep, accumulated: upper-stop impulses")
+    start_value = Buffer(k.vec6, "m, rad", "the coordinates at the step start (for the projection)")
+    applied_force = Buffer(wp.vec3, "N", "world: what the linear rows applied to a (b: the opposite)")
+    applied_torque = Buffer(wp.vec3, "N m", "world: what the angular rows applied to a")
+    order = Buffer(wp.int32, "-", "joint rows grouped by color (colors from the host)")
+
     def __init__(self, device, capacity=16):
         self.device = device
         self.count = 0
         self.capacity = 0
         self.constraints = []  # slot → constraint
-        self.arrays = {}
+        self.arrays = {}  # name → wp.array, for the Buffers declared above
         self._dirty = set()
         self._reset = set()
         self.colors = []  # (begin, count) per color, into ``order``
@@ -480,19 +474,18 @@ class JointStorage:
         self.linked_count = 0
         self._grow(capacity)
 
-    def __getattr__(self, name):
-        arrays = self.__dict__.get("arrays")
-        if arrays is not None and name in arrays:
-            return arrays[name]
-        raise AttributeError(name)
+    @classmethod
+    def describe(cls):
+        """The buffer table as text: name, length, dtype, unit, meaning."""
+        return describe(cls, {"slot": "J"})
 
     def _grow(self, capacity):
         new = {}
-        for name, dtype in _FIELDS.items():
-            a = wp.zeros(capacity, dtype=dtype, device=self.device)
+        for f in fields(JointStorage):
+            a = wp.zeros(capacity, dtype=f.dtype, device=self.device)
             if self.capacity:
-                wp.copy(a, self.arrays[name], count=self.capacity)
-            new[name] = a
+                wp.copy(a, self.arrays[f.name], count=self.capacity)
+            new[f.name] = a
         self.arrays, self.capacity = new, capacity
 
     def add(self, c):
