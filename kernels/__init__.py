@@ -8,7 +8,9 @@ module of the same name (``step`` is launched by ``warpbody/world.py``):
 - ``bodies``            batch scatter of body state, impulses and forces
 - ``step``              the captured step's control flags (step guard, find contacts again)
 - ``broadphase``        the awake list, swept AABBs, tree queries with a dirty list, pair rows
-- ``narrowphase``       manifolds of up to 4 points for every shape pair, manifold reuse
+- ``narrowphase/``      manifolds of up to 4 points for every shape pair (a package: constants,
+                        geometry, support, manifold, gjk, pairs, and dispatch with the pair table
+                        and the kernels), manifold reuse
 - ``contact_solver``    16-lane batches of manifolds: warm start, solve, relax, restitution
 - ``constraint_graph``  parallel coloring of contacts, colors kept across steps, batches
 - ``joints``            the 6-DOF constraint rows: solve, relax, position projection

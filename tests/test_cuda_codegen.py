@@ -9,9 +9,21 @@ import warp as wp
 
 importlib.import_module("warpbody")  # maps the kernels/ folder as warpbody.kernels
 
-# every stage module of kernels/ (common.py holds only the helpers the stages share)
-MODULES = sorted(m.name for m in pkgutil.iter_modules(importlib.import_module("warpbody.kernels").__path__)
-                 if m.name != "common")
+
+def _kernel_modules():
+    """Every module under kernels/ (packages walked) that defines a kernel: the stages, and in the
+    narrowphase package its dispatch module (the others hold the functions it calls)."""
+    root = importlib.import_module("warpbody.kernels")
+    out = []
+    prefix = root.__name__ + "."
+    for m in pkgutil.walk_packages(root.__path__, prefix=prefix):
+        mod = importlib.import_module(m.name)
+        if any(isinstance(v, wp.Kernel) and v.func.__module__ == mod.__name__ for v in vars(mod).values()):
+            out.append(m.name[len(prefix):])
+    return sorted(out)
+
+
+MODULES = _kernel_modules()
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -1028,7 +1028,7 @@ def test_batch_launch_matches_the_closed_forms_and_respects_pair_count():
 
 
 # ---------------------------------------------------------------------------------------------
-# Manifold reuse inside a world step (kernels/narrowphase.reuse_manifolds)
+# Manifold reuse inside a world step (kernels/narrowphase/dispatch.reuse_manifolds)
 
 def _fresh_manifold(world, ia, ib):
     """The narrowphase run afresh on the bodies' current poses (the world's own margin is not

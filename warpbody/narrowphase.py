@@ -1,4 +1,4 @@
-"""Host side of the narrowphase stage (kernels/narrowphase.py): the launch, and a one-off query."""
+"""Host side of the narrowphase stage (the kernels/narrowphase/ package): the launch, and a one-off query."""
 
 from dataclasses import dataclass
 
@@ -16,7 +16,7 @@ MAX_MANIFOLD_POINTS = int(k.MAX_MANIFOLD_POINTS)  # contact slots per pair
 
 def reuse_manifolds(b, c):
     """Touching pairs that barely moved relative to each other keep last step's manifold (see
-    kernels/narrowphase.reuse_manifolds); marks them in ``c.manifold_cached``."""
+    kernels/narrowphase/dispatch.reuse_manifolds); marks them in ``c.manifold_cached``."""
     threads = grid_threads(c.device, c.capacity)
     wp.launch(
         k.reuse_manifolds, dim=threads,
@@ -50,7 +50,7 @@ def launch_pairs(pair_count, pairs, pair_margin, body_position, body_rotation, b
     can be captured in a graph while the count lives on the device).
 
     Per-pair outputs are indexed by pair, per-point outputs by ``pair * 4 + k``; see
-    kernels/narrowphase.py for the conventions. Pairs flagged in ``manifold_cached`` (from
+    kernels/narrowphase/__init__.py for the conventions. Pairs flagged in ``manifold_cached`` (from
     reuse_manifolds) are skipped; without it every pair is computed.
     """
     if manifold_cached is None:

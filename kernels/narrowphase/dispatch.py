@@ -1,0 +1,267 @@
+"""The pair dispatch table and the narrowphase kernels (one thread per pair)."""
+
+import warp as wp
+
+from ..common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_PLANE, SHAPE_SPHERE, block_begin, block_end,
+                      find_previous_pair)
+from .constants import CACHE_COS_MAX_DELTA_ROTATION_DIV2, CACHE_MAX_DELTA_POSITION, MAX_MANIFOLD_POINTS, Convex
+from .geometry import bound_radius
+from .gjk import empty_manifold
+from .manifold import reduce_candidates
+from .pairs import (collide_box_box, collide_box_capsule, collide_box_sphere, collide_capsule_capsule, collide_convex,
+                    collide_plane, collide_sphere_capsule, collide_sphere_cylinder, collide_sphere_sphere)
+
+wp.set_module_options({"enable_backward": False})  # contact generation is not differentiated
+
+
+# The pair dispatch table: the routine for each pair of shape types in canonical order (row a.kind
+# <= column b.kind; the entries below the diagonal are never read). A new shape adds a row and a
+# column here, its routines in pairs.py and a branch in collide_canonical.
+PAIR_NONE = wp.constant(0)
+PAIR_PLANE = wp.constant(1)  # any convex shape against a plane
+PAIR_BOX_BOX = wp.constant(2)
+PAIR_BOX_SPHERE = wp.constant(3)
+PAIR_BOX_CAPSULE = wp.constant(4)
+PAIR_SPHERE_SPHERE = wp.constant(5)
+PAIR_SPHERE_CAPSULE = wp.constant(6)
+PAIR_SPHERE_CYLINDER = wp.constant(7)
+PAIR_CAPSULE_CAPSULE = wp.constant(8)
+PAIR_CONVEX = wp.constant(9)  # GJK with the proximal penetration iteration
+_SHAPES = 5  # box, sphere, capsule, cylinder, plane (kernels/common.py's SHAPE_* ids 0..4)
+_ROUTINES = {
+    (SHAPE_BOX, SHAPE_BOX): PAIR_BOX_BOX, (SHAPE_BOX, SHAPE_SPHERE): PAIR_BOX_SPHERE,
+    (SHAPE_BOX, SHAPE_CAPSULE): PAIR_BOX_CAPSULE, (SHAPE_BOX, SHAPE_CYLINDER): PAIR_CONVEX,
+    (SHAPE_BOX, SHAPE_PLANE): PAIR_PLANE,
+    (SHAPE_SPHERE, SHAPE_SPHERE): PAIR_SPHERE_SPHERE, (SHAPE_SPHERE, SHAPE_CAPSULE): PAIR_SPHERE_CAPSULE,
+    (SHAPE_SPHERE, SHAPE_CYLINDER): PAIR_SPHERE_CYLINDER, (SHAPE_SPHERE, SHAPE_PLANE): PAIR_PLANE,
+    (SHAPE_CAPSULE, SHAPE_CAPSULE): PAIR_CAPSULE_CAPSULE, (SHAPE_CAPSULE, SHAPE_CYLINDER): PAIR_CONVEX,
+    (SHAPE_CAPSULE, SHAPE_PLANE): PAIR_PLANE,
+    (SHAPE_CYLINDER, SHAPE_CYLINDER): PAIR_CONVEX, (SHAPE_CYLINDER, SHAPE_PLANE): PAIR_PLANE,
+    (SHAPE_PLANE, SHAPE_PLANE): PAIR_NONE,  # planes are static: never a pair
+}
+_mat_pairs = wp.types.matrix(shape=(_SHAPES, _SHAPES), dtype=wp.int32)
+PAIR_ROUTINE = wp.constant(_mat_pairs(*[int(_ROUTINES.get((a, b), PAIR_NONE)) for a in range(_SHAPES)
+                                        for b in range(_SHAPES)]))
+
+
+@wp.func
+def collide_canonical(a: Convex, b: Convex, margin: float, scale: float):
+    """The pair's routine from PAIR_ROUTINE; requires a.kind <= b.kind."""
+    ta = a.kind
+    tb = b.kind
+    r = PAIR_NONE
+    if ta >= 0 and tb >= 0:
+        r = PAIR_ROUTINE[ta, tb]
+    if r == PAIR_PLANE:
+        return collide_plane(a, b, margin, scale)
+    if r == PAIR_BOX_BOX:
+        return collide_box_box(a, b, margin, scale)
+    if r == PAIR_BOX_SPHERE:
+        return collide_box_sphere(a, b, margin)
+    if r == PAIR_BOX_CAPSULE:
+        return collide_box_capsule(a, b, margin, scale)
+    if r == PAIR_SPHERE_SPHERE:
+        return collide_sphere_sphere(a, b, margin)
+    if r == PAIR_SPHERE_CAPSULE:
+        return collide_sphere_capsule(a, b, margin)
+    if r == PAIR_SPHERE_CYLINDER:
+        return collide_sphere_cylinder(a, b, margin)
+    if r == PAIR_CAPSULE_CAPSULE:
+        return collide_capsule_capsule(a, b, margin, scale)
+    if r == PAIR_CONVEX:
+        return collide_convex(a, b, margin, scale)
+    return empty_manifold(wp.vec3(0.0), 0.0)
+
+
+@wp.func
+def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4):
+    s = Convex()
+    s.kind = kind
+    s.pos = pos
+    s.rot = wp.normalize(rot)
+    s.params = params
+    s.radius = 0.0
+    if kind == SHAPE_SPHERE or kind == SHAPE_CAPSULE:
+        s.radius = params[0]
+    return s
+
+
+@wp.kernel
+def reuse_manifolds(
+    # inputs
+    stride: int,
+    pair_count: wp.array(dtype=int),
+    pairs: wp.array(dtype=wp.vec2i),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    prev_row_offset: wp.array(dtype=int),
+    prev_row_count: wp.array(dtype=int),
+    prev_pairs: wp.array(dtype=wp.vec2i),
+    prev_point_count: wp.array(dtype=int),
+    prev_normal_body: wp.array(dtype=int),
+    prev_normal_local: wp.array(dtype=wp.vec3),
+    prev_reference_position: wp.array(dtype=wp.vec3),
+    prev_reference_rotation: wp.array(dtype=wp.quat),
+    prev_reference_gap: wp.array(dtype=float),
+    prev_feature: wp.array(dtype=int),
+    prev_local_a: wp.array(dtype=wp.vec3),
+    prev_local_b: wp.array(dtype=wp.vec3),
+    pair_margin: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    # outputs
+    manifold_previous: wp.array(dtype=int),
+    manifold_cached: wp.array(dtype=int),
+    manifold_reference_position: wp.array(dtype=wp.vec3),
+    manifold_reference_rotation: wp.array(dtype=wp.quat),
+    manifold_reference_gap: wp.array(dtype=float),
+    manifold_point_count: wp.array(dtype=int),
+    manifold_normal: wp.array(dtype=wp.vec3),
+    contact_point_a: wp.array(dtype=wp.vec3),
+    contact_point_b: wp.array(dtype=wp.vec3),
+    contact_separation: wp.array(dtype=float),
+    contact_feature: wp.array(dtype=int),
+):
+    """Before the narrowphase: a touching pair whose contact points on b have moved less than 1 mm
+    relative to a (|Δx| + Δθ · lever, Δθ < 2°) since the pose its manifold was computed at keeps
+    that manifold. Its points stay fixed
+    in the bodies (so feature ids, and warm starting, carry over), its normal in one body's frame
+    (a static b's, else a's); the separation is re-measured along the normal, and point a is put
+    back at point_b - separation · n. A pair that was apart by at least g (the narrowphase's proven
+    gap, at least its margin then) stays apart while b cannot have come within the margin now:
+    g - (|Δx| + Δθ · r_b) >= margin, with Δx, Δθ b's motion relative to a since then and r_b its
+    bounding radius. Anything else (new pairs, swapped order, planes as b) is left to the
+    narrowphase, and the pose it is computed at becomes the pair's reference. Pairs are matched by
+    slot: a freed slot takes a new body only after a step, so a match is always the same bodies.
+    Also records each pair's slot of last step (manifold_previous), which warm starting and the
+    graph's kept colors use."""
+    for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
+        a = pairs[p][0]
+        b = pairs[p][1]
+        xa = body_position[a]
+        qa = body_rotation[a]
+        qb = body_rotation[b]
+        rel_x = wp.quat_rotate_inv(qa, body_position[b] - xa)
+        rel_q = wp.quat_inverse(qa) * qb
+        manifold_cached[p] = 0
+        manifold_reference_position[p] = rel_x
+        manifold_reference_rotation[p] = rel_q
+        manifold_reference_gap[p] = pair_margin[p]
+        q = find_previous_pair(a, b, prev_row_offset, prev_row_count, prev_pairs)
+        manifold_previous[p] = q  # for warm starting and the kept colors
+        if q < 0:
+            continue
+        if prev_pairs[q][0] != a:
+            continue
+        count = prev_point_count[q]
+        ref_x = prev_reference_position[q]
+        ref_q = prev_reference_rotation[q]
+        dq = wp.abs(ref_q[0] * rel_q[0] + ref_q[1] * rel_q[1] + ref_q[2] * rel_q[2] + ref_q[3] * rel_q[3])
+        if count == 0:
+            if body_shape_type[b] == SHAPE_PLANE:
+                continue
+            r_b = bound_radius(make_convex(body_shape_type[b], wp.vec3(0.0), qb, body_shape_params[b]))
+            closer = wp.length(rel_x - ref_x) + 2.0 * wp.acos(wp.min(dq, 1.0)) * r_b
+            if prev_reference_gap[q] - closer < pair_margin[p]:  # may have come within the margin
+                continue
+            manifold_cached[p] = 1  # still apart: nothing to compute
+            manifold_reference_position[p] = ref_x
+            manifold_reference_rotation[p] = ref_q
+            manifold_reference_gap[p] = prev_reference_gap[q]
+            manifold_point_count[p] = 0
+            continue
+        if dq < CACHE_COS_MAX_DELTA_ROTATION_DIV2:
+            continue
+        # b's cached points swing with b's turn relative to a: each moves by at most
+        # |Δx| + Δθ·|its lever from b's centre| (a ball spinning in place must not keep its points)
+        lever = float(0.0)
+        for k in range(count):
+            lever = wp.max(lever, wp.length(prev_local_b[q * MAX_MANIFOLD_POINTS + k]))
+        moved = wp.length(rel_x - ref_x) + 2.0 * wp.acos(wp.min(dq, 1.0)) * lever
+        if moved > CACHE_MAX_DELTA_POSITION:
+            continue
+        manifold_cached[p] = 1
+        manifold_reference_position[p] = ref_x
+        manifold_reference_rotation[p] = ref_q
+        n = wp.quat_rotate(body_rotation[prev_normal_body[q]], prev_normal_local[q])
+        xb = body_position[b]
+        for k in range(count):
+            s = q * MAX_MANIFOLD_POINTS + k
+            o = p * MAX_MANIFOLD_POINTS + k
+            pa = xa + wp.quat_rotate(qa, prev_local_a[s])
+            pb = xb + wp.quat_rotate(qb, prev_local_b[s])
+            sep = wp.dot(pb - pa, n)
+            contact_point_a[o] = pb - sep * n
+            contact_point_b[o] = pb
+            contact_separation[o] = sep
+            contact_feature[o] = prev_feature[s]
+        manifold_point_count[p] = count
+        manifold_normal[p] = n
+
+
+@wp.kernel
+def narrowphase(
+    # inputs
+    stride: int,
+    pair_count: wp.array(dtype=int),
+    pairs: wp.array(dtype=wp.vec2i),
+    pair_margin: wp.array(dtype=float),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    manifold_cached: wp.array(dtype=int),
+    # outputs
+    manifold_reference_gap: wp.array(dtype=float),
+    manifold_point_count: wp.array(dtype=int),
+    manifold_normal: wp.array(dtype=wp.vec3),
+    contact_point_a: wp.array(dtype=wp.vec3),
+    contact_point_b: wp.array(dtype=wp.vec3),
+    contact_separation: wp.array(dtype=float),
+    contact_feature: wp.array(dtype=int),
+):
+    """One thread per pair; see the module docstring. Pairs whose manifold was reused
+    (reuse_manifolds) are skipped."""
+    for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
+        if manifold_cached[p] != 0:
+            continue
+        ia = pairs[p][0]
+        ib = pairs[p][1]
+        flip = body_shape_type[ia] > body_shape_type[ib]
+        if flip:
+            ia = pairs[p][1]
+            ib = pairs[p][0]
+        origin = body_position[ia]
+        a = make_convex(body_shape_type[ia], wp.vec3(0.0), body_rotation[ia], body_shape_params[ia])
+        b = make_convex(
+            body_shape_type[ib], body_position[ib] - origin, body_rotation[ib], body_shape_params[ib]
+        )
+        scale = bound_radius(a)
+        if b.kind != SHAPE_PLANE:
+            scale = wp.min(scale, bound_radius(b))
+        scale = wp.max(scale, 1.0e-6)
+        margin = pair_margin[p]
+
+        nc, n, P, S, F = collide_canonical(a, b, margin, scale)
+        count, idx = reduce_candidates(P, S, nc, n, scale)
+        if nc == 0:  # apart: at least the margin, or what the routine proved
+            manifold_reference_gap[p] = wp.max(margin, S[0])
+
+        base = p * MAX_MANIFOLD_POINTS
+        for k in range(count):
+            i = idx[k]
+            pb = P[i] + origin
+            pa = pb - S[i] * n
+            if flip:
+                contact_point_a[base + k] = pb
+                contact_point_b[base + k] = pa
+            else:
+                contact_point_a[base + k] = pa
+                contact_point_b[base + k] = pb
+            contact_separation[base + k] = S[i]
+            contact_feature[base + k] = F[i]
+        manifold_point_count[p] = count
+        if flip:
+            manifold_normal[p] = -n
+        else:
+            manifold_normal[p] = n

@@ -1,0 +1,145 @@
+"""Support functions and supporting features of the cores (the point or segment a radius is added to)."""
+
+import warp as wp
+
+from ..common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER
+from .constants import CAP_ANGLE, CAP_SIDES, Convex, FEATURE_SIN, mat83
+from .geometry import basis, sgn, vabs
+
+wp.set_module_options({"enable_backward": False})  # contact generation is not differentiated
+
+
+@wp.func
+def support_core(s: Convex, d: wp.vec3):
+    """The point of s's core that is extreme along d (world)."""
+    dl = wp.quat_rotate_inv(s.rot, d)
+    g = s.params
+    p = wp.vec3(0.0)
+    if s.kind == SHAPE_BOX:
+        p = wp.vec3(sgn(dl[0]) * g[0], sgn(dl[1]) * g[1], sgn(dl[2]) * g[2])
+    elif s.kind == SHAPE_CAPSULE:
+        p = wp.vec3(0.0, sgn(dl[1]) * g[1], 0.0)
+    elif s.kind == SHAPE_CYLINDER:
+        rr = wp.sqrt(dl[0] * dl[0] + dl[2] * dl[2])
+        cx = g[0]
+        cz = float(0.0)
+        if rr > 1.0e-12:
+            cx = g[0] * dl[0] / rr
+            cz = g[0] * dl[2] / rr
+        p = wp.vec3(cx, sgn(dl[1]) * g[1], cz)
+    return s.pos + wp.quat_rotate(s.rot, p)
+
+
+@wp.func
+def separation_along(a: Convex, b: Convex, n: wp.vec3):
+    """s(n) = min over b's core of n.x - max over a's core of n.x; the signed distance of the cores
+    is the maximum of s over unit n."""
+    return wp.dot(n, support_core(b, -n)) - wp.dot(n, support_core(a, n))
+
+
+@wp.func
+def face_normal_toward(s: Convex, d: wp.vec3):
+    """(1, normal) of the flat face of s whose normal is closest to d; (0, d) for shapes without."""
+    dl = wp.quat_rotate_inv(s.rot, d)
+    if s.kind == SHAPE_BOX:
+        a = vabs(dl)
+        k = int(0)
+        if a[1] > a[0] and a[1] >= a[2]:
+            k = 1
+        elif a[2] > a[0] and a[2] > a[1]:
+            k = 2
+        return 1, wp.quat_rotate(s.rot, basis(k) * sgn(dl[k]))
+    if s.kind == SHAPE_CYLINDER:
+        return 1, wp.quat_rotate(s.rot, wp.vec3(0.0, sgn(dl[1]), 0.0))
+    return 0, d
+
+
+@wp.func
+def support_feature(s: Convex, d: wp.vec3):
+    """The feature of s's core that supports the unit direction d: (count, world vertices in cyclic
+    order, feature code). Codes: box face 0-5, edge 6-17, vertex 18-25; cylinder cap 26-27, side
+    line 28, rim point 29; capsule segment 30, end 31-32; sphere 33."""
+    V = mat83()
+    count = int(1)
+    code = int(0)
+    dl = wp.quat_rotate_inv(s.rot, d)
+    g = s.params
+    if s.kind == SHAPE_BOX:
+        h = wp.vec3(g[0], g[1], g[2])
+        a = vabs(dl)
+        k = int(0)
+        if a[1] > a[0] and a[1] >= a[2]:
+            k = 1
+        elif a[2] > a[0] and a[2] > a[1]:
+            k = 2
+        k1 = (k + 1) % 3
+        k2 = (k + 2) % 3
+        m = int(0)
+        if a[1] < a[0] and a[1] <= a[2]:
+            m = 1
+        elif a[2] < a[0] and a[2] < a[1]:
+            m = 2
+        if a[k1] * a[k1] + a[k2] * a[k2] <= FEATURE_SIN * FEATURE_SIN:
+            sk = sgn(dl[k])
+            base = basis(k) * (sk * h[k])
+            eu = basis(k1) * h[k1]
+            ev = basis(k2) * h[k2]
+            V[0] = base + eu + ev
+            V[1] = base - eu + ev
+            V[2] = base - eu - ev
+            V[3] = base + eu - ev
+            count = 4
+            code = 2 * k + wp.where(sk > 0.0, 1, 0)
+        elif a[m] <= FEATURE_SIN:
+            m1 = (m + 1) % 3
+            m2 = (m + 2) % 3
+            base = basis(m1) * (sgn(dl[m1]) * h[m1]) + basis(m2) * (sgn(dl[m2]) * h[m2])
+            e = basis(m) * h[m]
+            V[0] = base - e
+            V[1] = base + e
+            count = 2
+            code = 6 + 4 * m + wp.where(dl[m1] >= 0.0, 2, 0) + wp.where(dl[m2] >= 0.0, 1, 0)
+        else:
+            V[0] = wp.vec3(sgn(dl[0]) * h[0], sgn(dl[1]) * h[1], sgn(dl[2]) * h[2])
+            code = 18 + wp.where(dl[0] >= 0.0, 4, 0) + wp.where(dl[1] >= 0.0, 2, 0)
+            code += wp.where(dl[2] >= 0.0, 1, 0)
+    elif s.kind == SHAPE_CYLINDER:
+        r = g[0]
+        hh = g[1]
+        rr = wp.sqrt(dl[0] * dl[0] + dl[2] * dl[2])
+        cx = float(1.0)
+        cz = float(0.0)
+        if rr > 1.0e-12:
+            cx = dl[0] / rr
+            cz = dl[2] / rr
+        sy = sgn(dl[1])
+        if rr <= FEATURE_SIN:
+            for k in range(CAP_SIDES):
+                ang = float(k) * CAP_ANGLE
+                V[k] = wp.vec3(r * wp.cos(ang), sy * hh, r * wp.sin(ang))
+            count = CAP_SIDES
+            code = 26 + wp.where(sy > 0.0, 1, 0)
+        elif wp.abs(dl[1]) <= FEATURE_SIN:
+            V[0] = wp.vec3(r * cx, -hh, r * cz)
+            V[1] = wp.vec3(r * cx, hh, r * cz)
+            count = 2
+            code = 28
+        else:
+            V[0] = wp.vec3(r * cx, sy * hh, r * cz)
+            code = 29
+    elif s.kind == SHAPE_CAPSULE:
+        hh = g[1]
+        if wp.abs(dl[1]) <= FEATURE_SIN:
+            V[0] = wp.vec3(0.0, -hh, 0.0)
+            V[1] = wp.vec3(0.0, hh, 0.0)
+            count = 2
+            code = 30
+        else:
+            sy = sgn(dl[1])
+            V[0] = wp.vec3(0.0, sy * hh, 0.0)
+            code = 31 + wp.where(sy > 0.0, 1, 0)
+    else:
+        code = 33
+    for k in range(count):
+        V[k] = s.pos + wp.quat_rotate(s.rot, V[k])
+    return count, V, code
