@@ -1,0 +1,374 @@
+"""USD import: load_usd builds a World from a UsdPhysics scene; validate_usd runs usd-core's validators."""
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import quat
+from .. import validation as _v
+from ..errors import InvalidArgumentError
+from ..shapes import Box, Capsule, Cylinder, Plane, Sphere
+from .common import _DEG, _Y_TO_Z, _pxr
+from .joints import _build_joints, _check_joints
+
+
+# ---------------------------------------------------------------------------------------------
+# validation
+def validate_usd(path_or_stage):
+    """Run usd-core's validators (every registered UsdValidation validator) on a stage or file.
+
+    Returns the list of error messages (empty: the stage passed). On a usd-core without
+    UsdValidation, raises ImportError rather than passing silently."""
+    Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+    try:
+        from pxr import UsdValidation
+    except ImportError as e:  # pragma: no cover - usd-core < 24.11
+        raise ImportError("validate_usd needs a usd-core with UsdValidation (>= 24.11)") from e
+    stage = path_or_stage
+    if not isinstance(stage, Usd.Stage):
+        stage = _open_stage(path_or_stage)
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    errors = UsdValidation.ValidationContext(validators).Validate(stage)
+    return [f"{e.GetName()}: {e.GetMessage()}" for e in errors
+            if e.GetType() == UsdValidation.ValidationErrorType.Error]
+
+
+def _open_stage(path):
+    """The stage of the file as it is on disk now (not a stale copy another stage holds open)."""
+    Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise InvalidArgumentError(f"USD file {path!r} does not exist")
+    try:
+        layer = Sdf.Layer.FindOrOpen(path)
+        if layer is not None and layer.dirty:  # someone's unsaved edits: read the file beside them
+            layer = Sdf.Layer.OpenAsAnonymous(path)
+        elif layer is not None:
+            layer.Reload()  # a layer already open is re-read if the file changed (a new save())
+        stage = Usd.Stage.Open(layer) if layer is not None else None
+    except Exception as e:  # a Tf error: not a USD layer
+        raise InvalidArgumentError(f"cannot open {path!r} as a USD stage: {e}") from e
+    if stage is None:
+        raise InvalidArgumentError(f"cannot open {path!r} as a USD stage")
+    return stage
+
+
+def load_usd(path, device="cpu", time=None, **world_kwargs):
+    """Build a World from a UsdPhysics scene; returns ``(world, bodies)``.
+
+    ``bodies`` maps prim path (str) → Body handle: the rigid body's prim for dynamic bodies, the
+    collision prim for static colliders (UsdPhysics has no body prim for those; for a recorder's
+    file that is ``recorder.geometry_path(body)``). The stage is parsed by usd-core's UsdPhysics
+    utilities; poses and velocities are read at ``time`` (a time code; default the stage's start
+    time code). Bodies invisible at that time (created later or destroyed before, in a recording)
+    are left out.
+
+    Reads: the PhysicsScene's gravity (into ``World(gravity=...)`` unless given), rigid bodies
+    (pose, velocities, mass via ``RigidBodyAPI.ComputeMassProperties``: mass, else density × volume),
+    colliders (Cube → Box, Sphere, Capsule, Cylinder with any axis, Plane, a one-quad Mesh → Plane),
+    physics materials (dynamic friction, restitution) and displayColor. Lengths and masses are
+    scaled to metres and kilograms; a z-up stage is turned into warpbody's y-up frame. Inertia is
+    recomputed from the shape and mass (uniform solid), as ``create_bodies`` does.
+    Raises InvalidArgumentError (naming the prim) for what warpbody cannot simulate: a missing file,
+    unsupported or non-uniformly scaled geometry, several colliders on one body or an offset one,
+    kinematic bodies.
+
+    Joints (the parser's spherical, revolute, prismatic, fixed and generic D6 joints) become
+    constraints added in stage order: spherical → PointToPointConstraint, revolute → Hinge,
+    prismatic → Slider (a Y or Z axis turns both frames so that it is their x), fixed → Fixed,
+    generic → Generic6DofConstraint with a limit per LimitAPI (low > high: locked at 0; ±inf: free;
+    one-sided linear limits closed at ``LIMIT_INFINITY``, angular ones clamped to ±π), between the
+    loaded bodies; physics:collisionEnabled False (UsdPhysics' default) disables the linked pair's
+    collisions. A side with no body is the world, unless its relationship targets a static
+    collider that was loaded (then the joint holds on to that static body). warpbody's body a must
+    be a body: when only body1 is one, the sides are swapped and the limits mirrored (exact for the
+    presets; a warning says when it is not, see ``_mirror_is_exact``). warpbody's own attributes
+    (warpbody:constraintType, stopCfm, stopErp, maxForce) restore the class and parameters. Joints
+    with jointEnabled False are skipped; joints on a body not alive at ``time`` are skipped with a
+    warning. A recording's joints are those at its end (they are not time-sampled), so loading an
+    earlier time may start them unsatisfied. Distance and custom joints, drives, cone limits and
+    breakable joints raise InvalidArgumentError naming the prim.
+    """
+    from ..world import World
+
+    reader = StageReader(_open_stage(path), time)
+    desc = reader.parse()
+    if "gravity" not in world_kwargs and desc.get("Scene"):
+        world_kwargs["gravity"] = reader.gravity(desc["Scene"][0][1])
+    _check_joints(desc)
+    shapes = _colliders(reader, desc)
+    rows = _body_rows(reader, desc, shapes)
+    world = World(device=device, **world_kwargs)
+    loaded = _create_bodies(reader, desc, world, rows)
+    _build_joints(reader, desc, world, loaded)
+    return world, loaded.handles
+
+
+class StageReader:
+    """The stage being loaded, read at one time code in warpbody's units and y-up frame: what the
+    loading steps (bodies, colliders, joints) share."""
+
+    def __init__(self, stage, time=None):
+        Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+        self.stage = stage
+        if time is None:
+            time = Usd.TimeCode(stage.GetStartTimeCode()) if stage.HasAuthoredTimeCodeRange() else Usd.TimeCode.Default()
+        elif not isinstance(time, Usd.TimeCode):
+            time = Usd.TimeCode(_v.scalar(time, "time"))
+        self.time = time
+        self.L = float(UsdGeom.GetStageMetersPerUnit(stage))  # metres per stage unit
+        self.M = float(UsdPhysics.GetStageKilogramsPerUnit(stage))  # kilograms per stage unit
+        # stage frame → warpbody's y-up frame
+        self.to_y = (quat.conj(_Y_TO_Z) if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
+                     else np.array([0.0, 0.0, 0.0, 1.0]))
+        self._xcache = UsdGeom.XformCache(time)
+        # create in stage order (for a recording: slot order, so the solver visits pairs alike)
+        self.order = {str(prim.GetPath()): k for k, prim in enumerate(stage.Traverse())}
+
+    def parse(self):
+        """usd-core's UsdPhysics parse of the whole stage: {kind name: [(prim path, desc), ...]}."""
+        Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+        # usd-core 26.08 renamed LoadUsdPhysicsFromRange (now deprecated) to this
+        parse = (getattr(UsdPhysics, "UsdPhysicsLoadStageFromPrimRange", None)
+                 or getattr(UsdPhysics, "LoadUsdPhysicsFromRange", None))
+        if parse is None:  # pragma: no cover - usd-core older than the parsing utilities (2025)
+            raise ImportError("load_usd needs a usd-core with UsdPhysics' parsing utilities "
+                              "(UsdPhysics.LoadUsdPhysicsFromRange)")
+        parsed = parse(self.stage, [Sdf.Path.absoluteRootPath])
+        desc = {}
+        for kind, (paths, descs) in parsed.items():
+            desc[kind.name if hasattr(kind, "name") else str(kind)] = list(zip([str(p) for p in paths], descs))
+        return desc
+
+    def gravity(self, scene_desc):
+        """The PhysicsScene's gravity [m/s²] in warpbody's frame (unauthored: 9.81 down the up axis)."""
+        d = np.array(scene_desc.gravityDirection, dtype=np.float64)
+        if np.linalg.norm(d) < 1e-9:  # unauthored: down the stage's up axis
+            d = quat.rotate(quat.conj(self.to_y), [0.0, -1.0, 0.0])
+        mag = float(scene_desc.gravityMagnitude)
+        mag = 9.81 if not math.isfinite(mag) or mag < 0 else mag * self.L
+        return quat.rotate(self.to_y, d / np.linalg.norm(d)) * mag
+
+    def world_pose(self, prim_path):
+        """(position [m], rotation (x, y, z, w)) of a prim in warpbody's world frame, scale removed."""
+        m = self._xcache.GetLocalToWorldTransform(self.stage.GetPrimAtPath(prim_path))
+        t = np.array(m.ExtractTranslation(), dtype=np.float64) * self.L
+        r = m.RemoveScaleShear().ExtractRotationQuat()
+        q = np.array([*r.GetImaginary(), r.GetReal()], dtype=np.float64)
+        q /= np.linalg.norm(q)
+        return quat.rotate(self.to_y, t), quat.mul(self.to_y, q)
+
+    def alive(self, prim_path):
+        """Whether the prim is visible at the time code (a recording's bodies come and go)."""
+        UsdGeom = _pxr()[3]
+        return (UsdGeom.Imageable(self.stage.GetPrimAtPath(prim_path)).ComputeVisibility(self.time)
+                != UsdGeom.Tokens.invisible)
+
+
+@dataclass
+class LoadedBodies:
+    """What the body step of load_usd made, for the joint step."""
+
+    handles: dict  # body key (prim path) → Body
+    poses: dict  # body key → (position, rotation) as created
+    statics: list  # the keys of static bodies
+
+
+_SUPPORTED_SHAPES = {"CubeShape", "SphereShape", "CapsuleShape", "CylinderShape", "PlaneShape", "MeshShape"}
+
+
+def _colliders(reader, desc):
+    """collider path → (Shape, local rotation offset (x, y, z, w), shape desc)."""
+    for kind, items in desc.items():
+        if kind.endswith("Shape") and kind not in _SUPPORTED_SHAPES and items:
+            raise InvalidArgumentError(f"load_usd: {items[0][0]}: {kind} colliders are not supported "
+                                       "(box, sphere, capsule, cylinder, plane)")
+    shapes = {}
+    for kind in _SUPPORTED_SHAPES:
+        for p, sd in desc.get(kind, []):
+            if not sd.collisionEnabled:
+                raise InvalidArgumentError(f"load_usd: {p}: a disabled collider cannot be simulated")
+            shapes[p] = _shape_from_desc(reader.stage, kind, p, sd, reader.L, reader.time)
+    return shapes
+
+
+def _body_rows(reader, desc, shapes):
+    """One row per body to create, in stage order: (key, shape, mass, pos, rot, lin, ang, collider
+    path). Rigid bodies alive at the time code, then the static colliders."""
+    UsdPhysics = _pxr()[4]
+    L, time = reader.L, reader.time
+    rows = []
+    for p, rb in desc.get("RigidBody", []):
+        if not reader.alive(p):
+            continue
+        if rb.kinematicBody:
+            raise InvalidArgumentError(f"load_usd: {p}: kinematic bodies are not supported")
+        cols = [str(c) for c in rb.collisions]
+        if len(cols) != 1:
+            raise InvalidArgumentError(f"load_usd: {p}: a rigid body needs exactly one collider "
+                                       f"(warpbody has no compound shapes), found {len(cols)}")
+        shape, offset, sd = shapes[cols[0]]
+        if (np.linalg.norm(np.array(sd.localPos)) * L > 1e-6
+                or abs(abs(sd.localRot.GetReal()) - 1.0) > 1e-6):
+            raise InvalidArgumentError(f"load_usd: {cols[0]}: a collider offset from its body is not supported")
+        pos, rot = reader.world_pose(p)
+        rot = quat.mul(rot, offset)
+        prim = reader.stage.GetPrimAtPath(p)
+        api = UsdPhysics.RigidBodyAPI(prim)
+        # physics:velocity / angularVelocity live in the body's parent frame (deg/s for angular)
+        parent_q = reader.world_pose(str(prim.GetParent().GetPath()))[1] if prim.GetParent() else reader.to_y
+        lin = _attr_vec(api.GetVelocityAttr(), time) * L
+        ang = _attr_vec(api.GetAngularVelocityAttr(), time) / _DEG
+        lin, ang = quat.rotate(parent_q, lin), quat.rotate(parent_q, ang)
+        if not rb.rigidBodyEnabled:
+            mass, lin, ang = 0.0, np.zeros(3), np.zeros(3)
+        else:
+            mass = _mass_of(api, shapes, L, reader.M, p)
+            if isinstance(shape, Plane):
+                raise InvalidArgumentError(f"load_usd: {p}: a plane collider must be static")
+        rows.append((p, shape, mass, pos, rot, lin, ang, cols[0]))
+    for p, (shape, offset, sd) in shapes.items():
+        if str(sd.rigidBody) or not reader.alive(p):
+            continue  # a body's collider, done above
+        pos, rot = reader.world_pose(p)  # a static collider's pose is its own prim's, at ``time``
+        rot = quat.mul(rot, offset)
+        rows.append((p, shape, 0.0, pos, rot, np.zeros(3), np.zeros(3), p))
+    rows.sort(key=lambda row: reader.order.get(row[0], len(reader.order)))
+    return rows
+
+
+def _create_bodies(reader, desc, world, rows):
+    """The rows as one create_bodies call, with their materials and display colors."""
+    from ..world import DEFAULT_FRICTION, DEFAULT_RESTITUTION
+
+    if not rows:
+        return LoadedBodies({}, {}, [])
+    friction_of, restitution_of = {}, {}
+    for p, m in desc.get("RigidBodyMaterial", []):
+        friction_of[p], restitution_of[p] = m.dynamicFriction, m.restitution
+    keys, shp, mass, pos, rot, lin, ang, cols = (list(c) for c in zip(*rows))
+    mats = [_material_of(reader.stage, c) for c in cols]
+    friction = [friction_of.get(m, DEFAULT_FRICTION) if m else DEFAULT_FRICTION for m in mats]
+    restitution = [restitution_of.get(m, DEFAULT_RESTITUTION) if m else DEFAULT_RESTITUTION for m in mats]
+    colors = [_display_color(reader.stage, c, reader.time) for c in cols]
+    rot = np.array(rot)
+    rot /= np.linalg.norm(rot, axis=1, keepdims=True)
+    arr = world.create_bodies(shp, masses=np.array(mass), positions=np.array(pos), rotations=rot,
+                              colors=np.array(colors), friction=np.array(friction),
+                              restitution=np.array(restitution), linear_velocities=np.array(lin),
+                              angular_velocities=np.array(ang))
+    return LoadedBodies(handles={k: arr[i] for i, k in enumerate(keys)},
+                        poses={k: (pos[i], rot[i]) for i, k in enumerate(keys)},
+                        statics=[k for k, m in zip(keys, mass) if m == 0.0])
+
+
+def _attr_vec(attr, time):
+    v = attr.Get(time) if attr and attr.HasAuthoredValue() else None
+    return np.zeros(3) if v is None else np.array(v, dtype=np.float64)
+
+
+def _material_of(stage, collider_path):
+    """The collider's physics material (the UsdPhysics parser resolved it; re-read the binding for
+    the path the same way, purpose "physics" first)."""
+    from pxr import UsdShade
+
+    prim = stage.GetPrimAtPath(collider_path)
+    mat, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial("physics")
+    return str(mat.GetPath()) if mat else None
+
+
+def _display_color(stage, collider_path, time):
+    from pxr import UsdGeom
+
+    pv = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(collider_path)).GetPrimvar("displayColor")
+    v = pv.Get(time) if pv and pv.HasValue() else None
+    if not v:
+        return (0.8, 0.8, 0.8)
+    return tuple(float(np.clip(x, 0.0, 1.0)) for x in v[0])
+
+
+# rotations (x, y, z, w) taking warpbody's local y axis to a UsdPhysics axis
+_AXIS_OFFSET = {"X": np.array([0.0, 0.0, -math.sin(math.pi / 4), math.cos(math.pi / 4)]),
+                "Y": np.array([0.0, 0.0, 0.0, 1.0]),
+                "Z": np.array([math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4)])}
+
+
+def _shape_from_desc(stage, kind, path, sd, L, time):
+    """(warpbody Shape, rotation offset body frame → shape frame, desc) of one parsed collider."""
+    scale = np.array(sd.localScale, dtype=np.float64)
+    uniform = np.allclose(scale, scale[0], rtol=1e-5)
+    identity = np.array([0.0, 0.0, 0.0, 1.0])
+    try:
+        if kind == "CubeShape":  # the parser folds size and scale into the half extents
+            return Box(np.array(sd.halfExtents, dtype=np.float64) * L), identity, sd
+        if kind == "PlaneShape":
+            axis = str(sd.axis).split(".")[-1]
+            return Plane(quat.rotate(_AXIS_OFFSET[axis], [0.0, 1.0, 0.0]), 0.0), identity, sd
+        if kind == "MeshShape":
+            return _plane_from_mesh(stage, path, sd, L, time), identity, sd
+        if not uniform:
+            raise InvalidArgumentError(f"load_usd: {path}: non-uniform scale {scale.tolist()} on a "
+                                       f"{kind[:-5].lower()} is not supported")
+        if kind == "SphereShape":
+            return Sphere(sd.radius * L), identity, sd
+        axis = str(sd.axis).split(".")[-1]
+        cls = Capsule if kind == "CapsuleShape" else Cylinder
+        return cls(sd.radius * L, sd.halfHeight * L), _AXIS_OFFSET[axis], sd
+    except InvalidArgumentError as e:
+        if path in str(e):
+            raise
+        raise InvalidArgumentError(f"load_usd: {path}: {e}") from e
+
+
+def _plane_from_mesh(stage, path, sd, L, time):
+    """A mesh collider that is one planar quad or triangle → the half space behind its face."""
+    from pxr import UsdGeom
+
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(path))
+    counts = list(mesh.GetFaceVertexCountsAttr().Get(time) or [])
+    pts = np.array(mesh.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
+    idx = np.array(mesh.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
+    if len(counts) != 1 or counts[0] not in (3, 4) or len(idx) != counts[0] or np.any(idx >= len(pts)):
+        raise InvalidArgumentError(f"load_usd: {path}: mesh colliders are supported only as a single "
+                                   "planar quad or triangle (a plane)")
+    p = pts[idx] * np.array(sd.localScale, dtype=np.float64) * L
+    n = np.zeros(3)
+    for k in range(len(p)):  # Newell's normal
+        a, b = p[k], p[(k + 1) % len(p)]
+        n += np.array([(a[1] - b[1]) * (a[2] + b[2]), (a[2] - b[2]) * (a[0] + b[0]),
+                       (a[0] - b[0]) * (a[1] + b[1])])
+    if np.linalg.norm(n) < 1e-12:
+        raise InvalidArgumentError(f"load_usd: {path}: degenerate plane mesh")
+    n /= np.linalg.norm(n)
+    if mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded:
+        n = -n
+    d = p @ n
+    if np.ptp(d) > 1e-4 * max(1.0, float(np.abs(p).max())):
+        raise InvalidArgumentError(f"load_usd: {path}: the mesh quad is not planar")
+    return Plane(n, float(d.mean()))
+
+
+def _mass_of(api, shapes, L, M, path):
+    """Mass [kg] by UsdPhysics' rules (mass, else density × volume) from usd-core's
+    RigidBodyAPI.ComputeMassProperties, with warpbody's shape volumes."""
+    from pxr import Gf, UsdPhysics
+
+    def mass_info(prim):
+        shape = shapes[str(prim.GetPath())][0]
+        vol = shape.volume() / L**3  # in stage units
+        info = UsdPhysics.RigidBodyAPI.MassInformation()
+        info.volume = vol
+        inertia = shape.principal_inertia(1.0) * vol / L**2  # unit density
+        info.inertia = Gf.Matrix3f(*np.diag(inertia).ravel().tolist())
+        info.centerOfMass = Gf.Vec3f(0.0)
+        info.localPos = Gf.Vec3f(0.0)
+        info.localRot = Gf.Quatf(1.0)
+        return info
+
+    mass = api.ComputeMassProperties(mass_info)[0] * M
+    if not mass > 0.0 or not math.isfinite(mass):
+        raise InvalidArgumentError(f"load_usd: {path}: the rigid body's mass is {mass} (author "
+                                   "physics:mass or a density)")
+    return float(mass)
