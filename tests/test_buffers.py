@@ -21,7 +21,7 @@ def _world():
 
 @pytest.mark.parametrize("cls,get", [(BodyStorage, lambda w: w.bodies_storage),
                                      (ContactBuffers, lambda w: w.contacts_buffers),
-                                     (JointStorage, lambda w: w._joints)], ids=lambda x: getattr(x, "__name__", ""))
+                                     (JointStorage, lambda w: w.joint_storage)], ids=lambda x: getattr(x, "__name__", ""))
 def test_arrays_are_the_declared_buffers(cls, get):
     store = get(_world())
     declared = {f.name: f for f in fields(cls)}

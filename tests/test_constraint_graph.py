@@ -118,7 +118,7 @@ def _check_contact_colors(w):
 def _check_joint_colors(w):
     """Joints: the host's greedy colors, as the solver reads them (``order`` grouped by color,
     ``bodies`` per row), share no dynamic body within a color. Returns the number of colors."""
-    js = w._joints
+    js = w.joint_storage
     js.sync()  # rows edited since the last step reach the device at the next one; upload them now
     n = js.count
     if n == 0:

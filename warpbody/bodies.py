@@ -116,6 +116,10 @@ class BodyStorage:
         # set when a field that decides which bodies are simulated is written; the world then has
         # the next step list its awake bodies from every slot (the device keeps the list otherwise)
         self.awake_set_changed = True
+        # bumped (by the world, after a host write or a step) whenever a pose may have changed or
+        # bodies came or went: ray queries refit / rebuild their tree when these moved on
+        self.pose_version = 0
+        self.topology_version = 0
         self.high_water = 0  # slots >= high_water have never been used
         self._grow(capacity)
 

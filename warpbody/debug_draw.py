@@ -150,7 +150,7 @@ class DebugLineBuffers:
                       outputs=[self.contact_line_count], device=d)
             wp.utils.array_scan(self.contact_line_count, self.contact_line_scan, inclusive=True)
             nc = _last(self.contact_line_scan)
-        J, ne = world._joints, 0
+        J, ne = world.joint_storage, 0
         joint_flags = (int(bool(flags & DBG_DRAW_CONSTRAINTS)), int(bool(flags & DBG_DRAW_CONSTRAINT_LIMITS)))
         if J.count and any(joint_flags):
             J.sync()  # frames moved since the last step are drawn where they now are

@@ -211,7 +211,7 @@ class Generic6DofConstraint:
 
     def _frames_changed(self):
         if self._world is not None:
-            self._world._joints.mark_dirty(self)
+            self._world.joint_storage.mark_dirty(self)
             self._world._wake_constraint(self)
 
     # limits and parameters -----------------------------------------------------------------------
@@ -304,7 +304,7 @@ class Generic6DofConstraint:
 
     def _params_changed(self):
         if self._world is not None:
-            self._world._joints.mark_dirty(self, reset_impulses=True)
+            self._world.joint_storage.mark_dirty(self, reset_impulses=True)
             self._world._wake_constraint(self)
 
     # state ---------------------------------------------------------------------------------------
@@ -329,14 +329,14 @@ class Generic6DofConstraint:
         """[N] world-frame force the linear rows applied to body a in the last substep (body b, or
         the world, got the opposite)."""
         self._require_added()
-        return self._world._joints.read("applied_force", self._slot)
+        return self._world.joint_storage.read("applied_force", self._slot)
 
     @property
     def applied_torque(self):
         """[N m] world-frame torque the angular rows applied to body a (approximate: the twist
         and swing rows are not unit axes)."""
         self._require_added()
-        return self._world._joints.read("applied_torque", self._slot)
+        return self._world.joint_storage.read("applied_torque", self._slot)
 
     def _require_added(self):
         if self._world is None:

@@ -144,7 +144,7 @@ class RayCaster:
         if st.capacity != self.capacity:
             self.capacity = st.capacity
             self.excluded = wp.zeros(self.capacity, dtype=int, device=d)
-        version = (world._pose_version, world._topology_version)
+        version = (world.bodies_storage.pose_version, world.bodies_storage.topology_version)
         if self._leaves_at == version:
             return version
         if self._leaves_at is None or self._leaves_at[1] != version[1]:  # bodies came or went

@@ -60,7 +60,7 @@ class World:
         self.constraint_graph = ConstraintGraph(self.device, 4 * cap, cap)
         self.islands = Islands(self.device, cap)
         self.interpolation = integrate.Interpolation(self.device, cap)
-        self._joints = JointStorage(self.device)
+        self.joint_storage = JointStorage(self.device)
         self._sleeping = bool(sleeping)
         self._deactivation_time = island.DEACTIVATION_TIME
         self._host_views = {}  # id → (array, numpy view) of device scalars the host writes often
@@ -83,10 +83,6 @@ class World:
         self.local_time = 0.0  # [s] accumulated time not yet simulated (Bullet's m_localTime)
         self.time = 0.0  # [s] simulated time
         self.step_count = 0  # fixed steps taken
-        # bumped whenever a body pose may have changed / bodies came or went: ray queries
-        # refit / rebuild their tree when these moved on since they last looked
-        self._pose_version = 0
-        self._topology_version = 0
         self.ray_caster = raycast.RayCaster(self.device)
         self.viz = debug_draw.Viz(self.device)  # debug mode, drawer, line buffers, renderer
 
@@ -159,7 +155,7 @@ class World:
         wp.launch(step_kernels.set_flag, dim=1, inputs=[0], outputs=[self._find_contacts_again],
                   device=self.device)
         with stage("broadphase"):
-            self.broadphase.find_pairs(b, dt, c, self._joints)
+            self.broadphase.find_pairs(b, dt, c, self.joint_storage)
         wp.launch(step_kernels.open_step_guard, dim=1,
                   inputs=[self.broadphase.row_overflow, c.pair_overflow, self.broadphase.awake_count],
                   outputs=[self._guard, self._steps_completed, self._maybe_awake], device=self.device)
@@ -177,7 +173,7 @@ class World:
     def _solve_fixed_step(self, stage):
         b, c, graph, dt, substeps = (self.bodies_storage, self.contacts_buffers, self.constraint_graph,
                                      self._dt, self._substeps)
-        joints = self._joints
+        joints = self.joint_storage
         integrate.mark_moving_bodies(b, self.interpolation, self.broadphase)
         with stage("prepare_contacts"):
             contact_solver.prepare_contacts(b, c, dt, substeps)
@@ -254,7 +250,7 @@ class World:
     def _begin_steps(self, h):
         """Host bookkeeping before fixed steps of h seconds: device copies of what changed, and a
         tree rebuild when due."""
-        self._joints.sync()
+        self.joint_storage.sync()
         self._sync_awake_set()
         if self._graph_dt != h:
             self._write_scalar(self._dt, h)
@@ -278,7 +274,7 @@ class World:
             self._forces_applied = False
         self.time += n * h
         self.step_count += n
-        self._pose_version += 1
+        self.bodies_storage.pose_version += 1
 
     def _run_fixed_steps(self, n, h):
         self._begin_steps(h)
@@ -324,7 +320,7 @@ class World:
         pairs = max(self.contacts_buffers.capacity, 4 * cap)
         self.contacts_buffers.resize(pairs, cap)
         self.constraint_graph.resize(pairs, cap)
-        self._joints.rebuild_topology(cap, self.bodies_storage.inv_mass.numpy())
+        self.joint_storage.rebuild_topology(cap, self.bodies_storage.inv_mass.numpy())
         self._invalidate_graph()
 
     def _fixed_step_graph(self):
@@ -542,7 +538,7 @@ class World:
             self._update_planes()
         self._note_restitution(re)
         self._tree_dirty = True
-        self._topology_version += 1
+        self.bodies_storage.topology_version += 1
         return BodyArray(self, idx, st.generation[idx])
 
     def destroy_body(self, body):
@@ -567,7 +563,7 @@ class World:
             if not self.device.is_cpu:
                 c.manifold_point_count.assign(counts)
         gone = set(idx.tolist())
-        attached = [cn for cn in self._joints.constraints
+        attached = [cn for cn in self.joint_storage.constraints
                     if cn.body_a.index in gone or (cn.body_b is not None and cn.body_b.index in gone)]
         if attached:  # a constraint cannot outlive its bodies (Bullet would dangle)
             self._detach_constraints(attached)
@@ -580,7 +576,7 @@ class World:
         if had_plane:
             self._update_planes()
         self._tree_dirty = True
-        self._topology_version += 1
+        self.bodies_storage.topology_version += 1
 
     def _update_planes(self):
         slots = [i for i, s in enumerate(self._shapes) if isinstance(s, Plane)]
@@ -877,8 +873,8 @@ class World:
         for cn in cs:
             cn._disable_collisions = bool(disable_collisions_between_linked_bodies)
             cn._world = self
-            self._joints.add(cn)
-        self._joints.rebuild_topology(self.capacity, inv_mass)
+            self.joint_storage.add(cn)
+        self.joint_storage.rebuild_topology(self.capacity, inv_mass)
         idx = [b.index for cn in cs for b in (cn.body_a, cn.body_b) if b is not None]
         self._wake(np.asarray(idx, dtype=np.int32))
         self._invalidate_graph()
@@ -892,15 +888,15 @@ class World:
 
     def _detach_constraints(self, constraints):
         for cn in constraints:
-            self._joints.remove(cn)
+            self.joint_storage.remove(cn)
             cn._world = None
-        self._joints.rebuild_topology(self.capacity, self.bodies_storage.inv_mass.numpy())
+        self.joint_storage.rebuild_topology(self.capacity, self.bodies_storage.inv_mass.numpy())
         self._invalidate_graph()
 
     @property
     def constraints(self):
         """The constraints in this world, in slot order."""
-        return list(self._joints.constraints)
+        return list(self.joint_storage.constraints)
 
     def _wake_constraint(self, cn):
         idx = [b.index for b in (cn.body_a, cn.body_b) if b is not None and self._is_live(b)]
@@ -992,7 +988,7 @@ class World:
             self._wake(idx)
         if name in ("position", "rotation"):  # a teleport: no interpolation smear across it
             self._tree_dirty = True
-            self._pose_version += 1
+            self.bodies_storage.pose_version += 1
             st.write("prev_" + name, idx, vals)
             st.write("interp_" + name, idx, vals)
 
