@@ -719,7 +719,9 @@ def apply_restitution(
         e = batch_restitution[bt]
         if wp.max(e) == 0.0:
             continue
-        # resting bodies with restitution: no point approached fast enough, nothing to sweep
+        # the points that bounce (1 per lane): approached faster than the threshold, carried load;
+        # resting bodies with restitution have none, and their batch is skipped
+        bouncing = wide_points(0.0)
         bounces = int(0)
         for k in range(batch_point_count[bt]):
             ws = bt * MAX_POINTS + k
@@ -727,6 +729,7 @@ def apply_restitution(
             top = row_max_impulse[ws]
             for lane in range(lanes):
                 if e[lane] > 0.0 and v0[lane] <= -threshold and top[lane] != 0.0:
+                    bouncing[k, lane] = 1.0
                     bounces = 1
         if bounces == 0:
             continue
@@ -744,11 +747,7 @@ def apply_restitution(
                 ws = bt * MAX_POINTS + k
                 rows = ws * ROWS_PER_POINT
                 v0 = row_relative_velocity[ws]
-                top = row_max_impulse[ws]
-                gate = wide(0.0)
-                for lane in range(lanes):
-                    if e[lane] > 0.0 and v0[lane] <= -threshold and top[lane] != 0.0:
-                        gate[lane] = mask[lane]
+                gate = wp.cw_mul(bouncing[k], mask)
                 imp = row_impulse[ws]
                 vn = w3_dot(vb - va, n) + w3_dot(wb, row_angular[rows + ROW_JB]) - w3_dot(
                     wa, row_angular[rows + ROW_JA])

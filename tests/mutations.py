@@ -499,7 +499,7 @@ def _check_imports_from(dest):
 
 
 def _pytest(dest, tests, timeout):
-    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-p", "no:randomly", *tests]
+    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests]
     t0 = time.perf_counter()
     try:
         r = subprocess.run(cmd, cwd=dest, env=_env(dest), capture_output=True, text=True, timeout=timeout)
@@ -520,7 +520,6 @@ def run_one(m, timeout, keep=False):
         err = _apply(dest, m)
         if err:
             return {"name": m.name, "stage": m.stage, "result": "bad entry", "detail": err, "seconds": 0.0}
-        _check_imports_from(dest)
         rc, out, secs = _pytest(dest, m.tests, timeout)
         if rc is None:
             result, detail = "error", f"timed out after {timeout} s"
@@ -538,12 +537,16 @@ def run_one(m, timeout, keep=False):
             shutil.rmtree(dest, ignore_errors=True)
 
 
-def baseline(selected, timeout):
+def baseline(selected, timeout, run_tests=True):
+    """Check on an unmutated copy that it is the copy that gets imported, then (``run_tests``)
+    that every selected test passes there."""
     tests = sorted({t for m in selected for t in m.tests})
     dest = tempfile.mkdtemp(prefix="mut_baseline_")
     try:
         _copy_tree(dest)
         _check_imports_from(dest)
+        if not run_tests:
+            return
         rc, out, secs = _pytest(dest, tests, timeout * 4)
     finally:
         shutil.rmtree(dest, ignore_errors=True)
@@ -589,8 +592,7 @@ def main(argv=None):
         for m in selected:
             print(f"{m.name:40s} {m.stage:12s} {m.why}")
         return 0
-    if not a.no_baseline:
-        baseline(selected, a.timeout)
+    baseline(selected, a.timeout, run_tests=not a.no_baseline)
     rows = []
     t0 = time.perf_counter()
     for k, m in enumerate(selected):
