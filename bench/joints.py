@@ -73,7 +73,7 @@ def run(n, frames):
     import pybullet as p
 
     peer = build_pybullet(world, hz=60, iterations=10)
-    slot_to_id = dict(zip(world.bodies.indices.tolist(), peer._all))
+    slot_to_id = dict(zip(world.bodies.indices.tolist(), peer.all_ids))
     t0 = time.perf_counter()
     # pybullet refuses a point-to-point from a maximal-coordinate body to the world (-1): pin to a
     # static, non-colliding anchor body at the origin instead

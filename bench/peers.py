@@ -83,7 +83,7 @@ class PyBulletPeer:
     def __init__(self, world, hz=60, iterations=10, mix="match", maximal_coordinates=True):
         import pybullet as p
 
-        self._p = p
+        self.p = p
         self.hz, self.iterations = hz, iterations
         self.cid = p.connect(p.DIRECT)
         c = self.cid
@@ -92,7 +92,7 @@ class PyBulletPeer:
         p.setPhysicsEngineParameter(fixedTimeStep=1.0 / hz, numSolverIterations=iterations,
                                     numSubSteps=0, physicsClientId=c)
         mixf = math.sqrt if mix == "match" else (lambda x: x)
-        self.ids, self._all = [], []
+        self.ids, self.all_ids = [], []  # dynamic bodies; every body in slot order
         for r in recs:
             bid = self._create(r, maximal_coordinates)
             p.changeDynamics(bid, -1, lateralFriction=mixf(r["friction"]),
@@ -109,7 +109,7 @@ class PyBulletPeer:
                     p.resetBaseVelocity(bid, r["lin_vel"].tolist(), r["ang_vel"].tolist(),
                                         physicsClientId=c)
                 self.ids.append(bid)
-            self._all.append(bid)
+            self.all_ids.append(bid)
         self.settings = dict(engine="pybullet " + _pybullet_version(), hz=hz, iterations=iterations,
                              sub_steps=0, damping=0.0, friction_mix=mix,
                              bodies="maximal coordinates (btRigidBody)" if maximal_coordinates
@@ -117,7 +117,7 @@ class PyBulletPeer:
         self.set_sleeping(False)
 
     def _create(self, r, maximal):
-        p, c, s = self._p, self.cid, r["shape"]
+        p, c, s = self.p, self.cid, r["shape"]
         kind = _shape_kind(s)
         pos, rot = r["pos"], r["rot"]
         frame = (0.0, 0.0, 0.0, 1.0)
@@ -141,18 +141,18 @@ class PyBulletPeer:
                                  useMaximalCoordinates=maximal, physicsClientId=c)
 
     def step(self):
-        self._p.stepSimulation(physicsClientId=self.cid)
+        self.p.stepSimulation(physicsClientId=self.cid)
 
     def positions(self):
-        g = self._p.getBasePositionAndOrientation
+        g = self.p.getBasePositionAndOrientation
         return np.array([g(b, physicsClientId=self.cid)[0] for b in self.ids], dtype=np.float64).reshape(-1, 3)
 
     def rotations(self):
-        g = self._p.getBasePositionAndOrientation
+        g = self.p.getBasePositionAndOrientation
         return np.array([g(b, physicsClientId=self.cid)[1] for b in self.ids], dtype=np.float64).reshape(-1, 4)
 
     def set_sleeping(self, enabled):
-        p = self._p
+        p = self.p
         state = p.ACTIVATION_STATE_ENABLE_SLEEPING if enabled else p.ACTIVATION_STATE_DISABLE_SLEEPING
         for b in self.ids:
             p.changeDynamics(b, -1, activationState=state, physicsClientId=self.cid)
@@ -160,13 +160,13 @@ class PyBulletPeer:
         return True
 
     def nudge(self, index, velocity):
-        p, b = self._p, self.ids[index]
+        p, b = self.p, self.ids[index]
         p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=self.cid)
         p.resetBaseVelocity(b, linearVelocity=list(map(float, velocity)), physicsClientId=self.cid)
 
     def close(self):
         if self.cid is not None:
-            self._p.disconnect(physicsClientId=self.cid)
+            self.p.disconnect(physicsClientId=self.cid)
             self.cid = None
 
 

@@ -64,10 +64,10 @@ def run_pybullet(world, a, b, runs):
     import peers
 
     peer = peers.build_pybullet(world, 60, 10)
-    p, c = peer._p, peer.cid
+    p, c = peer.p, peer.cid
     p.performCollisionDetection(physicsClientId=c)
-    slot_of = np.full(max(peer._all) + 2, -1, np.int64)
-    slot_of[np.asarray(peer._all)] = world.bodies.indices
+    slot_of = np.full(max(peer.all_ids) + 2, -1, np.int64)
+    slot_of[np.asarray(peer.all_ids)] = world.bodies.indices
     af, bf = a.tolist(), b.tolist()
     times, cpu, body = [], [], None
     for _ in range(runs):
@@ -110,11 +110,11 @@ def main(argv=None):
     default_scale = rc.GRID_CELL_SCALE
     for sc in [float(x) for x in args.scales.split(",") if x]:
         rc.GRID_CELL_SCALE = sc
-        world.ray_caster._closest_at = None  # rebuild the grid at this scale
+        world.ray_caster.invalidate()  # rebuild the grid at this scale
         _, t, _ = run_warpbody(world, a, b, 3)
         sens[str(sc)] = len(a) / float(np.median(t))
     rc.GRID_CELL_SCALE = default_scale
-    world.ray_caster._closest_at = None
+    world.ray_caster.invalidate()
     mine["cell_scale"] = default_scale
     mine["rays_per_s_at_other_cell_scales"] = sens
     out = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "warp": wp.config.version,

@@ -70,7 +70,7 @@ def grid_scene(boxes, settle, width, height):
 
 
 def pybullet_frame(peer, cam):
-    p = peer._p
+    p = peer.p
     view = p.computeViewMatrix(cam.position.tolist(), cam.target.tolist(), cam.up.tolist(),
                                physicsClientId=peer.cid)
     proj = p.computeProjectionMatrixFOV(cam.fov_y, cam.aspect, cam.near, cam.far, physicsClientId=peer.cid)
@@ -89,7 +89,7 @@ def run_scene(world, cam, frames):
         lambda: wb.render(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME | wb.DBG_DRAW_AABB), frames)
     rows["warpbody solid + id image"] = median_ms(lambda: wb.render(world, cam, return_ids=True), frames)
     image, ids = wb.render(world, cam, return_ids=True)
-    triangles = int(world._renderer.body_triangle_scan.numpy()[-1])
+    triangles = int(world.viz.renderer.body_triangle_scan.numpy()[-1])
 
     peer = build_pybullet(world)
     frame = pybullet_frame(peer, cam)
@@ -97,8 +97,8 @@ def run_scene(world, cam, frames):
     seg = np.asarray(frame()[4], dtype=np.int64).reshape(cam.height, cam.width)
     # peer body k is warpbody's k-th live body; the mask holds objectUniqueId (+ link bits)
     slots = world.bodies_storage.live_indices()
-    lookup = np.full(max(peer._all) + 2, -1, dtype=np.int64)
-    lookup[np.asarray(peer._all)] = slots
+    lookup = np.full(max(peer.all_ids) + 2, -1, dtype=np.int64)
+    lookup[np.asarray(peer.all_ids)] = slots
     pb_ids = np.where(seg >= 0, lookup[np.clip(seg & 0xFFFFFF, 0, len(lookup) - 1)], -1)
     peer.close()
     return {

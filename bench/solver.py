@@ -75,7 +75,7 @@ def run_warpbody(spec):
     stages = {k: float(np.median([p[k] for p in prof])) * 1e3 for k in prof[0]}
     out["stages_uncaptured_ms"] = stages
     # Python share of step(): step() wall time against the bare graph replay
-    graph = world._fixed_step_graph()
+    graph = world.pipeline.fixed_step_graph()
     reps = max(spec["frames"] // 10, 5)
     t0 = time.perf_counter()
     for _ in range(reps):
@@ -129,9 +129,9 @@ def scale_run():
     world.step(1 / 60)
     ms, chunks = chunked_median(lambda: world.step(1 / 60), 10)
     nbytes = 0
-    for obj in (world.bodies_storage.arrays, vars(world.broadphase), vars(world.contacts_buffers),
-                vars(world.constraint_graph)):
-        for a in obj.values():
+    for owner in (world.bodies_storage, world.broadphase, world.contacts_buffers, world.constraint_graph):
+        for name in dir(owner):
+            a = getattr(owner, name, None)
             if isinstance(a, wp.array):
                 nbytes += a.capacity
     return {"bodies": world.body_count, "ms_per_frame": ms, "chunks_ms": chunks,

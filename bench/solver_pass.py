@@ -37,7 +37,7 @@ def main(argv=None):
     cs.MANIFOLD_SWEEPS = cs.RELAX_SWEEPS = a.sweeps
     b, c, g = w.bodies_storage, w.contacts_buffers, w.constraint_graph
     with wp.ScopedCapture(device=w.device) as cap:
-        cs.solve(b, c, g, w._dt, w.solver_substeps, use_bias=not a.relax)
+        cs.solve(b, c, g, w.pipeline.dt, w.solver_substeps, use_bias=not a.relax)
     for _ in range(3):
         wp.capture_launch(cap.graph)
     wp.synchronize_device(w.device)

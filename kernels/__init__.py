@@ -1,7 +1,7 @@
 """Device code of warpbody: Warp kernels and the ``@wp.func`` helpers they share, nothing else.
 
 One module per pipeline stage; the host code that launches a stage lives in the ``warpbody``
-module of the same name (``step`` is launched by ``warpbody/world.py``):
+module of the same name (``step`` is launched by ``warpbody/pipeline.py``):
 
 - ``common``            shape encoding, bounding radius and world AABB, quaternion and inertia
                         helpers, per-thread blocks over device counts, pair look-up

@@ -7,10 +7,10 @@ from .common import world_inv_inertia_mul
 
 @wp.kernel
 def scatter_vec3(
-    # inputs
+    # in:
     indices: wp.array(dtype=int),
     values: wp.array(dtype=wp.vec3),
-    # outputs
+    # out:
     out: wp.array(dtype=wp.vec3),
 ):
     k = wp.tid()
@@ -19,10 +19,10 @@ def scatter_vec3(
 
 @wp.kernel
 def scatter_quat(
-    # inputs
+    # in:
     indices: wp.array(dtype=int),
     values: wp.array(dtype=wp.quat),
-    # outputs
+    # out:
     out: wp.array(dtype=wp.quat),
 ):
     k = wp.tid()
@@ -31,10 +31,10 @@ def scatter_quat(
 
 @wp.kernel
 def accumulate_vec3(
-    # inputs
+    # in:
     indices: wp.array(dtype=int),
     values: wp.array(dtype=wp.vec3),
-    # outputs
+    # out:
     out: wp.array(dtype=wp.vec3),
 ):
     k = wp.tid()
@@ -43,15 +43,16 @@ def accumulate_vec3(
 
 @wp.kernel
 def apply_impulses(
-    # inputs
+    # in:
     indices: wp.array(dtype=int),
     impulses: wp.array(dtype=wp.vec3),
     points: wp.array(dtype=wp.vec3),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_inv_mass: wp.array(dtype=float),
     body_inv_inertia: wp.array(dtype=wp.vec3),
-    # outputs
+    # out:
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
 ):
@@ -71,12 +72,13 @@ def apply_impulses(
 
 @wp.kernel
 def apply_forces_at_points(
-    # inputs
+    # in:
     indices: wp.array(dtype=int),
     forces: wp.array(dtype=wp.vec3),
     points: wp.array(dtype=wp.vec3),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
-    # outputs
+    # out:
     body_force: wp.array(dtype=wp.vec3),
     body_torque: wp.array(dtype=wp.vec3),
 ):

@@ -48,17 +48,18 @@ def swept_aabb(i: int, h: float, speculative_distance: float, body_position: wp.
 
 @wp.kernel
 def compute_all_aabbs(
-    # inputs
+    # in:
     stride: int,
     dt: wp.array(dtype=float),
     speculative_distance: float,
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
-    # outputs
+    # out:
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
 ):
@@ -72,7 +73,7 @@ def compute_all_aabbs(
 
 @wp.kernel
 def begin_awake_list(
-    # outputs
+    # out:
     awake_count: wp.array(dtype=int),
     prev_awake_count: wp.array(dtype=int),
 ):
@@ -83,11 +84,11 @@ def begin_awake_list(
 
 @wp.kernel
 def retire_awake_list(
-    # inputs
+    # in:
     stride: int,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
-    # outputs
+    # out:
     row_count: wp.array(dtype=int),
     prev_awake_list: wp.array(dtype=int),
 ):
@@ -122,15 +123,16 @@ def store_aabb(i: int, lo: wp.vec3, hi: wp.vec3, aabb_lower: wp.array(dtype=wp.v
 
 @wp.kernel
 def filter_awake_list(
-    # inputs
+    # in:
     stride: int,
     rebuild: wp.array(dtype=int),
     prev_awake_count: wp.array(dtype=int),
     prev_awake_list: wp.array(dtype=int),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_awake: wp.array(dtype=int),
     body_shape_type: wp.array(dtype=int),
-    # outputs
+    # out:
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
 ):
@@ -149,10 +151,11 @@ def filter_awake_list(
 
 @wp.kernel
 def build_awake_list(
-    # inputs
+    # in:
     stride: int,
     dt: wp.array(dtype=float),
     speculative_distance: float,
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_linear_velocity: wp.array(dtype=wp.vec3),
@@ -161,7 +164,7 @@ def build_awake_list(
     body_awake: wp.array(dtype=int),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
-    # outputs
+    # out:
     body_awake_changed: wp.array(dtype=int),
     row_count: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
@@ -190,7 +193,7 @@ def build_awake_list(
 
 @wp.kernel
 def end_awake_list_rebuild(
-    # outputs
+    # out:
     rebuild: wp.array(dtype=int),
 ):
     rebuild[0] = 0
@@ -198,13 +201,14 @@ def end_awake_list_rebuild(
 
 @wp.kernel
 def update_aabbs(
-    # inputs
+    # in:
     stride: int,
     settling: int,
     dt: wp.array(dtype=float),
     speculative_distance: float,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_linear_velocity: wp.array(dtype=wp.vec3),
@@ -213,7 +217,7 @@ def update_aabbs(
     body_awake: wp.array(dtype=int),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
-    # outputs
+    # out:
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
     leaf_dirty: wp.array(dtype=int),
@@ -238,10 +242,10 @@ def update_aabbs(
 
 @wp.kernel
 def check_refit(
-    # inputs
+    # in:
     dirty_count: wp.array(dtype=int),
     refit_threshold: int,
-    # outputs
+    # out:
     refit_needed: wp.array(dtype=int),
 ):
     refit_needed[0] = wp.where(dirty_count[0] > refit_threshold, 1, 0)
@@ -249,11 +253,11 @@ def check_refit(
 
 @wp.kernel
 def clear_dirty_leaves(
-    # inputs
+    # in:
     stride: int,
     dirty_count: wp.array(dtype=int),
     dirty_list: wp.array(dtype=int),
-    # outputs
+    # out:
     leaf_dirty: wp.array(dtype=int),
 ):
     """After a refit, every leaf holds its body's box again."""
@@ -264,7 +268,7 @@ def clear_dirty_leaves(
 
 @wp.kernel
 def end_refit(
-    # outputs
+    # out:
     dirty_count: wp.array(dtype=int),
     refit_count: wp.array(dtype=int),
 ):
@@ -347,7 +351,7 @@ def aabbs_overlap(lo_a: wp.vec3, hi_a: wp.vec3, lo_b: wp.vec3, hi_b: wp.vec3):
 
 @wp.kernel
 def find_pairs(
-    # inputs
+    # in:
     stride: int,
     bvh: wp.uint64,
     row_capacity: int,
@@ -362,6 +366,9 @@ def find_pairs(
     aabb_upper: wp.array(dtype=wp.vec3),
     plane_count: wp.array(dtype=int),
     plane_slots: wp.array(dtype=int),
+    linked_count: int,
+    linked_keys: wp.array(dtype=wp.int64),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_linear_velocity: wp.array(dtype=wp.vec3),
@@ -371,9 +378,7 @@ def find_pairs(
     body_awake: wp.array(dtype=int),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
-    linked_count: int,
-    linked_keys: wp.array(dtype=wp.int64),
-    # outputs
+    # out:
     row_pairs: wp.array(dtype=int),
     row_margin: wp.array(dtype=float),
     row_count: wp.array(dtype=int),
@@ -432,7 +437,7 @@ def find_pairs(
 
 @wp.kernel
 def compact_pairs(
-    # inputs
+    # in:
     stride: int,
     row_capacity: int,
     pair_capacity: int,
@@ -442,7 +447,7 @@ def compact_pairs(
     row_margin: wp.array(dtype=float),
     row_count: wp.array(dtype=int),
     row_offset: wp.array(dtype=int),
-    # outputs
+    # out:
     pairs: wp.array(dtype=wp.vec2i),
     pair_margin: wp.array(dtype=float),
     pair_count: wp.array(dtype=int),

@@ -49,12 +49,12 @@ def body_free(i: int, dynamic: bool, round_: int, body_colors: wp.array(dtype=in
 
 @wp.kernel
 def reset_coloring(
-    # inputs
+    # in:
     stride: int,
     constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
     constraint_active: wp.array(dtype=int),
-    # outputs
+    # out:
     constraint_color: wp.array(dtype=int),
     body_colors: wp.array(dtype=int),
     graph_state: wp.array(dtype=int),
@@ -75,14 +75,15 @@ def reset_coloring(
 
 @wp.kernel
 def keep_previous_colors(
-    # inputs
+    # in:
     stride: int,
     constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
-    body_inv_mass: wp.array(dtype=float),
     constraint_previous: wp.array(dtype=int),
     prev_color: wp.array(dtype=int),
-    # outputs
+    # bodies:
+    body_inv_mass: wp.array(dtype=float),
+    # out:
     constraint_color: wp.array(dtype=int),
     body_colors: wp.array(dtype=int),
     color_count: wp.array(dtype=int),
@@ -117,7 +118,7 @@ def keep_previous_colors(
 
 @wp.kernel
 def reset_color_bins(
-    # outputs
+    # out:
     color_count: wp.array(dtype=int),
     color_cursor: wp.array(dtype=int),
 ):
@@ -128,10 +129,10 @@ def reset_color_bins(
 
 @wp.kernel
 def reset_claims(
-    # inputs
+    # in:
     stride: int,
     graph_state: wp.array(dtype=int),
-    # outputs
+    # out:
     body_claim: wp.array(dtype=wp.int64),
 ):
     """Before the first round only (it runs inside the rounds loop, so a step that colors
@@ -145,15 +146,16 @@ def reset_claims(
 
 @wp.kernel
 def bid_for_bodies(
-    # inputs
+    # in:
     stride: int,
     constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
     constraint_color: wp.array(dtype=int),
+    graph_state: wp.array(dtype=int),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_colors: wp.array(dtype=int),
-    graph_state: wp.array(dtype=int),
-    # outputs
+    # out:
     body_claim: wp.array(dtype=wp.int64),
 ):
     r = graph_state[0]
@@ -174,13 +176,14 @@ def bid_for_bodies(
 
 @wp.kernel
 def take_colors(
-    # inputs
+    # in:
     stride: int,
     constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_claim: wp.array(dtype=wp.int64),
-    # outputs
+    # out:
     body_colors: wp.array(dtype=int),
     constraint_color: wp.array(dtype=int),
     color_count: wp.array(dtype=int),
@@ -212,7 +215,7 @@ def take_colors(
 
 @wp.kernel
 def next_bid_pass(
-    # outputs
+    # out:
     graph_state: wp.array(dtype=int),
 ):
     graph_state[3] = graph_state[3] + 1
@@ -220,7 +223,7 @@ def next_bid_pass(
 
 @wp.kernel
 def next_round(
-    # outputs
+    # out:
     graph_state: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
 ):
@@ -233,10 +236,10 @@ def next_round(
 
 @wp.kernel
 def assign_overflow(
-    # inputs
+    # in:
     stride: int,
     constraint_count: wp.array(dtype=int),
-    # outputs
+    # out:
     constraint_color: wp.array(dtype=int),
     color_count: wp.array(dtype=int),
 ):
@@ -248,13 +251,13 @@ def assign_overflow(
 
 @wp.kernel
 def scatter_by_color(
-    # inputs
+    # in:
     stride: int,
     constraint_count: wp.array(dtype=int),
     constraint_color: wp.array(dtype=int),
     color_start: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
-    # outputs
+    # out:
     color_cursor: wp.array(dtype=int),
     color_order: wp.array(dtype=int),
     batch_constraint: wp.array(dtype=int),
@@ -275,9 +278,9 @@ def scatter_by_color(
 
 @wp.kernel
 def color_ranges(
-    # inputs
+    # in:
     color_count: wp.array(dtype=int),
-    # outputs
+    # out:
     color_start: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
     batch_constraint: wp.array(dtype=int),
@@ -304,9 +307,9 @@ def color_ranges(
 
 @wp.kernel
 def begin_color_pass(
-    # inputs
+    # in:
     graph_state: wp.array(dtype=int),
-    # outputs
+    # out:
     cursor: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
 ):
@@ -319,9 +322,9 @@ def begin_color_pass(
 
 @wp.kernel
 def next_color(
-    # inputs
+    # in:
     graph_state: wp.array(dtype=int),
-    # outputs
+    # out:
     cursor: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
 ):
@@ -335,7 +338,7 @@ def next_color(
 
 @wp.kernel
 def clear_graph_state(
-    # outputs
+    # out:
     graph_state: wp.array(dtype=int),
 ):
     graph_state[wp.tid()] = 0
@@ -343,7 +346,7 @@ def clear_graph_state(
 
 @wp.kernel
 def start_rounds(
-    # outputs
+    # out:
     graph_state: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
 ):

@@ -98,7 +98,7 @@ def find_previous_point(
 
 @wp.kernel
 def prepare_contacts(
-    # inputs
+    # in:
     stride: int,
     dt: wp.array(dtype=float),
     substeps: int,
@@ -112,12 +112,6 @@ def prepare_contacts(
     contact_point_a: wp.array(dtype=wp.vec3),
     contact_point_b: wp.array(dtype=wp.vec3),
     contact_feature: wp.array(dtype=int),
-    body_position: wp.array(dtype=wp.vec3),
-    body_rotation: wp.array(dtype=wp.quat),
-    body_inv_mass: wp.array(dtype=float),
-    body_friction: wp.array(dtype=float),
-    body_restitution: wp.array(dtype=float),
-    body_awake: wp.array(dtype=int),
     manifold_previous: wp.array(dtype=int),
     manifold_cached: wp.array(dtype=int),
     prev_pairs: wp.array(dtype=wp.vec2i),
@@ -126,7 +120,14 @@ def prepare_contacts(
     prev_local_a: wp.array(dtype=wp.vec3),
     prev_normal_impulse: wp.array(dtype=float),
     prev_tangent_impulse: wp.array(dtype=wp.vec3),
-    # outputs
+    # bodies:
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_inv_mass: wp.array(dtype=float),
+    body_friction: wp.array(dtype=float),
+    body_restitution: wp.array(dtype=float),
+    body_awake: wp.array(dtype=int),
+    # out:
     constraint_active: wp.array(dtype=int),
     manifold_inv_mass: wp.array(dtype=wp.vec2),
     manifold_tangent: wp.array(dtype=wp.vec3),
@@ -308,7 +309,7 @@ def batch_range(cursor: wp.array(dtype=int), batch_start: wp.array(dtype=int)):
 
 @wp.kernel
 def build_contact_batches(
-    # inputs
+    # in:
     stride: int,
     lanes: int,
     batch_start: wp.array(dtype=int),
@@ -325,12 +326,13 @@ def build_contact_batches(
     contact_point_b: wp.array(dtype=wp.vec3),
     contact_separation: wp.array(dtype=float),
     contact_impulse: wp.array(dtype=wp.vec3),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
     body_inv_inertia: wp.array(dtype=wp.vec3),
-    # outputs
+    # out:
     batch_body_a: wp.array(dtype=widei),
     batch_body_b: wp.array(dtype=widei),
     batch_inv_mass_a: wp.array(dtype=wide),
@@ -494,7 +496,7 @@ def store_velocities(ids_a: widei, ids_b: widei, write_a: wide, write_b: wide, v
 
 @wp.kernel
 def warm_start_contacts(
-    # inputs
+    # in:
     stride: int,
     cursor: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
@@ -508,7 +510,7 @@ def warm_start_contacts(
     batch_point_count: wp.array(dtype=int),
     row_angular: wp.array(dtype=wide3),
     row_impulse: wp.array(dtype=wide3),
-    # outputs
+    # out:
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
 ):
@@ -566,7 +568,7 @@ def coulomb_scale(f1: wide, f2: wide, limit: wide):
 
 @wp.kernel
 def solve_contacts(
-    # inputs
+    # in:
     stride: int,
     use_bias: int,
     dt: wp.array(dtype=float),
@@ -588,10 +590,11 @@ def solve_contacts(
     row_angular: wp.array(dtype=wide3),
     row_mass: wp.array(dtype=wide3),
     row_separation: wp.array(dtype=wide),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_prev_position: wp.array(dtype=wp.vec3),
     body_delta_rotation: wp.array(dtype=wp.vec3),
-    # outputs
+    # out:
     row_impulse: wp.array(dtype=wide3),
     row_max_impulse: wp.array(dtype=wide),
     body_linear_velocity: wp.array(dtype=wp.vec3),
@@ -684,7 +687,7 @@ def solve_contacts(
 
 @wp.kernel
 def apply_restitution(
-    # inputs
+    # in:
     stride: int,
     lanes: int,
     threshold: float,
@@ -704,7 +707,7 @@ def apply_restitution(
     row_relative_velocity: wp.array(dtype=wide),
     row_max_impulse: wp.array(dtype=wide),
     sweeps: int,
-    # outputs
+    # out:
     row_impulse: wp.array(dtype=wide3),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
@@ -765,14 +768,14 @@ def apply_restitution(
 
 @wp.kernel
 def unpack_batch_impulses(
-    # inputs
+    # in:
     stride: int,
     lanes: int,
     batch_start: wp.array(dtype=int),
     batch_constraint: wp.array(dtype=int),
     manifold_point_count: wp.array(dtype=int),
     row_impulse: wp.array(dtype=wide3),
-    # outputs
+    # out:
     contact_impulse: wp.array(dtype=wp.vec3),
 ):
     """The step's final impulses back in pair order (warm starting, world.contacts())."""
@@ -807,7 +810,7 @@ def color_slot(t: int, k: int, stride: int, cursor: wp.array(dtype=int), color_s
 
 @wp.kernel
 def store_impulses(
-    # inputs
+    # in:
     stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
@@ -821,9 +824,10 @@ def store_impulses(
     contact_local_a: wp.array(dtype=wp.vec3),
     contact_local_b: wp.array(dtype=wp.vec3),
     contact_impulse: wp.array(dtype=wp.vec3),
+    # bodies:
     body_prev_rotation: wp.array(dtype=wp.quat),
     body_inv_mass: wp.array(dtype=float),
-    # outputs
+    # out:
     prev_pairs: wp.array(dtype=wp.vec2i),
     prev_point_count: wp.array(dtype=int),
     prev_normal_body: wp.array(dtype=int),
@@ -870,7 +874,7 @@ def store_impulses(
 
 @wp.kernel
 def solve_contact_positions(
-    # inputs
+    # in:
     stride: int,
     baumgarte: float,
     linear_slop: float,
@@ -885,9 +889,10 @@ def solve_contact_positions(
     manifold_normal: wp.array(dtype=wp.vec3),
     contact_local_a: wp.array(dtype=wp.vec3),
     contact_local_b: wp.array(dtype=wp.vec3),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_inv_inertia: wp.array(dtype=wp.vec3),
-    # outputs
+    # out:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
 ):

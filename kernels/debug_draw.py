@@ -144,11 +144,12 @@ def plane_frame(p: wp.vec4, pos: wp.vec3, rot: wp.quat):
 
 @wp.kernel
 def count_body_lines(
-    # inputs
+    # in:
     stride: int,
     flags: int,
+    # bodies:
     body_shape_type: wp.array(dtype=int),
-    # outputs
+    # out:
     line_count: wp.array(dtype=int),
 ):
     n = body_shape_type.shape[0]
@@ -158,17 +159,18 @@ def count_body_lines(
 
 @wp.kernel
 def write_body_lines(
-    # inputs
+    # in:
     stride: int,
     flags: int,
     line_scan: wp.array(dtype=int),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
     body_activation_state: wp.array(dtype=int),
     body_inv_mass: wp.array(dtype=float),
-    # outputs
+    # out:
     starts: wp.array(dtype=wp.vec3),
     ends: wp.array(dtype=wp.vec3),
     colors: wp.array(dtype=wp.vec3),
@@ -254,11 +256,11 @@ def write_body_lines(
 
 @wp.kernel
 def count_contact_lines(
-    # inputs
+    # in:
     stride: int,
     pair_count: wp.array(dtype=int),
     manifold_point_count: wp.array(dtype=int),
-    # outputs
+    # out:
     line_count: wp.array(dtype=int),
 ):
     n = manifold_point_count.shape[0]
@@ -271,7 +273,7 @@ def count_contact_lines(
 
 @wp.kernel
 def write_contact_lines(
-    # inputs
+    # in:
     stride: int,
     base: int,
     length: float,
@@ -281,7 +283,7 @@ def write_contact_lines(
     manifold_normal: wp.array(dtype=wp.vec3),
     contact_point_a: wp.array(dtype=wp.vec3),
     contact_point_b: wp.array(dtype=wp.vec3),
-    # outputs
+    # out:
     starts: wp.array(dtype=wp.vec3),
     ends: wp.array(dtype=wp.vec3),
     colors: wp.array(dtype=wp.vec3),
@@ -320,12 +322,12 @@ def joint_line_count(draw_frames: int, draw_limits: int, lo: joint_kernels.vec6,
 
 @wp.kernel
 def count_joint_lines(
-    # inputs
+    # in:
     draw_frames: int,
     draw_limits: int,
     joint_lower: wp.array(dtype=joint_kernels.vec6),
     joint_upper: wp.array(dtype=joint_kernels.vec6),
-    # outputs
+    # out:
     line_count: wp.array(dtype=int),
 ):
     j = wp.tid()
@@ -334,7 +336,7 @@ def count_joint_lines(
 
 @wp.kernel
 def write_joint_lines(
-    # inputs
+    # in:
     base: int,
     draw_frames: int,
     draw_limits: int,
@@ -346,9 +348,10 @@ def write_joint_lines(
     joint_frame_b_rotation: wp.array(dtype=wp.quat),
     joint_lower: wp.array(dtype=joint_kernels.vec6),
     joint_upper: wp.array(dtype=joint_kernels.vec6),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
-    # outputs
+    # out:
     starts: wp.array(dtype=wp.vec3),
     ends: wp.array(dtype=wp.vec3),
     colors: wp.array(dtype=wp.vec3),

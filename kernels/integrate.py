@@ -23,13 +23,16 @@ GYRO_ITERATIONS = wp.constant(4)
 
 @wp.kernel
 def integrate_velocities(
-    # inputs
+    # in:
     stride: int,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
     dt: wp.array(dtype=float),
     substeps: int,
     gravity: wp.vec3,
+    warm_start_delta: int,
+    has_joints: int,
+    # bodies:
     body_rotation: wp.array(dtype=wp.quat),
     body_inv_mass: wp.array(dtype=float),
     body_inertia: wp.array(dtype=wp.vec3),
@@ -39,9 +42,7 @@ def integrate_velocities(
     body_linear_damping: wp.array(dtype=float),
     body_angular_damping: wp.array(dtype=float),
     body_awake: wp.array(dtype=int),
-    warm_start_delta: int,
-    has_joints: int,
-    # outputs
+    # out:
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
     free_linear_velocity: wp.array(dtype=wp.vec3),
@@ -113,17 +114,18 @@ def integrate_velocities(
 
 @wp.kernel
 def integrate_positions(
-    # inputs
+    # in:
     stride: int,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
     dt: wp.array(dtype=float),
     substeps: int,
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
     body_awake: wp.array(dtype=int),
-    # outputs
+    # out:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_delta_rotation: wp.array(dtype=wp.vec3),
@@ -142,14 +144,15 @@ def integrate_positions(
 
 @wp.kernel
 def store_previous_transforms(
-    # inputs
+    # in:
     stride: int,
     parity: wp.array(dtype=int),
     lists: wp.array2d(dtype=int),
     counts: wp.array(dtype=int),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
-    # outputs
+    # out:
     body_prev_position: wp.array(dtype=wp.vec3),
     body_prev_rotation: wp.array(dtype=wp.quat),
     body_delta_rotation: wp.array(dtype=wp.vec3),
@@ -168,12 +171,12 @@ def store_previous_transforms(
 
 @wp.kernel
 def mark_moving_bodies(
-    # inputs
+    # in:
     stride: int,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
     parity: wp.array(dtype=int),
-    # outputs
+    # out:
     pending: wp.array(dtype=int),
     lists: wp.array2d(dtype=int),
     counts: wp.array(dtype=int),
@@ -194,15 +197,16 @@ def mark_moving_bodies(
 
 @wp.kernel
 def interpolate_transforms(
-    # inputs
+    # in:
     stride: int,
     alpha: wp.array(dtype=float),
     parity: wp.array(dtype=int),
+    # bodies:
     body_prev_position: wp.array(dtype=wp.vec3),
     body_prev_rotation: wp.array(dtype=wp.quat),
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
-    # outputs
+    # out:
     pending: wp.array(dtype=int),
     lists: wp.array2d(dtype=int),
     counts: wp.array(dtype=int),
@@ -232,7 +236,7 @@ def interpolate_transforms(
 
 @wp.kernel
 def flip_interpolation_lists(
-    # outputs
+    # out:
     parity: wp.array(dtype=int),
     counts: wp.array(dtype=int),
 ):

@@ -60,11 +60,11 @@ def find_root(parent: wp.array(dtype=int), i: int):
 
 @wp.kernel
 def reset_islands(
-    # inputs
+    # in:
     stride: int,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
-    # outputs
+    # out:
     body_touching: wp.array(dtype=int),
     island_parent: wp.array(dtype=int),
     island_awake: wp.array(dtype=int),
@@ -84,13 +84,13 @@ def reset_islands(
 
 @wp.kernel
 def mark_touching(
-    # inputs
+    # in:
     stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
     contact_separation: wp.array(dtype=float),
-    # outputs
+    # out:
     body_touching: wp.array(dtype=int),
 ):
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
@@ -106,20 +106,21 @@ def mark_touching(
 
 @wp.kernel
 def update_sleep_timers(
-    # inputs
+    # in:
     stride: int,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
     dt: wp.array(dtype=float),
     deactivation_time: float,
     under_gravity: int,
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_angular_velocity: wp.array(dtype=wp.vec3),
     body_sleep_threshold: wp.array(dtype=wp.vec2),
     body_touching: wp.array(dtype=int),
-    # outputs
+    # out:
     body_sleep_timer: wp.array(dtype=float),
     body_activation_state: wp.array(dtype=int),
 ):
@@ -175,16 +176,17 @@ def link(ab: wp.vec2i, body_inv_mass: wp.array(dtype=float), body_shape_type: wp
 
 @wp.kernel
 def link_contacts(
-    # inputs
+    # in:
     stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
     body_awake: wp.array(dtype=int),
-    # outputs
+    # out:
     island_parent: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
 ):
@@ -197,15 +199,16 @@ def link_contacts(
 
 @wp.kernel
 def link_joints(
-    # inputs
+    # in:
     stride: int,
     joint_count: int,
     joint_bodies: wp.array(dtype=wp.vec2i),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
     body_awake: wp.array(dtype=int),
-    # outputs
+    # out:
     island_parent: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
 ):
@@ -219,11 +222,11 @@ def link_joints(
 
 @wp.kernel
 def mark_jointed(
-    # inputs
+    # in:
     stride: int,
     joint_count: int,
     joint_bodies: wp.array(dtype=wp.vec2i),
-    # outputs
+    # out:
     body_touching: wp.array(dtype=int),
 ):
     """A joint supports its bodies as a contact does (a hanging chain may sleep)."""
@@ -236,7 +239,7 @@ def mark_jointed(
 
 @wp.kernel
 def clear_condition(
-    # outputs
+    # out:
     loop_condition: wp.array(dtype=int),
 ):
     loop_condition[0] = 0
@@ -244,11 +247,11 @@ def clear_condition(
 
 @wp.kernel
 def compress_islands(
-    # inputs
+    # in:
     stride: int,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
-    # outputs
+    # out:
     island_parent: wp.array(dtype=int),
 ):
     n = awake_count[0]
@@ -259,15 +262,16 @@ def compress_islands(
 
 @wp.kernel
 def island_activity(
-    # inputs
+    # in:
     stride: int,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
+    island_parent: wp.array(dtype=int),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
-    island_parent: wp.array(dtype=int),
-    # outputs
+    # out:
     island_awake: wp.array(dtype=int),
 ):
     n = awake_count[0]
@@ -303,17 +307,18 @@ def active_toucher(i: int, body_activation_state: wp.array(dtype=int)):
 
 @wp.kernel
 def request_contact_wakes(
-    # inputs
+    # in:
     stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
     body_awake: wp.array(dtype=int),
     body_island: wp.array(dtype=int),
-    # outputs
+    # out:
     wake_label: wp.array(dtype=int),
     wake_request: wp.array(dtype=int),
 ):
@@ -334,21 +339,22 @@ def request_contact_wakes(
 
 @wp.kernel
 def request_wakes(
-    # inputs
+    # in:
     stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
     joint_count: int,
     joint_bodies: wp.array(dtype=wp.vec2i),
+    island_parent: wp.array(dtype=int),
+    island_awake: wp.array(dtype=int),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_shape_type: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
     body_awake: wp.array(dtype=int),
     body_island: wp.array(dtype=int),
-    island_parent: wp.array(dtype=int),
-    island_awake: wp.array(dtype=int),
-    # outputs
+    # out:
     wake_label: wp.array(dtype=int),
     wake_request: wp.array(dtype=int),
 ):
@@ -375,15 +381,16 @@ def request_wakes(
 
 @wp.kernel
 def apply_island_sleep(
-    # inputs
+    # in:
     stride: int,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
-    body_inv_mass: wp.array(dtype=float),
-    body_shape_type: wp.array(dtype=int),
     island_parent: wp.array(dtype=int),
     island_awake: wp.array(dtype=int),
-    # outputs
+    # bodies:
+    body_inv_mass: wp.array(dtype=float),
+    body_shape_type: wp.array(dtype=int),
+    # out:
     body_activation_state: wp.array(dtype=int),
     body_awake: wp.array(dtype=int),
     body_island: wp.array(dtype=int),
@@ -414,12 +421,13 @@ def apply_island_sleep(
 
 @wp.kernel
 def wake_marked_islands(
-    # inputs
+    # in:
     stride: int,
+    wake_label: wp.array(dtype=int),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_island: wp.array(dtype=int),
-    wake_label: wp.array(dtype=int),
-    # outputs
+    # out:
     body_activation_state: wp.array(dtype=int),
     body_awake: wp.array(dtype=int),
     body_sleep_timer: wp.array(dtype=float),
@@ -443,9 +451,9 @@ def wake_marked_islands(
 
 @wp.kernel
 def clear_wake_labels(
-    # inputs
+    # in:
     stride: int,
-    # outputs
+    # out:
     wake_label: wp.array(dtype=int),
     wake_request: wp.array(dtype=int),
 ):

@@ -248,7 +248,7 @@ def ball_mass(ra: wp.vec3, rb: wp.vec3, ima: float, imb: float, ia: wp.mat33, ib
 
 @wp.kernel
 def solve_joints(
-    # inputs
+    # in:
     stride: int,
     color_begin: int,
     color_count: int,
@@ -268,12 +268,13 @@ def solve_joints(
     joint_stop_cfm: wp.array(dtype=vec6),
     joint_stop_erp: wp.array(dtype=vec6),
     joint_max_force: wp.array(dtype=float),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_inv_mass: wp.array(dtype=float),
     body_inv_inertia: wp.array(dtype=wp.vec3),
     body_awake: wp.array(dtype=int),
-    # outputs
+    # out:
     joint_impulse_lower: wp.array(dtype=vec6),
     joint_impulse_upper: wp.array(dtype=vec6),
     joint_start_value: wp.array(dtype=vec6),
@@ -523,7 +524,7 @@ def solve_joints(
 
 @wp.kernel
 def project_joints(
-    # inputs
+    # in:
     stride: int,
     color_begin: int,
     color_count: int,
@@ -539,10 +540,11 @@ def project_joints(
     joint_stop_erp: wp.array(dtype=vec6),
     joint_max_force: wp.array(dtype=float),
     joint_start_value: wp.array(dtype=vec6),
+    # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_inv_inertia: wp.array(dtype=wp.vec3),
     body_awake: wp.array(dtype=int),
-    # outputs
+    # out:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
 ):

@@ -230,13 +230,14 @@ def before(t: float, j: int, t_best: float, j_best: int):
 
 @wp.kernel
 def compute_ray_aabbs(
-    # inputs
+    # in:
     tree_slots: wp.array(dtype=int),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
-    # outputs
+    # out:
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
     changed: wp.array(dtype=int),
@@ -256,7 +257,7 @@ def compute_ray_aabbs(
 
 @wp.kernel
 def ray_cast_closest(
-    # inputs
+    # in:
     stride: int,
     bvh: wp.uint64,
     tree_count: int,
@@ -266,16 +267,8 @@ def ray_cast_closest(
     ray_group: int,
     ray_mask: int,
     exclude_static: int,
-    body_excluded: wp.array(dtype=int),
     plane_count: wp.array(dtype=int),
     plane_slots: wp.array(dtype=int),
-    body_position: wp.array(dtype=wp.vec3),
-    body_rotation: wp.array(dtype=wp.quat),
-    body_shape_type: wp.array(dtype=int),
-    body_shape_params: wp.array(dtype=wp.vec4),
-    body_inv_mass: wp.array(dtype=float),
-    body_collision_group: wp.array(dtype=int),
-    body_collision_mask: wp.array(dtype=int),
     grid_on: int,
     grid_lower: wp.vec3,
     grid_upper: wp.vec3,
@@ -290,7 +283,16 @@ def ray_cast_closest(
     big_linear: int,
     big_lower: wp.array(dtype=wp.vec3),
     big_upper: wp.array(dtype=wp.vec3),
-    # outputs
+    # bodies:
+    body_excluded: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    body_inv_mass: wp.array(dtype=float),
+    body_collision_group: wp.array(dtype=int),
+    body_collision_mask: wp.array(dtype=int),
+    # out:
     hit_body: wp.array(dtype=int),
     hit_fraction: wp.array(dtype=float),
     hit_point: wp.array(dtype=wp.vec3),
@@ -490,7 +492,7 @@ def insert_hit(base: int, stored: int, cap: int, t: float, j: int, n: wp.vec3,
 
 @wp.kernel
 def ray_cast_all(
-    # inputs
+    # in:
     bvh: wp.uint64,
     tree_count: int,
     tree_slots: wp.array(dtype=int),
@@ -500,9 +502,10 @@ def ray_cast_all(
     ray_group: int,
     ray_mask: int,
     exclude_static: int,
-    body_excluded: wp.array(dtype=int),
     plane_count: wp.array(dtype=int),
     plane_slots: wp.array(dtype=int),
+    # bodies:
+    body_excluded: wp.array(dtype=int),
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
@@ -510,7 +513,7 @@ def ray_cast_all(
     body_inv_mass: wp.array(dtype=float),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
-    # outputs
+    # out:
     hit_count: wp.array(dtype=int),
     hit_overflow: wp.array(dtype=int),
     hit_body: wp.array(dtype=int),
@@ -568,10 +571,10 @@ def ray_cast_all(
 
 @wp.kernel
 def set_flags(
-    # inputs
+    # in:
     idx: wp.array(dtype=int),
     value: int,
-    # outputs
+    # out:
     flags: wp.array(dtype=int),
 ):
     flags[idx[wp.tid()]] = value
@@ -588,7 +591,7 @@ def cell_of(p: wp.vec3, grid_lower: wp.vec3, inv_cell: float, grid_dims: wp.vec3
 
 @wp.kernel
 def grid_count(
-    # inputs
+    # in:
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
     grid_lower: wp.vec3,
@@ -596,7 +599,7 @@ def grid_count(
     cell_size: float,
     grid_dims: wp.vec3i,
     max_span: int,
-    # outputs
+    # out:
     in_grid: wp.array(dtype=int),
     cell_count: wp.array(dtype=int),
 ):
@@ -624,7 +627,7 @@ def grid_count(
 
 @wp.kernel
 def grid_fill(
-    # inputs
+    # in:
     tree_slots: wp.array(dtype=int),
     in_grid: wp.array(dtype=int),
     aabb_lower: wp.array(dtype=wp.vec3),
@@ -633,7 +636,7 @@ def grid_fill(
     cell_size: float,
     grid_dims: wp.vec3i,
     cell_start: wp.array(dtype=int),
-    # outputs
+    # out:
     cell_cursor: wp.array(dtype=int),
     cell_items: wp.array(dtype=int),
 ):

@@ -51,12 +51,13 @@ def pack_rgba(c: wp.vec3):
 
 @wp.kernel
 def count_geometry(
-    # inputs
+    # in:
     stride: int,
-    body_shape_type: wp.array(dtype=int),
     mesh_vertex_count: wp.array(dtype=int),
     mesh_triangle_count: wp.array(dtype=int),
-    # outputs
+    # bodies:
+    body_shape_type: wp.array(dtype=int),
+    # out:
     body_vertex_count: wp.array(dtype=int),
     body_triangle_count: wp.array(dtype=int),
 ):
@@ -74,27 +75,28 @@ def count_geometry(
 
 @wp.kernel
 def transform_vertices(
-    # inputs
+    # in:
     stride: int,
     eye: wp.vec3,
     right: wp.vec3,
     up: wp.vec3,
     fwd: wp.vec3,
     plane_half: float,
-    body_position: wp.array(dtype=wp.vec3),
-    body_rotation: wp.array(dtype=wp.quat),
-    body_shape_type: wp.array(dtype=int),
-    body_shape_params: wp.array(dtype=wp.vec4),
     mesh_vertex_start: wp.array(dtype=int),
     mesh_triangle_start: wp.array(dtype=int),
     mesh_a: wp.array(dtype=wp.vec3),
     mesh_b: wp.array(dtype=wp.vec3),
     mesh_triangles: wp.array(dtype=wp.vec3i),
+    # bodies:
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
     body_vertex_scan: wp.array(dtype=int),
     body_vertex_count: wp.array(dtype=int),
     body_triangle_scan: wp.array(dtype=int),
     body_triangle_count: wp.array(dtype=int),
-    # outputs
+    # out:
     vertices: wp.array(dtype=wp.vec3),
     triangles: wp.array(dtype=wp.vec3i),
     triangle_body: wp.array(dtype=int),
@@ -238,7 +240,7 @@ def clip_near(inside: wp.vec3, outside: wp.vec3, near: float):
 
 @wp.kernel
 def rasterize(
-    # inputs
+    # in:
     width: int,
     height: int,
     tan_x: float,
@@ -250,8 +252,9 @@ def rasterize(
     vertices: wp.array(dtype=wp.vec3),
     triangles: wp.array(dtype=wp.vec3i),
     triangle_body: wp.array(dtype=int),
+    # bodies:
     body_color: wp.array(dtype=wp.vec3),
-    # outputs
+    # out:
     keys: wp.array(dtype=wp.uint64),
     triangle_color: wp.array(dtype=wp.uint32),
 ):
@@ -318,13 +321,13 @@ def rasterize(
 
 @wp.kernel
 def resolve(
-    # inputs
+    # in:
     width: int,
     background: wp.uint32,
     keys: wp.array(dtype=wp.uint64),
     triangle_color: wp.array(dtype=wp.uint32),
     triangle_body: wp.array(dtype=int),
-    # outputs
+    # out:
     image: wp.array(dtype=wp.uint32),
     ids: wp.array(dtype=int),
     covered: wp.array(dtype=int),
@@ -348,7 +351,7 @@ def resolve(
 
 @wp.kernel
 def draw_lines(
-    # inputs
+    # in:
     width: int,
     height: int,
     tan_x: float,
@@ -363,7 +366,7 @@ def draw_lines(
     line_end: wp.array(dtype=wp.vec3),
     line_color: wp.array(dtype=wp.vec3),
     keys: wp.array(dtype=wp.uint64),
-    # outputs
+    # out:
     image: wp.array(dtype=wp.uint32),
     line_pixels: wp.array(dtype=int),
 ):
@@ -435,14 +438,15 @@ def draw_lines(
 
 @wp.kernel
 def eye_inside(
-    # inputs
+    # in:
     stride: int,
     eye: wp.vec3,
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
-    # outputs
+    # out:
     inside_count: wp.array(dtype=int),
     first_inside: wp.array(dtype=int),
 ):

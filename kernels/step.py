@@ -1,17 +1,17 @@
 """Step control: the device flags that decide, inside the captured step, whether the rest of the
 step runs (no buffer overflowed, something is awake) and whether contacts are found once more
-(a sleeping island woke). Launched from the fixed step in warpbody/world.py."""
+(a sleeping island woke). Launched from the fixed step in warpbody/pipeline.py."""
 
 import warp as wp
 
 
 @wp.kernel
 def open_step_guard(
-    # inputs
+    # in:
     row_overflow: wp.array(dtype=int),
     pair_overflow: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
-    # outputs
+    # out:
     guard: wp.array(dtype=int),
     steps_completed: wp.array(dtype=int),
     maybe_awake: wp.array(dtype=int),
@@ -32,9 +32,9 @@ def open_step_guard(
 
 @wp.kernel
 def set_flag(
-    # inputs
+    # in:
     value: int,
-    # outputs
+    # out:
     flag: wp.array(dtype=int),
 ):
     flag[0] = value
@@ -42,7 +42,7 @@ def set_flag(
 
 @wp.kernel
 def close_step_guard(
-    # outputs
+    # out:
     guard: wp.array(dtype=int),
     steps_completed: wp.array(dtype=int),
 ):

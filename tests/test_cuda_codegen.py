@@ -18,7 +18,7 @@ def _kernel_modules():
     prefix = root.__name__ + "."
     for m in pkgutil.walk_packages(root.__path__, prefix=prefix):
         mod = importlib.import_module(m.name)
-        if any(isinstance(v, wp.Kernel) and v.func.__module__ == mod.__name__ for v in vars(mod).values()):
+        if any(isinstance(v, wp.Kernel) and v.func.__module__ == mod.__name__ for v in (getattr(mod, n) for n in dir(mod))):
             out.append(m.name[len(prefix):])
     return sorted(out)
 

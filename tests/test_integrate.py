@@ -110,7 +110,7 @@ def test_step_replays_captured_graph():
                 tower.dynamic[2].linear_velocity = (0.5, 0.0, 0.0)  # wakes the sleeping tower
             w.step([1 / 60, 1 / 30, 1 / 120][k % 3], max_substeps=2)
             hist.append(_world_state(w))
-        assert (w._graph is not None) == use_graph
+        assert (w.pipeline.graph is not None) == use_graph
         histories.append(hist)
         assert len(w.contacts()) >= 10 and w.awake_count == 3  # the woken tower is still moving
     for k, (graph, plain) in enumerate(zip(*histories)):
@@ -158,10 +158,10 @@ def test_solver_settings_take_effect_after_capture():
     w = wb.World()
     wb.scenes.tower(w, 3)
     w.step(1 / 60)
-    g = w._graph
+    g = w.pipeline.graph
     w.solver_iterations = 2
     w.step(1 / 60)
-    assert w._graph is not g and w.solver_iterations == 2  # re-captured with the new setting
+    assert w.pipeline.graph is not g and w.solver_iterations == 2  # re-captured with the new setting
     with pytest.raises(wb.InvalidArgumentError):
         w.solver_iterations = 0
 
@@ -219,7 +219,7 @@ def test_profile_step_times_the_stages_of_one_step():
     assert w.step_count == 2 and w.time == pytest.approx(2 / 60)
     # user forces last one step, as with step()
     np.testing.assert_array_equal(w.bodies_storage.force.numpy()[t.dynamic[0].index], 0.0)
-    assert not w._forces_applied
+    assert not w.pipeline.forces_applied
     # a stage sums its every visit (8 substeps): "other", the Python between the stages, is then a
     # small share (measured 7 %; counting only the last substep's visits leaves it ~60 %). The
     # least disturbed of 3 calls, as another process may take the CPU mid-step

@@ -337,13 +337,13 @@ def test_a_world_that_sleeps_skips_its_steps_until_something_wakes():
     for _ in range(200):
         w.step(1 / 60)
     assert w.awake_count == 0
-    assert int(w._maybe_awake.numpy()[0]) == 0
+    assert int(w.pipeline.maybe_awake.numpy()[0]) == 0
     before = w.get_positions()
     for _ in range(10):
         assert w.step(1 / 60) == 1
     assert np.array_equal(w.get_positions(), before)
     t.dynamic[2].linear_velocity = (0.5, 0.0, 0.0)
-    assert int(w._maybe_awake.numpy()[0]) == 1
+    assert int(w.pipeline.maybe_awake.numpy()[0]) == 1
     w.step(1 / 60)
     assert w.awake_count == 3
     assert t.dynamic[2].position[0] > before[3][0]  # it moved (slot 3: ground is slot 0)
@@ -355,7 +355,7 @@ def test_every_host_wake_restarts_a_skipped_sleeping_world(how):
     t = wb.scenes.tower(w, 2)
     for _ in range(200):
         w.step(1 / 60)
-    assert w.awake_count == 0 and int(w._maybe_awake.numpy()[0]) == 0
+    assert w.awake_count == 0 and int(w.pipeline.maybe_awake.numpy()[0]) == 0
     top = t.dynamic[1]
     if how == "velocity":
         top.linear_velocity = (0.0, 2.0, 0.0)
@@ -369,7 +369,7 @@ def test_every_host_wake_restarts_a_skipped_sleeping_world(how):
         top.activate()
     else:
         w.add_constraint(wb.PointToPointConstraint(top, (0.0, 0.5, 0.0)))
-    assert int(w._maybe_awake.numpy()[0]) == 1  # the next step runs
+    assert int(w.pipeline.maybe_awake.numpy()[0]) == 1  # the next step runs
     w.step(1 / 60)
     assert w.awake_count == 2
     # it was simulated, not skipped: one step of gravity (and of what the host did) on the top box,

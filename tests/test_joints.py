@@ -411,7 +411,7 @@ def test_reusing_a_removed_joints_slot_starts_from_zero_impulses():
     c = world.add_constraint(wb.Generic6DofConstraint(bs[2]))  # takes b's old slot ...
     world.remove_constraint(a)  # ... and then moves into a's
     world.joint_storage.sync()
-    assert np.all(world.joint_storage.impulse_lower.numpy()[c._slot] == 0.0)
+    assert np.all(world.joint_storage.impulse_lower.numpy()[c.slot] == 0.0)
     with pytest.raises(wb.InvalidArgumentError):
         c.disable_collisions = True  # set through add_constraint
     for bad in (lambda: c.set_limit("x", 0, 0), lambda: world.add_constraints(c), lambda: world.add_constraints(5)):

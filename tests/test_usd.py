@@ -567,8 +567,8 @@ def test_constraints_export_as_usd_physics_joints(tmp_path):
             poses.append(local * m)  # row vectors: local first
         np.testing.assert_allclose(np.array(poses[0]), np.array(poses[1]), atol=1e-5, err_msg=name)
         assert p.GetAttribute("warpbody:constraintType").Get() == type(cn).__name__
-        np.testing.assert_array_equal(p.GetAttribute("warpbody:stopCfm").Get(), cn._cfm)
-        np.testing.assert_array_equal(p.GetAttribute("warpbody:stopErp").Get(), cn._erp)
+        np.testing.assert_array_equal(p.GetAttribute("warpbody:stopCfm").Get(), cn.stop_cfm)
+        np.testing.assert_array_equal(p.GetAttribute("warpbody:stopErp").Get(), cn.stop_erp)
         assert p.GetAttribute("warpbody:maxForce").Get() == cn.max_force
     # limits: revolute in degrees, free = none authored; prismatic in metres
     hw = UsdPhysics.RevoluteJoint(prim["hinge_world"])
@@ -633,11 +633,11 @@ def test_joints_round_trip_restores_the_constraints(tmp_path, up_axis):
         for fo, fc in ((other.frame_a, cn.frame_a), (other.frame_b, cn.frame_b)):
             np.testing.assert_allclose(fo.origin, fc.origin, atol=2e-6)
             assert _quat_close(fo.rotation, fc.rotation)
-        for got, want in zip(_free_normalised(other._lower, other._upper), _free_normalised(cn._lower, cn._upper)):
+        for got, want in zip(_free_normalised(other.lower_limits, other.upper_limits), _free_normalised(cn.lower_limits, cn.upper_limits)):
             np.testing.assert_allclose(got, want, atol=1e-6)
-        np.testing.assert_array_equal(other._lower == other._upper, cn._lower == cn._upper)
-        np.testing.assert_array_equal(other._cfm, cn._cfm)
-        np.testing.assert_array_equal(other._erp, cn._erp)
+        np.testing.assert_array_equal(other.lower_limits == other.upper_limits, cn.lower_limits == cn.upper_limits)
+        np.testing.assert_array_equal(other.stop_cfm, cn.stop_cfm)
+        np.testing.assert_array_equal(other.stop_erp, cn.stop_erp)
         assert other.max_force == cn.max_force
 
 

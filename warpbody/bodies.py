@@ -1,4 +1,6 @@
-"""Body storage: struct-of-arrays Warp buffers, slot allocation with generations, batch access.
+"""Bodies: their storage (struct-of-arrays Warp buffers, slot allocation with generations) and the
+body API the world forwards to (create, destroy, get/set fields, apply impulses/forces/torques;
+Box2D's body.c). The API functions take slots the world resolved from handles.
 
 Every field is one Warp array of length ``capacity`` indexed by body slot. A slot that holds no
 body has ``shape_type == -1``, ``inv_mass == 0`` and ``awake == 0``, so every kernel skips it.
@@ -9,9 +11,20 @@ prints the table).
 import numpy as np
 import warp as wp
 
+from . import island
+from . import joints
+from . import validation as _v
 from .buffers import Buffer, describe, fields
-from .kernels import bodies as body_kernels
 from .errors import InvalidArgumentError, InvalidHandleError
+from .handles import BodyArray, check
+from .kernels import bodies as body_kernels
+from .shapes import PLANE, Plane, Shape, check_shape
+
+DEFAULT_FRICTION = 0.6
+DEFAULT_RESTITUTION = 0.0
+DEFAULT_COLOR = (0.8, 0.8, 0.8)
+SETTABLE_VEC3 = ("position", "linear_velocity", "angular_velocity", "color")
+SETTABLE_SCALAR = ("friction", "restitution", "linear_damping", "angular_damping")
 
 
 # Values a free slot holds; also the defaults of fields a creation call leaves unset.
@@ -121,6 +134,10 @@ class BodyStorage:
         self.pose_version = 0
         self.topology_version = 0
         self.high_water = 0  # slots >= high_water have never been used
+        # the pair history's store counter (ContactBuffers.history_stores) when a body was last
+        # released: once it moves on, the released slots may be recycled
+        self.history_stores_at_release = 0
+        self.shapes = []  # host: the Shape object of each slot (None: free)
         self._grow(capacity)
 
     @classmethod
@@ -150,6 +167,7 @@ class BodyStorage:
         self.arrays = new
         self.generation = np.concatenate([self.generation, np.zeros(capacity - old_cap, np.uint32)])
         self.alive = np.concatenate([self.alive, np.zeros(capacity - old_cap, bool)])
+        self.shapes.extend([None] * (capacity - old_cap))
         self.capacity = capacity
 
     def reserve(self, n):
@@ -173,10 +191,15 @@ class BodyStorage:
         self.alive[idx] = True
         return idx
 
-    def release(self, idx):
+    def release(self, idx, history_stores):
+        """Free slots ``idx``; ``history_stores``: the contacts' store counter now (see
+        ``recycle_released``)."""
         idx = np.asarray(idx, dtype=np.int32)
+        self.history_stores_at_release = history_stores
         self.alive[idx] = False
         self.generation[idx] += 1
+        for i in idx.tolist():
+            self.shapes[i] = None
         self._released.extend(idx.tolist())
         if len(idx):
             self.write_constant("shape_type", idx, -1)
@@ -189,10 +212,10 @@ class BodyStorage:
     def has_released(self):
         return bool(self._released)
 
-    def recycle_released(self):
-        """After a step that stored the pair history: the slots freed before it may take new
-        bodies."""
-        if self._released:
+    def recycle_released(self, history_stores):
+        """After a step that stored the pair history (``history_stores``, the contacts' counter,
+        moved on since the release): the slots freed before it may take new bodies."""
+        if self._released and history_stores != self.history_stores_at_release:
             self._free.extend(self._released)
             self._free.sort(reverse=True)
             self._released = []
@@ -263,3 +286,251 @@ class BodyStorage:
 
 
 FIELDS = {f.name: f.dtype for f in fields(BodyStorage)}  # name → dtype, declaration order
+
+
+# -- the body API (the world resolves handles to slots and forwards here) ---------------------------
+
+def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
+                  friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION, linear_velocities=None,
+                  angular_velocities=None, collision_group=None, collision_mask=None):
+    """Validate every argument, then write n bodies; returns their BodyArray."""
+    pos = np.asarray(positions, dtype=np.float64) if not hasattr(positions, "numpy") else positions
+    pos = _v.batch(pos, len(pos) if np.ndim(pos) == 2 else -1, 3, "positions")
+    n = len(pos)
+    shape_list = _shape_list(shapes, n)
+    m = np.broadcast_to(_v.batch(np.atleast_1d(masses), np.size(masses), None, "masses"), (n,)) \
+        if np.size(masses) in (1, n) else None
+    if m is None:
+        raise InvalidArgumentError(f"masses must be a scalar or have {n} entries")
+    if np.any(m < 0):
+        raise InvalidArgumentError(f"mass must be >= 0 (0 makes a static body), got {m[m < 0][0]}")
+    for k, s in enumerate(shape_list):
+        if not s.can_be_dynamic and m[k] > 0:
+            raise InvalidArgumentError(f"{type(s).__name__} is static only: mass must be 0")
+    rot = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)) if rotations is None else \
+        _v.quats(_v.batch(rotations, n, 4, "rotations"))
+    col = _per_body(colors, n, 3, "colors", DEFAULT_COLOR)
+    if np.any((col < 0) | (col > 1)):
+        raise InvalidArgumentError("colors must be RGB in [0, 1]")
+    fr = _per_body(friction, n, None, "friction", DEFAULT_FRICTION)
+    re = _per_body(restitution, n, None, "restitution", DEFAULT_RESTITUTION)
+    if np.any(fr < 0) or np.any(re < 0):
+        raise InvalidArgumentError("friction and restitution must be >= 0")
+    lv = _per_body(linear_velocities, n, 3, "linear_velocities", (0.0, 0.0, 0.0))
+    av = _per_body(angular_velocities, n, 3, "angular_velocities", (0.0, 0.0, 0.0))
+
+    # mass properties, computed once per distinct shape
+    inertia = np.zeros((n, 3))
+    params = np.zeros((n, 4))
+    types = np.zeros(n, dtype=np.int32)
+    by_shape = {}
+    for k, s in enumerate(shape_list):
+        by_shape.setdefault(id(s), (s, []))[1].append(k)
+    for s, ks in by_shape.values():
+        ks = np.asarray(ks)
+        unit = s.principal_inertia(1.0)
+        inertia[ks] = unit[None, :] * m[ks, None]
+        params[ks] = s.params()
+        types[ks] = s.type_id
+    static = m == 0
+    inertia[static] = 0.0
+    with np.errstate(divide="ignore"):
+        inv_mass = np.where(static, 0.0, 1.0 / np.where(static, 1.0, m))
+        inv_inertia = np.where(inertia > 0, 1.0 / np.where(inertia > 0, inertia, 1.0), 0.0)
+    lv[static] = 0.0
+    av[static] = 0.0
+    group, mask = default_filters(static)
+    if collision_group is not None:
+        group = filter_bits(collision_group, "collision_group", n)
+    if collision_mask is not None:
+        mask = filter_bits(collision_mask, "collision_mask", n)
+
+    # all checks passed: now mutate
+    st = world.bodies_storage
+    if st.reserve(n):
+        world.pipeline.resize_for_bodies()
+    idx = st.allocate(n)
+    for name, vals in (
+        ("position", pos), ("rotation", rot), ("linear_velocity", lv), ("angular_velocity", av),
+        ("prev_position", pos), ("prev_rotation", rot), ("interp_position", pos),
+        ("interp_rotation", rot), ("color", col), ("inertia", inertia), ("inv_inertia", inv_inertia),
+        ("mass", m), ("inv_mass", inv_mass), ("friction", fr), ("restitution", re),
+        ("shape_type", types), ("shape_params", params), ("collision_group", group),
+        ("collision_mask", mask),
+    ):
+        st.write(name, idx, vals)
+    st.write_constant("awake", idx, 1)
+    st.write_constant("activation_state", idx, island.ACTIVE_TAG)
+    world.pipeline.mark_maybe_awake()
+    st.write_constant("sleep_timer", idx, 0.0)
+    st.write_constant("sleep_threshold", idx,
+                      (island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD))
+    st.write("island", idx, idx)
+    for f in ("force", "torque"):
+        st.write_constant(f, idx, (0.0, 0.0, 0.0))
+    for f in ("linear_damping", "angular_damping"):
+        st.write_constant(f, idx, 0.0)
+    for k, i in enumerate(idx.tolist()):
+        st.shapes[i] = shape_list[k]
+    if np.any(types == PLANE):
+        _update_planes(world)
+    world.pipeline.note_restitution(re)
+    world.pipeline.mark_tree_dirty()
+    st.topology_version += 1
+    return BodyArray(world, idx, st.generation[idx])
+
+
+def destroy_bodies(world, idx):
+    """Destroy the bodies in slots ``idx``: what touched them wakes, their contacts and
+    constraints go, their slots are recycled once the pair history no longer names them."""
+    if len(np.unique(idx)) != len(idx):
+        raise InvalidArgumentError("destroy_bodies: a body is listed twice")
+    # what touched them wakes (a stack falls when a middle box goes), and so do their islands
+    c = world.contacts_buffers
+    n = int(c.pair_count.numpy()[0])
+    pairs = c.pairs.numpy()[:n][c.manifold_point_count.numpy()[:n] > 0]
+    hit = np.isin(pairs, idx)
+    touched = np.concatenate([pairs[hit[:, 0], 1], pairs[hit[:, 1], 0]])
+    island.wake(world, np.concatenate([touched, idx]).astype(np.int32))
+    # their contacts of the last step go too (world.contacts() and the debug lines read them)
+    counts = c.manifold_point_count.numpy()
+    stale = np.isin(c.pairs.numpy()[:n], idx).any(axis=1)
+    if stale.any():
+        counts[:n][stale] = 0
+        if not world.device.is_cpu:
+            c.manifold_point_count.assign(counts)
+    gone = set(idx.tolist())
+    attached = [cn for cn in world.joint_storage.constraints
+                if cn.body_a.index in gone or (cn.body_b is not None and cn.body_b.index in gone)]
+    if attached:  # a constraint cannot outlive its bodies (Bullet would dangle)
+        joints.detach_constraints(world, attached)
+    st = world.bodies_storage
+    island.relabel_islands_without(st, idx)
+    had_plane = any(isinstance(st.shapes[i], Plane) for i in idx.tolist())
+    st.release(idx, int(world.pipeline.host_view(c.history_stores)[0]))
+    if had_plane:
+        _update_planes(world)
+    world.pipeline.mark_tree_dirty()
+    st.topology_version += 1
+
+
+def get_batch(world, name, idx):
+    return world.bodies_storage.read(name, idx)
+
+
+def set_batch(world, name, values, idx):
+    """Validate ``values`` for field ``name`` at slots ``idx``, then write them (a teleport wakes
+    the bodies and leaves no interpolation smear)."""
+    st = world.bodies_storage
+    if name == "rotation":
+        vals = _v.quats(_v.batch(values, len(idx), 4, "rotations"))
+    elif name in SETTABLE_VEC3:
+        vals = _v.batch(values, len(idx), 3, name + "s" if name != "position" else "positions")
+        if name == "color" and np.any((vals < 0) | (vals > 1)):
+            raise InvalidArgumentError("color must be RGB in [0, 1]")
+    elif name in ("collision_group", "collision_mask"):
+        vals = filter_bits(values, name, len(idx))
+    elif name in SETTABLE_SCALAR:
+        vals = _v.batch(np.asarray(values, dtype=np.float64).reshape(-1), len(idx), None, name)
+        if np.any(vals < 0) or (name.endswith("damping") and np.any(vals > 1)):
+            raise InvalidArgumentError(f"{name} out of range: {vals.tolist()[:4]}")
+    else:
+        raise InvalidArgumentError(f"{name} is read-only")
+    if name in ("linear_velocity", "angular_velocity"):
+        static = st.read("inv_mass", idx) == 0
+        if np.any(static & np.any(vals != 0, axis=1)):
+            raise InvalidArgumentError("a static body cannot be given a velocity")
+    st.write(name, idx, vals)
+    if name == "restitution":
+        world.pipeline.note_restitution(vals)
+    if name in ("position", "rotation", "linear_velocity", "angular_velocity"):
+        island.wake(world, idx)
+    if name in ("position", "rotation"):  # a teleport: no interpolation smear across it
+        world.pipeline.mark_tree_dirty()
+        st.pose_version += 1
+        st.write("prev_" + name, idx, vals)
+        st.write("interp_" + name, idx, vals)
+
+
+def set_field(world, body, name, value):
+    """One body's field (what a handle's setter calls)."""
+    check(world, body)
+    if name in SETTABLE_SCALAR:
+        value = _v.scalar(value, name)
+    set_batch(world, name, [value], np.array([body.index], dtype=np.int32))
+
+
+def apply_impulses(world, idx, impulses, points=None):
+    j = _v.batch(impulses, len(idx), 3, "impulses")
+    island.wake(world, idx)
+    st = world.bodies_storage
+    p = st.read("position", idx) if points is None else _v.batch(points, len(idx), 3, "points")
+    if not len(idx):
+        return
+    d = world.device
+    wp.launch(
+        body_kernels.apply_impulses, dim=len(idx),
+        inputs=[wp.array(idx, dtype=int, device=d), wp.array(j, dtype=wp.vec3, device=d),
+                wp.array(p, dtype=wp.vec3, device=d), st.position, st.rotation, st.inv_mass,
+                st.inv_inertia],
+        outputs=[st.linear_velocity, st.angular_velocity], device=d,
+    )
+
+
+def apply_forces(world, idx, forces, points=None):
+    f = _v.batch(forces, len(idx), 3, "forces")
+    island.wake(world, idx)
+    st = world.bodies_storage
+    p = st.read("position", idx) if points is None else _v.batch(points, len(idx), 3, "points")
+    if not len(idx):
+        return
+    d = world.device
+    world.pipeline.forces_applied = True
+    wp.launch(
+        body_kernels.apply_forces_at_points, dim=len(idx),
+        inputs=[wp.array(idx, dtype=int, device=d), wp.array(f, dtype=wp.vec3, device=d),
+                wp.array(p, dtype=wp.vec3, device=d), st.position],
+        outputs=[st.force, st.torque], device=d,
+    )
+
+
+def apply_torques(world, idx, torques):
+    t = _v.batch(torques, len(idx), 3, "torques")
+    island.wake(world, idx)
+    if not len(idx):
+        return
+    d = world.device
+    world.pipeline.forces_applied = True
+    wp.launch(
+        body_kernels.accumulate_vec3, dim=len(idx),
+        inputs=[wp.array(idx, dtype=int, device=d), wp.array(t, dtype=wp.vec3, device=d)],
+        outputs=[world.bodies_storage.torque], device=d,
+    )
+
+
+def _update_planes(world):
+    slots = [i for i, s in enumerate(world.bodies_storage.shapes) if isinstance(s, Plane)]
+    world.broadphase.set_planes(slots)
+
+
+def _shape_list(shapes, n):
+    if isinstance(shapes, Shape):
+        check_shape(shapes)
+        return [shapes] * n
+    shapes = list(shapes)
+    if len(shapes) != n:
+        raise InvalidArgumentError(f"shapes: expected one shape or {n}, got {len(shapes)}")
+    for k, s in enumerate(shapes):
+        check_shape(s, f"shapes[{k}]")
+    return shapes
+
+
+def _per_body(value, n, width, name, default):
+    if value is None:
+        value = default
+    a = np.asarray(value, dtype=np.float64) if not hasattr(value, "numpy") else value.numpy()
+    single = a.shape == (() if width is None else (width,))
+    if single:
+        a = _v.batch(a[None] if width else a.reshape(1), 1, width, name)
+        return np.repeat(a, n, axis=0).copy()
+    return _v.batch(a, n, width, name).copy()

@@ -28,13 +28,21 @@ plane_slots    (B,)          int32  slots of the plane bodies (first plane_count
 =============  ============  =====  ===========================================================
 """
 
+from __future__ import annotations
+
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import warp as wp
 
 from .launch import grid_threads
 from .kernels import broadphase as k
+
+if TYPE_CHECKING:
+    from .bodies import BodyStorage
+    from .contacts import ContactBuffers
+    from .joints import JointStorage
 
 SPECULATIVE_DISTANCE = 0.02  # m: Box2D's 4 × linear slop
 
@@ -95,22 +103,22 @@ class Broadphase:
         self.plane_slots.assign(h)
         self.plane_count.fill_(len(slots))
 
-    def find_pairs(self, b, dt, contacts, joints):
+    def find_pairs(self, bodies: BodyStorage, dt: wp.array, contacts: ContactBuffers, joints: JointStorage) -> None:
         """Awake list → their AABBs → refit when many leaves moved → per-body candidate rows →
         dense pair list in ``contacts``; pairs that ``joints`` (the joint storage) link with
         collisions off are never formed."""
         d = self.device
-        threads = grid_threads(d, b.capacity)
-        self._list_awake_bodies(b, dt, threads)
-        self._update_aabbs(b, dt, threads, settling=False)
-        self._refit_if_needed(b, threads)
+        threads = grid_threads(d, bodies.capacity)
+        self._list_awake_bodies(bodies, dt, threads)
+        self._update_aabbs(bodies, dt, threads, settling=False)
+        self._refit_if_needed(bodies, threads)
         wp.launch(
             k.find_pairs, dim=threads,
             inputs=[threads, self.bvh.id, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.awake_count,
                     self.awake_list, self.leaf_dirty, self.dirty_count, self.dirty_list, self.aabb_lower,
-                    self.aabb_upper, self.plane_count, self.plane_slots, b.position, b.rotation,
-                    b.linear_velocity, b.shape_type, b.shape_params, b.inv_mass, b.awake,
-                    b.collision_group, b.collision_mask, joints.linked_count, joints.linked_keys],
+                    self.aabb_upper, self.plane_count, self.plane_slots, joints.linked_count, joints.linked_keys,
+                    bodies.position, bodies.rotation, bodies.linear_velocity, bodies.shape_type, bodies.shape_params,
+                    bodies.inv_mass, bodies.awake, bodies.collision_group, bodies.collision_mask],
             outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow],
             device=d,
         )
@@ -123,49 +131,50 @@ class Broadphase:
             device=d,
         )
 
-    def settle(self, b, dt):
+    def settle(self, bodies: BodyStorage, dt: wp.array) -> None:
         """After the islands stage: bodies that fell asleep in this step get their tight AABB."""
-        threads = grid_threads(self.device, b.capacity)
-        self._update_aabbs(b, dt, threads, settling=True)
-        self._refit_if_needed(b, threads)
+        threads = grid_threads(self.device, bodies.capacity)
+        self._update_aabbs(bodies, dt, threads, settling=True)
+        self._refit_if_needed(bodies, threads)
 
-    def _update_aabbs(self, b, dt, threads, settling):
+    def _update_aabbs(self, bodies: BodyStorage, dt: wp.array, threads: int, settling: bool) -> None:
         wp.launch(
             k.update_aabbs, dim=threads,
-            inputs=[threads, int(settling), dt, SPECULATIVE_DISTANCE, self.awake_count, self.awake_list, b.position,
-                    b.rotation,
-                    b.linear_velocity, b.angular_velocity, b.inv_mass, b.awake, b.shape_type, b.shape_params],
+            inputs=[threads, int(settling), dt, SPECULATIVE_DISTANCE, self.awake_count, self.awake_list,
+                    bodies.position, bodies.rotation, bodies.linear_velocity, bodies.angular_velocity,
+                    bodies.inv_mass, bodies.awake, bodies.shape_type, bodies.shape_params],
             outputs=[self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count, self.dirty_list],
             device=self.device,
         )
 
-    def _list_awake_bodies(self, b, dt, threads):
+    def _list_awake_bodies(self, bodies: BodyStorage, dt: wp.array, threads: int) -> None:
         d = self.device
         wp.launch(k.retire_awake_list, dim=threads, inputs=[threads, self.awake_count, self.awake_list],
                   outputs=[self.row_count, self.prev_awake], device=d)
         wp.launch(k.begin_awake_list, dim=1, outputs=[self.awake_count, self.prev_awake_count], device=d)
         wp.launch(k.filter_awake_list, dim=threads,
-                  inputs=[threads, self.list_rebuild, self.prev_awake_count, self.prev_awake, b.inv_mass, b.awake,
-                          b.shape_type],
+                  inputs=[threads, self.list_rebuild, self.prev_awake_count, self.prev_awake, bodies.inv_mass,
+                          bodies.awake, bodies.shape_type],
                   outputs=[self.awake_count, self.awake_list], device=d)
 
         def rebuild():
             wp.launch(k.build_awake_list, dim=threads,
-                      inputs=[threads, dt, SPECULATIVE_DISTANCE, b.position, b.rotation, b.linear_velocity,
-                              b.angular_velocity, b.inv_mass, b.awake, b.shape_type, b.shape_params],
-                      outputs=[b.awake_changed, self.row_count, self.awake_count, self.awake_list,
+                      inputs=[threads, dt, SPECULATIVE_DISTANCE, bodies.position, bodies.rotation,
+                              bodies.linear_velocity, bodies.angular_velocity, bodies.inv_mass, bodies.awake,
+                              bodies.shape_type, bodies.shape_params],
+                      outputs=[bodies.awake_changed, self.row_count, self.awake_count, self.awake_list,
                                self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count,
                                self.dirty_list], device=d)
             wp.launch(k.end_awake_list_rebuild, dim=1, outputs=[self.list_rebuild], device=d)
 
         wp.capture_if(self.list_rebuild, on_true=rebuild)
 
-    def _refit_if_needed(self, b, threads):
-        wp.launch(k.check_refit, dim=1, inputs=[self.dirty_count, refit_threshold(b.capacity)],
+    def _refit_if_needed(self, bodies: BodyStorage, threads: int) -> None:
+        wp.launch(k.check_refit, dim=1, inputs=[self.dirty_count, refit_threshold(bodies.capacity)],
                   outputs=[self.refit_needed], device=self.device)
         wp.capture_if(self.refit_needed, on_true=lambda: self._refit(threads))
 
-    def _refit(self, threads):
+    def _refit(self, threads: int) -> None:
         self.bvh.refit()
         wp.launch(k.clear_dirty_leaves, dim=threads, inputs=[threads, self.dirty_count, self.dirty_list],
                   outputs=[self.leaf_dirty], device=self.device)
@@ -175,14 +184,14 @@ class Broadphase:
         """Host read-back (between steps, every TREE_REBUILD_INTERVAL steps)."""
         return int(self.refit_count.numpy()[0]) > 0
 
-    def rebuild(self, b, dt):
+    def rebuild(self, bodies: BodyStorage, dt: wp.array) -> None:
         """Rebuild the tree in place (between steps; its id, baked into the graph, stays):
         refits keep the topology, which degrades as bodies are added, removed or move far."""
-        threads = grid_threads(b.device, b.capacity)
+        threads = grid_threads(bodies.device, bodies.capacity)
         wp.launch(
             k.compute_all_aabbs, dim=threads,
-            inputs=[threads, dt, SPECULATIVE_DISTANCE, b.position, b.rotation, b.linear_velocity,
-                    b.angular_velocity, b.shape_type, b.shape_params],
+            inputs=[threads, dt, SPECULATIVE_DISTANCE, bodies.position, bodies.rotation, bodies.linear_velocity,
+                    bodies.angular_velocity, bodies.shape_type, bodies.shape_params],
             outputs=[self.aabb_lower, self.aabb_upper], device=self.device,
         )
         self.bvh.rebuild()

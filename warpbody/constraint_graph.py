@@ -28,12 +28,18 @@ a grid-stride loop of ``stride`` threads (all of them on CUDA; fewer on the CPU,
 that has nothing to do still costs a little).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Callable
+
 import warp as wp
 
 from .errors import WarpbodyError
 from .kernels import constraint_graph as k
 from .launch import grid_threads
 
+if TYPE_CHECKING:
+    from .bodies import BodyStorage
 
 
 def batch_capacity(constraint_capacity):
@@ -71,47 +77,50 @@ class ConstraintGraph:
         self.stride = grid_threads(d, capacity)  # threads of a pass over one color's constraints
         self.batch_stride = grid_threads(d, self.batch_capacity)  # ... over one color's batches
 
-    def color(self, b, constraint_count, constraint_bodies, constraint_active, constraint_previous):
+    def color(self, bodies: BodyStorage, constraint_count: wp.array, constraint_bodies: wp.array,
+              constraint_active: wp.array, constraint_previous: wp.array) -> None:
         """``constraint_previous``: each constraint's slot last step (-1: new), whose color it keeps."""
         d, C = self.device, self.capacity
-        T = grid_threads(d, C)
+        threads = grid_threads(d, C)
         wp.launch(k.clear_graph_state, dim=5, outputs=[self.graph_state], device=d)
         wp.launch(k.reset_color_bins, dim=k.OVERFLOW_COLOR + 1, outputs=[self.color_count, self.color_cursor],
                   device=d)
-        wp.launch(k.reset_coloring, dim=T, inputs=[T, constraint_count, constraint_bodies, constraint_active],
+        wp.launch(k.reset_coloring, dim=threads,
+                  inputs=[threads, constraint_count, constraint_bodies, constraint_active],
                   outputs=[self.constraint_color, self.body_colors, self.graph_state], device=d)
-        wp.launch(k.keep_previous_colors, dim=T,
-                  inputs=[T, constraint_count, constraint_bodies, b.inv_mass, constraint_previous,
-                          self.prev_color],
+        wp.launch(k.keep_previous_colors, dim=threads,
+                  inputs=[threads, constraint_count, constraint_bodies, constraint_previous, self.prev_color,
+                          bodies.inv_mass],
                   outputs=[self.constraint_color, self.body_colors, self.color_count, self.graph_state], device=d)
-        TB = grid_threads(d, self.body_claim.shape[0])
+        body_threads = grid_threads(d, self.body_claim.shape[0])
         wp.launch(k.start_rounds, dim=1, outputs=[self.graph_state, self.loop], device=d)
 
         def one_round():
-            wp.launch(k.reset_claims, dim=TB, inputs=[TB, self.graph_state], outputs=[self.body_claim], device=d)
+            wp.launch(k.reset_claims, dim=body_threads, inputs=[body_threads, self.graph_state],
+                      outputs=[self.body_claim], device=d)
             for _ in range(k.BID_PASSES):
-                wp.launch(k.bid_for_bodies, dim=T,
-                          inputs=[T, constraint_count, constraint_bodies, self.constraint_color, b.inv_mass,
-                                  self.body_colors, self.graph_state],
+                wp.launch(k.bid_for_bodies, dim=threads,
+                          inputs=[threads, constraint_count, constraint_bodies, self.constraint_color,
+                                  self.graph_state, bodies.inv_mass, self.body_colors],
                           outputs=[self.body_claim], device=d)
-                wp.launch(k.take_colors, dim=T,
-                          inputs=[T, constraint_count, constraint_bodies, b.inv_mass, self.body_claim],
+                wp.launch(k.take_colors, dim=threads,
+                          inputs=[threads, constraint_count, constraint_bodies, bodies.inv_mass, self.body_claim],
                           outputs=[self.body_colors, self.constraint_color, self.color_count,
                                    self.graph_state], device=d)
                 wp.launch(k.next_bid_pass, dim=1, outputs=[self.graph_state], device=d)
             wp.launch(k.next_round, dim=1, outputs=[self.graph_state, self.loop], device=d)
 
         wp.capture_while(self.loop, one_round)
-        wp.launch(k.assign_overflow, dim=T, inputs=[T, constraint_count],
+        wp.launch(k.assign_overflow, dim=threads, inputs=[threads, constraint_count],
                   outputs=[self.constraint_color, self.color_count], device=d)
         wp.launch(k.color_ranges, dim=1, inputs=[self.color_count],
                   outputs=[self.color_start, self.batch_start, self.batch_constraint], device=d)
-        wp.launch(k.scatter_by_color, dim=T,
-                  inputs=[T, constraint_count, self.constraint_color, self.color_start, self.batch_start],
+        wp.launch(k.scatter_by_color, dim=threads,
+                  inputs=[threads, constraint_count, self.constraint_color, self.color_start, self.batch_start],
                   outputs=[self.color_cursor, self.color_order, self.batch_constraint, self.prev_color],
                   device=d)
 
-    def for_each_color(self, launch, batches=False):
+    def for_each_color(self, launch: Callable[[int, int, wp.array], None], batches: bool = False) -> None:
         """Run ``launch(stride, dim, cursor)`` once per used color, in order, then for the overflow
         color (one thread: it needs no coloring). ``batches``: the kernel walks a color's batches
         (as many threads as batches can be), not its constraints."""

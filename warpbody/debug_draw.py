@@ -50,12 +50,19 @@ line_color          (L,)  vec3   RGB in [0, 1]
 ==================  ====  =====  ================================================================
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 import warp as wp
 
 from .errors import InvalidArgumentError
 from .kernels import debug_draw as k
-from .launch import grid_threads
+from .launch import grid_threads, last_value
+
+if TYPE_CHECKING:
+    from .world import World
 
 DBG_NO_DEBUG = 0
 DBG_DRAW_WIREFRAME = 1
@@ -130,62 +137,59 @@ class DebugLineBuffers:
         self.line_color = wp.zeros(cap, dtype=wp.vec3, device=self.device)
         self.line_capacity = cap
 
-    def generate(self, world, flags):
+    def generate(self, world: World, flags: int) -> tuple[int, int, int]:
         """Fill the line buffers for ``flags``; returns (body lines, contact lines, constraint lines)."""
-        st, c, d = world.bodies_storage, world.contacts_buffers, self.device
+        bodies, contacts, d = world.bodies_storage, world.contacts_buffers, self.device
         nb = nc = 0
         if flags & _BODY_FLAGS:
-            B = st.capacity
+            B = bodies.capacity
             self._ensure_bodies(B)
-            T = grid_threads(d, B)
-            wp.launch(k.count_body_lines, dim=T, inputs=[T, flags, st.shape_type],
+            threads = grid_threads(d, B)
+            wp.launch(k.count_body_lines, dim=threads, inputs=[threads, flags, bodies.shape_type],
                       outputs=[self.body_line_count], device=d)
             wp.utils.array_scan(self.body_line_count, self.body_line_scan, inclusive=True)
-            nb = _last(self.body_line_scan)
+            nb = last_value(self.body_line_scan)
         if flags & DBG_DRAW_CONTACT_POINTS:
-            P = c.manifold_point_count.shape[0]
+            P = contacts.manifold_point_count.shape[0]
             self._ensure_pairs(P)
-            T = grid_threads(d, P)
-            wp.launch(k.count_contact_lines, dim=T, inputs=[T, c.pair_count, c.manifold_point_count],
+            threads = grid_threads(d, P)
+            wp.launch(k.count_contact_lines, dim=threads,
+                      inputs=[threads, contacts.pair_count, contacts.manifold_point_count],
                       outputs=[self.contact_line_count], device=d)
             wp.utils.array_scan(self.contact_line_count, self.contact_line_scan, inclusive=True)
-            nc = _last(self.contact_line_scan)
-        J, ne = world.joint_storage, 0
+            nc = last_value(self.contact_line_scan)
+        joints, ne = world.joint_storage, 0
         joint_flags = (int(bool(flags & DBG_DRAW_CONSTRAINTS)), int(bool(flags & DBG_DRAW_CONSTRAINT_LIMITS)))
-        if J.count and any(joint_flags):
-            J.sync()  # frames moved since the last step are drawn where they now are
-            joint_line_count = wp.zeros(J.count, dtype=int, device=d)
-            joint_line_scan = wp.zeros(J.count, dtype=int, device=d)
-            wp.launch(k.count_joint_lines, dim=J.count, inputs=[*joint_flags, J.lower, J.upper],
+        if joints.count and any(joint_flags):
+            joints.sync()  # frames moved since the last step are drawn where they now are
+            joint_line_count = wp.zeros(joints.count, dtype=int, device=d)
+            joint_line_scan = wp.zeros(joints.count, dtype=int, device=d)
+            wp.launch(k.count_joint_lines, dim=joints.count, inputs=[*joint_flags, joints.lower, joints.upper],
                       outputs=[joint_line_count], device=d)
             wp.utils.array_scan(joint_line_count, joint_line_scan, inclusive=True)
-            ne = _last(joint_line_scan)
+            ne = last_value(joint_line_scan)
         self._ensure_lines(nb + nc + ne)
         out = [self.line_start, self.line_end, self.line_color]
         if nb:
-            T = grid_threads(d, st.capacity)
-            wp.launch(k.write_body_lines, dim=T,
-                      inputs=[T, flags, self.body_line_scan, st.position, st.rotation, st.shape_type,
-                              st.shape_params, st.activation_state, st.inv_mass],
+            threads = grid_threads(d, bodies.capacity)
+            wp.launch(k.write_body_lines, dim=threads,
+                      inputs=[threads, flags, self.body_line_scan, bodies.position, bodies.rotation,
+                              bodies.shape_type, bodies.shape_params, bodies.activation_state, bodies.inv_mass],
                       outputs=out, device=d)
         if nc:
-            T = grid_threads(d, self.pair_capacity)
-            wp.launch(k.write_contact_lines, dim=T,
-                      inputs=[T, nb, CONTACT_NORMAL_LENGTH, self.contact_line_scan, c.pair_count,
-                              c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b],
+            threads = grid_threads(d, self.pair_capacity)
+            wp.launch(k.write_contact_lines, dim=threads,
+                      inputs=[threads, nb, CONTACT_NORMAL_LENGTH, self.contact_line_scan, contacts.pair_count,
+                              contacts.manifold_point_count, contacts.manifold_normal, contacts.contact_point_a,
+                              contacts.contact_point_b],
                       outputs=out, device=d)
         if ne:
-            wp.launch(k.write_joint_lines, dim=J.count,
-                      inputs=[nb + nc, *joint_flags, joint_line_scan, J.bodies, J.frame_a_position,
-                              J.frame_a_rotation, J.frame_b_position, J.frame_b_rotation, J.lower, J.upper,
-                              st.position, st.rotation],
+            wp.launch(k.write_joint_lines, dim=joints.count,
+                      inputs=[nb + nc, *joint_flags, joint_line_scan, joints.bodies, joints.frame_a_position,
+                              joints.frame_a_rotation, joints.frame_b_position, joints.frame_b_rotation,
+                              joints.lower, joints.upper, bodies.position, bodies.rotation],
                       outputs=out, device=d)
         return nb, nc, ne
-
-
-def _last(scan):
-    n = scan.shape[0]
-    return int(scan[n - 1: n].numpy()[0]) if n else 0
 
 
 def check_mode(mode):

@@ -1,8 +1,12 @@
 """Body handles. A handle is (world, slot, generation): destroying a body bumps its slot's
-generation, so an old handle to a reused slot raises InvalidHandleError instead of aliasing."""
+generation, so an old handle to a reused slot raises InvalidHandleError instead of aliasing.
+
+``check`` and ``resolve`` validate handles for the world's API (Box2D's id checks): a handle of
+another world, of a destroyed body, or something that is not a handle raises InvalidHandleError."""
 
 import numpy as np
 
+from .errors import InvalidHandleError
 from .island import ANGULAR_SLEEPING_THRESHOLD, ISLAND_SLEEPING, LINEAR_SLEEPING_THRESHOLD
 
 
@@ -36,13 +40,16 @@ class Body:
 
     @property
     def is_valid(self):
-        return self._world._is_live(self)
+        return is_live(self._world, self)
 
     def _get(self, name):
-        return self._world._get_field(self, name)
+        check(self._world, self)
+        return self._world.bodies_storage.read(name, [self.index])[0]
 
     def _set(self, name, value):
-        self._world._set_field(self, name, value)
+        from .bodies import set_field  # bodies imports this module
+
+        set_field(self._world, self, name, value)
 
     position = property(lambda s: s._get("position"), lambda s, v: s._set("position", v), doc="[m]")
     rotation = property(lambda s: s._get("rotation"), lambda s, v: s._set("rotation", v), doc="(x,y,z,w)")
@@ -93,7 +100,8 @@ class Body:
 
     @property
     def shape(self):
-        return self._world._shape_of(self)
+        check(self._world, self)
+        return self._world.bodies_storage.shapes[self.index]
 
     @property
     def activation_state(self):
@@ -155,3 +163,45 @@ class BodyArray:
 
     def __repr__(self):
         return f"BodyArray(n={len(self)})"
+
+
+def check(world, body):
+    """Raise InvalidHandleError unless ``body`` is a handle of a live body of ``world``."""
+    if not isinstance(body, Body):
+        raise InvalidHandleError(f"expected a body handle, got {body!r}")
+    if body._world is not world:
+        raise InvalidHandleError(f"{body!r} belongs to another world")
+    world.bodies_storage.check(body.index, body.generation)
+
+
+def is_live(world, body):
+    try:
+        check(world, body)
+        return True
+    except InvalidHandleError:
+        return False
+
+
+def resolve(world, bodies):
+    """(slots, generations) of a handle batch, validated; None means every live body."""
+    st = world.bodies_storage
+    if bodies is None:
+        idx = st.live_indices()
+        return idx, st.generation[idx]
+    if isinstance(bodies, Body):
+        bodies = [bodies]
+    if isinstance(bodies, BodyArray):
+        if bodies._world is not world:
+            raise InvalidHandleError("these handles belong to another world")
+        idx, gen = bodies.indices, bodies.generations
+    else:
+        bodies = list(bodies)
+        for b in bodies:
+            if not isinstance(b, Body):
+                raise InvalidHandleError(f"expected a body handle, got {b!r}")
+            if b._world is not world:
+                raise InvalidHandleError(f"{b!r} belongs to another world")
+        idx = np.array([b.index for b in bodies], dtype=np.int32)
+        gen = np.array([b.generation for b in bodies], dtype=np.uint32)
+    st.check_many(idx, gen)
+    return idx, gen

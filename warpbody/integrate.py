@@ -1,50 +1,63 @@
 """Host side of the integration stage (kernels/integrate.py)."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 import warp as wp
 
 from .kernels import integrate as k
 from .launch import grid_threads
 
+if TYPE_CHECKING:
+    from .bodies import BodyStorage
+    from .broadphase import Broadphase
+    from .contacts import ContactBuffers
 
-def integrate_velocities(b, dt, substeps, gravity, c, bp, warm_start_delta, has_joints=True):
-    """``c``: the contact buffers, whose per-body free velocities and joint shares give the
+
+def integrate_velocities(bodies: BodyStorage, dt: wp.array, substeps: int, gravity: np.ndarray,
+                         contacts: ContactBuffers, broadphase: Broadphase, warm_start_delta: bool,
+                         has_joints: bool = True) -> None:
+    """``contacts``: the contact buffers, whose per-body free velocities and joint shares give the
     warm start of substeps after the first;
-    ``bp``: the broadphase, whose list of this step's awake bodies is what gets integrated;
+    ``broadphase``: the broadphase, whose list of this step's awake bodies is what gets integrated;
     ``has_joints``: False leaves the joint shares out (the world has no constraints)."""
-    threads = grid_threads(b.device, b.capacity)
+    threads = grid_threads(bodies.device, bodies.capacity)
     wp.launch(
         k.integrate_velocities,
         dim=threads,
         inputs=[
-            threads, bp.awake_count, bp.awake_list, dt, substeps, wp.vec3(*gravity), b.rotation,
-            b.inv_mass, b.inertia, b.inv_inertia, b.force, b.torque, b.linear_damping, b.angular_damping, b.awake,
+            threads, broadphase.awake_count, broadphase.awake_list, dt, substeps, wp.vec3(*gravity),
             int(warm_start_delta), int(has_joints),
+            bodies.rotation, bodies.inv_mass, bodies.inertia, bodies.inv_inertia, bodies.force, bodies.torque,
+            bodies.linear_damping, bodies.angular_damping, bodies.awake,
         ],
-        outputs=[b.linear_velocity, b.angular_velocity, c.free_linear_velocity, c.free_angular_velocity,
-                 c.joint_delta_linear, c.joint_delta_angular, c.joint_warm_linear, c.joint_warm_angular],
-        device=b.device,
+        outputs=[bodies.linear_velocity, bodies.angular_velocity, contacts.free_linear_velocity,
+                 contacts.free_angular_velocity, contacts.joint_delta_linear, contacts.joint_delta_angular,
+                 contacts.joint_warm_linear, contacts.joint_warm_angular],
+        device=bodies.device,
     )
 
 
-def integrate_positions(b, dt, substeps, bp):
-    threads = grid_threads(b.device, b.capacity)
+def integrate_positions(bodies: BodyStorage, dt: wp.array, substeps: int, broadphase: Broadphase) -> None:
+    threads = grid_threads(bodies.device, bodies.capacity)
     wp.launch(
         k.integrate_positions,
         dim=threads,
-        inputs=[threads, bp.awake_count, bp.awake_list, dt, substeps, b.inv_mass, b.linear_velocity,
-                b.angular_velocity, b.awake],
-        outputs=[b.position, b.rotation, b.delta_rotation],
-        device=b.device,
+        inputs=[threads, broadphase.awake_count, broadphase.awake_list, dt, substeps,
+                bodies.inv_mass, bodies.linear_velocity, bodies.angular_velocity, bodies.awake],
+        outputs=[bodies.position, bodies.rotation, bodies.delta_rotation],
+        device=bodies.device,
     )
 
 
-def store_previous_transforms(b, interp):
+def store_previous_transforms(bodies: BodyStorage, interp: Interpolation) -> None:
     """``interp``: the Interpolation, whose list holds every body that may have moved."""
-    threads = grid_threads(b.device, b.capacity)
+    threads = grid_threads(bodies.device, bodies.capacity)
     wp.launch(k.store_previous_transforms, dim=threads,
-              inputs=[threads, interp.parity, interp.lists, interp.counts, b.position, b.rotation],
-              outputs=[b.prev_position, b.prev_rotation, b.delta_rotation], device=b.device)
+              inputs=[threads, interp.parity, interp.lists, interp.counts, bodies.position, bodies.rotation],
+              outputs=[bodies.prev_position, bodies.prev_rotation, bodies.delta_rotation], device=bodies.device)
 
 
 class Interpolation:
@@ -78,25 +91,27 @@ class Interpolation:
         self.parity.zero_()
 
 
-def mark_moving_bodies(b, interp, bp):
-    """``bp``: the broadphase, whose awake list holds the bodies that move this step."""
+def mark_moving_bodies(bodies: BodyStorage, interp: Interpolation, broadphase: Broadphase) -> None:
+    """``broadphase``: the broadphase, whose awake list holds the bodies that move this step."""
     threads = grid_threads(interp.device, interp.capacity)
-    wp.launch(k.mark_moving_bodies, dim=threads, inputs=[threads, bp.awake_count, bp.awake_list, interp.parity],
-              outputs=[interp.pending, interp.lists, interp.counts, b.delta_rotation], device=interp.device)
+    wp.launch(k.mark_moving_bodies, dim=threads,
+              inputs=[threads, broadphase.awake_count, broadphase.awake_list, interp.parity],
+              outputs=[interp.pending, interp.lists, interp.counts, bodies.delta_rotation], device=interp.device)
 
 
-def interpolate_transforms(b, interp, alpha):
-    threads = grid_threads(b.device, b.capacity)
+def interpolate_transforms(bodies: BodyStorage, interp: Interpolation, alpha: wp.array) -> None:
+    threads = grid_threads(bodies.device, bodies.capacity)
     wp.launch(
         k.interpolate_transforms,
         dim=threads,
-        inputs=[threads, alpha, interp.parity, b.prev_position, b.prev_rotation, b.position, b.rotation],
-        outputs=[interp.pending, interp.lists, interp.counts, b.interp_position, b.interp_rotation],
-        device=b.device,
+        inputs=[threads, alpha, interp.parity, bodies.prev_position, bodies.prev_rotation, bodies.position,
+                bodies.rotation],
+        outputs=[interp.pending, interp.lists, interp.counts, bodies.interp_position, bodies.interp_rotation],
+        device=bodies.device,
     )
-    wp.launch(k.flip_interpolation_lists, dim=1, outputs=[interp.parity, interp.counts], device=b.device)
+    wp.launch(k.flip_interpolation_lists, dim=1, outputs=[interp.parity, interp.counts], device=bodies.device)
 
 
-def clear_forces(b):
-    b.force.zero_()
-    b.torque.zero_()
+def clear_forces(bodies: BodyStorage) -> None:
+    bodies.force.zero_()
+    bodies.torque.zero_()

@@ -35,7 +35,9 @@ import warp as wp
 from . import quat
 from . import validation as _v
 from .buffers import Buffer, describe, fields
+from . import island
 from .errors import InvalidArgumentError, InvalidHandleError
+from .handles import Body, check, is_live
 from .kernels import joints as k
 from .launch import grid_threads
 
@@ -150,8 +152,6 @@ class Generic6DofConstraint:
     softness (axis None: all six), ``max_force`` caps the pull of the locked linear axes."""
 
     def __init__(self, body_a, frame_a=None, body_b=None, frame_b=None):
-        from .handles import Body
-
         if not isinstance(body_a, Body):
             raise InvalidHandleError(f"body_a must be a body handle, got {body_a!r}")
         if body_b is not None and not isinstance(body_b, Body):
@@ -160,9 +160,9 @@ class Generic6DofConstraint:
             raise InvalidArgumentError("a constraint needs two different bodies (or the world)")
         if body_b is not None and body_b.world is not body_a.world:
             raise InvalidHandleError("body_a and body_b belong to different worlds")
-        body_a.world._check(body_a)
+        check(body_a.world, body_a)
         if body_b is not None:
-            body_a.world._check(body_b)
+            check(body_a.world, body_b)
         frame_a = _as_transform(frame_a, "frame_a") or Transform()
         frame_b = _as_transform(frame_b, "frame_b")
         if frame_b is None:  # B's frame where A's frame is now: the constraint starts satisfied
@@ -212,7 +212,7 @@ class Generic6DofConstraint:
     def _frames_changed(self):
         if self._world is not None:
             self._world.joint_storage.mark_dirty(self)
-            self._world._wake_constraint(self)
+            wake_constraint(self._world, self)
 
     # limits and parameters -----------------------------------------------------------------------
     def set_linear_limits(self, lower, upper):
@@ -232,6 +232,26 @@ class Generic6DofConstraint:
         self._lower[start:start + 3] = lo
         self._upper[start:start + 3] = hi
         self._params_changed()
+
+    @property
+    def lower_limits(self):
+        """(6,) lower limits, axes 0–2 linear [m], 3–5 angular [rad] (a copy)."""
+        return self._lower.copy()
+
+    @property
+    def upper_limits(self):
+        """(6,) upper limits, as ``lower_limits``."""
+        return self._upper.copy()
+
+    @property
+    def stop_cfm(self):
+        """(6,) STOP_CFM per axis (a copy; set with ``set_param``)."""
+        return self._cfm.copy()
+
+    @property
+    def stop_erp(self):
+        """(6,) STOP_ERP per axis (a copy; set with ``set_param``)."""
+        return self._erp.copy()
 
     @property
     def linear_lower_limit(self):
@@ -305,12 +325,17 @@ class Generic6DofConstraint:
     def _params_changed(self):
         if self._world is not None:
             self._world.joint_storage.mark_dirty(self, reset_impulses=True)
-            self._world._wake_constraint(self)
+            wake_constraint(self._world, self)
 
     # state ---------------------------------------------------------------------------------------
     @property
     def is_added(self):
         return self._world is not None
+
+    @property
+    def slot(self):
+        """Its row in the world's JointStorage (-1 while not added; rows move when others go)."""
+        return self._slot
 
     @property
     def disable_collisions(self):
@@ -440,6 +465,62 @@ def _axis(axis):
 
 
 # ----------------------------------------------------------------------------------------------
+# -- the world's constraint API (World.add_constraints / remove_constraint forward here) ---------------
+
+def add_constraints(world, constraints, disable_collisions_between_linked_bodies=False):
+    """Add many constraints in one call (one recoloring of the joint graph); all or none."""
+    if isinstance(constraints, Generic6DofConstraint):
+        raise InvalidArgumentError("add_constraints takes a list of constraints; use add_constraint for one")
+    try:
+        cs = list(constraints)
+    except TypeError as e:
+        raise InvalidArgumentError(f"add_constraints takes a list of constraints, got {constraints!r}") from e
+    seen = set()
+    inv_mass = world.bodies_storage.inv_mass.numpy()
+    for cn in cs:  # every check first: a bad one leaves the world unchanged
+        if not isinstance(cn, Generic6DofConstraint):
+            raise InvalidArgumentError(f"expected a wb.Generic6DofConstraint, got {cn!r}")
+        if cn._world is not None or id(cn) in seen:
+            raise InvalidArgumentError(f"{cn!r} is already in a world (or listed twice); remove it first")
+        seen.add(id(cn))
+        for body in (cn.body_a, cn.body_b):
+            if body is not None:
+                check(world, body)
+        if inv_mass[cn.body_a.index] == 0 and (cn.body_b is None or inv_mass[cn.body_b.index] == 0):
+            raise InvalidArgumentError(f"{cn!r} needs at least one dynamic body")
+    for cn in cs:
+        cn._disable_collisions = bool(disable_collisions_between_linked_bodies)
+        cn._world = world
+        world.joint_storage.add(cn)
+    world.joint_storage.rebuild_topology(world.capacity, inv_mass)
+    idx = [b.index for cn in cs for b in (cn.body_a, cn.body_b) if b is not None]
+    island.wake(world, np.asarray(idx, dtype=np.int32))
+    world.pipeline.invalidate()
+
+
+def remove_constraint(world, constraint):
+    """Remove a constraint added to ``world``; its bodies wake and move freely."""
+    if not isinstance(constraint, Generic6DofConstraint) or constraint._world is not world:
+        raise InvalidArgumentError(f"{constraint!r} is not a constraint of this world")
+    wake_constraint(world, constraint)
+    detach_constraints(world, [constraint])
+
+
+def detach_constraints(world, constraints):
+    """Take constraints out of ``world`` (removed, or a body of theirs destroyed)."""
+    for cn in constraints:
+        world.joint_storage.remove(cn)
+        cn._world = None
+    world.joint_storage.rebuild_topology(world.capacity, world.bodies_storage.inv_mass.numpy())
+    world.pipeline.invalidate()
+
+
+def wake_constraint(world, cn):
+    """Wake a constraint's live bodies (its frames or parameters changed, or it goes)."""
+    idx = [b.index for b in (cn.body_a, cn.body_b) if b is not None and is_live(world, b)]
+    island.wake(world, np.asarray(idx, dtype=np.int32))
+
+
 class JointStorage:
     """The world's joints: packed device rows, host colors, and the linked-pair exclusion list."""
 

@@ -14,3 +14,9 @@ CPU_THREADS = 1
 
 def grid_threads(device, capacity):
     return max(1, int(capacity)) if not device.is_cpu else max(1, min(int(capacity), CPU_THREADS))
+
+
+def last_value(scan):
+    """The last entry of a 1-D device array (an inclusive scan's total) read back to the host; 0 when empty."""
+    n = scan.shape[0]
+    return int(scan[n - 1: n].numpy()[0]) if n else 0

@@ -1,6 +1,9 @@
 """Host side of the narrowphase stage (the kernels/narrowphase/ package): the launch, and a one-off query."""
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import warp as wp
@@ -11,40 +14,48 @@ from . import validation as _v
 from .kernels import narrowphase as k
 from .shapes import check_shape
 
+if TYPE_CHECKING:
+    from .bodies import BodyStorage
+    from .contacts import ContactBuffers
+
 MAX_MANIFOLD_POINTS = int(k.MAX_MANIFOLD_POINTS)  # contact slots per pair
 
 
-def reuse_manifolds(b, c):
+def reuse_manifolds(bodies: BodyStorage, contacts: ContactBuffers) -> None:
     """Touching pairs that barely moved relative to each other keep last step's manifold (see
-    kernels/narrowphase/dispatch.reuse_manifolds); marks them in ``c.manifold_cached``."""
-    threads = grid_threads(c.device, c.capacity)
+    kernels/narrowphase/dispatch.reuse_manifolds); marks them in ``contacts.manifold_cached``."""
+    threads = grid_threads(contacts.device, contacts.capacity)
     wp.launch(
         k.reuse_manifolds, dim=threads,
-        inputs=[threads, c.pair_count, c.pairs, b.position, b.rotation,
-                c.prev_row_offset, c.prev_row_count, c.prev_pairs, c.prev_point_count, c.prev_normal_body,
-                c.prev_normal_local,
-                c.prev_reference_position, c.prev_reference_rotation, c.prev_reference_gap, c.prev_feature,
-                c.prev_local_a, c.prev_local_b, c.pair_margin, b.shape_type, b.shape_params],
-        outputs=[c.manifold_previous, c.manifold_cached, c.manifold_reference_position, c.manifold_reference_rotation,
-                 c.manifold_reference_gap,
-                 c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
-                 c.contact_separation, c.contact_feature],
-        device=c.device,
+        inputs=[threads, contacts.pair_count, contacts.pairs,
+                contacts.prev_row_offset, contacts.prev_row_count, contacts.prev_pairs, contacts.prev_point_count,
+                contacts.prev_normal_body, contacts.prev_normal_local, contacts.prev_reference_position,
+                contacts.prev_reference_rotation, contacts.prev_reference_gap, contacts.prev_feature,
+                contacts.prev_local_a, contacts.prev_local_b, contacts.pair_margin,
+                bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params],
+        outputs=[contacts.manifold_previous, contacts.manifold_cached, contacts.manifold_reference_position,
+                 contacts.manifold_reference_rotation, contacts.manifold_reference_gap,
+                 contacts.manifold_point_count, contacts.manifold_normal, contacts.contact_point_a,
+                 contacts.contact_point_b, contacts.contact_separation, contacts.contact_feature],
+        device=contacts.device,
     )
 
 
-def launch_narrowphase(b, c):
-    """The step's narrowphase: manifolds for the first ``c.pair_count[0]`` pairs of the contact
-    buffers ``c`` from the bodies ``b``, skipping those reuse_manifolds kept (``c.manifold_cached``)."""
-    launch_pairs(c.pair_count, c.pairs, c.pair_margin, b.position, b.rotation, b.shape_type, b.shape_params,
-                 c.manifold_point_count, c.manifold_normal, c.contact_point_a, c.contact_point_b,
-                 c.contact_separation, c.contact_feature, c.manifold_cached, c.manifold_reference_gap)
+def launch_narrowphase(bodies: BodyStorage, contacts: ContactBuffers) -> None:
+    """The step's narrowphase: manifolds for the first ``contacts.pair_count[0]`` pairs of the contact
+    buffers ``contacts`` from the bodies ``bodies``, skipping those reuse_manifolds kept
+    (``contacts.manifold_cached``)."""
+    launch_pairs(contacts.pair_count, contacts.pairs, contacts.pair_margin, bodies.position, bodies.rotation,
+                 bodies.shape_type, bodies.shape_params, contacts.manifold_point_count, contacts.manifold_normal,
+                 contacts.contact_point_a, contacts.contact_point_b, contacts.contact_separation,
+                 contacts.contact_feature, contacts.manifold_cached, contacts.manifold_reference_gap)
 
 
-def launch_pairs(pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
-                 body_shape_params, manifold_point_count, manifold_normal, contact_point_a,
-                 contact_point_b, contact_separation, contact_feature, manifold_cached=None,
-                 manifold_reference_gap=None):
+def launch_pairs(pair_count: wp.array, pairs: wp.array, pair_margin: wp.array, body_position: wp.array,
+                 body_rotation: wp.array, body_shape_type: wp.array, body_shape_params: wp.array,
+                 manifold_point_count: wp.array, manifold_normal: wp.array, contact_point_a: wp.array,
+                 contact_point_b: wp.array, contact_separation: wp.array, contact_feature: wp.array,
+                 manifold_cached: wp.array | None = None, manifold_reference_gap: wp.array | None = None) -> None:
     """The narrowphase kernel on loose arrays (``collide`` and tests use it without a world):
     manifolds for the first ``pair_count[0]`` pairs; the launch covers the whole pair buffer (so it
     can be captured in a graph while the count lives on the device).
@@ -62,8 +73,8 @@ def launch_pairs(pair_count, pairs, pair_margin, body_position, body_rotation, b
         k.narrowphase,
         dim=threads,
         inputs=[
-            threads, pair_count, pairs, pair_margin, body_position, body_rotation, body_shape_type,
-            body_shape_params, manifold_cached,
+            threads, pair_count, pairs, pair_margin, manifold_cached,
+            body_position, body_rotation, body_shape_type, body_shape_params,
         ],
         outputs=[
             manifold_reference_gap, manifold_point_count, manifold_normal, contact_point_a, contact_point_b,

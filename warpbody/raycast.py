@@ -48,6 +48,7 @@ import warp as wp
 from . import validation as _v
 from .bodies import ALL_FILTER, DEFAULT_FILTER, filter_bits
 from .errors import InvalidArgumentError
+from .handles import resolve
 from .launch import grid_threads
 from .shapes import PLANE
 from .kernels import raycast as k
@@ -137,6 +138,10 @@ class RayCaster:
         self._changed = wp.zeros(1, dtype=int, device=device)
 
     # structures ------------------------------------------------------------------------------
+    def invalidate(self):
+        """Rebuild every query structure at the next query (e.g. after a tuning constant changed)."""
+        self._leaves_at = self._closest_at = self._all_at = None
+
     def _update_leaves(self, world):
         """Leaf slots and tight AABBs, brought up to date with the world (no-op when unchanged)."""
         st = world.bodies_storage
@@ -260,17 +265,21 @@ class RayCaster:
         if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
             idx = np.zeros(0, np.int32)
         else:
-            idx, _ = world._resolve(exclude)
+            idx, _ = resolve(world, exclude)
         return _Query(a, b, group, mask, int(bool(exclude_static)), np.asarray(idx, np.int32))
 
-    def _common_inputs(self, world, q, count, slots):
-        st, bp = world.bodies_storage, world.broadphase
+    def _query_inputs(self, world, q, count, slots):
+        """The ``# in:`` arguments the ray kernels share: leaves, rays, filters, planes."""
         d = self.device
         alias = d.is_cpu  # the kernels read the caller's float32 rays in place
         return [count, slots, wp.array(q.origins, dtype=wp.vec3, device=d, copy=not alias),
                 wp.array(q.ends, dtype=wp.vec3, device=d, copy=not alias),
-                q.group, q.mask, q.exclude_static, self.excluded, bp.plane_count, bp.plane_slots,
-                st.position, st.rotation, st.shape_type, st.shape_params, st.inv_mass,
+                q.group, q.mask, q.exclude_static, world.broadphase.plane_count, world.broadphase.plane_slots]
+
+    def _body_inputs(self, world):
+        """The ``# bodies:`` arguments of the ray kernels."""
+        st = world.bodies_storage
+        return [self.excluded, st.position, st.rotation, st.shape_type, st.shape_params, st.inv_mass,
                 st.collision_group, st.collision_mask]
 
     def _flag_excluded(self, q, value):
@@ -296,7 +305,8 @@ class RayCaster:
                 self.tree_slots, int(self.big_count <= BIG_LINEAR), self.big_lower, self.big_upper]
         threads = grid_threads(d, n)
         wp.launch(k.ray_cast_closest, dim=threads,
-                  inputs=[threads, self.big_bvh.id] + self._common_inputs(world, q, self.big_count, self.big_slots) + grid,
+                  inputs=[threads, self.big_bvh.id] + self._query_inputs(world, q, self.big_count, self.big_slots)
+                  + grid + self._body_inputs(world),
                   outputs=[body, frac, point, normal], device=d)
         self._flag_excluded(q, 0)
         b = body.numpy()  # fresh buffers each call: on the CPU these views are the results
@@ -315,8 +325,8 @@ class RayCaster:
         overflow = wp.empty(max(n, 1), dtype=int, device=d)
         if n:
             self._flag_excluded(q, 1)
-            c = self._common_inputs(world, q, self.tree_count, self.tree_slots)
-            wp.launch(k.ray_cast_all, dim=n, inputs=[self.all_bvh.id] + c[:2] + [cap] + c[2:],
+            c = self._query_inputs(world, q, self.tree_count, self.tree_slots)
+            wp.launch(k.ray_cast_all, dim=n, inputs=[self.all_bvh.id] + c[:2] + [cap] + c[2:] + self._body_inputs(world),
                       outputs=[count, overflow, body, frac, point, normal], device=d)
             self._flag_excluded(q, 0)
         return RayCastAllResult(

@@ -46,9 +46,12 @@ inside_count         (1,)    int32   bodies whose shape contains the eye; first_
 ===================  ======  ======  ============================================================
 """
 
+from __future__ import annotations
+
 import math
 import os
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
 import warp as wp
@@ -58,8 +61,11 @@ from . import validation as _v
 from .camera import Camera
 from .errors import InvalidArgumentError, WarpbodyWarning
 from .kernels import render as k
-from .launch import grid_threads
+from .launch import grid_threads, last_value
 from .shapes import BOX, CAPSULE, CYLINDER, PLANE, SPHERE
+
+if TYPE_CHECKING:
+    from .world import World
 
 DEFAULT_BACKGROUND = (0.62, 0.64, 0.68)
 DEFAULT_LIGHT_DIRECTION = (0.35, 1.0, 0.55)  # towards the light, world space
@@ -218,40 +224,43 @@ class Renderer:
             self.triangle_body = wp.zeros(self.triangle_capacity, dtype=int, device=d)
             self.triangle_color = wp.zeros(self.triangle_capacity, dtype=wp.uint32, device=d)
 
-    def render(self, world, cam, debug_mode, background, light, ambient):
-        d, st = self.device, world.bodies_storage
+    def render(self, world: World, cam: Camera, debug_mode: int, background: np.ndarray, light: np.ndarray,
+               ambient: float) -> None:
+        d, bodies = self.device, world.bodies_storage
         W, H = cam.width, cam.height
-        B = st.capacity
+        B = bodies.capacity
         self._ensure(B, W, H)
         lib = _library(d)
         eye = wp.vec3(*cam.position.astype(np.float32))
         right, up, fwd = (wp.vec3(*v.astype(np.float32)) for v in cam.basis)
         tx, ty = cam.tan_half_fov
-        T = grid_threads(d, B)
-        wp.launch(k.count_geometry, dim=T, inputs=[T, st.shape_type, lib.vertex_count, lib.triangle_count],
+        threads = grid_threads(d, B)
+        wp.launch(k.count_geometry, dim=threads,
+                  inputs=[threads, lib.vertex_count, lib.triangle_count, bodies.shape_type],
                   outputs=[self.body_vertex_count, self.body_triangle_count], device=d)
         wp.utils.array_scan(self.body_vertex_count, self.body_vertex_scan, inclusive=True)
         wp.utils.array_scan(self.body_triangle_count, self.body_triangle_scan, inclusive=True)
-        nv, nt = debug_draw._last(self.body_vertex_scan), debug_draw._last(self.body_triangle_scan)
+        nv, nt = last_value(self.body_vertex_scan), last_value(self.body_triangle_scan)
         self._ensure_geometry(max(nv, 1), max(nt, 1))
         self.keys.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
         for a in (self.covered, self.line_pixels, self.inside_count):
             a.zero_()
         self.first_inside.fill_(B)
-        wp.launch(k.eye_inside, dim=T,
-                  inputs=[T, eye, st.position, st.rotation, st.shape_type, st.shape_params],
+        wp.launch(k.eye_inside, dim=threads,
+                  inputs=[threads, eye, bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params],
                   outputs=[self.inside_count, self.first_inside], device=d)
         if nt:
-            wp.launch(k.transform_vertices, dim=T,
-                      inputs=[T, eye, right, up, fwd, float(cam.far), st.position, st.rotation, st.shape_type,
-                              st.shape_params, lib.vertex_start, lib.triangle_start, lib.a, lib.b, lib.triangles,
+            wp.launch(k.transform_vertices, dim=threads,
+                      inputs=[threads, eye, right, up, fwd, float(cam.far), lib.vertex_start, lib.triangle_start,
+                              lib.a, lib.b, lib.triangles,
+                              bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
                               self.body_vertex_scan, self.body_vertex_count, self.body_triangle_scan,
                               self.body_triangle_count],
                       outputs=[self.vertices, self.triangles, self.triangle_body], device=d)
             light_cam = wp.vec3(*(float(np.dot(light, v)) for v in cam.basis))
             wp.launch(k.rasterize, dim=nt,
                       inputs=[W, H, tx, ty, float(cam.near), float(cam.far), light_cam, float(ambient),
-                              self.vertices, self.triangles, self.triangle_body, st.color],
+                              self.vertices, self.triangles, self.triangle_body, bodies.color],
                       outputs=[self.keys, self.triangle_color], device=d)
         bg = _pack(background)
         wp.launch(k.resolve, dim=H,
@@ -322,23 +331,23 @@ def render(world, camera, debug_mode=0, width=None, height=None, background=DEFA
     amb = _v.scalar(ambient, "ambient")
     if not 0.0 <= amb <= 1.0:
         raise InvalidArgumentError(f"ambient must be in [0, 1], got {amb}")
-    r = world.viz.renderer
-    if r is None:
-        r = world.viz.renderer = Renderer(world.device)
-    r.render(world, cam, mode, bg, light / ln, amb)
+    renderer = world.viz.renderer
+    if renderer is None:
+        renderer = world.viz.renderer = Renderer(world.device)
+    renderer.render(world, cam, mode, bg, light / ln, amb)
     W, H = cam.width, cam.height
-    image = r.image.numpy().view(np.uint8).reshape(H, W, 4).copy()
-    if int(r.inside_count.numpy()[0]):
-        slot = int(r.first_inside.numpy()[0])
+    image = renderer.image.numpy().view(np.uint8).reshape(H, W, 4).copy()
+    if int(renderer.inside_count.numpy()[0]):
+        slot = int(renderer.first_inside.numpy()[0])
         shape = _SHAPE_NAMES.get(int(world.bodies_storage.shape_type.numpy()[slot]), "?")
         warnings.warn(f"the camera eye {cam.position.tolist()} is inside body slot {slot} ({shape}): its "
                       "faces are culled from inside, so the image shows what lies beyond it", WarpbodyWarning,
                       stacklevel=2)
-    if int(r.covered.numpy()[0]) == 0 and int(r.line_pixels.numpy()[0]) == 0:
+    if int(renderer.covered.numpy()[0]) == 0 and int(renderer.line_pixels.numpy()[0]) == 0:
         warnings.warn(f"nothing in view: no body (of {world.body_count}) or debug line falls inside {cam!r}; "
                       "the frame is only background", WarpbodyWarning, stacklevel=2)
     if return_ids:
-        return image, r.ids.numpy().reshape(H, W).copy()
+        return image, renderer.ids.numpy().reshape(H, W).copy()
     return image
 
 

@@ -88,12 +88,10 @@ def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4):
 
 @wp.kernel
 def reuse_manifolds(
-    # inputs
+    # in:
     stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
-    body_position: wp.array(dtype=wp.vec3),
-    body_rotation: wp.array(dtype=wp.quat),
     prev_row_offset: wp.array(dtype=int),
     prev_row_count: wp.array(dtype=int),
     prev_pairs: wp.array(dtype=wp.vec2i),
@@ -107,9 +105,12 @@ def reuse_manifolds(
     prev_local_a: wp.array(dtype=wp.vec3),
     prev_local_b: wp.array(dtype=wp.vec3),
     pair_margin: wp.array(dtype=float),
+    # bodies:
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
-    # outputs
+    # out:
     manifold_previous: wp.array(dtype=int),
     manifold_cached: wp.array(dtype=int),
     manifold_reference_position: wp.array(dtype=wp.vec3),
@@ -201,17 +202,18 @@ def reuse_manifolds(
 
 @wp.kernel
 def narrowphase(
-    # inputs
+    # in:
     stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     pair_margin: wp.array(dtype=float),
+    manifold_cached: wp.array(dtype=int),
+    # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
-    manifold_cached: wp.array(dtype=int),
-    # outputs
+    # out:
     manifold_reference_gap: wp.array(dtype=float),
     manifold_point_count: wp.array(dtype=int),
     manifold_normal: wp.array(dtype=wp.vec3),

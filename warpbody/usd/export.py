@@ -68,6 +68,11 @@ class UsdRecorder:
         return len(self._times)
 
     @property
+    def constraints(self):
+        """The world's constraints at the last ``record()`` (a list copy)."""
+        return list(self._constraints)
+
+    @property
     def time_codes(self):
         """The recorded frames' time codes (time × fps)."""
         return np.array(self._times, dtype=np.float64)
@@ -90,8 +95,8 @@ class UsdRecorder:
         if time is None:
             time = w.time
             if self.interpolated:
-                h = w._graph_dt or 0.0
-                alpha = float(w._alpha.numpy()[0])
+                h = w.pipeline.graph_dt or 0.0
+                alpha = float(w.pipeline.alpha.numpy()[0])
                 time = w.time - h * (1.0 - alpha)
         # rounded so that accumulated step times land on whole frames (5.999999999999999 → 6)
         t = round(_v.scalar(time, "time") * self.fps, 6)
@@ -150,7 +155,7 @@ class UsdRecorder:
         static = st.read("inv_mass", slots) == 0
         for k, s in enumerate(slots.tolist()):
             self._key.append((s, int(gens[k])))
-            self._shape.append(self.world._shapes[s])
+            self._shape.append(st.shapes[s])
         self._static.extend(static.tolist())
         self._mass.extend(mass.tolist())
         self._inertia.extend(inertia.tolist())

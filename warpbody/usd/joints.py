@@ -19,7 +19,7 @@ LIMIT_INFINITY = 1.0e9
 
 
 def _locked_at_zero(c, axes):
-    return all(c._lower[a] == 0.0 and c._upper[a] == 0.0 for a in axes)
+    return all(c.lower_limits[a] == 0.0 and c.upper_limits[a] == 0.0 for a in axes)
 
 
 def _joint_kind(c):
@@ -29,7 +29,7 @@ def _joint_kind(c):
     from ..joints import FixedConstraint, HingeConstraint, PointToPointConstraint, SliderConstraint
 
     if isinstance(c, PointToPointConstraint) and _locked_at_zero(c, _LINEAR) and all(
-            c._lower[a] > c._upper[a] for a in _ANGULAR):
+            c.lower_limits[a] > c.upper_limits[a] for a in _ANGULAR):
         return "spherical"
     if isinstance(c, HingeConstraint) and _locked_at_zero(c, (0, 1, 2, 4, 5)):
         return "revolute"
@@ -73,7 +73,7 @@ def _export_joints(stage, recorder):
     warpbody:constraintType (the Python class name), warpbody:stopCfm and warpbody:stopErp
     (double[6], per axis), warpbody:maxForce (double, N; inf: none)."""
     Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
-    constraints = recorder._constraints
+    constraints = recorder.constraints
     if not constraints:
         return []
     up_rot = _Y_TO_Z if recorder.up_axis == "Z" else np.array([0.0, 0.0, 0.0, 1.0])
@@ -99,7 +99,7 @@ def _export_joints(stage, recorder):
         joint.CreateLocalPos1Attr(Gf.Vec3f(*np.asarray(pos1).tolist()))
         joint.CreateLocalRot1Attr(_gf_quat(rot1 / np.linalg.norm(rot1)))
         joint.CreateCollisionEnabledAttr(not c.disable_collisions)
-        lo, hi = c._lower, c._upper
+        lo, hi = c.lower_limits, c.upper_limits
         if kind in ("revolute", "prismatic"):
             joint.CreateAxisAttr(UsdPhysics.Tokens.x)
             a = 3 if kind == "revolute" else 0
@@ -121,9 +121,9 @@ def _export_joints(stage, recorder):
                 limit.CreateHighAttr(high)
         prim.CreateAttribute("warpbody:constraintType", Sdf.ValueTypeNames.String, True).Set(type(c).__name__)
         prim.CreateAttribute("warpbody:stopCfm", Sdf.ValueTypeNames.DoubleArray, True).Set(
-            Vt.DoubleArray(c._cfm.tolist()))
+            Vt.DoubleArray(c.stop_cfm.tolist()))
         prim.CreateAttribute("warpbody:stopErp", Sdf.ValueTypeNames.DoubleArray, True).Set(
-            Vt.DoubleArray(c._erp.tolist()))
+            Vt.DoubleArray(c.stop_erp.tolist()))
         prim.CreateAttribute("warpbody:maxForce", Sdf.ValueTypeNames.Double, True).Set(float(c.max_force))
         paths.append(path)
     return paths

@@ -8,6 +8,7 @@ import numpy as np
 
 from .. import quat
 from .. import validation as _v
+from ..bodies import DEFAULT_FRICTION, DEFAULT_RESTITUTION
 from ..errors import InvalidArgumentError
 from ..shapes import Box, Capsule, Cylinder, Plane, Sphere
 from .common import _DEG, _Y_TO_Z, _pxr
@@ -241,8 +242,6 @@ def _body_rows(reader, desc, shapes):
 
 def _create_bodies(reader, desc, world, rows):
     """The rows as one create_bodies call, with their materials and display colors."""
-    from ..world import DEFAULT_FRICTION, DEFAULT_RESTITUTION
-
     if not rows:
         return LoadedBodies({}, {}, [])
     friction_of, restitution_of = {}, {}
