@@ -461,51 +461,51 @@ def set_field(world, body, name, value):
 
 
 def apply_impulses(world, idx, impulses, points=None):
-    j = _v.batch(impulses, len(idx), 3, "impulses")
-    island.wake(world, idx)
-    st = world.bodies_storage
-    p = st.read("position", idx) if points is None else _v.batch(points, len(idx), 3, "points")
-    if not len(idx):
+    """Impulses [N s] at world points (default: the centres), applied now."""
+    args = _vectors_at_points(world, idx, impulses, "impulses", points)
+    if args is None:
         return
-    d = world.device
-    wp.launch(
-        body_kernels.apply_impulses, dim=len(idx),
-        inputs=[wp.array(idx, dtype=int, device=d), wp.array(j, dtype=wp.vec3, device=d),
-                wp.array(p, dtype=wp.vec3, device=d), st.position, st.rotation, st.inv_mass,
-                st.inv_inertia],
-        outputs=[st.linear_velocity, st.angular_velocity], device=d,
-    )
+    st = world.bodies_storage
+    wp.launch(body_kernels.apply_impulses, dim=len(idx),
+              inputs=[*args, st.position, st.rotation, st.inv_mass, st.inv_inertia],
+              outputs=[st.linear_velocity, st.angular_velocity], device=world.device)
 
 
 def apply_forces(world, idx, forces, points=None):
-    f = _v.batch(forces, len(idx), 3, "forces")
-    island.wake(world, idx)
-    st = world.bodies_storage
-    p = st.read("position", idx) if points is None else _v.batch(points, len(idx), 3, "points")
-    if not len(idx):
+    """Forces [N] at world points (default: the centres), through the next step() call."""
+    args = _vectors_at_points(world, idx, forces, "forces", points)
+    if args is None:
         return
-    d = world.device
+    st = world.bodies_storage
     world.pipeline.forces_applied = True
-    wp.launch(
-        body_kernels.apply_forces_at_points, dim=len(idx),
-        inputs=[wp.array(idx, dtype=int, device=d), wp.array(f, dtype=wp.vec3, device=d),
-                wp.array(p, dtype=wp.vec3, device=d), st.position],
-        outputs=[st.force, st.torque], device=d,
-    )
+    wp.launch(body_kernels.apply_forces_at_points, dim=len(idx), inputs=[*args, st.position],
+              outputs=[st.force, st.torque], device=world.device)
 
 
 def apply_torques(world, idx, torques):
+    """Torques [N m], world frame, through the next step() call."""
     t = _v.batch(torques, len(idx), 3, "torques")
     island.wake(world, idx)
     if not len(idx):
         return
     d = world.device
     world.pipeline.forces_applied = True
-    wp.launch(
-        body_kernels.accumulate_vec3, dim=len(idx),
-        inputs=[wp.array(idx, dtype=int, device=d), wp.array(t, dtype=wp.vec3, device=d)],
-        outputs=[world.bodies_storage.torque], device=d,
-    )
+    wp.launch(body_kernels.accumulate_vec3, dim=len(idx),
+              inputs=[wp.array(idx, dtype=int, device=d), wp.array(t, dtype=wp.vec3, device=d)],
+              outputs=[world.bodies_storage.torque], device=d)
+
+
+def _vectors_at_points(world, idx, values, name, points):
+    """Validate (n, 3) ``values`` and their points (default: the centres) and wake the bodies;
+    the kernels' (slots, values, points) arrays, or None for an empty batch."""
+    vals = _v.batch(values, len(idx), 3, name)
+    island.wake(world, idx)
+    p = world.bodies_storage.read("position", idx) if points is None else _v.batch(points, len(idx), 3, "points")
+    if not len(idx):
+        return None
+    d = world.device
+    return [wp.array(idx, dtype=int, device=d), wp.array(vals, dtype=wp.vec3, device=d),
+            wp.array(p, dtype=wp.vec3, device=d)]
 
 
 def _update_planes(world):
