@@ -25,7 +25,6 @@ import numpy as np
 import warp as wp
 
 wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # no kernel-cache chatter (warp >= 1.19)
-wp.config.quiet = True  # the same for older warp
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import warpbody as wb  # noqa: E402

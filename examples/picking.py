@@ -1,43 +1,51 @@
 """Mouse picking, scripted: pick a box at its corner, drag it onto another box, release it.
 
-    python examples/picking.py
+    python examples/picking.py [--png PATH] [--size 640x480]
 
-The seed application's screenshot scenario with the mouse replaced by a script: the cursor presses
-on the near top corner of the left box, lifts it, carries it over the right box and lowers it
-there (30 small moves per leg, one per frame, as a drag would), and lets go; the box settles on the
-other and both fall asleep.
+The Bullet book's picking demo with the mouse replaced by a script: the cursor presses on the near
+top corner of the left box, lifts it, carries it over the right box and lowers it there (30 small
+moves per leg, one per frame, as a drag would), and lets go; the box settles on the other and both
+fall asleep.
+
+The window is a wb.Camera framed on the region the drag covers (both boxes and the air above
+them); the cursor's pixels are that camera's projections of points next to the boxes.
 """
 
-import argparse
-
 import numpy as np
-import warp as wp
 
 import warpbody as wb
+from _common import add_image_options, frame, parser as _parser
 
-wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # no kernel-cache chatter (warp >= 1.19)
-wp.config.quiet = True  # the same for older warp
+HALF = 0.5  # m, the boxes' half extent
+LIFT = 2.6  # m, how high above a box's centre the cursor carries the held corner
 
 
-def run(verbose=True):
+def camera(width=640, height=480):
+    """The window: framed on both boxes and the air the held box passes through."""
+    return frame((-2 - HALF, 0.0, -HALF), (2 + HALF, HALF + LIFT + HALF, HALF), width, height,
+                 view=(0.0, 0.3, 1.0))
+
+
+def run(verbose=True, png=None, size=(640, 480)):
     world = wb.World()
     wb.scenes.ground(world)
-    left = world.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, color=wb.scenes.RED, position=(-2, 0.5, 0))
-    right = world.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, color=wb.scenes.BLUE, position=(2, 0.5, 0))
-    camera = wb.Camera(position=(0, 4, 12), target=(0, 0.5, 0), width=640, height=480)
-    picker = wb.Picker(world, camera)
+    left = world.create_body(wb.Box((HALF,) * 3), mass=1.0, color=wb.scenes.RED, position=(-2, HALF, 0))
+    right = world.create_body(wb.Box((HALF,) * 3), mass=1.0, color=wb.scenes.BLUE, position=(2, HALF, 0))
+    cam = camera(*size)
+    picker = wb.Picker(world, cam)
 
     def say(what):
         if verbose:
             print(f"t={world.time:5.2f}s  {what:<26} left={np.round(left.position, 3)}  "
                   f"right={np.round(right.position, 3)}")
 
-    press = camera.project(left.position + [0.45, 0.45, 0.45])  # the near top corner
+    corner = np.array([0.9, 0.9, 0.9]) * HALF  # the near top corner, just inside the box
+    press = cam.project(left.position + corner)
     held = picker.pick(*press)
     say(f"pick at pixel {np.round(press, 1)}: {'left box' if held == left else held}")
     # the cursor's path, as a hand would move it: up, across, and down onto the right box
-    path = [press, camera.project(left.position + [0.45, 2.6, 0.45]),
-            camera.project(right.position + [0.45, 2.6, 0.45]), camera.project(right.position + [0.45, 1.6, 0.45])]
+    path = [press, cam.project(left.position + corner + (0, LIFT, 0)),
+            cam.project(right.position + corner + (0, LIFT, 0)), cam.project(right.position + corner + (0, 1.6, 0))]
     for a, b in zip(path, path[1:]):
         for k in range(1, 31):
             picker.drag(*(a + (b - a) * k / 30))
@@ -52,12 +60,22 @@ def run(verbose=True):
     if verbose:
         print(f"left box is {'asleep' if left.is_sleeping else 'awake'} on top of the right box: "
               f"{abs(left.position[1] - 1.5) < 0.05 and abs(left.position[0] - 2.0) < 0.5}")
+    if png:
+        wb.save_png(wb.render(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME), png)
     return world, left, right
 
 
+def parser():
+    ap = _parser(__doc__)
+    add_image_options(ap)
+    return ap
+
+
 def main(argv=None):
-    argparse.ArgumentParser(description=__doc__).parse_args(argv)
-    run()
+    a = parser().parse_args(argv)
+    run(png=a.png, size=a.size)
+    if a.png:
+        print(f"wrote {a.png}")
     return 0
 
 

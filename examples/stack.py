@@ -1,27 +1,22 @@
 """warpbody's main example: a tower of 20 boxes and a pyramid of 210 side by side.
 
     python examples/stack.py [--seconds 10] [--tower 20] [--base 20] [--png out.png] [--gif out.gif]
-                             [--usd out.usda]
+                             [--size 640x480] [--usd out.usda]
 
-Simulates at Bullet's default 60 Hz fixed step and prints a short report: bodies, contacts,
-ms per step, and how far the stacks drifted (they stand if no box moved more than 2 cm).
-``--png`` saves an image of the last frame, ``--gif`` an animation of the run (15 frames per
-simulated second), both with wireframes on so that the boxes of a stack stand apart (white: awake;
-sleeping is off here); ``--size`` sets their size. ``--usd out.usda`` records the run into a USD
-stage (wb.UsdRecorder, one frame per step).
+Simulates at Bullet's default 60 Hz fixed step (a progress bar on stderr) and prints a short
+report: bodies, contacts, ms per step, and how far the stacks drifted (they stand if no box moved
+more than 2 cm). ``--png`` saves an image of the last frame, ``--gif`` an animation of the run
+(15 frames per simulated second), both with wireframes on so that the boxes of a stack stand
+apart (white: awake; sleeping is off here). ``--usd out.usda`` records the run into a USD stage
+(wb.UsdRecorder, one frame per step).
 """
 
-import argparse
-import sys
 import time
 
 import numpy as np
-import warp as wp
 
 import warpbody as wb
-
-wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # no kernel-cache chatter (warp >= 1.19)
-wp.config.quiet = True  # the same for older warp
+from _common import add_image_options, parser as _parser, progress
 
 STANDING_DRIFT = 0.02  # m
 
@@ -49,12 +44,6 @@ GIF_EVERY = 4  # steps per GIF frame: 15 frames per simulated second
 IMAGE_DEBUG_MODE = wb.DBG_DRAW_WIREFRAME
 
 
-def progress(k, n, width=30):
-    done = int(width * k / n)
-    sys.stdout.write(f"\r[{'#' * done}{'.' * (width - done)}] {100 * k // n:3d}%")
-    sys.stdout.flush()
-
-
 def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True, png=None, gif=None,
         size=(640, 480), usd=None):
     world, tower, pyramid = build(tower_height, pyramid_base)
@@ -65,6 +54,7 @@ def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True, png=
         stage.record()  # the initial poses at time code 0
     steps = int(round(seconds * 60))
     times = []
+    bar = progress(steps, show_progress)
     for k in range(steps):
         t0 = time.perf_counter()
         world.step(1 / 60, max_substeps=1, fixed_dt=1 / 60)
@@ -73,10 +63,8 @@ def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True, png=
             recorder.capture()
         if stage:
             stage.record()
-        if show_progress and (k % 30 == 0 or k == steps - 1):
-            progress(k + 1, steps)
-    if show_progress:
-        sys.stdout.write("\n")
+        bar.update()
+    bar.close()
     files = []
     if recorder is not None:
         files.append(recorder.save())
@@ -97,17 +85,20 @@ def run(seconds=10.0, tower_height=20, pyramid_base=20, show_progress=True, png=
     }
 
 
+def parser():
+    ap = _parser(__doc__)
+    ap.add_argument("--seconds", type=float, default=10.0, help="simulated time [s] (default 10)")
+    ap.add_argument("--tower", type=int, default=20, help="boxes in the tower (default 20)")
+    ap.add_argument("--base", type=int, default=20, help="boxes in the pyramid's bottom row (default 20)")
+    images = add_image_options(ap)
+    images.add_argument("--gif", metavar="PATH", help="save the run as an animated GIF (15 frames per second)")
+    ap.add_argument_group("USD").add_argument("--usd", metavar="OUT.usda",
+                                              help="record the run into this USD file (.usda text, .usd/.usdc binary)")
+    return ap
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=10.0)
-    ap.add_argument("--tower", type=int, default=20, help="boxes in the tower")
-    ap.add_argument("--base", type=int, default=20, help="boxes in the pyramid's bottom row")
-    out = ap.add_argument_group("output files")
-    out.add_argument("--png", metavar="PATH", help="save the last frame as a PNG")
-    out.add_argument("--gif", metavar="PATH", help="save the run as an animated GIF")
-    out.add_argument("--size", metavar="WxH", default="640x480", type=_size, help="image size (default 640x480)")
-    out.add_argument("--usd", metavar="OUT.usda", help="record the run into this USD file")
-    a = ap.parse_args(argv)
+    a = parser().parse_args(argv)
     r = run(a.seconds, a.tower, a.base, png=a.png, gif=a.gif, size=a.size, usd=a.usd)
     print(f"bodies           {r['bodies']}")
     print(f"contact points   {r['contacts']}")
@@ -115,18 +106,10 @@ def main(argv=None):
     for name, key in (("tower", "tower_drift_m"), ("pyramid", "pyramid_drift_m")):
         d = r[key]
         state = "standing" if d < STANDING_DRIFT else "FELL"
-        print(f"{name:8s} drift   {100 * d:6.2f} cm after {r['seconds']:.0f} s  -> {state}")
+        print(f"{name:8s} drift   {100 * d:6.2f} cm after {r['seconds']:g} s  -> {state}")
     for path in r["files"]:
         print(f"wrote            {path}")
     return 0
-
-
-def _size(text):
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH, e.g. 640x480, got {text!r}") from None
-    return w, h
 
 
 if __name__ == "__main__":

@@ -34,7 +34,8 @@ DBG_DRAW_FRAMES = wp.constant(32768)
 CIRCLE_SEGMENTS = wp.constant(16)
 PLANE_GRID_LINES = wp.constant(11)  # per direction
 PLANE_GRID_HALF = wp.constant(10.0)  # m, half size of the drawn grid
-FRAME_LENGTH = wp.constant(1.0)  # m, Bullet's drawTransform(transform, 1.0)
+FRAME_SCALE = wp.constant(2.0)  # frame axis i: 2 × the shape's half extent along it: half of it outside
+FRAME_LENGTH = wp.constant(1.0)  # m, a plane's axes (Bullet's drawTransform(transform, 1.0))
 NORMAL_LENGTH = wp.constant(1.0)  # m, Bullet's triangle-normal length
 
 ACTIVE_TAG = wp.constant(1)
@@ -72,6 +73,36 @@ def body_line_count(flags: int, t: int):
         elif t == SHAPE_PLANE:
             n += 1
     return n
+
+
+@wp.func
+def body_size(t: int, p: wp.vec4):
+    """The shape's largest half extent in its own frame [m]; 0 for a plane (unbounded)."""
+    if t == SHAPE_BOX:
+        return wp.max(wp.max(p[0], p[1]), p[2])
+    if t == SHAPE_SPHERE:
+        return p[0]
+    if t == SHAPE_CAPSULE:
+        return p[0] + p[1]
+    if t == SHAPE_CYLINDER:
+        return wp.max(p[0], p[1])
+    return 0.0
+
+
+@wp.func
+def frame_lengths(t: int, p: wp.vec4):
+    """Lengths of a body's frame axes x, y, z: FRAME_SCALE × the shape's half extent along each
+    local axis, so that half of every axis lies outside the shape whatever the body's size (a unit
+    box gets 2 m axes, a ground box of half height 1 a 2 m y axis); FRAME_LENGTH each for a plane."""
+    if t == SHAPE_BOX:
+        return FRAME_SCALE * wp.vec3(p[0], p[1], p[2])
+    if t == SHAPE_SPHERE:
+        return FRAME_SCALE * wp.vec3(p[0], p[0], p[0])
+    if t == SHAPE_CAPSULE:
+        return FRAME_SCALE * wp.vec3(p[0], p[0] + p[1], p[0])
+    if t == SHAPE_CYLINDER:
+        return FRAME_SCALE * wp.vec3(p[0], p[1], p[0])
+    return wp.vec3(FRAME_LENGTH, FRAME_LENGTH, FRAME_LENGTH)
 
 
 @wp.func
@@ -230,9 +261,10 @@ def write_body_lines(
                     k = put_line(k, o + t1 * s - t2 * L, o + t1 * s + t2 * L, c, starts, ends, colors)
                     k = put_line(k, o + t2 * s - t1 * L, o + t2 * s + t1 * L, c, starts, ends, colors)
         if (flags & DBG_DRAW_FRAMES) != 0:
-            k = put_line(k, x, x + ax * FRAME_LENGTH, wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
-            k = put_line(k, x, x + ay * FRAME_LENGTH, wp.vec3(0.0, 1.0, 0.0), starts, ends, colors)
-            k = put_line(k, x, x + az * FRAME_LENGTH, wp.vec3(0.0, 0.0, 1.0), starts, ends, colors)
+            fl = frame_lengths(t, p)
+            k = put_line(k, x, x + ax * fl[0], wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
+            k = put_line(k, x, x + ay * fl[1], wp.vec3(0.0, 1.0, 0.0), starts, ends, colors)
+            k = put_line(k, x, x + az * fl[2], wp.vec3(0.0, 0.0, 1.0), starts, ends, colors)
         if (flags & DBG_DRAW_NORMALS) != 0:
             yellow = wp.vec3(1.0, 1.0, 0.0)
             if t == SHAPE_BOX:
@@ -288,12 +320,15 @@ def write_contact_lines(
     ends: wp.array(dtype=wp.vec3),
     colors: wp.array(dtype=wp.vec3),
 ):
-    """Point (midpoint of the two surface points, as World.contacts()) → point + normal · length."""
+    """Point (midpoint of the two surface points, as World.contacts()) → point + normal · length,
+    the normal as Bullet's ``normalWorldOnB``: out of body b, towards a (the manifold's from a to b,
+    negated). A body resting on the ground owns the pair (a), so the line points up, out of the
+    ground, where it can be seen."""
     n = wp.min(pair_count[0], manifold_point_count.shape[0])
     for p in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         m = manifold_point_count[p]
         k = base + line_scan[p] - m
-        nrm = manifold_normal[p]
+        nrm = -manifold_normal[p]
         for j in range(m):
             pt = 0.5 * (contact_point_a[4 * p + j] + contact_point_b[4 * p + j])
             k = put_line(k, pt, pt + nrm * length, wp.vec3(1.0, 1.0, 0.0), starts, ends, colors)
@@ -301,8 +336,9 @@ def write_contact_lines(
 
 JOINT_FRAME_LINES = wp.constant(7)  # frame A axes, frame B axes, pivot A → pivot B
 TWIST_ARC_SEGMENTS = wp.constant(12)
-JOINT_AXIS_LENGTH = wp.constant(0.3)  # m
-JOINT_ARC_RADIUS = wp.constant(0.25)  # m
+JOINT_AXIS_SCALE = wp.constant(0.6)  # frame axes: 0.6 × the joined bodies' size (0.3 m for a 0.5 m box)
+JOINT_ARC_SCALE = wp.constant(0.5)  # the twist arc's radius: 0.5 × that size
+JOINT_SIZE_DEFAULT = wp.constant(0.5)  # m, the size used where neither body has one (a plane)
 
 
 @wp.func
@@ -351,6 +387,8 @@ def write_joint_lines(
     # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
     # out:
     starts: wp.array(dtype=wp.vec3),
     ends: wp.array(dtype=wp.vec3),
@@ -358,12 +396,22 @@ def write_joint_lines(
 ):
     """Joint j's lines from ``base + scan[j] − count[j]``: frames (A bright, B dark, RGB = xyz)
     and the pivot gap (magenta); limits: each limited linear axis' travel along frame A's axis
-    (yellow), a limited twist's range as an arc about frame A's x."""
+    (yellow), a limited twist's range as an arc about frame A's x. Sizes follow the joined bodies:
+    with s the smaller size of the two (a plane has none; a joint to the world has body a only),
+    the axes are JOINT_AXIS_SCALE · s long and the arc's radius is JOINT_ARC_SCALE · s."""
     j = wp.tid()
     ab = joint_bodies[j]
     bb = ab[1]
     if bb < 0:
         bb = ab[0]
+    size_a = body_size(body_shape_type[ab[0]], body_shape_params[ab[0]])
+    size_b = body_size(body_shape_type[bb], body_shape_params[bb])
+    size = wp.min(size_a, size_b)
+    if size <= 0.0:
+        size = wp.max(size_a, size_b)
+    if size <= 0.0:
+        size = JOINT_SIZE_DEFAULT
+    axis_length = JOINT_AXIS_SCALE * size
     QA, pa, QB, pb, xb = joint_kernels.joint_pose(j, body_position[ab[0]], body_rotation[ab[0]], body_position[bb],
                                                   body_rotation[bb], joint_bodies, joint_frame_a_position,
                                                   joint_frame_a_rotation, joint_frame_b_position,
@@ -375,11 +423,11 @@ def write_joint_lines(
         for i in range(3):
             e = wp.vec3(0.0)
             e[i] = 1.0
-            k = put_line(k, pa, pa + JOINT_AXIS_LENGTH * wp.quat_rotate(QA, e), e, starts, ends, colors)
+            k = put_line(k, pa, pa + axis_length * wp.quat_rotate(QA, e), e, starts, ends, colors)
         for i in range(3):
             e = wp.vec3(0.0)
             e[i] = 1.0
-            k = put_line(k, pb, pb + JOINT_AXIS_LENGTH * wp.quat_rotate(QB, e), 0.5 * e, starts, ends, colors)
+            k = put_line(k, pb, pb + axis_length * wp.quat_rotate(QB, e), 0.5 * e, starts, ends, colors)
         k = put_line(k, pa, pb, wp.vec3(1.0, 0.0, 1.0), starts, ends, colors)
     if draw_limits != 0:
         for i in range(3):
@@ -391,5 +439,5 @@ def write_joint_lines(
         if lo[3] < hi[3]:
             u = wp.quat_rotate(QA, wp.vec3(0.0, 1.0, 0.0))
             v = wp.quat_rotate(QA, wp.vec3(0.0, 0.0, 1.0))
-            put_arc(k, pa, u, v, JOINT_ARC_RADIUS, lo[3], hi[3], TWIST_ARC_SEGMENTS, wp.vec3(1.0, 1.0, 0.0),
+            put_arc(k, pa, u, v, JOINT_ARC_SCALE * size, lo[3], hi[3], TWIST_ARC_SEGMENTS, wp.vec3(1.0, 1.0, 0.0),
                     starts, ends, colors)

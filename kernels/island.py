@@ -16,6 +16,14 @@ is Bullet's rule (contact merges the islands; one active member keeps all awake)
   sleeping one; the woken bodies join this step, whose contact search then runs again;
 - after the islands are known (request_wakes): an island that stays awake and touches, or is
   jointed to, a sleeping body; the woken bodies simulate from the next step.
+
+States: a body whose timer passed the deactivation time is WANTS_DEACTIVATION (update_sleep_timers)
+and stays so while its island is kept awake; the island sleeps in the step in which no member is
+ACTIVE or DISABLE_DEACTIVATION (Bullet's updateActivationState sets WANTS_DEACTIVATION at the end
+of a step and its island pass sleeps the island at the start of the next, so there a lone body
+shows WANTS_DEACTIVATION for one step; here it goes straight to ISLAND_SLEEPING). Static bodies
+are ISLAND_SLEEPING from creation, as in Bullet: every kernel here tells them by inv_mass == 0
+(in_islands, request_wake, wake_marked_islands), never by their state.
 """
 
 import warp as wp

@@ -22,8 +22,10 @@ from .common import SHAPE_BOX, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SP
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
 DEPTH_STEPS = wp.constant(4294967040.0)  # the largest float32 below 2^32: depth levels in [near, far]
-LINE_DEPTH_BIAS = wp.constant(1.0e-3)
-SLOPE_BIAS = wp.constant(2.0e-4)  # px: twice the coverage tolerance of raster_triangle  # relative: a line on a face wins against the face
+SLOPE_BIAS = wp.constant(2.0e-4)  # px: twice the coverage tolerance of raster_triangle
+OUTLINE_CONTRAST = wp.constant(0.5)  # RGB distance (in [0, 1] units) below which a line gets an outline
+OUTLINE_DARK = wp.constant(wp.uint32(0xFF000000))  # black, RGBA8: outline of a bright line
+OUTLINE_LIGHT = wp.constant(wp.uint32(0xFFFFFFFF))  # white: outline of a dark line (all channels < 0.5)
 
 
 @wp.func
@@ -349,6 +351,34 @@ def resolve(
         wp.atomic_add(covered, 0, count)
 
 
+@wp.func
+def unpack_rgb(c: wp.uint32):
+    m = wp.uint32(255)
+    return wp.vec3(float(c & m), float((c >> wp.uint32(8)) & m), float((c >> wp.uint32(16)) & m)) / 255.0
+
+
+@wp.func
+def surface_depth(key: wp.uint64, pt: wp.vec2, width: int, height: int, tx: float, ty: float, near: float,
+                  far: float, vertices: wp.array(dtype=wp.vec3), triangles: wp.array(dtype=wp.vec3i)):
+    """Depth of the surface drawn at a pixel (key), taken where its triangle's plane meets the ray
+    through the sub-pixel point pt of a line, not at the pixel centre: a face seen at a grazing
+    angle changes depth by several percent across one pixel, which hid every other pixel of a
+    line on its edge (the dashed ground outline). Kept within a factor 2 of the pixel's depth."""
+    if key == EMPTY_KEY:
+        return float(1.0e30)
+    z = key_depth(key, near, far)
+    tri = triangles[int(key & wp.uint64(0xFFFFFFFF))]
+    a = vertices[tri[0]]
+    n = -wp.cross(vertices[tri[1]] - a, vertices[tri[2]] - a)
+    d = wp.vec3((2.0 * pt[0] / float(width) - 1.0) * tx, (1.0 - 2.0 * pt[1] / float(height)) * ty, 1.0)
+    nd = wp.dot(n, d)
+    if nd < 0.0:
+        zp = wp.dot(n, a) / nd
+        if zp > 0.5 * z and zp < 2.0 * z:
+            z = zp
+    return z
+
+
 @wp.kernel
 def draw_lines(
     # in:
@@ -366,12 +396,25 @@ def draw_lines(
     line_end: wp.array(dtype=wp.vec3),
     line_color: wp.array(dtype=wp.vec3),
     keys: wp.array(dtype=wp.uint64),
+    vertices: wp.array(dtype=wp.vec3),
+    triangles: wp.array(dtype=wp.vec3i),
+    triangle_color: wp.array(dtype=wp.uint32),
+    background: wp.uint32,
+    line_width: int,
+    depth_bias: float,
+    on_top: int,
+    outline_pass: int,
     # out:
     image: wp.array(dtype=wp.uint32),
     line_pixels: wp.array(dtype=int),
 ):
-    """One-pixel lines sampled along the projected segment (clipped to the near plane and the
-    image), drawn where they are not behind the surface (with a small relative bias)."""
+    """Lines ``line_width`` px wide (a square footprint) sampled at most 1 px apart along the
+    projected segment (clipped to the near plane and the image). A pixel is drawn where the line
+    is not behind the surface there (``surface_depth`` × (1 + depth_bias)), or everywhere with
+    ``on_top``. The outline pass (launched before the line pass) draws a 1 px ring in
+    OUTLINE_DARK (OUTLINE_LIGHT for a dark line) around a whole line that somewhere passes over a
+    surface whose color is within OUTLINE_CONTRAST of its own: lines keep their color and stay
+    readable over a face of the same color (Bullet's red AABBs on a red box)."""
     i = wp.tid()
     a = to_camera(line_start[i], eye, right, up, fwd)
     b = to_camera(line_end[i], eye, right, up, fwd)
@@ -413,25 +456,58 @@ def draw_lines(
                 t1 = wp.min(t1, r)
     if t0 > t1:
         return
-    color = pack_rgba(line_color[i])
+    rgb = line_color[i]
+    color = pack_rgba(rgb)
+    ring = OUTLINE_DARK
+    if wp.max(wp.max(rgb[0], rgb[1]), rgb[2]) < 0.5:
+        ring = OUTLINE_LIGHT
     ia = 1.0 / a[2]
     ib = 1.0 / b[2]
     steps = int(wp.ceil(wp.length(d) * (t1 - t0))) + 1
+    lo = -((line_width - 1) // 2)
+    hi = lo + line_width
     drawn = int(0)
+    if outline_pass != 0:
+        # does the line pass over a surface (or background) of nearly its own color anywhere?
+        dim = int(0)
+        for k in range(steps + 1):
+            t = t0 + (t1 - t0) * float(k) / float(steps)
+            pt = pa + d * t
+            z = 1.0 / (ia + (ib - ia) * t)
+            if z <= far:
+                for oy in range(lo, hi):
+                    for ox in range(lo, hi):
+                        px = int(wp.floor(pt[0])) + ox
+                        py = int(wp.floor(pt[1])) + oy
+                        if px >= 0 and px < width and py >= 0 and py < height:
+                            key = keys[py * width + px]
+                            if on_top != 0 or z <= surface_depth(key, pt, width, height, tan_x, tan_y, near, far,
+                                                                 vertices, triangles) * (1.0 + depth_bias):
+                                under = background
+                                if key != EMPTY_KEY:
+                                    under = triangle_color[int(key & wp.uint64(0xFFFFFFFF))]
+                                if wp.length(unpack_rgb(under) - rgb) < OUTLINE_CONTRAST:
+                                    dim = 1
+        if dim == 0:
+            return
+        # then the whole line gets its ring: the footprint grown by 1 px, where visible
+        lo -= 1
+        hi += 1
+        color = ring
     for k in range(steps + 1):
         t = t0 + (t1 - t0) * float(k) / float(steps)
         pt = pa + d * t
-        px = int(wp.floor(pt[0]))
-        py = int(wp.floor(pt[1]))
-        if px >= 0 and px < width and py >= 0 and py < height:
-            z = 1.0 / (ia + (ib - ia) * t)
-            key = keys[py * width + px]
-            surface = float(1.0e30)
-            if key != EMPTY_KEY:
-                surface = key_depth(key, near, far) * (1.0 + LINE_DEPTH_BIAS)
-            if z <= surface and z <= far:
-                image[py * width + px] = color
-                drawn += 1
+        z = 1.0 / (ia + (ib - ia) * t)
+        if z <= far:
+            for oy in range(lo, hi):
+                for ox in range(lo, hi):
+                    px = int(wp.floor(pt[0])) + ox
+                    py = int(wp.floor(pt[1])) + oy
+                    if px >= 0 and px < width and py >= 0 and py < height:
+                        if on_top != 0 or z <= surface_depth(keys[py * width + px], pt, width, height, tan_x, tan_y,
+                                                             near, far, vertices, triangles) * (1.0 + depth_bias):
+                            image[py * width + px] = color
+                            drawn += 1
     if drawn > 0:
         wp.atomic_add(line_pixels, 0, drawn)
 
@@ -446,10 +522,16 @@ def eye_inside(
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_sleep_threshold: wp.array(dtype=wp.vec2),
     # out:
     inside_count: wp.array(dtype=int),
     first_inside: wp.array(dtype=int),
 ):
+    """Bodies whose shape contains the eye, less those leaving it: faster than their linear
+    sleeping threshold (not at rest, by the body's own measure) and with a velocity that does not
+    bring the centre nearer the eye, (x - eye)·v >= 0. A box shot from the eye (``shoot_box``,
+    centre at the eye, v along the view) leaves it; a body resting around the eye is counted."""
     n = body_shape_type.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         t = body_shape_type[i]
@@ -470,6 +552,10 @@ def eye_inside(
                 h = p[1]
             y = wp.clamp(e[1], -h, h)
             inside = wp.length(e - wp.vec3(0.0, y, 0.0)) < p[0]
+        if inside:
+            v = body_linear_velocity[i]
+            if wp.length(v) > body_sleep_threshold[i][0] and wp.dot(body_position[i] - eye, v) >= 0.0:
+                inside = False
         if inside:
             wp.atomic_add(inside_count, 0, 1)
             wp.atomic_min(first_inside, 0, i)

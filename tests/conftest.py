@@ -2,8 +2,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # no kernel-cache chatter (warp >= 1.19)
-wp.config.quiet = True  # the same for older warp
+wp.config.log_level = wp.LOG_WARNING  # no kernel-cache chatter (warpbody does the same: warpbody/log.py)
 
 
 @pytest.fixture

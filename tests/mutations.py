@@ -284,8 +284,8 @@ MUTATIONS = [
       ("tests/test_joints.py::test_pendulum_period_matches_small_angle_theory",),
       "every body's velocity grows 0.2 %/s (energy 0.4 %/s): a pendulum gains energy"),
     # ---- picking
-    M("pick_pivot_rotated_by_q", "picking", "warpbody/picking.py",
-      "pivot_local = quat.rotate(qc, hit.point - p)", "pivot_local = quat.rotate(q, hit.point - p)",
+    M("pick_pivot_rotated_by_q", "picking", "warpbody/joints.py",
+      "qc = quat.conj(self._rotation)", "qc = self._rotation",
       ("tests/test_picking.py::test_a_turned_box_is_held_where_the_ray_hit_it",),
       "the pivot moved into the body frame with q, not conj(q): a turned box is yanked"),
     M("pick_lock_angular_ignored", "picking", "warpbody/picking.py",
@@ -372,15 +372,15 @@ MUTATIONS = [
       "a cylinder cap's normal flipped"),
     # ---- stepping
     M("step_clamp_keeps_time", "stepping", "warpbody/world.py",
-      "            self.local_time = max(self.local_time - n * fixed_dt, 0.0)\n"
+      "            self._local_time = max(self._local_time - n * fixed_dt, 0.0)\n"
       "            n = min(n, int(max_substeps))",
       "            n = min(n, int(max_substeps))\n"
-      "            self.local_time = max(self.local_time - n * fixed_dt, 0.0)",
+      "            self._local_time = max(self._local_time - n * fixed_dt, 0.0)",
       ("tests/test_integrate.py",),
       "the clamped-off steps' time is kept (the spiral of death Bullet's guard prevents)"),
     M("step_alpha_reversed", "stepping", "warpbody/world.py",
-      "alpha = 1.0 if max_substeps == 0 else self.local_time / fixed_dt",
-      "alpha = 1.0 if max_substeps == 0 else 1.0 - self.local_time / fixed_dt",
+      "alpha = 1.0 if max_substeps == 0 else self._local_time / fixed_dt",
+      "alpha = 1.0 if max_substeps == 0 else 1.0 - self._local_time / fixed_dt",
       ("tests/test_integrate.py", "tests/test_bodies.py"),
       "interpolation blends the wrong way"),
     M("gravity_full_step_per_substep", "stepping", "kernels/integrate.py",
@@ -461,8 +461,10 @@ MUTATIONS = [
       ("tests/test_render.py",),
       "faces turned away from the light are lit as if facing it"),
     M("render_lines_not_depth_tested", "rendering", "kernels/render.py",
-      "            if z <= surface and z <= far:",
-      "            if z <= far:",
+      "                        if on_top != 0 or z <= surface_depth(keys[py * width + px], pt, width, height, tan_x, tan_y,\n"
+      "                                                             near, far, vertices, triangles) * (1.0 + depth_bias):",
+      "                        if on_top == 0 or z <= surface_depth(keys[py * width + px], pt, width, height, tan_x, tan_y,\n"
+      "                                                             near, far, vertices, triangles) * (1.0 + depth_bias):",
       ("tests/test_render.py",),
       "debug lines drawn through the bodies in front of them"),
     M("debug_sleeping_color", "rendering", "kernels/debug_draw.py",

@@ -14,6 +14,9 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CHECKED = ("warpbody", "kernels", "tests", "bench", "examples")
 WORLD_LINES = 450  # the façade's budget (issue 14)
+# Private names of the standard library that a test may read: argparse has no public way to list a
+# parser's options (tests/test_examples.py checks every example option has a help text).
+STDLIB_PRIVATE = {"_actions", "_option_string_actions", "_HelpAction"}
 
 
 def _python_files():
@@ -60,7 +63,7 @@ def _foreign_private_reads(path):
             continue
         if isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"):
             continue
-        if name in own:
+        if name in own or name in STDLIB_PRIVATE:
             continue
         found.append(f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}")
     for node in ast.walk(tree):  # vars(obj) is __dict__ by another name

@@ -133,7 +133,7 @@ def test_hundred_thousand_bodies():
     bodies = w.create_bodies(wb.Box((0.5, 0.5, 0.5)), masses=1.0, positions=pos)
     assert len(bodies) == n and w.body_count == n
     v = np.tile([1.0, 0.0, 0.0], (n, 1))
-    w.set_linear_velocities(v, bodies)
+    w.set_linear_velocities(bodies, v)
     w.step(1 / 60)
     np.testing.assert_allclose(w.get_positions(bodies), pos + [1 / 60, 0, 0], atol=1e-4)
 
@@ -146,15 +146,15 @@ def test_batch_access(world, rng):
     np.testing.assert_allclose(world.get_positions(bodies), pos, atol=1e-6)
     np.testing.assert_allclose(world.positions, pos, atol=1e-6)  # all live bodies, slot order
     new = rng.uniform(-5, 5, (n, 3))
-    world.set_positions(new, bodies)
+    world.set_positions(bodies, new)
     np.testing.assert_allclose(world.get_positions(bodies), new, atol=1e-6)
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    world.set_rotations(q, bodies)
+    world.set_rotations(bodies, q)
     got = world.get_rotations(bodies)
     np.testing.assert_allclose(np.abs(np.sum(got * q, 1)), 1.0, atol=1e-6)
-    world.set_linear_velocities(np.ones((n, 3)), bodies)
-    world.set_angular_velocities(np.zeros((n, 3)), bodies)
+    world.set_linear_velocities(bodies, np.ones((n, 3)))
+    world.set_angular_velocities(bodies, np.zeros((n, 3)))
     np.testing.assert_allclose(world.linear_velocities, 1.0)
     # subsets and single handles index the same storage
     np.testing.assert_allclose(world.get_positions(bodies[3:5]), new[3:5], atol=1e-6)
@@ -171,14 +171,14 @@ def test_batch_impulses_and_forces():
     s.apply_impulse((0, 0, 1), point=(1, 10, 0))
     np.testing.assert_allclose(s.angular_velocity, np.cross([1, 0, 0], [0, 0, 1]) / 0.4, atol=1e-5)
     # a force of 2 N on 1 kg for one fixed step of 1/60 s
-    w.set_linear_velocities(np.zeros((2, 3)), bodies)
+    w.set_linear_velocities(bodies, np.zeros((2, 3)))
     w.apply_forces(bodies[:1], [[2.0, 0, 0]])
     w.step(1 / 60)
     assert bodies[0].linear_velocity[0] == pytest.approx(2.0 / 60, rel=1e-5)
     w.step(1 / 60)  # forces are cleared after each step() call, as in Bullet
     assert bodies[0].linear_velocity[0] == pytest.approx(2.0 / 60, rel=1e-5)
     w.apply_torques([s], [[0, 0.4, 0]])
-    w.set_angular_velocities([[0, 0, 0]], [s])
+    w.set_angular_velocities([s], [[0, 0, 0]])
     w.step(1 / 60)
     np.testing.assert_allclose(s.angular_velocity, [0, 1 / 60, 0], atol=1e-6)
 
@@ -238,9 +238,9 @@ def test_bad_batches(world):
     for bad in [np.zeros((3, 3)), np.zeros((4, 2)), np.zeros(12), np.array([["a"] * 3] * 4),
                 np.full((4, 3), np.nan)]:
         with pytest.raises(wb.InvalidArgumentError):
-            world.set_positions(bad, bodies)
+            world.set_positions(bodies, bad)
     with pytest.raises(wb.InvalidArgumentError):
-        world.set_rotations(np.zeros((4, 4)), bodies)
+        world.set_rotations(bodies, np.zeros((4, 4)))
     with pytest.raises(wb.InvalidArgumentError):
         world.create_bodies(wb.Box((1, 1, 1)), masses=[1.0, -1.0], positions=np.zeros((2, 3)))
     with pytest.raises(wb.InvalidArgumentError):
@@ -248,7 +248,7 @@ def test_bad_batches(world):
     with pytest.raises(wb.InvalidArgumentError):
         world.create_bodies([wb.Box((1, 1, 1))], masses=1.0, positions=np.zeros((2, 3)))
     with pytest.raises(wb.InvalidHandleError):
-        world.set_positions(np.zeros((1, 3)), ["not a body"])
+        world.set_positions(["not a body"], np.zeros((1, 3)))
     g = world.create_body(wb.Box((1, 1, 1)), mass=0.0)
     with pytest.raises(wb.InvalidArgumentError):
         g.linear_velocity = (1, 0, 0)
@@ -275,9 +275,9 @@ def test_batch_interpolated_poses_blend_the_last_two_steps(rng):
     q0 = rng.normal(size=(n, 4))
     q0 /= np.linalg.norm(q0, axis=1, keepdims=True)
     bodies = w.create_bodies(wb.Sphere(0.2), masses=1.0, positions=rng.uniform(-20, 20, (n, 3)), rotations=q0)
-    w.set_linear_velocities(v, bodies)
+    w.set_linear_velocities(bodies, v)
     spin = 40.0
-    w.set_angular_velocities(np.tile([0.0, spin, 0.0], (n, 1)), bodies)  # spherical: ω stays constant
+    w.set_angular_velocities(bodies, np.tile([0.0, spin, 0.0], (n, 1)))  # spherical: ω stays constant
     x0 = w.get_positions(bodies)
     h = 1 / 60
     assert w.step(h + 0.3 * h) == 1  # one step, 0.3 of a step left over

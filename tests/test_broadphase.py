@@ -202,8 +202,8 @@ def test_pairs_stay_exact_while_the_tree_is_not_refitted():
     drifting, pushed, resting = boxes[:5], boxes[5:15], boxes[15:]
     w.set_activation_states(balls, wb.DISABLE_DEACTIVATION)
     w.set_activation_states(drifting, wb.DISABLE_DEACTIVATION)
-    w.set_linear_velocities(np.tile((0.0, 0.02, 0.0), (5, 1)), drifting)  # out of the plane: no contacts
-    w.set_linear_velocities(rng.normal(0.0, 0.05, (10, 3)), pushed)
+    w.set_linear_velocities(drifting, np.tile((0.0, 0.02, 0.0), (5, 1)))  # out of the plane: no contacts
+    w.set_linear_velocities(pushed, rng.normal(0.0, 0.05, (10, 3)))
     w.set_sleeping_thresholds(boxes, linear=5.0, angular=5.0)  # the pushed ones fall asleep at once
     w.set_activation_states(resting, wb.ISLAND_SLEEPING)
     bp, st, c = w.broadphase, w.bodies_storage, w.contacts_buffers
@@ -230,7 +230,7 @@ def test_pairs_stay_exact_while_the_tree_is_not_refitted():
     assert checked[-1][3] == len(pushed)  # the pushed boxes sleep with stale leaves
     assert min(n for n, _, _, _ in checked[10:90]) >= 10  # each ball pairs with the boxes on both sides
     # set every box moving: the dirty list outgrows the threshold and the tree is refitted
-    w.set_linear_velocities(rng.normal(0.0, 0.05, (len(boxes), 3)), boxes)
+    w.set_linear_velocities(boxes, rng.normal(0.0, 0.05, (len(boxes), 3)))
     for _ in range(3):
         w.step(1 / 60)
     assert checked[-1][2] > 0

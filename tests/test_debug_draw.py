@@ -146,7 +146,9 @@ def test_frames_and_box_face_normals(rng):
     R = rotation_matrix(q)
     s, e, c = world.debug_lines(wb.DBG_DRAW_FRAMES)
     np.testing.assert_allclose(s, np.tile(p, (3, 1)), atol=1e-6)
-    np.testing.assert_allclose(e - s, R.T, atol=1e-5)  # rows: the body's x, y, z axes, 1 m
+    # rows: the body's x, y, z axes, each twice the half extent along it (issue 15: no longer 1 m
+    # whatever the body, which hid them inside a box of half extent 1), half of it outside
+    np.testing.assert_allclose(e - s, R.T * (2 * h)[:, None], atol=1e-5)
     np.testing.assert_allclose(c, np.eye(3))  # red, green, blue
     s, e, c = world.debug_lines(wb.DBG_DRAW_NORMALS)
     assert len(s) == 6
@@ -172,7 +174,10 @@ def test_contact_lines_match_world_contacts():
     s, e, c = world.debug_lines(wb.DBG_DRAW_CONTACT_POINTS)
     assert len(s) == len(con)
     np.testing.assert_allclose(s, con.position, atol=1e-5)
-    np.testing.assert_allclose(e, con.position + con.normal * CONTACT_NORMAL_LENGTH, atol=1e-5)
+    # Bullet's normalWorldOnB: out of b (the ground) towards a (issue 15: it was drawn from a to b,
+    # into the ground, where depth hid it); World.contacts().normal runs from a to b
+    np.testing.assert_allclose(e, con.position - con.normal * CONTACT_NORMAL_LENGTH, atol=1e-5)
+    assert np.all(e[:, 1] > s[:, 1] + 0.29)  # up, out of the ground
     assert np.all(c == [1.0, 1.0, 0.0])
     # body lines come first, contacts after them
     s2, _, _ = world.debug_lines(wb.DBG_DRAW_WIREFRAME | wb.DBG_DRAW_CONTACT_POINTS)
@@ -277,3 +282,131 @@ def test_constraint_lines_follow_the_body_lines_only_when_asked():
     np.testing.assert_allclose([s[-1], e[-1], c[-1]], [pivot_a, [0, 1.5, 0], [1, 0, 1]], atol=1e-5)
     s, e, c = world.debug_lines(wb.DBG_DRAW_CONSTRAINT_LIMITS)
     assert len(s) == 0  # a ball joint has no limited axis
+
+
+# ---------------------------------------------------------------------------------------------
+# what the images show (issue 15): each flag alone over red boxes on a ground, counted in pixels
+RED = (0.9, 0.15, 0.12)
+IMAGE_FLAGS = {
+    # flag: fewer pixels than measured (320 × 240, the camera below; measured count in the comment)
+    wb.DBG_DRAW_WIREFRAME: 750,  # 1074 (box edges, the ground's outline)
+    wb.DBG_DRAW_AABB: 1600,  # 2388 (with their outlines; 918 without)
+    wb.DBG_DRAW_CONTACT_POINTS: 40,  # 58 (0.3 m up the boxes' bottom corners; ~0 when drawn into the ground)
+    wb.DBG_DRAW_FRAMES: 110,  # 163 (half of each axis outside its box; 1 m axes hid in the unit boxes)
+    wb.DBG_DRAW_NORMALS: 170,  # 248
+    wb.DBG_DRAW_CONSTRAINTS: 35,  # 53 (0.6 m axes at the hinge on the left box; 0.3 m before)
+    wb.DBG_DRAW_CONSTRAINT_LIMITS: 10,  # 16 (the hinge's arc, radius 0.5 m)
+}
+
+
+@pytest.fixture(scope="module")
+def red_boxes():
+    """Three red boxes resting on the ground (scenes.ground), the left one hinged to the world at
+    its top face, and a camera that sees them from the front, above."""
+    world = wb.World()
+    wb.scenes.ground(world)
+    boxes = [world.create_body(wb.Box((1, 1, 1)), mass=1.0, color=RED, position=(x, 1.0, z))
+             for x, z in ((-2.5, 0.0), (2.5, 0.5))]
+    boxes.append(world.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, color=RED, position=(0.0, 0.5, 2.0)))
+    world.add_constraint(wb.HingeConstraint(boxes[0], pivot_a=(0, 1, 0), axis_a=(0, 0, 1), lower=-0.5, upper=0.8))
+    for _ in range(30):
+        world.step(1 / 60)
+    cam = wb.Camera(position=(2, 4.5, 9), target=(0, 0.8, 0), width=320, height=240)
+    plain, ids = wb.render(world, cam, debug_mode=0, return_ids=True)
+    return world, cam, plain, ids
+
+
+def visibly_changed(image, plain):
+    """Pixels whose color is more than 80 / 255 (RGB distance) from the image without lines: a red
+    line on a lit red face (about 60 away) does not count."""
+    return np.linalg.norm(image[:, :, :3].astype(float) - plain[:, :, :3], axis=2) > 80
+
+
+@pytest.mark.parametrize("flag", list(IMAGE_FLAGS), ids=lambda f: str(f))
+def test_each_flag_alone_visibly_draws_its_lines(red_boxes, flag):
+    world, cam, plain, ids = red_boxes
+    img = wb.render(world, cam, debug_mode=flag)
+    assert visibly_changed(img, plain).sum() > IMAGE_FLAGS[flag]
+
+
+def test_ground_outline_has_no_gaps(red_boxes):
+    """The far top edge of the ground, seen at a grazing angle: every column it crosses has its
+    green (static) line pixel (the face's depth at the pixel centre hid every other stretch)."""
+    world, cam, plain, ids = red_boxes
+    img = wb.render(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME)
+    green = np.all(img[:, :, :3] == (0, 255, 0), axis=2)
+    (x0, y0), (x1, y1) = cam.project(np.array([-50.0, 0.0, -50.0])), cam.project(np.array([50.0, 0.0, -50.0]))
+    cols = range(max(0, int(np.ceil(x0))), min(cam.width, int(np.floor(x1))))
+    assert len(cols) > 250  # the edge crosses the image
+    gaps = [x for x in cols if not green[max(0, int(y0 + (y1 - y0) * (x + 0.5 - x0) / (x1 - x0)) - 2):
+                                         int(y0 + (y1 - y0) * (x + 0.5 - x0) / (x1 - x0)) + 3, x].any()]
+    assert gaps == []
+    # and the front box's 4 top-face edges (on their faces, seen from above) are drawn along at
+    # least 90 % of their length: no dashes
+    s, e, c = world.debug_lines(wb.DBG_DRAW_WIREFRAME)
+    white = np.all(img[:, :, :3] == 255, axis=2)
+    box = slice(12 * 3, 12 * 4)  # the small front box (slot 3), 12 lines
+    for a, b in zip(s[box], e[box]):
+        if min(a[1], b[1]) < 0.9:  # its top face's edges only (y = 1)
+            continue
+        pts = np.array([cam.project(a + (b - a) * t) for t in np.linspace(0.05, 0.95, 40)])
+        near = [white[max(0, int(y) - 1):int(y) + 2, max(0, int(x) - 1):int(x) + 2].any() for x, y in pts]
+        assert np.mean(near) > 0.9
+
+
+def test_contact_normals_point_out_of_the_ground_and_show(red_boxes):
+    world, cam, plain, ids = red_boxes
+    s, e, c = world.debug_lines(wb.DBG_DRAW_CONTACT_POINTS)
+    assert len(s) >= 12 and np.all(e[:, 1] - s[:, 1] > 0.29)  # up, out of the ground (body b)
+    img = wb.render(world, cam, debug_mode=wb.DBG_DRAW_CONTACT_POINTS)
+    yellow = np.all(img[:, :, :3] == (255, 255, 0), axis=2)
+    assert yellow.sum() > 40  # measured 58
+    # each yellow pixel lies on the projection of a contact line, mostly away from its foot on the
+    # ground: t = 0 at the contact point, 1 at the line's upper end
+    ps, pe = np.array([cam.project(p) for p in s]), np.array([cam.project(p) for p in e])
+    ts = []
+    for y, x in zip(*np.nonzero(yellow)):
+        c = np.array([x + 0.5, y + 0.5])
+        d = pe - ps
+        t = np.clip(np.einsum("ij,ij->i", c - ps, d) / np.einsum("ij,ij->i", d, d), 0, 1)
+        dist = np.linalg.norm(ps + t[:, None] * d - c, axis=1)
+        k = np.argmin(dist)
+        assert dist[k] < 1.5
+        ts.append(t[k])
+    assert np.mean(np.array(ts) > 0.1) > 0.8
+
+
+def test_outlines_keep_red_aabbs_readable_on_red_boxes(red_boxes):
+    world, cam, plain, ids = red_boxes
+    on_boxes = ids >= 1
+    img = wb.render(world, cam, debug_mode=wb.DBG_DRAW_AABB)
+    bare = wb.render(world, cam, debug_mode=wb.DBG_DRAW_AABB, line_outline=False)
+    seen = (visibly_changed(img, plain) & on_boxes).sum()
+    seen_bare = (visibly_changed(bare, plain) & on_boxes).sum()
+    assert seen > 900 and seen_bare < 0.5 * seen  # measured 1244 and 324
+    # Bullet's color stays: the AABB's own pixels are pure red
+    assert np.all(img[:, :, :3] == (255, 0, 0), axis=2).sum() > 500
+    # the white wireframe stands out by itself: no outline is added to it
+    wire = wb.render(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME)
+    wire_bare = wb.render(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME, line_outline=False)
+    assert np.array_equal(np.all(wire[:, :, :3] == 0, axis=2), np.all(wire_bare[:, :, :3] == 0, axis=2))
+
+
+def test_line_width_and_lines_on_top(red_boxes):
+    world, cam, plain, ids = red_boxes
+    one = visibly_changed(wb.render(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME), plain).sum()
+    three = visibly_changed(wb.render(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME, line_width=3), plain).sum()
+    assert three > 2.5 * one  # measured 3361 against 1074
+    top = wb.render(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME, lines_on_top=True)
+    # the front box's hidden back-bottom corner edge shows only on top
+    p = np.array([0.0, 0.0, 1.5])  # the middle of its back bottom edge
+    x, y = (int(v) for v in cam.project(p))
+    depth_tested = wb.render(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME)
+    window = (slice(y - 1, y + 2), slice(x - 1, x + 2))
+    assert np.all(top[window][:, :, :3] == 255, axis=2).any()
+    assert not np.all(depth_tested[window][:, :, :3] == 255, axis=2).any()
+    for kw in ({"line_width": 0}, {"line_width": 33}, {"line_width": 1.5}, {"line_depth_bias": -1e-3},
+               {"lines_on_top": "yes"}, {"line_outline": 1}):
+        with pytest.raises(wb.InvalidArgumentError):
+            wb.render(world, cam, **kw)
+

@@ -1,16 +1,31 @@
-"""The examples are tests too (issue 2/3)."""
+"""The examples are tests too (issues 2/3 and 15): each runs through its main(argv)."""
 
+import argparse
+import glob
+import importlib
 import os
 import sys
 
 import numpy as np
+import pytest
 
 import warpbody as wb
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "examples"))
+EXAMPLES_DIR = os.path.join(os.path.dirname(__file__), "..", "examples")
+sys.path.insert(0, EXAMPLES_DIR)
 
 import chapter4  # noqa: E402
 import stack  # noqa: E402
+
+# every example script (examples/_common.py is their shared helper, not an example)
+EXAMPLES = sorted(os.path.basename(p)[:-3] for p in glob.glob(os.path.join(EXAMPLES_DIR, "[!_]*.py")))
+# short runs of each, for the image test
+QUICK_ARGV = {
+    "chapter4": ["--seconds", "1"],
+    "dominoes": ["--count", "6", "--seconds", "1"],
+    "picking": [],
+    "stack": ["--seconds", "0.5", "--tower", "4", "--base", "3"],
+}
 
 
 def test_stack_example_reports_standing_stacks():
@@ -104,3 +119,61 @@ def test_picking_example_stacks_the_boxes():
     assert abs(left.position[1] - 1.5) < 0.05 and abs(left.position[0] - right.position[0]) < 0.3
     assert left.is_sleeping and right.is_sleeping
     assert world.constraints == []  # the picker let go
+
+
+def test_every_example_is_covered():
+    assert EXAMPLES == sorted(QUICK_ARGV)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_help_lists_every_option_with_a_help_text(name):
+    ap = importlib.import_module(name).parser()
+    options = [a for a in ap._actions if not isinstance(a, argparse._HelpAction)]
+    assert options, f"{name}: no option"
+    for action in options:
+        assert action.option_strings, f"{name}: positional {action.dest}"
+        assert action.help and action.help.strip() and action.help is not argparse.SUPPRESS, \
+            f"{name}: {action.option_strings} has no help text"
+    assert "--png" in ap._option_string_actions and "--size" in ap._option_string_actions
+    # a one-line description; the rest of the docstring is the epilog, its lines kept as written
+    assert ap.description and "\n" not in ap.description
+    assert ap.formatter_class is argparse.RawDescriptionHelpFormatter
+    text = ap.format_help()
+    assert all(line in text for line in ap.epilog.splitlines())
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_writes_a_png_of_the_requested_size(name, tmp_path, capsys):
+    from PIL import Image
+
+    png = tmp_path / f"{name}.png"
+    assert importlib.import_module(name).main(QUICK_ARGV[name] + ["--png", str(png), "--size", "96x72"]) == 0
+    assert str(png) in capsys.readouterr().out
+    with Image.open(png) as im:
+        assert im.size == (96, 72)
+        rgb = np.asarray(im.convert("RGB")).reshape(-1, 3)
+    colors, counts = np.unique(rgb, axis=0, return_counts=True)
+    assert len(colors) >= 4 and counts.max() < 0.9 * len(rgb)  # a picture, not one flat background
+
+
+@pytest.mark.parametrize("seconds", [2.0, 1.25])
+def test_dominoes_stops_at_the_requested_time(seconds, capsys):
+    import dominoes
+
+    r = dominoes.run(count=6, seconds=seconds, verbose=False)
+    assert r["steps"] == round(seconds * 60)  # fixed steps after the push, none past the end
+    assert r["times"][0] == 0.0 and r["times"][-1] == pytest.approx(seconds)
+    assert r["dropped_s"] > 0  # late frames still hit the max_substeps guard
+    assert dominoes.main(["--count", "6", "--seconds", str(seconds)]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("t=")]
+    assert lines[-1].startswith(f"t={seconds:5.2f}s")  # the time counts from the push
+    assert all(float(ln[2:7]) <= seconds for ln in lines)
+
+
+def test_chapter4_camera_frames_the_boxes():
+    world, scene = chapter4.run(seconds=8.0, verbose=False)
+    _, ids = wb.render(world, chapter4.camera(scene, 160, 120), return_ids=True)
+    red, blue = (float(np.mean(ids == b.index)) for b in (scene.extra["red"], scene.extra["blue"]))
+    # measured: red 0.087, blue 0.126 of the image at rest (0.21 together); the old hand-placed
+    # camera at 26 m gave 0.007 and 0.008 (~35 px squares at 480 x 360)
+    assert red > 0.06 and blue > 0.08 and red + blue > 0.15

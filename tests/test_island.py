@@ -384,3 +384,87 @@ def test_every_host_wake_restarts_a_skipped_sleeping_world(how):
         # (a wake resets the sleep timer to 0; a simulated step adds its dt, a skipped one nothing)
         timers = w.bodies_storage.sleep_timer.numpy()[t.dynamic.indices]
         np.testing.assert_allclose(timers, 1 / 60, rtol=1e-5)
+
+
+def test_a_resting_box_wants_deactivation_while_its_island_waits():
+    """Bullet's order: ACTIVE_TAG, then WANTS_DEACTIVATION (drawn cyan) once the box's own timer
+    passes the deactivation time, for as long as a touching ball that keeps spinning holds their
+    island awake, then ISLAND_SLEEPING with the ball, 2 s after the ball stops. The static ground
+    is ISLAND_SLEEPING throughout (Bullet's addRigidBody) and joins no island."""
+    w = wb.World()
+    ground = scenes.ground(w)
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0))
+    # frictionless, it spins in place about the axis through its contact with the box
+    ball = w.create_body(wb.Sphere(0.5), mass=1.0, position=(1.0, 0.5, 0), angular_velocity=(3.0, 0, 0),
+                         friction=0.0)
+    assert ground.activation_state == wb.ISLAND_SLEEPING and ground.activation_state.name == "ISLAND_SLEEPING"
+    order, wanting = [], []
+    for k in range(7 * 60):
+        if k == 4 * 60:
+            ball.angular_velocity = (0, 0, 0)  # now the ball comes to rest too
+        w.step(1 / 60)
+        s = box.activation_state
+        if not order or order[-1] != s:
+            order.append(s)
+        assert ground.activation_state == wb.ISLAND_SLEEPING
+        if s == wb.WANTS_DEACTIVATION:
+            wanting.append(w.time)
+            assert ball.activation_state == wb.ACTIVE_TAG  # what the island waits for
+            assert len(w.contacts()) > 0 and np.linalg.norm(box.linear_velocity) < 1e-3
+            if len(wanting) == 1:
+                _, _, c = w.debug_lines(wb.DBG_DRAW_WIREFRAME)
+                colors = {tuple(x) for x in c.tolist()}
+                assert colors == {(0.0, 1.0, 0.0), (0.0, 1.0, 1.0), (1.0, 1.0, 1.0)}  # ground, box, ball
+                assert int(np.sum(np.all(c == (0, 1, 1), axis=1))) == 12  # the box's edges are cyan
+    assert [s.name for s in order] == ["ACTIVE_TAG", "WANTS_DEACTIVATION", "ISLAND_SLEEPING"]
+    assert wanting[0] == pytest.approx(2.0, abs=0.05)  # its own 2 s at rest
+    assert wanting[-1] == pytest.approx(6.0, abs=0.05)  # until the ball's 2 s at rest, from t = 4 s
+    assert len(wanting) == pytest.approx(4 * 60, abs=2)  # every step of the wait
+    assert ball.activation_state == wb.ISLAND_SLEEPING and w.awake_count == 0
+
+
+def test_static_bodies_sleep_from_creation_and_nothing_wakes_them():
+    """Bullet's addRigidBody makes a static body ISLAND_SLEEPING; activate() leaves static bodies
+    alone. Islands, contact wakes and the host's wakes skip them: a box falling on a static
+    ground, resting, being woken and put to sleep again behaves as before."""
+    w = wb.World()
+    ground = w.create_body(wb.Box((5, 0.5, 5)), mass=0.0, position=(0, -0.5, 0))
+    plane = w.create_body(wb.Plane((0, 1, 0), -3.0), mass=0.0)
+    statics = [ground, plane]
+    assert all(s.activation_state is wb.ISLAND_SLEEPING and s.is_sleeping for s in statics)
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 2.0, 0))
+    assert box.activation_state is wb.ACTIVE_TAG and w.awake_count == 1
+
+    def sleeps_within(seconds):
+        for _ in range(int(seconds * 60)):
+            w.step(1 / 60)
+            assert all(s.activation_state == wb.ISLAND_SLEEPING for s in statics)
+            assert w.awake_count <= 1
+            if box.is_sleeping:
+                return w.time
+        return None
+
+    t = sleeps_within(4.0)  # falls 1.5 m (0.55 s), then rests 2 s
+    assert t is not None and 2.5 < t < 3.0
+    assert abs(box.position[1] - 0.5) < 0.01
+    # host wakes of a static body change nothing
+    ground.activate()
+    w.set_activation_states(statics, wb.ACTIVE_TAG)  # static bodies keep theirs
+    assert all(s.activation_state == wb.ISLAND_SLEEPING for s in statics)
+    assert box.is_sleeping and w.awake_count == 0
+    w.sleeping = False  # wakes every body, the static ones excepted
+    assert box.activation_state == wb.ACTIVE_TAG
+    assert all(s.activation_state == wb.ISLAND_SLEEPING for s in statics)
+    w.sleeping = True
+    t0 = w.time
+    t = sleeps_within(3.0)
+    assert t is not None and 1.95 < t - t0 < 2.1
+    box.linear_velocity = (0.0, 1.0, 0.0)  # woken by the host: hops, lands, sleeps again
+    assert box.activation_state == wb.ACTIVE_TAG
+    t0 = w.time
+    t = sleeps_within(3.0)
+    assert t is not None and 2.0 < t - t0 < 2.6
+    w.destroy_body(box)  # what it touched (the ground) is woken: a static body stays asleep
+    assert all(s.activation_state == wb.ISLAND_SLEEPING for s in statics)
+    w.step(1 / 60)
+    assert w.awake_count == 0

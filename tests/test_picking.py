@@ -49,7 +49,7 @@ def test_pick_at_a_corner_and_drag_two_metres():
     picker = wb.Picker(world, cam)
     assert picker.pick(x, y) == box
     c = picker.constraint
-    assert c.get_param(wb.STOP_CFM, 0) == 0.5 and c.get_param(wb.STOP_ERP, 5) == 0.5  # the seed's
+    assert c.get_param(wb.STOP_CFM, 0) == 0.5 and c.get_param(wb.STOP_ERP, 5) == 0.5  # the Bullet book's
     hit = box.position + rotate(box.rotation, c.frame_a.origin)
     assert np.linalg.norm(hit - corner) < 0.06  # the pivot is where the ray met the box
     q0 = box.rotation

@@ -310,9 +310,9 @@ def test_queries_are_never_stale():
     box.position = (20.0, 3.0, 0.0)  # teleported: seen at once, at both places
     assert world.ray_test(a, b).body != box and world.ray_test(far_a, far_b).body == box
     assert world.ray_test(far_a, far_b).point[1] == pytest.approx(3.5, abs=1e-5)
-    world.set_rotations([[np.sin(np.pi / 8), 0.0, 0.0, np.cos(np.pi / 8)]], [box])  # 45 deg about x
+    world.set_rotations([box], [[np.sin(np.pi / 8), 0.0, 0.0, np.cos(np.pi / 8)]])  # 45 deg about x
     assert world.ray_test(far_a, far_b).point[1] == pytest.approx(3.0 + np.sqrt(0.5), abs=1e-5)
-    world.set_positions([[0.0, 6.0, 0.0]], [box])
+    world.set_positions([box], [[0.0, 6.0, 0.0]])
     assert world.ray_cast_batch([a, far_a], [b, far_b]).point[:, 1] == pytest.approx([6.0 + np.sqrt(0.5), 0.0], abs=1e-5)
     world.destroy_body(box)  # destroyed: gone at once
     assert world.ray_test(a, b).point[1] == pytest.approx(0.0, abs=1e-5)

@@ -333,3 +333,91 @@ def test_the_body_drawn_at_a_pixel_is_the_one_the_picking_ray_hits():
     assert inner.mean() > 0.8 and (got[inner] >= 0).sum() > 3000
     np.testing.assert_array_equal(got[inner], rays[inner])
     assert (got == rays).mean() > 0.99  # edges included
+
+
+# ---------------------------------------------------------------------------------------------
+# issue 15: warnings only where something is wrong, once; images draw the world's debug mode
+def rendered_warnings(world, cam, frames, before_frame=None, dt=1 / 60):
+    """Render ``frames`` frames (stepping between them); the WarpbodyWarning texts they gave."""
+    got = []
+    for k in range(frames):
+        if before_frame is not None:
+            before_frame(k)
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            wb.render(world, cam)
+        got += [str(x.message) for x in w if issubclass(x.category, wb.WarpbodyWarning)]
+        world.step(dt)
+    return got
+
+
+def test_an_empty_view_warns_once_over_30_frames():
+    world = wb.World()
+    world.create_body(wb.Box((1, 1, 1)), mass=1.0, position=(0, 5, 0))
+    away = wb.Camera(position=(0, 0, 10), target=(0, 0, 20), width=64, height=48)
+    got = rendered_warnings(world, away, 30)
+    assert len(got) == 1 and "nothing in view" in got[0]
+    # something drawn again re-arms it
+    cam = wb.Camera(position=(0, 0, 10), target=(0, 0, 0), width=64, height=48)
+    assert rendered_warnings(world, cam, 1) == []
+    assert len(rendered_warnings(world, away, 3)) == 1
+
+
+def test_shooting_boxes_from_the_eye_warns_zero_times():
+    """The book shoots each box from the eye: its box contains the eye when the frame right after
+    the shot is drawn, but it is leaving."""
+    world = wb.World()
+    wb.scenes.ground(world)
+    wb.scenes.tower(world, 3, with_ground=False)
+    cam = wb.Camera(position=(0, 3, 14), target=(0, 1.5, 0), width=96, height=72)
+    shots = []
+    got = rendered_warnings(world, cam, 20, before_frame=lambda k: shots.append(
+        world.shoot_box(cam, 48 + 2 * (k % 5), 36)))
+    assert got == []
+    assert len(shots) == 20
+    # the shot box did contain the eye in its frame (faces culled from inside): the case is real
+    box = world.shoot_box(cam, 48, 36)
+    assert np.all(np.abs(cam.position - box.position) < 1e-3)
+    assert rendered_warnings(world, cam, 1) == []
+
+
+def test_an_eye_inside_a_resting_box_warns_once():
+    world = wb.World()
+    wb.scenes.ground(world)
+    box = world.create_body(wb.Box((1, 1, 1)), mass=1.0, position=(0, 1, 0))
+    world.create_body(wb.Sphere(0.5), mass=0.0, position=(0, 1, -6))  # something to see beyond it
+    for _ in range(30):
+        world.step(1 / 60)
+    cam = wb.Camera(position=(0.2, 1.2, 0.3), target=(0, 1, -10), width=64, height=48)
+    got = rendered_warnings(world, cam, 5)
+    assert len(got) == 1 and f"inside body slot {box.index}" in got[0]
+    # a box shot at speed 0 stays around the eye: not leaving, so it warns (once)
+    world = wb.World(gravity=(0, 0, 0))
+    world.create_body(wb.Sphere(0.5), mass=0.0, position=(0, 1, -6))
+    assert rendered_warnings(world, cam, 2) == []
+    still = world.shoot_box(cam, 32, 24, speed=0.0)
+    got = rendered_warnings(world, cam, 3)
+    assert len(got) == 1 and f"inside body slot {still.index}" in got[0]
+
+
+def test_render_and_recorder_draw_the_worlds_debug_mode_by_default(tmp_path):
+    world = wb.World(gravity=(0, 0, 0))
+    world.create_body(wb.Box((1.0, 1.0, 1.0)), mass=1.0, color=(0.2, 0.2, 1.0), position=(0, 0, 0))
+    cam = wb.Camera(position=(3, 4, 9), target=(0, 0, 0), width=120, height=90)
+
+    def white(img):
+        return int(np.all(img[:, :, :3] == 255, axis=2).sum())
+
+    assert white(render_quiet(world, cam)) == 0
+    world.set_debug_mode(wb.DBG_DRAW_WIREFRAME)
+    assert white(render_quiet(world, cam)) > 50  # the world's mode
+    assert white(render_quiet(world, cam, debug_mode=0)) == 0  # an explicit mode overrides it
+    follows = wb.Recorder(world, cam, tmp_path / "a")
+    none = wb.Recorder(world, cam, tmp_path / "b", debug_mode=0)
+    assert white(follows.capture()) > 50 and white(none.capture()) == 0
+    world.set_debug_mode(0)
+    assert white(follows.capture()) == 0  # the mode at each capture
+    thick = wb.Recorder(world, cam, tmp_path / "c", debug_mode=wb.DBG_DRAW_WIREFRAME, line_width=3)
+    assert white(thick.capture()) > 2 * white(render_quiet(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME))
+    with pytest.raises(wb.InvalidArgumentError):
+        wb.Recorder(world, cam, tmp_path / "d", line_width=0)  # checked up front

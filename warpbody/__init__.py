@@ -5,6 +5,9 @@
 >>> box = world.create_body(wb.Box((1, 1, 1)), mass=1.0, position=(0, 10, 0))
 >>> world.step(1 / 60)
 1
+
+Quiet by default: Warp's banner, kernel-load lines and (for a CPU world) its CUDA driver warning are
+not printed. ``WARPBODY_VERBOSE=1`` (or ``wb.set_log_level("info")``) shows them; see warpbody/log.py.
 """
 
 import importlib.util as _ilu
@@ -21,6 +24,11 @@ if _ilu.find_spec(__name__ + ".kernels") is None:  # pragma: no cover - source c
     _mod = _ilu.module_from_spec(_spec)
     _sys.modules[__name__ + ".kernels"] = _mod
     _spec.loader.exec_module(_mod)
+
+# Before anything initializes Warp: its log level (WARPBODY_VERBOSE; quiet by default).
+from .log import apply_environment as _apply_log_environment  # noqa: E402
+
+_apply_log_environment()
 
 from . import scenes  # noqa: E402
 from .bodies import (  # noqa: E402
@@ -44,6 +52,7 @@ from .debug_draw import (  # noqa: E402
     DBG_NO_DEACTIVATION,
     DBG_NO_DEBUG,
     DebugDrawer,
+    DebugDrawModes,
 )
 from .errors import InvalidArgumentError, InvalidHandleError, WarpbodyError, WarpbodyWarning  # noqa: E402
 from .handles import Body, BodyArray  # noqa: E402
@@ -54,7 +63,9 @@ from .island import (  # noqa: E402
     DISABLE_SIMULATION,
     ISLAND_SLEEPING,
     WANTS_DEACTIVATION,
+    ActivationState,
 )
+from .log import get_log_level, set_log_level  # noqa: E402
 from .joints import (  # noqa: E402
     CFM,
     ERP,
@@ -83,15 +94,15 @@ from .world import World  # noqa: E402
 __all__ = [
     "World", "Camera", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Plane",
     "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "scenes", "collide",
-    "ContactManifold", "Contacts", "ACTIVE", "ACTIVE_TAG", "ISLAND_SLEEPING", "WANTS_DEACTIVATION",
+    "ContactManifold", "Contacts", "ActivationState", "ACTIVE", "ACTIVE_TAG", "ISLAND_SLEEPING", "WANTS_DEACTIVATION",
     "DISABLE_DEACTIVATION", "DISABLE_SIMULATION", "Transform", "Generic6DofConstraint",
     "PointToPointConstraint", "HingeConstraint", "SliderConstraint", "FixedConstraint", "ERP", "STOP_ERP",
     "CFM", "STOP_CFM", "cfm_erp_from_frequency", "frequency_from_cfm_erp", "cfm_erp_from_spring",
     "spring_from_cfm_erp", "Picker", "UsdRecorder", "load_usd", "validate_usd", "WarpbodyWarning",
-    "DebugDrawer", "DBG_NO_DEBUG", "DBG_DRAW_WIREFRAME", "DBG_DRAW_AABB", "DBG_DRAW_CONTACT_POINTS",
+    "DebugDrawer", "DebugDrawModes", "DBG_NO_DEBUG", "DBG_DRAW_WIREFRAME", "DBG_DRAW_AABB", "DBG_DRAW_CONTACT_POINTS",
     "DBG_NO_DEACTIVATION", "DBG_DRAW_CONSTRAINTS", "DBG_DRAW_CONSTRAINT_LIMITS", "DBG_DRAW_NORMALS",
     "DBG_DRAW_FRAMES", "render", "save_png", "Recorder",
     "RayHit", "RayCastResult", "RayCastAllResult", "DEFAULT_FILTER", "STATIC_FILTER", "KINEMATIC_FILTER",
-    "DEBRIS_FILTER", "SENSOR_TRIGGER", "CHARACTER_FILTER", "ALL_FILTER",
+    "DEBRIS_FILTER", "SENSOR_TRIGGER", "CHARACTER_FILTER", "ALL_FILTER", "set_log_level", "get_log_level",
 ]
 __version__ = "0.1.0"

@@ -25,6 +25,8 @@ DEFAULT_RESTITUTION = 0.0
 DEFAULT_COLOR = (0.8, 0.8, 0.8)
 SETTABLE_VEC3 = ("position", "linear_velocity", "angular_velocity", "color")
 SETTABLE_SCALAR = ("friction", "restitution", "linear_damping", "angular_damping")
+PLURAL = {"position": "positions", "rotation": "rotations", "linear_velocity": "linear_velocities",
+          "angular_velocity": "angular_velocities", "color": "colors"}  # a batch's name in messages
 
 
 # Values a free slot holds; also the defaults of fields a creation call leaves unset.
@@ -360,7 +362,9 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
     ):
         st.write(name, idx, vals)
     st.write_constant("awake", idx, 1)
-    st.write_constant("activation_state", idx, island.ACTIVE_TAG)
+    # Bullet's addRigidBody: a static body is ISLAND_SLEEPING from the start (the island and wake
+    # passes skip it by its zero inverse mass), a dynamic one ACTIVE_TAG
+    st.write("activation_state", idx, np.where(static, island.ISLAND_SLEEPING, island.ACTIVE_TAG).astype(np.int32))
     world.pipeline.mark_maybe_awake()
     st.write_constant("sleep_timer", idx, 0.0)
     st.write_constant("sleep_threshold", idx,
@@ -415,7 +419,8 @@ def destroy_bodies(world, idx):
 
 
 def get_batch(world, name, idx):
-    return world.bodies_storage.read(name, idx)
+    """Field ``name`` at slots ``idx``: a read-only float64 copy."""
+    return _v.read_only(world.bodies_storage.read(name, idx))
 
 
 def set_batch(world, name, values, idx):
@@ -425,9 +430,10 @@ def set_batch(world, name, values, idx):
     if name == "rotation":
         vals = _v.quats(_v.batch(values, len(idx), 4, "rotations"))
     elif name in SETTABLE_VEC3:
-        vals = _v.batch(values, len(idx), 3, name + "s" if name != "position" else "positions")
-        if name == "color" and np.any((vals < 0) | (vals > 1)):
-            raise InvalidArgumentError("color must be RGB in [0, 1]")
+        vals = _v.batch(values, len(idx), 3, PLURAL[name])
+        out = np.any((vals < 0) | (vals > 1), axis=1)
+        if name == "color" and np.any(out):
+            raise InvalidArgumentError(f"color must be RGB in [0, 1], got {vals[out][0].tolist()}")
     elif name in ("collision_group", "collision_mask"):
         vals = filter_bits(values, name, len(idx))
     elif name in SETTABLE_SCALAR:
@@ -453,10 +459,19 @@ def set_batch(world, name, values, idx):
 
 
 def set_field(world, body, name, value):
-    """One body's field (what a handle's setter calls)."""
+    """One body's field (what a handle's setter calls); its messages speak of the one value."""
     check(world, body)
     if name in SETTABLE_SCALAR:
         value = _v.scalar(value, name)
+        if value < 0 or (name.endswith("damping") and value > 1):
+            raise InvalidArgumentError(f"{name} must be in [0, 1], got {value}" if name.endswith("damping")
+                                       else f"{name} must be >= 0, got {value}")
+    elif name == "rotation":
+        value = _v.quat(value, name)
+    elif name in SETTABLE_VEC3:
+        value = _v.vec3(value, name)
+    elif name in ("collision_group", "collision_mask"):
+        value = filter_bits(value, name)
     set_batch(world, name, [value], np.array([body.index], dtype=np.int32))
 
 
@@ -499,8 +514,8 @@ def _vectors_at_points(world, idx, values, name, points):
     """Validate (n, 3) ``values`` and their points (default: the centres) and wake the bodies;
     the kernels' (slots, values, points) arrays, or None for an empty batch."""
     vals = _v.batch(values, len(idx), 3, name)
-    island.wake(world, idx)
     p = world.bodies_storage.read("position", idx) if points is None else _v.batch(points, len(idx), 3, "points")
+    island.wake(world, idx)  # every check passed
     if not len(idx):
         return None
     d = world.device

@@ -159,7 +159,8 @@ class Camera:
 
     def picking_ray(self, x, y):
         """(ray_from, ray_to) through pixel coordinates (x, y): the eye, and the point on the far
-        plane under that pixel (as the seed's getRayTo). Accepts scalars or equal-length arrays."""
+        plane under that pixel (as Bullet's demos' getRayTo and the Bullet book's GetPickingRay).
+        Accepts scalars or equal-length arrays."""
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):

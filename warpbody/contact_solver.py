@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from .contacts import ContactBuffers
 
 # Contact rows are rigid (hertz 0 → no soft bias; the position projection removes penetration):
-# Box2D's 30 Hz soft contacts let a tower of 20 buckle (README, "Contacts and the solver"). The
+# Box2D's 30 Hz soft contacts let a tower of 20 buckle (docs/INTERNALS.md, "Contacts and the solver"). The
 # soft path stays for rows that want it (joints with CFM/ERP).
 CONTACT_HERTZ = 0.0
 CONTACT_DAMPING_RATIO = 10.0
@@ -134,7 +134,7 @@ def store_impulses(bodies: BodyStorage, contacts: ContactBuffers, graph: Constra
 
 
 # Position projection after the soft step (see kernels/contact_solver.solve_contact_positions).
-POSITION_ITERATIONS = 1  # a second pass: same drift and resting penetration (README)
+POSITION_ITERATIONS = 1  # a second pass: same drift and resting penetration (docs/INTERNALS.md, "Contacts and the solver")
 BAUMGARTE = 0.2
 LINEAR_SLOP = 0.0005  # m: per contact; a stack of 20 may sink 20 × this at most
 MAX_CORRECTION = 0.2  # m per iteration

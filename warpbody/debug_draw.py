@@ -16,22 +16,30 @@ DBG_DRAW_WIREFRAME          1      box edges; 3 great circles per sphere; capsul
 DBG_DRAW_AABB               2      the tight world AABB of the current pose, red (no speculative
                                    margin, no sweep: the broadphase's boxes are larger); none for
                                    planes (unbounded)
-DBG_DRAW_CONTACT_POINTS     8      per contact of ``World.contacts()``: point → point + normal ·
-                                   CONTACT_NORMAL_LENGTH, yellow
+DBG_DRAW_CONTACT_POINTS     8      per contact of ``World.contacts()``: point → point + n_b ·
+                                   CONTACT_NORMAL_LENGTH, yellow, where n_b is Bullet's
+                                   normalWorldOnB: out of body b, towards a (= -contacts().normal)
 DBG_NO_DEACTIVATION         16     draws nothing: while set, deactivation is off (``world.sleeping
                                    = False``), as Bullet; clearing it restores the previous setting
-DBG_DRAW_CONSTRAINTS        2048   each joint's frames (A bright, B dark, RGB = xyz, 0.3 m) and the
-                                   pivot gap (magenta); appended after the contacts
-DBG_DRAW_CONSTRAINT_LIMITS  4096   limited linear axes' travel, a limited twist's arc (yellow); both
+DBG_DRAW_CONSTRAINTS        2048   each joint's frames (A bright, B dark, RGB = xyz; 0.6 × the
+                                   smaller joined body's largest half extent, 0.3 m for a 0.5 m
+                                   box) and the pivot gap (magenta); appended after the contacts
+DBG_DRAW_CONSTRAINT_LIMITS  4096   limited linear axes' travel, a limited twist's arc (yellow, radius
+                                   0.5 × that size); both
                                    counted, scanned and written per joint as the body lines are
 DBG_DRAW_NORMALS            16384  outward face normals, 1 m, yellow: 6 per box, the 2 caps of a
                                    cylinder, 1 per plane (curved surfaces have none)
-DBG_DRAW_FRAMES             32768  each body's axes, 1 m: x red, y green, z blue (drawTransform)
+DBG_DRAW_FRAMES             32768  each body's axes, x red, y green, z blue (drawTransform); each
+                                   2 × the shape's half extent along it, so that half of it lies
+                                   outside the shape whatever its size (1 m for a plane)
 ==========================  =====  ===============================================================
 
 Activation colors (btCollisionWorld::debugDrawWorld): active white, island sleeping green, wants
 deactivation cyan, disable deactivation red, disable simulation yellow, other grey (0.3); static
 bodies green. Lines use the current pose (``body.position``), not the interpolated one.
+
+Images (``wb.render``, ``wb.Recorder``) draw the world's debug mode by default; see
+warpbody/render.py for line width, depth bias, outlines and lines on top.
 
 Buffers (B = body capacity, P = pair capacity, L = line capacity, grown to fit):
 
@@ -64,16 +72,50 @@ from .launch import grid_threads, last_value
 if TYPE_CHECKING:
     from .world import World
 
-DBG_NO_DEBUG = 0
-DBG_DRAW_WIREFRAME = 1
-DBG_DRAW_AABB = 2
-DBG_DRAW_CONTACT_POINTS = 8
-DBG_NO_DEACTIVATION = 16
-DBG_DRAW_CONSTRAINTS = 2048
-DBG_DRAW_CONSTRAINT_LIMITS = 4096
-DBG_DRAW_NORMALS = 16384
-DBG_DRAW_FRAMES = 32768
-_MAX_MODE = 65535  # every flag bit Bullet defines fits below
+import enum  # noqa: E402  (kept with the flags it serves)
+
+
+class DebugDrawModes(enum.IntFlag):
+    """Bullet's btIDebugDraw::DebugDrawModes that warpbody draws, same values (the table above).
+    Members are ints and combine with ``|``; a mode prints by name (``str(wb.DBG_DRAW_WIREFRAME |
+    wb.DBG_DRAW_AABB) == "DBG_DRAW_WIREFRAME|DBG_DRAW_AABB"``). Bullet's other bits (text,
+    profiling, solver switches) draw nothing here: a mode with one of them is refused by name."""
+
+    DBG_NO_DEBUG = 0
+    DBG_DRAW_WIREFRAME = 1
+    DBG_DRAW_AABB = 2
+    DBG_DRAW_CONTACT_POINTS = 8
+    DBG_NO_DEACTIVATION = 16
+    DBG_DRAW_CONSTRAINTS = 2048
+    DBG_DRAW_CONSTRAINT_LIMITS = 4096
+    DBG_DRAW_NORMALS = 16384
+    DBG_DRAW_FRAMES = 32768
+
+    def __str__(self):
+        v = int(self)
+        names = [m.name for m in type(self).__members__.values() if m.value and v & m.value == m.value]
+        rest = v & ~_KNOWN_BITS
+        return "|".join(names + ([str(rest)] if rest else [])) or "DBG_NO_DEBUG"
+
+    def __format__(self, spec):  # f"{m}": the names; f"{m:d}", f"{m:x}": the value
+        return int.__format__(int(self), spec) if spec[-1:] in tuple("bcdoxXn") else format(str(self), spec)
+
+
+DBG_NO_DEBUG = DebugDrawModes.DBG_NO_DEBUG
+DBG_DRAW_WIREFRAME = DebugDrawModes.DBG_DRAW_WIREFRAME
+DBG_DRAW_AABB = DebugDrawModes.DBG_DRAW_AABB
+DBG_DRAW_CONTACT_POINTS = DebugDrawModes.DBG_DRAW_CONTACT_POINTS
+DBG_NO_DEACTIVATION = DebugDrawModes.DBG_NO_DEACTIVATION
+DBG_DRAW_CONSTRAINTS = DebugDrawModes.DBG_DRAW_CONSTRAINTS
+DBG_DRAW_CONSTRAINT_LIMITS = DebugDrawModes.DBG_DRAW_CONSTRAINT_LIMITS
+DBG_DRAW_NORMALS = DebugDrawModes.DBG_DRAW_NORMALS
+DBG_DRAW_FRAMES = DebugDrawModes.DBG_DRAW_FRAMES
+_KNOWN_BITS = sum(m.value for m in DebugDrawModes.__members__.values())  # distinct single bits
+_FLAG_NAMES = ", ".join(f"{m.name} ({m.value})" for m in DebugDrawModes.__members__.values())
+# the bits Bullet defines that warpbody does not draw, named in the refusal
+_BULLET_ONLY = {4: "DBG_DrawFeaturesText", 32: "DBG_NoHelpText", 64: "DBG_DrawText", 128: "DBG_ProfileTimings",
+                256: "DBG_EnableSatComparison", 512: "DBG_DisableBulletLCP", 1024: "DBG_EnableCCD",
+                8192: "DBG_FastWireframe"}
 
 _BODY_FLAGS = DBG_DRAW_WIREFRAME | DBG_DRAW_AABB | DBG_DRAW_NORMALS | DBG_DRAW_FRAMES
 CONTACT_NORMAL_LENGTH = 0.3  # m; Bullet draws normal · distance, which is ~0 for a resting contact
@@ -88,9 +130,10 @@ class DebugDrawer:
         raise NotImplementedError("override DebugDrawer.draw_line(from_, to, color)")
 
     def draw_contact_point(self, point, normal, distance, lifetime, color):
-        """One contact: ``point`` [m] (midpoint of the two surface points), unit ``normal`` from
-        body a to body b, ``distance`` [m] the separation (< 0: penetration), ``lifetime`` always 0
-        (warpbody does not count a point's frames). Draws point → point + normal ·
+        """One contact: ``point`` [m] (midpoint of the two surface points), unit ``normal`` as
+        Bullet's ``normalWorldOnB``: out of body b, towards body a (``-World.contacts().normal``,
+        which runs from a to b), ``distance`` [m] the separation (< 0: penetration), ``lifetime``
+        always 0 (warpbody does not count a point's frames). Draws point → point + normal ·
         CONTACT_NORMAL_LENGTH, the line ``debug_lines`` holds for it."""
         self.draw_line(point, point + np.asarray(normal) * CONTACT_NORMAL_LENGTH, color)
 
@@ -187,15 +230,28 @@ class DebugLineBuffers:
             wp.launch(k.write_joint_lines, dim=joints.count,
                       inputs=[nb + nc, *joint_flags, joint_line_scan, joints.bodies, joints.frame_a_position,
                               joints.frame_a_rotation, joints.frame_b_position, joints.frame_b_rotation,
-                              joints.lower, joints.upper, bodies.position, bodies.rotation],
+                              joints.lower, joints.upper, bodies.position, bodies.rotation, bodies.shape_type,
+                              bodies.shape_params],
                       outputs=out, device=d)
         return nb, nc, ne
 
 
 def check_mode(mode):
-    if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode <= _MAX_MODE:
-        raise InvalidArgumentError(f"debug mode must be an int of DBG_* flags in [0, 65535], got {mode!r}")
-    return int(mode)
+    """A debug mode (a DebugDrawModes combination or its int value) as the plain int the kernels
+    take; refuses other types, negative values and bits that name no DebugDrawModes flag."""
+    if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)):
+        raise InvalidArgumentError(f"debug mode must be an int of DebugDrawModes flags ({_FLAG_NAMES}), got "
+                                   f"{mode!r} ({type(mode).__name__})")
+    m = int(mode)
+    if m < 0:
+        raise InvalidArgumentError(f"debug mode must be a combination of {_FLAG_NAMES}; got {m} (negative)")
+    unknown = [1 << b for b in range((m & ~_KNOWN_BITS).bit_length()) if (m & ~_KNOWN_BITS) >> b & 1]
+    if unknown:
+        bits = ", ".join(f"{b} (Bullet's {_BULLET_ONLY[b]}, not drawn by warpbody)" if b in _BULLET_ONLY else str(b)
+                         for b in unknown)
+        raise InvalidArgumentError(f"debug mode {m} has bits that name no DebugDrawModes flag: {bits}; the flags "
+                                   f"are {_FLAG_NAMES}")
+    return m
 
 
 class Viz:
@@ -221,7 +277,7 @@ class Viz:
 
 
 def get_debug_mode(world):
-    return world.viz.mode
+    return DebugDrawModes(world.viz.mode)  # prints by name; an int to every kernel
 
 
 def set_debug_mode(world, mode):
@@ -273,7 +329,7 @@ def debug_draw_world(world):
         con = world.contacts()
         color = np.array(CONTACT_COLOR)
         for i in range(nc):
-            drawer.draw_contact_point(con.position[i], con.normal[i], float(con.separation[i]), 0, color)
+            drawer.draw_contact_point(con.position[i], -con.normal[i], float(con.separation[i]), 0, color)
     for i in range(nb + nc, n):
         drawer.draw_line(s[i], e[i], c[i])
     return n

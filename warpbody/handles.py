@@ -2,16 +2,32 @@
 generation, so an old handle to a reused slot raises InvalidHandleError instead of aliasing.
 
 ``check`` and ``resolve`` validate handles for the world's API (Box2D's id checks): a handle of
-another world, of a destroyed body, or something that is not a handle raises InvalidHandleError."""
+another world, of a destroyed body, or something that is not a handle raises InvalidHandleError.
+``resolve_call`` also catches a batch call's arguments given in the wrong order (bodies come first,
+as in Bullet: the object, then the value)."""
 
 import numpy as np
 
-from .errors import InvalidHandleError
-from .island import ANGULAR_SLEEPING_THRESHOLD, ISLAND_SLEEPING, LINEAR_SLEEPING_THRESHOLD
+from . import validation as _v
+from .errors import InvalidArgumentError, InvalidHandleError
+from .island import ANGULAR_SLEEPING_THRESHOLD, ISLAND_SLEEPING, LINEAR_SLEEPING_THRESHOLD, ActivationState
+
+ACCEPTED = "a Body, a BodyArray, a list of Body, or None for all"  # what the ``bodies`` argument takes
+
+
+def _vector(name, doc):
+    """A (3,) or (4,) field of one body: reads a read-only copy, writes by assignment."""
+    return property(lambda s: s._get(name), lambda s, v: s._set(name, v),
+                    doc=f"{doc}; reading gives a read-only copy, assign the attribute to write it.")
+
+
+def _number(name, doc, kind=float):
+    return property(lambda s: kind(s._get(name)), lambda s, v: s._set(name, v), doc=doc)
 
 
 class Body:
-    """One rigid body. Getters return numpy copies; setters validate, then write the device."""
+    """One rigid body. Getters return read-only numpy copies (``body.position[1] += 1`` raises:
+    assign ``body.position = ...`` instead); setters validate, then write the device."""
 
     __slots__ = ("_world", "index", "generation")
 
@@ -36,70 +52,74 @@ class Body:
 
     @property
     def world(self):
+        """The World this body belongs to."""
         return self._world
 
     @property
     def is_valid(self):
+        """True while the body exists (not destroyed)."""
         return is_live(self._world, self)
 
     def _get(self, name):
         check(self._world, self)
-        return self._world.bodies_storage.read(name, [self.index])[0]
+        return _v.read_only(self._world.bodies_storage.read(name, [self.index])[0])
 
     def _set(self, name, value):
         from .bodies import set_field  # bodies imports this module
 
         set_field(self._world, self, name, value)
 
-    position = property(lambda s: s._get("position"), lambda s, v: s._set("position", v), doc="[m]")
-    rotation = property(lambda s: s._get("rotation"), lambda s, v: s._set("rotation", v), doc="(x,y,z,w)")
-    linear_velocity = property(
-        lambda s: s._get("linear_velocity"), lambda s, v: s._set("linear_velocity", v), doc="[m/s]"
-    )
-    angular_velocity = property(
-        lambda s: s._get("angular_velocity"), lambda s, v: s._set("angular_velocity", v), doc="[rad/s]"
-    )
-    friction = property(lambda s: float(s._get("friction")), lambda s, v: s._set("friction", v))
-    restitution = property(lambda s: float(s._get("restitution")), lambda s, v: s._set("restitution", v))
-    color = property(lambda s: s._get("color"), lambda s, v: s._set("color", v))
-    linear_damping = property(
-        lambda s: float(s._get("linear_damping")), lambda s, v: s._set("linear_damping", v)
-    )
-    angular_damping = property(
-        lambda s: float(s._get("angular_damping")), lambda s, v: s._set("angular_damping", v)
-    )
-
-    collision_group = property(
-        lambda s: int(s._get("collision_group")), lambda s, v: s._set("collision_group", v),
-        doc="Bullet's collision filter group bits (wb.DEFAULT_FILTER, wb.STATIC_FILTER, ...)")
-    collision_mask = property(
-        lambda s: int(s._get("collision_mask")), lambda s, v: s._set("collision_mask", v),
-        doc="the groups this body collides with (and is hit by rays of): wb.ALL_FILTER = -1")
+    position = _vector("position", "[m] (3,) centre of mass, world frame")
+    rotation = _vector("rotation", "(4,) unit quaternion (x, y, z, w), body → world")
+    linear_velocity = _vector("linear_velocity", "[m/s] (3,) of the centre of mass")
+    angular_velocity = _vector("angular_velocity", "[rad/s] (3,) world frame")
+    color = _vector("color", "(3,) RGB in [0, 1]")
+    friction = _number("friction", "Coulomb coefficient (>= 0; pairs combine as sqrt(a·b))")
+    restitution = _number("restitution", "bounciness (>= 0; pairs combine as max(a, b))")
+    linear_damping = _number("linear_damping", "fraction of linear velocity lost per second, in [0, 1]")
+    angular_damping = _number("angular_damping", "fraction of angular velocity lost per second, in [0, 1]")
+    collision_group = _number("collision_group", "Bullet's collision filter group bits (wb.DEFAULT_FILTER, "
+                              "wb.STATIC_FILTER, ...)", int)
+    collision_mask = _number("collision_mask", "the groups this body collides with (and is hit by rays of): "
+                             "wb.ALL_FILTER = -1", int)
 
     @property
     def interpolated_position(self):
-        """Pose blended between the last two fixed steps by the leftover time (for rendering)."""
+        """[m] (3,) position blended between the last two fixed steps by the leftover time (for
+        rendering); a read-only copy."""
         return self._get("interp_position")
 
     @property
     def interpolated_rotation(self):
+        """(4,) rotation blended like ``interpolated_position``; a read-only copy."""
         return self._get("interp_rotation")
 
     @property
+    def transform(self):
+        """The body's pose as a fresh ``wb.Transform`` (body → world); editing it does not move
+        the body: assign ``position`` / ``rotation`` for that."""
+        from .joints import Transform  # joints imports this module
+
+        return Transform(self.position, self.rotation)
+
+    @property
     def mass(self):
+        """[kg] (0 for a static body)."""
         return float(self._get("mass"))
 
     @property
     def inertia(self):
-        """Principal moments of inertia [kg m²] about the centre, body frame."""
+        """[kg m²] (3,) principal moments of inertia about the centre, body frame; a read-only copy."""
         return self._get("inertia")
 
     @property
     def is_static(self):
-        return self._get("mass") == 0.0
+        """True for a body of mass 0."""
+        return bool(self._get("mass") == 0.0)
 
     @property
     def shape(self):
+        """The body's Shape."""
         check(self._world, self)
         return self._world.bodies_storage.shapes[self.index]
 
@@ -107,40 +127,53 @@ class Body:
     def activation_state(self):
         """Bullet's activation state: wb.ACTIVE_TAG, ISLAND_SLEEPING, WANTS_DEACTIVATION,
         DISABLE_DEACTIVATION or DISABLE_SIMULATION."""
-        return int(self._world.get_activation_states([self])[0])
+        return ActivationState(int(self._world.get_activation_states(self)[0]))  # prints by name
 
     @activation_state.setter
     def activation_state(self, state):
-        self._world.set_activation_states([self], state)
+        self._world.set_activation_states(self, state)
 
     @property
     def is_sleeping(self):
+        """True while the body's island sleeps (ISLAND_SLEEPING)."""
         return self.activation_state == ISLAND_SLEEPING
 
     def activate(self):
         """Wake the body and its island."""
-        self._world.activate([self])
+        self._world.activate(self)
 
     def set_sleeping_thresholds(self, linear=LINEAR_SLEEPING_THRESHOLD, angular=ANGULAR_SLEEPING_THRESHOLD):
         """[m/s], [rad/s]: below both for the world's deactivation time, the body may sleep."""
-        self._world.set_sleeping_thresholds([self], linear, angular)
+        self._world.set_sleeping_thresholds(self, linear, angular)
 
     @property
     def sleeping_thresholds(self):
+        """([m/s], [rad/s]) linear and angular sleeping thresholds."""
         return tuple(self._get("sleep_threshold").tolist())
 
     def apply_impulse(self, impulse, point=None):
-        self._world.apply_impulses([self], np.asarray([impulse]), None if point is None else [point])
+        """Impulse [N s] at a world point [m] (default: the centre), applied now."""
+        check(self._world, self)
+        self._world.apply_impulses(self, [_v.vec3(impulse, "impulse")], _point(point))
 
     def apply_force(self, force, point=None):
-        self._world.apply_forces([self], np.asarray([force]), None if point is None else [point])
+        """Force [N] at a world point [m] (default: the centre), acting through the next step() call."""
+        check(self._world, self)
+        self._world.apply_forces(self, [_v.vec3(force, "force")], _point(point))
 
     def apply_torque(self, torque):
-        self._world.apply_torques([self], np.asarray([torque]))
+        """Torque [N m], world frame, acting through the next step() call."""
+        check(self._world, self)
+        self._world.apply_torques(self, [_v.vec3(torque, "torque")])
+
+
+def _point(point):
+    return None if point is None else [_v.vec3(point, "point")]
 
 
 class BodyArray:
-    """A batch of handles (what create_bodies returns); indexable and iterable like a list."""
+    """A batch of handles (what create_bodies returns); indexable and iterable like a list.
+    ``indices`` (n,) slots, ``generations`` (n,) their generations."""
 
     __slots__ = ("_world", "indices", "generations")
 
@@ -150,14 +183,17 @@ class BodyArray:
         self.generations = np.asarray(generations, dtype=np.uint32)
 
     def __len__(self):
+        """The number of handles."""
         return len(self.indices)
 
     def __getitem__(self, k):
+        """One Body for an index; a BodyArray for a slice or an index array."""
         if isinstance(k, slice) or isinstance(k, np.ndarray):
             return BodyArray(self._world, self.indices[k], self.generations[k])
         return Body(self._world, self.indices[k], self.generations[k])
 
     def __iter__(self):
+        """The Body handles, in order."""
         for i, g in zip(self.indices.tolist(), self.generations.tolist()):
             yield Body(self._world, i, g)
 
@@ -175,6 +211,7 @@ def check(world, body):
 
 
 def is_live(world, body):
+    """True when ``body`` is a handle of a live body of ``world``."""
     try:
         check(world, body)
         return True
@@ -182,23 +219,60 @@ def is_live(world, body):
         return False
 
 
-def resolve(world, bodies):
-    """(slots, generations) of a handle batch, validated; None means every live body."""
+def is_handles(value):
+    """True for a Body, a BodyArray, or a non-empty list / tuple of Body (and nothing else)."""
+    if isinstance(value, (Body, BodyArray)):
+        return True
+    if isinstance(value, (list, tuple)) or (isinstance(value, np.ndarray) and value.dtype == object):
+        return len(value) > 0 and all(isinstance(b, Body) for b in value)
+    return False
+
+
+def _what(value):
+    """How a message names a value that is not handles."""
+    if isinstance(value, (bool, int, float, np.number)):
+        return f"{value} (a number)"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "an array"
+    return f"a {type(value).__name__} ({value!r:.60})"
+
+
+def resolve_call(world, call, bodies, *values):
+    """``resolve`` for the batch call ``call`` (its signature, for the message), whose value
+    arguments are ``values``: handles among them mean swapped arguments (bodies come first)."""
+    if any(is_handles(v) for v in values):
+        if bodies is None or is_handles(bodies):
+            raise InvalidArgumentError(f"{call}: got handles where a value goes")
+        raise InvalidArgumentError(
+            f"{call}: bodies come first — got {_what(bodies)} where the bodies go, and handles where "
+            "the values go")
+    return resolve(world, bodies, call)
+
+
+def resolve(world, bodies, call=None):
+    """(slots, generations) of a handle batch, validated; None means every live body. A single
+    Body is checked as one (its error speaks of one body, not of a batch)."""
     st = world.bodies_storage
+    where = f"{call}: " if call else ""
     if bodies is None:
         idx = st.live_indices()
         return idx, st.generation[idx]
     if isinstance(bodies, Body):
-        bodies = [bodies]
+        check(world, bodies)
+        return np.array([bodies.index], np.int32), np.array([bodies.generation], np.uint32)
     if isinstance(bodies, BodyArray):
         if bodies._world is not world:
             raise InvalidHandleError("these handles belong to another world")
         idx, gen = bodies.indices, bodies.generations
     else:
+        if isinstance(bodies, (str, bytes, dict, set)) or not hasattr(bodies, "__iter__") or (
+                isinstance(bodies, np.ndarray) and bodies.dtype != object):
+            raise InvalidHandleError(f"{where}bodies must be {ACCEPTED}; got {_what(bodies)}")
         bodies = list(bodies)
-        for b in bodies:
+        for k, b in enumerate(bodies):
             if not isinstance(b, Body):
-                raise InvalidHandleError(f"expected a body handle, got {b!r}")
+                raise InvalidHandleError(
+                    f"{where}bodies[{k}] is {b!r:.60}, not a body handle (bodies must be {ACCEPTED})")
             if b._world is not world:
                 raise InvalidHandleError(f"{b!r} belongs to another world")
         idx = np.array([b.index for b in bodies], dtype=np.int32)

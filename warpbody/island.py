@@ -1,4 +1,13 @@
-"""Host side of islands and sleeping (kernels/island.py).
+"""Host side of islands and sleeping (kernels/island.py), and Bullet's activation states.
+
+Activation states (``ActivationState``, an IntEnum with Bullet's values; ``wb.ACTIVE_TAG`` etc. are
+its members, so they print by name; the int32 buffer and the batch getter hold plain ints): a
+dynamic body is ACTIVE_TAG while simulated; once its own sleep timer passes the deactivation time
+it is WANTS_DEACTIVATION, and stays so while a member of its island is still ACTIVE_TAG or
+DISABLE_DEACTIVATION; when none is, the whole island turns ISLAND_SLEEPING at the end of that
+step. Static bodies are ISLAND_SLEEPING from creation, as Bullet's addRigidBody sets them; they
+belong to no island and never wake (every pass here and in the kernels tells them by their zero
+inverse mass, not by their state).
 
 Buffers (B = body capacity):
 
@@ -18,6 +27,7 @@ loop            (1,)   int32  union-find loop condition (something was hooked th
 
 from __future__ import annotations
 
+import enum
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -34,13 +44,57 @@ if TYPE_CHECKING:
     from .contacts import ContactBuffers
     from .joints import JointStorage
 
-ACTIVE_TAG = 1
+_NUMERIC_CODES = tuple("bcdoxXneEfFgG%")
+
+
+class ActivationState(enum.IntEnum):
+    """Bullet's activation states (btCollisionObject.h), same values; members are ints, so they
+    compare with and index like the int32 ``activation_state`` buffer, and print by name
+    (``str(wb.ISLAND_SLEEPING) == "ISLAND_SLEEPING"``, numeric format specs give the value).
+
+    ACTIVE_TAG: simulated, its sleep timer running while slow. WANTS_DEACTIVATION: its own timer
+    passed the world's deactivation time, but its island waits for another member (Bullet draws it
+    cyan). ISLAND_SLEEPING: not simulated until woken; static bodies are ISLAND_SLEEPING from
+    creation, as Bullet's addRigidBody sets them. DISABLE_DEACTIVATION: never sleeps (keeps its
+    island awake). DISABLE_SIMULATION: not simulated, an obstacle to the others. ``ACTIVE`` is
+    an alias of ACTIVE_TAG."""
+
+    ACTIVE_TAG = 1
+    ISLAND_SLEEPING = 2
+    WANTS_DEACTIVATION = 3
+    DISABLE_DEACTIVATION = 4
+    DISABLE_SIMULATION = 5
+    ACTIVE = 1  # alias: ActivationState.ACTIVE is ActivationState.ACTIVE_TAG
+
+    def __str__(self):
+        return self.name
+
+    def __format__(self, spec):  # f"{s}" / f"{s:>20}": the name; f"{s:d}", f"{s:x}": the value
+        return int.__format__(int(self), spec) if spec[-1:] in _NUMERIC_CODES else format(self.name, spec)
+
+
+ACTIVE_TAG = ActivationState.ACTIVE_TAG
 ACTIVE = ACTIVE_TAG
-ISLAND_SLEEPING = 2
-WANTS_DEACTIVATION = 3
-DISABLE_DEACTIVATION = 4
-DISABLE_SIMULATION = 5
-ACTIVATION_STATES = (ACTIVE_TAG, ISLAND_SLEEPING, WANTS_DEACTIVATION, DISABLE_DEACTIVATION, DISABLE_SIMULATION)
+ISLAND_SLEEPING = ActivationState.ISLAND_SLEEPING
+WANTS_DEACTIVATION = ActivationState.WANTS_DEACTIVATION
+DISABLE_DEACTIVATION = ActivationState.DISABLE_DEACTIVATION
+DISABLE_SIMULATION = ActivationState.DISABLE_SIMULATION
+ACTIVATION_STATES = tuple(ActivationState)  # the five, without the alias
+_STATE_VALUES = frozenset(int(s) for s in ActivationState)
+_STATE_NAMES = ", ".join(f"{s.name} ({int(s)})" for s in ActivationState)
+STATES_TEXT = f"one of {_STATE_NAMES}"  # what a refusal says a state must be
+
+
+def check_state(state):
+    """``state`` as an ActivationState: a member or its int value (not a bool, float or str)."""
+    if isinstance(state, (int, np.integer)) and not isinstance(state, (bool, np.bool_)) \
+            and int(state) in _STATE_VALUES:
+        return ActivationState(int(state))
+    hint = ""
+    if isinstance(state, str) and state.upper() in ActivationState.__members__:
+        hint = f" (a str: pass wb.{ActivationState[state.upper()].name})"
+    raise InvalidArgumentError(f"activation state must be {STATES_TEXT}, got {state!r}{hint}")
+
 
 DEACTIVATION_TIME = 2.0  # s, Bullet's default
 LINEAR_SLEEPING_THRESHOLD = 0.8  # m/s
@@ -159,11 +213,13 @@ def wake(world, idx):
     st = world.bodies_storage
     state = st.activation_state.numpy()
     label = st.island.numpy()
-    live = st.alive[: len(state)]
-    sleeping = idx[state[idx] == ISLAND_SLEEPING]
-    members = np.flatnonzero(live & (state == ISLAND_SLEEPING) & np.isin(label, label[sleeping]))
-    woken = np.union1d(members, idx[np.isin(state[idx], (ISLAND_SLEEPING, WANTS_DEACTIVATION))])
-    dynamic = idx[st.inv_mass.numpy()[idx] > 0]
+    # static bodies are ISLAND_SLEEPING for good (Bullet's activate() leaves static objects
+    # alone) and in no island: only dynamic bodies wake, and only dynamic islands are looked up
+    dyn = st.alive[: len(state)] & (st.inv_mass.numpy() > 0)
+    sleeping = idx[dyn[idx] & (state[idx] == ISLAND_SLEEPING)]
+    members = np.flatnonzero(dyn & (state == ISLAND_SLEEPING) & np.isin(label, label[sleeping]))
+    woken = np.union1d(members, idx[dyn[idx] & np.isin(state[idx], (ISLAND_SLEEPING, WANTS_DEACTIVATION))])
+    dynamic = idx[dyn[idx]]
     if len(woken):
         st.write_constant("activation_state", woken, ACTIVE_TAG)
         st.write_constant("awake", woken, 1)
@@ -178,7 +234,7 @@ def relabel_islands_without(st, idx):
     always names a sleeping member (the device's wake pass relies on it)."""
     label = st.island.numpy()
     state = st.activation_state.numpy()
-    mates = st.alive[: len(label)] & (state == ISLAND_SLEEPING) & np.isin(label, idx)
+    mates = st.alive[: len(label)] & (st.inv_mass.numpy() > 0) & (state == ISLAND_SLEEPING) & np.isin(label, idx)
     mates[idx] = False
     mates = np.flatnonzero(mates)
     if not len(mates):
@@ -190,8 +246,9 @@ def relabel_islands_without(st, idx):
 
 
 def set_activation_states(world, idx, state):
-    if state not in ACTIVATION_STATES:
-        raise InvalidArgumentError(f"activation state must be one of {ACTIVATION_STATES}, got {state}")
+    """Bullet's forceActivationState on the dynamic bodies among ``idx`` (static ones stay
+    ISLAND_SLEEPING); ``state``: an ActivationState or its int value."""
+    state = int(check_state(state))
     st = world.bodies_storage
     dynamic = idx[st.inv_mass.numpy()[idx] > 0]
     if state in (ACTIVE_TAG, WANTS_DEACTIVATION, DISABLE_DEACTIVATION):

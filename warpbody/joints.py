@@ -96,8 +96,14 @@ def _check_erp(erp, allow_zero=False):
 
 # ----------------------------------------------------------------------------------------------
 class Transform:
-    """A rigid frame: ``origin`` [m] and ``rotation`` (x, y, z, w). Assigning either attribute of a
-    frame that belongs to an added constraint takes effect at the next step."""
+    """A rigid frame: ``origin`` [m] and ``rotation`` (x, y, z, w), mapping local points p to
+    ``rotation · p + origin``. Assigning either attribute of a frame that belongs to an added
+    constraint takes effect at the next step.
+
+    ``a * b`` composes (apply b, then a), ``inverse()`` undoes, ``transform_point`` /
+    ``transform_vector`` map (3,) or (n, 3) arrays."""
+
+    __array_ufunc__ = None  # ``numpy_array * t`` asks Transform.__rmul__, which refuses clearly
 
     def __init__(self, origin=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0, 1.0)):
         self._origin = _v.vec3(origin, "origin")
@@ -109,7 +115,8 @@ class Transform:
 
     @property
     def origin(self):
-        return self._origin.copy()
+        """[m] (3,) a read-only copy: assign ``t.origin = ...`` to change it."""
+        return _v.read_only(self._origin.copy())
 
     @origin.setter
     def origin(self, value):
@@ -118,7 +125,8 @@ class Transform:
 
     @property
     def rotation(self):
-        return self._rotation.copy()
+        """(4,) unit quaternion (x, y, z, w); a read-only copy: assign ``t.rotation = ...`` to change it."""
+        return _v.read_only(self._rotation.copy())
 
     @rotation.setter
     def rotation(self, value):
@@ -126,13 +134,55 @@ class Transform:
         self._changed()
 
     def copy(self):
+        """A new Transform with the same origin and rotation (owned by no constraint)."""
         return Transform(self._origin, self._rotation)
+
+    def inverse(self):
+        """The transform that undoes this one: ``t.inverse().transform_point(t.transform_point(p)) == p``."""
+        qc = quat.conj(self._rotation)
+        return Transform(-quat.rotate(qc, self._origin), qc)
+
+    def __mul__(self, other):
+        """``a * b``: apply b, then a (the frame b expressed in a's parent frame)."""
+        if not isinstance(other, Transform):
+            raise InvalidArgumentError(
+                f"a Transform composes only with a Transform (a * b), got {other!r:.60}; "
+                "map points with transform_point, vectors with transform_vector")
+        q = quat.mul(self._rotation, other._rotation)
+        return Transform(self._origin + quat.rotate(self._rotation, other._origin), q / np.linalg.norm(q))
+
+    def __rmul__(self, other):
+        raise InvalidArgumentError(
+            f"cannot multiply {other!r:.60} by a Transform; use t.transform_point(p) or t.transform_vector(v)")
+
+    def transform_point(self, p):
+        """[m] points (3,) or (n, 3), local → parent frame: rotation · p + origin (a new array)."""
+        return quat.rotate(self._rotation, _vectors(p, "p")) + self._origin
+
+    def transform_vector(self, v):
+        """Directions (3,) or (n, 3), rotated only (no origin): rotation · v (a new array)."""
+        return quat.rotate(self._rotation, _vectors(v, "v"))
 
     def _changed(self):
         for ref in self._owners:
             c = ref()
             if c is not None:
                 c._frames_changed()
+
+
+def _vectors(value, name):
+    """A finite float64 (3,) or (n, 3) array."""
+    if hasattr(value, "numpy") and not isinstance(value, np.ndarray):
+        value = value.numpy()
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidArgumentError(f"{name} must be a (3,) or (n, 3) array of numbers, got {value!r:.60}") from e
+    if a.shape != (3,) and (a.ndim != 2 or a.shape[1] != 3):
+        raise InvalidArgumentError(f"{name} must have shape (3,) or (n, 3), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InvalidArgumentError(f"{name} must be finite")
+    return a
 
 
 def _as_transform(t, name):
@@ -186,6 +236,8 @@ class Generic6DofConstraint:
     # frames ------------------------------------------------------------------------------------
     @property
     def frame_a(self):
+        """Frame A in body a's local frame (the Transform itself: editing its attributes, or
+        assigning a new one, takes effect at the next step)."""
         return self._frame_a
 
     @frame_a.setter
@@ -194,6 +246,7 @@ class Generic6DofConstraint:
 
     @property
     def frame_b(self):
+        """Frame B in body b's local frame, or in the world's without body b (as ``frame_a``)."""
         return self._frame_b
 
     @frame_b.setter
@@ -235,39 +288,44 @@ class Generic6DofConstraint:
 
     @property
     def lower_limits(self):
-        """(6,) lower limits, axes 0–2 linear [m], 3–5 angular [rad] (a copy)."""
-        return self._lower.copy()
+        """(6,) lower limits, axes 0–2 linear [m], 3–5 angular [rad]; a read-only copy (set with
+        ``set_limit`` / ``set_linear_limits`` / ``set_angular_limits``)."""
+        return _v.read_only(self._lower.copy())
 
     @property
     def upper_limits(self):
-        """(6,) upper limits, as ``lower_limits``."""
-        return self._upper.copy()
+        """(6,) upper limits, as ``lower_limits`` (a read-only copy)."""
+        return _v.read_only(self._upper.copy())
 
     @property
     def stop_cfm(self):
-        """(6,) STOP_CFM per axis (a copy; set with ``set_param``)."""
-        return self._cfm.copy()
+        """(6,) STOP_CFM per axis (a read-only copy; set with ``set_param``)."""
+        return _v.read_only(self._cfm.copy())
 
     @property
     def stop_erp(self):
-        """(6,) STOP_ERP per axis (a copy; set with ``set_param``)."""
-        return self._erp.copy()
+        """(6,) STOP_ERP per axis (a read-only copy; set with ``set_param``)."""
+        return _v.read_only(self._erp.copy())
 
     @property
     def linear_lower_limit(self):
-        return self._lower[:3].copy()
+        """[m] (3,) lower limits of axes 0–2 (a read-only copy; set with ``set_linear_limits``)."""
+        return _v.read_only(self._lower[:3].copy())
 
     @property
     def linear_upper_limit(self):
-        return self._upper[:3].copy()
+        """[m] (3,) upper limits of axes 0–2 (a read-only copy; set with ``set_linear_limits``)."""
+        return _v.read_only(self._upper[:3].copy())
 
     @property
     def angular_lower_limit(self):
-        return self._lower[3:].copy()
+        """[rad] (3,) lower limits of axes 3–5 (a read-only copy; set with ``set_angular_limits``)."""
+        return _v.read_only(self._lower[3:].copy())
 
     @property
     def angular_upper_limit(self):
-        return self._upper[3:].copy()
+        """[rad] (3,) upper limits of axes 3–5 (a read-only copy; set with ``set_angular_limits``)."""
+        return _v.read_only(self._upper[3:].copy())
 
     def set_limit(self, axis, lower, upper):
         """One axis (0–2 linear, 3–5 angular), Bullet's setLimit."""
@@ -298,6 +356,7 @@ class Generic6DofConstraint:
         self._params_changed()
 
     def get_param(self, param, axis):
+        """Bullet's getParam: the STOP_CFM or STOP_ERP of ``axis`` (0–5)."""
         a = _axis(axis)
         if param == STOP_CFM:
             return float(self._cfm[a])
@@ -330,6 +389,7 @@ class Generic6DofConstraint:
     # state ---------------------------------------------------------------------------------------
     @property
     def is_added(self):
+        """True while the constraint is in a world."""
         return self._world is not None
 
     @property
@@ -351,17 +411,17 @@ class Generic6DofConstraint:
 
     @property
     def applied_force(self):
-        """[N] world-frame force the linear rows applied to body a in the last substep (body b, or
-        the world, got the opposite)."""
+        """[N] (3,) world-frame force the linear rows applied to body a in the last substep (body b,
+        or the world, got the opposite); a read-only copy."""
         self._require_added()
-        return self._world.joint_storage.read("applied_force", self._slot)
+        return _v.read_only(self._world.joint_storage.read("applied_force", self._slot))
 
     @property
     def applied_torque(self):
-        """[N m] world-frame torque the angular rows applied to body a (approximate: the twist
-        and swing rows are not unit axes)."""
+        """[N m] (3,) world-frame torque the angular rows applied to body a (approximate: the twist
+        and swing rows are not unit axes); a read-only copy."""
         self._require_added()
-        return self._world.joint_storage.read("applied_torque", self._slot)
+        return _v.read_only(self._world.joint_storage.read("applied_torque", self._slot))
 
     def _require_added(self):
         if self._world is None:
@@ -439,15 +499,8 @@ def _rotation_from_x(axis, name):
 
 def _relative_frame(body_a, frame_a, body_b):
     """Frame A's current world pose expressed in b's frame (or the world)."""
-    pa, qa = body_a.position, body_a.rotation
-    origin = pa + quat.rotate(qa, frame_a._origin)
-    rot = quat.mul(qa, frame_a._rotation)
-    if body_b is not None:
-        pb, qb = body_b.position, body_b.rotation
-        qbc = quat.conj(qb)
-        origin = quat.rotate(qbc, origin - pb)
-        rot = quat.mul(qbc, rot)
-    return Transform(origin, rot / np.linalg.norm(rot))
+    world_frame = body_a.transform * frame_a
+    return world_frame if body_b is None else body_b.transform.inverse() * world_frame
 
 
 def _limit_vec(v, name):

@@ -9,6 +9,7 @@ import numpy as np
 import warp as wp
 
 from .launch import grid_threads
+from .log import init_warp
 
 from . import validation as _v
 from .kernels import narrowphase as k
@@ -112,7 +113,7 @@ def collide(shape_a, position_a, rotation_a, shape_b, position_b, rotation_b, ma
     pos = np.stack([_v.vec3(position_a, "position_a"), _v.vec3(position_b, "position_b")])
     rot = np.stack([_v.quat(rotation_a, "rotation_a"), _v.quat(rotation_b, "rotation_b")])
     margin = _v.non_negative(margin, "margin")
-    wp.init()
+    init_warp("cpu")
     device = "cpu"
     f32 = np.float32
     outputs = dict(

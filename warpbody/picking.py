@@ -1,10 +1,10 @@
-"""Mouse picking: the seed application's pick / drag / release, as a 6-DOF constraint to a world point.
+"""Mouse picking: the Bullet book's pick / drag / release, as a 6-DOF constraint to a world point.
 
 pick(x, y) casts the camera's picking ray (static bodies skipped), keeps the hit point in the body's
 local frame (inverse centre-of-mass transform × hit point) and holds it with a
 ``Generic6DofConstraint`` to the world: linear axes locked at the pivot, angular axes locked at the
 body's orientation at pick time (``lock_angular=False`` frees them), STOP_CFM 0.5 and STOP_ERP 0.5
-on all six axes as in the seed. While held the body is DISABLE_DEACTIVATION (it never sleeps).
+on all six axes as in the Bullet book. While held the body is DISABLE_DEACTIVATION (it never sleeps).
 drag(x, y) moves the world pivot to camera position + unit ray direction × the distance at pick
 time. release() removes the constraint and restores the body's activation state, so it can sleep.
 
@@ -15,7 +15,7 @@ dragged into a wall presses on it with at most that force instead of launching o
 
 import numpy as np
 
-from . import island, quat
+from . import island
 from . import validation as _v
 from .errors import InvalidArgumentError
 from .joints import STOP_CFM, STOP_ERP, Generic6DofConstraint, Transform
@@ -26,6 +26,9 @@ MAX_FORCE_WEIGHTS = 20.0  # default cap: 20 × m·|g| (lifts at ~19 g, never mor
 
 
 class Picker:
+    """Pick / drag / release bodies under the mouse of ``camera`` (see the module docstring).
+    ``max_force`` [N] caps the pull (None: MAX_FORCE_WEIGHTS × the held body's weight)."""
+
     def __init__(self, world, camera, lock_angular=True, max_force=None):
         from .camera import Camera
 
@@ -41,6 +44,7 @@ class Picker:
 
     @property
     def is_holding(self):
+        """True while a body is held."""
         self._forget_if_gone()
         return self.constraint is not None
 
@@ -63,19 +67,18 @@ class Picker:
         if not hit.has_hit:
             return None
         body = hit.body
-        p, q = body.position, body.rotation
-        qc = quat.conj(q)
-        pivot_local = quat.rotate(qc, hit.point - p)
+        pose = body.transform
+        pivot_local = pose.inverse().transform_point(hit.point)
         # frame B keeps the body's orientation at pick time, which the locked angular axes hold
-        c = Generic6DofConstraint(body, Transform(pivot_local), None, Transform(hit.point, q))
+        c = Generic6DofConstraint(body, Transform(pivot_local), None, Transform(hit.point, pose.rotation))
         if not self.lock_angular:
             c.set_angular_limits((1.0, 1.0, 1.0), (-1.0, -1.0, -1.0))
         c.set_param(STOP_CFM, PICK_CFM)
         c.set_param(STOP_ERP, PICK_ERP)
         weight = body.mass * float(np.linalg.norm(self.world.gravity))
         c.max_force = self._max_force or MAX_FORCE_WEIGHTS * max(weight, body.mass * 9.81)
-        self._saved_state = int(self.world.get_activation_states([body])[0])
-        self.world.set_activation_states([body], island.DISABLE_DEACTIVATION)
+        self._saved_state = body.activation_state
+        self.world.set_activation_states(body, island.DISABLE_DEACTIVATION)
         self.world.add_constraint(c)
         self.constraint, self.body = c, body
         self._distance = float(np.linalg.norm(hit.point - ray_from))
@@ -105,8 +108,8 @@ class Picker:
         restore = self._saved_state
         if restore in (island.ISLAND_SLEEPING, island.WANTS_DEACTIVATION, None):
             restore = island.ACTIVE_TAG  # let go in mid-air: it must fall first
-        self.world.set_activation_states([body], restore)
-        self.world.activate([body])
+        self.world.set_activation_states(body, restore)
+        self.world.activate(body)
 
     @property
     def max_force(self):
@@ -123,15 +126,16 @@ class Picker:
 
     @property
     def force(self):
-        """[N] world-frame force the picker applied to the held body in the last step (zeros when
-        nothing is held)."""
+        """[N] (3,) world-frame force the picker applied to the held body in the last step (zeros
+        when nothing is held); a read-only copy."""
         self._forget_if_gone()
         if self.constraint is None:
-            return np.zeros(3)
+            return _v.read_only(np.zeros(3))
         return self.constraint.applied_force
 
     @property
     def target(self):
-        """[m] the world point the pivot is pulled towards (None when nothing is held)."""
+        """[m] (3,) the world point the pivot is pulled towards (None when nothing is held); a
+        read-only copy (``drag`` moves it)."""
         self._forget_if_gone()
         return None if self.constraint is None else self.constraint.frame_b.origin

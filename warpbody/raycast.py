@@ -74,13 +74,20 @@ SHOOT_BOX_COLOR = (0.5, 0.0, 1.0)  # purple
 
 @dataclass
 class RayHit:
-    """One ray hit. ``body`` is the handle of the body hit (None when nothing was hit)."""
+    """One ray hit. ``body`` is the handle of the body hit (None when nothing was hit); ``point``
+    [m] and ``normal`` (unit, outward, world frame) are read-only (3,) arrays (None on a miss);
+    ``fraction`` of ray_to - ray_from (1.0 on a miss, Bullet's convention). ``bool(hit)`` is
+    ``hit.has_hit``: ``if world.ray_test(a, b): ...``."""
 
     has_hit: bool
     body: object
     point: np.ndarray  # [m] world (None when nothing was hit)
     normal: np.ndarray  # unit, world, outward from the body (None when nothing was hit)
     fraction: float  # of ray_to - ray_from; 1.0 when nothing was hit (Bullet's convention)
+
+    def __bool__(self):
+        """True when the ray hit something."""
+        return bool(self.has_hit)
 
 
 @dataclass
@@ -95,6 +102,7 @@ class RayCastResult:
     fraction: np.ndarray
 
     def __len__(self):
+        """The number of rays."""
         return len(self.hit)
 
 
@@ -112,6 +120,7 @@ class RayCastAllResult:
     fraction: np.ndarray
 
     def __len__(self):
+        """The number of rays."""
         return len(self.count)
 
 
@@ -265,7 +274,7 @@ class RayCaster:
         if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
             idx = np.zeros(0, np.int32)
         else:
-            idx, _ = resolve(world, exclude)
+            idx, _ = resolve(world, exclude, "exclude")
         return _Query(a, b, group, mask, int(bool(exclude_static)), np.asarray(idx, np.int32))
 
     def _query_inputs(self, world, q, count, slots):
@@ -354,8 +363,8 @@ def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_
     r = world.ray_caster.cast_closest(world, q)
     if not r.hit[0]:
         return RayHit(False, None, None, None, 1.0)
-    return RayHit(True, world.handle(int(r.body[0])), r.point[0].astype(np.float64),
-                  r.normal[0].astype(np.float64), float(r.fraction[0]))
+    return RayHit(True, world.handle(int(r.body[0])), _v.read_only(r.point[0].astype(np.float64)),
+                  _v.read_only(r.normal[0].astype(np.float64)), float(r.fraction[0]))
 
 
 def ray_test_all(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
@@ -369,8 +378,9 @@ def ray_test_all(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collis
         if r.overflow[0] == 0:
             break
         cap = int(r.count[0] + r.overflow[0])
-    return [RayHit(True, world.handle(int(r.body[0, i])), r.point[0, i].astype(np.float64),
-                   r.normal[0, i].astype(np.float64), float(r.fraction[0, i])) for i in range(r.count[0])]
+    return [RayHit(True, world.handle(int(r.body[0, i])), _v.read_only(r.point[0, i].astype(np.float64)),
+                   _v.read_only(r.normal[0, i].astype(np.float64)), float(r.fraction[0, i]))
+            for i in range(r.count[0])]
 
 
 def ray_cast_batch(world, origins, ends, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,

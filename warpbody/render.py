@@ -2,7 +2,8 @@
 
 ``render(world, camera)`` draws every body as a solid in its color, flat-shaded by one directional
 light (Lambert + ambient), with a depth buffer, over a neutral background; then the debug lines of
-``debug_mode`` (warpbody/debug_draw.py) depth-tested on top. It uses ``wb.Camera``'s projection
+``debug_mode`` (warpbody/debug_draw.py; by default the world's, ``world.set_debug_mode``)
+depth-tested on top. It uses ``wb.Camera``'s projection
 exactly (pixel centres at +0.5, y down), so the body drawn at pixel (x, y) is the one the picking
 ray ``camera.picking_ray(x + 0.5, y + 0.5)`` hits first (up to the tessellation: curved shapes
 are drawn as the polyhedra below, whose vertices lie on the surface). Bodies are drawn at their
@@ -18,11 +19,23 @@ Tessellation (unit meshes built once per device): box 8 vertices / 12 triangles;
 caps (400); cylinder 20 sides (80); plane a quad of half size ``camera.far`` around the eye's foot
 on the plane (2), cut by the far plane.
 
-Debug lines are one pixel wide, drawn in list order on the CPU (so where lines overlap the later
-one shows: a body's wireframe over its AABB); on CUDA overlapping lines may land in any order.
+Debug lines (kernels/render.py ``draw_lines``) are ``line_width`` pixels wide (default 1), drawn
+in list order on the CPU (so where lines overlap the later one shows: a body's wireframe over its
+AABB); on CUDA overlapping lines may land in any order. Depth test: a line pixel is drawn unless
+the surface there is nearer than the line by more than ``line_depth_bias`` (relative, default
+1e-3), the surface's depth being taken where its plane meets the line's own sub-pixel ray (a line
+on a face's edge is never hidden by that face, even seen at a grazing angle); ``lines_on_top``
+skips the test. With ``line_outline`` (default), a line drawn over a surface (or background) of
+nearly its own color gets a 1 px black ring (white for a dark line), so that Bullet's colors stay
+and the line stays readable: a red AABB on a red box.
 
 Never a silent blank frame: invalid camera, size or parameters raise ``InvalidArgumentError``; a
-frame where nothing was drawn, or an eye inside a body's shape, warns (``WarpbodyWarning``).
+frame where nothing was drawn, or an eye inside a body's shape, warns (``WarpbodyWarning``). Each
+cause warns once per world while it lasts (the renderer remembers it; a frame without the cause
+re-arms it): 30 frames of an empty sky warn once, and again only after something was drawn or the
+world's body count changed; an eye inside a body warns once for that body (slot and generation).
+A body that contains the eye but is leaving it (faster than its linear sleeping threshold and
+moving away, (x - eye)·v >= 0: a box just shot from the eye by ``world.shoot_box``) does not warn.
 
 Buffers (B = body capacity, V / T = vertex / triangle capacity, grown to fit; W × H pixels):
 
@@ -70,6 +83,9 @@ if TYPE_CHECKING:
 DEFAULT_BACKGROUND = (0.62, 0.64, 0.68)
 DEFAULT_LIGHT_DIRECTION = (0.35, 1.0, 0.55)  # towards the light, world space
 DEFAULT_AMBIENT = 0.3
+DEFAULT_LINE_WIDTH = 1  # px
+DEFAULT_LINE_DEPTH_BIAS = 1.0e-3  # relative: a line this much behind the surface still shows
+MAX_LINE_WIDTH = 32  # px
 SPHERE_SLICES, SPHERE_STACKS = 20, 10
 CYLINDER_SLICES = 20
 _SHAPE_NAMES = {BOX: "Box", SPHERE: "Sphere", CAPSULE: "Capsule", CYLINDER: "Cylinder", PLANE: "Plane"}
@@ -199,6 +215,7 @@ class Renderer:
         self.line_pixels = wp.zeros(1, dtype=int, device=d)
         self.inside_count = wp.zeros(1, dtype=int, device=d)
         self.first_inside = wp.zeros(1, dtype=int, device=d)
+        self.warned = set()  # the causes warned about that lasted until the last frame (render())
 
     def _ensure(self, bodies, width, height):
         d = self.device
@@ -225,7 +242,7 @@ class Renderer:
             self.triangle_color = wp.zeros(self.triangle_capacity, dtype=wp.uint32, device=d)
 
     def render(self, world: World, cam: Camera, debug_mode: int, background: np.ndarray, light: np.ndarray,
-               ambient: float) -> None:
+               ambient: float, lines: LineStyle) -> None:
         d, bodies = self.device, world.bodies_storage
         W, H = cam.width, cam.height
         B = bodies.capacity
@@ -247,7 +264,8 @@ class Renderer:
             a.zero_()
         self.first_inside.fill_(B)
         wp.launch(k.eye_inside, dim=threads,
-                  inputs=[threads, eye, bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params],
+                  inputs=[threads, eye, bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
+                          bodies.linear_velocity, bodies.sleep_threshold],
                   outputs=[self.inside_count, self.first_inside], device=d)
         if nt:
             wp.launch(k.transform_vertices, dim=threads,
@@ -267,13 +285,50 @@ class Renderer:
                   inputs=[W, wp.uint32(bg), self.keys, self.triangle_color, self.triangle_body],
                   outputs=[self.image, self.ids, self.covered], device=d)
         if debug_mode:
-            lines = world.viz.line_buffers
-            n = sum(lines.generate(world, debug_mode))
-            if n:
+            buf = world.viz.line_buffers
+            n = sum(buf.generate(world, debug_mode))
+            # the outlines first, so that no line's ring covers another line
+            for outline_pass in ((1, 0) if lines.outline else (0,)) if n else ():
                 wp.launch(k.draw_lines, dim=n,
                           inputs=[W, H, tx, ty, float(cam.near), float(cam.far), eye, right, up, fwd,
-                                  lines.line_start, lines.line_end, lines.line_color, self.keys],
+                                  buf.line_start, buf.line_end, buf.line_color, self.keys, self.vertices,
+                                  self.triangles, self.triangle_color, wp.uint32(bg), lines.width,
+                                  lines.depth_bias, int(lines.on_top), outline_pass],
                           outputs=[self.image, self.line_pixels], device=d)
+
+    def warnings(self, world: World, cam: Camera) -> list[str]:
+        """The frame's warnings not given yet: each cause once while it lasts (see the module
+        docstring). Call after ``render``."""
+        causes = {}
+        if int(self.inside_count.numpy()[0]):
+            slot = int(self.first_inside.numpy()[0])
+            st = world.bodies_storage
+            shape = _SHAPE_NAMES.get(int(st.shape_type.numpy()[slot]), "?")
+            causes[("inside", slot, int(st.generation[slot]))] = (
+                f"the camera eye {cam.position.tolist()} is inside body slot {slot} ({shape}): its faces are "
+                "culled from inside, so the image shows what lies beyond it (warned once while it lasts)")
+        if int(self.covered.numpy()[0]) == 0 and int(self.line_pixels.numpy()[0]) == 0:
+            causes[("empty", world.body_count)] = (
+                f"nothing in view: no body (of {world.body_count}) or debug line falls inside {cam!r}; the frame "
+                "is only background (warned once until something is drawn or a body is added or removed)")
+        new = [text for cause, text in causes.items() if cause not in self.warned]
+        self.warned = set(causes)
+        return new
+
+
+class LineStyle:
+    """How ``render`` draws debug lines (validated render options; see the module docstring)."""
+
+    __slots__ = ("width", "depth_bias", "on_top", "outline")
+
+    def __init__(self, width=DEFAULT_LINE_WIDTH, depth_bias=DEFAULT_LINE_DEPTH_BIAS, on_top=False, outline=True):
+        self.width = _v.integer(width, "line_width", lo=1, hi=MAX_LINE_WIDTH)
+        self.depth_bias = _v.non_negative(depth_bias, "line_depth_bias")
+        if not isinstance(on_top, (bool, np.bool_)):
+            raise InvalidArgumentError(f"lines_on_top must be a bool, got {on_top!r}")
+        if not isinstance(outline, (bool, np.bool_)):
+            raise InvalidArgumentError(f"line_outline must be a bool, got {outline!r}")
+        self.on_top, self.outline = bool(on_top), bool(outline)
 
 
 def _grown(cap, need):
@@ -304,25 +359,35 @@ def _camera(camera, width, height):
                   camera.width if width is None else width, camera.height if height is None else height)
 
 
-def render(world, camera, debug_mode=0, width=None, height=None, background=DEFAULT_BACKGROUND,
-           light_direction=DEFAULT_LIGHT_DIRECTION, ambient=DEFAULT_AMBIENT, return_ids=False):
+def render(world, camera, debug_mode=None, width=None, height=None, background=DEFAULT_BACKGROUND,
+           light_direction=DEFAULT_LIGHT_DIRECTION, ambient=DEFAULT_AMBIENT, return_ids=False,
+           line_width=DEFAULT_LINE_WIDTH, line_depth_bias=DEFAULT_LINE_DEPTH_BIAS, lines_on_top=False,
+           line_outline=True):
     """An H × W × 4 uint8 RGBA image (numpy) of ``world`` seen by ``camera``.
 
     Args:
-        debug_mode: ``wb.DBG_*`` flags whose lines are drawn on top (0: none).
+        debug_mode: ``wb.DBG_*`` flags whose lines are drawn on top; None (default): the world's
+            debug mode (``world.set_debug_mode``); 0: no lines.
         width, height: [px] override the camera's size (same pose and vertical fov).
         background: RGB in [0, 1] where nothing is drawn.
         light_direction: world direction towards the light; a face of normal n gets
             color · (ambient + (1 - ambient) · max(n · l, 0)).
         return_ids: also return an H × W int32 image of the body slot drawn at each pixel (-1:
             background; ``world.handle(slot)`` gives the body).
+        line_width: [px] debug line width, 1 to 32.
+        line_depth_bias: relative depth by which a line may lie behind the surface and still be
+            drawn (>= 0).
+        lines_on_top: draw debug lines over everything (no depth test).
+        line_outline: ring a line in black (white for a dark line) where the surface under it has
+            nearly its color.
     """
     from .world import World
 
     if not isinstance(world, World):
         raise InvalidArgumentError(f"render: expected a wb.World, got {world!r}")
     cam = _camera(camera, width, height)
-    mode = debug_draw.check_mode(debug_mode)
+    mode = debug_draw.get_debug_mode(world) if debug_mode is None else debug_draw.check_mode(debug_mode)
+    style = LineStyle(line_width, line_depth_bias, lines_on_top, line_outline)
     bg = _rgb(background, "background")
     light = _v.vec3(light_direction, "light_direction")
     ln = float(np.linalg.norm(light))
@@ -334,18 +399,11 @@ def render(world, camera, debug_mode=0, width=None, height=None, background=DEFA
     renderer = world.viz.renderer
     if renderer is None:
         renderer = world.viz.renderer = Renderer(world.device)
-    renderer.render(world, cam, mode, bg, light / ln, amb)
+    renderer.render(world, cam, int(mode), bg, light / ln, amb, style)
     W, H = cam.width, cam.height
     image = renderer.image.numpy().view(np.uint8).reshape(H, W, 4).copy()
-    if int(renderer.inside_count.numpy()[0]):
-        slot = int(renderer.first_inside.numpy()[0])
-        shape = _SHAPE_NAMES.get(int(world.bodies_storage.shape_type.numpy()[slot]), "?")
-        warnings.warn(f"the camera eye {cam.position.tolist()} is inside body slot {slot} ({shape}): its "
-                      "faces are culled from inside, so the image shows what lies beyond it", WarpbodyWarning,
-                      stacklevel=2)
-    if int(renderer.covered.numpy()[0]) == 0 and int(renderer.line_pixels.numpy()[0]) == 0:
-        warnings.warn(f"nothing in view: no body (of {world.body_count}) or debug line falls inside {cam!r}; "
-                      "the frame is only background", WarpbodyWarning, stacklevel=2)
+    for text in renderer.warnings(world, cam):
+        warnings.warn(text, WarpbodyWarning, stacklevel=2)
     if return_ids:
         return image, renderer.ids.numpy().reshape(H, W).copy()
     return image
@@ -376,19 +434,24 @@ class Recorder:
     to GIF's 10 ms ticks by most viewers), written by ``save()``; pillow merges identical
     consecutive frames into one of their summed duration. Otherwise PNGs written as they
     are captured: ``path`` is a ``str.format`` pattern with one field (``"out/f{:04d}.png"``) or a
-    folder (``frame_00000.png``, ...). Other keyword arguments go to ``render``.
+    folder (``frame_00000.png``, ...). ``debug_mode`` None (default): the world's debug mode at
+    each capture; other keyword arguments go to ``render``.
     """
 
-    _RENDER_OPTIONS = ("width", "height", "background", "light_direction", "ambient")
+    _RENDER_OPTIONS = ("width", "height", "background", "light_direction", "ambient", "line_width",
+                       "line_depth_bias", "lines_on_top", "line_outline")
 
-    def __init__(self, world, camera, path, fps=30.0, debug_mode=0, **render_kwargs):
+    def __init__(self, world, camera, path, fps=30.0, debug_mode=None, **render_kwargs):
         unknown = sorted(set(render_kwargs) - set(self._RENDER_OPTIONS))
         if unknown:
             raise InvalidArgumentError(
                 f"Recorder passes {', '.join(self._RENDER_OPTIONS)} to render; not {', '.join(unknown)}")
         _camera(camera, render_kwargs.get("width"), render_kwargs.get("height"))
+        LineStyle(*(render_kwargs.get(k, v) for k, v in (
+            ("line_width", DEFAULT_LINE_WIDTH), ("line_depth_bias", DEFAULT_LINE_DEPTH_BIAS),
+            ("lines_on_top", False), ("line_outline", True))))
         self.fps = _v.positive(fps, "fps")
-        self.debug_mode = debug_draw.check_mode(debug_mode)
+        self.debug_mode = None if debug_mode is None else debug_draw.check_mode(debug_mode)
         self.world, self.camera, self.path = world, camera, os.fspath(path)
         self.render_kwargs = render_kwargs
         self.gif = self.path.lower().endswith(".gif")

@@ -49,7 +49,7 @@ def _boxes(world, name, positions, half=UNIT_HALF, mass=1.0, friction=0.6, color
 
 
 def chapter4(world):
-    """The book's chapter-4 scene: ground box (50, 1, 50) at the origin, a red box of half extent 1
+    """The Bullet book's chapter-4 scene: ground box (50, 1, 50) at the origin, a red box of half extent 1
     at (0, 10, 0) and a blue one at (1.25, 20, 0), both 1 kg."""
     g = world.create_body(Box((50.0, 1.0, 50.0)), mass=0.0, color=GROUND_COLOR, position=(0, 0, 0))
     red = world.create_body(Box((1.0, 1.0, 1.0)), mass=1.0, color=RED, position=(0.0, 10.0, 0.0))

@@ -7,9 +7,18 @@ from .errors import InvalidArgumentError
 QUAT_NORMALIZE_TOLERANCE = 1.0e-3  # |q| within this of 1 is renormalised; beyond, rejected
 
 
+def read_only(a):
+    """``a`` with its writeable flag off: a getter's copy, so that ``body.position[1] += 1``
+    raises instead of editing a copy nobody reads. Scalars pass through."""
+    if isinstance(a, np.ndarray):
+        a.flags.writeable = False
+    return a
+
+
 def vec3(value, name="vector"):
+    """A finite (3,) float64 copy of ``value`` (never a view of the caller's array)."""
     try:
-        a = np.asarray(value, dtype=np.float64)
+        a = np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as e:
         raise InvalidArgumentError(f"{name} must be 3 numbers, got {value!r}") from e
     if a.shape != (3,):
@@ -20,13 +29,20 @@ def vec3(value, name="vector"):
 
 
 def quat(value, name="rotation"):
+    """One unit quaternion (x, y, z, w), renormalised when within the tolerance of unit norm."""
     try:
         a = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as e:
         raise InvalidArgumentError(f"{name} must be a quaternion (x, y, z, w), got {value!r}") from e
     if a.shape != (4,):
         raise InvalidArgumentError(f"{name} must be a quaternion (x, y, z, w), got shape {a.shape}")
-    return quats(a[None, :], name)[0]
+    if not np.all(np.isfinite(a)):
+        raise InvalidArgumentError(f"{name} must be finite, got {a.tolist()}")
+    n = float(np.linalg.norm(a))
+    if abs(n - 1.0) > QUAT_NORMALIZE_TOLERANCE:
+        raise InvalidArgumentError(
+            f"{name} {a.tolist()} is not a unit quaternion (norm {n:.6g}); pass (x, y, z, w) with norm 1")
+    return a / n
 
 
 def quats(a, name="rotations"):

@@ -20,7 +20,7 @@ import math
 import warp as wp
 
 from . import bodies as _bodies
-from . import debug_draw, integrate, island, raycast
+from . import debug_draw, integrate, island, log, raycast
 from . import joints as _joints
 from . import validation as _v
 from .bodies import ALL_FILTER, DEFAULT_COLOR, DEFAULT_FILTER, DEFAULT_FRICTION, DEFAULT_RESTITUTION, BodyStorage
@@ -28,7 +28,7 @@ from .broadphase import Broadphase
 from .constraint_graph import ConstraintGraph
 from .contacts import ContactBuffers, contacts_view
 from .errors import InvalidHandleError
-from .handles import Body, BodyArray, resolve
+from .handles import Body, BodyArray, check, resolve, resolve_call
 from .island import Islands
 from .joints import JointStorage
 from .pipeline import StepPipeline, graphs_supported
@@ -45,7 +45,7 @@ class World:
         gravity: [m/s²] world gravity.
         device: Warp device the simulation runs on ("cpu" or "cuda:0").
         solver_substeps: substeps per fixed step (Box2D v3's soft step uses 4; 8 holds a tower of
-            20 unit boxes within 1 cm, see README).
+            20 unit boxes within 1 cm, see docs/INTERNALS.md).
         use_graph: replay the fixed step from a captured Warp graph (default: when supported).
         sleeping: let resting islands fall asleep (Bullet's deactivation; ``False`` is Bullet's
             DISABLE_DEACTIVATION for the whole world).
@@ -53,7 +53,7 @@ class World:
 
     def __init__(self, gravity=(0.0, -9.81, 0.0), device="cpu", solver_substeps=8, use_graph=None,
                  initial_capacity=64, sleeping=True):
-        wp.init()
+        log.init_warp(device)
         self.device = wp.get_device(device)
         gravity = _v.vec3(gravity, "gravity")
         substeps = _v.integer(solver_substeps, "solver_substeps", lo=1)
@@ -69,7 +69,7 @@ class World:
             self.device, self.bodies_storage, self.broadphase, self.contacts_buffers, self.constraint_graph,
             self.islands, self.interpolation, self.joint_storage, gravity, substeps, bool(sleeping),
             island.DEACTIVATION_TIME, graphs_supported(self.device) if use_graph is None else bool(use_graph))
-        self.local_time = 0.0  # [s] accumulated time not yet simulated (Bullet's m_localTime)
+        self._local_time = 0.0  # [s] accumulated time not yet simulated (Bullet's m_localTime)
         self.ray_caster = raycast.RayCaster(self.device)
         self.viz = debug_draw.Viz(self.device)  # debug mode, drawer, line buffers, renderer
 
@@ -91,14 +91,14 @@ class World:
                 return 0
             n, h = 1, dt
         else:
-            self.local_time += dt
-            n = int(math.floor(self.local_time / fixed_dt + _ACCUMULATOR_EPS))
-            self.local_time = max(self.local_time - n * fixed_dt, 0.0)
+            self._local_time += dt
+            n = int(math.floor(self._local_time / fixed_dt + _ACCUMULATOR_EPS))
+            self._local_time = max(self._local_time - n * fixed_dt, 0.0)
             n = min(n, int(max_substeps))  # the clamped-off steps' time is lost, as in Bullet
             h = fixed_dt
         if n > 0:
             self.pipeline.run_fixed_steps(n, h)
-        alpha = 1.0 if max_substeps == 0 else self.local_time / fixed_dt
+        alpha = 1.0 if max_substeps == 0 else self._local_time / fixed_dt
         self.pipeline.interpolate(alpha)
         return n
 
@@ -112,12 +112,18 @@ class World:
 
     @property
     def time(self):
-        """[s] simulated time (fixed steps taken × their length)."""
+        """[s] simulated time: the sum of the steps taken (fixed steps × fixed_dt, plus variable steps)."""
         return self.pipeline.time
 
     @property
+    def local_time(self):
+        """[s] time ``step`` accumulated but not simulated yet (< fixed_dt; Bullet's m_localTime):
+        interpolated poses are ``local_time / fixed_dt`` past the last step. Read-only."""
+        return self._local_time
+
+    @property
     def step_count(self):
-        """Fixed steps taken."""
+        """Steps taken since the world was made (fixed or variable, each counts once)."""
         return self.pipeline.step_count
 
     @property
@@ -127,7 +133,8 @@ class World:
 
     @property
     def gravity(self):
-        return self.pipeline.gravity.copy()
+        """[m/s²] (3,) world gravity; a read-only copy (assign ``world.gravity = ...`` to change it)."""
+        return _v.read_only(self.pipeline.gravity.copy())
 
     @gravity.setter
     def gravity(self, g):
@@ -136,6 +143,7 @@ class World:
 
     @property
     def solver_substeps(self):
+        """Substeps per fixed step (set at construction)."""
         return self.pipeline.substeps
 
     @property
@@ -159,15 +167,16 @@ class World:
 
     # ------------------------------------------------------------------------------------------
     # debug drawing and rendering (warpbody/debug_draw.py, warpbody/render.py)
-
     def set_debug_mode(self, mode):
         """Bullet's debug mode: an int of ``wb.DBG_*`` flags (see warpbody/debug_draw.py)."""
         debug_draw.set_debug_mode(self, mode)
 
     def get_debug_mode(self):
+        """The debug mode: a ``wb.DebugDrawModes`` (an IntFlag of ``wb.DBG_*``)."""
         return debug_draw.get_debug_mode(self)
 
     def toggle_debug_flag(self, flag):
+        """Flip one ``wb.DBG_*`` flag of the debug mode."""
         debug_draw.toggle_debug_flag(self, flag)
 
     def debug_lines(self, flags=None):
@@ -180,6 +189,7 @@ class World:
         debug_draw.set_debug_drawer(self, drawer)
 
     def get_debug_drawer(self):
+        """The ``wb.DebugDrawer`` set with ``set_debug_drawer`` (or None)."""
         return self.viz.drawer
 
     def debug_draw_world(self):
@@ -204,15 +214,13 @@ class World:
         ``collision_group``/``collision_mask``: Bullet's filter bits (None: dynamic bodies
         DEFAULT_FILTER / ALL_FILTER, static ones STATIC_FILTER / ALL_FILTER ^ STATIC_FILTER)."""
         check_shape(shape)
-        arr = self.create_bodies(
+        return self.create_bodies(
             shape, masses=[_v.scalar(mass, "mass")], positions=[_v.vec3(position, "position")],
-            rotations=[_v.quat(rotation)], colors=[_v.vec3(color, "color")],
-            friction=friction, restitution=restitution,
-            linear_velocities=[_v.vec3(linear_velocity, "linear_velocity")],
+            rotations=[_v.quat(rotation)], colors=[_v.vec3(color, "color")], friction=friction,
+            restitution=restitution, linear_velocities=[_v.vec3(linear_velocity, "linear_velocity")],
             angular_velocities=[_v.vec3(angular_velocity, "angular_velocity")],
             collision_group=collision_group, collision_mask=collision_mask,
-        )
-        return arr[0]
+        )[0]
 
     def create_bodies(self, shapes, masses, positions, rotations=None, colors=None,
                       friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION,
@@ -229,9 +237,12 @@ class World:
                                      linear_velocities, angular_velocities, collision_group, collision_mask)
 
     def destroy_body(self, body):
-        self.destroy_bodies([body])
+        """Destroy one body (its handle, and every copy of it, becomes invalid)."""
+        check(self, body)
+        self.destroy_bodies(body)
 
     def destroy_bodies(self, bodies):
+        """Destroy many bodies in one call: what touched them wakes, their constraints go."""
         _bodies.destroy_bodies(self, resolve(self, bodies)[0])
 
     # ------------------------------------------------------------------------------------------
@@ -270,21 +281,23 @@ class World:
     def shoot_box(self, camera, x, y, speed=raycast.SHOOT_BOX_SPEED,
                   half_extents=raycast.SHOOT_BOX_HALF_EXTENTS, mass=raycast.SHOOT_BOX_MASS,
                   color=raycast.SHOOT_BOX_COLOR):
-        """The seed's ShootBox: a box created at the camera, moving at ``speed`` [m/s] along the
+        """The Bullet book's ShootBox: a box created at the camera, moving at ``speed`` [m/s] along the
         picking ray through pixel (x, y). Returns its handle."""
         return raycast.shoot_box(self, camera, x, y, speed, half_extents, mass, color)
 
     def destroy_at(self, camera, x, y):
         """Destroy the first non-static body under pixel (x, y) (static bodies, the ground among
-        them, are transparent to it, as to the seed's picking); True when one was destroyed."""
+        them, are transparent to it, as to the Bullet book's picking); True when one was destroyed."""
         return raycast.destroy_at(self, camera, x, y)
 
     @property
     def body_count(self):
+        """Live bodies."""
         return self.bodies_storage.count
 
     @property
     def capacity(self):
+        """Body slots allocated (grows by doubling as bodies are created)."""
         return self.bodies_storage.capacity
 
     @property
@@ -294,59 +307,72 @@ class World:
         return BodyArray(self, idx, self.bodies_storage.generation[idx])
 
     # ------------------------------------------------------------------------------------------
-    # batch access: arrays of all live bodies (slot order) or of the given handles
+    # batch access, bodies first (Bullet's object, then value). ``bodies``: a Body, a BodyArray, a
+    # list of Body, or None for every live body (slot order). Getters return read-only copies.
     def get_positions(self, bodies=None):
+        """[m] (n, 3) centres of mass (a read-only copy; write with ``set_positions``)."""
         return self._get_batch("position", bodies)
 
     def get_rotations(self, bodies=None):
+        """(n, 4) unit quaternions (x, y, z, w) (a read-only copy; write with ``set_rotations``)."""
         return self._get_batch("rotation", bodies)
 
     def get_linear_velocities(self, bodies=None):
+        """[m/s] (n, 3) (a read-only copy; write with ``set_linear_velocities``)."""
         return self._get_batch("linear_velocity", bodies)
 
     def get_angular_velocities(self, bodies=None):
+        """[rad/s] (n, 3), world frame (a read-only copy; write with ``set_angular_velocities``)."""
         return self._get_batch("angular_velocity", bodies)
 
     def get_interpolated_positions(self, bodies=None):
+        """[m] (n, 3) positions blended by the leftover time, for rendering (a read-only copy)."""
         return self._get_batch("interp_position", bodies)
 
     def get_interpolated_rotations(self, bodies=None):
+        """(n, 4) rotations blended by the leftover time, for rendering (a read-only copy)."""
         return self._get_batch("interp_rotation", bodies)
 
-    positions = property(get_positions)
-    rotations = property(get_rotations)
-    linear_velocities = property(get_linear_velocities)
-    angular_velocities = property(get_angular_velocities)
+    positions = property(get_positions, doc="[m] (n, 3) of every live body; a read-only copy")
+    rotations = property(get_rotations, doc="(n, 4) of every live body; a read-only copy")
+    linear_velocities = property(get_linear_velocities, doc="[m/s] (n, 3) of every live body; a read-only copy")
+    angular_velocities = property(get_angular_velocities, doc="[rad/s] (n, 3) of every live body; a read-only copy")
 
-    def set_positions(self, values, bodies=None):
-        self._set_batch("position", values, bodies)
+    def set_positions(self, bodies, values):
+        """Teleport ``bodies`` to ``values`` [m] (n, 3); they wake."""
+        self._set_batch("set_positions(bodies, values)", "position", bodies, values)
 
-    def set_rotations(self, values, bodies=None):
-        self._set_batch("rotation", values, bodies)
+    def set_rotations(self, bodies, values):
+        """Set rotations (n, 4) (x, y, z, w), unit (near-unit ones are renormalised); they wake."""
+        self._set_batch("set_rotations(bodies, values)", "rotation", bodies, values)
 
-    def set_linear_velocities(self, values, bodies=None):
-        self._set_batch("linear_velocity", values, bodies)
+    def set_linear_velocities(self, bodies, values):
+        """Set linear velocities [m/s] (n, 3) (static bodies: zeros only); they wake."""
+        self._set_batch("set_linear_velocities(bodies, values)", "linear_velocity", bodies, values)
 
-    def set_angular_velocities(self, values, bodies=None):
-        self._set_batch("angular_velocity", values, bodies)
+    def set_angular_velocities(self, bodies, values):
+        """Set angular velocities [rad/s] (n, 3), world frame; they wake."""
+        self._set_batch("set_angular_velocities(bodies, values)", "angular_velocity", bodies, values)
 
     def _get_batch(self, name, bodies):
         return _bodies.get_batch(self, name, resolve(self, bodies)[0])
 
-    def _set_batch(self, name, values, bodies):
-        _bodies.set_batch(self, name, values, resolve(self, bodies)[0])
+    def _set_batch(self, call, name, bodies, values):
+        _bodies.set_batch(self, name, values, resolve_call(self, call, bodies, values)[0])
 
     def apply_impulses(self, bodies, impulses, points=None):
-        """Impulses [N s] at world points (default: the centres), applied now."""
-        _bodies.apply_impulses(self, resolve(self, bodies)[0], impulses, points)
+        """Impulses [N s] (n, 3) at world points [m] (default: the centres), applied now."""
+        idx = resolve_call(self, "apply_impulses(bodies, impulses, points=None)", bodies, impulses, points)[0]
+        _bodies.apply_impulses(self, idx, impulses, points)
 
     def apply_forces(self, bodies, forces, points=None):
-        """Forces [N] at world points (default: the centres), acting through the next step() call."""
-        _bodies.apply_forces(self, resolve(self, bodies)[0], forces, points)
+        """Forces [N] (n, 3) at world points [m] (default: the centres), through the next step() call."""
+        idx = resolve_call(self, "apply_forces(bodies, forces, points=None)", bodies, forces, points)[0]
+        _bodies.apply_forces(self, idx, forces, points)
 
     def apply_torques(self, bodies, torques):
-        """Torques [N m], world frame, acting through the next step() call."""
-        _bodies.apply_torques(self, resolve(self, bodies)[0], torques)
+        """Torques [N m] (n, 3), world frame, through the next step() call."""
+        _bodies.apply_torques(self, resolve_call(self, "apply_torques(bodies, torques)", bodies, torques)[0], torques)
 
     # ------------------------------------------------------------------------------------------
     # activation, Bullet's vocabulary (warpbody/island.py)
@@ -373,8 +399,9 @@ class World:
         self.pipeline.invalidate()
 
     def get_activation_states(self, bodies=None):
-        idx, _ = resolve(self, bodies)
-        return self.bodies_storage.activation_state.numpy()[idx].copy()
+        """(n,) int activation states (wb.ACTIVE_TAG, ...; a read-only copy)."""
+        idx, _ = resolve(self, bodies, "get_activation_states(bodies=None)")
+        return _v.read_only(self.bodies_storage.activation_state.numpy()[idx].copy())
 
     @property
     def awake_count(self):
@@ -383,14 +410,18 @@ class World:
 
     def activate(self, bodies):
         """Wake the bodies and their islands (Bullet's activate(): the timers restart)."""
-        island.wake(self, resolve(self, bodies)[0])
+        island.wake(self, resolve(self, bodies, "activate(bodies)")[0])
 
     def set_activation_states(self, bodies, state):
-        island.set_activation_states(self, resolve(self, bodies)[0], state)
+        """Bullet's forceActivationState for every body of ``bodies`` (static ones keep theirs)."""
+        idx = resolve_call(self, "set_activation_states(bodies, state)", bodies, state)[0]
+        island.set_activation_states(self, idx, state)
 
     def set_sleeping_thresholds(self, bodies, linear=island.LINEAR_SLEEPING_THRESHOLD,
                                 angular=island.ANGULAR_SLEEPING_THRESHOLD):
-        island.set_sleeping_thresholds(self.bodies_storage, resolve(self, bodies)[0], linear, angular)
+        """[m/s], [rad/s]: below both for ``deactivation_time``, a body may sleep."""
+        idx = resolve_call(self, "set_sleeping_thresholds(bodies, linear, angular)", bodies, linear, angular)[0]
+        island.set_sleeping_thresholds(self.bodies_storage, idx, linear, angular)
 
     # ------------------------------------------------------------------------------------------
     # constraints (warpbody/joints.py)
