@@ -1,6 +1,7 @@
 """One consistent API (issue 15): bodies first in every batch call, messages that speak of what was
 passed, falsy missed rays, read-only getter copies, Transform maths, and docstrings everywhere."""
 
+import enum
 import inspect
 
 import numpy as np
@@ -338,9 +339,9 @@ def test_bad_transform_inputs_raise_our_errors():
 
 
 # ---- 6. docstrings ---------------------------------------------------------------------------
-DOCUMENTED = [wb.World, wb.Body, wb.BodyArray, wb.Transform, wb.Generic6DofConstraint,
-              wb.PointToPointConstraint, wb.HingeConstraint, wb.SliderConstraint, wb.FixedConstraint,
-              wb.RayHit, wb.RayCastResult, wb.RayCastAllResult, wb.Picker]
+# every class warpbody exports (enums and exceptions document themselves by name)
+DOCUMENTED = [getattr(wb, n) for n in sorted(dir(wb)) if not n.startswith("_") and inspect.isclass(getattr(wb, n))
+              and not issubclass(getattr(wb, n), (enum.Enum, BaseException))]
 
 
 @pytest.mark.parametrize("cls", DOCUMENTED, ids=[c.__name__ for c in DOCUMENTED])
@@ -351,7 +352,7 @@ def test_every_public_method_has_a_docstring(cls):
         if name.startswith("_") and name not in ("__bool__", "__mul__", "__len__"):
             continue
         if isinstance(attr, property) or inspect.isfunction(attr):
-            if not (attr.__doc__ or "").strip():
+            if not (inspect.getdoc(attr) or "").strip():  # an override inherits its base's
                 missing.append(name)
     assert not missing, f"{cls.__name__}: no docstring on {missing}"
 
@@ -364,3 +365,9 @@ def test_the_clock_is_documented_and_local_time_is_read_only():
     assert w.step_count == 1 and w.time == pytest.approx(1 / 60) and w.local_time == pytest.approx(1 / 240)
     with pytest.raises(AttributeError):
         w.local_time = 0.0
+
+
+def test_every_exported_function_has_a_docstring():
+    missing = [n for n in dir(wb) if not n.startswith("_") and inspect.isfunction(getattr(wb, n))
+               and not (getattr(wb, n).__doc__ or "").strip()]
+    assert not missing, missing

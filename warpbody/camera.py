@@ -101,9 +101,9 @@ class Camera:
         self._height = _pixels(v, "height")
 
     # pose ------------------------------------------------------------------------------------
-    position = property(lambda s: s._position.copy())
-    target = property(lambda s: s._target.copy())
-    up = property(lambda s: s._up.copy())
+    position = property(lambda s: s._position.copy(), doc="[m] the eye (a copy; move it with look_at)")
+    target = property(lambda s: s._target.copy(), doc="[m] the point looked at (a copy; see look_at)")
+    up = property(lambda s: s._up.copy(), doc="the up hint (a copy; see look_at)")
 
     def look_at(self, position=None, target=None, up=None):
         """Move the eye and/or target; validated as in the constructor, unchanged on error."""
@@ -115,6 +115,7 @@ class Camera:
 
     @property
     def aspect(self):
+        """width / height."""
         return self.width / self.height
 
     @property
@@ -124,6 +125,7 @@ class Camera:
 
     @property
     def forward(self):
+        """Unit view direction, eye → target."""
         return self.basis[2]
 
     @property

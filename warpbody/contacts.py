@@ -150,6 +150,7 @@ class Contacts:
     normal_impulse: np.ndarray  # (n,) N s over the fixed step
 
     def __len__(self):
+        """The number of contact points."""
         return len(self.body_a)
 
 

@@ -127,6 +127,7 @@ class DebugDrawer:
     calls it once per line of ``World.debug_lines()``. Points and colors are float64 numpy (3,)."""
 
     def draw_line(self, from_, to, color):
+        """One line from ``from_`` to ``to`` [m] in RGB ``color`` (override it: Bullet's drawLine)."""
         raise NotImplementedError("override DebugDrawer.draw_line(from_, to, color)")
 
     def draw_contact_point(self, point, normal, distance, lifetime, color):
@@ -138,6 +139,7 @@ class DebugDrawer:
         self.draw_line(point, point + np.asarray(normal) * CONTACT_NORMAL_LENGTH, color)
 
     def report_error_warning(self, text):
+        """Bullet's reportErrorWarning: by default a ``wb.WarpbodyWarning``."""
         import warnings
 
         from .errors import WarpbodyWarning

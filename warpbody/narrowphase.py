@@ -97,6 +97,7 @@ class ContactManifold:
     features: np.ndarray  # (k,) feature-pair ids, stable while the same features touch
 
     def __len__(self):
+        """k, the number of points."""
         return len(self.separations)
 
 

@@ -467,6 +467,7 @@ class Recorder:
                 os.makedirs(folder, exist_ok=True)
 
     def __len__(self):
+        """Frames captured so far."""
         return len(self.frames)
 
     def capture(self):

@@ -16,13 +16,18 @@ BOX, SPHERE, CAPSULE, CYLINDER, PLANE = 0, 1, 2, 3, 4
 
 
 class Shape:
+    """A collision shape: its parameters, volume and inertia. Shapes are immutable values; one
+    Shape may be shared by any number of bodies (``create_bodies(shape, ...)``)."""
+
     type_id: int = -1
     can_be_dynamic = True
 
     def params(self) -> np.ndarray:
+        """The 4 floats the kernels read (``BodyStorage.shape_params``; see kernels/common.py)."""
         raise NotImplementedError
 
     def volume(self) -> float:
+        """[m³] (infinite for a plane)."""
         raise NotImplementedError
 
     def principal_inertia(self, mass: float) -> np.ndarray:

@@ -65,6 +65,7 @@ class UsdRecorder:
     # -- recording ------------------------------------------------------------------------------
     @property
     def frame_count(self):
+        """Frames recorded so far."""
         return len(self._times)
 
     @property
