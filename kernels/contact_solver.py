@@ -30,6 +30,8 @@ def soft_coefficients(hertz: float, zeta: float, h: float):
         return wp.vec3(0.0, 1.0, 0.0)
     omega = 2.0 * wp.pi * hertz
     a1 = 2.0 * zeta + h * omega
+    if a1 <= 0.0:  # undamped at h = 0: no bias (Box2D's rate ω / (2ζ + hω) has no limit there)
+        return wp.vec3(0.0, 0.0, 1.0)
     a2 = h * omega * a1
     a3 = 1.0 / (1.0 + a2)
     return wp.vec3(omega / a1, a2 * a3, a3)
@@ -602,7 +604,7 @@ def solve_contacts(
 ):
     """One velocity pass over the current color's batches. The gap of a point follows the bodies'
     motion since the step start to first order, through its normal rows."""
-    inv_h = float(substeps) / dt[0]
+    inv_h = float(substeps) / wp.max(dt[0], 1.0e-30)  # finite for any step (a gap of 0 times inf is NaN)
     first, count = batch_range(cursor, batch_start)
     for i in range(block_begin(wp.tid(), count, stride), block_end(wp.tid(), count, stride)):
         bt = first + i

@@ -1,10 +1,16 @@
 """Integration stage: velocities (gravity, user forces, gyroscopic term) and positions.
 
 Linear motion is semi-implicit Euler. Angular motion keeps the world angular momentum
-L = R I Rᵀ ω and solves, by a short fixed-point iteration, for the ω that is consistent with the
-rotation at the *end* of the substep: ω' = R' I⁻¹ R'ᵀ L with R' = exp(h ω') R. For a torque-free
+L = R I Rᵀ ω and solves for the ω that is consistent with the rotation at the *end* of the substep:
+ω' = R' I⁻¹ R'ᵀ L with R' = exp(h ω') R (implicit Euler on the rotation group). For a torque-free
 body L is then conserved to round-off (so |L| stays put and a spin near the intermediate axis flips,
-the Dzhanibekov effect), where explicit Euler gains energy and implicit Euler loses |L|.
+the Dzhanibekov effect), and the kinetic energy can only fall: in the body frame the end momentum is
+L' = exp(−hν) L with ν = I⁻¹ L', so ν · (L' − L) = 0 and E' − E = −½ (L' − L) · I⁻¹ (L' − L) ≤ 0.
+
+The equation is solved by Newton's method in the body frame (solve_gyroscopic). A fixed-point
+iteration, ω ← I'⁻¹ L, contracts only while h|ω| times the inertia's anisotropy is below ~1: beyond
+that (~400 rad/s for a capsule, ~1000 rad/s for a 0.2 × 0.6 × 1.2 m box at 480 Hz substeps) it
+diverged, and a capsule at 1500 rad/s reached 3.5e6 rad/s in two steps, then inf.
 """
 
 import warp as wp
@@ -14,11 +20,132 @@ from .common import (
     block_end,
     quat_integrate,
     quat_slerp,
-    world_inertia_mul,
-    world_inv_inertia_mul,
 )
 
-GYRO_ITERATIONS = wp.constant(4)
+GYRO_ITERATIONS = wp.constant(16)  # Newton steps at most (slow bodies take 0–1, fast ones 2–6)
+GYRO_TOLERANCE = wp.constant(2.0e-6)  # |residual| / |L| per radian turned in the substep (float32)
+GYRO_MAX_TURN = wp.constant(0.5)  # [rad] the most one Newton step may change the substep's turn h·ν
+GYRO_MAX_STAGES = wp.constant(64)  # continuation stages at most (a turn of 32 rad a substep: 3e4 rad/s)
+GYRO_STAGE_ITERATIONS = wp.constant(8)
+
+
+@wp.func
+def rotate_exact(q: wp.quat, v: wp.vec3):
+    """q v q* with exactly |v|: a rotation even for a quaternion a rounding off unit length. Warp's
+    quat_rotate scales by ~|q|², and float32 normalisation leaves |q|² above 1 on average: through the
+    rotations of each substep a free spin's |L| grew 0.25 % in 10 s (dividing by |q|² alone still
+    left a bias of 1e-4 in 10 s)."""
+    u = wp.vec3(q[0], q[1], q[2])
+    w = q[3]
+    uu = wp.dot(u, u)
+    r = (w * w - uu) * v + (2.0 * wp.dot(u, v)) * u + (2.0 * w) * wp.cross(u, v)
+    lr = wp.length(r)
+    if lr > 0.0:
+        r = r * (wp.length(v) / lr)
+    return r
+
+
+@wp.func
+def rotate_exact_inv(q: wp.quat, v: wp.vec3):
+    return rotate_exact(wp.quat(-q[0], -q[1], -q[2], q[3]), v)
+
+
+@wp.func
+def rotate_vector(psi: wp.vec3, v: wp.vec3):
+    """v turned by the rotation vector psi (Rodrigues)."""
+    th = wp.length(psi)
+    a = 1.0 - th * th / 6.0
+    b = 0.5 - th * th / 24.0
+    if th > 1.0e-2:
+        a = wp.sin(th) / th
+        s = wp.sin(0.5 * th) / th
+        b = 2.0 * s * s
+    c = wp.cross(psi, v)
+    return v + a * c + b * wp.cross(psi, c)
+
+
+@wp.func
+def right_jacobian(phi: wp.vec3):
+    """J_r(φ) of SO(3): exp(φ + δ) ≈ exp(φ) exp(J_r(φ) δ)."""
+    th = wp.length(phi)
+    t2 = th * th
+    c1 = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
+    c2 = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
+    if th > 0.1:
+        s = wp.sin(0.5 * th) / th
+        c1 = 2.0 * s * s
+        c2 = (th - wp.sin(th)) / (t2 * th)
+    k = wp.skew(phi)
+    return wp.identity(n=3, dtype=float) - c1 * k + c2 * (k * k)
+
+
+@wp.func
+def gyro_converged(rn: float, nu: wp.vec3, ln: float, h: float):
+    return rn <= GYRO_TOLERANCE * (1.0 + h * wp.length(nu)) * ln
+
+
+@wp.func
+def gyro_newton(nu: wp.vec3, lb: wp.vec3, inertia: wp.vec3, h: float, iterations: int):
+    """Newton's method on r(ν) = I ν − exp(−hν) L_b from ν: each step limited to GYRO_MAX_TURN
+    and halved until the residual falls. Returns (ν, converged)."""
+    ln = wp.length(lb)
+    le = rotate_vector(-h * nu, lb)
+    r = wp.cw_mul(inertia, nu) - le
+    rn = wp.length(r)
+    for _k in range(iterations):
+        if gyro_converged(rn, nu, ln, h):
+            return nu, True
+        # dr/dν = I − h [L_e]× J_r(hν)
+        d = wp.inverse(wp.diag(inertia) - h * (wp.skew(le) * right_jacobian(h * nu))) * r
+        turn = h * wp.length(d)
+        if turn > GYRO_MAX_TURN:
+            d = d * (GYRO_MAX_TURN / turn)
+        moved = bool(False)
+        t = float(1.0)
+        for _halving in range(4):
+            if not moved:
+                cand = nu - t * d
+                le_c = rotate_vector(-h * cand, lb)
+                r_c = wp.cw_mul(inertia, cand) - le_c
+                if wp.length(r_c) < rn:
+                    nu = cand
+                    le = le_c
+                    r = r_c
+                    rn = wp.length(r_c)
+                    moved = True
+                t = 0.5 * t
+        if not moved:
+            return nu, gyro_converged(rn, nu, ln, h)  # stuck: no step lowers the residual
+    return nu, gyro_converged(rn, nu, ln, h)
+
+
+@wp.func
+def solve_gyroscopic(lb: wp.vec3, inertia: wp.vec3, inv_inertia: wp.vec3, h: float):
+    """The body-frame angular velocity ν at the end of the substep, I ν = exp(−hν) L_b, for the
+    body-frame momentum L_b at its start.
+
+    Newton from ν₀ = I⁻¹ L_b (0–2 steps for most bodies); where that fails (a spin about a generic
+    axis at several radians a substep: at 480 Hz substeps a box at 1500 rad/s), continuation: the
+    same equation for steps growing from 0 to h, a turn of at most GYRO_MAX_TURN more each, every
+    one started from the last one's solution. Guarantees, whatever the spin: |I ν| = |L_b|, and a
+    solution that is not converged (seen only beyond 10⁴ rad/s) never adds energy: it is kept
+    only if ½ ν·Iν ≤ ½ L_b·I⁻¹L_b, else L_b stays as it is in the body frame (ν = ν₀; then the
+    direction of world L moves)."""
+    nu0 = wp.cw_mul(inv_inertia, lb)
+    nu, converged = gyro_newton(nu0, lb, inertia, h, GYRO_ITERATIONS)
+    if not converged:
+        stages = wp.min(int(wp.ceil(h * wp.length(nu0) / GYRO_MAX_TURN)), GYRO_MAX_STAGES)
+        nu = nu0
+        for j in range(1, stages + 1):
+            nu, converged = gyro_newton(nu, lb, inertia, h * float(j) / float(stages), GYRO_STAGE_ITERATIONS)
+    # |L| exactly (the residual's share of it), then the energy bound
+    ln = wp.length(lb)
+    l_end = wp.length(wp.cw_mul(inertia, nu))
+    if l_end > 0.0:
+        nu = nu * (ln / l_end)
+    if not converged and wp.dot(nu, wp.cw_mul(inertia, nu)) > wp.dot(lb, nu0):
+        nu = nu0
+    return nu
 
 
 @wp.kernel
@@ -85,10 +212,11 @@ def integrate_velocities(
             # spherical inertia: no gyroscopic torque, nothing to iterate, no rotation needed
             wn = w + (h * inv_inertia[0]) * body_torque[i]
         else:
+            # in the body frame at the substep start (ν there is also the end frame's: the body turns
+            # about ν), so that world L is carried by one exact rotation each way
             q = body_rotation[i]
-            L = world_inertia_mul(q, inertia, w) + h * body_torque[i]
-            for _k in range(GYRO_ITERATIONS):
-                wn = world_inv_inertia_mul(quat_integrate(q, wn, h), inv_inertia, L)
+            lb = wp.cw_mul(inertia, rotate_exact_inv(q, w)) + h * rotate_exact_inv(q, body_torque[i])
+            wn = rotate_exact(q, solve_gyroscopic(lb, inertia, inv_inertia, h))
         ang_damping = body_angular_damping[i]
         if ang_damping != 0.0:
             wn = wn * wp.pow(1.0 - ang_damping, h)

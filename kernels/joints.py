@@ -16,6 +16,16 @@ Rows are rebuilt from the current poses at every visit (joints are few next to c
 their accuracy through large swings that way). Per axis: lower == upper is one bilateral row,
 lower < upper two one-sided limit rows (speculative while inside the range), lower > upper none.
 Softness follows Bullet's stop CFM/ERP (see warpbody/joints.py for the mapping).
+
+RIGID ROWS (CFM 0, not force-capped) close their error in the position projection after the
+substeps (project_joints: to (1 − ERP) × the error at the step start, as Box2D v2's and Jolt's
+position solves); their velocity bias only holds them at the step-start error, against the drift
+of the velocity rows (rate × (C − C₀)). A bias on the whole error, ERP·C/h, in a row that is
+warm-started with its full impulse turned into impulse whenever something held the bodies back (a
+weld pulling two boxes into each other against their contact): each substep's bias went into both
+impulses and was never taken back, they grew without bound (~30 N s a step) and float32 round-off
+on them made 100+ m/s. Soft rows and the force-capped linear pull, which the projection leaves
+alone, keep the bias on their whole error (row_softness).
 """
 
 import warp as wp
@@ -27,6 +37,7 @@ from .common import block_begin, block_end, rotate_by, world_inv_inertia_mul
 wp.set_module_options({"optimization_level": 3, "enable_backward": False, "max_unroll": 1})
 
 mat63 = wp.types.matrix(shape=(6, 3), dtype=wp.float32)
+mat66 = wp.types.matrix(shape=(6, 6), dtype=wp.float32)
 vec6 = wp.types.vector(length=6, dtype=wp.float32)
 
 JOINT_SWEEPS = wp.constant(4)  # Gauss–Seidel sweeps over a joint's rows per visit
@@ -35,6 +46,13 @@ MODE_SOLVE = wp.constant(0)
 MODE_WARM_START = wp.constant(1)  # apply the stored impulses (every color, before any solves)
 MODE_RELAX = wp.constant(2)
 NO_WORLD = wp.constant(-1)
+# [s] Bullet's CFM and ERP are per step: a rigid row's bias rate is ERP / h and a soft row's spring
+# ERP / (CFM h²), both without bound as h → 0 (a 1e-7 s step made a 1e5 m/s correction velocity;
+# below 1e-38 s float32 overflowed to inf, and inf · 0 = NaN). A step shorter than this gets the
+# coefficients of a step this long (a rate, a spring), applied over its own length: every one is
+# finite for any h ≥ 0, and steps of this length or longer keep Bullet's per-step meaning.
+MIN_SOFTNESS_STEP = wp.constant(1.0e-3)
+FORCE_CAP_NONE = wp.constant(1.0e37)  # [N] max_force at or above this: no cap (the host writes 3e38)
 
 
 @wp.func
@@ -91,13 +109,17 @@ def row_softness(cfm: float, erp: float, h: float, substeps: int):
     CFM 0: a rigid row whose bias removes the fraction ERP of the error over the whole step
     (1 − (1 − ERP)^(1/n) per substep). CFM > 0: the implicit spring–damper that Bullet's row
     (Δλ = m(b − Jv) − CFM·λ per step, b = −ERP·C/h) converges to, per unit effective mass
-    κ = ERP / (CFM h²), γ = (1 − ERP) / (CFM h), applied implicitly at the substep hs."""
+    κ = ERP / (CFM h²), γ = (1 − ERP) / (CFM h), applied implicitly at the substep hs.
+
+    Below MIN_SOFTNESS_STEP the rate and the spring are those of a step that long (so the mass scale
+    → 0 and the impulse scale → 1 as h → 0, as Box2D v3's b2MakeSoft): finite for every h ≥ 0."""
     hs = h / float(substeps)
+    hd = wp.max(h, MIN_SOFTNESS_STEP)  # the step the coefficients are defined at
     if cfm <= 0.0:
         frac = 1.0 - wp.pow(wp.max(1.0 - erp, 0.0), 1.0 / float(substeps))
-        return wp.vec3(frac / hs, 1.0, 0.0)
-    kappa = erp / (cfm * h * h)
-    gamma = (1.0 - erp) / (cfm * h)
+        return wp.vec3(frac * float(substeps) / hd, 1.0, 0.0)
+    kappa = erp / (cfm * hd * hd)
+    gamma = (1.0 - erp) / (cfm * hd)
     d = hs * (gamma + hs * kappa)
     rate = float(0.0)
     if gamma + hs * kappa > 0.0:
@@ -150,6 +172,49 @@ def joint_coordinates(QA: wp.quat, QB: wp.quat, pa: wp.vec3, pb: wp.vec3, xa: wp
         ja[5] = -g5
         jb[5] = g5
     return value, jl, ja, jb
+
+
+@wp.func
+def block_factor(rows: vec6, jl: mat63, ja: mat63, jb: mat63, ma: mat63, mb: mat63, im_sum: float):
+    """Cholesky factor of K = J M⁻¹ Jᵀ over the rows marked in ``rows`` (the others stay zero, and
+    block_solve gives them 0). A pivot that vanishes (a row dependent on the ones before it) drops
+    its row."""
+    f = mat66()
+    for i in range(6):
+        if rows[i] != 0.0:
+            for m in range(i + 1):
+                if rows[m] != 0.0:
+                    kim = im_sum * wp.dot(jl[i], jl[m]) + wp.dot(ja[i], ma[m]) + wp.dot(jb[i], mb[m])
+                    acc = kim
+                    for n in range(m):
+                        acc = acc - f[i, n] * f[m, n]
+                    if m == i:
+                        if acc > 1.0e-9 * kim and acc > 0.0:
+                            f[i, i] = wp.sqrt(acc)
+                    elif f[m, m] > 0.0:
+                        f[i, m] = acc / f[m, m]
+    return f
+
+
+@wp.func
+def block_solve(f: mat66, rhs: vec6):
+    """x with K x = rhs, from block_factor's f (dropped rows: 0)."""
+    y = vec6()
+    for i in range(6):
+        if f[i, i] > 0.0:
+            acc = rhs[i]
+            for n in range(i):
+                acc = acc - f[i, n] * y[n]
+            y[i] = acc / f[i, i]
+    x = vec6()
+    for ii in range(6):
+        i = 5 - ii
+        if f[i, i] > 0.0:
+            acc = y[i]
+            for n in range(i + 1, 6):
+                acc = acc - f[n, i] * x[n]
+            x[i] = acc / f[i, i]
+    return x
 
 
 @wp.func
@@ -219,7 +284,7 @@ def store_velocities(a: int, b: int, ima: float, imb: float, va: wp.vec3, wa: wp
 def is_ball(lo: vec6, hi: vec6, cfm: vec6, max_force: float):
     """Three rigid, uncapped, locked linear axes and free rotation: a ball joint."""
     return (lo[0] == hi[0] and lo[1] == hi[1] and lo[2] == hi[2] and cfm[0] == 0.0 and cfm[1] == 0.0
-            and cfm[2] == 0.0 and max_force > 1.0e30 and lo[3] > hi[3] and lo[4] > hi[4] and lo[5] > hi[5])
+            and cfm[2] == 0.0 and max_force >= FORCE_CAP_NONE and lo[3] > hi[3] and lo[4] > hi[4] and lo[5] > hi[5])
 
 
 @wp.func
@@ -306,6 +371,7 @@ def solve_joints(
         erp = joint_stop_erp[j]
         h = dt[0]
         hs = h / float(substeps)
+        inv_hs = 1.0 / wp.max(hs, 1.0e-30)  # finite for any step, 0 s included
         if is_ball(lo, hi, cfm, joint_max_force[j]):
             # the common joint in a world-frame 3×3 block: the same rows as the general path's
             # (pivot B − pivot A along frame A's axes, a's lever arm to pivot B), without its six-row
@@ -331,10 +397,12 @@ def solve_joints(
             else:
                 pivot_bias = wp.vec3(0.0)
                 if mode != MODE_RELAX:
-                    pivot_err = offset - wp.vec3(lo[0], lo[1], lo[2])
-                    pivot_bias = wp.quat_rotate(QA, wp.vec3(row_softness(0.0, erp[0], h, substeps)[0] * pivot_err[0],
-                                                      row_softness(0.0, erp[1], h, substeps)[0] * pivot_err[1],
-                                                      row_softness(0.0, erp[2], h, substeps)[0] * pivot_err[2]))
+                    # the drift since the step start only: closing the error is the projection's
+                    v0 = joint_start_value[j]
+                    drift = offset - wp.vec3(v0[0], v0[1], v0[2])
+                    pivot_bias = wp.quat_rotate(QA, wp.vec3(row_softness(0.0, erp[0], h, substeps)[0] * drift[0],
+                                                      row_softness(0.0, erp[1], h, substeps)[0] * drift[1],
+                                                      row_softness(0.0, erp[2], h, substeps)[0] * drift[2]))
                 cdot = vb + wp.cross(wb, rb) - va - wp.cross(wa, ra)
                 p_w = -(ball_mass(ra, rb, ima, imb, ia, ib) * (cdot + pivot_bias))
                 va, wa, vb, wb = ball_impulse(p_w, ra, rb, ima, imb, ia, ib, va, wa, vb, wb)
@@ -342,7 +410,7 @@ def solve_joints(
                 joint_impulse_lower[j] = vec6(lam_local[0], lam_local[1], lam_local[2], 0.0, 0.0, 0.0)
                 if mode == MODE_RELAX:
                     total = wp.quat_rotate(QA, lam_local)
-                    joint_applied_force[j] = -total / hs  # on body a
+                    joint_applied_force[j] = -total * inv_hs  # on body a
                     joint_applied_torque[j] = wp.vec3(0.0)
                     if warm_next != 0:
                         dva, dwa, dvb, dwb = ball_impulse(total, ra, rb, ima, imb, ia, ib, wp.vec3(0.0), wp.vec3(0.0),
@@ -390,42 +458,50 @@ def solve_joints(
                 if lo[i] <= hi[i]:
                     va, wa, vb, wb = apply_row(lam_lo[i] - lam_hi[i], jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
         else:
+            capped = joint_max_force[j] < FORCE_CAP_NONE
             cap = joint_max_force[j] * hs
-            # the common case (ball, hinge, weld): three rigid locked linear rows at one pivot, solved
-            # exactly as a 3×3 block instead of by sweeps
-            block = (lo[0] == hi[0] and lo[1] == hi[1] and lo[2] == hi[2] and cfm[0] == 0.0 and cfm[1] == 0.0
-                     and cfm[2] == 0.0 and cap > 1.0e30)
-            kinv = wp.mat33()
-            bias3 = wp.vec3()
-            if block:
-                kmat = wp.mat33()
-                for i in range(3):
-                    if mode != MODE_RELAX:
-                        bias3[i] = row_softness(0.0, erp[i], h, substeps)[0] * (value[i] - lo[i])
-                    for m in range(3):
-                        kmat[i, m] = wp.dot(ja[i], ma[m]) + wp.dot(jb[i], mb[m])
-                    kmat[i, i] = kmat[i, i] + ima + imb
-                kinv = wp.inverse(kmat)
-            first_row = int(0)
-            if block:
-                first_row = 3
+            v0 = joint_start_value[j]  # projected rows' bias: the drift since the step start only
+            # the rigid locked rows (a weld's six, a hinge's five, a slider's five) are solved exactly,
+            # as one block: by sweeps, rows coupled through a long lever arm (a slider's pivot B far
+            # along its free axis) converge at 0.1 % a sweep and let the body sag
+            in_block = vec6()
+            others = int(0)
+            for i in range(6):
+                if lo[i] == hi[i] and cfm[i] == 0.0 and not (i < 3 and capped):
+                    in_block[i] = 1.0
+                elif lo[i] <= hi[i] and mass[i] != 0.0:
+                    others += 1
+            kfac = block_factor(in_block, jl, ja, jb, ma, mb, ima + imb)
+            bias6 = vec6()
+            if mode != MODE_RELAX:
+                for i in range(6):
+                    if in_block[i] != 0.0:
+                        dc = value[i] - v0[i]
+                        if i >= 3:
+                            dc = wrap_angle(dc)
+                        bias6[i] = row_softness(0.0, erp[i], h, substeps)[0] * dc
             sweeps = JOINT_SWEEPS
-            if block and is_angular_free(lo, hi):
+            if others == 0:
                 sweeps = 1  # the block alone is exact
             for _sweep in range(sweeps):
-                if block:
-                    jv3 = wp.vec3()
-                    for i in range(3):
-                        jv3[i] = wp.dot(jl[i], vb - va) + wp.dot(ja[i], wa) + wp.dot(jb[i], wb)
-                    d3 = -(kinv @ (jv3 + bias3))
-                    for i in range(3):
-                        lam_lo[i] = lam_lo[i] + d3[i]
-                        va, wa, vb, wb = apply_row(d3[i], jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
-                for i in range(first_row, 6):
-                    if lo[i] > hi[i] or mass[i] == 0.0:
+                jv6 = vec6()
+                for i in range(6):
+                    if in_block[i] != 0.0:
+                        jv6[i] = wp.dot(jl[i], vb - va) + wp.dot(ja[i], wa) + wp.dot(jb[i], wb) + bias6[i]
+                d6 = -block_solve(kfac, jv6)
+                for i in range(6):
+                    if in_block[i] != 0.0:
+                        lam_lo[i] = lam_lo[i] + d6[i]
+                        va, wa, vb, wb = apply_row(d6[i], jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
+                for i in range(6):
+                    if lo[i] > hi[i] or mass[i] == 0.0 or in_block[i] != 0.0:
                         continue
                     soft = row_softness(cfm[i], erp[i], h, substeps)
                     springy = cfm[i] > 0.0
+                    # rows the projection leaves alone (soft ones, the capped pull) correct their
+                    # error by a bias; the projected ones only their drift since the step start
+                    # (see RIGID ROWS)
+                    projected = not springy and not (i < 3 and capped)
                     jv = wp.dot(jl[i], vb - va) + wp.dot(ja[i], wa) + wp.dot(jb[i], wb)
                     if lo[i] == hi[i]:
                         err = value[i] - lo[i]
@@ -434,7 +510,7 @@ def solve_joints(
                         bias = float(0.0)
                         ms = float(1.0)
                         isc = float(0.0)
-                        if mode != MODE_RELAX or springy:
+                        if springy or mode != MODE_RELAX:  # (a projected locked row is in the block)
                             bias = soft[0] * err
                             ms = soft[1]
                             isc = soft[2]
@@ -448,9 +524,11 @@ def solve_joints(
                         ms = float(1.0)
                         isc = float(0.0)
                         if c_lo > 0.0:
-                            bias = c_lo / hs  # speculative: may close the gap, no more
-                        elif mode != MODE_RELAX or springy:
+                            bias = c_lo * inv_hs  # speculative: may close the gap, no more
+                        elif springy or mode != MODE_RELAX:
                             bias = soft[0] * c_lo
+                            if projected:  # no deeper than at the step start
+                                bias = soft[0] * (c_lo - wp.min(v0[i] - lo[i], 0.0))
                             ms = soft[1]
                             isc = soft[2]
                         d = -mass[i] * ms * (jv + bias) - isc * lam_lo[i]
@@ -465,9 +543,11 @@ def solve_joints(
                         ms = 1.0
                         isc = 0.0
                         if c_hi > 0.0:
-                            bias = c_hi / hs
-                        elif mode != MODE_RELAX or springy:
+                            bias = c_hi * inv_hs
+                        elif springy or mode != MODE_RELAX:
                             bias = soft[0] * c_hi
+                            if projected:
+                                bias = soft[0] * (c_hi - wp.min(hi[i] - v0[i], 0.0))
                             ms = soft[1]
                             isc = soft[2]
                         d = -mass[i] * ms * (-jv + bias) - isc * lam_hi[i]
@@ -475,7 +555,7 @@ def solve_joints(
                         d = new_lam - lam_hi[i]
                         lam_hi[i] = new_lam
                         va, wa, vb, wb = apply_row(-d, jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
-                    if i == 2 and cap < 1.0e30:
+                    if i == 2 and capped:
                         # the pull of the locked linear axes is capped (the picker's max force)
                         pull = wp.vec3(0.0)
                         for m in range(3):
@@ -498,8 +578,8 @@ def solve_joints(
                 for i in range(3):
                     f = f - (lam_lo[i] - lam_hi[i]) * jl[i]
                     tq = tq + (lam_lo[i + 3] - lam_hi[i + 3]) * ja[i + 3]
-                joint_applied_force[j] = f / hs
-                joint_applied_torque[j] = tq / hs
+                joint_applied_force[j] = f * inv_hs
+                joint_applied_torque[j] = tq * inv_hs
                 if warm_next != 0:
                     # the next substep's warm start: positions do not move before it, so these are
                     # its rows. Stored per body and added by integrate_velocities (applied here, it
@@ -565,7 +645,7 @@ def project_joints(
         cfm = joint_stop_cfm[j]
         erp = joint_stop_erp[j]
         v0 = joint_start_value[j]
-        capped = joint_max_force[j] < 1.0e37
+        capped = joint_max_force[j] < FORCE_CAP_NONE
         free_ang = is_angular_free(lo, hi)
         xa = body_position[a]
         qa = body_rotation[a]

@@ -22,6 +22,9 @@ All hits (``ray_cast_all``) walk a ``wp.Bvh`` over every bounded body (no early 
 Trees hold live bounded bodies only (leaf k is body ``slots[k]``; free slots parked in a tree would
 swell its nodes); planes, unbounded, are tested one by one. Ties in distance go to the lower
 slot, so the closest hit is always the first of the all-hits list.
+Every loop is bounded whatever the ray: a tree query by the number of leaves, the grid walk by
+nx + ny + nz cell steps, a cell's candidates by its count. A ray whose float32 length is not finite
+(the host refuses segments longer than MAX_RAY_LENGTH) hits nothing.
 """
 
 import warp as wp
@@ -310,7 +313,7 @@ def ray_cast_closest(
         best = float(length)
         best_body = int(-1)
         best_n = wp.vec3(0.0, 0.0, 0.0)
-        if length > 0.0:
+        if length > 0.0 and wp.isfinite(length):  # the host refuses longer rays; this keeps u finite
             u = delta / length
             inv_u = wp.vec3(0.0, 0.0, 0.0)
             for k in range(3):
@@ -333,7 +336,9 @@ def ray_cast_closest(
             else:
                 query = wp.bvh_query_ray(bvh, a, u)
                 leaf = int(0)
-                while tree_count > 0 and wp.bvh_query_next(query, leaf, best):  # max_dist = best: prunes
+                for _visit in range(tree_count):  # each leaf comes at most once
+                    if not wp.bvh_query_next(query, leaf, best):  # max_dist = best: prunes
+                        break
                     j = tree_slots[leaf]
                     if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
                                    body_inv_mass, body_collision_group, body_collision_mask):
@@ -404,7 +409,11 @@ def ray_cast_closest(
                 eps = 1.0e-3 * cell_size
                 t_enter = float(t0)  # where the ray entered the current cell
                 walking = int(1)
-                while walking == 1:
+                # each step moves one cell index one way and the walk ends when an index leaves
+                # the grid: at most nx + ny + nz - 2 steps, whatever the ray
+                for _step in range(nx + ny + nz):
+                    if walking == 0:
+                        break
                     t_exit = wp.min(wp.min(tx, ty), tz)
                     start = cell_start[cell]
                     for m in range(start, start + cell_count[cell]):
@@ -530,11 +539,13 @@ def ray_cast_all(
     base = i * max_hits
     stored = int(0)
     total = int(0)
-    if length > 0.0:
+    if length > 0.0 and wp.isfinite(length):  # the host refuses longer rays; this keeps u finite
         u = delta / length
         query = wp.bvh_query_ray(bvh, a, u)
         leaf = int(0)
-        while tree_count > 0 and wp.bvh_query_next(query, leaf, length):
+        for _visit in range(tree_count):  # each leaf comes at most once
+            if not wp.bvh_query_next(query, leaf, length):
+                break
             j = tree_slots[leaf]
             if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
                            body_inv_mass, body_collision_group, body_collision_mask):
@@ -609,9 +620,10 @@ def grid_count(
     lo = aabb_lower[k]
     hi = aabb_upper[k]
     in_grid[k] = 0
-    if lo[0] < grid_lower[0] or lo[1] < grid_lower[1] or lo[2] < grid_lower[2]:
+    # inside the grid's box (written so that a NaN box, which compares false, stays out too)
+    if not (lo[0] >= grid_lower[0] and lo[1] >= grid_lower[1] and lo[2] >= grid_lower[2]):
         return
-    if hi[0] > grid_upper[0] or hi[1] > grid_upper[1] or hi[2] > grid_upper[2]:
+    if not (hi[0] <= grid_upper[0] and hi[1] <= grid_upper[1] and hi[2] <= grid_upper[2]):
         return
     inv_cell = 1.0 / cell_size
     c0 = cell_of(lo, grid_lower, inv_cell, grid_dims)

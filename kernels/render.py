@@ -10,6 +10,11 @@ coordinates is minus the coordinates of the world cross product.
 Each pixel holds a 64-bit key (depth quantised to 32 bits << 32 | triangle id): ``atomic_min``
 keeps the nearest triangle in one pass, on the CPU and on CUDA alike.
 
+Shading: ``rasterize`` gives each front triangle its flat color; ``resolve`` then re-shades a
+sphere's, capsule's or cylinder's pixels with the exact normal where the pixel ray enters the true
+shape (``curved_entry``, in camera space: ``transform_vertices`` stores each such body's eye offset
+and axis in camera space, so a pixel costs one ray-quadric test and no rotation).
+
 Unit meshes (built on the host once, warpbody/render.py): a vertex is ``a ⊙ s + b · half_height``
 with s = (hx, hy, hz) for a box, (r, r, r) for a sphere and capsule, (r, h, r) for a cylinder; b
 moves a capsule's hemisphere vertices to their cap. A plane is a quad of half size ``far`` around
@@ -18,7 +23,8 @@ the eye's foot on the plane, built per frame.
 
 import warp as wp
 
-from .common import SHAPE_BOX, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, block_begin, block_end
+from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, block_begin, \
+    block_end
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
 DEPTH_STEPS = wp.constant(4294967040.0)  # the largest float32 below 2^32: depth levels in [near, far]
@@ -26,6 +32,8 @@ SLOPE_BIAS = wp.constant(2.0e-4)  # px: twice the coverage tolerance of raster_t
 OUTLINE_CONTRAST = wp.constant(0.5)  # RGB distance (in [0, 1] units) below which a line gets an outline
 OUTLINE_DARK = wp.constant(wp.uint32(0xFF000000))  # black, RGBA8: outline of a bright line
 OUTLINE_LIGHT = wp.constant(wp.uint32(0xFFFFFFFF))  # white: outline of a dark line (all channels < 0.5)
+RGB_MASK = wp.constant(wp.uint32(0x00FFFFFF))  # a triangle color with alpha 0: a smooth body's (resolve)
+OPAQUE = wp.constant(wp.uint32(0xFF000000))
 
 
 @wp.func
@@ -75,6 +83,17 @@ def count_geometry(
         body_triangle_count[i] = nt
 
 
+@wp.func
+def eye_outside(t: int, o: wp.vec3, axis: wp.vec3, r: float, h: float):
+    """Whether the eye (at o relative to the centre) lies outside a sphere, capsule or cylinder."""
+    oa = wp.dot(o, axis)
+    if t == SHAPE_CYLINDER:
+        od = o - axis * oa
+        return wp.abs(oa) > h or wp.dot(od, od) > r * r
+    e = o - axis * wp.clamp(oa, -h, h)  # a sphere has h = 0
+    return wp.dot(e, e) > r * r
+
+
 @wp.kernel
 def transform_vertices(
     # in:
@@ -98,11 +117,18 @@ def transform_vertices(
     body_vertex_count: wp.array(dtype=int),
     body_triangle_scan: wp.array(dtype=int),
     body_triangle_count: wp.array(dtype=int),
+    smooth: int,
     # out:
     vertices: wp.array(dtype=wp.vec3),
     triangles: wp.array(dtype=wp.vec3i),
     triangle_body: wp.array(dtype=int),
+    body_smooth: wp.array(dtype=int),
+    body_eye: wp.array(dtype=wp.vec3),
+    body_axis: wp.array(dtype=wp.vec3),
 ):
+    """Each body's mesh in camera space; and for ``resolve``, whether its pixels are shaded
+    smooth (a sphere, capsule or cylinder with ``smooth``, the eye outside it) with, then, the eye
+    relative to its centre and its y axis, in camera space."""
     n = body_shape_type.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         t = body_shape_type[i]
@@ -132,6 +158,19 @@ def transform_vertices(
             for k in range(nv):
                 local = wp.cw_mul(mesh_a[ms + k], s) + mesh_b[ms + k] * p[1]
                 vertices[v0 + k] = to_camera(x + wp.quat_rotate(q, local), eye, right, up, fwd)
+        curved = int(0)
+        if smooth != 0 and (t == SHAPE_SPHERE or t == SHAPE_CAPSULE or t == SHAPE_CYLINDER):
+            o = -to_camera(x, eye, right, up, fwd)
+            ya = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
+            axis = wp.vec3(wp.dot(ya, right), wp.dot(ya, up), wp.dot(ya, fwd))
+            h = float(0.0)
+            if t != SHAPE_SPHERE:
+                h = p[1]
+            if eye_outside(t, o, axis, p[0], h):
+                curved = 1
+                body_eye[i] = o
+                body_axis[i] = axis
+        body_smooth[i] = curved
         nt = body_triangle_count[i]
         f0 = body_triangle_scan[i] - nt
         mt = mesh_triangle_start[t]
@@ -254,12 +293,15 @@ def rasterize(
     vertices: wp.array(dtype=wp.vec3),
     triangles: wp.array(dtype=wp.vec3i),
     triangle_body: wp.array(dtype=int),
+    body_smooth: wp.array(dtype=int),
     # bodies:
     body_color: wp.array(dtype=wp.vec3),
     # out:
     keys: wp.array(dtype=wp.uint64),
     triangle_color: wp.array(dtype=wp.uint32),
 ):
+    """Scan-convert triangle f into the keys and give it its flat color (alpha 0: a smooth body's,
+    re-shaded per pixel by ``resolve``)."""
     f = wp.tid()
     tri = triangles[f]
     a = vertices[tri[0]]
@@ -277,7 +319,11 @@ def rasterize(
     lambert = float(0.0)
     if ln > 0.0:
         lambert = wp.max(wp.dot(n / ln, light), 0.0)
-    triangle_color[f] = pack_rgba(body_color[triangle_body[f]] * (ambient + (1.0 - ambient) * lambert))
+    body = triangle_body[f]
+    color = pack_rgba(body_color[body] * (ambient + (1.0 - ambient) * lambert))
+    if body_smooth[body] != 0:
+        color = color & RGB_MASK
+    triangle_color[f] = color
     # near-plane clipping: rotate so the vertices keep their order, then cut off what lies in front
     inside = int(0)
     if a[2] >= near:
@@ -321,22 +367,124 @@ def rasterize(
         raster_triangle(q, rp, qp, n, f, width, height, tan_x, tan_y, near, far, keys)
 
 
+@wp.func
+def shade(color: wp.vec3, n: wp.vec3, light: wp.vec3, ambient: float):
+    """Lambert + ambient, packed as ``pack_rgba``: color · (ambient + (1 - ambient) · max(n · l, 0)),
+    n and l unit (through int32: cheaper than a float → uint32 conversion on a CPU)."""
+    c = color * (ambient + (1.0 - ambient) * wp.max(wp.dot(n, light), 0.0))
+    r = wp.uint32(int(wp.clamp(c[0], 0.0, 1.0) * 255.0 + 0.5))
+    g = wp.uint32(int(wp.clamp(c[1], 0.0, 1.0) * 255.0 + 0.5))
+    b = wp.uint32(int(wp.clamp(c[2], 0.0, 1.0) * 255.0 + 0.5))
+    return r | (g << wp.uint32(8)) | (b << wp.uint32(16)) | (wp.uint32(255) << wp.uint32(24))
+
+
+@wp.func
+def no_entry():
+    return wp.vec4(-1.0, 0.0, 0.0, 0.0)
+
+
+@wp.func
+def sphere_entry(o: wp.vec3, d: wp.vec3, inv_dd: float, r: float, inv_r: float):
+    """Entry (t, unit normal) of the ray t d into the sphere of radius r about -o (o: the eye
+    relative to the centre, outside the sphere; d need not be unit, inv_dd = 1 / d·d)."""
+    b = wp.dot(o, d)
+    if b >= 0.0:  # the centre is behind the eye
+        return no_entry()
+    t0 = -b * inv_dd
+    q = o + d * t0  # closest point of the line to the centre: stable for far spheres
+    disc = r * r - wp.dot(q, q)
+    if disc < 0.0:
+        return no_entry()
+    t = t0 - wp.sqrt(disc * inv_dd)
+    n = (o + d * t) * inv_r
+    return wp.vec4(t, n[0], n[1], n[2])
+
+
+@wp.func
+def curved_entry(t: int, o: wp.vec3, axis: wp.vec3, oa: float, od: wp.vec3, r: float, inv_r: float, h: float,
+                 d: wp.vec3):
+    """Where the pixel ray t d (camera space, eye at the origin) enters a sphere, capsule or
+    cylinder whose centre is at -o (o: the eye relative to it, outside the shape) and whose y axis
+    is ``axis`` (oa = o·axis, od = o - oa axis): (distance along d, camera-space unit outward
+    normal); distance < 0: none. The camera-space counterpart of kernels/raycast.py ``ray_shape``,
+    with no rotation per pixel and one part tested: the shape is convex and lies in the infinite
+    cylinder of radius r about its axis, so a ray that enters it meets a cylinder's cap disc on the
+    eye's side (the eye beyond that cap's plane), or its side where it enters the infinite
+    cylinder, or else a capsule's hemisphere on the side (± axis) of that entry (of the eye, when
+    the eye is in the infinite cylinder)."""
+    if t == SHAPE_SPHERE:
+        return sphere_entry(o, d, 1.0 / wp.dot(d, d), r, inv_r)
+    da = wp.dot(d, axis)
+    dp = d - axis * da  # d across the axis
+    if t == SHAPE_CYLINDER and wp.abs(oa) > h and da != 0.0:
+        s = wp.sign(oa)
+        tk = (s * h - oa) / da
+        if tk >= 0.0:
+            radial = od + dp * tk
+            if wp.dot(radial, radial) <= r * r:
+                return wp.vec4(tk, axis[0] * s, axis[1] * s, axis[2] * s)
+    a = wp.dot(dp, dp)
+    y = oa  # where the ray enters the infinite cylinder along the axis (the eye's, if it is inside)
+    if a > 1.0e-12 * wp.dot(d, d):
+        inv_a = 1.0 / a
+        tc = -wp.dot(od, dp) * inv_a
+        q = od + dp * tc
+        disc = r * r - wp.dot(q, q)
+        if disc < 0.0:
+            return no_entry()
+        ts = tc - wp.sqrt(disc * inv_a)
+        if ts >= 0.0:
+            y = oa + ts * da
+            if wp.abs(y) <= h:
+                n = (od + dp * ts) * inv_r
+                return wp.vec4(ts, n[0], n[1], n[2])
+    elif wp.dot(od, od) > r * r:  # along the axis, beside the shape
+        return no_entry()
+    if t == SHAPE_CAPSULE:
+        s = float(1.0)
+        if y < 0.0:
+            s = -1.0
+        return sphere_entry(o - axis * (s * h), d, 1.0 / wp.dot(d, d), r, inv_r)
+    return no_entry()
+
+
 @wp.kernel
 def resolve(
     # in:
     width: int,
+    height: int,
+    tan_x: float,
+    tan_y: float,
+    light: wp.vec3,
+    ambient: float,
     background: wp.uint32,
     keys: wp.array(dtype=wp.uint64),
     triangle_color: wp.array(dtype=wp.uint32),
     triangle_body: wp.array(dtype=int),
+    body_eye: wp.array(dtype=wp.vec3),
+    body_axis: wp.array(dtype=wp.vec3),
+    # bodies:
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    body_color: wp.array(dtype=wp.vec3),
     # out:
     image: wp.array(dtype=wp.uint32),
     ids: wp.array(dtype=int),
     covered: wp.array(dtype=int),
 ):
-    """One row per thread: the nearest triangle's color and body slot (-1: background)."""
-    row = wp.tid() * width
+    """One row per thread: the nearest triangle's body slot (-1: background) and color. A body
+    marked smooth by ``transform_vertices`` (a sphere, capsule or cylinder; its triangles' colors
+    have alpha 0, so that other pixels pay no extra look-up) is shaded with the exact normal where
+    the pixel centre's ray enters the true shape (the picking ray's hit, ``curved_entry``;
+    ``light`` in camera space): smooth on the curved surfaces, flat on a cylinder's caps. Other
+    bodies take their triangle's flat color; so does a pixel whose ray misses the shape by
+    rounding (a silhouette pixel: the tessellation is inscribed, so the ray does enter the shape)."""
+    py = wp.tid()
+    row = py * width
     count = int(0)
+    # camera-space ray of pixel centre (xc, yc): ((2 xc / W - 1) tx, (1 - 2 yc / H) ty, 1)
+    dy = (1.0 - 2.0 * (float(py) + 0.5) / float(height)) * tan_y
+    sx = 2.0 * tan_x / float(width)
     for x in range(width):
         key = keys[row + x]
         if key == EMPTY_KEY:
@@ -344,8 +492,25 @@ def resolve(
             ids[row + x] = -1
         else:
             f = int(key & wp.uint64(0xFFFFFFFF))
-            image[row + x] = triangle_color[f]
-            ids[row + x] = triangle_body[f]
+            b = triangle_body[f]
+            c = triangle_color[f]
+            if c < OPAQUE:
+                t = body_shape_type[b]
+                p = body_shape_params[b]
+                h = float(0.0)
+                if t != SHAPE_SPHERE:
+                    h = p[1]
+                o = body_eye[b]
+                axis = body_axis[b]
+                oa = wp.dot(o, axis)
+                d = wp.vec3((float(x) + 0.5) * sx - tan_x, dy, 1.0)
+                hit = curved_entry(t, o, axis, oa, o - axis * oa, p[0], 1.0 / p[0], h, d)
+                if hit[0] >= 0.0:
+                    c = shade(body_color[b], wp.vec3(hit[1], hit[2], hit[3]), light, ambient)
+                else:
+                    c = c | OPAQUE
+            image[row + x] = c
+            ids[row + x] = b
             count += 1
     if count > 0:
         wp.atomic_add(covered, 0, count)

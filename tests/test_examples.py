@@ -21,6 +21,7 @@ import stack  # noqa: E402
 EXAMPLES = sorted(os.path.basename(p)[:-3] for p in glob.glob(os.path.join(EXAMPLES_DIR, "[!_]*.py")))
 # short runs of each, for the image test
 QUICK_ARGV = {
+    "app": ["--frames", "3"],  # headless: frames through the controller, no window
     "chapter4": ["--seconds", "1"],
     "dominoes": ["--count", "6", "--seconds", "1"],
     "picking": [],

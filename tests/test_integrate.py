@@ -286,3 +286,66 @@ def test_free_fall_at_other_substep_counts(substeps):
     # float32 at 80 m: measured within 5.4e-5 m
     assert b.position[1] == pytest.approx(100.0 - 9.81 * h * h * n * (n + 1) / 2, abs=2e-4)
     assert b.linear_velocity[1] == pytest.approx(-9.81 * n * h, rel=1e-5)
+
+
+# ------------------------------------------------------------------------------------------------
+# fast spins (issue 17, item 4): the gyroscopic update is stable at any rate
+
+
+SPIN_SHAPES = {"capsule": wb.Capsule(0.1, 0.3), "box": wb.Box((0.1, 0.3, 0.6))}  # the box: 0.2 × 0.6 × 1.2 m
+SPIN_RATES = (10.0, 100.0, 400.0, 1000.0, 1500.0, 1.0e4)  # rad/s
+# near each principal axis (a real spin is never exactly about one) and a generic axis
+SPIN_AXES = ((1.0, 1e-3, 2e-3), (2e-3, 1.0, 1e-3), (1e-3, 2e-3, 1.0), (1.0, 2.0, 3.0))
+
+
+def _spin_state(shape, q, w):
+    """World angular momentum and kinetic energy per body, in float64 from the closed-form inertia."""
+    inertia = solid_inertia(shape, 1.0)
+    L, E = [], []
+    for qi, wi in zip(q, w):
+        R = rotation_matrix(qi)
+        wl = R.T @ wi
+        L.append(R @ (inertia * wl))
+        E.append(0.5 * wl @ (inertia * wl))
+    return np.array(L), np.array(E)
+
+
+@pytest.mark.parametrize("name", sorted(SPIN_SHAPES))
+def test_free_spin_at_any_rate_keeps_angular_momentum_and_never_gains_energy(name):
+    """A free body spun at 10 to 10⁴ rad/s about several axes: |L| stays within 0.2 % for 10 s (the
+    README's bound; measured 1.2e-4 at worst), the kinetic energy never grows by more than float32
+    round-off in a step (measured 2e-6) and never by 0.1 % in all (measured +2.4e-4 at worst; the
+    implicit update only takes energy out, much of it where the spin is off a principal axis), and up
+    to 1500 rad/s (π rad a substep) world L keeps its direction too (measured 2e-4). The old
+    fixed-point iteration for the end-of-substep ω diverged once h|ω| got large (a capsule at
+    1500 rad/s went to 3.5e6 rad/s in two steps, then inf), and float32 rotations grew even a slow
+    principal spin's |L| by 0.25 % (its energy by 0.5 %) in 10 s."""
+    shape = SPIN_SHAPES[name]
+    w = wb.World(gravity=(0, 0, 0), sleeping=False)
+    cases = [(rate, axis) for rate in SPIN_RATES for axis in SPIN_AXES]
+    spins = np.array([rate * np.asarray(axis) / np.linalg.norm(axis) for rate, axis in cases])
+    bodies = w.create_bodies(shape, masses=1.0, positions=[(10.0 * k, 0.0, 0.0) for k in range(len(cases))],
+                             angular_velocities=spins)
+    L0, E0 = _spin_state(shape, w.get_rotations(bodies), w.get_angular_velocities(bodies))
+    E_prev = E0
+    worst_L = np.zeros(len(cases))
+    worst_dir = np.zeros(len(cases))
+    E_max = E0.copy()
+    for step in range(600):
+        w.step(1 / 60)
+        q, om = w.get_rotations(bodies), w.get_angular_velocities(bodies)
+        assert np.all(np.isfinite(om)), f"step {step}: {[cases[k] for k in np.where(~np.isfinite(om).all(1))[0]]}"
+        L, E = _spin_state(shape, q, om)
+        grew = E > E_prev * (1.0 + 1e-5)
+        assert not grew.any(), f"step {step}: energy grew for {[cases[k] for k in np.where(grew)[0]]}"
+        E_prev = E
+        E_max = np.maximum(E_max, E)
+        worst_L = np.maximum(worst_L, np.abs(np.linalg.norm(L, axis=1) / np.linalg.norm(L0, axis=1) - 1.0))
+        worst_dir = np.maximum(worst_dir, np.linalg.norm(L - L0, axis=1) / np.linalg.norm(L0, axis=1))
+    bad = worst_L > 2e-3
+    assert not bad.any(), [(cases[k], worst_L[k]) for k in np.where(bad)[0]]
+    bad = E_max > E0 * (1.0 + 1e-3)
+    assert not bad.any(), [(cases[k], E_max[k] / E0[k] - 1) for k in np.where(bad)[0]]
+    resolved = np.array([rate <= 1500.0 for rate, _ in cases])
+    bad = resolved & (worst_dir > 2e-3)
+    assert not bad.any(), [(cases[k], worst_dir[k]) for k in np.where(bad)[0]]

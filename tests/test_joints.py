@@ -602,3 +602,116 @@ def test_joint_grid_swings_down_connected_without_gaining_energy():
     assert es[:120].min() > -60.0
     assert es.min() > -850.0
     assert world.get_positions(scene.dynamic)[:, 1].min() < 40.0 - 2.5  # it did swing down (37.2)
+
+
+# ------------------------------------------------------------------------------------------------
+# issue 17: tiny steps, and a weld that fights a contact
+
+
+def _pile_with_an_off_target_weld():
+    """60 boxes resting in 3 layers, two of the top ones welded 0.2 m off the weld's target (their
+    own contact off, so that the weld only pulls against the boxes around them)."""
+    world = wb.World()
+    wb.scenes.ground(world)
+    rng = np.random.default_rng(0)
+    boxes = [world.create_body(wb.Box((0.3, 0.3, 0.3)), mass=1.0,
+                               position=(0.62 * i + rng.uniform(-0.02, 0.02), 0.3 + 0.61 * layer,
+                                         0.62 * k + rng.uniform(-0.02, 0.02)))
+             for layer in range(3) for i in range(4) for k in range(5)]
+    weld = wb.FixedConstraint(boxes[40], boxes[41])
+    weld.frame_b.origin = (0.2, 0.0, 0.0)
+    world.add_constraint(weld, disable_collisions_between_linked_bodies=True)
+    for _ in range(60):
+        world.step(1 / 60)
+    return world
+
+
+def test_a_tiny_step_leaves_a_pile_with_an_off_target_weld_finite_and_calm():
+    """A 1e-7 s step in a resting pile whose weld is off target: the step changes no velocity by
+    more than the contacts' warm start of the last step can, and the steps after it stay calm. The
+    weld's bias rate, ERP / h, made a correction velocity of ~1e5 m/s in the tiny step that the
+    contacts around it could not take back: 178 m/s after it, 207 m/s in the next second (and, in
+    a looser pile, 60 of 61 bodies NaN after the next step)."""
+    world = _pile_with_an_off_target_weld()
+    v0 = world.get_linear_velocities()
+    assert np.linalg.norm(v0, axis=1).max() < 0.01  # at rest (measured 2e-5 m/s)
+    world.step(1e-7, max_substeps=0)
+    v1 = world.get_linear_velocities()
+    assert np.all(np.isfinite(v1)) and np.all(np.isfinite(world.get_positions()))
+    assert np.abs(v1 - v0).max() < 0.1  # measured 0.026 m/s: last step's contact impulses, re-applied
+    for _ in range(60):
+        world.step(1 / 60)
+        v = world.get_linear_velocities()
+        assert np.all(np.isfinite(v)) and np.all(np.isfinite(world.get_positions()))
+        assert np.linalg.norm(v, axis=1).max() < 0.1  # measured 0.0063 m/s
+
+
+def _one_of_each_joint(world):
+    """A ball, a weld, a hinge on its stop, a slider, a spring and a force-capped pick, all loaded."""
+    bodies = [world.create_body(wb.Box((0.1, 0.2, 0.1)), mass=1.0, position=(2.0 * k, 3.0, 0.0)) for k in range(7)]
+    cs = [wb.PointToPointConstraint(bodies[0], (0.0, 0.25, 0.0)),  # a little off: the pivot is pulled in
+          wb.FixedConstraint(bodies[1], bodies[2]),
+          wb.HingeConstraint(bodies[3], pivot_a=(0.0, 0.2, 0.0), axis_a=(0, 0, 1), lower=-0.1, upper=0.1),
+          wb.SliderConstraint(bodies[4], lower=-0.05, upper=0.05),
+          wb.Generic6DofConstraint(bodies[5]),
+          wb.Generic6DofConstraint(bodies[6])]
+    cs[1].frame_b.origin = (0.0, 0.3, 0.0)  # the weld's target is off too
+    cs[4].set_frequency(None, 2.0, 0.5)
+    cs[5].max_force = 50.0  # holds its 9.81 N, pulled 0.5 m off
+    cs[5].frame_b.origin = (12.5, 3.0, 0.0)
+    world.add_constraints(cs)
+    return bodies, cs
+
+
+@pytest.mark.parametrize("dt", [1e-7, 1e-20, 1e-38, 1e-40, 1e-45])
+def test_every_joint_kind_takes_a_tiny_step_and_stays_finite(dt):
+    """Coefficients stay finite for any dt > 0: with a joint, dt ≤ 1e-40 gave NaN at once (the
+    rigid rows' bias rate, 1 / h in float32, overflowed to inf and met a zero error)."""
+    world = wb.World()
+    bodies, cs = _one_of_each_joint(world)
+    for _ in range(20):
+        world.step(1 / 60)
+    v0 = world.get_linear_velocities()
+    w0 = world.get_angular_velocities()
+    world.step(dt, max_substeps=0)
+    for getter in (world.get_positions, world.get_rotations, world.get_linear_velocities,
+                   world.get_angular_velocities):
+        assert np.all(np.isfinite(getter())), getter.__name__
+    for c in cs:
+        assert np.all(np.isfinite(c.applied_force)) and np.all(np.isfinite(c.applied_torque))
+    # nothing can happen in so short a step but the joints' warm start of the last one (g·h at most)
+    assert np.abs(world.get_linear_velocities() - v0).max() < 0.5
+    assert np.abs(world.get_angular_velocities() - w0).max() < 5.0
+    for _ in range(30):
+        world.step(1 / 60)
+        assert np.all(np.isfinite(world.get_linear_velocities()))
+    # the welded pair has nothing to hang from: it falls freely (8.2 m/s after these 50 steps)
+    assert np.linalg.norm(world.get_linear_velocities(), axis=1).max() < 10.0
+
+
+def test_a_weld_fighting_a_contact_does_not_pump_energy():
+    """Two overlapping boxes welded where they overlap, collisions on, no gravity: the contact
+    pushes them apart and the weld pulls them back, and neither may turn that into motion (no
+    external force acts: any speed is energy from nowhere). Before, 20 random pairs reached
+    100-240 m/s; the joint and contact impulses grew by the same amount every step."""
+    world = wb.World(gravity=(0, 0, 0), sleeping=False)
+    rng = np.random.default_rng(0)
+    welds = []
+    for k in range(20):
+        centre = np.array([20.0 * k, 0.0, 0.0])
+        qa, qb = (q / np.linalg.norm(q) for q in rng.normal(size=(2, 4)))
+        offset = rng.normal(size=3)
+        offset *= rng.uniform(0.2, 0.6) / np.linalg.norm(offset)
+        a = world.create_body(wb.Box(rng.uniform(0.2, 0.6, 3)), mass=1.0, position=centre, rotation=qa)
+        b = world.create_body(wb.Box(rng.uniform(0.2, 0.6, 3)), mass=rng.uniform(0.5, 2.0),
+                              position=centre + offset, rotation=qb)
+        welds.append(wb.FixedConstraint(a, b))
+    world.add_constraints(welds)
+    worst = 0.0
+    for _ in range(600):
+        world.step(1 / 60)
+        v, w = world.get_linear_velocities(), world.get_angular_velocities()
+        assert np.all(np.isfinite(v)) and np.all(np.isfinite(w))
+        worst = max(worst, np.linalg.norm(v, axis=1).max())
+    assert len(world.contacts()) >= 20  # they do touch
+    assert worst < 1e-3, worst  # measured 0: the contact holds them apart, the weld holds still

@@ -5,6 +5,11 @@ each shape's exact signed distance function in numpy (float64), with the normal 
 off the surface along it (the distance must grow by exactly the step).
 """
 
+import os
+import pathlib
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -515,3 +520,147 @@ def test_empty_world_and_planes_only():
     assert len(world.ray_test_all((0, 1, 0), (0, -1, 0))) == 1
     world.destroy_body(plane)
     assert not world.ray_test((0, 1, 0), (0, -1, 0)).has_hit
+
+
+# ---- issue 17: huge and far bodies, overlong rays (each check in a fresh interpreter: a crash or a
+# hang of the kernels fails the test instead of killing pytest) ----------------------------------
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def _run_isolated(code, timeout=900):
+    """``python -c code`` from the repository root; returns (exit status, stdout + stderr)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    try:
+        r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                           timeout=timeout)
+    except subprocess.TimeoutExpired as e:
+        return "timeout", f"{e.stdout or ''}{e.stderr or ''}"
+    return r.returncode, r.stdout + r.stderr
+
+
+_FAR_BODIES = r'''
+import numpy as np
+import warpbody as wb
+
+rng = np.random.default_rng(17)
+cluster = rng.uniform(-5, 5, (70, 3))          # radius 0.6; >= 64 bodies: the closest-hit grid is on
+a = rng.uniform(-6, 6, (2000, 3))              # rays through the cluster
+b = a + rng.normal(size=a.shape) * 8.0
+
+
+def make(extra):
+    w = wb.World(gravity=(0, 0, 0))
+    w.create_bodies(wb.Sphere(0.6), masses=1.0, positions=cluster)
+    return w, extra(w)
+
+
+def check(name, extra, probes):
+    w, outliers = make(extra)
+    plain, _ = make(lambda w: [])
+    rc = w.ray_caster
+    near = w.ray_cast_batch(a, b)
+    ref = plain.ray_cast_batch(a, b)
+    allh = w.ray_cast_batch_all(a, b, max_hits=8)
+    assert rc.grid_on, name
+    dims = np.array([rc.grid_dims[0], rc.grid_dims[1], rc.grid_dims[2]], dtype=np.int64)
+    n = rc.tree_count
+    assert np.prod(dims) <= min(wb.raycast.GRID_CELLS_PER_BODY * n, wb.raycast.GRID_MAX_CELLS), (name, dims)
+    ext = np.array(rc.grid_upper) - np.array(rc.grid_lower)
+    assert np.all(ext < 100.0), (name, ext)     # the grid covers the cluster, not the outliers
+    assert set(o.index for o in outliers) <= set(rc.big_slots.numpy()[:rc.big_count].tolist()), name
+    assert near.hit.sum() > 300, (name, near.hit.sum())
+    assert np.array_equal(near.body, ref.body), name
+    assert np.array_equal(near.fraction, ref.fraction), name
+    assert np.array_equal(near.hit, allh.count > 0) and np.array_equal(near.body[near.hit], allh.body[near.hit, 0])
+    for (p, q), body, fraction in probes(outliers):
+        hit = w.ray_test(p, q)
+        assert hit.body == body and abs(hit.fraction - fraction) < 1e-5, (name, p, q, hit, fraction)
+        every = w.ray_test_all(p, q)
+        assert every and every[0].body == body, (name, every)
+    print("ok", name, flush=True)
+    return w
+
+
+def spheres_at(d):
+    return lambda w: list(w.create_bodies(wb.Sphere(0.3), masses=1.0,
+                                          positions=[[d, 0, 0], [-d, 0, 0], [0, d, 0]]))
+
+
+def sphere_probes(d):
+    def probes(o):
+        return [(((6, 0, 0), (1.5 * d, 0, 0)), o[0], (d - 0.3 - 6) / (1.5 * d - 6)),
+                (((-6, 0, 0), (-1.5 * d, 0, 0)), o[1], (d - 0.3 - 6) / (1.5 * d - 6)),
+                (((0, 6, 0), (0, 1.5 * d, 0)), o[2], (d - 0.3 - 6) / (1.5 * d - 6))]
+    return probes
+
+
+huge = lambda w: [w.create_body(wb.Cylinder(1e15, 1e15), mass=0.0, position=(3e15, 0, 0))]
+check("huge cylinder", huge, lambda o: [(((6, 0, 0), (5e15, 0, 0)), o[0], (2e15 - 6) / (5e15 - 6))])
+for d in (1e7, 1e15, 1e17):
+    w = check(f"spheres at {d:g} m", spheres_at(d), sphere_probes(d))
+cam = wb.Camera(position=(0, 0, 30), target=(0, 0, 0), width=320, height=240)
+x, y = cam.project(cluster[0])
+assert wb.Picker(w, cam).pick(x, y)
+assert w.destroy_at(cam, x, y) is True
+print("ok picking", flush=True)
+'''
+
+
+def test_huge_and_far_bodies_leave_the_grid_bounded_and_hits_right():
+    """Issue 17.1: one huge body or a few far ones made the closest-hit grid's cell count overflow
+    (a ValueError, an IndexError or a SIGSEGV in every ray query). The grid now covers the bulk
+    of the bodies with a bounded number of cells; the outliers go to the small tree, and every
+    answer equals the one without them (the cluster) or the all-hits tree's (the outliers)."""
+    rc, out = _run_isolated(_FAR_BODIES)
+    assert rc == 0, f"exit {rc}:\n{out[-4000:]}"
+    for name in ("huge cylinder", "spheres at 1e+07 m", "spheres at 1e+15 m", "spheres at 1e+17 m", "picking"):
+        assert f"ok {name}" in out, out[-4000:]
+
+
+_LONG_RAYS = r'''
+import faulthandler
+import numpy as np
+import warpbody as wb
+
+w = wb.World(gravity=(0, 0, 0))
+rng = np.random.default_rng(3)
+w.create_bodies(wb.Sphere(0.3), masses=1.0, positions=rng.uniform(-5, 5, (80, 3)))
+target = w.create_body(wb.Sphere(1.0), mass=1.0, position=(4e17, 0, 0))
+assert w.ray_test((0, 20, 0), (0, -20, 0)) is not None and w.ray_caster.grid_on   # compiled, grid on
+L = getattr(wb.raycast, "MAX_RAY_LENGTH", 1e18)
+faulthandler.dump_traceback_later(120, exit=True)   # a hang from here on fails in 2 minutes
+bad = [((0, 0, 0), (2e19, 0, 0)), ((-1e11, 0, 0), (L, 0, 0)), ((-3e38, 0, 0), (3e38, 0, 0)),
+       ((0, 0, 0), (1e19, 1e19, 1e19))]
+for p, q in bad:
+    for call in (lambda: w.ray_test(p, q), lambda: w.ray_test_all(p, q),
+                 lambda: w.ray_cast_batch([[0, 1, 0], p], [[0, -1, 0], q]),
+                 lambda: w.ray_cast_batch_all([[0, 1, 0], p], [[0, -1, 0], q])):
+        try:
+            call()
+        except wb.InvalidArgumentError as e:
+            assert "MAX_RAY_LENGTH" in str(e) and "1e+18" in str(e), str(e)
+        else:
+            raise AssertionError(f"a ray {p} -> {q} was accepted")
+print("ok rejected", flush=True)
+hit = w.ray_test((4.5e17, 0, 0), (4.5e17 - 0.99 * L, 0, 0))   # just within the limit: accepted, and right
+assert hit.body == target and abs(hit.fraction - (5e16 - 1.0) / (0.99 * L)) < 1e-6, hit
+print("ok limit", flush=True)
+# the kernels bound their own loops: rays that overflow float32 on the device side end (as misses)
+q = w.ray_caster.parse(w, np.zeros((3, 3), np.float32), np.zeros((3, 3), np.float32), wb.DEFAULT_FILTER,
+                       wb.ALL_FILTER, False, ())
+q.origins[:] = [[0, 0, 0], [-3e38, 0, 0], [1, 1, 1]]
+q.ends[:] = [[2e19, 0, 0], [3e38, 0, 0], [1, 1, 1 + 3e19]]
+r = w.ray_caster.cast_closest(w, q)
+assert r.hit.tolist() == [False, False, False], r
+print("ok kernel", flush=True)
+'''
+
+
+def test_overlong_rays_are_refused_and_the_kernels_loops_are_bounded():
+    """Issue 17.2: a segment longer than ~1.8e19 m overflowed float32 in the kernel (length inf,
+    direction 0) and the grid walk never ended. Segments longer than MAX_RAY_LENGTH (1e18 m) are an
+    InvalidArgumentError naming the limit; the kernels' loops are bounded even for such a ray."""
+    rc, out = _run_isolated(_LONG_RAYS, timeout=900)
+    assert rc == 0, f"exit {rc}:\n{out[-4000:]}"
+    for name in ("rejected", "limit", "kernel"):
+        assert f"ok {name}" in out, out[-4000:]

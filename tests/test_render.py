@@ -421,3 +421,153 @@ def test_render_and_recorder_draw_the_worlds_debug_mode_by_default(tmp_path):
     assert white(thick.capture()) > 2 * white(render_quiet(world, cam, debug_mode=wb.DBG_DRAW_WIREFRAME))
     with pytest.raises(wb.InvalidArgumentError):
         wb.Recorder(world, cam, tmp_path / "d", line_width=0)  # checked up front
+
+
+# ---------------------------------------------------------------------------------------------
+# issue 16: smooth shading of spheres, capsules and cylinder sides; flat boxes, planes and caps
+def lambert(colors, normals, light, ambient=DEFAULT_AMBIENT):
+    """``shaded`` for arrays: colors and normals (n, 3) → expected RGB (n, 3) in 0..255."""
+    light = np.asarray(light, dtype=float) / np.linalg.norm(light)
+    f = ambient + (1 - ambient) * np.maximum(np.asarray(normals) @ light, 0.0)
+    return np.round(np.asarray(colors) * f[:, None] * 255)
+
+
+def interior(ids):
+    """Pixels whose 8 neighbours show the same body (away from every silhouette)."""
+    H, W = ids.shape
+    pad = np.pad(ids, 1, mode="edge")
+    same = ids >= 0
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            same &= pad[1 + dy:H + 1 + dy, 1 + dx:W + 1 + dx] == ids
+    return same
+
+
+def unit_quat(*q):
+    q = np.asarray(q, dtype=float)
+    return q / np.linalg.norm(q)
+
+
+def test_every_pixel_is_shaded_with_the_normal_where_its_picking_ray_hits():
+    """Smooth shading is exact: each pixel of a sphere, capsule or cylinder (caps included) and of a
+    box has the Lambert shade of the normal that world.ray_cast_batch reports for its picking ray;
+    the flat-shaded tessellation (smooth_shading=False, the renderer before issue 16) misses it by
+    tens of levels on the curved shapes."""
+    world = wb.World(gravity=(0, 0, 0))
+    specs = [(wb.Sphere(0.8), (-2.2, 0.6, 0.0), (0, 0, 0, 1), (0.9, 0.6, 0.2)),
+             (wb.Capsule(0.45, 0.6), (0.0, 0.7, 0.3), unit_quat(0.3, 0.1, 0.5, 0.8), (0.3, 0.8, 0.4)),
+             (wb.Cylinder(0.7, 0.5), (2.2, 0.4, 0.0), unit_quat(0.3, 0.0, 0.15, 0.94), (0.8, 0.3, 0.8)),
+             (wb.Box((0.9, 0.4, 0.6)), (0.0, -1.4, 0.0), unit_quat(0.2, 0.4, 0.1, 0.9), (0.3, 0.4, 1.0))]
+    for shape, p, q, col in specs:
+        world.create_body(shape, mass=0.0, position=p, rotation=q, color=col)
+    colors = np.array([s[3] for s in specs])
+    light = (0.6, 0.8, 0.5)
+    cam = wb.Camera(position=(0.5, 1.5, 7), target=(0, 0, 0), width=240, height=180)
+    ys, xs = np.mgrid[0:180, 0:240]
+    res = world.ray_cast_batch(*cam.picking_ray(xs.ravel() + 0.5, ys.ravel() + 0.5))
+    for smooth in (True, False):
+        img, ids = render_quiet(world, cam, return_ids=True, light_direction=light, ambient=0.25,
+                                smooth_shading=smooth)
+        ok = interior(ids).ravel() & (res.body == ids.ravel())
+        err = np.abs(img.reshape(-1, 4)[:, :3] - lambert(colors[np.maximum(res.body, 0)], res.normal, light, 0.25))
+        err = err.max(axis=1)
+        for slot in range(4):
+            mine = ok & (res.body == slot)
+            assert mine.sum() > 400
+            if smooth:
+                assert err[mine].max() <= 1, (slot, err[mine].max())  # float32 against float64 rounding
+            elif slot < 3:
+                assert err[mine].max() > 15  # the flat facets this test tells apart
+            else:
+                assert err[mine].max() <= 1  # a box's faces are flat either way
+
+
+def test_boxes_and_cylinder_caps_stay_flat():
+    """Each face of a box and each cap of a cylinder is one uniform color, while the cylinder's side
+    next to the cap is not (it is curved)."""
+    world = wb.World(gravity=(0, 0, 0))
+    qs = [unit_quat(0.2, 0.4, 0.1, 0.9), unit_quat(0.3, 0.0, 0.15, 0.94)]
+    world.create_body(wb.Box((0.9, 0.7, 0.6)), mass=0.0, position=(-1.5, 0, 0), rotation=qs[0], color=(0.3, 0.4, 1.0))
+    world.create_body(wb.Cylinder(0.8, 0.6), mass=0.0, position=(1.5, 0, 0), rotation=qs[1], color=(0.8, 0.3, 0.8))
+    cam = wb.Camera(position=(0.3, 2.0, 6), target=(0, 0, 0), width=240, height=180)
+    img, ids = render_quiet(world, cam, return_ids=True)
+    ys, xs = np.mgrid[0:180, 0:240]
+    res = world.ray_cast_batch(*cam.picking_ray(xs.ravel() + 0.5, ys.ravel() + 0.5))
+    ok = interior(ids).ravel() & (res.body == ids.ravel())
+    rgb = img.reshape(-1, 4)[:, :3].astype(int)
+    faces = []
+    for slot, axes in ((0, range(3)), (1, (1,))):
+        R = rotation_matrix(qs[slot])
+        mine = ok & (res.body == slot)
+        on_face = np.zeros(len(mine), dtype=bool)
+        for axis in axes:
+            for sign in (-1, 1):
+                face = mine & (np.linalg.norm(res.normal - sign * R[:, axis], axis=1) < 1e-4)
+                if face.sum() > 50:
+                    assert np.all(rgb[face] == rgb[face][0]), (slot, axis, sign)
+                    faces.append((slot, axis))
+                on_face |= face
+        if slot == 1:
+            side = rgb[mine & ~on_face]
+            assert len(side) > 400 and len(np.unique(side, axis=0)) > 20  # smooth: many shades
+    assert len(faces) == 4  # three box faces and one cap in view
+
+
+@pytest.mark.parametrize("name", ["sphere", "capsule", "cylinder"])
+def test_a_row_across_a_lit_curved_shape_brightens_smoothly(name):
+    """Lit from +x and seen from +z, an upright sphere, capsule or cylinder brightens monotonically
+    from left to right along a row of pixels, by steps no larger than the analytic normal's, and
+    each pixel has the Lambert shade of the analytic normal where its ray enters the shape (today's
+    flat shading, smooth_shading=False, has steps of ~45 levels at the facet edges)."""
+    shape, rows = {"sphere": (wb.Sphere(1.0), (0.0, 0.5)), "capsule": (wb.Capsule(0.7, 0.6), (0.0, 0.95)),
+                   "cylinder": (wb.Cylinder(0.9, 0.8), (0.0, 0.4))}[name]
+    world = wb.World(gravity=(0, 0, 0))
+    color = (0.9, 0.6, 0.2)
+    world.create_body(shape, mass=0.0, color=color)
+    cam = wb.Camera(position=(0, 0, 5), target=(0, 0, 0), fov_y=40, width=200, height=150)
+    light = (1.0, 0.0, 0.0)
+    img, ids = render_quiet(world, cam, return_ids=True, light_direction=light)
+    flat = render_quiet(world, cam, light_direction=light, smooth_shading=False)
+    r = shape.radius
+    h = getattr(shape, "half_height", 0.0)
+    for y in rows:
+        py = int(cam.project(np.array([0.0, y, 0.0]))[1])
+        xs = np.flatnonzero(ids[py] == 0)[1:-1]  # the silhouette pixels aside
+        assert len(xs) > 40
+        a, b = cam.picking_ray(xs + 0.5, np.full(len(xs), py + 0.5))
+        d = (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
+        e = cam.position
+        # analytic entry: the side x² + z² = r² (|y| <= h), else a capsule's hemisphere of centre (0, ±h, 0)
+        A = d[:, 0] ** 2 + d[:, 2] ** 2
+        B = e[0] * d[:, 0] + e[2] * d[:, 2]
+        t = (-B - np.sqrt(B * B - A * (e[0] ** 2 + e[2] ** 2 - r * r))) / A
+        p = e + t[:, None] * d
+        n = p * [1.0, 0.0, 1.0] / r
+        if not isinstance(shape, wb.Cylinder):
+            c = np.zeros_like(p)
+            c[:, 1] = np.clip(p[:, 1], -h, h)  # a sphere: h = 0
+            cap = np.abs(p[:, 1]) > h
+            if cap.any():
+                o = e - c[cap]
+                bb = np.einsum("ij,ij->i", o, d[cap])
+                tc = -bb - np.sqrt(bb * bb - np.einsum("ij,ij->i", o, o) + r * r)
+                n[cap] = (o + tc[:, None] * d[cap]) / r
+        want = lambert(np.tile(color, (len(xs), 1)), n, light)
+        got = img[py, xs, :3].astype(int)
+        assert np.abs(got - want).max() <= 1
+        steps = np.diff(got[:, 0])
+        assert steps.min() >= -1 and steps.max() <= np.diff(want[:, 0]).max() + 1 <= 12
+        assert np.diff(flat[py, xs, 0].astype(int)).max() > 30  # what this test tells apart
+
+
+def test_smooth_shading_option():
+    world = wb.World(gravity=(0, 0, 0))
+    world.create_body(wb.Sphere(1.0), mass=0.0, color=(0.9, 0.5, 0.1))
+    world.create_body(wb.Box((0.5, 0.5, 0.5)), mass=0.0, position=(2.5, 0, 0))
+    cam = wb.Camera(position=(1, 0, 8), target=(1, 0, 0), width=96, height=72)
+    smooth, ids = render_quiet(world, cam, return_ids=True)
+    flat, flat_ids = render_quiet(world, cam, return_ids=True, smooth_shading=False)
+    np.testing.assert_array_equal(ids, flat_ids)  # the same bodies at the same pixels
+    assert np.any(smooth[ids == 0] != flat[ids == 0]) and np.array_equal(smooth[ids == 1], flat[ids == 1])
+    with pytest.raises(wb.InvalidArgumentError):
+        wb.render(world, cam, smooth_shading=1)

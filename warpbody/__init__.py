@@ -31,6 +31,7 @@ from .log import apply_environment as _apply_log_environment  # noqa: E402
 _apply_log_environment()
 
 from . import scenes  # noqa: E402
+from .app import App, NoDisplayError  # noqa: E402  (tkinter is imported only by App.run)
 from .bodies import (  # noqa: E402
     ALL_FILTER,
     CHARACTER_FILTER,
@@ -87,6 +88,7 @@ from .narrowphase import ContactManifold, collide  # noqa: E402
 from .render import Recorder, render, save_png  # noqa: E402
 from .raycast import RayCastAllResult, RayCastResult, RayHit  # noqa: E402
 from .shapes import Box, Capsule, Cylinder, Plane, Shape, Sphere  # noqa: E402
+from .snapshot import Snapshot, load_world  # noqa: E402
 from .usd import UsdRecorder, load_usd, validate_usd  # noqa: E402
 from .contacts import Contacts  # noqa: E402
 from .world import World  # noqa: E402
@@ -104,5 +106,6 @@ __all__ = [
     "DBG_DRAW_FRAMES", "render", "save_png", "Recorder",
     "RayHit", "RayCastResult", "RayCastAllResult", "DEFAULT_FILTER", "STATIC_FILTER", "KINEMATIC_FILTER",
     "DEBRIS_FILTER", "SENSOR_TRIGGER", "CHARACTER_FILTER", "ALL_FILTER", "set_log_level", "get_log_level",
+    "App", "NoDisplayError", "Snapshot", "load_world",
 ]
 __version__ = "0.1.0"

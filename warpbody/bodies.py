@@ -27,6 +27,12 @@ SETTABLE_VEC3 = ("position", "linear_velocity", "angular_velocity", "color")
 SETTABLE_SCALAR = ("friction", "restitution", "linear_damping", "angular_damping")
 PLURAL = {"position": "positions", "rotation": "rotations", "linear_velocity": "linear_velocities",
           "angular_velocity": "angular_velocities", "color": "colors"}  # a batch's name in messages
+# what the physics needs of each value (wb.validation's constants; README, "Conventions"): the
+# largest |component| of a vector field, the [lo, hi] of a scalar one
+VEC3_LIMITS = {"position": (_v.MAX_LENGTH, " m"), "linear_velocity": (_v.MAX_SPEED, " m/s"),
+               "angular_velocity": (_v.MAX_SPEED, " rad/s"), "color": (None, "")}
+SCALAR_RANGES = {"friction": (0.0, _v.FRICTION_MAX), "restitution": (0.0, _v.RESTITUTION_MAX),
+                 "linear_damping": (0.0, 1.0), "angular_damping": (0.0, 1.0)}
 
 
 # Values a free slot holds; also the defaults of fields a creation call leaves unset.
@@ -122,11 +128,16 @@ class BodyStorage:
         self.capacity = 0
         self.arrays = {}
         self.generation = np.zeros(0, dtype=np.uint32)  # host only: handles are checked on the host
+        # per slot, the lowest generation no body of the slot has had (it may reach past the
+        # capacity after a restore_state shrank it): a freed slot's next body never reuses a
+        # generation an older handle holds, even once a snapshot restored the slot's past
+        self.next_generation = np.zeros(0, dtype=np.uint32)
         self.alive = np.zeros(0, dtype=bool)
         self._free = []  # stack of free slots below high_water, lowest on top
-        # slots freed since the pair history was last stored: reused only after it is stored again,
-        # so a stored pair never names a slot that holds another body now (the next step's
-        # manifolds, warm starts and kept colors are matched by slot)
+        # slots freed but not free yet: reused after a step, once no stored pair names them (the
+        # history was stored again, or it does not name them), so a stored pair never names a
+        # slot that holds another body now (the next step's manifolds, warm starts and kept colors
+        # are matched by slot)
         self._released = []
         # set when a field that decides which bodies are simulated is written; the world then has
         # the next step list its awake bodies from every slot (the device keeps the list otherwise)
@@ -139,6 +150,9 @@ class BodyStorage:
         # the pair history's store counter (ContactBuffers.history_stores) when a body was last
         # released: once it moves on, the released slots may be recycled
         self.history_stores_at_release = 0
+        # the released slots were checked against the stored history since the last release
+        # (the ones it names wait for the next store; the history does not change until then)
+        self.history_checked = False
         self.shapes = []  # host: the Shape object of each slot (None: free)
         self._grow(capacity)
 
@@ -167,7 +181,10 @@ class BodyStorage:
                 wp.copy(a, old[name], count=old_cap)
             new[name] = a
         self.arrays = new
-        self.generation = np.concatenate([self.generation, np.zeros(capacity - old_cap, np.uint32)])
+        if len(self.next_generation) < capacity:
+            self.next_generation = np.concatenate(
+                [self.next_generation, np.zeros(capacity - len(self.next_generation), np.uint32)])
+        self.generation = np.concatenate([self.generation, self.next_generation[old_cap:capacity]])
         self.alive = np.concatenate([self.alive, np.zeros(capacity - old_cap, bool)])
         self.shapes.extend([None] * (capacity - old_cap))
         self.capacity = capacity
@@ -191,6 +208,7 @@ class BodyStorage:
         self.high_water += n - k
         idx = np.array(reused + fresh, dtype=np.int32)
         self.alive[idx] = True
+        self.next_generation[idx] = np.maximum(self.next_generation[idx], self.generation[idx] + 1)
         return idx
 
     def release(self, idx, history_stores):
@@ -198,8 +216,9 @@ class BodyStorage:
         ``recycle_released``)."""
         idx = np.asarray(idx, dtype=np.int32)
         self.history_stores_at_release = history_stores
+        self.history_checked = False
         self.alive[idx] = False
-        self.generation[idx] += 1
+        self.generation[idx] = np.maximum(self.generation[idx] + 1, self.next_generation[idx])
         for i in idx.tolist():
             self.shapes[i] = None
         self._released.extend(idx.tolist())
@@ -214,13 +233,72 @@ class BodyStorage:
     def has_released(self):
         return bool(self._released)
 
-    def recycle_released(self, history_stores):
-        """After a step that stored the pair history (``history_stores``, the contacts' counter,
-        moved on since the release): the slots freed before it may take new bodies."""
-        if self._released and history_stores != self.history_stores_at_release:
-            self._free.extend(self._released)
+    def recycle_released(self, history_stores, history_slots=None):
+        """After a step: the slots freed before it may take new bodies once no stored pair can name
+        them, so that no manifold, warm start or kept color of a destroyed body serves a new one.
+        That holds when the pair history was stored since the release (``history_stores``, the
+        contacts' counter, moved on), and otherwise for the slots ``history_slots()`` (the slots
+        the stored history names; called only then, once per release) leaves out. A step with
+        nothing awake stores no history: without the second test, bodies created and destroyed
+        while the world sleeps would never give their slots back, and the capacity would grow
+        without bound."""
+        if not self._released:
+            return
+        if history_stores != self.history_stores_at_release:
+            freed, self._released = self._released, []
+        elif history_slots is None or self.history_checked:
+            return
+        else:
+            released = np.asarray(self._released, dtype=np.int32)
+            named = np.isin(released, history_slots())
+            freed, self._released = released[~named].tolist(), released[named].tolist()
+            self.history_checked = True
+        if freed:
+            self._free.extend(freed)
             self._free.sort(reverse=True)
-            self._released = []
+
+    # -- state, for save_state / restore_state (warpbody/snapshot.py) ---------------------------
+    def state_arrays(self):
+        """The device buffers that carry state from one step to the next: every declared one."""
+        return dict(self.arrays)
+
+    def state_host(self):
+        """Copies of the host bookkeeping: slots, generations, shapes, flags, versions."""
+        return {"capacity": self.capacity, "generation": self.generation.copy(),
+                "next_generation": self.next_generation.copy(), "alive": self.alive.copy(),
+                "free": list(self._free), "released": list(self._released), "high_water": int(self.high_water),
+                "history_stores_at_release": int(self.history_stores_at_release),
+                "history_checked": bool(self.history_checked), "awake_set_changed": bool(self.awake_set_changed),
+                "pose_version": int(self.pose_version), "topology_version": int(self.topology_version),
+                "shapes": list(self.shapes)}
+
+    def load_state_host(self, host):
+        """Take back ``state_host()``'s bookkeeping (the caller then writes ``state_arrays()``);
+        True when the arrays were reallocated at the snapshot's capacity. Generations never go
+        back: a slot that holds no body in the snapshot gives its next body a generation no
+        handle has had, so handles of bodies made after the snapshot stay stale for good. The
+        versions move on, so the ray queries' caches rebuild."""
+        cap = int(host["capacity"])
+        realloc = cap != self.capacity
+        if realloc:
+            self.arrays = {name: wp.zeros(cap, dtype=dtype, device=self.device) for name, dtype in FIELDS.items()}
+            self.capacity = cap
+        seen = _elementwise_max(self.next_generation, self.generation + self.alive,
+                                host["next_generation"], host["generation"] + host["alive"])
+        self.next_generation = seen
+        self.generation = np.asarray(host["generation"], dtype=np.uint32).copy()
+        self.alive = np.asarray(host["alive"], dtype=bool).copy()
+        dead = ~self.alive
+        self.generation[dead] = np.maximum(self.generation[dead], seen[:cap][dead])
+        self._free, self._released = list(host["free"]), list(host["released"])
+        self.high_water = int(host["high_water"])
+        self.history_stores_at_release = int(host["history_stores_at_release"])
+        self.history_checked = bool(host["history_checked"])
+        self.awake_set_changed = bool(host["awake_set_changed"])
+        self.pose_version = max(self.pose_version, int(host["pose_version"])) + 1
+        self.topology_version = max(self.topology_version, int(host["topology_version"])) + 1
+        self.shapes = list(host["shapes"])
+        return realloc
 
     # -- validation -----------------------------------------------------------------------------
     def check(self, index, generation):
@@ -290,22 +368,33 @@ class BodyStorage:
 FIELDS = {f.name: f.dtype for f in fields(BodyStorage)}  # name → dtype, declaration order
 
 
+def _elementwise_max(*arrays):
+    """The element-wise maximum of uint32 arrays of any lengths (missing entries count as 0)."""
+    out = np.zeros(max(len(a) for a in arrays), dtype=np.uint32)
+    for a in arrays:
+        a = np.asarray(a, dtype=np.uint32)
+        out[: len(a)] = np.maximum(out[: len(a)], a)
+    return out
+
+
 # -- the body API (the world resolves handles to slots and forwards here) ---------------------------
 
 def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
                   friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION, linear_velocities=None,
                   angular_velocities=None, collision_group=None, collision_mask=None):
     """Validate every argument, then write n bodies; returns their BodyArray."""
-    pos = np.asarray(positions, dtype=np.float64) if not hasattr(positions, "numpy") else positions
-    pos = _v.batch(pos, len(pos) if np.ndim(pos) == 2 else -1, 3, "positions")
+    if positions is None:
+        raise InvalidArgumentError("positions must be an (n, 3) array, got None")
+    pos = _v.batch(positions, None, 3, "positions", limit=_v.MAX_LENGTH, unit=" m")  # (n, 3); a wp.array of vec3
     n = len(pos)
     shape_list = _shape_list(shapes, n)
-    m = np.broadcast_to(_v.batch(np.atleast_1d(masses), np.size(masses), None, "masses"), (n,)) \
-        if np.size(masses) in (1, n) else None
-    if m is None:
-        raise InvalidArgumentError(f"masses must be a scalar or have {n} entries")
+    m = _per_body(masses, n, None, "masses", None)
     if np.any(m < 0):
         raise InvalidArgumentError(f"mass must be >= 0 (0 makes a static body), got {m[m < 0][0]}")
+    out = (m != 0) & ((m < _v.MASS_MIN) | (m > _v.MASS_MAX))
+    if np.any(out):
+        raise InvalidArgumentError(f"mass must be 0 (static) or in [{_v.MASS_MIN:g}, {_v.MASS_MAX:g}] kg, "
+                                   f"got {m[out][0]}")
     for k, s in enumerate(shape_list):
         if not s.can_be_dynamic and m[k] > 0:
             raise InvalidArgumentError(f"{type(s).__name__} is static only: mass must be 0")
@@ -315,11 +404,11 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
     if np.any((col < 0) | (col > 1)):
         raise InvalidArgumentError("colors must be RGB in [0, 1]")
     fr = _per_body(friction, n, None, "friction", DEFAULT_FRICTION)
+    _check_scalars("friction", fr)
     re = _per_body(restitution, n, None, "restitution", DEFAULT_RESTITUTION)
-    if np.any(fr < 0) or np.any(re < 0):
-        raise InvalidArgumentError("friction and restitution must be >= 0")
-    lv = _per_body(linear_velocities, n, 3, "linear_velocities", (0.0, 0.0, 0.0))
-    av = _per_body(angular_velocities, n, 3, "angular_velocities", (0.0, 0.0, 0.0))
+    _check_scalars("restitution", re)
+    lv = _per_body(linear_velocities, n, 3, "linear_velocities", (0.0, 0.0, 0.0), *VEC3_LIMITS["linear_velocity"])
+    av = _per_body(angular_velocities, n, 3, "angular_velocities", (0.0, 0.0, 0.0), *VEC3_LIMITS["angular_velocity"])
 
     # mass properties, computed once per distinct shape
     inertia = np.zeros((n, 3))
@@ -339,6 +428,7 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
     with np.errstate(divide="ignore"):
         inv_mass = np.where(static, 0.0, 1.0 / np.where(static, 1.0, m))
         inv_inertia = np.where(inertia > 0, 1.0 / np.where(inertia > 0, inertia, 1.0), 0.0)
+    _check_inertia(m, inertia, inv_inertia, shape_list)
     lv[static] = 0.0
     av[static] = 0.0
     group, mask = default_filters(static)
@@ -430,16 +520,16 @@ def set_batch(world, name, values, idx):
     if name == "rotation":
         vals = _v.quats(_v.batch(values, len(idx), 4, "rotations"))
     elif name in SETTABLE_VEC3:
-        vals = _v.batch(values, len(idx), 3, PLURAL[name])
+        limit, unit = VEC3_LIMITS[name]
+        vals = _v.batch(values, len(idx), 3, PLURAL[name], limit=limit, unit=unit)
         out = np.any((vals < 0) | (vals > 1), axis=1)
         if name == "color" and np.any(out):
             raise InvalidArgumentError(f"color must be RGB in [0, 1], got {vals[out][0].tolist()}")
     elif name in ("collision_group", "collision_mask"):
         vals = filter_bits(values, name, len(idx))
     elif name in SETTABLE_SCALAR:
-        vals = _v.batch(np.asarray(values, dtype=np.float64).reshape(-1), len(idx), None, name)
-        if np.any(vals < 0) or (name.endswith("damping") and np.any(vals > 1)):
-            raise InvalidArgumentError(f"{name} out of range: {vals.tolist()[:4]}")
+        vals = _v.batch(np.reshape(_v.real_array(values, name), -1), len(idx), None, name)
+        _check_scalars(name, vals)
     else:
         raise InvalidArgumentError(f"{name} is read-only")
     if name in ("linear_velocity", "angular_velocity"):
@@ -463,13 +553,11 @@ def set_field(world, body, name, value):
     check(world, body)
     if name in SETTABLE_SCALAR:
         value = _v.scalar(value, name)
-        if value < 0 or (name.endswith("damping") and value > 1):
-            raise InvalidArgumentError(f"{name} must be in [0, 1], got {value}" if name.endswith("damping")
-                                       else f"{name} must be >= 0, got {value}")
+        _check_scalars(name, np.array([value]))
     elif name == "rotation":
         value = _v.quat(value, name)
     elif name in SETTABLE_VEC3:
-        value = _v.vec3(value, name)
+        value = _v.vec3(value, name, *VEC3_LIMITS[name])
     elif name in ("collision_group", "collision_mask"):
         value = filter_bits(value, name)
     set_batch(world, name, [value], np.array([body.index], dtype=np.int32))
@@ -514,7 +602,8 @@ def _vectors_at_points(world, idx, values, name, points):
     """Validate (n, 3) ``values`` and their points (default: the centres) and wake the bodies;
     the kernels' (slots, values, points) arrays, or None for an empty batch."""
     vals = _v.batch(values, len(idx), 3, name)
-    p = world.bodies_storage.read("position", idx) if points is None else _v.batch(points, len(idx), 3, "points")
+    p = world.bodies_storage.read("position", idx) if points is None else \
+        _v.batch(points, len(idx), 3, "points", limit=_v.MAX_LENGTH, unit=" m")
     island.wake(world, idx)  # every check passed
     if not len(idx):
         return None
@@ -540,12 +629,44 @@ def _shape_list(shapes, n):
     return shapes
 
 
-def _per_body(value, n, width, name, default):
+def _per_body(value, n, width, name, default, limit=None, unit=""):
+    """One value for all n bodies or one per body (numpy, a sequence, a Warp array): an (n,) or
+    (n, width) float64 copy, finite in float32, within ±limit when given."""
     if value is None:
+        if default is None:
+            raise InvalidArgumentError(f"{name} must be given, got None")
         value = default
-    a = np.asarray(value, dtype=np.float64) if not hasattr(value, "numpy") else value.numpy()
-    single = a.shape == (() if width is None else (width,))
-    if single:
-        a = _v.batch(a[None] if width else a.reshape(1), 1, width, name)
-        return np.repeat(a, n, axis=0).copy()
-    return _v.batch(a, n, width, name).copy()
+    a = _v.real_array(value, name)
+    one = () if width is None else (width,)
+    if a.shape == one:
+        a = np.repeat(a[None], n, axis=0)
+    elif a.shape != (n,) + one:
+        raise InvalidArgumentError(f"{name} must be one value{' of shape ' + str(one) if one else ''} or one per "
+                                   f"body, shape {(n,) + one}; got shape {a.shape}")
+    return _v.batch(a, n, width, name, limit=limit, unit=unit)
+
+
+def _check_scalars(name, vals):
+    """A scalar field's range (SCALAR_RANGES): friction in [0, FRICTION_MAX], restitution and
+    damping in [0, 1]."""
+    lo, hi = SCALAR_RANGES[name]
+    bad = (vals < lo) | (vals > hi)
+    if np.any(bad):
+        v = float(vals[bad][0])
+        what = f">= {lo:g}" if v < lo and name == "friction" else f"in [{lo:g}, {hi:g}]"
+        raise InvalidArgumentError(f"{name} must be {what}, got {v}")
+
+
+def _check_inertia(mass, inertia, inv_inertia, shapes):
+    """A dynamic body's inertia (mass × size²) and its inverse must be finite and non-zero in
+    float32, the stored precision (a mass and a size each in range can still overflow it)."""
+    dyn = np.flatnonzero(mass > 0)
+    with np.errstate(over="ignore", under="ignore"):
+        i32, inv32 = inertia[dyn].astype(np.float32), inv_inertia[dyn].astype(np.float32)
+    ok = (np.isfinite(i32) & (i32 > 0) & np.isfinite(inv32) & (inv32 > 0)).all(axis=1)
+    if not ok.all():
+        k = int(dyn[np.argmin(ok)])
+        raise InvalidArgumentError(
+            f"a mass of {mass[k]:g} kg on {shapes[k]!r} gives the inertia {inertia[k].tolist()} kg m², which "
+            "float32 (the stored precision) cannot hold together with its inverse: use a smaller mass or size "
+            "for a large body, a larger one for a small body")

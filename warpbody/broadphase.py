@@ -90,6 +90,7 @@ class Broadphase:
             old = self.plane_slots.numpy() if self.body_capacity else np.zeros(0, np.int32)
             self.plane_slots = wp.zeros(B, dtype=int, device=d)
             if len(old):
+                old = old[:B]  # (restore_state may shrink the capacity back)
                 self.plane_slots.assign(np.concatenate([old, np.zeros(B - len(old), np.int32)]))
             self.bvh = wp.Bvh(self.aabb_lower, self.aabb_upper)
             self.body_capacity = B
@@ -179,6 +180,39 @@ class Broadphase:
         wp.launch(k.clear_dirty_leaves, dim=threads, inputs=[threads, self.dirty_count, self.dirty_list],
                   outputs=[self.leaf_dirty], device=self.device)
         wp.launch(k.end_refit, dim=1, outputs=[self.dirty_count, self.refit_count], device=self.device)
+
+    # -- state, for save_state / restore_state (warpbody/snapshot.py) ---------------------------
+    STATE = ("aabb_lower", "aabb_upper", "leaf_dirty", "dirty_list", "dirty_count", "refit_needed", "refit_count",
+             "row_count", "row_offset", "row_overflow", "awake_count", "awake_list", "prev_awake",
+             "prev_awake_count", "list_rebuild", "plane_slots", "plane_count")
+
+    def state_arrays(self):
+        """The buffers that carry state across steps: all but the candidate rows (row_pairs,
+        row_margin: each step's query fills an awake body's row before anything reads it)."""
+        return {name: getattr(self, name) for name in self.STATE}
+
+    def state_host(self):
+        """The capacities."""
+        return {"body_capacity": self.body_capacity, "row_capacity": self.row_capacity}
+
+    def load_state_host(self, host):
+        """Reallocate at the snapshot's capacities when they differ (True then)."""
+        bodies, rows = int(host["body_capacity"]), int(host["row_capacity"])
+        if bodies == self.body_capacity and rows == self.row_capacity:
+            return False
+        self.resize(bodies, row_capacity=rows)
+        return True
+
+    def sync_tree(self, rebuild):
+        """After the AABBs were written back: the tree takes them as its leaves' bounds (a refit
+        keeps its topology, a rebuild makes one; ``rebuild`` for a tree that never saw them).
+        Which pairs a step finds does not depend on the topology (rows are sorted by partner,
+        dirty leaves tested by brute force), only on the clean leaves' bounds matching the AABBs;
+        the leaf_dirty / dirty_list / refit_count / list_rebuild state stays as written back."""
+        if rebuild:
+            self.bvh.rebuild()
+        else:
+            self.bvh.refit()
 
     def refitted_since_rebuild(self):
         """Host read-back (between steps, every TREE_REBUILD_INTERVAL steps)."""

@@ -77,6 +77,28 @@ class ConstraintGraph:
         self.stride = grid_threads(d, capacity)  # threads of a pass over one color's constraints
         self.batch_stride = grid_threads(d, self.batch_capacity)  # ... over one color's batches
 
+    # -- state, for save_state / restore_state (warpbody/snapshot.py) ---------------------------
+    STATE = ("constraint_color", "prev_color", "color_order", "batch_start", "batch_constraint", "body_claim",
+             "body_colors", "color_count", "color_start", "color_cursor", "graph_state", "cursor",
+             "overflow_cursor", "loop")
+
+    def state_arrays(self):
+        """Every buffer (prev_color, the kept colors, is the state; the rest is rebuilt each step
+        and small)."""
+        return {name: getattr(self, name) for name in self.STATE}
+
+    def state_host(self):
+        """The capacities."""
+        return {"capacity": self.capacity, "body_capacity": int(self.body_claim.shape[0])}
+
+    def load_state_host(self, host):
+        """Reallocate at the snapshot's capacities when they differ (True then)."""
+        cap, bodies = int(host["capacity"]), int(host["body_capacity"])
+        if cap == self.capacity and bodies == self.body_claim.shape[0]:
+            return False
+        self.resize(cap, bodies)
+        return True
+
     def color(self, bodies: BodyStorage, constraint_count: wp.array, constraint_bodies: wp.array,
               constraint_active: wp.array, constraint_previous: wp.array) -> None:
         """``constraint_previous``: each constraint's slot last step (-1: new), whose color it keeps."""

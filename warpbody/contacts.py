@@ -28,8 +28,9 @@ class ContactBuffers:
     pair_count = Buffer(int, "-", "pairs this step", per="one")
     pair_overflow = Buffer(int, "-", "pairs needed when over capacity (0: none)", per="one")
     history_stores = Buffer(int, "-", "steps that stored the pair history (a step with nothing "
-                            "awake keeps last one's): a freed slot takes a new body only once this moved on, "
-                            "so no stored pair names a reused slot", per="one")
+                            "awake keeps last one's): a freed slot takes a new body once this moved on, or "
+                            "after a step if the stored pairs do not name it, so no stored pair names a reused "
+                            "slot", per="one")
     # ---- per pair (P,)
     pairs = Buffer(wp.vec2i, "-", "body slots (a, b); a owns the pair (found it)", per="pair")
     pair_margin = Buffer(float, "m", "speculative distance: points closer than it are kept", per="pair")
@@ -137,6 +138,37 @@ class ContactBuffers:
         """The buffer table as text: name, length, dtype, unit, meaning."""
         return describe(cls, {"one": "1", "pair": "P", "point": "4P", "batch": "NB", "body": "B"})
 
+    def history_rows(self):
+        """Rows of the stored pair history (a host read-back): the next step matches its pairs
+        against prev_pairs[:n], through each owner's prev_row_offset / prev_row_count."""
+        return min(int(self.prev_row_count.numpy().sum()), self.capacity)
+
+    def history_slots(self):
+        """The body slots the stored pair history names (a host read-back, between steps)."""
+        return np.unique(self.prev_pairs.numpy()[: self.history_rows()])
+
+    # -- state, for save_state / restore_state (warpbody/snapshot.py) ---------------------------
+    def state_arrays(self):
+        """The buffers that carry state into the next step, each with how many leading entries do
+        (None: all): every one but the solver rows (per batch: rebuilt from the manifolds before
+        each step reads them), the per-pair and per-point ones up to the last step's pairs and the
+        stored history (no kernel reads past them)."""
+        n = min(max(int(self.pair_count.numpy()[0]), self.history_rows()), self.capacity)
+        live = {"pair": n, "point": n * MAX_POINTS}
+        return {f.name: (self.arrays[f.name], live.get(f.per)) for f in fields(ContactBuffers) if f.per != "batch"}
+
+    def state_host(self):
+        """The capacities."""
+        return {"capacity": self.capacity, "body_capacity": int(self.arrays["prev_row_offset"].shape[0])}
+
+    def load_state_host(self, host):
+        """Reallocate at the snapshot's capacities when they differ (True then)."""
+        cap, bodies = int(host["capacity"]), int(host["body_capacity"])
+        if cap == self.capacity and bodies == self.arrays["prev_row_offset"].shape[0]:
+            return False
+        self.resize(cap, bodies)
+        return True
+
 
 @dataclass
 class Contacts:
@@ -155,7 +187,11 @@ class Contacts:
 
 
 def contacts_view(c, substeps):
-    """``World.contacts()``: the points of the last step from the buffers ``c`` (host copies)."""
+    """``World.contacts()``: the points of the last step from the buffers ``c`` (host copies), as
+    numpy arrays with one row per point. ``body_a``/``body_b`` are slots (``world.handle(slot)``
+    gives the handle), ``position`` the midpoint of the two surface points [m], ``normal`` unit
+    from a to b, ``separation`` [m] (negative: penetration), ``normal_impulse`` [N s] the normal
+    impulse over the fixed step."""
     n = int(c.pair_count.numpy()[0])
     counts = c.manifold_point_count.numpy()[:n]
     pairs = c.pairs.numpy()[:n]

@@ -90,6 +90,22 @@ class Interpolation:
         self.counts = wp.array([B, 0], dtype=int, device=d)
         self.parity.zero_()
 
+    # -- state, for save_state / restore_state (warpbody/snapshot.py) ---------------------------
+    def state_arrays(self):
+        """Every buffer: the list of bodies to blend is state."""
+        return {"pending": self.pending, "lists": self.lists, "counts": self.counts, "parity": self.parity}
+
+    def state_host(self):
+        """The body capacity."""
+        return {"capacity": self.capacity}
+
+    def load_state_host(self, host):
+        """Reallocate at the snapshot's body capacity when it differs (True then)."""
+        if int(host["capacity"]) == self.capacity:
+            return False
+        self.resize(int(host["capacity"]))
+        return True
+
 
 def mark_moving_bodies(bodies: BodyStorage, interp: Interpolation, broadphase: Broadphase) -> None:
     """``broadphase``: the broadphase, whose awake list holds the bodies that move this step."""

@@ -115,6 +115,23 @@ class Islands:
         self.island_awake = wp.zeros(body_capacity, dtype=int, device=d)
         self.wake_label = wp.zeros(body_capacity, dtype=int, device=d)
 
+    # -- state, for save_state / restore_state (warpbody/snapshot.py) ---------------------------
+    def state_arrays(self):
+        """Every buffer (most are rebuilt each step; kept whole, they cost little)."""
+        return {name: getattr(self, name) for name in ("body_touching", "island_parent", "island_awake",
+                                                       "wake_label", "wake_request", "loop")}
+
+    def state_host(self):
+        """The body capacity."""
+        return {"body_capacity": int(self.body_touching.shape[0])}
+
+    def load_state_host(self, host):
+        """Reallocate at the snapshot's body capacity when it differs (True then)."""
+        if int(host["body_capacity"]) == self.body_touching.shape[0]:
+            return False
+        self.resize(int(host["body_capacity"]))
+        return True
+
     def wake_touched(self, bodies: "BodyStorage", contacts: "ContactBuffers", broadphase: "Broadphase",
                      woke: wp.array) -> None:
         """After the narrowphase: wake the sleeping islands that awake bodies touch, in this step

@@ -18,8 +18,12 @@ The row it converges to is an implicit spring–damper per unit effective mass m
 
 (REFERENCES' mapping ERP = hk/(hk + c), CFM = 1/(hk + c), with Bullet's CFM per unit effective mass
 and per step). The solver applies it with Box2D v3's soft-constraint coefficients at each substep,
-so the physical spring does not depend on the substep count. A rigid row (CFM 0) removes
-1 − (1 − ERP)^(1/n) of its error per substep, ERP over the step. See ``cfm_erp_from_frequency``,
+so the physical spring does not depend on the substep count. A rigid row (CFM 0) closes ERP of
+its error per step in the position projection after the substeps (its velocity bias only holds it
+where the step began); a force-capped pull, which the projection leaves alone, removes
+1 − (1 − ERP)^(1/n) of its error per substep by its bias. A step shorter than 1 ms gets the rate and
+the spring of a 1 ms step (kernels/joints.py, MIN_SOFTNESS_STEP): every coefficient stays finite for
+any step, where ERP / h and ERP / (CFM h²) grow without bound. See ``cfm_erp_from_frequency``,
 ``frequency_from_cfm_erp``, ``cfm_erp_from_spring`` and ``spring_from_cfm_erp``.
 
 Device buffers: declared on JointStorage, one row per joint (J = joint capacity; rows
@@ -269,7 +273,8 @@ class Generic6DofConstraint:
 
     # limits and parameters -----------------------------------------------------------------------
     def set_linear_limits(self, lower, upper):
-        """[m] per axis of frame A; lower == upper locks, lower > upper frees, lower < upper limits."""
+        """[m] per axis of frame A; lower == upper locks, lower > upper frees, lower < upper limits.
+        Limits are finite (±inf is refused, as by ``set_limit``: free an axis with lower > upper)."""
         self._set_limits(0, lower, upper, "linear")
 
     def set_angular_limits(self, lower, upper):
@@ -328,9 +333,9 @@ class Generic6DofConstraint:
         return _v.read_only(self._upper[3:].copy())
 
     def set_limit(self, axis, lower, upper):
-        """One axis (0–2 linear, 3–5 angular), Bullet's setLimit."""
+        """One axis (0–2 linear, 3–5 angular), Bullet's setLimit; finite limits, as ``set_linear_limits``."""
         a = _axis(axis)
-        lo, hi = _v.scalar(lower, "lower"), _v.scalar(upper, "upper")
+        lo, hi = _limits(lower, "lower", ()), _limits(upper, "upper", ())
         if a >= 3 and lo <= hi and (lo < -math.pi or hi > math.pi):
             raise InvalidArgumentError("angular limits must lie in [-pi, pi]")
         self._lower[a], self._upper[a] = lo, hi
@@ -481,6 +486,65 @@ class FixedConstraint(Generic6DofConstraint):
         super().__init__(body_a, Transform(), body_b, None)
 
 
+# the constraint classes a snapshot file can name (warpbody/snapshot.py)
+CONSTRAINT_TYPES = {cls.__name__: cls for cls in (Generic6DofConstraint, PointToPointConstraint, HingeConstraint,
+                                                    SliderConstraint, FixedConstraint)}
+
+
+def constraint_record(c):
+    """What ``restore_state`` needs to put ``c`` back as it is now: the object, its class name,
+    its bodies, its frames (the Transform objects and copies of their values) and parameters."""
+    fa, fb = c._frame_a, c._frame_b
+    return {"object": c, "type": type(c).__name__, "body_a": c.body_a, "body_b": c.body_b,
+            "frame_a": fa, "frame_a_origin": fa._origin.copy(), "frame_a_rotation": fa._rotation.copy(),
+            "frame_b": fb, "frame_b_origin": fb._origin.copy(), "frame_b_rotation": fb._rotation.copy(),
+            "lower": c._lower.copy(), "upper": c._upper.copy(), "stop_cfm": c._cfm.copy(), "stop_erp": c._erp.copy(),
+            "max_force": float(c._max_force), "disable_collisions": bool(c._disable_collisions)}
+
+
+RECORD_SHAPES = {"frame_a_origin": 3, "frame_a_rotation": 4, "frame_b_origin": 3, "frame_b_rotation": 4,
+                 "lower": 6, "upper": 6, "stop_cfm": 6, "stop_erp": 6}
+
+
+def constraint_from_record(rec):
+    """A new constraint object (in no world) from a record whose "object" and frames are missing
+    (a snapshot file's): its class by name, bodies, frames and parameters exactly as recorded.
+    Fills the record's "object", "frame_a" and "frame_b"; raises InvalidArgumentError naming
+    what does not fit."""
+    cls = CONSTRAINT_TYPES.get(rec.get("type"))
+    if cls is None:
+        raise InvalidArgumentError(f"unknown constraint type {rec.get('type')!r}")
+    for name, n in RECORD_SHAPES.items():
+        a = np.asarray(rec.get(name), dtype=np.float64)
+        if a.shape != (n,) or np.any(np.isnan(a)) or (name not in ("lower", "upper") and not np.all(np.isfinite(a))):
+            raise InvalidArgumentError(f"constraint {name} must be {n} finite numbers, got {rec.get(name)!r:.60}")
+    c = cls.__new__(cls)
+    rec["object"], rec["frame_a"], rec["frame_b"] = c, Transform(), Transform()
+    _put_back(c, rec)
+    c._world, c._slot = None, -1
+    return c
+
+
+def _put_back(c, rec):
+    """Give ``c`` the bodies, frames and parameters of its record (no wake, nothing marked: the
+    joint rows come back with the rest of the snapshot)."""
+    c.body_a, c.body_b = rec["body_a"], rec["body_b"]
+    frames = (rec["frame_a"], rec["frame_b"])
+    for old in (getattr(c, "_frame_a", None), getattr(c, "_frame_b", None)):
+        if old is not None and all(old is not f for f in frames):  # replaced since: edits of it are not ours
+            old._owners = [r for r in old._owners if r() is not c]
+    for f, side in zip(frames, "ab"):
+        if not any(r() is c for r in f._owners):
+            f._owners.append(weakref.ref(c))
+        f._origin = np.array(rec[f"frame_{side}_origin"], dtype=np.float64)
+        f._rotation = np.array(rec[f"frame_{side}_rotation"], dtype=np.float64)
+    c._frame_a, c._frame_b = frames
+    c._lower, c._upper = np.array(rec["lower"], dtype=np.float64), np.array(rec["upper"], dtype=np.float64)
+    c._cfm, c._erp = np.array(rec["stop_cfm"], dtype=np.float64), np.array(rec["stop_erp"], dtype=np.float64)
+    c._max_force = float(rec["max_force"])
+    c._disable_collisions = bool(rec["disable_collisions"])
+
+
 def _rotation_from_x(axis, name):
     """A rotation taking +x onto ``axis``."""
     v = _v.vec3(axis, name)
@@ -504,13 +568,26 @@ def _relative_frame(body_a, frame_a, body_b):
 
 
 def _limit_vec(v, name):
-    try:
-        a = np.asarray(v, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidArgumentError(f"{name} limits must be 3 numbers") from e
-    if a.shape != (3,) or np.any(np.isnan(a)):
-        raise InvalidArgumentError(f"{name} limits must be 3 numbers (no NaN), got {v!r}")
-    return a
+    return _limits(v, f"{name} limits", (3,))
+
+
+def _limits(value, name, shape):
+    """One limit (``shape`` ()) or three ((3,)) [m, rad]: real numbers, finite in float32 (they are
+    stored so). One rule for every limit setter: ±inf is refused as NaN is, since an axis without a
+    stop is freed with lower > upper (Bullet's rule) and a one-sided limit takes a far finite bound,
+    as load_usd closes one at wb.usd.LIMIT_INFINITY (1e9 m); an infinite bound would reach the
+    solver's lock rows and the drawn limit lines as inf - inf."""
+    what = "a number" if shape == () else "3 numbers"
+    a = _v.real_array(value, name, what)
+    if a.shape != shape:
+        raise InvalidArgumentError(f"{name} must be {what}, got shape {a.shape}")
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = np.isfinite(a.astype(np.float32))
+    if not np.all(finite):
+        raise InvalidArgumentError(
+            f"{name} must be finite (in float32, as stored), got {a.tolist()}: free an axis with lower > upper, "
+            "and give a one-sided limit a far finite bound (load_usd uses wb.usd.LIMIT_INFINITY, 1e9 m)")
+    return float(a) if shape == () else a
 
 
 def _axis(axis):
@@ -726,6 +803,61 @@ class JointStorage:
         self.linked_count = len(keys)
         self.linked_keys = wp.array(keys if len(keys) else np.zeros(1, np.int64), dtype=wp.int64,
                                     device=self.device)
+
+    # state, for save_state / restore_state (warpbody/snapshot.py) -------------------------------
+    def state_arrays(self):
+        """Every declared buffer (the rows, their impulses and applied forces)."""
+        return dict(self.arrays)
+
+    def state_host(self):
+        """The constraints (``constraint_record`` of each, in row order), the host colors, the
+        rows waiting for an upload, and the linked pairs."""
+        return {"capacity": self.capacity, "count": self.count, "colors": [tuple(c) for c in self.colors],
+                "dirty": sorted(self._dirty), "reset": sorted(self._reset), "linked_count": int(self.linked_count),
+                "linked_keys": self.linked_keys.numpy().copy(),
+                "constraints": [constraint_record(c) for c in self.constraints]}
+
+    @staticmethod
+    def check_state_host(host, world):
+        """Raise InvalidArgumentError, changing nothing, when a constraint of the snapshot is in
+        another world now."""
+        for rec in host["constraints"]:
+            c = rec["object"]
+            if c._world is not None and c._world is not world:
+                raise InvalidArgumentError(f"{c!r} of the snapshot is in another world now: remove it there first")
+
+    def load_state_host(self, host, world):
+        """The snapshot's constraints come back: the same objects (new ones for a file's) in the
+        same rows, with their frames and parameters as they were; a constraint added since leaves
+        the world, one removed since comes back. The caller then writes ``state_arrays()``. True
+        when a buffer was reallocated or what the step graph bakes in (count, colors, linked
+        pairs) changed."""
+        before = (self.count, list(self.colors), self.linked_count)
+        kept = {id(rec["object"]) for rec in host["constraints"]}
+        for c in self.constraints:
+            if id(c) not in kept:
+                c._world, c._slot = None, -1
+        self.constraints = []
+        for slot, rec in enumerate(host["constraints"]):
+            c = rec["object"]
+            _put_back(c, rec)
+            c._world, c._slot = world, slot
+            self.constraints.append(c)
+        self.count = int(host["count"])
+        cap = int(host["capacity"])
+        changed = cap != self.capacity
+        if changed:
+            self.arrays = {f.name: wp.zeros(cap, dtype=f.dtype, device=self.device) for f in fields(JointStorage)}
+            self.capacity = cap
+        self.colors = [(int(b), int(n)) for b, n in host["colors"]]
+        self._dirty = {int(s) for s in host["dirty"]}
+        self._reset = {int(s) for s in host["reset"]}
+        keys = np.asarray(host["linked_keys"], dtype=np.int64)
+        if not np.array_equal(self.linked_keys.numpy(), keys):
+            self.linked_keys = wp.array(keys, dtype=wp.int64, device=self.device)
+            changed = True
+        self.linked_count = int(host["linked_count"])
+        return changed or before != (self.count, self.colors, self.linked_count)
 
     # launches (inside the captured step) ---------------------------------------------------------
     def project(self, b):

@@ -193,8 +193,11 @@ class StepPipeline:
                                                                                   self.alpha))
 
     def profile_step(self, dt: float) -> dict:
-        """One fixed step uncaptured, timing each stage; returns {stage: seconds} (see
-        ``World.profile_step``)."""
+        """One fixed step uncaptured, timing each stage; returns {stage: seconds} (``World.profile_step``).
+
+        The stages are the same calls the captured graph replays; timing them one by one costs the
+        Python launch overhead the graph removes, reported separately as ``other`` (the time
+        between the stages)."""
         times = {}
 
         @contextlib.contextmanager
@@ -238,7 +241,8 @@ class StepPipeline:
 
     def _end_steps(self, n, h):
         if self.bodies.has_released:
-            self.bodies.recycle_released(int(self.host_view(self.contacts.history_stores)[0]))
+            self.bodies.recycle_released(int(self.host_view(self.contacts.history_stores)[0]),
+                                         self.contacts.history_slots)
         # user forces last one step() call, as in Bullet
         if self.forces_applied:
             self.launch_small("clear_forces", lambda: integrate.clear_forces(self.bodies))
@@ -273,6 +277,38 @@ class StepPipeline:
         self.constraint_graph.resize(pairs, cap)
         self.joints.rebuild_topology(cap, self.bodies.inv_mass.numpy())
         self.invalidate()
+
+    # -- state, for save_state / restore_state (warpbody/snapshot.py) -------------------------------
+    BAKED = ("substeps", "solver_iterations", "sleeping", "deactivation_time", "has_restitution")
+
+    def state_arrays(self):
+        """The device flags and scalars."""
+        return {"guard": self.guard, "find_contacts_again": self.find_contacts_again, "maybe_awake": self.maybe_awake,
+                "steps_completed": self.steps_completed, "dt": self.dt, "alpha": self.alpha}
+
+    def state_host(self):
+        """The settings the graph bakes in, the clock and the step flags."""
+        host = {name: getattr(self, name) for name in self.BAKED}
+        host.update(gravity=self.gravity.copy(), forces_applied=self.forces_applied, graph_dt=self.graph_dt,
+                    time=self.time, step_count=self.step_count, tree_dirty=self.tree_dirty,
+                    tree_built_at=self.tree_built_at)
+        return host
+
+    def load_state_host(self, host, buffers_changed):
+        """Take back ``state_host()``'s values; the graph is re-captured only when a baked-in
+        setting differs or ``buffers_changed`` (reallocated buffers, another joint layout)."""
+        gravity = np.array(host["gravity"], dtype=np.float64)
+        if buffers_changed or not np.array_equal(gravity, self.gravity) or \
+                any(getattr(self, name) != host[name] for name in self.BAKED):
+            self.invalidate()
+        self.gravity = gravity
+        self.substeps, self.solver_iterations = int(host["substeps"]), int(host["solver_iterations"])
+        self.sleeping, self.has_restitution = bool(host["sleeping"]), bool(host["has_restitution"])
+        self.deactivation_time = float(host["deactivation_time"])
+        self.forces_applied = bool(host["forces_applied"])
+        self.graph_dt = None if host["graph_dt"] is None else float(host["graph_dt"])
+        self.time, self.step_count = float(host["time"]), int(host["step_count"])
+        self.tree_dirty, self.tree_built_at = bool(host["tree_dirty"]), int(host["tree_built_at"])
 
     # -- the graphs and the flags -------------------------------------------------------------------
     def fixed_step_graph(self):

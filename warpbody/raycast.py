@@ -4,12 +4,13 @@ The world owns one ``RayCaster``. Ray queries never see a stale world: before ea
 compares the world's pose and topology counters (bumped by create/destroy, position/rotation
 writes and every step) with those its structures were built at, and brings them up to date: tight
 AABBs of the bounded bodies (one kernel), then for closest hits a uniform grid (count → scan →
-fill kernels; cell size and box from the median body size and the 1st/99th percentile of the
-boxes) plus a small tree of the bodies the grid leaves out, and for all hits a tree over every
-bounded body (refitted when bodies moved, rebuilt when they came or went or after
-REBUILD_INTERVAL refits). The broadphase tree is not reused: its boxes are swept and padded for the
-step that computed them, and stale once that step has moved the bodies. Rays test the simulated
-pose (``body.position``), not the interpolated one.
+fill kernels; cell size and box from the median body size, the 1st/99th percentile of the boxes
+and the interquartile fences of their centres, with at most GRID_CELLS_PER_BODY cells per body and
+GRID_MAX_CELLS in all) plus a small tree of the bodies the grid leaves out (huge or far ones), and
+for all hits a tree over every bounded body (refitted when bodies moved, rebuilt when they came or
+went or after REBUILD_INTERVAL refits). The broadphase tree is not reused: its boxes are swept and
+padded for the step that computed them, and stale once that step has moved the bodies. Rays test
+the simulated pose (``body.position``), not the interpolated one.
 
 Buffers (B = body capacity, T = bounded live bodies, C = grid cells, n = rays of the call,
 K = hit cap per ray of an all-hits call):
@@ -37,7 +38,8 @@ hit_count      (n,)    int32  all-hits: hits stored in row i (≤ K)
 hit_overflow   (n,)    int32  all-hits: hits of ray i that did not fit in its row
 =============  ======  =====  ==================================================================
 
-Ray buffers are allocated per call at the call's size: there is no cap on the number of rays.
+Ray buffers are allocated per call at the call's size: there is no cap on the number of rays. A
+segment may be at most MAX_RAY_LENGTH (1e18 m) long: a longer one is an InvalidArgumentError.
 """
 
 from dataclasses import dataclass
@@ -61,8 +63,15 @@ TREE_CONSTRUCTOR = "sah"  # on the CPU: the best rays/s on the islands scene (be
 GRID_MIN_BODIES = 64
 GRID_CELL_SCALE = 1.5
 GRID_CELLS_PER_BODY = 16
+GRID_MAX_CELLS = 1 << 22  # whatever the bodies: int32 cell indices, 3 × 16 MB of cell counters at most
 GRID_MAX_SPAN = 27
 GRID_OUTLIER_CELLS = 8.0
+# the grid box also stays within GRID_FENCE interquartile ranges of the box centres' quartiles
+# (Tukey's far-out fences): a few far-flung bodies move the 1st/99th percentiles, not the quartiles
+GRID_FENCE = 3.0
+# [m] the longest segment a ray query takes: the kernels work in float32 and square lengths
+# (|d|² overflows past ~1.8e19 m); a longer segment is an InvalidArgumentError, never clipped
+MAX_RAY_LENGTH = _v.MAX_LENGTH
 BIG_LINEAR = 8  # up to this many bodies outside the grid are tested one by one, not via their tree
 DEFAULT_MAX_HITS = 16  # per-ray hit cap of ray_cast_batch_all unless told
 # shoot_box defaults, as the Bullet demos' ShootBox: a unit box of 1 kg at 40 m/s
@@ -211,6 +220,7 @@ class RayCaster:
         in_grid = np.zeros(n, np.int32)
         if n >= GRID_MIN_BODIES:
             self._build_grid(n)
+        if self.grid_on:
             in_grid = self.in_grid.numpy()[:n]
         if not self.grid_on:
             self.cell_start = self.cell_count = self.cell_items = wp.zeros(1, dtype=int, device=d)
@@ -229,18 +239,37 @@ class RayCaster:
 
     def _build_grid(self, n):
         """Grid box and cell size from robust statistics of the leaf boxes (far-flung bodies and
-        bodies much larger than a cell stay out of it), then count → scan → fill."""
+        bodies much larger than a cell stay out of it), then count → scan → fill. The number of
+        cells is bounded (GRID_CELLS_PER_BODY per leaf, GRID_MAX_CELLS in all) whatever the boxes."""
         d = self.device
-        lo, hi = self.aabb_lower.numpy()[:n], self.aabb_upper.numpy()[:n]
+        lo, hi = self.aabb_lower.numpy()[:n].astype(np.float64), self.aabb_upper.numpy()[:n].astype(np.float64)
+        finite = np.isfinite(lo).all(axis=1) & np.isfinite(hi).all(axis=1)
+        if finite.sum() < GRID_MIN_BODIES:
+            return  # no grid: every leaf goes to the small tree
+        lo, hi = lo[finite], hi[finite]
         cell = GRID_CELL_SCALE * float(np.median((hi - lo).max(axis=1)))
-        glo = np.maximum(lo.min(axis=0), np.percentile(lo, 1, axis=0) - GRID_OUTLIER_CELLS * cell)
-        ghi = np.minimum(hi.max(axis=0), np.percentile(hi, 99, axis=0) + GRID_OUTLIER_CELLS * cell)
+        centre = 0.5 * (lo + hi)
+        q1, q3 = np.percentile(centre, 25, axis=0), np.percentile(centre, 75, axis=0)
+        fence = GRID_FENCE * (q3 - q1)
+        margin = GRID_OUTLIER_CELLS * cell
+        glo = np.maximum.reduce([lo.min(axis=0), np.percentile(lo, 1, axis=0) - margin, q1 - fence - margin])
+        ghi = np.minimum.reduce([hi.max(axis=0), np.percentile(hi, 99, axis=0) + margin, q3 + fence + margin])
         ext = np.maximum(ghi - glo, 1e-3)
-        while True:
-            dims = np.maximum(np.ceil(ext / cell), 1).astype(np.int64)
-            if np.prod(dims) <= GRID_CELLS_PER_BODY * n:
-                break
-            cell *= 1.25
+        cap = min(GRID_CELLS_PER_BODY * n, GRID_MAX_CELLS)
+
+        def dims_at(k):  # cells per axis with the cell grown k times by 1.25 (float64: no overflow)
+            return np.maximum(np.ceil(ext / (cell * 1.25 ** k)), 1.0)
+
+        # the fewest growths that fit the cap (the cell count falls as the cell grows): bisect
+        # between none and ``top``, where one cell spans the grid's longest side (2 more for rounding)
+        grow, top = 0, int(np.ceil(np.log(max(ext.max() / cell, 1.0)) / np.log(1.25))) + 2
+        if np.prod(dims_at(0)) > cap:
+            while top - grow > 1:  # invariant: dims_at(grow) too many cells, dims_at(top) within the cap
+                mid = (grow + top) // 2
+                grow, top = (grow, mid) if np.prod(dims_at(mid)) <= cap else (mid, top)
+            grow = top
+        cell *= 1.25 ** grow
+        dims = dims_at(grow).astype(np.int64)
         ghi = glo + dims * cell  # whole cells
         self.grid_lower, self.grid_upper = wp.vec3(*glo.tolist()), wp.vec3(*ghi.tolist())
         self.cell_size, self.grid_dims = float(cell), wp.vec3i(*dims.tolist())
@@ -269,6 +298,7 @@ class RayCaster:
         b = _rays(ends, "ray ends")
         if a.shape != b.shape:
             raise InvalidArgumentError(f"ray origins {a.shape} and ends {b.shape} differ in shape")
+        _check_lengths(a, b)
         group = filter_bits(collision_group, "collision_group")
         mask = filter_bits(collision_mask, "collision_mask")
         if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
@@ -372,12 +402,9 @@ def ray_test_all(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collis
     a, b = _segment(ray_from, ray_to)
     q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
                                exclude)
-    cap = DEFAULT_MAX_HITS
-    while True:  # every hit: grow the row until nothing overflows
-        r = world.ray_caster.cast_all(world, q, cap)
-        if r.overflow[0] == 0:
-            break
-        cap = int(r.count[0] + r.overflow[0])
+    r = world.ray_caster.cast_all(world, q, DEFAULT_MAX_HITS)
+    if r.overflow[0]:  # every hit: once more with a row that holds them all (the query is deterministic)
+        r = world.ray_caster.cast_all(world, q, int(r.count[0] + r.overflow[0]))
     return [RayHit(True, world.handle(int(r.body[0, i])), _v.read_only(r.point[0, i].astype(np.float64)),
                    _v.read_only(r.normal[0, i].astype(np.float64)), float(r.fraction[0, i]))
             for i in range(r.count[0])]
@@ -429,20 +456,36 @@ def _camera(camera):
 
 
 def _rays(values, name):
-    """(n, 3) contiguous float32 copy-free where possible; finite. A zero-length ray hits nothing."""
-    if isinstance(values, wp.array):
-        values = values.numpy()
-    if isinstance(values, np.ndarray) and values.dtype.kind not in "fiu":
-        raise InvalidArgumentError(f"{name} must be numeric, got dtype {values.dtype}")
-    try:
-        a = np.ascontiguousarray(values, dtype=np.float32)
-    except (TypeError, ValueError) as e:
-        raise InvalidArgumentError(f"{name} must be a numeric (n, 3) array") from e
+    """(n, 3) contiguous float32, copy-free where possible; finite in float32 (real numbers only:
+    complex, bool, str and object arrays are refused by name). A zero-length ray hits nothing."""
+    a = _v.real_array(values, name, "a numeric (n, 3) array", copy=False)
     if a.ndim != 2 or a.shape[1] != 3:
         raise InvalidArgumentError(f"{name} must have shape (n, 3), got {a.shape}")
+    with np.errstate(over="ignore", invalid="ignore"):
+        a = np.ascontiguousarray(a, dtype=np.float32)
     if not np.isfinite(a).all():
-        raise InvalidArgumentError(f"{name} must be finite (and fit in float32)")
+        raise InvalidArgumentError(f"{name} must be finite (and fit in float32: |x| <= {_v.FLOAT32_MAX:.4g})")
     return a
+
+
+def _check_lengths(a, b):
+    """Refuse a segment longer than MAX_RAY_LENGTH (its float32 length would overflow in the kernels)."""
+    if not len(a):
+        return
+    with np.errstate(over="ignore"):
+        span = np.abs(b - a)  # float32, fast: a difference past float32 is inf (too long)
+    near = MAX_RAY_LENGTH / 1.8  # only a ray with a component past this can be too long (|d| <= √3 · max)
+    if not span.max() > near:
+        return
+    rows = np.flatnonzero((span > near).any(axis=1))
+    length = np.linalg.norm(b[rows].astype(np.float64) - a[rows].astype(np.float64), axis=1)
+    if length.max() > MAX_RAY_LENGTH:
+        k = int(rows[np.argmax(length)])
+        which = "the ray" if len(a) == 1 else f"ray {k}"
+        raise InvalidArgumentError(
+            f"{which} ({a[k].tolist()} -> {b[k].tolist()}) is {length.max():.4g} m long, longer than "
+            f"MAX_RAY_LENGTH ({MAX_RAY_LENGTH:g} m, wb.raycast.MAX_RAY_LENGTH): the ray kernels work in float32; "
+            "split the segment or shorten it")
 
 
 def _bvh(lower, upper, device):

@@ -1,18 +1,30 @@
 """Images of a world: a Warp-kernel rasterizer (kernels/render.py), PNG and GIF output.
 
-``render(world, camera)`` draws every body as a solid in its color, flat-shaded by one directional
-light (Lambert + ambient), with a depth buffer, over a neutral background; then the debug lines of
+``render(world, camera)`` draws every body as a solid in its color, shaded by one directional light
+(Lambert + ambient), with a depth buffer, over a neutral background; then the debug lines of
 ``debug_mode`` (warpbody/debug_draw.py; by default the world's, ``world.set_debug_mode``)
 depth-tested on top. It uses ``wb.Camera``'s projection
 exactly (pixel centres at +0.5, y down), so the body drawn at pixel (x, y) is the one the picking
 ray ``camera.picking_ray(x + 0.5, y + 0.5)`` hits first (up to the tessellation: curved shapes
-are drawn as the polyhedra below, whose vertices lie on the surface). Bodies are drawn at their
-current pose (``body.position``), as ray tests see them.
+are drawn as the polyhedra below, whose vertices lie on the surface; their shading is exact, see
+Shading). Bodies are drawn at their current pose (``body.position``), as ray tests see them;
+``interpolated=True`` draws them at ``body.interpolated_position`` / ``interpolated_rotation``
+instead, as the Bullet book's motion states do in a real-time loop (debug lines keep the current
+pose, as Bullet's debugDrawWorld).
 
 Per frame: count each body's vertices and triangles → scan → transform the unit mesh of its shape
 into camera space (one thread per body) → rasterize (one thread per triangle, back faces culled,
 triangles crossing the near plane clipped, each covered pixel ``atomic_min``-ed into a packed
 depth + triangle key) → resolve (one thread per row: color and body id) → lines.
+
+Shading: boxes and planes flat, one color per triangle (computed by ``rasterize``). Spheres,
+capsules and cylinders (``smooth_shading=True``, the default) are shaded in ``resolve`` with the
+exact outward normal where the pixel centre's ray enters the true shape, the normal
+``world.ray_cast_batch`` reports for the picking ray: smooth curved surfaces (no facets) and flat
+cylinder caps with a sharp rim. It costs about 20 ns per pixel of a curved body on one CPU core
+(a sphere filling a fifth of a 640 × 480 frame: +1.5 ms) and next to nothing on other pixels.
+Where the ray misses the shape (float rounding at a silhouette) or the eye is inside it, the pixel
+keeps its triangle's flat color; ``smooth_shading=False`` gives that everywhere (the faceted look).
 
 Tessellation (unit meshes built once per device): box 8 vertices / 12 triangles; sphere 20 slices ×
 10 stacks (360 triangles); capsule the same sphere split at its equator with a band between the
@@ -49,7 +61,11 @@ body_triangle_scan   (B,)    int32   inclusive scan of it
 vertices             (V,)    vec3    m, camera space (·right, ·up, ·forward) of the eye
 triangles            (T,)    vec3i   vertex indices, counter-clockwise seen from outside
 triangle_body        (T,)    int32   body slot of each triangle
-triangle_color       (T,)    uint32  RGBA8 flat-shaded color (written for front faces)
+triangle_color       (T,)    uint32  RGBA8 flat-shaded color (written for front faces); alpha 0:
+                                     a smooth body's, whose pixels resolve shades per pixel
+body_smooth          (B,)    int32   1: resolve shades the body's pixels smooth (curved, eye outside)
+body_eye, body_axis  (B,)    vec3    camera space: the eye relative to a smooth body's centre, its y
+                                     axis
 keys                 (W·H,)  uint64  depth (32 bits, linear in [near, far]) << 32 | triangle;
                                      all ones = empty
 image                (W·H,)  uint32  RGBA8, row-major from the top-left pixel
@@ -220,8 +236,11 @@ class Renderer:
     def _ensure(self, bodies, width, height):
         d = self.device
         if bodies != self.body_capacity:
-            for name in ("body_vertex_count", "body_vertex_scan", "body_triangle_count", "body_triangle_scan"):
+            for name in ("body_vertex_count", "body_vertex_scan", "body_triangle_count", "body_triangle_scan",
+                         "body_smooth"):
                 setattr(self, name, wp.zeros(bodies, dtype=int, device=d))
+            self.body_eye = wp.zeros(bodies, dtype=wp.vec3, device=d)
+            self.body_axis = wp.zeros(bodies, dtype=wp.vec3, device=d)
             self.body_capacity = bodies
         if self.size != (width, height):
             n = width * height
@@ -242,8 +261,8 @@ class Renderer:
             self.triangle_color = wp.zeros(self.triangle_capacity, dtype=wp.uint32, device=d)
 
     def render(self, world: World, cam: Camera, debug_mode: int, background: np.ndarray, light: np.ndarray,
-               ambient: float, lines: LineStyle) -> None:
-        d, bodies = self.device, world.bodies_storage
+               ambient: float, lines: LineStyle, interpolated: bool = False, smooth: bool = True) -> None:
+        d, bodies = self.device, _InterpolatedPoses(world.bodies_storage) if interpolated else world.bodies_storage
         W, H = cam.width, cam.height
         B = bodies.capacity
         self._ensure(B, W, H)
@@ -267,22 +286,25 @@ class Renderer:
                   inputs=[threads, eye, bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
                           bodies.linear_velocity, bodies.sleep_threshold],
                   outputs=[self.inside_count, self.first_inside], device=d)
+        light_cam = wp.vec3(*(float(np.dot(light, v)) for v in cam.basis))
         if nt:
             wp.launch(k.transform_vertices, dim=threads,
                       inputs=[threads, eye, right, up, fwd, float(cam.far), lib.vertex_start, lib.triangle_start,
                               lib.a, lib.b, lib.triangles,
                               bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
                               self.body_vertex_scan, self.body_vertex_count, self.body_triangle_scan,
-                              self.body_triangle_count],
-                      outputs=[self.vertices, self.triangles, self.triangle_body], device=d)
-            light_cam = wp.vec3(*(float(np.dot(light, v)) for v in cam.basis))
+                              self.body_triangle_count, int(smooth)],
+                      outputs=[self.vertices, self.triangles, self.triangle_body, self.body_smooth, self.body_eye,
+                               self.body_axis], device=d)
             wp.launch(k.rasterize, dim=nt,
                       inputs=[W, H, tx, ty, float(cam.near), float(cam.far), light_cam, float(ambient),
-                              self.vertices, self.triangles, self.triangle_body, bodies.color],
+                              self.vertices, self.triangles, self.triangle_body, self.body_smooth, bodies.color],
                       outputs=[self.keys, self.triangle_color], device=d)
         bg = _pack(background)
         wp.launch(k.resolve, dim=H,
-                  inputs=[W, wp.uint32(bg), self.keys, self.triangle_color, self.triangle_body],
+                  inputs=[W, H, tx, ty, light_cam, float(ambient), wp.uint32(bg), self.keys, self.triangle_color,
+                          self.triangle_body, self.body_eye, self.body_axis, bodies.shape_type, bodies.shape_params,
+                          bodies.color],
                   outputs=[self.image, self.ids, self.covered], device=d)
         if debug_mode:
             buf = world.viz.line_buffers
@@ -314,6 +336,21 @@ class Renderer:
         new = [text for cause, text in causes.items() if cause not in self.warned]
         self.warned = set(causes)
         return new
+
+
+class _InterpolatedPoses:
+    """The body storage seen at its interpolated poses (``render(..., interpolated=True)``)."""
+
+    __slots__ = ("_storage",)
+
+    def __init__(self, storage):
+        self._storage = storage
+
+    position = property(lambda s: s._storage.interp_position)
+    rotation = property(lambda s: s._storage.interp_rotation)
+
+    def __getattr__(self, name):
+        return getattr(self._storage, name)
 
 
 class LineStyle:
@@ -362,7 +399,7 @@ def _camera(camera, width, height):
 def render(world, camera, debug_mode=None, width=None, height=None, background=DEFAULT_BACKGROUND,
            light_direction=DEFAULT_LIGHT_DIRECTION, ambient=DEFAULT_AMBIENT, return_ids=False,
            line_width=DEFAULT_LINE_WIDTH, line_depth_bias=DEFAULT_LINE_DEPTH_BIAS, lines_on_top=False,
-           line_outline=True):
+           line_outline=True, interpolated=False, smooth_shading=True):
     """An H × W × 4 uint8 RGBA image (numpy) of ``world`` seen by ``camera``.
 
     Args:
@@ -370,7 +407,7 @@ def render(world, camera, debug_mode=None, width=None, height=None, background=D
             debug mode (``world.set_debug_mode``); 0: no lines.
         width, height: [px] override the camera's size (same pose and vertical fov).
         background: RGB in [0, 1] where nothing is drawn.
-        light_direction: world direction towards the light; a face of normal n gets
+        light_direction: world direction towards the light; a surface of normal n gets
             color · (ambient + (1 - ambient) · max(n · l, 0)).
         return_ids: also return an H × W int32 image of the body slot drawn at each pixel (-1:
             background; ``world.handle(slot)`` gives the body).
@@ -380,6 +417,10 @@ def render(world, camera, debug_mode=None, width=None, height=None, background=D
         lines_on_top: draw debug lines over everything (no depth test).
         line_outline: ring a line in black (white for a dark line) where the surface under it has
             nearly its color.
+        interpolated: draw the bodies at their interpolated poses (``body.interpolated_position``,
+            blended by the leftover time of ``world.step``) instead of the simulated ones.
+        smooth_shading: shade spheres, capsules and cylinder sides with the exact surface normal
+            at each pixel (default); False: one flat shade per triangle of the tessellation.
     """
     from .world import World
 
@@ -399,7 +440,11 @@ def render(world, camera, debug_mode=None, width=None, height=None, background=D
     renderer = world.viz.renderer
     if renderer is None:
         renderer = world.viz.renderer = Renderer(world.device)
-    renderer.render(world, cam, int(mode), bg, light / ln, amb, style)
+    if not isinstance(interpolated, (bool, np.bool_)):
+        raise InvalidArgumentError(f"interpolated must be a bool, got {interpolated!r}")
+    if not isinstance(smooth_shading, (bool, np.bool_)):
+        raise InvalidArgumentError(f"smooth_shading must be a bool, got {smooth_shading!r}")
+    renderer.render(world, cam, int(mode), bg, light / ln, amb, style, bool(interpolated), bool(smooth_shading))
     W, H = cam.width, cam.height
     image = renderer.image.numpy().view(np.uint8).reshape(H, W, 4).copy()
     for text in renderer.warnings(world, cam):
@@ -439,7 +484,7 @@ class Recorder:
     """
 
     _RENDER_OPTIONS = ("width", "height", "background", "light_direction", "ambient", "line_width",
-                       "line_depth_bias", "lines_on_top", "line_outline")
+                       "line_depth_bias", "lines_on_top", "line_outline", "interpolated", "smooth_shading")
 
     def __init__(self, world, camera, path, fps=30.0, debug_mode=None, **render_kwargs):
         unknown = sorted(set(render_kwargs) - set(self._RENDER_OPTIONS))

@@ -2,6 +2,8 @@
 
 Each shape knows its encoding for the kernels (``type_id``, ``params``; see kernels/common.py)
 and the analytic mass properties of a uniform solid about its centre, on its principal axes.
+Every size (half extent, radius, half height) lies in [1e-18, 1e18] m and a plane's offset within
+±1e18 m (``wb.validation.MIN_SIZE`` / ``MAX_LENGTH``: squares stay finite and non-zero in float32).
 """
 
 import math
@@ -45,6 +47,8 @@ class Box(Shape):
         h = _v.vec3(half_extents, "Box half_extents")
         if np.any(h <= 0):
             raise InvalidArgumentError(f"Box half_extents must all be > 0, got {h.tolist()}")
+        for x in h:
+            _v.size(x, "Box half_extents")
         object.__setattr__(self, "half_extents", tuple(float(x) for x in h))
 
     def params(self):
@@ -66,7 +70,7 @@ class Sphere(Shape):
     type_id = SPHERE
 
     def __init__(self, radius):
-        object.__setattr__(self, "radius", _v.positive(radius, "Sphere radius"))
+        object.__setattr__(self, "radius", _v.size(radius, "Sphere radius"))
 
     def params(self):
         return np.array([self.radius, 0.0, 0.0, 0.0])
@@ -88,8 +92,8 @@ class Capsule(Shape):
     type_id = CAPSULE
 
     def __init__(self, radius, half_height):
-        object.__setattr__(self, "radius", _v.positive(radius, "Capsule radius"))
-        object.__setattr__(self, "half_height", _v.positive(half_height, "Capsule half_height"))
+        object.__setattr__(self, "radius", _v.size(radius, "Capsule radius"))
+        object.__setattr__(self, "half_height", _v.size(half_height, "Capsule half_height"))
 
     def params(self):
         return np.array([self.radius, self.half_height, 0.0, 0.0])
@@ -121,8 +125,8 @@ class Cylinder(Shape):
     type_id = CYLINDER
 
     def __init__(self, radius, half_height):
-        object.__setattr__(self, "radius", _v.positive(radius, "Cylinder radius"))
-        object.__setattr__(self, "half_height", _v.positive(half_height, "Cylinder half_height"))
+        object.__setattr__(self, "radius", _v.size(radius, "Cylinder radius"))
+        object.__setattr__(self, "half_height", _v.size(half_height, "Cylinder half_height"))
 
     def params(self):
         return np.array([self.radius, self.half_height, 0.0, 0.0])
@@ -152,7 +156,7 @@ class Plane(Shape):
         if length < 1e-9:
             raise InvalidArgumentError("Plane normal must be non-zero")
         object.__setattr__(self, "normal", tuple(float(x) for x in n / length))
-        object.__setattr__(self, "offset", _v.scalar(offset, "Plane offset"))
+        object.__setattr__(self, "offset", _v.scalar(offset, "Plane offset", limit=_v.MAX_LENGTH))
 
     def params(self):
         return np.array([*self.normal, self.offset])

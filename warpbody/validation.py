@@ -1,10 +1,83 @@
-"""Input checks shared by the host API. They raise InvalidArgumentError and never mutate."""
+"""Input checks shared by the host API. They raise InvalidArgumentError and never mutate.
+
+Every value the engine keeps is stored in float32, so every check runs in that precision: a number
+must be finite *after* conversion to float32 (|x| <= FLOAT32_MAX, 3.4e38), not merely in float64.
+Only real numbers pass: complex, bool, str, bytes and object values are refused by name (numpy
+would drop an imaginary part with a warning, or turn True into 1.0, silently). Where the physics
+needs a range, the range is checked too (the constants below; README, "Conventions").
+"""
+
+import numbers
 
 import numpy as np
 
 from .errors import InvalidArgumentError
 
 QUAT_NORMALIZE_TOLERANCE = 1.0e-3  # |q| within this of 1 is renormalised; beyond, rejected
+FLOAT32_MAX = float(np.finfo(np.float32).max)  # 3.4028235e38: what the stored precision holds
+# [m] the largest coordinate (positions, points, plane offsets) and size (half extents, radii, half
+# heights), and the smallest size: squares, sums and differences of two of them stay finite (and
+# sizes' squares non-zero) in float32, as the kernels' distance tests need
+MAX_LENGTH = 1.0e18
+MIN_SIZE = 1.0e-18
+MAX_SPEED = 1.0e18  # [m/s] and [rad/s]: |component| of linear and angular velocities
+MASS_MIN = 1.0e-30  # [kg] a dynamic body's mass lies in [MASS_MIN, MASS_MAX] (0: static); its
+MASS_MAX = 1.0e30  # inverse and its inertia (mass × size²) must also be finite and non-zero in float32
+FRICTION_MAX = 1.0e18  # a pair's sqrt(μa·μb) stays finite in float32
+RESTITUTION_MAX = 1.0  # restitution in [0, 1]: above 1 a bounce would add energy
+
+_KINDS = {"c": "complex numbers", "b": "booleans", "U": "strings", "S": "bytes", "O": "objects",
+          "M": "datetimes", "m": "timedeltas", "V": "raw records"}
+
+
+def _kind(a):
+    return f"{_KINDS.get(a.dtype.kind, 'non-numbers')} (dtype {a.dtype})"
+
+
+def real_array(value, name, what="numbers", copy=True):
+    """``value`` (numpy, a sequence, a Warp array) as a numpy array of real numbers (float64 unless
+    ``copy`` is False, then its own real dtype); complex, bool, str, bytes and object arrays are
+    refused by name, ragged sequences as not ``what``."""
+    if hasattr(value, "numpy") and not isinstance(value, np.ndarray):  # a wp.array (of vec3, ...)
+        value = value.numpy()
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as e:  # ragged, or refuses conversion
+        raise InvalidArgumentError(f"{name} must be {what}, got {value!r:.80}") from e
+    if a.dtype.kind not in "fiu":
+        raise InvalidArgumentError(f"{name} must be {what} (real numbers), got {_kind(a)}")
+    return a.astype(np.float64) if copy else a
+
+
+def _finite32(a, name, value_text):
+    """Raise unless every entry of float64 ``a`` is finite once stored as float32."""
+    if not np.all(np.isfinite(a)):
+        raise InvalidArgumentError(f"{name} must be finite, got {value_text()}")
+    if np.any(np.abs(a) > FLOAT32_MAX):
+        with np.errstate(over="ignore"):
+            stored = a.astype(np.float32)
+        if not np.all(np.isfinite(stored)):
+            raise InvalidArgumentError(
+                f"{name} must be finite in float32, the stored precision (|x| <= {FLOAT32_MAX:.4g}), "
+                f"got {value_text()}")
+
+
+def check_magnitude(a, name, limit, unit="", value_text=None):
+    """Raise unless every |entry| of ``a`` is at most ``limit``."""
+    if np.any(np.abs(a) > limit):
+        got = value_text() if value_text else (np.ravel(a)[np.argmax(np.abs(np.ravel(a)))].item())
+        raise InvalidArgumentError(f"{name} must lie within ±{limit:g}{unit}, got {got}")
+
+
+def check_range(a, name, lo, hi, what=None):
+    """Raise unless every entry of ``a`` lies in [lo, hi] (``what`` describes the range)."""
+    a = np.asarray(a)
+    bad = (a < lo) | (a > hi)
+    if np.any(bad):
+        v = a[bad].ravel()[0].item()
+        if what is None:
+            what = f">= {lo:g}" if hi == np.inf else f"in [{lo:g}, {hi:g}]"
+        raise InvalidArgumentError(f"{name} must be {what}, got {v}")
 
 
 def read_only(a):
@@ -15,25 +88,21 @@ def read_only(a):
     return a
 
 
-def vec3(value, name="vector"):
-    """A finite (3,) float64 copy of ``value`` (never a view of the caller's array)."""
-    try:
-        a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidArgumentError(f"{name} must be 3 numbers, got {value!r}") from e
+def vec3(value, name="vector", limit=None, unit=""):
+    """A finite (3,) float64 copy of ``value`` (never a view of the caller's array), finite in
+    float32, each |component| at most ``limit`` when given."""
+    a = real_array(value, name, "3 numbers")
     if a.shape != (3,):
         raise InvalidArgumentError(f"{name} must have 3 components, got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise InvalidArgumentError(f"{name} must be finite, got {a.tolist()}")
+    _finite32(a, name, lambda: a.tolist())
+    if limit is not None:
+        check_magnitude(a, name, limit, unit, lambda: a.tolist())
     return a
 
 
 def quat(value, name="rotation"):
     """One unit quaternion (x, y, z, w), renormalised when within the tolerance of unit norm."""
-    try:
-        a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidArgumentError(f"{name} must be a quaternion (x, y, z, w), got {value!r}") from e
+    a = real_array(value, name, "a quaternion (x, y, z, w)")
     if a.shape != (4,):
         raise InvalidArgumentError(f"{name} must be a quaternion (x, y, z, w), got shape {a.shape}")
     if not np.all(np.isfinite(a)):
@@ -60,34 +129,52 @@ def quats(a, name="rotations"):
     return a / n[..., None]
 
 
-def positive(value, name):
-    v = scalar(value, name)
+def positive(value, name, limit=None):
+    """A number > 0 (in float32: one that would round to 0 is refused), at most ``limit``."""
+    v = scalar(value, name, limit)
     if not v > 0.0:
         raise InvalidArgumentError(f"{name} must be > 0, got {v}")
+    if np.float32(v) == 0.0:
+        raise InvalidArgumentError(f"{name} must be > 0 in float32, the stored precision, got {v}")
     return v
 
 
 def positive_or_inf(value, name):
     """> 0, where math.inf means "no limit" (force caps)."""
-    if isinstance(value, (int, float, np.floating)) and value == np.inf:
+    if isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and value == np.inf:
         return float("inf")
     return positive(value, name)
 
 
-def non_negative(value, name):
-    v = scalar(value, name)
+def non_negative(value, name, limit=None):
+    v = scalar(value, name, limit)
     if v < 0.0:
         raise InvalidArgumentError(f"{name} must be >= 0, got {v}")
     return v
 
 
-def scalar(value, name):
+def size(value, name):
+    """A shape's length [m]: in [MIN_SIZE, MAX_LENGTH]."""
+    v = positive(value, name)
+    check_range(v, name, MIN_SIZE, MAX_LENGTH, f"in [{MIN_SIZE:g}, {MAX_LENGTH:g}] m")
+    return v
+
+
+def scalar(value, name, limit=None):
+    """One real number, finite in float32 (|x| at most ``limit`` when given); bool, str, bytes,
+    complex and arrays of more than one number are refused."""
+    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or (
+            isinstance(value, np.ndarray) and (value.ndim != 0 or value.dtype.kind not in "fiu")) or (
+            not isinstance(value, (numbers.Real, np.ndarray)) and not hasattr(value, "__float__")):
+        what = _kind(np.asarray(value)) if isinstance(value, (np.ndarray, np.generic)) else type(value).__name__
+        raise InvalidArgumentError(f"{name} must be a number, got {value!r:.60} ({what})")
     try:
         v = float(value)
-    except (TypeError, ValueError) as e:
-        raise InvalidArgumentError(f"{name} must be a number, got {value!r}") from e
-    if not np.isfinite(v):
-        raise InvalidArgumentError(f"{name} must be finite, got {v}")
+    except (TypeError, ValueError, OverflowError) as e:
+        raise InvalidArgumentError(f"{name} must be a number, got {value!r:.60}") from e
+    _finite32(np.array([v]), name, lambda: v)
+    if limit is not None:
+        check_magnitude(v, name, limit, value_text=lambda: v)
     return v
 
 
@@ -107,19 +194,27 @@ def integer(value, name, lo=None, hi=None, what=None):
     return int(value)
 
 
-def batch(values, n, width, name, dtype=np.float64):
-    """An (n, width) (or (n,) when width is None) finite array, from numpy, lists or Warp arrays."""
-    if hasattr(values, "numpy") and not isinstance(values, np.ndarray):
-        values = values.numpy()
-    if isinstance(values, np.ndarray) and values.dtype.kind not in "fiu":
-        raise InvalidArgumentError(f"{name} must be numeric, got dtype {values.dtype}")
-    try:
-        a = np.asarray(values, dtype=dtype)
-    except (TypeError, ValueError) as e:
-        raise InvalidArgumentError(f"{name} must be a numeric array") from e
-    want = (n,) if width is None else (n, width)
-    if a.shape != want:
-        raise InvalidArgumentError(f"{name} must have shape {want}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise InvalidArgumentError(f"{name} must be finite")
+def batch(values, n, width, name, dtype=np.float64, limit=None, unit=""):
+    """An (n, width) (or (n,) when width is None) array from numpy, lists or Warp arrays (a
+    ``wp.array`` of vec3 counts as (n, 3)), finite in float32 and, with ``limit``, within ±limit.
+    ``n`` None takes any length."""
+    a = real_array(values, name, "a numeric array").astype(dtype, copy=False)
+    ok = a.ndim == (1 if width is None else 2) and (width is None or a.shape[1] == width) and \
+        (n is None or a.shape[0] == n)
+    if not ok:
+        want = ("n" if n is None else n,) + (() if width is None else (width,))
+        raise InvalidArgumentError(f"{name} must have shape ({', '.join(map(str, want))}"
+                                   f"{',' if width is None else ''}), got {a.shape}")
+    _finite32(a, name, lambda: _first_bad(a))
+    if limit is not None:
+        check_magnitude(a, name, limit, unit, lambda: _first_bad(a, limit))
     return a
+
+
+def _first_bad(a, limit=FLOAT32_MAX):
+    """The first row of ``a`` holding a non-finite value or one beyond ``limit``, for a message."""
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(a) | (np.abs(a) > limit)
+    flat = np.flatnonzero(bad.reshape(len(a), -1).any(axis=1)) if a.ndim else [0]
+    k = int(flat[0]) if len(flat) else 0
+    return f"[{k}] = {np.asarray(a[k]).tolist()}" if a.ndim else a.item()

@@ -21,6 +21,7 @@ import warp as wp
 
 from . import bodies as _bodies
 from . import debug_draw, integrate, island, log, raycast
+from . import snapshot as _snapshot
 from . import joints as _joints
 from . import validation as _v
 from .bodies import ALL_FILTER, DEFAULT_COLOR, DEFAULT_FILTER, DEFAULT_FRICTION, DEFAULT_RESTITUTION, BodyStorage
@@ -103,11 +104,7 @@ class World:
         return n
 
     def profile_step(self, dt=1.0 / 60.0):
-        """Run one fixed step uncaptured, timing each stage; returns {stage: seconds}.
-
-        The stages are the same calls the captured graph replays; timing them one by one costs the
-        Python launch overhead the graph removes, reported separately as ``other`` (the
-        time between the stages)."""
+        """Run one fixed step uncaptured, timing each stage; returns {stage: seconds} (StepPipeline.profile_step)."""
         return self.pipeline.profile_step(dt)
 
     @property
@@ -157,13 +154,18 @@ class World:
         self.pipeline.invalidate()
 
     def contacts(self):
-        """The contact points of the last fixed step, as numpy arrays (one row per point).
-
-        ``body_a``/``body_b`` are slots (``world.handle(slot)`` gives the handle), ``position`` the
-        midpoint of the two surface points [m], ``normal`` unit from a to b, ``separation`` [m]
-        (negative: penetration), ``normal_impulse`` [N s] the normal impulse over the fixed step.
-        """
+        """The contact points of the last fixed step: a ``wb.Contacts`` of numpy arrays (see contacts_view)."""
         return contacts_view(self.contacts_buffers, self.pipeline.substeps)
+
+    # ------------------------------------------------------------------------------------------
+    # save, restore, determinism (warpbody/snapshot.py)
+    save_state = _snapshot.save_state  # their docstrings: warpbody/snapshot.py
+    save = _snapshot.save
+    state_hash = _snapshot.state_hash
+
+    def restore_state(self, snapshot):
+        """Go back to ``snapshot`` (``save_state()``'s, or a file ``save()`` wrote): see snapshot.restore_state."""
+        self._local_time = _snapshot.restore_state(self, snapshot)
 
     # ------------------------------------------------------------------------------------------
     # debug drawing and rendering (warpbody/debug_draw.py, warpbody/render.py)
