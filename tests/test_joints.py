@@ -187,7 +187,8 @@ def test_chain_of_twenty_links_stays_connected():
         e_max = max(e_max, energy())
     assert worst < 0.01
     # energy both ways, against the 78 J the fall releases (4 kg, centre of mass 2 m down):
-    # at most +0.12 J above the start (measured; bound 0.5 J) and -35 J after 10 s (bound -50 J)
+    # at most 0 J above the start (measured -0.007 J; +0.12 J with the bias on the whole error; bound
+    # 0.5 J) and -34 J after 10 s (bound -50 J)
     assert e_max < e0 + 0.5  # no energy from nowhere: no explosion
     p = world.get_positions(links)
     assert p[-1][1] < 10 - 3.0  # and it hangs down
