@@ -92,6 +92,9 @@ def test_locked_axes_drift_under_a_millimetre_in_ten_seconds():
     assert np.abs(traj[:, 2]).max() < 1e-3
     assert np.abs(traj[:, 3:6]).max() < 1e-3  # no rotation
     assert traj[-1, 0] == pytest.approx(5.0, abs=0.05)  # the free axis coasts
+    # the locked rows are solved as one exact block: measured 0.0 m of sag; with the rotation rows
+    # solved by sweeps instead (a 4.5 m lever arm, 0.1 % a sweep) it is 0.074 mm
+    assert np.abs(traj[:, 1:3] - (2.0, 0.0)).max() < 1e-5
 
 
 def _sag(cfm, erp=0.2):
