@@ -11,6 +11,7 @@ import numpy as np
 from tqdm import tqdm
 
 import warpbody as wb
+from warpbody.app import image_size
 
 VIEW = (0.3, 0.35, 1.0)  # default viewing direction, from the scene towards the eye: front, a little right and above
 MARGIN = 1.15  # the framed box takes 1 / MARGIN of the image's width or height
@@ -22,17 +23,6 @@ def parser(doc, **kwargs):
     first, _, rest = doc.strip().partition("\n")
     return argparse.ArgumentParser(description=first, epilog=rest.strip("\n") or None,
                                    formatter_class=argparse.RawDescriptionHelpFormatter, **kwargs)
-
-
-def image_size(text):
-    """argparse type of ``--size``: "640x480" → (640, 480)."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH, e.g. 640x480, got {text!r}") from None
-    if w < 1 or h < 1:
-        raise argparse.ArgumentTypeError(f"the image size must be positive, got {text!r}")
-    return w, h
 
 
 def add_image_options(ap, default_size="640x480"):

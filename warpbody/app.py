@@ -623,7 +623,7 @@ def add_arguments(ap):
     --debug, --fixed-dt, --max-substeps, --no-hud. Returns it."""
     ap.add_argument("--scene", choices=list(SCENES), default="chapter4",
                     help="the scene: " + "; ".join(f"{k}: {s.doc}" for k, s in SCENES.items()) + " (default chapter4)")
-    ap.add_argument("--size", metavar="WxH", type=_size, default=(640, 480),
+    ap.add_argument("--size", metavar="WxH", type=image_size, default=(640, 480),
                     help="window (and image) size in pixels (default 640x480)")
     ap.add_argument("--frames", metavar="N", type=int, default=None,
                     help="no window: render N frames headless through the controller (one fixed step each) "
@@ -638,7 +638,8 @@ def add_arguments(ap):
     return ap
 
 
-def _size(text):
+def image_size(text):
+    """argparse type of ``--size`` (the app's and the examples'): "640x480" → (640, 480)."""
     import argparse
 
     try:
@@ -646,7 +647,7 @@ def _size(text):
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WxH, e.g. 640x480, got {text!r}") from None
     if w < 1 or h < 1:
-        raise argparse.ArgumentTypeError(f"the size must be positive, got {text!r}")
+        raise argparse.ArgumentTypeError(f"the image size must be positive, got {text!r}")
     return w, h
 
 

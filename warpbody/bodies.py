@@ -108,8 +108,8 @@ class BodyStorage:
     awake_changed = Buffer(wp.int32, "-", "1: the host wrote awake, inv_mass or shape since the last step "
                            "(that step's list rebuild gives a body it took out of the simulation the AABB of "
                            "where it is now)")
-    activation_state = Buffer(wp.int32, "-", "Bullet's: 1 active, 2 island sleeping, 3 wants deactivation, 4 "
-                              "disable deactivation, 5 disable sim.")
+    activation_state = Buffer(wp.int32, "-", "Bullet's: 1 active, 2 island sleeping (static bodies "
+                              "from creation), 3 wants deactivation, 4 disable deactivation, 5 disable sim.")
     sleep_timer = Buffer(wp.float32, "s", "time spent below both sleeping thresholds")
     sleep_threshold = Buffer(wp.vec2, "m/s, rad/s", "linear and angular sleeping thresholds")
     island = Buffer(wp.int32, "-", "island label (lowest slot) of the last step")
