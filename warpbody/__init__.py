@@ -55,7 +55,7 @@ from .debug_draw import (  # noqa: E402
     DebugDrawer,
     DebugDrawModes,
 )
-from .errors import InvalidArgumentError, InvalidHandleError, WarpbodyError, WarpbodyWarning  # noqa: E402
+from .errors import InvalidArgumentError, InvalidHandleError, SimulationError, WarpbodyError, WarpbodyWarning  # noqa: E402
 from .handles import Body, BodyArray  # noqa: E402
 from .island import (  # noqa: E402
     ACTIVE,
@@ -100,7 +100,7 @@ __all__ = [
     "DISABLE_DEACTIVATION", "DISABLE_SIMULATION", "Transform", "Generic6DofConstraint",
     "PointToPointConstraint", "HingeConstraint", "SliderConstraint", "FixedConstraint", "ERP", "STOP_ERP",
     "CFM", "STOP_CFM", "cfm_erp_from_frequency", "frequency_from_cfm_erp", "cfm_erp_from_spring",
-    "spring_from_cfm_erp", "Picker", "UsdRecorder", "load_usd", "validate_usd", "WarpbodyWarning",
+    "spring_from_cfm_erp", "Picker", "UsdRecorder", "load_usd", "validate_usd", "WarpbodyWarning", "SimulationError",
     "DebugDrawer", "DebugDrawModes", "DBG_NO_DEBUG", "DBG_DRAW_WIREFRAME", "DBG_DRAW_AABB", "DBG_DRAW_CONTACT_POINTS",
     "DBG_NO_DEACTIVATION", "DBG_DRAW_CONSTRAINTS", "DBG_DRAW_CONSTRAINT_LIMITS", "DBG_DRAW_NORMALS",
     "DBG_DRAW_FRAMES", "render", "save_png", "Recorder",

@@ -8,6 +8,8 @@ The fields are declared on BodyStorage with dtype, unit and meaning (``BodyStora
 prints the table).
 """
 
+import warnings
+
 import numpy as np
 import warp as wp
 
@@ -15,7 +17,7 @@ from . import island
 from . import joints
 from . import validation as _v
 from .buffers import Buffer, describe, fields
-from .errors import InvalidArgumentError, InvalidHandleError
+from .errors import InvalidArgumentError, InvalidHandleError, SimulationError, WarpbodyWarning
 from .handles import BodyArray, check
 from .kernels import bodies as body_kernels
 from .shapes import PLANE, Plane, Shape, check_shape
@@ -45,6 +47,12 @@ _FREE = {
 
 INITIAL_CAPACITY = 64
 AWAKE_SET_FIELDS = ("awake", "inv_mass", "shape_type")  # which bodies the step simulates
+# Fields no fixed step writes (host calls and interpolation do): the step's rollback copies every
+# other field, so a new field is backed up unless it is listed here (test_bodies checks the list).
+STEP_CONSTANT_FIELDS = ("force", "torque", "mass", "inv_mass", "inertia", "inv_inertia", "shape_type",
+                        "shape_params", "friction", "restitution", "linear_damping", "angular_damping",
+                        "color", "sleep_threshold", "interp_position", "interp_rotation", "collision_group",
+                        "collision_mask")
 
 # Bullet's collision filter groups (btBroadphaseProxy::CollisionFilterGroups)
 DEFAULT_FILTER = 1
@@ -181,6 +189,7 @@ class BodyStorage:
                 wp.copy(a, old[name], count=old_cap)
             new[name] = a
         self.arrays = new
+        self._allocate_step_backup()
         if len(self.next_generation) < capacity:
             self.next_generation = np.concatenate(
                 [self.next_generation, np.zeros(capacity - len(self.next_generation), np.uint32)])
@@ -283,6 +292,7 @@ class BodyStorage:
         if realloc:
             self.arrays = {name: wp.zeros(cap, dtype=dtype, device=self.device) for name, dtype in FIELDS.items()}
             self.capacity = cap
+            self._allocate_step_backup()
         seen = _elementwise_max(self.next_generation, self.generation + self.alive,
                                 host["next_generation"], host["generation"] + host["alive"])
         self.next_generation = seen
@@ -299,6 +309,29 @@ class BodyStorage:
         self.topology_version = max(self.topology_version, int(host["topology_version"])) + 1
         self.shapes = list(host["shapes"])
         return realloc
+
+    # -- the step's rollback (StepPipeline undoes a step that left a value non-finite) -----------
+    def _allocate_step_backup(self):
+        self.step_backup = {name: wp.empty_like(a) for name, a in self.arrays.items()
+                            if name not in STEP_CONSTANT_FIELDS}
+
+    def back_up_step_state(self):
+        """Copy every field a step may write (launched first in the captured step)."""
+        for name, backup in self.step_backup.items():
+            wp.copy(backup, self.arrays[name])
+
+    def restore_step_state(self):
+        """Put back what ``back_up_step_state`` copied (between steps)."""
+        for name, backup in self.step_backup.items():
+            wp.copy(self.arrays[name], backup)
+        self.awake_set_changed = True  # the awake list and AABBs on the device came from the failed step
+
+    def non_finite_slots(self):
+        """Slots of live bodies whose pose or velocity is not finite (a host read-back)."""
+        bad = np.zeros(self.capacity, dtype=bool)
+        for name in ("position", "rotation", "linear_velocity", "angular_velocity"):
+            bad |= ~np.isfinite(self.arrays[name].numpy().reshape(self.capacity, -1)).all(axis=1)
+        return np.flatnonzero(bad & self.alive).astype(np.int32)
 
     # -- validation -----------------------------------------------------------------------------
     def check(self, index, generation):
@@ -596,6 +629,25 @@ def apply_torques(world, idx, torques):
     wp.launch(body_kernels.accumulate_vec3, dim=len(idx),
               inputs=[wp.array(idx, dtype=int, device=d), wp.array(t, dtype=wp.vec3, device=d)],
               outputs=[world.bodies_storage.torque], device=d)
+
+
+ON_NON_FINITE = ("raise", "disable_simulation")  # World.on_non_finite's choices
+
+
+def handle_non_finite(world, slots):
+    """A fixed step left these bodies' poses or velocities non-finite and was rolled back
+    (StepPipeline.roll_back): raise ``SimulationError`` naming them, or (``on_non_finite ==
+    "disable_simulation"``) take them out of the simulation where they were and warn."""
+    handles = BodyArray(world, slots, world.bodies_storage.generation[slots])
+    named = ", ".join(str(int(s)) for s in slots[:10]) + (" ..." if len(slots) > 10 else "")
+    what = (f"step {world.step_count + 1} left the pose or velocity of {len(slots)} "
+            f"{'body' if len(slots) == 1 else 'bodies'} non-finite (slot{'' if len(slots) == 1 else 's'} {named})")
+    if world.on_non_finite == "raise" or len(slots) == 0:
+        raise SimulationError(f"{what}; the world is back as before that step (World.on_non_finite says what is "
+                              "kept)", bodies=handles, step=world.step_count + 1)
+    island.set_activation_states(world, slots, island.DISABLE_SIMULATION)
+    warnings.warn(WarpbodyWarning(f"{what}; they are DISABLE_SIMULATION now, where they were before it, and the "
+                                  "step ran again"), stacklevel=4)
 
 
 def _vectors_at_points(world, idx, values, name, points):

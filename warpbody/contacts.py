@@ -143,6 +143,11 @@ class ContactBuffers:
         against prev_pairs[:n], through each owner's prev_row_offset / prev_row_count."""
         return min(int(self.prev_row_count.numpy().sum()), self.capacity)
 
+    def forget_history(self):
+        """Drop the pair history (after a rolled-back step): the next step's pairs are all new, with
+        no warm start, no reused manifold and no kept color."""
+        self.prev_row_count.zero_()
+
     def history_slots(self):
         """The body slots the stored pair history names (a host read-back, between steps)."""
         return np.unique(self.prev_pairs.numpy()[: self.history_rows()])

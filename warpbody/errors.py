@@ -19,3 +19,15 @@ class InvalidHandleError(WarpbodyError, KeyError):
 
 class WarpbodyWarning(UserWarning):
     """Something worked but likely not as meant (e.g. a rendered frame that shows nothing)."""
+
+
+class SimulationError(WarpbodyError, RuntimeError):
+    """A fixed step produced a non-finite pose or velocity (``World.on_non_finite == "raise"``).
+
+    The world is left as it was before that step (see ``World.on_non_finite`` for what is kept);
+    ``bodies`` holds the handles of the bodies that went non-finite, ``step`` the number the failed
+    step would have had (``world.step_count + 1``)."""
+
+    def __init__(self, message, bodies=None, step=None):
+        super().__init__(message)
+        self.bodies, self.step = bodies, step

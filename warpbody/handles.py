@@ -201,6 +201,15 @@ class BodyArray:
         return f"BodyArray(n={len(self)})"
 
 
+def handle_of(world, slot):
+    """The handle of the live body in ``slot`` (``World.handle``)."""
+    slot = _v.integer(slot, "slot")
+    st = world.bodies_storage
+    if not (0 <= slot < st.capacity) or not st.alive[slot]:
+        raise InvalidHandleError(f"slot {slot} holds no body")
+    return Body(world, slot, st.generation[slot])
+
+
 def check(world, body):
     """Raise InvalidHandleError unless ``body`` is a handle of a live body of ``world``."""
     if not isinstance(body, Body):

@@ -744,6 +744,11 @@ class JointStorage:
     def read(self, name, slot):
         return self.arrays[name].numpy()[slot].astype(np.float64)
 
+    def reset_impulses(self):
+        """Every constraint starts its next step cold (after a rolled-back step)."""
+        for name in ("impulse_lower", "impulse_upper"):
+            self.arrays[name].zero_()
+
     def sync(self):
         """Upload the rows changed since the last step (between steps)."""
         if not self._dirty:

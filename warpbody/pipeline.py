@@ -14,6 +14,9 @@ find_contacts_again int32 1 when the narrowphase woke a sleeping island: its pai
                           formed, so the broadphase runs again in the same step
 guard               int32 1 while the step may run on: 0 when a pair or row buffer overflowed (the
                           host grows it and runs the step again) or nothing is awake
+healthy             int32 1 while every step so far left each pose and velocity finite; 0 makes
+                          the rest of the batch do nothing, and the host rolls the failed step back
+                          (``on_non_finite`` below)
 steps_completed     int32 fixed steps that ran to the end since the host zeroed it
 dt, alpha           f32   [s] the fixed step, [-] the interpolation fraction (device scalars the
                           graph reads, so changing them needs no re-capture)
@@ -39,6 +42,7 @@ from .constraint_graph import ConstraintGraph
 from .contacts import ContactBuffers
 from .island import Islands
 from .kernels import step as step_kernels
+from .launch import grid_threads
 
 TREE_REBUILD_INTERVAL = 30  # fixed steps between rebuilds of a broadphase tree that was refitted
 
@@ -66,6 +70,7 @@ class StepPipeline:
 
         d = self.device
         self.guard = wp.zeros(1, dtype=int, device=d)
+        self.healthy = wp.ones(1, dtype=int, device=d)
         self.find_contacts_again = wp.zeros(1, dtype=int, device=d)
         self.maybe_awake = wp.ones(1, dtype=int, device=d)
         self.steps_completed = wp.zeros(1, dtype=int, device=d)
@@ -82,11 +87,15 @@ class StepPipeline:
     # -- the stages ---------------------------------------------------------------------------------
     def simulate_fixed_step(self, stage=None):
         """One fixed step: the whole pipeline, launched inside the captured graph. ``stage(name)``
-        is a context manager around each stage (``profile_step`` times them)."""
-        stage = stage or (lambda name: contextlib.nullcontext())
+        is a context manager around each stage (``profile_step`` times them). After a step that
+        left a value non-finite, the batch's later steps do nothing (the host rolls it back)."""
+        wp.capture_if(self.healthy, on_true=lambda: self._fixed_step(stage or (lambda name: contextlib.nullcontext())))
+
+    def _fixed_step(self, stage):
         integrate.store_previous_transforms(self.bodies, self.interpolation)
 
         def awake_step():
+            self.bodies.back_up_step_state()  # a world at rest changes nothing a rollback would undo
             wp.launch(step_kernels.set_flag, dim=1, inputs=[1], outputs=[self.find_contacts_again],
                       device=self.device)
             wp.capture_while(self.find_contacts_again, lambda: self._find_contacts(stage))
@@ -96,7 +105,7 @@ class StepPipeline:
 
         # a world whose every body sleeps (and that nothing woke since) skips even the broadphase
         wp.capture_if(self.maybe_awake, on_true=awake_step,
-                      on_false=lambda: wp.launch(step_kernels.close_step_guard, dim=1,
+                      on_false=lambda: wp.launch(step_kernels.close_step_guard, dim=1, inputs=[self.healthy],
                                                  outputs=[self.guard, self.steps_completed], device=self.device))
 
     def _find_contacts(self, stage):
@@ -161,15 +170,22 @@ class StepPipeline:
                 self.islands.update(bodies, contacts, self.broadphase, dt, self.deactivation_time,
                                     np.any(self.gravity != 0.0), joints, self.maybe_awake)
                 self.broadphase.settle(bodies, dt)
-        wp.launch(step_kernels.close_step_guard, dim=1,
+        wp.launch(step_kernels.check_finite, dim=grid_threads(self.device, bodies.capacity),
+                  inputs=[grid_threads(self.device, bodies.capacity), bodies.capacity, bodies.position,
+                          bodies.rotation, bodies.linear_velocity, bodies.angular_velocity, bodies.shape_type],
+                  outputs=[self.healthy], device=self.device)
+        wp.launch(step_kernels.close_step_guard, dim=1, inputs=[self.healthy],
                   outputs=[self.guard, self.steps_completed], device=self.device)
 
     # -- running steps ------------------------------------------------------------------------------
-    def run_fixed_steps(self, n: int, h: float) -> None:
-        """n fixed steps of h seconds, replayed from the graph; a step whose buffers overflowed
-        grows them and runs again."""
+    def run_fixed_steps(self, n: int, h: float, on_non_finite) -> None:
+        """n fixed steps of h seconds, replayed from the graph. A step whose
+        buffers overflowed grows them and runs again. A step that left a pose or velocity
+        non-finite is rolled back (``roll_back``), the steps before it count, and
+        ``on_non_finite(slots)`` decides: it raises, or takes those bodies out of the simulation
+        and the remaining steps run."""
         self._begin_steps(h)
-        done = 0
+        done = counted = 0
         while done < n:
             self.write_scalar(self.steps_completed, 0)
             todo = n - done
@@ -182,9 +198,32 @@ class StepPipeline:
                     self.simulate_fixed_step()
             finished = int(self.host_view(self.steps_completed)[0])
             done += finished
-            if finished < todo:  # a buffer overflowed: grow it and run the remaining steps again
+            if finished == todo:
+                break
+            if self.host_view(self.healthy)[0]:  # a buffer overflowed: grow it, run the rest again
                 self._grow_contact_buffers()
-        self._end_steps(n, h)
+                continue
+            slots = self.roll_back()
+            self._end_steps(done - counted, h, clear_forces=False)
+            counted = done
+            on_non_finite(slots)
+            self._begin_steps(h)
+        self._end_steps(n - counted, h)
+
+    def roll_back(self) -> np.ndarray:
+        """Undo the fixed step that left a value non-finite; returns the slots of the bodies it
+        made so. Back as before that step: every body field a step writes (pose, velocities,
+        activation state, sleep timer, island label, step-start pose). Started afresh: the contact
+        pair history (no warm start, reused manifold or kept color for the next step's pairs) and
+        every constraint's impulses; the broadphase tree and the awake list are rebuilt."""
+        slots = self.bodies.non_finite_slots()
+        self.bodies.restore_step_state()
+        self.contacts.forget_history()
+        self.joints.reset_impulses()
+        self.write_scalar(self.healthy, 1)
+        self.mark_maybe_awake()
+        self.tree_dirty = True
+        return slots
 
     def interpolate(self, alpha: float) -> None:
         """Blend the rendering poses between the last two fixed steps by ``alpha``."""
@@ -239,12 +278,12 @@ class StepPipeline:
             self.broadphase.rebuild(self.bodies, self.dt)
             self.tree_dirty, self.tree_built_at = False, self.step_count
 
-    def _end_steps(self, n, h):
+    def _end_steps(self, n, h, clear_forces=True):
         if self.bodies.has_released:
             self.bodies.recycle_released(int(self.host_view(self.contacts.history_stores)[0]),
                                          self.contacts.history_slots)
         # user forces last one step() call, as in Bullet
-        if self.forces_applied:
+        if self.forces_applied and clear_forces:
             self.launch_small("clear_forces", lambda: integrate.clear_forces(self.bodies))
             self.forces_applied = False
         self.time += n * h
