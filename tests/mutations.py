@@ -497,6 +497,24 @@ MUTATIONS = [
       "    if state == ISLAND_SLEEPING:\n        return wp.vec3(1.0, 1.0, 1.0)",
       ("tests/test_debug_draw.py", "tests/test_examples.py::test_chapter4_images_show_white_wireframes_then_green_once_asleep"),
       "sleeping bodies drawn white instead of Bullet's green"),
+    # ---- safety: the non-finite rollback
+    M("non_finite_never_flagged", "safety", "kernels/step.py",
+      "                and wp.isfinite(q[2]) and wp.isfinite(q[3])):\n            healthy[0] = 0",
+      "                and wp.isfinite(q[2]) and wp.isfinite(q[3])):\n            healthy[0] = 1",
+      ("tests/test_non_finite.py",),
+      "a step that makes a body infinite goes on silently (the NaN then spreads through contacts)"),
+    M("non_finite_step_counts", "safety", "kernels/step.py",
+      "    guard[0] = 0\n    if healthy[0] != 0:", "    guard[0] = 0\n    if healthy[0] != 2:",
+      ("tests/test_non_finite.py",),
+      "the failed step counts as done, so nothing is rolled back or reported"),
+    M("rollback_keeps_the_failed_step", "safety", "warpbody/pipeline.py",
+      "        self.bodies.restore_step_state()\n", "",
+      ("tests/test_non_finite.py",),
+      "the error is raised but the world keeps the infinite poses of the failed step"),
+    M("rollback_skips_the_sleep_timer", "safety", "warpbody/bodies.py",
+      '"color", "sleep_threshold", ', '"color", "sleep_threshold", "sleep_timer", ',
+      ("tests/test_non_finite.py",),
+      "the sleep timers are not backed up: a rolled-back step still counts toward sleeping"),
 ]
 
 
