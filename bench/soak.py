@@ -1,9 +1,10 @@
 """Soak: a long unattended run of a mixed scene, checked as it goes.
 
-    python bench/soak.py [--steps 100000] [--boxes 300] [--seed 0] [--out bench/results/soak.json]
+    python bench/soak.py [--steps 100000] [--boxes 300] [--seed 0] [--no-sleeping] [--out bench/results/soak.json]
 
 The scene: a pile of unit boxes in a walled pen, a chain of 8 hinged links hanging from a static
-beam, and a ball on a point-to-point rope, at 60 Hz with sleeping on. Every 600 steps something
+beam, and a ball on a point-to-point rope, at 60 Hz with sleeping on (``--no-sleeping``: every
+body awake all along, the solver's path every step). Every 600 steps something
 happens, in turn, aimed at the pixel of a random body: a picker grabs the body under it and drags
 it for 120 steps; a box is shot at it from the camera (the Bullet book's ShootBox, 40 m/s); the
 body under it is destroyed (the book's right click), and the oldest shot box too once more than
@@ -51,9 +52,9 @@ def rss_mb():
 
 
 class Soak:
-    def __init__(self, boxes, seed):
+    def __init__(self, boxes, seed, sleeping=True):
         self.rng = np.random.default_rng(seed)
-        w = self.world = wb.World(on_non_finite="raise")
+        w = self.world = wb.World(on_non_finite="raise", sleeping=sleeping)
         scene = wb.scenes.pile(w, boxes, inner_half=5.0, seed=seed)
         beam = w.create_body(wb.Box((0.2, 0.2, 0.2)), mass=0.0, position=(9.0, 12.0, 0.0))
         links, prev, pivot = [], beam, (0.0, -0.2, 0.0)
@@ -178,11 +179,12 @@ def main():
     ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--boxes", type=int, default=300)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-sleeping", action="store_true", help="every body awake all along")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "soak.json"))
     args = ap.parse_args()
-    soak = Soak(args.boxes, args.seed)
+    soak = Soak(args.boxes, args.seed, sleeping=not args.no_sleeping)
     result = soak.run(args.steps)
-    result.update(boxes=args.boxes, seed=args.seed, machine=platform.processor() or platform.machine(),
+    result.update(boxes=args.boxes, seed=args.seed, sleeping=not args.no_sleeping, machine=platform.processor() or platform.machine(),
                   cpus=os.cpu_count(), warp=wp.config.version, single_run=True)
     rows = [("steps", result["steps"]), ("wall [s]", f"{result['wall_s']:.0f}"),
             ("ms/step", f"{result['ms_per_step']:.2f}"), ("events", result["events"]),
