@@ -51,6 +51,27 @@ def quat_integrate(q: wp.quat, omega: wp.vec3, h: float):
     return wp.normalize(dq * q)
 
 
+# [m/s], [rad/s] the largest velocity component a body keeps (warpbody.validation.MAX_SPEED, the
+# documented range): gravity, forces, torques and solver passes that would push past it are capped
+# (kernels/integrate.py, kernels/joints.py), so that
+# the step's float32 lengths (|ω|, |v|, whose squares overflow past 1.8e19) stay finite
+MAX_SPEED = wp.constant(1.0e18)
+
+
+@wp.func
+def cap_speed(v: wp.vec3):
+    """``v`` scaled so that no component exceeds MAX_SPEED, without squaring (an infinite component,
+    e.g. a float32 force over a tiny mass, becomes ±MAX_SPEED and the finite ones 0)."""
+    m = wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
+    if m <= MAX_SPEED:
+        return v
+    if m > 3.0e38:  # inf (NaN compares false above and stays NaN)
+        return wp.vec3(wp.where(wp.abs(v[0]) > 3.0e38, wp.sign(v[0]) * MAX_SPEED, 0.0),
+                       wp.where(wp.abs(v[1]) > 3.0e38, wp.sign(v[1]) * MAX_SPEED, 0.0),
+                       wp.where(wp.abs(v[2]) > 3.0e38, wp.sign(v[2]) * MAX_SPEED, 0.0))
+    return v * (MAX_SPEED / m)
+
+
 @wp.func
 def rotate_by(q: wp.quat, dtheta: wp.vec3):
     """q advanced by a small world-frame rotation vector (first order, renormalised): the

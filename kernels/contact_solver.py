@@ -61,7 +61,25 @@ def effective_mass(inv_ma: float, inv_mb: float, qa: wp.quat, qb: wp.quat, inv_i
     return 0.0
 
 
+ANCHOR_SLACK = wp.constant(0.02)  # m: how far past a body's own point the midpoint may lie (lever_arms)
 MATCH_DISTANCE = wp.constant(0.05)  # m: how far a point may move and still warm-start
+
+
+@wp.func
+def lever_arms(pa: wp.vec3, pb: wp.vec3, xa: wp.vec3, xb: wp.vec3):
+    """A point's lever arms from the body centres: to the midpoint of its two surface points (Box2D),
+    unless the midpoint lies more than ANCHOR_SLACK farther from a centre than that body's own
+    point, as when the points are far apart (a fast body's speculative point, a deep overlap): then
+    each body's own point. A midpoint lever arm holds half the gap: the friction of a 1000 m/s
+    impact turned into spin about a point metres away, and a body deep inside a huge one got a lever
+    arm of the huge one's size (5e14 m), whose angular rows overflowed float32."""
+    mid = 0.5 * (pa + pb)
+    ra = mid - xa
+    rb = mid - xb
+    if wp.length(ra) > wp.length(pa - xa) + ANCHOR_SLACK or wp.length(rb) > wp.length(pb - xb) + ANCHOR_SLACK:
+        ra = pa - xa
+        rb = pb - xb
+    return ra, rb
 
 
 @wp.func
@@ -459,9 +477,7 @@ def build_contact_batches(
                 s = p * MAX_POINTS + k
                 ws = bt * MAX_POINTS + k
                 rows = ws * ROWS_PER_POINT
-                mid = 0.5 * (contact_point_a[s] + contact_point_b[s])
-                ra = mid - xa
-                rb = mid - xb
+                ra, rb = lever_arms(contact_point_a[s], contact_point_b[s], xa, xb)
                 for d in range(3):
                     ja = wp.cross(ra, basis[d])
                     jb = wp.cross(rb, basis[d])
@@ -931,9 +947,7 @@ def solve_contact_positions(
             sep = wp.dot(pb - pa, n)
             C = wp.clamp(baumgarte * (sep + linear_slop), -max_correction, 0.0)
             if C < 0.0:
-                mid = 0.5 * (pa + pb)
-                ra = mid - xa
-                rb = mid - xb
+                ra, rb = lever_arms(pa, pb, xa, xb)
                 m = effective_mass(ima, imb, qa, qb, iia, iib, ra, rb, n)
                 P = (-C * m) * n
                 dxa = dxa - ima * P

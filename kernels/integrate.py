@@ -18,8 +18,10 @@ import warp as wp
 from .common import (
     block_begin,
     block_end,
+    cap_speed,
     quat_integrate,
     quat_slerp,
+    world_inv_inertia_mul,
 )
 
 GYRO_ITERATIONS = wp.constant(16)  # Newton steps at most (slow bodies take 0–1, fast ones 2–6)
@@ -35,6 +37,11 @@ def rotate_exact(q: wp.quat, v: wp.vec3):
     quat_rotate scales by ~|q|², and float32 normalisation leaves |q|² above 1 on average: through the
     rotations of each substep a free spin's |L| grew 0.25 % in 10 s (dividing by |q|² alone still
     left a bias of 1e-4 in 10 s)."""
+    sc = wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
+    if sc > 1.0e18:  # its squared length would overflow float32: turn the direction, scale back
+        v = v / sc
+    else:
+        sc = 1.0
     u = wp.vec3(q[0], q[1], q[2])
     w = q[3]
     uu = wp.dot(u, u)
@@ -42,7 +49,7 @@ def rotate_exact(q: wp.quat, v: wp.vec3):
     lr = wp.length(r)
     if lr > 0.0:
         r = r * (wp.length(v) / lr)
-    return r
+    return r * sc
 
 
 @wp.func
@@ -200,23 +207,36 @@ def integrate_velocities(
                 contact_dw -= joint_delta_angular[i]
         h = dt[0] / float(substeps)
         v = body_linear_velocity[i] + h * (gravity + inv_m * body_force[i])
+        v = cap_speed(v)
         lin_damping = body_linear_damping[i]
         if lin_damping != 0.0:  # pow is most of this kernel's cost, and damping is mostly off
             v = v * wp.pow(1.0 - lin_damping, h)
 
         inertia = body_inertia[i]
         inv_inertia = body_inv_inertia[i]
-        w = body_angular_velocity[i]
+        w = cap_speed(body_angular_velocity[i])  # contacts may have concentrated more than the range in one body
         wn = w
+        i_max = wp.max(wp.max(inertia[0], inertia[1]), inertia[2])
+        i_min = wp.min(wp.min(inertia[0], inertia[1]), inertia[2])
         if inertia[0] == inertia[1] and inertia[1] == inertia[2]:
             # spherical inertia: no gyroscopic torque, nothing to iterate, no rotation needed
-            wn = w + (h * inv_inertia[0]) * body_torque[i]
+            wn = cap_speed(w + (h * inv_inertia[0]) * body_torque[i])
+        elif i_min < 1.0e-30 * i_max:
+            # moments 1e30 apart (a needle 1e15 times longer than thick): their ratio is beyond
+            # float32, so no gyroscopic term; the world angular velocity takes the torque alone
+            wn = cap_speed(w + cap_speed(h * world_inv_inertia_mul(body_rotation[i], inv_inertia, body_torque[i])))
         else:
             # in the body frame at the substep start (ν there is also the end frame's: the body turns
-            # about ν), so that world L is carried by one exact rotation each way
+            # about ν), so that world L is carried by one exact rotation each way. In units of the
+            # largest moment (I ν = exp(−hν) L holds in any): L's length stays finite in float32
+            # whatever the mass and size (|L| overflowed past 1.8e19 kg m²/s, e.g. 1e10 kg at 1e10 rad/s)
             q = body_rotation[i]
-            lb = wp.cw_mul(inertia, rotate_exact_inv(q, w)) + h * rotate_exact_inv(q, body_torque[i])
-            wn = rotate_exact(q, solve_gyroscopic(lb, inertia, inv_inertia, h))
+            s = i_max
+            unit_inertia = inertia / s
+            unit_inv_inertia = inv_inertia * s
+            lb = cap_speed(wp.cw_mul(unit_inertia, rotate_exact_inv(q, w))
+                           + cap_speed((h / s) * rotate_exact_inv(q, body_torque[i])))
+            wn = cap_speed(rotate_exact(q, solve_gyroscopic(lb, unit_inertia, unit_inv_inertia, h)))
         ang_damping = body_angular_damping[i]
         if ang_damping != 0.0:
             wn = wn * wp.pow(1.0 - ang_damping, h)
@@ -229,8 +249,8 @@ def integrate_velocities(
         if warm_start_delta != 0 and has_joints != 0:
             jv = joint_warm_linear[i]
             jw = joint_warm_angular[i]
-        v = v + contact_dv + jv
-        wn = wn + contact_dw + jw
+        v = cap_speed(v + contact_dv + jv)
+        wn = cap_speed(wn + contact_dw + jw)
         if has_joints != 0:  # without joints these stay zero
             joint_delta_linear[i] = jv
             joint_delta_angular[i] = jw
@@ -264,7 +284,11 @@ def integrate_positions(
         if body_inv_mass[i] == 0.0 or body_awake[i] == 0:
             continue
         h = dt[0] / float(substeps)
-        w = body_angular_velocity[i]
+        # the solve may have concentrated more than MAX_SPEED in one body (Gauss-Seidel moves
+        # momentum between many contacts): capped again before the poses and the relax passes
+        body_linear_velocity[i] = cap_speed(body_linear_velocity[i])
+        w = cap_speed(body_angular_velocity[i])
+        body_angular_velocity[i] = w
         body_position[i] = body_position[i] + h * body_linear_velocity[i]
         body_rotation[i] = quat_integrate(body_rotation[i], w, h)
         body_delta_rotation[i] = body_delta_rotation[i] + h * w

@@ -2,11 +2,17 @@
 
 After the solve, each awake body's sleep timer runs while it is slower than its thresholds (and,
 under gravity, touches something or hangs from a joint: a body in free flight never falls asleep,
-even at the apex of a slow throw). Islands are the connected components of the contact and joint
-graph over the step's awake dynamic bodies, found by parallel union-find (hook the larger root
-under the smaller with ``atomic_min``, then compress, until nothing changes); the label of a body
-is the lowest slot of its island, so the result is deterministic. An island sleeps when none of its
-members is ACTIVE or DISABLE_DEACTIVATION; its bodies keep the label while asleep.
+even at the apex of a slow throw) and is not accelerating: its velocities stay within
+SLEEP_LINEAR_DRIFT / SLEEP_ANGULAR_DRIFT of those of the timer's first step (kept per body in
+sleep_linear_velocity / sleep_angular_velocity) in all but SLEEP_DRIFT_STEPS - 1 steps of the window. Speed alone froze a 5° pendulum mid-swing; the
+window's start, not the last step, is the reference so that a slow deceleration adds up and
+per-step jitter does not; a zeroed timer (a wake, a host write) opens a fresh window.
+
+Islands are the connected components of the contact and joint graph over the step's awake dynamic
+bodies, found by parallel union-find (hook the larger root under the smaller with ``atomic_min``,
+then compress, until nothing changes); the label of a body is the lowest slot of its island, so
+the result is deterministic. An island sleeps when none of its members is ACTIVE or
+DISABLE_DEACTIVATION; its bodies keep the label while asleep.
 
 Every pass but the wake pass walks the awake list (and the step's pairs), so a world of sleeping
 islands with one awake costs what that island costs. The wake pass finds a sleeping island by its
@@ -29,6 +35,7 @@ are ISLAND_SLEEPING from creation, as in Bullet: every kernel here tells them by
 import warp as wp
 
 from .common import SHAPE_NONE, block_begin, block_end
+from .step import StepFields, back_up_body
 
 ACTIVE_TAG = wp.constant(1)
 ISLAND_SLEEPING = wp.constant(2)
@@ -37,6 +44,18 @@ DISABLE_DEACTIVATION = wp.constant(4)
 DISABLE_SIMULATION = wp.constant(5)
 
 TOUCH_DISTANCE = wp.constant(0.005)  # m: a contact point this close counts as touching
+# Not accelerating: while the sleep timer runs, a body's velocities stay this close to the ones it
+# started with (update_sleep_timers). Measured over 2 s windows at 60 Hz: a 5° pendulum of 1 m
+# swings through 0.27 m/s and 0.27 rad/s, a plank rocking 5° on a ball 0.3 rad/s; resting stacks
+# drift far less once settled (a 20-box tower's sway 0.03 m/s and 0.003 rad/s, a 20-row pyramid
+# 0.006 m/s, a settled pile of 200 boxes 0.001 rad/s). Between the two, with margin either way.
+SLEEP_LINEAR_DRIFT = wp.constant(0.1)  # m/s
+SLEEP_ANGULAR_DRIFT = wp.constant(0.05)  # rad/s
+# steps of one window in which the velocities must have drifted past that to restart the timer:
+# a dense pile's contacts kick a body past it for a step now and then (74 kicks in 11 s among 200
+# boxes at rest, 6 lasting two steps), and each kick kept the whole island awake another 2 s (the
+# pile slept after 20 s instead of 4); a swing or a rock drifts past it step after step
+SLEEP_DRIFT_STEPS = wp.constant(3)
 FIND_LIMIT = wp.constant(1 << 20)
 
 
@@ -130,10 +149,15 @@ def update_sleep_timers(
     body_touching: wp.array(dtype=int),
     # out:
     body_sleep_timer: wp.array(dtype=float),
+    body_sleep_linear_velocity: wp.array(dtype=wp.vec3),
+    body_sleep_angular_velocity: wp.array(dtype=wp.vec3),
+    body_sleep_drift_steps: wp.array(dtype=int),
     body_activation_state: wp.array(dtype=int),
 ):
     """Bullet's rule: below both thresholds (compared squared) the timer runs, else it resets;
-    past the deactivation time the body wants deactivation."""
+    past the deactivation time the body wants deactivation. Also reset: a body whose velocities
+    drifted from those of the timer's first step by more than SLEEP_*_DRIFT in SLEEP_DRIFT_STEPS
+    steps of the window (it accelerates)."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]
@@ -150,6 +174,24 @@ def update_sleep_timers(
             slow = 1
         if under_gravity != 0 and body_touching[i] == 0:
             slow = 0  # never frozen in mid-air
+        # nor mid-swing: compared with the window's start, not the last step, so per-step jitter
+        # never adds up, and a timer restarted (or zeroed by a wake, a host write) opens a new window
+        running = body_sleep_timer[i] > 0.0
+        if slow != 0 and running:
+            dv = v - body_sleep_linear_velocity[i]
+            dw = w - body_sleep_angular_velocity[i]
+            drift = body_sleep_drift_steps[i]
+            if wp.dot(dv, dv) > SLEEP_LINEAR_DRIFT * SLEEP_LINEAR_DRIFT or (
+                    wp.dot(dw, dw) > SLEEP_ANGULAR_DRIFT * SLEEP_ANGULAR_DRIFT):
+                drift = drift + 1
+            body_sleep_drift_steps[i] = drift
+            if drift >= SLEEP_DRIFT_STEPS:
+                slow = 0
+        if slow == 0 or not running:
+            body_sleep_drift_steps[i] = 0
+        if slow != 0 and not running:
+            body_sleep_linear_velocity[i] = v
+            body_sleep_angular_velocity[i] = w
         t = float(0.0)
         if slow != 0:
             t = body_sleep_timer[i] + dt[0]
@@ -435,6 +477,11 @@ def wake_marked_islands(
     # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_island: wp.array(dtype=int),
+    # rollback (kernels/step.py): a woken body is copied before it changes
+    step_serial: wp.array(dtype=int),
+    step_fields: StepFields,
+    step_backup: StepFields,
+    step_stamp: wp.array(dtype=int),
     # out:
     body_activation_state: wp.array(dtype=int),
     body_awake: wp.array(dtype=int),
@@ -450,6 +497,7 @@ def wake_marked_islands(
     n = body_inv_mass.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         if body_activation_state[i] == ISLAND_SLEEPING and body_inv_mass[i] > 0.0 and wake_label[body_island[i]] != 0:
+            back_up_body(i, step_serial[0], step_stamp, step_fields, step_backup)
             body_activation_state[i] = ACTIVE_TAG
             body_awake[i] = 1
             body_sleep_timer[i] = 0.0

@@ -30,7 +30,7 @@ alone, keep the bias on their whole error (row_softness).
 
 import warp as wp
 
-from .common import block_begin, block_end, rotate_by, world_inv_inertia_mul
+from .common import block_begin, block_end, cap_speed, rotate_by, world_inv_inertia_mul
 
 # no unrolling: the rows' loops are many and nested, unrolled they made this module take 20 s to
 # compile for the CPU and 40 s for CUDA (now 4 s and 2 s) for a few percent of speed
@@ -267,7 +267,12 @@ def store_velocities(a: int, b: int, ima: float, imb: float, va: wp.vec3, wa: wp
                      body_linear_velocity: wp.array(dtype=wp.vec3), body_angular_velocity: wp.array(dtype=wp.vec3),
                      joint_delta_linear: wp.array(dtype=wp.vec3), joint_delta_angular: wp.array(dtype=wp.vec3)):
     """Write the joint's new body velocities and add the change to the joints' share (a color holds
-    each dynamic body once: plain read-modify-writes are safe)."""
+    each dynamic body once: plain read-modify-writes are safe). Capped at MAX_SPEED: a joint torn
+    1e13 m apart by a collision at 1e16 rad/s pulled its bodies to 2e20 rad/s, beyond float32 lengths."""
+    va = cap_speed(va)
+    wa = cap_speed(wa)
+    vb = cap_speed(vb)
+    wb = cap_speed(wb)
     if ima > 0.0:
         joint_delta_linear[a] = joint_delta_linear[a] + (va - body_linear_velocity[a])
         joint_delta_angular[a] = joint_delta_angular[a] + (wa - body_angular_velocity[a])
@@ -308,7 +313,16 @@ def ball_mass(ra: wp.vec3, rb: wp.vec3, ima: float, imb: float, ia: wp.mat33, ib
     world impulse, (ma⁻¹ + mb⁻¹) I − [ra]× Ia⁻¹ [ra]× − [rb]× Ib⁻¹ [rb]×."""
     sa = wp.skew(ra)
     sb = wp.skew(rb)
-    return wp.inverse(wp.diag(wp.vec3(ima + imb)) - sa * ia * sa - sb * ib * sb)
+    k = wp.diag(wp.vec3(ima + imb)) - sa * ia * sa - sb * ib * sb
+    # inverted at unit scale: the adjugate's determinant is a cube of the entries, which overflows
+    # float32 past ~7e12 (a pivot 1e12 m from its body's centre), though k and its inverse do not
+    s = float(0.0)
+    for i in range(3):
+        for j in range(3):
+            s = wp.max(s, wp.abs(k[i, j]))
+    if s > 1.0e6 or (s < 1.0e-6 and s > 0.0):
+        return wp.inverse(k * (1.0 / s)) * (1.0 / s)
+    return wp.inverse(k)
 
 
 @wp.kernel

@@ -51,9 +51,11 @@ def ray_sphere(o: wp.vec3, u: wp.vec3, r: float):
     disc = r * r - wp.dot(q, q)
     if disc < 0.0:
         return miss()
-    t = -b - wp.sqrt(disc)
-    t = wp.max(t, 0.0)
-    n = wp.normalize(o + t * u)
+    sd = wp.sqrt(disc)
+    t = wp.max(-b - sd, 0.0)
+    # the entry point o + t·u as q − √disc·u: for a far ray o + t·u cancels to round-off (to 0,
+    # whose normal is no unit vector), while q and √disc are each of the sphere's size
+    n = wp.normalize(q - sd * u)
     return wp.vec4(t, n[0], n[1], n[2])
 
 
@@ -103,15 +105,18 @@ def ray_side(o: wp.vec3, u: wp.vec3, r: float, h: float):
     disc = r * r - (qx * qx + qz * qz)
     if disc < 0.0:
         return miss()
-    t = tc - wp.sqrt(disc / a)
+    back = wp.sqrt(disc / a)
+    t = tc - back
     if t < 0.0:
         return miss()
     y = o[1] + t * u[1]
     if wp.abs(y) > h:
         return miss()
-    px = o[0] + t * u[0]
-    pz = o[2] + t * u[2]
-    inv = 1.0 / wp.sqrt(px * px + pz * pz)
+    # the entry point's radial part from the closest approach q (as ray_sphere): o + t·u cancels
+    # for a far ray, to (0, 0) at worst, whose normal was NaN
+    px = qx - back * u[0]
+    pz = qz - back * u[2]
+    inv = 1.0 / wp.max(wp.sqrt(px * px + pz * pz), 1.0e-30)
     return wp.vec4(t, px * inv, 0.0, pz * inv)
 
 

@@ -50,14 +50,15 @@ def islands_act(w, ctx, i):
 
 def chain_build(w):
     """Eight damped boxes hinged end to end about z (limits ±0.6 rad), the first to the world,
-    falling from horizontal: the chain swings, comes to rest on its stops and sleeps; a ground
-    far below."""
+    falling from horizontal: the chain swings, comes to rest on its stops and sleeps (at step 417;
+    with damping 0.6 it swings on slowly until step 907, and slept at 468, mid-swing, before sleeping
+    required it to stop accelerating); a ground far below."""
     wb.scenes.ground(w, top=-6.0)
     n, half = 8, 0.3
     links = w.create_bodies(wb.Box((half, 0.08, 0.08)), masses=1.0,
                             positions=[((2 * k + 1) * half, 2.0, 0.0) for k in range(n)])
     for b in links:
-        b.linear_damping, b.angular_damping = 0.6, 0.6
+        b.linear_damping, b.angular_damping = 0.9, 0.9
     cs = [wb.HingeConstraint(links[0], (-half, 0, 0), (0, 0, 1), lower=-1.2, upper=1.2)]
     for k in range(1, n):
         cs.append(wb.HingeConstraint(links[k - 1], (half, 0, 0), (0, 0, 1), links[k], (-half, 0, 0), (0, 0, 1),
@@ -67,7 +68,7 @@ def chain_build(w):
 
 
 def chain_act(w, ctx, i):
-    if i == 630:  # asleep since ~610: a push in the plane wakes it (one out of the plane grows
+    if i == 630:  # asleep since 417: a push in the plane wakes it (one out of the plane grows
         ctx["links"][-1].apply_impulse((1.5, 0.0, 0.0))  # without bound in this chain of thin links)
 
 

@@ -305,6 +305,18 @@ def test_slow_throw_under_weak_gravity_never_sleeps_in_flight():
             assert ball.activation_state != wb.ISLAND_SLEEPING
 
 
+def test_a_ball_under_very_weak_gravity_never_sleeps_in_mid_air():
+    """Under 0.02 m/s² a released ball's velocity changes by under 0.1 m/s in 5 s, too little for
+    the drift rule below: only the support rule (under gravity a body must touch something, or
+    hang from a joint) keeps it from freezing in mid-air."""
+    w = wb.World(gravity=(0, -0.02, 0))
+    scenes.ground(w)
+    ball = w.create_body(wb.Sphere(0.2), mass=1.0, position=(0, 1.0, 0))
+    for _ in range(4 * 60):  # falls 0.16 m
+        w.step(1 / 60)
+        assert ball.activation_state == wb.ACTIVE_TAG
+
+
 def test_activate_and_bad_states():
     w = wb.World(gravity=(0, 0, 0))
     b = w.create_body(wb.Sphere(0.5), mass=1.0)
@@ -468,3 +480,170 @@ def test_static_bodies_sleep_from_creation_and_nothing_wakes_them():
     assert all(s.activation_state == wb.ISLAND_SLEEPING for s in statics)
     w.step(1 / 60)
     assert w.awake_count == 0
+
+
+# -- sleeping never freezes a motion (issue 17): below Bullet's speed thresholds, a body also has to
+# stop accelerating (its velocities stay within 0.1 m/s and 0.05 rad/s of those its sleep timer
+# started with) before the timer may run out
+
+def _quat_z(angle):
+    return (0.0, 0.0, np.sin(angle / 2), np.cos(angle / 2))
+
+
+def _tilt_deg(body):
+    q = body.rotation  # a rotation about z only
+    return float(np.degrees(2 * np.arctan2(q[2], q[3])))
+
+
+@pytest.mark.parametrize("joint", ["point_to_point", "hinge"])
+def test_a_slow_pendulum_swings_on_for_30_s(joint):
+    """A 1 m pendulum released at 5° swings at 0.27 m/s and 0.27 rad/s at most, under Bullet's
+    0.8 m/s and 1 rad/s: on speed alone it fell asleep after 2 s and hung tilted."""
+    w = wb.World()
+    anchor = w.create_body(wb.Box((0.05, 0.05, 0.05)), mass=0.0, position=(0, 2, 0))
+    a = np.radians(5.0)
+    bob = w.create_body(wb.Sphere(0.1), mass=1.0, position=(np.sin(a), 2 - np.cos(a), 0))
+    pivot = (-np.sin(a), np.cos(a), 0.0)  # the anchor's centre, in the bob's frame
+    if joint == "hinge":
+        w.add_constraint(wb.HingeConstraint(bob, pivot, (0, 0, 1), anchor, (0, 0, 0), (0, 0, 1)))
+    else:
+        w.add_constraint(wb.PointToPointConstraint(bob, pivot, anchor, (0, 0, 0)))
+    angles = []
+    for _ in range(30 * 60):
+        w.step(1 / 60)
+        assert bob.activation_state == wb.ACTIVE_TAG
+        p = bob.position
+        angles.append(np.degrees(np.arctan2(p[0], 2.0 - p[1])))
+    last = np.array(angles[-5 * 60:])  # the last 5 s: 2.5 periods of 2.0 s
+    assert np.sum(np.diff(np.sign(last)) != 0) >= 4  # still swinging through the bottom
+    assert 4.5 < np.max(np.abs(last)) < 5.5  # with the amplitude it started with (measured: 5.00°)
+
+
+def test_a_rocking_plank_sleeps_only_once_it_rests():
+    """A plank rocking on a static ball from 5° (angular damping 0.5, so that it dies out) turns at
+    0.3 rad/s at most: on speed alone it fell asleep after 2 s, tilted 1.7°. Now it rocks on and
+    sleeps once its swing is under ~0.05 rad/s (measured: after 8.1 s, tilted 0.34°, its last second
+    within 0.64°: a dense pile's contact kicks reach that too, see SLEEP_DRIFT_STEPS)."""
+    w = wb.World()
+    scenes.ground(w)
+    r, h = 0.5, 0.05
+    w.create_body(wb.Sphere(r), mass=0.0, position=(0, r, 0))
+    a = np.radians(5.0)  # rolled 5° off the balance on top of the ball
+    centre = (-(r + h) * np.sin(a) + r * a * np.cos(a), r + (r + h) * np.cos(a) + r * a * np.sin(a), 0.0)
+    plank = w.create_body(wb.Box((1.0, h, 0.3)), mass=1.0, position=centre, rotation=_quat_z(a))
+    plank.angular_damping = 0.5
+    tilts = []
+    for _ in range(15 * 60):
+        w.step(1 / 60)
+        if plank.is_sleeping:
+            break
+        tilts.append(_tilt_deg(plank))
+    assert plank.is_sleeping
+    assert len(tilts) > 6 * 60  # it rocked (1° and more until 5.5 s) ...
+    assert np.max(np.abs(tilts[-60:])) < 0.8  # ... and fell asleep nearly at rest, not mid-rock
+    assert abs(_tilt_deg(plank)) < 0.5
+
+
+def test_a_box_sliding_to_a_stop_sleeps_where_it_stops():
+    """On friction 0.02 a box sent at 0.7 m/s decelerates at 0.2 m/s² for 3.6 s (1.25 m): on speed
+    alone it fell asleep after 2 s, 0.25 m short. Now it sleeps where a world without sleeping
+    has it stop, within 2 s of the stop."""
+    def world(sleeping):
+        w = wb.World(sleeping=sleeping)
+        scenes.ground(w, friction=0.02)
+        box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0), linear_velocity=(0.7, 0, 0),
+                            friction=0.02)
+        return w, box
+
+    free_world, free = world(False)
+    stopped = None
+    for k in range(6 * 60):
+        free_world.step(1 / 60)
+        if stopped is None and np.linalg.norm(free.linear_velocity) < 1e-3:
+            stopped = k + 1
+    rest = free.position
+    assert stopped is not None and rest[0] > 1.2
+    w, box = world(True)
+    for k in range(6 * 60):
+        w.step(1 / 60)
+        if box.is_sleeping:
+            break
+    assert box.is_sleeping and stopped < k + 1 <= stopped + 2 * 60 + 1
+    np.testing.assert_allclose(box.position, rest, atol=1e-3)  # the same steps until then, no freeze
+
+
+def test_resting_stacks_still_sleep_within_2_s_of_coming_to_rest():
+    """A tower placed at rest sleeps after 2 s (121 steps, before and after the rule); four boxes
+    dropped on each other rattle after the last lands (up to 0.14 m/s, 1.5 mm) and sleep 2 s after
+    they stay within 1 mm of where they rest (measured: rest at step 117, asleep at 236; on speed
+    alone it was 150, mid-rattle)."""
+    w = wb.World()
+    scenes.tower(w, 4)
+    run(w, 2.0)
+    assert w.awake_count == 4
+    w.step(1 / 60)
+    assert w.awake_count == 0
+
+    def dropped(sleeping):
+        w = wb.World(sleeping=sleeping)
+        scenes.ground(w)
+        w.create_bodies(wb.Box((0.5, 0.5, 0.5)), masses=1.0, positions=[(0, 1.0 + 1.2 * i, 0) for i in range(4)])
+        return w
+
+    free = dropped(False)
+    poses = []
+    for _ in range(8 * 60):
+        free.step(1 / 60)
+        poses.append(free.get_positions())
+    poses = np.array(poses)
+    rest = next(s for s in range(len(poses)) if np.max(np.linalg.norm(poses[s:] - poses[s], axis=2)) < 1e-3)
+    w = dropped(True)
+    steps = 0
+    while w.awake_count and steps < 8 * 60:
+        w.step(1 / 60)
+        steps += 1
+    assert w.awake_count == 0 and steps <= rest + int(2.25 * 60)
+
+
+def test_the_1024_towers_all_sleep_after_2_s():
+    """bench/islands.py's scene (32×32 towers of 4 boxes, placed at rest): every box asleep after
+    2 s, as on speed alone (121 steps)."""
+    w = wb.World()
+    wb.scenes.islands(w, 32, 4)
+    run(w, 2.0)
+    assert w.awake_count == 4096
+    w.step(1 / 60)
+    assert w.awake_count == 0
+
+
+def test_woken_teleported_and_weightless_bodies_sleep_again():
+    """A body's window starts with its timer: one woken by a touch or teleported by the host is
+    compared with its velocities after the wake, never with those it fell asleep with, so it sleeps
+    2 s after it is at rest again. Without gravity a body drifting in a straight line sleeps (no
+    acceleration), one circling on a tether at 0.5 m/s does not."""
+    w = wb.World()
+    scenes.ground(w)
+    box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 0.5, 0))
+    run(w, 2.5)
+    assert box.is_sleeping
+    box.position = (3.0, 0.5, 0.0)  # teleported, at rest on the ground: 121 steps again
+    run(w, 2.0)
+    assert box.activation_state == wb.ACTIVE_TAG
+    w.step(1 / 60)
+    assert box.is_sleeping
+    ball = w.create_body(wb.Sphere(0.25), mass=1.0, position=(0.5, 0.25, 0), linear_velocity=(2.0, 0, 0))
+    woke = False
+    for _ in range(6 * 60):  # rolls into the box, which wakes, is pushed and stops again
+        w.step(1 / 60)
+        woke |= not box.is_sleeping
+    assert woke and w.awake_count == 0 and box.position[0] > 3.01
+
+    space = wb.World(gravity=(0, 0, 0))
+    drifter = space.create_body(wb.Sphere(0.2), mass=1.0, position=(0, 5, 0), linear_velocity=(0.5, 0, 0))
+    anchor = space.create_body(wb.Sphere(0.05), mass=0.0, position=(0, 0, 0))
+    circler = space.create_body(wb.Sphere(0.2), mass=1.0, position=(1, 0, 0), linear_velocity=(0, 0, 0.5),
+                                angular_velocity=(0, -0.5, 0))
+    space.add_constraint(wb.PointToPointConstraint(circler, (-1, 0, 0), anchor, (0, 0, 0)))
+    run(space, 6.0)
+    assert drifter.is_sleeping and not circler.is_sleeping
+    assert np.linalg.norm(circler.linear_velocity) == pytest.approx(0.5, rel=0.05)

@@ -1,7 +1,11 @@
 """A step that leaves a pose or velocity non-finite is found on the device, rolled back, and
 either raises wb.SimulationError naming the bodies or takes them out of the simulation
-(World.on_non_finite). Valid input makes it: a force of 1e38 N (inside float32) on a body of
-1e-30 kg (the lightest mass allowed) gives an infinite acceleration."""
+(World.on_non_finite).
+
+Valid input does not get there (the fuzz and the soak check that; velocities are capped at the
+documented range), so these tests plant a fault the way an engine bug would: a NaN written
+straight into a body's force buffer, past validation. The force is not part of the rollback (a
+step never writes it), so the same step fails again until the fault is removed."""
 
 import warnings
 
@@ -11,36 +15,55 @@ import pytest
 import warpbody as wb
 from warpbody import bodies as body_module
 
+NAN_FORCE = [[np.nan, 0.0, 0.0]]
+
+
+def _plant_nan_force(world, body):
+    world.bodies_storage.write("force", [body.index], np.asarray(NAN_FORCE))
+
+
+def _clear_force(world, body):
+    world.bodies_storage.write("force", [body.index], np.zeros((1, 3)))
+
 
 def _scene(**kwargs):
     w = wb.World(**kwargs)
     ground = w.create_body(wb.Box((10.0, 1.0, 10.0)), mass=0.0)
-    feather = w.create_body(wb.Sphere(0.5), mass=1e-30, position=(0.0, 1.6, 0.0))
+    ball = w.create_body(wb.Sphere(0.5), mass=1.0, position=(0.0, 1.6, 0.0))
     box = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(3.0, 3.0, 0.0))
-    return w, ground, feather, box
+    return w, ground, ball, box
+
+
+def _body_buffers(world):
+    """The bodies' part of a snapshot: every body buffer, copied."""
+    return {k: v for k, v in world.save_state().buffers.items() if k.startswith("bodies/")}
 
 
 @pytest.mark.parametrize("use_graph", [True, False])
-def test_a_step_that_overflows_raises_naming_the_body_and_leaves_the_world_as_before(use_graph):
-    w, _, feather, box = _scene(use_graph=use_graph)
+def test_a_step_that_goes_non_finite_raises_naming_the_body_and_leaves_the_world_as_before(use_graph):
+    w, _, ball, box = _scene(use_graph=use_graph)
     for _ in range(10):
         w.step(1 / 60)
-    before = w.state_hash()
+    _plant_nan_force(w, ball)
+    before, buffers = w.state_hash(), _body_buffers(w)
     time, count, local = w.time, w.step_count, w.local_time
-    w.apply_forces(feather, [[1e38, 0.0, 0.0]])
     with pytest.raises(wb.SimulationError) as info:
         w.step(1 / 60)
     err = info.value
     assert isinstance(err, wb.WarpbodyError)
-    assert list(err.bodies) == [feather] and err.step == count + 1
+    assert list(err.bodies) == [ball] and err.step == count + 1
     assert "slot 1" in str(err) and f"step {count + 1}" in str(err)
     assert w.state_hash() == before
+    after = _body_buffers(w)
+    for name, value in buffers.items():  # bit for bit, but the flag the rollback re-derives
+        if name != "bodies/awake_changed":
+            np.testing.assert_array_equal(after[name], value, err_msg=name)
     assert (w.time, w.step_count, w.local_time) == (time, count, local)
-    assert np.isfinite(w.get_positions()).all() and np.isfinite(w.get_linear_velocities()).all()
-    # the force is still pending, so the same step fails the same way; without it, the world goes on
+    # the fault is still there, so the same step fails the same way; without it, the world goes on
     with pytest.raises(wb.SimulationError):
         w.step(1 / 60)
-    w.destroy_body(feather)
+    assert w.state_hash() == before
+    _clear_force(w, ball)
     for _ in range(60):
         w.step(1 / 60)
     assert w.step_count == count + 60
@@ -48,46 +71,52 @@ def test_a_step_that_overflows_raises_naming_the_body_and_leaves_the_world_as_be
 
 
 def test_a_failure_inside_a_batch_keeps_the_steps_before_it_bit_for_bit():
-    """A 1 kg box pushed by 1e38 N runs away: its position passes float32's range after ~100 steps
-    of one step() call. The steps before the failed one count, and the world equals a run of just
-    those steps."""
-    w, _, _, box = _scene()
-    for _ in range(5):
+    """A box at rest asleep carries the fault, harmless while it sleeps; a box dropped on it wakes
+    it in the middle of one step() call of 120 steps. The steps before that one count, the woken
+    box is back asleep, and the world equals a run of just those steps from the same start."""
+    w, _, ball, box = _scene()
+    w.destroy_body(ball)
+    for _ in range(200):
         w.step(1 / 60)
+    assert w.get_activation_states(box)[0] == wb.ISLAND_SLEEPING
+    _plant_nan_force(w, box)
+    falling = w.create_body(wb.Sphere(0.3), mass=1.0, position=(3.0, 6.0, 0.0))
     snap = w.save_state()
     count = w.step_count
-    w.apply_forces(box, [[0.0, 1e38, 0.0]])
     with pytest.raises(wb.SimulationError) as info:
-        w.step(4.0, max_substeps=240)
+        w.step(2.0, max_substeps=120)
     ran = w.step_count - count
-    assert 1 < ran < 240 and info.value.step == w.step_count + 1
-    assert list(info.value.bodies) == [box]
-    failed = w.state_hash()
+    assert 20 < ran < 120 and info.value.step == w.step_count + 1
+    assert box in list(info.value.bodies)
+    assert w.get_activation_states(box)[0] == wb.ISLAND_SLEEPING
+    failed, failed_buffers = w.state_hash(), _body_buffers(w)
     w.restore_state(snap)
-    w.apply_forces(box, [[0.0, 1e38, 0.0]])
     w.step(ran / 60, max_substeps=ran)
-    assert w.step_count == count + ran
-    assert w.state_hash() == failed
+    assert w.step_count == count + ran and w.state_hash() == failed
+    replay = _body_buffers(w)
+    for name in body_module.STEP_FIELDS:
+        np.testing.assert_array_equal(failed_buffers[f"bodies/{name}"], replay[f"bodies/{name}"], err_msg=name)
+    assert falling.is_valid
 
 
 def test_disable_simulation_takes_the_bodies_out_and_the_others_go_on():
-    w, _, feather, box = _scene(on_non_finite="disable_simulation")
+    w, _, ball, box = _scene(on_non_finite="disable_simulation")
     for _ in range(3):
         w.step(1 / 60)
-    rest = w.get_positions(feather).copy()
-    w.apply_forces(feather, [[1e38, 0.0, 0.0]])
+    rest = w.get_positions(ball).copy()
+    _plant_nan_force(w, ball)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         assert w.step(1 / 60) == 1
     messages = [str(c.message) for c in caught if issubclass(c.category, wb.WarpbodyWarning)]
     assert len(messages) == 1 and "DISABLE_SIMULATION" in messages[0] and "slot 1" in messages[0]
-    assert w.get_activation_states(feather)[0] == wb.DISABLE_SIMULATION
+    assert w.get_activation_states(ball)[0] == wb.DISABLE_SIMULATION
     assert w.step_count == 4
-    np.testing.assert_array_equal(w.get_positions(feather), rest)
+    np.testing.assert_array_equal(w.get_positions(ball), rest)
     for _ in range(90):
         w.step(1 / 60)
     assert np.isfinite(w.get_positions()).all()
-    np.testing.assert_array_equal(w.get_positions(feather), rest)
+    np.testing.assert_array_equal(w.get_positions(ball), rest)
     assert w.get_positions(box)[0, 1] == pytest.approx(1.5, abs=0.02)
 
 

@@ -115,8 +115,8 @@ class App:
         """An App on a fresh World holding the scene ``name`` of ``SCENES`` (chapter4, stack,
         dominoes, pile, picking, joints), seen from that scene's camera; R rebuilds the scene.
         Other keyword arguments go to ``App``."""
-        if name not in SCENES:
-            raise InvalidArgumentError(f"unknown scene {name!r}; the scenes are {', '.join(SCENES)}")
+        if not isinstance(name, str) or name not in SCENES:
+            raise InvalidArgumentError(f"unknown scene name {name!r:.60}; the scenes are {', '.join(SCENES)}")
         from .world import World
 
         spec = SCENES[name]
@@ -128,6 +128,42 @@ class App:
     def world(self):
         """The world shown (a new one after R when the App has a ``scene`` builder)."""
         return self._world
+
+    @property
+    def hud(self):
+        """Whether ``frame()`` draws the HUD (a bool)."""
+        return self._hud
+
+    @hud.setter
+    def hud(self, value):
+        self._hud = _flag(value, "hud")
+
+    @property
+    def paused(self):
+        """Whether ``update`` skips the steps (Space toggles it; a bool)."""
+        return self._paused
+
+    @paused.setter
+    def paused(self, value):
+        self._paused = _flag(value, "paused")
+
+    @property
+    def fixed_dt(self):
+        """[s] the fixed step ``update`` passes to ``world.step`` (> 0)."""
+        return self._fixed_dt
+
+    @fixed_dt.setter
+    def fixed_dt(self, value):
+        self._fixed_dt = _v.positive(value, "fixed_dt")
+
+    @property
+    def max_substeps(self):
+        """The most fixed steps one ``update`` takes (>= 1; the spiral-of-death guard)."""
+        return self._max_substeps
+
+    @max_substeps.setter
+    def max_substeps(self, value):
+        self._max_substeps = _v.integer(value, "max_substeps", lo=1)
 
     # ---- mouse ---------------------------------------------------------------------------
     def mouse_press(self, button, x, y, modifiers=()):
@@ -172,7 +208,10 @@ class App:
         """The wheel turned ``delta`` notches (> 0: away from the user) at (x, y): zoom in."""
         delta = _v.scalar(delta, "scroll delta")
         self._point(x, y)
-        self.camera.zoom(ZOOM_STEP ** delta)
+        factor = math.exp(min(max(delta * math.log(ZOOM_STEP), -700.0), 700.0))  # ZOOM_STEP ** delta, no overflow
+        if not 1e-9 < factor * self.camera.distance < _v.MAX_LENGTH:  # the eye neither on the target nor past 1e18 m
+            raise InvalidArgumentError(f"scroll delta {delta:g} zooms the camera out of range (factor {factor:.4g})")
+        self.camera.zoom(factor)
 
     def _point(self, x, y):
         return _v.scalar(x, "x"), _v.scalar(y, "y")
@@ -358,7 +397,9 @@ class App:
         """Open the Tk window and run until it is closed (or Esc / Q): each tick feeds the real
         time since the last one to ``update``, draws ``frame()`` and blits it (at most
         ``max_fps`` frames a second). Raises NoDisplayError without a display or tkinter."""
-        window = Window(self, title, max_fps)
+        if not isinstance(title, str):
+            raise InvalidArgumentError(f"title must be a str, got {title!r:.60}")
+        window = Window(self, title, _v.positive(max_fps, "max_fps"))
         window.mainloop()
 
 

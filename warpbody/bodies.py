@@ -20,6 +20,8 @@ from .buffers import Buffer, describe, fields
 from .errors import InvalidArgumentError, InvalidHandleError, SimulationError, WarpbodyWarning
 from .handles import BodyArray, check
 from .kernels import bodies as body_kernels
+from .kernels import step as step_kernels
+from .launch import grid_threads
 from .shapes import PLANE, Plane, Shape, check_shape
 
 DEFAULT_FRICTION = 0.6
@@ -47,12 +49,15 @@ _FREE = {
 
 INITIAL_CAPACITY = 64
 AWAKE_SET_FIELDS = ("awake", "inv_mass", "shape_type")  # which bodies the step simulates
-# Fields no fixed step writes (host calls and interpolation do): the step's rollback copies every
-# other field, so a new field is backed up unless it is listed here (test_bodies checks the list).
+# Fields no fixed step writes (host calls and interpolation do), and the one the rollback
+# re-derives (it rebuilds every AABB, which is all the flag is for). The rollback copies every
+# other field (kernels/step.py: StepFields; this module refuses to load if the two disagree), and
+# tests/test_non_finite.py checks that a step leaves these alone.
 STEP_CONSTANT_FIELDS = ("force", "torque", "mass", "inv_mass", "inertia", "inv_inertia", "shape_type",
                         "shape_params", "friction", "restitution", "linear_damping", "angular_damping",
                         "color", "sleep_threshold", "interp_position", "interp_rotation", "collision_group",
                         "collision_mask")
+STEP_REDERIVED_FIELDS = ("awake_changed",)
 
 # Bullet's collision filter groups (btBroadphaseProxy::CollisionFilterGroups)
 DEFAULT_FILTER = 1
@@ -118,7 +123,13 @@ class BodyStorage:
                            "where it is now)")
     activation_state = Buffer(wp.int32, "-", "Bullet's: 1 active, 2 island sleeping (static bodies "
                               "from creation), 3 wants deactivation, 4 disable deactivation, 5 disable sim.")
-    sleep_timer = Buffer(wp.float32, "s", "time spent below both sleeping thresholds")
+    sleep_timer = Buffer(wp.float32, "s", "time spent below both sleeping thresholds, not accelerating")
+    sleep_linear_velocity = Buffer(wp.vec3, "m/s", "linear velocity when the sleep timer started: drifting "
+                                   "0.1 m/s from it restarts the timer (kernels/island.py)")
+    sleep_angular_velocity = Buffer(wp.vec3, "rad/s", "angular velocity when the sleep timer started: drifting "
+                                    "0.05 rad/s from it restarts the timer")
+    sleep_drift_steps = Buffer(wp.int32, "-", "steps of the timer's window in which the velocities drifted "
+                               "past that (3 restart the timer: one kick of a contact does not)")
     sleep_threshold = Buffer(wp.vec2, "m/s, rad/s", "linear and angular sleeping thresholds")
     island = Buffer(wp.int32, "-", "island label (lowest slot) of the last step")
     prev_position = Buffer(wp.vec3, "m", "pose at the start of the last fixed step")
@@ -132,6 +143,7 @@ class BodyStorage:
                             "interacts when (a.group & b.mask) and (b.group & a.mask) are both non-zero")
 
     def __init__(self, device, capacity=INITIAL_CAPACITY):
+        capacity = _v.integer(capacity, "initial_capacity", lo=1)
         self.device = device
         self.capacity = 0
         self.arrays = {}
@@ -312,19 +324,40 @@ class BodyStorage:
 
     # -- the step's rollback (StepPipeline undoes a step that left a value non-finite) -----------
     def _allocate_step_backup(self):
-        self.step_backup = {name: wp.empty_like(a) for name, a in self.arrays.items()
-                            if name not in STEP_CONSTANT_FIELDS}
+        """The rollback's copies: each body a step writes is copied once, before its first write
+        (its stamp set to the step's serial), so a step costs what its awake bodies cost."""
+        d = self.device
+        self.step_fields = _step_fields(self.arrays)
+        self.step_backup = _step_fields({name: wp.empty_like(self.arrays[name]) for name in STEP_FIELDS})
+        self.step_stamp = wp.zeros(self.arrays["position"].shape[0], dtype=int, device=d)
+        if not hasattr(self, "step_serial"):
+            self.step_serial = wp.zeros(1, dtype=int, device=d)
 
-    def back_up_step_state(self):
-        """Copy every field a step may write (launched first in the captured step)."""
-        for name, backup in self.step_backup.items():
-            wp.copy(backup, self.arrays[name])
+    def begin_step_backup(self):
+        """A new step: no body is copied yet (launched inside the captured step)."""
+        wp.launch(step_kernels.next_step_serial, dim=1, outputs=[self.step_serial], device=self.device)
+
+    def back_up_listed(self, count, bodies):
+        """Copy the bodies of a device list (``count`` (1,), ``bodies``) not copied this step yet."""
+        threads = grid_threads(self.device, bodies.shape[0])
+        wp.launch(step_kernels.back_up_listed, dim=threads,
+                  inputs=[threads, count, bodies, self.step_serial, self.step_fields],
+                  outputs=[self.step_backup, self.step_stamp], device=self.device)
+
+    def back_up_interpolated(self, interp):
+        """Copy the bodies of the interpolation list (their step-start poses are written first)."""
+        threads = grid_threads(self.device, interp.capacity)
+        wp.launch(step_kernels.back_up_interpolated, dim=threads,
+                  inputs=[threads, interp.parity, interp.lists, interp.counts, self.step_serial, self.step_fields],
+                  outputs=[self.step_backup, self.step_stamp], device=self.device)
 
     def restore_step_state(self):
-        """Put back what ``back_up_step_state`` copied (between steps)."""
-        for name, backup in self.step_backup.items():
-            wp.copy(self.arrays[name], backup)
-        self.awake_set_changed = True  # the awake list and AABBs on the device came from the failed step
+        """Give every body the failed step copied its copy back (between steps)."""
+        threads = grid_threads(self.device, self.capacity)
+        wp.launch(step_kernels.restore_backed_up, dim=threads,
+                  inputs=[threads, self.capacity, self.step_serial, self.step_stamp, self.step_backup],
+                  outputs=[self.step_fields], device=self.device)
+        self.awake_set_changed = True  # the awake list on the device came from the failed step
 
     def non_finite_slots(self):
         """Slots of live bodies whose pose or velocity is not finite (a host read-back)."""
@@ -399,6 +432,16 @@ class BodyStorage:
 
 
 FIELDS = {f.name: f.dtype for f in fields(BodyStorage)}  # name → dtype, declaration order
+STEP_FIELDS = tuple(name for name in FIELDS if name not in STEP_CONSTANT_FIELDS + STEP_REDERIVED_FIELDS)
+if set(STEP_FIELDS) != set(step_kernels.StepFields.vars):
+    raise ImportError(f"kernels/step.py's StepFields must hold exactly the fields a step writes: {STEP_FIELDS}")
+
+
+def _step_fields(arrays):
+    fields_ = step_kernels.StepFields()
+    for name in STEP_FIELDS:
+        setattr(fields_, name, arrays[name])
+    return fields_
 
 
 def _elementwise_max(*arrays):
@@ -424,7 +467,8 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
     m = _per_body(masses, n, None, "masses", None)
     if np.any(m < 0):
         raise InvalidArgumentError(f"mass must be >= 0 (0 makes a static body), got {m[m < 0][0]}")
-    out = (m != 0) & ((m < _v.MASS_MIN) | (m > _v.MASS_MAX))
+    m32 = m.astype(np.float32)  # the range in the stored precision: a saved mass of 1e30 reads back as 1.00000002e30
+    out = (m != 0) & ((m32 < np.float32(_v.MASS_MIN)) | (m32 > np.float32(_v.MASS_MAX)))
     if np.any(out):
         raise InvalidArgumentError(f"mass must be 0 (static) or in [{_v.MASS_MIN:g}, {_v.MASS_MAX:g}] kg, "
                                    f"got {m[out][0]}")
@@ -436,9 +480,9 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
     col = _per_body(colors, n, 3, "colors", DEFAULT_COLOR)
     if np.any((col < 0) | (col > 1)):
         raise InvalidArgumentError("colors must be RGB in [0, 1]")
-    fr = _per_body(friction, n, None, "friction", DEFAULT_FRICTION)
+    fr = _per_body(friction, n, None, "friction", None)  # None is no default here: it is refused
     _check_scalars("friction", fr)
-    re = _per_body(restitution, n, None, "restitution", DEFAULT_RESTITUTION)
+    re = _per_body(restitution, n, None, "restitution", None)
     _check_scalars("restitution", re)
     lv = _per_body(linear_velocities, n, 3, "linear_velocities", (0.0, 0.0, 0.0), *VEC3_LIMITS["linear_velocity"])
     av = _per_body(angular_velocities, n, 3, "angular_velocities", (0.0, 0.0, 0.0), *VEC3_LIMITS["angular_velocity"])
@@ -656,12 +700,43 @@ def _vectors_at_points(world, idx, values, name, points):
     vals = _v.batch(values, len(idx), 3, name)
     p = world.bodies_storage.read("position", idx) if points is None else \
         _v.batch(points, len(idx), 3, "points", limit=_v.MAX_LENGTH, unit=" m")
+    if name == "impulses":
+        _check_impulse_speeds(world.bodies_storage, idx, vals, p)
     island.wake(world, idx)  # every check passed
     if not len(idx):
         return None
     d = world.device
     return [wp.array(idx, dtype=int, device=d), wp.array(vals, dtype=wp.vec3, device=d),
             wp.array(p, dtype=wp.vec3, device=d)]
+
+
+def _check_impulse_speeds(st, idx, impulses, points):
+    """Refuse impulses that would take a velocity component beyond ±MAX_SPEED (the documented
+    range, which keeps the step's float32 lengths finite): a modest impulse at a far point gives an
+    angular velocity of lever arm × impulse / inertia. Computed in float64 before anything changes."""
+    if not len(idx):
+        return
+    inv_m = st.read("inv_mass", idx)
+    q = st.read("rotation", idx)
+    x, y, z, w = q[:, 0:1], q[:, 1:2], q[:, 2:3], q[:, 3:4]
+
+    def rotate(v, sign):  # q v q* (sign -1: the inverse rotation), row by row
+        u = np.concatenate([x, y, z], axis=1) * sign
+        t = 2.0 * np.cross(u, v)
+        return v + w * t + np.cross(u, t)
+
+    torque = np.cross(points - st.read("position", idx), impulses)
+    dw = rotate(st.read("inv_inertia", idx) * rotate(torque, -1.0), 1.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for what, new in (("linear", st.read("linear_velocity", idx) + inv_m[:, None] * impulses),
+                          ("angular", st.read("angular_velocity", idx) + dw)):
+            bad = ~np.all(np.abs(new) <= _v.MAX_SPEED, axis=1)
+            if np.any(bad):
+                k = int(np.flatnonzero(bad)[0])
+                raise InvalidArgumentError(
+                    f"impulses[{k}] = {impulses[k].tolist()} at {points[k].tolist()} would give body slot "
+                    f"{int(idx[k])} a {what} velocity of {new[k].tolist()}, beyond ±{_v.MAX_SPEED:g} "
+                    f"(wb.validation.MAX_SPEED)")
 
 
 def _update_planes(world):
@@ -673,6 +748,8 @@ def _shape_list(shapes, n):
     if isinstance(shapes, Shape):
         check_shape(shapes)
         return [shapes] * n
+    if isinstance(shapes, (str, bytes)) or not hasattr(shapes, "__iter__"):
+        check_shape(shapes, "shapes")  # raises: not a shape, nor a sequence of them
     shapes = list(shapes)
     if len(shapes) != n:
         raise InvalidArgumentError(f"shapes: expected one shape or {n}, got {len(shapes)}")

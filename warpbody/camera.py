@@ -163,10 +163,13 @@ class Camera:
         """(ray_from, ray_to) through pixel coordinates (x, y): the eye, and the point on the far
         plane under that pixel (as Bullet's demos' getRayTo and the Bullet book's GetPickingRay).
         Accepts scalars or equal-length arrays."""
-        x = np.asarray(x, dtype=np.float64)
-        y = np.asarray(y, dtype=np.float64)
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-            raise InvalidArgumentError("picking_ray: pixel coordinates must be finite")
+        x = _v.real_array(x, "picking_ray: x", "pixel coordinates")  # refuses str, complex, bool by name
+        y = _v.real_array(y, "picking_ray: y", "pixel coordinates")
+        for a, name in ((x, "x"), (y, "y")):  # finite in float32, as the rays are cast
+            _v.batch(a.reshape(-1), None, None, f"picking_ray: pixel coordinate {name}")
+        if x.ndim > 1 or y.ndim > 1 or (x.ndim and y.ndim and x.shape != y.shape):
+            raise InvalidArgumentError(f"picking_ray: pixel coordinates x and y must be numbers or equal-length (n,) "
+                                       f"arrays, got shapes {x.shape} and {y.shape}")
         right, up, fwd = self.basis
         tx, ty = self.tan_half_fov
         ndc_x = 2.0 * x / self.width - 1.0
@@ -179,7 +182,8 @@ class Camera:
     def project(self, points, return_depth=False):
         """World points (n, 3) → pixel coordinates (n, 2) (the inverse of ``picking_ray``); with
         ``return_depth`` also the depth [m] along the view axis (≤ 0: behind the eye)."""
-        p = np.asarray(points, dtype=np.float64)
+        p = _v.real_array(points, "points", "an (n, 3) or (3,) array of numbers")  # refuses complex, str by name
+        return_depth = _v.flag(return_depth, "return_depth")
         single = p.ndim == 1
         if p.shape[-1:] != (3,) or p.ndim > 2:
             raise InvalidArgumentError(f"points must have shape (n, 3) or (3,), got {p.shape}")

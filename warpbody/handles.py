@@ -29,12 +29,22 @@ class Body:
     """One rigid body. Getters return read-only numpy copies (``body.position[1] += 1`` raises:
     assign ``body.position = ...`` instead); setters validate, then write the device."""
 
-    __slots__ = ("_world", "index", "generation")
+    __slots__ = ("_world", "_index", "_generation")
 
     def __init__(self, world, index, generation):
         self._world = world
-        self.index = int(index)
-        self.generation = int(generation)
+        self._index = int(index)
+        self._generation = int(generation)
+
+    @property
+    def index(self):
+        """The body's slot (read-only: a handle names one body for good)."""
+        return self._index
+
+    @property
+    def generation(self):
+        """The slot's generation when the body was made (read-only)."""
+        return self._generation
 
     def __repr__(self):
         return f"Body(slot={self.index}, generation={self.generation})"
@@ -168,33 +178,56 @@ class Body:
 
 
 def _point(point):
-    return None if point is None else [_v.vec3(point, "point")]
+    return None if point is None else [_v.vec3(point, "point", _v.MAX_LENGTH, " m")]
 
 
 class BodyArray:
     """A batch of handles (what create_bodies returns); indexable and iterable like a list.
     ``indices`` (n,) slots, ``generations`` (n,) their generations."""
 
-    __slots__ = ("_world", "indices", "generations")
+    __slots__ = ("_world", "_indices", "_generations")
 
     def __init__(self, world, indices, generations):
         self._world = world
-        self.indices = np.asarray(indices, dtype=np.int32)
-        self.generations = np.asarray(generations, dtype=np.uint32)
+        self._indices = _v.read_only(np.array(indices, dtype=np.int32))  # copies: nobody edits a handle
+        self._generations = _v.read_only(np.array(generations, dtype=np.uint32))
+
+    @property
+    def indices(self):
+        """(n,) int32 slots, read-only."""
+        return self._indices
+
+    @property
+    def generations(self):
+        """(n,) uint32 generations of the slots, read-only."""
+        return self._generations
 
     def __len__(self):
         """The number of handles."""
         return len(self.indices)
 
     def __getitem__(self, k):
-        """One Body for an index; a BodyArray for a slice or an index array."""
-        if isinstance(k, slice) or isinstance(k, np.ndarray):
-            return BodyArray(self._world, self.indices[k], self.generations[k])
-        return Body(self._world, self.indices[k], self.generations[k])
+        """One Body for an index; a BodyArray for a slice, an index array or list, or a boolean
+        mask. An index out of range, or a key of another kind, raises InvalidArgumentError."""
+        n = len(self._indices)
+        if isinstance(k, slice):
+            return BodyArray(self._world, self._indices[k], self._generations[k])
+        if isinstance(k, (list, np.ndarray)):
+            a = np.asarray(k)
+            if a.ndim == 1 and (a.dtype.kind in "iu" or (a.dtype == bool and len(a) == n) or len(a) == 0):
+                a = a.astype(np.int64) if len(a) == 0 else a
+                if a.dtype == bool or np.all((a >= -n) & (a < n)):
+                    return BodyArray(self._world, self._indices[a], self._generations[a])
+            raise InvalidArgumentError(f"BodyArray index must be integers in [-{n}, {n}) or a boolean mask of "
+                                       f"{n}, got {k!r:.60}")
+        if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)) or not -n <= k < n:
+            raise InvalidArgumentError(f"BodyArray index must be an integer in [-{n}, {n}), a slice or an "
+                                       f"index array, got {k!r:.60}")
+        return Body(self._world, self._indices[k], self._generations[k])
 
     def __iter__(self):
         """The Body handles, in order."""
-        for i, g in zip(self.indices.tolist(), self.generations.tolist()):
+        for i, g in zip(self._indices.tolist(), self._generations.tolist()):
             yield Body(self._world, i, g)
 
     def __repr__(self):

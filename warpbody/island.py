@@ -3,6 +3,7 @@
 Activation states (``ActivationState``, an IntEnum with Bullet's values; ``wb.ACTIVE_TAG`` etc. are
 its members, so they print by name; the int32 buffer and the batch getter hold plain ints): a
 dynamic body is ACTIVE_TAG while simulated; once its own sleep timer passes the deactivation time
+(the timer runs while the body is below its thresholds and not accelerating: kernels/island.py)
 it is WANTS_DEACTIVATION, and stays so while a member of its island is still ACTIVE_TAG or
 DISABLE_DEACTIVATION; when none is, the whole island turns ISLAND_SLEEPING at the end of that
 step. Static bodies are ISLAND_SLEEPING from creation, as Bullet's addRigidBody sets them; they
@@ -149,7 +150,9 @@ class Islands:
         """Runs once, only in a step with a wake request: the one pass over every slot."""
         d = self.device
         threads = grid_threads(d, bodies.capacity)
-        wp.launch(k.wake_marked_islands, dim=threads, inputs=[threads, self.wake_label, bodies.inv_mass, bodies.island],
+        wp.launch(k.wake_marked_islands, dim=threads,
+                  inputs=[threads, self.wake_label, bodies.inv_mass, bodies.island, bodies.step_serial,
+                          bodies.step_fields, bodies.step_backup, bodies.step_stamp],
                   outputs=[bodies.activation_state, bodies.awake, bodies.sleep_timer, woke, broadphase.awake_count,
                            broadphase.awake_list],
                   device=d)
@@ -182,7 +185,8 @@ class Islands:
                   inputs=[threads, *awake, dt, float(deactivation_time), int(under_gravity),
                           bodies.inv_mass, bodies.shape_type, bodies.linear_velocity, bodies.angular_velocity,
                           bodies.sleep_threshold, self.body_touching],
-                  outputs=[bodies.sleep_timer, bodies.activation_state], device=d)
+                  outputs=[bodies.sleep_timer, bodies.sleep_linear_velocity, bodies.sleep_angular_velocity,
+                           bodies.sleep_drift_steps, bodies.activation_state], device=d)
 
         def hook_round():
             wp.launch(k.clear_condition, dim=1, outputs=[self.loop], device=d)

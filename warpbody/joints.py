@@ -176,17 +176,10 @@ class Transform:
 
 def _vectors(value, name):
     """A finite float64 (3,) or (n, 3) array."""
-    if hasattr(value, "numpy") and not isinstance(value, np.ndarray):
-        value = value.numpy()
-    try:
-        a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InvalidArgumentError(f"{name} must be a (3,) or (n, 3) array of numbers, got {value!r:.60}") from e
+    a = _v.real_array(value, name, "a (3,) or (n, 3) array of numbers")  # refuses complex, str, bool by name
     if a.shape != (3,) and (a.ndim != 2 or a.shape[1] != 3):
         raise InvalidArgumentError(f"{name} must have shape (3,) or (n, 3), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise InvalidArgumentError(f"{name} must be finite")
-    return a
+    return _v.batch(a.reshape(-1, 3), None, 3, name).reshape(a.shape)  # finite in float32, as stored
 
 
 def _as_transform(t, name):
@@ -221,7 +214,7 @@ class Generic6DofConstraint:
         frame_b = _as_transform(frame_b, "frame_b")
         if frame_b is None:  # B's frame where A's frame is now: the constraint starts satisfied
             frame_b = _relative_frame(body_a, frame_a, body_b)
-        self.body_a, self.body_b = body_a, body_b
+        self._body_a, self._body_b = body_a, body_b
         self._frame_a, self._frame_b = frame_a, frame_b
         for f in (frame_a, frame_b):
             f._owners.append(weakref.ref(self))
@@ -236,6 +229,16 @@ class Generic6DofConstraint:
 
     def __repr__(self):
         return f"{type(self).__name__}(body_a={self.body_a!r}, body_b={self.body_b!r})"
+
+    @property
+    def body_a(self):
+        """Body a's handle (read-only: a constraint joins the bodies it was made with)."""
+        return self._body_a
+
+    @property
+    def body_b(self):
+        """Body b's handle, or None for the world (read-only)."""
+        return self._body_b
 
     # frames ------------------------------------------------------------------------------------
     @property
@@ -343,7 +346,9 @@ class Generic6DofConstraint:
 
     def set_param(self, param, value, axis=None):
         """Bullet's setParam: STOP_CFM (≥ 0) or STOP_ERP ((0, 1]) for ``axis`` (None: all six)."""
-        axes = range(6) if axis is None or axis == -1 else [_axis(axis)]
+        param = _param(param)
+        axes = range(6) if axis is None or _v.integer(axis, "axis", lo=-1, hi=5, what="0-5, or -1 or None for all "
+                                                       "six") == -1 else [_axis(axis)]
         if param == STOP_CFM:
             v = _v.non_negative(value, "STOP_CFM")
             for a in axes:
@@ -363,6 +368,7 @@ class Generic6DofConstraint:
     def get_param(self, param, axis):
         """Bullet's getParam: the STOP_CFM or STOP_ERP of ``axis`` (0–5)."""
         a = _axis(axis)
+        param = _param(param)
         if param == STOP_CFM:
             return float(self._cfm[a])
         if param == STOP_ERP:
@@ -528,7 +534,7 @@ def constraint_from_record(rec):
 def _put_back(c, rec):
     """Give ``c`` the bodies, frames and parameters of its record (no wake, nothing marked: the
     joint rows come back with the rest of the snapshot)."""
-    c.body_a, c.body_b = rec["body_a"], rec["body_b"]
+    c._body_a, c._body_b = rec["body_a"], rec["body_b"]
     frames = (rec["frame_a"], rec["frame_b"])
     for old in (getattr(c, "_frame_a", None), getattr(c, "_frame_b", None)):
         if old is not None and all(old is not f for f in frames):  # replaced since: edits of it are not ours
@@ -594,6 +600,14 @@ def _axis(axis):
     return _v.integer(axis, "axis", lo=0, hi=5, what="0-5 (0-2 linear, 3-5 angular)")
 
 
+def _param(param):
+    """A constraint parameter id: one of wb.ERP, STOP_ERP, CFM, STOP_CFM (Bullet's 1-4)."""
+    if isinstance(param, (bool, np.bool_)) or not isinstance(param, (int, np.integer)) or param not in (
+            ERP, STOP_ERP, CFM, STOP_CFM):
+        raise InvalidArgumentError(f"unknown constraint parameter {param!r:.60}: use wb.STOP_CFM or wb.STOP_ERP")
+    return int(param)
+
+
 # ----------------------------------------------------------------------------------------------
 # -- the world's constraint API (World.add_constraints / remove_constraint forward here) ---------------
 
@@ -607,19 +621,25 @@ def add_constraints(world, constraints, disable_collisions_between_linked_bodies
         raise InvalidArgumentError(f"add_constraints takes a list of constraints, got {constraints!r}") from e
     seen = set()
     inv_mass = world.bodies_storage.inv_mass.numpy()
-    for cn in cs:  # every check first: a bad one leaves the world unchanged
+    flag = _v.flag(disable_collisions_between_linked_bodies, "disable_collisions_between_linked_bodies")
+    for i, cn in enumerate(cs):  # every check first: a bad one leaves the world unchanged
         if not isinstance(cn, Generic6DofConstraint):
-            raise InvalidArgumentError(f"expected a wb.Generic6DofConstraint, got {cn!r}")
+            where = "" if len(cs) == 1 else f" {i} of the list"
+            raise InvalidArgumentError(f"constraint{where} must be a wb.Generic6DofConstraint (or a preset), "
+                                       f"got {cn!r:.60}")
         if cn._world is not None or id(cn) in seen:
-            raise InvalidArgumentError(f"{cn!r} is already in a world (or listed twice); remove it first")
+            raise InvalidArgumentError(f"constraint {cn!r} is already in a world (or listed twice); remove it first")
         seen.add(id(cn))
         for body in (cn.body_a, cn.body_b):
             if body is not None:
-                check(world, body)
+                try:
+                    check(world, body)
+                except InvalidHandleError as e:
+                    raise InvalidHandleError(f"constraint {cn!r}: {e}") from None
         if inv_mass[cn.body_a.index] == 0 and (cn.body_b is None or inv_mass[cn.body_b.index] == 0):
             raise InvalidArgumentError(f"{cn!r} needs at least one dynamic body")
     for cn in cs:
-        cn._disable_collisions = bool(disable_collisions_between_linked_bodies)
+        cn._disable_collisions = flag
         cn._world = world
         world.joint_storage.add(cn)
     world.joint_storage.rebuild_topology(world.capacity, inv_mass)

@@ -109,15 +109,20 @@ def init_warp(device="cpu"):
 
     Warp cannot initialize without probing CUDA (module docstring), so for ``device == "cpu"``
     (below the "debug" level) the probe's one stderr line is dropped; every other line written
-    to stderr meanwhile is written back. Other devices, and later calls, are plain ``wp.init()``."""
+    to stderr meanwhile is written back. Other devices, and later calls, are plain ``wp.init()``.
+    A device Warp does not know on this machine raises InvalidArgumentError."""
     global _initialized
-    if _initialized:
-        return
-    if _is_cpu(device) and wp.config.log_level > wp.LOG_DEBUG:
-        _init_without_cuda_driver_warning()
-    else:
-        wp.init()
-    _initialized = True
+    if not _initialized:
+        if _is_cpu(device) and wp.config.log_level > wp.LOG_DEBUG:
+            _init_without_cuda_driver_warning()
+        else:
+            wp.init()
+        _initialized = True
+    try:  # the device exists (a name Warp knows, on this machine)
+        wp.get_device(device)
+    except (ValueError, RuntimeError, TypeError) as e:
+        raise InvalidArgumentError(f"device must be a Warp device of this machine (\"cpu\", \"cuda:0\", ...), got "
+                                   f"{device!r:.60}: {e}") from None
 
 
 def _init_without_cuda_driver_warning():

@@ -32,10 +32,11 @@ class Picker:
     def __init__(self, world, camera, lock_angular=True, max_force=None):
         from .camera import Camera
 
+        _v.world(world)
         if not isinstance(camera, Camera):
             raise InvalidArgumentError(f"camera must be a wb.Camera, got {camera!r}")
         self.world, self.camera = world, camera
-        self.lock_angular = bool(lock_angular)
+        self.lock_angular = _v.flag(lock_angular, "lock_angular")
         self._max_force = None if max_force is None else _v.positive_or_inf(max_force, "max_force")
         self.constraint = None
         self.body = None
@@ -60,7 +61,7 @@ class Picker:
     def pick(self, x, y):
         """Grab the first dynamic body under pixel (x, y); returns its handle or None. A body held
         before is let go (only once the new ray is known to be valid)."""
-        ray_from, ray_to = self.camera.picking_ray(x, y)
+        ray_from, ray_to = self.camera.picking_ray(_v.scalar(x, "x"), _v.scalar(y, "y"))  # one pixel
         hit = self.world.ray_test(ray_from, ray_to, exclude_static=True)
         if self.constraint is not None:
             self.release()
@@ -86,10 +87,10 @@ class Picker:
 
     def drag(self, x, y):
         """Move the held point under pixel (x, y), at the distance it was picked from."""
+        ray_from, ray_to = self.camera.picking_ray(_v.scalar(x, "x"), _v.scalar(y, "y"))  # refused, held or not
         self._forget_if_gone()
         if self.constraint is None:
             return
-        ray_from, ray_to = self.camera.picking_ray(x, y)
         d = ray_to - ray_from
         self.constraint.frame_b.origin = ray_from + d / np.linalg.norm(d) * self._distance
 

@@ -92,10 +92,13 @@ class StepPipeline:
         wp.capture_if(self.healthy, on_true=lambda: self._fixed_step(stage or (lambda name: contextlib.nullcontext())))
 
     def _fixed_step(self, stage):
+        # the rollback's copy of each body the step writes, before its first write: the
+        # interpolation list's now, the awake list's once it is known, woken bodies as they wake
+        self.bodies.begin_step_backup()
+        self.bodies.back_up_interpolated(self.interpolation)
         integrate.store_previous_transforms(self.bodies, self.interpolation)
 
         def awake_step():
-            self.bodies.back_up_step_state()  # a world at rest changes nothing a rollback would undo
             wp.launch(step_kernels.set_flag, dim=1, inputs=[1], outputs=[self.find_contacts_again],
                       device=self.device)
             wp.capture_while(self.find_contacts_again, lambda: self._find_contacts(stage))
@@ -116,6 +119,7 @@ class StepPipeline:
                   device=self.device)
         with stage("broadphase"):
             self.broadphase.find_pairs(bodies, self.dt, contacts, self.joints)
+        bodies.back_up_listed(self.broadphase.awake_count, self.broadphase.awake_list)
         wp.launch(step_kernels.open_step_guard, dim=1,
                   inputs=[self.broadphase.row_overflow, contacts.pair_overflow, self.broadphase.awake_count],
                   outputs=[self.guard, self.steps_completed, self.maybe_awake], device=self.device)
@@ -170,9 +174,10 @@ class StepPipeline:
                 self.islands.update(bodies, contacts, self.broadphase, dt, self.deactivation_time,
                                     np.any(self.gravity != 0.0), joints, self.maybe_awake)
                 self.broadphase.settle(bodies, dt)
-        wp.launch(step_kernels.check_finite, dim=grid_threads(self.device, bodies.capacity),
-                  inputs=[grid_threads(self.device, bodies.capacity), bodies.capacity, bodies.position,
-                          bodies.rotation, bodies.linear_velocity, bodies.angular_velocity, bodies.shape_type],
+        threads = grid_threads(self.device, bodies.capacity)
+        wp.launch(step_kernels.check_finite, dim=threads,
+                  inputs=[threads, self.broadphase.awake_count, self.broadphase.awake_list, bodies.position,
+                          bodies.rotation, bodies.linear_velocity, bodies.angular_velocity],
                   outputs=[self.healthy], device=self.device)
         wp.launch(step_kernels.close_step_guard, dim=1, inputs=[self.healthy],
                   outputs=[self.guard, self.steps_completed], device=self.device)

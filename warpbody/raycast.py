@@ -248,6 +248,8 @@ class RayCaster:
             return  # no grid: every leaf goes to the small tree
         lo, hi = lo[finite], hi[finite]
         cell = GRID_CELL_SCALE * float(np.median((hi - lo).max(axis=1)))
+        if not cell > 0.0:
+            return  # most boxes are points (far bodies, below float32's spacing there): no grid
         centre = 0.5 * (lo + hi)
         q1, q3 = np.percentile(centre, 25, axis=0), np.percentile(centre, 75, axis=0)
         fence = GRID_FENCE * (q3 - q1)
@@ -292,20 +294,22 @@ class RayCaster:
         self.grid_on = 1
 
     # queries ---------------------------------------------------------------------------------
-    def parse(self, world, origins, ends, collision_group, collision_mask, exclude_static, exclude):
-        """Validate a query (raises before anything runs)."""
+    def parse(self, world, origins, ends, collision_group, collision_mask, exclude_static, exclude,
+              names=("origins", "ends")):
+        """Validate a query (raises before anything runs); ``names``: what the messages call the
+        rays' two ends."""
         a = _rays(origins, "ray origins")
         b = _rays(ends, "ray ends")
         if a.shape != b.shape:
             raise InvalidArgumentError(f"ray origins {a.shape} and ends {b.shape} differ in shape")
-        _check_lengths(a, b)
+        _check_lengths(a, b, names)
         group = filter_bits(collision_group, "collision_group")
         mask = filter_bits(collision_mask, "collision_mask")
         if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
             idx = np.zeros(0, np.int32)
         else:
             idx, _ = resolve(world, exclude, "exclude")
-        return _Query(a, b, group, mask, int(bool(exclude_static)), np.asarray(idx, np.int32))
+        return _Query(a, b, group, mask, int(_v.flag(exclude_static, "exclude_static")), np.asarray(idx, np.int32))
 
     def _query_inputs(self, world, q, count, slots):
         """The ``# in:`` arguments the ray kernels share: leaves, rays, filters, planes."""
@@ -389,7 +393,7 @@ def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_
              exclude_static=False, exclude=()):
     a, b = _segment(ray_from, ray_to)
     q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
-                               exclude)
+                               exclude, ("ray_from", "ray_to"))
     r = world.ray_caster.cast_closest(world, q)
     if not r.hit[0]:
         return RayHit(False, None, None, None, 1.0)
@@ -401,7 +405,7 @@ def ray_test_all(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collis
                  exclude_static=False, exclude=()):
     a, b = _segment(ray_from, ray_to)
     q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
-                               exclude)
+                               exclude, ("ray_from", "ray_to"))
     r = world.ray_caster.cast_all(world, q, DEFAULT_MAX_HITS)
     if r.overflow[0]:  # every hit: once more with a row that holds them all (the query is deterministic)
         r = world.ray_caster.cast_all(world, q, int(r.count[0] + r.overflow[0]))
@@ -429,8 +433,10 @@ def shoot_box(world, camera, x, y, speed=SHOOT_BOX_SPEED, half_extents=SHOOT_BOX
 
     cam = _camera(camera)
     x, y = _v.scalar(x, "x"), _v.scalar(y, "y")
-    speed = _v.non_negative(speed, "speed")
+    speed = _v.non_negative(speed, "speed", limit=_v.MAX_SPEED)
     mass = _v.positive(mass, "mass")
+    color = _v.vec3(color, "color")
+    _v.check_range(color, "color", 0.0, 1.0, "RGB in [0, 1]")
     shape = Box(half_extents)
     a, b = cam.picking_ray(x, y)
     u = (b - a) / np.linalg.norm(b - a)
@@ -468,8 +474,9 @@ def _rays(values, name):
     return a
 
 
-def _check_lengths(a, b):
-    """Refuse a segment longer than MAX_RAY_LENGTH (its float32 length would overflow in the kernels)."""
+def _check_lengths(a, b, names=("origins", "ends")):
+    """Refuse a segment longer than MAX_RAY_LENGTH (its float32 length would overflow in the kernels);
+    ``names``: the arguments of the two ends, for the message."""
     if not len(a):
         return
     with np.errstate(over="ignore"):
@@ -481,7 +488,7 @@ def _check_lengths(a, b):
     length = np.linalg.norm(b[rows].astype(np.float64) - a[rows].astype(np.float64), axis=1)
     if length.max() > MAX_RAY_LENGTH:
         k = int(rows[np.argmax(length)])
-        which = "the ray" if len(a) == 1 else f"ray {k}"
+        which = f"the ray {names[0]} -> {names[1]}" if len(a) == 1 else f"ray {k} of {names[0]} -> {names[1]}"
         raise InvalidArgumentError(
             f"{which} ({a[k].tolist()} -> {b[k].tolist()}) is {length.max():.4g} m long, longer than "
             f"MAX_RAY_LENGTH ({MAX_RAY_LENGTH:g} m, wb.raycast.MAX_RAY_LENGTH): the ray kernels work in float32; "

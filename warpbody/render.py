@@ -77,6 +77,7 @@ inside_count         (1,)    int32   bodies whose shape contains the eye; first_
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import warnings
@@ -396,6 +397,31 @@ def _camera(camera, width, height):
                   camera.width if width is None else width, camera.height if height is None else height)
 
 
+def _options(world, camera, debug_mode, width, height, background, light_direction, ambient, return_ids, line_width,
+             line_depth_bias, lines_on_top, line_outline, interpolated, smooth_shading):
+    """``render``'s arguments, every one checked before anything is drawn or allocated: (camera,
+    mode, LineStyle, background, unit light direction, ambient, return_ids, interpolated,
+    smooth_shading)."""
+    from .world import World
+
+    if not isinstance(world, World):
+        raise InvalidArgumentError(f"render: world must be a wb.World, got {world!r:.60}")
+    cam = _camera(camera, width, height)
+    mode = debug_draw.get_debug_mode(world) if debug_mode is None else debug_draw.check_mode(debug_mode)
+    style = LineStyle(line_width, line_depth_bias, lines_on_top, line_outline)
+    bg = _rgb(background, "background")
+    light = _v.vec3(light_direction, "light_direction")
+    ln = float(np.linalg.norm(light))
+    if ln < 1e-12:
+        raise InvalidArgumentError("light_direction must be non-zero")
+    amb = _v.scalar(ambient, "ambient")
+    if not 0.0 <= amb <= 1.0:
+        raise InvalidArgumentError(f"ambient must be in [0, 1], got {amb}")
+    flags = [_v.flag(v, name) for v, name in ((return_ids, "return_ids"), (interpolated, "interpolated"),
+                                               (smooth_shading, "smooth_shading"))]
+    return (cam, mode, style, bg, light / ln, amb, *flags)
+
+
 def render(world, camera, debug_mode=None, width=None, height=None, background=DEFAULT_BACKGROUND,
            light_direction=DEFAULT_LIGHT_DIRECTION, ambient=DEFAULT_AMBIENT, return_ids=False,
            line_width=DEFAULT_LINE_WIDTH, line_depth_bias=DEFAULT_LINE_DEPTH_BIAS, lines_on_top=False,
@@ -422,29 +448,13 @@ def render(world, camera, debug_mode=None, width=None, height=None, background=D
         smooth_shading: shade spheres, capsules and cylinder sides with the exact surface normal
             at each pixel (default); False: one flat shade per triangle of the tessellation.
     """
-    from .world import World
-
-    if not isinstance(world, World):
-        raise InvalidArgumentError(f"render: expected a wb.World, got {world!r}")
-    cam = _camera(camera, width, height)
-    mode = debug_draw.get_debug_mode(world) if debug_mode is None else debug_draw.check_mode(debug_mode)
-    style = LineStyle(line_width, line_depth_bias, lines_on_top, line_outline)
-    bg = _rgb(background, "background")
-    light = _v.vec3(light_direction, "light_direction")
-    ln = float(np.linalg.norm(light))
-    if ln < 1e-12:
-        raise InvalidArgumentError("light_direction must be non-zero")
-    amb = _v.scalar(ambient, "ambient")
-    if not 0.0 <= amb <= 1.0:
-        raise InvalidArgumentError(f"ambient must be in [0, 1], got {amb}")
+    cam, mode, style, bg, light, amb, return_ids, interpolated, smooth_shading = _options(
+        world, camera, debug_mode, width, height, background, light_direction, ambient, return_ids, line_width,
+        line_depth_bias, lines_on_top, line_outline, interpolated, smooth_shading)
     renderer = world.viz.renderer
     if renderer is None:
         renderer = world.viz.renderer = Renderer(world.device)
-    if not isinstance(interpolated, (bool, np.bool_)):
-        raise InvalidArgumentError(f"interpolated must be a bool, got {interpolated!r}")
-    if not isinstance(smooth_shading, (bool, np.bool_)):
-        raise InvalidArgumentError(f"smooth_shading must be a bool, got {smooth_shading!r}")
-    renderer.render(world, cam, int(mode), bg, light / ln, amb, style, bool(interpolated), bool(smooth_shading))
+    renderer.render(world, cam, int(mode), bg, light, amb, style, interpolated, smooth_shading)
     W, H = cam.width, cam.height
     image = renderer.image.numpy().view(np.uint8).reshape(H, W, 4).copy()
     for text in renderer.warnings(world, cam):
@@ -452,6 +462,11 @@ def render(world, camera, debug_mode=None, width=None, height=None, background=D
     if return_ids:
         return image, renderer.ids.numpy().reshape(H, W).copy()
     return image
+
+
+_OPTION_NAMES = ("width", "height", "background", "light_direction", "ambient", "return_ids", "line_width",
+                 "line_depth_bias", "lines_on_top", "line_outline", "interpolated", "smooth_shading")
+_OPTION_DEFAULTS = tuple(inspect.signature(render).parameters[n].default for n in _OPTION_NAMES)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -468,6 +483,7 @@ def save_png(image, path):
     from PIL import Image
 
     a = _check_image(image)
+    path = _v.path(path, "path", folder_must_exist=True)
     Image.fromarray(a, "RGBA" if a.shape[2] == 4 else "RGB").save(os.fspath(path), format="PNG")
     return os.fspath(path)
 
@@ -491,13 +507,12 @@ class Recorder:
         if unknown:
             raise InvalidArgumentError(
                 f"Recorder passes {', '.join(self._RENDER_OPTIONS)} to render; not {', '.join(unknown)}")
-        _camera(camera, render_kwargs.get("width"), render_kwargs.get("height"))
-        LineStyle(*(render_kwargs.get(k, v) for k, v in (
-            ("line_width", DEFAULT_LINE_WIDTH), ("line_depth_bias", DEFAULT_LINE_DEPTH_BIAS),
-            ("lines_on_top", False), ("line_outline", True))))
+        options = dict(zip(_OPTION_NAMES, _OPTION_DEFAULTS))
+        options.update(render_kwargs)  # every option checked now, not at the first capture()
+        _options(world, camera, debug_mode, **options)
         self.fps = _v.positive(fps, "fps")
         self.debug_mode = None if debug_mode is None else debug_draw.check_mode(debug_mode)
-        self.world, self.camera, self.path = world, camera, os.fspath(path)
+        self.world, self.camera, self.path = world, camera, _v.path(path, "path")
         self.render_kwargs = render_kwargs
         self.gif = self.path.lower().endswith(".gif")
         self.frames = []  # GIF: the frames (pillow, 256-color palette each); PNG: the paths written
@@ -506,7 +521,7 @@ class Recorder:
                 try:
                     self.path.format(0)
                 except (IndexError, KeyError, ValueError) as e:
-                    raise InvalidArgumentError(f"bad frame pattern {self.path!r}: {e}") from None
+                    raise InvalidArgumentError(f"path: bad frame pattern {self.path!r}: {e}") from None
             folder = os.path.dirname(self.path.format(0)) if "{" in self.path else self.path
             if folder:
                 os.makedirs(folder, exist_ok=True)

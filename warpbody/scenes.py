@@ -2,13 +2,16 @@
 
 Every builder takes a World, adds its bodies with batch calls and returns a Scene. Unit boxes are
 1 m cubes (half extents 0.5) of 1 kg with friction 0.6 unless said otherwise; the ground is a static
-box whose top face is the plane y = 0.
+box whose top face is the plane y = 0. Every argument is checked before the first body is made,
+so a bad one raises InvalidArgumentError and leaves the world as it was.
 """
 
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import validation as _v
+from .errors import InvalidArgumentError
 from .shapes import Box, Cylinder, Sphere
 
 RED = (1.0, 0.2, 0.2)
@@ -31,14 +34,16 @@ class Scene:
 
     def max_drift(self, world):
         """Largest displacement [m] of a dynamic body from where the scene placed it."""
-        p = world.get_positions(self.dynamic)
+        p = _v.world(world).get_positions(self.dynamic)
         return float(np.max(np.linalg.norm(p - self.initial_positions, axis=1))) if len(p) else 0.0
 
 
 def ground(world, half_extents=(50.0, 1.0, 50.0), top=0.0, friction=0.6):
     """A static box whose top face lies at y = top."""
-    return world.create_body(Box(half_extents), mass=0.0, color=GROUND_COLOR,
-                             position=(0.0, top - half_extents[1], 0.0), friction=friction)
+    _world(world)
+    box, top = Box(half_extents), _v.scalar(top, "top", limit=_v.MAX_LENGTH)
+    return world.create_body(box, mass=0.0, color=GROUND_COLOR, position=(0.0, top - box.half_extents[1], 0.0),
+                             friction=_v.scalar(friction, "friction"))
 
 
 def _boxes(world, name, positions, half=UNIT_HALF, mass=1.0, friction=0.6, color=BOX_COLOR, statics=()):
@@ -51,6 +56,7 @@ def _boxes(world, name, positions, half=UNIT_HALF, mass=1.0, friction=0.6, color
 def chapter4(world):
     """The Bullet book's chapter-4 scene: ground box (50, 1, 50) at the origin, a red box of half extent 1
     at (0, 10, 0) and a blue one at (1.25, 20, 0), both 1 kg."""
+    _world(world)
     g = world.create_body(Box((50.0, 1.0, 50.0)), mass=0.0, color=GROUND_COLOR, position=(0, 0, 0))
     red = world.create_body(Box((1.0, 1.0, 1.0)), mass=1.0, color=RED, position=(0.0, 10.0, 0.0))
     blue = world.create_body(Box((1.0, 1.0, 1.0)), mass=1.0, color=BLUE, position=(1.25, 20.0, 0.0))
@@ -62,7 +68,10 @@ def chapter4(world):
 
 def tower(world, n=20, origin=(0.0, 0.0, 0.0), with_ground=True, gap=0.0):
     """n unit boxes stacked on the ground at x, z = origin."""
-    ox, oy, oz = origin
+    _world(world)
+    n, with_ground = _count(n), _v.flag(with_ground, "with_ground")
+    ox, oy, oz = _v.vec3(origin, "origin", _v.MAX_LENGTH, " m")
+    gap = _v.scalar(gap, "gap", limit=_v.MAX_LENGTH)
     y = oy + UNIT_HALF + np.arange(n) * (2 * UNIT_HALF + gap)
     pos = np.stack([np.full(n, ox), y, np.full(n, oz)], axis=1)
     statics = [ground(world, top=oy)] if with_ground else []
@@ -71,7 +80,9 @@ def tower(world, n=20, origin=(0.0, 0.0, 0.0), with_ground=True, gap=0.0):
 
 def pyramid(world, base=20, origin=(0.0, 0.0, 0.0), with_ground=True):
     """A 2-D pyramid of unit boxes in the x-y plane: rows of base, base-1, …, 1 boxes."""
-    ox, oy, oz = origin
+    _world(world)
+    base, with_ground = _count(base, "base"), _v.flag(with_ground, "with_ground")
+    ox, oy, oz = _v.vec3(origin, "origin", _v.MAX_LENGTH, " m")
     rows = []
     for r in range(base):
         k = base - r
@@ -83,20 +94,26 @@ def pyramid(world, base=20, origin=(0.0, 0.0, 0.0), with_ground=True):
 
 def pen(world, inner_half=4.0, wall_height=6.0, thickness=0.5):
     """A ground and four static walls around [-inner_half, inner_half]² (the pile's box)."""
-    g = ground(world)
-    h, t, w = inner_half, thickness, wall_height / 2
-    walls = []
-    for pos, he in (
+    _world(world)
+    h, t = _v.size(inner_half, "inner_half"), _v.size(thickness, "thickness")
+    w = _v.size(wall_height, "wall_height") / 2
+    walls = [(pos, Box(he)) for pos, he in (  # every shape checked before the first body is made
         ((h + t, w, 0.0), (t, w, h + 2 * t)), ((-h - t, w, 0.0), (t, w, h + 2 * t)),
         ((0.0, w, h + t), (h, w, t)), ((0.0, w, -h - t), (h, w, t)),
-    ):
-        walls.append(world.create_body(Box(he), mass=0.0, color=GROUND_COLOR, position=pos))
-    return [g] + walls
+    )]
+    g = ground(world)
+    return [g] + [world.create_body(box, mass=0.0, color=GROUND_COLOR, position=pos) for pos, box in walls]
 
 
 def pile(world, n=1000, inner_half=6.0, seed=0):
     """n unit boxes rained into a pen: a jittered lattice (10×10 per layer for the default pen)
     from 2 m up, at random orientations; the walls are 14 m high."""
+    _world(world)
+    n, inner_half = _count(n), _v.size(inner_half, "inner_half")
+    if inner_half < 0.6:
+        raise InvalidArgumentError(f"inner_half must be >= 0.6 m (room for a row of one box), got {inner_half}")
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidArgumentError(f"seed must be a non-negative integer, got {seed!r:.60}")
     statics = pen(world, inner_half=inner_half, wall_height=14.0)
     spacing = 1.2
     per_row = int(np.floor(2 * inner_half / spacing))
@@ -119,6 +136,8 @@ def pile(world, n=1000, inner_half=6.0, seed=0):
 
 def islands(world, k=32, h=4, spacing=3.0):
     """k×k separate towers of h unit boxes on one ground (the many-islands scene)."""
+    _world(world)
+    k, h, spacing = _count(k, "k"), _count(h, "h"), _v.scalar(spacing, "spacing", limit=_v.MAX_LENGTH)
     g = ground(world, half_extents=(k * spacing / 2 + 10, 1.0, k * spacing / 2 + 10))
     c = (np.arange(k) - (k - 1) / 2.0) * spacing
     gx, gz, gy = np.meshgrid(c, c, UNIT_HALF + np.arange(h) * 2 * UNIT_HALF, indexing="ij")
@@ -131,16 +150,20 @@ def islands(world, k=32, h=4, spacing=3.0):
 def dominoes(world, n=40, spacing=0.6, half_extents=(0.05, 0.5, 0.25)):
     """A row of n dominoes along +x on the ground; push the first to start the wave (an impulse
     near its top, as ``examples/dominoes.py`` does)."""
+    _world(world)
+    n, spacing, box = _count(n), _v.scalar(spacing, "spacing", limit=_v.MAX_LENGTH), Box(half_extents)
     g = ground(world)
     x = np.arange(n) * spacing
-    pos = np.stack([x, np.full(n, half_extents[1]), np.zeros(n)], axis=1)
-    dyn = world.create_bodies(Box(half_extents), masses=0.2, positions=pos,
+    pos = np.stack([x, np.full(n, box.half_extents[1]), np.zeros(n)], axis=1)
+    dyn = world.create_bodies(box, masses=0.2, positions=pos,
                               colors=(0.9, 0.9, 0.9), friction=0.6)
     return Scene(f"dominoes{n}", dyn, [g], {"initial_positions": pos})
 
 
 def spheres_and_cylinders(world, n=8):
     """A row of spheres and upright cylinders on the ground (a mixed-shape scene)."""
+    _world(world)
+    n = _count(n)
     g = ground(world)
     shapes = [Sphere(0.4) if i % 2 == 0 else Cylinder(0.4, 0.5) for i in range(n)]
     y = np.array([0.4 if i % 2 == 0 else 0.5 for i in range(n)])
@@ -156,10 +179,13 @@ def joint_grid(world, n=100, spacing=0.3, radius=0.1, height=40.0, mass=1.0):
     joint_grid, in 3-D)."""
     from .joints import PointToPointConstraint
 
+    _world(world)
+    n, spacing, sphere = _count(n), _v.scalar(spacing, "spacing", limit=_v.MAX_LENGTH), Sphere(radius)
+    height, mass = _v.scalar(height, "height", limit=_v.MAX_LENGTH), _v.positive(mass, "mass")
     c = np.arange(n) * spacing
     gx, gz = np.meshgrid(c, c, indexing="ij")
     pos = np.stack([gx.ravel(), np.full(n * n, height), gz.ravel()], axis=1)
-    dyn = world.create_bodies(Sphere(radius), masses=mass, positions=pos, colors=BOX_COLOR)
+    dyn = world.create_bodies(sphere, masses=mass, positions=pos, colors=BOX_COLOR)
     idx = np.arange(n * n).reshape(n, n)  # [i, k]: x index i, z index k
     half = spacing / 2.0
     joints = []
@@ -174,6 +200,14 @@ def joint_grid(world, n=100, spacing=0.3, radius=0.1, height=40.0, mass=1.0):
                 joints.append(PointToPointConstraint(a, (0, 0, -half)))
     world.add_constraints(joints, disable_collisions_between_linked_bodies=True)
     return Scene(f"joint_grid{n}", dyn, [], {"initial_positions": pos, "constraints": joints})
+
+
+def _world(world):
+    return _v.world(world)
+
+
+def _count(n, name="n"):
+    return _v.integer(n, name, lo=0)
 
 
 def _array_of(world, handles):

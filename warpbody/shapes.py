@@ -59,6 +59,7 @@ class Box(Shape):
         return 8.0 * hx * hy * hz
 
     def principal_inertia(self, mass):
+        mass = _v.non_negative(mass, "mass")
         hx, hy, hz = self.half_extents
         return mass / 3.0 * np.array([hy * hy + hz * hz, hx * hx + hz * hz, hx * hx + hy * hy])
 
@@ -79,6 +80,7 @@ class Sphere(Shape):
         return 4.0 / 3.0 * math.pi * self.radius**3
 
     def principal_inertia(self, mass):
+        mass = _v.non_negative(mass, "mass")
         return np.full(3, 0.4 * mass * self.radius**2)
 
 
@@ -103,6 +105,7 @@ class Capsule(Shape):
         return math.pi * r * r * 2.0 * h + 4.0 / 3.0 * math.pi * r**3
 
     def principal_inertia(self, mass):
+        mass = _v.non_negative(mass, "mass")
         r, h = self.radius, self.half_height
         length = 2.0 * h
         v_cyl = math.pi * r * r * length
@@ -135,6 +138,7 @@ class Cylinder(Shape):
         return math.pi * self.radius**2 * 2.0 * self.half_height
 
     def principal_inertia(self, mass):
+        mass = _v.non_negative(mass, "mass")
         r, h = self.radius, self.half_height
         ix = mass * (3.0 * r * r + 4.0 * h * h) / 12.0
         return np.array([ix, 0.5 * mass * r * r, ix])
@@ -165,6 +169,7 @@ class Plane(Shape):
         return math.inf
 
     def principal_inertia(self, mass):
+        mass = _v.non_negative(mass, "mass")
         return np.zeros(3)
 
 

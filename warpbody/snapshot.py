@@ -64,6 +64,7 @@ import numpy as np
 import warp as wp
 
 from . import joints as _joints
+from . import validation as _v
 from .errors import InvalidArgumentError
 from .handles import Body
 from .shapes import Box, Capsule, Cylinder, Plane, Sphere
@@ -285,6 +286,7 @@ def _version():
 # buffers as "a/<part>/<name>" and host arrays as "h/<part>/<name>".
 
 def _write(snapshot, path):
+    path = _v.path(path, "path", folder_must_exist=True)  # before anything is encoded
     entries, meta_host = {}, {}
     for part, host in snapshot._host.items():
         out = meta_host[part] = {}
@@ -368,7 +370,8 @@ def _encode_constraint(rec):
 
 def _read(path):
     """(meta, entries) of a snapshot file, its format, version and checksum checked."""
-    where = f"snapshot file {os.fspath(path)}"
+    path = _v.path(path, "path")
+    where = f"snapshot file {path}"
     try:
         with open(path, "rb") as f:
             magic = f.read(4)
@@ -376,8 +379,8 @@ def _read(path):
         raise InvalidArgumentError(f"{where}: cannot be read ({e})") from e
     if magic != b"PK\x03\x04":
         raise InvalidArgumentError(f"{where}: not a warpbody snapshot (not an .npz archive)")
-    try:
-        with np.load(path, allow_pickle=False) as z:
+    try:  # our own file object: numpy leaves the one it opens unclosed when the zip is corrupted
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
             if "header" not in z.files:
                 raise InvalidArgumentError(f"{where}: not a warpbody snapshot (no header)")
             header = json.loads(bytes(z["header"]).decode())

@@ -8,6 +8,7 @@ needs a range, the range is checked too (the constants below; README, "Conventio
 """
 
 import numbers
+import os
 
 import numpy as np
 
@@ -63,8 +64,12 @@ def _finite32(a, name, value_text):
 
 
 def check_magnitude(a, name, limit, unit="", value_text=None):
-    """Raise unless every |entry| of ``a`` is at most ``limit``."""
-    if np.any(np.abs(a) > limit):
+    """Raise unless every |entry| of ``a`` is at most ``limit``, compared in float32, the stored
+    precision (a velocity stored at the limit, 1e18, written to USD in degrees and read back, is
+    1.0000000019e18 in float64 and the same float32 as before)."""
+    with np.errstate(over="ignore"):
+        a32 = np.abs(np.asarray(a, dtype=np.float64)).astype(np.float32)
+    if np.any(a32 > np.float32(limit)):
         got = value_text() if value_text else (np.ravel(a)[np.argmax(np.abs(np.ravel(a)))].item())
         raise InvalidArgumentError(f"{name} must lie within ±{limit:g}{unit}, got {got}")
 
@@ -178,20 +183,59 @@ def scalar(value, name, limit=None):
     return v
 
 
+INT_MIN, INT_MAX = -(2 ** 31), 2 ** 31 - 1  # what an int the engine keeps (int32) holds
+
+
 def integer(value, name, lo=None, hi=None, what=None):
-    """An int in [lo, hi] (either bound may be None); bools, fractions, NaN and infinities are
-    rejected. ``what`` replaces the default description in the message."""
+    """An int in [lo, hi] (either bound may be None) that fits in int32, as the engine keeps its
+    counts, axes, sizes and slots; bools, fractions, NaN, infinities, complex numbers, strings and
+    arrays are rejected. ``what`` replaces the default description in the message."""
     try:
-        ok = not isinstance(value, bool) and int(value) == value
+        ok = not isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)) and \
+            not (isinstance(value, np.ndarray) and value.ndim) and int(value) == value
     except (TypeError, ValueError, OverflowError):
         ok = False
-    ok = ok and (lo is None or value >= lo) and (hi is None or value <= hi)
+    ok = ok and INT_MIN <= value <= INT_MAX and (lo is None or value >= lo) and (hi is None or value <= hi)
     if not ok:
         if what is None:
             what = "an integer" + (f" >= {lo}" if lo is not None and hi is None else "") + \
-                (f" in [{lo}, {hi}]" if lo is not None and hi is not None else "")
-        raise InvalidArgumentError(f"{name} must be {what}, got {value!r}")
+                (f" in [{lo}, {hi}]" if lo is not None and hi is not None else "") + \
+                (" that fits in int32" if hi is None else "")
+        raise InvalidArgumentError(f"{name} must be {what}, got {value!r:.60}")
     return int(value)
+
+
+def flag(value, name):
+    """A bool (Python's or numpy's): 0, 1, None, strings and arrays are refused by name, never read
+    as truthy ("no" is not True)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InvalidArgumentError(f"{name} must be True or False, got {value!r:.60} ({type(value).__name__})")
+    return bool(value)
+
+
+def path(value, name="path", must_exist=False, folder_must_exist=False):
+    """A file system path (str or os.PathLike) as a str; with ``must_exist`` the file must be there,
+    with ``folder_must_exist`` the folder it would be written in."""
+    try:
+        p = os.fspath(value)
+    except TypeError:
+        p = None
+    if not isinstance(p, str):
+        raise InvalidArgumentError(f"{name} must be a path (str or os.PathLike), got {value!r:.60}")
+    if must_exist and not os.path.isfile(p):
+        raise InvalidArgumentError(f"{name}: no file {p!r}" + (" (a folder)" if os.path.isdir(p) else ""))
+    if folder_must_exist and not os.path.isdir(os.path.dirname(os.path.abspath(p))):
+        raise InvalidArgumentError(f"{name}: the folder of {p!r} does not exist")
+    return p
+
+
+def world(value, name="world"):
+    """A wb.World."""
+    from .world import World  # the world imports this module
+
+    if not isinstance(value, World):
+        raise InvalidArgumentError(f"{name} must be a wb.World, got {value!r:.60}")
+    return value
 
 
 def batch(values, n, width, name, dtype=np.float64, limit=None, unit=""):

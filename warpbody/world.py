@@ -61,6 +61,8 @@ class World:
         self.device = wp.get_device(device)
         gravity = _v.vec3(gravity, "gravity")
         substeps = _v.integer(solver_substeps, "solver_substeps", lo=1)
+        sleeping = _v.flag(sleeping, "sleeping")
+        use_graph = graphs_supported(self.device) if use_graph is None else _v.flag(use_graph, "use_graph")
         self.bodies_storage = BodyStorage(self.device, initial_capacity)
         cap = self.bodies_storage.capacity
         self.broadphase = Broadphase(self.device, cap)
@@ -71,8 +73,8 @@ class World:
         self.joint_storage = JointStorage(self.device)
         self.pipeline = StepPipeline(
             self.device, self.bodies_storage, self.broadphase, self.contacts_buffers, self.constraint_graph,
-            self.islands, self.interpolation, self.joint_storage, gravity, substeps, bool(sleeping),
-            island.DEACTIVATION_TIME, graphs_supported(self.device) if use_graph is None else bool(use_graph))
+            self.islands, self.interpolation, self.joint_storage, gravity, substeps, sleeping,
+            island.DEACTIVATION_TIME, use_graph)
         self._local_time = 0.0  # [s] accumulated time not yet simulated (Bullet's m_localTime)
         self.ray_caster = raycast.RayCaster(self.device)
         self.viz = debug_draw.Viz(self.device)  # debug mode, drawer, line buffers, renderer
@@ -108,7 +110,7 @@ class World:
 
     def profile_step(self, dt=1.0 / 60.0):
         """Run one fixed step uncaptured, timing each stage; returns {stage: seconds} (StepPipeline.profile_step)."""
-        return self.pipeline.profile_step(dt)
+        return self.pipeline.profile_step(_v.positive(dt, "dt"))
 
     @property
     def on_non_finite(self):
@@ -211,11 +213,14 @@ class World:
         ``collision_group``/``collision_mask``: Bullet's filter bits (None: dynamic bodies
         DEFAULT_FILTER / ALL_FILTER, static ones STATIC_FILTER / ALL_FILTER ^ STATIC_FILTER)."""
         check_shape(shape)
+        color = _v.vec3(color, "color")
+        _v.check_range(color, "color", 0.0, 1.0, "RGB in [0, 1]")
         return self.create_bodies(
-            shape, masses=[_v.scalar(mass, "mass")], positions=[_v.vec3(position, "position")],
-            rotations=[_v.quat(rotation)], colors=[_v.vec3(color, "color")], friction=friction,
-            restitution=restitution, linear_velocities=[_v.vec3(linear_velocity, "linear_velocity")],
-            angular_velocities=[_v.vec3(angular_velocity, "angular_velocity")],
+            shape, masses=[_v.scalar(mass, "mass")], positions=[_v.vec3(position, "position", _v.MAX_LENGTH, " m")],
+            rotations=[_v.quat(rotation)], colors=[color], friction=_v.scalar(friction, "friction"),
+            restitution=_v.scalar(restitution, "restitution"),
+            linear_velocities=[_v.vec3(linear_velocity, "linear_velocity", _v.MAX_SPEED, " m/s")],
+            angular_velocities=[_v.vec3(angular_velocity, "angular_velocity", _v.MAX_SPEED, " rad/s")],
             collision_group=collision_group, collision_mask=collision_mask,
         )[0]
 
@@ -240,6 +245,8 @@ class World:
 
     def destroy_bodies(self, bodies):
         """Destroy many bodies in one call: what touched them wakes, their constraints go."""
+        if bodies is None:  # None means every body to the getters; here it is a mistake
+            raise InvalidArgumentError("destroy_bodies needs the bodies to destroy, got None")
         _bodies.destroy_bodies(self, resolve(self, bodies)[0])
 
     # ------------------------------------------------------------------------------------------
@@ -380,7 +387,7 @@ class World:
 
     @sleeping.setter
     def sleeping(self, enabled):
-        self.pipeline.sleeping = bool(enabled)
+        self.pipeline.sleeping = enabled = _v.flag(enabled, "sleeping")
         if not enabled:
             island.wake(self, self.bodies_storage.live_indices())
         self.pipeline.invalidate()

@@ -6,7 +6,8 @@ import numpy as np
 
 from .. import quat
 from .. import validation as _v
-from ..errors import InvalidArgumentError
+from ..errors import InvalidArgumentError, InvalidHandleError
+from ..handles import Body
 from ..shapes import Box, Capsule, Cylinder, Plane, Sphere
 from .common import PLANE_HALF_SIZE, USD_EXTENSIONS, _DEG, _Y_TO_Z, _pxr
 from .joints import _export_joints
@@ -34,7 +35,8 @@ class UsdRecorder:
 
     def __init__(self, world, path, fps=60.0, up_axis="Y", interpolated=False):
         _pxr()
-        path = os.fspath(path)
+        _v.world(world)
+        path = _v.path(path, "path")
         if os.path.splitext(path)[1].lower() not in USD_EXTENSIONS:
             raise InvalidArgumentError(f"USD path must end in one of {USD_EXTENSIONS}, got {path!r}")
         folder = os.path.dirname(os.path.abspath(path))
@@ -47,7 +49,7 @@ class UsdRecorder:
         self.path = path
         self.fps = _v.positive(fps, "fps")
         self.up_axis = up
-        self.interpolated = bool(interpolated)
+        self.interpolated = _v.flag(interpolated, "interpolated")
         self._times = []
         self._frame_body, self._frame_pos, self._frame_rot = [], [], []
         self._frame_lin, self._frame_ang = [], []
@@ -79,11 +81,14 @@ class UsdRecorder:
         return np.array(self._times, dtype=np.float64)
 
     def body_path(self, body):
-        """Prim path (str) of a recorded body's Xform: /World/bodies/body_<slot>_<generation>."""
+        """Prim path (str) of a recorded body's Xform: /World/bodies/body_<slot>_<generation> (a
+        destroyed body keeps its path: the recording names it)."""
+        _recorded_body(self.world, body)
         return f"/World/bodies/body_{int(body.index)}_{int(body.generation)}"
 
     def geometry_path(self, body):
         """Prim path of the body's shape prim (the key ``load_usd`` uses for static colliders)."""
+        _recorded_body(self.world, body)
         return self.body_path(body) + "/geom"
 
     def record(self, time=None):
@@ -298,6 +303,14 @@ class UsdRecorder:
                     layer.SetTimeSample(visp, float(times[first]), UsdGeom.Tokens.inherited)
                     if last < last_frame:  # destroyed before the next frame
                         layer.SetTimeSample(visp, float(times[last + 1]), UsdGeom.Tokens.invisible)
+
+
+def _recorded_body(world, body):
+    """A handle of ``world``'s (live or destroyed: the recording may name a destroyed one)."""
+    if not isinstance(body, Body):
+        raise InvalidHandleError(f"body must be a body handle, got {body!r:.60}")
+    if body.world is not world:
+        raise InvalidHandleError(f"{body!r} belongs to another world than the recorder's")
 
 
 def _define_geometry(stage, path, shape):

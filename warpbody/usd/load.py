@@ -29,19 +29,20 @@ def validate_usd(path_or_stage):
         raise ImportError("validate_usd needs a usd-core with UsdValidation (>= 24.11)") from e
     stage = path_or_stage
     if not isinstance(stage, Usd.Stage):
-        stage = _open_stage(path_or_stage)
+        stage = _open_stage(path_or_stage, "path_or_stage")
     validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
     errors = UsdValidation.ValidationContext(validators).Validate(stage)
     return [f"{e.GetName()}: {e.GetMessage()}" for e in errors
             if e.GetType() == UsdValidation.ValidationErrorType.Error]
 
 
-def _open_stage(path):
-    """The stage of the file as it is on disk now (not a stale copy another stage holds open)."""
+def _open_stage(path, name="path"):
+    """The stage of the file as it is on disk now (not a stale copy another stage holds open);
+    ``name``: the argument, for the messages."""
     Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
-    path = os.fspath(path)
+    path = _v.path(path, name)
     if not os.path.isfile(path):
-        raise InvalidArgumentError(f"USD file {path!r} does not exist")
+        raise InvalidArgumentError(f"{name}: USD file {path!r} does not exist")
     try:
         layer = Sdf.Layer.FindOrOpen(path)
         if layer is not None and layer.dirty:  # someone's unsaved edits: read the file beside them
@@ -50,9 +51,9 @@ def _open_stage(path):
             layer.Reload()  # a layer already open is re-read if the file changed (a new save())
         stage = Usd.Stage.Open(layer) if layer is not None else None
     except Exception as e:  # a Tf error: not a USD layer
-        raise InvalidArgumentError(f"cannot open {path!r} as a USD stage: {e}") from e
+        raise InvalidArgumentError(f"{name}: cannot open {path!r} as a USD stage: {e}") from e
     if stage is None:
-        raise InvalidArgumentError(f"cannot open {path!r} as a USD stage")
+        raise InvalidArgumentError(f"{name}: cannot open {path!r} as a USD stage")
     return stage
 
 
@@ -211,10 +212,12 @@ def _body_rows(reader, desc, shapes):
             raise InvalidArgumentError(f"load_usd: {p}: a rigid body needs exactly one collider "
                                        f"(warpbody has no compound shapes), found {len(cols)}")
         shape, offset, sd = shapes[cols[0]]
-        if (np.linalg.norm(np.array(sd.localPos)) * L > 1e-6
+        pos, rot = reader.world_pose(p)
+        # UsdPhysics finds the collider's local pose through the body's world matrix, in doubles:
+        # a far body's collider is off by round-off of its distance (5 mm at 2.6e13 m)
+        if (np.linalg.norm(np.array(sd.localPos)) * L > 1e-6 + 1e-12 * float(np.linalg.norm(pos))
                 or abs(abs(sd.localRot.GetReal()) - 1.0) > 1e-6):
             raise InvalidArgumentError(f"load_usd: {cols[0]}: a collider offset from its body is not supported")
-        pos, rot = reader.world_pose(p)
         rot = quat.mul(rot, offset)
         prim = reader.stage.GetPrimAtPath(p)
         api = UsdPhysics.RigidBodyAPI(prim)
