@@ -691,7 +691,7 @@ def handle_non_finite(world, slots):
                               "kept)", bodies=handles, step=world.step_count + 1)
     island.set_activation_states(world, slots, island.DISABLE_SIMULATION)
     warnings.warn(WarpbodyWarning(f"{what}; they are DISABLE_SIMULATION now, where they were before it, and the "
-                                  "step ran again"), stacklevel=4)
+                                  "step ran again"), stacklevel=5)  # the caller of World.step
 
 
 def _vectors_at_points(world, idx, values, name, points):
