@@ -67,19 +67,24 @@ MATCH_DISTANCE = wp.constant(0.05)  # m: how far a point may move and still warm
 
 @wp.func
 def lever_arms(pa: wp.vec3, pb: wp.vec3, xa: wp.vec3, xb: wp.vec3):
-    """A point's lever arms from the body centres: to the midpoint of its two surface points (Box2D),
-    unless the midpoint lies more than ANCHOR_SLACK farther from a centre than that body's own
-    point, as when the points are far apart (a fast body's speculative point, a deep overlap): then
-    each body's own point. A midpoint lever arm holds half the gap: the friction of a 1000 m/s
-    impact turned into spin about a point metres away, and a body deep inside a huge one got a lever
-    arm of the huge one's size (5e14 m), whose angular rows overflowed float32."""
+    """A point's lever arms from the body centres, to one point both bodies share (so that the
+    impulse is applied at one place and makes no couple): the midpoint of the two surface points
+    (Box2D), unless the midpoint lies more than ANCHOR_SLACK farther from a centre than that body's
+    own point, as when the points are far apart (a fast body's speculative point, a deep overlap):
+    then whichever surface point adds less to the other body's lever. A midpoint lever arm holds
+    half the gap: a body deep inside a huge one got a lever arm of the huge one's size (5e14 m),
+    whose angular rows overflowed float32. Each body's own point instead (tried first) made a
+    couple of the friction impulse across the gap, which pumped energy into a tangle of hinged
+    links (29 J in a second in the soak)."""
     mid = 0.5 * (pa + pb)
-    ra = mid - xa
-    rb = mid - xb
-    if wp.length(ra) > wp.length(pa - xa) + ANCHOR_SLACK or wp.length(rb) > wp.length(pb - xb) + ANCHOR_SLACK:
-        ra = pa - xa
-        rb = pb - xb
-    return ra, rb
+    la = wp.length(pa - xa)
+    lb = wp.length(pb - xb)
+    c = mid
+    if wp.length(mid - xa) > la + ANCHOR_SLACK or wp.length(mid - xb) > lb + ANCHOR_SLACK:
+        c = pa
+        if wp.length(pb - xa) - la < wp.length(pa - xb) - lb:
+            c = pb
+    return c - xa, c - xb
 
 
 @wp.func

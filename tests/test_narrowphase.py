@@ -1153,3 +1153,27 @@ def test_a_ball_spinning_in_place_on_a_body_does_not_keep_its_contact_points():
         w.step(1 / 60)
     assert ball.angular_velocity[2] == pytest.approx(1.0, abs=0.01)  # frictionless: spin is kept
     assert ball.position[1] == pytest.approx(1.5, abs=1e-3)
+
+
+def test_a_reused_manifold_keeps_every_point_within_the_margin():
+    """Reusing a resting pair's manifold re-measures each point along a normal turned with body a
+    and puts a's point back on b's: the small turns of a resting pile ratcheted the separation up
+    (measured: a point past the margin after 71 steps of this pile; in the 10^5-step soak a pair of
+    boxes drifted to 1e37 m and overflowed the solver rows to NaN). A reused manifold must hold
+    what the narrowphase's does: every point closer than the pair's margin."""
+    w = wb.World(sleeping=False)
+    wb.scenes.pile(w, 300, inner_half=5.0, seed=0)
+    reused = 0
+    for k in range(600):
+        w.step(1 / 60)
+        if k % 5:
+            continue
+        cb = w.contacts_buffers
+        n = int(cb.pair_count.numpy()[0])
+        count = cb.manifold_point_count.numpy()[:n]
+        valid = (np.arange(4 * n) % 4) < np.repeat(count, 4)
+        sep = cb.contact_separation.numpy()[: 4 * n][valid]
+        margin = np.repeat(cb.pair_margin.numpy()[:n], 4)[valid]
+        assert np.all(sep < margin + 1e-5), f"step {k + 1}: a point {sep.max():.5f} m apart, margin {margin.max()}"
+        reused += int(cb.manifold_cached.numpy()[:n].sum())
+    assert reused > 1000  # the reuse path ran

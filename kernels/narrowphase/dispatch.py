@@ -181,11 +181,24 @@ def reuse_manifolds(
         moved = wp.length(rel_x - ref_x) + 2.0 * wp.acos(wp.min(dq, 1.0)) * lever
         if moved > CACHE_MAX_DELTA_POSITION:
             continue
+        n = wp.quat_rotate(body_rotation[prev_normal_body[q]], prev_normal_local[q])
+        xb = body_position[b]
+        # the narrowphase keeps only points closer than the margin; so must a reused manifold. Each
+        # reuse re-measures along a normal turned with a, and a's point is put back on b's: the
+        # small turns of a resting pile ratchet the separation up (a kept pair of boxes in the soak
+        # drifted 3.5 mm a step, to 1e37 m in 30 000 steps, and overflowed the solver rows to NaN)
+        far = int(0)
+        for k in range(count):
+            s = q * MAX_MANIFOLD_POINTS + k
+            pa = xa + wp.quat_rotate(qa, prev_local_a[s])
+            pb = xb + wp.quat_rotate(qb, prev_local_b[s])
+            if not (wp.dot(pb - pa, n) < pair_margin[p]):
+                far = 1
+        if far != 0:
+            continue
         manifold_cached[p] = 1
         manifold_reference_position[p] = ref_x
         manifold_reference_rotation[p] = ref_q
-        n = wp.quat_rotate(body_rotation[prev_normal_body[q]], prev_normal_local[q])
-        xb = body_position[b]
         for k in range(count):
             s = q * MAX_MANIFOLD_POINTS + k
             o = p * MAX_MANIFOLD_POINTS + k
