@@ -371,3 +371,34 @@ def test_solver_iterations_reduce_the_resting_sink():
     # measured 1.08, 0.708, 0.413 mm: ratios 0.66 and 0.38 of one iteration
     assert 0.55 < s2 / s1 < 0.8
     assert 0.28 < s4 / s1 < 0.5
+
+
+# ---- found by the fuzz (tests/fuzz.py) ---------------------------------------------------------
+@pytest.mark.parametrize("gap", [0.5, 2.0, 15.0])
+def test_a_fast_impact_with_friction_rolls_as_a_touching_one(gap):
+    """A 0.1 m ball at 1000 m/s with 100 m/s sideways, `gap` metres from a wall at the step's start:
+    its contact is speculative, and the midpoint lever arm held half the gap, so friction spun it
+    about a point metres away (ω 13 rad/s at 15 m instead of rolling at 714). Each body's own point
+    now: it leaves the wall rolling, v = 5/7 of the sideways speed, ω r = v, whatever the gap."""
+    w = wb.World(gravity=(0.0, 0.0, 0.0))
+    w.create_body(wb.Box((0.5, 20.0, 20.0)), mass=0.0, friction=1.0)
+    r = 0.1
+    ball = w.create_body(wb.Sphere(r), mass=1.0, position=(-0.5 - r - gap, 0.0, 0.0), friction=1.0,
+                         linear_velocity=(1000.0, 0.0, 100.0))
+    w.step(1 / 60)
+    v, om = ball.linear_velocity, ball.angular_velocity
+    assert abs(v[0]) < 1e-3 and v[2] == pytest.approx(500.0 / 7.0, rel=1e-3)
+    assert om[1] * r == pytest.approx(v[2], rel=1e-3)
+
+
+def test_a_body_deep_inside_a_huge_static_one_stays_finite():
+    """A thin capsule deep inside a sphere of 1e15 m (the fuzz's seed 12): the midpoint of its
+    contact lay 5e14 m from the capsule, whose angular rows (lever arm × inverse inertia 1.3e24)
+    overflowed float32."""
+    w = wb.World()
+    w.create_body(wb.Sphere(1e15), mass=9.3, position=(4.0093349e12, 2.2916859e11, 7.2778854e9),
+                  rotation=(-0.10133529, 0.8925637, -0.01693349, 0.43906105))
+    cap = w.create_body(wb.Capsule(1e-12, 0.3146532864177202), mass=1.513379, position=(-1.6221817, 6.9254704, 13.165772))
+    for _ in range(5):
+        w.step(1 / 60)
+    assert np.all(np.isfinite(cap.position)) and np.all(np.isfinite(cap.angular_velocity))

@@ -349,3 +349,40 @@ def test_free_spin_at_any_rate_keeps_angular_momentum_and_never_gains_energy(nam
     resolved = np.array([rate <= 1500.0 for rate, _ in cases])
     bad = resolved & (worst_dir > 2e-3)
     assert not bad.any(), [(cases[k], worst_dir[k]) for k in np.where(bad)[0]]
+
+
+# ---- found by the fuzz (tests/fuzz.py) ---------------------------------------------------------
+@pytest.mark.parametrize("mass,spin", [(1e30, 1e9), (1e10, 1e18), (1e20, 1e18), (1e-30, 1e18)])
+def test_heavy_fast_spinning_bodies_stay_finite_and_keep_their_momentum(mass, spin):
+    """The gyroscopic solve worked with L = I ω, whose float32 length overflows past 1.8e19 (1e10 kg
+    at 1e10 rad/s): NaN. It works in units of the largest moment now, where L's length is ω's."""
+    w = wb.World(gravity=(0.0, 0.0, 0.0))
+    b = w.create_body(wb.Box((1.0, 0.5, 0.7)), mass=mass, position=(0.0, 5.0, 0.0),
+                      angular_velocity=(spin, 0.3 * spin, 0.0))
+    q0, w0 = b.rotation, b.angular_velocity
+    l0 = np.linalg.norm(np.asarray(b.inertia) * (rotation_matrix(q0).T @ w0))
+    for _ in range(3):
+        w.step(1 / 60)
+    assert np.all(np.isfinite(b.angular_velocity)) and np.all(np.isfinite(b.rotation))
+    l1 = np.linalg.norm(np.asarray(b.inertia) * (rotation_matrix(b.rotation).T @ b.angular_velocity))
+    assert l1 == pytest.approx(l0, rel=1e-4)
+
+
+def test_forces_gravity_and_needles_past_the_speed_range_are_capped_not_nan():
+    """A float32 force on a 1e-30 kg body (acceleration 1e68: inf), gravity of 1e30 m/s², and a rod
+    whose moments lie 1e54 apart all made the integration non-finite. Velocities are capped at
+    MAX_SPEED (per component, the documented range) and a needle takes no gyroscopic term."""
+    w = wb.World(gravity=(0.0, 0.0, 0.0))
+    light = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1e-30, position=(0.0, 5.0, 0.0))
+    needle = w.create_body(wb.Capsule(1e-6, 1e18), mass=3.5, position=(0.0, 5.0, 1e19 / 10))
+    spinner = w.create_body(wb.Box((0.5, 0.2, 0.3)), mass=1e-30, position=(5.0, 5.0, 0.0))
+    w.apply_forces(light, [(3e38, 0.0, 0.0)])
+    w.apply_torques(spinner, [(0.0, 3e38, 1e3)])
+    w.step(1 / 60)
+    assert light.linear_velocity[0] == pytest.approx(1e18, rel=1e-6)
+    w.gravity = (0.0, -1e30, 0.0)
+    w.step(1 / 60)
+    for b in (light, needle, spinner):
+        assert np.all(np.isfinite(b.linear_velocity)) and np.all(np.isfinite(b.angular_velocity))
+        assert np.max(np.abs(b.linear_velocity)) <= 1.0000001e18
+        assert np.max(np.abs(b.angular_velocity)) <= 1.0000001e18

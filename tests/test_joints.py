@@ -719,3 +719,20 @@ def test_a_weld_fighting_a_contact_does_not_pump_energy():
         worst = max(worst, np.linalg.norm(v, axis=1).max())
     assert len(world.contacts()) >= 20  # they do touch
     assert worst < 1e-3, worst  # measured 0: the contact holds them apart, the weld holds still
+
+
+# ---- found by the fuzz (tests/fuzz.py) ---------------------------------------------------------
+@pytest.mark.parametrize("distance", [1e12, 1e15, 1e18])
+def test_a_ball_joint_with_a_far_pivot_stays_finite(distance):
+    """A ball joint whose pivot lies 1e12 m from body b's centre: its 3×3 block has entries of
+    1e24, and the adjugate inverse's determinant (their cube) overflowed float32: NaN. The block is
+    inverted at unit scale now."""
+    w = wb.World()
+    a = w.create_body(wb.Box((0.4, 0.3, 0.4)), mass=2.0, position=(0.0, 3.0, 0.0))
+    b = w.create_body(wb.Cylinder(0.9, 0.76), mass=3.5, position=(-distance, 3.0, 0.0))
+    w.add_constraint(wb.PointToPointConstraint(a, (0.0, 0.0, 0.0), b))
+    for _ in range(10):
+        w.step(1 / 60)
+    for body in (a, b):
+        assert np.all(np.isfinite(body.position)) and np.all(np.isfinite(body.linear_velocity))
+    assert a.position[1] == pytest.approx(2.862, abs=1e-2)  # falls as the welded pair does

@@ -309,3 +309,18 @@ def test_a_bad_pick_keeps_the_held_body_and_a_removed_constraint_restores_it():
     assert picker.is_holding and box.activation_state == wb.DISABLE_DEACTIVATION
     world.remove_constraint(picker.constraint)  # taken away behind the picker's back
     assert not picker.is_holding and box.activation_state == wb.ACTIVE_TAG
+
+
+# ---- found by the fuzz (tests/fuzz.py) ---------------------------------------------------------
+def test_bad_pixels_are_refused_by_name_held_or_not():
+    """picking_ray raised numpy's ValueError for "x" and TypeError for 1j, took True for 1, and
+    Picker.drag returned without a look at the pixel when nothing was held (NaN accepted)."""
+    w = wb.World()
+    cam = wb.Camera(width=64, height=48)
+    picker = wb.Picker(w, cam)
+    for bad, what in (("x", "strings"), (1j, "complex"), (True, "booleans"), ([1.0, "a"], "strings")):
+        with pytest.raises(wb.InvalidArgumentError, match=what):
+            cam.picking_ray(bad, 1.0)
+    for bad in (math.nan, math.inf, "x"):
+        with pytest.raises(wb.InvalidArgumentError):
+            picker.drag(bad, 10.0)

@@ -664,3 +664,48 @@ def test_overlong_rays_are_refused_and_the_kernels_loops_are_bounded():
     assert rc == 0, f"exit {rc}:\n{out[-4000:]}"
     for name in ("rejected", "limit", "kernel"):
         assert f"ok {name}" in out, out[-4000:]
+
+
+# ---- found by the fuzz (tests/fuzz.py) ---------------------------------------------------------
+def test_a_far_ray_through_a_round_shape_gets_a_unit_normal():
+    """The fuzz's seed 1 (a 2e17 m ray through a spinning cylinder): the entry point o + t·u of a
+    far ray cancelled in float32, to (0, 0) in the cylinder's xz plane, whose normal was NaN (the
+    sphere's a zero vector). The normals come from the closest approach now, which does not cancel."""
+    import warp as wp
+    from warpbody.kernels import raycast as rk
+
+    @wp.kernel
+    def entry(o: wp.array(dtype=wp.vec3), u: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec4)):
+        i = wp.tid()
+        if i == 0:
+            out[i] = rk.ray_cylinder(o[0], u[0], 0.4, 0.75)
+        elif i == 1:
+            out[i] = rk.ray_capsule(o[0], u[0], 0.4, 0.75)
+        else:
+            out[i] = rk.ray_sphere(o[0], u[0], 0.4)
+
+    d = np.array([1.0, 0.0, 0.0])
+    o = wp.array([(-7.0e16, 0.1, 0.0)], dtype=wp.vec3)  # through the axis: the closest approach is exact
+    out = wp.zeros(3, dtype=wp.vec4)
+    wp.launch(entry, dim=3, inputs=[o, wp.array([d], dtype=wp.vec3)], outputs=[out])
+    hits = out.numpy()
+    assert np.all(hits[:, 0] > 0), hits  # each is entered ...
+    normals = hits[:, 1:]
+    assert np.all(np.isfinite(normals)), hits  # ... with a finite unit normal facing the ray
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
+    assert np.all(normals @ d < 0), hits
+
+
+def test_rays_among_far_bodies_whose_boxes_are_points_in_float32():
+    """70 boxes near 1e17 m: float32 has no room for their 0.5 m half extents, every box is a point
+    and the grid's median cell size was 0 (a division by zero, then OverflowError from int(inf));
+    such bodies now go to the small tree, and a ray is answered."""
+    w = wb.World()
+    pos = np.random.default_rng(0).uniform(-10, 10, (70, 3)) + 1e17
+    w.create_bodies(wb.Box((0.5, 0.5, 0.5)), masses=1.0, positions=pos)
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        hit = w.ray_test((0.0, 0.0, 0.0), (1e17, 1e17, 1e17))
+        res = w.ray_cast_batch(np.zeros((4, 3)), np.full((4, 3), 1e17))
+    assert hit.fraction <= 1.0 and len(res.body) == 4

@@ -404,3 +404,32 @@ def test_create_destroy_cycles_in_a_sleeping_world_keep_the_capacity():
         w.step(DT)
     assert w.capacity == cap and w.body_count == 21
     assert w.bodies_storage.high_water <= 23
+
+
+# ---- found by the fuzz (tests/fuzz.py) ---------------------------------------------------------
+def test_a_corrupted_file_is_refused_without_leaking_its_handle(tmp_path):
+    """numpy's np.load left the file it opened unclosed when the zip was corrupted (a
+    ResourceWarning at collection): the snapshot reader opens the file itself now."""
+    import gc
+    import sys
+    import warnings
+
+    w = wb.World()
+    w.create_body(wb.Box((1.0, 1.0, 1.0)))
+    path = tmp_path / "s.npz"
+    w.save(str(path))
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    leaked = []
+    hook, sys.unraisablehook = sys.unraisablehook, lambda u: leaked.append(str(u.exc_value))
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ResourceWarning)
+            for call in (lambda: wb.load_world(str(bad)), lambda: w.restore_state(str(bad))):
+                with pytest.raises(wb.InvalidArgumentError, match="truncated or corrupted"):
+                    call()
+            gc.collect()
+    finally:
+        sys.unraisablehook = hook
+    leaked += [str(x.message) for x in caught if issubclass(x.category, ResourceWarning)]
+    assert not [x for x in leaked if "bad.npz" in x], leaked

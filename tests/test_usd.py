@@ -800,3 +800,24 @@ def test_unsupported_joints_raise_naming_the_prim(tmp_path):
         st.Save()
         with pytest.raises(wb.InvalidArgumentError, match="/World/j"):
             wb.load_usd(st.GetRootLayer().realPath)
+
+
+# ---- found by the fuzz (tests/fuzz.py) ---------------------------------------------------------
+def test_far_fast_and_heavy_bodies_round_trip(tmp_path):
+    """A body 2.6e13 m out: UsdPhysics finds its collider through the body's world matrix, 5 mm off
+    in doubles, which the loader took for an offset collider; a mass of 1e30 and a speed of 1e18
+    (the ranges' ends) came back past the ends in float64. All three load now."""
+    w = wb.World()
+    far = w.create_body(wb.Box((0.92, 0.29, 0.58)), mass=1.6, position=(2.66e13, -1.95e13, -1.27e13),
+                        rotation=(-0.60665417, 0.41571236, -0.485643, -0.47255147))
+    heavy = w.create_body(wb.Sphere(0.5), mass=1e30, position=(0.0, 3.0, 0.0),
+                          angular_velocity=(0.0, 1e18, 1e18))
+    path = str(tmp_path / "far.usda")
+    rec = wb.UsdRecorder(w, path)
+    rec.record()
+    rec.save()
+    loaded, bodies = wb.load_usd(path)
+    assert loaded.body_count == 2
+    got = bodies[rec.body_path(far)]
+    np.testing.assert_allclose(got.position, far.position, rtol=1e-6)
+    assert bodies[rec.body_path(heavy)].mass == pytest.approx(1e30, rel=1e-6)

@@ -425,3 +425,28 @@ def test_the_snapshot_sees_what_a_call_changes(busy):
         call()
         with pytest.raises(AssertionError):
             same(snapshot(w), before)
+
+
+# ---- found by the fuzz (tests/fuzz.py) ---------------------------------------------------------
+def test_an_impulse_that_would_pass_the_speed_range_is_refused_and_changes_nothing(busy):
+    """A modest impulse at a far point (1e3 N s at 1e18 m: 1e21 rad/s) was applied, and the next
+    step went non-finite. An impulse is refused when a body's velocity would leave ±MAX_SPEED."""
+    w, g, b, c, cam, stale = busy
+    before = snapshot(w)
+    for impulses, points in (([(0.0, 0.0, 1e3)], [(1e18, 0.5, 0.0)]), ([(1e19, 0.0, 0.0)], None)):
+        msg = _raises_cleanly(lambda: w.apply_impulses(b[3], impulses, points))
+        assert "MAX_SPEED" in msg
+    same(snapshot(w), before)
+    w.apply_impulses(b[3], [(0.0, 0.0, 1e-3)], [(1e18, 0.5, 0.0)])  # 1e15 rad/s: within the range
+
+
+def test_range_ends_are_checked_in_float32_so_stored_values_read_back():
+    """A mass of MASS_MAX is stored as the float32 1.00000002e30, which a save to USD wrote and the
+    load refused (> 1e30 in float64); a speed of MAX_SPEED came back from degrees as 1.0000000019e18.
+    Both are the same float32 as the limit, and accepted."""
+    w = wb.World()
+    heavy = w.create_body(BOX, mass=float(np.float32(V.MASS_MAX)))
+    assert heavy.mass == pytest.approx(V.MASS_MAX, rel=1e-6)
+    heavy.angular_velocity = (1.0000000018979341e18, 0.0, 0.0)
+    with pytest.raises(E):
+        heavy.angular_velocity = (1.001e18, 0.0, 0.0)
