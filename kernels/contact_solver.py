@@ -62,29 +62,30 @@ def effective_mass(inv_ma: float, inv_mb: float, qa: wp.quat, qb: wp.quat, inv_i
 
 
 ANCHOR_SLACK = wp.constant(0.02)  # m: how far past a body's own point the midpoint may lie (lever_arms)
+DEEP_ANCHOR_SLACK = wp.constant(0.25)  # m: the same for overlapping points
 MATCH_DISTANCE = wp.constant(0.05)  # m: how far a point may move and still warm-start
 
 
 @wp.func
-def lever_arms(pa: wp.vec3, pb: wp.vec3, xa: wp.vec3, xb: wp.vec3):
-    """A point's lever arms from the body centres, to one point both bodies share (so that the
-    impulse is applied at one place and makes no couple): the midpoint of the two surface points
-    (Box2D), unless the midpoint lies more than ANCHOR_SLACK farther from a centre than that body's
-    own point, as when the points are far apart (a fast body's speculative point, a deep overlap):
-    then whichever surface point adds less to the other body's lever. A midpoint lever arm holds
-    half the gap: a body deep inside a huge one got a lever arm of the huge one's size (5e14 m),
-    whose angular rows overflowed float32. Each body's own point instead (tried first) made a
-    couple of the friction impulse across the gap, which pumped energy into a tangle of hinged
-    links (29 J in a second in the soak)."""
+def lever_arms(pa: wp.vec3, pb: wp.vec3, xa: wp.vec3, xb: wp.vec3, n: wp.vec3):
+    """A point's lever arms from the body centres: to the midpoint of its two surface points (Box2D),
+    unless the midpoint lies farther from a centre than that body's own point by more than
+    ANCHOR_SLACK (points apart: a fast body's speculative point metres away) or DEEP_ANCHOR_SLACK
+    (points overlapping: a body deep inside a huge one): then each body's own point. A midpoint
+    lever arm holds half the gap: the friction of a 1000 m/s impact turned into spin about a point
+    metres away, and a body deep inside a huge one got a lever arm of the huge one's size (5e14 m),
+    whose angular rows overflowed float32. But own points make a couple of the friction impulse
+    across an overlap: at 2 cm, a box jammed into a chain of hinged links pumped 29 J a second."""
     mid = 0.5 * (pa + pb)
-    la = wp.length(pa - xa)
-    lb = wp.length(pb - xb)
-    c = mid
-    if wp.length(mid - xa) > la + ANCHOR_SLACK or wp.length(mid - xb) > lb + ANCHOR_SLACK:
-        c = pa
-        if wp.length(pb - xa) - la < wp.length(pa - xb) - lb:
-            c = pb
-    return c - xa, c - xb
+    ra = mid - xa
+    rb = mid - xb
+    slack = ANCHOR_SLACK
+    if wp.dot(pb - pa, n) < 0.0:
+        slack = DEEP_ANCHOR_SLACK
+    if wp.length(ra) > wp.length(pa - xa) + slack or wp.length(rb) > wp.length(pb - xb) + slack:
+        ra = pa - xa
+        rb = pb - xb
+    return ra, rb
 
 
 @wp.func
@@ -482,7 +483,7 @@ def build_contact_batches(
                 s = p * MAX_POINTS + k
                 ws = bt * MAX_POINTS + k
                 rows = ws * ROWS_PER_POINT
-                ra, rb = lever_arms(contact_point_a[s], contact_point_b[s], xa, xb)
+                ra, rb = lever_arms(contact_point_a[s], contact_point_b[s], xa, xb, basis[0])
                 for d in range(3):
                     ja = wp.cross(ra, basis[d])
                     jb = wp.cross(rb, basis[d])
@@ -952,7 +953,7 @@ def solve_contact_positions(
             sep = wp.dot(pb - pa, n)
             C = wp.clamp(baumgarte * (sep + linear_slop), -max_correction, 0.0)
             if C < 0.0:
-                ra, rb = lever_arms(pa, pb, xa, xb)
+                ra, rb = lever_arms(pa, pb, xa, xb, n)
                 m = effective_mass(ima, imb, qa, qb, iia, iib, ra, rb, n)
                 P = (-C * m) * n
                 dxa = dxa - ima * P
