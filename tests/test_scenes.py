@@ -28,11 +28,12 @@ def test_builders_make_the_documented_bodies_and_joints():
 
 def test_pile_settles_inside_its_pen_and_sleeps():
     """200 unit boxes rained into a 6 × 6 m pen. Measured (sleeping on, 60 Hz): every box asleep by
-    4 s, centres at most 2.4991 m from the pen's middle along x or z (2.5 m = pressed against a wall), lowest
+    6.7 s (step 402; 4 s before sleeping's drift rule and the overlap lever arms of issue 17: the
+    pile is within 2 mm/s by 5 s, and a late kick restarts its 2 s), centres at most 2.4991 m from the pen's middle along x or z (2.5 m = pressed against a wall), lowest
     centre 0.4994 m (0.5 m = on the ground), worst resting penetration 1.55 mm."""
     w = wb.World()
     s = scenes.pile(w, n=200, inner_half=3.0)
-    for _ in range(300):
+    for _ in range(450):
         w.step(1 / 60)
     p = w.get_positions(s.dynamic)
     assert np.all(np.isfinite(p)) and w.body_count == 200 + 5
