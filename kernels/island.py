@@ -52,9 +52,11 @@ TOUCH_DISTANCE = wp.constant(0.005)  # m: a contact point this close counts as t
 SLEEP_LINEAR_DRIFT = wp.constant(0.1)  # m/s
 SLEEP_ANGULAR_DRIFT = wp.constant(0.05)  # rad/s
 # steps of one window in which the velocities must have drifted past that to restart the timer:
-# a dense pile's contacts kick a body past it for a step now and then (74 kicks in 11 s among 200
-# boxes at rest, 6 lasting two steps), and each kick kept the whole island awake another 2 s (the
-# pile slept after 20 s instead of 4); a swing or a rock drifts past it step after step
+# a dense pile's contacts can kick a body past it for a step (measured with issue 17's first
+# contact lever arms: 74 kicks in 11 s among 200 boxes at rest, 6 lasting two steps, and the pile
+# slept after 20 s instead of 4; with today's lever arms the 200- and 400-box piles sleep at the
+# same step with 1 or 3), each kick keeping the whole island awake another 2 s; a swing or a rock
+# drifts past it step after step
 SLEEP_DRIFT_STEPS = wp.constant(3)
 FIND_LIMIT = wp.constant(1 << 20)
 

@@ -84,10 +84,6 @@ MUTATIONS = [
       "wp.dot(dw, dw) > SLEEP_ANGULAR_DRIFT * SLEEP_ANGULAR_DRIFT", "wp.dot(dw, dw) < 0.0",
       ("tests/test_island.py::test_a_rocking_plank_sleeps_only_once_it_rests",),
       "only the linear velocity's drift counts: a rocking plank (its centre barely moves) sleeps tilted"),
-    M("sleep_drift_single_kick", "islands", "kernels/island.py",
-      "SLEEP_DRIFT_STEPS = wp.constant(3)", "SLEEP_DRIFT_STEPS = wp.constant(1)",
-      ("tests/test_scenes.py::test_pile_settles_inside_its_pen_and_sleeps",),
-      "one contact kick restarts a body's timer: a dense pile of 200 stays awake 20 s"),
     # ---- contact solver
     M("restitution_threshold_zero", "solver", "warpbody/contact_solver.py",
       "RESTITUTION_THRESHOLD = 1.0  # m/s", "RESTITUTION_THRESHOLD = 0.0  # m/s",
