@@ -161,3 +161,17 @@ def test_the_rollback_backs_up_every_field_a_step_writes():
         awake.append(w.awake_count)
     # on the way the tower fell asleep (the pendulum swings on) and woke again
     assert max(awake[:100]) == 7 and min(awake[100:300]) <= 1 and awake[300] == 7
+
+
+def test_profile_step_rolls_back_and_raises_too():
+    """profile_step runs the same stages uncaptured: a failed step is rolled back and reported the
+    same way (it used to retry forever, a RecursionError)."""
+    w, _, ball, _ = _scene()
+    w.step(1 / 60)
+    _plant_nan_force(w, ball)
+    before = w.state_hash()
+    with pytest.raises(wb.SimulationError) as info:
+        w.profile_step(1 / 60)
+    assert list(info.value.bodies) == [ball] and w.state_hash() == before
+    _clear_force(w, ball)
+    assert "solver" in w.profile_step(1 / 60) and w.step_count == 2

@@ -236,7 +236,7 @@ class StepPipeline:
         self.launch_small("interpolate", lambda: integrate.interpolate_transforms(self.bodies, self.interpolation,
                                                                                   self.alpha))
 
-    def profile_step(self, dt: float) -> dict:
+    def profile_step(self, dt: float, on_non_finite) -> dict:
         """One fixed step uncaptured, timing each stage; returns {stage: seconds} (``World.profile_step``).
 
         The stages are the same calls the captured graph replays; timing them one by one costs the
@@ -258,8 +258,11 @@ class StepPipeline:
         self.simulate_fixed_step(stage=timed)
         total = time.perf_counter() - t0
         if int(self.host_view(self.steps_completed)[0]) != 1:
-            self._grow_contact_buffers()
-            return self.profile_step(dt)
+            if self.host_view(self.healthy)[0]:  # a buffer overflowed: grow it
+                self._grow_contact_buffers()
+            else:  # as run_fixed_steps: roll back, then raise or take the bodies out
+                on_non_finite(self.roll_back())
+            return self.profile_step(dt, on_non_finite)
         self._end_steps(1, dt)
         times["other"] = max(total - sum(times.values()), 0.0)
         return times

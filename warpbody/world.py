@@ -110,7 +110,7 @@ class World:
 
     def profile_step(self, dt=1.0 / 60.0):
         """Run one fixed step uncaptured, timing each stage; returns {stage: seconds} (StepPipeline.profile_step)."""
-        return self.pipeline.profile_step(_v.positive(dt, "dt"))
+        return self.pipeline.profile_step(_v.positive(dt, "dt"), lambda slots: _bodies.handle_non_finite(self, slots))
 
     @property
     def on_non_finite(self):
