@@ -174,6 +174,7 @@ class BodyStorage:
         # (the ones it names wait for the next store; the history does not change until then)
         self.history_checked = False
         self.shapes = []  # host: the Shape object of each slot (None: free)
+        self.step_serial = wp.zeros(1, dtype=int, device=device)  # fixed steps begun (the rollback's stamps)
         self._grow(capacity)
 
     @classmethod
@@ -330,8 +331,6 @@ class BodyStorage:
         self.step_fields = _step_fields(self.arrays)
         self.step_backup = _step_fields({name: wp.empty_like(self.arrays[name]) for name in STEP_FIELDS})
         self.step_stamp = wp.zeros(self.arrays["position"].shape[0], dtype=int, device=d)
-        if not hasattr(self, "step_serial"):
-            self.step_serial = wp.zeros(1, dtype=int, device=d)
 
     def begin_step_backup(self):
         """A new step: no body is copied yet (launched inside the captured step)."""
