@@ -33,12 +33,13 @@ Invariants, checked after every call (``Fuzzer.call``):
   (a watchdog thread, so a hang inside a kernel is caught too).
 
 Profiles (``--profile``). ``default`` exercises every documented range, but keeps dynamic bodies to
-1e-4–1e3 m without needles, masses to 1e-3–1e3 kg, speeds to 1e6 and joints within 100 m (larger
-and thinner shapes are made static; far positions, huge static bodies, long rays, extreme sizes of
-static bodies and the range ends of every setter stay): there a ``wb.SimulationError`` is a
-failure. ``extreme`` adds the ranges' ends all at once (1e18 m dynamic bodies, 1e-30 kg bodies in
-contact, 1e18 m/s, joints of any span), where the float32 solver can blow up: a SimulationError
-there is counted (``simulation_errors``) and must leave the world finite and consistent.
+1e-4–1e3 m without needles, masses to 1e-3–1e3 kg, speeds to 1e6, forces' points within 1 m and
+joints within 100 m (larger and thinner shapes are made static; far positions, huge static bodies,
+long rays, extreme sizes of static bodies and the range ends of every setter stay): there a
+``wb.SimulationError`` is a failure. ``extreme`` adds the ranges' ends all at once (1e18 m dynamic
+bodies, 1e-30 kg bodies in contact, 1e18 m/s, forces at 1e18 m points, joints of any span), where
+the float32 solver can blow up: a SimulationError there is counted (``simulation_errors``) and must
+leave the world finite and consistent.
 
 Run it: ``python -m tests.fuzz --seed 3 --calls 200 --verbose`` (one seed in this process, each
 call printed) or ``python -m tests.fuzz --seeds 0:100 --calls 1000 --json out.json`` (each seed in
@@ -1096,7 +1097,10 @@ class Fuzzer:
         kinds = {"bodies": "bodies", list(args)[1]: f"batch3:{n}"}
         if what != "apply_torques" and self.chance(0.6):
             pos = w.get_positions(handles) if n else np.zeros((0, 3))
-            far = self.chance(0.1)
+            # a force at a far point is a torque of 1e18 m × the force, kept up for the whole step
+            # (an impulse's is checked and refused past MAX_SPEED): a spin far past the default
+            # profile's speeds, as the extreme profile has them
+            far = self.chance(0.1) and (what == "apply_impulses" or self.profile == "extreme")
             args["points"] = np.clip(pos + (self.np.uniform(-1e18, 1e18, (n, 3)) if far else
                                             self.np.uniform(-1, 1, (n, 3))), -1e18, 1e18)
             kinds["points"] = f"batchpos:{n}"

@@ -1177,3 +1177,29 @@ def test_a_reused_manifold_keeps_every_point_within_the_margin():
         assert np.all(sep < margin + 1e-5), f"step {k + 1}: a point {sep.max():.5f} m apart, margin {margin.max()}"
         reused += int(cb.manifold_cached.numpy()[:n].sum())
     assert reused > 1000  # the reuse path ran
+
+
+@pytest.mark.parametrize("inside", ["box", "sphere"])
+def test_a_small_body_deep_inside_a_huge_one_keeps_its_points_on_itself(inside):
+    """A small body deep inside a huge static one gets its point as the huge one's surface point
+    minus the depth, both ~1e17 m (float32 spacing 1e10 m): the point came out 2.5e11 m from a
+    needle's centre, and the angular rows of that lever arm overflowed the solver to NaN (fuzz seed
+    23: a 1 mm × 2.4 m needle at 5e10 m inside a 1e18 m box). Each point must lie on its own body:
+    within its bounding sphere."""
+    w = wb.World(sleeping=False)
+    big = wb.Box((5.4e17, 1e18, 1e18)) if inside == "box" else wb.Sphere(1e18)
+    w.create_body(big, mass=0.0, position=(-0.27, 2.5, 5.7))
+    needle = w.create_body(wb.Cylinder(0.001, 1.1758), mass=1.0, position=(2.33e9, 3.90e10, -5.34e10),
+                           rotation=(0.629, -0.194, 0.328, -0.678), linear_velocity=(1.8e3, 1.9e4, 2.8e4))
+    for _ in range(10):
+        w.step(1 / 60)
+        cb = w.contacts_buffers
+        n = int(cb.pair_count.numpy()[0])
+        assert n == 1 and cb.manifold_point_count.numpy()[0] > 0
+        pairs = cb.pairs.numpy()[0]
+        own = cb.contact_point_a if pairs[0] == needle.index else cb.contact_point_b
+        points = own.numpy()[: cb.manifold_point_count.numpy()[0]].astype(np.float64)
+        reach = np.linalg.norm(points - np.asarray(needle.position, np.float64), axis=1)
+        # float32 spacing of the needle's own coordinates (5e10 m) is 4 km: that is the precision
+        assert reach.max() < 1.2 + 1e4, reach
+        assert np.all(np.isfinite(needle.linear_velocity)) and np.all(np.isfinite(needle.angular_velocity))

@@ -3,7 +3,7 @@
 import warp as wp
 
 from ..common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_PLANE, SHAPE_SPHERE, block_begin, block_end,
-                      find_previous_pair)
+                      find_previous_pair, shape_bounding_radius)
 from .constants import CACHE_COS_MAX_DELTA_ROTATION_DIV2, CACHE_MAX_DELTA_POSITION, MAX_MANIFOLD_POINTS, Convex
 from .geometry import bound_radius
 from .gjk import empty_manifold
@@ -42,6 +42,22 @@ _ROUTINES = {
 _mat_pairs = wp.types.matrix(shape=(_SHAPES, _SHAPES), dtype=wp.int32)
 PAIR_ROUTINE = wp.constant(_mat_pairs(*[int(_ROUTINES.get((a, b), PAIR_NONE)) for a in range(_SHAPES)
                                         for b in range(_SHAPES)]))
+
+
+@wp.func
+def within_bound(p: wp.vec3, x: wp.vec3, shape_type: int, params: wp.vec4):
+    """Point p of a body centred at x, pulled back into the body's bounding sphere (planes: as is).
+
+    A small body deep inside a huge one gets its point as the huge one's surface point minus the
+    depth (1e17 m each, float32 spacing 1e10 m): 1e11 m from the body, a lever arm whose angular
+    rows overflowed float32 (a needle inside a 1e18 m box went NaN). A true surface point is never
+    more than float rounding outside, so this changes nothing else."""
+    r = shape_bounding_radius(shape_type, params)
+    d = p - x
+    L = wp.length(d)
+    if shape_type == SHAPE_PLANE or L <= r * 1.001 + 1.0e-6:
+        return p
+    return x + d * (r / L)
 
 
 @wp.func
@@ -205,7 +221,7 @@ def reuse_manifolds(
             pa = xa + wp.quat_rotate(qa, prev_local_a[s])
             pb = xb + wp.quat_rotate(qb, prev_local_b[s])
             sep = wp.dot(pb - pa, n)
-            contact_point_a[o] = pb - sep * n
+            contact_point_a[o] = within_bound(pb - sep * n, xa, body_shape_type[a], body_shape_params[a])
             contact_point_b[o] = pb
             contact_separation[o] = sep
             contact_feature[o] = prev_feature[s]
@@ -266,7 +282,8 @@ def narrowphase(
         for k in range(count):
             i = idx[k]
             pb = P[i] + origin
-            pa = pb - S[i] * n
+            pa = within_bound(pb - S[i] * n, origin, body_shape_type[ia], body_shape_params[ia])
+            pb = within_bound(pb, body_position[ib], body_shape_type[ib], body_shape_params[ib])
             if flip:
                 contact_point_a[base + k] = pb
                 contact_point_b[base + k] = pa
