@@ -475,7 +475,7 @@ def test_grid_closest_hits_equal_the_all_hits_tree_on_the_islands_scene(rng):
     k = np.arange(600) % 3
     ends[np.arange(600), k] += np.where(np.arange(600) % 2 == 0, 30.0, -30.0)
     rc = world.ray_caster
-    world.ray_cast_batch(a[:1], b[:1])
+    world.ray_cast_batch(a[:64], b[:64])  # a batch builds the grid (a few rays use the tree)
     face = rc.grid_lower[0] + rc.cell_size * np.round(rng.uniform(0, 8, 200))
     fa = np.stack([face, np.full(200, 9.0), rng.uniform(-12, 12, 200)], 1)
     fb = fa + (0.0, -20.0, 0.0)
@@ -626,7 +626,7 @@ w = wb.World(gravity=(0, 0, 0))
 rng = np.random.default_rng(3)
 w.create_bodies(wb.Sphere(0.3), masses=1.0, positions=rng.uniform(-5, 5, (80, 3)))
 target = w.create_body(wb.Sphere(1.0), mass=1.0, position=(4e17, 0, 0))
-assert w.ray_test((0, 20, 0), (0, -20, 0)) is not None and w.ray_caster.grid_on   # compiled, grid on
+assert len(w.ray_cast_batch([(0, 20, 0)] * 17, [(0, -20, 0)] * 17)) and w.ray_caster.grid_on   # compiled, grid on
 L = getattr(wb.raycast, "MAX_RAY_LENGTH", 1e18)
 faulthandler.dump_traceback_later(120, exit=True)   # a hang from here on fails in 2 minutes
 bad = [((0, 0, 0), (2e19, 0, 0)), ((-1e11, 0, 0), (L, 0, 0)), ((-3e38, 0, 0), (3e38, 0, 0)),
@@ -709,3 +709,49 @@ def test_rays_among_far_bodies_whose_boxes_are_points_in_float32():
         hit = w.ray_test((0.0, 0.0, 0.0), (1e17, 1e17, 1e17))
         res = w.ray_cast_batch(np.zeros((4, 3)), np.full((4, 3), 1e17))
     assert hit.fraction <= 1.0 and len(res.body) == 4
+
+
+def test_one_ray_after_a_step_agrees_with_the_grid(rng):
+    """A few rays after the bodies moved go through the refitted all-hits tree and one recorded
+    launch (warpbody/raycast.py's SMALL_QUERY, _one_ray) instead of a new grid: the same hits as
+    a batch through the grid, ray by ray, for every filter and exclusion the call takes, and the
+    recorded launch follows a world that grew and lost bodies."""
+    from warpbody.raycast import SMALL_QUERY
+
+    world = wb.World(sleeping=False)
+    scene = wb.scenes.islands(world, 8, 4)
+    a = np.concatenate([rng.uniform([-12, 0.1, -12], [12, 3.9, 12], (40, 3)),
+                        rng.uniform([-20, 6, -20], [20, 12, 20], (40, 3))])
+    b = a + rng.normal(size=a.shape) * 15.0
+    checked = 0
+    for step in range(6):
+        world.step(1 / 60)
+        if step == 3:  # the buffers grow and slots are freed: the recorded launch must follow
+            world.create_bodies(wb.Box((0.5, 0.5, 0.5)), masses=1.0,
+                                positions=[(x, 8.0, 0.0) for x in range(-300, 300, 2)])
+            world.destroy_body(scene.dynamic[5])
+        builds = world.ray_caster.grid_builds
+        single = [world.ray_test(a[i], b[i]) for i in range(len(a))]
+        assert world.ray_caster.grid_builds == builds  # no grid was built for them
+        batch = world.ray_cast_batch(a, b)
+        for i, r in enumerate(single):
+            assert r.has_hit == batch.hit[i]
+            if r.has_hit:
+                checked += 1
+                assert r.body.index == batch.body[i]
+                assert r.fraction == pytest.approx(batch.fraction[i], abs=1e-6)
+                assert np.allclose(r.point, batch.point[i], atol=1e-5)
+                assert np.allclose(r.normal, batch.normal[i], atol=1e-5)
+    assert checked > 100
+    world.step(1 / 60)
+    few = world.ray_cast_batch(a[:SMALL_QUERY], b[:SMALL_QUERY])
+    excl = world.ray_test(a[0], b[0], exclude=[world.handle(int(few.body[0]))]) if few.hit[0] else None
+    world.ray_cast_batch(a, b)  # the grid now
+    full = world.ray_cast_batch(a[:SMALL_QUERY], b[:SMALL_QUERY])
+    assert np.array_equal(few.body, full.body) and np.array_equal(few.fraction, full.fraction)
+    if excl is not None:
+        again = world.ray_test(a[0], b[0], exclude=[world.handle(int(few.body[0]))])
+        assert (excl.has_hit, excl.fraction) == (again.has_hit, again.fraction)
+        assert not excl.has_hit or excl.body.index != few.body[0]
+    grouped = world.ray_test(a[0], b[0], collision_mask=0)
+    assert not grouped.has_hit

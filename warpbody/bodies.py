@@ -147,6 +147,7 @@ class BodyStorage:
         self.device = device
         self.capacity = 0
         self.arrays = {}
+        self._views = {}  # name → (array, its numpy view): host_view
         self.generation = np.zeros(0, dtype=np.uint32)  # host only: handles are checked on the host
         # per slot, the lowest generation no body of the slot has had (it may reach past the
         # capacity after a restore_state shrank it): a freed slot's next body never reuses a
@@ -386,7 +387,20 @@ class BodyStorage:
     # -- element access (host side; batches go through kernels) ---------------------------------
     def read(self, name, idx):
         """Copy of field ``name`` at slots ``idx`` as float64 numpy."""
-        return self.arrays[name].numpy()[idx].astype(np.float64)
+        host = self.host_view(name)
+        return (self.arrays[name].numpy() if host is None else host)[idx].astype(np.float64)
+
+    def host_view(self, name):
+        """On the CPU, the numpy view of field ``name`` (zero-copy; made once per allocation: a
+        view costs ~5 µs, a scatter launch with its two temporary arrays ~50 µs, and a single-body
+        create writes 38 fields); None on a GPU."""
+        if not self.device.is_cpu:
+            return None
+        arr = self.arrays[name]
+        cached = self._views.get(name)
+        if cached is None or cached[0] is not arr:
+            cached = self._views[name] = (arr, arr.numpy())
+        return cached[1]
 
     def write(self, name, idx, values):
         """Scatter ``values`` (len(idx) rows, already validated) into slots ``idx``."""
@@ -396,36 +410,30 @@ class BodyStorage:
         if name in AWAKE_SET_FIELDS:
             self.awake_set_changed = True
             self.write("awake_changed", idx, np.ones(len(idx), np.int32))
+        host = self.host_view(name)
+        if host is not None:
+            host[idx] = values
+            return
         arr = self.arrays[name]
         dtype = FIELDS[name]
         if dtype in (wp.vec3, wp.quat):
             kern = body_kernels.scatter_vec3 if dtype is wp.vec3 else body_kernels.scatter_quat
             vals = wp.array(np.asarray(values, dtype=np.float32), dtype=dtype, device=self.device)
-            wp.launch(
-                kern,
-                dim=len(idx),
-                inputs=[wp.array(idx, dtype=wp.int32, device=self.device), vals],
-                outputs=[arr],
-                device=self.device,
-            )
-        else:
-            host = arr.numpy() if self.device.is_cpu else None
-            if host is not None:
-                host[idx] = values
-            else:  # a device array: round-trip once for the whole batch
-                h = arr.numpy()
-                h[idx] = values
-                arr.assign(h)
+            wp.launch(kern, dim=len(idx), inputs=[wp.array(idx, dtype=wp.int32, device=self.device), vals],
+                      outputs=[arr], device=self.device)
+        else:  # a device array: round-trip once for the whole batch
+            h = arr.numpy()
+            h[idx] = values
+            arr.assign(h)
 
     def write_constant(self, name, idx, value):
         n = len(idx)
         width = {wp.vec3: 3, wp.quat: 4, wp.vec4: 4, wp.vec2: 2}.get(FIELDS[name])
         vals = np.tile(np.asarray(value, dtype=np.float64), (n, 1)) if width else np.full(n, value)
-        if FIELDS[name] in (wp.vec4, wp.vec2):
+        if FIELDS[name] in (wp.vec4, wp.vec2) and not self.device.is_cpu:
             h = self.arrays[name].numpy()
             h[idx] = vals
-            if not self.device.is_cpu:
-                self.arrays[name].assign(h)
+            self.arrays[name].assign(h)
             return
         self.write(name, idx, vals)
 

@@ -1,16 +1,19 @@
 """Host side of ray tests (kernels/raycast.py): the query tree, batch ray casts, results.
 
 The world owns one ``RayCaster``. Ray queries never see a stale world: before each query the caster
-compares the world's pose and topology counters (bumped by create/destroy, position/rotation
-writes and every step) with those its structures were built at, and brings them up to date: tight
-AABBs of the bounded bodies (one kernel), then for closest hits a uniform grid (count → scan →
-fill kernels; cell size and box from the median body size, the 1st/99th percentile of the boxes
-and the interquartile fences of their centres, with at most GRID_CELLS_PER_BODY cells per body and
+compares the world's pose and topology counters (bumped by create/destroy, position/rotation writes
+and every step) with those its structures were built at, and brings them up to date: tight AABBs of
+the bounded bodies (one kernel), then for closest hits a uniform grid (count → scan → fill kernels;
+cell size and box from the median body size, the 1st/99th percentile of the boxes and the
+interquartile fences of their centres, with at most GRID_CELLS_PER_BODY cells per body and
 GRID_MAX_CELLS in all) plus a small tree of the bodies the grid leaves out (huge or far ones), and
 for all hits a tree over every bounded body (refitted when bodies moved, rebuilt when they came or
-went or after REBUILD_INTERVAL refits). The broadphase tree is not reused: its boxes are swept and
-padded for the step that computed them, and stale once that step has moved the bodies. Rays test
-the simulated pose (``body.position``), not the interpolated one.
+went or after REBUILD_INTERVAL refits). A closest-hit query of at most SMALL_QUERY rays while the
+grid is stale (the first rays after a step) goes through that tree instead: a refit where the grid
+would be rebuilt (ms); a single ray replays a recorded launch on buffers kept for it. The
+broadphase tree is not reused: its boxes are swept and padded for the step that computed them, and
+stale once that step has moved the bodies. Rays test the simulated pose (``body.position``), not
+the interpolated one.
 
 Buffers (B = body capacity, T = bounded live bodies, C = grid cells, n = rays of the call,
 K = hit cap per ray of an all-hits call):
@@ -72,6 +75,7 @@ GRID_FENCE = 3.0
 # [m] the longest segment a ray query takes: the kernels work in float32 and square lengths
 # (|d|² overflows past ~1.8e19 m); a longer segment is an InvalidArgumentError, never clipped
 MAX_RAY_LENGTH = _v.MAX_LENGTH
+SMALL_QUERY = 16  # up to this many rays after the bodies moved go through the refitted tree, not a new grid
 BIG_LINEAR = 8  # up to this many bodies outside the grid are tested one by one, not via their tree
 DEFAULT_MAX_HITS = 16  # per-ray hit cap of ray_cast_batch_all unless told
 # shoot_box defaults, as the Bullet demos' ShootBox: a unit box of 1 kg at 40 m/s
@@ -154,6 +158,9 @@ class RayCaster:
         self._refits = 0
         self.all_bvh = None
         self._changed = wp.zeros(1, dtype=int, device=device)
+        self._no_cells = wp.zeros(1, dtype=int, device=device)  # the grid's buffers when it is off
+        self._ray_io = self._ray_cmd = self._ray_key = None  # one ray's buffers and launch (_one_ray)
+        self.grid_builds = 0  # grids built so far (the one-ray launch re-records after a new one)
 
     # structures ------------------------------------------------------------------------------
     def invalidate(self):
@@ -292,6 +299,7 @@ class RayCaster:
                           self.cell_size, self.grid_dims, self.cell_start],
                   outputs=[cursor, self.cell_items], device=d)
         self.grid_on = 1
+        self.grid_builds += 1
 
     # queries ---------------------------------------------------------------------------------
     def parse(self, world, origins, ends, collision_group, collision_mask, exclude_static, exclude,
@@ -336,24 +344,71 @@ class RayCaster:
         if n == 0:
             return RayCastResult(np.zeros(0, bool), np.zeros(0, np.int32), np.zeros((0, 3)),
                                  np.zeros((0, 3)), np.zeros(0))
-        self.update_closest(world)
         d = self.device
-        body = wp.empty(n, dtype=int, device=d)
-        frac = wp.empty(n, dtype=float, device=d)
-        point = wp.empty(n, dtype=wp.vec3, device=d)
-        normal = wp.empty(n, dtype=wp.vec3, device=d)
+        if n <= SMALL_QUERY and self._closest_at != self._update_leaves(world):
+            # a few rays after the bodies moved: the all-hits tree refits in O(bodies) where the
+            # grid would be rebuilt (ms); the grid pays off for batches
+            self.update_all(world)
+            big = (self.all_bvh.id, self.tree_count, self.tree_slots)
+            grid = [0, wp.vec3(0.0), wp.vec3(0.0), 1.0, wp.vec3i(1, 1, 1), self._no_cells, self._no_cells,
+                    self._no_cells, self.aabb_lower, self.aabb_upper, self.tree_slots,
+                    int(self.tree_count <= BIG_LINEAR), self.aabb_lower, self.aabb_upper]
+        else:
+            self.update_closest(world)
+            big = (self.big_bvh.id, self.big_count, self.big_slots)
+            grid = [self.grid_on, self.grid_lower, self.grid_upper, self.cell_size, self.grid_dims,
+                    self.cell_start, self.cell_count, self.cell_items, self.aabb_lower, self.aabb_upper,
+                    self.tree_slots, int(self.big_count <= BIG_LINEAR), self.big_lower, self.big_upper]
         self._flag_excluded(q, 1)
-        grid = [self.grid_on, self.grid_lower, self.grid_upper, self.cell_size, self.grid_dims,
-                self.cell_start, self.cell_count, self.cell_items, self.aabb_lower, self.aabb_upper,
-                self.tree_slots, int(self.big_count <= BIG_LINEAR), self.big_lower, self.big_upper]
         threads = grid_threads(d, n)
-        wp.launch(k.ray_cast_closest, dim=threads,
-                  inputs=[threads, self.big_bvh.id] + self._query_inputs(world, q, self.big_count, self.big_slots)
-                  + grid + self._body_inputs(world),
-                  outputs=[body, frac, point, normal], device=d)
+        if n == 1:  # one ray: a recorded launch on buffers kept for it (~5 µs instead of ~100)
+            hit = self._one_ray(world, q, threads, big, grid)
+        else:
+            hit = [wp.empty(n, dtype=int, device=d), wp.empty(n, dtype=float, device=d),
+                   wp.empty(n, dtype=wp.vec3, device=d), wp.empty(n, dtype=wp.vec3, device=d)]
+            wp.launch(k.ray_cast_closest, dim=threads,
+                      inputs=[threads, big[0]] + self._query_inputs(world, q, big[1], big[2])
+                      + grid + self._body_inputs(world), outputs=hit, device=d)
         self._flag_excluded(q, 0)
-        b = body.numpy()  # fresh buffers each call: on the CPU these views are the results
-        return RayCastResult(b >= 0, b, point.numpy(), normal.numpy(), frac.numpy())
+        if n == 1 and d.is_cpu:  # the kept buffers: copies, the next ray writes them again
+            b, frac, point, normal = (v.copy() for v in self._ray_views[2:])
+        else:
+            b, frac, point, normal = (a.numpy() for a in hit)
+        return RayCastResult(b >= 0, b, point, normal, frac)
+
+    def _one_ray(self, world, q, threads, big, grid):
+        """Launch ray_cast_closest for one ray through a recorded command, re-recorded only when a
+        structure or buffer it reads was replaced; returns the kept output buffers."""
+        d = self.device
+        if self._ray_io is None:
+            self._ray_io = [wp.empty(1, dtype=wp.vec3, device=d), wp.empty(1, dtype=wp.vec3, device=d),
+                            wp.empty(1, dtype=int, device=d), wp.empty(1, dtype=float, device=d),
+                            wp.empty(1, dtype=wp.vec3, device=d), wp.empty(1, dtype=wp.vec3, device=d)]
+        ray_from, ray_to, *out = self._ray_io
+        bp = world.broadphase
+        inputs = ([threads, big[0], big[1], big[2], ray_from, ray_to, q.group, q.mask, q.exclude_static,
+                   bp.plane_count, bp.plane_slots] + grid + self._body_inputs(world))
+        # what the recorded command holds: the buffers themselves (compared by identity: an id
+        # could be reused), the tree's id and the grid's build
+        held = [x for x in inputs if isinstance(x, wp.array)]
+        key = (big[0], grid[0], self.grid_builds if grid[0] else None)
+        if self._ray_cmd is None or key != self._ray_key[0] or len(held) != len(self._ray_key[1]) or not all(
+                a is b for a, b in zip(held, self._ray_key[1])):
+            self._ray_cmd = wp.launch(k.ray_cast_closest, dim=threads, inputs=inputs, outputs=out, device=d,
+                                      record_cmd=True)
+            self._ray_key = (key, held)
+            self._ray_views = [a.numpy() for a in self._ray_io] if d.is_cpu else None
+        else:
+            for i in (2, 6, 7, 8, 22):  # the leaf count, the filters and big_linear change in place
+                self._ray_cmd.set_param_at_index(i, inputs[i])
+        if d.is_cpu:
+            self._ray_views[0][0] = q.origins[0]
+            self._ray_views[1][0] = q.ends[0]
+        else:
+            ray_from.assign(q.origins.astype(np.float32))
+            ray_to.assign(q.ends.astype(np.float32))
+        self._ray_cmd.launch()
+        return out
 
     def cast_all(self, world, q, max_hits):
         n = len(q.origins)
