@@ -306,8 +306,11 @@ def filters_interact(i: int, j: int, body_collision_group: wp.array(dtype=int),
 
 
 @wp.func
-def linked(i: int, j: int, linked_count: int, linked_keys: wp.array(dtype=wp.int64), capacity: int):
-    """Whether a joint links i and j with their collisions off (keys min·capacity + max, sorted)."""
+def linked(i: int, j: int, linked_counts: wp.array(dtype=int), linked_keys: wp.array(dtype=wp.int64),
+           capacity: int):
+    """Whether a joint links i and j with their collisions off (keys min·capacity + max, sorted;
+    the count on the device, so adding a joint re-captures nothing)."""
+    linked_count = linked_counts[0]
     if linked_count == 0:
         return False
     key = wp.int64(wp.min(i, j)) * wp.int64(capacity) + wp.int64(wp.max(i, j))
@@ -326,7 +329,7 @@ def linked(i: int, j: int, linked_count: int, linked_keys: wp.array(dtype=wp.int
 def add_candidate(i: int, j: int, c: int, base: int, row_capacity: int, margin: float,
                   body_inv_mass: wp.array(dtype=float), body_awake: wp.array(dtype=int),
                   body_shape_type: wp.array(dtype=int), body_collision_group: wp.array(dtype=int),
-                  body_collision_mask: wp.array(dtype=int), linked_count: int,
+                  body_collision_mask: wp.array(dtype=int), linked_count: wp.array(dtype=int),
                   linked_keys: wp.array(dtype=wp.int64), row_pairs: wp.array(dtype=int),
                   row_margin: wp.array(dtype=float)):
     """Puts j in owner i's row when i owns the pair and the filters let it be; returns the new
@@ -366,7 +369,7 @@ def find_pairs(
     aabb_upper: wp.array(dtype=wp.vec3),
     plane_count: wp.array(dtype=int),
     plane_slots: wp.array(dtype=int),
-    linked_count: int,
+    linked_count: wp.array(dtype=int),
     linked_keys: wp.array(dtype=wp.int64),
     # bodies:
     body_position: wp.array(dtype=wp.vec3),

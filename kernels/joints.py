@@ -329,8 +329,8 @@ def ball_mass(ra: wp.vec3, rb: wp.vec3, ima: float, imb: float, ia: wp.mat33, ib
 def solve_joints(
     # in:
     stride: int,
-    color_begin: int,
-    color_count: int,
+    color: int,
+    color_ranges: wp.array(dtype=wp.vec2i),
     mode: int,
     first_substep: int,
     warm_next: int,
@@ -369,6 +369,8 @@ def solve_joints(
     """One pass over the joints of one color (``mode``: solve with bias, warm start with the stored
     impulses, or relax: rigid rows without bias, then, with ``warm_next``, the next substep's warm
     start)."""
+    color_begin = color_ranges[color][0]  # on the device: a joint added re-captures nothing
+    color_count = color_ranges[color][1]
     for k in range(block_begin(wp.tid(), color_count, stride), block_end(wp.tid(), color_count, stride)):
         j = joint_order[color_begin + k]
         a, b, bb, ima, imb, iia, iib = joint_masses(j, joint_bodies, body_inv_mass, body_inv_inertia, body_awake)
@@ -620,8 +622,8 @@ def solve_joints(
 def project_joints(
     # in:
     stride: int,
-    color_begin: int,
-    color_count: int,
+    color: int,
+    color_ranges: wp.array(dtype=wp.vec2i),
     joint_order: wp.array(dtype=int),
     joint_bodies: wp.array(dtype=wp.vec2i),
     joint_frame_a_position: wp.array(dtype=wp.vec3),
@@ -649,6 +651,8 @@ def project_joints(
     to the error Bullet's ERP schedule allows, (1 − ERP) × its error at the step start, so drift
     goes and a deliberate offset still closes at ERP per step. Soft rows and force-capped linear
     rows are left to the velocity solve."""
+    color_begin = color_ranges[color][0]  # on the device: a joint added re-captures nothing
+    color_count = color_ranges[color][1]
     for k in range(block_begin(wp.tid(), color_count, stride), block_end(wp.tid(), color_count, stride)):
         j = joint_order[color_begin + k]
         a, b, bb, ima, imb, iia, iib = joint_masses(j, joint_bodies, body_inv_mass, body_inv_inertia, body_awake)

@@ -138,6 +138,10 @@ def _check_joint_colors(w):
         assert not _shares_a_body(bodies[sel], dyn[sel]), f"joint color at {start} shares a body"
         begin += count
     assert begin == n
+    ranges = js.color_ranges.numpy()  # what the kernels read: the colors, then empty slots
+    assert js.color_slots == len(ranges) >= len(js.colors)
+    assert np.array_equal(ranges[: len(js.colors)], np.array(js.colors).reshape(-1, 2))
+    assert not ranges[len(js.colors):].any()
     return len(js.colors)
 
 
@@ -228,3 +232,47 @@ def test_random_joint_graph_colors_are_independent_and_statics_never_conflict(rn
     w2.add_constraints([wb.PointToPointConstraint(b, (0, 0, 0), anchor) for b in balls]
                        + [wb.PointToPointConstraint(b) for b in balls[:5]])
     assert _check_joint_colors(w2) == 2
+
+
+def test_adding_and_removing_joints_recolors_only_them_and_recaptures_nothing(rng):
+    """Issue 18: add_constraint colored the whole joint graph again on the host (60 ms on the
+    19 900-joint grid) and the step after it re-captured the graph (2× a step). A joint added now
+    takes the lowest color free on its bodies, the others keep theirs, and the colors' ranges and
+    the linked pairs are device buffers written in place. Random adds and removes on a grid: the
+    colors stay independent, the linked pairs' collisions stay off (and come back when the joint
+    goes), the captured graph is the same object throughout, and a snapshot taken after the edits
+    replays bit-exactly."""
+    w = wb.World(sleeping=False)
+    s = scenes.joint_grid(w, 12)
+    w.step(1 / 60)
+    graph = w.pipeline.graph
+    colors0 = _check_joint_colors(w)
+    nodes = [b for b in s.dynamic]
+    added = []
+    for k in range(40):
+        if added and rng.random() < 0.4:
+            w.remove_constraint(added.pop(rng.integers(len(added))))
+        else:
+            a, b = rng.choice(len(nodes), 2, replace=False)
+            pa, pb = np.asarray(nodes[a].position), np.asarray(nodes[b].position)
+            c = wb.PointToPointConstraint(nodes[a], tuple(0.5 * (pb - pa)), nodes[b], tuple(0.5 * (pa - pb)))
+            w.add_constraint(c, disable_collisions_between_linked_bodies=True)
+            added.append(c)
+        n = _check_joint_colors(w)
+        assert n <= colors0 + 4
+        w.step(1 / 60)
+        assert w.pipeline.graph is graph, f"edit {k} re-captured the step"
+    js = w.joint_storage
+    keys = js.linked_keys.numpy()[: js.linked_count]
+    cap = w.capacity
+    want = sorted(min(c.body_a.index, c.body_b.index) * cap + max(c.body_a.index, c.body_b.index)
+                  for c in js.constraints if c.disable_collisions and c.body_b is not None)
+    assert keys.tolist() == want and int(js.linked_counts.numpy()[0]) == len(want)
+    snap = w.save_state()
+    for _ in range(10):
+        w.step(1 / 60)
+    h = w.state_hash()
+    w.restore_state(snap)
+    for _ in range(10):
+        w.step(1 / 60)
+    assert w.state_hash() == h

@@ -117,7 +117,7 @@ class Broadphase:
             k.find_pairs, dim=threads,
             inputs=[threads, self.bvh.id, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.awake_count,
                     self.awake_list, self.leaf_dirty, self.dirty_count, self.dirty_list, self.aabb_lower,
-                    self.aabb_upper, self.plane_count, self.plane_slots, joints.linked_count, joints.linked_keys,
+                    self.aabb_upper, self.plane_count, self.plane_slots, joints.linked_counts, joints.linked_keys,
                     bodies.position, bodies.rotation, bodies.linear_velocity, bodies.shape_type, bodies.shape_params,
                     bodies.inv_mass, bodies.awake, bodies.collision_group, bodies.collision_mask],
             outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow],

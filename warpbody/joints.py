@@ -49,6 +49,7 @@ from .launch import grid_threads
 ERP, STOP_ERP, CFM, STOP_CFM = 1, 2, 3, 4
 DEFAULT_STOP_ERP = 0.2
 DEFAULT_STOP_CFM = 0.0
+MIN_COLOR_SLOTS = 8  # color launches per joint pass at least (a grid of joints needs 4 to 6 colors)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -638,14 +639,18 @@ def add_constraints(world, constraints, disable_collisions_between_linked_bodies
                     raise InvalidHandleError(f"constraint {cn!r}: {e}") from None
         if inv_mass[cn.body_a.index] == 0 and (cn.body_b is None or inv_mass[cn.body_b.index] == 0):
             raise InvalidArgumentError(f"{cn!r} needs at least one dynamic body")
+    js = world.joint_storage
+    had_joints, first = js.count > 0, js.count
+    grew = False
     for cn in cs:
         cn._disable_collisions = flag
         cn._world = world
-        world.joint_storage.add(cn)
-    world.joint_storage.rebuild_topology(world.capacity, inv_mass)
+        grew = js.add(cn) or grew
+    recapture = js.color_new(range(first, js.count), inv_mass, world.capacity) or grew or not had_joints
     idx = [b.index for cn in cs for b in (cn.body_a, cn.body_b) if b is not None]
     island.wake(world, np.asarray(idx, dtype=np.int32))
-    world.pipeline.invalidate()
+    if recapture:  # new buffers, another number of colors, the first joint: the graph bakes them in
+        world.pipeline.invalidate(tree=False)
 
 
 def remove_constraint(world, constraint):
@@ -658,17 +663,30 @@ def remove_constraint(world, constraint):
 
 def detach_constraints(world, constraints):
     """Take constraints out of ``world`` (removed, or a body of theirs destroyed)."""
+    js = world.joint_storage
     for cn in constraints:
-        world.joint_storage.remove(cn)
+        js.remove(cn)
         cn._world = None
-    world.joint_storage.rebuild_topology(world.capacity, world.bodies_storage.inv_mass.numpy())
-    world.pipeline.invalidate()
+    if js.publish() or js.count == 0:
+        world.pipeline.invalidate(tree=False)
 
 
 def wake_constraint(world, cn):
     """Wake a constraint's live bodies (its frames or parameters changed, or it goes)."""
     idx = [b.index for b in (cn.body_a, cn.body_b) if b is not None and is_live(world, b)]
     island.wake(world, np.asarray(idx, dtype=np.int32))
+
+
+def _write(arr, values, device):
+    """values into the first len(values) entries of device array ``arr`` (in place)."""
+    if not len(values):
+        return
+    if device.is_cpu:
+        arr.numpy()[: len(values)] = values
+    else:
+        h = arr.numpy()
+        h[: len(values)] = values
+        arr.assign(h)
 
 
 class JointStorage:
@@ -700,9 +718,18 @@ class JointStorage:
         self.arrays = {}  # name → wp.array, for the Buffers declared above
         self._dirty = set()
         self._reset = set()
-        self.colors = []  # (begin, count) per color, into ``order``
-        self.linked_keys = wp.zeros(1, dtype=wp.int64, device=device)
+        self.colors = []  # (begin, count) per non-empty color, into ``order``; on the device: color_ranges
+        self.color_ranges = wp.zeros(1, dtype=wp.vec2i, device=device)
+        self.linked_keys = wp.zeros(1, dtype=wp.int64, device=device)  # sorted, repeats kept; capacity ≥ count
+        self.linked_counts = wp.zeros(1, dtype=int, device=device)  # [linked_count], read by the broadphase
         self.linked_count = 0
+        self._linked = np.zeros(0, np.int64)  # host copy of the keys in use
+        self._linked_capacity = 0  # the body capacity the keys were made with (min·capacity + max)
+        # the coloring, kept between changes so adding a joint colors only it: per row its color
+        # and which of its bodies are dynamic, per dynamic body the bit mask of its colors
+        self._color = np.zeros(0, np.int64)
+        self._dynamic = np.zeros((0, 2), bool)
+        self._body_colors = {}
         self._grow(capacity)
 
     @classmethod
@@ -718,6 +745,8 @@ class JointStorage:
                 wp.copy(a, self.arrays[f.name], count=self.capacity)
             new[f.name] = a
         self.arrays, self.capacity = new, capacity
+        self._color = np.resize(self._color, capacity)
+        self._dynamic = np.resize(self._dynamic, (capacity, 2))
 
     def add(self, c):
         """Returns True when the buffers were reallocated."""
@@ -737,7 +766,12 @@ class JointStorage:
         waiting for them to be zeroed, with that request)."""
         s, last = c._slot, self.count - 1
         self._reset.discard(s)
+        self._uncolor(s, c)
+        if c.disable_collisions and c.body_b is not None:
+            k_ = int(np.searchsorted(self._linked, self._link_key(c, self._linked_capacity)))
+            self._linked = np.delete(self._linked, k_)
         if s != last:
+            self._color[s], self._dynamic[s] = self._color[last], self._dynamic[last]
             moved = self.constraints[last]
             self.constraints[s] = moved
             moved._slot = s
@@ -792,42 +826,89 @@ class JointStorage:
         self._dirty.clear()
         self._reset.clear()
 
-    def rebuild_topology(self, body_capacity, body_inv_mass):
-        """Greedy coloring (no two joints of a color share a dynamic body) and the sorted list of
-        linked pairs whose collisions are off. Runs when joints are added or removed, not per step."""
-        n = self.count
-        if n == 0:
-            self.colors = []
-            self.linked_count = 0
-            return
-        pairs = np.array([(c.body_a.index, -1 if c.body_b is None else c.body_b.index)
-                          for c in self.constraints], dtype=np.int64)
-        dyn = np.stack([body_inv_mass[pairs[:, 0]] > 0, (pairs[:, 1] >= 0) & (body_inv_mass[pairs[:, 1]] > 0)], axis=1)
-        used = {}  # body → bitmask of colors it is in
-        color = np.zeros(n, dtype=np.int64)
-        for j in range(n):
-            mask = 0
-            bodies = [int(pairs[j, s]) for s in range(2) if dyn[j, s]]
-            for bi in bodies:
-                mask |= used.get(bi, 0)
-            col = (~mask & (mask + 1)).bit_length() - 1  # lowest free color
-            color[j] = col
-            for bi in bodies:
-                used[bi] = used.get(bi, 0) | (1 << col)
-        order = np.argsort(color, kind="stable").astype(np.int32)
-        counts = np.bincount(color)
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        self.colors = [(int(s), int(c)) for s, c in zip(starts, counts) if c > 0]
-        h = self.arrays["order"].numpy()
-        h[:n] = order
-        if not self.device.is_cpu:
-            self.arrays["order"].assign(h)
+    def relink(self, body_capacity):
+        """The linked pairs' keys (min·capacity + max) for a new body capacity, published; True
+        when the step graph must be captured again."""
+        self._linked_capacity = body_capacity
         off = [c for c in self.constraints if c.disable_collisions and c.body_b is not None]
-        keys = np.unique(np.array([min(c.body_a.index, c.body_b.index) * body_capacity
-                                   + max(c.body_a.index, c.body_b.index) for c in off], dtype=np.int64))
-        self.linked_count = len(keys)
-        self.linked_keys = wp.array(keys if len(keys) else np.zeros(1, np.int64), dtype=wp.int64,
-                                    device=self.device)
+        self._linked = np.sort(np.array([self._link_key(c, body_capacity) for c in off], np.int64))
+        return self.publish()
+
+    def color_new(self, slots, body_inv_mass, body_capacity):
+        """Give the joints in rows ``slots`` (just added) the lowest color free on their dynamic
+        bodies (greedy: no two joints of a color share a dynamic body; the others keep theirs, so
+        adding a joint costs O(1) and the rows' order changes only by it), add their linked pairs,
+        then publish; True when the step graph must be captured again (the number of colors
+        changed or a buffer grew)."""
+        if body_capacity != self._linked_capacity:
+            self.relink(body_capacity)
+        keys = []
+        for j in slots:
+            c = self.constraints[j]
+            a, b = c.body_a.index, (-1 if c.body_b is None else c.body_b.index)
+            dyn = (body_inv_mass[a] > 0, b >= 0 and body_inv_mass[b] > 0)
+            mask = 0
+            for body, d in zip((a, b), dyn):
+                if d:
+                    mask |= self._body_colors.get(body, 0)
+            col = (~mask & (mask + 1)).bit_length() - 1  # lowest free color
+            for body, d in zip((a, b), dyn):
+                if d:
+                    self._body_colors[body] = self._body_colors.get(body, 0) | (1 << col)
+            self._color[j], self._dynamic[j] = col, dyn
+            if c.disable_collisions and b >= 0:
+                keys.append(self._link_key(c, self._linked_capacity))
+        if keys:
+            self._linked = np.sort(np.concatenate([self._linked, np.asarray(keys, np.int64)]))
+        return self.publish()
+
+    def _uncolor(self, j, c):
+        """Row ``j`` (constraint ``c``) goes: its color is free again on its dynamic bodies."""
+        bit = 1 << int(self._color[j])
+        for body, d in zip((c.body_a, c.body_b), self._dynamic[j]):
+            if d:
+                left = self._body_colors.get(body.index, 0) & ~bit
+                if left:
+                    self._body_colors[body.index] = left
+                else:
+                    self._body_colors.pop(body.index, None)
+
+    @staticmethod
+    def _link_key(c, body_capacity):
+        a, b = c.body_a.index, c.body_b.index
+        return min(a, b) * body_capacity + max(a, b)
+
+    @property
+    def color_slots(self):
+        """Color launches per pass: every slot of color_ranges once there is a joint, else none."""
+        return self.color_ranges.shape[0] if self.count else 0
+
+    def publish(self):
+        """The rows grouped by color (``order``), the colors' ranges and the linked keys, written to
+        the device in place; True when the step graph must be captured again."""
+        n = self.count
+        before = (self.color_ranges, self.linked_keys)
+        color = self._color[:n]
+        order = np.argsort(color, kind="stable").astype(np.int32)
+        counts = np.bincount(color) if n else np.zeros(0, np.int64)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]) if n else counts
+        self.colors = [(int(s_), int(c_)) for s_, c_ in zip(starts, counts) if c_ > 0]
+        _write(self.arrays["order"], order, self.device)
+        # the step launches every slot of color_ranges (empty ones cost ~0.4 µs in the graph), so a
+        # joint that opens or closes a color re-captures nothing until the slots run out
+        slots = self.color_ranges.shape[0]
+        if len(self.colors) > slots or slots == 1:
+            slots = max(MIN_COLOR_SLOTS, 1 << (len(self.colors) - 1).bit_length())
+            self.color_ranges = wp.zeros(slots, dtype=wp.vec2i, device=self.device)
+        ranges = np.zeros((slots, 2), np.int32)
+        ranges[: len(self.colors)] = np.asarray(self.colors, np.int32).reshape(-1, 2)
+        _write(self.color_ranges, ranges, self.device)
+        self.linked_count = len(self._linked)
+        if self.linked_count > self.linked_keys.shape[0]:
+            self.linked_keys = wp.zeros(2 * self.linked_count, dtype=wp.int64, device=self.device)
+        _write(self.linked_keys, self._linked, self.device)
+        self.linked_counts.fill_(self.linked_count)
+        return before[0] is not self.color_ranges or before[1] is not self.linked_keys
 
     # state, for save_state / restore_state (warpbody/snapshot.py) -------------------------------
     def state_arrays(self):
@@ -839,7 +920,8 @@ class JointStorage:
         rows waiting for an upload, and the linked pairs."""
         return {"capacity": self.capacity, "count": self.count, "colors": [tuple(c) for c in self.colors],
                 "dirty": sorted(self._dirty), "reset": sorted(self._reset), "linked_count": int(self.linked_count),
-                "linked_keys": self.linked_keys.numpy().copy(),
+                "linked_keys": self._linked.copy(), "linked_capacity": int(self._linked_capacity),
+                "joint_colors": self._color[: self.count].copy(), "joint_dynamic": self._dynamic[: self.count].copy(),
                 "constraints": [constraint_record(c) for c in self.constraints]}
 
     @staticmethod
@@ -857,7 +939,7 @@ class JointStorage:
         the world, one removed since comes back. The caller then writes ``state_arrays()``. True
         when a buffer was reallocated or what the step graph bakes in (count, colors, linked
         pairs) changed."""
-        before = (self.count, list(self.colors), self.linked_count)
+        before = (self.count > 0,)  # what the graph bakes in (publish says when a buffer changed)
         kept = {id(rec["object"]) for rec in host["constraints"]}
         for c in self.constraints:
             if id(c) not in kept:
@@ -874,24 +956,32 @@ class JointStorage:
         if changed:
             self.arrays = {f.name: wp.zeros(cap, dtype=f.dtype, device=self.device) for f in fields(JointStorage)}
             self.capacity = cap
-        self.colors = [(int(b), int(n)) for b, n in host["colors"]]
         self._dirty = {int(s) for s in host["dirty"]}
         self._reset = {int(s) for s in host["reset"]}
-        keys = np.asarray(host["linked_keys"], dtype=np.int64)
-        if not np.array_equal(self.linked_keys.numpy(), keys):
-            self.linked_keys = wp.array(keys, dtype=wp.int64, device=self.device)
-            changed = True
-        self.linked_count = int(host["linked_count"])
-        return changed or before != (self.count, self.colors, self.linked_count)
+        # the coloring as it was (a recoloring could order the rows otherwise: not bit-exact)
+        n = self.count
+        self._color = np.resize(self._color, self.capacity)
+        self._dynamic = np.resize(self._dynamic, (self.capacity, 2))
+        self._color[:n] = np.asarray(host["joint_colors"], np.int64)
+        self._dynamic[:n] = np.asarray(host["joint_dynamic"], bool)
+        self._body_colors = {}
+        for j, c in enumerate(self.constraints):
+            for body, d in zip((c.body_a, c.body_b), self._dynamic[j]):
+                if d:
+                    self._body_colors[body.index] = self._body_colors.get(body.index, 0) | (1 << int(self._color[j]))
+        self._linked = np.asarray(host["linked_keys"], np.int64).copy()
+        self._linked_capacity = int(host["linked_capacity"])
+        changed = self.publish() or changed
+        return changed or before != (self.count > 0,)
 
     # launches (inside the captured step) ---------------------------------------------------------
     def project(self, b):
         """Position projection of the rigid rows, after the substeps."""
-        for begin, count in self.colors:
-            threads = grid_threads(self.device, count)
+        threads = grid_threads(self.device, self.capacity)
+        for color in range(self.color_slots):
             wp.launch(
                 k.project_joints, dim=threads,
-                inputs=[threads, begin, count, self.order, self.bodies, self.frame_a_position,
+                inputs=[threads, color, self.color_ranges, self.order, self.bodies, self.frame_a_position,
                         self.frame_a_rotation, self.frame_b_position, self.frame_b_rotation, self.lower,
                         self.upper, self.stop_cfm, self.stop_erp, self.max_force, self.start_value,
                         b.inv_mass, b.inv_inertia, b.awake],
@@ -901,11 +991,11 @@ class JointStorage:
     def solve(self, b, c, dt, substeps, mode, first_substep=False, warm_next=False):
         """One pass of ``mode`` over every color; what it adds to the bodies' velocities also goes
         to ``c.joint_delta_*`` so the contacts' per-body warm start leaves it out."""
-        for begin, count in self.colors:
-            threads = grid_threads(self.device, count)
+        threads = grid_threads(self.device, self.capacity)
+        for color in range(self.color_slots):
             wp.launch(
                 k.solve_joints, dim=threads,
-                inputs=[threads, begin, count, mode, int(first_substep), int(warm_next), dt, substeps, self.order,
+                inputs=[threads, color, self.color_ranges, mode, int(first_substep), int(warm_next), dt, substeps, self.order,
                         self.bodies,
                         self.frame_a_position, self.frame_a_rotation, self.frame_b_position,
                         self.frame_b_rotation, self.lower, self.upper, self.stop_cfm, self.stop_erp,

@@ -322,7 +322,7 @@ class StepPipeline:
         pairs = max(self.contacts.capacity, 4 * cap)
         self.contacts.resize(pairs, cap)
         self.constraint_graph.resize(pairs, cap)
-        self.joints.rebuild_topology(cap, self.bodies.inv_mass.numpy())
+        self.joints.relink(cap)
         self.invalidate()
 
     # -- state, for save_state / restore_state (warpbody/snapshot.py) -------------------------------
@@ -379,11 +379,11 @@ class StepPipeline:
             graph = self.small_graphs[name] = capture.graph
         wp.capture_launch(graph)
 
-    def invalidate(self) -> None:
-        """A baked-in setting or a buffer changed: re-capture, and rebuild the broadphase tree."""
+    def invalidate(self, tree: bool = True) -> None:
+        """A baked-in setting or a buffer changed: re-capture, and (``tree``) rebuild the broadphase tree."""
         self.graph = None
         self.small_graphs = {}
-        self.tree_dirty = True
+        self.tree_dirty = self.tree_dirty or tree
 
     def mark_tree_dirty(self) -> None:
         """Bodies came, went or teleported: the broadphase tree is rebuilt before the next step."""
