@@ -13,7 +13,7 @@ Accumulated impulses (not increments) are clamped: normal ≥ 0, friction inside
 
 import warp as wp
 
-from .common import block_begin, block_end, rotate_by, world_inv_inertia_mul
+from .common import MAX_SPEED, block_begin, block_end, cap_speed, rotate_by, world_inv_inertia_mul
 from .constraint_graph import BATCH_LANES as LANES
 from .constraint_graph import OVERFLOW_COLOR
 
@@ -509,13 +509,27 @@ def body_velocities(ids_a: widei, ids_b: widei, body_linear_velocity: wp.array(d
 
 
 @wp.func
+def cap_wide_speed(m: wide3):
+    """Each lane's vector with no component past MAX_SPEED (common.cap_speed), checked at once for
+    all lanes: Gauss–Seidel passes concentrate momentum (a 1 kg body between 1e3 kg ones at 1e12
+    rad/s reached 1e27 m/s within one pass and overflowed the next rows to NaN)."""
+    top = wp.max(wp.max(wp.max(wp.abs(m[0])), wp.max(wp.abs(m[1]))), wp.max(wp.abs(m[2])))
+    if top <= MAX_SPEED:  # NaN fails this and is left as it is, for the step's check
+        return m
+    out = m
+    for lane in range(LANES):
+        out = w3_set(out, lane, cap_speed(w3_get(m, lane)))
+    return out
+
+
+@wp.func
 def store_velocities(ids_a: widei, ids_b: widei, write_a: wide, write_b: wide, va: wide3,
                      wa: wide3, vb: wide3, wb: wide3, body_linear_velocity: wp.array(dtype=wp.vec3),
                      body_angular_velocity: wp.array(dtype=wp.vec3)):
-    scatter3(body_linear_velocity, ids_a, write_a, va)
-    scatter3(body_angular_velocity, ids_a, write_a, wa)
-    scatter3(body_linear_velocity, ids_b, write_b, vb)
-    scatter3(body_angular_velocity, ids_b, write_b, wb)
+    scatter3(body_linear_velocity, ids_a, write_a, cap_wide_speed(va))
+    scatter3(body_angular_velocity, ids_a, write_a, cap_wide_speed(wa))
+    scatter3(body_linear_velocity, ids_b, write_b, cap_wide_speed(vb))
+    scatter3(body_angular_velocity, ids_b, write_b, cap_wide_speed(wb))
 
 
 @wp.kernel

@@ -601,14 +601,16 @@ class Fuzzer:
             if w == 4:
                 a[:, 3] = 1.0
             bad_row = a.copy()
-            opts = [np.zeros((n + 1, w)), np.zeros((n, w - 1)), np.zeros((n, w), dtype=complex), "abc",
+            opts = [np.zeros((n, w - 1)), np.zeros((n, w), dtype=complex), "abc",
                     np.zeros((n, w)).astype(object), np.zeros((n, w), dtype=bool)]
+            if base != "batchposfree":  # positions that set the count: any number of rows is valid
+                opts.append(np.zeros((n + 1, w)))
             if n:
                 for v in ([math.nan] * w, [math.inf] * w, [1e39] * w):
                     b = bad_row[:n].copy()
                     b[self.rng.randrange(n)] = v
                     opts.append(b)
-                if base in ("batchpos", "batchvel"):
+                if base in ("batchpos", "batchposfree", "batchvel"):
                     b = a[:n].copy()
                     b[self.rng.randrange(n), 0] = 2e18
                     opts.append(b)
@@ -888,6 +890,9 @@ class Fuzzer:
 
             args["positions"] = wp.array(positions, dtype=wp.vec3)
             kinds.pop("positions")
+        if "positions" in kinds and not any(isinstance(v, (list, np.ndarray)) for k, v in args.items()
+                                            if k != "positions"):
+            kinds["positions"] = f"batchposfree:{n}"  # nothing else is per body: the rows are the count
         fits = all(self.inertia_fits(s, m) for s, m in zip(specs, masses_list))
         if "shapes" in kinds or True:
             kinds["shapes"] = "shape"
@@ -2089,7 +2094,7 @@ class Fuzzer:
 # argument kinds with a table of invalid values (Fuzzer.bad_value)
 BAD_KINDS = {"param_axis", "vec3", "pos", "vel", "color", "quat", "mass", "size", "offset", "shape", "friction", "restitution",
              "damping", "filter", "state", "threshold", "dt", "fixed_dt", "substeps", "handle", "bodies", "batch1",
-             "batch3", "batchpos", "batchvel", "quats", "pixel", "ray_pt", "max_hits", "limit", "angular_limit", "axis",
+             "batch3", "batchpos", "batchposfree", "batchvel", "quats", "pixel", "ray_pt", "max_hits", "limit", "angular_limit", "axis",
              "cfm", "erp", "param", "positive", "transform", "camera", "pixels", "debug_mode", "bool", "unit",
              "nonzero_vec", "fps", "usd_path", "usd_file", "snapshot", "world_file"}
 

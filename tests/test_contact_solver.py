@@ -3,9 +3,11 @@ the solver itself (a sleeping stack would stand trivially)."""
 
 import numpy as np
 import pytest
+import warp as wp
 
 import warpbody as wb
 from warpbody import scenes
+from warpbody.kernels import contact_solver as contact_solver_kernels
 
 
 def run(world, seconds, dt=1 / 60):
@@ -402,3 +404,34 @@ def test_a_body_deep_inside_a_huge_static_one_stays_finite():
     for _ in range(5):
         w.step(1 / 60)
     assert np.all(np.isfinite(cap.position)) and np.all(np.isfinite(cap.angular_velocity))
+
+
+@wp.kernel
+def _cap_wide_probe(rows: wp.array(dtype=contact_solver_kernels.wide3),
+                    out: wp.array(dtype=contact_solver_kernels.wide3)):
+    out[0] = contact_solver_kernels.cap_wide_speed(rows[0])
+
+
+def test_the_contact_passes_cap_every_lane_at_max_speed():
+    """Fuzz seed 45 (issue 17): a 10 g, 1 mm box under a 2e5 N m torque spun at 2e12 rad/s in a
+    pile; within one Gauss–Seidel pass the contacts concentrated its momentum to 1e27 m/s and the
+    next rows overflowed to NaN (the step rolled back). Each contact pass now stores velocities
+    capped as the integrator's (no component past MAX_SPEED, direction kept, inf to ±MAX_SPEED,
+    NaN left for the step's check), lane by lane; lanes within the range are untouched."""
+    lanes = contact_solver_kernels.LANES
+    m = np.zeros((3, lanes), np.float32)
+    m[:, 0] = (1.0, -2.0, 3.0)  # in range: as is
+    m[:, 1] = (4e18, -2e18, 1e18)  # scaled by 1e18 / 4e18
+    m[:, 2] = (np.inf, 5.0, -np.inf)  # inf: ±MAX_SPEED, the finite ones 0
+    m[:, 3] = (np.nan, 0.0, 0.0)  # left for check_finite
+    m[:, 4] = (1e18, 1e18, -1e18)  # exactly at the range's end: as is
+    rows = wp.array([m], dtype=contact_solver_kernels.wide3)
+    out = wp.zeros(1, dtype=contact_solver_kernels.wide3)
+    wp.launch(_cap_wide_probe, dim=1, inputs=[rows], outputs=[out])
+    r = out.numpy()[0]
+    cap = np.float32(1e18)
+    assert np.array_equal(r[:, 0], m[:, 0]) and np.array_equal(r[:, 4], m[:, 4])
+    assert np.allclose(r[:, 1], m[:, 1] * (cap / np.float32(4e18)), rtol=1e-6)
+    assert np.array_equal(r[:, 2], np.array([cap, 0.0, -cap], np.float32))
+    assert np.isnan(r[0, 3])
+    assert np.array_equal(r[:, 5:], m[:, 5:])
