@@ -435,3 +435,22 @@ def test_the_contact_passes_cap_every_lane_at_max_speed():
     assert np.array_equal(r[:, 2], np.array([cap, 0.0, -cap], np.float32))
     assert np.isnan(r[0, 3])
     assert np.array_equal(r[:, 5:], m[:, 5:])
+
+
+def test_pair_buffers_are_sized_from_the_pairs_found_and_grow_without_dropping_any():
+    """Issue 18: the pair buffers were sized from the body capacity (4 pairs a slot: 8× the pairs
+    of resting towers, 11.5 of 12.6 KB a body at 65 536 bodies). They keep their size when bodies
+    come now; a step that finds more pairs grows them to 1.5× what it found and runs again. The
+    world that grew steps bit-exactly as one whose buffers were big enough from the start."""
+    small = wb.World(sleeping=False)
+    big = wb.World(sleeping=False, initial_capacity=4096)  # 16 384 pairs from the start
+    for w in (small, big):
+        scenes.islands(w, 16, 4)
+    for _ in range(30):
+        small.step(1 / 60)
+        big.step(1 / 60)
+    pairs = int(small.contacts_buffers.pair_count.numpy()[0])
+    assert pairs == int(big.contacts_buffers.pair_count.numpy()[0]) >= 1024
+    assert small.contacts_buffers.capacity <= 2 * pairs < big.contacts_buffers.capacity
+    for getter in ("get_positions", "get_rotations", "get_linear_velocities", "get_angular_velocities"):
+        assert np.array_equal(getattr(small, getter)(), getattr(big, getter)()), getter

@@ -319,7 +319,10 @@ class StepPipeline:
         self.broadphase.resize(cap)
         self.islands.resize(cap)
         self.interpolation.resize(cap)
-        pairs = max(self.contacts.capacity, 4 * cap)
+        # the pair buffers keep their size: a step that finds more pairs grows them to 1.5× what it
+        # found (_grow_contact_buffers) and runs again; sized from the body capacity (4 pairs a
+        # slot) they held 8× the pairs of 65 536 resting boxes, 11.5 of their 12.6 KB a body
+        pairs = self.contacts.capacity
         self.contacts.resize(pairs, cap)
         self.constraint_graph.resize(pairs, cap)
         self.joints.relink(cap)
