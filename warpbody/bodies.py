@@ -426,6 +426,24 @@ class BodyStorage:
             h[idx] = values
             arr.assign(h)
 
+    def write_rows(self, idx, fields_):
+        """``write`` for several fields at once: (name, values) pairs, the awake-set flags set once.
+        On the CPU a single slot is written by plain indexing (a create writes 31 fields: fancy
+        indexing and the per-call checks were ~half of create_body's time)."""
+        idx = np.asarray(idx, dtype=np.int32)
+        if not len(idx):
+            return
+        if self.device.is_cpu and len(idx) == 1:
+            i = int(idx[0])
+            for name, values in fields_:
+                self.host_view(name)[i] = values[0]
+            if any(name in AWAKE_SET_FIELDS for name, _ in fields_):
+                self.awake_set_changed = True
+                self.host_view("awake_changed")[i] = 1
+            return
+        for name, values in fields_:
+            self.write(name, idx, values)
+
     def write_constant(self, name, idx, value):
         n = len(idx)
         width = {wp.vec3: 3, wp.quat: 4, wp.vec4: 4, wp.vec2: 2}.get(FIELDS[name])
@@ -494,6 +512,34 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
     lv = _per_body(linear_velocities, n, 3, "linear_velocities", (0.0, 0.0, 0.0), *VEC3_LIMITS["linear_velocity"])
     av = _per_body(angular_velocities, n, 3, "angular_velocities", (0.0, 0.0, 0.0), *VEC3_LIMITS["angular_velocity"])
 
+    return _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask)
+
+
+def create_one(world, shape, mass, position, rotation, color, friction, restitution, linear_velocity,
+               angular_velocity, collision_group, collision_mask):
+    """``World.create_body`` after its scalar checks: the checks create_bodies makes on arrays, made
+    on the one body's values, then the same writes (a single body skips the batch validation's
+    array work: ~650 → ~250 µs a call in the 4096-body islands world)."""
+    m = np.array([mass], np.float64)
+    if m[0] < 0:
+        raise InvalidArgumentError(f"mass must be >= 0 (0 makes a static body), got {mass}")
+    m32 = np.float32(mass)
+    if mass != 0 and (m32 < np.float32(_v.MASS_MIN) or m32 > np.float32(_v.MASS_MAX)):
+        raise InvalidArgumentError(f"mass must be 0 (static) or in [{_v.MASS_MIN:g}, {_v.MASS_MAX:g}] kg, got {mass}")
+    if not shape.can_be_dynamic and mass > 0:
+        raise InvalidArgumentError(f"{type(shape).__name__} is static only: mass must be 0")
+    fr, re = np.array([friction], np.float64), np.array([restitution], np.float64)
+    _check_scalars("friction", fr)
+    _check_scalars("restitution", re)
+    return _finish_create(world, [shape], m, np.asarray(position, np.float64)[None],
+                          _v.quats(np.asarray(rotation, np.float64)[None]), np.asarray(color, np.float64)[None],
+                          fr, re, np.asarray(linear_velocity, np.float64)[None].copy(),
+                          np.asarray(angular_velocity, np.float64)[None].copy(), collision_group, collision_mask)
+
+
+def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask):
+    """The mass properties and filters of validated bodies (their checks too), then the writes."""
+    n = len(m)
     # mass properties, computed once per distinct shape
     inertia = np.zeros((n, 3))
     params = np.zeros((n, 4))
@@ -526,28 +572,22 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
     if st.reserve(n):
         world.pipeline.resize_for_bodies()
     idx = st.allocate(n)
-    for name, vals in (
+    zeros3, zeros = np.zeros((n, 3)), np.zeros(n)
+    st.write_rows(idx, (
         ("position", pos), ("rotation", rot), ("linear_velocity", lv), ("angular_velocity", av),
         ("prev_position", pos), ("prev_rotation", rot), ("interp_position", pos),
         ("interp_rotation", rot), ("color", col), ("inertia", inertia), ("inv_inertia", inv_inertia),
         ("mass", m), ("inv_mass", inv_mass), ("friction", fr), ("restitution", re),
         ("shape_type", types), ("shape_params", params), ("collision_group", group),
-        ("collision_mask", mask),
-    ):
-        st.write(name, idx, vals)
-    st.write_constant("awake", idx, 1)
-    # Bullet's addRigidBody: a static body is ISLAND_SLEEPING from the start (the island and wake
-    # passes skip it by its zero inverse mass), a dynamic one ACTIVE_TAG
-    st.write("activation_state", idx, np.where(static, island.ISLAND_SLEEPING, island.ACTIVE_TAG).astype(np.int32))
+        ("collision_mask", mask), ("awake", np.ones(n, np.int32)),
+        # Bullet's addRigidBody: a static body is ISLAND_SLEEPING from the start (the island and
+        # wake passes skip it by its zero inverse mass), a dynamic one ACTIVE_TAG
+        ("activation_state", np.where(static, island.ISLAND_SLEEPING, island.ACTIVE_TAG).astype(np.int32)),
+        ("sleep_timer", zeros), ("island", idx), ("force", zeros3), ("torque", zeros3),
+        ("linear_damping", zeros), ("angular_damping", zeros),
+        ("sleep_threshold", np.tile([island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD], (n, 1))),
+    ))
     world.pipeline.mark_maybe_awake()
-    st.write_constant("sleep_timer", idx, 0.0)
-    st.write_constant("sleep_threshold", idx,
-                      (island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD))
-    st.write("island", idx, idx)
-    for f in ("force", "torque"):
-        st.write_constant(f, idx, (0.0, 0.0, 0.0))
-    for f in ("linear_damping", "angular_damping"):
-        st.write_constant(f, idx, 0.0)
     for k, i in enumerate(idx.tolist()):
         st.shapes[i] = shape_list[k]
     if np.any(types == PLANE):

@@ -215,13 +215,11 @@ class World:
         check_shape(shape)
         color = _v.vec3(color, "color")
         _v.check_range(color, "color", 0.0, 1.0, "RGB in [0, 1]")
-        return self.create_bodies(
-            shape, masses=[_v.scalar(mass, "mass")], positions=[_v.vec3(position, "position", _v.MAX_LENGTH, " m")],
-            rotations=[_v.quat(rotation)], colors=[color], friction=_v.scalar(friction, "friction"),
-            restitution=_v.scalar(restitution, "restitution"),
-            linear_velocities=[_v.vec3(linear_velocity, "linear_velocity", _v.MAX_SPEED, " m/s")],
-            angular_velocities=[_v.vec3(angular_velocity, "angular_velocity", _v.MAX_SPEED, " rad/s")],
-            collision_group=collision_group, collision_mask=collision_mask,
+        return _bodies.create_one(
+            self, shape, _v.scalar(mass, "mass"), _v.vec3(position, "position", _v.MAX_LENGTH, " m"),
+            _v.quat(rotation), color, _v.scalar(friction, "friction"), _v.scalar(restitution, "restitution"),
+            _v.vec3(linear_velocity, "linear_velocity", _v.MAX_SPEED, " m/s"),
+            _v.vec3(angular_velocity, "angular_velocity", _v.MAX_SPEED, " rad/s"), collision_group, collision_mask,
         )[0]
 
     def create_bodies(self, shapes, masses, positions, rotations=None, colors=None,
