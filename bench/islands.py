@@ -2,9 +2,10 @@
 
     python bench/islands.py [--k 32] [--h 4] [--big 128] [--out bench/results/islands.json]
 
-Reports, next to pybullet (60 Hz, 10 iterations, same scene, same run): the time until everything
-sleeps, ms/step awake (sleeping disabled), ms/step all asleep, ms in the step after one tower is
-nudged and in the steps after it. For warpbody also: a world of one tower alone (what one awake
+Reports, next to pybullet (60 Hz, 10 iterations) and PhysX 5 through SAPIEN 3 (60 Hz, PGS 4/1
+iterations, single-threaded; an upper bound for PhysX, see bench/peers.py), same scene, same run:
+the time until everything sleeps, ms/step awake (sleeping disabled), ms/step all asleep, ms in the
+step after one tower is nudged and in the steps after it. For warpbody also: a world of one tower alone (what one awake
 island costs), and the towers asleep again with one free body awake that touches nothing (the
 fixed cost of an awake step). ``--big 128`` adds 128×128×4 (65 536 bodies) for warpbody.
 Single run; every ms figure is a median over its timed steps.
@@ -100,6 +101,31 @@ def run_pybullet(k, h, frames=30):
     return out
 
 
+def run_physx(k, h, frames=30, solver="pgs", position_iterations=4, velocity_iterations=1):
+    import peers
+
+    world = wb.World()
+    wb.scenes.islands(world, k, h)
+    sim = peers.build_physx(world, 60, solver, position_iterations, velocity_iterations)
+    out = {"solver": sim.settings["solver"], "iterations": [position_iterations, velocity_iterations]}
+    sim.set_sleeping(False)
+    sim.step()
+    out["awake_ms"], _ = median_ms(sim.step, frames)
+    if sim.set_sleeping(True):
+        for _ in range(240):  # PhysX: a body sleeps 0.4 s after falling below its threshold
+            sim.step()
+        out["asleep_bodies"] = sim.sleeping_count()
+        out["asleep_ms"], _ = median_ms(sim.step, frames)
+    sim.nudge(h - 1, NUDGE)
+    t0 = time.perf_counter()
+    sim.step()
+    out["nudge_step_ms"] = (time.perf_counter() - t0) * 1e3
+    out["after_nudge_ms"], _ = median_ms(sim.step, 10)
+    out["awake_after_nudge"] = len(sim.bodies) - sim.sleeping_count()
+    sim.close()
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--k", type=int, default=32)
@@ -117,17 +143,28 @@ def main(argv=None):
             res["pybullet"] = run_pybullet(a.k, a.h)
         except ImportError as e:
             res["pybullet"] = {"error": str(e)}
+        try:
+            res["physx"] = run_physx(a.k, a.h)
+        except ImportError as e:
+            res["physx"] = {"error": str(e)}
     if a.big:
         res["warpbody_big"] = run_warpbody(a.big, a.h, frames=5)
     print(f"\n{a.k}×{a.k} towers of {a.h} ({a.k * a.k * a.h} bodies), ms per 1/60 s step")
-    print(f"{'':22s} {'warpbody':>9s} {'pybullet':>9s} {'ratio':>6s}")
-    pb = res.get("pybullet", {})
+    print(f"{'':22s} {'warpbody':>9s} {'pybullet':>9s} {'ratio':>6s} {'physx':>9s} {'ratio':>6s}")
     for key, label in (("awake_ms", "awake (no sleeping)"), ("asleep_ms", "all asleep"),
                        ("nudge_step_ms", "step of the nudge"), ("after_nudge_ms", "steps after it")):
-        p = pb.get(key)
-        peer = "-" if p is None else f"{p:9.3f}"
-        ratio = "" if not p else f"{mine[key] / p:6.2f}"
-        print(f"{label:22s} {mine[key]:9.3f} {peer:>9s} {ratio:>6s}")
+        cols = ""
+        for name in ("pybullet", "physx"):
+            p = res.get(name, {}).get(key)
+            peer = "-" if p is None else f"{p:9.3f}"
+            ratio = "" if not p else f"{mine[key] / p:6.2f}"
+            cols += f" {peer:>9s} {ratio:>6s}"
+        print(f"{label:22s} {mine[key]:9.3f}{cols}")
+    px = res.get("physx", {})
+    if "awake_ms" in px:
+        print(f"physx ({px['solver']} {px['iterations'][0]}/{px['iterations'][1]}): "
+              f"{px.get('asleep_bodies', '-')} bodies asleep before the nudge, "
+              f"{px['awake_after_nudge']} awake after it")
     print(f"warpbody: all asleep after {mine['settle_steps']} steps; asleep = "
           f"{100 * mine['asleep_ms'] / mine['awake_ms']:.2f} % of awake; after the nudge "
           f"{mine['awake_after_nudge']} bodies awake")

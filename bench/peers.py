@@ -1,6 +1,7 @@
-"""The peers of the benchmarks: a warpbody world replicated body by body in pybullet and MuJoCo.
+"""The peers of the benchmarks: a warpbody world replicated body by body in pybullet, MuJoCo and PhysX.
 
-``build_pybullet(world, hz, iterations)`` and ``build_mujoco(world, hz, iterations)`` read the live
+``build_pybullet(world, hz, iterations)``, ``build_mujoco(world, hz, iterations)`` and
+``build_physx(world, hz, solver, position_iterations, velocity_iterations)`` read the live
 bodies of a warpbody World (shape, mass, inertia, pose, friction, restitution; the world is never
 stepped) and return a peer with one interface:
 
@@ -12,9 +13,10 @@ stepped) and return a peer with one interface:
     .close()
     .settings               dict of what the peer was built with (for benchmark reports)
 
-Both peers keep warpbody's frame (y up, the world's gravity vector as it is); capsules and cylinders,
-which run along local z in both engines, are turned by -90 deg about x so they run along y. Bodies
-are built with sleeping disabled; call ``set_sleeping(True)`` to measure "asleep".
+Every peer keeps warpbody's frame (y up, the world's gravity vector as it is); capsules and cylinders,
+which run along local z in pybullet and MuJoCo, are turned by -90 deg about x so they run along y
+(PhysX: see below). Bodies are built with sleeping disabled; call ``set_sleeping(True)`` to measure
+"asleep".
 
 Peer settings (fair-comparison choices):
 - pybullet: maximal-coordinate rigid bodies (btRigidBody, like warpbody's bodies; pybullet's default
@@ -31,6 +33,30 @@ Peer settings (fair-comparison choices):
   MuJoCo has no restitution coefficient: restitution is ignored (``settings["restitution"]``).
   Sleeping is MuJoCo's island sleeping (mjENBL_SLEEP, MuJoCo >= 3.3): the flag is compiled in
   (it must be set when mjData is initialised) and toggled at run time.
+- PhysX (``build_physx(world, hz, solver, position_iterations, velocity_iterations)``): PhysX 5 through
+  SAPIEN 3 (``sapien.physx.PhysxCpuSystem``, no render system), one PxRigidDynamic per dynamic body and
+  one PxRigidStatic per static one. Single-threaded on the calling thread: SAPIEN's scene config
+  ``cpu_workers=0`` makes ``PxDefaultCpuDispatcherCreate(0)``, which runs every task inside
+  simulate() on the caller (no worker thread is started; checked in ``settings["extra_threads"]``).
+  Solver PGS or TGS (scene config ``enable_tgs``), ``position_iterations`` / ``velocity_iterations``
+  per body (``set_body_config`` and each body, read back into ``settings["readback"]``); PGS 4/1 is
+  PhysX's own default, TGS 10/1 SAPIEN's. Timestep 1/hz, no substeps. Mass and principal inertia
+  warpbody's (centre of mass at the body origin); linear and angular damping 0 (PhysX's default
+  angular damping is 0.05); other per-body and scene settings SAPIEN's defaults (PCM on, friction
+  every iteration, bounce threshold 2 m/s, contact offset 0.01 m, rest offset 0, gyroscopic forces
+  on, max angular velocity 100 rad/s, improved patch friction). Capsules and cylinders, which run
+  along local x in PhysX, are turned by +90 deg about z; SAPIEN's cylinder is a convex mesh (PhysX
+  has no cylinder primitive); planes (static bodies only) are PhysX half spaces x <= 0 turned onto n.
+  Friction: PhysX combines a pair's coefficients by their average (PxCombineMode::eAVERAGE) and
+  SAPIEN 3.0.3 does not expose the combine mode, so each body gets mu (static = dynamic = mu): the
+  pair gets warpbody's sqrt(mu_a mu_b) exactly for equal coefficients, (mu_a + mu_b) / 2 otherwise
+  (``settings["warning"]`` says so when a world mixes coefficients). Restitution likewise averaged.
+  Sleeping off = every body's sleep threshold 0 (no kinetic energy is below it, so none sleeps);
+  ``set_sleeping(True)`` restores SAPIEN's 0.005 (then a body sleeps after 0.4 s below it).
+  Caveat: SAPIEN's step cannot be stripped down: its filter shader asks PhysX for contact reports of
+  every touching pair (touch found / persists / lost, contact points, pre / post solver velocities)
+  that its simulation callback copies out, and it copies every body's pose to its entity after each
+  step. PhysX timings through SAPIEN are therefore an upper bound for PhysX itself.
 """
 
 import math
@@ -41,7 +67,7 @@ import numpy as np
 
 from warpbody import quat
 
-__all__ = ["build_pybullet", "build_mujoco", "time_steps"]
+__all__ = ["build_pybullet", "build_mujoco", "build_physx", "time_steps"]
 
 _SQ = math.sqrt(0.5)
 _TURN_Y_TO_Z_XYZW = (-_SQ, 0.0, 0.0, _SQ)  # -90 deg about x: local z -> y
@@ -300,6 +326,192 @@ def build_mujoco(world, hz=60, iterations=10, cone="pyramidal"):
 
 
 # ----------------------------------------------------------------------------------------------
+# PhysX (PhysX 5 through SAPIEN 3)
+_TURN_Y_TO_X_WXYZ = (_SQ, 0.0, 0.0, _SQ)  # +90 deg about z: PhysX's capsule / cylinder axis x -> y
+_SAPIEN_SLEEP_THRESHOLD = 0.005  # SAPIEN's (and PhysX's, 5e-5 x speed scale²) default [m²/s²]
+
+
+def _q_x_to(n):
+    """Quaternion (x, y, z, w) turning +x onto the unit vector n."""
+    n = np.asarray(n, dtype=np.float64)
+    c = float(n[0])
+    if c < -1.0 + 1e-9:
+        return np.array([0.0, 0.0, 1.0, 0.0])
+    axis = np.cross([1.0, 0.0, 0.0], n)
+    q = np.array([axis[0], axis[1], axis[2], 1.0 + c])
+    return q / np.linalg.norm(q)
+
+
+def _import_sapien():
+    import warnings
+
+    with warnings.catch_warnings():  # its renderer's "no system libvulkan": no renderer is made here
+        warnings.simplefilter("ignore")
+        import sapien
+        import sapien.physx
+    return sapien, sapien.physx
+
+
+def _thread_count():
+    try:
+        import os
+
+        return len(os.listdir("/proc/self/task"))
+    except OSError:  # not Linux
+        return None
+
+
+class PhysXPeer:
+    def __init__(self, world, hz=60, solver="pgs", position_iterations=4, velocity_iterations=1):
+        sapien, px = _import_sapien()
+        solver = str(solver).lower()
+        if solver not in ("pgs", "tgs"):
+            raise ValueError(f"solver must be 'pgs' or 'tgs', not {solver!r}")
+        self._sapien, self._px = sapien, px
+        self.hz, self.solver = hz, solver
+        recs, g = _read_world(world)
+        # SAPIEN reads process-wide defaults when a system / body is made: set every field each time
+        px.set_scene_config(gravity=g.astype(np.float32), bounce_threshold=2.0, enable_pcm=True,
+                            enable_tgs=solver == "tgs", enable_ccd=False,
+                            enable_enhanced_determinism=False, enable_friction_every_iteration=True,
+                            cpu_workers=0)
+        px.set_body_config(solver_position_iterations=int(position_iterations),
+                           solver_velocity_iterations=int(velocity_iterations), sleep_threshold=0.0)
+        threads0 = _thread_count()
+        self.system = px.PhysxCpuSystem()
+        extra_threads = None if threads0 is None else _thread_count() - threads0
+        self.system.timestep = 1.0 / hz
+        self.scene = sapien.Scene([self.system])  # PhysX only: no render system
+        materials = {}
+        self.bodies, self.statics = [], []  # dynamic components in slot order; static ones
+        for r in recs:
+            key = (float(r["friction"]), float(r["restitution"]))
+            if key not in materials:
+                materials[key] = px.PhysxMaterial(key[0], key[0], key[1])
+            self._create(r, materials[key])
+        # one pack() per read: the system's bodies in its own (set) order, mapped once to slot order
+        where = {c.entity.global_id: k for k, c in enumerate(self.system.get_rigid_dynamic_components())}
+        self._order = np.array([where[c.entity.global_id] for c in self.bodies], dtype=np.int64)
+        b0 = self.bodies[0] if self.bodies else None
+        cfg = self.system.config
+        self.settings = dict(
+            engine=f"PhysX {px.version()} via SAPIEN {sapien.__version__}", sapien=sapien.__version__,
+            hz=hz, sub_steps=0, solver=solver.upper(), position_iterations=int(position_iterations),
+            velocity_iterations=int(velocity_iterations),
+            threads="calling thread only (scene config cpu_workers=0: PxDefaultCpuDispatcherCreate(0))",
+            extra_threads=extra_threads, damping=0.0,
+            friction_combine="average (PhysX default; SAPIEN 3.0.3 exposes no combine mode): "
+                             "= warpbody's sqrt(mu_a mu_b) for equal coefficients",
+            restitution_combine="average", bodies="PxRigidDynamic / PxRigidStatic", sleeping=False,
+            scene=dict(pcm=cfg.enable_pcm, friction_every_iteration=cfg.enable_friction_every_iteration,
+                       bounce_threshold=cfg.bounce_threshold, ccd=cfg.enable_ccd),
+            readback=dict(enable_tgs=bool(cfg.enable_tgs), timestep=self.system.timestep,
+                          gravity=[float(x) for x in cfg.gravity],
+                          position_iterations=None if b0 is None else b0.solver_position_iterations,
+                          velocity_iterations=None if b0 is None else b0.solver_velocity_iterations,
+                          linear_damping=None if b0 is None else b0.linear_damping,
+                          angular_damping=None if b0 is None else b0.angular_damping,
+                          max_angular_velocity=None if b0 is None else b0.max_angular_velocity),
+            caveat="SAPIEN's step also collects per-pair contact reports and copies every pose to its "
+                   "entity (cannot be turned off): PhysX timings through SAPIEN are an upper bound")
+        if len({k[0] for k in materials}) > 1:
+            self.settings["warning"] = ("the world mixes friction coefficients: PhysX averages a pair's, "
+                                        "warpbody takes sqrt(mu_a mu_b)")
+        if len({k[1] for k in materials}) > 1:
+            self.settings["restitution_warning"] = "mixed restitution: PhysX averages, warpbody takes the max"
+        self.set_sleeping(False)
+
+    def _create(self, r, mat):
+        sapien, px, s = self._sapien, self._px, r["shape"]
+        kind = _shape_kind(s)
+        local = None  # the shape's pose in the body frame (SAPIEN: set before attaching)
+        if kind == "Box":
+            shape = px.PhysxCollisionShapeBox(np.asarray(s.half_extents, dtype=np.float32), mat)
+        elif kind == "Sphere":
+            shape = px.PhysxCollisionShapeSphere(float(s.radius), mat)
+        elif kind in ("Capsule", "Cylinder"):
+            make = px.PhysxCollisionShapeCapsule if kind == "Capsule" else px.PhysxCollisionShapeCylinder
+            shape = make(float(s.radius), float(s.half_height), mat)
+            local = sapien.Pose([0.0, 0.0, 0.0], list(_TURN_Y_TO_X_WXYZ))
+        elif kind == "Plane":  # n.x <= offset in the body frame; PhysX's plane is x <= 0
+            if r["mass"] > 0:
+                raise TypeError("PhysX planes must be static")
+            n = np.asarray(s.normal, dtype=np.float64)
+            shape = px.PhysxCollisionShapePlane(mat)
+            local = sapien.Pose((s.offset * n).astype(np.float32), _wxyz(_q_x_to(n)).astype(np.float32))
+        else:
+            raise TypeError(f"no PhysX replica for {s!r}")
+        if local is not None:
+            shape.local_pose = local
+        if r["mass"] > 0:
+            body = px.PhysxRigidDynamicComponent()
+            body.attach(shape)
+            # warpbody's mass and principal moments about the body origin (after attach, which
+            # would otherwise recompute them from the shape's density)
+            body.mass = float(r["mass"])
+            body.inertia = r["inertia"].astype(np.float32)
+            body.cmass_local_pose = sapien.Pose()
+            body.linear_damping = 0.0
+            body.angular_damping = 0.0
+        else:
+            body = px.PhysxRigidStaticComponent()
+            body.attach(shape)
+        entity = sapien.Entity()
+        entity.add_component(body)
+        entity.set_pose(sapien.Pose(r["pos"].astype(np.float32), _wxyz(r["rot"]).astype(np.float32)))
+        self.scene.add_entity(entity)
+        if r["mass"] > 0:
+            if np.any(r["lin_vel"]) or np.any(r["ang_vel"]):  # both world frame, as warpbody's
+                body.linear_velocity = r["lin_vel"].astype(np.float32)
+                body.angular_velocity = r["ang_vel"].astype(np.float32)
+            self.bodies.append(body)
+        else:
+            self.statics.append(body)
+
+    def step(self):
+        self.system.step()
+
+    def _state(self):
+        """(n, 13) float32 rows q (w, x, y, z), p, v, omega of the dynamic bodies in slot order."""
+        raw = np.frombuffer(self.system.pack(), dtype=np.float32)
+        return raw.reshape(-1, 13)[self._order]
+
+    def positions(self):
+        return self._state()[:, 4:7].astype(np.float64)
+
+    def rotations(self):
+        return self._state()[:, [1, 2, 3, 0]].astype(np.float64)
+
+    def set_sleeping(self, enabled):
+        # threshold 0: the kinetic energy is never below it, so the wake counter is reset every step
+        threshold = _SAPIEN_SLEEP_THRESHOLD if enabled else 0.0
+        for b in self.bodies:
+            b.sleep_threshold = threshold
+            if not enabled:
+                b.wake_up()
+        self.settings["sleeping"] = bool(enabled)
+        return True
+
+    def sleeping_count(self):
+        return sum(b.is_sleeping for b in self.bodies)
+
+    def nudge(self, index, velocity):
+        b = self.bodies[index]
+        b.wake_up()
+        b.linear_velocity = np.asarray(velocity, dtype=np.float32)
+
+    def close(self):
+        self.bodies, self.statics = [], []
+        self.scene = self.system = None
+
+
+def build_physx(world, hz=60, solver="pgs", position_iterations=4, velocity_iterations=1):
+    """The warpbody world replicated in PhysX 5 through SAPIEN 3 (single-threaded); see the module
+    docstring."""
+    return PhysXPeer(world, hz, solver, position_iterations, velocity_iterations)
+
+
+# ----------------------------------------------------------------------------------------------
 def time_steps(sim, n_steps, warmup=10, chunks=5):
     """(median ms per step, [ms per step of each chunk]) over ``chunks`` chunks of n_steps/chunks
     steps, after ``warmup`` untimed steps."""
@@ -333,7 +545,9 @@ if __name__ == "__main__":
     w = warpbody.World()
     scene = scenes.tower(w, 10)
     print(f"tower of 10, {hz} Hz, {it} iterations, 600 steps (10 s), damping 0, sleeping disabled")
-    for name, build in (("pybullet", build_pybullet), ("mujoco", build_mujoco)):
+    for name, build in (("pybullet", build_pybullet), ("mujoco", build_mujoco),
+                        ("physx_pgs", lambda w_, h_, i_: build_physx(w_, h_, "pgs", 4, 1)),
+                        ("physx_tgs", lambda w_, h_, i_: build_physx(w_, h_, "tgs", 10, 1))):
         sim = build(w, hz, it)
         print(f"  {name}: {sim.settings}")
         assert np.allclose(sim.positions(), scene.initial_positions)
@@ -352,6 +566,8 @@ if __name__ == "__main__":
         ("pybullet", build_pybullet),
         ("pybullet btMultiBody", lambda w_, h_, i_: build_pybullet(w_, h_, i_, maximal_coordinates=False)),
         ("mujoco", build_mujoco),
+        ("physx PGS 4/1", lambda w_, h_, i_: build_physx(w_, h_, "pgs", 4, 1)),
+        ("physx TGS 10/1", lambda w_, h_, i_: build_physx(w_, h_, "tgs", 10, 1)),
     ):
         sim = build(w, hz, it)
         ms, chunks = time_steps(sim, 120)

@@ -7,7 +7,10 @@ Scenes (warpbody.scenes): pile of 1000 unit boxes rained into a pen (timed after
 settling), islands 32×32 towers of 4 (4096 bodies; sleeping off everywhere), tower of 20, pyramid
 of base 20 (drift over 20 s next to the cost). Each cost is ms per simulated 1/60 s, the median of
 5 timed chunks. Peers: pybullet at the book's settings (60 Hz, 10 iterations) and at its own
-defaults (240 Hz, 50 iterations), MuJoCo at 60 Hz (Newton solver, its default 100 iterations).
+defaults (240 Hz, 50 iterations), MuJoCo at 60 Hz (Newton solver, its default 100 iterations),
+PhysX 5 through SAPIEN 3 at 60 Hz, single-threaded: PGS 4 position / 1 velocity iterations
+(PhysX's own defaults) and TGS 10/1 (SAPIEN's); SAPIEN's step adds per-pair contact reports and a
+pose copy per body, so its figures are an upper bound for PhysX.
 pybullet runs twice at the book's settings: with maximal-coordinate bodies (btRigidBody, the
 faster) and with the btMultiBody bodies that createMultiBody and loadURDF make by default (what
 REFERENCES.md's 21.5 / 45.3 ms were measured with).
@@ -31,12 +34,14 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import warpbody as wb  # noqa: E402
 
 PEER_SETTLE_BUDGET_S = 60.0
-# label: (engine, Hz, iterations, maximal-coordinate bodies)
+# label: (engine, Hz, iterations, maximal-coordinate bodies); PhysX: (position, velocity) iterations
 PEERS = {
     "pybullet_book": ("pybullet", 60, 10, True),
     "pybullet_book_multibody": ("pybullet", 60, 10, False),
     "pybullet_defaults": ("pybullet", 240, 50, True),
     "mujoco_60hz": ("mujoco", 60, 100, True),
+    "physx_pgs_4_1": ("physx_pgs", 60, (4, 1), True),
+    "physx_tgs_10_1": ("physx_tgs", 60, (10, 1), True),
 }
 
 SCENES = {
@@ -91,11 +96,21 @@ def run_warpbody(spec):
     return world, scene, out
 
 
-def run_peer(kind, world, scene, spec, hz, iterations, maximal=True):
+def build_peer(kind, world, hz, iterations, maximal=True):
     import peers
 
-    sim = peers.build_pybullet(world, hz, iterations, maximal_coordinates=maximal) if kind == "pybullet" else \
-        peers.build_mujoco(world, hz, iterations)
+    if kind == "pybullet":
+        return peers.build_pybullet(world, hz, iterations, maximal_coordinates=maximal)
+    if kind == "mujoco":
+        return peers.build_mujoco(world, hz, iterations)
+    if kind in ("physx_pgs", "physx_tgs"):
+        position_iterations, velocity_iterations = iterations
+        return peers.build_physx(world, hz, kind.split("_")[1], position_iterations, velocity_iterations)
+    raise ValueError(f"unknown peer kind {kind!r}")
+
+
+def run_peer(kind, world, scene, spec, hz, iterations, maximal=True):
+    sim = build_peer(kind, world, hz, iterations, maximal)
     per_frame = int(round(hz / 60))
 
     def frame():
@@ -115,6 +130,8 @@ def run_peer(kind, world, scene, spec, hz, iterations, maximal=True):
     ms, chunks = chunked_median(frame, spec["frames"])
     out = {"ms_per_frame": ms, "chunks_ms": chunks, "hz": hz, "iterations": iterations,
            "bodies": sim.settings.get("bodies")}
+    if kind.startswith("physx"):  # solver, threads, combine modes, the SAPIEN caveat
+        out["settings"] = sim.settings
     if spec["drift"]:
         p = sim.positions()
         out["drift_m"] = float(np.max(np.linalg.norm(p - scene.initial_positions, axis=1)))
@@ -127,14 +144,26 @@ def scale_run():
     wb.scenes.islands(world, 128, 4)
     world.step(1 / 60)
     ms, chunks = chunked_median(lambda: world.step(1 / 60), 10)
-    nbytes = 0
-    for owner in (world.bodies_storage, world.broadphase, world.contacts_buffers, world.constraint_graph):
-        for name in dir(owner):
-            a = getattr(owner, name, None)
-            if isinstance(a, wp.array):
-                nbytes += a.capacity
-    return {"bodies": world.body_count, "ms_per_frame": ms, "chunks_ms": chunks,
-            "bytes_per_body": nbytes / world.body_count}
+    owners = {"bodies": world.bodies_storage, "broadphase": world.broadphase, "contacts": world.contacts_buffers,
+              "constraint_graph": world.constraint_graph, "islands": world.pipeline.islands,
+              "interpolation": world.pipeline.interpolation, "joints": world.joint_storage}
+    seen, by_owner = set(), {}
+    for label, owner in owners.items():
+        arrays = [getattr(owner, name, None) for name in dir(owner) if not name.startswith("__")]
+        arrays += list(getattr(owner, "arrays", {}).values())
+        for a in arrays:
+            if isinstance(a, wp.array) and id(a) not in seen:
+                seen.add(id(a))
+                by_owner[label] = by_owner.get(label, 0) + a.capacity
+    nbytes = sum(by_owner.values())
+    pairs = int(world.contacts_buffers.pair_count.numpy()[0])
+    pair_bytes = by_owner["contacts"] + by_owner["constraint_graph"]
+    return {"bodies": world.body_count, "body_capacity": world.capacity, "ms_per_frame": ms, "chunks_ms": chunks,
+            "bytes_per_body": nbytes / world.body_count,
+            "bytes_per_body_by_owner": {k: v / world.body_count for k, v in by_owner.items()},
+            "pairs": pairs, "pair_capacity": world.contacts_buffers.capacity,
+            "bytes_per_pair_slot": pair_bytes / world.contacts_buffers.capacity,
+            "bytes_per_pair_found": pair_bytes / max(pairs, 1)}
 
 
 def main(argv=None):
@@ -174,7 +203,10 @@ def main(argv=None):
         results["scale_65536"] = scale_run()
         s = results["scale_65536"]
         print(f"\nscale: {s['bodies']} bodies  {s['ms_per_frame']:.1f} ms/frame  "
-              f"{s['bytes_per_body']:.0f} bytes/body")
+              f"{s['bytes_per_body']:.0f} bytes of buffers a body  ("
+              + ", ".join(f"{k} {v:.0f}" for k, v in s["bytes_per_body_by_owner"].items()) + ")")
+        print(f"       {s['pairs']} pairs in {s['pair_capacity']} pair slots: {s['bytes_per_pair_slot']:.0f} bytes a "
+              f"slot, {s['bytes_per_pair_found']:.0f} a pair found (contacts and their coloring)")
     os.makedirs(os.path.dirname(a.out), exist_ok=True)
     with open(a.out, "w") as f:
         json.dump(results, f, indent=1)
