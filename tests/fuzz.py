@@ -33,13 +33,14 @@ Invariants, checked after every call (``Fuzzer.call``):
   (a watchdog thread, so a hang inside a kernel is caught too).
 
 Profiles (``--profile``). ``default`` exercises every documented range, but keeps dynamic bodies to
-1e-4–1e3 m without needles, masses to 1e-3–1e3 kg, speeds to 1e6, forces' points within 1 m and
-joints within 100 m (larger and thinner shapes are made static; far positions, huge static bodies,
-long rays, extreme sizes of static bodies and the range ends of every setter stay): there a
-``wb.SimulationError`` is a failure. ``extreme`` adds the ranges' ends all at once (1e18 m dynamic
-bodies, 1e-30 kg bodies in contact, 1e18 m/s, forces at 1e18 m points, joints of any span), where
-the float32 solver can blow up: a SimulationError there is counted (``simulation_errors``) and must
-leave the world finite and consistent.
+1e-4–1e3 m without needles, masses to 1e-3–1e3 kg, speeds to 1e6 (forces, torques and impulses are
+scaled to keep them there: ``tame_push``), forces' points within 1 m and joints within 100 m
+(larger and thinner shapes are made static; far positions, huge static bodies, long rays, extreme
+sizes of static bodies and the range ends of every setter stay): there a ``wb.SimulationError`` is
+a failure. ``extreme`` adds the ranges' ends all at once (1e18 m dynamic bodies, 1e-30 kg bodies in
+contact, 1e18 m/s, forces at 1e18 m points, joints of any span), where the float32 solver can blow
+up: a SimulationError there is counted (``simulation_errors``) and must leave the world finite and
+consistent.
 
 Run it: ``python -m tests.fuzz --seed 3 --calls 200 --verbose`` (one seed in this process, each
 call printed) or ``python -m tests.fuzz --seeds 0:100 --calls 1000 --json out.json`` (each seed in
@@ -1109,6 +1110,10 @@ class Fuzzer:
             args["points"] = np.clip(pos + (self.np.uniform(-1e18, 1e18, (n, 3)) if far else
                                             self.np.uniform(-1, 1, (n, 3))), -1e18, 1e18)
             kinds["points"] = f"batchpos:{n}"
+        refused = what == "apply_impulses" and n and self.speed_after_impulse(handles, vals, args.get("points")) > 2e18
+        if not refused:  # (an impulse past the range is left as it is: its refusal is checked)
+            vals = self.tame_push(handles, vals, args.get("points"), what)
+        args[list(args)[1]] = vals
         expect = ACCEPT
         if what == "apply_impulses" and n:
             # refused when the impulse would take a velocity component past MAX_SPEED (README)
@@ -1122,6 +1127,30 @@ class Fuzzer:
             op.bad_arg = "points"
             return op
         return Op(what, getattr(w, what), args, kinds, expect)
+
+    def tame_push(self, handles, vals, points, what):
+        """The default profile's speeds (to 1e6): each dynamic body's force, torque or impulse
+        scaled down so that over the longest step the fuzz asks for (0.3 s) it changes no speed by
+        more than 1e6 (a 1e6 N m torque on a 1 mm box of 10 g spins it at 1e14 rad/s, past what the
+        profile promises: the extreme profile keeps them)."""
+        if self.profile == "extreme" or not len(handles):
+            return vals
+        vals = np.array(vals, dtype=np.float64, copy=True)
+        pos = self.world.get_positions(handles)
+        span = 1.0 if what.startswith("apply_impulse") else 0.3
+        for k, b in enumerate(handles):
+            if b.is_static:
+                continue
+            inertia = float(np.min(b.inertia))
+            if what.startswith("apply_torque"):
+                turn = np.linalg.norm(vals[k])
+            else:
+                lever = np.zeros(3) if points is None else np.asarray(points[k], np.float64) - pos[k]
+                turn = np.linalg.norm(np.cross(lever, vals[k]))
+            push = max(np.linalg.norm(vals[k]) / b.mass, turn / inertia) * span
+            if push > 1e6:
+                vals[k] *= 1e6 / push
+        return vals
 
     def speed_after_impulse(self, handles, impulses, points):
         """The largest velocity component the impulses would give (float64, from public getters)."""
@@ -1154,6 +1183,8 @@ class Fuzzer:
             args["point"] = tuple(np.asarray(b.position) + np.array(self.vec(-1, 1)))
             kinds["point"] = "pos"
 
+        args["v"] = tuple(self.tame_push([b], np.array([args["v"]]), None if "point" not in args
+                                         else np.array([args["point"]]), what)[0])
         expect = ACCEPT
         if what == "apply_impulse":
             speed = self.speed_after_impulse([b], np.array([args["v"]]),
