@@ -246,11 +246,11 @@ class BodyStorage:
             self.shapes[i] = None
         self._released.extend(idx.tolist())
         if len(idx):
-            self.write_constant("shape_type", idx, -1)
-            for f in ("inv_mass", "mass", "awake", "activation_state"):
-                self.write_constant(f, idx, 0)
-            for f in ("linear_velocity", "angular_velocity", "force", "torque", "inertia", "inv_inertia"):
-                self.write_constant(f, idx, (0.0, 0.0, 0.0))
+            n, zeros3 = len(idx), np.zeros((len(idx), 3))
+            self.write_rows(idx, [("shape_type", np.full(n, -1, np.int32))]
+                            + [(f, np.zeros(n, np.int32)) for f in ("inv_mass", "mass", "awake", "activation_state")]
+                            + [(f, zeros3) for f in ("linear_velocity", "angular_velocity", "force", "torque",
+                                                     "inertia", "inv_inertia")])
 
     @property
     def has_released(self):
@@ -607,12 +607,12 @@ def destroy_bodies(world, idx):
     c = world.contacts_buffers
     n = int(c.pair_count.numpy()[0])
     pairs = c.pairs.numpy()[:n][c.manifold_point_count.numpy()[:n] > 0]
-    hit = np.isin(pairs, idx)
+    hit = island.is_in(pairs, idx)
     touched = np.concatenate([pairs[hit[:, 0], 1], pairs[hit[:, 1], 0]])
     island.wake(world, np.concatenate([touched, idx]).astype(np.int32))
     # their contacts of the last step go too (world.contacts() and the debug lines read them)
     counts = c.manifold_point_count.numpy()
-    stale = np.isin(c.pairs.numpy()[:n], idx).any(axis=1)
+    stale = island.is_in(c.pairs.numpy()[:n], idx).any(axis=1)
     if stale.any():
         counts[:n][stale] = 0
         if not world.device.is_cpu:

@@ -226,6 +226,18 @@ class Islands:
 # The world's activation API resolves handles to slots and calls these; the step's own sleeping
 # and waking run in the kernels above.
 
+def is_in(a, values):
+    """``np.isin(a, values)``; a few values by comparisons instead of a sort (one value among the
+    4096 slots of a world: ~5 µs against ~50, and a destroy made five of these)."""
+    values = np.asarray(values).ravel()
+    if len(values) > 8:
+        return np.isin(a, values)
+    out = np.zeros(np.shape(a), dtype=bool)
+    for v in values.tolist():
+        out |= a == v
+    return out
+
+
 def wake(world, idx):
     """Wake bodies (and every member of a sleeping island among them) between steps."""
     idx = np.asarray(idx, dtype=np.int32)
@@ -238,8 +250,8 @@ def wake(world, idx):
     # alone) and in no island: only dynamic bodies wake, and only dynamic islands are looked up
     dyn = st.alive[: len(state)] & (st.inv_mass.numpy() > 0)
     sleeping = idx[dyn[idx] & (state[idx] == ISLAND_SLEEPING)]
-    members = np.flatnonzero(dyn & (state == ISLAND_SLEEPING) & np.isin(label, label[sleeping]))
-    woken = np.union1d(members, idx[dyn[idx] & np.isin(state[idx], (ISLAND_SLEEPING, WANTS_DEACTIVATION))])
+    members = np.flatnonzero(dyn & (state == ISLAND_SLEEPING) & is_in(label, label[sleeping]))
+    woken = np.union1d(members, idx[dyn[idx] & is_in(state[idx], (ISLAND_SLEEPING, WANTS_DEACTIVATION))])
     dynamic = idx[dyn[idx]]
     if len(woken):
         st.write_constant("activation_state", woken, ACTIVE_TAG)
@@ -255,7 +267,7 @@ def relabel_islands_without(st, idx):
     always names a sleeping member (the device's wake pass relies on it)."""
     label = st.island.numpy()
     state = st.activation_state.numpy()
-    mates = st.alive[: len(label)] & (st.inv_mass.numpy() > 0) & (state == ISLAND_SLEEPING) & np.isin(label, idx)
+    mates = st.alive[: len(label)] & (st.inv_mass.numpy() > 0) & (state == ISLAND_SLEEPING) & is_in(label, idx)
     mates[idx] = False
     mates = np.flatnonzero(mates)
     if not len(mates):
