@@ -1110,15 +1110,19 @@ class Fuzzer:
             args["points"] = np.clip(pos + (self.np.uniform(-1e18, 1e18, (n, 3)) if far else
                                             self.np.uniform(-1, 1, (n, 3))), -1e18, 1e18)
             kinds["points"] = f"batchpos:{n}"
-        refused = what == "apply_impulses" and n and self.speed_after_impulse(handles, vals, args.get("points")) > 2e18
-        if not refused:  # (an impulse past the range is left as it is: its refusal is checked)
-            vals = self.tame_push(handles, vals, args.get("points"), what)
+        vals = self.tame_push(handles, vals, args.get("points"), what)
+        dyn = [k for k, b in enumerate(handles) if not b.is_static]
+        if what == "apply_impulses" and "points" in args and dyn and self.profile == "default" and self.chance(0.25):
+            # one impulse that would spin its body far past MAX_SPEED: the whole call is refused
+            k = self.pick(dyn)
+            args["points"][k] = np.clip(np.asarray(handles[k].position) + (1e18, 0.0, 0.0), -1e18, 1e18)
+            vals[k] = (0.0, 100.0 * float(np.max(handles[k].inertia)), 0.0)  # a turn of ~1e20 rad/s
         args[list(args)[1]] = vals
         expect = ACCEPT
         if what == "apply_impulses" and n:
             # refused when the impulse would take a velocity component past MAX_SPEED (README)
             speed = self.speed_after_impulse(handles, vals, args.get("points"))
-            expect = EITHER if speed > 0.5e18 else ACCEPT
+            expect = REJECT if speed > 1e19 else EITHER if speed > 0.5e18 else ACCEPT
         if bad and "points" in kinds and n and self.chance(0.5):  # item 7: NaN points on sleeping bodies
             p = args["points"].copy()
             p[self.rng.randrange(n)] = self.pick([(math.nan, 0, 0), (0, 1e19, 0), (math.inf, 0, 0)])
