@@ -613,7 +613,7 @@ def _param(param):
 # -- the world's constraint API (World.add_constraints / remove_constraint forward here) ---------------
 
 def add_constraints(world, constraints, disable_collisions_between_linked_bodies=False):
-    """Add many constraints in one call (one recoloring of the joint graph); all or none."""
+    """Add many constraints in one call (each colored on its own, the step graph kept); all or none."""
     if isinstance(constraints, Generic6DofConstraint):
         raise InvalidArgumentError("add_constraints takes a list of constraints; use add_constraint for one")
     try:

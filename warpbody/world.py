@@ -434,7 +434,7 @@ class World:
         return constraint
 
     def add_constraints(self, constraints, disable_collisions_between_linked_bodies=False):
-        """Add many constraints in one call (one recoloring of the joint graph); all or none."""
+        """Add many constraints in one call (each colored on its own, the step graph kept); all or none."""
         _joints.add_constraints(self, constraints, disable_collisions_between_linked_bodies)
 
     def remove_constraint(self, constraint):
