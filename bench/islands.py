@@ -8,7 +8,7 @@ the time until everything sleeps, ms/step awake (sleeping disabled), ms/step all
 step after one tower is nudged and in the steps after it. For warpbody also: a world of one tower alone (what one awake
 island costs), and the towers asleep again with one free body awake that touches nothing (the
 fixed cost of an awake step). ``--big 128`` adds 128×128×4 (65 536 bodies) for warpbody.
-Single run; every ms figure is a median over its timed steps.
+Single run; every ms figure is a median over its timed steps (150 for the awake ones, 30 asleep).
 """
 
 import argparse
@@ -26,6 +26,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import warpbody as wb  # noqa: E402
 
+AWAKE_STEPS = 5  # the awake figures time this many × frames steps
 NUDGE = (0.5, 0.0, 0.0)  # m/s to the top box of one tower
 
 
@@ -43,7 +44,8 @@ def run_warpbody(k, h, frames=30):
     awake = wb.World(sleeping=False)
     wb.scenes.islands(awake, k, h)
     awake.step(1 / 60)
-    out["awake_ms"], _ = median_ms(lambda: awake.step(1 / 60), frames)
+    # awake: 5 × frames steps (~2.5 s), as the VM's speed shifts for seconds at a time
+    out["awake_ms"], _ = median_ms(lambda: awake.step(1 / 60), AWAKE_STEPS * frames)
 
     world = wb.World()
     scene = wb.scenes.islands(world, k, h)
@@ -87,7 +89,7 @@ def run_pybullet(k, h, frames=30):
     out = {}
     sim.set_sleeping(False)
     sim.step()
-    out["awake_ms"], _ = median_ms(sim.step, frames)
+    out["awake_ms"], _ = median_ms(sim.step, AWAKE_STEPS * frames)
     sim.set_sleeping(True)
     for _ in range(240):  # Bullet: 2 s below threshold, then the island sleeps
         sim.step()
@@ -110,7 +112,7 @@ def run_physx(k, h, frames=30, solver="pgs", position_iterations=4, velocity_ite
     out = {"solver": sim.settings["solver"], "iterations": [position_iterations, velocity_iterations]}
     sim.set_sleeping(False)
     sim.step()
-    out["awake_ms"], _ = median_ms(sim.step, frames)
+    out["awake_ms"], _ = median_ms(sim.step, AWAKE_STEPS * frames)
     if sim.set_sleeping(True):
         for _ in range(240):  # PhysX: a body sleeps 0.4 s after falling below its threshold
             sim.step()
