@@ -15,6 +15,7 @@ import warp as wp
 
 from . import island
 from . import joints
+from . import quat as _quat
 from . import validation as _v
 from .buffers import Buffer, describe, fields
 from .errors import InvalidArgumentError, InvalidHandleError, SimulationError, WarpbodyWarning
@@ -448,11 +449,6 @@ class BodyStorage:
         n = len(idx)
         width = {wp.vec3: 3, wp.quat: 4, wp.vec4: 4, wp.vec2: 2}.get(FIELDS[name])
         vals = np.tile(np.asarray(value, dtype=np.float64), (n, 1)) if width else np.full(n, value)
-        if FIELDS[name] in (wp.vec4, wp.vec2) and not self.device.is_cpu:
-            h = self.arrays[name].numpy()
-            h[idx] = vals
-            self.arrays[name].assign(h)
-            return
         self.write(name, idx, vals)
 
 
@@ -517,9 +513,10 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
 
 def create_one(world, shape, mass, position, rotation, color, friction, restitution, linear_velocity,
                angular_velocity, collision_group, collision_mask):
-    """``World.create_body`` after its scalar checks: the checks create_bodies makes on arrays, made
-    on the one body's values, then the same writes (a single body skips the batch validation's
-    array work: ~650 → ~250 µs a call in the 4096-body islands world)."""
+    """``World.create_body`` after its scalar checks (``rotation`` is a unit quaternion already): the
+    checks create_bodies makes on arrays, made on the one body's values, then the same writes (a
+    single body skips the batch validation's array work: 675 → 410 µs a call in the 4096-body
+    islands world, bench/host_calls.py)."""
     m = np.array([mass], np.float64)
     if m[0] < 0:
         raise InvalidArgumentError(f"mass must be >= 0 (0 makes a static body), got {mass}")
@@ -532,7 +529,7 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
     _check_scalars("friction", fr)
     _check_scalars("restitution", re)
     return _finish_create(world, [shape], m, np.asarray(position, np.float64)[None],
-                          _v.quats(np.asarray(rotation, np.float64)[None]), np.asarray(color, np.float64)[None],
+                          np.asarray(rotation, np.float64)[None], np.asarray(color, np.float64)[None],
                           fr, re, np.asarray(linear_velocity, np.float64)[None].copy(),
                           np.asarray(angular_velocity, np.float64)[None].copy(), collision_group, collision_mask)
 
@@ -765,15 +762,8 @@ def _check_impulse_speeds(st, idx, impulses, points):
         return
     inv_m = st.read("inv_mass", idx)
     q = st.read("rotation", idx)
-    x, y, z, w = q[:, 0:1], q[:, 1:2], q[:, 2:3], q[:, 3:4]
-
-    def rotate(v, sign):  # q v q* (sign -1: the inverse rotation), row by row
-        u = np.concatenate([x, y, z], axis=1) * sign
-        t = 2.0 * np.cross(u, v)
-        return v + w * t + np.cross(u, t)
-
     torque = np.cross(points - st.read("position", idx), impulses)
-    dw = rotate(st.read("inv_inertia", idx) * rotate(torque, -1.0), 1.0)
+    dw = _quat.rotate(q, st.read("inv_inertia", idx) * _quat.rotate(_quat.conj(q), torque))
     with np.errstate(over="ignore", invalid="ignore"):
         for what, new in (("linear", st.read("linear_velocity", idx) + inv_m[:, None] * impulses),
                           ("angular", st.read("angular_velocity", idx) + dw)):

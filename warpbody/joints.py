@@ -649,7 +649,7 @@ def add_constraints(world, constraints, disable_collisions_between_linked_bodies
     recapture = js.color_new(range(first, js.count), inv_mass, world.capacity) or grew or not had_joints
     idx = [b.index for cn in cs for b in (cn.body_a, cn.body_b) if b is not None]
     island.wake(world, np.asarray(idx, dtype=np.int32))
-    if recapture:  # new buffers, another number of colors, the first joint: the graph bakes them in
+    if recapture:  # new buffers, or the first joint: the graph bakes them in
         world.pipeline.invalidate(tree=False)
 
 
@@ -719,7 +719,7 @@ class JointStorage:
         self._dirty = set()
         self._reset = set()
         self.colors = []  # (begin, count) per non-empty color, into ``order``; on the device: color_ranges
-        self.color_ranges = wp.zeros(1, dtype=wp.vec2i, device=device)
+        self.color_ranges = wp.zeros(MIN_COLOR_SLOTS, dtype=wp.vec2i, device=device)
         self.linked_keys = wp.zeros(1, dtype=wp.int64, device=device)  # sorted, repeats kept; capacity ≥ count
         self.linked_counts = wp.zeros(1, dtype=int, device=device)  # [linked_count], read by the broadphase
         self.linked_count = 0
@@ -838,8 +838,7 @@ class JointStorage:
         """Give the joints in rows ``slots`` (just added) the lowest color free on their dynamic
         bodies (greedy: no two joints of a color share a dynamic body; the others keep theirs, so
         adding a joint costs O(1) and the rows' order changes only by it), add their linked pairs,
-        then publish; True when the step graph must be captured again (the number of colors
-        changed or a buffer grew)."""
+        then publish; True when the step graph must be captured again (a buffer was replaced)."""
         if body_capacity != self._linked_capacity:
             self.relink(body_capacity)
         keys = []
@@ -851,17 +850,21 @@ class JointStorage:
             for body, d in zip((a, b), dyn):
                 if d:
                     mask |= self._body_colors.get(body, 0)
-            col = (~mask & (mask + 1)).bit_length() - 1  # lowest free color
-            for body, d in zip((a, b), dyn):
-                if d:
-                    self._body_colors[body] = self._body_colors.get(body, 0) | (1 << col)
-            self._color[j], self._dynamic[j] = col, dyn
+            self._color[j], self._dynamic[j] = (~mask & (mask + 1)).bit_length() - 1, dyn  # lowest free color
+            self._mark_colors(j, c)
             if c.disable_collisions and b >= 0:
                 keys.append(self._link_key(c, self._linked_capacity))
         if keys:  # into the sorted keys (an insert moves memory; a sort of all of them was 0.2 ms)
             keys = np.sort(np.asarray(keys, np.int64))
             self._linked = np.insert(self._linked, np.searchsorted(self._linked, keys), keys)
         return self.publish()
+
+    def _mark_colors(self, j, c):
+        """Row ``j`` (constraint ``c``) holds its color on its dynamic bodies."""
+        bit = 1 << int(self._color[j])
+        for body, d in zip((c.body_a, c.body_b), self._dynamic[j]):
+            if d:
+                self._body_colors[body.index] = self._body_colors.get(body.index, 0) | bit
 
     def _uncolor(self, j, c):
         """Row ``j`` (constraint ``c``) goes: its color is free again on its dynamic bodies."""
@@ -901,8 +904,8 @@ class JointStorage:
         # the step launches every slot of color_ranges (empty ones cost ~0.4 µs in the graph), so a
         # joint that opens or closes a color re-captures nothing until the slots run out
         slots = self.color_ranges.shape[0]
-        if len(self.colors) > slots or slots == 1:
-            slots = max(MIN_COLOR_SLOTS, 1 << (len(self.colors) - 1).bit_length())
+        if len(self.colors) > slots:
+            slots = 1 << (len(self.colors) - 1).bit_length()
             self.color_ranges = wp.zeros(slots, dtype=wp.vec2i, device=self.device)
         ranges = np.zeros((slots, 2), np.int32)
         ranges[: len(self.colors)] = np.asarray(self.colors, np.int32).reshape(-1, 2)
@@ -920,10 +923,10 @@ class JointStorage:
         return dict(self.arrays)
 
     def state_host(self):
-        """The constraints (``constraint_record`` of each, in row order), the host colors, the
-        rows waiting for an upload, and the linked pairs."""
-        return {"capacity": self.capacity, "count": self.count, "colors": [tuple(c) for c in self.colors],
-                "dirty": sorted(self._dirty), "reset": sorted(self._reset), "linked_count": int(self.linked_count),
+        """The constraints (``constraint_record`` of each, in row order), each row's color, the
+        rows waiting for an upload, and the linked pairs (the order and the colors' ranges follow)."""
+        return {"capacity": self.capacity, "count": self.count,
+                "dirty": sorted(self._dirty), "reset": sorted(self._reset),
                 "linked_keys": self._linked.copy(), "linked_capacity": int(self._linked_capacity),
                 "joint_colors": self._color[: self.count].copy(), "joint_dynamic": self._dynamic[: self.count].copy(),
                 "constraints": [constraint_record(c) for c in self.constraints]}
@@ -941,8 +944,8 @@ class JointStorage:
         """The snapshot's constraints come back: the same objects (new ones for a file's) in the
         same rows, with their frames and parameters as they were; a constraint added since leaves
         the world, one removed since comes back. The caller then writes ``state_arrays()``. True
-        when a buffer was reallocated or what the step graph bakes in (count, colors, linked
-        pairs) changed."""
+        when a buffer was reallocated or the world went from no joints to some or back (what the
+        step graph bakes in)."""
         before = (self.count > 0,)  # what the graph bakes in (publish says when a buffer changed)
         kept = {id(rec["object"]) for rec in host["constraints"]}
         for c in self.constraints:
@@ -970,9 +973,7 @@ class JointStorage:
         self._dynamic[:n] = np.asarray(host["joint_dynamic"], bool)
         self._body_colors = {}
         for j, c in enumerate(self.constraints):
-            for body, d in zip((c.body_a, c.body_b), self._dynamic[j]):
-                if d:
-                    self._body_colors[body.index] = self._body_colors.get(body.index, 0) | (1 << int(self._color[j]))
+            self._mark_colors(j, c)
         self._linked = np.asarray(host["linked_keys"], np.int64).copy()
         self._linked_capacity = int(host["linked_capacity"])
         changed = self.publish() or changed

@@ -399,8 +399,10 @@ class RayCaster:
             self._ray_key = (key, held)
             self._ray_views = [a.numpy() for a in self._ray_io] if d.is_cpu else None
         else:
-            for i in (2, 6, 7, 8, 22):  # the leaf count, the filters and big_linear change in place
-                self._ray_cmd.set_param_at_index(i, inputs[i])
+            # what changes without a new buffer: the leaf count, the filters, the small tree's mode
+            for name, value in (("tree_count", big[1]), ("ray_group", q.group), ("ray_mask", q.mask),
+                                ("exclude_static", q.exclude_static), ("big_linear", grid[11])):
+                self._ray_cmd.set_param_by_name(name, value)
         if d.is_cpu:
             self._ray_views[0][0] = q.origins[0]
             self._ray_views[1][0] = q.ends[0]
