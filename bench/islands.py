@@ -80,27 +80,35 @@ def run_warpbody(k, h, frames=30):
     return out
 
 
-def run_pybullet(k, h, frames=30):
-    import peers
-
-    world = wb.World()
-    wb.scenes.islands(world, k, h)
-    sim = peers.build_pybullet(world, 60, 10)
+def run_peer(sim, h, frames=30):
+    """The peer's figures (``peers.py``'s interface): awake, asleep once it sleeps, the nudge."""
     out = {}
     sim.set_sleeping(False)
     sim.step()
     out["awake_ms"], _ = median_ms(sim.step, AWAKE_STEPS * frames)
-    sim.set_sleeping(True)
-    for _ in range(240):  # Bullet: 2 s below threshold, then the island sleeps
-        sim.step()
-    out["asleep_ms"], _ = median_ms(sim.step, frames)
+    if sim.set_sleeping(True):
+        for _ in range(240):  # 4 s: Bullet sleeps an island after 2 s below threshold, PhysX a body after 0.4 s
+            sim.step()
+        if hasattr(sim, "sleeping_count"):
+            out["asleep_bodies"] = sim.sleeping_count()
+        out["asleep_ms"], _ = median_ms(sim.step, frames)
     sim.nudge(h - 1, NUDGE)
     t0 = time.perf_counter()
     sim.step()
     out["nudge_step_ms"] = (time.perf_counter() - t0) * 1e3
     out["after_nudge_ms"], _ = median_ms(sim.step, 10)
+    if hasattr(sim, "sleeping_count"):
+        out["awake_after_nudge"] = len(sim.bodies) - sim.sleeping_count()
     sim.close()
     return out
+
+
+def run_pybullet(k, h, frames=30):
+    import peers
+
+    world = wb.World()
+    wb.scenes.islands(world, k, h)
+    return run_peer(peers.build_pybullet(world, 60, 10), h, frames)
 
 
 def run_physx(k, h, frames=30, solver="pgs", position_iterations=4, velocity_iterations=1):
@@ -109,23 +117,8 @@ def run_physx(k, h, frames=30, solver="pgs", position_iterations=4, velocity_ite
     world = wb.World()
     wb.scenes.islands(world, k, h)
     sim = peers.build_physx(world, 60, solver, position_iterations, velocity_iterations)
-    out = {"solver": sim.settings["solver"], "iterations": [position_iterations, velocity_iterations]}
-    sim.set_sleeping(False)
-    sim.step()
-    out["awake_ms"], _ = median_ms(sim.step, AWAKE_STEPS * frames)
-    if sim.set_sleeping(True):
-        for _ in range(240):  # PhysX: a body sleeps 0.4 s after falling below its threshold
-            sim.step()
-        out["asleep_bodies"] = sim.sleeping_count()
-        out["asleep_ms"], _ = median_ms(sim.step, frames)
-    sim.nudge(h - 1, NUDGE)
-    t0 = time.perf_counter()
-    sim.step()
-    out["nudge_step_ms"] = (time.perf_counter() - t0) * 1e3
-    out["after_nudge_ms"], _ = median_ms(sim.step, 10)
-    out["awake_after_nudge"] = len(sim.bodies) - sim.sleeping_count()
-    sim.close()
-    return out
+    return {"solver": sim.settings["solver"], "iterations": [position_iterations, velocity_iterations],
+            **run_peer(sim, h, frames)}
 
 
 def main(argv=None):

@@ -73,13 +73,14 @@ _SQ = math.sqrt(0.5)
 _TURN_Y_TO_Z_XYZW = (-_SQ, 0.0, 0.0, _SQ)  # -90 deg about x: local z -> y
 
 
-def _q_z_to(n):
-    """Quaternion (x, y, z, w) turning +z onto the unit vector n."""
+def _q_axis_to(k, n):
+    """Quaternion (x, y, z, w) turning the unit axis k (0: x, 2: z) onto the unit vector n."""
     n = np.asarray(n, dtype=np.float64)
-    c = float(n[2])
-    if c < -1.0 + 1e-9:
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    axis = np.cross([0.0, 0.0, 1.0], n)
+    e = np.eye(3)[k]
+    c = float(n[k])
+    if c < -1.0 + 1e-9:  # opposite: half a turn about an axis square to k
+        return np.append(np.eye(3)[2 if k == 0 else 0], 0.0)
+    axis = np.cross(e, n)
     q = np.array([axis[0], axis[1], axis[2], 1.0 + c])
     return q / np.linalg.norm(q)
 
@@ -235,7 +236,7 @@ def _geom_xml(shape, friction, pos=None, quat_xyzw=None):
     elif kind == "Plane":
         n = np.asarray(shape.normal)
         pos = pos + quat.rotate(q, shape.offset * n)
-        q = quat.mul(q, _q_z_to(n))
+        q = quat.mul(q, _q_axis_to(2, n))
         attrs = 'type="plane" size="0 0 1"'
     else:
         raise TypeError(f"no MuJoCo replica for {shape!r}")
@@ -329,17 +330,6 @@ def build_mujoco(world, hz=60, iterations=10, cone="pyramidal"):
 # PhysX (PhysX 5 through SAPIEN 3)
 _TURN_Y_TO_X_WXYZ = (_SQ, 0.0, 0.0, _SQ)  # +90 deg about z: PhysX's capsule / cylinder axis x -> y
 _SAPIEN_SLEEP_THRESHOLD = 0.005  # SAPIEN's (and PhysX's, 5e-5 x speed scale²) default [m²/s²]
-
-
-def _q_x_to(n):
-    """Quaternion (x, y, z, w) turning +x onto the unit vector n."""
-    n = np.asarray(n, dtype=np.float64)
-    c = float(n[0])
-    if c < -1.0 + 1e-9:
-        return np.array([0.0, 0.0, 1.0, 0.0])
-    axis = np.cross([1.0, 0.0, 0.0], n)
-    q = np.array([axis[0], axis[1], axis[2], 1.0 + c])
-    return q / np.linalg.norm(q)
 
 
 def _import_sapien():
@@ -438,7 +428,7 @@ class PhysXPeer:
                 raise TypeError("PhysX planes must be static")
             n = np.asarray(s.normal, dtype=np.float64)
             shape = px.PhysxCollisionShapePlane(mat)
-            local = sapien.Pose((s.offset * n).astype(np.float32), _wxyz(_q_x_to(n)).astype(np.float32))
+            local = sapien.Pose((s.offset * n).astype(np.float32), _wxyz(_q_axis_to(0, n)).astype(np.float32))
         else:
             raise TypeError(f"no PhysX replica for {s!r}")
         if local is not None:
