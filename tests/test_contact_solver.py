@@ -454,3 +454,19 @@ def test_pair_buffers_are_sized_from_the_pairs_found_and_grow_without_dropping_a
     assert small.contacts_buffers.capacity <= 2 * pairs < big.contacts_buffers.capacity
     for getter in ("get_positions", "get_rotations", "get_linear_velocities", "get_angular_velocities"):
         assert np.array_equal(getattr(small, getter)(), getattr(big, getter)()), getter
+
+
+def test_an_elastic_impact_at_max_speed_leaves_every_speed_in_range():
+    """The same cap end to end: a 1000 kg box at MAX_SPEED (1e18 m/s, the documented end) hits a
+    1 g one elastically; the restitution pass gives the light one twice that (measured without
+    the contact passes' cap: 2.0e18 m/s after an accepted step, outside what every setter, snapshot
+    and USD round trip takes). With it, every speed stays within ±MAX_SPEED and finite."""
+    w = wb.World(gravity=(0, 0, 0), sleeping=False)
+    light = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1e-3, position=(0, 0, 0), restitution=1.0)
+    heavy = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1e3, position=(-1.01, 0, 0), restitution=1.0,
+                          linear_velocity=(wb.validation.MAX_SPEED, 0, 0))
+    w.step(1 / 60)
+    assert light.linear_velocity[0] > 0.9 * wb.validation.MAX_SPEED  # it was hit, and hard
+    for b in (light, heavy):
+        v = np.concatenate([b.linear_velocity, b.angular_velocity])
+        assert np.all(np.isfinite(v)) and np.all(np.abs(v) <= wb.validation.MAX_SPEED), v
