@@ -515,8 +515,8 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
                angular_velocity, collision_group, collision_mask):
     """``World.create_body`` after its scalar checks (``rotation`` is a unit quaternion already): the
     checks create_bodies makes on arrays, made on the one body's values, then the same writes (a
-    single body skips the batch validation's array work: 675 → 410 µs a call in the 4096-body
-    islands world, bench/host_calls.py)."""
+    single body skips the batch validation's array work; with the plain-index writes of
+    ``write_rows``, bench/host_calls.py measured 410 µs a call in the 4096-body islands world)."""
     m = np.array([mass], np.float64)
     if m[0] < 0:
         raise InvalidArgumentError(f"mass must be >= 0 (0 makes a static body), got {mass}")
