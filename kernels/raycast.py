@@ -239,6 +239,8 @@ def before(t: float, j: int, t_best: float, j_best: int):
 @wp.kernel
 def compute_ray_aabbs(
     # in:
+    stride: int,
+    count: int,
     tree_slots: wp.array(dtype=int),
     # bodies:
     body_position: wp.array(dtype=wp.vec3),
@@ -250,16 +252,21 @@ def compute_ray_aabbs(
     aabb_upper: wp.array(dtype=wp.vec3),
     changed: wp.array(dtype=int),
 ):
-    """Tight AABB of leaf k; ``changed`` is set when any box moved (a sleeping world's queries
-    then keep their grid and trees)."""
-    k = wp.tid()
-    i = tree_slots[k]
-    half = shape_world_aabb_half(body_shape_type[i], body_shape_params[i], body_rotation[i]) + wp.vec3(AABB_PAD)
-    lo = body_position[i] - half
-    hi = body_position[i] + half
-    if wp.length_sq(lo - aabb_lower[k]) + wp.length_sq(hi - aabb_upper[k]) != 0.0:
-        aabb_lower[k] = lo
-        aabb_upper[k] = hi
+    """Tight AABB of each of the ``count`` leaves (in blocks: on the CPU one thread walks them,
+    ~3× faster than a thread per leaf); ``changed`` is set when any box moved (a sleeping world's
+    queries then keep their grid and trees)."""
+    t = wp.tid()
+    moved = int(0)
+    for k in range(block_begin(t, count, stride), block_end(t, count, stride)):
+        i = tree_slots[k]
+        half = shape_world_aabb_half(body_shape_type[i], body_shape_params[i], body_rotation[i]) + wp.vec3(AABB_PAD)
+        lo = body_position[i] - half
+        hi = body_position[i] + half
+        if wp.length_sq(lo - aabb_lower[k]) + wp.length_sq(hi - aabb_upper[k]) != 0.0:
+            aabb_lower[k] = lo
+            aabb_upper[k] = hi
+            moved = 1
+    if moved != 0:
         changed[0] = 1
 
 

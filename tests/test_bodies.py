@@ -348,3 +348,77 @@ def test_destroy_bodies_removes_a_batch_and_the_stack_above_falls():
     np.testing.assert_allclose(y, [0.5, 1.5, 2.5], atol=0.01)
     # a 1 m drop onto a box shifts the landers sideways a little (measured ≤ 1.5 cm)
     np.testing.assert_allclose([boxes[k].position[0] for k in (0, 2, 4)], 0.0, atol=0.04)
+
+
+def test_create_body_writes_the_rows_create_bodies_writes():
+    """create_body takes its own one-body path (plain numbers, element writes): every stored field
+    of its body equals, bit for bit, what create_bodies stores for the same arguments, for a
+    dynamic body (a near-unit rotation renormalised, restitution, filters given) and a static one."""
+    cases = [
+        dict(shape=wb.Capsule(0.3, 0.7), mass=2.5, position=(1.0, 2.0, -3.0), rotation=(0.0, 0.6, 0.0, 0.8002),
+             color=(0.1, 0.2, 0.3), friction=0.4, restitution=0.3, linear_velocity=(1.0, -2.0, 0.5),
+             angular_velocity=(0.0, 3.0, 0.0), collision_group=4, collision_mask=-1 ^ 8),
+        dict(shape=wb.Box((1.0, 0.25, 2.0)), mass=0.0, position=(0.0, -0.25, 0.0), rotation=(0, 0, 0, 1),
+             color=(0.5, 0.5, 0.5), friction=1.0, restitution=0.0, linear_velocity=(0, 0, 0),
+             angular_velocity=(0, 0, 0), collision_group=None, collision_mask=None),
+    ]
+    for kw in cases:
+        one, many = wb.World(), wb.World()
+        a = one.create_body(**kw)
+        b = many.create_bodies(kw["shape"], kw["mass"], [kw["position"]], rotations=[kw["rotation"]],
+                               colors=[kw["color"]], friction=kw["friction"], restitution=kw["restitution"],
+                               linear_velocities=[kw["linear_velocity"]],
+                               angular_velocities=[kw["angular_velocity"]], collision_group=kw["collision_group"],
+                               collision_mask=kw["collision_mask"])[0]
+        assert a.index == b.index and a.generation == b.generation
+        for name, arr in one.bodies_storage.arrays.items():
+            np.testing.assert_array_equal(arr.numpy()[a.index], many.bodies_storage.arrays[name].numpy()[b.index],
+                                          err_msg=name)
+        for _ in range(3):  # and they move alike
+            one.step(1 / 60)
+            many.step(1 / 60)
+        np.testing.assert_array_equal(a.position, b.position)
+
+
+def test_a_static_body_given_a_velocity_is_refused():
+    """A velocity on a mass-0 body would be dropped (it cannot move): it is refused by name, in
+    the one-body and the batch call, and nothing is created."""
+    w = wb.World()
+    box = wb.Box((0.5, 0.5, 0.5))
+    with pytest.raises(wb.InvalidArgumentError, match="static body .* cannot be given a velocity"):
+        w.create_body(box, mass=0.0, linear_velocity=(1.0, 0.0, 0.0))
+    with pytest.raises(wb.InvalidArgumentError, match="static body .* cannot be given a velocity"):
+        w.create_body(box, mass=0.0, angular_velocity=(0.0, 0.0, 2.0))
+    with pytest.raises(wb.InvalidArgumentError, match="body 1 has linear velocity"):
+        w.create_bodies(box, [1.0, 0.0], np.zeros((2, 3)), linear_velocities=[(1, 0, 0), (0, 3, 0)])
+    assert w.body_count == 0
+    s = w.create_bodies(box, [1.0, 0.0], np.zeros((2, 3)), linear_velocities=[(1, 0, 0), (0, 0, 0)])
+    np.testing.assert_array_equal(s[0].linear_velocity, [1, 0, 0])
+
+
+def test_one_body_create_and_destroy_recycle_their_slot_cleanly():
+    """create_body / destroy_body alternating (their one-body paths) in a stepped world: the
+    destroyed body's slot comes back after a step with nothing of the old body in it, the
+    generation moves on, and the resting world stays where it was."""
+    w = wb.World()
+    scene = wb.scenes.tower(w, 3)
+    for _ in range(5):
+        w.step(1 / 60)
+    rest = w.get_positions(scene.dynamic)
+    box = wb.Box((0.2, 0.2, 0.2))
+    seen = {}
+    for k in range(6):
+        b = w.create_body(box, mass=1.0, position=(5.0, 0.2 + k, 0.0), linear_velocity=(0.0, 0.0, 1.0),
+                          color=(1.0, 0.0, 0.0))
+        assert b.generation > seen.get(b.index, -1)
+        seen[b.index] = b.generation
+        np.testing.assert_allclose(b.linear_velocity, [0, 0, 1])
+        np.testing.assert_allclose(b.angular_velocity, [0, 0, 0])
+        for name in ("force", "torque"):
+            assert not w.bodies_storage.arrays[name].numpy()[b.index].any(), name
+        w.apply_forces([b], [(0.0, 10.0, 0.0)])  # a force that release must not leave in the slot
+        w.step(1 / 60)
+        w.destroy_body(b)
+        w.step(1 / 60)
+    assert len(seen) <= 2  # the slot is reused once the pair history no longer names it
+    np.testing.assert_allclose(w.get_positions(scene.dynamic), rest, atol=2e-3)

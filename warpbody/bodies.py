@@ -8,6 +8,7 @@ The fields are declared on BodyStorage with dtype, unit and meaning (``BodyStora
 prints the table).
 """
 
+import functools
 import warnings
 
 import numpy as np
@@ -19,7 +20,7 @@ from . import quat as _quat
 from . import validation as _v
 from .buffers import Buffer, describe, fields
 from .errors import InvalidArgumentError, InvalidHandleError, SimulationError, WarpbodyWarning
-from .handles import BodyArray, check
+from .handles import Body, BodyArray, check
 from .kernels import bodies as body_kernels
 from .kernels import step as step_kernels
 from .launch import grid_threads
@@ -49,6 +50,9 @@ _FREE = {
 }
 
 INITIAL_CAPACITY = 64
+FREED_ROW = (("shape_type", -1), ("inv_mass", 0.0), ("mass", 0.0), ("awake", 0), ("activation_state", 0),
+             *((f, (0.0, 0.0, 0.0)) for f in ("linear_velocity", "angular_velocity", "force", "torque",
+                                              "inertia", "inv_inertia")))  # what release writes
 AWAKE_SET_FIELDS = ("awake", "inv_mass", "shape_type")  # which bodies the step simulates
 # Fields no fixed step writes (host calls and interpolation do), and the one the rollback
 # re-derives (it rebuilds every AABB, which is all the flag is for). The rollback copies every
@@ -80,6 +84,8 @@ def default_filters(static):
 
 def filter_bits(value, name, n=None):
     """A filter group or mask: an int32 bit set (-1 = all bits), a scalar or ``n`` of them."""
+    if n is None and type(value) is int and -(2 ** 31) <= value < 2 ** 31:
+        return value  # a plain int in range: what nearly every call passes (the array checks cost ~8 µs)
     a = np.asarray(value)
     if a.dtype == bool or a.dtype.kind not in "iu" and not (
             a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a))):
@@ -235,6 +241,17 @@ class BodyStorage:
         self.next_generation[idx] = np.maximum(self.next_generation[idx], self.generation[idx] + 1)
         return idx
 
+    def allocate_one(self):
+        """``allocate(1)``'s slot as an int (the caller has reserved room)."""
+        if self._free:
+            i = self._free.pop()
+        else:
+            i = self.high_water
+            self.high_water += 1
+        self.alive[i] = True
+        self.next_generation[i] = max(self.next_generation[i], self.generation[i] + 1)
+        return i
+
     def release(self, idx, history_stores):
         """Free slots ``idx``; ``history_stores``: the contacts' store counter now (see
         ``recycle_released``)."""
@@ -246,12 +263,12 @@ class BodyStorage:
         for i in idx.tolist():
             self.shapes[i] = None
         self._released.extend(idx.tolist())
-        if len(idx):
-            n, zeros3 = len(idx), np.zeros((len(idx), 3))
-            self.write_rows(idx, [("shape_type", np.full(n, -1, np.int32))]
-                            + [(f, np.zeros(n, np.int32)) for f in ("inv_mass", "mass", "awake", "activation_state")]
-                            + [(f, zeros3) for f in ("linear_velocity", "angular_velocity", "force", "torque",
-                                                     "inertia", "inv_inertia")])
+        # a free slot reads as nothing: no shape, no mass, no motion, asleep
+        if len(idx) == 1:
+            self.write_one(int(idx[0]), FREED_ROW)
+            return
+        for name, value in FREED_ROW:
+            self.write_constant(name, idx, value)
 
     @property
     def has_released(self):
@@ -445,7 +462,32 @@ class BodyStorage:
         for name, values in fields_:
             self.write(name, idx, values)
 
+    def write_one(self, i, fields_):
+        """``write_rows`` for one slot ``i`` from plain values (numbers, tuples): on the CPU each
+        goes straight into its field's view; elsewhere through ``write_rows``."""
+        if not self.device.is_cpu:
+            self.write_rows(np.array([i], np.int32), [(name, np.asarray(v)[None]) for name, v in fields_])
+            return
+        views = self._views
+        for name, value in fields_:
+            arr = self.arrays[name]
+            cached = views.get(name)
+            if cached is None or cached[0] is not arr:
+                cached = views[name] = (arr, arr.numpy())
+            cached[1][i] = value
+        if any(name in AWAKE_SET_FIELDS for name, _ in fields_):
+            self.awake_set_changed = True
+            self.host_view("awake_changed")[i] = 1
+
     def write_constant(self, name, idx, value):
+        host = self.host_view(name)
+        if host is not None:  # the CPU: one broadcast into the view
+            idx = np.asarray(idx, dtype=np.int32)
+            if name in AWAKE_SET_FIELDS and len(idx):
+                self.awake_set_changed = True
+                self.host_view("awake_changed")[idx] = 1
+            host[idx] = value
+            return
         n = len(idx)
         width = {wp.vec3: 3, wp.quat: 4, wp.vec4: 4, wp.vec2: 2}.get(FIELDS[name])
         vals = np.tile(np.asarray(value, dtype=np.float64), (n, 1)) if width else np.full(n, value)
@@ -513,25 +555,77 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
 
 def create_one(world, shape, mass, position, rotation, color, friction, restitution, linear_velocity,
                angular_velocity, collision_group, collision_mask):
-    """``World.create_body`` after its scalar checks (``rotation`` is a unit quaternion already): the
-    checks create_bodies makes on arrays, made on the one body's values, then the same writes (a
-    single body skips the batch validation's array work; with the plain-index writes of
-    ``write_rows``, bench/host_calls.py measured 410 µs a call in the 4096-body islands world)."""
-    m = np.array([mass], np.float64)
-    if m[0] < 0:
+    """``World.create_body`` after its scalar checks (``rotation`` a unit quaternion already): the
+    checks create_bodies makes on arrays, made on the one body's plain numbers, then its rows
+    written one by one (``BodyStorage.write_one``; a batch's numpy work on arrays of one row was
+    ~300 of the 410 µs a create cost; bench/host_calls.py measures the call)."""
+    if mass < 0:
         raise InvalidArgumentError(f"mass must be >= 0 (0 makes a static body), got {mass}")
     m32 = np.float32(mass)
     if mass != 0 and (m32 < np.float32(_v.MASS_MIN) or m32 > np.float32(_v.MASS_MAX)):
         raise InvalidArgumentError(f"mass must be 0 (static) or in [{_v.MASS_MIN:g}, {_v.MASS_MAX:g}] kg, got {mass}")
     if not shape.can_be_dynamic and mass > 0:
         raise InvalidArgumentError(f"{type(shape).__name__} is static only: mass must be 0")
-    fr, re = np.array([friction], np.float64), np.array([restitution], np.float64)
-    _check_scalars("friction", fr)
-    _check_scalars("restitution", re)
-    return _finish_create(world, [shape], m, np.asarray(position, np.float64)[None],
-                          np.asarray(rotation, np.float64)[None], np.asarray(color, np.float64)[None],
-                          fr, re, np.asarray(linear_velocity, np.float64)[None].copy(),
-                          np.asarray(angular_velocity, np.float64)[None].copy(), collision_group, collision_mask)
+    for name, v in (("friction", friction), ("restitution", restitution)):
+        lo, hi = SCALAR_RANGES[name]
+        if not lo <= v <= hi:
+            _check_scalars(name, np.array([v]))  # raises, with the batch's message
+    static = mass == 0
+    if static:
+        _check_static_velocities(np.asarray(linear_velocity)[None], np.asarray(angular_velocity)[None], True)
+    unit, params, type_id = shape_constants(shape)
+    inertia = (0.0, 0.0, 0.0) if static else tuple(mass * x for x in unit)
+    inv_inertia = tuple(1.0 / x if x > 0 else 0.0 for x in inertia)
+    if not static and not all(1e-37 < x < 1e37 for x in inertia + inv_inertia):  # float32's range, with margin
+        _check_inertia(np.array([mass]), np.array([inertia]), np.array([inv_inertia]), [shape])
+    group, mask = (STATIC_FILTER, ALL_FILTER ^ STATIC_FILTER) if static else (DEFAULT_FILTER, ALL_FILTER)
+    group = group if collision_group is None else filter_bits(collision_group, "collision_group")
+    mask = mask if collision_mask is None else filter_bits(collision_mask, "collision_mask")
+
+    # all checks passed: now mutate
+    st = world.bodies_storage
+    if st.reserve(1):
+        world.pipeline.resize_for_bodies()
+    i = st.allocate_one()
+    pos, rot = position, rotation
+    st.write_one(i, (
+        ("position", pos), ("rotation", rot), ("linear_velocity", linear_velocity),
+        ("angular_velocity", angular_velocity), ("prev_position", pos), ("prev_rotation", rot),
+        ("interp_position", pos), ("interp_rotation", rot), ("color", color), ("inertia", inertia),
+        ("inv_inertia", inv_inertia), ("mass", mass), ("inv_mass", 0.0 if static else 1.0 / mass),
+        ("friction", friction), ("restitution", restitution), ("shape_type", type_id), ("shape_params", params),
+        ("collision_group", group), ("collision_mask", mask), ("awake", 1),
+        ("activation_state", island.ISLAND_SLEEPING if static else island.ACTIVE_TAG),  # as _finish_create
+        ("sleep_timer", 0.0), ("island", i), ("force", (0.0, 0.0, 0.0)), ("torque", (0.0, 0.0, 0.0)),
+        ("linear_damping", 0.0), ("angular_damping", 0.0),
+        ("sleep_threshold", (island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD)),
+    ))
+    world.pipeline.mark_maybe_awake()
+    st.shapes[i] = shape
+    if type_id == PLANE:
+        _update_planes(world)
+    if restitution > 0:
+        world.pipeline.note_restitution((restitution,))
+    world.pipeline.mark_tree_dirty()
+    st.topology_version += 1
+    return Body(world, i, st.generation[i])
+
+
+@functools.lru_cache(maxsize=4096)
+def shape_constants(shape):
+    """A shape's (unit-mass principal inertia, params, type id) as plain tuples: shapes are
+    immutable values, so one create_body per shape computes them."""
+    return (tuple(float(x) for x in shape.principal_inertia(1.0)), tuple(float(x) for x in shape.params()),
+            int(shape.type_id))
+
+
+def _check_static_velocities(lv, av, static):
+    """A static body cannot move: a velocity given to one is refused, not dropped."""
+    moving = static & (np.any(lv != 0, axis=1) | np.any(av != 0, axis=1))
+    if np.any(moving):
+        k = int(np.argmax(moving))
+        raise InvalidArgumentError(f"a static body (mass 0) cannot be given a velocity: body {k} has linear "
+                                   f"velocity {lv[k].tolist()} and angular velocity {av[k].tolist()}")
 
 
 def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask):
@@ -556,8 +650,7 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
         inv_mass = np.where(static, 0.0, 1.0 / np.where(static, 1.0, m))
         inv_inertia = np.where(inertia > 0, 1.0 / np.where(inertia > 0, inertia, 1.0), 0.0)
     _check_inertia(m, inertia, inv_inertia, shape_list)
-    lv[static] = 0.0
-    av[static] = 0.0
+    _check_static_velocities(lv, av, static)
     group, mask = default_filters(static)
     if collision_group is not None:
         group = filter_bits(collision_group, "collision_group", n)
@@ -598,20 +691,20 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
 def destroy_bodies(world, idx):
     """Destroy the bodies in slots ``idx``: what touched them wakes, their contacts and
     constraints go, their slots are recycled once the pair history no longer names them."""
-    if len(np.unique(idx)) != len(idx):
+    if len(idx) > 1 and len(np.unique(idx)) != len(idx):
         raise InvalidArgumentError("destroy_bodies: a body is listed twice")
     # what touched them wakes (a stack falls when a middle box goes), and so do their islands
-    c = world.contacts_buffers
-    n = int(c.pair_count.numpy()[0])
-    pairs = c.pairs.numpy()[:n][c.manifold_point_count.numpy()[:n] > 0]
-    hit = island.is_in(pairs, idx)
-    touched = np.concatenate([pairs[hit[:, 0], 1], pairs[hit[:, 1], 0]])
-    island.wake(world, np.concatenate([touched, idx]).astype(np.int32))
+    c, pipeline = world.contacts_buffers, world.pipeline
+    n = int(pipeline.host_view(c.pair_count)[0])
+    pairs = pipeline.host_view(c.pairs)[:n]
+    counts = pipeline.host_view(c.manifold_point_count)  # on the CPU a view: edits reach the device
+    stale = np.unique(np.flatnonzero(island.is_in(pairs.ravel(), idx)) // 2)  # the few pairs naming them
+    touching = stale[counts[stale] > 0]
+    others = pairs[touching][~island.is_in(pairs[touching], idx)]  # each pair's other body
+    island.wake(world, np.concatenate([others, idx]).astype(np.int32))
     # their contacts of the last step go too (world.contacts() and the debug lines read them)
-    counts = c.manifold_point_count.numpy()
-    stale = island.is_in(c.pairs.numpy()[:n], idx).any(axis=1)
-    if stale.any():
-        counts[:n][stale] = 0
+    if len(stale):
+        counts[stale] = 0
         if not world.device.is_cpu:
             c.manifold_point_count.assign(counts)
     gone = set(idx.tolist())

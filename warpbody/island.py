@@ -238,38 +238,61 @@ def is_in(a, values):
     return out
 
 
+SMALL_WAKE = 8  # at most this many bodies take wake()'s element-wise path
+
+
 def wake(world, idx):
     """Wake bodies (and every member of a sleeping island among them) between steps."""
     idx = np.asarray(idx, dtype=np.int32)
     if not len(idx):
         return
     st = world.bodies_storage
-    state = st.activation_state.numpy()
-    label = st.island.numpy()
+    state, label, inv_mass = (_host(st, f) for f in ("activation_state", "island", "inv_mass"))
     # static bodies are ISLAND_SLEEPING for good (Bullet's activate() leaves static objects
     # alone) and in no island: only dynamic bodies wake, and only dynamic islands are looked up
-    dyn = st.alive[: len(state)] & (st.inv_mass.numpy() > 0)
-    sleeping = idx[dyn[idx] & (state[idx] == ISLAND_SLEEPING)]
-    members = np.flatnonzero(dyn & (state == ISLAND_SLEEPING) & is_in(label, label[sleeping]))
-    woken = np.union1d(members, idx[dyn[idx] & is_in(state[idx], (ISLAND_SLEEPING, WANTS_DEACTIVATION))])
-    dynamic = idx[dyn[idx]]
+    if len(idx) <= SMALL_WAKE:  # a destroy's few bodies: element reads, not array operations
+        alive = st.alive
+        dynamic = np.array([i for i in idx.tolist() if alive[i] and inv_mass[i] > 0], np.int32)
+        states = [int(state[i]) for i in dynamic.tolist()]
+        sleeping = [i for i, s in zip(dynamic.tolist(), states) if s == ISLAND_SLEEPING]
+        woken = np.array([i for i, s in zip(dynamic.tolist(), states) if s in (ISLAND_SLEEPING, WANTS_DEACTIVATION)],
+                         np.int32)
+    else:
+        dynamic = idx[st.alive[idx] & (inv_mass[idx] > 0)]
+        sleeping = dynamic[state[dynamic] == ISLAND_SLEEPING]
+        woken = dynamic[is_in(state[dynamic], (ISLAND_SLEEPING, WANTS_DEACTIVATION))]
+    if len(sleeping):  # their islands' members too: the one pass over every body
+        dyn = st.alive[: len(state)] & (inv_mass > 0)
+        woken = np.union1d(np.flatnonzero(dyn & (state == ISLAND_SLEEPING) & is_in(label, label[sleeping])),
+                           woken)
     if len(woken):
         st.write_constant("activation_state", woken, ACTIVE_TAG)
         st.write_constant("awake", woken, 1)
     world.pipeline.mark_maybe_awake()
-    if len(dynamic) or len(woken):
-        st.write_constant("sleep_timer", np.union1d(woken, dynamic).astype(np.int32), 0.0)
+    if len(woken):
+        dynamic = np.union1d(woken, dynamic).astype(np.int32)
+    if len(dynamic):
+        st.write_constant("sleep_timer", dynamic, 0.0)
+
+
+def _host(st, name):
+    """Field ``name`` on the host: the CPU's cached view, elsewhere a copy."""
+    view = st.host_view(name)
+    return st.arrays[name].numpy() if view is None else view
 
 
 def relabel_islands_without(st, idx):
     """Bodies leave the islands (destroyed, DISABLE_SIMULATION): a sleeping island labelled
     with one of their slots takes its lowest remaining member as label, so that a label
     always names a sleeping member (the device's wake pass relies on it)."""
-    label = st.island.numpy()
-    state = st.activation_state.numpy()
-    mates = st.alive[: len(label)] & (st.inv_mass.numpy() > 0) & (state == ISLAND_SLEEPING) & is_in(label, idx)
+    label = _host(st, "island")
+    mates = is_in(label, idx)  # first the one test that rules most bodies out
     mates[idx] = False
     mates = np.flatnonzero(mates)
+    if not len(mates):
+        return
+    mates = mates[st.alive[mates] & (_host(st, "inv_mass")[mates] > 0)
+                  & (_host(st, "activation_state")[mates] == ISLAND_SLEEPING)]
     if not len(mates):
         return
     groups, which = np.unique(label[mates], return_inverse=True)

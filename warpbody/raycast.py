@@ -147,6 +147,11 @@ class _Query:
     exclude: np.ndarray
 
 
+MAX_RAY_GRAPHS = 4  # one-ray graphs kept (configurations: filters, tree or grid, leaf count)
+_ORIGIN, _ONE_CELL = wp.vec3(0.0), wp.vec3i(1, 1, 1)  # the grid's arguments when it is off
+_NO_SLOTS = _v.read_only(np.zeros(0, np.int32))
+
+
 class RayCaster:
     """The world's ray-query structures and the launches of the ray kernels."""
 
@@ -159,7 +164,8 @@ class RayCaster:
         self.all_bvh = None
         self._changed = wp.zeros(1, dtype=int, device=device)
         self._no_cells = wp.zeros(1, dtype=int, device=device)  # the grid's buffers when it is off
-        self._ray_io = self._ray_cmd = self._ray_key = None  # one ray's buffers and launch (_one_ray)
+        self._ray_io = None  # one ray's buffers (_one_ray)
+        self._ray_graphs = {}  # its launches: configuration → (the buffers they hold, graph or command)
         self.grid_builds = 0  # grids built so far (the one-ray launch re-records after a new one)
 
     # structures ------------------------------------------------------------------------------
@@ -189,8 +195,9 @@ class RayCaster:
         moved = True
         if self.tree_count:
             self._changed.zero_()
-            wp.launch(k.compute_ray_aabbs, dim=self.tree_count,
-                      inputs=[self.tree_slots, st.position, st.rotation, st.shape_type, st.shape_params],
+            threads = grid_threads(d, self.tree_count)
+            wp.launch(k.compute_ray_aabbs, dim=threads,
+                      inputs=[threads, self.tree_count, self.tree_slots, st.position, st.rotation, st.shape_type, st.shape_params],
                       outputs=[self.aabb_lower, self.aabb_upper, self._changed], device=d)
             moved = bool(self._changed.numpy()[0])
         if not moved and self._leaves_at is not None and self._leaves_at[1] == version[1]:  # asleep
@@ -319,6 +326,19 @@ class RayCaster:
             idx, _ = resolve(world, exclude, "exclude")
         return _Query(a, b, group, mask, int(_v.flag(exclude_static, "exclude_static")), np.asarray(idx, np.int32))
 
+    def parse_segment(self, world, a, b, collision_group, collision_mask, exclude_static, exclude):
+        """``parse`` for one segment whose ends ``_segment`` validated: its checks on plain numbers
+        (a ray test's array checks were ~40 of its ~170 µs)."""
+        if max(abs(y - x) for x, y in zip(a.tolist(), b.tolist())) > MAX_RAY_LENGTH / 1.8:
+            _check_lengths(a[None], b[None], ("ray_from", "ray_to"))  # may be too long: the exact test
+        if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
+            idx = _NO_SLOTS
+        else:
+            idx = np.asarray(resolve(world, exclude, "exclude")[0], np.int32)
+        return _Query(np.array([a], np.float32), np.array([b], np.float32),
+                      filter_bits(collision_group, "collision_group"), filter_bits(collision_mask, "collision_mask"),
+                      int(_v.flag(exclude_static, "exclude_static")), idx)
+
     def _query_inputs(self, world, q, count, slots):
         """The ``# in:`` arguments the ray kernels share: leaves, rays, filters, planes."""
         d = self.device
@@ -350,7 +370,7 @@ class RayCaster:
             # grid would be rebuilt (ms); the grid pays off for batches
             self.update_all(world)
             big = (self.all_bvh.id, self.tree_count, self.tree_slots)
-            grid = [0, wp.vec3(0.0), wp.vec3(0.0), 1.0, wp.vec3i(1, 1, 1), self._no_cells, self._no_cells,
+            grid = [0, _ORIGIN, _ORIGIN, 1.0, _ONE_CELL, self._no_cells, self._no_cells,
                     self._no_cells, self.aabb_lower, self.aabb_upper, self.tree_slots,
                     int(self.tree_count <= BIG_LINEAR), self.aabb_lower, self.aabb_upper]
         else:
@@ -377,39 +397,46 @@ class RayCaster:
         return RayCastResult(b >= 0, b, point, normal, frac)
 
     def _one_ray(self, world, q, threads, big, grid):
-        """Launch ray_cast_closest for one ray through a recorded command, re-recorded only when a
-        structure or buffer it reads was replaced; returns the kept output buffers."""
+        """Launch ray_cast_closest for one ray from a small captured graph (a replay costs ~2 µs
+        of Python, a recorded launch of its 37 arguments ~15), captured again only when a
+        structure, buffer or value it holds changed; returns the kept output buffers."""
         d = self.device
         if self._ray_io is None:
             self._ray_io = [wp.empty(1, dtype=wp.vec3, device=d), wp.empty(1, dtype=wp.vec3, device=d),
                             wp.empty(1, dtype=int, device=d), wp.empty(1, dtype=float, device=d),
                             wp.empty(1, dtype=wp.vec3, device=d), wp.empty(1, dtype=wp.vec3, device=d)]
+            self._ray_views = [a.numpy() for a in self._ray_io] if d.is_cpu else None
         ray_from, ray_to, *out = self._ray_io
         bp = world.broadphase
         inputs = ([threads, big[0], big[1], big[2], ray_from, ray_to, q.group, q.mask, q.exclude_static,
                    bp.plane_count, bp.plane_slots] + grid + self._body_inputs(world))
-        # what the recorded command holds: the buffers themselves (compared by identity: an id
-        # could be reused), the tree's id and the grid's build
+        # what the graph holds: the buffers themselves (compared by identity: an id could be
+        # reused), the tree's id, the grid's build and the plain values
         held = [x for x in inputs if isinstance(x, wp.array)]
-        key = (big[0], grid[0], self.grid_builds if grid[0] else None)
-        if self._ray_cmd is None or key != self._ray_key[0] or len(held) != len(self._ray_key[1]) or not all(
-                a is b for a, b in zip(held, self._ray_key[1])):
-            self._ray_cmd = wp.launch(k.ray_cast_closest, dim=threads, inputs=inputs, outputs=out, device=d,
-                                      record_cmd=True)
-            self._ray_key = (key, held)
-            self._ray_views = [a.numpy() for a in self._ray_io] if d.is_cpu else None
-        else:
-            # what changes without a new buffer: the leaf count, the filters, the small tree's mode
-            for name, value in (("tree_count", big[1]), ("ray_group", q.group), ("ray_mask", q.mask),
-                                ("exclude_static", q.exclude_static), ("big_linear", grid[11])):
-                self._ray_cmd.set_param_by_name(name, value)
+        key = (big[0], grid[0], self.grid_builds if grid[0] else None, threads, big[1], q.group, q.mask,
+               q.exclude_static, grid[11])
+        entry = self._ray_graphs.get(key)
+        if entry is None or len(held) != len(entry[0]) or not all(a is b for a, b in zip(held, entry[0])):
+            if len(self._ray_graphs) >= MAX_RAY_GRAPHS:  # filters seldom vary: keep the latest few
+                self._ray_graphs.pop(next(iter(self._ray_graphs)))
+            if world.pipeline.use_graph:
+                with wp.ScopedCapture(device=d) as capture:
+                    wp.launch(k.ray_cast_closest, dim=threads, inputs=inputs, outputs=out, device=d)
+                run = capture.graph
+            else:
+                run = wp.launch(k.ray_cast_closest, dim=threads, inputs=inputs, outputs=out, device=d,
+                                record_cmd=True)
+            entry = self._ray_graphs[key] = (held, run)
         if d.is_cpu:
             self._ray_views[0][0] = q.origins[0]
             self._ray_views[1][0] = q.ends[0]
         else:
             ray_from.assign(q.origins.astype(np.float32))
             ray_to.assign(q.ends.astype(np.float32))
-        self._ray_cmd.launch()
+        if isinstance(entry[1], wp.Graph):
+            wp.capture_launch(entry[1])
+        else:
+            entry[1].launch()
         return out
 
     def cast_all(self, world, q, max_hits):
@@ -441,7 +468,10 @@ class RayCaster:
 def _segment(ray_from, ray_to):
     a = _v.vec3(ray_from, "ray_from")
     b = _v.vec3(ray_to, "ray_to")
-    if np.all(a.astype(np.float32) == b.astype(np.float32)):
+    # ends apart by more than a float32 rounding in some component differ once stored; only the
+    # others need the float32 comparison
+    apart = any(abs(x - y) > 1e-6 * max(abs(x), abs(y)) for x, y in zip(a.tolist(), b.tolist()))
+    if not apart and np.all(a.astype(np.float32) == b.astype(np.float32)):
         raise InvalidArgumentError("ray_from and ray_to coincide")
     return a, b
 
@@ -449,8 +479,7 @@ def _segment(ray_from, ray_to):
 def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
              exclude_static=False, exclude=()):
     a, b = _segment(ray_from, ray_to)
-    q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
-                               exclude, ("ray_from", "ray_to"))
+    q = world.ray_caster.parse_segment(world, a, b, collision_group, collision_mask, exclude_static, exclude)
     r = world.ray_caster.cast_closest(world, q)
     if not r.hit[0]:
         return RayHit(False, None, None, None, 1.0)

@@ -7,6 +7,7 @@ would drop an imaginary part with a warning, or turn True into 1.0, silently). W
 needs a range, the range is checked too (the constants below; README, "Conventions").
 """
 
+import math
 import numbers
 import os
 
@@ -26,6 +27,23 @@ MASS_MIN = 1.0e-30  # [kg] a dynamic body's mass lies in [MASS_MIN, MASS_MAX] (0
 MASS_MAX = 1.0e30  # inverse and its inertia (mass × size²) must also be finite and non-zero in float32
 FRICTION_MAX = 1.0e18  # a pair's sqrt(μa·μb) stays finite in float32
 RESTITUTION_MAX = 1.0  # restitution in [0, 1]: above 1 a bounce would add energy
+
+# Plain floats and ints (Python's or numpy's scalars, not bool): the host calls' common case,
+# checked without numpy's array machinery (a numpy check of one value costs ~5 µs, a create_body
+# made ten). Values near a limit, and everything else, take the numpy path, which compares in float32.
+_PLAIN = (float, int, np.float64, np.float32, np.int64, np.int32)
+_SAFE = FLOAT32_MAX * 0.5  # below this, finite float64 is finite in float32 with room to spare
+
+
+def _plain(values, limit):
+    """True when every value is a plain float or int, finite, and clearly within ``limit`` (and
+    float32's range), so that the numpy checks would pass; False sends them to those checks."""
+    bound = _SAFE if limit is None else min(_SAFE, limit)
+    for x in values:
+        if type(x) not in _PLAIN or not abs(x) <= bound:  # NaN fails the comparison
+            return False
+    return True
+
 
 _KINDS = {"c": "complex numbers", "b": "booleans", "U": "strings", "S": "bytes", "O": "objects",
           "M": "datetimes", "m": "timedeltas", "V": "raw records"}
@@ -76,6 +94,8 @@ def check_magnitude(a, name, limit, unit="", value_text=None):
 
 def check_range(a, name, lo, hi, what=None):
     """Raise unless every entry of ``a`` lies in [lo, hi] (``what`` describes the range)."""
+    if isinstance(a, np.ndarray) and a.size <= 4 and all(lo <= x <= hi for x in a.ravel().tolist()):
+        return  # a vector's few entries: Python comparisons, ~5× cheaper than the array ones
     a = np.asarray(a)
     bad = (a < lo) | (a > hi)
     if np.any(bad):
@@ -96,6 +116,11 @@ def read_only(a):
 def vec3(value, name="vector", limit=None, unit=""):
     """A finite (3,) float64 copy of ``value`` (never a view of the caller's array), finite in
     float32, each |component| at most ``limit`` when given."""
+    if type(value) in (tuple, list) and len(value) == 3 and _plain(value, limit):
+        return np.array(value, dtype=np.float64)
+    if type(value) is np.ndarray and value.shape == (3,) and value.dtype.kind == "f" and \
+            _plain(value.tolist(), limit):
+        return value.astype(np.float64)  # a copy, never the caller's array
     a = real_array(value, name, "3 numbers")
     if a.shape != (3,):
         raise InvalidArgumentError(f"{name} must have 3 components, got shape {a.shape}")
@@ -107,6 +132,10 @@ def vec3(value, name="vector", limit=None, unit=""):
 
 def quat(value, name="rotation"):
     """One unit quaternion (x, y, z, w), renormalised when within the tolerance of unit norm."""
+    if type(value) in (tuple, list) and len(value) == 4 and _plain(value, None):
+        n = math.sqrt(sum(x * x for x in value))
+        if abs(n - 1.0) <= QUAT_NORMALIZE_TOLERANCE:
+            return np.array(value, dtype=np.float64) / n
     a = real_array(value, name, "a quaternion (x, y, z, w)")
     if a.shape != (4,):
         raise InvalidArgumentError(f"{name} must be a quaternion (x, y, z, w), got shape {a.shape}")
@@ -168,6 +197,8 @@ def size(value, name):
 def scalar(value, name, limit=None):
     """One real number, finite in float32 (|x| at most ``limit`` when given); bool, str, bytes,
     complex and arrays of more than one number are refused."""
+    if type(value) in _PLAIN and abs(value) <= (_SAFE if limit is None else min(_SAFE, limit)):
+        return float(value)
     if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or (
             isinstance(value, np.ndarray) and (value.ndim != 0 or value.dtype.kind not in "fiu")) or (
             not isinstance(value, (numbers.Real, np.ndarray)) and not hasattr(value, "__float__")):

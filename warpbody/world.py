@@ -220,7 +220,7 @@ class World:
             _v.quat(rotation), color, _v.scalar(friction, "friction"), _v.scalar(restitution, "restitution"),
             _v.vec3(linear_velocity, "linear_velocity", _v.MAX_SPEED, " m/s"),
             _v.vec3(angular_velocity, "angular_velocity", _v.MAX_SPEED, " rad/s"), collision_group, collision_mask,
-        )[0]
+        )
 
     def create_bodies(self, shapes, masses, positions, rotations=None, colors=None,
                       friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION,
