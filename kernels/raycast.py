@@ -30,7 +30,7 @@ nx + ny + nz cell steps, a cell's candidates by its count. A ray whose float32 l
 import warp as wp
 
 from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
-    block_begin, block_end, shape_world_aabb_half
+    block_begin, block_end, shape_bounding_radius, shape_world_aabb_half
 
 # AABB padding [m]: keeps a ray grazing a face from being culled by float rounding in the tree
 AABB_PAD = wp.constant(1.0e-4)
@@ -268,6 +268,91 @@ def compute_ray_aabbs(
             moved = 1
     if moved != 0:
         changed[0] = 1
+
+
+@wp.kernel
+def ray_cast_brute(
+    # in:
+    stride: int,
+    tree_count: int,
+    tree_slots: wp.array(dtype=int),
+    ray_from: wp.array(dtype=wp.vec3),
+    ray_to: wp.array(dtype=wp.vec3),
+    ray_group: int,
+    ray_mask: int,
+    exclude_static: int,
+    plane_count: wp.array(dtype=int),
+    plane_slots: wp.array(dtype=int),
+    # bodies:
+    body_excluded: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    body_inv_mass: wp.array(dtype=float),
+    body_collision_group: wp.array(dtype=int),
+    body_collision_mask: wp.array(dtype=int),
+    # out:
+    hit_body: wp.array(dtype=int),
+    hit_fraction: wp.array(dtype=float),
+    hit_point: wp.array(dtype=wp.vec3),
+    hit_normal: wp.array(dtype=wp.vec3),
+):
+    """Closest hit of a few rays right after the bodies moved, without the query structures: every
+    leaf's bounding sphere tested against the ray (its position and size only; the pose's rotation
+    is read for the few it passes), no box stored and no tree refitted. The same hits as ray_cast_closest (the order is by distance, ties
+    by slot, whatever the walk)."""
+    n = ray_from.shape[0]
+    for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        a = ray_from[i]
+        b = ray_to[i]
+        delta = b - a
+        length = wp.length(delta)
+        best = float(length)
+        best_body = int(-1)
+        best_n = wp.vec3(0.0, 0.0, 0.0)
+        if length > 0.0 and wp.isfinite(length):
+            u = delta / length
+            inv_u = wp.vec3(0.0, 0.0, 0.0)
+            for k in range(3):
+                if u[k] != 0.0:
+                    inv_u[k] = 1.0 / u[k]
+            for leaf in range(tree_count + plane_count[0]):
+                j = int(0)
+                if leaf < tree_count:
+                    j = tree_slots[leaf]
+                else:
+                    j = plane_slots[leaf - tree_count]
+                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                               body_inv_mass, body_collision_group, body_collision_mask):
+                    near = float(0.0)
+                    if leaf < tree_count:  # planes have no bound: always tested
+                        # the bounding sphere (no rotation read): the ray's closest approach to the
+                        # centre, from the perpendicular offset (no cancellation far away)
+                        rad = shape_bounding_radius(body_shape_type[j], body_shape_params[j]) * 1.0001 + AABB_PAD
+                        c = body_position[j] - a
+                        t = wp.dot(c, u)
+                        off = c - t * u
+                        near = t - rad
+                        if wp.dot(off, off) > rad * rad or t + rad < 0.0:
+                            near = 2.0e30
+                    if near <= best:
+                        r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                     body_shape_params[j])
+                        if r[0] >= 0.0 and r[0] <= best:
+                            if best_body < 0 or before(r[0], j, best, best_body):
+                                best = r[0]
+                                best_body = j
+                                best_n = wp.vec3(r[1], r[2], r[3])
+        hit_body[i] = best_body
+        if best_body >= 0:  # as ray_cast_closest stores them
+            hit_fraction[i] = best / length
+            hit_point[i] = a + (best / length) * delta
+            hit_normal[i] = best_n
+        else:
+            hit_fraction[i] = 1.0
+            hit_point[i] = b
+            hit_normal[i] = wp.vec3(0.0, 0.0, 0.0)
 
 
 @wp.kernel

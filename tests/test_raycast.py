@@ -755,3 +755,45 @@ def test_one_ray_after_a_step_agrees_with_the_grid(rng):
         assert not excl.has_hit or excl.body.index != few.body[0]
     grouped = world.ray_test(a[0], b[0], collision_mask=0)
     assert not grouped.has_hit
+
+
+def test_the_first_rays_after_a_step_skip_the_structures_and_hit_the_same(rng):
+    """Right after the bodies moved, up to BRUTE_RAYS closest-hit rays test every body's bounding
+    sphere from its pose (no box refreshed, no tree refitted): over every shape kind, rotated,
+    static and dynamic, a plane, a slab and far-flung bodies, with filters and exclusions, each
+    gives bit for bit the hit the grid and trees give the same ray in a batch."""
+    from warpbody.raycast import BRUTE_RAYS
+
+    world, ground, bodies = _mixed_world(rng)
+    dyn = [b for b in bodies if b.mass > 0]
+    world.set_linear_velocities(dyn, rng.normal(size=(len(dyn), 3)))
+    world.set_angular_velocities(dyn, rng.normal(size=(len(dyn), 3)) * 3)
+    a = np.concatenate([rng.uniform([-5, 0.2, -5], [5, 5, 5], (60, 3)), rng.uniform(-8, 8, (20, 3)) + (0, 10, 0)])
+    b = a + rng.normal(size=a.shape) * 8.0
+    b[::9] = a[::9] + (0.0, -50.0, 0.0)  # some straight down, onto the plane
+    b[70] = (0.0, 320.0, 0.0)  # one to the far sphere
+    a[70] = (0.0, 5.0, 0.0)
+    compared = hits = 0
+    for step in range(12):
+        world.step(1 / 60)
+        picks = rng.choice(len(a), BRUTE_RAYS, replace=False)
+        kw = [dict(), dict(exclude_static=True), dict(exclude=[bodies[int(rng.integers(len(bodies)))]]),
+              dict(collision_group=2, collision_mask=-1)][step % 4]
+        brute = world.ray_caster.brute_rays
+        single = [world.ray_test(a[i], b[i], **kw) for i in picks]
+        assert world.ray_caster.brute_rays == brute + BRUTE_RAYS  # they took the path under test
+        batch = world.ray_cast_batch(a[picks], b[picks], **kw)  # the grid and trees
+        for k, r in enumerate(single):
+            assert r.has_hit == batch.hit[k]
+            compared += 1
+            if r.has_hit:
+                hits += 1
+                assert r.body.index == batch.body[k]
+                assert r.fraction == batch.fraction[k]
+                np.testing.assert_array_equal(r.point, batch.point[k])
+                np.testing.assert_array_equal(r.normal, batch.normal[k])
+        over = world.ray_test(a[0], b[0])  # one more at the same poses: the structures again
+        assert world.ray_caster.brute_rays == brute + BRUTE_RAYS
+        again = world.ray_cast_batch(a[:1], b[:1])
+        assert over.has_hit == again.hit[0] and (not over.has_hit or over.fraction == again.fraction[0])
+    assert compared == 12 * BRUTE_RAYS and hits > compared // 3

@@ -450,3 +450,42 @@ def test_range_ends_are_checked_in_float32_so_stored_values_read_back():
     heavy.angular_velocity = (1.0000000018979341e18, 0.0, 0.0)
     with pytest.raises(E):
         heavy.angular_velocity = (1.001e18, 0.0, 0.0)
+
+
+# ---- the plain-number fast paths agree with the array checks --------------------------------------
+class _Seq(tuple):
+    """A tuple by another type: it takes the array path of the checks, never the fast one."""
+
+
+_EDGES = [0.0, -0.0, 1.0, -2.5, 7, 2 ** 40, 1e18, np.nextafter(1e18, 2e18), -1e18 * (1 + 2e-16), 1.0e30,
+          V.FLOAT32_MAX, -V.FLOAT32_MAX, 3.4028236e38, 3.5e38, 1e300, math.inf, -math.inf, math.nan, 1e-45,
+          np.float32(2.5), np.float64(-3.0), np.int64(-4), np.int32(9), True, np.bool_(False), 1 + 0j]
+
+
+def _outcome(call):
+    try:
+        return ("ok", np.asarray(call()).tolist())
+    except E as e:
+        return ("raised", type(e))
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the array path's norm of 1e300
+@pytest.mark.parametrize("seed", range(4))
+def test_plain_number_checks_agree_with_the_array_checks(seed):
+    """vec3, quat and scalar take a fast path for plain numbers (tuples, lists, numpy float vectors,
+    scalars): over edge values (limits and just past them, float32's largest and just past it,
+    inf, NaN, bools, complex, numpy scalars) each accepts exactly what the array path accepts and
+    returns the same numbers."""
+    rng = np.random.default_rng(seed)
+    for _ in range(400):
+        v = [_EDGES[k] for k in rng.integers(0, len(_EDGES), 3)]
+        for limit in (None, V.MAX_LENGTH, V.MAX_SPEED):
+            slow = _outcome(lambda: V.vec3(_Seq(v), "v", limit))
+            assert _outcome(lambda: V.vec3(tuple(v), "v", limit)) == slow, (v, limit)
+            assert _outcome(lambda: V.vec3(list(v), "v", limit)) == slow, (v, limit)
+            if all(isinstance(x, (float, np.floating)) for x in v):
+                assert _outcome(lambda: V.vec3(np.array(v, np.float64), "v", limit)) == slow, (v, limit)
+            assert _outcome(lambda: V.scalar(v[0], "s", limit)) == _outcome(lambda: V.scalar(np.array(v[0]), "s", limit)), v
+        q = [float(x) for x in rng.normal(size=4)] if rng.random() < 0.5 else [0.0, 0.0, 0.0, 1.0 + rng.normal() * 1e-3]
+        q[rng.integers(0, 4)] = _EDGES[rng.integers(0, len(_EDGES))] if rng.random() < 0.3 else q[0]
+        assert _outcome(lambda: V.quat(tuple(q))) == _outcome(lambda: V.quat(_Seq(q))), q

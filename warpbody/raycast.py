@@ -147,6 +147,8 @@ class _Query:
     exclude: np.ndarray
 
 
+BRUTE_RAYS = 4  # the first rays (closest hit, one call or several) after the bodies moved skip the structures
+# (measured on the 4097-body islands: ~100 µs a ray against ~350 to refresh the boxes and refit, then ~45 a ray)
 MAX_RAY_GRAPHS = 4  # one-ray graphs kept (configurations: filters, tree or grid, leaf count)
 _ORIGIN, _ONE_CELL = wp.vec3(0.0), wp.vec3i(1, 1, 1)  # the grid's arguments when it is off
 _NO_SLOTS = _v.read_only(np.zeros(0, np.int32))
@@ -160,6 +162,8 @@ class RayCaster:
         self.capacity = 0
         self.tree_count = 0
         self._leaves_at = self._closest_at = self._all_at = None  # world versions they were built at
+        self._slots_at = None  # the topology version of the leaf slots
+        self._brute = (None, 0)  # (version, rays) cast without the structures since the bodies moved
         self._refits = 0
         self.all_bvh = None
         self._changed = wp.zeros(1, dtype=int, device=device)
@@ -167,23 +171,24 @@ class RayCaster:
         self._ray_io = None  # one ray's buffers (_one_ray)
         self._ray_graphs = {}  # its launches: configuration → (the buffers they hold, graph or command)
         self.grid_builds = 0  # grids built so far (the one-ray launch re-records after a new one)
+        self.brute_rays = 0  # rays cast so far without the structures (ray_cast_brute)
 
     # structures ------------------------------------------------------------------------------
     def invalidate(self):
         """Rebuild every query structure at the next query (e.g. after a tuning constant changed)."""
-        self._leaves_at = self._closest_at = self._all_at = None
+        self._leaves_at = self._closest_at = self._all_at = self._slots_at = None
 
-    def _update_leaves(self, world):
-        """Leaf slots and tight AABBs, brought up to date with the world (no-op when unchanged)."""
+    def _update_slots(self, world):
+        """The leaf slots (the live bodies but planes) and the excluded flags, brought up to date
+        with the bodies that came or went; returns the world's (pose, topology) version."""
         st = world.bodies_storage
         d = self.device
         if st.capacity != self.capacity:
             self.capacity = st.capacity
             self.excluded = wp.zeros(self.capacity, dtype=int, device=d)
-        version = (world.bodies_storage.pose_version, world.bodies_storage.topology_version)
-        if self._leaves_at == version:
-            return version
-        if self._leaves_at is None or self._leaves_at[1] != version[1]:  # bodies came or went
+        version = (st.pose_version, st.topology_version)
+        if self._slots_at != version[1]:
+            self._slots_at = version[1]
             live = st.live_indices()
             slots = live[st.shape_type.numpy()[live] != PLANE].astype(np.int32)
             self.tree_count = len(slots)
@@ -192,6 +197,16 @@ class RayCaster:
             self.aabb_lower = wp.zeros(n, dtype=wp.vec3, device=d)
             self.aabb_upper = wp.zeros(n, dtype=wp.vec3, device=d)
             self.all_bvh = None
+            self._leaves_at = None  # new leaves: no box is current
+        return version
+
+    def _update_leaves(self, world):
+        """Leaf slots and tight AABBs, brought up to date with the world (no-op when unchanged)."""
+        st = world.bodies_storage
+        d = self.device
+        version = self._update_slots(world)
+        if self._leaves_at == version:
+            return version
         moved = True
         if self.tree_count:
             self._changed.zero_()
@@ -200,7 +215,7 @@ class RayCaster:
                       inputs=[threads, self.tree_count, self.tree_slots, st.position, st.rotation, st.shape_type, st.shape_params],
                       outputs=[self.aabb_lower, self.aabb_upper, self._changed], device=d)
             moved = bool(self._changed.numpy()[0])
-        if not moved and self._leaves_at is not None and self._leaves_at[1] == version[1]:  # asleep
+        if not moved and self._leaves_at is not None:  # asleep (same leaves: _update_slots)
             for name in ("_closest_at", "_all_at"):
                 if getattr(self, name) == self._leaves_at:
                     setattr(self, name, version)
@@ -365,6 +380,11 @@ class RayCaster:
             return RayCastResult(np.zeros(0, bool), np.zeros(0, np.int32), np.zeros((0, 3)),
                                  np.zeros((0, 3)), np.zeros(0))
         d = self.device
+        version = self._update_slots(world)
+        if n <= BRUTE_RAYS and self._leaves_at != version and self._brute_rays(version, n) <= BRUTE_RAYS:
+            # the first rays after the bodies moved test every leaf from its pose: one pass over
+            # the bodies, where refreshing the boxes and refitting the tree are two and a write
+            return self._cast_brute(world, q)
         if n <= SMALL_QUERY and self._closest_at != self._update_leaves(world):
             # a few rays after the bodies moved: the all-hits tree refits in O(bodies) where the
             # grid would be rebuilt (ms); the grid pays off for batches
@@ -381,8 +401,12 @@ class RayCaster:
                     self.tree_slots, int(self.big_count <= BIG_LINEAR), self.big_lower, self.big_upper]
         self._flag_excluded(q, 1)
         threads = grid_threads(d, n)
-        if n == 1:  # one ray: a recorded launch on buffers kept for it (~5 µs instead of ~100)
-            hit = self._one_ray(world, q, threads, big, grid)
+        if n == 1:  # one ray: a small graph on buffers kept for it (~2 µs of Python instead of ~100)
+            ray_from, ray_to = self._ray_buffers()
+            bp = world.broadphase
+            hit = self._one_ray(world, q, k.ray_cast_closest,
+                                [threads, big[0], big[1], big[2], ray_from, ray_to, q.group, q.mask,
+                                 q.exclude_static, bp.plane_count, bp.plane_slots] + grid + self._body_inputs(world))
         else:
             hit = [wp.empty(n, dtype=int, device=d), wp.empty(n, dtype=float, device=d),
                    wp.empty(n, dtype=wp.vec3, device=d), wp.empty(n, dtype=wp.vec3, device=d)]
@@ -390,42 +414,77 @@ class RayCaster:
                       inputs=[threads, big[0]] + self._query_inputs(world, q, big[1], big[2])
                       + grid + self._body_inputs(world), outputs=hit, device=d)
         self._flag_excluded(q, 0)
-        if n == 1 and d.is_cpu:  # the kept buffers: copies, the next ray writes them again
+        return self._result(n, hit)
+
+    def _brute_rays(self, version, n):
+        """Count n more rays cast without the structures at this world version; returns the count."""
+        seen = self._brute[1] if self._brute[0] == version else 0
+        self._brute = (version, seen + n)
+        return seen + n
+
+    def _cast_brute(self, world, q):
+        d = self.device
+        n = len(q.origins)
+        self.brute_rays += n
+        bp = world.broadphase
+        self._flag_excluded(q, 1)
+        threads = grid_threads(d, n)
+        tail = [q.group, q.mask, q.exclude_static, bp.plane_count, bp.plane_slots] + self._body_inputs(world)
+        if n == 1:
+            ray_from, ray_to = self._ray_buffers()
+            hit = self._one_ray(world, q, k.ray_cast_brute,
+                                [threads, self.tree_count, self.tree_slots, ray_from, ray_to] + tail)
+        else:
+            hit = [wp.empty(n, dtype=int, device=d), wp.empty(n, dtype=float, device=d),
+                   wp.empty(n, dtype=wp.vec3, device=d), wp.empty(n, dtype=wp.vec3, device=d)]
+            wp.launch(k.ray_cast_brute, dim=threads,
+                      inputs=[threads, self.tree_count, self.tree_slots,
+                              wp.array(q.origins, dtype=wp.vec3, device=d, copy=not d.is_cpu),
+                              wp.array(q.ends, dtype=wp.vec3, device=d, copy=not d.is_cpu)] + tail,
+                      outputs=hit, device=d)
+        self._flag_excluded(q, 0)
+        return self._result(n, hit)
+
+    def _result(self, n, hit):
+        if n == 1 and self.device.is_cpu:  # the kept buffers: copies, the next ray writes them again
             b, frac, point, normal = (v.copy() for v in self._ray_views[2:])
         else:
             b, frac, point, normal = (a.numpy() for a in hit)
         return RayCastResult(b >= 0, b, point, normal, frac)
 
-    def _one_ray(self, world, q, threads, big, grid):
-        """Launch ray_cast_closest for one ray from a small captured graph (a replay costs ~2 µs
-        of Python, a recorded launch of its 37 arguments ~15), captured again only when a
-        structure, buffer or value it holds changed; returns the kept output buffers."""
-        d = self.device
+    def _ray_buffers(self):
+        """The one-ray launches' kept buffers (made once): ray_from, ray_to, then the hit's four."""
         if self._ray_io is None:
+            d = self.device
             self._ray_io = [wp.empty(1, dtype=wp.vec3, device=d), wp.empty(1, dtype=wp.vec3, device=d),
                             wp.empty(1, dtype=int, device=d), wp.empty(1, dtype=float, device=d),
                             wp.empty(1, dtype=wp.vec3, device=d), wp.empty(1, dtype=wp.vec3, device=d)]
             self._ray_views = [a.numpy() for a in self._ray_io] if d.is_cpu else None
-        ray_from, ray_to, *out = self._ray_io
-        bp = world.broadphase
-        inputs = ([threads, big[0], big[1], big[2], ray_from, ray_to, q.group, q.mask, q.exclude_static,
-                   bp.plane_count, bp.plane_slots] + grid + self._body_inputs(world))
+        return self._ray_io[:2]
+
+    def _one_ray(self, world, q, kernel, inputs):
+        """Launch ``kernel`` for one ray from a small captured graph (a replay costs ~2 µs of Python,
+        a recorded launch of ray_cast_closest's 37 arguments ~15), captured again only when a
+        structure, buffer or value it holds changed; ``inputs`` read the kept ray buffers
+        (``_ray_buffers``). Returns the kept output buffers."""
+        d = self.device
+        ray_from, ray_to = self._ray_buffers()
+        out = self._ray_io[2:]
         # what the graph holds: the buffers themselves (compared by identity: an id could be
         # reused), the tree's id, the grid's build and the plain values
         held = [x for x in inputs if isinstance(x, wp.array)]
-        key = (big[0], grid[0], self.grid_builds if grid[0] else None, threads, big[1], q.group, q.mask,
-               q.exclude_static, grid[11])
+        # (the grid's vectors change only with grid_builds)
+        key = (kernel.key, self.grid_builds) + tuple(x for x in inputs if type(x) in (int, float))
         entry = self._ray_graphs.get(key)
         if entry is None or len(held) != len(entry[0]) or not all(a is b for a, b in zip(held, entry[0])):
             if len(self._ray_graphs) >= MAX_RAY_GRAPHS:  # filters seldom vary: keep the latest few
                 self._ray_graphs.pop(next(iter(self._ray_graphs)))
             if world.pipeline.use_graph:
                 with wp.ScopedCapture(device=d) as capture:
-                    wp.launch(k.ray_cast_closest, dim=threads, inputs=inputs, outputs=out, device=d)
+                    wp.launch(kernel, dim=inputs[0], inputs=inputs, outputs=out, device=d)
                 run = capture.graph
             else:
-                run = wp.launch(k.ray_cast_closest, dim=threads, inputs=inputs, outputs=out, device=d,
-                                record_cmd=True)
+                run = wp.launch(kernel, dim=inputs[0], inputs=inputs, outputs=out, device=d, record_cmd=True)
             entry = self._ray_graphs[key] = (held, run)
         if d.is_cpu:
             self._ray_views[0][0] = q.origins[0]
