@@ -595,7 +595,7 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
         ("inv_inertia", inv_inertia), ("mass", mass), ("inv_mass", 0.0 if static else 1.0 / mass),
         ("friction", friction), ("restitution", restitution), ("shape_type", type_id), ("shape_params", params),
         ("collision_group", group), ("collision_mask", mask), ("awake", 1),
-        ("activation_state", island.ISLAND_SLEEPING if static else island.ACTIVE_TAG),  # as _finish_create
+        ("activation_state", int(island.ISLAND_SLEEPING if static else island.ACTIVE_TAG)),  # as _finish_create
         ("sleep_timer", 0.0), ("island", i), ("force", (0.0, 0.0, 0.0)), ("torque", (0.0, 0.0, 0.0)),
         ("linear_damping", 0.0), ("angular_damping", 0.0),
         ("sleep_threshold", (island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD)),

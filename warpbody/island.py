@@ -80,6 +80,8 @@ ISLAND_SLEEPING = ActivationState.ISLAND_SLEEPING
 WANTS_DEACTIVATION = ActivationState.WANTS_DEACTIVATION
 DISABLE_DEACTIVATION = ActivationState.DISABLE_DEACTIVATION
 DISABLE_SIMULATION = ActivationState.DISABLE_SIMULATION
+# their plain values, for the host's array work (numpy compares an IntEnum ~10× slower than an int)
+_ACTIVE, _SLEEPING, _WANTS = int(ACTIVE_TAG), int(ISLAND_SLEEPING), int(WANTS_DEACTIVATION)
 ACTIVATION_STATES = tuple(ActivationState)  # the five, without the alias
 _STATE_VALUES = frozenset(int(s) for s in ActivationState)
 _STATE_NAMES = ", ".join(f"{s.name} ({int(s)})" for s in ActivationState)
@@ -254,19 +256,19 @@ def wake(world, idx):
         alive = st.alive
         dynamic = np.array([i for i in idx.tolist() if alive[i] and inv_mass[i] > 0], np.int32)
         states = [int(state[i]) for i in dynamic.tolist()]
-        sleeping = [i for i, s in zip(dynamic.tolist(), states) if s == ISLAND_SLEEPING]
-        woken = np.array([i for i, s in zip(dynamic.tolist(), states) if s in (ISLAND_SLEEPING, WANTS_DEACTIVATION)],
+        sleeping = [i for i, s in zip(dynamic.tolist(), states) if s == _SLEEPING]
+        woken = np.array([i for i, s in zip(dynamic.tolist(), states) if s in (_SLEEPING, _WANTS)],
                          np.int32)
     else:
         dynamic = idx[st.alive[idx] & (inv_mass[idx] > 0)]
-        sleeping = dynamic[state[dynamic] == ISLAND_SLEEPING]
-        woken = dynamic[is_in(state[dynamic], (ISLAND_SLEEPING, WANTS_DEACTIVATION))]
+        sleeping = dynamic[state[dynamic] == _SLEEPING]
+        woken = dynamic[is_in(state[dynamic], (_SLEEPING, _WANTS))]
     if len(sleeping):  # their islands' members too: the one pass over every body
         dyn = st.alive[: len(state)] & (inv_mass > 0)
-        woken = np.union1d(np.flatnonzero(dyn & (state == ISLAND_SLEEPING) & is_in(label, label[sleeping])),
+        woken = np.union1d(np.flatnonzero(dyn & (state == _SLEEPING) & is_in(label, label[sleeping])),
                            woken)
     if len(woken):
-        st.write_constant("activation_state", woken, ACTIVE_TAG)
+        st.write_constant("activation_state", woken, _ACTIVE)
         st.write_constant("awake", woken, 1)
     world.pipeline.mark_maybe_awake()
     if len(woken):
@@ -285,14 +287,16 @@ def relabel_islands_without(st, idx):
     """Bodies leave the islands (destroyed, DISABLE_SIMULATION): a sleeping island labelled
     with one of their slots takes its lowest remaining member as label, so that a label
     always names a sleeping member (the device's wake pass relies on it)."""
+    state = _host(st, "activation_state")
+    if not np.any(state[idx] == _SLEEPING):
+        return  # a label names a sleeping member: bodies none of which sleeps label no island
     label = _host(st, "island")
     mates = is_in(label, idx)  # first the one test that rules most bodies out
     mates[idx] = False
     mates = np.flatnonzero(mates)
     if not len(mates):
         return
-    mates = mates[st.alive[mates] & (_host(st, "inv_mass")[mates] > 0)
-                  & (_host(st, "activation_state")[mates] == ISLAND_SLEEPING)]
+    mates = mates[st.alive[mates] & (_host(st, "inv_mass")[mates] > 0) & (state[mates] == _SLEEPING)]
     if not len(mates):
         return
     groups, which = np.unique(label[mates], return_inverse=True)

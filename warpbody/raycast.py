@@ -8,9 +8,11 @@ cell size and box from the median body size, the 1st/99th percentile of the boxe
 interquartile fences of their centres, with at most GRID_CELLS_PER_BODY cells per body and
 GRID_MAX_CELLS in all) plus a small tree of the bodies the grid leaves out (huge or far ones), and
 for all hits a tree over every bounded body (refitted when bodies moved, rebuilt when they came or
-went or after REBUILD_INTERVAL refits). A closest-hit query of at most SMALL_QUERY rays while the
-grid is stale (the first rays after a step) goes through that tree instead: a refit where the grid
-would be rebuilt (ms); a single ray replays a recorded launch on buffers kept for it. The
+went or after REBUILD_INTERVAL refits). The first BRUTE_RAYS closest-hit rays after the bodies
+moved use none of it: every body's bounding sphere is tested from its pose (ray_cast_brute, one
+pass over the bodies, where refreshing the boxes and refitting are two). Later queries of at most
+SMALL_QUERY rays while the grid is stale go through the all-hits tree: a refit where the grid would
+be rebuilt (ms). A single ray replays a small captured graph on buffers kept for it. The
 broadphase tree is not reused: its boxes are swept and padded for the step that computed them, and
 stale once that step has moved the bodies. Rays test the simulated pose (``body.position``), not
 the interpolated one.
