@@ -509,27 +509,24 @@ def body_velocities(ids_a: widei, ids_b: widei, body_linear_velocity: wp.array(d
 
 
 @wp.func
-def cap_wide_speed(m: wide3):
-    """Each lane's vector with no component past MAX_SPEED (common.cap_speed), checked at once for
-    all lanes: Gauss–Seidel passes concentrate momentum (a 1 kg body between 1e3 kg ones at 1e12
-    rad/s reached 1e27 m/s within one pass and overflowed the next rows to NaN)."""
-    top = wp.max(wp.max(wp.max(wp.abs(m[0])), wp.max(wp.abs(m[1]))), wp.max(wp.abs(m[2])))
-    if top <= MAX_SPEED:  # NaN fails this and is left as it is, for the step's check
-        return m
-    out = m
+def scatter3_capped(values: wp.array(dtype=wp.vec3), ids: widei, write: wide, m: wide3):
+    """``scatter3`` with each written vector capped at MAX_SPEED per component (common.cap_speed):
+    Gauss–Seidel passes concentrate momentum (a 1 kg body between 1e3 kg ones at 1e12 rad/s
+    reached 1e27 m/s within one pass and overflowed the next rows to NaN). Lane by lane as it is
+    written: a test over the whole wide vector first made the islands' step ~8 % slower."""
     for lane in range(LANES):
-        out = w3_set(out, lane, cap_speed(w3_get(m, lane)))
-    return out
+        if write[lane] != 0.0:
+            values[ids[lane]] = cap_speed(w3_get(m, lane))
 
 
 @wp.func
 def store_velocities(ids_a: widei, ids_b: widei, write_a: wide, write_b: wide, va: wide3,
                      wa: wide3, vb: wide3, wb: wide3, body_linear_velocity: wp.array(dtype=wp.vec3),
                      body_angular_velocity: wp.array(dtype=wp.vec3)):
-    scatter3(body_linear_velocity, ids_a, write_a, cap_wide_speed(va))
-    scatter3(body_angular_velocity, ids_a, write_a, cap_wide_speed(wa))
-    scatter3(body_linear_velocity, ids_b, write_b, cap_wide_speed(vb))
-    scatter3(body_angular_velocity, ids_b, write_b, cap_wide_speed(wb))
+    scatter3_capped(body_linear_velocity, ids_a, write_a, va)
+    scatter3_capped(body_angular_velocity, ids_a, write_a, wa)
+    scatter3_capped(body_linear_velocity, ids_b, write_b, vb)
+    scatter3_capped(body_angular_velocity, ids_b, write_b, wb)
 
 
 @wp.kernel

@@ -407,9 +407,12 @@ def test_a_body_deep_inside_a_huge_static_one_stays_finite():
 
 
 @wp.kernel
-def _cap_wide_probe(rows: wp.array(dtype=contact_solver_kernels.wide3),
-                    out: wp.array(dtype=contact_solver_kernels.wide3)):
-    out[0] = contact_solver_kernels.cap_wide_speed(rows[0])
+def _cap_wide_probe(rows: wp.array(dtype=contact_solver_kernels.wide3), write: wp.array(dtype=contact_solver_kernels.wide),
+                    out: wp.array(dtype=wp.vec3)):
+    ids = contact_solver_kernels.widei()
+    for lane in range(contact_solver_kernels.LANES):
+        ids[lane] = lane
+    contact_solver_kernels.scatter3_capped(out, ids, write[0], rows[0])
 
 
 def test_the_contact_passes_cap_every_lane_at_max_speed():
@@ -425,16 +428,21 @@ def test_the_contact_passes_cap_every_lane_at_max_speed():
     m[:, 2] = (np.inf, 5.0, -np.inf)  # inf: ±MAX_SPEED, the finite ones 0
     m[:, 3] = (np.nan, 0.0, 0.0)  # left for check_finite
     m[:, 4] = (1e18, 1e18, -1e18)  # exactly at the range's end: as is
+    m[:, 6] = (9e18, 0.0, 0.0)  # a lane this pass does not write: its slot keeps what it held
     rows = wp.array([m], dtype=contact_solver_kernels.wide3)
-    out = wp.zeros(1, dtype=contact_solver_kernels.wide3)
-    wp.launch(_cap_wide_probe, dim=1, inputs=[rows], outputs=[out])
-    r = out.numpy()[0]
+    write = np.ones(lanes, np.float32)
+    write[6] = 0.0
+    out = wp.array(np.full((lanes, 3), 7.0, np.float32), dtype=wp.vec3)
+    wp.launch(_cap_wide_probe, dim=1, inputs=[rows, wp.array([write], dtype=contact_solver_kernels.wide)],
+              outputs=[out])
+    r = out.numpy().T  # (3, lanes), as m
     cap = np.float32(1e18)
     assert np.array_equal(r[:, 0], m[:, 0]) and np.array_equal(r[:, 4], m[:, 4])
     assert np.allclose(r[:, 1], m[:, 1] * (cap / np.float32(4e18)), rtol=1e-6)
     assert np.array_equal(r[:, 2], np.array([cap, 0.0, -cap], np.float32))
     assert np.isnan(r[0, 3])
-    assert np.array_equal(r[:, 5:], m[:, 5:])
+    assert np.array_equal(r[:, 6], [7.0, 7.0, 7.0])
+    assert np.array_equal(r[:, 7:], m[:, 7:]) and np.array_equal(r[:, 5], m[:, 5])
 
 
 def test_pair_buffers_are_sized_from_the_pairs_found_and_grow_without_dropping_any():

@@ -52,10 +52,25 @@ def within_bound(p: wp.vec3, x: wp.vec3, shape_type: int, params: wp.vec4):
     depth (1e17 m each, float32 spacing 1e10 m): 1e11 m from the body, a lever arm whose angular
     rows overflowed float32 (a needle inside a 1e18 m box went NaN). A true surface point is never
     more than float rounding outside, so this changes nothing else."""
-    r = shape_bounding_radius(shape_type, params)
+    if shape_type == SHAPE_PLANE:
+        return p
     d = p - x
+    # the common case without a square root: well inside the sphere, by squares (a subset of the
+    # test below, so the result is the same; two roots a point were ~0.3 ms of the islands' step)
+    r2 = float(0.0)
+    if shape_type == SHAPE_BOX:
+        r2 = params[0] * params[0] + params[1] * params[1] + params[2] * params[2]
+    elif shape_type == SHAPE_SPHERE:
+        r2 = params[0] * params[0]
+    elif shape_type == SHAPE_CAPSULE:
+        r2 = (params[0] + params[1]) * (params[0] + params[1])
+    elif shape_type == SHAPE_CYLINDER:
+        r2 = params[0] * params[0] + params[1] * params[1]
+    if wp.dot(d, d) <= r2 * 1.0015:
+        return p
+    r = shape_bounding_radius(shape_type, params)
     L = wp.length(d)
-    if shape_type == SHAPE_PLANE or L <= r * 1.001 + 1.0e-6:
+    if L <= r * 1.001 + 1.0e-6:
         return p
     return x + d * (r / L)
 
