@@ -13,7 +13,7 @@ Accumulated impulses (not increments) are clamped: normal ≥ 0, friction inside
 
 import warp as wp
 
-from .common import MAX_SPEED, block_begin, block_end, cap_speed, rotate_by, world_inv_inertia_mul
+from .common import block_begin, block_end, cap_speed, rotate_by, world_inv_inertia_mul
 from .constraint_graph import BATCH_LANES as LANES
 from .constraint_graph import OVERFLOW_COLOR
 
