@@ -65,6 +65,28 @@ def test_pyramid_of_210_stands():
     assert sink < 0.005  # measured 0.25 cm
 
 
+def test_a_tower_of_50_stands_at_32_substeps():
+    """Issue 18's taller stacks: at the default 8 substeps the tower falls from about 40 boxes; 32
+    substeps hold 50 within 2 cm over 20 s (measured at most 1.01 cm; 24 substeps: 2.17, 16: 5.6)."""
+    w = wb.World(sleeping=False, solver_substeps=32)
+    t = scenes.tower(w, 50)
+    drift, lateral, sink = drift_history(w, t, 20.0)
+    assert drift < 0.02  # measured 1.01 cm
+    assert sink < 0.01  # measured 0.24 cm
+
+
+@pytest.mark.slow
+def test_a_pyramid_of_base_60_stands_at_16_substeps():
+    """1830 boxes (issue 18's pyramid of base 60): 39 cm of drift at 8 substeps, within 2 cm at 16
+    (measured at most 1.46 cm, 23 ms a step: ~30 s, hence slow)."""
+    w = wb.World(sleeping=False, solver_substeps=16)
+    p = scenes.pyramid(w, 60)
+    assert len(p.dynamic) == 1830
+    drift, lateral, sink = drift_history(w, p, 20.0)
+    assert drift < 0.02  # measured 1.46 cm
+    assert sink < 0.01  # measured 0.70 cm
+
+
 def test_tower_faces_share_their_load_evenly():
     """A box resting flat on a box carries the boxes above it, and each of the face's 4 points a
     quarter of that: an even spread is the symmetric equilibrium (equal penetration). Sweeping
