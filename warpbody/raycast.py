@@ -346,7 +346,8 @@ class RayCaster:
     def parse_segment(self, world, a, b, collision_group, collision_mask, exclude_static, exclude):
         """``parse`` for one segment whose ends ``_segment`` validated: its checks on plain numbers
         (a ray test's array checks were ~40 of its ~170 µs)."""
-        if max(abs(y - x) for x, y in zip(a.tolist(), b.tolist())) > MAX_RAY_LENGTH / 1.8:
+        (ax, ay, az), (bx, by, bz) = a.tolist(), b.tolist()
+        if max(abs(bx - ax), abs(by - ay), abs(bz - az)) > MAX_RAY_LENGTH / 1.8:
             _check_lengths(a[None], b[None], ("ray_from", "ray_to"))  # may be too long: the exact test
         if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
             idx = _NO_SLOTS
@@ -531,7 +532,9 @@ def _segment(ray_from, ray_to):
     b = _v.vec3(ray_to, "ray_to")
     # ends apart by more than a float32 rounding in some component differ once stored; only the
     # others need the float32 comparison
-    apart = any(abs(x - y) > 1e-6 * max(abs(x), abs(y)) for x, y in zip(a.tolist(), b.tolist()))
+    (ax, ay, az), (bx, by, bz) = a.tolist(), b.tolist()
+    apart = (abs(ax - bx) > 1e-6 * max(abs(ax), abs(bx)) or abs(ay - by) > 1e-6 * max(abs(ay), abs(by))
+             or abs(az - bz) > 1e-6 * max(abs(az), abs(bz)))
     if not apart and np.all(a.astype(np.float32) == b.astype(np.float32)):
         raise InvalidArgumentError("ray_from and ray_to coincide")
     return a, b
