@@ -1,6 +1,6 @@
 """Contact-solver benchmark: warpbody against pybullet and MuJoCo on the same scenes, same run.
 
-    python bench/solver.py [--quick] [--out bench/results/solver.json] [--no-peers] [--scale]
+    python bench/solver.py [--quick] [--out bench/results/solver.json] [--no-peers] [--scale] [--auto]
                            [--scenes pile1000,...] [--peers pybullet_book,...]
 
 Scenes (warpbody.scenes): pile of 1000 unit boxes rained into a pen (timed after 300 steps of
@@ -15,7 +15,9 @@ pybullet runs twice at the book's settings: with maximal-coordinate bodies (btRi
 faster) and with the btMultiBody bodies that createMultiBody and loadURDF make by default (what
 REFERENCES.md's 21.5 / 45.3 ms were measured with).
 warpbody also reports how one step splits by stage and how much of step() is Python.
-``--scale`` adds 128×128 towers of 4 (65 536 bodies) for warpbody alone.
+``--scale`` adds 128×128 towers of 4 (65 536 bodies) for warpbody alone. ``--auto`` adds warpbody
+with ``solver_substeps="auto"`` (warpbody/substeps.py); ``--scenes tower50,pyramid60`` runs issue 18's
+taller stacks.
 """
 
 import argparse
@@ -49,7 +51,11 @@ SCENES = {
     "islands32x32x4": dict(build=lambda w: wb.scenes.islands(w, 32, 4), settle=30, frames=30, drift=False),
     "tower20": dict(build=lambda w: wb.scenes.tower(w, 20), settle=0, frames=1200, drift=True),
     "pyramid20": dict(build=lambda w: wb.scenes.pyramid(w, 20), settle=0, frames=1200, drift=True),
+    # issue 18's taller stacks (not run by default: --scenes tower50,pyramid60)
+    "tower50": dict(build=lambda w: wb.scenes.tower(w, 50), settle=0, frames=1200, drift=True),
+    "pyramid60": dict(build=lambda w: wb.scenes.pyramid(w, 60), settle=0, frames=1200, drift=True),
 }
+DEFAULT_SCENES = ("pile1000", "islands32x32x4", "tower20", "pyramid20")
 
 
 def chunked_median(step, frames, chunks=5):
@@ -63,8 +69,8 @@ def chunked_median(step, frames, chunks=5):
     return float(np.median(times)), times
 
 
-def run_warpbody(spec):
-    world = wb.World(sleeping=False)
+def run_warpbody(spec, substeps=8):
+    world = wb.World(sleeping=False, solver_substeps=substeps)
     scene = spec["build"](world)
     for _ in range(spec["settle"]):
         world.step(1 / 60)
@@ -91,6 +97,7 @@ def run_warpbody(spec):
     full = (time.perf_counter() - t0) / reps * 1e3
     out["graph_replay_ms"] = replay
     out["python_fraction"] = max(full - replay, 0.0) / full
+    out["substeps"] = world.solver_substeps  # with "auto": the last step's
     out["colors"] = int(world.constraint_graph.graph_state.numpy()[2])
     out["overflow_constraints"] = int(world.constraint_graph.color_count.numpy()[-1])
     return world, scene, out
@@ -172,7 +179,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="fewer frames (a smoke run)")
     ap.add_argument("--no-peers", action="store_true")
     ap.add_argument("--scale", action="store_true", help="also 65 536 bodies (warpbody only)")
-    ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--scenes", default=",".join(DEFAULT_SCENES), help=f"of {', '.join(SCENES)}")
+    ap.add_argument("--auto", action="store_true",
+                    help='also warpbody with solver_substeps="auto" (row warpbody_auto; ratio = default ÷ auto)')
     ap.add_argument("--peers", default=",".join(PEERS), help="which peer runs (labels below)")
     a = ap.parse_args(argv)
     results = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
@@ -187,6 +196,9 @@ def main(argv=None):
             spec["settle"] = min(spec["settle"], 30)
         world, scene, mine = run_warpbody(spec)
         row = {"warpbody": mine}
+        if a.auto:
+            row["warpbody_auto"] = run_warpbody(spec, "auto")[2]
+            row["warpbody_auto"]["note"] = f"{row['warpbody_auto']['substeps']} substeps"
         if not a.no_peers:
             for label, (kind, hz, it, maximal) in PEERS.items():
                 if label not in a.peers.split(","):

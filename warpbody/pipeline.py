@@ -43,6 +43,7 @@ from .contacts import ContactBuffers
 from .island import Islands
 from .kernels import step as step_kernels
 from .launch import grid_threads
+from .substeps import AUTO, AUTO_FIRST, SubstepControl, substeps_for_depth
 
 TREE_REBUILD_INTERVAL = 30  # fixed steps between rebuilds of a broadphase tree that was refitted
 
@@ -60,7 +61,9 @@ class StepPipeline:
         self.joints = joints
         # settings the graph bakes in (the world's properties set them, then invalidate())
         self.gravity = gravity  # [m/s²]
-        self.substeps = substeps
+        self.auto_substeps = substeps == AUTO  # each step's substeps from the deepest stack (substeps.py)
+        self.substeps = AUTO_FIRST if self.auto_substeps else substeps  # with auto: the last step's
+        self.substep_control = SubstepControl(device, bodies.capacity)
         self.solver_iterations = 1  # biased velocity passes per substep (then one relax)
         self.sleeping = sleeping
         self.deactivation_time = deactivation_time  # [s]
@@ -77,7 +80,7 @@ class StepPipeline:
         self.dt = wp.array([1.0 / 60.0], dtype=float, device=d)
         self.alpha = wp.array([1.0], dtype=float, device=d)
         self.graph_dt = None  # [s] the value in ``dt`` (None before the first step)
-        self.graph = None  # the captured fixed step (None: captured at the next step)
+        self.graphs = {}  # substeps → the captured fixed step (captured at the first step that needs it)
         self.small_graphs = {}
         self.time = 0.0  # [s] simulated time
         self.step_count = 0  # fixed steps taken
@@ -169,6 +172,8 @@ class StepPipeline:
             if self.has_restitution:  # no body has restitution: the pass is left out of the graph
                 contact_solver.apply_restitution(bodies, contacts, graph)
             contact_solver.store_impulses(bodies, contacts, graph, self.broadphase)
+        if self.auto_substeps:  # the deepest stack, for the next step's substeps
+            self.substep_control.measure(bodies, contacts)
         if self.sleeping:
             with stage("islands"):
                 self.islands.update(bodies, contacts, self.broadphase, dt, self.deactivation_time,
@@ -194,7 +199,14 @@ class StepPipeline:
         while done < n:
             self.write_scalar(self.steps_completed, 0)
             todo = n - done
-            if self.use_graph:
+            if self.auto_substeps:  # the count may change from step to step: each from its graph
+                for _ in range(todo):
+                    self.substeps = substeps_for_depth(self.substep_control.deepest(self.host_view))
+                    if self.use_graph:
+                        wp.capture_launch(self.fixed_step_graph())
+                    else:
+                        self.simulate_fixed_step()
+            elif self.use_graph:
                 graph = self.fixed_step_graph()
                 for _ in range(todo):
                     wp.capture_launch(graph)
@@ -319,6 +331,7 @@ class StepPipeline:
         self.broadphase.resize(cap)
         self.islands.resize(cap)
         self.interpolation.resize(cap)
+        self.substep_control.resize(cap)
         # the pair buffers keep their size: a step that finds more pairs grows them to 1.5× what it
         # found (_grow_contact_buffers) and runs again; sized from the body capacity (4 pairs a
         # slot) they held 8× the pairs of 65 536 resting boxes, 11.5 of their 12.6 KB a body
@@ -329,12 +342,13 @@ class StepPipeline:
         self.invalidate()
 
     # -- state, for save_state / restore_state (warpbody/snapshot.py) -------------------------------
-    BAKED = ("substeps", "solver_iterations", "sleeping", "deactivation_time", "has_restitution")
+    BAKED = ("auto_substeps", "substeps", "solver_iterations", "sleeping", "deactivation_time", "has_restitution")
 
     def state_arrays(self):
         """The device flags and scalars."""
         return {"guard": self.guard, "find_contacts_again": self.find_contacts_again, "maybe_awake": self.maybe_awake,
-                "steps_completed": self.steps_completed, "dt": self.dt, "alpha": self.alpha}
+                "steps_completed": self.steps_completed, "dt": self.dt, "alpha": self.alpha,
+                "stack_depth": self.substep_control.stack_depth}
 
     def state_host(self):
         """The settings the graph bakes in, the clock and the step flags."""
@@ -349,10 +363,11 @@ class StepPipeline:
         setting differs or ``buffers_changed`` (reallocated buffers, another joint layout)."""
         gravity = np.array(host["gravity"], dtype=np.float64)
         if buffers_changed or not np.array_equal(gravity, self.gravity) or \
-                any(getattr(self, name) != host[name] for name in self.BAKED):
+                any(getattr(self, name) != host.get(name, False) for name in self.BAKED):
             self.invalidate()
         self.gravity = gravity
         self.substeps, self.solver_iterations = int(host["substeps"]), int(host["solver_iterations"])
+        self.auto_substeps = bool(host.get("auto_substeps", False))  # files from before "auto" lack it
         self.sleeping, self.has_restitution = bool(host["sleeping"]), bool(host["has_restitution"])
         self.deactivation_time = float(host["deactivation_time"])
         self.forces_applied = bool(host["forces_applied"])
@@ -361,13 +376,20 @@ class StepPipeline:
         self.tree_dirty, self.tree_built_at = bool(host["tree_dirty"]), int(host["tree_built_at"])
 
     # -- the graphs and the flags -------------------------------------------------------------------
+    @property
+    def graph(self):
+        """The captured fixed step at the current substeps, or None before it is captured."""
+        return self.graphs.get(self.substeps)
+
     def fixed_step_graph(self):
-        """The captured fixed step (captured now if a setting or a buffer changed since)."""
-        if self.graph is None:
+        """The captured fixed step at the current substeps (captured now if a setting or a buffer
+        changed since)."""
+        graph = self.graphs.get(self.substeps)
+        if graph is None:
             with wp.ScopedCapture(device=self.device) as capture:
                 self.simulate_fixed_step()
-            self.graph = capture.graph
-        return self.graph
+            graph = self.graphs[self.substeps] = capture.graph
+        return graph
 
     def launch_small(self, name, launches):
         """Per-call bookkeeping launches, replayed from their own small graphs (a plain launch costs
@@ -384,7 +406,7 @@ class StepPipeline:
 
     def invalidate(self, tree: bool = True) -> None:
         """A baked-in setting or a buffer changed: re-capture, and (``tree``) rebuild the broadphase tree."""
-        self.graph = None
+        self.graphs = {}
         self.small_graphs = {}
         self.tree_dirty = self.tree_dirty or tree
 

@@ -75,6 +75,11 @@ SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Pla
 _IDENTITIES = weakref.WeakKeyDictionary()  # World → the id its snapshots carry
 
 
+def _substeps_setting(pipeline_host):
+    """``World(solver_substeps=...)`` of a pipeline's host state: "auto", or the fixed count."""
+    return "auto" if pipeline_host.get("auto_substeps") else int(pipeline_host["substeps"])
+
+
 def _parts(world):
     """The stage owners whose state a snapshot holds, by name."""
     return {"bodies": world.bodies_storage, "contacts": world.contacts_buffers, "broadphase": world.broadphase,
@@ -169,9 +174,9 @@ def restore_state(world, snapshot):
         raise InvalidArgumentError("the snapshot is from another world: a world restores only its own snapshots "
                                    "(wb.load_world(path) makes a new world from a saved file)")
     host, arrays = snapshot._host, snapshot._arrays
-    if int(host["pipeline"]["substeps"]) != world.solver_substeps:
-        raise InvalidArgumentError(f"the snapshot was taken with {host['pipeline']['substeps']} solver substeps, "
-                                   f"the world has {world.solver_substeps}")
+    taken, here = _substeps_setting(host["pipeline"]), _substeps_setting(world.pipeline.state_host())
+    if taken != here:
+        raise InvalidArgumentError(f"the snapshot was taken with solver_substeps={taken!r}, the world has {here!r}")
     _joints.JointStorage.check_state_host(host["joints"], world)
     # every check passed: now mutate
     parts = _parts(world)
@@ -207,7 +212,7 @@ def load_world(path, device="cpu", use_graph=None):
     try:
         p, b = meta["host"]["pipeline"], meta["host"]["bodies"]
         gravity = entries["h/pipeline/gravity"]
-        kwargs = dict(solver_substeps=int(p["substeps"]), initial_capacity=int(b["capacity"]),
+        kwargs = dict(solver_substeps=_substeps_setting(p), initial_capacity=int(b["capacity"]),
                       sleeping=bool(p["sleeping"]))
     except (KeyError, TypeError, ValueError) as e:
         raise InvalidArgumentError(f"snapshot file {os.fspath(path)}: malformed ({type(e).__name__}: {e})") from e

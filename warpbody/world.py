@@ -20,7 +20,7 @@ import math
 import warp as wp
 
 from . import bodies as _bodies
-from . import debug_draw, integrate, island, log, raycast
+from . import debug_draw, integrate, island, log, raycast, substeps as _substeps
 from . import snapshot as _snapshot
 from . import joints as _joints
 from . import validation as _v
@@ -47,7 +47,8 @@ class World:
         gravity: [m/s²] world gravity.
         device: Warp device the simulation runs on ("cpu" or "cuda:0").
         solver_substeps: substeps per fixed step (Box2D v3's soft step uses 4; 8 holds a tower of
-            20 unit boxes within 1 cm, see docs/INTERNALS.md).
+            20 unit boxes within 1 cm, see docs/INTERNALS.md), or ``"auto"``: each step takes the
+            substeps its deepest stack needs (warpbody/substeps.py).
         use_graph: replay the fixed step from a captured Warp graph (default: when supported).
         sleeping: let resting islands fall asleep (Bullet's deactivation; ``False`` is Bullet's
             DISABLE_DEACTIVATION for the whole world).
@@ -60,7 +61,7 @@ class World:
         self.on_non_finite = on_non_finite
         self.device = wp.get_device(device)
         gravity = _v.vec3(gravity, "gravity")
-        substeps = _v.integer(solver_substeps, "solver_substeps", lo=1)
+        substeps = _substeps.setting(solver_substeps)
         sleeping = _v.flag(sleeping, "sleeping")
         use_graph = graphs_supported(self.device) if use_graph is None else _v.flag(use_graph, "use_graph")
         self.bodies_storage = BodyStorage(self.device, initial_capacity)
@@ -163,7 +164,7 @@ class World:
 
     @property
     def solver_substeps(self):
-        """Substeps per fixed step (set at construction)."""
+        """Substeps per fixed step (set at construction); with ``"auto"``, those of the last step."""
         return self.pipeline.substeps
 
     @property
