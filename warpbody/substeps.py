@@ -33,11 +33,11 @@ from .kernels import substeps as k
 from .launch import grid_threads
 
 AUTO = "auto"
-# (deepest stack, substeps): the fewest substeps that keep a tower of that height within 1.4 cm of
-# where it started over 20 s at 60 Hz (the most at any time; towers of n unit boxes, measured
-# 2026-12-17: 4 at 2: 0.25 cm; 10 at 4: 0.51; 14 at 6: 0.52; 20 at 8: 1.32; 30 at 16: 0.90;
-# 40 at 24: 0.99; 50 at 32: 1.01; one fewer step down each fails: 8 at 2: 1.36, 30 at 12: 2.32,
-# 40 at 16: 2.59, 50 at 24: 2.17)
+# (deepest stack, substeps). Towers of n unit boxes, the most drift over 20 s at 60 Hz (measured
+# 2026-12-17): 4 at 2: 0.25 cm; 8 at 4: 0.34; 10 at 4: 0.51; 20 at 8: 1.32; 30 at 16: 0.90 (at 12:
+# 2.32); 40 at 24: 0.99 (16: 2.59); 50 at 32: 1.01 (24: 2.17). Below 20 the table keeps a margin: a
+# jumbled pile creeps more than a tower as deep (the 1000-box pile, 5-8 deep, moved boxes up to
+# 2.3 cm in 10 s at 8 substeps and 4-27 cm at 4), so 4 substeps go only to stacks of 5-6.
 AUTO_TABLE = ((4, 2), (6, 4), (20, 8), (30, 16), (40, 24))
 AUTO_MAX = 32  # deeper stacks: not guaranteed to stand
 AUTO_FIRST = 8  # before anything was measured
