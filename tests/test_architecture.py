@@ -128,3 +128,17 @@ def test_every_name_the_readme_uses_exists():
     world = wb.World()
     missing = [n for n in calls if not hasattr(world, n)]
     assert len(calls) > 20 and not missing, f"README world attributes missing: {missing}"
+
+
+def test_every_mutation_entry_still_plants_its_bug():
+    """tests/mutations.py plants each bug by replacing one snippet; a snippet the code no longer
+    contains (exactly once) makes its entry a "bad entry" that guards nothing. Six had gone stale
+    before this check (2026-12-17): it fails the fast suite at the change that stales one."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    import mutations
+
+    stale = [(m.name, (ROOT / m.path).read_text().count(m.old)) for m in mutations.MUTATIONS
+             if (ROOT / m.path).read_text().count(m.old) != 1]
+    assert not stale, f"mutation snippets found other than once (name, count): {stale}"
