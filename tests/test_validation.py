@@ -459,7 +459,8 @@ class _Seq(tuple):
 
 _EDGES = [0.0, -0.0, 1.0, -2.5, 7, 2 ** 40, 1e18, np.nextafter(1e18, 2e18), -1e18 * (1 + 2e-16), 1.0e30,
           V.FLOAT32_MAX, -V.FLOAT32_MAX, 3.4028236e38, 3.5e38, 1e300, math.inf, -math.inf, math.nan, 1e-45,
-          np.float32(2.5), np.float64(-3.0), np.int64(-4), np.int32(9), True, np.bool_(False), 1 + 0j]
+          np.float32(2.5), np.float64(-3.0), np.int64(-4), np.int32(9), np.int64(-2 ** 63), np.int64(2 ** 32),
+          np.int32(-2 ** 31), True, np.bool_(False), 1 + 0j]
 
 
 def _outcome(call):
@@ -489,3 +490,6 @@ def test_plain_number_checks_agree_with_the_array_checks(seed):
         q = [float(x) for x in rng.normal(size=4)] if rng.random() < 0.5 else [0.0, 0.0, 0.0, 1.0 + rng.normal() * 1e-3]
         q[rng.integers(0, 4)] = _EDGES[rng.integers(0, len(_EDGES))] if rng.random() < 0.3 else q[0]
         assert _outcome(lambda: V.quat(tuple(q))) == _outcome(lambda: V.quat(_Seq(q))), q
+    # a numpy int squared wraps (2**32 squared is 0 in int64): the norm is taken in floats
+    for q in [(np.int64(2 ** 32), 0, 0, 1), (0, np.int32(2 ** 16), 0, 1), (np.int64(0), 0, 0, np.int64(1))]:
+        assert _outcome(lambda: V.quat(q)) == _outcome(lambda: V.quat(_Seq(q))), q

@@ -39,8 +39,8 @@ def _plain(values, limit):
     """True when every value is a plain float or int, finite, and clearly within ``limit`` (and
     float32's range), so that the numpy checks would pass; False sends them to those checks."""
     bound = _SAFE if limit is None else min(_SAFE, limit)
-    for x in values:
-        if type(x) not in _PLAIN or not abs(x) <= bound:  # NaN fails the comparison
+    for x in values:  # through float: numpy's int64 overflows in abs() (abs(-2**63) < 0)
+        if type(x) not in _PLAIN or not abs(float(x)) <= bound:  # NaN fails the comparison
             return False
     return True
 
@@ -133,7 +133,7 @@ def vec3(value, name="vector", limit=None, unit=""):
 def quat(value, name="rotation"):
     """One unit quaternion (x, y, z, w), renormalised when within the tolerance of unit norm."""
     if type(value) in (tuple, list) and len(value) == 4 and _plain(value, None):
-        n = math.sqrt(sum(x * x for x in value))
+        n = math.sqrt(sum(float(x) * float(x) for x in value))  # floats: numpy ints wrap when squared
         if abs(n - 1.0) <= QUAT_NORMALIZE_TOLERANCE:
             return np.array(value, dtype=np.float64) / n
     a = real_array(value, name, "a quaternion (x, y, z, w)")
@@ -197,7 +197,7 @@ def size(value, name):
 def scalar(value, name, limit=None):
     """One real number, finite in float32 (|x| at most ``limit`` when given); bool, str, bytes,
     complex and arrays of more than one number are refused."""
-    if type(value) in _PLAIN and abs(value) <= (_SAFE if limit is None else min(_SAFE, limit)):
+    if type(value) in _PLAIN and abs(float(value)) <= (_SAFE if limit is None else min(_SAFE, limit)):
         return float(value)
     if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or (
             isinstance(value, np.ndarray) and (value.ndim != 0 or value.dtype.kind not in "fiu")) or (
