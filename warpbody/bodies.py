@@ -611,10 +611,18 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
     return Body(world, i, st.generation[i])
 
 
-@functools.lru_cache(maxsize=4096)
 def shape_constants(shape):
     """A shape's (unit-mass principal inertia, params, type id) as plain tuples: shapes are
-    immutable values, so one create_body per shape computes them."""
+    immutable values, so they are computed once per shape value (a shape that cannot be hashed is
+    computed each time)."""
+    try:
+        return _shape_constants(shape)
+    except TypeError:  # unhashable
+        return _shape_constants.__wrapped__(shape)
+
+
+@functools.lru_cache(maxsize=4096)
+def _shape_constants(shape):
     return (tuple(float(x) for x in shape.principal_inertia(1.0)), tuple(float(x) for x in shape.params()),
             int(shape.type_id))
 
