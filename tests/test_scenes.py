@@ -28,9 +28,11 @@ def test_builders_make_the_documented_bodies_and_joints():
 
 def test_pile_settles_inside_its_pen_and_sleeps():
     """200 unit boxes rained into a 6 × 6 m pen. Measured (sleeping on, 60 Hz): every box asleep by
-    6.7 s (step 402; 4 s before sleeping's drift rule and the overlap lever arms of issue 17: the
-    pile is within 2 mm/s by 5 s, and a late kick restarts its 2 s), centres at most 2.4991 m from the pen's middle along x or z (2.5 m = pressed against a wall), lowest
-    centre 0.4994 m (0.5 m = on the ground), worst resting penetration 1.55 mm."""
+    4.1 s (step 248, 2026-12-17; 6.7 s before that day's narrowphase and solver changes, 4 s before
+    sleeping's drift rule and the overlap lever arms of issue 17: the pile is chaotic, and a late
+    kick restarts its 2 s; a change that left every other test passing moved it to step 562), centres
+    at most 2.4995 m from the pen's middle along x or z (2.5 m = pressed against a wall), lowest
+    centre 0.4992 m (0.5 m = on the ground), worst resting penetration 1.92 mm."""
     w = wb.World()
     s = scenes.pile(w, n=200, inner_half=3.0)
     for _ in range(450):
@@ -43,7 +45,7 @@ def test_pile_settles_inside_its_pen_and_sleeps():
     assert p[:, 1].min() > 0.5 - 0.002  # on the ground, not in it
     c = w.contacts()
     assert len(c.separation) > 200  # a heap: every box rests on something
-    assert c.separation.min() > -0.0025  # no box sunk into another or the ground (measured 1.55 mm)
+    assert c.separation.min() > -0.0025  # no box sunk into another or the ground (measured 1.92 mm)
     # a heap, not a tower of the initial lattice: the boxes fell and packed (tallest centre 8.2 m of
     # the lattice's 12.5 m)
     assert p[:, 1].max() < 9.0
