@@ -236,6 +236,54 @@ def before(t: float, j: int, t_best: float, j_best: int):
     return t < t_best or (t == t_best and j < j_best)
 
 
+@wp.func
+def closer_hit(j: int, a: wp.vec3, u: wp.vec3, best: float, best_body: int, best_n: wp.vec3,
+               ray_group: int, ray_mask: int, exclude_static: int, body_excluded: wp.array(dtype=int),
+               body_position: wp.array(dtype=wp.vec3), body_rotation: wp.array(dtype=wp.quat),
+               body_shape_type: wp.array(dtype=int), body_shape_params: wp.array(dtype=wp.vec4),
+               body_inv_mass: wp.array(dtype=float), body_collision_group: wp.array(dtype=int),
+               body_collision_mask: wp.array(dtype=int)):
+    """The closest hit so far (distance, slot, normal), with body j tested when the filters pass it
+    (ties by slot: the same hit whatever order the bodies come in)."""
+    t = best
+    slot = best_body
+    normal = best_n
+    if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type, body_inv_mass,
+                   body_collision_group, body_collision_mask):
+        r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j], body_shape_params[j])
+        if r[0] >= 0.0 and r[0] <= best:
+            if best_body < 0 or before(r[0], j, best, best_body):
+                t = r[0]
+                slot = j
+                normal = wp.vec3(r[1], r[2], r[3])
+    return t, slot, normal
+
+
+@wp.func
+def inverse_direction(u: wp.vec3):
+    """1 / u per component (0 where u is 0), for the slab tests."""
+    inv_u = wp.vec3(0.0, 0.0, 0.0)
+    for k in range(3):
+        if u[k] != 0.0:
+            inv_u[k] = 1.0 / u[k]
+    return inv_u
+
+
+@wp.func
+def store_closest_hit(i: int, a: wp.vec3, b: wp.vec3, length: float, best: float, best_body: int,
+                      best_n: wp.vec3, hit_body: wp.array(dtype=int), hit_fraction: wp.array(dtype=float),
+                      hit_point: wp.array(dtype=wp.vec3), hit_normal: wp.array(dtype=wp.vec3)):
+    hit_body[i] = best_body
+    if best_body >= 0:
+        hit_fraction[i] = best / length
+        hit_point[i] = a + (best / length) * (b - a)
+        hit_normal[i] = best_n
+    else:  # Bullet leaves the closest-hit fraction at 1
+        hit_fraction[i] = 1.0
+        hit_point[i] = b
+        hit_normal[i] = wp.vec3(0.0, 0.0, 0.0)
+
+
 @wp.kernel
 def compute_ray_aabbs(
     # in:
@@ -313,46 +361,29 @@ def ray_cast_brute(
         best_n = wp.vec3(0.0, 0.0, 0.0)
         if length > 0.0 and wp.isfinite(length):
             u = delta / length
-            inv_u = wp.vec3(0.0, 0.0, 0.0)
-            for k in range(3):
-                if u[k] != 0.0:
-                    inv_u[k] = 1.0 / u[k]
             for leaf in range(tree_count + plane_count[0]):
                 j = int(0)
                 if leaf < tree_count:
                     j = tree_slots[leaf]
                 else:
                     j = plane_slots[leaf - tree_count]
-                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                               body_inv_mass, body_collision_group, body_collision_mask):
-                    near = float(0.0)
-                    if leaf < tree_count:  # planes have no bound: always tested
-                        # the bounding sphere (no rotation read): the ray's closest approach to the
-                        # centre, from the perpendicular offset (no cancellation far away)
-                        rad = shape_bounding_radius(body_shape_type[j], body_shape_params[j]) * 1.0001 + AABB_PAD
-                        c = body_position[j] - a
-                        t = wp.dot(c, u)
-                        off = c - t * u
-                        near = t - rad
-                        if wp.dot(off, off) > rad * rad or t + rad < 0.0:
-                            near = 2.0e30
-                    if near <= best:
-                        r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                                     body_shape_params[j])
-                        if r[0] >= 0.0 and r[0] <= best:
-                            if best_body < 0 or before(r[0], j, best, best_body):
-                                best = r[0]
-                                best_body = j
-                                best_n = wp.vec3(r[1], r[2], r[3])
-        hit_body[i] = best_body
-        if best_body >= 0:  # as ray_cast_closest stores them
-            hit_fraction[i] = best / length
-            hit_point[i] = a + (best / length) * delta
-            hit_normal[i] = best_n
-        else:
-            hit_fraction[i] = 1.0
-            hit_point[i] = b
-            hit_normal[i] = wp.vec3(0.0, 0.0, 0.0)
+                near = float(0.0)
+                if leaf < tree_count:  # planes have no bound: always tested
+                    # the bounding sphere (no rotation read): the ray's closest approach to the
+                    # centre, from the perpendicular offset (no cancellation far away)
+                    rad = shape_bounding_radius(body_shape_type[j], body_shape_params[j]) * 1.0001 + AABB_PAD
+                    c = body_position[j] - a
+                    t = wp.dot(c, u)
+                    off = c - t * u
+                    near = t - rad
+                    if wp.dot(off, off) > rad * rad or t + rad < 0.0:
+                        near = 2.0e30
+                if near <= best:
+                    best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
+                                                        exclude_static, body_excluded, body_position, body_rotation,
+                                                        body_shape_type, body_shape_params, body_inv_mass,
+                                                        body_collision_group, body_collision_mask)
+        store_closest_hit(i, a, b, length, best, best_body, best_n, hit_body, hit_fraction, hit_point, hit_normal)
 
 
 @wp.kernel
@@ -412,24 +443,16 @@ def ray_cast_closest(
         best_n = wp.vec3(0.0, 0.0, 0.0)
         if length > 0.0 and wp.isfinite(length):  # the host refuses longer rays; this keeps u finite
             u = delta / length
-            inv_u = wp.vec3(0.0, 0.0, 0.0)
-            for k in range(3):
-                if u[k] != 0.0:
-                    inv_u[k] = 1.0 / u[k]
+            inv_u = inverse_direction(u)
             if big_linear != 0:  # a handful of bodies outside the grid: their boxes one by one
                 for leaf in range(tree_count):
                     span = ray_aabb(a, u, inv_u, big_lower[leaf], big_upper[leaf])
                     if span[0] <= span[1] and span[1] >= 0.0 and span[0] <= best:
                         j = tree_slots[leaf]
-                        if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                                       body_inv_mass, body_collision_group, body_collision_mask):
-                            r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                                         body_shape_params[j])
-                            if r[0] >= 0.0 and r[0] <= best:
-                                if best_body < 0 or before(r[0], j, best, best_body):
-                                    best = r[0]
-                                    best_body = j
-                                    best_n = wp.vec3(r[1], r[2], r[3])
+                        best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
+                                                            exclude_static, body_excluded, body_position, body_rotation,
+                                                            body_shape_type, body_shape_params, body_inv_mass,
+                                                            body_collision_group, body_collision_mask)
             else:
                 query = wp.bvh_query_ray(bvh, a, u)
                 leaf = int(0)
@@ -437,26 +460,16 @@ def ray_cast_closest(
                     if not wp.bvh_query_next(query, leaf, best):  # max_dist = best: prunes
                         break
                     j = tree_slots[leaf]
-                    if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                                   body_inv_mass, body_collision_group, body_collision_mask):
-                        r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                                     body_shape_params[j])
-                        if r[0] >= 0.0 and r[0] <= best:
-                            if best_body < 0 or before(r[0], j, best, best_body):
-                                best = r[0]
-                                best_body = j
-                                best_n = wp.vec3(r[1], r[2], r[3])
+                    best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
+                                                        exclude_static, body_excluded, body_position, body_rotation,
+                                                        body_shape_type, body_shape_params, body_inv_mass,
+                                                        body_collision_group, body_collision_mask)
             for k in range(plane_count[0]):
                 j = plane_slots[k]
-                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                               body_inv_mass, body_collision_group, body_collision_mask):
-                    r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                                 body_shape_params[j])
-                    if r[0] >= 0.0 and r[0] <= best:
-                        if best_body < 0 or before(r[0], j, best, best_body):
-                            best = r[0]
-                            best_body = j
-                            best_n = wp.vec3(r[1], r[2], r[3])
+                best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
+                                                    exclude_static, body_excluded, body_position, body_rotation,
+                                                    body_shape_type, body_shape_params, body_inv_mass,
+                                                    body_collision_group, body_collision_mask)
             # grid: clip [0, best] to its box
             t0 = float(0.0)
             t1 = float(best)
@@ -521,15 +534,10 @@ def ray_cast_closest(
                         te = wp.max(span[0], t0)
                         if te <= span[1] and te <= best and te >= t_enter - eps and te <= t_exit + eps:
                             j = leaf_slots[leaf]
-                            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                                           body_inv_mass, body_collision_group, body_collision_mask):
-                                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                                             body_shape_params[j])
-                                if r[0] >= 0.0 and r[0] <= best:
-                                    if best_body < 0 or before(r[0], j, best, best_body):
-                                        best = r[0]
-                                        best_body = j
-                                        best_n = wp.vec3(r[1], r[2], r[3])
+                            best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
+                                                                exclude_static, body_excluded, body_position, body_rotation,
+                                                                body_shape_type, body_shape_params, body_inv_mass,
+                                                                body_collision_group, body_collision_mask)
                     t_enter = t_exit
                     # leave the cell through its nearest face; stop once past the best hit
                     if tx <= ty and tx <= tz:
@@ -559,15 +567,7 @@ def ray_cast_closest(
                             tz += dz
                             if cz < 0 or cz >= nz:
                                 walking = 0
-        hit_body[i] = best_body
-        if best_body >= 0:
-            hit_fraction[i] = best / length
-            hit_point[i] = a + (best / length) * delta
-            hit_normal[i] = best_n
-        else:  # Bullet leaves the closest-hit fraction at 1
-            hit_fraction[i] = 1.0
-            hit_point[i] = b
-            hit_normal[i] = wp.vec3(0.0, 0.0, 0.0)
+        store_closest_hit(i, a, b, length, best, best_body, best_n, hit_body, hit_fraction, hit_point, hit_normal)
 
 
 @wp.func
