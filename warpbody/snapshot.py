@@ -174,9 +174,8 @@ def restore_state(world, snapshot):
         raise InvalidArgumentError("the snapshot is from another world: a world restores only its own snapshots "
                                    "(wb.load_world(path) makes a new world from a saved file)")
     host, arrays = snapshot._host, snapshot._arrays
-    taken, here = _substeps_setting(host["pipeline"]), _substeps_setting(world.pipeline.state_host())
-    if taken != here:
-        raise InvalidArgumentError(f"the snapshot was taken with solver_substeps={taken!r}, the world has {here!r}")
+    # (no substeps check: the setting is fixed at construction, and the only worlds sharing an id are a
+    # world and those load_world made from its files, with its settings)
     _joints.JointStorage.check_state_host(host["joints"], world)
     # every check passed: now mutate
     parts = _parts(world)
