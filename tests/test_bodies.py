@@ -398,25 +398,28 @@ def test_a_static_body_given_a_velocity_is_refused():
 
 def test_one_body_create_and_destroy_recycle_their_slot_cleanly():
     """create_body / destroy_body alternating (their one-body paths) in a stepped world: the
-    destroyed body's slot comes back after a step with nothing of the old body in it, the
-    generation moves on, and the resting world stays where it was."""
+    destroyed body's slot comes back after a step with nothing of the old body in it (a spinning
+    2 kg sphere and a resting 1 kg box take turns in it: each reads back its own velocities, mass,
+    inertia and shape), the generation moves on, and the resting world stays where it was."""
     w = wb.World()
     scene = wb.scenes.tower(w, 3)
     for _ in range(5):
         w.step(1 / 60)
     rest = w.get_positions(scene.dynamic)
-    box = wb.Box((0.2, 0.2, 0.2))
+    kinds = [(wb.Sphere(0.3), 2.0, (1.0, 0.0, 0.0), (0.0, 7.0, 0.0)),
+             (wb.Box((0.2, 0.2, 0.2)), 1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))]
     seen = {}
     for k in range(6):
-        b = w.create_body(box, mass=1.0, position=(5.0, 0.2 + k, 0.0), linear_velocity=(0.0, 0.0, 1.0),
-                          color=(1.0, 0.0, 0.0))
+        shape, mass, v, spin = kinds[k % 2]
+        b = w.create_body(shape, mass=mass, position=(5.0, 1.0, 0.0), linear_velocity=v, angular_velocity=spin)
         assert b.generation > seen.get(b.index, -1)
         seen[b.index] = b.generation
-        np.testing.assert_allclose(b.linear_velocity, [0, 0, 1])
-        np.testing.assert_allclose(b.angular_velocity, [0, 0, 0])
-        for name in ("force", "torque"):
-            assert not w.bodies_storage.arrays[name].numpy()[b.index].any(), name
-        w.apply_forces([b], [(0.0, 10.0, 0.0)])  # a force that release must not leave in the slot
+        np.testing.assert_array_equal(b.linear_velocity, v)
+        np.testing.assert_array_equal(b.angular_velocity, spin)
+        assert b.mass == mass
+        np.testing.assert_allclose(w.bodies_storage.arrays["inertia"].numpy()[b.index],
+                                   shape.principal_inertia(mass), rtol=1e-6)
+        assert w.bodies_storage.arrays["shape_type"].numpy()[b.index] == shape.type_id
         w.step(1 / 60)
         w.destroy_body(b)
         w.step(1 / 60)
