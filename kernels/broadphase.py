@@ -16,6 +16,15 @@ Pairs land in a per-body row of ``row_capacity`` slots, sorted by partner, then 
 the rows into a dense list ordered by owner and partner, which the contact solver uses to find
 last step's contacts again. Planes stay out of the tree (their boxes are unbounded) and are tested
 against every querying body.
+
+Rows are kept from step to step (Box2D's enlarged AABBs and move buffer): an awake body's box is
+its swept box grown by a margin, and stays while what it sweeps fits inside, so a body resting or
+jittering in place changes no box. A row is found again only when its body's box or awake state
+changed, or a body whose box overlapped it (before or after its change) changed: those bodies
+query the tree once (``mark_neighbours``) to mark their neighbours. What a row depends on (boxes,
+awake states, filters, joint links, planes) is the same then, so a kept row equals the row a
+query would find now; the host makes every row be found again when it changes bodies, filters or
+links, or restores a snapshot (``requery_all``), and the device does when most bodies changed.
 """
 
 import warp as wp
@@ -59,16 +68,19 @@ def compute_all_aabbs(
     body_angular_velocity: wp.array(dtype=wp.vec3),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    fat_margin: float,
     # out:
     aabb_lower: wp.array(dtype=wp.vec3),
     aabb_upper: wp.array(dtype=wp.vec3),
 ):
-    """Every slot's AABB, before a tree rebuild (between steps)."""
+    """Every slot's AABB, before a tree rebuild (between steps); a box that still fits its body
+    (update_aabbs' test) stays, so a rebuild does not make every awake body's box grow again."""
     for i in range(block_begin(wp.tid(), body_position.shape[0], stride), block_end(wp.tid(), body_position.shape[0], stride)):
         lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
                             body_angular_velocity, body_shape_type, body_shape_params)
-        aabb_lower[i] = lo
-        aabb_upper[i] = hi
+        if not box_fits(lo, hi, aabb_lower[i], aabb_upper[i], fat_margin):
+            aabb_lower[i] = lo
+            aabb_upper[i] = hi
 
 
 @wp.kernel
@@ -76,10 +88,12 @@ def begin_awake_list(
     # out:
     awake_count: wp.array(dtype=int),
     prev_awake_count: wp.array(dtype=int),
+    change_count: wp.array(dtype=int),
 ):
     """Last step's list (plus the bodies its wake pass added) becomes the one to filter."""
     prev_awake_count[0] = awake_count[0]
     awake_count[0] = 0
+    change_count[0] = 0
 
 
 @wp.kernel
@@ -89,15 +103,13 @@ def retire_awake_list(
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
     # out:
-    row_count: wp.array(dtype=int),
     prev_awake_list: wp.array(dtype=int),
 ):
-    """Only last step's awake bodies have rows; they are emptied before the new ones are found."""
+    """Last step's list becomes the one to filter (rows stay: collect_changes empties those of
+    bodies no longer awake)."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
-        i = awake_list[k]
-        row_count[i] = 0
-        prev_awake_list[k] = i
+        prev_awake_list[k] = awake_list[k]
 
 
 @wp.func
@@ -110,10 +122,22 @@ def awake_dynamic(i: int, body_inv_mass: wp.array(dtype=float), body_awake: wp.a
 @wp.func
 def store_aabb(i: int, lo: wp.vec3, hi: wp.vec3, aabb_lower: wp.array(dtype=wp.vec3),
                aabb_upper: wp.array(dtype=wp.vec3), leaf_dirty: wp.array(dtype=int),
-               dirty_count: wp.array(dtype=int), dirty_list: wp.array(dtype=int)):
-    """A box that changed makes its leaf dirty (once, until the next refit)."""
-    if lo == aabb_lower[i] and hi == aabb_upper[i]:
+               dirty_count: wp.array(dtype=int), dirty_list: wp.array(dtype=int),
+               changed: wp.array(dtype=int), changed_lower: wp.array(dtype=wp.vec3),
+               changed_upper: wp.array(dtype=wp.vec3)):
+    """A box that changed makes its leaf dirty (once, until the next refit), and its body changed
+    for the rows (``changed_lower/upper``: every box it had since the rows were last updated)."""
+    old_lo = aabb_lower[i]
+    old_hi = aabb_upper[i]
+    if lo == old_lo and hi == old_hi:
         return
+    if changed[i] == 0:
+        changed[i] = 1
+        changed_lower[i] = wp.min(old_lo, lo)
+        changed_upper[i] = wp.max(old_hi, hi)
+    else:
+        changed_lower[i] = wp.min(changed_lower[i], lo)
+        changed_upper[i] = wp.max(changed_upper[i], hi)
     aabb_lower[i] = lo
     aabb_upper[i] = hi
     if leaf_dirty[i] == 0:
@@ -174,6 +198,10 @@ def build_awake_list(
     leaf_dirty: wp.array(dtype=int),
     dirty_count: wp.array(dtype=int),
     dirty_list: wp.array(dtype=int),
+    changed: wp.array(dtype=int),
+    changed_lower: wp.array(dtype=wp.vec3),
+    changed_upper: wp.array(dtype=wp.vec3),
+    row_awake: wp.array(dtype=int),
 ):
     """The same list from every slot, after the host changed bodies (creation, wakes, states).
     A body the host took out of the simulation (put to sleep, DISABLE_SIMULATION, made static)
@@ -182,12 +210,14 @@ def build_awake_list(
     ordered by the rows, which are per slot."""
     for i in range(block_begin(wp.tid(), body_inv_mass.shape[0], stride), block_end(wp.tid(), body_inv_mass.shape[0], stride)):
         row_count[i] = 0
+        row_awake[i] = 0  # every row is found again (requery_all), whatever they were found with
         if awake_dynamic(i, body_inv_mass, body_awake, body_shape_type):
             awake_list[wp.atomic_add(awake_count, 0, 1)] = i
         elif body_awake_changed[i] != 0:
             lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
                                 body_angular_velocity, body_shape_type, body_shape_params)
-            store_aabb(i, lo, hi, aabb_lower, aabb_upper, leaf_dirty, dirty_count, dirty_list)
+            store_aabb(i, lo, hi, aabb_lower, aabb_upper, leaf_dirty, dirty_count, dirty_list, changed, changed_lower,
+                       changed_upper)
         body_awake_changed[i] = 0
 
 
@@ -195,8 +225,10 @@ def build_awake_list(
 def end_awake_list_rebuild(
     # out:
     rebuild: wp.array(dtype=int),
+    requery_all: wp.array(dtype=int),
 ):
     rebuild[0] = 0
+    requery_all[0] = 1  # the host changed bodies: every row is found again
 
 
 @wp.kernel
@@ -206,6 +238,7 @@ def update_aabbs(
     settling: int,
     dt: wp.array(dtype=float),
     speculative_distance: float,
+    fat_margin: float,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
     # bodies:
@@ -223,13 +256,19 @@ def update_aabbs(
     leaf_dirty: wp.array(dtype=int),
     dirty_count: wp.array(dtype=int),
     dirty_list: wp.array(dtype=int),
+    changed: wp.array(dtype=int),
+    changed_lower: wp.array(dtype=wp.vec3),
+    changed_upper: wp.array(dtype=wp.vec3),
 ):
-    """Swept AABBs of the awake bodies, at the step start. With ``settling`` (at the end of a
-    step): of the bodies on the list whose island has just fallen asleep instead, whose velocity
-    is zero now, so they get their tight AABB in the step that had them awake (build_awake_list
-    does the same for bodies the host takes out). A body at rest keeps that AABB (or the one a
-    rebuild gave it): it cannot move without waking, or without the host marking the tree for a
-    rebuild (teleports, creation, destruction)."""
+    """AABBs of the awake bodies, at the step start: an awake body keeps its box while the box it
+    sweeps this step fits inside, and otherwise gets that swept box grown by ``fat_margin`` (Box2D's
+    enlarged AABBs: a body jittering in place changes no box, so it neither dirties the tree nor
+    makes its neighbours find their pairs again). With ``settling`` (at the end of a step): of the
+    bodies on the list whose island has just fallen asleep instead, whose velocity is zero now, so
+    they get their tight AABB in the step that had them awake (build_awake_list does the same for
+    bodies the host takes out). A body at rest keeps that AABB (or the one a rebuild gave it): it
+    cannot move without waking, or without the host marking the tree for a rebuild (teleports,
+    creation, destruction)."""
     n = awake_count[0]
     for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         i = awake_list[k]
@@ -237,7 +276,130 @@ def update_aabbs(
             continue
         lo, hi = swept_aabb(i, dt[0], speculative_distance, body_position, body_rotation, body_linear_velocity,
                             body_angular_velocity, body_shape_type, body_shape_params)
-        store_aabb(i, lo, hi, aabb_lower, aabb_upper, leaf_dirty, dirty_count, dirty_list)
+        if settling == 0:
+            if box_fits(lo, hi, aabb_lower[i], aabb_upper[i], fat_margin):
+                continue
+            lo = lo - wp.vec3(fat_margin)
+            hi = hi + wp.vec3(fat_margin)
+        store_aabb(i, lo, hi, aabb_lower, aabb_upper, leaf_dirty, dirty_count, dirty_list, changed, changed_lower,
+                   changed_upper)
+
+
+@wp.func
+def box_inside(lo: wp.vec3, hi: wp.vec3, outer_lo: wp.vec3, outer_hi: wp.vec3):
+    return outer_lo[0] <= lo[0] and outer_lo[1] <= lo[1] and outer_lo[2] <= lo[2] and \
+        hi[0] <= outer_hi[0] and hi[1] <= outer_hi[1] and hi[2] <= outer_hi[2]
+
+
+@wp.func
+def box_fits(lo: wp.vec3, hi: wp.vec3, stored_lo: wp.vec3, stored_hi: wp.vec3, fat_margin: float):
+    """The stored box still serves a body that sweeps [lo, hi]: it holds that box and reaches at
+    most two margins past it (a body that slowed down does not keep the box of its fast steps)."""
+    m = wp.vec3(2.0 * fat_margin)
+    return box_inside(lo, hi, stored_lo, stored_hi) and box_inside(stored_lo, stored_hi, lo - m, hi + m)
+
+
+@wp.func
+def note_change(i: int, aw: int, changed: wp.array(dtype=int), changed_lower: wp.array(dtype=wp.vec3),
+                changed_upper: wp.array(dtype=wp.vec3), aabb_lower: wp.array(dtype=wp.vec3),
+                aabb_upper: wp.array(dtype=wp.vec3), row_awake: wp.array(dtype=int), requery: wp.array(dtype=int),
+                change_count: wp.array(dtype=int), change_list: wp.array(dtype=int)):
+    """Body i (awake now: aw = 1) goes on the change list if its box or awake state changed."""
+    if changed[i] != 0 or aw != row_awake[i]:
+        if changed[i] == 0:  # only the awake state changed: the box it has is where it is
+            changed_lower[i] = aabb_lower[i]
+            changed_upper[i] = aabb_upper[i]
+        change_list[wp.atomic_add(change_count, 0, 1)] = i
+        requery[i] = aw
+        changed[i] = 0
+        row_awake[i] = aw
+
+
+@wp.kernel
+def collect_changes(
+    # in:
+    stride: int,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
+    prev_awake_count: wp.array(dtype=int),
+    prev_awake_list: wp.array(dtype=int),
+    # bodies:
+    body_inv_mass: wp.array(dtype=float),
+    body_awake: wp.array(dtype=int),
+    body_shape_type: wp.array(dtype=int),
+    # out:
+    changed: wp.array(dtype=int),
+    changed_lower: wp.array(dtype=wp.vec3),
+    changed_upper: wp.array(dtype=wp.vec3),
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    row_awake: wp.array(dtype=int),
+    row_count: wp.array(dtype=int),
+    requery: wp.array(dtype=int),
+    change_count: wp.array(dtype=int),
+    change_list: wp.array(dtype=int),
+):
+    """The bodies whose box or awake state changed since the rows were last updated (their own
+    rows and their neighbours' are found again). Only bodies on this step's awake list or last
+    step's can have changed on the device (settling boxes are last step's awake bodies; the host's
+    changes rebuild the list and find every row again); those no longer awake lose their rows."""
+    for k in range(block_begin(wp.tid(), awake_count[0], stride), block_end(wp.tid(), awake_count[0], stride)):
+        note_change(awake_list[k], 1, changed, changed_lower, changed_upper, aabb_lower, aabb_upper, row_awake,
+                    requery, change_count, change_list)
+    n = prev_awake_count[0]
+    for k in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        i = prev_awake_list[k]
+        if awake_dynamic(i, body_inv_mass, body_awake, body_shape_type):
+            continue  # on this step's list too
+        row_count[i] = 0
+        note_change(i, 0, changed, changed_lower, changed_upper, aabb_lower, aabb_upper, row_awake, requery,
+                    change_count, change_list)
+
+
+@wp.kernel
+def mark_neighbours(
+    # in:
+    stride: int,
+    bvh: wp.uint64,
+    awake_count: wp.array(dtype=int),
+    change_count: wp.array(dtype=int),
+    change_list: wp.array(dtype=int),
+    changed_lower: wp.array(dtype=wp.vec3),
+    changed_upper: wp.array(dtype=wp.vec3),
+    leaf_dirty: wp.array(dtype=int),
+    dirty_count: wp.array(dtype=int),
+    dirty_list: wp.array(dtype=int),
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
+    # out:
+    requery: wp.array(dtype=int),
+    requery_all: wp.array(dtype=int),
+):
+    """Each changed body's neighbours (boxes overlapping any box it had since the rows were last
+    updated: where it was when they paired with it, and where it is) find their rows again. When
+    more than half the awake bodies changed, every row is found again instead (one query each,
+    not two for most)."""
+    nc = change_count[0]
+    if requery_all[0] != 0:
+        return
+    if 2 * nc > awake_count[0]:
+        if wp.tid() == 0:
+            requery_all[0] = 1
+        return
+    nd = dirty_count[0]
+    for k in range(block_begin(wp.tid(), nc, stride), block_end(wp.tid(), nc, stride)):
+        c = change_list[k]
+        lo = changed_lower[c]
+        hi = changed_upper[c]
+        query = wp.bvh_query_aabb(bvh, lo, hi)
+        j = int(0)
+        while wp.bvh_query_next(query, j):
+            if leaf_dirty[j] == 0:
+                requery[j] = 1
+        for m in range(nd):
+            j = dirty_list[m]
+            if aabbs_overlap(lo, hi, aabb_lower[j], aabb_upper[j]):
+                requery[j] = 1
 
 
 @wp.kernel
@@ -326,12 +488,11 @@ def linked(i: int, j: int, linked_counts: wp.array(dtype=int), linked_keys: wp.a
 
 
 @wp.func
-def add_candidate(i: int, j: int, c: int, base: int, row_capacity: int, margin: float,
+def add_candidate(i: int, j: int, c: int, base: int, row_capacity: int,
                   body_inv_mass: wp.array(dtype=float), body_awake: wp.array(dtype=int),
                   body_shape_type: wp.array(dtype=int), body_collision_group: wp.array(dtype=int),
                   body_collision_mask: wp.array(dtype=int), linked_count: wp.array(dtype=int),
-                  linked_keys: wp.array(dtype=wp.int64), row_pairs: wp.array(dtype=int),
-                  row_margin: wp.array(dtype=float)):
+                  linked_keys: wp.array(dtype=wp.int64), row_pairs: wp.array(dtype=int)):
     """Puts j in owner i's row when i owns the pair and the filters let it be; returns the new
     count (which may pass row_capacity: the host then grows the rows and re-runs the step)."""
     if not pair_wanted(i, j, body_inv_mass, body_awake) or body_shape_type[j] == SHAPE_NONE:
@@ -342,7 +503,6 @@ def add_candidate(i: int, j: int, c: int, base: int, row_capacity: int, margin: 
         return c
     if c < row_capacity:
         row_pairs[base + c] = j
-        row_margin[base + c] = margin
     return c + 1
 
 
@@ -358,8 +518,7 @@ def find_pairs(
     stride: int,
     bvh: wp.uint64,
     row_capacity: int,
-    dt: wp.array(dtype=float),
-    speculative_distance: float,
+    requery_all: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
     leaf_dirty: wp.array(dtype=int),
@@ -374,7 +533,6 @@ def find_pairs(
     # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
-    body_linear_velocity: wp.array(dtype=wp.vec3),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
     body_inv_mass: wp.array(dtype=float),
@@ -382,21 +540,25 @@ def find_pairs(
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
     # out:
+    requery: wp.array(dtype=int),
     row_pairs: wp.array(dtype=int),
-    row_margin: wp.array(dtype=float),
     row_count: wp.array(dtype=int),
     row_overflow: wp.array(dtype=int),
 ):
-    """Row of each awake body: clean leaves from the tree, dirty ones from the dirty list, then
-    the planes; sorted by partner, so the pair order does not depend on the traversal."""
+    """Row of each awake body that must find its pairs again (``requery``, or all of them): clean
+    leaves from the tree, dirty ones from the dirty list, then the planes; sorted by partner, so
+    the pair order does not depend on the traversal. The other rows stay as they are: nothing
+    that made them changed."""
     na = awake_count[0]
     nd = dirty_count[0]
-    h = dt[0]
+    every = requery_all[0] != 0
     for k in range(block_begin(wp.tid(), na, stride), block_end(wp.tid(), na, stride)):
         i = awake_list[k]
+        if not every and requery[i] == 0:
+            continue
+        requery[i] = 0
         lo = aabb_lower[i]
         hi = aabb_upper[i]
-        vi = body_linear_velocity[i]
         base = i * row_capacity
         c = int(0)
         query = wp.bvh_query_aabb(bvh, lo, hi)
@@ -404,37 +566,29 @@ def find_pairs(
         while wp.bvh_query_next(query, j):
             if leaf_dirty[j] != 0:
                 continue  # its leaf is stale: the dirty list has it
-            c = add_candidate(i, j, c, base, row_capacity,
-                              speculative_distance + h * wp.length(vi - body_linear_velocity[j]),
-                              body_inv_mass, body_awake, body_shape_type, body_collision_group,
-                              body_collision_mask, linked_count, linked_keys, row_pairs, row_margin)
+            c = add_candidate(i, j, c, base, row_capacity, body_inv_mass, body_awake, body_shape_type,
+                              body_collision_group, body_collision_mask, linked_count, linked_keys, row_pairs)
         for m in range(nd):
             j = dirty_list[m]
             if aabbs_overlap(lo, hi, aabb_lower[j], aabb_upper[j]):
-                c = add_candidate(i, j, c, base, row_capacity,
-                                  speculative_distance + h * wp.length(vi - body_linear_velocity[j]),
-                                  body_inv_mass, body_awake, body_shape_type, body_collision_group,
-                                  body_collision_mask, linked_count, linked_keys, row_pairs, row_margin)
+                c = add_candidate(i, j, c, base, row_capacity, body_inv_mass, body_awake, body_shape_type,
+                                  body_collision_group, body_collision_mask, linked_count, linked_keys, row_pairs)
         for m in range(plane_count[0]):
             j = plane_slots[m]
             if aabb_plane_distance(lo, hi, body_position[j], body_rotation[j], body_shape_params[j]) < 0.0:
-                c = add_candidate(i, j, c, base, row_capacity, speculative_distance + h * wp.length(vi),
-                                  body_inv_mass, body_awake, body_shape_type, body_collision_group,
-                                  body_collision_mask, linked_count, linked_keys, row_pairs, row_margin)
+                c = add_candidate(i, j, c, base, row_capacity, body_inv_mass, body_awake, body_shape_type,
+                                  body_collision_group, body_collision_mask, linked_count, linked_keys, row_pairs)
         if c > row_capacity:
             wp.atomic_max(row_overflow, 0, c)
             c = row_capacity
         # insertion sort by partner slot (rows are short)
         for a in range(1, c):
             pj = row_pairs[base + a]
-            pm = row_margin[base + a]
             q = a - 1
             while q >= 0 and row_pairs[base + q] > pj:
                 row_pairs[base + q + 1] = row_pairs[base + q]
-                row_margin[base + q + 1] = row_margin[base + q]
                 q -= 1
             row_pairs[base + q + 1] = pj
-            row_margin[base + q + 1] = pm
         row_count[i] = c
 
 
@@ -444,19 +598,24 @@ def compact_pairs(
     stride: int,
     row_capacity: int,
     pair_capacity: int,
+    dt: wp.array(dtype=float),
+    speculative_distance: float,
     awake_count: wp.array(dtype=int),
     awake_list: wp.array(dtype=int),
     row_pairs: wp.array(dtype=int),
-    row_margin: wp.array(dtype=float),
     row_count: wp.array(dtype=int),
     row_offset: wp.array(dtype=int),
+    # bodies:
+    body_linear_velocity: wp.array(dtype=wp.vec3),
     # out:
+    requery_all: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     pair_margin: wp.array(dtype=float),
     pair_count: wp.array(dtype=int),
     pair_overflow: wp.array(dtype=int),
 ):
-    """Rows → dense pairs (ordered by owner). row_offset is the exclusive scan of row_count over
+    """Rows → dense pairs (ordered by owner), each with its speculative distance for this step
+    (what the two bodies can close in it). row_offset is the exclusive scan of row_count over
     every slot; only awake bodies have rows."""
     if wp.tid() == 0:
         nb = row_count.shape[0]
@@ -464,13 +623,17 @@ def compact_pairs(
         pair_count[0] = wp.min(total, pair_capacity)
         if total > pair_capacity:
             pair_overflow[0] = total
+        requery_all[0] = 0
+    h = dt[0]
     na = awake_count[0]
     for k in range(block_begin(wp.tid(), na, stride), block_end(wp.tid(), na, stride)):
         i = awake_list[k]
         n = row_count[i]
         start = row_offset[i]
+        vi = body_linear_velocity[i]
         for c in range(n):
             q = start + c
             if q < pair_capacity:
-                pairs[q] = wp.vec2i(i, row_pairs[i * row_capacity + c])
-                pair_margin[q] = row_margin[i * row_capacity + c]
+                j = row_pairs[i * row_capacity + c]
+                pairs[q] = wp.vec2i(i, j)
+                pair_margin[q] = speculative_distance + h * wp.length(vi - body_linear_velocity[j])

@@ -13,7 +13,7 @@ Accumulated impulses (not increments) are clamped: normal ≥ 0, friction inside
 
 import warp as wp
 
-from .common import block_begin, block_end, cap_speed, rotate_by, world_inv_inertia_mul
+from .common import block_begin, block_end, cap_speed, rotate_by
 from .constraint_graph import BATCH_LANES as LANES
 from .constraint_graph import OVERFLOW_COLOR
 
@@ -46,19 +46,6 @@ def tangent_basis(n: wp.vec3):
     else:
         t = wp.vec3(0.0, n[2], -n[1])
     return wp.normalize(t)
-
-
-@wp.func
-def effective_mass(inv_ma: float, inv_mb: float, qa: wp.quat, qb: wp.quat, inv_ia: wp.vec3,
-                   inv_ib: wp.vec3, ra: wp.vec3, rb: wp.vec3, d: wp.vec3):
-    rna = wp.cross(ra, d)
-    rnb = wp.cross(rb, d)
-    k = inv_ma + inv_mb + wp.dot(rna, world_inv_inertia_mul(qa, inv_ia, rna)) + wp.dot(
-        rnb, world_inv_inertia_mul(qb, inv_ib, rnb)
-    )
-    if k > 0.0:
-        return 1.0 / k
-    return 0.0
 
 
 ANCHOR_SLACK = wp.constant(0.02)  # m: how far past a body's own point the midpoint may lie (lever_arms)
@@ -944,12 +931,16 @@ def solve_contact_positions(
             break
         a, b, ima, imb = manifold_bodies(p, pairs, manifold_inv_mass)
         n = manifold_normal[p]
-        iia = body_inv_inertia[a] * wp.where(ima > 0.0, 1.0, 0.0)
-        iib = body_inv_inertia[b] * wp.where(imb > 0.0, 1.0, 0.0)
         xa = body_position[a]
         xb = body_position[b]
         qa = body_rotation[a]
         qb = body_rotation[b]
+        # rotations and world inverse inertias once per manifold, not per point (matrix products
+        # instead of ten quaternion rotations a point)
+        Ra = wp.quat_to_matrix(qa)
+        Rb = wp.quat_to_matrix(qb)
+        Ia = Ra * wp.diag(body_inv_inertia[a] * wp.where(ima > 0.0, 1.0, 0.0)) * wp.transpose(Ra)
+        Ib = Rb * wp.diag(body_inv_inertia[b] * wp.where(imb > 0.0, 1.0, 0.0)) * wp.transpose(Rb)
         # block-Jacobi over the manifold's points: every point sees the same poses, so the
         # correction does not depend on the order of the points (a fixed order would tilt the box)
         count = manifold_point_count[p]
@@ -959,18 +950,23 @@ def solve_contact_positions(
         drb = wp.vec3(0.0)
         for j in range(count):
             s = p * MAX_POINTS + j
-            pa = xa + wp.quat_rotate(qa, contact_local_a[s])
-            pb = xb + wp.quat_rotate(qb, contact_local_b[s])
+            pa = xa + Ra * contact_local_a[s]
+            pb = xb + Rb * contact_local_b[s]
             sep = wp.dot(pb - pa, n)
             C = wp.clamp(baumgarte * (sep + linear_slop), -max_correction, 0.0)
             if C < 0.0:
                 ra, rb = lever_arms(pa, pb, xa, xb, n)
-                m = effective_mass(ima, imb, qa, qb, iia, iib, ra, rb, n)
-                P = (-C * m) * n
-                dxa = dxa - ima * P
-                dra = dra - world_inv_inertia_mul(qa, iia, wp.cross(ra, P))
-                dxb = dxb + imb * P
-                drb = drb + world_inv_inertia_mul(qb, iib, wp.cross(rb, P))
+                rna = wp.cross(ra, n)
+                rnb = wp.cross(rb, n)
+                ma = Ia * rna
+                mb = Ib * rnb
+                kn = ima + imb + wp.dot(rna, ma) + wp.dot(rnb, mb)
+                if kn > 0.0:
+                    lam = -C / kn  # the impulse along n; I⁻¹(r × λn) = λ I⁻¹(r × n)
+                    dxa = dxa - (ima * lam) * n
+                    dra = dra - lam * ma
+                    dxb = dxb + (imb * lam) * n
+                    drb = drb + lam * mb
         # summed, not averaged: for a face the point masses add up to the body's (4 corners of a
         # cube resting flat each carry a quarter), so the sum moves it by exactly β·C
         xa = xa + dxa

@@ -129,3 +129,25 @@ def test_sleeping_can_be_switched():
     sim.step()
     assert sim.sleeping_count() == 0
     sim.close()
+
+
+def test_head_to_head_interleaves_and_reports_ratios(tmp_path):
+    """Smoke test of bench/head_to_head.py (never pass/fail on speed): every engine got every
+    round's chunk, and each warpbody row carries the median of the per-round ratios."""
+    import json
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = tmp_path / "h2h.json"
+    cmd = [sys.executable, os.path.join(root, "bench", "head_to_head.py"), "--scenes", "tower20", "--rounds", "3",
+           "--frames", "2", "--substeps", "2,auto", "--out", str(out)]
+    p = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-4000:]
+    engines = json.loads(out.read_text())["scenes"]["tower20"]["engines"]
+    assert set(engines) == {"warpbody_2", "warpbody_auto", "physx_pgs_4_1"}
+    for label, row in engines.items():
+        assert len(row["chunks_ms"]) == 3 and all(t > 0 for t in row["chunks_ms"]), label
+    for label in ("warpbody_2", "warpbody_auto"):
+        ratios = np.array(engines[label]["chunks_ms"]) / np.array(engines["physx_pgs_4_1"]["chunks_ms"])
+        assert engines[label]["ratio_median"] == np.median(ratios)
+    assert engines["warpbody_2"]["substeps"] == 2

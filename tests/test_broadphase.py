@@ -255,3 +255,92 @@ def test_a_body_the_host_takes_out_of_the_simulation_keeps_an_aabb_around_it():
         w.step(1 / 60)
         deepest = max(deepest, face - (probe.position[0] - 0.1))
     assert deepest < 0.005
+
+
+def _touching(world, a, b):
+    c = world.contacts()
+    return bool(np.any(((c.body_a == a.index) & (c.body_b == b.index)) | ((c.body_a == b.index) & (c.body_b == a.index))))
+
+
+def _pairs(world):
+    c = world.contacts_buffers
+    return c.pairs.numpy()[: int(c.pair_count.numpy()[0])].copy()
+
+
+def _each_step_twice(w, steps, act=lambda i: None):
+    """Steps w, each twice from the same state: with the rows the world kept, and after a restore
+    (which makes every body find its row again); the two must agree bit for bit."""
+    for i in range(steps):
+        act(i)
+        snap = w.save_state()
+        w.step(1 / 60)
+        kept, kept_pairs = w.state_hash(), _pairs(w)
+        w.restore_state(snap)
+        w.step(1 / 60)
+        assert w.state_hash() == kept, f"step {i}"
+        np.testing.assert_array_equal(_pairs(w), kept_pairs, err_msg=f"step {i}")
+
+
+def test_rows_kept_from_step_to_step_give_the_step_fresh_rows_give():
+    """Each awake body keeps its row of candidate pairs while no box or awake state near it
+    changed. A pile of 60 falls and settles (enough moving bodies that the tree is refitted, so
+    neighbours are found through it as well as through the dirty list), then a ball hits it."""
+    w = wb.World()
+    wb.scenes.pile(w, 60, inner_half=2.0)
+    _each_step_twice(w, 260, lambda i: i == 170 and w.create_body(
+        wb.Sphere(0.3), mass=5.0, position=(0.0, 3.0, -1.5), linear_velocity=(0.0, -2.0, 8.0)))
+
+
+def test_kept_rows_follow_a_wake_in_place():
+    """A sleeping pile woken by a dropped ball: its bodies wake where they slept (their boxes do
+    not change), and their rows and their neighbours' must be found again. 25 boxes kept awake on
+    a stand nearby make the wake a minority of the awake bodies (when most bodies changed, every
+    row is found again instead)."""
+    w = wb.World()
+    scene = wb.scenes.pile(w, 20, inner_half=2.0)
+    w.create_body(wb.Box((4.0, 0.5, 4.0)), mass=0.0, position=(20.0, -0.5, 0.0))
+    grid = np.stack(np.meshgrid(np.arange(5), np.arange(5), indexing="ij"), -1).reshape(-1, 2) * 1.5
+    others = w.create_bodies(wb.Box((0.5, 0.5, 0.5)), masses=1.0,
+                             positions=np.column_stack([17.0 + grid[:, 0], np.full(25, 0.5), -3.0 + grid[:, 1]]))
+    w.set_activation_states(others, wb.DISABLE_DEACTIVATION)
+    for _ in range(340):
+        w.step(1 / 60)
+    assert np.all(w.get_activation_states(scene.dynamic) == wb.ISLAND_SLEEPING)
+    w.create_body(wb.Sphere(0.3), mass=5.0, position=(0.3, 8.0, 0.2), linear_velocity=(0.0, -6.0, 0.0))
+    _each_step_twice(w, 80)
+    assert np.any(w.get_activation_states(scene.dynamic) == wb.ACTIVE_TAG)
+
+
+def test_a_resting_world_finds_no_pair_again():
+    """Bodies at rest keep their boxes (they jitter inside them), so no row is found again."""
+    w = wb.World(sleeping=False)
+    wb.scenes.islands(w, 4, 4)
+    for _ in range(90):
+        w.step(1 / 60)
+    pairs = _pairs(w)
+    for _ in range(30):
+        w.step(1 / 60)
+        assert int(w.broadphase.change_count.numpy()[0]) == 0
+    np.testing.assert_array_equal(_pairs(w), pairs)
+
+
+def test_filters_and_joint_links_changed_between_steps_reach_kept_rows():
+    w = wb.World(gravity=(0, 0, 0), sleeping=False)
+    a = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0, 2, 0))
+    b = w.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(1.0, 2, 0))  # faces touching
+    for _ in range(5):
+        w.step(1 / 60)
+    assert _touching(w, a, b)
+    b.collision_mask = 0
+    w.step(1 / 60)
+    assert not _touching(w, a, b)
+    b.collision_mask = wb.ALL_FILTER
+    w.step(1 / 60)
+    assert _touching(w, a, b)
+    c = w.add_constraint(wb.Generic6DofConstraint(a, wb.Transform((0.5, 0, 0)), b, wb.Transform((-0.5, 0, 0))),
+                         disable_collisions_between_linked_bodies=True)
+    w.step(1 / 60)
+    assert not _touching(w, a, b)
+    w.remove_constraint(c)
+    w.step(1 / 60)
+    assert _touching(w, a, b)

@@ -761,6 +761,8 @@ def set_batch(world, name, values, idx):
     st.write(name, idx, vals)
     if name == "restitution":
         world.pipeline.note_restitution(vals)
+    if name in ("collision_group", "collision_mask"):
+        world.pipeline.forget_pairs()
     if name in ("position", "rotation", "linear_velocity", "angular_velocity"):
         island.wake(world, idx)
     if name in ("position", "rotation"):  # a teleport: no interpolation smear across it

@@ -5,8 +5,19 @@ Buffers (capacity = body capacity B, row capacity K):
 =============  ============  =====  ===========================================================
 buffer         shape         dtype  meaning
 =============  ============  =====  ===========================================================
-aabb_lower     (B,)          vec3   m, swept world AABB (far away for free slots and planes)
+aabb_lower     (B,)          vec3   m, world AABB: an awake body's swept box grown by FAT_MARGIN when it
+                                    last outgrew the one before; a resting body's tight box (far away
+                                    for free slots and planes)
 aabb_upper     (B,)          vec3   m
+changed        (B,)          int32  1: the box changed since the rows were last updated
+changed_lower  (B,)          vec3   m, the union of every box it had since then (its neighbours then
+changed_upper  (B,)          vec3   m and now: they find their rows again)
+row_awake      (B,)          int32  1: the body was awake when the rows were last updated
+change_count   (1,)          int32  bodies whose box or awake state changed since then
+change_list    (B,)          int32  those bodies (first change_count[0] entries)
+requery        (B,)          int32  1: the body's row must be found again this step
+requery_all    (1,)          int32  1: every awake body's row is found again (the host changed
+                                    bodies, filters or joint links; a snapshot was restored)
 leaf_dirty     (B,)          int32  1: the AABB changed since the tree was last refitted or rebuilt
 dirty_list     (B,)          int32  those bodies (first dirty_count[0] entries); queries test them
                                     by brute force, and a refit empties the list
@@ -14,9 +25,9 @@ dirty_count    (1,)          int32
 refit_needed   (1,)          int32  1 in a step whose dirty list outgrew refit_threshold
 refit_count    (1,)          int32  refits since the last rebuild (the host rebuilds a refitted
                                     tree now and then: refits keep a topology that degrades)
-row_pairs      (B·K,)        int32  partner slots found by body i, in row i
-row_margin     (B·K,)        f32    m, speculative distance of each candidate pair
-row_count      (B,)          int32  candidates in row i (≤ K)
+row_pairs      (B·K,)        int32  partner slots found by body i, in row i (kept from step to step
+                                    while nothing near it changed)
+row_count      (B,)          int32  candidates in row i (≤ K); 0 for bodies not awake
 row_offset     (B,)          int32  exclusive scan of row_count: where row i lands in the pairs
 row_overflow   (1,)          int32  largest row seen this step when one exceeded K (else 0)
 awake_count    (1,)          int32  awake dynamic bodies this step
@@ -45,6 +56,7 @@ if TYPE_CHECKING:
     from .joints import JointStorage
 
 SPECULATIVE_DISTANCE = 0.02  # m: Box2D's 4 × linear slop
+FAT_MARGIN = 0.01  # m: how far an awake body's box reaches past what it sweeps (measured: bench/RESULTS.md)
 
 
 def refit_threshold(body_capacity):
@@ -68,6 +80,8 @@ class Broadphase:
         self.dirty_count = wp.zeros(1, dtype=int, device=device)
         self.refit_needed = wp.zeros(1, dtype=int, device=device)
         self.refit_count = wp.zeros(1, dtype=int, device=device)
+        self.change_count = wp.zeros(1, dtype=int, device=device)
+        self.requery_all = wp.ones(1, dtype=int, device=device)
         self.resize(body_capacity)
 
     def resize(self, body_capacity, row_capacity=None):
@@ -84,6 +98,12 @@ class Broadphase:
             self.prev_awake = wp.zeros(B, dtype=int, device=d)
             self.leaf_dirty = wp.zeros(B, dtype=int, device=d)
             self.dirty_list = wp.zeros(B, dtype=int, device=d)
+            self.changed = wp.zeros(B, dtype=int, device=d)
+            self.changed_lower = wp.zeros(B, dtype=wp.vec3, device=d)
+            self.changed_upper = wp.zeros(B, dtype=wp.vec3, device=d)
+            self.row_awake = wp.zeros(B, dtype=int, device=d)
+            self.requery = wp.zeros(B, dtype=int, device=d)
+            self.change_list = wp.zeros(B, dtype=int, device=d)
             self.awake_count.zero_()
             self.list_rebuild.fill_(1)
             self.dirty_count.zero_()
@@ -95,7 +115,7 @@ class Broadphase:
             self.bvh = wp.Bvh(self.aabb_lower, self.aabb_upper)
             self.body_capacity = B
         self.row_pairs = wp.zeros(B * K, dtype=int, device=d)
-        self.row_margin = wp.zeros(B * K, dtype=float, device=d)
+        self.requery_all.fill_(1)  # the rows are new (empty)
 
     def set_planes(self, slots):
         slots = np.asarray(slots, dtype=np.int32)
@@ -113,24 +133,46 @@ class Broadphase:
         self._list_awake_bodies(bodies, dt, threads)
         self._update_aabbs(bodies, dt, threads, settling=False)
         self._refit_if_needed(bodies, threads)
+        # rows are kept from step to step: only bodies whose box or awake state changed, and the
+        # bodies near them, find theirs again (a pile at rest queries nothing)
+        wp.launch(k.collect_changes, dim=threads,
+                  inputs=[threads, self.awake_count, self.awake_list, self.prev_awake_count, self.prev_awake,
+                          bodies.inv_mass, bodies.awake, bodies.shape_type],
+                  outputs=[self.changed, self.changed_lower, self.changed_upper, self.aabb_lower, self.aabb_upper,
+                           self.row_awake, self.row_count, self.requery, self.change_count, self.change_list],
+                  device=d)
+        wp.launch(k.mark_neighbours, dim=threads,
+                  inputs=[threads, self.bvh.id, self.awake_count, self.change_count, self.change_list,
+                          self.changed_lower, self.changed_upper, self.leaf_dirty, self.dirty_count, self.dirty_list,
+                          self.aabb_lower, self.aabb_upper],
+                  outputs=[self.requery, self.requery_all], device=d)
         wp.launch(
             k.find_pairs, dim=threads,
-            inputs=[threads, self.bvh.id, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.awake_count,
+            inputs=[threads, self.bvh.id, self.row_capacity, self.requery_all, self.awake_count,
                     self.awake_list, self.leaf_dirty, self.dirty_count, self.dirty_list, self.aabb_lower,
                     self.aabb_upper, self.plane_count, self.plane_slots, joints.linked_counts, joints.linked_keys,
-                    bodies.position, bodies.rotation, bodies.linear_velocity, bodies.shape_type, bodies.shape_params,
+                    bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
                     bodies.inv_mass, bodies.awake, bodies.collision_group, bodies.collision_mask],
-            outputs=[self.row_pairs, self.row_margin, self.row_count, self.row_overflow],
+            outputs=[self.requery, self.row_pairs, self.row_count, self.row_overflow],
             device=d,
         )
         wp.utils.array_scan(self.row_count, self.row_offset, inclusive=False)
         wp.launch(
             k.compact_pairs, dim=threads,
-            inputs=[threads, self.row_capacity, contacts.capacity, self.awake_count, self.awake_list,
-                    self.row_pairs, self.row_margin, self.row_count, self.row_offset],
-            outputs=[contacts.pairs, contacts.pair_margin, contacts.pair_count, contacts.pair_overflow],
+            inputs=[threads, self.row_capacity, contacts.capacity, dt, SPECULATIVE_DISTANCE, self.awake_count,
+                    self.awake_list, self.row_pairs, self.row_count, self.row_offset, bodies.linear_velocity],
+            outputs=[self.requery_all, contacts.pairs, contacts.pair_margin, contacts.pair_count,
+                     contacts.pair_overflow],
             device=d,
         )
+
+    def forget_rows(self) -> None:
+        """The next step finds every awake body's row again (between steps: the host changed what
+        pairs depend on without rebuilding the awake list, or restored a snapshot). What the rows
+        were found with is forgotten too: after a restore it is another run's (a body that wakes in
+        the step's second pass must be seen to change)."""
+        self.requery_all.fill_(1)
+        self.row_awake.zero_()
 
     def settle(self, bodies: BodyStorage, dt: wp.array) -> None:
         """After the islands stage: bodies that fell asleep in this step get their tight AABB."""
@@ -141,18 +183,20 @@ class Broadphase:
     def _update_aabbs(self, bodies: BodyStorage, dt: wp.array, threads: int, settling: bool) -> None:
         wp.launch(
             k.update_aabbs, dim=threads,
-            inputs=[threads, int(settling), dt, SPECULATIVE_DISTANCE, self.awake_count, self.awake_list,
+            inputs=[threads, int(settling), dt, SPECULATIVE_DISTANCE, FAT_MARGIN, self.awake_count, self.awake_list,
                     bodies.position, bodies.rotation, bodies.linear_velocity, bodies.angular_velocity,
                     bodies.inv_mass, bodies.awake, bodies.shape_type, bodies.shape_params],
-            outputs=[self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count, self.dirty_list],
+            outputs=[self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count, self.dirty_list,
+                     self.changed, self.changed_lower, self.changed_upper],
             device=self.device,
         )
 
     def _list_awake_bodies(self, bodies: BodyStorage, dt: wp.array, threads: int) -> None:
         d = self.device
         wp.launch(k.retire_awake_list, dim=threads, inputs=[threads, self.awake_count, self.awake_list],
-                  outputs=[self.row_count, self.prev_awake], device=d)
-        wp.launch(k.begin_awake_list, dim=1, outputs=[self.awake_count, self.prev_awake_count], device=d)
+                  outputs=[self.prev_awake], device=d)
+        wp.launch(k.begin_awake_list, dim=1, outputs=[self.awake_count, self.prev_awake_count, self.change_count],
+                  device=d)
         wp.launch(k.filter_awake_list, dim=threads,
                   inputs=[threads, self.list_rebuild, self.prev_awake_count, self.prev_awake, bodies.inv_mass,
                           bodies.awake, bodies.shape_type],
@@ -165,8 +209,9 @@ class Broadphase:
                               bodies.shape_type, bodies.shape_params],
                       outputs=[bodies.awake_changed, self.row_count, self.awake_count, self.awake_list,
                                self.aabb_lower, self.aabb_upper, self.leaf_dirty, self.dirty_count,
-                               self.dirty_list], device=d)
-            wp.launch(k.end_awake_list_rebuild, dim=1, outputs=[self.list_rebuild], device=d)
+                               self.dirty_list, self.changed, self.changed_lower, self.changed_upper,
+                               self.row_awake], device=d)
+            wp.launch(k.end_awake_list_rebuild, dim=1, outputs=[self.list_rebuild, self.requery_all], device=d)
 
         wp.capture_if(self.list_rebuild, on_true=rebuild)
 
@@ -187,8 +232,9 @@ class Broadphase:
              "prev_awake_count", "list_rebuild", "plane_slots", "plane_count")
 
     def state_arrays(self):
-        """The buffers that carry state across steps: all but the candidate rows (row_pairs,
-        row_margin: each step's query fills an awake body's row before anything reads it)."""
+        """The buffers that carry state across steps: all but the candidate rows (row_pairs: after
+        a restore every awake body finds its row again, ``forget_rows``) and the bookkeeping of what
+        changed since they were found."""
         return {name: getattr(self, name) for name in self.STATE}
 
     def state_host(self):
@@ -225,7 +271,7 @@ class Broadphase:
         wp.launch(
             k.compute_all_aabbs, dim=threads,
             inputs=[threads, dt, SPECULATIVE_DISTANCE, bodies.position, bodies.rotation, bodies.linear_velocity,
-                    bodies.angular_velocity, bodies.shape_type, bodies.shape_params],
+                    bodies.angular_velocity, bodies.shape_type, bodies.shape_params, FAT_MARGIN],
             outputs=[self.aabb_lower, self.aabb_upper], device=self.device,
         )
         self.bvh.rebuild()

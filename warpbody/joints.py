@@ -724,6 +724,8 @@ class JointStorage:
         self.linked_counts = wp.zeros(1, dtype=int, device=device)  # [linked_count], read by the broadphase
         self.linked_count = 0
         self._linked = np.zeros(0, np.int64)  # host copy of the keys in use
+        self._published_links = self._linked  # the keys on the device
+        self.links_version = 0  # +1 whenever the published keys change
         self._linked_capacity = 0  # the body capacity the keys were made with (min·capacity + max)
         # the coloring, kept between changes so adding a joint colors only it: per row its color
         # and which of its bodies are dynamic, per dynamic body the bit mask of its colors
@@ -839,8 +841,11 @@ class JointStorage:
         bodies (greedy: no two joints of a color share a dynamic body; the others keep theirs, so
         adding a joint costs O(1) and the rows' order changes only by it), add their linked pairs,
         then publish; True when the step graph must be captured again (a buffer was replaced)."""
-        if body_capacity != self._linked_capacity:
-            self.relink(body_capacity)
+        # a new body capacity renumbers every key, these joints' too (they are in self.constraints
+        # already: adding their keys again kept a duplicate, and removing the joint later left its
+        # bodies unable to collide)
+        relinked = body_capacity != self._linked_capacity
+        replaced = self.relink(body_capacity) if relinked else False
         keys = []
         for j in slots:
             c = self.constraints[j]
@@ -852,12 +857,12 @@ class JointStorage:
                     mask |= self._body_colors.get(body, 0)
             self._color[j], self._dynamic[j] = (~mask & (mask + 1)).bit_length() - 1, dyn  # lowest free color
             self._mark_colors(j, c)
-            if c.disable_collisions and b >= 0:
+            if c.disable_collisions and b >= 0 and not relinked:
                 keys.append(self._link_key(c, self._linked_capacity))
         if keys:  # into the sorted keys (an insert moves memory; a sort of all of them was 0.2 ms)
             keys = np.sort(np.asarray(keys, np.int64))
             self._linked = np.insert(self._linked, np.searchsorted(self._linked, keys), keys)
-        return self.publish()
+        return self.publish() or replaced
 
     def _mark_colors(self, j, c):
         """Row ``j`` (constraint ``c``) holds its color on its dynamic bodies."""
@@ -910,6 +915,9 @@ class JointStorage:
         ranges = np.zeros((slots, 2), np.int32)
         ranges[: len(self.colors)] = np.asarray(self.colors, np.int32).reshape(-1, 2)
         _write(self.color_ranges, ranges, self.device)
+        if not np.array_equal(self._linked, self._published_links):  # the broadphase's rows must follow
+            self.links_version += 1
+            self._published_links = self._linked.copy()
         self.linked_count = len(self._linked)
         if self.linked_count > self.linked_keys.shape[0]:
             self.linked_keys = wp.zeros(2 * self.linked_count, dtype=wp.int64, device=self.device)

@@ -86,6 +86,7 @@ class StepPipeline:
         self.step_count = 0  # fixed steps taken
         self.tree_dirty, self.tree_built_at = True, 0
         self._host_views = {}  # id → (array, numpy view) of device scalars the host writes often
+        self._links_seen = joints.links_version  # the joint links the broadphase's rows were found with
 
     # -- the stages ---------------------------------------------------------------------------------
     def simulate_fixed_step(self, stage=None):
@@ -283,6 +284,9 @@ class StepPipeline:
         """Host bookkeeping before fixed steps of h seconds: device copies of what changed, and a
         tree rebuild when due."""
         self.joints.sync()
+        if self.joints.links_version != self._links_seen:  # a joint now keeps a pair apart, or no longer
+            self.broadphase.forget_rows()
+            self._links_seen = self.joints.links_version
         if self.bodies.awake_set_changed:
             self.broadphase.list_rebuild.fill_(1)
             self.bodies.awake_set_changed = False
@@ -374,6 +378,7 @@ class StepPipeline:
         self.graph_dt = None if host["graph_dt"] is None else float(host["graph_dt"])
         self.time, self.step_count = float(host["time"]), int(host["step_count"])
         self.tree_dirty, self.tree_built_at = bool(host["tree_dirty"]), int(host["tree_built_at"])
+        self.broadphase.forget_rows()  # its rows are not in the snapshot
 
     # -- the graphs and the flags -------------------------------------------------------------------
     @property
@@ -409,6 +414,10 @@ class StepPipeline:
         self.graphs = {}
         self.small_graphs = {}
         self.tree_dirty = self.tree_dirty or tree
+
+    def forget_pairs(self) -> None:
+        """What pairs depend on changed (collision filters): every awake body finds its pairs again."""
+        self.broadphase.forget_rows()
 
     def mark_tree_dirty(self) -> None:
         """Bodies came, went or teleported: the broadphase tree is rebuilt before the next step."""
