@@ -5,11 +5,12 @@
 
 ``bench/solver.py`` times warpbody's chunks, then the peer's: on this project's VM, whose speed
 swings by 2x within minutes (other tenants), a slow spell that falls on one engine's chunks moves
-the ratio as much as a real change does (the same code measured 0.81x and 1.48x of PhysX within an
-hour). Here every engine is built and settled first (same scene, same settling as solver.py), then
-each round times one chunk of ``--frames`` frames of each engine back to back, and the reported
-ratio is the median over the rounds of that round's warpbody ÷ peer. Each engine's ms/frame is the
-median of its chunks. Single-threaded, 60 Hz, sleeping off, as in solver.py.
+the ratio as much as a real change does (two runs ten minutes apart gave 0.81x and 1.48x of PhysX,
+the second with faster code). Here every engine is built and settled first (same scene, same
+settling as solver.py), then each round times one chunk of ``--frames`` frames of each engine back
+to back, and the reported ratio is the median over the rounds of that round's warpbody ÷ peer.
+Each engine's ms/frame is the median of its chunks. Single-threaded, 60 Hz, sleeping off, as in
+solver.py.
 """
 
 import argparse
