@@ -453,6 +453,12 @@ MUTATIONS = [
       "                    best = closer(best, wp.vec4(t, 0.0, -s, 0.0))",
       ("tests/test_raycast.py",),
       "a cylinder cap's normal flipped"),
+    M("one_ray_reuses_a_stale_launch", "rays", "warpbody/raycast.py",
+      "last[1] == self.grid_builds and last[2] == inputs:",
+      "last[1] == self.grid_builds:",
+      ("tests/test_raycast.py::test_queries_are_never_stale",
+       "tests/test_raycast.py::test_one_ray_after_a_step_agrees_with_the_grid"),
+      "a ray test replays the last ray's launch whatever changed since (buffers, tree, filters)"),
     # ---- stepping
     M("step_clamp_keeps_time", "stepping", "warpbody/world.py",
       "            self._local_time = max(self._local_time - n * fixed_dt, 0.0)\n"

@@ -55,7 +55,7 @@ import warp as wp
 from . import validation as _v
 from .bodies import ALL_FILTER, DEFAULT_FILTER, filter_bits
 from .errors import InvalidArgumentError
-from .handles import resolve
+from .handles import Body, resolve
 from .launch import grid_threads
 from .shapes import PLANE
 from .kernels import raycast as k
@@ -172,6 +172,7 @@ class RayCaster:
         self._no_cells = wp.zeros(1, dtype=int, device=device)  # the grid's buffers when it is off
         self._ray_io = None  # one ray's buffers (_one_ray)
         self._ray_graphs = {}  # its launches: configuration → (the buffers they hold, graph or command)
+        self._last_ray = None  # (kernel, grid build, inputs, entry) of the last one-ray launch
         self.grid_builds = 0  # grids built so far (the one-ray launch re-records after a new one)
         self.brute_rays = 0  # rays cast so far without the structures (ray_cast_brute)
 
@@ -344,16 +345,17 @@ class RayCaster:
         return _Query(a, b, group, mask, int(_v.flag(exclude_static, "exclude_static")), np.asarray(idx, np.int32))
 
     def parse_segment(self, world, a, b, collision_group, collision_mask, exclude_static, exclude):
-        """``parse`` for one segment whose ends ``_segment`` validated: its checks on plain numbers
-        (a ray test's array checks were ~40 of its ~170 µs)."""
-        (ax, ay, az), (bx, by, bz) = a.tolist(), b.tolist()
+        """``parse`` for one segment whose ends ``_segment`` validated (lists of three floats): its
+        checks on plain numbers (a ray test's array checks were ~40 of its ~170 µs)."""
+        (ax, ay, az), (bx, by, bz) = a, b
+        a, b = np.array([a], np.float32), np.array([b], np.float32)
         if max(abs(bx - ax), abs(by - ay), abs(bz - az)) > MAX_RAY_LENGTH / 1.8:
-            _check_lengths(a[None], b[None], ("ray_from", "ray_to"))  # may be too long: the exact test
+            _check_lengths(a, b, ("ray_from", "ray_to"))  # may be too long: the exact test
         if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
             idx = _NO_SLOTS
         else:
             idx = np.asarray(resolve(world, exclude, "exclude")[0], np.int32)
-        return _Query(np.array([a], np.float32), np.array([b], np.float32),
+        return _Query(a, b,
                       filter_bits(collision_group, "collision_group"), filter_bits(collision_mask, "collision_mask"),
                       int(_v.flag(exclude_static, "exclude_static")), idx)
 
@@ -382,6 +384,22 @@ class RayCaster:
         if n == 0:
             return RayCastResult(np.zeros(0, bool), np.zeros(0, np.int32), np.zeros((0, 3)),
                                  np.zeros((0, 3)), np.zeros(0))
+        return self._result(n, self._closest(world, q))
+
+    def cast_one(self, world, q):
+        """``cast_closest`` of one ray as plain values: (slot or -1, fraction, point, normal), the
+        last two float64 (3,) arrays; no result arrays built (a ray test's ~10 µs of them)."""
+        hit = self._closest(world, q)
+        if self.device.is_cpu:  # the kept buffers' views
+            b, frac, point, normal = self._ray_views[2:]
+        else:
+            b, frac, point, normal = (a.numpy() for a in hit)
+        return int(b[0]), float(frac[0]), point[0].astype(np.float64), normal[0].astype(np.float64)
+
+    def _closest(self, world, q):
+        """Launch the closest-hit query of ``q``'s rays (at least one); returns the output
+        buffers (body, fraction, point, normal): for one ray on the CPU, the kept ones."""
+        n = len(q.origins)
         d = self.device
         version = self._update_slots(world)
         if n <= BRUTE_RAYS and self._leaves_at != version and self._brute_rays(version, n) <= BRUTE_RAYS:
@@ -417,7 +435,7 @@ class RayCaster:
                       inputs=[threads, big[0]] + self._query_inputs(world, q, big[1], big[2])
                       + grid + self._body_inputs(world), outputs=hit, device=d)
         self._flag_excluded(q, 0)
-        return self._result(n, hit)
+        return hit
 
     def _brute_rays(self, version, n):
         """Count n more rays cast without the structures at this world version; returns the count."""
@@ -446,7 +464,7 @@ class RayCaster:
                               wp.array(q.ends, dtype=wp.vec3, device=d, copy=not d.is_cpu)] + tail,
                       outputs=hit, device=d)
         self._flag_excluded(q, 0)
-        return self._result(n, hit)
+        return hit
 
     def _result(self, n, hit):
         if n == 1 and self.device.is_cpu:  # the kept buffers: copies, the next ray writes them again
@@ -475,20 +493,12 @@ class RayCaster:
         out = self._ray_io[2:]
         # what the graph holds: the buffers themselves (compared by identity: an id could be
         # reused), the tree's id, the grid's build and the plain values
-        held = [x for x in inputs if isinstance(x, wp.array)]
-        # (the grid's vectors change only with grid_builds)
-        key = (kernel.key, self.grid_builds) + tuple(x for x in inputs if type(x) in (int, float))
-        entry = self._ray_graphs.get(key)
-        if entry is None or len(held) != len(entry[0]) or not all(a is b for a, b in zip(held, entry[0])):
-            if len(self._ray_graphs) >= MAX_RAY_GRAPHS:  # filters seldom vary: keep the latest few
-                self._ray_graphs.pop(next(iter(self._ray_graphs)))
-            if world.pipeline.use_graph:
-                with wp.ScopedCapture(device=d) as capture:
-                    wp.launch(kernel, dim=inputs[0], inputs=inputs, outputs=out, device=d)
-                run = capture.graph
-            else:
-                run = wp.launch(kernel, dim=inputs[0], inputs=inputs, outputs=out, device=d, record_cmd=True)
-            entry = self._ray_graphs[key] = (held, run)
+        last = self._last_ray
+        if last is not None and last[0] is kernel and last[1] == self.grid_builds and last[2] == inputs:
+            entry = last[3]  # the last ray's inputs again (a list compare, identity first: ~0.3 µs)
+        else:
+            entry = self._ray_graph(world, kernel, inputs, out)
+            self._last_ray = (kernel, self.grid_builds, inputs, entry)
         if d.is_cpu:
             self._ray_views[0][0] = q.origins[0]
             self._ray_views[1][0] = q.ends[0]
@@ -500,6 +510,32 @@ class RayCaster:
         else:
             entry[1].launch()
         return out
+
+    def _ray_graph(self, world, kernel, inputs, out):
+        """The kept graph (or recorded launch) of ``kernel`` on ``inputs``: looked up by the
+        plain values and the buffers' identities, captured again when one changed."""
+        d = self.device
+        # (the grid's vectors change only with grid_builds)
+        held, key = [], [kernel.key, self.grid_builds]
+        for x in inputs:
+            t = type(x)
+            if t is int or t is float:
+                key.append(x)
+            elif isinstance(x, wp.array):
+                held.append(x)
+        key = tuple(key)
+        entry = self._ray_graphs.get(key)
+        if entry is None or held != entry[0]:  # a list compare: identity first, wp.array has no __eq__
+            if len(self._ray_graphs) >= MAX_RAY_GRAPHS:  # filters seldom vary: keep the latest few
+                self._ray_graphs.pop(next(iter(self._ray_graphs)))
+            if world.pipeline.use_graph:
+                with wp.ScopedCapture(device=d) as capture:
+                    wp.launch(kernel, dim=inputs[0], inputs=inputs, outputs=out, device=d)
+                run = capture.graph
+            else:
+                run = wp.launch(kernel, dim=inputs[0], inputs=inputs, outputs=out, device=d, record_cmd=True)
+            entry = self._ray_graphs[key] = (held, run)
+        return entry
 
     def cast_all(self, world, q, max_hits):
         n = len(q.origins)
@@ -528,14 +564,15 @@ class RayCaster:
 # ----------------------------------------------------------------------------------------------
 # the World methods (world.py keeps them thin)
 def _segment(ray_from, ray_to):
-    a = _v.vec3(ray_from, "ray_from")
-    b = _v.vec3(ray_to, "ray_to")
+    """The two ends, validated, as lists of three floats."""
+    a = _v.vec3_floats(ray_from, "ray_from")
+    b = _v.vec3_floats(ray_to, "ray_to")
     # ends apart by more than a float32 rounding in some component differ once stored; only the
     # others need the float32 comparison
-    (ax, ay, az), (bx, by, bz) = a.tolist(), b.tolist()
+    (ax, ay, az), (bx, by, bz) = a, b
     apart = (abs(ax - bx) > 1e-6 * max(abs(ax), abs(bx)) or abs(ay - by) > 1e-6 * max(abs(ay), abs(by))
              or abs(az - bz) > 1e-6 * max(abs(az), abs(bz)))
-    if not apart and np.all(a.astype(np.float32) == b.astype(np.float32)):
+    if not apart and np.all(np.array(a, np.float32) == np.array(b, np.float32)):
         raise InvalidArgumentError("ray_from and ray_to coincide")
     return a, b
 
@@ -544,17 +581,17 @@ def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_
              exclude_static=False, exclude=()):
     a, b = _segment(ray_from, ray_to)
     q = world.ray_caster.parse_segment(world, a, b, collision_group, collision_mask, exclude_static, exclude)
-    r = world.ray_caster.cast_closest(world, q)
-    if not r.hit[0]:
+    slot, fraction, point, normal = world.ray_caster.cast_one(world, q)
+    if slot < 0:
         return RayHit(False, None, None, None, 1.0)
-    return RayHit(True, world.handle(int(r.body[0])), _v.read_only(r.point[0].astype(np.float64)),
-                  _v.read_only(r.normal[0].astype(np.float64)), float(r.fraction[0]))
+    point.flags.writeable = normal.flags.writeable = False  # (_v.read_only, inline)
+    return RayHit(True, Body(world, slot, world.bodies_storage.generation[slot]), point, normal, fraction)
 
 
 def ray_test_all(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
                  exclude_static=False, exclude=()):
     a, b = _segment(ray_from, ray_to)
-    q = world.ray_caster.parse(world, a[None], b[None], collision_group, collision_mask, exclude_static,
+    q = world.ray_caster.parse(world, np.array([a]), np.array([b]), collision_group, collision_mask, exclude_static,
                                exclude, ("ray_from", "ray_to"))
     r = world.ray_caster.cast_all(world, q, DEFAULT_MAX_HITS)
     if r.overflow[0]:  # every hit: once more with a row that holds them all (the query is deterministic)

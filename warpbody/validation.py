@@ -113,6 +113,14 @@ def read_only(a):
     return a
 
 
+def vec3_floats(value, name="vector"):
+    """``vec3(value, name)`` as a list of three Python floats (a tuple of plain numbers, the common
+    case, never goes through numpy)."""
+    if type(value) in (tuple, list) and len(value) == 3 and _plain(value, None):
+        return [float(x) for x in value]
+    return vec3(value, name).tolist()
+
+
 def vec3(value, name="vector", limit=None, unit=""):
     """A finite (3,) float64 copy of ``value`` (never a view of the caller's array), finite in
     float32, each |component| at most ``limit`` when given."""
