@@ -53,6 +53,12 @@ NO_WORLD = wp.constant(-1)
 # finite for any h ≥ 0, and steps of this length or longer keep Bullet's per-step meaning.
 MIN_SOFTNESS_STEP = wp.constant(1.0e-3)
 FORCE_CAP_NONE = wp.constant(1.0e37)  # [N] max_force at or above this: no cap (the host writes 3e38)
+# joint_motor_mode: per axis i, bit i a Bullet motor (a target velocity of a relative to b), bit
+# MOTOR_SERVO + i its servo, bit MOTOR_DRIVE + i a UsdPhysics drive (a spring-damper towards a
+# target position and velocity), bit MOTOR_ACCELERATION + i that drive's gains per unit effective mass
+MOTOR_SERVO = wp.constant(8)
+MOTOR_DRIVE = wp.constant(16)
+MOTOR_ACCELERATION = wp.constant(24)
 
 
 @wp.func
@@ -325,6 +331,63 @@ def ball_mass(ra: wp.vec3, rb: wp.vec3, ima: float, imb: float, ia: wp.mat33, ib
     return wp.inverse(k)
 
 
+@wp.func
+def is_driven(mode: int, i: int):
+    """A motor or a drive on axis i."""
+    return ((mode >> i) & 1) != 0 or ((mode >> (MOTOR_DRIVE + i)) & 1) != 0
+
+
+@wp.func
+def motor_impulse(mode: int, i: int, value: float, lam: float, mass: float, jv: float, velocity: float,
+                  target: float, max_force: float, stiffness: float, damping: float, cfm: float, erp: float,
+                  h: float, hs: float):
+    """The change of axis i's motor impulse ``lam`` (accumulated this substep; ``jv`` the axis'
+    coordinate rate, ``mass`` its effective mass), clamped to ``max_force`` × hs.
+
+    Bullet's motor drives a's velocity relative to b along the axis, (v_a − v_b)·axis, to
+    ``velocity`` (the coordinate, b relative to a, changes at −velocity); its servo moves the
+    coordinate towards ``target`` at up to |velocity|, closing ERP of the distance per step; CFM > 0
+    makes it a damper of m / (CFM h) per unit effective mass m. A drive is the implicit
+    spring–damper F = stiffness (target − coordinate) + damping (velocity − rate) (per unit mass
+    with MOTOR_ACCELERATION), as PhysX's and UsdPhysics' drives: applied at the substep as Box2D
+    v3's soft rows, from the gains themselves."""
+    hd = wp.max(h, MIN_SOFTNESS_STEP)
+    err = value - target
+    if i >= 3:
+        err = wrap_angle(err)
+    k = float(0.0)
+    c = float(-1.0)  # < 0: a rigid velocity row
+    v_t = -velocity
+    if ((mode >> (MOTOR_DRIVE + i)) & 1) != 0:
+        k = stiffness
+        c = damping
+        v_t = velocity
+        if ((mode >> (MOTOR_ACCELERATION + i)) & 1) != 0:
+            k = k * mass
+            c = c * mass
+    else:
+        if cfm > 0.0:
+            c = mass / (cfm * hd)
+        if ((mode >> (MOTOR_SERVO + i)) & 1) != 0:
+            speed = wp.abs(velocity)
+            v_t = wp.clamp(-(erp / hd) * err, -speed, speed)
+            err = 0.0
+    ms = float(1.0)
+    isc = float(0.0)
+    bias = -v_t
+    if c >= 0.0:
+        g = hs * (k * hs + c)
+        kg = g / mass
+        ms = kg / (1.0 + kg)
+        isc = 1.0 / (1.0 + kg)
+        bias = 0.0
+        if k * hs + c > 0.0:
+            bias = (k * err - c * v_t) / (k * hs + c)
+    cap = max_force * hs
+    new_lam = wp.clamp(lam - mass * ms * (jv + bias) - isc * lam, -cap, cap)
+    return new_lam - lam
+
+
 @wp.kernel
 def solve_joints(
     # in:
@@ -347,6 +410,14 @@ def solve_joints(
     joint_stop_cfm: wp.array(dtype=vec6),
     joint_stop_erp: wp.array(dtype=vec6),
     joint_max_force: wp.array(dtype=float),
+    joint_motor_mode: wp.array(dtype=int),
+    joint_motor_velocity: wp.array(dtype=vec6),
+    joint_motor_target: wp.array(dtype=vec6),
+    joint_motor_max_force: wp.array(dtype=vec6),
+    joint_motor_stiffness: wp.array(dtype=vec6),
+    joint_motor_damping: wp.array(dtype=vec6),
+    joint_motor_cfm: wp.array(dtype=vec6),
+    joint_motor_erp: wp.array(dtype=vec6),
     # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
@@ -356,6 +427,7 @@ def solve_joints(
     # out:
     joint_impulse_lower: wp.array(dtype=vec6),
     joint_impulse_upper: wp.array(dtype=vec6),
+    joint_impulse_motor: wp.array(dtype=vec6),
     joint_start_value: wp.array(dtype=vec6),
     joint_applied_force: wp.array(dtype=wp.vec3),
     joint_applied_torque: wp.array(dtype=wp.vec3),
@@ -388,7 +460,8 @@ def solve_joints(
         h = dt[0]
         hs = h / float(substeps)
         inv_hs = 1.0 / wp.max(hs, 1.0e-30)  # finite for any step, 0 s included
-        if is_ball(lo, hi, cfm, joint_max_force[j]):
+        motor = joint_motor_mode[j]
+        if motor == 0 and is_ball(lo, hi, cfm, joint_max_force[j]):
             # the common joint in a world-frame 3×3 block: the same rows as the general path's
             # (pivot B − pivot A along frame A's axes, a's lever arm to pivot B), without its six-row
             # machinery
@@ -440,14 +513,15 @@ def solve_joints(
             store_velocities(a, b, ima, imb, va, wa, vb, wb, body_linear_velocity, body_angular_velocity,
                              joint_delta_linear, joint_delta_angular)
             continue
-        value, jl, ja, jb = joint_coordinates(QA, QB, pa, pb, xa, xb, is_angular_free(lo, hi))
+        angular_driven = is_driven(motor, 3) or is_driven(motor, 4) or is_driven(motor, 5)
+        value, jl, ja, jb = joint_coordinates(QA, QB, pa, pb, xa, xb, is_angular_free(lo, hi) and not angular_driven)
         if first_substep != 0 and mode == MODE_WARM_START:
             joint_start_value[j] = value  # the projection after the substeps starts from here
         ma = mat63()
         mb = mat63()
         mass = vec6()
         for i in range(6):
-            if lo[i] > hi[i]:
+            if lo[i] > hi[i] and not is_driven(motor, i):
                 continue
             ma[i] = world_inv_inertia_mul(qa, iia, ja[i])
             mb[i] = world_inv_inertia_mul(qb, iib, jb[i])
@@ -466,13 +540,15 @@ def solve_joints(
             wb = body_angular_velocity[b]
         lam_lo = joint_impulse_lower[j]
         lam_hi = joint_impulse_upper[j]
+        lam_m = joint_impulse_motor[j]  # zero on undriven axes
 
         if mode == MODE_WARM_START:
             # last substep's impulses through this substep's rows. A pass of its own: warm-starting
             # color by color inside the solve would undo what the earlier colors just solved
             for i in range(6):
-                if lo[i] <= hi[i]:
-                    va, wa, vb, wb = apply_row(lam_lo[i] - lam_hi[i], jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
+                if lo[i] <= hi[i] or is_driven(motor, i):
+                    va, wa, vb, wb = apply_row(lam_lo[i] - lam_hi[i] + lam_m[i], jl[i], ma[i], mb[i], ima, imb,
+                                               va, wa, vb, wb)
         else:
             capped = joint_max_force[j] < FORCE_CAP_NONE
             cap = joint_max_force[j] * hs
@@ -484,9 +560,16 @@ def solve_joints(
             others = int(0)
             for i in range(6):
                 if lo[i] == hi[i] and cfm[i] == 0.0 and not (i < 3 and capped):
-                    in_block[i] = 1.0
-                elif lo[i] <= hi[i] and mass[i] != 0.0:
+                    in_block[i] = 1.0  # (the host refuses a motor on a locked axis)
+                elif (lo[i] <= hi[i] or is_driven(motor, i)) and mass[i] != 0.0:
                     others += 1
+            m_vel = joint_motor_velocity[j]
+            m_target = joint_motor_target[j]
+            m_max = joint_motor_max_force[j]
+            m_k = joint_motor_stiffness[j]
+            m_c = joint_motor_damping[j]
+            m_cfm = joint_motor_cfm[j]
+            m_erp = joint_motor_erp[j]
             kfac = block_factor(in_block, jl, ja, jb, ma, mb, ima + imb)
             bias6 = vec6()
             if mode != MODE_RELAX:
@@ -510,7 +593,15 @@ def solve_joints(
                         lam_lo[i] = lam_lo[i] + d6[i]
                         va, wa, vb, wb = apply_row(d6[i], jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
                 for i in range(6):
-                    if lo[i] > hi[i] or mass[i] == 0.0 or in_block[i] != 0.0:
+                    if mass[i] == 0.0 or in_block[i] != 0.0:
+                        continue
+                    if is_driven(motor, i):  # before the limits: a stop wins over its motor
+                        jv = wp.dot(jl[i], vb - va) + wp.dot(ja[i], wa) + wp.dot(jb[i], wb)
+                        d = motor_impulse(motor, i, value[i], lam_m[i], mass[i], jv, m_vel[i], m_target[i],
+                                          m_max[i], m_k[i], m_c[i], m_cfm[i], m_erp[i], h, hs)
+                        lam_m[i] = lam_m[i] + d
+                        va, wa, vb, wb = apply_row(d, jl[i], ma[i], mb[i], ima, imb, va, wa, vb, wb)
+                    if lo[i] > hi[i]:
                         continue
                     soft = row_softness(cfm[i], erp[i], h, substeps)
                     springy = cfm[i] > 0.0
@@ -587,13 +678,15 @@ def solve_joints(
                                     va, wa, vb, wb = apply_row(d, jl[m], ma[m], mb[m], ima, imb, va, wa, vb, wb)
             joint_impulse_lower[j] = lam_lo
             joint_impulse_upper[j] = lam_hi
+            if motor != 0:
+                joint_impulse_motor[j] = lam_m
             if mode == MODE_RELAX:
                 # what the rows did to body a (b got the opposite)
                 f = wp.vec3(0.0)
                 tq = wp.vec3(0.0)
                 for i in range(3):
-                    f = f - (lam_lo[i] - lam_hi[i]) * jl[i]
-                    tq = tq + (lam_lo[i + 3] - lam_hi[i + 3]) * ja[i + 3]
+                    f = f - (lam_lo[i] - lam_hi[i] + lam_m[i]) * jl[i]
+                    tq = tq + (lam_lo[i + 3] - lam_hi[i + 3] + lam_m[i + 3]) * ja[i + 3]
                 joint_applied_force[j] = f * inv_hs
                 joint_applied_torque[j] = tq * inv_hs
                 if warm_next != 0:
@@ -605,9 +698,9 @@ def solve_joints(
                     dvb = wp.vec3(0.0)
                     dwb = wp.vec3(0.0)
                     for i in range(6):
-                        if lo[i] <= hi[i]:
-                            dva, dwa, dvb, dwb = apply_row(lam_lo[i] - lam_hi[i], jl[i], ma[i], mb[i], ima, imb,
-                                                           dva, dwa, dvb, dwb)
+                        if lo[i] <= hi[i] or is_driven(motor, i):
+                            dva, dwa, dvb, dwb = apply_row(lam_lo[i] - lam_hi[i] + lam_m[i], jl[i], ma[i], mb[i],
+                                                           ima, imb, dva, dwa, dvb, dwb)
                     if ima > 0.0:
                         joint_warm_linear[a] = joint_warm_linear[a] + dva
                         joint_warm_angular[a] = joint_warm_angular[a] + dwa

@@ -636,8 +636,12 @@ class Fuzzer:
             return self.pick([-1.0, math.nan, math.inf, "0"])
         if kind == "erp":
             return self.pick([2.0, -0.1, 0.0, math.nan, math.inf])
-        if kind == "param":  # CFM and ERP (1, 3) act on motors, which warpbody's 6-DOF has not
-            return self.pick([0, 1, 3, 5, 99, "STOP_CFM", 2.5])
+        if kind == "param":  # ERP, STOP_ERP, CFM, STOP_CFM are 1-4
+            return self.pick([0, 5, 99, "STOP_CFM", 2.5])
+        if kind == "motor_speed":
+            return self.pick([math.nan, math.inf, 1e7, "1", 1j])
+        if kind == "non_negative":
+            return self.pick([-1.0, math.nan, "1", 1j, -math.inf])
         if kind == "positive":
             return self.pick([0.0, -1.0, math.nan, "1", 1j, 1e-50])
         if kind == "transform":
@@ -1537,7 +1541,9 @@ class Fuzzer:
             return self.op_add_constraint(bad)
         c = self.pick(cs)
         which = self.pick(["set_limit", "set_linear_limits", "set_angular_limits", "set_param", "set_frequency",
-                           "max_force", "frame_b", "frame_a", "get_param"])
+                           "max_force", "frame_b", "frame_a", "get_param", "set_motor", "set_servo", "set_drive"])
+        if which in ("set_motor", "set_servo", "set_drive"):
+            return self._motor_op(c, which)
         if which == "set_limit":
             axis = self.rng.randrange(6)
             lim = 2.0 if axis < 3 else math.pi
@@ -1561,10 +1567,11 @@ class Fuzzer:
                 op.expect, op.kinds = REJECT, {}
             return op
         if which == "set_param":
-            param = self.pick([wb.STOP_CFM, wb.STOP_ERP])
-            v = self.r(0.01, 1) if param == wb.STOP_ERP else self.pick([0.0, 0.1, 10.0])
+            param = self.pick([wb.STOP_CFM, wb.STOP_ERP, wb.CFM, wb.ERP])
+            erp = param in (wb.STOP_ERP, wb.ERP)
+            v = self.r(0.01, 1) if erp else self.pick([0.0, 0.1, 10.0])
             return Op("c.set_param", c.set_param, dict(param=param, value=v, axis=self.pick([None, -1, 0, 3, 5])),
-                      dict(param="param", value="erp" if param == wb.STOP_ERP else "cfm", axis="param_axis"))
+                      dict(param="param", value="erp" if erp else "cfm", axis="param_axis"))
         if which == "set_frequency":
             return Op("c.set_frequency", c.set_frequency,
                       dict(axis=self.pick([0, 2, 3, 5, None]), hertz=self.pick([1.0, 5.0, 30.0]),
@@ -1579,6 +1586,30 @@ class Fuzzer:
         frame = getattr(c, which)
         return Op(f"c.{which}.origin =", lambda value: setattr(frame, "origin", value), dict(value=self.vec(-2, 2)),
                   dict(value="vec3"))
+
+    def _motor_op(self, c, which):
+        """A motor, a servo or a drive on a random axis: refused on a locked axis, a motor where a
+        drive is and a drive where a motor is, a servo without a motor."""
+        axis = self.rng.randrange(6)
+        locked = c.lower_limits[axis] == c.upper_limits[axis]
+        if which == "set_motor":
+            expect = REJECT if locked or c.drive(axis) is not None else ACCEPT
+            return Op("c.set_motor", c.set_motor, dict(axis=axis, target_velocity=self.r(-20, 20),
+                                                       max_force=self.pick([0.0, 5.0, 1e3, math.inf])),
+                      dict(axis="axis", target_velocity="motor_speed", max_force="non_negative"), expect=expect)
+        if which == "set_servo":
+            expect = ACCEPT if c.motor_enabled[axis] else REJECT
+            return Op("c.set_servo", lambda axis, target: (c.set_servo(axis), c.set_servo_target(axis, target)),
+                      dict(axis=axis, target=self.r(-3, 3) if axis >= 3 else self.r(-1, 1)), {"axis": "axis"},
+                      expect=expect)
+        expect = REJECT if locked or c.motor_enabled[axis] else ACCEPT
+        return Op("c.set_drive", c.set_drive, dict(axis=axis, stiffness=self.pick([0.0, 10.0, 1e4]),
+                                                   damping=self.pick([0.0, 1.0, 100.0]),
+                                                   target_position=self.r(-1, 1), target_velocity=self.r(-5, 5),
+                                                   max_force=self.pick([10.0, math.inf]),
+                                                   acceleration=self.chance(0.5)),
+                  dict(axis="axis", stiffness="non_negative", damping="non_negative", target_velocity="motor_speed",
+                       max_force="non_negative"), expect=expect)
 
     def op_picker(self, bad):
         wb, w = self.wb, self.world
@@ -2131,7 +2162,7 @@ BAD_KINDS = {"param_axis", "vec3", "pos", "vel", "color", "quat", "mass", "size"
              "damping", "filter", "state", "threshold", "dt", "fixed_dt", "substeps", "handle", "bodies", "batch1",
              "batch3", "batchpos", "batchposfree", "batchvel", "quats", "pixel", "ray_pt", "max_hits", "limit", "angular_limit", "axis",
              "cfm", "erp", "param", "positive", "transform", "camera", "pixels", "debug_mode", "bool", "unit",
-             "nonzero_vec", "fps", "usd_path", "usd_file", "snapshot", "world_file"}
+             "nonzero_vec", "fps", "usd_path", "usd_file", "snapshot", "world_file", "motor_speed", "non_negative"}
 
 # op name (Fuzzer.op_<name>) and weight
 OPS = [

@@ -362,7 +362,8 @@ def test_bad_constraint_inputs_raise_and_change_nothing():
         wb.Generic6DofConstraint(box, None, box)
     c = wb.Generic6DofConstraint(box)
     for bad in (lambda: c.set_param(wb.STOP_ERP, 1.5, 0), lambda: c.set_param(wb.STOP_CFM, -1, 0),
-                lambda: c.set_param(wb.STOP_CFM, 0.1, 6), lambda: c.set_param(wb.CFM, 0.1, 0),
+                lambda: c.set_param(wb.STOP_CFM, 0.1, 6), lambda: c.set_param(wb.CFM, -0.1, 0),
+                lambda: c.set_param(wb.ERP, 0.0, 0),
                 lambda: c.set_angular_limits((-4, 0, 0), (4, 0, 0)), lambda: c.set_linear_limits((0, 0), (1, 1)),
                 lambda: setattr(c.frame_b, "origin", (np.nan, 0, 0)), lambda: world.add_constraint("hinge")):
         with pytest.raises(wb.InvalidArgumentError):

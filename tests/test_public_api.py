@@ -460,8 +460,8 @@ T("Generic6DofConstraint.set_angular_limits", lambda x, lower, upper: x.c.set_an
 T("Generic6DofConstraint.set_limit", lambda x, axis, lower, upper: x.c.set_limit(axis, lower, upper),
   axis=(3, integer(("6", 6), ("-1", -1))), lower=(0.0, scalar(("-4", -4.0)), _LIMIT_WORDS),
   upper=(0.0, scalar(("4", 4.0)), _LIMIT_WORDS))
-_PARAM = [("99", 99), ("str", "STOP_CFM"), ("None", None), ("nan", nan), ("float", 4.5), ("ERP", wb.ERP),
-          ("CFM", wb.CFM), ("object", object()), ("array", np.array([4, 2]))]
+_PARAM = [("99", 99), ("str", "STOP_CFM"), ("None", None), ("nan", nan), ("float", 4.5), ("0", 0), ("5", 5),
+          ("object", object()), ("array", np.array([4, 2]))]
 T("Generic6DofConstraint.set_param", lambda x, param, value, axis: x.c.set_param(param, value, axis),
   param=(wb.STOP_CFM, _PARAM, ("parameter", "param", "ERP")),
   value=(0.1, scalar(NEG), ("STOP_CFM", "value")), axis=(None, integer(("6", 6), ("-2", -2), none_ok=True)))
@@ -469,6 +469,46 @@ T("Generic6DofConstraint.set_param STOP_ERP", lambda x, value: x.c.set_param(wb.
   value=(0.5, scalar(ZERO, NEG, ("2", 2.0)), ("ERP", "STOP_ERP")))
 T("Generic6DofConstraint.get_param", lambda x, param, axis: x.c.get_param(param, axis),
   param=(wb.STOP_CFM, _PARAM, ("parameter", "param")), axis=(0, integer(("6", 6), ("-1", -1))))
+
+
+def _motor_hinge(x):
+    """A hinge (not added) with a motor on its free axis 3."""
+    if not hasattr(x, "motor_hinge"):
+        x.motor_hinge = wb.HingeConstraint(x.b[1])
+        x.motor_hinge.enable_motor(3)
+    return x.motor_hinge
+
+
+def _ball(x):
+    """A ball joint (not added): axes 3-5 free for drives."""
+    if not hasattr(x, "ball"):
+        x.ball = wb.PointToPointConstraint(x.b[1])
+    return x.ball
+
+
+_DRIVEN_AXIS = integer(("6", 6), ("-1", -1), ("0: locked", 0))
+_SPEED = scalar(("1e7", 1e7))
+T("Generic6DofConstraint.enable_motor", lambda x, axis, on: _ball(x).enable_motor(axis, on),
+  axis=(3, _DRIVEN_AXIS), on=(True, flag()))
+T("Generic6DofConstraint.set_motor", lambda x, axis, target_velocity, max_force: _ball(x).set_motor(
+  axis, target_velocity, max_force), axis=(3, _DRIVEN_AXIS), target_velocity=(1.0, _SPEED),
+  max_force=(5.0, scalar(NEG, inf_ok=True), ("max_motor_force", "max_force")))
+T("Generic6DofConstraint.set_target_velocity", lambda x, axis, velocity: _motor_hinge(x).set_target_velocity(
+  axis, velocity), axis=(3, integer(("6", 6))), velocity=(2.0, _SPEED, ("target_velocity",)))
+T("Generic6DofConstraint.set_max_motor_force", lambda x, axis, force: _motor_hinge(x).set_max_motor_force(axis, force),
+  axis=(3, integer(("6", 6))), force=(2.0, scalar(NEG, inf_ok=True), ("max_motor_force",)),
+  _note="math.inf is valid: no cap")
+T("Generic6DofConstraint.set_servo", lambda x, axis, on: _motor_hinge(x).set_servo(axis, on),
+  axis=(3, integer(("6", 6), ("4: no motor", 4))), on=(True, flag()))
+T("Generic6DofConstraint.set_servo_target", lambda x, axis, target: _motor_hinge(x).set_servo_target(axis, target),
+  axis=(3, integer(("6", 6))), target=(0.5, scalar(("4: past pi", 4.0)), ("servo_target",)))
+T("Generic6DofConstraint.set_drive", lambda x, axis, stiffness, damping, target_position, target_velocity, max_force,
+  acceleration: _ball(x).set_drive(axis, stiffness, damping, target_position, target_velocity, max_force, acceleration),
+  axis=(4, _DRIVEN_AXIS), stiffness=(10.0, scalar(NEG)), damping=(1.0, scalar(NEG)),
+  target_position=(0.1, scalar(("4: past pi", 4.0))), target_velocity=(0.0, _SPEED),
+  max_force=(10.0, scalar(NEG, inf_ok=True)), acceleration=(False, flag()), _note="math.inf is valid: no cap")
+T("Generic6DofConstraint.disable_drive", lambda x, axis: _ball(x).disable_drive(axis), axis=(4, integer(("6", 6))))
+T("Generic6DofConstraint.drive", lambda x, axis: _ball(x).drive(axis), axis=(4, integer(("6", 6))))
 T("Generic6DofConstraint.set_frequency",
   lambda x, axis, hertz, damping_ratio, dt: x.c.set_frequency(axis, hertz, damping_ratio, dt),
   axis=(None, integer(("6", 6), none_ok=True)), hertz=(5.0, scalar(ZERO, NEG)),
@@ -720,7 +760,9 @@ _no_value("read-only property: takes no value (assigning raises AttributeError: 
                                     "tan_half_fov")],
           *[f"Generic6DofConstraint.{n}" for n in (
               "angular_lower_limit", "angular_upper_limit", "linear_lower_limit", "linear_upper_limit",
-              "lower_limits", "upper_limits", "stop_cfm", "stop_erp", "is_added", "slot", "body_a", "body_b")],
+              "lower_limits", "upper_limits", "stop_cfm", "stop_erp", "is_added", "slot", "body_a", "body_b",
+              "motor_enabled", "servo_enabled", "target_velocities", "max_motor_forces", "servo_targets", "motor_cfms",
+              "motor_erps")],
           "Picker.force", "Picker.is_holding", "Picker.target", *[f"App.{n}" for n in ("fps", "timings_ms",
                                                                                          "last_timings_ms", "world")],
           *[f"Snapshot.{n}" for n in ("body_count", "buffers", "capacity", "nbytes", "step_count", "time")],

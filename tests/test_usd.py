@@ -783,11 +783,22 @@ def test_load_foreign_joints(tmp_path):
     np.testing.assert_allclose(plank.position + rotate(plank.rotation, [-0.5, 0, 0]), [0, 3, 0], atol=2e-3)
 
 
+def _drive_on_a_locked_axis(st):
+    j = UsdPhysics.Joint.Define(st, "/World/j")
+    lim = UsdPhysics.LimitAPI.Apply(j.GetPrim(), "transX")
+    lim.CreateLowAttr(1.0)  # UsdPhysics' lock
+    lim.CreateHighAttr(-1.0)
+    UsdPhysics.DriveAPI.Apply(j.GetPrim(), "transX").CreateStiffnessAttr(10.0)
+
+
 def test_unsupported_joints_raise_naming_the_prim(tmp_path):
     for name, make in (
             ("distance", lambda st: UsdPhysics.DistanceJoint.Define(st, "/World/j")),
-            ("drive", lambda st: UsdPhysics.DriveAPI.Apply(UsdPhysics.RevoluteJoint.Define(st, "/World/j").GetPrim(),
-                                                         "angular").CreateStiffnessAttr(10.0)),
+            ("drive_on_a_locked_axis", _drive_on_a_locked_axis),
+            ("drive_on_a_ball", lambda st: UsdPhysics.DriveAPI.Apply(
+                UsdPhysics.SphericalJoint.Define(st, "/World/j").GetPrim(), "rotX").CreateDampingAttr(1.0)),
+            ("linear_drive_on_a_hinge", lambda st: UsdPhysics.DriveAPI.Apply(
+                UsdPhysics.RevoluteJoint.Define(st, "/World/j").GetPrim(), "linear").CreateDampingAttr(1.0)),
             ("cone", lambda st: (lambda j: (j.CreateConeAngle0LimitAttr(30.0), j.CreateConeAngle1LimitAttr(20.0)))(
                 UsdPhysics.SphericalJoint.Define(st, "/World/j"))),
             ("break", lambda st: UsdPhysics.FixedJoint.Define(st, "/World/j").CreateBreakForceAttr(100.0))):
@@ -821,3 +832,64 @@ def test_far_fast_and_heavy_bodies_round_trip(tmp_path):
     got = bodies[rec.body_path(far)]
     np.testing.assert_allclose(got.position, far.position, rtol=1e-6)
     assert bodies[rec.body_path(heavy)].mass == pytest.approx(1e30, rel=1e-6)
+
+
+def test_collision_groups_become_filter_bits_and_filtered_pairs_warn(tmp_path):
+    """PhysicsCollisionGroups authored with usd-core: a group that filters itself (its two boxes
+    fall through each other and land on the ground), a group filtered by another (its box falls
+    through that one's), an inverted group that collides only with one listed group (its box falls
+    through the ground but lands on that group's slab), ungrouped bodies unchanged; a FilteredPairsAPI
+    is reported by name."""
+    st = _stage(tmp_path, "groups.usda", up="Y", mpu=1.0)
+    ground = UsdGeom.Cube.Define(st, "/World/ground")
+    ground.CreateSizeAttr(2.0)
+    ground.AddTranslateOp().Set(Gf.Vec3d(0.0, -1.0, 0.0))
+    ground.AddScaleOp().Set(Gf.Vec3f(20.0, 1.0, 20.0))
+    UsdPhysics.CollisionAPI.Apply(ground.GetPrim())
+
+    def box(path, pos, scale=(0.5, 0.5, 0.5), static=False):
+        cube = UsdGeom.Cube.Define(st, path)
+        cube.CreateSizeAttr(2.0)
+        cube.AddTranslateOp().Set(Gf.Vec3d(*pos))
+        cube.AddScaleOp().Set(Gf.Vec3f(*scale))
+        UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+        if not static:
+            UsdPhysics.RigidBodyAPI.Apply(cube.GetPrim())
+        return cube.GetPrim()
+
+    box("/World/self_a", (0.0, 0.5, 0.0))
+    box("/World/self_b", (0.0, 3.0, 0.0))  # falls through self_a onto the ground
+    box("/World/under", (5.0, 0.5, 0.0))
+    box("/World/over", (5.0, 3.0, 0.0))  # in a group filtered by under's: through it
+    box("/World/slab", (-5.0, -2.0, 0.0), (1.5, 0.1, 1.5), static=True)  # below the ground's top
+    box("/World/picky", (-5.0, 2.0, 0.0))  # inverted, listing the slab's group only
+    box("/World/plain", (0.0, 0.5, 5.0))
+    box("/World/pair_a", (8.0, 0.5, 0.0))
+
+    def group(path, members, filtered=(), invert=False):
+        g = UsdPhysics.CollisionGroup.Define(st, path)
+        g.GetCollidersCollectionAPI().CreateIncludesRel().SetTargets(members)
+        g.CreateFilteredGroupsRel().SetTargets(filtered)
+        if invert:
+            g.CreateInvertFilteredGroupsAttr(True)
+
+    group("/World/selfish", ["/World/self_a", "/World/self_b"], ["/World/selfish"])
+    group("/World/lower", ["/World/under"])
+    group("/World/upper", ["/World/over"], ["/World/lower"])
+    group("/World/slabs", ["/World/slab"])
+    group("/World/only_slabs", ["/World/picky"], ["/World/slabs"], invert=True)
+    UsdPhysics.FilteredPairsAPI.Apply(st.GetPrimAtPath("/World/pair_a")).CreateFilteredPairsRel().SetTargets(
+        ["/World/plain"])
+    st.Save()
+    with pytest.warns(wb.WarpbodyWarning, match="/World/pair_a.*filteredPairs"):
+        world, bodies = wb.load_usd(st.GetRootLayer().realPath)
+    for _ in range(150):
+        world.step(1 / 60)
+    y = {k.split("/")[-1]: float(b.position[1]) for k, b in bodies.items()}
+    assert y["self_a"] == pytest.approx(0.5, abs=0.02) and y["self_b"] == pytest.approx(0.5, abs=0.02)
+    assert y["under"] == pytest.approx(0.5, abs=0.02) and y["over"] == pytest.approx(0.5, abs=0.02)
+    assert y["picky"] == pytest.approx(-1.4, abs=0.02)  # on the slab (top at -1.9 + 0.5 half height)
+    assert y["plain"] == pytest.approx(0.5, abs=0.02)
+    # the bits: Bullet's defaults where no group is involved
+    plain = bodies["/World/plain"]
+    assert plain.collision_group == wb.DEFAULT_FILTER and plain.collision_mask & wb.STATIC_FILTER

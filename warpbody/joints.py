@@ -49,6 +49,10 @@ from .launch import grid_threads
 ERP, STOP_ERP, CFM, STOP_CFM = 1, 2, 3, 4
 DEFAULT_STOP_ERP = 0.2
 DEFAULT_STOP_CFM = 0.0
+DEFAULT_MOTOR_ERP = 0.9  # a servo closes this fraction of its distance per step (Bullet's 6-DOF spring2 default)
+DEFAULT_MOTOR_CFM = 0.0  # a rigid motor
+MAX_MOTOR_SPEED = 1.0e6  # [m/s, rad/s] |target velocity| at most this (float32's room in the rows)
+LINEAR_LIMIT = 1.0e9  # [m] |servo or drive target| of a linear axis at most this (wb.usd.LIMIT_INFINITY)
 MIN_COLOR_SLOTS = 8  # color launches per joint pass at least (a grid of joints needs 4 to 6 colors)
 
 
@@ -224,6 +228,21 @@ class Generic6DofConstraint:
         self._cfm = np.full(6, DEFAULT_STOP_CFM)
         self._erp = np.full(6, DEFAULT_STOP_ERP)
         self._max_force = math.inf
+        # motors (Bullet's) and drives (UsdPhysics'), per axis; see enable_motor and set_drive
+        self._motor = np.zeros(6, bool)
+        self._servo = np.zeros(6, bool)
+        self._target_velocity = np.zeros(6)
+        self._max_motor_force = np.zeros(6)
+        self._servo_target = np.zeros(6)
+        self._motor_cfm = np.full(6, DEFAULT_MOTOR_CFM)
+        self._motor_erp = np.full(6, DEFAULT_MOTOR_ERP)
+        self._drive = np.zeros(6, bool)
+        self._drive_acceleration = np.zeros(6, bool)
+        self._drive_stiffness = np.zeros(6)
+        self._drive_damping = np.zeros(6)
+        self._drive_target_position = np.zeros(6)
+        self._drive_target_velocity = np.zeros(6)
+        self._drive_max_force = np.full(6, math.inf)
         self._world = None  # set while added
         self._slot = -1
         self._disable_collisions = False
@@ -291,6 +310,8 @@ class Generic6DofConstraint:
 
     def _set_limits(self, start, lower, upper, name):
         lo, hi = _limit_vec(lower, "lower"), _limit_vec(upper, "upper")
+        for i in range(3):
+            self._check_lockable(start + i, lo[i], hi[i])
         self._lower[start:start + 3] = lo
         self._upper[start:start + 3] = hi
         self._params_changed()
@@ -342,11 +363,18 @@ class Generic6DofConstraint:
         lo, hi = _limits(lower, "lower", ()), _limits(upper, "upper", ())
         if a >= 3 and lo <= hi and (lo < -math.pi or hi > math.pi):
             raise InvalidArgumentError("angular limits must lie in [-pi, pi]")
+        self._check_lockable(a, lo, hi)
         self._lower[a], self._upper[a] = lo, hi
         self._params_changed()
 
+    def _check_lockable(self, axis, lower, upper):
+        if lower == upper and (self._motor[axis] or self._drive[axis]):
+            raise InvalidArgumentError(f"axis {axis} has a {'motor' if self._motor[axis] else 'drive'}: "
+                                       "a locked axis cannot be driven (disable it first)")
+
     def set_param(self, param, value, axis=None):
-        """Bullet's setParam: STOP_CFM (≥ 0) or STOP_ERP ((0, 1]) for ``axis`` (None: all six)."""
+        """Bullet's setParam: STOP_CFM (≥ 0) or STOP_ERP ((0, 1]) of the limits and locks, CFM (≥ 0)
+        or ERP ((0, 1]) of the motor (see ``enable_motor``), for ``axis`` (None: all six)."""
         param = _param(param)
         axes = range(6) if axis is None or _v.integer(axis, "axis", lo=-1, hi=5, what="0-5, or -1 or None for all "
                                                        "six") == -1 else [_axis(axis)]
@@ -358,10 +386,14 @@ class Generic6DofConstraint:
             v = _check_erp(value)
             for a in axes:
                 self._erp[a] = v
-        elif param in (ERP, CFM):
-            raise InvalidArgumentError(
-                "ERP/CFM (params 1 and 3) act on motors, which warpbody's 6-DOF does not have; "
-                "use STOP_ERP / STOP_CFM, which act on locked axes and limits as in Bullet")
+        elif param == CFM:
+            v = _v.non_negative(value, "CFM")
+            for a in axes:
+                self._motor_cfm[a] = v
+        elif param == ERP:
+            v = _check_erp(value)
+            for a in axes:
+                self._motor_erp[a] = v
         else:
             raise InvalidArgumentError(f"unknown constraint parameter {param!r}")
         self._params_changed()
@@ -374,7 +406,9 @@ class Generic6DofConstraint:
             return float(self._cfm[a])
         if param == STOP_ERP:
             return float(self._erp[a])
-        raise InvalidArgumentError(f"unknown or unsupported constraint parameter {param!r}")
+        if param == CFM:
+            return float(self._motor_cfm[a])
+        return float(self._motor_erp[a])
 
     def set_frequency(self, axis, hertz, damping_ratio=1.0, dt=1.0 / 60.0):
         """Soften ``axis`` (None: all) into a spring of ``hertz`` and damping ratio at step ``dt``
@@ -392,6 +426,166 @@ class Generic6DofConstraint:
     def max_force(self, f):
         self._max_force = _v.positive_or_inf(f, "max_force")
         self._params_changed()
+
+    # motors and drives ----------------------------------------------------------------------------
+    def enable_motor(self, axis, on=True):
+        """Bullet's enableMotor: the motor of ``axis`` (free or limited, not locked) pushes a's
+        velocity relative to b along frame A's axis (angular: about it), (v_a − v_b)·axis, towards
+        ``set_target_velocity``'s [m/s, rad/s] with at most ``set_max_motor_force``'s force [N] or
+        torque [N m] (0 until set, as Bullet's translational motors). With the world as b: body a
+        turns at the target. A limit's stops win over its motor. CFM (``set_param(wb.CFM, ...)``,
+        default 0: rigid) makes it a damper of m / (CFM h) per unit effective mass m."""
+        a = _axis(axis)
+        on = _v.flag(on, "on")
+        if on and self._drive[a]:
+            raise InvalidArgumentError(f"axis {a} has a drive: disable_drive({a}) first")
+        if on and self._lower[a] == self._upper[a]:
+            raise InvalidArgumentError(f"axis {a} is locked (lower == upper): free or limit it to motorise it")
+        self._motor[a] = on
+        if not on:
+            self._servo[a] = False
+        self._params_changed()
+
+    def set_target_velocity(self, axis, velocity):
+        """[m/s, rad/s] the motor's target of (v_a − v_b)·axis (Bullet's m_targetVelocity); with a
+        servo, the servo's speed."""
+        a = _axis(axis)
+        self._target_velocity[a] = _v.scalar(velocity, "target_velocity", MAX_MOTOR_SPEED)
+        self._params_changed()
+
+    def set_max_motor_force(self, axis, force):
+        """[N] (linear axes) or [N m] (angular) the most the motor applies (≥ 0; math.inf: no cap)."""
+        a = _axis(axis)
+        f = float("inf") if _is_inf(force) else _v.non_negative(force, "max_motor_force")
+        self._max_motor_force[a] = f
+        self._params_changed()
+
+    def set_motor(self, axis, target_velocity, max_force):
+        """``enable_motor(axis)``, ``set_target_velocity`` and ``set_max_motor_force`` in one call
+        (validated together: nothing changes when one is refused)."""
+        a = _axis(axis)
+        v = _v.scalar(target_velocity, "target_velocity", MAX_MOTOR_SPEED)
+        f = float("inf") if _is_inf(max_force) else _v.non_negative(max_force, "max_motor_force")
+        before = self._target_velocity[a], self._max_motor_force[a]
+        self._target_velocity[a], self._max_motor_force[a] = v, f
+        try:
+            self.enable_motor(a)
+        except InvalidArgumentError:
+            self._target_velocity[a], self._max_motor_force[a] = before
+            raise
+
+    def set_servo(self, axis, on=True):
+        """Bullet's setServo: the motor of ``axis`` (enabled) moves the coordinate towards
+        ``set_servo_target``'s [m, rad] at up to |target velocity|, closing ERP of the distance per
+        step (``set_param(wb.ERP, ...)``, default 0.9), and holds it there with at most the max
+        motor force."""
+        a = _axis(axis)
+        on = _v.flag(on, "on")
+        if on and not self._motor[a]:
+            raise InvalidArgumentError(f"axis {a} has no motor: enable_motor({a}) first")
+        self._servo[a] = on
+        self._params_changed()
+
+    def set_servo_target(self, axis, target):
+        """[m, rad] the coordinate (b relative to a, as the limits) the servo moves to; an angular
+        target in [-pi, pi]."""
+        a = _axis(axis)
+        t = _v.scalar(target, "servo_target", math.pi if a >= 3 else LINEAR_LIMIT)
+        self._servo_target[a] = t
+        self._params_changed()
+
+    def set_drive(self, axis, stiffness=0.0, damping=0.0, target_position=0.0, target_velocity=0.0,
+                  max_force=math.inf, acceleration=False):
+        """A UsdPhysics / PhysX drive on ``axis`` (free or limited): the force [N] or torque [N m]
+        stiffness · (target_position − coordinate) + damping · (target_velocity − coordinate rate),
+        at most ``max_force``, applied implicitly (stable at any gains). The coordinate is b relative
+        to a along (about) frame A's axis, as the limits: a drive's velocity has the opposite sign
+        of a Bullet motor's. Units: stiffness N/m or N m/rad, damping N s/m or N m s/rad; with
+        ``acceleration`` both are per unit effective mass (1/s², 1/s), as UsdPhysics' type
+        "acceleration"."""
+        a = _axis(axis)
+        k = _v.non_negative(stiffness, "stiffness")
+        c = _v.non_negative(damping, "damping")
+        x = _v.scalar(target_position, "target_position", math.pi if a >= 3 else LINEAR_LIMIT)
+        v = _v.scalar(target_velocity, "target_velocity", MAX_MOTOR_SPEED)
+        f = float("inf") if _is_inf(max_force) else _v.non_negative(max_force, "max_force")
+        acc = _v.flag(acceleration, "acceleration")
+        if self._motor[a]:
+            raise InvalidArgumentError(f"axis {a} has a motor: enable_motor({a}, False) first")
+        if self._lower[a] == self._upper[a]:
+            raise InvalidArgumentError(f"axis {a} is locked (lower == upper): free or limit it to drive it")
+        self._drive[a], self._drive_acceleration[a] = True, acc
+        self._drive_stiffness[a], self._drive_damping[a] = k, c
+        self._drive_target_position[a], self._drive_target_velocity[a], self._drive_max_force[a] = x, v, f
+        self._params_changed()
+
+    def disable_drive(self, axis):
+        """Remove the drive of ``axis`` (if any)."""
+        a = _axis(axis)
+        self._drive[a] = False
+        self._params_changed()
+
+    @property
+    def motor_enabled(self):
+        """(6,) bool: which axes have a motor (a read-only copy)."""
+        return _v.read_only(self._motor.copy())
+
+    @property
+    def servo_enabled(self):
+        """(6,) bool: which motors are servos (a read-only copy)."""
+        return _v.read_only(self._servo.copy())
+
+    @property
+    def target_velocities(self):
+        """(6,) [m/s, rad/s] the motors' target velocities (a read-only copy)."""
+        return _v.read_only(self._target_velocity.copy())
+
+    @property
+    def max_motor_forces(self):
+        """(6,) [N, N m] the motors' force caps (a read-only copy)."""
+        return _v.read_only(self._max_motor_force.copy())
+
+    @property
+    def servo_targets(self):
+        """(6,) [m, rad] the servos' targets (a read-only copy)."""
+        return _v.read_only(self._servo_target.copy())
+
+    @property
+    def motor_cfms(self):
+        """(6,) the motors' CFM (``set_param(wb.CFM, ...)``; a read-only copy)."""
+        return _v.read_only(self._motor_cfm.copy())
+
+    @property
+    def motor_erps(self):
+        """(6,) the motors' ERP (``set_param(wb.ERP, ...)``: a servo's rate; a read-only copy)."""
+        return _v.read_only(self._motor_erp.copy())
+
+    def drive(self, axis):
+        """The drive of ``axis`` as a dict (stiffness, damping, target_position, target_velocity,
+        max_force, acceleration), or None."""
+        a = _axis(axis)
+        if not self._drive[a]:
+            return None
+        return {"stiffness": float(self._drive_stiffness[a]), "damping": float(self._drive_damping[a]),
+                "target_position": float(self._drive_target_position[a]),
+                "target_velocity": float(self._drive_target_velocity[a]),
+                "max_force": float(self._drive_max_force[a]), "acceleration": bool(self._drive_acceleration[a])}
+
+    def _motor_row(self):
+        """The device's motor fields of this constraint (kernels/joints.py, motor_impulse)."""
+        m, s, d, acc = self._motor, self._servo, self._drive, self._drive_acceleration
+        mode = 0
+        for i in range(6):
+            mode |= (int(m[i]) << i) | (int(m[i] and s[i]) << (k.MOTOR_SERVO + i))
+            mode |= (int(d[i]) << (k.MOTOR_DRIVE + i)) | (int(d[i] and acc[i]) << (k.MOTOR_ACCELERATION + i))
+        return {
+            "motor_mode": mode,
+            "motor_velocity": np.where(d, self._drive_target_velocity, self._target_velocity),
+            "motor_target": np.where(d, self._drive_target_position, self._servo_target),
+            "motor_max_force": np.minimum(np.where(d, self._drive_max_force, self._max_motor_force), 3.0e38),
+            "motor_stiffness": self._drive_stiffness, "motor_damping": self._drive_damping,
+            "motor_cfm": self._motor_cfm, "motor_erp": self._motor_erp,
+        }
 
     def _params_changed(self):
         if self._world is not None:
@@ -446,7 +640,7 @@ class Generic6DofConstraint:
             "frame_a_position": fa._origin, "frame_a_rotation": fa._rotation,
             "frame_b_position": fb._origin, "frame_b_rotation": fb._rotation,
             "lower": self._lower, "upper": self._upper, "stop_cfm": self._cfm, "stop_erp": self._erp,
-            "max_force": min(self._max_force, 3.0e38),
+            "max_force": min(self._max_force, 3.0e38), **self._motor_row(),
         }
 
 
@@ -506,11 +700,21 @@ def constraint_record(c):
             "frame_a": fa, "frame_a_origin": fa._origin.copy(), "frame_a_rotation": fa._rotation.copy(),
             "frame_b": fb, "frame_b_origin": fb._origin.copy(), "frame_b_rotation": fb._rotation.copy(),
             "lower": c._lower.copy(), "upper": c._upper.copy(), "stop_cfm": c._cfm.copy(), "stop_erp": c._erp.copy(),
-            "max_force": float(c._max_force), "disable_collisions": bool(c._disable_collisions)}
+            "max_force": float(c._max_force), "disable_collisions": bool(c._disable_collisions),
+            **{key: getattr(c, attr).astype(np.float64) for key, attr in MOTOR_RECORD.items()}}
 
 
+# the motor and drive fields of a record: record key → attribute (bools as 0/1)
+MOTOR_RECORD = {"motor": "_motor", "servo": "_servo", "target_velocity": "_target_velocity",
+                "max_motor_force": "_max_motor_force", "servo_target": "_servo_target", "motor_cfm": "_motor_cfm",
+                "motor_erp": "_motor_erp", "drive": "_drive", "drive_acceleration": "_drive_acceleration",
+                "drive_stiffness": "_drive_stiffness", "drive_damping": "_drive_damping",
+                "drive_target_position": "_drive_target_position", "drive_target_velocity": "_drive_target_velocity",
+                "drive_max_force": "_drive_max_force"}
+_RECORD_BOOLS = ("motor", "servo", "drive", "drive_acceleration")
+_RECORD_MAY_BE_INF = ("lower", "upper", "max_motor_force", "drive_max_force")  # (±inf allowed, never NaN)
 RECORD_SHAPES = {"frame_a_origin": 3, "frame_a_rotation": 4, "frame_b_origin": 3, "frame_b_rotation": 4,
-                 "lower": 6, "upper": 6, "stop_cfm": 6, "stop_erp": 6}
+                 "lower": 6, "upper": 6, "stop_cfm": 6, "stop_erp": 6, **{key: 6 for key in MOTOR_RECORD}}
 
 
 def constraint_from_record(rec):
@@ -523,7 +727,7 @@ def constraint_from_record(rec):
         raise InvalidArgumentError(f"unknown constraint type {rec.get('type')!r}")
     for name, n in RECORD_SHAPES.items():
         a = np.asarray(rec.get(name), dtype=np.float64)
-        if a.shape != (n,) or np.any(np.isnan(a)) or (name not in ("lower", "upper") and not np.all(np.isfinite(a))):
+        if a.shape != (n,) or np.any(np.isnan(a)) or (name not in _RECORD_MAY_BE_INF and not np.all(np.isfinite(a))):
             raise InvalidArgumentError(f"constraint {name} must be {n} finite numbers, got {rec.get(name)!r:.60}")
     c = cls.__new__(cls)
     rec["object"], rec["frame_a"], rec["frame_b"] = c, Transform(), Transform()
@@ -550,6 +754,9 @@ def _put_back(c, rec):
     c._cfm, c._erp = np.array(rec["stop_cfm"], dtype=np.float64), np.array(rec["stop_erp"], dtype=np.float64)
     c._max_force = float(rec["max_force"])
     c._disable_collisions = bool(rec["disable_collisions"])
+    for key, attr in MOTOR_RECORD.items():
+        v = np.array(rec[key], dtype=np.float64)
+        setattr(c, attr, v != 0.0 if key in _RECORD_BOOLS else v)
 
 
 def _rotation_from_x(axis, name):
@@ -595,6 +802,10 @@ def _limits(value, name, shape):
             f"{name} must be finite (in float32, as stored), got {a.tolist()}: free an axis with lower > upper, "
             "and give a one-sided limit a far finite bound (load_usd uses wb.usd.LIMIT_INFINITY, 1e9 m)")
     return float(a) if shape == () else a
+
+
+def _is_inf(value):
+    return isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and value == math.inf
 
 
 def _axis(axis):
@@ -689,6 +900,9 @@ def _write(arr, values, device):
         arr.assign(h)
 
 
+IMPULSES = ("impulse_lower", "impulse_upper", "impulse_motor")  # zeroed when a joint's parameters change
+
+
 class JointStorage:
     """The world's joints: packed device rows, host colors, and the linked-pair exclusion list."""
 
@@ -702,9 +916,18 @@ class JointStorage:
     stop_cfm = Buffer(k.vec6, "-", "Bullet's stop CFM per axis (≥ 0)")
     stop_erp = Buffer(k.vec6, "-", "Bullet's stop ERP per axis (0..1]")
     max_force = Buffer(wp.float32, "N", "cap on the pull of the locked linear axes (inf: none)")
+    motor_mode = Buffer(wp.int32, "-", "bits per axis i: i motor, 8+i servo, 16+i drive, 24+i drive per unit mass")
+    motor_velocity = Buffer(k.vec6, "m/s, rad/s", "a motor's target (v_a − v_b)·axis, a drive's target coordinate rate")
+    motor_target = Buffer(k.vec6, "m, rad", "a servo's or a drive's target coordinate")
+    motor_max_force = Buffer(k.vec6, "N, N m", "a motor's or a drive's force cap (3e38: none)")
+    motor_stiffness = Buffer(k.vec6, "N/m, N m/rad", "a drive's stiffness (per unit mass: 1/s²)")
+    motor_damping = Buffer(k.vec6, "N s/m, N m s/rad", "a drive's damping (per unit mass: 1/s)")
+    motor_cfm = Buffer(k.vec6, "-", "Bullet's motor CFM per axis (≥ 0)")
+    motor_erp = Buffer(k.vec6, "-", "Bullet's motor ERP per axis (0..1]: a servo's rate")
     impulse_lower = Buffer(k.vec6, "N s", "per substep, accumulated: bilateral / lower-stop impulses "
                                           "(warm start of the next step)")
     impulse_upper = Buffer(k.vec6, "N s", "per substep, accumulated: upper-stop impulses")
+    impulse_motor = Buffer(k.vec6, "N s", "per substep, accumulated: motor and drive impulses")
     start_value = Buffer(k.vec6, "m, rad", "the coordinates at the step start (for the projection)")
     applied_force = Buffer(wp.vec3, "N", "world: what the linear rows applied to a (b: the opposite)")
     applied_torque = Buffer(wp.vec3, "N m", "world: what the angular rows applied to a")
@@ -780,7 +1003,7 @@ class JointStorage:
             if last in self._reset:
                 self._reset.add(s)
             else:
-                for name in ("impulse_lower", "impulse_upper", "applied_force", "applied_torque"):
+                for name in ("impulse_lower", "impulse_upper", "impulse_motor", "applied_force", "applied_torque"):
                     h = self.arrays[name].numpy()
                     h[s] = h[last]
                     if not self.device.is_cpu:
@@ -802,7 +1025,7 @@ class JointStorage:
 
     def reset_impulses(self):
         """Every constraint starts its next step cold (after a rolled-back step)."""
-        for name in ("impulse_lower", "impulse_upper"):
+        for name in IMPULSES:
             self.arrays[name].zero_()
 
     def sync(self):
@@ -812,7 +1035,9 @@ class JointStorage:
         rows = sorted(self._dirty)
         data = [self.constraints[s]._row() for s in rows]
         for name in ("bodies", "frame_a_position", "frame_a_rotation", "frame_b_position",
-                     "frame_b_rotation", "lower", "upper", "stop_cfm", "stop_erp", "max_force"):
+                     "frame_b_rotation", "lower", "upper", "stop_cfm", "stop_erp", "max_force", "motor_mode",
+                     "motor_velocity", "motor_target", "motor_max_force", "motor_stiffness", "motor_damping",
+                     "motor_cfm", "motor_erp"):
             arr = self.arrays[name]
             h = arr.numpy()
             h[rows] = np.asarray([d[name] for d in data], dtype=h.dtype)
@@ -820,7 +1045,7 @@ class JointStorage:
                 arr.assign(h)
         if self._reset:
             reset = sorted(self._reset)
-            for name in ("impulse_lower", "impulse_upper"):
+            for name in IMPULSES:
                 h = self.arrays[name].numpy()
                 h[reset] = 0.0
                 if not self.device.is_cpu:
@@ -1012,8 +1237,10 @@ class JointStorage:
                         self.bodies,
                         self.frame_a_position, self.frame_a_rotation, self.frame_b_position,
                         self.frame_b_rotation, self.lower, self.upper, self.stop_cfm, self.stop_erp,
-                        self.max_force, b.position, b.rotation, b.inv_mass, b.inv_inertia, b.awake],
-                outputs=[self.impulse_lower, self.impulse_upper, self.start_value, self.applied_force,
+                        self.max_force, self.motor_mode, self.motor_velocity, self.motor_target,
+                        self.motor_max_force, self.motor_stiffness, self.motor_damping, self.motor_cfm,
+                        self.motor_erp, b.position, b.rotation, b.inv_mass, b.inv_inertia, b.awake],
+                outputs=[self.impulse_lower, self.impulse_upper, self.impulse_motor, self.start_value, self.applied_force,
                          self.applied_torque, b.linear_velocity, b.angular_velocity, c.joint_delta_linear,
                          c.joint_delta_angular, c.joint_warm_linear, c.joint_warm_angular],
                 device=self.device,

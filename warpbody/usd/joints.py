@@ -29,7 +29,8 @@ def _joint_kind(c):
     from ..joints import FixedConstraint, HingeConstraint, PointToPointConstraint, SliderConstraint
 
     if isinstance(c, PointToPointConstraint) and _locked_at_zero(c, _LINEAR) and all(
-            c.lower_limits[a] > c.upper_limits[a] for a in _ANGULAR):
+            c.lower_limits[a] > c.upper_limits[a] for a in _ANGULAR) and all(c.drive(a) is None for a in _ANGULAR):
+        # (a SphericalJoint carries no drives: a driven ball joint goes out as a generic one)
         return "spherical"
     if isinstance(c, HingeConstraint) and _locked_at_zero(c, (0, 1, 2, 4, 5)):
         return "revolute"
@@ -69,9 +70,13 @@ def _export_joints(stage, recorder):
     vector (kernels/joints.py), while UsdPhysics' rotX/rotY/rotZ leave the parameterisation to the
     engine (PhysX: twist and swing angles). rotX is the twist either way; rotY/rotZ limits coincide
     for small swings (and whenever the other swing component is 0), not in general.
-    Custom attributes, which other tools ignore and ``load_usd`` restores exactly:
-    warpbody:constraintType (the Python class name), warpbody:stopCfm and warpbody:stopErp
-    (double[6], per axis), warpbody:maxForce (double, N; inf: none)."""
+    Drives (``set_drive``) go out as UsdPhysics.DriveAPI:<dof> ("angular" on a revolute joint,
+    "linear" on a prismatic one, transX…rotZ on a generic one) in SI units and degrees: exact.
+    Bullet's motors have no UsdPhysics form (a rigid velocity row is a drive of infinite damping)
+    and go out as custom attributes only. Custom attributes, which other tools ignore and
+    ``load_usd`` restores exactly: warpbody:constraintType (the Python class name),
+    warpbody:stopCfm and warpbody:stopErp (double[6], per axis), warpbody:maxForce (double, N;
+    inf: none), and with a motor warpbody:motor<Field> (double[6] per axis, MOTOR_ATTRIBUTES)."""
     Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
     constraints = recorder.constraints
     if not constraints:
@@ -125,12 +130,34 @@ def _export_joints(stage, recorder):
         prim.CreateAttribute("warpbody:stopErp", Sdf.ValueTypeNames.DoubleArray, True).Set(
             Vt.DoubleArray(c.stop_erp.tolist()))
         prim.CreateAttribute("warpbody:maxForce", Sdf.ValueTypeNames.Double, True).Set(float(c.max_force))
+        for a in range(6):
+            d = c.drive(a)
+            if d is None:
+                continue
+            dof = {"revolute": "angular", "prismatic": "linear"}.get(kind, _LIMIT_DOFS[a])
+            s = _DEG if a >= 3 else 1.0  # (per degree: the gains divide by it)
+            api = UsdPhysics.DriveAPI.Apply(prim, dof)
+            api.CreateTypeAttr("acceleration" if d["acceleration"] else "force")
+            api.CreateTargetPositionAttr(float(d["target_position"] * s))
+            api.CreateTargetVelocityAttr(float(d["target_velocity"] * s))
+            api.CreateStiffnessAttr(float(d["stiffness"] if d["acceleration"] else d["stiffness"] / s))
+            api.CreateDampingAttr(float(d["damping"] if d["acceleration"] else d["damping"] / s))
+            api.CreateMaxForceAttr(float(d["max_force"]))
+        if any(c.motor_enabled):
+            for name, attr in MOTOR_ATTRIBUTES.items():
+                prim.CreateAttribute(name, Sdf.ValueTypeNames.DoubleArray, True).Set(
+                    Vt.DoubleArray(np.asarray(getattr(c, attr), dtype=np.float64).tolist()))
         paths.append(path)
     return paths
 
 
 
 
+# a constraint's Bullet motors as custom attributes: name → the constraint's read-only property
+MOTOR_ATTRIBUTES = {"warpbody:motorEnabled": "motor_enabled", "warpbody:servoEnabled": "servo_enabled",
+                    "warpbody:motorTargetVelocity": "target_velocities", "warpbody:motorMaxForce": "max_motor_forces",
+                    "warpbody:motorServoTarget": "servo_targets", "warpbody:motorCfm": "motor_cfms",
+                    "warpbody:motorErp": "motor_erps"}
 _JOINT_KINDS = ("SphericalJoint", "RevoluteJoint", "PrismaticJoint", "FixedJoint", "D6Joint")
 _DOF_AXIS = {"TransX": 0, "TransY": 1, "TransZ": 2, "RotX": 3, "RotY": 4, "RotZ": 5}
 # rotations (x, y, z, w) taking a joint frame's x axis onto its UsdPhysics axis (right-handed)
@@ -143,8 +170,20 @@ def _token(v):
     return str(v).split(".")[-1]
 
 
-def _check_joints(desc):
+# the DriveAPI instances each joint schema carries (UsdPhysics' parser drops the others unread)
+_DRIVE_DOFS = {"SphericalJoint": (), "FixedJoint": (), "RevoluteJoint": ("angular",),
+               "PrismaticJoint": ("linear",), "D6Joint": _LIMIT_DOFS}
+
+
+def _check_joints(desc, stage):
     """Raise, naming the prim, for a joint warpbody cannot simulate (before anything is built)."""
+    for kind, dofs in _DRIVE_DOFS.items():
+        for p, jd in desc.get(kind, []):
+            for schema in stage.GetPrimAtPath(p).GetAppliedSchemas():
+                if schema.startswith("PhysicsDriveAPI:") and schema.split(":", 1)[1] not in dofs:
+                    raise InvalidArgumentError(
+                        f"load_usd: {p}: a {kind}'s {schema} is not supported (its drives: "
+                        f"{', '.join(dofs) or 'none'}; a generic joint takes transX…rotZ)")
     for kind in ("DistanceJoint", "CustomJoint"):
         if desc.get(kind):
             raise InvalidArgumentError(
@@ -154,10 +193,10 @@ def _check_joints(desc):
         for p, jd in desc.get(kind, []):
             if not jd.jointEnabled:
                 continue
-            drives = [d.second for d in jd.jointDrives] if kind == "D6Joint" else (
-                [jd.drive] if hasattr(jd, "drive") else [])
-            if any(d.enabled for d in drives):
-                raise InvalidArgumentError(f"load_usd: {p}: joint drives are not supported")
+            if kind == "D6Joint":
+                for pair in jd.jointDrives:
+                    if pair.second.enabled and _token(pair.first) not in _DOF_AXIS:
+                        raise InvalidArgumentError(f"load_usd: {p}: a {_token(pair.first)} drive is not supported")
             if math.isfinite(jd.breakForce) or math.isfinite(jd.breakTorque):
                 raise InvalidArgumentError(f"load_usd: {p}: breakable joints are not supported")
             if kind == "SphericalJoint" and jd.limit.enabled:
@@ -168,6 +207,32 @@ def _check_joints(desc):
                     if pair.second.enabled and _token(pair.first) not in _DOF_AXIS:
                         raise InvalidArgumentError(
                             f"load_usd: {p}: a {_token(pair.first)} limit is not supported")
+
+
+def _joint_drives(kind, jd):
+    """[(warpbody axis, UsdPhysics.JointDrive)] of one parsed joint's enabled drives."""
+    if kind == "D6Joint":
+        return [(_DOF_AXIS[_token(pair.first)], pair.second) for pair in jd.jointDrives if pair.second.enabled]
+    if kind in ("RevoluteJoint", "PrismaticJoint") and jd.drive.enabled:
+        return [(3 if kind == "RevoluteJoint" else 0, jd.drive)]
+    return []
+
+
+def _drive_args(a, d, L, M, sign):
+    """``set_drive``'s keyword arguments for a UsdPhysics drive on warpbody axis ``a``: SI units and
+    radians from stage units and degrees (force gains are per degree, acceleration gains are not
+    per unit of angle); ``sign`` −1 when the joint's bodies were swapped."""
+    angular = a >= 3
+    to_unit = 1.0 / _DEG if angular else L  # a coordinate's stage unit, in rad or m
+    force = M * L * L if angular else M * L  # a stage force (torque) in N (N m)
+    target = sign * float(d.targetPosition) * to_unit
+    if angular:
+        target = math.remainder(target, 2.0 * math.pi)
+    gain = 1.0 if d.acceleration else force / to_unit
+    limit = float(d.forceLimit)
+    return dict(stiffness=float(d.stiffness) * gain, damping=float(d.damping) * gain, target_position=target,
+                target_velocity=sign * float(d.targetVelocity) * to_unit,
+                max_force=limit * force if math.isfinite(limit) else math.inf, acceleration=bool(d.acceleration))
 
 
 def _limit_pair(low, high, angular, L):
@@ -258,6 +323,7 @@ def _build_joints(reader, desc, world, loaded):
                           "the joint is left out", stacklevel=3)
             continue
         lower, upper = _joint_limits(kind, jd, L)
+        sign = 1.0
         if sides[0][0] is None:  # warpbody's body a must be a body: swap, mirror the limits
             if sides[1][0] is None:
                 raise InvalidArgumentError(f"load_usd: {p}: the joint links no body")
@@ -267,6 +333,7 @@ def _build_joints(reader, desc, world, loaded):
                               "these limits", stacklevel=3)
             sides.reverse()
             lower, upper = -upper, -lower
+            sign = -1.0
         frames = []
         for key, x, q in sides:
             if key is None:
@@ -305,8 +372,39 @@ def _build_joints(reader, desc, world, loaded):
             attr = prim.GetAttribute("warpbody:maxForce")
             if attr and attr.HasValue():
                 c.max_force = float(attr.Get())
+            for a, d in _joint_drives(kind, jd):
+                c.set_drive(a, **_drive_args(a, d, L, reader.M, sign))
+            _load_motors(prim, c)
             world.add_constraint(c, disable_collisions_between_linked_bodies=not jd.collisionEnabled)
         except (InvalidArgumentError, InvalidHandleError) as e:
             raise InvalidArgumentError(f"load_usd: {p}: {e}") from e
         added.append(c)
     return added
+
+
+def _load_motors(prim, c):
+    """Bullet motors from warpbody:motor* attributes (``_export_joints``), if any."""
+    from .. import joints as J
+
+    values = {}
+    for name in MOTOR_ATTRIBUTES:
+        attr = prim.GetAttribute(name)
+        if attr and attr.HasValue():
+            v = list(attr.Get())
+            if len(v) != 6:
+                raise InvalidArgumentError(f"{name} must have 6 values, got {len(v)}")
+            values[name] = v
+    if not values:
+        return
+    missing = sorted(set(MOTOR_ATTRIBUTES) - set(values))
+    if missing:
+        raise InvalidArgumentError(f"the motor attributes {missing} are missing")
+    for a in range(6):
+        c.set_param(J.CFM, values["warpbody:motorCfm"][a], a)
+        c.set_param(J.ERP, values["warpbody:motorErp"][a], a)
+        c.set_target_velocity(a, values["warpbody:motorTargetVelocity"][a])
+        c.set_max_motor_force(a, values["warpbody:motorMaxForce"][a])
+        c.set_servo_target(a, values["warpbody:motorServoTarget"][a])
+        if values["warpbody:motorEnabled"][a]:
+            c.enable_motor(a)
+            c.set_servo(a, bool(values["warpbody:servoEnabled"][a]))

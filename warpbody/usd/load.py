@@ -12,6 +12,7 @@ from ..bodies import DEFAULT_FRICTION, DEFAULT_RESTITUTION
 from ..errors import InvalidArgumentError
 from ..shapes import Box, Capsule, Cylinder, Plane, Sphere
 from .common import _DEG, _Y_TO_Z, _pxr
+from .filters import collision_filters
 from .joints import _build_joints, _check_joints
 
 
@@ -73,7 +74,9 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     physics materials (dynamic friction, restitution) and displayColor. Lengths and masses are
     scaled to metres and kilograms; a z-up stage is turned into warpbody's y-up frame. Inertia is
     recomputed from the shape and mass (uniform solid), as ``create_bodies`` does.
-    Raises InvalidArgumentError (naming the prim) for what warpbody cannot simulate: a missing file,
+    PhysicsCollisionGroups (filteredGroups, invertFilteredGroups, mergeGroup) become the bodies'
+    collision group and mask bits (warpbody/usd/filters.py); PhysicsFilteredPairsAPI is reported
+    with a WarpbodyWarning (no per-pair filter). Raises InvalidArgumentError (naming the prim) for what warpbody cannot simulate: a missing file,
     unsupported or non-uniformly scaled geometry, several colliders on one body or an offset one,
     kinematic bodies.
 
@@ -90,8 +93,11 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     (warpbody:constraintType, stopCfm, stopErp, maxForce) restore the class and parameters. Joints
     with jointEnabled False are skipped; joints on a body not alive at ``time`` are skipped with a
     warning. A recording's joints are those at its end (they are not time-sampled), so loading an
-    earlier time may start them unsatisfied. Distance and custom joints, drives, cone limits and
-    breakable joints raise InvalidArgumentError naming the prim.
+    earlier time may start them unsatisfied. Drives (UsdPhysics.DriveAPI) become ``set_drive``
+    on their axes, in SI units and radians (a joint whose body0 is the world: mirrored with it).
+    Distance and custom joints, a drive a joint's schema does not carry (on a spherical or fixed
+    joint, "linear" on a revolute one, ...) or on a locked axis, cone limits and breakable joints
+    raise InvalidArgumentError naming the prim.
     """
     from ..world import World
 
@@ -99,11 +105,11 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     desc = reader.parse()
     if "gravity" not in world_kwargs and desc.get("Scene"):
         world_kwargs["gravity"] = reader.gravity(desc["Scene"][0][1])
-    _check_joints(desc)
+    _check_joints(desc, reader.stage)
     shapes = _colliders(reader, desc)
     rows = _body_rows(reader, desc, shapes)
     world = World(device=device, **world_kwargs)
-    loaded = _create_bodies(reader, desc, world, rows)
+    loaded = _create_bodies(reader, desc, world, rows, collision_filters(reader.stage, desc, shapes, rows))
     _build_joints(reader, desc, world, loaded)
     return world, loaded.handles
 
@@ -243,8 +249,9 @@ def _body_rows(reader, desc, shapes):
     return rows
 
 
-def _create_bodies(reader, desc, world, rows):
-    """The rows as one create_bodies call, with their materials and display colors."""
+def _create_bodies(reader, desc, world, rows, filters=(None, None)):
+    """The rows as one create_bodies call, with their materials, display colors and collision
+    filters (group, mask: filters.collision_filters')."""
     if not rows:
         return LoadedBodies({}, {}, [])
     friction_of, restitution_of = {}, {}
@@ -260,7 +267,8 @@ def _create_bodies(reader, desc, world, rows):
     arr = world.create_bodies(shp, masses=np.array(mass), positions=np.array(pos), rotations=rot,
                               colors=np.array(colors), friction=np.array(friction),
                               restitution=np.array(restitution), linear_velocities=np.array(lin),
-                              angular_velocities=np.array(ang))
+                              angular_velocities=np.array(ang), collision_group=filters[0],
+                              collision_mask=filters[1])
     return LoadedBodies(handles={k: arr[i] for i, k in enumerate(keys)},
                         poses={k: (pos[i], rot[i]) for i, k in enumerate(keys)},
                         statics=[k for k, m in zip(keys, mass) if m == 0.0])

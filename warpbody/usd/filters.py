@@ -1,0 +1,98 @@
+"""UsdPhysics collision filtering → warpbody's group/mask filter bits (load_usd).
+
+A ``PhysicsCollisionGroup`` lists colliders; ``physics:filteredGroups`` turns off collisions between
+its colliders and those of the listed groups (a group may list itself), ``invertFilteredGroups``
+turns them off against every collider but the listed groups' (the ungrouped ones too), and groups
+sharing a ``physics:mergeGroup`` name act as one. Filtering is symmetric: a pair is off when either
+side's group filters the other's.
+
+warpbody's filter is Bullet's: a pair collides when (group_a & mask_b) and (group_b & mask_a). Each
+(merged) group gets one bit above Bullet's six (bit 6 up: 26 groups at most); a collider in groups
+G gets group = their bits and mask = everything but the bits its groups filter, an ungrouped one
+keeps Bullet's defaults (DEFAULT_FILTER, or STATIC_FILTER for a static one), and a group that
+filters the ungrouped colliders takes those two bits out of its mask. This is exact for colliders in
+at most one group, or in several that filter alike; otherwise warpbody turns the pair off only when
+every group of one side filters the other side (UsdPhysics: when any does) and warns by name.
+
+``PhysicsFilteredPairsAPI`` (pairs of bodies or colliders that never collide) has no bit form; it
+is reported with a WarpbodyWarning naming the prim, and the pairs collide."""
+
+import warnings
+
+import numpy as np
+
+from ..bodies import ALL_FILTER, DEFAULT_FILTER, STATIC_FILTER
+from ..errors import InvalidArgumentError, WarpbodyWarning
+
+FIRST_GROUP_BIT = 6  # bits 0-5 are Bullet's DEFAULT … CHARACTER filters
+MAX_GROUPS = 31 - FIRST_GROUP_BIT  # bit 31 is the sign: int32 masks stay Bullet's (-1 = all)
+_UNGROUPED = ""  # the token for "every collider in no group"
+
+
+def collision_filters(stage, desc, shapes, rows):
+    """(group, mask) int32 arrays for ``rows`` (load._body_rows': collider path at index 7, mass at
+    index 2), or (None, None) when the stage has no collision groups (create_bodies' defaults)."""
+    from pxr import UsdPhysics
+
+    _warn_filtered_pairs(desc, shapes)
+    groups = {str(p): gd for p, gd in desc.get("CollisionGroup", [])}
+    if not groups:
+        return None, None
+    # the group's own attributes: usd-core 26.11's parse leaves invertFilteredGroups unset when it
+    # is not authored (read True in one process, False in another)
+    schema = {p: UsdPhysics.CollisionGroup(stage.GetPrimAtPath(p)) for p in groups}
+    inverted = {p: bool(g.GetInvertFilteredGroupsAttr().Get()) for p, g in schema.items()}
+    merged = {p: g.GetMergeGroupNameAttr().Get() or "" for p, g in schema.items()}
+    canon = {p: (f"merge:{merged[p]}" if merged[p] else p) for p in groups}
+    names = sorted(set(canon.values()))
+    if len(names) > MAX_GROUPS:
+        raise InvalidArgumentError(f"load_usd: {len(names)} collision groups; warpbody's filter bits hold "
+                                   f"{MAX_GROUPS} (bits {FIRST_GROUP_BIT}-30)")
+    bit = {n: 1 << (FIRST_GROUP_BIT + k) for k, n in enumerate(names)}
+    bit[_UNGROUPED] = DEFAULT_FILTER | STATIC_FILTER
+    everyone = set(names) | {_UNGROUPED}
+    filters = {n: set() for n in names}
+    for p in groups:
+        listed = {canon.get(str(t)) for t in schema[p].GetFilteredGroupsRel().GetTargets()} - {None}
+        filters[canon[p]] |= (everyone - listed) if inverted[p] else listed
+    filters[_UNGROUPED] = set()
+    for a in list(filters):  # symmetric
+        for b in list(filters[a]):
+            filters[b].add(a)
+
+    def bits(members):
+        out = 0
+        for n in members:
+            out |= bit[n]
+        return out
+
+    group = np.zeros(len(rows), np.int64)
+    mask = np.zeros(len(rows), np.int64)
+    for i, row in enumerate(rows):
+        static = row[2] == 0.0
+        base_group = STATIC_FILTER if static else DEFAULT_FILTER
+        base_mask = ALL_FILTER ^ STATIC_FILTER if static else ALL_FILTER
+        mine = {canon[str(g)] for g in shapes[row[7]][2].collisionGroups if str(g) in canon}
+        if not mine:
+            group[i], mask[i] = base_group, base_mask & ~bits(filters[_UNGROUPED])
+            continue
+        if len({frozenset(filters[n]) for n in mine}) > 1:
+            warnings.warn(f"load_usd: {row[7]}: a collider in collision groups that filter differently "
+                          f"({', '.join(sorted(mine))}); its pairs are off only where all of them filter",
+                          WarpbodyWarning, stacklevel=4)
+        group[i] = bits(mine)
+        off = set.intersection(*(filters[n] for n in mine))
+        mask[i] = base_mask & ~bits(off)
+    return group.astype(np.int32), mask.astype(np.int32)
+
+
+def _warn_filtered_pairs(desc, shapes):
+    """PhysicsFilteredPairsAPI has no form in warpbody's filter bits: say so, by prim."""
+    for p, rb in desc.get("RigidBody", []):
+        if len(rb.filteredCollisions):
+            warnings.warn(f"load_usd: {p}: physics:filteredPairs is not honoured (warpbody has no per-pair "
+                          "filter): these pairs collide", WarpbodyWarning, stacklevel=4)
+    for p, (_, _, sd) in shapes.items():
+        if len(sd.filteredCollisions):
+            warnings.warn(f"load_usd: {p}: physics:filteredPairs is not honoured (warpbody has no per-pair "
+                          "filter): these pairs collide", WarpbodyWarning, stacklevel=4)
