@@ -4,13 +4,13 @@ A ``PhysicsCollisionGroup`` lists colliders; ``physics:filteredGroups`` turns of
 its colliders and those of the listed groups (a group may list itself), ``invertFilteredGroups``
 turns them off against every collider but the listed groups' (the ungrouped ones too), and groups
 sharing a ``physics:mergeGroup`` name act as one. Filtering is symmetric: a pair is off when either
-side's group filters the other's.
+side's group filters the other's (Bullet's bit test asks both sides, so one side's mask is enough).
 
 warpbody's filter is Bullet's: a pair collides when (group_a & mask_b) and (group_b & mask_a). Each
 (merged) group gets one bit above Bullet's six (bit 6 up: 26 groups at most); a collider in groups
 G gets group = their bits and mask = everything but the bits its groups filter, an ungrouped one
-keeps Bullet's defaults (DEFAULT_FILTER, or STATIC_FILTER for a static one), and a group that
-filters the ungrouped colliders takes those two bits out of its mask. This is exact for colliders in
+keeps Bullet's defaults (DEFAULT_FILTER, or STATIC_FILTER for a static one, and their masks), and a
+group that filters the ungrouped colliders takes those two bits out of its mask. This is exact for colliders in
 at most one group, or in several that filter alike; otherwise warpbody turns the pair off only when
 every group of one side filters the other side (UsdPhysics: when any does) and warns by name.
 
@@ -55,10 +55,7 @@ def collision_filters(stage, desc, shapes, rows):
     for p in groups:
         listed = {canon.get(str(t)) for t in schema[p].GetFilteredGroupsRel().GetTargets()} - {None}
         filters[canon[p]] |= (everyone - listed) if inverted[p] else listed
-    filters[_UNGROUPED] = set()
-    for a in list(filters):  # symmetric
-        for b in list(filters[a]):
-            filters[b].add(a)
+    # (no symmetric closure needed: Bullet's test asks both sides, so one side's mask turns a pair off)
 
     def bits(members):
         out = 0
@@ -74,7 +71,7 @@ def collision_filters(stage, desc, shapes, rows):
         base_mask = ALL_FILTER ^ STATIC_FILTER if static else ALL_FILTER
         mine = {canon[str(g)] for g in shapes[row[7]][2].collisionGroups if str(g) in canon}
         if not mine:
-            group[i], mask[i] = base_group, base_mask & ~bits(filters[_UNGROUPED])
+            group[i], mask[i] = base_group, base_mask
             continue
         if len({frozenset(filters[n]) for n in mine}) > 1:
             warnings.warn(f"load_usd: {row[7]}: a collider in collision groups that filter differently "
