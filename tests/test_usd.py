@@ -893,3 +893,43 @@ def test_collision_groups_become_filter_bits_and_filtered_pairs_warn(tmp_path):
     # the bits: Bullet's defaults where no group is involved
     plain = bodies["/World/plain"]
     assert plain.collision_group == wb.DEFAULT_FILTER and plain.collision_mask & wb.STATIC_FILTER
+
+
+def test_a_double_sided_ground_quad_holds_whatever_its_winding(tmp_path):
+    """A ground quad wound to face down: double-sided (UsdGeom's default is single), the box rests on
+    top of it instead of falling through the plane that faced away."""
+    st = _stage(tmp_path, "quad.usda", up="Z", mpu=1.0)
+    quad = UsdGeom.Mesh.Define(st, "/World/ground")
+    quad.CreatePointsAttr([(-10, -10, 0), (-10, 10, 0), (10, 10, 0), (10, -10, 0)])  # clockwise from above
+    quad.CreateFaceVertexCountsAttr([4])
+    quad.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    quad.CreateDoubleSidedAttr(True)
+    UsdPhysics.CollisionAPI.Apply(quad.GetPrim())
+    cube = UsdGeom.Cube.Define(st, "/World/box")
+    cube.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, 2.0))
+    UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+    UsdPhysics.RigidBodyAPI.Apply(cube.GetPrim())
+    st.Save()
+    world, bodies = wb.load_usd(st.GetRootLayer().realPath)
+    ground = bodies["/World/ground"]
+    np.testing.assert_allclose(rotate(ground.rotation, ground.shape.normal), (0.0, 1.0, 0.0), atol=1e-6)
+    for _ in range(90):
+        world.step(1 / 60)
+    assert bodies["/World/box"].position[1] == pytest.approx(1.0, abs=0.01)  # the 2 m cube on the quad
+
+
+def test_mass_frame_attributes_warpbody_ignores_are_reported(tmp_path):
+    st = _stage(tmp_path, "com.usda", up="Y", mpu=1.0)
+    for name, attr, value in (("com", "CreateCenterOfMassAttr", Gf.Vec3f(0.1, 0.0, 0.0)),
+                              ("inertia", "CreateDiagonalInertiaAttr", Gf.Vec3f(1.0, 2.0, 3.0)),
+                              ("unset", "CreateCenterOfMassAttr", Gf.Vec3f(-math.inf, -math.inf, -math.inf))):
+        cube = UsdGeom.Cube.Define(st, f"/World/{name}")
+        UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+        UsdPhysics.RigidBodyAPI.Apply(cube.GetPrim())
+        getattr(UsdPhysics.MassAPI.Apply(cube.GetPrim()), attr)(value)
+    st.Save()
+    with pytest.warns(wb.WarpbodyWarning) as caught:
+        wb.load_usd(st.GetRootLayer().realPath)
+    said = sorted(str(w.message).split(":")[1].strip() + " " + str(w.message).split(": ")[2].split()[0]
+                  for w in caught if issubclass(w.category, wb.WarpbodyWarning))
+    assert said == ["/World/com physics:centerOfMass", "/World/inertia physics:diagonalInertia"]

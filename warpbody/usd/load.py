@@ -9,7 +9,7 @@ import numpy as np
 from .. import quat
 from .. import validation as _v
 from ..bodies import DEFAULT_FRICTION, DEFAULT_RESTITUTION
-from ..errors import InvalidArgumentError
+from ..errors import InvalidArgumentError, WarpbodyWarning
 from ..shapes import Box, Capsule, Cylinder, Plane, Sphere
 from .common import _DEG, _Y_TO_Z, _pxr
 from .filters import collision_filters
@@ -76,7 +76,9 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     recomputed from the shape and mass (uniform solid), as ``create_bodies`` does.
     PhysicsCollisionGroups (filteredGroups, invertFilteredGroups, mergeGroup) become the bodies'
     collision group and mask bits (warpbody/usd/filters.py); PhysicsFilteredPairsAPI is reported
-    with a WarpbodyWarning (no per-pair filter). Raises InvalidArgumentError (naming the prim) for what warpbody cannot simulate: a missing file,
+    with a WarpbodyWarning (no per-pair filter), and so are MassAPI's centerOfMass, principalAxes and
+    diagonalInertia unless they are unset or what warpbody uses anyway. A doubleSided one-quad mesh
+    becomes the plane facing the stage's up axis. Raises InvalidArgumentError (naming the prim) for what warpbody cannot simulate: a missing file,
     unsupported or non-uniformly scaled geometry, several colliders on one body or an offset one,
     kinematic bodies.
 
@@ -332,6 +334,16 @@ def _shape_from_desc(stage, kind, path, sd, L, time):
         raise InvalidArgumentError(f"load_usd: {path}: {e}") from e
 
 
+def _world_up(stage, path, time):
+    """The stage's up axis in the local frame of the prim at ``path``."""
+    from pxr import UsdGeom
+
+    up = np.eye(3)[2 if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else 1]
+    m = np.array(UsdGeom.Xformable(stage.GetPrimAtPath(path)).ComputeLocalToWorldTransform(time), dtype=np.float64)
+    local = np.linalg.solve(m[:3, :3].T, up)  # rows are the basis vectors (USD's row-vector convention)
+    return local / max(np.linalg.norm(local), 1e-30)
+
+
 def _plane_from_mesh(stage, path, sd, L, time):
     """A mesh collider that is one planar quad or triangle → the half space behind its face."""
     from pxr import UsdGeom
@@ -354,6 +366,8 @@ def _plane_from_mesh(stage, path, sd, L, time):
     n /= np.linalg.norm(n)
     if mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded:
         n = -n
+    if mesh.GetDoubleSidedAttr().Get(time) and _world_up(stage, path, time) @ n < 0.0:
+        n = -n  # a double-sided quad has no back: the solid side is below it, whatever its winding
     d = p @ n
     if np.ptp(d) > 1e-4 * max(1.0, float(np.abs(p).max())):
         raise InvalidArgumentError(f"load_usd: {path}: the mesh quad is not planar")
@@ -381,4 +395,42 @@ def _mass_of(api, shapes, L, M, path):
     if not mass > 0.0 or not math.isfinite(mass):
         raise InvalidArgumentError(f"load_usd: {path}: the rigid body's mass is {mass} (author "
                                    "physics:mass or a density)")
+    _warn_mass_frame(api.GetPrim(), shapes, mass, L, M)
     return float(mass)
+
+
+def _warn_mass_frame(prim, shapes, mass, L, M):
+    """MassAPI's centre of mass, principal axes and diagonal inertia (on the body or its colliders)
+    are not honoured (warpbody puts a body's centre of mass at its shape's centre, its inertia that
+    of the uniform solid): say so by prim and attribute, unless they are UsdPhysics' "not set" or
+    what warpbody uses anyway (a centre at the origin, identity axes, the solid's inertia: what
+    UsdRecorder writes)."""
+    import warnings
+
+    from pxr import Usd, UsdPhysics
+
+    solid = None
+    for p in Usd.PrimRange(prim):
+        if str(p.GetPath()) in shapes:
+            solid = np.sort(shapes[str(p.GetPath())][0].principal_inertia(mass))
+            break
+
+    def same_inertia(v):
+        got = np.sort(np.array(v, dtype=np.float64)) * M * L * L
+        return solid is not None and np.allclose(got, solid, rtol=1e-3, atol=1e-12)
+
+    unset = {"physics:centerOfMass": lambda v: not all(math.isfinite(x) for x in v) or max(map(abs, v)) < 1e-12,
+             "physics:principalAxes": lambda v: v.GetReal() == 0.0 and v.GetImaginary().GetLength() == 0.0 or (
+                 abs(v.GetReal()) > 1.0 - 1e-9),
+             "physics:diagonalInertia": lambda v: max(map(abs, v)) == 0.0 or same_inertia(v)}
+    for p in Usd.PrimRange(prim):
+        if p != prim and p.HasAPI(UsdPhysics.RigidBodyAPI):
+            continue  # another body's
+        if not p.HasAPI(UsdPhysics.MassAPI):
+            continue
+        for name, is_unset in unset.items():
+            attr = p.GetAttribute(name)
+            if attr and attr.HasAuthoredValue() and not is_unset(attr.Get()):
+                warnings.warn(f"load_usd: {p.GetPath()}: {name} is not honoured (warpbody puts the centre of "
+                              "mass at the shape's centre and uses the uniform solid's inertia)",
+                              WarpbodyWarning, stacklevel=5)
