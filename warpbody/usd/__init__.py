@@ -44,7 +44,9 @@ _constraints        list         -               the world's constraints at the 
 ==================  ===========  ==============  ==================================================
 
 The package: ``export`` (UsdRecorder), ``load`` (load_usd, validate_usd), ``joints`` (the
-constraint ↔ UsdPhysics joint mapping, both ways) and ``common`` (units, usd-core's modules).
+constraint ↔ UsdPhysics joint mapping, both ways), ``filters`` (collision groups → filter bits),
+``report`` (every UsdPhysics attribute: honoured, warns or raises) and ``common`` (units, usd-core's
+modules).
 """
 
 from .common import PLANE_HALF_SIZE, USD_EXTENSIONS  # noqa: F401

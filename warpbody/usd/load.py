@@ -14,6 +14,7 @@ from ..shapes import Box, Capsule, Cylinder, Plane, Sphere
 from .common import _DEG, _Y_TO_Z, _pxr
 from .filters import collision_filters
 from .joints import _build_joints, _check_joints
+from .report import warn_unhonoured
 
 
 # ---------------------------------------------------------------------------------------------
@@ -78,7 +79,9 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     collision group and mask bits (warpbody/usd/filters.py); PhysicsFilteredPairsAPI is reported
     with a WarpbodyWarning (no per-pair filter), and so are MassAPI's centerOfMass, principalAxes and
     diagonalInertia unless they are unset or what warpbody uses anyway. A doubleSided one-quad mesh
-    becomes the plane facing the stage's up axis. Raises InvalidArgumentError (naming the prim) for what warpbody cannot simulate: a missing file,
+    becomes the plane facing the stage's up axis; startsAsleep bodies start ISLAND_SLEEPING. Every
+    UsdPhysics attribute is classified in report.py (honoured, warns, raises); the ones that warn
+    are reported by prim and attribute. Raises InvalidArgumentError (naming the prim) for what warpbody cannot simulate: a missing file,
     unsupported or non-uniformly scaled geometry, several colliders on one body or an offset one,
     kinematic bodies.
 
@@ -108,10 +111,12 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     if "gravity" not in world_kwargs and desc.get("Scene"):
         world_kwargs["gravity"] = reader.gravity(desc["Scene"][0][1])
     _check_joints(desc, reader.stage)
+    warn_unhonoured(reader.stage)
     shapes = _colliders(reader, desc)
     rows = _body_rows(reader, desc, shapes)
     world = World(device=device, **world_kwargs)
     loaded = _create_bodies(reader, desc, world, rows, collision_filters(reader.stage, desc, shapes, rows))
+    _put_to_sleep(reader, desc, world, loaded)
     _build_joints(reader, desc, world, loaded)
     return world, loaded.handles
 
@@ -434,3 +439,15 @@ def _warn_mass_frame(prim, shapes, mass, L, M):
                 warnings.warn(f"load_usd: {p.GetPath()}: {name} is not honoured (warpbody puts the centre of "
                               "mass at the shape's centre and uses the uniform solid's inertia)",
                               WarpbodyWarning, stacklevel=5)
+
+
+def _put_to_sleep(reader, desc, world, loaded):
+    """RigidBodyAPI's startsAsleep: those bodies start ISLAND_SLEEPING (read from the prims: usd-core's
+    parse leaves some unauthored flags unset)."""
+    from ..island import ISLAND_SLEEPING
+
+    UsdPhysics = _pxr()[4]
+    asleep = [loaded.handles[p] for p, _ in desc.get("RigidBody", []) if p in loaded.handles
+              and UsdPhysics.RigidBodyAPI(reader.stage.GetPrimAtPath(p)).GetStartsAsleepAttr().Get()]
+    if asleep:
+        world.set_activation_states(asleep, ISLAND_SLEEPING)
