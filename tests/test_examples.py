@@ -24,6 +24,7 @@ QUICK_ARGV = {
     "app": ["--frames", "3"],  # headless: frames through the controller, no window
     "chapter4": ["--seconds", "1"],
     "dominoes": ["--count", "6", "--seconds", "1"],
+    "motors": ["--seconds", "1"],
     "picking": [],
     "stack": ["--seconds", "0.5", "--tower", "4", "--base", "3"],
 }
@@ -120,6 +121,26 @@ def test_picking_example_stacks_the_boxes():
     assert abs(left.position[1] - 1.5) < 0.05 and abs(left.position[0] - right.position[0]) < 0.3
     assert left.is_sleeping and right.is_sleeping
     assert world.constraints == []  # the picker let go
+
+
+def test_motors_example_drives_at_the_target_speed_and_holds_the_boom(tmp_path):
+    """The wheels' motors roll the cart at speed = ω r (no slip once it is up to speed), the servo
+    holds the boom at its angle, the drive's weight is pushed back at the start by about m a / k
+    (a ≤ μ g, the traction's limit, plus the damped spring's overshoot) and returns to the middle."""
+    import motors
+
+    world, chassis, boom, offset, pushed = motors.run(seconds=3.0, speed=2.0, verbose=False,
+                                                      usd=str(tmp_path / "cart.usda"))
+    assert chassis.linear_velocity[0] == pytest.approx(2.0, rel=0.01)
+    assert motors.boom_angle(boom) == pytest.approx(motors.BOOM_ANGLE, abs=np.radians(0.5))
+    assert abs(offset) < 1e-3
+    static = 2.0 * 0.6 * 9.81 / 200.0  # m a / k at the traction limit
+    zeta = 20.0 / (2.0 * np.sqrt(200.0 * 2.0))
+    overshoot = np.exp(-np.pi * zeta / np.sqrt(1 - zeta ** 2))
+    assert 0.8 * static < pushed < 1.2 * (1 + overshoot) * static
+    loaded, _ = wb.load_usd(str(tmp_path / "cart.usda"))  # the drive and the motors come back
+    assert sum(c.drive(0) is not None for c in loaded.constraints) == 1
+    assert sum(bool(c.motor_enabled[3]) for c in loaded.constraints) == 5  # four wheels and the servo
 
 
 def test_every_example_is_covered():
