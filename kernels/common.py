@@ -9,7 +9,9 @@ box            0     half extents (hx, hy, hz), 0                      [m]
 sphere         1     radius, 0, 0, 0                                    [m]
 capsule        2     radius, half height of the segment (along y), 0, 0 [m]
 cylinder       3     radius, half height (along y), 0, 0                [m]
-plane          4     unit normal (nx, ny, nz), offset d: n·x = d        [m]
+cone           4     base radius, half height h (along y), 0, 0: the   [m]
+                     origin is the centroid, base at -h/2, apex at 1.5h
+plane          5     unit normal (nx, ny, nz), offset d: n·x = d        [m]
 (free slot)    -1    unused
 =============  ====  =====================================================
 """
@@ -21,7 +23,8 @@ SHAPE_BOX = wp.constant(0)
 SHAPE_SPHERE = wp.constant(1)
 SHAPE_CAPSULE = wp.constant(2)
 SHAPE_CYLINDER = wp.constant(3)
-SHAPE_PLANE = wp.constant(4)
+SHAPE_CONE = wp.constant(4)
+SHAPE_PLANE = wp.constant(5)  # the last kind: a pair's routine takes its shapes in kind order
 
 # A plane's AABB is clamped to this half size so that the broadphase tree stays finite.
 PLANE_EXTENT = wp.constant(1.0e5)
@@ -116,6 +119,8 @@ def shape_bounding_radius(shape_type: int, params: wp.vec4):
         return params[0] + params[1]
     if shape_type == SHAPE_CYLINDER:
         return wp.sqrt(params[0] * params[0] + params[1] * params[1])
+    if shape_type == SHAPE_CONE:  # the apex (1.5 h up) or the base rim (r out, h/2 down)
+        return wp.max(1.5 * params[1], wp.sqrt(params[0] * params[0] + 0.25 * params[1] * params[1]))
     return 0.0
 
 
@@ -138,6 +143,16 @@ def shape_world_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
     if shape_type == SHAPE_CAPSULE:
         return wp.vec3(
             wp.abs(ay[0]) * h + r, wp.abs(ay[1]) * h + r, wp.abs(ay[2]) * h + r
+        )
+    if shape_type == SHAPE_CONE:
+        # about the centroid: the apex 1.5 h along ay, the base disc h/2 the other way; the half
+        # extent is the larger side (the box stays centred on the body, as every other shape's)
+        rim = wp.vec3(r * wp.sqrt(wp.max(1.0 - ay[0] * ay[0], 0.0)), r * wp.sqrt(wp.max(1.0 - ay[1] * ay[1], 0.0)),
+                      r * wp.sqrt(wp.max(1.0 - ay[2] * ay[2], 0.0)))
+        return wp.vec3(
+            wp.max(1.5 * h * wp.abs(ay[0]), 0.5 * h * wp.abs(ay[0]) + rim[0]),
+            wp.max(1.5 * h * wp.abs(ay[1]), 0.5 * h * wp.abs(ay[1]) + rim[1]),
+            wp.max(1.5 * h * wp.abs(ay[2]), 0.5 * h * wp.abs(ay[2]) + rim[2]),
         )
     if shape_type == SHAPE_CYLINDER:
         # disc of radius r with normal ay: extent along axis k is r*sqrt(1 - ay_k^2)

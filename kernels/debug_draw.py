@@ -21,7 +21,7 @@ plane           2 G        0     3       1        a G × G grid around the point
 import warp as wp
 
 from . import joints as joint_kernels
-from .common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE,
+from .common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE,
                      block_begin, block_end, shape_world_aabb_half)
 
 # Bullet's btIDebugDraw::DebugDrawModes
@@ -59,6 +59,8 @@ def body_line_count(flags: int, t: int):
             n += 4 * CIRCLE_SEGMENTS + 4
         elif t == SHAPE_CYLINDER:
             n += 2 * CIRCLE_SEGMENTS + 4
+        elif t == SHAPE_CONE:
+            n += CIRCLE_SEGMENTS + 4
         elif t == SHAPE_PLANE:
             n += 2 * PLANE_GRID_LINES
     if (flags & DBG_DRAW_AABB) != 0 and t != SHAPE_PLANE:
@@ -70,6 +72,8 @@ def body_line_count(flags: int, t: int):
             n += 6
         elif t == SHAPE_CYLINDER:
             n += 2
+        elif t == SHAPE_CONE:
+            n += 1
         elif t == SHAPE_PLANE:
             n += 1
     return n
@@ -86,6 +90,8 @@ def body_size(t: int, p: wp.vec4):
         return p[0] + p[1]
     if t == SHAPE_CYLINDER:
         return wp.max(p[0], p[1])
+    if t == SHAPE_CONE:  # the apex, 1.5 h from the centroid
+        return wp.max(p[0], 1.5 * p[1])
     return 0.0
 
 
@@ -102,6 +108,8 @@ def frame_lengths(t: int, p: wp.vec4):
         return FRAME_SCALE * wp.vec3(p[0], p[0] + p[1], p[0])
     if t == SHAPE_CYLINDER:
         return FRAME_SCALE * wp.vec3(p[0], p[1], p[0])
+    if t == SHAPE_CONE:
+        return FRAME_SCALE * wp.vec3(p[0], 1.5 * p[1], p[0])
     return wp.vec3(FRAME_LENGTH, FRAME_LENGTH, FRAME_LENGTH)
 
 
@@ -249,6 +257,15 @@ def write_body_lines(
                     k = put_arc(k, top, az, ay, r, 0.0, pi, S // 2, c, starts, ends, colors)
                     k = put_arc(k, bottom, ax, ay, r, pi, 2.0 * pi, S // 2, c, starts, ends, colors)
                     k = put_arc(k, bottom, az, ay, r, pi, 2.0 * pi, S // 2, c, starts, ends, colors)
+            elif t == SHAPE_CONE:  # the base circle and four lines up to the apex
+                r = p[0]
+                base = x - ay * (0.5 * p[1])
+                apex = x + ay * (1.5 * p[1])
+                k = put_arc(k, base, az, ax, r, 0.0, 2.0 * pi, S, c, starts, ends, colors)
+                k = put_line(k, base + ax * r, apex, c, starts, ends, colors)
+                k = put_line(k, base - ax * r, apex, c, starts, ends, colors)
+                k = put_line(k, base + az * r, apex, c, starts, ends, colors)
+                k = put_line(k, base - az * r, apex, c, starts, ends, colors)
             elif t == SHAPE_PLANE:
                 f = plane_frame(p, x, q)
                 n = f[0]
@@ -281,6 +298,9 @@ def write_body_lines(
             elif t == SHAPE_CYLINDER:
                 k = put_line(k, x + ay * p[1], x + ay * (p[1] + NORMAL_LENGTH), yellow, starts, ends, colors)
                 k = put_line(k, x - ay * p[1], x - ay * (p[1] + NORMAL_LENGTH), yellow, starts, ends, colors)
+            elif t == SHAPE_CONE:  # the base's
+                fc = x - ay * (0.5 * p[1])
+                k = put_line(k, fc, fc - ay * NORMAL_LENGTH, yellow, starts, ends, colors)
             elif t == SHAPE_PLANE:
                 f = plane_frame(p, x, q)
                 k = put_line(k, f[1], f[1] + f[0] * NORMAL_LENGTH, yellow, starts, ends, colors)

@@ -29,7 +29,7 @@ nx + ny + nz cell steps, a cell's candidates by its count. A ray whose float32 l
 
 import warp as wp
 
-from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
+from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
     block_begin, block_end, shape_bounding_radius, shape_world_aabb_half
 
 # AABB padding [m]: keeps a ray grazing a face from being culled by float rounding in the tree
@@ -163,6 +163,48 @@ def ray_cylinder(o: wp.vec3, u: wp.vec3, r: float, h: float):
 
 
 @wp.func
+def ray_cone(o: wp.vec3, u: wp.vec3, r: float, h: float):
+    """The cone of base radius r at y = −h/2 and apex at y = 1.5 h (its centroid at the origin):
+    the side x² + z² = k² (1.5 h − y)², k = r / 2h, between the two, and the base disc."""
+    top = 1.5 * h
+    k2 = (r / (2.0 * h)) * (r / (2.0 * h))
+    A = top - o[1]
+    if o[1] >= -0.5 * h and A >= 0.0 and o[0] * o[0] + o[2] * o[2] <= k2 * A * A:
+        return miss()
+    best = miss()
+    qa = u[0] * u[0] + u[2] * u[2] - k2 * u[1] * u[1]
+    qb = 2.0 * (o[0] * u[0] + o[2] * u[2] + k2 * A * u[1])
+    qc = o[0] * o[0] + o[2] * o[2] - k2 * A * A
+    for j in range(2):
+        t = float(-1.0)
+        if wp.abs(qa) > 1.0e-12:
+            disc = qb * qb - 4.0 * qa * qc
+            if disc >= 0.0:
+                t = (-qb + float(2 * j - 1) * wp.sqrt(disc)) / (2.0 * qa)
+        elif j == 0 and wp.abs(qb) > 1.0e-12:
+            t = -qc / qb  # parallel to a side line: one crossing
+        if t >= 0.0:
+            y = o[1] + t * u[1]
+            if y >= -0.5 * h and y <= top:
+                px = o[0] + t * u[0]
+                pz = o[2] + t * u[2]
+                g = wp.vec3(px, k2 * (top - y), pz)
+                lg = wp.length(g)
+                nrm = wp.vec3(0.0, 1.0, 0.0)  # at the apex itself (within float rounding of it)
+                if lg > 1.0e-6 * r:
+                    nrm = g / lg
+                best = closer(best, wp.vec4(t, nrm[0], nrm[1], nrm[2]))
+    if u[1] != 0.0:
+        t = (-0.5 * h - o[1]) / u[1]
+        if t >= 0.0:
+            px = o[0] + t * u[0]
+            pz = o[2] + t * u[2]
+            if px * px + pz * pz <= r * r:
+                best = closer(best, wp.vec4(t, 0.0, -1.0, 0.0))
+    return best
+
+
+@wp.func
 def ray_plane(o: wp.vec3, u: wp.vec3, p: wp.vec4):
     n = wp.vec3(p[0], p[1], p[2])
     s0 = wp.dot(n, o) - p[3]
@@ -183,6 +225,8 @@ def ray_shape(shape_type: int, p: wp.vec4, o: wp.vec3, u: wp.vec3):
         return ray_capsule(o, u, p[0], p[1])
     if shape_type == SHAPE_CYLINDER:
         return ray_cylinder(o, u, p[0], p[1])
+    if shape_type == SHAPE_CONE:
+        return ray_cone(o, u, p[0], p[1])
     if shape_type == SHAPE_PLANE:
         return ray_plane(o, u, p)
     return miss()

@@ -23,8 +23,8 @@ the eye's foot on the plane, built per frame.
 
 import warp as wp
 
-from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, block_begin, \
-    block_end
+from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
+    block_begin, block_end
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
 DEPTH_STEPS = wp.constant(4294967040.0)  # the largest float32 below 2^32: depth levels in [near, far]
@@ -46,7 +46,7 @@ def to_camera(p: wp.vec3, eye: wp.vec3, right: wp.vec3, up: wp.vec3, fwd: wp.vec
 def shape_scale(t: int, p: wp.vec4):
     if t == SHAPE_BOX:
         return wp.vec3(p[0], p[1], p[2])
-    if t == SHAPE_CYLINDER:
+    if t == SHAPE_CYLINDER or t == SHAPE_CONE:
         return wp.vec3(p[0], p[1], p[0])
     return wp.vec3(p[0], p[0], p[0])
 
@@ -711,6 +711,10 @@ def eye_inside(
             inside = wp.dot(wp.vec3(p[0], p[1], p[2]), e) < p[3]
         elif t == SHAPE_CYLINDER:
             inside = wp.abs(e[1]) < p[1] and e[0] * e[0] + e[2] * e[2] < p[0] * p[0]
+        elif t == SHAPE_CONE:
+            below_apex = 1.5 * p[1] - e[1]  # the radius there: r / 2h of it
+            rho = p[0] * below_apex / (2.0 * p[1])
+            inside = e[1] > -0.5 * p[1] and below_apex > 0.0 and e[0] * e[0] + e[2] * e[2] < rho * rho
         else:  # sphere (half height 0) and capsule: distance to the axis segment
             h = float(0.0)
             if t != SHAPE_SPHERE:

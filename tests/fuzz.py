@@ -163,6 +163,8 @@ class ShapeSpec:
             return float(p[0])
         if self.kind in ("Capsule", "Cylinder"):
             return float(p[0]) + float(p[1])
+        if self.kind == "Cone":  # the apex is 1.5 half heights from the centroid
+            return float(p[0]) + 1.5 * float(p[1])
         return math.inf
 
 
@@ -175,6 +177,8 @@ def shape_bound(shape):
         return float(shape.radius)
     if isinstance(shape, (wb.Capsule, wb.Cylinder)):
         return float(shape.radius) + float(shape.half_height)
+    if isinstance(shape, wb.Cone):
+        return float(shape.radius) + 1.5 * float(shape.half_height)
     return math.inf
 
 
@@ -430,7 +434,7 @@ class Fuzzer:
         return self.pick([20.0, 1e3, 1e6, 1e12, 1e15, 1e18])  # huge, up to MAX_LENGTH
 
     def shape_spec(self, allow_plane=True):
-        kind = self.pick(["Box", "Box", "Sphere", "Capsule", "Cylinder"] + (["Plane"] if allow_plane else []))
+        kind = self.pick(["Box", "Box", "Sphere", "Capsule", "Cylinder", "Cone"] + (["Plane"] if allow_plane else []))
         if kind == "Box":
             if self.chance(0.7):
                 s = self.size()
@@ -438,7 +442,7 @@ class Fuzzer:
             return ShapeSpec("Box", (self.size(), self.size(), self.size()))
         if kind == "Sphere":
             return ShapeSpec("Sphere", self.size())
-        if kind in ("Capsule", "Cylinder"):
+        if kind in ("Capsule", "Cylinder", "Cone"):
             return ShapeSpec(kind, self.size(), self.size() if self.chance(0.3) else self.r(0.05, 2.0))
         n = self.vec() if self.chance(0.3) else (0.0, 1.0, 0.0)
         if max(abs(x) for x in n) < 1e-3:

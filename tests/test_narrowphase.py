@@ -42,9 +42,25 @@ def sdf(shape, pos, rot, p):
     if isinstance(shape, wb.Cylinder):
         d = np.array([math.hypot(pl[0], pl[2]) - shape.radius, abs(pl[1]) - shape.half_height])
         return np.linalg.norm(np.maximum(d, 0.0)) + min(d.max(), 0.0)
+    if isinstance(shape, wb.Cone):
+        return cone_sdf_local(shape, pl)
     if isinstance(shape, wb.Plane):
         return float(np.dot(shape.normal, pl) - shape.offset)
     raise TypeError(shape)
+
+
+def cone_sdf_local(shape, pl):
+    """Exact signed distance to the cone about its centroid (base at -h/2, apex at 1.5 h): in the
+    half plane (ρ, y) of the point, the distance to the base segment and the slant segment."""
+    r, h = shape.radius, shape.half_height
+    rho, y = math.hypot(pl[0], pl[2]), pl[1]
+    yb, ya = -0.5 * h, 1.5 * h
+    d_base = math.hypot(max(rho - r, 0.0), y - yb)
+    a, b, q = np.array([r, yb]), np.array([0.0, ya]), np.array([rho, y])
+    t = np.clip(np.dot(q - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    d_side = float(np.linalg.norm(q - (a + t * (b - a))))
+    inside = yb <= y <= ya and rho <= r * (ya - y) / (ya - yb)
+    return -min(d_base, d_side) if inside else min(d_base, d_side)
 
 
 def sdf_gradient(shape, pos, rot, p, h=1.0e-6):
@@ -98,6 +114,7 @@ CUBE = wb.Box((0.2, 0.2, 0.2))
 SPHERE = wb.Sphere(0.4)
 CAPSULE = wb.Capsule(0.25, 0.5)
 CYLINDER = wb.Cylinder(0.4, 0.5)
+CONE = wb.Cone(0.4, 0.6)  # base at y = -0.3, apex at 0.9 about its centroid
 GROUND = wb.Plane((0.0, 1.0, 0.0), 0.0)
 
 # ------------------------------------------------------------------------------------------------
@@ -813,6 +830,12 @@ PAIRS = {
     "box-cylinder": (BOX, (0, 1.0, 0), IDENTITY, CYLINDER, (0, 0, 0), IDENTITY, (0, -1, 0)),
     "cylinder-cylinder": (CYLINDER, (0, 0, 0), ON_SIDE, CYLINDER, (0, 0.8, 0), ON_SIDE, (0, 1, 0)),
     "cylinder-plane": (CYLINDER, (0, 0.5, 0), IDENTITY, GROUND, (0, 0, 0), IDENTITY, (0, -1, 0)),
+    "cone-plane": (CONE, (0, 0.3, 0), IDENTITY, GROUND, (0, 0, 0), IDENTITY, (0, -1, 0)),
+    "cone-box": (CONE, (0.1, 0.8, 0), IDENTITY, BIG_BOX, (0, 0, 0), IDENTITY, (0, -1, 0)),
+    "sphere-cone": (SPHERE, (0.1, -0.7, 0), IDENTITY, CONE, (0, 0, 0), IDENTITY, (0, 1, 0)),
+    "capsule-cone": (CAPSULE, (0, -0.55, 0), LYING, CONE, (0, 0, 0), IDENTITY, (0, 1, 0)),
+    "cylinder-cone": (CYLINDER, (0, 0, 0), IDENTITY, CONE, (0, 0.8, 0), IDENTITY, (0, 1, 0)),
+    "cone-cone": (CONE, (0, 0, 0), (1.0, 0.0, 0.0, 0.0), CONE, (0, 0.6, 0), IDENTITY, (0, 1, 0)),
 }
 
 
@@ -821,7 +844,8 @@ PAIRS = {
 PAIR_POINTS = {
     "sphere-sphere": 1, "sphere-plane": 1, "sphere-box": 1, "sphere-capsule": 1, "sphere-cylinder": 1,
     "capsule-capsule": 2, "capsule-plane": 2, "capsule-box": 2, "capsule-cylinder": 2, "box-box": 4,
-    "box-plane": 4, "box-cylinder": 4, "cylinder-cylinder": 2, "cylinder-plane": 4,
+    "box-plane": 4, "box-cylinder": 4, "cylinder-cylinder": 2, "cylinder-plane": 4, "cone-plane": 4,
+    "cone-box": 4, "sphere-cone": 1, "capsule-cone": 2, "cylinder-cone": 4, "cone-cone": 4,
 }
 
 
@@ -881,6 +905,22 @@ def test_rotated_pair_follows_the_frame(name):
     assert_normal(m1, R @ np.asarray(PAIRS[name][6], float))
 
 
+# a cone lying on its side: turned about z so that its side line (rim (r, -h/2) to apex (0, 1.5 h))
+# lies along x, the centroid that line's distance above the ground
+_tilt = math.atan2(CONE.radius, 2 * CONE.half_height)  # the side's angle to the axis
+CONE_ON_SIDE = tuple(quat((0, 0, 1), math.pi / 2 + _tilt))
+CONE_SIDE_HEIGHT = 1.5 * CONE.half_height * math.sin(_tilt)  # the apex's distance times sin of the side's angle
+
+
+def test_cone_lying_on_its_side_touches_along_the_side_line():
+    m = run(CONE, (0, CONE_SIDE_HEIGHT - 0.005, 0), CONE_ON_SIDE, GROUND, (0, 0, 0), IDENTITY)
+    assert len(m) == 2
+    np.testing.assert_allclose(m.separations, -0.005, atol=TOL)
+    apex = rotation_matrix(CONE_ON_SIDE) @ (0, 1.5 * CONE.half_height, 0) + (0, CONE_SIDE_HEIGHT - 0.005, 0)
+    assert np.min(np.linalg.norm(m.points_a - apex, axis=1)) < TOL  # one end at the apex, one at the rim
+    assert_normal(m, (0, -1, 0))
+
+
 STABILITY_CASES = {
     "box on box": (SMALL_BOX, (0.2, 0.69, 0), IDENTITY, BIG_BOX, (0, 0, 0), IDENTITY),
     "equal boxes stacked": (BOX, (0, 0.995, 0), IDENTITY, BOX, (0, 0, 0), IDENTITY),
@@ -895,6 +935,9 @@ STABILITY_CASES = {
     "box on cylinder cap": (CUBE, (0, 0.69, 0), IDENTITY, CYLINDER, (0, 0, 0), IDENTITY),
     "cylinder upright on plane": (CYLINDER, (0, 0.49, 0), IDENTITY, GROUND, (0, 0, 0), IDENTITY),
     "cylinder on its side on plane": (CYLINDER, (0, 0.39, 0), ON_SIDE, GROUND, (0, 0, 0), IDENTITY),
+    "cone upright on plane": (CONE, (0, 0.29, 0), IDENTITY, GROUND, (0, 0, 0), IDENTITY),
+    "cone on box": (CONE, (0.1, 0.79, 0), IDENTITY, BIG_BOX, (0, 0, 0), IDENTITY),
+    "cone on its side on plane": (CONE, (0, CONE_SIDE_HEIGHT - 0.01, 0), CONE_ON_SIDE, GROUND, (0, 0, 0), IDENTITY),
 }
 
 

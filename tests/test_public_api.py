@@ -635,12 +635,12 @@ _SIZE = (ZERO, NEG, ("2e18", 2e18), ("1e-40", 1e-40))
 T("Box()", lambda x, half_extents: wb.Box(half_extents),
   half_extents=((0.5, 0.5, 0.5), vec3(("0", (0.0, 1.0, 1.0)), ("-1", (1.0, -1.0, 1.0)), ("2e18", (1, 1, 2e18)))))
 T("Sphere()", lambda x, radius: wb.Sphere(radius), radius=(0.5, scalar(*_SIZE)))
-for _cls in (wb.Capsule, wb.Cylinder):
+for _cls in (wb.Capsule, wb.Cylinder, wb.Cone):
     T(f"{_cls.__name__}()", lambda x, radius, half_height, _c=_cls: _c(radius, half_height),
       radius=(0.5, scalar(*_SIZE)), half_height=(0.5, scalar(*_SIZE)))
 T("Plane()", lambda x, normal, offset: wb.Plane(normal, offset), normal=((0.0, 1.0, 0.0), vec3(("zero", G3))),
   offset=(0.0, scalar(("2e18", 2e18))))
-for _cls in (wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Plane):
+for _cls in (wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.Plane):
     T(f"{_cls.__name__}.principal_inertia", lambda x, mass, _c=_cls: x.shapes[_c].principal_inertia(mass),
       mass=(1.0, scalar(NEG)))
 
@@ -777,7 +777,7 @@ _no_value("takes no argument", "World.contacts", "World.save_state", "World.stat
           "World.get_debug_drawer", "World.debug_draw_world", "Transform.copy", "Transform.inverse",
           "Camera.view_matrix", "Camera.projection_matrix", "Picker.release", "App.frame", "App.hud_lines",
           "App.reset", "App.contact_count", "Recorder.capture", "Recorder.save", "UsdRecorder.save",
-          "get_log_level", "DebugDrawer()", *[f"{s}.{m}" for s in ("Box", "Sphere", "Capsule", "Cylinder", "Plane")
+          "get_log_level", "DebugDrawer()", *[f"{s}.{m}" for s in ("Box", "Sphere", "Capsule", "Cylinder", "Cone", "Plane")
                                                for m in ("params", "volume")])
 _no_value("abstract base: wb.Shape() holds nothing and every method raises NotImplementedError; a shape argument "
           "refuses it (check_shape)", "Shape()", "Shape.params", "Shape.volume", "Shape.principal_inertia")
@@ -810,7 +810,7 @@ _attributes("fields of a result record (plain data the engine filled)",
             *[f"scenes.Scene.{n}" for n in ("dynamic", "extra", "name", "static")])
 _attributes("frozen dataclass field: assigning raises FrozenInstanceError (an AttributeError)", "Box.half_extents",
             "Sphere.radius", "Capsule.radius", "Capsule.half_height", "Cylinder.radius", "Cylinder.half_height",
-            "Plane.normal", "Plane.offset")
+            "Cone.radius", "Cone.half_height", "Plane.normal", "Plane.offset")
 _attributes("NOT VALIDATED on assignment (a plain attribute; needs its own issue: make it a validated or read-only "
             "property)",
             "Picker.body", "Picker.camera",
@@ -853,7 +853,7 @@ class Ctx:
         self.picker = wb.Picker(w, self.cam)
         self.tr = wb.Transform((1, 2, 3))
         self.shapes = {type(s): s for s in (BOX, wb.Sphere(0.5), wb.Capsule(0.5, 0.5), wb.Cylinder(0.5, 0.5),
-                                            wb.Plane())}
+                                            wb.Cone(0.5, 0.5), wb.Plane())}
         self.snap = w.save_state()
         self.scene = wb.scenes.Scene("boxes", self.b, [self.g], {"initial_positions": np.zeros((4, 3))})
         o = self.o = wb.World()

@@ -5,6 +5,7 @@ each shape's exact signed distance function in numpy (float64), with the normal 
 off the surface along it (the distance must grow by exactly the step).
 """
 
+import math
 import os
 import pathlib
 import subprocess
@@ -32,6 +33,16 @@ def _sdf_local(shape, p):
     if isinstance(shape, wb.Cylinder):
         d = np.stack([np.hypot(p[..., 0], p[..., 2]) - shape.radius, np.abs(p[..., 1]) - shape.half_height], -1)
         return np.minimum(d.max(axis=-1), 0.0) + np.linalg.norm(np.maximum(d, 0.0), axis=-1)
+    if isinstance(shape, wb.Cone):  # exact: distance in (ρ, y) to the base and the side segments
+        r, h = shape.radius, shape.half_height
+        rho, y = np.hypot(p[..., 0], p[..., 2]), p[..., 1]
+        yb, ya = -0.5 * h, 1.5 * h
+        d_base = np.hypot(np.maximum(rho - r, 0.0), y - yb)
+        ex, ey = -r, ya - yb  # the side from the rim (r, yb) to the apex (0, ya)
+        t = np.clip(((rho - r) * ex + (y - yb) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        d_side = np.hypot(rho - (r + t * ex), y - (yb + t * ey))
+        inside = (y >= yb) & (y <= ya) & (rho <= r * (ya - y) / (ya - yb))
+        return np.where(inside, -1.0, 1.0) * np.minimum(d_base, d_side)
     if isinstance(shape, wb.Plane):
         return p @ np.asarray(shape.normal) - shape.offset
     raise TypeError(shape)
@@ -60,7 +71,7 @@ def _reference(shape, pos, rot, a, b, samples=3000):
 
 
 SHAPES = [wb.Box((0.7, 0.3, 1.1)), wb.Sphere(0.8), wb.Capsule(0.4, 0.9), wb.Cylinder(0.6, 0.5),
-          wb.Plane((0.3, 0.9, -0.2), 0.4)]
+          wb.Cone(0.7, 0.5), wb.Plane((0.3, 0.9, -0.2), 0.4)]
 
 
 @pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)
@@ -134,6 +145,9 @@ ON_SURFACE = [
     (wb.Capsule(0.4, 0.9), [(0.4, 0.5, 0.0), (0.0, -0.2, -0.4)], [(1, 0, 0), (0, 0, -1)]),
     (wb.Cylinder(0.6, 0.5), [(0.6, 0.2, 0.0), (0.1, 0.5, 0.2), (0.0, -0.5, 0.0)],
      [(1, 0, 0), (0, 1, 0), (0, -1, 0)]),
+    # the cone r = h = 0.5: base at y = -0.25, apex at 0.75; the side at y = 0.25 has ρ = 0.25
+    (wb.Cone(0.5, 0.5), [(0.25, 0.25, 0.0), (0.1, -0.25, 0.2)],
+     [(2 / math.sqrt(5), 1 / math.sqrt(5), 0), (0, -1, 0)]),
     (wb.Plane((0.0, 1.0, 0.0), 0.4), [(1.0, 0.4, 2.0)], [(0, 1, 0)]),
 ]
 

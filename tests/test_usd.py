@@ -398,8 +398,10 @@ def test_bad_inputs_raise_our_errors(tmp_path, recording):
     with pytest.raises(wb.InvalidArgumentError):
         wb.load_usd(str(bad))
 
-    st = _stage(tmp_path, "cone.usda")
-    UsdPhysics.CollisionAPI.Apply(UsdGeom.Cone.Define(st, "/World/cone").GetPrim())
+    st = _stage(tmp_path, "cone.usda")  # a cone squashed out of round is no cone warpbody has
+    squashed = UsdGeom.Cone.Define(st, "/World/cone")
+    squashed.AddScaleOp().Set(Gf.Vec3f(1.0, 2.0, 1.0))
+    UsdPhysics.CollisionAPI.Apply(squashed.GetPrim())
     st.Save()
     with pytest.raises(wb.InvalidArgumentError, match="/World/cone"):
         wb.load_usd(st.GetRootLayer().realPath)

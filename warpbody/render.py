@@ -92,7 +92,7 @@ from .camera import Camera
 from .errors import InvalidArgumentError, WarpbodyWarning
 from .kernels import render as k
 from .launch import grid_threads, last_value
-from .shapes import BOX, CAPSULE, CYLINDER, PLANE, SPHERE
+from .shapes import BOX, CAPSULE, CONE, CYLINDER, PLANE, SPHERE
 
 if TYPE_CHECKING:
     from .world import World
@@ -105,7 +105,7 @@ DEFAULT_LINE_DEPTH_BIAS = 1.0e-3  # relative: a line this much behind the surfac
 MAX_LINE_WIDTH = 32  # px
 SPHERE_SLICES, SPHERE_STACKS = 20, 10
 CYLINDER_SLICES = 20
-_SHAPE_NAMES = {BOX: "Box", SPHERE: "Sphere", CAPSULE: "Capsule", CYLINDER: "Cylinder", PLANE: "Plane"}
+_SHAPE_NAMES = {BOX: "Box", SPHERE: "Sphere", CAPSULE: "Capsule", CYLINDER: "Cylinder", CONE: "Cone", PLANE: "Plane"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -176,6 +176,9 @@ def unit_meshes():
     meshes[CAPSULE] = (a, b, _outward(a, b, t, 1.0, 1.0))
     a, b, t = _rings_mesh([(1.0, 0.0, 0.0), (1.0, 1.0, 0.0), (-1.0, 1.0, 0.0), (-1.0, 0.0, 0.0)], CYLINDER_SLICES)
     meshes[CYLINDER] = (a, b, _outward(a, b, t, 1.0, 0.0))
+    # the cone about its centroid: apex at 1.5 half heights, base at -0.5 (warpbody/shapes.py)
+    a, b, t = _rings_mesh([(1.5, 0.0, 0.0), (-0.5, 1.0, 0.0), (-0.5, 0.0, 0.0)], CYLINDER_SLICES)
+    meshes[CONE] = (a, b, _outward(a, b, t, 1.0, 0.0))
     quad = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]])
     meshes[PLANE] = (quad, np.zeros_like(quad), np.array([(0, 1, 2), (0, 2, 3)]))
     return meshes

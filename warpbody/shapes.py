@@ -1,4 +1,4 @@
-"""Collision shapes. Capsule and cylinder run along the local y axis, as in Bullet.
+"""Collision shapes. Capsule, cylinder and cone run along the local y axis, as in Bullet.
 
 Each shape knows its encoding for the kernels (``type_id``, ``params``; see kernels/common.py)
 and the analytic mass properties of a uniform solid about its centre, on its principal axes.
@@ -14,7 +14,7 @@ import numpy as np
 from . import validation as _v
 from .errors import InvalidArgumentError
 
-BOX, SPHERE, CAPSULE, CYLINDER, PLANE = 0, 1, 2, 3, 4
+BOX, SPHERE, CAPSULE, CYLINDER, CONE, PLANE = 0, 1, 2, 3, 4, 5  # (the plane last: pairs order by it)
 
 
 class Shape:
@@ -145,6 +145,36 @@ class Cylinder(Shape):
 
 
 @dataclass(frozen=True, init=False)
+class Cone(Shape):
+    """A solid cone of base ``radius`` and height 2·half_height along y, apex up (Bullet's
+    btConeShape). The body's origin is the cone's centre of mass, a quarter of the height above
+    the base: the base disc lies at y = −half_height / 2 and the apex at y = 1.5·half_height.
+    (Bullet centres the shape at half height and treats that point as the centre of mass, which a
+    cone's is not: a cone there tips and rolls about the wrong point.)"""
+
+    radius: float
+    half_height: float
+
+    type_id = CONE
+
+    def __init__(self, radius, half_height):
+        object.__setattr__(self, "radius", _v.size(radius, "Cone radius"))
+        object.__setattr__(self, "half_height", _v.size(half_height, "Cone half_height"))
+
+    def params(self):
+        return np.array([self.radius, self.half_height, 0.0, 0.0])
+
+    def volume(self):
+        return math.pi * self.radius**2 * 2.0 * self.half_height / 3.0
+
+    def principal_inertia(self, mass):
+        mass = _v.non_negative(mass, "mass")
+        r, h = self.radius, self.half_height
+        ix = 3.0 / 20.0 * mass * (r * r + h * h)  # about the centroid: 3/20 m r² + 3/80 m (2h)²
+        return np.array([ix, 0.3 * mass * r * r, ix])
+
+
+@dataclass(frozen=True, init=False)
 class Plane(Shape):
     """The half space n·x ≤ offset (in the body's frame); static only."""
 
@@ -176,6 +206,6 @@ class Plane(Shape):
 def check_shape(shape, name="shape"):
     if not isinstance(shape, Shape) or type(shape) is Shape:
         raise InvalidArgumentError(
-            f"{name} must be wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder or wb.Plane, got {shape!r}"
+            f"{name} must be wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone or wb.Plane, got {shape!r}"
         )
     return shape

@@ -67,11 +67,11 @@ from . import joints as _joints
 from . import validation as _v
 from .errors import InvalidArgumentError
 from .handles import Body
-from .shapes import Box, Capsule, Cylinder, Plane, Sphere
+from .shapes import Box, Capsule, Cone, Cylinder, Plane, Sphere
 
 FORMAT = "warpbody-snapshot"
 VERSION = 1
-SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Plane)}
+SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, Plane)}
 _IDENTITIES = weakref.WeakKeyDictionary()  # World → the id its snapshots carry
 
 

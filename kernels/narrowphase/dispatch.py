@@ -2,7 +2,8 @@
 
 import warp as wp
 
-from ..common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_PLANE, SHAPE_SPHERE, block_begin, block_end,
+from ..common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_PLANE, SHAPE_SPHERE, block_begin,
+                      block_end,
                       find_previous_pair, shape_bounding_radius)
 from .constants import CACHE_COS_MAX_DELTA_ROTATION_DIV2, CACHE_MAX_DELTA_POSITION, MAX_MANIFOLD_POINTS, Convex
 from .geometry import bound_radius
@@ -27,7 +28,7 @@ PAIR_SPHERE_CAPSULE = wp.constant(6)
 PAIR_SPHERE_CYLINDER = wp.constant(7)
 PAIR_CAPSULE_CAPSULE = wp.constant(8)
 PAIR_CONVEX = wp.constant(9)  # GJK with the proximal penetration iteration
-_SHAPES = 5  # box, sphere, capsule, cylinder, plane (kernels/common.py's SHAPE_* ids 0..4)
+_SHAPES = 6  # box, sphere, capsule, cylinder, cone, plane (kernels/common.py's SHAPE_* ids 0..5)
 _ROUTINES = {
     (SHAPE_BOX, SHAPE_BOX): PAIR_BOX_BOX, (SHAPE_BOX, SHAPE_SPHERE): PAIR_BOX_SPHERE,
     (SHAPE_BOX, SHAPE_CAPSULE): PAIR_BOX_CAPSULE, (SHAPE_BOX, SHAPE_CYLINDER): PAIR_CONVEX,
@@ -37,6 +38,9 @@ _ROUTINES = {
     (SHAPE_CAPSULE, SHAPE_CAPSULE): PAIR_CAPSULE_CAPSULE, (SHAPE_CAPSULE, SHAPE_CYLINDER): PAIR_CONVEX,
     (SHAPE_CAPSULE, SHAPE_PLANE): PAIR_PLANE,
     (SHAPE_CYLINDER, SHAPE_CYLINDER): PAIR_CONVEX, (SHAPE_CYLINDER, SHAPE_PLANE): PAIR_PLANE,
+    (SHAPE_BOX, SHAPE_CONE): PAIR_CONVEX, (SHAPE_SPHERE, SHAPE_CONE): PAIR_CONVEX,
+    (SHAPE_CAPSULE, SHAPE_CONE): PAIR_CONVEX, (SHAPE_CYLINDER, SHAPE_CONE): PAIR_CONVEX,
+    (SHAPE_CONE, SHAPE_CONE): PAIR_CONVEX, (SHAPE_CONE, SHAPE_PLANE): PAIR_PLANE,
     (SHAPE_PLANE, SHAPE_PLANE): PAIR_NONE,  # planes are static: never a pair
 }
 _mat_pairs = wp.types.matrix(shape=(_SHAPES, _SHAPES), dtype=wp.int32)
@@ -66,6 +70,8 @@ def within_bound(p: wp.vec3, x: wp.vec3, shape_type: int, params: wp.vec4):
         r2 = (params[0] + params[1]) * (params[0] + params[1])
     elif shape_type == SHAPE_CYLINDER:
         r2 = params[0] * params[0] + params[1] * params[1]
+    elif shape_type == SHAPE_CONE:
+        r2 = wp.max(2.25 * params[1] * params[1], params[0] * params[0] + 0.25 * params[1] * params[1])
     if wp.dot(d, d) <= r2 * 1.0015:
         return p
     r = shape_bounding_radius(shape_type, params)

@@ -2,7 +2,7 @@
 
 import warp as wp
 
-from ..common import SHAPE_CYLINDER
+from ..common import SHAPE_CONE, SHAPE_CYLINDER
 from .constants import (CLIP_SLOP, Convex, DEPTH_TIE_TOL, FAR, FEATURE_SIN, MAX_CANDIDATES,
                         MAX_MANIFOLD_POINTS, SNAP_TOL, TIE_TOL, mat16x3, mat83, vec16, vec16i, vec8, vec8i)
 from .geometry import sgn
@@ -339,8 +339,8 @@ def feature_manifold(
     if ref_is_a == 0:
         ref = b
     overhang = wp.abs(s_w) * wp.length(wp.cross(g, n)) / wp.max(wp.dot(g, n), 0.5)
-    if ref.kind == SHAPE_CYLINDER and nr >= 3:
-        # a cap: inside the true rim, not just the inscribed polygon
+    if (ref.kind == SHAPE_CYLINDER or ref.kind == SHAPE_CONE) and nr >= 3:
+        # a cap (a cone's base): inside the true rim, not just the inscribed polygon
         axis = wp.quat_rotate(ref.rot, wp.vec3(0.0, 1.0, 0.0))
         rel = w_b - ref.pos
         radial = rel - wp.dot(rel, axis) * axis

@@ -2,7 +2,7 @@
 
 import warp as wp
 
-from ..common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER, SHAPE_SPHERE
+from ..common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_SPHERE
 from .constants import (CAP_SIDES, Convex, DEEP_PENETRATION, FACE_BIAS_ABS, FACE_BIAS_REL, FAR, FEATURE_SIN,
                         PROXIMAL_GAP, PROXIMAL_ITERATIONS, SNAP_TOL, mat16x3, vec16, vec16i)
 from .geometry import any_perpendicular, basis, clamp_box, closest_segment_segment, sgn, vabs
@@ -437,22 +437,24 @@ def collide_convex(a: Convex, b: Convex, margin: float, scale: float):
     # polish: where a cylinder touches with its side it is locally the capsule on its axis, whose
     # closed form is exact where GJK's normal is only good to ~sqrt(float eps) on curved contacts;
     # taken only for a true side contact that loses no separation (rim and cap contacts keep GJK's)
-    ca = as_capsule(a)
-    cb = as_capsule(b)
-    n_c = n
-    s_c = float(0.0)
-    w_c = wb
-    if ca.kind == SHAPE_BOX:
-        n_c, s_c, w_c, hint_c = box_capsule_normal(ca, cb, scale)
-    else:
-        n_c, s_c, w_c = capsule_capsule_normal(ca, cb, scale)
-    s_cyl = separation_along(a, b, n_c)
-    # a side contact: the capsule is exactly as far as the cylinder (a rounded end would be nearer)
-    side = wp.abs((s_c - ca.radius - cb.radius) - (s_cyl - a.radius - b.radius)) <= 1.0e-6 * scale
-    if side and s_cyl >= sn - 1.0e-7 * scale:
-        n = n_c
-        sn = s_cyl
-        wb = w_c - wp.where(b.kind == SHAPE_CYLINDER, cb.radius, 0.0) * n_c
+    # (a cone's side is no capsule's: its pairs keep GJK's normal)
+    if a.kind != SHAPE_CONE and b.kind != SHAPE_CONE:
+        ca = as_capsule(a)
+        cb = as_capsule(b)
+        n_c = n
+        s_c = float(0.0)
+        w_c = wb
+        if ca.kind == SHAPE_BOX:
+            n_c, s_c, w_c, hint_c = box_capsule_normal(ca, cb, scale)
+        else:
+            n_c, s_c, w_c = capsule_capsule_normal(ca, cb, scale)
+        s_cyl = separation_along(a, b, n_c)
+        # a side contact: the capsule is exactly as far as the cylinder (a rounded end would be nearer)
+        side = wp.abs((s_c - ca.radius - cb.radius) - (s_cyl - a.radius - b.radius)) <= 1.0e-6 * scale
+        if side and s_cyl >= sn - 1.0e-7 * scale:
+            n = n_c
+            sn = s_cyl
+            wb = w_c - wp.where(b.kind == SHAPE_CYLINDER, cb.radius, 0.0) * n_c
     if sn - a.radius - b.radius >= margin:
         return empty_manifold(n, sn - a.radius - b.radius)
     return feature_manifold(a, b, n, sn, wb, 0, margin, scale)
@@ -491,8 +493,9 @@ def collide_plane(a: Convex, b: Convex, margin: float, scale: float):
             if lying or wp.dot(np_w, x - a.pos) <= 0.0:
                 height = wp.dot(np_w, x) - level
                 P, S, F, nc = push_candidate(P, S, F, nc, x - height * np_w, height - ra, k, margin)
-    elif a.kind == SHAPE_CYLINDER:
-        # the supporting feature (cap polygon, side line or rim point), then the deepest rim point
+    elif a.kind == SHAPE_CYLINDER or a.kind == SHAPE_CONE:
+        # the supporting feature (cap or base polygon, side line or rim point), then the deepest
+        # rim point (or apex)
         count, V, code = support_feature(a, n)
         for k in range(count):
             x = V[k]
@@ -500,7 +503,9 @@ def collide_plane(a: Convex, b: Convex, margin: float, scale: float):
             fid = int(0)
             if code == 26 or code == 27:
                 fid = 1 + (code - 26) * CAP_SIDES + k
-            elif code == 28:
+            elif code == 34:
+                fid = 1 + k
+            elif code == 28 or code == 35:
                 fid = 1 + 2 * CAP_SIDES + k
             P, S, F, nc = push_candidate(P, S, F, nc, x - height * np_w, height, fid, margin)
         x = support_core(a, n)

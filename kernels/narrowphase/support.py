@@ -2,11 +2,20 @@
 
 import warp as wp
 
-from ..common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CYLINDER
+from ..common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER
 from .constants import CAP_ANGLE, CAP_SIDES, Convex, FEATURE_SIN, mat83
 from .geometry import basis, sgn, vabs
 
 wp.set_module_options({"enable_backward": False})  # contact generation is not differentiated
+
+
+@wp.func
+def radial(dl: wp.vec3):
+    """(length, unit x, unit z) of dl's part across the local y axis ((0, 1, 0) when it has none)."""
+    rr = wp.sqrt(dl[0] * dl[0] + dl[2] * dl[2])
+    if rr > 1.0e-12:
+        return wp.vec3(rr, dl[0] / rr, dl[2] / rr)
+    return wp.vec3(rr, 1.0, 0.0)
 
 
 @wp.func
@@ -27,6 +36,16 @@ def support_core(s: Convex, d: wp.vec3):
             cx = g[0] * dl[0] / rr
             cz = g[0] * dl[2] / rr
         p = wp.vec3(cx, sgn(dl[1]) * g[1], cz)
+    elif s.kind == SHAPE_CONE:
+        # the apex (1.5 h up) or the base rim point towards d (h/2 down)
+        rr = wp.sqrt(dl[0] * dl[0] + dl[2] * dl[2])
+        rim = wp.vec3(g[0], -0.5 * g[1], 0.0)
+        if rr > 1.0e-12:
+            rim = wp.vec3(g[0] * dl[0] / rr, -0.5 * g[1], g[0] * dl[2] / rr)
+        apex = wp.vec3(0.0, 1.5 * g[1], 0.0)
+        p = rim
+        if wp.dot(apex, dl) > wp.dot(rim, dl):
+            p = apex
     return s.pos + wp.quat_rotate(s.rot, p)
 
 
@@ -51,6 +70,8 @@ def face_normal_toward(s: Convex, d: wp.vec3):
         return 1, wp.quat_rotate(s.rot, basis(k) * sgn(dl[k]))
     if s.kind == SHAPE_CYLINDER:
         return 1, wp.quat_rotate(s.rot, wp.vec3(0.0, sgn(dl[1]), 0.0))
+    if s.kind == SHAPE_CONE:  # its one flat face, the base (callers check it is near d)
+        return 1, wp.quat_rotate(s.rot, wp.vec3(0.0, -1.0, 0.0))
     return 0, d
 
 
@@ -58,7 +79,8 @@ def face_normal_toward(s: Convex, d: wp.vec3):
 def support_feature(s: Convex, d: wp.vec3):
     """The feature of s's core that supports the unit direction d: (count, world vertices in cyclic
     order, feature code). Codes: box face 0-5, edge 6-17, vertex 18-25; cylinder cap 26-27, side
-    line 28, rim point 29; capsule segment 30, end 31-32; sphere 33."""
+    line 28, rim point 29; capsule segment 30, end 31-32; sphere 33; cone base 34, side line 35,
+    rim point 36, apex 37."""
     V = mat83()
     count = int(1)
     code = int(0)
@@ -106,12 +128,10 @@ def support_feature(s: Convex, d: wp.vec3):
     elif s.kind == SHAPE_CYLINDER:
         r = g[0]
         hh = g[1]
-        rr = wp.sqrt(dl[0] * dl[0] + dl[2] * dl[2])
-        cx = float(1.0)
-        cz = float(0.0)
-        if rr > 1.0e-12:
-            cx = dl[0] / rr
-            cz = dl[2] / rr
+        rad = radial(dl)
+        rr = rad[0]
+        cx = rad[1]
+        cz = rad[2]
         sy = sgn(dl[1])
         if rr <= FEATURE_SIN:
             for k in range(CAP_SIDES):
@@ -127,6 +147,35 @@ def support_feature(s: Convex, d: wp.vec3):
         else:
             V[0] = wp.vec3(r * cx, sy * hh, r * cz)
             code = 29
+    elif s.kind == SHAPE_CONE:
+        r = g[0]
+        hh = g[1]
+        rad = radial(dl)
+        rr = rad[0]
+        cx = rad[1]
+        cz = rad[2]
+        # the side's outward normal towards (cx, cz): tilted up from horizontal by atan(r / 2h)
+        slant = wp.sqrt(r * r + 4.0 * hh * hh)
+        side_n = wp.vec3(2.0 * hh * cx / slant, r / slant, 2.0 * hh * cz / slant)
+        rim = wp.vec3(r * cx, -0.5 * hh, r * cz)
+        apex = wp.vec3(0.0, 1.5 * hh, 0.0)
+        if dl[1] < 0.0 and rr <= FEATURE_SIN:
+            for k in range(CAP_SIDES):
+                ang = float(k) * CAP_ANGLE
+                V[k] = wp.vec3(r * wp.cos(ang), -0.5 * hh, r * wp.sin(ang))
+            count = CAP_SIDES
+            code = 34
+        elif wp.length(wp.cross(dl, side_n)) <= FEATURE_SIN and wp.dot(dl, side_n) > 0.0:
+            V[0] = rim
+            V[1] = apex
+            count = 2
+            code = 35
+        elif wp.dot(apex, dl) > wp.dot(rim, dl):
+            V[0] = apex
+            code = 37
+        else:
+            V[0] = rim
+            code = 36
     elif s.kind == SHAPE_CAPSULE:
         hh = g[1]
         if wp.abs(dl[1]) <= FEATURE_SIN:

@@ -14,7 +14,9 @@ and writes, on ``save()``, a stage with one prim per body::
     /World/bodies/body_<slot>_<gen>/geom
                                         the shape: Cube (size 2, xformOp:scale = half extents),
                                         Sphere (radius), Capsule / Cylinder (radius,
-                                        height = 2·half_height, axis Y), plane = a one-quad Mesh
+                                        height = 2·half_height, axis Y), Cone (likewise, translated
+                                        half_height / 2 up: UsdGeom centres it at half height,
+                                        warpbody at its centroid), plane = a one-quad Mesh
                                         (PLANE_HALF_SIZE) with MeshCollisionAPI "none"; CollisionAPI,
                                         constant primvars:displayColor, physics material binding
     /World/joints/joint_<k>             one UsdPhysics joint per constraint (Spherical, Revolute,

@@ -8,7 +8,7 @@ from .. import quat
 from .. import validation as _v
 from ..errors import InvalidArgumentError, InvalidHandleError
 from ..handles import Body
-from ..shapes import Box, Capsule, Cylinder, Plane, Sphere
+from ..shapes import Box, Capsule, Cone, Cylinder, Plane, Sphere
 from .common import PLANE_HALF_SIZE, USD_EXTENSIONS, _DEG, _Y_TO_Z, _pxr
 from .joints import _export_joints
 
@@ -332,6 +332,15 @@ def _define_geometry(stage, path, shape):
         g.CreateAxisAttr(UsdGeom.Tokens.y)
         top = h + (r if isinstance(shape, Capsule) else 0.0)
         g.CreateExtentAttr([Gf.Vec3f(-r, -top, -r), Gf.Vec3f(r, top, r)])
+    elif isinstance(shape, Cone):
+        # UsdGeom's cone is centred at half height; warpbody's origin is its centroid, h/2 lower
+        r, h = shape.radius, shape.half_height
+        g = UsdGeom.Cone.Define(stage, path)
+        g.CreateRadiusAttr(r)
+        g.CreateHeightAttr(2.0 * h)
+        g.CreateAxisAttr(UsdGeom.Tokens.y)
+        g.CreateExtentAttr([Gf.Vec3f(-r, -h, -r), Gf.Vec3f(r, h, r)])
+        g.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat).Set(Gf.Vec3f(0.0, 0.5 * h, 0.0))
     elif isinstance(shape, Plane):
         pts = _plane_quad(np.asarray(shape.normal), shape.offset)
         g = UsdGeom.Mesh.Define(stage, path)

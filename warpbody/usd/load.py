@@ -10,7 +10,7 @@ from .. import quat
 from .. import validation as _v
 from ..bodies import DEFAULT_FRICTION, DEFAULT_RESTITUTION
 from ..errors import InvalidArgumentError, WarpbodyWarning
-from ..shapes import Box, Capsule, Cylinder, Plane, Sphere
+from ..shapes import Box, Capsule, Cone, Cylinder, Plane, Sphere
 from .common import _DEG, _Y_TO_Z, _pxr
 from .filters import collision_filters
 from .joints import _build_joints, _check_joints
@@ -71,7 +71,8 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
 
     Reads: the PhysicsScene's gravity (into ``World(gravity=...)`` unless given), rigid bodies
     (pose, velocities, mass via ``RigidBodyAPI.ComputeMassProperties``: mass, else density × volume),
-    colliders (Cube → Box, Sphere, Capsule, Cylinder with any axis, Plane, a one-quad Mesh → Plane),
+    colliders (Cube → Box, Sphere, Capsule, Cylinder and Cone with any axis (a cone's body origin is its
+    centroid, half a half height from its prim's origin away from the apex), Plane, a one-quad Mesh → Plane),
     physics materials (dynamic friction, restitution) and displayColor. Lengths and masses are
     scaled to metres and kilograms; a z-up stage is turned into warpbody's y-up frame. Inertia is
     recomputed from the shape and mass (uniform solid), as ``create_bodies`` does.
@@ -191,7 +192,8 @@ class LoadedBodies:
     statics: list  # the keys of static bodies
 
 
-_SUPPORTED_SHAPES = {"CubeShape", "SphereShape", "CapsuleShape", "CylinderShape", "PlaneShape", "MeshShape"}
+_SUPPORTED_SHAPES = {"CubeShape", "SphereShape", "CapsuleShape", "CylinderShape", "ConeShape", "PlaneShape",
+                     "MeshShape"}
 
 
 def _colliders(reader, desc):
@@ -199,7 +201,7 @@ def _colliders(reader, desc):
     for kind, items in desc.items():
         if kind.endswith("Shape") and kind not in _SUPPORTED_SHAPES and items:
             raise InvalidArgumentError(f"load_usd: {items[0][0]}: {kind} colliders are not supported "
-                                       "(box, sphere, capsule, cylinder, plane)")
+                                       "(box, sphere, capsule, cylinder, cone, plane)")
     shapes = {}
     for kind in _SUPPORTED_SHAPES:
         for p, sd in desc.get(kind, []):
@@ -226,9 +228,13 @@ def _body_rows(reader, desc, shapes):
                                        f"(warpbody has no compound shapes), found {len(cols)}")
         shape, offset, sd = shapes[cols[0]]
         pos, rot = reader.world_pose(p)
+        local = np.array(sd.localPos, dtype=np.float64) * L
+        if isinstance(shape, Cone):  # the body's origin goes to the cone's centroid, wherever its prim is
+            pos = pos + quat.rotate(rot, local + _cone_centroid(shape, offset))
+            local = np.zeros(3)
         # UsdPhysics finds the collider's local pose through the body's world matrix, in doubles:
         # a far body's collider is off by round-off of its distance (5 mm at 2.6e13 m)
-        if (np.linalg.norm(np.array(sd.localPos)) * L > 1e-6 + 1e-12 * float(np.linalg.norm(pos))
+        if (np.linalg.norm(local) > 1e-6 + 1e-12 * float(np.linalg.norm(pos))
                 or abs(abs(sd.localRot.GetReal()) - 1.0) > 1e-6):
             raise InvalidArgumentError(f"load_usd: {cols[0]}: a collider offset from its body is not supported")
         rot = quat.mul(rot, offset)
@@ -250,6 +256,8 @@ def _body_rows(reader, desc, shapes):
         if str(sd.rigidBody) or not reader.alive(p):
             continue  # a body's collider, done above
         pos, rot = reader.world_pose(p)  # a static collider's pose is its own prim's, at ``time``
+        if isinstance(shape, Cone):
+            pos = pos + quat.rotate(rot, _cone_centroid(shape, offset))
         rot = quat.mul(rot, offset)
         rows.append((p, shape, 0.0, pos, rot, np.zeros(3), np.zeros(3), p))
     rows.sort(key=lambda row: reader.order.get(row[0], len(reader.order)))
@@ -331,7 +339,7 @@ def _shape_from_desc(stage, kind, path, sd, L, time):
         if kind == "SphereShape":
             return Sphere(sd.radius * L), identity, sd
         axis = str(sd.axis).split(".")[-1]
-        cls = Capsule if kind == "CapsuleShape" else Cylinder
+        cls = {"CapsuleShape": Capsule, "CylinderShape": Cylinder, "ConeShape": Cone}[kind]
         return cls(sd.radius * L, sd.halfHeight * L), _AXIS_OFFSET[axis], sd
     except InvalidArgumentError as e:
         if path in str(e):
@@ -347,6 +355,12 @@ def _world_up(stage, path, time):
     m = np.array(UsdGeom.Xformable(stage.GetPrimAtPath(path)).ComputeLocalToWorldTransform(time), dtype=np.float64)
     local = np.linalg.solve(m[:3, :3].T, up)  # rows are the basis vectors (USD's row-vector convention)
     return local / max(np.linalg.norm(local), 1e-30)
+
+
+def _cone_centroid(shape, offset):
+    """Where a UsdGeom cone's centroid lies in its prim's frame: h/2 below its half height, away
+    from the apex (``offset`` turns warpbody's y onto the cone's axis)."""
+    return quat.rotate(offset, (0.0, -0.5 * shape.half_height, 0.0))
 
 
 def _plane_from_mesh(stage, path, sd, L, time):
