@@ -125,8 +125,30 @@ def shape_bounding_radius(shape_type: int, params: wp.vec4):
 
 
 @wp.func
+def cone_extents(r: float, h: float, ay: wp.vec3):
+    """The world box of a cone about its centroid, axis ay: the hull of the apex (1.5 h along ay)
+    and the base disc (h/2 the other way; its extent along axis k is r sqrt(1 - ay_k²))."""
+    rim = wp.vec3(r * wp.sqrt(wp.max(1.0 - ay[0] * ay[0], 0.0)), r * wp.sqrt(wp.max(1.0 - ay[1] * ay[1], 0.0)),
+                  r * wp.sqrt(wp.max(1.0 - ay[2] * ay[2], 0.0)))
+    apex = ay * (1.5 * h)
+    base = ay * (-0.5 * h)
+    return wp.min(apex, base - rim), wp.max(apex, base + rim)
+
+
+@wp.func
+def shape_world_aabb_centre(shape_type: int, params: wp.vec4, q: wp.quat):
+    """Where the world AABB's centre lies from the body's origin: the origin for every shape but
+    the cone (its centroid is a quarter of the height above the base, not the box's middle)."""
+    if shape_type == SHAPE_CONE:
+        lo, hi = cone_extents(params[0], params[1], wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0)))
+        return 0.5 * (lo + hi)
+    return wp.vec3(0.0, 0.0, 0.0)
+
+
+@wp.func
 def shape_world_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
-    """Half extents of the world AABB of a rotated shape (tight for sphere, capsule, cylinder)."""
+    """Half extents of the world AABB of a rotated shape (tight for sphere, capsule, cylinder,
+    cone); its centre is at the body's origin plus ``shape_world_aabb_centre``."""
     if shape_type == SHAPE_SPHERE:
         return wp.vec3(params[0], params[0], params[0])
     ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
@@ -145,15 +167,8 @@ def shape_world_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
             wp.abs(ay[0]) * h + r, wp.abs(ay[1]) * h + r, wp.abs(ay[2]) * h + r
         )
     if shape_type == SHAPE_CONE:
-        # about the centroid: the apex 1.5 h along ay, the base disc h/2 the other way; the half
-        # extent is the larger side (the box stays centred on the body, as every other shape's)
-        rim = wp.vec3(r * wp.sqrt(wp.max(1.0 - ay[0] * ay[0], 0.0)), r * wp.sqrt(wp.max(1.0 - ay[1] * ay[1], 0.0)),
-                      r * wp.sqrt(wp.max(1.0 - ay[2] * ay[2], 0.0)))
-        return wp.vec3(
-            wp.max(1.5 * h * wp.abs(ay[0]), 0.5 * h * wp.abs(ay[0]) + rim[0]),
-            wp.max(1.5 * h * wp.abs(ay[1]), 0.5 * h * wp.abs(ay[1]) + rim[1]),
-            wp.max(1.5 * h * wp.abs(ay[2]), 0.5 * h * wp.abs(ay[2]) + rim[2]),
-        )
+        lo, hi = cone_extents(r, h, ay)
+        return 0.5 * (hi - lo)
     if shape_type == SHAPE_CYLINDER:
         # disc of radius r with normal ay: extent along axis k is r*sqrt(1 - ay_k^2)
         return wp.vec3(

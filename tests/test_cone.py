@@ -140,8 +140,13 @@ def test_a_cone_is_drawn_and_rendered():
     on_base = np.isclose(y, -0.5 * h, atol=1e-5) & (rho <= r + 1e-5)
     on_side = np.isclose(rho, r * (1.5 * h - y) / (2 * h), atol=1e-5)
     assert np.all(on_base | on_side)
+    # the AABB lines: the tight box of the rotated cone (sampled densely: the rim and the apex)
     lo, hi = (lambda a, b: (np.minimum(a, b).min(0), np.maximum(a, b).max(0)))(*world.debug_lines(wb.DBG_DRAW_AABB)[:2])
-    assert np.all(lo <= np.concatenate([s, e]).min(0) + 1e-5) and np.all(hi >= np.concatenate([s, e]).max(0) - 1e-5)
+    ang = np.linspace(0, 2 * np.pi, 20001)
+    hull = np.concatenate([np.stack([r * np.cos(ang), np.full_like(ang, -0.5 * h), r * np.sin(ang)], 1),
+                           [(0.0, 1.5 * h, 0.0)]]) @ rotation_matrix(q).T + body.position
+    np.testing.assert_allclose(lo, hull.min(0), atol=1e-5)
+    np.testing.assert_allclose(hi, hull.max(0), atol=1e-5)
     cam = wb.Camera(position=(0.5, 1.5, 4.0), target=(0.5, 1.0, -0.3), width=96, height=72)
     img = np.asarray(wb.render(world, cam))[..., :3]
     magenta = (img[..., 0] > 150) & (img[..., 1] < 90) & (img[..., 2] > 150)
@@ -221,3 +226,20 @@ def test_a_cone_world_replays_bit_for_bit_from_a_snapshot_file(tmp_path):
     assert [b.shape for b in loaded.bodies][1:] == [c.shape for c in cones]
     np.testing.assert_array_equal(loaded.get_positions(), world.get_positions())
     np.testing.assert_array_equal(loaded.get_rotations(), world.get_rotations())
+
+
+def test_a_ball_dropped_on_the_apex_meets_it_where_it_is():
+    """The cone's box reaches its apex (1.5 half heights above the centroid): a ball dropped onto
+    the apex touches it there, never sinks into the cone, and balances on it."""
+    world = wb.World(sleeping=False)
+    wb.scenes.ground(world)
+    h, R = 0.6, 0.1
+    world.create_body(wb.Cone(0.4, h), mass=0.0, position=(0.0, 0.5 * h, 0.0))
+    apex_y = 0.5 * h + 1.5 * h
+    ball = world.create_body(wb.Sphere(R), mass=0.1, position=(0.0, apex_y + 1.0, 0.0))
+    lowest = math.inf
+    for _ in range(120):
+        world.step(DT)
+        lowest = min(lowest, ball.position[1])
+    assert lowest > apex_y + R - 0.005
+    assert ball.position[1] == pytest.approx(apex_y + R, abs=2e-3)
