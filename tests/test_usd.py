@@ -935,3 +935,30 @@ def test_mass_frame_attributes_warpbody_ignores_are_reported(tmp_path):
     said = sorted(str(w.message).split(":")[1].strip() + " " + str(w.message).split(": ")[2].split()[0]
                   for w in caught if issubclass(w.category, wb.WarpbodyWarning))
     assert said == ["/World/com physics:centerOfMass", "/World/inertia physics:diagonalInertia"]
+
+
+def test_filter_bits_go_through_usd_and_back(tmp_path):
+    """Bullet's group/mask bits other than the defaults travel as warpbody:collisionGroup/Mask on
+    the collider: two boxes that filter each other still pass through each other after the round
+    trip, and the others keep Bullet's defaults."""
+    world = wb.World()
+    wb.scenes.ground(world)
+    low = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 0.5, 0), collision_group=64,
+                            collision_mask=wb.ALL_FILTER ^ 128)
+    high = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 2.0, 0), collision_group=128,
+                             collision_mask=wb.ALL_FILTER ^ 64)
+    plain = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(3, 0.5, 0))
+    path = str(tmp_path / "filters.usda")
+    rec = wb.UsdRecorder(world, path)
+    rec.record()
+    rec.save()
+    loaded, bodies = wb.load_usd(path)
+    l, h, p = (bodies[rec.body_path(b)] for b in (low, high, plain))
+    assert (l.collision_group, l.collision_mask, h.collision_group, h.collision_mask) == (
+        64, wb.ALL_FILTER ^ 128, 128, wb.ALL_FILTER ^ 64)
+    assert (p.collision_group, p.collision_mask) == (wb.DEFAULT_FILTER, wb.ALL_FILTER)
+    for _ in range(90):
+        loaded.step(1 / 60)
+    assert h.position[1] == pytest.approx(0.5, abs=0.02)  # through the other box, onto the ground
+    stage = Usd.Stage.Open(path)
+    assert not stage.GetPrimAtPath(rec.geometry_path(plain)).GetAttribute("warpbody:collisionGroup")

@@ -18,7 +18,9 @@ and writes, on ``save()``, a stage with one prim per body::
                                         half_height / 2 up: UsdGeom centres it at half height,
                                         warpbody at its centroid), plane = a one-quad Mesh
                                         (PLANE_HALF_SIZE) with MeshCollisionAPI "none"; CollisionAPI,
-                                        constant primvars:displayColor, physics material binding
+                                        constant primvars:displayColor, physics material binding,
+                                        warpbody:collisionGroup / collisionMask (int) when the
+                                        filter bits are not Bullet's defaults
     /World/joints/joint_<k>             one UsdPhysics joint per constraint (Spherical, Revolute,
                                         Prismatic, Fixed or a generic Joint with LimitAPIs; see
                                         ``_export_joints``), not time-sampled

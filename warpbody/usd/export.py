@@ -6,6 +6,7 @@ import numpy as np
 
 from .. import quat
 from .. import validation as _v
+from ..bodies import ALL_FILTER, DEFAULT_FILTER, STATIC_FILTER
 from ..errors import InvalidArgumentError, InvalidHandleError
 from ..handles import Body
 from ..shapes import Box, Capsule, Cone, Cylinder, Plane, Sphere
@@ -60,6 +61,7 @@ class UsdRecorder:
         self._shape = []
         self._static = []
         self._mass, self._inertia, self._color, self._friction, self._restitution = [], [], [], [], []
+        self._filter = []  # (collision group, mask) per recorded body
         self._first = np.zeros(0, dtype=np.int64)
         self._last = np.zeros(0, dtype=np.int64)
         self._constraints = []  # the world's constraints at the last record()
@@ -158,6 +160,8 @@ class UsdRecorder:
         color = st.read("color", slots)
         fr = st.read("friction", slots)
         re = st.read("restitution", slots)
+        group = st.read("collision_group", slots).astype(np.int64)
+        mask = st.read("collision_mask", slots).astype(np.int64)
         static = st.read("inv_mass", slots) == 0
         for k, s in enumerate(slots.tolist()):
             self._key.append((s, int(gens[k])))
@@ -168,6 +172,7 @@ class UsdRecorder:
         self._color.extend(color.tolist())
         self._friction.extend(fr.tolist())
         self._restitution.extend(re.tolist())
+        self._filter.extend(zip(group.tolist(), mask.tolist()))
         self._first = np.concatenate([self._first, np.full(len(slots), frame, np.int64)])
         self._last = np.concatenate([self._last, np.full(len(slots), frame, np.int64)])
 
@@ -245,6 +250,11 @@ class UsdRecorder:
                 UsdPhysics.Tokens.none)
         UsdShade.MaterialBindingAPI.Apply(geom.GetPrim()).Bind(
             material, UsdShade.Tokens.weakerThanDescendants, "physics")
+        group, mask = self._filter[b]
+        if (group, mask) != ((STATIC_FILTER, ALL_FILTER ^ STATIC_FILTER) if self._static[b] else (DEFAULT_FILTER, ALL_FILTER)):
+            # Bullet's filter bits have no UsdPhysics form (collision groups filter whole groups)
+            geom.GetPrim().CreateAttribute("warpbody:collisionGroup", Sdf.ValueTypeNames.Int, True).Set(int(group))
+            geom.GetPrim().CreateAttribute("warpbody:collisionMask", Sdf.ValueTypeNames.Int, True).Set(int(mask))
         vel = ang = None
         if not self._static[b]:
             rb = UsdPhysics.RigidBodyAPI.Apply(xf.GetPrim())

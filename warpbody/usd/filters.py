@@ -31,10 +31,27 @@ _UNGROUPED = ""  # the token for "every collider in no group"
 
 def collision_filters(stage, desc, shapes, rows):
     """(group, mask) int32 arrays for ``rows`` (load._body_rows': collider path at index 7, mass at
-    index 2), or (None, None) when the stage has no collision groups (create_bodies' defaults)."""
+    index 2), or (None, None) when the stage has no collision groups and no collider carries
+    warpbody's own bits (create_bodies' defaults). warpbody:collisionGroup / collisionMask on a
+    collider (what UsdRecorder writes for bits other than Bullet's defaults) are taken as they are."""
+    _warn_filtered_pairs(desc, shapes)
+    group, mask = _group_bits(stage, desc, shapes, rows)
+    own = [(i, stage.GetPrimAtPath(row[7])) for i, row in enumerate(rows)]
+    own = [(i, p.GetAttribute("warpbody:collisionGroup"), p.GetAttribute("warpbody:collisionMask")) for i, p in own]
+    own = [(i, g.Get(), m.Get()) for i, g, m in own if g and g.HasValue() and m and m.HasValue()]
+    if own and group is None:
+        static = np.array([row[2] == 0.0 for row in rows])
+        group = np.where(static, STATIC_FILTER, DEFAULT_FILTER).astype(np.int32)
+        mask = np.where(static, ALL_FILTER ^ STATIC_FILTER, ALL_FILTER).astype(np.int32)
+    for i, g, m in own:
+        group[i], mask[i] = g, m
+    return group, mask
+
+
+def _group_bits(stage, desc, shapes, rows):
+    """collision_filters' bits from the PhysicsCollisionGroups, or (None, None) without any."""
     from pxr import UsdPhysics
 
-    _warn_filtered_pairs(desc, shapes)
     groups = {str(p): gd for p, gd in desc.get("CollisionGroup", [])}
     if not groups:
         return None, None
