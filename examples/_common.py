@@ -58,6 +58,13 @@ def bounds(bodies):
             axis = np.abs(r[:, 1])  # the local y axis in the world
             rim = shape.radius if isinstance(shape, wb.Capsule) else shape.radius * np.sqrt(1 - axis**2)
             half = axis * shape.half_height + rim
+        elif isinstance(shape, wb.Cone):  # the apex 1.5 half heights up its axis, the base half one down
+            axis = r[:, 1]
+            rim = shape.radius * np.sqrt(np.maximum(1 - axis**2, 0.0))
+            apex, base = 1.5 * shape.half_height * axis, -0.5 * shape.half_height * axis
+            lows.append(p + np.minimum(apex, base - rim))
+            highs.append(p + np.maximum(apex, base + rim))
+            continue
         else:  # a plane has no bounds
             continue
         lows.append(p - half)
