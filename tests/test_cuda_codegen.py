@@ -2,6 +2,7 @@
 without a GPU: the same kernels must run unchanged there."""
 
 import importlib
+import os
 import pkgutil
 
 import pytest
@@ -26,11 +27,20 @@ def _kernel_modules():
 MODULES = _kernel_modules()
 
 
+def _ptx_dir(tmp_path):
+    """Beside Warp's kernel cache: the PTX files are named by the module's content hash, so a module
+    that compiled once is not compiled again until it changes (as the CPU kernel cache; NVRTC took
+    ~2.5 min of the suite for every module on every run)."""
+    wp.init()
+    cache = getattr(wp.config, "kernel_cache_dir", None)
+    return os.path.join(cache, "warpbody_cuda_ptx") if cache else str(tmp_path)
+
+
 @pytest.mark.parametrize("name", MODULES)
 def test_kernel_module_compiles_for_cuda(name, tmp_path):
     module = importlib.import_module("warpbody.kernels." + name)
     try:
-        paths = wp.compile_aot_module(module, device=None, arch=90, module_dir=str(tmp_path), use_ptx=True)
+        paths = wp.compile_aot_module(module, device=None, arch=90, module_dir=_ptx_dir(tmp_path), use_ptx=True)
     except RuntimeError as e:  # a Warp build without NVRTC
         if "NVRTC" in str(e) or "nvrtc" in str(e):
             pytest.skip(str(e))
