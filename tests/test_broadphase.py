@@ -1,6 +1,7 @@
 """Broadphase (issue 3): the pairs found equal a brute-force AABB test; static–static never."""
 
 import numpy as np
+import pytest
 
 import warpbody as wb
 from warpbody.broadphase import SPECULATIVE_DISTANCE
@@ -344,3 +345,45 @@ def test_filters_and_joint_links_changed_between_steps_reach_kept_rows():
     w.remove_constraint(c)
     w.step(1 / 60)
     assert _touching(w, a, b)
+
+
+def test_ignore_collision_check_lets_a_pair_pass_through_and_follows_the_slots():
+    """Bullet's setIgnoreCollisionCheck: the pair forms no contacts (the upper box falls through the
+    lower onto the ground), every other pair still does, it can be undone, it is kept by a
+    snapshot and it goes with either body (a new body in a freed slot collides as usual)."""
+    world = wb.World()
+    wb.scenes.ground(world)
+    low = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 0.5, 0))
+    high = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 2.0, 0))
+    third = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0, 4.0, 0))
+    low.set_ignore_collision_check(high)
+    assert not low.check_collide_with(high) and not high.check_collide_with(low)
+    assert low.check_collide_with(third)
+    state = world.save_state()
+    for _ in range(120):
+        world.step(1 / 60)
+    assert high.position[1] == pytest.approx(0.5, abs=0.02)  # through low, onto the ground
+    assert third.position[1] == pytest.approx(1.5, abs=0.02)  # on both, which overlap
+    world.restore_state(state)
+    assert not low.check_collide_with(high)
+    low.set_ignore_collision_check(high, False)
+    assert low.check_collide_with(high)
+    for _ in range(120):
+        world.step(1 / 60)
+    assert high.position[1] == pytest.approx(1.5, abs=0.02)  # on low now
+    world.restore_state(state)  # ignoring again, as saved
+    assert not low.check_collide_with(high)
+    slot = low.index
+    world.destroy_body(low)
+    world.step(1 / 60)
+    again = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(3.0, 0.5, 0.0))
+    assert again.index == slot and again.check_collide_with(high)
+    for bad, err in ((lambda: high.set_ignore_collision_check(high), wb.InvalidArgumentError),
+                     (lambda: high.set_ignore_collision_check("box"), wb.InvalidHandleError),
+                     (lambda: high.set_ignore_collision_check(wb.World().create_body(wb.Sphere(1.0))),
+                      wb.InvalidHandleError),
+                     (lambda: high.set_ignore_collision_check(third, "yes"), wb.InvalidArgumentError),
+                     (lambda: high.check_collide_with(low), wb.InvalidHandleError)):
+        with pytest.raises(err):
+            bad()
+    assert high.check_collide_with(third)

@@ -425,6 +425,11 @@ T("Body.apply_impulse", lambda x, self, impulse, point: self.apply_impulse(impul
 T("Body.apply_force", lambda x, self, force, point: self.apply_force(force, point),
   self=SELF, force=(G3, vec3()), point=(None, vec3(FAR, none_ok=True)))
 T("Body.apply_torque", lambda x, self, torque: self.apply_torque(torque), self=SELF, torque=(G3, vec3()))
+T("Body.set_ignore_collision_check", lambda x, self, other, ignore: self.set_ignore_collision_check(other, ignore),
+  self=SELF, other=(C(lambda x: x.b[2]), body(("itself", C(lambda x: x.b[1]))), HANDLE_WORDS + ("other", "itself")),
+  ignore=(True, flag()))
+T("Body.check_collide_with", lambda x, self, other: self.check_collide_with(other), self=SELF,
+  other=(C(lambda x: x.b[2]), body(), HANDLE_WORDS + ("other",)))
 T("BodyArray.__getitem__", lambda x, key: x.b[key],
   key=(0, [("str", "x"), ("float", 1.5), ("None", None), ("out of range", 99), ("-99", -99), ("object", object()),
            ("index array out of range", np.array([0, 99])), ("float array", np.array([0.5])), ("nan", nan),

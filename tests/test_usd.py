@@ -836,12 +836,12 @@ def test_far_fast_and_heavy_bodies_round_trip(tmp_path):
     assert bodies[rec.body_path(heavy)].mass == pytest.approx(1e30, rel=1e-6)
 
 
-def test_collision_groups_become_filter_bits_and_filtered_pairs_warn(tmp_path):
+def test_collision_groups_become_filter_bits_and_filtered_pairs_ignore_each_other(tmp_path):
     """PhysicsCollisionGroups authored with usd-core: a group that filters itself (its two boxes
     fall through each other and land on the ground), a group filtered by another (its box falls
     through that one's), an inverted group that collides only with one listed group (its box falls
     through the ground but lands on that group's slab), ungrouped bodies unchanged; a FilteredPairsAPI
-    is reported by name."""
+    pair ignores each other."""
     st = _stage(tmp_path, "groups.usda", up="Y", mpu=1.0)
     ground = UsdGeom.Cube.Define(st, "/World/ground")
     ground.CreateSizeAttr(2.0)
@@ -883,8 +883,9 @@ def test_collision_groups_become_filter_bits_and_filtered_pairs_warn(tmp_path):
     UsdPhysics.FilteredPairsAPI.Apply(st.GetPrimAtPath("/World/pair_a")).CreateFilteredPairsRel().SetTargets(
         ["/World/plain"])
     st.Save()
-    with pytest.warns(wb.WarpbodyWarning, match="/World/pair_a.*filteredPairs"):
-        world, bodies = wb.load_usd(st.GetRootLayer().realPath)
+    world, bodies = wb.load_usd(st.GetRootLayer().realPath)
+    assert not bodies["/World/pair_a"].check_collide_with(bodies["/World/plain"])  # the filtered pair
+    assert bodies["/World/pair_a"].check_collide_with(bodies["/World/self_a"])
     for _ in range(150):
         world.step(1 / 60)
     y = {k.split("/")[-1]: float(b.position[1]) for k, b in bodies.items()}

@@ -85,8 +85,6 @@ WARNS = {
         _body(st, "/World/b", dynamic=False)).CreateSimulationOwnerRel().SetTargets(["/World/scene"]),
     ("PhysicsRigidBodyAPI", "physics:simulationOwner"): lambda st: UsdPhysics.RigidBodyAPI(
         _body(st, "/World/b")).CreateSimulationOwnerRel().SetTargets(["/World/scene"]),
-    ("PhysicsFilteredPairsAPI", "physics:filteredPairs"): lambda st: UsdPhysics.FilteredPairsAPI.Apply(
-        _body(st, "/World/b")).CreateFilteredPairsRel().SetTargets([_body(st, "/World/c", (3, 1, 0)).GetPath()]),
     ("PhysicsMassAPI", "physics:centerOfMass"): lambda st: UsdPhysics.MassAPI.Apply(
         _body(st, "/World/b")).CreateCenterOfMassAttr(Gf.Vec3f(0.2, 0.0, 0.0)),
     ("PhysicsMassAPI", "physics:principalAxes"): lambda st: UsdPhysics.MassAPI.Apply(
@@ -195,3 +193,48 @@ def test_starts_asleep_is_honoured(tmp_path):
     bodies["/World/high"].activate()
     world.step(1 / 60)
     assert bodies["/World/high"].position[1] < 5.0
+
+
+def test_filtered_pairs_ignore_each_other(tmp_path):
+    """PhysicsFilteredPairsAPI on a body naming another body and a collider of a third: those pairs
+    pass through each other; a target that is no loaded body is reported by name."""
+    st = _stage(tmp_path, "pairs.usda")
+    _quad(st, "/World/ground")
+    low = _body(st, "/World/low", (0.0, 1.0, 0.0))
+    _body(st, "/World/high", (0.0, 3.5, 0.0))
+    xf = UsdGeom.Xform.Define(st, "/World/other")
+    xf.AddTranslateOp().Set(Gf.Vec3d(0.0, 6.0, 0.0))
+    UsdPhysics.RigidBodyAPI.Apply(xf.GetPrim())
+    UsdPhysics.CollisionAPI.Apply(UsdGeom.Cube.Define(st, "/World/other/geom").GetPrim())
+    UsdPhysics.FilteredPairsAPI.Apply(low).CreateFilteredPairsRel().SetTargets(
+        ["/World/high", "/World/other/geom", "/World/nothing"])
+    st.Save()
+    with pytest.warns(wb.WarpbodyWarning, match="/World/low.*filteredPairs.*/World/nothing"):
+        world, bodies = wb.load_usd(st.GetRootLayer().realPath)
+    low_b, high_b, other_b = bodies["/World/low"], bodies["/World/high"], bodies["/World/other"]
+    assert not low_b.check_collide_with(high_b) and not low_b.check_collide_with(other_b)
+    assert high_b.check_collide_with(other_b)
+    for _ in range(150):
+        world.step(1 / 60)
+    # high falls through low onto the ground; other lands on high (they do collide)
+    assert high_b.position[1] == pytest.approx(1.0, abs=0.02) and low_b.position[1] == pytest.approx(1.0, abs=0.02)
+    assert other_b.position[1] == pytest.approx(3.0, abs=0.02)
+
+
+def test_ignored_pairs_go_out_as_filtered_pairs_and_come_back(tmp_path):
+    world = wb.World()
+    wb.scenes.ground(world)
+    a = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0.0, 0.5, 0.0))
+    b = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(0.0, 2.0, 0.0))
+    c = world.create_body(wb.Box((0.5, 0.5, 0.5)), position=(3.0, 0.5, 0.0))
+    a.set_ignore_collision_check(b)
+    path = str(tmp_path / "ignored.usda")
+    rec = wb.UsdRecorder(world, path)
+    rec.record()
+    rec.save()
+    stage = Usd.Stage.Open(path)
+    prim = stage.GetPrimAtPath(rec.body_path(a))
+    assert [str(t) for t in UsdPhysics.FilteredPairsAPI(prim).GetFilteredPairsRel().GetTargets()] == [rec.body_path(b)]
+    loaded, bodies = wb.load_usd(path)
+    la, lb, lc = (bodies[rec.body_path(x)] for x in (a, b, c))
+    assert not la.check_collide_with(lb) and la.check_collide_with(lc) and lb.check_collide_with(lc)

@@ -720,6 +720,8 @@ def destroy_bodies(world, idx):
                 if cn.body_a.index in gone or (cn.body_b is not None and cn.body_b.index in gone)]
     if attached:  # a constraint cannot outlive its bodies (Bullet would dangle)
         joints.detach_constraints(world, attached)
+    if world.joint_storage.forget_ignored(idx):  # their slots will serve new bodies
+        world.pipeline.invalidate(tree=False)
     st = world.bodies_storage
     island.relabel_islands_without(st, idx)
     had_plane = any(isinstance(st.shapes[i], Plane) for i in idx.tolist())

@@ -161,6 +161,21 @@ class Body:
         """([m/s], [rad/s]) linear and angular sleeping thresholds."""
         return tuple(self._get("sleep_threshold").tolist())
 
+    def set_ignore_collision_check(self, other, ignore=True):
+        """Bullet's setIgnoreCollisionCheck: with ``ignore`` this body and ``other`` never collide
+        (rays still hit both); False lets them collide again. Both wake. Kept in snapshots, gone with
+        either body."""
+        from .joints import set_ignore_collision_check  # (joints imports this module)
+
+        set_ignore_collision_check(self._world, self, other, ignore)
+
+    def check_collide_with(self, other):
+        """Bullet's checkCollideWith: whether this body and ``other`` may collide (False when they
+        ignore each other or a constraint between them disables their collisions)."""
+        from .joints import check_collide_with
+
+        return check_collide_with(self._world, self, other)
+
     def apply_impulse(self, impulse, point=None):
         """Impulse [N s] at a world point [m] (default: the centre), applied now."""
         check(self._world, self)

@@ -950,6 +950,7 @@ class JointStorage:
         self._published_links = self._linked  # the keys on the device
         self.links_version = 0  # +1 whenever the published keys change
         self._linked_capacity = 0  # the body capacity the keys were made with (min·capacity + max)
+        self._ignored = set()  # (lower slot, higher slot): pairs set to ignore each other (set_ignored)
         # the coloring, kept between changes so adding a joint colors only it: per row its color
         # and which of its bodies are dynamic, per dynamic body the bit mask of its colors
         self._color = np.zeros(0, np.int64)
@@ -1058,8 +1059,36 @@ class JointStorage:
         when the step graph must be captured again."""
         self._linked_capacity = body_capacity
         off = [c for c in self.constraints if c.disable_collisions and c.body_b is not None]
-        self._linked = np.sort(np.array([self._link_key(c, body_capacity) for c in off], np.int64))
+        keys = [self._link_key(c, body_capacity) for c in off] + [a * body_capacity + b for a, b in self._ignored]
+        self._linked = np.sort(np.array(keys, np.int64))
         return self.publish()
+
+    def set_ignored(self, a, b, ignore, body_capacity):
+        """Slots a and b never form a pair (``ignore``) or may again (Bullet's
+        setIgnoreCollisionCheck), through the linked keys the broadphase already skips; True when
+        the step graph must be captured again."""
+        pair = (min(a, b), max(a, b))
+        if ignore == (pair in self._ignored):
+            return False
+        (self._ignored.add if ignore else self._ignored.discard)(pair)
+        return self.relink(body_capacity)
+
+    def ignores(self, a, b):
+        return (min(a, b), max(a, b)) in self._ignored
+
+    def ignored_pairs(self):
+        """The slot pairs set to ignore each other, sorted."""
+        return sorted(self._ignored)
+
+    def forget_ignored(self, slots):
+        """Destroyed bodies' ignored pairs go (their slots will serve new bodies); True when the
+        step graph must be captured again."""
+        gone = set(int(i) for i in slots)
+        kept = {p for p in self._ignored if p[0] not in gone and p[1] not in gone}
+        if kept == self._ignored:
+            return False
+        self._ignored = kept
+        return self.relink(self._linked_capacity)
 
     def color_new(self, slots, body_inv_mass, body_capacity):
         """Give the joints in rows ``slots`` (just added) the lowest color free on their dynamic
@@ -1161,6 +1190,7 @@ class JointStorage:
         return {"capacity": self.capacity, "count": self.count,
                 "dirty": sorted(self._dirty), "reset": sorted(self._reset),
                 "linked_keys": self._linked.copy(), "linked_capacity": int(self._linked_capacity),
+                "ignored": np.array(sorted(self._ignored), np.int64).reshape(-1, 2),
                 "joint_colors": self._color[: self.count].copy(), "joint_dynamic": self._dynamic[: self.count].copy(),
                 "constraints": [constraint_record(c) for c in self.constraints]}
 
@@ -1209,6 +1239,7 @@ class JointStorage:
             self._mark_colors(j, c)
         self._linked = np.asarray(host["linked_keys"], np.int64).copy()
         self._linked_capacity = int(host["linked_capacity"])
+        self._ignored = {(int(a), int(b)) for a, b in np.asarray(host.get("ignored", np.zeros((0, 2))), np.int64)}
         changed = self.publish() or changed
         return changed or before != (self.count > 0,)
 
@@ -1248,3 +1279,31 @@ class JointStorage:
 
 
 SOLVE, WARM_START, RELAX = 0, 1, 2
+
+
+def set_ignore_collision_check(world, body, other, ignore=True):
+    """Bullet's btCollisionObject::setIgnoreCollisionCheck: ``body`` and ``other`` never collide
+    (``ignore``) or may again; both wake."""
+    check(world, body)
+    if not isinstance(other, Body):
+        raise InvalidHandleError(f"other must be a body handle, got {other!r:.60}")
+    check(world, other)
+    if other == body:
+        raise InvalidArgumentError("a body cannot ignore itself (it never collides with itself)")
+    ignore = _v.flag(ignore, "ignore")
+    if world.joint_storage.set_ignored(body.index, other.index, ignore, world.capacity):
+        world.pipeline.invalidate(tree=False)
+    island.wake(world, np.array([body.index, other.index], np.int32))
+
+
+def check_collide_with(world, body, other):
+    """Bullet's checkCollideWith: False when the pair ignores each other (set_ignore_collision_check)
+    or a constraint between them disables their collisions."""
+    check(world, body)
+    if not isinstance(other, Body):
+        raise InvalidHandleError(f"other must be a body handle, got {other!r:.60}")
+    check(world, other)
+    js = world.joint_storage
+    if js.ignores(body.index, other.index):
+        return False
+    return not any(c.disable_collisions and {c.body_a, c.body_b} == {body, other} for c in js.constraints)

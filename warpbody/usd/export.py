@@ -230,8 +230,22 @@ class UsdRecorder:
             attrs.append(self._define_body(stage, b, materials[int(material_of.reshape(-1)[b])])
                          if seen else None)
         self._write_samples(stage, attrs)
+        self._export_filtered_pairs(stage)
         _export_joints(stage, self)
         return stage
+
+    def _export_filtered_pairs(self, stage):
+        """Pairs set to ignore each other (Body.set_ignore_collision_check) at ``save()``, both of
+        them recorded: PhysicsFilteredPairsAPI on the lower slot's body prim, naming the other."""
+        UsdPhysics = _pxr()[4]
+        recorded = set(self._key)
+        st = self.world.bodies_storage
+        for a, b in self.world.joint_storage.ignored_pairs():
+            keys = [(s, int(st.generation[s])) for s in (a, b)]
+            if all(k in recorded for k in keys):
+                prim = stage.GetPrimAtPath(f"/World/bodies/body_{keys[0][0]}_{keys[0][1]}")
+                UsdPhysics.FilteredPairsAPI.Apply(prim).GetFilteredPairsRel().AddTarget(
+                    f"/World/bodies/body_{keys[1][0]}_{keys[1][1]}")
 
     def _define_body(self, stage, b, material):
         Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()

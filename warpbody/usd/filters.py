@@ -14,8 +14,8 @@ group that filters the ungrouped colliders takes those two bits out of its mask.
 at most one group, or in several that filter alike; otherwise warpbody turns the pair off only when
 every group of one side filters the other side (UsdPhysics: when any does) and warns by name.
 
-``PhysicsFilteredPairsAPI`` (pairs of bodies or colliders that never collide) has no bit form; it
-is reported with a WarpbodyWarning naming the prim, and the pairs collide."""
+``PhysicsFilteredPairsAPI`` (pairs of bodies or colliders that never collide) has no bit form: its
+pairs ignore each other through ``Body.set_ignore_collision_check`` (Bullet's per-pair filter)."""
 
 import warnings
 
@@ -34,7 +34,6 @@ def collision_filters(stage, desc, shapes, rows):
     index 2), or (None, None) when the stage has no collision groups and no collider carries
     warpbody's own bits (create_bodies' defaults). warpbody:collisionGroup / collisionMask on a
     collider (what UsdRecorder writes for bits other than Bullet's defaults) are taken as they are."""
-    _warn_filtered_pairs(desc, shapes)
     group, mask = _group_bits(stage, desc, shapes, rows)
     own = [(i, stage.GetPrimAtPath(row[7])) for i, row in enumerate(rows)]
     own = [(i, p.GetAttribute("warpbody:collisionGroup"), p.GetAttribute("warpbody:collisionMask")) for i, p in own]
@@ -100,13 +99,28 @@ def _group_bits(stage, desc, shapes, rows):
     return group.astype(np.int32), mask.astype(np.int32)
 
 
-def _warn_filtered_pairs(desc, shapes):
-    """PhysicsFilteredPairsAPI has no form in warpbody's filter bits: say so, by prim."""
-    for p, rb in desc.get("RigidBody", []):
-        if len(rb.filteredCollisions):
-            warnings.warn(f"load_usd: {p}: physics:filteredPairs is not honoured (warpbody has no per-pair "
-                          "filter): these pairs collide", WarpbodyWarning, stacklevel=4)
-    for p, (_, _, sd) in shapes.items():
-        if len(sd.filteredCollisions):
-            warnings.warn(f"load_usd: {p}: physics:filteredPairs is not honoured (warpbody has no per-pair "
-                          "filter): these pairs collide", WarpbodyWarning, stacklevel=4)
+def apply_filtered_pairs(stage, world, handles):
+    """PhysicsFilteredPairsAPI: each listed pair of loaded bodies (a target may be a body's prim or
+    one of its colliders) ignores each other (``Body.set_ignore_collision_check``); a target that
+    was not loaded is reported by name."""
+    from pxr import UsdPhysics
+
+    def body_of(path):
+        p = stage.GetPrimAtPath(path)
+        while p and p.IsValid():
+            if str(p.GetPath()) in handles:
+                return handles[str(p.GetPath())]
+            p = p.GetParent()
+        return None
+
+    for prim in stage.Traverse():
+        if not prim.HasAPI(UsdPhysics.FilteredPairsAPI):
+            continue
+        a = body_of(prim.GetPath())
+        for target in UsdPhysics.FilteredPairsAPI(prim).GetFilteredPairsRel().GetTargets():
+            b = body_of(target)
+            if a is None or b is None:
+                warnings.warn(f"load_usd: {prim.GetPath()}: physics:filteredPairs names {target}, which is no loaded "
+                              "body: that pair is not filtered", WarpbodyWarning, stacklevel=4)
+            elif a != b:
+                a.set_ignore_collision_check(b)

@@ -12,7 +12,7 @@ from ..bodies import DEFAULT_FRICTION, DEFAULT_RESTITUTION
 from ..errors import InvalidArgumentError, WarpbodyWarning
 from ..shapes import Box, Capsule, Cone, Cylinder, Plane, Sphere
 from .common import _DEG, _Y_TO_Z, _pxr
-from .filters import collision_filters
+from .filters import apply_filtered_pairs, collision_filters
 from .joints import _build_joints, _check_joints
 from .report import warn_unhonoured
 
@@ -77,9 +77,9 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     scaled to metres and kilograms; a z-up stage is turned into warpbody's y-up frame. Inertia is
     recomputed from the shape and mass (uniform solid), as ``create_bodies`` does.
     PhysicsCollisionGroups (filteredGroups, invertFilteredGroups, mergeGroup) become the bodies'
-    collision group and mask bits (warpbody/usd/filters.py); PhysicsFilteredPairsAPI is reported
-    with a WarpbodyWarning (no per-pair filter), and so are MassAPI's centerOfMass, principalAxes and
-    diagonalInertia unless they are unset or what warpbody uses anyway. A doubleSided one-quad mesh
+    collision group and mask bits (warpbody/usd/filters.py); PhysicsFilteredPairsAPI pairs ignore
+    each other (Body.set_ignore_collision_check). MassAPI's centerOfMass, principalAxes and
+    diagonalInertia warn unless they are unset or what warpbody uses anyway. A doubleSided one-quad mesh
     becomes the plane facing the stage's up axis; startsAsleep bodies start ISLAND_SLEEPING. Every
     UsdPhysics attribute is classified in report.py (honoured, warns, raises); the ones that warn
     are reported by prim and attribute. Raises InvalidArgumentError (naming the prim) for what warpbody cannot simulate: a missing file,
@@ -118,6 +118,7 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     world = World(device=device, **world_kwargs)
     loaded = _create_bodies(reader, desc, world, rows, collision_filters(reader.stage, desc, shapes, rows))
     _put_to_sleep(reader, desc, world, loaded)
+    apply_filtered_pairs(reader.stage, world, loaded.handles)
     _build_joints(reader, desc, world, loaded)
     return world, loaded.handles
 

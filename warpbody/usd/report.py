@@ -36,7 +36,7 @@ ATTRIBUTES = {
     "PhysicsDistanceJoint": {k: R for k in (*_JOINT, "physics:maxDistance", "physics:minDistance")},  # the joint raises
     "PhysicsDriveAPI": {"physics:damping": H, "physics:maxForce": H, "physics:stiffness": H,
                         "physics:targetPosition": H, "physics:targetVelocity": H, "physics:type": H},
-    "PhysicsFilteredPairsAPI": {"physics:filteredPairs": W},
+    "PhysicsFilteredPairsAPI": {"physics:filteredPairs": H},
     "PhysicsFixedJoint": dict(_JOINT),
     "PhysicsJoint": dict(_JOINT),
     "PhysicsLimitAPI": {"physics:high": H, "physics:low": H},
@@ -62,8 +62,8 @@ def _warn(prim, what, why):
 
 def warn_unhonoured(stage):
     """One WarpbodyWarning per prim and attribute that ``ATTRIBUTES`` marks "warns" and whose
-    authored value would change the simulation (MassAPI's and FilteredPairsAPI's are reported
-    where they are read: load.py, filters.py)."""
+    authored value would change the simulation (MassAPI's are reported where they are read,
+    load.py)."""
     from pxr import UsdPhysics
 
     for prim in stage.Traverse():
