@@ -1184,6 +1184,22 @@ class Fuzzer:
             worst = max(worst, float(np.max(v)) if np.all(np.isfinite(v)) else math.inf)
         return worst
 
+    def op_ignore_pair(self, bad):
+        """Body.set_ignore_collision_check on two live bodies (the same one twice: refused), and
+        check_collide_with agreeing with it afterwards."""
+        a, b = self.one_live(), self.one_live()
+        if a is None or b is None:
+            return self.op_step(bad)
+        ignore = self.chance(0.7)
+
+        def after(_):  # (a pair may still not collide after ignore=False: a joint may disable it)
+            if ignore and a.check_collide_with(b):
+                raise FuzzFailure("bad result", "check_collide_with is True for a pair set to ignore each other")
+
+        return Op("body.set_ignore_collision_check", a.set_ignore_collision_check, dict(other=b, ignore=ignore),
+                  dict(other="handle", ignore="bool"), expect=REJECT if a == b else ACCEPT,
+                  after=None if a == b else after)
+
     def op_body_apply(self, bad):
         b = self.one_live()
         if b is None:
@@ -2171,7 +2187,7 @@ BAD_KINDS = {"param_axis", "vec3", "pos", "vel", "color", "quat", "mass", "size"
 # op name (Fuzzer.op_<name>) and weight
 OPS = [
     ("create_body", 8), ("create_bodies", 4), ("destroy_body", 4), ("destroy_bodies", 3), ("churn", 2),
-    ("set_batch", 7), ("body_attr", 5), ("body_get", 3), ("apply", 6), ("body_apply", 2), ("activation", 6),
+    ("set_batch", 7), ("body_attr", 5), ("body_get", 3), ("apply", 6), ("body_apply", 2), ("ignore_pair", 1), ("activation", 6),
     ("world_settings", 2), ("step", 16), ("ray_test", 4), ("ray_batch", 4), ("add_constraint", 4),
     ("remove_constraint", 2), ("constraint_edit", 3), ("picker", 5), ("shoot_destroy", 3), ("render", 1),
     ("debug_lines", 2), ("contacts", 1), ("getters", 2), ("handle", 1), ("snapshot", 4), ("usd", 0.4),
