@@ -963,3 +963,23 @@ def test_filter_bits_go_through_usd_and_back(tmp_path):
     assert h.position[1] == pytest.approx(0.5, abs=0.02)  # through the other box, onto the ground
     stage = Usd.Stage.Open(path)
     assert not stage.GetPrimAtPath(rec.geometry_path(plain)).GetAttribute("warpbody:collisionGroup")
+
+
+def test_a_velocity_at_the_limit_in_float32_loads(tmp_path):
+    """Found by the fuzz (seed 51, --profile extreme): a body at the speed limit (1e18 m/s,
+    wb.validation.MAX_SPEED) in float32 can be one float32 step past it, -1.00000005e18, which a
+    recorder writes and load_usd refused; it now reads such a value as the limit (larger ones are
+    still refused)."""
+    past = float(np.nextafter(np.float32(-1e18), np.float32(-np.inf)))  # -1.0000000530e18
+    for v, ok in ((past, True), (-1.1e18, False)):
+        st = _stage(tmp_path, f"fast{ok}.usda", up="Y", mpu=1.0)
+        ball = UsdGeom.Sphere.Define(st, "/World/ball")
+        UsdPhysics.CollisionAPI.Apply(ball.GetPrim())
+        UsdPhysics.RigidBodyAPI.Apply(ball.GetPrim()).CreateVelocityAttr(Gf.Vec3f(0.0, 0.0, v))
+        st.Save()
+        if ok:
+            _, bodies = wb.load_usd(st.GetRootLayer().realPath)
+            assert bodies["/World/ball"].linear_velocity[2] == pytest.approx(-1e18, rel=1e-7)
+        else:
+            with pytest.raises(wb.InvalidArgumentError, match="1e\\+18"):
+                wb.load_usd(st.GetRootLayer().realPath)

@@ -246,6 +246,7 @@ def _body_rows(reader, desc, shapes):
         lin = _attr_vec(api.GetVelocityAttr(), time) * L
         ang = _attr_vec(api.GetAngularVelocityAttr(), time) / _DEG
         lin, ang = quat.rotate(parent_q, lin), quat.rotate(parent_q, ang)
+        lin, ang = _at_most(lin, _v.MAX_SPEED), _at_most(ang, _v.MAX_SPEED)
         if not rb.rigidBodyEnabled:
             mass, lin, ang = 0.0, np.zeros(3), np.zeros(3)
         else:
@@ -288,6 +289,14 @@ def _create_bodies(reader, desc, world, rows, filters=(None, None)):
     return LoadedBodies(handles={k: arr[i] for i, k in enumerate(keys)},
                         poses={k: (pos[i], rot[i]) for i, k in enumerate(keys)},
                         statics=[k for k, m in zip(keys, mass) if m == 0.0])
+
+
+def _at_most(v, limit):
+    """``v`` with components past ``limit`` by no more than float32's rounding of it (a float32
+    attribute cannot hold the limit itself: a body at the limit, recorded, reads back past it) put
+    back at the limit; larger ones are left for the validation to refuse."""
+    edge = float(np.nextafter(np.float32(limit), np.float32(np.inf))) * (1.0 + 1e-6)  # and the units' rounding
+    return np.where((np.abs(v) > limit) & (np.abs(v) <= edge), np.sign(v) * limit, v)
 
 
 def _attr_vec(attr, time):
