@@ -29,8 +29,7 @@ links, or restores a snapshot (``requery_all``), and the device does when most b
 
 import warp as wp
 
-from .common import SHAPE_NONE, SHAPE_PLANE, shape_bounding_radius, shape_world_aabb_centre, shape_world_aabb_half, \
-    block_begin, block_end
+from .common import SHAPE_NONE, SHAPE_PLANE, shape_bounding_radius, shape_world_aabb, block_begin, block_end
 
 FAR_AWAY = wp.constant(1.0e7)
 
@@ -49,10 +48,10 @@ def swept_aabb(i: int, h: float, speculative_distance: float, body_position: wp.
     p = body_shape_params[i]
     x = body_position[i]
     spin = wp.length(body_angular_velocity[i]) * shape_bounding_radius(t, p) * h
-    half = shape_world_aabb_half(t, p, body_rotation[i]) + wp.vec3(speculative_distance + spin)
-    c = x + shape_world_aabb_centre(t, p, body_rotation[i])
-    lo = c - half
-    hi = c + half
+    offset, half = shape_world_aabb(t, p, body_rotation[i])
+    half = half + wp.vec3(speculative_distance + spin)
+    lo = x + offset - half
+    hi = x + offset + half
     sweep = body_linear_velocity[i] * h
     return wp.min(lo, lo + sweep), wp.max(hi, hi + sweep)
 

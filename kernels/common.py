@@ -136,19 +136,20 @@ def cone_extents(r: float, h: float, ay: wp.vec3):
 
 
 @wp.func
-def shape_world_aabb_centre(shape_type: int, params: wp.vec4, q: wp.quat):
-    """Where the world AABB's centre lies from the body's origin: the origin for every shape but
-    the cone (its centroid is a quarter of the height above the base, not the box's middle)."""
+def shape_world_aabb(shape_type: int, params: wp.vec4, q: wp.quat):
+    """(centre offset from the body's origin, half extents) of the world AABB of a rotated shape,
+    tight for sphere, capsule, cylinder and cone. The centre is the body's origin for every shape
+    but the cone, whose centroid is a quarter of the height above its base, not its box's middle."""
     if shape_type == SHAPE_CONE:
         lo, hi = cone_extents(params[0], params[1], wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0)))
-        return 0.5 * (lo + hi)
-    return wp.vec3(0.0, 0.0, 0.0)
+        return 0.5 * (lo + hi), 0.5 * (hi - lo)
+    return wp.vec3(0.0, 0.0, 0.0), centred_aabb_half(shape_type, params, q)
 
 
 @wp.func
-def shape_world_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
-    """Half extents of the world AABB of a rotated shape (tight for sphere, capsule, cylinder,
-    cone); its centre is at the body's origin plus ``shape_world_aabb_centre``."""
+def centred_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
+    """Half extents of the world AABB of a rotated shape whose box is centred on its origin (every
+    one but the cone: ``shape_world_aabb``)."""
     if shape_type == SHAPE_SPHERE:
         return wp.vec3(params[0], params[0], params[0])
     ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
@@ -166,9 +167,6 @@ def shape_world_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
         return wp.vec3(
             wp.abs(ay[0]) * h + r, wp.abs(ay[1]) * h + r, wp.abs(ay[2]) * h + r
         )
-    if shape_type == SHAPE_CONE:
-        lo, hi = cone_extents(r, h, ay)
-        return 0.5 * (hi - lo)
     if shape_type == SHAPE_CYLINDER:
         # disc of radius r with normal ay: extent along axis k is r*sqrt(1 - ay_k^2)
         return wp.vec3(

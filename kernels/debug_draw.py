@@ -22,7 +22,7 @@ import warp as wp
 
 from . import joints as joint_kernels
 from .common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE,
-                     block_begin, block_end, shape_world_aabb_centre, shape_world_aabb_half)
+                     block_begin, block_end, shape_world_aabb)
 
 # Bullet's btIDebugDraw::DebugDrawModes
 DBG_DRAW_WIREFRAME = wp.constant(1)
@@ -231,8 +231,8 @@ def write_body_lines(
         S = CIRCLE_SEGMENTS
         # the AABB first: drawn in order, the wireframe's activation color stays on top where they meet
         if (flags & DBG_DRAW_AABB) != 0 and t != SHAPE_PLANE:
-            half = shape_world_aabb_half(t, p, q)
-            k = put_box(k, x + shape_world_aabb_centre(t, p, q), wp.vec3(half[0], 0.0, 0.0), wp.vec3(0.0, half[1], 0.0), wp.vec3(0.0, 0.0, half[2]),
+            offset, half = shape_world_aabb(t, p, q)
+            k = put_box(k, x + offset, wp.vec3(half[0], 0.0, 0.0), wp.vec3(0.0, half[1], 0.0), wp.vec3(0.0, 0.0, half[2]),
                         wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
         if (flags & DBG_DRAW_WIREFRAME) != 0:
             if t == SHAPE_BOX:

@@ -30,7 +30,7 @@ nx + ny + nz cell steps, a cell's candidates by its count. A ray whose float32 l
 import warp as wp
 
 from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
-    block_begin, block_end, shape_bounding_radius, shape_world_aabb_centre, shape_world_aabb_half
+    block_begin, block_end, shape_bounding_radius, shape_world_aabb
 
 # AABB padding [m]: keeps a ray grazing a face from being culled by float rounding in the tree
 AABB_PAD = wp.constant(1.0e-4)
@@ -351,10 +351,10 @@ def compute_ray_aabbs(
     moved = int(0)
     for k in range(block_begin(t, count, stride), block_end(t, count, stride)):
         i = tree_slots[k]
-        half = shape_world_aabb_half(body_shape_type[i], body_shape_params[i], body_rotation[i]) + wp.vec3(AABB_PAD)
-        c = body_position[i] + shape_world_aabb_centre(body_shape_type[i], body_shape_params[i], body_rotation[i])
-        lo = c - half
-        hi = c + half
+        offset, half = shape_world_aabb(body_shape_type[i], body_shape_params[i], body_rotation[i])
+        half = half + wp.vec3(AABB_PAD)
+        lo = body_position[i] + offset - half
+        hi = body_position[i] + offset + half
         if wp.length_sq(lo - aabb_lower[k]) + wp.length_sq(hi - aabb_upper[k]) != 0.0:
             aabb_lower[k] = lo
             aabb_upper[k] = hi
