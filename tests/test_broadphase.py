@@ -387,3 +387,7 @@ def test_ignore_collision_check_lets_a_pair_pass_through_and_follows_the_slots()
         with pytest.raises(err):
             bad()
     assert high.check_collide_with(third)
+    weld = world.add_constraint(wb.FixedConstraint(high, third), disable_collisions_between_linked_bodies=True)
+    assert not high.check_collide_with(third) and not third.check_collide_with(high)  # a joint's pair
+    world.remove_constraint(weld)
+    assert high.check_collide_with(third)

@@ -456,7 +456,7 @@ class Generic6DofConstraint:
     def set_max_motor_force(self, axis, force):
         """[N] (linear axes) or [N m] (angular) the most the motor applies (≥ 0; math.inf: no cap)."""
         a = _axis(axis)
-        f = float("inf") if _is_inf(force) else _v.non_negative(force, "max_motor_force")
+        f = _v.non_negative_or_inf(force, "max_motor_force")
         self._max_motor_force[a] = f
         self._params_changed()
 
@@ -465,7 +465,7 @@ class Generic6DofConstraint:
         (validated together: nothing changes when one is refused)."""
         a = _axis(axis)
         v = _v.scalar(target_velocity, "target_velocity", MAX_MOTOR_SPEED)
-        f = float("inf") if _is_inf(max_force) else _v.non_negative(max_force, "max_motor_force")
+        f = _v.non_negative_or_inf(max_force, "max_motor_force")
         before = self._target_velocity[a], self._max_motor_force[a]
         self._target_velocity[a], self._max_motor_force[a] = v, f
         try:
@@ -508,7 +508,7 @@ class Generic6DofConstraint:
         c = _v.non_negative(damping, "damping")
         x = _v.scalar(target_position, "target_position", math.pi if a >= 3 else LINEAR_LIMIT)
         v = _v.scalar(target_velocity, "target_velocity", MAX_MOTOR_SPEED)
-        f = float("inf") if _is_inf(max_force) else _v.non_negative(max_force, "max_force")
+        f = _v.non_negative_or_inf(max_force, "max_force")
         acc = _v.flag(acceleration, "acceleration")
         if self._motor[a]:
             raise InvalidArgumentError(f"axis {a} has a motor: enable_motor({a}, False) first")
@@ -804,10 +804,6 @@ def _limits(value, name, shape):
     return float(a) if shape == () else a
 
 
-def _is_inf(value):
-    return isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and value == math.inf
-
-
 def _axis(axis):
     return _v.integer(axis, "axis", lo=0, hi=5, what="0-5 (0-2 linear, 3-5 angular)")
 
@@ -1073,8 +1069,14 @@ class JointStorage:
         (self._ignored.add if ignore else self._ignored.discard)(pair)
         return self.relink(body_capacity)
 
-    def ignores(self, a, b):
-        return (min(a, b), max(a, b)) in self._ignored
+    def links(self, a, b):
+        """Whether slots a and b are a linked pair (a joint with collisions off, or set to ignore
+        each other): its key is among the published ones the broadphase skips."""
+        if not len(self._linked):
+            return False
+        key = min(a, b) * self._linked_capacity + max(a, b)
+        k = int(np.searchsorted(self._linked, key))
+        return k < len(self._linked) and int(self._linked[k]) == key
 
     def ignored_pairs(self):
         """The slot pairs set to ignore each other, sorted."""
@@ -1083,6 +1085,8 @@ class JointStorage:
     def forget_ignored(self, slots):
         """Destroyed bodies' ignored pairs go (their slots will serve new bodies); True when the
         step graph must be captured again."""
+        if not self._ignored:
+            return False
         gone = set(int(i) for i in slots)
         kept = {p for p in self._ignored if p[0] not in gone and p[1] not in gone}
         if kept == self._ignored:
@@ -1281,13 +1285,17 @@ class JointStorage:
 SOLVE, WARM_START, RELAX = 0, 1, 2
 
 
-def set_ignore_collision_check(world, body, other, ignore=True):
-    """Bullet's btCollisionObject::setIgnoreCollisionCheck: ``body`` and ``other`` never collide
-    (``ignore``) or may again; both wake."""
+def _pair(world, body, other):
     check(world, body)
     if not isinstance(other, Body):
         raise InvalidHandleError(f"other must be a body handle, got {other!r:.60}")
     check(world, other)
+
+
+def set_ignore_collision_check(world, body, other, ignore=True):
+    """Bullet's btCollisionObject::setIgnoreCollisionCheck: ``body`` and ``other`` never collide
+    (``ignore``) or may again; both wake."""
+    _pair(world, body, other)
     if other == body:
         raise InvalidArgumentError("a body cannot ignore itself (it never collides with itself)")
     ignore = _v.flag(ignore, "ignore")
@@ -1299,11 +1307,5 @@ def set_ignore_collision_check(world, body, other, ignore=True):
 def check_collide_with(world, body, other):
     """Bullet's checkCollideWith: False when the pair ignores each other (set_ignore_collision_check)
     or a constraint between them disables their collisions."""
-    check(world, body)
-    if not isinstance(other, Body):
-        raise InvalidHandleError(f"other must be a body handle, got {other!r:.60}")
-    check(world, other)
-    js = world.joint_storage
-    if js.ignores(body.index, other.index):
-        return False
-    return not any(c.disable_collisions and {c.body_a, c.body_b} == {body, other} for c in js.constraints)
+    _pair(world, body, other)
+    return other == body or not world.joint_storage.links(body.index, other.index)

@@ -172,7 +172,7 @@ class RayCaster:
         self._no_cells = wp.zeros(1, dtype=int, device=device)  # the grid's buffers when it is off
         self._ray_io = None  # one ray's buffers (_one_ray)
         self._ray_graphs = {}  # its launches: configuration → (the buffers they hold, graph or command)
-        self._last_ray = None  # (kernel, grid build, inputs, entry) of the last one-ray launch
+        self._last_ray = None  # (kernel, inputs, entry) of the last one-ray launch
         self.grid_builds = 0  # grids built so far (the one-ray launch re-records after a new one)
         self.brute_rays = 0  # rays cast so far without the structures (ray_cast_brute)
 
@@ -491,14 +491,14 @@ class RayCaster:
         d = self.device
         ray_from, ray_to = self._ray_buffers()
         out = self._ray_io[2:]
-        # what the graph holds: the buffers themselves (compared by identity: an id could be
-        # reused), the tree's id, the grid's build and the plain values
+        # the last ray's inputs again: a list compare (identity first, ~0.3 µs); the memo holds the
+        # inputs, so no buffer it compares by identity can be freed and its address reused
         last = self._last_ray
-        if last is not None and last[0] is kernel and last[1] == self.grid_builds and last[2] == inputs:
-            entry = last[3]  # the last ray's inputs again (a list compare, identity first: ~0.3 µs)
+        if last is not None and last[0] is kernel and last[1] == inputs:
+            entry = last[2]
         else:
             entry = self._ray_graph(world, kernel, inputs, out)
-            self._last_ray = (kernel, self.grid_builds, inputs, entry)
+            self._last_ray = (kernel, inputs, entry)
         if d.is_cpu:
             self._ray_views[0][0] = q.origins[0]
             self._ray_views[1][0] = q.ends[0]
@@ -513,9 +513,9 @@ class RayCaster:
 
     def _ray_graph(self, world, kernel, inputs, out):
         """The kept graph (or recorded launch) of ``kernel`` on ``inputs``: looked up by the
-        plain values and the buffers' identities, captured again when one changed."""
+        plain values and the buffers' identities (an id could be reused), the grid's build for its
+        vectors, captured again when one changed."""
         d = self.device
-        # (the grid's vectors change only with grid_builds)
         held, key = [], [kernel.key, self.grid_builds]
         for x in inputs:
             t = type(x)

@@ -188,6 +188,13 @@ def positive_or_inf(value, name):
     return positive(value, name)
 
 
+def non_negative_or_inf(value, name):
+    """>= 0, where math.inf means "no limit" (a motor's or a drive's force cap)."""
+    if isinstance(value, (int, float, np.floating)) and not isinstance(value, bool) and value == np.inf:
+        return float("inf")
+    return non_negative(value, name)
+
+
 def non_negative(value, name, limit=None):
     v = scalar(value, name, limit)
     if v < 0.0:

@@ -6,7 +6,7 @@ import numpy as np
 
 from .. import quat
 from .. import validation as _v
-from ..bodies import ALL_FILTER, DEFAULT_FILTER, STATIC_FILTER
+from ..bodies import default_filters
 from ..errors import InvalidArgumentError, InvalidHandleError
 from ..handles import Body
 from ..shapes import Box, Capsule, Cone, Cylinder, Plane, Sphere
@@ -265,7 +265,7 @@ class UsdRecorder:
         UsdShade.MaterialBindingAPI.Apply(geom.GetPrim()).Bind(
             material, UsdShade.Tokens.weakerThanDescendants, "physics")
         group, mask = self._filter[b]
-        if (group, mask) != ((STATIC_FILTER, ALL_FILTER ^ STATIC_FILTER) if self._static[b] else (DEFAULT_FILTER, ALL_FILTER)):
+        if (group, mask) != tuple(int(x[0]) for x in default_filters([self._static[b]])):
             # Bullet's filter bits have no UsdPhysics form (collision groups filter whole groups)
             geom.GetPrim().CreateAttribute("warpbody:collisionGroup", Sdf.ValueTypeNames.Int, True).Set(int(group))
             geom.GetPrim().CreateAttribute("warpbody:collisionMask", Sdf.ValueTypeNames.Int, True).Set(int(mask))

@@ -19,9 +19,7 @@ pairs ignore each other through ``Body.set_ignore_collision_check`` (Bullet's pe
 
 import warnings
 
-import numpy as np
-
-from ..bodies import ALL_FILTER, DEFAULT_FILTER, STATIC_FILTER
+from ..bodies import DEFAULT_FILTER, STATIC_FILTER, default_filters
 from ..errors import InvalidArgumentError, WarpbodyWarning
 
 FIRST_GROUP_BIT = 6  # bits 0-5 are Bullet's DEFAULT … CHARACTER filters
@@ -39,9 +37,7 @@ def collision_filters(stage, desc, shapes, rows):
     own = [(i, p.GetAttribute("warpbody:collisionGroup"), p.GetAttribute("warpbody:collisionMask")) for i, p in own]
     own = [(i, g.Get(), m.Get()) for i, g, m in own if g and g.HasValue() and m and m.HasValue()]
     if own and group is None:
-        static = np.array([row[2] == 0.0 for row in rows])
-        group = np.where(static, STATIC_FILTER, DEFAULT_FILTER).astype(np.int32)
-        mask = np.where(static, ALL_FILTER ^ STATIC_FILTER, ALL_FILTER).astype(np.int32)
+        group, mask = default_filters([row[2] == 0.0 for row in rows])
     for i, g, m in own:
         group[i], mask[i] = g, m
     return group, mask
@@ -79,15 +75,10 @@ def _group_bits(stage, desc, shapes, rows):
             out |= bit[n]
         return out
 
-    group = np.zeros(len(rows), np.int64)
-    mask = np.zeros(len(rows), np.int64)
+    group, mask = default_filters([row[2] == 0.0 for row in rows])  # the ungrouped keep these
     for i, row in enumerate(rows):
-        static = row[2] == 0.0
-        base_group = STATIC_FILTER if static else DEFAULT_FILTER
-        base_mask = ALL_FILTER ^ STATIC_FILTER if static else ALL_FILTER
         mine = {canon[str(g)] for g in shapes[row[7]][2].collisionGroups if str(g) in canon}
         if not mine:
-            group[i], mask[i] = base_group, base_mask
             continue
         if len({frozenset(filters[n]) for n in mine}) > 1:
             warnings.warn(f"load_usd: {row[7]}: a collider in collision groups that filter differently "
@@ -95,8 +86,8 @@ def _group_bits(stage, desc, shapes, rows):
                           WarpbodyWarning, stacklevel=4)
         group[i] = bits(mine)
         off = set.intersection(*(filters[n] for n in mine))
-        mask[i] = base_mask & ~bits(off)
-    return group.astype(np.int32), mask.astype(np.int32)
+        mask[i] = int(mask[i]) & ~bits(off)
+    return group, mask
 
 
 def apply_filtered_pairs(stage, world, handles):
