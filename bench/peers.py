@@ -101,7 +101,7 @@ def _read_world(world):
 
 
 def _shape_kind(shape):
-    return type(shape).__name__  # Box, Sphere, Capsule, Cylinder, Plane
+    return type(shape).__name__  # Box, Sphere, Capsule, Cylinder, Cone, ConvexHull, Plane
 
 
 # ----------------------------------------------------------------------------------------------
@@ -157,6 +157,8 @@ class PyBulletPeer:
             frame = _TURN_Y_TO_Z_XYZW
             col = p.createCollisionShape(geom, radius=s.radius, height=2.0 * s.half_height,
                                          collisionFrameOrientation=frame, physicsClientId=c)
+        elif kind == "ConvexHull":  # btConvexHullShape of the vertices, in warpbody's body frame
+            col = p.createCollisionShape(p.GEOM_MESH, vertices=np.asarray(s.vertices).tolist(), physicsClientId=c)
         elif kind == "Plane":  # n.x <= offset in the body frame; pybullet's plane has constant 0
             n = np.asarray(s.normal)
             col = p.createCollisionShape(p.GEOM_PLANE, planeNormal=n.tolist(), physicsClientId=c)

@@ -65,6 +65,11 @@ def bounds(bodies):
             lows.append(p + np.minimum(apex, base - rim))
             highs.append(p + np.maximum(apex, base + rim))
             continue
+        elif isinstance(shape, wb.ConvexHull):  # its vertices where they are
+            v = np.asarray(shape.vertices) @ r.T + p
+            lows.append(v.min(axis=0))
+            highs.append(v.max(axis=0))
+            continue
         else:  # a plane has no bounds
             continue
         lows.append(p - half)

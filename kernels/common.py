@@ -11,7 +11,10 @@ capsule        2     radius, half height of the segment (along y), 0, 0 [m]
 cylinder       3     radius, half height (along y), 0, 0                [m]
 cone           4     base radius, half height h (along y), 0, 0: the   [m]
                      origin is the centroid, base at -h/2, apex at 1.5h
-plane          5     unit normal (nx, ny, nz), offset d: n·x = d        [m]
+convex hull    5     half extents of a box about the centroid that     [m]
+                     holds the hull, its row in the world's hulls
+                     (kernels/hulls.py): the vertices live there
+plane          6     unit normal (nx, ny, nz), offset d: n·x = d        [m]
 (free slot)    -1    unused
 =============  ====  =====================================================
 """
@@ -24,7 +27,8 @@ SHAPE_SPHERE = wp.constant(1)
 SHAPE_CAPSULE = wp.constant(2)
 SHAPE_CYLINDER = wp.constant(3)
 SHAPE_CONE = wp.constant(4)
-SHAPE_PLANE = wp.constant(5)  # the last kind: a pair's routine takes its shapes in kind order
+SHAPE_HULL = wp.constant(5)
+SHAPE_PLANE = wp.constant(6)  # the last kind: a pair's routine takes its shapes in kind order
 
 # A plane's AABB is clamped to this half size so that the broadphase tree stays finite.
 PLANE_EXTENT = wp.constant(1.0e5)
@@ -110,8 +114,9 @@ def quat_slerp(a: wp.quat, b: wp.quat, t: float):
 
 @wp.func
 def shape_bounding_radius(shape_type: int, params: wp.vec4):
-    """Radius [m] of the smallest sphere about the shape's origin that holds it (0 for a plane)."""
-    if shape_type == SHAPE_BOX:
+    """Radius [m] of the smallest sphere about the shape's origin that holds it (0 for a plane; a
+    hull's box's, which holds it)."""
+    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL:
         return wp.length(wp.vec3(params[0], params[1], params[2]))
     if shape_type == SHAPE_SPHERE:
         return params[0]
@@ -155,7 +160,7 @@ def centred_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
     ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
     ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
     az = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))
-    if shape_type == SHAPE_BOX:
+    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL:  # a hull: its box's
         return wp.vec3(
             wp.abs(ax[0]) * params[0] + wp.abs(ay[0]) * params[1] + wp.abs(az[0]) * params[2],
             wp.abs(ax[1]) * params[0] + wp.abs(ay[1]) * params[1] + wp.abs(az[1]) * params[2],

@@ -21,7 +21,9 @@ plane           2 G        0     3       1        a G × G grid around the point
 import warp as wp
 
 from . import joints as joint_kernels
-from .common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE,
+from .hulls import HullArrays
+from .common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE,
+                     SHAPE_SPHERE,
                      block_begin, block_end, shape_world_aabb)
 
 # Bullet's btIDebugDraw::DebugDrawModes
@@ -46,7 +48,7 @@ DISABLE_SIMULATION = wp.constant(5)
 
 
 @wp.func
-def body_line_count(flags: int, t: int):
+def body_line_count(flags: int, t: int, p: wp.vec4, hulls: HullArrays):
     if t == SHAPE_NONE:
         return 0
     n = int(0)
@@ -61,6 +63,8 @@ def body_line_count(flags: int, t: int):
             n += 2 * CIRCLE_SEGMENTS + 4
         elif t == SHAPE_CONE:
             n += CIRCLE_SEGMENTS + 4
+        elif t == SHAPE_HULL:
+            n += hulls.edge_span[int(p[3])][1]
         elif t == SHAPE_PLANE:
             n += 2 * PLANE_GRID_LINES
     if (flags & DBG_DRAW_AABB) != 0 and t != SHAPE_PLANE:
@@ -74,6 +78,8 @@ def body_line_count(flags: int, t: int):
             n += 2
         elif t == SHAPE_CONE:
             n += 1
+        elif t == SHAPE_HULL:
+            n += hulls.span[int(p[3])][3]
         elif t == SHAPE_PLANE:
             n += 1
     return n
@@ -82,7 +88,7 @@ def body_line_count(flags: int, t: int):
 @wp.func
 def body_size(t: int, p: wp.vec4):
     """The shape's largest half extent in its own frame [m]; 0 for a plane (unbounded)."""
-    if t == SHAPE_BOX:
+    if t == SHAPE_BOX or t == SHAPE_HULL:  # a hull: its box's
         return wp.max(wp.max(p[0], p[1]), p[2])
     if t == SHAPE_SPHERE:
         return p[0]
@@ -100,7 +106,7 @@ def frame_lengths(t: int, p: wp.vec4):
     """Lengths of a body's frame axes x, y, z: FRAME_SCALE × the shape's half extent along each
     local axis, so that half of every axis lies outside the shape whatever the body's size (a unit
     box gets 2 m axes, a ground box of half height 1 a 2 m y axis); FRAME_LENGTH each for a plane."""
-    if t == SHAPE_BOX:
+    if t == SHAPE_BOX or t == SHAPE_HULL:  # a hull: its box's
         return FRAME_SCALE * wp.vec3(p[0], p[1], p[2])
     if t == SHAPE_SPHERE:
         return FRAME_SCALE * wp.vec3(p[0], p[0], p[0])
@@ -188,12 +194,14 @@ def count_body_lines(
     flags: int,
     # bodies:
     body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    hulls: HullArrays,
     # out:
     line_count: wp.array(dtype=int),
 ):
     n = body_shape_type.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
-        line_count[i] = body_line_count(flags, body_shape_type[i])
+        line_count[i] = body_line_count(flags, body_shape_type[i], body_shape_params[i], hulls)
 
 
 @wp.kernel
@@ -207,6 +215,7 @@ def write_body_lines(
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    hulls: HullArrays,
     body_activation_state: wp.array(dtype=int),
     body_inv_mass: wp.array(dtype=float),
     # out:
@@ -219,10 +228,10 @@ def write_body_lines(
         t = body_shape_type[i]
         if t == SHAPE_NONE:
             continue
-        k = line_scan[i] - body_line_count(flags, t)
+        p = body_shape_params[i]
+        k = line_scan[i] - body_line_count(flags, t, p, hulls)
         x = body_position[i]
         q = body_rotation[i]
-        p = body_shape_params[i]
         ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
         ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
         az = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))
@@ -266,6 +275,13 @@ def write_body_lines(
                 k = put_line(k, base - ax * r, apex, c, starts, ends, colors)
                 k = put_line(k, base + az * r, apex, c, starts, ends, colors)
                 k = put_line(k, base - az * r, apex, c, starts, ends, colors)
+            elif t == SHAPE_HULL:  # its edges
+                sp = hulls.span[int(p[3])]
+                es = hulls.edge_span[int(p[3])]
+                for ie in range(es[0], es[0] + es[1]):
+                    ev = hulls.edge[ie]
+                    k = put_line(k, x + wp.quat_rotate(q, hulls.vertex[sp[0] + ev[0]]),
+                                 x + wp.quat_rotate(q, hulls.vertex[sp[0] + ev[1]]), c, starts, ends, colors)
             elif t == SHAPE_PLANE:
                 f = plane_frame(p, x, q)
                 n = f[0]
@@ -301,6 +317,18 @@ def write_body_lines(
             elif t == SHAPE_CONE:  # the base's
                 fc = x - ay * (0.5 * p[1])
                 k = put_line(k, fc, fc - ay * NORMAL_LENGTH, yellow, starts, ends, colors)
+            elif t == SHAPE_HULL:  # each face's, from the middle of its contact polygon
+                sp = hulls.span[int(p[3])]
+                for jf in range(sp[2], sp[2] + sp[3]):
+                    fv = hulls.face_vertex[jf]
+                    m = hulls.face_size[jf]
+                    fc = wp.vec3(0.0)
+                    for j in range(m):
+                        fc += hulls.vertex[sp[0] + fv[j]]
+                    fc = x + wp.quat_rotate(q, fc / float(m))
+                    pl = hulls.face_plane[jf]
+                    fn = wp.quat_rotate(q, wp.vec3(pl[0], pl[1], pl[2]))
+                    k = put_line(k, fc, fc + fn * NORMAL_LENGTH, yellow, starts, ends, colors)
             elif t == SHAPE_PLANE:
                 f = plane_frame(p, x, q)
                 k = put_line(k, f[1], f[1] + f[0] * NORMAL_LENGTH, yellow, starts, ends, colors)

@@ -29,7 +29,9 @@ nx + ny + nz cell steps, a cell's candidates by its count. A ray whose float32 l
 
 import warp as wp
 
-from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
+from .hulls import HullArrays, ray_hull
+from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE, \
+    SHAPE_SPHERE, \
     block_begin, block_end, shape_bounding_radius, shape_world_aabb
 
 # AABB padding [m]: keeps a ray grazing a face from being culled by float rounding in the tree
@@ -215,7 +217,7 @@ def ray_plane(o: wp.vec3, u: wp.vec3, p: wp.vec4):
 
 
 @wp.func
-def ray_shape(shape_type: int, p: wp.vec4, o: wp.vec3, u: wp.vec3):
+def ray_shape(shape_type: int, p: wp.vec4, o: wp.vec3, u: wp.vec3, hulls: HullArrays):
     """Entry distance and outward normal in the shape's frame; distance < 0: no hit."""
     if shape_type == SHAPE_BOX:
         return ray_box(o, u, wp.vec3(p[0], p[1], p[2]))
@@ -227,17 +229,19 @@ def ray_shape(shape_type: int, p: wp.vec4, o: wp.vec3, u: wp.vec3):
         return ray_cylinder(o, u, p[0], p[1])
     if shape_type == SHAPE_CONE:
         return ray_cone(o, u, p[0], p[1])
+    if shape_type == SHAPE_HULL:
+        return ray_hull(hulls, int(p[3]), o, u)
     if shape_type == SHAPE_PLANE:
         return ray_plane(o, u, p)
     return miss()
 
 
 @wp.func
-def ray_body(a: wp.vec3, u: wp.vec3, x: wp.vec3, q: wp.quat, shape_type: int, p: wp.vec4):
+def ray_body(a: wp.vec3, u: wp.vec3, x: wp.vec3, q: wp.quat, shape_type: int, p: wp.vec4, hulls: HullArrays):
     """World ray (origin a, unit u) against a posed shape: distance and world normal."""
     ol = wp.quat_rotate_inv(q, a - x)
     ul = wp.quat_rotate_inv(q, u)
-    r = ray_shape(shape_type, p, ol, ul)
+    r = ray_shape(shape_type, p, ol, ul, hulls)
     if r[0] < 0.0:
         return r
     n = wp.quat_rotate(q, wp.vec3(r[1], r[2], r[3]))
@@ -285,7 +289,7 @@ def closer_hit(j: int, a: wp.vec3, u: wp.vec3, best: float, best_body: int, best
                ray_group: int, ray_mask: int, exclude_static: int, body_excluded: wp.array(dtype=int),
                body_position: wp.array(dtype=wp.vec3), body_rotation: wp.array(dtype=wp.quat),
                body_shape_type: wp.array(dtype=int), body_shape_params: wp.array(dtype=wp.vec4),
-               body_inv_mass: wp.array(dtype=float), body_collision_group: wp.array(dtype=int),
+               hulls: HullArrays, body_inv_mass: wp.array(dtype=float), body_collision_group: wp.array(dtype=int),
                body_collision_mask: wp.array(dtype=int)):
     """The closest hit so far (distance, slot, normal), with body j tested when the filters pass it
     (ties by slot: the same hit whatever order the bodies come in)."""
@@ -294,7 +298,7 @@ def closer_hit(j: int, a: wp.vec3, u: wp.vec3, best: float, best_body: int, best
     normal = best_n
     if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type, body_inv_mass,
                    body_collision_group, body_collision_mask):
-        r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j], body_shape_params[j])
+        r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j], body_shape_params[j], hulls)
         if r[0] >= 0.0 and r[0] <= best:
             if best_body < 0 or before(r[0], j, best, best_body):
                 t = r[0]
@@ -382,6 +386,7 @@ def ray_cast_brute(
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    hulls: HullArrays,
     body_inv_mass: wp.array(dtype=float),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
@@ -426,7 +431,7 @@ def ray_cast_brute(
                 if near <= best:
                     best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
                                                         exclude_static, body_excluded, body_position, body_rotation,
-                                                        body_shape_type, body_shape_params, body_inv_mass,
+                                                        body_shape_type, body_shape_params, hulls, body_inv_mass,
                                                         body_collision_group, body_collision_mask)
         store_closest_hit(i, a, b, length, best, best_body, best_n, hit_body, hit_fraction, hit_point, hit_normal)
 
@@ -465,6 +470,7 @@ def ray_cast_closest(
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    hulls: HullArrays,
     body_inv_mass: wp.array(dtype=float),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
@@ -496,7 +502,7 @@ def ray_cast_closest(
                         j = tree_slots[leaf]
                         best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
                                                             exclude_static, body_excluded, body_position, body_rotation,
-                                                            body_shape_type, body_shape_params, body_inv_mass,
+                                                            body_shape_type, body_shape_params, hulls, body_inv_mass,
                                                             body_collision_group, body_collision_mask)
             else:
                 query = wp.bvh_query_ray(bvh, a, u)
@@ -507,13 +513,13 @@ def ray_cast_closest(
                     j = tree_slots[leaf]
                     best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
                                                         exclude_static, body_excluded, body_position, body_rotation,
-                                                        body_shape_type, body_shape_params, body_inv_mass,
+                                                        body_shape_type, body_shape_params, hulls, body_inv_mass,
                                                         body_collision_group, body_collision_mask)
             for k in range(plane_count[0]):
                 j = plane_slots[k]
                 best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
                                                     exclude_static, body_excluded, body_position, body_rotation,
-                                                    body_shape_type, body_shape_params, body_inv_mass,
+                                                    body_shape_type, body_shape_params, hulls, body_inv_mass,
                                                     body_collision_group, body_collision_mask)
             # grid: clip [0, best] to its box
             t0 = float(0.0)
@@ -581,7 +587,7 @@ def ray_cast_closest(
                             j = leaf_slots[leaf]
                             best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
                                                                 exclude_static, body_excluded, body_position, body_rotation,
-                                                                body_shape_type, body_shape_params, body_inv_mass,
+                                                                body_shape_type, body_shape_params, hulls, body_inv_mass,
                                                                 body_collision_group, body_collision_mask)
                     t_enter = t_exit
                     # leave the cell through its nearest face; stop once past the best hit
@@ -661,6 +667,7 @@ def ray_cast_all(
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    hulls: HullArrays,
     body_inv_mass: wp.array(dtype=float),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
@@ -692,7 +699,7 @@ def ray_cast_all(
             if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
                            body_inv_mass, body_collision_group, body_collision_mask):
                 r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                             body_shape_params[j])
+                             body_shape_params[j], hulls)
                 if r[0] >= 0.0 and r[0] <= length:
                     total += 1
                     stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
@@ -702,7 +709,7 @@ def ray_cast_all(
             if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
                            body_inv_mass, body_collision_group, body_collision_mask):
                 r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                             body_shape_params[j])
+                             body_shape_params[j], hulls)
                 if r[0] >= 0.0 and r[0] <= length:
                     total += 1
                     stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),

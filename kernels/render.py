@@ -23,7 +23,9 @@ the eye's foot on the plane, built per frame.
 
 import warp as wp
 
-from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_NONE, SHAPE_PLANE, SHAPE_SPHERE, \
+from .hulls import HullArrays, hull_contains
+from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE, \
+    SHAPE_SPHERE, \
     block_begin, block_end
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
@@ -42,8 +44,21 @@ def to_camera(p: wp.vec3, eye: wp.vec3, right: wp.vec3, up: wp.vec3, fwd: wp.vec
     return wp.vec3(wp.dot(r, right), wp.dot(r, up), wp.dot(r, fwd))
 
 
+HULL_MESHES = wp.constant(7)  # a hull's mesh: HULL_MESHES + its row (warpbody/render.py's library)
+
+
+@wp.func
+def mesh_of(t: int, p: wp.vec4):
+    """The body's mesh in the library: its shape type's unit mesh, a hull's own."""
+    if t == SHAPE_HULL:
+        return HULL_MESHES + int(p[3])
+    return t
+
+
 @wp.func
 def shape_scale(t: int, p: wp.vec4):
+    if t == SHAPE_HULL:  # its mesh is its vertices
+        return wp.vec3(1.0, 1.0, 1.0)
     if t == SHAPE_BOX:
         return wp.vec3(p[0], p[1], p[2])
     if t == SHAPE_CYLINDER or t == SHAPE_CONE:
@@ -67,6 +82,7 @@ def count_geometry(
     mesh_triangle_count: wp.array(dtype=int),
     # bodies:
     body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
     # out:
     body_vertex_count: wp.array(dtype=int),
     body_triangle_count: wp.array(dtype=int),
@@ -77,8 +93,9 @@ def count_geometry(
         nv = int(0)
         nt = int(0)
         if t != SHAPE_NONE:
-            nv = mesh_vertex_count[t]
-            nt = mesh_triangle_count[t]
+            m = mesh_of(t, body_shape_params[i])
+            nv = mesh_vertex_count[m]
+            nt = mesh_triangle_count[m]
         body_vertex_count[i] = nv
         body_triangle_count[i] = nt
 
@@ -136,10 +153,10 @@ def transform_vertices(
             continue
         nv = body_vertex_count[i]
         v0 = body_vertex_scan[i] - nv
-        ms = mesh_vertex_start[t]
+        p = body_shape_params[i]
+        ms = mesh_vertex_start[mesh_of(t, p)]
         x = body_position[i]
         q = body_rotation[i]
-        p = body_shape_params[i]
         if t == SHAPE_PLANE:
             # a quad around the eye's foot on the plane, facing +n (the solid is n·x <= d)
             nrm = wp.quat_rotate(q, wp.vec3(p[0], p[1], p[2]))
@@ -173,7 +190,7 @@ def transform_vertices(
         body_smooth[i] = curved
         nt = body_triangle_count[i]
         f0 = body_triangle_scan[i] - nt
-        mt = mesh_triangle_start[t]
+        mt = mesh_triangle_start[mesh_of(t, p)]
         off = wp.vec3i(v0 - ms, v0 - ms, v0 - ms)
         for k in range(nt):
             triangles[f0 + k] = mesh_triangles[mt + k] + off
@@ -687,6 +704,7 @@ def eye_inside(
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    hulls: HullArrays,
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_sleep_threshold: wp.array(dtype=wp.vec2),
     # out:
@@ -715,6 +733,8 @@ def eye_inside(
             below_apex = 1.5 * p[1] - e[1]  # the radius there: r / 2h of it
             rho = p[0] * below_apex / (2.0 * p[1])
             inside = e[1] > -0.5 * p[1] and below_apex > 0.0 and e[0] * e[0] + e[2] * e[2] < rho * rho
+        elif t == SHAPE_HULL:
+            inside = hull_contains(hulls, int(p[3]), e)
         else:  # sphere (half height 0) and capsule: distance to the axis segment
             h = float(0.0)
             if t != SHAPE_SPHERE:

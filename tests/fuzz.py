@@ -165,6 +165,8 @@ class ShapeSpec:
             return float(p[0]) + float(p[1])
         if self.kind == "Cone":  # the apex is 1.5 half heights from the centroid
             return float(p[0]) + 1.5 * float(p[1])
+        if self.kind == "ConvexHull":
+            return float(np.max(np.linalg.norm(np.asarray(p[0]), axis=1))) * 1.01
         return math.inf
 
 
@@ -179,6 +181,8 @@ def shape_bound(shape):
         return float(shape.radius) + float(shape.half_height)
     if isinstance(shape, wb.Cone):
         return float(shape.radius) + 1.5 * float(shape.half_height)
+    if isinstance(shape, wb.ConvexHull):
+        return float(np.linalg.norm(shape.half_extents))
     return math.inf
 
 
@@ -434,7 +438,8 @@ class Fuzzer:
         return self.pick([20.0, 1e3, 1e6, 1e12, 1e15, 1e18])  # huge, up to MAX_LENGTH
 
     def shape_spec(self, allow_plane=True):
-        kind = self.pick(["Box", "Box", "Sphere", "Capsule", "Cylinder", "Cone"] + (["Plane"] if allow_plane else []))
+        kind = self.pick(["Box", "Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull"]
+                         + (["Plane"] if allow_plane else []))
         if kind == "Box":
             if self.chance(0.7):
                 s = self.size()
@@ -444,6 +449,10 @@ class Fuzzer:
             return ShapeSpec("Sphere", self.size())
         if kind in ("Capsule", "Cylinder", "Cone"):
             return ShapeSpec(kind, self.size(), self.size() if self.chance(0.3) else self.r(0.05, 2.0))
+        if kind == "ConvexHull":  # 4 to 24 random points, of a size as a box's (within the size range)
+            s = min(max(self.size(), 1e-16), 1e17)
+            pts = np.array([[self.rng.gauss(0.0, 1.0) for _ in range(3)] for _ in range(self.rng.randint(4, 24))]) * s
+            return ShapeSpec("ConvexHull", np.clip(pts, -1e18, 1e18))
         n = self.vec() if self.chance(0.3) else (0.0, 1.0, 0.0)
         if max(abs(x) for x in n) < 1e-3:
             n = (0.0, 1.0, 0.0)

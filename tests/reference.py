@@ -64,3 +64,31 @@ def solid_inertia(shape, m):
     # each hemisphere about its own centre of mass: (2/5 - 9/64) m r², then moved h + 3r/8 out
     side = mc * (3 * r * r + 4 * h * h) / 12 + ms * ((0.4 - 9 / 64) * r * r + (h + 3 * r / 8) ** 2)
     return np.array([side, axial, side])
+
+
+def hull_sdf(vertices, faces, p):
+    """Exact signed distance of points p ((3,) or (n, 3)) to the convex polyhedron with these
+    vertices and faces (vertex cycles, counter-clockwise seen from outside): inside, the nearest
+    face plane; outside, the nearest point of the nearest face polygon."""
+    v = np.asarray(vertices, dtype=np.float64)
+    p = np.asarray(p, dtype=np.float64)
+    flat = p.reshape(-1, 3)
+    heights, dists = [], []
+    for f in faces:
+        q = v[list(f)]
+        n = np.cross(q[1] - q[0], q[2] - q[0])
+        n /= np.linalg.norm(n)
+        h = flat @ n - n @ q[0]
+        x = flat - h[:, None] * n
+        inside = np.ones(len(flat), bool)
+        edge = np.full(len(flat), np.inf)
+        for k in range(len(q)):
+            a, b = q[k], q[(k + 1) % len(q)]
+            inside &= np.cross(b - a, x - a) @ n >= 0.0
+            t = np.clip((flat - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+            edge = np.minimum(edge, np.linalg.norm(flat - (a + t[:, None] * (b - a)), axis=1))
+        heights.append(h)
+        dists.append(np.where(inside, np.abs(h), edge))
+    heights, dists = np.stack(heights, 1), np.stack(dists, 1)
+    out = np.where(heights.max(1) <= 0.0, heights.max(1), dists.min(1))
+    return out.reshape(p.shape[:-1]) if p.ndim > 1 else float(out[0])

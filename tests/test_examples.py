@@ -22,6 +22,7 @@ EXAMPLES = sorted(os.path.basename(p)[:-3] for p in glob.glob(os.path.join(EXAMP
 # short runs of each, for the image test
 QUICK_ARGV = {
     "app": ["--frames", "3"],  # headless: frames through the controller, no window
+    "assets": ["--seconds", "1", "--count", "4"],
     "chapter4": ["--seconds", "1"],
     "dominoes": ["--count", "6", "--seconds", "1"],
     "motors": ["--seconds", "1"],
@@ -141,6 +142,30 @@ def test_motors_example_drives_at_the_target_speed_and_holds_the_boom(tmp_path):
     loaded, _ = wb.load_usd(str(tmp_path / "cart.usda"))  # the drive and the motors come back
     assert sum(c.drive(0) is not None for c in loaded.constraints) == 1
     assert sum(bool(c.motor_enabled[3]) for c in loaded.constraints) == 5  # four wheels and the servo
+
+
+def test_assets_example_hulls_come_to_rest_on_the_terrain(tmp_path):
+    """Every thrown hull rests on the tiles (none sunk past the solver's slop, none fell through),
+    the dice on a face, and the run goes through USD with its hulls."""
+    import assets
+
+    world, ground, thrown = assets.run(seconds=6.0, count=18, verbose=False, usd=str(tmp_path / "assets.usda"))
+    tiles, surface = ground.extra["tiles"], ground.extra["surface"]
+    assert len(tiles) == 12 ** 2 and len(thrown) == 18
+    assert all(np.linalg.norm(b.linear_velocity) < 0.05 for _, b in thrown)
+    assert assets.sink(thrown, surface) < 0.005
+    for _, b in thrown:  # above the ground where it lies, not fallen through or off
+        assert b.position[1] > surface(b.position[0], b.position[2])
+    for name, b in thrown:
+        if name == "die":  # a face's axis straight up
+            up = wb.quat.rotate(wb.quat.conj(b.rotation), (0.0, 1.0, 0.0))
+            assert np.max(np.abs(up)) > np.cos(np.radians(12.0))  # on a tile tilted up to ~10 degrees
+    from pxr import Usd
+
+    end = Usd.Stage.Open(str(tmp_path / "assets.usda")).GetEndTimeCode()  # every hull thrown by then
+    loaded, bodies = wb.load_usd(str(tmp_path / "assets.usda"), time=end)
+    assert sum(isinstance(b.shape, wb.ConvexHull) for b in bodies.values()) == len(tiles) + len(thrown)
+    assert len(bodies) == len(ground.static) + len(thrown)  # the tiles and the four walls
 
 
 def test_every_example_is_covered():

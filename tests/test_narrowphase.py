@@ -11,7 +11,8 @@ import warp as wp
 import warpbody as wb
 from warpbody.errors import InvalidArgumentError
 from warpbody.narrowphase import ContactManifold, collide, launch_pairs
-from reference import quat_mul, random_quat, rotation_matrix
+from warpbody.hulls import pack
+from reference import hull_sdf, quat_mul, random_quat, rotation_matrix
 
 TOL = 1.0e-4  # [m] float32 geometry on ~1 m shapes
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
@@ -44,6 +45,8 @@ def sdf(shape, pos, rot, p):
         return np.linalg.norm(np.maximum(d, 0.0)) + min(d.max(), 0.0)
     if isinstance(shape, wb.Cone):
         return cone_sdf_local(shape, pl)
+    if isinstance(shape, wb.ConvexHull):
+        return hull_sdf(shape.vertices, shape.faces, pl)
     if isinstance(shape, wb.Plane):
         return float(np.dot(shape.normal, pl) - shape.offset)
     raise TypeError(shape)
@@ -115,6 +118,9 @@ SPHERE = wb.Sphere(0.4)
 CAPSULE = wb.Capsule(0.25, 0.5)
 CYLINDER = wb.Cylinder(0.4, 0.5)
 CONE = wb.Cone(0.4, 0.6)  # base at y = -0.3, apex at 0.9 about its centroid
+# an octagonal prism of circumradius 0.4 and half height 0.3: symmetric, so its body frame is its points'
+HULL = wb.ConvexHull([(0.4 * math.cos(a), y, 0.4 * math.sin(a)) for a in np.arange(8) * math.pi / 4 + math.pi / 8
+                      for y in (-0.3, 0.3)])
 GROUND = wb.Plane((0.0, 1.0, 0.0), 0.0)
 
 # ------------------------------------------------------------------------------------------------
@@ -836,6 +842,15 @@ PAIRS = {
     "capsule-cone": (CAPSULE, (0, -0.55, 0), LYING, CONE, (0, 0, 0), IDENTITY, (0, 1, 0)),
     "cylinder-cone": (CYLINDER, (0, 0, 0), IDENTITY, CONE, (0, 0.8, 0), IDENTITY, (0, 1, 0)),
     "cone-cone": (CONE, (0, 0, 0), (1.0, 0.0, 0.0, 0.0), CONE, (0, 0.6, 0), IDENTITY, (0, 1, 0)),
+    "hull-plane": (HULL, (0, 0.3, 0), IDENTITY, GROUND, (0, 0, 0), IDENTITY, (0, -1, 0)),
+    "hull-box": (HULL, (0.1, 0.8, 0), IDENTITY, BIG_BOX, (0, 0, 0), IDENTITY, (0, -1, 0)),
+    "sphere-hull": (SPHERE, (0.1, -0.7, 0), IDENTITY, HULL, (0, 0, 0), IDENTITY, (0, 1, 0)),
+    "capsule-hull": (CAPSULE, (0, -0.55, 0), LYING, HULL, (0, 0, 0), IDENTITY, (0, 1, 0)),
+    "cylinder-hull": (CYLINDER, (0, 0, 0), IDENTITY, HULL, (0, 0.8, 0), IDENTITY, (0, 1, 0)),
+    "cone-hull": (CONE, (0, 0, 0), IDENTITY, HULL, (0.05, 1.2, 0), IDENTITY, (0, 1, 0)),
+    "hull-hull": (HULL, (0, 0, 0), IDENTITY, HULL, (0.1, 0.6, 0), IDENTITY, (0, 1, 0)),
+    "hull-hull on a side face": (HULL, (0, 0, 0), IDENTITY, HULL, (0.4 * math.cos(math.pi / 8) * 2, 0.1, 0),
+                                 IDENTITY, (1, 0, 0)),
 }
 
 
@@ -846,6 +861,8 @@ PAIR_POINTS = {
     "capsule-capsule": 2, "capsule-plane": 2, "capsule-box": 2, "capsule-cylinder": 2, "box-box": 4,
     "box-plane": 4, "box-cylinder": 4, "cylinder-cylinder": 2, "cylinder-plane": 4, "cone-plane": 4,
     "cone-box": 4, "sphere-cone": 1, "capsule-cone": 2, "cylinder-cone": 4, "cone-cone": 4,
+    "hull-plane": 4, "hull-box": 4, "sphere-hull": 1, "capsule-hull": 2, "cylinder-hull": 4, "cone-hull": 1,
+    "hull-hull": 4, "hull-hull on a side face": 4,
 }
 
 
@@ -1033,6 +1050,7 @@ def _launch_batch(pairs, types, params, positions, margin, rotations=None, capac
         wp.array(np.array(rotations, np.float32), dtype=wp.quat, device="cpu"),
         wp.array(np.array(types, np.int32), dtype=int, device="cpu"),
         wp.array(np.array(params, np.float32), dtype=wp.vec4, device="cpu"),
+        pack([], "cpu"),
         **arrays,
     )
     return {

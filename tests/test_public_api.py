@@ -645,7 +645,17 @@ for _cls in (wb.Capsule, wb.Cylinder, wb.Cone):
       radius=(0.5, scalar(*_SIZE)), half_height=(0.5, scalar(*_SIZE)))
 T("Plane()", lambda x, normal, offset: wb.Plane(normal, offset), normal=((0.0, 1.0, 0.0), vec3(("zero", G3))),
   offset=(0.0, scalar(("2e18", 2e18))))
-for _cls in (wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.Plane):
+CUBE_POINTS = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+T("ConvexHull()", lambda x, points: wb.ConvexHull(points),
+  points=(CUBE_POINTS, batch(8, 3, ("3 points", CUBE_POINTS[:3]), ("coplanar", np.c_[CUBE_POINTS[:, :2], 0 * CUBE_POINTS[:, 0]]),
+                             ("2e18", CUBE_POINTS * 4e18), ("repeated", np.ones((8, 3))),
+                             ("1e-19 m", CUBE_POINTS * 1e-19)), ("points",)))
+T("ConvexHull.from_file", lambda x, path: wb.ConvexHull.from_file(path),
+  path=(C(lambda x: x.obj_file), path_in(("empty mesh", C(lambda x: x.empty_obj)))))
+for _m in ("body_pose", "points_pose"):
+    T(f"ConvexHull.{_m}", lambda x, position, rotation, _m=_m: getattr(x.shapes[wb.ConvexHull], _m)(position, rotation),
+      position=(G3, vec3()), rotation=(Q0, quat()))
+for _cls in (wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.ConvexHull, wb.Plane):
     T(f"{_cls.__name__}.principal_inertia", lambda x, mass, _c=_cls: x.shapes[_c].principal_inertia(mass),
       mass=(1.0, scalar(NEG)))
 
@@ -737,6 +747,10 @@ T("scenes.spheres_and_cylinders", lambda x, **kw: wb.scenes.spheres_and_cylinder
   n=(2, _COUNT))
 T("scenes.joint_grid", lambda x, **kw: wb.scenes.joint_grid(**kw), world=(W, world()), n=(2, _COUNT),
   spacing=(0.3, scalar()), radius=(0.1, scalar(ZERO, NEG)), height=(40.0, scalar()), mass=(1.0, scalar(ZERO, NEG)))
+T("scenes.terrain", lambda x, **kw: wb.scenes.terrain(**kw), world=(W, world()), half=(1.0, scalar(ZERO, NEG)),
+  cells=(2, integer(("0", 0), ("-1", -1), ("257", 257))), relief=(0.1, scalar(NEG)), walls=(False, flag()))
+T("scenes.hull_pile", lambda x, **kw: wb.scenes.hull_pile(**kw), world=(W, world()), n=(2, _COUNT),
+  points=(8, integer(("3", 3), ("33", 33))), seed=(0, integer(("-1", -1))))
 T("scenes.Scene.max_drift", lambda x, world: x.scene.max_drift(world),
   world=(W, world() + [("another world", _other("o"))]))
 
@@ -782,7 +796,8 @@ _no_value("takes no argument", "World.contacts", "World.save_state", "World.stat
           "World.get_debug_drawer", "World.debug_draw_world", "Transform.copy", "Transform.inverse",
           "Camera.view_matrix", "Camera.projection_matrix", "Picker.release", "App.frame", "App.hud_lines",
           "App.reset", "App.contact_count", "Recorder.capture", "Recorder.save", "UsdRecorder.save",
-          "get_log_level", "DebugDrawer()", *[f"{s}.{m}" for s in ("Box", "Sphere", "Capsule", "Cylinder", "Cone", "Plane")
+          "get_log_level", "DebugDrawer()", *[f"{s}.{m}" for s in ("Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull",
+                                                                      "Plane")
                                                for m in ("params", "volume")])
 _no_value("abstract base: wb.Shape() holds nothing and every method raises NotImplementedError; a shape argument "
           "refuses it (check_shape)", "Shape()", "Shape.params", "Shape.volume", "Shape.principal_inertia")
@@ -816,6 +831,9 @@ _attributes("fields of a result record (plain data the engine filled)",
 _attributes("frozen dataclass field: assigning raises FrozenInstanceError (an AttributeError)", "Box.half_extents",
             "Sphere.radius", "Capsule.radius", "Capsule.half_height", "Cylinder.radius", "Cylinder.half_height",
             "Cone.radius", "Cone.half_height", "Plane.normal", "Plane.offset")
+_attributes("a hull's computed geometry: assigning raises AttributeError (ConvexHull is immutable), the arrays are "
+            "read-only", *[f"ConvexHull.{n}" for n in ("points", "vertices", "faces", "edges", "center", "rotation",
+                                                       "half_extents")])
 _attributes("NOT VALIDATED on assignment (a plain attribute; needs its own issue: make it a validated or read-only "
             "property)",
             "Picker.body", "Picker.camera",
@@ -858,7 +876,7 @@ class Ctx:
         self.picker = wb.Picker(w, self.cam)
         self.tr = wb.Transform((1, 2, 3))
         self.shapes = {type(s): s for s in (BOX, wb.Sphere(0.5), wb.Capsule(0.5, 0.5), wb.Cylinder(0.5, 0.5),
-                                            wb.Cone(0.5, 0.5), wb.Plane())}
+                                            wb.Cone(0.5, 0.5), wb.ConvexHull(CUBE_POINTS), wb.Plane())}
         self.snap = w.save_state()
         self.scene = wb.scenes.Scene("boxes", self.b, [self.g], {"initial_positions": np.zeros((4, 3))})
         o = self.o = wb.World()
@@ -876,6 +894,12 @@ class Ctx:
         self.text_file = os.path.join(tmp, "text.txt")
         with open(self.text_file, "w") as f:
             f.write("not a snapshot, not USD\n")
+        self.obj_file = os.path.join(tmp, "cube.obj")
+        with open(self.obj_file, "w") as f:
+            f.write("".join(f"v {a} {b} {c}\n" for a, b, c in CUBE_POINTS) + "f 1 2 4 3\nf 5 6 8 7\n")
+        self.empty_obj = os.path.join(tmp, "empty.obj")
+        with open(self.empty_obj, "w") as f:
+            f.write("# no vertices\n")
         self.snap_file = os.path.join(tmp, "ctx.npz")
         self.usd_file = os.path.join(tmp, "ctx_file.usda")
         if not os.path.exists(self.snap_file):

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import warpbody as wb
-from reference import rotation_matrix
+from reference import hull_sdf, rotation_matrix
 
 
 # ----------------------------------------------------------------------------------------------
@@ -43,6 +43,8 @@ def _sdf_local(shape, p):
         d_side = np.hypot(rho - (r + t * ex), y - (yb + t * ey))
         inside = (y >= yb) & (y <= ya) & (rho <= r * (ya - y) / (ya - yb))
         return np.where(inside, -1.0, 1.0) * np.minimum(d_base, d_side)
+    if isinstance(shape, wb.ConvexHull):
+        return hull_sdf(shape.vertices, shape.faces, p)
     if isinstance(shape, wb.Plane):
         return p @ np.asarray(shape.normal) - shape.offset
     raise TypeError(shape)
@@ -58,6 +60,8 @@ def _reference(shape, pos, rot, a, b, samples=3000):
     d = b - a
     L = np.linalg.norm(d, axis=1)
     u = d / L[:, None]
+    if isinstance(shape, wb.ConvexHull):
+        return _hull_reference(shape, pos, rot, a, b)
     s = np.linspace(0.0, 1.0, samples)
     dense = np.stack([_sdf(shape, pos, rot, a + f * d) for f in s], 1)  # (n, samples)
     lo = dense.min(axis=1)
@@ -70,8 +74,40 @@ def _reference(shape, pos, rot, a, b, samples=3000):
     return clear, hit, t / L
 
 
+def _hull_reference(shape, pos, rot, a, b, samples=3000):
+    """``_reference`` for a hull, by its half spaces (no distance field: sphere tracing one would
+    take minutes): the first inside sample along the ray, then bisection; ``clear`` where the ray
+    goes 1 mm deep or stays 1 mm outside one face plane (a lower bound of the distance)."""
+    R = rotation_matrix(rot)
+    v = np.asarray(shape.vertices, dtype=np.float64)
+    planes = []
+    for f in shape.faces:
+        q = v[list(f)]
+        n = np.cross(q[1] - q[0], q[2] - q[0])
+        n /= np.linalg.norm(n)
+        planes.append((*(R @ n), n @ q[0] + (R @ n) @ pos))
+    planes = np.array(planes)
+
+    def height(x):  # max over faces of n·x - d: <= 0 inside, a lower bound of the distance outside
+        return (x @ planes[:, :3].T - planes[:, 3]).max(axis=-1)
+
+    f = np.linspace(0.0, 1.0, samples)
+    x = a[:, None, :] + f[None, :, None] * (b - a)[:, None, :]
+    h = height(x)
+    hit = (h <= 0.0).any(axis=1)
+    clear = (h[:, 0] > 1e-3) & ((h.min(axis=1) < -1e-3) | (h.min(axis=1) > 1e-3))
+    first = np.argmax(h <= 0.0, axis=1)
+    lo, hi = f[np.maximum(first - 1, 0)], f[first]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        inside = height(a + mid[:, None] * (b - a)) <= 0.0
+        hi, lo = np.where(inside, mid, hi), np.where(inside, lo, mid)
+    return clear, hit, np.where(hit, hi, np.inf)
+
+
 SHAPES = [wb.Box((0.7, 0.3, 1.1)), wb.Sphere(0.8), wb.Capsule(0.4, 0.9), wb.Cylinder(0.6, 0.5),
-          wb.Cone(0.7, 0.5), wb.Plane((0.3, 0.9, -0.2), 0.4)]
+          wb.Cone(0.7, 0.5), wb.ConvexHull(np.random.default_rng(5).normal(size=(24, 3)) * (0.8, 0.5, 0.6)),
+          wb.Plane((0.3, 0.9, -0.2), 0.4)]
 
 
 @pytest.mark.parametrize("shape", SHAPES, ids=lambda s: type(s).__name__)

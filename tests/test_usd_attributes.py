@@ -92,8 +92,6 @@ WARNS = {
     ("PhysicsMassAPI", "physics:diagonalInertia"): lambda st: UsdPhysics.MassAPI.Apply(
         _body(st, "/World/b")).CreateDiagonalInertiaAttr(Gf.Vec3f(1.0, 2.0, 3.0)),
     ("PhysicsMaterialAPI", "physics:staticFriction"): lambda st: _material(st, _body(st, "/World/b"), 0.9, 0.5),
-    ("PhysicsMeshCollisionAPI", "physics:approximation"): lambda st: UsdPhysics.MeshCollisionAPI.Apply(
-        _quad(st, "/World/b")).CreateApproximationAttr("convexHull"),
 }
 WARN_PRIM = {("PhysicsMaterialAPI", "physics:staticFriction"): "/World/material"}
 

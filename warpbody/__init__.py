@@ -55,7 +55,8 @@ from .debug_draw import (  # noqa: E402
     DebugDrawer,
     DebugDrawModes,
 )
-from .errors import InvalidArgumentError, InvalidHandleError, SimulationError, WarpbodyError, WarpbodyWarning  # noqa: E402
+from .errors import (InvalidArgumentError, InvalidHandleError, MissingDependencyError, SimulationError,  # noqa: E402
+                     WarpbodyError, WarpbodyWarning)
 from .handles import Body, BodyArray  # noqa: E402
 from .island import (  # noqa: E402
     ACTIVE,
@@ -87,15 +88,16 @@ from .picking import Picker  # noqa: E402
 from .narrowphase import ContactManifold, collide  # noqa: E402
 from .render import Recorder, render, save_png  # noqa: E402
 from .raycast import RayCastAllResult, RayCastResult, RayHit  # noqa: E402
-from .shapes import Box, Capsule, Cone, Cylinder, Plane, Shape, Sphere  # noqa: E402
+from .shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Shape, Sphere  # noqa: E402
 from .snapshot import Snapshot, load_world  # noqa: E402
 from .usd import UsdRecorder, load_usd, validate_usd  # noqa: E402
 from .contacts import Contacts  # noqa: E402
 from .world import World  # noqa: E402
 
 __all__ = [
-    "World", "Camera", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Cone", "Plane",
-    "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "scenes", "collide",
+    "World", "Camera", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull",
+    "Plane",
+    "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "MissingDependencyError", "scenes", "collide",
     "ContactManifold", "Contacts", "ActivationState", "ACTIVE", "ACTIVE_TAG", "ISLAND_SLEEPING", "WANTS_DEACTIVATION",
     "DISABLE_DEACTIVATION", "DISABLE_SIMULATION", "Transform", "Generic6DofConstraint",
     "PointToPointConstraint", "HingeConstraint", "SliderConstraint", "FixedConstraint", "ERP", "STOP_ERP",

@@ -24,7 +24,8 @@ from .handles import Body, BodyArray, check
 from .kernels import bodies as body_kernels
 from .kernels import step as step_kernels
 from .launch import grid_threads
-from .shapes import PLANE, Plane, Shape, check_shape
+from .hulls import HullLibrary
+from .shapes import HULL, PLANE, Plane, Shape, check_shape
 
 DEFAULT_FRICTION = 0.6
 DEFAULT_RESTITUTION = 0.0
@@ -182,6 +183,9 @@ class BodyStorage:
         # (the ones it names wait for the next store; the history does not change until then)
         self.history_checked = False
         self.shapes = []  # host: the Shape object of each slot (None: free)
+        # the hulls' vertex arrays (a hull body's shape_params[3] is its row); the world sets
+        # hulls.on_change to re-capture its step when a new hull replaces them
+        self.hulls = HullLibrary(device)
         self.step_serial = wp.zeros(1, dtype=int, device=device)  # fixed steps begun (the rollback's stamps)
         self._grow(capacity)
 
@@ -311,7 +315,7 @@ class BodyStorage:
                 "history_stores_at_release": int(self.history_stores_at_release),
                 "history_checked": bool(self.history_checked), "awake_set_changed": bool(self.awake_set_changed),
                 "pose_version": int(self.pose_version), "topology_version": int(self.topology_version),
-                "shapes": list(self.shapes)}
+                "shapes": list(self.shapes), "hulls": list(self.hulls.hulls)}
 
     def load_state_host(self, host):
         """Take back ``state_host()``'s bookkeeping (the caller then writes ``state_arrays()``);
@@ -340,6 +344,7 @@ class BodyStorage:
         self.pose_version = max(self.pose_version, int(host["pose_version"])) + 1
         self.topology_version = max(self.topology_version, int(host["topology_version"])) + 1
         self.shapes = list(host["shapes"])
+        self.hulls.reset(host.get("hulls", []))
         return realloc
 
     # -- the step's rollback (StepPipeline undoes a step that left a value non-finite) -----------
@@ -584,6 +589,8 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
 
     # all checks passed: now mutate
     st = world.bodies_storage
+    if type_id == HULL:
+        params = (*params[:3], float(st.hulls.rows([shape])[0]))
     if st.reserve(1):
         world.pipeline.resize_for_bodies()
     i = st.allocate_one()
@@ -667,6 +674,9 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
 
     # all checks passed: now mutate
     st = world.bodies_storage
+    hulls = [s for s, _ in by_shape.values() if s.type_id == HULL]
+    for h, row in zip(hulls, st.hulls.rows(hulls)):
+        params[by_shape[id(h)][1], 3] = row
     if st.reserve(n):
         world.pipeline.resize_for_bodies()
     idx = st.allocate(n)

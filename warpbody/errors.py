@@ -17,6 +17,10 @@ class InvalidHandleError(WarpbodyError, KeyError):
         return str(self.args[0]) if self.args else "invalid handle"
 
 
+class MissingDependencyError(WarpbodyError, ImportError):
+    """An optional library a feature needs is not installed (the message names the extra)."""
+
+
 class WarpbodyWarning(UserWarning):
     """Something worked but likely not as meant (e.g. a rendered frame that shows nothing)."""
 

@@ -12,8 +12,10 @@ from .launch import grid_threads
 from .log import init_warp
 
 from . import validation as _v
+from .hulls import pack
 from .kernels import narrowphase as k
-from .shapes import check_shape
+from .kernels.hulls import HullArrays
+from .shapes import HULL, check_shape
 
 if TYPE_CHECKING:
     from .bodies import BodyStorage
@@ -47,14 +49,15 @@ def launch_narrowphase(bodies: BodyStorage, contacts: ContactBuffers) -> None:
     buffers ``contacts`` from the bodies ``bodies``, skipping those reuse_manifolds kept
     (``contacts.manifold_cached``)."""
     launch_pairs(contacts.pair_count, contacts.pairs, contacts.pair_margin, bodies.position, bodies.rotation,
-                 bodies.shape_type, bodies.shape_params, contacts.manifold_point_count, contacts.manifold_normal,
-                 contacts.contact_point_a, contacts.contact_point_b, contacts.contact_separation,
-                 contacts.contact_feature, contacts.manifold_cached, contacts.manifold_reference_gap)
+                 bodies.shape_type, bodies.shape_params, bodies.hulls.arrays, contacts.manifold_point_count,
+                 contacts.manifold_normal, contacts.contact_point_a, contacts.contact_point_b,
+                 contacts.contact_separation, contacts.contact_feature, contacts.manifold_cached,
+                 contacts.manifold_reference_gap)
 
 
 def launch_pairs(pair_count: wp.array, pairs: wp.array, pair_margin: wp.array, body_position: wp.array,
                  body_rotation: wp.array, body_shape_type: wp.array, body_shape_params: wp.array,
-                 manifold_point_count: wp.array, manifold_normal: wp.array, contact_point_a: wp.array,
+                 hulls: HullArrays, manifold_point_count: wp.array, manifold_normal: wp.array, contact_point_a: wp.array,
                  contact_point_b: wp.array, contact_separation: wp.array, contact_feature: wp.array,
                  manifold_cached: wp.array | None = None, manifold_reference_gap: wp.array | None = None) -> None:
     """The narrowphase kernel on loose arrays (``collide`` and tests use it without a world):
@@ -75,7 +78,7 @@ def launch_pairs(pair_count: wp.array, pairs: wp.array, pair_margin: wp.array, b
         dim=threads,
         inputs=[
             threads, pair_count, pairs, pair_margin, manifold_cached,
-            body_position, body_rotation, body_shape_type, body_shape_params,
+            body_position, body_rotation, body_shape_type, body_shape_params, hulls,
         ],
         outputs=[
             manifold_reference_gap, manifold_point_count, manifold_normal, contact_point_a, contact_point_b,
@@ -117,6 +120,13 @@ def collide(shape_a, position_a, rotation_a, shape_b, position_b, rotation_b, ma
     init_warp("cpu")
     device = "cpu"
     f32 = np.float32
+    params = np.stack([shape_a.params(), shape_b.params()])
+    hulls = []
+    for k_, s in enumerate((shape_a, shape_b)):
+        if s.type_id == HULL:
+            if s not in hulls:
+                hulls.append(s)
+            params[k_, 3] = hulls.index(s)
     outputs = dict(
         manifold_point_count=wp.zeros(1, dtype=int, device=device),
         manifold_normal=wp.zeros(1, dtype=wp.vec3, device=device),
@@ -132,8 +142,8 @@ def collide(shape_a, position_a, rotation_a, shape_b, position_b, rotation_b, ma
         wp.array(pos.astype(f32), dtype=wp.vec3, device=device),
         wp.array(rot.astype(f32), dtype=wp.quat, device=device),
         wp.array(np.array([shape_a.type_id, shape_b.type_id], dtype=np.int32), dtype=int, device=device),
-        wp.array(np.stack([shape_a.params(), shape_b.params()]).astype(f32), dtype=wp.vec4,
-                 device=device),
+        wp.array(params.astype(f32), dtype=wp.vec4, device=device),
+        pack(hulls, device),
         **outputs,
     )
     count = int(outputs["manifold_point_count"].numpy()[0])

@@ -81,6 +81,7 @@ class StepPipeline:
         self.alpha = wp.array([1.0], dtype=float, device=d)
         self.graph_dt = None  # [s] the value in ``dt`` (None before the first step)
         self.graphs = {}  # substeps → the captured fixed step (captured at the first step that needs it)
+        bodies.hulls.on_change = lambda: self.invalidate(tree=False)  # new hull arrays: re-capture
         self.small_graphs = {}
         self.time = 0.0  # [s] simulated time
         self.step_count = 0  # fixed steps taken

@@ -59,6 +59,7 @@ from .handles import Body, resolve
 from .launch import grid_threads
 from .shapes import PLANE
 from .kernels import raycast as k
+from .kernels.hulls import HullArrays
 
 REBUILD_INTERVAL = 30  # refits between rebuilds: a refitted tree's boxes grow as bodies scatter
 TREE_CONSTRUCTOR = "sah"  # on the CPU: the best rays/s on the islands scene (bench/rays.py)
@@ -370,8 +371,8 @@ class RayCaster:
     def _body_inputs(self, world):
         """The ``# bodies:`` arguments of the ray kernels."""
         st = world.bodies_storage
-        return [self.excluded, st.position, st.rotation, st.shape_type, st.shape_params, st.inv_mass,
-                st.collision_group, st.collision_mask]
+        return [self.excluded, st.position, st.rotation, st.shape_type, st.shape_params, st.hulls.arrays,
+                st.inv_mass, st.collision_group, st.collision_mask]
 
     def _flag_excluded(self, q, value):
         if len(q.exclude):
@@ -521,7 +522,7 @@ class RayCaster:
             t = type(x)
             if t is int or t is float:
                 key.append(x)
-            elif isinstance(x, wp.array):
+            elif isinstance(x, (wp.array, HullArrays.cls)):  # (new hulls: new arrays)
                 held.append(x)
         key = tuple(key)
         entry = self._ray_graphs.get(key)

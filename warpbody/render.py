@@ -92,7 +92,7 @@ from .camera import Camera
 from .errors import InvalidArgumentError, WarpbodyWarning
 from .kernels import render as k
 from .launch import grid_threads, last_value
-from .shapes import BOX, CAPSULE, CONE, CYLINDER, PLANE, SPHERE
+from .shapes import BOX, CAPSULE, CONE, CYLINDER, HULL, PLANE, SPHERE
 
 if TYPE_CHECKING:
     from .world import World
@@ -105,7 +105,8 @@ DEFAULT_LINE_DEPTH_BIAS = 1.0e-3  # relative: a line this much behind the surfac
 MAX_LINE_WIDTH = 32  # px
 SPHERE_SLICES, SPHERE_STACKS = 20, 10
 CYLINDER_SLICES = 20
-_SHAPE_NAMES = {BOX: "Box", SPHERE: "Sphere", CAPSULE: "Capsule", CYLINDER: "Cylinder", CONE: "Cone", PLANE: "Plane"}
+_SHAPE_NAMES = {BOX: "Box", SPHERE: "Sphere", CAPSULE: "Capsule", CYLINDER: "Cylinder", CONE: "Cone",
+                HULL: "ConvexHull", PLANE: "Plane"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -184,9 +185,25 @@ def unit_meshes():
     return meshes
 
 
+def hull_mesh(hull):
+    """(a, b, triangles) of a hull: its vertices (scale 1) and its faces as fans, counter-clockwise
+    seen from outside as the faces are."""
+    tris = [(f[0], f[k], f[k + 1]) for f in hull.faces for k in range(1, len(f) - 1)]
+    v = np.asarray(hull.vertices, dtype=np.float64)
+    return v, np.zeros_like(v), np.array(tris)
+
+
 class _MeshLibrary:
-    def __init__(self, device):
+    """The unit meshes in shape-type order (a hull's slot empty), then each hull's own from
+    kernels/render.py's HULL_MESHES on, in the world's hull rows."""
+
+    def __init__(self, device, hulls=()):
         meshes = unit_meshes()
+        meshes[HULL] = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
+        assert sorted(meshes) == list(range(int(k.HULL_MESHES)))
+        for row, h in enumerate(hulls):
+            meshes[int(k.HULL_MESHES) + row] = hull_mesh(h)
+        self.hulls = tuple(hulls)
         types = sorted(meshes)
         va, vb, tris, vstart, vcount, tstart, tcount = [], [], [], [], [], [], []
         nv = nt = 0
@@ -215,7 +232,11 @@ class _MeshLibrary:
 _LIBRARIES = {}
 
 
-def _library(device):
+def _library(device, hulls):
+    """The unit meshes (kept per device) or, with hulls, a library with theirs (kept per world by
+    its Renderer)."""
+    if hulls:
+        return _MeshLibrary(device, hulls)
     lib = _LIBRARIES.get(device.alias)
     if lib is None:
         lib = _LIBRARIES[device.alias] = _MeshLibrary(device)
@@ -236,6 +257,7 @@ class Renderer:
         self.inside_count = wp.zeros(1, dtype=int, device=d)
         self.first_inside = wp.zeros(1, dtype=int, device=d)
         self.warned = set()  # the causes warned about that lasted until the last frame (render())
+        self.library = None  # the meshes: the unit ones and the world's hulls'(rebuilt as hulls come)
 
     def _ensure(self, bodies, width, height):
         d = self.device
@@ -270,13 +292,16 @@ class Renderer:
         W, H = cam.width, cam.height
         B = bodies.capacity
         self._ensure(B, W, H)
-        lib = _library(d)
+        hulls = world.bodies_storage.hulls.hulls
+        if self.library is None or self.library.hulls != tuple(hulls):
+            self.library = _library(d, hulls)
+        lib = self.library
         eye = wp.vec3(*cam.position.astype(np.float32))
         right, up, fwd = (wp.vec3(*v.astype(np.float32)) for v in cam.basis)
         tx, ty = cam.tan_half_fov
         threads = grid_threads(d, B)
         wp.launch(k.count_geometry, dim=threads,
-                  inputs=[threads, lib.vertex_count, lib.triangle_count, bodies.shape_type],
+                  inputs=[threads, lib.vertex_count, lib.triangle_count, bodies.shape_type, bodies.shape_params],
                   outputs=[self.body_vertex_count, self.body_triangle_count], device=d)
         wp.utils.array_scan(self.body_vertex_count, self.body_vertex_scan, inclusive=True)
         wp.utils.array_scan(self.body_triangle_count, self.body_triangle_scan, inclusive=True)
@@ -288,7 +313,7 @@ class Renderer:
         self.first_inside.fill_(B)
         wp.launch(k.eye_inside, dim=threads,
                   inputs=[threads, eye, bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
-                          bodies.linear_velocity, bodies.sleep_threshold],
+                          world.bodies_storage.hulls.arrays, bodies.linear_velocity, bodies.sleep_threshold],
                   outputs=[self.inside_count, self.first_inside], device=d)
         light_cam = wp.vec3(*(float(np.dot(light, v)) for v in cam.basis))
         if nt:

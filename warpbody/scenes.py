@@ -12,7 +12,7 @@ import numpy as np
 
 from . import validation as _v
 from .errors import InvalidArgumentError
-from .shapes import Box, Cylinder, Sphere
+from .shapes import Box, ConvexHull, Cylinder, Sphere
 
 RED = (1.0, 0.2, 0.2)
 BLUE = (0.2, 0.2, 1.0)
@@ -200,6 +200,78 @@ def joint_grid(world, n=100, spacing=0.3, radius=0.1, height=40.0, mass=1.0):
                 joints.append(PointToPointConstraint(a, (0, 0, -half)))
     world.add_constraints(joints, disable_collisions_between_linked_bodies=True)
     return Scene(f"joint_grid{n}", dyn, [], {"initial_positions": pos, "constraints": joints})
+
+
+def terrain(world, half=3.0, cells=12, relief=0.25, walls=True):
+    """Uneven ground: a height field of 2·half m square, two gentle waves of ``relief`` m, as
+    cells × cells static convex hulls, one per cell (its four corners at their heights and four
+    0.5 m below the lowest), inside four low walls (``walls``; round hulls roll). Needs the
+    ``assets`` extra (scipy). ``extra["surface"](x, z)``: the tiles' top at (x, z) [m] (numpy)."""
+    _world(world)
+    half, relief = _v.size(half, "half"), _v.scalar(relief, "relief", limit=_v.MAX_LENGTH)
+    cells, walls = _v.integer(cells, "cells", lo=1, hi=256), _v.flag(walls, "walls")
+    if relief < 0:
+        raise InvalidArgumentError(f"relief must be >= 0, got {relief}")
+    edges = np.linspace(-half, half, cells + 1)
+
+    def height(x, z):
+        return relief * (0.5 * np.sin(1.3 * x) * np.cos(0.9 * z) + 0.3 * np.sin(0.7 * x + 1.1 * z))
+
+    def surface(x, z):  # a tile's top: the higher of a cell's two triangulations (its hull is convex)
+        x, z = np.asarray(x, dtype=np.float64), np.asarray(z, dtype=np.float64)
+        i = np.clip(np.searchsorted(edges, x) - 1, 0, cells - 1)
+        k = np.clip(np.searchsorted(edges, z) - 1, 0, cells - 1)
+        x0, x1, z0, z1 = edges[i], edges[i + 1], edges[k], edges[k + 1]
+        h00, h01, h10, h11 = height(x0, z0), height(x0, z1), height(x1, z0), height(x1, z1)
+        u, w = (x - x0) / (x1 - x0), (z - z0) / (z1 - z0)
+        a = np.where(u + w <= 1, h00 + u * (h10 - h00) + w * (h01 - h00),
+                     h11 + (1 - u) * (h01 - h11) + (1 - w) * (h10 - h11))
+        b = np.where(u >= w, h00 + u * (h10 - h00) + w * (h11 - h10), h00 + w * (h01 - h00) + u * (h11 - h01))
+        return np.maximum(a, b)
+
+    bottom_y = -0.8 * relief - 0.5
+    hulls, poses, colors = [], [], []
+    for i in range(cells):
+        for k in range(cells):
+            xs, zs = edges[i:i + 2], edges[k:k + 2]
+            hull = ConvexHull([(x, height(x, z), z) for x in xs for z in zs] + [(x, bottom_y, z) for x in xs for z in zs])
+            hulls.append(hull)
+            poses.append(hull.body_pose())  # the points are world coordinates
+            shade = 0.45 + 0.1 * ((i + k) % 2)
+            colors.append((shade, 0.55, 0.35))
+    tiles = world.create_bodies(hulls, masses=0.0, positions=np.array([p for p, _ in poses]),
+                                rotations=np.array([q for _, q in poses]), colors=np.array(colors))
+    statics = list(tiles)
+    if walls:
+        t, h = 0.1, 0.5 * (relief + 1.0 - bottom_y)
+        for sx, sz in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            wall = Box((t, h, half + 2 * t) if sx else (half + 2 * t, h, t))
+            statics.append(world.create_body(wall, mass=0.0, position=(sx * (half + t), bottom_y + h, sz * (half + t)),
+                                             color=(0.5, 0.5, 0.55)))
+    return Scene(f"terrain{cells}", _array_of(world, []), statics,
+                 {"initial_positions": np.zeros((0, 3)), "tiles": tiles, "surface": surface, "half": half})
+
+
+def hull_pile(world, n=1000, points=24, seed=0):
+    """n convex hulls (each the hull of ``points`` random points, at most 32 of them vertices;
+    0.1-0.2 m across each way, 0.3 kg) rained onto ``terrain(world, half=6, cells=24)`` from a
+    jittered lattice 1 m up, at random orientations: the hull benchmark's scene."""
+    _world(world)
+    n, points = _count(n), _v.integer(points, "points", lo=4, hi=32)
+    rng = np.random.default_rng(_v.integer(seed, "seed", lo=0))
+    ground_scene = terrain(world, half=6.0, cells=24)
+    kinds = [ConvexHull(rng.normal(size=(points, 3)) * rng.uniform(0.06, 0.1, 3)) for _ in range(16)]
+    per_row, spacing = 20, 0.55
+    k = np.arange(n)
+    ix, iz, iy = k % per_row, (k // per_row) % per_row, k // (per_row * per_row)
+    pos = np.stack([(ix - (per_row - 1) / 2) * spacing + rng.uniform(-0.05, 0.05, n), 1.0 + 0.45 * iy,
+                    (iz - (per_row - 1) / 2) * spacing + rng.uniform(-0.05, 0.05, n)], axis=1)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    dyn = world.create_bodies([kinds[i % len(kinds)] for i in range(n)], masses=0.3, positions=pos, rotations=q,
+                              colors=BOX_COLOR, friction=0.6)
+    return Scene(f"hull_pile{n}", dyn, ground_scene.static, {"initial_positions": pos, **{
+        key: ground_scene.extra[key] for key in ("tiles", "surface", "half")}})
 
 
 def _world(world):

@@ -12,9 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import validation as _v
-from .errors import InvalidArgumentError
+from .errors import InvalidArgumentError, MissingDependencyError
 
-BOX, SPHERE, CAPSULE, CYLINDER, CONE, PLANE = 0, 1, 2, 3, 4, 5  # (the plane last: pairs order by it)
+BOX, SPHERE, CAPSULE, CYLINDER, CONE, HULL, PLANE = 0, 1, 2, 3, 4, 5, 6  # (the plane last: pairs order by it)
+MAX_HULL_VERTICES = 1024  # the support function loops over them (feature ids are unique up to 256)
+FACE_CONTACT_VERTICES = 8  # a face's contact polygon (kernels/hulls.py)
 
 
 class Shape:
@@ -203,9 +205,210 @@ class Plane(Shape):
         return np.zeros(3)
 
 
+class ConvexHull(Shape):
+    """The convex hull of ``points`` (an (n, 3) array, n >= 4, not all in one plane), computed by
+    qhull (scipy, the ``assets`` extra), as a solid of uniform density; dynamic or static.
+
+    The body's frame is the solid's: its origin is the hull's centroid and its axes the principal
+    axes of its inertia (the inertia is diagonal there, as every body's is). ``center`` and
+    ``rotation`` give that frame in the points' coordinates, so that a hull meant to sit at
+    (position, rotation) in the points' frame is created with ``hull.body_pose(position,
+    rotation)``; ``vertices`` are the hull's vertices in the body's frame, ``faces`` its planar
+    faces (indices into ``vertices``, counter-clockwise seen from outside).
+
+    Mass properties are exact for the polyhedron (signed tetrahedra). Up to MAX_HULL_VERTICES
+    vertices (contacts cost a loop over them: keep hulls of real-time scenes to ~32, as in
+    Bullet and PhysX). A hull is a value shared by any number of bodies; equality is identity.
+    """
+
+    type_id = HULL
+
+    def __init__(self, points):
+        pts = _v.batch(points, None, 3, "ConvexHull points", limit=_v.MAX_LENGTH, unit=" m")
+        if len(pts) < 4:
+            raise InvalidArgumentError(f"ConvexHull needs at least 4 points, got {len(pts)}")
+        try:
+            from scipy.spatial import ConvexHull as _Qhull, QhullError
+        except ImportError as e:
+            raise MissingDependencyError("wb.ConvexHull computes the hull with scipy's qhull: "
+                                         "pip install 'warpbody[assets]' (or scipy)") from e
+        try:
+            qh = _Qhull(pts)
+        except (QhullError, ValueError) as e:
+            raise InvalidArgumentError("ConvexHull points span no volume (all in one plane or line, or "
+                                       f"repeated): {str(e).splitlines()[0]}") from e
+        if len(qh.vertices) > MAX_HULL_VERTICES:
+            raise InvalidArgumentError(f"ConvexHull has {len(qh.vertices)} vertices, more than "
+                                       f"{MAX_HULL_VERTICES}: simplify the mesh (e.g. trimesh's "
+                                       "simplify_quadric_decimation) before taking its hull")
+        object.__setattr__(self, "points", _v.read_only(pts))
+        volume, centroid, inertia = _polyhedron_mass(pts, qh)
+        size = float(np.max(np.ptp(pts, axis=0)))
+        if not volume > 1e-12 * size**3:  # a sliver: its inertia would not be a solid's
+            raise InvalidArgumentError(f"ConvexHull points span (almost) no volume: {volume:g} m³")
+        moments, axes = _principal_axes(inertia)
+        object.__setattr__(self, "center", _v.read_only(centroid))
+        object.__setattr__(self, "rotation", _v.read_only(_matrix_to_quat(axes)))
+        object.__setattr__(self, "_volume", volume)
+        object.__setattr__(self, "_unit_inertia", moments)
+        local = (pts[qh.vertices] - centroid) @ axes  # body frame: R^T (p - c)
+        order = {int(v): k for k, v in enumerate(qh.vertices)}
+        object.__setattr__(self, "vertices", _v.read_only(local))
+        object.__setattr__(self, "faces", tuple(tuple(order[v] for v in f) for f in _merged_faces(pts, qh)))
+        edges = set()
+        for f in self.faces:
+            for k in range(len(f)):
+                a, b = f[k], f[(k + 1) % len(f)]
+                edges.add((min(a, b), max(a, b)))
+        object.__setattr__(self, "edges", tuple(sorted(edges)))
+        object.__setattr__(self, "half_extents", tuple(float(x) for x in np.max(np.abs(local), axis=0)))
+        for x in self.half_extents:
+            _v.size(x, "ConvexHull points: the half extents")
+
+    @classmethod
+    def from_file(cls, path):
+        """The hull of the vertices of a mesh file (OBJ, STL, PLY, glTF/GLB, OFF, ... through
+        trimesh, the ``assets`` extra), in the file's units and frame."""
+        path = _v.path(path, "ConvexHull.from_file path", must_exist=True)
+        try:
+            import trimesh
+        except ImportError as e:
+            raise MissingDependencyError("wb.ConvexHull.from_file reads meshes with trimesh: "
+                                         "pip install 'warpbody[assets]' (or trimesh)") from e
+        try:
+            mesh = trimesh.load(path, force="mesh")
+            vertices = np.asarray(mesh.vertices, dtype=np.float64)
+        except Exception as e:  # trimesh raises many kinds for a file it cannot read
+            raise InvalidArgumentError(f"ConvexHull.from_file: cannot read a mesh from path {path!r}: {e}") from e
+        if vertices.ndim != 2 or len(vertices) == 0:
+            raise InvalidArgumentError(f"ConvexHull.from_file: path {path!r} holds no mesh vertices")
+        return cls(vertices)
+
+    def body_pose(self, position=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0, 1.0)):
+        """(position, rotation) of the body whose hull sits where the points' frame is at
+        ``position``, ``rotation``: pass them to ``create_body``."""
+        from . import quat as _quat
+
+        p = _v.vec3(position, "position")
+        q = _v.quat(rotation, "rotation")
+        return p + _quat.rotate(q, self.center), _quat.mul(q, self.rotation)
+
+    def points_pose(self, position, rotation):
+        """The inverse of ``body_pose``: where the points' frame is for a body at this pose."""
+        from . import quat as _quat
+
+        p = _v.vec3(position, "position")
+        q = _quat.mul(_v.quat(rotation, "rotation"), _quat.conj(self.rotation))
+        return p - _quat.rotate(q, self.center), q
+
+    def params(self):
+        return np.array([*self.half_extents, 0.0])  # the world's hull row is added by the world
+
+    def volume(self):
+        return self._volume
+
+    def principal_inertia(self, mass):
+        mass = _v.non_negative(mass, "mass")
+        return mass * self._unit_inertia
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"ConvexHull is immutable: cannot assign {name!r}")
+
+    def __repr__(self):
+        return (f"ConvexHull({len(self.vertices)} vertices, {len(self.faces)} faces, "
+                f"half_extents={tuple(round(x, 6) for x in self.half_extents)})")
+
+
+def _polyhedron_mass(pts, qh):
+    """(volume, centroid, inertia per unit mass about the centroid (3, 3)) of the solid hull: a
+    sum over signed tetrahedra from a point inside (the mean vertex, for conditioning)."""
+    ref = pts[qh.vertices].mean(axis=0)
+    tri = pts[qh.simplices] - ref  # (m, 3 vertices, 3)
+    # outward order: qhull's equations give each facet's outward normal
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    flip = np.einsum("ij,ij->i", n, qh.equations[:, :3]) < 0
+    tri[flip] = tri[flip][:, [0, 2, 1]]
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    v = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    volume = float(v.sum())
+    centroid = (v[:, None] * (a + b + c)).sum(axis=0) / (4.0 * volume)
+    s = a + b + c
+    # ∫ x xᵀ over the tetrahedron (0, a, b, c) = v/20 (a aᵀ + b bᵀ + c cᵀ + s sᵀ)
+    cov = np.einsum("i,ijk->jk", v / 20.0, np.einsum("ij,ik->ijk", a, a) + np.einsum("ij,ik->ijk", b, b)
+                    + np.einsum("ij,ik->ijk", c, c) + np.einsum("ij,ik->ijk", s, s))
+    cov = cov / volume - np.outer(centroid, centroid)  # per unit mass, about the centroid
+    inertia = np.trace(cov) * np.eye(3) - cov
+    return volume, ref + centroid, inertia
+
+
+def _principal_axes(inertia):
+    """(moments, axes as matrix columns, right-handed): the points' own axes when they already are
+    principal (a box's, an exported hull's), so that a hull of a hull keeps its frame."""
+    off = abs(inertia[0, 1]) + abs(inertia[0, 2]) + abs(inertia[1, 2])
+    if off <= 1e-9 * np.trace(inertia):
+        return np.diag(inertia).copy(), np.eye(3)
+    w, axes = np.linalg.eigh(inertia)
+    for k in range(3):  # a sign per axis: its largest component positive
+        if axes[np.argmax(np.abs(axes[:, k])), k] < 0:
+            axes[:, k] = -axes[:, k]
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] = -axes[:, 2]
+    return w, axes
+
+
+def _matrix_to_quat(m):
+    """(x, y, z, w) of a rotation matrix (Shepperd's method)."""
+    t = np.trace(m)
+    if t > 0:
+        s = 2.0 * math.sqrt(1.0 + t)
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
+        q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
+        q[i] = 0.25 * s
+        q[j] = (m[j, i] + m[i, j]) / s
+        q[k] = (m[k, i] + m[i, k]) / s
+    q = np.array(q)
+    return q / np.linalg.norm(q)
+
+
+def _merged_faces(pts, qh):
+    """qhull's triangles merged into planar polygons (neighbouring triangles of one plane), each a
+    cycle of input point indices, counter-clockwise seen from outside."""
+    eq = qh.equations
+    size = float(np.max(np.ptp(pts, axis=0)))
+    group = -np.ones(len(eq), dtype=np.int64)
+    faces = []
+    for start in range(len(eq)):
+        if group[start] >= 0:
+            continue
+        group[start] = len(faces)
+        members, stack = [start], [start]
+        while stack:
+            t = stack.pop()
+            for u in qh.neighbors[t]:
+                if group[u] < 0 and np.dot(eq[u, :3], eq[start, :3]) > 1.0 - 1e-9 and \
+                        abs(eq[u, 3] - eq[start, 3]) <= 1e-9 * size:
+                    group[u] = len(faces)
+                    members.append(u)
+                    stack.append(u)
+        verts = np.unique(qh.simplices[members].ravel())
+        n = eq[start, :3]
+        t1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(n, t1)
+        rel = pts[verts] - pts[verts].mean(axis=0)
+        angle = np.arctan2(rel @ t2, rel @ t1)  # counter-clockwise about n
+        faces.append([int(x) for x in verts[np.argsort(angle)]])
+    return faces
+
+
 def check_shape(shape, name="shape"):
     if not isinstance(shape, Shape) or type(shape) is Shape:
         raise InvalidArgumentError(
-            f"{name} must be wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone or wb.Plane, got {shape!r}"
+            f"{name} must be wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.ConvexHull or wb.Plane, "
+            f"got {shape!r}"
         )
     return shape

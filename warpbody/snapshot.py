@@ -67,11 +67,11 @@ from . import joints as _joints
 from . import validation as _v
 from .errors import InvalidArgumentError
 from .handles import Body
-from .shapes import Box, Capsule, Cone, Cylinder, Plane, Sphere
+from .shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere
 
 FORMAT = "warpbody-snapshot"
 VERSION = 1
-SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, Plane)}
+SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, ConvexHull, Plane)}
 _IDENTITIES = weakref.WeakKeyDictionary()  # World → the id its snapshots carry
 
 
@@ -296,7 +296,10 @@ def _write(snapshot, path):
         out = meta_host[part] = {}
         for k, v in host.items():
             if part == "bodies" and k == "shapes":
-                out[k], entries["h/bodies/shape_index"] = _encode_shapes(v)
+                out[k], entries["h/bodies/shape_index"], entries["h/bodies/hull_index"] = \
+                    _encode_shapes(v, host["hulls"])
+            elif part == "bodies" and k == "hulls":
+                continue  # with the shapes
             elif part == "joints" and k == "constraints":
                 out[k] = [_encode_constraint(r) for r in v]
             elif isinstance(v, np.ndarray):
@@ -336,18 +339,24 @@ def _checksum(entries):
     return h.digest()
 
 
-def _encode_shapes(shapes):
-    """(the distinct shapes as {"type", parameters}, each slot's index into them or -1)."""
-    specs, index, seen = [], np.full(len(shapes), -1, np.int32), {}
-    for i, s in enumerate(shapes):
-        if s is None:
-            continue
-        key = (type(s).__name__, dataclasses.astuple(s))
+def _encode_shapes(shapes, hulls):
+    """(the distinct shapes as {"type", parameters}, each slot's index into them or -1, each hull
+    row's index into them). A hull is kept by its points (its hull is computed again on load, to
+    the same bits)."""
+    specs, seen = [], {}
+
+    def spec_of(s):
+        key = (type(s).__name__, id(s)) if isinstance(s, ConvexHull) else (type(s).__name__, dataclasses.astuple(s))
         if key not in seen:
             seen[key] = len(specs)
-            specs.append({"type": key[0], **dataclasses.asdict(s)})
-        index[i] = seen[key]
-    return specs, index
+            if isinstance(s, ConvexHull):
+                specs.append({"type": key[0], "points": np.asarray(s.points).tolist()})
+            else:
+                specs.append({"type": key[0], **dataclasses.asdict(s)})
+        return seen[key]
+
+    index = np.array([-1 if s is None else spec_of(s) for s in shapes], np.int32)
+    return specs, index, np.array([spec_of(h) for h in hulls], np.int32)
 
 
 def _decode_shape(spec):
@@ -356,6 +365,8 @@ def _decode_shape(spec):
         raise InvalidArgumentError(f"unknown shape type {spec.get('type')!r}")
     params = {k: v for k, v in spec.items() if k != "type"}
     shape = cls(**params)  # validates
+    if cls is ConvexHull:
+        return shape
     for f in dataclasses.fields(cls):  # the exact values (a plane's normal is not normalized again)
         v = params[f.name]
         object.__setattr__(shape, f.name, tuple(float(x) for x in v) if isinstance(v, list) else float(v))
@@ -425,6 +436,11 @@ def _decode(meta, entries, world, path=""):
         if index.shape != (int(b["capacity"]),) or np.any(index < -1) or np.any(index >= len(specs)):
             raise ValueError("the shape index does not fit the slots")
         b["shapes"] = [None if i < 0 else specs[i] for i in index.tolist()]
+        hull_index = np.asarray(b.pop("hull_index", []), dtype=np.int64).reshape(-1)  # (none before hulls)
+        if np.any(hull_index < 0) or np.any(hull_index >= len(specs)) or \
+                any(not isinstance(specs[i], ConvexHull) for i in hull_index.tolist()):
+            raise ValueError("the hull rows do not name hulls")
+        b["hulls"] = [specs[i] for i in hull_index.tolist()]
         records = []
         for rec in host["joints"]["constraints"]:
             rec = dict(rec)

@@ -4,6 +4,8 @@ import math
 
 import warp as wp
 
+from ..hulls import HullArrays
+
 wp.set_module_options({"enable_backward": False})  # contact generation is not differentiated
 
 MAX_MANIFOLD_POINTS = wp.constant(4)
@@ -50,3 +52,5 @@ class Convex:
     rot: wp.quat
     params: wp.vec4
     radius: float  # sphere/capsule radius around the core; 0 otherwise
+    hull: int  # a hull's row in hulls (kernels/hulls.py); -1 for every other kind
+    hulls: HullArrays  # the world's hulls (read only for a hull)

@@ -2,9 +2,11 @@
 
 import warp as wp
 
-from ..common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_PLANE, SHAPE_SPHERE, block_begin,
+from ..common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_PLANE, SHAPE_SPHERE,
+                      block_begin,
                       block_end,
                       find_previous_pair, shape_bounding_radius)
+from ..hulls import HullArrays
 from .constants import CACHE_COS_MAX_DELTA_ROTATION_DIV2, CACHE_MAX_DELTA_POSITION, MAX_MANIFOLD_POINTS, Convex
 from .geometry import bound_radius
 from .gjk import empty_manifold
@@ -28,7 +30,7 @@ PAIR_SPHERE_CAPSULE = wp.constant(6)
 PAIR_SPHERE_CYLINDER = wp.constant(7)
 PAIR_CAPSULE_CAPSULE = wp.constant(8)
 PAIR_CONVEX = wp.constant(9)  # GJK with the proximal penetration iteration
-_SHAPES = 6  # box, sphere, capsule, cylinder, cone, plane (kernels/common.py's SHAPE_* ids 0..5)
+_SHAPES = 7  # box, sphere, capsule, cylinder, cone, hull, plane (kernels/common.py's SHAPE_* ids 0..6)
 _ROUTINES = {
     (SHAPE_BOX, SHAPE_BOX): PAIR_BOX_BOX, (SHAPE_BOX, SHAPE_SPHERE): PAIR_BOX_SPHERE,
     (SHAPE_BOX, SHAPE_CAPSULE): PAIR_BOX_CAPSULE, (SHAPE_BOX, SHAPE_CYLINDER): PAIR_CONVEX,
@@ -41,6 +43,10 @@ _ROUTINES = {
     (SHAPE_BOX, SHAPE_CONE): PAIR_CONVEX, (SHAPE_SPHERE, SHAPE_CONE): PAIR_CONVEX,
     (SHAPE_CAPSULE, SHAPE_CONE): PAIR_CONVEX, (SHAPE_CYLINDER, SHAPE_CONE): PAIR_CONVEX,
     (SHAPE_CONE, SHAPE_CONE): PAIR_CONVEX, (SHAPE_CONE, SHAPE_PLANE): PAIR_PLANE,
+    (SHAPE_BOX, SHAPE_HULL): PAIR_CONVEX, (SHAPE_SPHERE, SHAPE_HULL): PAIR_CONVEX,
+    (SHAPE_CAPSULE, SHAPE_HULL): PAIR_CONVEX, (SHAPE_CYLINDER, SHAPE_HULL): PAIR_CONVEX,
+    (SHAPE_CONE, SHAPE_HULL): PAIR_CONVEX, (SHAPE_HULL, SHAPE_HULL): PAIR_CONVEX,
+    (SHAPE_HULL, SHAPE_PLANE): PAIR_PLANE,
     (SHAPE_PLANE, SHAPE_PLANE): PAIR_NONE,  # planes are static: never a pair
 }
 _mat_pairs = wp.types.matrix(shape=(_SHAPES, _SHAPES), dtype=wp.int32)
@@ -62,7 +68,7 @@ def within_bound(p: wp.vec3, x: wp.vec3, shape_type: int, params: wp.vec4):
     # the common case without a square root: well inside the sphere, by squares (a subset of the
     # test below, so the result is the same; two roots a point were ~0.3 ms of the islands' step)
     r2 = float(0.0)
-    if shape_type == SHAPE_BOX:
+    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL:  # a hull: its box's
         r2 = params[0] * params[0] + params[1] * params[1] + params[2] * params[2]
     elif shape_type == SHAPE_SPHERE:
         r2 = params[0] * params[0]
@@ -111,15 +117,19 @@ def collide_canonical(a: Convex, b: Convex, margin: float, scale: float):
 
 
 @wp.func
-def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4):
+def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4, hulls: HullArrays):
     s = Convex()
     s.kind = kind
     s.pos = pos
     s.rot = wp.normalize(rot)
     s.params = params
     s.radius = 0.0
+    s.hull = -1
+    s.hulls = hulls
     if kind == SHAPE_SPHERE or kind == SHAPE_CAPSULE:
         s.radius = params[0]
+    if kind == SHAPE_HULL:
+        s.hull = int(params[3])
     return s
 
 
@@ -198,7 +208,7 @@ def reuse_manifolds(
         if count == 0:
             if body_shape_type[b] == SHAPE_PLANE:
                 continue
-            r_b = bound_radius(make_convex(body_shape_type[b], wp.vec3(0.0), qb, body_shape_params[b]))
+            r_b = shape_bounding_radius(body_shape_type[b], body_shape_params[b])
             closer = wp.length(rel_x - ref_x) + 2.0 * wp.acos(wp.min(dq, 1.0)) * r_b
             if prev_reference_gap[q] - closer < pair_margin[p]:  # may have come within the margin
                 continue
@@ -263,6 +273,7 @@ def narrowphase(
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    hulls: HullArrays,
     # out:
     manifold_reference_gap: wp.array(dtype=float),
     manifold_point_count: wp.array(dtype=int),
@@ -284,9 +295,9 @@ def narrowphase(
             ia = pairs[p][1]
             ib = pairs[p][0]
         origin = body_position[ia]
-        a = make_convex(body_shape_type[ia], wp.vec3(0.0), body_rotation[ia], body_shape_params[ia])
+        a = make_convex(body_shape_type[ia], wp.vec3(0.0), body_rotation[ia], body_shape_params[ia], hulls)
         b = make_convex(
-            body_shape_type[ib], body_position[ib] - origin, body_rotation[ib], body_shape_params[ib]
+            body_shape_type[ib], body_position[ib] - origin, body_rotation[ib], body_shape_params[ib], hulls
         )
         scale = bound_radius(a)
         if b.kind != SHAPE_PLANE:

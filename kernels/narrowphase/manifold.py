@@ -262,7 +262,8 @@ def feature_manifold(
             Lid[1] = 9
             npl = 2
 
-    id_base = 1 + ((wp.where(ref_is_a == 1, 0, 64) + code_ref) * 64 + code_inc) * 256
+    # (codes < 1024: a hull's run to 1023, kernels/hulls.py; a clipped point's vcode < 256)
+    id_base = 1 + ((wp.where(ref_is_a == 1, 0, 1024) + code_ref) * 1024 + code_inc) * 256
     if nr >= 3 and ni >= 3:
         Q = mat16x3()
         L = vec16i()

@@ -2,11 +2,11 @@
 
 import warp as wp
 
-from ..common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_SPHERE
+from ..common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_SPHERE
 from .constants import (CAP_SIDES, Convex, DEEP_PENETRATION, FACE_BIAS_ABS, FACE_BIAS_REL, FAR, FEATURE_SIN,
                         PROXIMAL_GAP, PROXIMAL_ITERATIONS, SNAP_TOL, mat16x3, vec16, vec16i)
 from .geometry import any_perpendicular, basis, clamp_box, closest_segment_segment, sgn, vabs
-from .support import separation_along, support_core, support_feature
+from .support import face_normal_toward, separation_along, support_core, support_feature
 from .manifold import feature_manifold, push_candidate
 from .gjk import empty_manifold, gjk_distance, try_axis
 
@@ -413,6 +413,13 @@ def collide_convex(a: Convex, b: Convex, margin: float, scale: float):
         for j in range(3):
             bj = wp.quat_rotate(b.rot, basis(j))
             u, su, u2, su2 = try_axis(a, b, wp.cross(ai, bj), u, su, u2, su2)
+    # a hull's faces are its own axes: the face of each that looks at the other
+    if a.kind == SHAPE_HULL:
+        has_a, fa = face_normal_toward(a, d)
+        u, su, u2, su2 = try_axis(a, b, fa, u, su, u2, su2)
+    if b.kind == SHAPE_HULL:
+        has_b, fb = face_normal_toward(b, -d)
+        u, su, u2, su2 = try_axis(a, b, -fb, u, su, u2, su2)
     if su - a.radius - b.radius >= margin:  # s(u) is a lower bound of the distance
         return empty_manifold(u, su - a.radius - b.radius)
     n, sn, wb = proximal_normal(a, b, u, su, scale)
@@ -437,8 +444,8 @@ def collide_convex(a: Convex, b: Convex, margin: float, scale: float):
     # polish: where a cylinder touches with its side it is locally the capsule on its axis, whose
     # closed form is exact where GJK's normal is only good to ~sqrt(float eps) on curved contacts;
     # taken only for a true side contact that loses no separation (rim and cap contacts keep GJK's)
-    # (a cone's side is no capsule's: its pairs keep GJK's normal)
-    if a.kind != SHAPE_CONE and b.kind != SHAPE_CONE:
+    # (a cone's side is no capsule's, nor is a hull a box: their pairs keep GJK's normal)
+    if a.kind != SHAPE_CONE and b.kind != SHAPE_CONE and a.kind != SHAPE_HULL and b.kind != SHAPE_HULL:
         ca = as_capsule(a)
         cb = as_capsule(b)
         n_c = n
@@ -493,9 +500,9 @@ def collide_plane(a: Convex, b: Convex, margin: float, scale: float):
             if lying or wp.dot(np_w, x - a.pos) <= 0.0:
                 height = wp.dot(np_w, x) - level
                 P, S, F, nc = push_candidate(P, S, F, nc, x - height * np_w, height - ra, k, margin)
-    elif a.kind == SHAPE_CYLINDER or a.kind == SHAPE_CONE:
-        # the supporting feature (cap or base polygon, side line or rim point), then the deepest
-        # rim point (or apex)
+    elif a.kind == SHAPE_CYLINDER or a.kind == SHAPE_CONE or a.kind == SHAPE_HULL:
+        # the supporting feature (cap or base polygon, side line or rim point; a hull's face, edge
+        # or vertex), then the deepest rim point (apex, vertex)
         count, V, code = support_feature(a, n)
         for k in range(count):
             x = V[k]
@@ -507,6 +514,8 @@ def collide_plane(a: Convex, b: Convex, margin: float, scale: float):
                 fid = 1 + k
             elif code == 28 or code == 35:
                 fid = 1 + 2 * CAP_SIDES + k
+            elif a.kind == SHAPE_HULL:
+                fid = 1 + code * 8 + k
             P, S, F, nc = push_candidate(P, S, F, nc, x - height * np_w, height, fid, margin)
         x = support_core(a, n)
         height = wp.dot(np_w, x) - level

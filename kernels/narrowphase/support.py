@@ -2,7 +2,8 @@
 
 import warp as wp
 
-from ..common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER
+from ..common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL
+from ..hulls import HULL_EDGE_CODE, HULL_FACE_CODE, HULL_VERTEX_CODE, hull_best_face, hull_support, hull_support_index
 from .constants import CAP_ANGLE, CAP_SIDES, Convex, FEATURE_SIN, mat83
 from .geometry import basis, sgn, vabs
 
@@ -46,6 +47,8 @@ def support_core(s: Convex, d: wp.vec3):
         p = rim
         if wp.dot(apex, dl) > wp.dot(rim, dl):
             p = apex
+    elif s.kind == SHAPE_HULL:
+        p = hull_support(s.hulls, s.hull, dl)
     return s.pos + wp.quat_rotate(s.rot, p)
 
 
@@ -72,7 +75,51 @@ def face_normal_toward(s: Convex, d: wp.vec3):
         return 1, wp.quat_rotate(s.rot, wp.vec3(0.0, sgn(dl[1]), 0.0))
     if s.kind == SHAPE_CONE:  # its one flat face, the base (callers check it is near d)
         return 1, wp.quat_rotate(s.rot, wp.vec3(0.0, -1.0, 0.0))
+    if s.kind == SHAPE_HULL:
+        f, nf = hull_best_face(s.hulls, s.hull, dl)
+        return 1, wp.quat_rotate(s.rot, nf)
     return 0, d
+
+
+@wp.func
+def hull_feature(s: Convex, dl: wp.vec3):
+    """A hull's supporting feature for the local unit direction dl: (count, local vertices, code).
+    The face whose normal is within FEATURE_SIN of dl, else the edge at the support vertex that is
+    within FEATURE_SIN of perpendicular to dl, else that vertex (codes: kernels/hulls.py)."""
+    V = mat83()
+    h = s.hulls
+    sp = h.span[s.hull]
+    f, nf = hull_best_face(h, s.hull, dl)
+    if wp.length(wp.cross(nf, dl)) <= FEATURE_SIN:
+        fv = h.face_vertex[f]
+        count = h.face_size[f]
+        for k in range(count):
+            V[k] = h.vertex[sp[0] + fv[k]]
+        return count, V, HULL_FACE_CODE + (f - sp[2]) % 320
+    iv = hull_support_index(h, s.hull, dl)
+    V[0] = h.vertex[iv]
+    es = h.edge_span[s.hull]
+    best = float(FEATURE_SIN)
+    other = int(-1)
+    code = HULL_VERTEX_CODE + (iv - sp[0]) % 256
+    for e in range(es[0], es[0] + es[1]):
+        ev = h.edge[e]
+        j = int(-1)
+        if sp[0] + ev[0] == iv:
+            j = sp[0] + ev[1]
+        elif sp[0] + ev[1] == iv:
+            j = sp[0] + ev[0]
+        if j >= 0:
+            de = h.vertex[j] - V[0]
+            c = wp.abs(wp.dot(de, dl)) / wp.max(wp.length(de), 1.0e-30)
+            if c <= best:
+                best = c
+                other = j
+                code = HULL_EDGE_CODE + (e - es[0]) % 384
+    if other < 0:
+        return 1, V, code
+    V[1] = h.vertex[other]
+    return 2, V, code
 
 
 @wp.func
@@ -80,7 +127,7 @@ def support_feature(s: Convex, d: wp.vec3):
     """The feature of s's core that supports the unit direction d: (count, world vertices in cyclic
     order, feature code). Codes: box face 0-5, edge 6-17, vertex 18-25; cylinder cap 26-27, side
     line 28, rim point 29; capsule segment 30, end 31-32; sphere 33; cone base 34, side line 35,
-    rim point 36, apex 37."""
+    rim point 36, apex 37; a hull's from 64 (kernels/hulls.py)."""
     V = mat83()
     count = int(1)
     code = int(0)
@@ -187,6 +234,8 @@ def support_feature(s: Convex, d: wp.vec3):
             sy = sgn(dl[1])
             V[0] = wp.vec3(0.0, sy * hh, 0.0)
             code = 31 + wp.where(sy > 0.0, 1, 0)
+    elif s.kind == SHAPE_HULL:
+        count, V, code = hull_feature(s, dl)
     else:
         code = 33
     for k in range(count):

@@ -17,7 +17,9 @@ and writes, on ``save()``, a stage with one prim per body::
                                         height = 2·half_height, axis Y), Cone (likewise, translated
                                         half_height / 2 up: UsdGeom centres it at half height,
                                         warpbody at its centroid), plane = a one-quad Mesh
-                                        (PLANE_HALF_SIZE) with MeshCollisionAPI "none"; CollisionAPI,
+                                        (PLANE_HALF_SIZE) with MeshCollisionAPI "none", a convex
+                                        hull = its Mesh (vertices in the body frame, its faces)
+                                        with MeshCollisionAPI "convexHull"; CollisionAPI,
                                         constant primvars:displayColor, physics material binding,
                                         warpbody:collisionGroup / collisionMask (int) when the
                                         filter bits are not Bullet's defaults

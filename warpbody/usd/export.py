@@ -9,7 +9,7 @@ from .. import validation as _v
 from ..bodies import default_filters
 from ..errors import InvalidArgumentError, InvalidHandleError
 from ..handles import Body
-from ..shapes import Box, Capsule, Cone, Cylinder, Plane, Sphere
+from ..shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere
 from .common import PLANE_HALF_SIZE, USD_EXTENSIONS, _DEG, _Y_TO_Z, _pxr
 from .joints import _export_joints
 
@@ -259,9 +259,9 @@ class UsdRecorder:
         geom.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
             Vt.Vec3fArray([Gf.Vec3f(*self._color[b])]))
         UsdPhysics.CollisionAPI.Apply(geom.GetPrim())
-        if isinstance(shape, Plane):
+        if isinstance(shape, (Plane, ConvexHull)):
             UsdPhysics.MeshCollisionAPI.Apply(geom.GetPrim()).CreateApproximationAttr(
-                UsdPhysics.Tokens.none)
+                UsdPhysics.Tokens.convexHull if isinstance(shape, ConvexHull) else UsdPhysics.Tokens.none)
         UsdShade.MaterialBindingAPI.Apply(geom.GetPrim()).Bind(
             material, UsdShade.Tokens.weakerThanDescendants, "physics")
         group, mask = self._filter[b]
@@ -373,6 +373,14 @@ def _define_geometry(stage, path, shape):
         g.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
         g.CreateExtentAttr([Gf.Vec3f(*pts.min(0).tolist()), Gf.Vec3f(*pts.max(0).tolist())])
         g.CreateDoubleSidedAttr(False)
+        g.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    elif isinstance(shape, ConvexHull):  # its vertices and faces in the body's frame
+        v = np.asarray(shape.vertices)
+        g = UsdGeom.Mesh.Define(stage, path)
+        g.CreatePointsAttr([Gf.Vec3f(*p) for p in v.tolist()])
+        g.CreateFaceVertexCountsAttr([len(f) for f in shape.faces])
+        g.CreateFaceVertexIndicesAttr([i for f in shape.faces for i in f])
+        g.CreateExtentAttr([Gf.Vec3f(*v.min(0).tolist()), Gf.Vec3f(*v.max(0).tolist())])
         g.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     else:  # pragma: no cover - check_shape admits only these
         raise InvalidArgumentError(f"cannot export shape {shape!r}")

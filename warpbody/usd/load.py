@@ -2,6 +2,7 @@
 
 import math
 import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,7 +11,7 @@ from .. import quat
 from .. import validation as _v
 from ..bodies import DEFAULT_FRICTION, DEFAULT_RESTITUTION
 from ..errors import InvalidArgumentError, WarpbodyWarning
-from ..shapes import Box, Capsule, Cone, Cylinder, Plane, Sphere
+from ..shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere
 from .common import _DEG, _Y_TO_Z, _pxr
 from .filters import apply_filtered_pairs, collision_filters
 from .joints import _build_joints, _check_joints
@@ -72,7 +73,9 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     Reads: the PhysicsScene's gravity (into ``World(gravity=...)`` unless given), rigid bodies
     (pose, velocities, mass via ``RigidBodyAPI.ComputeMassProperties``: mass, else density × volume),
     colliders (Cube → Box, Sphere, Capsule, Cylinder and Cone with any axis (a cone's body origin is its
-    centroid, half a half height from its prim's origin away from the apex), Plane, a one-quad Mesh → Plane),
+    centroid, half a half height from its prim's origin away from the apex), Plane, a one-quad Mesh → Plane,
+    a Mesh by its physics:approximation (``_mesh_shape``: convexHull → ConvexHull, whose body origin and
+    axes are its centroid and principal axes; boundingCube / boundingSphere → Box / Sphere; any scale)),
     physics materials (dynamic friction, restitution) and displayColor. Lengths and masses are
     scaled to metres and kilograms; a z-up stage is turned into warpbody's y-up frame. Inertia is
     recomputed from the shape and mass (uniform solid), as ``create_bodies`` does.
@@ -198,7 +201,8 @@ _SUPPORTED_SHAPES = {"CubeShape", "SphereShape", "CapsuleShape", "CylinderShape"
 
 
 def _colliders(reader, desc):
-    """collider path → (Shape, local rotation offset (x, y, z, w), shape desc)."""
+    """collider path → (Shape, local rotation offset (x, y, z, w), shape desc, the body origin in the
+    collider prim's frame [m])."""
     for kind, items in desc.items():
         if kind.endswith("Shape") and kind not in _SUPPORTED_SHAPES and items:
             raise InvalidArgumentError(f"load_usd: {items[0][0]}: {kind} colliders are not supported "
@@ -227,11 +231,11 @@ def _body_rows(reader, desc, shapes):
         if len(cols) != 1:
             raise InvalidArgumentError(f"load_usd: {p}: a rigid body needs exactly one collider "
                                        f"(warpbody has no compound shapes), found {len(cols)}")
-        shape, offset, sd = shapes[cols[0]]
+        shape, offset, sd, centre = shapes[cols[0]]
         pos, rot = reader.world_pose(p)
         local = np.array(sd.localPos, dtype=np.float64) * L
-        if isinstance(shape, Cone):  # the body's origin goes to the cone's centroid, wherever its prim is
-            pos = pos + quat.rotate(rot, local + _cone_centroid(shape, offset))
+        if np.any(centre != 0):  # the body's origin goes to the solid's centroid, wherever its prim is
+            pos = pos + quat.rotate(rot, local + centre)
             local = np.zeros(3)
         # UsdPhysics finds the collider's local pose through the body's world matrix, in doubles:
         # a far body's collider is off by round-off of its distance (5 mm at 2.6e13 m)
@@ -254,12 +258,11 @@ def _body_rows(reader, desc, shapes):
             if isinstance(shape, Plane):
                 raise InvalidArgumentError(f"load_usd: {p}: a plane collider must be static")
         rows.append((p, shape, mass, pos, rot, lin, ang, cols[0]))
-    for p, (shape, offset, sd) in shapes.items():
+    for p, (shape, offset, sd, centre) in shapes.items():
         if str(sd.rigidBody) or not reader.alive(p):
             continue  # a body's collider, done above
         pos, rot = reader.world_pose(p)  # a static collider's pose is its own prim's, at ``time``
-        if isinstance(shape, Cone):
-            pos = pos + quat.rotate(rot, _cone_centroid(shape, offset))
+        pos = pos + quat.rotate(rot, centre)
         rot = quat.mul(rot, offset)
         rows.append((p, shape, 0.0, pos, rot, np.zeros(3), np.zeros(3), p))
     rows.sort(key=lambda row: reader.order.get(row[0], len(reader.order)))
@@ -331,26 +334,32 @@ _AXIS_OFFSET = {"X": np.array([0.0, 0.0, -math.sin(math.pi / 4), math.cos(math.p
 
 
 def _shape_from_desc(stage, kind, path, sd, L, time):
-    """(warpbody Shape, rotation offset body frame → shape frame, desc) of one parsed collider."""
+    """(warpbody Shape, rotation offset body frame → shape frame, desc, the body origin in the prim's
+    frame) of one parsed collider."""
     scale = np.array(sd.localScale, dtype=np.float64)
     uniform = np.allclose(scale, scale[0], rtol=1e-5)
     identity = np.array([0.0, 0.0, 0.0, 1.0])
+    zero = np.zeros(3)
     try:
         if kind == "CubeShape":  # the parser folds size and scale into the half extents
-            return Box(np.array(sd.halfExtents, dtype=np.float64) * L), identity, sd
+            return Box(np.array(sd.halfExtents, dtype=np.float64) * L), identity, sd, zero
         if kind == "PlaneShape":
             axis = str(sd.axis).split(".")[-1]
-            return Plane(quat.rotate(_AXIS_OFFSET[axis], [0.0, 1.0, 0.0]), 0.0), identity, sd
+            return Plane(quat.rotate(_AXIS_OFFSET[axis], [0.0, 1.0, 0.0]), 0.0), identity, sd, zero
         if kind == "MeshShape":
-            return _plane_from_mesh(stage, path, sd, L, time), identity, sd
+            shape, rotation, centre = _mesh_shape(stage, path, sd, L, time)
+            return shape, rotation, sd, centre
         if not uniform:
             raise InvalidArgumentError(f"load_usd: {path}: non-uniform scale {scale.tolist()} on a "
                                        f"{kind[:-5].lower()} is not supported")
         if kind == "SphereShape":
-            return Sphere(sd.radius * L), identity, sd
+            return Sphere(sd.radius * L), identity, sd, zero
         axis = str(sd.axis).split(".")[-1]
         cls = {"CapsuleShape": Capsule, "CylinderShape": Cylinder, "ConeShape": Cone}[kind]
-        return cls(sd.radius * L, sd.halfHeight * L), _AXIS_OFFSET[axis], sd
+        shape = cls(sd.radius * L, sd.halfHeight * L)
+        # a cone's centroid lies h/2 below its half height, away from the apex
+        centre = _cone_centroid(shape, _AXIS_OFFSET[axis]) if cls is Cone else zero
+        return shape, _AXIS_OFFSET[axis], sd, centre
     except InvalidArgumentError as e:
         if path in str(e):
             raise
@@ -371,6 +380,47 @@ def _cone_centroid(shape, offset):
     """Where a UsdGeom cone's centroid lies in its prim's frame: h/2 below its half height, away
     from the apex (``offset`` turns warpbody's y onto the cone's axis)."""
     return quat.rotate(offset, (0.0, -0.5 * shape.half_height, 0.0))
+
+
+def _mesh_shape(stage, path, sd, L, time):
+    """(shape, rotation body frame → prim frame, the body origin in the prim's frame) of a mesh
+    collider, by its physics:approximation: one planar quad or triangle is a plane (static, "none");
+    "convexHull" its hull; "boundingCube" / "boundingSphere" the box / sphere around its points
+    (in the prim's axes); "convexDecomposition" and PhysX's "sdf" / "sphereFill" one hull of the
+    whole mesh (a warning says so); on a dynamic body "none" and "meshSimplification" fall back to
+    the hull as PhysX's do (a warning). A static mesh that is no plane raises (no triangle-mesh
+    colliders yet)."""
+    from pxr import UsdGeom
+
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(path))
+    counts = list(mesh.GetFaceVertexCountsAttr().Get(time) or [])
+    approx = str(sd.approximation or "none").split(".")[-1]
+    dynamic = bool(str(sd.rigidBody))
+    identity, zero = np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3)
+    if approx in ("none", "meshSimplification") and not dynamic:
+        if len(counts) == 1:
+            return _plane_from_mesh(stage, path, sd, L, time), identity, zero
+        raise InvalidArgumentError(f"load_usd: {path}: a static triangle-mesh collider (physics:approximation "
+                                   f"{approx!r}) is not supported yet; author physics:approximation "
+                                   "\"convexHull\" for its convex hull")
+    pts = np.array(mesh.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
+    idx = np.array(mesh.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
+    if len(idx) == 0 or np.any(idx < 0) or np.any(idx >= len(pts)):
+        raise InvalidArgumentError(f"load_usd: {path}: the mesh's faceVertexIndices do not index its points")
+    p = pts[np.unique(idx)] * np.array(sd.localScale, dtype=np.float64) * L  # any scale is exact on points
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    if approx == "boundingCube":
+        return Box(0.5 * (hi - lo)), identity, 0.5 * (lo + hi)
+    if approx == "boundingSphere":
+        c = 0.5 * (lo + hi)
+        return Sphere(float(np.max(np.linalg.norm(p - c, axis=1)))), identity, c
+    if approx != "convexHull":
+        why = ("warpbody has no convex decomposition: one hull of the whole mesh" if approx == "convexDecomposition"
+               else "a dynamic body's mesh collider is its convex hull, as in PhysX")
+        warnings.warn(f"load_usd: {path}: physics:approximation {approx!r} is not honoured ({why})",
+                      WarpbodyWarning, stacklevel=5)
+    hull = ConvexHull(p)
+    return hull, np.asarray(hull.rotation, dtype=np.float64), np.asarray(hull.center, dtype=np.float64)
 
 
 def _plane_from_mesh(stage, path, sd, L, time):

@@ -44,7 +44,7 @@ ATTRIBUTES = {
                        "physics:mass": H, "physics:principalAxes": W},
     "PhysicsMaterialAPI": {"physics:density": H, "physics:dynamicFriction": H, "physics:restitution": H,
                            "physics:staticFriction": W},
-    "PhysicsMeshCollisionAPI": {"physics:approximation": W},
+    "PhysicsMeshCollisionAPI": {"physics:approximation": H},  # those it maps inexactly warn (load.py)
     "PhysicsPrismaticJoint": {**_JOINT, "physics:axis": H, "physics:lowerLimit": H, "physics:upperLimit": H},
     "PhysicsRevoluteJoint": {**_JOINT, "physics:axis": H, "physics:lowerLimit": H, "physics:upperLimit": H},
     "PhysicsRigidBodyAPI": {"physics:angularVelocity": H, "physics:kinematicEnabled": R,
@@ -81,8 +81,3 @@ def warn_unhonoured(stage):
             static, dynamic = m.GetStaticFrictionAttr(), m.GetDynamicFrictionAttr()
             if static.HasAuthoredValue() and not math.isclose(static.Get(), dynamic.Get() or 0.0, rel_tol=1e-6):
                 _warn(prim, "physics:staticFriction", "warpbody has one Coulomb coefficient, the dynamic one")
-        if prim.HasAPI(UsdPhysics.MeshCollisionAPI):
-            approx = UsdPhysics.MeshCollisionAPI(prim).GetApproximationAttr().Get()
-            if approx and approx != "none":
-                _warn(prim, f"physics:approximation {approx!r}", "a mesh collider loads only as the plane of "
-                      "its one quad or triangle")

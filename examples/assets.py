@@ -1,0 +1,128 @@
+"""Convex hulls from points and from mesh files tumble onto uneven ground made of static hulls.
+
+    python examples/assets.py [--seconds 6] [--count 40] [--png PATH] [--size 640x480] [--usd PATH]
+
+Needs the assets extra (``pip install '.[assets]'``: scipy's qhull computes the hulls, trimesh
+writes and reads the mesh file). The ground is ``wb.scenes.terrain``: a 6 x 6 m height field of
+terrain tiles, each the static convex hull of one cell (its four corners at their heights and four
+below), inside four low walls; onto it fall ``--count`` hulls thrown in turn: dice (cubes with their corners cut off),
+rocks (the hulls of random points), wedges, and a gem read from an OBJ file that trimesh wrote
+(an icosahedron). Printed at the end: how many came to rest, the deepest a vertex sank below its
+tile, and which faces the dice show. ``--usd`` writes the run (hulls as Mesh prims with
+physics:approximation "convexHull").
+"""
+
+import os
+import tempfile
+
+import numpy as np
+
+import warpbody as wb
+from _common import add_image_options, bounds, frame, parser as _parser
+
+TERRAIN_HALF = 3.0  # m, half the side of the ground (wb.scenes.terrain)
+
+
+def die(r=0.12, cut=0.03):
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+    pts = []
+    for c in corners:
+        for k in range(3):
+            p = c * r
+            p[k] -= np.sign(c[k]) * cut
+            pts.append(p)
+    return wb.ConvexHull(pts)
+
+
+def shapes(rng, folder):
+    """The kinds thrown: (name, hull, color)."""
+    import trimesh
+
+    gem_path = os.path.join(folder, "gem.obj")
+    trimesh.creation.icosphere(subdivisions=0, radius=0.15).export(gem_path)  # an icosahedron
+    kinds = [("die", die(), (0.95, 0.95, 0.9)),
+             ("wedge", wb.ConvexHull([(0, 0, 0), (0.4, 0, 0), (0, 0.2, 0), (0, 0, 0.2), (0.4, 0, 0.2),
+                                      (0, 0.2, 0.2)]), (0.9, 0.5, 0.1)),
+             ("gem", wb.ConvexHull.from_file(gem_path), (0.3, 0.6, 0.95))]
+    for j in range(3):
+        pts = rng.normal(size=(14, 3)) * rng.uniform(0.06, 0.14, 3)
+        kinds.append((f"rock{j}", wb.ConvexHull(pts), (0.5 + 0.1 * j, 0.45, 0.4)))
+    return kinds
+
+
+def run(seconds=6.0, count=40, verbose=True, png=None, size=(640, 480), usd=None, seed=0):
+    """Returns (world, the terrain's Scene, [(name, body)]): the thrown hulls after ``seconds``."""
+    rng = np.random.default_rng(seed)
+    world = wb.World()
+    ground = wb.scenes.terrain(world, half=TERRAIN_HALF)
+    tiles, surface = ground.extra["tiles"], ground.extra["surface"]
+    with tempfile.TemporaryDirectory() as folder:
+        kinds = shapes(rng, folder)
+    thrown = []
+    recorder = wb.UsdRecorder(world, usd) if usd else None
+    steps = int(round(seconds * 60))
+    every = max(1, int(0.6 * steps / max(count, 1)))  # all thrown within the first 60 % of the run
+    for k in range(steps):
+        if len(thrown) < count and k % every == 0:
+            name, hull, color = kinds[len(thrown) % len(kinds)]
+            x, z = rng.uniform(-0.7, 0.7, 2) * TERRAIN_HALF
+            q = rng.normal(size=4)
+            body = world.create_body(hull, mass=0.3, position=(x, 1.2 + 0.3 * rng.random(), z),
+                                     rotation=q / np.linalg.norm(q), color=color,
+                                     angular_velocity=rng.normal(size=3) * 4.0)
+            thrown.append((name, body))
+        world.step(1 / 60)
+        if recorder and k % 2 == 0:
+            recorder.record()
+    if verbose:
+        resting = sum(b.is_sleeping or np.linalg.norm(b.linear_velocity) < 0.05 for _, b in thrown)
+        faces = sorted({up_face(b) for name, b in thrown if name == "die"})
+        print(f"{len(thrown)} hulls on {len(tiles)} terrain tiles: {resting} at rest, deepest vertex "
+              f"{sink(thrown, surface) * 1000:.1f} mm below the ground, dice show faces {faces}")
+    if png:
+        cam = frame(*bounds(tiles), *size)
+        wb.save_png(wb.render(world, cam), png)
+    if recorder:
+        recorder.save()
+    return world, ground, thrown
+
+
+def up_face(body):
+    """The die's face that looks up: its axis (0 x, 1 y, 2 z) and sign, as '+y'."""
+    up = wb.quat.rotate(wb.quat.conj(body.rotation), (0.0, 1.0, 0.0))
+    k = int(np.argmax(np.abs(up)))
+    return ("+" if up[k] > 0 else "-") + "xyz"[k]
+
+
+def sink(thrown, surface):
+    """[m] the deepest any thrown hull's vertex lies below the ground's surface under it (> 0: sunk)."""
+    deepest = 0.0
+    for _, b in thrown:
+        r = np.array([wb.quat.rotate(b.rotation, e) for e in np.eye(3)]).T
+        v = np.asarray(b.shape.vertices) @ r.T + b.position
+        inside = np.all(np.abs(v[:, [0, 2]]) < TERRAIN_HALF, axis=1)
+        if np.any(inside):
+            deepest = max(deepest, float(np.max(surface(v[inside, 0], v[inside, 2]) - v[inside, 1])))
+    return deepest
+
+
+def parser():
+    ap = _parser(__doc__)
+    ap.add_argument("--seconds", type=float, default=6.0, help="simulated time [s] (default 6)")
+    ap.add_argument("--count", type=int, default=40, help="hulls to throw (default 40)")
+    ap.add_argument("--usd", metavar="PATH", help="write the run as a USD file")
+    add_image_options(ap)
+    return ap
+
+
+def main(argv=None):
+    a = parser().parse_args(argv)
+    run(a.seconds, a.count, png=a.png, size=a.size, usd=a.usd)
+    for path in (a.png, a.usd):
+        if path:
+            print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,119 @@
+"""Convex hulls on the device: one world's hulls packed in flat arrays (``HullArrays``), and the
+hull's support function, supporting features and ray test.
+
+A hull body's ``shape_params`` are (hx, hy, hz, hull index): the half extents of a box about the
+body's origin (the hull's centroid, axes its principal axes) that holds every vertex, and the row
+of the hull in ``HullArrays.span``. The box makes the hull's world AABB and bounding radius the
+box's (kernels/common.py), so those need no vertex loop.
+
+Faces are the hull's planar polygons (coplanar triangles of qhull merged) in cyclic order; a face
+with more than ``HULL_FACE_VERTICES`` vertices keeps that many, evenly spaced: its contact polygon
+is then inscribed in the true face (as a cylinder's cap is, kernels/narrowphase/constants.py).
+
+Feature codes (kernels/narrowphase/support.py): face f is ``HULL_FACE_CODE + f % 320``, edge e
+``HULL_EDGE_CODE + e % 384``, vertex v ``HULL_VERTEX_CODE + v % 256`` (ids local to the hull): unique
+for hulls of up to 256 vertices and 320 faces, which the warm start's matching relies on; beyond,
+two features far apart may share a code (a warm start then starts from the other's impulse).
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+HULL_FACE_VERTICES = wp.constant(8)
+HULL_FACE_CODE = wp.constant(64)
+HULL_EDGE_CODE = wp.constant(384)
+HULL_VERTEX_CODE = wp.constant(768)
+hull_face8 = wp.types.vector(length=8, dtype=wp.int32)
+
+
+@wp.struct
+class HullArrays:
+    """Every hull of a world (warpbody/hulls.py builds it). Vertices are in the body's frame [m]."""
+
+    span: wp.array(dtype=wp.vec4i)  # per hull: first vertex, vertex count, first face, face count
+    edge_span: wp.array(dtype=wp.vec2i)  # per hull: first edge, edge count
+    vertex: wp.array(dtype=wp.vec3)  # [m]
+    face_plane: wp.array(dtype=wp.vec4)  # outward unit normal n and offset d: the solid is n·x <= d
+    face_size: wp.array(dtype=int)  # vertices of the face's contact polygon (<= HULL_FACE_VERTICES)
+    face_vertex: wp.array(dtype=hull_face8)  # their indices within the hull, in cyclic order
+    edge: wp.array(dtype=wp.vec2i)  # each edge's two vertex indices within the hull
+
+
+@wp.func
+def hull_support_index(h: HullArrays, hull: int, dl: wp.vec3):
+    """Row of the vertex extreme along the local direction dl (the first of equals)."""
+    s = h.span[hull]
+    best = s[0]
+    bd = wp.dot(h.vertex[best], dl)
+    for i in range(s[0] + 1, s[0] + s[1]):
+        dv = wp.dot(h.vertex[i], dl)
+        if dv > bd:
+            bd = dv
+            best = i
+    return best
+
+
+@wp.func
+def hull_support(h: HullArrays, hull: int, dl: wp.vec3):
+    """The vertex extreme along the local direction dl."""
+    return h.vertex[hull_support_index(h, hull, dl)]
+
+
+@wp.func
+def hull_best_face(h: HullArrays, hull: int, dl: wp.vec3):
+    """(face row, its normal) of the face whose normal is closest to dl (local)."""
+    s = h.span[hull]
+    f = s[2]
+    best = float(-2.0)
+    for k in range(s[2], s[2] + s[3]):
+        p = h.face_plane[k]
+        c = p[0] * dl[0] + p[1] * dl[1] + p[2] * dl[2]
+        if c > best:
+            best = c
+            f = k
+    p = h.face_plane[f]
+    return f, wp.vec3(p[0], p[1], p[2])
+
+
+@wp.func
+def ray_hull(h: HullArrays, hull: int, o: wp.vec3, u: wp.vec3):
+    """Entry distance and outward normal of the local ray (o, u) into the hull (the intersection of
+    its faces' half spaces); a miss from inside, as every shape's ray test."""
+    s = h.span[hull]
+    t_near = float(-1.0e30)
+    t_far = float(1.0e30)
+    nrm = wp.vec3(0.0)
+    inside = int(1)
+    for k in range(s[2], s[2] + s[3]):
+        p = h.face_plane[k]
+        n = wp.vec3(p[0], p[1], p[2])
+        s0 = wp.dot(n, o) - p[3]  # > 0: outside this face's plane
+        dn = wp.dot(n, u)
+        if s0 > 0.0:
+            inside = 0
+        if dn == 0.0:
+            if s0 > 0.0:
+                return wp.vec4(-1.0, 0.0, 0.0, 0.0)
+        else:
+            t = -s0 / dn
+            if dn < 0.0:
+                if t > t_near:
+                    t_near = t
+                    nrm = n
+            else:
+                t_far = wp.min(t_far, t)
+    if inside == 1 or t_near > t_far or t_near < 0.0:
+        return wp.vec4(-1.0, 0.0, 0.0, 0.0)
+    return wp.vec4(t_near, nrm[0], nrm[1], nrm[2])
+
+
+@wp.func
+def hull_contains(h: HullArrays, hull: int, x: wp.vec3):
+    """x (local) strictly inside every face plane."""
+    s = h.span[hull]
+    for k in range(s[2], s[2] + s[3]):
+        p = h.face_plane[k]
+        if p[0] * x[0] + p[1] * x[1] + p[2] * x[2] >= p[3]:
+            return False
+    return True
