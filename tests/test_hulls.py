@@ -276,9 +276,11 @@ def test_a_hull_world_replays_bit_for_bit_from_a_snapshot_file(tmp_path):
     wb.scenes.ground(world)
     hull = _die()
     other = wb.ConvexHull(rng.normal(size=(12, 3)) * 0.2)
+    heavy_foot = wb.ConvexHull(CORNERS * (0.1, 0.3, 0.1), center_of_mass=(0.0, -0.2, 0.02))
     for i in range(4):
         world.create_body(hull if i % 2 else other, mass=1.0, position=(0.3 * i, 0.5 + 0.4 * i, 0.0),
                           rotation=random_quat(rng))
+    world.create_body(heavy_foot, mass=1.0, position=(-1.0, 0.6, 0.0), rotation=random_quat(rng))
     for _ in range(20):
         world.step(DT)
     path = str(tmp_path / "hulls.npz")
@@ -290,6 +292,7 @@ def test_a_hull_world_replays_bit_for_bit_from_a_snapshot_file(tmp_path):
         loaded.step(DT)
     shapes = [b.shape for b in loaded.bodies][1:]
     assert all(isinstance(s, wb.ConvexHull) for s in shapes) and shapes[1] is shapes[3]
+    np.testing.assert_array_equal(shapes[4].center_of_mass, heavy_foot.center_of_mass)
     np.testing.assert_array_equal(loaded.get_positions(), world.get_positions())
     np.testing.assert_array_equal(loaded.get_rotations(), world.get_rotations())
     # in memory, after another hull came: the rows stay valid
@@ -340,7 +343,7 @@ def test_hulls_go_through_usd_both_ways(tmp_path):
     bodies = [world.create_body(hull, mass=1.5, position=(0.6 * i, 0.5 + 0.3 * i, 0.0), rotation=random_quat(rng),
                                 color=(0.2, 0.7, 0.3)) for i in range(3)]
     fixed = world.create_body(_die(), mass=0.0, position=(-1.0, 0.25, 0.0))
-    for _ in range(10):
+    for _ in range(150):  # at rest on the ground
         world.step(DT)
     path = str(tmp_path / "hulls.usda")
     rec = wb.UsdRecorder(world, path)
@@ -358,11 +361,11 @@ def test_hulls_go_through_usd_both_ways(tmp_path):
         np.testing.assert_allclose(g.position, b.position, atol=1e-5)
         assert abs(np.dot(g.rotation, b.rotation)) == pytest.approx(1.0, abs=1e-6)
     assert isinstance(got[rec.geometry_path(fixed)].shape, wb.ConvexHull)
-    for _ in range(15):  # and they simulate alike (the float32 file's hull is not the same to the bit:
-        world.step(DT)  # a tumbling hull's contacts soon amplify that)
+    for _ in range(60):  # and they simulate alike: resting where they rest
+        world.step(DT)
         loaded.step(DT)
     for b in bodies:
-        np.testing.assert_allclose(got[rec.body_path(b)].position, b.position, atol=2e-3)
+        np.testing.assert_allclose(got[rec.body_path(b)].position, b.position, atol=1e-3)
 
 
 def _foreign_stage(tmp_path, approximation, dynamic=True, faces="box"):
@@ -441,3 +444,168 @@ def test_a_static_triangle_mesh_is_refused_by_name(tmp_path):
     path, _ = _foreign_stage(tmp_path, "convexHull", dynamic=False)
     world, bodies = wb.load_usd(path)  # as a hull, it loads: a static hull
     assert isinstance(bodies["/World/body/mesh"].shape, wb.ConvexHull) and bodies["/World/body/mesh"].mass == 0.0
+
+
+def test_a_centre_of_mass_off_the_centroid_moves_the_origin_and_the_inertia():
+    h = np.array([0.1, 0.5, 0.1])
+    com = np.array([0.02, -0.4, 0.0])
+    hull = wb.ConvexHull(CORNERS * h, center_of_mass=com)
+    np.testing.assert_allclose(hull.center, com, atol=1e-12)
+    np.testing.assert_allclose(hull.centroid, 0.0, atol=1e-12)
+    box = np.diag(wb.Box(h).principal_inertia(2.0))
+    shifted = box + 2.0 * (com @ com * np.eye(3) - np.outer(com, com))  # the parallel-axis theorem
+    R = rotation_matrix(hull.rotation)
+    np.testing.assert_allclose(R @ np.diag(hull.principal_inertia(2.0)) @ R.T, shifted, atol=1e-12)
+    # the vertices are the corners, relative to the centre of mass, on the shifted tensor's axes
+    got = np.asarray(hull.vertices) @ R.T + com
+    for c in CORNERS * h:
+        assert np.min(np.linalg.norm(got - c, axis=1)) < 1e-12
+    assert hull.volume() == pytest.approx(8 * np.prod(h))
+
+
+def _tilted_block(center_of_mass, angle):
+    """A 0.2 x 1.0 x 0.2 m block on the ground, tipped by ``angle`` about its bottom edge at +x, at rest;
+    returns the world and the block."""
+    world = wb.World(sleeping=False)
+    wb.scenes.ground(world)
+    h = np.array([0.1, 0.5, 0.1])
+    hull = wb.ConvexHull(CORNERS * h, center_of_mass=center_of_mass)
+    q = np.array([0.0, 0.0, -math.sin(angle / 2), math.cos(angle / 2)])  # towards +x
+    edge = np.array([0.1, -0.5, 0.0])  # in the block's frame (points' coordinates)
+    frame_pos = -rotation_matrix(q) @ edge  # the edge on the ground at the origin
+    pos, rot = hull.body_pose(frame_pos + (0, 1e-3, 0), q)
+    return world, world.create_body(hull, mass=1.0, position=pos, rotation=rot)
+
+
+@pytest.mark.parametrize("com,falls", [(None, True), ((0.0, -0.4, 0.0), False)])
+def test_a_bottom_heavy_block_rights_itself_where_a_uniform_one_falls(com, falls):
+    """Tipped 30 degrees onto an edge: the uniform block's centre (0.5 m up) is beyond the edge
+    (it tips past atan(0.1 / 0.5) = 11 degrees) and it falls; with its centre of mass 0.1 m above
+    the base the tipping angle is 45 degrees and it rights itself."""
+    world, block = _tilted_block(com, math.radians(30.0))
+    most = 0.0
+    for _ in range(540):  # it rocks on its base for seconds (little damping) before it stands
+        world.step(DT)
+        most = max(most, math.degrees(math.acos(min(1.0, rotation_matrix(block.rotation)[1, 1]))))
+    up = rotation_matrix(block.rotation)[:, 1]
+    if falls:
+        assert up[1] < math.cos(math.radians(60.0))  # lying on its side
+    else:
+        assert most <= 30.5 and up[1] > math.cos(math.radians(1.0))  # never tipped further; standing
+        assert block.position[1] == pytest.approx(0.1, abs=2e-3)  # its centre of mass 0.1 m up
+
+
+def test_a_box_centre_of_mass_authored_in_usd_is_honoured_and_goes_back_out(tmp_path):
+    """A foreign cube rigid body (2 x 10 x 2 dm) with MassAPI centerOfMass 0.4 m below its middle,
+    tipped 30 degrees: it loads as the hull of its corners with its origin at that point, and rights
+    itself; the recorder writes it back (the body frame's origin is the centre of mass: centerOfMass
+    0) and it loads again with the same pose and inertia."""
+    st = Usd.Stage.CreateNew(str(tmp_path / "com.usda"))
+    UsdGeom.SetStageUpAxis(st, "Y")
+    UsdGeom.SetStageMetersPerUnit(st, 1.0)
+    st.SetDefaultPrim(UsdGeom.Xform.Define(st, "/World").GetPrim())
+    UsdPhysics.Scene.Define(st, "/World/scene")
+    ground = UsdGeom.Cube.Define(st, "/World/ground")
+    ground.CreateSizeAttr(20.0)
+    ground.AddTranslateOp().Set(Gf.Vec3d(0.0, -10.0, 0.0))
+    UsdPhysics.CollisionAPI.Apply(ground.GetPrim())
+    cube = UsdGeom.Cube.Define(st, "/World/block")
+    cube.CreateSizeAttr(2.0)
+    angle = math.radians(30.0)
+    edge = np.array([0.1, -0.5, 0.0])
+    q = np.array([0.0, 0.0, -math.sin(angle / 2), math.cos(angle / 2)])
+    cube.AddTranslateOp().Set(Gf.Vec3d(*(-rotation_matrix(q) @ edge + (0, 1e-3, 0)).tolist()))
+    cube.AddRotateZOp().Set(-30.0)
+    cube.AddScaleOp().Set(Gf.Vec3f(0.1, 0.5, 0.1))
+    UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+    UsdPhysics.RigidBodyAPI.Apply(cube.GetPrim())
+    mass = UsdPhysics.MassAPI.Apply(cube.GetPrim())
+    mass.CreateMassAttr(1.0)
+    mass.CreateCenterOfMassAttr(Gf.Vec3f(0.0, -0.8, 0.0))  # in the cube's own (unscaled) units
+    st.Save()
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", wb.WarpbodyWarning)  # honoured: nothing to warn about
+        world, bodies = wb.load_usd(st.GetRootLayer().realPath)
+    block = bodies["/World/block"]
+    assert isinstance(block.shape, wb.ConvexHull)
+    np.testing.assert_allclose(block.shape.center, (0.0, -0.4, 0.0), atol=1e-6)  # scaled with the prim
+    for _ in range(540):
+        world.step(DT)
+    assert rotation_matrix(block.rotation)[1, 1] > math.cos(math.radians(1.0))
+    assert block.position[1] == pytest.approx(0.1, abs=2e-3)
+    path = str(tmp_path / "again.usda")
+    rec = wb.UsdRecorder(world, path)
+    rec.record()
+    rec.save()
+    again, got = wb.load_usd(path)
+    b2 = got[rec.body_path(block)]
+    np.testing.assert_allclose(b2.position, block.position, atol=1e-5)
+    np.testing.assert_allclose(b2.inertia, block.inertia, rtol=1e-4)
+
+
+def test_faces_are_convex_and_their_planes_hold_the_hull_for_nearly_coplanar_points():
+    """A point 1e-10 m over a face's middle is a qhull vertex, not a face corner; a rotated prism's
+    float32 points merge into its true faces; every face plane holds every vertex, and the
+    centroid lies inside every one (the packed planes feed rays and the resting contacts)."""
+    from scipy.spatial.transform import Rotation
+
+    from warpbody.hulls import pack
+
+    bump = wb.ConvexHull(np.vstack([CORNERS, [(0.3, 0.2, 1.0 + 1e-10)]]))
+    R = Rotation.random(random_state=6).as_matrix()
+    cube = wb.ConvexHull((np.vstack([CORNERS, np.eye(3), -np.eye(3)]) @ R.T).astype(np.float32))
+    ang = 2 * np.pi * np.arange(24) / 24
+    prism = wb.ConvexHull((np.array([(0.5 * np.cos(t), y, 0.5 * np.sin(t)) for t in ang for y in (-0.1, 0.1)])
+                           @ R.T).astype(np.float32))
+    for hull, faces in ((bump, [4] * 6), (cube, [4] * 6), (prism, [4] * 24 + [24, 24])):
+        assert sorted(len(f) for f in hull.faces) == faces
+        planes = pack([hull], "cpu").face_plane.numpy().astype(np.float64)
+        v = np.asarray(hull.vertices)
+        assert np.all(v @ planes[:, :3].T - planes[:, 3] <= 1e-6)  # every vertex on or inside
+        assert np.all(planes[:, 3] > 0.05)  # the centroid (the origin) well inside every plane
+        assert len({tuple(np.round(p, 5)) for p in planes}) == len(planes)  # no face has another's plane
+
+
+def test_a_snapshot_file_from_before_hulls_loads_its_planes_as_planes(tmp_path):
+    """Version 1 files (planes were shape type 5, now a hull's) load with their planes; a file whose
+    slot types disagree with its shapes is refused."""
+    import hashlib
+    import json
+
+    def checksum(entries):  # the file format's (warpbody/snapshot.py): BLAKE2b-256 of every entry, sorted
+        h = hashlib.blake2b(digest_size=32)
+        for name in sorted(n for n in entries if n != "checksum"):
+            x = np.ascontiguousarray(entries[name])
+            h.update(f"{name}|{x.dtype.str}|{x.shape}|".encode())
+            h.update(x.tobytes())
+        return np.frombuffer(h.digest(), np.uint8)
+
+    world = wb.World()
+    world.create_body(wb.Plane(), mass=0.0)
+    box = world.create_body(wb.Box((0.5, 0.5, 0.5)), mass=1.0, position=(0.0, 2.0, 0.0))
+    path = str(tmp_path / "new.npz")
+    world.save(path)
+    with np.load(path) as z:
+        entries = {k: z[k] for k in z.files}
+    old = dict(entries)
+    old["header"] = np.frombuffer(json.dumps({"format": "warpbody-snapshot", "version": 1}).encode(), np.uint8)
+    st = old["a/bodies/shape_type"]
+    old["a/bodies/shape_type"] = np.where(st == 6, 5, st).astype(st.dtype)
+    del old["h/bodies/hull_index"]
+    old["checksum"] = checksum(old)
+    np.savez(str(tmp_path / "old.npz"), **old)
+    loaded = wb.load_world(str(tmp_path / "old.npz"))
+    for _ in range(90):
+        loaded.step(DT)
+        world.step(DT)
+    np.testing.assert_array_equal(loaded.get_positions(), world.get_positions())
+    assert box.position[1] == pytest.approx(0.5, abs=0.01)  # on the plane, in both
+    bad = dict(entries)
+    st = bad["a/bodies/shape_type"]
+    bad["a/bodies/shape_type"] = np.where(st == 6, 5, st).astype(st.dtype)  # a plane typed as a hull
+    bad["checksum"] = checksum(bad)
+    np.savez(str(tmp_path / "bad.npz"), **bad)
+    with pytest.raises(wb.InvalidArgumentError, match="shape type"):
+        wb.load_world(str(tmp_path / "bad.npz"))

@@ -646,10 +646,11 @@ for _cls in (wb.Capsule, wb.Cylinder, wb.Cone):
 T("Plane()", lambda x, normal, offset: wb.Plane(normal, offset), normal=((0.0, 1.0, 0.0), vec3(("zero", G3))),
   offset=(0.0, scalar(("2e18", 2e18))))
 CUBE_POINTS = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
-T("ConvexHull()", lambda x, points: wb.ConvexHull(points),
+T("ConvexHull()", lambda x, points, center_of_mass: wb.ConvexHull(points, center_of_mass),
   points=(CUBE_POINTS, batch(8, 3, ("3 points", CUBE_POINTS[:3]), ("coplanar", np.c_[CUBE_POINTS[:, :2], 0 * CUBE_POINTS[:, 0]]),
                              ("2e18", CUBE_POINTS * 4e18), ("repeated", np.ones((8, 3))),
-                             ("1e-19 m", CUBE_POINTS * 1e-19)), ("points",)))
+                             ("1e-19 m", CUBE_POINTS * 1e-19)), ("points",)),
+  center_of_mass=(None, _drop(vec3(("2e18", (0.0, 2e18, 0.0))), "None"), ("center_of_mass",)))
 T("ConvexHull.from_file", lambda x, path: wb.ConvexHull.from_file(path),
   path=(C(lambda x: x.obj_file), path_in(("empty mesh", C(lambda x: x.empty_obj)))))
 for _m in ("body_pose", "points_pose"):
@@ -833,7 +834,7 @@ _attributes("frozen dataclass field: assigning raises FrozenInstanceError (an At
             "Cone.radius", "Cone.half_height", "Plane.normal", "Plane.offset")
 _attributes("a hull's computed geometry: assigning raises AttributeError (ConvexHull is immutable), the arrays are "
             "read-only", *[f"ConvexHull.{n}" for n in ("points", "vertices", "faces", "edges", "center", "rotation",
-                                                       "half_extents")])
+                                                       "half_extents", "center_of_mass", "centroid")])
 _attributes("NOT VALIDATED on assignment (a plain attribute; needs its own issue: make it a validated or read-only "
             "property)",
             "Picker.body", "Picker.camera",

@@ -922,20 +922,25 @@ def test_a_double_sided_ground_quad_holds_whatever_its_winding(tmp_path):
 
 
 def test_mass_frame_attributes_warpbody_ignores_are_reported(tmp_path):
+    """A ball's centre of mass off its centre and a diagonal inertia other than the solid's warn; a
+    box's centre of mass is honoured (it becomes the hull of its corners, tests/test_hulls.py)."""
     st = _stage(tmp_path, "com.usda", up="Y", mpu=1.0)
     for name, attr, value in (("com", "CreateCenterOfMassAttr", Gf.Vec3f(0.1, 0.0, 0.0)),
                               ("inertia", "CreateDiagonalInertiaAttr", Gf.Vec3f(1.0, 2.0, 3.0)),
-                              ("unset", "CreateCenterOfMassAttr", Gf.Vec3f(-math.inf, -math.inf, -math.inf))):
-        cube = UsdGeom.Cube.Define(st, f"/World/{name}")
-        UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
-        UsdPhysics.RigidBodyAPI.Apply(cube.GetPrim())
-        getattr(UsdPhysics.MassAPI.Apply(cube.GetPrim()), attr)(value)
+                              ("unset", "CreateCenterOfMassAttr", Gf.Vec3f(-math.inf, -math.inf, -math.inf)),
+                              ("box_com", "CreateCenterOfMassAttr", Gf.Vec3f(0.1, 0.0, 0.0))):
+        geom = (UsdGeom.Cube if name != "com" else UsdGeom.Sphere).Define(st, f"/World/{name}")
+        UsdPhysics.CollisionAPI.Apply(geom.GetPrim())
+        UsdPhysics.RigidBodyAPI.Apply(geom.GetPrim())
+        getattr(UsdPhysics.MassAPI.Apply(geom.GetPrim()), attr)(value)
     st.Save()
     with pytest.warns(wb.WarpbodyWarning) as caught:
-        wb.load_usd(st.GetRootLayer().realPath)
+        _, bodies = wb.load_usd(st.GetRootLayer().realPath)
     said = sorted(str(w.message).split(":")[1].strip() + " " + str(w.message).split(": ")[2].split()[0]
                   for w in caught if issubclass(w.category, wb.WarpbodyWarning))
     assert said == ["/World/com physics:centerOfMass", "/World/inertia physics:diagonalInertia"]
+    assert isinstance(bodies["/World/box_com"].shape, wb.ConvexHull)
+    np.testing.assert_allclose(bodies["/World/box_com"].position, (0.1, 0.0, 0.0), atol=1e-6)
 
 
 def test_filter_bits_go_through_usd_and_back(tmp_path):

@@ -58,6 +58,14 @@ def _body(st, path, pos=(0.0, 1.0, 0.0), dynamic=True):
     return cube.GetPrim()
 
 
+def _ball(st, path, pos=(0.0, 1.0, 0.0)):
+    ball = UsdGeom.Sphere.Define(st, path)
+    ball.AddTranslateOp().Set(Gf.Vec3d(*pos))
+    UsdPhysics.CollisionAPI.Apply(ball.GetPrim())
+    UsdPhysics.RigidBodyAPI.Apply(ball.GetPrim())
+    return ball.GetPrim()
+
+
 def _quad(st, path):
     mesh = UsdGeom.Mesh.Define(st, path)
     mesh.CreatePointsAttr([(-5, 0, -5), (-5, 0, 5), (5, 0, 5), (5, 0, -5)])
@@ -85,8 +93,9 @@ WARNS = {
         _body(st, "/World/b", dynamic=False)).CreateSimulationOwnerRel().SetTargets(["/World/scene"]),
     ("PhysicsRigidBodyAPI", "physics:simulationOwner"): lambda st: UsdPhysics.RigidBodyAPI(
         _body(st, "/World/b")).CreateSimulationOwnerRel().SetTargets(["/World/scene"]),
+    # (on a box or a hull it is honoured: tests/test_hulls.py; on round shapes it warns)
     ("PhysicsMassAPI", "physics:centerOfMass"): lambda st: UsdPhysics.MassAPI.Apply(
-        _body(st, "/World/b")).CreateCenterOfMassAttr(Gf.Vec3f(0.2, 0.0, 0.0)),
+        _ball(st, "/World/b")).CreateCenterOfMassAttr(Gf.Vec3f(0.2, 0.0, 0.0)),
     ("PhysicsMassAPI", "physics:principalAxes"): lambda st: UsdPhysics.MassAPI.Apply(
         _body(st, "/World/b")).CreatePrincipalAxesAttr(Gf.Quatf(math.cos(0.3), 0.0, math.sin(0.3), 0.0)),
     ("PhysicsMassAPI", "physics:diagonalInertia"): lambda st: UsdPhysics.MassAPI.Apply(

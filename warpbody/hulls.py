@@ -59,7 +59,7 @@ def pack(hulls, device) -> HullArrays:
         verts.append(v)
         for f in h.faces:
             p = v[list(f)]
-            n = np.cross(p[1] - p[0], p[2] - p[0])
+            n = np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0)  # Newell's normal: every vertex counts
             n /= np.linalg.norm(n)
             # the plane through the face's farthest vertex: every vertex on or inside (float64)
             planes.append((*n, float(np.max(v @ n))))

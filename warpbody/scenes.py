@@ -253,8 +253,8 @@ def terrain(world, half=3.0, cells=12, relief=0.25, walls=True):
 
 
 def hull_pile(world, n=1000, points=24, seed=0):
-    """n convex hulls (each the hull of ``points`` random points, at most 32 of them vertices;
-    0.1-0.2 m across each way, 0.3 kg) rained onto ``terrain(world, half=6, cells=24)`` from a
+    """n convex hulls (each the hull of ``points`` random points, at most 32 of them vertices: normal
+    with a standard deviation of 0.06-0.1 m per axis, ~0.2-0.4 m across; 0.3 kg) rained onto ``terrain(world, half=6, cells=24)`` from a
     jittered lattice 1 m up, at random orientations: the hull benchmark's scene."""
     _world(world)
     n, points = _count(n), _v.integer(points, "points", lo=4, hi=32)

@@ -209,12 +209,18 @@ class ConvexHull(Shape):
     """The convex hull of ``points`` (an (n, 3) array, n >= 4, not all in one plane), computed by
     qhull (scipy, the ``assets`` extra), as a solid of uniform density; dynamic or static.
 
-    The body's frame is the solid's: its origin is the hull's centroid and its axes the principal
-    axes of its inertia (the inertia is diagonal there, as every body's is). ``center`` and
+    The body's frame is the solid's: its origin is the hull's centroid (``centroid``) and its axes
+    the principal axes of its inertia (the inertia is diagonal there, as every body's is). ``center`` and
     ``rotation`` give that frame in the points' coordinates, so that a hull meant to sit at
     (position, rotation) in the points' frame is created with ``hull.body_pose(position,
     rotation)``; ``vertices`` are the hull's vertices in the body's frame, ``faces`` its planar
     faces (indices into ``vertices``, counter-clockwise seen from outside).
+
+    ``center_of_mass`` (a point in the points' coordinates; default the centroid) puts the body's
+    centre of mass elsewhere, as a non-uniform body's (UsdPhysics' MassAPI centerOfMass): the body's
+    origin is then that point, and its inertia the solid's carried there by the parallel-axis theorem
+    (UsdPhysics' rule when only the centre is given), on that tensor's principal axes. A box whose
+    centre of mass is off its middle is the hull of its corners with ``center_of_mass``.
 
     Mass properties are exact for the polyhedron (signed tetrahedra). Up to MAX_HULL_VERTICES
     vertices (contacts cost a loop over them: keep hulls of real-time scenes to ~32, as in
@@ -223,8 +229,10 @@ class ConvexHull(Shape):
 
     type_id = HULL
 
-    def __init__(self, points):
+    def __init__(self, points, center_of_mass=None):
         pts = _v.batch(points, None, 3, "ConvexHull points", limit=_v.MAX_LENGTH, unit=" m")
+        com = None if center_of_mass is None else _v.vec3(center_of_mass, "ConvexHull center_of_mass",
+                                                          _v.MAX_LENGTH, " m")
         if len(pts) < 4:
             raise InvalidArgumentError(f"ConvexHull needs at least 4 points, got {len(pts)}")
         try:
@@ -243,15 +251,20 @@ class ConvexHull(Shape):
                                        "simplify_quadric_decimation) before taking its hull")
         object.__setattr__(self, "points", _v.read_only(pts))
         volume, centroid, inertia = _polyhedron_mass(pts, qh)
-        size = float(np.max(np.ptp(pts, axis=0)))
-        if not volume > 1e-12 * size**3:  # a sliver: its inertia would not be a solid's
-            raise InvalidArgumentError(f"ConvexHull points span (almost) no volume: {volume:g} m³")
+        if com is not None:
+            d = com - centroid  # the parallel-axis theorem, per unit mass
+            inertia = inertia + (d @ d) * np.eye(3) - np.outer(d, d)
+            origin = com
+        else:
+            origin = centroid
         moments, axes = _principal_axes(inertia)
-        object.__setattr__(self, "center", _v.read_only(centroid))
+        object.__setattr__(self, "center_of_mass", None if com is None else _v.read_only(com))
+        object.__setattr__(self, "centroid", _v.read_only(centroid))
+        object.__setattr__(self, "center", _v.read_only(origin))
         object.__setattr__(self, "rotation", _v.read_only(_matrix_to_quat(axes)))
         object.__setattr__(self, "_volume", volume)
         object.__setattr__(self, "_unit_inertia", moments)
-        local = (pts[qh.vertices] - centroid) @ axes  # body frame: R^T (p - c)
+        local = (pts[qh.vertices] - origin) @ axes  # body frame: R^T (p - c)
         order = {int(v): k for k, v in enumerate(qh.vertices)}
         object.__setattr__(self, "vertices", _v.read_only(local))
         object.__setattr__(self, "faces", tuple(tuple(order[v] for v in f) for f in _merged_faces(pts, qh)))
@@ -331,6 +344,9 @@ def _polyhedron_mass(pts, qh):
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     v = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
     volume = float(v.sum())
+    size = float(np.max(np.ptp(pts, axis=0)))
+    if not volume > 1e-12 * size**3:  # a sliver: its inertia would not be a solid's
+        raise InvalidArgumentError(f"ConvexHull points span (almost) no volume: {volume:g} m³")
     centroid = (v[:, None] * (a + b + c)).sum(axis=0) / (4.0 * volume)
     s = a + b + c
     # ∫ x xᵀ over the tetrahedron (0, a, b, c) = v/20 (a aᵀ + b bᵀ + c cᵀ + s sᵀ)
@@ -375,10 +391,13 @@ def _matrix_to_quat(m):
 
 
 def _merged_faces(pts, qh):
-    """qhull's triangles merged into planar polygons (neighbouring triangles of one plane), each a
-    cycle of input point indices, counter-clockwise seen from outside."""
+    """qhull's triangles merged into planar polygons (neighbouring triangles of one plane, to within
+    1e-6 of the hull's size: float32 points of a rotated face are not coplanar to the bit), each the
+    convex cycle of its corner points (a vertex inside a face or on an edge's middle left out),
+    counter-clockwise seen from outside."""
     eq = qh.equations
     size = float(np.max(np.ptp(pts, axis=0)))
+    tol = 1e-6
     group = -np.ones(len(eq), dtype=np.int64)
     faces = []
     for start in range(len(eq)):
@@ -389,8 +408,8 @@ def _merged_faces(pts, qh):
         while stack:
             t = stack.pop()
             for u in qh.neighbors[t]:
-                if group[u] < 0 and np.dot(eq[u, :3], eq[start, :3]) > 1.0 - 1e-9 and \
-                        abs(eq[u, 3] - eq[start, 3]) <= 1e-9 * size:
+                if group[u] < 0 and np.dot(eq[u, :3], eq[start, :3]) > 1.0 - 0.5 * tol * tol and \
+                        abs(eq[u, 3] - eq[start, 3]) <= tol * size:
                     group[u] = len(faces)
                     members.append(u)
                     stack.append(u)
@@ -399,10 +418,30 @@ def _merged_faces(pts, qh):
         t1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
         t1 /= np.linalg.norm(t1)
         t2 = np.cross(n, t1)
-        rel = pts[verts] - pts[verts].mean(axis=0)
-        angle = np.arctan2(rel @ t2, rel @ t1)  # counter-clockwise about n
-        faces.append([int(x) for x in verts[np.argsort(angle)]])
+        uv = np.stack([pts[verts] @ t1, pts[verts] @ t2], axis=1)
+        faces.append([int(verts[k]) for k in _convex_cycle(uv, tol * size)])
     return faces
+
+
+def _convex_cycle(uv, tol):
+    """Indices of the corners of the 2D convex hull of ``uv``, counter-clockwise (Andrew's monotone
+    chain; points within ``tol`` of a hull edge's line are not corners)."""
+    order = sorted(range(len(uv)), key=lambda k: (uv[k][0], uv[k][1]))
+
+    def turn(o, a, b):  # (a − o) × (b − o) / |b − o|: > 0 when o→a→b turns left (a's distance from o–b)
+        ob = uv[b] - uv[o]
+        return ((uv[a][0] - uv[o][0]) * ob[1] - (uv[a][1] - uv[o][1]) * ob[0]) / max(float(np.hypot(*ob)), 1e-300)
+
+    def chain(seq):
+        out = []
+        for k in seq:
+            while len(out) >= 2 and turn(out[-2], out[-1], k) <= tol:  # not a left turn: drop the middle
+                out.pop()
+            out.append(k)
+        return out
+
+    lower, upper = chain(order), chain(order[::-1])
+    return lower[:-1] + upper[:-1]
 
 
 def check_shape(shape, name="shape"):

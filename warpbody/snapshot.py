@@ -70,7 +70,8 @@ from .handles import Body
 from .shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere
 
 FORMAT = "warpbody-snapshot"
-VERSION = 1
+VERSION = 2  # 2: convex hulls (shape type 5; planes moved from 5 to 6); version 1 files are read too
+_READS = (1, 2)
 SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, ConvexHull, Plane)}
 _IDENTITIES = weakref.WeakKeyDictionary()  # World → the id its snapshots carry
 
@@ -350,7 +351,8 @@ def _encode_shapes(shapes, hulls):
         if key not in seen:
             seen[key] = len(specs)
             if isinstance(s, ConvexHull):
-                specs.append({"type": key[0], "points": np.asarray(s.points).tolist()})
+                specs.append({"type": key[0], "points": np.asarray(s.points).tolist(), "center_of_mass":
+                              None if s.center_of_mass is None else np.asarray(s.center_of_mass).tolist()})
             else:
                 specs.append({"type": key[0], **dataclasses.asdict(s)})
         return seen[key]
@@ -371,6 +373,22 @@ def _decode_shape(spec):
         v = params[f.name]
         object.__setattr__(shape, f.name, tuple(float(x) for x in v) if isinstance(v, list) else float(v))
     return shape
+
+
+def _check_shape_rows(shapes, hulls, bodies):
+    """Each live slot's shape type is its shape's, and a hull body's row names its hull (a file
+    that disagrees would have the kernels read another shape's parameters or past the hulls)."""
+    types = np.asarray(bodies["shape_type"]).reshape(-1)
+    params = np.asarray(bodies["shape_params"]).reshape(len(types), -1)
+    for i, shape in enumerate(shapes):
+        if shape is None:
+            continue
+        if i >= len(types) or int(types[i]) != shape.type_id:
+            raise ValueError(f"slot {i}: its shape type does not match its shape {type(shape).__name__}")
+        if isinstance(shape, ConvexHull):
+            row = float(params[i, 3])
+            if not (row.is_integer() and 0 <= row < len(hulls)) or hulls[int(row)] is not shape:
+                raise ValueError(f"slot {i}: its hull row {row} does not name its hull")
 
 
 def _encode_constraint(rec):
@@ -401,9 +419,9 @@ def _read(path):
             header = json.loads(bytes(z["header"]).decode())
             if not isinstance(header, dict) or header.get("format") != FORMAT:
                 raise InvalidArgumentError(f"{where}: not a warpbody snapshot (format {header!r:.60})")
-            if header.get("version") != VERSION:
+            if header.get("version") not in _READS:
                 raise InvalidArgumentError(f"{where}: written in snapshot format version {header.get('version')!r}; "
-                                           f"this warpbody reads version {VERSION}")
+                                           f"this warpbody reads versions {', '.join(map(str, _READS))}")
             entries = {name: z[name] for name in z.files}
     except InvalidArgumentError:
         raise
@@ -415,6 +433,10 @@ def _read(path):
         meta = json.loads(bytes(entries["meta"]).decode())
     except (KeyError, ValueError, UnicodeDecodeError) as e:
         raise InvalidArgumentError(f"{where}: corrupted (meta: {e})") from e
+    if header["version"] == 1:  # before hulls, a plane's type was 5
+        st = entries.get("a/bodies/shape_type")
+        if st is not None:
+            entries["a/bodies/shape_type"] = np.where(st == 5, 6, st).astype(st.dtype)
     return meta, entries
 
 
@@ -441,6 +463,9 @@ def _decode(meta, entries, world, path=""):
                 any(not isinstance(specs[i], ConvexHull) for i in hull_index.tolist()):
             raise ValueError("the hull rows do not name hulls")
         b["hulls"] = [specs[i] for i in hull_index.tolist()]
+        if len(set(hull_index.tolist())) != len(hull_index):
+            raise ValueError("a hull has two rows")
+        _check_shape_rows(b["shapes"], b["hulls"], arrays["bodies"])
         records = []
         for rec in host["joints"]["constraints"]:
             rec = dict(rec)

@@ -180,6 +180,12 @@ class StageReader:
         q /= np.linalg.norm(q)
         return quat.rotate(self.to_y, t), quat.mul(self.to_y, q)
 
+    def world_scale(self, prim_path):
+        """The scale of a prim's local-to-world transform along its own axes (shear left out)."""
+        Gf = _pxr()[0]
+        m = self._xcache.GetLocalToWorldTransform(self.stage.GetPrimAtPath(prim_path))
+        return np.array(Gf.Transform(m).GetScale(), dtype=np.float64)
+
     def alive(self, prim_path):
         """Whether the prim is visible at the time code (a recording's bodies come and go)."""
         UsdGeom = _pxr()[3]
@@ -232,6 +238,11 @@ def _body_rows(reader, desc, shapes):
             raise InvalidArgumentError(f"load_usd: {p}: a rigid body needs exactly one collider "
                                        f"(warpbody has no compound shapes), found {len(cols)}")
         shape, offset, sd, centre = shapes[cols[0]]
+        prim = reader.stage.GetPrimAtPath(p)
+        com = _center_of_mass(prim, shape, L * reader.world_scale(p))
+        if com is not None:  # honoured: the body's origin at the authored centre of mass
+            shape = _with_center_of_mass(shape, com)
+            offset, centre = np.asarray(shape.rotation, dtype=np.float64), np.asarray(shape.center, dtype=np.float64)
         pos, rot = reader.world_pose(p)
         local = np.array(sd.localPos, dtype=np.float64) * L
         if np.any(centre != 0):  # the body's origin goes to the solid's centroid, wherever its prim is
@@ -243,7 +254,6 @@ def _body_rows(reader, desc, shapes):
                 or abs(abs(sd.localRot.GetReal()) - 1.0) > 1e-6):
             raise InvalidArgumentError(f"load_usd: {cols[0]}: a collider offset from its body is not supported")
         rot = quat.mul(rot, offset)
-        prim = reader.stage.GetPrimAtPath(p)
         api = UsdPhysics.RigidBodyAPI(prim)
         # physics:velocity / angularVelocity live in the body's parent frame (deg/s for angular)
         parent_q = reader.world_pose(str(prim.GetParent().GetPath()))[1] if prim.GetParent() else reader.to_y
@@ -254,7 +264,7 @@ def _body_rows(reader, desc, shapes):
         if not rb.rigidBodyEnabled:
             mass, lin, ang = 0.0, np.zeros(3), np.zeros(3)
         else:
-            mass = _mass_of(api, shapes, L, reader.M, p)
+            mass = _mass_of(api, shapes, L, reader.M, p, com_shape=shape if com is not None else None)
             if isinstance(shape, Plane):
                 raise InvalidArgumentError(f"load_usd: {p}: a plane collider must be static")
         rows.append((p, shape, mass, pos, rot, lin, ang, cols[0]))
@@ -453,7 +463,34 @@ def _plane_from_mesh(stage, path, sd, L, time):
     return Plane(n, float(d.mean()))
 
 
-def _mass_of(api, shapes, L, M, path):
+def _center_of_mass(prim, shape, L):
+    """The rigid body prim's MassAPI centerOfMass [m, in the prim's frame: ``L`` is the length unit
+    times the prim's world scale, as its colliders' lengths are] where warpbody honours it, else
+    None: on a hull (any authored finite value: (0, 0, 0) puts it at the prim's origin) and on a box
+    (off its middle: the box becomes the hull of its corners). Elsewhere it warns (_warn_mass_frame)."""
+    from pxr import UsdPhysics
+
+    if not prim.HasAPI(UsdPhysics.MassAPI) or not isinstance(shape, (Box, ConvexHull)):
+        return None
+    attr = UsdPhysics.MassAPI(prim).GetCenterOfMassAttr()
+    v = attr.Get() if attr and attr.HasAuthoredValue() else None
+    if v is None or not all(math.isfinite(x) for x in v):
+        return None
+    c = np.array(v, dtype=np.float64) * L
+    if isinstance(shape, Box) and np.max(np.abs(c)) < 1e-12:
+        return None  # a box's own centre
+    return c
+
+
+def _with_center_of_mass(shape, com):
+    """``shape`` (a Box or a ConvexHull, in its prim's frame) with its centre of mass at ``com``."""
+    if isinstance(shape, Box):
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+        return ConvexHull(corners * np.asarray(shape.half_extents), center_of_mass=com)
+    return ConvexHull(shape.points, center_of_mass=com)
+
+
+def _mass_of(api, shapes, L, M, path, com_shape=None):
     """Mass [kg] by UsdPhysics' rules (mass, else density × volume) from usd-core's
     RigidBodyAPI.ComputeMassProperties, with warpbody's shape volumes."""
     from pxr import Gf, UsdPhysics
@@ -474,16 +511,16 @@ def _mass_of(api, shapes, L, M, path):
     if not mass > 0.0 or not math.isfinite(mass):
         raise InvalidArgumentError(f"load_usd: {path}: the rigid body's mass is {mass} (author "
                                    "physics:mass or a density)")
-    _warn_mass_frame(api.GetPrim(), shapes, mass, L, M)
+    _warn_mass_frame(api.GetPrim(), shapes, mass, L, M, com_shape)
     return float(mass)
 
 
-def _warn_mass_frame(prim, shapes, mass, L, M):
-    """MassAPI's centre of mass, principal axes and diagonal inertia (on the body or its colliders)
-    are not honoured (warpbody puts a body's centre of mass at its shape's centre, its inertia that
-    of the uniform solid): say so by prim and attribute, unless they are UsdPhysics' "not set" or
-    what warpbody uses anyway (a centre at the origin, identity axes, the solid's inertia: what
-    UsdRecorder writes)."""
+def _warn_mass_frame(prim, shapes, mass, L, M, com_shape=None):
+    """MassAPI's centre of mass (but a box's or a hull's on its body: ``com_shape``), principal axes and
+    diagonal inertia (on the body or its colliders) are not honoured (warpbody puts a body's centre of
+    mass at its shape's centre, its inertia that of the uniform solid): say so by prim and attribute,
+    unless they are UsdPhysics' "not set" or what warpbody uses anyway (a centre at the origin,
+    identity axes, the solid's inertia: what UsdRecorder writes)."""
     import warnings
 
     from pxr import Usd, UsdPhysics
@@ -493,6 +530,9 @@ def _warn_mass_frame(prim, shapes, mass, L, M):
         if str(p.GetPath()) in shapes:
             solid = np.sort(shapes[str(p.GetPath())][0].principal_inertia(mass))
             break
+    com_honoured = com_shape is not None  # the body's own centerOfMass (_center_of_mass): the
+    if com_honoured:  # inertia to compare is the solid's about it
+        solid = np.sort(com_shape.principal_inertia(mass))
 
     def same_inertia(v):
         got = np.sort(np.array(v, dtype=np.float64)) * M * L * L
@@ -508,6 +548,8 @@ def _warn_mass_frame(prim, shapes, mass, L, M):
         if not p.HasAPI(UsdPhysics.MassAPI):
             continue
         for name, is_unset in unset.items():
+            if com_honoured and p == prim and name == "physics:centerOfMass":
+                continue  # the body's own, honoured (_center_of_mass)
             attr = p.GetAttribute(name)
             if attr and attr.HasAuthoredValue() and not is_unset(attr.Get()):
                 warnings.warn(f"load_usd: {p.GetPath()}: {name} is not honoured (warpbody puts the centre of "
