@@ -143,7 +143,8 @@ def test_hulls_load_from_mesh_files(tmp_path):
 
 
 SHAPES = {"box": wb.Box((0.4, 0.3, 0.5)), "sphere": wb.Sphere(0.35), "capsule": wb.Capsule(0.2, 0.4),
-          "cylinder": wb.Cylinder(0.3, 0.4), "cone": wb.Cone(0.35, 0.4)}
+          "cylinder": wb.Cylinder(0.3, 0.4), "cone": wb.Cone(0.35, 0.4),
+          "box as a hull": wb.ConvexHull(CORNERS * (0.4, 0.3, 0.5))}  # (against box-box's exact SAT)
 
 
 @pytest.mark.parametrize("other", sorted(SHAPES))
@@ -154,16 +155,17 @@ def test_a_cube_hull_collides_as_the_box_it_is(other):
     h = (0.3, 0.25, 0.35)
     box, hull = wb.Box(h), wb.ConvexHull(CORNERS * h)
     shape = SHAPES[other]
+    other_box = wb.Box(shape.half_extents) if isinstance(shape, wb.ConvexHull) else shape
     compared = 0
     for _ in range(60):
         qa, qb = random_quat(rng), random_quat(rng)
         d = rng.normal(size=3)
         d /= np.linalg.norm(d)
         pb = d * 1.5
-        far = wb.collide(box, (0, 0, 0), qa, shape, pb, qb, margin=10.0)
+        far = wb.collide(box, (0, 0, 0), qa, other_box, pb, qb, margin=10.0)
         # moved along the normal to a gap in [-4, 4] cm
         pb = pb - far.normal * (far.separations.min() - rng.uniform(-0.04, 0.04))
-        mb = wb.collide(box, (0, 0, 0), qa, shape, pb, qb, margin=0.05)
+        mb = wb.collide(box, (0, 0, 0), qa, other_box, pb, qb, margin=0.05)
         mh = wb.collide(hull, (0, 0, 0), qa, shape, pb, qb, margin=0.05)
         assert len(mb) > 0 or len(mh) == 0 or mh.separations.min() > 0.049
         if len(mb) == 0:
@@ -179,10 +181,11 @@ def test_a_cube_hull_collides_as_the_box_it_is(other):
             assert np.dot(mh.normal, mb.normal) > math.cos(math.radians(2.0))
         # points on the true surface, to within the feature tolerance: a face up to FEATURE_SIN
         # off the normal is clipped, and its points are measured along the normal (apart, along a
-        # normal that may turn ~6 degrees, as above)
+        # normal that may turn some degrees, as above, and tens of degrees between vertices less
+        # than a millimetre apart: then within the gap)
         for p, sep in zip(mh.points_a, mh.separations):
             off = abs(hull_sdf(np.asarray(hull.vertices), hull.faces, rotation_matrix(qa).T @ p))
-            assert off < 1e-4 + (0.05 if sep < 0 else 0.1) * abs(sep)
+            assert off < 1e-4 + (0.05 * abs(sep) if sep < 0 else max(0.1 * sep, min(sep, 1e-3)))
         compared += 1
     assert compared >= 40
 
