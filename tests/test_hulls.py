@@ -612,3 +612,20 @@ def test_a_snapshot_file_from_before_hulls_loads_its_planes_as_planes(tmp_path):
     np.savez(str(tmp_path / "bad.npz"), **bad)
     with pytest.raises(wb.InvalidArgumentError, match="shape type"):
         wb.load_world(str(tmp_path / "bad.npz"))
+
+
+def test_hulls_registered_one_at_a_time_pack_as_all_at_once():
+    """The world's hull rows grow by appending (create_body after create_body); they must be the
+    rows a single pack of the same hulls gives, and a repeated hull gets no second row."""
+    from warpbody.hulls import pack
+
+    rng = np.random.default_rng(12)
+    hulls = [wb.ConvexHull(rng.normal(size=(8 + 3 * k, 3)) * 0.2) for k in range(5)] + [_die()]
+    world = wb.World()
+    for k, h in enumerate(hulls + hulls[:2]):
+        world.create_body(h, mass=1.0, position=(float(k), 1.0, 0.0))
+    library = world.bodies_storage.hulls
+    assert library.hulls == hulls
+    grown, whole = library.arrays, pack(hulls, "cpu")
+    for name in ("span", "edge_span", "vertex", "face_plane", "face_size", "face_vertex", "edge"):
+        np.testing.assert_array_equal(getattr(grown, name).numpy(), getattr(whole, name).numpy(), err_msg=name)

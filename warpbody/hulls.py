@@ -23,10 +23,12 @@ class HullLibrary:
         self.hulls: list[ConvexHull] = []  # row → hull
         self._rows: dict[int, int] = {}  # id(hull) → row
         self.on_change = on_change
-        self.arrays = pack(self.hulls, device)
+        self._host = _host_arrays([])  # the packed rows on the host, appended to as hulls come
+        self.arrays = _device_arrays(_host_arrays([]), device)
 
     def rows(self, hulls) -> list[int]:
-        """The rows of ``hulls`` (ConvexHull values), registering the new ones (one re-pack)."""
+        """The rows of ``hulls`` (ConvexHull values), registering the new ones (one re-pack: the
+        new rows are appended on the host, then the arrays made again, a copy of what is there)."""
         new = []
         for h in hulls:
             if id(h) not in self._rows:
@@ -34,7 +36,8 @@ class HullLibrary:
                 self.hulls.append(h)
                 new.append(h)
         if new:
-            self.arrays = pack(self.hulls, self.device)
+            self._host = _host_arrays(new, self._host if len(self.hulls) > len(new) else None)
+            self.arrays = _device_arrays(self._host, self.device)
             if self.on_change is not None:
                 self.on_change()
         return [self._rows[id(h)] for h in hulls]
@@ -43,44 +46,87 @@ class HullLibrary:
         """Take exactly these rows (a restored snapshot's), unless they are the first rows already."""
         if len(hulls) <= len(self.hulls) and all(a is b for a, b in zip(hulls, self.hulls)):
             return
-        self.hulls, self._rows = [], {}
+        self.hulls, self._rows, self._host = [], {}, _host_arrays([])
         self.rows(list(hulls))
+
+
+_PACKED = {}  # id(hull) → (hull, its rows): a hull is immutable, so they are made once
+
+
+def _rows_of(h):
+    """(vertices (V, 3), planes (F, 4), contact polygon sizes (F,), their vertices (F, 8), edges
+    (E, 2)) of one hull, as numpy arrays; kept per hull (a world that registers hulls one at a time
+    then repacks by concatenation, not by a Python loop over every face again)."""
+    entry = _PACKED.get(id(h))
+    if entry is not None and entry[0] is h:
+        return entry[1]
+    v = np.asarray(h.vertices, dtype=np.float64)
+    # Newell's normal of every face at once (every vertex counts): the sum of v_k × v_k+1 around it
+    here = np.concatenate([np.asarray(f) for f in h.faces])
+    nxt = np.concatenate([np.roll(np.asarray(f), -1) for f in h.faces])
+    starts = np.cumsum([0] + [len(f) for f in h.faces])[:-1]
+    n = np.add.reduceat(np.cross(v[here], v[nxt]), starts, axis=0)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    # each plane through its face's farthest vertex: every vertex on or inside (float64)
+    planes = np.concatenate([n, np.max(v @ n.T, axis=0)[:, None]], axis=1)
+    sizes, face_verts = [], []
+    for f in h.faces:
+        m = len(f)
+        keep = list(f) if m <= HULL_FACE_VERTICES else [f[(k * m) // HULL_FACE_VERTICES]
+                                                        for k in range(HULL_FACE_VERTICES)]
+        sizes.append(len(keep))
+        face_verts.append(keep + [0] * (HULL_FACE_VERTICES - len(keep)))
+    rows = (v, planes, np.asarray(sizes, dtype=np.int32), np.asarray(face_verts, dtype=np.int32),
+            np.asarray(h.edges, dtype=np.int32).reshape(-1, 2))
+    if len(_PACKED) > 65536:  # (a bound: hulls made and dropped by the thousand)
+        _PACKED.clear()
+    _PACKED[id(h)] = (h, rows)
+    return rows
 
 
 def pack(hulls, device) -> HullArrays:
     """The device arrays of ``hulls`` in row order (one unused row when there are none: Warp needs
     no empty arrays then)."""
-    spans, edge_spans, verts, planes, sizes, face_verts, edges = [], [], [], [], [], [], []
+    return _device_arrays(_host_arrays(list(hulls)), device)
+
+
+_FIELDS = ("span", "edge_span", "vertex", "face_plane", "face_size", "face_vertex", "edge")
+
+
+def _host_arrays(hulls, before=None):
+    """{field: numpy array} of ``hulls``' rows, after the rows of ``before`` (same form) if given."""
+    out = {k: [] for k in _FIELDS}
     nv = nf = ne = 0
+    if before is not None:
+        nv, nf, ne = len(before["vertex"]), len(before["face_plane"]), len(before["edge"])
+        for k in _FIELDS:
+            out[k].append(before[k])
     for h in hulls:
-        v = np.asarray(h.vertices, dtype=np.float64)
-        spans.append((nv, len(v), nf, len(h.faces)))
-        edge_spans.append((ne, len(h.edges)))
-        verts.append(v)
-        for f in h.faces:
-            p = v[list(f)]
-            n = np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0)  # Newell's normal: every vertex counts
-            n /= np.linalg.norm(n)
-            # the plane through the face's farthest vertex: every vertex on or inside (float64)
-            planes.append((*n, float(np.max(v @ n))))
-            m = len(f)
-            keep = list(f) if m <= HULL_FACE_VERTICES else [f[(k * m) // HULL_FACE_VERTICES]
-                                                            for k in range(HULL_FACE_VERTICES)]
-            sizes.append(len(keep))
-            face_verts.append(keep + [0] * (HULL_FACE_VERTICES - len(keep)))
-        edges.extend(h.edges)
-        nv, nf, ne = nv + len(v), nf + len(h.faces), ne + len(h.edges)
-    if not hulls:
-        spans, edge_spans, verts = [(0, 1, 0, 1)], [(0, 0)], [np.zeros((1, 3))]
-        planes, sizes, face_verts, edges = [(0.0, 1.0, 0.0, 0.0)], [1], [[0] * HULL_FACE_VERTICES], [(0, 0)]
-    if not edges:
-        edges = [(0, 0)]
+        v, planes, sizes, face_verts, edges = _rows_of(h)
+        out["span"].append(np.array([[nv, len(v), nf, len(planes)]]))
+        out["edge_span"].append(np.array([[ne, len(edges)]]))
+        for k, x in zip(_FIELDS[2:], (v, planes, sizes, face_verts, edges)):
+            out[k].append(x)
+        nv, nf, ne = nv + len(v), nf + len(planes), ne + len(edges)
+    shapes = {"span": (0, 4), "edge_span": (0, 2), "vertex": (0, 3), "face_plane": (0, 4), "face_size": (0,),
+              "face_vertex": (0, HULL_FACE_VERTICES), "edge": (0, 2)}
+    return {k: np.concatenate(out[k]) if out[k] else np.zeros(shapes[k]) for k in _FIELDS}
+
+
+def _device_arrays(host, device) -> HullArrays:
+    h = dict(host)
+    if len(h["span"]) == 0:  # Warp wants no empty arrays here: one unused row
+        h.update(span=np.array([(0, 1, 0, 1)]), edge_span=np.array([(0, 0)]), vertex=np.zeros((1, 3)),
+                 face_plane=np.array([(0.0, 1.0, 0.0, 0.0)]), face_size=np.array([1]),
+                 face_vertex=np.zeros((1, HULL_FACE_VERTICES)))
+    if len(h["edge"]) == 0:
+        h["edge"] = np.zeros((1, 2))
     out = HullArrays()
-    out.span = wp.array(np.asarray(spans, dtype=np.int32), dtype=wp.vec4i, device=device)
-    out.edge_span = wp.array(np.asarray(edge_spans, dtype=np.int32), dtype=wp.vec2i, device=device)
-    out.vertex = wp.array(np.concatenate(verts).astype(np.float32), dtype=wp.vec3, device=device)
-    out.face_plane = wp.array(np.asarray(planes, dtype=np.float32), dtype=wp.vec4, device=device)
-    out.face_size = wp.array(np.asarray(sizes, dtype=np.int32), dtype=int, device=device)
-    out.face_vertex = wp.array(np.asarray(face_verts, dtype=np.int32), dtype=hull_face8, device=device)
-    out.edge = wp.array(np.asarray(edges, dtype=np.int32), dtype=wp.vec2i, device=device)
+    out.span = wp.array(h["span"].astype(np.int32), dtype=wp.vec4i, device=device)
+    out.edge_span = wp.array(h["edge_span"].astype(np.int32), dtype=wp.vec2i, device=device)
+    out.vertex = wp.array(h["vertex"].astype(np.float32), dtype=wp.vec3, device=device)
+    out.face_plane = wp.array(h["face_plane"].astype(np.float32), dtype=wp.vec4, device=device)
+    out.face_size = wp.array(h["face_size"].astype(np.int32), dtype=int, device=device)
+    out.face_vertex = wp.array(h["face_vertex"].astype(np.int32), dtype=hull_face8, device=device)
+    out.edge = wp.array(h["edge"].astype(np.int32), dtype=wp.vec2i, device=device)
     return out

@@ -398,29 +398,54 @@ def _merged_faces(pts, qh):
     eq = qh.equations
     size = float(np.max(np.ptp(pts, axis=0)))
     tol = 1e-6
-    group = -np.ones(len(eq), dtype=np.int64)
+    # the test on plain floats (numpy calls on 3-vectors cost more than their arithmetic)
+    planes, neighbors = eq.tolist(), qh.neighbors.tolist()
+    cos_min, d_max = 1.0 - 0.5 * tol * tol, tol * size
+    group = [-1] * len(eq)
     faces = []
     for start in range(len(eq)):
         if group[start] >= 0:
             continue
         group[start] = len(faces)
         members, stack = [start], [start]
+        p0 = planes[start]
         while stack:
             t = stack.pop()
-            for u in qh.neighbors[t]:
-                if group[u] < 0 and np.dot(eq[u, :3], eq[start, :3]) > 1.0 - 0.5 * tol * tol and \
-                        abs(eq[u, 3] - eq[start, 3]) <= tol * size:
-                    group[u] = len(faces)
-                    members.append(u)
-                    stack.append(u)
+            for u in neighbors[t]:
+                if group[u] < 0:
+                    pu = planes[u]  # coplanar with the face's first triangle
+                    if pu[0] * p0[0] + pu[1] * p0[1] + pu[2] * p0[2] > cos_min and abs(pu[3] - p0[3]) <= d_max:
+                        group[u] = len(faces)
+                        members.append(u)
+                        stack.append(u)
         verts = np.unique(qh.simplices[members].ravel())
+        if len(verts) == 3:  # a lone triangle: qhull's own order, turned to face out
+            faces.append(verts.tolist())
+            continue
         n = eq[start, :3]
         t1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
         t1 /= np.linalg.norm(t1)
         t2 = np.cross(n, t1)
         uv = np.stack([pts[verts] @ t1, pts[verts] @ t2], axis=1)
         faces.append([int(verts[k]) for k in _convex_cycle(uv, tol * size)])
-    return faces
+    return [_outward(f, pts, eq[k]) if len(f) == 3 else f for k, f in zip(_face_starts(group), faces)]
+
+
+def _face_starts(group):
+    """The first triangle of each face, in face order."""
+    first = {}
+    for t, g in enumerate(group):
+        first.setdefault(g, t)
+    return [first[g] for g in range(len(first))]
+
+
+def _outward(f, pts, plane):
+    """A triangle's cycle, counter-clockwise seen from outside its plane's normal."""
+    a, b, c = pts[f[0]], pts[f[1]], pts[f[2]]
+    n = ((b[1] - a[1]) * (c[2] - a[2]) - (b[2] - a[2]) * (c[1] - a[1]),
+         (b[2] - a[2]) * (c[0] - a[0]) - (b[0] - a[0]) * (c[2] - a[2]),
+         (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+    return f if n[0] * plane[0] + n[1] * plane[1] + n[2] * plane[2] > 0 else [f[0], f[2], f[1]]
 
 
 def _convex_cycle(uv, tol):
