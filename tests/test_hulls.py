@@ -629,3 +629,72 @@ def test_hulls_registered_one_at_a_time_pack_as_all_at_once():
     grown, whole = library.arrays, pack(hulls, "cpu")
     for name in ("span", "edge_span", "vertex", "face_plane", "face_size", "face_vertex", "edge"):
         np.testing.assert_array_equal(getattr(grown, name).numpy(), getattr(whole, name).numpy(), err_msg=name)
+
+
+def test_slivers_and_far_float32_points_still_make_clean_faces():
+    """A cube with an edge bevelled by 1e-7 m (a face narrower than the tolerance) has no
+    two-corner face and no NaN plane; a rotated cube's float32 points 20 m from the origin merge
+    into its six faces."""
+    from scipy.spatial.transform import Rotation
+
+    from warpbody.hulls import pack
+
+    keep = ~((CORNERS[:, 0] == 1) & (CORNERS[:, 1] == 1))
+    bevel = np.vstack([CORNERS[keep], [(1, 1 - 1e-7, -1), (1, 1 - 1e-7, 1), (1 - 1e-7, 1, -1), (1 - 1e-7, 1, 1)]])
+    hull = wb.ConvexHull(bevel)
+    assert min(len(f) for f in hull.faces) >= 3
+    assert np.all(np.isfinite(pack([hull], "cpu").face_plane.numpy()))
+    for k in range(10):
+        R = Rotation.random(random_state=k).as_matrix()
+        assert len(wb.ConvexHull(((CORNERS * 0.3) @ R.T + 20.0).astype(np.float32)).faces) == 6
+
+
+def _com_stage(tmp_path, name, approximation=None, child_offset=0.0):
+    """A y-up metre stage: a rigid body Xform at (0, 2, 0) whose collider is a child (a cube or a
+    mesh of points x in [1, 2]) and whose MassAPI centerOfMass is (0.1, 0, 0) in the body's frame."""
+    st = Usd.Stage.CreateNew(str(tmp_path / f"{name}.usda"))
+    UsdGeom.SetStageUpAxis(st, "Y")
+    UsdGeom.SetStageMetersPerUnit(st, 1.0)
+    st.SetDefaultPrim(UsdGeom.Xform.Define(st, "/World").GetPrim())
+    UsdPhysics.Scene.Define(st, "/World/scene")
+    body = UsdGeom.Xform.Define(st, "/World/body")
+    body.AddTranslateOp().Set(Gf.Vec3d(0.0, 2.0, 0.0))
+    UsdPhysics.RigidBodyAPI.Apply(body.GetPrim())
+    mass = UsdPhysics.MassAPI.Apply(body.GetPrim())
+    mass.CreateMassAttr(1.0)
+    mass.CreateCenterOfMassAttr(Gf.Vec3f(0.1, 0.0, 0.0))
+    if approximation is None:
+        geom = UsdGeom.Cube.Define(st, "/World/body/geom")
+        geom.CreateSizeAttr(0.2)
+        geom.AddTranslateOp().Set(Gf.Vec3d(child_offset, 0.0, 0.0))
+    else:
+        geom = UsdGeom.Mesh.Define(st, "/World/body/geom")
+        pts = CORNERS * 0.5 + (1.5, 0.0, 0.0)
+        geom.CreatePointsAttr([Gf.Vec3f(*p) for p in pts.tolist()])
+        quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+        geom.CreateFaceVertexCountsAttr([4] * 6)
+        geom.CreateFaceVertexIndicesAttr([i for f in quads for i in f])
+        UsdPhysics.MeshCollisionAPI.Apply(geom.GetPrim()).CreateApproximationAttr(approximation)
+    UsdPhysics.CollisionAPI.Apply(geom.GetPrim())
+    st.Save()
+    return st.GetRootLayer().realPath
+
+
+@pytest.mark.parametrize("case", ["boundingCube", "offset cube", "convexHull"])
+def test_an_authored_centre_of_mass_is_in_the_body_frame_whatever_the_collider(tmp_path, case):
+    """The centre of mass is authored in the body prim's frame: the body's origin lands there
+    (0.1 m along x from the body prim), and the collider stays where the stage puts it (a
+    boundingCube around x in [1, 2], a cube child offset by 1.5 m)."""
+    approximation = {"boundingCube": "boundingCube", "offset cube": None, "convexHull": "convexHull"}[case]
+    path = _com_stage(tmp_path, case.replace(" ", "_"), approximation, child_offset=1.5 if case == "offset cube" else 0.0)
+    world, bodies = wb.load_usd(path)
+    body = bodies["/World/body"]
+    np.testing.assert_allclose(body.position, (0.1, 2.0, 0.0), atol=1e-6)
+    v = np.asarray(body.shape.vertices) @ rotation_matrix(body.rotation).T + body.position
+    lo, hi = v.min(0), v.max(0)
+    if case == "offset cube":
+        np.testing.assert_allclose(lo, (1.4, 1.9, -0.1), atol=1e-6)
+        np.testing.assert_allclose(hi, (1.6, 2.1, 0.1), atol=1e-6)
+    else:
+        np.testing.assert_allclose(lo, (1.0, 1.5, -0.5), atol=1e-6)
+        np.testing.assert_allclose(hi, (2.0, 2.5, 0.5), atol=1e-6)

@@ -8,6 +8,8 @@ replaces the arrays: the owner re-captures its step (``on_change``).
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import warp as wp
 
@@ -50,16 +52,20 @@ class HullLibrary:
         self.rows(list(hulls))
 
 
-_PACKED = {}  # id(hull) → (hull, its rows): a hull is immutable, so they are made once
+_ROWS = weakref.WeakKeyDictionary()  # hull → its rows (a hull is immutable; dropped with it)
 
 
 def _rows_of(h):
     """(vertices (V, 3), planes (F, 4), contact polygon sizes (F,), their vertices (F, 8), edges
-    (E, 2)) of one hull, as numpy arrays; kept per hull (a world that registers hulls one at a time
-    then repacks by concatenation, not by a Python loop over every face again)."""
-    entry = _PACKED.get(id(h))
-    if entry is not None and entry[0] is h:
-        return entry[1]
+    (E, 2)) of one hull, as numpy arrays; kept while the hull lives (a world that registers hulls
+    one at a time then repacks by concatenation, not by a Python loop over every face again)."""
+    rows = _ROWS.get(h)
+    if rows is None:
+        rows = _ROWS[h] = _make_rows(h)
+    return rows
+
+
+def _make_rows(h):
     v = np.asarray(h.vertices, dtype=np.float64)
     # Newell's normal of every face at once (every vertex counts): the sum of v_k × v_k+1 around it
     here = np.concatenate([np.asarray(f) for f in h.faces])
@@ -78,9 +84,6 @@ def _rows_of(h):
         face_verts.append(keep + [0] * (HULL_FACE_VERTICES - len(keep)))
     rows = (v, planes, np.asarray(sizes, dtype=np.int32), np.asarray(face_verts, dtype=np.int32),
             np.asarray(h.edges, dtype=np.int32).reshape(-1, 2))
-    if len(_PACKED) > 65536:  # (a bound: hulls made and dropped by the thousand)
-        _PACKED.clear()
-    _PACKED[id(h)] = (h, rows)
     return rows
 
 

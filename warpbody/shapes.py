@@ -397,10 +397,14 @@ def _merged_faces(pts, qh):
     counter-clockwise seen from outside."""
     eq = qh.equations
     size = float(np.max(np.ptp(pts, axis=0)))
-    tol = 1e-6
-    # the test on plain floats (numpy calls on 3-vectors cost more than their arithmetic)
-    planes, neighbors = eq.tolist(), qh.neighbors.tolist()
-    cos_min, d_max = 1.0 - 0.5 * tol * tol, tol * size
+    # 1e-6 of the size, plus float32's rounding of coordinates as far from the origin as these
+    d_max = 1e-6 * size + 4e-7 * float(np.max(np.abs(pts)))
+    # the test on plain floats (numpy calls on 3-vectors cost more than their arithmetic): a
+    # neighbour joins when its normal is within d_max / size of the face's first triangle's and its
+    # corners lie within d_max of that triangle's plane (a plane's offset itself moves with the
+    # normal's rounding times the distance from the origin)
+    planes, neighbors, tris, P = eq.tolist(), qh.neighbors.tolist(), qh.simplices.tolist(), pts.tolist()
+    cos_min = 1.0 - 0.5 * (2.0 * d_max / size) ** 2
     group = [-1] * len(eq)
     faces = []
     for start in range(len(eq)):
@@ -414,7 +418,9 @@ def _merged_faces(pts, qh):
             for u in neighbors[t]:
                 if group[u] < 0:
                     pu = planes[u]  # coplanar with the face's first triangle
-                    if pu[0] * p0[0] + pu[1] * p0[1] + pu[2] * p0[2] > cos_min and abs(pu[3] - p0[3]) <= d_max:
+                    if pu[0] * p0[0] + pu[1] * p0[1] + pu[2] * p0[2] > cos_min and all(
+                            abs(P[i][0] * p0[0] + P[i][1] * p0[1] + P[i][2] * p0[2] + p0[3]) <= d_max
+                            for i in tris[u]):
                         group[u] = len(faces)
                         members.append(u)
                         stack.append(u)
@@ -427,8 +433,10 @@ def _merged_faces(pts, qh):
         t1 /= np.linalg.norm(t1)
         t2 = np.cross(n, t1)
         uv = np.stack([pts[verts] @ t1, pts[verts] @ t2], axis=1)
-        faces.append([int(verts[k]) for k in _convex_cycle(uv, tol * size)])
-    return [_outward(f, pts, eq[k]) if len(f) == 3 else f for k, f in zip(_face_starts(group), faces)]
+        faces.append([int(verts[k]) for k in _convex_cycle(uv, d_max)])
+    # a sliver narrower than the tolerance keeps two corners: no face (its neighbours hold its edges)
+    return [_outward(f, pts, eq[k]) if len(f) == 3 else f for k, f in zip(_face_starts(group), faces)
+            if len(f) >= 3]
 
 
 def _face_starts(group):

@@ -433,7 +433,7 @@ def _read(path):
         meta = json.loads(bytes(entries["meta"]).decode())
     except (KeyError, ValueError, UnicodeDecodeError) as e:
         raise InvalidArgumentError(f"{where}: corrupted (meta: {e})") from e
-    if header["version"] == 1:  # before hulls, a plane's type was 5
+    if header["version"] == 1 and "h/bodies/hull_index" not in entries:  # before hulls, a plane's type was 5
         st = entries.get("a/bodies/shape_type")
         if st is not None:
             entries["a/bodies/shape_type"] = np.where(st == 5, 6, st).astype(st.dtype)

@@ -239,12 +239,12 @@ def _body_rows(reader, desc, shapes):
                                        f"(warpbody has no compound shapes), found {len(cols)}")
         shape, offset, sd, centre = shapes[cols[0]]
         prim = reader.stage.GetPrimAtPath(p)
-        com = _center_of_mass(prim, shape, L * reader.world_scale(p))
+        local = np.array(sd.localPos, dtype=np.float64) * L  # the collider's origin in the body's frame
+        com = _center_of_mass(prim, shape, L * reader.world_scale(p), local + centre)
         if com is not None:  # honoured: the body's origin at the authored centre of mass
-            shape = _with_center_of_mass(shape, com)
+            shape = _with_center_of_mass(shape, com - local, centre)  # (in the collider's frame)
             offset, centre = np.asarray(shape.rotation, dtype=np.float64), np.asarray(shape.center, dtype=np.float64)
         pos, rot = reader.world_pose(p)
-        local = np.array(sd.localPos, dtype=np.float64) * L
         if np.any(centre != 0):  # the body's origin goes to the solid's centroid, wherever its prim is
             pos = pos + quat.rotate(rot, local + centre)
             local = np.zeros(3)
@@ -463,9 +463,9 @@ def _plane_from_mesh(stage, path, sd, L, time):
     return Plane(n, float(d.mean()))
 
 
-def _center_of_mass(prim, shape, L):
-    """The rigid body prim's MassAPI centerOfMass [m, in the prim's frame: ``L`` is the length unit
-    times the prim's world scale, as its colliders' lengths are] where warpbody honours it, else
+def _center_of_mass(prim, shape, L, own):
+    """The rigid body prim's MassAPI centerOfMass [m, in the body prim's frame: ``L`` is the length
+    unit times the prim's world scale, as its colliders' lengths are] where warpbody honours it, else
     None: on a hull (any authored finite value: (0, 0, 0) puts it at the prim's origin) and on a box
     (off its middle: the box becomes the hull of its corners). Elsewhere it warns (_warn_mass_frame)."""
     from pxr import UsdPhysics
@@ -477,16 +477,17 @@ def _center_of_mass(prim, shape, L):
     if v is None or not all(math.isfinite(x) for x in v):
         return None
     c = np.array(v, dtype=np.float64) * L
-    if isinstance(shape, Box) and np.max(np.abs(c)) < 1e-12:
-        return None  # a box's own centre
+    if isinstance(shape, Box) and np.max(np.abs(c - own)) <= 1e-12 * max(1.0, float(np.max(np.abs(own)))):
+        return None  # a box's own centre (``own``: where it is in the body's frame)
     return c
 
 
-def _with_center_of_mass(shape, com):
-    """``shape`` (a Box or a ConvexHull, in its prim's frame) with its centre of mass at ``com``."""
+def _with_center_of_mass(shape, com, centre):
+    """``shape`` (a Box centred at ``centre`` or a ConvexHull, in its collider's frame) with its
+    centre of mass at ``com`` (same frame)."""
     if isinstance(shape, Box):
         corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
-        return ConvexHull(corners * np.asarray(shape.half_extents), center_of_mass=com)
+        return ConvexHull(corners * np.asarray(shape.half_extents) + centre, center_of_mass=com)
     return ConvexHull(shape.points, center_of_mass=com)
 
 
