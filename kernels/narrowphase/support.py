@@ -123,6 +123,17 @@ def hull_feature(s: Convex, dl: wp.vec3):
 
 
 @wp.func
+def cap_polygon(r: float, y: float):
+    """The CAP_SIDES-gon inscribed in the circle of radius r at height y (a cylinder's cap, a
+    cone's base), in cyclic order."""
+    V = mat83()
+    for k in range(CAP_SIDES):
+        ang = float(k) * CAP_ANGLE
+        V[k] = wp.vec3(r * wp.cos(ang), y, r * wp.sin(ang))
+    return V
+
+
+@wp.func
 def support_feature(s: Convex, d: wp.vec3):
     """The feature of s's core that supports the unit direction d: (count, world vertices in cyclic
     order, feature code). Codes: box face 0-5, edge 6-17, vertex 18-25; cylinder cap 26-27, side
@@ -181,9 +192,7 @@ def support_feature(s: Convex, d: wp.vec3):
         cz = rad[2]
         sy = sgn(dl[1])
         if rr <= FEATURE_SIN:
-            for k in range(CAP_SIDES):
-                ang = float(k) * CAP_ANGLE
-                V[k] = wp.vec3(r * wp.cos(ang), sy * hh, r * wp.sin(ang))
+            V = cap_polygon(r, sy * hh)
             count = CAP_SIDES
             code = 26 + wp.where(sy > 0.0, 1, 0)
         elif wp.abs(dl[1]) <= FEATURE_SIN:
@@ -207,9 +216,7 @@ def support_feature(s: Convex, d: wp.vec3):
         rim = wp.vec3(r * cx, -0.5 * hh, r * cz)
         apex = wp.vec3(0.0, 1.5 * hh, 0.0)
         if dl[1] < 0.0 and rr <= FEATURE_SIN:
-            for k in range(CAP_SIDES):
-                ang = float(k) * CAP_ANGLE
-                V[k] = wp.vec3(r * wp.cos(ang), -0.5 * hh, r * wp.sin(ang))
+            V = cap_polygon(r, -0.5 * hh)
             count = CAP_SIDES
             code = 34
         elif wp.length(wp.cross(dl, side_n)) <= FEATURE_SIN and wp.dot(dl, side_n) > 0.0:
