@@ -1,4 +1,5 @@
-"""Convex hulls from points and from mesh files tumble onto uneven ground made of static hulls.
+"""Convex hulls from points and from mesh files, and compounds, tumble onto uneven ground made of
+static hulls.
 
     python examples/assets.py [--seconds 6] [--count 40] [--png PATH] [--size 640x480] [--usd PATH]
 
@@ -7,9 +8,10 @@ writes and reads the mesh file). The ground is ``wb.scenes.terrain``: a 6 x 6 m 
 terrain tiles, each the static convex hull of one cell (its four corners at their heights and four
 below), inside four low walls; onto it fall ``--count`` hulls thrown in turn: dice (cubes with their corners cut off),
 rocks (the hulls of random points), wedges, and a gem read from an OBJ file that trimesh wrote
-(an icosahedron). Printed at the end: how many came to rest, the deepest a vertex sank below its
-tile, and which faces the dice show. ``--usd`` writes the run (hulls as Mesh prims with
-physics:approximation "convexHull").
+(an icosahedron), and compounds (``wb.Compound``): dumbbells (two blocks on a bar) and hammers (a
+rock's hull for a head on a box handle). Printed at the end: how many came to rest, the deepest a
+vertex sank below its tile, and which faces the dice show. ``--usd`` writes the run (hulls as Mesh
+prims with physics:approximation "convexHull", a compound as a collider per child).
 """
 
 import os
@@ -47,6 +49,13 @@ def shapes(rng, folder):
     for j in range(3):
         pts = rng.normal(size=(14, 3)) * rng.uniform(0.06, 0.14, 3)
         kinds.append((f"rock{j}", wb.ConvexHull(pts), (0.5 + 0.1 * j, 0.45, 0.4)))
+    # (balls for weights would roll on for ever: there is no rolling friction, as in Bullet)
+    kinds.append(("dumbbell", wb.Compound([(wb.Box((0.16, 0.02, 0.02)), wb.Transform()),
+                                           (wb.Box((0.04, 0.07, 0.07)), wb.Transform((-0.2, 0, 0))),
+                                           (wb.Box((0.04, 0.07, 0.07)), wb.Transform((0.2, 0, 0)))]), (0.8, 0.8, 0.3)))
+    head = wb.ConvexHull(rng.normal(size=(12, 3)) * (0.06, 0.05, 0.05))
+    kinds.append(("hammer", wb.Compound([(head, wb.Transform((0.18, 0, 0))),
+                                         (wb.Box((0.14, 0.015, 0.02)), wb.Transform((0.0, 0, 0)))]), (0.6, 0.3, 0.7)))
     return kinds
 
 
@@ -77,7 +86,7 @@ def run(seconds=6.0, count=40, verbose=True, png=None, size=(640, 480), usd=None
     if verbose:
         resting = sum(b.is_sleeping or np.linalg.norm(b.linear_velocity) < 0.05 for _, b in thrown)
         faces = sorted({up_face(b) for name, b in thrown if name == "die"})
-        print(f"{len(thrown)} hulls on {len(tiles)} terrain tiles: {resting} at rest, deepest vertex "
+        print(f"{len(thrown)} hulls and compounds on {len(tiles)} terrain tiles: {resting} at rest, deepest vertex "
               f"{sink(thrown, surface) * 1000:.1f} mm below the ground, dice show faces {faces}")
     if png:
         cam = frame(*bounds(tiles), *size)
@@ -94,12 +103,22 @@ def up_face(body):
     return ("+" if up[k] > 0 else "-") + "xyz"[k]
 
 
+def points_of(shape):
+    """The corners of a shape in its body's frame: a hull's vertices, a box's, a compound's
+    children's."""
+    if isinstance(shape, wb.Compound):
+        return np.concatenate([wb.quat.rotate(q, points_of(s)) + p for s, p, q in shape.local_children])
+    if isinstance(shape, wb.ConvexHull):
+        return np.asarray(shape.vertices)
+    return np.array([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * np.asarray(shape.half_extents)
+
+
 def sink(thrown, surface):
-    """[m] the deepest any thrown hull's vertex lies below the ground's surface under it (> 0: sunk)."""
+    """[m] the deepest any thrown body's surface point lies below the ground's surface under it (> 0: sunk)."""
     deepest = 0.0
     for _, b in thrown:
         r = np.array([wb.quat.rotate(b.rotation, e) for e in np.eye(3)]).T
-        v = np.asarray(b.shape.vertices) @ r.T + b.position
+        v = points_of(b.shape) @ r.T + b.position
         inside = np.all(np.abs(v[:, [0, 2]]) < TERRAIN_HALF, axis=1)
         if np.any(inside):
             deepest = max(deepest, float(np.max(surface(v[inside, 0], v[inside, 2]) - v[inside, 1])))
@@ -109,7 +128,7 @@ def sink(thrown, surface):
 def parser():
     ap = _parser(__doc__)
     ap.add_argument("--seconds", type=float, default=6.0, help="simulated time [s] (default 6)")
-    ap.add_argument("--count", type=int, default=40, help="hulls to throw (default 40)")
+    ap.add_argument("--count", type=int, default=40, help="hulls and compounds to throw (default 40)")
     ap.add_argument("--usd", metavar="PATH", help="write the run as a USD file")
     add_image_options(ap)
     return ap

@@ -25,11 +25,15 @@ query the tree once (``mark_neighbours``) to mark their neighbours. What a row d
 awake states, filters, joint links, planes) is the same then, so a kept row equals the row a
 query would find now; the host makes every row be found again when it changes bodies, filters or
 links, or restores a snapshot (``requery_all``), and the device does when most bodies changed.
+
+In a world with compounds the rows are still rows of bodies; the dense list then holds a pair per
+pair of children (``count_child_pairs``, ``compact_child_pairs``), each with its own manifold.
 """
 
 import warp as wp
 
 from .common import SHAPE_NONE, SHAPE_PLANE, shape_bounding_radius, shape_world_aabb, block_begin, block_end
+from .hulls import HullArrays, body_child_count
 
 FAR_AWAY = wp.constant(1.0e7)
 
@@ -593,6 +597,20 @@ def find_pairs(
         row_count[i] = c
 
 
+@wp.func
+def publish_pair_count(row_offset: wp.array(dtype=int), row_sizes: wp.array(dtype=int), pair_capacity: int,
+                       requery_all: wp.array(dtype=int), pair_count: wp.array(dtype=int),
+                       pair_overflow: wp.array(dtype=int)):
+    """The list's length from the scan of the rows' sizes (capped at the capacity, the need past it
+    recorded for the host to grow), and the rows all found."""
+    nb = row_sizes.shape[0]
+    total = row_offset[nb - 1] + row_sizes[nb - 1]
+    pair_count[0] = wp.min(total, pair_capacity)
+    if total > pair_capacity:
+        pair_overflow[0] = total
+    requery_all[0] = 0
+
+
 @wp.kernel
 def compact_pairs(
     # in:
@@ -611,20 +629,17 @@ def compact_pairs(
     # out:
     requery_all: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
+    pair_children: wp.array(dtype=wp.vec2i),
     pair_margin: wp.array(dtype=float),
     pair_count: wp.array(dtype=int),
     pair_overflow: wp.array(dtype=int),
 ):
     """Rows → dense pairs (ordered by owner), each with its speculative distance for this step
-    (what the two bodies can close in it). row_offset is the exclusive scan of row_count over
-    every slot; only awake bodies have rows."""
+    (what the two bodies can close in it), between the bodies' own shapes (children (0, 0): a world
+    without compounds). row_offset is the exclusive scan of row_count over every slot; only awake
+    bodies have rows."""
     if wp.tid() == 0:
-        nb = row_count.shape[0]
-        total = row_offset[nb - 1] + row_count[nb - 1]
-        pair_count[0] = wp.min(total, pair_capacity)
-        if total > pair_capacity:
-            pair_overflow[0] = total
-        requery_all[0] = 0
+        publish_pair_count(row_offset, row_count, pair_capacity, requery_all, pair_count, pair_overflow)
     h = dt[0]
     na = awake_count[0]
     for k in range(block_begin(wp.tid(), na, stride), block_end(wp.tid(), na, stride)):
@@ -637,4 +652,84 @@ def compact_pairs(
             if q < pair_capacity:
                 j = row_pairs[i * row_capacity + c]
                 pairs[q] = wp.vec2i(i, j)
+                pair_children[q] = wp.vec2i(0, 0)
                 pair_margin[q] = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
+
+@wp.kernel
+def count_child_pairs(
+    # in:
+    stride: int,
+    row_capacity: int,
+    row_pairs: wp.array(dtype=int),
+    row_count: wp.array(dtype=int),
+    # bodies:
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    hulls: HullArrays,
+    # out:
+    row_child_pairs: wp.array(dtype=int),
+):
+    """Where a world has compounds: the pairs of children in each slot's row (a compound's children
+    times its partner's, 1 for two plain shapes; 0 for a slot without a row), which the scan
+    turns into the rows' places in the pair list."""
+    for i in range(block_begin(wp.tid(), row_count.shape[0], stride), block_end(wp.tid(), row_count.shape[0], stride)):
+        n = row_count[i]
+        total = int(0)
+        if n > 0:
+            ni = body_child_count(hulls, body_shape_type[i], body_shape_params[i])
+            for c in range(n):
+                j = row_pairs[i * row_capacity + c]
+                total += ni * body_child_count(hulls, body_shape_type[j], body_shape_params[j])
+        row_child_pairs[i] = total
+
+
+@wp.kernel
+def compact_child_pairs(
+    # in:
+    stride: int,
+    row_capacity: int,
+    pair_capacity: int,
+    dt: wp.array(dtype=float),
+    speculative_distance: float,
+    awake_count: wp.array(dtype=int),
+    awake_list: wp.array(dtype=int),
+    row_pairs: wp.array(dtype=int),
+    row_count: wp.array(dtype=int),
+    row_child_pairs: wp.array(dtype=int),
+    row_offset: wp.array(dtype=int),
+    # bodies:
+    body_linear_velocity: wp.array(dtype=wp.vec3),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    hulls: HullArrays,
+    # out:
+    requery_all: wp.array(dtype=int),
+    pairs: wp.array(dtype=wp.vec2i),
+    pair_children: wp.array(dtype=wp.vec2i),
+    pair_margin: wp.array(dtype=float),
+    pair_count: wp.array(dtype=int),
+    pair_overflow: wp.array(dtype=int),
+):
+    """compact_pairs where a world has compounds: each body pair becomes one pair per pair of
+    children (a's child, b's child; Bullet's compound algorithm gives each its own manifold), in
+    row order, children in order. row_offset is the exclusive scan of row_child_pairs."""
+    if wp.tid() == 0:
+        publish_pair_count(row_offset, row_child_pairs, pair_capacity, requery_all, pair_count, pair_overflow)
+    h = dt[0]
+    na = awake_count[0]
+    for k in range(block_begin(wp.tid(), na, stride), block_end(wp.tid(), na, stride)):
+        i = awake_list[k]
+        q = row_offset[i]
+        vi = body_linear_velocity[i]
+        ni = body_child_count(hulls, body_shape_type[i], body_shape_params[i])
+        for c in range(row_count[i]):
+            j = row_pairs[i * row_capacity + c]
+            nj = body_child_count(hulls, body_shape_type[j], body_shape_params[j])
+            margin = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
+            for ca in range(ni):
+                for cb in range(nj):
+                    if q < pair_capacity:
+                        pairs[q] = wp.vec2i(i, j)
+                        pair_children[q] = wp.vec2i(ca, cb)
+                        pair_margin[q] = margin
+                    q += 1

@@ -15,6 +15,10 @@ convex hull    5     half extents of a box about the centroid that     [m]
                      holds the hull, its row in the world's hulls
                      (kernels/hulls.py): the vertices live there
 plane          6     unit normal (nx, ny, nz), offset d: n·x = d        [m]
+compound       7     half extents of a box about the body's origin     [m]
+                     (the children's centre of mass) that holds every
+                     child, its row in the world's compounds
+                     (kernels/hulls.py): the children live there
 (free slot)    -1    unused
 =============  ====  =====================================================
 """
@@ -28,7 +32,8 @@ SHAPE_CAPSULE = wp.constant(2)
 SHAPE_CYLINDER = wp.constant(3)
 SHAPE_CONE = wp.constant(4)
 SHAPE_HULL = wp.constant(5)
-SHAPE_PLANE = wp.constant(6)  # the last kind: a pair's routine takes its shapes in kind order
+SHAPE_PLANE = wp.constant(6)  # the pair table's last kind: a pair's routine takes its shapes in kind order
+SHAPE_COMPOUND = wp.constant(7)  # never in the pair table: its children are (kernels/narrowphase/dispatch.py)
 
 # A plane's AABB is clamped to this half size so that the broadphase tree stays finite.
 PLANE_EXTENT = wp.constant(1.0e5)
@@ -115,8 +120,8 @@ def quat_slerp(a: wp.quat, b: wp.quat, t: float):
 @wp.func
 def shape_bounding_radius(shape_type: int, params: wp.vec4):
     """Radius [m] of the smallest sphere about the shape's origin that holds it (0 for a plane; a
-    hull's box's, which holds it)."""
-    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL:
+    hull's or a compound's box's, which holds it)."""
+    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL or shape_type == SHAPE_COMPOUND:
         return wp.length(wp.vec3(params[0], params[1], params[2]))
     if shape_type == SHAPE_SPHERE:
         return params[0]
@@ -160,7 +165,7 @@ def centred_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
     ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
     ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
     az = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))
-    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL:  # a hull: its box's
+    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL or shape_type == SHAPE_COMPOUND:  # its box's
         return wp.vec3(
             wp.abs(ax[0]) * params[0] + wp.abs(ay[0]) * params[1] + wp.abs(az[0]) * params[2],
             wp.abs(ax[1]) * params[0] + wp.abs(ay[1]) * params[1] + wp.abs(az[1]) * params[2],
@@ -198,19 +203,23 @@ def block_end(t: int, n: int, threads: int):
 
 
 @wp.func
-def find_previous_pair(a: int, b: int, prev_row_offset: wp.array(dtype=int), prev_row_count: wp.array(dtype=int),
-                       prev_pairs: wp.array(dtype=wp.vec2i)):
-    """Slot of last step's pair of bodies a and b, or -1. A pair lives in its owner's broadphase
-    row, and the owner may have been either body, so both rows are searched."""
+def find_previous_pair(a: int, b: int, children: wp.vec2i, prev_row_offset: wp.array(dtype=int),
+                       prev_row_count: wp.array(dtype=int), prev_pairs: wp.array(dtype=wp.vec2i),
+                       prev_pair_children: wp.array(dtype=wp.vec2i)):
+    """Slot of last step's pair of bodies a and b between the same children (a's, b's), or -1. A
+    pair lives in its owner's broadphase row, and the owner may have been either body, so both
+    rows are searched."""
     for side in range(2):
         owner = a
         other = b
+        kids = children
         if side == 1:
             owner = b
             other = a
+            kids = wp.vec2i(children[1], children[0])
         start = prev_row_offset[owner]
         for q in range(start, start + prev_row_count[owner]):
             pq = prev_pairs[q]
-            if pq[0] == owner and pq[1] == other:
+            if pq[0] == owner and pq[1] == other and prev_pair_children[q] == kids:
                 return q
     return -1

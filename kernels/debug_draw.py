@@ -21,9 +21,9 @@ plane           2 G        0     3       1        a G × G grid around the point
 import warp as wp
 
 from . import joints as joint_kernels
-from .hulls import HullArrays
+from .hulls import HullArrays, body_child, body_child_count
 from .common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE,
-                     SHAPE_SPHERE,
+                     SHAPE_SPHERE, SHAPE_COMPOUND,
                      block_begin, block_end, shape_world_aabb)
 
 # Bullet's btIDebugDraw::DebugDrawModes
@@ -48,47 +48,63 @@ DISABLE_SIMULATION = wp.constant(5)
 
 
 @wp.func
+def shape_wire_lines(t: int, p: wp.vec4, hulls: HullArrays):
+    """Lines of a shape's wireframe (not a compound's: its children's)."""
+    if t == SHAPE_BOX:
+        return 12
+    if t == SHAPE_SPHERE:
+        return 3 * CIRCLE_SEGMENTS
+    if t == SHAPE_CAPSULE:
+        return 4 * CIRCLE_SEGMENTS + 4
+    if t == SHAPE_CYLINDER:
+        return 2 * CIRCLE_SEGMENTS + 4
+    if t == SHAPE_CONE:
+        return CIRCLE_SEGMENTS + 4
+    if t == SHAPE_HULL:
+        return hulls.edge_span[int(p[3])][1]
+    if t == SHAPE_PLANE:
+        return 2 * PLANE_GRID_LINES
+    return 0
+
+
+@wp.func
+def shape_normal_lines(t: int, p: wp.vec4, hulls: HullArrays):
+    """Lines of a shape's face normals (not a compound's: its children's)."""
+    if t == SHAPE_BOX:
+        return 6
+    if t == SHAPE_CYLINDER:
+        return 2
+    if t == SHAPE_CONE:
+        return 1
+    if t == SHAPE_HULL:
+        return hulls.span[int(p[3])][3]
+    if t == SHAPE_PLANE:
+        return 1
+    return 0
+
+
+@wp.func
 def body_line_count(flags: int, t: int, p: wp.vec4, hulls: HullArrays):
     if t == SHAPE_NONE:
         return 0
     n = int(0)
-    if (flags & DBG_DRAW_WIREFRAME) != 0:
-        if t == SHAPE_BOX:
-            n += 12
-        elif t == SHAPE_SPHERE:
-            n += 3 * CIRCLE_SEGMENTS
-        elif t == SHAPE_CAPSULE:
-            n += 4 * CIRCLE_SEGMENTS + 4
-        elif t == SHAPE_CYLINDER:
-            n += 2 * CIRCLE_SEGMENTS + 4
-        elif t == SHAPE_CONE:
-            n += CIRCLE_SEGMENTS + 4
-        elif t == SHAPE_HULL:
-            n += hulls.edge_span[int(p[3])][1]
-        elif t == SHAPE_PLANE:
-            n += 2 * PLANE_GRID_LINES
+    for c in range(body_child_count(hulls, t, p)):  # a compound: its children's
+        kc, pc, xc, qc = body_child(hulls, t, p, c)
+        if (flags & DBG_DRAW_WIREFRAME) != 0:
+            n += shape_wire_lines(kc, pc, hulls)
+        if (flags & DBG_DRAW_NORMALS) != 0:
+            n += shape_normal_lines(kc, pc, hulls)
     if (flags & DBG_DRAW_AABB) != 0 and t != SHAPE_PLANE:
         n += 12
     if (flags & DBG_DRAW_FRAMES) != 0:
         n += 3
-    if (flags & DBG_DRAW_NORMALS) != 0:
-        if t == SHAPE_BOX:
-            n += 6
-        elif t == SHAPE_CYLINDER:
-            n += 2
-        elif t == SHAPE_CONE:
-            n += 1
-        elif t == SHAPE_HULL:
-            n += hulls.span[int(p[3])][3]
-        elif t == SHAPE_PLANE:
-            n += 1
     return n
 
 
 @wp.func
 def body_size(t: int, p: wp.vec4):
     """The shape's largest half extent in its own frame [m]; 0 for a plane (unbounded)."""
-    if t == SHAPE_BOX or t == SHAPE_HULL:  # a hull: its box's
+    if t == SHAPE_BOX or t == SHAPE_HULL or t == SHAPE_COMPOUND:  # its box's
         return wp.max(wp.max(p[0], p[1]), p[2])
     if t == SHAPE_SPHERE:
         return p[0]
@@ -106,7 +122,7 @@ def frame_lengths(t: int, p: wp.vec4):
     """Lengths of a body's frame axes x, y, z: FRAME_SCALE × the shape's half extent along each
     local axis, so that half of every axis lies outside the shape whatever the body's size (a unit
     box gets 2 m axes, a ground box of half height 1 a 2 m y axis); FRAME_LENGTH each for a plane."""
-    if t == SHAPE_BOX or t == SHAPE_HULL:  # a hull: its box's
+    if t == SHAPE_BOX or t == SHAPE_HULL or t == SHAPE_COMPOUND:  # its box's
         return FRAME_SCALE * wp.vec3(p[0], p[1], p[2])
     if t == SHAPE_SPHERE:
         return FRAME_SCALE * wp.vec3(p[0], p[0], p[0])
@@ -204,6 +220,110 @@ def count_body_lines(
         line_count[i] = body_line_count(flags, body_shape_type[i], body_shape_params[i], hulls)
 
 
+@wp.func
+def put_wireframe(k: int, t: int, p: wp.vec4, x: wp.vec3, q: wp.quat, c: wp.vec3, hulls: HullArrays,
+                 starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3), colors: wp.array(dtype=wp.vec3)):
+    """A shape's wireframe (shape_wire_lines of them) from line k on; returns the next line."""
+    ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
+    ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
+    az = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))
+    pi = wp.pi
+    S = CIRCLE_SEGMENTS
+    if t == SHAPE_BOX:
+        k = put_box(k, x, ax * p[0], ay * p[1], az * p[2], c, starts, ends, colors)
+    elif t == SHAPE_SPHERE:
+        k = put_arc(k, x, ax, ay, p[0], 0.0, 2.0 * pi, S, c, starts, ends, colors)
+        k = put_arc(k, x, ay, az, p[0], 0.0, 2.0 * pi, S, c, starts, ends, colors)
+        k = put_arc(k, x, az, ax, p[0], 0.0, 2.0 * pi, S, c, starts, ends, colors)
+    elif t == SHAPE_CAPSULE or t == SHAPE_CYLINDER:
+        r = p[0]
+        h = p[1]
+        top = x + ay * h
+        bottom = x - ay * h
+        k = put_arc(k, top, az, ax, r, 0.0, 2.0 * pi, S, c, starts, ends, colors)
+        k = put_arc(k, bottom, az, ax, r, 0.0, 2.0 * pi, S, c, starts, ends, colors)
+        k = put_line(k, top + ax * r, bottom + ax * r, c, starts, ends, colors)
+        k = put_line(k, top - ax * r, bottom - ax * r, c, starts, ends, colors)
+        k = put_line(k, top + az * r, bottom + az * r, c, starts, ends, colors)
+        k = put_line(k, top - az * r, bottom - az * r, c, starts, ends, colors)
+        if t == SHAPE_CAPSULE:  # a half circle over each cap in the x-y and z-y planes
+            k = put_arc(k, top, ax, ay, r, 0.0, pi, S // 2, c, starts, ends, colors)
+            k = put_arc(k, top, az, ay, r, 0.0, pi, S // 2, c, starts, ends, colors)
+            k = put_arc(k, bottom, ax, ay, r, pi, 2.0 * pi, S // 2, c, starts, ends, colors)
+            k = put_arc(k, bottom, az, ay, r, pi, 2.0 * pi, S // 2, c, starts, ends, colors)
+    elif t == SHAPE_CONE:  # the base circle and four lines up to the apex
+        r = p[0]
+        base = x - ay * (0.5 * p[1])
+        apex = x + ay * (1.5 * p[1])
+        k = put_arc(k, base, az, ax, r, 0.0, 2.0 * pi, S, c, starts, ends, colors)
+        k = put_line(k, base + ax * r, apex, c, starts, ends, colors)
+        k = put_line(k, base - ax * r, apex, c, starts, ends, colors)
+        k = put_line(k, base + az * r, apex, c, starts, ends, colors)
+        k = put_line(k, base - az * r, apex, c, starts, ends, colors)
+    elif t == SHAPE_HULL:  # its edges
+        sp = hulls.span[int(p[3])]
+        es = hulls.edge_span[int(p[3])]
+        for ie in range(es[0], es[0] + es[1]):
+            ev = hulls.edge[ie]
+            k = put_line(k, x + wp.quat_rotate(q, hulls.vertex[sp[0] + ev[0]]),
+                         x + wp.quat_rotate(q, hulls.vertex[sp[0] + ev[1]]), c, starts, ends, colors)
+    elif t == SHAPE_PLANE:
+        f = plane_frame(p, x, q)
+        n = f[0]
+        o = f[1]
+        t1 = f[2]
+        t2 = wp.cross(n, t1)
+        L = PLANE_GRID_HALF
+        for g in range(PLANE_GRID_LINES):
+            s = -L + 2.0 * L * float(g) / float(PLANE_GRID_LINES - 1)
+            k = put_line(k, o + t1 * s - t2 * L, o + t1 * s + t2 * L, c, starts, ends, colors)
+            k = put_line(k, o + t2 * s - t1 * L, o + t2 * s + t1 * L, c, starts, ends, colors)
+    return k
+
+
+@wp.func
+def put_normals(k: int, t: int, p: wp.vec4, x: wp.vec3, q: wp.quat, c: wp.vec3, hulls: HullArrays,
+                 starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3), colors: wp.array(dtype=wp.vec3)):
+    """A shape's face normals (shape_normal_lines of them), yellow, from line k on."""
+    ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
+    ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
+    az = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))
+    yellow = wp.vec3(1.0, 1.0, 0.0)
+    if t == SHAPE_BOX:
+        for a in range(3):
+            e = wp.vec3(ax)
+            if a == 1:
+                e = ay
+            elif a == 2:
+                e = az
+            for sgn in range(2):
+                s = 1.0 - 2.0 * float(sgn)
+                fc = x + e * (s * p[a])
+                k = put_line(k, fc, fc + e * (s * NORMAL_LENGTH), yellow, starts, ends, colors)
+    elif t == SHAPE_CYLINDER:
+        k = put_line(k, x + ay * p[1], x + ay * (p[1] + NORMAL_LENGTH), yellow, starts, ends, colors)
+        k = put_line(k, x - ay * p[1], x - ay * (p[1] + NORMAL_LENGTH), yellow, starts, ends, colors)
+    elif t == SHAPE_CONE:  # the base's
+        fc = x - ay * (0.5 * p[1])
+        k = put_line(k, fc, fc - ay * NORMAL_LENGTH, yellow, starts, ends, colors)
+    elif t == SHAPE_HULL:  # each face's, from the middle of its contact polygon
+        sp = hulls.span[int(p[3])]
+        for jf in range(sp[2], sp[2] + sp[3]):
+            fv = hulls.face_vertex[jf]
+            m = hulls.face_size[jf]
+            fc = wp.vec3(0.0)
+            for j in range(m):
+                fc += hulls.vertex[sp[0] + fv[j]]
+            fc = x + wp.quat_rotate(q, fc / float(m))
+            pl = hulls.face_plane[jf]
+            fn = wp.quat_rotate(q, wp.vec3(pl[0], pl[1], pl[2]))
+            k = put_line(k, fc, fc + fn * NORMAL_LENGTH, yellow, starts, ends, colors)
+    elif t == SHAPE_PLANE:
+        f = plane_frame(p, x, q)
+        k = put_line(k, f[1], f[1] + f[0] * NORMAL_LENGTH, yellow, starts, ends, colors)
+    return k
+
+
 @wp.kernel
 def write_body_lines(
     # in:
@@ -236,102 +356,25 @@ def write_body_lines(
         ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
         az = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))
         c = activation_color(body_activation_state[i], body_inv_mass[i])
-        pi = wp.pi
-        S = CIRCLE_SEGMENTS
         # the AABB first: drawn in order, the wireframe's activation color stays on top where they meet
         if (flags & DBG_DRAW_AABB) != 0 and t != SHAPE_PLANE:
             offset, half = shape_world_aabb(t, p, q)
             k = put_box(k, x + offset, wp.vec3(half[0], 0.0, 0.0), wp.vec3(0.0, half[1], 0.0), wp.vec3(0.0, 0.0, half[2]),
                         wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
+        nc = body_child_count(hulls, t, p)  # a compound: each child at its pose
         if (flags & DBG_DRAW_WIREFRAME) != 0:
-            if t == SHAPE_BOX:
-                k = put_box(k, x, ax * p[0], ay * p[1], az * p[2], c, starts, ends, colors)
-            elif t == SHAPE_SPHERE:
-                k = put_arc(k, x, ax, ay, p[0], 0.0, 2.0 * pi, S, c, starts, ends, colors)
-                k = put_arc(k, x, ay, az, p[0], 0.0, 2.0 * pi, S, c, starts, ends, colors)
-                k = put_arc(k, x, az, ax, p[0], 0.0, 2.0 * pi, S, c, starts, ends, colors)
-            elif t == SHAPE_CAPSULE or t == SHAPE_CYLINDER:
-                r = p[0]
-                h = p[1]
-                top = x + ay * h
-                bottom = x - ay * h
-                k = put_arc(k, top, az, ax, r, 0.0, 2.0 * pi, S, c, starts, ends, colors)
-                k = put_arc(k, bottom, az, ax, r, 0.0, 2.0 * pi, S, c, starts, ends, colors)
-                k = put_line(k, top + ax * r, bottom + ax * r, c, starts, ends, colors)
-                k = put_line(k, top - ax * r, bottom - ax * r, c, starts, ends, colors)
-                k = put_line(k, top + az * r, bottom + az * r, c, starts, ends, colors)
-                k = put_line(k, top - az * r, bottom - az * r, c, starts, ends, colors)
-                if t == SHAPE_CAPSULE:  # a half circle over each cap in the x-y and z-y planes
-                    k = put_arc(k, top, ax, ay, r, 0.0, pi, S // 2, c, starts, ends, colors)
-                    k = put_arc(k, top, az, ay, r, 0.0, pi, S // 2, c, starts, ends, colors)
-                    k = put_arc(k, bottom, ax, ay, r, pi, 2.0 * pi, S // 2, c, starts, ends, colors)
-                    k = put_arc(k, bottom, az, ay, r, pi, 2.0 * pi, S // 2, c, starts, ends, colors)
-            elif t == SHAPE_CONE:  # the base circle and four lines up to the apex
-                r = p[0]
-                base = x - ay * (0.5 * p[1])
-                apex = x + ay * (1.5 * p[1])
-                k = put_arc(k, base, az, ax, r, 0.0, 2.0 * pi, S, c, starts, ends, colors)
-                k = put_line(k, base + ax * r, apex, c, starts, ends, colors)
-                k = put_line(k, base - ax * r, apex, c, starts, ends, colors)
-                k = put_line(k, base + az * r, apex, c, starts, ends, colors)
-                k = put_line(k, base - az * r, apex, c, starts, ends, colors)
-            elif t == SHAPE_HULL:  # its edges
-                sp = hulls.span[int(p[3])]
-                es = hulls.edge_span[int(p[3])]
-                for ie in range(es[0], es[0] + es[1]):
-                    ev = hulls.edge[ie]
-                    k = put_line(k, x + wp.quat_rotate(q, hulls.vertex[sp[0] + ev[0]]),
-                                 x + wp.quat_rotate(q, hulls.vertex[sp[0] + ev[1]]), c, starts, ends, colors)
-            elif t == SHAPE_PLANE:
-                f = plane_frame(p, x, q)
-                n = f[0]
-                o = f[1]
-                t1 = f[2]
-                t2 = wp.cross(n, t1)
-                L = PLANE_GRID_HALF
-                for g in range(PLANE_GRID_LINES):
-                    s = -L + 2.0 * L * float(g) / float(PLANE_GRID_LINES - 1)
-                    k = put_line(k, o + t1 * s - t2 * L, o + t1 * s + t2 * L, c, starts, ends, colors)
-                    k = put_line(k, o + t2 * s - t1 * L, o + t2 * s + t1 * L, c, starts, ends, colors)
+            for ch in range(nc):
+                kc, pc, xc, qc = body_child(hulls, t, p, ch)
+                k = put_wireframe(k, kc, pc, x + wp.quat_rotate(q, xc), q * qc, c, hulls, starts, ends, colors)
         if (flags & DBG_DRAW_FRAMES) != 0:
             fl = frame_lengths(t, p)
             k = put_line(k, x, x + ax * fl[0], wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
             k = put_line(k, x, x + ay * fl[1], wp.vec3(0.0, 1.0, 0.0), starts, ends, colors)
             k = put_line(k, x, x + az * fl[2], wp.vec3(0.0, 0.0, 1.0), starts, ends, colors)
         if (flags & DBG_DRAW_NORMALS) != 0:
-            yellow = wp.vec3(1.0, 1.0, 0.0)
-            if t == SHAPE_BOX:
-                for a in range(3):
-                    e = wp.vec3(ax)
-                    if a == 1:
-                        e = ay
-                    elif a == 2:
-                        e = az
-                    for sgn in range(2):
-                        s = 1.0 - 2.0 * float(sgn)
-                        fc = x + e * (s * p[a])
-                        k = put_line(k, fc, fc + e * (s * NORMAL_LENGTH), yellow, starts, ends, colors)
-            elif t == SHAPE_CYLINDER:
-                k = put_line(k, x + ay * p[1], x + ay * (p[1] + NORMAL_LENGTH), yellow, starts, ends, colors)
-                k = put_line(k, x - ay * p[1], x - ay * (p[1] + NORMAL_LENGTH), yellow, starts, ends, colors)
-            elif t == SHAPE_CONE:  # the base's
-                fc = x - ay * (0.5 * p[1])
-                k = put_line(k, fc, fc - ay * NORMAL_LENGTH, yellow, starts, ends, colors)
-            elif t == SHAPE_HULL:  # each face's, from the middle of its contact polygon
-                sp = hulls.span[int(p[3])]
-                for jf in range(sp[2], sp[2] + sp[3]):
-                    fv = hulls.face_vertex[jf]
-                    m = hulls.face_size[jf]
-                    fc = wp.vec3(0.0)
-                    for j in range(m):
-                        fc += hulls.vertex[sp[0] + fv[j]]
-                    fc = x + wp.quat_rotate(q, fc / float(m))
-                    pl = hulls.face_plane[jf]
-                    fn = wp.quat_rotate(q, wp.vec3(pl[0], pl[1], pl[2]))
-                    k = put_line(k, fc, fc + fn * NORMAL_LENGTH, yellow, starts, ends, colors)
-            elif t == SHAPE_PLANE:
-                f = plane_frame(p, x, q)
-                k = put_line(k, f[1], f[1] + f[0] * NORMAL_LENGTH, yellow, starts, ends, colors)
+            for ch in range(nc):
+                kc, pc, xc, qc = body_child(hulls, t, p, ch)
+                k = put_normals(k, kc, pc, x + wp.quat_rotate(q, xc), q * qc, c, hulls, starts, ends, colors)
 
 
 @wp.kernel

@@ -1,5 +1,13 @@
-"""Convex hulls on the device: one world's hulls packed in flat arrays (``HullArrays``), and the
-hull's support function, supporting features and ray test.
+"""Convex hulls and compounds on the device: one world's hulls and compound children packed in flat
+arrays (``HullArrays``, which the narrowphase, rays, rendering and drawing all take), the hull's
+support function, supporting features and ray test, and a body's children (``body_child``).
+
+A compound body's ``shape_params`` are (hx, hy, hz, compound index): a box about the body's origin
+(the children's centre of mass) that holds every child, and the compound's row in
+``HullArrays.compound_span``; each child is a convex shape (never a plane or a compound) with its
+own type, params (a hull child's row in the hulls) and pose in the body's frame. Every other body
+is its own single child (``body_child_count`` 1), so a stage that loops over a body's children
+treats every body alike.
 
 A hull body's ``shape_params`` are (hx, hy, hz, hull index): the half extents of a box about the
 body's origin (the hull's centroid, axes its principal axes) that holds every vertex, and the row
@@ -17,6 +25,8 @@ two features far apart may share a code (a warm start then starts from the other
 """
 
 import warp as wp
+
+from .common import SHAPE_COMPOUND
 
 wp.set_module_options({"enable_backward": False})
 
@@ -38,6 +48,29 @@ class HullArrays:
     face_size: wp.array(dtype=int)  # vertices of the face's contact polygon (<= HULL_FACE_VERTICES)
     face_vertex: wp.array(dtype=hull_face8)  # their indices within the hull, in cyclic order
     edge: wp.array(dtype=wp.vec2i)  # each edge's two vertex indices within the hull
+    compound_span: wp.array(dtype=wp.vec2i)  # per compound: first child, child count
+    child_type: wp.array(dtype=int)  # per child: its shape type (kernels/common.py)
+    child_params: wp.array(dtype=wp.vec4)  # its params (a hull child's with its hull row)
+    child_position: wp.array(dtype=wp.vec3)  # [m] its origin in the compound body's frame
+    child_rotation: wp.array(dtype=wp.quat)  # its rotation in the body's frame
+
+
+@wp.func
+def body_child_count(h: HullArrays, shape_type: int, params: wp.vec4):
+    """Children of a body: a compound's, 1 for every other shape."""
+    if shape_type == SHAPE_COMPOUND:
+        return h.compound_span[int(params[3])][1]
+    return 1
+
+
+@wp.func
+def body_child(h: HullArrays, shape_type: int, params: wp.vec4, child: int):
+    """(type, params, position, rotation in the body's frame) of a body's child: the body's own
+    shape at its origin unless it is a compound."""
+    if shape_type == SHAPE_COMPOUND:
+        c = h.compound_span[int(params[3])][0] + child
+        return h.child_type[c], h.child_params[c], h.child_position[c], h.child_rotation[c]
+    return shape_type, params, wp.vec3(0.0), wp.quat_identity()
 
 
 @wp.func

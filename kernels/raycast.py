@@ -29,9 +29,9 @@ nx + ny + nz cell steps, a cell's candidates by its count. A ray whose float32 l
 
 import warp as wp
 
-from .hulls import HullArrays, ray_hull
+from .hulls import HullArrays, body_child, body_child_count, ray_hull
 from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE, \
-    SHAPE_SPHERE, \
+    SHAPE_SPHERE, SHAPE_COMPOUND, \
     block_begin, block_end, shape_bounding_radius, shape_world_aabb
 
 # AABB padding [m]: keeps a ray grazing a face from being culled by float rounding in the tree
@@ -241,7 +241,16 @@ def ray_body(a: wp.vec3, u: wp.vec3, x: wp.vec3, q: wp.quat, shape_type: int, p:
     """World ray (origin a, unit u) against a posed shape: distance and world normal."""
     ol = wp.quat_rotate_inv(q, a - x)
     ul = wp.quat_rotate_inv(q, u)
-    r = ray_shape(shape_type, p, ol, ul, hulls)
+    r = miss()
+    if shape_type == SHAPE_COMPOUND:  # the first child hit (each in its own frame)
+        for c in range(body_child_count(hulls, shape_type, p)):
+            kc, pc, xc, qc = body_child(hulls, shape_type, p, c)
+            rc = ray_shape(kc, pc, wp.quat_rotate_inv(qc, ol - xc), wp.quat_rotate_inv(qc, ul), hulls)
+            if rc[0] >= 0.0 and (r[0] < 0.0 or rc[0] < r[0]):
+                nc = wp.quat_rotate(qc, wp.vec3(rc[1], rc[2], rc[3]))
+                r = wp.vec4(rc[0], nc[0], nc[1], nc[2])
+    else:
+        r = ray_shape(shape_type, p, ol, ul, hulls)
     if r[0] < 0.0:
         return r
     n = wp.quat_rotate(q, wp.vec3(r[1], r[2], r[3]))

@@ -23,9 +23,9 @@ the eye's foot on the plane, built per frame.
 
 import warp as wp
 
-from .hulls import HullArrays, hull_contains
+from .hulls import HullArrays, body_child, body_child_count, hull_contains
 from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE, \
-    SHAPE_SPHERE, \
+    SHAPE_SPHERE, SHAPE_COMPOUND, \
     block_begin, block_end
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
@@ -48,16 +48,19 @@ HULL_MESHES = wp.constant(7)  # a hull's mesh: HULL_MESHES + its row (warpbody/r
 
 
 @wp.func
-def mesh_of(t: int, p: wp.vec4):
-    """The body's mesh in the library: its shape type's unit mesh, a hull's own."""
+def mesh_of(t: int, p: wp.vec4, compound_meshes: int):
+    """The body's mesh in the library: its shape type's unit mesh, a hull's own, a compound's own
+    (its children's meshes in its frame, from ``compound_meshes`` on, after the hulls')."""
     if t == SHAPE_HULL:
         return HULL_MESHES + int(p[3])
+    if t == SHAPE_COMPOUND:
+        return compound_meshes + int(p[3])
     return t
 
 
 @wp.func
 def shape_scale(t: int, p: wp.vec4):
-    if t == SHAPE_HULL:  # its mesh is its vertices
+    if t == SHAPE_HULL or t == SHAPE_COMPOUND:  # its mesh is its vertices
         return wp.vec3(1.0, 1.0, 1.0)
     if t == SHAPE_BOX:
         return wp.vec3(p[0], p[1], p[2])
@@ -80,6 +83,7 @@ def count_geometry(
     stride: int,
     mesh_vertex_count: wp.array(dtype=int),
     mesh_triangle_count: wp.array(dtype=int),
+    compound_meshes: int,
     # bodies:
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
@@ -93,7 +97,7 @@ def count_geometry(
         nv = int(0)
         nt = int(0)
         if t != SHAPE_NONE:
-            m = mesh_of(t, body_shape_params[i])
+            m = mesh_of(t, body_shape_params[i], compound_meshes)
             nv = mesh_vertex_count[m]
             nt = mesh_triangle_count[m]
         body_vertex_count[i] = nv
@@ -125,6 +129,7 @@ def transform_vertices(
     mesh_a: wp.array(dtype=wp.vec3),
     mesh_b: wp.array(dtype=wp.vec3),
     mesh_triangles: wp.array(dtype=wp.vec3i),
+    compound_meshes: int,
     # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
@@ -154,7 +159,7 @@ def transform_vertices(
         nv = body_vertex_count[i]
         v0 = body_vertex_scan[i] - nv
         p = body_shape_params[i]
-        ms = mesh_vertex_start[mesh_of(t, p)]
+        ms = mesh_vertex_start[mesh_of(t, p, compound_meshes)]
         x = body_position[i]
         q = body_rotation[i]
         if t == SHAPE_PLANE:
@@ -190,7 +195,7 @@ def transform_vertices(
         body_smooth[i] = curved
         nt = body_triangle_count[i]
         f0 = body_triangle_scan[i] - nt
-        mt = mesh_triangle_start[mesh_of(t, p)]
+        mt = mesh_triangle_start[mesh_of(t, p, compound_meshes)]
         off = wp.vec3i(v0 - ms, v0 - ms, v0 - ms)
         for k in range(nt):
             triangles[f0 + k] = mesh_triangles[mt + k] + off
@@ -694,6 +699,29 @@ def draw_lines(
         wp.atomic_add(line_pixels, 0, drawn)
 
 
+@wp.func
+def shape_contains(t: int, p: wp.vec4, e: wp.vec3, hulls: HullArrays):
+    """Whether the point e (in the shape's frame) lies strictly inside the shape (not a compound)."""
+    if t == SHAPE_BOX:
+        return wp.abs(e[0]) < p[0] and wp.abs(e[1]) < p[1] and wp.abs(e[2]) < p[2]
+    if t == SHAPE_PLANE:
+        return wp.dot(wp.vec3(p[0], p[1], p[2]), e) < p[3]
+    if t == SHAPE_CYLINDER:
+        return wp.abs(e[1]) < p[1] and e[0] * e[0] + e[2] * e[2] < p[0] * p[0]
+    if t == SHAPE_CONE:
+        below_apex = 1.5 * p[1] - e[1]  # the radius there: r / 2h of it
+        rho = p[0] * below_apex / (2.0 * p[1])
+        return e[1] > -0.5 * p[1] and below_apex > 0.0 and e[0] * e[0] + e[2] * e[2] < rho * rho
+    if t == SHAPE_HULL:
+        return hull_contains(hulls, int(p[3]), e)
+    # sphere (half height 0) and capsule: distance to the axis segment
+    h = float(0.0)
+    if t != SHAPE_SPHERE:
+        h = p[1]
+    y = wp.clamp(e[1], -h, h)
+    return wp.length(e - wp.vec3(0.0, y, 0.0)) < p[0]
+
+
 @wp.kernel
 def eye_inside(
     # in:
@@ -722,25 +750,11 @@ def eye_inside(
             continue
         p = body_shape_params[i]
         e = wp.quat_rotate_inv(body_rotation[i], eye - body_position[i])
-        inside = False
-        if t == SHAPE_BOX:
-            inside = wp.abs(e[0]) < p[0] and wp.abs(e[1]) < p[1] and wp.abs(e[2]) < p[2]
-        elif t == SHAPE_PLANE:
-            inside = wp.dot(wp.vec3(p[0], p[1], p[2]), e) < p[3]
-        elif t == SHAPE_CYLINDER:
-            inside = wp.abs(e[1]) < p[1] and e[0] * e[0] + e[2] * e[2] < p[0] * p[0]
-        elif t == SHAPE_CONE:
-            below_apex = 1.5 * p[1] - e[1]  # the radius there: r / 2h of it
-            rho = p[0] * below_apex / (2.0 * p[1])
-            inside = e[1] > -0.5 * p[1] and below_apex > 0.0 and e[0] * e[0] + e[2] * e[2] < rho * rho
-        elif t == SHAPE_HULL:
-            inside = hull_contains(hulls, int(p[3]), e)
-        else:  # sphere (half height 0) and capsule: distance to the axis segment
-            h = float(0.0)
-            if t != SHAPE_SPHERE:
-                h = p[1]
-            y = wp.clamp(e[1], -h, h)
-            inside = wp.length(e - wp.vec3(0.0, y, 0.0)) < p[0]
+        inside = bool(False)
+        for c in range(body_child_count(hulls, t, p)):  # a compound: any child
+            kc, pc, xc, qc = body_child(hulls, t, p, c)
+            if shape_contains(kc, pc, wp.quat_rotate_inv(qc, e - xc), hulls):
+                inside = True
         if inside:
             v = body_linear_velocity[i]
             if wp.length(v) > body_sleep_threshold[i][0] and wp.dot(body_position[i] - eye, v) >= 0.0:

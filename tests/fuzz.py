@@ -149,10 +149,19 @@ class ShapeSpec:
     def build(self):
         import warpbody as wb
 
+        if self.kind == "Compound":  # children: (ShapeSpec, origin, rotation)
+            return wb.Compound([(c.build(), wb.Transform(o, q)) for c, o, q in self.params[0]])
         return getattr(wb, self.kind)(*self.params)
 
     def __repr__(self):
         return f"{self.kind}({', '.join(short(p) for p in self.params)})"
+
+    def sizes(self):
+        """The shape's size parameters as one flat array (a hull's point coordinates, a compound's
+        children's sizes)."""
+        if self.kind == "Compound":
+            return np.concatenate([c.sizes() for c, _, _ in self.params[0]])
+        return np.ravel(np.asarray(self.params[0] if self.kind == "Box" else self.params[:2], dtype=float))
 
     def bound(self):
         """A bounding radius [m] (inf for a plane)."""
@@ -167,6 +176,8 @@ class ShapeSpec:
             return float(p[0]) + 1.5 * float(p[1])
         if self.kind == "ConvexHull":
             return float(np.max(np.linalg.norm(np.asarray(p[0]), axis=1))) * 1.01
+        if self.kind == "Compound":  # about the children's centre of mass: within the farthest child's reach, twice
+            return 2.0 * max(float(np.linalg.norm(o)) + c.bound() for c, o, _ in p[0])
         return math.inf
 
 
@@ -181,7 +192,7 @@ def shape_bound(shape):
         return float(shape.radius) + float(shape.half_height)
     if isinstance(shape, wb.Cone):
         return float(shape.radius) + 1.5 * float(shape.half_height)
-    if isinstance(shape, wb.ConvexHull):
+    if isinstance(shape, (wb.ConvexHull, wb.Compound)):
         return float(np.linalg.norm(shape.half_extents))
     return math.inf
 
@@ -438,8 +449,17 @@ class Fuzzer:
         return self.pick([20.0, 1e3, 1e6, 1e12, 1e15, 1e18])  # huge, up to MAX_LENGTH
 
     def shape_spec(self, allow_plane=True):
-        kind = self.pick(["Box", "Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull"]
+        kind = self.pick(["Box", "Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull", "Compound"]
                          + (["Plane"] if allow_plane else []))
+        if kind == "Compound":  # 1 to 4 children at offsets of about their size
+            kids = []
+            for _ in range(self.rng.randint(1, 4)):
+                c = self.shape_spec(allow_plane=False)
+                while c.kind == "Compound" or not c.bound() <= 1e17:  # the compound's box stays in range
+                    c = self.shape_spec(allow_plane=False)
+                reach = c.bound()
+                kids.append((c, tuple(self.rng.uniform(-reach, reach) for _ in range(3)), self.quat()))
+            return ShapeSpec("Compound", kids)
         if kind == "Box":
             if self.chance(0.7):
                 s = self.size()
@@ -832,7 +852,7 @@ class Fuzzer:
         extreme makes all of them)."""
         if self.profile == "extreme" or spec.kind == "Plane":
             return True
-        sizes = np.ravel(np.asarray(spec.params[0] if spec.kind == "Box" else spec.params[:2], dtype=float))
+        sizes = spec.sizes()
         return spec.bound() <= DYNAMIC_SIZE and sizes.min() >= DYNAMIC_MIN_SIZE and \
             sizes.max() <= DYNAMIC_ASPECT * sizes.min()
 
@@ -841,8 +861,7 @@ class Fuzzer:
         (else the body may be refused, as documented)."""
         if m == 0.0:
             return True
-        sizes = [float(x) for x in np.ravel(np.asarray(spec.params[0] if spec.kind == "Box" else spec.params[:2],
-                                                       dtype=float))]
+        sizes = [float(x) for x in spec.sizes()]
         lo, hi = min(sizes), max(sizes)
         return 1e-34 < m * lo * lo and m * hi * hi < 1e34 and m * lo * lo > 1e-34
 

@@ -145,8 +145,8 @@ def test_motors_example_drives_at_the_target_speed_and_holds_the_boom(tmp_path):
 
 
 def test_assets_example_hulls_come_to_rest_on_the_terrain(tmp_path):
-    """Every thrown hull rests on the tiles (none sunk past the solver's slop, none fell through),
-    the dice on a face, and the run goes through USD with its hulls."""
+    """Every thrown hull and compound rests on the tiles (none sunk past the solver's slop, none fell
+    through), the dice on a face, and the run goes through USD with its hulls and compounds."""
     import assets
 
     world, ground, thrown = assets.run(seconds=6.0, count=18, verbose=False, usd=str(tmp_path / "assets.usda"))
@@ -164,7 +164,10 @@ def test_assets_example_hulls_come_to_rest_on_the_terrain(tmp_path):
 
     end = Usd.Stage.Open(str(tmp_path / "assets.usda")).GetEndTimeCode()  # every hull thrown by then
     loaded, bodies = wb.load_usd(str(tmp_path / "assets.usda"), time=end)
-    assert sum(isinstance(b.shape, wb.ConvexHull) for b in bodies.values()) == len(tiles) + len(thrown)
+    compounds = sum(name in ("dumbbell", "hammer") for name, _ in thrown)
+    assert compounds >= 4
+    assert sum(isinstance(b.shape, wb.ConvexHull) for b in bodies.values()) == len(tiles) + len(thrown) - compounds
+    assert sum(isinstance(b.shape, wb.Compound) for b in bodies.values()) == compounds
     assert len(bodies) == len(ground.static) + len(thrown)  # the tiles and the four walls
 
 

@@ -596,7 +596,9 @@ def test_a_snapshot_file_from_before_hulls_loads_its_planes_as_planes(tmp_path):
     old["header"] = np.frombuffer(json.dumps({"format": "warpbody-snapshot", "version": 1}).encode(), np.uint8)
     st = old["a/bodies/shape_type"]
     old["a/bodies/shape_type"] = np.where(st == 6, 5, st).astype(st.dtype)
-    del old["h/bodies/hull_index"]
+    for name in ("h/bodies/hull_index", "h/bodies/compound_index", "a/contacts/pair_children",
+                 "a/contacts/prev_pair_children"):  # none of them was in a version 1 file
+        del old[name]
     old["checksum"] = checksum(old)
     np.savez(str(tmp_path / "old.npz"), **old)
     loaded = wb.load_world(str(tmp_path / "old.npz"))

@@ -656,7 +656,16 @@ T("ConvexHull.from_file", lambda x, path: wb.ConvexHull.from_file(path),
 for _m in ("body_pose", "points_pose"):
     T(f"ConvexHull.{_m}", lambda x, position, rotation, _m=_m: getattr(x.shapes[wb.ConvexHull], _m)(position, rotation),
       position=(G3, vec3()), rotation=(Q0, quat()))
-for _cls in (wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.ConvexHull, wb.Plane):
+_KID = (BOX, wb.Transform())
+T("Compound()", lambda x, children: wb.Compound(children),
+  children=([_KID], [("empty", []), ("int", 5), ("None", None), ("a shape, no pair", [BOX]),
+                     ("a pair of shape and tuple", [(BOX, (G3, Q0))]), ("a str shape", [("box", wb.Transform())]),
+                     ("a plane child", [(wb.Plane(), wb.Transform())]), ("65 children", [_KID] * 65),
+                     ("a triple", [(BOX, wb.Transform(), 1.0)])], ("Compound",)))
+for _m in ("body_pose", "points_pose"):
+    T(f"Compound.{_m}", lambda x, position, rotation, _m=_m: getattr(x.shapes[wb.Compound], _m)(position, rotation),
+      position=(G3, vec3()), rotation=(Q0, quat()))
+for _cls in (wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.ConvexHull, wb.Compound, wb.Plane):
     T(f"{_cls.__name__}.principal_inertia", lambda x, mass, _c=_cls: x.shapes[_c].principal_inertia(mass),
       mass=(1.0, scalar(NEG)))
 
@@ -798,7 +807,7 @@ _no_value("takes no argument", "World.contacts", "World.save_state", "World.stat
           "Camera.view_matrix", "Camera.projection_matrix", "Picker.release", "App.frame", "App.hud_lines",
           "App.reset", "App.contact_count", "Recorder.capture", "Recorder.save", "UsdRecorder.save",
           "get_log_level", "DebugDrawer()", *[f"{s}.{m}" for s in ("Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull",
-                                                                      "Plane")
+                                                                      "Compound", "Plane")
                                                for m in ("params", "volume")])
 _no_value("abstract base: wb.Shape() holds nothing and every method raises NotImplementedError; a shape argument "
           "refuses it (check_shape)", "Shape()", "Shape.params", "Shape.volume", "Shape.principal_inertia")
@@ -835,6 +844,9 @@ _attributes("frozen dataclass field: assigning raises FrozenInstanceError (an At
 _attributes("a hull's computed geometry: assigning raises AttributeError (ConvexHull is immutable), the arrays are "
             "read-only", *[f"ConvexHull.{n}" for n in ("points", "vertices", "faces", "edges", "center", "rotation",
                                                        "half_extents", "center_of_mass", "centroid")])
+_attributes("a compound's computed frame and children: assigning raises AttributeError (Compound is immutable), "
+            "the arrays are read-only", *[f"Compound.{n}" for n in ("children", "local_children", "center", "rotation",
+                                                                    "half_extents")])
 _attributes("NOT VALIDATED on assignment (a plain attribute; needs its own issue: make it a validated or read-only "
             "property)",
             "Picker.body", "Picker.camera",
@@ -877,7 +889,8 @@ class Ctx:
         self.picker = wb.Picker(w, self.cam)
         self.tr = wb.Transform((1, 2, 3))
         self.shapes = {type(s): s for s in (BOX, wb.Sphere(0.5), wb.Capsule(0.5, 0.5), wb.Cylinder(0.5, 0.5),
-                                            wb.Cone(0.5, 0.5), wb.ConvexHull(CUBE_POINTS), wb.Plane())}
+                                            wb.Cone(0.5, 0.5), wb.ConvexHull(CUBE_POINTS), wb.Plane(),
+                                            wb.Compound([(BOX, wb.Transform((0.5, 0, 0))), _KID]))}
         self.snap = w.save_state()
         self.scene = wb.scenes.Scene("boxes", self.b, [self.g], {"initial_positions": np.zeros((4, 3))})
         o = self.o = wb.World()

@@ -416,14 +416,13 @@ def test_bad_inputs_raise_our_errors(tmp_path, recording):
     with pytest.raises(wb.InvalidArgumentError, match="/World/tri"):
         wb.load_usd(st.GetRootLayer().realPath)
 
-    st = _stage(tmp_path, "compound.usda")
+    st = _stage(tmp_path, "compound.usda")  # several colliders make a compound (tests/test_compound.py), never of a plane
     body = UsdGeom.Xform.Define(st, "/World/body")
     UsdPhysics.RigidBodyAPI.Apply(body.GetPrim())
-    for k in range(2):
-        s = UsdGeom.Sphere.Define(st, f"/World/body/s{k}")
-        UsdPhysics.CollisionAPI.Apply(s.GetPrim())
+    UsdPhysics.CollisionAPI.Apply(UsdGeom.Sphere.Define(st, "/World/body/s0").GetPrim())
+    UsdPhysics.CollisionAPI.Apply(UsdGeom.Plane.Define(st, "/World/body/floor").GetPrim())
     st.Save()
-    with pytest.raises(wb.InvalidArgumentError, match="/World/body"):
+    with pytest.raises(wb.InvalidArgumentError, match="/World/body/floor: a plane collider cannot be part of a body"):
         wb.load_usd(st.GetRootLayer().realPath)
 
 

@@ -25,7 +25,7 @@ from .kernels import bodies as body_kernels
 from .kernels import step as step_kernels
 from .launch import grid_threads
 from .hulls import HullLibrary
-from .shapes import HULL, PLANE, Plane, Shape, check_shape
+from .shapes import COMPOUND, HULL, PLANE, Plane, Shape, check_shape
 
 DEFAULT_FRICTION = 0.6
 DEFAULT_RESTITUTION = 0.0
@@ -315,7 +315,8 @@ class BodyStorage:
                 "history_stores_at_release": int(self.history_stores_at_release),
                 "history_checked": bool(self.history_checked), "awake_set_changed": bool(self.awake_set_changed),
                 "pose_version": int(self.pose_version), "topology_version": int(self.topology_version),
-                "shapes": list(self.shapes), "hulls": list(self.hulls.hulls)}
+                "shapes": list(self.shapes), "hulls": list(self.hulls.hulls),
+                "compounds": list(self.hulls.compounds)}
 
     def load_state_host(self, host):
         """Take back ``state_host()``'s bookkeeping (the caller then writes ``state_arrays()``);
@@ -344,7 +345,7 @@ class BodyStorage:
         self.pose_version = max(self.pose_version, int(host["pose_version"])) + 1
         self.topology_version = max(self.topology_version, int(host["topology_version"])) + 1
         self.shapes = list(host["shapes"])
-        self.hulls.reset(host.get("hulls", []))
+        self.hulls.reset(host.get("hulls", []), host.get("compounds", []))
         return realloc
 
     # -- the step's rollback (StepPipeline undoes a step that left a value non-finite) -----------
@@ -591,6 +592,8 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
     st = world.bodies_storage
     if type_id == HULL:
         params = (*params[:3], float(st.hulls.rows([shape])[0]))
+    elif type_id == COMPOUND:
+        params = (*params[:3], float(st.hulls.compound_rows([shape])[0]))
     if st.reserve(1):
         world.pipeline.resize_for_bodies()
     i = st.allocate_one()
@@ -677,6 +680,9 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
     hulls = [s for s, _ in by_shape.values() if s.type_id == HULL]
     for h, row in zip(hulls, st.hulls.rows(hulls)):
         params[by_shape[id(h)][1], 3] = row
+    compounds = [s for s, _ in by_shape.values() if s.type_id == COMPOUND]
+    for c, row in zip(compounds, st.hulls.compound_rows(compounds)):
+        params[by_shape[id(c)][1], 3] = row
     if st.reserve(n):
         world.pipeline.resize_for_bodies()
     idx = st.allocate(n)

@@ -28,7 +28,10 @@ refit_count    (1,)          int32  refits since the last rebuild (the host rebu
 row_pairs      (B·K,)        int32  partner slots found by body i, in row i (kept from step to step
                                     while nothing near it changed)
 row_count      (B,)          int32  candidates in row i (≤ K); 0 for bodies not awake
-row_offset     (B,)          int32  exclusive scan of row_count: where row i lands in the pairs
+row_child_pairs (B,)         int32  where the world has compounds: the pairs of children in row i
+                                    (its pairs in the list; else row_count is)
+row_offset     (B,)          int32  exclusive scan of row_count (row_child_pairs): where row i lands
+                                    in the pairs
 row_overflow   (1,)          int32  largest row seen this step when one exceeded K (else 0)
 awake_count    (1,)          int32  awake dynamic bodies this step
 awake_list     (B,)          int32  their slots (first awake_count entries, in no set order); the
@@ -94,6 +97,7 @@ class Broadphase:
             self.aabb_upper = wp.full(B, wp.vec3(k.FAR_AWAY), dtype=wp.vec3, device=d)
             self.row_count = wp.zeros(B, dtype=int, device=d)
             self.row_offset = wp.zeros(B, dtype=int, device=d)
+            self.row_child_pairs = wp.zeros(B, dtype=int, device=d)
             self.awake_list = wp.zeros(B, dtype=int, device=d)
             self.prev_awake = wp.zeros(B, dtype=int, device=d)
             self.leaf_dirty = wp.zeros(B, dtype=int, device=d)
@@ -156,15 +160,39 @@ class Broadphase:
             outputs=[self.requery, self.row_pairs, self.row_count, self.row_overflow],
             device=d,
         )
+        if bodies.hulls.compounds:  # a pair per pair of children (new compounds re-capture the step)
+            self._compact_child_pairs(bodies, dt, contacts, threads)
+            return
         wp.utils.array_scan(self.row_count, self.row_offset, inclusive=False)
         wp.launch(
             k.compact_pairs, dim=threads,
             inputs=[threads, self.row_capacity, contacts.capacity, dt, SPECULATIVE_DISTANCE, self.awake_count,
                     self.awake_list, self.row_pairs, self.row_count, self.row_offset, bodies.linear_velocity],
-            outputs=[self.requery_all, contacts.pairs, contacts.pair_margin, contacts.pair_count,
-                     contacts.pair_overflow],
+            outputs=[self.requery_all, contacts.pairs, contacts.pair_children, contacts.pair_margin,
+                     contacts.pair_count, contacts.pair_overflow],
             device=d,
         )
+
+    def _compact_child_pairs(self, bodies: BodyStorage, dt: wp.array, contacts: ContactBuffers, threads: int):
+        d = self.device
+        wp.launch(k.count_child_pairs, dim=threads,
+                  inputs=[threads, self.row_capacity, self.row_pairs, self.row_count, bodies.shape_type,
+                          bodies.shape_params, bodies.hulls.arrays],
+                  outputs=[self.row_child_pairs], device=d)
+        wp.utils.array_scan(self.row_child_pairs, self.row_offset, inclusive=False)
+        wp.launch(
+            k.compact_child_pairs, dim=threads,
+            inputs=[threads, self.row_capacity, contacts.capacity, dt, SPECULATIVE_DISTANCE, self.awake_count,
+                    self.awake_list, self.row_pairs, self.row_count, self.row_child_pairs, self.row_offset,
+                    bodies.linear_velocity, bodies.shape_type, bodies.shape_params, bodies.hulls.arrays],
+            outputs=[self.requery_all, contacts.pairs, contacts.pair_children, contacts.pair_margin,
+                     contacts.pair_count, contacts.pair_overflow],
+            device=d,
+        )
+
+    def pairs_per_row(self, bodies: BodyStorage) -> wp.array:
+        """How many pairs each slot's row put in this step's list (the next step's history rows)."""
+        return self.row_child_pairs if bodies.hulls.compounds else self.row_count
 
     def forget_rows(self) -> None:
         """The next step finds every awake body's row again (between steps: the host changed what

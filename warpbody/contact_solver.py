@@ -130,7 +130,8 @@ def store_impulses(bodies: BodyStorage, contacts: ContactBuffers, graph: Constra
     )
     # the broadphase rows of this step, where the next step finds its predecessors (a memcpy)
     wp.copy(contacts.prev_row_offset, broadphase.row_offset)
-    wp.copy(contacts.prev_row_count, broadphase.row_count)
+    wp.copy(contacts.prev_row_count, broadphase.pairs_per_row(bodies))
+    wp.copy(contacts.prev_pair_children, contacts.pair_children)
 
 
 # Position projection after the soft step (see kernels/contact_solver.solve_contact_positions).

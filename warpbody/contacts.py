@@ -33,6 +33,8 @@ class ContactBuffers:
                             "slot", per="one")
     # ---- per pair (P,)
     pairs = Buffer(wp.vec2i, "-", "body slots (a, b); a owns the pair (found it)", per="pair")
+    pair_children = Buffer(wp.vec2i, "-", "the children of a and b the pair is between (0 but in a "
+                           "compound; a body pair has one pair per pair of children)", per="pair")
     pair_margin = Buffer(float, "m", "speculative distance: points closer than it are kept", per="pair")
     manifold_point_count = Buffer(int, "-", "0..4", per="pair")
     manifold_normal = Buffer(wp.vec3, "-", "unit, from a towards b", per="pair")
@@ -49,6 +51,7 @@ class ContactBuffers:
     manifold_reference_rotation = Buffer(wp.quat, "-", "b's rotation in a's frame, likewise", per="pair")
     manifold_reference_gap = Buffer(float, "m", "the gap an apart pair was proven to have", per="pair")
     prev_pairs = Buffer(wp.vec2i, "-", "last step's pairs (slot order of last step)", per="pair")
+    prev_pair_children = Buffer(wp.vec2i, "-", "last step's pair_children", per="pair")
     prev_point_count = Buffer(int, "-", "last step's point counts", per="pair")
     prev_normal_body = Buffer(int, "-", "slot of the body whose frame holds prev_normal_local "
                                                 "(a static b, else a)", per="pair")

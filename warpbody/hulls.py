@@ -1,8 +1,9 @@
-"""The convex hulls of one world on the device (kernels/hulls.py's ``HullArrays``).
+"""The convex hulls and compounds of one world on the device (kernels/hulls.py's ``HullArrays``).
 
-A world registers each distinct ``wb.ConvexHull`` its bodies use, once, in the order first used; a
-hull body's ``shape_params[3]`` is its row. Rows are never freed (a hull outlives its bodies, as a
-Bullet shape does), so a row stays valid for snapshots taken before later hulls came. Registering
+A world registers each distinct ``wb.ConvexHull`` and ``wb.Compound`` its bodies use, once, in the
+order first used; a hull or compound body's ``shape_params[3]`` is its row (a compound's hull
+children get hull rows of their own). Rows are never freed (a shape outlives its bodies, as a
+Bullet shape does), so a row stays valid for snapshots taken before later shapes came. Registering
 replaces the arrays: the owner re-captures its step (``on_change``).
 """
 
@@ -14,23 +15,49 @@ import numpy as np
 import warp as wp
 
 from .kernels.hulls import HULL_FACE_VERTICES, HullArrays, hull_face8
-from .shapes import ConvexHull
+from .shapes import HULL, Compound, ConvexHull
 
 
 class HullLibrary:
-    """The hulls of a world, in rows, and their packed device arrays (``arrays``)."""
+    """The hulls and compounds of a world, in rows, and their packed device arrays (``arrays``)."""
 
     def __init__(self, device, on_change=None):
         self.device = device
         self.hulls: list[ConvexHull] = []  # row → hull
         self._rows: dict[int, int] = {}  # id(hull) → row
+        self.compounds: list[Compound] = []  # row → compound
+        self._compound_rows: dict[int, int] = {}  # id(compound) → row
         self.on_change = on_change
         self._host = _host_arrays([])  # the packed rows on the host, appended to as hulls come
-        self.arrays = _device_arrays(_host_arrays([]), device)
+        self._children = _child_arrays([], {})  # the compounds' children, likewise
+        self.arrays = _device_arrays(self._host, self._children, device)
 
-    def rows(self, hulls) -> list[int]:
+    def compound_rows(self, compounds) -> list[int]:
+        """The rows of ``compounds`` (Compound values), registering the new ones and their hull
+        children (one re-pack)."""
+        new = []
+        for c in compounds:
+            if id(c) not in self._compound_rows:
+                self._compound_rows[id(c)] = len(self.compounds)
+                self.compounds.append(c)
+                new.append(c)
+        if new:
+            hulls = [s for c in new for s, _, _ in c.local_children if s.type_id == HULL]
+            rows = dict(zip(map(id, hulls), self.rows(hulls, repack=False)))
+            self._children = _child_arrays(new, rows, self._children if len(self.compounds) > len(new) else None)
+            self._repack(True)
+        return [self._compound_rows[id(c)] for c in compounds]
+
+    def _repack(self, changed):
+        if changed:
+            self.arrays = _device_arrays(self._host, self._children, self.device)
+            if self.on_change is not None:
+                self.on_change()
+
+    def rows(self, hulls, repack=True) -> list[int]:
         """The rows of ``hulls`` (ConvexHull values), registering the new ones (one re-pack: the
-        new rows are appended on the host, then the arrays made again, a copy of what is there)."""
+        new rows are appended on the host, then the arrays made again, a copy of what is there;
+        ``repack`` False leaves that to the caller)."""
         new = []
         for h in hulls:
             if id(h) not in self._rows:
@@ -39,17 +66,19 @@ class HullLibrary:
                 new.append(h)
         if new:
             self._host = _host_arrays(new, self._host if len(self.hulls) > len(new) else None)
-            self.arrays = _device_arrays(self._host, self.device)
-            if self.on_change is not None:
-                self.on_change()
+            self._repack(repack)
         return [self._rows[id(h)] for h in hulls]
 
-    def reset(self, hulls) -> None:
+    def reset(self, hulls, compounds=()) -> None:
         """Take exactly these rows (a restored snapshot's), unless they are the first rows already."""
-        if len(hulls) <= len(self.hulls) and all(a is b for a, b in zip(hulls, self.hulls)):
+        if len(hulls) <= len(self.hulls) and all(a is b for a, b in zip(hulls, self.hulls)) and \
+                len(compounds) <= len(self.compounds) and all(a is b for a, b in zip(compounds, self.compounds)):
             return
         self.hulls, self._rows, self._host = [], {}, _host_arrays([])
-        self.rows(list(hulls))
+        self.compounds, self._compound_rows, self._children = [], {}, _child_arrays([], {})
+        self.rows(list(hulls), repack=False)
+        self.compound_rows(list(compounds))
+        self._repack(True)
 
 
 _ROWS = weakref.WeakKeyDictionary()  # hull → its rows (a hull is immutable; dropped with it)
@@ -88,9 +117,33 @@ def _make_rows(h):
 
 
 def pack(hulls, device) -> HullArrays:
-    """The device arrays of ``hulls`` in row order (one unused row when there are none: Warp needs
-    no empty arrays then)."""
-    return _device_arrays(_host_arrays(list(hulls)), device)
+    """The device arrays of ``hulls`` in row order, no compounds (one unused row when there are
+    none: Warp needs no empty arrays then)."""
+    return _device_arrays(_host_arrays(list(hulls)), _child_arrays([], {}), device)
+
+
+_CHILD_FIELDS = ("compound_span", "child_type", "child_params", "child_position", "child_rotation")
+
+
+def _child_arrays(compounds, hull_rows, before=None):
+    """{field: numpy array} of ``compounds``' children after those of ``before`` (same form), a hull
+    child's params with its row from ``hull_rows`` (id(hull) → row)."""
+    out = {k: [] if before is None else [before[k]] for k in _CHILD_FIELDS}
+    n = 0 if before is None else len(before["child_type"])
+    for c in compounds:
+        out["compound_span"].append(np.array([[n, len(c.local_children)]]))
+        for s, p, q in c.local_children:
+            params = s.params()
+            if s.type_id == HULL:
+                params[3] = hull_rows[id(s)]
+            out["child_type"].append(np.array([s.type_id]))
+            out["child_params"].append(params[None, :])
+            out["child_position"].append(np.asarray(p)[None, :])
+            out["child_rotation"].append(np.asarray(q)[None, :])
+        n += len(c.local_children)
+    shapes = {"compound_span": (0, 2), "child_type": (0,), "child_params": (0, 4), "child_position": (0, 3),
+              "child_rotation": (0, 4)}
+    return {k: np.concatenate(out[k]) if out[k] else np.zeros(shapes[k]) for k in _CHILD_FIELDS}
 
 
 _FIELDS = ("span", "edge_span", "vertex", "face_plane", "face_size", "face_vertex", "edge")
@@ -116,8 +169,12 @@ def _host_arrays(hulls, before=None):
     return {k: np.concatenate(out[k]) if out[k] else np.zeros(shapes[k]) for k in _FIELDS}
 
 
-def _device_arrays(host, device) -> HullArrays:
+def _device_arrays(host, children, device) -> HullArrays:
     h = dict(host)
+    c = dict(children)
+    if len(c["child_type"]) == 0:  # likewise
+        c.update(compound_span=np.array([(0, 1)]), child_type=np.array([0]), child_params=np.ones((1, 4)),
+                 child_position=np.zeros((1, 3)), child_rotation=np.array([(0.0, 0.0, 0.0, 1.0)]))
     if len(h["span"]) == 0:  # Warp wants no empty arrays here: one unused row
         h.update(span=np.array([(0, 1, 0, 1)]), edge_span=np.array([(0, 0)]), vertex=np.zeros((1, 3)),
                  face_plane=np.array([(0.0, 1.0, 0.0, 0.0)]), face_size=np.array([1]),
@@ -132,4 +189,9 @@ def _device_arrays(host, device) -> HullArrays:
     out.face_size = wp.array(h["face_size"].astype(np.int32), dtype=int, device=device)
     out.face_vertex = wp.array(h["face_vertex"].astype(np.int32), dtype=hull_face8, device=device)
     out.edge = wp.array(h["edge"].astype(np.int32), dtype=wp.vec2i, device=device)
+    out.compound_span = wp.array(c["compound_span"].astype(np.int32), dtype=wp.vec2i, device=device)
+    out.child_type = wp.array(c["child_type"].astype(np.int32), dtype=int, device=device)
+    out.child_params = wp.array(c["child_params"].astype(np.float32), dtype=wp.vec4, device=device)
+    out.child_position = wp.array(c["child_position"].astype(np.float32), dtype=wp.vec3, device=device)
+    out.child_rotation = wp.array(c["child_rotation"].astype(np.float32), dtype=wp.quat, device=device)
     return out

@@ -15,7 +15,8 @@ from . import validation as _v
 from .hulls import pack
 from .kernels import narrowphase as k
 from .kernels.hulls import HullArrays
-from .shapes import HULL, check_shape
+from .errors import InvalidArgumentError
+from .shapes import COMPOUND, HULL, check_shape
 
 if TYPE_CHECKING:
     from .bodies import BodyStorage
@@ -30,8 +31,9 @@ def reuse_manifolds(bodies: BodyStorage, contacts: ContactBuffers) -> None:
     threads = grid_threads(contacts.device, contacts.capacity)
     wp.launch(
         k.reuse_manifolds, dim=threads,
-        inputs=[threads, contacts.pair_count, contacts.pairs,
-                contacts.prev_row_offset, contacts.prev_row_count, contacts.prev_pairs, contacts.prev_point_count,
+        inputs=[threads, contacts.pair_count, contacts.pairs, contacts.pair_children,
+                contacts.prev_row_offset, contacts.prev_row_count, contacts.prev_pairs, contacts.prev_pair_children,
+                contacts.prev_point_count,
                 contacts.prev_normal_body, contacts.prev_normal_local, contacts.prev_reference_position,
                 contacts.prev_reference_rotation, contacts.prev_reference_gap, contacts.prev_feature,
                 contacts.prev_local_a, contacts.prev_local_b, contacts.pair_margin,
@@ -52,24 +54,28 @@ def launch_narrowphase(bodies: BodyStorage, contacts: ContactBuffers) -> None:
                  bodies.shape_type, bodies.shape_params, bodies.hulls.arrays, contacts.manifold_point_count,
                  contacts.manifold_normal, contacts.contact_point_a, contacts.contact_point_b,
                  contacts.contact_separation, contacts.contact_feature, contacts.manifold_cached,
-                 contacts.manifold_reference_gap)
+                 contacts.manifold_reference_gap, contacts.pair_children)
 
 
 def launch_pairs(pair_count: wp.array, pairs: wp.array, pair_margin: wp.array, body_position: wp.array,
                  body_rotation: wp.array, body_shape_type: wp.array, body_shape_params: wp.array,
                  hulls: HullArrays, manifold_point_count: wp.array, manifold_normal: wp.array, contact_point_a: wp.array,
                  contact_point_b: wp.array, contact_separation: wp.array, contact_feature: wp.array,
-                 manifold_cached: wp.array | None = None, manifold_reference_gap: wp.array | None = None) -> None:
+                 manifold_cached: wp.array | None = None, manifold_reference_gap: wp.array | None = None,
+                 pair_children: wp.array | None = None) -> None:
     """The narrowphase kernel on loose arrays (``collide`` and tests use it without a world):
     manifolds for the first ``pair_count[0]`` pairs; the launch covers the whole pair buffer (so it
     can be captured in a graph while the count lives on the device).
 
     Per-pair outputs are indexed by pair, per-point outputs by ``pair * 4 + k``; see
     kernels/narrowphase/__init__.py for the conventions. Pairs flagged in ``manifold_cached`` (from
-    reuse_manifolds) are skipped; without it every pair is computed.
+    reuse_manifolds) are skipped; without it every pair is computed. ``pair_children`` (a compound's pairs:
+    which child of each body) defaults to (0, 0), each body's own shape.
     """
     if manifold_cached is None:
         manifold_cached = wp.zeros(pairs.shape[0], dtype=int, device=pairs.device)
+    if pair_children is None:
+        pair_children = wp.zeros(pairs.shape[0], dtype=wp.vec2i, device=pairs.device)
     if manifold_reference_gap is None:
         manifold_reference_gap = wp.zeros(pairs.shape[0], dtype=float, device=pairs.device)
     threads = grid_threads(pairs.device, pairs.shape[0])
@@ -77,7 +83,7 @@ def launch_pairs(pair_count: wp.array, pairs: wp.array, pair_margin: wp.array, b
         k.narrowphase,
         dim=threads,
         inputs=[
-            threads, pair_count, pairs, pair_margin, manifold_cached,
+            threads, pair_count, pairs, pair_children, pair_margin, manifold_cached,
             body_position, body_rotation, body_shape_type, body_shape_params, hulls,
         ],
         outputs=[
@@ -112,8 +118,11 @@ def collide(shape_a, position_a, rotation_a, shape_b, position_b, rotation_b, ma
     a to b; positions are world [m], rotations (x, y, z, w); margin [m] >= 0 is the speculative
     distance: points with separation < margin are reported.
     """
-    check_shape(shape_a, "shape_a")
-    check_shape(shape_b, "shape_b")
+    for s, name in ((shape_a, "shape_a"), (shape_b, "shape_b")):
+        check_shape(s, name)
+        if s.type_id == COMPOUND:
+            raise InvalidArgumentError(f"collide takes convex shapes: {name} is a wb.Compound, whose pairs of "
+                                       "children each have a manifold (collide its local_children one by one)")
     pos = np.stack([_v.vec3(position_a, "position_a"), _v.vec3(position_b, "position_b")])
     rot = np.stack([_v.quat(rotation_a, "rotation_a"), _v.quat(rotation_b, "rotation_b")])
     margin = _v.non_negative(margin, "margin")

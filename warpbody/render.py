@@ -92,7 +92,8 @@ from .camera import Camera
 from .errors import InvalidArgumentError, WarpbodyWarning
 from .kernels import render as k
 from .launch import grid_threads, last_value
-from .shapes import BOX, CAPSULE, CONE, CYLINDER, HULL, PLANE, SPHERE
+from . import quat as _quat
+from .shapes import BOX, CAPSULE, COMPOUND, CONE, CYLINDER, HULL, PLANE, SPHERE
 
 if TYPE_CHECKING:
     from .world import World
@@ -106,7 +107,7 @@ MAX_LINE_WIDTH = 32  # px
 SPHERE_SLICES, SPHERE_STACKS = 20, 10
 CYLINDER_SLICES = 20
 _SHAPE_NAMES = {BOX: "Box", SPHERE: "Sphere", CAPSULE: "Capsule", CYLINDER: "Cylinder", CONE: "Cone",
-                HULL: "ConvexHull", PLANE: "Plane"}
+                HULL: "ConvexHull", PLANE: "Plane", COMPOUND: "Compound"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -193,17 +194,42 @@ def hull_mesh(hull):
     return v, np.zeros_like(v), np.array(tris)
 
 
+def compound_mesh(compound, units):
+    """(a, b, triangles) of a compound: each child's mesh (``units``: unit_meshes()) at its size and
+    pose in the body's frame (scale 1), one after another."""
+    va, tris, nv = [], [], 0
+    for s, pos, rot in compound.local_children:
+        if s.type_id == HULL:
+            a, _, t = hull_mesh(s)
+        else:
+            ua, ub, t = units[s.type_id]
+            p = s.params()
+            scale = {BOX: p[:3], CYLINDER: (p[0], p[1], p[0]), CONE: (p[0], p[1], p[0])}.get(s.type_id, (p[0],) * 3)
+            a = ua * np.asarray(scale) + ub * p[1]
+        va.append(_quat.rotate(rot, a) + pos)
+        tris.append(np.asarray(t) + nv)
+        nv += len(a)
+    v = np.concatenate(va)
+    return v, np.zeros_like(v), np.concatenate(tris)
+
+
 class _MeshLibrary:
     """The unit meshes in shape-type order (a hull's slot empty), then each hull's own from
-    kernels/render.py's HULL_MESHES on, in the world's hull rows."""
+    kernels/render.py's HULL_MESHES on, in the world's hull rows, then each compound's
+    (``compound_meshes`` on)."""
 
-    def __init__(self, device, hulls=()):
+    def __init__(self, device, hulls=(), compounds=()):
         meshes = unit_meshes()
         meshes[HULL] = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
         assert sorted(meshes) == list(range(int(k.HULL_MESHES)))
+        units = dict(meshes)
         for row, h in enumerate(hulls):
             meshes[int(k.HULL_MESHES) + row] = hull_mesh(h)
+        self.compound_meshes = int(k.HULL_MESHES) + len(hulls)
+        for row, c in enumerate(compounds):
+            meshes[self.compound_meshes + row] = compound_mesh(c, units)
         self.hulls = tuple(hulls)
+        self.compounds = tuple(compounds)
         types = sorted(meshes)
         va, vb, tris, vstart, vcount, tstart, tcount = [], [], [], [], [], [], []
         nv = nt = 0
@@ -232,11 +258,11 @@ class _MeshLibrary:
 _LIBRARIES = {}
 
 
-def _library(device, hulls):
-    """The unit meshes (kept per device) or, with hulls, a library with theirs (kept per world by
-    its Renderer)."""
-    if hulls:
-        return _MeshLibrary(device, hulls)
+def _library(device, hulls, compounds):
+    """The unit meshes (kept per device) or, with hulls or compounds, a library with theirs (kept
+    per world by its Renderer)."""
+    if hulls or compounds:
+        return _MeshLibrary(device, hulls, compounds)
     lib = _LIBRARIES.get(device.alias)
     if lib is None:
         lib = _LIBRARIES[device.alias] = _MeshLibrary(device)
@@ -292,16 +318,17 @@ class Renderer:
         W, H = cam.width, cam.height
         B = bodies.capacity
         self._ensure(B, W, H)
-        hulls = world.bodies_storage.hulls.hulls
-        if self.library is None or self.library.hulls != tuple(hulls):
-            self.library = _library(d, hulls)
+        hulls, compounds = world.bodies_storage.hulls.hulls, world.bodies_storage.hulls.compounds
+        if self.library is None or self.library.hulls != tuple(hulls) or self.library.compounds != tuple(compounds):
+            self.library = _library(d, hulls, compounds)
         lib = self.library
         eye = wp.vec3(*cam.position.astype(np.float32))
         right, up, fwd = (wp.vec3(*v.astype(np.float32)) for v in cam.basis)
         tx, ty = cam.tan_half_fov
         threads = grid_threads(d, B)
         wp.launch(k.count_geometry, dim=threads,
-                  inputs=[threads, lib.vertex_count, lib.triangle_count, bodies.shape_type, bodies.shape_params],
+                  inputs=[threads, lib.vertex_count, lib.triangle_count, lib.compound_meshes, bodies.shape_type,
+                          bodies.shape_params],
                   outputs=[self.body_vertex_count, self.body_triangle_count], device=d)
         wp.utils.array_scan(self.body_vertex_count, self.body_vertex_scan, inclusive=True)
         wp.utils.array_scan(self.body_triangle_count, self.body_triangle_scan, inclusive=True)
@@ -319,7 +346,7 @@ class Renderer:
         if nt:
             wp.launch(k.transform_vertices, dim=threads,
                       inputs=[threads, eye, right, up, fwd, float(cam.far), lib.vertex_start, lib.triangle_start,
-                              lib.a, lib.b, lib.triangles,
+                              lib.a, lib.b, lib.triangles, lib.compound_meshes,
                               bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
                               self.body_vertex_scan, self.body_vertex_count, self.body_triangle_scan,
                               self.body_triangle_count, int(smooth)],

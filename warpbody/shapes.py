@@ -14,9 +14,11 @@ import numpy as np
 from . import validation as _v
 from .errors import InvalidArgumentError, MissingDependencyError
 
-BOX, SPHERE, CAPSULE, CYLINDER, CONE, HULL, PLANE = 0, 1, 2, 3, 4, 5, 6  # (the plane last: pairs order by it)
+BOX, SPHERE, CAPSULE, CYLINDER, CONE, HULL, PLANE, COMPOUND = 0, 1, 2, 3, 4, 5, 6, 7  # (the plane last of
+# the pair table: pairs order by it; a compound's children are its pairs)
 MAX_HULL_VERTICES = 1024  # the support function loops over them (feature ids are unique up to 256)
 FACE_CONTACT_VERTICES = 8  # a face's contact polygon (kernels/hulls.py)
+MAX_COMPOUND_CHILDREN = 64  # two compounds touching make up to 64² child pairs
 
 
 class Shape:
@@ -205,7 +207,43 @@ class Plane(Shape):
         return np.zeros(3)
 
 
-class ConvexHull(Shape):
+class _SolidFrame(Shape):
+    """A computed shape whose body frame is its solid's (a centre of mass on principal axes: a
+    hull's, a compound's), given in the user's frame by ``center`` and ``rotation``; immutable, its
+    params its holding box plus a row the world adds."""
+
+    def body_pose(self, position=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0, 1.0)):
+        """(position, rotation) of the body whose shape sits where its own frame (the points', the
+        children's) is at ``position``, ``rotation``: pass them to ``create_body``."""
+        from . import quat as _quat
+
+        p = _v.vec3(position, "position")
+        q = _v.quat(rotation, "rotation")
+        return p + _quat.rotate(q, self.center), _quat.mul(q, self.rotation)
+
+    def points_pose(self, position, rotation):
+        """The inverse of ``body_pose``: where the shape's own frame is for a body at this pose."""
+        from . import quat as _quat
+
+        p = _v.vec3(position, "position")
+        q = _quat.mul(_v.quat(rotation, "rotation"), _quat.conj(self.rotation))
+        return p - _quat.rotate(q, self.center), q
+
+    def params(self):
+        return np.array([*self.half_extents, 0.0])  # the world's row is added by the world
+
+    def volume(self):
+        return self._volume
+
+    def principal_inertia(self, mass):
+        mass = _v.non_negative(mass, "mass")
+        return mass * self._unit_inertia
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"{type(self).__name__} is immutable: cannot assign {name!r}")
+
+
+class ConvexHull(_SolidFrame):
     """The convex hull of ``points`` (an (n, 3) array, n >= 4, not all in one plane), computed by
     qhull (scipy, the ``assets`` extra), as a solid of uniform density; dynamic or static.
 
@@ -297,39 +335,147 @@ class ConvexHull(Shape):
             raise InvalidArgumentError(f"ConvexHull.from_file: path {path!r} holds no mesh vertices")
         return cls(vertices)
 
-    def body_pose(self, position=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0, 1.0)):
-        """(position, rotation) of the body whose hull sits where the points' frame is at
-        ``position``, ``rotation``: pass them to ``create_body``."""
-        from . import quat as _quat
-
-        p = _v.vec3(position, "position")
-        q = _v.quat(rotation, "rotation")
-        return p + _quat.rotate(q, self.center), _quat.mul(q, self.rotation)
-
-    def points_pose(self, position, rotation):
-        """The inverse of ``body_pose``: where the points' frame is for a body at this pose."""
-        from . import quat as _quat
-
-        p = _v.vec3(position, "position")
-        q = _quat.mul(_v.quat(rotation, "rotation"), _quat.conj(self.rotation))
-        return p - _quat.rotate(q, self.center), q
-
-    def params(self):
-        return np.array([*self.half_extents, 0.0])  # the world's hull row is added by the world
-
-    def volume(self):
-        return self._volume
-
-    def principal_inertia(self, mass):
-        mass = _v.non_negative(mass, "mass")
-        return mass * self._unit_inertia
-
-    def __setattr__(self, name, value):
-        raise AttributeError(f"ConvexHull is immutable: cannot assign {name!r}")
-
     def __repr__(self):
         return (f"ConvexHull({len(self.vertices)} vertices, {len(self.faces)} faces, "
                 f"half_extents={tuple(round(x, 6) for x in self.half_extents)})")
+
+
+class Compound(_SolidFrame):
+    """One body made of several convex child shapes at fixed offsets (Bullet's btCompoundShape),
+    as a solid of uniform density: each child's share of the body's mass is its volume's (children
+    that overlap count twice, as in Bullet's ``calculatePrincipalAxisTransform``).
+
+    ``children`` is a sequence of ``(shape, wb.Transform)``: each transform places the child's own
+    body frame (its origin at its centre of mass: a hull's centroid, a cone's a quarter up) in the
+    compound's frame, the frame the user builds it in. A child is a Box, Sphere, Capsule,
+    Cylinder, Cone or ConvexHull; a Compound child is flattened into its children; planes are
+    refused. At most MAX_COMPOUND_CHILDREN children.
+
+    The body's frame is the compound's solid: its origin the children's centre of mass, its axes
+    their principal axes (the inertia is diagonal there, as every body's is). As for a hull,
+    ``center`` and ``rotation`` give that frame in the compound's frame, ``body_pose(position,
+    rotation)`` the body pose that puts the compound's frame at (position, rotation), and
+    ``points_pose`` the inverse (where the compound's frame is for a body at a pose); ``children``
+    holds each child as (shape, position, rotation) in the compound's frame, ``local_children``
+    in the body's. Contacts, rays, drawing and images treat each child as the shape it is; a
+    pair of bodies has a manifold per pair of children that touch. A compound is a value shared by
+    any number of bodies; equality is identity.
+    """
+
+    type_id = COMPOUND
+
+    def __init__(self, children):
+        from . import quat as _quat
+        from .joints import Transform
+
+        try:
+            items = list(children)
+        except TypeError:
+            raise InvalidArgumentError(f"Compound children must be a sequence of (shape, wb.Transform), "
+                                       f"got {children!r}") from None
+        flat = []
+        for k, item in enumerate(items):
+            if not (isinstance(item, tuple) and len(item) == 2):
+                raise InvalidArgumentError(f"Compound children[{k}] must be a (shape, wb.Transform) pair, "
+                                           f"got {item!r}")
+            shape, t = item
+            if not isinstance(t, Transform):
+                raise InvalidArgumentError(f"Compound children[{k}]'s transform must be a wb.Transform, got {t!r}")
+            p, q = t.origin.astype(np.float64), t.rotation.astype(np.float64)
+            if isinstance(shape, Compound):  # flattened: its children in this compound's frame
+                for s, cp, cq in shape.children:
+                    flat.append((s, p + _quat.rotate(q, cp), _quat.mul(q, cq)))
+                continue
+            check_shape(shape, f"Compound children[{k}]'s shape")
+            if isinstance(shape, Plane):
+                raise InvalidArgumentError(f"Compound children[{k}] is a plane: a compound's children are "
+                                           "convex solids (a plane is a static body of its own)")
+            flat.append((shape, p, q))
+        if not flat:
+            raise InvalidArgumentError("Compound needs at least one child")
+        if len(flat) > MAX_COMPOUND_CHILDREN:
+            raise InvalidArgumentError(f"Compound has {len(flat)} children, more than {MAX_COMPOUND_CHILDREN}")
+        self._build(flat)
+
+    def _build(self, flat):
+        from . import quat as _quat
+
+        volumes = np.array([s.volume() for s, _, _ in flat])
+        total = float(volumes.sum())
+        w = volumes / total  # mass fractions
+        com = sum(wi * p for wi, (_, p, _) in zip(w, flat))
+        inertia = np.zeros((3, 3))  # per unit mass, about com, in the compound's frame
+        for wi, (s, p, q) in zip(w, flat):
+            r = _quat_matrix(q)
+            d = p - com
+            inertia += r @ np.diag(s.principal_inertia(wi)) @ r.T + wi * ((d @ d) * np.eye(3) - np.outer(d, d))
+        moments, axes = _principal_axes(inertia)
+        rot = _matrix_to_quat(axes)
+        local = []
+        for s, p, q in flat:  # body frame: R^T (p - com), R^T q
+            local.append((s, _v.read_only(axes.T @ (p - com)), _v.read_only(_quat.mul(_quat.conj(rot), q))))
+        lo = np.full(3, np.inf)
+        hi = -lo
+        for s, p, q in local:
+            clo, chi = _local_box(s, p, q)
+            lo, hi = np.minimum(lo, clo), np.maximum(hi, chi)
+        object.__setattr__(self, "children", tuple((s, _v.read_only(p), _v.read_only(q)) for s, p, q in flat))
+        object.__setattr__(self, "local_children", tuple(local))
+        object.__setattr__(self, "center", _v.read_only(com))
+        object.__setattr__(self, "rotation", _v.read_only(rot))
+        object.__setattr__(self, "_volume", total)
+        object.__setattr__(self, "_unit_inertia", moments)
+        object.__setattr__(self, "half_extents", tuple(float(x) for x in np.maximum(np.abs(lo), np.abs(hi))))
+        for x in self.half_extents:
+            _v.size(x, "Compound: the half extents")
+
+    def __repr__(self):
+        kinds = ", ".join(type(s).__name__ for s, _, _ in self.children)
+        return f"Compound({len(self.children)} children: {kinds})"
+
+
+def compound_of(children):
+    """The Compound of ``children``: (shape, origin, rotation) triples as ``Compound.children``
+    holds them (convex shapes, unit quaternions taken as they are: a snapshot's compound is the
+    saved one to the bit)."""
+    c = Compound.__new__(Compound)
+    c._build([(s, np.asarray(p, dtype=np.float64), np.asarray(q, dtype=np.float64)) for s, p, q in children])
+    return c
+
+
+def _quat_matrix(q):
+    """The rotation matrix of a unit quaternion (x, y, z, w)."""
+    from . import quat as _quat
+
+    return np.stack([_quat.rotate(q, e) for e in np.eye(3)], axis=1)
+
+
+def _local_box(shape, p, q):
+    """(lo, hi) of a child's box in its compound's body frame, at position p, rotation q: tight for
+    every kind (a box's or hull's from its corners, a round shape's from its axis)."""
+    r = _quat_matrix(q)
+    if isinstance(shape, (Box, ConvexHull)):
+        if isinstance(shape, Box):
+            h = np.asarray(shape.half_extents)
+            pts = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+        else:
+            pts = np.asarray(shape.vertices)
+        w = pts @ r.T + p
+        return w.min(axis=0), w.max(axis=0)
+    ay = r[:, 1]
+    side = np.sqrt(np.maximum(1.0 - ay * ay, 0.0))
+    if isinstance(shape, Sphere):
+        e = np.full(3, shape.radius)
+        return p - e, p + e
+    if isinstance(shape, Capsule):
+        e = np.abs(ay) * shape.half_height + shape.radius
+        return p - e, p + e
+    if isinstance(shape, Cylinder):
+        e = np.abs(ay) * shape.half_height + shape.radius * side
+        return p - e, p + e
+    rad, h = shape.radius, shape.half_height  # a cone: the apex and the base disc
+    apex, base = p + ay * (1.5 * h), p - ay * (0.5 * h)
+    return np.minimum(apex, base - rad * side), np.maximum(apex, base + rad * side)
 
 
 def _polyhedron_mass(pts, qh):
@@ -478,9 +624,10 @@ def _convex_cycle(uv, tol):
 
 
 def check_shape(shape, name="shape"):
-    if not isinstance(shape, Shape) or type(shape) is Shape:
+    if not isinstance(shape, Shape) or type(shape) in (Shape, _SolidFrame):
         raise InvalidArgumentError(
-            f"{name} must be wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.ConvexHull or wb.Plane, "
+            f"{name} must be wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.ConvexHull, wb.Compound or "
+            f"wb.Plane, "
             f"got {shape!r}"
         )
     return shape

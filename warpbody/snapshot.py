@@ -67,12 +67,12 @@ from . import joints as _joints
 from . import validation as _v
 from .errors import InvalidArgumentError
 from .handles import Body
-from .shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere
+from .shapes import MAX_COMPOUND_CHILDREN, Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Plane, Sphere, compound_of
 
 FORMAT = "warpbody-snapshot"
-VERSION = 2  # 2: convex hulls (shape type 5; planes moved from 5 to 6); version 1 files are read too
-_READS = (1, 2)
-SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, ConvexHull, Plane)}
+VERSION = 3  # 2: convex hulls (shape type 5; planes moved from 5 to 6); 3: compounds (7); older files are read too
+_READS = (1, 2, 3)
+SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, ConvexHull, Compound, Plane)}
 _IDENTITIES = weakref.WeakKeyDictionary()  # World → the id its snapshots carry
 
 
@@ -297,9 +297,9 @@ def _write(snapshot, path):
         out = meta_host[part] = {}
         for k, v in host.items():
             if part == "bodies" and k == "shapes":
-                out[k], entries["h/bodies/shape_index"], entries["h/bodies/hull_index"] = \
-                    _encode_shapes(v, host["hulls"])
-            elif part == "bodies" and k == "hulls":
+                out[k], entries["h/bodies/shape_index"], entries["h/bodies/hull_index"], \
+                    entries["h/bodies/compound_index"] = _encode_shapes(v, host["hulls"], host["compounds"])
+            elif part == "bodies" and k in ("hulls", "compounds"):
                 continue  # with the shapes
             elif part == "joints" and k == "constraints":
                 out[k] = [_encode_constraint(r) for r in v]
@@ -340,15 +340,23 @@ def _checksum(entries):
     return h.digest()
 
 
-def _encode_shapes(shapes, hulls):
+def _encode_shapes(shapes, hulls, compounds):
     """(the distinct shapes as {"type", parameters}, each slot's index into them or -1, each hull
-    row's index into them). A hull is kept by its points (its hull is computed again on load, to
-    the same bits)."""
+    row's and each compound row's index into them). A hull is kept by its points (its hull is
+    computed again on load, to the same bits), a compound by its children: each one's index into
+    the shapes (an earlier entry) and its transform."""
     specs, seen = [], {}
 
     def spec_of(s):
-        key = (type(s).__name__, id(s)) if isinstance(s, ConvexHull) else (type(s).__name__, dataclasses.astuple(s))
+        by_id = isinstance(s, (ConvexHull, Compound))
+        key = (type(s).__name__, id(s)) if by_id else (type(s).__name__, dataclasses.astuple(s))
         if key not in seen:
+            if isinstance(s, Compound):
+                kids = [{"shape": spec_of(c), "origin": np.asarray(p).tolist(), "rotation": np.asarray(q).tolist()}
+                        for c, p, q in s.children]
+                seen[key] = len(specs)
+                specs.append({"type": key[0], "children": kids})
+                return seen[key]
             seen[key] = len(specs)
             if isinstance(s, ConvexHull):
                 specs.append({"type": key[0], "points": np.asarray(s.points).tolist(), "center_of_mass":
@@ -358,13 +366,26 @@ def _encode_shapes(shapes, hulls):
         return seen[key]
 
     index = np.array([-1 if s is None else spec_of(s) for s in shapes], np.int32)
-    return specs, index, np.array([spec_of(h) for h in hulls], np.int32)
+    return (specs, index, np.array([spec_of(h) for h in hulls], np.int32),
+            np.array([spec_of(c) for c in compounds], np.int32))
 
 
-def _decode_shape(spec):
+def _decode_shape(spec, before):
+    """The shape of one entry; ``before``: the entries decoded so far (a compound's children)."""
     cls = SHAPE_TYPES.get(spec.get("type"))
     if cls is None:
         raise InvalidArgumentError(f"unknown shape type {spec.get('type')!r}")
+    if cls is Compound:
+        if not 1 <= len(spec["children"]) <= MAX_COMPOUND_CHILDREN:
+            raise ValueError(f"a compound of {len(spec['children'])} children")
+        kids = []
+        for c in spec["children"]:
+            i = c["shape"]
+            if not (isinstance(i, int) and 0 <= i < len(before)) or isinstance(before[i], (Compound, Plane)):
+                raise ValueError(f"a compound's child names shape {i!r}, not an earlier convex one")
+            _joints.Transform(c["origin"], c["rotation"])  # validates
+            kids.append((before[i], c["origin"], c["rotation"]))
+        return compound_of(kids)
     params = {k: v for k, v in spec.items() if k != "type"}
     shape = cls(**params)  # validates
     if cls is ConvexHull:
@@ -375,9 +396,9 @@ def _decode_shape(spec):
     return shape
 
 
-def _check_shape_rows(shapes, hulls, bodies):
-    """Each live slot's shape type is its shape's, and a hull body's row names its hull (a file
-    that disagrees would have the kernels read another shape's parameters or past the hulls)."""
+def _check_shape_rows(shapes, hulls, compounds, bodies):
+    """Each live slot's shape type is its shape's, and a hull's or compound's row names it (a file
+    that disagrees would have the kernels read another shape's parameters or past the rows)."""
     types = np.asarray(bodies["shape_type"]).reshape(-1)
     params = np.asarray(bodies["shape_params"]).reshape(len(types), -1)
     for i, shape in enumerate(shapes):
@@ -389,6 +410,10 @@ def _check_shape_rows(shapes, hulls, bodies):
             row = float(params[i, 3])
             if not (row.is_integer() and 0 <= row < len(hulls)) or hulls[int(row)] is not shape:
                 raise ValueError(f"slot {i}: its hull row {row} does not name its hull")
+        if isinstance(shape, Compound):
+            row = float(params[i, 3])
+            if not (row.is_integer() and 0 <= row < len(compounds)) or compounds[int(row)] is not shape:
+                raise ValueError(f"slot {i}: its compound row {row} does not name its compound")
 
 
 def _encode_constraint(rec):
@@ -437,6 +462,10 @@ def _read(path):
         st = entries.get("a/bodies/shape_type")
         if st is not None:
             entries["a/bodies/shape_type"] = np.where(st == 5, 6, st).astype(st.dtype)
+    if header["version"] < 3:  # before compounds every pair was between the bodies' own shapes: children (0, 0)
+        for name, like in (("pair_children", "pairs"), ("prev_pair_children", "prev_pairs")):
+            if f"a/contacts/{like}" in entries and f"a/contacts/{name}" not in entries:
+                entries[f"a/contacts/{name}"] = np.zeros_like(entries[f"a/contacts/{like}"])
     return meta, entries
 
 
@@ -453,7 +482,9 @@ def _decode(meta, entries, world, path=""):
                 part, _, key = rest.partition("/")
                 (arrays[part] if kind == "a" else host[part])[key] = x
         b = host["bodies"]
-        specs = [_decode_shape(s) for s in b["shapes"]]
+        specs = []
+        for spec in b["shapes"]:
+            specs.append(_decode_shape(spec, specs))
         index = np.asarray(b.pop("shape_index"), dtype=np.int64)
         if index.shape != (int(b["capacity"]),) or np.any(index < -1) or np.any(index >= len(specs)):
             raise ValueError("the shape index does not fit the slots")
@@ -465,7 +496,13 @@ def _decode(meta, entries, world, path=""):
         b["hulls"] = [specs[i] for i in hull_index.tolist()]
         if len(set(hull_index.tolist())) != len(hull_index):
             raise ValueError("a hull has two rows")
-        _check_shape_rows(b["shapes"], b["hulls"], arrays["bodies"])
+        compound_index = np.asarray(b.pop("compound_index", []), dtype=np.int64).reshape(-1)  # (none before 3)
+        if np.any(compound_index < 0) or np.any(compound_index >= len(specs)) or \
+                any(not isinstance(specs[i], Compound) for i in compound_index.tolist()) or \
+                len(set(compound_index.tolist())) != len(compound_index):
+            raise ValueError("the compound rows do not name compounds, once each")
+        b["compounds"] = [specs[i] for i in compound_index.tolist()]
+        _check_shape_rows(b["shapes"], b["hulls"], b["compounds"], arrays["bodies"])
         records = []
         for rec in host["joints"]["constraints"]:
             rec = dict(rec)

@@ -2,11 +2,11 @@
 
 import warp as wp
 
-from ..common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_PLANE, SHAPE_SPHERE,
-                      block_begin,
+from ..common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_COMPOUND, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_PLANE,
+                      SHAPE_SPHERE, block_begin,
                       block_end,
                       find_previous_pair, shape_bounding_radius)
-from ..hulls import HullArrays
+from ..hulls import HullArrays, body_child
 from .constants import CACHE_COS_MAX_DELTA_ROTATION_DIV2, CACHE_MAX_DELTA_POSITION, MAX_MANIFOLD_POINTS, Convex
 from .geometry import bound_radius
 from .gjk import empty_manifold
@@ -19,7 +19,9 @@ wp.set_module_options({"enable_backward": False})  # contact generation is not d
 
 # The pair dispatch table: the routine for each pair of shape types in canonical order (row a.kind
 # <= column b.kind; the entries below the diagonal are never read). A new shape adds a row and a
-# column here, its routines in pairs.py and a branch in collide_canonical.
+# column here, its routines in pairs.py and a branch in collide_canonical. A compound has no row:
+# the broadphase gives each pair of its children a pair of its own (pair_children), collided here
+# as the two child shapes they are.
 PAIR_NONE = wp.constant(0)
 PAIR_PLANE = wp.constant(1)  # any convex shape against a plane
 PAIR_BOX_BOX = wp.constant(2)
@@ -68,7 +70,7 @@ def within_bound(p: wp.vec3, x: wp.vec3, shape_type: int, params: wp.vec4):
     # the common case without a square root: well inside the sphere, by squares (a subset of the
     # test below, so the result is the same; two roots a point were ~0.3 ms of the islands' step)
     r2 = float(0.0)
-    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL:  # a hull: its box's
+    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL or shape_type == SHAPE_COMPOUND:  # its box's
         r2 = params[0] * params[0] + params[1] * params[1] + params[2] * params[2]
     elif shape_type == SHAPE_SPHERE:
         r2 = params[0] * params[0]
@@ -139,9 +141,11 @@ def reuse_manifolds(
     stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
+    pair_children: wp.array(dtype=wp.vec2i),
     prev_row_offset: wp.array(dtype=int),
     prev_row_count: wp.array(dtype=int),
     prev_pairs: wp.array(dtype=wp.vec2i),
+    prev_pair_children: wp.array(dtype=wp.vec2i),
     prev_point_count: wp.array(dtype=int),
     prev_normal_body: wp.array(dtype=int),
     prev_normal_local: wp.array(dtype=wp.vec3),
@@ -195,7 +199,8 @@ def reuse_manifolds(
         manifold_reference_position[p] = rel_x
         manifold_reference_rotation[p] = rel_q
         manifold_reference_gap[p] = pair_margin[p]
-        q = find_previous_pair(a, b, prev_row_offset, prev_row_count, prev_pairs)
+        q = find_previous_pair(a, b, pair_children[p], prev_row_offset, prev_row_count, prev_pairs,
+                               prev_pair_children)
         manifold_previous[p] = q  # for warm starting and the kept colors
         if q < 0:
             continue
@@ -266,6 +271,7 @@ def narrowphase(
     stride: int,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
+    pair_children: wp.array(dtype=wp.vec2i),
     pair_margin: wp.array(dtype=float),
     manifold_cached: wp.array(dtype=int),
     # bodies:
@@ -284,21 +290,36 @@ def narrowphase(
     contact_feature: wp.array(dtype=int),
 ):
     """One thread per pair; see the module docstring. Pairs whose manifold was reused
-    (reuse_manifolds) are skipped."""
+    (reuse_manifolds) are skipped. A pair of a compound is between one child of each body
+    (pair_children; every other body is its own child)."""
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         if manifold_cached[p] != 0:
             continue
         ia = pairs[p][0]
         ib = pairs[p][1]
-        flip = body_shape_type[ia] > body_shape_type[ib]
-        if flip:
+        ka, pa_, xa_, qa_ = body_child(hulls, body_shape_type[ia], body_shape_params[ia], pair_children[p][0])
+        kb, pb_, xb_, qb_ = body_child(hulls, body_shape_type[ib], body_shape_params[ib], pair_children[p][1])
+        flip = ka > kb
+        if flip:  # (Warp has no tuple swap)
             ia = pairs[p][1]
             ib = pairs[p][0]
+            k0 = ka
+            p0 = pa_
+            x0 = xa_
+            q0 = qa_
+            ka = kb
+            pa_ = pb_
+            xa_ = xb_
+            qa_ = qb_
+            kb = k0
+            pb_ = p0
+            xb_ = x0
+            qb_ = q0
         origin = body_position[ia]
-        a = make_convex(body_shape_type[ia], wp.vec3(0.0), body_rotation[ia], body_shape_params[ia], hulls)
-        b = make_convex(
-            body_shape_type[ib], body_position[ib] - origin, body_rotation[ib], body_shape_params[ib], hulls
-        )
+        qa = body_rotation[ia]
+        qb = body_rotation[ib]
+        a = make_convex(ka, wp.quat_rotate(qa, xa_), qa * qa_, pa_, hulls)
+        b = make_convex(kb, body_position[ib] - origin + wp.quat_rotate(qb, xb_), qb * qb_, pb_, hulls)
         scale = bound_radius(a)
         if b.kind != SHAPE_PLANE:
             scale = wp.min(scale, bound_radius(b))

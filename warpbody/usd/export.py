@@ -9,7 +9,7 @@ from .. import validation as _v
 from ..bodies import default_filters
 from ..errors import InvalidArgumentError, InvalidHandleError
 from ..handles import Body
-from ..shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere
+from ..shapes import Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Plane, Sphere
 from .common import PLANE_HALF_SIZE, USD_EXTENSIONS, _DEG, _Y_TO_Z, _pxr
 from .joints import _export_joints
 
@@ -89,7 +89,9 @@ class UsdRecorder:
         return f"/World/bodies/body_{int(body.index)}_{int(body.generation)}"
 
     def geometry_path(self, body):
-        """Prim path of the body's shape prim (the key ``load_usd`` uses for static colliders)."""
+        """Prim path of the body's shape prim (the key ``load_usd`` uses for static colliders); a
+        compound's is an Xform holding a collider per child (``.../geom/child_<kk>/geom``), and a static
+        compound is keyed by its body path, a rigid body with rigidBodyEnabled false)."""
         _recorded_body(self.world, body)
         return self.body_path(body) + "/geom"
 
@@ -255,21 +257,33 @@ class UsdRecorder:
         translate = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat)
         orient = xf.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
         shape = self._shape[b]
-        geom = _define_geometry(stage, path + "/geom", shape)
-        geom.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
-            Vt.Vec3fArray([Gf.Vec3f(*self._color[b])]))
-        UsdPhysics.CollisionAPI.Apply(geom.GetPrim())
-        if isinstance(shape, (Plane, ConvexHull)):
-            UsdPhysics.MeshCollisionAPI.Apply(geom.GetPrim()).CreateApproximationAttr(
-                UsdPhysics.Tokens.convexHull if isinstance(shape, ConvexHull) else UsdPhysics.Tokens.none)
-        UsdShade.MaterialBindingAPI.Apply(geom.GetPrim()).Bind(
-            material, UsdShade.Tokens.weakerThanDescendants, "physics")
+        if isinstance(shape, Compound):  # a collider per child, each under an Xform at its pose in the body
+            UsdGeom.Xform.Define(stage, path + "/geom")
+            geoms = []
+            for k, (s, p, q) in enumerate(shape.local_children):
+                cx = UsdGeom.Xform.Define(stage, f"{path}/geom/child_{k:02d}")  # (names in child order)
+                cx.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*np.asarray(p).tolist()))
+                cx.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Quatd(float(q[3]), *np.asarray(q[:3]).tolist()))
+                geoms.append((_define_geometry(stage, f"{path}/geom/child_{k:02d}/geom", s), s))
+        else:
+            geoms = [(_define_geometry(stage, path + "/geom", shape), shape)]
         group, mask = self._filter[b]
-        if (group, mask) != tuple(int(x[0]) for x in default_filters([self._static[b]])):
-            # Bullet's filter bits have no UsdPhysics form (collision groups filter whole groups)
-            geom.GetPrim().CreateAttribute("warpbody:collisionGroup", Sdf.ValueTypeNames.Int, True).Set(int(group))
-            geom.GetPrim().CreateAttribute("warpbody:collisionMask", Sdf.ValueTypeNames.Int, True).Set(int(mask))
+        for geom, s in geoms:
+            geom.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
+                Vt.Vec3fArray([Gf.Vec3f(*self._color[b])]))
+            UsdPhysics.CollisionAPI.Apply(geom.GetPrim())
+            if isinstance(s, (Plane, ConvexHull)):
+                UsdPhysics.MeshCollisionAPI.Apply(geom.GetPrim()).CreateApproximationAttr(
+                    UsdPhysics.Tokens.convexHull if isinstance(s, ConvexHull) else UsdPhysics.Tokens.none)
+            UsdShade.MaterialBindingAPI.Apply(geom.GetPrim()).Bind(
+                material, UsdShade.Tokens.weakerThanDescendants, "physics")
+            if (group, mask) != tuple(int(x[0]) for x in default_filters([self._static[b]])):
+                # Bullet's filter bits have no UsdPhysics form (collision groups filter whole groups)
+                geom.GetPrim().CreateAttribute("warpbody:collisionGroup", Sdf.ValueTypeNames.Int, True).Set(int(group))
+                geom.GetPrim().CreateAttribute("warpbody:collisionMask", Sdf.ValueTypeNames.Int, True).Set(int(mask))
         vel = ang = None
+        if self._static[b] and isinstance(shape, Compound):  # one body (a disabled one: static), not a collider each
+            UsdPhysics.RigidBodyAPI.Apply(xf.GetPrim()).CreateRigidBodyEnabledAttr(False)
         if not self._static[b]:
             rb = UsdPhysics.RigidBodyAPI.Apply(xf.GetPrim())
             vel = rb.CreateVelocityAttr()

@@ -28,14 +28,25 @@ _UNGROUPED = ""  # the token for "every collider in no group"
 
 
 def collision_filters(stage, desc, shapes, rows):
-    """(group, mask) int32 arrays for ``rows`` (load._body_rows': collider path at index 7, mass at
-    index 2), or (None, None) when the stage has no collision groups and no collider carries
+    """(group, mask) int32 arrays for ``rows`` (load._body_rows': every collider's path at index 8,
+    mass at index 2), or (None, None) when the stage has no collision groups and no collider carries
     warpbody's own bits (create_bodies' defaults). warpbody:collisionGroup / collisionMask on a
-    collider (what UsdRecorder writes for bits other than Bullet's defaults) are taken as they are."""
+    collider (what UsdRecorder writes for bits other than Bullet's defaults, on each of a compound's
+    colliders) are taken as they are; a body's colliders that carry different ones are reported, and
+    its first collider's taken (warpbody filters whole bodies)."""
     group, mask = _group_bits(stage, desc, shapes, rows)
-    own = [(i, stage.GetPrimAtPath(row[7])) for i, row in enumerate(rows)]
-    own = [(i, p.GetAttribute("warpbody:collisionGroup"), p.GetAttribute("warpbody:collisionMask")) for i, p in own]
-    own = [(i, g.Get(), m.Get()) for i, g, m in own if g and g.HasValue() and m and m.HasValue()]
+    own = []
+    for i, row in enumerate(rows):
+        bits = []
+        for c in row[8]:
+            p = stage.GetPrimAtPath(c)
+            g, m = p.GetAttribute("warpbody:collisionGroup"), p.GetAttribute("warpbody:collisionMask")
+            bits.append((g.Get(), m.Get()) if g and g.HasValue() and m and m.HasValue() else None)
+        if len(set(bits)) > 1:
+            warnings.warn(f"load_usd: {row[0]}: its colliders carry different warpbody:collisionGroup/Mask; a body "
+                          f"filters as one, by its first collider's ({row[7]})", WarpbodyWarning, stacklevel=4)
+        if bits[0] is not None:
+            own.append((i, *bits[0]))
     if own and group is None:
         group, mask = default_filters([row[2] == 0.0 for row in rows])
     for i, g, m in own:
@@ -77,7 +88,11 @@ def _group_bits(stage, desc, shapes, rows):
 
     group, mask = default_filters([row[2] == 0.0 for row in rows])  # the ungrouped keep these
     for i, row in enumerate(rows):
-        mine = {canon[str(g)] for g in shapes[row[7]][2].collisionGroups if str(g) in canon}
+        each = [{canon[str(g)] for g in shapes[c][2].collisionGroups if str(g) in canon} for c in row[8]]
+        if len({frozenset(m) for m in each}) > 1:
+            warnings.warn(f"load_usd: {row[0]}: its colliders are in different collision groups; a body filters "
+                          "as one, in all of them", WarpbodyWarning, stacklevel=4)
+        mine = set().union(*each)
         if not mine:
             continue
         if len({frozenset(filters[n]) for n in mine}) > 1:

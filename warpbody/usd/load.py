@@ -86,8 +86,9 @@ def load_usd(path, device="cpu", time=None, **world_kwargs):
     becomes the plane facing the stage's up axis; startsAsleep bodies start ISLAND_SLEEPING. Every
     UsdPhysics attribute is classified in report.py (honoured, warns, raises); the ones that warn
     are reported by prim and attribute. Raises InvalidArgumentError (naming the prim) for what warpbody cannot simulate: a missing file,
-    unsupported or non-uniformly scaled geometry, several colliders on one body or an offset one,
-    kinematic bodies.
+    unsupported or non-uniformly scaled geometry, a plane among a body's colliders, kinematic bodies.
+    A body's one collider may sit anywhere in it (the body goes to the collider's solid); several
+    colliders make a wb.Compound (``_compound_row``).
 
     Joints (the parser's spherical, revolute, prismatic, fixed and generic D6 joints) become
     constraints added in stage order: spherical → PointToPointConstraint, revolute → Hinge,
@@ -223,60 +224,135 @@ def _colliders(reader, desc):
 
 
 def _body_rows(reader, desc, shapes):
-    """One row per body to create, in stage order: (key, shape, mass, pos, rot, lin, ang, collider
-    path). Rigid bodies alive at the time code, then the static colliders."""
+    """One row per body to create, in stage order: (key, shape, mass, pos, rot, lin, ang, its first
+    collider's path, every collider's). Rigid bodies alive at the time code, then the static colliders."""
     UsdPhysics = _pxr()[4]
-    L, time = reader.L, reader.time
+    L = reader.L
     rows = []
+    claimed = set()  # the colliders of disabled bodies (static compounds)
     for p, rb in desc.get("RigidBody", []):
         if not reader.alive(p):
             continue
         if rb.kinematicBody:
             raise InvalidArgumentError(f"load_usd: {p}: kinematic bodies are not supported")
         cols = [str(c) for c in rb.collisions]
-        if len(cols) != 1:
-            raise InvalidArgumentError(f"load_usd: {p}: a rigid body needs exactly one collider "
-                                       f"(warpbody has no compound shapes), found {len(cols)}")
-        shape, offset, sd, centre = shapes[cols[0]]
+        if not cols and not rb.rigidBodyEnabled:  # the parser leaves a disabled body's colliders unattached
+            cols = sorted((c for c, v in shapes.items() if not str(v[2].rigidBody) and _body_of(reader.stage, c) == p),
+                          key=lambda c: reader.order.get(c, len(reader.order)))
+            claimed.update(cols)
+        if not cols:
+            raise InvalidArgumentError(f"load_usd: {p}: a rigid body needs a collider, found none")
         prim = reader.stage.GetPrimAtPath(p)
-        local = np.array(sd.localPos, dtype=np.float64) * L  # the collider's origin in the body's frame
-        com = _center_of_mass(prim, shape, L * reader.world_scale(p), local + centre)
-        if com is not None:  # honoured: the body's origin at the authored centre of mass
-            shape = _with_center_of_mass(shape, com - local, centre)  # (in the collider's frame)
-            offset, centre = np.asarray(shape.rotation, dtype=np.float64), np.asarray(shape.center, dtype=np.float64)
+        if len(cols) > 1:  # (the children in stage order, whatever order the parser lists them in)
+            cols.sort(key=lambda c: reader.order.get(c, len(reader.order)))
+            rows.append(_compound_row(reader, p, prim, rb, cols, shapes))
+            continue
+        shape, offset, sd, centre = shapes[cols[0]]
         pos, rot = reader.world_pose(p)
-        if np.any(centre != 0):  # the body's origin goes to the solid's centroid, wherever its prim is
-            pos = pos + quat.rotate(rot, local + centre)
-            local = np.zeros(3)
-        # UsdPhysics finds the collider's local pose through the body's world matrix, in doubles:
-        # a far body's collider is off by round-off of its distance (5 mm at 2.6e13 m)
-        if (np.linalg.norm(local) > 1e-6 + 1e-12 * float(np.linalg.norm(pos))
-                or abs(abs(sd.localRot.GetReal()) - 1.0) > 1e-6):
-            raise InvalidArgumentError(f"load_usd: {cols[0]}: a collider offset from its body is not supported")
-        rot = quat.mul(rot, offset)
-        api = UsdPhysics.RigidBodyAPI(prim)
-        # physics:velocity / angularVelocity live in the body's parent frame (deg/s for angular)
-        parent_q = reader.world_pose(str(prim.GetParent().GetPath()))[1] if prim.GetParent() else reader.to_y
-        lin = _attr_vec(api.GetVelocityAttr(), time) * L
-        ang = _attr_vec(api.GetAngularVelocityAttr(), time) / _DEG
-        lin, ang = quat.rotate(parent_q, lin), quat.rotate(parent_q, ang)
-        lin, ang = _at_most(lin, _v.MAX_SPEED), _at_most(ang, _v.MAX_SPEED)
+        local, turn = _collider_frame(reader, cols[0], pos, rot)  # the collider's frame in the body's
+        com = _center_of_mass(prim, shape, L * reader.world_scale(p), local + quat.rotate(turn, centre))
+        if com is not None:  # honoured: the body's origin at the authored centre of mass
+            shape = _with_center_of_mass(shape, quat.rotate(quat.conj(turn), com - local), centre)  # (collider frame)
+            offset, centre = np.asarray(shape.rotation, dtype=np.float64), np.asarray(shape.center, dtype=np.float64)
+        # the body's origin goes to the solid's centre of mass, wherever its collider sits in the prim
+        pos = pos + quat.rotate(rot, local + quat.rotate(turn, centre))
+        rot = quat.mul(rot, quat.mul(turn, offset))
+        lin, ang = _velocities(reader, prim)
         if not rb.rigidBodyEnabled:
             mass, lin, ang = 0.0, np.zeros(3), np.zeros(3)
         else:
-            mass = _mass_of(api, shapes, L, reader.M, p, com_shape=shape if com is not None else None)
+            mass = _mass_of(UsdPhysics.RigidBodyAPI(prim), shapes, L, reader.M, p,
+                            com_shape=shape if com is not None else None)
             if isinstance(shape, Plane):
                 raise InvalidArgumentError(f"load_usd: {p}: a plane collider must be static")
-        rows.append((p, shape, mass, pos, rot, lin, ang, cols[0]))
+        rows.append((p, shape, mass, pos, rot, lin, ang, cols[0], tuple(cols)))
     for p, (shape, offset, sd, centre) in shapes.items():
-        if str(sd.rigidBody) or not reader.alive(p):
+        if str(sd.rigidBody) or not reader.alive(p) or p in claimed:
             continue  # a body's collider, done above
         pos, rot = reader.world_pose(p)  # a static collider's pose is its own prim's, at ``time``
         pos = pos + quat.rotate(rot, centre)
         rot = quat.mul(rot, offset)
-        rows.append((p, shape, 0.0, pos, rot, np.zeros(3), np.zeros(3), p))
+        rows.append((p, shape, 0.0, pos, rot, np.zeros(3), np.zeros(3), p, (p,)))
     rows.sort(key=lambda row: reader.order.get(row[0], len(reader.order)))
     return rows
+
+
+def _body_of(stage, collider_path):
+    """The path of the nearest prim at or above a collider that has RigidBodyAPI (None: none)."""
+    UsdPhysics = _pxr()[4]
+    prim = stage.GetPrimAtPath(collider_path)
+    while prim and prim.IsValid():
+        if prim.HasAPI(UsdPhysics.RigidBodyAPI):
+            return str(prim.GetPath())
+        prim = prim.GetParent()
+    return None
+
+
+def _collider_frame(reader, collider, body_position, body_rotation):
+    """(position [m], rotation) of a collider prim's frame in its body's (at ``body_position``,
+    ``body_rotation``), from the two prims' world transforms in doubles, scale removed (the shapes'
+    lengths carry it). A far body's collider is off by round-off of its distance (5 mm at 2.6e13 m),
+    which is no offset."""
+    cp, cq = reader.world_pose(collider)
+    back = quat.conj(body_rotation)
+    local = quat.rotate(back, cp - body_position)
+    if np.linalg.norm(local) <= 1e-6 + 1e-12 * float(np.linalg.norm(body_position)):
+        local = np.zeros(3)
+    turn = quat.mul(back, cq)
+    if abs(abs(turn[3]) - 1.0) <= 1e-9:
+        turn = np.array([0.0, 0.0, 0.0, 1.0])
+    return local, turn / np.linalg.norm(turn)
+
+
+def _velocities(reader, prim):
+    """The body's physics:velocity / angularVelocity [m/s, rad/s, world]: they live in the body's
+    parent frame (deg/s for angular)."""
+    UsdPhysics = _pxr()[4]
+    api = UsdPhysics.RigidBodyAPI(prim)
+    parent_q = reader.world_pose(str(prim.GetParent().GetPath()))[1] if prim.GetParent() else reader.to_y
+    lin = _attr_vec(api.GetVelocityAttr(), reader.time) * reader.L
+    ang = _attr_vec(api.GetAngularVelocityAttr(), reader.time) / _DEG
+    lin, ang = quat.rotate(parent_q, lin), quat.rotate(parent_q, ang)
+    return _at_most(lin, _v.MAX_SPEED), _at_most(ang, _v.MAX_SPEED)
+
+
+def _compound_row(reader, p, prim, rb, cols, shapes):
+    """The row of a rigid body with several colliders: a wb.Compound of them, each at its pose in the
+    body prim's frame (``_collider_frame``); the body at the children's centre of mass. Its friction, restitution and color are its first collider's; other
+    colliders' materials that differ are reported."""
+    import warnings
+
+    from ..errors import WarpbodyWarning
+    from ..joints import Transform
+    from ..shapes import Compound
+
+    UsdPhysics = _pxr()[4]
+    L = reader.L
+    bp, bq = reader.world_pose(p)
+    children = []
+    for c in cols:
+        shape, offset, sd, centre = shapes[c]
+        if isinstance(shape, Plane):
+            raise InvalidArgumentError(f"load_usd: {c}: a plane collider cannot be part of a body (a plane is "
+                                       "a static collider of its own)")
+        lp, lq = _collider_frame(reader, c, bp, bq)
+        children.append((shape, Transform(lp + quat.rotate(lq, centre), quat.mul(lq, offset))))
+    try:
+        compound = Compound(children)
+    except InvalidArgumentError as e:
+        raise InvalidArgumentError(f"load_usd: {p}: its colliders as a compound: {e}") from e
+    first = _material_of(reader.stage, cols[0])
+    for c in cols[1:]:
+        if _material_of(reader.stage, c) != first:
+            warnings.warn(f"load_usd: {c}: material:binding:physics differs from {cols[0]}'s: a warpbody body has "
+                          "one material, its first collider's", WarpbodyWarning, stacklevel=4)
+    pos, rot = compound.body_pose(bp, bq)
+    lin, ang = _velocities(reader, prim)
+    if not rb.rigidBodyEnabled:
+        mass, lin, ang = 0.0, np.zeros(3), np.zeros(3)
+    else:
+        mass = _mass_of(UsdPhysics.RigidBodyAPI(prim), shapes, L, reader.M, p, solid_shape=compound)
+    return (p, compound, mass, pos, rot, lin, ang, cols[0], tuple(cols))
 
 
 def _create_bodies(reader, desc, world, rows, filters=(None, None)):
@@ -287,7 +363,7 @@ def _create_bodies(reader, desc, world, rows, filters=(None, None)):
     friction_of, restitution_of = {}, {}
     for p, m in desc.get("RigidBodyMaterial", []):
         friction_of[p], restitution_of[p] = m.dynamicFriction, m.restitution
-    keys, shp, mass, pos, rot, lin, ang, cols = (list(c) for c in zip(*rows))
+    keys, shp, mass, pos, rot, lin, ang, cols, _ = (list(c) for c in zip(*rows))
     mats = [_material_of(reader.stage, c) for c in cols]
     friction = [friction_of.get(m, DEFAULT_FRICTION) if m else DEFAULT_FRICTION for m in mats]
     restitution = [restitution_of.get(m, DEFAULT_RESTITUTION) if m else DEFAULT_RESTITUTION for m in mats]
@@ -491,7 +567,7 @@ def _with_center_of_mass(shape, com, centre):
     return ConvexHull(shape.points, center_of_mass=com)
 
 
-def _mass_of(api, shapes, L, M, path, com_shape=None):
+def _mass_of(api, shapes, L, M, path, com_shape=None, solid_shape=None):
     """Mass [kg] by UsdPhysics' rules (mass, else density × volume) from usd-core's
     RigidBodyAPI.ComputeMassProperties, with warpbody's shape volumes."""
     from pxr import Gf, UsdPhysics
@@ -512,11 +588,11 @@ def _mass_of(api, shapes, L, M, path, com_shape=None):
     if not mass > 0.0 or not math.isfinite(mass):
         raise InvalidArgumentError(f"load_usd: {path}: the rigid body's mass is {mass} (author "
                                    "physics:mass or a density)")
-    _warn_mass_frame(api.GetPrim(), shapes, mass, L, M, com_shape)
+    _warn_mass_frame(api.GetPrim(), shapes, mass, L, M, com_shape, solid_shape)
     return float(mass)
 
 
-def _warn_mass_frame(prim, shapes, mass, L, M, com_shape=None):
+def _warn_mass_frame(prim, shapes, mass, L, M, com_shape=None, solid_shape=None):
     """MassAPI's centre of mass (but a box's or a hull's on its body: ``com_shape``), principal axes and
     diagonal inertia (on the body or its colliders) are not honoured (warpbody puts a body's centre of
     mass at its shape's centre, its inertia that of the uniform solid): say so by prim and attribute,
@@ -531,6 +607,8 @@ def _warn_mass_frame(prim, shapes, mass, L, M, com_shape=None):
         if str(p.GetPath()) in shapes:
             solid = np.sort(shapes[str(p.GetPath())][0].principal_inertia(mass))
             break
+    if solid_shape is not None:  # a compound's: its children's
+        solid = np.sort(solid_shape.principal_inertia(mass))
     com_honoured = com_shape is not None  # the body's own centerOfMass (_center_of_mass): the
     if com_honoured:  # inertia to compare is the solid's about it
         solid = np.sort(com_shape.principal_inertia(mass))
