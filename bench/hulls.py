@@ -44,9 +44,9 @@ def _sink(surface, shapes, positions, rotations):
     return deepest
 
 
-def run(n, seconds, rounds):
+def run(n, seconds, rounds, mesh=False):
     world = wb.World(sleeping=False)
-    scene = wb.scenes.hull_pile(world, n)
+    scene = wb.scenes.hull_pile(world, n, mesh=mesh)
     shapes = [b.shape for b in scene.dynamic]
     vertices = max(len(s.vertices) for s in shapes)
     sim = peers.build_pybullet(world, 60, 10)
@@ -73,7 +73,7 @@ def run(n, seconds, rounds):
     fell_theirs = int(np.sum(sim.positions()[:, 1] < -1.0))
     sim.close()
     return dict(n=n, seconds=seconds, rounds=rounds, frames_per_round=frames, max_hull_vertices=vertices,
-                tiles=len(scene.extra["tiles"]), warpbody_ms=ours, pybullet_ms=theirs, ratios=ratios,
+                tiles=len(scene.extra["tiles"]), terrain="triangle mesh" if mesh else "hull tiles", warpbody_ms=ours, pybullet_ms=theirs, ratios=ratios,
                 ratio_median=statistics.median(ratios), ratio_settled=statistics.median(ratios[rounds // 2:]),
                 warpbody_ms_median=statistics.median(ours), pybullet_ms_median=statistics.median(theirs),
                 sink_m={"warpbody": sink_ours, "pybullet": sink_theirs},
@@ -86,11 +86,14 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=1000, help="hulls (default 1000)")
     ap.add_argument("--seconds", type=float, default=8.0, help="simulated time [s] (default 8)")
     ap.add_argument("--rounds", type=int, default=16, help="interleaved chunks (default 16)")
+    ap.add_argument("--mesh", action="store_true",
+                    help="the terrain one static triangle mesh (wb.TriangleMesh; pybullet: btBvhTriangleMeshShape)")
     ap.add_argument("--out", help="write the results as JSON")
     a = ap.parse_args(argv)
-    r = run(a.n, a.seconds, a.rounds)
+    r = run(a.n, a.seconds, a.rounds, a.mesh)
     r["machine"] = f"{platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cores"
-    print(f"{r['n']} hulls (<= {r['max_hull_vertices']} vertices) on {r['tiles']} hull tiles, 60 Hz, "
+    ground = "one triangle mesh" if a.mesh else f"{r['tiles']} hull tiles"
+    print(f"{r['n']} hulls (<= {r['max_hull_vertices']} vertices) on {ground}, 60 Hz, "
           f"{r['seconds']} s in {r['rounds']} interleaved rounds ({r['pybullet']})")
     print("| round | warpbody ms/step | pybullet ms/step | ratio |")
     print("|---|---|---|---|")

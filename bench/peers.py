@@ -159,6 +159,9 @@ class PyBulletPeer:
                                          collisionFrameOrientation=frame, physicsClientId=c)
         elif kind == "ConvexHull":  # btConvexHullShape of the vertices, in warpbody's body frame
             col = p.createCollisionShape(p.GEOM_MESH, vertices=np.asarray(s.vertices).tolist(), physicsClientId=c)
+        elif kind == "TriangleMesh":  # static: with indices pybullet makes a btBvhTriangleMeshShape
+            col = p.createCollisionShape(p.GEOM_MESH, vertices=np.asarray(s.vertices).tolist(),
+                                         indices=np.asarray(s.triangles).reshape(-1).tolist(), physicsClientId=c)
         elif kind == "Plane":  # n.x <= offset in the body frame; pybullet's plane has constant 0
             n = np.asarray(s.normal)
             col = p.createCollisionShape(p.GEOM_PLANE, planeNormal=n.tolist(), physicsClientId=c)

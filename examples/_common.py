@@ -70,6 +70,11 @@ def bounds(bodies):
             lows.append(v.min(axis=0))
             highs.append(v.max(axis=0))
             continue
+        elif isinstance(shape, wb.TriangleMesh):  # its vertices where they are
+            v = np.asarray(shape.vertices) @ r.T + p
+            lows.append(v.min(axis=0))
+            highs.append(v.max(axis=0))
+            continue
         elif isinstance(shape, wb.Compound):  # its box about its centre of mass, turned with it
             half = np.abs(r) @ np.asarray(shape.half_extents)
         else:  # a plane has no bounds

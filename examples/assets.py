@@ -1,17 +1,17 @@
-"""Convex hulls from points and from mesh files, and compounds, tumble onto uneven ground made of
-static hulls.
+"""Convex hulls from points and from mesh files, and compounds, tumble onto a terrain mesh.
 
-    python examples/assets.py [--seconds 6] [--count 40] [--png PATH] [--size 640x480] [--usd PATH]
+    python examples/assets.py [--seconds 6] [--count 40] [--tiles] [--png PATH] [--size 640x480] [--usd PATH]
 
 Needs the assets extra (``pip install '.[assets]'``: scipy's qhull computes the hulls, trimesh
-writes and reads the mesh file). The ground is ``wb.scenes.terrain``: a 6 x 6 m height field of
-terrain tiles, each the static convex hull of one cell (its four corners at their heights and four
-below), inside four low walls; onto it fall ``--count`` hulls thrown in turn: dice (cubes with their corners cut off),
+writes and reads the mesh file). The ground is ``wb.scenes.terrain``: a 6 x 6 m height field, one
+static ``wb.TriangleMesh`` of two triangles a cell (``--tiles``: a static convex hull a cell, its
+four corners at their heights and four below), inside four low walls; onto it fall ``--count`` hulls thrown in turn: dice (cubes with their corners cut off),
 rocks (the hulls of random points), wedges, and a gem read from an OBJ file that trimesh wrote
 (an icosahedron), and compounds (``wb.Compound``): dumbbells (two blocks on a bar) and hammers (a
 rock's hull for a head on a box handle). Printed at the end: how many came to rest, the deepest a
-vertex sank below its tile, and which faces the dice show. ``--usd`` writes the run (hulls as Mesh
-prims with physics:approximation "convexHull", a compound as a collider per child).
+vertex sank below the ground, and which faces the dice show. ``--usd`` writes the run (hulls as Mesh
+prims with physics:approximation "convexHull", the terrain with "none", a compound as a collider
+per child).
 """
 
 import os
@@ -59,11 +59,11 @@ def shapes(rng, folder):
     return kinds
 
 
-def run(seconds=6.0, count=40, verbose=True, png=None, size=(640, 480), usd=None, seed=0):
+def run(seconds=6.0, count=40, verbose=True, png=None, size=(640, 480), usd=None, seed=0, tiles=False):
     """Returns (world, the terrain's Scene, [(name, body)]): the thrown hulls after ``seconds``."""
     rng = np.random.default_rng(seed)
     world = wb.World()
-    ground = wb.scenes.terrain(world, half=TERRAIN_HALF)
+    ground = wb.scenes.terrain(world, half=TERRAIN_HALF, mesh=not tiles)
     tiles, surface = ground.extra["tiles"], ground.extra["surface"]
     with tempfile.TemporaryDirectory() as folder:
         kinds = shapes(rng, folder)
@@ -86,7 +86,8 @@ def run(seconds=6.0, count=40, verbose=True, png=None, size=(640, 480), usd=None
     if verbose:
         resting = sum(b.is_sleeping or np.linalg.norm(b.linear_velocity) < 0.05 for _, b in thrown)
         faces = sorted({up_face(b) for name, b in thrown if name == "die"})
-        print(f"{len(thrown)} hulls and compounds on {len(tiles)} terrain tiles: {resting} at rest, deepest vertex "
+        on = f"{len(tiles)} terrain tiles" if len(tiles) > 1 else "a terrain mesh"
+        print(f"{len(thrown)} hulls and compounds on {on}: {resting} at rest, deepest vertex "
               f"{sink(thrown, surface) * 1000:.1f} mm below the ground, dice show faces {faces}")
     if png:
         cam = frame(*bounds(tiles), *size)
@@ -129,6 +130,7 @@ def parser():
     ap = _parser(__doc__)
     ap.add_argument("--seconds", type=float, default=6.0, help="simulated time [s] (default 6)")
     ap.add_argument("--count", type=int, default=40, help="hulls and compounds to throw (default 40)")
+    ap.add_argument("--tiles", action="store_true", help="the ground as static hull tiles, not a triangle mesh")
     ap.add_argument("--usd", metavar="PATH", help="write the run as a USD file")
     add_image_options(ap)
     return ap
@@ -136,7 +138,7 @@ def parser():
 
 def main(argv=None):
     a = parser().parse_args(argv)
-    run(a.seconds, a.count, png=a.png, size=a.size, usd=a.usd)
+    run(a.seconds, a.count, png=a.png, size=a.size, usd=a.usd, tiles=a.tiles)
     for path in (a.png, a.usd):
         if path:
             print(f"wrote {path}")

@@ -32,8 +32,8 @@ pair of children (``count_child_pairs``, ``compact_child_pairs``), each with its
 
 import warp as wp
 
-from .common import SHAPE_NONE, SHAPE_PLANE, shape_bounding_radius, shape_world_aabb, block_begin, block_end
-from .hulls import HullArrays, body_child_count
+from .common import SHAPE_MESH, SHAPE_NONE, SHAPE_PLANE, shape_bounding_radius, shape_world_aabb, block_begin, block_end
+from .hulls import HullArrays, body_child_count, mesh_box
 
 FAR_AWAY = wp.constant(1.0e7)
 
@@ -662,7 +662,11 @@ def count_child_pairs(
     row_capacity: int,
     row_pairs: wp.array(dtype=int),
     row_count: wp.array(dtype=int),
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
     # bodies:
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
     hulls: HullArrays,
@@ -670,8 +674,9 @@ def count_child_pairs(
     row_child_pairs: wp.array(dtype=int),
 ):
     """Where a world has compounds: the pairs of children in each slot's row (a compound's children
-    times its partner's, 1 for two plain shapes; 0 for a slot without a row), which the scan
-    turns into the rows' places in the pair list."""
+    times its partner's, 1 for two plain shapes; a triangle mesh's are the triangles its BVH finds
+    in the owner's box; 0 for a slot without a row), which the scan turns into the rows' places in
+    the pair list."""
     for i in range(block_begin(wp.tid(), row_count.shape[0], stride), block_end(wp.tid(), row_count.shape[0], stride)):
         n = row_count[i]
         total = int(0)
@@ -679,7 +684,17 @@ def count_child_pairs(
             ni = body_child_count(hulls, body_shape_type[i], body_shape_params[i])
             for c in range(n):
                 j = row_pairs[i * row_capacity + c]
-                total += ni * body_child_count(hulls, body_shape_type[j], body_shape_params[j])
+                nj = int(0)
+                if body_shape_type[j] == SHAPE_MESH:  # (the owner is dynamic: never a mesh)
+                    bvh, lo, hi = mesh_box(hulls, body_shape_params[j], body_position[j], body_rotation[j],
+                                           aabb_lower[i], aabb_upper[i])
+                    query = wp.mesh_query_aabb(bvh, lo, hi)
+                    t = int(0)
+                    while wp.mesh_query_aabb_next(query, t):
+                        nj += 1
+                else:
+                    nj = body_child_count(hulls, body_shape_type[j], body_shape_params[j])
+                total += ni * nj
         row_child_pairs[i] = total
 
 
@@ -697,7 +712,11 @@ def compact_child_pairs(
     row_count: wp.array(dtype=int),
     row_child_pairs: wp.array(dtype=int),
     row_offset: wp.array(dtype=int),
+    aabb_lower: wp.array(dtype=wp.vec3),
+    aabb_upper: wp.array(dtype=wp.vec3),
     # bodies:
+    body_position: wp.array(dtype=wp.vec3),
+    body_rotation: wp.array(dtype=wp.quat),
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
@@ -712,7 +731,9 @@ def compact_child_pairs(
 ):
     """compact_pairs where a world has compounds: each body pair becomes one pair per pair of
     children (a's child, b's child; Bullet's compound algorithm gives each its own manifold), in
-    row order, children in order. row_offset is the exclusive scan of row_child_pairs."""
+    row order, children in order (a triangle mesh's: those its BVH finds in the owner's box, in the
+    query's order, as count_child_pairs counted them). row_offset is the exclusive scan of
+    row_child_pairs."""
     if wp.tid() == 0:
         publish_pair_count(row_offset, row_child_pairs, pair_capacity, requery_all, pair_count, pair_overflow)
     h = dt[0]
@@ -724,12 +745,25 @@ def compact_child_pairs(
         ni = body_child_count(hulls, body_shape_type[i], body_shape_params[i])
         for c in range(row_count[i]):
             j = row_pairs[i * row_capacity + c]
-            nj = body_child_count(hulls, body_shape_type[j], body_shape_params[j])
             margin = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
-            for ca in range(ni):
-                for cb in range(nj):
-                    if q < pair_capacity:
-                        pairs[q] = wp.vec2i(i, j)
-                        pair_children[q] = wp.vec2i(ca, cb)
-                        pair_margin[q] = margin
-                    q += 1
+            if body_shape_type[j] == SHAPE_MESH:
+                bvh, lo, hi = mesh_box(hulls, body_shape_params[j], body_position[j], body_rotation[j],
+                                       aabb_lower[i], aabb_upper[i])
+                for ca in range(ni):
+                    query = wp.mesh_query_aabb(bvh, lo, hi)
+                    t = int(0)
+                    while wp.mesh_query_aabb_next(query, t):
+                        if q < pair_capacity:
+                            pairs[q] = wp.vec2i(i, j)
+                            pair_children[q] = wp.vec2i(ca, t)
+                            pair_margin[q] = margin
+                        q += 1
+            else:
+                nj = body_child_count(hulls, body_shape_type[j], body_shape_params[j])
+                for ca in range(ni):
+                    for cb in range(nj):
+                        if q < pair_capacity:
+                            pairs[q] = wp.vec2i(i, j)
+                            pair_children[q] = wp.vec2i(ca, cb)
+                            pair_margin[q] = margin
+                        q += 1

@@ -19,6 +19,12 @@ compound       7     half extents of a box about the body's origin     [m]
                      (the children's centre of mass) that holds every
                      child, its row in the world's compounds
                      (kernels/hulls.py): the children live there
+triangle mesh  8     half extents of its box (about its centre), its   [m]
+                     row in the world's compounds: a compound of
+                     triangles with a BVH (static only)
+(triangle)     9     a mesh's child only: half extents of the          [m]
+                     triangle's box about its centroid, its row in the
+                     world's triangles (a flat two-faced hull)
 (free slot)    -1    unused
 =============  ====  =====================================================
 """
@@ -34,6 +40,8 @@ SHAPE_CONE = wp.constant(4)
 SHAPE_HULL = wp.constant(5)
 SHAPE_PLANE = wp.constant(6)  # the pair table's last kind: a pair's routine takes its shapes in kind order
 SHAPE_COMPOUND = wp.constant(7)  # never in the pair table: its children are (kernels/narrowphase/dispatch.py)
+SHAPE_MESH = wp.constant(8)  # a compound of triangles found through its BVH (static only)
+SHAPE_TRIANGLE = wp.constant(9)  # a mesh's child: collided as a hull of the world's triangles
 
 # A plane's AABB is clamped to this half size so that the broadphase tree stays finite.
 PLANE_EXTENT = wp.constant(1.0e5)
@@ -121,7 +129,7 @@ def quat_slerp(a: wp.quat, b: wp.quat, t: float):
 def shape_bounding_radius(shape_type: int, params: wp.vec4):
     """Radius [m] of the smallest sphere about the shape's origin that holds it (0 for a plane; a
     hull's or a compound's box's, which holds it)."""
-    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL or shape_type == SHAPE_COMPOUND:
+    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL or shape_type >= SHAPE_COMPOUND:
         return wp.length(wp.vec3(params[0], params[1], params[2]))
     if shape_type == SHAPE_SPHERE:
         return params[0]
@@ -165,7 +173,7 @@ def centred_aabb_half(shape_type: int, params: wp.vec4, q: wp.quat):
     ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
     ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
     az = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))
-    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL or shape_type == SHAPE_COMPOUND:  # its box's
+    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL or shape_type >= SHAPE_COMPOUND:  # its box's
         return wp.vec3(
             wp.abs(ax[0]) * params[0] + wp.abs(ay[0]) * params[1] + wp.abs(az[0]) * params[2],
             wp.abs(ax[1]) * params[0] + wp.abs(ay[1]) * params[1] + wp.abs(az[1]) * params[2],

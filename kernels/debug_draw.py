@@ -23,7 +23,7 @@ import warp as wp
 from . import joints as joint_kernels
 from .hulls import HullArrays, body_child, body_child_count
 from .common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE,
-                     SHAPE_SPHERE, SHAPE_COMPOUND,
+                     SHAPE_SPHERE, SHAPE_COMPOUND, SHAPE_TRIANGLE,
                      block_begin, block_end, shape_world_aabb)
 
 # Bullet's btIDebugDraw::DebugDrawModes
@@ -48,8 +48,11 @@ DISABLE_SIMULATION = wp.constant(5)
 
 
 @wp.func
-def shape_wire_lines(t: int, p: wp.vec4, hulls: HullArrays):
-    """Lines of a shape's wireframe (not a compound's: its children's)."""
+def shape_wire_lines(t: int, p: wp.vec4, hulls: HullArrays, triangles: HullArrays):
+    """Lines of a shape's wireframe (not a compound's: its children's; a mesh triangle's: the edges of
+    its flat hull in ``triangles``)."""
+    if t == SHAPE_TRIANGLE:
+        return triangles.edge_span[int(p[3])][1]
     if t == SHAPE_BOX:
         return 12
     if t == SHAPE_SPHERE:
@@ -68,8 +71,10 @@ def shape_wire_lines(t: int, p: wp.vec4, hulls: HullArrays):
 
 
 @wp.func
-def shape_normal_lines(t: int, p: wp.vec4, hulls: HullArrays):
-    """Lines of a shape's face normals (not a compound's: its children's)."""
+def shape_normal_lines(t: int, p: wp.vec4, hulls: HullArrays, triangles: HullArrays):
+    """Lines of a shape's face normals (not a compound's: its children's; a mesh triangle: one a side)."""
+    if t == SHAPE_TRIANGLE:
+        return triangles.span[int(p[3])][3]
     if t == SHAPE_BOX:
         return 6
     if t == SHAPE_CYLINDER:
@@ -84,16 +89,16 @@ def shape_normal_lines(t: int, p: wp.vec4, hulls: HullArrays):
 
 
 @wp.func
-def body_line_count(flags: int, t: int, p: wp.vec4, hulls: HullArrays):
+def body_line_count(flags: int, t: int, p: wp.vec4, hulls: HullArrays, triangles: HullArrays):
     if t == SHAPE_NONE:
         return 0
     n = int(0)
     for c in range(body_child_count(hulls, t, p)):  # a compound: its children's
         kc, pc, xc, qc = body_child(hulls, t, p, c)
         if (flags & DBG_DRAW_WIREFRAME) != 0:
-            n += shape_wire_lines(kc, pc, hulls)
+            n += shape_wire_lines(kc, pc, hulls, triangles)
         if (flags & DBG_DRAW_NORMALS) != 0:
-            n += shape_normal_lines(kc, pc, hulls)
+            n += shape_normal_lines(kc, pc, hulls, triangles)
     if (flags & DBG_DRAW_AABB) != 0 and t != SHAPE_PLANE:
         n += 12
     if (flags & DBG_DRAW_FRAMES) != 0:
@@ -104,7 +109,7 @@ def body_line_count(flags: int, t: int, p: wp.vec4, hulls: HullArrays):
 @wp.func
 def body_size(t: int, p: wp.vec4):
     """The shape's largest half extent in its own frame [m]; 0 for a plane (unbounded)."""
-    if t == SHAPE_BOX or t == SHAPE_HULL or t == SHAPE_COMPOUND:  # its box's
+    if t == SHAPE_BOX or t == SHAPE_HULL or t >= SHAPE_COMPOUND:  # its box's
         return wp.max(wp.max(p[0], p[1]), p[2])
     if t == SHAPE_SPHERE:
         return p[0]
@@ -122,7 +127,7 @@ def frame_lengths(t: int, p: wp.vec4):
     """Lengths of a body's frame axes x, y, z: FRAME_SCALE × the shape's half extent along each
     local axis, so that half of every axis lies outside the shape whatever the body's size (a unit
     box gets 2 m axes, a ground box of half height 1 a 2 m y axis); FRAME_LENGTH each for a plane."""
-    if t == SHAPE_BOX or t == SHAPE_HULL or t == SHAPE_COMPOUND:  # its box's
+    if t == SHAPE_BOX or t == SHAPE_HULL or t >= SHAPE_COMPOUND:  # its box's
         return FRAME_SCALE * wp.vec3(p[0], p[1], p[2])
     if t == SHAPE_SPHERE:
         return FRAME_SCALE * wp.vec3(p[0], p[0], p[0])
@@ -212,17 +217,50 @@ def count_body_lines(
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
     hulls: HullArrays,
+    triangles: HullArrays,
     # out:
     line_count: wp.array(dtype=int),
 ):
     n = body_shape_type.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
-        line_count[i] = body_line_count(flags, body_shape_type[i], body_shape_params[i], hulls)
+        line_count[i] = body_line_count(flags, body_shape_type[i], body_shape_params[i], hulls, triangles)
+
+
+@wp.func
+def put_hull_edges(k: int, h: HullArrays, row: int, x: wp.vec3, q: wp.quat, c: wp.vec3,
+                   starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3), colors: wp.array(dtype=wp.vec3)):
+    """A hull's edges (of row ``row`` in ``h``) from line k on."""
+    sp = h.span[row]
+    es = h.edge_span[row]
+    for ie in range(es[0], es[0] + es[1]):
+        ev = h.edge[ie]
+        k = put_line(k, x + wp.quat_rotate(q, h.vertex[sp[0] + ev[0]]), x + wp.quat_rotate(q, h.vertex[sp[0] + ev[1]]),
+                     c, starts, ends, colors)
+    return k
+
+
+@wp.func
+def put_hull_normals(k: int, h: HullArrays, row: int, x: wp.vec3, q: wp.quat, c: wp.vec3,
+                     starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3), colors: wp.array(dtype=wp.vec3)):
+    """Each face's normal of a hull, from the middle of its contact polygon."""
+    sp = h.span[row]
+    for jf in range(sp[2], sp[2] + sp[3]):
+        fv = h.face_vertex[jf]
+        m = h.face_size[jf]
+        fc = wp.vec3(0.0)
+        for j in range(m):
+            fc += h.vertex[sp[0] + fv[j]]
+        fc = x + wp.quat_rotate(q, fc / float(m))
+        pl = h.face_plane[jf]
+        fn = wp.quat_rotate(q, wp.vec3(pl[0], pl[1], pl[2]))
+        k = put_line(k, fc, fc + fn * NORMAL_LENGTH, c, starts, ends, colors)
+    return k
 
 
 @wp.func
 def put_wireframe(k: int, t: int, p: wp.vec4, x: wp.vec3, q: wp.quat, c: wp.vec3, hulls: HullArrays,
-                 starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3), colors: wp.array(dtype=wp.vec3)):
+                  triangles: HullArrays, starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3),
+                  colors: wp.array(dtype=wp.vec3)):
     """A shape's wireframe (shape_wire_lines of them) from line k on; returns the next line."""
     ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
     ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
@@ -260,13 +298,10 @@ def put_wireframe(k: int, t: int, p: wp.vec4, x: wp.vec3, q: wp.quat, c: wp.vec3
         k = put_line(k, base - ax * r, apex, c, starts, ends, colors)
         k = put_line(k, base + az * r, apex, c, starts, ends, colors)
         k = put_line(k, base - az * r, apex, c, starts, ends, colors)
-    elif t == SHAPE_HULL:  # its edges
-        sp = hulls.span[int(p[3])]
-        es = hulls.edge_span[int(p[3])]
-        for ie in range(es[0], es[0] + es[1]):
-            ev = hulls.edge[ie]
-            k = put_line(k, x + wp.quat_rotate(q, hulls.vertex[sp[0] + ev[0]]),
-                         x + wp.quat_rotate(q, hulls.vertex[sp[0] + ev[1]]), c, starts, ends, colors)
+    elif t == SHAPE_HULL:
+        k = put_hull_edges(k, hulls, int(p[3]), x, q, c, starts, ends, colors)
+    elif t == SHAPE_TRIANGLE:
+        k = put_hull_edges(k, triangles, int(p[3]), x, q, c, starts, ends, colors)
     elif t == SHAPE_PLANE:
         f = plane_frame(p, x, q)
         n = f[0]
@@ -283,7 +318,8 @@ def put_wireframe(k: int, t: int, p: wp.vec4, x: wp.vec3, q: wp.quat, c: wp.vec3
 
 @wp.func
 def put_normals(k: int, t: int, p: wp.vec4, x: wp.vec3, q: wp.quat, c: wp.vec3, hulls: HullArrays,
-                 starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3), colors: wp.array(dtype=wp.vec3)):
+                triangles: HullArrays, starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3),
+                colors: wp.array(dtype=wp.vec3)):
     """A shape's face normals (shape_normal_lines of them), yellow, from line k on."""
     ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
     ay = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
@@ -306,18 +342,10 @@ def put_normals(k: int, t: int, p: wp.vec4, x: wp.vec3, q: wp.quat, c: wp.vec3, 
     elif t == SHAPE_CONE:  # the base's
         fc = x - ay * (0.5 * p[1])
         k = put_line(k, fc, fc - ay * NORMAL_LENGTH, yellow, starts, ends, colors)
-    elif t == SHAPE_HULL:  # each face's, from the middle of its contact polygon
-        sp = hulls.span[int(p[3])]
-        for jf in range(sp[2], sp[2] + sp[3]):
-            fv = hulls.face_vertex[jf]
-            m = hulls.face_size[jf]
-            fc = wp.vec3(0.0)
-            for j in range(m):
-                fc += hulls.vertex[sp[0] + fv[j]]
-            fc = x + wp.quat_rotate(q, fc / float(m))
-            pl = hulls.face_plane[jf]
-            fn = wp.quat_rotate(q, wp.vec3(pl[0], pl[1], pl[2]))
-            k = put_line(k, fc, fc + fn * NORMAL_LENGTH, yellow, starts, ends, colors)
+    elif t == SHAPE_HULL:
+        k = put_hull_normals(k, hulls, int(p[3]), x, q, yellow, starts, ends, colors)
+    elif t == SHAPE_TRIANGLE:
+        k = put_hull_normals(k, triangles, int(p[3]), x, q, yellow, starts, ends, colors)
     elif t == SHAPE_PLANE:
         f = plane_frame(p, x, q)
         k = put_line(k, f[1], f[1] + f[0] * NORMAL_LENGTH, yellow, starts, ends, colors)
@@ -336,6 +364,7 @@ def write_body_lines(
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
     hulls: HullArrays,
+    triangles: HullArrays,
     body_activation_state: wp.array(dtype=int),
     body_inv_mass: wp.array(dtype=float),
     # out:
@@ -349,7 +378,7 @@ def write_body_lines(
         if t == SHAPE_NONE:
             continue
         p = body_shape_params[i]
-        k = line_scan[i] - body_line_count(flags, t, p, hulls)
+        k = line_scan[i] - body_line_count(flags, t, p, hulls, triangles)
         x = body_position[i]
         q = body_rotation[i]
         ax = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
@@ -365,7 +394,7 @@ def write_body_lines(
         if (flags & DBG_DRAW_WIREFRAME) != 0:
             for ch in range(nc):
                 kc, pc, xc, qc = body_child(hulls, t, p, ch)
-                k = put_wireframe(k, kc, pc, x + wp.quat_rotate(q, xc), q * qc, c, hulls, starts, ends, colors)
+                k = put_wireframe(k, kc, pc, x + wp.quat_rotate(q, xc), q * qc, c, hulls, triangles, starts, ends, colors)
         if (flags & DBG_DRAW_FRAMES) != 0:
             fl = frame_lengths(t, p)
             k = put_line(k, x, x + ax * fl[0], wp.vec3(1.0, 0.0, 0.0), starts, ends, colors)
@@ -374,7 +403,7 @@ def write_body_lines(
         if (flags & DBG_DRAW_NORMALS) != 0:
             for ch in range(nc):
                 kc, pc, xc, qc = body_child(hulls, t, p, ch)
-                k = put_normals(k, kc, pc, x + wp.quat_rotate(q, xc), q * qc, c, hulls, starts, ends, colors)
+                k = put_normals(k, kc, pc, x + wp.quat_rotate(q, xc), q * qc, c, hulls, triangles, starts, ends, colors)
 
 
 @wp.kernel

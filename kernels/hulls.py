@@ -26,7 +26,7 @@ two features far apart may share a code (a warm start then starts from the other
 
 import warp as wp
 
-from .common import SHAPE_COMPOUND
+from .common import SHAPE_COMPOUND, SHAPE_MESH
 
 wp.set_module_options({"enable_backward": False})
 
@@ -53,12 +53,13 @@ class HullArrays:
     child_params: wp.array(dtype=wp.vec4)  # its params (a hull child's with its hull row)
     child_position: wp.array(dtype=wp.vec3)  # [m] its origin in the compound body's frame
     child_rotation: wp.array(dtype=wp.quat)  # its rotation in the body's frame
+    compound_bvh: wp.array(dtype=wp.uint64)  # per compound: a triangle mesh's wp.Mesh (its triangles), else 0
 
 
 @wp.func
 def body_child_count(h: HullArrays, shape_type: int, params: wp.vec4):
-    """Children of a body: a compound's, 1 for every other shape."""
-    if shape_type == SHAPE_COMPOUND:
+    """Children of a body: a compound's (a triangle mesh's triangles), 1 for every other shape."""
+    if shape_type == SHAPE_COMPOUND or shape_type == SHAPE_MESH:
         return h.compound_span[int(params[3])][1]
     return 1
 
@@ -66,8 +67,8 @@ def body_child_count(h: HullArrays, shape_type: int, params: wp.vec4):
 @wp.func
 def body_child(h: HullArrays, shape_type: int, params: wp.vec4, child: int):
     """(type, params, position, rotation in the body's frame) of a body's child: the body's own
-    shape at its origin unless it is a compound."""
-    if shape_type == SHAPE_COMPOUND:
+    shape at its origin unless it is a compound (or a triangle mesh: child k is its triangle k)."""
+    if shape_type == SHAPE_COMPOUND or shape_type == SHAPE_MESH:
         c = h.compound_span[int(params[3])][0] + child
         return h.child_type[c], h.child_params[c], h.child_position[c], h.child_rotation[c]
     return shape_type, params, wp.vec3(0.0), wp.quat_identity()
@@ -150,3 +151,18 @@ def hull_contains(h: HullArrays, hull: int, x: wp.vec3):
         if p[0] * x[0] + p[1] * x[1] + p[2] * x[2] >= p[3]:
             return False
     return True
+
+
+@wp.func
+def mesh_box(h: HullArrays, params: wp.vec4, x: wp.vec3, q: wp.quat, lo: wp.vec3, hi: wp.vec3):
+    """(BVH id, lower, upper): the world box (lo, hi) as a box in the frame of the triangle mesh at
+    (x, q) (the box around the turned box), to query its BVH with."""
+    c = wp.quat_rotate_inv(q, 0.5 * (lo + hi) - x)
+    e = 0.5 * (hi - lo)
+    ax = wp.quat_rotate_inv(q, wp.vec3(1.0, 0.0, 0.0))
+    ay = wp.quat_rotate_inv(q, wp.vec3(0.0, 1.0, 0.0))
+    az = wp.quat_rotate_inv(q, wp.vec3(0.0, 0.0, 1.0))
+    r = wp.vec3(wp.abs(ax[0]) * e[0] + wp.abs(ay[0]) * e[1] + wp.abs(az[0]) * e[2],
+                wp.abs(ax[1]) * e[0] + wp.abs(ay[1]) * e[1] + wp.abs(az[1]) * e[2],
+                wp.abs(ax[2]) * e[0] + wp.abs(ay[2]) * e[1] + wp.abs(az[2]) * e[2])
+    return h.compound_bvh[int(params[3])], c - r, c + r

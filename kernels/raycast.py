@@ -31,7 +31,7 @@ import warp as wp
 
 from .hulls import HullArrays, body_child, body_child_count, ray_hull
 from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE, \
-    SHAPE_SPHERE, SHAPE_COMPOUND, \
+    SHAPE_SPHERE, SHAPE_COMPOUND, SHAPE_MESH, \
     block_begin, block_end, shape_bounding_radius, shape_world_aabb
 
 # AABB padding [m]: keeps a ray grazing a face from being culled by float rounding in the tree
@@ -242,7 +242,14 @@ def ray_body(a: wp.vec3, u: wp.vec3, x: wp.vec3, q: wp.quat, shape_type: int, p:
     ol = wp.quat_rotate_inv(q, a - x)
     ul = wp.quat_rotate_inv(q, u)
     r = miss()
-    if shape_type == SHAPE_COMPOUND:  # the first child hit (each in its own frame)
+    if shape_type == SHAPE_MESH:  # its BVH: the first triangle hit, either side (the normal faces the ray)
+        hit = wp.mesh_query_ray(hulls.compound_bvh[int(p[3])], ol, ul, 1.0e30)
+        if hit.result:
+            nm = hit.normal
+            if wp.dot(nm, ul) > 0.0:
+                nm = -nm
+            r = wp.vec4(hit.t, nm[0], nm[1], nm[2])
+    elif shape_type == SHAPE_COMPOUND:  # the first child hit (each in its own frame)
         for c in range(body_child_count(hulls, shape_type, p)):
             kc, pc, xc, qc = body_child(hulls, shape_type, p, c)
             rc = ray_shape(kc, pc, wp.quat_rotate_inv(qc, ol - xc), wp.quat_rotate_inv(qc, ul), hulls)

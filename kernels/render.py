@@ -25,7 +25,7 @@ import warp as wp
 
 from .hulls import HullArrays, body_child, body_child_count, hull_contains
 from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE, \
-    SHAPE_SPHERE, SHAPE_COMPOUND, \
+    SHAPE_SPHERE, SHAPE_COMPOUND, SHAPE_MESH, \
     block_begin, block_end
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
@@ -53,14 +53,14 @@ def mesh_of(t: int, p: wp.vec4, compound_meshes: int):
     (its children's meshes in its frame, from ``compound_meshes`` on, after the hulls')."""
     if t == SHAPE_HULL:
         return HULL_MESHES + int(p[3])
-    if t == SHAPE_COMPOUND:
+    if t == SHAPE_COMPOUND or t == SHAPE_MESH:  # (a triangle mesh's: its triangles, both ways round)
         return compound_meshes + int(p[3])
     return t
 
 
 @wp.func
 def shape_scale(t: int, p: wp.vec4):
-    if t == SHAPE_HULL or t == SHAPE_COMPOUND:  # its mesh is its vertices
+    if t == SHAPE_HULL or t == SHAPE_COMPOUND or t == SHAPE_MESH:  # its mesh is its vertices
         return wp.vec3(1.0, 1.0, 1.0)
     if t == SHAPE_BOX:
         return wp.vec3(p[0], p[1], p[2])
@@ -746,7 +746,7 @@ def eye_inside(
     n = body_shape_type.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         t = body_shape_type[i]
-        if t == SHAPE_NONE:
+        if t == SHAPE_NONE or t == SHAPE_MESH:  # (a surface holds no eye)
             continue
         p = body_shape_params[i]
         e = wp.quat_rotate_inv(body_rotation[i], eye - body_position[i])

@@ -151,7 +151,8 @@ def test_assets_example_hulls_come_to_rest_on_the_terrain(tmp_path):
 
     world, ground, thrown = assets.run(seconds=6.0, count=18, verbose=False, usd=str(tmp_path / "assets.usda"))
     tiles, surface = ground.extra["tiles"], ground.extra["surface"]
-    assert len(tiles) == 12 ** 2 and len(thrown) == 18
+    assert len(tiles) == 1 and isinstance(tiles[0].shape, wb.TriangleMesh) and len(thrown) == 18
+    assert len(tiles[0].shape.triangles) == 2 * 12 ** 2
     assert all(np.linalg.norm(b.linear_velocity) < 0.05 for _, b in thrown)
     assert assets.sink(thrown, surface) < 0.005
     for _, b in thrown:  # above the ground where it lies, not fallen through or off
@@ -166,7 +167,8 @@ def test_assets_example_hulls_come_to_rest_on_the_terrain(tmp_path):
     loaded, bodies = wb.load_usd(str(tmp_path / "assets.usda"), time=end)
     compounds = sum(name in ("dumbbell", "hammer") for name, _ in thrown)
     assert compounds >= 4
-    assert sum(isinstance(b.shape, wb.ConvexHull) for b in bodies.values()) == len(tiles) + len(thrown) - compounds
+    assert sum(isinstance(b.shape, wb.ConvexHull) for b in bodies.values()) == len(thrown) - compounds
+    assert sum(isinstance(b.shape, wb.TriangleMesh) for b in bodies.values()) == 1
     assert sum(isinstance(b.shape, wb.Compound) for b in bodies.values()) == compounds
     assert len(bodies) == len(ground.static) + len(thrown)  # the tiles and the four walls
 

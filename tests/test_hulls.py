@@ -440,10 +440,16 @@ def test_mesh_approximations_load_as_documented(tmp_path, approximation, shape, 
         assert body.shape.radius == pytest.approx(0.5 * math.sqrt(0.2**2 + 0.4**2 + 0.1**2), rel=1e-5)
 
 
-def test_a_static_triangle_mesh_is_refused_by_name(tmp_path):
-    path, _ = _foreign_stage(tmp_path, "none", dynamic=False)
-    with pytest.raises(wb.InvalidArgumentError, match=r"/World/body/mesh.*triangle-mesh"):
-        wb.load_usd(path)
+def test_a_static_mesh_is_a_triangle_mesh_where_the_stage_puts_it(tmp_path):
+    """A static mesh with approximation "none" (scaled non-uniformly, turned, offset, z up, in cm)
+    loads as a wb.TriangleMesh of its quads as fans, every corner where the stage puts it; with
+    "convexHull" it is a static hull."""
+    path, expected = _foreign_stage(tmp_path, "none", dynamic=False)
+    world, bodies = wb.load_usd(path)
+    body = bodies["/World/body/mesh"]
+    assert isinstance(body.shape, wb.TriangleMesh) and len(body.shape.triangles) == 12 and body.mass == 0.0
+    got = np.asarray(body.shape.vertices) @ rotation_matrix(body.rotation).T + body.position
+    np.testing.assert_allclose(got, expected, atol=1e-5)
     path, _ = _foreign_stage(tmp_path, "convexHull", dynamic=False)
     world, bodies = wb.load_usd(path)  # as a hull, it loads: a static hull
     assert isinstance(bodies["/World/body/mesh"].shape, wb.ConvexHull) and bodies["/World/body/mesh"].mass == 0.0

@@ -662,10 +662,25 @@ T("Compound()", lambda x, children: wb.Compound(children),
                      ("a pair of shape and tuple", [(BOX, (G3, Q0))]), ("a str shape", [("box", wb.Transform())]),
                      ("a plane child", [(wb.Plane(), wb.Transform())]), ("65 children", [_KID] * 65),
                      ("a triple", [(BOX, wb.Transform(), 1.0)])], ("Compound",)))
+_TRI_V = [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)]
+T("TriangleMesh()", lambda x, vertices, indices: wb.TriangleMesh(vertices, indices),
+  vertices=(_TRI_V, batch(3, 3, ("2e18", [(0, 0, 0), (2e18, 0, 0), (0, 0, 1)])), ("vertices",)),
+  indices=([(0, 1, 2)], [("out of range", [(0, 1, 3)]), ("negative", [(0, 1, -1)]), ("pairs", [(0, 1)]),
+                         ("empty", []), ("floats", [(0.0, 0.5, 2.0)]), ("None", None), ("str", "012"),
+                         ("bool", [(True, False, True)])],
+           ("TriangleMesh",)), _note="indices may be flat (3·m) or (m, 3); a sliver of no area is left out "
+                                     "with a warning (every one: an error)")
+T("TriangleMesh.from_file", lambda x, path: wb.TriangleMesh.from_file(path),
+  path=(C(lambda x: x.obj_file), path_in(("empty mesh", C(lambda x: x.empty_obj)))))
+for _m in ("body_pose", "points_pose"):
+    T(f"TriangleMesh.{_m}", lambda x, position, rotation, _m=_m: getattr(x.shapes[wb.TriangleMesh], _m)(position,
+                                                                                                      rotation),
+      position=(G3, vec3()), rotation=(Q0, quat()))
 for _m in ("body_pose", "points_pose"):
     T(f"Compound.{_m}", lambda x, position, rotation, _m=_m: getattr(x.shapes[wb.Compound], _m)(position, rotation),
       position=(G3, vec3()), rotation=(Q0, quat()))
-for _cls in (wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.ConvexHull, wb.Compound, wb.Plane):
+for _cls in (wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.ConvexHull, wb.Compound, wb.TriangleMesh,
+             wb.Plane):
     T(f"{_cls.__name__}.principal_inertia", lambda x, mass, _c=_cls: x.shapes[_c].principal_inertia(mass),
       mass=(1.0, scalar(NEG)))
 
@@ -758,9 +773,10 @@ T("scenes.spheres_and_cylinders", lambda x, **kw: wb.scenes.spheres_and_cylinder
 T("scenes.joint_grid", lambda x, **kw: wb.scenes.joint_grid(**kw), world=(W, world()), n=(2, _COUNT),
   spacing=(0.3, scalar()), radius=(0.1, scalar(ZERO, NEG)), height=(40.0, scalar()), mass=(1.0, scalar(ZERO, NEG)))
 T("scenes.terrain", lambda x, **kw: wb.scenes.terrain(**kw), world=(W, world()), half=(1.0, scalar(ZERO, NEG)),
-  cells=(2, integer(("0", 0), ("-1", -1), ("257", 257))), relief=(0.1, scalar(NEG)), walls=(False, flag()))
+  cells=(2, integer(("0", 0), ("-1", -1), ("257", 257))), relief=(0.1, scalar(NEG)), walls=(False, flag()),
+  mesh=(False, flag()))
 T("scenes.hull_pile", lambda x, **kw: wb.scenes.hull_pile(**kw), world=(W, world()), n=(2, _COUNT),
-  points=(8, integer(("3", 3), ("33", 33))), seed=(0, integer(("-1", -1))))
+  points=(8, integer(("3", 3), ("33", 33))), seed=(0, integer(("-1", -1))), mesh=(False, flag()))
 T("scenes.Scene.max_drift", lambda x, world: x.scene.max_drift(world),
   world=(W, world() + [("another world", _other("o"))]))
 
@@ -807,7 +823,7 @@ _no_value("takes no argument", "World.contacts", "World.save_state", "World.stat
           "Camera.view_matrix", "Camera.projection_matrix", "Picker.release", "App.frame", "App.hud_lines",
           "App.reset", "App.contact_count", "Recorder.capture", "Recorder.save", "UsdRecorder.save",
           "get_log_level", "DebugDrawer()", *[f"{s}.{m}" for s in ("Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull",
-                                                                      "Compound", "Plane")
+                                                                      "Compound", "TriangleMesh", "Plane")
                                                for m in ("params", "volume")])
 _no_value("abstract base: wb.Shape() holds nothing and every method raises NotImplementedError; a shape argument "
           "refuses it (check_shape)", "Shape()", "Shape.params", "Shape.volume", "Shape.principal_inertia")
@@ -847,6 +863,9 @@ _attributes("a hull's computed geometry: assigning raises AttributeError (Convex
 _attributes("a compound's computed frame and children: assigning raises AttributeError (Compound is immutable), "
             "the arrays are read-only", *[f"Compound.{n}" for n in ("children", "local_children", "center", "rotation",
                                                                     "half_extents")])
+_attributes("a mesh's computed frame and triangles: assigning raises AttributeError (TriangleMesh is immutable), the "
+            "arrays are read-only", *[f"TriangleMesh.{n}" for n in ("points", "vertices", "triangles", "center",
+                                                                    "rotation", "half_extents")])
 _attributes("NOT VALIDATED on assignment (a plain attribute; needs its own issue: make it a validated or read-only "
             "property)",
             "Picker.body", "Picker.camera",
@@ -890,7 +909,8 @@ class Ctx:
         self.tr = wb.Transform((1, 2, 3))
         self.shapes = {type(s): s for s in (BOX, wb.Sphere(0.5), wb.Capsule(0.5, 0.5), wb.Cylinder(0.5, 0.5),
                                             wb.Cone(0.5, 0.5), wb.ConvexHull(CUBE_POINTS), wb.Plane(),
-                                            wb.Compound([(BOX, wb.Transform((0.5, 0, 0))), _KID]))}
+                                            wb.Compound([(BOX, wb.Transform((0.5, 0, 0))), _KID]),
+                                            wb.TriangleMesh(_TRI_V, [(0, 1, 2)]))}
         self.snap = w.save_state()
         self.scene = wb.scenes.Scene("boxes", self.b, [self.g], {"initial_positions": np.zeros((4, 3))})
         o = self.o = wb.World()

@@ -406,11 +406,11 @@ def test_bad_inputs_raise_our_errors(tmp_path, recording):
     with pytest.raises(wb.InvalidArgumentError, match="/World/cone"):
         wb.load_usd(st.GetRootLayer().realPath)
 
-    st = _stage(tmp_path, "mesh.usda")
+    st = _stage(tmp_path, "mesh.usda")  # a static mesh is a wb.TriangleMesh (tests/test_trimesh.py): of faces
     mesh = UsdGeom.Mesh.Define(st, "/World/tri")
     mesh.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)])
-    mesh.CreateFaceVertexCountsAttr([3, 3])
-    mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 0, 2, 3])
+    mesh.CreateFaceVertexCountsAttr([3, 2])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 0, 2])
     UsdPhysics.CollisionAPI.Apply(mesh.GetPrim())
     st.Save()
     with pytest.raises(wb.InvalidArgumentError, match="/World/tri"):

@@ -25,7 +25,7 @@ from .kernels import bodies as body_kernels
 from .kernels import step as step_kernels
 from .launch import grid_threads
 from .hulls import HullLibrary
-from .shapes import COMPOUND, HULL, PLANE, Plane, Shape, check_shape
+from .shapes import COMPOUND, HULL, MESH, PLANE, Plane, Shape, check_shape
 
 DEFAULT_FRICTION = 0.6
 DEFAULT_RESTITUTION = 0.0
@@ -543,7 +543,7 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
                                    f"got {m[out][0]}")
     for k, s in enumerate(shape_list):
         if not s.can_be_dynamic and m[k] > 0:
-            raise InvalidArgumentError(f"{type(s).__name__} is static only: mass must be 0")
+            raise InvalidArgumentError(static_only(s))
     rot = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)) if rotations is None else \
         _v.quats(_v.batch(rotations, n, 4, "rotations"))
     col = _per_body(colors, n, 3, "colors", DEFAULT_COLOR)
@@ -571,7 +571,7 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
     if mass != 0 and (m32 < np.float32(_v.MASS_MIN) or m32 > np.float32(_v.MASS_MAX)):
         raise InvalidArgumentError(f"mass must be 0 (static) or in [{_v.MASS_MIN:g}, {_v.MASS_MAX:g}] kg, got {mass}")
     if not shape.can_be_dynamic and mass > 0:
-        raise InvalidArgumentError(f"{type(shape).__name__} is static only: mass must be 0")
+        raise InvalidArgumentError(static_only(shape))
     for name, v in (("friction", friction), ("restitution", restitution)):
         lo, hi = SCALAR_RANGES[name]
         if not lo <= v <= hi:
@@ -592,7 +592,7 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
     st = world.bodies_storage
     if type_id == HULL:
         params = (*params[:3], float(st.hulls.rows([shape])[0]))
-    elif type_id == COMPOUND:
+    elif type_id in (COMPOUND, MESH):
         params = (*params[:3], float(st.hulls.compound_rows([shape])[0]))
     if st.reserve(1):
         world.pipeline.resize_for_bodies()
@@ -619,6 +619,14 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
     return Body(world, i, st.generation[i])
+
+
+def static_only(shape):
+    """The message for a static-only shape given a mass."""
+    if shape.type_id == MESH:
+        return ("TriangleMesh is static only: mass must be 0 (a dynamic body needs a solid: wb.ConvexHull of the "
+                "mesh's points, or a wb.Compound of hulls of its parts)")
+    return f"{type(shape).__name__} is static only: mass must be 0"
 
 
 def shape_constants(shape):
@@ -680,7 +688,7 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
     hulls = [s for s, _ in by_shape.values() if s.type_id == HULL]
     for h, row in zip(hulls, st.hulls.rows(hulls)):
         params[by_shape[id(h)][1], 3] = row
-    compounds = [s for s, _ in by_shape.values() if s.type_id == COMPOUND]
+    compounds = [s for s, _ in by_shape.values() if s.type_id in (COMPOUND, MESH)]
     for c, row in zip(compounds, st.hulls.compound_rows(compounds)):
         params[by_shape[id(c)][1], 3] = row
     if st.reserve(n):

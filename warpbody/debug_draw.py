@@ -191,7 +191,8 @@ class DebugLineBuffers:
             self._ensure_bodies(B)
             threads = grid_threads(d, B)
             wp.launch(k.count_body_lines, dim=threads,
-                      inputs=[threads, flags, bodies.shape_type, bodies.shape_params, bodies.hulls.arrays],
+                      inputs=[threads, flags, bodies.shape_type, bodies.shape_params, bodies.hulls.arrays,
+                              bodies.hulls.triangle_arrays],
                       outputs=[self.body_line_count], device=d)
             wp.utils.array_scan(self.body_line_count, self.body_line_scan, inclusive=True)
             nb = last_value(self.body_line_scan)
@@ -220,7 +221,8 @@ class DebugLineBuffers:
             threads = grid_threads(d, bodies.capacity)
             wp.launch(k.write_body_lines, dim=threads,
                       inputs=[threads, flags, self.body_line_scan, bodies.position, bodies.rotation,
-                              bodies.shape_type, bodies.shape_params, bodies.hulls.arrays, bodies.activation_state,
+                              bodies.shape_type, bodies.shape_params, bodies.hulls.arrays,
+                              bodies.hulls.triangle_arrays, bodies.activation_state,
                               bodies.inv_mass],
                       outputs=out, device=d)
         if nc:

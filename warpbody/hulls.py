@@ -15,7 +15,9 @@ import numpy as np
 import warp as wp
 
 from .kernels.hulls import HULL_FACE_VERTICES, HullArrays, hull_face8
-from .shapes import HULL, Compound, ConvexHull
+from .shapes import HULL, Compound, ConvexHull, TriangleMesh
+
+TRIANGLE = 9  # a mesh's child (kernels/common.py's SHAPE_TRIANGLE): a flat hull of the triangle rows
 
 
 class HullLibrary:
@@ -25,16 +27,19 @@ class HullLibrary:
         self.device = device
         self.hulls: list[ConvexHull] = []  # row → hull
         self._rows: dict[int, int] = {}  # id(hull) → row
-        self.compounds: list[Compound] = []  # row → compound
+        self.compounds: list[Compound | TriangleMesh] = []  # row → compound or triangle mesh
         self._compound_rows: dict[int, int] = {}  # id(compound) → row
         self.on_change = on_change
         self._host = _host_arrays([])  # the packed rows on the host, appended to as hulls come
-        self._children = _child_arrays([], {})  # the compounds' children, likewise
+        self._triangles = _host_arrays([])  # the meshes' triangles as flat hulls, likewise
+        self._children = _child_arrays([], {}, {})  # the compounds' children, likewise
+        self._bvh = []  # per compound row: a mesh's wp.Mesh (kept alive: its id is in the arrays), else None
         self.arrays = _device_arrays(self._host, self._children, device)
+        self.triangle_arrays = _device_arrays(self._triangles, _child_arrays([], {}, {}), device)
 
     def compound_rows(self, compounds) -> list[int]:
-        """The rows of ``compounds`` (Compound values), registering the new ones and their hull
-        children (one re-pack)."""
+        """The rows of ``compounds`` (Compound and TriangleMesh values), registering the new ones,
+        their hull children and a mesh's triangles and BVH (one re-pack)."""
         new = []
         for c in compounds:
             if id(c) not in self._compound_rows:
@@ -42,15 +47,26 @@ class HullLibrary:
                 self.compounds.append(c)
                 new.append(c)
         if new:
-            hulls = [s for c in new for s, _, _ in c.local_children if s.type_id == HULL]
+            hulls = [s for c in new if isinstance(c, Compound) for s, _, _ in c.local_children if s.type_id == HULL]
             rows = dict(zip(map(id, hulls), self.rows(hulls, repack=False)))
-            self._children = _child_arrays(new, rows, self._children if len(self.compounds) > len(new) else None)
+            first = {}  # id(mesh) → its first triangle row
+            for c in new:
+                if isinstance(c, TriangleMesh):
+                    first[id(c)] = len(self._triangles["span"])
+                    self._triangles = _append_triangles(self._triangles, c)
+                    self._bvh.append(_bvh(c, self.device))
+                else:
+                    self._bvh.append(None)
+            self._children = _child_arrays(new, rows, first, self._children if len(self.compounds) > len(new) else None)
+            self.triangle_arrays = _device_arrays(self._triangles, _child_arrays([], {}, {}), self.device)
             self._repack(True)
         return [self._compound_rows[id(c)] for c in compounds]
 
     def _repack(self, changed):
         if changed:
-            self.arrays = _device_arrays(self._host, self._children, self.device)
+            children = dict(self._children)
+            children["compound_bvh"] = np.array([0 if m is None else m.id for m in self._bvh], dtype=np.uint64)
+            self.arrays = _device_arrays(self._host, children, self.device)
             if self.on_change is not None:
                 self.on_change()
 
@@ -75,7 +91,8 @@ class HullLibrary:
                 len(compounds) <= len(self.compounds) and all(a is b for a, b in zip(compounds, self.compounds)):
             return
         self.hulls, self._rows, self._host = [], {}, _host_arrays([])
-        self.compounds, self._compound_rows, self._children = [], {}, _child_arrays([], {})
+        self.compounds, self._compound_rows, self._children = [], {}, _child_arrays([], {}, {})
+        self._triangles, self._bvh = _host_arrays([]), []
         self.rows(list(hulls), repack=False)
         self.compound_rows(list(compounds))
         self._repack(True)
@@ -119,18 +136,29 @@ def _make_rows(h):
 def pack(hulls, device) -> HullArrays:
     """The device arrays of ``hulls`` in row order, no compounds (one unused row when there are
     none: Warp needs no empty arrays then)."""
-    return _device_arrays(_host_arrays(list(hulls)), _child_arrays([], {}), device)
+    return _device_arrays(_host_arrays(list(hulls)), _child_arrays([], {}, {}), device)
 
 
 _CHILD_FIELDS = ("compound_span", "child_type", "child_params", "child_position", "child_rotation")
 
 
-def _child_arrays(compounds, hull_rows, before=None):
+def _child_arrays(compounds, hull_rows, triangle_rows, before=None):
     """{field: numpy array} of ``compounds``' children after those of ``before`` (same form), a hull
-    child's params with its row from ``hull_rows`` (id(hull) → row)."""
+    child's params with its row from ``hull_rows`` (id(hull) → row), a triangle mesh's triangles
+    (flat hulls about their centroids) from its first row in ``triangle_rows`` (id(mesh) → row)."""
     out = {k: [] if before is None else [before[k]] for k in _CHILD_FIELDS}
     n = 0 if before is None else len(before["child_type"])
     for c in compounds:
+        if isinstance(c, TriangleMesh):
+            centroid, half = _triangle_frames(c)
+            m = len(centroid)
+            out["compound_span"].append(np.array([[n, m]]))
+            out["child_type"].append(np.full(m, TRIANGLE))
+            out["child_params"].append(np.c_[half, triangle_rows[id(c)] + np.arange(m)])
+            out["child_position"].append(centroid)
+            out["child_rotation"].append(np.tile([0.0, 0.0, 0.0, 1.0], (m, 1)))
+            n += m
+            continue
         out["compound_span"].append(np.array([[n, len(c.local_children)]]))
         for s, p, q in c.local_children:
             params = s.params()
@@ -169,12 +197,54 @@ def _host_arrays(hulls, before=None):
     return {k: np.concatenate(out[k]) if out[k] else np.zeros(shapes[k]) for k in _FIELDS}
 
 
+def _triangle_frames(mesh):
+    """(centroids (m, 3), half extents of each triangle's box about its centroid (m, 3)) [m]."""
+    tri = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.triangles)]
+    centroid = tri.mean(axis=1)
+    floor = 1e-6 * float(np.max(mesh.half_extents))  # a triangle's box keeps a thickness
+    return centroid, np.maximum(np.max(np.abs(tri - centroid[:, None, :]), axis=1), floor)
+
+
+def _append_triangles(host, mesh):
+    """``host`` (_host_arrays' form) with the mesh's triangles appended, each a hull of 3 vertices
+    about its centroid, 2 faces (front and back: either side touches) and 3 edges."""
+    tri = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.triangles)]
+    local = tri - tri.mean(axis=1)[:, None, :]
+    n = np.cross(local[:, 1] - local[:, 0], local[:, 2] - local[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    m = len(tri)
+    nv, nf, ne = len(host["vertex"]), len(host["face_plane"]), len(host["edge"])
+    k = np.arange(m)
+    face_vertex = np.zeros((m, 2, HULL_FACE_VERTICES), np.int32)
+    face_vertex[:, 0, :3] = (0, 1, 2)
+    face_vertex[:, 1, :3] = (0, 2, 1)
+    rows = {"span": np.c_[nv + 3 * k, np.full(m, 3), nf + 2 * k, np.full(m, 2)],
+            "edge_span": np.c_[ne + 3 * k, np.full(m, 3)],
+            "vertex": local.reshape(-1, 3),
+            "face_plane": np.stack([np.c_[n, np.zeros(m)], np.c_[-n, np.zeros(m)]], axis=1).reshape(-1, 4),
+            "face_size": np.full(2 * m, 3),
+            "face_vertex": face_vertex.reshape(-1, HULL_FACE_VERTICES),
+            "edge": np.tile(np.array([[0, 1], [1, 2], [0, 2]]), (m, 1))}
+    return {key: np.concatenate([host[key], rows[key].astype(host[key].dtype) if len(host[key]) else rows[key]])
+            for key in _FIELDS}
+
+
+def _bvh(mesh, device):
+    """The wp.Mesh of a triangle mesh (its vertices in the body's frame): the BVH its pairs and rays query."""
+    points = wp.array(np.asarray(mesh.vertices, dtype=np.float32), dtype=wp.vec3, device=device)
+    indices = wp.array(np.asarray(mesh.triangles, dtype=np.int32).reshape(-1), dtype=int, device=device)
+    return wp.Mesh(points=points, indices=indices)
+
+
 def _device_arrays(host, children, device) -> HullArrays:
     h = dict(host)
     c = dict(children)
     if len(c["child_type"]) == 0:  # likewise
         c.update(compound_span=np.array([(0, 1)]), child_type=np.array([0]), child_params=np.ones((1, 4)),
                  child_position=np.zeros((1, 3)), child_rotation=np.array([(0.0, 0.0, 0.0, 1.0)]))
+    bvh = c.get("compound_bvh")
+    if bvh is None or len(bvh) == 0:
+        bvh = np.zeros(1, np.uint64)
     if len(h["span"]) == 0:  # Warp wants no empty arrays here: one unused row
         h.update(span=np.array([(0, 1, 0, 1)]), edge_span=np.array([(0, 0)]), vertex=np.zeros((1, 3)),
                  face_plane=np.array([(0.0, 1.0, 0.0, 0.0)]), face_size=np.array([1]),
@@ -194,4 +264,5 @@ def _device_arrays(host, children, device) -> HullArrays:
     out.child_params = wp.array(c["child_params"].astype(np.float32), dtype=wp.vec4, device=device)
     out.child_position = wp.array(c["child_position"].astype(np.float32), dtype=wp.vec3, device=device)
     out.child_rotation = wp.array(c["child_rotation"].astype(np.float32), dtype=wp.quat, device=device)
+    out.compound_bvh = wp.array(np.asarray(bvh, dtype=np.uint64), dtype=wp.uint64, device=device)
     return out

@@ -16,7 +16,7 @@ from .hulls import pack
 from .kernels import narrowphase as k
 from .kernels.hulls import HullArrays
 from .errors import InvalidArgumentError
-from .shapes import COMPOUND, HULL, check_shape
+from .shapes import COMPOUND, HULL, MESH, check_shape
 
 if TYPE_CHECKING:
     from .bodies import BodyStorage
@@ -54,7 +54,7 @@ def launch_narrowphase(bodies: BodyStorage, contacts: ContactBuffers) -> None:
                  bodies.shape_type, bodies.shape_params, bodies.hulls.arrays, contacts.manifold_point_count,
                  contacts.manifold_normal, contacts.contact_point_a, contacts.contact_point_b,
                  contacts.contact_separation, contacts.contact_feature, contacts.manifold_cached,
-                 contacts.manifold_reference_gap, contacts.pair_children)
+                 contacts.manifold_reference_gap, contacts.pair_children, bodies.hulls.triangle_arrays)
 
 
 def launch_pairs(pair_count: wp.array, pairs: wp.array, pair_margin: wp.array, body_position: wp.array,
@@ -62,7 +62,7 @@ def launch_pairs(pair_count: wp.array, pairs: wp.array, pair_margin: wp.array, b
                  hulls: HullArrays, manifold_point_count: wp.array, manifold_normal: wp.array, contact_point_a: wp.array,
                  contact_point_b: wp.array, contact_separation: wp.array, contact_feature: wp.array,
                  manifold_cached: wp.array | None = None, manifold_reference_gap: wp.array | None = None,
-                 pair_children: wp.array | None = None) -> None:
+                 pair_children: wp.array | None = None, triangles: HullArrays | None = None) -> None:
     """The narrowphase kernel on loose arrays (``collide`` and tests use it without a world):
     manifolds for the first ``pair_count[0]`` pairs; the launch covers the whole pair buffer (so it
     can be captured in a graph while the count lives on the device).
@@ -70,10 +70,13 @@ def launch_pairs(pair_count: wp.array, pairs: wp.array, pair_margin: wp.array, b
     Per-pair outputs are indexed by pair, per-point outputs by ``pair * 4 + k``; see
     kernels/narrowphase/__init__.py for the conventions. Pairs flagged in ``manifold_cached`` (from
     reuse_manifolds) are skipped; without it every pair is computed. ``pair_children`` (a compound's pairs:
-    which child of each body) defaults to (0, 0), each body's own shape.
+    which child of each body) defaults to (0, 0), each body's own shape; ``triangles`` (the triangle
+    meshes' flat hulls, warpbody/hulls.py) to none.
     """
     if manifold_cached is None:
         manifold_cached = wp.zeros(pairs.shape[0], dtype=int, device=pairs.device)
+    if triangles is None:
+        triangles = pack([], pairs.device)
     if pair_children is None:
         pair_children = wp.zeros(pairs.shape[0], dtype=wp.vec2i, device=pairs.device)
     if manifold_reference_gap is None:
@@ -84,7 +87,7 @@ def launch_pairs(pair_count: wp.array, pairs: wp.array, pair_margin: wp.array, b
         dim=threads,
         inputs=[
             threads, pair_count, pairs, pair_children, pair_margin, manifold_cached,
-            body_position, body_rotation, body_shape_type, body_shape_params, hulls,
+            body_position, body_rotation, body_shape_type, body_shape_params, hulls, triangles,
         ],
         outputs=[
             manifold_reference_gap, manifold_point_count, manifold_normal, contact_point_a, contact_point_b,
@@ -120,9 +123,9 @@ def collide(shape_a, position_a, rotation_a, shape_b, position_b, rotation_b, ma
     """
     for s, name in ((shape_a, "shape_a"), (shape_b, "shape_b")):
         check_shape(s, name)
-        if s.type_id == COMPOUND:
-            raise InvalidArgumentError(f"collide takes convex shapes: {name} is a wb.Compound, whose pairs of "
-                                       "children each have a manifold (collide its local_children one by one)")
+        if s.type_id in (COMPOUND, MESH):
+            raise InvalidArgumentError(f"collide takes convex shapes: {name} is a wb.{type(s).__name__}, whose "
+                                       "children (a compound's local_children, a mesh's triangles) each have a manifold")
     pos = np.stack([_v.vec3(position_a, "position_a"), _v.vec3(position_b, "position_b")])
     rot = np.stack([_v.quat(rotation_a, "rotation_a"), _v.quat(rotation_b, "rotation_b")])
     margin = _v.non_negative(margin, "margin")

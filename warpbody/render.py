@@ -93,7 +93,7 @@ from .errors import InvalidArgumentError, WarpbodyWarning
 from .kernels import render as k
 from .launch import grid_threads, last_value
 from . import quat as _quat
-from .shapes import BOX, CAPSULE, COMPOUND, CONE, CYLINDER, HULL, PLANE, SPHERE
+from .shapes import BOX, CAPSULE, COMPOUND, CONE, CYLINDER, HULL, MESH, PLANE, SPHERE, TriangleMesh
 
 if TYPE_CHECKING:
     from .world import World
@@ -107,7 +107,7 @@ MAX_LINE_WIDTH = 32  # px
 SPHERE_SLICES, SPHERE_STACKS = 20, 10
 CYLINDER_SLICES = 20
 _SHAPE_NAMES = {BOX: "Box", SPHERE: "Sphere", CAPSULE: "Capsule", CYLINDER: "Cylinder", CONE: "Cone",
-                HULL: "ConvexHull", PLANE: "Plane", COMPOUND: "Compound"}
+                HULL: "ConvexHull", PLANE: "Plane", COMPOUND: "Compound", MESH: "TriangleMesh"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -196,7 +196,12 @@ def hull_mesh(hull):
 
 def compound_mesh(compound, units):
     """(a, b, triangles) of a compound: each child's mesh (``units``: unit_meshes()) at its size and
-    pose in the body's frame (scale 1), one after another."""
+    pose in the body's frame (scale 1), one after another; of a triangle mesh, its triangles both
+    ways round (either side shows)."""
+    if isinstance(compound, TriangleMesh):
+        v = np.asarray(compound.vertices, dtype=np.float64)
+        t = np.asarray(compound.triangles)
+        return v, np.zeros_like(v), np.concatenate([t, t[:, [0, 2, 1]]])
     va, tris, nv = [], [], 0
     for s, pos, rot in compound.local_children:
         if s.type_id == HULL:

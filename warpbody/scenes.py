@@ -12,7 +12,7 @@ import numpy as np
 
 from . import validation as _v
 from .errors import InvalidArgumentError
-from .shapes import Box, ConvexHull, Cylinder, Sphere
+from .shapes import Box, ConvexHull, Cylinder, Sphere, TriangleMesh
 
 RED = (1.0, 0.2, 0.2)
 BLUE = (0.2, 0.2, 1.0)
@@ -202,14 +202,17 @@ def joint_grid(world, n=100, spacing=0.3, radius=0.1, height=40.0, mass=1.0):
     return Scene(f"joint_grid{n}", dyn, [], {"initial_positions": pos, "constraints": joints})
 
 
-def terrain(world, half=3.0, cells=12, relief=0.25, walls=True):
+def terrain(world, half=3.0, cells=12, relief=0.25, walls=True, mesh=False):
     """Uneven ground: a height field of 2·half m square, two gentle waves of ``relief`` m, as
     cells × cells static convex hulls, one per cell (its four corners at their heights and four
-    0.5 m below the lowest), inside four low walls (``walls``; round hulls roll). Needs the
-    ``assets`` extra (scipy). ``extra["surface"](x, z)``: the tiles' top at (x, z) [m] (numpy)."""
+    0.5 m below the lowest), or with ``mesh`` one static wb.TriangleMesh of two triangles a cell;
+    inside four low walls (``walls``; round hulls roll). Needs the ``assets`` extra (scipy) for the
+    tiles. ``extra["surface"](x, z)``: the ground's top at (x, z) [m] (numpy); ``extra["tiles"]``
+    the tiles (or the one mesh body)."""
     _world(world)
     half, relief = _v.size(half, "half"), _v.scalar(relief, "relief", limit=_v.MAX_LENGTH)
     cells, walls = _v.integer(cells, "cells", lo=1, hi=256), _v.flag(walls, "walls")
+    mesh = _v.flag(mesh, "mesh")
     if relief < 0:
         raise InvalidArgumentError(f"relief must be >= 0, got {relief}")
     edges = np.linspace(-half, half, cells + 1)
@@ -226,21 +229,23 @@ def terrain(world, half=3.0, cells=12, relief=0.25, walls=True):
         u, w = (x - x0) / (x1 - x0), (z - z0) / (z1 - z0)
         a = np.where(u + w <= 1, h00 + u * (h10 - h00) + w * (h01 - h00),
                      h11 + (1 - u) * (h01 - h11) + (1 - w) * (h10 - h11))
+        if mesh:  # each cell split along its (x1, z0)-(x0, z1) diagonal
+            return a
         b = np.where(u >= w, h00 + u * (h10 - h00) + w * (h11 - h10), h00 + w * (h01 - h00) + u * (h11 - h01))
         return np.maximum(a, b)
 
     bottom_y = -0.8 * relief - 0.5
-    hulls, poses, colors = [], [], []
-    for i in range(cells):
-        for k in range(cells):
-            xs, zs = edges[i:i + 2], edges[k:k + 2]
-            hull = ConvexHull([(x, height(x, z), z) for x in xs for z in zs] + [(x, bottom_y, z) for x in xs for z in zs])
-            hulls.append(hull)
-            poses.append(hull.body_pose())  # the points are world coordinates
-            shade = 0.45 + 0.1 * ((i + k) % 2)
-            colors.append((shade, 0.55, 0.35))
-    tiles = world.create_bodies(hulls, masses=0.0, positions=np.array([p for p, _ in poses]),
-                                rotations=np.array([q for _, q in poses]), colors=np.array(colors))
+    if mesh:
+        gx, gz = np.meshgrid(edges, edges, indexing="ij")
+        v = np.stack([gx.ravel(), height(gx, gz).ravel(), gz.ravel()], axis=1)
+        i, k = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
+        v00 = (i * (cells + 1) + k).ravel()
+        v10, v01, v11 = v00 + cells + 1, v00 + 1, v00 + cells + 2
+        tris = np.concatenate([np.stack([v00, v01, v10], 1), np.stack([v11, v10, v01], 1)])
+        ground = TriangleMesh(v, tris)
+        tiles = [world.create_body(ground, mass=0.0, position=ground.body_pose()[0], color=(0.5, 0.55, 0.35))]
+    else:
+        tiles = _tiles(world, edges, cells, height, bottom_y)
     statics = list(tiles)
     if walls:
         t, h = 0.1, 0.5 * (relief + 1.0 - bottom_y)
@@ -252,14 +257,30 @@ def terrain(world, half=3.0, cells=12, relief=0.25, walls=True):
                  {"initial_positions": np.zeros((0, 3)), "tiles": tiles, "surface": surface, "half": half})
 
 
-def hull_pile(world, n=1000, points=24, seed=0):
+def _tiles(world, edges, cells, height, bottom_y):
+    """terrain's cells as static hulls: each the hull of its four corners and four below them."""
+    hulls, poses, colors = [], [], []
+    for i in range(cells):
+        for k in range(cells):
+            xs, zs = edges[i:i + 2], edges[k:k + 2]
+            hull = ConvexHull([(x, height(x, z), z) for x in xs for z in zs] + [(x, bottom_y, z) for x in xs for z in zs])
+            hulls.append(hull)
+            poses.append(hull.body_pose())  # the points are world coordinates
+            shade = 0.45 + 0.1 * ((i + k) % 2)
+            colors.append((shade, 0.55, 0.35))
+    return world.create_bodies(hulls, masses=0.0, positions=np.array([p for p, _ in poses]),
+                               rotations=np.array([q for _, q in poses]), colors=np.array(colors))
+
+
+def hull_pile(world, n=1000, points=24, seed=0, mesh=False):
     """n convex hulls (each the hull of ``points`` random points, at most 32 of them vertices: normal
     with a standard deviation of 0.06-0.1 m per axis, ~0.2-0.4 m across; 0.3 kg) rained onto ``terrain(world, half=6, cells=24)`` from a
-    jittered lattice 1 m up, at random orientations: the hull benchmark's scene."""
+    jittered lattice 1 m up, at random orientations: the hull benchmark's scene (``mesh``: the
+    terrain a triangle mesh)."""
     _world(world)
     n, points = _count(n), _v.integer(points, "points", lo=4, hi=32)
     rng = np.random.default_rng(_v.integer(seed, "seed", lo=0))
-    ground_scene = terrain(world, half=6.0, cells=24)
+    ground_scene = terrain(world, half=6.0, cells=24, mesh=mesh)
     kinds = [ConvexHull(rng.normal(size=(points, 3)) * rng.uniform(0.06, 0.1, 3)) for _ in range(16)]
     per_row, spacing = 20, 0.55
     k = np.arange(n)

@@ -14,11 +14,12 @@ import numpy as np
 from . import validation as _v
 from .errors import InvalidArgumentError, MissingDependencyError
 
-BOX, SPHERE, CAPSULE, CYLINDER, CONE, HULL, PLANE, COMPOUND = 0, 1, 2, 3, 4, 5, 6, 7  # (the plane last of
-# the pair table: pairs order by it; a compound's children are its pairs)
+BOX, SPHERE, CAPSULE, CYLINDER, CONE, HULL, PLANE, COMPOUND, MESH = 0, 1, 2, 3, 4, 5, 6, 7, 8  # (the plane last
+# of the pair table: pairs order by it; a compound's children, a mesh's triangles, are its pairs)
 MAX_HULL_VERTICES = 1024  # the support function loops over them (feature ids are unique up to 256)
 FACE_CONTACT_VERTICES = 8  # a face's contact polygon (kernels/hulls.py)
 MAX_COMPOUND_CHILDREN = 64  # two compounds touching make up to 64² child pairs
+MAX_MESH_TRIANGLES = 1 << 22  # ~400 bytes of device arrays each
 
 
 class Shape:
@@ -320,19 +321,7 @@ class ConvexHull(_SolidFrame):
     def from_file(cls, path):
         """The hull of the vertices of a mesh file (OBJ, STL, PLY, glTF/GLB, OFF, ... through
         trimesh, the ``assets`` extra), in the file's units and frame."""
-        path = _v.path(path, "ConvexHull.from_file path", must_exist=True)
-        try:
-            import trimesh
-        except ImportError as e:
-            raise MissingDependencyError("wb.ConvexHull.from_file reads meshes with trimesh: "
-                                         "pip install 'warpbody[assets]' (or trimesh)") from e
-        try:
-            mesh = trimesh.load(path, force="mesh")
-            vertices = np.asarray(mesh.vertices, dtype=np.float64)
-        except Exception as e:  # trimesh raises many kinds for a file it cannot read
-            raise InvalidArgumentError(f"ConvexHull.from_file: cannot read a mesh from path {path!r}: {e}") from e
-        if vertices.ndim != 2 or len(vertices) == 0:
-            raise InvalidArgumentError(f"ConvexHull.from_file: path {path!r} holds no mesh vertices")
+        vertices, _ = _read_mesh_file(path, "ConvexHull.from_file")
         return cls(vertices)
 
     def __repr__(self):
@@ -432,6 +421,125 @@ class Compound(_SolidFrame):
     def __repr__(self):
         kinds = ", ".join(type(s).__name__ for s, _, _ in self.children)
         return f"Compound({len(self.children)} children: {kinds})"
+
+
+class TriangleMesh(Shape):
+    """A static triangle mesh (Bullet's btBvhTriangleMeshShape): level geometry and terrain, as
+    ``vertices`` (an (n, 3) array [m]) and ``indices`` ((m, 3) vertex indices, or a flat list of
+    3·m), double-sided (a shape touches either side of a triangle, whatever its winding). Static
+    only: a dynamic body needs a solid (``wb.ConvexHull`` of the mesh's points, or hulls of its
+    parts). Triangles of (almost) no area have no normal and are left out with a warning naming how
+    many. At most MAX_MESH_TRIANGLES triangles.
+
+    The body's frame is the centre of the mesh's bounding box (``center``; its axes the points'
+    own, ``rotation`` the identity), so that its box is tight: ``body_pose(position, rotation)``
+    gives the body pose that puts the points' frame at a pose, ``points_pose`` the inverse, as a
+    hull's do. ``vertices`` are in the body's frame, ``triangles`` the kept index triples, ``points``
+    the vertices as given. In the engine each triangle is a flat convex child (a two-faced hull)
+    found through a ``wp.Mesh`` BVH: a body touching the mesh has a manifold per triangle it
+    reaches, and rays query the BVH. A mesh is a value shared by any number of bodies; equality is
+    identity.
+    """
+
+    type_id = MESH
+    can_be_dynamic = False
+
+    def __init__(self, vertices, indices):
+        import warnings
+
+        from .errors import WarpbodyWarning
+
+        pts = _v.batch(vertices, None, 3, "TriangleMesh vertices", limit=_v.MAX_LENGTH, unit=" m")
+        try:
+            idx = np.asarray(indices)
+        except Exception as e:  # ragged lists and the like
+            raise InvalidArgumentError(f"TriangleMesh indices must be an (m, 3) array of vertex indices: {e}") from e
+        if idx.dtype == bool or not (np.issubdtype(idx.dtype, np.integer) or (
+                np.issubdtype(idx.dtype, np.floating) and np.all(np.isfinite(idx)) and np.all(idx == np.round(idx)))):
+            raise InvalidArgumentError(f"TriangleMesh indices must be integers, got dtype {idx.dtype}")
+        if idx.ndim == 1 and idx.size % 3 == 0:
+            idx = idx.reshape(-1, 3)
+        if idx.ndim != 2 or idx.shape[1] != 3 or len(idx) == 0:
+            raise InvalidArgumentError(f"TriangleMesh indices must be (m, 3) with m >= 1 (or 3·m flat), got shape "
+                                       f"{np.shape(indices)}")
+        if idx.min() < 0 or idx.max() >= len(pts):
+            raise InvalidArgumentError(f"TriangleMesh indices must lie in [0, {len(pts)}) (the vertices), got "
+                                       f"{int(idx.min())}..{int(idx.max())}")
+        idx = idx.astype(np.int64)
+        if len(idx) > MAX_MESH_TRIANGLES:
+            raise InvalidArgumentError(f"TriangleMesh has {len(idx)} triangles, more than {MAX_MESH_TRIANGLES}")
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        center = 0.5 * (lo + hi)
+        local = pts - center
+        size = float(np.max(hi - lo))
+        a, b, c = local[idx[:, 0]], local[idx[:, 1]], local[idx[:, 2]]
+        area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+        longest = np.max(np.stack([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1),
+                                   np.linalg.norm(a - c, axis=1)]), axis=0)
+        # a sliver's height (area / longest side) under 1e-6 of the mesh's size: no normal to trust
+        keep = area2 > 2e-6 * size * longest
+        if not np.any(keep):
+            raise InvalidArgumentError("TriangleMesh vertices and indices: every triangle has (almost) no area")
+        if not np.all(keep):
+            warnings.warn(f"TriangleMesh: {int(np.sum(~keep))} of {len(idx)} triangles have (almost) no area "
+                          "and are left out", WarpbodyWarning, stacklevel=2)
+        object.__setattr__(self, "points", _v.read_only(pts))
+        object.__setattr__(self, "vertices", _v.read_only(local))
+        object.__setattr__(self, "triangles", _v.read_only(idx[keep]))
+        object.__setattr__(self, "center", _v.read_only(center))
+        object.__setattr__(self, "rotation", _v.read_only(np.array([0.0, 0.0, 0.0, 1.0])))
+        h = np.maximum(0.5 * (hi - lo), 1e-6 * size)  # a flat mesh's box keeps a thickness
+        object.__setattr__(self, "half_extents", tuple(float(x) for x in h))
+        for x in self.half_extents:
+            _v.size(x, "TriangleMesh vertices: the half extents")
+
+    @classmethod
+    def from_file(cls, path):
+        """The triangles of a mesh file (OBJ, STL, PLY, glTF/GLB, OFF, ... through trimesh, the
+        ``assets`` extra), in the file's units and frame."""
+        vertices, faces = _read_mesh_file(path, "TriangleMesh.from_file")
+        if faces.ndim != 2 or len(faces) == 0:
+            raise InvalidArgumentError(f"TriangleMesh.from_file: path {path!r} holds no triangles")
+        return cls(vertices, faces)
+
+    body_pose = ConvexHull.body_pose
+    points_pose = ConvexHull.points_pose
+
+    def params(self):
+        return np.array([*self.half_extents, 0.0])  # the world's row is added by the world
+
+    def volume(self):
+        return 0.0  # a surface
+
+    def principal_inertia(self, mass):
+        mass = _v.non_negative(mass, "mass")
+        return np.zeros(3)
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"TriangleMesh is immutable: cannot assign {name!r}")
+
+    def __repr__(self):
+        return f"TriangleMesh({len(self.points)} vertices, {len(self.triangles)} triangles)"
+
+
+def _read_mesh_file(path, who):
+    """(vertices (n, 3), faces (m, 3)) of a mesh file read through trimesh (the ``assets`` extra);
+    ``who`` names the caller in the errors."""
+    path = _v.path(path, f"{who} path", must_exist=True)
+    try:
+        import trimesh
+    except ImportError as e:
+        raise MissingDependencyError(f"wb.{who} reads meshes with trimesh: "
+                                     "pip install 'warpbody[assets]' (or trimesh)") from e
+    try:
+        mesh = trimesh.load(path, force="mesh")
+        vertices = np.asarray(mesh.vertices, dtype=np.float64)
+        faces = np.asarray(mesh.faces, dtype=np.int64)
+    except Exception as e:  # trimesh raises many kinds for a file it cannot read
+        raise InvalidArgumentError(f"{who}: cannot read a mesh from path {path!r}: {e}") from e
+    if vertices.ndim != 2 or len(vertices) == 0:
+        raise InvalidArgumentError(f"{who}: path {path!r} holds no mesh vertices")
+    return vertices, faces
 
 
 def compound_of(children):
@@ -626,8 +734,8 @@ def _convex_cycle(uv, tol):
 def check_shape(shape, name="shape"):
     if not isinstance(shape, Shape) or type(shape) in (Shape, _SolidFrame):
         raise InvalidArgumentError(
-            f"{name} must be wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.ConvexHull, wb.Compound or "
-            f"wb.Plane, "
+            f"{name} must be wb.Box, wb.Sphere, wb.Capsule, wb.Cylinder, wb.Cone, wb.ConvexHull, wb.Compound, "
+            f"wb.TriangleMesh or wb.Plane, "
             f"got {shape!r}"
         )
     return shape

@@ -67,12 +67,15 @@ from . import joints as _joints
 from . import validation as _v
 from .errors import InvalidArgumentError
 from .handles import Body
-from .shapes import MAX_COMPOUND_CHILDREN, Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Plane, Sphere, compound_of
+from .shapes import (MAX_COMPOUND_CHILDREN, Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Plane, Sphere,
+                     TriangleMesh, compound_of)
 
 FORMAT = "warpbody-snapshot"
-VERSION = 3  # 2: convex hulls (shape type 5; planes moved from 5 to 6); 3: compounds (7); older files are read too
+VERSION = 3  # 2: convex hulls (shape type 5; planes moved from 5 to 6); 3: compounds (7), triangle meshes (8);
+# older files are read too
 _READS = (1, 2, 3)
-SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, ConvexHull, Compound, Plane)}
+SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, ConvexHull, Compound, TriangleMesh,
+                                              Plane)}
 _IDENTITIES = weakref.WeakKeyDictionary()  # World → the id its snapshots carry
 
 
@@ -348,7 +351,7 @@ def _encode_shapes(shapes, hulls, compounds):
     specs, seen = [], {}
 
     def spec_of(s):
-        by_id = isinstance(s, (ConvexHull, Compound))
+        by_id = isinstance(s, (ConvexHull, Compound, TriangleMesh))
         key = (type(s).__name__, id(s)) if by_id else (type(s).__name__, dataclasses.astuple(s))
         if key not in seen:
             if isinstance(s, Compound):
@@ -358,7 +361,10 @@ def _encode_shapes(shapes, hulls, compounds):
                 specs.append({"type": key[0], "children": kids})
                 return seen[key]
             seen[key] = len(specs)
-            if isinstance(s, ConvexHull):
+            if isinstance(s, TriangleMesh):
+                specs.append({"type": key[0], "vertices": np.asarray(s.points).tolist(),
+                              "indices": np.asarray(s.triangles).tolist()})
+            elif isinstance(s, ConvexHull):
                 specs.append({"type": key[0], "points": np.asarray(s.points).tolist(), "center_of_mass":
                               None if s.center_of_mass is None else np.asarray(s.center_of_mass).tolist()})
             else:
@@ -381,14 +387,14 @@ def _decode_shape(spec, before):
         kids = []
         for c in spec["children"]:
             i = c["shape"]
-            if not (isinstance(i, int) and 0 <= i < len(before)) or isinstance(before[i], (Compound, Plane)):
+            if not (isinstance(i, int) and 0 <= i < len(before)) or isinstance(before[i], (Compound, TriangleMesh, Plane)):
                 raise ValueError(f"a compound's child names shape {i!r}, not an earlier convex one")
             _joints.Transform(c["origin"], c["rotation"])  # validates
             kids.append((before[i], c["origin"], c["rotation"]))
         return compound_of(kids)
     params = {k: v for k, v in spec.items() if k != "type"}
     shape = cls(**params)  # validates
-    if cls is ConvexHull:
+    if cls in (ConvexHull, TriangleMesh):
         return shape
     for f in dataclasses.fields(cls):  # the exact values (a plane's normal is not normalized again)
         v = params[f.name]
@@ -410,7 +416,7 @@ def _check_shape_rows(shapes, hulls, compounds, bodies):
             row = float(params[i, 3])
             if not (row.is_integer() and 0 <= row < len(hulls)) or hulls[int(row)] is not shape:
                 raise ValueError(f"slot {i}: its hull row {row} does not name its hull")
-        if isinstance(shape, Compound):
+        if isinstance(shape, (Compound, TriangleMesh)):
             row = float(params[i, 3])
             if not (row.is_integer() and 0 <= row < len(compounds)) or compounds[int(row)] is not shape:
                 raise ValueError(f"slot {i}: its compound row {row} does not name its compound")
@@ -498,7 +504,7 @@ def _decode(meta, entries, world, path=""):
             raise ValueError("a hull has two rows")
         compound_index = np.asarray(b.pop("compound_index", []), dtype=np.int64).reshape(-1)  # (none before 3)
         if np.any(compound_index < 0) or np.any(compound_index >= len(specs)) or \
-                any(not isinstance(specs[i], Compound) for i in compound_index.tolist()) or \
+                any(not isinstance(specs[i], (Compound, TriangleMesh)) for i in compound_index.tolist()) or \
                 len(set(compound_index.tolist())) != len(compound_index):
             raise ValueError("the compound rows do not name compounds, once each")
         b["compounds"] = [specs[i] for i in compound_index.tolist()]

@@ -3,7 +3,7 @@
 import warp as wp
 
 from ..common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_COMPOUND, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_PLANE,
-                      SHAPE_SPHERE, block_begin,
+                      SHAPE_SPHERE, SHAPE_TRIANGLE, block_begin,
                       block_end,
                       find_previous_pair, shape_bounding_radius)
 from ..hulls import HullArrays, body_child
@@ -70,7 +70,7 @@ def within_bound(p: wp.vec3, x: wp.vec3, shape_type: int, params: wp.vec4):
     # the common case without a square root: well inside the sphere, by squares (a subset of the
     # test below, so the result is the same; two roots a point were ~0.3 ms of the islands' step)
     r2 = float(0.0)
-    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL or shape_type == SHAPE_COMPOUND:  # its box's
+    if shape_type == SHAPE_BOX or shape_type == SHAPE_HULL or shape_type >= SHAPE_COMPOUND:  # its box's
         r2 = params[0] * params[0] + params[1] * params[1] + params[2] * params[2]
     elif shape_type == SHAPE_SPHERE:
         r2 = params[0] * params[0]
@@ -119,7 +119,8 @@ def collide_canonical(a: Convex, b: Convex, margin: float, scale: float):
 
 
 @wp.func
-def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4, hulls: HullArrays):
+def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4, hulls: HullArrays, triangles: HullArrays):
+    """The shape for the pair routines; a mesh's triangle is the flat hull of its row in ``triangles``."""
     s = Convex()
     s.kind = kind
     s.pos = pos
@@ -130,8 +131,11 @@ def make_convex(kind: int, pos: wp.vec3, rot: wp.quat, params: wp.vec4, hulls: H
     s.hulls = hulls
     if kind == SHAPE_SPHERE or kind == SHAPE_CAPSULE:
         s.radius = params[0]
-    if kind == SHAPE_HULL:
+    if kind == SHAPE_HULL or kind == SHAPE_TRIANGLE:
         s.hull = int(params[3])
+    if kind == SHAPE_TRIANGLE:
+        s.kind = SHAPE_HULL
+        s.hulls = triangles
     return s
 
 
@@ -280,6 +284,7 @@ def narrowphase(
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
     hulls: HullArrays,
+    triangles: HullArrays,
     # out:
     manifold_reference_gap: wp.array(dtype=float),
     manifold_point_count: wp.array(dtype=int),
@@ -318,8 +323,8 @@ def narrowphase(
         origin = body_position[ia]
         qa = body_rotation[ia]
         qb = body_rotation[ib]
-        a = make_convex(ka, wp.quat_rotate(qa, xa_), qa * qa_, pa_, hulls)
-        b = make_convex(kb, body_position[ib] - origin + wp.quat_rotate(qb, xb_), qb * qb_, pb_, hulls)
+        a = make_convex(ka, wp.quat_rotate(qa, xa_), qa * qa_, pa_, hulls, triangles)
+        b = make_convex(kb, body_position[ib] - origin + wp.quat_rotate(qb, xb_), qb * qb_, pb_, hulls, triangles)
         scale = bound_radius(a)
         if b.kind != SHAPE_PLANE:
             scale = wp.min(scale, bound_radius(b))

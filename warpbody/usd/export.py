@@ -9,7 +9,7 @@ from .. import validation as _v
 from ..bodies import default_filters
 from ..errors import InvalidArgumentError, InvalidHandleError
 from ..handles import Body
-from ..shapes import Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Plane, Sphere
+from ..shapes import Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Plane, Sphere, TriangleMesh
 from .common import PLANE_HALF_SIZE, USD_EXTENSIONS, _DEG, _Y_TO_Z, _pxr
 from .joints import _export_joints
 
@@ -272,7 +272,7 @@ class UsdRecorder:
             geom.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
                 Vt.Vec3fArray([Gf.Vec3f(*self._color[b])]))
             UsdPhysics.CollisionAPI.Apply(geom.GetPrim())
-            if isinstance(s, (Plane, ConvexHull)):
+            if isinstance(s, (Plane, ConvexHull, TriangleMesh)):
                 UsdPhysics.MeshCollisionAPI.Apply(geom.GetPrim()).CreateApproximationAttr(
                     UsdPhysics.Tokens.convexHull if isinstance(s, ConvexHull) else UsdPhysics.Tokens.none)
             UsdShade.MaterialBindingAPI.Apply(geom.GetPrim()).Bind(
@@ -395,6 +395,15 @@ def _define_geometry(stage, path, shape):
         g.CreateFaceVertexCountsAttr([len(f) for f in shape.faces])
         g.CreateFaceVertexIndicesAttr([i for f in shape.faces for i in f])
         g.CreateExtentAttr([Gf.Vec3f(*v.min(0).tolist()), Gf.Vec3f(*v.max(0).tolist())])
+        g.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    elif isinstance(shape, TriangleMesh):  # its triangles in the body's frame, either side solid
+        v = np.asarray(shape.vertices)
+        g = UsdGeom.Mesh.Define(stage, path)
+        g.CreatePointsAttr([Gf.Vec3f(*p) for p in v.tolist()])
+        g.CreateFaceVertexCountsAttr([3] * len(shape.triangles))
+        g.CreateFaceVertexIndicesAttr(np.asarray(shape.triangles).reshape(-1).tolist())
+        g.CreateExtentAttr([Gf.Vec3f(*v.min(0).tolist()), Gf.Vec3f(*v.max(0).tolist())])
+        g.CreateDoubleSidedAttr(True)
         g.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     else:  # pragma: no cover - check_shape admits only these
         raise InvalidArgumentError(f"cannot export shape {shape!r}")

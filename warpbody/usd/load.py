@@ -11,7 +11,7 @@ from .. import quat
 from .. import validation as _v
 from ..bodies import DEFAULT_FRICTION, DEFAULT_RESTITUTION
 from ..errors import InvalidArgumentError, WarpbodyWarning
-from ..shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere
+from ..shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere, TriangleMesh
 from .common import _DEG, _Y_TO_Z, _pxr
 from .filters import apply_filtered_pairs, collision_filters
 from .joints import _build_joints, _check_joints
@@ -474,8 +474,9 @@ def _mesh_shape(stage, path, sd, L, time):
     "convexHull" its hull; "boundingCube" / "boundingSphere" the box / sphere around its points
     (in the prim's axes); "convexDecomposition" and PhysX's "sdf" / "sphereFill" one hull of the
     whole mesh (a warning says so); on a dynamic body "none" and "meshSimplification" fall back to
-    the hull as PhysX's do (a warning). A static mesh that is no plane raises (no triangle-mesh
-    colliders yet)."""
+    the hull as PhysX's do (a warning). A static mesh with "none" is a wb.TriangleMesh of its faces
+    (fans; double-sided whatever its winding and doubleSided), "meshSimplification" too (unsimplified,
+    with a warning)."""
     from pxr import UsdGeom
 
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath(path))
@@ -483,16 +484,24 @@ def _mesh_shape(stage, path, sd, L, time):
     approx = str(sd.approximation or "none").split(".")[-1]
     dynamic = bool(str(sd.rigidBody))
     identity, zero = np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3)
-    if approx in ("none", "meshSimplification") and not dynamic:
-        if len(counts) == 1:
-            return _plane_from_mesh(stage, path, sd, L, time), identity, zero
-        raise InvalidArgumentError(f"load_usd: {path}: a static triangle-mesh collider (physics:approximation "
-                                   f"{approx!r}) is not supported yet; author physics:approximation "
-                                   "\"convexHull\" for its convex hull")
+    if approx in ("none", "meshSimplification") and not dynamic and len(counts) == 1:
+        return _plane_from_mesh(stage, path, sd, L, time), identity, zero
     pts = np.array(mesh.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
     idx = np.array(mesh.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
     if len(idx) == 0 or np.any(idx < 0) or np.any(idx >= len(pts)):
         raise InvalidArgumentError(f"load_usd: {path}: the mesh's faceVertexIndices do not index its points")
+    if approx in ("none", "meshSimplification") and not dynamic:
+        if sum(counts) != len(idx) or min(counts) < 3:
+            raise InvalidArgumentError(f"load_usd: {path}: faceVertexCounts {counts[:8]}... do not split its "
+                                       f"{len(idx)} faceVertexIndices into faces of 3 or more")
+        if approx == "meshSimplification":
+            warnings.warn(f"load_usd: {path}: physics:approximation 'meshSimplification' is not honoured (the full "
+                          "triangle mesh: warpbody does not simplify)", WarpbodyWarning, stacklevel=5)
+        starts = np.cumsum([0] + counts[:-1])
+        tris = np.array([(idx[s0], idx[s0 + k], idx[s0 + k + 1]) for s0, n in zip(starts, counts)
+                         for k in range(1, n - 1)])  # each face as a fan
+        shape = TriangleMesh(pts * np.array(sd.localScale, dtype=np.float64) * L, tris)
+        return shape, identity, np.asarray(shape.center, dtype=np.float64)
     p = pts[np.unique(idx)] * np.array(sd.localScale, dtype=np.float64) * L  # any scale is exact on points
     lo, hi = p.min(axis=0), p.max(axis=0)
     if approx == "boundingCube":
