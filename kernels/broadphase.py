@@ -749,11 +749,12 @@ def compact_child_pairs(
             if body_shape_type[j] == SHAPE_MESH:
                 bvh, lo, hi = mesh_box(hulls, body_shape_params[j], body_position[j], body_rotation[j],
                                        aabb_lower[i], aabb_upper[i])
+                end = row_offset[i] + row_child_pairs[i]  # (count_child_pairs walked the same query)
                 for ca in range(ni):
                     query = wp.mesh_query_aabb(bvh, lo, hi)
                     t = int(0)
                     while wp.mesh_query_aabb_next(query, t):
-                        if q < pair_capacity:
+                        if q < pair_capacity and q < end:
                             pairs[q] = wp.vec2i(i, j)
                             pair_children[q] = wp.vec2i(ca, t)
                             pair_margin[q] = margin

@@ -112,7 +112,8 @@ def test_a_nested_compound_is_flattened_and_shapes_are_shared():
 
 @pytest.mark.parametrize("children, words", [
     ([], "at least one child"),
-    ([(wb.Plane(), wb.Transform())], "plane"),
+    ([(wb.Plane(), wb.Transform())], "a Plane"),
+    ([(wb.TriangleMesh([(0, 0, 0), (1, 0, 0), (0, 0, 1)], [(0, 1, 2)]), wb.Transform())], "a TriangleMesh"),
     ([wb.Box((1, 1, 1))], "(shape, wb.Transform) pair"),
     ([(wb.Box((1, 1, 1)), ((0, 0, 0), (0, 0, 0, 1)))], "wb.Transform"),
     ([("box", wb.Transform())], "shape"),

@@ -173,6 +173,17 @@ def test_assets_example_hulls_come_to_rest_on_the_terrain(tmp_path):
     assert len(bodies) == len(ground.static) + len(thrown)  # the tiles and the four walls
 
 
+def test_assets_example_on_hull_tiles(tmp_path):
+    """--tiles: the same throw onto static hull tiles (the terrain of the hull benchmark)."""
+    import assets
+
+    world, ground, thrown = assets.run(seconds=4.0, count=8, verbose=False, tiles=True)
+    tiles, surface = ground.extra["tiles"], ground.extra["surface"]
+    assert len(tiles) == 12 ** 2 and all(isinstance(t.shape, wb.ConvexHull) for t in tiles)
+    assert assets.sink(thrown, surface) < 0.005
+    assert all(b.position[1] > surface(b.position[0], b.position[2]) for _, b in thrown)
+
+
 def test_every_example_is_covered():
     assert EXAMPLES == sorted(QUICK_ARGV)
 

@@ -62,7 +62,7 @@ def test_a_box_on_a_ten_degree_mesh_slope_sticks_or_slides_at_the_coulomb_rate(m
     world.create_body(mesh, mass=0.0, position=mesh.body_pose()[0], friction=mu)
     q = (0.0, 0.0, -math.sin(theta / 2), math.cos(theta / 2))
     R = rotation_matrix(q)
-    start = R @ (-1.5, 0.1, 0.0)  # on the upper triangle's side, sliding over the diagonal edge
+    start = R @ (-0.9, 0.1, 0.0)  # on the upper triangle, sliding over the diagonal (x = 2 z) in the run
     body = world.create_body(wb.Box((0.2, 0.1, 0.2)), mass=1.0, position=start, rotation=q, friction=mu)
     for _ in range(30):
         world.step(DT)
@@ -84,12 +84,12 @@ def test_bodies_of_every_kind_come_to_rest_on_a_bumpy_height_field():
     world = wb.World()
     ground = world.create_body(mesh, mass=0.0, position=mesh.body_pose()[0])
     rng = np.random.default_rng(3)
-    kinds = [wb.Box((0.15, 0.1, 0.2)), wb.Sphere(0.15), wb.Capsule(0.08, 0.15), wb.Cylinder(0.12, 0.1),
+    kinds = [wb.Box((0.15, 0.1, 0.2)), wb.Sphere(0.15), wb.Capsule(0.08, 0.15), wb.Cylinder(0.12, 0.1), wb.Cone(0.15, 0.1),
              wb.ConvexHull(rng.normal(size=(12, 3)) * 0.12),
              wb.Compound([(wb.Box((0.2, 0.04, 0.04)), wb.Transform()), (wb.Box((0.04, 0.15, 0.04)), wb.Transform())])]
     bodies = [world.create_body(kinds[k % len(kinds)], mass=1.0, position=(rng.uniform(-2, 2), 1.0 + 0.3 * k,
                                                                            rng.uniform(-2, 2)),
-                                rotation=random_quat(rng)) for k in range(18)]
+                                rotation=random_quat(rng)) for k in range(21)]
     for _ in range(400):
         world.step(DT)
     for b in bodies:
@@ -264,6 +264,11 @@ def test_errors_name_what_is_wrong():
         m.center = (0, 0, 0)
     with pytest.raises(wb.InvalidArgumentError, match="children"):
         wb.collide(m, (0, 0, 0), (0, 0, 0, 1), wb.Sphere(1.0), (0, 0, 0), (0, 0, 0, 1))
+    with pytest.raises(wb.InvalidArgumentError, match="Compound children.0. is a TriangleMesh"):
+        wb.Compound([(m, wb.Transform())])
+    tall = wb.TriangleMesh([(0, 0, 0), (1e4, 0, 0), (0, 0, 1e4), (5, 0.01, 5), (6, 0, 5), (5, 0, 6)],
+                           [(0, 1, 2), (3, 4, 5)])
+    assert len(tall.triangles) == 2  # a small triangle of a large mesh is no sliver
 
 
 def test_a_snapshot_with_a_mesh_replays_bit_for_bit(tmp_path):
@@ -306,6 +311,15 @@ def test_usd_both_ways_and_a_foreign_static_mesh(tmp_path):
         world.step(DT)
         loaded.step(DT)
     np.testing.assert_allclose(handles[rec.body_path(box)].position, box.position, atol=1e-3)
+
+    one = wb.World()  # one triangle goes out and back as a triangle, not as a plane
+    tri = wb.TriangleMesh([(0, 0, 0), (1, 0, 0), (0, 0, 1)], [(0, 1, 2)])
+    body = one.create_body(tri, mass=0.0, position=tri.body_pose()[0])
+    rec = wb.UsdRecorder(one, str(tmp_path / "one.usda"))
+    rec.record()
+    rec.save()
+    _, got = wb.load_usd(str(tmp_path / "one.usda"))
+    assert isinstance(got[rec.geometry_path(body)].shape, wb.TriangleMesh)
 
     st = Usd.Stage.CreateNew(str(tmp_path / "foreign.usda"))  # z up, centimetres, quads, scaled
     UsdGeom.SetStageUpAxis(st, UsdGeom.Tokens.z)

@@ -15,9 +15,11 @@ import numpy as np
 import warp as wp
 
 from .kernels.hulls import HULL_FACE_VERTICES, HullArrays, hull_face8
+from .errors import InvalidArgumentError
 from .shapes import HULL, Compound, ConvexHull, TriangleMesh
 
 TRIANGLE = 9  # a mesh's child (kernels/common.py's SHAPE_TRIANGLE): a flat hull of the triangle rows
+MAX_TRIANGLE_ROWS = 1 << 24  # a triangle's row is a float32 shape parameter: exact up to 2^24
 
 
 class HullLibrary:
@@ -49,6 +51,13 @@ class HullLibrary:
         if new:
             hulls = [s for c in new if isinstance(c, Compound) for s, _, _ in c.local_children if s.type_id == HULL]
             rows = dict(zip(map(id, hulls), self.rows(hulls, repack=False)))
+            total = len(self._triangles["span"]) + sum(len(c.triangles) for c in new if isinstance(c, TriangleMesh))
+            if total > MAX_TRIANGLE_ROWS:  # (before anything changes)
+                for c in new:
+                    del self._compound_rows[id(c)]
+                del self.compounds[len(self.compounds) - len(new):]
+                raise InvalidArgumentError(f"a world holds at most {MAX_TRIANGLE_ROWS} mesh triangles (their rows are "
+                                           f"float32 shape parameters), these meshes would make it {total}")
             first = {}  # id(mesh) → its first triangle row
             for c in new:
                 if isinstance(c, TriangleMesh):

@@ -376,9 +376,9 @@ class Compound(_SolidFrame):
                     flat.append((s, p + _quat.rotate(q, cp), _quat.mul(q, cq)))
                 continue
             check_shape(shape, f"Compound children[{k}]'s shape")
-            if isinstance(shape, Plane):
-                raise InvalidArgumentError(f"Compound children[{k}] is a plane: a compound's children are "
-                                           "convex solids (a plane is a static body of its own)")
+            if not shape.can_be_dynamic:
+                raise InvalidArgumentError(f"Compound children[{k}] is a {type(shape).__name__}: a compound's children "
+                                           "are convex solids (a plane or a triangle mesh is a static body of its own)")
             flat.append((shape, p, q))
         if not flat:
             raise InvalidArgumentError("Compound needs at least one child")
@@ -476,8 +476,8 @@ class TriangleMesh(Shape):
         area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
         longest = np.max(np.stack([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1),
                                    np.linalg.norm(a - c, axis=1)]), axis=0)
-        # a sliver's height (area / longest side) under 1e-6 of the mesh's size: no normal to trust
-        keep = area2 > 2e-6 * size * longest
+        # a sliver's height (2 area / longest side) under 1e-6 of its longest side: no normal to trust
+        keep = area2 > 1e-6 * longest * longest
         if not np.any(keep):
             raise InvalidArgumentError("TriangleMesh vertices and indices: every triangle has (almost) no area")
         if not np.all(keep):

@@ -405,6 +405,8 @@ def _define_geometry(stage, path, shape):
         g.CreateExtentAttr([Gf.Vec3f(*v.min(0).tolist()), Gf.Vec3f(*v.max(0).tolist())])
         g.CreateDoubleSidedAttr(True)
         g.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        # a one-quad or one-triangle static mesh reads back as a plane (foreign grounds are): this one is a mesh
+        g.GetPrim().CreateAttribute("warpbody:triangleMesh", Sdf.ValueTypeNames.Bool, True).Set(True)
     else:  # pragma: no cover - check_shape admits only these
         raise InvalidArgumentError(f"cannot export shape {shape!r}")
     return g

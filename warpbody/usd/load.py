@@ -484,7 +484,9 @@ def _mesh_shape(stage, path, sd, L, time):
     approx = str(sd.approximation or "none").split(".")[-1]
     dynamic = bool(str(sd.rigidBody))
     identity, zero = np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3)
-    if approx in ("none", "meshSimplification") and not dynamic and len(counts) == 1:
+    ours = mesh.GetPrim().GetAttribute("warpbody:triangleMesh")  # (UsdRecorder's: a mesh, even of one triangle)
+    if approx in ("none", "meshSimplification") and not dynamic and len(counts) == 1 and counts[0] in (3, 4) \
+            and not (ours and ours.Get()):
         return _plane_from_mesh(stage, path, sd, L, time), identity, zero
     pts = np.array(mesh.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
     idx = np.array(mesh.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
