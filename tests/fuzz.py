@@ -2,7 +2,8 @@
 
 ``run_seed(seed, calls)`` builds a world from the seed (empty, a few bodies, a pile of 100–300, far
 and huge bodies, joints; sleeping on or off), then makes ``calls`` random public calls drawn from
-a weighted table (``OPS`` below): creating and destroying bodies of every shape (masses 0 to the
+a weighted table (``OPS`` below): creating and destroying bodies of every shape (hulls, compounds
+of 1-4 children at offsets, static triangle meshes of 1-8 triangles among them; masses 0 to the
 ends of the documented range, positions and sizes up to the documented limits), the batch and
 single-body setters, impulses, forces and torques at points, activation, stepping with odd ``dt``
 (1e-7 s to 0.3 s, ``max_substeps`` 0 and > 1), every ray call (segments up to the 1e18 m limit),
@@ -174,8 +175,8 @@ class ShapeSpec:
             return float(p[0]) + float(p[1])
         if self.kind == "Cone":  # the apex is 1.5 half heights from the centroid
             return float(p[0]) + 1.5 * float(p[1])
-        if self.kind == "ConvexHull":
-            return float(np.max(np.linalg.norm(np.asarray(p[0]), axis=1))) * 1.01
+        if self.kind in ("ConvexHull", "TriangleMesh"):  # (a mesh's points about its box's centre: within twice)
+            return float(np.max(np.linalg.norm(np.asarray(p[0]), axis=1))) * (1.01 if self.kind == "ConvexHull" else 2.02)
         if self.kind == "Compound":  # about the children's centre of mass: within the farthest child's reach, twice
             return 2.0 * max(float(np.linalg.norm(o)) + c.bound() for c, o, _ in p[0])
         return math.inf
@@ -192,7 +193,7 @@ def shape_bound(shape):
         return float(shape.radius) + float(shape.half_height)
     if isinstance(shape, wb.Cone):
         return float(shape.radius) + 1.5 * float(shape.half_height)
-    if isinstance(shape, (wb.ConvexHull, wb.Compound)):
+    if isinstance(shape, (wb.ConvexHull, wb.Compound, wb.TriangleMesh)):
         return float(np.linalg.norm(shape.half_extents))
     return math.inf
 
@@ -450,7 +451,7 @@ class Fuzzer:
 
     def shape_spec(self, allow_plane=True):
         kind = self.pick(["Box", "Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull", "Compound"]
-                         + (["Plane"] if allow_plane else []))
+                         + (["Plane", "TriangleMesh"] if allow_plane else []))
         if kind == "Compound":  # 1 to 4 children at offsets of about their size
             kids = []
             for _ in range(self.rng.randint(1, 4)):
@@ -473,6 +474,11 @@ class Fuzzer:
             s = min(max(self.size(), 1e-16), 1e17)
             pts = np.array([[self.rng.gauss(0.0, 1.0) for _ in range(3)] for _ in range(self.rng.randint(4, 24))]) * s
             return ShapeSpec("ConvexHull", np.clip(pts, -1e18, 1e18))
+        if kind == "TriangleMesh":  # static: 1 to 8 triangles of random points, of a size as a box's
+            s = min(max(self.size(), 1e-16), 1e17)
+            m = self.rng.randint(1, 8)
+            pts = np.array([[self.rng.gauss(0.0, 1.0) for _ in range(3)] for _ in range(m + 2)]) * s
+            return ShapeSpec("TriangleMesh", np.clip(pts, -1e18, 1e18), [(0, k + 1, k + 2) for k in range(m)])
         n = self.vec() if self.chance(0.3) else (0.0, 1.0, 0.0)
         if max(abs(x) for x in n) < 1e-3:
             n = (0.0, 1.0, 0.0)
@@ -480,7 +486,7 @@ class Fuzzer:
 
     def mass(self, shape=None):
         u = self.rng.random()
-        if shape is not None and shape.kind == "Plane":
+        if shape is not None and shape.kind in ("Plane", "TriangleMesh"):  # static only
             return 0.0
         if u < 0.15:
             return 0.0
@@ -806,7 +812,7 @@ class Fuzzer:
         wb, w = self.wb, self.world
         spec = self.shape_spec()
         m = self.mass(spec)
-        if spec.kind != "Plane" and self.chance(0.3):
+        if spec.kind not in ("Plane", "TriangleMesh") and self.chance(0.3):
             m = self.pick([0.0, self.r(0.1, 10)])
         if not self.dynamic_ok(spec):
             m = 0.0
@@ -850,7 +856,7 @@ class Fuzzer:
         and needs speeds past MAX_SPEED; a 1e-18 m body has an inverse inertia of 1e36, a 1e-18 m
         thick rod of 1 m moments 1e36 apart, beyond what the float32 contact rows hold (--profile
         extreme makes all of them)."""
-        if self.profile == "extreme" or spec.kind == "Plane":
+        if self.profile == "extreme" or spec.kind in ("Plane", "TriangleMesh"):  # (static: mass() gives 0)
             return True
         sizes = spec.sizes()
         return spec.bound() <= DYNAMIC_SIZE and sizes.min() >= DYNAMIC_MIN_SIZE and \
