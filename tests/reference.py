@@ -92,3 +92,17 @@ def hull_sdf(vertices, faces, p):
     heights, dists = np.stack(heights, 1), np.stack(dists, 1)
     out = np.where(heights.max(1) <= 0.0, heights.max(1), dists.min(1))
     return out.reshape(p.shape[:-1]) if p.ndim > 1 else float(out[0])
+
+
+def snapshot_checksum(entries):
+    """The snapshot file format's checksum (warpbody/snapshot.py), written again: BLAKE2b-256 over
+    every entry but "checksum", sorted by name, each as name|dtype|shape| then its bytes. Tests that
+    forge an older file re-sign it with this."""
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=32)
+    for name in sorted(n for n in entries if n != "checksum"):
+        x = np.ascontiguousarray(entries[name])
+        h.update(f"{name}|{x.dtype.str}|{x.shape}|".encode())
+        h.update(x.tobytes())
+    return np.frombuffer(h.digest(), np.uint8)

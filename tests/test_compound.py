@@ -476,8 +476,9 @@ def test_a_scaled_body_places_its_colliders_in_metres(tmp_path):
 def test_a_version_2_snapshot_file_loads_without_children(tmp_path):
     """A file from before compounds (version 2: no compound rows, no pair children) loads and steps
     on as the world it was saved from."""
-    import hashlib
     import json
+
+    from reference import snapshot_checksum
 
     world = wb.World()
     wb.scenes.ground(world)
@@ -491,12 +492,7 @@ def test_a_version_2_snapshot_file_loads_without_children(tmp_path):
     old["header"] = np.frombuffer(json.dumps({"format": "warpbody-snapshot", "version": 2}).encode(), np.uint8)
     for name in ("h/bodies/compound_index", "a/contacts/pair_children", "a/contacts/prev_pair_children"):
         del old[name]
-    h = hashlib.blake2b(digest_size=32)  # the file's checksum (warpbody/snapshot.py's rule)
-    for name in sorted(n for n in old if n != "checksum"):
-        x = np.ascontiguousarray(old[name])
-        h.update(f"{name}|{x.dtype.str}|{x.shape}|".encode())
-        h.update(x.tobytes())
-    old["checksum"] = np.frombuffer(h.digest(), np.uint8)
+    old["checksum"] = snapshot_checksum(old)
     np.savez(tmp_path / "old.npz", **old)
     loaded = wb.load_world(tmp_path / "old.npz")
     for _ in range(60):

@@ -580,16 +580,9 @@ def test_faces_are_convex_and_their_planes_hold_the_hull_for_nearly_coplanar_poi
 def test_a_snapshot_file_from_before_hulls_loads_its_planes_as_planes(tmp_path):
     """Version 1 files (planes were shape type 5, now a hull's) load with their planes; a file whose
     slot types disagree with its shapes is refused."""
-    import hashlib
     import json
 
-    def checksum(entries):  # the file format's (warpbody/snapshot.py): BLAKE2b-256 of every entry, sorted
-        h = hashlib.blake2b(digest_size=32)
-        for name in sorted(n for n in entries if n != "checksum"):
-            x = np.ascontiguousarray(entries[name])
-            h.update(f"{name}|{x.dtype.str}|{x.shape}|".encode())
-            h.update(x.tobytes())
-        return np.frombuffer(h.digest(), np.uint8)
+    from reference import snapshot_checksum as checksum
 
     world = wb.World()
     world.create_body(wb.Plane(), mass=0.0)
