@@ -150,8 +150,8 @@ class ShapeSpec:
     def build(self):
         import warpbody as wb
 
-        if self.kind == "Compound":  # children: (ShapeSpec, origin, rotation)
-            return wb.Compound([(c.build(), wb.Transform(o, q)) for c, o, q in self.params[0]])
+        if self.kind == "Compound":  # children: (ShapeSpec, origin, rotation), then centre of mass and axes or None
+            return wb.Compound([(c.build(), wb.Transform(o, q)) for c, o, q in self.params[0]], *self.params[1:])
         return getattr(wb, self.kind)(*self.params)
 
     def __repr__(self):
@@ -449,7 +449,9 @@ class Fuzzer:
             return self.pick([1e-3, 1e-6, 1e-12, 1e-18])  # tiny, down to MIN_SIZE
         return self.pick([20.0, 1e3, 1e6, 1e12, 1e15, 1e18])  # huge, up to MAX_LENGTH
 
-    def shape_spec(self, allow_plane=True):
+    def shape_spec(self, allow_plane=True, axes_ok=False):
+        """A random shape; ``axes_ok``: a compound may fix its principal axes (its dynamic body then
+        needs create_body's inertia)."""
         kind = self.pick(["Box", "Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull", "Compound"]
                          + (["Plane", "TriangleMesh"] if allow_plane else []))
         if kind == "Compound":  # 1 to 4 children at offsets of about their size
@@ -460,7 +462,10 @@ class Fuzzer:
                     c = self.shape_spec(allow_plane=False)
                 reach = c.bound()
                 kids.append((c, tuple(self.rng.uniform(-reach, reach) for _ in range(3)), self.quat()))
-            return ShapeSpec("Compound", kids)
+            # a mass frame of its own: a centre of mass among the children, fixed axes (create_body's inertia)
+            com = tuple(float(np.mean([o[k] for _, o, _ in kids])) * self.r(0.5, 1.5) for k in range(3)) \
+                if self.chance(0.25) else None
+            return ShapeSpec("Compound", kids, com, self.quat() if axes_ok and self.chance(0.2) else None)
         if kind == "Box":
             if self.chance(0.7):
                 s = self.size()
@@ -810,7 +815,7 @@ class Fuzzer:
     # own invalid variant sets expect=REJECT itself and leaves kinds empty).
     def op_create_body(self, bad):
         wb, w = self.wb, self.world
-        spec = self.shape_spec()
+        spec = self.shape_spec(axes_ok=True)
         m = self.mass(spec)
         if spec.kind not in ("Plane", "TriangleMesh") and self.chance(0.3):
             m = self.pick([0.0, self.r(0.1, 10)])
@@ -828,6 +833,9 @@ class Fuzzer:
         kinds = dict(shape="shape", mass="mass", color="color", position="pos", rotation="quat",
                      friction="friction", restitution="restitution", linear_velocity="vel",
                      angular_velocity="vel", collision_group="filter", collision_mask="filter")
+        fixed_axes = spec.kind == "Compound" and spec.params[2] is not None
+        if not static and (fixed_axes or self.chance(0.1)):  # the body's own moments, about the solid's size
+            args["inertia"] = tuple(m * spec.bound() ** 2 * self.r(0.05, 0.4) for _ in range(3))
         if bad and self.chance(0.15) and not static:  # a documented refusal the generic table cannot make
             args["shape"] = ShapeSpec("Plane")  # a dynamic plane
             return Op("create_body", w.create_body, args, expect=REJECT)

@@ -319,7 +319,9 @@ T("World.create_body",
   position=((0.0, 40.0, 0.0), vec3(FAR)), rotation=(Q0, quat()),
   friction=(0.5, scalar(NEG, ("1e19", 1e19))), restitution=(0.0, scalar(NEG, ("2", 2.0))),
   linear_velocity=(G3, vec3(FAR)), angular_velocity=(G3, vec3(FAR)),
-  collision_group=(None, filter_bits(none_ok=True)), collision_mask=(None, filter_bits(none_ok=True)))
+  collision_group=(None, filter_bits(none_ok=True)), collision_mask=(None, filter_bits(none_ok=True)),
+  inertia=(None, vec3(("zero", (0.0, 1.0, 1.0)), ("negative", (1.0, -1.0, 1.0)), ("1e70", (1e70, 1.0, 1.0)),
+                      none_ok=True)))
 T("World.create_bodies",
   lambda x, **kw: x.w.create_bodies(**kw),
   shapes=(BOX, shape() + [("wrong count", [BOX] * 3), ("list with str", [BOX, "x"]), ("empty list", [])]),
@@ -337,7 +339,12 @@ T("World.create_bodies",
                                   "(3,)")),
   collision_group=(None, _drop(filter_bits(("(3,)", np.ones(3, int)), none_ok=True), "array")),
   collision_mask=(None, _drop(filter_bits(("(3,)", np.ones(3, int)), none_ok=True), "array")),
-  _note="one (3,) velocity, color or filter for all n bodies is valid (as one mass): create_bodies' docstring")
+  inertias=(None, [("nan row", [[1.0] * 3, [nan, 1.0, 1.0]]), ("1e39 row", [[1.0] * 3, [1e39, 1.0, 1.0]]),
+                   ("a zero moment", [[1.0] * 3, [1.0, 0.0, 1.0]]), ("negative", [[1.0] * 3, [1.0, 1.0, -1.0]]),
+                   ("(2, 2)", np.ones((2, 2))), ("(3, 3)", np.ones((3, 3))), ("complex", np.ones((2, 3)) + 1j),
+                   ("str", "abc"), ("object", object()), ("ragged", [[1.0] * 3, [1.0]])], ("inertias", "inertia")),
+  _note="one (3,) velocity, color, filter or inertia for all n bodies is valid (as one mass): create_bodies' "
+        "docstring")
 T("World.destroy_body", lambda x, body: x.w.destroy_body(body), body=(C(lambda x: x.b[0]), body(), HANDLE_WORDS))
 T("World.destroy_bodies", lambda x, bodies: x.w.destroy_bodies(bodies),
   bodies=(C(lambda x: [x.b[0]]), handles(("twice", C(lambda x: [x.b[0], x.b[0]])), none_ok=False), HANDLE_WORDS))
@@ -657,11 +664,14 @@ for _m in ("body_pose", "points_pose"):
     T(f"ConvexHull.{_m}", lambda x, position, rotation, _m=_m: getattr(x.shapes[wb.ConvexHull], _m)(position, rotation),
       position=(G3, vec3()), rotation=(Q0, quat()))
 _KID = (BOX, wb.Transform())
-T("Compound()", lambda x, children: wb.Compound(children),
+T("Compound()", lambda x, children, center_of_mass, principal_axes: wb.Compound(children, center_of_mass,
+                                                                                 principal_axes),
   children=([_KID], [("empty", []), ("int", 5), ("None", None), ("a shape, no pair", [BOX]),
                      ("a pair of shape and tuple", [(BOX, (G3, Q0))]), ("a str shape", [("box", wb.Transform())]),
                      ("a plane child", [(wb.Plane(), wb.Transform())]), ("65 children", [_KID] * 65),
-                     ("a triple", [(BOX, wb.Transform(), 1.0)])], ("Compound",)))
+                     ("a triple", [(BOX, wb.Transform(), 1.0)])], ("Compound",)),
+  center_of_mass=(None, vec3(("2e18", (0.0, 2e18, 0.0)), none_ok=True), ("center_of_mass",)),
+  principal_axes=(None, quat(none_ok=True), ("principal_axes",)))
 _TRI_V = [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)]
 T("TriangleMesh()", lambda x, vertices, indices: wb.TriangleMesh(vertices, indices),
   vertices=(_TRI_V, batch(3, 3, ("2e18", [(0, 0, 0), (2e18, 0, 0), (0, 0, 1)])), ("vertices",)),
@@ -862,7 +872,8 @@ _attributes("a hull's computed geometry: assigning raises AttributeError (Convex
                                                        "half_extents", "center_of_mass", "centroid")])
 _attributes("a compound's computed frame and children: assigning raises AttributeError (Compound is immutable), "
             "the arrays are read-only", *[f"Compound.{n}" for n in ("children", "local_children", "center", "rotation",
-                                                                    "half_extents")])
+                                                                    "half_extents", "center_of_mass",
+                                                                    "principal_axes")])
 _attributes("a mesh's computed frame and triangles: assigning raises AttributeError (TriangleMesh is immutable), the "
             "arrays are read-only", *[f"TriangleMesh.{n}" for n in ("points", "vertices", "triangles", "center",
                                                                     "rotation", "half_extents")])

@@ -920,9 +920,13 @@ def test_a_double_sided_ground_quad_holds_whatever_its_winding(tmp_path):
     assert bodies["/World/box"].position[1] == pytest.approx(1.0, abs=0.01)  # the 2 m cube on the quad
 
 
-def test_mass_frame_attributes_warpbody_ignores_are_reported(tmp_path):
-    """A ball's centre of mass off its centre and a diagonal inertia other than the solid's warn; a
-    box's centre of mass is honoured (it becomes the hull of its corners, tests/test_hulls.py)."""
+def test_a_body_mass_frame_is_honoured_whatever_its_shape(tmp_path):
+    """A ball's centre of mass off its centre makes a compound of the ball with that centre, a
+    diagonal inertia other than the solid's is the body's (on the prim's axes), a box's centre of mass
+    makes the hull of its corners (tests/test_hulls.py), an unset centre changes nothing; no warning
+    (tests/test_mass_frame.py has the physics)."""
+    import warnings
+
     st = _stage(tmp_path, "com.usda", up="Y", mpu=1.0)
     for name, attr, value in (("com", "CreateCenterOfMassAttr", Gf.Vec3f(0.1, 0.0, 0.0)),
                               ("inertia", "CreateDiagonalInertiaAttr", Gf.Vec3f(1.0, 2.0, 3.0)),
@@ -933,11 +937,13 @@ def test_mass_frame_attributes_warpbody_ignores_are_reported(tmp_path):
         UsdPhysics.RigidBodyAPI.Apply(geom.GetPrim())
         getattr(UsdPhysics.MassAPI.Apply(geom.GetPrim()), attr)(value)
     st.Save()
-    with pytest.warns(wb.WarpbodyWarning) as caught:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", wb.WarpbodyWarning)
         _, bodies = wb.load_usd(st.GetRootLayer().realPath)
-    said = sorted(str(w.message).split(":")[1].strip() + " " + str(w.message).split(": ")[2].split()[0]
-                  for w in caught if issubclass(w.category, wb.WarpbodyWarning))
-    assert said == ["/World/com physics:centerOfMass", "/World/inertia physics:diagonalInertia"]
+    assert isinstance(bodies["/World/com"].shape, wb.Compound)
+    np.testing.assert_allclose(bodies["/World/com"].position, (0.1, 0.0, 0.0), atol=1e-6)
+    np.testing.assert_allclose(bodies["/World/inertia"].inertia, (1.0, 2.0, 3.0), rtol=1e-6)
+    assert isinstance(bodies["/World/unset"].shape, wb.Box)
     assert isinstance(bodies["/World/box_com"].shape, wb.ConvexHull)
     np.testing.assert_allclose(bodies["/World/box_com"].position, (0.1, 0.0, 0.0), atol=1e-6)
 

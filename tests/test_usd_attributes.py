@@ -58,12 +58,16 @@ def _body(st, path, pos=(0.0, 1.0, 0.0), dynamic=True):
     return cube.GetPrim()
 
 
-def _ball(st, path, pos=(0.0, 1.0, 0.0)):
-    ball = UsdGeom.Sphere.Define(st, path)
-    ball.AddTranslateOp().Set(Gf.Vec3d(*pos))
-    UsdPhysics.CollisionAPI.Apply(ball.GetPrim())
-    UsdPhysics.RigidBodyAPI.Apply(ball.GetPrim())
-    return ball.GetPrim()
+def _two_collider_body(st, path):
+    """A rigid body of two cubes; returns its first collider (a collider of a body, not the body)."""
+    body = UsdGeom.Xform.Define(st, path)
+    body.AddTranslateOp().Set(Gf.Vec3d(0.0, 1.0, 0.0))
+    UsdPhysics.RigidBodyAPI.Apply(body.GetPrim())
+    for k, x in enumerate((-1.0, 1.0)):
+        cube = UsdGeom.Cube.Define(st, f"{path}/c{k}")
+        cube.AddTranslateOp().Set(Gf.Vec3d(x, 0.0, 0.0))
+        UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+    return st.GetPrimAtPath(f"{path}/c0")
 
 
 def _quad(st, path):
@@ -93,13 +97,14 @@ WARNS = {
         _body(st, "/World/b", dynamic=False)).CreateSimulationOwnerRel().SetTargets(["/World/scene"]),
     ("PhysicsRigidBodyAPI", "physics:simulationOwner"): lambda st: UsdPhysics.RigidBodyAPI(
         _body(st, "/World/b")).CreateSimulationOwnerRel().SetTargets(["/World/scene"]),
-    # (on a box or a hull it is honoured: tests/test_hulls.py; on round shapes it warns)
+    # (a rigid body's own centre of mass and inertia are honoured, tests/test_usd_mass.py; a
+    # collider's own warn, as principal axes without an inertia do)
     ("PhysicsMassAPI", "physics:centerOfMass"): lambda st: UsdPhysics.MassAPI.Apply(
-        _ball(st, "/World/b")).CreateCenterOfMassAttr(Gf.Vec3f(0.2, 0.0, 0.0)),
+        _two_collider_body(st, "/World/b")).CreateCenterOfMassAttr(Gf.Vec3f(0.2, 0.0, 0.0)),
     ("PhysicsMassAPI", "physics:principalAxes"): lambda st: UsdPhysics.MassAPI.Apply(
         _body(st, "/World/b")).CreatePrincipalAxesAttr(Gf.Quatf(math.cos(0.3), 0.0, math.sin(0.3), 0.0)),
     ("PhysicsMassAPI", "physics:diagonalInertia"): lambda st: UsdPhysics.MassAPI.Apply(
-        _body(st, "/World/b")).CreateDiagonalInertiaAttr(Gf.Vec3f(1.0, 2.0, 3.0)),
+        _two_collider_body(st, "/World/b")).CreateDiagonalInertiaAttr(Gf.Vec3f(1.0, 2.0, 3.0)),
     ("PhysicsMaterialAPI", "physics:staticFriction"): lambda st: _material(st, _body(st, "/World/b"), 0.9, 0.5),
 }
 WARN_PRIM = {("PhysicsMaterialAPI", "physics:staticFriction"): "/World/material"}

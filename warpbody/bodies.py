@@ -526,7 +526,7 @@ def _elementwise_max(*arrays):
 
 def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
                   friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION, linear_velocities=None,
-                  angular_velocities=None, collision_group=None, collision_mask=None):
+                  angular_velocities=None, collision_group=None, collision_mask=None, inertias=None):
     """Validate every argument, then write n bodies; returns their BodyArray."""
     if positions is None:
         raise InvalidArgumentError("positions must be an (n, 3) array, got None")
@@ -555,12 +555,13 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
     _check_scalars("restitution", re)
     lv = _per_body(linear_velocities, n, 3, "linear_velocities", (0.0, 0.0, 0.0), *VEC3_LIMITS["linear_velocity"])
     av = _per_body(angular_velocities, n, 3, "angular_velocities", (0.0, 0.0, 0.0), *VEC3_LIMITS["angular_velocity"])
+    given = None if inertias is None else _per_body(inertias, n, 3, "inertias", None)
 
-    return _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask)
+    return _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask, given)
 
 
 def create_one(world, shape, mass, position, rotation, color, friction, restitution, linear_velocity,
-               angular_velocity, collision_group, collision_mask):
+               angular_velocity, collision_group, collision_mask, given_inertia=None):
     """``World.create_body`` after its scalar checks (``rotation`` a unit quaternion already): the
     checks create_bodies makes on arrays, made on the one body's plain numbers, then its rows
     written one by one (``BodyStorage.write_one``; a batch's numpy work on arrays of one row was
@@ -580,7 +581,12 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
     if static:
         _check_static_velocities(np.asarray(linear_velocity)[None], np.asarray(angular_velocity)[None], True)
     unit, params, type_id = shape_constants(shape)
-    inertia = (0.0, 0.0, 0.0) if static else tuple(mass * x for x in unit)
+    if given_inertia is not None:
+        inertia = tuple(float(x) for x in _given_inertia(_v.vec3(given_inertia, "inertia")[None], np.array([mass]),
+                                                          [shape])[0])
+    else:
+        _check_has_inertia(np.array([mass]), [shape])
+        inertia = (0.0, 0.0, 0.0) if static else tuple(mass * x for x in unit)
     inv_inertia = tuple(1.0 / x if x > 0 else 0.0 for x in inertia)
     if not static and not all(1e-37 < x < 1e37 for x in inertia + inv_inertia):  # float32's range, with margin
         _check_inertia(np.array([mass]), np.array([inertia]), np.array([inv_inertia]), [shape])
@@ -641,8 +647,32 @@ def shape_constants(shape):
 
 @functools.lru_cache(maxsize=4096)
 def _shape_constants(shape):
-    return (tuple(float(x) for x in shape.principal_inertia(1.0)), tuple(float(x) for x in shape.params()),
-            int(shape.type_id))
+    unit = None if shape.needs_inertia else tuple(float(x) for x in shape.principal_inertia(1.0))
+    return unit, tuple(float(x) for x in shape.params()), int(shape.type_id)
+
+
+def _given_inertia(inertia, mass, shapes):
+    """``create_body``'s inertia (rows of (n, 3) [kg m²]) checked against the masses: a dynamic body's
+    moments are > 0 (its float32 range is _check_inertia's), a static body's 0 (it has none)."""
+    static = (mass == 0) & np.any(inertia != 0, axis=1)
+    if np.any(static):
+        k = int(np.argmax(static))
+        raise InvalidArgumentError(f"a static body (mass 0) has no inertia: body {k} was given "
+                                   f"{inertia[k].tolist()} kg m²")
+    flat = (mass > 0) & ~np.all(inertia > 0, axis=1)
+    if np.any(flat):
+        k = int(np.argmax(flat))
+        raise InvalidArgumentError(f"a dynamic body's principal moments of inertia must be > 0: body {k} "
+                                   f"({shapes[k]!r}) was given {inertia[k].tolist()} kg m²")
+    return inertia
+
+
+def _check_has_inertia(mass, shapes):
+    """A dynamic body on a shape that fixes its own principal axes (``Shape.needs_inertia``) needs
+    create_body's inertia: the shape's solid has none on those axes."""
+    for k, s in enumerate(shapes):
+        if mass[k] > 0 and s.needs_inertia:
+            s.principal_inertia(mass[k])  # raises, saying what to pass
 
 
 def _check_static_velocities(lv, av, static):
@@ -654,7 +684,8 @@ def _check_static_velocities(lv, av, static):
                                    f"velocity {lv[k].tolist()} and angular velocity {av[k].tolist()}")
 
 
-def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask):
+def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask,
+                   given_inertia=None):
     """The mass properties and filters of validated bodies (their checks too), then the writes."""
     n = len(m)
     # mass properties, computed once per distinct shape
@@ -664,12 +695,16 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
     by_shape = {}
     for k, s in enumerate(shape_list):
         by_shape.setdefault(id(s), (s, []))[1].append(k)
+    if given_inertia is None:
+        _check_has_inertia(m, shape_list)
     for s, ks in by_shape.values():
         ks = np.asarray(ks)
-        unit = s.principal_inertia(1.0)
-        inertia[ks] = unit[None, :] * m[ks, None]
+        if given_inertia is None and not s.needs_inertia:
+            inertia[ks] = s.principal_inertia(1.0)[None, :] * m[ks, None]
         params[ks] = s.params()
         types[ks] = s.type_id
+    if given_inertia is not None:
+        inertia = _given_inertia(given_inertia, m, shape_list).copy()
     static = m == 0
     inertia[static] = 0.0
     with np.errstate(divide="ignore"):

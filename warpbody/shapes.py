@@ -28,6 +28,7 @@ class Shape:
 
     type_id: int = -1
     can_be_dynamic = True
+    needs_inertia = False  # True: a body of it takes its principal moments from create_body's inertia
 
     def params(self) -> np.ndarray:
         """The 4 floats the kernels read (``BodyStorage.shape_params``; see kernels/common.py)."""
@@ -349,11 +350,21 @@ class Compound(_SolidFrame):
     in the body's. Contacts, rays, drawing and images treat each child as the shape it is; a
     pair of bodies has a manifold per pair of children that touch. A compound is a value shared by
     any number of bodies; equality is identity.
+
+    A body that is not a uniform solid (UsdPhysics' MassAPI, PhysX's mass-space pose, MuJoCo's
+    inertial frame) gives its own mass frame, in the compound's frame. ``center_of_mass`` puts the
+    body's origin there (default the children's centre of mass); its inertia is the children's
+    carried there by the parallel-axis theorem, on that tensor's principal axes, as for a hull.
+    ``principal_axes`` (a unit quaternion) fixes the body's axes. The solid's inertia is not
+    diagonal on given axes in general, so a body of such a compound takes its principal moments from
+    ``create_body(..., inertia=...)`` (``needs_inertia`` is True). A single shape whose centre of mass is
+    off its middle is a compound of that one child: ``wb.Compound([(wb.Sphere(0.5), wb.Transform())],
+    center_of_mass=(0.0, -0.2, 0.0))``.
     """
 
     type_id = COMPOUND
 
-    def __init__(self, children):
+    def __init__(self, children, center_of_mass=None, principal_axes=None):
         from . import quat as _quat
         from .joints import Transform
 
@@ -384,22 +395,29 @@ class Compound(_SolidFrame):
             raise InvalidArgumentError("Compound needs at least one child")
         if len(flat) > MAX_COMPOUND_CHILDREN:
             raise InvalidArgumentError(f"Compound has {len(flat)} children, more than {MAX_COMPOUND_CHILDREN}")
-        self._build(flat)
+        com = None if center_of_mass is None else _v.vec3(center_of_mass, "Compound center_of_mass",
+                                                          _v.MAX_LENGTH, " m")
+        axes = None if principal_axes is None else _v.quat(principal_axes, "Compound principal_axes")
+        self._build(flat, com, axes)
 
-    def _build(self, flat):
+    def _build(self, flat, center_of_mass=None, principal_axes=None):
         from . import quat as _quat
 
         volumes = np.array([s.volume() for s, _, _ in flat])
         total = float(volumes.sum())
         w = volumes / total  # mass fractions
-        com = sum(wi * p for wi, (_, p, _) in zip(w, flat))
+        com = sum(wi * p for wi, (_, p, _) in zip(w, flat)) if center_of_mass is None else center_of_mass
         inertia = np.zeros((3, 3))  # per unit mass, about com, in the compound's frame
         for wi, (s, p, q) in zip(w, flat):
             r = _quat_matrix(q)
             d = p - com
             inertia += r @ np.diag(s.principal_inertia(wi)) @ r.T + wi * ((d @ d) * np.eye(3) - np.outer(d, d))
-        moments, axes = _principal_axes(inertia)
-        rot = _matrix_to_quat(axes)
+        if principal_axes is None:
+            moments, axes = _principal_axes(inertia)
+            rot = _matrix_to_quat(axes)
+        else:  # the body's own axes: its moments come from create_body's inertia
+            moments, rot = None, principal_axes
+            axes = _quat_matrix(rot)
         local = []
         for s, p, q in flat:  # body frame: R^T (p - com), R^T q
             local.append((s, _v.read_only(axes.T @ (p - com)), _v.read_only(_quat.mul(_quat.conj(rot), q))))
@@ -410,13 +428,22 @@ class Compound(_SolidFrame):
             lo, hi = np.minimum(lo, clo), np.maximum(hi, chi)
         object.__setattr__(self, "children", tuple((s, _v.read_only(p), _v.read_only(q)) for s, p, q in flat))
         object.__setattr__(self, "local_children", tuple(local))
-        object.__setattr__(self, "center", _v.read_only(com))
-        object.__setattr__(self, "rotation", _v.read_only(rot))
+        object.__setattr__(self, "center", _v.read_only(np.array(com, dtype=np.float64)))
+        object.__setattr__(self, "rotation", _v.read_only(np.array(rot, dtype=np.float64)))
+        object.__setattr__(self, "center_of_mass", None if center_of_mass is None else self.center)
+        object.__setattr__(self, "principal_axes", None if principal_axes is None else self.rotation)
+        object.__setattr__(self, "needs_inertia", principal_axes is not None)
         object.__setattr__(self, "_volume", total)
         object.__setattr__(self, "_unit_inertia", moments)
         object.__setattr__(self, "half_extents", tuple(float(x) for x in np.maximum(np.abs(lo), np.abs(hi))))
         for x in self.half_extents:
             _v.size(x, "Compound: the half extents")
+
+    def principal_inertia(self, mass):
+        if self.needs_inertia:
+            raise InvalidArgumentError("this Compound fixes its principal_axes, so its inertia is not the solid's: "
+                                       "give the body's principal moments (create_body(..., inertia=...))")
+        return super().principal_inertia(mass)
 
     def __repr__(self):
         kinds = ", ".join(type(s).__name__ for s, _, _ in self.children)
@@ -542,12 +569,15 @@ def _read_mesh_file(path, who):
     return vertices, faces
 
 
-def compound_of(children):
+def compound_of(children, center_of_mass=None, principal_axes=None):
     """The Compound of ``children``: (shape, origin, rotation) triples as ``Compound.children``
     holds them (convex shapes, unit quaternions taken as they are: a snapshot's compound is the
-    saved one to the bit)."""
+    saved one to the bit), with its mass frame as ``Compound.center_of_mass`` and
+    ``principal_axes`` hold them."""
     c = Compound.__new__(Compound)
-    c._build([(s, np.asarray(p, dtype=np.float64), np.asarray(q, dtype=np.float64)) for s, p, q in children])
+    c._build([(s, np.asarray(p, dtype=np.float64), np.asarray(q, dtype=np.float64)) for s, p, q in children],
+             None if center_of_mass is None else np.asarray(center_of_mass, dtype=np.float64),
+             None if principal_axes is None else np.asarray(principal_axes, dtype=np.float64))
     return c
 
 

@@ -358,7 +358,9 @@ def _encode_shapes(shapes, hulls, compounds):
                 kids = [{"shape": spec_of(c), "origin": np.asarray(p).tolist(), "rotation": np.asarray(q).tolist()}
                         for c, p, q in s.children]
                 seen[key] = len(specs)
-                specs.append({"type": key[0], "children": kids})
+                specs.append({"type": key[0], "children": kids, **{
+                    k: np.asarray(v).tolist() for k, v in (("center_of_mass", s.center_of_mass),
+                                                          ("principal_axes", s.principal_axes)) if v is not None}})
                 return seen[key]
             seen[key] = len(specs)
             if isinstance(s, TriangleMesh):
@@ -391,7 +393,10 @@ def _decode_shape(spec, before):
                 raise ValueError(f"a compound's child names shape {i!r}, not an earlier convex one")
             _joints.Transform(c["origin"], c["rotation"])  # validates
             kids.append((before[i], c["origin"], c["rotation"]))
-        return compound_of(kids)
+        com, axes = spec.get("center_of_mass"), spec.get("principal_axes")  # (absent: the solid's)
+        if axes is not None:
+            _v.quat(axes, "a compound's principal_axes")  # validates; the saved bits are kept
+        return compound_of(kids, None if com is None else _v.vec3(com, "a compound's center_of_mass"), axes)
     params = {k: v for k, v in spec.items() if k != "type"}
     shape = cls(**params)  # validates
     if cls in (ConvexHull, TriangleMesh):

@@ -208,11 +208,12 @@ class World:
     def create_body(self, shape, mass=1.0, color=DEFAULT_COLOR, position=(0.0, 0.0, 0.0),
                     rotation=(0.0, 0.0, 0.0, 1.0), friction=DEFAULT_FRICTION,
                     restitution=DEFAULT_RESTITUTION, linear_velocity=(0.0, 0.0, 0.0),
-                    angular_velocity=(0.0, 0.0, 0.0), collision_group=None, collision_mask=None):
+                    angular_velocity=(0.0, 0.0, 0.0), collision_group=None, collision_mask=None, inertia=None):
         """Create one body; ``mass == 0`` makes it static. Returns its handle.
 
         ``collision_group``/``collision_mask``: Bullet's filter bits (None: dynamic bodies
-        DEFAULT_FILTER / ALL_FILTER, static ones STATIC_FILTER / ALL_FILTER ^ STATIC_FILTER)."""
+        DEFAULT_FILTER / ALL_FILTER, static ones STATIC_FILTER / ALL_FILTER ^ STATIC_FILTER).
+        ``inertia`` [kg m²]: a dynamic body's principal moments (Bullet's localInertia; None: the shape's solid's)."""
         check_shape(shape)
         color = _v.vec3(color, "color")
         _v.check_range(color, "color", 0.0, 1.0, "RGB in [0, 1]")
@@ -220,22 +221,22 @@ class World:
             self, shape, _v.scalar(mass, "mass"), _v.vec3(position, "position", _v.MAX_LENGTH, " m"),
             _v.quat(rotation), color, _v.scalar(friction, "friction"), _v.scalar(restitution, "restitution"),
             _v.vec3(linear_velocity, "linear_velocity", _v.MAX_SPEED, " m/s"),
-            _v.vec3(angular_velocity, "angular_velocity", _v.MAX_SPEED, " rad/s"), collision_group, collision_mask,
-        )
+            _v.vec3(angular_velocity, "angular_velocity", _v.MAX_SPEED, " rad/s"), collision_group, collision_mask, inertia)
 
     def create_bodies(self, shapes, masses, positions, rotations=None, colors=None,
                       friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION,
                       linear_velocities=None, angular_velocities=None, collision_group=None,
-                      collision_mask=None):
+                      collision_mask=None, inertias=None):
         """Create n bodies in one call from arrays; returns a BodyArray of their handles.
 
         ``shapes`` is one Shape for all or a sequence of n; ``masses`` a scalar or (n,);
         ``positions`` (n, 3); ``rotations`` (n, 4) (x, y, z, w); ``colors`` (n, 3) or one RGB;
         ``friction``/``restitution`` scalars or (n,); ``collision_group``/``collision_mask``
-        integers or (n,) (None: Bullet's defaults for dynamic and static bodies).
-        """
+        integers or (n,) (None: Bullet's defaults for dynamic and static bodies); ``inertias``
+        (n, 3) or one (3,) principal moments [kg m²] of the dynamic bodies (0 for static ones; None:
+        the shapes' solids')."""
         return _bodies.create_bodies(self, shapes, masses, positions, rotations, colors, friction, restitution,
-                                     linear_velocities, angular_velocities, collision_group, collision_mask)
+                                     linear_velocities, angular_velocities, collision_group, collision_mask, inertias)
 
     def destroy_body(self, body):
         """Destroy one body (its handle, and every copy of it, becomes invalid)."""

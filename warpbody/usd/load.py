@@ -15,6 +15,7 @@ from ..shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere, Tr
 from .common import _DEG, _Y_TO_Z, _pxr
 from .filters import apply_filtered_pairs, collision_filters
 from .joints import _build_joints, _check_joints
+from .mass import center_of_mass, mass_frame, mass_of, warn_mass_frame, with_center_of_mass
 from .report import warn_unhonoured
 
 
@@ -226,6 +227,8 @@ def _colliders(reader, desc):
 def _body_rows(reader, desc, shapes):
     """One row per body to create, in stage order: (key, shape, mass, pos, rot, lin, ang, its first
     collider's path, every collider's). Rigid bodies alive at the time code, then the static colliders."""
+    from ..joints import Transform
+
     UsdPhysics = _pxr()[4]
     L = reader.L
     rows = []
@@ -250,29 +253,38 @@ def _body_rows(reader, desc, shapes):
         shape, offset, sd, centre = shapes[cols[0]]
         pos, rot = reader.world_pose(p)
         local, turn = _collider_frame(reader, cols[0], pos, rot)  # the collider's frame in the body's
-        com = _center_of_mass(prim, shape, L * reader.world_scale(p), local + quat.rotate(turn, centre))
-        if com is not None:  # honoured: the body's origin at the authored centre of mass
-            shape = _with_center_of_mass(shape, quat.rotate(quat.conj(turn), com - local), centre)  # (collider frame)
-            offset, centre = np.asarray(shape.rotation, dtype=np.float64), np.asarray(shape.center, dtype=np.float64)
-        # the body's origin goes to the solid's centre of mass, wherever its collider sits in the prim
-        pos = pos + quat.rotate(rot, local + quat.rotate(turn, centre))
-        rot = quat.mul(rot, quat.mul(turn, offset))
         lin, ang = _velocities(reader, prim)
+        framed = inertia = None
         if not rb.rigidBodyEnabled:
             mass, lin, ang = 0.0, np.zeros(3), np.zeros(3)
         else:
-            mass = _mass_of(UsdPhysics.RigidBodyAPI(prim), shapes, L, reader.M, p,
-                            com_shape=shape if com is not None else None)
             if isinstance(shape, Plane):
                 raise InvalidArgumentError(f"load_usd: {p}: a plane collider must be static")
-        rows.append((p, shape, mass, pos, rot, lin, ang, cols[0], tuple(cols)))
+            mass = mass_of(UsdPhysics.RigidBodyAPI(prim), shapes, L, reader.M, p)
+            child = (shape, Transform(local + quat.rotate(turn, centre), quat.mul(turn, offset)))
+            framed, inertia, honoured = _framed(p, prim, [child], mass, reader)
+            warn_mass_frame(prim, shapes, mass, L, reader.M, honoured)
+        if framed is not None and inertia is None and isinstance(shape, (Box, ConvexHull)):
+            # only the centre moved: a lone box or hull becomes the hull with that centre of mass
+            com = center_of_mass(prim, shape, L * reader.world_scale(p), local + quat.rotate(turn, centre))
+            shape = with_center_of_mass(shape, quat.rotate(quat.conj(turn), com - local), centre)  # (collider frame)
+            offset, centre = np.asarray(shape.rotation, dtype=np.float64), np.asarray(shape.center, dtype=np.float64)
+        elif framed is not None:
+            shape = framed
+            pos, rot = framed.body_pose(pos, rot)
+            rows.append((p, shape, mass, pos, rot, lin, ang, cols[0], tuple(cols), inertia))
+            continue
+        # the body's origin goes to the solid's centre of mass, wherever its collider sits in the prim
+        pos = pos + quat.rotate(rot, local + quat.rotate(turn, centre))
+        rot = quat.mul(rot, quat.mul(turn, offset))
+        rows.append((p, shape, mass, pos, rot, lin, ang, cols[0], tuple(cols), None))
     for p, (shape, offset, sd, centre) in shapes.items():
         if str(sd.rigidBody) or not reader.alive(p) or p in claimed:
             continue  # a body's collider, done above
         pos, rot = reader.world_pose(p)  # a static collider's pose is its own prim's, at ``time``
         pos = pos + quat.rotate(rot, centre)
         rot = quat.mul(rot, offset)
-        rows.append((p, shape, 0.0, pos, rot, np.zeros(3), np.zeros(3), p, (p,)))
+        rows.append((p, shape, 0.0, pos, rot, np.zeros(3), np.zeros(3), p, (p,), None))
     rows.sort(key=lambda row: reader.order.get(row[0], len(reader.order)))
     return rows
 
@@ -346,13 +358,25 @@ def _compound_row(reader, p, prim, rb, cols, shapes):
         if _material_of(reader.stage, c) != first:
             warnings.warn(f"load_usd: {c}: material:binding:physics differs from {cols[0]}'s: a warpbody body has "
                           "one material, its first collider's", WarpbodyWarning, stacklevel=4)
-    pos, rot = compound.body_pose(bp, bq)
     lin, ang = _velocities(reader, prim)
+    inertia = None
     if not rb.rigidBodyEnabled:
         mass, lin, ang = 0.0, np.zeros(3), np.zeros(3)
     else:
-        mass = _mass_of(UsdPhysics.RigidBodyAPI(prim), shapes, L, reader.M, p, solid_shape=compound)
-    return (p, compound, mass, pos, rot, lin, ang, cols[0], tuple(cols))
+        mass = mass_of(UsdPhysics.RigidBodyAPI(prim), shapes, L, reader.M, p)
+        framed, inertia, honoured = _framed(p, prim, children, mass, reader)
+        compound = compound if framed is None else framed
+        warn_mass_frame(prim, shapes, mass, L, reader.M, honoured)
+    pos, rot = compound.body_pose(bp, bq)
+    return (p, compound, mass, pos, rot, lin, ang, cols[0], tuple(cols), inertia)
+
+
+def _framed(p, prim, children, mass, reader):
+    """mass.mass_frame for a body prim, its errors naming the prim."""
+    try:
+        return mass_frame(prim, children, mass, reader.L, reader.M, reader.world_scale(p))
+    except InvalidArgumentError as e:
+        raise InvalidArgumentError(f"load_usd: {p}: its MassAPI frame: {e}") from e
 
 
 def _create_bodies(reader, desc, world, rows, filters=(None, None)):
@@ -363,7 +387,11 @@ def _create_bodies(reader, desc, world, rows, filters=(None, None)):
     friction_of, restitution_of = {}, {}
     for p, m in desc.get("RigidBodyMaterial", []):
         friction_of[p], restitution_of[p] = m.dynamicFriction, m.restitution
-    keys, shp, mass, pos, rot, lin, ang, cols, _ = (list(c) for c in zip(*rows))
+    keys, shp, mass, pos, rot, lin, ang, cols, _, given = (list(c) for c in zip(*rows))
+    inertias = None  # (the same products create_bodies makes where MassAPI gave none)
+    if any(x is not None for x in given):
+        inertias = np.array([x if x is not None else (np.zeros(3) if m == 0.0 else s.principal_inertia(1.0) * m)
+                             for x, s, m in zip(given, shp, mass)])
     mats = [_material_of(reader.stage, c) for c in cols]
     friction = [friction_of.get(m, DEFAULT_FRICTION) if m else DEFAULT_FRICTION for m in mats]
     restitution = [restitution_of.get(m, DEFAULT_RESTITUTION) if m else DEFAULT_RESTITUTION for m in mats]
@@ -374,7 +402,7 @@ def _create_bodies(reader, desc, world, rows, filters=(None, None)):
                               colors=np.array(colors), friction=np.array(friction),
                               restitution=np.array(restitution), linear_velocities=np.array(lin),
                               angular_velocities=np.array(ang), collision_group=filters[0],
-                              collision_mask=filters[1])
+                              collision_mask=filters[1], inertias=inertias)
     return LoadedBodies(handles={k: arr[i] for i, k in enumerate(keys)},
                         poses={k: (pos[i], rot[i]) for i, k in enumerate(keys)},
                         statics=[k for k, m in zip(keys, mass) if m == 0.0])
@@ -548,103 +576,6 @@ def _plane_from_mesh(stage, path, sd, L, time):
     if np.ptp(d) > 1e-4 * max(1.0, float(np.abs(p).max())):
         raise InvalidArgumentError(f"load_usd: {path}: the mesh quad is not planar")
     return Plane(n, float(d.mean()))
-
-
-def _center_of_mass(prim, shape, L, own):
-    """The rigid body prim's MassAPI centerOfMass [m, in the body prim's frame: ``L`` is the length
-    unit times the prim's world scale, as its colliders' lengths are] where warpbody honours it, else
-    None: on a hull (any authored finite value: (0, 0, 0) puts it at the prim's origin) and on a box
-    (off its middle: the box becomes the hull of its corners). Elsewhere it warns (_warn_mass_frame)."""
-    from pxr import UsdPhysics
-
-    if not prim.HasAPI(UsdPhysics.MassAPI) or not isinstance(shape, (Box, ConvexHull)):
-        return None
-    attr = UsdPhysics.MassAPI(prim).GetCenterOfMassAttr()
-    v = attr.Get() if attr and attr.HasAuthoredValue() else None
-    if v is None or not all(math.isfinite(x) for x in v):
-        return None
-    c = np.array(v, dtype=np.float64) * L
-    if isinstance(shape, Box) and np.max(np.abs(c - own)) <= 1e-12 * max(1.0, float(np.max(np.abs(own)))):
-        return None  # a box's own centre (``own``: where it is in the body's frame)
-    return c
-
-
-def _with_center_of_mass(shape, com, centre):
-    """``shape`` (a Box centred at ``centre`` or a ConvexHull, in its collider's frame) with its
-    centre of mass at ``com`` (same frame)."""
-    if isinstance(shape, Box):
-        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
-        return ConvexHull(corners * np.asarray(shape.half_extents) + centre, center_of_mass=com)
-    return ConvexHull(shape.points, center_of_mass=com)
-
-
-def _mass_of(api, shapes, L, M, path, com_shape=None, solid_shape=None):
-    """Mass [kg] by UsdPhysics' rules (mass, else density × volume) from usd-core's
-    RigidBodyAPI.ComputeMassProperties, with warpbody's shape volumes."""
-    from pxr import Gf, UsdPhysics
-
-    def mass_info(prim):
-        shape = shapes[str(prim.GetPath())][0]
-        vol = shape.volume() / L**3  # in stage units
-        info = UsdPhysics.RigidBodyAPI.MassInformation()
-        info.volume = vol
-        inertia = shape.principal_inertia(1.0) * vol / L**2  # unit density
-        info.inertia = Gf.Matrix3f(*np.diag(inertia).ravel().tolist())
-        info.centerOfMass = Gf.Vec3f(0.0)
-        info.localPos = Gf.Vec3f(0.0)
-        info.localRot = Gf.Quatf(1.0)
-        return info
-
-    mass = api.ComputeMassProperties(mass_info)[0] * M
-    if not mass > 0.0 or not math.isfinite(mass):
-        raise InvalidArgumentError(f"load_usd: {path}: the rigid body's mass is {mass} (author "
-                                   "physics:mass or a density)")
-    _warn_mass_frame(api.GetPrim(), shapes, mass, L, M, com_shape, solid_shape)
-    return float(mass)
-
-
-def _warn_mass_frame(prim, shapes, mass, L, M, com_shape=None, solid_shape=None):
-    """MassAPI's centre of mass (but a box's or a hull's on its body: ``com_shape``), principal axes and
-    diagonal inertia (on the body or its colliders) are not honoured (warpbody puts a body's centre of
-    mass at its shape's centre, its inertia that of the uniform solid): say so by prim and attribute,
-    unless they are UsdPhysics' "not set" or what warpbody uses anyway (a centre at the origin,
-    identity axes, the solid's inertia: what UsdRecorder writes)."""
-    import warnings
-
-    from pxr import Usd, UsdPhysics
-
-    solid = None
-    for p in Usd.PrimRange(prim):
-        if str(p.GetPath()) in shapes:
-            solid = np.sort(shapes[str(p.GetPath())][0].principal_inertia(mass))
-            break
-    if solid_shape is not None:  # a compound's: its children's
-        solid = np.sort(solid_shape.principal_inertia(mass))
-    com_honoured = com_shape is not None  # the body's own centerOfMass (_center_of_mass): the
-    if com_honoured:  # inertia to compare is the solid's about it
-        solid = np.sort(com_shape.principal_inertia(mass))
-
-    def same_inertia(v):
-        got = np.sort(np.array(v, dtype=np.float64)) * M * L * L
-        return solid is not None and np.allclose(got, solid, rtol=1e-3, atol=1e-12)
-
-    unset = {"physics:centerOfMass": lambda v: not all(math.isfinite(x) for x in v) or max(map(abs, v)) < 1e-12,
-             "physics:principalAxes": lambda v: v.GetReal() == 0.0 and v.GetImaginary().GetLength() == 0.0 or (
-                 abs(v.GetReal()) > 1.0 - 1e-9),
-             "physics:diagonalInertia": lambda v: max(map(abs, v)) == 0.0 or same_inertia(v)}
-    for p in Usd.PrimRange(prim):
-        if p != prim and p.HasAPI(UsdPhysics.RigidBodyAPI):
-            continue  # another body's
-        if not p.HasAPI(UsdPhysics.MassAPI):
-            continue
-        for name, is_unset in unset.items():
-            if com_honoured and p == prim and name == "physics:centerOfMass":
-                continue  # the body's own, honoured (_center_of_mass)
-            attr = p.GetAttribute(name)
-            if attr and attr.HasAuthoredValue() and not is_unset(attr.Get()):
-                warnings.warn(f"load_usd: {p.GetPath()}: {name} is not honoured (warpbody puts the centre of "
-                              "mass at the shape's centre and uses the uniform solid's inertia)",
-                              WarpbodyWarning, stacklevel=5)
 
 
 def _put_to_sleep(reader, desc, world, loaded):

@@ -40,6 +40,8 @@ ATTRIBUTES = {
     "PhysicsFixedJoint": dict(_JOINT),
     "PhysicsJoint": dict(_JOINT),
     "PhysicsLimitAPI": {"physics:high": H, "physics:low": H},
+    # a rigid body's own mass frame is honoured (usd/mass.py); a collider's own, and principalAxes
+    # without diagonalInertia, warn
     "PhysicsMassAPI": {"physics:centerOfMass": W, "physics:density": H, "physics:diagonalInertia": W,
                        "physics:mass": H, "physics:principalAxes": W},
     "PhysicsMaterialAPI": {"physics:density": H, "physics:dynamicFriction": H, "physics:restitution": H,
