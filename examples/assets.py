@@ -7,8 +7,9 @@ writes and reads the mesh file). The ground is ``wb.scenes.terrain``: a 6 x 6 m 
 static ``wb.TriangleMesh`` of two triangles a cell (``--tiles``: a static convex hull a cell, its
 four corners at their heights and four below), inside four low walls; onto it fall ``--count`` hulls thrown in turn: dice (cubes with their corners cut off),
 rocks (the hulls of random points), wedges, and a gem read from an OBJ file that trimesh wrote
-(an icosahedron), and compounds (``wb.Compound``): dumbbells (two blocks on a bar) and hammers (a
-rock's hull for a head on a box handle). Printed at the end: how many came to rest, the deepest a
+(an icosahedron), and compounds (``wb.Compound``): dumbbells (two blocks on a bar), hammers (a
+rock's hull for a head on a box handle) and rings (a torus's convex decomposition,
+``wb.Compound.from_mesh``, with the decomposition extra). Printed at the end: how many came to rest, the deepest a
 vertex sank below the ground, and which faces the dice show. ``--usd`` writes the run (hulls as Mesh
 prims with physics:approximation "convexHull", the terrain with "none", a compound as a collider
 per child).
@@ -56,6 +57,11 @@ def shapes(rng, folder):
     head = wb.ConvexHull(rng.normal(size=(12, 3)) * (0.06, 0.05, 0.05))
     kinds.append(("hammer", wb.Compound([(head, wb.Transform((0.18, 0, 0))),
                                          (wb.Box((0.14, 0.015, 0.02)), wb.Transform((0.0, 0, 0)))]), (0.6, 0.3, 0.7)))
+    try:  # a ring: a torus is not convex, so it is its convex decomposition (the decomposition extra)
+        ring = trimesh.creation.torus(0.15, 0.04, major_sections=20, minor_sections=8)
+        kinds.append(("ring", wb.Compound.from_mesh(ring.vertices, ring.faces, threshold=0.1), (0.9, 0.75, 0.2)))
+    except wb.MissingDependencyError:
+        print("(no rings: their convex decomposition needs pip install '.[decomposition]')")
     return kinds
 
 
@@ -90,7 +96,7 @@ def run(seconds=6.0, count=40, verbose=True, png=None, size=(640, 480), usd=None
         print(f"{len(thrown)} hulls and compounds on {on}: {resting} at rest, deepest vertex "
               f"{sink(thrown, surface) * 1000:.1f} mm below the ground, dice show faces {faces}")
     if png:
-        cam = frame(*bounds(tiles), *size)
+        cam = frame(*bounds(tiles), *size, view=(0.45, 1.3, 1.0))  # from above: the walls hide a low view
         wb.save_png(wb.render(world, cam), png)
     if recorder:
         recorder.save()

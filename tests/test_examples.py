@@ -165,7 +165,8 @@ def test_assets_example_hulls_come_to_rest_on_the_terrain(tmp_path):
 
     end = Usd.Stage.Open(str(tmp_path / "assets.usda")).GetEndTimeCode()  # every hull thrown by then
     loaded, bodies = wb.load_usd(str(tmp_path / "assets.usda"), time=end)
-    compounds = sum(name in ("dumbbell", "hammer") for name, _ in thrown)
+    compounds = sum(name in ("dumbbell", "hammer", "ring") for name, _ in thrown)
+    assert any(name == "ring" for name, _ in thrown)  # a decomposed torus
     assert compounds >= 4
     assert sum(isinstance(b.shape, wb.ConvexHull) for b in bodies.values()) == len(thrown) - compounds
     assert sum(isinstance(b.shape, wb.TriangleMesh) for b in bodies.values()) == 1

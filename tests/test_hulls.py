@@ -423,7 +423,7 @@ def test_a_mesh_authored_by_others_loads_as_its_hull_where_it_is(tmp_path):
 
 @pytest.mark.parametrize("approximation,shape,warns", [
     ("boundingCube", wb.Box, False), ("boundingSphere", wb.Sphere, False),
-    ("convexDecomposition", wb.ConvexHull, True), ("none", wb.ConvexHull, True),
+    ("convexDecomposition", wb.Compound, False), ("none", wb.ConvexHull, True),
     ("meshSimplification", wb.ConvexHull, True), (None, wb.ConvexHull, True)])
 def test_mesh_approximations_load_as_documented(tmp_path, approximation, shape, warns, recwarn):
     path, expected = _foreign_stage(tmp_path, approximation)

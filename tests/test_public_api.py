@@ -672,6 +672,18 @@ T("Compound()", lambda x, children, center_of_mass, principal_axes: wb.Compound(
                      ("a triple", [(BOX, wb.Transform(), 1.0)])], ("Compound",)),
   center_of_mass=(None, vec3(("2e18", (0.0, 2e18, 0.0)), none_ok=True), ("center_of_mass",)),
   principal_axes=(None, quat(none_ok=True), ("principal_axes",)))
+_TET_V = [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)]
+_TET_T = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+_DECOMPOSE = dict(threshold=(0.05, scalar(("0", 0.0), ("2", 2.0), NEG), ("threshold",)),
+                  max_hulls=(None, integer(("0", 0), ("2000", 2000), none_ok=True), ("max_hulls",)),
+                  max_hull_vertices=(32, integer(("3", 3), ("300", 300)), ("max_hull_vertices",)),
+                  seed=(0, integer(("-1", -1)), ("seed",)))
+T("Compound.from_mesh", lambda x, vertices, indices, **kw: wb.Compound.from_mesh(vertices, indices, **kw),
+  vertices=(_TET_V, batch(4, 3, ("2e18", [(0, 0, 0), (2e18, 0, 0), (0, 1, 0), (0, 0, 1)])), ("vertices",)),
+  indices=(_TET_T, [("out of range", [(0, 1, 7)]), ("negative", [(0, 1, -1)]), ("pairs", [(0, 1)]),
+                    ("empty", []), ("None", None), ("str", "012")], ("TriangleMesh",)), **_DECOMPOSE)
+T("Compound.from_file", lambda x, path, **kw: wb.Compound.from_file(path, **kw),
+  path=(C(lambda x: x.obj_file), path_in(("empty mesh", C(lambda x: x.empty_obj)))), **_DECOMPOSE)
 _TRI_V = [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)]
 T("TriangleMesh()", lambda x, vertices, indices: wb.TriangleMesh(vertices, indices),
   vertices=(_TRI_V, batch(3, 3, ("2e18", [(0, 0, 0), (2e18, 0, 0), (0, 0, 1)])), ("vertices",)),

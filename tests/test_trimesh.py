@@ -339,3 +339,44 @@ def test_usd_both_ways_and_a_foreign_static_mesh(tmp_path):
     np.testing.assert_allclose(top, (0.0, 0.2, 0.0), atol=1e-6)  # the apex 20 cm up (y up now)
     corners = floor.position + wb.quat.rotate(floor.rotation, np.asarray(floor.shape.vertices)[:4])
     np.testing.assert_allclose(np.abs(corners[:, [0, 2]]), 2.0, atol=1e-6)  # 2 m out: scaled by 2
+
+
+def test_a_turning_box_keeps_its_triangle_manifolds_as_on_a_box_ground():
+    """A frictionless box turning slowly (0.05 rad/s) on a flat mesh of 0.5 m cells whose middle is
+    20 m away keeps its triangle manifolds for steps at a time, as on a box ground of a cell's size:
+    reuse measures b's motion from the triangle's origin, not from the mesh's middle (there one
+    step's turn, 8e-4 rad, is 17 mm). A kept point is where it would be recomputed: its separation
+    is its box's lowest corners' height over the mesh."""
+    xs, zs = np.arange(-2.0, 40.01, 0.5), np.arange(-2.0, 2.01, 0.5)
+    v = np.array([(x, 0.0, z) for x in xs for z in zs])
+    nz = len(zs)
+    tris = [t for i in range(len(xs) - 1) for j in range(nz - 1)
+            for t in ((i * nz + j, i * nz + j + 1, (i + 1) * nz + j + 1), (i * nz + j, (i + 1) * nz + j + 1, (i + 1) * nz + j))]
+    mesh = wb.TriangleMesh(v, tris)
+    half = 0.2
+    kept = {}
+    for name, shape in (("mesh", mesh), ("box", wb.Box((0.25, 0.25, 0.25)))):
+        world = wb.World(sleeping=False)
+        if name == "mesh":
+            world.create_body(mesh, 0.0, position=mesh.body_pose()[0], friction=0.0)
+        else:
+            world.create_body(shape, 0.0, position=(0.0, -0.25, 0.0), friction=0.0)
+        box = world.create_body(wb.Box((half, half, half)), 1.0, friction=0.0, position=(0.0, half, 0.0))
+        for _ in range(30):
+            world.step(DT)
+        box.angular_velocity = (0.0, 0.05, 0.0)
+        cb = world.contacts_buffers
+        fractions = []
+        for _ in range(60):
+            world.step(DT)
+            n = int(cb.pair_count.numpy()[0])
+            touching = cb.manifold_point_count.numpy()[:n] > 0
+            fractions.append(float(np.mean(cb.manifold_cached.numpy()[:n][touching])))
+        kept[name] = float(np.mean(fractions))
+        got = world.contacts()
+        corners = np.array([[x, y, z] for x in (-half, half) for y in (-half, half) for z in (-half, half)])
+        heights = np.sort((corners @ rotation_matrix(box.rotation).T + box.position)[:, 1])[:4]
+        rows = got.body_a == box.index
+        assert rows.sum() >= 4
+        np.testing.assert_allclose(np.sort(got.separation[rows])[:4], heights, atol=3e-4)
+    assert kept["mesh"] > 0.3 and kept["mesh"] > 0.7 * kept["box"], kept

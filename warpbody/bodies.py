@@ -631,7 +631,7 @@ def static_only(shape):
     """The message for a static-only shape given a mass."""
     if shape.type_id == MESH:
         return ("TriangleMesh is static only: mass must be 0 (a dynamic body needs a solid: wb.ConvexHull of the "
-                "mesh's points, or a wb.Compound of hulls of its parts)")
+                "mesh's points, or its convex decomposition: wb.Compound.from_mesh(vertices, indices))")
     return f"{type(shape).__name__} is static only: mass must be 0"
 
 

@@ -46,8 +46,9 @@ class ContactBuffers:
     constraint_active = Buffer(int, "-", "1: the pair has points and is solved (colored) this step", per="pair")
     manifold_previous = Buffer(int, "-", "slot of the same body pair last step (-1: new pair)", per="pair")
     manifold_cached = Buffer(int, "-", "1: last step's manifold reused (no narrowphase)", per="pair")
-    manifold_reference_position = Buffer(wp.vec3, "m", "b's position in a's frame when the manifold "
-                                         "was computed (the reuse tolerances are measured from it)", per="pair")
+    manifold_reference_position = Buffer(wp.vec3, "m", "the origin of b's child (pair_children) in a's frame "
+                                         "when the manifold was computed (the reuse tolerances are measured "
+                                         "from it)", per="pair")
     manifold_reference_rotation = Buffer(wp.quat, "-", "b's rotation in a's frame, likewise", per="pair")
     manifold_reference_gap = Buffer(float, "m", "the gap an apart pair was proven to have", per="pair")
     prev_pairs = Buffer(wp.vec2i, "-", "last step's pairs (slot order of last step)", per="pair")

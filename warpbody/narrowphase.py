@@ -37,7 +37,7 @@ def reuse_manifolds(bodies: BodyStorage, contacts: ContactBuffers) -> None:
                 contacts.prev_normal_body, contacts.prev_normal_local, contacts.prev_reference_position,
                 contacts.prev_reference_rotation, contacts.prev_reference_gap, contacts.prev_feature,
                 contacts.prev_local_a, contacts.prev_local_b, contacts.pair_margin,
-                bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params],
+                bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params, bodies.hulls.arrays],
         outputs=[contacts.manifold_previous, contacts.manifold_cached, contacts.manifold_reference_position,
                  contacts.manifold_reference_rotation, contacts.manifold_reference_gap,
                  contacts.manifold_point_count, contacts.manifold_normal, contacts.contact_point_a,

@@ -439,6 +439,40 @@ class Compound(_SolidFrame):
         for x in self.half_extents:
             _v.size(x, "Compound: the half extents")
 
+    @classmethod
+    def from_mesh(cls, vertices, indices, threshold=0.05, max_hulls=None, max_hull_vertices=32, seed=0):
+        """A dynamic body for a closed triangle mesh that is not convex: its convex decomposition
+        (CoACD, the ``decomposition`` extra; Bullet's and PhysX's V-HACD role) as a compound of
+        hulls. ``vertices`` and ``indices`` as wb.TriangleMesh takes them; ``threshold`` CoACD's
+        concavity bound (a fraction of the mesh's size, in [0.01, 1]: smaller is closer and more
+        hulls), ``max_hulls`` a cap on their number (None: as many as the threshold needs),
+        ``max_hull_vertices`` on each one's vertices (contacts loop over them), ``seed`` CoACD's
+        (the same seed gives the same hulls). Takes seconds for a mesh of thousands of triangles;
+        a decomposition is remembered for the process (a stage that reuses a mesh pays once)."""
+        from .decompose import decompose
+
+        mesh = TriangleMesh(vertices, indices)  # validates (slivers left out, with a warning)
+        parts = decompose(mesh.points, mesh.triangles, threshold, max_hulls, max_hull_vertices, seed)
+        hulls = []
+        for p in parts:
+            try:
+                hulls.append(ConvexHull(p))
+            except InvalidArgumentError:  # a part of (almost) no volume: no solid to add
+                continue
+        if not hulls:
+            raise InvalidArgumentError("Compound.from_mesh: the mesh's convex parts span no volume")
+        from .joints import Transform
+
+        return cls([(h, Transform(h.center, h.rotation)) for h in hulls])
+
+    @classmethod
+    def from_file(cls, path, threshold=0.05, max_hulls=None, max_hull_vertices=32, seed=0):
+        """``from_mesh`` of a mesh file's triangles (OBJ, STL, PLY, glTF/GLB, ... through trimesh)."""
+        vertices, faces = _read_mesh_file(path, "Compound.from_file")
+        if faces.ndim != 2 or len(faces) == 0:
+            raise InvalidArgumentError(f"Compound.from_file: path {path!r} holds no triangles")
+        return cls.from_mesh(vertices, faces, threshold, max_hulls, max_hull_vertices, seed)
+
     def principal_inertia(self, mass):
         if self.needs_inertia:
             raise InvalidArgumentError("this Compound fixes its principal_axes, so its inertia is not the solid's: "

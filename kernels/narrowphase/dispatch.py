@@ -165,6 +165,7 @@ def reuse_manifolds(
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    hulls: HullArrays,
     # out:
     manifold_previous: wp.array(dtype=int),
     manifold_cached: wp.array(dtype=int),
@@ -190,14 +191,19 @@ def reuse_manifolds(
     narrowphase, and the pose it is computed at becomes the pair's reference. Pairs are matched by
     slot: a freed slot takes a new body only after a step, so a match is always the same bodies.
     Also records each pair's slot of last step (manifold_previous), which warm starting and the
-    graph's kept colors use."""
+    graph's kept colors use. b's motion is its child's (pair_children: a mesh's triangle, a
+    compound's child), from the child's origin with the child's radius: a 1e-4 rad wobble of a hull
+    on a terrain mesh whose middle is 6 m away moves nothing under the hull, where measured from
+    the mesh's middle it recomputed the hull's triangles every other step."""
     for p in range(block_begin(wp.tid(), pair_count[0], stride), block_end(wp.tid(), pair_count[0], stride)):
         a = pairs[p][0]
         b = pairs[p][1]
         xa = body_position[a]
         qa = body_rotation[a]
         qb = body_rotation[b]
-        rel_x = wp.quat_rotate_inv(qa, body_position[b] - xa)
+        child_type, child_params, child_origin, child_rotation = body_child(
+            hulls, body_shape_type[b], body_shape_params[b], pair_children[p][1])
+        rel_x = wp.quat_rotate_inv(qa, body_position[b] + wp.quat_rotate(qb, child_origin) - xa)
         rel_q = wp.quat_inverse(qa) * qb
         manifold_cached[p] = 0
         manifold_reference_position[p] = rel_x
@@ -217,7 +223,7 @@ def reuse_manifolds(
         if count == 0:
             if body_shape_type[b] == SHAPE_PLANE:
                 continue
-            r_b = shape_bounding_radius(body_shape_type[b], body_shape_params[b])
+            r_b = shape_bounding_radius(child_type, child_params)
             closer = wp.length(rel_x - ref_x) + 2.0 * wp.acos(wp.min(dq, 1.0)) * r_b
             if prev_reference_gap[q] - closer < pair_margin[p]:  # may have come within the margin
                 continue
@@ -230,10 +236,10 @@ def reuse_manifolds(
         if dq < CACHE_COS_MAX_DELTA_ROTATION_DIV2:
             continue
         # b's cached points swing with b's turn relative to a: each moves by at most
-        # |Δx| + Δθ·|its lever from b's centre| (a ball spinning in place must not keep its points)
+        # |Δx| + Δθ·|its lever from b's child's origin| (a ball spinning in place must not keep its points)
         lever = float(0.0)
         for k in range(count):
-            lever = wp.max(lever, wp.length(prev_local_b[q * MAX_MANIFOLD_POINTS + k]))
+            lever = wp.max(lever, wp.length(prev_local_b[q * MAX_MANIFOLD_POINTS + k] - child_origin))
         moved = wp.length(rel_x - ref_x) + 2.0 * wp.acos(wp.min(dq, 1.0)) * lever
         if moved > CACHE_MAX_DELTA_POSITION:
             continue

@@ -500,7 +500,8 @@ def _mesh_shape(stage, path, sd, L, time):
     """(shape, rotation body frame → prim frame, the body origin in the prim's frame) of a mesh
     collider, by its physics:approximation: one planar quad or triangle is a plane (static, "none");
     "convexHull" its hull; "boundingCube" / "boundingSphere" the box / sphere around its points
-    (in the prim's axes); "convexDecomposition" and PhysX's "sdf" / "sphereFill" one hull of the
+    (in the prim's axes); "convexDecomposition" a wb.Compound of CoACD's hulls (one hull of the
+    whole mesh, with a warning, without CoACD); PhysX's "sdf" / "sphereFill" one hull of the
     whole mesh (a warning says so); on a dynamic body "none" and "meshSimplification" fall back to
     the hull as PhysX's do (a warning). A static mesh with "none" is a wb.TriangleMesh of its faces
     (fans; double-sided whatever its winding and doubleSided), "meshSimplification" too (unsimplified,
@@ -539,13 +540,40 @@ def _mesh_shape(stage, path, sd, L, time):
     if approx == "boundingSphere":
         c = 0.5 * (lo + hi)
         return Sphere(float(np.max(np.linalg.norm(p - c, axis=1)))), identity, c
-    if approx != "convexHull":
-        why = ("warpbody has no convex decomposition: one hull of the whole mesh" if approx == "convexDecomposition"
-               else "a dynamic body's mesh collider is its convex hull, as in PhysX")
-        warnings.warn(f"load_usd: {path}: physics:approximation {approx!r} is not honoured ({why})",
-                      WarpbodyWarning, stacklevel=5)
+    if approx == "convexDecomposition":
+        decomposed = _decomposition(path, pts * np.array(sd.localScale, dtype=np.float64) * L, idx, counts)
+        if decomposed is not None:
+            return decomposed, np.asarray(decomposed.rotation, dtype=np.float64), np.asarray(decomposed.center,
+                                                                                              dtype=np.float64)
+    elif approx != "convexHull":
+        warnings.warn(f"load_usd: {path}: physics:approximation {approx!r} is not honoured (a dynamic body's mesh "
+                      "collider is its convex hull, as in PhysX)", WarpbodyWarning, stacklevel=5)
     hull = ConvexHull(p)
     return hull, np.asarray(hull.rotation, dtype=np.float64), np.asarray(hull.center, dtype=np.float64)
+
+
+def _decomposition(path, points, idx, counts):
+    """A convexDecomposition mesh as wb.Compound.from_mesh's hulls (CoACD, CoACD's defaults), its
+    faces fanned into triangles; None, with a warning, when CoACD is not installed (then the
+    caller takes one hull of the whole mesh)."""
+    from ..errors import MissingDependencyError
+    from ..shapes import Compound
+
+    if sum(counts) != len(idx) or min(counts, default=0) < 3:
+        raise InvalidArgumentError(f"load_usd: {path}: faceVertexCounts {counts[:8]}... do not split its "
+                                   f"{len(idx)} faceVertexIndices into faces of 3 or more")
+    starts = np.cumsum([0] + counts[:-1])
+    tris = np.array([(idx[s0], idx[s0 + k], idx[s0 + k + 1]) for s0, n in zip(starts, counts)
+                     for k in range(1, n - 1)])
+    try:
+        return Compound.from_mesh(points, tris)
+    except MissingDependencyError:
+        warnings.warn(f"load_usd: {path}: physics:approximation 'convexDecomposition' is not honoured (one hull "
+                      "of the whole mesh: pip install 'warpbody[decomposition]' for CoACD's decomposition)",
+                      WarpbodyWarning, stacklevel=6)
+        return None
+    except InvalidArgumentError as e:
+        raise InvalidArgumentError(f"load_usd: {path}: its convex decomposition: {e}") from e
 
 
 def _plane_from_mesh(stage, path, sd, L, time):
