@@ -33,7 +33,7 @@ pair of children (``count_child_pairs``, ``compact_child_pairs``), each with its
 import warp as wp
 
 from .common import SHAPE_MESH, SHAPE_NONE, SHAPE_PLANE, shape_bounding_radius, shape_world_aabb, block_begin, block_end
-from .hulls import HullArrays, body_child_count, mesh_box
+from .hulls import HullArrays, body_child_count, child_world_box, children_may_touch, mesh_box
 
 FAR_AWAY = wp.constant(1.0e7)
 
@@ -660,41 +660,59 @@ def count_child_pairs(
     # in:
     stride: int,
     row_capacity: int,
+    dt: wp.array(dtype=float),
+    speculative_distance: float,
     row_pairs: wp.array(dtype=int),
     row_count: wp.array(dtype=int),
-    aabb_lower: wp.array(dtype=wp.vec3),
-    aabb_upper: wp.array(dtype=wp.vec3),
     # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
+    body_linear_velocity: wp.array(dtype=wp.vec3),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
     hulls: HullArrays,
     # out:
     row_child_pairs: wp.array(dtype=int),
 ):
-    """Where a world has compounds: the pairs of children in each slot's row (a compound's children
-    times its partner's, 1 for two plain shapes; a triangle mesh's are the triangles its BVH finds
-    in the owner's box; 0 for a slot without a row), which the scan turns into the rows' places in
-    the pair list."""
+    """Where a world has compounds: the pairs of children in each slot's row, which the scan turns
+    into the rows' places in the pair list. Two plain shapes are 1 pair; otherwise the children that
+    may come within the pair's margin (speculative distance + the step's relative motion) at the
+    step's start: a compound's children whose boxes meet its partner's children's
+    (children_may_touch), a triangle mesh's triangles its BVH finds in each child's grown box. 0 for
+    a slot without a row. compact_child_pairs walks the same tests."""
+    h = dt[0]
     for i in range(block_begin(wp.tid(), row_count.shape[0], stride), block_end(wp.tid(), row_count.shape[0], stride)):
         n = row_count[i]
         total = int(0)
         if n > 0:
-            ni = body_child_count(hulls, body_shape_type[i], body_shape_params[i])
+            ti = body_shape_type[i]
+            pi = body_shape_params[i]
+            xi = body_position[i]
+            qi = body_rotation[i]
+            vi = body_linear_velocity[i]
+            ni = body_child_count(hulls, ti, pi)
             for c in range(n):
                 j = row_pairs[i * row_capacity + c]
-                nj = int(0)
-                if body_shape_type[j] == SHAPE_MESH:  # (the owner is dynamic: never a mesh)
-                    bvh, lo, hi = mesh_box(hulls, body_shape_params[j], body_position[j], body_rotation[j],
-                                           aabb_lower[i], aabb_upper[i])
-                    query = wp.mesh_query_aabb(bvh, lo, hi)
-                    t = int(0)
-                    while wp.mesh_query_aabb_next(query, t):
-                        nj += 1
+                margin = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
+                tj = body_shape_type[j]
+                if tj == SHAPE_MESH:  # (the owner is dynamic: never a mesh)
+                    for ca in range(ni):
+                        lo, hi = child_world_box(hulls, ti, pi, xi, qi, ca, margin)
+                        bvh, mlo, mhi = mesh_box(hulls, body_shape_params[j], body_position[j], body_rotation[j], lo, hi)
+                        query = wp.mesh_query_aabb(bvh, mlo, mhi)
+                        t = int(0)
+                        while wp.mesh_query_aabb_next(query, t):
+                            total += 1
                 else:
-                    nj = body_child_count(hulls, body_shape_type[j], body_shape_params[j])
-                total += ni * nj
+                    nj = body_child_count(hulls, tj, body_shape_params[j])
+                    if ni * nj == 1:
+                        total += 1
+                    else:
+                        for ca in range(ni):
+                            for cb in range(nj):
+                                if children_may_touch(hulls, ti, pi, xi, qi, ca, tj, body_shape_params[j],
+                                                      body_position[j], body_rotation[j], cb, margin):
+                                    total += 1
         row_child_pairs[i] = total
 
 
@@ -712,8 +730,6 @@ def compact_child_pairs(
     row_count: wp.array(dtype=int),
     row_child_pairs: wp.array(dtype=int),
     row_offset: wp.array(dtype=int),
-    aabb_lower: wp.array(dtype=wp.vec3),
-    aabb_upper: wp.array(dtype=wp.vec3),
     # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
@@ -741,17 +757,22 @@ def compact_child_pairs(
     for k in range(block_begin(wp.tid(), na, stride), block_end(wp.tid(), na, stride)):
         i = awake_list[k]
         q = row_offset[i]
+        end = row_offset[i] + row_child_pairs[i]  # (count_child_pairs made the same tests)
+        ti = body_shape_type[i]
+        pi = body_shape_params[i]
+        xi = body_position[i]
+        qi = body_rotation[i]
         vi = body_linear_velocity[i]
-        ni = body_child_count(hulls, body_shape_type[i], body_shape_params[i])
+        ni = body_child_count(hulls, ti, pi)
         for c in range(row_count[i]):
             j = row_pairs[i * row_capacity + c]
             margin = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
-            if body_shape_type[j] == SHAPE_MESH:
-                bvh, lo, hi = mesh_box(hulls, body_shape_params[j], body_position[j], body_rotation[j],
-                                       aabb_lower[i], aabb_upper[i])
-                end = row_offset[i] + row_child_pairs[i]  # (count_child_pairs walked the same query)
+            tj = body_shape_type[j]
+            if tj == SHAPE_MESH:
                 for ca in range(ni):
-                    query = wp.mesh_query_aabb(bvh, lo, hi)
+                    lo, hi = child_world_box(hulls, ti, pi, xi, qi, ca, margin)
+                    bvh, mlo, mhi = mesh_box(hulls, body_shape_params[j], body_position[j], body_rotation[j], lo, hi)
+                    query = wp.mesh_query_aabb(bvh, mlo, mhi)
                     t = int(0)
                     while wp.mesh_query_aabb_next(query, t):
                         if q < pair_capacity and q < end:
@@ -760,11 +781,13 @@ def compact_child_pairs(
                             pair_margin[q] = margin
                         q += 1
             else:
-                nj = body_child_count(hulls, body_shape_type[j], body_shape_params[j])
+                nj = body_child_count(hulls, tj, body_shape_params[j])
                 for ca in range(ni):
                     for cb in range(nj):
-                        if q < pair_capacity:
-                            pairs[q] = wp.vec2i(i, j)
-                            pair_children[q] = wp.vec2i(ca, cb)
-                            pair_margin[q] = margin
-                        q += 1
+                        if ni * nj == 1 or children_may_touch(hulls, ti, pi, xi, qi, ca, tj, body_shape_params[j],
+                                                              body_position[j], body_rotation[j], cb, margin):
+                            if q < pair_capacity and q < end:
+                                pairs[q] = wp.vec2i(i, j)
+                                pair_children[q] = wp.vec2i(ca, cb)
+                                pair_margin[q] = margin
+                            q += 1

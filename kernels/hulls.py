@@ -26,7 +26,7 @@ two features far apart may share a code (a warm start then starts from the other
 
 import warp as wp
 
-from .common import SHAPE_COMPOUND, SHAPE_MESH
+from .common import SHAPE_COMPOUND, SHAPE_MESH, SHAPE_PLANE, shape_world_aabb
 
 wp.set_module_options({"enable_backward": False})
 
@@ -166,3 +166,30 @@ def mesh_box(h: HullArrays, params: wp.vec4, x: wp.vec3, q: wp.quat, lo: wp.vec3
                 wp.abs(ax[1]) * e[0] + wp.abs(ay[1]) * e[1] + wp.abs(az[1]) * e[2],
                 wp.abs(ax[2]) * e[0] + wp.abs(ay[2]) * e[1] + wp.abs(az[2]) * e[2])
     return h.compound_bvh[int(params[3])], c - r, c + r
+
+
+@wp.func
+def child_world_box(h: HullArrays, shape_type: int, params: wp.vec4, x: wp.vec3, q: wp.quat, child: int,
+                    grow: float):
+    """(lower, upper): the world box of a body's child (body_child) at the body's pose (x, q), grown by
+    ``grow`` on every side."""
+    ct, cp, co, cq = body_child(h, shape_type, params, child)
+    off, half = shape_world_aabb(ct, cp, q * cq)
+    c = x + wp.quat_rotate(q, co) + off
+    g = half + wp.vec3(grow)
+    return c - g, c + g
+
+
+@wp.func
+def children_may_touch(h: HullArrays, type_a: int, params_a: wp.vec4, xa: wp.vec3, qa: wp.quat, ca: int,
+                       type_b: int, params_b: wp.vec4, xb: wp.vec3, qb: wp.quat, cb: int, margin: float):
+    """Whether child ca of body a can be within ``margin`` of child cb of body b at their poses: their
+    world boxes, a's grown by the margin, overlap (a plane's box is everything). Two compounds touching
+    make a pair only of children that may touch, not every child of one with every child of the other."""
+    if type_b == SHAPE_PLANE:
+        return True
+    alo, ahi = child_world_box(h, type_a, params_a, xa, qa, ca, margin)
+    blo, bhi = child_world_box(h, type_b, params_b, xb, qb, cb, 0.0)
+    return (alo[0] <= bhi[0] and blo[0] <= ahi[0] and alo[1] <= bhi[1] and blo[1] <= ahi[1]
+            and alo[2] <= bhi[2] and blo[2] <= ahi[2])
+

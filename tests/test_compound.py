@@ -180,6 +180,48 @@ def test_each_pair_of_children_gets_the_manifold_collide_gives():
         assert expected >= 3 and len(got) == expected  # nothing else touched
 
 
+def _pairs_between(world, a, b):
+    c = world.contacts_buffers
+    n = int(c.pair_count.numpy()[0])
+    pairs, kids = c.pairs.numpy()[:n], c.pair_children.numpy()[:n]
+    mine = ((pairs[:, 0] == a.index) & (pairs[:, 1] == b.index)) | ((pairs[:, 0] == b.index) & (pairs[:, 1] == a.index))
+    return {tuple(k) for k in kids[mine]}
+
+
+def test_two_compounds_pair_only_the_children_whose_boxes_meet():
+    """Two dumbbells crossed, bar on bar (3 children each): of the 9 pairs of children, only the two
+    bars' boxes meet, so the pair list holds that one pair and its manifold; the balls are 0.3 m
+    from anything of the other."""
+    world = wb.World(gravity=(0.0, 0.0, 0.0), sleeping=False)
+    d = dumbbell()
+    a = world.create_body(d, mass=1.0, position=(0.0, 0.0, 0.0))
+    turn = (0.0, math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4))  # along z
+    b = world.create_body(d, mass=1.0, position=(0.0, 0.079, 0.0), rotation=turn)
+    world.step(DT)
+    bar = [k for k, (s, _, _) in enumerate(d.local_children) if isinstance(s, wb.Cylinder)][0]
+    assert _pairs_between(world, a, b) == {(bar, bar)}
+    got = world.contacts()
+    between = (got.body_a == a.index) & (got.body_b == b.index) | (got.body_a == b.index) & (got.body_b == a.index)
+    assert between.sum() >= 1 and np.all(got.separation[between] < 0.0)
+
+
+def test_a_fast_compound_meets_another_through_the_speculative_margin():
+    """A dumbbell thrown down at 12 m/s (20 cm a step, more than the bars' 8 cm) onto another's bar:
+    the bars' pair is made while they are still apart (the children's boxes grown by the step's
+    motion), so the bar stops on the bar instead of passing through it."""
+    world = wb.World(gravity=(0.0, 0.0, 0.0), sleeping=False)
+    d = dumbbell()
+    a = world.create_body(d, mass=0.0, position=(0.0, 0.0, 0.0))
+    turn = (0.0, math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4))
+    b = world.create_body(d, mass=1.0, position=(0.0, 0.5, 0.0), rotation=turn, linear_velocity=(0.0, -12.0, 0.0),
+                          restitution=0.0)
+    lowest = math.inf
+    for _ in range(20):
+        world.step(DT)
+        lowest = min(lowest, float(b.position[1]))
+    assert lowest > 0.08 - 0.01  # the bars' radii: 4 cm each
+
+
 def test_a_box_between_the_walls_of_a_u_is_held_by_opposite_normals():
     """A static U of three boxes holds a box a little narrower than its gap, pushed at 2 m/s: it
     bounces between the two walls (manifolds of one pair of bodies with opposite normals) and never

@@ -176,16 +176,16 @@ class Broadphase:
     def _compact_child_pairs(self, bodies: BodyStorage, dt: wp.array, contacts: ContactBuffers, threads: int):
         d = self.device
         wp.launch(k.count_child_pairs, dim=threads,
-                  inputs=[threads, self.row_capacity, self.row_pairs, self.row_count, self.aabb_lower, self.aabb_upper,
-                          bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
-                          bodies.hulls.arrays],
+                  inputs=[threads, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.row_pairs, self.row_count,
+                          bodies.position, bodies.rotation, bodies.linear_velocity, bodies.shape_type,
+                          bodies.shape_params, bodies.hulls.arrays],
                   outputs=[self.row_child_pairs], device=d)
         wp.utils.array_scan(self.row_child_pairs, self.row_offset, inclusive=False)
         wp.launch(
             k.compact_child_pairs, dim=threads,
             inputs=[threads, self.row_capacity, contacts.capacity, dt, SPECULATIVE_DISTANCE, self.awake_count,
                     self.awake_list, self.row_pairs, self.row_count, self.row_child_pairs, self.row_offset,
-                    self.aabb_lower, self.aabb_upper, bodies.position, bodies.rotation, bodies.linear_velocity,
+                    bodies.position, bodies.rotation, bodies.linear_velocity,
                     bodies.shape_type, bodies.shape_params, bodies.hulls.arrays],
             outputs=[self.requery_all, contacts.pairs, contacts.pair_children, contacts.pair_margin,
                      contacts.pair_count, contacts.pair_overflow],
