@@ -89,10 +89,24 @@ def test_a_decomposed_body_tumbles_and_rests_on_the_ground(u_compound):
         assert lowest > -0.01
 
 
+def test_each_hull_keeps_to_its_vertex_cap_and_a_convex_mesh_is_one_hull():
+    """A 642-vertex icosphere is convex: one hull, decimated to max_hull_vertices (CoACD caps a
+    part's vertices only when asked to decimate). Decimation cuts inside the mesh: the ball keeps
+    86 % of its volume at 64 vertices, 74 % at 32, 42 % at 12."""
+    trimesh = pytest.importorskip("trimesh")
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.5)
+    ball_volume = 4 / 3 * math.pi * 0.5**3
+    for cap, kept in ((64, 0.86), (32, 0.74), (12, 0.42)):
+        c = wb.Compound.from_mesh(ball.vertices, ball.faces, max_hull_vertices=cap)
+        assert len(c.children) == 1 and len(c.children[0][0].vertices) <= cap
+        assert c.volume() == pytest.approx(kept * ball_volume, abs=0.03 * ball_volume)
+
+
 def test_bad_input_is_refused():
     v, t = u_mesh()
     for kw, words in ((dict(threshold=0.0), "threshold"), (dict(threshold=math.nan), "threshold"),
-                      (dict(max_hulls=0), "max_hulls"), (dict(max_hull_vertices=3), "max_hull_vertices"),
+                      (dict(max_hulls=0), "max_hulls"), (dict(max_hulls=65), "max_hulls"),
+                      (dict(max_hull_vertices=3), "max_hull_vertices"),
                       (dict(seed=-1), "seed")):
         with pytest.raises(wb.InvalidArgumentError, match=words):
             wb.Compound.from_mesh(v, t, **kw)

@@ -134,7 +134,9 @@ def test_a_bad_inertia_is_refused_and_changes_nothing():
              "static"),
             (lambda: wb.Compound([(wb.Sphere(1.0), wb.Transform())], principal_axes=(0, 0, 0, 2)), "principal_axes"),
             (lambda: wb.Compound([(wb.Sphere(1.0), wb.Transform())], center_of_mass=(0, math.nan, 0)),
-             "center_of_mass")):
+             "center_of_mass"),
+            (lambda: wb.Compound([(turned, wb.Transform()), (wb.Sphere(0.1), wb.Transform((1, 0, 0)))]),
+             "mass frame")):  # a child compound's own frame would be lost in the flattening
         with pytest.raises(wb.InvalidArgumentError, match=words):
             call()
     assert (world.body_count, world.state_hash()) == before
@@ -316,3 +318,16 @@ def test_what_warpbody_does_not_take_from_a_mass_frame_is_reported(tmp_path):
     assert said == ["/World/lone physics:principalAxes", "/World/pair/c1 physics:centerOfMass"]
     pair = bodies["/World/pair"]
     np.testing.assert_allclose(pair.position, (5.5, 0.0, 0.0), atol=1e-6)  # its own centre is honoured
+
+
+@pytest.mark.parametrize("value", [(math.nan, 1.0, 1.0), (1.0, math.nan, 1.0), (1.0, -2.0, 3.0)])
+def test_a_bad_authored_diagonal_inertia_raises_naming_the_prim(tmp_path, value):
+    st = _stage(tmp_path, "bad.usda")
+    cube = UsdGeom.Cube.Define(st, "/World/box")
+    UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+    UsdPhysics.RigidBodyAPI.Apply(cube.GetPrim())
+    UsdPhysics.MassAPI.Apply(cube.GetPrim()).CreateDiagonalInertiaAttr(Gf.Vec3f(*value))
+    st.Save()
+    with pytest.raises(wb.InvalidArgumentError, match="/World/box"):
+        wb.load_usd(st.GetRootLayer().realPath)
+

@@ -675,7 +675,7 @@ T("Compound()", lambda x, children, center_of_mass, principal_axes: wb.Compound(
 _TET_V = [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)]
 _TET_T = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
 _DECOMPOSE = dict(threshold=(0.05, scalar(("0", 0.0), ("2", 2.0), NEG), ("threshold",)),
-                  max_hulls=(None, integer(("0", 0), ("2000", 2000), none_ok=True), ("max_hulls",)),
+                  max_hulls=(None, integer(("0", 0), ("65", 65), none_ok=True), ("max_hulls",)),
                   max_hull_vertices=(32, integer(("3", 3), ("300", 300)), ("max_hull_vertices",)),
                   seed=(0, integer(("-1", -1)), ("seed",)))
 T("Compound.from_mesh", lambda x, vertices, indices, **kw: wb.Compound.from_mesh(vertices, indices, **kw),

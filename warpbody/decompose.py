@@ -25,7 +25,10 @@ def decompose(vertices, triangles, threshold=DEFAULT_THRESHOLD, max_hulls=None, 
     if not 0.01 <= threshold <= 1.0:
         raise InvalidArgumentError(f"{who}: threshold must be in [0.01, 1] (CoACD's concavity, a fraction of the "
                                    f"mesh's size), got {threshold}")
-    hulls = -1 if max_hulls is None else _v.integer(max_hulls, "max_hulls", lo=1, hi=1024)
+    from .shapes import MAX_COMPOUND_CHILDREN
+
+    hulls = MAX_COMPOUND_CHILDREN if max_hulls is None else _v.integer(max_hulls, "max_hulls", lo=1,
+                                                                        hi=MAX_COMPOUND_CHILDREN)
     limit = _v.integer(max_hull_vertices, "max_hull_vertices", lo=4, hi=256)
     seed = _v.integer(seed, "seed", lo=0, hi=2**31 - 1)
     # usd-core first: coacd 1.0.14 loaded before it breaks USD's text output of int arrays
@@ -38,14 +41,16 @@ def decompose(vertices, triangles, threshold=DEFAULT_THRESHOLD, max_hulls=None, 
                                      "(or coacd)") from e
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     t = np.ascontiguousarray(triangles, dtype=np.int32)
-    key = hashlib.sha1(v.tobytes() + t.tobytes() + repr((threshold, hulls, limit, seed)).encode()).hexdigest()
+    key = hashlib.sha1(v.tobytes() + t.tobytes() + repr((v.shape, t.shape, threshold, hulls, limit, seed)).encode()
+                       ).hexdigest()
     if key in _CACHE:
         _CACHE.move_to_end(key)
         return [p.copy() for p in _CACHE[key]]
     coacd.set_log_level("error")
     try:
+        # (CoACD caps a part's vertices at max_ch_vertex only when it decimates)
         parts = coacd.run_coacd(coacd.Mesh(v, t), threshold=threshold, max_convex_hull=hulls,
-                                max_ch_vertex=limit, seed=seed)
+                                max_ch_vertex=limit, decimate=True, seed=seed)
     except Exception as e:  # CoACD raises RuntimeError and others on meshes it cannot take
         raise InvalidArgumentError(f"{who}: CoACD could not decompose the mesh: {e}") from e
     points = [np.asarray(p[0], dtype=np.float64) for p in parts if len(p[0]) >= 4]

@@ -383,6 +383,9 @@ class Compound(_SolidFrame):
                 raise InvalidArgumentError(f"Compound children[{k}]'s transform must be a wb.Transform, got {t!r}")
             p, q = t.origin.astype(np.float64), t.rotation.astype(np.float64)
             if isinstance(shape, Compound):  # flattened: its children in this compound's frame
+                if shape.center_of_mass is not None or shape.principal_axes is not None:
+                    raise InvalidArgumentError(f"Compound children[{k}] is a compound with its own mass frame "
+                                               "(center_of_mass or principal_axes): give the outer compound's instead")
                 for s, cp, cq in shape.children:
                     flat.append((s, p + _quat.rotate(q, cp), _quat.mul(q, cq)))
                 continue
@@ -445,7 +448,8 @@ class Compound(_SolidFrame):
         (CoACD, the ``decomposition`` extra; Bullet's and PhysX's V-HACD role) as a compound of
         hulls. ``vertices`` and ``indices`` as wb.TriangleMesh takes them; ``threshold`` CoACD's
         concavity bound (a fraction of the mesh's size, in [0.01, 1]: smaller is closer and more
-        hulls), ``max_hulls`` a cap on their number (None: as many as the threshold needs),
+        hulls), ``max_hulls`` a cap on their number (None: MAX_COMPOUND_CHILDREN, a compound's most;
+        CoACD merges parts down to it),
         ``max_hull_vertices`` on each one's vertices (contacts loop over them), ``seed`` CoACD's
         (the same seed gives the same hulls). Takes seconds for a mesh of thousands of triangles;
         a decomposition is remembered for the process (a stage that reuses a mesh pays once)."""
@@ -453,14 +457,23 @@ class Compound(_SolidFrame):
 
         mesh = TriangleMesh(vertices, indices)  # validates (slivers left out, with a warning)
         parts = decompose(mesh.points, mesh.triangles, threshold, max_hulls, max_hull_vertices, seed)
-        hulls = []
+        hulls, flat = [], 0
         for p in parts:
             try:
                 hulls.append(ConvexHull(p))
-            except InvalidArgumentError:  # a part of (almost) no volume: no solid to add
-                continue
+            except InvalidArgumentError as e:
+                if "volume" not in str(e):
+                    raise InvalidArgumentError(f"Compound.from_mesh: a convex part: {e}") from e
+                flat += 1  # a part of (almost) no volume: no solid to add
         if not hulls:
             raise InvalidArgumentError("Compound.from_mesh: the mesh's convex parts span no volume")
+        if flat:
+            import warnings
+
+            from .errors import WarpbodyWarning
+
+            warnings.warn(f"Compound.from_mesh: {flat} of CoACD's {len(parts)} parts span (almost) no volume and are "
+                          "left out", WarpbodyWarning, stacklevel=2)
         from .joints import Transform
 
         return cls([(h, Transform(h.center, h.rotation)) for h in hulls])

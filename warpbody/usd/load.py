@@ -15,7 +15,7 @@ from ..shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere, Tr
 from .common import _DEG, _Y_TO_Z, _pxr
 from .filters import apply_filtered_pairs, collision_filters
 from .joints import _build_joints, _check_joints
-from .mass import center_of_mass, mass_frame, mass_of, warn_mass_frame, with_center_of_mass
+from .mass import mass_frame, mass_of, warn_mass_frame, with_center_of_mass
 from .report import warn_unhonoured
 
 
@@ -266,7 +266,7 @@ def _body_rows(reader, desc, shapes):
             warn_mass_frame(prim, shapes, mass, L, reader.M, honoured)
         if framed is not None and inertia is None and isinstance(shape, (Box, ConvexHull)):
             # only the centre moved: a lone box or hull becomes the hull with that centre of mass
-            com = center_of_mass(prim, shape, L * reader.world_scale(p), local + quat.rotate(turn, centre))
+            com = np.asarray(framed.center_of_mass, dtype=np.float64)  # (mass_frame's, in the body prim's frame)
             shape = with_center_of_mass(shape, quat.rotate(quat.conj(turn), com - local), centre)  # (collider frame)
             offset, centre = np.asarray(shape.rotation, dtype=np.float64), np.asarray(shape.center, dtype=np.float64)
         elif framed is not None:

@@ -15,26 +15,6 @@ CENTER_TOLERANCE = 1e-6  # [× the body's size]
 INERTIA_TOLERANCE = 1e-3  # [× the tensor's trace]
 
 
-def center_of_mass(prim, shape, L, own):
-    """The rigid body prim's MassAPI centerOfMass [m, in the body prim's frame: ``L`` is the length
-    unit times the prim's world scale, as its colliders' lengths are] where a lone box or hull takes
-    it as its own, else None: on a hull (any authored finite value: (0, 0, 0) puts it at the prim's
-    origin) and on a box (off its middle: the box becomes the hull of its corners). Other shapes
-    take it through ``mass_frame``."""
-    from pxr import UsdPhysics
-
-    if not prim.HasAPI(UsdPhysics.MassAPI) or not isinstance(shape, (Box, ConvexHull)):
-        return None
-    attr = UsdPhysics.MassAPI(prim).GetCenterOfMassAttr()
-    v = attr.Get() if attr and attr.HasAuthoredValue() else None
-    if v is None or not all(math.isfinite(x) for x in v):
-        return None
-    c = np.array(v, dtype=np.float64) * L
-    if isinstance(shape, Box) and np.max(np.abs(c - own)) <= 1e-12 * max(1.0, float(np.max(np.abs(own)))):
-        return None  # a box's own centre (``own``: where it is in the body's frame)
-    return c
-
-
 def with_center_of_mass(shape, com, centre):
     """``shape`` (a Box centred at ``centre`` or a ConvexHull, in its collider's frame) with its
     centre of mass at ``com`` (same frame)."""
@@ -87,7 +67,9 @@ def _authored(prim):
         q = np.array([*q.GetImaginary(), q.GetReal()], dtype=np.float64)
         n = float(np.linalg.norm(q))
         q = q / n if n > 0.0 and math.isfinite(n) else None
-    d = np.array(d, dtype=np.float64) if d is not None and max(map(abs, d)) > 0.0 else None
+    d = None if d is None else np.array(d, dtype=np.float64)
+    if d is not None and np.all(np.isfinite(d)) and np.all(d == 0.0):
+        d = None  # UsdPhysics' "not set"
     if d is not None and not (np.all(np.isfinite(d)) and np.all(d > 0.0)):
         raise InvalidArgumentError(f"load_usd: {prim.GetPath()}: physics:diagonalInertia must be positive, "
                                    f"got {d.tolist()}")
