@@ -655,6 +655,58 @@ def compact_pairs(
                 pair_children[q] = wp.vec2i(0, 0)
                 pair_margin[q] = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
 
+@wp.func
+def walk_child_pairs(
+    i: int, write: int, start: int, end: int, pair_capacity: int, row_capacity: int, h: float,
+    speculative_distance: float, row_pairs: wp.array(dtype=int), row_count: wp.array(dtype=int),
+    body_position: wp.array(dtype=wp.vec3), body_rotation: wp.array(dtype=wp.quat),
+    body_linear_velocity: wp.array(dtype=wp.vec3), body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4), hulls: HullArrays, pairs: wp.array(dtype=wp.vec2i),
+    pair_children: wp.array(dtype=wp.vec2i), pair_margin: wp.array(dtype=float),
+):
+    """The pairs of children in slot i's row, in order: two plain shapes are 1 pair; otherwise the
+    children that may come within the pair's margin (speculative distance + the step's relative
+    motion) at the step's start: a compound's children whose boxes meet its partner's children's
+    (children_may_touch), a triangle mesh's triangles its BVH finds in each child's grown box.
+    Returns how many; with ``write`` also puts them at start.. (below ``end`` and the capacity).
+    count_child_pairs and compact_child_pairs both walk a row through here, so they agree."""
+    q = start
+    ti = body_shape_type[i]
+    pi = body_shape_params[i]
+    xi = body_position[i]
+    qi = body_rotation[i]
+    vi = body_linear_velocity[i]
+    ni = body_child_count(hulls, ti, pi)
+    for c in range(row_count[i]):
+        j = row_pairs[i * row_capacity + c]
+        margin = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
+        tj = body_shape_type[j]
+        if tj == SHAPE_MESH:  # (the owner is dynamic: never a mesh)
+            for ca in range(ni):
+                lo, hi = child_world_box(hulls, ti, pi, xi, qi, ca, margin)
+                bvh, mlo, mhi = mesh_box(hulls, body_shape_params[j], body_position[j], body_rotation[j], lo, hi)
+                query = wp.mesh_query_aabb(bvh, mlo, mhi)
+                t = int(0)
+                while wp.mesh_query_aabb_next(query, t):
+                    if write != 0 and q < pair_capacity and q < end:
+                        pairs[q] = wp.vec2i(i, j)
+                        pair_children[q] = wp.vec2i(ca, t)
+                        pair_margin[q] = margin
+                    q += 1
+        else:
+            nj = body_child_count(hulls, tj, body_shape_params[j])
+            for ca in range(ni):
+                for cb in range(nj):
+                    if ni * nj == 1 or children_may_touch(hulls, ti, pi, xi, qi, ca, tj, body_shape_params[j],
+                                                          body_position[j], body_rotation[j], cb, margin):
+                        if write != 0 and q < pair_capacity and q < end:
+                            pairs[q] = wp.vec2i(i, j)
+                            pair_children[q] = wp.vec2i(ca, cb)
+                            pair_margin[q] = margin
+                        q += 1
+    return q - start
+
+
 @wp.kernel
 def count_child_pairs(
     # in:
@@ -671,48 +723,22 @@ def count_child_pairs(
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
     hulls: HullArrays,
+    pairs: wp.array(dtype=wp.vec2i),  # (compact_child_pairs' outputs: walk_child_pairs does not write them here)
+    pair_children: wp.array(dtype=wp.vec2i),
+    pair_margin: wp.array(dtype=float),
     # out:
     row_child_pairs: wp.array(dtype=int),
 ):
-    """Where a world has compounds: the pairs of children in each slot's row, which the scan turns
-    into the rows' places in the pair list. Two plain shapes are 1 pair; otherwise the children that
-    may come within the pair's margin (speculative distance + the step's relative motion) at the
-    step's start: a compound's children whose boxes meet its partner's children's
-    (children_may_touch), a triangle mesh's triangles its BVH finds in each child's grown box. 0 for
-    a slot without a row. compact_child_pairs walks the same tests."""
+    """Where a world has compounds: how many pairs of children each slot's row makes
+    (walk_child_pairs; 0 for a slot without a row), which the scan turns into the rows' places in
+    the pair list."""
     h = dt[0]
     for i in range(block_begin(wp.tid(), row_count.shape[0], stride), block_end(wp.tid(), row_count.shape[0], stride)):
-        n = row_count[i]
         total = int(0)
-        if n > 0:
-            ti = body_shape_type[i]
-            pi = body_shape_params[i]
-            xi = body_position[i]
-            qi = body_rotation[i]
-            vi = body_linear_velocity[i]
-            ni = body_child_count(hulls, ti, pi)
-            for c in range(n):
-                j = row_pairs[i * row_capacity + c]
-                margin = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
-                tj = body_shape_type[j]
-                if tj == SHAPE_MESH:  # (the owner is dynamic: never a mesh)
-                    for ca in range(ni):
-                        lo, hi = child_world_box(hulls, ti, pi, xi, qi, ca, margin)
-                        bvh, mlo, mhi = mesh_box(hulls, body_shape_params[j], body_position[j], body_rotation[j], lo, hi)
-                        query = wp.mesh_query_aabb(bvh, mlo, mhi)
-                        t = int(0)
-                        while wp.mesh_query_aabb_next(query, t):
-                            total += 1
-                else:
-                    nj = body_child_count(hulls, tj, body_shape_params[j])
-                    if ni * nj == 1:
-                        total += 1
-                    else:
-                        for ca in range(ni):
-                            for cb in range(nj):
-                                if children_may_touch(hulls, ti, pi, xi, qi, ca, tj, body_shape_params[j],
-                                                      body_position[j], body_rotation[j], cb, margin):
-                                    total += 1
+        if row_count[i] > 0:
+            total = walk_child_pairs(i, 0, 0, 0, 0, row_capacity, h, speculative_distance, row_pairs, row_count,
+                                     body_position, body_rotation, body_linear_velocity, body_shape_type,
+                                     body_shape_params, hulls, pairs, pair_children, pair_margin)
         row_child_pairs[i] = total
 
 
@@ -747,47 +773,15 @@ def compact_child_pairs(
 ):
     """compact_pairs where a world has compounds: each body pair becomes one pair per pair of
     children (a's child, b's child; Bullet's compound algorithm gives each its own manifold), in
-    row order, children in order (a triangle mesh's: those its BVH finds in the owner's box, in the
-    query's order, as count_child_pairs counted them). row_offset is the exclusive scan of
-    row_child_pairs."""
+    row order, children in order (walk_child_pairs, as count_child_pairs counted them). row_offset
+    is the exclusive scan of row_child_pairs."""
     if wp.tid() == 0:
         publish_pair_count(row_offset, row_child_pairs, pair_capacity, requery_all, pair_count, pair_overflow)
     h = dt[0]
     na = awake_count[0]
     for k in range(block_begin(wp.tid(), na, stride), block_end(wp.tid(), na, stride)):
         i = awake_list[k]
-        q = row_offset[i]
-        end = row_offset[i] + row_child_pairs[i]  # (count_child_pairs made the same tests)
-        ti = body_shape_type[i]
-        pi = body_shape_params[i]
-        xi = body_position[i]
-        qi = body_rotation[i]
-        vi = body_linear_velocity[i]
-        ni = body_child_count(hulls, ti, pi)
-        for c in range(row_count[i]):
-            j = row_pairs[i * row_capacity + c]
-            margin = speculative_distance + h * wp.length(vi - body_linear_velocity[j])
-            tj = body_shape_type[j]
-            if tj == SHAPE_MESH:
-                for ca in range(ni):
-                    lo, hi = child_world_box(hulls, ti, pi, xi, qi, ca, margin)
-                    bvh, mlo, mhi = mesh_box(hulls, body_shape_params[j], body_position[j], body_rotation[j], lo, hi)
-                    query = wp.mesh_query_aabb(bvh, mlo, mhi)
-                    t = int(0)
-                    while wp.mesh_query_aabb_next(query, t):
-                        if q < pair_capacity and q < end:
-                            pairs[q] = wp.vec2i(i, j)
-                            pair_children[q] = wp.vec2i(ca, t)
-                            pair_margin[q] = margin
-                        q += 1
-            else:
-                nj = body_child_count(hulls, tj, body_shape_params[j])
-                for ca in range(ni):
-                    for cb in range(nj):
-                        if ni * nj == 1 or children_may_touch(hulls, ti, pi, xi, qi, ca, tj, body_shape_params[j],
-                                                              body_position[j], body_rotation[j], cb, margin):
-                            if q < pair_capacity and q < end:
-                                pairs[q] = wp.vec2i(i, j)
-                                pair_children[q] = wp.vec2i(ca, cb)
-                                pair_margin[q] = margin
-                            q += 1
+        walk_child_pairs(i, 1, row_offset[i], row_offset[i] + row_child_pairs[i], pair_capacity, row_capacity, h,
+                         speculative_distance, row_pairs, row_count, body_position, body_rotation,
+                         body_linear_velocity, body_shape_type, body_shape_params, hulls, pairs, pair_children,
+                         pair_margin)

@@ -178,7 +178,8 @@ class Broadphase:
         wp.launch(k.count_child_pairs, dim=threads,
                   inputs=[threads, self.row_capacity, dt, SPECULATIVE_DISTANCE, self.row_pairs, self.row_count,
                           bodies.position, bodies.rotation, bodies.linear_velocity, bodies.shape_type,
-                          bodies.shape_params, bodies.hulls.arrays],
+                          bodies.shape_params, bodies.hulls.arrays, contacts.pairs, contacts.pair_children,
+                          contacts.pair_margin],
                   outputs=[self.row_child_pairs], device=d)
         wp.utils.array_scan(self.row_child_pairs, self.row_offset, inclusive=False)
         wp.launch(
