@@ -425,3 +425,71 @@ def test_one_body_create_and_destroy_recycle_their_slot_cleanly():
         w.step(1 / 60)
     assert len(seen) <= 2  # the slot is reused once the pair history no longer names it
     np.testing.assert_allclose(w.get_positions(scene.dynamic), rest, atol=2e-3)
+
+
+def _everything_a_destroy_meets():
+    """A world whose bodies are in each state destroy_body handles: 16 sleeping towers of 3 on a
+    static box, one tower woken and flagged WANTS_DEACTIVATION, a ball in flight, 70 spheres
+    resting on a second static box (more pairs than the one-body kernel takes), and a static
+    box under 20 sleeping one-box islands (more islands than it wakes)."""
+    w = wb.World()
+    scene = wb.scenes.islands(w, 4, 3)
+    pad = w.create_body(wb.Box((4.0, 0.5, 4.0)), mass=0.0, position=(30.0, -0.5, 0.0))
+    g = np.stack(np.meshgrid(np.arange(10), np.arange(7), indexing="ij"), -1).reshape(-1, 2)
+    balls = w.create_bodies(wb.Sphere(0.2), 1.0, np.c_[26.5 + 0.8 * g[:, 0], np.full(70, 0.2), -2.5 + 0.8 * g[:, 1]])
+    shelf = w.create_body(wb.Box((6.0, 0.5, 1.0)), mass=0.0, position=(0.0, -0.5, 40.0))
+    cubes = w.create_bodies(wb.Box((0.2, 0.2, 0.2)), 1.0, np.c_[-5.7 + 0.6 * np.arange(20), np.full(20, 0.2),
+                                                                np.full(20, 40.0)])
+    for _ in range(200):
+        w.step(1 / 60)
+    assert w.awake_count == 0
+    tower = list(scene.dynamic)[:3]
+    w.set_activation_states(tower, wb.WANTS_DEACTIVATION)
+    flying = w.create_body(wb.Sphere(0.3), 1.0, position=(0.0, 20.0, 20.0), linear_velocity=(1.0, 0.0, 0.0))
+    return w, {"ground": scene.static[0], "sleeping middle": list(scene.dynamic)[7],
+               "wanting bottom": tower[0], "flying": flying, "pad of 70": pad, "ball": list(balls)[33],
+               "shelf of 20 islands": shelf, "cube": list(cubes)[4]}
+
+
+def _destroy_state(w):
+    st = w.bodies_storage
+    host = st.state_host()
+    host["shapes"] = [type(s).__name__ for s in host["shapes"]]
+    del host["hulls"], host["compounds"]
+    return ({name: a.numpy().copy() for name, a in st.arrays.items()},
+            w.contacts_buffers.manifold_point_count.numpy().copy(), w.awake_count, host)
+
+
+@pytest.mark.parametrize("which", ["ground", "sleeping middle", "wanting bottom", "flying", "pad of 70", "ball",
+                                   "shelf of 20 islands", "cube"])
+def test_destroy_body_one_body_kernel_matches_the_batch_path(monkeypatch, which):
+    """destroy_body's one-body kernel (bodies.destroy_one: the waking, the pairs' points and the
+    free row in one replayed launch) leaves every buffer as the batch path does, bit for bit, and
+    the two worlds step on alike; where it cannot (too many pairs or islands) it changes nothing
+    and hands over."""
+    from warpbody import bodies
+
+    fast, cases = _everything_a_destroy_meets()
+    batch, cases_b = _everything_a_destroy_meets()
+    for a, b in zip(_destroy_state(fast)[0].values(), _destroy_state(batch)[0].values()):
+        np.testing.assert_array_equal(a, b)
+    took = []
+    real = bodies.destroy_one
+    monkeypatch.setattr(bodies, "destroy_one", lambda w, i: took.append(real(w, i)) or took[-1])
+    fast.destroy_body(cases[which])
+    assert took == [which not in ("pad of 70", "shelf of 20 islands")]
+    monkeypatch.setattr(bodies, "destroy_one", lambda w, i: False)
+    batch.destroy_body(cases_b[which])
+    for s_fast, s_batch in zip(_destroy_state(fast), _destroy_state(batch)):
+        if isinstance(s_fast, dict):
+            assert s_fast.keys() == s_batch.keys()
+            for name in s_fast:
+                np.testing.assert_array_equal(s_fast[name], s_batch[name], err_msg=name)
+        else:
+            np.testing.assert_array_equal(s_fast, s_batch)
+    if which in ("ground", "sleeping middle", "wanting bottom", "pad of 70", "shelf of 20 islands"):
+        assert fast.awake_count > 0  # what rested on it woke (not only the same as the batch path)
+    for _ in range(20):
+        fast.step(1 / 60)
+        batch.step(1 / 60)
+    np.testing.assert_array_equal(fast.bodies_storage.position.numpy(), batch.bodies_storage.position.numpy())

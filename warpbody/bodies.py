@@ -30,6 +30,9 @@ from .shapes import COMPOUND, HULL, MESH, PLANE, Plane, Shape, check_shape
 DEFAULT_FRICTION = 0.6
 DEFAULT_RESTITUTION = 0.0
 DEFAULT_COLOR = (0.8, 0.8, 0.8)
+# create_body's default vectors: create_one takes these very objects as valid without checks
+ZERO3 = (0.0, 0.0, 0.0)
+IDENTITY_ROTATION = (0.0, 0.0, 0.0, 1.0)
 SETTABLE_VEC3 = ("position", "linear_velocity", "angular_velocity", "color")
 SETTABLE_SCALAR = ("friction", "restitution", "linear_damping", "angular_damping")
 PLURAL = {"position": "positions", "rotation": "rotations", "linear_velocity": "linear_velocities",
@@ -54,6 +57,13 @@ INITIAL_CAPACITY = 64
 FREED_ROW = (("shape_type", -1), ("inv_mass", 0.0), ("mass", 0.0), ("awake", 0), ("activation_state", 0),
              *((f, (0.0, 0.0, 0.0)) for f in ("linear_velocity", "angular_velocity", "force", "torque",
                                               "inertia", "inv_inertia")))  # what release writes
+# the fields kernels/bodies.py's one-row kernels write, in their parameters' order
+NEW_ROW_FIELDS = ("position", "rotation", "linear_velocity", "angular_velocity", "prev_position", "prev_rotation",
+                  "interp_position", "interp_rotation", "color", "inertia", "inv_inertia", "mass", "inv_mass",
+                  "friction", "restitution", "shape_type", "shape_params", "collision_group", "collision_mask",
+                  "awake", "activation_state", "sleep_timer", "island", "force", "torque", "linear_damping",
+                  "angular_damping", "sleep_threshold", "awake_changed")
+RELEASE_ROW_FIELDS = (*(name for name, _ in FREED_ROW), "awake_changed", "sleep_timer")
 AWAKE_SET_FIELDS = ("awake", "inv_mass", "shape_type")  # which bodies the step simulates
 # Fields no fixed step writes (host calls and interpolation do), and the one the rollback
 # re-derives (it rebuilds every AABB, which is all the flag is for). The rollback copies every
@@ -150,9 +160,18 @@ class BodyStorage:
     collision_mask = Buffer(wp.int32, "-", "groups this body interacts with; a pair (or a ray and a body) "
                             "interacts when (a.group & b.mask) and (b.group & a.mask) are both non-zero")
 
-    def __init__(self, device, capacity=INITIAL_CAPACITY):
+    def __init__(self, device, capacity=INITIAL_CAPACITY, use_graph=False):
         capacity = _v.integer(capacity, "initial_capacity", lo=1)
         self.device = device
+        self.use_graph = use_graph  # the one-row writes replay captured graphs (else recorded launches)
+        # one body's row, staged for kernels/bodies.py's write_new_body / write_free_body (on the CPU
+        # written through their numpy views), and their kept launches: kernel key → (outputs, run)
+        self._row_staging = (wp.zeros(body_kernels.ROW_INTS, dtype=wp.int32, device=device),
+                             wp.zeros(body_kernels.ROW_FLOATS, dtype=wp.float32, device=device))
+        self._row_launches = {}
+        self._release_labels = wp.zeros(2 + body_kernels.RELEASE_LABELS, dtype=wp.int32, device=device)
+        self._row_views = tuple(a.numpy() for a in (*self._row_staging, self._release_labels)) \
+            if device.is_cpu else None
         self.capacity = 0
         self.arrays = {}
         self._views = {}  # name → (array, its numpy view): host_view
@@ -253,25 +272,23 @@ class BodyStorage:
             i = self.high_water
             self.high_water += 1
         self.alive[i] = True
-        self.next_generation[i] = max(self.next_generation[i], self.generation[i] + 1)
+        g = (int(self.generation[i]) + 1) & 0xFFFFFFFF  # Python ints (numpy's scalars cost ~1 µs an operation), uint32's wrap
+        if g > self.next_generation[i]:
+            self.next_generation[i] = g
         return i
 
     def release(self, idx, history_stores):
         """Free slots ``idx``; ``history_stores``: the contacts' store counter now (see
         ``recycle_released``)."""
-        idx = np.asarray(idx, dtype=np.int32)
         self.history_stores_at_release = history_stores
         self.history_checked = False
+        idx = np.asarray(idx, dtype=np.int32)
         self.alive[idx] = False
         self.generation[idx] = np.maximum(self.generation[idx] + 1, self.next_generation[idx])
         for i in idx.tolist():
             self.shapes[i] = None
         self._released.extend(idx.tolist())
-        # a free slot reads as nothing: no shape, no mass, no motion, asleep
-        if len(idx) == 1:
-            self.write_one(int(idx[0]), FREED_ROW)
-            return
-        for name, value in FREED_ROW:
+        for name, value in FREED_ROW:  # a free slot reads as nothing: no shape, no mass, no motion, asleep
             self.write_constant(name, idx, value)
 
     @property
@@ -468,25 +485,70 @@ class BodyStorage:
         for name, values in fields_:
             self.write(name, idx, values)
 
-    def write_one(self, i, fields_):
-        """``write_rows`` for one slot ``i`` from plain values (numbers, tuples): on the CPU each
-        goes straight into its field's view; elsewhere through ``write_rows``."""
-        if not self.device.is_cpu:
-            self.write_rows(np.array([i], np.int32), [(name, np.asarray(v)[None]) for name, v in fields_])
-            return
-        views = self._views
-        for name, value in fields_:
-            arr = self.arrays[name]
-            cached = views.get(name)
-            if cached is None or cached[0] is not arr:
-                cached = views[name] = (arr, arr.numpy())
-            cached[1][i] = value
-        if any(name in AWAKE_SET_FIELDS for name, _ in fields_):
-            self.awake_set_changed = True
-            self.host_view("awake_changed")[i] = 1
+    def write_new_one(self, ints, floats):
+        """A new body's whole row from plain values in kernels/bodies.py's staging layout (``ints``
+        starts with the slot), by one replayed launch of write_new_body."""
+        self._replay_row(body_kernels.write_new_body, NEW_ROW_FIELDS, ints, floats)
+
+    def release_one(self, i, stale, history_stores, contacts):
+        """``release([i])`` with destroy_bodies' waking and the points of pairs ``stale`` (a list of
+        the pair slots naming the body, at most RELEASE_PAIRS) cleared, by one replayed launch of
+        release_one_body (``contacts``: the ContactBuffers it reads and clears). False when it wrote
+        nothing and the batch path must do it (more islands to wake than it holds)."""
+        labels = self._release_labels
+        self._replay_row(body_kernels.release_one_body, RELEASE_ROW_FIELDS, [i, len(stale), *stale], None,
+                         (contacts.pairs, self.arrays["island"], contacts.manifold_point_count, labels))
+        if not (self._row_views[2] if self._row_views is not None else labels.numpy())[0]:
+            return False
+        self.history_stores_at_release = history_stores
+        self.history_checked = False
+        self.alive[i] = False
+        g = (int(self.generation[i]) + 1) & 0xFFFFFFFF  # Python ints, with uint32's wrap, as release's arithmetic
+        self.generation[i] = max(g, int(self.next_generation[i]))
+        self.shapes[i] = None
+        self._released.append(i)
+        return True
+
+    def _replay_row(self, kernel, names, ints, floats, extra=()):
+        """Replay the kept launch of a one-row kernel: the staged ``ints`` (and ``floats``), then the
+        ``extra`` arrays, in; the fields ``names`` out (captured again when one of them changed)."""
+        outs = [*extra, *map(self.arrays.__getitem__, names)]
+        entry = self._row_launches.get(kernel.key)
+        if entry is None or entry[0] != outs:  # a list compare: identity first (wp.array has no __eq__)
+            args = [*(self._row_staging if floats is not None else self._row_staging[:1]), *outs]
+            if self.use_graph:
+                with wp.ScopedCapture(device=self.device) as capture:
+                    wp.launch(kernel, dim=1, inputs=args, device=self.device)
+                run = capture.graph
+            else:
+                run = wp.launch(kernel, dim=1, inputs=args, device=self.device, record_cmd=True)
+            entry = self._row_launches[kernel.key] = (outs, run)
+        views = self._row_views
+        if views is not None:
+            views[0][: len(ints)] = ints
+            if floats is not None:
+                views[1][:] = floats
+        else:
+            self._row_staging[0].assign(np.resize(np.asarray(ints, np.int32), body_kernels.ROW_INTS))
+            if floats is not None:
+                self._row_staging[1].assign(np.asarray(floats, np.float32))
+        if isinstance(entry[1], wp.Graph):
+            wp.capture_launch(entry[1])
+        else:
+            entry[1].launch()
+        self.awake_set_changed = True
 
     def write_constant(self, name, idx, value):
         host = self.host_view(name)
+        if host is not None and type(idx) is list and len(idx) <= 8:  # a few slots: element writes
+            if name in AWAKE_SET_FIELDS and idx:
+                self.awake_set_changed = True
+                changed = self.host_view("awake_changed")
+                for i in idx:
+                    changed[i] = 1
+            for i in idx:
+                host[i] = value
+            return
         if host is not None:  # the CPU: one broadcast into the view
             idx = np.asarray(idx, dtype=np.int32)
             if name in AWAKE_SET_FIELDS and len(idx):
@@ -560,16 +622,29 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
     return _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask, given)
 
 
-def create_one(world, shape, mass, position, rotation, color, friction, restitution, linear_velocity,
+def create_one(world, shape, mass, color, position, rotation, friction, restitution, linear_velocity,
                angular_velocity, collision_group, collision_mask, given_inertia=None):
-    """``World.create_body`` after its scalar checks (``rotation`` a unit quaternion already): the
-    checks create_bodies makes on arrays, made on the one body's plain numbers, then its rows
-    written one by one (``BodyStorage.write_one``; a batch's numpy work on arrays of one row was
-    ~300 of the 410 µs a create cost; bench/host_calls.py measures the call)."""
+    """``World.create_body``: the checks create_bodies makes on arrays, made on the one body's
+    plain numbers (validation's ``*_floats``: no array is built), then its row written by one
+    replayed launch (``BodyStorage.write_new_one``; bench/host_calls.py measures the call)."""
+    check_shape(shape)
+    if color is not DEFAULT_COLOR:  # the defaults (these very tuples) are valid: ~1 µs each saved
+        color = _v.vec3_floats(color, "color")
+        _v.check_range(color, "color", 0.0, 1.0, "RGB in [0, 1]")
+    mass, friction, restitution = (_v.scalar(mass, "mass"), _v.scalar(friction, "friction"),
+                                   _v.scalar(restitution, "restitution"))
+    if position is not ZERO3:
+        position = _v.vec3_floats(position, "position", _v.MAX_LENGTH, " m")
+    if rotation is not IDENTITY_ROTATION:
+        rotation = _v.quat_floats(rotation)
+    if linear_velocity is not ZERO3:
+        linear_velocity = _v.vec3_floats(linear_velocity, "linear_velocity", _v.MAX_SPEED, " m/s")
+    if angular_velocity is not ZERO3:
+        angular_velocity = _v.vec3_floats(angular_velocity, "angular_velocity", _v.MAX_SPEED, " rad/s")
     if mass < 0:
         raise InvalidArgumentError(f"mass must be >= 0 (0 makes a static body), got {mass}")
-    m32 = np.float32(mass)
-    if mass != 0 and (m32 < np.float32(_v.MASS_MIN) or m32 > np.float32(_v.MASS_MAX)):
+    if mass != 0 and not 2.0 * _v.MASS_MIN < mass < 0.5 * _v.MASS_MAX and (  # near a limit: compare in float32
+            np.float32(mass) < np.float32(_v.MASS_MIN) or np.float32(mass) > np.float32(_v.MASS_MAX)):
         raise InvalidArgumentError(f"mass must be 0 (static) or in [{_v.MASS_MIN:g}, {_v.MASS_MAX:g}] kg, got {mass}")
     if not shape.can_be_dynamic and mass > 0:
         raise InvalidArgumentError(static_only(shape))
@@ -585,10 +660,11 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
         inertia = tuple(float(x) for x in _given_inertia(_v.vec3(given_inertia, "inertia")[None], np.array([mass]),
                                                           [shape])[0])
     else:
-        _check_has_inertia(np.array([mass]), [shape])
-        inertia = (0.0, 0.0, 0.0) if static else tuple(mass * x for x in unit)
+        if not static and shape.needs_inertia:
+            _check_has_inertia(np.array([mass]), [shape])  # raises
+        inertia = (0.0, 0.0, 0.0) if static else (mass * unit[0], mass * unit[1], mass * unit[2])
     inv_inertia = tuple(1.0 / x if x > 0 else 0.0 for x in inertia)
-    if not static and not all(1e-37 < x < 1e37 for x in inertia + inv_inertia):  # float32's range, with margin
+    if not static and not all(1e-37 < x < 1e37 for x in inertia):  # float32's range (and its inverse's), with margin
         _check_inertia(np.array([mass]), np.array([inertia]), np.array([inv_inertia]), [shape])
     group, mask = (STATIC_FILTER, ALL_FILTER ^ STATIC_FILTER) if static else (DEFAULT_FILTER, ALL_FILTER)
     group = group if collision_group is None else filter_bits(collision_group, "collision_group")
@@ -603,19 +679,11 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
     if st.reserve(1):
         world.pipeline.resize_for_bodies()
     i = st.allocate_one()
-    pos, rot = position, rotation
-    st.write_one(i, (
-        ("position", pos), ("rotation", rot), ("linear_velocity", linear_velocity),
-        ("angular_velocity", angular_velocity), ("prev_position", pos), ("prev_rotation", rot),
-        ("interp_position", pos), ("interp_rotation", rot), ("color", color), ("inertia", inertia),
-        ("inv_inertia", inv_inertia), ("mass", mass), ("inv_mass", 0.0 if static else 1.0 / mass),
-        ("friction", friction), ("restitution", restitution), ("shape_type", type_id), ("shape_params", params),
-        ("collision_group", group), ("collision_mask", mask), ("awake", 1),
-        ("activation_state", int(island.ISLAND_SLEEPING if static else island.ACTIVE_TAG)),  # as _finish_create
-        ("sleep_timer", 0.0), ("island", i), ("force", (0.0, 0.0, 0.0)), ("torque", (0.0, 0.0, 0.0)),
-        ("linear_damping", 0.0), ("angular_damping", 0.0),
-        ("sleep_threshold", (island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD)),
-    ))
+    state = int(island.ISLAND_SLEEPING if static else island.ACTIVE_TAG)  # as _finish_create
+    st.write_new_one((i, type_id, group, mask, state), (
+        *position, *rotation, *linear_velocity, *angular_velocity, *color, *inertia, *inv_inertia, mass,
+        0.0 if static else 1.0 / mass, friction, restitution, *params,
+        island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD))
     world.pipeline.mark_maybe_awake()
     st.shapes[i] = shape
     if type_id == PLANE:
@@ -624,7 +692,7 @@ def create_one(world, shape, mass, position, rotation, color, friction, restitut
         world.pipeline.note_restitution((restitution,))
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
-    return Body(world, i, st.generation[i])
+    return Body(world, i, int(st.generation[i]))
 
 
 def static_only(shape):
@@ -758,6 +826,8 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
 def destroy_bodies(world, idx):
     """Destroy the bodies in slots ``idx``: what touched them wakes, their contacts and
     constraints go, their slots are recycled once the pair history no longer names them."""
+    if len(idx) == 1 and destroy_one(world, int(idx[0])):
+        return
     if len(idx) > 1 and len(np.unique(idx)) != len(idx):
         raise InvalidArgumentError("destroy_bodies: a body is listed twice")
     # what touched them wakes (a stack falls when a middle box goes), and so do their islands
@@ -774,21 +844,42 @@ def destroy_bodies(world, idx):
         counts[stale] = 0
         if not world.device.is_cpu:
             c.manifold_point_count.assign(counts)
-    gone = set(idx.tolist())
-    attached = [cn for cn in world.joint_storage.constraints
-                if cn.body_a.index in gone or (cn.body_b is not None and cn.body_b.index in gone)]
+    slots = idx.tolist()
+    attached = world.joint_storage.attached_to(slots)
     if attached:  # a constraint cannot outlive its bodies (Bullet would dangle)
         joints.detach_constraints(world, attached)
     if world.joint_storage.forget_ignored(idx):  # their slots will serve new bodies
         world.pipeline.invalidate(tree=False)
     st = world.bodies_storage
     island.relabel_islands_without(st, idx)
-    had_plane = any(isinstance(st.shapes[i], Plane) for i in idx.tolist())
+    had_plane = any(isinstance(st.shapes[i], Plane) for i in slots)
     st.release(idx, int(world.pipeline.host_view(c.history_stores)[0]))
     if had_plane:
         _update_planes(world)
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
+
+
+def destroy_one(world, i):
+    """destroy_bodies of one slot, the waking and the release in one replayed kernel
+    (BodyStorage.release_one; bench/host_calls.py measures it). False, with nothing changed, where
+    the batch path must do it: joints or ignored pairs name the body, it is a plane, or it would
+    wake more islands than the kernel holds. No island needs a new label: the body's own, were it
+    asleep, has just woken, and a static body labels none."""
+    st, js = world.bodies_storage, world.joint_storage
+    if js.attached_to((i,)) or js.ignores_any((i,)) or isinstance(st.shapes[i], Plane):
+        return False
+    c, pipeline = world.contacts_buffers, world.pipeline
+    pairs = pipeline.host_view(c.pairs)[: int(pipeline.host_view(c.pair_count)[0])]
+    # numpy's compare (~4× a kernel's walk over the pairs), with an int32: a Python int compares in int64, 2× slower
+    stale = (pairs.ravel() == np.int32(i)).nonzero()[0] >> 1
+    if len(stale) > body_kernels.RELEASE_PAIRS or \
+            not st.release_one(i, stale.tolist(), int(pipeline.host_view(c.history_stores)[0]), c):
+        return False
+    world.pipeline.mark_maybe_awake()
+    world.pipeline.mark_tree_dirty()
+    st.topology_version += 1
+    return True
 
 
 def get_batch(world, name, idx):

@@ -244,21 +244,22 @@ SMALL_WAKE = 8  # at most this many bodies take wake()'s element-wise path
 
 
 def wake(world, idx):
-    """Wake bodies (and every member of a sleeping island among them) between steps."""
-    idx = np.asarray(idx, dtype=np.int32)
+    """Wake bodies (and every member of a sleeping island among them) between steps; ``idx`` an
+    array of slots, or a short list (a destroy's few: element reads and writes, no arrays)."""
+    small = len(idx) <= SMALL_WAKE
+    idx = [int(i) for i in idx] if small else np.asarray(idx, dtype=np.int32)
     if not len(idx):
         return
     st = world.bodies_storage
     state, label, inv_mass = (_host(st, f) for f in ("activation_state", "island", "inv_mass"))
     # static bodies are ISLAND_SLEEPING for good (Bullet's activate() leaves static objects
     # alone) and in no island: only dynamic bodies wake, and only dynamic islands are looked up
-    if len(idx) <= SMALL_WAKE:  # a destroy's few bodies: element reads, not array operations
+    if small:
         alive = st.alive
-        dynamic = np.array([i for i in idx.tolist() if alive[i] and inv_mass[i] > 0], np.int32)
-        states = [int(state[i]) for i in dynamic.tolist()]
-        sleeping = [i for i, s in zip(dynamic.tolist(), states) if s == _SLEEPING]
-        woken = np.array([i for i, s in zip(dynamic.tolist(), states) if s in (_SLEEPING, _WANTS)],
-                         np.int32)
+        dynamic = [i for i in idx if alive[i] and inv_mass[i] > 0]
+        states = [int(state[i]) for i in dynamic]
+        sleeping = [i for i, s in zip(dynamic, states) if s == _SLEEPING]
+        woken = [i for i, s in zip(dynamic, states) if s in (_SLEEPING, _WANTS)]
     else:
         dynamic = idx[st.alive[idx] & (inv_mass[idx] > 0)]
         sleeping = dynamic[state[dynamic] == _SLEEPING]
@@ -266,13 +267,14 @@ def wake(world, idx):
     if len(sleeping):  # their islands' members too: the one pass over every body
         dyn = st.alive[: len(state)] & (inv_mass > 0)
         woken = np.union1d(np.flatnonzero(dyn & (state == _SLEEPING) & is_in(label, label[sleeping])),
-                           woken)
+                           woken).astype(np.int32)
     if len(woken):
         st.write_constant("activation_state", woken, _ACTIVE)
         st.write_constant("awake", woken, 1)
     world.pipeline.mark_maybe_awake()
     if len(woken):
-        dynamic = np.union1d(woken, dynamic).astype(np.int32)
+        dynamic = sorted(set(woken) | set(dynamic)) if type(woken) is list else \
+            np.union1d(woken, dynamic).astype(np.int32)
     if len(dynamic):
         st.write_constant("sleep_timer", dynamic, 0.0)
 
@@ -288,7 +290,7 @@ def relabel_islands_without(st, idx):
     with one of their slots takes its lowest remaining member as label, so that a label
     always names a sleeping member (the device's wake pass relies on it)."""
     state = _host(st, "activation_state")
-    if not np.any(state[idx] == _SLEEPING):
+    if len(idx) == 1 and state[int(idx[0])] != _SLEEPING or not np.any(state[idx] == _SLEEPING):
         return  # a label names a sleeping member: bodies none of which sleeps label no island
     label = _host(st, "island")
     mates = is_in(label, idx)  # first the one test that rules most bodies out

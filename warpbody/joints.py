@@ -952,6 +952,7 @@ class JointStorage:
         self._color = np.zeros(0, np.int64)
         self._dynamic = np.zeros((0, 2), bool)
         self._body_colors = {}
+        self._joints_of = {}  # body slot → how many constraints name it (attached_to's index)
         self._grow(capacity)
 
     @classmethod
@@ -978,6 +979,7 @@ class JointStorage:
             grew = True
         c._slot = self.count
         self.constraints.append(c)
+        self._count_bodies(c, 1)
         self.count += 1
         self._dirty.add(c._slot)
         self._reset.add(c._slot)
@@ -1007,6 +1009,7 @@ class JointStorage:
                         self.arrays[name].assign(h)
             self._dirty.add(s)
         self.constraints.pop()
+        self._count_bodies(c, -1)
         self.count -= 1
         self._dirty.discard(last)
         self._reset.discard(last)
@@ -1081,6 +1084,28 @@ class JointStorage:
     def ignored_pairs(self):
         """The slot pairs set to ignore each other, sorted."""
         return sorted(self._ignored)
+
+    def _count_bodies(self, c, k):
+        for body in (c.body_a, c.body_b):
+            if body is not None:
+                left = self._joints_of.get(body.index, 0) + k
+                if left:
+                    self._joints_of[body.index] = left
+                else:
+                    del self._joints_of[body.index]
+
+    def attached_to(self, slots):
+        """The constraints naming any body of ``slots`` (a destroy's: looked up, not a walk over
+        every joint, unless one of them has joints)."""
+        if not any(i in self._joints_of for i in slots):
+            return []
+        gone = set(slots)
+        return [c for c in self.constraints
+                if c.body_a.index in gone or (c.body_b is not None and c.body_b.index in gone)]
+
+    def ignores_any(self, slots):
+        """Whether a pair set to ignore each other (set_ignored) names a body of ``slots``."""
+        return bool(self._ignored) and any(a in slots or b in slots for a, b in self._ignored)
 
     def forget_ignored(self, slots):
         """Destroyed bodies' ignored pairs go (their slots will serve new bodies); True when the
@@ -1218,12 +1243,13 @@ class JointStorage:
         for c in self.constraints:
             if id(c) not in kept:
                 c._world, c._slot = None, -1
-        self.constraints = []
+        self.constraints, self._joints_of = [], {}
         for slot, rec in enumerate(host["constraints"]):
             c = rec["object"]
             _put_back(c, rec)
             c._world, c._slot = world, slot
             self.constraints.append(c)
+            self._count_bodies(c, 1)
         self.count = int(host["count"])
         cap = int(host["capacity"])
         changed = cap != self.capacity

@@ -142,7 +142,7 @@ class RayCastAllResult:
 
 @dataclass
 class _Query:
-    origins: np.ndarray
+    origins: np.ndarray  # (n, 3) float32; parse_segment's one ray: [[x, y, z]], a list of floats
     ends: np.ndarray
     group: int
     mask: int
@@ -349,14 +349,13 @@ class RayCaster:
         """``parse`` for one segment whose ends ``_segment`` validated (lists of three floats): its
         checks on plain numbers (a ray test's array checks were ~40 of its ~170 µs)."""
         (ax, ay, az), (bx, by, bz) = a, b
-        a, b = np.array([a], np.float32), np.array([b], np.float32)
-        if max(abs(bx - ax), abs(by - ay), abs(bz - az)) > MAX_RAY_LENGTH / 1.8:
-            _check_lengths(a, b, ("ray_from", "ray_to"))  # may be too long: the exact test
+        if max(abs(bx - ax), abs(by - ay), abs(bz - az)) > MAX_RAY_LENGTH / 1.8:  # may be too long: the exact test
+            _check_lengths(np.array([a], np.float32), np.array([b], np.float32), ("ray_from", "ray_to"))
         if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
             idx = _NO_SLOTS
         else:
             idx = np.asarray(resolve(world, exclude, "exclude")[0], np.int32)
-        return _Query(a, b,
+        return _Query([a], [b],  # one ray's ends as lists (the one-ray launch writes them into its kept buffers)
                       filter_bits(collision_group, "collision_group"), filter_bits(collision_mask, "collision_mask"),
                       int(_v.flag(exclude_static, "exclude_static")), idx)
 
@@ -504,8 +503,8 @@ class RayCaster:
             self._ray_views[0][0] = q.origins[0]
             self._ray_views[1][0] = q.ends[0]
         else:
-            ray_from.assign(q.origins.astype(np.float32))
-            ray_to.assign(q.ends.astype(np.float32))
+            ray_from.assign(np.asarray(q.origins, np.float32))
+            ray_to.assign(np.asarray(q.ends, np.float32))
         if isinstance(entry[1], wp.Graph):
             wp.capture_launch(entry[1])
         else:

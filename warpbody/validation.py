@@ -94,6 +94,8 @@ def check_magnitude(a, name, limit, unit="", value_text=None):
 
 def check_range(a, name, lo, hi, what=None):
     """Raise unless every entry of ``a`` lies in [lo, hi] (``what`` describes the range)."""
+    if type(a) is list and len(a) <= 4 and all(lo <= x <= hi for x in a):
+        return  # a vector's few plain floats (vec3_floats'): Python comparisons
     if isinstance(a, np.ndarray) and a.size <= 4 and all(lo <= x <= hi for x in a.ravel().tolist()):
         return  # a vector's few entries: Python comparisons, ~5× cheaper than the array ones
     a = np.asarray(a)
@@ -113,12 +115,31 @@ def read_only(a):
     return a
 
 
-def vec3_floats(value, name="vector"):
-    """``vec3(value, name)`` as a list of three Python floats (a tuple of plain numbers, the common
-    case, never goes through numpy)."""
-    if type(value) in (tuple, list) and len(value) == 3 and _plain(value, None):
+def vec3_floats(value, name="vector", limit=None, unit=""):
+    """``vec3(value, name, limit, unit)`` as a list of three Python floats (a tuple, list or float
+    array of plain numbers never builds an array: the single-body calls pass their vectors on)."""
+    t = type(value)
+    if (t is tuple or t is list) and len(value) == 3 and _plain(value, limit):
         return [float(x) for x in value]
-    return vec3(value, name).tolist()
+    if t is np.ndarray and value.shape == (3,) and value.dtype.kind == "f":
+        v = value.tolist()
+        if _plain(v, limit):
+            return v
+    return vec3(value, name, limit, unit).tolist()
+
+
+def quat_floats(value, name="rotation"):
+    """``quat(value, name)`` as a list of four Python floats (the same values, bit for bit)."""
+    t = type(value)
+    if t is np.ndarray and value.shape == (4,) and value.dtype.kind == "f":
+        value = value.tolist()
+        t = list
+    if (t is tuple or t is list) and len(value) == 4 and _plain(value, None):
+        v = [float(x) for x in value]
+        n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3])
+        if abs(n - 1.0) <= QUAT_NORMALIZE_TOLERANCE:
+            return [x / n for x in v]
+    return quat(value, name).tolist()
 
 
 def vec3(value, name="vector", limit=None, unit=""):

@@ -17,6 +17,7 @@ debug drawing          warpbody/debug_draw.py (``world.viz``), images warpbody/r
 
 import math
 
+import numpy as np
 import warp as wp
 
 from . import bodies as _bodies
@@ -24,7 +25,8 @@ from . import debug_draw, integrate, island, log, raycast, substeps as _substeps
 from . import snapshot as _snapshot
 from . import joints as _joints
 from . import validation as _v
-from .bodies import ALL_FILTER, DEFAULT_COLOR, DEFAULT_FILTER, DEFAULT_FRICTION, DEFAULT_RESTITUTION, BodyStorage
+from .bodies import (ALL_FILTER, DEFAULT_COLOR, DEFAULT_FILTER, DEFAULT_FRICTION, DEFAULT_RESTITUTION, IDENTITY_ROTATION,
+                     ZERO3, BodyStorage)
 from .broadphase import Broadphase
 from .constraint_graph import ConstraintGraph
 from .contacts import ContactBuffers, contacts_view
@@ -34,7 +36,6 @@ from .handles import BodyArray, check, resolve, resolve_call
 from .island import Islands
 from .joints import JointStorage
 from .pipeline import StepPipeline, graphs_supported
-from .shapes import check_shape
 
 # Tolerance on the accumulator so that e.g. three steps of 1/180 s make one step of 1/60 s.
 _ACCUMULATOR_EPS = 1.0e-9
@@ -64,7 +65,7 @@ class World:
         substeps = _substeps.setting(solver_substeps)
         sleeping = _v.flag(sleeping, "sleeping")
         use_graph = graphs_supported(self.device) if use_graph is None else _v.flag(use_graph, "use_graph")
-        self.bodies_storage = BodyStorage(self.device, initial_capacity)
+        self.bodies_storage = BodyStorage(self.device, initial_capacity, use_graph)
         cap = self.bodies_storage.capacity
         self.broadphase = Broadphase(self.device, cap)
         self.contacts_buffers = ContactBuffers(self.device, 4 * cap, cap)
@@ -205,23 +206,16 @@ class World:
 
     # ------------------------------------------------------------------------------------------
     # creation and destruction (warpbody/bodies.py)
-    def create_body(self, shape, mass=1.0, color=DEFAULT_COLOR, position=(0.0, 0.0, 0.0),
-                    rotation=(0.0, 0.0, 0.0, 1.0), friction=DEFAULT_FRICTION,
-                    restitution=DEFAULT_RESTITUTION, linear_velocity=(0.0, 0.0, 0.0),
-                    angular_velocity=(0.0, 0.0, 0.0), collision_group=None, collision_mask=None, inertia=None):
+    def create_body(self, shape, mass=1.0, color=DEFAULT_COLOR, position=ZERO3, rotation=IDENTITY_ROTATION,
+                    friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION, linear_velocity=ZERO3,
+                    angular_velocity=ZERO3, collision_group=None, collision_mask=None, inertia=None):
         """Create one body; ``mass == 0`` makes it static. Returns its handle.
 
         ``collision_group``/``collision_mask``: Bullet's filter bits (None: dynamic bodies
         DEFAULT_FILTER / ALL_FILTER, static ones STATIC_FILTER / ALL_FILTER ^ STATIC_FILTER).
         ``inertia`` [kg m²]: a dynamic body's principal moments (Bullet's localInertia; None: the shape's solid's)."""
-        check_shape(shape)
-        color = _v.vec3(color, "color")
-        _v.check_range(color, "color", 0.0, 1.0, "RGB in [0, 1]")
-        return _bodies.create_one(
-            self, shape, _v.scalar(mass, "mass"), _v.vec3(position, "position", _v.MAX_LENGTH, " m"),
-            _v.quat(rotation), color, _v.scalar(friction, "friction"), _v.scalar(restitution, "restitution"),
-            _v.vec3(linear_velocity, "linear_velocity", _v.MAX_SPEED, " m/s"),
-            _v.vec3(angular_velocity, "angular_velocity", _v.MAX_SPEED, " rad/s"), collision_group, collision_mask, inertia)
+        return _bodies.create_one(self, shape, mass, color, position, rotation, friction, restitution, linear_velocity,
+                                  angular_velocity, collision_group, collision_mask, inertia)
 
     def create_bodies(self, shapes, masses, positions, rotations=None, colors=None,
                       friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION,
@@ -241,7 +235,7 @@ class World:
     def destroy_body(self, body):
         """Destroy one body (its handle, and every copy of it, becomes invalid)."""
         check(self, body)
-        self.destroy_bodies(body)
+        _bodies.destroy_bodies(self, np.array([body.index], np.int32))
 
     def destroy_bodies(self, bodies):
         """Destroy many bodies in one call: what touched them wakes, their constraints go."""
