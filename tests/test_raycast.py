@@ -847,3 +847,39 @@ def test_the_first_rays_after_a_step_skip_the_structures_and_hit_the_same(rng):
         again = world.ray_cast_batch(a[:1], b[:1])
         assert over.has_hit == again.hit[0] and (not over.has_hit or over.fraction == again.fraction[0])
     assert compared == 12 * BRUTE_RAYS and hits > compared // 3
+
+
+def test_a_repeated_ray_test_replays_its_launch_and_sees_every_change(rng):
+    """ray_test with plain filters and no exclusions replays the last ray's launch while no body
+    moved, came or went (RayCaster.repeat_one): along a random run of teleports, creations,
+    destructions, filter changes on bodies and in the call, and steps, every ray test gives the hit
+    a batch through the grid gives, bit for bit, and most of them took the replay."""
+    world = wb.World()
+    wb.scenes.ground(world)
+    boxes = list(world.create_bodies(wb.Box((0.5, 0.5, 0.5)), 1.0, rng.uniform([-4, 0.5, -4], [4, 6, 4], (30, 3))))
+    a = np.c_[rng.uniform(-4, 4, 200), np.full(200, 20.0), rng.uniform(-4, 4, 200)]
+    b = a + np.c_[rng.normal(size=200), np.full(200, -40.0), rng.normal(size=200)]
+    repeats, compared = world.ray_caster.repeats, 0
+    for k in range(200):
+        op = k % 7
+        if op == 1:
+            boxes[int(rng.integers(len(boxes)))].position = rng.uniform([-4, 0.5, -4], [4, 6, 4])
+        elif op == 2:
+            boxes.append(world.create_body(wb.Box((0.4, 0.4, 0.4)), position=rng.uniform([-4, 0.5, -4], [4, 6, 4])))
+        elif op == 3 and len(boxes) > 10:
+            world.destroy_body(boxes.pop(int(rng.integers(len(boxes)))))
+        elif op == 4:
+            boxes[int(rng.integers(len(boxes)))].collision_group = int(rng.choice([1, 4]))
+        elif op == 5:
+            world.step(1 / 60)
+        kw = dict(collision_mask=int(rng.choice([-1, -1, 1 | 2, 4 | 2])))
+        for i in rng.choice(200, 3, replace=False):
+            r = world.ray_test(a[i], b[i], **kw)
+            batch = world.ray_cast_batch(a[i:i + 1], b[i:i + 1], **kw)
+            assert r.has_hit == batch.hit[0]
+            if r.has_hit:
+                compared += 1
+                assert r.body.index == batch.body[0] and r.fraction == batch.fraction[0]
+                np.testing.assert_array_equal(r.point, batch.point[0])
+                np.testing.assert_array_equal(r.normal, batch.normal[0])
+    assert compared > 400 and world.ray_caster.repeats - repeats > 150  # (after a change the first rays are brute ones)

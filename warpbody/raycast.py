@@ -174,13 +174,17 @@ class RayCaster:
         self._ray_io = None  # one ray's buffers (_one_ray)
         self._ray_graphs = {}  # its launches: configuration → (the buffers they hold, graph or command)
         self._last_ray = None  # (kernel, inputs, entry) of the last one-ray launch
+        self._steady_entry = None  # that entry, when it was a grid or tree query (not a first ray's brute one)
+        self._memo = None  # (ray_test's key, entry): repeat_one replays it while the key holds
         self.grid_builds = 0  # grids built so far (the one-ray launch re-records after a new one)
         self.brute_rays = 0  # rays cast so far without the structures (ray_cast_brute)
+        self.repeats = 0  # ray tests answered by repeat_one
 
     # structures ------------------------------------------------------------------------------
     def invalidate(self):
         """Rebuild every query structure at the next query (e.g. after a tuning constant changed)."""
         self._leaves_at = self._closest_at = self._all_at = self._slots_at = None
+        self._memo = None
 
     def _update_slots(self, world):
         """The leaf slots (the live bodies but planes) and the excluded flags, brought up to date
@@ -348,9 +352,6 @@ class RayCaster:
     def parse_segment(self, world, a, b, collision_group, collision_mask, exclude_static, exclude):
         """``parse`` for one segment whose ends ``_segment`` validated (lists of three floats): its
         checks on plain numbers (a ray test's array checks were ~40 of its ~170 µs)."""
-        (ax, ay, az), (bx, by, bz) = a, b
-        if max(abs(bx - ax), abs(by - ay), abs(bz - az)) > MAX_RAY_LENGTH / 1.8:  # may be too long: the exact test
-            _check_lengths(np.array([a], np.float32), np.array([b], np.float32), ("ray_from", "ray_to"))
         if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
             idx = _NO_SLOTS
         else:
@@ -396,6 +397,39 @@ class RayCaster:
             b, frac, point, normal = (a.numpy() for a in hit)
         return int(b[0]), float(frac[0]), point[0].astype(np.float64), normal[0].astype(np.float64)
 
+    @staticmethod
+    def memo_key(world, collision_group, collision_mask, exclude_static, exclude):
+        """ray_test's arguments and the world's versions as a key for ``repeat_one``, or None: only
+        plain ints, a bool and no exclusions (a key equal to a validated call's is then as valid)."""
+        if type(collision_group) is not int or type(collision_mask) is not int or \
+                type(exclude_static) is not bool or type(exclude) is not tuple or exclude or not world.device.is_cpu:
+            return None
+        st = world.bodies_storage
+        return collision_group, collision_mask, exclude_static, st.pose_version, st.topology_version, st.capacity
+
+    def remember(self, key):
+        """After ``cast_one``: its launch serves later rays with this key (a grid or tree query)."""
+        self._memo = None if key is None or self._steady_entry is None else (key, self._steady_entry)
+
+    def repeat_one(self, a, b, key):
+        """``cast_one`` of the ray a → b (lists of floats) by replaying the remembered launch, when
+        ``key`` is the one it was remembered with: the same filters, and no body moved, came or went
+        since (no structure or buffer it holds can have changed). None otherwise."""
+        memo = self._memo
+        if key is None or memo is None or memo[0] != key:
+            return None
+        views = self._ray_views
+        views[0][0] = a
+        views[1][0] = b
+        run = memo[1][1]
+        self.repeats += 1
+        if isinstance(run, wp.Graph):
+            wp.capture_launch(run)
+        else:
+            run.launch()
+        body, frac, point, normal = views[2:]
+        return int(body[0]), float(frac[0]), point[0].astype(np.float64), normal[0].astype(np.float64)
+
     def _closest(self, world, q):
         """Launch the closest-hit query of ``q``'s rays (at least one); returns the output
         buffers (body, fraction, point, normal): for one ray on the CPU, the kept ones."""
@@ -428,6 +462,7 @@ class RayCaster:
             hit = self._one_ray(world, q, k.ray_cast_closest,
                                 [threads, big[0], big[1], big[2], ray_from, ray_to, q.group, q.mask,
                                  q.exclude_static, bp.plane_count, bp.plane_slots] + grid + self._body_inputs(world))
+            self._steady_entry = self._last_ray[2]
         else:
             hit = [wp.empty(n, dtype=int, device=d), wp.empty(n, dtype=float, device=d),
                    wp.empty(n, dtype=wp.vec3, device=d), wp.empty(n, dtype=wp.vec3, device=d)]
@@ -453,6 +488,7 @@ class RayCaster:
         tail = [q.group, q.mask, q.exclude_static, bp.plane_count, bp.plane_slots] + self._body_inputs(world)
         if n == 1:
             ray_from, ray_to = self._ray_buffers()
+            self._steady_entry = None
             hit = self._one_ray(world, q, k.ray_cast_brute,
                                 [threads, self.tree_count, self.tree_slots, ray_from, ray_to] + tail)
         else:
@@ -570,6 +606,8 @@ def _segment(ray_from, ray_to):
     # ends apart by more than a float32 rounding in some component differ once stored; only the
     # others need the float32 comparison
     (ax, ay, az), (bx, by, bz) = a, b
+    if max(abs(bx - ax), abs(by - ay), abs(bz - az)) > MAX_RAY_LENGTH / 1.8:  # may be too long: the exact test
+        _check_lengths(np.array([a], np.float32), np.array([b], np.float32), ("ray_from", "ray_to"))
     apart = (abs(ax - bx) > 1e-6 * max(abs(ax), abs(bx)) or abs(ay - by) > 1e-6 * max(abs(ay), abs(by))
              or abs(az - bz) > 1e-6 * max(abs(az), abs(bz)))
     if not apart and np.all(np.array(a, np.float32) == np.array(b, np.float32)):
@@ -580,8 +618,14 @@ def _segment(ray_from, ray_to):
 def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
              exclude_static=False, exclude=()):
     a, b = _segment(ray_from, ray_to)
-    q = world.ray_caster.parse_segment(world, a, b, collision_group, collision_mask, exclude_static, exclude)
-    slot, fraction, point, normal = world.ray_caster.cast_one(world, q)
+    caster = world.ray_caster
+    key = caster.memo_key(world, collision_group, collision_mask, exclude_static, exclude)
+    hit = caster.repeat_one(a, b, key)  # the last ray's launch again, when nothing changed
+    if hit is None:
+        q = caster.parse_segment(world, a, b, collision_group, collision_mask, exclude_static, exclude)
+        hit = caster.cast_one(world, q)
+        caster.remember(key)
+    slot, fraction, point, normal = hit
     if slot < 0:
         return RayHit(False, None, None, None, 1.0)
     point.flags.writeable = normal.flags.writeable = False  # (_v.read_only, inline)
