@@ -16,6 +16,7 @@ import warp as wp
 from .common import block_begin, block_end, cap_speed, rotate_by
 from .constraint_graph import BATCH_LANES as LANES
 from .constraint_graph import OVERFLOW_COLOR
+from .hulls import child_surface
 
 # The solver is the hot loop: O3 and no adjoints (nothing differentiates through it).
 wp.set_module_options({"optimization_level": 3, "enable_backward": False})
@@ -120,6 +121,7 @@ def prepare_contacts(
     contact_hertz_cap: float,
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
+    pair_children: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
     manifold_normal: wp.array(dtype=wp.vec3),
     contact_point_a: wp.array(dtype=wp.vec3),
@@ -140,6 +142,10 @@ def prepare_contacts(
     body_friction: wp.array(dtype=float),
     body_restitution: wp.array(dtype=float),
     body_awake: wp.array(dtype=int),
+    body_shape_type: wp.array(dtype=int),
+    body_shape_params: wp.array(dtype=wp.vec4),
+    compound_span: wp.array(dtype=wp.vec2i),
+    child_material: wp.array(dtype=wp.vec2),
     # out:
     constraint_active: wp.array(dtype=int),
     manifold_inv_mass: wp.array(dtype=wp.vec2),
@@ -174,8 +180,14 @@ def prepare_contacts(
         t1 = tangent_basis(n)
         t2 = wp.cross(n, t1)
         manifold_tangent[p] = t1
-        manifold_friction[p] = wp.sqrt(body_friction[a] * body_friction[b])
-        manifold_restitution[p] = wp.max(body_restitution[a], body_restitution[b])
+        # the touching children's surfaces: a compound child's own material, else its body's
+        ch = pair_children[p]
+        fa, ea = child_surface(compound_span, child_material, body_shape_type[a], body_shape_params[a], ch[0],
+                               body_friction[a], body_restitution[a])
+        fb, eb = child_surface(compound_span, child_material, body_shape_type[b], body_shape_params[b], ch[1],
+                               body_friction[b], body_restitution[b])
+        manifold_friction[p] = wp.sqrt(fa * fb)
+        manifold_restitution[p] = wp.max(ea, eb)
         h = dt[0] / float(substeps)
         # contact hertz is capped by the substep rate; static contacts are stiffer (Box2D v3)
         hertz = wp.min(contact_hertz, contact_hertz_cap / h)

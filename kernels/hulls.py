@@ -75,6 +75,18 @@ def body_child(h: HullArrays, shape_type: int, params: wp.vec4, child: int):
 
 
 @wp.func
+def child_surface(compound_span: wp.array(dtype=wp.vec2i), child_material: wp.array(dtype=wp.vec2), shape_type: int,
+                  params: wp.vec4, child: int, friction: float, restitution: float):
+    """(friction, restitution) of a body's child: a compound child's own material where it has one
+    (warpbody/hulls.py's child_material: friction >= 0), else the body's."""
+    if shape_type == SHAPE_COMPOUND:
+        m = child_material[compound_span[int(params[3])][0] + child]
+        if m[0] >= 0.0:
+            return m[0], m[1]
+    return friction, restitution
+
+
+@wp.func
 def hull_support_index(h: HullArrays, hull: int, dl: wp.vec3):
     """Row of the vertex extreme along the local direction dl (the first of equals)."""
     s = h.span[hull]

@@ -580,3 +580,130 @@ def test_a_static_compound_of_twelve_children_goes_through_usd_in_order(tmp_path
                                [s.half_extents for s, _, _ in c.local_children], rtol=1e-6)
     np.testing.assert_allclose([p for _, p, _ in got.shape.local_children], [p for _, p, _ in c.local_children],
                                atol=1e-6)
+
+
+# -- per-child materials ----------------------------------------------------------------------------
+SLOPE = math.radians(10.0)
+
+
+def _sled_on_a_slope(materials, body_friction, ground_friction=0.1):
+    """A compound sled (two 0.5 m runners 0.6 m apart) resting on a 10° static slope; returns the
+    distance it moves down the slope between t = 0.5 s and 1.5 s (sleeping off)."""
+    world = wb.World(sleeping=False)
+    turn = (0.0, 0.0, math.sin(SLOPE / 2), math.cos(SLOPE / 2))  # about z: downhill is -x
+    world.create_body(wb.Box((20.0, 0.5, 5.0)), mass=0.0, rotation=turn, friction=ground_friction)
+    runners = [(wb.Box((0.25, 0.25, 0.5)), wb.Transform((x, 0.0, 0.0)), m) for x, m in zip((-0.3, 0.3), materials)]
+    normal = np.array([-math.sin(SLOPE), math.cos(SLOPE), 0.0])
+    sled = world.create_body(wb.Compound(runners), mass=2.0, position=tuple(normal * 0.751), rotation=turn,
+                             friction=body_friction)
+    for _ in range(30):
+        world.step(DT)
+    start = sled.position.copy()
+    for _ in range(60):
+        world.step(DT)
+    return float(np.linalg.norm(sled.position - start))
+
+
+def test_a_compound_childs_own_friction_decides_its_slide():
+    """Runners of μ 0.1 on a μ 0.1 slope slide at a = g(sin θ − μ cos θ) (pair μ sqrt(0.1·0.1)) within
+    5 %, though the body's own friction (0.9) would hold it; runners of μ 0.9 hold a body of μ 0.1,
+    and a sled without materials takes its body's either way."""
+    a = 9.81 * (math.sin(SLOPE) - 0.1 * math.cos(SLOPE))
+    want = 0.5 * a * (1.5**2 - 0.5**2)
+    icy = wb.Material(0.1)
+    assert _sled_on_a_slope((icy, icy), body_friction=0.9) == pytest.approx(want, rel=0.05)
+    assert _sled_on_a_slope((None, None), body_friction=0.1) == pytest.approx(want, rel=0.05)
+    grippy = wb.Material(0.9)
+    assert _sled_on_a_slope((grippy, grippy), body_friction=0.1) < 1e-4
+    assert _sled_on_a_slope((None, None), body_friction=0.9) < 1e-4
+    # one runner icy, one grippy (pair μ sqrt(0.9·0.1) = 0.3 > tan 10°): the grippy one holds while the
+    # icy one creeps round it, far less far than two icy runners go
+    assert 1e-3 < _sled_on_a_slope((icy, grippy), body_friction=0.1) < 0.2 * want
+
+
+def test_a_compound_childs_own_restitution_bounces_it():
+    """A one-child compound ball with Material(restitution=0.8) on a body of restitution 0 bounces
+    as a plain ball of restitution 0.8 does (pairs take max(a, b)); without the material it does not."""
+    def apex(shape, restitution):
+        world = wb.World()
+        wb.scenes.ground(world)
+        ball = world.create_body(shape, mass=1.0, position=(0.0, 2.0, 0.0), restitution=restitution)
+        top, landed, prev = 0.0, False, 0.0
+        for _ in range(150):
+            world.step(DT)
+            v = ball.linear_velocity[1]
+            landed = landed or ball.position[1] < 0.6
+            if landed and v < 0 < prev:
+                top = max(top, ball.position[1])
+            prev = v
+        return top
+
+    sphere = wb.Sphere(0.5)
+    plain = apex(sphere, 0.8)
+    assert plain > 1.3  # (1.5 m of fall: e² · 1.5 + 0.5 ≈ 1.46)
+    bouncy = wb.Compound([(sphere, wb.Transform(), wb.Material(0.6, 0.8))])
+    assert apex(bouncy, 0.0) == pytest.approx(plain, abs=0.02)
+    assert apex(wb.Compound([(sphere, wb.Transform())]), 0.0) < 0.6
+
+
+def test_materials_survive_nesting_snapshots_and_usd(tmp_path):
+    """A nested compound keeps its children's materials (the outer item's fills the ones without);
+    a snapshot file and a UsdRecorder file bring them back, and the loaded sled slides as the first."""
+    icy, grippy = wb.Material(0.1, 0.25), wb.Material(0.9)
+    inner = wb.Compound([(wb.Box((0.1, 0.1, 0.1)), wb.Transform(), icy), (wb.Sphere(0.1), wb.Transform((0.3, 0, 0)))])
+    outer = wb.Compound([(inner, wb.Transform((0.0, 0.5, 0.0)), grippy), (wb.Box((0.2, 0.1, 0.2)), wb.Transform())])
+    assert outer.materials == (icy, grippy, None)
+    world = wb.World()
+    wb.scenes.ground(world)
+    b = world.create_body(outer, mass=1.0, position=(0.0, 1.0, 0.0))
+    world.save(tmp_path / "m.npz")
+    again = wb.load_world(tmp_path / "m.npz")
+    assert again.handle(b.index).shape.materials == (icy, grippy, None)
+    rec = wb.UsdRecorder(world, str(tmp_path / "m.usda"))
+    rec.record()
+    rec.save()
+    loaded, handles = wb.load_usd(str(tmp_path / "m.usda"))
+    got = handles[rec.body_path(b)].shape.materials
+    # the colliders' materials differ, so each child has its own; the one without had the body's (0.6, 0)
+    np.testing.assert_allclose([(m.friction, m.restitution) for m in got], [(0.1, 0.25), (0.9, 0.0), (0.6, 0.0)],
+                               rtol=1e-6)
+
+
+def test_a_hand_authored_body_of_two_differently_bound_colliders_keeps_both(tmp_path):
+    """UsdPhysics: one rigid body, a collider bound to an icy material and one to a rubber one: each
+    child keeps its collider's friction and restitution (it was one material, the first's, with a
+    warning); a body whose colliders share a material has no per-child ones."""
+    stage = Usd.Stage.CreateNew(str(tmp_path / "mat.usda"))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdPhysics.Scene.Define(stage, "/scene")
+    from pxr import UsdShade
+
+    mats = {}
+    for name, (f, e) in (("ice", (0.05, 0.1)), ("rubber", (0.95, 0.7))):
+        m = UsdShade.Material.Define(stage, f"/mats/{name}")
+        api = UsdPhysics.MaterialAPI.Apply(m.GetPrim())
+        api.CreateDynamicFrictionAttr(f)
+        api.CreateStaticFrictionAttr(f)
+        api.CreateRestitutionAttr(e)
+        mats[name] = m
+    for body_name, binds in (("mixed", ("ice", "rubber")), ("same", ("ice", "ice"))):
+        body = UsdGeom.Xform.Define(stage, f"/{body_name}")
+        body.AddTranslateOp().Set(Gf.Vec3d(0.0 if body_name == "mixed" else 3.0, 1.0, 0.0))
+        UsdPhysics.RigidBodyAPI.Apply(body.GetPrim())
+        for k, bind in enumerate(binds):
+            cube = UsdGeom.Cube.Define(stage, f"/{body_name}/c{k}")
+            cube.CreateSizeAttr(0.2)
+            cube.AddTranslateOp().Set(Gf.Vec3d(-0.2 + 0.4 * k, 0, 0))
+            UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+            UsdShade.MaterialBindingAPI.Apply(cube.GetPrim()).Bind(mats[bind], UsdShade.Tokens.weakerThanDescendants,
+                                                                   "physics")
+    stage.Save()
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", wb.WarpbodyWarning)
+        world, handles = wb.load_usd(str(tmp_path / "mat.usda"))
+    mixed = handles["/mixed"].shape.materials
+    np.testing.assert_allclose([(m.friction, m.restitution) for m in mixed], [(0.05, 0.1), (0.95, 0.7)], rtol=1e-6)
+    assert handles["/same"].shape.materials == (None, None)
+    assert handles["/same"].friction == pytest.approx(0.05)

@@ -672,6 +672,11 @@ T("Compound()", lambda x, children, center_of_mass, principal_axes: wb.Compound(
                      ("a triple", [(BOX, wb.Transform(), 1.0)])], ("Compound",)),
   center_of_mass=(None, vec3(("2e18", (0.0, 2e18, 0.0)), none_ok=True), ("center_of_mass",)),
   principal_axes=(None, quat(none_ok=True), ("principal_axes",)))
+T("Compound() with materials", lambda x, material: wb.Compound([(BOX, wb.Transform(), material)]),
+  material=(wb.Material(0.1, 0.5), [("a float", 0.5), ("a pair", (0.1, 0.5)), ("a str", "ice"), ("a Box", BOX)],
+            ("Compound",)))
+T("Material()", lambda x, friction, restitution: wb.Material(friction, restitution),
+  friction=(0.5, scalar(NEG, ("2e18", 2e18)), ("friction",)), restitution=(0.0, scalar(NEG, ("1.5", 1.5)), ("restitution",)))
 _TET_V = [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)]
 _TET_T = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
 _DECOMPOSE = dict(threshold=(0.05, scalar(("0", 0.0), ("2", 2.0), NEG), ("threshold",)),
@@ -878,14 +883,15 @@ _attributes("fields of a result record (plain data the engine filled)",
             *[f"scenes.Scene.{n}" for n in ("dynamic", "extra", "name", "static")])
 _attributes("frozen dataclass field: assigning raises FrozenInstanceError (an AttributeError)", "Box.half_extents",
             "Sphere.radius", "Capsule.radius", "Capsule.half_height", "Cylinder.radius", "Cylinder.half_height",
-            "Cone.radius", "Cone.half_height", "Plane.normal", "Plane.offset")
+            "Cone.radius", "Cone.half_height", "Plane.normal", "Plane.offset", "Material.friction",
+            "Material.restitution")
 _attributes("a hull's computed geometry: assigning raises AttributeError (ConvexHull is immutable), the arrays are "
             "read-only", *[f"ConvexHull.{n}" for n in ("points", "vertices", "faces", "edges", "center", "rotation",
                                                        "half_extents", "center_of_mass", "centroid")])
 _attributes("a compound's computed frame and children: assigning raises AttributeError (Compound is immutable), "
             "the arrays are read-only", *[f"Compound.{n}" for n in ("children", "local_children", "center", "rotation",
                                                                     "half_extents", "center_of_mass",
-                                                                    "principal_axes")])
+                                                                    "principal_axes", "materials")])
 _attributes("a mesh's computed frame and triangles: assigning raises AttributeError (TriangleMesh is immutable), the "
             "arrays are read-only", *[f"TriangleMesh.{n}" for n in ("points", "vertices", "triangles", "center",
                                                                     "rotation", "half_extents")])
@@ -1126,7 +1132,7 @@ def _samples(x):
             w.ray_test((0, 5, 0), (0, -5, 0)), w.ray_cast_batch(np.zeros((1, 3)), np.ones((1, 3))),
             w.ray_cast_batch_all(np.zeros((1, 3)), np.ones((1, 3))), *x.shapes.values(),
             wb.collide(BOX, (0, 0, 0), (0, 0, 0, 1), wb.Plane(), (0, 0, 0), (0, 0, 0, 1)),
-            wb.Recorder(w, x.cam, os.path.join(x.tmp, "sample.gif")), x.usd, x.scene]
+            wb.Recorder(w, x.cam, os.path.join(x.tmp, "sample.gif")), x.usd, x.scene, wb.Material(0.5)]
 
 
 def instance_attributes(x):

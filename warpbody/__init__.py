@@ -88,7 +88,7 @@ from .picking import Picker  # noqa: E402
 from .narrowphase import ContactManifold, collide  # noqa: E402
 from .render import Recorder, render, save_png  # noqa: E402
 from .raycast import RayCastAllResult, RayCastResult, RayHit  # noqa: E402
-from .shapes import Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Plane, Shape, Sphere, TriangleMesh  # noqa: E402
+from .shapes import Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Material, Plane, Shape, Sphere, TriangleMesh  # noqa: E402
 from .snapshot import Snapshot, load_world  # noqa: E402
 from .usd import UsdRecorder, load_usd, validate_usd  # noqa: E402
 from .contacts import Contacts  # noqa: E402
@@ -96,7 +96,7 @@ from .world import World  # noqa: E402
 
 __all__ = [
     "World", "Camera", "Body", "BodyArray", "Shape", "Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull", "Compound", "TriangleMesh",
-    "Plane",
+    "Plane", "Material",
     "WarpbodyError", "InvalidArgumentError", "InvalidHandleError", "MissingDependencyError", "scenes", "collide",
     "ContactManifold", "Contacts", "ActivationState", "ACTIVE", "ACTIVE_TAG", "ISLAND_SLEEPING", "WANTS_DEACTIVATION",
     "DISABLE_DEACTIVATION", "DISABLE_SIMULATION", "Transform", "Generic6DofConstraint",

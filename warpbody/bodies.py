@@ -688,11 +688,17 @@ def create_one(world, shape, mass, color, position, rotation, friction, restitut
     st.shapes[i] = shape
     if type_id == PLANE:
         _update_planes(world)
-    if restitution > 0:
-        world.pipeline.note_restitution((restitution,))
+    if restitution > 0 or type_id == COMPOUND:
+        world.pipeline.note_restitution((restitution, *child_restitutions(shape)))
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
     return Body(world, i, int(st.generation[i]))
+
+
+def child_restitutions(compound):
+    """The restitutions of a compound's children's own materials (the step's restitution pass is in
+    the graph once any surface bounces)."""
+    return [m.restitution for m in compound.materials if m is not None] if compound.type_id == COMPOUND else []
 
 
 def static_only(shape):
@@ -817,7 +823,7 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
         st.shapes[i] = shape_list[k]
     if np.any(types == PLANE):
         _update_planes(world)
-    world.pipeline.note_restitution(re)
+    world.pipeline.note_restitution(np.concatenate([np.ravel(re), *[child_restitutions(s) for s, _ in by_shape.values()]]))
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
     return BodyArray(world, idx, st.generation[idx])

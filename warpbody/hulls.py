@@ -37,6 +37,9 @@ class HullLibrary:
         self._children = _child_arrays([], {}, {})  # the compounds' children, likewise
         self._bvh = []  # per compound row: a mesh's wp.Mesh (kept alive: its id is in the arrays), else None
         self.arrays = _device_arrays(self._host, self._children, device)
+        # per child (in HullArrays' child rows) its material: (friction, restitution), or -1s for the
+        # body's; apart from HullArrays, which only the contact preparation reads it
+        self.child_material = _material_array(self._children, device)
         self.triangle_arrays = _device_arrays(self._triangles, _child_arrays([], {}, {}), device)
 
     def compound_rows(self, compounds) -> list[int]:
@@ -76,6 +79,7 @@ class HullLibrary:
             children = dict(self._children)
             children["compound_bvh"] = np.array([0 if m is None else m.id for m in self._bvh], dtype=np.uint64)
             self.arrays = _device_arrays(self._host, children, self.device)
+            self.child_material = _material_array(children, self.device)
             if self.on_change is not None:
                 self.on_change()
 
@@ -148,7 +152,7 @@ def pack(hulls, device) -> HullArrays:
     return _device_arrays(_host_arrays(list(hulls)), _child_arrays([], {}, {}), device)
 
 
-_CHILD_FIELDS = ("compound_span", "child_type", "child_params", "child_position", "child_rotation")
+_CHILD_FIELDS = ("compound_span", "child_type", "child_params", "child_position", "child_rotation", "child_material")
 
 
 def _child_arrays(compounds, hull_rows, triangle_rows, before=None):
@@ -166,10 +170,12 @@ def _child_arrays(compounds, hull_rows, triangle_rows, before=None):
             out["child_params"].append(np.c_[half, triangle_rows[id(c)] + np.arange(m)])
             out["child_position"].append(centroid)
             out["child_rotation"].append(np.tile([0.0, 0.0, 0.0, 1.0], (m, 1)))
+            out["child_material"].append(np.full((m, 2), -1.0))  # the mesh body's own
             n += m
             continue
         out["compound_span"].append(np.array([[n, len(c.local_children)]]))
-        for s, p, q in c.local_children:
+        for (s, p, q), mat in zip(c.local_children, c.materials):
+            out["child_material"].append(np.array([[-1.0, -1.0] if mat is None else [mat.friction, mat.restitution]]))
             params = s.params()
             if s.type_id == HULL:
                 params[3] = hull_rows[id(s)]
@@ -179,7 +185,7 @@ def _child_arrays(compounds, hull_rows, triangle_rows, before=None):
             out["child_rotation"].append(np.asarray(q)[None, :])
         n += len(c.local_children)
     shapes = {"compound_span": (0, 2), "child_type": (0,), "child_params": (0, 4), "child_position": (0, 3),
-              "child_rotation": (0, 4)}
+              "child_rotation": (0, 4), "child_material": (0, 2)}
     return {k: np.concatenate(out[k]) if out[k] else np.zeros(shapes[k]) for k in _CHILD_FIELDS}
 
 
@@ -243,6 +249,11 @@ def _bvh(mesh, device):
     points = wp.array(np.asarray(mesh.vertices, dtype=np.float32), dtype=wp.vec3, device=device)
     indices = wp.array(np.asarray(mesh.triangles, dtype=np.int32).reshape(-1), dtype=int, device=device)
     return wp.Mesh(points=points, indices=indices)
+
+
+def _material_array(children, device):
+    m = children["child_material"]
+    return wp.array((m if len(m) else np.full((1, 2), -1.0)).astype(np.float32), dtype=wp.vec2, device=device)
 
 
 def _device_arrays(host, children, device) -> HullArrays:

@@ -330,12 +330,33 @@ class ConvexHull(_SolidFrame):
                 f"half_extents={tuple(round(x, 6) for x in self.half_extents)})")
 
 
+@dataclass(frozen=True, init=False)
+class Material:
+    """A compound child's own surface (PhysX's per-shape material; in USD, a physics material bound
+    to one collider of a body of several): Coulomb ``friction`` and ``restitution``, combined with
+    what it touches as a body's are (sqrt(a·b), max(a, b)). A child without one has its body's."""
+
+    friction: float
+    restitution: float
+
+    def __init__(self, friction, restitution=0.0):
+        f = _v.scalar(friction, "Material friction")
+        e = _v.scalar(restitution, "Material restitution")
+        if not 0.0 <= f <= _v.FRICTION_MAX:
+            raise InvalidArgumentError(f"Material friction must be in [0, {_v.FRICTION_MAX:g}], got {f}")
+        if not 0.0 <= e <= _v.RESTITUTION_MAX:
+            raise InvalidArgumentError(f"Material restitution must be in [0, {_v.RESTITUTION_MAX:g}], got {e}")
+        object.__setattr__(self, "friction", f)
+        object.__setattr__(self, "restitution", e)
+
+
 class Compound(_SolidFrame):
     """One body made of several convex child shapes at fixed offsets (Bullet's btCompoundShape),
     as a solid of uniform density: each child's share of the body's mass is its volume's (children
     that overlap count twice, as in Bullet's ``calculatePrincipalAxisTransform``).
 
-    ``children`` is a sequence of ``(shape, wb.Transform)``: each transform places the child's own
+    ``children`` is a sequence of ``(shape, wb.Transform)`` or ``(shape, wb.Transform, wb.Material)``
+    (a child's own friction and restitution; without one, or with None, the body's): each transform places the child's own
     body frame (its origin at its centre of mass: a hull's centroid, a cone's a quarter up) in the
     compound's frame, the frame the user builds it in. A child is a Box, Sphere, Capsule,
     Cylinder, Cone or ConvexHull; a Compound child is flattened into its children; planes are
@@ -373,27 +394,32 @@ class Compound(_SolidFrame):
         except TypeError:
             raise InvalidArgumentError(f"Compound children must be a sequence of (shape, wb.Transform), "
                                        f"got {children!r}") from None
-        flat = []
+        flat, materials = [], []
         for k, item in enumerate(items):
-            if not (isinstance(item, tuple) and len(item) == 2):
-                raise InvalidArgumentError(f"Compound children[{k}] must be a (shape, wb.Transform) pair, "
-                                           f"got {item!r}")
-            shape, t = item
+            if not (isinstance(item, tuple) and len(item) in (2, 3)):
+                raise InvalidArgumentError(f"Compound children[{k}] must be a (shape, wb.Transform) pair or a (shape, "
+                                           f"wb.Transform, wb.Material) triple, got {item!r}")
+            shape, t, material = item if len(item) == 3 else (*item, None)
             if not isinstance(t, Transform):
                 raise InvalidArgumentError(f"Compound children[{k}]'s transform must be a wb.Transform, got {t!r}")
+            if material is not None and not isinstance(material, Material):
+                raise InvalidArgumentError(f"Compound children[{k}]'s material must be a wb.Material or None, "
+                                           f"got {material!r}")
             p, q = t.origin.astype(np.float64), t.rotation.astype(np.float64)
             if isinstance(shape, Compound):  # flattened: its children in this compound's frame
                 if shape.center_of_mass is not None or shape.principal_axes is not None:
                     raise InvalidArgumentError(f"Compound children[{k}] is a compound with its own mass frame "
                                                "(center_of_mass or principal_axes): give the outer compound's instead")
-                for s, cp, cq in shape.children:
+                for (s, cp, cq), m in zip(shape.children, shape.materials):
                     flat.append((s, p + _quat.rotate(q, cp), _quat.mul(q, cq)))
+                    materials.append(m if m is not None else material)  # its own, else the item's
                 continue
             check_shape(shape, f"Compound children[{k}]'s shape")
             if not shape.can_be_dynamic:
                 raise InvalidArgumentError(f"Compound children[{k}] is a {type(shape).__name__}: a compound's children "
                                            "are convex solids (a plane or a triangle mesh is a static body of its own)")
             flat.append((shape, p, q))
+            materials.append(material)
         if not flat:
             raise InvalidArgumentError("Compound needs at least one child")
         if len(flat) > MAX_COMPOUND_CHILDREN:
@@ -401,9 +427,9 @@ class Compound(_SolidFrame):
         com = None if center_of_mass is None else _v.vec3(center_of_mass, "Compound center_of_mass",
                                                           _v.MAX_LENGTH, " m")
         axes = None if principal_axes is None else _v.quat(principal_axes, "Compound principal_axes")
-        self._build(flat, com, axes)
+        self._build(flat, com, axes, materials)
 
-    def _build(self, flat, center_of_mass=None, principal_axes=None):
+    def _build(self, flat, center_of_mass=None, principal_axes=None, materials=None):
         from . import quat as _quat
 
         volumes = np.array([s.volume() for s, _, _ in flat])
@@ -430,6 +456,8 @@ class Compound(_SolidFrame):
             clo, chi = _local_box(s, p, q)
             lo, hi = np.minimum(lo, clo), np.maximum(hi, chi)
         object.__setattr__(self, "children", tuple((s, _v.read_only(p), _v.read_only(q)) for s, p, q in flat))
+        # per child its wb.Material, or None (the body's)
+        object.__setattr__(self, "materials", tuple(materials) if materials is not None else (None,) * len(flat))
         object.__setattr__(self, "local_children", tuple(local))
         object.__setattr__(self, "center", _v.read_only(np.array(com, dtype=np.float64)))
         object.__setattr__(self, "rotation", _v.read_only(np.array(rot, dtype=np.float64)))
@@ -616,15 +644,15 @@ def _read_mesh_file(path, who):
     return vertices, faces
 
 
-def compound_of(children, center_of_mass=None, principal_axes=None):
+def compound_of(children, center_of_mass=None, principal_axes=None, materials=None):
     """The Compound of ``children``: (shape, origin, rotation) triples as ``Compound.children``
     holds them (convex shapes, unit quaternions taken as they are: a snapshot's compound is the
     saved one to the bit), with its mass frame as ``Compound.center_of_mass`` and
-    ``principal_axes`` hold them."""
+    ``principal_axes`` hold them, and its children's materials as ``Compound.materials``."""
     c = Compound.__new__(Compound)
     c._build([(s, np.asarray(p, dtype=np.float64), np.asarray(q, dtype=np.float64)) for s, p, q in children],
              None if center_of_mass is None else np.asarray(center_of_mass, dtype=np.float64),
-             None if principal_axes is None else np.asarray(principal_axes, dtype=np.float64))
+             None if principal_axes is None else np.asarray(principal_axes, dtype=np.float64), materials)
     return c
 
 

@@ -67,7 +67,7 @@ from . import joints as _joints
 from . import validation as _v
 from .errors import InvalidArgumentError
 from .handles import Body
-from .shapes import (MAX_COMPOUND_CHILDREN, Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Plane, Sphere,
+from .shapes import (MAX_COMPOUND_CHILDREN, Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Material, Plane, Sphere,
                      TriangleMesh, compound_of)
 
 FORMAT = "warpbody-snapshot"
@@ -355,8 +355,9 @@ def _encode_shapes(shapes, hulls, compounds):
         key = (type(s).__name__, id(s)) if by_id else (type(s).__name__, dataclasses.astuple(s))
         if key not in seen:
             if isinstance(s, Compound):
-                kids = [{"shape": spec_of(c), "origin": np.asarray(p).tolist(), "rotation": np.asarray(q).tolist()}
-                        for c, p, q in s.children]
+                kids = [{"shape": spec_of(c), "origin": np.asarray(p).tolist(), "rotation": np.asarray(q).tolist(),
+                         **({} if m is None else {"material": [m.friction, m.restitution]})}
+                        for (c, p, q), m in zip(s.children, s.materials)]
                 seen[key] = len(specs)
                 specs.append({"type": key[0], "children": kids, **{
                     k: np.asarray(v).tolist() for k, v in (("center_of_mass", s.center_of_mass),
@@ -386,17 +387,19 @@ def _decode_shape(spec, before):
     if cls is Compound:
         if not 1 <= len(spec["children"]) <= MAX_COMPOUND_CHILDREN:
             raise ValueError(f"a compound of {len(spec['children'])} children")
-        kids = []
+        kids, materials = [], []
         for c in spec["children"]:
             i = c["shape"]
             if not (isinstance(i, int) and 0 <= i < len(before)) or isinstance(before[i], (Compound, TriangleMesh, Plane)):
                 raise ValueError(f"a compound's child names shape {i!r}, not an earlier convex one")
             _joints.Transform(c["origin"], c["rotation"])  # validates
             kids.append((before[i], c["origin"], c["rotation"]))
+            m = c.get("material")  # (absent: the body's)
+            materials.append(None if m is None else Material(*m))
         com, axes = spec.get("center_of_mass"), spec.get("principal_axes")  # (absent: the solid's)
         if axes is not None:
             _v.quat(axes, "a compound's principal_axes")  # validates; the saved bits are kept
-        return compound_of(kids, None if com is None else _v.vec3(com, "a compound's center_of_mass"), axes)
+        return compound_of(kids, None if com is None else _v.vec3(com, "a compound's center_of_mass"), axes, materials)
     params = {k: v for k, v in spec.items() if k != "type"}
     shape = cls(**params)  # validates
     if cls in (ConvexHull, TriangleMesh):

@@ -214,7 +214,10 @@ class UsdRecorder:
         n = len(self._key)
         fric = np.asarray(self._friction, dtype=np.float32).reshape(n, 1)
         rest = np.asarray(self._restitution, dtype=np.float32).reshape(n, 1)
-        pairs, material_of = np.unique(np.concatenate([fric, rest], axis=1), axis=0, return_inverse=True)
+        surfaces = np.concatenate([fric, rest], axis=1)  # the bodies', then compound children's own
+        own = np.array([(m.friction, m.restitution) for s in self._shape if isinstance(s, Compound)
+                        for m in s.materials if m is not None], dtype=np.float32).reshape(-1, 2)
+        pairs, material_of = np.unique(np.concatenate([surfaces, own]), axis=0, return_inverse=True)
         materials = []
         UsdGeom.Scope.Define(stage, "/World/PhysicsMaterials")
         for k, (f, r) in enumerate(pairs.tolist()):
@@ -227,9 +230,14 @@ class UsdRecorder:
 
         UsdGeom.Scope.Define(stage, "/World/bodies")
         attrs = []  # per body: (translate, orient, velocity, angular velocity, visibility) paths
+        row = {tuple(p): k for k, p in enumerate(pairs.tolist())}
+
+        def child_material(m):  # a compound child's wb.Material: its prim
+            return materials[row[tuple(np.array([m.friction, m.restitution], np.float32).tolist())]]
+
         for b in range(n):
             seen = self._first[b] <= self._last[b]
-            attrs.append(self._define_body(stage, b, materials[int(material_of.reshape(-1)[b])])
+            attrs.append(self._define_body(stage, b, materials[int(material_of.reshape(-1)[b])], child_material)
                          if seen else None)
         self._write_samples(stage, attrs)
         self._export_filtered_pairs(stage)
@@ -249,7 +257,7 @@ class UsdRecorder:
                 UsdPhysics.FilteredPairsAPI.Apply(prim).GetFilteredPairsRel().AddTarget(
                     f"/World/bodies/body_{keys[1][0]}_{keys[1][1]}")
 
-    def _define_body(self, stage, b, material):
+    def _define_body(self, stage, b, material, child_material):
         Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
         slot, gen = self._key[b]
         path = f"/World/bodies/body_{slot}_{gen}"
@@ -260,15 +268,16 @@ class UsdRecorder:
         if isinstance(shape, Compound):  # a collider per child, each under an Xform at its pose in the body
             UsdGeom.Xform.Define(stage, path + "/geom")
             geoms = []
-            for k, (s, p, q) in enumerate(shape.local_children):
+            for k, ((s, p, q), m) in enumerate(zip(shape.local_children, shape.materials)):
                 cx = UsdGeom.Xform.Define(stage, f"{path}/geom/child_{k:02d}")  # (names in child order)
                 cx.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*np.asarray(p).tolist()))
                 cx.AddOrientOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Quatd(float(q[3]), *np.asarray(q[:3]).tolist()))
-                geoms.append((_define_geometry(stage, f"{path}/geom/child_{k:02d}/geom", s), s))
+                geoms.append((_define_geometry(stage, f"{path}/geom/child_{k:02d}/geom", s), s,
+                              material if m is None else child_material(m)))
         else:
-            geoms = [(_define_geometry(stage, path + "/geom", shape), shape)]
+            geoms = [(_define_geometry(stage, path + "/geom", shape), shape, material)]
         group, mask = self._filter[b]
-        for geom, s in geoms:
+        for geom, s, surface in geoms:
             geom.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
                 Vt.Vec3fArray([Gf.Vec3f(*self._color[b])]))
             UsdPhysics.CollisionAPI.Apply(geom.GetPrim())
@@ -276,7 +285,7 @@ class UsdRecorder:
                 UsdPhysics.MeshCollisionAPI.Apply(geom.GetPrim()).CreateApproximationAttr(
                     UsdPhysics.Tokens.convexHull if isinstance(s, ConvexHull) else UsdPhysics.Tokens.none)
             UsdShade.MaterialBindingAPI.Apply(geom.GetPrim()).Bind(
-                material, UsdShade.Tokens.weakerThanDescendants, "physics")
+                surface, UsdShade.Tokens.weakerThanDescendants, "physics")
             if (group, mask) != tuple(int(x[0]) for x in default_filters([self._static[b]])):
                 # Bullet's filter bits have no UsdPhysics form (collision groups filter whole groups)
                 geom.GetPrim().CreateAttribute("warpbody:collisionGroup", Sdf.ValueTypeNames.Int, True).Set(int(group))

@@ -248,7 +248,7 @@ def _body_rows(reader, desc, shapes):
         prim = reader.stage.GetPrimAtPath(p)
         if len(cols) > 1:  # (the children in stage order, whatever order the parser lists them in)
             cols.sort(key=lambda c: reader.order.get(c, len(reader.order)))
-            rows.append(_compound_row(reader, p, prim, rb, cols, shapes))
+            rows.append(_compound_row(reader, p, prim, rb, cols, shapes, _material_table(desc)))
             continue
         shape, offset, sd, centre = shapes[cols[0]]
         pos, rot = reader.world_pose(p)
@@ -328,36 +328,33 @@ def _velocities(reader, prim):
     return _at_most(lin, _v.MAX_SPEED), _at_most(ang, _v.MAX_SPEED)
 
 
-def _compound_row(reader, p, prim, rb, cols, shapes):
+def _compound_row(reader, p, prim, rb, cols, shapes, materials):
     """The row of a rigid body with several colliders: a wb.Compound of them, each at its pose in the
-    body prim's frame (``_collider_frame``); the body at the children's centre of mass. Its friction, restitution and color are its first collider's; other
-    colliders' materials that differ are reported."""
-    import warnings
-
-    from ..errors import WarpbodyWarning
+    body prim's frame (``_collider_frame``); the body at the children's centre of mass. Its friction,
+    restitution and color are its first collider's; where the colliders' physics materials differ,
+    each child has its collider's (a wb.Material; ``materials``: _material_table's)."""
     from ..joints import Transform
-    from ..shapes import Compound
+    from ..shapes import Compound, Material
 
     UsdPhysics = _pxr()[4]
     L = reader.L
     bp, bq = reader.world_pose(p)
+    bound = [_material_of(reader.stage, c) for c in cols]
+    own = len(set(bound)) > 1  # the colliders' surfaces differ: each child keeps its own
     children = []
-    for c in cols:
+    for c, m in zip(cols, bound):
         shape, offset, sd, centre = shapes[c]
         if isinstance(shape, Plane):
             raise InvalidArgumentError(f"load_usd: {c}: a plane collider cannot be part of a body (a plane is "
                                        "a static collider of its own)")
         lp, lq = _collider_frame(reader, c, bp, bq)
-        children.append((shape, Transform(lp + quat.rotate(lq, centre), quat.mul(lq, offset))))
+        frame = Transform(lp + quat.rotate(lq, centre), quat.mul(lq, offset))
+        children.append((shape, frame, Material(*materials.get(m, (DEFAULT_FRICTION, DEFAULT_RESTITUTION))))
+                        if own else (shape, frame))
     try:
         compound = Compound(children)
     except InvalidArgumentError as e:
         raise InvalidArgumentError(f"load_usd: {p}: its colliders as a compound: {e}") from e
-    first = _material_of(reader.stage, cols[0])
-    for c in cols[1:]:
-        if _material_of(reader.stage, c) != first:
-            warnings.warn(f"load_usd: {c}: material:binding:physics differs from {cols[0]}'s: a warpbody body has "
-                          "one material, its first collider's", WarpbodyWarning, stacklevel=4)
     lin, ang = _velocities(reader, prim)
     inertia = None
     if not rb.rigidBodyEnabled:
@@ -384,17 +381,15 @@ def _create_bodies(reader, desc, world, rows, filters=(None, None)):
     filters (group, mask: filters.collision_filters')."""
     if not rows:
         return LoadedBodies({}, {}, [])
-    friction_of, restitution_of = {}, {}
-    for p, m in desc.get("RigidBodyMaterial", []):
-        friction_of[p], restitution_of[p] = m.dynamicFriction, m.restitution
+    table = _material_table(desc)
     keys, shp, mass, pos, rot, lin, ang, cols, _, given = (list(c) for c in zip(*rows))
     inertias = None  # (the same products create_bodies makes where MassAPI gave none)
     if any(x is not None for x in given):
         inertias = np.array([x if x is not None else (np.zeros(3) if m == 0.0 else s.principal_inertia(1.0) * m)
                              for x, s, m in zip(given, shp, mass)])
     mats = [_material_of(reader.stage, c) for c in cols]
-    friction = [friction_of.get(m, DEFAULT_FRICTION) if m else DEFAULT_FRICTION for m in mats]
-    restitution = [restitution_of.get(m, DEFAULT_RESTITUTION) if m else DEFAULT_RESTITUTION for m in mats]
+    friction = [table.get(m, (DEFAULT_FRICTION, DEFAULT_RESTITUTION))[0] for m in mats]
+    restitution = [table.get(m, (DEFAULT_FRICTION, DEFAULT_RESTITUTION))[1] for m in mats]
     colors = [_display_color(reader.stage, c, reader.time) for c in cols]
     rot = np.array(rot)
     rot /= np.linalg.norm(rot, axis=1, keepdims=True)
@@ -406,6 +401,11 @@ def _create_bodies(reader, desc, world, rows, filters=(None, None)):
     return LoadedBodies(handles={k: arr[i] for i, k in enumerate(keys)},
                         poses={k: (pos[i], rot[i]) for i, k in enumerate(keys)},
                         statics=[k for k, m in zip(keys, mass) if m == 0.0])
+
+
+def _material_table(desc):
+    """{material prim path: (dynamic friction, restitution)} of the stage's physics materials."""
+    return {p: (m.dynamicFriction, m.restitution) for p, m in desc.get("RigidBodyMaterial", [])}
 
 
 def _at_most(v, limit):
