@@ -124,6 +124,31 @@ def test_an_unhonoured_attribute_is_reported_by_prim_and_name(tmp_path, key):
     assert any(prim in m and (attr or schema) in m for m in said), said
 
 
+def test_a_face_subsets_own_physics_material_is_reported(tmp_path):
+    """UsdPhysics binds materials per face through a GeomSubset of the mesh; warpbody has one material
+    per collider (or compound child), so a subset's binding warns by prim, and the mesh loads with its
+    own material."""
+    from pxr import UsdShade
+
+    st = _stage(tmp_path, "subset.usda")
+    ground = _quad(st, "/World/ground")
+    UsdPhysics.MeshCollisionAPI.Apply(ground).CreateApproximationAttr("none")
+    mat = _material(st, ground, 0.3, 0.3)
+    subset = UsdGeom.Subset.Define(st, "/World/ground/ice")
+    subset.CreateElementTypeAttr("face")
+    subset.CreateIndicesAttr([0])
+    UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(UsdShade.Material(mat), UsdShade.Tokens.weakerThanDescendants,
+                                                             "physics")
+    _body(st, "/World/b")
+    st.Save()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        world, handles = wb.load_usd(st.GetRootLayer().realPath)
+    said = [str(w.message) for w in caught if issubclass(w.category, wb.WarpbodyWarning)]
+    assert any("/World/ground/ice" in m and "material:binding:physics" in m for m in said), said
+    assert handles["/World/ground"].friction == pytest.approx(0.3)
+
+
 def test_every_warns_entry_has_its_test_and_nothing_honoured_warns(tmp_path):
     classified = {(s, a) for s, props in ATTRIBUTES.items() for a, how in props.items() if how == "warns"}
     assert classified == set(WARNS)

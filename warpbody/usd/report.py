@@ -78,6 +78,11 @@ def warn_unhonoured(stage):
                 if rel and rel.GetTargets():
                     _warn(prim, "physics:simulationOwner", "warpbody simulates every body in one scene")
                     break
+        if prim.GetTypeName() == "GeomSubset":  # (UsdPhysics has per-face materials; warpbody, per collider)
+            rel = prim.GetRelationship("material:binding:physics")
+            if rel and rel.GetTargets():
+                _warn(prim, "material:binding:physics", "a face subset's own physics material: its collider's "
+                      "material applies to every face")
         if prim.HasAPI(UsdPhysics.MaterialAPI):
             m = UsdPhysics.MaterialAPI(prim)
             static, dynamic = m.GetStaticFrictionAttr(), m.GetDynamicFrictionAttr()
