@@ -150,8 +150,10 @@ class ShapeSpec:
     def build(self):
         import warpbody as wb
 
-        if self.kind == "Compound":  # children: (ShapeSpec, origin, rotation), then centre of mass and axes or None
-            return wb.Compound([(c.build(), wb.Transform(o, q)) for c, o, q in self.params[0]], *self.params[1:])
+        if self.kind == "Compound":  # children: (ShapeSpec, origin, rotation, (friction, restitution) or None),
+            # then centre of mass and axes or None
+            return wb.Compound([(c.build(), wb.Transform(o, q), None if m is None else wb.Material(*m))
+                                for c, o, q, m in self.params[0]], *self.params[1:])
         return getattr(wb, self.kind)(*self.params)
 
     def __repr__(self):
@@ -161,7 +163,7 @@ class ShapeSpec:
         """The shape's size parameters as one flat array (a hull's point coordinates, a compound's
         children's sizes)."""
         if self.kind == "Compound":
-            return np.concatenate([c.sizes() for c, _, _ in self.params[0]])
+            return np.concatenate([kid[0].sizes() for kid in self.params[0]])
         return np.ravel(np.asarray(self.params[0] if self.kind == "Box" else self.params[:2], dtype=float))
 
     def bound(self):
@@ -178,7 +180,7 @@ class ShapeSpec:
         if self.kind in ("ConvexHull", "TriangleMesh"):  # (a mesh's points about its box's centre: within twice)
             return float(np.max(np.linalg.norm(np.asarray(p[0]), axis=1))) * (1.01 if self.kind == "ConvexHull" else 2.02)
         if self.kind == "Compound":  # about the children's centre of mass: within the farthest child's reach, twice
-            return 2.0 * max(float(np.linalg.norm(o)) + c.bound() for c, o, _ in p[0])
+            return 2.0 * max(float(np.linalg.norm(kid[1])) + kid[0].bound() for kid in p[0])
         return math.inf
 
 
@@ -461,9 +463,12 @@ class Fuzzer:
                 while c.kind == "Compound" or not c.bound() <= 1e17:  # the compound's box stays in range
                     c = self.shape_spec(allow_plane=False)
                 reach = c.bound()
-                kids.append((c, tuple(self.rng.uniform(-reach, reach) for _ in range(3)), self.quat()))
+                # a child's own surface now and then (out-of-range ones: the public-API table's cases)
+                material = None if not self.chance(0.3) else (
+                    self.pick([0.0, 0.1, 0.6, 2.0, 1e18]), self.pick([0.0, 0.3, 0.9, 1.0]))
+                kids.append((c, tuple(self.rng.uniform(-reach, reach) for _ in range(3)), self.quat(), material))
             # a mass frame of its own: a centre of mass among the children, fixed axes (create_body's inertia)
-            com = tuple(float(np.mean([o[k] for _, o, _ in kids])) * self.r(0.5, 1.5) for k in range(3)) \
+            com = tuple(float(np.mean([kid[1][k] for kid in kids])) * self.r(0.5, 1.5) for k in range(3)) \
                 if self.chance(0.25) else None
             return ShapeSpec("Compound", kids, com, self.quat() if axes_ok and self.chance(0.2) else None)
         if kind == "Box":
