@@ -352,6 +352,7 @@ class Fuzzer:
         self.seed, self.calls, self.verbose = seed, calls, verbose
         self.call_timeout, self.progress, self.out = call_timeout, progress, out
         self.rng = random.Random(seed)
+        self.surface_rng = random.Random(seed + 7919)  # compound children's materials: the main stream stays as it was
         self.np = np.random.default_rng(seed)
         self.tmp = tempfile.mkdtemp(prefix=f"wbfuzz{seed}_")
         self.stats = {"calls": 0, "accepted": 0, "rejected": 0, "steps": 0, "fixed_steps": 0, "invalid_args": 0}
@@ -464,8 +465,9 @@ class Fuzzer:
                     c = self.shape_spec(allow_plane=False)
                 reach = c.bound()
                 # a child's own surface now and then (out-of-range ones: the public-API table's cases)
-                material = None if not self.chance(0.3) else (
-                    self.pick([0.0, 0.1, 0.6, 2.0, 1e18]), self.pick([0.0, 0.3, 0.9, 1.0]))
+                r = self.surface_rng
+                material = None if r.random() >= 0.3 else (r.choice([0.0, 0.1, 0.6, 2.0, 1e18]),
+                                                            r.choice([0.0, 0.3, 0.9, 1.0]))
                 kids.append((c, tuple(self.rng.uniform(-reach, reach) for _ in range(3)), self.quat(), material))
             # a mass frame of its own: a centre of mass among the children, fixed axes (create_body's inertia)
             com = tuple(float(np.mean([kid[1][k] for kid in kids])) * self.r(0.5, 1.5) for k in range(3)) \
