@@ -352,7 +352,9 @@ class Fuzzer:
         self.seed, self.calls, self.verbose = seed, calls, verbose
         self.call_timeout, self.progress, self.out = call_timeout, progress, out
         self.rng = random.Random(seed)
-        self.surface_rng = random.Random(seed + 7919)  # compound children's materials: the main stream stays as it was
+        # draws added since the planted-bug tests' seeds were set (compound children's materials, zero
+        # moments): a stream of their own, so that the main one stays as it was
+        self.extra_rng = random.Random(seed + 7919)
         self.np = np.random.default_rng(seed)
         self.tmp = tempfile.mkdtemp(prefix=f"wbfuzz{seed}_")
         self.stats = {"calls": 0, "accepted": 0, "rejected": 0, "steps": 0, "fixed_steps": 0, "invalid_args": 0}
@@ -465,7 +467,7 @@ class Fuzzer:
                     c = self.shape_spec(allow_plane=False)
                 reach = c.bound()
                 # a child's own surface now and then (out-of-range ones: the public-API table's cases)
-                r = self.surface_rng
+                r = self.extra_rng
                 material = None if r.random() >= 0.3 else (r.choice([0.0, 0.1, 0.6, 2.0, 1e18]),
                                                             r.choice([0.0, 0.3, 0.9, 1.0]))
                 kids.append((c, tuple(self.rng.uniform(-reach, reach) for _ in range(3)), self.quat(), material))
@@ -843,6 +845,9 @@ class Fuzzer:
         fixed_axes = spec.kind == "Compound" and spec.params[2] is not None
         if not static and (fixed_axes or self.chance(0.1)):  # the body's own moments, about the solid's size
             args["inertia"] = tuple(m * spec.bound() ** 2 * self.r(0.05, 0.4) for _ in range(3))
+            if self.extra_rng.random() < 0.2:  # a locked axis (Bullet's zero localInertia), now and then all three
+                k = self.extra_rng.randrange(4)
+                args["inertia"] = tuple(0.0 if k in (j, 3) else x for j, x in enumerate(args["inertia"]))
         if bad and self.chance(0.15) and not static:  # a documented refusal the generic table cannot make
             args["shape"] = ShapeSpec("Plane")  # a dynamic plane
             return Op("create_body", w.create_body, args, expect=REJECT)
@@ -1202,7 +1207,8 @@ class Fuzzer:
         for k, b in enumerate(handles):
             if b.is_static:
                 continue
-            inertia = float(np.min(b.inertia))
+            turning = [float(x) for x in b.inertia if x > 0]  # (a moment of 0 is a locked axis: nothing turns it)
+            inertia = min(turning) if turning else math.inf
             if what.startswith("apply_torque"):
                 turn = np.linalg.norm(vals[k])
             else:
@@ -1228,7 +1234,9 @@ class Fuzzer:
                           [2 * (x * z - s * y), 2 * (y * z + s * x), 1 - 2 * (x * x + y * y)]])
             with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
                 dv = impulses[k] / b.mass
-                dw = R @ ((R.T @ np.cross(p[k] - pos[k], impulses[k])) / np.asarray(b.inertia, dtype=np.float64))
+                moments = np.asarray(b.inertia, dtype=np.float64)
+                inv = np.where(moments > 0, 1.0 / np.where(moments > 0, moments, 1.0), 0.0)  # 0: a locked axis
+                dw = R @ ((R.T @ np.cross(p[k] - pos[k], impulses[k])) * inv)
                 v = np.abs(np.concatenate([b.linear_velocity + dv, b.angular_velocity + dw]))
             worst = max(worst, float(np.max(v)) if np.all(np.isfinite(v)) else math.inf)
         return worst

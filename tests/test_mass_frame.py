@@ -128,7 +128,7 @@ def test_a_bad_inertia_is_refused_and_changes_nothing():
             (lambda: world.create_body(turned, 1.0), "inertia"),  # its axes are given: so must its moments be
             (lambda: world.create_bodies(turned, 1.0, [(0, 3, 0)]), "inertia"),
             (lambda: world.create_body(wb.Box((1, 1, 1)), 0.0, inertia=(1, 1, 1)), "static"),
-            (lambda: world.create_body(wb.Box((1, 1, 1)), 1.0, inertia=(1, 0, 1)), "> 0"),
+            (lambda: world.create_body(wb.Box((1, 1, 1)), 1.0, inertia=(1, -1, 1)), ">= 0"),
             (lambda: world.create_body(wb.Box((1, 1, 1)), 1.0, inertia=(1e-40, 1, 1)), "float32"),
             (lambda: world.create_bodies(wb.Box((1, 1, 1)), [1.0, 0.0], [(0, 3, 0), (0, 6, 0)], inertias=(1, 1, 1)),
              "static"),
@@ -331,3 +331,61 @@ def test_a_bad_authored_diagonal_inertia_raises_naming_the_prim(tmp_path, value)
     with pytest.raises(wb.InvalidArgumentError, match="/World/box"):
         wb.load_usd(st.GetRootLayer().realPath)
 
+
+
+def test_a_zero_moment_locks_its_axis_as_bullets_zero_local_inertia():
+    """create_body(..., inertia=...) with a moment of 0 gives that axis no inverse inertia, as
+    Bullet's zero localInertia and PhysX's zero mass-space inertia do: a capsule "character" of
+    inertia (0, 0, 0) kicked at its head slides off upright where the solid one tips over, and a box
+    of inertia (2, 0, 3) turns about x by the impulse's moment / 2 and not at all about its locked y."""
+    def kicked(inertia):
+        world = wb.World()
+        wb.scenes.ground(world)
+        body = world.create_body(wb.Capsule(0.3, 0.6), 80.0, position=(0.0, 0.9, 0.0), inertia=inertia)
+        for _ in range(10):
+            world.step(1 / 60)
+        body.apply_impulse((120.0, 0.0, 0.0), body.position + (0.0, 0.8, 0.0))
+        for _ in range(60):
+            world.step(1 / 60)
+        tilt = math.degrees(2.0 * math.acos(min(1.0, abs(float(body.rotation[3])))))
+        return tilt, float(body.position[0])
+
+    tilt, x = kicked((0.0, 0.0, 0.0))
+    assert tilt < 1e-3 and x > 0.15  # slid off upright (1.5 m/s against μ 0.6: ~0.19 m)
+    tilt, _ = kicked(None)
+    assert tilt > 20.0  # the solid capsule tips
+    world = wb.World(gravity=(0.0, 0.0, 0.0))
+    box = world.create_body(wb.Box((0.5, 0.5, 0.5)), 1.0, inertia=(2.0, 0.0, 3.0))
+    box.apply_impulse((0.0, 0.0, 1.0), box.position + (1.0, 0.0, 0.0))  # moment (0, -1, 0): about the locked y
+    np.testing.assert_allclose(box.angular_velocity, (0.0, 0.0, 0.0), atol=1e-7)
+    box.apply_impulse((0.0, 1.0, 0.0), box.position + (0.0, 0.0, 1.0))  # moment (-1, 0, 0)
+    np.testing.assert_allclose(box.angular_velocity, (-0.5, 0.0, 0.0), atol=1e-6)
+    for _ in range(30):  # a free spin about x stays (no gyroscopic term turns it onto the locked axis)
+        world.step(1 / 60)
+    np.testing.assert_allclose(box.angular_velocity, (-0.5, 0.0, 0.0), atol=1e-5)
+    assert np.all(np.isfinite(world.get_rotations()))
+
+
+def test_zero_moments_go_through_usd_and_all_three_zero_warns_on_export(tmp_path):
+    """A foreign body's diagonalInertia with a 0 loads as that locked axis (PhysX reads a zero
+    moment so); a recorded body with every moment 0 warns, as UsdPhysics reads (0, 0, 0) as not set."""
+    st = _stage(tmp_path, "locked.usda")
+    cube = UsdGeom.Cube.Define(st, "/World/b")
+    cube.AddTranslateOp().Set(Gf.Vec3d(0.0, 5.0, 0.0))
+    UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+    UsdPhysics.RigidBodyAPI.Apply(cube.GetPrim())
+    mass = UsdPhysics.MassAPI.Apply(cube.GetPrim())
+    mass.CreateMassAttr(2.0)
+    mass.CreateDiagonalInertiaAttr(Gf.Vec3f(0.0, 0.5, 0.0))
+    st.Save()
+    world, handles = _quiet_load(str(tmp_path / "locked.usda"))
+    b = handles["/World/b"]
+    np.testing.assert_allclose(b.inertia, (0.0, 0.5, 0.0), atol=1e-7)
+    b.apply_impulse((0.0, 0.0, 1.0), b.position + (0.0, 1.0, 0.0))  # a moment about x: locked
+    np.testing.assert_allclose(b.angular_velocity, 0.0, atol=1e-7)
+    locked = world.create_body(wb.Sphere(0.5), 1.0, position=(3.0, 5.0, 0.0), inertia=(0.0, 0.0, 0.0))
+    rec = wb.UsdRecorder(world, str(tmp_path / "out.usda"))
+    rec.record()
+    with pytest.warns(wb.WarpbodyWarning, match="every moment of inertia is 0"):
+        rec.save()
+    assert locked.is_valid

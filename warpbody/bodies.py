@@ -664,8 +664,10 @@ def create_one(world, shape, mass, color, position, rotation, friction, restitut
             _check_has_inertia(np.array([mass]), [shape])  # raises
         inertia = (0.0, 0.0, 0.0) if static else (mass * unit[0], mass * unit[1], mass * unit[2])
     inv_inertia = tuple(1.0 / x if x > 0 else 0.0 for x in inertia)
-    if not static and not all(1e-37 < x < 1e37 for x in inertia):  # float32's range (and its inverse's), with margin
-        _check_inertia(np.array([mass]), np.array([inertia]), np.array([inv_inertia]), [shape])
+    locked = given_inertia is not None  # a given moment of 0 locks its axis (Bullet's zero localInertia)
+    if not static and not all(1e-37 < x < 1e37 or (locked and x == 0.0) for x in inertia):
+        # float32's range (and its inverse's), with margin: the batch's checks say which
+        _check_inertia(np.array([mass]), np.array([inertia]), np.array([inv_inertia]), [shape], locked)
     group, mask = (STATIC_FILTER, ALL_FILTER ^ STATIC_FILTER) if static else (DEFAULT_FILTER, ALL_FILTER)
     group = group if collision_group is None else filter_bits(collision_group, "collision_group")
     mask = mask if collision_mask is None else filter_bits(collision_mask, "collision_mask")
@@ -733,11 +735,11 @@ def _given_inertia(inertia, mass, shapes):
         k = int(np.argmax(static))
         raise InvalidArgumentError(f"a static body (mass 0) has no inertia: body {k} was given "
                                    f"{inertia[k].tolist()} kg m²")
-    flat = (mass > 0) & ~np.all(inertia > 0, axis=1)
+    flat = (mass > 0) & ~np.all(inertia >= 0, axis=1)
     if np.any(flat):
         k = int(np.argmax(flat))
-        raise InvalidArgumentError(f"a dynamic body's principal moments of inertia must be > 0: body {k} "
-                                   f"({shapes[k]!r}) was given {inertia[k].tolist()} kg m²")
+        raise InvalidArgumentError(f"a dynamic body's principal moments of inertia must be >= 0 (0: it does not turn "
+                                   f"about that axis): body {k} ({shapes[k]!r}) was given {inertia[k].tolist()} kg m²")
     return inertia
 
 
@@ -784,7 +786,7 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
     with np.errstate(divide="ignore"):
         inv_mass = np.where(static, 0.0, 1.0 / np.where(static, 1.0, m))
         inv_inertia = np.where(inertia > 0, 1.0 / np.where(inertia > 0, inertia, 1.0), 0.0)
-    _check_inertia(m, inertia, inv_inertia, shape_list)
+    _check_inertia(m, inertia, inv_inertia, shape_list, given_inertia is not None)
     _check_static_velocities(lv, av, static)
     group, mask = default_filters(static)
     if collision_group is not None:
@@ -1084,13 +1086,17 @@ def _check_scalars(name, vals):
         raise InvalidArgumentError(f"{name} must be {what}, got {v}")
 
 
-def _check_inertia(mass, inertia, inv_inertia, shapes):
+def _check_inertia(mass, inertia, inv_inertia, shapes, locked_ok=False):
     """A dynamic body's inertia (mass × size²) and its inverse must be finite and non-zero in
-    float32, the stored precision (a mass and a size each in range can still overflow it)."""
+    float32, the stored precision (a mass and a size each in range can still overflow it);
+    ``locked_ok``: a given moment of exactly 0 (with its inverse 0) locks that axis."""
     dyn = np.flatnonzero(mass > 0)
     with np.errstate(over="ignore", under="ignore"):
         i32, inv32 = inertia[dyn].astype(np.float32), inv_inertia[dyn].astype(np.float32)
-    ok = (np.isfinite(i32) & (i32 > 0) & np.isfinite(inv32) & (inv32 > 0)).all(axis=1)
+    ok = np.isfinite(i32) & (i32 > 0) & np.isfinite(inv32) & (inv32 > 0)
+    if locked_ok:
+        ok |= (inertia[dyn] == 0.0) & (inv_inertia[dyn] == 0.0)
+    ok = ok.all(axis=1)
     if not ok.all():
         k = int(dyn[np.argmin(ok)])
         raise InvalidArgumentError(

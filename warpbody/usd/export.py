@@ -300,6 +300,13 @@ class UsdRecorder:
             mass = UsdPhysics.MassAPI.Apply(xf.GetPrim())
             mass.CreateMassAttr(float(self._mass[b]))
             mass.CreateDiagonalInertiaAttr(Gf.Vec3f(*self._inertia[b]))
+            if not np.any(np.asarray(self._inertia[b]) != 0.0):
+                import warnings
+
+                from ..errors import WarpbodyWarning
+                warnings.warn(f"UsdRecorder: {path}: every moment of inertia is 0 (the body does not turn), which "
+                              "UsdPhysics reads as a diagonalInertia not set: loaded back, the body turns with its "
+                              "shape's inertia", WarpbodyWarning, stacklevel=3)
             mass.CreateCenterOfMassAttr(Gf.Vec3f(0.0, 0.0, 0.0))  # the body origin is the centre of mass
             mass.CreatePrincipalAxesAttr(Gf.Quatf(1.0, 0.0, 0.0, 0.0))
         # visibility only where the body was created or destroyed during the recording

@@ -70,8 +70,8 @@ def _authored(prim):
     d = None if d is None else np.array(d, dtype=np.float64)
     if d is not None and np.all(np.isfinite(d)) and np.all(d == 0.0):
         d = None  # UsdPhysics' "not set"
-    if d is not None and not (np.all(np.isfinite(d)) and np.all(d > 0.0)):
-        raise InvalidArgumentError(f"load_usd: {prim.GetPath()}: physics:diagonalInertia must be positive, "
+    if d is not None and not (np.all(np.isfinite(d)) and np.all(d >= 0.0)):  # (a 0 locks its axis, as in PhysX)
+        raise InvalidArgumentError(f"load_usd: {prim.GetPath()}: physics:diagonalInertia must be >= 0, "
                                    f"got {d.tolist()}")
     return c, q, d
 
