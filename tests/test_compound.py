@@ -707,3 +707,26 @@ def test_a_hand_authored_body_of_two_differently_bound_colliders_keeps_both(tmp_
     np.testing.assert_allclose([(m.friction, m.restitution) for m in mixed], [(0.05, 0.1), (0.95, 0.7)], rtol=1e-6)
     assert handles["/same"].shape.materials == (None, None)
     assert handles["/same"].friction == pytest.approx(0.05)
+
+
+def test_a_collider_material_out_of_range_is_refused_naming_the_collider(tmp_path):
+    """A body whose colliders' materials differ, one of them with a restitution of 1.5: the error names
+    the collider and its material (and nothing is loaded)."""
+    from pxr import UsdShade
+
+    stage = Usd.Stage.CreateNew(str(tmp_path / "bad.usda"))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdPhysics.Scene.Define(stage, "/scene")
+    body = UsdGeom.Xform.Define(stage, "/body")
+    UsdPhysics.RigidBodyAPI.Apply(body.GetPrim())
+    for k, e in enumerate((0.2, 1.5)):
+        m = UsdShade.Material.Define(stage, f"/mats/m{k}")
+        UsdPhysics.MaterialAPI.Apply(m.GetPrim()).CreateRestitutionAttr(e)
+        cube = UsdGeom.Cube.Define(stage, f"/body/c{k}")
+        cube.CreateSizeAttr(0.2)
+        cube.AddTranslateOp().Set(Gf.Vec3d(0.3 * k, 0, 0))
+        UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+        UsdShade.MaterialBindingAPI.Apply(cube.GetPrim()).Bind(m, UsdShade.Tokens.weakerThanDescendants, "physics")
+    stage.Save()
+    with pytest.raises(wb.InvalidArgumentError, match=r"/body/c1: its physics material /mats/m1: .*restitution"):
+        wb.load_usd(str(tmp_path / "bad.usda"))

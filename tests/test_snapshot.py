@@ -309,7 +309,7 @@ def _bad_files(tmp_path, good):
     tampered["a/bodies/position"] = pos
     put("tampered", tampered, "corrupted (checksum mismatch)")
     put("wrong_version", dict(entries, header=np.frombuffer(b'{"format": "warpbody-snapshot", "version": 99}',
-                                                             np.uint8)), "version 99; this warpbody reads versions 1, 2, 3")
+                                                             np.uint8)), "version 99; this warpbody reads versions 1, 2, 3, 4")
     put("not_a_snapshot", b"hello, world\n" * 10, "not a warpbody snapshot")
     put("other_npz", {"x": np.zeros(3)}, "not a warpbody snapshot (no header)")
     return out

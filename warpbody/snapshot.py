@@ -71,9 +71,9 @@ from .shapes import (MAX_COMPOUND_CHILDREN, Box, Capsule, Compound, Cone, Convex
                      TriangleMesh, compound_of)
 
 FORMAT = "warpbody-snapshot"
-VERSION = 3  # 2: convex hulls (shape type 5; planes moved from 5 to 6); 3: compounds (7), triangle meshes (8);
-# older files are read too
-_READS = (1, 2, 3)
+VERSION = 4  # 2: convex hulls (shape type 5; planes moved from 5 to 6); 3: compounds (7), triangle meshes (8);
+# 4: compound children's own materials (an older warpbody would drop them); older files are read too
+_READS = (1, 2, 3, 4)
 SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, ConvexHull, Compound, TriangleMesh,
                                               Plane)}
 _IDENTITIES = weakref.WeakKeyDictionary()  # World → the id its snapshots carry

@@ -349,8 +349,13 @@ def _compound_row(reader, p, prim, rb, cols, shapes, materials):
                                        "a static collider of its own)")
         lp, lq = _collider_frame(reader, c, bp, bq)
         frame = Transform(lp + quat.rotate(lq, centre), quat.mul(lq, offset))
-        children.append((shape, frame, Material(*materials.get(m, (DEFAULT_FRICTION, DEFAULT_RESTITUTION))))
-                        if own else (shape, frame))
+        if not own:
+            children.append((shape, frame))
+            continue
+        try:
+            children.append((shape, frame, Material(*materials.get(m, (DEFAULT_FRICTION, DEFAULT_RESTITUTION)))))
+        except InvalidArgumentError as e:
+            raise InvalidArgumentError(f"load_usd: {c}: its physics material {m}: {e}") from e
     try:
         compound = Compound(children)
     except InvalidArgumentError as e:
