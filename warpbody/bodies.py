@@ -164,7 +164,7 @@ class BodyStorage:
         capacity = _v.integer(capacity, "initial_capacity", lo=1)
         self.device = device
         self.use_graph = use_graph  # the one-row writes replay captured graphs (else recorded launches)
-        # one body's row, staged for kernels/bodies.py's write_new_body / write_free_body (on the CPU
+        # one body's row, staged for kernels/bodies.py's write_new_body / release_one_body (on the CPU
         # written through their numpy views), and their kept launches: kernel key → (outputs, run)
         self._row_staging = (wp.zeros(body_kernels.ROW_INTS, dtype=wp.int32, device=device),
                              wp.zeros(body_kernels.ROW_FLOATS, dtype=wp.float32, device=device))

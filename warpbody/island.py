@@ -290,7 +290,7 @@ def relabel_islands_without(st, idx):
     with one of their slots takes its lowest remaining member as label, so that a label
     always names a sleeping member (the device's wake pass relies on it)."""
     state = _host(st, "activation_state")
-    if len(idx) == 1 and state[int(idx[0])] != _SLEEPING or not np.any(state[idx] == _SLEEPING):
+    if not np.any(state[idx] == _SLEEPING):
         return  # a label names a sleeping member: bodies none of which sleeps label no island
     label = _host(st, "island")
     mates = is_in(label, idx)  # first the one test that rules most bodies out
