@@ -146,11 +146,8 @@ def run_peer(kind, world, scene, spec, hz, iterations, maximal=True):
     return out
 
 
-def scale_run():
-    world = wb.World(sleeping=False)
-    wb.scenes.islands(world, 128, 4)
-    world.step(1 / 60)
-    ms, chunks = chunked_median(lambda: world.step(1 / 60), 10)
+def buffer_bytes(world):
+    """{owner: bytes} of the Warp buffers a World's stages hold (each array counted once)."""
     owners = {"bodies": world.bodies_storage, "broadphase": world.broadphase, "contacts": world.contacts_buffers,
               "constraint_graph": world.constraint_graph, "islands": world.pipeline.islands,
               "interpolation": world.pipeline.interpolation, "joints": world.joint_storage}
@@ -162,6 +159,15 @@ def scale_run():
             if isinstance(a, wp.array) and id(a) not in seen:
                 seen.add(id(a))
                 by_owner[label] = by_owner.get(label, 0) + a.capacity
+    return by_owner
+
+
+def scale_run():
+    world = wb.World(sleeping=False)
+    wb.scenes.islands(world, 128, 4)
+    world.step(1 / 60)
+    ms, chunks = chunked_median(lambda: world.step(1 / 60), 10)
+    by_owner = buffer_bytes(world)
     nbytes = sum(by_owner.values())
     pairs = int(world.contacts_buffers.pair_count.numpy()[0])
     pair_bytes = by_owner["contacts"] + by_owner["constraint_graph"]

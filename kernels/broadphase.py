@@ -366,6 +366,8 @@ def mark_neighbours(
     # in:
     stride: int,
     bvh: wp.uint64,
+    num_worlds: int,
+    body_world: wp.array(dtype=wp.int32),
     awake_count: wp.array(dtype=int),
     change_count: wp.array(dtype=int),
     change_list: wp.array(dtype=int),
@@ -396,11 +398,16 @@ def mark_neighbours(
         c = change_list[k]
         lo = changed_lower[c]
         hi = changed_upper[c]
-        query = wp.bvh_query_aabb(bvh, lo, hi)
-        j = int(0)
-        while wp.bvh_query_next(query, j):
-            if leaf_dirty[j] == 0:
-                requery[j] = 1
+        if body_world[c] < 0:
+            requery_all[0] = 1  # (a shared body has neighbours in every world)
+            continue
+        root = query_root(bvh, num_worlds, body_world[c], 0)  # its neighbours are of its world
+        if root != -2:
+            query = wp.bvh_query_aabb(bvh, lo, hi, root)
+            j = int(0)
+            while wp.bvh_query_next(query, j):
+                if leaf_dirty[j] == 0:
+                    requery[j] = 1
         for m in range(nd):
             j = dirty_list[m]
             if aabbs_overlap(lo, hi, aabb_lower[j], aabb_upper[j]):
@@ -497,7 +504,8 @@ def add_candidate(i: int, j: int, c: int, base: int, row_capacity: int,
                   body_inv_mass: wp.array(dtype=float), body_awake: wp.array(dtype=int),
                   body_shape_type: wp.array(dtype=int), body_collision_group: wp.array(dtype=int),
                   body_collision_mask: wp.array(dtype=int), linked_count: wp.array(dtype=int),
-                  linked_keys: wp.array(dtype=wp.int64), row_pairs: wp.array(dtype=int)):
+                  linked_keys: wp.array(dtype=wp.int64), body_world: wp.array(dtype=wp.int32),
+                  row_pairs: wp.array(dtype=int)):
     """Puts j in owner i's row when i owns the pair and the filters let it be; returns the new
     count (which may pass row_capacity: the host then grows the rows and re-runs the step)."""
     if not pair_wanted(i, j, body_inv_mass, body_awake) or body_shape_type[j] == SHAPE_NONE:
@@ -505,6 +513,8 @@ def add_candidate(i: int, j: int, c: int, base: int, row_capacity: int,
     if not filters_interact(i, j, body_collision_group, body_collision_mask):
         return c
     if linked(i, j, linked_count, linked_keys, body_inv_mass.shape[0]):
+        return c
+    if not same_world(i, j, body_world):
         return c
     if c < row_capacity:
         row_pairs[base + c] = j
@@ -518,10 +528,43 @@ def aabbs_overlap(lo_a: wp.vec3, hi_a: wp.vec3, lo_b: wp.vec3, hi_b: wp.vec3):
 
 
 @wp.kernel
+def world_groups(
+    # in:
+    num_worlds: int,
+    body_world: wp.array(dtype=wp.int32),
+    # out:
+    leaf_group: wp.array(dtype=wp.int32),
+):
+    """The tree's group of each leaf: its body's world, num_worlds for a shared static body."""
+    i = wp.tid()
+    w = body_world[i]
+    leaf_group[i] = wp.where(w < 0, num_worlds, w)
+
+
+@wp.func
+def same_world(i: int, j: int, body_world: wp.array(dtype=wp.int32)):
+    """Bodies of two worlds never pair; a shared static body (world < 0) pairs with every world."""
+    wi = body_world[i]
+    wj = body_world[j]
+    return wi == wj or wi < 0 or wj < 0
+
+
+@wp.func
+def query_root(bvh: wp.uint64, num_worlds: int, world: int, walk: int):
+    """The tree node walk ``walk`` (0, 1) of a body of ``world`` starts from: with one world the
+    whole tree, then nothing; with many, its world's subtree, then the shared bodies' (-2: none)."""
+    if num_worlds <= 1:
+        return wp.where(walk == 0, -1, -2)
+    root = wp.bvh_get_group_root(bvh, wp.where(walk == 0, world, num_worlds))
+    return wp.where(root < 0, -2, root)  # (-1 would be the whole tree: a group with no leaf has no root)
+
+
+@wp.kernel
 def find_pairs(
     # in:
     stride: int,
     bvh: wp.uint64,
+    num_worlds: int,
     row_capacity: int,
     requery_all: wp.array(dtype=int),
     awake_count: wp.array(dtype=int),
@@ -544,6 +587,7 @@ def find_pairs(
     body_awake: wp.array(dtype=int),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     requery: wp.array(dtype=int),
     row_pairs: wp.array(dtype=int),
@@ -566,23 +610,30 @@ def find_pairs(
         hi = aabb_upper[i]
         base = i * row_capacity
         c = int(0)
-        query = wp.bvh_query_aabb(bvh, lo, hi)
-        j = int(0)
-        while wp.bvh_query_next(query, j):
-            if leaf_dirty[j] != 0:
-                continue  # its leaf is stale: the dirty list has it
-            c = add_candidate(i, j, c, base, row_capacity, body_inv_mass, body_awake, body_shape_type,
-                              body_collision_group, body_collision_mask, linked_count, linked_keys, row_pairs)
+        for walk in range(2):  # its world's leaves, then the shared ones (one walk of all: one world)
+            root = query_root(bvh, num_worlds, body_world[i], walk)
+            if root == -2:
+                continue
+            query = wp.bvh_query_aabb(bvh, lo, hi, root)
+            j = int(0)
+            while wp.bvh_query_next(query, j):
+                if leaf_dirty[j] != 0:
+                    continue  # its leaf is stale: the dirty list has it
+                c = add_candidate(i, j, c, base, row_capacity, body_inv_mass, body_awake, body_shape_type,
+                                  body_collision_group, body_collision_mask, linked_count, linked_keys, body_world,
+                                  row_pairs)
         for m in range(nd):
             j = dirty_list[m]
             if aabbs_overlap(lo, hi, aabb_lower[j], aabb_upper[j]):
                 c = add_candidate(i, j, c, base, row_capacity, body_inv_mass, body_awake, body_shape_type,
-                                  body_collision_group, body_collision_mask, linked_count, linked_keys, row_pairs)
+                                  body_collision_group, body_collision_mask, linked_count, linked_keys, body_world,
+                                  row_pairs)
         for m in range(plane_count[0]):
             j = plane_slots[m]
             if aabb_plane_distance(lo, hi, body_position[j], body_rotation[j], body_shape_params[j]) < 0.0:
                 c = add_candidate(i, j, c, base, row_capacity, body_inv_mass, body_awake, body_shape_type,
-                                  body_collision_group, body_collision_mask, linked_count, linked_keys, row_pairs)
+                                  body_collision_group, body_collision_mask, linked_count, linked_keys, body_world,
+                                  row_pairs)
         if c > row_capacity:
             wp.atomic_max(row_overflow, 0, c)
             c = row_capacity

@@ -21,7 +21,8 @@ OVERFLOW_COLOR = wp.constant(32)  # == MAX_COLORS
 BID_PASSES = wp.constant(4)
 NO_COLOR = wp.constant(1 << 30)  # constraint slot with nothing to solve; sorts last
 MAX_CONSTRAINTS = 1 << 20  # priorities must fit the key's low bits
-SERIAL_LIMIT = wp.constant(32)  # this many constraints or fewer: no coloring, all in the overflow color
+SERIAL_LIMIT = 32  # this many constraints or fewer: no coloring, all in the overflow color (one world only:
+# with many, a world's serial order would depend on where its constraints fall among the others' batches)
 BATCH_LANES = wp.constant(16)  # constraints of one color per batch (the contact solver's SIMD width)
 
 
@@ -40,6 +41,29 @@ def scrambled(constraint: int):
 def bid_key(bid_pass: int, constraint: int):
     """Later passes outbid earlier ones; within a pass the scrambled id decides (unique)."""
     return (wp.int64(bid_pass) << wp.int64(20)) | wp.int64(0xFFFFF - scrambled(constraint))
+
+
+@wp.func
+def local_slot(i: int, body_world: wp.array(dtype=wp.int32), world_base: wp.array(dtype=wp.int32)):
+    """A body's slot counted from its world's first live slot (a shared body's own slot)."""
+    w = body_world[i]
+    if w < 0:
+        return i
+    return i - world_base[w]
+
+
+@wp.func
+def world_bid_key(bid_pass: int, constraint: int, ab: wp.vec2i, num_worlds: int,
+                  body_world: wp.array(dtype=wp.int32), world_base: wp.array(dtype=wp.int32)):
+    """``bid_key``, but with many worlds the priority comes from the pair's slots counted within its
+    world (the constraint id, whose order within a world is the same wherever the world's pairs
+    fall in the list, breaks ties): two worlds built alike are colored alike, whatever the others
+    hold, so each steps as it would in any company."""
+    if num_worlds <= 1:
+        return bid_key(bid_pass, constraint)
+    h = scrambled(local_slot(ab[0], body_world, world_base) * 92821 + local_slot(ab[1], body_world, world_base))
+    return (wp.int64(bid_pass) << wp.int64(52)) | (wp.int64(0xFFFFF - h) << wp.int64(31)) | \
+        wp.int64(0x7FFFFFFF - constraint)
 
 
 @wp.func
@@ -77,6 +101,7 @@ def reset_coloring(
 def keep_previous_colors(
     # in:
     stride: int,
+    serial_limit: int,
     constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
     constraint_previous: wp.array(dtype=int),
@@ -93,7 +118,7 @@ def keep_previous_colors(
     step's constraints of one color shared no dynamic body, so neither do any of them now, and the
     rounds only color the new ones (a slot holds one body within a step's history: freed slots
     are reused only after a step). Not when the step is solved serially."""
-    if graph_state[4] <= SERIAL_LIMIT:
+    if graph_state[4] <= serial_limit:
         return
     for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         if constraint_color[c] != -1:
@@ -152,9 +177,12 @@ def bid_for_bodies(
     constraint_bodies: wp.array(dtype=wp.vec2i),
     constraint_color: wp.array(dtype=int),
     graph_state: wp.array(dtype=int),
+    num_worlds: int,
+    world_base: wp.array(dtype=wp.int32),
     # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_colors: wp.array(dtype=int),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     body_claim: wp.array(dtype=wp.int64),
 ):
@@ -167,7 +195,7 @@ def bid_for_bodies(
         b_dyn = body_inv_mass[ab[1]] > 0.0
         if not (body_free(ab[0], a_dyn, r, body_colors) and body_free(ab[1], b_dyn, r, body_colors)):
             continue
-        key = bid_key(graph_state[3], c)
+        key = world_bid_key(graph_state[3], c, ab, num_worlds, body_world, world_base)
         if a_dyn:
             wp.atomic_max(body_claim, ab[0], key)
         if b_dyn:
@@ -180,9 +208,12 @@ def take_colors(
     stride: int,
     constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
+    num_worlds: int,
+    world_base: wp.array(dtype=wp.int32),
     # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_claim: wp.array(dtype=wp.int64),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     body_colors: wp.array(dtype=int),
     constraint_color: wp.array(dtype=int),
@@ -196,7 +227,7 @@ def take_colors(
         ab = constraint_bodies[c]
         a_dyn = body_inv_mass[ab[0]] > 0.0
         b_dyn = body_inv_mass[ab[1]] > 0.0
-        key = bid_key(graph_state[3], c)
+        key = world_bid_key(graph_state[3], c, ab, num_worlds, body_world, world_base)
         won = True
         if a_dyn and body_claim[ab[0]] != key:
             won = False
@@ -346,6 +377,8 @@ def clear_graph_state(
 
 @wp.kernel
 def start_rounds(
+    # in:
+    serial_limit: int,
     # out:
     graph_state: wp.array(dtype=int),
     loop_condition: wp.array(dtype=int),
@@ -354,6 +387,6 @@ def start_rounds(
     go = 0
     # a handful of constraints is solved by one thread in order (the overflow path): exact
     # Gauss–Seidel, and a pass is one launch instead of two per color
-    if graph_state[4] > SERIAL_LIMIT and graph_state[1] > 0:
+    if graph_state[4] > serial_limit and graph_state[1] > 0:
         go = 1
     loop_condition[0] = go

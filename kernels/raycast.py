@@ -268,9 +268,12 @@ def ray_body(a: wp.vec3, u: wp.vec3, x: wp.vec3, q: wp.quat, shape_type: int, p:
 def body_tested(j: int, ray_group: int, ray_mask: int, exclude_static: int,
                 body_excluded: wp.array(dtype=int), body_shape_type: wp.array(dtype=int),
                 body_inv_mass: wp.array(dtype=float), body_collision_group: wp.array(dtype=int),
-                body_collision_mask: wp.array(dtype=int)):
-    """Bullet's filter: (ray.group & body.mask) and (body.group & ray.mask), minus exclusions."""
+                body_collision_mask: wp.array(dtype=int), ray_world: int, body_world: wp.array(dtype=wp.int32)):
+    """Bullet's filter: (ray.group & body.mask) and (body.group & ray.mask), minus exclusions; a
+    ray of world w (>= 0) sees the bodies of w and the shared ones (world < 0)."""
     if body_shape_type[j] == SHAPE_NONE or body_excluded[j] != 0:
+        return False
+    if ray_world >= 0 and body_world[j] >= 0 and body_world[j] != ray_world:
         return False
     if exclude_static != 0 and body_inv_mass[j] == 0.0:
         return False
@@ -306,14 +309,14 @@ def closer_hit(j: int, a: wp.vec3, u: wp.vec3, best: float, best_body: int, best
                body_position: wp.array(dtype=wp.vec3), body_rotation: wp.array(dtype=wp.quat),
                body_shape_type: wp.array(dtype=int), body_shape_params: wp.array(dtype=wp.vec4),
                hulls: HullArrays, body_inv_mass: wp.array(dtype=float), body_collision_group: wp.array(dtype=int),
-               body_collision_mask: wp.array(dtype=int)):
+               body_collision_mask: wp.array(dtype=int), ray_world: int, body_world: wp.array(dtype=wp.int32)):
     """The closest hit so far (distance, slot, normal), with body j tested when the filters pass it
     (ties by slot: the same hit whatever order the bodies come in)."""
     t = best
     slot = best_body
     normal = best_n
     if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type, body_inv_mass,
-                   body_collision_group, body_collision_mask):
+                   body_collision_group, body_collision_mask, ray_world, body_world):
         r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j], body_shape_params[j], hulls)
         if r[0] >= 0.0 and r[0] <= best:
             if best_body < 0 or before(r[0], j, best, best_body):
@@ -396,6 +399,7 @@ def ray_cast_brute(
     exclude_static: int,
     plane_count: wp.array(dtype=int),
     plane_slots: wp.array(dtype=int),
+    ray_world: wp.array(dtype=wp.int32),
     # bodies:
     body_excluded: wp.array(dtype=int),
     body_position: wp.array(dtype=wp.vec3),
@@ -406,6 +410,7 @@ def ray_cast_brute(
     body_inv_mass: wp.array(dtype=float),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     hit_body: wp.array(dtype=int),
     hit_fraction: wp.array(dtype=float),
@@ -420,6 +425,7 @@ def ray_cast_brute(
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         a = ray_from[i]
         b = ray_to[i]
+        rw = ray_world[wp.where(ray_world.shape[0] > 1, i, 0)]  # its world (one for all rays: one entry)
         delta = b - a
         length = wp.length(delta)
         best = float(length)
@@ -448,7 +454,7 @@ def ray_cast_brute(
                     best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
                                                         exclude_static, body_excluded, body_position, body_rotation,
                                                         body_shape_type, body_shape_params, hulls, body_inv_mass,
-                                                        body_collision_group, body_collision_mask)
+                                                        body_collision_group, body_collision_mask, rw, body_world)
         store_closest_hit(i, a, b, length, best, best_body, best_n, hit_body, hit_fraction, hit_point, hit_normal)
 
 
@@ -466,6 +472,7 @@ def ray_cast_closest(
     exclude_static: int,
     plane_count: wp.array(dtype=int),
     plane_slots: wp.array(dtype=int),
+    ray_world: wp.array(dtype=wp.int32),
     grid_on: int,
     grid_lower: wp.vec3,
     grid_upper: wp.vec3,
@@ -490,6 +497,7 @@ def ray_cast_closest(
     body_inv_mass: wp.array(dtype=float),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     hit_body: wp.array(dtype=int),
     hit_fraction: wp.array(dtype=float),
@@ -503,6 +511,7 @@ def ray_cast_closest(
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         a = ray_from[i]
         b = ray_to[i]
+        rw = ray_world[wp.where(ray_world.shape[0] > 1, i, 0)]  # its world (one for all rays: one entry)
         delta = b - a
         length = wp.length(delta)
         best = float(length)
@@ -519,7 +528,7 @@ def ray_cast_closest(
                         best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
                                                             exclude_static, body_excluded, body_position, body_rotation,
                                                             body_shape_type, body_shape_params, hulls, body_inv_mass,
-                                                            body_collision_group, body_collision_mask)
+                                                            body_collision_group, body_collision_mask, rw, body_world)
             else:
                 query = wp.bvh_query_ray(bvh, a, u)
                 leaf = int(0)
@@ -530,13 +539,13 @@ def ray_cast_closest(
                     best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
                                                         exclude_static, body_excluded, body_position, body_rotation,
                                                         body_shape_type, body_shape_params, hulls, body_inv_mass,
-                                                        body_collision_group, body_collision_mask)
+                                                        body_collision_group, body_collision_mask, rw, body_world)
             for k in range(plane_count[0]):
                 j = plane_slots[k]
                 best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
                                                     exclude_static, body_excluded, body_position, body_rotation,
                                                     body_shape_type, body_shape_params, hulls, body_inv_mass,
-                                                    body_collision_group, body_collision_mask)
+                                                    body_collision_group, body_collision_mask, rw, body_world)
             # grid: clip [0, best] to its box
             t0 = float(0.0)
             t1 = float(best)
@@ -604,7 +613,7 @@ def ray_cast_closest(
                             best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
                                                                 exclude_static, body_excluded, body_position, body_rotation,
                                                                 body_shape_type, body_shape_params, hulls, body_inv_mass,
-                                                                body_collision_group, body_collision_mask)
+                                                                body_collision_group, body_collision_mask, rw, body_world)
                     t_enter = t_exit
                     # leave the cell through its nearest face; stop once past the best hit
                     if tx <= ty and tx <= tz:
@@ -677,6 +686,7 @@ def ray_cast_all(
     exclude_static: int,
     plane_count: wp.array(dtype=int),
     plane_slots: wp.array(dtype=int),
+    ray_world: wp.array(dtype=wp.int32),
     # bodies:
     body_excluded: wp.array(dtype=int),
     body_position: wp.array(dtype=wp.vec3),
@@ -687,6 +697,7 @@ def ray_cast_all(
     body_inv_mass: wp.array(dtype=float),
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     hit_count: wp.array(dtype=int),
     hit_overflow: wp.array(dtype=int),
@@ -699,6 +710,7 @@ def ray_cast_all(
     of hits that did not fit goes to hit_overflow[i]."""
     i = wp.tid()
     a = ray_from[i]
+    rw = ray_world[wp.where(ray_world.shape[0] > 1, i, 0)]
     delta = ray_to[i] - a
     length = wp.length(delta)
     base = i * max_hits
@@ -713,7 +725,7 @@ def ray_cast_all(
                 break
             j = tree_slots[leaf]
             if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                           body_inv_mass, body_collision_group, body_collision_mask):
+                           body_inv_mass, body_collision_group, body_collision_mask, rw, body_world):
                 r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
                              body_shape_params[j], hulls)
                 if r[0] >= 0.0 and r[0] <= length:
@@ -723,7 +735,7 @@ def ray_cast_all(
         for k in range(plane_count[0]):
             j = plane_slots[k]
             if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                           body_inv_mass, body_collision_group, body_collision_mask):
+                           body_inv_mass, body_collision_group, body_collision_mask, rw, body_world):
                 r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
                              body_shape_params[j], hulls)
                 if r[0] >= 0.0 and r[0] <= length:

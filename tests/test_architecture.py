@@ -13,7 +13,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CHECKED = ("warpbody", "kernels", "tests", "bench", "examples")
-WORLD_LINES = 450  # the façade's budget (issue 14)
+WORLD_LINES = 465  # the façade's budget (issue 14: 450; issue 20 added the many-worlds forwards)
 # Private names of the standard library that a test may read: argparse has no public way to list a
 # parser's options (tests/test_examples.py checks every example option has a help text).
 STDLIB_PRIVATE = {"_actions", "_option_string_actions", "_HelpAction"}

@@ -288,7 +288,8 @@ W = lambda x: x.w  # noqa: E731
 T("World()", lambda x, **kw: wb.World(**kw),
   gravity=(G3, vec3()), device=("cpu", device()), solver_substeps=(8, integer(("0", 0), ("-1", -1))),
   use_graph=(None, flag(none_ok=True)), initial_capacity=(4, integer(("0", 0), ("-1", -1))),
-  sleeping=(True, flag()), on_non_finite=("raise", choice(("upper case", "RAISE"))))
+  sleeping=(True, flag()), on_non_finite=("raise", choice(("upper case", "RAISE"))),
+  worlds=(1, integer(("0", 0), ("-1", -1), ("2**21", 2 ** 21))))
 T("World.step", lambda x, dt, max_substeps, fixed_dt: x.w.step(dt, max_substeps, fixed_dt),
   dt=(1 / 60, scalar(NEG)), max_substeps=(1, integer(("-1", -1))), fixed_dt=(1 / 60, scalar(ZERO, NEG)))
 T("World.profile_step", lambda x, dt: x.w.profile_step(dt), dt=(1 / 60, scalar(ZERO, NEG)))
@@ -321,7 +322,9 @@ T("World.create_body",
   linear_velocity=(G3, vec3(FAR)), angular_velocity=(G3, vec3(FAR)),
   collision_group=(None, filter_bits(none_ok=True)), collision_mask=(None, filter_bits(none_ok=True)),
   inertia=(None, vec3(("negative", (1.0, -1.0, 1.0)), ("1e70", (1e70, 1.0, 1.0)), ("1e-40", (1e-40, 1.0, 1.0)),
-                      none_ok=True)))
+                      none_ok=True)),
+  world=(None, integer(("1 (one world)", 1), ("-2", -2), ("SHARED_WORLD for a dynamic body", wb.SHARED_WORLD),
+                       none_ok=True), ("world", "SHARED_WORLD")))
 T("World.create_bodies",
   lambda x, **kw: x.w.create_bodies(**kw),
   shapes=(BOX, shape() + [("wrong count", [BOX] * 3), ("list with str", [BOX, "x"]), ("empty list", [])]),
@@ -343,6 +346,8 @@ T("World.create_bodies",
                    ("a tiny moment", [[1.0] * 3, [1.0, 1e-40, 1.0]]), ("negative", [[1.0] * 3, [1.0, 1.0, -1.0]]),
                    ("(2, 2)", np.ones((2, 2))), ("(3, 3)", np.ones((3, 3))), ("complex", np.ones((2, 3)) + 1j),
                    ("str", "abc"), ("object", object()), ("ragged", [[1.0] * 3, [1.0]])], ("inertias", "inertia")),
+  worlds=(None, integer(("1 (one world)", 1), ("(3,)", np.zeros(3, int)), ("-1 for dynamic bodies", np.array([-1, -1])),
+                        none_ok=True), ("worlds", "SHARED_WORLD")),
   _note="one (3,) velocity, color, filter or inertia for all n bodies is valid (as one mass): create_bodies' "
         "docstring")
 T("World.destroy_body", lambda x, body: x.w.destroy_body(body), body=(C(lambda x: x.b[0]), body(), HANDLE_WORDS))
@@ -393,13 +398,28 @@ _RAY_KW = dict(collision_group=(1, filter_bits()), collision_mask=(-1, filter_bi
 for _ray in ("ray_test", "ray_test_all"):
     T(f"World.{_ray}", lambda x, _n=_ray, **kw: getattr(x.w, _n)(**kw),
       ray_from=((0.0, 5.0, 0.0), vec3(FAR)), ray_to=((0.0, -5.0, 0.0), vec3(FAR, ("= ray_from", (0.0, 5.0, 0.0))),
-                                                     ("ray_to", "ray_from")), **_RAY_KW)
+                                                     ("ray_to", "ray_from")),
+      world=(None, integer(("1 (one world)", 1), ("-1", -1), none_ok=True)), **_RAY_KW)
 _RAYS = np.array([[0.0, 5.0, 0.0], [3.0, 5.0, 0.0]])
 for _ray in ("ray_cast_batch", "ray_cast_batch_all"):
     _more = {"max_hits": (4, integer(("0", 0), ("-1", -1)))} if _ray.endswith("all") else {}
     T(f"World.{_ray}", lambda x, _n=_ray, **kw: getattr(x.w, _n)(**kw),
       origins=(_RAYS, batch(2, 3, ("far", _RAYS + (2e18, 0, 0))), ("origins",)),
-      ends=(_RAYS - (0, 10, 0), batch(2, 3), ("ends",)), **_RAY_KW, **_more)
+      ends=(_RAYS - (0, 10, 0), batch(2, 3), ("ends",)),
+      worlds=(None, integer(("1 (one world)", 1), ("(3,)", np.zeros(3, int)), none_ok=True)), **_RAY_KW, **_more)
+_WORLD_INDEX = integer(("1 (one world)", 1), ("-1", -1))
+T("World.set_default_world", lambda x, index: x.w.set_default_world(index),
+  index=(None, _drop(_WORLD_INDEX, "None"), ("world",)))
+T("World.in_world", lambda x, index: x.w.in_world(index), index=(0, _WORLD_INDEX, ("world",)))
+T("World.bodies_in_world", lambda x, **kw: x.w.bodies_in_world(**kw), index=(0, _WORLD_INDEX, ("world",)),
+  dynamic_only=(False, flag()))
+T("World.bodies_by_world", lambda x, **kw: x.w.bodies_by_world(**kw), dynamic_only=(True, flag()))
+T("World.reset_worlds", lambda x, **kw: x.w.reset_worlds(**kw),
+  worlds=(0, [("1 (one world)", 1), ("-1", -1), ("1.5", 1.5), ("str", "x"), ("None", None), ("object", object()),
+              ("float array", np.array([0.5])), ("mask of 2", np.array([True, False])), ("2-d", np.zeros((1, 1), int))],
+          ("worlds",)),
+  state=(C(lambda x: x.snap), [("None", None), ("int", 5), ("object", object()), ("another world's", C(lambda x: x.osnap)),
+                               ("a path", C(lambda x: os.path.join(x.tmp, "none.npz")))], ("snapshot",)))
 T("World.shoot_box", lambda x, x_, **kw: x.w.shoot_box(x=x_, **kw),
   camera=(C(lambda x: x.cam), camera()), x_=(80, pixel_scalar()), y=(60, pixel_scalar()),
   speed=(40.0, scalar(NEG, ("1e30", 1e30))), half_extents=((0.5, 0.5, 0.5), vec3(("0", (0.0, 0.5, 0.5)))),
@@ -804,6 +824,11 @@ T("scenes.terrain", lambda x, **kw: wb.scenes.terrain(**kw), world=(W, world()),
   mesh=(False, flag()))
 T("scenes.hull_pile", lambda x, **kw: wb.scenes.hull_pile(**kw), world=(W, world()), n=(2, _COUNT),
   points=(8, integer(("3", 3), ("33", 33))), seed=(0, integer(("-1", -1))), mesh=(False, flag()))
+T("scenes.pendulum", lambda x, **kw: wb.scenes.pendulum(**kw), world=(W, world()), length=(1.0, scalar(ZERO, NEG)),
+  origin=((0.0, 50.0, 0.0), vec3()), half_extents=((0.1, 0.1, 0.1), vec3(("0", (0.0, 0.1, 0.1)))),
+  mass=(1.0, scalar(ZERO, NEG)))
+T("scenes.replicate", lambda x, **kw: wb.scenes.replicate(**kw), world=(W, world()),
+  builder=(wb.scenes.chapter4, [("str", "x"), ("None", None), ("int", 5), ("object", object())], ("builder",)))
 T("scenes.Scene.max_drift", lambda x, world: x.scene.max_drift(world),
   world=(W, world() + [("another world", _other("o"))]))
 
@@ -826,7 +851,7 @@ _no_value("read-only property: takes no value (assigning raises AttributeError: 
           "assignment)",
           *[f"World.{n}" for n in ("angular_velocities", "awake_count", "bodies", "body_count", "capacity",
                                    "constraints", "linear_velocities", "local_time", "positions", "rotations",
-                                   "solver_substeps", "step_count", "time", "uses_graph")],
+                                   "solver_substeps", "step_count", "time", "uses_graph", "num_worlds")],
           "Body.is_valid", "Body.world", "Body.index", "Body.generation", "BodyArray.indices", "BodyArray.generations",
           *[f"Camera.{n}" for n in ("aspect", "basis", "distance", "forward", "position", "target", "up",
                                     "tan_half_fov")],
@@ -840,7 +865,8 @@ _no_value("read-only property: takes no value (assigning raises AttributeError: 
           *[f"Snapshot.{n}" for n in ("body_count", "buffers", "capacity", "nbytes", "step_count", "time")],
           *[f"UsdRecorder.{n}" for n in ("constraints", "frame_count", "time_codes")], "scenes.Scene.initial_positions")
 _no_value("the getter of a settable property: takes no value (its setter is the TABLE entry 'key=')",
-          *[f"World.{n}" for n in ("gravity", "solver_iterations", "deactivation_time", "sleeping", "on_non_finite")],
+          *[f"World.{n}" for n in ("gravity", "solver_iterations", "deactivation_time", "sleeping", "on_non_finite",
+                                   "default_world")],
           *[f"Camera.{n}" for n in ("fov_y", "near", "far", "width", "height")],
           *[f"Generic6DofConstraint.{n}" for n in ("max_force", "frame_a", "frame_b", "disable_collisions")],
           "Transform.origin", "Transform.rotation", "Picker.max_force",

@@ -39,6 +39,7 @@ from .bodies import (  # noqa: E402
     DEFAULT_FILTER,
     KINEMATIC_FILTER,
     SENSOR_TRIGGER,
+    SHARED_WORLD,
     STATIC_FILTER,
 )
 from .camera import Camera  # noqa: E402
@@ -108,6 +109,6 @@ __all__ = [
     "DBG_DRAW_FRAMES", "render", "save_png", "Recorder",
     "RayHit", "RayCastResult", "RayCastAllResult", "DEFAULT_FILTER", "STATIC_FILTER", "KINEMATIC_FILTER",
     "DEBRIS_FILTER", "SENSOR_TRIGGER", "CHARACTER_FILTER", "ALL_FILTER", "set_log_level", "get_log_level",
-    "App", "NoDisplayError", "Snapshot", "load_world",
+    "App", "NoDisplayError", "Snapshot", "load_world", "SHARED_WORLD",
 ]
 __version__ = "0.1.0"

@@ -62,7 +62,7 @@ NEW_ROW_FIELDS = ("position", "rotation", "linear_velocity", "angular_velocity",
                   "interp_position", "interp_rotation", "color", "inertia", "inv_inertia", "mass", "inv_mass",
                   "friction", "restitution", "shape_type", "shape_params", "collision_group", "collision_mask",
                   "awake", "activation_state", "sleep_timer", "island", "force", "torque", "linear_damping",
-                  "angular_damping", "sleep_threshold", "awake_changed")
+                  "angular_damping", "sleep_threshold", "awake_changed", "world")
 RELEASE_ROW_FIELDS = (*(name for name, _ in FREED_ROW), "awake_changed", "sleep_timer")
 AWAKE_SET_FIELDS = ("awake", "inv_mass", "shape_type")  # which bodies the step simulates
 # Fields no fixed step writes (host calls and interpolation do), and the one the rollback
@@ -72,7 +72,7 @@ AWAKE_SET_FIELDS = ("awake", "inv_mass", "shape_type")  # which bodies the step 
 STEP_CONSTANT_FIELDS = ("force", "torque", "mass", "inv_mass", "inertia", "inv_inertia", "shape_type",
                         "shape_params", "friction", "restitution", "linear_damping", "angular_damping",
                         "color", "sleep_threshold", "interp_position", "interp_rotation", "collision_group",
-                        "collision_mask")
+                        "collision_mask", "world")
 STEP_REDERIVED_FIELDS = ("awake_changed",)
 
 # Bullet's collision filter groups (btBroadphaseProxy::CollisionFilterGroups)
@@ -159,10 +159,18 @@ class BodyStorage:
     collision_group = Buffer(wp.int32, "-", "Bullet's collision filter group bits (wb.DEFAULT_FILTER…)")
     collision_mask = Buffer(wp.int32, "-", "groups this body interacts with; a pair (or a ray and a body) "
                             "interacts when (a.group & b.mask) and (b.group & a.mask) are both non-zero")
+    world = Buffer(wp.int32, "-", "the world the body belongs to, 0 .. num_worlds - 1 (World(worlds=...)); "
+                   "SHARED_WORLD (-1): a static body every world collides with and every world's rays hit")
 
-    def __init__(self, device, capacity=INITIAL_CAPACITY, use_graph=False):
+    def __init__(self, device, capacity=INITIAL_CAPACITY, use_graph=False, num_worlds=1):
         capacity = _v.integer(capacity, "initial_capacity", lo=1)
         self.device = device
+        self.num_worlds = num_worlds  # independent worlds the bodies belong to (the ``world`` field)
+        self.default_world = None  # the world bodies made without world= join (World.in_world sets it)
+        # (num_worlds,) each world's lowest live slot (INT32_MAX: none): the coloring counts a pair's
+        # slots from it, so that worlds built alike solve alike (kernels/constraint_graph.py)
+        self.world_base = wp.full(num_worlds, 2 ** 31 - 1, dtype=wp.int32, device=device)
+        self._world_base_view = self.world_base.numpy() if device.is_cpu else None
         self.use_graph = use_graph  # the one-row writes replay captured graphs (else recorded launches)
         # one body's row, staged for kernels/bodies.py's write_new_body / release_one_body (on the CPU
         # written through their numpy views), and their kept launches: kernel key → (outputs, run)
@@ -219,6 +227,28 @@ class BodyStorage:
 
     def live_indices(self):
         return np.flatnonzero(self.alive[: self.high_water]).astype(np.int32)
+
+    def note_world_slots(self, slots, owners):
+        """Bodies were created in ``slots`` of worlds ``owners``: the worlds' first slots follow."""
+        if self.num_worlds == 1:
+            return
+        base = self._world_base_view if self._world_base_view is not None else self.world_base.numpy()
+        owners = np.asarray(owners)
+        keep = owners >= 0
+        np.minimum.at(base, owners[keep], np.asarray(slots)[keep])
+        if self._world_base_view is None:
+            self.world_base.assign(base)
+
+    def refresh_world_base(self):
+        """Each world's first live slot again (after bodies went, or a snapshot was restored)."""
+        if self.num_worlds == 1:
+            return
+        live = self.live_indices()
+        owners = self.read("world", live).astype(np.int64)
+        base = np.full(self.num_worlds, 2 ** 31 - 1, np.int64)
+        keep = owners >= 0
+        np.minimum.at(base, owners[keep], live[keep])
+        self.world_base.assign(base.astype(np.int32))
 
     # -- allocation ---------------------------------------------------------------------------
     def _grow(self, capacity):
@@ -333,7 +363,7 @@ class BodyStorage:
                 "history_checked": bool(self.history_checked), "awake_set_changed": bool(self.awake_set_changed),
                 "pose_version": int(self.pose_version), "topology_version": int(self.topology_version),
                 "shapes": list(self.shapes), "hulls": list(self.hulls.hulls),
-                "compounds": list(self.hulls.compounds)}
+                "compounds": list(self.hulls.compounds), "num_worlds": int(self.num_worlds)}
 
     def load_state_host(self, host):
         """Take back ``state_host()``'s bookkeeping (the caller then writes ``state_arrays()``);
@@ -588,7 +618,7 @@ def _elementwise_max(*arrays):
 
 def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
                   friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION, linear_velocities=None,
-                  angular_velocities=None, collision_group=None, collision_mask=None, inertias=None):
+                  angular_velocities=None, collision_group=None, collision_mask=None, inertias=None, worlds=None):
     """Validate every argument, then write n bodies; returns their BodyArray."""
     if positions is None:
         raise InvalidArgumentError("positions must be an (n, 3) array, got None")
@@ -618,12 +648,14 @@ def create_bodies(world, shapes, masses, positions, rotations=None, colors=None,
     lv = _per_body(linear_velocities, n, 3, "linear_velocities", (0.0, 0.0, 0.0), *VEC3_LIMITS["linear_velocity"])
     av = _per_body(angular_velocities, n, 3, "angular_velocities", (0.0, 0.0, 0.0), *VEC3_LIMITS["angular_velocity"])
     given = None if inertias is None else _per_body(inertias, n, 3, "inertias", None)
+    owner = world_indices(world, worlds, m == 0, "worlds")
 
-    return _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask, given)
+    return _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask, given,
+                          owner)
 
 
 def create_one(world, shape, mass, color, position, rotation, friction, restitution, linear_velocity,
-               angular_velocity, collision_group, collision_mask, given_inertia=None):
+               angular_velocity, collision_group, collision_mask, given_inertia=None, world_index=None):
     """``World.create_body``: the checks create_bodies makes on arrays, made on the one body's
     plain numbers (validation's ``*_floats``: no array is built), then its row written by one
     replayed launch (``BodyStorage.write_new_one``; bench/host_calls.py measures the call)."""
@@ -671,6 +703,7 @@ def create_one(world, shape, mass, color, position, rotation, friction, restitut
     group, mask = (STATIC_FILTER, ALL_FILTER ^ STATIC_FILTER) if static else (DEFAULT_FILTER, ALL_FILTER)
     group = group if collision_group is None else filter_bits(collision_group, "collision_group")
     mask = mask if collision_mask is None else filter_bits(collision_mask, "collision_mask")
+    owner = 0 if world_index is None and world.num_worlds == 1 else world_index_of(world, world_index, static)
 
     # all checks passed: now mutate
     st = world.bodies_storage
@@ -682,11 +715,13 @@ def create_one(world, shape, mass, color, position, rotation, friction, restitut
         world.pipeline.resize_for_bodies()
     i = st.allocate_one()
     state = int(island.ISLAND_SLEEPING if static else island.ACTIVE_TAG)  # as _finish_create
-    st.write_new_one((i, type_id, group, mask, state), (
+    st.write_new_one((i, type_id, group, mask, state, owner), (
         *position, *rotation, *linear_velocity, *angular_velocity, *color, *inertia, *inv_inertia, mass,
         0.0 if static else 1.0 / mass, friction, restitution, *params,
         island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD))
     world.pipeline.mark_maybe_awake()
+    if owner >= 0 and st.num_worlds > 1:
+        st.note_world_slots([i], [owner])
     st.shapes[i] = shape
     if type_id == PLANE:
         _update_planes(world)
@@ -695,6 +730,57 @@ def create_one(world, shape, mass, color, position, rotation, friction, restitut
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
     return Body(world, i, int(st.generation[i]))
+
+
+SHARED_WORLD = -1  # a static body's world that every world collides with (World(worlds=...))
+
+
+def world_index_of(world, value, static, name="world"):
+    """One body's world index: 0 .. num_worlds - 1, or SHARED_WORLD for a static body; None takes
+    ``world.default_world`` (``World.in_world``), else 0 in a one-world World, SHARED_WORLD for a
+    static body, and an error for a dynamic one (it must say which world it belongs to)."""
+    n = world.num_worlds
+    if value is None:
+        value = world.default_world
+    if value is None:
+        if n == 1:
+            return 0
+        if static:
+            return SHARED_WORLD
+        raise InvalidArgumentError(f"this World has {n} worlds: a dynamic body needs {name}= (0 .. {n - 1}), "
+                                   "or create it inside `with world.in_world(k):`")
+    value = _v.integer(value, name, lo=SHARED_WORLD, hi=n - 1,
+                       what=f"a world index in [0, {n - 1}] or wb.SHARED_WORLD (-1)")
+    if value == SHARED_WORLD and not static:
+        raise InvalidArgumentError(f"{name}=SHARED_WORLD (-1) is for static bodies only: a dynamic body belongs "
+                                   "to one world")
+    return value
+
+
+def world_indices(world, values, static, name="worlds"):
+    """``world_index_of`` for n bodies (``static`` (n,) bool): one index for all, or (n,)."""
+    static = np.asarray(static, dtype=bool)
+    n = len(static)
+    if values is None or isinstance(values, (int, np.integer)) and not isinstance(values, (bool, np.bool_)):
+        if values is None and world.num_worlds == 1 and world.default_world is None:
+            return np.zeros(n, np.int32)  # the one-world fast path: no checks to make
+        on_static = world_index_of(world, values, True, name) if np.any(static) else 0
+        on_dynamic = world_index_of(world, values, False, name) if not np.all(static) else 0
+        return np.where(static, on_static, on_dynamic).astype(np.int32)
+    a = np.asarray(values)
+    if a.dtype == bool or a.dtype.kind not in "iu" or a.shape != (n,):
+        raise InvalidArgumentError(f"{name} must be one world index or {n} integers, got "
+                                   f"{'shape ' + str(a.shape) if a.dtype.kind in 'iu' else repr(values)[:60]}")
+    lo, hi = SHARED_WORLD, world.num_worlds - 1
+    bad = (a < lo) | (a > hi)
+    if np.any(bad):
+        raise InvalidArgumentError(f"{name} must be world indices in [0, {hi}] or wb.SHARED_WORLD (-1), got "
+                                   f"{int(a[bad][0])} for body {int(np.argmax(bad))}")
+    shared_dynamic = (a == SHARED_WORLD) & ~np.asarray(static)
+    if np.any(shared_dynamic):
+        raise InvalidArgumentError(f"{name}: SHARED_WORLD (-1) is for static bodies only, body "
+                                   f"{int(np.argmax(shared_dynamic))} is dynamic")
+    return a.astype(np.int32)
 
 
 def child_restitutions(compound):
@@ -761,7 +847,7 @@ def _check_static_velocities(lv, av, static):
 
 
 def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collision_group, collision_mask,
-                   given_inertia=None):
+                   given_inertia=None, owner=None):
     """The mass properties and filters of validated bodies (their checks too), then the writes."""
     n = len(m)
     # mass properties, computed once per distinct shape
@@ -819,7 +905,10 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
         ("sleep_timer", zeros), ("island", idx), ("force", zeros3), ("torque", zeros3),
         ("linear_damping", zeros), ("angular_damping", zeros),
         ("sleep_threshold", np.tile([island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD], (n, 1))),
+        ("world", np.zeros(n, np.int32) if owner is None else owner),
     ))
+    if owner is not None:
+        st.note_world_slots(idx, owner)
     world.pipeline.mark_maybe_awake()
     for k, i in enumerate(idx.tolist()):
         st.shapes[i] = shape_list[k]
@@ -866,6 +955,7 @@ def destroy_bodies(world, idx):
         _update_planes(world)
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
+    st.refresh_world_base()
 
 
 def destroy_one(world, i):
@@ -887,7 +977,25 @@ def destroy_one(world, i):
     world.pipeline.mark_maybe_awake()
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
+    st.refresh_world_base()
     return True
+
+
+def reset_rows(world, idx, rows):
+    """Every field of slots ``idx`` back to ``rows`` (a snapshot's body arrays; ``World.reset_worlds``):
+    the pairs they own forget their history, the tree and the rows are found again."""
+    st = world.bodies_storage
+    for name in FIELDS:
+        st.write(name, idx, np.asarray(rows[name])[idx])
+    st.awake_set_changed = True
+    st.write("awake_changed", idx, np.ones(len(idx), np.int32))
+    world.contacts_buffers.forget_history_of(idx)
+    world.pipeline.forget_pairs()
+    world.pipeline.mark_tree_dirty()
+    world.pipeline.mark_maybe_awake()
+    if np.any(np.asarray(rows["force"])[idx] != 0) or np.any(np.asarray(rows["torque"])[idx] != 0):
+        world.pipeline.forces_applied = True
+    st.pose_version += 1
 
 
 def get_batch(world, name, idx):

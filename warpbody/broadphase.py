@@ -39,6 +39,9 @@ awake_list     (B,)          int32  their slots (first awake_count entries, in n
 prev_awake     (B,)          int32  last step's list, being filtered into this step's
 list_rebuild   (1,)          int32  1: the host changed bodies, the next step lists every slot anew
 plane_slots    (B,)          int32  slots of the plane bodies (first plane_count[0] entries)
+leaf_group     (B,)          int32  where num_worlds > 1: each leaf's group in the tree, the body's
+                                    world (num_worlds for a shared static body): a query walks its
+                                    world's subtree and the shared one (wp.Bvh's groups)
 =============  ============  =====  ===========================================================
 """
 
@@ -70,8 +73,9 @@ def refit_threshold(body_capacity):
 
 
 class Broadphase:
-    def __init__(self, device, body_capacity, row_capacity=16):
+    def __init__(self, device, body_capacity, row_capacity=16, num_worlds=1):
         self.device = device
+        self.num_worlds = num_worlds
         self.row_capacity = row_capacity
         self.body_capacity = 0
         self.bvh = None
@@ -116,7 +120,10 @@ class Broadphase:
             if len(old):
                 old = old[:B]  # (restore_state may shrink the capacity back)
                 self.plane_slots.assign(np.concatenate([old, np.zeros(B - len(old), np.int32)]))
-            self.bvh = wp.Bvh(self.aabb_lower, self.aabb_upper)
+            # many worlds: the tree groups its leaves by world (their groups are written before each
+            # rebuild, the only time the tree reads them)
+            self.leaf_group = wp.zeros(B, dtype=wp.int32, device=d) if self.num_worlds > 1 else None
+            self.bvh = wp.Bvh(self.aabb_lower, self.aabb_upper, groups=self.leaf_group)
             self.body_capacity = B
         self.row_pairs = wp.zeros(B * K, dtype=int, device=d)
         self.requery_all.fill_(1)  # the rows are new (empty)
@@ -146,17 +153,17 @@ class Broadphase:
                            self.row_awake, self.row_count, self.requery, self.change_count, self.change_list],
                   device=d)
         wp.launch(k.mark_neighbours, dim=threads,
-                  inputs=[threads, self.bvh.id, self.awake_count, self.change_count, self.change_list,
+                  inputs=[threads, self.bvh.id, self.num_worlds, bodies.world, self.awake_count, self.change_count, self.change_list,
                           self.changed_lower, self.changed_upper, self.leaf_dirty, self.dirty_count, self.dirty_list,
                           self.aabb_lower, self.aabb_upper],
                   outputs=[self.requery, self.requery_all], device=d)
         wp.launch(
             k.find_pairs, dim=threads,
-            inputs=[threads, self.bvh.id, self.row_capacity, self.requery_all, self.awake_count,
+            inputs=[threads, self.bvh.id, self.num_worlds, self.row_capacity, self.requery_all, self.awake_count,
                     self.awake_list, self.leaf_dirty, self.dirty_count, self.dirty_list, self.aabb_lower,
                     self.aabb_upper, self.plane_count, self.plane_slots, joints.linked_counts, joints.linked_keys,
                     bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
-                    bodies.inv_mass, bodies.awake, bodies.collision_group, bodies.collision_mask],
+                    bodies.inv_mass, bodies.awake, bodies.collision_group, bodies.collision_mask, bodies.world],
             outputs=[self.requery, self.row_pairs, self.row_count, self.row_overflow],
             device=d,
         )
@@ -280,16 +287,22 @@ class Broadphase:
         self.resize(bodies, row_capacity=rows)
         return True
 
-    def sync_tree(self, rebuild):
+    def sync_tree(self, bodies: BodyStorage, rebuild):
         """After the AABBs were written back: the tree takes them as its leaves' bounds (a refit
         keeps its topology, a rebuild makes one; ``rebuild`` for a tree that never saw them).
         Which pairs a step finds does not depend on the topology (rows are sorted by partner,
         dirty leaves tested by brute force), only on the clean leaves' bounds matching the AABBs;
         the leaf_dirty / dirty_list / refit_count / list_rebuild state stays as written back."""
-        if rebuild:
-            self.bvh.rebuild()
+        if rebuild or self.leaf_group is not None:  # (a slot may now hold a body of another world)
+            self._rebuild_tree(bodies)
         else:
             self.bvh.refit()
+
+    def _rebuild_tree(self, bodies: BodyStorage):
+        if self.leaf_group is not None:  # the bodies' worlds as groups (the shared one last)
+            wp.launch(k.world_groups, dim=self.body_capacity, inputs=[self.num_worlds, bodies.world],
+                      outputs=[self.leaf_group], device=self.device)
+        self.bvh.rebuild()
 
     def refitted_since_rebuild(self):
         """Host read-back (between steps, every TREE_REBUILD_INTERVAL steps)."""
@@ -305,7 +318,7 @@ class Broadphase:
                     bodies.angular_velocity, bodies.shape_type, bodies.shape_params, FAT_MARGIN],
             outputs=[self.aabb_lower, self.aabb_upper], device=self.device,
         )
-        self.bvh.rebuild()
+        self._rebuild_tree(bodies)
         self.leaf_dirty.zero_()
         self.dirty_count.zero_()
         self.refit_count.zero_()

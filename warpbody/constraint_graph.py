@@ -49,8 +49,11 @@ def batch_capacity(constraint_capacity):
 
 
 class ConstraintGraph:
-    def __init__(self, device, capacity, body_capacity):
+    def __init__(self, device, capacity, body_capacity, num_worlds=1):
         d = self.device = device
+        # at most this many constraints: one serial color, no coloring. Many worlds are always
+        # colored, so that no world's solve order depends on the others' (tests/test_worlds.py)
+        self.serial_limit = k.SERIAL_LIMIT if num_worlds == 1 else 0
         self.color_count = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.color_start = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.graph_state = wp.zeros(5, dtype=int, device=d)
@@ -111,11 +114,11 @@ class ConstraintGraph:
                   inputs=[threads, constraint_count, constraint_bodies, constraint_active],
                   outputs=[self.constraint_color, self.body_colors, self.graph_state], device=d)
         wp.launch(k.keep_previous_colors, dim=threads,
-                  inputs=[threads, constraint_count, constraint_bodies, constraint_previous, self.prev_color,
-                          bodies.inv_mass],
+                  inputs=[threads, self.serial_limit, constraint_count, constraint_bodies, constraint_previous,
+                          self.prev_color, bodies.inv_mass],
                   outputs=[self.constraint_color, self.body_colors, self.color_count, self.graph_state], device=d)
         body_threads = grid_threads(d, self.body_claim.shape[0])
-        wp.launch(k.start_rounds, dim=1, outputs=[self.graph_state, self.loop], device=d)
+        wp.launch(k.start_rounds, dim=1, inputs=[self.serial_limit], outputs=[self.graph_state, self.loop], device=d)
 
         def one_round():
             wp.launch(k.reset_claims, dim=body_threads, inputs=[body_threads, self.graph_state],
@@ -123,10 +126,12 @@ class ConstraintGraph:
             for _ in range(k.BID_PASSES):
                 wp.launch(k.bid_for_bodies, dim=threads,
                           inputs=[threads, constraint_count, constraint_bodies, self.constraint_color,
-                                  self.graph_state, bodies.inv_mass, self.body_colors],
+                                  self.graph_state, bodies.num_worlds, bodies.world_base, bodies.inv_mass,
+                                  self.body_colors, bodies.world],
                           outputs=[self.body_claim], device=d)
                 wp.launch(k.take_colors, dim=threads,
-                          inputs=[threads, constraint_count, constraint_bodies, bodies.inv_mass, self.body_claim],
+                          inputs=[threads, constraint_count, constraint_bodies, bodies.num_worlds,
+                                  bodies.world_base, bodies.inv_mass, self.body_claim, bodies.world],
                           outputs=[self.body_colors, self.constraint_color, self.color_count,
                                    self.graph_state], device=d)
                 wp.launch(k.next_bid_pass, dim=1, outputs=[self.graph_state], device=d)

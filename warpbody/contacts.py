@@ -144,13 +144,22 @@ class ContactBuffers:
 
     def history_rows(self):
         """Rows of the stored pair history (a host read-back): the next step matches its pairs
-        against prev_pairs[:n], through each owner's prev_row_offset / prev_row_count."""
-        return min(int(self.prev_row_count.numpy().sum()), self.capacity)
+        against prev_pairs[:n], through each owner's prev_row_offset / prev_row_count (the end of the
+        last row: forget_history_of may have emptied rows before it)."""
+        count = self.prev_row_count.numpy()
+        return min(int(np.max(self.prev_row_offset.numpy() + count)) if len(count) else 0, self.capacity)
 
     def forget_history(self):
         """Drop the pair history (after a rolled-back step): the next step's pairs are all new, with
         no warm start, no reused manifold and no kept color."""
         self.prev_row_count.zero_()
+
+    def forget_history_of(self, slots):
+        """``forget_history`` for the pairs bodies ``slots`` own (between steps; a reset world's: its
+        pairs are owned by its own bodies, a shared static body owns none)."""
+        h = self.prev_row_count.numpy()
+        h[np.asarray(slots, np.int32)] = 0
+        self.prev_row_count.assign(h)
 
     def history_slots(self):
         """The body slots the stored pair history names (a host read-back, between steps)."""

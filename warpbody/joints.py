@@ -829,6 +829,7 @@ def add_constraints(world, constraints, disable_collisions_between_linked_bodies
         raise InvalidArgumentError(f"add_constraints takes a list of constraints, got {constraints!r}") from e
     seen = set()
     inv_mass = world.bodies_storage.inv_mass.numpy()
+    owner = world.bodies_storage.world.numpy() if world.num_worlds > 1 else None
     flag = _v.flag(disable_collisions_between_linked_bodies, "disable_collisions_between_linked_bodies")
     for i, cn in enumerate(cs):  # every check first: a bad one leaves the world unchanged
         if not isinstance(cn, Generic6DofConstraint):
@@ -846,6 +847,11 @@ def add_constraints(world, constraints, disable_collisions_between_linked_bodies
                     raise InvalidHandleError(f"constraint {cn!r}: {e}") from None
         if inv_mass[cn.body_a.index] == 0 and (cn.body_b is None or inv_mass[cn.body_b.index] == 0):
             raise InvalidArgumentError(f"{cn!r} needs at least one dynamic body")
+        if owner is not None and cn.body_b is not None:
+            wa, wb = int(owner[cn.body_a.index]), int(owner[cn.body_b.index])
+            if wa != wb and wa >= 0 and wb >= 0:
+                raise InvalidArgumentError(f"{cn!r} joins bodies of worlds {wa} and {wb}: a constraint stays within "
+                                           "one world (or holds a body to a shared static one)")
     js = world.joint_storage
     had_joints, first = js.count > 0, js.count
     grew = False

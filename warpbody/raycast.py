@@ -148,6 +148,7 @@ class _Query:
     mask: int
     exclude_static: int
     exclude: np.ndarray
+    worlds: object = -1  # the rays' world: one int (-1: every world's bodies), or (n,) int32 (a batch's)
 
 
 BRUTE_RAYS = 4  # the first rays (closest hit, one call or several) after the bodies moved skip the structures
@@ -179,6 +180,7 @@ class RayCaster:
         self.grid_builds = 0  # grids built so far (the one-ray launch re-records after a new one)
         self.brute_rays = 0  # rays cast so far without the structures (ray_cast_brute)
         self.repeats = 0  # ray tests answered by repeat_one
+        self._one_world = self._one_world_view = None  # _worlds_input's kept buffer
 
     # structures ------------------------------------------------------------------------------
     def invalidate(self):
@@ -333,9 +335,9 @@ class RayCaster:
 
     # queries ---------------------------------------------------------------------------------
     def parse(self, world, origins, ends, collision_group, collision_mask, exclude_static, exclude,
-              names=("origins", "ends")):
+              names=("origins", "ends"), worlds=None, worlds_name="worlds"):
         """Validate a query (raises before anything runs); ``names``: what the messages call the
-        rays' two ends."""
+        rays' two ends; ``worlds`` one world index or one per ray (see ``ray_worlds``)."""
         a = _rays(origins, "ray origins")
         b = _rays(ends, "ray ends")
         if a.shape != b.shape:
@@ -347,9 +349,10 @@ class RayCaster:
             idx = np.zeros(0, np.int32)
         else:
             idx, _ = resolve(world, exclude, "exclude")
-        return _Query(a, b, group, mask, int(_v.flag(exclude_static, "exclude_static")), np.asarray(idx, np.int32))
+        return _Query(a, b, group, mask, int(_v.flag(exclude_static, "exclude_static")), np.asarray(idx, np.int32),
+                      ray_worlds(world, worlds, len(a), worlds_name))
 
-    def parse_segment(self, world, a, b, collision_group, collision_mask, exclude_static, exclude):
+    def parse_segment(self, world, a, b, collision_group, collision_mask, exclude_static, exclude, ray_world=None):
         """``parse`` for one segment whose ends ``_segment`` validated (lists of three floats): its
         checks on plain numbers (a ray test's array checks were ~40 of its ~170 µs)."""
         if exclude is None or (isinstance(exclude, (list, tuple)) and not len(exclude)):
@@ -358,7 +361,7 @@ class RayCaster:
             idx = np.asarray(resolve(world, exclude, "exclude")[0], np.int32)
         return _Query([a], [b],  # one ray's ends as lists (the one-ray launch writes them into its kept buffers)
                       filter_bits(collision_group, "collision_group"), filter_bits(collision_mask, "collision_mask"),
-                      int(_v.flag(exclude_static, "exclude_static")), idx)
+                      int(_v.flag(exclude_static, "exclude_static")), idx, ray_worlds(world, ray_world, 1, "world"))
 
     def _query_inputs(self, world, q, count, slots):
         """The ``# in:`` arguments the ray kernels share: leaves, rays, filters, planes."""
@@ -366,13 +369,28 @@ class RayCaster:
         alias = d.is_cpu  # the kernels read the caller's float32 rays in place
         return [count, slots, wp.array(q.origins, dtype=wp.vec3, device=d, copy=not alias),
                 wp.array(q.ends, dtype=wp.vec3, device=d, copy=not alias),
-                q.group, q.mask, q.exclude_static, world.broadphase.plane_count, world.broadphase.plane_slots]
+                q.group, q.mask, q.exclude_static, world.broadphase.plane_count, world.broadphase.plane_slots,
+                self._worlds_input(q)]
+
+    def _worlds_input(self, q):
+        """The ``ray_world`` argument: a batch's (n,) array, or the kept one-entry buffer holding
+        the one world of all the rays (written here)."""
+        if not isinstance(q.worlds, int):
+            return wp.array(q.worlds, dtype=wp.int32, device=self.device, copy=not self.device.is_cpu)
+        if self._one_world is None:
+            self._one_world = wp.full(1, -1, dtype=wp.int32, device=self.device)
+            self._one_world_view = self._one_world.numpy() if self.device.is_cpu else None
+        if self._one_world_view is not None:
+            self._one_world_view[0] = q.worlds
+        else:
+            self._one_world.fill_(q.worlds)
+        return self._one_world
 
     def _body_inputs(self, world):
         """The ``# bodies:`` arguments of the ray kernels."""
         st = world.bodies_storage
         return [self.excluded, st.position, st.rotation, st.shape_type, st.shape_params, st.hulls.arrays,
-                st.inv_mass, st.collision_group, st.collision_mask]
+                st.inv_mass, st.collision_group, st.collision_mask, st.world]
 
     def _flag_excluded(self, q, value):
         if len(q.exclude):
@@ -398,11 +416,12 @@ class RayCaster:
         return int(b[0]), float(frac[0]), point[0].astype(np.float64), normal[0].astype(np.float64)
 
     @staticmethod
-    def memo_key(world, collision_group, collision_mask, exclude_static, exclude):
+    def memo_key(world, collision_group, collision_mask, exclude_static, exclude, ray_world=None):
         """ray_test's arguments and the world's versions as a key for ``repeat_one``, or None: only
         plain ints, a bool and no exclusions (a key equal to a validated call's is then as valid)."""
         if type(collision_group) is not int or type(collision_mask) is not int or \
-                type(exclude_static) is not bool or type(exclude) is not tuple or exclude or not world.device.is_cpu:
+                type(exclude_static) is not bool or type(exclude) is not tuple or exclude or not world.device.is_cpu \
+                or ray_world is not None:
             return None
         st = world.bodies_storage
         return collision_group, collision_mask, exclude_static, st.pose_version, st.topology_version, st.capacity
@@ -461,7 +480,8 @@ class RayCaster:
             bp = world.broadphase
             hit = self._one_ray(world, q, k.ray_cast_closest,
                                 [threads, big[0], big[1], big[2], ray_from, ray_to, q.group, q.mask,
-                                 q.exclude_static, bp.plane_count, bp.plane_slots] + grid + self._body_inputs(world))
+                                 q.exclude_static, bp.plane_count, bp.plane_slots, self._worlds_input(q)] + grid
+                                + self._body_inputs(world))
             self._steady_entry = self._last_ray[2]
         else:
             hit = [wp.empty(n, dtype=int, device=d), wp.empty(n, dtype=float, device=d),
@@ -485,7 +505,8 @@ class RayCaster:
         bp = world.broadphase
         self._flag_excluded(q, 1)
         threads = grid_threads(d, n)
-        tail = [q.group, q.mask, q.exclude_static, bp.plane_count, bp.plane_slots] + self._body_inputs(world)
+        tail = [q.group, q.mask, q.exclude_static, bp.plane_count, bp.plane_slots, self._worlds_input(q)] \
+            + self._body_inputs(world)
         if n == 1:
             ray_from, ray_to = self._ray_buffers()
             self._steady_entry = None
@@ -599,6 +620,29 @@ class RayCaster:
 
 # ----------------------------------------------------------------------------------------------
 # the World methods (world.py keeps them thin)
+def ray_worlds(world, worlds, n, name="worlds"):
+    """The rays' world for the kernels: -1 (every body) in a one-world World without one, else one
+    index for all or an (n,) int32 array. A World of several worlds needs it: a ray sees its world's
+    bodies and the shared static ones."""
+    w = world.num_worlds
+    if worlds is None:
+        if w == 1:
+            return -1
+        raise InvalidArgumentError(f"this World has {w} worlds: a ray query needs {name}= (the world each ray "
+                                   f"is cast in, 0 .. {w - 1})")
+    if isinstance(worlds, (int, np.integer)) and not isinstance(worlds, (bool, np.bool_)):
+        return _v.integer(worlds, name, lo=0, hi=w - 1, what=f"a world index in [0, {w - 1}]")
+    a = np.asarray(worlds)
+    if a.dtype == bool or a.dtype.kind not in "iu" or a.shape != (n,):
+        raise InvalidArgumentError(f"{name} must be one world index or {n} of them (one per ray), got "
+                                   f"{'shape ' + str(a.shape) if a.dtype.kind in 'iu' else repr(worlds)[:60]}")
+    bad = (a < 0) | (a >= w)
+    if np.any(bad):
+        raise InvalidArgumentError(f"{name} must be world indices in [0, {w - 1}], got {int(a[bad][0])} for ray "
+                                   f"{int(np.argmax(bad))}")
+    return a.astype(np.int32) if n != 1 else int(a[0])
+
+
 def _segment(ray_from, ray_to):
     """The two ends, validated, as lists of three floats."""
     a = _v.vec3_floats(ray_from, "ray_from")
@@ -616,13 +660,13 @@ def _segment(ray_from, ray_to):
 
 
 def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
-             exclude_static=False, exclude=()):
+             exclude_static=False, exclude=(), ray_world=None):
     a, b = _segment(ray_from, ray_to)
     caster = world.ray_caster
-    key = caster.memo_key(world, collision_group, collision_mask, exclude_static, exclude)
+    key = caster.memo_key(world, collision_group, collision_mask, exclude_static, exclude, ray_world)
     hit = caster.repeat_one(a, b, key)  # the last ray's launch again, when nothing changed
     if hit is None:
-        q = caster.parse_segment(world, a, b, collision_group, collision_mask, exclude_static, exclude)
+        q = caster.parse_segment(world, a, b, collision_group, collision_mask, exclude_static, exclude, ray_world)
         hit = caster.cast_one(world, q)
         caster.remember(key)
     slot, fraction, point, normal = hit
@@ -633,10 +677,10 @@ def ray_test(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_
 
 
 def ray_test_all(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
-                 exclude_static=False, exclude=()):
+                 exclude_static=False, exclude=(), ray_world=None):
     a, b = _segment(ray_from, ray_to)
     q = world.ray_caster.parse(world, np.array([a]), np.array([b]), collision_group, collision_mask, exclude_static,
-                               exclude, ("ray_from", "ray_to"))
+                               exclude, ("ray_from", "ray_to"), ray_world, "world")
     r = world.ray_caster.cast_all(world, q, DEFAULT_MAX_HITS)
     if r.overflow[0]:  # every hit: once more with a row that holds them all (the query is deterministic)
         r = world.ray_caster.cast_all(world, q, int(r.count[0] + r.overflow[0]))
@@ -646,15 +690,17 @@ def ray_test_all(world, ray_from, ray_to, collision_group=DEFAULT_FILTER, collis
 
 
 def ray_cast_batch(world, origins, ends, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
-                   exclude_static=False, exclude=()):
-    q = world.ray_caster.parse(world, origins, ends, collision_group, collision_mask, exclude_static, exclude)
+                   exclude_static=False, exclude=(), worlds=None):
+    q = world.ray_caster.parse(world, origins, ends, collision_group, collision_mask, exclude_static, exclude,
+                               worlds=worlds)
     return world.ray_caster.cast_closest(world, q)
 
 
 def ray_cast_batch_all(world, origins, ends, max_hits=DEFAULT_MAX_HITS, collision_group=DEFAULT_FILTER,
-                       collision_mask=ALL_FILTER, exclude_static=False, exclude=()):
+                       collision_mask=ALL_FILTER, exclude_static=False, exclude=(), worlds=None):
     max_hits = _v.integer(max_hits, "max_hits", lo=1)
-    q = world.ray_caster.parse(world, origins, ends, collision_group, collision_mask, exclude_static, exclude)
+    q = world.ray_caster.parse(world, origins, ends, collision_group, collision_mask, exclude_static, exclude,
+                               worlds=worlds)
     return world.ray_caster.cast_all(world, q, max_hits)
 
 

@@ -295,6 +295,42 @@ def hull_pile(world, n=1000, points=24, seed=0, mesh=False):
         key: ground_scene.extra[key] for key in ("tiles", "surface", "half")}})
 
 
+def pendulum(world, length=1.0, origin=(0.0, 2.0, 0.0), half_extents=(0.1, 0.1, 0.1), mass=1.0):
+    """A box bob on a 6-DOF ball joint (``PointToPointConstraint``) to the world point ``origin``,
+    released from the horizontal: it starts ``length`` m along +x from the pivot, at rest."""
+    from .joints import PointToPointConstraint  # (the joints module imports the world's parts)
+
+    _world(world)
+    length = _v.scalar(length, "length", limit=_v.MAX_LENGTH)
+    if length <= 0:
+        raise InvalidArgumentError(f"length must be > 0 m, got {length}")
+    ox, oy, oz = _v.vec3(origin, "origin", _v.MAX_LENGTH, " m")
+    mass = _v.scalar(mass, "mass")
+    if mass <= 0:
+        raise InvalidArgumentError(f"the bob's mass must be > 0 kg (it swings), got {mass}")
+    box = Box(half_extents)
+    bob = world.create_body(box, mass=mass, color=BOX_COLOR, position=(ox + length, oy, oz))
+    joint = world.add_constraint(PointToPointConstraint(bob, pivot_a=(-length, 0.0, 0.0)))
+    scene = Scene("pendulum", _array_of(world, [bob]), [], {"joint": joint, "pivot": np.array([ox, oy, oz])})
+    scene.extra["initial_positions"] = np.array([[ox + length, oy, oz]])
+    return scene
+
+
+def replicate(world, builder, *args, **kwargs):
+    """Build ``builder(world, *args, **kwargs)`` (any builder of this module, or one of yours) into
+    every world of a ``World(worlds=n)``, world 0 first; returns the n Scenes. Each world's bodies,
+    statics included, belong to it (build one shared ground with ``world=wb.SHARED_WORLD`` and pass
+    ``with_ground=False`` where the builder takes it)."""
+    _world(world)
+    if not callable(builder):
+        raise InvalidArgumentError(f"builder must be a scene builder (callable), got {builder!r:.60}")
+    scenes = []
+    for k in range(world.num_worlds):
+        with world.in_world(k):
+            scenes.append(builder(world, *args, **kwargs))
+    return scenes
+
+
 def _world(world):
     return _v.world(world)
 

@@ -71,9 +71,10 @@ from .shapes import (MAX_COMPOUND_CHILDREN, Box, Capsule, Compound, Cone, Convex
                      TriangleMesh, compound_of)
 
 FORMAT = "warpbody-snapshot"
-VERSION = 4  # 2: convex hulls (shape type 5; planes moved from 5 to 6); 3: compounds (7), triangle meshes (8);
-# 4: compound children's own materials (an older warpbody would drop them); older files are read too
-_READS = (1, 2, 3, 4)
+VERSION = 5  # 2: convex hulls (shape type 5; planes moved from 5 to 6); 3: compounds (7), triangle meshes (8);
+# 4: compound children's own materials (an older warpbody would drop them); 5: each body's world index
+# (World(worlds=...)); older files are read too
+_READS = (1, 2, 3, 4, 5)
 SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, ConvexHull, Compound, TriangleMesh,
                                               Plane)}
 _IDENTITIES = weakref.WeakKeyDictionary()  # World → the id its snapshots carry
@@ -190,10 +191,22 @@ def restore_state(world, snapshot):
         targets = part.state_arrays()
         for k, x in arrays[name].items():
             _copy_in(_entry(targets[k])[0], x)
-    world.broadphase.sync_tree(rebuild=changed["broadphase"])
+    world.bodies_storage.refresh_world_base()  # (derived from the slots: the coloring reads it)
+    world.broadphase.sync_tree(world.bodies_storage, rebuild=changed["broadphase"])
     world.pipeline.load_state_host(host["pipeline"], any(changed.values()))
     world.ray_caster.invalidate()
     return snapshot._local_time
+
+
+def body_rows(world, snapshot):
+    """(alive, generation, {field: (capacity, ...) numpy array}) of the bodies in ``snapshot``, a
+    ``save_state()`` snapshot of ``world`` (``World.reset_worlds`` copies rows of it back)."""
+    if not isinstance(snapshot, Snapshot):
+        raise InvalidArgumentError(f"reset_worlds takes a wb.Snapshot (world.save_state()), got {snapshot!r:.60}")
+    if snapshot._world_id != world_identity(world):
+        raise InvalidArgumentError("the snapshot is from another world: a world resets from its own snapshots")
+    b = snapshot._host["bodies"]
+    return np.asarray(b["alive"], bool), np.asarray(b["generation"], np.uint32), snapshot._arrays["bodies"]
 
 
 def save(world, path):
@@ -216,7 +229,7 @@ def load_world(path, device="cpu", use_graph=None):
         p, b = meta["host"]["pipeline"], meta["host"]["bodies"]
         gravity = entries["h/pipeline/gravity"]
         kwargs = dict(solver_substeps=_substeps_setting(p), initial_capacity=int(b["capacity"]),
-                      sleeping=bool(p["sleeping"]))
+                      sleeping=bool(p["sleeping"]), worlds=int(b.get("num_worlds", 1)))
     except (KeyError, TypeError, ValueError) as e:
         raise InvalidArgumentError(f"snapshot file {os.fspath(path)}: malformed ({type(e).__name__}: {e})") from e
     world = World(gravity=gravity, device=device, use_graph=use_graph, **kwargs)
@@ -480,6 +493,8 @@ def _read(path):
         for name, like in (("pair_children", "pairs"), ("prev_pair_children", "prev_pairs")):
             if f"a/contacts/{like}" in entries and f"a/contacts/{name}" not in entries:
                 entries[f"a/contacts/{name}"] = np.zeros_like(entries[f"a/contacts/{like}"])
+    if header["version"] < 5 and "a/bodies/position" in entries and "a/bodies/world" not in entries:
+        entries["a/bodies/world"] = np.zeros(len(entries["a/bodies/position"]), np.int32)  # one world: 0
     return meta, entries
 
 
@@ -496,6 +511,9 @@ def _decode(meta, entries, world, path=""):
                 part, _, key = rest.partition("/")
                 (arrays[part] if kind == "a" else host[part])[key] = x
         b = host["bodies"]
+        worlds = int(b.setdefault("num_worlds", 1))
+        if worlds != world.num_worlds:
+            raise InvalidArgumentError(f"it holds {worlds} worlds, this World has {world.num_worlds}")
         specs = []
         for spec in b["shapes"]:
             specs.append(_decode_shape(spec, specs))

@@ -24,6 +24,7 @@ from . import bodies as _bodies
 from . import debug_draw, integrate, island, log, raycast, substeps as _substeps
 from . import snapshot as _snapshot
 from . import joints as _joints
+from . import worlds as _worlds
 from . import validation as _v
 from .bodies import (ALL_FILTER, DEFAULT_COLOR, DEFAULT_FILTER, DEFAULT_FRICTION, DEFAULT_RESTITUTION, IDENTITY_ROTATION,
                      ZERO3, BodyStorage)
@@ -54,10 +55,12 @@ class World:
         sleeping: let resting islands fall asleep (Bullet's deactivation; ``False`` is Bullet's
             DISABLE_DEACTIVATION for the whole world).
         on_non_finite: what a step that makes a pose or velocity non-finite does (``on_non_finite``).
+        worlds: independent worlds stepped together, each body in one or (static) in all (warpbody/worlds.py).
     """
 
     def __init__(self, gravity=(0.0, -9.81, 0.0), device="cpu", solver_substeps=8, use_graph=None,
-                 initial_capacity=64, sleeping=True, on_non_finite="raise"):
+                 initial_capacity=64, sleeping=True, on_non_finite="raise", worlds=1):
+        worlds = _worlds.world_count(worlds)
         log.init_warp(device)
         self.on_non_finite = on_non_finite
         self.device = wp.get_device(device)
@@ -65,11 +68,11 @@ class World:
         substeps = _substeps.setting(solver_substeps)
         sleeping = _v.flag(sleeping, "sleeping")
         use_graph = graphs_supported(self.device) if use_graph is None else _v.flag(use_graph, "use_graph")
-        self.bodies_storage = BodyStorage(self.device, initial_capacity, use_graph)
+        self.bodies_storage = BodyStorage(self.device, initial_capacity, use_graph, worlds)
         cap = self.bodies_storage.capacity
-        self.broadphase = Broadphase(self.device, cap)
+        self.broadphase = Broadphase(self.device, cap, num_worlds=worlds)
         self.contacts_buffers = ContactBuffers(self.device, 4 * cap, cap)
-        self.constraint_graph = ConstraintGraph(self.device, 4 * cap, cap)
+        self.constraint_graph = ConstraintGraph(self.device, 4 * cap, cap, num_worlds=worlds)
         self.islands = Islands(self.device, cap)
         self.interpolation = integrate.Interpolation(self.device, cap)
         self.joint_storage = JointStorage(self.device)
@@ -193,6 +196,16 @@ class World:
         self._local_time = _snapshot.restore_state(self, snapshot)
 
     # ------------------------------------------------------------------------------------------
+    # many worlds in one (warpbody/worlds.py; their docstrings there)
+    num_worlds = property(lambda self: self.bodies_storage.num_worlds, doc="Worlds stepped together (1: a plain world).")
+    default_world = property(lambda self: self.bodies_storage.default_world, doc="where in_world's bodies go (or None)")
+    set_default_world = _worlds.set_default_world
+    in_world = _worlds.in_world
+    bodies_in_world = _worlds.bodies_in_world
+    bodies_by_world = _worlds.bodies_by_world
+    reset_worlds = _worlds.reset_worlds
+
+    # ------------------------------------------------------------------------------------------
     # debug drawing and rendering (warpbody/debug_draw.py, warpbody/render.py)
     set_debug_mode = debug_draw.set_debug_mode  # their docstrings: warpbody/debug_draw.py
     get_debug_mode = debug_draw.get_debug_mode
@@ -208,19 +221,20 @@ class World:
     # creation and destruction (warpbody/bodies.py)
     def create_body(self, shape, mass=1.0, color=DEFAULT_COLOR, position=ZERO3, rotation=IDENTITY_ROTATION,
                     friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION, linear_velocity=ZERO3,
-                    angular_velocity=ZERO3, collision_group=None, collision_mask=None, inertia=None):
+                    angular_velocity=ZERO3, collision_group=None, collision_mask=None, inertia=None, world=None):
         """Create one body; ``mass == 0`` makes it static. Returns its handle.
 
         ``collision_group``/``collision_mask``: Bullet's filter bits (None: dynamic bodies
         DEFAULT_FILTER / ALL_FILTER, static ones STATIC_FILTER / ALL_FILTER ^ STATIC_FILTER).
-        ``inertia`` [kg m²]: a dynamic body's principal moments (Bullet's localInertia; None: the shape's solid's)."""
+        ``inertia`` [kg m²]: a dynamic body's principal moments (Bullet's localInertia; None: the shape's solid's).
+        ``world``: its world where ``num_worlds > 1`` (bodies.world_index_of: None, SHARED_WORLD)."""
         return _bodies.create_one(self, shape, mass, color, position, rotation, friction, restitution, linear_velocity,
-                                  angular_velocity, collision_group, collision_mask, inertia)
+                                  angular_velocity, collision_group, collision_mask, inertia, world)
 
     def create_bodies(self, shapes, masses, positions, rotations=None, colors=None,
                       friction=DEFAULT_FRICTION, restitution=DEFAULT_RESTITUTION,
                       linear_velocities=None, angular_velocities=None, collision_group=None,
-                      collision_mask=None, inertias=None):
+                      collision_mask=None, inertias=None, worlds=None):
         """Create n bodies in one call from arrays; returns a BodyArray of their handles.
 
         ``shapes`` is one Shape for all or a sequence of n; ``masses`` a scalar or (n,);
@@ -228,9 +242,10 @@ class World:
         ``friction``/``restitution`` scalars or (n,); ``collision_group``/``collision_mask``
         integers or (n,) (None: Bullet's defaults for dynamic and static bodies); ``inertias``
         (n, 3) or one (3,) principal moments [kg m²] of the dynamic bodies (0 for static ones; None:
-        the shapes' solids')."""
+        the shapes' solids'); ``worlds`` one world index or (n,) (as create_body's ``world``)."""
         return _bodies.create_bodies(self, shapes, masses, positions, rotations, colors, friction, restitution,
-                                     linear_velocities, angular_velocities, collision_group, collision_mask, inertias)
+                                     linear_velocities, angular_velocities, collision_group, collision_mask, inertias,
+                                     worlds)
 
     def destroy_body(self, body):
         """Destroy one body (its handle, and every copy of it, becomes invalid)."""
@@ -246,35 +261,37 @@ class World:
     # ------------------------------------------------------------------------------------------
     # ray tests (warpbody/raycast.py)
     def ray_test(self, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
-                 exclude_static=False, exclude=()):
+                 exclude_static=False, exclude=(), world=None):
         """Closest hit of the segment ray_from → ray_to: a ``RayHit`` (has_hit, body handle, point,
         normal, fraction of the segment). Bodies are tested when (collision_group & body.mask) and
         (body.group & collision_mask), skipping static ones with ``exclude_static`` and the
         handles in ``exclude``. A ray starting inside a shape does not hit that shape (Bullet's
-        behaviour). Sees every create/destroy/move since the last step."""
+        behaviour). Sees every create/destroy/move since the last step. ``world``: the ray's world
+        (needed where ``num_worlds > 1``; it sees that world and the shared bodies)."""
         return raycast.ray_test(self, ray_from, ray_to, collision_group, collision_mask, exclude_static,
-                                exclude)
+                                exclude, world)
 
     def ray_test_all(self, ray_from, ray_to, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
-                     exclude_static=False, exclude=()):
+                     exclude_static=False, exclude=(), world=None):
         """Every body the segment enters, as a list of ``RayHit`` sorted by fraction (ties by slot)."""
         return raycast.ray_test_all(self, ray_from, ray_to, collision_group, collision_mask,
-                                    exclude_static, exclude)
+                                    exclude_static, exclude, world)
 
     def ray_cast_batch(self, origins, ends, collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
-                       exclude_static=False, exclude=()):
+                       exclude_static=False, exclude=(), worlds=None):
         """Closest hits of n rays (numpy or Warp (n, 3)) in one kernel launch: a ``RayCastResult``
-        of numpy arrays (hit, body slot or -1, point, normal, fraction). Any number of rays."""
+        of numpy arrays (hit, body slot or -1, point, normal, fraction). Any number of rays; ``worlds``
+        one world for all or (n,) (raycast.ray_worlds)."""
         return raycast.ray_cast_batch(self, origins, ends, collision_group, collision_mask, exclude_static,
-                                      exclude)
+                                      exclude, worlds)
 
     def ray_cast_batch_all(self, origins, ends, max_hits=raycast.DEFAULT_MAX_HITS,
                            collision_group=DEFAULT_FILTER, collision_mask=ALL_FILTER,
-                           exclude_static=False, exclude=()):
+                           exclude_static=False, exclude=(), worlds=None):
         """All hits of n rays, the ``max_hits`` nearest of each kept (sorted); ``overflow`` counts,
-        per ray, the hits that did not fit."""
+        per ray, the hits that did not fit; ``worlds`` as ray_cast_batch's."""
         return raycast.ray_cast_batch_all(self, origins, ends, max_hits, collision_group, collision_mask,
-                                          exclude_static, exclude)
+                                          exclude_static, exclude, worlds)
 
     def shoot_box(self, camera, x, y, speed=raycast.SHOOT_BOX_SPEED,
                   half_extents=raycast.SHOOT_BOX_HALF_EXTENTS, mass=raycast.SHOOT_BOX_MASS,

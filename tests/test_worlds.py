@@ -1,0 +1,309 @@
+"""Many worlds in one World (warpbody/worlds.py): each world steps exactly as it would alone, bit for
+bit, while the others overlap it in space; contacts, islands, constraints and rays stay within a
+world; sleeping is per world; worlds read world by world and reset from a snapshot without
+touching the others."""
+
+import numpy as np
+import pytest
+
+import warpbody as wb
+from warpbody import scenes
+
+BOX = wb.Box((0.5, 0.5, 0.5))
+GROUND = wb.Box((20.0, 1.0, 20.0))
+
+
+def _ground(w, **kw):
+    return w.create_body(GROUND, mass=0.0, position=(0.0, -1.0, 0.0), **kw)
+
+
+def _tower(world, n=6):
+    return scenes.tower(world, n, with_ground=False)
+
+
+def _pyramid(world):
+    return scenes.pyramid(world, 3, with_ground=False)
+
+
+def _tumbling(world):  # boxes dropped at angles onto the same spot: many contacts, changing pairs
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(5, 4))
+    return world.create_bodies(BOX, 1.0, rng.uniform((-0.6, 1.0, -0.6), (0.6, 6.0, 0.6), (5, 3)),
+                               rotations=q / np.linalg.norm(q, axis=1, keepdims=True))
+
+
+def _pendulum(world):
+    return scenes.pendulum(world, length=1.5, origin=(0.0, 3.0, 0.0))
+
+
+BUILDERS = [_tower, _pyramid, _tumbling, _pendulum, lambda w: _tower(w, 9), _tumbling, _tower, _pyramid]
+
+
+def _alone(builder, steps):
+    """Positions of every dynamic body of ``builder``'s scene stepped in a World of its own."""
+    w = wb.World()
+    _ground(w)
+    builder(w)
+    out = []
+    for _ in range(steps):
+        w.step(1 / 60)
+        out.append(w.get_positions(w.bodies_in_world(0, dynamic_only=True)))
+    return out
+
+
+def _together(builders, steps, sleeping=True):
+    w = wb.World(worlds=len(builders), sleeping=sleeping)
+    _ground(w, world=wb.SHARED_WORLD)
+    for k, b in enumerate(builders):
+        with w.in_world(k):
+            b(w)
+    out = []
+    for _ in range(steps):
+        w.step(1 / 60)
+        out.append([w.get_positions(w.bodies_in_world(k, dynamic_only=True)) for k in range(len(builders))])
+    return w, out
+
+
+def test_a_world_steps_bit_for_bit_whatever_the_other_worlds_hold():
+    """Eight worlds on one spot (a tower, a pyramid, tumbling boxes, a pendulum, ...; 60-odd bodies):
+    run again with the scenes rotated three worlds on, every scene's trajectory is the same, bit for
+    bit, every step, though its neighbours in the pair list, the colors and the solver's batches
+    are others. Any pair across worlds, a shared island or an order that mixes worlds would change it."""
+    steps = 90
+    n = len(BUILDERS)
+    _, a = _together(BUILDERS, steps)
+    w, b = _together(BUILDERS[3:] + BUILDERS[:3], steps)
+    assert w.body_count == 1 + sum(len(w.bodies_in_world(k)) for k in range(n))
+    for k in range(n):
+        for s in range(steps):
+            assert np.array_equal(a[s][k], b[s][(k - 3) % n]), f"scene {k} differs at step {s}"
+    # and the worlds overlap: without the separation, the two towers of 6 would be one pile
+    assert np.allclose(a[-1][0], a[-1][6], atol=1e-6)
+
+
+def test_a_world_moves_as_its_scene_in_a_world_of_its_own():
+    """Against plain one-world Worlds: the steady scenes (towers, pyramid, pendulum) end within 1 mm
+    of their lone runs after 1.5 s (a lone world's few contacts are solved in one serial color,
+    many worlds' always colored: the same physics, another order of the same sums)."""
+    steps = 90
+    _, together = _together(BUILDERS, steps)
+    for k, builder in enumerate(BUILDERS):
+        if builder is _tumbling:
+            continue  # chaotic: any other rounding takes another path
+        alone = _alone(builder, steps)
+        assert np.max(np.abs(together[-1][k] - alone[-1])) < 1e-3, k
+
+
+def test_contacts_islands_and_the_tree_stay_within_a_world():
+    w, _ = _together(BUILDERS, 40, sleeping=False)
+    c = w.contacts()
+    assert len(c) > 40
+    owner = w.bodies_storage.read("world", np.arange(w.capacity)).astype(int)
+    a, b = owner[c.body_a], owner[c.body_b]
+    assert np.all((a == b) | (a < 0) | (b < 0))
+    assert np.any(a < 0) or np.any(b < 0)  # the shared ground touches them
+    live = w.bodies_storage.live_indices()
+    dyn = live[w.bodies_storage.read("inv_mass", live) > 0]
+    label = w.bodies_storage.read("island", dyn).astype(int)
+    for lab in np.unique(label):
+        assert len(np.unique(owner[dyn[label == lab]])) == 1, "an island spans two worlds"
+
+
+def test_a_sleeping_world_sleeps_while_another_moves():
+    """World 0's tower falls asleep; world 1's pendulum keeps swinging over the same spot."""
+    w, _ = _together([lambda x: _tower(x, 3), _pendulum], 240)
+    states0 = w.get_activation_states(w.bodies_in_world(0))
+    assert np.all(states0 == wb.ISLAND_SLEEPING)
+    bob = w.bodies_in_world(1)
+    assert w.get_activation_states(bob)[0] == wb.ACTIVE_TAG
+    assert w.awake_count == 1
+
+
+def _boxes_per_world(n_worlds=4, per=6, seed=1):
+    rng = np.random.default_rng(seed)
+    return [rng.uniform((-2.0, 0.5, -2.0), (2.0, 4.0, 2.0), (per, 3)) for _ in range(n_worlds)]
+
+
+def test_rays_see_their_own_world_and_the_shared_bodies():
+    """Boxes of four worlds scattered over one spot: each ray's hits equal those of the same ray in
+    a World holding only its world's boxes and the ground (the reference), through every query
+    path: one ray, a few rays, a batch big enough for the grid, all hits."""
+    places = _boxes_per_world()
+    multi = wb.World(worlds=len(places))
+    _ground(multi)  # a static body without a world is shared in a World of several
+    for k, p in enumerate(places):
+        multi.create_bodies(BOX, 1.0, p, worlds=k)
+    alone = []
+    for p in places:
+        w = wb.World()
+        _ground(w)
+        w.create_bodies(BOX, 1.0, p)
+        alone.append(w)
+    rng = np.random.default_rng(7)
+    n = 300
+    origins = np.c_[rng.uniform(-3, 3, n), np.full(n, 8.0), rng.uniform(-3, 3, n)].astype(np.float32)
+    ends = origins - np.float32([0.0, 12.0, 0.0]) + rng.uniform(-1, 1, (n, 3)).astype(np.float32)
+    worlds = rng.integers(0, len(places), n).astype(np.int32)
+
+    def expected(i):
+        r = alone[worlds[i]].ray_cast_batch(origins[i:i + 1], ends[i:i + 1])
+        return r.fraction[0], r.point[0], r.hit[0]
+
+    for count in (1, 3, n):  # one ray (its kept launch), a few (the tree), a batch (the grid)
+        r = multi.ray_cast_batch(origins[:count], ends[:count], worlds=worlds[:count])
+        for i in range(count):
+            frac, point, hit = expected(i)
+            assert r.hit[i] == hit and np.isclose(r.fraction[i], frac, atol=1e-6), (count, i)
+            if hit:
+                owner = int(multi.bodies_storage.read("world", [r.body[i]])[0])
+                assert owner in (worlds[i], wb.SHARED_WORLD)
+                assert np.allclose(r.point[i], point, atol=1e-5)
+    for i in range(12):
+        h = multi.ray_test(origins[i], ends[i], world=int(worlds[i]))
+        frac, point, hit = expected(i)
+        assert h.has_hit == hit and np.isclose(h.fraction, frac, atol=1e-6)
+        hits = multi.ray_test_all(origins[i], ends[i], world=int(worlds[i]))
+        ref = alone[worlds[i]].ray_test_all(origins[i], ends[i])
+        assert np.allclose([x.fraction for x in hits], [x.fraction for x in ref], atol=1e-6)
+    one = multi.ray_cast_batch_all(origins[:40], ends[:40], worlds=2)  # one world for every ray
+    for i in range(40):
+        ref = alone[2].ray_cast_batch_all(origins[i:i + 1], ends[i:i + 1])
+        assert one.count[i] == ref.count[0]
+        assert np.allclose(one.fraction[i, :one.count[i]], ref.fraction[0, :ref.count[0]], atol=1e-6)
+
+
+def test_constraints_stay_within_a_world():
+    w = wb.World(worlds=2)
+    ground = _ground(w)
+    a = w.create_body(BOX, position=(0.0, 2.0, 0.0), world=0)
+    b = w.create_body(BOX, position=(0.0, 4.0, 0.0), world=1)
+    c = w.create_body(BOX, position=(2.0, 4.0, 0.0), world=1)
+    hash_before = w.state_hash()
+    with pytest.raises(wb.InvalidArgumentError, match="worlds 0 and 1"):
+        w.add_constraint(wb.PointToPointConstraint(a, (0.0, 1.0, 0.0), b, (0.0, -1.0, 0.0)))
+    assert w.constraints == [] and w.state_hash() == hash_before
+    w.add_constraint(wb.PointToPointConstraint(b, (1.0, 0.0, 0.0), c, (-1.0, 0.0, 0.0)))
+    w.add_constraint(wb.FixedConstraint(a, body_b=ground))  # to the shared ground: any world may
+    assert len(w.constraints) == 2
+
+
+def test_replicated_pendulums_swing_as_one_alone():
+    n = 64
+    w = wb.World(worlds=n)
+    made = scenes.replicate(w, scenes.pendulum)
+    assert len(made) == n and len(w.constraints) == n
+    one = wb.World()
+    scenes.pendulum(one)
+    for _ in range(60):
+        w.step(1 / 60)
+        one.step(1 / 60)
+    p = w.get_positions(w.bodies_by_world()).reshape(n, -1, 3)
+    assert np.array_equal(p, np.broadcast_to(one.get_positions(), p.shape))
+    assert np.linalg.norm(p[0, 0] - (0.0, 2.0, 0.0)) == pytest.approx(1.0, abs=2e-3)  # on its circle
+
+
+def test_bodies_by_world_read_world_by_world():
+    w = wb.World(worlds=3)
+    _ground(w)
+    scenes.replicate(w, _tower, 4)
+    b = w.bodies_by_world()
+    assert len(b) == 12
+    p = w.get_positions(b).reshape(3, 4, 3)
+    for k in range(3):
+        assert np.array_equal(p[k], w.get_positions(w.bodies_in_world(k)))
+    assert len(w.bodies_in_world(1, dynamic_only=True)) == 4
+    w.create_body(BOX, position=(0.0, 9.0, 0.0), world=2)
+    with pytest.raises(wb.InvalidArgumentError, match="different numbers"):
+        w.bodies_by_world()
+
+
+def test_reset_worlds_takes_some_worlds_back_and_leaves_the_others():
+    """Three towers with gaps (they settle: every step differs). After 60 steps world 1 is reset to
+    the initial snapshot: its rows are the snapshot's, bit for bit; worlds 0 and 2 go on exactly as
+    in a run without the reset; and world 1 then replays world 0's first 60 steps bit for bit (its
+    pairs forgot their history, as at the start)."""
+    def build():
+        w = wb.World(worlds=3)
+        _ground(w)
+        scenes.replicate(w, scenes.tower, 6, gap=0.2, with_ground=False)
+        return w
+
+    w, ref = build(), build()
+    start = w.save_state()
+    one = w.bodies_in_world(1)
+    initial = w.get_positions(one)
+    first = []
+    for _ in range(60):
+        w.step(1 / 60)
+        ref.step(1 / 60)
+        first.append(w.get_positions(w.bodies_in_world(0)))
+    assert not np.array_equal(w.get_positions(one), initial)
+    w.reset_worlds(np.array([False, True, False]), start)
+    assert np.array_equal(w.get_positions(one), initial)
+    assert np.all(w.get_linear_velocities(one) == 0)
+    for s in range(60):
+        w.step(1 / 60)
+        ref.step(1 / 60)
+        for k in (0, 2):
+            assert np.array_equal(w.get_positions(w.bodies_in_world(k)), ref.get_positions(ref.bodies_in_world(k)))
+        assert np.array_equal(w.get_positions(one), first[s]), f"step {s}"
+
+
+def test_reset_worlds_refuses_a_world_whose_bodies_changed():
+    w = wb.World(worlds=2)
+    _ground(w)
+    scenes.replicate(w, _tower, 3)
+    start = w.save_state()
+    w.step(1 / 60)
+    w.create_body(BOX, position=(5.0, 1.0, 0.0), world=1)
+    before = w.state_hash()
+    with pytest.raises(wb.InvalidArgumentError, match="world 1"):
+        w.reset_worlds([0, 1], start)
+    assert w.state_hash() == before
+    w.reset_worlds(0, start)  # world 0 still holds the snapshot's bodies
+    other = wb.World(worlds=2)
+    with pytest.raises(wb.InvalidArgumentError, match="another world"):
+        w.reset_worlds(0, other.save_state())
+
+
+def test_a_saved_file_keeps_the_worlds(tmp_path):
+    w, _ = _together(BUILDERS[:4], 20)
+    path = str(tmp_path / "worlds.npz")
+    w.save(path)
+    copy = wb.load_world(path)
+    assert copy.num_worlds == 4
+    for _ in range(30):
+        w.step(1 / 60)
+        copy.step(1 / 60)
+    assert copy.state_hash() == w.state_hash()
+    with pytest.raises(wb.InvalidArgumentError, match="4 worlds"):
+        wb.World(worlds=3).restore_state(path)
+
+
+def test_bad_world_arguments_raise_and_change_nothing():
+    w = wb.World(worlds=3)
+    _ground(w)
+    count = w.body_count
+    for call, words in [
+        (lambda: w.create_body(BOX), "needs world="),
+        (lambda: w.create_body(BOX, world=3), "world"),
+        (lambda: w.create_body(BOX, world=wb.SHARED_WORLD), "static bodies only"),
+        (lambda: w.create_bodies(BOX, 1.0, np.zeros((2, 3))), "needs worlds="),
+        (lambda: w.create_bodies(BOX, 1.0, np.zeros((2, 3)), worlds=[0, 1, 2]), "worlds"),
+        (lambda: w.create_bodies(BOX, [1.0, 0.0], np.zeros((2, 3)), worlds=[-1, 0]), "static bodies only"),
+        (lambda: w.in_world(3), "world"),
+        (lambda: w.ray_test((0, 5, 0), (0, -5, 0)), "world="),
+        (lambda: w.ray_cast_batch(np.zeros((2, 3)), np.ones((2, 3)), worlds=[0, 5]), "worlds"),
+        (lambda: w.bodies_in_world(-1), "world"),
+        (lambda: w.reset_worlds([4], w.save_state()), "worlds"),
+        (lambda: wb.World(worlds=0), "worlds"),
+    ]:
+        with pytest.raises(wb.InvalidArgumentError, match=words):
+            call()
+    assert w.body_count == count
+    statics = w.create_bodies(BOX, 0.0, np.zeros((2, 3)))  # static bodies without a world are shared
+    assert list(w.bodies_storage.read("world", statics.indices)) == [wb.SHARED_WORLD] * 2
+    with w.in_world(2):
+        assert w.bodies_storage.read("world", [w.create_body(BOX).index])[0] == 2
+        assert w.bodies_storage.read("world", [w.create_body(BOX, mass=0.0).index])[0] == 2
+    assert w.default_world is None
