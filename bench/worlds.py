@@ -8,7 +8,8 @@ per world, MuJoCo with one model per world, PhysX (SAPIEN) with one scene per wo
 Scenes (wb.scenes; 60 Hz, sleeping off so that every world is stepped, damping 0, friction 0.6):
 - ``tower10``: a tower of 10 unit boxes on a ground (warpbody: one shared static ground for all
   worlds, ``wb.SHARED_WORLD``; the loop and the peers: a ground per world).
-- ``chapter4``: the Bullet book's chapter-4 scene (its own ground per world, two falling boxes).
+- ``chapter4``: the Bullet book's chapter-4 scene (its own ground per world, two boxes dropped on
+  it), timed after 150 steps, once both boxes rest on the ground (before that, free fall).
 - ``pendulum``: a box bob on a ball joint to a world point, released from the horizontal
   (wb.scenes.pendulum; pybullet pins it to a static anchor body, MuJoCo with a ball joint; no
   PhysX replica: the peers module builds no joints).
@@ -45,7 +46,7 @@ HZ = 60
 DT = 1.0 / HZ
 
 
-def _rate(step, worlds_per_call, steps=30, warmup=5, chunks=5):
+def _rate(step, worlds_per_call, warmup, steps=30, chunks=5):
     """(world-steps per second, per chunk) of ``step``, which advances ``worlds_per_call`` worlds."""
     for _ in range(warmup):
         step()
@@ -65,11 +66,12 @@ def _single(builder):
     return w
 
 
-BUILDERS = {
+BUILDERS = {  # scene: (its builder for a World of its own, for one world of many, a shared ground?)
     "tower10": (lambda w: scenes.tower(w, 10), lambda w: scenes.tower(w, 10, with_ground=False), True),
     "chapter4": (scenes.chapter4, scenes.chapter4, False),
     "pendulum": (scenes.pendulum, scenes.pendulum, False),
 }
+WARMUP = {"tower10": 5, "chapter4": 150, "pendulum": 5}  # untimed steps first
 
 
 def many_worlds(name, n):
@@ -80,7 +82,7 @@ def many_worlds(name, n):
         scenes.ground(w)  # a static body made without a world: shared by every world
     scenes.replicate(w, in_world)
     build_s = time.perf_counter() - t0
-    rate, chunks = _rate(lambda: w.step(DT), n)
+    rate, chunks = _rate(lambda: w.step(DT), n, WARMUP[name])
     out = {"worlds": n, "bodies": w.body_count, "build_s": build_s, "world_steps_per_s": rate,
            "chunks": chunks, "bytes_per_world": sum(buffer_bytes(w).values()) / n}
     if name == "tower10":  # stability of every tower after the timed steps
@@ -97,7 +99,7 @@ def separate_worlds(name, copies):
     def step():
         for w in ws:
             w.step(DT)
-    rate, chunks = _rate(step, copies)
+    rate, chunks = _rate(step, copies, WARMUP[name])
     return {"copies": copies, "world_steps_per_s": rate, "chunks": chunks}
 
 
@@ -123,7 +125,7 @@ def _pendulum_pybullet(copies):
     def step():
         for cid in cids:
             p.stepSimulation(physicsClientId=cid)
-    rate, chunks = _rate(step, copies)
+    rate, chunks = _rate(step, copies, WARMUP["pendulum"])
     for cid in cids:
         p.disconnect(physicsClientId=cid)
     return {"copies": copies, "world_steps_per_s": rate, "chunks": chunks}
@@ -143,7 +145,7 @@ def _pendulum_mujoco(copies):
     def step():
         for m, d in zip(models, datas):
             mujoco.mj_step(m, d)
-    rate, chunks = _rate(step, copies)
+    rate, chunks = _rate(step, copies, WARMUP["pendulum"])
     return {"copies": copies, "world_steps_per_s": rate, "chunks": chunks}
 
 
@@ -161,7 +163,7 @@ def peer(name, kind, copies):
     def step():
         for s in sims:
             s.step()
-    rate, chunks = _rate(step, copies)
+    rate, chunks = _rate(step, copies, WARMUP[name])
     for s in sims:
         s.close()
     return {"copies": copies, "world_steps_per_s": rate, "chunks": chunks}

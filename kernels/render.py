@@ -84,24 +84,34 @@ def count_geometry(
     mesh_vertex_count: wp.array(dtype=int),
     mesh_triangle_count: wp.array(dtype=int),
     compound_meshes: int,
+    world_index: int,
     # bodies:
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     body_vertex_count: wp.array(dtype=int),
     body_triangle_count: wp.array(dtype=int),
 ):
+    """Vertices and triangles of each body's mesh; none for a body of another world than
+    ``world_index`` (>= 0: that world and the shared bodies are drawn; -1: every body)."""
     n = body_shape_type.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         t = body_shape_type[i]
         nv = int(0)
         nt = int(0)
-        if t != SHAPE_NONE:
+        if t != SHAPE_NONE and not other_world(i, world_index, body_world):
             m = mesh_of(t, body_shape_params[i], compound_meshes)
             nv = mesh_vertex_count[m]
             nt = mesh_triangle_count[m]
         body_vertex_count[i] = nv
         body_triangle_count[i] = nt
+
+
+@wp.func
+def other_world(i: int, world_index: int, body_world: wp.array(dtype=wp.int32)):
+    """Body i is of another world than the one drawn (a shared body is of every world)."""
+    return world_index >= 0 and body_world[i] >= 0 and body_world[i] != world_index
 
 
 @wp.func
@@ -727,6 +737,7 @@ def eye_inside(
     # in:
     stride: int,
     eye: wp.vec3,
+    world_index: int,
     # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
@@ -735,6 +746,7 @@ def eye_inside(
     hulls: HullArrays,
     body_linear_velocity: wp.array(dtype=wp.vec3),
     body_sleep_threshold: wp.array(dtype=wp.vec2),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     inside_count: wp.array(dtype=int),
     first_inside: wp.array(dtype=int),
@@ -746,7 +758,7 @@ def eye_inside(
     n = body_shape_type.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         t = body_shape_type[i]
-        if t == SHAPE_NONE or t == SHAPE_MESH:  # (a surface holds no eye)
+        if t == SHAPE_NONE or t == SHAPE_MESH or other_world(i, world_index, body_world):  # (a surface holds no eye)
             continue
         p = body_shape_params[i]
         e = wp.quat_rotate_inv(body_rotation[i], eye - body_position[i])

@@ -752,7 +752,14 @@ T("render", lambda x, **kw: wb.render(**kw),
   background=((0.0, 0.0, 0.0), vec3(("2", (2.0, 0.0, 0.0)))), light_direction=((0.0, 1.0, 0.0), vec3(("zero", G3))),
   ambient=(0.3, scalar(NEG, ("2", 2.0))), return_ids=(False, flag()),
   line_width=(1, integer(("0", 0), ("33", 33))), line_depth_bias=(1e-3, scalar(NEG)), lines_on_top=(False, flag()),
-  line_outline=(True, flag()), interpolated=(False, flag()), smooth_shading=(True, flag()))
+  line_outline=(True, flag()), interpolated=(False, flag()), smooth_shading=(True, flag()),
+  world_index=(None, integer(("1 (one world)", 1), ("-1", -1), none_ok=True), ("world_index",)))
+T("render_worlds", lambda x, **kw: wb.render_worlds(**kw),
+  world=(W, world()), camera=(C(lambda x: x.cam), camera()),
+  worlds=(None, [("1 (one world)", [1]), ("-1", [-1]), ("empty", []), ("float", [0.5]), ("mask", [True]),
+                 ("str", "x"), ("2-d", np.zeros((1, 1), int)), ("257", np.zeros(257, int))], ("worlds",)),
+  columns=(None, integer(("0", 0), none_ok=True), ("columns",)),
+  width=(None, integer(("0", 0), none_ok=True)), ambient=(0.3, scalar(NEG, ("2", 2.0))))
 T("save_png", lambda x, image, path: wb.save_png(image, path),
   image=(np.zeros((4, 4, 4), np.uint8), [("float", np.zeros((4, 4, 4))), ("2-D", np.zeros((4, 4), np.uint8)),
                                          ("5 channels", np.zeros((4, 4, 5), np.uint8)), ("str", "x"), ("None", None),

@@ -307,3 +307,23 @@ def test_bad_world_arguments_raise_and_change_nothing():
         assert w.bodies_storage.read("world", [w.create_body(BOX).index])[0] == 2
         assert w.bodies_storage.read("world", [w.create_body(BOX, mass=0.0).index])[0] == 2
     assert w.default_world is None
+
+
+def test_render_draws_one_world_or_a_tile_per_world():
+    w = wb.World(worlds=2)
+    ground = _ground(w)
+    a = w.create_body(BOX, position=(-1.5, 0.5, 0.0), world=0, color=(1.0, 0.0, 0.0))
+    b = w.create_body(BOX, position=(1.5, 0.5, 0.0), world=1, color=(0.0, 0.0, 1.0))
+    cam = wb.Camera(position=(0.0, 3.0, 8.0), target=(0.0, 0.5, 0.0), width=96, height=64)
+    everything, ids = wb.render(w, cam, debug_mode=0, return_ids=True)
+    assert {a.index, b.index, ground.index} <= set(np.unique(ids).tolist())
+    for k, (mine, other) in enumerate(((a, b), (b, a))):
+        img, ids = wb.render(w, cam, debug_mode=0, return_ids=True, world_index=k)
+        seen = set(np.unique(ids).tolist())
+        assert mine.index in seen and ground.index in seen and other.index not in seen
+    tiles = wb.render_worlds(w, cam, columns=2)
+    assert tiles.shape == (64, 192, 4)
+    for k in range(2):
+        assert np.array_equal(tiles[:, 96 * k:96 * (k + 1)], wb.render(w, cam, debug_mode=0, world_index=k))
+    with pytest.raises(wb.InvalidArgumentError, match="debug"):
+        wb.render(w, cam, debug_mode=wb.DBG_DRAW_WIREFRAME, world_index=0)

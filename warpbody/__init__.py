@@ -87,7 +87,7 @@ from .joints import (  # noqa: E402
 )
 from .picking import Picker  # noqa: E402
 from .narrowphase import ContactManifold, collide  # noqa: E402
-from .render import Recorder, render, save_png  # noqa: E402
+from .render import Recorder, render, render_worlds, save_png  # noqa: E402
 from .raycast import RayCastAllResult, RayCastResult, RayHit  # noqa: E402
 from .shapes import Box, Capsule, Compound, Cone, ConvexHull, Cylinder, Material, Plane, Shape, Sphere, TriangleMesh  # noqa: E402
 from .snapshot import Snapshot, load_world  # noqa: E402
@@ -109,6 +109,6 @@ __all__ = [
     "DBG_DRAW_FRAMES", "render", "save_png", "Recorder",
     "RayHit", "RayCastResult", "RayCastAllResult", "DEFAULT_FILTER", "STATIC_FILTER", "KINEMATIC_FILTER",
     "DEBRIS_FILTER", "SENSOR_TRIGGER", "CHARACTER_FILTER", "ALL_FILTER", "set_log_level", "get_log_level",
-    "App", "NoDisplayError", "Snapshot", "load_world", "SHARED_WORLD",
+    "App", "NoDisplayError", "Snapshot", "load_world", "SHARED_WORLD", "render_worlds",
 ]
 __version__ = "0.1.0"

@@ -318,7 +318,8 @@ class Renderer:
             self.triangle_color = wp.zeros(self.triangle_capacity, dtype=wp.uint32, device=d)
 
     def render(self, world: World, cam: Camera, debug_mode: int, background: np.ndarray, light: np.ndarray,
-               ambient: float, lines: LineStyle, interpolated: bool = False, smooth: bool = True) -> None:
+               ambient: float, lines: LineStyle, interpolated: bool = False, smooth: bool = True,
+               world_index: int = -1) -> None:
         d, bodies = self.device, _InterpolatedPoses(world.bodies_storage) if interpolated else world.bodies_storage
         W, H = cam.width, cam.height
         B = bodies.capacity
@@ -332,8 +333,8 @@ class Renderer:
         tx, ty = cam.tan_half_fov
         threads = grid_threads(d, B)
         wp.launch(k.count_geometry, dim=threads,
-                  inputs=[threads, lib.vertex_count, lib.triangle_count, lib.compound_meshes, bodies.shape_type,
-                          bodies.shape_params],
+                  inputs=[threads, lib.vertex_count, lib.triangle_count, lib.compound_meshes, world_index,
+                          bodies.shape_type, bodies.shape_params, world.bodies_storage.world],
                   outputs=[self.body_vertex_count, self.body_triangle_count], device=d)
         wp.utils.array_scan(self.body_vertex_count, self.body_vertex_scan, inclusive=True)
         wp.utils.array_scan(self.body_triangle_count, self.body_triangle_scan, inclusive=True)
@@ -344,8 +345,9 @@ class Renderer:
             a.zero_()
         self.first_inside.fill_(B)
         wp.launch(k.eye_inside, dim=threads,
-                  inputs=[threads, eye, bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
-                          world.bodies_storage.hulls.arrays, bodies.linear_velocity, bodies.sleep_threshold],
+                  inputs=[threads, eye, world_index, bodies.position, bodies.rotation, bodies.shape_type,
+                          bodies.shape_params, world.bodies_storage.hulls.arrays, bodies.linear_velocity,
+                          bodies.sleep_threshold, world.bodies_storage.world],
                   outputs=[self.inside_count, self.first_inside], device=d)
         light_cam = wp.vec3(*(float(np.dot(light, v)) for v in cam.basis))
         if nt:
@@ -458,10 +460,10 @@ def _camera(camera, width, height):
 
 
 def _options(world, camera, debug_mode, width, height, background, light_direction, ambient, return_ids, line_width,
-             line_depth_bias, lines_on_top, line_outline, interpolated, smooth_shading):
+             line_depth_bias, lines_on_top, line_outline, interpolated, smooth_shading, world_index=None):
     """``render``'s arguments, every one checked before anything is drawn or allocated: (camera,
     mode, LineStyle, background, unit light direction, ambient, return_ids, interpolated,
-    smooth_shading)."""
+    smooth_shading, world index (-1: every body))."""
     from .world import World
 
     if not isinstance(world, World):
@@ -479,13 +481,18 @@ def _options(world, camera, debug_mode, width, height, background, light_directi
         raise InvalidArgumentError(f"ambient must be in [0, 1], got {amb}")
     flags = [_v.flag(v, name) for v, name in ((return_ids, "return_ids"), (interpolated, "interpolated"),
                                                (smooth_shading, "smooth_shading"))]
-    return (cam, mode, style, bg, light / ln, amb, *flags)
+    index = -1 if world_index is None else _v.integer(world_index, "world_index", lo=0, hi=world.num_worlds - 1,
+                                                      what=f"a world index in [0, {world.num_worlds - 1}] or None")
+    if index >= 0 and mode:
+        raise InvalidArgumentError("render(world_index=...) draws no debug lines yet (they would show every "
+                                   "world's): pass debug_mode=0")
+    return (cam, mode, style, bg, light / ln, amb, *flags, index)
 
 
 def render(world, camera, debug_mode=None, width=None, height=None, background=DEFAULT_BACKGROUND,
            light_direction=DEFAULT_LIGHT_DIRECTION, ambient=DEFAULT_AMBIENT, return_ids=False,
            line_width=DEFAULT_LINE_WIDTH, line_depth_bias=DEFAULT_LINE_DEPTH_BIAS, lines_on_top=False,
-           line_outline=True, interpolated=False, smooth_shading=True):
+           line_outline=True, interpolated=False, smooth_shading=True, world_index=None):
     """An H × W × 4 uint8 RGBA image (numpy) of ``world`` seen by ``camera``.
 
     Args:
@@ -507,14 +514,16 @@ def render(world, camera, debug_mode=None, width=None, height=None, background=D
             blended by the leftover time of ``world.step``) instead of the simulated ones.
         smooth_shading: shade spheres, capsules and cylinder sides with the exact surface normal
             at each pixel (default); False: one flat shade per triangle of the tessellation.
+        world_index: in a ``World(worlds=n)``, draw world k's bodies and the shared ones only
+            (None: every body of every world; no debug lines with one world yet).
     """
-    cam, mode, style, bg, light, amb, return_ids, interpolated, smooth_shading = _options(
+    cam, mode, style, bg, light, amb, return_ids, interpolated, smooth_shading, index = _options(
         world, camera, debug_mode, width, height, background, light_direction, ambient, return_ids, line_width,
-        line_depth_bias, lines_on_top, line_outline, interpolated, smooth_shading)
+        line_depth_bias, lines_on_top, line_outline, interpolated, smooth_shading, world_index)
     renderer = world.viz.renderer
     if renderer is None:
         renderer = world.viz.renderer = Renderer(world.device)
-    renderer.render(world, cam, int(mode), bg, light, amb, style, interpolated, smooth_shading)
+    renderer.render(world, cam, int(mode), bg, light, amb, style, interpolated, smooth_shading, index)
     W, H = cam.width, cam.height
     image = renderer.image.numpy().view(np.uint8).reshape(H, W, 4).copy()
     for text in renderer.warnings(world, cam):
@@ -524,8 +533,42 @@ def render(world, camera, debug_mode=None, width=None, height=None, background=D
     return image
 
 
+def render_worlds(world, camera, worlds=None, columns=None, **render_kwargs):
+    """One image of several worlds of a ``World(worlds=n)`` side by side: world ``worlds[k]`` (default
+    all, at most 256) drawn by ``render(..., world_index=worlds[k], debug_mode=0)`` into tile k,
+    row by row, ``columns`` tiles a row (default: the ceiling of the square root); each tile is the
+    camera's size. Tiles past the last world are the background."""
+    from .world import World
+
+    if not isinstance(world, World):
+        raise InvalidArgumentError(f"render_worlds: world must be a wb.World, got {world!r:.60}")
+    chosen = np.arange(min(world.num_worlds, 256)) if worlds is None else np.asarray(worlds)
+    if chosen.dtype == bool or chosen.dtype.kind not in "iu" or chosen.ndim != 1 or not 1 <= len(chosen) <= 256:
+        raise InvalidArgumentError(f"worlds must be 1 to 256 world indices, got {worlds!r:.60}")
+    for k in chosen.tolist():
+        _v.integer(k, "worlds", lo=0, hi=world.num_worlds - 1, what=f"world indices in [0, {world.num_worlds - 1}]")
+    cols = int(math.ceil(math.sqrt(len(chosen)))) if columns is None else _v.integer(columns, "columns", lo=1, hi=256)
+    if "world_index" in render_kwargs or "return_ids" in render_kwargs or "debug_mode" in render_kwargs:
+        raise InvalidArgumentError("render_worlds chooses world_index and draws no ids or debug lines")
+    options = dict(zip(_OPTION_NAMES, _OPTION_DEFAULTS))
+    unknown = sorted(set(render_kwargs) - set(options))
+    if unknown:
+        raise InvalidArgumentError(f"render_worlds takes render's options, not {', '.join(unknown)}")
+    options.update(render_kwargs, world_index=int(chosen[0]))
+    _options(world, camera, 0, **options)  # every option checked before the first tile is drawn
+    tiles = [render(world, camera, 0, world_index=int(k), **render_kwargs) for k in chosen.tolist()]
+    h, w_ = tiles[0].shape[:2]
+    rows = -(-len(tiles) // cols)
+    out = np.empty((rows * h, cols * w_, 4), np.uint8)
+    out.view(np.uint32)[...] = _pack(render_kwargs.get("background", DEFAULT_BACKGROUND))  # (render's packing)
+    for k, t in enumerate(tiles):
+        r, c = divmod(k, cols)
+        out[r * h:(r + 1) * h, c * w_:(c + 1) * w_] = t
+    return out
+
+
 _OPTION_NAMES = ("width", "height", "background", "light_direction", "ambient", "return_ids", "line_width",
-                 "line_depth_bias", "lines_on_top", "line_outline", "interpolated", "smooth_shading")
+                 "line_depth_bias", "lines_on_top", "line_outline", "interpolated", "smooth_shading", "world_index")
 _OPTION_DEFAULTS = tuple(inspect.signature(render).parameters[n].default for n in _OPTION_NAMES)
 
 
@@ -560,7 +603,8 @@ class Recorder:
     """
 
     _RENDER_OPTIONS = ("width", "height", "background", "light_direction", "ambient", "line_width",
-                       "line_depth_bias", "lines_on_top", "line_outline", "interpolated", "smooth_shading")
+                       "line_depth_bias", "lines_on_top", "line_outline", "interpolated", "smooth_shading",
+                       "world_index")
 
     def __init__(self, world, camera, path, fps=30.0, debug_mode=None, **render_kwargs):
         unknown = sorted(set(render_kwargs) - set(self._RENDER_OPTIONS))
