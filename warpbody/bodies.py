@@ -703,10 +703,10 @@ def create_one(world, shape, mass, color, position, rotation, friction, restitut
     group, mask = (STATIC_FILTER, ALL_FILTER ^ STATIC_FILTER) if static else (DEFAULT_FILTER, ALL_FILTER)
     group = group if collision_group is None else filter_bits(collision_group, "collision_group")
     mask = mask if collision_mask is None else filter_bits(collision_mask, "collision_mask")
-    owner = 0 if world_index is None and world.num_worlds == 1 else world_index_of(world, world_index, static)
+    st = world.bodies_storage
+    owner = 0 if world_index is None and st.num_worlds == 1 else world_index_of(world, world_index, static)
 
     # all checks passed: now mutate
-    st = world.bodies_storage
     if type_id == HULL:
         params = (*params[:3], float(st.hulls.rows([shape])[0]))
     elif type_id in (COMPOUND, MESH):
@@ -720,7 +720,7 @@ def create_one(world, shape, mass, color, position, rotation, friction, restitut
         0.0 if static else 1.0 / mass, friction, restitution, *params,
         island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD))
     world.pipeline.mark_maybe_awake()
-    if owner >= 0 and st.num_worlds > 1:
+    if st.num_worlds > 1:
         st.note_world_slots([i], [owner])
     st.shapes[i] = shape
     if type_id == PLANE:
@@ -955,7 +955,8 @@ def destroy_bodies(world, idx):
         _update_planes(world)
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
-    st.refresh_world_base()
+    if st.num_worlds > 1:
+        st.refresh_world_base()
 
 
 def destroy_one(world, i):
@@ -977,7 +978,8 @@ def destroy_one(world, i):
     world.pipeline.mark_maybe_awake()
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
-    st.refresh_world_base()
+    if st.num_worlds > 1:
+        st.refresh_world_base()
     return True
 
 
