@@ -28,6 +28,7 @@ QUICK_ARGV = {
     "motors": ["--seconds", "1"],
     "picking": [],
     "stack": ["--seconds", "0.5", "--tower", "4", "--base", "3"],
+    "sweep": ["--local", "--seconds", "0.3", "--heights", "1", "2", "--frictions", "0.5", "--restitutions", "0"],
 }
 
 
