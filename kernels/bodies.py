@@ -94,13 +94,13 @@ def apply_forces_at_points(
 # small staging arrays and replays a captured launch of one of these kernels: a graph replay is
 # ~1.5 µs of Python, where the 29 field writes through numpy views cost ~20 (bench/host_calls.py).
 # Staging layout (warpbody/bodies.py: BodyStorage.write_new_one packs it):
-#   ints:   [slot, shape_type, collision_group, collision_mask, activation_state, world]
+#   ints:   [slot, shape_type, collision_group, collision_mask, activation_state, world, world_rank]
 #   floats: position 0-2, rotation 3-6, linear_velocity 7-9, angular_velocity 10-12, color 13-15,
 #           inertia 16-18, inv_inertia 19-21, mass 22, inv_mass 23, friction 24, restitution 25,
 #           shape_params 26-29, sleep_threshold 30-31
 ROW_FLOATS = 32
 RELEASE_PAIRS = 64  # pairs naming the body release_one_body takes (more: the host's batch path)
-ROW_INTS = 2 + RELEASE_PAIRS  # write_new_body reads the first 6; release_one_body [slot, m, m pair slots]
+ROW_INTS = 2 + RELEASE_PAIRS  # write_new_body reads the first 7; release_one_body [slot, m, m pair slots]
 
 
 @wp.func
@@ -144,6 +144,7 @@ def write_new_body(
     sleep_threshold: wp.array(dtype=wp.vec2),
     awake_changed: wp.array(dtype=wp.int32),
     world: wp.array(dtype=wp.int32),
+    world_rank: wp.array(dtype=wp.int32),
 ):
     i = ints[0]
     p = _row_vec3(floats, 0)
@@ -170,6 +171,7 @@ def write_new_body(
     collision_mask[i] = ints[3]
     activation_state[i] = ints[4]
     world[i] = ints[5]
+    world_rank[i] = ints[6]
     awake[i] = 1
     island[i] = i
     sleep_timer[i] = 0.0

@@ -44,24 +44,17 @@ def bid_key(bid_pass: int, constraint: int):
 
 
 @wp.func
-def local_slot(i: int, body_world: wp.array(dtype=wp.int32), world_base: wp.array(dtype=wp.int32)):
-    """A body's slot counted from its world's first live slot (a shared body's own slot)."""
-    w = body_world[i]
-    if w < 0:
-        return i
-    return i - world_base[w]
-
-
-@wp.func
 def world_bid_key(bid_pass: int, constraint: int, ab: wp.vec2i, num_worlds: int,
-                  body_world: wp.array(dtype=wp.int32), world_base: wp.array(dtype=wp.int32)):
-    """``bid_key``, but with many worlds the priority comes from the pair's slots counted within its
-    world (the constraint id, whose order within a world is the same wherever the world's pairs
-    fall in the list, breaks ties): two worlds built alike are colored alike, whatever the others
-    hold, so each steps as it would in any company."""
+                  body_world: wp.array(dtype=wp.int32), body_world_rank: wp.array(dtype=wp.int32)):
+    """``bid_key``, but with many worlds the priority comes from the pair's bodies' ranks within
+    their world (``world_rank``, which other worlds do not change: a shared body's are offset), the
+    constraint id breaking ties: a world is colored as it would be in any company, so it steps as
+    it would. The ranks go in ordered (a pair's owner may be either body)."""
     if num_worlds <= 1:
         return bid_key(bid_pass, constraint)
-    h = scrambled(local_slot(ab[0], body_world, world_base) * 92821 + local_slot(ab[1], body_world, world_base))
+    ra = body_world_rank[ab[0]] + wp.where(body_world[ab[0]] < 0, 0x40000, 0)
+    rb = body_world_rank[ab[1]] + wp.where(body_world[ab[1]] < 0, 0x40000, 0)
+    h = scrambled(wp.min(ra, rb) * 92821 + wp.max(ra, rb))
     return (wp.int64(bid_pass) << wp.int64(52)) | (wp.int64(0xFFFFF - h) << wp.int64(31)) | \
         wp.int64(0x7FFFFFFF - constraint)
 
@@ -178,11 +171,11 @@ def bid_for_bodies(
     constraint_color: wp.array(dtype=int),
     graph_state: wp.array(dtype=int),
     num_worlds: int,
-    world_base: wp.array(dtype=wp.int32),
     # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_colors: wp.array(dtype=int),
     body_world: wp.array(dtype=wp.int32),
+    body_world_rank: wp.array(dtype=wp.int32),
     # out:
     body_claim: wp.array(dtype=wp.int64),
 ):
@@ -195,7 +188,7 @@ def bid_for_bodies(
         b_dyn = body_inv_mass[ab[1]] > 0.0
         if not (body_free(ab[0], a_dyn, r, body_colors) and body_free(ab[1], b_dyn, r, body_colors)):
             continue
-        key = world_bid_key(graph_state[3], c, ab, num_worlds, body_world, world_base)
+        key = world_bid_key(graph_state[3], c, ab, num_worlds, body_world, body_world_rank)
         if a_dyn:
             wp.atomic_max(body_claim, ab[0], key)
         if b_dyn:
@@ -209,11 +202,11 @@ def take_colors(
     constraint_count: wp.array(dtype=int),
     constraint_bodies: wp.array(dtype=wp.vec2i),
     num_worlds: int,
-    world_base: wp.array(dtype=wp.int32),
     # bodies:
     body_inv_mass: wp.array(dtype=float),
     body_claim: wp.array(dtype=wp.int64),
     body_world: wp.array(dtype=wp.int32),
+    body_world_rank: wp.array(dtype=wp.int32),
     # out:
     body_colors: wp.array(dtype=int),
     constraint_color: wp.array(dtype=int),
@@ -227,7 +220,7 @@ def take_colors(
         ab = constraint_bodies[c]
         a_dyn = body_inv_mass[ab[0]] > 0.0
         b_dyn = body_inv_mass[ab[1]] > 0.0
-        key = world_bid_key(graph_state[3], c, ab, num_worlds, body_world, world_base)
+        key = world_bid_key(graph_state[3], c, ab, num_worlds, body_world, body_world_rank)
         won = True
         if a_dyn and body_claim[ab[0]] != key:
             won = False

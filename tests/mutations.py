@@ -634,6 +634,13 @@ MUTATIONS = [
       "    if num_worlds <= 100000000:\n        return bid_key(bid_pass, constraint)",
       ("tests/test_worlds.py::test_a_world_steps_bit_for_bit_whatever_the_other_worlds_hold",),
       "the coloring's priorities come from the global pair ids: a world's solve order depends on the others"),
+    M("worlds_coloring_by_slot", "coloring", "kernels/constraint_graph.py",
+      "    ra = body_world_rank[ab[0]] + wp.where(body_world[ab[0]] < 0, 0x40000, 0)\n"
+      "    rb = body_world_rank[ab[1]] + wp.where(body_world[ab[1]] < 0, 0x40000, 0)",
+      "    ra = ab[0] + wp.where(body_world[ab[0]] < 0, 0x40000, 0)\n"
+      "    rb = ab[1] + wp.where(body_world[ab[1]] < 0, 0x40000, 0)",
+      ("tests/test_worlds.py::test_a_world_built_among_others_steps_as_it_does_alone_among_empty_worlds",),
+      "the priorities come from the bodies' slots: a world built among others colors otherwise"),
     M("worlds_reset_keeps_history", "stepping", "warpbody/bodies.py",
       "    world.contacts_buffers.forget_history_of(idx)\n", "",
       ("tests/test_worlds.py::test_reset_worlds_takes_some_worlds_back_and_leaves_the_others",),

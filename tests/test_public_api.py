@@ -412,7 +412,7 @@ T("World.set_default_world", lambda x, index: x.w.set_default_world(index),
   index=(None, _drop(_WORLD_INDEX, "None"), ("world",)))
 T("World.in_world", lambda x, index: x.w.in_world(index), index=(0, _WORLD_INDEX, ("world",)))
 T("World.bodies_in_world", lambda x, **kw: x.w.bodies_in_world(**kw), index=(0, _WORLD_INDEX, ("world",)),
-  dynamic_only=(False, flag()))
+  dynamic_only=(False, flag()), with_shared=(False, flag()))
 T("World.bodies_by_world", lambda x, **kw: x.w.bodies_by_world(**kw), dynamic_only=(True, flag()))
 T("World.reset_worlds", lambda x, **kw: x.w.reset_worlds(**kw),
   worlds=(0, [("1 (one world)", 1), ("-1", -1), ("1.5", 1.5), ("str", "x"), ("None", None), ("object", object()),
@@ -786,7 +786,8 @@ T("Recorder() unknown option", lambda x, **kw: wb.Recorder(x.w, x.cam, os.path.j
 T("Snapshot.save", lambda x, path: x.snap.save(path), path=(C(lambda x: os.path.join(x.tmp, "s.npz")), path_out()))
 T("UsdRecorder()", lambda x, **kw: wb.UsdRecorder(**kw), world=(W, world()),
   path=(C(lambda x: os.path.join(x.tmp, "u.usda")), path_out(("not .usd", C(lambda x: os.path.join(x.tmp, "u.txt"))))),
-  fps=(60.0, scalar(ZERO, NEG)), up_axis=("Y", choice(("X", "X"))), interpolated=(False, flag()))
+  fps=(60.0, scalar(ZERO, NEG)), up_axis=("Y", choice(("X", "X"))), interpolated=(False, flag()),
+  world_index=(None, integer(("1 (one world)", 1), ("-1", -1), none_ok=True), ("world_index",)))
 T("UsdRecorder.record", lambda x, time: x.usd.record(time), time=(None, scalar(none_ok=True)),
   _note="a negative time is valid: USD time codes may be negative")
 for _name in ("body_path", "geometry_path"):
@@ -935,7 +936,7 @@ _attributes("NOT VALIDATED on assignment (a plain attribute; needs its own issue
             "App.quit_requested", "App.show_help", "Recorder.camera", "Recorder.debug_mode", "Recorder.fps",
             "Recorder.frames", "Recorder.gif", "Recorder.path", "Recorder.render_kwargs", "Recorder.world",
             "UsdRecorder.fps", "UsdRecorder.interpolated", "UsdRecorder.path", "UsdRecorder.up_axis",
-            "UsdRecorder.world")
+            "UsdRecorder.world", "UsdRecorder.world_index")
 
 # Known failures whose fix belongs to a file this change may not edit (the report gives the fix):
 # (entry, argument) -> reason. Strict: the day the fix lands, the mark must go.

@@ -327,3 +327,56 @@ def test_render_draws_one_world_or_a_tile_per_world():
         assert np.array_equal(tiles[:, 96 * k:96 * (k + 1)], wb.render(w, cam, debug_mode=0, world_index=k))
     with pytest.raises(wb.InvalidArgumentError, match="debug"):
         wb.render(w, cam, debug_mode=wb.DBG_DRAW_WIREFRAME, world_index=0)
+
+
+def test_usd_export_of_one_world_loads_as_that_world_alone(tmp_path):
+    """A stage holds one world: UsdRecorder(world_index=k) writes world k's bodies, the shared
+    ground and world k's constraints; loaded into a plain World, it steps as world k did (a
+    World of several refuses a recorder without world_index)."""
+    pytest.importorskip("pxr")
+    w, _ = _together([_tower, _pendulum, _pyramid], 1)
+    with pytest.raises(wb.InvalidArgumentError, match="world_index"):
+        wb.UsdRecorder(w, str(tmp_path / "all.usda"))
+    for k, joints in ((0, 0), (1, 1)):
+        path = str(tmp_path / f"w{k}.usda")
+        rec = wb.UsdRecorder(w, path, world_index=k)
+        rec.record()
+        rec.save()
+        loaded, _ = wb.load_usd(path)
+        assert loaded.body_count == 1 + len(w.bodies_in_world(k)) and len(loaded.constraints) == joints
+        mine = w.bodies_in_world(k, with_shared=True)
+        assert np.allclose(np.sort(loaded.get_positions()[:, 1]), np.sort(w.get_positions(mine)[:, 1]), atol=1e-6)
+        saved = w.save_state()  # world k stepped on, here and loaded alone: the same motion
+        for _ in range(30):
+            w.step(1 / 60)
+            loaded.step(1 / 60)
+        assert np.allclose(np.sort(loaded.get_positions()[:, 1]), np.sort(w.get_positions(mine)[:, 1]), atol=1e-3)
+        w.restore_state(saved)
+
+
+def test_a_world_built_among_others_steps_as_it_does_alone_among_empty_worlds():
+    """Bodies of three worlds made interleaved (a box of world 0, then of 1, then of 2, ...) and
+    then pushed now and then: world 0 steps bit for bit as in a run where only its own calls were
+    made (its coloring priorities come from its bodies' ranks within it, not from their slots)."""
+    rng = np.random.default_rng(11)
+    drops = [(int(rng.integers(0, 3)), rng.uniform((-0.8, 0.6, -0.8), (0.8, 5.0, 0.8))) for _ in range(36)]
+    pushes = {int(s): (int(rng.integers(0, 3)), rng.uniform(-2, 2, 3)) for s in rng.integers(10, 80, 8)}
+
+    def run(only=None):
+        w = wb.World(worlds=3)
+        _ground(w)
+        for k, p in drops:
+            if only is None or k == only:
+                w.create_body(BOX, position=p, world=k)
+        out = []
+        for s in range(90):
+            if s in pushes and (only is None or pushes[s][0] == only):
+                k, v = pushes[s]
+                w.set_linear_velocities(w.bodies_in_world(k)[:1], v[None])
+            w.step(1 / 60)
+            out.append(w.get_positions(w.bodies_in_world(0)))
+        return out
+
+    together, alone = run(), run(only=0)
+    for s in range(90):
+        assert np.array_equal(together[s], alone[s]), f"step {s}"

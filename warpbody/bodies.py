@@ -62,7 +62,7 @@ NEW_ROW_FIELDS = ("position", "rotation", "linear_velocity", "angular_velocity",
                   "interp_position", "interp_rotation", "color", "inertia", "inv_inertia", "mass", "inv_mass",
                   "friction", "restitution", "shape_type", "shape_params", "collision_group", "collision_mask",
                   "awake", "activation_state", "sleep_timer", "island", "force", "torque", "linear_damping",
-                  "angular_damping", "sleep_threshold", "awake_changed", "world")
+                  "angular_damping", "sleep_threshold", "awake_changed", "world", "world_rank")
 RELEASE_ROW_FIELDS = (*(name for name, _ in FREED_ROW), "awake_changed", "sleep_timer")
 AWAKE_SET_FIELDS = ("awake", "inv_mass", "shape_type")  # which bodies the step simulates
 # Fields no fixed step writes (host calls and interpolation do), and the one the rollback
@@ -72,7 +72,7 @@ AWAKE_SET_FIELDS = ("awake", "inv_mass", "shape_type")  # which bodies the step 
 STEP_CONSTANT_FIELDS = ("force", "torque", "mass", "inv_mass", "inertia", "inv_inertia", "shape_type",
                         "shape_params", "friction", "restitution", "linear_damping", "angular_damping",
                         "color", "sleep_threshold", "interp_position", "interp_rotation", "collision_group",
-                        "collision_mask", "world")
+                        "collision_mask", "world", "world_rank")
 STEP_REDERIVED_FIELDS = ("awake_changed",)
 
 # Bullet's collision filter groups (btBroadphaseProxy::CollisionFilterGroups)
@@ -161,16 +161,17 @@ class BodyStorage:
                             "interacts when (a.group & b.mask) and (b.group & a.mask) are both non-zero")
     world = Buffer(wp.int32, "-", "the world the body belongs to, 0 .. num_worlds - 1 (World(worlds=...)); "
                    "SHARED_WORLD (-1): a static body every world collides with and every world's rays hit")
+    world_rank = Buffer(wp.int32, "-", "bodies made in its world before it (shared bodies count among themselves): "
+                        "with many worlds the coloring's priorities come from it, so a world colors as it would "
+                        "in any company (kernels/constraint_graph.py)")
 
     def __init__(self, device, capacity=INITIAL_CAPACITY, use_graph=False, num_worlds=1):
         capacity = _v.integer(capacity, "initial_capacity", lo=1)
         self.device = device
         self.num_worlds = num_worlds  # independent worlds the bodies belong to (the ``world`` field)
         self.default_world = None  # the world bodies made without world= join (World.in_world sets it)
-        # (num_worlds,) each world's lowest live slot (INT32_MAX: none): the coloring counts a pair's
-        # slots from it, so that worlds built alike solve alike (kernels/constraint_graph.py)
-        self.world_base = wp.full(num_worlds, 2 ** 31 - 1, dtype=wp.int32, device=device)
-        self._world_base_view = self.world_base.numpy() if device.is_cpu else None
+        # bodies made so far in each world, the shared ones last: the next body's world_rank
+        self.world_made = np.zeros(num_worlds + 1, np.int64)
         self.use_graph = use_graph  # the one-row writes replay captured graphs (else recorded launches)
         # one body's row, staged for kernels/bodies.py's write_new_body / release_one_body (on the CPU
         # written through their numpy views), and their kept launches: kernel key → (outputs, run)
@@ -228,27 +229,18 @@ class BodyStorage:
     def live_indices(self):
         return np.flatnonzero(self.alive[: self.high_water]).astype(np.int32)
 
-    def note_world_slots(self, slots, owners):
-        """Bodies were created in ``slots`` of worlds ``owners``: the worlds' first slots follow."""
-        if self.num_worlds == 1:
-            return
-        base = self._world_base_view if self._world_base_view is not None else self.world_base.numpy()
-        owners = np.asarray(owners)
-        keep = owners >= 0
-        np.minimum.at(base, owners[keep], np.asarray(slots)[keep])
-        if self._world_base_view is None:
-            self.world_base.assign(base)
-
-    def refresh_world_base(self):
-        """Each world's first live slot again (after bodies went, or a snapshot was restored)."""
-        if self.num_worlds == 1:
-            return
-        live = self.live_indices()
-        owners = self.read("world", live).astype(np.int64)
-        base = np.full(self.num_worlds, 2 ** 31 - 1, np.int64)
-        keep = owners >= 0
-        np.minimum.at(base, owners[keep], live[keep])
-        self.world_base.assign(base.astype(np.int32))
+    def next_world_ranks(self, owners):
+        """``world_rank`` of new bodies of worlds ``owners`` (in order), counted on."""
+        owners = np.asarray(owners, np.int64)
+        col = np.where(owners < 0, self.num_worlds, owners)
+        order = np.argsort(col, kind="stable")
+        sorted_col = col[order]
+        starts = np.r_[0, np.flatnonzero(np.diff(sorted_col)) + 1]
+        within = np.arange(len(col)) - np.repeat(starts, np.diff(np.r_[starts, len(col)]))
+        ranks = np.empty(len(col), np.int64)
+        ranks[order] = self.world_made[sorted_col] + within
+        np.add.at(self.world_made, col, 1)
+        return ranks.astype(np.int32)
 
     # -- allocation ---------------------------------------------------------------------------
     def _grow(self, capacity):
@@ -363,7 +355,8 @@ class BodyStorage:
                 "history_checked": bool(self.history_checked), "awake_set_changed": bool(self.awake_set_changed),
                 "pose_version": int(self.pose_version), "topology_version": int(self.topology_version),
                 "shapes": list(self.shapes), "hulls": list(self.hulls.hulls),
-                "compounds": list(self.hulls.compounds), "num_worlds": int(self.num_worlds)}
+                "compounds": list(self.hulls.compounds), "num_worlds": int(self.num_worlds),
+                "world_made": self.world_made.copy()}
 
     def load_state_host(self, host):
         """Take back ``state_host()``'s bookkeeping (the caller then writes ``state_arrays()``);
@@ -393,6 +386,9 @@ class BodyStorage:
         self.topology_version = max(self.topology_version, int(host["topology_version"])) + 1
         self.shapes = list(host["shapes"])
         self.hulls.reset(host.get("hulls", []), host.get("compounds", []))
+        made = host.get("world_made")  # (none before many worlds: nothing made in any)
+        self.world_made = np.zeros(self.num_worlds + 1, np.int64) if made is None else \
+            np.asarray(made, np.int64).copy()
         return realloc
 
     # -- the step's rollback (StepPipeline undoes a step that left a value non-finite) -----------
@@ -715,13 +711,14 @@ def create_one(world, shape, mass, color, position, rotation, friction, restitut
         world.pipeline.resize_for_bodies()
     i = st.allocate_one()
     state = int(island.ISLAND_SLEEPING if static else island.ACTIVE_TAG)  # as _finish_create
-    st.write_new_one((i, type_id, group, mask, state, owner), (
+    rank = 0
+    if st.num_worlds > 1:
+        rank = int(st.next_world_ranks([owner])[0])
+    st.write_new_one((i, type_id, group, mask, state, owner, rank), (
         *position, *rotation, *linear_velocity, *angular_velocity, *color, *inertia, *inv_inertia, mass,
         0.0 if static else 1.0 / mass, friction, restitution, *params,
         island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD))
     world.pipeline.mark_maybe_awake()
-    if st.num_worlds > 1:
-        st.note_world_slots([i], [owner])
     st.shapes[i] = shape
     if type_id == PLANE:
         _update_planes(world)
@@ -906,9 +903,8 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
         ("linear_damping", zeros), ("angular_damping", zeros),
         ("sleep_threshold", np.tile([island.LINEAR_SLEEPING_THRESHOLD, island.ANGULAR_SLEEPING_THRESHOLD], (n, 1))),
         ("world", np.zeros(n, np.int32) if owner is None else owner),
+        ("world_rank", st.next_world_ranks(owner) if owner is not None and st.num_worlds > 1 else np.zeros(n, np.int32)),
     ))
-    if owner is not None:
-        st.note_world_slots(idx, owner)
     world.pipeline.mark_maybe_awake()
     for k, i in enumerate(idx.tolist()):
         st.shapes[i] = shape_list[k]
@@ -955,8 +951,6 @@ def destroy_bodies(world, idx):
         _update_planes(world)
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
-    if st.num_worlds > 1:
-        st.refresh_world_base()
 
 
 def destroy_one(world, i):
@@ -978,8 +972,6 @@ def destroy_one(world, i):
     world.pipeline.mark_maybe_awake()
     world.pipeline.mark_tree_dirty()
     st.topology_version += 1
-    if st.num_worlds > 1:
-        st.refresh_world_base()
     return True
 
 

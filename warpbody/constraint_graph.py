@@ -126,12 +126,12 @@ class ConstraintGraph:
             for _ in range(k.BID_PASSES):
                 wp.launch(k.bid_for_bodies, dim=threads,
                           inputs=[threads, constraint_count, constraint_bodies, self.constraint_color,
-                                  self.graph_state, bodies.num_worlds, bodies.world_base, bodies.inv_mass,
-                                  self.body_colors, bodies.world],
+                                  self.graph_state, bodies.num_worlds, bodies.inv_mass, self.body_colors,
+                                  bodies.world, bodies.world_rank],
                           outputs=[self.body_claim], device=d)
                 wp.launch(k.take_colors, dim=threads,
                           inputs=[threads, constraint_count, constraint_bodies, bodies.num_worlds,
-                                  bodies.world_base, bodies.inv_mass, self.body_claim, bodies.world],
+                                  bodies.inv_mass, self.body_claim, bodies.world, bodies.world_rank],
                           outputs=[self.body_colors, self.constraint_color, self.color_count,
                                    self.graph_state], device=d)
                 wp.launch(k.next_bid_pass, dim=1, outputs=[self.graph_state], device=d)

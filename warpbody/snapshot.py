@@ -191,7 +191,6 @@ def restore_state(world, snapshot):
         targets = part.state_arrays()
         for k, x in arrays[name].items():
             _copy_in(_entry(targets[k])[0], x)
-    world.bodies_storage.refresh_world_base()  # (derived from the slots: the coloring reads it)
     world.broadphase.sync_tree(world.bodies_storage, rebuild=changed["broadphase"])
     world.pipeline.load_state_host(host["pipeline"], any(changed.values()))
     world.ray_caster.invalidate()
@@ -495,6 +494,8 @@ def _read(path):
                 entries[f"a/contacts/{name}"] = np.zeros_like(entries[f"a/contacts/{like}"])
     if header["version"] < 5 and "a/bodies/position" in entries and "a/bodies/world" not in entries:
         entries["a/bodies/world"] = np.zeros(len(entries["a/bodies/position"]), np.int32)  # one world: 0
+    if header["version"] < 5 and "a/bodies/position" in entries and "a/bodies/world_rank" not in entries:
+        entries["a/bodies/world_rank"] = np.zeros(len(entries["a/bodies/position"]), np.int32)
     return meta, entries
 
 

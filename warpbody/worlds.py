@@ -82,13 +82,13 @@ def _live_world_slots(world):
     return live, st.read("world", live).astype(np.int32)
 
 
-def bodies_in_world(world, index, dynamic_only=False):
+def bodies_in_world(world, index, dynamic_only=False, with_shared=False):
     """World ``index``'s live bodies (its dynamic ones with ``dynamic_only``), in slot order; shared
-    static bodies belong to none."""
+    static bodies belong to none (``with_shared``: they come too, in slot order among them)."""
     index = world_index(world, index)
     dynamic_only = _v.flag(dynamic_only, "dynamic_only")
     live, owner = _live_world_slots(world)
-    keep = owner == index
+    keep = (owner == index) | ((owner < 0) & _v.flag(with_shared, "with_shared"))
     if dynamic_only:
         keep &= world.bodies_storage.read("inv_mass", live) > 0
     idx = live[keep]

@@ -25,6 +25,8 @@ class UsdRecorder:
             +90° about x, and the stage's upAxis is Z).
         interpolated: record the interpolated render poses (``world.get_interpolated_*``) instead of
             the poses of the last fixed step.
+        world_index: in a ``World(worlds=n)``, the world to record (its bodies, the shared static
+            ones and its constraints): a stage holds one world, so with n > 1 it must be given.
 
     Call ``record()`` once per frame (after ``world.step``) and ``save()`` at the end (``save`` can
     be called again after more frames; it rewrites the file). Shape, mass, color, friction and
@@ -34,9 +36,15 @@ class UsdRecorder:
     that were in the world at the last ``record()``, with their settings at ``save()``.
     """
 
-    def __init__(self, world, path, fps=60.0, up_axis="Y", interpolated=False):
+    def __init__(self, world, path, fps=60.0, up_axis="Y", interpolated=False, world_index=None):
         _pxr()
         _v.world(world)
+        if world_index is None and world.num_worlds > 1:
+            raise InvalidArgumentError(f"this World has {world.num_worlds} worlds and a USD stage holds one: pass "
+                                       "world_index= (UsdRecorder(world, path, world_index=k))")
+        self.world_index = None if world_index is None else _v.integer(
+            world_index, "world_index", lo=0, hi=world.num_worlds - 1,
+            what=f"a world index in [0, {world.num_worlds - 1}] or None")
         path = _v.path(path, "path")
         if os.path.splitext(path)[1].lower() not in USD_EXTENSIONS:
             raise InvalidArgumentError(f"USD path must end in one of {USD_EXTENSIONS}, got {path!r}")
@@ -115,7 +123,7 @@ class UsdRecorder:
                 f"record(time): time code {t:g} is before the last one ({self._times[-1]:g})")
         if self._times and t == self._times[-1]:
             self._drop_last_frame()  # a frame at the same time replaces it
-        bodies = w.bodies
+        bodies = w.bodies if self.world_index is None else w.bodies_in_world(self.world_index, with_shared=True)
         idx = np.asarray(bodies.indices, dtype=np.int64)
         gen = np.asarray(bodies.generations, dtype=np.int64)
         if self.interpolated:
@@ -142,6 +150,9 @@ class UsdRecorder:
         self._frame_lin.append(lin.astype(np.float32))
         self._frame_ang.append(ang.astype(np.float32))
         self._constraints = w.constraints  # a list copy; their bodies are all in this frame
+        if self.world_index is not None:  # the recorded world's (a constraint stays within one)
+            seen = set(idx.tolist())
+            self._constraints = [c for c in self._constraints if c.body_a.index in seen]
 
     def _drop_last_frame(self):
         ids = self._frame_body.pop()
