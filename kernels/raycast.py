@@ -29,6 +29,7 @@ nx + ny + nz cell steps, a cell's candidates by its count. A ray whose float32 l
 
 import warp as wp
 
+from .broadphase import query_root
 from .hulls import HullArrays, body_child, body_child_count, ray_hull
 from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE, \
     SHAPE_SPHERE, SHAPE_COMPOUND, SHAPE_MESH, \
@@ -487,6 +488,7 @@ def ray_cast_closest(
     big_linear: int,
     big_lower: wp.array(dtype=wp.vec3),
     big_upper: wp.array(dtype=wp.vec3),
+    tree_worlds: int,
     # bodies:
     body_excluded: wp.array(dtype=int),
     body_position: wp.array(dtype=wp.vec3),
@@ -530,16 +532,21 @@ def ray_cast_closest(
                                                             body_shape_type, body_shape_params, hulls, body_inv_mass,
                                                             body_collision_group, body_collision_mask, rw, body_world)
             else:
-                query = wp.bvh_query_ray(bvh, a, u)
-                leaf = int(0)
-                for _visit in range(tree_count):  # each leaf comes at most once
-                    if not wp.bvh_query_next(query, leaf, best):  # max_dist = best: prunes
-                        break
-                    j = tree_slots[leaf]
-                    best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
-                                                        exclude_static, body_excluded, body_position, body_rotation,
-                                                        body_shape_type, body_shape_params, hulls, body_inv_mass,
-                                                        body_collision_group, body_collision_mask, rw, body_world)
+                for walk in range(2):  # the whole tree; or (tree_worlds > 1) the ray's world's, then the shared one
+                    root = query_root(bvh, tree_worlds, rw, walk)
+                    if root == -2:
+                        continue
+                    query = wp.bvh_query_ray(bvh, a, u, root)
+                    leaf = int(0)
+                    for _visit in range(tree_count):  # each leaf comes at most once
+                        if not wp.bvh_query_next(query, leaf, best):  # max_dist = best: prunes
+                            break
+                        j = tree_slots[leaf]
+                        best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
+                                                            exclude_static, body_excluded, body_position,
+                                                            body_rotation, body_shape_type, body_shape_params, hulls,
+                                                            body_inv_mass, body_collision_group, body_collision_mask,
+                                                            rw, body_world)
             for k in range(plane_count[0]):
                 j = plane_slots[k]
                 best, best_body, best_n = closer_hit(j, a, u, best, best_body, best_n, ray_group, ray_mask,
@@ -679,6 +686,7 @@ def ray_cast_all(
     tree_count: int,
     tree_slots: wp.array(dtype=int),
     max_hits: int,
+    tree_worlds: int,
     ray_from: wp.array(dtype=wp.vec3),
     ray_to: wp.array(dtype=wp.vec3),
     ray_group: int,
@@ -718,20 +726,24 @@ def ray_cast_all(
     total = int(0)
     if length > 0.0 and wp.isfinite(length):  # the host refuses longer rays; this keeps u finite
         u = delta / length
-        query = wp.bvh_query_ray(bvh, a, u)
-        leaf = int(0)
-        for _visit in range(tree_count):  # each leaf comes at most once
-            if not wp.bvh_query_next(query, leaf, length):
-                break
-            j = tree_slots[leaf]
-            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                           body_inv_mass, body_collision_group, body_collision_mask, rw, body_world):
-                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                             body_shape_params[j], hulls)
-                if r[0] >= 0.0 and r[0] <= length:
-                    total += 1
-                    stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
-                                        hit_body, hit_fraction, hit_normal)
+        for walk in range(2):  # the whole tree; or (tree_worlds > 1) the ray's world's, then the shared one
+            root = query_root(bvh, tree_worlds, rw, walk)
+            if root == -2:
+                continue
+            query = wp.bvh_query_ray(bvh, a, u, root)
+            leaf = int(0)
+            for _visit in range(tree_count):  # each leaf comes at most once
+                if not wp.bvh_query_next(query, leaf, length):
+                    break
+                j = tree_slots[leaf]
+                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
+                               body_inv_mass, body_collision_group, body_collision_mask, rw, body_world):
+                    r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
+                                 body_shape_params[j], hulls)
+                    if r[0] >= 0.0 and r[0] <= length:
+                        total += 1
+                        stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
+                                            hit_body, hit_fraction, hit_normal)
         for k in range(plane_count[0]):
             j = plane_slots[k]
             if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,

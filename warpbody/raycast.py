@@ -170,6 +170,7 @@ class RayCaster:
         self._brute = (None, 0)  # (version, rays) cast without the structures since the bodies moved
         self._refits = 0
         self.all_bvh = None
+        self.tree_worlds, self.leaf_group = 1, None  # worlds of the leaves: > 1: all_bvh is grouped by world
         self._changed = wp.zeros(1, dtype=int, device=device)
         self._no_cells = wp.zeros(1, dtype=int, device=device)  # the grid's buffers when it is off
         self._ray_io = None  # one ray's buffers (_one_ray)
@@ -204,6 +205,11 @@ class RayCaster:
             self.tree_count = len(slots)
             n = max(self.tree_count, 1)
             self.tree_slots = wp.array(slots if len(slots) else np.zeros(1, np.int32), dtype=int, device=d)
+            self.tree_worlds = st.num_worlds
+            if st.num_worlds > 1:  # the all-hits tree groups its leaves by world (a ray walks its own)
+                owner = st.read("world", slots).astype(np.int32)
+                groups = np.where(owner < 0, st.num_worlds, owner).astype(np.int32)
+                self.leaf_group = wp.array(groups if len(groups) else np.zeros(1, np.int32), dtype=wp.int32, device=d)
             self.aabb_lower = wp.zeros(n, dtype=wp.vec3, device=d)
             self.aabb_upper = wp.zeros(n, dtype=wp.vec3, device=d)
             self.all_bvh = None
@@ -239,7 +245,8 @@ class RayCaster:
         if self._all_at == version and self.all_bvh is not None:
             return
         if self.all_bvh is None or self._refits >= REBUILD_INTERVAL:
-            self.all_bvh = _bvh(self.aabb_lower, self.aabb_upper, self.device)
+            self.all_bvh = _bvh(self.aabb_lower, self.aabb_upper, self.device,
+                                self.leaf_group if self.tree_worlds > 1 else None)
             self._refits = 0
         else:
             self.all_bvh.refit()
@@ -459,20 +466,22 @@ class RayCaster:
             # the first rays after the bodies moved test every leaf from its pose: one pass over
             # the bodies, where refreshing the boxes and refitting the tree are two and a write
             return self._cast_brute(world, q)
-        if n <= SMALL_QUERY and self._closest_at != self._update_leaves(world):
+        if world.num_worlds > 1 or n <= SMALL_QUERY and self._closest_at != self._update_leaves(world):
             # a few rays after the bodies moved: the all-hits tree refits in O(bodies) where the
-            # grid would be rebuilt (ms); the grid pays off for batches
+            # grid would be rebuilt (ms); the grid pays off for batches. Many worlds: always the
+            # tree, grouped by world (a grid cell would hold every world's bodies over it)
             self.update_all(world)
             big = (self.all_bvh.id, self.tree_count, self.tree_slots)
             grid = [0, _ORIGIN, _ORIGIN, 1.0, _ONE_CELL, self._no_cells, self._no_cells,
                     self._no_cells, self.aabb_lower, self.aabb_upper, self.tree_slots,
-                    int(self.tree_count <= BIG_LINEAR), self.aabb_lower, self.aabb_upper]
+                    int(self.tree_count <= BIG_LINEAR and self.tree_worlds == 1), self.aabb_lower, self.aabb_upper,
+                    self.tree_worlds]
         else:
             self.update_closest(world)
             big = (self.big_bvh.id, self.big_count, self.big_slots)
             grid = [self.grid_on, self.grid_lower, self.grid_upper, self.cell_size, self.grid_dims,
                     self.cell_start, self.cell_count, self.cell_items, self.aabb_lower, self.aabb_upper,
-                    self.tree_slots, int(self.big_count <= BIG_LINEAR), self.big_lower, self.big_upper]
+                    self.tree_slots, int(self.big_count <= BIG_LINEAR), self.big_lower, self.big_upper, 1]
         self._flag_excluded(q, 1)
         threads = grid_threads(d, n)
         if n == 1:  # one ray: a small graph on buffers kept for it (~2 µs of Python instead of ~100)
@@ -608,7 +617,8 @@ class RayCaster:
         if n:
             self._flag_excluded(q, 1)
             c = self._query_inputs(world, q, self.tree_count, self.tree_slots)
-            wp.launch(k.ray_cast_all, dim=n, inputs=[self.all_bvh.id] + c[:2] + [cap] + c[2:] + self._body_inputs(world),
+            wp.launch(k.ray_cast_all, dim=n, inputs=[self.all_bvh.id] + c[:2] + [cap, self.tree_worlds] + c[2:]
+                      + self._body_inputs(world),
                       outputs=[count, overflow, body, frac, point, normal], device=d)
             self._flag_excluded(q, 0)
         return RayCastAllResult(
@@ -772,7 +782,7 @@ def _check_lengths(a, b, names=("origins", "ends")):
             "split the segment or shorten it")
 
 
-def _bvh(lower, upper, device):
+def _bvh(lower, upper, device, groups=None):
     if device.is_cpu:
-        return wp.Bvh(lower, upper, constructor=TREE_CONSTRUCTOR)
-    return wp.Bvh(lower, upper)
+        return wp.Bvh(lower, upper, constructor=TREE_CONSTRUCTOR, groups=groups)
+    return wp.Bvh(lower, upper, groups=groups)

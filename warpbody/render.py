@@ -545,8 +545,8 @@ def render_worlds(world, camera, worlds=None, columns=None, **render_kwargs):
     chosen = np.arange(min(world.num_worlds, 256)) if worlds is None else np.asarray(worlds)
     if chosen.dtype == bool or chosen.dtype.kind not in "iu" or chosen.ndim != 1 or not 1 <= len(chosen) <= 256:
         raise InvalidArgumentError(f"worlds must be 1 to 256 world indices, got {worlds!r:.60}")
-    for k in chosen.tolist():
-        _v.integer(k, "worlds", lo=0, hi=world.num_worlds - 1, what=f"world indices in [0, {world.num_worlds - 1}]")
+    for index in chosen.tolist():
+        _v.integer(index, "worlds", lo=0, hi=world.num_worlds - 1, what=f"world indices in [0, {world.num_worlds - 1}]")
     cols = int(math.ceil(math.sqrt(len(chosen)))) if columns is None else _v.integer(columns, "columns", lo=1, hi=256)
     if "world_index" in render_kwargs or "return_ids" in render_kwargs or "debug_mode" in render_kwargs:
         raise InvalidArgumentError("render_worlds chooses world_index and draws no ids or debug lines")
@@ -556,13 +556,13 @@ def render_worlds(world, camera, worlds=None, columns=None, **render_kwargs):
         raise InvalidArgumentError(f"render_worlds takes render's options, not {', '.join(unknown)}")
     options.update(render_kwargs, world_index=int(chosen[0]))
     _options(world, camera, 0, **options)  # every option checked before the first tile is drawn
-    tiles = [render(world, camera, 0, world_index=int(k), **render_kwargs) for k in chosen.tolist()]
+    tiles = [render(world, camera, 0, world_index=int(index), **render_kwargs) for index in chosen.tolist()]
     h, w_ = tiles[0].shape[:2]
     rows = -(-len(tiles) // cols)
     out = np.empty((rows * h, cols * w_, 4), np.uint8)
     out.view(np.uint32)[...] = _pack(render_kwargs.get("background", DEFAULT_BACKGROUND))  # (render's packing)
-    for k, t in enumerate(tiles):
-        r, c = divmod(k, cols)
+    for n, t in enumerate(tiles):
+        r, c = divmod(n, cols)
         out[r * h:(r + 1) * h, c * w_:(c + 1) * w_] = t
     return out
 
