@@ -231,3 +231,10 @@ def find_previous_pair(a: int, b: int, children: wp.vec2i, prev_row_offset: wp.a
             if pq[0] == owner and pq[1] == other and prev_pair_children[q] == kids:
                 return q
     return -1
+
+
+@wp.func
+def other_world(i: int, world_index: int, body_world: wp.array(dtype=wp.int32)):
+    """Body i is of another world than the one drawn (``world_index`` >= 0; -1 draws every world;
+    a shared body, world < 0, is of every world)."""
+    return world_index >= 0 and body_world[i] >= 0 and body_world[i] != world_index

@@ -21,6 +21,7 @@ plane           2 G        0     3       1        a G × G grid around the point
 import warp as wp
 
 from . import joints as joint_kernels
+from .common import other_world
 from .hulls import HullArrays, body_child, body_child_count
 from .common import (SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE,
                      SHAPE_SPHERE, SHAPE_COMPOUND, SHAPE_TRIANGLE,
@@ -213,17 +214,23 @@ def count_body_lines(
     # in:
     stride: int,
     flags: int,
+    world_index: int,
     # bodies:
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
     hulls: HullArrays,
     triangles: HullArrays,
+    body_world: wp.array(dtype=wp.int32),
     # out:
     line_count: wp.array(dtype=int),
 ):
+    """Lines of each body (none for one of another world than ``world_index``, -1: every world)."""
     n = body_shape_type.shape[0]
     for i in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
-        line_count[i] = body_line_count(flags, body_shape_type[i], body_shape_params[i], hulls, triangles)
+        c = int(0)
+        if not other_world(i, world_index, body_world):
+            c = body_line_count(flags, body_shape_type[i], body_shape_params[i], hulls, triangles)
+        line_count[i] = c
 
 
 @wp.func
@@ -358,6 +365,7 @@ def write_body_lines(
     stride: int,
     flags: int,
     line_scan: wp.array(dtype=int),
+    world_index: int,
     # bodies:
     body_position: wp.array(dtype=wp.vec3),
     body_rotation: wp.array(dtype=wp.quat),
@@ -367,6 +375,7 @@ def write_body_lines(
     triangles: HullArrays,
     body_activation_state: wp.array(dtype=int),
     body_inv_mass: wp.array(dtype=float),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     starts: wp.array(dtype=wp.vec3),
     ends: wp.array(dtype=wp.vec3),
@@ -375,7 +384,7 @@ def write_body_lines(
     nb = body_shape_type.shape[0]
     for i in range(block_begin(wp.tid(), nb, stride), block_end(wp.tid(), nb, stride)):
         t = body_shape_type[i]
-        if t == SHAPE_NONE:
+        if t == SHAPE_NONE or other_world(i, world_index, body_world):
             continue
         p = body_shape_params[i]
         k = line_scan[i] - body_line_count(flags, t, p, hulls, triangles)
@@ -406,19 +415,29 @@ def write_body_lines(
                 k = put_normals(k, kc, pc, x + wp.quat_rotate(q, xc), q * qc, c, hulls, triangles, starts, ends, colors)
 
 
+@wp.func
+def pair_hidden(p: int, world_index: int, pairs: wp.array(dtype=wp.vec2i), body_world: wp.array(dtype=wp.int32)):
+    """Pair p is of another world than the one drawn (one of its bodies is)."""
+    ab = pairs[p]
+    return other_world(ab[0], world_index, body_world) or other_world(ab[1], world_index, body_world)
+
+
 @wp.kernel
 def count_contact_lines(
     # in:
     stride: int,
     pair_count: wp.array(dtype=int),
     manifold_point_count: wp.array(dtype=int),
+    world_index: int,
+    pairs: wp.array(dtype=wp.vec2i),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     line_count: wp.array(dtype=int),
 ):
     n = manifold_point_count.shape[0]
     for p in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
         c = int(0)
-        if p < pair_count[0]:
+        if p < pair_count[0] and not pair_hidden(p, world_index, pairs, body_world):
             c = manifold_point_count[p]
         line_count[p] = c
 
@@ -435,6 +454,9 @@ def write_contact_lines(
     manifold_normal: wp.array(dtype=wp.vec3),
     contact_point_a: wp.array(dtype=wp.vec3),
     contact_point_b: wp.array(dtype=wp.vec3),
+    world_index: int,
+    pairs: wp.array(dtype=wp.vec2i),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     starts: wp.array(dtype=wp.vec3),
     ends: wp.array(dtype=wp.vec3),
@@ -446,6 +468,8 @@ def write_contact_lines(
     ground, where it can be seen."""
     n = wp.min(pair_count[0], manifold_point_count.shape[0])
     for p in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        if pair_hidden(p, world_index, pairs, body_world):
+            continue
         m = manifold_point_count[p]
         k = base + line_scan[p] - m
         nrm = -manifold_normal[p]
@@ -483,11 +507,17 @@ def count_joint_lines(
     draw_limits: int,
     joint_lower: wp.array(dtype=joint_kernels.vec6),
     joint_upper: wp.array(dtype=joint_kernels.vec6),
+    world_index: int,
+    joint_bodies: wp.array(dtype=wp.vec2i),
+    body_world: wp.array(dtype=wp.int32),
     # out:
     line_count: wp.array(dtype=int),
 ):
     j = wp.tid()
-    line_count[j] = joint_line_count(draw_frames, draw_limits, joint_lower[j], joint_upper[j])
+    c = int(0)
+    if not other_world(joint_bodies[j][0], world_index, body_world):  # (a joint stays within a world)
+        c = joint_line_count(draw_frames, draw_limits, joint_lower[j], joint_upper[j])
+    line_count[j] = c
 
 
 @wp.kernel
@@ -509,6 +539,8 @@ def write_joint_lines(
     body_rotation: wp.array(dtype=wp.quat),
     body_shape_type: wp.array(dtype=int),
     body_shape_params: wp.array(dtype=wp.vec4),
+    world_index: int,
+    body_world: wp.array(dtype=wp.int32),
     # out:
     starts: wp.array(dtype=wp.vec3),
     ends: wp.array(dtype=wp.vec3),
@@ -521,6 +553,8 @@ def write_joint_lines(
     the axes are JOINT_AXIS_SCALE · s long and the arc's radius is JOINT_ARC_SCALE · s."""
     j = wp.tid()
     ab = joint_bodies[j]
+    if other_world(ab[0], world_index, body_world):
+        return
     bb = ab[1]
     if bb < 0:
         bb = ab[0]

@@ -24,6 +24,7 @@ the eye's foot on the plane, built per frame.
 import warp as wp
 
 from .hulls import HullArrays, body_child, body_child_count, hull_contains
+from .common import other_world
 from .common import SHAPE_BOX, SHAPE_CAPSULE, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_HULL, SHAPE_NONE, SHAPE_PLANE, \
     SHAPE_SPHERE, SHAPE_COMPOUND, SHAPE_MESH, \
     block_begin, block_end
@@ -106,12 +107,6 @@ def count_geometry(
             nt = mesh_triangle_count[m]
         body_vertex_count[i] = nv
         body_triangle_count[i] = nt
-
-
-@wp.func
-def other_world(i: int, world_index: int, body_world: wp.array(dtype=wp.int32)):
-    """Body i is of another world than the one drawn (a shared body is of every world)."""
-    return world_index >= 0 and body_world[i] >= 0 and body_world[i] != world_index
 
 
 @wp.func

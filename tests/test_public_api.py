@@ -308,7 +308,8 @@ T("World.restore_state", lambda x, snapshot: x.w.restore_state(snapshot),
             ("snapshot", "file", "restore_state")))
 T("World.set_debug_mode", lambda x, mode: x.w.set_debug_mode(mode), mode=(1, mode(), ("debug mode",)))
 T("World.toggle_debug_flag", lambda x, flag: x.w.toggle_debug_flag(flag), flag=(2, mode(), ("debug mode",)))
-T("World.debug_lines", lambda x, flags: x.w.debug_lines(flags), flags=(None, mode(none_ok=True), ("debug mode",)))
+T("World.debug_lines", lambda x, **kw: x.w.debug_lines(**kw), flags=(None, mode(none_ok=True), ("debug mode",)),
+  world_index=(None, integer(("1 (one world)", 1), ("-1", -1), none_ok=True), ("world_index",)))
 T("World.set_debug_drawer", lambda x, drawer: x.w.set_debug_drawer(drawer),
   drawer=(None, [("str", "x"), ("object", object()), ("int", 5), ("class", wb.DebugDrawer)], ("drawer",)))
 T("World.handle", lambda x, slot: x.w.handle(slot),

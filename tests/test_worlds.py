@@ -325,8 +325,18 @@ def test_render_draws_one_world_or_a_tile_per_world():
     assert tiles.shape == (64, 192, 4)
     for k in range(2):
         assert np.array_equal(tiles[:, 96 * k:96 * (k + 1)], wb.render(w, cam, debug_mode=0, world_index=k))
-    with pytest.raises(wb.InvalidArgumentError, match="debug"):
-        wb.render(w, cam, debug_mode=wb.DBG_DRAW_WIREFRAME, world_index=0)
+    # debug lines of one world: its boxes' wireframes and contacts, and the shared ground's
+    mode = wb.DBG_DRAW_WIREFRAME | wb.DBG_DRAW_CONTACT_POINTS
+    w.step(1 / 60)
+    every = w.debug_lines(mode)
+    mine = [w.debug_lines(mode, world_index=k) for k in range(2)]
+    assert len(mine[0][0]) + len(mine[1][0]) - 12 == len(every[0])  # the ground's 12 edges in both
+    for k, sign in ((0, -1.0), (1, 1.0)):  # (the ground's edges are at x = ±20)
+        near = mine[k][0][np.abs(mine[k][0][:, 0]) < 19.0]
+        assert len(near) >= 12 + 4 and np.all(near[:, 0] * sign > 0.9)  # a box's 12 edges, its 4 contacts
+    img0 = wb.render(w, cam, debug_mode=mode, world_index=0)
+    img1 = wb.render(w, cam, debug_mode=mode, world_index=1)
+    assert not np.array_equal(img0, img1)
 
 
 def test_usd_export_of_one_world_loads_as_that_world_alone(tmp_path):

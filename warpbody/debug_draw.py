@@ -65,6 +65,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import warp as wp
 
+from . import validation as _v
 from .errors import InvalidArgumentError
 from .kernels import debug_draw as k
 from .launch import grid_threads, last_value
@@ -182,8 +183,9 @@ class DebugLineBuffers:
         self.line_color = wp.zeros(cap, dtype=wp.vec3, device=self.device)
         self.line_capacity = cap
 
-    def generate(self, world: World, flags: int) -> tuple[int, int, int]:
-        """Fill the line buffers for ``flags``; returns (body lines, contact lines, constraint lines)."""
+    def generate(self, world: World, flags: int, world_index: int = -1) -> tuple[int, int, int]:
+        """Fill the line buffers for ``flags``; returns (body lines, contact lines, constraint lines).
+        ``world_index`` >= 0: the lines of that world and of the shared bodies only (-1: all)."""
         bodies, contacts, d = world.bodies_storage, world.contacts_buffers, self.device
         nb = nc = 0
         if flags & _BODY_FLAGS:
@@ -191,8 +193,8 @@ class DebugLineBuffers:
             self._ensure_bodies(B)
             threads = grid_threads(d, B)
             wp.launch(k.count_body_lines, dim=threads,
-                      inputs=[threads, flags, bodies.shape_type, bodies.shape_params, bodies.hulls.arrays,
-                              bodies.hulls.triangle_arrays],
+                      inputs=[threads, flags, world_index, bodies.shape_type, bodies.shape_params,
+                              bodies.hulls.arrays, bodies.hulls.triangle_arrays, bodies.world],
                       outputs=[self.body_line_count], device=d)
             wp.utils.array_scan(self.body_line_count, self.body_line_scan, inclusive=True)
             nb = last_value(self.body_line_scan)
@@ -201,7 +203,8 @@ class DebugLineBuffers:
             self._ensure_pairs(P)
             threads = grid_threads(d, P)
             wp.launch(k.count_contact_lines, dim=threads,
-                      inputs=[threads, contacts.pair_count, contacts.manifold_point_count],
+                      inputs=[threads, contacts.pair_count, contacts.manifold_point_count, world_index,
+                              contacts.pairs, bodies.world],
                       outputs=[self.contact_line_count], device=d)
             wp.utils.array_scan(self.contact_line_count, self.contact_line_scan, inclusive=True)
             nc = last_value(self.contact_line_scan)
@@ -211,7 +214,8 @@ class DebugLineBuffers:
             joints.sync()  # frames moved since the last step are drawn where they now are
             joint_line_count = wp.zeros(joints.count, dtype=int, device=d)
             joint_line_scan = wp.zeros(joints.count, dtype=int, device=d)
-            wp.launch(k.count_joint_lines, dim=joints.count, inputs=[*joint_flags, joints.lower, joints.upper],
+            wp.launch(k.count_joint_lines, dim=joints.count,
+                      inputs=[*joint_flags, joints.lower, joints.upper, world_index, joints.bodies, bodies.world],
                       outputs=[joint_line_count], device=d)
             wp.utils.array_scan(joint_line_count, joint_line_scan, inclusive=True)
             ne = last_value(joint_line_scan)
@@ -220,24 +224,24 @@ class DebugLineBuffers:
         if nb:
             threads = grid_threads(d, bodies.capacity)
             wp.launch(k.write_body_lines, dim=threads,
-                      inputs=[threads, flags, self.body_line_scan, bodies.position, bodies.rotation,
+                      inputs=[threads, flags, self.body_line_scan, world_index, bodies.position, bodies.rotation,
                               bodies.shape_type, bodies.shape_params, bodies.hulls.arrays,
                               bodies.hulls.triangle_arrays, bodies.activation_state,
-                              bodies.inv_mass],
+                              bodies.inv_mass, bodies.world],
                       outputs=out, device=d)
         if nc:
             threads = grid_threads(d, self.pair_capacity)
             wp.launch(k.write_contact_lines, dim=threads,
                       inputs=[threads, nb, CONTACT_NORMAL_LENGTH, self.contact_line_scan, contacts.pair_count,
                               contacts.manifold_point_count, contacts.manifold_normal, contacts.contact_point_a,
-                              contacts.contact_point_b],
+                              contacts.contact_point_b, world_index, contacts.pairs, bodies.world],
                       outputs=out, device=d)
         if ne:
             wp.launch(k.write_joint_lines, dim=joints.count,
                       inputs=[nb + nc, *joint_flags, joint_line_scan, joints.bodies, joints.frame_a_position,
                               joints.frame_a_rotation, joints.frame_b_position, joints.frame_b_rotation,
                               joints.lower, joints.upper, bodies.position, bodies.rotation, bodies.shape_type,
-                              bodies.shape_params],
+                              bodies.shape_params, world_index, bodies.world],
                       outputs=out, device=d)
         return nb, nc, ne
 
@@ -307,12 +311,15 @@ def toggle_debug_flag(world, flag):
     set_debug_mode(world, get_debug_mode(world) ^ check_mode(flag))
 
 
-def debug_lines(world, flags=None):
+def debug_lines(world, flags=None, world_index=None):
     """(starts, ends, colors): float64 numpy (n, 3) each, generated by kernels for ``flags``
-    (default: the world's mode): body lines, then contact lines, then constraint lines."""
+    (default: the world's mode): body lines, then contact lines, then constraint lines; with
+    ``world_index`` (a ``World(worlds=n)``) those of world k and of the shared bodies only."""
     flags = get_debug_mode(world) if flags is None else check_mode(flags)
+    index = -1 if world_index is None else _v.integer(world_index, "world_index", lo=0, hi=world.num_worlds - 1,
+                                                      what=f"a world index in [0, {world.num_worlds - 1}] or None")
     buf = world.viz.line_buffers
-    n = sum(buf.generate(world, flags))
+    n = sum(buf.generate(world, flags, index))
     return tuple(a.numpy()[:n].astype(np.float64) for a in (buf.line_start, buf.line_end, buf.line_color))
 
 

@@ -371,7 +371,7 @@ class Renderer:
                   outputs=[self.image, self.ids, self.covered], device=d)
         if debug_mode:
             buf = world.viz.line_buffers
-            n = sum(buf.generate(world, debug_mode))
+            n = sum(buf.generate(world, debug_mode, world_index))
             # the outlines first, so that no line's ring covers another line
             for outline_pass in ((1, 0) if lines.outline else (0,)) if n else ():
                 wp.launch(k.draw_lines, dim=n,
@@ -483,9 +483,6 @@ def _options(world, camera, debug_mode, width, height, background, light_directi
                                                (smooth_shading, "smooth_shading"))]
     index = -1 if world_index is None else _v.integer(world_index, "world_index", lo=0, hi=world.num_worlds - 1,
                                                       what=f"a world index in [0, {world.num_worlds - 1}] or None")
-    if index >= 0 and mode:
-        raise InvalidArgumentError("render(world_index=...) draws no debug lines yet (they would show every "
-                                   "world's): pass debug_mode=0")
     return (cam, mode, style, bg, light / ln, amb, *flags, index)
 
 
@@ -514,8 +511,8 @@ def render(world, camera, debug_mode=None, width=None, height=None, background=D
             blended by the leftover time of ``world.step``) instead of the simulated ones.
         smooth_shading: shade spheres, capsules and cylinder sides with the exact surface normal
             at each pixel (default); False: one flat shade per triangle of the tessellation.
-        world_index: in a ``World(worlds=n)``, draw world k's bodies and the shared ones only
-            (None: every body of every world; no debug lines with one world yet).
+        world_index: in a ``World(worlds=n)``, draw world k's bodies, contacts, constraints and the
+            shared bodies only, debug lines too (None: every world's).
     """
     cam, mode, style, bg, light, amb, return_ids, interpolated, smooth_shading, index = _options(
         world, camera, debug_mode, width, height, background, light_direction, ambient, return_ids, line_width,
