@@ -424,9 +424,11 @@ T("World.reset_worlds", lambda x, **kw: x.w.reset_worlds(**kw),
 T("World.shoot_box", lambda x, x_, **kw: x.w.shoot_box(x=x_, **kw),
   camera=(C(lambda x: x.cam), camera()), x_=(80, pixel_scalar()), y=(60, pixel_scalar()),
   speed=(40.0, scalar(NEG, ("1e30", 1e30))), half_extents=((0.5, 0.5, 0.5), vec3(("0", (0.0, 0.5, 0.5)))),
-  mass=(1.0, scalar(ZERO, NEG, ("1e31", 1e31))), color=((0.5, 0.0, 1.0), vec3(("2", (2.0, 0.0, 0.0)))))
+  mass=(1.0, scalar(ZERO, NEG, ("1e31", 1e31))), color=((0.5, 0.0, 1.0), vec3(("2", (2.0, 0.0, 0.0)))),
+  world=(None, integer(("1 (one world)", 1), ("SHARED_WORLD", wb.SHARED_WORLD), none_ok=True), ("world",)))
 T("World.destroy_at", lambda x, x_, **kw: x.w.destroy_at(x=x_, **kw),
-  camera=(C(lambda x: x.cam), camera()), x_=(0, pixel_scalar()), y=(0, pixel_scalar()))
+  camera=(C(lambda x: x.cam), camera()), x_=(0, pixel_scalar()), y=(0, pixel_scalar()),
+  world=(None, integer(("1 (one world)", 1), ("-1", -1), none_ok=True), ("world",)))
 
 # -- Body (a handle): every member refuses a stale or forged handle ---------------------------------
 for _name in ("position", "rotation", "linear_velocity", "angular_velocity", "color", "friction", "restitution",
@@ -608,7 +610,8 @@ T("Camera.project", lambda x, points, return_depth: x.cam.project(points, return
 
 # -- Picker -----------------------------------------------------------------------------------------
 T("Picker()", lambda x, **kw: wb.Picker(**kw), world=(W, world()), camera=(C(lambda x: x.cam), camera()),
-  lock_angular=(True, flag()), max_force=(None, scalar(ZERO, NEG, none_ok=True, inf_ok=True)))
+  lock_angular=(True, flag()), max_force=(None, scalar(ZERO, NEG, none_ok=True, inf_ok=True)),
+  world_index=(None, integer(("1 (one world)", 1), ("-1", -1), none_ok=True), ("world_index",)))
 T("Picker.pick", lambda x, x_, y: x.picker.pick(x_, y), x_=(0.0, pixel_scalar(), ("x", "pixel")),
   y=(0.0, pixel_scalar(), ("y", "pixel")))
 T("Picker.drag", lambda x, x_, y: x.picker.drag(x_, y), x_=(0.0, pixel_scalar(), ("x", "pixel")),
@@ -932,7 +935,7 @@ _attributes("a mesh's computed frame and triangles: assigning raises AttributeEr
                                                                     "rotation", "half_extents")])
 _attributes("NOT VALIDATED on assignment (a plain attribute; needs its own issue: make it a validated or read-only "
             "property)",
-            "Picker.body", "Picker.camera",
+            "Picker.body", "Picker.camera", "Picker.world_index",
             "Picker.constraint", "Picker.lock_angular", "Picker.world", "App.camera", "App.picker",
             "App.quit_requested", "App.show_help", "Recorder.camera", "Recorder.debug_mode", "Recorder.fps",
             "Recorder.frames", "Recorder.gif", "Recorder.path", "Recorder.render_kwargs", "Recorder.world",

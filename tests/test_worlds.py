@@ -390,3 +390,23 @@ def test_a_world_built_among_others_steps_as_it_does_alone_among_empty_worlds():
     together, alone = run(), run(only=0)
     for s in range(90):
         assert np.array_equal(together[s], alone[s]), f"step {s}"
+
+
+def test_shooting_picking_and_destroying_in_one_world():
+    """The book's mouse tools take the world they act in: a box shot into world 1, a picker and a
+    destroy_at of world 1 find it; world 0's picker over the same pixel finds nothing."""
+    w = wb.World(worlds=2)
+    _ground(w)
+    cam = wb.Camera(position=(0.0, 2.0, 10.0), target=(0.0, 2.0, 0.0), width=64, height=48)
+    with pytest.raises(wb.InvalidArgumentError, match="world"):
+        w.shoot_box(cam, 32, 24)
+    with pytest.raises(wb.InvalidArgumentError, match="world_index"):
+        wb.Picker(w, cam)
+    box = w.shoot_box(cam, 32, 24, speed=0.0, world=1)
+    w.set_positions(box, [(0.0, 2.0, 0.0)])
+    assert wb.Picker(w, cam, world_index=0).pick(32, 24) is None
+    picker = wb.Picker(w, cam, world_index=1)
+    assert picker.pick(32, 24) == box
+    picker.release()
+    assert not w.destroy_at(cam, 32, 24, world=0) and w.destroy_at(cam, 32, 24, world=1)
+    assert not box.is_valid

@@ -27,15 +27,18 @@ MAX_FORCE_WEIGHTS = 20.0  # default cap: 20 × m·|g| (lifts at ~19 g, never mor
 
 class Picker:
     """Pick / drag / release bodies under the mouse of ``camera`` (see the module docstring).
-    ``max_force`` [N] caps the pull (None: MAX_FORCE_WEIGHTS × the held body's weight)."""
+    ``max_force`` [N] caps the pull (None: MAX_FORCE_WEIGHTS × the held body's weight);
+    ``world_index``: the world it picks in, in a ``World(worlds=n)`` (needed there)."""
 
-    def __init__(self, world, camera, lock_angular=True, max_force=None):
+    def __init__(self, world, camera, lock_angular=True, max_force=None, world_index=None):
         from .camera import Camera
+        from .raycast import ray_worlds
 
         _v.world(world)
         if not isinstance(camera, Camera):
             raise InvalidArgumentError(f"camera must be a wb.Camera, got {camera!r}")
-        self.world, self.camera = world, camera
+        ray_worlds(world, world_index, 1, "world_index")  # (checked now: a World of several needs it)
+        self.world, self.camera, self.world_index = world, camera, world_index
         self.lock_angular = _v.flag(lock_angular, "lock_angular")
         self._max_force = None if max_force is None else _v.positive_or_inf(max_force, "max_force")
         self.constraint = None
@@ -62,7 +65,7 @@ class Picker:
         """Grab the first dynamic body under pixel (x, y); returns its handle or None. A body held
         before is let go (only once the new ray is known to be valid)."""
         ray_from, ray_to = self.camera.picking_ray(_v.scalar(x, "x"), _v.scalar(y, "y"))  # one pixel
-        hit = self.world.ray_test(ray_from, ray_to, exclude_static=True)
+        hit = self.world.ray_test(ray_from, ray_to, exclude_static=True, world=self.world_index)
         if self.constraint is not None:
             self.release()
         if not hit.has_hit:

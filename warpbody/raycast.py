@@ -715,10 +715,12 @@ def ray_cast_batch_all(world, origins, ends, max_hits=DEFAULT_MAX_HITS, collisio
 
 
 def shoot_box(world, camera, x, y, speed=SHOOT_BOX_SPEED, half_extents=SHOOT_BOX_HALF_EXTENTS,
-              mass=SHOOT_BOX_MASS, color=SHOOT_BOX_COLOR):
+              mass=SHOOT_BOX_MASS, color=SHOOT_BOX_COLOR, box_world=None):
+    from .bodies import world_index_of
     from .shapes import Box
 
     cam = _camera(camera)
+    owner = world_index_of(world, box_world, False)  # checked before anything is made
     x, y = _v.scalar(x, "x"), _v.scalar(y, "y")
     speed = _v.non_negative(speed, "speed", limit=_v.MAX_SPEED)
     mass = _v.positive(mass, "mass")
@@ -727,13 +729,13 @@ def shoot_box(world, camera, x, y, speed=SHOOT_BOX_SPEED, half_extents=SHOOT_BOX
     shape = Box(half_extents)
     a, b = cam.picking_ray(x, y)
     u = (b - a) / np.linalg.norm(b - a)
-    return world.create_body(shape, mass=mass, color=color, position=a, linear_velocity=u * speed)
+    return world.create_body(shape, mass=mass, color=color, position=a, linear_velocity=u * speed, world=owner)
 
 
-def destroy_at(world, camera, x, y):
+def destroy_at(world, camera, x, y, ray_world=None):
     cam = _camera(camera)
     x, y = _v.scalar(x, "x"), _v.scalar(y, "y")
-    hit = ray_test(world, *cam.picking_ray(x, y), exclude_static=True)
+    hit = ray_test(world, *cam.picking_ray(x, y), exclude_static=True, ray_world=ray_world)
     if not hit.has_hit:
         return False
     world.destroy_body(hit.body)

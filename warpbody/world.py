@@ -295,15 +295,16 @@ class World:
 
     def shoot_box(self, camera, x, y, speed=raycast.SHOOT_BOX_SPEED,
                   half_extents=raycast.SHOOT_BOX_HALF_EXTENTS, mass=raycast.SHOOT_BOX_MASS,
-                  color=raycast.SHOOT_BOX_COLOR):
+                  color=raycast.SHOOT_BOX_COLOR, world=None):
         """The Bullet book's ShootBox: a box created at the camera, moving at ``speed`` [m/s] along the
-        picking ray through pixel (x, y). Returns its handle."""
-        return raycast.shoot_box(self, camera, x, y, speed, half_extents, mass, color)
+        picking ray through pixel (x, y), in ``world`` (as create_body's). Returns its handle."""
+        return raycast.shoot_box(self, camera, x, y, speed, half_extents, mass, color, world)
 
-    def destroy_at(self, camera, x, y):
+    def destroy_at(self, camera, x, y, world=None):
         """Destroy the first non-static body under pixel (x, y) (static bodies, the ground among
-        them, are transparent to it, as to the Bullet book's picking); True when one was destroyed."""
-        return raycast.destroy_at(self, camera, x, y)
+        them, are transparent to it, as to the Bullet book's picking); True when one was destroyed.
+        ``world``: the world the picking ray is cast in (as ray_test's)."""
+        return raycast.destroy_at(self, camera, x, y, world)
 
     @property
     def body_count(self):
