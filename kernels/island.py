@@ -253,7 +253,7 @@ def link_contacts(
 def link_joints(
     # in:
     stride: int,
-    joint_count: int,
+    joint_count: wp.array(dtype=int),
     joint_bodies: wp.array(dtype=wp.vec2i),
     # bodies:
     body_inv_mass: wp.array(dtype=float),
@@ -265,7 +265,7 @@ def link_joints(
     loop_condition: wp.array(dtype=int),
 ):
     """Jointed bodies share an island, so they sleep and wake together."""
-    for j in range(block_begin(wp.tid(), joint_count, stride), block_end(wp.tid(), joint_count, stride)):
+    for j in range(block_begin(wp.tid(), joint_count[0], stride), block_end(wp.tid(), joint_count[0], stride)):
         ab = joint_bodies[j]
         if ab[1] >= 0:  # a joint to the world links nothing
             link(ab, body_inv_mass, body_shape_type, body_activation_state, body_awake, island_parent,
@@ -276,13 +276,13 @@ def link_joints(
 def mark_jointed(
     # in:
     stride: int,
-    joint_count: int,
+    joint_count: wp.array(dtype=int),
     joint_bodies: wp.array(dtype=wp.vec2i),
     # out:
     body_touching: wp.array(dtype=int),
 ):
     """A joint supports its bodies as a contact does (a hanging chain may sleep)."""
-    for j in range(block_begin(wp.tid(), joint_count, stride), block_end(wp.tid(), joint_count, stride)):
+    for j in range(block_begin(wp.tid(), joint_count[0], stride), block_end(wp.tid(), joint_count[0], stride)):
         ab = joint_bodies[j]
         body_touching[ab[0]] = 1
         if ab[1] >= 0:
@@ -396,7 +396,7 @@ def request_wakes(
     pair_count: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
     manifold_point_count: wp.array(dtype=int),
-    joint_count: int,
+    joint_count: wp.array(dtype=int),
     joint_bodies: wp.array(dtype=wp.vec2i),
     island_parent: wp.array(dtype=int),
     island_awake: wp.array(dtype=int),
@@ -421,7 +421,7 @@ def request_wakes(
                      body_activation_state, body_awake, body_island, wake_label, wake_request)
         request_wake(ab[1], ab[0], island_awake[island_parent[ab[1]]] != 0, body_inv_mass, body_shape_type,
                      body_activation_state, body_awake, body_island, wake_label, wake_request)
-    for j in range(block_begin(wp.tid(), joint_count, stride), block_end(wp.tid(), joint_count, stride)):
+    for j in range(block_begin(wp.tid(), joint_count[0], stride), block_end(wp.tid(), joint_count[0], stride)):
         ab = joint_bodies[j]
         if ab[1] < 0:
             continue

@@ -614,6 +614,15 @@ MUTATIONS = [
       "                if leaf_dirty[j] == 0:\n                    requery[j] = 0",
       ("tests/test_broadphase.py::test_rows_kept_from_step_to_step_give_the_step_fresh_rows_give",),
       "a body that moved does not make its neighbours find their rows again: they keep stale pairs"),
+    M("removed_joint_rows_still_link", "islands", "kernels/island.py",
+      '    """Jointed bodies share an island, so they sleep and wake together."""\n'
+      "    for j in range(block_begin(wp.tid(), joint_count[0], stride), block_end(wp.tid(), joint_count[0], stride)):",
+      '    """Jointed bodies share an island, so they sleep and wake together."""\n'
+      "    for j in range(block_begin(wp.tid(), joint_bodies.shape[0], stride), block_end(wp.tid(), "
+      "joint_bodies.shape[0], stride)):",
+      ("tests/test_island.py::test_a_removed_joint_no_longer_links_its_bodies_islands",
+       "tests/test_worlds.py::test_worlds_stay_apart_under_random_calls"),
+      "the islands walk every joint row, removed ones too: a removed joint's bodies stay one island"),
     # ---- many worlds (tests/test_worlds.py)
     M("worlds_pair_across_worlds", "broadphase", "kernels/broadphase.py",
       "    return wi == wj or wi < 0 or wj < 0", "    return True",

@@ -647,3 +647,24 @@ def test_woken_teleported_and_weightless_bodies_sleep_again():
     run(space, 6.0)
     assert drifter.is_sleeping and not circler.is_sleeping
     assert np.linalg.norm(circler.linear_velocity) == pytest.approx(0.5, rel=0.05)
+
+
+def test_a_removed_joint_no_longer_links_its_bodies_islands():
+    """Removing a joint re-captures no step; the islands' kernels read the joint count on the
+    device, so the removed row (the last slot's, left behind by the swap-remove) links nothing:
+    its two bodies, apart on the ground, are two islands again (before the fix they stayed one,
+    and a destroyed body's reused slot could join another world's island)."""
+    w = wb.World()
+    w.create_body(wb.Box((20.0, 1.0, 20.0)), mass=0.0, position=(0.0, -1.0, 0.0))
+    b = w.create_bodies(wb.Box((0.5, 0.5, 0.5)), 1.0, [[-6, 0.5, 0], [-4, 0.5, 0], [4, 0.5, 0], [6, 0.5, 0]])
+    w.add_constraint(wb.PointToPointConstraint(b[0], (1.0, 0.0, 0.0), b[1], (-1.0, 0.0, 0.0)))
+    last = w.add_constraint(wb.PointToPointConstraint(b[2], (1.0, 0.0, 0.0), b[3], (-1.0, 0.0, 0.0)))
+    for _ in range(5):
+        w.step(1 / 60)
+    label = w.bodies_storage.read("island", b.indices)
+    assert label[0] == label[1] and label[2] == label[3] and label[0] != label[2]
+    w.remove_constraint(last)
+    for _ in range(5):
+        w.step(1 / 60)
+    label = w.bodies_storage.read("island", b.indices)
+    assert label[0] == label[1] and label[2] != label[3]

@@ -410,3 +410,102 @@ def test_shooting_picking_and_destroying_in_one_world():
     picker.release()
     assert not w.destroy_at(cam, 32, 24, world=0) and w.destroy_at(cam, 32, 24, world=1)
     assert not box.is_valid
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 6, 7, 8, 9])
+def test_worlds_stay_apart_under_random_calls(seed):
+    """A small fuzz of four worlds on one spot: random creations (one by one and in batches of
+    mixed worlds), destructions, pushes, teleports, joints, resets from a snapshot and steps. After
+    every call: no contact pairs two worlds, no island spans two (it found a removed joint's stale
+    row linking the reused slots of two worlds), every ray hit is of the ray's world or shared, the
+    worlds partition the live bodies, every pose is finite, and a refused call (a joint across
+    worlds, a reset of worlds whose bodies changed) changes nothing."""
+    rng = np.random.default_rng(seed)
+    n = 4
+    w = wb.World(worlds=n)
+    _ground(w)
+    shapes = [BOX, wb.Sphere(0.4), wb.Box((0.3, 0.6, 0.3))]
+    snap = w.save_state()
+
+    def place(k):
+        return rng.uniform((-1.0, 0.6, -1.0), (1.0, 4.0, 1.0), (k, 3))
+
+    done = {"reset": 0, "hits": 0, "joints": 0}
+    for call in range(120):
+        live = [w.bodies_in_world(k, dynamic_only=True) for k in range(n)]
+        op = rng.choice(["one", "many", "destroy", "push", "teleport", "joint", "reset", "snap", "step", "step"])
+        if op == "one":
+            w.create_body(shapes[rng.integers(3)], position=place(1)[0], world=int(rng.integers(n)))
+        elif op == "many":
+            m = int(rng.integers(1, 6))
+            w.create_bodies(shapes[rng.integers(3)], 1.0, place(m), worlds=rng.integers(0, n, m))
+        elif op == "destroy":
+            k = int(rng.integers(n))
+            if len(live[k]) > 1 and rng.random() < 0.5:  # a batch (the batch path), else one (the one-body path)
+                w.destroy_bodies(live[k][:2])
+            elif len(live[k]):
+                w.destroy_body(live[k][int(rng.integers(len(live[k])))])
+        elif op in ("push", "teleport"):
+            k = int(rng.integers(n))
+            if len(live[k]):
+                if op == "push":
+                    w.set_linear_velocities(live[k], rng.uniform(-3, 3, (len(live[k]), 3)))
+                else:
+                    w.set_positions(live[k][:1], place(1))
+        elif op == "joint":
+            a = int(rng.integers(n))
+            b = a if rng.random() < 0.5 else int(rng.integers(n))
+            if len(live[a]) and len(live[b]):
+                c = wb.PointToPointConstraint(live[a][0], (0.0, 0.8, 0.0), live[b][-1], (0.0, -0.8, 0.0)) \
+                    if live[a][0] != live[b][-1] else None
+                if c is not None and a != b:
+                    before = w.state_hash()
+                    with pytest.raises(wb.InvalidArgumentError, match="worlds"):
+                        w.add_constraint(c)
+                    assert w.state_hash() == before
+                elif c is not None:
+                    w.add_constraint(c, disable_collisions_between_linked_bodies=True)
+                    done["joints"] += 1
+        elif op == "reset":
+            if rng.random() < 0.4:  # a fresh snapshot and a step: this reset must succeed
+                snap = w.save_state()
+                w.step(1 / 60)
+            chosen = rng.random(n) < 0.5
+            before = w.state_hash()
+            try:
+                w.reset_worlds(chosen, snap)
+                done["reset"] += 1
+            except wb.InvalidArgumentError as e:
+                assert "holds other bodies" in str(e) and w.state_hash() == before
+        elif op == "snap":
+            snap = w.save_state()
+        else:
+            w.step(1 / 60)
+        # the invariants
+        owner = w.bodies_storage.read("world", np.arange(w.capacity)).astype(int)
+        c = w.contacts()
+        if len(c):
+            oa, ob = owner[c.body_a], owner[c.body_b]
+            assert np.all((oa == ob) | (oa < 0) | (ob < 0)), (seed, call, op)
+        everyone = w.bodies_storage.live_indices()
+        parts = sum(len(w.bodies_in_world(k)) for k in range(n))
+        assert parts + int(np.sum(owner[everyone] < 0)) == w.body_count == len(everyone)
+        dyn = everyone[w.bodies_storage.read("inv_mass", everyone) > 0]
+        # islands: after a step every awake island was found afresh; a sleeping island's label is
+        # always a live body of its own world (a destroy wakes the island, a new body takes a free slot)
+        awake = dyn[w.bodies_storage.read("awake", dyn).astype(bool)] if op == "step" else dyn[:0]
+        asleep = dyn[w.bodies_storage.read("activation_state", dyn) == wb.ISLAND_SLEEPING]
+        held = w.bodies_storage.read("island", asleep).astype(int)
+        assert np.all(w.bodies_storage.alive[held]) and np.all(owner[held] == owner[asleep]), (seed, call, op)
+        labels = w.bodies_storage.read("island", awake).astype(int)
+        for lab in np.unique(labels):
+            assert len(np.unique(owner[awake[labels == lab]])) == 1, (seed, call, op)
+        p = w.positions
+        assert np.all(np.isfinite(p))
+        rays = rng.uniform((-1.5, 6.0, -1.5), (1.5, 6.0, 1.5), (8, 3)).astype(np.float32)
+        worlds = rng.integers(0, n, 8).astype(np.int32)
+        hit = w.ray_cast_batch(rays, rays - np.float32([0, 10, 0]), worlds=worlds)
+        for i in np.flatnonzero(hit.hit):
+            assert owner[hit.body[i]] in (worlds[i], wb.SHARED_WORLD), (seed, call, op)
+            done["hits"] += int(owner[hit.body[i]] >= 0)
+    assert done["reset"] >= 1 and done["hits"] > 50 and done["joints"] >= 1, done

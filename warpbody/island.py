@@ -168,10 +168,11 @@ class Islands:
         touching a sleeping one wakes it. ``joints``: the world's joint storage;
         ``still_awake`` (1,): set to whether any body is awake after the step."""
         d = self.device
-        jn = joints.count
+        jn = joints.count  # (the graph is captured again when the world's first joint comes or its last goes)
+        jc = joints.count_on_device  # how many rows the kernels walk: read on the device, never baked in
         threads = grid_threads(d, bodies.capacity)  # awake-list loops: as many threads as bodies could be awake
         pair_threads = grid_threads(d, contacts.capacity)
-        joint_threads = grid_threads(d, max(jn, 1))
+        joint_threads = grid_threads(d, max(joints.capacity, 1))
         awake = [broadphase.awake_count, broadphase.awake_list]
         wp.launch(k.reset_islands, dim=threads, inputs=[threads, *awake],
                   outputs=[self.body_touching, self.island_parent, self.island_awake, self.loop, self.wake_request],
@@ -181,7 +182,7 @@ class Islands:
                           contacts.contact_separation],
                   outputs=[self.body_touching], device=d)
         if jn:
-            wp.launch(k.mark_jointed, dim=joint_threads, inputs=[joint_threads, jn, joints.bodies],
+            wp.launch(k.mark_jointed, dim=joint_threads, inputs=[joint_threads, jc, joints.bodies],
                       outputs=[self.body_touching], device=d)
         wp.launch(k.update_sleep_timers, dim=threads,
                   inputs=[threads, *awake, dt, float(deactivation_time), int(under_gravity),
@@ -198,7 +199,7 @@ class Islands:
                       outputs=[self.island_parent, self.loop], device=d)
             if jn:
                 wp.launch(k.link_joints, dim=joint_threads,
-                          inputs=[joint_threads, jn, joints.bodies,
+                          inputs=[joint_threads, jc, joints.bodies,
                                   bodies.inv_mass, bodies.shape_type, bodies.activation_state, bodies.awake],
                           outputs=[self.island_parent, self.loop], device=d)
             wp.launch(k.compress_islands, dim=threads, inputs=[threads, *awake], outputs=[self.island_parent],
@@ -210,8 +211,9 @@ class Islands:
                           bodies.inv_mass, bodies.shape_type, bodies.activation_state],
                   outputs=[self.island_awake], device=d)
         wp.launch(k.request_wakes, dim=pair_threads,
-                  inputs=[pair_threads, contacts.pair_count, contacts.pairs, contacts.manifold_point_count, jn,
-                          joints.bodies if jn else contacts.pairs, self.island_parent, self.island_awake,
+                  inputs=[pair_threads, contacts.pair_count, contacts.pairs, contacts.manifold_point_count,
+                          jc, joints.bodies if jn else contacts.pairs,
+                          self.island_parent, self.island_awake,
                           bodies.inv_mass, bodies.shape_type, bodies.activation_state, bodies.awake, bodies.island],
                   outputs=[self.wake_label, self.wake_request], device=d)
         wp.launch(k.clear_condition, dim=1, outputs=[still_awake], device=d)

@@ -947,6 +947,9 @@ class JointStorage:
         self.color_ranges = wp.zeros(MIN_COLOR_SLOTS, dtype=wp.vec2i, device=device)
         self.linked_keys = wp.zeros(1, dtype=wp.int64, device=device)  # sorted, repeats kept; capacity ≥ count
         self.linked_counts = wp.zeros(1, dtype=int, device=device)  # [linked_count], read by the broadphase
+        # [count], read by the islands' kernels: a joint added or removed re-captures no step, so a
+        # count baked into the graph would walk removed rows (their bodies would stay linked)
+        self.count_on_device = wp.zeros(1, dtype=int, device=device)
         self.linked_count = 0
         self._linked = np.zeros(0, np.int64)  # host copy of the keys in use
         self._published_links = self._linked  # the keys on the device
@@ -1186,6 +1189,7 @@ class JointStorage:
         the device in place; True when the step graph must be captured again."""
         n = self.count
         before = (self.color_ranges, self.linked_keys)
+        self.count_on_device.fill_(n)
         color = self._color[:n]
         # stable: rows ascending within a color; on 16-bit keys numpy's stable sort is a radix sort
         # (~5× faster than on int64 for the 19 900-joint grid)
