@@ -462,12 +462,17 @@ def aabb_plane_distance(lo: wp.vec3, hi: wp.vec3, pos: wp.vec3, rot: wp.quat, p:
 
 
 @wp.func
-def pair_wanted(i: int, j: int, body_inv_mass: wp.array(dtype=float), body_awake: wp.array(dtype=int)):
+def pair_wanted(i: int, j: int, body_inv_mass: wp.array(dtype=float), body_awake: wp.array(dtype=int),
+                num_worlds: int, body_world_rank: wp.array(dtype=wp.int32)):
     # the owner i is awake and dynamic; j must be static, asleep, or an awake dynamic of higher slot
+    # (many worlds: of higher rank in its world, which other worlds' slots do not change, so a
+    # world's pairs are owned, and their manifolds computed, from the same side in any company)
     if j == i:
         return False
     if body_inv_mass[j] == 0.0 or body_awake[j] == 0:
         return True
+    if num_worlds > 1:
+        return body_world_rank[j] > body_world_rank[i]
     return j > i
 
 
@@ -505,10 +510,10 @@ def add_candidate(i: int, j: int, c: int, base: int, row_capacity: int,
                   body_shape_type: wp.array(dtype=int), body_collision_group: wp.array(dtype=int),
                   body_collision_mask: wp.array(dtype=int), linked_count: wp.array(dtype=int),
                   linked_keys: wp.array(dtype=wp.int64), body_world: wp.array(dtype=wp.int32),
-                  row_pairs: wp.array(dtype=int)):
+                  num_worlds: int, body_world_rank: wp.array(dtype=wp.int32), row_pairs: wp.array(dtype=int)):
     """Puts j in owner i's row when i owns the pair and the filters let it be; returns the new
     count (which may pass row_capacity: the host then grows the rows and re-runs the step)."""
-    if not pair_wanted(i, j, body_inv_mass, body_awake) or body_shape_type[j] == SHAPE_NONE:
+    if not pair_wanted(i, j, body_inv_mass, body_awake, num_worlds, body_world_rank) or body_shape_type[j] == SHAPE_NONE:
         return c
     if not filters_interact(i, j, body_collision_group, body_collision_mask):
         return c
@@ -588,6 +593,7 @@ def find_pairs(
     body_collision_group: wp.array(dtype=int),
     body_collision_mask: wp.array(dtype=int),
     body_world: wp.array(dtype=wp.int32),
+    body_world_rank: wp.array(dtype=wp.int32),
     # out:
     requery: wp.array(dtype=int),
     row_pairs: wp.array(dtype=int),
@@ -621,19 +627,19 @@ def find_pairs(
                     continue  # its leaf is stale: the dirty list has it
                 c = add_candidate(i, j, c, base, row_capacity, body_inv_mass, body_awake, body_shape_type,
                                   body_collision_group, body_collision_mask, linked_count, linked_keys, body_world,
-                                  row_pairs)
+                                  num_worlds, body_world_rank, row_pairs)
         for m in range(nd):
             j = dirty_list[m]
             if aabbs_overlap(lo, hi, aabb_lower[j], aabb_upper[j]):
                 c = add_candidate(i, j, c, base, row_capacity, body_inv_mass, body_awake, body_shape_type,
                                   body_collision_group, body_collision_mask, linked_count, linked_keys, body_world,
-                                  row_pairs)
+                                  num_worlds, body_world_rank, row_pairs)
         for m in range(plane_count[0]):
             j = plane_slots[m]
             if aabb_plane_distance(lo, hi, body_position[j], body_rotation[j], body_shape_params[j]) < 0.0:
                 c = add_candidate(i, j, c, base, row_capacity, body_inv_mass, body_awake, body_shape_type,
                                   body_collision_group, body_collision_mask, linked_count, linked_keys, body_world,
-                                  row_pairs)
+                                  num_worlds, body_world_rank, row_pairs)
         if c > row_capacity:
             wp.atomic_max(row_overflow, 0, c)
             c = row_capacity

@@ -660,6 +660,11 @@ MUTATIONS = [
       "    rb = ab[1] + wp.where(body_world[ab[1]] < 0, 0x40000, 0)",
       ("tests/test_worlds.py::test_a_world_built_among_others_steps_as_it_does_alone_among_empty_worlds",),
       "the priorities come from the bodies' slots: a world built among others colors otherwise"),
+    M("worlds_pair_owner_by_slot", "broadphase", "kernels/broadphase.py",
+      "        return body_world_rank[j] > body_world_rank[i]", "        return j > i",
+      ("tests/test_worlds.py::test_a_world_steps_alike_while_other_worlds_churn",),
+      "a pair's owner is its lower slot: a world whose bodies took other slots computes its manifolds "
+      "from the other side"),
     M("worlds_reset_keeps_history", "stepping", "warpbody/bodies.py",
       "    world.contacts_buffers.forget_history_of(idx)\n", "",
       ("tests/test_worlds.py::test_reset_worlds_takes_some_worlds_back_and_leaves_the_others",),

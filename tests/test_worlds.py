@@ -509,3 +509,34 @@ def test_worlds_stay_apart_under_random_calls(seed):
             assert owner[hit.body[i]] in (worlds[i], wb.SHARED_WORLD), (seed, call, op)
             done["hits"] += int(owner[hit.body[i]] >= 0)
     assert done["reset"] >= 1 and done["hits"] > 50 and done["joints"] >= 1, done
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_world_steps_alike_while_other_worlds_churn(seed):
+    """Boxes dropped one by one into three worlds while worlds 1 and 2 lose bodies now and then (so
+    world 0's boxes take freed slots in another order than alone): world 0 steps bit for bit as in
+    a run of world 0's calls only. A pair's owner is its body of lower rank in the world, not of
+    lower slot, so its manifold is computed from the same side in both runs."""
+    def run(only=None):
+        rng = np.random.default_rng(seed)
+        w = wb.World(worlds=3)
+        _ground(w)
+        out = []
+        for s in range(120):
+            k, p = int(rng.integers(3)), rng.uniform((-0.8, 0.6, -0.8), (0.8, 5.0, 0.8))
+            r, kk, pick = rng.random(), int(rng.integers(1, 3)), rng.random()
+            if s % 3 == 0 and (only is None or k == only):
+                w.create_body(BOX, position=p, world=k)
+            if r < 0.15 and only is None:
+                gone = w.bodies_in_world(kk, dynamic_only=True)
+                if len(gone):
+                    w.destroy_body(gone[int(pick * len(gone))])
+            w.step(1 / 60)
+            mine = w.bodies_in_world(0)
+            out.append(w.get_positions(mine)[np.argsort(w.bodies_storage.read("world_rank", mine.indices))])
+        return out
+
+    together, alone = run(), run(only=0)
+    assert len(together[-1]) >= 8
+    for s in range(120):
+        assert np.array_equal(together[s], alone[s]), f"step {s}"

@@ -163,7 +163,8 @@ class Broadphase:
                     self.awake_list, self.leaf_dirty, self.dirty_count, self.dirty_list, self.aabb_lower,
                     self.aabb_upper, self.plane_count, self.plane_slots, joints.linked_counts, joints.linked_keys,
                     bodies.position, bodies.rotation, bodies.shape_type, bodies.shape_params,
-                    bodies.inv_mass, bodies.awake, bodies.collision_group, bodies.collision_mask, bodies.world],
+                    bodies.inv_mass, bodies.awake, bodies.collision_group, bodies.collision_mask, bodies.world,
+                    bodies.world_rank],
             outputs=[self.requery, self.row_pairs, self.row_count, self.row_overflow],
             device=d,
         )
