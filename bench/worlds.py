@@ -4,6 +4,7 @@ per world, MuJoCo with one model per world, PhysX (SAPIEN) with one scene per wo
 
     python bench/worlds.py [--worlds 1024] [--pendulums 4096] [--peer-copies 64] [--runs 3]
                            [--out bench/results/worlds.json]
+    python bench/worlds.py --overlap [--worlds 1024] [--runs 3]   # overlapping worlds against spread towers
 
 Scenes (wb.scenes; 60 Hz, sleeping off so that every world is stepped, damping 0, friction 0.6):
 - ``tower10``: a tower of 10 unit boxes on a ground (warpbody: one shared static ground for all
@@ -25,6 +26,7 @@ World's Warp buffers divided by its worlds.
 
 import argparse
 import json
+import math
 import os
 import platform
 import statistics
@@ -169,6 +171,49 @@ def peer(name, kind, copies):
     return {"copies": copies, "world_steps_per_s": rate, "chunks": chunks}
 
 
+def overlap_run(n, runs):
+    """ms per step of n towers of 10 stacked on one spot in a World(worlds=n) against the same towers
+    3 m apart on a plane in one plain World (sleeping off, 4 substeps), alternating, ``runs`` each:
+    what keeping worlds apart costs when they overlap in space."""
+    side = int(math.ceil(math.sqrt(n)))
+
+    def together():
+        w = wb.World(worlds=n, sleeping=False, solver_substeps=4)
+        scenes.ground(w)
+        scenes.replicate(w, scenes.tower, 10, with_ground=False)
+        return w
+
+    def spread():
+        w = wb.World(sleeping=False, solver_substeps=4)
+        scenes.ground(w, half_extents=(3.0 * side + 10, 1.0, 3.0 * side + 10))
+        for k in range(n):
+            scenes.tower(w, 10, origin=(3.0 * (k % side), 0.0, 3.0 * (k // side)), with_ground=False)
+        return w
+
+    out = {"worlds_on_one_spot_ms": [], "spread_in_one_world_ms": [], "rays_one_per_world_ms": [],
+           "rays_first_after_a_step_ms": []}
+    origins = np.tile(np.float32([0.1, 20.0, 0.1]), (n, 1))
+    ends = np.tile(np.float32([0.1, -1.0, 0.1]), (n, 1))
+    ray_worlds = np.arange(n, dtype=np.int32)
+    for _ in range(runs):
+        for key, build in (("worlds_on_one_spot_ms", together), ("spread_in_one_world_ms", spread)):
+            w = build()
+            rate, _ = _rate(lambda: w.step(DT), 1, 5)
+            out[key].append(1e3 / rate)
+            if key == "worlds_on_one_spot_ms":  # n rays, one down each world's tower
+                w.step(DT)
+                t0 = time.perf_counter()
+                w.ray_cast_batch(origins, ends, worlds=ray_worlds)
+                out["rays_first_after_a_step_ms"].append((time.perf_counter() - t0) * 1e3)
+                times = []
+                for _ in range(5):
+                    t0 = time.perf_counter()
+                    w.ray_cast_batch(origins, ends, worlds=ray_worlds)
+                    times.append((time.perf_counter() - t0) * 1e3)
+                out["rays_one_per_world_ms"].append(statistics.median(times))
+    return out
+
+
 def _median_run(results, key="world_steps_per_s"):
     return statistics.median(r[key] for r in results)
 
@@ -206,8 +251,18 @@ def main(argv=None):
     ap.add_argument("--pendulums", type=int, default=4096)
     ap.add_argument("--peer-copies", type=int, default=64)
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--overlap", action="store_true", help="only the overlap check (see overlap_run)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "worlds.json"))
     args = ap.parse_args(argv)
+    if args.overlap:
+        r = overlap_run(args.worlds, args.runs)
+        for key, v in r.items():
+            print(f"{key}: " + " / ".join(f"{x:.2f}" for x in v) + f"  median {statistics.median(v):.2f}")
+        path = args.out.replace("worlds.json", "worlds_overlap.json")
+        with open(path, "w") as f:
+            json.dump(r, f, indent=1)
+        print(f"wrote {path}")
+        return
     r = run(args.worlds, args.pendulums, args.peer_copies, args.runs)
     print(f"world-steps per second (medians of {args.runs} runs; peers and the loop: {args.peer_copies} copies)")
     cols = ("many", "separate", "pybullet", "mujoco", "physx")

@@ -128,15 +128,14 @@ def reset_worlds(world, worlds, state):
     st = world.bodies_storage
     live, owner = _live_world_slots(world)
     now = live[(owner >= 0) & mask[np.maximum(owner, 0)]]
-    then_owner = np.asarray(rows["world"])
-    cap = min(len(alive), len(then_owner))
-    then = np.flatnonzero(alive[:cap] & (then_owner[:cap] >= 0) & mask[np.maximum(then_owner[:cap], 0)])
-    then = then.astype(np.int32)
-    if len(now) != len(then) or np.any(now != then) or np.any(st.generation[now] != generation[then]):
-        changed = np.union1d(np.setxor1d(now, then), now[np.isin(now, then)][
-            st.generation[now[np.isin(now, then)]] != generation[now[np.isin(now, then)]]]).astype(np.int64)
+    then_owner = np.asarray(rows["world"])[: len(alive)]
+    then = np.flatnonzero(alive & (then_owner >= 0) & mask[np.maximum(then_owner, 0)]).astype(np.int32)
+    changed = np.setxor1d(now, then)  # slots made or freed since, in a chosen world then or now
+    if not len(changed):
+        changed = now[st.generation[now] != generation[now]]  # the same slots, another body in one
+    if len(changed):
         k = int(changed[0])
-        w = int(st.read("world", np.array([k]))[0]) if k < st.capacity and st.alive[k] else int(then_owner[k])
+        w = int(then_owner[k]) if k in then else int(owner[live == k][0])
         raise InvalidArgumentError(f"reset_worlds: world {w} holds other bodies than in the snapshot (slot {k} was "
                                    "created or destroyed since): restore_state the whole World instead")
     if not len(now):
