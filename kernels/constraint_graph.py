@@ -24,6 +24,10 @@ MAX_CONSTRAINTS = 1 << 20  # priorities must fit the key's low bits
 SERIAL_LIMIT = 32  # this many constraints or fewer: no coloring, all in the overflow color (one world only:
 # with many, a world's serial order would depend on where its constraints fall among the others' batches)
 BATCH_LANES = wp.constant(16)  # constraints of one color per batch (the contact solver's SIMD width)
+# a color's constraints are ordered by size (a contact manifold's points, 0..MAX_SIZE) so that a
+# batch's lanes have alike sizes: the solver runs a batch to its largest lane's size
+MAX_SIZE = wp.constant(4)
+SIZE_BINS = wp.constant(5)  # MAX_SIZE + 1
 
 
 @wp.func
@@ -139,10 +143,15 @@ def reset_color_bins(
     # out:
     color_count: wp.array(dtype=int),
     color_cursor: wp.array(dtype=int),
+    size_count: wp.array(dtype=int),
 ):
+    """Launched over the size bins, (OVERFLOW_COLOR + 1) · SIZE_BINS: more than the colors."""
     k = wp.tid()
-    color_count[k] = 0
-    color_cursor[k] = 0
+    if k <= OVERFLOW_COLOR:
+        color_count[k] = 0
+        color_cursor[k] = 0
+    if k < OVERFLOW_COLOR * SIZE_BINS:
+        size_count[k] = 0
 
 
 @wp.kernel
@@ -273,45 +282,83 @@ def assign_overflow(
             wp.atomic_add(color_count, OVERFLOW_COLOR, 1)
 
 
+@wp.func
+def size_bin(col: int, size: int):
+    """The (color, size) bin of a constraint: larger first within a color."""
+    return col * SIZE_BINS + MAX_SIZE - wp.clamp(size, 0, MAX_SIZE)
+
+
+@wp.kernel
+def count_sizes(
+    # in:
+    stride: int,
+    constraint_count: wp.array(dtype=int),
+    constraint_color: wp.array(dtype=int),
+    constraint_size: wp.array(dtype=int),
+    # out:
+    size_count: wp.array(dtype=int),
+):
+    """Constraints per (color, size) bin; the overflow color is not split (its lanes' order decides
+    its serial passes)."""
+    for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
+        col = constraint_color[c]
+        if col < OVERFLOW_COLOR:
+            wp.atomic_add(size_count, size_bin(col, constraint_size[c]), 1)
+
+
 @wp.kernel
 def scatter_by_color(
     # in:
     stride: int,
     constraint_count: wp.array(dtype=int),
     constraint_color: wp.array(dtype=int),
+    constraint_size: wp.array(dtype=int),
     color_start: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
+    size_start: wp.array(dtype=int),
     # out:
     color_cursor: wp.array(dtype=int),
+    size_cursor: wp.array(dtype=int),
     color_order: wp.array(dtype=int),
     batch_constraint: wp.array(dtype=int),
     prev_color: wp.array(dtype=int),
 ):
-    """Counting sort by color, and each color cut into batches of BATCH_LANES. The order inside a
-    color does not matter: its constraints share no dynamic body, so solving them in any order
-    (or side by side) gives the same result. Also keeps each pair slot's color for the next
+    """Counting sort by color and, within a color, by size (largest first), each color cut into
+    batches of BATCH_LANES. The order inside a color does not change the result: its constraints
+    share no dynamic body, so solving them in any order (or side by side) gives the same numbers.
+    The overflow color keeps constraint order. Also keeps each pair slot's color for the next
     step's keep_previous_colors (which has read this step's already)."""
     for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         col = constraint_color[c]
         prev_color[c] = col
-        if col <= OVERFLOW_COLOR:
+        r = int(0)
+        if col < OVERFLOW_COLOR:
+            bin = size_bin(col, constraint_size[c])
+            r = size_start[bin] + wp.atomic_add(size_cursor, bin, 1)
+        elif col == OVERFLOW_COLOR:
             r = wp.atomic_add(color_cursor, col, 1)
-            color_order[color_start[col] + r] = c
-            batch_constraint[(batch_start[col] + r // BATCH_LANES) * BATCH_LANES + r % BATCH_LANES] = c
+        else:
+            continue
+        color_order[color_start[col] + r] = c
+        batch_constraint[(batch_start[col] + r // BATCH_LANES) * BATCH_LANES + r % BATCH_LANES] = c
 
 
 @wp.kernel
 def color_ranges(
     # in:
     color_count: wp.array(dtype=int),
+    size_count: wp.array(dtype=int),
     # out:
     color_start: wp.array(dtype=int),
     batch_start: wp.array(dtype=int),
     batch_constraint: wp.array(dtype=int),
+    size_start: wp.array(dtype=int),
+    size_cursor: wp.array(dtype=int),
 ):
     """Exclusive prefixes over MAX_COLORS + 1 bins (constraints, and batches of BATCH_LANES, whose
-    total ends batch_start); the empty lanes of each color's last batch are marked -1. A fixed
-    33-element loop, not a walk of the data."""
+    total ends batch_start), and within each color over its size bins (size_start counts from the
+    color's start); the empty lanes of each color's last batch are marked -1. Fixed loops over the
+    bins, not a walk of the data."""
     s = int(0)
     nb = int(0)
     for k in range(OVERFLOW_COLOR + 1):
@@ -326,6 +373,12 @@ def color_ranges(
                 batch_constraint[(nb + full) * BATCH_LANES + lane] = -1
             full += 1
         nb += full
+        if k < OVERFLOW_COLOR:
+            within = int(0)
+            for j in range(SIZE_BINS):
+                size_start[k * SIZE_BINS + j] = within
+                size_cursor[k * SIZE_BINS + j] = 0
+                within += size_count[k * SIZE_BINS + j]
     batch_start[OVERFLOW_COLOR + 1] = nb
 
 

@@ -660,6 +660,12 @@ MUTATIONS = [
       "    rb = ab[1] + wp.where(body_world[ab[1]] < 0, 0x40000, 0)",
       ("tests/test_worlds.py::test_a_world_built_among_others_steps_as_it_does_alone_among_empty_worlds",),
       "the priorities come from the bodies' slots: a world built among others colors otherwise"),
+    M("batches_not_ordered_by_size", "coloring", "kernels/constraint_graph.py",
+      "    return col * SIZE_BINS + MAX_SIZE - wp.clamp(size, 0, MAX_SIZE)",
+      "    return col * SIZE_BINS + MAX_SIZE - wp.clamp(size % 2, 0, MAX_SIZE)",
+      ("tests/test_constraint_graph.py::test_every_scene_keeps_colors_independent",),
+      "a color's manifolds are binned by a wrong size: batches mix 1-point and 4-point manifolds "
+      "and run every lane to 4 points"),
     M("worlds_pair_owner_by_slot", "broadphase", "kernels/broadphase.py",
       "        return body_world_rank[j] > body_world_rank[i]", "        return j > i",
       ("tests/test_worlds.py::test_a_world_steps_alike_while_other_worlds_churn",),

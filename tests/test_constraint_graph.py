@@ -96,11 +96,20 @@ def _check_contact_colors(w):
     lane_pass = c.batch_lane_pass.numpy()[:bstart[-1]]
     ba, bb = c.batch_body_a.numpy()[:bstart[-1]], c.batch_body_b.numpy()[:bstart[-1]]
     ma, mb = c.batch_inv_mass_a.numpy()[:bstart[-1]], c.batch_inv_mass_b.numpy()[:bstart[-1]]
+    size = c.manifold_point_count.numpy()
+    points = c.batch_point_count.numpy()
     seen = []
     for col in range(OVERFLOW_COLOR + 1):
+        in_color = lanes[bstart[col]:bstart[col + 1]].ravel()
+        in_color = in_color[in_color >= 0]
+        if col < OVERFLOW_COLOR:  # largest manifolds first, so that a batch's lanes have alike sizes
+            assert np.all(np.diff(size[in_color]) <= 0), f"color {col} is not ordered by size"
+        else:  # the overflow color's lane order decides its serial passes: constraint order
+            assert np.all(np.diff(in_color) > 0)
         for bt in range(bstart[col], bstart[col + 1]):
             full = lanes[bt] >= 0
             seen.extend(lanes[bt][full])
+            assert points[bt] == size[lanes[bt][full]].max()  # the solver runs a batch to its largest lane
             assert np.all(color[lanes[bt][full]] == col)
             assert np.array_equal(ba[bt][full], pairs[lanes[bt][full], 0])
             assert np.array_equal(bb[bt][full], pairs[lanes[bt][full], 1])

@@ -12,6 +12,9 @@ color_count       (33,)    int32  constraints per color
 color_start       (33,)    int32  first index of each color in color_order
 color_order       (C,)     int32  constraint ids grouped by color (counting sort)
 color_cursor      (33,)    int32  scatter cursor per color
+size_count        (160,)   int32  constraints per (color, size) bin, 5 sizes a color, largest first
+size_start        (160,)   int32  first index of each size bin within its color
+size_cursor       (160,)   int32  scatter cursor per size bin
 graph_state       (5,)     int32  round (= color), uncolored count, colors used, bid pass,
                                   active constraints
 prev_color        (C,)     int32  last step's color of each pair slot (kept by the same pair)
@@ -60,6 +63,9 @@ class ConstraintGraph:
         self.cursor = wp.zeros(1, dtype=int, device=d)
         self.overflow_cursor = wp.full(1, k.OVERFLOW_COLOR, dtype=int, device=d)
         self.color_cursor = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
+        self.size_count = wp.zeros(k.OVERFLOW_COLOR * k.SIZE_BINS, dtype=int, device=d)
+        self.size_start = wp.zeros(k.OVERFLOW_COLOR * k.SIZE_BINS, dtype=int, device=d)
+        self.size_cursor = wp.zeros(k.OVERFLOW_COLOR * k.SIZE_BINS, dtype=int, device=d)
         self.loop = wp.zeros(1, dtype=int, device=d)
         self.resize(capacity, body_capacity)
 
@@ -83,7 +89,7 @@ class ConstraintGraph:
     # -- state, for save_state / restore_state (warpbody/snapshot.py) ---------------------------
     STATE = ("constraint_color", "prev_color", "color_order", "batch_start", "batch_constraint", "body_claim",
              "body_colors", "color_count", "color_start", "color_cursor", "graph_state", "cursor",
-             "overflow_cursor", "loop")
+             "overflow_cursor", "loop", "size_count", "size_start", "size_cursor")
 
     def state_arrays(self):
         """Every buffer (prev_color, the kept colors, is the state; the rest is rebuilt each step
@@ -103,13 +109,14 @@ class ConstraintGraph:
         return True
 
     def color(self, bodies: BodyStorage, constraint_count: wp.array, constraint_bodies: wp.array,
-              constraint_active: wp.array, constraint_previous: wp.array) -> None:
-        """``constraint_previous``: each constraint's slot last step (-1: new), whose color it keeps."""
+              constraint_active: wp.array, constraint_previous: wp.array, constraint_size: wp.array) -> None:
+        """``constraint_previous``: each constraint's slot last step (-1: new), whose color it keeps.
+        ``constraint_size``: its rows (a manifold's points), by which a color's batches are filled."""
         d, C = self.device, self.capacity
         threads = grid_threads(d, C)
         wp.launch(k.clear_graph_state, dim=5, outputs=[self.graph_state], device=d)
-        wp.launch(k.reset_color_bins, dim=k.OVERFLOW_COLOR + 1, outputs=[self.color_count, self.color_cursor],
-                  device=d)
+        wp.launch(k.reset_color_bins, dim=(k.OVERFLOW_COLOR + 1) * k.SIZE_BINS,
+                  outputs=[self.color_count, self.color_cursor, self.size_count], device=d)
         wp.launch(k.reset_coloring, dim=threads,
                   inputs=[threads, constraint_count, constraint_bodies, constraint_active],
                   outputs=[self.constraint_color, self.body_colors, self.graph_state], device=d)
@@ -140,11 +147,17 @@ class ConstraintGraph:
         wp.capture_while(self.loop, one_round)
         wp.launch(k.assign_overflow, dim=threads, inputs=[threads, constraint_count],
                   outputs=[self.constraint_color, self.color_count], device=d)
-        wp.launch(k.color_ranges, dim=1, inputs=[self.color_count],
-                  outputs=[self.color_start, self.batch_start, self.batch_constraint], device=d)
+        wp.launch(k.count_sizes, dim=threads,
+                  inputs=[threads, constraint_count, self.constraint_color, constraint_size],
+                  outputs=[self.size_count], device=d)
+        wp.launch(k.color_ranges, dim=1, inputs=[self.color_count, self.size_count],
+                  outputs=[self.color_start, self.batch_start, self.batch_constraint, self.size_start,
+                           self.size_cursor], device=d)
         wp.launch(k.scatter_by_color, dim=threads,
-                  inputs=[threads, constraint_count, self.constraint_color, self.color_start, self.batch_start],
-                  outputs=[self.color_cursor, self.color_order, self.batch_constraint, self.prev_color],
+                  inputs=[threads, constraint_count, self.constraint_color, constraint_size, self.color_start,
+                          self.batch_start, self.size_start],
+                  outputs=[self.color_cursor, self.size_cursor, self.color_order, self.batch_constraint,
+                           self.prev_color],
                   device=d)
 
     def for_each_color(self, launch: Callable[[int, int, wp.array], None], batches: bool = False) -> None:

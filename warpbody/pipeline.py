@@ -147,7 +147,7 @@ class StepPipeline:
             contact_solver.prepare_contacts(bodies, contacts, dt, substeps)
         with stage("coloring"):
             graph.color(bodies, contacts.pair_count, contacts.pairs, contacts.constraint_active,
-                        contacts.manifold_previous)
+                        contacts.manifold_previous, contacts.manifold_point_count)
             contact_solver.build_batches(bodies, contacts, graph)
         for substep in range(substeps):
             with stage("integrate"):
