@@ -5,7 +5,8 @@
 
 Scenes (warpbody.scenes): pile of 1000 unit boxes rained into a pen (timed after 300 steps of
 settling), islands 32×32 towers of 4 (4096 bodies; sleeping off everywhere), tower of 20, pyramid
-of base 20 (drift over 20 s next to the cost). Each cost is ms per simulated 1/60 s, the median of
+of base 20 (drift over 20 s next to the cost; the pile's creep: how far its boxes move in 10 s
+more once settled, the largest and the median). Each cost is ms per simulated 1/60 s, the median of
 5 timed chunks. Peers: pybullet at the book's settings (60 Hz, 10 iterations) and at its own
 defaults (240 Hz, 50 iterations), MuJoCo at 60 Hz (Newton solver, its default 100 iterations),
 PhysX 5 through SAPIEN 3 at 60 Hz, single-threaded: PGS 4 position / 1 velocity iterations
@@ -47,7 +48,7 @@ PEERS = {
 }
 
 SCENES = {
-    "pile1000": dict(build=lambda w: wb.scenes.pile(w, 1000), settle=300, frames=60, drift=False),
+    "pile1000": dict(build=lambda w: wb.scenes.pile(w, 1000), settle=300, frames=60, drift=False, creep=600),
     "islands32x32x4": dict(build=lambda w: wb.scenes.islands(w, 32, 4), settle=30, frames=30, drift=False),
     "tower20": dict(build=lambda w: wb.scenes.tower(w, 20), settle=0, frames=1200, drift=True),
     "pyramid20": dict(build=lambda w: wb.scenes.pyramid(w, 20), settle=0, frames=1200, drift=True),
@@ -56,6 +57,16 @@ SCENES = {
     "pyramid60": dict(build=lambda w: wb.scenes.pyramid(w, 60), settle=0, frames=1200, drift=True),
 }
 DEFAULT_SCENES = ("pile1000", "islands32x32x4", "tower20", "pyramid20")
+
+
+def creep(step, positions, frames):
+    """How far the settled bodies move in ``frames`` more steps (a pile at rest should not): the
+    largest and the median displacement [m]."""
+    p0 = positions()
+    for _ in range(frames):
+        step()
+    d = np.linalg.norm(positions() - p0, axis=1)
+    return {"creep_frames": frames, "creep_max_m": float(d.max()), "creep_median_m": float(np.median(d))}
 
 
 def chunked_median(step, frames, chunks=5):
@@ -100,6 +111,9 @@ def run_warpbody(spec, substeps=8):
     out["substeps"] = world.solver_substeps  # with "auto": the last step's
     out["colors"] = int(world.constraint_graph.graph_state.numpy()[2])
     out["overflow_constraints"] = int(world.constraint_graph.color_count.numpy()[-1])
+    if spec.get("creep"):
+        out.update(creep(lambda: world.step(1 / 60), lambda: world.get_positions(scene.dynamic), spec["creep"]))
+        out["substeps"] = world.solver_substeps
     return world, scene, out
 
 
@@ -142,6 +156,8 @@ def run_peer(kind, world, scene, spec, hz, iterations, maximal=True):
     if spec["drift"]:
         p = sim.positions()
         out["drift_m"] = float(np.max(np.linalg.norm(p - scene.initial_positions, axis=1)))
+    if spec.get("creep"):
+        out.update(creep(frame, sim.positions, spec["creep"]))
     sim.close()
     return out
 
@@ -200,6 +216,8 @@ def main(argv=None):
         if a.quick:
             spec["frames"] = min(spec["frames"], 30)
             spec["settle"] = min(spec["settle"], 30)
+            if spec.get("creep"):
+                spec["creep"] = min(spec["creep"], 30)
         world, scene, mine = run_warpbody(spec)
         row = {"warpbody": mine}
         if a.auto:
@@ -236,15 +254,17 @@ def print_row(name, row):
     mine = row["warpbody"]
     print(f"\n== {name}: {mine['bodies']} bodies, {mine['contact_points']} contact points, "
           f"{mine['colors']} colors, overflow {mine['overflow_constraints']}")
-    print(f"{'engine':20s} {'ms/frame':>9s} {'ratio':>7s} {'drift cm':>9s}")
+    print(f"{'engine':20s} {'ms/frame':>9s} {'ratio':>7s} {'drift cm':>9s} {'creep cm (max, median)':>23s}")
     for label, r in row.items():
         if "error" in r:
             print(f"{label:20s} {r['error']}")
             continue
         ratio = mine["ms_per_frame"] / r["ms_per_frame"]
         drift = f"{100 * r['drift_m']:9.2f}" if "drift_m" in r else f"{'':9s}"
+        moved = (f"{100 * r['creep_max_m']:11.2f} {100 * r['creep_median_m']:11.3f}" if "creep_max_m" in r
+                 else f"{'':23s}")
         note = f"  ({r['note']})" if "note" in r else ""
-        print(f"{label:20s} {r['ms_per_frame']:9.2f} {ratio:7.2f} {drift}{note}")
+        print(f"{label:20s} {r['ms_per_frame']:9.2f} {ratio:7.2f} {drift} {moved}{note}")
     st = mine["stages_uncaptured_ms"]
     tot = sum(st.values())
     print("warpbody stages (uncaptured): " + ", ".join(f"{k} {100 * v / tot:.0f}%" for k, v in st.items()))

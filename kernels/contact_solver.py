@@ -387,12 +387,13 @@ def build_contact_batches(
         imb = wide(0.0)
         mu = wide(0.0)
         e = wide(0.0)
-        n = wide3()
-        t1 = wide3()
-        t2 = wide3()
-        soft = wide3()
         count = widei(0)
         points = int(0)
+        # the basis and soft terms go straight into the batch's rows, lane by lane: a local wide3
+        # set lane by lane is copied whole at every set (most of this kernel's time, measured)
+        for r in range(3):
+            batch_basis[bt * 3 + r] = wide3()
+        batch_soft[bt] = wide3()
         for lane in range(lanes):
             p = batch_constraint[bt * LANES + lane]
             if p < 0:
@@ -407,22 +408,18 @@ def build_contact_batches(
             e[lane] = manifold_restitution[p]
             nl = manifold_normal[p]
             tl = manifold_tangent[p]
-            n = w3_set(n, lane, nl)
-            t1 = w3_set(t1, lane, tl)
-            t2 = w3_set(t2, lane, wp.cross(nl, tl))
-            soft = w3_set(soft, lane, manifold_soft[p])
+            store_lane3(batch_basis, bt * 3 + 0, lane, nl)
+            store_lane3(batch_basis, bt * 3 + 1, lane, tl)
+            store_lane3(batch_basis, bt * 3 + 2, lane, wp.cross(nl, tl))
+            store_lane3(batch_soft, bt, lane, manifold_soft[p])
             count[lane] = manifold_point_count[p]
             points = wp.max(points, count[lane])
         batch_body_a[bt] = ids_a
         batch_body_b[bt] = ids_b
         batch_inv_mass_a[bt] = ima
         batch_inv_mass_b[bt] = imb
-        batch_basis[bt * 3 + 0] = n
-        batch_basis[bt * 3 + 1] = t1
-        batch_basis[bt * 3 + 2] = t2
         batch_friction[bt] = mu
         batch_restitution[bt] = e
-        batch_soft[bt] = soft
         batch_point_count[bt] = points
         # lanes run together unless (overflow color) they share a dynamic body: then the first
         # pass takes every lane that fits with the ones before it, the next pass the rest, ...
@@ -477,7 +474,9 @@ def build_contact_batches(
             Ia = Ra * wp.diag(body_inv_inertia[a] * wp.where(ima[lane] > 0.0, 1.0, 0.0)) * wp.transpose(Ra)
             Ib = Rb * wp.diag(body_inv_inertia[b] * wp.where(imb[lane] > 0.0, 1.0, 0.0)) * wp.transpose(Rb)
             im_ab = ima[lane] + imb[lane]
-            basis = wp.matrix_from_rows(w3_get(n, lane), w3_get(t1, lane), w3_get(t2, lane))
+            nl = manifold_normal[p]
+            tl = manifold_tangent[p]
+            basis = wp.matrix_from_rows(nl, tl, wp.cross(nl, tl))
             for k in range(count[lane]):
                 s = p * MAX_POINTS + k
                 ws = bt * MAX_POINTS + k

@@ -23,10 +23,10 @@ def test_support_depth_counts_the_contacts_down_to_a_static_body():
     np.testing.assert_array_equal(depth[t.dynamic.indices], np.arange(1, 8))
     assert depth[loose.index] == UNSUPPORTED
     assert w.pipeline.substep_control.deepest(w.pipeline.host_view) == 7
-    assert w.solver_substeps == S.substeps_for_depth(7) == 8
+    assert w.solver_substeps == S.substeps_for_depth(7) == 4
 
 
-@pytest.mark.parametrize("n,expected", [(3, 2), (4, 2), (5, 4), (6, 4), (12, 8), (20, 8), (30, 16), (40, 24),
+@pytest.mark.parametrize("n,expected", [(3, 2), (4, 2), (5, 4), (10, 4), (11, 8), (20, 8), (30, 16), (40, 24),
                                         (50, 32)])
 def test_the_table_gives_each_tower_its_substeps(n, expected):
     w = wb.World(sleeping=False, solver_substeps="auto")
@@ -69,15 +69,15 @@ def test_auto_follows_a_stack_as_it_grows_and_replays_bit_exactly():
     drop(0)
     snap = w.save_state()
     counts = []
-    for k in range(1, 5):
+    for k in range(1, 8):
         drop(k)
         counts.append(w.solver_substeps)
-    after = (w.positions.copy(), list(seen[-240:]))
-    assert counts == [4, 8, 8, 8]  # towers of 6, 7, 8, 9 (the table: ≤ 6 → 4, ≤ 20 → 8)
+    after = (w.positions.copy(), list(seen[-420:]))
+    assert counts == [4, 4, 4, 4, 4, 8, 8]  # towers of 6 to 12 (the table: ≤ 10 → 4, ≤ 20 → 8)
     assert seen[0] == 8 and 2 in seen[:60]  # the first step's default, then the tower of 4's
     w.restore_state(snap)
     seen.clear()
-    for k in range(1, 5):
+    for k in range(1, 8):
         drop(k)
     np.testing.assert_array_equal(w.positions, after[0])
     assert seen == after[1]
