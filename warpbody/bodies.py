@@ -676,10 +676,10 @@ def create_one(world, shape, mass, color, position, rotation, friction, restitut
         raise InvalidArgumentError(f"mass must be 0 (static) or in [{_v.MASS_MIN:g}, {_v.MASS_MAX:g}] kg, got {mass}")
     if not shape.can_be_dynamic and mass > 0:
         raise InvalidArgumentError(static_only(shape))
-    for name, v in (("friction", friction), ("restitution", restitution)):
-        lo, hi = SCALAR_RANGES[name]
-        if not lo <= v <= hi:
-            _check_scalars(name, np.array([v]))  # raises, with the batch's message
+    if not 0.0 <= friction <= _v.FRICTION_MAX:  # SCALAR_RANGES' bounds, compared inline
+        _check_scalars("friction", np.array([friction]))  # raises, with the batch's message
+    if not 0.0 <= restitution <= _v.RESTITUTION_MAX:
+        _check_scalars("restitution", np.array([restitution]))
     static = mass == 0
     if static:
         _check_static_velocities(np.asarray(linear_velocity)[None], np.asarray(angular_velocity)[None], True)
@@ -691,9 +691,11 @@ def create_one(world, shape, mass, color, position, rotation, friction, restitut
         if not static and shape.needs_inertia:
             _check_has_inertia(np.array([mass]), [shape])  # raises
         inertia = (0.0, 0.0, 0.0) if static else (mass * unit[0], mass * unit[1], mass * unit[2])
-    inv_inertia = tuple(1.0 / x if x > 0 else 0.0 for x in inertia)
+    ix, iy, iz = inertia
+    inv_inertia = (1.0 / ix if ix > 0 else 0.0, 1.0 / iy if iy > 0 else 0.0, 1.0 / iz if iz > 0 else 0.0)
     locked = given_inertia is not None  # a given moment of 0 locks its axis (Bullet's zero localInertia)
-    if not static and not all(1e-37 < x < 1e37 or (locked and x == 0.0) for x in inertia):
+    if not static and not (1e-37 < ix < 1e37 and 1e-37 < iy < 1e37 and 1e-37 < iz < 1e37) and not all(
+            1e-37 < x < 1e37 or (locked and x == 0.0) for x in inertia):
         # float32's range (and its inverse's), with margin: the batch's checks say which
         _check_inertia(np.array([mass]), np.array([inertia]), np.array([inv_inertia]), [shape], locked)
     group, mask = (STATIC_FILTER, ALL_FILTER ^ STATIC_FILTER) if static else (DEFAULT_FILTER, ALL_FILTER)
@@ -916,10 +918,11 @@ def _finish_create(world, shape_list, m, pos, rot, col, fr, re, lv, av, collisio
     return BodyArray(world, idx, st.generation[idx])
 
 
-def destroy_bodies(world, idx):
+def destroy_bodies(world, idx, one_tried=False):
     """Destroy the bodies in slots ``idx``: what touched them wakes, their contacts and
-    constraints go, their slots are recycled once the pair history no longer names them."""
-    if len(idx) == 1 and destroy_one(world, int(idx[0])):
+    constraints go, their slots are recycled once the pair history no longer names them.
+    ``one_tried``: destroy_one has already declined the one slot."""
+    if len(idx) == 1 and not one_tried and destroy_one(world, int(idx[0])):
         return
     if len(idx) > 1 and len(np.unique(idx)) != len(idx):
         raise InvalidArgumentError("destroy_bodies: a body is listed twice")
@@ -960,7 +963,7 @@ def destroy_one(world, i):
     wake more islands than the kernel holds. No island needs a new label: the body's own, were it
     asleep, has just woken, and a static body labels none."""
     st, js = world.bodies_storage, world.joint_storage
-    if js.attached_to((i,)) or js.ignores_any((i,)) or isinstance(st.shapes[i], Plane):
+    if js.has_joints(i) or js.ignores_any((i,)) or isinstance(st.shapes[i], Plane):
         return False
     c, pipeline = world.contacts_buffers, world.pipeline
     pairs = pipeline.host_view(c.pairs)[: int(pipeline.host_view(c.pair_count)[0])]

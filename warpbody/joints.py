@@ -1112,6 +1112,10 @@ class JointStorage:
         return [c for c in self.constraints
                 if c.body_a.index in gone or (c.body_b is not None and c.body_b.index in gone)]
 
+    def has_joints(self, i):
+        """Whether a constraint names body slot ``i``."""
+        return i in self._joints_of
+
     def ignores_any(self, slots):
         """Whether a pair set to ignore each other (set_ignored) names a body of ``slots``."""
         return bool(self._ignored) and any(a in slots or b in slots for a, b in self._ignored)

@@ -87,6 +87,7 @@ class StepPipeline:
         self.step_count = 0  # fixed steps taken
         self.tree_dirty, self.tree_built_at = True, 0
         self._host_views = {}  # id → (array, numpy view) of device scalars the host writes often
+        self.on_cpu = self.device.is_cpu  # (Device.is_cpu is a property: host_view asks it on every call)
         self._links_seen = joints.links_version  # the joint links the broadphase's rows were found with
 
     # -- the stages ---------------------------------------------------------------------------------
@@ -437,7 +438,7 @@ class StepPipeline:
     def host_view(self, arr):
         """A numpy view of a small device-scalar array on the CPU (made once: ``.numpy()`` costs
         microseconds, a step's whole Python budget), a fresh copy elsewhere."""
-        if not self.device.is_cpu:
+        if not self.on_cpu:
             return arr.numpy()
         entry = self._host_views.get(id(arr))
         if entry is None or entry[0] is not arr:
@@ -445,7 +446,7 @@ class StepPipeline:
         return entry[1]
 
     def write_scalar(self, arr, value) -> None:
-        if self.device.is_cpu:
+        if self.on_cpu:
             self.host_view(arr)[0] = value
         else:
             arr.fill_(value)

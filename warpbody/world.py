@@ -250,7 +250,9 @@ class World:
     def destroy_body(self, body):
         """Destroy one body (its handle, and every copy of it, becomes invalid)."""
         check(self, body)
-        _bodies.destroy_bodies(self, np.array([body.index], np.int32))
+        i = body.index
+        if not _bodies.destroy_one(self, i):  # the one-body path; else the batch's
+            _bodies.destroy_bodies(self, np.array([i], np.int32), one_tried=True)
 
     def destroy_bodies(self, bodies):
         """Destroy many bodies in one call: what touched them wakes, their constraints go."""
