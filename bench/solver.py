@@ -1,7 +1,7 @@
 """Contact-solver benchmark: warpbody against pybullet and MuJoCo on the same scenes, same run.
 
     python bench/solver.py [--quick] [--out bench/results/solver.json] [--no-peers] [--scale] [--auto]
-                           [--scenes pile1000,...] [--peers pybullet_book,...]
+                           [--scenes pile1000,...] [--peers pybullet_book,...] [--pile-seed 0]
 
 Scenes (warpbody.scenes): pile of 1000 unit boxes rained into a pen (timed after 300 steps of
 settling), islands 32×32 towers of 4 (4096 bodies; sleeping off everywhere), tower of 20, pyramid
@@ -205,6 +205,7 @@ def main(argv=None):
     ap.add_argument("--auto", action="store_true",
                     help='also warpbody with solver_substeps="auto" (row warpbody_auto; ratio = default ÷ auto)')
     ap.add_argument("--peers", default=",".join(PEERS), help="which peer runs (labels below)")
+    ap.add_argument("--pile-seed", type=int, default=0, help="the pile's random drop (scenes.pile's seed)")
     a = ap.parse_args(argv)
     results = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
                            "cpus": os.cpu_count(), "python": platform.python_version(),
@@ -213,6 +214,8 @@ def main(argv=None):
                "single_run": True, "scenes": {}}
     for name in a.scenes.split(","):
         spec = dict(SCENES[name])
+        if name == "pile1000" and a.pile_seed:
+            spec["build"] = lambda w: wb.scenes.pile(w, 1000, seed=a.pile_seed)
         if a.quick:
             spec["frames"] = min(spec["frames"], 30)
             spec["settle"] = min(spec["settle"], 30)

@@ -36,9 +36,9 @@ AUTO = "auto"
 # (deepest stack, substeps). Towers of n unit boxes, the most drift over 20 s at 60 Hz (measured
 # 2026-12-17/18): 4 at 2: 0.25 cm; 8 at 4: 0.34; 10 at 4: 0.51 (12 at 4: 0.91); 20 at 8: 1.32; 30 at
 # 16: 0.90 (at 12: 2.32); 40 at 24: 0.99 (16: 2.59); 50 at 32: 1.01 (24: 2.17). A jumbled pile creeps
-# more than a tower as deep: the 1000-box pile (8 deep) moves its boxes 0.10-0.17 cm (median; the
-# most 3-13 cm) in 10 s once settled at 4 substeps, 0.02-0.05 (3-5 cm) at 8, seeds 0-2; PhysX PGS
-# 4/1 moves them 5.6-7.4 cm (85-106 cm). 4 substeps hold it.
+# more than a tower as deep: the 1000-box pile (8 deep) moves its boxes 0.10-0.19 cm (median; the
+# most 2-12 cm) in 10 s once settled at 4 substeps, 0.02-0.03 (3 cm) at 8, seeds 0-2; PhysX PGS 4/1
+# moves them 1.5-2.1 cm (19-71 cm). 4 substeps hold it (bench/solver.py --auto --pile-seed k).
 AUTO_TABLE = ((4, 2), (10, 4), (20, 8), (30, 16), (40, 24))
 AUTO_MAX = 32  # deeper stacks: not guaranteed to stand
 AUTO_FIRST = 8  # before anything was measured
