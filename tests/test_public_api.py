@@ -310,6 +310,18 @@ T("World.set_debug_mode", lambda x, mode: x.w.set_debug_mode(mode), mode=(1, mod
 T("World.toggle_debug_flag", lambda x, flag: x.w.toggle_debug_flag(flag), flag=(2, mode(), ("debug mode",)))
 T("World.debug_lines", lambda x, **kw: x.w.debug_lines(**kw), flags=(None, mode(none_ok=True), ("debug mode",)),
   world_index=(None, integer(("1 (one world)", 1), ("-1", -1), none_ok=True), ("world_index",)))
+def _draw_world(x, **kw):
+    """debug_draw_world through a drawer set for the call only (the world's own stays as it was)."""
+    before = x.w.get_debug_drawer()
+    x.w.set_debug_drawer(wb.DebugDrawer())
+    try:
+        return x.w.debug_draw_world(**kw)
+    finally:
+        x.w.set_debug_drawer(before)
+
+
+T("World.debug_draw_world", _draw_world,
+  world_index=(None, integer(("1 (one world)", 1), ("-1", -1), none_ok=True), ("world_index",)))
 T("World.set_debug_drawer", lambda x, drawer: x.w.set_debug_drawer(drawer),
   drawer=(None, [("str", "x"), ("object", object()), ("int", 5), ("class", wb.DebugDrawer)], ("drawer",)))
 T("World.handle", lambda x, slot: x.w.handle(slot),
@@ -884,7 +896,7 @@ _no_value("the getter of a settable property: takes no value (its setter is the 
           "Transform.origin", "Transform.rotation", "Picker.max_force",
           *[f"App.{n}" for n in ("hud", "paused", "fixed_dt", "max_substeps")])
 _no_value("takes no argument", "World.contacts", "World.save_state", "World.state_hash", "World.get_debug_mode",
-          "World.get_debug_drawer", "World.debug_draw_world", "Transform.copy", "Transform.inverse",
+          "World.get_debug_drawer", "Transform.copy", "Transform.inverse",
           "Camera.view_matrix", "Camera.projection_matrix", "Picker.release", "App.frame", "App.hud_lines",
           "App.reset", "App.contact_count", "Recorder.capture", "Recorder.save", "UsdRecorder.save",
           "get_log_level", "DebugDrawer()", *[f"{s}.{m}" for s in ("Box", "Sphere", "Capsule", "Cylinder", "Cone", "ConvexHull",

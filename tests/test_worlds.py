@@ -338,6 +338,26 @@ def test_render_draws_one_world_or_a_tile_per_world():
     img1 = wb.render(w, cam, debug_mode=mode, world_index=1)
     assert not np.array_equal(img0, img1)
 
+    class Drawer(wb.DebugDrawer):  # Bullet's debugDrawWorld of one world: its lines and its points
+        def __init__(self):
+            self.lines, self.points = [], []
+
+        def draw_line(self, from_, to, color):
+            self.lines.append(np.array(from_))
+
+        def draw_contact_point(self, point, normal, distance, lifetime, color):
+            self.points.append(np.array(point))
+
+    w.set_debug_mode(mode)
+    for k, sign in ((0, -1.0), (1, 1.0)):
+        d = Drawer()
+        w.set_debug_drawer(d)
+        n = w.debug_draw_world(world_index=k)
+        assert n == len(mine[k][0]) == len(d.lines) + len(d.points)
+        assert len(d.points) == 4 and all(p[0] * sign > 0.9 for p in d.points)  # its box's, not the other's
+    with pytest.raises(wb.InvalidArgumentError, match="world_index"):
+        w.debug_draw_world(world_index=2)
+
 
 def test_usd_export_of_one_world_loads_as_that_world_alone(tmp_path):
     """A stage holds one world: UsdRecorder(world_index=k) writes world k's bodies, the shared
