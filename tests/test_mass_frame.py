@@ -389,3 +389,131 @@ def test_zero_moments_go_through_usd_and_all_three_zero_warns_on_export(tmp_path
     with pytest.warns(wb.WarpbodyWarning, match="every moment of inertia is 0"):
         rec.save()
     assert locked.is_valid
+
+
+# ------------------------------------------------------------------------------------------------
+# A compound of several densities: wb.Compound(..., masses=) and a collider's own MassAPI mass or
+# density in USD (UsdPhysics: its mass, else its volume times its density, the body's, its material's).
+
+HEAD, HANDLE = (0.2, 0.1, 0.1), (0.03, 0.5, 0.03)  # box half extents [m]: a steel head on a wooden handle
+HEAD_Y = 0.6
+
+
+def _box_moments(h, m):
+    hx, hy, hz = h
+    return m / 3.0 * np.array([hy * hy + hz * hz, hx * hx + hz * hz, hx * hx + hy * hy])
+
+
+def _hammer_frame(m_head, m_handle):
+    """Centre of mass (y) and principal moments of the hammer, in closed form."""
+    m = m_head + m_handle
+    c = HEAD_Y * m_head / m
+    shift = m_head * (HEAD_Y - c) ** 2 + m_handle * c * c  # parallel axis, about x and z
+    moments = _box_moments(HEAD, m_head) + _box_moments(HANDLE, m_handle) + np.array([shift, 0.0, shift])
+    return c, moments
+
+
+def _hammer(masses=None):
+    return wb.Compound([(wb.Box(HEAD), wb.Transform((0.0, HEAD_Y, 0.0))), (wb.Box(HANDLE), wb.Transform())],
+                       masses=masses)
+
+
+def test_a_compound_of_given_masses_has_their_centre_and_inertia():
+    """10:1 head to handle: the centre of mass and the moments are the closed form's; shares equal to
+    the volumes' are the uniform solid; a compound child's share is split by its own masses."""
+    c, moments = _hammer_frame(10.0, 1.0)
+    ham = _hammer([10.0, 1.0])
+    np.testing.assert_allclose(ham.center, (0.0, c, 0.0), atol=1e-12)
+    np.testing.assert_allclose(ham.mass_fractions, (10 / 11, 1 / 11), rtol=1e-12)
+    np.testing.assert_allclose(np.sort(ham.principal_inertia(11.0)), np.sort(moments), rtol=1e-9)
+    uniform = _hammer()
+    assert uniform.masses is None
+    volumes = [np.prod(HEAD), np.prod(HANDLE)]
+    np.testing.assert_allclose(_hammer(volumes).principal_inertia(2.0), uniform.principal_inertia(2.0), rtol=1e-12)
+    np.testing.assert_allclose(_hammer(volumes).center, uniform.center, atol=1e-12)
+    nested = wb.Compound([(ham, wb.Transform()), (wb.Sphere(0.1), wb.Transform((0.0, -1.0, 0.0)))], masses=[11.0, 5.0])
+    np.testing.assert_allclose(nested.mass_fractions, np.array([10.0, 1.0, 5.0]) / 16.0, rtol=1e-12)
+    # a hammer balanced on its handle's end falls head-heavy: its body starts at the centre of mass
+    w = wb.World()
+    body = w.create_body(ham, 11.0, position=(0.0, 2.0, 0.0))
+    np.testing.assert_allclose(body.position, (0.0, 2.0, 0.0))
+    np.testing.assert_allclose(np.sort(body.inertia), np.sort(moments), rtol=1e-6)
+
+
+def _hammer_stage(tmp_path, name, head, handle, body_density=None, material_density=None):
+    """The hammer as a UsdPhysics body of two cube colliders; ``head``/``handle``: ("mass" | "density"
+    | None, value) of each collider's MassAPI."""
+    from pxr import UsdShade
+
+    st = _stage(tmp_path, name)
+    body = UsdGeom.Xform.Define(st, "/World/hammer")
+    body.AddTranslateOp().Set(Gf.Vec3d(0.0, 2.0, 0.0))
+    UsdPhysics.RigidBodyAPI.Apply(body.GetPrim())
+    if body_density is not None:
+        UsdPhysics.MassAPI.Apply(body.GetPrim()).CreateDensityAttr(body_density)
+    for part, h, y, (kind, value) in (("head", HEAD, HEAD_Y, head), ("handle", HANDLE, 0.0, handle)):
+        cube = UsdGeom.Cube.Define(st, f"/World/hammer/{part}")
+        cube.CreateSizeAttr(2.0)
+        cube.AddTranslateOp().Set(Gf.Vec3d(0.0, y, 0.0))
+        cube.AddScaleOp().Set(Gf.Vec3f(*h))
+        UsdPhysics.CollisionAPI.Apply(cube.GetPrim())
+        if kind is not None:
+            api = UsdPhysics.MassAPI.Apply(cube.GetPrim())
+            (api.CreateMassAttr if kind == "mass" else api.CreateDensityAttr)(value)
+        if material_density is not None and part == "handle":
+            mat = UsdShade.Material.Define(st, "/World/wood")
+            UsdPhysics.MaterialAPI.Apply(mat.GetPrim()).CreateDensityAttr(material_density)
+            UsdShade.MaterialBindingAPI.Apply(cube.GetPrim()).Bind(mat, UsdShade.Tokens.weakerThanDescendants,
+                                                                   "physics")
+    st.Save()
+    return st.GetRootLayer().realPath
+
+
+V_HEAD, V_HANDLE = 8 * np.prod(HEAD), 8 * np.prod(HANDLE)
+
+
+@pytest.mark.parametrize("head,handle,body_density,material_density,m_head,m_handle", [
+    (("density", 7800.0), ("density", 700.0), None, None, 7800 * V_HEAD, 700 * V_HANDLE),  # steel and wood
+    (("mass", 30.0), ("density", 700.0), None, None, 30.0, 700 * V_HANDLE),  # a mass and a density
+    (("density", 7800.0), (None, None), 500.0, None, 7800 * V_HEAD, 500 * V_HANDLE),  # the body's density
+    (("density", 7800.0), (None, None), None, 650.0, 7800 * V_HEAD, 650 * V_HANDLE),  # the handle's material
+    (("density", 7800.0), (None, None), None, None, 7800 * V_HEAD, 1000 * V_HANDLE),  # UsdPhysics' 1000 kg/m³
+], ids=["densities", "a mass", "the body's density", "a material's density", "the default density"])
+def test_a_colliders_own_mass_or_density_weights_its_share(tmp_path, head, handle, body_density, material_density,
+                                                           m_head, m_handle):
+    """Each collider's mass by UsdPhysics' rules sets its share: the loaded body's mass, centre of
+    mass and moments are the closed form's, with no warning (it was a uniform solid before)."""
+    path = _hammer_stage(tmp_path, "hammer.usda", head, handle, body_density, material_density)
+    _, bodies = _quiet_load(path)
+    body = bodies["/World/hammer"]
+    c, moments = _hammer_frame(m_head, m_handle)
+    np.testing.assert_allclose(body.mass, m_head + m_handle, rtol=1e-6)
+    np.testing.assert_allclose(body.position, (0.0, 2.0 + c, 0.0), atol=1e-6)
+    np.testing.assert_allclose(np.sort(body.inertia), np.sort(moments), rtol=1e-5)
+
+
+def test_a_compound_of_masses_goes_through_the_recorder_a_snapshot_and_back(tmp_path):
+    """Exported, each collider carries its MassAPI mass: loaded back the hammer has its shares, its
+    pose and inertia, and it tumbles as the first one did; a snapshot file keeps the shares."""
+    world = wb.World(gravity=(0.0, -9.81, 0.0))
+    world.create_body(wb.Plane(), 0.0)
+    made = world.create_body(_hammer([10.0, 1.0]), 11.0, position=(0.0, 1.5, 0.0), angular_velocity=(1.0, 0.0, 3.0))
+    path = str(tmp_path / "hammer_out.usda")
+    rec = wb.UsdRecorder(world, path)
+    rec.record()
+    rec.save()
+    again, got = _quiet_load(path)
+    loaded = got[rec.body_path(made)]
+    assert loaded.shape.masses is not None
+    np.testing.assert_allclose(loaded.shape.mass_fractions, (10 / 11, 1 / 11), rtol=1e-6)
+    np.testing.assert_allclose(loaded.inertia, made.inertia, rtol=1e-5)
+    np.testing.assert_allclose(loaded.position, made.position, atol=1e-6)
+    world.save(str(tmp_path / "hammer.npz"))
+    kept = wb.load_world(str(tmp_path / "hammer.npz"))
+    assert np.array_equal(kept.bodies[1].shape.mass_fractions, made.shape.mass_fractions)
+    for _ in range(60):
+        world.step(DT)
+        again.step(DT)
+        kept.step(DT)
+    np.testing.assert_allclose(loaded.position, made.position, atol=2e-3)
+    assert np.array_equal(kept.bodies[1].position, made.position)  # the file replays bit for bit

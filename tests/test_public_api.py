@@ -700,14 +700,17 @@ for _m in ("body_pose", "points_pose"):
     T(f"ConvexHull.{_m}", lambda x, position, rotation, _m=_m: getattr(x.shapes[wb.ConvexHull], _m)(position, rotation),
       position=(G3, vec3()), rotation=(Q0, quat()))
 _KID = (BOX, wb.Transform())
-T("Compound()", lambda x, children, center_of_mass, principal_axes: wb.Compound(children, center_of_mass,
-                                                                                 principal_axes),
+T("Compound()", lambda x, children, center_of_mass, principal_axes, masses: wb.Compound(
+    children, center_of_mass, principal_axes, masses),
   children=([_KID], [("empty", []), ("int", 5), ("None", None), ("a shape, no pair", [BOX]),
                      ("a pair of shape and tuple", [(BOX, (G3, Q0))]), ("a str shape", [("box", wb.Transform())]),
                      ("a plane child", [(wb.Plane(), wb.Transform())]), ("65 children", [_KID] * 65),
                      ("a triple", [(BOX, wb.Transform(), 1.0)])], ("Compound",)),
   center_of_mass=(None, vec3(("2e18", (0.0, 2e18, 0.0)), none_ok=True), ("center_of_mass",)),
-  principal_axes=(None, quat(none_ok=True), ("principal_axes",)))
+  principal_axes=(None, quat(none_ok=True), ("principal_axes",)),
+  masses=(None, [("0", [0.0]), ("-1", [-1.0]), ("nan", [math.nan]), ("inf", [math.inf]), ("1e31", [1e31]),
+                 ("two for one child", [1.0, 2.0]), ("empty", []), ("a str", "heavy"), ("a 2-d array", [[1.0]])],
+          ("masses",)))
 T("Compound() with materials", lambda x, material: wb.Compound([(BOX, wb.Transform(), material)]),
   material=(wb.Material(0.1, 0.5), [("a float", 0.5), ("a pair", (0.1, 0.5)), ("a str", "ice"), ("a Box", BOX)],
             ("Compound",)))
@@ -941,7 +944,8 @@ _attributes("a hull's computed geometry: assigning raises AttributeError (Convex
 _attributes("a compound's computed frame and children: assigning raises AttributeError (Compound is immutable), "
             "the arrays are read-only", *[f"Compound.{n}" for n in ("children", "local_children", "center", "rotation",
                                                                     "half_extents", "center_of_mass",
-                                                                    "principal_axes", "materials")])
+                                                                    "principal_axes", "materials", "masses",
+                                                                    "mass_fractions")])
 _attributes("a mesh's computed frame and triangles: assigning raises AttributeError (TriangleMesh is immutable), the "
             "arrays are read-only", *[f"TriangleMesh.{n}" for n in ("points", "vertices", "triangles", "center",
                                                                     "rotation", "half_extents")])

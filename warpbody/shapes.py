@@ -352,8 +352,13 @@ class Material:
 
 class Compound(_SolidFrame):
     """One body made of several convex child shapes at fixed offsets (Bullet's btCompoundShape),
-    as a solid of uniform density: each child's share of the body's mass is its volume's (children
-    that overlap count twice, as in Bullet's ``calculatePrincipalAxisTransform``).
+    by default as a solid of uniform density: each child's share of the body's mass is its
+    volume's (children that overlap count twice, as in Bullet's ``calculatePrincipalAxisTransform``).
+    ``masses`` (one positive number per item of ``children``) gives each child's share instead,
+    relative (scaled to the body's mass: Bullet's per-child masses, PhysX's per-shape densities,
+    UsdPhysics' per-collider mass or density): a hammer of a steel head on a wooden handle. A
+    Compound item's share is split among its children as that compound splits its own.
+    ``mass_fractions`` holds each (flattened) child's share.
 
     ``children`` is a sequence of ``(shape, wb.Transform)`` or ``(shape, wb.Transform, wb.Material)``
     (a child's own friction and restitution; without one, or with None, the body's): each transform places the child's own
@@ -385,7 +390,7 @@ class Compound(_SolidFrame):
 
     type_id = COMPOUND
 
-    def __init__(self, children, center_of_mass=None, principal_axes=None):
+    def __init__(self, children, center_of_mass=None, principal_axes=None, masses=None):
         from . import quat as _quat
         from .joints import Transform
 
@@ -394,7 +399,13 @@ class Compound(_SolidFrame):
         except TypeError:
             raise InvalidArgumentError(f"Compound children must be a sequence of (shape, wb.Transform), "
                                        f"got {children!r}") from None
-        flat, materials = [], []
+        shares = None
+        if masses is not None:
+            shares = _v.batch(masses, len(items), None, "Compound masses")
+            if not np.all((shares > 0.0) & (shares < 1e30)):
+                raise InvalidArgumentError(f"Compound masses must be > 0 and < 1e30 (relative shares), "
+                                           f"got {shares.tolist()}")
+        flat, materials, weights = [], [], []
         for k, item in enumerate(items):
             if not (isinstance(item, tuple) and len(item) in (2, 3)):
                 raise InvalidArgumentError(f"Compound children[{k}] must be a (shape, wb.Transform) pair or a (shape, "
@@ -410,9 +421,10 @@ class Compound(_SolidFrame):
                 if shape.center_of_mass is not None or shape.principal_axes is not None:
                     raise InvalidArgumentError(f"Compound children[{k}] is a compound with its own mass frame "
                                                "(center_of_mass or principal_axes): give the outer compound's instead")
-                for (s, cp, cq), m in zip(shape.children, shape.materials):
+                for (s, cp, cq), m, f in zip(shape.children, shape.materials, shape.mass_fractions):
                     flat.append((s, p + _quat.rotate(q, cp), _quat.mul(q, cq)))
                     materials.append(m if m is not None else material)  # its own, else the item's
+                    weights.append(None if shares is None else shares[k] * f)
                 continue
             check_shape(shape, f"Compound children[{k}]'s shape")
             if not shape.can_be_dynamic:
@@ -420,6 +432,7 @@ class Compound(_SolidFrame):
                                            "are convex solids (a plane or a triangle mesh is a static body of its own)")
             flat.append((shape, p, q))
             materials.append(material)
+            weights.append(None if shares is None else shares[k])
         if not flat:
             raise InvalidArgumentError("Compound needs at least one child")
         if len(flat) > MAX_COMPOUND_CHILDREN:
@@ -427,14 +440,14 @@ class Compound(_SolidFrame):
         com = None if center_of_mass is None else _v.vec3(center_of_mass, "Compound center_of_mass",
                                                           _v.MAX_LENGTH, " m")
         axes = None if principal_axes is None else _v.quat(principal_axes, "Compound principal_axes")
-        self._build(flat, com, axes, materials)
+        self._build(flat, com, axes, materials, None if shares is None else np.array(weights))
 
-    def _build(self, flat, center_of_mass=None, principal_axes=None, materials=None):
+    def _build(self, flat, center_of_mass=None, principal_axes=None, materials=None, masses=None):
         from . import quat as _quat
 
         volumes = np.array([s.volume() for s, _, _ in flat])
         total = float(volumes.sum())
-        w = volumes / total  # mass fractions
+        w = volumes / total if masses is None else masses / float(np.sum(masses))  # mass fractions
         com = sum(wi * p for wi, (_, p, _) in zip(w, flat)) if center_of_mass is None else center_of_mass
         inertia = np.zeros((3, 3))  # per unit mass, about com, in the compound's frame
         for wi, (s, p, q) in zip(w, flat):
@@ -461,6 +474,9 @@ class Compound(_SolidFrame):
         object.__setattr__(self, "local_children", tuple(local))
         object.__setattr__(self, "center", _v.read_only(np.array(com, dtype=np.float64)))
         object.__setattr__(self, "rotation", _v.read_only(np.array(rot, dtype=np.float64)))
+        object.__setattr__(self, "mass_fractions", _v.read_only(np.array(w, dtype=np.float64)))
+        # the given shares (None: by volume), as snapshots and USD write them
+        object.__setattr__(self, "masses", None if masses is None else _v.read_only(np.array(w, dtype=np.float64)))
         object.__setattr__(self, "center_of_mass", None if center_of_mass is None else self.center)
         object.__setattr__(self, "principal_axes", None if principal_axes is None else self.rotation)
         object.__setattr__(self, "needs_inertia", principal_axes is not None)
@@ -644,15 +660,17 @@ def _read_mesh_file(path, who):
     return vertices, faces
 
 
-def compound_of(children, center_of_mass=None, principal_axes=None, materials=None):
+def compound_of(children, center_of_mass=None, principal_axes=None, materials=None, masses=None):
     """The Compound of ``children``: (shape, origin, rotation) triples as ``Compound.children``
     holds them (convex shapes, unit quaternions taken as they are: a snapshot's compound is the
     saved one to the bit), with its mass frame as ``Compound.center_of_mass`` and
-    ``principal_axes`` hold them, and its children's materials as ``Compound.materials``."""
+    ``principal_axes`` hold them, its children's materials as ``Compound.materials`` and their
+    shares as ``Compound.masses`` (None: by volume)."""
     c = Compound.__new__(Compound)
     c._build([(s, np.asarray(p, dtype=np.float64), np.asarray(q, dtype=np.float64)) for s, p, q in children],
              None if center_of_mass is None else np.asarray(center_of_mass, dtype=np.float64),
-             None if principal_axes is None else np.asarray(principal_axes, dtype=np.float64), materials)
+             None if principal_axes is None else np.asarray(principal_axes, dtype=np.float64), materials,
+             None if masses is None else np.asarray(masses, dtype=np.float64))
     return c
 
 

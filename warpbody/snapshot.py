@@ -373,7 +373,8 @@ def _encode_shapes(shapes, hulls, compounds):
                 seen[key] = len(specs)
                 specs.append({"type": key[0], "children": kids, **{
                     k: np.asarray(v).tolist() for k, v in (("center_of_mass", s.center_of_mass),
-                                                          ("principal_axes", s.principal_axes)) if v is not None}})
+                                                          ("principal_axes", s.principal_axes),
+                                                          ("masses", s.masses)) if v is not None}})
                 return seen[key]
             seen[key] = len(specs)
             if isinstance(s, TriangleMesh):
@@ -411,7 +412,13 @@ def _decode_shape(spec, before):
         com, axes = spec.get("center_of_mass"), spec.get("principal_axes")  # (absent: the solid's)
         if axes is not None:
             _v.quat(axes, "a compound's principal_axes")  # validates; the saved bits are kept
-        return compound_of(kids, None if com is None else _v.vec3(com, "a compound's center_of_mass"), axes, materials)
+        masses = spec.get("masses")  # (absent: by volume)
+        if masses is not None:
+            masses = _v.batch(masses, len(kids), None, "a compound's masses")
+            if not np.all(masses > 0.0):
+                raise ValueError("a compound's masses must be > 0")
+        return compound_of(kids, None if com is None else _v.vec3(com, "a compound's center_of_mass"), axes, materials,
+                           masses)
     params = {k: v for k, v in spec.items() if k != "type"}
     shape = cls(**params)  # validates
     if cls in (ConvexHull, TriangleMesh):

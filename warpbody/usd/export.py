@@ -320,6 +320,9 @@ class UsdRecorder:
                               "shape's inertia", WarpbodyWarning, stacklevel=3)
             mass.CreateCenterOfMassAttr(Gf.Vec3f(0.0, 0.0, 0.0))  # the body origin is the centre of mass
             mass.CreatePrincipalAxesAttr(Gf.Quatf(1.0, 0.0, 0.0, 0.0))
+            if isinstance(shape, Compound) and shape.masses is not None:  # each collider's own share
+                for (geom, _, _), f in zip(geoms, shape.masses):
+                    UsdPhysics.MassAPI.Apply(geom.GetPrim()).CreateMassAttr(float(f * self._mass[b]))
         # visibility only where the body was created or destroyed during the recording
         vis = xf.CreateVisibilityAttr() if self._first[b] > 0 or self._last[b] < len(self._times) - 1 else None
         return (translate.GetAttr().GetPath(), orient.GetAttr().GetPath(),

@@ -15,7 +15,7 @@ from ..shapes import Box, Capsule, Cone, ConvexHull, Cylinder, Plane, Sphere, Tr
 from .common import _DEG, _Y_TO_Z, _pxr
 from .filters import apply_filtered_pairs, collision_filters
 from .joints import _build_joints, _check_joints
-from .mass import mass_frame, mass_of, warn_mass_frame, with_center_of_mass
+from .mass import collider_masses, mass_frame, mass_of, warn_mass_frame, with_center_of_mass
 from .report import warn_unhonoured
 
 
@@ -248,7 +248,8 @@ def _body_rows(reader, desc, shapes):
         prim = reader.stage.GetPrimAtPath(p)
         if len(cols) > 1:  # (the children in stage order, whatever order the parser lists them in)
             cols.sort(key=lambda c: reader.order.get(c, len(reader.order)))
-            rows.append(_compound_row(reader, p, prim, rb, cols, shapes, _material_table(desc)))
+            rows.append(_compound_row(reader, p, prim, rb, cols, shapes, _material_table(desc),
+                                      _material_densities(desc)))
             continue
         shape, offset, sd, centre = shapes[cols[0]]
         pos, rot = reader.world_pose(p)
@@ -328,7 +329,7 @@ def _velocities(reader, prim):
     return _at_most(lin, _v.MAX_SPEED), _at_most(ang, _v.MAX_SPEED)
 
 
-def _compound_row(reader, p, prim, rb, cols, shapes, materials):
+def _compound_row(reader, p, prim, rb, cols, shapes, materials, densities):
     """The row of a rigid body with several colliders: a wb.Compound of them, each at its pose in the
     body prim's frame (``_collider_frame``); the body at the children's centre of mass. Its friction,
     restitution and color are its first collider's; where the colliders' physics materials differ,
@@ -356,8 +357,12 @@ def _compound_row(reader, p, prim, rb, cols, shapes, materials):
             children.append((shape, frame, Material(*materials.get(m, (DEFAULT_FRICTION, DEFAULT_RESTITUTION)))))
         except InvalidArgumentError as e:
             raise InvalidArgumentError(f"load_usd: {c}: its physics material {m}: {e}") from e
+    shares = None
+    if rb.rigidBodyEnabled:  # each collider's mass or density (UsdPhysics' MassAPI on a collider)
+        density = {c: densities.get(m) for c, m in zip(cols, bound)}
+        shares = collider_masses(reader.stage, prim, cols, shapes, L, reader.M, density)
     try:
-        compound = Compound(children)
+        compound = Compound(children, masses=shares)
     except InvalidArgumentError as e:
         raise InvalidArgumentError(f"load_usd: {p}: its colliders as a compound: {e}") from e
     lin, ang = _velocities(reader, prim)
@@ -366,17 +371,17 @@ def _compound_row(reader, p, prim, rb, cols, shapes, materials):
         mass, lin, ang = 0.0, np.zeros(3), np.zeros(3)
     else:
         mass = mass_of(UsdPhysics.RigidBodyAPI(prim), shapes, L, reader.M, p)
-        framed, inertia, honoured = _framed(p, prim, children, mass, reader)
+        framed, inertia, honoured = _framed(p, prim, children, mass, reader, shares)
         compound = compound if framed is None else framed
         warn_mass_frame(prim, shapes, mass, L, reader.M, honoured)
     pos, rot = compound.body_pose(bp, bq)
     return (p, compound, mass, pos, rot, lin, ang, cols[0], tuple(cols), inertia)
 
 
-def _framed(p, prim, children, mass, reader):
+def _framed(p, prim, children, mass, reader, masses=None):
     """mass.mass_frame for a body prim, its errors naming the prim."""
     try:
-        return mass_frame(prim, children, mass, reader.L, reader.M, reader.world_scale(p))
+        return mass_frame(prim, children, mass, reader.L, reader.M, reader.world_scale(p), masses)
     except InvalidArgumentError as e:
         raise InvalidArgumentError(f"load_usd: {p}: its MassAPI frame: {e}") from e
 
@@ -411,6 +416,11 @@ def _create_bodies(reader, desc, world, rows, filters=(None, None)):
 def _material_table(desc):
     """{material prim path: (dynamic friction, restitution)} of the stage's physics materials."""
     return {p: (m.dynamicFriction, m.restitution) for p, m in desc.get("RigidBodyMaterial", [])}
+
+
+def _material_densities(desc):
+    """{material prim path: density (stage units; None where not authored)} of its physics materials."""
+    return {p: (m.density if m.density > 0.0 else None) for p, m in desc.get("RigidBodyMaterial", [])}
 
 
 def _at_most(v, limit):

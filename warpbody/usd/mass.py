@@ -48,6 +48,41 @@ def mass_of(api, shapes, L, M, path):
     return float(mass)
 
 
+DEFAULT_DENSITY = 1000.0  # [kg/m³] UsdPhysics' density where none is authored
+SHARE_TOLERANCE = 1e-6  # colliders' mass shares within this of their volumes' are a uniform solid
+
+
+def collider_masses(stage, body, cols, shapes, L, M, material_density):
+    """Each collider's share of a body of several: its mass by UsdPhysics' rules, in the stage's
+    mass units (its MassAPI mass, else its volume times a density: its own MassAPI density, else
+    the body prim's, else its physics material's (``material_density``: collider path → density or
+    None), else 1000 kg/m³). None when the shares are the colliders' volumes' (a uniform solid)."""
+    from pxr import UsdPhysics
+
+    def own(prim, name):
+        if not prim.HasAPI(UsdPhysics.MassAPI):
+            return 0.0
+        a = prim.GetAttribute(name)
+        v = a.Get() if a and a.HasAuthoredValue() else None
+        return float(v) if v is not None and math.isfinite(v) and v > 0.0 else 0.0
+
+    body_density = own(body, "physics:density")
+    volumes = np.array([shapes[c][0].volume() / L**3 for c in cols])  # stage units
+    masses = []
+    for c, v in zip(cols, volumes):
+        prim = stage.GetPrimAtPath(c)
+        m = own(prim, "physics:mass")
+        if m == 0.0:
+            d = own(prim, "physics:density") or body_density or (material_density.get(c) or 0.0) or \
+                DEFAULT_DENSITY * L**3 / M
+            m = d * v
+        masses.append(m)
+    masses = np.array(masses)
+    if np.max(np.abs(masses / masses.sum() - volumes / volumes.sum())) <= SHARE_TOLERANCE:
+        return None
+    return masses
+
+
 def _authored(prim):
     """The body prim's own MassAPI frame as authored, in its units: (centerOfMass or None,
     principalAxes (x, y, z, w) or None, diagonalInertia or None); UsdPhysics' "not set" values
@@ -81,26 +116,27 @@ def _tensor(rotation, moments):
     return r @ np.diag(moments) @ r.T
 
 
-def mass_frame(prim, children, mass, L, M, scale):
+def mass_frame(prim, children, mass, L, M, scale, masses=None):
     """The body prim's MassAPI frame honoured: ``children`` are the body's colliders as
     (shape, wb.Transform) in its prim's frame [m], ``mass`` its mass [kg], ``L`` metres per stage
     unit, ``M`` kilograms per unit and ``scale`` the prim's world scale (3,). Returns (shape,
     inertia, honoured): shape is None where the uniform solid of the colliders is what is
     authored (or nothing is), else a wb.Compound of the children with the authored centre of mass
     and, where diagonalInertia is authored, principalAxes (identity when unset) as its axes, and
-    inertia [kg m²] the authored moments (else None); honoured names the body's attributes taken."""
+    inertia [kg m²] the authored moments (else None); honoured names the body's attributes taken.
+    ``masses``: the colliders' shares (collider_masses; None: by volume)."""
     c_a, q_a, d_a = _authored(prim)
     honoured = set()
     if c_a is None and d_a is None:
         return None, None, honoured
-    solid = Compound(children)
+    solid = Compound(children, masses=masses)
     size = max(max(solid.half_extents), float(np.max(np.abs(solid.center))))
     moved = False
     if c_a is not None:
         honoured.add("physics:centerOfMass")
         c_a = c_a * L * np.asarray(scale, dtype=np.float64)
         moved = float(np.max(np.abs(c_a - solid.center))) > CENTER_TOLERANCE * max(size, float(np.max(np.abs(c_a))))
-    about = Compound(children, center_of_mass=c_a) if moved else solid
+    about = Compound(children, center_of_mass=c_a, masses=masses) if moved else solid
     if d_a is not None:
         honoured.update(("physics:diagonalInertia", "physics:principalAxes"))
         s = np.asarray(scale, dtype=np.float64)
@@ -111,7 +147,8 @@ def mass_frame(prim, children, mass, L, M, scale):
         axes = np.array([0.0, 0.0, 0.0, 1.0]) if q_a is None else q_a
         own = _tensor(about.rotation, about.principal_inertia(mass))
         if moved or np.max(np.abs(_tensor(axes, d) - own)) > INERTIA_TOLERANCE * np.trace(own):
-            return Compound(children, center_of_mass=c_a if moved else None, principal_axes=axes), d, honoured
+            return Compound(children, center_of_mass=c_a if moved else None, principal_axes=axes, masses=masses), d, \
+                honoured
     return (about if moved else None), None, honoured
 
 
@@ -148,6 +185,7 @@ def warn_mass_frame(prim, shapes, mass, L, M, honoured=()):
             attr = p.GetAttribute(name)
             if attr and attr.HasAuthoredValue() and not is_unset(attr.Get()):
                 why = ("without physics:diagonalInertia the solid's principal axes are used" if p == prim else
-                       "a collider's own mass frame: warpbody's body is a uniform solid of its colliders")
+                       "a collider's own mass frame: warpbody's body takes each collider's mass or density, as a "
+                       "solid of that density")
                 warnings.warn(f"load_usd: {p.GetPath()}: {name} is not honoured ({why})", WarpbodyWarning,
                               stacklevel=5)
