@@ -489,9 +489,16 @@ def solve_joints(
                     # the drift since the step start only: closing the error is the projection's
                     v0 = joint_start_value[j]
                     drift = offset - wp.vec3(v0[0], v0[1], v0[2])
-                    pivot_bias = wp.quat_rotate(QA, wp.vec3(row_softness(0.0, erp[0], h, substeps)[0] * drift[0],
-                                                      row_softness(0.0, erp[1], h, substeps)[0] * drift[1],
-                                                      row_softness(0.0, erp[2], h, substeps)[0] * drift[2]))
+                    # one rate where the three rows share their ERP (the usual case: a pow a row was
+                    # ~6 % of 4096 pendulums' step)
+                    rate0 = row_softness(0.0, erp[0], h, substeps)[0]
+                    rate1 = rate0
+                    rate2 = rate0
+                    if erp[1] != erp[0]:
+                        rate1 = row_softness(0.0, erp[1], h, substeps)[0]
+                    if erp[2] != erp[0]:
+                        rate2 = row_softness(0.0, erp[2], h, substeps)[0]
+                    pivot_bias = wp.quat_rotate(QA, wp.vec3(rate0 * drift[0], rate1 * drift[1], rate2 * drift[2]))
                 cdot = vb + wp.cross(wb, rb) - va - wp.cross(wa, ra)
                 p_w = -(ball_mass(ra, rb, ima, imb, ia, ib) * (cdot + pivot_bias))
                 va, wa, vb, wb = ball_impulse(p_w, ra, rb, ima, imb, ia, ib, va, wa, vb, wb)
