@@ -248,6 +248,14 @@ def w3_dot(a: wide3, b: wide3):
 
 
 @wp.func
+def w3_cross(a: wide3, b: wide3):
+    """Lane-wise a × b."""
+    return wp.matrix_from_rows(wp.cw_mul(a[1], b[2]) - wp.cw_mul(a[2], b[1]),
+                               wp.cw_mul(a[2], b[0]) - wp.cw_mul(a[0], b[2]),
+                               wp.cw_mul(a[0], b[1]) - wp.cw_mul(a[1], b[0]))
+
+
+@wp.func
 def w3_scale(s: wide, a: wide3):
     return wp.matrix_from_rows(wp.cw_mul(s, a[0]), wp.cw_mul(s, a[1]), wp.cw_mul(s, a[2]))
 
@@ -375,6 +383,7 @@ def build_contact_batches(
     row_separation: wp.array(dtype=wide),
     row_max_impulse: wp.array(dtype=wide),
     row_relative_velocity: wp.array(dtype=wide),
+    batch_inertia: wp.array(dtype=wide3),
 ):
     """Transposes each batch's manifolds into lanes and builds their rows (lever arms and
     effective masses of the step start, as in Box2D). Empty lanes and missing points get zero
@@ -446,12 +455,17 @@ def build_contact_batches(
             passes = wp.max(passes, g + 1)
         batch_lane_pass[bt] = lane_pass
         batch_passes[bt] = passes
-        # zero rows for missing points and empty lanes, then each lane fills its own column
+        # Per lane: the world inverse inertias (once per lane: 3 products per row instead of two
+        # rotations) and each point's lever arms, written into the batch's rows (the arms into the
+        # point's t1 rows, read back below before those are written). Then per point, every row
+        # across the 16 lanes at once. (Each lane building its own 12 rows was most of this kernel.)
+        for r in range(6):
+            batch_inertia[bt * 6 + r] = wide3()
         for k in range(points):
             ws = bt * MAX_POINTS + k
-            for r in range(ROWS_PER_POINT):
-                row_angular[ws * ROWS_PER_POINT + r] = wide3()
-            row_mass[ws] = wide3()
+            rows = ws * ROWS_PER_POINT
+            row_angular[rows + 4 + ROW_JA] = wide3()
+            row_angular[rows + 4 + ROW_JB] = wide3()
             row_impulse[ws] = wide3()
             row_separation[ws] = wide(0.0)
             row_max_impulse[ws] = wide(0.0)
@@ -468,35 +482,50 @@ def build_contact_batches(
             vb = body_linear_velocity[b]
             wa = body_angular_velocity[a]
             wb = body_angular_velocity[b]
-            # world inverse inertia once per lane: 3 products per row instead of two rotations
             Ra = wp.quat_to_matrix(body_rotation[a])
             Rb = wp.quat_to_matrix(body_rotation[b])
             Ia = Ra * wp.diag(body_inv_inertia[a] * wp.where(ima[lane] > 0.0, 1.0, 0.0)) * wp.transpose(Ra)
             Ib = Rb * wp.diag(body_inv_inertia[b] * wp.where(imb[lane] > 0.0, 1.0, 0.0)) * wp.transpose(Rb)
-            im_ab = ima[lane] + imb[lane]
+            for r in range(3):
+                store_lane3(batch_inertia, bt * 6 + r, lane, Ia[r])
+                store_lane3(batch_inertia, bt * 6 + 3 + r, lane, Ib[r])
             nl = manifold_normal[p]
-            tl = manifold_tangent[p]
-            basis = wp.matrix_from_rows(nl, tl, wp.cross(nl, tl))
             for k in range(count[lane]):
                 s = p * MAX_POINTS + k
                 ws = bt * MAX_POINTS + k
                 rows = ws * ROWS_PER_POINT
-                ra, rb = lever_arms(contact_point_a[s], contact_point_b[s], xa, xb, basis[0])
-                for d in range(3):
-                    ja = wp.cross(ra, basis[d])
-                    jb = wp.cross(rb, basis[d])
-                    ma = Ia * ja
-                    mb = Ib * jb
-                    row = rows + 4 * d
-                    store_lane3(row_angular, row + ROW_JA, lane, ja)
-                    store_lane3(row_angular, row + ROW_JB, lane, jb)
-                    store_lane3(row_angular, row + ROW_MA, lane, ma)
-                    store_lane3(row_angular, row + ROW_MB, lane, mb)
-                    row_mass[ws][d, lane] = row_effective_mass(im_ab, ja, ma, jb, mb)
+                ra, rb = lever_arms(contact_point_a[s], contact_point_b[s], xa, xb, nl)
+                store_lane3(row_angular, rows + 4 + ROW_JA, lane, ra)
+                store_lane3(row_angular, rows + 4 + ROW_JB, lane, rb)
                 dv = (vb + wp.cross(wb, rb)) - (va + wp.cross(wa, ra))
-                row_relative_velocity[ws][lane] = wp.dot(dv, basis[0])
+                row_relative_velocity[ws][lane] = wp.dot(dv, nl)
                 row_separation[ws][lane] = contact_separation[s]
                 store_lane3(row_impulse, ws, lane, contact_impulse[s])
+        im_ab = ima + imb
+        for k in range(points):
+            ws = bt * MAX_POINTS + k
+            rows = ws * ROWS_PER_POINT
+            ra_w = wide3(row_angular[rows + 4 + ROW_JA])  # copies: these slots are written below
+            rb_w = wide3(row_angular[rows + 4 + ROW_JB])
+            for d in range(3):
+                axis = batch_basis[bt * 3 + d]
+                ja = w3_cross(ra_w, axis)
+                jb = w3_cross(rb_w, axis)
+                ma = wp.matrix_from_rows(w3_dot(batch_inertia[bt * 6 + 0], ja), w3_dot(batch_inertia[bt * 6 + 1], ja),
+                                         w3_dot(batch_inertia[bt * 6 + 2], ja))
+                mb = wp.matrix_from_rows(w3_dot(batch_inertia[bt * 6 + 3], jb), w3_dot(batch_inertia[bt * 6 + 4], jb),
+                                         w3_dot(batch_inertia[bt * 6 + 5], jb))
+                row = rows + 4 * d
+                row_angular[row + ROW_JA] = ja
+                row_angular[row + ROW_JB] = jb
+                row_angular[row + ROW_MA] = ma
+                row_angular[row + ROW_MB] = mb
+                keff = im_ab + w3_dot(ja, ma) + w3_dot(jb, mb)
+                for lane in range(LANES):  # (a lane without this point has zero rows and mass)
+                    m = float(0.0)
+                    if k < count[lane] and keff[lane] > 0.0:
+                        m = 1.0 / keff[lane]
+                    row_mass[ws][d, lane] = m
 
 
 @wp.func

@@ -63,7 +63,7 @@ def build_batches(bodies: BodyStorage, contacts: ContactBuffers, graph: Constrai
                  contacts.batch_basis, contacts.batch_friction, contacts.batch_restitution, contacts.batch_soft,
                  contacts.batch_point_count, contacts.batch_passes, contacts.batch_lane_pass, contacts.row_angular,
                  contacts.row_mass, contacts.row_impulse, contacts.row_separation, contacts.row_max_impulse,
-                 contacts.row_relative_velocity],
+                 contacts.row_relative_velocity, contacts.batch_inertia],
         device=bodies.device,
     )
 

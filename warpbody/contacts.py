@@ -84,6 +84,8 @@ class ContactBuffers:
     batch_friction = Buffer(k.wide, "-", "sqrt(μa·μb)", per="batch")
     batch_restitution = Buffer(k.wide, "-", "max(ea, eb)", per="batch")
     batch_soft = Buffer(k.wide3, "1/s, -, -", "(bias rate, mass scale, impulse scale)", per="batch")
+    batch_inertia = Buffer(k.wide3, "1/(kg m²)", "scratch of build_contact_batches: the rows of I_a⁻¹, then of "
+                           "I_b⁻¹, in world axes (rows 6·batch + i)", per="batch", rows=6)
     batch_point_count = Buffer(int, "-", "most points of any lane (missing points: zero rows)", per="batch")
     batch_passes = Buffer(int, "-", "passes over the batch: 1, or in the overflow color as many "
                                              "as its lanes' shared bodies need", per="batch")
