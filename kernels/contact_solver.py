@@ -77,14 +77,6 @@ def lever_arms(pa: wp.vec3, pb: wp.vec3, xa: wp.vec3, xb: wp.vec3, n: wp.vec3):
 
 
 @wp.func
-def row_effective_mass(inv_m: float, ja: wp.vec3, ma: wp.vec3, jb: wp.vec3, mb: wp.vec3):
-    k = inv_m + wp.dot(ja, ma) + wp.dot(jb, mb)
-    if k > 0.0:
-        return 1.0 / k
-    return 0.0
-
-
-@wp.func
 def find_previous_point(
     q: int, same_order: bool, feature: int, local_a: wp.vec3, local_b: wp.vec3,
     prev_point_count: wp.array(dtype=int), prev_feature: wp.array(dtype=int), prev_local_a: wp.array(dtype=wp.vec3),
@@ -456,9 +448,11 @@ def build_contact_batches(
         batch_lane_pass[bt] = lane_pass
         batch_passes[bt] = passes
         # Per lane: the world inverse inertias (once per lane: 3 products per row instead of two
-        # rotations) and each point's lever arms, written into the batch's rows (the arms into the
-        # point's t1 rows, read back below before those are written). Then per point, every row
-        # across the 16 lanes at once. (Each lane building its own 12 rows was most of this kernel.)
+        # rotations) into the batch's scratch, and each point's lever arms into its t1 Jacobian rows
+        # (copied out below before those are written). Then per point, every row across the 16 lanes
+        # at once: each lane building its own 12 rows in scalar code cost half as much again. The
+        # scratch is read in place; kept in rows written later and copied out, it cost more than
+        # the scalar build (measured, bench/RESULTS.md).
         for r in range(6):
             batch_inertia[bt * 6 + r] = wide3()
         for k in range(points):
