@@ -343,6 +343,63 @@ def scatter_by_color(
         batch_constraint[(batch_start[col] + r // BATCH_LANES) * BATCH_LANES + r % BATCH_LANES] = c
 
 
+PACK_LIMIT = wp.constant(64)  # overflow constraints packed into conflict-free batches (a quadratic walk) up to this
+
+
+@wp.kernel
+def pack_overflow(
+    # in:
+    color_start: wp.array(dtype=int),
+    color_count: wp.array(dtype=int),
+    batch_start: wp.array(dtype=int),
+    color_order: wp.array(dtype=int),
+    constraint_bodies: wp.array(dtype=wp.vec2i),
+    body_inv_mass: wp.array(dtype=float),
+    # out:
+    batch_constraint: wp.array(dtype=int),
+):
+    """One thread: the overflow color's constraints, in order, each into the first of its batches
+    whose lanes share no dynamic body with it (else the first with a free lane), so that a batch
+    runs its lanes in one pass where it can (a tower's chain of contacts took two passes a batch in
+    constraint order: every other lane shares a box). Past PACK_LIMIT the constraint order stays."""
+    n = color_count[OVERFLOW_COLOR]
+    if n > PACK_LIMIT:
+        return
+    first = batch_start[OVERFLOW_COLOR]
+    batches = batch_start[OVERFLOW_COLOR + 1] - first
+    for i in range(batches * BATCH_LANES):
+        batch_constraint[first * BATCH_LANES + i] = -1
+    for i in range(n):
+        c = color_order[color_start[OVERFLOW_COLOR] + i]
+        ab = constraint_bodies[c]
+        dyn_a = body_inv_mass[ab[0]] > 0.0
+        dyn_b = body_inv_mass[ab[1]] > 0.0
+        slot = int(-1)
+        spare = int(-1)
+        for bt in range(batches):
+            if slot < 0:
+                free = int(-1)
+                clash = bool(False)
+                for lane in range(BATCH_LANES):
+                    o = batch_constraint[(first + bt) * BATCH_LANES + lane]
+                    if o < 0:
+                        if free < 0:
+                            free = lane
+                    else:
+                        ob = constraint_bodies[o]
+                        if (dyn_a and (ab[0] == ob[0] or ab[0] == ob[1])) or (
+                                dyn_b and (ab[1] == ob[0] or ab[1] == ob[1])):
+                            clash = True
+                if free >= 0:
+                    if not clash:
+                        slot = (first + bt) * BATCH_LANES + free
+                    elif spare < 0:
+                        spare = (first + bt) * BATCH_LANES + free
+        if slot < 0:
+            slot = spare
+        batch_constraint[slot] = c
+
+
 @wp.kernel
 def color_ranges(
     # in:

@@ -104,8 +104,6 @@ def _check_contact_colors(w):
         in_color = in_color[in_color >= 0]
         if col < OVERFLOW_COLOR:  # largest manifolds first, so that a batch's lanes have alike sizes
             assert np.all(np.diff(size[in_color]) <= 0), f"color {col} is not ordered by size"
-        else:  # the overflow color's lane order decides its serial passes: constraint order
-            assert np.all(np.diff(in_color) > 0)
         for bt in range(bstart[col], bstart[col + 1]):
             full = lanes[bt] >= 0
             seen.extend(lanes[bt][full])
@@ -122,6 +120,23 @@ def _check_contact_colors(w):
                 assert not _shares_a_body(bodies, dynamic), f"batch {bt} pass {p} shares a body"
     assert sorted(seen) == sorted(np.flatnonzero(active))  # every active constraint is solved once
     return int(np.sum(active & (color < OVERFLOW_COLOR)))
+
+
+def test_a_serial_chain_of_contacts_runs_each_batch_in_one_pass():
+    """A tower of 20 (20 contacts: one serial color): its contacts are packed so that no batch holds
+    two sharing a box (in constraint order every other lane did, and each batch took two passes),
+    every contact still solved once."""
+    w = wb.World(sleeping=False)
+    scenes.tower(w, 20)
+    for _ in range(3):
+        w.step(1 / 60)
+    g, c = w.constraint_graph, w.contacts_buffers
+    bstart = g.batch_start.numpy()
+    assert bstart[OVERFLOW_COLOR] == 0 and bstart[-1] == 2  # everything serial: 20 contacts in 2 batches
+    lanes = g.batch_constraint.numpy()[:2 * BATCH_LANES].reshape(2, BATCH_LANES)
+    assert sorted(lanes[lanes >= 0]) == list(range(20))
+    assert list(c.batch_passes.numpy()[:2]) == [1, 1]
+    _check_contact_colors(w)
 
 
 def _check_joint_colors(w):

@@ -159,6 +159,10 @@ class ConstraintGraph:
                   outputs=[self.color_cursor, self.size_cursor, self.color_order, self.batch_constraint,
                            self.prev_color],
                   device=d)
+        wp.launch(k.pack_overflow, dim=1,
+                  inputs=[self.color_start, self.color_count, self.batch_start, self.color_order, constraint_bodies,
+                          bodies.inv_mass],
+                  outputs=[self.batch_constraint], device=d)
 
     def for_each_color(self, launch: Callable[[int, int, wp.array], None], batches: bool = False) -> None:
         """Run ``launch(stride, dim, cursor)`` once per used color, in order, then for the overflow
