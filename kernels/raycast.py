@@ -679,6 +679,27 @@ def insert_hit(base: int, stored: int, cap: int, t: float, j: int, n: wp.vec3,
     return wp.min(stored + 1, cap)
 
 
+@wp.func
+def take_hit(j: int, a: wp.vec3, u: wp.vec3, length: float, base: int, stored: int, max_hits: int,
+             ray_group: int, ray_mask: int, exclude_static: int, rw: int,
+             body_excluded: wp.array(dtype=int), body_position: wp.array(dtype=wp.vec3),
+             body_rotation: wp.array(dtype=wp.quat), body_shape_type: wp.array(dtype=int),
+             body_shape_params: wp.array(dtype=wp.vec4), hulls: HullArrays, body_inv_mass: wp.array(dtype=float),
+             body_collision_group: wp.array(dtype=int), body_collision_mask: wp.array(dtype=int),
+             body_world: wp.array(dtype=wp.int32), hit_body: wp.array(dtype=int),
+             hit_distance: wp.array(dtype=float), hit_normal: wp.array(dtype=wp.vec3)):
+    """Body j against the ray (a + t u, t <= length) when the filters let it be tested: its hit
+    goes into the row (insert_hit). Returns (the number stored, 1 if it was hit else 0)."""
+    if not body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type, body_inv_mass,
+                       body_collision_group, body_collision_mask, rw, body_world):
+        return stored, 0
+    r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j], body_shape_params[j], hulls)
+    if r[0] >= 0.0 and r[0] <= length:
+        return insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]), hit_body, hit_distance,
+                          hit_normal), 1
+    return stored, 0
+
+
 @wp.kernel
 def ray_cast_all(
     # in:
@@ -735,25 +756,18 @@ def ray_cast_all(
             for _visit in range(tree_count):  # each leaf comes at most once
                 if not wp.bvh_query_next(query, leaf, length):
                     break
-                j = tree_slots[leaf]
-                if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                               body_inv_mass, body_collision_group, body_collision_mask, rw, body_world):
-                    r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                                 body_shape_params[j], hulls)
-                    if r[0] >= 0.0 and r[0] <= length:
-                        total += 1
-                        stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
-                                            hit_body, hit_fraction, hit_normal)
+                stored, hit = take_hit(tree_slots[leaf], a, u, length, base, stored, max_hits, ray_group,
+                                       ray_mask, exclude_static, rw, body_excluded, body_position, body_rotation,
+                                       body_shape_type, body_shape_params, hulls, body_inv_mass,
+                                       body_collision_group, body_collision_mask, body_world, hit_body,
+                                       hit_fraction, hit_normal)
+                total += hit
         for k in range(plane_count[0]):
-            j = plane_slots[k]
-            if body_tested(j, ray_group, ray_mask, exclude_static, body_excluded, body_shape_type,
-                           body_inv_mass, body_collision_group, body_collision_mask, rw, body_world):
-                r = ray_body(a, u, body_position[j], body_rotation[j], body_shape_type[j],
-                             body_shape_params[j], hulls)
-                if r[0] >= 0.0 and r[0] <= length:
-                    total += 1
-                    stored = insert_hit(base, stored, max_hits, r[0], j, wp.vec3(r[1], r[2], r[3]),
-                                        hit_body, hit_fraction, hit_normal)
+            stored, hit = take_hit(plane_slots[k], a, u, length, base, stored, max_hits, ray_group, ray_mask,
+                                   exclude_static, rw, body_excluded, body_position, body_rotation, body_shape_type,
+                                   body_shape_params, hulls, body_inv_mass, body_collision_group,
+                                   body_collision_mask, body_world, hit_body, hit_fraction, hit_normal)
+            total += hit
     # the row held distances: turn them into fractions and points; pad the rest
     for k in range(max_hits):
         if k < stored:
