@@ -560,3 +560,39 @@ def test_a_world_steps_alike_while_other_worlds_churn(seed):
     assert len(together[-1]) >= 8
     for s in range(120):
         assert np.array_equal(together[s], alone[s]), f"step {s}"
+
+
+def test_a_world_steps_alike_when_another_world_overflows_the_buffers():
+    """Found by the fuzz's worlds profile: a step whose pairs overflow the pair buffer grows it and
+    runs again, and growing dropped every pair's history (warm start, reused manifolds, kept
+    colors), as did a body capacity that grew. A pile of 300 overlapping boxes made in world 1 (past
+    the body capacity; ~2 000 new pairs, past the pair buffer) must leave world 0 (a tower, boxes
+    tumbling onto it) stepping bit for bit as in the run where world 1 stays empty."""
+    w = wb.World(worlds=2, initial_capacity=16)
+    _ground(w)
+    with w.in_world(0):  # (and boxes tumbling onto it: pairs that came in another order than fresh colors)
+        _tower(w, 8)
+        _tumbling(w)
+    tower = w.bodies_in_world(0, dynamic_only=True)
+    for _ in range(30):
+        w.step(1 / 60)
+    start = w.save_state()
+    capacity, pairs = w.capacity, w.contacts_buffers.capacity
+
+    def run(pile):
+        w.restore_state(start)
+        if pile:
+            g = np.stack(np.meshgrid(np.arange(10), np.arange(3), np.arange(10), indexing="ij"), -1).reshape(-1, 3)
+            w.create_bodies(BOX, 1.0, g * 0.8 + (20.0, 0.6, 20.0), worlds=1)
+        out = []
+        for _ in range(20):
+            w.step(1 / 60)
+            out.append(w.get_positions(tower))
+        return out
+
+    alone = run(False)
+    crowded = run(True)
+    assert w.capacity > capacity and w.contacts_buffers.capacity > pairs  # both grew during the run
+    assert len(w.contacts()) > 1500
+    for s in range(20):
+        assert np.array_equal(alone[s], crowded[s]), f"step {s}"

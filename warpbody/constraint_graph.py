@@ -73,7 +73,10 @@ class ConstraintGraph:
         d = self.device
         self.capacity = capacity
         self.constraint_color = wp.zeros(capacity, dtype=int, device=d)
+        old = getattr(self, "prev_color", None)
         self.prev_color = wp.full(capacity, k.NO_COLOR, dtype=int, device=d)
+        if old is not None and min(old.shape[0], capacity):  # last step's colors, by pair slot: kept
+            wp.copy(self.prev_color, old, count=min(old.shape[0], capacity))
         self.color_order = wp.zeros(capacity, dtype=int, device=d)
         if capacity > k.MAX_CONSTRAINTS:
             raise WarpbodyError(f"more than {k.MAX_CONSTRAINTS} constraints are not supported")

@@ -132,11 +132,20 @@ class ContactBuffers:
         return n * f.rows
 
     def resize(self, capacity, body_capacity):
-        """(Re)allocate; warm-start history is dropped (only happens between steps)."""
+        """(Re)allocate between steps, keeping the leading entries of every per-pair, per-point and
+        per-body buffer (pairs keep their slots, bodies theirs): the history the next step matches
+        its pairs against survives. Dropped, a step that overflowed the pair buffer ran again without
+        warm start, reused manifolds or kept colors, and in a World of several worlds one world's
+        many new pairs changed the other worlds' steps. The solver rows (per batch) are rebuilt
+        before each step reads them: not copied."""
         for f in fields(ContactBuffers):
             if f.per in self._RESIZED:
-                self.arrays[f.name] = wp.zeros(self._length(f, capacity, body_capacity), dtype=f.dtype,
-                                               device=self.device)
+                new = wp.zeros(self._length(f, capacity, body_capacity), dtype=f.dtype, device=self.device)
+                old = self.arrays.get(f.name)
+                keep = 0 if old is None or f.per == "batch" else min(old.shape[0], new.shape[0])
+                if keep:
+                    wp.copy(new, old, count=keep)
+                self.arrays[f.name] = new
         self.capacity = capacity
 
     @classmethod
