@@ -41,7 +41,19 @@ sizes of static bodies and the range ends of every setter stay): there a ``wb.Si
 a failure. ``extreme`` adds the ranges' ends all at once (1e18 m dynamic bodies, 1e-30 kg bodies in
 contact, 1e18 m/s, forces at 1e18 m points, joints of any span), where the float32 solver can blow
 up: a SimulationError there is counted (``simulation_errors``) and must leave the world finite and
-consistent.
+consistent. ``worlds`` fuzzes a ``World(worlds=2..8)`` within the default profile's ranges: towers
+(the worlds alike), small piles or a few boxes per world, a ground shared or one per world; every
+call that makes bodies or casts rays passes a world (or relies on ``default_world``, or on a
+static body's being shared), and the table gains ``worlds`` (``WORLD_OPS``): ``default_world`` and
+``in_world``, ``bodies_in_world``, ``bodies_by_world``, ``reset_worlds`` from a snapshot (the
+chosen worlds come back as saved, bit for bit, the others do not change), ``render_worlds``, and
+``independence``: a world stepped 1-3 times from a snapshot gives the same bits again after the
+other worlds' velocities are changed and a body of theirs destroyed or added (not checked, and
+counted as ``independence_skipped``, when a step put constraints past the 32 colors: the overflow
+color's passes depend on the other worlds, as docs/INTERNALS.md says). Checked after every
+call there: each body is in the world the call put it in and stays there, no dynamic body is
+shared, constraints and contacts keep to one world (or a shared static body), and ray hits,
+picks, ``destroy_at`` and ``render(world_index=)`` see only their world and the shared bodies.
 
 Run it: ``python -m tests.fuzz --seed 3 --calls 200 --verbose`` (one seed in this process, each
 call printed) or ``python -m tests.fuzz --seeds 0:100 --calls 1000 --json out.json`` (each seed in
@@ -54,7 +66,9 @@ seed reproduces it (the world's behaviour is deterministic on the CPU).
 ``wake_on_bad_points`` (a refused apply_impulses wakes the bodies first), ``nan_after_step`` (a
 step leaves a NaN velocity), ``type_error`` (a refused ray_test raises TypeError), ``hang`` (a
 variable step of 1e-7 s sleeps), ``segfault`` (a render kills the process), ``slot_leak`` (freed
-slots are never reused), ``spin_gain`` (a step adds 1 % to every angular velocity).
+slots are never reused), ``spin_gain`` (a step adds 1 % to every angular velocity); for the worlds
+profile ``reset_touches_others`` (reset_worlds also stops the other worlds' bodies) and
+``cross_talk`` (a step pushes world 0's first body by world 1's speeds).
 """
 
 from __future__ import annotations
@@ -88,7 +102,7 @@ MAX_DEAD = 64  # destroyed handles kept for stale-handle calls
 PROBE_REGION = 3.0e5  # [m] spin probes live around (3e5, 3e5, 3e5): no other body is placed there
 ENERGY_TOL = 1e-3  # relative gain of a probe's rotational energy or |L| in one step call
 QUAT_TOL = 1e-3
-PROFILES = ("default", "extreme")
+PROFILES = ("default", "extreme", "worlds")
 DYNAMIC_SIZE = 1.0e3  # [m] default profile: larger shapes are made static
 DYNAMIC_ASPECT = 1.0e6  # default profile: shapes whose sizes lie further apart are made static
 DYNAMIC_MIN_SIZE = 1.0e-4  # [m] default profile: thinner shapes are made static
@@ -254,7 +268,7 @@ def fingerprint(world):
               drawer=id(world.get_debug_drawer()),
               excluded=_digest(world.ray_caster.excluded.numpy()) if world.ray_caster.capacity else None,
               forces_applied=world.pipeline.forces_applied, has_restitution=world.pipeline.has_restitution,
-              pose_version=st.pose_version, topology_version=st.topology_version)
+              pose_version=st.pose_version, topology_version=st.topology_version, default_world=world.default_world)
     for k, c in enumerate(world.constraints):
         fp[f"constraint{k}"] = _digest((c.lower_limits.tolist(), c.upper_limits.tolist(), c.stop_cfm.tolist(),
                                         c.stop_erp.tolist(), c.max_force, c.frame_a.origin.tolist(),
@@ -330,6 +344,32 @@ def plant(name):
             return n
 
         wb.World.step = step
+    elif name == "reset_touches_others":
+        orig = wb.World.reset_worlds
+
+        def reset_worlds(self, worlds, state):
+            orig(self, worlds, state)
+            chosen = np.zeros(self.num_worlds, bool)
+            chosen[np.asarray(worlds)] = True  # (indices or a mask)
+            for k in np.flatnonzero(~chosen):  # the bug: the other worlds' bodies stop as well
+                others = self.bodies_in_world(int(k), dynamic_only=True)
+                if len(others):
+                    self.set_linear_velocities(others, np.zeros((len(others), 3)))
+
+        wb.World.reset_worlds = reset_worlds
+    elif name == "cross_talk":
+        orig = wb.World.step
+
+        def step(self, *a, **k):
+            n = orig(self, *a, **k)
+            if n and self.num_worlds > 1:  # the bug: world 0's first body feels world 1's speeds
+                w0, w1 = self.bodies_in_world(0, dynamic_only=True), self.bodies_in_world(1, dynamic_only=True)
+                if len(w0) and len(w1):
+                    push = 1e-3 * float(np.abs(self.get_linear_velocities(w1)).sum())
+                    self.set_linear_velocities(w0[0], [np.asarray(w0[0].linear_velocity) + (push, 0.0, 0.0)])
+            return n
+
+        wb.World.step = step
     elif name:
         raise SystemExit(f"unknown WARPBODY_FUZZ_PLANT {name!r}")
 
@@ -343,12 +383,15 @@ class Fuzzer:
         if profile not in PROFILES:
             raise ValueError(f"profile must be one of {PROFILES}, got {profile!r}")
         self.wb, self.profile = wb, profile
-        table = dict(OPS)
+        self.extreme = profile == "extreme"  # every range's ends at once
+        self.tame = not self.extreme  # the default and worlds profiles: the tamed ranges
+        table = dict(OPS + WORLD_OPS)
         if ops:
             unknown = sorted(set(ops) - set(table))
             if unknown:
                 raise ValueError(f"unknown ops {unknown}; the table: {sorted(table)}")
-        self.ops = [(k, v) for k, v in OPS if not ops or k in ops]
+        drawn = OPS + WORLD_OPS if ops else OPS + (WORLD_OPS if profile == "worlds" else [])
+        self.ops = [(k, v) for k, v in drawn if not ops or k in ops]
         self.seed, self.calls, self.verbose = seed, calls, verbose
         self.call_timeout, self.progress, self.out = call_timeout, progress, out
         self.rng = random.Random(seed)
@@ -374,7 +417,6 @@ class Fuzzer:
     def adopt(self, world):
         """Fuzz ``world`` from now on: its bodies are the live set; the old world's handles and
         snapshots become foreign."""
-        wb = self.wb
         if self.world is not None:
             self.foreign = (list(self.live.values())[:8] + self.foreign)[:16]
             self.foreign_snapshot = self.snapshots[-1][0] if self.snapshots else self.foreign_snapshot
@@ -389,15 +431,19 @@ class Fuzzer:
         self.garbage_flipped, self.garbage_source = False, None
         self.pending = []  # constraints made but not added
         self.camera = self.random_camera()
-        self.picker = wb.Picker(world, self.camera)
+        self.owner = None  # key -> world index (SHARED_WORLD: a shared static body); None: read it next
+        self.picker = self.new_picker(self.camera)
         self.peak_demand = max(world.body_count, 1)
         self.destroyed_since_step = 0
         self.cap_floor = world.capacity
 
-    def track_new(self, bodies, static):
-        for b, s in zip(bodies, static):
+    def track_new(self, bodies, static, worlds=None):
+        """``worlds``: where the call put them (one index or one per body), checked by check_world."""
+        for i, (b, s) in enumerate(zip(bodies, static)):
             self.live[(b.index, b.generation)] = b
             self.static[(b.index, b.generation)] = bool(s)
+            if worlds is not None and self.owner is not None:
+                self.owner[(b.index, b.generation)] = int(worlds if np.ndim(worlds) == 0 else worlds[i])
         self.note_demand()
 
     def track_dead(self, bodies):
@@ -416,6 +462,7 @@ class Fuzzer:
 
     def sync_from_world(self, live_keys):
         """After a restore: the live set is the snapshot's; handles made since are dead."""
+        self.owner = None  # the snapshot's worlds: read from the world at the next check
         for k in list(self.live):
             if k not in live_keys:
                 self.dead.append(self.live.pop(k))
@@ -506,7 +553,7 @@ class Fuzzer:
             return 0.0
         if u < 0.9:
             return self.r(0.1, 10.0)
-        if self.profile == "default":  # the range's ends in contact overflow float32 rows (--profile extreme)
+        if self.tame:  # the range's ends in contact overflow float32 rows (--profile extreme)
             return self.pick([1e-3, 1e-2, 1e2, 1e3])
         return self.pick([1e-30, 1e-10, 1e10, 1e30])
 
@@ -524,7 +571,7 @@ class Fuzzer:
             return (0.0, 0.0, 0.0)
         if u < 0.97:
             return self.vec(-5, 5)
-        if self.profile == "default":  # 1e18 m/s bodies hitting jointed ones overflow the joint rows
+        if self.tame:  # 1e18 m/s bodies hitting jointed ones overflow the joint rows
             return tuple(self.pick([1e6, -1e6, 1e3, 0.0]) for _ in range(3))
         return tuple(self.pick([1e18, -1e18, 1e9, 0.0]) for _ in range(3))
 
@@ -575,6 +622,140 @@ class Fuzzer:
 
     def stale(self):
         return self.pick(self.dead) if self.dead else None
+
+    # -- many worlds (a World(worlds=n); the worlds profile builds one) ------------------------------
+    @property
+    def multi(self):
+        return self.world.num_worlds > 1
+
+    def owners_from_world(self):
+        """{key: world index} of every live body as bodies_in_world gives them (SHARED_WORLD: in none)."""
+        w = self.world
+        own = {(b.index, b.generation): self.wb.SHARED_WORLD for b in w.bodies}
+        for k in range(w.num_worlds):
+            arr = w.bodies_in_world(k)
+            for key in zip(arr.indices.tolist(), arr.generations.tolist()):
+                own[key] = k
+        return own
+
+    def owners(self):
+        """The live bodies' worlds as of the last check (read now after a restore or a new world)."""
+        if self.owner is None:
+            self.owner = self.owners_from_world()
+        return self.owner
+
+    def slot_worlds(self):
+        """(capacity,) each live slot's world, SHARED_WORLD for a shared static body, -2 for a free slot."""
+        sw = np.full(self.world.capacity, -2, np.int64)
+        for (i, _), o in self.owners_from_world().items():
+            sw[i] = o
+        return sw
+
+    def world_kw(self, static, name="world"):
+        """A create call's world argument in a World of several, and the world the body must land in:
+        a world index; for a static body now and then SHARED_WORLD or none (shared too); none where
+        ``default_world`` is set, now and then (it lands there). ({}, 0) in a plain World."""
+        w = self.world
+        if w.num_worlds == 1:
+            return {}, 0
+        if w.default_world is not None and self.chance(0.3):
+            return {}, w.default_world
+        if static and self.chance(0.3):  # (made without one, a static body is shared unless default_world is set)
+            none = self.chance(0.5) and w.default_world is None
+            return ({}, self.wb.SHARED_WORLD) if none else ({name: self.wb.SHARED_WORLD}, self.wb.SHARED_WORLD)
+        k = self.rng.randrange(w.num_worlds)
+        return {name: k}, k
+
+    def ray_world_kw(self, n=None):
+        """(args, kinds) of a ray query's world in a World of several: ``world=k`` for one ray,
+        ``worlds=`` one index or one per ray for n rays; nothing in a plain World."""
+        nw = self.world.num_worlds
+        if nw == 1:
+            return {}, {}
+        if n is None:
+            return {"world": self.rng.randrange(nw)}, {"world": "ray_world"}
+        if n == 0 or self.chance(0.5):
+            return {"worlds": self.rng.randrange(nw)}, {"worlds": "ray_world"}
+        return {"worlds": self.np.integers(0, nw, n)}, {"worlds": f"ray_worlds:{n}"}
+
+    def new_picker(self, camera, **kw):
+        """A Picker of the fuzzed world; in a World of several, in a random one of them."""
+        if self.multi:
+            kw["world_index"] = self.rng.randrange(self.world.num_worlds)
+        return self.wb.Picker(self.world, camera, **kw)
+
+    def check_hit_worlds(self, slots, worlds, name):
+        """Every hit (a body slot; -1: none) is of its ray's world or a shared static body."""
+        if not self.multi:
+            return
+        sw = self.slot_worlds()
+        s_ = np.asarray(slots, dtype=np.int64)
+        wr = np.asarray(worlds)
+        if wr.ndim:
+            wr = wr.reshape((-1,) + (1,) * (s_.ndim - 1))
+        wr = np.broadcast_to(wr, s_.shape)
+        hit = s_ >= 0
+        got = sw[s_[hit]]
+        ok = (got == wr[hit]) | (got == self.wb.SHARED_WORLD)
+        if not np.all(ok):
+            j = int(np.argmax(~ok))
+            raise FuzzFailure("worlds", f"{name}: a ray of world {int(wr[hit][j])} hit slot {int(s_[hit][j])} of world "
+                                        f"{int(got[j])}")
+
+    def check_contact_worlds(self, c, name="contacts"):
+        """No contact joins bodies of two worlds (a shared static body meets every world)."""
+        if not self.multi or not len(c):
+            return
+        sw = self.slot_worlds()
+        a, b = sw[np.asarray(c.body_a)], sw[np.asarray(c.body_b)]
+        shared = self.wb.SHARED_WORLD
+        bad = (a != b) & (a != shared) & (b != shared)
+        if np.any(bad):
+            j = int(np.argmax(bad))
+            raise FuzzFailure("worlds", f"{name}: a contact between slot {int(c.body_a[j])} of world {int(a[j])} and "
+                                        f"slot {int(c.body_b[j])} of world {int(b[j])}")
+
+    def check_worlds(self):
+        """Each body is where the call that made it put it and stays there; no dynamic body is shared;
+        every constraint keeps to one world (or holds a body to a shared static one)."""
+        w, shared = self.world, self.wb.SHARED_WORLD
+        now = self.owners_from_world()
+        if self.owner is not None:
+            for key, o in self.owner.items():
+                if key in now and now[key] != o:
+                    raise FuzzFailure("worlds", f"{self.live.get(key)!r} is in world {now[key]}, it was put in {o}")
+        for key, o in now.items():
+            if o == shared and not self.static.get(key, True):
+                raise FuzzFailure("worlds", f"dynamic {self.live.get(key)!r} belongs to no world")
+        for c in w.constraints:
+            if c.body_b is not None:
+                oa = now.get((c.body_a.index, c.body_a.generation))
+                ob = now.get((c.body_b.index, c.body_b.generation))
+                if oa != ob and shared not in (oa, ob):
+                    raise FuzzFailure("worlds", f"{c!r} joins worlds {oa} and {ob}")
+        self.owner = now
+
+    def world_record(self):
+        """What a snapshot of a World of several saw: each body's world, pose and velocities (for
+        reset_worlds); None in a plain World."""
+        w = self.world
+        if not self.multi:
+            return None
+        bodies = list(self.live.values())
+        keys = list(self.live)
+        if not bodies:
+            return dict(owner=dict(self.owners()), state={})
+        st = [w.get_positions(bodies), w.get_rotations(bodies), w.get_linear_velocities(bodies),
+              w.get_angular_velocities(bodies)]
+        return dict(owner=dict(self.owners()), state={k: tuple(a[i].copy() for a in st) for i, k in enumerate(keys)})
+
+    def body_states(self, bodies):
+        """(n, 13) float32 pose and velocities of ``bodies``: the bits a trajectory is compared by."""
+        w = self.world
+        if not bodies:
+            return np.zeros((0, 13), np.float32)
+        return np.concatenate([w.get_positions(bodies), w.get_rotations(bodies), w.get_linear_velocities(bodies),
+                               w.get_angular_velocities(bodies)], axis=1)
 
     # -- invalid values --------------------------------------------------------------------------------
     def bad_value(self, kind, value):
@@ -721,6 +902,16 @@ class Fuzzer:
             return self.pick([self.foreign_snapshot, "snapshot", 5, None, self.garbage_file(".npz")])
         if kind == "world_file":
             return self.garbage_file(".npz")
+        nw = self.world.num_worlds
+        if kind == "world":  # a create call's (SHARED_WORLD, -1, is valid for a static body)
+            return self.pick([nw, nw + 7, -2, 1.5, "0", True, 2 ** 40, math.nan])
+        if kind in ("ray_world", "world_index"):  # (None: a ray needs its world in a World of several)
+            return self.pick([nw, -1, 1.5, "0", True, math.nan] + ([None] if kind == "ray_world" else []))
+        if kind.startswith("ray_worlds"):
+            n = int(kind.split(":")[1])
+            return self.pick([np.full(n, nw), np.zeros(n + 1, int), np.zeros(n), np.full(n, -1), "0", None])
+        if kind == "world_set":  # reset_worlds' worlds: indices or a mask
+            return self.pick([np.zeros(nw + 1, bool), [nw], [-1], "all", 1.5, [[0]], np.zeros(nw)])
         return None
 
     def garbage_expect(self):
@@ -738,7 +929,7 @@ class Fuzzer:
             self.static = dict(src[2])
             if self.world.state_hash() != src[3]:
                 raise FuzzFailure("restore", "a file with a flipped byte loaded a different state")
-            self.picker = self.wb.Picker(self.world, self.camera)
+            self.picker = self.new_picker(self.camera)
             self.probes = {k: None for k in self.probes if k in self.live}
         return after
 
@@ -775,8 +966,53 @@ class Fuzzer:
         return True
 
     # -- the world ----------------------------------------------------------------------------------
+    def add_some_joints(self):
+        """1-6 of the constraints op_add_constraint makes, at build time (a refused one is skipped)."""
+        for _ in range(self.rng.randint(1, 6)):
+            op = self.op_add_constraint(False)
+            try:
+                res = op.run()
+            except self.wb.WarpbodyError:
+                continue
+            if op.after:
+                op.after(res)
+
+    def build_worlds(self):
+        """The worlds profile's World(worlds=2..8): every world a tower, a small pile or a few boxes
+        (worlds alike or not), one ground shared by all or one per world, joints now and then."""
+        wb = self.wb
+        n = self.pick([2, 3, 4, 8])
+        kind = self.pick(["towers", "piles", "few", "few", "joints"])
+        w = wb.World(worlds=n, gravity=self.pick([(0.0, -9.81, 0.0)] * 4 + [(0.0, 0.0, 0.0)]),
+                     sleeping=self.chance(0.6), initial_capacity=self.pick([1, 8, 64, 200]),
+                     solver_substeps=self.pick([8, 8, 4, 2]))
+        w.deactivation_time = self.pick([2.0, 2.0, 0.5, 0.0])
+        self.world_kind = f"{n} worlds of {kind}"
+        shared_ground = kind != "piles" and self.chance(0.7)
+        if shared_ground:
+            wb.scenes.ground(w)  # static and made without world=: shared by every world
+        if kind == "towers":  # alike: bodies_by_world reads them as (worlds, m, ...)
+            wb.scenes.replicate(w, wb.scenes.tower, self.rng.randint(2, 8), with_ground=not shared_ground)
+        elif kind == "piles":
+            wb.scenes.replicate(w, wb.scenes.pile, self.rng.randint(10, 40), inner_half=2.0,
+                                seed=self.rng.randrange(1000))
+        else:
+            for k in range(n):
+                with w.in_world(k):
+                    if not shared_ground and self.chance(0.8):
+                        w.create_body(wb.Plane(), mass=0.0)
+                    for _ in range(self.rng.randint(0, 6)):
+                        w.create_body(wb.Box((self.r(0.2, 1), self.r(0.2, 1), self.r(0.2, 1))), mass=self.r(0.5, 5),
+                                      position=(self.r(-5, 5), self.r(0.5, 8), self.r(-5, 5)), rotation=self.quat())
+        self.adopt(w)
+        if kind == "joints":
+            self.add_some_joints()
+        self.baseline_probes()
+
     def build_world(self):
         wb = self.wb
+        if self.profile == "worlds":
+            return self.build_worlds()
         kind = self.pick(["empty", "few", "few", "pile", "joints", "far"])
         g = self.pick([(0.0, -9.81, 0.0)] * 4 + [(0.0, 0.0, 0.0), self.vec(-20, 20)])
         w = wb.World(gravity=g, sleeping=self.chance(0.6), initial_capacity=self.pick([1, 8, 64, 64, 200]),
@@ -806,14 +1042,7 @@ class Fuzzer:
                            seed=self.rng.randrange(1000))
         self.adopt(w)
         if kind == "joints":
-            for _ in range(self.rng.randint(1, 6)):
-                op = self.op_add_constraint(False)
-                try:
-                    res = op.run()
-                except wb.WarpbodyError:
-                    continue
-                if op.after:
-                    op.after(res)
+            self.add_some_joints()
         for _ in range(self.rng.randint(0, 3) if kind != "empty" else 0):
             op = self.op_spin_probe(False)
             op.after(op.run())
@@ -842,12 +1071,21 @@ class Fuzzer:
         kinds = dict(shape="shape", mass="mass", color="color", position="pos", rotation="quat",
                      friction="friction", restitution="restitution", linear_velocity="vel",
                      angular_velocity="vel", collision_group="filter", collision_mask="filter")
+        wkw, where = self.world_kw(static)
+        args.update(wkw)
+        kinds.update({k: "world" for k in wkw})
         fixed_axes = spec.kind == "Compound" and spec.params[2] is not None
         if not static and (fixed_axes or self.chance(0.1)):  # the body's own moments, about the solid's size
             args["inertia"] = tuple(m * spec.bound() ** 2 * self.r(0.05, 0.4) for _ in range(3))
             if self.extra_rng.random() < 0.2:  # a locked axis (Bullet's zero localInertia), now and then all three
                 k = self.extra_rng.randrange(4)
                 args["inertia"] = tuple(0.0 if k in (j, 3) else x for j, x in enumerate(args["inertia"]))
+        if bad and self.multi and not static and self.chance(0.2):  # a dynamic body in no world
+            if w.default_world is None and self.chance(0.5):
+                args.pop("world", None)
+            else:
+                args["world"] = wb.SHARED_WORLD
+            return Op("create_body", w.create_body, args, expect=REJECT)
         if bad and self.chance(0.15) and not static:  # a documented refusal the generic table cannot make
             args["shape"] = ShapeSpec("Plane")  # a dynamic plane
             return Op("create_body", w.create_body, args, expect=REJECT)
@@ -858,7 +1096,7 @@ class Fuzzer:
             if body.is_static != static:
                 raise FuzzFailure("bad result", f"is_static {body.is_static}, mass {m}")
             self.expect_close(body.position, args["position"], "position")
-            self.track_new([body], [static])
+            self.track_new([body], [static], where)
 
         return Op("create_body", w.create_body, args, kinds, expect, after)
 
@@ -866,7 +1104,7 @@ class Fuzzer:
         """Default profile: a mass at an end of the range (1e-30, 1e30 kg) gets a shape of ordinary
         size. Extreme masses in extreme sizes give inverse inertias times lever arms near float32's
         end (1e-30 kg in a 1 mm thick rod: 1e38 in a contact row), which the solver cannot keep finite."""
-        if self.profile == "extreme" or m == 0.0 or 1e-20 <= m <= 1e20:
+        if self.extreme or m == 0.0 or 1e-20 <= m <= 1e20:
             return spec
         return ShapeSpec("Box", (self.r(0.1, 1), self.r(0.1, 1), self.r(0.1, 1)))
 
@@ -876,7 +1114,7 @@ class Fuzzer:
         and needs speeds past MAX_SPEED; a 1e-18 m body has an inverse inertia of 1e36, a 1e-18 m
         thick rod of 1 m moments 1e36 apart, beyond what the float32 contact rows hold (--profile
         extreme makes all of them)."""
-        if self.profile == "extreme" or spec.kind in ("Plane", "TriangleMesh"):  # (static: mass() gives 0)
+        if self.extreme or spec.kind in ("Plane", "TriangleMesh"):  # (static: mass() gives 0)
             return True
         sizes = spec.sizes()
         return spec.bound() <= DYNAMIC_SIZE and sizes.min() >= DYNAMIC_MIN_SIZE and \
@@ -956,6 +1194,18 @@ class Fuzzer:
         if "positions" in kinds and not any(isinstance(v, (list, np.ndarray)) for k, v in args.items()
                                             if k != "positions"):
             kinds["positions"] = f"batchposfree:{n}"  # nothing else is per body: the rows are the count
+        where = 0
+        if self.multi:
+            w, u = self.world, self.rng.random()
+            if u < 0.3 and (w.default_world is not None or np.all(static)):  # the default world, or shared
+                where = w.default_world if w.default_world is not None else wb.SHARED_WORLD
+            elif u < 0.65:
+                where = wb.SHARED_WORLD if np.all(static) and self.chance(0.2) else self.rng.randrange(w.num_worlds)
+                args["worlds"], kinds["worlds"] = where, "world"
+            else:
+                where = self.np.integers(0, w.num_worlds, n)
+                where[static & (self.np.random(n) < 0.3)] = wb.SHARED_WORLD
+                args["worlds"] = where
         fits = all(self.inertia_fits(s, m) for s, m in zip(specs, masses_list))
         if "shapes" in kinds or True:
             kinds["shapes"] = "shape"
@@ -966,7 +1216,7 @@ class Fuzzer:
         def after(arr):
             if not isinstance(arr, wb.BodyArray) or len(arr) != n:
                 raise FuzzFailure("bad result", f"create_bodies returned {arr!r}, expected {n}")
-            self.track_new(list(arr), static)
+            self.track_new(list(arr), static, where)
 
         return Op("create_bodies", self._create_bodies, args, kinds, ACCEPT if fits else EITHER, after)
 
@@ -1014,7 +1264,8 @@ class Fuzzer:
 
         def churn(k, steps_each):
             for _ in range(k):
-                b = w.create_body(wb.Sphere(0.2), mass=1.0, position=(self.r(-3, 3), self.r(1, 4), self.r(-3, 3)))
+                b = w.create_body(wb.Sphere(0.2), mass=1.0, position=(self.r(-3, 3), self.r(1, 4), self.r(-3, 3)),
+                                  **self.world_kw(False)[0])
                 w.destroy_body(b)
                 self.dead.append(b)
                 self.destroyed_since_step += 1
@@ -1046,7 +1297,7 @@ class Fuzzer:
     def jointed(self):
         """Keys of the bodies in a constraint, which the default profile moves only moderately: a
         joint stretched to 1e18 m, or spun at 1e15 rad/s, needs speeds past MAX_SPEED."""
-        if self.profile == "extreme":
+        if self.extreme:
             return set()
         return {(b.index, b.generation) for c in self.world.constraints for b in (c.body_a, c.body_b)
                 if b is not None}
@@ -1062,7 +1313,7 @@ class Fuzzer:
 
     def sane(self, b):
         """A body a default-profile joint may take: near, slow, modest."""
-        if self.profile == "extreme":
+        if self.extreme:
             return True
         return (np.max(np.abs(b.position)) < 1e6 and np.max(np.abs(b.linear_velocity)) < 1e3
                 and np.max(np.abs(b.angular_velocity)) < 1e3 and b.mass < 1e6 and shape_bound(b.shape) <= DYNAMIC_SIZE)
@@ -1168,13 +1419,13 @@ class Fuzzer:
             # a force at a far point is a torque of 1e18 m × the force, kept up for the whole step
             # (an impulse's is checked and refused past MAX_SPEED): a spin far past the default
             # profile's speeds, as the extreme profile has them
-            far = self.chance(0.1) and (what == "apply_impulses" or self.profile == "extreme")
+            far = self.chance(0.1) and (what == "apply_impulses" or self.extreme)
             args["points"] = np.clip(pos + (self.np.uniform(-1e18, 1e18, (n, 3)) if far else
                                             self.np.uniform(-1, 1, (n, 3))), -1e18, 1e18)
             kinds["points"] = f"batchpos:{n}"
         vals = self.tame_push(handles, vals, args.get("points"), what)
         dyn = [k for k, b in enumerate(handles) if not b.is_static]
-        if what == "apply_impulses" and "points" in args and dyn and self.profile == "default" and self.chance(0.25):
+        if what == "apply_impulses" and "points" in args and dyn and self.tame and self.chance(0.25):
             # one impulse that would spin its body far past MAX_SPEED: the whole call is refused
             k = self.pick(dyn)
             args["points"][k] = np.clip(np.asarray(handles[k].position) + (1e18, 0.0, 0.0), -1e18, 1e18)
@@ -1199,7 +1450,7 @@ class Fuzzer:
         scaled down so that over the longest step the fuzz asks for (0.3 s) it changes no speed by
         more than 1e6 (a 1e6 N m torque on a 1 mm box of 10 g spins it at 1e14 rad/s, past what the
         profile promises: the extreme profile keeps them)."""
-        if self.profile == "extreme" or not len(handles):
+        if self.extreme or not len(handles):
             return vals
         vals = np.array(vals, dtype=np.float64, copy=True)
         pos = self.world.get_positions(handles)
@@ -1413,6 +1664,9 @@ class Fuzzer:
         a, z = self.ray_points()
         args, kinds = dict(ray_from=a, ray_to=z), dict(ray_from="ray_pt", ray_to="ray_pt")
         self.ray_filters(args, kinds)
+        wargs, wkinds = self.ray_world_kw()
+        args.update(wargs)
+        kinds.update(wkinds)
         if bad and self.chance(0.15):
             args["ray_to"] = args["ray_from"]  # a zero-length single ray is refused
             return Op("ray_test", w.ray_test, args, expect=REJECT)
@@ -1438,6 +1692,8 @@ class Fuzzer:
                     raise FuzzFailure("bad result", f"ray_test_all not sorted: {fr}")
             else:
                 self.check_hit(res, "ray_test")
+            hits = [h for h in (res if every else [res]) if h.has_hit]
+            self.check_hit_worlds([h.body.index for h in hits], args.get("world", -1), "ray_test")
 
         return Op("ray_test_all" if every else "ray_test", w.ray_test_all if every else w.ray_test, args, kinds,
                   after=after, expect=EITHER if degenerate else ACCEPT)
@@ -1456,6 +1712,9 @@ class Fuzzer:
             args["max_hits"] = self.pick([1, 2, 4, 16])
             kinds["max_hits"] = "max_hits"
         self.ray_filters(args, kinds)
+        wargs, wkinds = self.ray_world_kw(n)
+        args.update(wargs)
+        kinds.update(wkinds)
         if bad and n and self.chance(0.3):  # one segment too long (item 2: > 1e18 m)
             o, e = o.copy(), e.copy()
             o[-1], e[-1] = (-7e17, 0.0, 0.0), (7e17, 0.0, 1.0)
@@ -1481,6 +1740,7 @@ class Fuzzer:
             alive = w.bodies_storage.alive
             if hit_slots.size and not np.all(alive[hit_slots]):
                 raise FuzzFailure("bad result", f"rays hit dead slots {hit_slots[~alive[hit_slots]][:4]}")
+            self.check_hit_worlds(body, args.get("worlds", -1), "ray_cast_batch")
             f = frac[body >= 0]
             if f.size and not (np.all(f >= 0) and np.all(f <= 1)):
                 raise FuzzFailure("bad result", f"fractions outside [0, 1]: {f[(f < 0) | (f > 1)][:4]}")
@@ -1547,14 +1807,24 @@ class Fuzzer:
         a = dyn[0]
         u = self.rng.random()
         b = dyn[1] if len(dyn) > 1 and u < 0.6 else (self.one_live() if u < 0.7 else None)
-        if b is not None and self.profile == "default" and (
+        if b is not None and self.tame and (
                 np.linalg.norm(np.asarray(a.position) - np.asarray(b.position)) > JOINT_SPAN):
             b = None  # a joint of 1e16 m turning at 1e13 rad/s needs speeds past MAX_SPEED (--profile extreme)
         if b is not None and (b == a or not self.sane(b)):
             b = None
+        if b is not None and self.multi and self.owners().get((b.index, b.generation)) not in (
+                self.owners().get((a.index, a.generation)), wb.SHARED_WORLD):
+            b = None  # (a joint keeps to one world: the "cross" variant below)
         disable = self.chance(0.5)
         if bad:
-            variant = self.pick(["stale", "foreign", "same", "twice", "not", "destroyed"])
+            variant = self.pick(["stale", "foreign", "same", "twice", "not", "destroyed"] + ["cross"] * 2 * self.multi)
+            if variant == "cross":  # a body of another world
+                own = self.owners()
+                other = [x for x in self.some_live(20, dynamic_only=True)
+                         if own.get((x.index, x.generation)) != own.get((a.index, a.generation))]
+                if other:
+                    return Op("add_constraint", lambda body_a, body_b: w.add_constraint(self.make_constraint(body_a, body_b)),
+                              dict(body_a=a, body_b=other[0]), expect=REJECT)
             if variant == "stale" and self.stale() is not None:
                 return Op("add_constraint", lambda body_a, body_b: w.add_constraint(self.make_constraint(body_a, body_b)),
                           dict(body_a=a, body_b=self.stale()), expect=REJECT)
@@ -1704,6 +1974,7 @@ class Fuzzer:
                 if body is not None:
                     if not pk.is_holding or pk.body != body or not body.is_valid:
                         raise FuzzFailure("bad result", f"picked {body!r} but holding={pk.is_holding}")
+                    self.check_hit_worlds([body.index], -1 if pk.world_index is None else pk.world_index, "picker.pick")
                     if body.activation_state != wb.DISABLE_DEACTIVATION:
                         raise FuzzFailure("bad result", f"held body is {body.activation_state}")
 
@@ -1729,7 +2000,7 @@ class Fuzzer:
         def new(lock_angular, max_force):
             self.picker.release()
             self.camera = self.random_camera()
-            self.picker = wb.Picker(w, self.camera, lock_angular=lock_angular, max_force=max_force)
+            self.picker = self.new_picker(self.camera, lock_angular=lock_angular, max_force=max_force)
 
         if bad:
             return Op("wb.Picker", lambda camera: wb.Picker(w, camera), dict(camera=self.bad_value("camera", None)),
@@ -1743,16 +2014,20 @@ class Fuzzer:
             args = dict(camera=cam, x=x, y=y, speed=self.pick([40.0, 0.0, 5.0, 1e3]),
                         half_extents=self.pick([(0.5, 0.5, 0.5), (0.1, 0.2, 0.3)]), mass=self.pick([1.0, 0.1, 50.0]),
                         color=self.color())
+            wargs, wkinds = self.ray_world_kw()  # (the box's world: None takes default_world, as create_body)
+            args.update(wargs)
+            wkinds = {k: "world" for k in wkinds}
 
             def after(body):
                 if not isinstance(body, wb.Body) or not body.is_valid:
                     raise FuzzFailure("bad result", f"shoot_box returned {body!r}")
-                self.track_new([body], [False])
+                self.track_new([body], [False], args.get("world", 0))
 
             return Op("shoot_box", w.shoot_box, args,
                       dict(camera="camera", x="pixel", y="pixel", speed="threshold", half_extents="pos",
-                           mass="positive", color="color"), after=after)
+                           mass="positive", color="color", **wkinds), after=after)
         before = {k: b for k, b in self.live.items()}
+        wargs, wkinds = self.ray_world_kw()
 
         def after(gone):
             if gone not in (True, False):
@@ -1761,10 +2036,14 @@ class Fuzzer:
             lost = [b for k, b in before.items() if k not in now]
             if len(lost) != int(gone) or any(self.static.get((b.index, b.generation)) for b in lost):
                 raise FuzzFailure("bad result", f"destroy_at returned {gone}, destroyed {lost}")
+            for b in lost if self.multi else ():
+                if self.owners().get((b.index, b.generation)) != wargs["world"]:
+                    raise FuzzFailure("worlds", f"destroy_at(world={wargs['world']}) destroyed {b!r} of world "
+                                                f"{self.owners().get((b.index, b.generation))}")
             self.track_dead(lost)
 
-        return Op("destroy_at", w.destroy_at, dict(camera=cam, x=x, y=y), dict(camera="camera", x="pixel", y="pixel"),
-                  after=after, expect=self.ray_expect(cam, x, y))
+        return Op("destroy_at", w.destroy_at, dict(camera=cam, x=x, y=y, **wargs),
+                  dict(camera="camera", x="pixel", y="pixel", **wkinds), after=after, expect=self.ray_expect(cam, x, y))
 
     def ray_expect(self, cam, x, y):
         """A far camera's picking ray may be one point in float32 (a single ray test refuses it)."""
@@ -1787,6 +2066,8 @@ class Fuzzer:
         if self.chance(0.2):
             args["light_direction"] = self.vec()
             kinds["light_direction"] = "nonzero_vec"
+        if self.multi and self.chance(0.6):  # one world and the shared bodies (else every world)
+            args["world_index"], kinds["world_index"] = self.rng.randrange(w.num_worlds), "world_index"
 
         def after(res):
             img = res[0] if args["return_ids"] else res
@@ -1799,6 +2080,8 @@ class Fuzzer:
                 drawn = ids[ids >= 0]
                 if drawn.size and not np.all(w.bodies_storage.alive[drawn]):
                     raise FuzzFailure("bad result", "render drew a dead slot")
+                if "world_index" in args:
+                    self.check_hit_worlds(np.unique(drawn), args["world_index"], "render(world_index=)")
 
         return Op("render", lambda **a: wb.render(**a), args, kinds, after=after)
 
@@ -1837,8 +2120,10 @@ class Fuzzer:
             if not (np.all(np.isfinite(s)) and np.all(np.isfinite(e))):
                 raise FuzzFailure("non-finite", "debug_lines")
 
-        return Op("debug_lines", w.debug_lines, dict(flags=flags if self.chance(0.8) else None),
-                  dict(flags="debug_mode"), after=after)
+        args, kinds = dict(flags=flags if self.chance(0.8) else None), dict(flags="debug_mode")
+        if self.multi and self.chance(0.5):
+            args["world_index"], kinds["world_index"] = self.rng.randrange(w.num_worlds), "world_index"
+        return Op("debug_lines", w.debug_lines, args, kinds, after=after)
 
     def op_contacts(self, bad):
         w = self.world
@@ -1851,6 +2136,7 @@ class Fuzzer:
                 for name in ("position", "normal", "separation", "normal_impulse"):
                     if not np.all(np.isfinite(getattr(c, name))):
                         raise FuzzFailure("non-finite", f"contacts().{name}")
+                self.check_contact_worlds(c)
 
         return Op("contacts", w.contacts, after=after)
 
@@ -1883,13 +2169,13 @@ class Fuzzer:
         return Op("world.handle", w.handle, dict(slot=slot), expect=ACCEPT if alive else REJECT, after=after)
 
     def op_snapshot(self, bad):
-        wb, w = self.wb, self.world
+        w = self.world
         which = self.pick(["save_state", "save_state", "restore_state", "restore_state", "save", "restore_file",
                            "load_world"])
         if which == "save_state" and not bad:
             def after(s):
                 self.snapshots = (self.snapshots + [(s, dict(self.live), dict(self.static), w.state_hash(),
-                                                     w.body_count, copy.copy(self.picker))])[-4:]
+                                                     w.body_count, copy.copy(self.picker), self.world_record())])[-4:]
                 if s.body_count != w.body_count:
                     raise FuzzFailure("bad result", f"snapshot body_count {s.body_count} != {w.body_count}")
             return Op("save_state", w.save_state, after=after)
@@ -1902,7 +2188,7 @@ class Fuzzer:
                                              w.body_count)])[-3:]
             return Op("world.save", w.save, dict(path=path), after=after)
         if which == "restore_state" and self.snapshots and not bad:
-            snap, live, static, h, count, picker = self.pick(self.snapshots)
+            snap, live, static, h, count, picker, _ = self.pick(self.snapshots)
 
             def after(_):
                 self.sync_from_world(live)
@@ -1912,6 +2198,7 @@ class Fuzzer:
                 self.picker = copy.copy(picker)  # the README: copy a Picker along with the snapshot
                 self.camera = self.picker.camera
                 self.probes = {k: None for k in self.probes if k in self.live}
+                self.forces_pending = True  # the snapshot's pending forces and torques act in the next step
             return Op("restore_state", w.restore_state, dict(snapshot=snap), after=after)
         if which == "restore_file" and self.files and not bad:
             path, live, static, h, count = self.pick(self.files)
@@ -1921,8 +2208,9 @@ class Fuzzer:
                 self.static = dict(static)
                 if w.state_hash() != h or w.body_count != count:
                     raise FuzzFailure("restore", f"file: hash {w.state_hash()} != {h} or count {w.body_count}")
-                self.picker = wb.Picker(w, self.camera)  # a file makes new constraints: the old picker's is gone
+                self.picker = self.new_picker(self.camera)  # a file makes new constraints: the old picker's is gone
                 self.probes = {k: None for k in self.probes if k in self.live}
+                self.forces_pending = True
             return Op("restore_state(file)", w.restore_state, dict(snapshot=path), after=after)
         if which == "load_world" and self.files and not bad:
             path, live, static, h, count = self.pick(self.files)
@@ -1956,12 +2244,15 @@ class Fuzzer:
             return op
         switch = self.chance(0.3)
 
-        def roundtrip(world, path, up_axis):  # the world itself is only read
-            rec = wb.UsdRecorder(world, path, fps=60.0, up_axis=up_axis)
+        index = {"world_index": self.rng.randrange(w.num_worlds)} if self.multi else {}
+
+        def roundtrip(world, path, up_axis):  # the world itself is only read (a stage holds one world)
+            rec = wb.UsdRecorder(world, path, fps=60.0, up_axis=up_axis, **index)
             rec.record()
             rec.save()
             nw, bodies = wb.load_usd(path)
-            return world.body_count, nw, bodies
+            count = len(world.bodies_in_world(index["world_index"], with_shared=True)) if index else world.body_count
+            return count, nw, bodies
 
         # limits of the format, not refusals of bad input: a body moved past ±MAX_LENGTH by the
         # simulation is refused by the loader; a far plane's 200 m quad degenerates in float32
@@ -1988,19 +2279,185 @@ class Fuzzer:
         he = (self.r(0.1, 1), self.r(0.1, 1), self.r(0.1, 1))
         spin = np.array(self.vec(-1, 1)) * self.pick([10.0, 100.0, 1e3, 1e4])
         shape = self.pick([ShapeSpec("Box", he), ShapeSpec("Cylinder", he[0], he[1]), ShapeSpec("Capsule", he[0], he[1])])
+        wkw, where = self.world_kw(False)
 
         def make(shape, position, angular_velocity):
             b = w.create_body(shape, mass=self.r(0.5, 5), position=position, rotation=self.quat(),
-                              angular_velocity=angular_velocity)
+                              angular_velocity=angular_velocity, **wkw)
             b.angular_damping = 0.0
             b.activation_state = wb.DISABLE_DEACTIVATION
             return b
 
         def after(b):
-            self.track_new([b], [False])
+            self.track_new([b], [False], where)
             self.probes[(b.index, b.generation)] = None
 
         return Op("spin_probe", make, dict(shape=shape, position=pos, angular_velocity=tuple(spin)), after=after)
+
+    def op_worlds(self, bad):
+        """The many-worlds API (the worlds profile's op): default_world and in_world, bodies_in_world
+        and bodies_by_world, reset_worlds from a snapshot, render_worlds, and that a world's
+        trajectory does not depend on the other worlds (``independence``)."""
+        wb, w = self.wb, self.world
+        if not self.multi:  # a loaded USD stage or file of one world
+            return self.op_getters(bad)
+        nw, shared = w.num_worlds, wb.SHARED_WORLD
+        which = self.pick(["default_world", "in_world", "bodies_in_world", "bodies_by_world", "reset_worlds",
+                           "reset_worlds", "independence", "independence", "independence", "render_worlds"])
+        if which == "default_world":
+            k = self.pick([None, self.rng.randrange(nw)])
+            if bad:
+                return Op("set_default_world", w.set_default_world, dict(index=self.bad_value("world_index", None)),
+                          expect=REJECT)
+
+            def after(_):
+                if w.default_world != k:
+                    raise FuzzFailure("bad result", f"default_world is {w.default_world}, set {k}")
+            return Op("set_default_world", w.set_default_world, dict(index=k), after=after)
+        if which == "in_world":
+            k, m, before = self.rng.randrange(nw), self.rng.randint(1, 4), w.default_world
+            pos = [(self.r(-5, 5), self.r(1, 6), self.r(-5, 5)) for _ in range(m)]
+            wall = self.chance(0.3)
+
+            def make(index):
+                with w.in_world(index):  # bodies made without world= join it, statics too
+                    made = [w.create_body(wb.Box((0.3, 0.3, 0.3)), mass=1.0, position=p) for p in pos]
+                    if wall:
+                        made.append(w.create_body(wb.Box((2.0, 0.2, 2.0)), mass=0.0, position=(0.0, -0.2, 0.0)))
+                return made
+
+            def after(made):
+                self.track_new(made, [False] * m + [True] * wall, index)
+                if w.default_world != before:
+                    raise FuzzFailure("bad result", f"in_world left default_world {w.default_world}, was {before}")
+            index = self.bad_value("world_index", None) if bad else k
+            return Op("in_world", make, dict(index=index), expect=REJECT if bad else ACCEPT, after=None if bad else after)
+        if which == "bodies_in_world":
+            k, dyn, with_shared = self.rng.randrange(nw), self.chance(0.3), self.chance(0.3)
+
+            def after(arr):
+                own = self.owners()
+                want = sorted(key for key, o in own.items() if (o == k or (with_shared and o == shared))
+                              and not (dyn and self.static[key]))
+                got = list(zip(arr.indices.tolist(), arr.generations.tolist()))
+                if sorted(got) != want or got != sorted(got):
+                    raise FuzzFailure("worlds", f"bodies_in_world({k}, dynamic_only={dyn}, with_shared={with_shared}): "
+                                                f"{short(got)}, expected {short(want)} in slot order")
+            args = dict(index=k, dynamic_only=dyn, with_shared=with_shared)
+            return Op("bodies_in_world", w.bodies_in_world, args,
+                      dict(index="world_index", dynamic_only="bool", with_shared="bool"), after=after)
+        if which == "bodies_by_world":
+            dyn = self.chance(0.7)
+            own = self.owners()
+            per = [sorted(key for key, o in own.items() if o == j and not (dyn and self.static[key])) for j in range(nw)]
+
+            def after(arr):
+                m = len(per[0])
+                got = list(zip(arr.indices.tolist(), arr.generations.tolist()))
+                if got != [key for keys in per for key in keys]:
+                    raise FuzzFailure("worlds", f"bodies_by_world: {short(got)}, expected world by world in slot order")
+                if m:
+                    p = w.get_positions(arr).reshape(nw, m, 3)
+                    for j in range(nw):
+                        if not np.array_equal(p[j], w.get_positions([self.live[key] for key in per[j]])):
+                            raise FuzzFailure("worlds", f"bodies_by_world: positions of world {j} differ")
+            expect = ACCEPT if len({len(x) for x in per}) == 1 else REJECT
+            return Op("bodies_by_world", w.bodies_by_world, dict(dynamic_only=dyn), dict(dynamic_only="bool"),
+                      expect=expect, after=after if expect == ACCEPT else None)
+        if which == "reset_worlds":
+            saved = [x for x in self.snapshots if x[6] is not None]
+            if not saved:
+                return self.op_snapshot(False)
+            snap, rec = (lambda x: (x[0], x[6]))(self.pick(saved))
+            chosen = sorted(self.rng.sample(range(nw), self.rng.randint(1, nw)))
+            mask = np.isin(np.arange(nw), chosen)
+            arg = mask if self.chance(0.3) else (chosen[0] if len(chosen) == 1 and self.chance(0.5) else np.array(chosen))
+            own = self.owners()
+            same = all({k for k, o in rec["owner"].items() if o == j} == {k for k, o in own.items() if o == j}
+                       for j in chosen)
+            if bad:
+                variant = self.pick(["worlds", "state"])
+                args = dict(worlds=self.bad_value("world_set", None) if variant == "worlds" else arg,
+                            state=snap if variant == "worlds" else self.pick([self.foreign_snapshot, "snapshot", None]))
+                return Op("reset_worlds", w.reset_worlds, args, expect=REJECT)
+            others = [self.live[k] for k, o in own.items() if o not in chosen]
+            before = self.body_states(others)
+
+            def after(_):
+                if not np.array_equal(self.body_states(others), before):
+                    raise FuzzFailure("worlds", f"reset_worlds({chosen}) changed a body of another world")
+                mine = [k for k, o in own.items() if o in chosen]
+                now = self.body_states([self.live[k] for k in mine])
+                for i, k in enumerate(mine):
+                    if not np.array_equal(now[i], np.concatenate(rec["state"][k])):
+                        raise FuzzFailure("worlds", f"reset_worlds({chosen}): {self.live[k]!r} is not as in the snapshot")
+                self.probes = {k: None for k in self.probes}
+            return Op("reset_worlds", w.reset_worlds, dict(worlds=arg, state=snap), expect=ACCEPT if same else REJECT,
+                      after=after if same else None)
+        if which == "render_worlds":
+            ws = sorted(self.rng.sample(range(nw), self.rng.randint(1, min(nw, 4))))
+            cols = self.pick([None, 1, 2])
+            wd, ht = self.rng.randrange(4, 24), self.rng.randrange(4, 20)
+
+            def after(img):
+                c = cols or int(math.ceil(math.sqrt(len(ws))))
+                want = (-(-len(ws) // c) * ht, c * wd, 4)
+                if img.shape != want or img.dtype != np.uint8:
+                    raise FuzzFailure("bad result", f"render_worlds image {img.shape}, expected {want}")
+            return Op("render_worlds", lambda **a: wb.render_worlds(**a),
+                      dict(world=w, camera=self.camera, worlds=ws, columns=cols, width=wd, height=ht),
+                      dict(camera="camera", width="pixels", height="pixels"), after=after)
+        # independence: world k steps the same, bit for bit, whatever the other worlds do meanwhile
+        # (the fuzz builds no "auto" World: there one substep count for all worlds couples them)
+        if self.picker.is_holding:  # (restoring the snapshot would take the picker's constraint back)
+            return self.op_step(bad)
+        k, steps = self.rng.randrange(nw), self.rng.randint(1, 3)
+        kick = self.np.uniform(-2.0, 2.0, (len(self.live), 3))
+        destroy, create = self.chance(0.3), self.chance(0.3)
+
+        def independence(world_index, steps):
+            own = self.owners()
+            mine = [self.live[key] for key, o in own.items() if o == world_index]
+            others = [self.live[key] for key, o in own.items() if o not in (world_index, shared) and not self.static[key]]
+            snap = w.save_state()
+            serial = 0  # constraints past the 32 colors: their passes depend on the other worlds (documented)
+
+            def overflow():
+                return int(w.constraint_graph.color_count.numpy()[-1])
+            for _ in range(steps):
+                w.step(1 / 60)
+                serial += overflow()
+            first = self.body_states(mine)
+            w.restore_state(snap)
+            if others:  # the other worlds differ: other velocities, a body fewer, a body more
+                w.set_linear_velocities(others, kick[: len(others)])
+                if destroy:
+                    w.destroy_body(others[-1])
+                    self.track_dead([others[-1]])
+            if create:
+                j = (world_index + 1 + self.rng.randrange(nw - 1)) % nw
+                b = w.create_body(wb.Sphere(0.3), mass=1.0, position=(self.r(-3, 3), self.r(1, 4), self.r(-3, 3)), world=j)
+                self.track_new([b], [False], j)
+            for _ in range(steps):
+                w.step(1 / 60)
+                serial += overflow()
+                self.check_contact_worlds(w.contacts(), "independence")
+            second = self.body_states(mine)
+            if serial:
+                self.stats["independence_skipped"] = self.stats.get("independence_skipped", 0) + 1
+                return "overflow color"
+            if not np.array_equal(first, second):
+                i = int(np.argmax(np.any(first != second, axis=1)))
+                d = np.flatnonzero(first[i] != second[i])
+                raise FuzzFailure("worlds", f"world {world_index} stepped {steps} times differs when the other worlds "
+                                            f"differ: {mine[i]!r}'s (position, rotation, velocities)[{d.tolist()}] "
+                                            f"{first[i][d].tolist()} then {second[i][d].tolist()}")
+            return len(mine)
+
+        def after(_):
+            self.stats["steps"] += 2 * steps
+            self.probes = {key: None for key in self.probes}
+        return Op("independence", independence, dict(world_index=k, steps=steps), after=after)
 
     # -- probes -------------------------------------------------------------------------------------
     def probe_state(self, b):
@@ -2099,6 +2556,8 @@ class Fuzzer:
         for c in w.constraints:
             if not c.is_added or not c.body_a.is_valid or (c.body_b is not None and not c.body_b.is_valid):
                 raise FuzzFailure("constraints", f"{c!r} in the world with a dead body or not added")
+        if self.multi:
+            self.check_worlds()
         if accepted and w.body_count:
             for name, arr in (("position", w.get_positions()), ("rotation", w.get_rotations()),
                               ("linear_velocity", w.get_linear_velocities()),
@@ -2154,7 +2613,7 @@ class Fuzzer:
             documented = isinstance(err, (wb.InvalidArgumentError, wb.InvalidHandleError)) or (
                 isinstance(err, wb.WarpbodyError) and type(err).__name__ == "NoDisplayError")
             if sim_error is not None and isinstance(err, sim_error):
-                if self.profile == "extreme" and op.name in ("step", "churn", "usd roundtrip"):
+                if self.extreme and op.name in ("step", "churn", "usd roundtrip"):
                     # a blow-up at an absurd state: rolled back to before its step (README), so the
                     # world must be finite and consistent
                     self.stats["simulation_errors"] = self.stats.get("simulation_errors", 0) + 1
@@ -2226,6 +2685,7 @@ class Fuzzer:
                     rejected=self.stats["rejected"], invalid_args=self.stats["invalid_args"],
                     steps=self.stats["steps"], fixed_steps=self.stats["fixed_steps"],
                     simulation_errors=self.stats.get("simulation_errors", 0),
+                    independence_skipped=self.stats.get("independence_skipped", 0),
                     bodies=self.world.body_count, seconds=round(time.perf_counter() - t0, 3),
                     max_call_s=round(self.max_call_s, 3), max_call=self.max_call, ops=self.op_counts,
                     result="ok" if failure is None else "FAIL", failure=failure)
@@ -2239,7 +2699,8 @@ BAD_KINDS = {"param_axis", "vec3", "pos", "vel", "color", "quat", "mass", "size"
              "damping", "filter", "state", "threshold", "dt", "fixed_dt", "substeps", "handle", "bodies", "batch1",
              "batch3", "batchpos", "batchposfree", "batchvel", "quats", "pixel", "ray_pt", "max_hits", "limit", "angular_limit", "axis",
              "cfm", "erp", "param", "positive", "transform", "camera", "pixels", "debug_mode", "bool", "unit",
-             "nonzero_vec", "fps", "usd_path", "usd_file", "snapshot", "world_file", "motor_speed", "non_negative"}
+             "nonzero_vec", "fps", "usd_path", "usd_file", "snapshot", "world_file", "motor_speed", "non_negative",
+             "world", "ray_world", "world_index", "ray_worlds", "world_set"}
 
 # op name (Fuzzer.op_<name>) and weight
 OPS = [
@@ -2250,6 +2711,8 @@ OPS = [
     ("debug_lines", 2), ("contacts", 1), ("getters", 2), ("handle", 1), ("snapshot", 4), ("usd", 0.4),
     ("spin_probe", 1),
 ]
+# drawn only in the worlds profile (a World of several worlds)
+WORLD_OPS = [("worlds", 8)]
 
 
 def run_seed(seed, calls, verbose=False, call_timeout=CALL_TIMEOUT, progress=None, out=sys.stdout,

@@ -70,6 +70,41 @@ def test_a_planted_bug_is_caught_and_the_same_run_without_it_passes(plant, ops, 
     assert clean["result"] == "ok", clean["failure"]
 
 
+def test_a_short_fuzz_run_of_many_worlds_finds_nothing(tmp_path):
+    """The worlds profile (a World of 2-8 worlds): 3 seeds × 150 calls, no failure, and its own
+    ops reached: the many-worlds API, reset_worlds and the independence check."""
+    out = tmp_path / "fuzz.json"
+    p = subprocess.run([sys.executable, "-m", "tests.fuzz", "--seeds", "0:3", "--calls", "150", "--profile", "worlds",
+                        "--json", str(out)], cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stdout[-4000:] + p.stderr[-2000:]
+    report = json.loads(out.read_text())
+    tot = report["totals"]
+    assert tot["failures"] == 0 and tot["calls"] == 450 and tot["rejected"] > 60, tot
+    ops = set()
+    for r in report["results"]:
+        assert "worlds of" in r["world"], r["world"]
+        ops.update(r["ops"])
+    assert {"independence", "reset_worlds", "bodies_in_world", "create_body", "ray_test"} <= ops, sorted(ops)
+
+
+# planted bugs of the many-worlds API the worlds profile must catch
+WORLD_PLANTS = [
+    ("reset_touches_others", "worlds,snapshot,step,apply", 200, "worlds"),
+    ("cross_talk", "worlds,step", 120, "worlds"),
+]
+
+
+@pytest.mark.parametrize("plant,ops,calls,kind", WORLD_PLANTS, ids=[p[0] for p in WORLD_PLANTS])
+def test_a_planted_many_worlds_bug_is_caught(plant, ops, calls, kind):
+    ops = ops.split(",")
+    bugged = fuzz.run_in_subprocess(1, calls, timeout=600, env=_env(WARPBODY_FUZZ_PLANT=plant), ops=ops,
+                                    profile="worlds")
+    assert bugged["result"] == "FAIL", bugged
+    assert bugged["failure"]["kind"] == kind, bugged["failure"]
+    clean = fuzz.run_in_subprocess(1, calls, timeout=600, env=_env(), ops=ops, profile="worlds")
+    assert clean["result"] == "ok", clean["failure"]
+
+
 def test_a_failure_reproduces_from_its_seed():
     """The report's seed and call count give the same failure at the same call again."""
     env = _env(WARPBODY_FUZZ_PLANT="type_error")
