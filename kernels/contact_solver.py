@@ -337,6 +337,7 @@ def build_contact_batches(
     # in:
     stride: int,
     lanes: int,
+    order_lanes: int,
     batch_start: wp.array(dtype=int),
     batch_constraint: wp.array(dtype=int),
     pairs: wp.array(dtype=wp.vec2i),
@@ -424,6 +425,10 @@ def build_contact_batches(
         batch_point_count[bt] = points
         # lanes run together unless (overflow color) they share a dynamic body: then the first
         # pass takes every lane that fits with the ones before it, the next pass the rest, ...
+        # With order_lanes (many worlds) a lane runs after every earlier lane it shares a body
+        # with instead, so the batch solves its conflicting constraints in their order whichever
+        # lanes it holds: a world's overflow constraints then give the same numbers wherever the
+        # other worlds' fall (first fit let a later constraint run first, by the batch's boundaries)
         serial = bt >= batch_start[OVERFLOW_COLOR]
         lane_pass = widei(-1)
         passes = int(0)
@@ -431,7 +436,13 @@ def build_contact_batches(
             if batch_constraint[bt * LANES + lane] < 0:
                 continue
             g = int(0)
-            if serial:
+            if serial and order_lanes != 0:
+                for other in range(lanes):
+                    if other < lane and lane_pass[other] >= 0:
+                        if lanes_share_a_body(ids_a[other], ids_b[other], ids_a[lane], ids_b[lane],
+                                              ima[other] > 0.0, imb[other] > 0.0):
+                            g = wp.max(g, lane_pass[other] + 1)
+            elif serial:
                 g = int(-1)
                 for cand in range(lanes):
                     if g < 0:

@@ -48,9 +48,8 @@ static body's being shared), and the table gains ``worlds`` (``WORLD_OPS``): ``d
 ``in_world``, ``bodies_in_world``, ``bodies_by_world``, ``reset_worlds`` from a snapshot (the
 chosen worlds come back as saved, bit for bit, the others do not change), ``render_worlds``, and
 ``independence``: a world stepped 1-3 times from a snapshot gives the same bits again after the
-other worlds' velocities are changed and a body of theirs destroyed or added (not checked, and
-counted as ``independence_skipped``, when a step put constraints past the 32 colors: the overflow
-color's passes depend on the other worlds, as docs/INTERNALS.md says). Checked after every
+other worlds' velocities are changed and a body of theirs destroyed or added (also where
+constraints go past the 32 colors: the crowds the fuzz makes overflow the coloring). Checked after every
 call there: each body is in the world the call put it in and stays there, no dynamic body is
 shared, constraints and contacts keep to one world (or a shared static body), and ray hits,
 picks, ``destroy_at`` and ``render(world_index=)`` see only their world and the shared bodies.
@@ -2420,13 +2419,8 @@ class Fuzzer:
             mine = [self.live[key] for key, o in own.items() if o == world_index]
             others = [self.live[key] for key, o in own.items() if o not in (world_index, shared) and not self.static[key]]
             snap = w.save_state()
-            serial = 0  # constraints past the 32 colors: their passes depend on the other worlds (documented)
-
-            def overflow():
-                return int(w.constraint_graph.color_count.numpy()[-1])
             for _ in range(steps):
                 w.step(1 / 60)
-                serial += overflow()
             first = self.body_states(mine)
             w.restore_state(snap)
             if others:  # the other worlds differ: other velocities, a body fewer, a body more
@@ -2440,12 +2434,8 @@ class Fuzzer:
                 self.track_new([b], [False], j)
             for _ in range(steps):
                 w.step(1 / 60)
-                serial += overflow()
                 self.check_contact_worlds(w.contacts(), "independence")
             second = self.body_states(mine)
-            if serial:
-                self.stats["independence_skipped"] = self.stats.get("independence_skipped", 0) + 1
-                return "overflow color"
             if not np.array_equal(first, second):
                 i = int(np.argmax(np.any(first != second, axis=1)))
                 d = np.flatnonzero(first[i] != second[i])
@@ -2685,7 +2675,6 @@ class Fuzzer:
                     rejected=self.stats["rejected"], invalid_args=self.stats["invalid_args"],
                     steps=self.stats["steps"], fixed_steps=self.stats["fixed_steps"],
                     simulation_errors=self.stats.get("simulation_errors", 0),
-                    independence_skipped=self.stats.get("independence_skipped", 0),
                     bodies=self.world.body_count, seconds=round(time.perf_counter() - t0, 3),
                     max_call_s=round(self.max_call_s, 3), max_call=self.max_call, ops=self.op_counts,
                     result="ok" if failure is None else "FAIL", failure=failure)

@@ -596,3 +596,47 @@ def test_a_world_steps_alike_when_another_world_overflows_the_buffers():
     assert len(w.contacts()) > 1500
     for s in range(20):
         assert np.array_equal(alone[s], crowded[s]), f"step {s}"
+
+
+def _crowd(world, k, seed):
+    """60 boxes overlapping in a 2 m cube (in world k): more than 32 colors' worth of contacts."""
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(60, 4))
+    return world.create_bodies(BOX, 1.0, rng.uniform((-1.0, 0.6, -1.0), (1.0, 2.6, 1.0), (60, 3)),
+                               rotations=q / np.linalg.norm(q, axis=1, keepdims=True), worlds=k)
+
+
+def test_a_world_of_overflowing_colors_steps_alike_whatever_the_other_worlds_overflow():
+    """Found by the fuzz's worlds profile: constraints past the 32 colors share the overflow
+    color's batches with the other worlds', and a batch ran a lane in the first pass it fit, so a
+    later constraint could run before an earlier one it shares a body with, as the batch boundaries
+    fell. With many worlds a lane now runs after every earlier lane it shares a body with (and the
+    one-world packing is not used): world 0's crowd steps bit for bit whether world 1 holds a crowd
+    that overflows too or a quieter one."""
+    def run(seed1):
+        w = wb.World(worlds=2, sleeping=False)
+        _ground(w)
+        mine = _crowd(w, 0, 5)
+        _crowd(w, 1, seed1)
+        out, overflow = [], 0
+        for _ in range(12):
+            w.step(1 / 60)
+            overflow += int(w.constraint_graph.color_count.numpy()[-1])
+            out.append(w.get_positions(mine))
+            cb, g = w.contacts_buffers, w.constraint_graph
+            first, end = g.batch_start.numpy()[-2:]
+            lanes, passes = g.batch_constraint.numpy()[first * 16:end * 16].reshape(-1, 16), cb.batch_lane_pass.numpy()[first:end]
+            pairs, dyn = cb.pairs.numpy(), w.bodies_storage.inv_mass.numpy() > 0
+            for b in range(end - first):  # every lane after each earlier one it shares a dynamic body with
+                for j in range(16):
+                    for i in range(j):
+                        if lanes[b, i] >= 0 and lanes[b, j] >= 0:
+                            shared = {x for x in pairs[lanes[b, i]] if dyn[x]} & set(pairs[lanes[b, j]].tolist())
+                            assert not shared or passes[b, j] > passes[b, i], (b, i, j)
+        return out, overflow
+
+    a, overflow_a = run(6)
+    b, overflow_b = run(7)
+    assert overflow_a > 0 and overflow_b > 0 and overflow_a != overflow_b  # both overflow, differently
+    for s in range(len(a)):
+        assert np.array_equal(a[s], b[s]), f"step {s}"

@@ -57,6 +57,7 @@ class ConstraintGraph:
         # at most this many constraints: one serial color, no coloring. Many worlds are always
         # colored, so that no world's solve order depends on the others' (tests/test_worlds.py)
         self.serial_limit = k.SERIAL_LIMIT if num_worlds == 1 else 0
+        self.num_worlds = num_worlds
         self.color_count = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.color_start = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.graph_state = wp.zeros(5, dtype=int, device=d)
@@ -162,6 +163,8 @@ class ConstraintGraph:
                   outputs=[self.color_cursor, self.size_cursor, self.color_order, self.batch_constraint,
                            self.prev_color],
                   device=d)
+        if self.num_worlds > 1:  # (packing fills batches first come, first served: across worlds)
+            return
         wp.launch(k.pack_overflow, dim=1,
                   inputs=[self.color_start, self.color_count, self.batch_start, self.color_order, constraint_bodies,
                           bodies.inv_mass],

@@ -53,7 +53,7 @@ def build_batches(bodies: BodyStorage, contacts: ContactBuffers, graph: Constrai
     threads = grid_threads(bodies.device, graph.batch_capacity)
     wp.launch(
         k.build_contact_batches, dim=threads,
-        inputs=[threads, k.LANES, graph.batch_start, graph.batch_constraint, contacts.pairs,
+        inputs=[threads, k.LANES, int(graph.num_worlds > 1), graph.batch_start, graph.batch_constraint, contacts.pairs,
                 contacts.manifold_point_count, contacts.manifold_inv_mass, contacts.manifold_normal,
                 contacts.manifold_tangent, contacts.manifold_friction, contacts.manifold_restitution,
                 contacts.manifold_soft, contacts.contact_point_a, contacts.contact_point_b,
