@@ -9,7 +9,7 @@ median of 7 chunks of step() calls and of 5 chunks of bare graph replays [ms a s
 tower], and a hash of every body position after the timed steps: two trees that compute the same
 numbers print the same hash. ``--kernel build`` also times the captured launch of
 ``contact_solver.build_batches`` alone (100 replays a chunk), ``--kernel solve`` one velocity pass
-(``contact_solver.solve`` with bias, every color)."""
+(``contact_solver.solve`` with bias, every color), ``--kernel reuse`` ``narrowphase.reuse_manifolds``."""
 
 import argparse
 import hashlib
@@ -42,7 +42,7 @@ def main(argv=None):
     ap.add_argument("label", nargs="?", default="this tree")
     ap.add_argument("--scene", choices=sorted(SCENES), default="islands")
     ap.add_argument("--substeps", default="8", help='an int or "auto"')
-    ap.add_argument("--kernel", choices=("build", "solve"), help="also time this stage's launch alone")
+    ap.add_argument("--kernel", choices=("build", "solve", "reuse"), help="also time this stage's launch alone")
     a = ap.parse_args(argv)
     substeps = a.substeps if a.substeps == "auto" else int(a.substeps)
     build, settle, per = SCENES[a.scene]
@@ -72,6 +72,12 @@ def main(argv=None):
             cs.solve(world.bodies_storage, world.contacts_buffers, world.constraint_graph, pipeline.dt,
                      pipeline.substeps, use_bias=True)
         line += f", solve {chunks(lambda: wp.capture_launch(cap.graph), 7, 100) * 1e3:.3f} ms"
+    if a.kernel == "reuse":  # the manifolds kept from last step (narrowphase.reuse_manifolds)
+        from warpbody import narrowphase
+
+        with wp.ScopedCapture(device=world.device) as cap:
+            narrowphase.reuse_manifolds(world.bodies_storage, world.contacts_buffers)
+        line += f", reuse_manifolds {chunks(lambda: wp.capture_launch(cap.graph), 7, 100) * 1e3:.3f} ms"
     print(line)
 
 

@@ -249,28 +249,26 @@ def reuse_manifolds(
         # reuse re-measures along a normal turned with a, and a's point is put back on b's: the
         # small turns of a resting pile ratchet the separation up (a kept pair of boxes in the soak
         # drifted 3.5 mm a step, to 1e37 m in 30 000 steps, and overflowed the solver rows to NaN)
+        # the points are written as they are measured (once each): a pair with a far one goes to
+        # the narrowphase, which writes its own points over them
         far = int(0)
-        for k in range(count):
-            s = q * MAX_MANIFOLD_POINTS + k
-            pa = xa + wp.quat_rotate(qa, prev_local_a[s])
-            pb = xb + wp.quat_rotate(qb, prev_local_b[s])
-            if not (wp.dot(pb - pa, n) < pair_margin[p]):
-                far = 1
-        if far != 0:
-            continue
-        manifold_cached[p] = 1
-        manifold_reference_position[p] = ref_x
-        manifold_reference_rotation[p] = ref_q
         for k in range(count):
             s = q * MAX_MANIFOLD_POINTS + k
             o = p * MAX_MANIFOLD_POINTS + k
             pa = xa + wp.quat_rotate(qa, prev_local_a[s])
             pb = xb + wp.quat_rotate(qb, prev_local_b[s])
             sep = wp.dot(pb - pa, n)
+            if not (sep < pair_margin[p]):
+                far = 1
             contact_point_a[o] = within_bound(pb - sep * n, xa, body_shape_type[a], body_shape_params[a])
             contact_point_b[o] = pb
             contact_separation[o] = sep
             contact_feature[o] = prev_feature[s]
+        if far != 0:
+            continue
+        manifold_cached[p] = 1
+        manifold_reference_position[p] = ref_x
+        manifold_reference_rotation[p] = ref_q
         manifold_point_count[p] = count
         manifold_normal[p] = n
 
