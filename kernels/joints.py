@@ -443,6 +443,10 @@ def solve_joints(
     start)."""
     color_begin = color_ranges[color][0]  # on the device: a joint added re-captures nothing
     color_count = color_ranges[color][1]
+    # the ball rows' bias rate for the last ERP seen: joints mostly share theirs, and a pow a joint
+    # and pass was ~5 % of 4096 pendulums' step
+    memo_erp = float(-1.0)
+    memo_rate = float(0.0)
     for k in range(block_begin(wp.tid(), color_count, stride), block_end(wp.tid(), color_count, stride)):
         j = joint_order[color_begin + k]
         a, b, bb, ima, imb, iia, iib = joint_masses(j, joint_bodies, body_inv_mass, body_inv_inertia, body_awake)
@@ -491,7 +495,10 @@ def solve_joints(
                     drift = offset - wp.vec3(v0[0], v0[1], v0[2])
                     # one rate where the three rows share their ERP (the usual case: a pow a row was
                     # ~6 % of 4096 pendulums' step)
-                    rate0 = row_softness(0.0, erp[0], h, substeps)[0]
+                    if erp[0] != memo_erp:
+                        memo_erp = erp[0]
+                        memo_rate = row_softness(0.0, erp[0], h, substeps)[0]
+                    rate0 = memo_rate
                     rate1 = rate0
                     rate2 = rate0
                     if erp[1] != erp[0]:

@@ -737,3 +737,32 @@ def test_a_ball_joint_with_a_far_pivot_stays_finite(distance):
     for body in (a, b):
         assert np.all(np.isfinite(body.position)) and np.all(np.isfinite(body.linear_velocity))
     assert a.position[1] == pytest.approx(2.862, abs=1e-2)  # falls as the welded pair does
+
+
+def test_ball_joints_of_one_pass_keep_their_own_erp():
+    """Ball joints of three ERPs solved in one color (each box on its own world pivot, swinging):
+    each box moves bit for bit as its joint alone in a World of its own. The solve takes a joint's
+    bias rate from the last ERP it computed one for, so a stale one would show."""
+    setups = [(0.2, (0.0, 2.0, 0.0)), (0.8, (3.0, 2.0, 0.0)), (0.2, (6.0, 2.0, 0.0)), (0.05, (9.0, 2.0, 0.0))]
+
+    def build(world, erp, pivot):
+        box = world.create_body(wb.Box((0.1, 0.2, 0.3)), mass=1.0, position=np.add(pivot, (0.6, 0.0, 0.2)),
+                                angular_velocity=(1.0, 2.0, 3.0))
+        c = wb.PointToPointConstraint(box, (-0.6, 0.0, -0.2), None, pivot)
+        c.set_param(wb.STOP_ERP, erp)
+        world.add_constraint(c)
+        return box
+
+    together = wb.World(sleeping=False)
+    boxes = [build(together, *s) for s in setups]
+    alone = []
+    for s in setups:
+        w = wb.World(sleeping=False)
+        alone.append((w, build(w, *s)))
+    for _ in range(40):
+        together.step(1 / 60)
+        for w, _b in alone:
+            w.step(1 / 60)
+    for b, (_w, a) in zip(boxes, alone):
+        assert np.array_equal(b.position, a.position) and np.array_equal(b.rotation, a.rotation)
+    assert not np.allclose(alone[0][1].position - setups[0][1], alone[1][1].position - setups[1][1])
