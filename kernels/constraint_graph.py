@@ -343,6 +343,55 @@ def scatter_by_color(
         batch_constraint[(batch_start[col] + r // BATCH_LANES) * BATCH_LANES + r % BATCH_LANES] = c
 
 
+@wp.kernel
+def note_overflow(
+    # in:
+    color_count: wp.array(dtype=int),
+    # out:
+    has_overflow: wp.array(dtype=int),
+):
+    has_overflow[0] = wp.where(color_count[OVERFLOW_COLOR] > 0, 1, 0)
+
+
+@wp.kernel
+def mark_overflow(
+    # in:
+    stride: int,
+    constraint_count: wp.array(dtype=int),
+    constraint_color: wp.array(dtype=int),
+    # out:
+    overflow_flag: wp.array(dtype=int),
+):
+    """1 for each constraint of the overflow color, 0 for every other slot (to be scanned)."""
+    n = overflow_flag.shape[0]
+    for c in range(block_begin(wp.tid(), n, stride), block_end(wp.tid(), n, stride)):
+        overflow_flag[c] = wp.where(c < constraint_count[0] and constraint_color[c] == OVERFLOW_COLOR, 1, 0)
+
+
+@wp.kernel
+def place_overflow(
+    # in:
+    stride: int,
+    constraint_count: wp.array(dtype=int),
+    constraint_color: wp.array(dtype=int),
+    overflow_rank: wp.array(dtype=int),
+    color_start: wp.array(dtype=int),
+    batch_start: wp.array(dtype=int),
+    # out:
+    color_order: wp.array(dtype=int),
+    batch_constraint: wp.array(dtype=int),
+):
+    """The overflow color's constraints in constraint order, each at its rank among them (the
+    exclusive scan of mark_overflow). scatter_by_color's atomic cursor gives that order on the CPU,
+    whose threads run one after another, but not on CUDA, and the overflow color's serial passes
+    (and pack_overflow) depend on it."""
+    for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
+        if constraint_color[c] == OVERFLOW_COLOR:
+            r = overflow_rank[c]
+            color_order[color_start[OVERFLOW_COLOR] + r] = c
+            batch_constraint[(batch_start[OVERFLOW_COLOR] + r // BATCH_LANES) * BATCH_LANES + r % BATCH_LANES] = c
+
+
 PACK_LIMIT = wp.constant(64)  # overflow constraints packed into conflict-free batches (a quadratic walk) up to this
 
 

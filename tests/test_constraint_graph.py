@@ -300,3 +300,36 @@ def test_adding_and_removing_joints_recolors_only_them_and_recaptures_nothing(rn
     for _ in range(10):
         w.step(1 / 60)
     assert w.state_hash() == h
+
+
+def test_the_overflow_color_is_in_constraint_order_whatever_order_the_scatter_left():
+    """60 boxes overlapping in a 2 m cube need more than 32 colors. The overflow color's constraints
+    are solved one pass after another in their batches' order, so that order must not depend on
+    the scatter's atomic cursor (on CUDA it varies from run to run): order_overflow puts them back
+    in constraint order from any permutation, batches included."""
+    w = wb.World(sleeping=False)
+    scenes.ground(w)
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=(60, 4))
+    w.create_bodies(wb.Box((0.5, 0.5, 0.5)), 1.0, rng.uniform((-1.0, 0.6, -1.0), (1.0, 2.6, 1.0), (60, 3)),
+                    rotations=q / np.linalg.norm(q, axis=1, keepdims=True))
+    w.step(1 / 60)
+    g, cb = w.constraint_graph, w.contacts_buffers
+    n = int(g.color_count.numpy()[OVERFLOW_COLOR])
+    assert n > 64  # (past pack_overflow's limit: the lanes keep the color's order)
+    start = int(g.color_start.numpy()[OVERFLOW_COLOR])
+    first, end = (int(x) for x in g.batch_start.numpy()[OVERFLOW_COLOR:OVERFLOW_COLOR + 2])
+    order = g.color_order.numpy()[start:start + n].copy()
+    lanes = g.batch_constraint.numpy()[first * BATCH_LANES:end * BATCH_LANES].copy()
+    color = g.constraint_color.numpy()
+    assert np.all(np.diff(order) > 0) and np.all(color[order] == OVERFLOW_COLOR)
+    assert np.array_equal(lanes[:n], order) and np.all(lanes[n:] == -1)
+    scrambled = rng.permutation(order)  # what a GPU's atomics may leave
+    o, b = g.color_order.numpy(), g.batch_constraint.numpy()
+    o[start:start + n] = scrambled
+    b[first * BATCH_LANES:first * BATCH_LANES + n] = scrambled
+    g.color_order.assign(o)
+    g.batch_constraint.assign(b)
+    g.order_overflow(cb.pair_count)
+    assert np.array_equal(g.color_order.numpy()[start:start + n], order)
+    assert np.array_equal(g.batch_constraint.numpy()[first * BATCH_LANES:end * BATCH_LANES], lanes)

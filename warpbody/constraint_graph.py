@@ -22,6 +22,9 @@ batch_start       (34,)    int32  first batch of each color; [33] = batches in a
 batch_constraint  (L·NB,)  int32 constraint of each lane of each batch, -1 = empty lane
                                   (L = BATCH_LANES = 16, NB = C/L + 33: a color's last batch
                                   may be part full)
+overflow_flag     (C,)     int32  1 for a constraint of the overflow color (a step that has one)
+overflow_rank     (C,)     int32  its exclusive scan: each overflow constraint's place in its color
+has_overflow      (1,)     int32  1 when this step's coloring left constraints to the overflow color
 cursor            (1,)     int32  the color a pass is solving
 overflow_cursor   (1,)     int32  constant OVERFLOW_COLOR: the cursor of the one-thread launch
 ================  =======  =====  ==============================================================
@@ -68,6 +71,7 @@ class ConstraintGraph:
         self.size_start = wp.zeros(k.OVERFLOW_COLOR * k.SIZE_BINS, dtype=int, device=d)
         self.size_cursor = wp.zeros(k.OVERFLOW_COLOR * k.SIZE_BINS, dtype=int, device=d)
         self.loop = wp.zeros(1, dtype=int, device=d)
+        self.has_overflow = wp.zeros(1, dtype=int, device=d)
         self.resize(capacity, body_capacity)
 
     def resize(self, capacity, body_capacity):
@@ -79,6 +83,8 @@ class ConstraintGraph:
         if old is not None and min(old.shape[0], capacity):  # last step's colors, by pair slot: kept
             wp.copy(self.prev_color, old, count=min(old.shape[0], capacity))
         self.color_order = wp.zeros(capacity, dtype=int, device=d)
+        self.overflow_flag = wp.zeros(capacity, dtype=int, device=d)
+        self.overflow_rank = wp.zeros(capacity, dtype=int, device=d)
         if capacity > k.MAX_CONSTRAINTS:
             raise WarpbodyError(f"more than {k.MAX_CONSTRAINTS} constraints are not supported")
         # each color's constraints in batches of BATCH_LANES (the contact solver's lanes)
@@ -163,12 +169,28 @@ class ConstraintGraph:
                   outputs=[self.color_cursor, self.size_cursor, self.color_order, self.batch_constraint,
                            self.prev_color],
                   device=d)
+        wp.launch(k.note_overflow, dim=1, inputs=[self.color_count], outputs=[self.has_overflow], device=d)
+        wp.capture_if(self.has_overflow, on_true=lambda: self.order_overflow(constraint_count))
         if self.num_worlds > 1:  # (packing fills batches first come, first served: across worlds)
             return
         wp.launch(k.pack_overflow, dim=1,
                   inputs=[self.color_start, self.color_count, self.batch_start, self.color_order, constraint_bodies,
                           bodies.inv_mass],
                   outputs=[self.batch_constraint], device=d)
+
+    def order_overflow(self, constraint_count: wp.array) -> None:
+        """The overflow color's constraints put in constraint order (a step that has some: a scan
+        over every slot). On CUDA scatter_by_color's atomic cursor orders them differently from run
+        to run, and their serial passes depend on the order."""
+        d = self.device
+        threads = grid_threads(d, self.capacity)
+        wp.launch(k.mark_overflow, dim=threads, inputs=[threads, constraint_count, self.constraint_color],
+                  outputs=[self.overflow_flag], device=d)
+        wp.utils.array_scan(self.overflow_flag, self.overflow_rank, inclusive=False)
+        wp.launch(k.place_overflow, dim=threads,
+                  inputs=[threads, constraint_count, self.constraint_color, self.overflow_rank, self.color_start,
+                          self.batch_start],
+                  outputs=[self.color_order, self.batch_constraint], device=d)
 
     def for_each_color(self, launch: Callable[[int, int, wp.array], None], batches: bool = False) -> None:
         """Run ``launch(stride, dim, cursor)`` once per used color, in order, then for the overflow
