@@ -142,14 +142,12 @@ def keep_previous_colors(
 def reset_color_bins(
     # out:
     color_count: wp.array(dtype=int),
-    color_cursor: wp.array(dtype=int),
     size_count: wp.array(dtype=int),
 ):
     """Launched over the size bins, (OVERFLOW_COLOR + 1) · SIZE_BINS: more than the colors."""
     k = wp.tid()
     if k <= OVERFLOW_COLOR:
         color_count[k] = 0
-        color_cursor[k] = 0
     if k < OVERFLOW_COLOR * SIZE_BINS:
         size_count[k] = 0
 
@@ -317,7 +315,6 @@ def scatter_by_color(
     batch_start: wp.array(dtype=int),
     size_start: wp.array(dtype=int),
     # out:
-    color_cursor: wp.array(dtype=int),
     size_cursor: wp.array(dtype=int),
     color_order: wp.array(dtype=int),
     batch_constraint: wp.array(dtype=int),
@@ -326,31 +323,18 @@ def scatter_by_color(
     """Counting sort by color and, within a color, by size (largest first), each color cut into
     batches of BATCH_LANES. The order inside a color does not change the result: its constraints
     share no dynamic body, so solving them in any order (or side by side) gives the same numbers.
-    The overflow color keeps constraint order. Also keeps each pair slot's color for the next
-    step's keep_previous_colors (which has read this step's already)."""
+    The overflow color's constraints are placed by place_overflow, in constraint order. Also keeps
+    each pair slot's color for the next step's keep_previous_colors (which has read this step's
+    already)."""
     for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         col = constraint_color[c]
         prev_color[c] = col
-        r = int(0)
-        if col < OVERFLOW_COLOR:
-            bin = size_bin(col, constraint_size[c])
-            r = size_start[bin] + wp.atomic_add(size_cursor, bin, 1)
-        elif col == OVERFLOW_COLOR:
-            r = wp.atomic_add(color_cursor, col, 1)
-        else:
+        if col >= OVERFLOW_COLOR:
             continue
+        bin = size_bin(col, constraint_size[c])
+        r = size_start[bin] + wp.atomic_add(size_cursor, bin, 1)
         color_order[color_start[col] + r] = c
         batch_constraint[(batch_start[col] + r // BATCH_LANES) * BATCH_LANES + r % BATCH_LANES] = c
-
-
-@wp.kernel
-def note_overflow(
-    # in:
-    color_count: wp.array(dtype=int),
-    # out:
-    has_overflow: wp.array(dtype=int),
-):
-    has_overflow[0] = wp.where(color_count[OVERFLOW_COLOR] > 0, 1, 0)
 
 
 @wp.kernel
@@ -382,9 +366,8 @@ def place_overflow(
     batch_constraint: wp.array(dtype=int),
 ):
     """The overflow color's constraints in constraint order, each at its rank among them (the
-    exclusive scan of mark_overflow). scatter_by_color's atomic cursor gives that order on the CPU,
-    whose threads run one after another, but not on CUDA, and the overflow color's serial passes
-    (and pack_overflow) depend on it."""
+    exclusive scan of mark_overflow): their serial passes (and pack_overflow) depend on the order,
+    so it is not an atomic cursor's, which varies from run to run on CUDA."""
     for c in range(block_begin(wp.tid(), constraint_count[0], stride), block_end(wp.tid(), constraint_count[0], stride)):
         if constraint_color[c] == OVERFLOW_COLOR:
             r = overflow_rank[c]

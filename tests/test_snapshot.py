@@ -287,6 +287,29 @@ def test_a_world_restores_its_own_file(tmp_path):
     assert not _same_buffers(w.save_state(), snap)
 
 
+def test_a_version_5_file_with_the_old_scatter_cursor_loads(tmp_path):
+    """Version 6 dropped the coloring's scatter cursor (scratch, reset every step): a version-5 file
+    still carries it, and loads as the same state."""
+    from reference import snapshot_checksum
+
+    w, ctx = td.make("churn")
+    td.run(w, ctx, "churn", 0, 60)
+    new, old = tmp_path / "v6.npz", tmp_path / "v5.npz"
+    w.save(new)
+    with np.load(new) as z:
+        entries = {k: z[k] for k in z.files}
+    assert "a/graph/color_cursor" not in entries
+    entries["a/graph/color_cursor"] = np.arange(33, dtype=np.int32)
+    entries["header"] = np.frombuffer(b'{"format": "warpbody-snapshot", "version": 5}', np.uint8)
+    entries["checksum"] = snapshot_checksum(entries)
+    np.savez(old, **entries)
+    h = w.state_hash()
+    td.run(w, ctx, "churn", 60, 90)
+    w.restore_state(old)
+    assert w.state_hash() == h
+    assert wb.load_world(old).state_hash() == wb.load_world(new).state_hash()
+
+
 def _bad_files(tmp_path, good):
     """{name: (path, what the message must say)} of files that must be refused."""
     raw = good.read_bytes()
@@ -298,11 +321,16 @@ def _bad_files(tmp_path, good):
         out[name] = (p, says)
 
     put("truncated", raw[: len(raw) // 2], "truncated or corrupted")
-    flipped = bytearray(raw)
-    flipped[len(raw) // 2] ^= 0x5A
-    put("corrupted", bytes(flipped), "corrupted")
     with np.load(good) as z:
         entries = {k: z[k] for k in z.files}
+    # a byte of the bodies' positions flipped (the archive's middle byte may be one no check reads,
+    # such as a member's timestamp: then the file is as good as the original)
+    data = entries["a/bodies/position"].tobytes()
+    at = raw.find(data) + len(data) // 2
+    assert at >= len(data) // 2
+    flipped = bytearray(raw)
+    flipped[at] ^= 0x5A
+    put("corrupted", bytes(flipped), "corrupted")
     tampered = dict(entries)
     pos = tampered["a/bodies/position"].copy()
     pos[1, 1] += 1.0

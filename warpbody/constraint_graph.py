@@ -11,7 +11,6 @@ body_colors       (B,)     int32  bit k set: a constraint of color k moves the b
 color_count       (33,)    int32  constraints per color
 color_start       (33,)    int32  first index of each color in color_order
 color_order       (C,)     int32  constraint ids grouped by color (counting sort)
-color_cursor      (33,)    int32  scatter cursor per color
 size_count        (160,)   int32  constraints per (color, size) bin, 5 sizes a color, largest first
 size_start        (160,)   int32  first index of each size bin within its color
 size_cursor       (160,)   int32  scatter cursor per size bin
@@ -24,7 +23,6 @@ batch_constraint  (L·NB,)  int32 constraint of each lane of each batch, -1 = em
                                   may be part full)
 overflow_flag     (C,)     int32  1 for a constraint of the overflow color (a step that has one)
 overflow_rank     (C,)     int32  its exclusive scan: each overflow constraint's place in its color
-has_overflow      (1,)     int32  1 when this step's coloring left constraints to the overflow color
 cursor            (1,)     int32  the color a pass is solving
 overflow_cursor   (1,)     int32  constant OVERFLOW_COLOR: the cursor of the one-thread launch
 ================  =======  =====  ==============================================================
@@ -66,12 +64,10 @@ class ConstraintGraph:
         self.graph_state = wp.zeros(5, dtype=int, device=d)
         self.cursor = wp.zeros(1, dtype=int, device=d)
         self.overflow_cursor = wp.full(1, k.OVERFLOW_COLOR, dtype=int, device=d)
-        self.color_cursor = wp.zeros(k.OVERFLOW_COLOR + 1, dtype=int, device=d)
         self.size_count = wp.zeros(k.OVERFLOW_COLOR * k.SIZE_BINS, dtype=int, device=d)
         self.size_start = wp.zeros(k.OVERFLOW_COLOR * k.SIZE_BINS, dtype=int, device=d)
         self.size_cursor = wp.zeros(k.OVERFLOW_COLOR * k.SIZE_BINS, dtype=int, device=d)
         self.loop = wp.zeros(1, dtype=int, device=d)
-        self.has_overflow = wp.zeros(1, dtype=int, device=d)
         self.resize(capacity, body_capacity)
 
     def resize(self, capacity, body_capacity):
@@ -98,7 +94,7 @@ class ConstraintGraph:
 
     # -- state, for save_state / restore_state (warpbody/snapshot.py) ---------------------------
     STATE = ("constraint_color", "prev_color", "color_order", "batch_start", "batch_constraint", "body_claim",
-             "body_colors", "color_count", "color_start", "color_cursor", "graph_state", "cursor",
+             "body_colors", "color_count", "color_start", "graph_state", "cursor",
              "overflow_cursor", "loop", "size_count", "size_start", "size_cursor")
 
     def state_arrays(self):
@@ -126,7 +122,7 @@ class ConstraintGraph:
         threads = grid_threads(d, C)
         wp.launch(k.clear_graph_state, dim=5, outputs=[self.graph_state], device=d)
         wp.launch(k.reset_color_bins, dim=(k.OVERFLOW_COLOR + 1) * k.SIZE_BINS,
-                  outputs=[self.color_count, self.color_cursor, self.size_count], device=d)
+                  outputs=[self.color_count, self.size_count], device=d)
         wp.launch(k.reset_coloring, dim=threads,
                   inputs=[threads, constraint_count, constraint_bodies, constraint_active],
                   outputs=[self.constraint_color, self.body_colors, self.graph_state], device=d)
@@ -166,11 +162,10 @@ class ConstraintGraph:
         wp.launch(k.scatter_by_color, dim=threads,
                   inputs=[threads, constraint_count, self.constraint_color, constraint_size, self.color_start,
                           self.batch_start, self.size_start],
-                  outputs=[self.color_cursor, self.size_cursor, self.color_order, self.batch_constraint,
-                           self.prev_color],
+                  outputs=[self.size_cursor, self.color_order, self.batch_constraint, self.prev_color],
                   device=d)
-        wp.launch(k.note_overflow, dim=1, inputs=[self.color_count], outputs=[self.has_overflow], device=d)
-        wp.capture_if(self.has_overflow, on_true=lambda: self.order_overflow(constraint_count))
+        # (the overflow color's count as the condition: a view of its element of color_count)
+        wp.capture_if(self.color_count[k.OVERFLOW_COLOR:], on_true=lambda: self.order_overflow(constraint_count))
         if self.num_worlds > 1:  # (packing fills batches first come, first served: across worlds)
             return
         wp.launch(k.pack_overflow, dim=1,
@@ -179,9 +174,9 @@ class ConstraintGraph:
                   outputs=[self.batch_constraint], device=d)
 
     def order_overflow(self, constraint_count: wp.array) -> None:
-        """The overflow color's constraints put in constraint order (a step that has some: a scan
-        over every slot). On CUDA scatter_by_color's atomic cursor orders them differently from run
-        to run, and their serial passes depend on the order."""
+        """The overflow color's constraints placed in constraint order (in a step that has some: a
+        scan over every slot). Their serial passes depend on the order, which an atomic cursor
+        would give only on the CPU (on CUDA it varies from run to run)."""
         d = self.device
         threads = grid_threads(d, self.capacity)
         wp.launch(k.mark_overflow, dim=threads, inputs=[threads, constraint_count, self.constraint_color],

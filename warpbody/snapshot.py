@@ -71,10 +71,11 @@ from .shapes import (MAX_COMPOUND_CHILDREN, Box, Capsule, Compound, Cone, Convex
                      TriangleMesh, compound_of)
 
 FORMAT = "warpbody-snapshot"
-VERSION = 5  # 2: convex hulls (shape type 5; planes moved from 5 to 6); 3: compounds (7), triangle meshes (8);
+VERSION = 6  # 2: convex hulls (shape type 5; planes moved from 5 to 6); 3: compounds (7), triangle meshes (8);
 # 4: compound children's own materials (an older warpbody would drop them); 5: each body's world index
-# (World(worlds=...)); older files are read too
-_READS = (1, 2, 3, 4, 5)
+# (World(worlds=...)); 6: the coloring's scatter cursor is gone (a scratch buffer; older files'
+# is dropped); older files are read too
+_READS = (1, 2, 3, 4, 5, 6)
 SHAPE_TYPES = {cls.__name__: cls for cls in (Box, Sphere, Capsule, Cylinder, Cone, ConvexHull, Compound, TriangleMesh,
                                               Plane)}
 _IDENTITIES = weakref.WeakKeyDictionary()  # World → the id its snapshots carry
@@ -503,6 +504,8 @@ def _read(path):
         entries["a/bodies/world"] = np.zeros(len(entries["a/bodies/position"]), np.int32)  # one world: 0
     if header["version"] < 5 and "a/bodies/position" in entries and "a/bodies/world_rank" not in entries:
         entries["a/bodies/world_rank"] = np.zeros(len(entries["a/bodies/position"]), np.int32)
+    if header["version"] < 6:
+        entries.pop("a/graph/color_cursor", None)
     return meta, entries
 
 
