@@ -59,25 +59,22 @@ def main(argv=None):
     unit, scale = ("µs", 1e6) if a.scene == "tower20" else ("ms", 1e3)
     line = (f"{a.label} {a.scene} at {world.solver_substeps} substeps: step {step * scale:.3f} {unit}, "
             f"replay {replay * scale:.3f} {unit}, positions {digest}")
-    if a.kernel == "build":
+    if a.kernel:
         from warpbody import contact_solver as cs
-
-        with wp.ScopedCapture(device=world.device) as cap:
-            cs.build_batches(world.bodies_storage, world.contacts_buffers, world.constraint_graph)
-        line += f", build_batches {chunks(lambda: wp.capture_launch(cap.graph), 7, 100) * 1e3:.3f} ms"
-    if a.kernel == "solve":  # one velocity pass with bias over every color (it moves the velocities)
-        from warpbody import contact_solver as cs
-
-        with wp.ScopedCapture(device=world.device) as cap:
-            cs.solve(world.bodies_storage, world.contacts_buffers, world.constraint_graph, pipeline.dt,
-                     pipeline.substeps, use_bias=True)
-        line += f", solve {chunks(lambda: wp.capture_launch(cap.graph), 7, 100) * 1e3:.3f} ms"
-    if a.kernel == "reuse":  # the manifolds kept from last step (narrowphase.reuse_manifolds)
         from warpbody import narrowphase
 
+        bodies, contacts, graph_ = world.bodies_storage, world.contacts_buffers, world.constraint_graph
+        stages = {
+            "build": ("build_batches", lambda: cs.build_batches(bodies, contacts, graph_)),
+            # one velocity pass with bias over every color (it moves the velocities)
+            "solve": ("solve", lambda: cs.solve(bodies, contacts, graph_, pipeline.dt, pipeline.substeps,
+                                                use_bias=True)),
+            "reuse": ("reuse_manifolds", lambda: narrowphase.reuse_manifolds(bodies, contacts)),
+        }
+        name, launch = stages[a.kernel]
         with wp.ScopedCapture(device=world.device) as cap:
-            narrowphase.reuse_manifolds(world.bodies_storage, world.contacts_buffers)
-        line += f", reuse_manifolds {chunks(lambda: wp.capture_launch(cap.graph), 7, 100) * 1e3:.3f} ms"
+            launch()
+        line += f", {name} {chunks(lambda: wp.capture_launch(cap.graph), 7, 100) * 1e3:.3f} ms"
     print(line)
 
 
