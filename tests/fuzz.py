@@ -650,7 +650,7 @@ class Fuzzer:
             sw[i] = o
         return sw
 
-    def world_kw(self, static, name="world"):
+    def world_kw(self, static):
         """A create call's world argument in a World of several, and the world the body must land in:
         a world index; for a static body now and then SHARED_WORLD or none (shared too); none where
         ``default_world`` is set, now and then (it lands there). ({}, 0) in a plain World."""
@@ -661,9 +661,9 @@ class Fuzzer:
             return {}, w.default_world
         if static and self.chance(0.3):  # (made without one, a static body is shared unless default_world is set)
             none = self.chance(0.5) and w.default_world is None
-            return ({}, self.wb.SHARED_WORLD) if none else ({name: self.wb.SHARED_WORLD}, self.wb.SHARED_WORLD)
+            return ({}, self.wb.SHARED_WORLD) if none else ({"world": self.wb.SHARED_WORLD}, self.wb.SHARED_WORLD)
         k = self.rng.randrange(w.num_worlds)
-        return {name: k}, k
+        return {"world": k}, k
 
     def ray_world_kw(self, n=None):
         """(args, kinds) of a ray query's world in a World of several: ``world=k`` for one ray,
@@ -737,16 +737,9 @@ class Fuzzer:
     def world_record(self):
         """What a snapshot of a World of several saw: each body's world, pose and velocities (for
         reset_worlds); None in a plain World."""
-        w = self.world
         if not self.multi:
             return None
-        bodies = list(self.live.values())
-        keys = list(self.live)
-        if not bodies:
-            return dict(owner=dict(self.owners()), state={})
-        st = [w.get_positions(bodies), w.get_rotations(bodies), w.get_linear_velocities(bodies),
-              w.get_angular_velocities(bodies)]
-        return dict(owner=dict(self.owners()), state={k: tuple(a[i].copy() for a in st) for i, k in enumerate(keys)})
+        return dict(owner=dict(self.owners()), state=dict(zip(self.live, self.body_states(list(self.live.values())))))
 
     def body_states(self, bodies):
         """(n, 13) float32 pose and velocities of ``bodies``: the bits a trajectory is compared by."""
@@ -2388,7 +2381,7 @@ class Fuzzer:
                 mine = [k for k, o in own.items() if o in chosen]
                 now = self.body_states([self.live[k] for k in mine])
                 for i, k in enumerate(mine):
-                    if not np.array_equal(now[i], np.concatenate(rec["state"][k])):
+                    if not np.array_equal(now[i], rec["state"][k]):
                         raise FuzzFailure("worlds", f"reset_worlds({chosen}): {self.live[k]!r} is not as in the snapshot")
                 self.probes = {k: None for k in self.probes}
             return Op("reset_worlds", w.reset_worlds, dict(worlds=arg, state=snap), expect=ACCEPT if same else REJECT,
