@@ -312,8 +312,8 @@ def toggle_debug_flag(world, flag):
     set_debug_mode(world, get_debug_mode(world) ^ check_mode(flag))
 
 
-def _world_index(world, world_index):
-    """-1 (every world) for None, else a checked world index."""
+def world_index_or_all(world, world_index):
+    """-1 (every world) for None, else a checked world index (``debug_lines``, ``render``)."""
     return -1 if world_index is None else _v.integer(world_index, "world_index", lo=0, hi=world.num_worlds - 1,
                                                      what=f"a world index in [0, {world.num_worlds - 1}] or None")
 
@@ -323,7 +323,7 @@ def debug_lines(world, flags=None, world_index=None):
     (default: the world's mode): body lines, then contact lines, then constraint lines; with
     ``world_index`` (a ``World(worlds=n)``) those of world k and of the shared bodies only."""
     flags = get_debug_mode(world) if flags is None else check_mode(flags)
-    index = _world_index(world, world_index)
+    index = world_index_or_all(world, world_index)
     buf = world.viz.line_buffers
     n = sum(buf.generate(world, flags, index))
     return tuple(a.numpy()[:n].astype(np.float64) for a in (buf.line_start, buf.line_end, buf.line_color))
@@ -348,7 +348,7 @@ def debug_draw_world(world, world_index=None):
     drawer = world.viz.drawer
     if drawer is None:
         raise InvalidArgumentError("no debug drawer: call world.set_debug_drawer(drawer) first")
-    index = _world_index(world, world_index)
+    index = world_index_or_all(world, world_index)
     flags = get_debug_mode(world)
     buf = world.viz.line_buffers
     nb, nc, ne = buf.generate(world, flags, index)

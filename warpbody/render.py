@@ -481,8 +481,7 @@ def _options(world, camera, debug_mode, width, height, background, light_directi
         raise InvalidArgumentError(f"ambient must be in [0, 1], got {amb}")
     flags = [_v.flag(v, name) for v, name in ((return_ids, "return_ids"), (interpolated, "interpolated"),
                                                (smooth_shading, "smooth_shading"))]
-    index = -1 if world_index is None else _v.integer(world_index, "world_index", lo=0, hi=world.num_worlds - 1,
-                                                      what=f"a world index in [0, {world.num_worlds - 1}] or None")
+    index = debug_draw.world_index_or_all(world, world_index)
     return (cam, mode, style, bg, light / ln, amb, *flags, index)
 
 
